@@ -1,0 +1,130 @@
+"""Transformed objects (lecture §13): any shape under a 4×4 matrix.
+
+Instead of moving the shape, the rays move: ``O' = M⁻¹·O``,
+``D' = Normalize(M⁻¹·D)`` (linear part only). The shape is intersected in its own
+space and the found ``t'`` goes back as ``t = t' / |M⁻¹·D|``; normals go back
+with the inverse transpose. Non-uniform scale, shear and negative scale need
+nothing more. A singular matrix (a zero scale) flattens the shape to nothing:
+such an instance is never hit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
+from .shapes.base import Shape
+
+#: Matrices whose condition number exceeds this are treated as singular.
+SINGULAR_CONDITION = 1e14
+
+
+class Instance(Shape):
+    """``shape`` placed in the world by ``matrix`` (``world_from_object``).
+
+    Parameters
+    ----------
+    shape : Shape
+        Any shape, instance or CSG node; shared, never copied (every instance of
+        a mesh shares its acceleration structure).
+    matrix : (4, 4) array_like
+        ``world_from_object``; the last row must be ``(0, 0, 0, 1)``.
+    """
+
+    kind = "instance"
+
+    def __init__(self, shape: Shape, matrix):
+        M = np.asarray(matrix, dtype=np.float64)
+        if M.shape != (4, 4):
+            raise ValueError(f"instance matrix: expected a 4x4 matrix, got shape {M.shape}")
+        if not np.isfinite(M).all():
+            raise ValueError("instance matrix: holds NaN or infinite values")
+        if not np.allclose(M[3], (0, 0, 0, 1)):
+            raise ValueError("instance matrix: the last row must be (0, 0, 0, 1)")
+        if not isinstance(shape, Shape):
+            raise TypeError(f"instance shape: expected a Shape, got {type(shape).__name__}")
+        self.shape = shape
+        self.matrix = M
+        self.world_from_object = M
+        self.singular = not np.linalg.cond(M[:3, :3]) < SINGULAR_CONDITION
+        self.object_from_world = np.zeros((4, 4)) if self.singular else np.linalg.inv(M)
+
+    def children(self):
+        return (self.shape,)
+
+    # -- bounds ------------------------------------------------------------------------
+
+    def bounds(self) -> NDArray:
+        if self.singular:
+            return np.array([[np.inf] * 3, [-np.inf] * 3])
+        lo, hi = self.shape.bounds()
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            return np.array([[-np.inf] * 3, [np.inf] * 3])
+        # The eight corners of the object's box, to the world
+        corners = np.stack(np.meshgrid(*zip(lo, hi), indexing="ij"), axis=-1).reshape(-1, 3)
+        world = corners @ self.matrix[:3, :3].T + self.matrix[:3, 3]
+        return np.stack((world.min(axis=0), world.max(axis=0)))
+
+    # -- rays to object space and back -----------------------------------------------------
+
+    def to_object(self, rays: Rays) -> tuple[Rays, NDArray]:
+        """The rays in object space and the scale ``|M⁻¹·D|`` ``(N,)`` of each."""
+        Minv = self.object_from_world
+        L = Minv[:3, :3]
+        O = rays.origins
+        D = rays.directions
+        # O' = M⁻¹·O and M⁻¹·D, component by component
+        O_obj = np.stack([dot(O, L[i]) + Minv[i, 3] for i in range(3)], axis=-1)
+        D_obj = np.stack([dot(D, L[i]) for i in range(3)], axis=-1)
+        scale = np.sqrt(dot(D_obj, D_obj))
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            D_unit = D_obj / scale[:, None]
+            tmin = rays.tmin * scale
+            tmax = rays.tmax * scale
+        return Rays(O_obj, D_unit, tmin, tmax), scale
+
+    def normals_to_world(self, n: NDArray) -> NDArray:
+        """Object-space normals ``(..., 3)`` to unit world normals (inverse transpose)."""
+        L = self.object_from_world[:3, :3]
+        # (M⁻¹)ᵀ·n: column i of M⁻¹ dotted with n
+        return normalize(np.stack([dot(n, L[:, i]) for i in range(3)], axis=-1))
+
+    # -- queries ---------------------------------------------------------------------------
+
+    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
+        if self.singular:
+            return Hits.miss(len(rays))
+        local, scale = self.to_object(rays)
+        hits = self.shape.intersect(local, options)
+        with np.errstate(invalid="ignore"):
+            hits.t = hits.t / scale
+        hits.t[~np.isfinite(hits.t)] = np.inf
+        hits.normal = self.normals_to_world(hits.normal)
+        hits.shading_normal = self.normals_to_world(hits.shading_normal)
+        return hits
+
+    def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> NDArray:
+        if self.singular:
+            return np.zeros(len(rays), dtype=bool)
+        local, _ = self.to_object(rays)
+        return self.shape.occluded(local, options)
+
+    def all_hits(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Events:
+        if self.singular:
+            return Events.none(len(rays))
+        local, scale = self.to_object(rays)
+        events = self.shape.all_hits(local, options)
+        with np.errstate(invalid="ignore"):
+            events.t = events.t / scale[:, None]
+        events.t[~np.isfinite(events.t)] = np.inf
+        events.normal = self.normals_to_world(events.normal)
+        return events
+
+    def contains(self, points: NDArray) -> NDArray:
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if self.singular:
+            return np.zeros(len(points), dtype=bool)
+        Minv = self.object_from_world
+        local = np.stack([dot(points, Minv[i, :3]) + Minv[i, 3] for i in range(3)], axis=-1)
+        return self.shape.contains(local)
