@@ -1,0 +1,51 @@
+# rtcore: every command a developer or CI needs. `make help` lists them.
+PYTHON   ?= python3
+VENV     := .venv
+PY       := $(VENV)/bin/python
+# Blender 5.3 comes as bpy for Python 3.13 (under pyenv here)
+PY313    ?= $(shell pyenv prefix 3.13 2>/dev/null || echo /root/.pyenv/versions/3.13.0)/bin/python
+VENV313  := .venv313
+PYTEST_ARGS ?=
+
+.PHONY: help setup setup313 demo test test-core test-blender313 addon bench bench-quick clean
+
+help:
+	@grep -E '^[a-z0-9-]+:.*?## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
+
+$(VENV)/.done: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test,bench]' 'bpy>=4.5,<4.6'
+	touch $@
+
+$(VENV313)/.done: pyproject.toml
+	$(PY313) -m venv $(VENV313)
+	$(VENV313)/bin/python -m pip install -q --upgrade pip
+	$(VENV313)/bin/python -m pip install -q -e '.[test]' 'bpy>=5.3,<5.4'
+	touch $@
+
+setup: $(VENV)/.done ## create .venv (Python 3.11, bpy 4.5 LTS) with everything installed
+
+setup313: $(VENV313)/.done ## create .venv313 (Python 3.13, bpy 5.3)
+
+demo: setup ## set up and render the demo scene to demo.png
+	$(PY) -m rtcore render blend/demo.blend -o demo.png
+
+test: setup setup313 ## the whole test suite: core and bpy 4.5 in .venv, the add-on again with bpy 5.3
+	$(PY) -m pytest -q $(PYTEST_ARGS)
+	$(VENV313)/bin/python -m pytest -q tests/blender $(PYTEST_ARGS)
+
+test-core: setup ## only the tests that need no Blender
+	$(PY) -m pytest -q -m 'not blender' $(PYTEST_ARGS)
+
+addon: setup ## build the installable extension zip under dist/
+	$(PY) addon/build.py
+
+bench: setup ## the full benchmark (JSON in docs/, table in docs/benchmarks.md)
+	$(PY) -m rtcore bench --json docs/bench.json --md docs/benchmarks.md
+
+bench-quick: setup ## the quick benchmark (under a minute)
+	$(PY) -m rtcore bench --quick
+
+clean:
+	rm -rf $(VENV) $(VENV313) dist build *.egg-info
