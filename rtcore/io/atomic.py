@@ -1,0 +1,91 @@
+"""Atomic file writes: a temporary file in the same directory, fsync, rename.
+
+A reader (or a crash at any moment: SIGINT, SIGTERM, SIGKILL, a full disk)
+sees either the previous file or the complete new one, never a partial one:
+the data goes to ``.NAME.XXXXXX.tmp.EXT`` beside the target, is flushed to disk
+with ``fsync``, and only then replaces the target with :func:`os.replace`
+(atomic on POSIX and Windows within one file system). On any failure,
+including ``KeyboardInterrupt``, the temporary file is removed and the target
+is left untouched. Only a SIGKILL can leave a stray ``.tmp`` file behind,
+never a damaged target.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+from typing import Iterator
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def fsync_path(path: str | os.PathLike) -> None:
+    """Flush a written file's data to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(directory: Path) -> None:
+    # The rename itself is durable only once the directory is flushed (POSIX only)
+    with contextlib.suppress(OSError, AttributeError):
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path to write; on success it replaces ``path``.
+
+    The temporary name keeps the target's extension, so libraries that choose
+    the format by extension (OpenImageIO) write the right one.
+
+    Examples
+    --------
+    >>> with atomic_path("out.exr") as tmp:   # doctest: +SKIP
+    ...     write_something(tmp)
+    """
+    target = Path(path)
+    directory = target.parent if str(target.parent) else Path(".")
+    if not directory.is_dir():
+        raise FileNotFoundError(f"{target}: directory {directory} does not exist")
+    fd, name = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=f".tmp{target.suffix}")
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        fsync_path(tmp)
+        # mkstemp makes the file private; give it the permissions a plain open() would
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    _fsync_dir(directory)
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike, mode: str = "wb", **kwargs):
+    """Open a temporary file for writing; on success it replaces ``path``.
+
+    ``mode`` is ``"wb"`` or ``"w"`` (with ``encoding`` etc. in ``kwargs``).
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_open: mode must be 'w' or 'wb', got {mode!r}")
+    with atomic_path(path) as tmp:
+        with open(tmp, mode, **kwargs) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())

@@ -1,0 +1,329 @@
+"""Pass images to files: a multilayer EXR as Blender writes it, and a PNG of Combined.
+
+The EXR layout follows what Blender's own multilayer writer produces (measured
+with bpy 4.5.17 and 5.3.1, Cycles, read back with OpenImageIO 3.0):
+
+* bpy 4.5 writes ONE part holding every pass, channels named
+  ``<view layer>.<pass>.<channel>``: ``ViewLayer.Combined.R/G/B/A``,
+  ``ViewLayer.Depth.Z``, ``ViewLayer.IndexOB.X``, ``ViewLayer.Normal.X/Y/Z``,
+  ``ViewLayer.Position.X/Y/Z``, all 32-bit float, ZIP compression, with the
+  header attribute ``BlenderMultiChannel = "Blender V2.55.1 and newer"`` (by
+  which Blender recognises its multilayer files).
+* bpy 5.x writes one part (OIIO subimage) per pass, named
+  ``ViewLayer.Combined``, ``ViewLayer.Depth``, ... with the same channel names,
+  except that the object index pass is called ``Object Index``
+  (``ViewLayer.Object Index.X``).
+* Row 0 of every array is the top row of the image. Background depth is
+  ``1e10`` (:data:`DEPTH_BACKGROUND`), background object index 0.
+
+:func:`write_exr` writes the bpy 4.5 layout (single part); :func:`read_exr`
+reads both layouts, and plain ``R/G/B/A`` files as Combined. Every write is
+atomic (:mod:`rtcore.io.atomic`).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .atomic import atomic_path
+
+#: Depth (and distance) Cycles writes where nothing is hit.
+DEPTH_BACKGROUND = 1e10
+
+#: Blender's view layer name, the first part of every channel name.
+DEFAULT_LAYER = "ViewLayer"
+
+#: rtcore pass -> (Blender pass name, channel letters). The last two have no
+#: Blender counterpart and get names of their own.
+PASS_CHANNELS = {
+    "combined": ("Combined", "RGBA"),
+    "depth": ("Depth", "Z"),
+    "index": ("IndexOB", "X"),
+    "normal": ("Normal", "XYZ"),
+    "position": ("Position", "XYZ"),
+    "distance": ("Distance", "Z"),
+    "object": ("ObjectID", "X"),
+}
+
+#: Blender pass names other versions use for the same pass.
+PASS_ALIASES = {"Object Index": "IndexOB"}
+
+#: Header attribute by which Blender recognises its multilayer EXR files.
+BLENDER_MULTICHANNEL = ("BlenderMultiChannel", "Blender V2.55.1 and newer")
+
+_BY_BLENDER_NAME = {blender: name for name, (blender, _) in PASS_CHANNELS.items()}
+_CHANNEL_ORDER = "RGBAXYZUVW"
+
+
+class ImageFileError(ValueError):
+    """An image file that cannot be read or written (one-line message naming the file)."""
+
+
+def _oiio():
+    import OpenImageIO as oiio
+
+    return oiio
+
+
+# -- EXR ----------------------------------------------------------------------------------
+
+
+def exr_channels(passes: dict[str, NDArray], layer: str | None = DEFAULT_LAYER):
+    """Channel names and the ``(H, W, C)`` float32 pixels of a multilayer EXR.
+
+    Parameters
+    ----------
+    passes : dict
+        rtcore pass name -> ``(H, W)`` or ``(H, W, C)`` array, as
+        :func:`rtcore.render` returns (``combined`` ``(H, W, 4)``, ``depth``
+        ``(H, W)``, ...). Unknown names are written as ``<Name>.X/Y/Z...``.
+    layer : str or None
+        View layer prefix (Blender's default ``"ViewLayer"``); None or ``""``
+        writes ``Combined.R`` etc. without one.
+
+    Returns
+    -------
+    names : tuple of str
+    pixels : (H, W, C) float32
+        Background depth and distance ``inf`` become :data:`DEPTH_BACKGROUND`.
+    """
+    names, planes, size = [], [], None
+    prefix = f"{layer}." if layer else ""
+    for name, image in passes.items():
+        image = np.asarray(image)
+        blender, letters = PASS_CHANNELS.get(name, (name.capitalize(), "XYZW"))
+        # One (H, W, C) block per pass
+        block = image[..., None] if image.ndim == 2 else image
+        if block.ndim != 3 or block.shape[2] > len(letters):
+            raise ImageFileError(f"pass {name!r}: expected (H, W) or (H, W, <={len(letters)}), got {image.shape}")
+        if size is None:
+            size = block.shape[:2]
+        elif block.shape[:2] != size:
+            raise ImageFileError(f"pass {name!r}: size {block.shape[:2]} differs from {size} of the other passes")
+        block = block.astype(np.float32)
+        if name in ("depth", "distance"):
+            block = np.where(np.isinf(block), np.float32(DEPTH_BACKGROUND), block)
+        names += [f"{prefix}{blender}.{c}" for c in letters[: block.shape[2]]]
+        planes.append(block)
+    if not planes:
+        raise ImageFileError("no passes to write")
+    return tuple(names), np.ascontiguousarray(np.concatenate(planes, axis=2))
+
+
+def write_exr(
+    path: str | os.PathLike,
+    passes: dict[str, NDArray],
+    *,
+    layer: str | None = DEFAULT_LAYER,
+    attributes: dict | None = None,
+) -> Path:
+    """Write the passes as one multilayer EXR (Blender 4.5's single-part layout).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.exr`` file; written atomically.
+    passes : dict
+        rtcore pass name -> image (see :func:`exr_channels`).
+    layer : str or None
+        View layer prefix of the channel names.
+    attributes : dict, optional
+        Extra string/number header attributes.
+
+    Returns
+    -------
+    Path
+    """
+    oiio = _oiio()
+    path = Path(path)
+    names, pixels = exr_channels(passes, layer)
+    H, W, C = pixels.shape
+    spec = oiio.ImageSpec(W, H, C, "float")
+    spec.channelnames = names
+    spec.attribute("compression", "zip")
+    spec.attribute(*BLENDER_MULTICHANNEL)
+    spec.attribute("PixelAspectRatio", 1.0)
+    spec.attribute("Software", "rtcore")
+    for key, value in (attributes or {}).items():
+        spec.attribute(key, value)
+    with atomic_path(path) as tmp:
+        _write_oiio(oiio, tmp, spec, pixels, path)
+    return path
+
+
+def _write_oiio(oiio, tmp: Path, spec, pixels: NDArray, path: Path) -> None:
+    out = oiio.ImageOutput.create(str(tmp))
+    if out is None:
+        raise ImageFileError(f"{path}: cannot create an image writer: {oiio.geterror()}")
+    try:
+        if not out.open(str(tmp), spec):
+            raise OSError(f"{path}: cannot open for writing: {out.geterror()}")
+        if not out.write_image(pixels):
+            raise OSError(f"{path}: cannot write: {out.geterror()}")
+    finally:
+        if not out.close():
+            raise OSError(f"{path}: cannot write: {out.geterror()}")
+
+
+def _split_channel(name: str) -> tuple[str, str, str]:
+    """``"ViewLayer.Depth.Z"`` -> ``("ViewLayer", "Depth", "Z")``; bare ``"R"`` is Combined's."""
+    parts = name.rsplit(".", 2)
+    if len(parts) == 1:
+        return "", "Combined", parts[0]
+    if len(parts) == 2:
+        return "", parts[0], parts[1]
+    return parts[0], parts[1], parts[2]
+
+
+def read_exr(path: str | os.PathLike, *, names: str = "rtcore", layer: str | None = None) -> dict[str, NDArray]:
+    """Read the passes of a multilayer EXR: Blender's (either layout) or ours.
+
+    Parameters
+    ----------
+    path : path-like
+    names : {"rtcore", "blender"}
+        Key the result by rtcore pass names (``"combined"``, ``"depth"``,
+        ``"index"``, ``"normal"``, ``"position"``, ...; passes rtcore does not
+        know keep their Blender name) or by Blender pass names (``"Combined"``,
+        ``"Depth"``, ``"IndexOB"``, ...). ``"Object Index"`` (bpy 5) is ``IndexOB``.
+    layer : str, optional
+        View layer to read; default the first one in the file.
+
+    Returns
+    -------
+    dict
+        Pass -> float32 array ``(H, W)`` for one channel, else ``(H, W, C)``
+        (channels in ``RGBA`` / ``XYZ`` order), row 0 at the top, values as
+        stored (background depth ``1e10``).
+    """
+    if names not in ("rtcore", "blender"):
+        raise ValueError(f"read_exr names={names!r}: expected 'rtcore' or 'blender'")
+    oiio = _oiio()
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise ImageFileError(f"{path}: cannot read as an image: {oiio.geterror().splitlines()[0] if oiio.geterror() else 'unknown format'}")
+    found: dict[tuple[str, str], dict[str, NDArray]] = {}
+    try:
+        k = 0
+        while inp.seek_subimage(k, 0):
+            spec = inp.spec()
+            # The explicit form: the short one returns zeros after the first subimage (OIIO 3.0)
+            pixels = inp.read_image(k, 0, 0, spec.nchannels, "float")
+            if pixels is None:
+                raise ImageFileError(f"{path}: subimage {k}: cannot read: {inp.geterror()}")
+            pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+            for c, channel in enumerate(spec.channelnames):
+                lay, blender, letter = _split_channel(channel)
+                blender = PASS_ALIASES.get(blender, blender)
+                found.setdefault((lay, blender), {})[letter] = pixels[:, :, c]
+            k += 1
+    finally:
+        inp.close()
+    layers = list(dict.fromkeys(lay for lay, _ in found))
+    if layer is None:
+        layer = layers[0] if layers else ""
+    elif layer not in layers:
+        raise ImageFileError(f"{path}: no view layer {layer!r} (found {', '.join(map(repr, layers))})")
+    out = {}
+    for (lay, blender), channels in found.items():
+        if lay != layer:
+            continue
+        letters = sorted(channels, key=lambda c: (_CHANNEL_ORDER.find(c) if c in _CHANNEL_ORDER else len(_CHANNEL_ORDER), c))
+        image = np.stack([channels[c] for c in letters], axis=2)
+        key = _BY_BLENDER_NAME.get(blender, blender) if names == "rtcore" else blender
+        out[key] = image[:, :, 0] if image.shape[2] == 1 else image
+    return out
+
+
+# -- PNG ----------------------------------------------------------------------------------
+
+
+def srgb_encode(linear: NDArray) -> NDArray:
+    """The sRGB transfer function (IEC 61966-2-1) of linear values clipped to [0, 1].
+
+    Parameters
+    ----------
+    linear : (...) float
+
+    Returns
+    -------
+    (...) float64 in [0, 1]; NaN becomes 0.
+    """
+    x = np.clip(np.nan_to_num(np.asarray(linear, dtype=np.float64), nan=0.0), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+
+
+def png_pixels(combined: NDArray, alpha: bool = False) -> NDArray:
+    """(H, W, 3 or 4) uint8: Combined sRGB-encoded (alpha, if kept, stays linear)."""
+    combined = np.asarray(combined)
+    if combined.ndim != 3 or combined.shape[2] not in (3, 4):
+        raise ImageFileError(f"combined pass: expected (H, W, 3) or (H, W, 4), got {combined.shape}")
+    rgb = srgb_encode(combined[..., :3])
+    if alpha and combined.shape[2] == 4:
+        a = np.clip(np.nan_to_num(combined[..., 3:4].astype(np.float64), nan=0.0), 0.0, 1.0)
+        rgb = np.concatenate((rgb, a), axis=2)
+    return np.floor(rgb * 255.0 + 0.5).astype(np.uint8)
+
+
+def write_png(path: str | os.PathLike, combined: NDArray, *, alpha: bool = False) -> Path:
+    """Write the Combined pass as an 8-bit sRGB PNG (atomically).
+
+    Parameters
+    ----------
+    path : path-like
+    combined : (H, W, 3) or (H, W, 4) float
+        Linear RGB(A), as :func:`rtcore.render` returns.
+    alpha : bool
+        Keep the alpha channel (RGBA PNG); default RGB, as Blender with an
+        opaque film. The sRGB curve is Blender's "Standard" view transform.
+    """
+    oiio = _oiio()
+    path = Path(path)
+    pixels = np.ascontiguousarray(png_pixels(combined, alpha))
+    H, W, C = pixels.shape
+    spec = oiio.ImageSpec(W, H, C, "uint8")
+    spec.attribute("oiio:ColorSpace", "sRGB")
+    spec.attribute("Software", "rtcore")
+    with atomic_path(path) as tmp:
+        _write_oiio(oiio, tmp, spec, pixels, path)
+    return path
+
+
+def read_png(path: str | os.PathLike) -> NDArray:
+    """(H, W, C) uint8 pixels of a PNG, row 0 at the top."""
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise ImageFileError(f"{path}: cannot read as an image")
+    try:
+        spec = inp.spec()
+        pixels = inp.read_image(0, 0, 0, spec.nchannels, "uint8")
+    finally:
+        inp.close()
+    return np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)
+
+
+# -- by extension -------------------------------------------------------------------------
+
+OUTPUT_FORMATS = (".exr", ".png")
+
+
+def write_passes(path: str | os.PathLike, passes: dict[str, NDArray], **kwargs) -> Path:
+    """Write ``passes`` to ``path`` by its extension: ``.exr`` all of them,
+    ``.png`` the Combined pass."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".exr":
+        return write_exr(path, passes, **kwargs)
+    if suffix == ".png":
+        if "combined" not in passes:
+            raise ImageFileError(f"{path}: a PNG needs the combined pass")
+        return write_png(path, passes["combined"], **kwargs)
+    raise ImageFileError(f"{path}: unsupported output format {suffix or '(none)'!r} (expected .exr or .png)")

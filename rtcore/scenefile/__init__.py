@@ -1,0 +1,564 @@
+"""Scene files: ``scene.json`` for the structure, ``scene.npz`` beside it for the arrays.
+
+The format is documented in ``docs/scene-format.md``. In short::
+
+    {"format": "rtcore-scene", "version": 1,
+     "arrays": {"file": "scene.npz", "sha256": "..."},      # only if arrays are used
+     "camera": {"model": "lecture" | "look_at" | "blender", ...} | null,
+     "shapes": [{"kind": "sphere", "center": [0, 0, 1], "radius": 1}, ...],
+     "objects": [{"name": "ball", "shape": 0, "index": 1, "material": "red"}, ...],
+     "materials": {"red": {"base_color": [0.8, 0.1, 0.1]}, ...},
+     "lights": [...], "world": {...}, "render": {...}}
+
+Shapes form a table: each is written once and referred to by its position, by
+objects and by instances and CSG nodes, which may only refer to EARLIER shapes
+(so there are no cycles). A mesh shared by many instances is stored once.
+
+:func:`save` writes both files atomically (the ``.npz`` first; the JSON records
+its SHA-256 so a pair from two different saves is refused). :func:`load`
+validates everything and raises :class:`SceneFileError` with a one-line message
+naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import CAMERA_TYPES, SENSOR_FITS, Camera
+from ..csg import CSG, OPERATIONS
+from ..instance import Instance
+from ..io.atomic import atomic_open
+from ..rays import ACCELERATORS, SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
+from ..render import PASSES
+from ..scene import LIGHT_KINDS, Light, Material, Scene, World
+from ..shapes.box import Box
+from ..shapes.mesh import Mesh
+from ..shapes.plane import Plane, Rectangle
+from ..shapes.quadric import Quadric
+from ..shapes.sphere import Sphere
+from .arrays import NpzArrays, read_array, sha256
+from .checker import Node, SceneFileError, one_line
+
+__all__ = ["FORMAT", "VERSION", "SceneFileError", "load", "loads_json", "save"]
+
+FORMAT = "rtcore-scene"
+VERSION = 1
+
+TOP_REQUIRED = ("format", "version", "objects", "shapes")
+TOP_OPTIONAL = ("arrays", "camera", "materials", "lights", "world", "render")
+
+#: Render options a scene file may carry, with their allowed values.
+RENDER_OPTIONS = ("passes", "sphere", "triangle", "accel", "spawn", "threshold", "workers", "tile_size")
+
+QUADRIC_COEFFICIENTS = tuple("ABCDEFGHIJ")
+#: How a camera is given: the lecture's fields, look-at, or Blender's camera data.
+CAMERA_MODELS = ("lecture", "look_at", "blender")
+CAMERA_LECTURE = ("Loc", "Dir", "Right", "Up", "ProjDist", "Wp", "Hp", "width", "height")
+CAMERA_LECTURE_OPTIONAL = ("orthographic", "shift", "sample_offset", "clip_start", "clip_end")
+CAMERA_BLENDER_OPTIONAL = (
+    "type", "lens", "sensor_width", "sensor_height", "sensor_fit", "ortho_scale", "shift_x", "shift_y",
+    "pixel_aspect_x", "pixel_aspect_y", "clip_start", "clip_end", "sample_offset",
+)
+
+
+# ======================================================================================
+# Loading
+# ======================================================================================
+
+
+def _reject_duplicates(pairs):
+    seen = {}
+    for key, value in pairs:
+        if key in seen:
+            raise ValueError(f"duplicate key {key!r}")
+        seen[key] = value
+    return seen
+
+
+def loads_json(text: str | bytes, label: str):
+    """Decode scene JSON (``NaN``/``Infinity`` are decoded, then refused by field)."""
+    try:
+        if isinstance(text, bytes):
+            text = text.decode("utf-8")
+        return json.loads(text, object_pairs_hook=_reject_duplicates)
+    except UnicodeDecodeError as exc:
+        raise SceneFileError(f"{label}: not UTF-8 text (byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
+        raise SceneFileError(f"{label}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}") from None
+    except ValueError as exc:
+        raise SceneFileError(one_line(f"{label}: invalid JSON: {exc}")) from None
+    except RecursionError:
+        raise SceneFileError(f"{label}: invalid JSON: nested too deeply") from None
+
+
+def load(path: str | os.PathLike, *, width: int | None = None, height: int | None = None):
+    """Read and validate a scene file.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.json`` file (its ``.npz``, if any, is named inside it).
+    width, height : int, optional
+        Override the camera's resolution (see :func:`resize_spec`).
+
+    Returns
+    -------
+    scene : Scene
+    camera : Camera or None
+    options : dict
+        The file's ``render`` options (keys from :data:`RENDER_OPTIONS`).
+
+    Raises
+    ------
+    SceneFileError
+        One line naming the file and the field.
+    """
+    path = Path(path)
+    label = str(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise SceneFileError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    root = Node(loads_json(data, label), "", label)
+    top = root.fields(TOP_REQUIRED, TOP_OPTIONAL)
+    fmt = top["format"]
+    if fmt.value != FORMAT:
+        fmt.fail(f"expected {FORMAT!r}, got {fmt.value!r} (not an rtcore scene file)")
+    version = top["version"].integer()
+    if version != VERSION:
+        top["version"].fail(f"version {version} is not supported (this rtcore reads version {VERSION})")
+
+    arrays = _open_arrays(top.get("arrays"), path)
+    try:
+        shapes = _load_shapes(top["shapes"], arrays)
+    finally:
+        if arrays is not None:
+            arrays.close()
+    scene = Scene()
+    if "materials" in top:
+        for name, node in top["materials"].items():
+            scene.materials[name] = _load_dataclass(node, Material)
+    for k, node in enumerate(top["objects"].list()):
+        f = node.fields(("shape",), ("name", "index", "material"))
+        shape = _shape_ref(f["shape"], shapes, len(shapes))
+        name = f["name"].string() if "name" in f else None
+        index = f["index"].integer(minimum=0) if "index" in f else 0
+        material = None
+        if "material" in f and not f["material"].optional():
+            material = f["material"].string()
+            if material not in scene.materials:
+                f["material"].fail(f"unknown material {material!r} (not in 'materials')")
+        scene.add(shape, name=name, index=index, material=material)
+    if "lights" in top:
+        scene.lights = [_load_light(node) for node in top["lights"].list()]
+    if "world" in top:
+        scene.world = _load_dataclass(top["world"], World)
+    camera = None
+    if "camera" in top and not top["camera"].optional():
+        camera = _load_camera(top["camera"], width, height)
+    options = _load_render_options(top["render"]) if "render" in top else {}
+    return scene, camera, options
+
+
+def _open_arrays(node: Node | None, path: Path) -> NpzArrays | None:
+    if node is None or node.optional():
+        return None
+    f = node.fields(("file",), ("sha256",))
+    name = f["file"].string()
+    if not name or Path(name).name != name or name in (".", ".."):
+        f["file"].fail(f"expected a plain file name beside the scene file, got {name!r}")
+    digest = f["sha256"].string() if "sha256" in f else None
+    label = str(path.with_name(name))
+    return NpzArrays(path.with_name(name), label, digest)
+
+
+def _shape_ref(node: Node, shapes: list, limit: int):
+    """The shape a field refers to, by index into the table's first ``limit`` entries."""
+    k = node.integer()
+    if not 0 <= k < len(shapes):
+        node.fail(f"unknown shape index {k} (the table has {len(shapes)} shapes)")
+    if k >= limit:
+        node.fail(f"shape index {k} must refer to an earlier shape (no cycles)")
+    return shapes[k]
+
+
+def _construct(node: Node, build):
+    """Call a constructor; its ValueError/TypeError becomes this field's error."""
+    try:
+        return build()
+    except (ValueError, TypeError) as exc:
+        node.fail(str(exc))
+
+
+SHAPE_FIELDS = {
+    "plane": (("normal", "d"), ()),
+    "rectangle": (("corner", "edge_u", "edge_v"), ()),
+    "sphere": (("center", "radius"), ()),
+    "quadric": (QUADRIC_COEFFICIENTS, ("clip",)),
+    "box": (("b1", "b2"), ()),
+    "mesh": (("vertices", "faces"), ("normals", "uvs", "smooth")),
+    "instance": (("shape", "matrix"), ()),
+    "csg": (("op", "a", "b"), ()),
+}
+
+
+def _load_shapes(node: Node, arrays: NpzArrays | None) -> list:
+    shapes = []
+    for k, entry in enumerate(node.list()):
+        if not isinstance(entry.value, dict):
+            entry.fail("expected an object with a 'kind'")
+        if "kind" not in entry.value:
+            entry.child("kind", None).fail("missing required field")
+        kind = entry.child("kind", entry.value["kind"]).string(tuple(SHAPE_FIELDS))
+        required, optional = SHAPE_FIELDS[kind]
+        f = entry.fields(("kind",) + required, optional)
+        shapes.append(_load_shape(kind, f, entry, shapes, k, arrays))
+    return shapes
+
+
+def _load_shape(kind: str, f: dict, entry: Node, shapes: list, k: int, arrays):
+    if kind == "plane":
+        normal, d = f["normal"].vector(3), f["d"].number()
+        return _construct(entry, lambda: Plane(normal, d))
+    if kind == "rectangle":
+        corner, u, v = (f[n].vector(3) for n in ("corner", "edge_u", "edge_v"))
+        return _construct(entry, lambda: Rectangle(corner, u, v))
+    if kind == "sphere":
+        center, radius = f["center"].vector(3), f["radius"].number(positive=True)
+        return _construct(entry, lambda: Sphere(center, radius))
+    if kind == "quadric":
+        coefficients = [f[c].number() for c in QUADRIC_COEFFICIENTS]
+        clip = None if "clip" not in f or f["clip"].optional() else f["clip"].matrix(2, 3)
+        return _construct(entry, lambda: Quadric(*coefficients, clip=clip))
+    if kind == "box":
+        b1, b2 = f["b1"].vector(3), f["b2"].vector(3)
+        return _construct(entry, lambda: Box(b1, b2))
+    if kind == "mesh":
+        return _load_mesh(f, entry, arrays)
+    if kind == "instance":
+        shape = _shape_ref(f["shape"], shapes, k)
+        matrix = f["matrix"].matrix(4, 4)
+        if not np.array_equal(matrix[3], (0, 0, 0, 1)):
+            f["matrix"].fail(f"the last row must be [0, 0, 0, 1], got {matrix[3].tolist()}")
+        return _construct(entry, lambda: Instance(shape, matrix))
+    op = f["op"].string(tuple(OPERATIONS))
+    a, b = _shape_ref(f["a"], shapes, k), _shape_ref(f["b"], shapes, k)
+    return _construct(entry, lambda: CSG(op, a, b))
+
+
+def _load_mesh(f: dict, entry: Node, arrays) -> Mesh:
+    vertices = read_array(f["vertices"], arrays, "float", ((None, 3),))
+    faces = read_array(f["faces"], arrays, "int", ((None, 3),))
+    V, F = len(vertices), len(faces)
+    # Face indices must name existing vertices
+    if F and (faces.min() < 0 or faces.max() >= V):
+        bad = int(np.flatnonzero((faces < 0).any(axis=1) | (faces >= V).any(axis=1))[0])
+        f["faces"].fail(f"face {bad} {faces[bad].tolist()}: vertex index out of range [0, {V})")
+    normals = uvs = None
+    if "normals" in f and not f["normals"].optional():
+        normals = read_array(f["normals"], arrays, "float", ((V, 3), (F, 3, 3)))
+    if "uvs" in f and not f["uvs"].optional():
+        uvs = read_array(f["uvs"], arrays, "float", ((V, 2), (F, 3, 2)))
+    smooth = f["smooth"].boolean() if "smooth" in f else False
+    return _construct(entry, lambda: Mesh(vertices, faces, normals=normals, uvs=uvs, smooth=smooth))
+
+
+def _load_dataclass(node: Node, cls):
+    """A Material or World: every field optional, numbers or vectors of numbers."""
+    defaults = {fd.name: fd.default for fd in dataclasses.fields(cls)}
+    values = {}
+    for name, value in node.fields((), tuple(defaults)).items():
+        default = defaults[name]
+        if isinstance(default, tuple):
+            n = len(value.value) if isinstance(value.value, list) and len(value.value) in (3, 4) else len(default)
+            values[name] = tuple(value.vector(n).tolist())
+        else:
+            values[name] = value.number()
+    return _construct(node, lambda: cls(**values))
+
+
+def _load_light(node: Node) -> Light:
+    f = node.fields(("kind",), ("name", "color", "energy", "matrix", "size", "size_y", "shape", "spot_size",
+                               "spot_blend"))
+    values = {"kind": f["kind"].string(LIGHT_KINDS)}
+    for name, value in f.items():
+        if name == "kind":
+            continue
+        if name in ("name", "shape"):
+            values[name] = value.string()
+        elif name == "color":
+            values[name] = tuple(value.vector(3).tolist())
+        elif name == "matrix":
+            values[name] = value.matrix(4, 4)
+        else:
+            values[name] = value.number()
+    return _construct(node, lambda: Light(**values))
+
+
+def _load_camera(node: Node, width: int | None, height: int | None) -> Camera:
+    if not isinstance(node.value, dict):
+        node.fail("expected an object or null")
+    if "model" not in node.value:
+        node.child("model", None).fail("missing required field")
+    kind = node.child("model", node.value["model"]).string(CAMERA_MODELS)
+    if kind == "lecture":
+        f = node.fields(("model",) + CAMERA_LECTURE, CAMERA_LECTURE_OPTIONAL)
+        args = {n: f[n].vector(3) for n in ("Loc", "Dir", "Right", "Up")}
+        args.update({n: f[n].number(positive=True) for n in ("ProjDist", "Wp", "Hp")})
+        args.update({n: f[n].integer(minimum=1) for n in ("width", "height")})
+        if "orthographic" in f:
+            args["orthographic"] = f["orthographic"].boolean()
+        for n in ("shift", "sample_offset"):
+            if n in f:
+                args[n] = tuple(f[n].vector(2).tolist())
+        if "clip_start" in f and not f["clip_start"].optional():
+            args["clip_start"] = f["clip_start"].number(nonnegative=True)
+        if "clip_end" in f and not f["clip_end"].optional():
+            args["clip_end"] = f["clip_end"].number(positive=True)
+        args.update(_resized_lecture(args, width, height))
+        return _construct(node, lambda: Camera(**args))
+    if kind == "look_at":
+        f = node.fields(("model", "eye", "target", "width", "height"), ("up", "fov_deg", "near"))
+        args = {n: f[n].vector(3) for n in ("eye", "target", "up") if n in f}
+        args.update({n: f[n].number(positive=True) for n in ("fov_deg", "near") if n in f})
+        w, h = f["width"].integer(minimum=1), f["height"].integer(minimum=1)
+        args["width"], args["height"] = resize_spec(w, h, width, height)
+        return _construct(node, lambda: Camera.look_at(**args))
+    f = node.fields(("model", "matrix_world", "res_x", "res_y"), CAMERA_BLENDER_OPTIONAL)
+    args = {"matrix_world": f["matrix_world"].matrix(4, 4)}
+    w, h = f["res_x"].integer(minimum=1), f["res_y"].integer(minimum=1)
+    args["res_x"], args["res_y"] = resize_spec(w, h, width, height)
+    for n, value in f.items():
+        if n in ("model", "matrix_world", "res_x", "res_y"):
+            continue
+        if n == "sample_offset":
+            args[n] = tuple(value.vector(2).tolist())
+        elif n == "sensor_fit":
+            args[n] = value.string(SENSOR_FITS)
+        elif n == "type":
+            args[n] = value.string(CAMERA_TYPES)
+        else:
+            args[n] = value.number()
+    return _construct(node, lambda: Camera.blender(**args))
+
+
+def resize_spec(w: int, h: int, width: int | None, height: int | None) -> tuple[int, int]:
+    """The new ``(width, height)``: a dimension not given follows the other's
+    scale, so the picture keeps its aspect."""
+    if width is None and height is None:
+        return w, h
+    if height is None:
+        return width, max(1, round(h * width / w))
+    if width is None:
+        return max(1, round(w * height / h)), height
+    return width, height
+
+
+def _resized_lecture(args: dict, width: int | None, height: int | None) -> dict:
+    """The lecture camera at another resolution: the same ``Wp`` (horizontal
+    extent) and pixel aspect; ``Hp`` follows the new height."""
+    if width is None and height is None:
+        return {}
+    w, h = args["width"], args["height"]
+    W, H = resize_spec(w, h, width, height)
+    pixel_aspect = (args["Hp"] / h) / (args["Wp"] / w)
+    return {"width": W, "height": H, "Hp": args["Wp"] / W * H * pixel_aspect}
+
+
+def _load_render_options(node: Node) -> dict:
+    out = {}
+    for name, value in node.fields((), RENDER_OPTIONS).items():
+        if name == "passes":
+            out[name] = tuple(v.string(PASSES) for v in value.list())
+        elif name in ("sphere", "triangle", "accel", "spawn"):
+            choices = {"sphere": SPHERE_METHODS, "triangle": TRIANGLE_TESTS, "accel": ACCELERATORS,
+                       "spawn": SPAWN_RULES}[name]
+            out[name] = value.string(choices)
+        elif name == "threshold":
+            out[name] = value.number(positive=True)
+        else:
+            out[name] = value.integer(minimum=1)
+    return out
+
+
+# ======================================================================================
+# Saving
+# ======================================================================================
+
+
+def _vec(a) -> list:
+    return np.asarray(a, dtype=np.float64).tolist()
+
+
+def _shape_table(scene: Scene):
+    """Every shape reachable from the objects, children before parents, once each."""
+    table, index = [], {}
+
+    def visit(shape):
+        if id(shape) in index:
+            return index[id(shape)]
+        kind = getattr(shape, "kind", None)
+        if kind not in SHAPE_FIELDS:
+            raise SceneFileError(f"cannot save a shape of kind {kind!r} ({type(shape).__name__}): it has no "
+                                 "scene-file form")
+        for child in (shape.shape,) if kind == "instance" else (shape.a, shape.b) if kind == "csg" else ():
+            visit(child)
+        index[id(shape)] = len(table)
+        table.append(shape)
+        return index[id(shape)]
+
+    for obj in scene.objects:
+        visit(obj.shape)
+    return table, index
+
+
+def _shape_entry(shape, index: dict, k: int, arrays: dict) -> dict:
+    kind = shape.kind
+    entry = {"kind": kind}
+    if kind == "plane":
+        entry.update(normal=_vec(shape.normal), d=float(shape.d))
+    elif kind == "rectangle":
+        entry.update(corner=_vec(shape.corner), edge_u=_vec(shape.edge_u), edge_v=_vec(shape.edge_v))
+    elif kind == "sphere":
+        entry.update(center=_vec(shape.center), radius=float(shape.radius))
+    elif kind == "quadric":
+        entry.update({c: float(getattr(shape, c)) for c in QUADRIC_COEFFICIENTS})
+        entry["clip"] = None if shape.clip is None else _vec(shape.clip)
+    elif kind == "box":
+        entry.update(b1=_vec(shape.b1), b2=_vec(shape.b2))
+    elif kind == "mesh":
+        faces = np.asarray(shape.faces)
+        if len(shape.vertices) < 2**31:
+            faces = faces.astype(np.int32)
+        named = {"vertices": np.asarray(shape.vertices, dtype=np.float64), "faces": faces}
+        for extra in ("normals", "uvs"):
+            if getattr(shape, extra, None) is not None:
+                named[extra] = np.asarray(getattr(shape, extra), dtype=np.float64)
+        for field, array in named.items():
+            key = f"shape{k}.{field}"
+            arrays[key] = array
+            entry[field] = {"npz": key}
+        entry["smooth"] = bool(shape.smooth)
+    elif kind == "instance":
+        entry.update(shape=index[id(shape.shape)], matrix=_vec(shape.matrix))
+    elif kind == "csg":
+        entry.update(op=shape.op, a=index[id(shape.a)], b=index[id(shape.b)])
+    return entry
+
+
+def _camera_entry(camera: Camera) -> dict:
+    entry = {"model": "lecture"}
+    for name in ("Loc", "Dir", "Right", "Up"):
+        entry[name] = _vec(getattr(camera, name))
+    for name in ("ProjDist", "Wp", "Hp"):
+        entry[name] = float(getattr(camera, name))
+    entry.update(width=int(camera.width), height=int(camera.height), orthographic=bool(camera.orthographic),
+                 shift=list(map(float, camera.shift)), sample_offset=list(map(float, camera.sample_offset)),
+                 clip_start=None if camera.clip_start is None else float(camera.clip_start),
+                 clip_end=None if math.isinf(camera.clip_end) else float(camera.clip_end))
+    return entry
+
+
+def _plain(value):
+    """A dataclass field as JSON (tuples and arrays to lists)."""
+    if isinstance(value, (tuple, list, np.ndarray)):
+        return np.asarray(value, dtype=np.float64).tolist()
+    if isinstance(value, str):
+        return value
+    return float(value)
+
+
+def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = None,
+            npz_name: str = "scene.npz") -> tuple[dict, dict]:
+    """The scene as a JSON-ready dict and its arrays (member name -> array).
+
+    The ``arrays`` field (with its ``sha256``) is added by :func:`save`.
+    """
+    table, index = _shape_table(scene)
+    arrays: dict[str, np.ndarray] = {}
+    shapes = [_shape_entry(shape, index, k, arrays) for k, shape in enumerate(table)]
+    materials = {name: {k: _plain(v) for k, v in dataclasses.asdict(m).items()} for name, m in scene.materials.items()}
+    objects = []
+    for obj in scene.objects:
+        entry = {"name": obj.name, "shape": index[id(obj.shape)], "index": int(obj.index)}
+        if obj.material is not None:
+            entry["material"] = obj.material
+            # A name the scene does not define renders with the default material: keep that explicit
+            materials.setdefault(obj.material, {k: _plain(v) for k, v in dataclasses.asdict(Material()).items()})
+        objects.append(entry)
+    data = {"format": FORMAT, "version": VERSION}
+    data["camera"] = None if camera is None else _camera_entry(camera)
+    data["shapes"] = shapes
+    data["objects"] = objects
+    data["materials"] = materials
+    data["lights"] = [{k: _plain(v) for k, v in dataclasses.asdict(light).items()} for light in scene.lights]
+    data["world"] = {k: _plain(v) for k, v in dataclasses.asdict(scene.world).items()}
+    if options:
+        data["render"] = {k: (list(v) if isinstance(v, (tuple, list)) else v) for k, v in options.items()}
+    return data, arrays
+
+
+def _is_flat(value) -> bool:
+    """Numbers, strings, and lists of them (vectors and matrices): one line."""
+    if isinstance(value, list):
+        return all(not isinstance(v, (dict, list)) or (isinstance(v, list) and _is_flat(v)) for v in value)
+    return not isinstance(value, dict)
+
+
+def dumps(data, level: int = 0) -> str:
+    """JSON text with one field per line and vectors and matrices on one line each
+    (NaN and infinity are refused, as strict JSON)."""
+    pad, inner = " " * level, " " * (level + 1)
+    if _is_flat(data) or not data:
+        return json.dumps(data, allow_nan=False, separators=(", ", ": "))
+    if isinstance(data, dict):
+        items = [f"{inner}{json.dumps(k)}: {dumps(v, level + 1)}" for k, v in data.items()]
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    items = [f"{inner}{dumps(v, level + 1)}" for v in data]
+    return "[\n" + ",\n".join(items) + "\n" + pad + "]"
+
+
+def save(scene: Scene, path: str | os.PathLike, camera: Camera | None = None, options: dict | None = None) -> Path:
+    """Write ``scene`` (and ``camera``, and render ``options``) to a scene file.
+
+    Parameters
+    ----------
+    scene : Scene
+    path : path-like
+        The ``.json`` file; arrays go to the same name with ``.npz``.
+    camera : Camera, optional
+        Written in the lecture's terms (``model: "lecture"``), exactly.
+    options : dict, optional
+        Render options (keys from :data:`RENDER_OPTIONS`).
+
+    Returns
+    -------
+    Path
+        The JSON file written.
+    """
+    path = Path(path)
+    npz_path = path.with_suffix(".npz")
+    if npz_path == path:
+        raise SceneFileError(f"{path}: the scene file must not end in .npz")
+    if options:
+        for key in options:
+            if key not in RENDER_OPTIONS:
+                raise SceneFileError(f"{path}: render option {key!r}: expected one of {', '.join(RENDER_OPTIONS)}")
+    data, arrays = to_json(scene, camera, options)
+    if arrays:
+        # Arrays first, so that the JSON never names an .npz not fully written
+        with atomic_open(npz_path, "wb") as f:
+            np.savez(f, **arrays)
+        data = {"format": data["format"], "version": data["version"],
+                "arrays": {"file": npz_path.name, "sha256": sha256(npz_path)},
+                **{k: v for k, v in data.items() if k not in ("format", "version")}}
+    text = dumps(data)
+    with atomic_open(path, "w", encoding="utf-8") as f:
+        f.write(text + "\n")
+    return path
