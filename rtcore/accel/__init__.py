@@ -18,7 +18,13 @@ calls it, every structure finds ``t`` equal to the last bit.
 * ``all(rays, pair_test) -> (ray_idx, item, t, u, v)``  every hit pair, each
   ``(H,)``, in no particular order.
 * ``candidates(rays) -> (ray_idx, item)``  every pair whose box the ray meets
-  (for the top level, where items are whole objects).
+  (for the top level, where items are whole objects), sorted by ray then item.
+  "Meets" is one float64 slab test against the item box widened by
+  :func:`rtcore.accel._slab.margin`, the same for every structure.
+
+Every query also takes ``stats=None``: a dict that receives ``(N,)`` int64
+arrays ``"nodes"`` (node or cell visits per ray) and ``"tests"`` (pair tests
+per ray), for the heatmap pass.
 
 :func:`build` makes one by name; ``"none"`` tests every ray against every item.
 """
@@ -38,7 +44,10 @@ class BruteForce:
     name = "none"
 
     def __init__(self, lo: NDArray, hi: NDArray):
+        from ._slab import margin, widen
+
         self.count = len(lo)
+        self.item_lo, self.item_hi = widen(lo, hi, margin(lo, hi))
 
     def _pair_chunks(self, n_rays: int):
         """Yield ``(ray_idx, item_idx)`` blocks covering all pairs, bounded in size."""
@@ -66,7 +75,13 @@ class BruteForce:
             rays.tmax[ray_idx],
         )
 
-    def nearest(self, rays: Rays, pair_test):
+    def _stats(self, rays: Rays, stats) -> None:
+        if stats is not None:
+            stats["nodes"] = np.zeros(len(rays), dtype=np.int64)
+            stats["tests"] = np.full(len(rays), self.count, dtype=np.int64)
+
+    def nearest(self, rays: Rays, pair_test, stats=None):
+        self._stats(rays, stats)
         n = len(rays)
         best_t = np.full(n, np.inf)
         best_item = np.full(n, -1, dtype=np.int64)
@@ -77,14 +92,16 @@ class BruteForce:
             reduce_nearest(ray_idx, item_idx, t, u, v, best_t, best_item, best_u, best_v)
         return best_t, best_item, best_u, best_v
 
-    def any(self, rays: Rays, pair_test):
+    def any(self, rays: Rays, pair_test, stats=None):
+        self._stats(rays, stats)
         hit = np.zeros(len(rays), dtype=bool)
         for ray_idx, item_idx in self._pair_chunks(len(rays)):
             t, _, _ = self._test(rays, pair_test, ray_idx, item_idx)
             hit[ray_idx[np.isfinite(t)]] = True
         return hit
 
-    def all(self, rays: Rays, pair_test):
+    def all(self, rays: Rays, pair_test, stats=None):
+        self._stats(rays, stats)
         parts = []
         for ray_idx, item_idx in self._pair_chunks(len(rays)):
             t, u, v = self._test(rays, pair_test, ray_idx, item_idx)
@@ -92,9 +109,19 @@ class BruteForce:
             parts.append((ray_idx[keep], item_idx[keep], t[keep], u[keep], v[keep]))
         return concat_pairs(parts)
 
-    def candidates(self, rays: Rays):
-        n = len(rays)
-        return np.repeat(np.arange(n), self.count), np.tile(np.arange(self.count), n)
+    def candidates(self, rays: Rays, stats=None):
+        from ._slab import item_boxes_hit
+
+        if stats is not None:
+            stats["nodes"] = np.zeros(len(rays), dtype=np.int64)
+            stats["tests"] = np.zeros(len(rays), dtype=np.int64)
+        parts = []
+        for ray_idx, item_idx in self._pair_chunks(len(rays)):
+            keep = item_boxes_hit(rays, ray_idx, self.item_lo[item_idx], self.item_hi[item_idx])
+            parts.append((ray_idx[keep], item_idx[keep]))
+        if not parts:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def reduce_nearest(ray_idx, item_idx, t, u, v, best_t, best_item, best_u, best_v) -> None:
@@ -142,3 +169,12 @@ def build(kind: str, lo: NDArray, hi: NDArray):
     except KeyError:
         raise ValueError(f"accel={kind!r}: available are {', '.join(sorted(_BUILDERS))}") from None
     return builder(np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
+
+
+def _register_builtin() -> None:
+    from .bvh import BVH
+
+    register("bvh", BVH)
+
+
+_register_builtin()

@@ -1,0 +1,115 @@
+"""Conservative ray-box slab tests shared by the structures (lecture §10).
+
+A structure may only skip a box when no hit of the pair test can lie in it,
+otherwise it would not return exactly what brute force returns. Two things make
+the box tests conservative:
+
+* boxes are widened by ``margin(lo, hi)`` (a relative ``BOX_MARGIN`` of the
+  scene's size) before they are stored, and rounded outward when stored as
+  float32 (``np.nextafter``);
+* a box's ``tfar`` is scaled by ``1 + SLAB_EPS`` before it is compared, which
+  covers the relative rounding error of ``t = (X1 - Ox) / Dx``.
+
+A zero direction component (the lecture's ``Dx = 0`` case) gets the finite
+stand-in ``1 / Dx = HUGE``: then ``(X1 - Ox) * HUGE`` is ``±inf`` (or huge) with
+the right sign, which is the "``Ox`` outside the slab: no hit" rule without a
+branch, and never ``0 * inf = nan``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import tolerances
+from ..rays import Rays
+
+HUGE = 1e300
+
+#: Relative widening of stored boxes (of the extent of all items), see :func:`margin`.
+BOX_MARGIN = getattr(tolerances, "BOX_MARGIN", 1e-5)
+#: Relative slack on ``tfar`` for the float64 slab test.
+SLAB_EPS = getattr(tolerances, "SLAB_EPS", 1e-12)
+#: Relative slack on ``tfar`` and on the culling distance for the float32 node tests.
+SLAB_EPS32 = getattr(tolerances, "SLAB_EPS32", 4e-6)
+
+
+def margin(lo: NDArray, hi: NDArray) -> float:
+    """Absolute widening of stored boxes.
+
+    ``BOX_MARGIN`` times the extent of all finite boxes, plus a few float64 ulps
+    of the largest coordinate (pair tests round relative to the coordinates).
+    """
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    if not finite.any():
+        return 0.0
+    low = np.where(finite, lo, np.inf).min(axis=0)
+    high = np.where(finite, hi, -np.inf).max(axis=0)
+    extent = float(np.nanmax(np.where(np.isfinite(high - low), high - low, 0.0)))
+    biggest = max(float(np.abs(lo[finite]).max()), float(np.abs(hi[finite]).max()))
+    return BOX_MARGIN * extent + 1e-12 * biggest + 1e-300
+
+
+def inverse_directions(directions: NDArray) -> NDArray:
+    """(N, 3) ``1 / D`` with ``HUGE`` where a component is zero (or tiny)."""
+    with np.errstate(divide="ignore", over="ignore"):
+        inv = 1.0 / directions
+    return np.where(np.abs(inv) < HUGE, inv, HUGE)
+
+
+def slab64(origins: NDArray, inv: NDArray, lo: NDArray, hi: NDArray, tmin: NDArray, tmax: NDArray):
+    """Float64 slab test of ray rows against box rows (broadcasting).
+
+    Parameters
+    ----------
+    origins, inv : (M, 3) float64
+        Ray origins and ``1 / D`` (from :func:`inverse_directions`).
+    lo, hi : (M, 3) float64
+        Box corners (already widened by the caller if needed).
+    tmin, tmax : (M,) float64
+        The rays' intervals.
+
+    Returns
+    -------
+    hit : (M,) bool
+    tnear, tfar : (M,) float64
+        ``tnear`` clipped to ``tmin``.
+    """
+    with np.errstate(invalid="ignore", over="ignore"):
+        t1 = (lo - origins) * inv
+        t2 = (hi - origins) * inv
+    tn = np.minimum(t1, t2)
+    tf = np.maximum(t1, t2)
+    # tnear = max over the slabs, tfar = min over the slabs (lecture §10)
+    tnear = np.maximum(np.maximum(tn[..., 0], tn[..., 1]), np.maximum(tn[..., 2], tmin))
+    tfar = np.minimum(np.minimum(tf[..., 0], tf[..., 1]), tf[..., 2])
+    tfar = tfar + np.abs(tfar) * SLAB_EPS
+    hit = (tnear <= tfar) & (tnear <= tmax)
+    return hit, tnear, tfar
+
+
+def item_boxes_hit(rays: Rays, ray_idx: NDArray, lo: NDArray, hi: NDArray) -> NDArray:
+    """(M,) bool: whether each ray meets each (widened) item box, pair by pair.
+
+    The exact test that ``candidates`` answers with, whatever the structure.
+    """
+    inv = inverse_directions(rays.directions[ray_idx])
+    hit, _, _ = slab64(rays.origins[ray_idx], inv, lo, hi, rays.tmin[ray_idx], rays.tmax[ray_idx])
+    return hit & rays.valid[ray_idx]
+
+
+def widen(lo: NDArray, hi: NDArray, pad: float):
+    """Boxes widened by ``pad`` on every side, as float64 copies."""
+    return np.asarray(lo, dtype=np.float64) - pad, np.asarray(hi, dtype=np.float64) + pad
+
+
+def to_float32_outward(lo: NDArray, hi: NDArray):
+    """Float32 copies of boxes rounded outward (never smaller than the float64 box)."""
+    lo32 = lo.astype(np.float32)
+    hi32 = hi.astype(np.float32)
+    with np.errstate(invalid="ignore"):
+        lo32 = np.where(lo32 > lo, np.nextafter(lo32, np.float32(-np.inf)), lo32)
+        hi32 = np.where(hi32 < hi, np.nextafter(hi32, np.float32(np.inf)), hi32)
+    return lo32.astype(np.float32), hi32.astype(np.float32)
