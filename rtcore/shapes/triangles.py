@@ -40,6 +40,10 @@ VERTEX_COLUMNS = 10
 #: triangle's sine of angle is below about 1e-15), and its normal is meaningless.
 DEGENERATE_EPS = 4.0 * np.finfo(np.float64).eps
 
+#: Pairs per kernel call inside a pair test: a block's gathered records (about
+#: 1 MB) stay in the core's L2 cache; whole 262k-pair blocks ran 2-3x slower.
+PAIR_BLOCK = 8192
+
 _ERRSTATE = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
 
 
@@ -367,24 +371,36 @@ def make_pair_test(kind: str, records: NDArray, threshold: float, rays=None):
     records = np.ascontiguousarray(records, dtype=np.float64)
     if kind == "lecture":
 
-        def pair_test(ray_idx, item_idx, origins, directions, tmin, tmax):
-            rec = np.take(records, item_idx, axis=0)
+        def kernel(rec, origins, directions, tmin, tmax):
             return lecture_test(rec, origins, directions, tmin, tmax, threshold)
 
     elif kind == "watertight":
         per_ray = None if rays is None else ray_shear(rays.directions)
 
-        def pair_test(ray_idx, item_idx, origins, directions, tmin, tmax):
-            rec = np.take(records, item_idx, axis=0)
+        def kernel(rec, origins, directions, tmin, tmax, ray_idx=None):
             shear = None if per_ray is None else np.take(per_ray, ray_idx, axis=0)
             return watertight_test(rec, origins, directions, tmin, tmax, shear)
 
     elif kind == "moller-trumbore":
 
-        def pair_test(ray_idx, item_idx, origins, directions, tmin, tmax):
-            rec = np.take(records, item_idx, axis=0)
+        def kernel(rec, origins, directions, tmin, tmax):
             return moller_trumbore_test(rec, origins, directions, tmin, tmax)
 
     else:
         raise ValueError(f"triangle={kind!r}: expected one of {', '.join(TESTS)}")
+    wants_rays = kind == "watertight"
+
+    def pair_test(ray_idx, item_idx, origins, directions, tmin, tmax):
+        m = len(item_idx)
+        t = np.empty(m)
+        u = np.empty(m)
+        v = np.empty(m)
+        # Blocks of PAIR_BLOCK pairs: the gathered records stay in cache
+        for start in range(0, m, PAIR_BLOCK):
+            sl = slice(start, start + PAIR_BLOCK)
+            rec = np.take(records, item_idx[sl], axis=0)
+            extra = (ray_idx[sl],) if wants_rays else ()
+            t[sl], u[sl], v[sl] = kernel(rec, origins[sl], directions[sl], tmin[sl], tmax[sl], *extra)
+        return t, u, v
+
     return pair_test
