@@ -411,3 +411,25 @@ def test_constructor_params_are_kept_and_inputs_untouched():
     empty = Mesh(np.zeros((0, 3)), np.zeros((0, 3), int))
     assert not empty.intersect(Rays([[0, 0, 0.0]], [[1, 0, 0.0]])).hit.any()
     assert np.isinf(empty.bounds()).all()
+
+
+@pytest.mark.parametrize("tri", TESTS)
+def test_every_registered_accelerator_matches_brute_force(tri):
+    from rtcore import accel
+
+    rng = np.random.default_rng(21)
+    mesh = Mesh.icosphere(3, center=(0.3, 0, 0))
+    n = 1500
+    O = unit(rng.normal(size=(n, 3))) * rng.uniform(0.2, 3, (n, 1))
+    rays = Rays(O, unit(rng.normal(size=(n, 3))), tmax=rng.uniform(0.5, 6, n))
+    ref = mesh.intersect(rays, options(tri))
+    ref_events = mesh.all_hits(rays, options(tri))
+    for kind in sorted(accel._BUILDERS):
+        opt = TraceOptions(triangle=tri, accel=kind)
+        hits = mesh.intersect(rays, opt)
+        np.testing.assert_array_equal(hits.t, ref.t, err_msg=kind)
+        np.testing.assert_array_equal(hits.prim, ref.prim, err_msg=kind)
+        np.testing.assert_array_equal(mesh.occluded(rays, opt), ref.hit, err_msg=kind)
+        events = mesh.all_hits(rays, opt)
+        np.testing.assert_array_equal(events.t, ref_events.t, err_msg=kind)
+        np.testing.assert_array_equal(events.inside0, ref_events.inside0, err_msg=kind)
