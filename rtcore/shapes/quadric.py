@@ -189,9 +189,8 @@ class Quadric(Shape):
         k = _positive(slope, "slope", name)
         a = _axis(axis, name)
         M = np.eye(3) - (1.0 + k * k) * np.outer(a, a)
-        if sheets == 2:
-            return cls._centred(-M, np.zeros(3), R * R, vector3(center, "center", name), clip)
-        return cls._centred(M, np.zeros(3), -R * R, vector3(center, "center", name), clip)
+        gamma = R * R if sheets == 2 else -R * R
+        return cls._centred(M, np.zeros(3), gamma, vector3(center, "center", name), clip)
 
     # -- the equation ---------------------------------------------------------------------
 
