@@ -693,3 +693,15 @@ def test_bad_parameters_give_one_line_errors(make, words):
     with pytest.raises(ValueError) as err:
         make()
     assert words in str(err.value) and "\n" not in str(err.value)
+
+
+def test_quadric_tangent_ray():
+    """Exactly tangent to a cylinder: the double root is a hit (enter and leave at once)."""
+    cyl = Quadric.cylinder(1.0)
+    rays = Rays([[1, -5, 0], [1 + 1e-7, -5, 0], [1 - 1e-7, -5, 0]], [[0, 1, 0]] * 3)
+    hits = cyl.intersect(rays)
+    assert hits.t[0] == 5.0 and np.array_equal(hits.normal[0], [1, 0, 0])
+    assert not hits.hit[1] and hits.hit[2]
+    np.testing.assert_allclose(hits.t[2], 5 - np.sqrt(1 - (1 - 1e-7) ** 2), rtol=1e-8)
+    ev = cyl.all_hits(rays)
+    assert ev.t[0].tolist() == [5.0, 5.0] and ev.entering[0].tolist() == [True, False]
