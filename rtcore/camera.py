@@ -124,6 +124,8 @@ class Camera:
         if not (np.any(Dir) and np.any(Right)):
             raise ValueError("Camera.look_at: eye equals target, or up is parallel to the view")
         Up = cross(Right, Dir)
+        if not (isinstance(width, (int, np.integer)) and width >= 1):
+            raise ValueError(f"camera width: expected a positive integer, got {width!r}")
         Wp = 2.0 * near * np.tan(np.radians(fov_deg) / 2.0)
         Hp = Wp * height / width
         return cls(eye, Dir, Right, Up, near, Wp, Hp, width, height, **kwargs)

@@ -89,9 +89,12 @@ def test_intersection_lies_inside_both():
         for lo, hi in intervals(events, row):
             mid = rays.origins[row] + rays.directions[row] * (0.5 * (max(lo, rays.tmin[row]) + hi))
             assert A.contains(mid[None])[0] and B.contains(mid[None])[0]
-    # (A ∩ B) ⊆ A: where the intersection is hit, A is hit no later
-    ta = A.intersect(rays).t
-    assert (ta[hits.hit] <= hits.t[hits.hit]).all()
+    # (A ∩ B) ⊆ A and ⊆ B: every inside interval of the result lies in one of each operand
+    ea, eb = A.all_hits(rays), B.all_hits(rays)
+    for row in range(N):
+        for lo, hi in intervals(events, row):
+            for operand in (ea, eb):
+                assert any(a <= lo and hi <= b for a, b in intervals(operand, row)), row
 
 
 def test_union_is_the_nearer_of_both():
@@ -100,7 +103,14 @@ def test_union_is_the_nearer_of_both():
     rays = random_rays(rng)
     hits = CSG("union", A, B).intersect(rays)
     expected = np.minimum(A.intersect(rays).t, B.intersect(rays).t)
-    np.testing.assert_array_equal(hits.t, expected)
+    outside = ~A.contains(rays.origins) & ~B.contains(rays.origins)
+    assert outside.sum() > N // 2
+    np.testing.assert_array_equal(hits.t[outside], expected[outside])
+    # From inside either, the union is first crossed where the ray leaves both
+    inside = ~outside & hits.hit
+    P = rays.point(np.where(inside, hits.t, 0))[inside]
+    ahead = P + rays.directions[inside] * 1e-7
+    assert not (A.contains(ahead) | B.contains(ahead)).any()
 
 
 def box_minus_sphere_closed_form(O, D, b1, b2, c, r, tmin=1e-6):

@@ -1,0 +1,118 @@
+"""The passes of a render, against closed forms, and the tile machinery."""
+
+import numpy as np
+import pytest
+
+from rtcore import Camera, Cancelled, Material, Plane, Scene, Sphere, render
+from rtcore.render import tiles
+
+
+@pytest.fixture
+def ball_on_floor():
+    scene = Scene()
+    scene.add(Sphere(center=(0, 0, 1), radius=1), name="ball", index=7, material="red")
+    scene.add(Plane(normal=(0, 0, 1), d=0), name="floor", index=2)
+    scene.materials["red"] = Material(base_color=(0.9, 0.1, 0.1))
+    cam = Camera.look_at(eye=(0, -6, 2), target=(0, 0, 1), up=(0, 0, 1), fov_deg=40, width=64, height=48)
+    return scene, cam
+
+
+def test_api_example_shapes_and_dtypes(ball_on_floor):
+    scene, cam = ball_on_floor
+    out = render(scene, cam, passes=("depth", "index", "normal"))
+    assert out["depth"].shape == (48, 64) and out["depth"].dtype == np.float64
+    assert out["index"].shape == (48, 64) and np.issubdtype(out["index"].dtype, np.integer)
+    assert set(np.unique(out["index"])) == {0, 2, 7}
+    assert np.isinf(out["depth"][out["index"] == 0]).all()
+
+
+def test_depth_is_planar_and_matches_the_floor_in_closed_form(ball_on_floor):
+    scene, cam = ball_on_floor
+    out = render(scene, cam, passes=("depth", "index", "position", "distance"))
+    floor = out["index"] == 2
+    assert floor.sum() > 100
+    # Intersect each pixel's ray with z = 0 by hand: depth = (P - Loc)·Dir
+    rays = cam.rays()
+    D = rays.directions.reshape(48, 64, 3)
+    O = rays.origins.reshape(48, 64, 3)
+    t = -O[..., 2] / D[..., 2]
+    P = O + D * t[..., None]
+    np.testing.assert_allclose(out["position"][floor], P[floor], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out["depth"][floor], ((P - cam.Loc) @ cam.Dir)[floor], rtol=1e-12)
+    np.testing.assert_allclose(out["distance"][floor], np.linalg.norm(P - cam.Loc, axis=-1)[floor], rtol=1e-12)
+
+
+def test_normals_face_the_camera_and_are_unit(ball_on_floor):
+    scene, cam = ball_on_floor
+    out = render(scene, cam, passes=("normal", "index", "position"))
+    hit = out["index"] > 0
+    n = out["normal"][hit]
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1, rtol=1e-12)
+    view = out["position"][hit] - cam.Loc
+    assert ((n * view).sum(axis=1) < 0).all()
+    np.testing.assert_allclose(out["normal"][out["index"] == 2], np.tile((0, 0, 1), ((out["index"] == 2).sum(), 1)))
+
+
+def test_combined_uses_the_material_and_the_world(ball_on_floor):
+    scene, cam = ball_on_floor
+    out = render(scene, cam, passes=("combined", "index"))
+    rgba = out["combined"]
+    assert rgba.dtype == np.float32 and rgba.shape == (48, 64, 4)
+    ball = out["index"] == 7
+    assert (rgba[ball][:, 0] > rgba[ball][:, 1]).all()  # red
+    np.testing.assert_array_equal(rgba[out["index"] == 0][:, 3], 0)
+    np.testing.assert_array_equal(rgba[out["index"] > 0][:, 3], 1)
+
+
+def test_tiles_cover_every_pixel_once():
+    cam = Camera.look_at((0, -5, 0), (0, 0, 0), width=130, height=70)
+    cover = np.zeros((70, 130), int)
+    for x0, y0, x1, y1 in tiles(cam, 32):
+        cover[y0:y1, x0:x1] += 1
+    assert (cover == 1).all()
+
+
+def test_workers_and_tile_sizes_give_identical_images(ball_on_floor):
+    scene, cam = ball_on_floor
+    one = render(scene, cam, passes=("depth", "index", "normal"), tile_size=64)
+    two = render(scene, cam, passes=("depth", "index", "normal"), workers=2, tile_size=16)
+    for name in one:
+        np.testing.assert_array_equal(one[name], two[name])
+
+
+def test_region_renders_only_the_window(ball_on_floor):
+    scene, cam = ball_on_floor
+    full = render(scene, cam, passes=("depth", "index"))
+    part = render(scene, cam, passes=("depth", "index"), region=(10, 5, 40, 30))
+    np.testing.assert_array_equal(part["index"][5:30, 10:40], full["index"][5:30, 10:40])
+    outside = np.ones((48, 64), bool)
+    outside[5:30, 10:40] = False
+    assert (part["index"][outside] == 0).all() and np.isinf(part["depth"][outside]).all()
+    with pytest.raises(ValueError, match="region"):
+        render(scene, cam, region=(0, 0, 65, 48))
+
+
+def test_cancel_stops_between_tiles(ball_on_floor):
+    scene, cam = ball_on_floor
+    calls = []
+    with pytest.raises(Cancelled, match="after 2 of"):
+        render(scene, cam, tile_size=16, progress=lambda *a: calls.append(a), cancel=lambda: len(calls) >= 2)
+    assert len(calls) == 2
+
+
+def test_unknown_pass_and_option_name_the_value(ball_on_floor):
+    scene, cam = ball_on_floor
+    with pytest.raises(ValueError, match="'albedo'"):
+        render(scene, cam, passes=("albedo",))
+    with pytest.raises(ValueError, match="accel='kdtree'"):
+        render(scene, cam, accel="kdtree")
+
+
+@pytest.mark.parametrize("sphere", ["algebraic", "geometric"])
+def test_every_accelerator_renders_the_same_image(ball_on_floor, sphere):
+    scene, cam = ball_on_floor
+    ref = render(scene, cam, passes=("depth", "index", "normal"), accel="none", sphere=sphere)
+    for accel in ("bounds", "grid", "octree", "bvh"):
+        out = render(scene, cam, passes=("depth", "index", "normal"), accel=accel, sphere=sphere)
+        for name in ref:
+            np.testing.assert_array_equal(out[name], ref[name], err_msg=f"{accel} {name}")
