@@ -28,14 +28,14 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
+from . import shade as shade_module
 from . import tolerances
 from .camera import Camera
 from .rays import TraceOptions, dot
-from .scene import Material, Scene
+from .scene import Scene
 
 PASSES = ("combined", "depth", "index", "normal", "position", "distance", "object")
 DEFAULT_PASSES = ("combined", "depth", "index", "normal")
-DEFAULT_MATERIAL = Material()
 
 
 class Cancelled(Exception):
@@ -68,8 +68,25 @@ def tiles(camera: Camera, size: int = tolerances.TILE_SIZE, region=None) -> list
     ]
 
 
-def cast_tile(scene: Scene, camera: Camera, options: TraceOptions, tile, passes) -> dict[str, NDArray]:
+MODES = ("cast", "trace")
+
+
+def cast_tile(
+    scene: Scene,
+    camera: Camera,
+    options: TraceOptions,
+    tile,
+    passes,
+    mode: str = "cast",
+    samples: int = 1,
+    max_depth: int = 4,
+) -> dict[str, NDArray]:
     """Cast the primary rays of one tile and compute its passes.
+
+    The data passes come from the first sample, at the camera's
+    ``sample_offset`` (as Cycles' do); ``combined`` averages ``samples``
+    samples, the others at stratified positions jittered with a seed made of
+    the tile's corner (so images do not depend on how tiles are shared out).
 
     Returns
     -------
@@ -78,7 +95,8 @@ def cast_tile(scene: Scene, camera: Camera, options: TraceOptions, tile, passes)
     """
     x0, y0, x1, y1 = tile
     ys, xs = np.mgrid[y0:y1, x0:x1]
-    rays = camera.rays(xs.ravel(), ys.ravel())
+    xs, ys = xs.ravel(), ys.ravel()
+    rays = camera.rays(xs, ys)
     hits = scene.intersect(rays, options)
     hit = hits.hit
     out = {}
@@ -101,24 +119,33 @@ def cast_tile(scene: Scene, camera: Camera, options: TraceOptions, tile, passes)
             eye = camera.Loc
             value = np.where(hit, np.sqrt(dot(P - eye, P - eye)), np.inf)
         elif name == "combined":
-            value = _headlight(scene, hits, rays.directions, hit)
+            value = _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile)
         else:
             raise ValueError(f"pass {name!r}: expected one of {', '.join(PASSES)}")
-        out[name] = value.reshape(ys.shape + value.shape[1:])
+        out[name] = value.reshape((y1 - y0, x1 - x0) + value.shape[1:])
     return out
 
 
-def _headlight(scene: Scene, hits, directions: NDArray, hit: NDArray) -> NDArray:
-    """(N, 4) RGBA: ``base_color · |N·D|`` where hit, the world colour elsewhere."""
-    colors = np.array(
-        [scene.materials.get(o.material, DEFAULT_MATERIAL).base_color[:3] for o in scene.objects] + [(0, 0, 0)],
-        dtype=np.float64,
-    ).reshape(-1, 3)
-    cosine = np.abs(dot(hits.shading_normal, directions))
-    rgb = colors[hits.obj] * cosine[:, None]
-    world = np.asarray(scene.world.color[:3], dtype=np.float64) * scene.world.strength
-    rgb = np.where(hit[:, None], rgb, world)
-    return np.concatenate((rgb, hit[:, None].astype(np.float64)), axis=1).astype(np.float32)
+def _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile) -> NDArray:
+    """(N, 4) float32 RGBA of the tile's pixels, averaged over ``samples``."""
+    def shade(sample_rays, sample_hits):
+        if mode == "trace":
+            return shade_module.trace(scene, sample_rays, options, max_depth, sample_hits)
+        return shade_module.headlight(scene, sample_hits, sample_rays.directions)
+
+    total = shade(rays, hits)
+    if samples > 1:
+        # Stratified jitter over a sqrt(samples) grid, seeded by the tile
+        rng = np.random.default_rng((tile[0], tile[1], samples))
+        side = int(np.ceil(np.sqrt(samples)))
+        for s in range(1, samples):
+            cell = np.array(divmod(s, side)[::-1], dtype=np.float64)
+            offset = (cell + rng.random((len(xs), 2))) / side
+            jittered = camera.rays(xs + offset[:, 0] - camera.sample_offset[0],
+                                   ys + offset[:, 1] - camera.sample_offset[1])
+            total += shade(jittered, scene.intersect(jittered, options))
+        total /= samples
+    return total.astype(np.float32)
 
 
 # -- tiles over processes -----------------------------------------------------------------
@@ -128,7 +155,7 @@ _WORKER_STATE = {}
 
 def _worker_cast(tile):
     s = _WORKER_STATE
-    return tile, cast_tile(s["scene"], s["camera"], s["options"], tile, s["passes"])
+    return tile, cast_tile(s["scene"], s["camera"], s["options"], tile, s["passes"], **s["settings"])
 
 
 def iter_tiles(
@@ -138,14 +165,16 @@ def iter_tiles(
     passes,
     tile_list,
     workers: int = 1,
+    **settings,
 ) -> Iterator[tuple[tuple, dict]]:
-    """Yield ``(tile, passes)`` as tiles finish, on ``workers`` processes."""
+    """Yield ``(tile, passes)`` as tiles finish, on ``workers`` processes;
+    ``settings`` go to :func:`cast_tile`."""
     if workers <= 1 or len(tile_list) < 2 or "fork" not in multiprocessing.get_all_start_methods():
         for tile in tile_list:
-            yield tile, cast_tile(scene, camera, options, tile, passes)
+            yield tile, cast_tile(scene, camera, options, tile, passes, **settings)
         return
     # Forked workers inherit the scene (and any structure already built) without pickling
-    _WORKER_STATE.update(scene=scene, camera=camera, options=options, passes=passes)
+    _WORKER_STATE.update(scene=scene, camera=camera, options=options, passes=passes, settings=settings)
     context = multiprocessing.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
         try:
@@ -167,6 +196,9 @@ def render(
     workers: int | None = 1,
     tile_size: int = tolerances.TILE_SIZE,
     region=None,
+    mode: str = "cast",
+    samples: int = 1,
+    max_depth: int = 4,
     progress: Callable[[int, int, tuple, dict], None] | None = None,
     cancel: Callable[[], bool] | None = None,
 ) -> dict[str, NDArray]:
@@ -187,6 +219,12 @@ def render(
         Processes to render tiles on; None uses every core.
     region : (x0, y0, x1, y1), optional
         Render only this pixel window (row 0 at the top); the rest is background.
+    mode : {"cast", "trace"}
+        Ray casting with a headlight, or Whitted ray tracing (:mod:`rtcore.shade`).
+    samples : int
+        Samples per pixel for ``combined`` (data passes use the first).
+    max_depth : int
+        Bounces of reflected and refracted rays in ``trace`` mode.
     progress : callable, optional
         ``progress(done, total, tile, tile_passes)`` after each tile.
     cancel : callable, optional
@@ -204,6 +242,12 @@ def render(
     for name in passes:
         if name not in PASSES:
             raise ValueError(f"pass {name!r}: expected one of {', '.join(PASSES)}")
+    if mode not in MODES:
+        raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+    if int(samples) != samples or samples < 1:
+        raise ValueError(f"samples={samples!r}: expected a positive integer")
+    if int(max_depth) != max_depth or max_depth < 0:
+        raise ValueError(f"max_depth={max_depth!r}: expected a non-negative integer")
     if workers is None:
         workers = os.cpu_count() or 1
     scene.prepare(options)
@@ -216,7 +260,9 @@ def render(
         world = np.asarray(scene.world.color[:3], dtype=np.float32) * scene.world.strength
         images["combined"][..., :3] = world
     tile_list = tiles(camera, tile_size, region)
-    for done, (tile, result) in enumerate(iter_tiles(scene, camera, options, passes, tile_list, workers), 1):
+    for done, (tile, result) in enumerate(iter_tiles(
+        scene, camera, options, passes, tile_list, workers, mode=mode, samples=int(samples), max_depth=int(max_depth)
+    ), 1):
         x0, y0, x1, y1 = tile
         for name, value in result.items():
             images[name][y0:y1, x0:x1] = value

@@ -1,0 +1,174 @@
+"""Shading: the headlight of ray casting, and Whitted ray tracing (lecture §1).
+
+Ray casting (``mode="cast"``) shades the first hit with a headlight,
+``base_color · |N·D|``.
+
+Ray tracing (``mode="trace"``) follows the lecture's backward tracing: at each
+hit it sends a shadow ray to every light, a reflected ray for the metallic part
+and a refracted ray for the transmissive part, recursively up to ``max_depth``
+bounces. Rays leave the surface by :func:`rtcore.spawn.spawn_rays` (§5). It is
+the classic Whitted model, not a path tracer: lights are points (area lights at
+their centre), roughness is ignored, and intensities follow Blender's units only
+roughly (a point light of power ``P`` gives irradiance ``P / (4π² r²)``, a sun
+of strength ``S`` gives ``S``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .rays import Rays, TraceOptions, dot, normalize
+from .scene import Material, Scene
+
+DEFAULT_MATERIAL = Material()
+
+
+def material_table(scene: Scene) -> dict[str, NDArray]:
+    """Per-object material arrays, with one extra row (the last) for misses.
+
+    Returns
+    -------
+    dict
+        ``base_color`` (K+1, 3), ``metallic``, ``transmission``, ``ior`` (K+1,),
+        ``emission`` (K+1, 3) (already multiplied by the strength).
+    """
+    mats = [scene.materials.get(o.material, DEFAULT_MATERIAL) for o in scene.objects] + [DEFAULT_MATERIAL]
+    return {
+        "base_color": np.array([m.base_color[:3] for m in mats], dtype=np.float64),
+        "metallic": np.array([m.metallic for m in mats], dtype=np.float64),
+        "transmission": np.array([m.transmission for m in mats], dtype=np.float64),
+        "ior": np.array([m.ior for m in mats], dtype=np.float64),
+        "emission": np.array([np.asarray(m.emission[:3]) * m.emission_strength for m in mats], dtype=np.float64),
+    }
+
+
+def world_color(scene: Scene) -> NDArray:
+    """(3,) background radiance."""
+    return np.asarray(scene.world.color[:3], dtype=np.float64) * scene.world.strength
+
+
+def headlight(scene: Scene, hits, directions: NDArray) -> NDArray:
+    """(N, 4) RGBA: ``base_color · |N·D|`` where hit, the world colour elsewhere."""
+    table = material_table(scene)["base_color"]
+    hit = hits.hit
+    rgb = table[hits.obj] * np.abs(dot(hits.shading_normal, directions))[:, None]
+    rgb = np.where(hit[:, None], rgb, world_color(scene))
+    return np.concatenate((rgb, hit[:, None].astype(np.float64)), axis=1)
+
+
+def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: TraceOptions) -> NDArray:
+    """(N, 3) irradiance at points ``P`` with normals ``N`` from every light, shadows included."""
+    from .spawn import spawn_rays
+
+    E = np.zeros_like(P)
+    for light in scene.lights:
+        position = light.matrix[:3, 3]
+        axis = -normalize(light.matrix[:3, 2])
+        color = np.asarray(light.color[:3], dtype=np.float64) * light.energy
+        # Direction and distance to the light
+        if light.kind == "sun":
+            L = np.broadcast_to(-axis, P.shape)
+            distance = np.full(len(P), np.inf)
+            falloff = np.ones(len(P))
+        else:
+            to_light = position - P
+            distance = np.sqrt(dot(to_light, to_light))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                L = to_light / distance[:, None]
+                falloff = 1.0 / (4.0 * np.pi**2 * distance**2)
+            if light.kind == "spot":
+                cos_angle = -dot(L, axis)
+                cos_edge = np.cos(light.spot_size / 2.0)
+                blend = np.clip((cos_angle - cos_edge) / max(light.spot_blend * (1 - cos_edge), 1e-12), 0, 1)
+                falloff = falloff * blend
+            elif light.kind == "area":
+                falloff = falloff * np.maximum(-dot(L, axis), 0.0) * np.pi
+        cosine = dot(N, L)
+        lit = (cosine > 0) & (falloff > 0) & np.isfinite(falloff)
+        if not lit.any():
+            continue
+        # Shadow rays towards the light
+        shadow = spawn_rays(P[lit], L[lit], Ng[lit], rule=options.spawn, threshold=options.threshold)
+        shadow.tmax = np.minimum(shadow.tmax, distance[lit] * (1 - 1e-9))
+        visible = ~scene.occluded(shadow, options)
+        E[np.flatnonzero(lit)[visible]] += (cosine[lit] * falloff[lit])[visible, None] * color
+    return E
+
+
+def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, first_hits=None) -> NDArray:
+    """Whitted ray tracing of primary ``rays``.
+
+    Parameters
+    ----------
+    first_hits : Hits, optional
+        The primary rays' hits, if already found.
+
+    Returns
+    -------
+    (N, 4) float64
+        RGBA; alpha is 1 where the primary ray hit something.
+    """
+    from .spawn import spawn_rays
+
+    table = material_table(scene)
+    background = world_color(scene)
+    n = len(rays)
+    rgb = np.zeros((n, 3))
+    pixel = np.arange(n)
+    weight = np.ones((n, 3))
+    hits = first_hits if first_hits is not None else scene.intersect(rays, options)
+    alpha = hits.hit.astype(np.float64)
+    for depth in range(max_depth + 1):
+        hit = hits.hit
+        # Rays that escape see the world
+        np.add.at(rgb, pixel[~hit], weight[~hit] * background)
+        if not hit.any():
+            break
+        rays, hits, pixel, weight = rays.subset(hit), hits.subset(hit), pixel[hit], weight[hit]
+        obj = hits.obj
+        D = rays.directions
+        P = rays.point(hits.t)
+        # Orient the normals against the incoming ray
+        outside = dot(hits.normal, D) < 0
+        flip = np.where(outside, 1.0, -1.0)[:, None]
+        Ng = hits.normal * flip
+        N = normalize(hits.shading_normal * flip)
+        metallic = table["metallic"][obj]
+        transmission = table["transmission"][obj] * (1 - metallic)
+        diffuse = (1 - metallic) * (1 - transmission)
+        base = table["base_color"][obj]
+        # Emission and diffuse direct light
+        local = table["emission"][obj] + base * diffuse[:, None] * _direct_light(scene, P, N, Ng, options)
+        np.add.at(rgb, pixel, weight * local)
+        if depth == max_depth:
+            break
+        # Secondary rays: reflection (mirror) and refraction (Snell, Schlick's Fresnel)
+        cos_i = -dot(D, N)
+        R = normalize(D + 2 * cos_i[:, None] * N)
+        eta = np.where(outside, 1.0 / table["ior"][obj], table["ior"][obj])
+        k = 1 - eta**2 * (1 - cos_i**2)
+        total = k < 0
+        T = normalize(eta[:, None] * D + (eta * cos_i - np.sqrt(np.maximum(k, 0)))[:, None] * N)
+        r0 = ((1 - eta) / (1 + eta)) ** 2
+        fresnel = np.where(total, 1.0, r0 + (1 - r0) * (1 - np.clip(cos_i, 0, 1)) ** 5)
+        reflect_w = weight * (metallic[:, None] * base + (transmission * fresnel)[:, None])
+        refract_w = weight * (transmission * (1 - fresnel))[:, None] * base
+        children = []
+        for direction, w in ((R, reflect_w), (T, refract_w)):
+            go = w.max(axis=1) > 1e-4
+            if go.any():
+                children.append((spawn_rays(P[go], direction[go], Ng[go], rule=options.spawn,
+                                            threshold=options.threshold), pixel[go], w[go]))
+        if not children:
+            break
+        rays = Rays(
+            np.concatenate([c[0].origins for c in children]),
+            np.concatenate([c[0].directions for c in children]),
+            np.concatenate([c[0].tmin for c in children]),
+            np.concatenate([c[0].tmax for c in children]),
+        )
+        pixel = np.concatenate([c[1] for c in children])
+        weight = np.concatenate([c[2] for c in children])
+        hits = scene.intersect(rays, options)
+    return np.concatenate((rgb, alpha[:, None]), axis=1)
