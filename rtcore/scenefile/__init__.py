@@ -178,12 +178,13 @@ def _open_arrays(node: Node | None, path: Path) -> NpzArrays | None:
     return NpzArrays(path.with_name(name), label, digest)
 
 
-def _shape_ref(node: Node, shapes: list, limit: int):
-    """The shape a field refers to, by index into the table's first ``limit`` entries."""
+def _shape_ref(node: Node, shapes: list, total: int):
+    """The shape a field refers to, by index into a table of ``total`` shapes of
+    which ``shapes`` are built (references must point to earlier entries)."""
     k = node.integer()
-    if not 0 <= k < len(shapes):
-        node.fail(f"unknown shape index {k} (the table has {len(shapes)} shapes)")
-    if k >= limit:
+    if not 0 <= k < total:
+        node.fail(f"unknown shape index {k} (the table has {total} shapes)")
+    if k >= len(shapes):
         node.fail(f"shape index {k} must refer to an earlier shape (no cycles)")
     return shapes[k]
 
@@ -210,7 +211,8 @@ SHAPE_FIELDS = {
 
 def _load_shapes(node: Node, arrays: NpzArrays | None) -> list:
     shapes = []
-    for k, entry in enumerate(node.list()):
+    entries = node.list()
+    for entry in entries:
         if not isinstance(entry.value, dict):
             entry.fail("expected an object with a 'kind'")
         if "kind" not in entry.value:
@@ -218,11 +220,11 @@ def _load_shapes(node: Node, arrays: NpzArrays | None) -> list:
         kind = entry.child("kind", entry.value["kind"]).string(tuple(SHAPE_FIELDS))
         required, optional = SHAPE_FIELDS[kind]
         f = entry.fields(("kind",) + required, optional)
-        shapes.append(_load_shape(kind, f, entry, shapes, k, arrays))
+        shapes.append(_load_shape(kind, f, entry, shapes, len(entries), arrays))
     return shapes
 
 
-def _load_shape(kind: str, f: dict, entry: Node, shapes: list, k: int, arrays):
+def _load_shape(kind: str, f: dict, entry: Node, shapes: list, total: int, arrays):
     if kind == "plane":
         normal, d = f["normal"].vector(3), f["d"].number()
         return _construct(entry, lambda: Plane(normal, d))
@@ -242,13 +244,13 @@ def _load_shape(kind: str, f: dict, entry: Node, shapes: list, k: int, arrays):
     if kind == "mesh":
         return _load_mesh(f, entry, arrays)
     if kind == "instance":
-        shape = _shape_ref(f["shape"], shapes, k)
+        shape = _shape_ref(f["shape"], shapes, total)
         matrix = f["matrix"].matrix(4, 4)
         if not np.array_equal(matrix[3], (0, 0, 0, 1)):
             f["matrix"].fail(f"the last row must be [0, 0, 0, 1], got {matrix[3].tolist()}")
         return _construct(entry, lambda: Instance(shape, matrix))
     op = f["op"].string(tuple(OPERATIONS))
-    a, b = _shape_ref(f["a"], shapes, k), _shape_ref(f["b"], shapes, k)
+    a, b = _shape_ref(f["a"], shapes, total), _shape_ref(f["b"], shapes, total)
     return _construct(entry, lambda: CSG(op, a, b))
 
 

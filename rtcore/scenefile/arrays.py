@@ -133,8 +133,8 @@ def read_array(node: Node, arrays: NpzArrays | None, kind: str, shapes) -> np.nd
             node.fail(f"refers to array {ref!r} but the scene file names no .npz (field 'arrays')")
         shape, dtype = arrays.headers.get(ref, (None, None))
         if shape is None:
-            node.fail(f"array {ref!r} is not in {arrays.label}")
-        _check_dtype_shape(node, dtype, shape, kind, shapes, f"{arrays.label} array {ref!r}")
+            node.fail(f"array {ref!r} is not in {arrays.path.name}")
+        _check_dtype_shape(node, dtype, shape, kind, shapes, f"{arrays.path.name} array {ref!r}")
         array = arrays.load(ref, node)
     elif isinstance(value, list):
         try:
