@@ -82,7 +82,7 @@ class Instance(Shape):
             D_unit = D_obj / scale[:, None]
             tmin = rays.tmin * scale
             tmax = rays.tmax * scale
-        return Rays(O_obj, D_unit, tmin, tmax), scale
+        return Rays(O_obj, D_unit, tmin, tmax, rays.ids), scale
 
     def normals_to_world(self, n: NDArray) -> NDArray:
         """Object-space normals ``(..., 3)`` to unit world normals (inverse transpose)."""

@@ -114,12 +114,16 @@ class Rays:
     tmin, tmax : (N,) float64
         The open interval in which a hit counts. ``tmin`` defaults to the
         lecture's ``Threshold`` (a root counts only when ``> Threshold``).
+    ids : (N,) int64 or None
+        The pixel each ray works for, carried through subsets and transforms
+        (used by :mod:`rtcore.stats`).
     """
 
     origins: NDArray
     directions: NDArray
     tmin: NDArray = None
     tmax: NDArray = None
+    ids: NDArray = None
 
     def __post_init__(self):
         self.origins = np.ascontiguousarray(np.asarray(self.origins, dtype=np.float64).reshape(-1, 3))
@@ -131,6 +135,8 @@ class Rays:
             raise ValueError(f"{n} origins but {len(self.directions)} directions")
         self.tmin = _per_ray(self.tmin, tolerances.Threshold, n)
         self.tmax = _per_ray(self.tmax, np.inf, n)
+        if self.ids is not None:
+            self.ids = np.asarray(self.ids, dtype=np.int64).reshape(n)
 
     def __len__(self) -> int:
         return len(self.origins)
@@ -143,7 +149,8 @@ class Rays:
 
     def subset(self, index: NDArray) -> "Rays":
         """The rays at ``index`` (an int array or a bool mask)."""
-        return Rays(self.origins[index], self.directions[index], self.tmin[index], self.tmax[index])
+        ids = None if self.ids is None else self.ids[index]
+        return Rays(self.origins[index], self.directions[index], self.tmin[index], self.tmax[index], ids)
 
     def point(self, t: NDArray) -> NDArray:
         """(N, 3) points ``O + D t``."""

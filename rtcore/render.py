@@ -12,6 +12,9 @@ Passes (names as in :data:`PASSES`):
 ``position``  (H, W, 3) float64 world-space hit point, 0 for the background.
 ``distance``  (H, W) float64 distance from the camera's location to the hit.
 ``object``    (H, W) int64 position of the object in ``scene.objects``, -1 for the background.
+``visits``    (H, W) int64 acceleration-structure nodes (and top-level objects) visited
+              by the pixel's primary ray (:mod:`rtcore.stats`).
+``tests``     (H, W) int64 ray-primitive intersection tests made for it.
 
 The image is rendered tile by tile (:data:`rtcore.tolerances.TILE_SIZE`), so
 memory is bounded by the tile, not the image; tiles go to several processes
@@ -29,12 +32,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import shade as shade_module
-from . import tolerances
+from . import stats, tolerances
 from .camera import Camera
 from .rays import TraceOptions, dot
 from .scene import Scene
 
-PASSES = ("combined", "depth", "index", "normal", "position", "distance", "object")
+PASSES = ("combined", "depth", "index", "normal", "position", "distance", "object", "visits", "tests")
+STATS_PASSES = ("visits", "tests")
 DEFAULT_PASSES = ("combined", "depth", "index", "normal")
 
 
@@ -52,6 +56,8 @@ def _pass_layout(name: str, height: int, width: int):
         "position": ((height, width, 3), np.float64, 0.0),
         "distance": ((height, width), np.float64, np.inf),
         "object": ((height, width), np.int64, -1),
+        "visits": ((height, width), np.int64, 0),
+        "tests": ((height, width), np.int64, 0),
     }[name]
 
 
@@ -97,7 +103,13 @@ def cast_tile(
     ys, xs = np.mgrid[y0:y1, x0:x1]
     xs, ys = xs.ravel(), ys.ravel()
     rays = camera.rays(xs, ys)
-    hits = scene.intersect(rays, options)
+    if any(name in STATS_PASSES for name in passes):
+        rays.ids = np.arange(len(rays))
+        with stats.collect(len(rays)) as counters:
+            hits = scene.intersect(rays, options)
+        rays.ids = None
+    else:
+        hits = scene.intersect(rays, options)
     hit = hits.hit
     out = {}
     t = np.where(hit, hits.t, 0.0)
@@ -118,6 +130,8 @@ def cast_tile(
         elif name == "distance":
             eye = camera.Loc
             value = np.where(hit, np.sqrt(dot(P - eye, P - eye)), np.inf)
+        elif name in STATS_PASSES:
+            value = getattr(counters, name)
         elif name == "combined":
             value = _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile)
         else:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel
+from . import accel, stats
 from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
@@ -179,11 +179,17 @@ class Scene:
         """Nearest hit over all objects; ``Hits.obj`` is the object's position in
         :attr:`objects`. Equal ``t`` goes to the object added first."""
         best = Hits.miss(len(rays))
+        counting = stats.active() is not None and rays.ids is not None
         for k, ids in self._object_rays(rays, options):
             if not len(ids):
                 continue
+            if counting:
+                # One top-level visit per (ray, object), one test per analytic primitive in it
+                leaves = _analytic_leaves(self.objects[k].shape)
+                stats.record(rays.ids[ids], {"nodes": np.ones(len(ids), int), "tests": np.full(len(ids), leaves)})
             # Cull by the closest hit so far
-            sub = Rays(rays.origins[ids], rays.directions[ids], rays.tmin[ids], np.minimum(rays.tmax[ids], best.t[ids]))
+            sub = rays.subset(ids)
+            sub.tmax = np.minimum(sub.tmax, best.t[ids])
             hits = self.objects[k].shape.intersect(sub, options)
             closer = hits.t < best.t[ids]
             if closer.any():
@@ -204,3 +210,11 @@ class Scene:
         """(N,) int pass index of object ids ``obj`` (0 where ``obj = -1``)."""
         table = np.array([0] + [o.index for o in self.objects], dtype=np.int64)
         return table[np.asarray(obj) + 1]
+
+
+def _analytic_leaves(shape: Shape) -> int:
+    """Number of analytic primitives (not meshes, which count their own tests) in a shape tree."""
+    kids = shape.children()
+    if kids:
+        return sum(_analytic_leaves(k) for k in kids)
+    return 0 if shape.kind == "mesh" else 1
