@@ -56,20 +56,30 @@ class CompareError(Exception):
 
 @contextlib.contextmanager
 def quiet_stdout():
-    """Send what C code prints on stdout (Blender's ``Read blend``, Cycles' progress)
-    to stderr for the duration, so stdout stays clean for ``--json``."""
+    """Silence what Blender's C code prints (``Read blend``, Cycles' progress) on
+    stdout and stderr for the duration, so that stdout stays clean for ``--json``
+    and errors stay one line. ``RTCORE_BLENDER_VERBOSE=1`` keeps it."""
+    if os.environ.get("RTCORE_BLENDER_VERBOSE"):
+        yield
+        return
     sys.stdout.flush()
+    sys.stderr.flush()
     libc = ctypes.CDLL(None)
-    saved = os.dup(1)
+    saved = os.dup(1), os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(2, 1)
+        os.dup2(null, 1)
+        os.dup2(null, 2)
         yield
     finally:
         with contextlib.suppress(Exception):
             libc.fflush(None)
         sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
+        sys.stderr.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
 
 
 # -- opening a .blend ---------------------------------------------------------------------
@@ -237,9 +247,10 @@ def render_cycles(camera_obj, threads: int = 1, workdir=None) -> Rendered:
     )
 
 
-def export_rtcore(camera_obj):
-    """Export the evaluated scene through the add-on's exporter, with the camera
-    at Cycles' first sample position; returns ``(scene, camera, report, seconds)``."""
+def export_rtcore(camera_obj, cycles_samples: bool = True):
+    """Export the evaluated scene through the add-on's exporter; returns
+    ``(scene, camera, report, seconds)``. With ``cycles_samples`` the camera's rays
+    go through Cycles' first sample position instead of the pixel centre."""
     import bpy
 
     from rtcore.camera import CYCLES_SAMPLE_OFFSET
@@ -248,7 +259,8 @@ def export_rtcore(camera_obj):
     start = time.perf_counter()
     depsgraph = bpy.context.evaluated_depsgraph_get()
     scene, camera, report = export_scene(depsgraph, camera_object=camera_obj)
-    camera.sample_offset = tuple(float(s) for s in CYCLES_SAMPLE_OFFSET)
+    if cycles_samples:
+        camera.sample_offset = tuple(float(s) for s in CYCLES_SAMPLE_OFFSET)
     return scene, camera, report, time.perf_counter() - start
 
 
@@ -262,21 +274,27 @@ def exporter():
     return export_scene
 
 
-def render_rtcore(scene, camera, *, accel=None, mode="cast", workers: int = 1, progress=None) -> tuple[dict, float]:
-    """Render the data passes with rtcore; returns ``(passes, seconds)``."""
-    from rtcore.render import render
-
+def render_rtcore_passes(scene, camera, passes, *, options=None, mode="cast", workers=1, progress=None) -> dict:
+    """``rtcore.render`` of ``passes``, with ``mode`` passed on where rtcore has it."""
     import inspect
 
+    from rtcore.render import render
+
     kwargs = {}
-    if accel is not None:
-        kwargs["accel"] = accel
     if "mode" in inspect.signature(render).parameters:
         kwargs["mode"] = mode
     elif mode != "cast":
-        raise CompareError(f"--mode {mode}: this rtcore renders only 'cast' (ray casting)")
+        raise CompareError(f"mode {mode!r}: this rtcore renders only 'cast' (ray casting) so far")
+    return render(scene, camera, passes, options=options, workers=workers, progress=progress, **kwargs)
+
+
+def render_rtcore(scene, camera, *, accel=None, workers: int = 1) -> tuple[dict, float]:
+    """Render the data passes (depth, index, normal) with rtcore; returns ``(passes, seconds)``."""
+    from rtcore.rays import TraceOptions
+
+    options = TraceOptions(accel=accel) if accel else TraceOptions()
     start = time.perf_counter()
-    passes = render(scene, camera, ("depth", "index", "normal"), workers=workers, progress=progress, **kwargs)
+    passes = render_rtcore_passes(scene, camera, ("depth", "index", "normal"), options=options, workers=workers)
     return passes, time.perf_counter() - start
 
 
@@ -309,6 +327,12 @@ def _angles_deg(a: NDArray, b: NDArray) -> NDArray:
 def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
+    Every pixel whose object differs is a *tie* (both see an object, at relative
+    depths within :data:`TIE_RELATIVE_DEPTH`), or is blamed on the object seen
+    nearer: ``nearer`` when that is rtcore's object (rtcore's surface covers
+    more than Cycles' there), ``farther`` when it is Cycles' (rtcore's surface
+    covers less: it lets Cycles' object through, or misses it).
+
     Parameters
     ----------
     rt, cy : Rendered
@@ -321,30 +345,29 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     -------
     dict
         ``overall`` and ``objects`` (pass index as a string -> metrics): IoU,
-        pixel counts (``differing``, ``nearer``, ``farther``, ``ties``), depth
-        errors (absolute and relative: median, p99, max) and normal errors in
-        degrees where both see the same object.
+        pixel counts (``differing``: the object's pixels in one engine only;
+        ``nearer``, ``farther``: pixels blamed on it; ``ties``), depth errors
+        (absolute and relative: median, p99, max) and normal errors in degrees
+        where both see the object.
     """
     if rt.index.shape != cy.index.shape:
         raise CompareError(f"rtcore rendered {rt.index.shape[::-1]} pixels, Cycles {cy.index.shape[::-1]}")
     objects = objects or {}
     a, b = rt.index, cy.index
     total = a.size
-    # Kinds of pixels: same object, different object (nearer, farther, tie)
+    # Kinds of pixels: same object, tie, rtcore nearer, rtcore farther
     same = (a == b) & (a > 0)
     differ = a != b
     with np.errstate(invalid="ignore"):
         rt_nearer = differ & (rt.depth < cy.depth)
-        both_hit = differ & (a > 0) & (b > 0)
         rel_gap = np.abs(rt.depth - cy.depth) / np.minimum(rt.depth, cy.depth)
-    ties = both_hit & (rel_gap <= TIE_RELATIVE_DEPTH)
+    ties = differ & (a > 0) & (b > 0) & (rel_gap <= TIE_RELATIVE_DEPTH)
     nearer = rt_nearer & ~ties
     farther = differ & ~rt_nearer & ~ties
 
     def metrics(mask_rt, mask_cy, same_mask):
         union = mask_rt | mask_cy
         inter = mask_rt & mask_cy
-        xor = mask_rt ^ mask_cy
         abs_err = np.abs(rt.depth[same_mask] - cy.depth[same_mask])
         rel_err = abs_err / cy.depth[same_mask]
         angles = _angles_deg(rt.normal[same_mask], cy.normal[same_mask])
@@ -352,10 +375,11 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
             "pixels_rtcore": int(mask_rt.sum()),
             "pixels_cycles": int(mask_cy.sum()),
             "iou": float(inter.sum() / union.sum()) if union.any() else None,
-            "differing": int(xor.sum()),
-            "nearer": int((xor & nearer).sum()),
-            "farther": int((xor & farther).sum()),
-            "ties": int((xor & ties).sum()),
+            "differing": int((mask_rt ^ mask_cy).sum()),
+            # Blame: the nearer object of the two
+            "nearer": int((nearer & mask_rt).sum()),
+            "farther": int((farther & mask_cy).sum()),
+            "ties": int((ties & (mask_rt | mask_cy)).sum()),
             "depth_abs": _stats(abs_err),
             "depth_rel": _stats(rel_err),
             "normal_deg": _stats(angles),
@@ -584,6 +608,38 @@ def picture(rt: Rendered, cy: Rendered, path) -> Path:
         finally:
             out.close()
     return path
+
+
+def summary_lines(result: dict) -> list[str]:
+    """The human-readable report of :func:`compare_blend`: one line per object, then overall."""
+
+    def num(v, fmt):
+        return "-" if v is None else format(v, fmt)
+
+    lines = [f"{result['file']}: camera {result['camera']}, {result['resolution'][0]}x{result['resolution'][1]}, "
+             f"{result['triangles']:,} triangles traced as triangles"]
+    header = f"{'index':>5} {'object':<24} {'kind':<9} {'IoU':>8} {'differ':>6} {'nearer':>6} {'farther':>7} " \
+             f"{'ties':>4} {'depth rel med':>13} {'p99':>9} {'max':>9} {'normal max':>10}"
+    lines.append(header)
+    rows = list(result["objects"].items()) + [("all", result["overall"])]
+    for key, m in rows:
+        names = ",".join(m.get("names", [])) if key != "all" else "(every object)"
+        lines.append(
+            f"{key:>5} {names[:24]:<24} {m.get('kind', ''):<9} {num(m['iou'], '.5f'):>8} {m['differing']:>6} "
+            f"{m['nearer']:>6} {m['farther']:>7} {m['ties']:>4} {num(m['depth_rel']['median'], '.2e'):>13} "
+            f"{num(m['depth_rel']['p99'], '.2e'):>9} {num(m['depth_rel']['max'], '.2e'):>9} "
+            f"{num(m['normal_deg']['max'], '.4f'):>10}"
+        )
+    t = result["times"]
+    lines.append(f"wall time: rtcore {t['rtcore_s']:.3f} s (export {t['rtcore_export_s']:.3f} s, render "
+                 f"{t['rtcore_render_s']:.3f} s), Cycles {t['cycles_s']:.3f} s, ratio rtcore/Cycles "
+                 f"{num(t['ratio'], '.2f')} ({result['threads']} thread(s) each)")
+    o = result["overall"]
+    lines.append(f"{o['differing']} of {o['pixels']} pixels see a different object ({o['nearer']} where rtcore "
+                 f"sees nearer, {o['farther']} farther, {o['ties']} ties on shared edges)")
+    if "picture" in result:
+        lines.append(f"picture: {result['picture']}")
+    return lines
 
 
 def dumps(result: dict) -> str:

@@ -188,6 +188,7 @@ def content(index):
 
 def save(name: str) -> Path:
     path = HERE / f"{name}.blend"
+    bpy.context.preferences.filepaths.save_version = 0  # no .blend1 backups
     bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=True, check_existing=False)
     return path
 
