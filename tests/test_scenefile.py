@@ -412,10 +412,42 @@ def test_catalogue_size():
     assert len(BAD_FILES) >= 30
 
 
+#: The cases run as subprocesses in the quick suite (all of them under ``-m slow``).
+CLI_CASES = ("wrong version", "missing radius", "vertices wrong shape", "vertices wrong dtype", "pickled arrays",
+             "NaN in a matrix", "truncated JSON", "truncated npz", "face index out of range", "too-large array header")
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_bad_file_through_cli_main(case, tmp_path, marker, capsys):
+    """Every bad file through the command line's main(), in this process."""
+    from rtcore import cli
+
+    mutate, expected = BAD_FILES[case]
+    path = _base(tmp_path)
+    mutate(path)
+    out = tmp_path / "out.exr"
+    assert cli.main(["render", str(path), "-o", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.count("\n") == 1 and captured.err.startswith("rtcore: error: "), captured.err
+    assert expected in captured.err
+    assert not out.exists()
+
+
 def test_bad_files_through_the_cli(tmp_path, marker):
-    """Every bad file, each through its own ``python -m rtcore render`` process."""
+    """The must-show bad files, each through its own ``python -m rtcore render`` process."""
+    _run_cli_cases(tmp_path, CLI_CASES, marker)
+
+
+@pytest.mark.slow
+def test_every_bad_file_through_the_cli(tmp_path, marker):
+    """The whole catalogue, each through its own process."""
+    _run_cli_cases(tmp_path, sorted(BAD_FILES), marker)
+
+
+def _run_cli_cases(tmp_path, cases, marker):
     runs = {}
-    for k, case in enumerate(sorted(BAD_FILES)):
+    for k, case in enumerate(cases):
         folder = tmp_path / f"case{k}"
         folder.mkdir()
         mutate, expected = BAD_FILES[case]

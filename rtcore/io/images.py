@@ -208,7 +208,8 @@ def read_exr(path: str | os.PathLike, *, names: str = "rtcore", layer: str | Non
         raise FileNotFoundError(f"{path}: no such file")
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise ImageFileError(f"{path}: cannot read as an image: {oiio.geterror().splitlines()[0] if oiio.geterror() else 'unknown format'}")
+        reason = " ".join(oiio.geterror().split()) or "unknown format"
+        raise ImageFileError(f"{path}: cannot read as an image: {reason}")
     found: dict[tuple[str, str], dict[str, NDArray]] = {}
     try:
         k = 0
@@ -301,7 +302,8 @@ def read_png(path: str | os.PathLike) -> NDArray:
     oiio = _oiio()
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise ImageFileError(f"{path}: cannot read as an image")
+        reason = " ".join(oiio.geterror().split()) or "unknown format"
+        raise ImageFileError(f"{path}: cannot read as an image: {reason}")
     try:
         spec = inp.spec()
         pixels = inp.read_image(0, 0, 0, spec.nchannels, "uint8")
