@@ -56,6 +56,12 @@ AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 #: ``src`` of a span end on the quadric itself (0, 1, 2: a cap across that axis).
 ON_QUADRIC = -1
 
+#: ``bounds`` treats the quadratic part as positive definite (an ellipsoid, finite
+#: bounds) only when its smallest eigenvalue exceeds this fraction of the largest;
+#: below it (a cylinder's or paraboloid's zero eigenvalue after rounding) the
+#: bounds are infinite, cut to the clip box.
+ELLIPSOID_EIGEN = 1e-12
+
 
 class Quadric(Shape):
     """The quadric ``F = 0`` of §9 bounding the solid ``F < 0``.
@@ -372,12 +378,14 @@ class Quadric(Shape):
         c = self.coef
         M = np.array([[c["A"], c["B"], c["C"]], [c["B"], c["E"], c["F"]], [c["C"], c["F"], c["H"]]])
         beta = np.array([c["D"], c["G"], c["I"]])
-        if np.linalg.eigvalsh(M).min() > 0:
+        eig = np.linalg.eigvalsh(M)
+        # Positive definite beyond rounding: a cylinder's zero eigenvalue comes out as ±1e-17
+        if eig.min() > ELLIPSOID_EIGEN * np.abs(eig).max():
             # F = (p - m)ᵀ M (p - m) - k with the centre m = -M⁻¹β and k = mᵀMm - J
             Minv = np.linalg.inv(M)
             m = -Minv @ beta
             k = max(m @ M @ m - c["J"], 0.0)
-            half = np.sqrt(k * np.diag(Minv))
+            half = np.sqrt(k * np.maximum(np.diag(Minv), 0.0))
             pad = 1e-12 * (np.abs(m) + half)
             box = np.stack((m - half - pad, m + half + pad))
         if self.clip is not None:
