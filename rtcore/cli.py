@@ -274,10 +274,10 @@ COMMANDS = {"render": cmd_render, "validate": cmd_validate}
 # -- signals --------------------------------------------------------------------------------
 
 
-def _install_signal_handlers() -> None:
+def _install_signal_handlers() -> dict:
     """SIGINT -> KeyboardInterrupt and SIGTERM -> :class:`Terminated` in this
     process only: forked render workers ignore SIGINT (the parent stops them
-    cleanly) and die on SIGTERM as usual."""
+    cleanly) and die on SIGTERM as usual. Returns the previous handlers."""
     main_pid = os.getpid()
 
     def on_sigint(signum, frame):
@@ -290,8 +290,10 @@ def _install_signal_handlers() -> None:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         os.kill(os.getpid(), signal.SIGTERM)
 
+    previous = {signal.SIGINT: signal.getsignal(signal.SIGINT), signal.SIGTERM: signal.getsignal(signal.SIGTERM)}
     signal.signal(signal.SIGINT, on_sigint)
     signal.signal(signal.SIGTERM, on_sigterm)
+    return previous
 
 
 # -- main -----------------------------------------------------------------------------------
@@ -310,9 +312,17 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     try:
-        _install_signal_handlers()
+        previous = _install_signal_handlers()
     except ValueError:  # not the main thread (e.g. called from a test's thread)
-        pass
+        previous = {}
+    try:
+        return _main(argv, debug)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _main(argv: list[str], debug: bool) -> int:
     try:
         # Delegated commands take their own arguments
         rest = [a for a in argv if a != "--debug"] if argv[:1] == ["--debug"] else argv
@@ -326,10 +336,10 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)
     except KeyboardInterrupt:
-        sys.stderr.write(f"\n{PROG}: interrupted\n")
+        sys.stderr.write(f"{PROG}: interrupted\n")
         return EXIT_SIGINT
     except Terminated:
-        sys.stderr.write(f"\n{PROG}: terminated\n")
+        sys.stderr.write(f"{PROG}: terminated\n")
         return EXIT_SIGTERM
     except SystemExit:
         raise

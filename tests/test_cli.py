@@ -1,0 +1,275 @@
+"""The ``rtcore`` command line: renders, one-line errors, delegation, SIGINT."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtcore import Camera, Scene, Sphere, render, scenefile
+from rtcore import cli
+from rtcore.io.images import png_pixels, read_exr, read_png
+
+from .test_scenefile import every_kind_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = [sys.executable, "-m", "rtcore"]
+
+
+@pytest.fixture(scope="module")
+def scene_file(tmp_path_factory):
+    scene, camera = every_kind_scene()
+    path = tmp_path_factory.mktemp("cli") / "scene.json"
+    scenefile.save(scene, path, camera)
+    return scene, camera, path
+
+
+def run(args, **kwargs):
+    return subprocess.run(PY + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT, timeout=120,
+                          **kwargs)
+
+
+def one_error_line(stderr: str) -> str:
+    lines = stderr.splitlines()
+    assert len(lines) == 1, stderr
+    assert lines[0].startswith("rtcore: error: ") and "Traceback" not in stderr, stderr
+    return lines[0]
+
+
+# -- renders ----------------------------------------------------------------------------
+
+
+def test_render_exr_matches_the_api(scene_file, tmp_path):
+    scene, _, path = scene_file
+    out = tmp_path / "out.exr"
+    done = run(["render", path, "-o", out, "--width", 24, "--sphere", "geometric"])
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ""                                   # no progress bar when stderr is not a terminal
+    summary = done.stdout.splitlines()
+    assert len(summary) == 1 and summary[0].startswith(f"rtcore: wrote {out} (24x18,")
+    _, camera, _ = scenefile.load(path, width=24)
+    expected = render(scene, camera, passes=cli.EXR_PASSES, sphere="geometric")
+    back = read_exr(out)
+    assert set(back) == set(cli.EXR_PASSES)
+    for name, image in expected.items():
+        want = image.astype(np.float32)
+        if name == "depth":
+            want = np.where(np.isinf(image), np.float32(1e10), want)
+        assert np.array_equal(back[name], want), name
+
+
+def test_render_png_and_passes_option(scene_file, tmp_path, capsys):
+    scene, camera, path = scene_file
+    png = tmp_path / "out.png"
+    assert cli.main(["render", str(path), "-o", str(png), "-q"]) == 0
+    assert capsys.readouterr().out == ""
+    assert np.array_equal(read_png(png), png_pixels(render(scene, camera, passes=("combined",))["combined"]))
+    exr = tmp_path / "two.exr"
+    assert cli.main(["render", str(path), "-o", str(exr), "--passes", "depth,index", "--workers", "2",
+                     "--tile-size", "16"]) == 0
+    assert set(read_exr(exr)) == {"depth", "index"}
+    assert "4 worker" not in capsys.readouterr().out
+
+
+def test_scene_render_options_apply_and_cli_wins(tmp_path, capsys):
+    scene = Scene()
+    scene.add(Sphere((0, 0, 0), 1), index=1)
+    path = tmp_path / "s.json"
+    camera = Camera.look_at(eye=(0, -5, 0), target=(0, 0, 0), width=8, height=8)
+    scenefile.save(scene, path, camera, options={"passes": ["index"], "accel": "none"})
+    assert cli.main(["render", str(path), "-o", str(tmp_path / "a.exr")]) == 0
+    assert set(read_exr(tmp_path / "a.exr")) == {"index"}
+    assert "accel none" in capsys.readouterr().out
+    assert cli.main(["render", str(path), "-o", str(tmp_path / "b.exr"), "--accel", "bvh"]) == 0
+    assert "accel bvh" in capsys.readouterr().out
+
+
+def test_validate(scene_file, capsys):
+    _, _, path = scene_file
+    assert cli.main(["validate", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"{path}: valid: 11 objects") and "camera 48x36" in out
+
+
+def test_console_script_and_module_agree(scene_file, tmp_path):
+    script = Path(sys.executable).with_name("rtcore")
+    if not script.exists():
+        pytest.skip("the rtcore console script is not installed in this environment")
+    _, _, path = scene_file
+    done = subprocess.run([str(script), "validate", str(path)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout == run(["validate", path]).stdout
+
+
+# -- errors -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("args, status, expected", [
+    (["render", "{scene}", "-o", "{tmp}/o.exr", "--bogus"], 2, "unrecognized arguments: --bogus"),
+    (["render", "{scene}", "-o", "{tmp}/o.exr", "--width", "-5"], 2, "argument --width: expected a positive integer"),
+    (["render", "{scene}", "-o", "{tmp}/o.exr", "--accel", "kdtree"], 2, "argument --accel: invalid choice: 'kdtree'"),
+    (["render", "{scene}", "-o", "{tmp}/o.exr", "--passes", "beauty"], 2, "unknown pass 'beauty'"),
+    (["render", "{scene}"], 2, "the following arguments are required: -o/--output"),
+    ([], 2, "the following arguments are required: COMMAND"),
+    (["frobnicate"], 2, "argument COMMAND: invalid choice: 'frobnicate'"),
+    (["render", "{scene}", "-o", "{tmp}/o.jpg"], 1, "o.jpg: unsupported output format '.jpg'"),
+    (["render", "{scene}", "-o", "{tmp}/missing/o.exr"], 1, "missing/o.exr: directory"),
+    (["render", "{tmp}/nothing.json", "-o", "{tmp}/o.exr"], 1, "nothing.json: cannot read: No such file"),
+    (["render", "{nocam}", "-o", "{tmp}/o.exr"], 1, "nocam.json: camera: the scene file has no camera"),
+    (["render", "{scene}", "-o", "{tmp}/o.png", "--passes", "depth"], 1, "a PNG holds the combined pass"),
+])
+def test_expected_failures_are_one_line(args, status, expected, scene_file, tmp_path, capsys):
+    nocam = tmp_path / "nocam.json"
+    scenefile.save(Scene(), nocam)
+    args = [a.format(scene=scene_file[2], tmp=tmp_path, nocam=nocam) for a in args]
+    if status == 2:
+        with pytest.raises(SystemExit) as info:
+            cli.main(args)
+        assert info.value.code == 2
+    else:
+        assert cli.main(args) == status
+    captured = capsys.readouterr()
+    assert expected in one_error_line(captured.err)
+    assert not (tmp_path / "o.exr").exists() and not (tmp_path / "o.png").exists()
+
+
+def test_usage_error_through_a_process(scene_file, tmp_path):
+    done = run(["render", scene_file[2], "-o", tmp_path / "o.exr", "--frames", "3"])
+    assert done.returncode == 2
+    assert "unrecognized arguments: --frames 3" in one_error_line(done.stderr)
+
+
+def test_internal_error_is_one_line_unless_debug(monkeypatch, capsys, scene_file, tmp_path):
+    def broken(args):
+        raise RuntimeError("something\nwent wrong")
+
+    monkeypatch.setitem(cli.COMMANDS, "render", broken)
+    argv = ["render", str(scene_file[2]), "-o", str(tmp_path / "o.exr")]
+    assert cli.main(argv) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert "internal error: RuntimeError: something went wrong (run with --debug" in line
+    with pytest.raises(RuntimeError):
+        cli.main(["--debug"] + argv)
+    with pytest.raises(RuntimeError):
+        cli.main(argv + ["--debug"])
+
+
+def test_output_error_is_one_line(monkeypatch, capsys, scene_file, tmp_path):
+    from rtcore.io import images
+
+    def full(*args):
+        raise OSError(28, "No space left on device", str(tmp_path / "o.exr"))
+
+    monkeypatch.setattr(images, "_write_oiio", full)
+    assert cli.main(["render", str(scene_file[2]), "-o", str(tmp_path / "o.exr"), "-q"]) == 1
+    assert one_error_line(capsys.readouterr().err).endswith("o.exr: No space left on device")
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- delegation -------------------------------------------------------------------------
+
+
+@pytest.fixture
+def fake_addon(monkeypatch):
+    calls = []
+    module = types.ModuleType("fake_addon_cli")
+    module.main = lambda argv: calls.append(argv) or 7
+    monkeypatch.setitem(sys.modules, "fake_addon_cli", module)
+    monkeypatch.setattr(cli, "EXTERNAL_COMMANDS", {"export": "fake_addon_cli", "compare": "fake_addon_cli"})
+    monkeypatch.setattr(cli, "BLEND_HANDLER", "fake_addon_cli")
+    return calls
+
+
+def test_external_commands_are_delegated(fake_addon):
+    assert cli.main(["export", "in.blend", "-o", "x.json", "--whatever"]) == 7
+    assert cli.main(["--debug", "compare", "a", "b"]) == 7
+    assert cli.main(["render", "--width", "10", "scene.BLEND", "-o", "out.exr"]) == 7
+    assert fake_addon == [["export", "in.blend", "-o", "x.json", "--whatever"], ["compare", "a", "b"],
+                          ["render", "--width", "10", "scene.BLEND", "-o", "out.exr"]]
+
+
+def test_blend_output_name_is_not_a_blend_input(fake_addon, tmp_path, capsys):
+    assert cli.main(["render", str(tmp_path / "none.json"), "-o", "x.blend"]) == 1
+    assert fake_addon == []
+    assert "unsupported output format '.blend'" in capsys.readouterr().err
+
+
+def test_missing_delegate_is_one_line(monkeypatch, capsys):
+    monkeypatch.setattr(cli, "EXTERNAL_COMMANDS", {"export": "no_such_module_rtcore_test"})
+    monkeypatch.setattr(cli, "BLEND_HANDLER", "no_such_module_rtcore_test")
+    assert cli.main(["export", "x.blend"]) == 1
+    assert "'rtcore export' needs the module no_such_module_rtcore_test" in one_error_line(capsys.readouterr().err)
+    assert cli.main(["render", "x.blend", "-o", "y.exr"]) == 1
+    assert "rendering .blend files needs the module" in one_error_line(capsys.readouterr().err)
+
+
+def test_bench_is_delegated(monkeypatch, tmp_path, capsys):
+    (tmp_path / "bench").mkdir()
+    (tmp_path / "bench" / "run.py").write_text(
+        "def main(argv):\n    print('bench got', argv)\n    return 3\n")
+    monkeypatch.setattr(cli, "repository_root", lambda: tmp_path)
+    assert cli.main(["bench", "--quick", "x"]) == 3
+    assert capsys.readouterr().out == "bench got ['--quick', 'x']\n"
+    (tmp_path / "bench" / "run.py").unlink()
+    assert cli.main(["bench"]) == 1
+    assert "'rtcore bench' needs bench/run.py" in one_error_line(capsys.readouterr().err)
+
+
+# -- signals ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def slow_scene(tmp_path_factory):
+    """A render of several seconds: 200 spheres without acceleration."""
+    rng = np.random.default_rng(1)
+    scene = Scene()
+    for k in range(200):
+        scene.add(Sphere(rng.uniform(-3, 3, 3), 0.3), index=k + 1)
+    camera = Camera.look_at(eye=(0, -12, 0), target=(0, 0, 0), width=400, height=300)
+    path = tmp_path_factory.mktemp("slow") / "slow.json"
+    scenefile.save(scene, path, camera, options={"accel": "none"})
+    return path
+
+
+def _interrupt(path, out, signum, extra=(), wait=1.5):
+    proc = subprocess.Popen(PY + ["render", str(path), "-o", str(out), *extra], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    time.sleep(wait)                                  # imported, loaded, rendering
+    assert proc.poll() is None, "the render finished before the signal: make it slower"
+    sent = time.perf_counter()
+    proc.send_signal(signum)
+    stdout, stderr = proc.communicate(timeout=30)
+    return proc.returncode, time.perf_counter() - sent, stdout, stderr
+
+
+@pytest.mark.parametrize("extra", [(), ("--workers", "2", "--tile-size", "32")], ids=["1 worker", "2 workers"])
+def test_sigint_stops_within_a_second(slow_scene, tmp_path, extra):
+    out = tmp_path / "out.exr"
+    status, elapsed, stdout, stderr = _interrupt(slow_scene, out, signal.SIGINT, extra)
+    assert status == 130, stderr
+    assert elapsed < 1.0, f"took {elapsed:.2f} s to stop"
+    assert stderr.strip().splitlines() == ["rtcore: interrupted"], stderr
+    assert list(tmp_path.iterdir()) == []                # no output, no temporary file
+
+
+def test_sigint_keeps_the_previous_output(slow_scene, tmp_path):
+    out = tmp_path / "out.png"
+    out.write_bytes(b"the previous render")
+    status, _, _, stderr = _interrupt(slow_scene, out, signal.SIGINT)
+    assert status == 130, stderr
+    assert out.read_bytes() == b"the previous render"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.png"]
+
+
+def test_sigterm_cleans_up(slow_scene, tmp_path):
+    out = tmp_path / "out.exr"
+    status, elapsed, _, stderr = _interrupt(slow_scene, out, signal.SIGTERM)
+    assert status == 143 and "rtcore: terminated" in stderr
+    assert elapsed < 1.0
+    assert list(tmp_path.iterdir()) == []
