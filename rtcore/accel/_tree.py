@@ -75,6 +75,7 @@ class BoxTree:
         # items may sit in several leaves (octree): the all-hits answer is deduplicated
         self.dedupe = dedupe
         self.depth = 1
+        self._columns = _with_nan_column(nodes, K)
 
     @property
     def nbytes(self) -> int:
@@ -83,189 +84,235 @@ class BoxTree:
 
     # ------------------------------------------------------------------ queries
     def query(self, rays: Rays, mode: str, pair_test=None, stats=None):
-        """Run ``mode`` ("nearest", "any", "all", "candidates") for all rays."""
+        """Run ``mode`` ("nearest", "any", "all", "candidates") for all rays.
+
+        The rays stream through a pool of ``TRACE_CHUNK`` slots (one stack
+        each): a finished ray's slot is refilled with the next waiting ray, so
+        every step works on a full pool until the last rays drain.
+        """
         n = len(rays)
-        state = _Output(n, mode, stats)
+        out = _Output(n, mode, stats, self.dedupe)
         if len(self.leaf_count) == 0 or n == 0:
-            return state.result()
+            return out.result()
+        queue, shift, ray_cols = self._prepare(rays)
+        if len(queue):
+            self._stream(rays, queue, shift, ray_cols, mode, pair_test, out)
+        return out.result()
+
+    def _prepare(self, rays: Rays):
+        """Root-box test (float64) of the valid rays, and their float32 columns.
+
+        Returns
+        -------
+        queue : (Q,) int64
+            Rays that meet the root box, in order.
+        shift : (N,) float64
+            Each ray's origin is moved to where it enters the root box (``t``
+            of the node tests are relative to it).
+        ray_cols : (8, Q) float32
+            Moved origin relative to ``center`` (3), ``1 / D`` (3), lowest
+            ``t`` and culling ``t`` (both relative to the moved origin).
+        """
+        shift = np.zeros(len(rays))
         valid = np.flatnonzero(rays.valid)
-        for start in range(0, len(valid), tolerances.TRACE_CHUNK):
-            ids = valid[start : start + tolerances.TRACE_CHUNK]
-            self._chunk(rays, ids, mode, pair_test, state)
-        return state.result()
+        queue_parts, col_parts = [], []
+        block = 8 * tolerances.TRACE_CHUNK
+        for b0 in range(0, len(valid), block):
+            ids = valid[b0 : b0 + block]
+            o64 = rays.origins[ids]
+            d64 = rays.directions[ids]
+            tmin = rays.tmin[ids]
+            tmax = rays.tmax[ids]
+            inv64 = inverse_directions(d64)
+            hit, tnear, _ = slab64(o64, inv64, self.root_lo, self.root_hi, tmin, tmax)
+            ids, o64, d64, inv64, tmin, tmax, tnear = (
+                a[hit] for a in (ids, o64, d64, inv64, tmin, tmax, tnear)
+            )
+            # Move each origin to where it enters the root box
+            sh = np.maximum(tnear, 0.0)
+            shift[ids] = sh
+            with np.errstate(invalid="ignore"):
+                start = o64 + d64 * sh[:, None] - self.center
+            cols = np.empty((8, len(ids)), dtype=np.float32)
+            cols[0:3] = start.T
+            cols[3:6] = np.clip(inv64, -_F32_BIG, _F32_BIG).T
+            low = tmin - sh
+            cols[6] = np.nextafter((low - np.abs(low) * SLAB_EPS32).astype(np.float32),
+                                   np.float32(-np.inf))
+            cols[7] = _cull32(tmax - sh)
+            queue_parts.append(ids)
+            col_parts.append(cols)
+        if not queue_parts:
+            return np.zeros(0, dtype=np.int64), shift, np.zeros((8, 0), np.float32)
+        return np.concatenate(queue_parts), shift, np.concatenate(col_parts, axis=1)
 
-    def _chunk(self, rays: Rays, ids: NDArray, mode: str, pair_test, out: "_Output") -> None:
+    def _stream(self, rays, queue, shift, ray_cols, mode, pair_test, out) -> None:
         K = self.K
-        o64 = rays.origins[ids]
-        d64 = rays.directions[ids]
-        tmin = rays.tmin[ids]
-        tmax = rays.tmax[ids]
-        inv64 = inverse_directions(d64)
-
-        # Root box in float64: rays that miss it are finished
-        hit, tnear, _ = slab64(o64, inv64, self.root_lo, self.root_hi, tmin, tmax)
-        ids, o64, d64, inv64, tmin, tmax, tnear = (
-            a[hit] for a in (ids, o64, d64, inv64, tmin, tmax, tnear)
-        )
-        n = len(ids)
-        if n == 0:
-            return
-
-        # Move each origin to where it enters the root box; node t are relative to it
-        shift = np.maximum(tnear, 0.0)
-        with np.errstate(invalid="ignore"):
-            start = o64 + d64 * shift[:, None] - self.center
-        # Ray columns: origin (3), 1/D (3), lowest t, culling t (float32)
-        ray = np.empty((8, n), dtype=np.float32)
-        ray[0:3] = start.T
-        ray[3:6] = np.clip(inv64, -_F32_BIG, _F32_BIG).T
-        low = tmin - shift
-        ray[6] = np.nextafter((low - np.abs(low) * SLAB_EPS32).astype(np.float32), np.float32(-np.inf))
-        ray[7] = _cull32(tmax - shift)
-
-        best_t = np.full(n, np.inf)
-        best_item = np.full(n, -1, dtype=np.int64)
-        best_u = np.zeros(n)
-        best_v = np.zeros(n)
-        any_hit = np.zeros(n, dtype=bool)
-        pairs = []
-
+        C = min(tolerances.TRACE_CHUNK, len(queue))
         depth = self.depth * (K - 1) + 2
-        stack = np.empty(n * depth, dtype=np.int32)
-        stack_t = np.empty(n * depth, dtype=np.float32)
-        sp = np.zeros(n, dtype=np.int64)
-        rid = np.arange(n)  # chunk row of each active ray
-        cur = np.full(n, self.root, dtype=np.int32)
-        nodes_seen = np.zeros(n, dtype=np.int64) if out.stats is not None else None
-        tests_seen = np.zeros(n, dtype=np.int64) if out.stats is not None else None
+        root = self.root + 1 if self.root >= 0 else self.root
+        columns = self._columns
         cull_on = mode == "nearest"
-        leaf_items = self.leaf_items
+        stats_on = out.stats is not None
+        origins, directions, tmin_all, tmax_all = rays.origins, rays.directions, rays.tmin, rays.tmax
 
-        while len(rid):
-            inner = cur >= 0
-            p = np.flatnonzero(inner)
-            q = np.flatnonzero(~inner)
-            to_pop = [q]
-            if len(p):
-                sel = slice(None) if len(p) == len(rid) else p
-                r_p = rid[sel]
-                cp = cur[sel]
-                rec = np.take(self.nodes, cp, axis=1)
-                cols = ray[:, r_p]
-                if nodes_seen is not None:
-                    nodes_seen[r_p] += 1
+        # Slot state: stack (per slot), and the compact per-slot arrays
+        stack = np.empty(C * depth, dtype=np.int32)
+        stack_t = np.empty(C * depth, dtype=np.float32)
+        gid = queue[:C].copy()  # ray of each slot
+        slot = np.arange(C)  # stack of each position
+        cur = np.full(C, root, dtype=np.int32)
+        sp = np.zeros(C, dtype=np.int64)
+        ray = ray_cols[:, :C].copy()
+        fed = C
 
-                # Slab test of the K children (lecture §10), float32, all rays at once
-                m = len(cp)
-                g = rec[: 6 * K].reshape(3, 2 * K, m)
-                with np.errstate(invalid="ignore", over="ignore"):
-                    t = g - cols[0:3, None, :]
-                    t *= cols[3:6, None, :]
-                    tn = np.minimum(t[:, :K], t[:, K:])
-                    tf = np.maximum(t[:, :K], t[:, K:])
-                    tn_all = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], cols[6]))
-                    tf_all = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
-                    tf_all *= _ONE_PLUS
-                    hit = (tn_all <= tf_all) & (tn_all <= cols[7])
-                child = rec[6 * K :].view(np.int32)
+        while len(cur):
+            if stats_on:
+                out.stats["nodes"][gid] += 1
+            # Slab test of the current node's K children (lecture §10), float32;
+            # a ray at a leaf reads the NaN column 0 and meets nothing
+            rec = np.take(columns, cur, axis=1, mode="clip")
+            a = len(cur)
+            g = rec[: 6 * K].reshape(3, 2 * K, a)
+            with np.errstate(invalid="ignore", over="ignore"):
+                t = g - ray[0:3, None, :]
+                t *= ray[3:6, None, :]
+                tn = np.minimum(t[:, :K], t[:, K:])
+                tf = np.maximum(t[:, :K], t[:, K:])
+                tn_all = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], ray[6]))
+                tf_all = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
+                tf_all *= _ONE_PLUS
+                hit = (tn_all <= tf_all) & (tn_all <= ray[7])
+            child = rec[6 * K :].view(np.int32)
 
-                if K == 2:
-                    # Near child first, the other one pushed with its tnear
-                    h0, h1 = hit[0], hit[1]
-                    first1 = h1 & ~(h0 & (tn_all[0] <= tn_all[1]))
-                    nxt = np.where(first1, child[1], child[0])
-                    both = h0 & h1
-                    nohit = ~(h0 | h1)
-                    pos = np.arange(len(rid))[sel]
-                    cur[sel] = nxt
-                    if both.any():
-                        far = np.where(first1, child[0], child[1])[both]
-                        far_t = np.where(first1, tn_all[0], tn_all[1])[both]
-                        _push(stack, stack_t, sp, r_p[both], depth, far, far_t)
-                    to_pop.append(pos[nohit])
-                else:
-                    # Children sorted by tnear: the nearest next, the others pushed far first
-                    key = np.where(hit, tn_all, np.inf)
-                    order = np.argsort(key, axis=0, kind="stable")
-                    child_s = np.take_along_axis(child, order, axis=0)
-                    t_s = np.take_along_axis(key, order, axis=0)
-                    count = hit.sum(axis=0)
-                    pos = np.arange(len(rid))[sel]
-                    for j in range(K - 1, 0, -1):
-                        push = count > j
-                        if push.any():
-                            _push(stack, stack_t, sp, r_p[push], depth, child_s[j][push], t_s[j][push])
-                    cur[sel] = child_s[0]
-                    to_pop.append(pos[count == 0])
-
+            # Rays at leaves: the pair test over the leaf's items
+            q = np.flatnonzero(cur < 0)
             if len(q):
-                r_q = rid[q]
+                g_q = gid[q]
                 leaf = -1 - cur[q].astype(np.int64)
                 count = self.leaf_count[leaf]
                 total = int(count.sum())
-                if nodes_seen is not None:
-                    nodes_seen[r_q] += 1
-                    tests_seen[r_q] += count
+                if stats_on:
+                    out.stats["tests"][g_q] += count
                 # Pairs (ray, item) of every ray at a leaf, grouped by ray
                 offs = np.cumsum(count) - count
                 which = np.repeat(np.arange(len(q)), count)
-                slot = np.arange(total) - offs[which] + self.leaf_start[leaf][which]
-                items = leaf_items[slot]
-                pr = r_q[which]
+                slot_i = np.arange(total) - offs[which] + self.leaf_start[leaf][which]
+                items = self.leaf_items[slot_i]
+                pr = g_q[which]
                 if mode == "candidates":
-                    gid = ids[pr]
-                    keep = item_boxes_hit(rays, gid, self.item_lo[items], self.item_hi[items])
-                    pairs.append((gid[keep], items[keep]))
+                    keep = item_boxes_hit(rays, pr, self.item_lo[items], self.item_hi[items])
+                    out.pairs.append((pr[keep], items[keep]))
                 else:
-                    gid = ids[pr]
-                    t, u, v = pair_test(
-                        gid, items, np.take(o64, pr, axis=0), np.take(d64, pr, axis=0),
-                        tmin[pr], tmax[pr],
+                    tt, uu, vv = pair_test(
+                        pr, items, np.take(origins, pr, axis=0), np.take(directions, pr, axis=0),
+                        tmin_all[pr], tmax_all[pr],
                     )
                     if mode == "nearest":
-                        _fold_leaf(t, u, v, items, count, offs, r_q, best_t, best_item, best_u,
-                                   best_v, ray, shift)
+                        _fold_leaf(tt, uu, vv, items, which, offs, q, g_q, out, ray, shift)
                     elif mode == "any":
-                        got = np.minimum.reduceat(t, offs) < np.inf
-                        any_hit[r_q[got]] = True
+                        got = np.minimum.reduceat(tt, offs) < np.inf
+                        out.hit[g_q[got]] = True
                         cur[q[got]] = DONE
-                        q = q[~got]
-                        to_pop[0] = q
+                        hit[:, q[got]] = True  # finished: not popped below
                     else:
-                        keep = np.isfinite(t)
-                        pairs.append((gid[keep], items[keep], t[keep], u[keep], v[keep]))
+                        keep = np.isfinite(tt)
+                        out.pairs.append((pr[keep], items[keep], tt[keep], uu[keep], vv[keep]))
+
+            if K == 2:
+                # Near child first, the other one pushed with its tnear
+                h0, h1 = hit[0], hit[1]
+                first1 = h1 & ~(h0 & (tn_all[0] <= tn_all[1]))
+                both = np.flatnonzero(h0 & h1)
+                nohit = np.flatnonzero(~(h0 | h1))
+                if len(both):
+                    far = np.where(first1[both], child[0, both], child[1, both])
+                    far_t = np.where(first1[both], tn_all[0, both], tn_all[1, both])
+                    _push(stack, stack_t, sp, slot, both, depth, far, far_t)
+                np.copyto(cur, np.where(first1, child[1], child[0]), where=cur != DONE)
+            else:
+                # The nearest child next; the other children met are pushed
+                key = np.where(hit, tn_all, np.inf)
+                near = np.argmin(key, axis=0)
+                count_hit = np.count_nonzero(hit, axis=0)
+                cols = np.arange(len(cur))
+                if count_hit.max(initial=0) > 1:
+                    hit[near, cols] = False
+                    # pushed far first: the stored tnear orders nothing, but culls on pop
+                    for j in range(K - 1, -1, -1):
+                        push = np.flatnonzero(hit[j])
+                        if len(push):
+                            _push(stack, stack_t, sp, slot, push, depth, child[j, push], key[j, push])
+                np.copyto(cur, child[near, cols], where=cur != DONE)
+                nohit = np.flatnonzero(count_hit == 0)
 
             # Pop the stacks (skipping entries beyond the closest hit)
-            s = np.concatenate(to_pop) if len(to_pop) > 1 else to_pop[0]
+            s = nohit
             while len(s):
-                r = rid[s]
-                k = sp[r]
+                k = sp[s]
                 empty = k == 0
                 cur[s[empty]] = DONE
-                s, r, k = s[~empty], r[~empty], k[~empty] - 1
-                sp[r] = k
-                flat = r * depth + k
+                s, k = s[~empty], k[~empty] - 1
+                sp[s] = k
+                flat = slot[s] * depth + k
                 cur[s] = stack[flat]
                 if not cull_on:
                     break
-                again = stack_t[flat] > ray[7, r]
-                s = s[again]
+                s = s[stack_t[flat] > ray[7, s]]
 
-            alive = cur != DONE
-            if not alive.all():
-                rid, cur = rid[alive], cur[alive]
+            # Finished rays leave; waiting rays take their slots
+            done = np.flatnonzero(cur == DONE)
+            if len(done):
+                take = min(len(done), len(queue) - fed)
+                if take:
+                    d = done[:take]
+                    gid[d] = queue[fed : fed + take]
+                    ray[:, d] = ray_cols[:, fed : fed + take]
+                    cur[d] = root
+                    sp[d] = 0
+                    fed += take
+                    done = done[take:]
+                if len(done):
+                    keep = np.flatnonzero(cur != DONE)
+                    gid, slot, cur, sp = gid[keep], slot[keep], cur[keep], sp[keep]
+                    ray = np.take(ray, keep, axis=1)
 
-        out.add_chunk(ids, mode, best_t, best_item, best_u, best_v, any_hit, pairs,
-                      nodes_seen, tests_seen, self.dedupe)
+
+def _with_nan_column(nodes: NDArray, K: int) -> NDArray:
+    """Node columns shifted by one behind a column 0 of NaN boxes.
+
+    Traversal takes ``np.take(columns, cur, mode="clip")``: a leaf id (negative)
+    clips to column 0, whose boxes are never met, so rays at leaves run through
+    the same arithmetic as the others without a branch. Inner ids ``i`` become
+    ``i + 1``.
+    """
+    cols = np.empty((7 * K, nodes.shape[1] + 1), dtype=np.float32)
+    cols[: 6 * K, 0] = np.nan
+    cols[6 * K :, 0] = np.int32(-1).view(np.float32)
+    cols[:, 1:] = nodes
+    ids = cols[6 * K :, 1:].view(np.int32)
+    ids[ids >= 0] += 1
+    return cols
 
 
-def _push(stack, stack_t, sp, r, depth, node, t) -> None:
-    """Push ``node`` (with its ``tnear``) on the stacks of chunk rows ``r``."""
-    k = sp[r]
-    flat = r * depth + k
+def _sort4(key: NDArray, child: NDArray):
+    """Sort 4 rows of ``key`` (4, A) per column, carrying ``child``: a sorting network."""
+    k = [key[0], key[1], key[2], key[3]]
+    c = [child[0], child[1], child[2], child[3]]
+    for i, j in ((0, 1), (2, 3), (0, 2), (1, 3), (1, 2)):
+        swap = k[j] < k[i]
+        k[i], k[j] = np.where(swap, k[j], k[i]), np.where(swap, k[i], k[j])
+        c[i], c[j] = np.where(swap, c[j], c[i]), np.where(swap, c[i], c[j])
+    return np.stack(c), np.stack(k)
+
+
+def _push(stack, stack_t, sp, rid, pos, depth, node, t) -> None:
+    """Push ``node`` (with its ``tnear``) on the stacks of the active rays ``pos``."""
+    k = sp[pos]
+    flat = rid[pos] * depth + k
     stack[flat] = node
     stack_t[flat] = t
-    sp[r] = k + 1
+    sp[pos] = k + 1
 
 
 def _cull32(t: NDArray) -> NDArray:
@@ -275,32 +322,80 @@ def _cull32(t: NDArray) -> NDArray:
         return np.nextafter(c, np.float32(np.inf))
 
 
-def _fold_leaf(t, u, v, items, count, offs, r_q, best_t, best_item, best_u, best_v, ray, shift):
-    """Fold the pair results of rays at leaves into their closest hits (ties: lowest item)."""
+def fold_grouped(t, u, v, items, which, offs, g_q, out):
+    """Fold pair results, grouped by ray, into the closest hits in ``out``.
+
+    Parameters
+    ----------
+    t, u, v, items : (M,)
+        Pair results and items, the pairs of one ray contiguous.
+    which : (M,) int
+        Group (ray) of each pair, ``0 .. Q-1``.
+    offs : (Q,) int
+        First pair of each group.
+    g_q : (Q,) int
+        Ray (index into the query's rays) of each group.
+    out : _Output
+
+    Returns
+    -------
+    seg : (W,) int
+        Groups whose ray got a closer hit; ``out.best_t[g_q[seg]]`` holds it.
+
+    Items are sorted within each group, so the first pair at a ray's smallest
+    ``t`` has the lowest item (the tie rule of :func:`rtcore.accel.reduce_nearest`).
+    """
     leaf_t = np.minimum.reduceat(t, offs)
-    got = leaf_t < np.inf
-    if not got.any():
-        return
-    # Lowest item among the pairs at the leaf's smallest t
-    at_min = (t == np.repeat(leaf_t, count)) & (t < np.inf)
-    big = np.iinfo(np.int64).max
-    leaf_item = np.minimum.reduceat(np.where(at_min, items, big), offs)
-    winner = np.flatnonzero(at_min & (items == np.repeat(leaf_item, count)))
-    # one winner per ray that got a hit (items are unique within a leaf)
-    r = r_q[got]
-    wt, wi = leaf_t[got], leaf_item[got]
-    wu, wv = u[winner], v[winner]
-    better = (wt < best_t[r]) | ((wt == best_t[r]) & (wi < best_item[r]))
-    r = r[better]
-    best_t[r], best_item[r], best_u[r], best_v[r] = wt[better], wi[better], wu[better], wv[better]
-    ray[7, r] = np.minimum(ray[7, r], _cull32(best_t[r] - shift[r]))
+    at_min = np.flatnonzero((t == leaf_t[which]) & (t < np.inf))
+    if not len(at_min):
+        return at_min
+    seg = which[at_min]
+    first = np.ones(len(seg), dtype=bool)
+    first[1:] = seg[1:] != seg[:-1]
+    win = at_min[first]
+    seg = seg[first]
+    r = g_q[seg]
+    wt, wi = t[win], items[win]
+    best_t, best_item = out.best_t[r], out.best_item[r]
+    better = (wt < best_t) | ((wt == best_t) & (wi < best_item))
+    win, r, seg = win[better], r[better], seg[better]
+    out.best_t[r], out.best_item[r] = t[win], items[win]
+    out.best_u[r], out.best_v[r] = u[win], v[win]
+    return seg
+
+
+def _fold_leaf(t, u, v, items, which, offs, q, g_q, out, ray, shift):
+    """:func:`fold_grouped`, then lower the culling distance of the rays that improved."""
+    seg = fold_grouped(t, u, v, items, which, offs, g_q, out)
+    if len(seg):
+        pos, r = q[seg], g_q[seg]
+        ray[7, pos] = np.minimum(ray[7, pos], _cull32(out.best_t[r] - shift[r]))
+
+
+def expand_pairs(starts: NDArray, counts: NDArray, item_list: NDArray):
+    """Pairs of groups with item ranges: ``item_list[starts[g] : starts[g] + counts[g]]``.
+
+    Returns
+    -------
+    which : (M,) int64
+        Group of each pair (groups contiguous).
+    offs : (G,) int64
+        First pair of each group.
+    items : (M,) int64
+    """
+    total = int(counts.sum())
+    offs = np.cumsum(counts) - counts
+    which = np.repeat(np.arange(len(counts)), counts)
+    items = item_list[np.arange(total) - offs[which] + starts[which]]
+    return which, offs, items
 
 
 class _Output:
     """Per-query results gathered over chunks."""
 
-    def __init__(self, n, mode, stats):
+    def __init__(self, n, mode, stats, dedupe=False):
         self.n = n
+        self.dedupe = dedupe
         self.mode = mode
         self.stats = stats
         self.best_t = np.full(n, np.inf)
@@ -312,20 +407,6 @@ class _Output:
         if stats is not None:
             stats["nodes"] = np.zeros(n, dtype=np.int64)
             stats["tests"] = np.zeros(n, dtype=np.int64)
-
-    def add_chunk(self, ids, mode, best_t, best_item, best_u, best_v, any_hit, pairs,
-                  nodes_seen, tests_seen, dedupe):
-        if mode == "nearest":
-            self.best_t[ids], self.best_item[ids] = best_t, best_item
-            self.best_u[ids], self.best_v[ids] = best_u, best_v
-        elif mode == "any":
-            self.hit[ids] = any_hit
-        else:
-            self.pairs.extend(pairs)
-        if nodes_seen is not None:
-            self.stats["nodes"][ids] += nodes_seen
-            self.stats["tests"][ids] += tests_seen
-        self.dedupe = dedupe
 
     def result(self):
         if self.mode == "nearest":
@@ -339,7 +420,7 @@ class _Output:
             i = np.concatenate([p[1] for p in self.pairs])
             return unique_pairs(r, i)
         ray_idx, item, t, u, v = concat_pairs(self.pairs)
-        if getattr(self, "dedupe", False) and len(ray_idx):
+        if self.dedupe and len(ray_idx):
             key = ray_idx * (int(item.max()) + 1) + item
             _, first = np.unique(key, return_index=True)
             ray_idx, item, t, u, v = ray_idx[first], item[first], t[first], u[first], v[first]

@@ -41,13 +41,16 @@ class BVH:
 
     name = "bvh"
 
-    def __init__(self, lo: NDArray, hi: NDArray, leaf_size: int | None = None, bins: int | None = None):
+    def __init__(self, lo: NDArray, hi: NDArray, leaf_size: int | None = None, bins: int | None = None,
+                 width: int = 2):
         self.count = len(lo)
         self.tree = build_tree(
             lo, hi,
             tolerances.BVH_LEAF_SIZE if leaf_size is None else leaf_size,
             tolerances.BVH_BINS if bins is None else bins,
         )
+        if width == 4:
+            self.tree = collapse4(self.tree)
 
     def nearest(self, rays: Rays, pair_test, stats=None):
         """Closest hit per ray: ``(t, item, u, v)`` each ``(N,)`` (see :mod:`rtcore.accel`)."""
@@ -216,8 +219,10 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int) -> BoxTree:
         # Leaves: their items, in position order
         child_of_pos = np.repeat(np.arange(2 * M), ccount)
         in_leaf = is_leaf[child_of_pos]
-        leaf_item_parts.append(ids_new[in_leaf])
         lc = ccount[is_leaf]
+        # items sorted within each leaf (the lowest item wins ties first)
+        seg = np.repeat(np.arange(len(lc), dtype=np.int64), lc)
+        leaf_item_parts.append(np.sort(seg * P + ids_new[in_leaf]) - seg * P)
         leaf_count_parts.append(lc)
         leaf_start_parts.append(n_leaf_items + np.cumsum(lc) - lc)
         n_leaf_items += int(lc.sum())
@@ -246,3 +251,73 @@ def _area(lo: NDArray, hi: NDArray) -> NDArray:
     with np.errstate(invalid="ignore"):
         d = np.maximum(hi - lo, 0.0)
     return 2.0 * (d[0] * d[1] + d[1] * d[2] + d[2] * d[0])
+
+
+def collapse4(tree: BoxTree) -> BoxTree:
+    """A 4-wide tree from a binary one: each node takes its grandchildren.
+
+    Built level by level (all nodes of a level at once): a binary node's inner
+    child is replaced by that child's two children; a leaf child stays, next
+    to an absent (NaN) slot. Half the traversal steps, each testing 4 boxes.
+
+    Parameters
+    ----------
+    tree : BoxTree
+        Binary (``K = 2``) tree from :func:`build_tree`.
+
+    Returns
+    -------
+    BoxTree
+        Same leaves, ``K = 4``.
+    """
+    if tree.root < 0:
+        out = BoxTree(np.zeros((28, 0), np.float32), tree.root, tree.leaf_start, tree.leaf_count,
+                      tree.leaf_items, tree.center, tree.root_lo, tree.root_hi, tree.item_lo,
+                      tree.item_hi, 4)
+        return out
+    nodes2 = tree.nodes
+    ids2 = nodes2[12:14].view(np.int32)
+    frontier = np.zeros(1, dtype=np.int64)  # binary nodes that become 4-wide nodes
+    records = []
+    n4 = 1
+    levels = 0
+    while len(frontier):
+        levels += 1
+        M = len(frontier)
+        col = nodes2[:, frontier]  # (14, M)
+        kids = ids2[:, frontier]  # (2, M)
+        rec = np.full((28, M), np.nan, dtype=np.float32)
+        new_ids = np.full((4, M), -1, dtype=np.int64)
+        src_node = np.full((4, M), -1, dtype=np.int64)  # binary inner node of each slot
+        for j in range(2):
+            inner = kids[j] >= 0
+            # Leaf child: keeps its own box in slot 2j
+            for a in range(3):
+                rec[8 * a + 2 * j, ~inner] = col[4 * a + j, ~inner]
+                rec[8 * a + 4 + 2 * j, ~inner] = col[4 * a + 2 + j, ~inner]
+            new_ids[2 * j, ~inner] = kids[j, ~inner]
+            # Inner child: its two children fill slots 2j, 2j+1
+            g = kids[j, inner].astype(np.int64)
+            gcol = nodes2[:, g]
+            gids = ids2[:, g]
+            for s in range(2):
+                for a in range(3):
+                    rec[8 * a + 2 * j + s, inner] = gcol[4 * a + s]
+                    rec[8 * a + 4 + 2 * j + s, inner] = gcol[4 * a + 2 + s]
+                new_ids[2 * j + s, inner] = gids[s]
+                src_node[2 * j + s, inner] = gids[s]
+        # Inner slots become the next level's 4-wide nodes (numbered in order)
+        slots = new_ids.T.ravel()  # node-major order
+        src = src_node.T.ravel()
+        is_inner = src >= 0
+        rank = np.cumsum(is_inner) - is_inner
+        slots = np.where(is_inner, n4 + rank, slots)
+        n4 += int(is_inner.sum())
+        rec[24:28] = slots.reshape(M, 4).T.astype(np.int32).view(np.float32)
+        records.append(rec)
+        frontier = src[is_inner]
+    out = BoxTree(np.concatenate(records, axis=1), 0, tree.leaf_start, tree.leaf_count,
+                  tree.leaf_items, tree.center, tree.root_lo, tree.root_hi, tree.item_lo,
+                  tree.item_hi, 4)
+    out.depth = levels + 1
+    return out
