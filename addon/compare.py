@@ -111,7 +111,7 @@ def open_blend(path) -> None:
         with quiet_stdout():
             result = bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
     except RuntimeError as exc:
-        reason = " ".join(str(exc).split()) or "unknown error"
+        reason = " ".join(str(exc).split()).removeprefix("Error: ") or "unknown error"
         raise CompareError(f"{path}: cannot read the .blend: {reason}") from None
     if "FINISHED" not in result:
         raise CompareError(f"{path}: cannot read the .blend")

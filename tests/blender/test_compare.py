@@ -1,0 +1,171 @@
+"""rtcore checked against Cycles on every scene of blend/ (issue 5, must-show 1-3 and 6).
+
+Each scene is opened with scripts off, exported through the add-on's exporter,
+rendered by rtcore and by Cycles (the exact recipe of ../shared/CYCLES.md), and
+compared pixel by pixel (addon/compare.py). A few scenes run in the quick suite;
+the rest, and the million-triangle scene, are marked slow. The scenes run in one
+subprocess (blend/compare_all.py --in-process, the code ``rtcore compare`` calls)
+so that ``import bpy`` is paid once; the million-triangle scene goes through the
+``rtcore compare`` command line itself.
+
+What is asserted, per object (pass index):
+
+1. Objects traced exactly as Cycles traces them (triangle meshes, and boxes and
+   planes, which are the same surfaces as Blender's cube and plane meshes): no
+   pixel blamed on them (``nearer = farther = 0``); ties on edges shared by two
+   objects at most 0.01 % of the image (reported); relative depth error median
+   <= 1e-5 and 99th percentile <= 1e-4.
+2. Objects traced analytically against Cycles' tessellated mesh (spheres, CSG):
+   IoU at least the tessellation bound of ../shared/CYCLES.md's table, and no
+   pixel where rtcore sees a farther surface than Cycles (``farther = 0``):
+   every differing pixel is one where the analytic surface covers more than the
+   inscribed mesh. The Boolean difference is the exception that proves it: its
+   analytic cutter removes more than the mesh cutter, so it may only lose pixels.
+3. Flat-shaded exact objects: normals within 0.1 degree of Cycles'.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("bpy")
+
+pytestmark = pytest.mark.blender
+
+ROOT = Path(__file__).resolve().parents[2]
+BLEND = ROOT / "blend"
+
+#: Shapes traced exactly like Cycles' mesh of the same object (no tessellation gap).
+EXACT_SHAPES = {"mesh", "triangles", "box", "plane", "rectangle"}
+
+#: (scene, object) -> the IoU the mesh's tessellation allows (../shared/CYCLES.md's
+#: table, measured for spheres about 99 px in radius; these spheres are 95-100 px).
+IOU_BOUNDS = {
+    ("spheres_uv", "UV32"): 0.99205,
+    ("spheres_uv", "UV64"): 0.99814,
+    ("spheres_uv", "UV128"): 0.99951,
+    ("spheres_ico", "Ico4"): 0.99542,
+    ("spheres_ico", "Ico6"): 0.99980,
+}
+
+#: Objects whose analytic version may cover LESS than Cycles' mesh: a difference
+#: whose analytic cutter removes more than the inscribed mesh cutter.
+COVERS_LESS = {("booleans", "BoolDifference"), ("demo", "Carved")}
+
+#: Largest share of the image that edge ties may take (issue 5, must-show 1).
+TIE_FRACTION = 1e-4
+
+QUICK = ["cam_persp_auto", "cam_ortho_vertical_shift", "spheres_uv", "booleans", "instances_collection", "empty"]
+SLOW = [
+    "cam_persp_auto_portrait", "cam_persp_horizontal", "cam_persp_vertical", "cam_persp_shift",
+    "cam_persp_pixel_aspect", "cam_persp_pixel_aspect_y", "cam_ortho_auto", "cam_ortho_top",
+    "spheres_ico", "spheres_persp", "planes_cubes", "suzanne_subsurf", "modifiers_array_mirror",
+    "parenting", "negative_scale", "instances_geonodes", "script_marker", "demo",
+]
+
+
+def _env() -> dict:
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    return {**os.environ, "PYTHONPATH": path}
+
+
+def _run_scenes(names, tmp: Path) -> dict[str, dict]:
+    """compare_blend on ``names`` in one subprocess; scene name -> result."""
+    out = tmp / "results.jsonl"
+    cmd = [sys.executable, str(BLEND / "compare_all.py"), "--in-process", "--jsonl", str(out), *names]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env())
+    assert done.returncode == 0, done.stderr[-3000:]
+    results = [json.loads(line) for line in out.read_text().splitlines()]
+    return {Path(r["file"]).stem: r for r in results}
+
+
+@pytest.fixture(scope="module")
+def quick_results(tmp_path_factory):
+    return _run_scenes(QUICK, tmp_path_factory.mktemp("quick"))
+
+
+@pytest.fixture(scope="module")
+def slow_results(tmp_path_factory):
+    return _run_scenes(SLOW, tmp_path_factory.mktemp("slow"))
+
+
+def check_scene(name: str, result: dict, record) -> None:
+    """Must-show 1-3 on one scene's compare result (messages name scene/object)."""
+    overall = result["overall"]
+    record("ties", overall["ties"])
+    record("ratio", result["times"]["ratio"])
+    assert overall["ties"] <= TIE_FRACTION * overall["pixels"], (
+        f"{name}: {overall['ties']} edge ties, more than {TIE_FRACTION:.2%} of {overall['pixels']} pixels")
+    for k, m in result["objects"].items():
+        names = m.get("names") or []
+        label = f"{name}/{','.join(names) or f'index {k}'}"
+        shapes = set(m.get("shapes") or [])
+        assert shapes, f"{label}: Cycles shows pass index {k}, which rtcore did not export ({m})"
+        if shapes <= EXACT_SHAPES:
+            # 1. Exact objects: not one pixel blamed, depth to float precision
+            assert m["nearer"] == 0 and m["farther"] == 0, (
+                f"{label}: {m['nearer']} pixels where rtcore sees it in front of what Cycles sees, "
+                f"{m['farther']} where Cycles sees it and rtcore does not (IoU {m['iou']})")
+            rel = m["depth_rel"]
+            if rel["median"] is not None:
+                assert rel["median"] <= 1e-5 and rel["p99"] <= 1e-4, f"{label}: relative depth error {rel}"
+            # 3. Normals on flat faces
+            if m.get("flat") and m["normal_deg"]["max"] is not None:
+                assert m["normal_deg"]["max"] <= 0.1, f"{label}: normal error {m['normal_deg']} degrees"
+        else:
+            # 2. Analytic against the inscribed mesh: covers more, never less
+            if not any((name, n) in COVERS_LESS for n in names):
+                assert m["farther"] == 0, (
+                    f"{label} ({', '.join(sorted(shapes))}): {m['farther']} pixels where rtcore's analytic "
+                    f"surface covers less than Cycles' mesh")
+            for n in names:
+                bound = IOU_BOUNDS.get((name, n))
+                if bound is not None:
+                    assert m["iou"] >= bound, f"{label}: IoU {m['iou']:.5f} below the tessellation bound {bound}"
+
+
+@pytest.mark.parametrize("name", QUICK)
+def test_scene_quick(name, quick_results, record_property):
+    check_scene(name, quick_results[name], record_property)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SLOW)
+def test_scene_slow(name, slow_results, record_property):
+    check_scene(name, slow_results[name], record_property)
+
+
+def test_every_scene_is_checked():
+    """Every .blend of blend/ is in one of the lists (or an error case tested elsewhere)."""
+    built = {p.stem for p in BLEND.glob("*.blend")}
+    assert built - set(QUICK) - set(SLOW) - {"million", "no_camera"} == set()
+
+
+def test_tessellation_bounds_are_met_on_the_sphere_scene(quick_results):
+    """The sphere objects the IoU bounds are about really are analytic in rtcore."""
+    objects = quick_results["spheres_uv"]["objects"].values()
+    spheres = {n for m in objects for n in m["names"] if "sphere" in m["shapes"]}
+    assert spheres == {"UV32", "UV64", "UV128"}
+
+
+def test_empty_scene_sees_nothing(quick_results):
+    r = quick_results["empty"]
+    assert r["objects"] == {} and r["overall"]["differing"] == 0 and r["overall"]["pixels_cycles"] == 0
+
+
+@pytest.mark.slow
+def test_million_triangles_through_the_cli(tmp_path, record_property):
+    """~1M triangles through ``rtcore compare --json``, with the picture."""
+    cmd = [sys.executable, "-m", "rtcore", "compare", str(BLEND / "million.blend"), "--json", "--out", str(tmp_path)]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(done.stdout)
+    assert result["triangles"] >= 1_000_000
+    assert (tmp_path / "million_compare.png").is_file()
+    check_scene("million", result, record_property)
