@@ -40,6 +40,9 @@ from numpy.typing import NDArray
 #: a tie on a shared edge, not a wrong object.
 TIE_RELATIVE_DEPTH = 1e-4
 
+#: Normals on flat faces must agree with Cycles' within this angle (degrees).
+NORMAL_LIMIT_DEG = 0.1
+
 #: Depth Cycles writes where nothing is hit.
 CYCLES_BACKGROUND_DEPTH = 1e10
 
@@ -365,12 +368,15 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     nearer = rt_nearer & ~ties
     farther = differ & ~rt_nearer & ~ties
 
+    interior = face_interior(cy)
+
     def metrics(mask_rt, mask_cy, same_mask):
         union = mask_rt | mask_cy
         inter = mask_rt & mask_cy
         abs_err = np.abs(rt.depth[same_mask] - cy.depth[same_mask])
         rel_err = abs_err / cy.depth[same_mask]
         angles = _angles_deg(rt.normal[same_mask], cy.normal[same_mask])
+        inside = same_mask & interior
         return {
             "pixels_rtcore": int(mask_rt.sum()),
             "pixels_cycles": int(mask_cy.sum()),
@@ -383,6 +389,8 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
             "depth_abs": _stats(abs_err),
             "depth_rel": _stats(rel_err),
             "normal_deg": _stats(angles),
+            "normal_deg_faces": _stats(_angles_deg(rt.normal[inside], cy.normal[inside])),
+            "normal_over_limit": int((angles > NORMAL_LIMIT_DEG).sum()),
         }
 
     overall = metrics(a > 0, b > 0, same)
@@ -401,6 +409,31 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         entry.update(metrics(a == k, b == k, same & (a == k)))
         per_object[str(k)] = entry
     return {"overall": overall, "objects": per_object}
+
+
+def face_interior(r: Rendered) -> NDArray:
+    """(H, W) bool: pixels inside a face as ``r`` shows it: the four neighbours see
+    the same object with a normal within :data:`NORMAL_LIMIT_DEG` (so a ray through
+    an edge between two faces, where either face's normal is right, is left out)."""
+    H, W = r.index.shape
+    inside = np.zeros((H, W), dtype=bool)
+    if H < 3 or W < 3:
+        return inside
+    n = r.normal
+    norm = np.sqrt((n * n).sum(axis=-1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = n / norm[..., None]
+    cos_limit = np.cos(np.radians(NORMAL_LIMIT_DEG))
+    core = (r.index[1:-1, 1:-1] > 0) & (norm[1:-1, 1:-1] > 0)
+    centre = unit[1:-1, 1:-1]
+    # Same object and the same normal in the four neighbours
+    for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        idx = r.index[1 + dy:H - 1 + dy, 1 + dx:W - 1 + dx]
+        nb = unit[1 + dy:H - 1 + dy, 1 + dx:W - 1 + dx]
+        with np.errstate(invalid="ignore"):
+            core &= (idx == r.index[1:-1, 1:-1]) & ((centre * nb).sum(axis=-1) >= cos_limit)
+    inside[1:-1, 1:-1] = core
+    return inside
 
 
 # -- what the exported objects are -------------------------------------------------------
@@ -619,7 +652,7 @@ def summary_lines(result: dict) -> list[str]:
     lines = [f"{result['file']}: camera {result['camera']}, {result['resolution'][0]}x{result['resolution'][1]}, "
              f"{result['triangles']:,} triangles traced as triangles"]
     header = f"{'index':>5} {'object':<24} {'kind':<9} {'IoU':>8} {'differ':>6} {'nearer':>6} {'farther':>7} " \
-             f"{'ties':>4} {'depth rel med':>13} {'p99':>9} {'max':>9} {'normal max':>10}"
+             f"{'ties':>4} {'depth rel med':>13} {'p99':>9} {'max':>9} {'normal°face':>10}"
     lines.append(header)
     rows = list(result["objects"].items()) + [("all", result["overall"])]
     for key, m in rows:
@@ -628,7 +661,7 @@ def summary_lines(result: dict) -> list[str]:
             f"{key:>5} {names[:24]:<24} {m.get('kind', ''):<9} {num(m['iou'], '.5f'):>8} {m['differing']:>6} "
             f"{m['nearer']:>6} {m['farther']:>7} {m['ties']:>4} {num(m['depth_rel']['median'], '.2e'):>13} "
             f"{num(m['depth_rel']['p99'], '.2e'):>9} {num(m['depth_rel']['max'], '.2e'):>9} "
-            f"{num(m['normal_deg']['max'], '.4f'):>10}"
+            f"{num(m['normal_deg_faces']['max'], '.4f'):>10}"
         )
     t = result["times"]
     lines.append(f"wall time: rtcore {t['rtcore_s']:.3f} s (export {t['rtcore_export_s']:.3f} s, render "

@@ -70,13 +70,15 @@ def markdown(results: list[dict]) -> str:
         "  (analytic covers more than the inscribed mesh) / farther surface than Cycles; *ties*: both see",
         "  objects at the same depth (a ray through an edge two objects share).",
         "- *depth rel*: relative planar-depth error where both see the same object (median, p99, max).",
-        "- *normal*: largest normal error (degrees) on flat-shaded objects traced exactly (meshes, boxes, planes).",
+        "- *normal*: largest normal error (degrees) inside the faces of flat-shaded objects traced exactly",
+        "  (meshes, boxes, planes); *edge px*: pixels of those objects over 0.1° (rays through an edge",
+        "  between two faces, where either face's normal is right).",
         "- *rtcore*: export + render wall time (depth, index, normal); *Cycles*: render + EXR write wall",
         "  time (sync included); *ratio*: rtcore / Cycles.",
         "",
         "| scene | px | triangles | analytic | min IoU | differ | nearer | farther | ties | depth rel median "
-        "| p99 | max | normal ° | rtcore s | Cycles s | ratio |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| p99 | max | normal ° | edge px | rtcore s | Cycles s | ratio |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         o = r["overall"]
@@ -84,14 +86,16 @@ def markdown(results: list[dict]) -> str:
         ious = [m["iou"] for m in objs if m["iou"] is not None]
         analytic = sum(1 for m in objs if m.get("kind") == "analytic")
         exact = [m for m in objs if m.get("flat") and set(m.get("shapes", [])) <= EXACT_SHAPES]
-        normal = max((m["normal_deg"]["max"] for m in exact if m["normal_deg"]["max"] is not None), default=None)
+        normal = max((m["normal_deg_faces"]["max"] for m in exact if m["normal_deg_faces"]["max"] is not None),
+                     default=None)
+        edges = sum(m["normal_over_limit"] for m in exact)
         t = r["times"]
         w, h = r["resolution"]
         lines.append(
             f"| {Path(r['file']).stem} | {w}×{h} | {r['triangles']:,} | {analytic} | {_f(min(ious, default=None), '.5f')} "
             f"| {o['differing']} | {o['nearer']} | {o['farther']} | {o['ties']} "
             f"| {_f(o['depth_rel']['median'], '.1e')} | {_f(o['depth_rel']['p99'], '.1e')} "
-            f"| {_f(o['depth_rel']['max'], '.1e')} | {_f(normal, '.4f')} "
+            f"| {_f(o['depth_rel']['max'], '.1e')} | {_f(normal, '.4f')} | {edges} "
             f"| {t['rtcore_s']:.3f} | {t['cycles_s']:.3f} | {_f(t['ratio'], '.2f')} |"
         )
     lines += ["", "Per-object figures: `rtcore compare blend/SCENE.blend` (a table) or `--json`.", ""]

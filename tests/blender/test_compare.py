@@ -21,7 +21,10 @@ What is asserted, per object (pass index):
    every differing pixel is one where the analytic surface covers more than the
    inscribed mesh. The Boolean difference is the exception that proves it: its
    analytic cutter removes more than the mesh cutter, so it may only lose pixels.
-3. Flat-shaded exact objects: normals within 0.1 degree of Cycles'.
+3. Flat-shaded exact objects: normals within 0.1 degree of Cycles' on every pixel
+   inside a face (its four neighbours show the same face in Cycles' Normal pass);
+   a ray through the edge between two faces may take either face's normal, and
+   such pixels are counted (``normal_over_limit``), not failed.
 """
 
 from __future__ import annotations
@@ -115,9 +118,9 @@ def check_scene(name: str, result: dict, record) -> None:
             rel = m["depth_rel"]
             if rel["median"] is not None:
                 assert rel["median"] <= 1e-5 and rel["p99"] <= 1e-4, f"{label}: relative depth error {rel}"
-            # 3. Normals on flat faces
-            if m.get("flat") and m["normal_deg"]["max"] is not None:
-                assert m["normal_deg"]["max"] <= 0.1, f"{label}: normal error {m['normal_deg']} degrees"
+            # 3. Normals on flat faces (pixels inside a face: rays through an edge may take either face)
+            if m.get("flat") and m["normal_deg_faces"]["max"] is not None:
+                assert m["normal_deg_faces"]["max"] <= 0.1, f"{label}: normal error {m['normal_deg_faces']} degrees"
         else:
             # 2. Analytic against the inscribed mesh: covers more, never less
             if not any((name, n) in COVERS_LESS for n in names):
