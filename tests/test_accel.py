@@ -112,20 +112,40 @@ def sorted_pairs(ray_idx, item, *rest):
     return (ray_idx[order], item[order]) + tuple(r[order] for r in rest)
 
 
+_REFERENCE = {}
+
+
+def reference(seed, count):
+    """Scene and brute-force answers, computed once per scene for all structures."""
+    if (seed, count) not in _REFERENCE:
+        lo, hi, rays, pair_test = scene(seed, count)
+        ref = accel.build("none", lo, hi)
+        answers = (
+            ref.nearest(rays, pair_test),
+            ref.any(rays, pair_test),
+            sorted_pairs(*ref.all(rays, pair_test)),
+            sorted_pairs(*ref.candidates(rays)),
+        )
+        _REFERENCE[seed, count] = (lo, hi, rays, pair_test, answers)
+    return _REFERENCE[seed, count]
+
+
 @pytest.mark.parametrize("kind", STRUCTURES)
 @pytest.mark.parametrize("seed,count", [(0, 1), (1, 7), (2, 60), (3, 400), (4, 2000)])
 def test_nearest_any_all_match_brute_force(kind, seed, count):
-    lo, hi, rays, pair_test = scene(seed, count)
-    ref = accel.build("none", lo, hi)
+    lo, hi, rays, pair_test, (nearest, any_hit, all_hits, cands) = reference(seed, count)
     acc = accel.build(kind, lo, hi)
-    want = ref.nearest(rays, pair_test)
-    assert np.isfinite(want[0]).sum() > (0 if count < 50 else 100)
-    assert_same_nearest(acc.nearest(rays, pair_test), want)
-    np.testing.assert_array_equal(acc.any(rays, pair_test), ref.any(rays, pair_test))
-    for a, b in zip(sorted_pairs(*acc.all(rays, pair_test)), sorted_pairs(*ref.all(rays, pair_test))):
+    assert np.isfinite(nearest[0]).sum() > (0 if count < 50 else 100)
+    assert_same_nearest(acc.nearest(rays, pair_test), nearest)
+    np.testing.assert_array_equal(acc.any(rays, pair_test), any_hit)
+    for a, b in zip(sorted_pairs(*acc.all(rays, pair_test)), all_hits):
         np.testing.assert_array_equal(a, b)
-    for a, b in zip(sorted_pairs(*acc.candidates(rays)), sorted_pairs(*ref.candidates(rays))):
+    got = acc.candidates(rays)
+    for a, b in zip(sorted_pairs(*got), cands):
         np.testing.assert_array_equal(a, b)
+    # candidates hold every hit pair
+    hit_pairs = set(zip(all_hits[0].tolist(), all_hits[1].tolist()))
+    assert hit_pairs <= set(zip(got[0].tolist(), got[1].tolist()))
 
 
 @pytest.mark.parametrize("kind", STRUCTURES)

@@ -172,8 +172,14 @@ def build(kind: str, lo: NDArray, hi: NDArray):
 
 
 def _register_builtin() -> None:
+    from .bounds import Bounds
     from .bvh import BVH
+    from .grid import Grid
+    from .octree import Octree
 
+    register("bounds", Bounds)
+    register("grid", Grid)
+    register("octree", Octree)
     register("bvh", BVH)
 
 

@@ -1,0 +1,188 @@
+"""Octree: a voxel tree of the lecture's §15, built level by level.
+
+The box around all items is the root cell. Every cell of a level with more
+than ``OCTREE_LEAF_SIZE`` items (and above ``OCTREE_MAX_DEPTH``) is split at
+its centre into 8 octants, all such cells at once: each (cell, item) pair
+becomes one pair per octant that the item's widened box overlaps (an item may
+sit in several cells), and the pairs are regrouped by child with one stable
+sort. Empty octants are absent; the others become leaves or the next level's
+cells.
+
+The tree is stored as a flat 8-wide :class:`~rtcore.accel._tree.BoxTree` and
+traversed as the BVH is: per-ray stacks, nearest octant first, culling by the
+closest hit so far. Because items are listed in every cell they overlap, a hit
+may be found again in a later cell (same item, same ``t``); the all-hits
+answer is deduplicated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import tolerances
+from ..rays import Rays
+from ._slab import margin, to_float32_outward, widen
+from ._tree import BoxTree
+
+K = 8
+#: A child holding more than this fraction of its parent's items is not split further.
+OCTREE_SPLIT_GAIN = 0.7
+
+
+class Octree:
+    """Octree over item boxes.
+
+    Parameters
+    ----------
+    lo, hi : (P, 3) float64
+        Item boxes.
+    leaf_size, max_depth : int, optional
+        Defaults ``tolerances.OCTREE_LEAF_SIZE``, ``tolerances.OCTREE_MAX_DEPTH``.
+    """
+
+    name = "octree"
+
+    def __init__(self, lo: NDArray, hi: NDArray, leaf_size: int | None = None,
+                 max_depth: int | None = None):
+        self.count = len(lo)
+        self.tree = build_octree(
+            lo, hi,
+            tolerances.OCTREE_LEAF_SIZE if leaf_size is None else leaf_size,
+            tolerances.OCTREE_MAX_DEPTH if max_depth is None else max_depth,
+        )
+
+    def nearest(self, rays: Rays, pair_test, stats=None):
+        """Closest hit per ray: ``(t, item, u, v)`` each ``(N,)`` (see :mod:`rtcore.accel`)."""
+        return self.tree.query(rays, "nearest", pair_test, stats)
+
+    def any(self, rays: Rays, pair_test, stats=None):
+        """(N,) bool: whether any item is hit (stops at the first hit)."""
+        return self.tree.query(rays, "any", pair_test, stats)
+
+    def all(self, rays: Rays, pair_test, stats=None):
+        """Every hit pair ``(ray_idx, item, t, u, v)``, each ``(H,)`` (deduplicated)."""
+        return self.tree.query(rays, "all", pair_test, stats)
+
+    def candidates(self, rays: Rays, stats=None):
+        """``(ray_idx, item)``: every pair whose (widened) item box the ray meets."""
+        return self.tree.query(rays, "candidates", None, stats)
+
+
+def build_octree(lo: NDArray, hi: NDArray, leaf_size: int, max_depth: int) -> BoxTree:
+    """Build the flat 8-wide tree (see the module docstring).
+
+    Parameters
+    ----------
+    lo, hi : (P, 3) float64
+    leaf_size, max_depth : int
+
+    Returns
+    -------
+    BoxTree
+    """
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    P = len(lo)
+    wlo, whi = widen(lo, hi, margin(lo, hi))
+    empty = np.zeros(0, dtype=np.int64)
+    if P == 0:
+        return BoxTree(np.zeros((7 * K, 0), np.float32), -1, empty, empty, empty, np.zeros(3),
+                       np.zeros(3), np.zeros(3), wlo, whi, K, dedupe=True)
+    root_lo = wlo.min(axis=0)
+    root_hi = whi.max(axis=0)
+    # Cells are cut within the finite part of the scene (unbounded items sit in every cell)
+    fin = np.isfinite(wlo) & np.isfinite(whi)
+    box_lo = np.where(fin, wlo, np.inf).min(axis=0)
+    box_hi = np.where(fin, whi, -np.inf).max(axis=0)
+    box_lo = np.where(np.isfinite(box_lo), box_lo, 0.0)
+    box_hi = np.where(np.isfinite(box_hi), box_hi, 0.0)
+    center = 0.5 * (box_lo + box_hi)
+    if P <= leaf_size or max_depth <= 0:
+        return BoxTree(np.zeros((7 * K, 0), np.float32), -1, np.zeros(1, np.int64),
+                       np.full(1, P, np.int64), np.arange(P, dtype=np.int64), center,
+                       root_lo, root_hi, wlo, whi, K, dedupe=True)
+
+    # Open cells of the level and their (cell, item) pairs, grouped by cell
+    cell_lo = box_lo[None, :].copy()
+    cell_hi = box_hi[None, :].copy()
+    pair_cell = np.zeros(P, dtype=np.int64)
+    pair_item = np.arange(P, dtype=np.int64)
+    octant = np.arange(8)
+    bits = np.stack(((octant >> 0) & 1, (octant >> 1) & 1, (octant >> 2) & 1))  # (3, 8)
+    records = []
+    leaf_start_parts, leaf_count_parts, leaf_item_parts = [], [], []
+    n_inner = 1
+    n_leaves = 0
+    n_leaf_items = 0
+    level = 0
+    while len(cell_lo):
+        level += 1
+        M = len(cell_lo)
+        mid = 0.5 * (cell_lo + cell_hi)
+        # Octants each pair's item overlaps: low half if lo <= mid, high half if hi >= mid
+        ilo, ihi = wlo[pair_item], whi[pair_item]
+        m = mid[pair_cell]
+        low_ok = ilo <= m  # (Q, 3)
+        high_ok = ihi >= m
+        ok = np.ones((len(pair_item), 8), dtype=bool)
+        for a in range(3):
+            ok &= np.where(bits[a][None, :] == 1, high_ok[:, a : a + 1], low_ok[:, a : a + 1])
+        q_idx, o_idx = np.nonzero(ok)
+        child = pair_cell[q_idx] * 8 + o_idx  # child key of each new pair
+        item = pair_item[q_idx]
+        order = np.argsort(child, kind="stable")  # items stay ascending within a child
+        child, item = child[order], item[order]
+        ccount = np.bincount(child, minlength=8 * M)
+        # Octant boxes
+        b = bits.T[None, :, :]  # (1, 8, 3)
+        olo = np.where(b == 1, mid[:, None, :], cell_lo[:, None, :]).reshape(-1, 3)
+        ohi = np.where(b == 1, cell_hi[:, None, :], mid[:, None, :]).reshape(-1, 3)
+        present = ccount > 0
+        # A child stops when small, at the depth limit, or when the split did not
+        # separate its items (it kept most of its parent's: splitting further only copies)
+        parent_count = np.repeat(np.bincount(pair_cell, minlength=M), 8)
+        stuck = ccount > OCTREE_SPLIT_GAIN * parent_count
+        is_leaf = present & ((ccount <= leaf_size) | (level >= max_depth) | stuck)
+        is_inner = present & ~is_leaf
+        leaf_rank = np.cumsum(is_leaf) - is_leaf
+        inner_rank = np.cumsum(is_inner) - is_inner
+        child_id = np.where(is_leaf, -1 - (n_leaves + leaf_rank),
+                            np.where(is_inner, n_inner + inner_rank, -1))
+        # Node records: absent octants get NaN boxes (never entered)
+        rec = np.full((7 * K, M), np.nan, dtype=np.float32)
+        for a in range(3):
+            l32, h32 = to_float32_outward(olo[:, a] - center[a], ohi[:, a] - center[a])
+            l32 = np.where(present, l32, np.nan).reshape(M, 8).T
+            h32 = np.where(present, h32, np.nan).reshape(M, 8).T
+            rec[2 * K * a : 2 * K * a + K] = l32
+            rec[2 * K * a + K : 2 * K * (a + 1)] = h32
+        rec[6 * K :] = child_id.reshape(M, 8).T.astype(np.int32).view(np.float32)
+        records.append(rec)
+        # Leaves and their items
+        in_leaf = is_leaf[child]
+        leaf_item_parts.append(item[in_leaf])
+        lc = ccount[is_leaf]
+        leaf_count_parts.append(lc)
+        leaf_start_parts.append(n_leaf_items + np.cumsum(lc) - lc)
+        n_leaf_items += int(lc.sum())
+        n_leaves += int(is_leaf.sum())
+        # Next level
+        n_inner += int(is_inner.sum())
+        inner_keys = np.flatnonzero(is_inner)
+        remap = np.full(8 * M, -1, dtype=np.int64)
+        remap[inner_keys] = np.arange(len(inner_keys))
+        keep = is_inner[child]
+        pair_cell = remap[child[keep]]
+        pair_item = item[keep]
+        cell_lo, cell_hi = olo[inner_keys], ohi[inner_keys]
+
+    tree = BoxTree(
+        np.concatenate(records, axis=1), 0,
+        np.concatenate(leaf_start_parts).astype(np.int64),
+        np.concatenate(leaf_count_parts).astype(np.int64),
+        np.concatenate(leaf_item_parts).astype(np.int64),
+        center, root_lo, root_hi, wlo, whi, K, dedupe=True,
+    )
+    tree.depth = level + 1
+    return tree
