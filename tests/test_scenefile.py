@@ -377,7 +377,7 @@ BAD_FILES = {
     "too-large array header": (_too_large, "scene.npz: array 'shape1.vertices': 200000001 elements"),
     "truncated npz": (_truncate(".npz", 0.5, True), "scene.npz: not a readable .npz archive"),
     "truncated npz, hash kept": (_truncate(".npz", 0.5, False), "scene.npz: content does not match the scene file"),
-    "npz missing": (lambda p: p.with_suffix(".npz").unlink(), "scene.npz: no such file"),
+    "npz missing": (lambda p: p.with_suffix(".npz").unlink(), "scene.json: arrays.file: no such file 'scene.npz'"),
     "array missing from npz": (_set("shapes", 1, "vertices", value={"npz": "nothing"}),
                                "scene.json: shapes[1].vertices: array 'nothing' is not in"),
     "npz member not npy": (lambda p: _write_npz(p, _npz_arrays(p), raw={"notes.txt": b"hello"}),
@@ -472,3 +472,87 @@ def test_pickle_payload_really_is_dangerous(tmp_path, marker):
     """The control: unpickling the payload WOULD create the marker."""
     pickle.loads(pickle.dumps(Boom()))
     assert marker.exists()
+
+
+# -- fuzzing ------------------------------------------------------------------------------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-20, 20) | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=5) | st.sampled_from(["mesh", "instance", "csg", "lecture", "union", "point"]),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=4), inner, max_size=3),
+    max_leaves=8,
+)
+
+
+def _paths(value, prefix=()):
+    yield prefix
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(value, list):
+        for k, v in enumerate(value):
+            yield from _paths(v, prefix + (k,))
+
+
+@pytest.fixture(scope="module")
+def fuzz_base(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fuzz")
+    path = _base(folder)
+    data = json.loads(path.read_text())
+    data["arrays"].pop("sha256")
+    return folder, data, sorted(_paths(data), key=str)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzzed_files_load_or_fail_in_one_line(fuzz_base, data):
+    """Any value at any place of a valid file: it loads, or one SceneFileError line."""
+    folder, base, paths = fuzz_base
+    doc = json.loads(json.dumps(base))
+    for _ in range(data.draw(st.integers(1, 3))):
+        where = data.draw(st.sampled_from(paths))
+        value = data.draw(JSON_VALUES)
+        if not where:
+            doc = value
+            continue
+        node = doc
+        try:
+            for key in where[:-1]:
+                node = node[key]
+            if data.draw(st.booleans()) and isinstance(node, dict):
+                node.pop(where[-1], None)
+            else:
+                node[where[-1]] = value
+        except (KeyError, IndexError, TypeError):
+            pass
+    path = folder / "fuzz.json"
+    path.write_text(json.dumps(doc))
+    try:
+        scenefile.load(path)
+    except SceneFileError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith(str(path))
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(flips=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(1, 255)), min_size=1, max_size=4),
+       cut=st.none() | st.floats(0, 1))
+def test_fuzzed_npz_bytes_fail_in_one_line(fuzz_base, flips, cut):
+    """Damaged .npz bytes (no hash to catch them): loads, or one SceneFileError line."""
+    folder, base, _ = fuzz_base
+    blob = bytearray((folder / "scene.npz").read_bytes())
+    for where, xor in flips:
+        blob[int(where * len(blob))] ^= xor
+    if cut is not None:
+        blob = blob[: int(cut * len(blob))]
+    path = folder / "bytes.json"
+    doc = json.loads(json.dumps(base))
+    doc["arrays"]["file"] = "bytes.npz"
+    path.write_text(json.dumps(doc))
+    (folder / "bytes.npz").write_bytes(bytes(blob))
+    try:
+        scenefile.load(path)
+    except SceneFileError as exc:
+        assert "\n" not in str(exc) and "bytes." in str(exc)

@@ -174,6 +174,8 @@ def _open_arrays(node: Node | None, path: Path) -> NpzArrays | None:
     if not name or Path(name).name != name or name in (".", ".."):
         f["file"].fail(f"expected a plain file name beside the scene file, got {name!r}")
     digest = f["sha256"].string() if "sha256" in f else None
+    if not path.with_name(name).is_file():
+        f["file"].fail(f"no such file {name!r} beside the scene file (its arrays)")
     label = str(path.with_name(name))
     return NpzArrays(path.with_name(name), label, digest)
 

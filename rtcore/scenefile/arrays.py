@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import struct
 import zipfile
 import zlib
 from pathlib import Path
@@ -23,7 +24,8 @@ from .. import tolerances
 from .checker import Node, SceneFileError, describe, one_line
 
 #: Read errors of a damaged zip or npy member.
-READ_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, ValueError, OSError, KeyError, NotImplementedError)
+READ_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, ValueError, OSError, KeyError, NotImplementedError,
+               RuntimeError, struct.error, OverflowError)
 
 
 def sha256(path: Path) -> str:
