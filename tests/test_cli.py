@@ -237,21 +237,28 @@ def slow_scene(tmp_path_factory):
     return path
 
 
-def _interrupt(path, out, signum, extra=(), wait=1.5):
+def _interrupt(path, out, signum, extra=(), wait=1.5, group=False):
+    """Start a render, signal it (or, as Ctrl-C does, its whole process group)."""
     proc = subprocess.Popen(PY + ["render", str(path), "-o", str(out), *extra], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=group)
     time.sleep(wait)                                  # imported, loaded, rendering
     assert proc.poll() is None, "the render finished before the signal: make it slower"
     sent = time.perf_counter()
-    proc.send_signal(signum)
+    if group:
+        os.killpg(proc.pid, signum)
+    else:
+        proc.send_signal(signum)
     stdout, stderr = proc.communicate(timeout=30)
     return proc.returncode, time.perf_counter() - sent, stdout, stderr
 
 
-@pytest.mark.parametrize("extra", [(), ("--workers", "2", "--tile-size", "32")], ids=["1 worker", "2 workers"])
-def test_sigint_stops_within_a_second(slow_scene, tmp_path, extra):
+@pytest.mark.parametrize("extra, group", [((), False), (("--workers", "2", "--tile-size", "32"), False),
+                                          (("--workers", "2", "--tile-size", "32"), True)],
+                         ids=["1 worker", "2 workers", "2 workers, Ctrl-C to the group"])
+def test_sigint_stops_within_a_second(slow_scene, tmp_path, extra, group):
+    """Workers ignore SIGINT (the parent stops them): one message, no traceback."""
     out = tmp_path / "out.exr"
-    status, elapsed, stdout, stderr = _interrupt(slow_scene, out, signal.SIGINT, extra)
+    status, elapsed, stdout, stderr = _interrupt(slow_scene, out, signal.SIGINT, extra, group=group)
     assert status == 130, stderr
     assert elapsed < 1.0, f"took {elapsed:.2f} s to stop"
     assert stderr.strip().splitlines() == ["rtcore: interrupted"], stderr
