@@ -471,18 +471,50 @@ def object_facts(scene) -> dict[int, dict]:
         entry["shapes"] = sorted(entry["shapes"])
     depsgraph = bpy.context.evaluated_depsgraph_get()
     flat: dict[int, bool] = {}
+    inscribed: dict[int, float] = {}
     for inst in depsgraph.object_instances:
         ob = inst.object
         if ob.type != "MESH":
             continue
         mesh = ob.data
+        k = ob.pass_index
         smooth = np.zeros(len(mesh.polygons), dtype=bool)
         mesh.polygons.foreach_get("use_smooth", smooth)
-        k = ob.pass_index
         flat[k] = flat.get(k, True) and not smooth.any()
+        if "sphere" in facts.get(k, {}).get("shapes", ()) and "csg" not in facts[k]["shapes"]:
+            inscribed[k] = min(inscribed.get(k, 1.0), inscribed_ratio(mesh))
     for k, entry in facts.items():
         entry["flat"] = bool(flat.get(k, False))
+        if k in inscribed:
+            # The mesh holds the sphere shrunk by this ratio: its silhouette at least ratio² of the area
+            entry["inscribed_ratio"] = inscribed[k]
+            entry["iou_bound"] = inscribed[k] ** 2
     return facts
+
+
+def inscribed_ratio(mesh) -> float:
+    """Radius of the largest ball about the vertices' centre inside every face
+    plane, over the farthest vertex's distance (1 for a true sphere): the
+    tessellation gap of a mesh inscribed in a sphere."""
+    mesh.calc_loop_triangles()
+    n = len(mesh.vertices)
+    co = np.zeros(3 * n)
+    mesh.vertices.foreach_get("co", co)
+    co = co.reshape(n, 3)
+    tri = np.zeros(3 * len(mesh.loop_triangles), dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tri)
+    if not len(tri) or not n:
+        return 1.0
+    tri = tri.reshape(-1, 3)
+    centre = co.mean(axis=0)
+    R = np.sqrt(((co - centre) ** 2).sum(axis=1)).max()
+    # Distance of every triangle's plane from the centre
+    v0, v1, v2 = co[tri[:, 0]], co[tri[:, 1]], co[tri[:, 2]]
+    normal = np.cross(v1 - v0, v2 - v0)
+    length = np.sqrt((normal * normal).sum(axis=1))
+    good = length > 0
+    d = np.abs((normal[good] * (v0[good] - centre)).sum(axis=1)) / length[good]
+    return float(d.min() / R) if R > 0 and len(d) else 1.0
 
 
 # -- the whole check ----------------------------------------------------------------------

@@ -280,22 +280,30 @@ def cam_ortho_top():
     content(index)
 
 
-@scene("UV spheres 32x16, 64x32, 128x64 about 95 px in radius; rotated and non-uniformly scaled")
+@scene("UV spheres 32x16, 64x32, 128x64, 100 px in radius, as ../shared/CYCLES.md's table measured them")
 def spheres_uv():
     _, index = new_scene(640, 240)
-    add_camera((0, -20, 0), (0, 0, 0), type="ORTHO", ortho_scale=13.4)
-    index(uv_sphere("UV32", 32, 16, radius=2.0, location=(-4.3, 0, 0)))
-    index(uv_sphere("UV64", 64, 32, radius=2.0, location=(0, 0, 0), rotation=(30, 20, 10)))
-    index(uv_sphere("UV128", 128, 64, radius=1.0, location=(4.3, 0, 0), rotation=(-15, 40, 0),
-                    scale=(2.0, 2.1, 1.9)))
+    add_camera((0, -20, 0), (0, 0, 0), type="ORTHO", ortho_scale=12.8)
+    index(uv_sphere("UV32", 32, 16, radius=2.0, location=(-4.2, 0, 0)))
+    index(uv_sphere("UV64", 64, 32, radius=2.0, location=(0, 0, 0)))
+    index(uv_sphere("UV128", 128, 64, radius=2.0, location=(4.2, 0, 0)))
 
 
-@scene("icospheres of 4 and 6 subdivisions, about 95 px in radius, rotated and scaled")
+@scene("icospheres of 4 and 6 subdivisions, 100 px in radius, as ../shared/CYCLES.md's table measured them")
 def spheres_ico():
     _, index = new_scene(440, 240)
-    add_camera((0, -20, 0), (0, 0, 0), type="ORTHO", ortho_scale=9.2)
-    index(ico_sphere("Ico4", 4, radius=2.0, location=(-2.2, 0, 0), rotation=(10, 20, 30)))
-    index(ico_sphere("Ico6", 6, radius=1.0, location=(2.2, 0, 0), rotation=(40, 0, -20), scale=(2.0, 1.9, 2.05)))
+    add_camera((0, -20, 0), (0, 0, 0), type="ORTHO", ortho_scale=8.8)
+    index(ico_sphere("Ico4", 4, radius=2.0, location=(-2.1, 0, 0)))
+    index(ico_sphere("Ico6", 6, radius=2.0, location=(2.1, 0, 0)))
+
+
+@scene("UV and icospheres rotated and non-uniformly scaled, about 90 px in radius")
+def spheres_transformed():
+    _, index = new_scene(720, 220)
+    add_camera((0, -20, 0), (0, 0, 0), type="ORTHO", ortho_scale=14.4)
+    index(uv_sphere("UV64", 64, 32, radius=1.0, location=(-4.8, 0, 0), rotation=(30, 20, 10), scale=(1.7, 2.0, 1.8)))
+    index(ico_sphere("Ico4", 4, radius=1.0, location=(0, 0, 0), rotation=(10, 50, 30), scale=(2.0, 1.6, 1.8)))
+    index(uv_sphere("UV128", 128, 64, radius=1.0, location=(4.8, 0, 0), rotation=(-15, 40, 0), scale=(2.0, 2.1, 1.8)))
 
 
 @scene("spheres in perspective: UV and ico, rotated, non-uniformly scaled, in front of each other")

@@ -16,11 +16,17 @@ What is asserted, per object (pass index):
    objects at most 0.01 % of the image (reported); relative depth error median
    <= 1e-5 and 99th percentile <= 1e-4.
 2. Objects traced analytically against Cycles' tessellated mesh (spheres, CSG):
-   IoU at least the tessellation bound of ../shared/CYCLES.md's table, and no
+   IoU at least what the tessellation allows, and no
    pixel where rtcore sees a farther surface than Cycles (``farther = 0``):
    every differing pixel is one where the analytic surface covers more than the
    inscribed mesh. The Boolean difference is the exception that proves it: its
    analytic cutter removes more than the mesh cutter, so it may only lose pixels.
+   What the tessellation allows: the mesh contains the sphere shrunk by its
+   inscribed ratio ``rho`` (nearest face plane over farthest vertex, from the
+   evaluated Blender mesh, not from rtcore's export), so the mesh's silhouette
+   covers at least ``rho**2`` of the analytic one: ``IoU >= rho**2`` (for an
+   ellipsoid too, affine maps keep the ratio). ../shared/CYCLES.md's measured
+   IoUs (0.998 for a 64x32 UV sphere) are recorded beside each result.
 3. Flat-shaded exact objects: normals within 0.1 degree of Cycles' on every pixel
    inside a face (its four neighbours show the same face in Cycles' Normal pass);
    a ray through the edge between two faces may take either face's normal, and
@@ -47,9 +53,12 @@ BLEND = ROOT / "blend"
 #: Shapes traced exactly like Cycles' mesh of the same object (no tessellation gap).
 EXACT_SHAPES = {"mesh", "triangles", "box", "plane", "rectangle"}
 
-#: (scene, object) -> the IoU the mesh's tessellation allows (../shared/CYCLES.md's
-#: table, measured for spheres about 99 px in radius; these spheres are 95-100 px).
-IOU_BOUNDS = {
+#: (scene, object) -> the IoU ../shared/CYCLES.md's table measured for that
+#: tessellation (one sphere about 99 px in radius, in one placement). It is a
+#: measurement, not a bound: the count of boundary pixels changes with the
+#: placement by a few pixels, so it is recorded beside the result, and the
+#: assertion uses the bound the mesh itself guarantees (``iou_bound``, below).
+IOU_TABLE = {
     ("spheres_uv", "UV32"): 0.99205,
     ("spheres_uv", "UV64"): 0.99814,
     ("spheres_uv", "UV128"): 0.99951,
@@ -68,7 +77,7 @@ QUICK = ["cam_persp_auto", "cam_ortho_vertical_shift", "spheres_uv", "booleans",
 SLOW = [
     "cam_persp_auto_portrait", "cam_persp_horizontal", "cam_persp_vertical", "cam_persp_shift",
     "cam_persp_pixel_aspect", "cam_persp_pixel_aspect_y", "cam_ortho_auto", "cam_ortho_top",
-    "spheres_ico", "spheres_persp", "planes_cubes", "suzanne_subsurf", "modifiers_array_mirror",
+    "spheres_ico", "spheres_transformed", "spheres_persp", "planes_cubes", "suzanne_subsurf", "modifiers_array_mirror",
     "parenting", "negative_scale", "instances_geonodes", "script_marker", "demo",
 ]
 
@@ -127,10 +136,12 @@ def check_scene(name: str, result: dict, record) -> None:
                 assert m["farther"] == 0, (
                     f"{label} ({', '.join(sorted(shapes))}): {m['farther']} pixels where rtcore's analytic "
                     f"surface covers less than Cycles' mesh")
+            if "iou_bound" in m:
+                assert m["iou"] >= m["iou_bound"], (
+                    f"{label}: IoU {m['iou']:.5f} below the tessellation bound {m['iou_bound']:.5f}")
             for n in names:
-                bound = IOU_BOUNDS.get((name, n))
-                if bound is not None:
-                    assert m["iou"] >= bound, f"{label}: IoU {m['iou']:.5f} below the tessellation bound {bound}"
+                if (name, n) in IOU_TABLE:
+                    record(f"iou_{n}", f"{m['iou']:.5f} (CYCLES.md table {IOU_TABLE[(name, n)]})")
 
 
 @pytest.mark.parametrize("name", QUICK)
@@ -150,10 +161,10 @@ def test_every_scene_is_checked():
     assert built - set(QUICK) - set(SLOW) - {"million", "no_camera"} == set()
 
 
-def test_tessellation_bounds_are_met_on_the_sphere_scene(quick_results):
-    """The sphere objects the IoU bounds are about really are analytic in rtcore."""
+def test_spheres_are_traced_analytically_with_a_bound(quick_results):
+    """The spheres the IoU bounds are about are analytic in rtcore, and bounded."""
     objects = quick_results["spheres_uv"]["objects"].values()
-    spheres = {n for m in objects for n in m["names"] if "sphere" in m["shapes"]}
+    spheres = {n for m in objects for n in m["names"] if "sphere" in m["shapes"] and "iou_bound" in m}
     assert spheres == {"UV32", "UV64", "UV128"}
 
 
