@@ -248,7 +248,7 @@ def _load_shape(kind: str, f: dict, entry: Node, shapes: list, total: int, array
     if kind == "instance":
         shape = _shape_ref(f["shape"], shapes, total)
         matrix = f["matrix"].matrix(4, 4)
-        if not np.array_equal(matrix[3], (0, 0, 0, 1)):
+        if not np.allclose(matrix[3], (0, 0, 0, 1)):  # the tolerance Instance itself applies
             f["matrix"].fail(f"the last row must be [0, 0, 0, 1], got {matrix[3].tolist()}")
         return _construct(entry, lambda: Instance(shape, matrix))
     op = f["op"].string(tuple(OPERATIONS))
