@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from .. import tolerances
 from ..rays import Rays
 from . import concat_pairs
+from ._memory import tune_malloc
 from ._slab import SLAB_EPS32, inverse_directions, item_boxes_hit, slab64
 
 DONE = np.int32(np.iinfo(np.int32).min)
@@ -94,6 +95,7 @@ class BoxTree:
         out = _Output(n, mode, stats, self.dedupe)
         if len(self.leaf_count) == 0 or n == 0:
             return out.result()
+        tune_malloc()
         queue, shift, ray_cols = self._prepare(rays)
         if len(queue):
             self._stream(rays, queue, shift, ray_cols, mode, pair_test, out)

@@ -1,0 +1,337 @@
+"""rtcore benchmark: every acceleration structure against Embree, trimesh and brute force.
+
+Usage::
+
+    python bench/run.py [--quick] [--json FILE] [--md FILE] [--repeat N]
+
+Side by side in one run, on one core (the process pins itself to one CPU, so
+Embree's threads and NumPy share the same single core): primary rays of a
+640×480 pinhole camera at generated meshes (icospheres of about 1k, 80k and
+1.3M triangles and an uneven displaced "rock", see :mod:`bench.scenes`).
+
+* rtcore with each structure (``bvh``, ``grid``, ``octree``; ``bounds`` and
+  ``none`` on a ray sample, scaled): build seconds, trace seconds, Mrays/s,
+  peak traced memory (tracemalloc, in a separate untimed run);
+* Embree through embreex (the reference for hit distances): the fraction of
+  rays whose hit agrees (both miss, or both hit with ``|t - t_embree| <=
+  AGREE_REL * t``);
+* trimesh's ``RayMeshIntersector`` (rtree + NumPy) on a ray sample, scaled.
+
+``--quick`` runs the two smaller icospheres in under a minute. The JSON holds
+every figure; the markdown table is what ``docs/benchmarks.md`` shows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.scenes import MESHES, camera_rays, make_mesh  # noqa: E402
+from rtcore import accel  # noqa: E402
+from rtcore.accel import _memory  # noqa: E402
+from rtcore.rays import DEFAULT_OPTIONS, Rays  # noqa: E402
+
+#: Relative tolerance on t for "agrees with Embree" (Embree works in float32).
+AGREE_REL = 1e-4
+#: Pairs (rays × triangles) the brute-force and bounds runs may test.
+BRUTE_PAIRS = 4e7
+#: Seconds trimesh may take (its ray sample is sized from a first small try).
+TRIMESH_SECONDS = 4.0
+#: Structures whose full-frame run is skipped above this many triangles (too slow).
+FULL_FRAME_LIMIT = {"grid": 2_000_000, "octree": 2_000_000}
+
+QUICK_MESHES = ["ico-1k", "ico-80k"]
+FULL_MESHES = ["ico-1k", "ico-80k", "rock-330k", "ico-1.3M"]
+
+
+def pin_one_core() -> int | None:
+    """Run this process (and Embree's threads) on one CPU; returns it (None if unsupported)."""
+    try:
+        cpus = sorted(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpus[-1]})
+        return cpus[-1]
+    except (AttributeError, OSError):
+        return None
+
+
+def timed(fn, repeat: int = 1):
+    """(median seconds, last result) of ``repeat`` calls of ``fn``."""
+    times, result = [], None
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), result
+
+
+def peak_mb(fn) -> float:
+    """Peak memory traced by tracemalloc (NumPy arrays included) while ``fn`` runs, MB."""
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
+
+
+def agreement(t: np.ndarray, t_ref: np.ndarray) -> float:
+    """Fraction of rays whose nearest hit agrees with the reference (both miss, or close t)."""
+    hit, hit_ref = np.isfinite(t), np.isfinite(t_ref)
+    same = (hit == hit_ref)
+    both = hit & hit_ref
+    same[both] = np.abs(t[both] - t_ref[both]) <= AGREE_REL * t_ref[both]
+    return float(same.mean())
+
+
+def sample_rays(rays: Rays, count: int, seed: int = 0) -> tuple[Rays, np.ndarray]:
+    """A seeded random sample of ``count`` rays (and their indices)."""
+    count = max(1, min(len(rays), int(count)))
+    idx = np.sort(np.random.default_rng(seed).choice(len(rays), count, replace=False))
+    return rays.subset(idx), idx
+
+
+def run_embree(mesh, rays: Rays):
+    """Embree build and trace; returns (build_s, trace_s, t) with t = inf for misses."""
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    def build():
+        scene = rtcore_scene.EmbreeScene()
+        TriangleMesh(scene, mesh.vertices[mesh.faces].astype(np.float32))
+        return scene
+
+    build_s, scene = timed(build)
+    o = rays.origins.astype(np.float32)
+    d = rays.directions.astype(np.float32)
+    t0 = time.perf_counter()
+    result = scene.run(o, d, output=1)  # first call also commits (builds) the BVH
+    first = time.perf_counter() - t0
+    trace_s, result = timed(lambda: scene.run(o, d, output=1), 2)
+    build_s += max(0.0, first - trace_s)
+    t = np.asarray(result["tfar"], dtype=np.float64)
+    t[np.asarray(result["geomID"]) < 0] = np.inf
+    t[~np.isfinite(t) | (t > 1e30)] = np.inf
+    return build_s, trace_s, t
+
+
+def run_trimesh(mesh, rays: Rays, t_ref: np.ndarray, budget: float):
+    """trimesh's RayMeshIntersector on a sample sized to ``budget`` seconds."""
+    import trimesh
+    from trimesh.ray.ray_triangle import RayMeshIntersector
+
+    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    t0 = time.perf_counter()
+    inter = RayMeshIntersector(tm)
+    _ = inter.intersects_first(rays.origins[:1], rays.directions[:1])  # builds the rtree
+    build_s = time.perf_counter() - t0
+    probe, _ = sample_rays(rays, 8, seed=1)
+    t_probe, _ = timed(lambda: inter.intersects_first(probe.origins, probe.directions))
+    count = int(np.clip(budget / max(t_probe / len(probe), 1e-9), 8, len(rays)))
+    sub, idx = sample_rays(rays, count, seed=2)
+    trace_s, tri = timed(lambda: inter.intersects_first(sub.origins, sub.directions))
+    # distances of the sampled hits, for agreement
+    t = np.full(len(sub), np.inf)
+    hit = tri >= 0
+    if hit.any():
+        locs, ray_i, tri_i = inter.intersects_location(sub.origins[hit], sub.directions[hit],
+                                                       multiple_hits=False)
+        rows = np.flatnonzero(hit)[ray_i]
+        t[rows] = np.linalg.norm(locs - sub.origins[rows], axis=1)
+    return build_s, trace_s, len(sub), agreement(t, t_ref[idx])
+
+
+def run_rtcore(kind: str, mesh, rays: Rays, t_ref: np.ndarray, repeat: int, sample: int | None):
+    """Build ``kind`` over the mesh and trace (all rays, or a seeded sample)."""
+    lo, hi = mesh.triangle_bounds()
+    build_s, structure = timed(lambda: accel.build(kind, lo, hi))
+    if sample is not None and sample < len(rays):
+        sub, idx = sample_rays(rays, sample, seed=3)
+    else:
+        sub, idx = rays, np.arange(len(rays))
+    pair_test = mesh.pair_test(DEFAULT_OPTIONS, sub)
+    trace_s, (t, item, _, _) = timed(lambda: structure.nearest(sub, pair_test), repeat)
+    mem = peak_mb(lambda: structure.nearest(sub, pair_test))
+    stats = {}
+    if len(sub) <= 400_000:
+        structure.nearest(sub, pair_test, stats=stats)
+    return {
+        "build_s": build_s,
+        "trace_s": trace_s,
+        "rays_traced": len(sub),
+        "agree": agreement(t, t_ref[idx]),
+        "peak_mb": mem,
+        "nodes_per_ray": float(stats["nodes"].mean()) if stats else None,
+        "tests_per_ray": float(stats["tests"].mean()) if stats else None,
+        "t": t if len(sub) == len(rays) else None,
+    }
+
+
+def bench_mesh(name: str, rays: Rays, structures, repeat: int, log) -> dict:
+    mesh = make_mesh(name)
+    n_tri = len(mesh.faces)
+    log(f"{name}: {n_tri} triangles")
+    rows = []
+
+    def add(engine, build_s, trace_s, rays_traced, agree, **extra):
+        mrays = rays_traced / trace_s / 1e6 if trace_s > 0 else float("inf")
+        rows.append({"engine": engine, "build_s": build_s, "trace_s_frame": len(rays) / (mrays * 1e6),
+                     "mrays_s": mrays, "rays_traced": rays_traced, "sampled": rays_traced < len(rays),
+                     "agree_embree": agree, **extra})
+        log(f"  {engine:14s} build {build_s:8.3f} s  {mrays:9.4f} Mrays/s  agree {agree:.5f}"
+            + (f"  (sample of {rays_traced})" if rays_traced < len(rays) else ""))
+
+    # Embree: the reference
+    e_build, e_trace, t_ref = run_embree(mesh, rays)
+    add("embree", e_build, e_trace, len(rays), 1.0, hit_fraction=float(np.isfinite(t_ref).mean()))
+    for kind in structures:
+        sample = None
+        if kind in ("none", "bounds"):
+            sample = int(max(16, BRUTE_PAIRS / n_tri))
+        elif n_tri > FULL_FRAME_LIMIT.get(kind, np.inf):
+            continue
+        r = run_rtcore(kind, mesh, rays, t_ref, repeat if kind == "bvh" else 1, sample)
+        r.pop("t")
+        add(f"rtcore-{kind}", r.pop("build_s"), r.pop("trace_s"), r.pop("rays_traced"),
+            r.pop("agree"), **r)
+    tb, tt, count, agree = run_trimesh(mesh, rays, t_ref, TRIMESH_SECONDS)
+    add("trimesh", tb, tt, count, agree)
+    return {"mesh": name, "triangles": n_tri, "results": rows}
+
+
+def big_frame_memory(log) -> dict:
+    """Peak traced memory of a 1920×1080 nearest-hit trace at the 1.3M-triangle mesh."""
+    mesh = make_mesh("ico-1.3M")
+    lo, hi = mesh.triangle_bounds()
+    structure = accel.build("bvh", lo, hi)
+    rays = camera_rays(1920, 1080, focal=625.0 * 3)
+    pair_test = mesh.pair_test(DEFAULT_OPTIONS, rays)
+    t0 = time.perf_counter()
+    mem = peak_mb(lambda: structure.nearest(rays, pair_test))
+    seconds = time.perf_counter() - t0
+    import resource
+
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    log(f"1920x1080 at 1.3M triangles: traced peak {mem:.0f} MB during the trace, "
+        f"process max RSS {rss:.0f} MB, {seconds:.1f} s (with tracemalloc)")
+    return {"width": 1920, "height": 1080, "triangles": len(mesh.faces), "trace_peak_mb": mem,
+            "max_rss_mb": rss, "seconds_with_tracemalloc": seconds}
+
+
+def markdown(report: dict) -> str:
+    """The benchmark table (and goals) as markdown."""
+    lines = [
+        f"Machine: {report['machine']}; one core (pinned CPU {report['cpu']}); "
+        f"{report['rays']} primary rays ({report['width']}×{report['height']}).",
+        "",
+        "| mesh | triangles | engine | build s | Mrays/s | frame s | vs Embree | agree with Embree "
+        "| peak MB | nodes/ray | tests/ray |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for m in report["meshes"]:
+        ref = next(r for r in m["results"] if r["engine"] == "embree")["mrays_s"]
+        for r in m["results"]:
+            sampled = f" (sample {r['rays_traced']})" if r["sampled"] else ""
+            def f(key, fmt):
+                v = r.get(key)
+                return fmt.format(v) if v is not None else ""
+            lines.append(
+                f"| {m['mesh']} | {m['triangles']:,} | {r['engine']}{sampled} | {r['build_s']:.3f} "
+                f"| {r['mrays_s']:.4g} | {r['trace_s_frame']:.3g} | {r['mrays_s'] / ref:.3g} "
+                f"| {r['agree_embree']:.5f} | {f('peak_mb', '{:.0f}')} | {f('nodes_per_ray', '{:.1f}')} "
+                f"| {f('tests_per_ray', '{:.1f}')} |"
+            )
+    if report.get("goals"):
+        lines += ["", "| goal | target | measured | met |", "|---|---|---|---|"]
+        for g in report["goals"]:
+            lines.append(f"| {g['goal']} | {g['target']} | {g['measured']} | {'yes' if g['met'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+def goals(report: dict) -> list[dict]:
+    """The issue's goals, evaluated from the report."""
+    by = {m["mesh"]: {r["engine"]: r for r in m["results"]} for m in report["meshes"]}
+    out = []
+    for mesh in ("ico-80k", "ico-1.3M"):
+        if mesh in by and "rtcore-bvh" in by[mesh]:
+            ratio = by[mesh]["rtcore-bvh"]["mrays_s"] / by[mesh]["embree"]["mrays_s"]
+            out.append({"goal": f"BVH throughput / Embree at {mesh}", "target": ">= 0.25",
+                        "measured": f"{ratio:.3f}", "met": ratio >= 0.25})
+    if "ico-1.3M" in by:
+        b = by["ico-1.3M"]["rtcore-bvh"]["build_s"]
+        out.append({"goal": "BVH build at 1.3M triangles", "target": "< 1.5 s",
+                    "measured": f"{b:.2f} s", "met": b < 1.5})
+        if "ico-80k" in by:
+            g = by["ico-1.3M"]["rtcore-bvh"]["trace_s_frame"] / by["ico-80k"]["rtcore-bvh"]["trace_s_frame"]
+            out.append({"goal": "trace time 80k -> 1.3M", "target": "< 1.5x",
+                        "measured": f"{g:.2f}x", "met": g < 1.5})
+    if "ico-80k" in by and "trimesh" in by["ico-80k"]:
+        s = by["ico-80k"]["rtcore-bvh"]["mrays_s"] / by["ico-80k"]["trimesh"]["mrays_s"]
+        out.append({"goal": "BVH vs trimesh at 80k", "target": ">= 1000x",
+                    "measured": f"{s:.0f}x", "met": s >= 1000})
+    if report.get("big_frame"):
+        mb = report["big_frame"]["max_rss_mb"]
+        out.append({"goal": "peak memory, 1920x1080 at 1.3M (process max RSS)", "target": "< 1500 MB",
+                    "measured": f"{mb:.0f} MB", "met": mb < 1500})
+    return out
+
+
+def main(argv=None) -> int:
+    """Run the benchmark (the ``rtcore bench`` command); returns an exit code."""
+    parser = argparse.ArgumentParser(prog="rtcore bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small meshes only (under a minute)")
+    parser.add_argument("--json", metavar="FILE", help="write every figure as JSON")
+    parser.add_argument("--md", metavar="FILE", help="write the markdown table")
+    parser.add_argument("--repeat", type=int, default=None, help="timed repeats of the BVH trace")
+    parser.add_argument("--meshes", nargs="*", choices=sorted(MESHES), help="meshes to run")
+    parser.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
+    args = parser.parse_args(argv)
+
+    def log(msg):
+        print(msg, flush=True)
+
+    cpu = None if args.no_pin else pin_one_core()
+    _memory.tune_malloc()
+    meshes = args.meshes or (QUICK_MESHES if args.quick else FULL_MESHES)
+    structures = ["bvh", "grid", "octree", "bounds", "none"]
+    if args.quick:
+        structures = ["bvh", "grid", "octree", "none"]
+    repeat = args.repeat or (1 if args.quick else 3)
+    width, height = 640, 480
+    rays = camera_rays(width, height)
+    t_start = time.perf_counter()
+    report = {
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+                   f"Python {platform.python_version()}, numpy {np.__version__}",
+        "cpu": cpu, "width": width, "height": height, "rays": len(rays),
+        "quick": bool(args.quick), "agree_rel": AGREE_REL, "meshes": [],
+    }
+    for name in meshes:
+        report["meshes"].append(bench_mesh(name, rays, structures, repeat, log))
+    if not args.quick and "ico-1.3M" in meshes:
+        report["big_frame"] = big_frame_memory(log)
+    report["goals"] = goals(report)
+    report["seconds"] = time.perf_counter() - t_start
+    table = markdown(report)
+    print(table)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1))
+    if args.md:
+        Path(args.md).write_text(table)
+    log(f"benchmark took {report['seconds']:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
