@@ -239,6 +239,20 @@ def ray_shear(directions: NDArray) -> NDArray:
     return shear
 
 
+def _edge_sign(E: NDArray, Px: NDArray, Py: NDArray, Qx: NDArray, Qy: NDArray) -> NDArray:
+    """(M,) sign of the edge function ``E`` of the directed 2D edge ``P -> Q``, ties broken.
+
+    Where ``E = 0`` (the ray meets the edge or a vertex exactly) the sign is that
+    of ``E`` at the point ``(e, e²)`` for an infinitesimal ``e``:
+    ``E + e·(Qy - Py) + e²·(Px - Qx)``. The reversed edge of the neighbouring
+    triangle gets exactly the opposite sign, so a ray through an edge or a vertex
+    is in exactly the triangles a ray beside it would be in (by symbolic
+    perturbation): it is never lost and never counted twice.
+    """
+    tie = np.where(Qy != Py, np.sign(Qy - Py), np.sign(Px - Qx))
+    return np.where(E != 0, np.sign(E), tie)
+
+
 def watertight_test(
     records: NDArray,
     origins: NDArray,
@@ -253,8 +267,11 @@ def watertight_test(
     when an edge function is exactly zero is moot here: everything is float64.
     What makes the test watertight is kept: a vertex's sheared 2D position
     depends only on the vertex and the ray, and an edge's function in one
-    triangle is exactly minus its function in the neighbour, so a ray on the
-    edge is inside (edge function 0, included) or outside consistently.
+    triangle is exactly minus its function in the neighbour. Where it is
+    exactly zero (a ray through an edge or a vertex) the paper counts the ray
+    inside both triangles; here a tie-break by symbolic perturbation
+    (:func:`_edge_sign`) gives it to exactly one side, so that ``all_hits``
+    counts a crossing once and a ray touching a vertex from inside not at all.
 
     Parameters
     ----------
@@ -285,8 +302,13 @@ def watertight_test(
         U = Cx * By - Cy * Bx
         V = Ax * Cy - Ay * Cx
         W = Bx * Ay - By * Ax
-        # Inside when all three have one sign (zeros included), both windings
-        inside = ~(((U < 0) | (V < 0) | (W < 0)) & ((U > 0) | (V > 0) | (W > 0)))
+        # A zero edge function takes the sign it has at the point moved by (e, e²):
+        # the two triangles sharing the edge then get opposite signs, one hit
+        sU = _edge_sign(U, Bx, By, Cx, Cy)
+        sV = _edge_sign(V, Cx, Cy, Ax, Ay)
+        sW = _edge_sign(W, Ax, Ay, Bx, By)
+        # Inside when all three have one sign, both windings
+        inside = ((sU > 0) & (sV > 0) & (sW > 0)) | ((sU < 0) & (sV < 0) & (sW < 0))
         det = U + V + W
         # Hit distance from the scaled z coordinates
         T = U * dot(A, Mz) + V * dot(B, Mz) + W * dot(C, Mz)
