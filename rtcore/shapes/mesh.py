@@ -16,10 +16,12 @@ Conventions
   of a mesh wound counter-clockwise seen from outside (Blender's convention).
 * Barycentrics ``(w, u, v)``, ``P = w·P0 + u·P1 + v·P2`` (``Hits.uv = (u, v)``).
 * ``all_hits``: every crossing, sorted; ``entering = Dray·Ng < 0``. Crossings of
-  the same ray in the same direction closer than ``EVENT_MERGE`` (relative) are
-  one crossing reported by two triangles (a ray through an edge or a vertex)
-  and are merged. ``inside0`` is True when the first crossing after ``tmin``
-  along the whole ray (ignoring ``tmax``) leaves the solid. For a closed,
+  the same ray closer than ``EVENT_MERGE`` (relative) are one place reported by
+  several triangles (a ray through an edge or a vertex): they become one
+  crossing in their net direction (entries minus exits), or none when that is
+  zero (a ray touching the surface at a vertex of a non-convex fan).
+  ``inside0`` is True when the first crossing after ``tmin`` along the whole
+  ray (ignoring ``tmax``) leaves the solid. For a closed,
   consistently wound mesh that is "the start point is inside"; for an open
   mesh it means "the ray first meets a back face".
 * ``contains``: parity of the crossings along three fixed, generic directions,
@@ -293,14 +295,21 @@ class Mesh(Shape):
         order = np.lexsort((prim, t, ray))
         ray, prim, t, u, v = ray[order], prim[order], t[order], u[order], v[order]
         entering = dot(rays.directions[ray], np.take(self.face_normals, prim, axis=0)) < 0
-        # Merge a crossing into the previous one of the same ray and direction at ~ the same t
-        dup = np.zeros(len(t), dtype=bool)
-        dup[1:] = (
-            (ray[1:] == ray[:-1])
-            & (entering[1:] == entering[:-1])
-            & (t[1:] - t[:-1] <= EVENT_MERGE * np.maximum(1.0, np.abs(t[1:])))
+        # Clusters: crossings of one ray at ~ the same t (a ray through an edge or a vertex)
+        new_cluster = np.ones(len(t), dtype=bool)
+        new_cluster[1:] = (ray[1:] != ray[:-1]) | (
+            t[1:] - t[:-1] > EVENT_MERGE * np.maximum(1.0, np.abs(t[1:]))
         )
-        keep = ~dup
+        cluster = np.cumsum(new_cluster) - 1
+        # Net direction of each cluster: entries minus exits (a vertex of a non-convex
+        # fan is met by front and back faces at once, yet crossed once, or touched)
+        net = np.bincount(cluster, weights=np.where(entering, 1.0, -1.0))[cluster]
+        # One crossing per cluster with a net direction: its first triangle of that direction
+        candidate = (net != 0) & (entering == (net > 0))
+        idx = np.flatnonzero(candidate)
+        first = np.ones(len(idx), dtype=bool)
+        first[1:] = cluster[idx[1:]] != cluster[idx[:-1]]
+        keep = idx[first]
         return ray[keep], prim[keep], t[keep], u[keep], v[keep], entering[keep]
 
     def all_hits(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Events:
