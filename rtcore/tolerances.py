@@ -12,6 +12,11 @@ SPAWN_RULE
 SCALED_OFFSET_ULPS
     For the ``"scaled"`` rule: the offset is this many float64 ulps of the largest
     coordinate of the hit point (and never below ``SCALED_OFFSET_FLOOR``).
+    Measured (tests/test_spawn.py, docs/robustness.md): 64 ulps still self-hits
+    on spheres and quadrics, 256 on one paraboloid in 100,000; 1024 gave 0.
+SCALED_OFFSET_FLOOR
+    Absolute smallest offset, for hit points near the origin whose rounding comes
+    from larger numbers (1e-12: below a millionth of an object 1e-6 across).
 BVH_LEAF_SIZE, BVH_BINS
     Largest leaf of the bottom-level BVH, and SAH bin count.
 TRACE_CHUNK
@@ -30,7 +35,7 @@ Threshold = 1e-6
 
 SPAWN_RULE = "lecture"
 SCALED_OFFSET_ULPS = 1024.0
-SCALED_OFFSET_FLOOR = 1e-9
+SCALED_OFFSET_FLOOR = 1e-12
 
 BVH_LEAF_SIZE = 8
 BVH_BINS = 16
