@@ -74,11 +74,11 @@ class Instance(Shape):
         L = Minv[:3, :3]
         O = rays.origins
         D = rays.directions
-        # O' = M⁻¹·O and M⁻¹·D, component by component
-        O_obj = np.stack([dot(O, L[i]) + Minv[i, 3] for i in range(3)], axis=-1)
-        D_obj = np.stack([dot(D, L[i]) for i in range(3)], axis=-1)
-        scale = np.sqrt(dot(D_obj, D_obj))
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            # O' = M⁻¹·O and M⁻¹·D, component by component (inf·0 = NaN: an invalid ray)
+            O_obj = np.stack([dot(O, L[i]) + Minv[i, 3] for i in range(3)], axis=-1)
+            D_obj = np.stack([dot(D, L[i]) for i in range(3)], axis=-1)
+            scale = np.sqrt(dot(D_obj, D_obj))
             D_unit = D_obj / scale[:, None]
             tmin = rays.tmin * scale
             tmax = rays.tmax * scale
@@ -126,5 +126,6 @@ class Instance(Shape):
         if self.singular:
             return np.zeros(len(points), dtype=bool)
         Minv = self.object_from_world
-        local = np.stack([dot(points, Minv[i, :3]) + Minv[i, 3] for i in range(3)], axis=-1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            local = np.stack([dot(points, Minv[i, :3]) + Minv[i, 3] for i in range(3)], axis=-1)
         return self.shape.contains(local)
