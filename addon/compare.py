@@ -258,10 +258,16 @@ def export_rtcore(camera_obj, cycles_samples: bool = True):
 
     from rtcore.camera import CYCLES_SAMPLE_OFFSET
 
+    import inspect
+
     export_scene = exporter()
+    # Follow render visibility (hide_render, as F12 and Cycles do), not the viewport's
+    kwargs = {"visibility": "RENDER"} if "visibility" in inspect.signature(export_scene).parameters else {}
     start = time.perf_counter()
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    scene, camera, report = export_scene(depsgraph, camera_object=camera_obj)
+    scene, camera, report = export_scene(depsgraph, camera_object=camera_obj, **kwargs)
+    if camera is None:
+        raise CompareError(f"{bpy.data.filepath}: the exporter made no camera ({'; '.join(_report_lines(report))})")
     if cycles_samples:
         camera.sample_offset = tuple(float(s) for s in CYCLES_SAMPLE_OFFSET)
     return scene, camera, report, time.perf_counter() - start
@@ -591,7 +597,7 @@ def _report_lines(report) -> list[str]:
         return [line for line in report.splitlines() if line.strip()]
     lines = getattr(report, "lines", None)
     if callable(lines):
-        return list(lines())
+        return [line.removeprefix("rtcore export: ") for line in lines()]
     skipped = getattr(report, "skipped", None)
     if skipped is not None:
         report = skipped
