@@ -558,6 +558,8 @@ def compare_blend(path, *, camera_name=None, accel=None, threads: int = 1, out_d
         resolution=[int(camera.width), int(camera.height)],
         triangles=int(sum(_triangles(o.shape) for o in scene.objects)),
         threads=int(threads),
+        blender=bpy.app.version_string,
+        load_average=list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
         times={
             "rtcore_s": rt.seconds,
             "rtcore_export_s": export_s,
