@@ -1,0 +1,16 @@
+"""The rtcore package the add-on renders with.
+
+``addon/build.py`` vendors ``rtcore/`` into the extension as the subpackage
+``rtcore_blender.rtcore``, imported relatively here; a development checkout
+(``addon/`` on ``sys.path``, rtcore installed) falls back to the installed
+``rtcore``. Every other module of the add-on imports rtcore from here.
+"""
+
+import importlib.util
+
+if importlib.util.find_spec(f"{__package__}.rtcore") is not None:
+    from . import rtcore
+else:  # development checkout: the rtcore on sys.path
+    import rtcore
+
+__all__ = ["rtcore"]

@@ -1,0 +1,510 @@
+"""Gather Blender's evaluated depsgraph into an rtcore scene and camera.
+
+This is the only module of the add-on that reads scene data through bpy; the
+decisions that need no Blender (is this mesh a sphere?) live in
+:mod:`.recognize`. Entry point: :func:`export_scene`.
+
+Everything is read from evaluated copies (``depsgraph.object_instances``), so
+modifiers, constraints, parenting, collection instances, geometry-nodes
+instances and linked duplicates come out as Blender shows them. Each
+geometry is read once (``loop_triangles`` + ``foreach_get`` into NumPy) and
+every instance of it is an :class:`rtcore.Instance` of the same shape, sharing
+its acceleration structure. Nothing is written to ``bpy.data``: meshes made
+with ``to_mesh`` are freed with ``to_mesh_clear`` before the next object.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import recognize
+from .core import rtcore
+from .report import ExportReport
+
+#: Object types whose evaluated geometry converts to a mesh (``to_mesh``).
+CONVERTIBLE = {"CURVE", "SURFACE", "META", "FONT"}
+#: Object types that carry no surface rtcore can trace, and why.
+NOT_GEOMETRY = {
+    "VOLUME": "volumes cannot be traced by rtcore",
+    "ARMATURE": "an armature has no surface",
+    "LATTICE": "a lattice has no surface",
+    "SPEAKER": "a speaker has no surface",
+    "LIGHT_PROBE": "light probes are not used by rtcore",
+    "GPENCIL": "grease pencil is not supported",
+    "GREASEPENCIL": "grease pencil is not supported",
+    "CURVES": "hair curves are not supported",
+    "POINTCLOUD": "point clouds are not supported",
+}
+BOOLEAN_OPS = {"DIFFERENCE": "difference", "UNION": "union", "INTERSECT": "intersection"}
+
+
+# -- meshes ---------------------------------------------------------------------------
+
+
+def mesh_arrays(mesh) -> dict:
+    """A Blender mesh's triangles as NumPy arrays (no per-vertex Python loop).
+
+    Returns
+    -------
+    dict
+        ``vertices`` (V, 3) float64, ``faces`` (F, 3) int64, ``normals``
+        (F, 3, 3) corner normals or None (all faces flat), ``uvs`` (F, 3, 2)
+        or None, ``material_index`` (F,) int.
+    """
+    mesh.calc_loop_triangles()
+    tris = mesh.loop_triangles
+    nv, nt = len(mesh.vertices), len(tris)
+    # Vertex positions and triangle corners
+    co = np.empty(nv * 3, dtype=np.float32)
+    mesh.vertices.foreach_get("co", co)
+    faces = np.empty(nt * 3, dtype=np.int32)
+    tris.foreach_get("vertices", faces)
+    smooth = np.zeros(nt, dtype=bool)
+    tris.foreach_get("use_smooth", smooth)
+    material_index = np.empty(nt, dtype=np.int32)
+    tris.foreach_get("material_index", material_index)
+    # Corner normals (split normals: sharp edges and custom normals included)
+    normals = None
+    if smooth.any():
+        split = np.empty(nt * 9, dtype=np.float32)
+        tris.foreach_get("split_normals", split)
+        normals = split.reshape(nt, 3, 3).astype(np.float64)
+    # Corner UVs of the active layer
+    uvs = None
+    layer = mesh.uv_layers.active
+    if layer is not None and nt:
+        loops = np.empty(nt * 3, dtype=np.int32)
+        tris.foreach_get("loops", loops)
+        uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+        layer.uv.foreach_get("vector", uv)
+        uvs = uv.reshape(-1, 2)[loops].reshape(nt, 3, 2).astype(np.float64)
+    return {
+        "vertices": co.reshape(nv, 3).astype(np.float64),
+        "faces": faces.reshape(nt, 3).astype(np.int64),
+        "normals": normals,
+        "uvs": uvs,
+        "material_index": material_index,
+    }
+
+
+def _mesh_shape(arrays):
+    return rtcore.Mesh(
+        arrays["vertices"],
+        arrays["faces"],
+        normals=arrays["normals"],
+        uvs=arrays["uvs"],
+        smooth=arrays["normals"] is not None,
+    )
+
+
+def _settings(obj):
+    """(primitive, quadric coefficients) of an object's "rtcore primitive" panel."""
+    settings = getattr(obj, "rtcore", None)
+    if settings is None:
+        return "AUTO", None
+    return settings.primitive, tuple(settings.quadric)
+
+
+def primitive_from_arrays(arrays, primitive: str, quadric):
+    """``(kind, shape)`` for an object's mesh arrays and its primitive setting."""
+    if primitive == "AUTO":
+        found = recognize.recognize(arrays["vertices"], arrays["faces"])
+        if found is not None:
+            return found
+        return "mesh", _mesh_shape(arrays)
+    if primitive == "MESH":
+        return "mesh", _mesh_shape(arrays)
+    return primitive.lower(), recognize.forced_primitive(primitive, arrays["vertices"], quadric)
+
+
+def _analytic_from_mesh(mesh, primitive, quadric):
+    """The analytic primitive of a mesh under the object's setting, or None."""
+    if primitive == "MESH":
+        return None
+    if primitive in ("PLANE", "QUADRIC"):
+        return recognize.forced_primitive(primitive, np.zeros((0, 3)), quadric)
+    arrays = mesh_arrays(mesh)
+    if primitive == "AUTO":
+        found = recognize.recognize(arrays["vertices"], arrays["faces"])
+        return None if found is None else found[1]
+    return recognize.forced_primitive(primitive, arrays["vertices"], quadric)
+
+
+# -- the exporter ---------------------------------------------------------------------
+
+
+class ShapeCache:
+    """Shapes by geometry key, kept across exports (the viewport re-exports only
+    what changed). ``owner`` remembers which object names each key came from."""
+
+    def __init__(self):
+        self.shapes: dict[tuple, tuple[str, object]] = {}
+        self.owners: dict[tuple, set[str]] = {}
+
+    def invalidate(self, names) -> int:
+        """Forget the shapes of objects ``names``; returns how many were dropped."""
+        names = set(names)
+        stale = [k for k, owners in self.owners.items() if owners & names]
+        for key in stale:
+            self.shapes.pop(key, None)
+            self.owners.pop(key, None)
+        return len(stale)
+
+    def clear(self):
+        self.shapes.clear()
+        self.owners.clear()
+
+
+class Exporter:
+    """One export of an evaluated depsgraph (see :func:`export_scene`)."""
+
+    def __init__(self, depsgraph, visibility=None, cache=None):
+        self.depsgraph = depsgraph
+        self.mode = depsgraph.mode  # 'VIEWPORT' or 'RENDER'
+        self.visibility = (visibility or self.mode).upper()
+        self.scene = rtcore.Scene()
+        self.report = ExportReport()
+        self.cache = cache if cache is not None else ShapeCache()
+        self.instanced_by: set[str] = set()
+        self.faceless: dict[str, str] = {}
+
+    # -- visibility -----------------------------------------------------------------
+
+    def modifier_enabled(self, modifier) -> bool:
+        return modifier.show_render if self.mode == "RENDER" else modifier.show_viewport
+
+    def hidden(self, inst) -> bool:
+        """Whether Blender would not render this instance although the depsgraph has it."""
+        obj = inst.object
+        if self.visibility == "RENDER" and self.mode == "VIEWPORT":
+            # A viewport depsgraph exported as for F12: honour "Disable in Renders"
+            holders = [obj] + ([inst.parent] if inst.is_instance and inst.parent is not None else [])
+            if any(getattr(h.original, "hide_render", False) for h in holders):
+                return True
+        if self.visibility == "VIEWPORT" and getattr(obj, "display_type", "TEXTURED") in ("BOUNDS", "WIRE"):
+            # Rendered viewport does not draw objects displayed as bounds or wire (Boolean cutters)
+            self.report.add(obj.name, "skipped", f"displayed as {obj.display_type.lower()} in the viewport")
+            return True
+        return False
+
+    # -- walking the depsgraph ----------------------------------------------------------
+
+    def run(self):
+        for inst in self.depsgraph.object_instances:
+            if not inst.is_instance and not inst.show_self:
+                continue
+            if inst.is_instance and inst.parent is not None:
+                self.instanced_by.add(inst.parent.name)
+            if self.hidden(inst):
+                continue
+            obj = inst.object
+            kind = obj.type
+            matrix = np.array(inst.matrix_world, dtype=np.float64)
+            name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
+            try:
+                if kind == "LIGHT":
+                    self.add_light(obj, name, matrix)
+                elif kind == "MESH" or kind in CONVERTIBLE:
+                    self.add_geometry(inst, obj, name, matrix)
+                elif kind == "EMPTY":
+                    if not (obj.instance_type == "COLLECTION" and obj.instance_collection is not None):
+                        self.report.add(name, "skipped", "an empty with no instances has no surface")
+                elif kind == "CAMERA":
+                    pass
+                else:
+                    reason = NOT_GEOMETRY.get(kind, f"object type {kind} is not supported")
+                    self.report.add(name, "skipped", reason)
+            except ValueError as error:
+                self.report.add(name, "skipped", str(error))
+        # Objects without faces that only instance others are not "skipped"
+        for name, reason in self.faceless.items():
+            if name not in self.instanced_by:
+                self.report.add(name, "skipped", reason)
+        self.add_world()
+        return self.scene, self.report
+
+    # -- geometry -----------------------------------------------------------------------
+
+    def geometry_key(self, obj):
+        data = obj.data
+        primitive, quadric = _settings(obj)
+        if obj.type == "MESH":
+            # Evaluated meshes are shared by linked duplicates and geometry-nodes instances
+            return ("mesh", data.as_pointer(), data.name, len(data.vertices), len(data.polygons), primitive, quadric)
+        return ("to_mesh", obj.name, primitive, quadric)
+
+    def add_geometry(self, inst, obj, name, matrix):
+        key = self.geometry_key(obj)
+        owner = obj.name
+        if key not in self.cache.shapes:
+            self.cache.shapes[key] = self.object_shape(obj)
+        self.cache.owners.setdefault(key, set()).add(owner)
+        if inst.is_instance and inst.parent is not None:
+            self.cache.owners[key].add(inst.parent.name)
+        kind, shape = self.cache.shapes[key]
+        if shape is None:
+            # The reason was recorded in `kind`
+            self.faceless[name] = kind
+            return
+        self.report.count(kind)
+        placed = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
+        material = self.add_material(obj)
+        self.scene.add(placed, name=name, index=int(obj.pass_index), material=material)
+
+    def object_shape(self, obj):
+        """``(kind, shape)``, or ``(reason, None)`` when the object has no faces."""
+        primitive, quadric = _settings(obj)
+        csg = self.boolean_shape(obj, set())
+        if csg is not None:
+            return "csg", csg
+        if obj.type == "MESH":
+            arrays = mesh_arrays(obj.data)
+        else:
+            mesh = obj.to_mesh()
+            try:
+                arrays = mesh_arrays(mesh) if mesh is not None else None
+            finally:
+                obj.to_mesh_clear()
+            if arrays is not None and obj.type != "MESH":
+                self.report.add(obj.name, "mesh", f"{obj.type.lower()} converted to its evaluated mesh")
+        if arrays is None or not len(arrays["faces"]):
+            if primitive in ("PLANE", "QUADRIC"):
+                return primitive_from_arrays({"vertices": np.zeros((0, 3)), "faces": np.zeros((0, 3))}, primitive, quadric)
+            return "the evaluated mesh has no faces", None
+        return primitive_from_arrays(arrays, primitive, quadric)
+
+    # -- Booleans as CSG --------------------------------------------------------------------
+
+    def boolean_shape(self, obj, visiting: set):
+        """The CSG tree of an object whose modifiers are all Booleans with analytic
+        operands (in the object's space), or None (then the evaluated mesh is traced)."""
+        modifiers = [m for m in obj.modifiers if self.modifier_enabled(m)]
+        if not modifiers or any(m.type != "BOOLEAN" for m in modifiers):
+            return None
+        primitive, quadric = _settings(obj)
+        # The base is the mesh before the modifiers, read (not changed) from the original
+        base = _analytic_from_mesh(obj.original.data, primitive, quadric) if obj.type == "MESH" else None
+        if base is None:
+            self.report.add(obj.name, "mesh", "Boolean base is not an analytic primitive: evaluated mesh traced")
+            return None
+        visiting = visiting | {obj.name}
+        object_from_world = np.linalg.inv(np.array(obj.matrix_world, dtype=np.float64))
+        shape = base
+        for modifier in modifiers:
+            if modifier.operand_type == "OBJECT":
+                operands = [modifier.object] if modifier.object is not None else []
+            else:
+                operands = list(modifier.collection.all_objects) if modifier.collection is not None else []
+            for operand in operands:
+                if operand.name in visiting or operand.type != "MESH":
+                    self.report.add(obj.name, "mesh", f"Boolean operand {operand.name} is not a mesh: evaluated mesh traced")
+                    return None
+                operand_eval = operand.evaluated_get(self.depsgraph)
+                sub = self.boolean_shape(operand_eval, visiting)
+                if sub is None:
+                    prim, quad = _settings(operand_eval)
+                    sub = _analytic_from_mesh(operand_eval.data, prim, quad)
+                if sub is None:
+                    self.report.add(
+                        obj.name, "mesh", f"Boolean operand {operand.name} is not analytic: evaluated mesh traced"
+                    )
+                    return None
+                relative = object_from_world @ np.array(operand_eval.matrix_world, dtype=np.float64)
+                relative[3] = (0.0, 0.0, 0.0, 1.0)
+                shape = rtcore.CSG(BOOLEAN_OPS[modifier.operation], shape, rtcore.Instance(sub, relative))
+        return shape
+
+    # -- materials, lights, world -------------------------------------------------------
+
+    def add_material(self, obj):
+        material = None
+        for slot in obj.material_slots:
+            if slot.material is not None:
+                material = slot.material
+                break
+        if material is None:
+            return None
+        if material.name not in self.scene.materials:
+            self.scene.materials[material.name] = export_material(material, self.report)
+        if len([s for s in obj.material_slots if s.material is not None]) > 1:
+            self.report.add(obj.name, "approximated", f"several materials: all faces use {material.name}")
+        return material.name
+
+    def add_light(self, obj, name, matrix):
+        light = obj.data
+        kind = light.type.lower()
+        extra = {}
+        if light.type in ("POINT", "SPOT"):
+            extra["size"] = float(light.shadow_soft_size)
+        if light.type == "SPOT":
+            extra.update(spot_size=float(light.spot_size), spot_blend=float(light.spot_blend))
+        if light.type == "AREA":
+            extra.update(size=float(light.size), size_y=float(light.size_y), shape=light.shape)
+        if kind not in rtcore.scene.LIGHT_KINDS:
+            self.report.add(name, "skipped", f"light type {light.type} is not supported")
+            return
+        self.scene.lights.append(
+            rtcore.Light(kind=kind, name=name, color=tuple(light.color), energy=float(light.energy), matrix=matrix, **extra)
+        )
+        self.report.count("lights")
+
+    def add_world(self):
+        world = self.depsgraph.scene_eval.world
+        if world is None:
+            self.scene.world = rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
+            return
+        self.scene.world = export_world(world, self.report)
+
+
+def _active_output(tree, node_type):
+    outputs = [n for n in tree.nodes if n.type == node_type]
+    for node in outputs:
+        if getattr(node, "is_active_output", False):
+            return node
+    return outputs[0] if outputs else None
+
+
+def _linked_node(node, socket_name):
+    socket = node.inputs.get(socket_name) if node is not None else None
+    if socket is None or not socket.is_linked:
+        return None
+    return socket.links[0].from_node
+
+
+def export_material(material, report: ExportReport):
+    """A Blender material's Principled BSDF inputs as an :class:`rtcore.Material`."""
+    label = f"material {material.name}"
+    out = rtcore.Material(
+        base_color=tuple(material.diffuse_color[:3]),
+        metallic=float(material.metallic),
+        roughness=float(material.roughness),
+    )
+    tree = material.node_tree if getattr(material, "use_nodes", True) else None
+    if tree is None:
+        return out
+    shader = _linked_node(_active_output(tree, "OUTPUT_MATERIAL"), "Surface")
+    if shader is None:
+        return out
+    if shader.type != "BSDF_PRINCIPLED":
+        report.add(label, "approximated", f"shader node {shader.name} ({shader.type}) is not supported: viewport colour used")
+        return out
+    values = {}
+    for field, names in (
+        ("base_color", ("Base Color",)),
+        ("metallic", ("Metallic",)),
+        ("roughness", ("Roughness",)),
+        ("transmission", ("Transmission Weight", "Transmission")),
+        ("ior", ("IOR",)),
+        ("emission", ("Emission Color", "Emission")),
+        ("emission_strength", ("Emission Strength",)),
+    ):
+        socket = next((shader.inputs[n] for n in names if n in shader.inputs), None)
+        if socket is None:
+            continue
+        if socket.is_linked:
+            report.add(label, "approximated", f"input {socket.name} is driven by nodes: its own value used")
+        value = socket.default_value
+        values[field] = tuple(value[:3]) if field in ("base_color", "emission") else float(value)
+    return rtcore.Material(**{**out.__dict__, **values})
+
+
+def export_world(world, report: ExportReport):
+    """Background colour and strength (the Background node, or the world colour)."""
+    tree = world.node_tree if getattr(world, "use_nodes", True) else None
+    if tree is not None:
+        background = _linked_node(_active_output(tree, "OUTPUT_WORLD"), "Surface")
+        if background is not None and background.type == "BACKGROUND":
+            color = background.inputs["Color"]
+            if color.is_linked:
+                report.add(f"world {world.name}", "approximated", "background colour is driven by nodes: its own value used")
+            return rtcore.World(color=tuple(color.default_value[:3]), strength=float(background.inputs["Strength"].default_value))
+        if background is not None:
+            report.add(f"world {world.name}", "approximated", f"node {background.name} is not supported: world colour used")
+    return rtcore.World(color=tuple(world.color[:3]), strength=1.0)
+
+
+# -- camera -----------------------------------------------------------------------------
+
+
+def render_resolution(render) -> tuple[int, int]:
+    """The pixel size F12 renders: resolution × percentage (Blender's integer rule)."""
+    return (
+        max(1, render.resolution_x * render.resolution_percentage // 100),
+        max(1, render.resolution_y * render.resolution_percentage // 100),
+    )
+
+
+def border_region(render, width: int, height: int):
+    """``(x0, y0, x1, y1)`` (row 0 at the top) of the render border, or None."""
+    if not render.use_border:
+        return None
+    f = np.float32
+    # Blender truncates border × size to integers, rows counted from the bottom
+    x0 = int(f(render.border_min_x) * f(width))
+    x1 = int(f(render.border_max_x) * f(width))
+    y0 = int(f(render.border_min_y) * f(height))
+    y1 = int(f(render.border_max_y) * f(height))
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return x0, height - y1, x1, height - y0
+
+
+def export_camera(camera_object, render, resolution=None):
+    """An evaluated camera object as :meth:`rtcore.Camera.blender` (Cycles' pixel mapping)."""
+    data = camera_object.data
+    if data.type not in ("PERSP", "ORTHO"):
+        raise ValueError(f"camera {camera_object.name}: {data.type.lower()} cameras are not supported")
+    res_x, res_y = resolution or render_resolution(render)
+    return rtcore.Camera.blender(
+        np.array(camera_object.matrix_world, dtype=np.float64),
+        res_x=res_x,
+        res_y=res_y,
+        type=data.type,
+        lens=data.lens,
+        sensor_width=data.sensor_width,
+        sensor_height=data.sensor_height,
+        sensor_fit=data.sensor_fit,
+        ortho_scale=data.ortho_scale,
+        shift_x=data.shift_x,
+        shift_y=data.shift_y,
+        pixel_aspect_x=render.pixel_aspect_x,
+        pixel_aspect_y=render.pixel_aspect_y,
+        clip_start=data.clip_start,
+        clip_end=data.clip_end,
+        sample_offset=rtcore.CYCLES_SAMPLE_OFFSET,
+    )
+
+
+def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, resolution=None):
+    """Export an evaluated depsgraph to rtcore.
+
+    Parameters
+    ----------
+    depsgraph : bpy.types.Depsgraph
+        Evaluated depsgraph (``RenderEngine.render``'s, or
+        ``context.evaluated_depsgraph_get()``).
+    camera_object : bpy.types.Object, optional
+        Camera to render through (default: the scene's camera).
+    visibility : {"RENDER", "VIEWPORT"}, optional
+        Whose visibility to follow (default: the depsgraph's mode). ``"RENDER"``
+        with a viewport depsgraph also honours "Disable in Renders", as F12 would.
+    cache : ShapeCache, optional
+        Shapes kept from a previous export (viewport updates).
+    resolution : (int, int), optional
+        Override the render resolution × percentage.
+
+    Returns
+    -------
+    (rtcore.Scene, rtcore.Camera or None, ExportReport)
+        The camera is None (with a report line) when the scene has none.
+    """
+    exporter = Exporter(depsgraph, visibility=visibility, cache=cache)
+    scene, report = exporter.run()
+    scene_eval = depsgraph.scene_eval
+    camera_object = camera_object if camera_object is not None else scene_eval.camera
+    camera = None
+    if camera_object is None:
+        report.add("scene", "skipped", "no camera: set the scene camera")
+    else:
+        camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution)
+    return scene, camera, report

@@ -1,0 +1,102 @@
+"""Settings stored in the .blend: ``scene.rtcore`` and ``object.rtcore``."""
+
+import bpy
+from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty
+
+QUADRIC_NAMES = "ABCDEFGHIJ"
+
+
+class RTCORE_SceneSettings(bpy.types.PropertyGroup):
+    """The algorithm choices of one render (Render Properties > rtcore)."""
+
+    mode: EnumProperty(
+        name="Mode",
+        items=(
+            ("CAST", "Cast", "One primary ray per pixel, headlight shading (lecture §1)"),
+            ("TRACE", "Trace", "Recursive ray tracing with lights, shadows, reflection and refraction"),
+        ),
+        default="CAST",
+    )
+    accel: EnumProperty(
+        name="Acceleration",
+        items=(
+            ("bvh", "BVH", "Bounding volume hierarchy (SAH)"),
+            ("octree", "Octree", "Octree of boxes"),
+            ("grid", "Grid", "Uniform grid"),
+            ("bounds", "Bounds", "Bounding boxes of objects only"),
+            ("none", "None", "Test every primitive against every ray"),
+        ),
+        default="bvh",
+    )
+    sphere: EnumProperty(
+        name="Sphere Method",
+        items=(
+            ("algebraic", "Algebraic", "Roots of the quadratic (lecture §7)"),
+            ("geometric", "Geometric", "Closest approach to the centre (lecture §8)"),
+        ),
+        default="algebraic",
+    )
+    triangle: EnumProperty(
+        name="Triangle Test",
+        items=(
+            ("lecture", "Lecture", "Plane hit, then the precomputed U1, u0, V1, v0 test (lecture §11)"),
+            ("watertight", "Watertight", "Woop, Benthin and Wald (2013): no cracks between triangles"),
+        ),
+        default="lecture",
+    )
+    samples: IntProperty(name="Samples", description="Samples per pixel", default=1, min=1, soft_max=64)
+    max_depth: IntProperty(name="Max Depth", description="Maximum ray depth (Trace mode)", default=4, min=0, soft_max=16)
+    threshold: FloatProperty(
+        name="Threshold",
+        description="The lecture's intersection Threshold (§5)",
+        default=1e-6,
+        min=1e-12,
+        soft_max=1e-2,
+        precision=8,
+    )
+    workers: IntProperty(name="Processes", description="Processes rendering tiles (0: every core)", default=1, min=0, soft_max=16)
+    viewport_scale: IntProperty(
+        name="Viewport Pixel Size",
+        description="Render the viewport at 1/N of its resolution",
+        default=4,
+        min=1,
+        max=16,
+    )
+
+
+class RTCORE_ObjectSettings(bpy.types.PropertyGroup):
+    """How rtcore traces one object (Object Properties > rtcore primitive)."""
+
+    primitive: EnumProperty(
+        name="Primitive",
+        items=(
+            ("AUTO", "Auto", "Recognise UV spheres, icospheres, planes and cubes; else a triangle mesh"),
+            ("MESH", "Mesh", "Always the evaluated triangle mesh"),
+            ("SPHERE", "Sphere", "The sphere filling the mesh's bounding box (object space)"),
+            ("PLANE", "Plane", "The infinite plane z = 0 of the object (inside below)"),
+            ("BOX", "Box", "The mesh's bounding box (object space)"),
+            ("QUADRIC", "Quadric", "The quadric F(x, y, z) = 0 with the ten coefficients below (object space)"),
+        ),
+        default="AUTO",
+    )
+    quadric: FloatVectorProperty(
+        name="Quadric",
+        description=(
+            "A..J of F = A·x² + 2B·xy + 2C·xz + 2D·x + E·y² + 2F·yz + 2G·y + H·z² + 2I·z + J (solid where F < 0)"
+        ),
+        size=10,
+        default=(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, -1.0),
+    )
+
+
+CLASSES = (RTCORE_SceneSettings, RTCORE_ObjectSettings)
+
+
+def register_properties():
+    bpy.types.Scene.rtcore = PointerProperty(type=RTCORE_SceneSettings)
+    bpy.types.Object.rtcore = PointerProperty(type=RTCORE_ObjectSettings)
+
+
+def unregister_properties():
+    del bpy.types.Object.rtcore
+    del bpy.types.Scene.rtcore
