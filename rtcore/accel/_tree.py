@@ -35,7 +35,7 @@ from . import concat_pairs
 from ._memory import tune_malloc
 from ._slab import SLAB_EPS32, inverse_directions, item_boxes_hit, slab64
 
-DONE = np.int32(np.iinfo(np.int32).min)
+DONE = np.int64(np.iinfo(np.int32).min)
 _F32_BIG = np.float32(1e38)
 _ONE_PLUS = np.float32(1.0 + SLAB_EPS32)
 
@@ -163,7 +163,7 @@ class BoxTree:
         stack_t = np.empty(C * depth, dtype=np.float32)
         gid = queue[:C].copy()  # ray of each slot
         slot = np.arange(C)  # stack of each position
-        cur = np.full(C, root, dtype=np.int32)
+        cur = np.full(C, root, dtype=np.int64)  # int64: np.take is faster with intp indices
         sp = np.zeros(C, dtype=np.int64)
         ray = ray_cols[:, :C].copy()
         fed = C

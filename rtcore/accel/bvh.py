@@ -25,6 +25,10 @@ from ..rays import Rays
 from ._slab import margin, to_float32_outward, widen
 from ._tree import BoxTree
 
+#: Nodes of at most this many items are split at the median of their items'
+#: Morton order (one sort, no per-level item work) instead of by binned SAH.
+BVH_SAH_MIN = getattr(tolerances, "BVH_SAH_MIN", 0)
+
 
 class BVH:
     """Binned-SAH bounding volume hierarchy over item boxes.
@@ -42,12 +46,13 @@ class BVH:
     name = "bvh"
 
     def __init__(self, lo: NDArray, hi: NDArray, leaf_size: int | None = None, bins: int | None = None,
-                 width: int = 2):
+                 width: int = 2, sah_min: int | None = None):
         self.count = len(lo)
         self.tree = build_tree(
             lo, hi,
             tolerances.BVH_LEAF_SIZE if leaf_size is None else leaf_size,
             tolerances.BVH_BINS if bins is None else bins,
+            sah_min,
         )
         if width == 4:
             self.tree = collapse4(self.tree)
@@ -69,7 +74,8 @@ class BVH:
         return self.tree.query(rays, "candidates", None, stats)
 
 
-def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int) -> BoxTree:
+def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int,
+               sah_min: int | None = None) -> BoxTree:
     """Build the flat binary tree (see the module docstring).
 
     Parameters
@@ -77,10 +83,21 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int) -> BoxTree:
     lo, hi : (P, 3) float64
         Item boxes.
     leaf_size, bins : int
+    sah_min : int, optional
+        Nodes of at most this many items are split at the median of their
+        items' Morton order instead of by the SAH (default ``BVH_SAH_MIN``).
 
     Returns
     -------
     BoxTree
+
+    Notes
+    -----
+    The build works on float32 item records ``(P, 6)`` (box corners relative
+    to the scene centre, widened and rounded outward), kept physically in node
+    order: each level gathers them once with ``np.take(..., axis=0)``. Node
+    boxes are unions of these records, so they hold every item exactly as the
+    traversal's float32 test needs.
     """
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
@@ -93,35 +110,40 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int) -> BoxTree:
                        np.zeros(3), np.zeros(3), wlo, whi, K)
     root_lo = wlo.min(axis=0)
     root_hi = whi.max(axis=0)
-    finite_lo = np.where(np.isfinite(root_lo), root_lo, 0.0)
-    finite_hi = np.where(np.isfinite(root_hi), root_hi, 0.0)
     fin = np.isfinite(wlo) & np.isfinite(whi)
-    if fin.any():
-        finite_lo = np.where(fin, wlo, np.inf).min(axis=0)
-        finite_hi = np.where(fin, whi, -np.inf).max(axis=0)
-        finite_lo = np.where(np.isfinite(finite_lo), finite_lo, 0.0)
-        finite_hi = np.where(np.isfinite(finite_hi), finite_hi, 0.0)
+    finite_lo = np.where(fin, wlo, np.inf).min(axis=0)
+    finite_hi = np.where(fin, whi, -np.inf).max(axis=0)
+    finite_lo = np.where(np.isfinite(finite_lo), finite_lo, 0.0)
+    finite_hi = np.where(np.isfinite(finite_hi), finite_hi, 0.0)
     center = 0.5 * (finite_lo + finite_hi)
-
-    # Columns (3, P) of the items' boxes, clipped boxes for the SAH, centroids
-    box_lo = np.ascontiguousarray(wlo.T)
-    box_hi = np.ascontiguousarray(whi.T)
-    clip_lo = np.clip(box_lo, finite_lo[:, None], finite_hi[:, None])
-    clip_hi = np.clip(box_hi, finite_lo[:, None], finite_hi[:, None])
-    cen = 0.5 * (clip_lo + clip_hi)
-    unbounded = not fin.all()
 
     if P <= leaf_size:
         nodes = np.zeros((7 * K, 0), np.float32)
         return BoxTree(nodes, -1, np.zeros(1, np.int64), np.full(1, P, np.int64),
                        np.arange(P, dtype=np.int64), center, root_lo, root_hi, wlo, whi, K)
 
+    # Item records (P, 6) float32: lo, hi relative to the center, rounded outward
+    rec = np.empty((6, P), dtype=np.float32)
+    l32, h32 = to_float32_outward(wlo - center, whi - center)
+    rec[0:3], rec[3:6] = l32.T, h32.T
+    box_min = (finite_lo - center).astype(np.float32)  # finite part, for SAH areas
+    box_max = (finite_hi - center).astype(np.float32)
+    unbounded = not fin.all()
+
+    sah_min = BVH_SAH_MIN if sah_min is None else sah_min
     ids = np.arange(P, dtype=np.int64)  # items of the open nodes, node after node
     nstart = np.zeros(1, dtype=np.int64)
     ncount = np.full(1, P, dtype=np.int64)
-    records = []
+    nid = np.zeros(1, dtype=np.int64)  # inner node id of each open node
+    records = []  # (node ids, columns) per level
+    parked = [], [], []  # small nodes for the Morton phase: items, counts, node ids
+    if P <= sah_min:
+        parked[0].append(ids)
+        parked[1].append(ncount)
+        parked[2].append(nid)
+        nstart = nstart[:0]
     leaf_start_parts, leaf_count_parts, leaf_item_parts = [], [], []
-    n_inner = 1  # ids given so far (the open nodes of this level are the last ones)
+    n_inner = 1  # ids given so far
     n_leaves = 0
     n_leaf_items = 0
     levels = 0
@@ -133,108 +155,170 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int) -> BoxTree:
         node_of = np.repeat(np.arange(M), ncount)
 
         # Longest axis of each node's centroid box
-        c = np.take(cen, ids, axis=1)
-        cmin = np.minimum.reduceat(c, nstart, axis=1)
+        c = rec[0:3] + rec[3:6]  # twice the centroids (3, Pa)
+        c *= 0.5
+        if unbounded:
+            with np.errstate(invalid="ignore"):
+                c = np.minimum(np.maximum(c, box_min[:, None]), box_max[:, None])
+        cmin = np.minimum.reduceat(c, nstart, axis=1)  # (3, M)
         cmax = np.maximum.reduceat(c, nstart, axis=1)
         ext = cmax - cmin
         axis = np.argmax(ext, axis=0)
-        span = ext[axis, np.arange(M)]
-        c_ax = c[axis[node_of], np.arange(Pa)]
+        rows = np.arange(M)
+        span = ext[axis, rows].astype(np.float64)
+        low = cmin[axis, rows].astype(np.float64)
+        ax = axis[node_of]
+        c_ax = np.where(ax == 0, c[0], np.where(ax == 1, c[1], c[2]))
 
         # Bin of each item (by rank where all centroids coincide)
         with np.errstate(divide="ignore", invalid="ignore"):
             scale = np.where(span > 0, bins / span, 0.0)
-        b = ((c_ax - cmin[axis, np.arange(M)][node_of]) * scale[node_of]).astype(np.int64)
+        b = ((c_ax - low[node_of]) * scale[node_of]).astype(np.int64)
         flat = span[node_of] <= 0
         if flat.any():
             rank = np.arange(Pa) - nstart[node_of]
             b[flat] = (rank[flat] * bins) // ncount[node_of][flat]
         np.clip(b, 0, bins - 1, out=b)
-        key = node_of * bins + b
+        key = b * M + node_of  # bin-major: scans over bins run along contiguous nodes
 
-        # Count and box of every (node, bin)
-        cnt = np.bincount(key, minlength=M * bins).reshape(M, bins)
-        blo = np.full((3, M * bins), np.inf)
-        bhi = np.full((3, M * bins), -np.inf)
-        item_lo = np.take(box_lo, ids, axis=1)
-        item_hi = np.take(box_hi, ids, axis=1)
+        # Count and box of every (bin, node)
+        cnt = np.bincount(key, minlength=M * bins).reshape(bins, M)
+        blo = np.full((3, M * bins), np.inf, dtype=np.float32)
+        bhi = np.full((3, M * bins), -np.inf, dtype=np.float32)
         for k in range(3):
-            np.minimum.at(blo[k], key, item_lo[k])
-            np.maximum.at(bhi[k], key, item_hi[k])
-        blo, bhi = blo.reshape(3, M, bins), bhi.reshape(3, M, bins)
-        if unbounded:  # the SAH measures areas of boxes clipped to the finite items
-            slo = np.clip(blo, finite_lo[:, None, None], finite_hi[:, None, None])
-            shi = np.clip(bhi, finite_lo[:, None, None], finite_hi[:, None, None])
-        else:
-            slo, shi = blo, bhi
+            np.minimum.at(blo[k], key, rec[k])
+            np.maximum.at(bhi[k], key, rec[3 + k])
+        blo, bhi = blo.reshape(3, bins, M), bhi.reshape(3, bins, M)
 
         # SAH cost of each split position (after bin i) from prefix/suffix scans
-        left_n = np.cumsum(cnt, axis=1)[:, :-1]
-        right_n = ncount[:, None] - left_n
-        left_area = _area(np.minimum.accumulate(slo, axis=2)[:, :, :-1],
-                          np.maximum.accumulate(shi, axis=2)[:, :, :-1])
-        right_area = _area(np.minimum.accumulate(slo[:, :, ::-1], axis=2)[:, :, ::-1][:, :, 1:],
-                           np.maximum.accumulate(shi[:, :, ::-1], axis=2)[:, :, ::-1][:, :, 1:])
+        pre_lo = np.minimum.accumulate(blo, axis=1)
+        pre_hi = np.maximum.accumulate(bhi, axis=1)
+        suf_lo = np.minimum.accumulate(blo[:, ::-1], axis=1)[:, ::-1]
+        suf_hi = np.maximum.accumulate(bhi[:, ::-1], axis=1)[:, ::-1]
+        left_n = np.cumsum(cnt, axis=0)[:-1]
+        right_n = ncount[None, :] - left_n
+        if unbounded:  # areas of the boxes' finite parts
+            lim = (box_min[:, None, None], box_max[:, None, None])
+            left_area = _area(np.clip(pre_lo[:, :-1], *lim), np.clip(pre_hi[:, :-1], *lim))
+            right_area = _area(np.clip(suf_lo[:, 1:], *lim), np.clip(suf_hi[:, 1:], *lim))
+        else:
+            left_area = _area(pre_lo[:, :-1], pre_hi[:, :-1])
+            right_area = _area(suf_lo[:, 1:], suf_hi[:, 1:])
         cost = left_n * left_area + right_n * right_area
         cost = np.where((left_n > 0) & (right_n > 0), cost, np.inf)
-        split = np.argmin(cost, axis=1)  # split after bin `split`
-        rows = np.arange(M)
-        n_left = left_n[rows, split]
+        split = np.argmin(cost, axis=0)  # split after bin `split`
+        n_left = left_n[split, rows]
 
-        # Children's boxes: unions of the bins on each side
-        lo_l = np.minimum.accumulate(blo, axis=2)[:, rows, split]
-        hi_l = np.maximum.accumulate(bhi, axis=2)[:, rows, split]
-        lo_r = np.minimum.accumulate(blo[:, :, ::-1], axis=2)[:, :, ::-1][:, rows, split + 1]
-        hi_r = np.maximum.accumulate(bhi[:, :, ::-1], axis=2)[:, :, ::-1][:, rows, split + 1]
+        # Children's boxes: unions of the bins on each side (float32, exact)
+        lo_l, hi_l = pre_lo[:, split, rows], pre_hi[:, split, rows]
+        lo_r, hi_r = suf_lo[:, split + 1, rows], suf_hi[:, split + 1, rows]
 
         # Stable partition of each node's items: left side first
         right = b > split[node_of]
         r_cum = np.cumsum(right) - right
-        r_before = r_cum - r_cum[nstart][node_of]
-        l_before = (np.arange(Pa) - nstart[node_of]) - r_before
-        newpos = np.where(right, nstart[node_of] + n_left[node_of] + r_before,
-                          nstart[node_of] + l_before)
-        ids_new = np.empty_like(ids)
-        ids_new[newpos] = ids
+        start_of = nstart[node_of]
+        r_before = r_cum - r_cum[start_of]
+        newpos = np.where(right, start_of + n_left[node_of] + r_before,
+                          np.arange(Pa) - r_before)
+        perm = np.empty(Pa, dtype=np.int64)
+        perm[newpos] = np.arange(Pa)
 
         # Children: 2M of them in position order (left, right of node 0, ...)
-        cstart = np.stack((nstart, nstart + n_left), axis=1).ravel()
         ccount = np.stack((n_left, ncount - n_left), axis=1).ravel()
         is_leaf = ccount <= leaf_size
         leaf_rank = np.cumsum(is_leaf) - is_leaf
         inner_rank = np.cumsum(~is_leaf) - ~is_leaf
         child_id = np.where(is_leaf, -1 - (n_leaves + leaf_rank), n_inner + inner_rank)
 
-        # Node records of this level (boxes relative to the center, float32 outward)
-        rec = np.empty((7 * K, M), dtype=np.float32)
+        # Node records of this level
+        col = np.empty((7 * K, M), dtype=np.float32)
         for a in range(3):
-            l32, h32 = to_float32_outward(
-                np.stack((lo_l[a], lo_r[a])) - center[a], np.stack((hi_l[a], hi_r[a])) - center[a]
-            )
-            rec[4 * a : 4 * a + 2] = l32
-            rec[4 * a + 2 : 4 * a + 4] = h32
-        rec[6 * K :] = child_id.reshape(M, 2).T.astype(np.int32).view(np.float32)
-        records.append(rec)
+            col[4 * a] = lo_l[a]
+            col[4 * a + 1] = lo_r[a]
+            col[4 * a + 2] = hi_l[a]
+            col[4 * a + 3] = hi_r[a]
+        col[6 * K :] = child_id.reshape(M, 2).T.astype(np.int32).view(np.float32)
+        records.append((nid, col))
 
-        # Leaves: their items, in position order
+        # Leaves: their items (sorted within each leaf: the lowest item wins ties first)
         child_of_pos = np.repeat(np.arange(2 * M), ccount)
         in_leaf = is_leaf[child_of_pos]
         lc = ccount[is_leaf]
-        # items sorted within each leaf (the lowest item wins ties first)
-        seg = np.repeat(np.arange(len(lc), dtype=np.int64), lc)
-        leaf_item_parts.append(np.sort(seg * P + ids_new[in_leaf]) - seg * P)
+        leaf_item_parts.append(_sorted_within(ids[perm[in_leaf]], lc, P))
         leaf_count_parts.append(lc)
         leaf_start_parts.append(n_leaf_items + np.cumsum(lc) - lc)
         n_leaf_items += int(lc.sum())
         n_leaves += int(is_leaf.sum())
-
-        # Open nodes of the next level
         n_inner += int((~is_leaf).sum())
-        ids = ids_new[~in_leaf]
-        ncount = ccount[~is_leaf]
-        nstart = np.cumsum(ncount) - ncount
 
-    nodes = np.concatenate(records, axis=1)
+        # Small inner children wait for the Morton phase
+        small = ~is_leaf & (ccount <= sah_min)
+        if small.any():
+            parked[0].append(ids[perm[small[child_of_pos]]])
+            parked[1].append(ccount[small])
+            parked[2].append(child_id[small])
+
+        # Open nodes of the next level: their items' records, gathered once
+        big = ~is_leaf & ~small
+        keep = perm[big[child_of_pos]]
+        ids = ids[keep]
+        rec = np.take(rec, keep, axis=1)
+        ncount = ccount[big]
+        nstart = np.cumsum(ncount) - ncount
+        nid = child_id[big]
+    sah_levels = levels
+
+    # Morton phase: small nodes split at the median of their items' Morton order
+    if parked[0]:
+        items = np.concatenate(parked[0])
+        counts = np.concatenate(parked[1])
+        nid = np.concatenate(parked[2])
+        group = np.repeat(np.arange(len(counts)), counts)
+        cen = 0.5 * (np.clip(wlo[items], finite_lo, finite_hi) + np.clip(whi[items], finite_lo, finite_hi))
+        order = np.lexsort((_morton(cen, finite_lo, finite_hi), group))
+        items = items[order]
+        rec2 = np.empty((len(items) + 1, 6), dtype=np.float32)  # + a dummy row for reduceat
+        rec2[:-1, 0:3], rec2[:-1, 3:6] = to_float32_outward(wlo[items] - center, whi[items] - center)
+        rec2[-1] = 0.0
+        starts = np.cumsum(counts) - counts
+        levels2 = 0
+        while len(starts):
+            levels2 += 1
+            M = len(starts)
+            n_left = counts // 2
+            cstart = np.stack((starts, starts + n_left), axis=1).ravel()
+            ccount = np.stack((n_left, counts - n_left), axis=1).ravel()
+            # Children's boxes: unions of their item ranges
+            bounds_idx = np.stack((cstart, cstart + ccount), axis=1).ravel()
+            c_lo = np.minimum.reduceat(rec2[:, 0:3], bounds_idx, axis=0)[0::2]  # (2M, 3)
+            c_hi = np.maximum.reduceat(rec2[:, 3:6], bounds_idx, axis=0)[0::2]
+            is_leaf = ccount <= leaf_size
+            leaf_rank = np.cumsum(is_leaf) - is_leaf
+            inner_rank = np.cumsum(~is_leaf) - ~is_leaf
+            child_id = np.where(is_leaf, -1 - (n_leaves + leaf_rank), n_inner + inner_rank)
+            col = np.empty((7 * K, M), dtype=np.float32)
+            c_lo = c_lo.reshape(M, 2, 3)
+            c_hi = c_hi.reshape(M, 2, 3)
+            for a in range(3):
+                col[4 * a : 4 * a + 2] = c_lo[:, :, a].T
+                col[4 * a + 2 : 4 * a + 4] = c_hi[:, :, a].T
+            col[6 * K :] = child_id.reshape(M, 2).T.astype(np.int32).view(np.float32)
+            records.append((nid, col))
+            lc = ccount[is_leaf]
+            ls = cstart[is_leaf]
+            pos = np.repeat(ls - (np.cumsum(lc) - lc), lc) + np.arange(int(lc.sum()))
+            leaf_item_parts.append(_sorted_within(items[pos], lc, P))
+            leaf_count_parts.append(lc)
+            leaf_start_parts.append(n_leaf_items + np.cumsum(lc) - lc)
+            n_leaf_items += int(lc.sum())
+            n_leaves += int(is_leaf.sum())
+            n_inner += int((~is_leaf).sum())
+            starts, counts, nid = cstart[~is_leaf], ccount[~is_leaf], child_id[~is_leaf]
+        levels = sah_levels + levels2
+
+    nodes = np.empty((7 * K, n_inner), dtype=np.float32)
+    for ids_level, col in records:
+        nodes[:, ids_level] = col
     tree = BoxTree(
         nodes, 0,
         np.concatenate(leaf_start_parts).astype(np.int64),
@@ -244,6 +328,30 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int) -> BoxTree:
     )
     tree.depth = levels + 1
     return tree
+
+
+def _sorted_within(items: NDArray, counts: NDArray, P: int) -> NDArray:
+    """``items`` grouped by ``counts``, sorted ascending within each group."""
+    seg = np.repeat(np.arange(len(counts), dtype=np.int64), counts)
+    return np.sort(seg * P + items) - seg * P
+
+
+def _morton(points: NDArray, lo: NDArray, hi: NDArray) -> NDArray:
+    """(M,) int64 Morton codes (21 bits per axis) of points in the box ``lo, hi``."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = (points - lo) / np.where(hi > lo, hi - lo, 1.0)
+    q = np.clip(np.nan_to_num(q) * (2**21 - 1), 0, 2**21 - 1).astype(np.int64)
+    code = np.zeros(len(points), dtype=np.int64)
+    for a in range(3):
+        x = q[:, a]
+        # spread 21 bits to every third bit
+        x = (x | (x << 32)) & 0x1F00000000FFFF
+        x = (x | (x << 16)) & 0x1F0000FF0000FF
+        x = (x | (x << 8)) & 0x100F00F00F00F00F
+        x = (x | (x << 4)) & 0x10C30C30C30C30C3
+        x = (x | (x << 2)) & 0x1249249249249249
+        code |= x << a
+    return code
 
 
 def _area(lo: NDArray, hi: NDArray) -> NDArray:
