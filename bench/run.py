@@ -178,7 +178,7 @@ def run_rtcore(kind: str, mesh, rays: Rays, t_ref: np.ndarray, repeat: int, samp
     }
 
 
-def bench_mesh(name: str, rays: Rays, structures, repeat: int, log) -> dict:
+def bench_mesh(name: str, rays: Rays, structures, repeat: int, log, quick: bool = False) -> dict:
     mesh = make_mesh(name)
     n_tri = len(mesh.faces)
     log(f"{name}: {n_tri} triangles")
@@ -198,14 +198,14 @@ def bench_mesh(name: str, rays: Rays, structures, repeat: int, log) -> dict:
     for kind in structures:
         sample = None
         if kind in ("none", "bounds"):
-            sample = int(max(16, BRUTE_PAIRS / n_tri))
+            sample = int(max(16, BRUTE_PAIRS / n_tri / (4 if quick else 1)))
         elif n_tri > FULL_FRAME_LIMIT.get(kind, np.inf):
             continue
         r = run_rtcore(kind, mesh, rays, t_ref, repeat if kind == "bvh" else 1, sample)
         r.pop("t")
         add(f"rtcore-{kind}", r.pop("build_s"), r.pop("trace_s"), r.pop("rays_traced"),
             r.pop("agree"), **r)
-    tb, tt, count, agree = run_trimesh(mesh, rays, t_ref, TRIMESH_SECONDS)
+    tb, tt, count, agree = run_trimesh(mesh, rays, t_ref, TRIMESH_SECONDS / (3 if quick else 1))
     add("trimesh", tb, tt, count, agree)
     return {"mesh": name, "triangles": n_tri, "results": rows}
 
@@ -318,7 +318,7 @@ def main(argv=None) -> int:
         "quick": bool(args.quick), "agree_rel": AGREE_REL, "meshes": [],
     }
     for name in meshes:
-        report["meshes"].append(bench_mesh(name, rays, structures, repeat, log))
+        report["meshes"].append(bench_mesh(name, rays, structures, repeat, log, args.quick))
     if not args.quick and "ico-1.3M" in meshes:
         report["big_frame"] = big_frame_memory(log)
     report["goals"] = goals(report)
