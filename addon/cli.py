@@ -315,12 +315,14 @@ def _one_line(exc: BaseException) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``render``, ``export`` or ``compare`` of a .blend; return the exit status."""
-    from .compare import CompareError
+    from .compare import CompareError, quiet_stdout
 
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     try:
-        import bpy  # noqa: F401
+        # bpy 5 logs its colour management set-up on stdout when imported
+        with quiet_stdout():
+            import bpy  # noqa: F401
     except ImportError as exc:
         sys.stderr.write(f"{PROG}: error: .blend files need the bpy module ({exc}; pip install bpy)\n")
         return EXIT_ERROR
