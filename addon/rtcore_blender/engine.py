@@ -136,9 +136,13 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
             workers=workers,
             region=region,
             progress=progress,
-            cancel=self.test_break,
+            cancel=self.should_stop,
             **kwargs,
         )
+
+    def should_stop(self) -> bool:
+        """Whether the user asked to stop (Esc): checked between tiles."""
+        return bool(self.test_break())
 
     # -- rendered viewport ----------------------------------------------------------------
 

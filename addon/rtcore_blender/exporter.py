@@ -356,6 +356,16 @@ class Exporter:
         self.scene.world = export_world(world, self.report)
 
 
+def _node_tree(idblock):
+    """The node tree an ID renders with, or None (``use_nodes`` is gone in bpy 5:
+    materials and worlds always use their nodes there)."""
+    import bpy
+
+    if bpy.app.version < (5, 0, 0) and not idblock.use_nodes:
+        return None
+    return idblock.node_tree
+
+
 def _active_output(tree, node_type):
     outputs = [n for n in tree.nodes if n.type == node_type]
     for node in outputs:
@@ -379,7 +389,7 @@ def export_material(material, report: ExportReport):
         metallic=float(material.metallic),
         roughness=float(material.roughness),
     )
-    tree = material.node_tree if getattr(material, "use_nodes", True) else None
+    tree = _node_tree(material)
     if tree is None:
         return out
     shader = _linked_node(_active_output(tree, "OUTPUT_MATERIAL"), "Surface")
@@ -410,7 +420,7 @@ def export_material(material, report: ExportReport):
 
 def export_world(world, report: ExportReport):
     """Background colour and strength (the Background node, or the world colour)."""
-    tree = world.node_tree if getattr(world, "use_nodes", True) else None
+    tree = _node_tree(world)
     if tree is not None:
         background = _linked_node(_active_output(tree, "OUTPUT_WORLD"), "Surface")
         if background is not None and background.type == "BACKGROUND":

@@ -1,0 +1,114 @@
+"""F12 with engine RTCORE (must-show 1): the Render Result holds Combined, Depth,
+IndexOB and Normal, equal to a direct rtcore render of the exported scene."""
+
+import hashlib
+import time
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import basic_scene, data_fingerprint  # noqa: E402
+
+
+def exr_output(scene, path):
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):  # bpy 5: set the media type before the format
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    scene.render.filepath = str(path)
+
+
+def direct_render(addon, scene):
+    """The same export and render, called directly (rows from the top, inf background)."""
+    rtcore = addon.core.rtcore
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    rt_scene, camera, _ = addon.exporter.export_scene(depsgraph, visibility="RENDER")
+    return rtcore.render(rt_scene, camera, passes=("combined", "depth", "index", "normal"),
+                         options=addon.engine.trace_options(scene.rtcore)), camera
+
+
+def test_f12_writes_all_four_passes(fresh_scene, addon, tmp_path):
+    from rtcore.io.images import read_exr
+
+    scene = fresh_scene
+    basic_scene(scene)
+    exr_output(scene, tmp_path / "f12.exr")
+    started = time.perf_counter()
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    print(f"F12 64x48: {time.perf_counter() - started:.3f} s")
+    got = read_exr(tmp_path / "f12.exr", names="blender")
+    assert {"Combined", "Depth", "IndexOB", "Normal"} <= set(got)
+    want, camera = direct_render(addon, scene)
+    assert got["Depth"].shape == (48, 64)
+    # Per pixel: the EXR holds the direct render in float32, background depth 1e10
+    depth = np.where(np.isfinite(want["depth"]), want["depth"], 1e10).astype(np.float32)
+    np.testing.assert_array_equal(got["Depth"], depth)
+    np.testing.assert_array_equal(got["IndexOB"], want["index"].astype(np.float32))
+    np.testing.assert_array_equal(got["Normal"], want["normal"].astype(np.float32))
+    np.testing.assert_array_equal(got["Combined"], want["combined"])
+    # Every object shows up, and the background too
+    assert set(np.unique(got["IndexOB"])) == {0.0, 1.0, 2.0, 3.0}
+    assert (got["Depth"] == 1e10).any()
+
+
+def test_resolution_percentage_and_border(fresh_scene, addon, tmp_path):
+    from rtcore.io.images import read_exr
+
+    scene = fresh_scene
+    basic_scene(scene)
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 128, 96, 50
+    render = scene.render
+    render.use_border, render.use_crop_to_border = True, False
+    render.border_min_x, render.border_max_x, render.border_min_y, render.border_max_y = 0.25, 0.75, 0.0, 0.5
+    exr_output(scene, tmp_path / "border.exr")
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    got = read_exr(tmp_path / "border.exr", names="blender")
+    assert got["Depth"].shape == (48, 64)
+    want, _ = direct_render(addon, scene)
+    depth = np.where(np.isfinite(want["depth"]), want["depth"], 1e10).astype(np.float32)
+    # Inside the border (x 16..48, bottom half = rows 24..48 from the top): the render
+    inside = np.zeros((48, 64), bool)
+    inside[24:48, 16:48] = True
+    np.testing.assert_array_equal(got["Depth"][inside], depth[inside])
+    np.testing.assert_array_equal(got["IndexOB"][inside], want["index"][inside].astype(np.float32))
+    # Outside: nothing rendered (Blender fills it with the empty background)
+    assert (got["IndexOB"][~inside] == 0).all()
+    assert (got["IndexOB"][inside] > 0).any()
+
+
+def test_cancel_stops_between_tiles_and_leaves_the_file_unchanged(fresh_scene, addon, tmp_path, monkeypatch):
+    scene = fresh_scene
+    basic_scene(scene)
+    scene.render.resolution_x, scene.render.resolution_y = 512, 384  # 48 tiles of 64x64
+    blend = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    before = hashlib.sha256(blend.read_bytes()).hexdigest()
+    data_before = data_fingerprint()
+    # Esc after the third tile: the engine's test_break check turns True, as when the user presses it
+    calls, stopped_at = [], []
+
+    def should_stop(self):
+        calls.append(time.perf_counter())
+        if len(calls) >= 3 and not stopped_at:
+            stopped_at.append(time.perf_counter())
+        return bool(stopped_at)
+
+    engine = addon.engine.RTCoreRenderEngine
+    monkeypatch.setattr(engine, "should_stop", should_stop)
+    bpy.ops.render.render()
+    elapsed = time.perf_counter() - stopped_at[0]
+    print(f"cancel: stopped {elapsed * 1000:.1f} ms after Esc, after 3 of 48 tiles")
+    assert len(calls) == 3
+    assert elapsed < 1.0
+    # The file on disk and the data in memory are unchanged by the render
+    assert hashlib.sha256(blend.read_bytes()).hexdigest() == before
+    assert data_fingerprint() == data_before
+    # A full render after the cancelled one changes nothing either
+    monkeypatch.undo()
+    bpy.ops.render.render()
+    assert data_fingerprint() == data_before
+    assert hashlib.sha256(blend.read_bytes()).hexdigest() == before
