@@ -464,6 +464,17 @@ def no_camera():
     index(cube("Cube"))
 
 
+@scene("animation: a cube moving across frames 1-3 (for frame ranges)")
+def animated():
+    scene, index = new_scene(160, 120)
+    add_camera((0, -8, 1.5), (0, 0, 0.5))
+    box = index(cube("MovingCube", size=1.0, location=(-1.5, 0, 0.5)))
+    for frame, x in ((1, -1.5), (2, 0.0), (3, 1.5)):
+        box.location.x = x
+        box.keyframe_insert("location", index=0, frame=frame)
+    scene.frame_set(1)
+
+
 @scene("an embedded text block registered to run on load, that would write a marker file")
 def script_marker():
     _, index = new_scene(160, 120)
@@ -485,7 +496,7 @@ def script_marker():
 @scene("the README demo: spheres, floor, cube, Suzanne, instances, a Boolean, lights, colours")
 def demo():
     scene, index = new_scene(320, 240, world=(0.35, 0.45, 0.6))
-    add_camera((3.5, -8.5, 4.2), (0, 0, 0.8), lens=32)
+    add_camera((3.4, -7.0, 4.0), (0.0, 0.5, 0.6), lens=30)
     red = material("Red", (0.8, 0.1, 0.08), roughness=0.3)
     blue = material("Blue", (0.1, 0.25, 0.8), metallic=0.6, roughness=0.2)
     glass = material("Glass", (0.95, 0.95, 1.0), roughness=0.0, transmission=1.0, ior=1.5)
@@ -493,28 +504,28 @@ def demo():
     grey = material("Floor", (0.6, 0.6, 0.55), roughness=0.8)
     green = material("Green", (0.15, 0.6, 0.2))
     lamp = material("Lamp", (1.0, 0.9, 0.6), emission=(1.0, 0.8, 0.4))
-    assign(floor(index, size=16.0), grey)
-    assign(index(uv_sphere("RedBall", 64, 32, radius=0.8, location=(-2.2, 0.4, 0.81))), red)
-    assign(index(ico_sphere("GlassBall", 5, radius=0.6, location=(-0.6, -1.6, 0.61))), glass)
-    assign(index(cube("BlueCube", size=1.2, location=(0.7, 1.2, 0.61), rotation=(0, 0, 30))), blue)
-    assign(index(suzanne("Suzanne", subdivision=2, smooth=True, location=(1.0, -0.9, 0.9), rotation=(0, 0, 25))),
+    assign(floor(index, size=40.0), grey)
+    assign(index(uv_sphere("RedBall", 64, 32, radius=0.8, location=(-2.6, 1.2, 0.81))), red)
+    assign(index(ico_sphere("GlassBall", 5, radius=0.6, location=(-1.3, -1.5, 0.61))), glass)
+    assign(index(cube("BlueCube", size=1.2, location=(0.2, 2.4, 0.61), rotation=(0, 0, 30))), blue)
+    assign(index(suzanne("Suzanne", subdivision=2, smooth=True, location=(0.5, -0.3, 0.9), rotation=(0, 0, 25))),
            gold)
     # A Boolean: a cube with a sphere carved out of its corner
-    carved = assign(index(cube("Carved", size=1.2, location=(2.8, 0.6, 0.61))), green)
-    cutter = uv_sphere("Carver", 64, 32, radius=0.8, location=(3.25, 0.05, 1.1))
+    carved = assign(index(cube("Carved", size=1.2, location=(2.6, 0.9, 0.61), rotation=(0, 0, -20))), green)
+    cutter = uv_sphere("Carver", 64, 32, radius=0.8, location=(2.75, 0.25, 1.1))
     boolean(carved, cutter, "DIFFERENCE")
     cutter.pass_index = 99
-    # Collection instances: a ring of small emissive spheres
+    # Collection instances: a ring of small emissive spheres around Suzanne
     pebbles = bpy.data.collections.new("Pebbles")
-    pebble = assign(index(uv_sphere("Pebble", 32, 16, radius=0.18)), lamp)
+    pebble = assign(index(uv_sphere("Pebble", 32, 16, radius=0.2)), lamp)
     for c in pebble.users_collection:
         c.objects.unlink(pebble)
     pebbles.objects.link(pebble)
-    for k in range(6):
-        angle = 2 * math.pi * k / 6
+    for k in range(8):
+        angle = 2 * math.pi * k / 8
         holder = bpy.data.objects.new(f"Pebble{k}", None)
         holder.instance_type, holder.instance_collection = "COLLECTION", pebbles
-        holder.location = (-0.6 + 1.1 * math.cos(angle), 1.8 + 0.8 * math.sin(angle), 0.19)
+        holder.location = (0.5 + 1.5 * math.cos(angle), -0.3 + 1.5 * math.sin(angle), 0.21)
         scene.collection.objects.link(holder)
     light("Sun", "SUN", (4, -4, 8), 3.0, target=(0, 0, 0))
     light("Key", "AREA", (-4, -3, 5), 400.0, target=(0, 0, 0.5), size=2.0)
