@@ -201,11 +201,20 @@ def test_unknown_structure():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", STRUCTURES)
-def test_many_random_scenes(kind):
-    for seed in range(100, 140):
+def test_100_random_scenes():
+    """100 seeded scenes of up to 5,000 triangles, every structure against brute force."""
+    for seed in range(100, 200):
         rng = np.random.default_rng(seed)
-        count = int(rng.integers(1, 5000))
-        lo, hi, rays, pair_test = scene(seed, count)
-        want = accel.build("none", lo, hi).nearest(rays, pair_test)
-        assert_same_nearest(accel.build(kind, lo, hi).nearest(rays, pair_test), want)
+        count = int(rng.integers(1, 5001))
+        size = float(rng.choice([0.02, 0.15, 0.5]))
+        v0, v1, v2 = random_triangles(rng, count, size=size)
+        lo, hi = boxes_of(v0, v1, v2)
+        rays = random_rays(rng, 400, lo=lo, hi=hi)
+        pair_test = triangle_pair_test(v0, v1, v2)
+        ref = accel.build("none", lo, hi)
+        want = ref.nearest(rays, pair_test)
+        want_any = ref.any(rays, pair_test)
+        for kind in STRUCTURES:
+            acc = accel.build(kind, lo, hi)
+            assert_same_nearest(acc.nearest(rays, pair_test), want)
+            np.testing.assert_array_equal(acc.any(rays, pair_test), want_any)

@@ -36,6 +36,9 @@ from ._memory import tune_malloc
 from ._slab import SLAB_EPS32, inverse_directions, item_boxes_hit, slab64
 
 DONE = np.int64(np.iinfo(np.int32).min)
+#: Pops per step skipping culled entries; a ray whose popped entry is still
+#: culled after these rejects it in the next step's box test (same answer).
+POP_ROUNDS = 2
 _F32_BIG = np.float32(1e38)
 _ONE_PLUS = np.float32(1.0 + SLAB_EPS32)
 
@@ -231,7 +234,11 @@ class BoxTree:
                     far = np.where(first1[both], child[0, both], child[1, both])
                     far_t = np.where(first1[both], tn_all[0, both], tn_all[1, both])
                     _push(stack, stack_t, sp, slot, both, depth, far, far_t)
-                np.copyto(cur, np.where(first1, child[1], child[0]), where=cur != DONE)
+                nxt = np.where(first1, child[1], child[0])
+                if mode == "any":  # rays finished at a leaf stay finished
+                    np.copyto(cur, nxt, where=cur != DONE)
+                else:
+                    np.copyto(cur, nxt)
             else:
                 # The nearest child next; the other children met are pushed
                 key = np.where(hit, tn_all, np.inf)
@@ -250,7 +257,9 @@ class BoxTree:
 
             # Pop the stacks (skipping entries beyond the closest hit)
             s = nohit
-            while len(s):
+            for _ in range(POP_ROUNDS):
+                if not len(s):
+                    break
                 k = sp[s]
                 empty = k == 0
                 cur[s[empty]] = DONE
