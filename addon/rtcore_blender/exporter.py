@@ -98,8 +98,10 @@ def _mesh_shape(arrays):
 
 
 def _settings(obj):
-    """(primitive, quadric coefficients) of an object's "rtcore primitive" panel."""
-    settings = getattr(obj, "rtcore", None)
+    """(primitive, quadric coefficients) of an object's "rtcore primitive" panel,
+    read from the original object (the user's choice; evaluated copies may lag)."""
+    original = getattr(obj, "original", None) or obj
+    settings = getattr(original, "rtcore", None)
     if settings is None:
         return "AUTO", None
     return settings.primitive, tuple(settings.quadric)

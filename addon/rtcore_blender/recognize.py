@@ -6,7 +6,7 @@ matrix. Recognition is strict: a mesh is a sphere, rectangle or box only when
 its geometry says so up to float32 rounding, whatever its vertex order.
 
 * UV sphere / icosphere: a closed mesh whose vertices all lie at one distance
-  ``r`` from their bounding-box centre and whose faces hug that sphere (every
+  ``r`` from the centre of the sphere fitted through them (least squares) and whose faces hug that sphere (every
   face centroid farther than ``SPHERE_MIN_SAGITTA · r``, which rejects cubes,
   octahedra and the 12-vertex icosahedron).
 * Plane: two triangles over four vertices forming a parallelogram (Blender's
@@ -67,8 +67,14 @@ def match_sphere(vertices, faces) -> tuple[NDArray, float] | None:
     used = np.unique(F)
     if len(used) != len(V):
         return None
-    # Every vertex at one distance from the box centre
-    center = (V.max(axis=0) + V.min(axis=0)) / 2.0
+    # Least-squares sphere through the vertices: |P|² = 2 c·P + k
+    scale = _size(V) or 1.0
+    origin = V.mean(axis=0)
+    P = (V - origin) / scale
+    A = np.concatenate((2.0 * P, np.ones((len(P), 1))), axis=1)
+    solution = np.linalg.lstsq(A, (P * P).sum(axis=1), rcond=None)[0]
+    center = origin + solution[:3] * scale
+    # Every vertex at one distance from the centre
     d = V - center
     dist = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)
     radius = float(dist.max())

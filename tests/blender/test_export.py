@@ -1,0 +1,254 @@
+"""The exporter (addon/rtcore_blender/exporter.py) on scenes built in bpy:
+recognition, instancing, Booleans as CSG, lights, materials, world, the report,
+the user's data untouched, and the viewport's incremental re-export."""
+
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import add_camera, add_primitive, basic_scene, data_fingerprint, principled  # noqa: E402
+
+
+def export(addon, **kwargs):
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    return addon.exporter.export_scene(depsgraph, visibility="RENDER", **kwargs)
+
+
+def by_name(scene):
+    return {o.name: o for o in scene.objects}
+
+
+def unwrap(shape):
+    """(matrix, inner shape) of a possibly instanced shape."""
+    if shape.kind == "instance":
+        return shape.matrix, shape.shape
+    return np.eye(4), shape
+
+
+def test_blender_primitives_become_analytic(fresh_scene, addon):
+    add_camera(fresh_scene)
+    add_primitive("primitive_uv_sphere_add", "UV", 1, (1, 2, 3), radius=1.5)
+    add_primitive("primitive_ico_sphere_add", "Ico", 2, (-3, 0, 1), radius=0.5)
+    add_primitive("primitive_cube_add", "Cube", 3, (0, 0, 0), size=2.0)
+    add_primitive("primitive_plane_add", "Plane", 4, (0, 0, -1), size=6.0)
+    add_primitive("primitive_monkey_add", "Suzanne", 5, (0, 4, 0))
+    bpy.data.objects["Cube"].rotation_euler = (0.3, 0.2, 0.1)
+    scene, camera, report = export(addon)
+    objs = by_name(scene)
+    kinds = {name: unwrap(o.shape)[1].kind for name, o in objs.items()}
+    assert kinds == {"UV": "sphere", "Ico": "sphere", "Cube": "box", "Plane": "rectangle", "Suzanne": "mesh"}
+    M, sphere = unwrap(objs["UV"].shape)
+    np.testing.assert_allclose(M[:3, 3], (1, 2, 3), atol=1e-6)
+    assert sphere.radius == pytest.approx(1.5, rel=1e-6)
+    M, box = unwrap(objs["Cube"].shape)
+    np.testing.assert_allclose(M, np.array(bpy.data.objects["Cube"].matrix_world), atol=1e-7)
+    np.testing.assert_allclose(box.bounds(), [[-1] * 3, [1] * 3], atol=1e-6)
+    assert {o.index for o in scene.objects} == {1, 2, 3, 4, 5}
+    assert report.skipped == [] and camera.width == 64
+
+
+def test_primitive_setting_overrides_auto(fresh_scene, addon):
+    add_camera(fresh_scene)
+    ball = add_primitive("primitive_uv_sphere_add", "Ball", 1, (0, 0, 0))
+    crate = add_primitive("primitive_cube_add", "Crate", 2, (3, 0, 0))
+    ground = add_primitive("primitive_cube_add", "Ground", 3, (0, 0, -3))
+    vase = add_primitive("primitive_cube_add", "Vase", 4, (0, 3, 0))
+    ball.rtcore.primitive = "MESH"
+    crate.rtcore.primitive = "SPHERE"
+    ground.rtcore.primitive = "PLANE"
+    vase.rtcore.primitive = "QUADRIC"
+    vase.rtcore.quadric = (1, 0, 0, 0, 1, 0, 0, -1, 0, 0)  # a cone x² + y² = z²
+    objs = by_name(export(addon)[0])
+    assert unwrap(objs["Ball"].shape)[1].kind == "mesh"
+    assert unwrap(objs["Crate"].shape)[1].radius == pytest.approx(1.0)
+    assert unwrap(objs["Ground"].shape)[1].kind == "plane"
+    quadric = unwrap(objs["Vase"].shape)[1]
+    assert quadric.kind == "quadric" and quadric.H == -1
+
+
+def test_instances_share_one_shape(fresh_scene, addon):
+    add_camera(fresh_scene)
+    monkey = add_primitive("primitive_monkey_add", "Monkey", 1, (0, 0, 0))
+    twin = monkey.copy()  # a linked duplicate: same mesh datablock
+    twin.name = "Twin"
+    twin.location = (3, 0, 0)
+    fresh_scene.collection.objects.link(twin)
+    # A collection instanced twice by empties
+    group = bpy.data.collections.new("Group")
+    piece = bpy.data.objects.new("Piece", bpy.data.meshes["Suzanne"] if "Suzanne" in bpy.data.meshes else monkey.data)
+    group.objects.link(piece)
+    for k in range(2):
+        empty = bpy.data.objects.new(f"Holder{k}", None)
+        empty.instance_type = "COLLECTION"
+        empty.instance_collection = group
+        empty.location = (0, 5 + 3 * k, 0)
+        fresh_scene.collection.objects.link(empty)
+    # Geometry-nodes instances: the monkey on the three points of a line
+    carrier = add_primitive("primitive_plane_add", "Carrier", 7, (0, -5, 0))
+    tree = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    out = tree.nodes.new("NodeGroupOutput")
+    line = tree.nodes.new("GeometryNodeMeshLine")
+    line.inputs["Count"].default_value = 3
+    info = tree.nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = monkey
+    on_points = tree.nodes.new("GeometryNodeInstanceOnPoints")
+    tree.links.new(line.outputs["Mesh"], on_points.inputs["Points"])
+    tree.links.new(info.outputs["Geometry"], on_points.inputs["Instance"])
+    tree.links.new(on_points.outputs["Instances"], out.inputs[0])
+    carrier.modifiers.new("Scatter", "NODES").node_group = tree
+
+    scene, _, report = export(addon)
+    monkeys = [o for o in scene.objects if unwrap(o.shape)[1].kind == "mesh"]
+    assert len(monkeys) == 2 + 2 + 3, [o.name for o in scene.objects]
+    # One mesh read once for the object, its duplicate and the collection instances,
+    # one for the geometry-nodes instances (Object Info hands them an evaluated copy)
+    scattered = [o for o in monkeys if o.name.startswith("Carrier/")]
+    others = [o for o in monkeys if not o.name.startswith("Carrier/")]
+    assert len(scattered) == 3 and len({id(unwrap(o.shape)[1]) for o in scattered}) == 1
+    assert len({id(unwrap(o.shape)[1]) for o in others}) == 1
+    # Each instance at its place: the instance matrices of the depsgraph
+    expected = sorted(tuple(np.round(np.array(i.matrix_world)[:3, 3], 6))
+                      for i in bpy.context.evaluated_depsgraph_get().object_instances
+                      if i.object.type == "MESH" and len(i.object.data.polygons) == 500)
+    got = sorted(tuple(np.round(unwrap(o.shape)[0][:3, 3], 6)) for o in monkeys)
+    assert got == expected
+    assert "Carrier" not in report.reasons() and "Holder0" not in report.reasons()
+
+
+def test_boolean_with_analytic_operands_is_csg(fresh_scene, addon):
+    add_camera(fresh_scene, location=(0, -6, 0), rotation=(math.radians(90), 0, 0))
+    base = add_primitive("primitive_uv_sphere_add", "Base", 1, (0, 0, 0), radius=1.0, segments=64, ring_count=32)
+    cutter = add_primitive("primitive_cube_add", "Cutter", 2, (0.8, -0.8, 0.0), size=1.2)
+    cutter.hide_render = True
+    cutter.display_type = "BOUNDS"
+    mod = base.modifiers.new("Cut", "BOOLEAN")
+    mod.object, mod.operation = cutter, "DIFFERENCE"
+    scene, camera, report = export(addon)
+    assert [o.name for o in scene.objects] == ["Base"]  # the hidden cutter is not rendered
+    csg = unwrap(scene.objects[0].shape)[1]
+    assert csg.kind == "csg" and csg.op == "difference"
+    assert csg.a.kind == "sphere" and csg.b.kind == "instance" and csg.b.shape.kind == "box"
+    # Same picture as the evaluated Boolean mesh, but for the tessellation
+    rtcore = addon.core.rtcore
+    analytic = rtcore.render(scene, camera, passes=("index", "depth"))
+    base.rtcore.primitive = "MESH"
+    mesh_scene, _, _ = export(addon)
+    assert unwrap(mesh_scene.objects[0].shape)[1].kind == "mesh"
+    meshed = rtcore.render(mesh_scene, camera, passes=("index", "depth"))
+    a, m = analytic["index"] > 0, meshed["index"] > 0
+    iou = (a & m).sum() / (a | m).sum()
+    print(f"Boolean CSG vs evaluated mesh: IoU {iou:.4f}, {(a ^ m).sum()} of {a.size} pixels differ")
+    assert iou > 0.97
+    both = a & m
+    assert np.median(np.abs(analytic["depth"][both] - meshed["depth"][both])) < 2e-3
+
+
+def test_boolean_with_mesh_operand_falls_back(fresh_scene, addon):
+    add_camera(fresh_scene)
+    base = add_primitive("primitive_cube_add", "Base", 1, (0, 0, 0))
+    cutter = add_primitive("primitive_monkey_add", "Monkey", 2, (0.5, 0, 0))
+    cutter.hide_render = True
+    base.modifiers.new("Cut", "BOOLEAN").object = cutter
+    scene, _, report = export(addon)
+    assert unwrap(by_name(scene)["Base"].shape)[1].kind == "mesh"
+    assert any(e.name == "Base" and "not analytic" in e.reason for e in report.entries)
+
+
+def test_report_lists_every_skipped_object(fresh_scene, addon, capsys):
+    basic_scene(fresh_scene)
+    fresh_scene.collection.objects.link(bpy.data.objects.new("Marker", None))
+    fresh_scene.collection.objects.link(bpy.data.objects.new("Smoke", bpy.data.volumes.new("Smoke")))
+    fresh_scene.collection.objects.link(bpy.data.objects.new("Rig", bpy.data.armatures.new("Rig")))
+    text = bpy.data.objects.new("Title", bpy.data.curves.new("Title", "FONT"))
+    text.data.body = "rt"
+    fresh_scene.collection.objects.link(text)
+    meshes_before = len(bpy.data.meshes)
+    scene, _, report = export(addon)
+    assert report.reasons() == {
+        "Marker": "an empty with no instances has no surface",
+        "Smoke": "volumes cannot be traced by rtcore",
+        "Rig": "an armature has no surface",
+    }
+    assert any(e.name == "Title" and e.action == "mesh" for e in report.entries)
+    assert "Title" in by_name(scene) and len(bpy.data.meshes) == meshes_before  # to_mesh cleared
+    # Printed in headless runs, one line per object
+    addon.engine.publish_report("Scene", report)
+    printed = capsys.readouterr().out
+    assert "Smoke: skipped: volumes cannot be traced by rtcore" in printed
+    assert addon.engine.LAST_REPORTS["Scene"][0].startswith("rtcore export:")
+
+
+def test_lights_materials_world_camera(fresh_scene, addon):
+    basic_scene(fresh_scene)
+    for kind in ("SUN", "SPOT", "AREA"):
+        data = bpy.data.lights.new(kind, kind)
+        data.energy = 7.0
+        if kind == "AREA":
+            data.shape, data.size, data.size_y = "RECTANGLE", 2.0, 0.5
+        if kind == "SPOT":
+            data.spot_size = 0.5
+        obj = bpy.data.objects.new(kind, data)
+        fresh_scene.collection.objects.link(obj)
+    world = bpy.data.worlds.new("Sky")
+    fresh_scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    bg = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
+    bg.inputs["Color"].default_value = (0.1, 0.2, 0.3, 1.0)
+    bg.inputs["Strength"].default_value = 2.0
+    cam = fresh_scene.camera.data
+    cam.type, cam.ortho_scale, cam.sensor_fit, cam.shift_x = "ORTHO", 8.0, "VERTICAL", 0.1
+    fresh_scene.render.resolution_percentage = 50
+    scene, camera, report = export(addon)
+    lights = {l.name: l for l in scene.lights}
+    assert sorted(lights) == ["AREA", "Lamp", "SPOT", "SUN"]
+    assert lights["AREA"].size_y == pytest.approx(0.5) and lights["SPOT"].spot_size == pytest.approx(0.5)
+    assert lights["SUN"].kind == "sun" and lights["SUN"].energy == pytest.approx(7.0)
+    red = scene.materials["Red"]
+    assert red.metallic == pytest.approx(0.25) and red.roughness == pytest.approx(0.3)
+    assert red.base_color == pytest.approx((0.8, 0.2, 0.1))
+    assert by_name(scene)["Ball"].material == "Red"
+    assert scene.world.color == pytest.approx((0.1, 0.2, 0.3)) and scene.world.strength == 2.0
+    assert camera.orthographic and (camera.width, camera.height) == (32, 24)
+    assert camera.Hp == pytest.approx(8.0)  # vertical fit: the ortho scale spans the height
+
+
+def test_export_leaves_user_data_unchanged(fresh_scene, addon):
+    basic_scene(fresh_scene)
+    cutter = add_primitive("primitive_cube_add", "Cutter", 9, (-1.5, -0.5, 1.5), size=1.0)
+    cutter.hide_render = True
+    bpy.data.objects["Ball"].modifiers.new("Cut", "BOOLEAN").object = cutter
+    before = data_fingerprint()
+    export(addon)
+    export(addon)
+    assert data_fingerprint() == before
+
+
+def test_viewport_reexports_only_what_changed(fresh_scene, addon):
+    basic_scene(fresh_scene)
+    monkey = add_primitive("primitive_monkey_add", "Monkey", 4, (0, 2, 1))
+    session = addon.viewport.ViewportSession()
+    seen = []
+
+    def handler(scene, depsgraph):
+        seen.append(session.update(depsgraph))
+
+    session.update(bpy.context.evaluated_depsgraph_get())
+    assert session.rebuilt == 4  # every shape the first time
+    bpy.app.handlers.depsgraph_update_post.append(handler)
+    try:
+        monkey.location.x += 1.0  # a move: no shape rebuilt, the instance moves
+        bpy.context.view_layer.update()
+        assert seen[-1].transforms == {"Monkey"} and session.rebuilt == 0
+        moved = [o for o in session.scene.objects if o.name == "Monkey"][0]
+        assert unwrap(moved.shape)[0][0, 3] == pytest.approx(1.0)
+        monkey.modifiers.new("Smooth", "SUBSURF")  # a geometry change: that object only
+        bpy.context.view_layer.update()
+        assert "Monkey" in seen[-1].geometry and session.rebuilt == 1
+    finally:
+        bpy.app.handlers.depsgraph_update_post.remove(handler)
