@@ -9,8 +9,9 @@ and a refracted ray for the transmissive part, recursively up to ``max_depth``
 bounces. Rays leave the surface by :func:`rtcore.spawn.spawn_rays` (§5). It is
 the classic Whitted model, not a path tracer: lights are points (area lights at
 their centre), roughness is ignored, and intensities follow Blender's units only
-roughly (a point light of power ``P`` gives irradiance ``P / (4π² r²)``, a sun
-of strength ``S`` gives ``S``).
+roughly: a point light of power ``P`` watts has intensity ``P / 4π``, a sun's
+strength ``S`` is its irradiance in W/m², and the diffuse reflection is
+``base_color / π`` times the irradiance.
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ def headlight(scene: Scene, hits, directions: NDArray) -> NDArray:
 
 
 def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: TraceOptions) -> NDArray:
-    """(N, 3) irradiance at points ``P`` with normals ``N`` from every light, shadows included."""
+    """(N, 3) diffuse radiance (per unit albedo) at points ``P`` with normals ``N``
+    from every light, shadows included: irradiance / π."""
     from .spawn import spawn_rays
 
     E = np.zeros_like(P)
@@ -70,7 +72,7 @@ def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: Tr
         if light.kind == "sun":
             L = np.broadcast_to(-axis, P.shape)
             distance = np.full(len(P), np.inf)
-            falloff = np.ones(len(P))
+            falloff = np.full(len(P), 1.0 / np.pi)
         else:
             to_light = position - P
             distance = np.sqrt(dot(to_light, to_light))

@@ -46,7 +46,7 @@ def test_shadows_and_lambert_match_the_closed_form(sunny):
     clear = np.abs(disc) > 1e-9
     rgb = out["combined"][floor][:, :3]
     np.testing.assert_array_equal(rgb[shadowed & clear], 0)
-    expected = 0.5 * 2.0 * SUN_DIR[2]  # base · strength · cos
+    expected = 0.5 / np.pi * 2.0 * SUN_DIR[2]  # base/π · irradiance (strength · cos)
     np.testing.assert_allclose(rgb[~shadowed & clear], expected, rtol=1e-6)
 
 
