@@ -29,7 +29,7 @@ setup: $(VENV)/.done ## create .venv (Python 3.11, bpy 4.5 LTS) with everything 
 setup313: $(VENV313)/.done ## create .venv313 (Python 3.13, bpy 5.3)
 
 demo: setup ## set up and render the demo scene to demo.png
-	$(PY) -m rtcore render blend/demo.blend -o demo.png
+	$(PY) -m rtcore render blend/demo.blend -o demo.png --mode trace
 
 test: setup setup313 ## the whole test suite: core and bpy 4.5 in .venv, the add-on again with bpy 5.3
 	$(PY) -m pytest -q $(PYTEST_ARGS)
