@@ -101,7 +101,8 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
                 return
             if report.skipped:
                 self.report({"WARNING"}, f"{report.summary()} (see Render Properties > rtcore > Export Report)")
-            self.render_tiles(scene, rt_scene, camera, trace_options(settings), kwargs, settings.workers or None)
+            layer = depsgraph.view_layer.name
+            self.render_tiles(scene, layer, rt_scene, camera, trace_options(settings), kwargs, settings.workers or None)
         except rtcore.Cancelled:
             self.update_stats("rtcore", "cancelled")
             return
@@ -110,13 +111,12 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
             return
         self.update_stats("rtcore", f"done in {time.perf_counter() - started:.2f} s")
 
-    def render_tiles(self, scene, rt_scene, camera, options, kwargs, workers):
+    def render_tiles(self, scene, layer_name, rt_scene, camera, options, kwargs, workers):
         """Render tile by tile into the Render Result (border honoured)."""
         W, H = camera.width, camera.height
         region = exporter.border_region(scene.render, W, H)
         # The Render Result covers the border only; its origin is the border's bottom-left
         ox, oy = (region[0], H - region[3]) if region is not None else (0, 0)
-        layer_name = self.layer_name if hasattr(self, "layer_name") else ""
 
         def progress(done, total, tile, passes):
             x0, y0, x1, y1 = tile

@@ -465,7 +465,8 @@ def export_camera(camera_object, render, resolution=None):
     """An evaluated camera object as :meth:`rtcore.Camera.blender` (Cycles' pixel mapping)."""
     data = camera_object.data
     if data.type not in ("PERSP", "ORTHO"):
-        raise ValueError(f"camera {camera_object.name}: {data.type.lower()} cameras are not supported")
+        kind = {"PANO": "panoramic"}.get(data.type, data.type.lower())
+        raise ValueError(f"camera {camera_object.name}: {kind} cameras are not supported")
     res_x, res_y = resolution or render_resolution(render)
     return rtcore.Camera.blender(
         np.array(camera_object.matrix_world, dtype=np.float64),

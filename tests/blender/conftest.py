@@ -7,6 +7,7 @@ set before bpy is imported), so installing the extension never touches ``~``.
 
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -26,12 +27,23 @@ def pytest_unconfigure(config):
 
 
 @pytest.fixture(scope="session")
-def built_zip(tmp_path_factory):
-    """The extension zip, built by addon/build.py into a temporary folder."""
-    sys.path.insert(0, str(ROOT / "addon"))
-    import build
+def source_root(tmp_path_factory):
+    """A clean clone of the repository's HEAD (what a user or CI builds from);
+    ``RTCORE_ADDON_FROM_WORKTREE=1`` builds from the working tree instead."""
+    if os.environ.get("RTCORE_ADDON_FROM_WORKTREE") == "1" or not (ROOT / ".git").exists():
+        return ROOT
+    clone = tmp_path_factory.mktemp("clone") / "rtcore"
+    subprocess.run(["git", "clone", "-q", "--no-hardlinks", str(ROOT), str(clone)], check=True)
+    return clone
 
-    return build.build(tmp_path_factory.mktemp("dist"))
+
+@pytest.fixture(scope="session")
+def built_zip(source_root, tmp_path_factory):
+    """The extension zip, built by ``python addon/build.py`` into a temporary folder."""
+    out = tmp_path_factory.mktemp("dist")
+    done = subprocess.run([sys.executable, str(source_root / "addon" / "build.py"), "--out", str(out)],
+                          capture_output=True, text=True, check=True)
+    return Path(done.stdout.strip())
 
 
 @pytest.fixture(scope="session")

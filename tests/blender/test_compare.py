@@ -78,7 +78,7 @@ SLOW = [
     "cam_persp_auto_portrait", "cam_persp_horizontal", "cam_persp_vertical", "cam_persp_shift",
     "cam_persp_pixel_aspect", "cam_persp_pixel_aspect_y", "cam_ortho_auto", "cam_ortho_top",
     "spheres_ico", "spheres_transformed", "spheres_persp", "planes_cubes", "suzanne_subsurf", "modifiers_array_mirror",
-    "parenting", "negative_scale", "instances_geonodes", "script_marker", "demo",
+    "parenting", "negative_scale", "instances_geonodes", "script_marker", "animated", "demo",
 ]
 
 

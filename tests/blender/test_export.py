@@ -252,3 +252,27 @@ def test_viewport_reexports_only_what_changed(fresh_scene, addon):
         assert "Monkey" in seen[-1].geometry and session.rebuilt == 1
     finally:
         bpy.app.handlers.depsgraph_update_post.remove(handler)
+
+
+@pytest.mark.parametrize("kind", ["PERSP", "ORTHO"])
+def test_viewport_camera_from_view_matrices(fresh_scene, addon, kind):
+    """The viewport looking through the scene camera casts the camera's own rays."""
+    from types import SimpleNamespace
+
+    basic_scene(fresh_scene)
+    cam = fresh_scene.camera
+    cam.data.type, cam.data.shift_x, cam.data.shift_y = kind, 0.1, -0.05
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    window = cam.calc_matrix_camera(depsgraph, x=64, y=48)
+    region = SimpleNamespace(view_matrix=cam.matrix_world.inverted(), window_matrix=window,
+                             is_perspective=kind == "PERSP")
+    viewport_cam = addon.viewport.view_camera(region, 64, 48)
+    scene_cam = addon.exporter.export_camera(cam.evaluated_get(depsgraph), fresh_scene.render)
+    viewport_cam.sample_offset = scene_cam.sample_offset
+    a, b = viewport_cam.rays(), scene_cam.rays()
+    np.testing.assert_allclose(a.directions, b.directions, atol=1e-6)
+    if kind == "ORTHO":
+        # Same ray lines (the origins may differ along the view axis)
+        offset = a.origins - b.origins
+        along = (offset * b.directions).sum(axis=1, keepdims=True) * b.directions
+        np.testing.assert_allclose(offset - along, 0.0, atol=1e-5)

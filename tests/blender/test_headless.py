@@ -49,21 +49,28 @@ def assert_one_line_error(done, *words):
 def test_frame_range_writes_every_frame_with_hashes(tmp_path):
     from rtcore.io.images import read_exr
 
-    scene = BLEND / "script_marker.blend"
+    scene = BLEND / "animated.blend"
     before = sha256(scene)
-    done = rtcore("render", scene, "-o", tmp_path / "out_####.exr", "--frames", "2-4", "--width", "40")
+    done = rtcore("render", scene, "-o", tmp_path / "out_####.exr", "--frames", "1-3", "--width", "40")
     assert done.returncode == 0, done.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out_0002.exr", "out_0003.exr", "out_0004.exr"]
-    passes = read_exr(tmp_path / "out_0003.exr", names="blender")
-    assert {"Combined", "Depth", "IndexOB", "Normal"} <= set(passes)
-    assert passes["Depth"].shape == (30, 40)
-    assert set(np.unique(passes["IndexOB"])) == {0.0, 1.0}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out_0001.exr", "out_0002.exr", "out_0003.exr"]
+    frames = [read_exr(tmp_path / f"out_000{k}.exr", names="blender") for k in (1, 2, 3)]
+    assert {"Combined", "Depth", "IndexOB", "Normal"} <= set(frames[0])
+    assert frames[0]["Depth"].shape == (30, 40)
+    # The cube moves: every frame shows it elsewhere
+    masks = [f["IndexOB"] == 1 for f in frames]
+    assert all(m.any() for m in masks)
+    assert not (masks[0] == masks[1]).all() and not (masks[1] == masks[2]).all()
     assert "wrote 3 frame(s)" in done.stdout
+    # One frame alone renders what the range rendered for it
+    single = tmp_path / "single.exr"
+    assert rtcore("render", scene, "-o", single, "--frame", "2", "--width", "40", "-q").returncode == 0
+    assert (read_exr(single, names="blender")["IndexOB"] == frames[1]["IndexOB"]).all()
     assert sha256(scene) == before
 
 
 def test_frame_range_without_hashes_numbers_before_the_extension(tmp_path):
-    done = rtcore("render", BLEND / "script_marker.blend", "-o", tmp_path / "shot.png", "--frames", "1-2",
+    done = rtcore("render", BLEND / "animated.blend", "-o", tmp_path / "shot.png", "--frames", "1-2",
                   "--width", "32", "-q")
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["shot0001.png", "shot0002.png"]

@@ -10,7 +10,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
 
-from .conftest import MODULE, ROOT  # noqa: E402
+from .conftest import MODULE  # noqa: E402
 
 
 def footprint():
@@ -28,19 +28,19 @@ def footprint():
     }
 
 
-def test_zip_vendors_rtcore_unchanged(built_zip):
+def test_zip_vendors_rtcore_unchanged(built_zip, source_root):
     with zipfile.ZipFile(built_zip) as zf:
         names = zf.namelist()
         assert names[0] == "blender_manifest.toml"
         core = sorted(n for n in names if n.startswith("rtcore/"))
         expected = sorted(
-            "rtcore/" + p.relative_to(ROOT / "rtcore").as_posix()
-            for p in (ROOT / "rtcore").rglob("*.py")
+            "rtcore/" + p.relative_to(source_root / "rtcore").as_posix()
+            for p in (source_root / "rtcore").rglob("*.py")
             if "__pycache__" not in p.parts
         )
         assert core == expected
         for name in core:
-            assert zf.read(name) == (ROOT / name).read_bytes(), name
+            assert zf.read(name) == (source_root / name).read_bytes(), name
         assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
 
 

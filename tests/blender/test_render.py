@@ -112,3 +112,28 @@ def test_cancel_stops_between_tiles_and_leaves_the_file_unchanged(fresh_scene, a
     bpy.ops.render.render()
     assert data_fingerprint() == data_before
     assert hashlib.sha256(blend.read_bytes()).hexdigest() == before
+
+
+def test_trace_mode_and_samples_reach_rtcore(fresh_scene, addon, tmp_path):
+    from rtcore.io.images import read_exr
+
+    scene = fresh_scene
+    basic_scene(scene)
+    scene.rtcore.mode, scene.rtcore.samples, scene.rtcore.max_depth = "TRACE", 2, 2
+    exr_output(scene, tmp_path / "trace.exr")
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    got = read_exr(tmp_path / "trace.exr", names="blender")
+    kwargs, notes = addon.engine.render_arguments(scene.rtcore)
+    assert kwargs == {"mode": "trace", "samples": 2, "max_depth": 2} and notes == []
+    rtcore = addon.core.rtcore
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    want = rtcore.render(rt_scene, camera, passes=("combined", "index"), options=addon.engine.trace_options(scene.rtcore), **kwargs)
+    np.testing.assert_array_equal(got["IndexOB"], want["index"].astype(np.float32))
+    np.testing.assert_array_equal(got["Combined"], want["combined"])
+
+
+def test_export_errors_are_reported(fresh_scene, addon):
+    basic_scene(fresh_scene)
+    fresh_scene.camera.data.type = "PANO"
+    with pytest.raises(RuntimeError, match="rtcore: camera Camera: panoramic cameras are not supported"):
+        bpy.ops.render.render()
