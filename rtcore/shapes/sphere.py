@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot
+from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
 from .base import Shape, in_range
 from .box import vector3
 
@@ -196,7 +196,8 @@ class Sphere(Shape):
         D = rays.directions.reshape(O.shape)
         with np.errstate(invalid="ignore", over="ignore"):
             P = O + D * np.where(finite, t, 0.0)[..., None]
-        normal = np.where(finite[..., None], (P - self.center) / self.radius, 0.0)
+            # (P - C) / R is unit only if P lies exactly on the sphere: normalise it
+            normal = np.where(finite[..., None], normalize(P - self.center), 0.0)
         normal = np.broadcast_to(normal, shape)
         uv = np.where(finite[..., None], spherical_uv(normal), 0.0)
         return normal, uv
