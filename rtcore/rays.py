@@ -50,8 +50,8 @@ def cross(a: NDArray, b: NDArray) -> NDArray:
 
 def normalize(v: NDArray) -> NDArray:
     """Unit vectors along the rows of ``v`` ``(..., 3)``; zero rows stay zero."""
-    length = np.sqrt(dot(v, v))
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        length = np.sqrt(dot(v, v))
         out = v / length[..., None]
     return np.where((length > 0)[..., None] & np.isfinite(out), out, 0.0)
 
