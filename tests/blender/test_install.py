@@ -74,3 +74,44 @@ def test_register_unregister_register_leaves_nothing(addon):
     assert footprint() == {"types": [], "engines": [], "props": [], "compat": []}
     module.register()
     assert footprint() == registered
+
+
+class FakeLayout:
+    """Records what a panel's draw() asks for (no GPU or window needed)."""
+
+    def __init__(self, log):
+        self.log = log
+        self.use_property_split = self.use_property_decorate = self.active = False
+
+    def prop(self, data, name, **kwargs):
+        assert name in data.bl_rna.properties.keys(), name
+        self.log.append(name)
+
+    def label(self, text="", **kwargs):
+        self.log.append(f"label:{text}")
+
+    def column(self, **kwargs):
+        return self
+
+
+def test_panels_draw_every_setting(fresh_scene, addon):
+    from types import SimpleNamespace
+
+    cube = bpy.data.objects.new("Cube", bpy.data.meshes.new("Cube"))
+    fresh_scene.collection.objects.link(cube)
+    cube.rtcore.primitive = "QUADRIC"
+    context = SimpleNamespace(scene=fresh_scene, object=cube, engine="RTCORE")
+    drawn = {}
+    for panel in addon.ui.CLASSES:
+        assert panel.poll(context)
+        log = []
+        panel.draw(SimpleNamespace(layout=FakeLayout(log)), context)
+        drawn[panel.__name__] = log
+    assert drawn["RENDER_PT_rtcore"] == ["mode", "accel", "sphere", "triangle", "samples", "max_depth", "threshold",
+                                         "workers", "viewport_scale"]
+    assert drawn["OBJECT_PT_rtcore_primitive"] == ["primitive"] + ["quadric"] * 10
+    addon.engine.LAST_REPORTS[fresh_scene.name] = ["rtcore export: 1 mesh; 1 skipped", "Smoke: skipped: volumes"]
+    log = []
+    addon.ui.RENDER_PT_rtcore_report.draw(SimpleNamespace(layout=FakeLayout(log)), context)
+    assert log == ["label:rtcore export: 1 mesh; 1 skipped", "label:Smoke: skipped: volumes"]
+    assert not addon.ui.RENDER_PT_rtcore.poll(SimpleNamespace(engine="CYCLES"))
