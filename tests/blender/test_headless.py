@@ -99,7 +99,10 @@ def test_the_marker_script_would_run_if_scripts_were_allowed(tmp_path):
     assert marker.is_file()
 
 
-@pytest.mark.parametrize("command", ["render", "export", "compare"])
+SLOW = pytest.mark.slow
+
+
+@pytest.mark.parametrize("command", ["render", pytest.param("export", marks=SLOW), pytest.param("compare", marks=SLOW)])
 def test_embedded_script_never_runs(tmp_path, command):
     marker = tmp_path / "marker"
     scene = BLEND / "script_marker.blend"
@@ -114,7 +117,7 @@ def test_embedded_script_never_runs(tmp_path, command):
 # -- errors -------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("command", ["render", "compare", "export"])
+@pytest.mark.parametrize("command", ["render", "compare", pytest.param("export", marks=SLOW)])
 def test_scene_without_camera_is_a_one_line_error(tmp_path, command):
     extra = {"render": ["-o", tmp_path / "o.exr"], "export": ["-o", tmp_path / "s.json"], "compare": []}
     done = rtcore(command, BLEND / "no_camera.blend", *extra[command])
@@ -144,8 +147,9 @@ def _corrupt(tmp_path: Path) -> dict[str, Path]:
 
 @pytest.mark.parametrize(
     "kind, command",
-    [("garbage", "compare"), ("header_then_garbage", "compare"), ("truncated", "compare"), ("empty", "compare"),
-     ("truncated", "render"), ("header_then_garbage", "export")],
+    [("garbage", "compare"), ("truncated", "compare"),
+     pytest.param("header_then_garbage", "compare", marks=SLOW), pytest.param("empty", "compare", marks=SLOW),
+     pytest.param("truncated", "render", marks=SLOW), pytest.param("header_then_garbage", "export", marks=SLOW)],
 )
 def test_corrupt_blend_is_a_one_line_error(tmp_path, kind, command):
     path = _corrupt(tmp_path)[kind]
@@ -192,6 +196,7 @@ def test_compare_json_and_picture(tmp_path):
     assert sha256(scene) == before
 
 
+@pytest.mark.slow
 def test_compare_table(tmp_path):
     done = rtcore("compare", BLEND / "cam_persp_auto.blend")
     assert done.returncode == 0, done.stderr
