@@ -83,7 +83,7 @@ def test_resolution_percentage_and_border(fresh_scene, addon, tmp_path):
 def test_cancel_stops_between_tiles_and_leaves_the_file_unchanged(fresh_scene, addon, tmp_path, monkeypatch):
     scene = fresh_scene
     basic_scene(scene)
-    scene.render.resolution_x, scene.render.resolution_y = 512, 384  # 48 tiles of 64x64
+    scene.render.resolution_x, scene.render.resolution_y = 256, 192  # 12 tiles of 64x64
     blend = tmp_path / "scene.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     before = hashlib.sha256(blend.read_bytes()).hexdigest()
@@ -101,7 +101,7 @@ def test_cancel_stops_between_tiles_and_leaves_the_file_unchanged(fresh_scene, a
     monkeypatch.setattr(engine, "should_stop", should_stop)
     bpy.ops.render.render()
     elapsed = time.perf_counter() - stopped_at[0]
-    print(f"cancel: stopped {elapsed * 1000:.1f} ms after Esc, after 3 of 48 tiles")
+    print(f"cancel: stopped {elapsed * 1000:.1f} ms after Esc, after 3 of 12 tiles")
     assert len(calls) == 3
     assert elapsed < 1.0
     # The file on disk and the data in memory are unchanged by the render
