@@ -15,6 +15,8 @@ with ``to_mesh`` are freed with ``to_mesh_clear`` before the next object.
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from . import recognize
@@ -97,6 +99,16 @@ def _mesh_shape(arrays):
     )
 
 
+def content_digest(arrays, primitive: str, quadric) -> str:
+    """A hash of a mesh's arrays and its primitive setting (same hash, same shape)."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(repr((primitive, quadric)).encode())
+    for name in ("vertices", "faces", "normals", "uvs"):
+        value = arrays[name]
+        h.update(name.encode() + (b"-" if value is None else np.ascontiguousarray(value).tobytes()))
+    return h.hexdigest()
+
+
 def _settings(obj):
     """(primitive, quadric coefficients) of an object's "rtcore primitive" panel,
     read from the original object (the user's choice; evaluated copies may lag)."""
@@ -142,6 +154,7 @@ class ShapeCache:
     def __init__(self):
         self.shapes: dict[tuple, tuple[str, object]] = {}
         self.owners: dict[tuple, set[str]] = {}
+        self.built = 0  # shapes made from Blender data so far (meshes read, CSG trees)
 
     def invalidate(self, names) -> int:
         """Forget the shapes of objects ``names``; returns how many were dropped."""
@@ -258,6 +271,7 @@ class Exporter:
         primitive, quadric = _settings(obj)
         csg = self.boolean_shape(obj, set())
         if csg is not None:
+            self.cache.built += 1
             return "csg", csg
         if obj.type == "MESH":
             arrays = mesh_arrays(obj.data)
@@ -273,7 +287,13 @@ class Exporter:
             if primitive in ("PLANE", "QUADRIC"):
                 return primitive_from_arrays({"vertices": np.zeros((0, 3)), "faces": np.zeros((0, 3))}, primitive, quadric)
             return "the evaluated mesh has no faces", None
-        return primitive_from_arrays(arrays, primitive, quadric)
+        # Equal evaluated geometry (duplicates with the same modifiers) shares one shape
+        key = ("content", content_digest(arrays, primitive, quadric))
+        if key not in self.cache.shapes:
+            self.cache.shapes[key] = primitive_from_arrays(arrays, primitive, quadric)
+            self.cache.built += 1
+        self.cache.owners.setdefault(key, set()).add(obj.name)
+        return self.cache.shapes[key]
 
     # -- Booleans as CSG --------------------------------------------------------------------
 

@@ -51,7 +51,7 @@ def is_closed(faces: NDArray) -> bool:
     # Undirected edges as sorted vertex pairs, counted
     edges = np.concatenate((F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]))
     edges.sort(axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
+    _, counts = np.unique(edges[:, 0] * (int(F.max()) + 1) + edges[:, 1], return_counts=True)
     return bool((counts == 2).all())
 
 
@@ -62,10 +62,7 @@ def _size(V: NDArray) -> float:
 def match_sphere(vertices, faces) -> tuple[NDArray, float] | None:
     """``(center (3,), radius)`` if the mesh is a UV sphere or icosphere, else None."""
     V, F = _as_arrays(vertices, faces)
-    if len(V) < SPHERE_MIN_VERTICES or not is_closed(F):
-        return None
-    used = np.unique(F)
-    if len(used) != len(V):
+    if len(V) < SPHERE_MIN_VERTICES:
         return None
     # Least-squares sphere through the vertices: |P|² = 2 c·P + k
     scale = _size(V) or 1.0
@@ -84,6 +81,9 @@ def match_sphere(vertices, faces) -> tuple[NDArray, float] | None:
     c = V[F].mean(axis=1) - center
     sagitta = np.sqrt(c[:, 0] ** 2 + c[:, 1] ** 2 + c[:, 2] ** 2) / radius
     if sagitta.min() < SPHERE_MIN_SAGITTA:
+        return None
+    # Last, the costlier checks: every vertex used, the surface closed
+    if len(np.unique(F)) != len(V) or not is_closed(F):
         return None
     return center, radius
 

@@ -106,9 +106,9 @@ class ViewportSession:
             self.last_plan = plan
             return plan
         self.cache.invalidate(plan.geometry)
-        before = set(self.cache.shapes)
+        before = self.cache.built
         self.scene, _, self.report = exporter.export_scene(depsgraph, cache=self.cache, visibility="VIEWPORT")
-        self.rebuilt = len(set(self.cache.shapes) - before)
+        self.rebuilt = self.cache.built - before
         self.last_plan = plan
         return plan
 

@@ -276,3 +276,20 @@ def test_viewport_camera_from_view_matrices(fresh_scene, addon, kind):
         offset = a.origins - b.origins
         along = (offset * b.directions).sum(axis=1, keepdims=True) * b.directions
         np.testing.assert_allclose(offset - along, 0.0, atol=1e-5)
+
+
+def test_duplicates_with_equal_modifiers_share_a_shape(fresh_scene, addon):
+    add_camera(fresh_scene)
+    a = add_primitive("primitive_monkey_add", "A", 1, (0, 0, 0))
+    a.modifiers.new("Smooth", "SUBSURF").levels = 1
+    for name, x, levels in (("B", 3, 1), ("C", 6, 2)):
+        dup = a.copy()
+        dup.name, dup.location.x = name, x
+        dup.modifiers["Smooth"].levels = levels
+        fresh_scene.collection.objects.link(dup)
+    cache = addon.exporter.ShapeCache()
+    scene, _, _ = export(addon, cache=cache)
+    shapes = {o.name: unwrap(o.shape)[1] for o in scene.objects}
+    assert shapes["A"] is shapes["B"] and shapes["C"] is not shapes["A"]
+    assert len(shapes["C"].faces) == 4 * len(shapes["A"].faces)
+    assert cache.built == 2
