@@ -8,7 +8,10 @@ Threshold
 SPAWN_RULE
     How secondary rays are offset: ``"lecture"`` (``P + R * Threshold``) or
     ``"scaled"`` (an offset proportional to the magnitude of ``P``, so that it
-    stays a few ulps wide at any distance from the origin; see :func:`spawn_offset`).
+    stays a few ulps wide at any distance from the origin; see
+    :func:`rtcore.spawn.spawn_offset`). The default is ``"scaled"``: it has no
+    self-hits from 1e-6 to 1e6 (docs/robustness.md), where the lecture's fixed
+    step fails on up to a fifth of grazing rays at 1e6.
 SCALED_OFFSET_ULPS
     For the ``"scaled"`` rule: the offset is this many float64 ulps of the largest
     coordinate of the hit point (and never below ``SCALED_OFFSET_FLOOR``).
@@ -33,7 +36,7 @@ MAX_ARRAY_ELEMENTS
 
 Threshold = 1e-6
 
-SPAWN_RULE = "lecture"
+SPAWN_RULE = "scaled"
 SCALED_OFFSET_ULPS = 1024.0
 SCALED_OFFSET_FLOOR = 1e-12
 
