@@ -293,3 +293,38 @@ def test_duplicates_with_equal_modifiers_share_a_shape(fresh_scene, addon):
     assert shapes["A"] is shapes["B"] and shapes["C"] is not shapes["A"]
     assert len(shapes["C"].faces) == 4 * len(shapes["A"].faces)
     assert cache.built == 2
+
+
+def test_nested_booleans_and_collection_operands(fresh_scene, addon):
+    add_camera(fresh_scene)
+    base = add_primitive("primitive_cube_add", "Base", 1, (0, 0, 0), size=2.0)
+    lens = add_primitive("primitive_uv_sphere_add", "Lens", 2, (1, 0, 0), radius=0.8)
+    clip = add_primitive("primitive_cube_add", "Clip", 3, (1.5, 0, 0), size=1.0)
+    lens.modifiers.new("Clip", "BOOLEAN").object = clip
+    lens.modifiers["Clip"].operation = "INTERSECT"
+    cutters = bpy.data.collections.new("Cutters")
+    for k, z in enumerate((1.0, -1.0)):
+        ball = add_primitive("primitive_ico_sphere_add", f"Hole{k}", 4 + k, (0, 0, z), radius=0.4, subdivisions=3)
+        cutters.objects.link(ball)
+    for obj in (lens, clip, *cutters.objects):
+        obj.hide_render = True
+    first = base.modifiers.new("Lens", "BOOLEAN")
+    first.object, first.operation = lens, "UNION"
+    second = base.modifiers.new("Holes", "BOOLEAN")
+    second.operand_type, second.collection, second.operation = "COLLECTION", cutters, "DIFFERENCE"
+    scene, _, report = export(addon)
+    assert [o.name for o in scene.objects] == ["Base"]
+    tree = unwrap(scene.objects[0].shape)[1]
+
+    def describe(shape):
+        if shape.kind == "csg":
+            return (shape.op, describe(shape.a), describe(shape.b))
+        if shape.kind == "instance":
+            return describe(shape.shape)
+        return shape.kind
+
+    assert describe(tree) == ("difference", ("difference", ("union", "box", ("intersection", "sphere", "box")),
+                                             "sphere"), "sphere")
+    # The nested operand sits where Blender has it, in Base's space
+    lens_node = tree.a.a.b
+    np.testing.assert_allclose(lens_node.matrix[:3, 3], (1, 0, 0), atol=1e-6)
