@@ -54,7 +54,16 @@ class RTCORE_SceneSettings(bpy.types.PropertyGroup):
         soft_max=1e-2,
         precision=8,
     )
-    workers: IntProperty(name="Processes", description="Processes rendering tiles (0: every core)", default=1, min=0, soft_max=16)
+    workers: IntProperty(
+        name="Processes",
+        description=(
+            "Processes rendering tiles (0: every core). rtcore forks them from Blender, "
+            "which is multi-threaded: more than 1 is experimental"
+        ),
+        default=1,
+        min=0,
+        soft_max=16,
+    )
     viewport_scale: IntProperty(
         name="Viewport Pixel Size",
         description="Render the viewport at 1/N of its resolution",

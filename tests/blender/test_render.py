@@ -137,3 +137,20 @@ def test_export_errors_are_reported(fresh_scene, addon):
     fresh_scene.camera.data.type = "PANO"
     with pytest.raises(RuntimeError, match="rtcore: camera Camera: panoramic cameras are not supported"):
         bpy.ops.render.render()
+
+
+# Python 3.13 warns that Blender is multi-threaded when rtcore forks its tile workers
+@pytest.mark.filterwarnings("ignore:This process .* is multi-threaded:DeprecationWarning")
+def test_tiles_on_two_processes(fresh_scene, addon, tmp_path):
+    from rtcore.io.images import read_exr
+
+    scene = fresh_scene
+    basic_scene(scene)
+    scene.render.resolution_x, scene.render.resolution_y = 160, 96  # 6 tiles
+    scene.rtcore.workers = 2
+    exr_output(scene, tmp_path / "two.exr")
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    got = read_exr(tmp_path / "two.exr", names="blender")
+    want, _ = direct_render(addon, scene)
+    np.testing.assert_array_equal(got["IndexOB"], want["index"].astype(np.float32))
+    np.testing.assert_array_equal(got["Combined"], want["combined"])
