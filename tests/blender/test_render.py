@@ -154,3 +154,15 @@ def test_tiles_on_two_processes(fresh_scene, addon, tmp_path):
     want, _ = direct_render(addon, scene)
     np.testing.assert_array_equal(got["IndexOB"], want["index"].astype(np.float32))
     np.testing.assert_array_equal(got["Combined"], want["combined"])
+
+
+def test_f12_reports_skipped_objects(fresh_scene, addon, capfd):
+    basic_scene(fresh_scene)
+    fresh_scene.collection.objects.link(bpy.data.objects.new("Smoke", bpy.data.volumes.new("Smoke")))
+    assert bpy.ops.render.render() == {"FINISHED"}
+    out = capfd.readouterr()
+    printed = out.out + out.err
+    # Printed headless (one line per object), raised as a warning, kept for the panel
+    assert "Smoke: skipped: volumes cannot be traced by rtcore" in printed
+    assert "1 skipped (see Render Properties > rtcore > Export Report)" in printed
+    assert "Smoke: skipped: volumes cannot be traced by rtcore" in addon.engine.LAST_REPORTS[fresh_scene.name]
