@@ -306,8 +306,8 @@ class Exporter:
         primitive, quadric = _settings(obj)
         # The base is the mesh before the modifiers, read (not changed) from the original
         base = _analytic_from_mesh(obj.original.data, primitive, quadric) if obj.type == "MESH" else None
-        if base is None:
-            self.report.add(obj.name, "mesh", "Boolean base is not an analytic primitive: evaluated mesh traced")
+        if base is None or base.kind == "rectangle":
+            self.report.add(obj.name, "mesh", "Boolean base is not an analytic solid: evaluated mesh traced")
             return None
         visiting = visiting | {obj.name}
         object_from_world = np.linalg.inv(np.array(obj.matrix_world, dtype=np.float64))
@@ -326,9 +326,9 @@ class Exporter:
                 if sub is None:
                     prim, quad = _settings(operand_eval)
                     sub = _analytic_from_mesh(operand_eval.data, prim, quad)
-                if sub is None:
+                if sub is None or sub.kind == "rectangle":
                     self.report.add(
-                        obj.name, "mesh", f"Boolean operand {operand.name} is not analytic: evaluated mesh traced"
+                        obj.name, "mesh", f"Boolean operand {operand.name} is not an analytic solid: evaluated mesh traced"
                     )
                     return None
                 relative = object_from_world @ np.array(operand_eval.matrix_world, dtype=np.float64)

@@ -156,7 +156,14 @@ def test_boolean_with_mesh_operand_falls_back(fresh_scene, addon):
     base.modifiers.new("Cut", "BOOLEAN").object = cutter
     scene, _, report = export(addon)
     assert unwrap(by_name(scene)["Base"].shape)[1].kind == "mesh"
-    assert any(e.name == "Base" and "not analytic" in e.reason for e in report.entries)
+    assert any(e.name == "Base" and "not an analytic solid" in e.reason for e in report.entries)
+    # A flat plane is no solid either
+    sheet = add_primitive("primitive_plane_add", "Sheet", 3, (0, 0, 0.5))
+    sheet.hide_render = True
+    base.modifiers["Cut"].object = sheet
+    scene, _, report = export(addon)
+    assert unwrap(by_name(scene)["Base"].shape)[1].kind == "mesh"
+    assert any(e.name == "Base" and "Sheet is not an analytic solid" in e.reason for e in report.entries)
 
 
 def test_report_lists_every_skipped_object(fresh_scene, addon, capsys):
