@@ -211,22 +211,36 @@ def bench_mesh(name: str, rays: Rays, structures, repeat: int, log, quick: bool 
 
 
 def big_frame_memory(log) -> dict:
-    """Peak traced memory of a 1920×1080 nearest-hit trace at the 1.3M-triangle mesh."""
+    """The 1920×1080 memory figure, measured in a fresh process (its own max RSS)."""
+    import subprocess
+
+    proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--big-frame"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        log(f"1920x1080 memory run failed: {proc.stderr.strip().splitlines()[-1:]}")
+        return {}
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    log(f"1920x1080 at 1.3M triangles (fresh process): max RSS {result['max_rss_mb']:.0f} MB "
+        f"(mesh + BVH build + trace), traced peak during the trace {result['trace_peak_mb']:.0f} MB, "
+        f"trace {result['trace_s']:.1f} s")
+    return result
+
+
+def _big_frame() -> dict:
+    """Mesh, BVH and a 1920×1080 nearest-hit trace at 1.3M triangles, in this process."""
+    import resource
+
+    _memory.tune_malloc()
     mesh = make_mesh("ico-1.3M")
     lo, hi = mesh.triangle_bounds()
     structure = accel.build("bvh", lo, hi)
     rays = camera_rays(1920, 1080, focal=625.0 * 3)
     pair_test = mesh.pair_test(DEFAULT_OPTIONS, rays)
-    t0 = time.perf_counter()
-    mem = peak_mb(lambda: structure.nearest(rays, pair_test))
-    seconds = time.perf_counter() - t0
-    import resource
-
+    trace_s, _ = timed(lambda: structure.nearest(rays, pair_test))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    log(f"1920x1080 at 1.3M triangles: traced peak {mem:.0f} MB during the trace, "
-        f"process max RSS {rss:.0f} MB, {seconds:.1f} s (with tracemalloc)")
+    mem = peak_mb(lambda: structure.nearest(rays, pair_test))
     return {"width": 1920, "height": 1080, "triangles": len(mesh.faces), "trace_peak_mb": mem,
-            "max_rss_mb": rss, "seconds_with_tracemalloc": seconds}
+            "max_rss_mb": rss, "trace_s": trace_s, "tree_mb": structure.tree.nbytes / 1e6}
 
 
 def markdown(report: dict) -> str:
@@ -280,9 +294,10 @@ def goals(report: dict) -> list[dict]:
         s = by["ico-80k"]["rtcore-bvh"]["mrays_s"] / by["ico-80k"]["trimesh"]["mrays_s"]
         out.append({"goal": "BVH vs trimesh at 80k", "target": ">= 1000x",
                     "measured": f"{s:.0f}x", "met": s >= 1000})
-    if report.get("big_frame"):
+    if report.get("big_frame", {}).get("max_rss_mb"):
         mb = report["big_frame"]["max_rss_mb"]
-        out.append({"goal": "peak memory, 1920x1080 at 1.3M (process max RSS)", "target": "< 1500 MB",
+        out.append({"goal": "peak memory, 1920x1080 nearest hits at 1.3M (fresh process max RSS)",
+                    "target": "< 1500 MB",
                     "measured": f"{mb:.0f} MB", "met": mb < 1500})
     return out
 
@@ -296,7 +311,11 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=None, help="timed repeats of the BVH trace")
     parser.add_argument("--meshes", nargs="*", choices=sorted(MESHES), help="meshes to run")
     parser.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
+    parser.add_argument("--big-frame", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.big_frame:  # the fresh process of big_frame_memory
+        print(json.dumps(_big_frame()))
+        return 0
 
     def log(msg):
         print(msg, flush=True)
