@@ -131,6 +131,8 @@ def _check(name, shape, rays, options):
     first = events.first()
     assert np.array_equal(first.hit, h), name
     assert np.allclose(first.t[h], hits.t[h], rtol=1e-9, atol=0)
+    if name == "mesh":  # one kernel on the same pairs: bit-identical
+        assert np.array_equal(first.t, hits.t)
     assert np.array_equal(blocked, h)
     assert not events.inside0[~rays.valid].any()
 
@@ -143,8 +145,10 @@ def test_fuzz_shape(name, triangle, rays, sphere):
     check(name, SHAPES[name], rays, TraceOptions(triangle=triangle, sphere=sphere, accel="none"))
 
 
-@pytest.mark.xfail(reason="rtcore/accel/_tree.py and _slab.py warn (float32 cast overflow, inf - inf) "
-                          "on rays with 1e300 components: reported to the accelerators' owner", strict=False)
+@pytest.mark.xfail(reason="rtcore/accel/_tree.py _prepare (cols[6] = tmin - shift cast to float32) overflows "
+                          "for a valid ray from |O| ~ 1e300 (e.g. (1e300, 0, 0) towards the mesh): "
+                          "reported to the accelerators' owner; the derandomized budget may not draw one",
+                   strict=False)
 @BUDGET
 @given(rays=ray_batches())
 def test_fuzz_mesh_through_the_bvh(rays):

@@ -433,3 +433,81 @@ def test_every_registered_accelerator_matches_brute_force(tri):
         events = mesh.all_hits(rays, opt)
         np.testing.assert_array_equal(events.t, ref_events.t, err_msg=kind)
         np.testing.assert_array_equal(events.inside0, ref_events.inside0, err_msg=kind)
+
+
+# -- the three queries agree on extreme rays ---------------------------------------------
+
+
+def _far_rays():
+    """The fuzzer's failing batch: a ray from (1e300, 0, 0) at the icosphere, with
+    invalid zero-direction rays around it."""
+    O = np.array([[0, 0, 0.0], [1e300, 0, 0], [1, 2, 3.0]])
+    D = np.array([[0, 0, 0.0], [-1, 0, 0], [0, 0, 0.0]])
+    return Rays(O, D)
+
+
+def _check_agree(mesh, rays, opt):
+    hits = mesh.intersect(rays, opt)
+    first = mesh.all_hits(rays, opt).first()
+    np.testing.assert_array_equal(first.hit, hits.hit)
+    np.testing.assert_array_equal(first.t, hits.t)  # bit-identical
+    np.testing.assert_array_equal(mesh.occluded(rays, opt), hits.hit)
+    return hits
+
+
+@pytest.mark.parametrize(
+    "accel",
+    ["none", pytest.param("bvh", marks=pytest.mark.xfail(
+        strict=True, raises=RuntimeWarning,
+        reason="rtcore/accel/_tree.py _prepare casts tmin - shift (~ -1e300) to float32: overflow"))],
+)
+@pytest.mark.parametrize("order", [TESTS, TESTS[::-1]])
+def test_queries_agree_on_a_ray_from_1e300(order, accel):
+    mesh = Mesh.icosphere(2)  # fresh: no records or structures cached yet
+    rays = _far_rays()
+    for tri in order:
+        opt = TraceOptions(triangle=tri, accel=accel)
+        hits = _check_agree(mesh, rays, opt)
+        np.testing.assert_array_equal(hits.hit, [False, True, False])
+        assert hits.t[1] == 1e300
+
+
+_BVH_FAR = pytest.mark.xfail(
+    strict=True, raises=AssertionError,
+    reason="rtcore/accel/_tree.py: from |O| >~ 1e16 the root-box shift (o + d*sh - center, float64) "
+           "loses the box: BVH nearest misses or picks a later triangle than brute force")
+
+
+@pytest.mark.parametrize(
+    "accel, exponents",
+    [("none", (8, 30)), ("bvh", (8, 12)), pytest.param("bvh", (16, 30), marks=_BVH_FAR)],
+)
+@pytest.mark.parametrize("tri", TESTS)
+def test_queries_agree_on_far_rays(tri, accel, exponents):
+    # From 1e9 on, the sphere's entry and exit are closer than EVENT_MERGE (relative)
+    # and from ~1e16 they round to one t: all_hits must still start with
+    # intersect's hit, never cancel it
+    rng = np.random.default_rng(31)
+    mesh = Mesh.icosphere(2)  # inradius ~0.79
+    n = 300
+    # Along an axis (exact origins, so the rays do pass through the sphere)
+    axis = rng.integers(0, 3, n)
+    sign = rng.choice([-1.0, 1.0], n)
+    O = rng.uniform(-0.6, 0.6, (n, 3))
+    O[np.arange(n), axis] = sign * 10.0 ** rng.uniform(*exponents, n)
+    D = np.zeros((n, 3))
+    D[np.arange(n), axis] = -sign
+    rays = Rays(O, D)
+    opt = TraceOptions(triangle=tri, accel=accel)
+    hits = _check_agree(mesh, rays, opt)
+    if accel != "none":
+        # ... and the structure finds what brute force finds
+        ref = mesh.intersect(rays, opt.with_(accel="none"))
+        np.testing.assert_array_equal(hits.t, ref.t)
+        np.testing.assert_array_equal(hits.prim, ref.prim)
+    if tri == "watertight":  # (the lecture's test loses u, v that far away)
+        assert hits.hit.all()
+        # Entry then exit (one cluster when they round together): parity unchanged
+        ev = mesh.all_hits(rays, opt)
+        np.testing.assert_array_equal(ev.count, 2)
+        assert ev.entering[:, 0].all() and not ev.entering[:, 1].any() and not ev.inside0.any()

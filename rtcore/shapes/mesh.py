@@ -18,8 +18,13 @@ Conventions
 * ``all_hits``: every crossing, sorted; ``entering = Dray·Ng < 0``. Crossings of
   the same ray closer than ``EVENT_MERGE`` (relative) are one place reported by
   several triangles (a ray through an edge or a vertex): they become one
-  crossing in their net direction (entries minus exits), or none when that is
-  zero (a ray touching the surface at a vertex of a non-convex fan).
+  crossing in their net direction (entries minus exits), or an entry and an
+  exit at one ``t`` when that is zero (a ray touching the surface at a vertex
+  of a non-convex fan, or an entry and an exit closer than float64 resolves,
+  as for a mesh seen from ``|O| ~ 1e300``). A cluster's crossings carry its
+  smallest ``t``, so ``all_hits(...).first()``, ``intersect`` and
+  ``occluded`` agree on every ray, ``t`` to the last bit: all three run the
+  same kernel on the same pairs (:meth:`Mesh._query`).
   ``inside0`` is True when the first crossing after ``tmin`` along the whole
   ray (ignoring ``tmax``) leaves the solid. For a closed,
   consistently wound mesh that is "the start point is inside"; for an open
@@ -34,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import accel as accel_module
+from .. import stats
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, cross, dot, normalize
 from . import triangles
 from .base import Shape
@@ -247,15 +253,37 @@ class Mesh(Shape):
 
     # -- queries ---------------------------------------------------------------------
 
+    def _query(self, query: str, rays: Rays, options: TraceOptions):
+        """Run the structure's ``query`` (``"nearest"``, ``"any"`` or ``"all"``) for ``rays``
+        with the pair test of ``options.triangle``: the one path of every query, so
+        that the three see the same kernel on the same pairs and ``t`` agrees to the
+        last bit. Counts the work into :mod:`rtcore.stats` when a collector is active
+        and the rays carry ids (otherwise no ``stats`` dict is made at all).
+        """
+        structure = self.structure(options.accel)
+        pair_test = self.pair_test(options, rays)
+        if stats.active() is None or rays.ids is None:
+            return getattr(structure, query)(rays, pair_test)
+        per_ray: dict = {}
+        out = getattr(structure, query)(rays, pair_test, stats=per_ray)
+        stats.record(rays.ids, per_ray)
+        return out
+
+    def _valid_rays(self, rays: Rays) -> tuple[NDArray, Rays | None]:
+        """``(valid, sub)``: the valid rays' mask (N,) and the batch to trace (None: nothing to do)."""
+        valid = rays.valid
+        if len(self.faces) == 0 or not valid.any():
+            return valid, None
+        return valid, (rays if valid.all() else rays.subset(valid))
+
     def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
         n = len(rays)
         hits = Hits.miss(n)
-        valid = rays.valid
-        if len(self.faces) == 0 or not valid.any():
+        valid, sub = self._valid_rays(rays)
+        if sub is None:
             return hits
-        sub = rays if valid.all() else rays.subset(valid)
         # Phase 1: t, triangle and barycentrics of the nearest hit
-        t, prim, u, v = self.structure(options.accel).nearest(sub, self.pair_test(options, sub))
+        t, prim, u, v = self._query("nearest", sub, options)
         rows = np.flatnonzero(valid)[prim >= 0]
         prim = prim[prim >= 0]
         uv = np.stack((u, v), axis=-1)[np.isfinite(t)]
@@ -271,27 +299,37 @@ class Mesh(Shape):
 
     def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> NDArray:
         hit = np.zeros(len(rays), dtype=bool)
-        valid = rays.valid
-        if len(self.faces) == 0 or not valid.any():
+        valid, sub = self._valid_rays(rays)
+        if sub is None:
             return hit
-        sub = rays if valid.all() else rays.subset(valid)
-        hit[valid] = self.structure(options.accel).any(sub, self.pair_test(options, sub))
+        hit[valid] = self._query("any", sub, options)
         return hit
 
     def _crossings(self, rays: Rays, options: TraceOptions):
         """Every crossing of the valid rays with ``t > tmin`` (``tmax`` ignored), sorted
         by ray then ``t``, duplicates from shared edges merged.
 
+        Pairs of one ray closer than ``EVENT_MERGE`` form a cluster; a cluster becomes
+        one crossing in its net direction, or, when entries and exits cancel (a
+        touch, or two surfaces closer than float64 can tell apart, as at
+        ``|t| ~ 1e300``), an entry and an exit, ordered as the ray's state before
+        it (outside: enter then leave). Every crossing of a cluster carries the
+        cluster's smallest ``t``, so the first crossing of a ray is at exactly the
+        ``t`` of :meth:`intersect` (same kernel, same pairs), and is its triangle
+        unless that triangle's direction is outvoted in the cluster.
+
         Returns ``(ray, prim, t, u, v, entering)``, each (H,), ``ray`` indexing ``rays``.
         """
-        valid = rays.valid
         empty = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), *np.zeros((3, 0)), np.zeros(0, bool)
-        if len(self.faces) == 0 or not valid.any():
+        valid, sub = self._valid_rays(rays)
+        if sub is None:
             return empty
-        sub = Rays(rays.origins[valid], rays.directions[valid], rays.tmin[valid], np.inf)
-        ray, prim, t, u, v = self.structure(options.accel).all(sub, self.pair_test(options, sub))
+        sub = Rays(sub.origins, sub.directions, sub.tmin, np.inf, sub.ids)
+        ray, prim, t, u, v = self._query("all", sub, options)
+        if len(ray) == 0:
+            return empty
         ray = np.flatnonzero(valid)[ray]
-        # Sort by (ray, t, triangle)
+        # Sort by (ray, t, triangle): the first pair of a ray is intersect's winner
         order = np.lexsort((prim, t, ray))
         ray, prim, t, u, v = ray[order], prim[order], t[order], u[order], v[order]
         entering = dot(rays.directions[ray], np.take(self.face_normals, prim, axis=0)) < 0
@@ -301,16 +339,35 @@ class Mesh(Shape):
             t[1:] - t[:-1] > EVENT_MERGE * np.maximum(1.0, np.abs(t[1:]))
         )
         cluster = np.cumsum(new_cluster) - 1
+        head = np.flatnonzero(new_cluster)
+        n_c = len(head)
+        ray_c, t_c = ray[head], t[head]
         # Net direction of each cluster: entries minus exits (a vertex of a non-convex
         # fan is met by front and back faces at once, yet crossed once, or touched)
-        net = np.bincount(cluster, weights=np.where(entering, 1.0, -1.0))[cluster]
-        # One crossing per cluster with a net direction: its first triangle of that direction
-        candidate = (net != 0) & (entering == (net > 0))
-        idx = np.flatnonzero(candidate)
-        first = np.ones(len(idx), dtype=bool)
-        first[1:] = cluster[idx[1:]] != cluster[idx[:-1]]
-        keep = idx[first]
-        return ray[keep], prim[keep], t[keep], u[keep], v[keep], entering[keep]
+        net = np.bincount(cluster, weights=np.where(entering, 1.0, -1.0), minlength=n_c)
+        # First pair of each direction in each cluster (-1: none)
+        first_in = np.full(n_c, -1, dtype=np.int64)
+        first_out = np.full(n_c, -1, dtype=np.int64)
+        for side, first in ((entering, first_in), (~entering, first_out)):
+            idx = np.flatnonzero(side)
+            lead = np.ones(len(idx), dtype=bool)
+            lead[1:] = cluster[idx[1:]] != cluster[idx[:-1]]
+            first[cluster[idx[lead]]] = idx[lead]
+        # State before a cancelling cluster: outside unless the ray's next net crossing exits
+        nonzero_at = np.where(net != 0, np.arange(n_c), n_c)
+        next_nz = np.minimum.accumulate(nonzero_at[::-1])[::-1]
+        has_next = next_nz < n_c
+        nxt = np.minimum(next_nz, n_c - 1)
+        outside = ~has_next | (ray_c[nxt] != ray_c) | (net[nxt] > 0)
+        # One or two crossings per cluster, in order
+        touch = net == 0
+        a = np.where(net > 0, first_in, np.where(net < 0, first_out, np.where(outside, first_in, first_out)))
+        b = np.where(touch, np.where(outside, first_out, first_in), -1)
+        pick = np.stack((a, b), axis=1).reshape(-1)
+        owner = np.repeat(np.arange(n_c), 2)
+        keep = pick >= 0
+        pick, owner = pick[keep], owner[keep]
+        return ray_c[owner], prim[pick], t_c[owner], u[pick], v[pick], entering[pick]
 
     def all_hits(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Events:
         n = len(rays)
