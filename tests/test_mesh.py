@@ -511,3 +511,45 @@ def test_queries_agree_on_far_rays(tri, accel, exponents):
         ev = mesh.all_hits(rays, opt)
         np.testing.assert_array_equal(ev.count, 2)
         assert ev.entering[:, 0].all() and not ev.entering[:, 1].any() and not ev.inside0.any()
+
+
+# -- traversal statistics ---------------------------------------------------------------
+
+
+def _counted_rays(n, rng):
+    """Rays with pixel ids from outside at the unit sphere's region, every 7th invalid."""
+    O = unit(rng.normal(size=(n, 3))) * 3
+    D = unit(rng.uniform(-0.9, 0.9, (n, 3)) - O)
+    D[::7] = 0.0
+    return Rays(O, D, ids=np.arange(n)[::-1].copy())  # ids not the row order
+
+
+@pytest.mark.parametrize("query", ["intersect", "occluded", "all_hits"])
+def test_stats_count_the_pair_tests(query):
+    from rtcore import stats
+
+    rng = np.random.default_rng(41)
+    mesh = Mesh.icosphere(4)
+    F = len(mesh.faces)
+    assert F == 1280
+    n = 200
+    rays = _counted_rays(n, rng)
+    valid = np.zeros(n, dtype=bool)
+    valid[rays.ids] = rays.valid
+    # Brute force: F tests for each valid ray, none for the invalid ones
+    with stats.collect(n) as c:
+        getattr(mesh, query)(rays, options("watertight"))
+    np.testing.assert_array_equal(c.tests, np.where(valid, F, 0))
+    # BVH: far fewer on average, at least one for every ray that hits
+    hit = np.zeros(n, dtype=bool)
+    hit[rays.ids] = mesh.intersect(rays, options("watertight")).hit
+    assert hit.sum() > n // 2
+    with stats.collect(n) as c:
+        getattr(mesh, query)(rays, TraceOptions(triangle="watertight", accel="bvh"))
+    assert c.tests.mean() < F / 20  # measured: 9 (nearest), 8 (any), 23 (all) of 1280
+    assert (c.tests[hit] >= 1).all() and (c.visits[hit] >= 1).all()
+    assert (c.tests[~valid] == 0).all()
+    # Nobody counting, or rays without ids: nothing recorded, same answers
+    with stats.collect(n) as c:
+        getattr(mesh, query)(Rays(rays.origins, rays.directions), options("watertight"))
+    assert not c.tests.any() and not c.visits.any()
