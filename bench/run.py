@@ -226,10 +226,21 @@ def big_frame_memory(log) -> dict:
     return result
 
 
-def _big_frame() -> dict:
-    """Mesh, BVH and a 1920×1080 nearest-hit trace at 1.3M triangles, in this process."""
+def _high_water_mb() -> float:
+    """This process's peak resident memory, MB (``VmHWM``; ``ru_maxrss`` survives exec on Linux)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
     import resource
 
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _big_frame() -> dict:
+    """Mesh, BVH and a 1920×1080 nearest-hit trace at 1.3M triangles, in this process."""
     _memory.tune_malloc()
     mesh = make_mesh("ico-1.3M")
     lo, hi = mesh.triangle_bounds()
@@ -237,7 +248,7 @@ def _big_frame() -> dict:
     rays = camera_rays(1920, 1080, focal=625.0 * 3)
     pair_test = mesh.pair_test(DEFAULT_OPTIONS, rays)
     trace_s, _ = timed(lambda: structure.nearest(rays, pair_test))
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    rss = _high_water_mb()
     mem = peak_mb(lambda: structure.nearest(rays, pair_test))
     return {"width": 1920, "height": 1080, "triangles": len(mesh.faces), "trace_peak_mb": mem,
             "max_rss_mb": rss, "trace_s": trace_s, "tree_mb": structure.tree.nbytes / 1e6}
