@@ -218,3 +218,27 @@ def test_100_random_scenes():
             acc = accel.build(kind, lo, hi)
             assert_same_nearest(acc.nearest(rays, pair_test), want)
             np.testing.assert_array_equal(acc.any(rays, pair_test), want_any)
+
+
+@pytest.mark.parametrize("kind", STRUCTURES)
+@pytest.mark.parametrize("triangle", ["lecture", "watertight"])
+def test_mesh_hits_match_brute_force(kind, triangle):
+    """The real mesh path: Mesh.intersect/occluded with each structure, against accel='none'."""
+    from rtcore.rays import TraceOptions
+    from rtcore.shapes.mesh import Mesh
+
+    rng = np.random.default_rng(21)
+    mesh = Mesh.icosphere(4)
+    mesh = Mesh(mesh.vertices * rng.uniform(0.8, 1.2, (len(mesh.vertices), 1)), mesh.faces)
+    lo, hi = mesh.triangle_bounds()
+    rays = random_rays(rng, 2000, spread=1.3, lo=lo, hi=hi)
+    want = mesh.intersect(rays, TraceOptions(accel="none", triangle=triangle))
+    got = mesh.intersect(rays, TraceOptions(accel=kind, triangle=triangle))
+    assert want.hit.sum() > 500
+    np.testing.assert_array_equal(got.prim, want.prim)
+    np.testing.assert_array_equal(got.t, want.t)
+    np.testing.assert_array_equal(got.uv, want.uv)
+    np.testing.assert_array_equal(
+        mesh.occluded(rays, TraceOptions(accel=kind, triangle=triangle)),
+        mesh.occluded(rays, TraceOptions(accel="none", triangle=triangle)),
+    )

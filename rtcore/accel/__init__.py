@@ -27,6 +27,16 @@ arrays ``"nodes"`` (node or cell visits per ray) and ``"tests"`` (pair tests
 per ray), for the heatmap pass.
 
 :func:`build` makes one by name; ``"none"`` tests every ray against every item.
+The others, one module each: ``"bounds"`` (:mod:`.bounds`, one box around all
+items), ``"grid"`` (:mod:`.grid`, uniform grid, 3D-DDA), ``"octree"``
+(:mod:`.octree`) and ``"bvh"`` (:mod:`.bvh`, binned SAH, the default); the trees
+share the flat layout and traversal of :mod:`._tree`, the conservative box tests
+of :mod:`._slab`.
+
+The pair test always receives ``ray_idx`` indexing the :class:`Rays` given to the
+query, with the pairs of one ray contiguous. Queries are fastest with batches of
+at least ``TRACE_CHUNK`` rays (the structures stream them through a pool of that
+many slots).
 """
 
 from __future__ import annotations
