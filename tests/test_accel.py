@@ -242,3 +242,41 @@ def test_mesh_hits_match_brute_force(kind, triangle):
         mesh.occluded(rays, TraceOptions(accel=kind, triangle=triangle)),
         mesh.occluded(rays, TraceOptions(accel="none", triangle=triangle)),
     )
+
+
+def extreme_rays(rng, n):
+    """Rays aimed at the unit ball from 1 to 1e300 away, with zero, 1e-300 and 1e-30
+    direction components, and tmin/tmax from -1e300 to 1e300."""
+    target = rng.uniform(-0.8, 0.8, (n, 3))
+    mag = 10.0 ** rng.choice([-300, -200, -30, -12, 0, 0, 0, 5], (n, 3))
+    d = np.where(rng.random((n, 3)) < 0.25, 0.0, rng.normal(size=(n, 3)) * mag)
+    d[np.all(d == 0, axis=1), 0] = 1.0
+    big = np.abs(d).max(axis=1, keepdims=True)
+    unit = d / big / np.linalg.norm(d / big, axis=1, keepdims=True)
+    dist = 10.0 ** rng.choice([0, 0.3, 8, 16, 30, 100, 300], n)
+    with np.errstate(over="ignore", invalid="ignore"):
+        o = target - unit / big * big * dist[:, None]
+    tmin = rng.choice([0.0, 0.0, 1e-300, 1e10, -1e300], n)
+    tmax = np.maximum(rng.choice([np.inf, np.inf, 1e300, 1e20, 2.0], n), tmin + 1)
+    return Rays(np.where(np.isfinite(o), o, 0.0), d, tmin=tmin, tmax=tmax)
+
+
+@pytest.mark.parametrize("kind", STRUCTURES)
+@pytest.mark.parametrize("triangle", ["lecture", "watertight"])
+def test_extreme_rays_match_brute_force(kind, triangle):
+    """No warning and brute force's answer, per ray, for rays far away (the float32
+    node tests would lose them: they take the float64 path), with tiny direction
+    components and huge tmin/tmax."""
+    from rtcore.rays import TraceOptions
+    from rtcore.shapes.mesh import Mesh
+
+    rng = np.random.default_rng(41)
+    mesh = Mesh.icosphere(2)
+    rays = extreme_rays(rng, 3000)
+    want = mesh.intersect(rays, TraceOptions(accel="none", triangle=triangle))
+    got = mesh.intersect(rays, TraceOptions(accel=kind, triangle=triangle))
+    assert want.hit.sum() > 300
+    np.testing.assert_array_equal(got.prim, want.prim)
+    np.testing.assert_array_equal(got.t, want.t)
+    np.testing.assert_array_equal(mesh.occluded(rays, TraceOptions(accel=kind, triangle=triangle)),
+                                  want.hit)

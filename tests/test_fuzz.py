@@ -145,10 +145,6 @@ def test_fuzz_shape(name, triangle, rays, sphere):
     check(name, SHAPES[name], rays, TraceOptions(triangle=triangle, sphere=sphere, accel="none"))
 
 
-@pytest.mark.xfail(reason="rtcore/accel/_tree.py _prepare (cols[6] = tmin - shift cast to float32) overflows "
-                          "for a valid ray from |O| ~ 1e300 (e.g. (1e300, 0, 0) towards the mesh): "
-                          "reported to the accelerators' owner; the derandomized budget may not draw one",
-                   strict=False)
 @BUDGET
 @given(rays=ray_batches())
 def test_fuzz_mesh_through_the_bvh(rays):

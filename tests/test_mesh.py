@@ -457,9 +457,7 @@ def _check_agree(mesh, rays, opt):
 
 @pytest.mark.parametrize(
     "accel",
-    ["none", pytest.param("bvh", marks=pytest.mark.xfail(
-        strict=True, raises=RuntimeWarning,
-        reason="rtcore/accel/_tree.py _prepare casts tmin - shift (~ -1e300) to float32: overflow"))],
+    ["none", "bvh"],
 )
 @pytest.mark.parametrize("order", [TESTS, TESTS[::-1]])
 def test_queries_agree_on_a_ray_from_1e300(order, accel):
@@ -472,15 +470,9 @@ def test_queries_agree_on_a_ray_from_1e300(order, accel):
         assert hits.t[1] == 1e300
 
 
-_BVH_FAR = pytest.mark.xfail(
-    strict=True, raises=AssertionError,
-    reason="rtcore/accel/_tree.py: from |O| >~ 1e16 the root-box shift (o + d*sh - center, float64) "
-           "loses the box: BVH nearest misses or picks a later triangle than brute force")
-
-
 @pytest.mark.parametrize(
     "accel, exponents",
-    [("none", (8, 30)), ("bvh", (8, 12)), pytest.param("bvh", (16, 30), marks=_BVH_FAR)],
+    [("none", (8, 30)), ("bvh", (8, 12)), ("bvh", (16, 30))],
 )
 @pytest.mark.parametrize("tri", TESTS)
 def test_queries_agree_on_far_rays(tri, accel, exponents):

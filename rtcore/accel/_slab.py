@@ -10,10 +10,14 @@ the box tests conservative:
 * a box's ``tfar`` is scaled by ``1 + SLAB_EPS`` before it is compared, which
   covers the relative rounding error of ``t = (X1 - Ox) / Dx``.
 
-A zero direction component (the lecture's ``Dx = 0`` case) gets the finite
-stand-in ``1 / Dx = HUGE``: then ``(X1 - Ox) * HUGE`` is ``±inf`` (or huge) with
-the right sign, which is the "``Ox`` outside the slab: no hit" rule without a
-branch, and never ``0 * inf = nan``.
+A zero direction component (the lecture's ``Dx = 0`` case) gets ``1 / Dx =
+±inf``: then ``(X1 - Ox) * inf`` is ``±inf`` with the right sign, which is the
+"``Ox`` outside the slab: no hit" rule without a branch, at any distance of the
+origin (a finite stand-in such as 1e300 would make a slab finite for a ray from
+1e300 away). ``Ox`` exactly on a slab plane gives ``0 * inf = nan``, and a NaN
+slab is never met: sound, because stored boxes are widened (the ray lies a
+widening away from every item inside). A subnormal ``Dx`` whose inverse
+overflows gets the largest finite float instead.
 """
 
 from __future__ import annotations
@@ -24,7 +28,8 @@ from numpy.typing import NDArray
 from .. import tolerances
 from ..rays import Rays
 
-HUGE = 1e300
+#: Largest finite float64: the stand-in for ``1 / Dx`` where it overflows.
+HUGE = float(np.finfo(np.float64).max)
 
 #: Relative widening of stored boxes (of the extent of all items), see :func:`margin`.
 BOX_MARGIN = getattr(tolerances, "BOX_MARGIN", 1e-5)
@@ -53,10 +58,10 @@ def margin(lo: NDArray, hi: NDArray) -> float:
 
 
 def inverse_directions(directions: NDArray) -> NDArray:
-    """(N, 3) ``1 / D`` with ``HUGE`` where a component is zero (or tiny)."""
+    """(N, 3) ``1 / D``: ``±inf`` where a component is zero, ``±HUGE`` where it overflows."""
     with np.errstate(divide="ignore", over="ignore"):
         inv = 1.0 / directions
-    return np.where(np.abs(inv) < HUGE, inv, HUGE)
+    return np.where((directions != 0) & np.isinf(inv), np.copysign(HUGE, directions), inv)
 
 
 def slab64(origins: NDArray, inv: NDArray, lo: NDArray, hi: NDArray, tmin: NDArray, tmax: NDArray):
@@ -77,16 +82,18 @@ def slab64(origins: NDArray, inv: NDArray, lo: NDArray, hi: NDArray, tmin: NDArr
     tnear, tfar : (M,) float64
         ``tnear`` clipped to ``tmin``.
     """
+    # (NaN where an origin lies on the plane of a zero-direction slab, -inf + inf
+    # for a slab missed: never met)
     with np.errstate(invalid="ignore", over="ignore"):
         t1 = (lo - origins) * inv
         t2 = (hi - origins) * inv
-    tn = np.minimum(t1, t2)
-    tf = np.maximum(t1, t2)
-    # tnear = max over the slabs, tfar = min over the slabs (lecture §10)
-    tnear = np.maximum(np.maximum(tn[..., 0], tn[..., 1]), np.maximum(tn[..., 2], tmin))
-    tfar = np.minimum(np.minimum(tf[..., 0], tf[..., 1]), tf[..., 2])
-    tfar = tfar + np.abs(tfar) * SLAB_EPS
-    hit = (tnear <= tfar) & (tnear <= tmax)
+        tn = np.minimum(t1, t2)
+        tf = np.maximum(t1, t2)
+        # tnear = max over the slabs, tfar = min over the slabs (lecture §10)
+        tnear = np.maximum(np.maximum(tn[..., 0], tn[..., 1]), np.maximum(tn[..., 2], tmin))
+        tfar = np.minimum(np.minimum(tf[..., 0], tf[..., 1]), tf[..., 2])
+        tfar = tfar + np.abs(tfar) * SLAB_EPS
+        hit = (tnear <= tfar) & (tnear <= tmax)
     return hit, tnear, tfar
 
 

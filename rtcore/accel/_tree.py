@@ -33,7 +33,7 @@ from .. import tolerances
 from ..rays import Rays
 from . import concat_pairs
 from ._memory import tune_malloc
-from ._slab import SLAB_EPS32, inverse_directions, item_boxes_hit, slab64
+from ._slab import BOX_MARGIN, HUGE, SLAB_EPS, SLAB_EPS32, inverse_directions, item_boxes_hit, slab64
 
 DONE = np.int64(np.iinfo(np.int32).min)
 #: Pops per step skipping culled entries; a ray whose popped entry is still
@@ -41,6 +41,9 @@ DONE = np.int64(np.iinfo(np.int32).min)
 POP_ROUNDS = 2
 _F32_BIG = np.float32(1e38)
 _ONE_PLUS = np.float32(1.0 + SLAB_EPS32)
+#: A ray goes to the float64 node tests when its float32 tests' rounding
+#: (relative to the boxes' widening) would exceed this fraction, see BoxTree._far.
+FAR_FRACTION = 1e-2
 
 
 class BoxTree:
@@ -80,6 +83,11 @@ class BoxTree:
         self.dedupe = dedupe
         self.depth = 1
         self._columns = _with_nan_column(nodes, K)
+        self._columns64 = None
+        # A lower bound of the widening of the stored boxes (see _slab.margin)
+        ext = np.where(np.isfinite(root_hi - root_lo), root_hi - root_lo, 0.0)
+        self.pad = 0.5 * BOX_MARGIN * float(np.max(ext, initial=0.0))
+        self.extent = float(np.max(ext, initial=0.0))
 
     @property
     def nbytes(self) -> int:
@@ -99,28 +107,30 @@ class BoxTree:
         if len(self.leaf_count) == 0 or n == 0:
             return out.result()
         tune_malloc()
-        queue, shift, ray_cols = self._prepare(rays)
-        if len(queue):
-            self._stream(rays, queue, shift, ray_cols, mode, pair_test, out)
+        shift, parts = self._prepare(rays)
+        for queue, ray_cols in parts:
+            if len(queue):
+                self._stream(rays, queue, shift, ray_cols, mode, pair_test, out)
         return out.result()
 
     def _prepare(self, rays: Rays):
-        """Root-box test (float64) of the valid rays, and their float32 columns.
+        """Root-box test (float64) of the valid rays, and their node-test columns.
 
         Returns
         -------
-        queue : (Q,) int64
-            Rays that meet the root box, in order.
         shift : (N,) float64
-            Each ray's origin is moved to where it enters the root box (``t``
-            of the node tests are relative to it).
-        ray_cols : (8, Q) float32
-            Moved origin relative to ``center`` (3), ``1 / D`` (3), lowest
-            ``t`` and culling ``t`` (both relative to the moved origin).
+            Each near ray's origin is moved to where it enters the root box
+            (``t`` of its node tests are relative to it); 0 for far rays.
+        parts : list of (queue, ray_cols)
+            ``queue`` (Q,) int64: rays that meet the root box, in order;
+            ``ray_cols`` (8, Q): moved origin relative to ``center`` (3),
+            ``1 / D`` (3), lowest ``t`` and culling ``t`` (both relative to the
+            moved origin). Float32 for the near rays; float64 (origin not
+            moved) for the far ones, see :meth:`_far`.
         """
         shift = np.zeros(len(rays))
         valid = np.flatnonzero(rays.valid)
-        queue_parts, col_parts = [], []
+        near_q, near_c, far_q, far_c = [], [], [], []
         block = 8 * tolerances.TRACE_CHUNK
         for b0 in range(0, len(valid), block):
             ids = valid[b0 : b0 + block]
@@ -129,27 +139,68 @@ class BoxTree:
             tmin = rays.tmin[ids]
             tmax = rays.tmax[ids]
             inv64 = inverse_directions(d64)
-            hit, tnear, _ = slab64(o64, inv64, self.root_lo, self.root_hi, tmin, tmax)
-            ids, o64, d64, inv64, tmin, tmax, tnear = (
-                a[hit] for a in (ids, o64, d64, inv64, tmin, tmax, tnear)
+            hit, tnear, tfar = slab64(o64, inv64, self.root_lo, self.root_hi, tmin, tmax)
+            ids, o64, d64, inv64, tmin, tmax, tnear, tfar = (
+                a[hit] for a in (ids, o64, d64, inv64, tmin, tmax, tnear, tfar)
             )
-            # Move each origin to where it enters the root box
             sh = np.maximum(tnear, 0.0)
+            # Rounding of the pair test (and of a moved origin) at this ray's scale
+            with np.errstate(over="ignore", invalid="ignore"):
+                scale = (np.abs(o64).max(axis=1) + np.abs(d64).max(axis=1) * np.abs(tfar)
+                         + float(np.abs(self.center).max()) + self.extent)
+                err = scale * (16 * 2.0**-52)
+            far = self._far(d64, inv64, err)
+            if far.any():
+                # Far rays: float64 node tests from the ray's own origin, boxes widened by err
+                f = np.flatnonzero(far)
+                cols = np.empty((9, len(f)))
+                cols[0:3] = (o64[f] - self.center).T
+                cols[3:6] = inv64[f].T
+                cols[6] = tmin[f]
+                cols[7] = _cull64(tmax[f])
+                cols[8] = np.minimum(err[f], HUGE)
+                far_q.append(ids[f])
+                far_c.append(cols)
+                keep = ~far
+                ids, o64, d64, inv64, tmin, tmax, sh = (
+                    a[keep] for a in (ids, o64, d64, inv64, tmin, tmax, sh)
+                )
+            # Near rays: origin moved to where it enters the root box, float32
             shift[ids] = sh
-            with np.errstate(invalid="ignore"):
+            with np.errstate(invalid="ignore", over="ignore"):
                 start = o64 + d64 * sh[:, None] - self.center
             cols = np.empty((8, len(ids)), dtype=np.float32)
             cols[0:3] = start.T
             cols[3:6] = np.clip(inv64, -_F32_BIG, _F32_BIG).T
-            low = tmin - sh
+            low = np.clip(tmin - sh, -_F32_BIG, _F32_BIG)
             cols[6] = np.nextafter((low - np.abs(low) * SLAB_EPS32).astype(np.float32),
                                    np.float32(-np.inf))
             cols[7] = _cull32(tmax - sh)
-            queue_parts.append(ids)
-            col_parts.append(cols)
-        if not queue_parts:
-            return np.zeros(0, dtype=np.int64), shift, np.zeros((8, 0), np.float32)
-        return np.concatenate(queue_parts), shift, np.concatenate(col_parts, axis=1)
+            near_q.append(ids)
+            near_c.append(cols)
+        parts = []
+        for q, c, dt in ((near_q, near_c, np.float32), (far_q, far_c, np.float64)):
+            if q:
+                parts.append((np.concatenate(q), np.concatenate(c, axis=1)))
+        return shift, parts
+
+    def _far(self, d64, inv64, err):
+        """(M,) bool: rays whose float32 node tests would not be conservative.
+
+        The float32 tests see the ray from its moved origin ``o + D * shift``,
+        computed in float64 at the scale of ``|O|``, and the pair test itself
+        rounds at that scale (``err``, a bound of the position error): it must
+        stay well inside the boxes' widening ``pad``, else the ray (from 1e16
+        away, say) goes to the float64 tests, whose boxes are widened by the
+        ray's ``err`` and whose slack is relative to the full ``t``. So do rays
+        with tiny but nonzero direction components, whose slab ``t`` would
+        overflow float32 or be distorted by the clipped ``1 / D``.
+        """
+        far = ~(err <= FAR_FRACTION * self.pad)
+        with np.errstate(over="ignore", invalid="ignore"):
+            steep = np.where(d64 != 0, np.abs(inv64), 0.0).max(axis=1) * self.extent
+        far |= ~(steep <= FAR_FRACTION * self.pad * float(_F32_BIG))
+        return far
 
     def _stream(self, rays, queue, shift, ray_cols, mode, pair_test, out) -> None:
         K = self.K
@@ -157,13 +208,17 @@ class BoxTree:
         depth = self.depth * (K - 1) + 2
         root = self.root + 1 if self.root >= 0 else self.root
         columns = self._columns
+        f64 = ray_cols.dtype == np.float64
+        if f64 and self._columns64 is None:
+            self._columns64 = columns[: 6 * K].astype(np.float64)
+            self._child = np.ascontiguousarray(columns[6 * K :].view(np.int32))
         cull_on = mode == "nearest"
         stats_on = out.stats is not None
         origins, directions, tmin_all, tmax_all = rays.origins, rays.directions, rays.tmin, rays.tmax
 
         # Slot state: stack (per slot), and the compact per-slot arrays
         stack = np.empty(C * depth, dtype=np.int32)
-        stack_t = np.empty(C * depth, dtype=np.float32)
+        stack_t = np.empty(C * depth, dtype=ray_cols.dtype)
         gid = queue[:C].copy()  # ray of each slot
         slot = np.arange(C)  # stack of each position
         cur = np.full(C, root, dtype=np.int64)  # int64: np.take is faster with intp indices
@@ -176,19 +231,29 @@ class BoxTree:
                 out.stats["nodes"][gid] += 1
             # Slab test of the current node's K children (lecture §10), float32;
             # a ray at a leaf reads the NaN column 0 and meets nothing
-            rec = np.take(columns, cur, axis=1, mode="clip")
             a = len(cur)
-            g = rec[: 6 * K].reshape(3, 2 * K, a)
+            if f64:
+                g = np.take(self._columns64, cur, axis=1, mode="clip").reshape(3, 2 * K, a)
+                child = np.take(self._child, cur, axis=1, mode="clip")
+            else:
+                rec = np.take(columns, cur, axis=1, mode="clip")
+                g = rec[: 6 * K].reshape(3, 2 * K, a)
+                child = rec[6 * K :].view(np.int32)
             with np.errstate(invalid="ignore", over="ignore"):
                 t = g - ray[0:3, None, :]
+                if f64:  # boxes widened by the ray's rounding
+                    t[:, :K] -= ray[8]
+                    t[:, K:] += ray[8]
                 t *= ray[3:6, None, :]
                 tn = np.minimum(t[:, :K], t[:, K:])
                 tf = np.maximum(t[:, :K], t[:, K:])
                 tn_all = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], ray[6]))
                 tf_all = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
-                tf_all *= _ONE_PLUS
+                if f64:
+                    tf_all += np.abs(tf_all) * SLAB_EPS
+                else:
+                    tf_all *= _ONE_PLUS
                 hit = (tn_all <= tf_all) & (tn_all <= ray[7])
-            child = rec[6 * K :].view(np.int32)
 
             # Rays at leaves: the pair test over the leaf's items
             q = np.flatnonzero(cur < 0)
@@ -333,6 +398,12 @@ def _cull32(t: NDArray) -> NDArray:
         return np.nextafter(c, np.float32(np.inf))
 
 
+def _cull64(t: NDArray) -> NDArray:
+    """Float64 culling distance no smaller than ``t`` (widened by ``SLAB_EPS``)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.nextafter(t + np.abs(t) * SLAB_EPS, np.inf)
+
+
 def fold_grouped(t, u, v, items, which, offs, g_q, out):
     """Fold pair results, grouped by ray, into the closest hits in ``out``.
 
@@ -380,7 +451,8 @@ def _fold_leaf(t, u, v, items, which, offs, q, g_q, out, ray, shift):
     seg = fold_grouped(t, u, v, items, which, offs, g_q, out)
     if len(seg):
         pos, r = q[seg], g_q[seg]
-        ray[7, pos] = np.minimum(ray[7, pos], _cull32(out.best_t[r] - shift[r]))
+        cull = _cull64 if ray.dtype == np.float64 else _cull32
+        ray[7, pos] = np.minimum(ray[7, pos], cull(out.best_t[r] - shift[r]))
 
 
 def expand_pairs(starts: NDArray, counts: NDArray, item_list: NDArray):

@@ -28,6 +28,8 @@ from ._tree import _Output, expand_pairs, fold_grouped
 
 #: Largest number of cells per axis.
 MAX_CELLS_PER_AXIS = 1024
+#: A ray whose rounding exceeds this fraction of the items' widening skips the DDA.
+FAR_FRACTION = 1e-2
 
 
 class Grid:
@@ -47,7 +49,8 @@ class Grid:
     def __init__(self, lo: NDArray, hi: NDArray, cells_per_item: float | None = None):
         k = tolerances.GRID_CELLS_PER_PRIM if cells_per_item is None else cells_per_item
         self.count = len(lo)
-        self.item_lo, self.item_hi = widen(lo, hi, margin(lo, hi))
+        self.pad = margin(lo, hi)
+        self.item_lo, self.item_hi = widen(lo, hi, self.pad)
         finite = np.isfinite(self.item_lo).all(axis=1) & np.isfinite(self.item_hi).all(axis=1)
         self.unbounded = np.flatnonzero(~finite)
         bounded = np.flatnonzero(finite)
@@ -124,8 +127,51 @@ class Grid:
                 self._test_groups(rays, ids, np.zeros(len(ids), np.int64),
                                   np.full(len(ids), len(self.unbounded), np.int64),
                                   self.unbounded, mode, pair_test, out)
-            self._march(rays, ids, mode, pair_test, out)
+            far = self._far(rays, ids)
+            if far.any():
+                self._test_far(rays, ids[far], mode, pair_test, out)
+            self._march(rays, ids[~far], mode, pair_test, out)
         return out.result()
+
+    def _far(self, rays: Rays, ids: NDArray) -> NDArray:
+        """(M,) bool: rays whose DDA would not be conservative.
+
+        The DDA locates cells from ``O + D * t`` and accumulates ``t`` per cell,
+        in float64 at the scale of ``|O|`` (and the pair test rounds at that
+        scale): where that error is not well inside the items' widening (a ray
+        from 1e16 away, say), a cell holding the brute-force winner could be
+        skipped. Such rays are tested against every item box (see
+        :meth:`_test_far`).
+        """
+        return ~(self._err(rays, ids) <= FAR_FRACTION * self.pad)
+
+    def _err(self, rays: Rays, ids: NDArray) -> NDArray:
+        """(M,) bound of the position error of the pair test along each ray, within the grid."""
+        o, d = rays.origins[ids], rays.directions[ids]
+        span = float(np.abs(np.concatenate((self.glo, self.ghi))).max())
+        reach = np.maximum(np.abs(o).max(axis=1), span) * 2.0 + float(np.max(self.ghi - self.glo))
+        with np.errstate(over="ignore", invalid="ignore"):
+            return (np.abs(o).max(axis=1) + reach) * (16 * 2.0**-52)
+
+    def _test_far(self, rays: Rays, ids: NDArray, mode: str, pair_test, out) -> None:
+        """Far rays against every item whose box, widened by the ray's rounding, they meet."""
+        err = np.minimum(self._err(rays, ids), 1e300)
+        per_block = max(1, tolerances.TRACE_CHUNK * 8 // max(self.count, 1))
+        for b0 in range(0, len(ids), per_block):
+            g = ids[b0 : b0 + per_block]
+            pr = np.repeat(g, self.count)
+            items = np.tile(np.arange(self.count), len(g))
+            if mode == "candidates":
+                keep = item_boxes_hit(rays, pr, self.item_lo[items], self.item_hi[items])
+            else:
+                e = np.repeat(err[b0 : b0 + per_block], self.count)[:, None]
+                hit, _, _ = slab64(rays.origins[pr], inverse_directions(rays.directions[pr]),
+                                   self.item_lo[items] - e, self.item_hi[items] + e,
+                                   rays.tmin[pr], rays.tmax[pr])
+                keep = hit
+            counts = np.bincount(np.searchsorted(g, pr[keep]), minlength=len(g))
+            starts = np.cumsum(counts) - counts
+            self._test_groups(rays, g, starts, counts, items[keep], mode, pair_test, out)
 
     def _test_groups(self, rays, g, starts, counts, item_list, mode, pair_test, out):
         """Test rays ``g`` against their item ranges; returns (Q,) bool "got a closer hit"."""
@@ -166,9 +212,9 @@ class Grid:
         if len(g) == 0:
             return
         tend = np.minimum(tfar, rays.tmax[g])
-        # Start cell: where the ray enters the grid (or its origin inside it)
+        # Start cell: where the ray enters the grid (tnear: the origin if inside, or before it when tmin < 0)
         with np.errstate(invalid="ignore", over="ignore"):
-            start = o + d * np.maximum(tnear, 0.0)[:, None]
+            start = o + d * tnear[:, None]
         idx = self._index(start).T.copy()  # (3, A)
         step = np.sign(d).T.astype(np.int64)  # (3, A)
         with np.errstate(invalid="ignore", over="ignore"):
