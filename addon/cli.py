@@ -31,9 +31,6 @@ PROG = "rtcore"
 EXIT_ERROR = 1
 EXIT_USAGE = 2
 
-#: Passes an EXR output gets by default (a PNG holds Combined).
-EXR_PASSES = ("combined", "depth", "index", "normal", "position")
-
 
 class CliError(Exception):
     """An expected failure with a one-line message."""
@@ -81,6 +78,7 @@ def _pass_list(text: str) -> tuple[str, ...]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from rtcore.io.images import EXR_PASSES
     from rtcore.rays import ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS
 
     parser = _Parser(prog=PROG, description="rtcore with Blender files (headless, through the bpy module).")
@@ -112,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=_pass_list, metavar="P,P,...",
-                        help=f"passes (EXR default {','.join(EXR_PASSES)}; PNG: combined)")
+                        help=f"passes (EXR default {','.join(EXR_PASSES)}; PNG: combined, or a heatmap of visits or tests)")
     render.add_argument("--workers", type=int, default=1, metavar="N", help="processes (0: every core; default 1)")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
 
@@ -199,7 +197,7 @@ def _open(args):
 def cmd_render(args) -> int:
     import bpy
 
-    from rtcore.io.images import OUTPUT_FORMATS, write_passes
+    from rtcore.io.images import OUTPUT_FORMATS, passes_for, write_passes
     from rtcore.rays import TraceOptions
     from rtcore.render import tiles
 
@@ -212,11 +210,7 @@ def cmd_render(args) -> int:
     directory = out.parent if str(out.parent) else Path(".")
     if not directory.is_dir():
         raise CliError(f"{out}: directory {directory} does not exist")
-    passes = args.passes or (EXR_PASSES if suffix == ".exr" else ("combined",))
-    if suffix == ".png":
-        if "combined" not in passes:
-            raise CliError(f"{out}: a PNG holds the combined pass; --passes {','.join(passes)} lacks it")
-        passes = ("combined",)
+    passes = passes_for(out, args.passes)
     options = TraceOptions(**{k: getattr(args, k) for k in ("accel", "sphere", "triangle") if getattr(args, k)})
     workers = args.workers if args.workers > 0 else None
 

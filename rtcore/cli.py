@@ -48,7 +48,6 @@ EXTERNAL_COMMANDS = {"export": "addon.cli", "compare": "addon.cli"}
 BLEND_HANDLER = "addon.cli"
 
 #: Passes an EXR gets when neither the command line nor the scene file names them.
-EXR_PASSES = ("combined", "depth", "index", "normal", "position")
 
 EXIT_ERROR = 1
 EXIT_USAGE = 2
@@ -117,6 +116,7 @@ def _pass_list(text: str) -> tuple[str, ...]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .io.images import EXR_PASSES
     from .rays import ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS
 
     parser = _Parser(prog=PROG, description="rtcore: the lecture's ray tracer in NumPy.")
@@ -139,7 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test, §7 or §8 (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=_pass_list, metavar="P,P,...",
-                        help=f"passes to render (EXR default: {','.join(EXR_PASSES)}; PNG: combined)")
+                        help=f"passes to render (EXR default: {','.join(EXR_PASSES)}; PNG: combined, "
+                             "or a heatmap of visits or tests)")
     render.add_argument("--workers", type=_count, metavar="N", help="processes (0: every core; default 1)")
     render.add_argument("--tile-size", type=_positive_int, metavar="N", help="tile edge in pixels")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
@@ -218,7 +219,7 @@ def cmd_validate(args) -> int:
 
 def cmd_render(args) -> int:
     from . import scenefile
-    from .io.images import OUTPUT_FORMATS, write_passes
+    from .io.images import OUTPUT_FORMATS, passes_for, write_passes
     from .rays import TraceOptions
     from .render import render, tiles
     from .tolerances import TILE_SIZE
@@ -237,11 +238,7 @@ def cmd_render(args) -> int:
         raise CommandError(f"{args.scene}: camera: the scene file has no camera to render from")
     given = {k: getattr(args, k) for k in ("accel", "sphere", "triangle", "passes", "workers", "tile_size")}
     opts = {**file_options, **{k: v for k, v in given.items() if v is not None}}
-    passes = opts.get("passes") or (EXR_PASSES if suffix == ".exr" else ("combined",))
-    if suffix == ".png":
-        if "combined" not in passes:
-            raise CommandError(f"{out}: a PNG holds the combined pass; --passes {','.join(passes)} lacks it")
-        passes = ("combined",)
+    passes = passes_for(out, opts.get("passes"))
     options = TraceOptions(**{k: opts[k] for k in ("sphere", "triangle", "accel", "threshold", "spawn") if k in opts})
     workers = opts.get("workers", 1) or None
     tile_size = opts.get("tile_size", TILE_SIZE)

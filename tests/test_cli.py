@@ -15,7 +15,7 @@ import pytest
 
 from rtcore import Camera, Scene, Sphere, render, scenefile
 from rtcore import cli
-from rtcore.io.images import png_pixels, read_exr, read_png
+from rtcore.io.images import EXR_PASSES, png_pixels, read_exr, read_png
 
 from .test_scenefile import every_kind_scene
 
@@ -55,9 +55,9 @@ def test_render_exr_matches_the_api(scene_file, tmp_path):
     summary = done.stdout.splitlines()
     assert len(summary) == 1 and summary[0].startswith(f"rtcore: wrote {out} (24x18,")
     _, camera, _ = scenefile.load(path, width=24)
-    expected = render(scene, camera, passes=cli.EXR_PASSES, sphere="geometric")
+    expected = render(scene, camera, passes=EXR_PASSES, sphere="geometric")
     back = read_exr(out)
-    assert set(back) == set(cli.EXR_PASSES)
+    assert set(back) == set(EXR_PASSES)
     for name, image in expected.items():
         want = image.astype(np.float32)
         if name == "depth":
@@ -122,7 +122,7 @@ def test_console_script_and_module_agree(scene_file, tmp_path):
     (["render", "{scene}", "-o", "{tmp}/missing/o.exr"], 1, "missing/o.exr: directory"),
     (["render", "{tmp}/nothing.json", "-o", "{tmp}/o.exr"], 1, "nothing.json: cannot read: No such file"),
     (["render", "{nocam}", "-o", "{tmp}/o.exr"], 1, "nocam.json: camera: the scene file has no camera"),
-    (["render", "{scene}", "-o", "{tmp}/o.png", "--passes", "depth"], 1, "a PNG holds the combined pass"),
+    (["render", "{scene}", "-o", "{tmp}/o.png", "--passes", "depth"], 1, "a PNG shows the combined pass"),
 ])
 def test_expected_failures_are_one_line(args, status, expected, scene_file, tmp_path, capsys):
     nocam = tmp_path / "nocam.json"

@@ -37,7 +37,7 @@ DEPTH_BACKGROUND = 1e10
 #: Blender's view layer name, the first part of every channel name.
 DEFAULT_LAYER = "ViewLayer"
 
-#: rtcore pass -> (Blender pass name, channel letters). The last two have no
+#: rtcore pass -> (Blender pass name, channel letters). The last four have no
 #: Blender counterpart and get names of their own.
 PASS_CHANNELS = {
     "combined": ("Combined", "RGBA"),
@@ -47,6 +47,8 @@ PASS_CHANNELS = {
     "position": ("Position", "XYZ"),
     "distance": ("Distance", "Z"),
     "object": ("ObjectID", "X"),
+    "visits": ("Visits", "X"),
+    "tests": ("Tests", "X"),
 }
 
 #: Blender pass names other versions use for the same pass.
@@ -312,20 +314,93 @@ def read_png(path: str | os.PathLike) -> NDArray:
     return np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)
 
 
+# -- heatmaps ----------------------------------------------------------------------------
+
+#: Anchor colours of the heatmap (black, purple, red, orange, pale yellow), evenly spaced.
+HEATMAP_COLORS = np.array(
+    [[0.0, 0.0, 0.0], [0.34, 0.06, 0.43], [0.80, 0.20, 0.28], [0.98, 0.55, 0.04], [0.99, 1.0, 0.64]]
+)
+
+
+def heatmap_pixels(counts: NDArray, vmax: float | None = None) -> NDArray:
+    """(H, W, 3) uint8 colours of per-pixel counts (the ``visits`` or ``tests`` pass),
+    on a logarithmic scale: ``log(1 + count) / log(1 + vmax)``.
+
+    Parameters
+    ----------
+    counts : (H, W) int or float
+    vmax : float, optional
+        The count shown brightest (default: the image's 99.5th percentile, so
+        that a few extreme pixels do not darken the rest); give one value to
+        put heatmaps of several structures on one scale.
+    """
+    counts = np.asarray(counts, dtype=np.float64)
+    if counts.ndim != 2:
+        raise ImageFileError(f"heatmap: expected an (H, W) count image, got {counts.shape}")
+    top = float(vmax) if vmax is not None else float(np.percentile(counts, 99.5)) if counts.size else 0.0
+    x = np.clip(np.log1p(counts) / np.log1p(top), 0.0, 1.0) if top > 0 else np.zeros_like(counts)
+    # Piecewise-linear ramp through the anchor colours
+    position = x * (len(HEATMAP_COLORS) - 1)
+    k = np.minimum(position.astype(int), len(HEATMAP_COLORS) - 2)
+    f = (position - k)[..., None]
+    rgb = HEATMAP_COLORS[k] * (1 - f) + HEATMAP_COLORS[k + 1] * f
+    return np.floor(rgb * 255.0 + 0.5).astype(np.uint8)
+
+
+def write_heatmap(path: str | os.PathLike, counts: NDArray, vmax: float | None = None) -> Path:
+    """Write per-pixel counts as a heatmap PNG (atomically); see :func:`heatmap_pixels`."""
+    oiio = _oiio()
+    path = Path(path)
+    pixels = np.ascontiguousarray(heatmap_pixels(counts, vmax))
+    H, W, C = pixels.shape
+    spec = oiio.ImageSpec(W, H, C, "uint8")
+    spec.attribute("Software", "rtcore")
+    with atomic_path(path) as tmp:
+        _write_oiio(oiio, tmp, spec, pixels, path)
+    return path
+
+
 # -- by extension -------------------------------------------------------------------------
 
 OUTPUT_FORMATS = (".exr", ".png")
 
+#: Passes an EXR gets when none are asked for.
+EXR_PASSES = ("combined", "depth", "index", "normal", "position")
+
+#: Passes a PNG can show: the image itself, or one count pass as a heatmap.
+PNG_PASSES = ("combined", "visits", "tests")
+
+
+def passes_for(path: str | os.PathLike, requested=None) -> tuple[str, ...]:
+    """The passes to render for the output ``path``.
+
+    An EXR holds ``requested`` (default :data:`EXR_PASSES`); a PNG holds one
+    image: Combined, or a heatmap of ``visits`` or ``tests`` (the first asked for).
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".exr":
+        return tuple(requested or EXR_PASSES)
+    if path.suffix.lower() != ".png":
+        raise ImageFileError(f"{path}: unsupported output format {path.suffix or '(none)'!r} (expected .exr or .png)")
+    shown = [name for name in (requested or ("combined",)) if name in PNG_PASSES]
+    if not shown:
+        raise ImageFileError(f"{path}: a PNG shows the combined pass (or visits or tests, as a heatmap); "
+                             f"--passes {','.join(requested)} has none of them")
+    return ("combined",) if "combined" in shown else (shown[0],)
+
 
 def write_passes(path: str | os.PathLike, passes: dict[str, NDArray], **kwargs) -> Path:
     """Write ``passes`` to ``path`` by its extension: ``.exr`` all of them,
-    ``.png`` the Combined pass."""
+    ``.png`` the Combined pass (or, without it, a heatmap of ``visits`` or ``tests``)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".exr":
         return write_exr(path, passes, **kwargs)
     if suffix == ".png":
-        if "combined" not in passes:
-            raise ImageFileError(f"{path}: a PNG needs the combined pass")
-        return write_png(path, passes["combined"], **kwargs)
+        if "combined" in passes:
+            return write_png(path, passes["combined"], **kwargs)
+        for name in ("visits", "tests"):
+            if name in passes:
+                return write_heatmap(path, passes[name])
+        raise ImageFileError(f"{path}: a PNG needs the combined pass (or visits or tests, as a heatmap)")
     raise ImageFileError(f"{path}: unsupported output format {suffix or '(none)'!r} (expected .exr or .png)")
