@@ -47,6 +47,13 @@ def margin(lo: NDArray, hi: NDArray) -> float:
     """
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
+    if lo.ndim == 2 and len(lo) and np.isfinite(lo).all() and np.isfinite(hi).all():
+        # All finite (the usual case): per-axis extremes, one contiguous pass each
+        low = column_reduce(lo, np.minimum)
+        high = column_reduce(hi, np.maximum)
+        biggest = max(float(np.abs(low).max()), float(np.abs(high).max()), float(lo.max()),
+                      float(-hi.min()))
+        return BOX_MARGIN * float((high - low).max()) + 1e-12 * biggest + 1e-300
     finite = np.isfinite(lo) & np.isfinite(hi)
     if not finite.any():
         return 0.0
@@ -55,6 +62,11 @@ def margin(lo: NDArray, hi: NDArray) -> float:
     extent = float(np.nanmax(np.where(np.isfinite(high - low), high - low, 0.0)))
     biggest = max(float(np.abs(lo[finite]).max()), float(np.abs(hi[finite]).max()))
     return BOX_MARGIN * extent + 1e-12 * biggest + 1e-300
+
+
+def column_reduce(a: NDArray, op) -> NDArray:
+    """``op.reduce(a, axis=0)`` of an ``(N, 3)`` array, axis by axis (several times faster)."""
+    return np.array([op.reduce(a[:, k]) for k in range(a.shape[1])])
 
 
 def inverse_directions(directions: NDArray) -> NDArray:
@@ -114,9 +126,11 @@ def widen(lo: NDArray, hi: NDArray, pad: float):
 
 def to_float32_outward(lo: NDArray, hi: NDArray):
     """Float32 copies of boxes rounded outward (never smaller than the float64 box)."""
-    lo32 = lo.astype(np.float32)
-    hi32 = hi.astype(np.float32)
+    lo32 = np.asarray(lo, dtype=np.float32)
+    hi32 = np.asarray(hi, dtype=np.float32)
+    lo32 = lo32.copy() if lo32 is lo else lo32
+    hi32 = hi32.copy() if hi32 is hi else hi32
     with np.errstate(invalid="ignore"):
-        lo32 = np.where(lo32 > lo, np.nextafter(lo32, np.float32(-np.inf)), lo32)
-        hi32 = np.where(hi32 < hi, np.nextafter(hi32, np.float32(np.inf)), hi32)
-    return lo32.astype(np.float32), hi32.astype(np.float32)
+        np.nextafter(lo32, np.float32(-np.inf), out=lo32, where=lo32 > lo)
+        np.nextafter(hi32, np.float32(np.inf), out=hi32, where=hi32 < hi)
+    return lo32, hi32

@@ -128,50 +128,68 @@ class BoxTree:
             moved origin). Float32 for the near rays; float64 (origin not
             moved) for the far ones, see :meth:`_far`.
         """
-        shift = np.zeros(len(rays))
-        valid = np.flatnonzero(rays.valid)
+        n = len(rays)
+        shift = np.zeros(n)
         near_q, near_c, far_q, far_c = [], [], [], []
         block = 8 * tolerances.TRACE_CHUNK
-        for b0 in range(0, len(valid), block):
-            ids = valid[b0 : b0 + block]
-            o64 = rays.origins[ids]
-            d64 = rays.directions[ids]
-            tmin = rays.tmin[ids]
-            tmax = rays.tmax[ids]
+        lo, hi = self.root_lo[:, None], self.root_hi[:, None]
+        for b0 in range(0, n, block):
+            b1 = min(n, b0 + block)
+            # The block's rays as contiguous (3, m) columns
+            ids = np.arange(b0, b1)
+            o64 = np.ascontiguousarray(rays.origins[b0:b1].T)
+            d64 = np.ascontiguousarray(rays.directions[b0:b1].T)
+            tmin, tmax = rays.tmin[b0:b1], rays.tmax[b0:b1]
             inv64 = inverse_directions(d64)
-            hit, tnear, tfar = slab64(o64, inv64, self.root_lo, self.root_hi, tmin, tmax)
-            ids, o64, d64, inv64, tmin, tmax, tnear, tfar = (
-                a[hit] for a in (ids, o64, d64, inv64, tmin, tmax, tnear, tfar)
-            )
+            # Root-box slab test, float64 (as _slab.slab64, on columns), of the valid
+            # rays (Rays.valid: finite, a non-zero direction, tmin <= tmax)
+            with np.errstate(invalid="ignore", over="ignore"):
+                t1 = (lo - o64) * inv64
+                t2 = (hi - o64) * inv64
+                tn = np.minimum(t1, t2)
+                tf = np.maximum(t1, t2, out=t2)
+                tnear = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], tmin))
+                tfar = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
+                tfar += np.abs(tfar) * SLAB_EPS
+                hit = (tnear <= tfar) & (tnear <= tmax)
+                hit &= np.isfinite(o64).all(axis=0) & np.isfinite(d64).all(axis=0)
+                hit &= (d64 != 0).any(axis=0) & ~(tmin > tmax)
+            if not hit.all():
+                ids, tmin, tmax, tnear, tfar = (x[hit] for x in (ids, tmin, tmax, tnear, tfar))
+                o64, d64, inv64 = (x[:, hit] for x in (o64, d64, inv64))
             sh = np.maximum(tnear, 0.0)
             # Rounding of the pair test (and of a moved origin) at this ray's scale
             with np.errstate(over="ignore", invalid="ignore"):
-                scale = (np.abs(o64).max(axis=1) + np.abs(d64).max(axis=1) * np.abs(tfar)
-                         + float(np.abs(self.center).max()) + self.extent)
+                ao, ad = np.abs(o64), np.abs(d64)
+                scale = np.maximum(np.maximum(ao[0], ao[1]), ao[2])
+                scale += np.maximum(np.maximum(ad[0], ad[1]), ad[2]) * np.abs(tfar)
+                scale += float(np.abs(self.center).max()) + self.extent
                 err = scale * (16 * 2.0**-52)
             far = self._far(d64, inv64, err)
             if far.any():
                 # Far rays: float64 node tests from the ray's own origin, boxes widened by err
                 f = np.flatnonzero(far)
                 cols = np.empty((9, len(f)))
-                cols[0:3] = (o64[f] - self.center).T
-                cols[3:6] = inv64[f].T
+                cols[0:3] = o64[:, f] - self.center[:, None]
+                cols[3:6] = inv64[:, f]
                 cols[6] = tmin[f]
                 cols[7] = _cull64(tmax[f])
                 cols[8] = np.minimum(err[f], HUGE)
                 far_q.append(ids[f])
                 far_c.append(cols)
                 keep = ~far
-                ids, o64, d64, inv64, tmin, tmax, sh = (
-                    a[keep] for a in (ids, o64, d64, inv64, tmin, tmax, sh)
-                )
+                ids, tmin, tmax, sh = (x[keep] for x in (ids, tmin, tmax, sh))
+                o64, d64, inv64 = (x[:, keep] for x in (o64, d64, inv64))
             # Near rays: origin moved to where it enters the root box, float32
             shift[ids] = sh
-            with np.errstate(invalid="ignore", over="ignore"):
-                start = o64 + d64 * sh[:, None] - self.center
             cols = np.empty((8, len(ids)), dtype=np.float32)
-            cols[0:3] = start.T
-            cols[3:6] = np.clip(inv64, -_F32_BIG, _F32_BIG).T
+            with np.errstate(invalid="ignore", over="ignore"):
+                start = d64 * sh
+                start += o64
+                start -= self.center[:, None]
+            cols[0:3] = start
+            np.clip(inv64, -_F32_BIG, _F32_BIG, out=inv64)
+            cols[3:6] = inv64
             low = np.clip(tmin - sh, -_F32_BIG, _F32_BIG)
             cols[6] = np.nextafter((low - np.abs(low) * SLAB_EPS32).astype(np.float32),
                                    np.float32(-np.inf))
@@ -179,13 +197,14 @@ class BoxTree:
             near_q.append(ids)
             near_c.append(cols)
         parts = []
-        for q, c, dt in ((near_q, near_c, np.float32), (far_q, far_c, np.float64)):
+        for q, c in ((near_q, near_c), (far_q, far_c)):
             if q:
                 parts.append((np.concatenate(q), np.concatenate(c, axis=1)))
         return shift, parts
 
     def _far(self, d64, inv64, err):
-        """(M,) bool: rays whose float32 node tests would not be conservative.
+        """(M,) bool: rays (columns of ``d64, inv64`` (3, M)) whose float32 node
+        tests would not be conservative.
 
         The float32 tests see the ray from its moved origin ``o + D * shift``,
         computed in float64 at the scale of ``|O|``, and the pair test itself
@@ -198,7 +217,7 @@ class BoxTree:
         """
         far = ~(err <= FAR_FRACTION * self.pad)
         with np.errstate(over="ignore", invalid="ignore"):
-            steep = np.where(d64 != 0, np.abs(inv64), 0.0).max(axis=1) * self.extent
+            steep = np.where(d64 != 0, np.abs(inv64), 0.0).max(axis=0) * self.extent
         far |= ~(steep <= FAR_FRACTION * self.pad * float(_F32_BIG))
         return far
 
