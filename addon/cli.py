@@ -27,34 +27,14 @@ import sys
 import time
 from pathlib import Path
 
-PROG = "rtcore"
-EXIT_ERROR = 1
-EXIT_USAGE = 2
+from rtcore.cli import EXIT_ERROR, PROG, Parser, error_message, pass_list, positive_int
 
 
 class CliError(Exception):
     """An expected failure with a one-line message."""
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line usage errors."""
-
-    def error(self, message):
-        sys.stderr.write(f"{PROG}: error: {' '.join(message.split())} (see '{self.prog} --help')\n")
-        sys.exit(EXIT_USAGE)
-
-
 # -- argument types -----------------------------------------------------------------------
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def _frame_range(text: str) -> tuple[int, int]:
@@ -67,23 +47,13 @@ def _frame_range(text: str) -> tuple[int, int]:
     return a, b
 
 
-def _pass_list(text: str) -> tuple[str, ...]:
-    from rtcore.render import PASSES
-
-    names = tuple(p.strip() for p in text.split(",") if p.strip())
-    bad = [n for n in names if n not in PASSES]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown pass(es) {', '.join(bad) or '(none)'} (expected {', '.join(PASSES)})")
-    return names
-
-
 def build_parser() -> argparse.ArgumentParser:
     from rtcore.io.images import EXR_PASSES
     from rtcore.rays import ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS
 
-    parser = _Parser(prog=PROG, description="rtcore with Blender files (headless, through the bpy module).")
+    parser = Parser(prog=PROG, description="rtcore with Blender files (headless, through the bpy module).")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
 
     def common(p):
@@ -92,8 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
 
     def size(p):
-        p.add_argument("--width", type=_positive_int, metavar="W", help="image width (height follows if not given)")
-        p.add_argument("--height", type=_positive_int, metavar="H", help="image height (width follows if not given)")
+        p.add_argument("--width", type=positive_int, metavar="W", help="image width (height follows if not given)")
+        p.add_argument("--height", type=positive_int, metavar="H", help="image height (width follows if not given)")
 
     render = sub.add_parser("render", help="render a .blend with rtcore",
                             description="Render SCENE.blend with rtcore to a multilayer EXR (Blender's pass "
@@ -109,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--mode", choices=("cast", "trace"), default="cast", help="ray casting or ray tracing")
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
-    render.add_argument("--passes", type=_pass_list, metavar="P,P,...",
+    render.add_argument("--passes", type=pass_list, metavar="P,P,...",
                         help=f"passes (EXR default {','.join(EXR_PASSES)}; PNG: combined, or a heatmap of visits or tests)")
     render.add_argument("--workers", type=int, default=1, metavar="N", help="processes (0: every core; default 1)")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
@@ -129,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--json", action="store_true", help="print one JSON object")
     compare.add_argument("--out", metavar="DIR", help="write DIR/SCENE_compare.png: rtcore | Cycles | differences")
     compare.add_argument("--accel", choices=ACCELERATORS, help="rtcore's acceleration structure (default bvh)")
-    compare.add_argument("--threads", type=_positive_int, default=1, metavar="N",
+    compare.add_argument("--threads", type=positive_int, default=1, metavar="N",
                          help="Cycles threads and rtcore processes (default 1, the same for both)")
     return parser
 
@@ -299,14 +269,6 @@ def cmd_compare(args) -> int:
 COMMANDS = {"render": cmd_render, "export": cmd_export, "compare": cmd_compare}
 
 
-def _one_line(exc: BaseException) -> str:
-    if isinstance(exc, OSError) and exc.strerror and exc.filename:
-        text = f"{exc.filename}: {exc.strerror}"
-    else:
-        text = str(exc) or type(exc).__name__
-    return " ".join(text.split())
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run ``render``, ``export`` or ``compare`` of a .blend; return the exit status."""
     from .compare import CompareError, quiet_stdout
@@ -329,12 +291,12 @@ def main(argv: list[str] | None = None) -> int:
     except (CliError, CompareError, ValueError, TypeError, OSError, RuntimeError) as exc:
         if debug:
             raise
-        sys.stderr.write(f"{PROG}: error: {_one_line(exc)}\n")
+        sys.stderr.write(f"{PROG}: error: {error_message(exc)}\n")
         return EXIT_ERROR
     except Exception as exc:
         if debug:
             raise
-        sys.stderr.write(f"{PROG}: error: internal error: {type(exc).__name__}: {_one_line(exc)} "
+        sys.stderr.write(f"{PROG}: error: internal error: {type(exc).__name__}: {error_message(exc)} "
                          "(run with --debug for the traceback)\n")
         return EXIT_ERROR
 

@@ -65,7 +65,7 @@ class CommandError(Exception):
     """An expected failure with a one-line message."""
 
 
-class _Parser(argparse.ArgumentParser):
+class Parser(argparse.ArgumentParser):
     """argparse with one-line usage errors."""
 
     def error(self, message):
@@ -83,7 +83,7 @@ def repository_root() -> Path:
 # -- argument parsing ---------------------------------------------------------------------
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
@@ -103,7 +103,7 @@ def _count(text: str) -> int:
     return value
 
 
-def _pass_list(text: str) -> tuple[str, ...]:
+def pass_list(text: str) -> tuple[str, ...]:
     from .render import PASSES
 
     names = tuple(p.strip() for p in text.split(",") if p.strip())
@@ -119,13 +119,13 @@ def build_parser() -> argparse.ArgumentParser:
     from .io.images import EXR_PASSES
     from .rays import ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS
 
-    parser = _Parser(prog=PROG, description="rtcore: the lecture's ray tracer in NumPy.")
+    parser = Parser(prog=PROG, description="rtcore: the lecture's ray tracer in NumPy.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
 
     # Options that may also follow the subcommand
-    debug = _Parser(add_help=False)
+    debug = Parser(add_help=False)
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks on errors")
 
     render = sub.add_parser("render", parents=[debug], help="render a scene file to an EXR or PNG",
@@ -133,16 +133,16 @@ def build_parser() -> argparse.ArgumentParser:
                                         "(multilayer, Blender's pass names) or OUT.png (Combined, sRGB).")
     render.add_argument("scene", metavar="SCENE", help="scene file (.json; .blend needs the add-on and bpy)")
     render.add_argument("-o", "--output", required=True, metavar="OUT", help="output image, .exr or .png")
-    render.add_argument("--width", type=_positive_int, help="image width in pixels (height follows if not given)")
-    render.add_argument("--height", type=_positive_int, help="image height in pixels (width follows if not given)")
+    render.add_argument("--width", type=positive_int, help="image width in pixels (height follows if not given)")
+    render.add_argument("--height", type=positive_int, help="image height in pixels (width follows if not given)")
     render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test, §7 or §8 (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
-    render.add_argument("--passes", type=_pass_list, metavar="P,P,...",
+    render.add_argument("--passes", type=pass_list, metavar="P,P,...",
                         help=f"passes to render (EXR default: {','.join(EXR_PASSES)}; PNG: combined, "
                              "or a heatmap of visits or tests)")
     render.add_argument("--workers", type=_count, metavar="N", help="processes (0: every core; default 1)")
-    render.add_argument("--tile-size", type=_positive_int, metavar="N", help="tile edge in pixels")
+    render.add_argument("--tile-size", type=positive_int, metavar="N", help="tile edge in pixels")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
 
     validate = sub.add_parser("validate", parents=[debug], help="check a scene file",
@@ -296,7 +296,7 @@ def _install_signal_handlers() -> dict:
 # -- main -----------------------------------------------------------------------------------
 
 
-def _error_message(exc: BaseException) -> str:
+def error_message(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.strerror and exc.filename:
         text = f"{exc.filename}: {exc.strerror}"
     else:
@@ -343,12 +343,12 @@ def _main(argv: list[str], debug: bool) -> int:
     except (CommandError, ValueError, TypeError, OSError) as exc:
         if debug:
             raise
-        sys.stderr.write(f"{PROG}: error: {_error_message(exc)}\n")
+        sys.stderr.write(f"{PROG}: error: {error_message(exc)}\n")
         return EXIT_ERROR
     except Exception as exc:  # an rtcore bug: still one line, unless --debug
         if debug:
             raise
-        sys.stderr.write(f"{PROG}: error: internal error: {type(exc).__name__}: {_error_message(exc)} "
+        sys.stderr.write(f"{PROG}: error: internal error: {type(exc).__name__}: {error_message(exc)} "
                          "(run with --debug for the traceback)\n")
         return EXIT_ERROR
 
