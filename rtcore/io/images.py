@@ -287,12 +287,18 @@ def write_png(path: str | os.PathLike, combined: NDArray, *, alpha: bool = False
         Keep the alpha channel (RGBA PNG); default RGB, as Blender with an
         opaque film. The sRGB curve is Blender's "Standard" view transform.
     """
+    return _write_uint8(path, png_pixels(combined, alpha), colorspace="sRGB")
+
+
+def _write_uint8(path: str | os.PathLike, pixels: NDArray, colorspace: str | None = None) -> Path:
+    """Write ``(H, W, C)`` uint8 pixels (row 0 at the top) atomically, by OIIO."""
     oiio = _oiio()
     path = Path(path)
-    pixels = np.ascontiguousarray(png_pixels(combined, alpha))
+    pixels = np.ascontiguousarray(pixels)
     H, W, C = pixels.shape
     spec = oiio.ImageSpec(W, H, C, "uint8")
-    spec.attribute("oiio:ColorSpace", "sRGB")
+    if colorspace:
+        spec.attribute("oiio:ColorSpace", colorspace)
     spec.attribute("Software", "rtcore")
     with atomic_path(path) as tmp:
         _write_oiio(oiio, tmp, spec, pixels, path)
@@ -349,15 +355,7 @@ def heatmap_pixels(counts: NDArray, vmax: float | None = None) -> NDArray:
 
 def write_heatmap(path: str | os.PathLike, counts: NDArray, vmax: float | None = None) -> Path:
     """Write per-pixel counts as a heatmap PNG (atomically); see :func:`heatmap_pixels`."""
-    oiio = _oiio()
-    path = Path(path)
-    pixels = np.ascontiguousarray(heatmap_pixels(counts, vmax))
-    H, W, C = pixels.shape
-    spec = oiio.ImageSpec(W, H, C, "uint8")
-    spec.attribute("Software", "rtcore")
-    with atomic_path(path) as tmp:
-        _write_oiio(oiio, tmp, spec, pixels, path)
-    return path
+    return _write_uint8(path, heatmap_pixels(counts, vmax))
 
 
 # -- by extension -------------------------------------------------------------------------
