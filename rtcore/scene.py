@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, stats
+from . import accel, stats, tolerances
+from .accel._slab import inverse_directions, slab64
 from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
@@ -138,7 +139,13 @@ class Scene:
     # -- top level ---------------------------------------------------------------------
 
     def _top_level(self, kind: str):
-        """(structure over bounded objects, their ids, ids of unbounded objects)."""
+        """(structure over bounded objects, their ids, ids of unbounded objects).
+
+        With at most ``tolerances.TOP_LEVEL_DIRECT`` bounded objects the
+        structure is ``"none"``: its boxes are tested one object at a time,
+        cheaper than any tree over so few."""
+        if len(self.objects) <= tolerances.TOP_LEVEL_DIRECT:
+            kind = "none"
         if kind not in self._top:
             boxes = np.array([o.shape.bounds() for o in self.objects]).reshape(-1, 2, 3)
             finite = np.isfinite(boxes).all(axis=(1, 2))
@@ -158,6 +165,20 @@ class Scene:
                 yield k, valid
             return
         structure, bounded, unbounded = self._top_level(options.accel)
+        if isinstance(structure, accel.BruteForce) or structure is None:
+            # Few objects: each object's (widened) box against the rays, object by object
+            slot = {int(k): j for j, k in enumerate(bounded)}
+            everywhere = set(unbounded.tolist())
+            O, inv = rays.origins[valid], inverse_directions(rays.directions[valid])
+            tmin, tmax = rays.tmin[valid], rays.tmax[valid]
+            for k in range(len(self.objects)):
+                if k in slot:
+                    j = slot[k]
+                    meets, _, _ = slab64(O, inv, structure.item_lo[j], structure.item_hi[j], tmin, tmax)
+                    yield k, valid[meets]
+                elif k in everywhere:
+                    yield k, valid
+            return
         pairs_ray = [np.repeat(valid, len(unbounded))]
         pairs_obj = [np.tile(unbounded, len(valid))]
         if structure is not None and len(valid):

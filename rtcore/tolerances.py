@@ -22,6 +22,9 @@ SCALED_OFFSET_FLOOR
     from larger numbers (1e-12: below a millionth of an object 1e-6 across).
 BVH_LEAF_SIZE, BVH_BINS
     Largest leaf of the bottom-level BVH, and SAH bin count.
+TOP_LEVEL_DIRECT
+    Scenes with at most this many objects skip the top-level tree: each object's
+    box is tested against the rays directly (cheaper than a tree over so few).
 TRACE_CHUNK
     Rays traced together per chunk (memory is bounded by this, not the image).
 TILE_SIZE
@@ -42,6 +45,7 @@ SCALED_OFFSET_FLOOR = 1e-12
 
 BVH_LEAF_SIZE = 8
 BVH_BINS = 16
+TOP_LEVEL_DIRECT = 16
 TRACE_CHUNK = 32768
 TILE_SIZE = 128
 
