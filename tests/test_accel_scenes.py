@@ -73,7 +73,8 @@ def random_rays(rng, scene: Scene, n: int) -> Rays:
     origins = rng.uniform(-9, 9, (n, 3))
     # Most rays aimed near an object's box centre, the rest anywhere
     boxes = np.array([o.shape.bounds() for o in scene.objects])
-    centres = np.where(np.isfinite(boxes).all(axis=(1, 2))[:, None], boxes.mean(axis=1), 0.0)
+    finite = np.isfinite(boxes).all(axis=(1, 2))
+    centres = np.where(finite[:, None], np.where(finite[:, None, None], boxes, 0.0).mean(axis=1), 0.0)
     targets = centres[rng.integers(0, len(centres), n)] + rng.normal(scale=0.5, size=(n, 3))
     d = np.where(rng.random((n, 1)) < 0.8, targets - origins, rng.normal(size=(n, 3)))
     # A third of the rays axis-aligned or in an axis plane: zero direction components
