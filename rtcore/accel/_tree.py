@@ -272,7 +272,8 @@ class BoxTree:
                     tf_all += np.abs(tf_all) * SLAB_EPS
                 else:
                     tf_all *= _ONE_PLUS
-                hit = (tn_all <= tf_all) & (tn_all <= ray[7])
+                np.minimum(tf_all, ray[7], out=tf_all)  # culled beyond the closest hit
+                hit = tn_all <= tf_all
 
             # Rays at leaves: the pair test over the leaf's items
             q = np.flatnonzero(cur < 0)

@@ -175,7 +175,8 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int,
         rows = np.arange(M)
         span = ext[axis, rows]
         low = cmin[axis, rows]
-        c_ax = np.choose(axis[node_of], (c[0], c[1], c[2]))
+        ax = axis.astype(np.int8)[node_of]
+        c_ax = np.where(ax == 0, c[0], np.where(ax == 1, c[1], c[2]))
 
         # Bin of each item (by rank where all centroids coincide)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
