@@ -131,7 +131,7 @@ class BoxTree:
         n = len(rays)
         shift = np.zeros(n)
         near_q, near_c, far_q, far_c = [], [], [], []
-        block = 8 * tolerances.TRACE_CHUNK
+        block = 2 * tolerances.TRACE_CHUNK  # (bounds the float64 temporaries)
         lo, hi = self.root_lo[:, None], self.root_hi[:, None]
         for b0 in range(0, n, block):
             b1 = min(n, b0 + block)
@@ -154,6 +154,7 @@ class BoxTree:
                 hit = (tnear <= tfar) & (tnear <= tmax)
                 hit &= np.isfinite(o64).all(axis=0) & np.isfinite(d64).all(axis=0)
                 hit &= (d64 != 0).any(axis=0) & ~(tmin > tmax)
+            del t1, t2, tn, tf
             if not hit.all():
                 ids, tmin, tmax, tnear, tfar = (x[hit] for x in (ids, tmin, tmax, tnear, tfar))
                 o64, d64, inv64 = (x[:, hit] for x in (o64, d64, inv64))
@@ -165,6 +166,7 @@ class BoxTree:
                 scale += np.maximum(np.maximum(ad[0], ad[1]), ad[2]) * np.abs(tfar)
                 scale += float(np.abs(self.center).max()) + self.extent
                 err = scale * (16 * 2.0**-52)
+            del ao, ad, scale
             far = self._far(d64, inv64, err)
             if far.any():
                 # Far rays: float64 node tests from the ray's own origin, boxes widened by err
