@@ -134,8 +134,19 @@ def test_inside_rays_cross_an_odd_number_of_times(name):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(CENTRES))
-@pytest.mark.parametrize("accel_kind", sorted(accel._BUILDERS))
+@pytest.mark.parametrize("accel_kind", sorted(set(accel._BUILDERS) - BRUTE))
 def test_watertight_full(name, accel_kind):
-    """The issue's counts: 100,000 random, 10,000 vertex and 10,000 edge rays
-    (brute force ``none`` takes a few minutes per centre)."""
+    """The issue's counts: 100,000 random, 10,000 vertex and 10,000 edge rays."""
     _run(name, accel_kind, 100_000, 10_000, 10_000)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(CENTRES))
+@pytest.mark.parametrize("accel_kind", sorted(BRUTE))
+def test_watertight_brute_force(name, accel_kind):
+    """3,000 random, 1,000 vertex and 1,000 edge rays for the structures that test
+    every triangle for rays from inside (``bounds`` is one box around the mesh,
+    which they all meet): the issue's full counts take about five minutes each
+    there, and the kernels' results are the same whatever structure calls them
+    (tests/test_accel.py)."""
+    _run(name, accel_kind, 3_000, 1_000, 1_000)
