@@ -7,7 +7,7 @@ PY313    ?= $(shell pyenv prefix 3.13 2>/dev/null || echo /root/.pyenv/versions/
 VENV313  := .venv313
 PYTEST_ARGS ?=
 
-.PHONY: help setup setup313 demo test test-core test-blender313 addon bench bench-quick clean
+.PHONY: help setup setup313 demo test test-quick test-core addon bench bench-quick clean
 
 help:
 	@grep -E '^[a-z0-9-]+:.*?## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
@@ -31,12 +31,15 @@ setup313: $(VENV313)/.done ## create .venv313 (Python 3.13, bpy 5.3)
 demo: setup ## set up and render the demo scene to demo.png
 	$(PY) -m rtcore render blend/demo.blend -o demo.png --mode trace
 
-test: setup setup313 ## the whole test suite: core and bpy 4.5 in .venv, the add-on again with bpy 5.3
-	$(PY) -m pytest -q $(PYTEST_ARGS)
-	$(VENV313)/bin/python -m pytest -q tests/blender $(PYTEST_ARGS)
+test: setup setup313 ## the whole test suite (slow ones too), on every core: bpy 4.5 in .venv, then the add-on with bpy 5.3
+	$(PY) -m pytest -q -n auto $(PYTEST_ARGS)
+	$(VENV313)/bin/python -m pytest -q -n auto tests/blender $(PYTEST_ARGS)
+
+test-quick: setup ## everything but the tests marked slow (the issues' full-size counts)
+	$(PY) -m pytest -q -n auto -m 'not slow' $(PYTEST_ARGS)
 
 test-core: setup ## only the tests that need no Blender
-	$(PY) -m pytest -q -m 'not blender' $(PYTEST_ARGS)
+	$(PY) -m pytest -q -n auto -m 'not blender' $(PYTEST_ARGS)
 
 addon: setup ## build the installable extension zip under dist/
 	$(PY) addon/build.py
