@@ -22,6 +22,10 @@ For the nearest hit a box (or a popped entry) is skipped when its ``tnear`` is
 beyond the closest hit so far. Node tests run in float32 with outward-rounded,
 widened boxes and a relative slack on ``tfar`` (see :mod:`rtcore.accel._slab`),
 so they never skip a box holding a hit: the result is what brute force returns.
+Rays for which float32 would not be conservative (from far away, where the
+moved origin and the pair test round at ``|O|``'s scale, or with tiny direction
+components) run the same traversal with float64 node tests from their own
+origin, boxes widened by their rounding (:meth:`BoxTree._far`).
 """
 
 from __future__ import annotations
