@@ -280,3 +280,35 @@ def test_extreme_rays_match_brute_force(kind, triangle):
     np.testing.assert_array_equal(got.t, want.t)
     np.testing.assert_array_equal(mesh.occluded(rays, TraceOptions(accel=kind, triangle=triangle)),
                                   want.hit)
+
+
+_EXTREME = {}
+
+
+def extreme_scene():
+    """Triangles, extreme rays and brute force's four answers (computed once)."""
+    if not _EXTREME:
+        rng = np.random.default_rng(5)
+        v0, v1, v2 = random_triangles(rng, 300)
+        lo, hi = boxes_of(v0, v1, v2)
+        rays = extreme_rays(rng, 1500)
+        pair_test = triangle_pair_test(v0, v1, v2)
+        ref = accel.build("none", lo, hi)
+        _EXTREME["scene"] = (lo, hi, rays, pair_test, (
+            ref.nearest(rays, pair_test), ref.any(rays, pair_test),
+            sorted_pairs(*ref.all(rays, pair_test)), sorted_pairs(*ref.candidates(rays))))
+    return _EXTREME["scene"]
+
+
+@pytest.mark.parametrize("kind", STRUCTURES)
+def test_extreme_rays_every_query(kind):
+    """nearest, any, all and candidates on extreme rays: exactly brute force's answers."""
+    lo, hi, rays, pair_test, (nearest, any_hit, all_hits, cands) = extreme_scene()
+    acc = accel.build(kind, lo, hi)
+    assert np.isfinite(nearest[0]).sum() > 200
+    assert_same_nearest(acc.nearest(rays, pair_test), nearest)
+    np.testing.assert_array_equal(acc.any(rays, pair_test), any_hit)
+    for a, b in zip(sorted_pairs(*acc.all(rays, pair_test)), all_hits):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(sorted_pairs(*acc.candidates(rays)), cands):
+        np.testing.assert_array_equal(a, b)
