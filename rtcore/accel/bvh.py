@@ -129,9 +129,10 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int,
                        np.arange(P, dtype=np.int64), center, root_lo, root_hi, wlo, whi, K)
 
     # Item records (P, 6) float32: lo, hi relative to the center, rounded outward
-    rec = np.empty((6, P), dtype=np.float32)
+    rec = np.empty((7, P), dtype=np.float32)  # + row 6: the item's index (int32 bits)
     l32, h32 = to_float32_outward(wlo - center, whi - center)
     rec[0:3], rec[3:6] = l32.T, h32.T
+    rec[6] = np.arange(P, dtype=np.int32).view(np.float32)
     box_min = (finite_lo - center).astype(np.float32)  # finite part, for SAH areas
     box_max = (finite_hi - center).astype(np.float32)
     unbounded = not fin.all()
@@ -158,7 +159,7 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int,
     while len(nstart):
         levels += 1
         M = len(nstart)
-        Pa = len(ids)
+        Pa = rec.shape[1]
         node_of = np.repeat(np.arange(M), ncount)
         # Fewer bins where the level's nodes are small (the split barely changes)
         bins = bins_top if Pa >= BVH_SMALL_NODE_ITEMS * M else max(2, bins_top // 2)
@@ -256,7 +257,7 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int,
         lc = ccount[is_leaf]
         if len(lc):
             in_leaf = np.repeat(is_leaf, ccount)  # children are contiguous in the new order
-            leaf_item_parts.append(_sorted_within(ids[perm[in_leaf]], lc, P))
+            leaf_item_parts.append(_sorted_within(_items(rec, perm[in_leaf]), lc, P))
         leaf_count_parts.append(lc)
         leaf_start_parts.append(n_leaf_items + np.cumsum(lc) - lc)
         n_leaf_items += int(lc.sum())
@@ -266,14 +267,13 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int,
         # Small inner children wait for the Morton phase
         small = ~is_leaf & (ccount <= sah_min)
         if small.any():
-            parked[0].append(ids[perm[np.repeat(small, ccount)]])
+            parked[0].append(_items(rec, perm[np.repeat(small, ccount)]))
             parked[1].append(ccount[small])
             parked[2].append(child_id[small])
 
         # Open nodes of the next level: their items' records, gathered once
         big = ~is_leaf & ~small
         keep = perm if big.all() else perm[np.repeat(big, ccount)]
-        ids = ids[keep]
         rec = np.take(rec, keep, axis=1)
         ncount = ccount[big]
         nstart = np.cumsum(ncount) - ncount
@@ -357,6 +357,11 @@ def _scan(a: NDArray, op, reverse: bool = False) -> NDArray:
             op(out[:, prev], a[:, i], out=out[:, i])
         prev = i
     return out
+
+
+def _items(rec: NDArray, pos: NDArray) -> NDArray:
+    """(M,) int64 item indices of the build records ``rec[:, pos]``."""
+    return rec[6].view(np.int32)[pos].astype(np.int64)
 
 
 def _sorted_within(items: NDArray, counts: NDArray, P: int) -> NDArray:
