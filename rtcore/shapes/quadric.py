@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, normalize
+from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
 from .base import Shape, in_range
 from .box import face_normal, face_uv, slab, vector3
 from .sphere import spherical_uv
@@ -240,6 +240,22 @@ class Quadric(Shape):
         c = self.value(rays.origins)
         return a, b, c
 
+    def refine(self, rays: Rays, t: NDArray) -> NDArray:
+        """Roots ``t`` (N,) improved by one Newton step on ``F(O + D·t)`` itself.
+
+        The expanded ``a·t² + b·t + c`` loses digits to cancellation when the
+        origin is far from the surface (or near-grazing); evaluating ``F`` at
+        the point and stepping by ``F / (∇F·D)`` recovers them. Steps larger
+        than a thousandth of ``max(1, |t|)`` (near a tangent, where Newton is
+        unreliable) are not taken.
+        """
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            P = rays.origins + rays.directions * t[:, None]
+            slope = dot(self.gradient(P), rays.directions)
+            step = self.value(P) / slope
+            good = np.isfinite(step) & (np.abs(step) <= 1e-3 * np.maximum(1.0, np.abs(t)))
+            return np.where(good, t - step, t)
+
     # -- spans of the solid along the rays ----------------------------------------------------
 
     def spans(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS):
@@ -265,6 +281,7 @@ class Quadric(Shape):
             q = -0.5 * (b + np.copysign(np.sqrt(discriminant), b))
             r1 = q / a
             r2 = np.where(q == 0, r1, c / q)
+        r1, r2 = self.refine(rays, r1), self.refine(rays, r2)
         real = discriminant >= 0
         t1 = np.minimum(r1, r2)
         t2 = np.maximum(r1, r2)
@@ -280,7 +297,7 @@ class Quadric(Shape):
 
         # Linear case |a| < Threshold: b·t + c < 0 before (b > 0) or after (b < 0) t = -c/b
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            t0 = -c / b
+            t0 = self.refine(rays, -c / b)
         lo0 = np.where(linear, np.where(b < 0, t0, np.where((b > 0) | (c < 0), -inf, inf)), lo0)
         hi0 = np.where(linear, np.where(b > 0, t0, np.where((b < 0) | (c < 0), inf, -inf)), hi0)
 
