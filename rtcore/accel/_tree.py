@@ -50,6 +50,29 @@ _ONE_PLUS = np.float32(1.0 + SLAB_EPS32)
 FAR_FRACTION = 1e-2
 
 
+class TreeQueries:
+    """The four queries of the contract, answered by ``self.tree`` (a :class:`BoxTree`);
+    shared by the structures built as box trees (BVH, octree)."""
+
+    tree: "BoxTree"
+
+    def nearest(self, rays: Rays, pair_test, stats=None):
+        """Closest hit per ray: ``(t, item, u, v)`` each ``(N,)`` (see :mod:`rtcore.accel`)."""
+        return self.tree.query(rays, "nearest", pair_test, stats)
+
+    def any(self, rays: Rays, pair_test, stats=None):
+        """(N,) bool: whether any item is hit (stops at the first hit)."""
+        return self.tree.query(rays, "any", pair_test, stats)
+
+    def all(self, rays: Rays, pair_test, stats=None):
+        """Every hit pair ``(ray_idx, item, t, u, v)``, each ``(H,)`` (deduplicated)."""
+        return self.tree.query(rays, "all", pair_test, stats)
+
+    def candidates(self, rays: Rays, stats=None):
+        """``(ray_idx, item)``: every pair whose (widened) item box the ray meets."""
+        return self.tree.query(rays, "candidates", None, stats)
+
+
 class BoxTree:
     """A flat K-ary tree of boxes (see the module docstring for the layout).
 

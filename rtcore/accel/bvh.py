@@ -21,9 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import tolerances
-from ..rays import Rays
 from ._slab import column_reduce, margin, to_float32_outward, widen
-from ._tree import BoxTree
+from ._tree import BoxTree, TreeQueries
 
 #: Nodes of at most this many items are split at the median of their items'
 #: Morton order (one sort, no per-level item work) instead of by binned SAH.
@@ -33,7 +32,7 @@ BVH_SAH_MIN = getattr(tolerances, "BVH_SAH_MIN", 0)
 BVH_SMALL_NODE_ITEMS = getattr(tolerances, "BVH_SMALL_NODE_ITEMS", 64)
 
 
-class BVH:
+class BVH(TreeQueries):
     """Binned-SAH bounding volume hierarchy over item boxes.
 
     Parameters
@@ -59,22 +58,6 @@ class BVH:
         )
         if width == 4:
             self.tree = collapse4(self.tree)
-
-    def nearest(self, rays: Rays, pair_test, stats=None):
-        """Closest hit per ray: ``(t, item, u, v)`` each ``(N,)`` (see :mod:`rtcore.accel`)."""
-        return self.tree.query(rays, "nearest", pair_test, stats)
-
-    def any(self, rays: Rays, pair_test, stats=None):
-        """(N,) bool: whether any item is hit (stops at the first hit)."""
-        return self.tree.query(rays, "any", pair_test, stats)
-
-    def all(self, rays: Rays, pair_test, stats=None):
-        """Every hit pair ``(ray_idx, item, t, u, v)``, each ``(H,)``."""
-        return self.tree.query(rays, "all", pair_test, stats)
-
-    def candidates(self, rays: Rays, stats=None):
-        """``(ray_idx, item)``: every pair whose (widened) item box the ray meets."""
-        return self.tree.query(rays, "candidates", None, stats)
 
 
 def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int,

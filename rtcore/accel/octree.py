@@ -21,16 +21,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import tolerances
-from ..rays import Rays
 from ._slab import margin, to_float32_outward, widen
-from ._tree import BoxTree
+from ._tree import BoxTree, TreeQueries
 
 K = 8
 #: A child holding more than this fraction of its parent's items is not split further.
 OCTREE_SPLIT_GAIN = 0.7
 
 
-class Octree:
+class Octree(TreeQueries):
     """Octree over item boxes.
 
     Parameters
@@ -51,22 +50,6 @@ class Octree:
             tolerances.OCTREE_LEAF_SIZE if leaf_size is None else leaf_size,
             tolerances.OCTREE_MAX_DEPTH if max_depth is None else max_depth,
         )
-
-    def nearest(self, rays: Rays, pair_test, stats=None):
-        """Closest hit per ray: ``(t, item, u, v)`` each ``(N,)`` (see :mod:`rtcore.accel`)."""
-        return self.tree.query(rays, "nearest", pair_test, stats)
-
-    def any(self, rays: Rays, pair_test, stats=None):
-        """(N,) bool: whether any item is hit (stops at the first hit)."""
-        return self.tree.query(rays, "any", pair_test, stats)
-
-    def all(self, rays: Rays, pair_test, stats=None):
-        """Every hit pair ``(ray_idx, item, t, u, v)``, each ``(H,)`` (deduplicated)."""
-        return self.tree.query(rays, "all", pair_test, stats)
-
-    def candidates(self, rays: Rays, stats=None):
-        """``(ray_idx, item)``: every pair whose (widened) item box the ray meets."""
-        return self.tree.query(rays, "candidates", None, stats)
 
 
 def build_octree(lo: NDArray, hi: NDArray, leaf_size: int, max_depth: int) -> BoxTree:
