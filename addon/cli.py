@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from rtcore.cli import EXIT_ERROR, PROG, Parser, error_message, pass_list, positive_int
+from rtcore.cli import EXIT_ERROR, PROG, Parser, pass_list, positive_int, report_error
 
 
 class CliError(Exception):
@@ -291,14 +291,11 @@ def main(argv: list[str] | None = None) -> int:
     except (CliError, CompareError, ValueError, TypeError, OSError, RuntimeError) as exc:
         if debug:
             raise
-        sys.stderr.write(f"{PROG}: error: {error_message(exc)}\n")
-        return EXIT_ERROR
+        return report_error(exc, expected=True)
     except Exception as exc:
         if debug:
             raise
-        sys.stderr.write(f"{PROG}: error: internal error: {type(exc).__name__}: {error_message(exc)} "
-                         "(run with --debug for the traceback)\n")
-        return EXIT_ERROR
+        return report_error(exc, expected=False)
 
 
 if __name__ == "__main__":

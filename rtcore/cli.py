@@ -304,6 +304,18 @@ def error_message(exc: BaseException) -> str:
     return " ".join(text.split())
 
 
+def report_error(exc: BaseException, *, expected: bool) -> int:
+    """Print the one-line error for ``exc`` on stderr and return :data:`EXIT_ERROR`.
+
+    Unexpected exceptions (bugs) say "internal error" and point to ``--debug``."""
+    if expected:
+        sys.stderr.write(f"{PROG}: error: {error_message(exc)}\n")
+    else:
+        sys.stderr.write(f"{PROG}: error: internal error: {type(exc).__name__}: {error_message(exc)} "
+                         "(run with --debug for the traceback)\n")
+    return EXIT_ERROR
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -343,14 +355,11 @@ def _main(argv: list[str], debug: bool) -> int:
     except (CommandError, ValueError, TypeError, OSError) as exc:
         if debug:
             raise
-        sys.stderr.write(f"{PROG}: error: {error_message(exc)}\n")
-        return EXIT_ERROR
+        return report_error(exc, expected=True)
     except Exception as exc:  # an rtcore bug: still one line, unless --debug
         if debug:
             raise
-        sys.stderr.write(f"{PROG}: error: internal error: {type(exc).__name__}: {error_message(exc)} "
-                         "(run with --debug for the traceback)\n")
-        return EXIT_ERROR
+        return report_error(exc, expected=False)
 
 
 if __name__ == "__main__":
