@@ -29,6 +29,33 @@ TRACE_CHUNK
     Rays traced together per chunk (memory is bounded by this, not the image).
 TILE_SIZE
     Tile edge in pixels for rendering (progress, cancel and processes work per tile).
+BVH_SAH_MIN
+    Nodes of at most this many items split at their Morton median instead of by
+    binned SAH (0: always SAH; faster builds but 1.5-3x more tests per ray).
+BVH_SMALL_NODE_ITEMS
+    Levels whose nodes average fewer items use half the SAH bins (15% faster
+    build at 1.3M triangles, +0.1% node visits).
+BOX_MARGIN
+    Stored item and node boxes are widened by this fraction of the items' extent,
+    so rounding never makes a box miss a ray that hits its item.
+SLAB_EPS, SLAB_EPS32
+    Relative slack on ``tfar`` in the float64 slab test, and on ``tfar`` and the
+    culling distance in the float32 node tests.
+FAR_FRACTION
+    A ray whose float32 node tests (tree) or cell walk (grid) would round by more
+    than this fraction of ``BOX_MARGIN`` uses float64 tests instead (far origins).
+POP_ROUNDS
+    Traversal: stack pops per step that skip entries culled by the closest hit.
+MAX_CELLS_PER_AXIS
+    Upper bound of the uniform grid's resolution per axis.
+OCTREE_SPLIT_GAIN
+    An octree cell is split only if its children hold at most this fraction of
+    its items on average (else splitting no longer separates them).
+EVENT_MERGE
+    Two crossings of one ray with a mesh closer than this (relative to
+    ``max(1, |t|)``) are one crossing found by two triangles sharing an edge.
+PAIR_BLOCK
+    Ray-triangle pairs per kernel call (the gathered records stay in L2 cache).
 GRID_CELLS_PER_PRIM
     Target cells per primitive for the uniform grid (resolution ~ (k N)^(1/3) per axis).
 OCTREE_MAX_DEPTH, OCTREE_LEAF_SIZE
@@ -48,6 +75,18 @@ BVH_BINS = 16
 TOP_LEVEL_DIRECT = 16
 TRACE_CHUNK = 32768
 TILE_SIZE = 128
+
+BVH_SAH_MIN = 0
+BVH_SMALL_NODE_ITEMS = 64
+BOX_MARGIN = 1e-5
+SLAB_EPS = 1e-12
+SLAB_EPS32 = 4e-6
+FAR_FRACTION = 1e-2
+POP_ROUNDS = 2
+MAX_CELLS_PER_AXIS = 1024
+OCTREE_SPLIT_GAIN = 0.7
+EVENT_MERGE = 1e-9
+PAIR_BLOCK = 8192
 
 GRID_CELLS_PER_PRIM = 2.0
 OCTREE_MAX_DEPTH = 10

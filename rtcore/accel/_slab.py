@@ -32,11 +32,11 @@ from ..rays import Rays
 HUGE = float(np.finfo(np.float64).max)
 
 #: Relative widening of stored boxes (of the extent of all items), see :func:`margin`.
-BOX_MARGIN = getattr(tolerances, "BOX_MARGIN", 1e-5)
+BOX_MARGIN = tolerances.BOX_MARGIN
 #: Relative slack on ``tfar`` for the float64 slab test.
-SLAB_EPS = getattr(tolerances, "SLAB_EPS", 1e-12)
+SLAB_EPS = tolerances.SLAB_EPS
 #: Relative slack on ``tfar`` and on the culling distance for the float32 node tests.
-SLAB_EPS32 = getattr(tolerances, "SLAB_EPS32", 4e-6)
+SLAB_EPS32 = tolerances.SLAB_EPS32
 
 
 def margin(lo: NDArray, hi: NDArray) -> float:

@@ -42,12 +42,12 @@ from ._slab import BOX_MARGIN, HUGE, SLAB_EPS, SLAB_EPS32, inverse_directions, i
 DONE = np.int64(np.iinfo(np.int32).min)
 #: Pops per step skipping culled entries; a ray whose popped entry is still
 #: culled after these rejects it in the next step's box test (same answer).
-POP_ROUNDS = 2
+POP_ROUNDS = tolerances.POP_ROUNDS
 _F32_BIG = np.float32(1e38)
 _ONE_PLUS = np.float32(1.0 + SLAB_EPS32)
 #: A ray goes to the float64 node tests when its float32 tests' rounding
 #: (relative to the boxes' widening) would exceed this fraction, see BoxTree._far.
-FAR_FRACTION = 1e-2
+FAR_FRACTION = tolerances.FAR_FRACTION
 
 
 class TreeQueries:

@@ -26,10 +26,10 @@ from ._tree import BoxTree, TreeQueries
 
 #: Nodes of at most this many items are split at the median of their items'
 #: Morton order (one sort, no per-level item work) instead of by binned SAH.
-BVH_SAH_MIN = getattr(tolerances, "BVH_SAH_MIN", 0)
+BVH_SAH_MIN = tolerances.BVH_SAH_MIN
 #: Levels whose nodes hold fewer items than this on average use half the SAH bins
 #: (measured at 1.3M triangles: 15% less build time, node visits per ray +0.1%).
-BVH_SMALL_NODE_ITEMS = getattr(tolerances, "BVH_SMALL_NODE_ITEMS", 64)
+BVH_SMALL_NODE_ITEMS = tolerances.BVH_SMALL_NODE_ITEMS
 
 
 class BVH(TreeQueries):

@@ -27,9 +27,9 @@ from ._slab import inverse_directions, item_boxes_hit, margin, slab64, widen
 from ._tree import _Output, expand_pairs, fold_grouped
 
 #: Largest number of cells per axis.
-MAX_CELLS_PER_AXIS = 1024
+MAX_CELLS_PER_AXIS = tolerances.MAX_CELLS_PER_AXIS
 #: A ray whose rounding exceeds this fraction of the items' widening skips the DDA.
-FAR_FRACTION = 1e-2
+FAR_FRACTION = tolerances.FAR_FRACTION
 
 
 class Grid:

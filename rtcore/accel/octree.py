@@ -26,7 +26,7 @@ from ._tree import BoxTree, TreeQueries
 
 K = 8
 #: A child holding more than this fraction of its parent's items is not split further.
-OCTREE_SPLIT_GAIN = 0.7
+OCTREE_SPLIT_GAIN = tolerances.OCTREE_SPLIT_GAIN
 
 
 class Octree(TreeQueries):

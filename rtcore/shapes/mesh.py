@@ -39,14 +39,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import accel as accel_module
-from .. import stats
+from .. import stats, tolerances
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, cross, dot, normalize
 from . import triangles
 from .base import Shape
 
 #: Two crossings of one ray in the same direction closer than this (relative to
 #: ``max(1, |t|)``) are one crossing found by two triangles sharing an edge.
-EVENT_MERGE = 1e-9
+EVENT_MERGE = tolerances.EVENT_MERGE
 
 #: Directions of the parity rays of :meth:`Mesh.contains` (generic: no axis, no
 #: simple diagonal, so that they rarely run along an edge of a modelled mesh).

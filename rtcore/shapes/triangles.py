@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import tolerances
 from ..rays import cross, dot
 
 #: Columns of a lecture record: ``N`` (unit), ``D``, ``U1``, ``u0``, ``V1``, ``v0``.
@@ -42,7 +43,7 @@ DEGENERATE_EPS = 4.0 * np.finfo(np.float64).eps
 
 #: Pairs per kernel call inside a pair test: a block's gathered records (about
 #: 1 MB) stay in the core's L2 cache; whole 262k-pair blocks ran 2-3x slower.
-PAIR_BLOCK = 8192
+PAIR_BLOCK = tolerances.PAIR_BLOCK
 
 _ERRSTATE = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
 
