@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import time
 
 import bpy
@@ -36,23 +35,14 @@ def trace_options(settings) -> rtcore.TraceOptions:
     )
 
 
-def render_arguments(settings) -> tuple[dict, list[str]]:
-    """Extra keyword arguments of ``rtcore.render`` for the settings it knows
-    (mode, samples, max depth), and notes on the settings it does not take yet."""
-    accepted = inspect.signature(rtcore.render).parameters
-    wanted = {"mode": settings.mode.lower(), "samples": int(settings.samples), "max_depth": int(settings.max_depth)}
-    kwargs = {k: v for k, v in wanted.items() if k in accepted}
-    notes = []
-    if "mode" not in accepted and settings.mode != "CAST":
-        notes.append("this rtcore has no trace mode yet: rendered in cast mode")
-    if "samples" not in accepted and settings.samples > 1:
-        notes.append("this rtcore renders 1 sample per pixel")
-    return kwargs, notes
+def render_arguments(settings) -> dict:
+    """Keyword arguments of ``rtcore.render`` for the mode, samples and max depth settings."""
+    return {"mode": settings.mode.lower(), "samples": int(settings.samples), "max_depth": int(settings.max_depth)}
 
 
-def publish_report(scene_name: str, report, notes=()) -> list[str]:
+def publish_report(scene_name: str, report) -> list[str]:
     """Keep the report for the panel, print it (headless runs), return its lines."""
-    lines = report.lines() + [f"note: {n}" for n in notes]
+    lines = report.lines()
     LAST_REPORTS[scene_name] = lines
     for line in lines:
         print(line)
@@ -94,8 +84,8 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
         started = time.perf_counter()
         try:
             rt_scene, camera, report = exporter.export_scene(depsgraph, self.camera_override)
-            kwargs, notes = render_arguments(settings)
-            publish_report(scene.name, report, notes)
+            kwargs = render_arguments(settings)
+            publish_report(scene.name, report)
             if camera is None:
                 self.report({"ERROR"}, "rtcore: the scene has no camera")
                 return

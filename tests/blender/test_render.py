@@ -123,8 +123,8 @@ def test_trace_mode_and_samples_reach_rtcore(fresh_scene, addon, tmp_path):
     exr_output(scene, tmp_path / "trace.exr")
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
     got = read_exr(tmp_path / "trace.exr", names="blender")
-    kwargs, notes = addon.engine.render_arguments(scene.rtcore)
-    assert kwargs == {"mode": "trace", "samples": 2, "max_depth": 2} and notes == []
+    kwargs = addon.engine.render_arguments(scene.rtcore)
+    assert kwargs == {"mode": "trace", "samples": 2, "max_depth": 2}
     rtcore = addon.core.rtcore
     rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
     want = rtcore.render(rt_scene, camera, passes=("combined", "index"), options=addon.engine.trace_options(scene.rtcore), **kwargs)
