@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from rtcore.cli import EXIT_ERROR, PROG, Parser, pass_list, positive_int, report_error
+from rtcore.cli import EXIT_ERROR, PROG, Parser, interrupted, pass_list, positive_int, report_error
 
 
 class CliError(Exception):
@@ -169,7 +169,7 @@ def cmd_render(args) -> int:
 
     from rtcore.io.images import OUTPUT_FORMATS, passes_for, write_passes
     from rtcore.rays import TraceOptions
-    from rtcore.render import tiles
+    from rtcore.render import Cancelled, tiles
 
     from .compare import export_rtcore, quiet_stdout, render_rtcore_passes
 
@@ -209,10 +209,18 @@ def cmd_render(args) -> int:
 
                 total = len(tiles(camera)) * len(frames)
                 bar = tqdm(total=total, unit="tile", file=sys.stderr, disable=None, leave=False, desc=PROG)
-            images = render_rtcore_passes(
-                rt_scene, camera, passes, options=options, mode=args.mode, workers=workers,
-                progress=(lambda *_: bar.update(1)) if bar is not None else None,
-            )
+            # Blender's calls into Python may swallow a SIGINT's KeyboardInterrupt: check the flag too
+            if interrupted():
+                raise KeyboardInterrupt
+            try:
+                images = render_rtcore_passes(
+                    rt_scene, camera, passes, options=options, mode=args.mode, workers=workers,
+                    progress=(lambda *_: bar.update(1)) if bar is not None else None, cancel=interrupted,
+                )
+            except Cancelled:
+                raise KeyboardInterrupt from None
+            if interrupted():
+                raise KeyboardInterrupt
             target = frame_path(out, frame) if many else out
             write_passes(target, images)
             written.append(target)

@@ -283,18 +283,13 @@ def exporter():
     return export_scene
 
 
-def render_rtcore_passes(scene, camera, passes, *, options=None, mode="cast", workers=1, progress=None) -> dict:
-    """``rtcore.render`` of ``passes``, with ``mode`` passed on where rtcore has it."""
-    import inspect
-
+def render_rtcore_passes(scene, camera, passes, *, options=None, mode="cast", workers=1, progress=None,
+                         cancel=None) -> dict:
+    """``rtcore.render`` of ``passes`` (``cancel`` checked between tiles)."""
     from rtcore.render import render
 
-    kwargs = {}
-    if "mode" in inspect.signature(render).parameters:
-        kwargs["mode"] = mode
-    elif mode != "cast":
-        raise CompareError(f"mode {mode!r}: this rtcore renders only 'cast' (ray casting) so far")
-    return render(scene, camera, passes, options=options, workers=workers, progress=progress, **kwargs)
+    return render(scene, camera, passes, options=options, workers=workers, progress=progress, mode=mode,
+                  cancel=cancel)
 
 
 def render_rtcore(scene, camera, *, accel=None, workers: int = 1) -> tuple[dict, float]:

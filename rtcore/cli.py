@@ -271,14 +271,26 @@ COMMANDS = {"render": cmd_render, "validate": cmd_validate}
 # -- signals --------------------------------------------------------------------------------
 
 
+#: Set by SIGINT: code that may swallow the KeyboardInterrupt (Blender's own
+#: calls into Python do) checks it through :func:`interrupted`.
+_SIGINT_SEEN = []
+
+
+def interrupted() -> bool:
+    """Whether SIGINT arrived since the command line started (a render's ``cancel``)."""
+    return bool(_SIGINT_SEEN)
+
+
 def _install_signal_handlers() -> dict:
     """SIGINT -> KeyboardInterrupt and SIGTERM -> :class:`Terminated` in this
     process only: forked render workers ignore SIGINT (the parent stops them
     cleanly) and die on SIGTERM as usual. Returns the previous handlers."""
     main_pid = os.getpid()
+    _SIGINT_SEEN.clear()
 
     def on_sigint(signum, frame):
         if os.getpid() == main_pid:
+            _SIGINT_SEEN.append(signum)
             raise KeyboardInterrupt
 
     def on_sigterm(signum, frame):

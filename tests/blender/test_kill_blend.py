@@ -40,3 +40,27 @@ def test_killed_blend_render_keeps_the_blend_and_the_old_output(tmp_path, signum
                 assert signum == signal.SIGKILL and ".tmp" in p.name, p.name
                 p.unlink()
     assert seen == {"previous", "new"}
+
+
+def test_sigint_stops_a_blend_render_within_a_second(tmp_path):
+    """Issue 6, item 6, headless: SIGINT while tracing a million triangles."""
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out.exr"
+    proc = subprocess.Popen([sys.executable, "-m", "rtcore", "render", str(ROOT / "blend" / "million.blend"),
+                             "-o", str(out), "-q", "--width", "1280"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.perf_counter() + 60
+    # Wait until the export is done and tracing runs (Blender's own evaluation is not interruptible)
+    time.sleep(5.0)
+    assert proc.poll() is None and time.perf_counter() < deadline, "the render finished before the signal"
+    sent = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=30)
+    elapsed = time.perf_counter() - sent
+    assert proc.returncode == 130, stderr
+    assert elapsed < 1.0, f"took {elapsed:.2f} s"
+    assert "interrupted" in stderr.strip().splitlines()[-1]
+    assert not out.exists() and list(tmp_path.iterdir()) == []
