@@ -1,0 +1,255 @@
+"""Static checks of the code's layout, read with :mod:`ast` (nothing is imported or run).
+
+The rules of docs/architecture.md that a machine can check:
+
+- no import cycle between the modules of ``rtcore`` and of the add-on
+  (``rtcore_blender``), lazy imports inside functions included: a cycle that is
+  only broken by importing late is still a cycle for a reader;
+- ``rtcore/`` holds no reference to the add-on (no import, no module name in a
+  string, no ``sys.path`` edit);
+- no private name (``_x``, module or attribute) is imported or read across
+  packages: ``rtcore.render`` may not use ``rtcore.accel._tree``;
+- no function is longer than :data:`MAX_FUNCTION_LINES`.
+
+:func:`check_tree` returns every violation as a one-line string, so that a test
+prints them all at once.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass, field
+from pathlib import Path
+
+#: A function longer than this (``def`` to its last line, docstring included) is split into named steps.
+MAX_FUNCTION_LINES = 100
+
+#: Besides the other roots' names, words that name the add-on or Blender; none may appear in the core
+#: outside prose.
+ADDON_WORDS = ("addon.", "bpy")
+
+
+@dataclass
+class Module:
+    """One source file: its dotted name, package, path and syntax tree."""
+
+    name: str
+    path: Path
+    tree: ast.Module
+    is_package: bool
+
+    @property
+    def package(self) -> str:
+        return self.name if self.is_package else self.name.rpartition(".")[0]
+
+
+@dataclass
+class Layout:
+    """Every module under the given roots, by dotted name."""
+
+    modules: dict[str, Module] = field(default_factory=dict)
+
+    @classmethod
+    def read(cls, roots: dict[str, Path]) -> "Layout":
+        """``roots`` maps a top-level package name to its folder."""
+        layout = cls()
+        for top, folder in roots.items():
+            for path in sorted(folder.rglob("*.py")):
+                parts = path.relative_to(folder).with_suffix("").parts
+                is_package = parts[-1] == "__init__"
+                if is_package:
+                    parts = parts[:-1]
+                name = ".".join((top, *parts))
+                tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+                layout.modules[name] = Module(name, path, tree, is_package)
+        return layout
+
+    # -- imports ------------------------------------------------------------------------
+
+    def absolute(self, module: Module, node: ast.ImportFrom) -> str:
+        if not node.level:
+            return node.module or ""
+        base = module.package.split(".")
+        base = base[: len(base) - (node.level - 1)]
+        return ".".join(base + ([node.module] if node.module else []))
+
+    def imports(self, module: Module):
+        """Yield ``(line, target module, imported name or None)`` for every import of
+        an internal module in ``module``, function-level imports included."""
+        for node in ast.walk(module.tree):
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    if alias.name in self.modules:
+                        yield node.lineno, alias.name, None
+            elif isinstance(node, ast.ImportFrom):
+                source = self.absolute(module, node)
+                for alias in node.names:
+                    submodule = f"{source}.{alias.name}"
+                    if submodule in self.modules:
+                        yield node.lineno, submodule, None
+                    elif source in self.modules and alias.name in self.defined(source):
+                        yield node.lineno, source, alias.name
+
+    def defined(self, name: str) -> set[str]:
+        """Names a module binds at its top level (a name it lacks is a submodule absent from
+        the tree, such as the rtcore the add-on's build vendors, or ``*``)."""
+        names = {"*"}
+        for node in ast.walk(self.modules[name].tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                names.add(node.name)
+            elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+                names.add(node.id)
+            elif isinstance(node, (ast.Import, ast.ImportFrom)):
+                names.update((a.asname or a.name).split(".")[0] for a in node.names)
+        return names
+
+    def graph(self) -> dict[str, set[str]]:
+        """Module -> the internal modules it imports (explicit targets only, not their parents)."""
+        return {name: {target for _, target, _ in self.imports(m) if target != name}
+                for name, m in self.modules.items()}
+
+
+# -- the checks -----------------------------------------------------------------------------
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan's algorithm)."""
+    index, low, stack, on_stack, cycles = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return cycles
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _private_module(name: str) -> bool:
+    return any(_is_private(part) for part in name.split("."))
+
+
+def _beyond(name: str, package: str) -> str:
+    """The part of the dotted ``name`` below its common prefix with ``package``."""
+    a, b = name.split("."), package.split(".")
+    common = 0
+    while common < min(len(a), len(b)) and a[common] == b[common]:
+        common += 1
+    return ".".join(a[common:])
+
+
+def private_uses(layout: Layout) -> list[str]:
+    """Private names imported, or read as attributes of an imported module, across packages."""
+    found = []
+    for module in layout.modules.values():
+        bound = {}  # local name -> internal module it is bound to
+        for line, target, name in layout.imports(module):
+            if layout.modules[target].package == module.package:
+                continue
+            where = f"{module.path}:{line}"
+            if _private_module(_beyond(target, module.package)):
+                found.append(f"{where}: {module.name} imports the private module {target}")
+            elif name is not None and _is_private(name):
+                found.append(f"{where}: {module.name} imports the private name {target}.{name}")
+        for node in ast.walk(module.tree):
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    if alias.name in layout.modules and alias.asname:
+                        bound[alias.asname] = alias.name
+            elif isinstance(node, ast.ImportFrom):
+                for alias in node.names:
+                    full = f"{layout.absolute(module, node)}.{alias.name}"
+                    if full in layout.modules:
+                        bound[alias.asname or alias.name] = full
+        for node in ast.walk(module.tree):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                    and node.value.id in bound and _is_private(node.attr)):
+                target = layout.modules[bound[node.value.id]]
+                if target.package != module.package and target.name != module.package:
+                    found.append(f"{module.path}:{node.lineno}: {module.name} reads the private "
+                                 f"{target.name}.{node.attr}")
+    return sorted(set(found))
+
+
+def _docstrings(tree: ast.AST) -> set[int]:
+    """ids of the string constants that are docstrings."""
+    ids = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = getattr(node, "body", [])
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                ids.add(id(body[0].value))
+    return ids
+
+
+def core_reaches_up(layout: Layout, core: str = "rtcore") -> list[str]:
+    """References from the core package to the add-on: imports, module names in strings, ``sys.path``."""
+    above = {name.split(".")[0] for name in layout.modules} - {core}
+    words = (*sorted(above), *ADDON_WORDS)
+    found = []
+    for module in layout.modules.values():
+        if module.name.split(".")[0] != core:
+            continue
+        prose = _docstrings(module.tree)
+        for node in ast.walk(module.tree):
+            where = f"{module.path}:{getattr(node, 'lineno', 0)}"
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""] if not node.level else []
+            else:
+                names = []
+            for name in names:
+                if name.split(".")[0] in (*above, "addon", "bpy"):
+                    found.append(f"{where}: {module.name} imports {name}")
+            if (isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in prose
+                    and any(word in node.value for word in words)):
+                found.append(f"{where}: {module.name} names the add-on in the string {node.value!r}")
+            if (isinstance(node, ast.Attribute) and node.attr == "path"
+                    and isinstance(node.value, ast.Name) and node.value.id == "sys"):
+                found.append(f"{where}: {module.name} touches sys.path")
+    return found
+
+
+def long_functions(layout: Layout, limit: int = MAX_FUNCTION_LINES) -> list[str]:
+    """Functions (methods and nested ones included) longer than ``limit`` lines."""
+    found = []
+    for module in layout.modules.values():
+        for node in ast.walk(module.tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = node.end_lineno - node.lineno + 1
+                if length > limit:
+                    found.append(f"{module.path}:{node.lineno}: {module.name}.{node.name} has {length} lines")
+    return found
+
+
+def check_tree(roots: dict[str, Path], core: str = "rtcore") -> list[str]:
+    """Every layout violation under ``roots``, one line each."""
+    layout = Layout.read(roots)
+    problems = [f"import cycle: {' <-> '.join(c)}" for c in import_cycles(layout.graph())]
+    problems += core_reaches_up(layout, core)
+    problems += private_uses(layout)
+    problems += long_functions(layout)
+    return problems

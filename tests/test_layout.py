@@ -1,0 +1,62 @@
+"""The layout rules of docs/architecture.md, checked on the source (ast only, nothing imported)."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from tests.layout import MAX_FUNCTION_LINES, check_tree
+
+ROOT = Path(__file__).resolve().parents[1]
+ROOTS = {"rtcore": ROOT / "rtcore", "rtcore_blender": ROOT / "addon" / "rtcore_blender"}
+
+
+def test_the_code_follows_the_layout_rules():
+    problems = check_tree(ROOTS)
+    assert not problems, "layout violations:\n" + "\n".join(problems)
+
+
+# -- the checker itself, on small trees that break one rule each -----------------------------
+
+
+def _tree(tmp_path: Path, files: dict[str, str]) -> dict[str, Path]:
+    for name, text in files.items():
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(textwrap.dedent(text))
+    return {"core": tmp_path / "core", "plug": tmp_path / "plug"}
+
+
+CLEAN = {
+    "core/__init__.py": "from .a import f\n",
+    "core/a.py": "from .sub import helper\ndef f():\n    return helper\n",
+    "core/sub/__init__.py": "from ._impl import _helper_in_same_package_is_fine as helper\n",
+    "core/sub/_impl.py": "def _helper_in_same_package_is_fine():\n    '''Names rtcore_blender in prose only.'''\n",
+    "plug/__init__.py": "import core\nfrom core.a import f\n",
+}
+
+
+def test_a_clean_tree_has_no_violation(tmp_path):
+    assert check_tree(_tree(tmp_path, CLEAN), core="core") == []
+
+
+@pytest.mark.parametrize("files, expected", [
+    ({"core/b.py": "def g():\n    from .c import h\n", "core/c.py": "from .b import g\n"},
+     "import cycle: core.b <-> core.c"),
+    ({"core/sub/x.py": "from .. import a\n", "core/a.py": "from .sub import x\n"},
+     "import cycle: core.a <-> core.sub.x"),
+    ({"core/b.py": "import plug\n"}, "core.b imports plug"),
+    ({"core/b.py": "import importlib\nm = importlib.import_module('plug.cli')\n"},
+     "names the add-on in the string"),
+    ({"core/b.py": "import sys\nsys.path.append('x')\n"}, "core.b touches sys.path"),
+    ({"core/b.py": "from .sub._impl import f\n"}, "imports the private module core.sub._impl"),
+    ({"core/b.py": "from .sub import _impl\n"}, "imports the private module core.sub._impl"),
+    ({"core/b.py": "from .sub import _helper_in_same_package_is_fine\n"}, "imports the private name"),
+    ({"core/b.py": "from . import sub\nx = sub._helper_in_same_package_is_fine\n"}, "reads the private core.sub"),
+    ({"core/b.py": "def long():\n" + "    x = 1\n" * MAX_FUNCTION_LINES}, "core.b.long has 101 lines"),
+])
+def test_each_rule_catches_its_violation(tmp_path, files, expected):
+    problems = check_tree(_tree(tmp_path, {**CLEAN, **files}), core="core")
+    assert any(expected in p for p in problems), problems
