@@ -1,6 +1,7 @@
 """Ray casting (lecture §1): one primary ray per pixel, and the passes a user looks at.
 
-Passes (names as in :data:`PASSES`):
+Passes (one row each in :data:`rtcore.passes.PASSES`, which gives their
+shapes, dtypes and backgrounds):
 
 ``combined``  (H, W, 4) float32 RGBA: headlight shading, ``base_color · |N·D|``,
               the world colour where nothing is hit (alpha 0 there).
@@ -34,31 +35,13 @@ from numpy.typing import NDArray
 from . import shade as shade_module
 from . import stats, tolerances
 from .camera import Camera
+from .passes import COUNTER_PASSES, DEFAULT_PASSES, PASSES, check_names
 from .rays import TraceOptions, dot
 from .scene import Scene
-
-PASSES = ("combined", "depth", "index", "normal", "position", "distance", "object", "visits", "tests")
-STATS_PASSES = ("visits", "tests")
-DEFAULT_PASSES = ("combined", "depth", "index", "normal")
 
 
 class Cancelled(Exception):
     """Raised by :func:`render` when its ``cancel`` callback returns True."""
-
-
-def _pass_layout(name: str, height: int, width: int):
-    """(shape, dtype, background value) of a pass's image."""
-    return {
-        "combined": ((height, width, 4), np.float32, 0.0),
-        "depth": ((height, width), np.float64, np.inf),
-        "index": ((height, width), np.int64, 0),
-        "normal": ((height, width, 3), np.float64, 0.0),
-        "position": ((height, width, 3), np.float64, 0.0),
-        "distance": ((height, width), np.float64, np.inf),
-        "object": ((height, width), np.int64, -1),
-        "visits": ((height, width), np.int64, 0),
-        "tests": ((height, width), np.int64, 0),
-    }[name]
 
 
 def tiles(camera: Camera, size: int = tolerances.TILE_SIZE, region=None) -> list[tuple[int, int, int, int]]:
@@ -103,7 +86,7 @@ def cast_tile(
     ys, xs = np.mgrid[y0:y1, x0:x1]
     xs, ys = xs.ravel(), ys.ravel()
     rays = camera.rays(xs, ys)
-    if any(name in STATS_PASSES for name in passes):
+    if any(name in COUNTER_PASSES for name in passes):
         rays.ids = np.arange(len(rays))
         with stats.collect(len(rays)) as counters:
             hits = scene.intersect(rays, options)
@@ -130,7 +113,7 @@ def cast_tile(
         elif name == "distance":
             eye = camera.Loc
             value = np.where(hit, np.sqrt(dot(P - eye, P - eye)), np.inf)
-        elif name in STATS_PASSES:
+        elif name in COUNTER_PASSES:
             value = getattr(counters, name)
         elif name == "combined":
             value = _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile)
@@ -252,10 +235,7 @@ def render(
     options = options or TraceOptions()
     changes = {k: v for k, v in (("sphere", sphere), ("triangle", triangle), ("accel", accel)) if v is not None}
     options = options.with_(**changes)
-    passes = tuple(dict.fromkeys(passes))
-    for name in passes:
-        if name not in PASSES:
-            raise ValueError(f"pass {name!r}: expected one of {', '.join(PASSES)}")
+    passes = check_names(passes)
     if mode not in MODES:
         raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
     if int(samples) != samples or samples < 1:
@@ -268,8 +248,7 @@ def render(
     H, W = camera.shape
     images = {}
     for name in passes:
-        shape, dtype, background = _pass_layout(name, H, W)
-        images[name] = np.full(shape, background, dtype=dtype)
+        images[name] = PASSES[name].empty(H, W)
     if "combined" in images:
         world = np.asarray(scene.world.color[:3], dtype=np.float32) * scene.world.strength
         images["combined"][..., :3] = world

@@ -16,6 +16,8 @@ with bpy 4.5.17 and 5.3.1, Cycles, read back with OpenImageIO 3.0):
 * Row 0 of every array is the top row of the image. Background depth is
   ``1e10`` (:data:`DEPTH_BACKGROUND`), background object index 0.
 
+Pass names, channel letters and backgrounds come from :data:`rtcore.passes.PASSES`.
+
 :func:`write_exr` writes the bpy 4.5 layout (single part); :func:`read_exr`
 reads both layouts, and plain ``R/G/B/A`` files as Combined. Every write is
 atomic (:mod:`rtcore.io.atomic`).
@@ -29,35 +31,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ..passes import (
+    DEFAULT_LAYER, DEPTH_BACKGROUND, EXR_PASSES, HEATMAP_PASSES, PASSES, PNG_PASSES, Pass, by_blender_name,
+)
 from .atomic import atomic_path
-
-#: Depth (and distance) Cycles writes where nothing is hit.
-DEPTH_BACKGROUND = 1e10
-
-#: Blender's view layer name, the first part of every channel name.
-DEFAULT_LAYER = "ViewLayer"
-
-#: rtcore pass -> (Blender pass name, channel letters). The last four have no
-#: Blender counterpart and get names of their own.
-PASS_CHANNELS = {
-    "combined": ("Combined", "RGBA"),
-    "depth": ("Depth", "Z"),
-    "index": ("IndexOB", "X"),
-    "normal": ("Normal", "XYZ"),
-    "position": ("Position", "XYZ"),
-    "distance": ("Distance", "Z"),
-    "object": ("ObjectID", "X"),
-    "visits": ("Visits", "X"),
-    "tests": ("Tests", "X"),
-}
-
-#: Blender pass names other versions use for the same pass.
-PASS_ALIASES = {"Object Index": "IndexOB"}
 
 #: Header attribute by which Blender recognises its multilayer EXR files.
 BLENDER_MULTICHANNEL = ("BlenderMultiChannel", "Blender V2.55.1 and newer")
 
-_BY_BLENDER_NAME = {blender: name for name, (blender, _) in PASS_CHANNELS.items()}
 _CHANNEL_ORDER = "RGBAXYZUVW"
 
 
@@ -91,29 +72,31 @@ def exr_channels(passes: dict[str, NDArray], layer: str | None = DEFAULT_LAYER):
     -------
     names : tuple of str
     pixels : (H, W, C) float32
-        Background depth and distance ``inf`` become :data:`DEPTH_BACKGROUND`.
+        An infinite background becomes the pass's ``file_background``
+        (depth and distance: :data:`DEPTH_BACKGROUND`).
     """
     names, planes, size = [], [], None
-    prefix = f"{layer}." if layer else ""
     for name, image in passes.items():
         image = np.asarray(image)
-        blender, letters = PASS_CHANNELS.get(name, (name.capitalize(), "XYZW"))
+        row = PASSES.get(name) or _unknown_pass(name)
         # One (H, W, C) block per pass
         block = image[..., None] if image.ndim == 2 else image
-        if block.ndim != 3 or block.shape[2] > len(letters):
-            raise ImageFileError(f"pass {name!r}: expected (H, W) or (H, W, <={len(letters)}), got {image.shape}")
+        if block.ndim != 3 or block.shape[2] > len(row.channels):
+            raise ImageFileError(f"pass {name!r}: expected (H, W) or (H, W, <={len(row.channels)}), got {image.shape}")
         if size is None:
             size = block.shape[:2]
         elif block.shape[:2] != size:
             raise ImageFileError(f"pass {name!r}: size {block.shape[:2]} differs from {size} of the other passes")
-        block = block.astype(np.float32)
-        if name in ("depth", "distance"):
-            block = np.where(np.isinf(block), np.float32(DEPTH_BACKGROUND), block)
-        names += [f"{prefix}{blender}.{c}" for c in letters[: block.shape[2]]]
-        planes.append(block)
+        names += row.channel_names(layer, block.shape[2])
+        planes.append(row.to_file(block))
     if not planes:
         raise ImageFileError("no passes to write")
     return tuple(names), np.ascontiguousarray(np.concatenate(planes, axis=2))
+
+
+def _unknown_pass(name: str) -> Pass:
+    """A row for a pass rtcore does not know: ``<Name>.X/Y/Z/W``, written as is."""
+    return Pass(name, name.capitalize(), "XYZW", np.float32, 0.0, None, "VALUE")
 
 
 def write_exr(
@@ -224,7 +207,8 @@ def read_exr(path: str | os.PathLike, *, names: str = "rtcore", layer: str | Non
             pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
             for c, channel in enumerate(spec.channelnames):
                 lay, blender, letter = _split_channel(channel)
-                blender = PASS_ALIASES.get(blender, blender)
+                row = by_blender_name(blender)
+                blender = row.blender if row is not None else blender
                 found.setdefault((lay, blender), {})[letter] = pixels[:, :, c]
             k += 1
     finally:
@@ -240,7 +224,8 @@ def read_exr(path: str | os.PathLike, *, names: str = "rtcore", layer: str | Non
             continue
         letters = sorted(channels, key=lambda c: (_CHANNEL_ORDER.find(c) if c in _CHANNEL_ORDER else len(_CHANNEL_ORDER), c))
         image = np.stack([channels[c] for c in letters], axis=2)
-        key = _BY_BLENDER_NAME.get(blender, blender) if names == "rtcore" else blender
+        row = by_blender_name(blender)
+        key = row.name if names == "rtcore" and row is not None else blender
         out[key] = image[:, :, 0] if image.shape[2] == 1 else image
     return out
 
@@ -362,11 +347,9 @@ def write_heatmap(path: str | os.PathLike, counts: NDArray, vmax: float | None =
 
 OUTPUT_FORMATS = (".exr", ".png")
 
-#: Passes an EXR gets when none are asked for.
-EXR_PASSES = ("combined", "depth", "index", "normal", "position")
-
-#: Passes a PNG can show: the image itself, or one count pass as a heatmap.
-PNG_PASSES = ("combined", "visits", "tests")
+#: The pass a PNG shows as the picture itself (Combined), and the words for the heatmap ones.
+_PNG_IMAGE = next(name for name, row in PASSES.items() if row.png == "image")
+_HEATMAPS = " or ".join(HEATMAP_PASSES)
 
 
 def passes_for(path: str | os.PathLike, requested=None) -> tuple[str, ...]:
@@ -380,11 +363,11 @@ def passes_for(path: str | os.PathLike, requested=None) -> tuple[str, ...]:
         return tuple(requested or EXR_PASSES)
     if path.suffix.lower() != ".png":
         raise ImageFileError(f"{path}: unsupported output format {path.suffix or '(none)'!r} (expected .exr or .png)")
-    shown = [name for name in (requested or ("combined",)) if name in PNG_PASSES]
+    shown = [name for name in (requested or (_PNG_IMAGE,)) if name in PNG_PASSES]
     if not shown:
-        raise ImageFileError(f"{path}: a PNG shows the combined pass (or visits or tests, as a heatmap); "
+        raise ImageFileError(f"{path}: a PNG shows the {_PNG_IMAGE} pass (or {_HEATMAPS}, as a heatmap); "
                              f"--passes {','.join(requested)} has none of them")
-    return ("combined",) if "combined" in shown else (shown[0],)
+    return (_PNG_IMAGE,) if _PNG_IMAGE in shown else (shown[0],)
 
 
 def write_passes(path: str | os.PathLike, passes: dict[str, NDArray], **kwargs) -> Path:
@@ -395,10 +378,10 @@ def write_passes(path: str | os.PathLike, passes: dict[str, NDArray], **kwargs) 
     if suffix == ".exr":
         return write_exr(path, passes, **kwargs)
     if suffix == ".png":
-        if "combined" in passes:
-            return write_png(path, passes["combined"], **kwargs)
-        for name in ("visits", "tests"):
+        if _PNG_IMAGE in passes:
+            return write_png(path, passes[_PNG_IMAGE], **kwargs)
+        for name in HEATMAP_PASSES:
             if name in passes:
                 return write_heatmap(path, passes[name])
-        raise ImageFileError(f"{path}: a PNG needs the combined pass (or visits or tests, as a heatmap)")
+        raise ImageFileError(f"{path}: a PNG needs the {_PNG_IMAGE} pass (or {_HEATMAPS}, as a heatmap)")
     raise ImageFileError(f"{path}: unsupported output format {suffix or '(none)'!r} (expected .exr or .png)")

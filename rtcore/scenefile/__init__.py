@@ -35,11 +35,12 @@ from ..csg import CSG, OPERATIONS
 from ..instance import Instance
 from ..io.atomic import atomic_open
 from ..rays import ACCELERATORS, SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
-from ..render import PASSES
+from ..passes import PASSES
 from ..scene import LIGHT_KINDS, Light, Material, Scene, World
 from ..shapes.box import Box
 from ..shapes.mesh import Mesh
 from ..shapes.plane import Plane, Rectangle
+from ..shapes.quadric import COEFFICIENTS as QUADRIC_COEFFICIENTS
 from ..shapes.quadric import Quadric
 from ..shapes.sphere import Sphere
 from .arrays import NpzArrays, read_array, sha256
@@ -56,7 +57,6 @@ TOP_OPTIONAL = ("arrays", "camera", "materials", "lights", "world", "render")
 #: Render options a scene file may carry, with their allowed values.
 RENDER_OPTIONS = ("passes", "sphere", "triangle", "accel", "spawn", "threshold", "workers", "tile_size")
 
-QUADRIC_COEFFICIENTS = tuple("ABCDEFGHIJ")
 #: How a camera is given: the lecture's fields, look-at, or Blender's camera data.
 CAMERA_MODELS = ("lecture", "look_at", "blender")
 CAMERA_LECTURE = ("Loc", "Dir", "Right", "Up", "ProjDist", "Wp", "Hp", "width", "height")
