@@ -25,9 +25,16 @@ from numpy.typing import NDArray
 
 from . import tolerances
 
+# The choices of TraceOptions, defined here only: the CLIs, the scene file and
+# the add-on's settings import them.
+
+#: Sphere tests: the lecture's §7 (roots of the quadratic) and §8 (closest approach).
 SPHERE_METHODS = ("algebraic", "geometric")
+#: Triangle tests: §11's precomputed ``U1, u0, V1, v0`` test, and Woop, Benthin and Wald (2013).
 TRIANGLE_TESTS = ("lecture", "watertight")
+#: Acceleration structures (§15), the names :func:`rtcore.accel.build` takes; ``"none"`` is brute force.
 ACCELERATORS = ("none", "bounds", "grid", "octree", "bvh")
+#: Offset rules of secondary rays (:mod:`rtcore.spawn`).
 SPAWN_RULES = ("lecture", "scaled")
 
 

@@ -1,5 +1,7 @@
 """The passes of a render, against closed forms, and the tile machinery."""
 
+import types
+
 import numpy as np
 import pytest
 
@@ -96,7 +98,7 @@ def test_cancel_stops_between_tiles(ball_on_floor):
     scene, cam = ball_on_floor
     calls = []
     with pytest.raises(Cancelled, match="after 2 of"):
-        render(scene, cam, tile_size=16, progress=lambda *a: calls.append(a), cancel=lambda: len(calls) >= 2)
+        render(scene, cam, tile_size=16, progress=lambda *a: calls.append(a), cancel=types.SimpleNamespace(is_set=lambda: len(calls) >= 2))
     assert len(calls) == 2
 
 
@@ -116,3 +118,53 @@ def test_every_accelerator_renders_the_same_image(ball_on_floor, sphere):
         out = render(scene, cam, passes=("depth", "index", "normal"), accel=accel, sphere=sphere)
         for name in ref:
             np.testing.assert_array_equal(out[name], ref[name], err_msg=f"{accel} {name}")
+
+
+# -- each list of choices is defined once -------------------------------------------------
+
+
+def _string_literals(tree):
+    """(line, set of strings) of every tuple, list or set literal of two or more strings."""
+    import ast
+
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Tuple, ast.List, ast.Set)) and len(node.elts) >= 2 and all(
+            isinstance(e, ast.Constant) and isinstance(e.value, str) for e in node.elts
+        ):
+            yield node.lineno, {e.value for e in node.elts}
+
+
+def test_no_module_of_rtcore_spells_out_a_list_of_choices_again():
+    """Passes, structures, sphere and triangle tests, spawn rules and the quadric letters each
+    have one home; a literal made of their names anywhere else in ``rtcore/`` is a second copy."""
+    import ast
+    from pathlib import Path
+
+    import rtcore
+    from rtcore.passes import PASSES
+    from rtcore.rays import ACCELERATORS, SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
+    from rtcore.shapes.quadric import COEFFICIENTS
+
+    root = Path(rtcore.__file__).parent
+    homes = {"rays.py": (ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS, SPAWN_RULES), "passes.py": (tuple(PASSES),),
+             "shapes/quadric.py": (COEFFICIENTS,)}
+    copies = []
+    for path in sorted(root.rglob("*.py")):
+        where = path.relative_to(root).as_posix()
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for line, names in _string_literals(tree):
+            for home, lists in homes.items():
+                if where != home and any(names <= set(choices) for choices in lists):
+                    copies.append(f"{where}:{line}: {sorted(names)} (defined in {home})")
+        copies += [f"{where}:{node.lineno}: 'ABCDEFGHIJ' (defined in shapes/quadric.py)" for node in ast.walk(tree)
+                   if isinstance(node, ast.Constant) and node.value == "".join(COEFFICIENTS)]
+    assert not copies, "\n".join(copies)
+
+
+def test_every_choice_has_an_implementation():
+    from rtcore import accel
+    from rtcore.rays import ACCELERATORS, TRIANGLE_TESTS
+    from rtcore.shapes import triangles
+
+    assert set(accel.available()) == set(ACCELERATORS)
+    assert set(TRIANGLE_TESTS) <= set(triangles.TESTS)

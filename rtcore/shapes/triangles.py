@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import tolerances
-from ..rays import cross, dot
+from ..rays import TRIANGLE_TESTS, cross, dot
 
 #: Columns of a lecture record: ``N`` (unit), ``D``, ``U1``, ``u0``, ``V1``, ``v0``.
 LECTURE_COLUMNS = 12
@@ -359,8 +359,9 @@ def moller_trumbore_test(
     return _finish(hit, t, u, v)
 
 
-#: Kernel names as :class:`~rtcore.rays.TraceOptions` spells them.
-TESTS = ("lecture", "watertight", "moller-trumbore")
+#: Kernel names: :data:`rtcore.rays.TRIANGLE_TESTS` (the choices of
+#: :class:`~rtcore.rays.TraceOptions`), and Möller-Trumbore, a third kernel the tests compare them with.
+TESTS = TRIANGLE_TESTS + ("moller-trumbore",)
 
 
 def build_records(kind: str, P0: NDArray, P1: NDArray, P2: NDArray) -> NDArray:
