@@ -39,7 +39,6 @@ if __package__ in (None, ""):
 
 from bench.scenes import MESHES, camera_rays, make_mesh  # noqa: E402
 from rtcore import accel  # noqa: E402
-from rtcore.accel import _memory  # noqa: E402
 from rtcore.rays import DEFAULT_OPTIONS, Rays  # noqa: E402
 
 #: Relative tolerance on t for "agrees with Embree" (Embree works in float32).
@@ -241,7 +240,7 @@ def _high_water_mb() -> float:
 
 def _big_frame() -> dict:
     """Mesh, BVH and a 1920×1080 nearest-hit trace at 1.3M triangles, in this process."""
-    _memory.tune_malloc()
+    accel.tune_malloc()
     mesh = make_mesh("ico-1.3M")
     lo, hi = mesh.triangle_bounds()
     structure = accel.build("bvh", lo, hi)
@@ -332,7 +331,7 @@ def main(argv=None) -> int:
         print(msg, flush=True)
 
     cpu = None if args.no_pin else pin_one_core()
-    _memory.tune_malloc()
+    accel.tune_malloc()
     meshes = args.meshes or (QUICK_MESHES if args.quick else FULL_MESHES)
     structures = ["bvh", "grid", "octree", "bounds", "none"]
     if args.quick:

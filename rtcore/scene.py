@@ -15,7 +15,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import accel, stats, tolerances
-from .accel._slab import inverse_directions, slab64
 from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
@@ -141,9 +140,10 @@ class Scene:
     def _top_level(self, kind: str):
         """(structure over bounded objects, their ids, ids of unbounded objects).
 
-        With at most ``tolerances.TOP_LEVEL_DIRECT`` bounded objects the
-        structure is ``"none"``: its boxes are tested one object at a time,
-        cheaper than any tree over so few."""
+        With at most ``tolerances.TOP_LEVEL_DIRECT`` objects the "structure" is
+        the tuple of the objects' widened boxes ``(lo, hi)``, tested one object
+        at a time (:func:`rtcore.accel.boxes_met`), cheaper than any tree over
+        so few; ``None`` when no object is bounded."""
         if len(self.objects) <= tolerances.TOP_LEVEL_DIRECT:
             kind = "none"
         if kind not in self._top:
@@ -152,7 +152,11 @@ class Scene:
             empty = finite & (boxes[:, 0] > boxes[:, 1]).any(axis=1)
             bounded = np.flatnonzero(finite & ~empty)
             unbounded = np.flatnonzero(~finite)
-            structure = accel.build(kind, boxes[bounded, 0], boxes[bounded, 1]) if len(bounded) else None
+            lo, hi = boxes[bounded, 0], boxes[bounded, 1]
+            if kind == "none":
+                structure = accel.widened_boxes(lo, hi)
+            else:
+                structure = accel.build(kind, lo, hi) if len(bounded) else None
             self._top[kind] = (structure, bounded, unbounded)
         return self._top[kind]
 
@@ -165,17 +169,14 @@ class Scene:
                 yield k, valid
             return
         structure, bounded, unbounded = self._top_level(options.accel)
-        if isinstance(structure, accel.BruteForce) or structure is None:
+        if isinstance(structure, tuple):
             # Few objects: each object's (widened) box against the rays, object by object
+            meets = accel.boxes_met(rays.subset(valid), *structure)
             slot = {int(k): j for j, k in enumerate(bounded)}
             everywhere = set(unbounded.tolist())
-            O, inv = rays.origins[valid], inverse_directions(rays.directions[valid])
-            tmin, tmax = rays.tmin[valid], rays.tmax[valid]
             for k in range(len(self.objects)):
                 if k in slot:
-                    j = slot[k]
-                    meets, _, _ = slab64(O, inv, structure.item_lo[j], structure.item_hi[j], tmin, tmax)
-                    yield k, valid[meets]
+                    yield k, valid[meets[slot[k]]]
                 elif k in everywhere:
                     yield k, valid
             return

@@ -424,7 +424,7 @@ def test_every_registered_accelerator_matches_brute_force(tri):
     rays = Rays(O, unit(rng.normal(size=(n, 3))), tmax=rng.uniform(0.5, 6, n))
     ref = mesh.intersect(rays, options(tri))
     ref_events = mesh.all_hits(rays, options(tri))
-    for kind in sorted(accel._BUILDERS):
+    for kind in accel.available():
         opt = TraceOptions(triangle=tri, accel=kind)
         hits = mesh.intersect(rays, opt)
         np.testing.assert_array_equal(hits.t, ref.t, err_msg=kind)

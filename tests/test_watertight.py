@@ -112,7 +112,7 @@ BRUTE = {"none", "bounds"}
 
 
 @pytest.mark.parametrize("name", list(CENTRES))
-@pytest.mark.parametrize("accel_kind", sorted(accel._BUILDERS))
+@pytest.mark.parametrize("accel_kind", accel.available())
 def test_watertight_small(name, accel_kind):
     counts = (300, 300, 300) if accel_kind in BRUTE else (10_000, 1_000, 1_000)
     report = _run(name, accel_kind, *counts)
@@ -134,7 +134,7 @@ def test_inside_rays_cross_an_odd_number_of_times(name):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(CENTRES))
-@pytest.mark.parametrize("accel_kind", sorted(set(accel._BUILDERS) - BRUTE))
+@pytest.mark.parametrize("accel_kind", sorted(set(accel.available()) - BRUTE))
 def test_watertight_full(name, accel_kind):
     """The issue's counts: 100,000 random, 10,000 vertex and 10,000 edge rays."""
     _run(name, accel_kind, 100_000, 10_000, 10_000)

@@ -119,6 +119,31 @@ def item_boxes_hit(rays: Rays, ray_idx: NDArray, lo: NDArray, hi: NDArray) -> ND
     return hit & rays.valid[ray_idx]
 
 
+def boxes_met(rays: Rays, lo: NDArray, hi: NDArray) -> NDArray:
+    """(B, N) bool: whether each ray meets each box, one float64 slab test each.
+
+    The object-box test of a scene's top level: the same test ``candidates``
+    answers with, for a few boxes (``lo, hi`` ``(B, 3)``, already widened, see
+    :func:`widened_boxes`) against many rays, box by box. Invalid rays meet none.
+    """
+    lo = np.asarray(lo, dtype=np.float64).reshape(-1, 3)
+    hi = np.asarray(hi, dtype=np.float64).reshape(-1, 3)
+    met = np.zeros((len(lo), len(rays)), dtype=bool)
+    if not len(rays):
+        return met
+    inv = inverse_directions(rays.directions)
+    for j in range(len(lo)):
+        met[j], _, _ = slab64(rays.origins, inv, lo[j], hi[j], rays.tmin, rays.tmax)
+    met &= rays.valid
+    return met
+
+
+def widened_boxes(lo: NDArray, hi: NDArray):
+    """``(lo, hi)`` ``(P, 3)`` float64: the boxes as every structure stores them, widened by
+    :func:`margin` of the whole set (what :func:`boxes_met` and ``candidates`` test)."""
+    return widen(lo, hi, margin(lo, hi))
+
+
 def widen(lo: NDArray, hi: NDArray, pad: float):
     """Boxes widened by ``pad`` on every side, as float64 copies."""
     return np.asarray(lo, dtype=np.float64) - pad, np.asarray(hi, dtype=np.float64) + pad

@@ -35,8 +35,8 @@ from numpy.typing import NDArray
 
 from .. import tolerances
 from ..rays import Rays
-from . import concat_pairs
 from ._memory import tune_malloc
+from .results import QueryOutput, fold_grouped
 from ._slab import BOX_MARGIN, HUGE, SLAB_EPS, SLAB_EPS32, inverse_directions, item_boxes_hit, slab64
 
 DONE = np.int64(np.iinfo(np.int32).min)
@@ -130,7 +130,7 @@ class BoxTree:
         every step works on a full pool until the last rays drain.
         """
         n = len(rays)
-        out = _Output(n, mode, stats, self.dedupe)
+        out = QueryOutput(n, mode, stats, self.dedupe)
         if len(self.leaf_count) == 0 or n == 0:
             return out.result()
         tune_malloc()
@@ -420,17 +420,6 @@ def _with_nan_column(nodes: NDArray, K: int) -> NDArray:
     return cols
 
 
-def _sort4(key: NDArray, child: NDArray):
-    """Sort 4 rows of ``key`` (4, A) per column, carrying ``child``: a sorting network."""
-    k = [key[0], key[1], key[2], key[3]]
-    c = [child[0], child[1], child[2], child[3]]
-    for i, j in ((0, 1), (2, 3), (0, 2), (1, 3), (1, 2)):
-        swap = k[j] < k[i]
-        k[i], k[j] = np.where(swap, k[j], k[i]), np.where(swap, k[i], k[j])
-        c[i], c[j] = np.where(swap, c[j], c[i]), np.where(swap, c[i], c[j])
-    return np.stack(c), np.stack(k)
-
-
 def _push(stack, stack_t, sp, rid, pos, depth, node, t) -> None:
     """Push ``node`` (with its ``tnear``) on the stacks of the active rays ``pos``."""
     k = sp[pos]
@@ -453,48 +442,6 @@ def _cull64(t: NDArray) -> NDArray:
         return np.nextafter(t + np.abs(t) * SLAB_EPS, np.inf)
 
 
-def fold_grouped(t, u, v, items, which, offs, g_q, out):
-    """Fold pair results, grouped by ray, into the closest hits in ``out``.
-
-    Parameters
-    ----------
-    t, u, v, items : (M,)
-        Pair results and items, the pairs of one ray contiguous.
-    which : (M,) int
-        Group (ray) of each pair, ``0 .. Q-1``.
-    offs : (Q,) int
-        First pair of each group.
-    g_q : (Q,) int
-        Ray (index into the query's rays) of each group.
-    out : _Output
-
-    Returns
-    -------
-    seg : (W,) int
-        Groups whose ray got a closer hit; ``out.best_t[g_q[seg]]`` holds it.
-
-    Items are sorted within each group, so the first pair at a ray's smallest
-    ``t`` has the lowest item (the tie rule of :func:`rtcore.accel.reduce_nearest`).
-    """
-    leaf_t = np.minimum.reduceat(t, offs)
-    at_min = np.flatnonzero((t == leaf_t[which]) & (t < np.inf))
-    if not len(at_min):
-        return at_min
-    seg = which[at_min]
-    first = np.ones(len(seg), dtype=bool)
-    first[1:] = seg[1:] != seg[:-1]
-    win = at_min[first]
-    seg = seg[first]
-    r = g_q[seg]
-    wt, wi = t[win], items[win]
-    best_t, best_item = out.best_t[r], out.best_item[r]
-    better = (wt < best_t) | ((wt == best_t) & (wi < best_item))
-    win, r, seg = win[better], r[better], seg[better]
-    out.best_t[r], out.best_item[r] = t[win], items[win]
-    out.best_u[r], out.best_v[r] = u[win], v[win]
-    return seg
-
-
 def _fold_leaf(t, u, v, items, which, offs, q, g_q, out, ray, shift):
     """:func:`fold_grouped`, then lower the culling distance of the rays that improved."""
     seg = fold_grouped(t, u, v, items, which, offs, g_q, out)
@@ -502,68 +449,3 @@ def _fold_leaf(t, u, v, items, which, offs, q, g_q, out, ray, shift):
         pos, r = q[seg], g_q[seg]
         cull = _cull64 if ray.dtype == np.float64 else _cull32
         ray[7, pos] = np.minimum(ray[7, pos], cull(out.best_t[r] - shift[r]))
-
-
-def expand_pairs(starts: NDArray, counts: NDArray, item_list: NDArray):
-    """Pairs of groups with item ranges: ``item_list[starts[g] : starts[g] + counts[g]]``.
-
-    Returns
-    -------
-    which : (M,) int64
-        Group of each pair (groups contiguous).
-    offs : (G,) int64
-        First pair of each group.
-    items : (M,) int64
-    """
-    total = int(counts.sum())
-    offs = np.cumsum(counts) - counts
-    which = np.repeat(np.arange(len(counts)), counts)
-    items = item_list[np.arange(total) - offs[which] + starts[which]]
-    return which, offs, items
-
-
-class _Output:
-    """Per-query results gathered over chunks."""
-
-    def __init__(self, n, mode, stats, dedupe=False):
-        self.n = n
-        self.dedupe = dedupe
-        self.mode = mode
-        self.stats = stats
-        self.best_t = np.full(n, np.inf)
-        self.best_item = np.full(n, -1, dtype=np.int64)
-        self.best_u = np.zeros(n)
-        self.best_v = np.zeros(n)
-        self.hit = np.zeros(n, dtype=bool)
-        self.pairs = []
-        if stats is not None:
-            stats["nodes"] = np.zeros(n, dtype=np.int64)
-            stats["tests"] = np.zeros(n, dtype=np.int64)
-
-    def result(self):
-        if self.mode == "nearest":
-            return self.best_t, self.best_item, self.best_u, self.best_v
-        if self.mode == "any":
-            return self.hit
-        if self.mode == "candidates":
-            if not self.pairs:
-                return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-            r = np.concatenate([p[0] for p in self.pairs])
-            i = np.concatenate([p[1] for p in self.pairs])
-            return unique_pairs(r, i)
-        ray_idx, item, t, u, v = concat_pairs(self.pairs)
-        if self.dedupe and len(ray_idx):
-            key = ray_idx * (int(item.max()) + 1) + item
-            _, first = np.unique(key, return_index=True)
-            ray_idx, item, t, u, v = ray_idx[first], item[first], t[first], u[first], v[first]
-        return ray_idx, item, t, u, v
-
-
-def unique_pairs(ray_idx: NDArray, item: NDArray):
-    """Distinct ``(ray_idx, item)`` pairs, sorted by ray then item."""
-    if len(ray_idx) == 0:
-        return ray_idx, item
-    key = ray_idx * (int(item.max()) + 1) + item
-    key = np.unique(key)
-    width = int(item.max()) + 1
-    return key // width, key % width

@@ -14,9 +14,9 @@ from numpy.typing import NDArray
 
 from .. import tolerances
 from ..rays import Rays
-from . import BruteForce, concat_pairs
+from .brute import BruteForce
 from ._slab import inverse_directions, item_boxes_hit, slab64
-from ._tree import _Output, expand_pairs, fold_grouped
+from .results import QueryOutput, concat_pairs, expand_pairs, fold_grouped
 
 
 class Bounds:
@@ -73,7 +73,7 @@ class Bounds:
 
     def nearest(self, rays: Rays, pair_test, stats=None):
         """Closest hit per ray: ``(t, item, u, v)`` each ``(N,)`` (see :mod:`rtcore.accel`)."""
-        out = _Output(len(rays), "nearest", None)
+        out = QueryOutput(len(rays), "nearest", None)
         inside = self._inside(rays)
         self._stats(rays, stats, inside)
         for which, offs, items, g in self._blocks(inside):

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from .. import tolerances
 from ..rays import Rays
 from ._slab import inverse_directions, item_boxes_hit, margin, slab64, widen
-from ._tree import _Output, expand_pairs, fold_grouped
+from .results import QueryOutput, expand_pairs, fold_grouped
 
 #: Largest number of cells per axis.
 MAX_CELLS_PER_AXIS = tolerances.MAX_CELLS_PER_AXIS
@@ -117,7 +117,7 @@ class Grid:
         return self._query(rays, "candidates", None, stats)
 
     def _query(self, rays: Rays, mode: str, pair_test, stats):
-        out = _Output(len(rays), mode, stats, dedupe=True)
+        out = QueryOutput(len(rays), mode, stats, dedupe=True)
         if self.count == 0 or len(rays) == 0:
             return out.result()
         valid = np.flatnonzero(rays.valid)

@@ -191,7 +191,7 @@ class Mesh(Shape):
 
         Falls back to ``"none"`` (brute force) while ``kind`` is not registered.
         """
-        if kind not in accel_module._BUILDERS:
+        if kind not in accel_module.available():
             kind = "none"
         if kind not in self._structures:
             lo, hi = self.triangle_bounds()
