@@ -9,35 +9,17 @@ import numpy as np
 
 from . import exporter, viewport
 from .core import rtcore
-
-#: Passes of the Render Result: (Blender name, channels, channel ids, type, rtcore pass).
-PASSES = (
-    ("Combined", 4, "RGBA", "COLOR", "combined"),
-    ("Depth", 1, "Z", "VALUE", "depth"),
-    ("IndexOB", 1, "X", "VALUE", "index"),
-    ("Normal", 3, "XYZ", "VECTOR", "normal"),
-)
-#: What Blender (Cycles) writes to the Depth pass where nothing is hit.
-DEPTH_BACKGROUND = 1e10
+from .settings import render_arguments, trace_options
 
 #: Scene name -> lines of the last export report (shown by the panel; kept in
 #: memory, never in bpy.data, so the .blend is not changed by a render).
 LAST_REPORTS: dict[str, list[str]] = {}
 
 
-def trace_options(settings) -> rtcore.TraceOptions:
-    """The :class:`rtcore.TraceOptions` of the scene's rtcore settings."""
-    return rtcore.TraceOptions(
-        sphere=settings.sphere,
-        triangle=settings.triangle,
-        accel=settings.accel,
-        threshold=float(settings.threshold),
-    )
-
-
-def render_arguments(settings) -> dict:
-    """Keyword arguments of ``rtcore.render`` for the mode, samples and max depth settings."""
-    return {"mode": settings.mode.lower(), "samples": int(settings.samples), "max_depth": int(settings.max_depth)}
+def render_result_passes() -> list:
+    """The rows of :data:`rtcore.passes.PASSES` the Render Result holds (Combined, Depth, ...)."""
+    table = rtcore.passes
+    return [table.PASSES[name] for name in table.RENDER_RESULT_PASSES]
 
 
 def publish_report(scene_name: str, report) -> list[str]:
@@ -49,13 +31,32 @@ def publish_report(scene_name: str, report) -> list[str]:
     return lines
 
 
-def to_blender_rows(value: np.ndarray, name: str) -> np.ndarray:
-    """A pass tile (rows from the top) as Blender's ``(h·w, channels)`` float32, rows from the bottom."""
-    value = value[::-1]
-    if name == "depth":
-        value = np.where(np.isfinite(value), value, DEPTH_BACKGROUND)
-    channels = 1 if value.ndim == 2 else value.shape[2]
-    return np.ascontiguousarray(value, dtype=np.float32).reshape(-1, channels)
+def to_blender_rows(value: np.ndarray, row) -> np.ndarray:
+    """A pass tile (rows from the top) as Blender's ``(h·w, channels)`` float32, rows
+    from the bottom, the background as Blender writes it (Depth ``1e10``).
+
+    Parameters
+    ----------
+    value : (h, w) or (h, w, C) array
+        One pass of a tile, as :func:`rtcore.render` makes it.
+    row : rtcore.passes.Pass
+        Its row of the pass table.
+    """
+    return np.ascontiguousarray(row.to_file(value[::-1])).reshape(-1, len(row.channels))
+
+
+class EscPressed:
+    """Blender's Esc (``RenderEngine.test_break``) as the cancel signal rtcore.render
+    checks between tiles: ``is_set()``, as a :class:`threading.Event`."""
+
+    def __init__(self, engine):
+        self.engine = engine
+
+    def is_set(self) -> bool:
+        return self.engine.should_stop()
+
+    #: rtcore.render before its ``cancel`` became an event object called it
+    __call__ = is_set
 
 
 class RTCoreRenderEngine(bpy.types.RenderEngine):
@@ -73,8 +74,8 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
     # -- passes -------------------------------------------------------------------------
 
     def update_render_passes(self, scene=None, renderlayer=None):
-        for name, channels, chan_id, kind, _ in PASSES:
-            self.register_pass(scene, renderlayer, name, channels, chan_id, kind)
+        for row in render_result_passes():
+            self.register_pass(scene, renderlayer, row.blender, len(row.channels), row.channels, row.blender_type)
 
     # -- F12 ----------------------------------------------------------------------------
 
@@ -96,7 +97,7 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
         except rtcore.Cancelled:
             self.update_stats("rtcore", "cancelled")
             return
-        except (ValueError, TypeError) as error:
+        except ValueError as error:  # the exporter's and rtcore's one-line user errors
             self.report({"ERROR"}, f"rtcore: {error}")
             return
         self.update_stats("rtcore", f"done in {time.perf_counter() - started:.2f} s")
@@ -108,12 +109,14 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
         # The Render Result covers the border only; its origin is the border's bottom-left
         ox, oy = (region[0], H - region[3]) if region is not None else (0, 0)
 
+        rows = render_result_passes()
+
         def progress(done, total, tile, passes):
             x0, y0, x1, y1 = tile
             result = self.begin_result(x0 - ox, (H - y1) - oy, x1 - x0, y1 - y0, layer=layer_name)
             layer = result.layers[0]
-            for blender_name, _, _, _, name in PASSES:
-                layer.passes[blender_name].rect = to_blender_rows(passes[name], name)
+            for row in rows:
+                layer.passes[row.blender].rect = to_blender_rows(passes[row.name], row)
             self.end_result(result)
             self.update_progress(done / total)
             self.update_stats("rtcore", f"tile {done}/{total}")
@@ -121,12 +124,12 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
         rtcore.render(
             rt_scene,
             camera,
-            passes=[p[4] for p in PASSES],
+            passes=[row.name for row in rows],
             options=options,
             workers=workers,
             region=region,
             progress=progress,
-            cancel=self.should_stop,
+            cancel=EscPressed(self),
             **kwargs,
         )
 
@@ -137,15 +140,19 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
     # -- rendered viewport ----------------------------------------------------------------
 
     def view_update(self, context, depsgraph):
+        """Export what changed and render the view: all of the viewport's work."""
         if self.session is None:
             self.session = viewport.ViewportSession()
         self.session.update(depsgraph)
+        if self.session.render_view(context.region, context.region_data, depsgraph.scene.rtcore):
+            self.tag_redraw()
 
     def view_draw(self, context, depsgraph):
-        if self.session is None:
-            self.session = viewport.ViewportSession()
-            self.session.update(depsgraph)
-        self.session.draw(self, context, depsgraph)
+        """Draw the last image, and ask for a ``view_update`` when the view moved
+        since (Blender sends no update for a view change). Never renders."""
+        stale = self.session is None or self.session.draw(self, context.region, context.region_data, depsgraph.scene)
+        if stale:
+            self.tag_update()
 
 
 CLASSES = (RTCoreRenderEngine,)

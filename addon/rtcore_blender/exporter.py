@@ -21,6 +21,7 @@ import numpy as np
 
 from . import recognize
 from .core import rtcore
+from .errors import ExportSkip
 from .report import ExportReport
 
 #: Object types whose evaluated geometry converts to a mesh (``to_mesh``).
@@ -90,6 +91,8 @@ def mesh_arrays(mesh) -> dict:
 
 
 def _mesh_shape(arrays):
+    if not np.isfinite(arrays["vertices"]).all():
+        raise ExportSkip("the evaluated mesh has vertex positions that are NaN or infinite")
     return rtcore.Mesh(
         arrays["vertices"],
         arrays["faces"],
@@ -229,8 +232,8 @@ class Exporter:
                 else:
                     reason = NOT_GEOMETRY.get(kind, f"object type {kind} is not supported")
                     self.report.add(name, "skipped", reason)
-            except ValueError as error:
-                self.report.add(name, "skipped", str(error))
+            except ExportSkip as skip:
+                self.report.add(name, "skipped", skip.reason)
         # Objects without faces that only instance others are not "skipped"
         for name, reason in self.faceless.items():
             if name not in self.instanced_by:

@@ -1,9 +1,43 @@
-"""Settings stored in the .blend: ``scene.rtcore`` and ``object.rtcore``."""
+"""Settings stored in the .blend: ``scene.rtcore`` and ``object.rtcore``.
+
+The choices of Acceleration, Sphere Method and Triangle Test are rtcore's own
+lists (:data:`rtcore.rays.ACCELERATORS`, ``SPHERE_METHODS``,
+``TRIANGLE_TESTS``); this module only adds the words the UI shows for them.
+"""
 
 import bpy
 from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty
 
-QUADRIC_NAMES = "ABCDEFGHIJ"
+from .core import rtcore
+
+#: UI label and tooltip of each choice rtcore offers (a choice missing here fails at import).
+CHOICE_TEXT = {
+    "bvh": ("BVH", "Bounding volume hierarchy (SAH)"),
+    "octree": ("Octree", "Octree of boxes"),
+    "grid": ("Grid", "Uniform grid"),
+    "bounds": ("Bounds", "Bounding boxes of objects only"),
+    "none": ("None", "Test every primitive against every ray"),
+    "algebraic": ("Algebraic", "Roots of the quadratic (lecture §7)"),
+    "geometric": ("Geometric", "Closest approach to the centre (lecture §8)"),
+    "lecture": ("Lecture", "Plane hit, then the precomputed U1, u0, V1, v0 test (lecture §11)"),
+    "watertight": ("Watertight", "Woop, Benthin and Wald (2013): no cracks between triangles"),
+}
+
+
+def choice_items(names) -> tuple:
+    """EnumProperty items ``(identifier, label, tooltip, number)`` of rtcore's choices ``names``.
+
+    The number is the position in ``names``. .blend files store that number,
+    not the identifier: ``tests/blender/test_settings.py`` pins the numbers
+    of the existing choices, so that a new choice cannot renumber them.
+    """
+    return tuple((name, *CHOICE_TEXT[name], number) for number, name in enumerate(names))
+
+
+#: Structures, the most capable first (the add-on's order since its first version)
+ACCELERATOR_ITEMS = choice_items(tuple(reversed(rtcore.rays.ACCELERATORS)))
+SPHERE_ITEMS = choice_items(rtcore.rays.SPHERE_METHODS)
+TRIANGLE_ITEMS = choice_items(rtcore.rays.TRIANGLE_TESTS)
 
 
 class RTCORE_SceneSettings(bpy.types.PropertyGroup):
@@ -17,33 +51,9 @@ class RTCORE_SceneSettings(bpy.types.PropertyGroup):
         ),
         default="CAST",
     )
-    accel: EnumProperty(
-        name="Acceleration",
-        items=(
-            ("bvh", "BVH", "Bounding volume hierarchy (SAH)"),
-            ("octree", "Octree", "Octree of boxes"),
-            ("grid", "Grid", "Uniform grid"),
-            ("bounds", "Bounds", "Bounding boxes of objects only"),
-            ("none", "None", "Test every primitive against every ray"),
-        ),
-        default="bvh",
-    )
-    sphere: EnumProperty(
-        name="Sphere Method",
-        items=(
-            ("algebraic", "Algebraic", "Roots of the quadratic (lecture §7)"),
-            ("geometric", "Geometric", "Closest approach to the centre (lecture §8)"),
-        ),
-        default="algebraic",
-    )
-    triangle: EnumProperty(
-        name="Triangle Test",
-        items=(
-            ("lecture", "Lecture", "Plane hit, then the precomputed U1, u0, V1, v0 test (lecture §11)"),
-            ("watertight", "Watertight", "Woop, Benthin and Wald (2013): no cracks between triangles"),
-        ),
-        default="lecture",
-    )
+    accel: EnumProperty(name="Acceleration", items=ACCELERATOR_ITEMS, default="bvh")
+    sphere: EnumProperty(name="Sphere Method", items=SPHERE_ITEMS, default="algebraic")
+    triangle: EnumProperty(name="Triangle Test", items=TRIANGLE_ITEMS, default="lecture")
     samples: IntProperty(name="Samples", description="Samples per pixel", default=1, min=1, soft_max=64)
     max_depth: IntProperty(name="Max Depth", description="Maximum ray depth (Trace mode)", default=4, min=0, soft_max=16)
     threshold: FloatProperty(
@@ -93,7 +103,7 @@ class RTCORE_ObjectSettings(bpy.types.PropertyGroup):
         description=(
             "A..J of F = A·x² + 2B·xy + 2C·xz + 2D·x + E·y² + 2F·yz + 2G·y + H·z² + 2I·z + J (solid where F < 0)"
         ),
-        size=10,
+        size=len(rtcore.shapes.quadric.COEFFICIENTS),
         default=(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, -1.0),
     )
 

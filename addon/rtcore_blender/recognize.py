@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .core import rtcore
+from .errors import ExportSkip
 
 #: Relative tolerance (of the mesh's size) for "on the sphere", "coplanar",
 #: "on the box face": float32 vertex coordinates are good to ~1e-7.
@@ -166,26 +167,33 @@ def forced_primitive(kind: str, vertices, quadric=None):
 
     Raises
     ------
-    ValueError
-        With a one-line reason when the primitive cannot be built.
+    ExportSkip
+        With a one-line reason when the primitive cannot be built from this
+        mesh or these coefficients.
     """
     V = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     if kind == "PLANE":
         return rtcore.Plane(normal=(0.0, 0.0, 1.0), d=0.0)
     if kind == "QUADRIC":
-        if quadric is None or len(quadric) != 10:
-            raise ValueError("quadric needs ten coefficients A..J")
-        return rtcore.Quadric(*[float(q) for q in quadric])
+        letters = rtcore.shapes.quadric.COEFFICIENTS
+        if quadric is None or len(quadric) != len(letters):
+            raise ExportSkip(f"quadric needs {len(letters)} coefficients {letters[0]}..{letters[-1]}")
+        try:
+            return rtcore.Quadric(*[float(q) for q in quadric])
+        except ValueError as error:  # the constructor only checks the user's coefficients
+            raise ExportSkip(str(error)) from None
     if not len(V):
-        raise ValueError(f"{kind.lower()} from a mesh with no vertices")
+        raise ExportSkip(f"{kind.lower()} from a mesh with no vertices")
+    if not np.isfinite(V).all():
+        raise ExportSkip(f"{kind.lower()} from a mesh whose vertex positions hold NaN or infinite values")
     lo, hi = V.min(axis=0), V.max(axis=0)
     if kind == "SPHERE":
         radius = float((hi - lo).max()) / 2.0
         if not radius > 0:
-            raise ValueError("sphere from a mesh of zero size")
+            raise ExportSkip("sphere from a mesh of zero size")
         return rtcore.Sphere(center=(lo + hi) / 2.0, radius=radius)
     if kind == "BOX":
         if not ((hi - lo) > 0).all():
-            raise ValueError("box from a flat mesh (zero extent along an axis)")
+            raise ExportSkip("box from a flat mesh (zero extent along an axis)")
         return rtcore.Box(lo, hi)
     raise ValueError(f"primitive {kind!r}: expected one of SPHERE, PLANE, BOX, QUADRIC")

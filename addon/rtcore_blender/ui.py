@@ -4,6 +4,7 @@ and the standard panels shown for RTCORE through ``COMPAT_ENGINES``."""
 import bpy
 
 from . import engine
+from .core import rtcore
 
 ENGINE = "RTCORE"
 
@@ -110,7 +111,7 @@ class OBJECT_PT_rtcore_primitive(RTCorePanel, bpy.types.Panel):
         layout.prop(settings, "primitive")
         if settings.primitive == "QUADRIC":
             col = layout.column(align=True)
-            for k, letter in enumerate("ABCDEFGHIJ"):
+            for k, letter in enumerate(rtcore.shapes.quadric.COEFFICIENTS):
                 col.prop(settings, "quadric", index=k, text=letter)
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from rtcore_blender import recognize
+from rtcore_blender.errors import ExportSkip
 from rtcore_blender.report import ExportReport
 from rtcore_blender.viewport import plan_updates
 
@@ -132,8 +133,19 @@ def test_forced_primitives():
     assert recognize.forced_primitive("PLANE", V).kind == "plane"
     q = recognize.forced_primitive("QUADRIC", V, (1, 0, 0, 0, 1, 0, 0, 1, 0, -4))
     assert q.kind == "quadric"
-    with pytest.raises(ValueError, match="box from a flat mesh"):
+    # What the user's data or settings make impossible is an ExportSkip with its reason
+    with pytest.raises(ExportSkip, match="box from a flat mesh"):
         recognize.forced_primitive("BOX", np.zeros((4, 3)))
+    with pytest.raises(ExportSkip, match="Quadric A..I: all zero"):
+        recognize.forced_primitive("QUADRIC", V, (0,) * 9 + (1,))
+    with pytest.raises(ExportSkip, match="quadric needs 10 coefficients A..J"):
+        recognize.forced_primitive("QUADRIC", V, (1, 0, 0))
+    with pytest.raises(ExportSkip, match="vertex positions hold NaN"):
+        recognize.forced_primitive("SPHERE", np.array([[0, 0, 0], [np.nan, 1, 1]]))
+    # A bad call is a bug, not a skip
+    with pytest.raises(ValueError) as error:
+        recognize.forced_primitive("TORUS", V)
+    assert not isinstance(error.value, ExportSkip)
 
 
 def test_is_closed():

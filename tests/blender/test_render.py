@@ -28,7 +28,7 @@ def direct_render(addon, scene):
     depsgraph = bpy.context.evaluated_depsgraph_get()
     rt_scene, camera, _ = addon.exporter.export_scene(depsgraph, visibility="RENDER")
     return rtcore.render(rt_scene, camera, passes=("combined", "depth", "index", "normal"),
-                         options=addon.engine.trace_options(scene.rtcore)), camera
+                         options=addon.settings.trace_options(scene.rtcore)), camera
 
 
 def test_f12_writes_all_four_passes(fresh_scene, addon, tmp_path):
@@ -123,11 +123,11 @@ def test_trace_mode_and_samples_reach_rtcore(fresh_scene, addon, tmp_path):
     exr_output(scene, tmp_path / "trace.exr")
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
     got = read_exr(tmp_path / "trace.exr", names="blender")
-    kwargs = addon.engine.render_arguments(scene.rtcore)
+    kwargs = addon.settings.render_arguments(scene.rtcore)
     assert kwargs == {"mode": "trace", "samples": 2, "max_depth": 2}
     rtcore = addon.core.rtcore
     rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
-    want = rtcore.render(rt_scene, camera, passes=("combined", "index"), options=addon.engine.trace_options(scene.rtcore), **kwargs)
+    want = rtcore.render(rt_scene, camera, passes=("combined", "index"), options=addon.settings.trace_options(scene.rtcore), **kwargs)
     np.testing.assert_array_equal(got["IndexOB"], want["index"].astype(np.float32))
     np.testing.assert_array_equal(got["Combined"], want["combined"])
 

@@ -1,0 +1,37 @@
+"""The scene's rtcore settings (``scene.rtcore``) as the arguments rtcore takes.
+
+Shared by F12 (:mod:`.engine`) and the rendered viewport (:mod:`.viewport`),
+which is why it is a module of its own: neither imports the other. Reads only
+plain attributes, so any object with the same fields (a ``SimpleNamespace``
+in a test) will do.
+"""
+
+from __future__ import annotations
+
+from .core import rtcore
+
+
+def trace_options(settings) -> rtcore.TraceOptions:
+    """The :class:`rtcore.TraceOptions` of the scene's rtcore settings."""
+    return rtcore.TraceOptions(
+        sphere=settings.sphere,
+        triangle=settings.triangle,
+        accel=settings.accel,
+        threshold=float(settings.threshold),
+    )
+
+
+def render_arguments(settings) -> dict:
+    """Keyword arguments of ``rtcore.render`` for the mode, samples and max depth settings."""
+    return {"mode": settings.mode.lower(), "samples": int(settings.samples), "max_depth": int(settings.max_depth)}
+
+
+def viewport_scale(settings) -> int:
+    """The viewport's pixel size N (it renders at 1/N of the region), at least 1."""
+    return max(1, int(settings.viewport_scale))
+
+
+def viewport_settings(settings) -> tuple:
+    """What of the settings changes the viewport's picture (part of its cache key)."""
+    options = trace_options(settings)
+    return (options.sphere, options.triangle, options.accel, options.threshold, viewport_scale(settings))

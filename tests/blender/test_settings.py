@@ -1,0 +1,101 @@
+"""The add-on's settings come from rtcore's own lists: the enum choices from
+rtcore.rays, the quadric letters from rtcore.shapes.quadric, the Render Result
+passes from rtcore.passes; settings.py turns scene.rtcore into rtcore's arguments."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+
+def enum_items(prop):
+    return {item.identifier: item.value for item in bpy.types.Scene.bl_rna.properties["rtcore"].fixed_type
+            .properties[prop].enum_items}
+
+
+def test_enum_choices_are_rtcores_and_keep_their_saved_numbers(addon):
+    rays = addon.core.rtcore.rays
+    # .blend files store the number: the choices that existed keep theirs
+    assert enum_items("accel") == {"bvh": 0, "octree": 1, "grid": 2, "bounds": 3, "none": 4}
+    assert enum_items("sphere") == {"algebraic": 0, "geometric": 1}
+    assert enum_items("triangle") == {"lecture": 0, "watertight": 1}
+    assert set(enum_items("accel")) == set(rays.ACCELERATORS)
+    assert set(enum_items("sphere")) == set(rays.SPHERE_METHODS)
+    assert set(enum_items("triangle")) == set(rays.TRIANGLE_TESTS)
+    # A choice rtcore adds gets its UI words or the add-on fails to import (no silent gap)
+    with pytest.raises(KeyError):
+        addon.props.choice_items(("kdtree",))
+
+
+def test_quadric_letters_are_rtcores(fresh_scene, addon):
+    from .test_install import FakeLayout
+
+    letters = addon.core.rtcore.shapes.quadric.COEFFICIENTS
+    obj = bpy.data.objects.new("Q", bpy.data.meshes.new("Q"))
+    fresh_scene.collection.objects.link(obj)
+    obj.rtcore.primitive = "QUADRIC"
+    assert len(obj.rtcore.quadric) == len(letters)
+    log = []
+
+    class Recording(FakeLayout):
+        def prop(self, data, name, **kwargs):
+            super().prop(data, name)
+            log.append(kwargs.get("text", name))
+
+    addon.ui.OBJECT_PT_rtcore_primitive.draw(SimpleNamespace(layout=Recording([])), SimpleNamespace(object=obj))
+    assert log == ["primitive", *letters]
+    assert not hasattr(addon.props, "QUADRIC_NAMES")
+
+
+def test_settings_become_rtcore_arguments(fresh_scene, addon):
+    settings = fresh_scene.rtcore
+    settings.accel, settings.sphere, settings.triangle, settings.threshold = "octree", "geometric", "watertight", 1e-4
+    settings.mode, settings.samples, settings.max_depth = "TRACE", 3, 5
+    options = addon.settings.trace_options(settings)
+    assert (options.accel, options.sphere, options.triangle) == ("octree", "geometric", "watertight")
+    assert options.threshold == pytest.approx(1e-4)
+    assert addon.settings.render_arguments(settings) == {"mode": "trace", "samples": 3, "max_depth": 5}
+    # Plain objects with the same fields will do (the module reads attributes only)
+    plain = SimpleNamespace(accel="grid", sphere="algebraic", triangle="lecture", threshold=1e-6, viewport_scale=0)
+    assert addon.settings.trace_options(plain).accel == "grid" and addon.settings.viewport_scale(plain) == 1
+
+
+def test_render_result_passes_come_from_the_pass_table(addon):
+    passes = addon.core.rtcore.passes
+    registered = []
+    engine = SimpleNamespace(register_pass=lambda scene, layer, *row: registered.append(row))
+    addon.engine.RTCoreRenderEngine.update_render_passes(engine, None, None)
+    want = [(passes.PASSES[n].blender, len(passes.PASSES[n].channels), passes.PASSES[n].channels,
+             passes.PASSES[n].blender_type) for n in passes.RENDER_RESULT_PASSES]
+    assert registered == want
+    assert [r[0] for r in registered] == ["Combined", "Depth", "IndexOB", "Normal"]
+    # A tile in Blender's layout: rows from the bottom, float32, Depth's background as Blender writes it
+    depth = np.array([[1.0, np.inf], [2.0, 3.0]])
+    rows = addon.engine.to_blender_rows(depth, passes.PASSES["depth"])
+    assert rows.dtype == np.float32 and rows.shape == (4, 1)
+    np.testing.assert_array_equal(rows[:, 0], [2.0, 3.0, 1.0, passes.DEPTH_BACKGROUND])
+    normal = np.arange(12.0).reshape(2, 2, 3)
+    np.testing.assert_array_equal(addon.engine.to_blender_rows(normal, passes.PASSES["normal"]),
+                                  normal[::-1].reshape(4, 3))
+
+
+def test_no_import_cycle_between_engine_and_viewport():
+    import ast
+    from pathlib import Path
+
+    package = Path(__file__).resolve().parents[2] / "addon" / "rtcore_blender"
+
+    def imports(name):
+        tree = ast.parse((package / f"{name}.py").read_text())
+        found = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                found |= {node.module} if node.module else {a.name for a in node.names}
+        return found
+
+    assert "engine" not in imports("viewport") and "viewport" in imports("engine")
+    assert "settings" in imports("viewport") and "settings" in imports("engine")
+    assert not imports("settings") - {"core"}
