@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .rays import Rays, cross, dot, normalize
+from .validate import finite_array, positive, vector
 
 #: Where Cycles' first sample sits within a pixel, from the pixel's top-left
 #: corner (x right, y down): the centre plus 0.0005 px right and 0.0005 px up.
@@ -81,15 +82,9 @@ class Camera:
 
     def __post_init__(self):
         for name in ("Loc", "Dir", "Right", "Up"):
-            value = np.asarray(getattr(self, name), dtype=np.float64)
-            if value.shape != (3,) or not np.isfinite(value).all():
-                raise ValueError(f"camera {name}: expected 3 finite numbers, got {value.tolist()}")
-            setattr(self, name, value)
+            setattr(self, name, vector(getattr(self, name), f"camera {name}"))
         for name in ("ProjDist", "Wp", "Hp"):
-            value = float(getattr(self, name))
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"camera {name}: expected a positive number, got {value}")
-            setattr(self, name, value)
+            setattr(self, name, positive(getattr(self, name), f"camera {name}"))
         for name in ("width", "height"):
             value = getattr(self, name)
             if int(value) != value or value < 1:
@@ -161,9 +156,7 @@ class Camera:
             raise ValueError(f"camera type {type!r}: expected one of {', '.join(CAMERA_TYPES)}")
         if sensor_fit not in SENSOR_FITS:
             raise ValueError(f"camera sensor_fit {sensor_fit!r}: expected one of {', '.join(SENSOR_FITS)}")
-        M = np.asarray(matrix_world, dtype=np.float64)
-        if M.shape != (4, 4) or not np.isfinite(M).all():
-            raise ValueError("camera matrix_world: expected a finite 4x4 matrix")
+        M = finite_array(matrix_world, "camera matrix_world", (4, 4), "a 4x4 matrix")
 
         # Sensor fit: which side the sensor size spans
         W = res_x * pixel_aspect_x

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from .rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
 from .shapes.base import Shape
+from .validate import finite_array
 
 #: Matrices whose condition number exceeds this are treated as singular.
 SINGULAR_CONDITION = 1e14
@@ -35,11 +36,7 @@ class Instance(Shape):
     kind = "instance"
 
     def __init__(self, shape: Shape, matrix):
-        M = np.asarray(matrix, dtype=np.float64)
-        if M.shape != (4, 4):
-            raise ValueError(f"instance matrix: expected a 4x4 matrix, got shape {M.shape}")
-        if not np.isfinite(M).all():
-            raise ValueError("instance matrix: holds NaN or infinite values")
+        M = finite_array(matrix, "instance matrix", (4, 4), "a 4x4 matrix")
         if not np.allclose(M[3], (0, 0, 0, 1)):
             raise ValueError("instance matrix: the last row must be (0, 0, 0, 1)")
         if not isinstance(shape, Shape):

@@ -14,8 +14,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rtcore import validate
+from rtcore.camera import Camera
+from rtcore.instance import Instance
 from rtcore.rays import Rays, TraceOptions
 from rtcore.shapes.box import Box
+from rtcore.shapes.mesh import Mesh
 from rtcore.shapes.plane import Plane, Rectangle
 from rtcore.shapes.quadric import Quadric
 from rtcore.shapes.sphere import (
@@ -705,3 +709,45 @@ def test_quadric_tangent_ray():
     np.testing.assert_allclose(hits.t[2], 5 - np.sqrt(1 - (1 - 1e-7) ** 2), rtol=1e-8)
     ev = cyl.all_hits(rays)
     assert ev.t[0].tolist() == [5.0, 5.0] and ev.entering[0].tolist() == [True, False]
+
+
+# -- one set of checks for every constructor (rtcore.validate) -----------------------------
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: Sphere((0, 0, 0), "big"), "Sphere radius: expected a number, got 'big'"),
+        (lambda: Sphere((0, 0, 0), -1), "Sphere radius: expected a positive finite number, got -1"),
+        (lambda: Sphere((0, 0, 0), [2]), "Sphere radius: expected a number, got [2]"),
+        (lambda: Sphere((0, 0), 1), "Sphere center: expected 3 numbers, got shape (2,)"),
+        (lambda: Sphere(("a", 0, 0), 1), "Sphere center: expected 3 numbers, got ('a', 0, 0)"),
+        (lambda: Box((0, 0, np.inf), (1, 1, 1)), "Box b1: holds NaN or infinite values"),
+        (lambda: Plane((0, 0, 1), np.nan), "Plane d: expected a finite number, got nan"),
+        (lambda: Rectangle((0, 0, 0), (1, 0), (0, 1, 0)), "Rectangle edge_u: expected 3 numbers, got shape (2,)"),
+        (lambda: Quadric(1, 0, 0, 0, 1, 0, 0, 1, 0, "x"), "Quadric J: expected a number, got 'x'"),
+        (lambda: Quadric(1, 0, 0, 0, 1, 0, 0, 1, 0, -1, clip=[0, 1]),
+         "Quadric clip: expected a (2, 3) box, got shape (2,)"),
+        (lambda: Quadric.cylinder(0), "Quadric.cylinder radius: expected a positive finite number, got 0"),
+        (lambda: Quadric.ellipsoid(radii=(1, 0, 1)), "Quadric.ellipsoid radii: expected positive finite values, "
+                                                     "got (1, 0, 1)"),
+        (lambda: Quadric.cone(axis=(0, np.nan, 1)), "Quadric.cone axis: holds NaN or infinite values"),
+        (lambda: Mesh.cube(size=-2), "cube size: expected a positive finite number, got -2"),
+        (lambda: Mesh.icosphere(radius="r"), "icosphere radius: expected a number, got 'r'"),
+        (lambda: Instance(Sphere((0, 0, 0), 1), np.eye(3)), "instance matrix: expected a 4x4 matrix, got shape (3, 3)"),
+        (lambda: Camera.look_at((0, 0, 0), (0, 1, 0), near=0.0), "camera ProjDist: expected a positive finite number, "
+                                                                  "got 0.0"),
+    ],
+)
+def test_constructors_share_one_set_of_messages(make, message):
+    with pytest.raises(ValueError) as err:
+        make()
+    assert str(err.value) == message
+
+
+def test_checks_copy_their_input():
+    center = np.array([1.0, 2.0, 3.0])
+    sphere = Sphere(center, 1)
+    center[0] = 9.0
+    assert sphere.center.tolist() == [1.0, 2.0, 3.0]
+    assert validate.positive(np.float32(2), "x") == 2.0 and type(validate.positive(2, "x")) is float

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions
+from ..validate import vector
 from .base import Shape, in_range
 
 
@@ -120,8 +121,8 @@ class Box(Shape):
     kind = "box"
 
     def __init__(self, b1, b2):
-        b1 = vector3(b1, "b1")
-        b2 = vector3(b2, "b2")
+        b1 = vector(b1, "Box b1")
+        b2 = vector(b2, "Box b2")
         self.b1 = b1
         self.b2 = b2
         self.lo = np.minimum(b1, b2)
@@ -187,16 +188,3 @@ class Box(Shape):
             uv=uv,
             inside0=inside0,
         )
-
-
-def vector3(value, name: str, owner: str = "Box") -> NDArray:
-    """A finite (3,) float64 vector, or a one-line ValueError naming the field."""
-    try:
-        v = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{owner} {name}: expected 3 numbers, got {value!r}") from None
-    if v.shape != (3,):
-        raise ValueError(f"{owner} {name}: expected 3 numbers, got shape {v.shape}")
-    if not np.isfinite(v).all():
-        raise ValueError(f"{owner} {name}: holds NaN or infinite values")
-    return v.copy()

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, cross, dot
 from .base import Shape, in_range
-from .box import vector3
+from ..validate import number, vector
 
 
 def plane_t(O: NDArray, D_ray: NDArray, N: NDArray, D: float, threshold: float):
@@ -83,14 +83,8 @@ class Plane(Shape):
     kind = "plane"
 
     def __init__(self, normal, d):
-        self.normal = vector3(normal, "normal", "Plane")
-        try:
-            d = float(d)
-        except (TypeError, ValueError):
-            raise ValueError(f"Plane d: expected a number, got {d!r}") from None
-        if not np.isfinite(d):
-            raise ValueError(f"Plane d: expected a finite number, got {d!r}")
-        self.d = d
+        self.normal = vector(normal, "Plane normal")
+        self.d = d = number(d, "Plane d")
         length = np.sqrt(dot(self.normal, self.normal))
         if not length > 0:
             raise ValueError("Plane normal: must not be the zero vector")
@@ -180,9 +174,9 @@ class Rectangle(Shape):
     kind = "rectangle"
 
     def __init__(self, corner, edge_u, edge_v):
-        self.corner = vector3(corner, "corner", "Rectangle")
-        self.edge_u = vector3(edge_u, "edge_u", "Rectangle")
-        self.edge_v = vector3(edge_v, "edge_v", "Rectangle")
+        self.corner = vector(corner, "Rectangle corner")
+        self.edge_u = vector(edge_u, "Rectangle edge_u")
+        self.edge_v = vector(edge_v, "Rectangle edge_v")
         n = cross(self.edge_u, self.edge_v)
         length = np.sqrt(dot(n, n))
         s1, s2 = self.edge_u, self.edge_v

@@ -45,7 +45,8 @@ from numpy.typing import NDArray
 
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
 from .base import Shape, in_range
-from .box import face_normal, face_uv, slab, vector3
+from ..validate import finite_array, number, positive, positive_vector, vector
+from .box import face_normal, face_uv, slab
 from .sphere import spherical_uv
 
 COEFFICIENTS = ("A", "B", "C", "D", "E", "F", "G", "H", "I", "J")
@@ -79,13 +80,7 @@ class Quadric(Shape):
     def __init__(self, A, B, C, D, E, F, G, H, I, J, clip=None):
         given = dict(zip(COEFFICIENTS, (A, B, C, D, E, F, G, H, I, J)))
         for name, value in given.items():
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"Quadric {name}: expected a number, got {value!r}") from None
-            if not np.isfinite(value):
-                raise ValueError(f"Quadric {name}: expected a finite number, got {value!r}")
-            setattr(self, name, value)
+            setattr(self, name, number(value, f"Quadric {name}"))
 
         # Scale so that the largest quadratic (else linear) coefficient is 1
         scale = max(abs(getattr(self, k)) for k in QUADRATIC)
@@ -97,12 +92,8 @@ class Quadric(Shape):
 
         self.clip = None
         if clip is not None:
-            box = np.asarray(clip, dtype=np.float64)
-            if box.shape != (2, 3):
-                raise ValueError(f"Quadric clip: expected a (2, 3) box, got shape {box.shape}")
-            if not np.isfinite(box).all():
-                raise ValueError("Quadric clip: holds NaN or infinite values")
-            self.clip = box.copy()
+            box = finite_array(clip, "Quadric clip", (2, 3), "a (2, 3) box")
+            self.clip = box
             self.clip_lo = box.min(axis=0)
             self.clip_hi = box.max(axis=0)
 
@@ -139,8 +130,8 @@ class Quadric(Shape):
     @classmethod
     def ellipsoid(cls, center=(0.0, 0.0, 0.0), radii=(1.0, 1.0, 1.0), clip=None) -> "Quadric":
         """``Σ ((x - cx) / rx)² - 1 < 0``: the axis-aligned ellipsoid with semi-axes ``radii``."""
-        center = vector3(center, "center", "Quadric.ellipsoid")
-        radii = _positive(vector3(radii, "radii", "Quadric.ellipsoid"), "radii", "Quadric.ellipsoid")
+        center = vector(center, "Quadric.ellipsoid center")
+        radii = positive_vector(radii, "Quadric.ellipsoid radii")
         return cls._centred(np.diag(1.0 / radii**2), np.zeros(3), -1.0, center, clip)
 
     @classmethod
@@ -148,10 +139,10 @@ class Quadric(Shape):
         """Infinite circular cylinder of ``radius`` around the line through
         ``center`` along ``axis`` ("x", "y", "z" or a vector): ``r⊥² - radius² < 0``."""
         name = "Quadric.cylinder"
-        radius = _positive(radius, "radius", name)
+        radius = positive(radius, f"{name} radius")
         a = _axis(axis, name)
         M = np.eye(3) - np.outer(a, a)
-        return cls._centred(M, np.zeros(3), -radius * radius, vector3(center, "center", name), clip)
+        return cls._centred(M, np.zeros(3), -radius * radius, vector(center, f"{name} center"), clip)
 
     @classmethod
     def cone(cls, slope=1.0, apex=(0.0, 0.0, 0.0), axis="z", half_angle=None, clip=None) -> "Quadric":
@@ -164,20 +155,20 @@ class Quadric(Shape):
             if not 0 < half_angle < np.pi / 2:
                 raise ValueError(f"{name} half_angle: expected radians in (0, π/2), got {half_angle!r}")
             slope = np.tan(half_angle)
-        k = _positive(slope, "slope", name)
+        k = positive(slope, f"{name} slope")
         a = _axis(axis, name)
         M = np.eye(3) - (1.0 + k * k) * np.outer(a, a)
-        return cls._centred(M, np.zeros(3), 0.0, vector3(apex, "apex", name), clip)
+        return cls._centred(M, np.zeros(3), 0.0, vector(apex, f"{name} apex"), clip)
 
     @classmethod
     def paraboloid(cls, curvature=1.0, apex=(0.0, 0.0, 0.0), axis="z", clip=None) -> "Quadric":
         """Paraboloid of revolution ``h = curvature·r⊥²`` opening along ``axis``
         from ``apex``; the solid is inside the bowl, ``curvature·r⊥² - h < 0``."""
         name = "Quadric.paraboloid"
-        k = _positive(curvature, "curvature", name)
+        k = positive(curvature, f"{name} curvature")
         a = _axis(axis, name)
         M = k * (np.eye(3) - np.outer(a, a))
-        return cls._centred(M, -0.5 * a, 0.0, vector3(apex, "apex", name), clip)
+        return cls._centred(M, -0.5 * a, 0.0, vector(apex, f"{name} apex"), clip)
 
     @classmethod
     def hyperboloid(cls, radius=1.0, slope=1.0, center=(0.0, 0.0, 0.0), axis="z", sheets=1, clip=None) -> "Quadric":
@@ -191,12 +182,12 @@ class Quadric(Shape):
         name = "Quadric.hyperboloid"
         if sheets not in (1, 2):
             raise ValueError(f"{name} sheets: expected 1 or 2, got {sheets!r}")
-        R = _positive(radius, "radius", name)
-        k = _positive(slope, "slope", name)
+        R = positive(radius, f"{name} radius")
+        k = positive(slope, f"{name} slope")
         a = _axis(axis, name)
         M = np.eye(3) - (1.0 + k * k) * np.outer(a, a)
         gamma = R * R if sheets == 2 else -R * R
-        return cls._centred(M, np.zeros(3), gamma, vector3(center, "center", name), clip)
+        return cls._centred(M, np.zeros(3), gamma, vector(center, f"{name} center"), clip)
 
     # -- the equation ---------------------------------------------------------------------
 
@@ -410,24 +401,13 @@ class Quadric(Shape):
         return box
 
 
-def _positive(value, name: str, owner: str):
-    """``value`` (a number or array) if finite and > 0, else a one-line ValueError."""
-    try:
-        v = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{owner} {name}: expected a positive number, got {value!r}") from None
-    if not (np.isfinite(v).all() and (v > 0).all()):
-        raise ValueError(f"{owner} {name}: expected positive finite values, got {value!r}")
-    return float(v) if v.ndim == 0 else v
-
-
 def _axis(axis, owner: str) -> NDArray:
     """A unit (3,) axis from "x", "y", "z" or a non-zero vector."""
     if isinstance(axis, str):
         if axis.lower() not in AXES:
             raise ValueError(f"{owner} axis: expected 'x', 'y', 'z' or a vector, got {axis!r}")
         return np.array(AXES[axis.lower()])
-    a = vector3(axis, "axis", owner)
+    a = vector(axis, f"{owner} axis")
     length = np.sqrt(a @ a)
     if not length > 0:
         raise ValueError(f"{owner} axis: must not be the zero vector")

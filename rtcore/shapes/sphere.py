@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
 from .base import Shape, in_range
-from .box import vector3
+from ..validate import positive, vector
 
 
 # -- §7, algebraic ----------------------------------------------------------------------
@@ -161,14 +161,8 @@ class Sphere(Shape):
     kind = "sphere"
 
     def __init__(self, center, radius):
-        self.center = vector3(center, "center", "Sphere")
-        try:
-            radius = float(radius)
-        except (TypeError, ValueError):
-            raise ValueError(f"Sphere radius: expected a number, got {radius!r}") from None
-        if not (np.isfinite(radius) and radius > 0):
-            raise ValueError(f"Sphere radius: expected a positive finite number, got {radius!r}")
-        self.radius = radius
+        self.center = vector(center, "Sphere center")
+        self.radius = positive(radius, "Sphere radius")
 
     def bounds(self) -> NDArray:
         return np.stack((self.center - self.radius, self.center + self.radius))
