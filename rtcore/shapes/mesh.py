@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 from .. import accel as accel_module
 from .. import stats, tolerances
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, cross, dot, normalize
+from ..validate import positive
 from . import triangles
 from .base import Shape
 
@@ -434,7 +435,7 @@ class Mesh(Shape):
         """
         if int(subdivisions) != subdivisions or subdivisions < 1:
             raise ValueError(f"icosphere subdivisions: expected an integer >= 1, got {subdivisions!r}")
-        _check_positive(radius, "icosphere radius")
+        positive(radius, "icosphere radius")
         # The icosahedron: poles and two rings of five at z = ±1/√5
         ring = 2 / np.sqrt(5)
         k = np.arange(5)
@@ -501,7 +502,7 @@ class Mesh(Shape):
         for name, value in (("segments", segments), ("rings", rings)):
             if int(value) != value or value < 3:
                 raise ValueError(f"uv_sphere {name}: expected an integer >= 3, got {value!r}")
-        _check_positive(radius, "uv_sphere radius")
+        positive(radius, "uv_sphere radius")
         segments, rings = int(segments), int(rings)
         # Vertices: top pole, rings - 1 rings of `segments`, bottom pole
         theta = np.pi * np.arange(1, rings) / rings  # polar angle of each ring
@@ -562,7 +563,7 @@ class Mesh(Shape):
         for name, value in (("x_segments", x_segments), ("y_segments", y_segments)):
             if int(value) != value or value < 1:
                 raise ValueError(f"grid_plane {name}: expected an integer >= 1, got {value!r}")
-        _check_positive(size, "grid_plane size")
+        positive(size, "grid_plane size")
         nx, ny = int(x_segments), int(y_segments)
         # Vertex lattice, row-major in y then x
         gu, gv = np.meshgrid(np.linspace(0, 1, nx + 1), np.linspace(0, 1, ny + 1), indexing="xy")
@@ -589,7 +590,7 @@ class Mesh(Shape):
         size : float > 0
         center : (3,) float
         """
-        _check_positive(size, "cube size")
+        positive(size, "cube size")
         # Corners: bit k of the index chooses the high side along axis k
         idx = np.arange(8)
         verts = (np.stack(((idx >> 0) & 1, (idx >> 1) & 1, (idx >> 2) & 1), axis=-1) - 0.5) * size
@@ -607,8 +608,3 @@ def _orient_outward(verts: NDArray, faces: NDArray, center: NDArray) -> NDArray:
     P0, P1, P2 = (verts[faces[:, k]] for k in range(3))
     outward = dot(cross(P1 - P0, P2 - P0), (P0 + P1 + P2) / 3 - center) >= 0
     return np.where(outward[:, None], faces, faces[:, ::-1])
-
-
-def _check_positive(value, name: str) -> None:
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: expected a positive number, got {value!r}")
