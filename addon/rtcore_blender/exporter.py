@@ -20,6 +20,7 @@ import hashlib
 import numpy as np
 
 from . import recognize
+from .meshes import mesh_arrays, needs_to_mesh
 from .core import rtcore
 from .errors import ExportSkip
 from .report import ExportReport
@@ -44,55 +45,7 @@ BOOLEAN_OPS = {"DIFFERENCE": "difference", "UNION": "union", "INTERSECT": "inter
 # -- meshes ---------------------------------------------------------------------------
 
 
-def mesh_arrays(mesh) -> dict:
-    """A Blender mesh's triangles as NumPy arrays (no per-vertex Python loop).
-
-    Returns
-    -------
-    dict
-        ``vertices`` (V, 3) float64, ``faces`` (F, 3) int64, ``normals``
-        (F, 3, 3) corner normals or None (all faces flat), ``uvs`` (F, 3, 2)
-        or None, ``material_index`` (F,) int.
-    """
-    mesh.calc_loop_triangles()
-    tris = mesh.loop_triangles
-    nv, nt = len(mesh.vertices), len(tris)
-    # Vertex positions and triangle corners
-    co = np.empty(nv * 3, dtype=np.float32)
-    mesh.vertices.foreach_get("co", co)
-    faces = np.empty(nt * 3, dtype=np.int32)
-    tris.foreach_get("vertices", faces)
-    smooth = np.zeros(nt, dtype=bool)
-    tris.foreach_get("use_smooth", smooth)
-    material_index = np.empty(nt, dtype=np.int32)
-    tris.foreach_get("material_index", material_index)
-    # Corner normals (split normals: sharp edges and custom normals included)
-    normals = None
-    if smooth.any():
-        split = np.empty(nt * 9, dtype=np.float32)
-        tris.foreach_get("split_normals", split)
-        normals = split.reshape(nt, 3, 3).astype(np.float64)
-    # Corner UVs of the active layer
-    uvs = None
-    layer = mesh.uv_layers.active
-    if layer is not None and nt:
-        loops = np.empty(nt * 3, dtype=np.int32)
-        tris.foreach_get("loops", loops)
-        uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
-        layer.uv.foreach_get("vector", uv)
-        uvs = uv.reshape(-1, 2)[loops].reshape(nt, 3, 2).astype(np.float64)
-    return {
-        "vertices": co.reshape(nv, 3).astype(np.float64),
-        "faces": faces.reshape(nt, 3).astype(np.int64),
-        "normals": normals,
-        "uvs": uvs,
-        "material_index": material_index,
-    }
-
-
 def _mesh_shape(arrays):
-    if not np.isfinite(arrays["vertices"]).all():
-        raise ExportSkip("the evaluated mesh has vertex positions that are NaN or infinite")
     return rtcore.Mesh(
         arrays["vertices"],
         arrays["faces"],
@@ -124,6 +77,8 @@ def _settings(obj):
 
 def primitive_from_arrays(arrays, primitive: str, quadric):
     """``(kind, shape)`` for an object's mesh arrays and its primitive setting."""
+    if primitive in ("AUTO", "MESH") and not np.isfinite(arrays["vertices"]).all():
+        raise ExportSkip("the evaluated mesh has vertex positions that are NaN or infinite")
     if primitive == "AUTO":
         found = recognize.recognize(arrays["vertices"], arrays["faces"])
         if found is not None:
@@ -157,6 +112,7 @@ class ShapeCache:
     def __init__(self):
         self.shapes: dict[tuple, tuple[str, object]] = {}
         self.owners: dict[tuple, set[str]] = {}
+        self.notes: dict[tuple, list[str]] = {}  # what reading the geometry left out, and why
         self.built = 0  # shapes made from Blender data so far (meshes read, CSG trees)
 
     def invalidate(self, names) -> int:
@@ -166,11 +122,13 @@ class ShapeCache:
         for key in stale:
             self.shapes.pop(key, None)
             self.owners.pop(key, None)
+            self.notes.pop(key, None)
         return len(stale)
 
     def clear(self):
         self.shapes.clear()
         self.owners.clear()
+        self.notes.clear()
 
 
 class Exporter:
@@ -255,7 +213,10 @@ class Exporter:
         key = self.geometry_key(obj)
         owner = obj.name
         if key not in self.cache.shapes:
-            self.cache.shapes[key] = self.object_shape(obj)
+            notes = self.cache.notes[key] = []
+            self.cache.shapes[key] = self.object_shape(obj, notes)
+        for note in self.cache.notes.get(key, ()):
+            self.report.add(owner, "approximated", note)
         self.cache.owners.setdefault(key, set()).add(owner)
         if inst.is_instance and inst.parent is not None:
             self.cache.owners[key].add(inst.parent.name)
@@ -269,19 +230,21 @@ class Exporter:
         material = self.add_material(obj)
         self.scene.add(placed, name=name, index=int(obj.pass_index), material=material)
 
-    def object_shape(self, obj):
-        """``(kind, shape)``, or ``(reason, None)`` when the object has no faces."""
+    def object_shape(self, obj, notes: list[str]):
+        """``(kind, shape)``, or ``(reason, None)`` when the object has no faces;
+        ``notes`` receives what of the mesh's optional data was left out."""
         primitive, quadric = _settings(obj)
         csg = self.boolean_shape(obj, set())
         if csg is not None:
             self.cache.built += 1
             return "csg", csg
-        if obj.type == "MESH":
-            arrays = mesh_arrays(obj.data)
+        if obj.type == "MESH" and not needs_to_mesh(obj.data):
+            arrays = mesh_arrays(obj.data, notes)
         else:
+            # Curves, text, metaballs; and meshes in edit mode (their evaluated arrays are empty)
             mesh = obj.to_mesh()
             try:
-                arrays = mesh_arrays(mesh) if mesh is not None else None
+                arrays = mesh_arrays(mesh, notes) if mesh is not None else None
             finally:
                 obj.to_mesh_clear()
             if arrays is not None and obj.type != "MESH":

@@ -335,3 +335,89 @@ def test_nested_booleans_and_collection_operands(fresh_scene, addon):
     # The nested operand sits where Blender has it, in Base's space
     lens_node = tree.a.a.b
     np.testing.assert_allclose(lens_node.matrix[:3, 3], (1, 0, 0), atol=1e-6)
+
+
+# -- real meshes: optional data broken, edit mode, loose edges (issue 10) ----------------------
+
+
+def test_mesh_in_edit_mode_exports_every_face(fresh_scene, addon):
+    """A file saved in edit mode opens in edit mode: the evaluated mesh's arrays are empty and
+    its UV map reports no data. Every face still goes out, with its UVs, as in object mode."""
+    add_camera(fresh_scene)
+    monkey = add_primitive("primitive_monkey_add", "Monkey", 1, (0, 0, 0))
+    smooth = add_primitive("primitive_monkey_add", "Smooth", 2, (3, 0, 0))
+    smooth.modifiers.new("Subdivide", "SUBSURF").levels = 1
+    want = {o.name: unwrap(o.shape)[1] for o in export(addon)[0].objects}
+    bpy.context.view_layer.objects.active = monkey
+    for obj in (monkey, smooth):
+        obj.select_set(True)
+    bpy.ops.object.mode_set(mode="EDIT")
+    assert monkey.data.is_editmode and len(monkey.data.uv_layers.active.uv) == 0 < len(monkey.data.loops)
+    scene, _, report = export(addon)
+    got = {o.name: unwrap(o.shape)[1] for o in scene.objects}
+    assert report.entries == [] and sorted(got) == ["Monkey", "Smooth"]
+    for name in got:
+        assert len(got[name].faces) == len(want[name].faces) > 0
+        np.testing.assert_array_equal(got[name].vertices, want[name].vertices)
+        np.testing.assert_array_equal(got[name].uvs, want[name].uvs)
+    assert len(got["Smooth"].faces) > len(got["Monkey"].faces)  # the modifier applied
+    bpy.ops.object.mode_set(mode="OBJECT")
+
+
+def test_uv_map_without_data_keeps_the_faces(fresh_scene, addon):
+    """Reading a mesh whose UV map holds no data (the original mesh in edit mode) keeps every
+    triangle and leaves out the UVs with a note: no foreach_get length mismatch."""
+    monkey = add_primitive("primitive_monkey_add", "Monkey", 1, (0, 0, 0))
+    bpy.ops.object.mode_set(mode="EDIT")
+    notes = []
+    arrays = addon.meshes.mesh_arrays(monkey.data, notes)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert len(arrays["faces"]) == len(monkey.data.loop_triangles) > 0 and arrays["uvs"] is None
+    assert notes == [f"UV map UVMap holds 0 values for {len(monkey.data.loops)} corners: traced without UVs"]
+    # In object mode the same mesh reads whole, without a note
+    notes = []
+    assert addon.meshes.mesh_arrays(monkey.data, notes)["uvs"].shape == (len(arrays["faces"]), 3, 2) and notes == []
+
+
+def test_loose_edges_and_float2_attributes_on_other_domains(fresh_scene, addon):
+    add_camera(fresh_scene)
+    mesh = bpy.data.meshes.new("Scrap")
+    verts = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 1, 0.5), (2, 2, 0), (3, 3, 1), (5, 5, 5)]
+    mesh.from_pydata(verts, [(4, 5), (5, 6)], [(0, 1, 2), (1, 3, 2), (0, 2, 3)])
+    mesh.attributes.new("OnPoints", "FLOAT2", "POINT")  # not a UV map: another domain
+    mesh.attributes.new("OnFaces", "FLOAT2", "FACE")
+    obj = bpy.data.objects.new("Scrap", mesh)
+    obj.pass_index = 1
+    fresh_scene.collection.objects.link(obj)
+    scene, _, report = export(addon)
+    shape = unwrap(by_name(scene)["Scrap"].shape)[1]
+    assert report.entries == [] and shape.kind == "mesh" and len(shape.faces) == 3 and shape.uvs is None
+    # A corner UV map is read as one
+    uv = mesh.uv_layers.new(name="UVMap")
+    uv.uv.foreach_set("vector", np.arange(len(mesh.loops) * 2, dtype=np.float32) / 100)
+    mesh.update()
+    shape = unwrap(by_name(export(addon)[0])["Scrap"].shape)[1]
+    loops = np.array([tuple(t.loops) for t in mesh.loop_triangles])
+    np.testing.assert_allclose(shape.uvs, np.stack((loops * 2, loops * 2 + 1), axis=-1) / 100, rtol=1e-6)
+
+
+def test_bad_user_data_is_skipped_with_its_reason_but_bugs_raise(fresh_scene, addon, monkeypatch):
+    add_camera(fresh_scene)
+    broken = add_primitive("primitive_monkey_add", "Broken", 1, (0, 0, 0))
+    co = np.zeros(len(broken.data.vertices) * 3, np.float32)
+    broken.data.vertices.foreach_get("co", co)
+    co[4] = np.nan
+    broken.data.vertices.foreach_set("co", co)
+    broken.data.update()
+    flat = add_primitive("primitive_plane_add", "Flat", 2, (3, 0, 0))
+    flat.rtcore.primitive = "BOX"
+    scene, _, report = export(addon)
+    assert report.reasons() == {"Broken": "the evaluated mesh has vertex positions that are NaN or infinite",
+                                "Flat": "box from a flat mesh (zero extent along an axis)"}
+    # An error that is not a named ExportSkip (a bug, here a NumPy one) is not "skipped": it propagates
+    def buggy(mesh, notes=None):
+        return np.ones(3) + np.ones(4)  # ValueError: operands could not be broadcast
+
+    monkeypatch.setattr(addon.exporter, "mesh_arrays", buggy)
+    with pytest.raises(ValueError, match="broadcast"):
+        export(addon)

@@ -1,0 +1,115 @@
+"""Read a Blender mesh into NumPy arrays: the triangles, and what of the optional
+corner data (split normals, the active UV map) is there to read.
+
+Real files hold meshes whose optional data is broken: a UV map with no data
+(``len(layer.uv)`` is 0 while the mesh has corners: meshes in edit mode read
+that way), a UV attribute on another domain, normals that are not numbers.
+None of these drops a face: the attribute is left out and a note says why.
+Every array's length is checked against the collection it comes from before
+``foreach_get`` reads it, so no read raises on a length mismatch. Only the
+positions and the triangles themselves are required.
+
+The evaluated mesh of an object in edit mode is a wrapper around the edit
+BMesh whose arrays are empty or stale: :func:`needs_to_mesh` tells the
+exporter to read such a mesh through ``Object.to_mesh()``, as Blender's own
+exporters do.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def needs_to_mesh(mesh) -> bool:
+    """Whether an evaluated mesh must be read through ``Object.to_mesh()`` (edit mode)."""
+    return bool(getattr(mesh, "is_editmode", False))
+
+
+def read(collection, attribute: str, count: int, dtype) -> np.ndarray:
+    """``collection.foreach_get(attribute)`` into a flat array of ``count`` items of ``dtype``."""
+    out = np.empty(count, dtype=dtype)
+    collection.foreach_get(attribute, out)
+    return out
+
+
+def mesh_arrays(mesh, notes: list[str] | None = None) -> dict:
+    """A Blender mesh's triangles as NumPy arrays (no per-vertex Python loop).
+
+    Parameters
+    ----------
+    mesh : bpy.types.Mesh
+    notes : list of str, optional
+        Receives one line per optional attribute left out, and why.
+
+    Returns
+    -------
+    dict
+        ``vertices`` (V, 3) float64, ``faces`` (F, 3) int64, ``normals``
+        (F, 3, 3) corner normals or None (all faces flat, or no usable
+        normals), ``uvs`` (F, 3, 2) or None, ``material_index`` (F,) int32.
+    """
+    notes = notes if notes is not None else []
+    mesh.calc_loop_triangles()
+    tris = mesh.loop_triangles
+    nv, nt = len(mesh.vertices), len(tris)
+    # Vertex positions and triangle corners (loose edges and vertices have no triangle)
+    co = read(mesh.vertices, "co", nv * 3, np.float32)
+    faces = read(tris, "vertices", nt * 3, np.int32)
+    smooth = read(tris, "use_smooth", nt, bool)
+    material_index = read(tris, "material_index", nt, np.int32)
+    return {
+        "vertices": co.reshape(nv, 3).astype(np.float64),
+        "faces": faces.reshape(nt, 3).astype(np.int64),
+        "normals": corner_normals(tris, smooth, notes),
+        "uvs": corner_uvs(mesh, tris, notes),
+        "material_index": material_index,
+    }
+
+
+def corner_normals(tris, smooth: np.ndarray, notes: list[str]):
+    """``(F, 3, 3)`` split normals of the triangles when any is smooth, else None."""
+    nt = len(tris)
+    if not smooth.any():
+        return None
+    # Split normals: sharp edges and custom normals included
+    normals = read(tris, "split_normals", nt * 9, np.float32).reshape(nt, 3, 3).astype(np.float64)
+    if not np.isfinite(normals).all():
+        notes.append("its normals hold NaN or infinite values: traced flat")
+        return None
+    return normals
+
+
+def corner_uvs(mesh, tris, notes: list[str]):
+    """``(F, 3, 2)`` UVs of the active UV map at the triangles' corners, or None.
+
+    None, with a note, when the map holds no data or not one value per
+    corner; None, silently, when the mesh has no UV map or no triangles.
+    """
+    layer = mesh.uv_layers.active
+    nt, corners = len(tris), len(mesh.loops)
+    if layer is None or not nt:
+        return None
+    uv = _uv_values(mesh, layer, corners)
+    if uv is None:
+        notes.append(f"UV map {layer.name} holds {len(layer.uv)} values for {corners} corners: traced without UVs")
+        return None
+    loops = read(tris, "loops", nt * 3, np.int32)
+    if loops.min() < 0 or loops.max() >= corners:
+        notes.append(f"UV map {layer.name}: triangle corners outside the mesh's {corners} corners: traced without UVs")
+        return None
+    uvs = uv.reshape(-1, 2)[loops].reshape(nt, 3, 2).astype(np.float64)
+    if not np.isfinite(uvs).all():
+        notes.append(f"UV map {layer.name} holds NaN or infinite values: traced without UVs")
+        return None
+    return uvs
+
+
+def _uv_values(mesh, layer, corners: int):
+    """The map's ``(corners·2,)`` float32 values, from the layer or its corner attribute, or None."""
+    if len(layer.uv) == corners:
+        return read(layer.uv, "vector", corners * 2, np.float32)
+    attribute = mesh.attributes.get(layer.name)
+    if (attribute is not None and attribute.domain == "CORNER" and attribute.data_type == "FLOAT2"
+            and len(attribute.data) == corners):
+        return read(attribute.data, "vector", corners * 2, np.float32)
+    return None
