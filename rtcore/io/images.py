@@ -195,22 +195,8 @@ def read_exr(path: str | os.PathLike, *, names: str = "rtcore", layer: str | Non
     if inp is None:
         reason = " ".join(oiio.geterror().split()) or "unknown format"
         raise ImageFileError(f"{path}: cannot read as an image: {reason}")
-    found: dict[tuple[str, str], dict[str, NDArray]] = {}
     try:
-        k = 0
-        while inp.seek_subimage(k, 0):
-            spec = inp.spec()
-            # The explicit form: the short one returns zeros after the first subimage (OIIO 3.0)
-            pixels = inp.read_image(k, 0, 0, spec.nchannels, "float")
-            if pixels is None:
-                raise ImageFileError(f"{path}: subimage {k}: cannot read: {inp.geterror()}")
-            pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
-            for c, channel in enumerate(spec.channelnames):
-                lay, blender, letter = _split_channel(channel)
-                row = by_blender_name(blender)
-                blender = row.blender if row is not None else blender
-                found.setdefault((lay, blender), {})[letter] = pixels[:, :, c]
-            k += 1
+        found = _channels_by_pass(inp, path)
     finally:
         inp.close()
     layers = list(dict.fromkeys(lay for lay, _ in found))
@@ -220,14 +206,41 @@ def read_exr(path: str | os.PathLike, *, names: str = "rtcore", layer: str | Non
         raise ImageFileError(f"{path}: no view layer {layer!r} (found {', '.join(map(repr, layers))})")
     out = {}
     for (lay, blender), channels in found.items():
-        if lay != layer:
-            continue
-        letters = sorted(channels, key=lambda c: (_CHANNEL_ORDER.find(c) if c in _CHANNEL_ORDER else len(_CHANNEL_ORDER), c))
-        image = np.stack([channels[c] for c in letters], axis=2)
-        row = by_blender_name(blender)
-        key = row.name if names == "rtcore" and row is not None else blender
-        out[key] = image[:, :, 0] if image.shape[2] == 1 else image
+        if lay == layer:
+            row = by_blender_name(blender)
+            key = row.name if names == "rtcore" and row is not None else blender
+            out[key] = _stack_channels(channels)
     return out
+
+
+def _channels_by_pass(inp, path: Path) -> dict[tuple[str, str], dict[str, NDArray]]:
+    """Every channel of every subimage: ``(layer, Blender pass) -> {letter: (H, W) float32}``,
+    Blender's other names of a pass (bpy 5's ``Object Index``) folded into the table's."""
+    found: dict[tuple[str, str], dict[str, NDArray]] = {}
+    k = 0
+    while inp.seek_subimage(k, 0):
+        spec = inp.spec()
+        # The explicit form: the short one returns zeros after the first subimage (OIIO 3.0)
+        pixels = inp.read_image(k, 0, 0, spec.nchannels, "float")
+        if pixels is None:
+            raise ImageFileError(f"{path}: subimage {k}: cannot read: {inp.geterror()}")
+        pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+        for c, channel in enumerate(spec.channelnames):
+            lay, blender, letter = _split_channel(channel)
+            row = by_blender_name(blender)
+            blender = row.blender if row is not None else blender
+            found.setdefault((lay, blender), {})[letter] = pixels[:, :, c]
+        k += 1
+    return found
+
+
+def _stack_channels(channels: dict[str, NDArray]) -> NDArray:
+    """One pass's channels as ``(H, W)`` (one) or ``(H, W, C)`` in ``RGBA`` / ``XYZ`` order."""
+    def order(letter):
+        return (_CHANNEL_ORDER.find(letter) if letter in _CHANNEL_ORDER else len(_CHANNEL_ORDER), letter)
+
+    image = np.stack([channels[c] for c in sorted(channels, key=order)], axis=2)
+    return image[:, :, 0] if image.shape[2] == 1 else image
 
 
 # -- PNG ----------------------------------------------------------------------------------

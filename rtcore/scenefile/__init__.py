@@ -144,17 +144,8 @@ def load(path: str | os.PathLike, *, width: int | None = None, height: int | Non
     if "materials" in top:
         for name, node in top["materials"].items():
             scene.materials[name] = _load_dataclass(node, Material)
-    for k, node in enumerate(top["objects"].list()):
-        f = node.fields(("shape",), ("name", "index", "material"))
-        shape = _shape_ref(f["shape"], shapes, len(shapes))
-        name = f["name"].string() if "name" in f else None
-        index = f["index"].integer(minimum=0) if "index" in f else 0
-        material = None
-        if "material" in f and not f["material"].optional():
-            material = f["material"].string()
-            if material not in scene.materials:
-                f["material"].fail(f"unknown material {material!r} (not in 'materials')")
-        scene.add(shape, name=name, index=index, material=material)
+    for node in top["objects"].list():
+        _add_object(scene, node, shapes)
     if "lights" in top:
         scene.lights = [_load_light(node) for node in top["lights"].list()]
     if "world" in top:
@@ -164,6 +155,20 @@ def load(path: str | os.PathLike, *, width: int | None = None, height: int | Non
         camera = _load_camera(top["camera"], width, height)
     options = _load_render_options(top["render"]) if "render" in top else {}
     return scene, camera, options
+
+
+def _add_object(scene: Scene, node: Node, shapes: list) -> None:
+    """One entry of ``objects``: a shape of the table, its name, pass index and material."""
+    f = node.fields(("shape",), ("name", "index", "material"))
+    shape = _shape_ref(f["shape"], shapes, len(shapes))
+    name = f["name"].string() if "name" in f else None
+    index = f["index"].integer(minimum=0) if "index" in f else 0
+    material = None
+    if "material" in f and not f["material"].optional():
+        material = f["material"].string()
+        if material not in scene.materials:
+            f["material"].fail(f"unknown material {material!r} (not in 'materials')")
+    scene.add(shape, name=name, index=index, material=material)
 
 
 def _open_arrays(node: Node | None, path: Path) -> NpzArrays | None:
@@ -311,29 +316,41 @@ def _load_camera(node: Node, width: int | None, height: int | None) -> Camera:
     if "model" not in node.value:
         node.child("model", None).fail("missing required field")
     kind = node.child("model", node.value["model"]).string(CAMERA_MODELS)
-    if kind == "lecture":
-        f = node.fields(("model",) + CAMERA_LECTURE, CAMERA_LECTURE_OPTIONAL)
-        args = {n: f[n].vector(3) for n in ("Loc", "Dir", "Right", "Up")}
-        args.update({n: f[n].number(positive=True) for n in ("ProjDist", "Wp", "Hp")})
-        args.update({n: f[n].integer(minimum=1) for n in ("width", "height")})
-        if "orthographic" in f:
-            args["orthographic"] = f["orthographic"].boolean()
-        for n in ("shift", "sample_offset"):
-            if n in f:
-                args[n] = tuple(f[n].vector(2).tolist())
-        if "clip_start" in f and not f["clip_start"].optional():
-            args["clip_start"] = f["clip_start"].number(nonnegative=True)
-        if "clip_end" in f and not f["clip_end"].optional():
-            args["clip_end"] = f["clip_end"].number(positive=True)
-        args.update(_resized_lecture(args, width, height))
-        return _construct(node, lambda: Camera(**args))
-    if kind == "look_at":
-        f = node.fields(("model", "eye", "target", "width", "height"), ("up", "fov_deg", "near"))
-        args = {n: f[n].vector(3) for n in ("eye", "target", "up") if n in f}
-        args.update({n: f[n].number(positive=True) for n in ("fov_deg", "near") if n in f})
-        w, h = f["width"].integer(minimum=1), f["height"].integer(minimum=1)
-        args["width"], args["height"] = resize_spec(w, h, width, height)
-        return _construct(node, lambda: Camera.look_at(**args))
+    build = {"lecture": _lecture_camera, "look_at": _look_at_camera, "blender": _blender_camera}[kind]
+    return build(node, width, height)
+
+
+def _lecture_camera(node: Node, width: int | None, height: int | None) -> Camera:
+    """``model: "lecture"``: the lecture's own fields (``Loc``, ``Dir``, ... ``ProjDist``, ``Wp``, ``Hp``)."""
+    f = node.fields(("model",) + CAMERA_LECTURE, CAMERA_LECTURE_OPTIONAL)
+    args = {n: f[n].vector(3) for n in ("Loc", "Dir", "Right", "Up")}
+    args.update({n: f[n].number(positive=True) for n in ("ProjDist", "Wp", "Hp")})
+    args.update({n: f[n].integer(minimum=1) for n in ("width", "height")})
+    if "orthographic" in f:
+        args["orthographic"] = f["orthographic"].boolean()
+    for n in ("shift", "sample_offset"):
+        if n in f:
+            args[n] = tuple(f[n].vector(2).tolist())
+    if "clip_start" in f and not f["clip_start"].optional():
+        args["clip_start"] = f["clip_start"].number(nonnegative=True)
+    if "clip_end" in f and not f["clip_end"].optional():
+        args["clip_end"] = f["clip_end"].number(positive=True)
+    args.update(_resized_lecture(args, width, height))
+    return _construct(node, lambda: Camera(**args))
+
+
+def _look_at_camera(node: Node, width: int | None, height: int | None) -> Camera:
+    """``model: "look_at"``: eye, target, up and a horizontal field of view."""
+    f = node.fields(("model", "eye", "target", "width", "height"), ("up", "fov_deg", "near"))
+    args = {n: f[n].vector(3) for n in ("eye", "target", "up") if n in f}
+    args.update({n: f[n].number(positive=True) for n in ("fov_deg", "near") if n in f})
+    w, h = f["width"].integer(minimum=1), f["height"].integer(minimum=1)
+    args["width"], args["height"] = resize_spec(w, h, width, height)
+    return _construct(node, lambda: Camera.look_at(**args))
+
+
+def _blender_camera(node: Node, width: int | None, height: int | None) -> Camera:
+    """``model: "blender"``: Blender's camera data and render settings (:meth:`Camera.blender`)."""
     f = node.fields(("model", "matrix_world", "res_x", "res_y"), CAMERA_BLENDER_OPTIONAL)
     args = {"matrix_world": f["matrix_world"].matrix(4, 4)}
     w, h = f["res_x"].integer(minimum=1), f["res_y"].integer(minimum=1)
