@@ -44,8 +44,8 @@ test-core: setup ## only the tests that need no Blender
 addon: setup ## build the installable extension zip under dist/
 	$(PY) addon/build.py
 
-bench: setup ## the full benchmark (JSON in docs/, table in docs/benchmarks.md)
-	$(PY) -m rtcore bench --json docs/bench.json --md docs/benchmarks.md
+bench: setup ## the full benchmark (bench/results/bench.json and bench.md, the committed results)
+	$(PY) -m rtcore bench --json bench/results/bench.json --md bench/results/bench.md
 
 bench-quick: setup ## the quick benchmark (under a minute)
 	$(PY) -m rtcore bench --quick

@@ -362,5 +362,10 @@ def main(argv=None) -> int:
     return 0
 
 
+def command(argv: list[str], cancel) -> int:
+    """``rtcore bench ARGS``: the plug-in callable of the ``rtcore.commands`` entry point (``argv[0]`` is ``bench``)."""
+    return main(argv[1:])
+
+
 if __name__ == "__main__":
     sys.exit(main())

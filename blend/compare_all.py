@@ -42,9 +42,8 @@ def compare_subprocess(name: str, threads: int = 1) -> dict:
 
 
 def compare_in_process(names: list[str], threads: int = 1, out_dir=None):
-    """Yield the result of :func:`addon.compare.compare_blend` for each scene."""
-    sys.path.insert(0, str(ROOT))
-    from addon.compare import compare_blend
+    """Yield the result of :func:`rtcore_blender.headless.compare.compare_blend` for each scene."""
+    from rtcore_blender.headless.compare import compare_blend
 
     for name in names:
         yield compare_blend(HERE / f"{name}.blend", threads=threads, out_dir=out_dir)
@@ -156,7 +155,7 @@ def main(argv: list[str]) -> int:
             for result in runs:
                 results.append(result)
                 if sink:
-                    from addon.compare import dumps  # noqa: E402 (after sys.path is set)
+                    from rtcore_blender.headless.summary import dumps
 
                     sink.write(dumps(result) + "\n")
                     sink.flush()
@@ -174,5 +173,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
     sys.exit(main(sys.argv[1:]))

@@ -6,9 +6,8 @@ Subcommands::
                   [--accel A] [--sphere S] [--triangle T] [--passes P,P,...]
                   [--workers N] [--tile-size N] [--quiet]
     rtcore validate SCENE.json             check a scene file, print a summary
-    rtcore render SCENE.blend ...          delegated to the add-on (see below)
-    rtcore export ... / rtcore compare ... delegated to the add-on
-    rtcore bench ...                       delegated to the repository's bench/run.py
+    rtcore render SCENE.blend ...          a plug-in renderer (the Blender add-on's headless package)
+    rtcore export ... / compare ... / bench ...   plug-in commands
 
 Global option ``--debug`` (before or after the subcommand) shows tracebacks.
 
@@ -16,102 +15,77 @@ Every expected failure prints ONE line ``rtcore: error: ...`` to stderr and
 exits with status 1 (usage errors: 2). SIGINT stops a render within about a
 tile's time, prints ``rtcore: interrupted`` and exits with 130 (SIGTERM: 143);
 outputs are written atomically, so an interrupted render leaves no partial file.
+The plumbing (exit codes, parser, errors, signals) is :mod:`rtcore.commandline`.
 
-Delegation
-----------
-``rtcore/`` never imports ``bpy``. Commands that need Blender live in the
-repository's ``addon`` package: :data:`EXTERNAL_COMMANDS` maps each such
-command (and ``render`` of a ``.blend`` input, :data:`BLEND_HANDLER`) to a
-module that is imported only when the command is used. The module must define
-``main(argv: list[str]) -> int``; it receives the whole argument list after
-``rtcore`` (for example ``["render", "scene.blend", "-o", "out.exr"]``). The
-repository root is put on ``sys.path`` for that import if ``addon/`` lies
-beside ``rtcore/``. ``rtcore bench ARGS`` calls ``main(ARGS)`` of
-``bench/run.py`` beside ``rtcore/``, loaded from its path.
+Plug-ins
+--------
+Other packages add commands through entry points (``importlib.metadata``):
+group ``rtcore.commands`` (name: the subcommand) and group ``rtcore.renderers``
+(name: an input file suffix that ``rtcore render`` hands over, such as
+``blend``). Each names a callable ``command(argv, cancel) -> int`` receiving
+the whole argument list after ``rtcore`` and the cancel event SIGINT sets
+(:mod:`rtcore.commandline`). This package's ``pyproject.toml`` registers the
+Blender add-on's ``export``, ``compare`` and ``.blend`` renderer and the
+benchmark's ``bench``; the core itself knows none of them.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import os
-import signal
 import sys
+import threading
 import time
-from pathlib import Path
+from importlib.metadata import entry_points
 
-#: Command -> module (imported lazily) whose ``main(argv)`` runs it.
-EXTERNAL_COMMANDS = {"export": "addon.cli", "compare": "addon.cli"}
-
-#: Module whose ``main(argv)`` renders ``.blend`` inputs of ``rtcore render``.
-BLEND_HANDLER = "addon.cli"
-
-#: Passes an EXR gets when neither the command line nor the scene file names them.
-
-EXIT_ERROR = 1
-EXIT_USAGE = 2
-EXIT_SIGINT = 130
-EXIT_SIGTERM = 143
-
-PROG = "rtcore"
-
-
-class Terminated(BaseException):
-    """Raised in the main process on SIGTERM, so that cleanup runs."""
+from .commandline import (
+    COMMANDS_GROUP,
+    PROG,
+    RENDERERS_GROUP,
+    CommandError,
+    Parser,
+    check_output,
+    count,
+    pass_list,
+    positive_int,
+    progress_bar,
+    run_guarded,
+    signal_handlers,
+)
 
 
-class CommandError(Exception):
-    """An expected failure with a one-line message."""
+# -- plug-ins -------------------------------------------------------------------------------
 
 
-class Parser(argparse.ArgumentParser):
-    """argparse with one-line usage errors."""
-
-    def error(self, message):
-        sys.stderr.write(f"{PROG}: error: {' '.join(message.split())} (see '{self.prog} --help')\n")
-        sys.exit(EXIT_USAGE)
+def plugins(group: str) -> dict:
+    """Entry points of ``group``, by name (not loaded)."""
+    return {ep.name: ep for ep in entry_points(group=group)}
 
 
-def repository_root() -> Path:
-    """The directory holding the ``rtcore`` package (the repository in a checkout)."""
-    import rtcore
+def load_plugin(entry, what: str):
+    """The callable an entry point names; a module that fails to import is one line."""
+    try:
+        return entry.load()
+    except ImportError as exc:
+        missing = getattr(exc, "name", None)
+        if missing:
+            raise CommandError(f"{what} needs {missing}: pip install {missing.split('.')[0]}") from None
+        raise CommandError(f"{what}: cannot import {entry.value}: {exc}") from None
 
-    return Path(rtcore.__file__).resolve().parents[1]
+
+def _plugin_input(argv: list[str], suffixes) -> str | None:
+    """The suffix in ``suffixes`` (no dot, lower case) of the input a ``render``
+    command line names (not its output), or None."""
+    previous = ""
+    for token in argv[1:]:
+        suffix = token.rsplit(".", 1)[-1].lower() if "." in token else None
+        if not token.startswith("-") and previous not in ("-o", "--output") and suffix in suffixes:
+            return suffix
+        previous = token
+    return None
 
 
 # -- argument parsing ---------------------------------------------------------------------
-
-
-def _integer_at_least(text: str, minimum: int, expected: str) -> int:
-    """``text`` as an int ``>= minimum``, or an argparse error saying what was ``expected``."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = None
-    if value is None or value < minimum:
-        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
-    return value
-
-
-def positive_int(text: str) -> int:
-    return _integer_at_least(text, 1, "a positive integer")
-
-
-def _count(text: str) -> int:
-    return _integer_at_least(text, 0, "an integer >= 0")
-
-
-def pass_list(text: str) -> tuple[str, ...]:
-    from .render import PASSES
-
-    names = tuple(p.strip() for p in text.split(",") if p.strip())
-    for name in names:
-        if name not in PASSES:
-            raise argparse.ArgumentTypeError(f"unknown pass {name!r} (expected {', '.join(PASSES)})")
-    if not names:
-        raise argparse.ArgumentTypeError("expected at least one pass")
-    return names
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -127,10 +101,12 @@ def build_parser() -> argparse.ArgumentParser:
     debug = Parser(add_help=False)
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks on errors")
 
+    suffixes = ", ".join(f".{name}" for name in plugins(RENDERERS_GROUP))
     render = sub.add_parser("render", parents=[debug], help="render a scene file to an EXR or PNG",
-                            description="Render SCENE.json (or SCENE.blend, through the add-on) to OUT.exr "
-                                        "(multilayer, Blender's pass names) or OUT.png (Combined, sRGB).")
-    render.add_argument("scene", metavar="SCENE", help="scene file (.json; .blend needs the add-on and bpy)")
+                            description="Render SCENE.json (or a plug-in's input: "
+                                        f"{suffixes or 'none installed'}) to OUT.exr (multilayer, Blender's "
+                                        "pass names) or OUT.png (Combined, sRGB).")
+    render.add_argument("scene", metavar="SCENE", help=f"scene file (.json; {suffixes or 'no plug-in inputs'})")
     render.add_argument("-o", "--output", required=True, metavar="OUT", help="output image, .exr or .png")
     render.add_argument("--width", type=positive_int, help="image width in pixels (height follows if not given)")
     render.add_argument("--height", type=positive_int, help="image height in pixels (width follows if not given)")
@@ -140,7 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--passes", type=pass_list, metavar="P,P,...",
                         help=f"passes to render (EXR default: {','.join(EXR_PASSES)}; PNG: combined, "
                              "or a heatmap of visits or tests)")
-    render.add_argument("--workers", type=_count, metavar="N", help="processes (0: every core; default 1)")
+    render.add_argument("--workers", type=count, metavar="N", help="processes (0: every core; default 1)")
     render.add_argument("--tile-size", type=positive_int, metavar="N", help="tile edge in pixels")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
 
@@ -148,56 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
                               description="Check SCENE.json and its arrays; print a one-line summary.")
     validate.add_argument("scene", metavar="SCENE")
 
-    # Listed for --help; their arguments are parsed by the delegate
-    for name, module in EXTERNAL_COMMANDS.items():
-        sub.add_parser(name, help=f"(Blender add-on, {module}) see 'rtcore {name} --help'", add_help=False)
-    sub.add_parser("bench", help="(bench/run.py) benchmarks; see 'rtcore bench --help'", add_help=False)
+    # Listed for --help; their arguments are parsed by the plug-in
+    for name, entry in sorted(plugins(COMMANDS_GROUP).items()):
+        sub.add_parser(name, help=f"(plug-in {entry.value}) see 'rtcore {name} --help'", add_help=False)
     return parser
-
-
-# -- delegation -----------------------------------------------------------------------------
-
-
-def _import_delegate(module: str, what: str):
-    root = repository_root()
-    if (root / module.split(".")[0]).is_dir() and str(root) not in sys.path:
-        sys.path.append(str(root))
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        hint = " (pip install bpy)" if getattr(exc, "name", "") == "bpy" else ""
-        raise CommandError(f"{what} needs the module {module}, which cannot be imported: {exc}{hint}") from None
-
-
-def run_external(module: str, argv: list[str], what: str) -> int:
-    """Run ``module.main(argv)`` (the Blender-side commands)."""
-    target = _import_delegate(module, what)
-    if not callable(getattr(target, "main", None)):
-        raise CommandError(f"{what}: module {module} has no main(argv)")
-    return int(target.main(list(argv)) or 0)
-
-
-def run_bench(argv: list[str]) -> int:
-    """Run ``main(argv)`` of the repository's ``bench/run.py``."""
-    path = repository_root() / "bench" / "run.py"
-    if not path.is_file():
-        raise CommandError(f"'rtcore bench' needs bench/run.py of the rtcore repository (not found at {path})")
-    spec = importlib.util.spec_from_file_location("rtcore_bench_run", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    if not callable(getattr(module, "main", None)):
-        raise CommandError(f"{path}: has no main(argv)")
-    return int(module.main(list(argv)) or 0)
-
-
-def _blend_input(argv: list[str]) -> bool:
-    """Whether a ``render`` command line names a ``.blend`` input (not its output)."""
-    previous = ""
-    for token in argv[1:]:
-        if not token.startswith("-") and token.lower().endswith(".blend") and previous not in ("-o", "--output"):
-            return True
-        previous = token
-    return False
 
 
 # -- commands -------------------------------------------------------------------------------
@@ -218,20 +148,13 @@ def cmd_validate(args) -> int:
 
 def cmd_render(args) -> int:
     from . import scenefile
-    from .io.images import OUTPUT_FORMATS, passes_for, write_passes
+    from .io.images import passes_for, write_passes
     from .rays import TraceOptions
-    from .render import render, tiles
+    from .render import Cancelled, render, tiles
     from .tolerances import TILE_SIZE
 
     # Check the output before spending time on the render
-    out = Path(args.output)
-    suffix = out.suffix.lower()
-    if suffix not in OUTPUT_FORMATS:
-        raise CommandError(f"{out}: unsupported output format {suffix or '(none)'!r} (expected .exr or .png)")
-    directory = out.parent if str(out.parent) else Path(".")
-    if not directory.is_dir():
-        raise CommandError(f"{out}: directory {directory} does not exist")
-
+    out = check_output(args.output)
     scene, camera, file_options = scenefile.load(args.scene, width=args.width, height=args.height)
     if camera is None:
         raise CommandError(f"{args.scene}: camera: the scene file has no camera to render from")
@@ -244,17 +167,12 @@ def cmd_render(args) -> int:
     total = len(tiles(camera, tile_size))
 
     start = time.perf_counter()
-    bar = None
-    if not args.quiet and total > 1:
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, unit="tile", file=sys.stderr, disable=None, leave=False, desc=PROG)
-    try:
-        images = render(scene, camera, passes, options=options, workers=workers, tile_size=tile_size,
-                        progress=(lambda *_: bar.update(1)) if bar is not None else None)
-    finally:
-        if bar is not None:
-            bar.close()
+    with progress_bar(total, quiet=args.quiet) as bar:
+        try:
+            images = render(scene, camera, passes, options=options, workers=workers, tile_size=tile_size,
+                            progress=bar.step, cancel=args.cancel)
+        except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
+            raise KeyboardInterrupt from None
     elapsed = time.perf_counter() - start
     write_passes(out, images)
     if not args.quiet:
@@ -267,110 +185,33 @@ def cmd_render(args) -> int:
 COMMANDS = {"render": cmd_render, "validate": cmd_validate}
 
 
-# -- signals --------------------------------------------------------------------------------
-
-
-#: Set by SIGINT: code that may swallow the KeyboardInterrupt (Blender's own
-#: calls into Python do) checks it through :func:`interrupted`.
-_SIGINT_SEEN = []
-
-
-def interrupted() -> bool:
-    """Whether SIGINT arrived since the command line started (a render's ``cancel``)."""
-    return bool(_SIGINT_SEEN)
-
-
-def _install_signal_handlers() -> dict:
-    """SIGINT -> KeyboardInterrupt and SIGTERM -> :class:`Terminated` in this
-    process only: forked render workers ignore SIGINT (the parent stops them
-    cleanly) and die on SIGTERM as usual. Returns the previous handlers."""
-    main_pid = os.getpid()
-    _SIGINT_SEEN.clear()
-
-    def on_sigint(signum, frame):
-        if os.getpid() == main_pid:
-            _SIGINT_SEEN.append(signum)
-            raise KeyboardInterrupt
-
-    def on_sigterm(signum, frame):
-        if os.getpid() == main_pid:
-            raise Terminated
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        os.kill(os.getpid(), signal.SIGTERM)
-
-    previous = {signal.SIGINT: signal.getsignal(signal.SIGINT), signal.SIGTERM: signal.getsignal(signal.SIGTERM)}
-    signal.signal(signal.SIGINT, on_sigint)
-    signal.signal(signal.SIGTERM, on_sigterm)
-    return previous
-
-
 # -- main -----------------------------------------------------------------------------------
-
-
-def error_message(exc: BaseException) -> str:
-    if isinstance(exc, OSError) and exc.strerror and exc.filename:
-        text = f"{exc.filename}: {exc.strerror}"
-    else:
-        text = str(exc) or type(exc).__name__
-    return " ".join(text.split())
-
-
-def report_error(exc: BaseException, *, expected: bool) -> int:
-    """Print the one-line error for ``exc`` on stderr and return :data:`EXIT_ERROR`.
-
-    Unexpected exceptions (bugs) say "internal error" and point to ``--debug``."""
-    if expected:
-        sys.stderr.write(f"{PROG}: error: {error_message(exc)}\n")
-    else:
-        sys.stderr.write(f"{PROG}: error: internal error: {type(exc).__name__}: {error_message(exc)} "
-                         "(run with --debug for the traceback)\n")
-    return EXIT_ERROR
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    try:
-        previous = _install_signal_handlers()
-    except ValueError:  # not the main thread (e.g. called from a test's thread)
-        previous = {}
-    try:
-        return _main(argv, debug)
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+    with signal_handlers(threading.Event()) as cancel:
+        return run_guarded(_dispatch, argv, cancel, debug=debug)
 
 
-def _main(argv: list[str], debug: bool) -> int:
-    try:
-        # Delegated commands take their own arguments
-        rest = [a for a in argv if a != "--debug"] if argv[:1] == ["--debug"] else argv
-        command = rest[0] if rest else None
-        if command in EXTERNAL_COMMANDS:
-            return run_external(EXTERNAL_COMMANDS[command], rest, f"'rtcore {command}'")
-        if command == "bench":
-            return run_bench(rest[1:])
-        if command == "render" and _blend_input(rest):
-            return run_external(BLEND_HANDLER, rest, "rendering .blend files")
-        args = build_parser().parse_args(argv)
-        return COMMANDS[args.command](args)
-    except KeyboardInterrupt:
-        sys.stderr.write(f"{PROG}: interrupted\n")
-        return EXIT_SIGINT
-    except Terminated:
-        sys.stderr.write(f"{PROG}: terminated\n")
-        return EXIT_SIGTERM
-    except SystemExit:
-        raise
-    except (CommandError, ValueError, TypeError, OSError) as exc:
-        if debug:
-            raise
-        return report_error(exc, expected=True)
-    except Exception as exc:  # an rtcore bug: still one line, unless --debug
-        if debug:
-            raise
-        return report_error(exc, expected=False)
+def _dispatch(argv: list[str], cancel: threading.Event) -> int:
+    """Hand the command line to a plug-in, or parse and run a core command."""
+    # Plug-in commands take their own arguments
+    rest = [a for a in argv if a != "--debug"] if argv[:1] == ["--debug"] else argv
+    command = rest[0] if rest else None
+    commands = plugins(COMMANDS_GROUP)
+    if command in commands and command not in COMMANDS:
+        return int(load_plugin(commands[command], f"'rtcore {command}'")(rest, cancel) or 0)
+    if command == "render":
+        renderers = plugins(RENDERERS_GROUP)
+        suffix = _plugin_input(rest, renderers)
+        if suffix is not None:
+            return int(load_plugin(renderers[suffix], f"rendering .{suffix} files")(rest, cancel) or 0)
+    args = build_parser().parse_args(argv)
+    args.cancel = cancel
+    return COMMANDS[args.command](args)
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ from .scene import Scene
 
 
 class Cancelled(Exception):
-    """Raised by :func:`render` when its ``cancel`` callback returns True."""
+    """Raised by :func:`render` when its ``cancel`` event is set."""
 
 
 def tiles(camera: Camera, size: int = tolerances.TILE_SIZE, region=None) -> list[tuple[int, int, int, int]]:
@@ -173,12 +173,28 @@ def iter_tiles(
     # Forked workers inherit the scene (and any structure already built) without pickling
     _WORKER_STATE.update(scene=scene, camera=camera, options=options, passes=passes, settings=settings)
     context = multiprocessing.get_context("fork")
+    others = set(multiprocessing.active_children())
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        finished = False
         try:
             yield from pool.map(_worker_cast, tile_list)
+            finished = True
         finally:
+            if not finished:
+                _stop_workers(pool, others)
             pool.shutdown(wait=True, cancel_futures=True)
             _WORKER_STATE.clear()
+
+
+def _stop_workers(pool: ProcessPoolExecutor, others: set) -> None:
+    """Stop a pool whose render was cancelled (or failed) now: queued tiles are
+    dropped, the workers tracing a tile are terminated and joined (no orphan
+    process, no wait for the tiles in flight). ``others``: this process's
+    children that are not the pool's."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in set(multiprocessing.active_children()) - others:
+        process.terminate()
+        process.join()
 
 
 def render(
@@ -197,7 +213,7 @@ def render(
     samples: int = 1,
     max_depth: int = 4,
     progress: Callable[[int, int, tuple, dict], None] | None = None,
-    cancel: Callable[[], bool] | None = None,
+    cancel=None,
 ) -> dict[str, NDArray]:
     """Render ``scene`` through ``camera``.
 
@@ -224,8 +240,9 @@ def render(
         Bounces of reflected and refracted rays in ``trace`` mode.
     progress : callable, optional
         ``progress(done, total, tile, tile_passes)`` after each tile.
-    cancel : callable, optional
-        Checked between tiles; when it returns True, :class:`Cancelled` is raised.
+    cancel : threading.Event, optional
+        Or any object with ``is_set()``: checked between tiles; once it is set,
+        :class:`Cancelled` is raised (and worker processes are stopped).
 
     Returns
     -------
@@ -253,14 +270,18 @@ def render(
         world = np.asarray(scene.world.color[:3], dtype=np.float32) * scene.world.strength
         images["combined"][..., :3] = world
     tile_list = tiles(camera, tile_size, region)
-    for done, (tile, result) in enumerate(iter_tiles(
+    work = iter_tiles(
         scene, camera, options, passes, tile_list, workers, mode=mode, samples=int(samples), max_depth=int(max_depth)
-    ), 1):
-        x0, y0, x1, y1 = tile
-        for name, value in result.items():
-            images[name][y0:y1, x0:x1] = value
-        if progress is not None:
-            progress(done, len(tile_list), tile, result)
-        if cancel is not None and cancel():
-            raise Cancelled(f"render cancelled after {done} of {len(tile_list)} tiles")
+    )
+    try:
+        for done, (tile, result) in enumerate(work, 1):
+            x0, y0, x1, y1 = tile
+            for name, value in result.items():
+                images[name][y0:y1, x0:x1] = value
+            if progress is not None:
+                progress(done, len(tile_list), tile, result)
+            if cancel is not None and cancel.is_set():
+                raise Cancelled(f"render cancelled after {done} of {len(tile_list)} tiles")
+    finally:
+        work.close()  # a cancelled or failed render stops its workers here, not at garbage collection
     return images

@@ -7,7 +7,6 @@ import signal
 import subprocess
 import sys
 import time
-import types
 from pathlib import Path
 
 import numpy as np
@@ -172,53 +171,107 @@ def test_output_error_is_one_line(monkeypatch, capsys, scene_file, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-# -- delegation -------------------------------------------------------------------------
+# -- plug-ins ---------------------------------------------------------------------------
+
+
+class FakeEntry:
+    """An entry point whose load() returns ``target`` (or raises it)."""
+
+    def __init__(self, name, target, value="fake_plugin:main"):
+        self.name, self.target, self.value = name, target, value
+
+    def load(self):
+        if isinstance(self.target, BaseException):
+            raise self.target
+        return self.target
 
 
 @pytest.fixture
-def fake_addon(monkeypatch):
+def fake_plugins(monkeypatch):
+    """``export``, ``compare`` and the ``.blend`` renderer as one fake plug-in recording its calls."""
     calls = []
-    module = types.ModuleType("fake_addon_cli")
-    module.main = lambda argv: calls.append(argv) or 7
-    monkeypatch.setitem(sys.modules, "fake_addon_cli", module)
-    monkeypatch.setattr(cli, "EXTERNAL_COMMANDS", {"export": "fake_addon_cli", "compare": "fake_addon_cli"})
-    monkeypatch.setattr(cli, "BLEND_HANDLER", "fake_addon_cli")
-    return calls
+
+    def command(argv, cancel):
+        calls.append((argv, cancel))
+        return 7
+
+    groups = {cli.COMMANDS_GROUP: {n: FakeEntry(n, command) for n in ("export", "compare")},
+              cli.RENDERERS_GROUP: {"blend": FakeEntry("blend", command)}}
+    monkeypatch.setattr(cli, "plugins", lambda group: groups.get(group, {}))
+    return calls, groups
 
 
-def test_external_commands_are_delegated(fake_addon):
+def test_plugin_commands_get_the_arguments_and_the_cancel_event(fake_plugins):
+    import threading
+
+    calls, _ = fake_plugins
     assert cli.main(["export", "in.blend", "-o", "x.json", "--whatever"]) == 7
     assert cli.main(["--debug", "compare", "a", "b"]) == 7
     assert cli.main(["render", "--width", "10", "scene.BLEND", "-o", "out.exr"]) == 7
-    assert fake_addon == [["export", "in.blend", "-o", "x.json", "--whatever"], ["compare", "a", "b"],
-                          ["render", "--width", "10", "scene.BLEND", "-o", "out.exr"]]
+    assert [argv for argv, _ in calls] == [["export", "in.blend", "-o", "x.json", "--whatever"],
+                                          ["compare", "a", "b"],
+                                          ["render", "--width", "10", "scene.BLEND", "-o", "out.exr"]]
+    assert all(isinstance(cancel, threading.Event) and not cancel.is_set() for _, cancel in calls)
 
 
-def test_blend_output_name_is_not_a_blend_input(fake_addon, tmp_path, capsys):
+def test_blend_output_name_is_not_a_blend_input(fake_plugins, tmp_path, capsys):
+    calls, _ = fake_plugins
     assert cli.main(["render", str(tmp_path / "none.json"), "-o", "x.blend"]) == 1
-    assert fake_addon == []
+    assert calls == []
     assert "unsupported output format '.blend'" in capsys.readouterr().err
 
 
-def test_missing_delegate_is_one_line(monkeypatch, capsys):
-    monkeypatch.setattr(cli, "EXTERNAL_COMMANDS", {"export": "no_such_module_rtcore_test"})
-    monkeypatch.setattr(cli, "BLEND_HANDLER", "no_such_module_rtcore_test")
-    assert cli.main(["export", "x.blend"]) == 1
-    assert "'rtcore export' needs the module no_such_module_rtcore_test" in one_error_line(capsys.readouterr().err)
+def test_plugin_that_cannot_import_is_one_line(fake_plugins, capsys):
+    _, groups = fake_plugins
+    missing = ImportError("No module named 'bpy'", name="bpy")
+    groups[cli.COMMANDS_GROUP]["compare"] = FakeEntry("compare", missing)
+    groups[cli.RENDERERS_GROUP]["blend"] = FakeEntry("blend", missing)
+    assert cli.main(["compare", "x.blend"]) == 1
+    assert one_error_line(capsys.readouterr().err) == "rtcore: error: 'rtcore compare' needs bpy: pip install bpy"
     assert cli.main(["render", "x.blend", "-o", "y.exr"]) == 1
-    assert "rendering .blend files needs the module" in one_error_line(capsys.readouterr().err)
+    assert "rendering .blend files needs bpy: pip install bpy" in one_error_line(capsys.readouterr().err)
 
 
-def test_bench_is_delegated(monkeypatch, tmp_path, capsys):
-    (tmp_path / "bench").mkdir()
-    (tmp_path / "bench" / "run.py").write_text(
-        "def main(argv):\n    print('bench got', argv)\n    return 3\n")
-    monkeypatch.setattr(cli, "repository_root", lambda: tmp_path)
-    assert cli.main(["bench", "--quick", "x"]) == 3
-    assert capsys.readouterr().out == "bench got ['--quick', 'x']\n"
-    (tmp_path / "bench" / "run.py").unlink()
-    assert cli.main(["bench"]) == 1
-    assert "'rtcore bench' needs bench/run.py" in one_error_line(capsys.readouterr().err)
+def test_plugin_errors_are_one_line_and_bugs_say_internal(fake_plugins, capsys):
+    _, groups = fake_plugins
+
+    def failing(error):
+        def command(argv, cancel):
+            raise error
+        return command
+
+    groups[cli.COMMANDS_GROUP]["export"] = FakeEntry("export", failing(cli.CommandError("x.blend: no camera")))
+    assert cli.main(["export", "x.blend"]) == 1
+    assert one_error_line(capsys.readouterr().err) == "rtcore: error: x.blend: no camera"
+    groups[cli.COMMANDS_GROUP]["export"] = FakeEntry("export", failing(TypeError("a bug")))
+    assert cli.main(["export", "x.blend"]) == 1
+    assert "internal error: TypeError: a bug" in one_error_line(capsys.readouterr().err)
+
+
+def test_installed_plugins_resolve():
+    """pyproject.toml's entry points: the add-on's headless commands and the benchmark."""
+    from bench.run import command
+
+    commands = cli.plugins(cli.COMMANDS_GROUP)
+    assert {"export", "compare", "bench"} <= set(commands)
+    assert commands["bench"].load() is command
+    assert cli.plugins(cli.RENDERERS_GROUP)["blend"].value == commands["compare"].value
+
+
+def test_the_core_knows_no_plugin():
+    """rtcore/ names neither the add-on nor the benchmark, and edits no sys.path."""
+    for path in (ROOT / "rtcore").rglob("*.py"):
+        text = path.read_text()
+        for word in ("addon", "rtcore_blender", "bench/", "bench.run", "sys.path"):
+            assert word not in text, f"{path.relative_to(ROOT)} mentions {word!r}"
+
+
+def test_bench_through_the_console_script():
+    script = Path(sys.executable).with_name("rtcore")
+    if not script.exists():
+        pytest.skip("the rtcore console script is not installed in this environment")
+    done = subprocess.run([str(script), "bench", "--help"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and "usage: rtcore bench" in done.stdout, done.stderr
 
 
 # -- signals ----------------------------------------------------------------------------

@@ -2,7 +2,7 @@
 
 Each scene is opened with scripts off, exported through the add-on's exporter,
 rendered by rtcore and by Cycles (the exact recipe of ../shared/CYCLES.md), and
-compared pixel by pixel (addon/compare.py). A few scenes run in the quick suite;
+compared pixel by pixel (addon/rtcore_blender/headless/). A few scenes run in the quick suite;
 the rest, and the million-triangle scene, are marked slow. The scenes run in one
 subprocess (blend/compare_all.py --in-process, the code ``rtcore compare`` calls)
 so that ``import bpy`` is paid once; the million-triangle scene goes through the
@@ -36,7 +36,6 @@ What is asserted, per object (pass index):
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -82,16 +81,11 @@ SLOW = [
 ]
 
 
-def _env() -> dict:
-    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
-    return {**os.environ, "PYTHONPATH": path}
-
-
 def _run_scenes(names, tmp: Path) -> dict[str, dict]:
     """compare_blend on ``names`` in one subprocess; scene name -> result."""
     out = tmp / "results.jsonl"
     cmd = [sys.executable, str(BLEND / "compare_all.py"), "--in-process", "--jsonl", str(out), *names]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=_env())
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-3000:]
     results = [json.loads(line) for line in out.read_text().splitlines()]
     return {Path(r["file"]).stem: r for r in results}

@@ -1,0 +1,158 @@
+"""Blender itself: quiet C output, a .blend opened with scripts off, its camera, size and frame."""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+from . import BlendError
+
+#: Blender object types that can be rendered (the others never show in IndexOB).
+GEOMETRY_TYPES = ("MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD", "VOLUME", "GREASEPENCIL")
+
+#: First bytes of the .blend files Blender writes: plain, gzip and zstd.
+BLEND_MAGIC = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
+
+
+@contextlib.contextmanager
+def quiet_stdout():
+    """Silence what Blender's C code prints (``Read blend``, Cycles' progress) on
+    stdout and stderr for the duration, so that stdout stays clean for ``--json``
+    and errors stay one line. ``RTCORE_BLENDER_VERBOSE=1`` keeps it."""
+    if os.environ.get("RTCORE_BLENDER_VERBOSE"):
+        yield
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    libc = ctypes.CDLL(None)
+    saved = os.dup(1), os.dup(2)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        libc.fflush(None)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
+
+
+def import_bpy():
+    """``bpy``, imported quietly (bpy 5 logs its colour management set-up on stdout)."""
+    with quiet_stdout():
+        import bpy
+    return bpy
+
+
+def open_blend(path) -> None:
+    """Open ``path`` in the running bpy with embedded scripts NOT run.
+
+    Auto-run is switched off in the preferences first and the file is opened
+    with ``use_scripts=False``, whatever the file or the preferences say.
+
+    Raises
+    ------
+    BlendError
+        The file is missing, unreadable, or not a .blend Blender can read.
+    """
+    import bpy
+
+    path = Path(path)
+    if not path.is_file():
+        raise BlendError(f"{path}: no such file")
+    with open(path, "rb") as f:
+        head = f.read(12)
+    if not head.startswith(BLEND_MAGIC):
+        raise BlendError(f"{path}: not a .blend file (it does not start with a Blender header)")
+    bpy.context.preferences.filepaths.use_scripts_auto_execute = False
+    try:
+        with quiet_stdout():
+            result = bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
+    except RuntimeError as exc:  # how bpy operators report a failure
+        reason = " ".join(str(exc).split()).removeprefix("Error: ") or "unknown error"
+        raise BlendError(f"{path}: cannot read the .blend: {reason}") from None
+    if "FINISHED" not in result:
+        raise BlendError(f"{path}: cannot read the .blend")
+    if bpy.data.filepath and Path(bpy.data.filepath).resolve() != path.resolve():
+        raise BlendError(f"{path}: Blender opened {bpy.data.filepath} instead")
+    # A truncated file may open partially: it must still have a scene
+    if bpy.context.scene is None or not bpy.data.scenes:
+        raise BlendError(f"{path}: the .blend holds no scene (truncated or damaged)")
+
+
+def scene_camera(camera_name: str | None = None):
+    """The camera object to render: ``camera_name`` or the scene's camera."""
+    import bpy
+
+    scene = bpy.context.scene
+    if camera_name is not None:
+        obj = bpy.data.objects.get(camera_name)
+        if obj is None:
+            cameras = ", ".join(o.name for o in bpy.data.objects if o.type == "CAMERA") or "none"
+            raise BlendError(f"{bpy.data.filepath}: no object named {camera_name!r} (cameras: {cameras})")
+        if obj.type != "CAMERA":
+            raise BlendError(f"{bpy.data.filepath}: object {camera_name!r} is a {obj.type.lower()}, not a camera")
+        return obj
+    if scene.camera is None:
+        raise BlendError(f"{bpy.data.filepath}: scene {scene.name!r} has no camera (set one, or pass --camera NAME)")
+    if scene.camera.type != "CAMERA":
+        raise BlendError(f"{bpy.data.filepath}: the scene camera {scene.camera.name!r} is not a camera object")
+    return scene.camera
+
+
+def set_resolution(width: int | None, height: int | None) -> None:
+    """Override the render size in memory (the .blend is not saved); a missing
+    side follows the file's aspect ratio."""
+    import bpy
+
+    if width is None and height is None:
+        return
+    r = bpy.context.scene.render
+    w = r.resolution_x * r.resolution_percentage / 100.0
+    h = r.resolution_y * r.resolution_percentage / 100.0
+    if width is None:
+        width = max(1, round(w * height / h))
+    if height is None:
+        height = max(1, round(h * width / w))
+    r.resolution_x, r.resolution_y, r.resolution_percentage = int(width), int(height), 100
+
+
+def set_frame(frame: int | None) -> None:
+    """Evaluate the scene at ``frame`` (None: the file's current frame)."""
+    import bpy
+
+    if frame is not None:
+        with quiet_stdout():
+            bpy.context.scene.frame_set(frame)
+
+
+def ensure_pass_indices() -> list[str]:
+    """Give every renderable object whose pass index is 0 (the background's)
+    an unused index, in memory only; returns the names changed."""
+    import bpy
+
+    objects = [o for o in bpy.data.objects if o.type in GEOMETRY_TYPES]
+    used = {o.pass_index for o in objects}
+    changed = []
+    nxt = max(used | {0}) + 1
+    for obj in sorted(objects, key=lambda o: o.name):
+        if obj.pass_index == 0:
+            obj.pass_index = nxt
+            nxt += 1
+            changed.append(obj.name)
+    return changed
+
+
+def file_hash(path: Path) -> str | None:
+    """SHA-256 of the file (None if it is missing): proof the .blend was not written."""
+    if not path.is_file():
+        return None
+    return hashlib.sha256(path.read_bytes()).hexdigest()

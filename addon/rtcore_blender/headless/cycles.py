@@ -1,0 +1,84 @@
+"""Cycles as the referee: the exact, deterministic recipe of ../shared/CYCLES.md, rendered, read back.
+
+CPU, 1 sample, no adaptive sampling, no denoising, seed 0 (not animated), a
+BOX filter 0.01 px wide, and the data passes (:data:`metrics.DATA_PASSES`) saved
+to a multilayer EXR that :func:`rtcore.io.images.read_exr` reads back and
+:mod:`rtcore.passes` converts to rtcore's conventions (Depth's 1e10 background
+to inf). Every setting is changed in memory only.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+from . import BlendError
+from .blendfile import quiet_stdout
+from .metrics import DATA_PASSES, Rendered
+
+
+def render_view_layer(scene):
+    """The view layer Cycles renders: the context's, if it belongs to ``scene``, else the first."""
+    import bpy
+
+    layer = bpy.context.view_layer
+    return layer if layer in scene.view_layers.values() else scene.view_layers[0]
+
+
+def configure_cycles(scene, camera_obj, threads: int = 1) -> None:
+    """Set ``scene`` (in memory) to the exact, deterministic Cycles recipe."""
+    scene.camera = camera_obj
+    r = scene.render
+    r.engine = "CYCLES"
+    r.threads_mode = "FIXED"
+    r.threads = max(1, int(threads))
+    r.use_border = False
+    r.use_persistent_data = False
+    c = scene.cycles
+    c.device = "CPU"
+    c.samples = 1
+    c.use_adaptive_sampling = False
+    c.use_denoising = False
+    c.seed = 0
+    c.use_animated_seed = False
+    c.pixel_filter_type = "BOX"
+    c.filter_width = 0.01
+    rendered = render_view_layer(scene)
+    for layer in scene.view_layers:
+        layer.use = layer == rendered
+        layer.use_pass_z = layer.use_pass_object_index = layer.use_pass_normal = True
+        layer.use_pass_position = True
+    im = r.image_settings
+    # bpy 5 rejects the multilayer format unless the media type is set first
+    if hasattr(im, "media_type"):
+        im.media_type = "MULTI_LAYER_IMAGE"
+    im.file_format = "OPEN_EXR_MULTILAYER"
+    im.color_depth = "32"
+    im.exr_codec = "ZIP"
+
+
+def render_cycles(camera_obj, threads: int = 1, workdir=None) -> Rendered:
+    """Render the current scene's data passes with Cycles and read them back."""
+    import bpy
+
+    from rtcore.io.images import read_exr
+    from rtcore.passes import PASSES
+
+    scene = bpy.context.scene
+    configure_cycles(scene, camera_obj, threads)
+    with tempfile.TemporaryDirectory(dir=workdir, prefix="rtcore-cycles-") as tmp:
+        path = Path(tmp) / "cycles.exr"
+        start = time.perf_counter()
+        with quiet_stdout():
+            bpy.ops.render.render(write_still=False)
+            rendered = time.perf_counter()
+            bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+        seconds = time.perf_counter() - start
+        passes = read_exr(path)
+    missing = [p for p in DATA_PASSES if p not in passes]
+    if missing:
+        raise BlendError(f"Cycles' EXR lacks the pass(es) {', '.join(missing)} (found {', '.join(passes)})")
+    images = {name: PASSES[name].from_file(passes[name]) for name in DATA_PASSES}
+    return Rendered(**images, seconds=seconds,
+                    detail={"render_s": rendered - start, "save_s": seconds - (rendered - start)})

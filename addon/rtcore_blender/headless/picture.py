@@ -1,0 +1,71 @@
+"""The comparison picture: rtcore | Cycles | differences, side by side in one PNG (no bpy)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import BlendError
+from .metrics import TIE_RELATIVE_DEPTH, Rendered
+
+
+def _palette(index: NDArray) -> NDArray:
+    """(H, W, 3) float colours of pass indices (a fixed hash; black background)."""
+    k = index.astype(np.uint64)
+    h = (k * np.uint64(2654435761)) & np.uint64(0xFFFFFFFF)
+    rgb = np.stack([(h >> np.uint64(s)) & np.uint64(0xFF) for s in (0, 8, 16)], axis=-1).astype(np.float64) / 255.0
+    rgb = 0.25 + 0.75 * rgb
+    return np.where((index > 0)[..., None], rgb, 0.0)
+
+
+def _shaded(r: Rendered) -> NDArray:
+    """Object colours shaded by the normal's facing (a headlight-like look)."""
+    n = np.linalg.norm(r.normal, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        facing = np.where(n > 0, np.abs(r.normal).max(axis=-1, keepdims=True) / n, 1.0)
+    return _palette(r.index) * (0.4 + 0.6 * facing)
+
+
+def heat_map(rt: Rendered, cy: Rendered) -> NDArray:
+    """(H, W, 3) float: red where rtcore sees a nearer object, blue where farther,
+    yellow for ties; where both see the same object, the relative depth error on
+    a log scale from black (1e-7 or less) to white (1e-2 or more)."""
+    a, b = rt.index, cy.index
+    out = np.zeros(a.shape + (3,))
+    same = (a == b) & (a > 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.abs(rt.depth - cy.depth) / np.minimum(rt.depth, cy.depth)
+        level = np.clip((np.log10(np.maximum(rel, 1e-12)) + 7.0) / 5.0, 0.0, 1.0)
+    out[same] = np.where(same, level, 0.0)[same][:, None] * 0.8
+    differ = a != b
+    with np.errstate(invalid="ignore"):
+        nearer = differ & (rt.depth < cy.depth)
+    tie = differ & (a > 0) & (b > 0) & (rel <= TIE_RELATIVE_DEPTH)
+    out[differ & ~nearer] = (0.1, 0.3, 1.0)
+    out[nearer] = (1.0, 0.1, 0.1)
+    out[tie] = (1.0, 0.9, 0.1)
+    return out
+
+
+def picture(rt: Rendered, cy: Rendered, path) -> Path:
+    """Write ``rtcore | Cycles | heat map`` side by side to the PNG ``path`` (atomically)."""
+    import OpenImageIO as oiio
+
+    from rtcore.io.atomic import atomic_path
+
+    gap = np.ones(rt.index.shape[:1] + (4, 3))
+    image = np.concatenate((_shaded(rt), gap, _shaded(cy), gap, heat_map(rt, cy)), axis=1)
+    pixels = np.ascontiguousarray(np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8))
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, "uint8")
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None or not out.open(str(tmp), spec):
+            raise BlendError(f"{path}: cannot write the picture: {oiio.geterror()}")
+        try:
+            out.write_image(pixels)
+        finally:
+            out.close()
+    return path

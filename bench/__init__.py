@@ -1,0 +1,1 @@
+"""rtcore's benchmarks (``rtcore bench``, or ``python bench/run.py``): see docs/benchmarks.md."""

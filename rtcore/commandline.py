@@ -1,0 +1,249 @@
+"""The command-line plumbing every ``rtcore`` command shares (the core's and the plug-ins').
+
+One place for: the exit codes, the argument parser with one-line usage errors,
+the one-line error report, the check of an output path, the progress bar, and
+the signal handling that turns SIGINT into a cancel :class:`threading.Event`
+(``rtcore.render``'s ``cancel``) plus a ``KeyboardInterrupt``, and SIGTERM into
+:class:`Terminated`.
+
+A plug-in command (entry point group :data:`COMMANDS_GROUP`, see
+:mod:`rtcore.cli`) is a callable ``command(argv, cancel) -> int``: ``argv`` is
+the argument list after ``rtcore`` (its first item is the command's name),
+``cancel`` the event SIGINT sets. It raises :class:`CommandError` (or a
+subclass) for an expected failure; :func:`run_guarded` turns that into the
+one-line error and exit status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import sys
+import threading
+from pathlib import Path
+
+PROG = "rtcore"
+
+#: Exit statuses: success, an expected error, a usage error, SIGINT, SIGTERM.
+EXIT_OK = 0
+EXIT_ERROR = 1
+EXIT_USAGE = 2
+EXIT_SIGINT = 130
+EXIT_SIGTERM = 143
+
+#: Entry-point group of the subcommands that plug into ``rtcore`` (export, compare, bench).
+COMMANDS_GROUP = "rtcore.commands"
+#: Entry-point group of ``rtcore render`` for other inputs: the name is the file suffix (``blend``).
+RENDERERS_GROUP = "rtcore.renderers"
+
+
+class CommandError(Exception):
+    """An expected failure with a one-line message (a missing file, a bad scene, no camera)."""
+
+
+class Terminated(BaseException):
+    """Raised in the main process on SIGTERM, so that cleanup runs."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (status :data:`EXIT_USAGE`)."""
+
+    def error(self, message):
+        sys.stderr.write(f"{PROG}: error: {' '.join(message.split())} (see '{self.prog} --help')\n")
+        sys.exit(EXIT_USAGE)
+
+
+# -- argument types -----------------------------------------------------------------------
+
+
+def _integer_at_least(text: str, minimum: int, expected: str) -> int:
+    """``text`` as an int ``>= minimum``, or an argparse error saying what was ``expected``."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or value < minimum:
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    return _integer_at_least(text, 1, "a positive integer")
+
+
+def count(text: str) -> int:
+    """An integer >= 0 (a worker count, where 0 means every core)."""
+    return _integer_at_least(text, 0, "an integer >= 0")
+
+
+def pass_list(text: str) -> tuple[str, ...]:
+    """``"depth,index"`` -> ``("depth", "index")``, each a pass ``rtcore.render`` knows."""
+    from .passes import PASSES
+
+    names = tuple(p.strip() for p in text.split(",") if p.strip())
+    for name in names:
+        if name not in PASSES:
+            raise argparse.ArgumentTypeError(f"unknown pass {name!r} (expected {', '.join(PASSES)})")
+    if not names:
+        raise argparse.ArgumentTypeError("expected at least one pass")
+    return names
+
+
+# -- outputs and progress -----------------------------------------------------------------
+
+
+def check_output(path: str | os.PathLike, suffixes: tuple[str, ...] | None = None) -> Path:
+    """``path`` if it can be written: its suffix one of ``suffixes`` (default the
+    image formats, ``.exr`` and ``.png``) and its directory existing.
+
+    Raises
+    ------
+    CommandError
+        Naming the path and what is wrong with it.
+    """
+    from .io.images import OUTPUT_FORMATS
+
+    out = Path(path)
+    suffixes = OUTPUT_FORMATS if suffixes is None else suffixes
+    suffix = out.suffix.lower()
+    if suffixes and suffix not in suffixes:
+        expected = " or ".join(suffixes)
+        raise CommandError(f"{out}: unsupported output format {suffix or '(none)'!r} (expected {expected})")
+    directory = out.parent if str(out.parent) else Path(".")
+    if not directory.is_dir():
+        raise CommandError(f"{out}: directory {directory} does not exist")
+    return out
+
+
+class ProgressBar:
+    """A tqdm bar on stderr, started once its total is known (:meth:`start`);
+    off when ``quiet``, when stderr is not a terminal, or for a single step.
+    :meth:`step` takes (and ignores) ``rtcore.render``'s progress arguments."""
+
+    def __init__(self, quiet: bool = False, unit: str = "tile"):
+        self.quiet, self.unit, self._bar = quiet, unit, None
+
+    def start(self, total: int) -> None:
+        if self.quiet or total <= 1 or self._bar is not None:
+            return
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=total, unit=self.unit, file=sys.stderr, disable=None, leave=False, desc=PROG)
+
+    def step(self, *_) -> None:
+        if self._bar is not None:
+            self._bar.update(1)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+@contextlib.contextmanager
+def progress_bar(total: int | None = None, *, quiet: bool = False, unit: str = "tile"):
+    """A :class:`ProgressBar` for the duration (started now if ``total`` is given)."""
+    bar = ProgressBar(quiet, unit)
+    if total is not None:
+        bar.start(total)
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
+# -- errors -------------------------------------------------------------------------------
+
+
+def error_message(exc: BaseException) -> str:
+    """``exc`` as one line (an OSError as ``file: reason``)."""
+    if isinstance(exc, OSError) and exc.strerror and exc.filename:
+        text = f"{exc.filename}: {exc.strerror}"
+    else:
+        text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
+
+
+def report_error(exc: BaseException, *, expected: bool) -> int:
+    """Print the one-line error for ``exc`` on stderr and return :data:`EXIT_ERROR`.
+
+    Unexpected exceptions (bugs) say "internal error" and point to ``--debug``."""
+    if expected:
+        sys.stderr.write(f"{PROG}: error: {error_message(exc)}\n")
+    else:
+        sys.stderr.write(f"{PROG}: error: internal error: {type(exc).__name__}: {error_message(exc)} "
+                         "(run with --debug for the traceback)\n")
+    return EXIT_ERROR
+
+
+def expected_errors() -> tuple[type[BaseException], ...]:
+    """The exception classes that are a user's error, not a bug: a one-line message each."""
+    from .io.images import ImageFileError
+    from .scenefile import SceneFileError
+
+    return (CommandError, SceneFileError, ImageFileError, OSError)
+
+
+def run_guarded(command, *args, debug: bool = False) -> int:
+    """``command(*args)`` with every failure as one line and its exit status.
+
+    KeyboardInterrupt -> "interrupted", :data:`EXIT_SIGINT`; :class:`Terminated`
+    -> :data:`EXIT_SIGTERM`; an expected error (:func:`expected_errors`) -> its
+    line, :data:`EXIT_ERROR`; anything else is an internal error (re-raised with
+    ``debug``). ``SystemExit`` (usage errors) passes through.
+    """
+    try:
+        return int(command(*args) or EXIT_OK)
+    except KeyboardInterrupt:
+        sys.stderr.write(f"{PROG}: interrupted\n")
+        return EXIT_SIGINT
+    except Terminated:
+        sys.stderr.write(f"{PROG}: terminated\n")
+        return EXIT_SIGTERM
+    except SystemExit:
+        raise
+    except expected_errors() as exc:
+        if debug:
+            raise
+        return report_error(exc, expected=True)
+    except Exception as exc:  # a bug: still one line, unless --debug
+        if debug:
+            raise
+        return report_error(exc, expected=False)
+
+
+# -- signals ------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def signal_handlers(cancel: threading.Event):
+    """For the duration: SIGINT sets ``cancel`` and raises KeyboardInterrupt,
+    SIGTERM raises :class:`Terminated`, in this process only. Forked render
+    workers ignore SIGINT (the parent stops them cleanly) and die on SIGTERM as
+    usual. Off the main thread (a test's thread) nothing is installed."""
+    main_pid = os.getpid()
+
+    def on_sigint(signum, frame):
+        if os.getpid() == main_pid:
+            cancel.set()
+            raise KeyboardInterrupt
+
+    def on_sigterm(signum, frame):
+        if os.getpid() == main_pid:
+            raise Terminated
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    if threading.current_thread() is not threading.main_thread():
+        yield cancel
+        return
+    previous = {signal.SIGINT: signal.getsignal(signal.SIGINT), signal.SIGTERM: signal.getsignal(signal.SIGTERM)}
+    signal.signal(signal.SIGINT, on_sigint)
+    signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        yield cancel
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)

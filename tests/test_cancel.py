@@ -1,0 +1,57 @@
+"""The cancel event of rtcore.render: checked between tiles; a cancelled render
+with worker processes stops them at once (terminated and joined, none left)."""
+
+import multiprocessing
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from rtcore import Camera, Cancelled, Scene, Sphere, render
+
+
+@pytest.fixture(scope="module")
+def slow_scene():
+    """Tiles of about half a second each: 300 spheres, no acceleration structure."""
+    rng = np.random.default_rng(3)
+    scene = Scene()
+    for k in range(300):
+        scene.add(Sphere(rng.uniform(-3, 3, 3), 0.3), index=k + 1)
+    camera = Camera.look_at(eye=(0, -12, 0), target=(0, 0, 0), width=256, height=256)
+    return scene, camera
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="workers need fork")
+def test_cancel_stops_the_workers_without_waiting_for_their_tiles(slow_scene):
+    scene, camera = slow_scene
+    cancel = threading.Event()
+    seen = []
+
+    def progress(done, total, tile, passes):
+        seen.append(time.perf_counter())
+        cancel.set()
+
+    start = time.perf_counter()
+    with pytest.raises(Cancelled, match="after 1 of 16 tiles"):
+        render(scene, camera, ("depth",), accel="none", workers=2, tile_size=64, progress=progress, cancel=cancel)
+    stopped = time.perf_counter()
+    assert multiprocessing.active_children() == []          # terminated and joined: no orphan worker
+    tile_time = seen[0] - start
+    # Two tiles were in flight when the first finished: they are not waited for
+    assert stopped - seen[0] < max(0.5, 0.5 * tile_time), (stopped - seen[0], tile_time)
+
+
+def test_anything_with_is_set_cancels(slow_scene):
+    scene, camera = slow_scene
+
+    class Esc:
+        calls = 0
+
+        def is_set(self):
+            self.calls += 1
+            return self.calls >= 3
+
+    with pytest.raises(Cancelled, match="after 3 of"):
+        render(scene, Camera.look_at(eye=(0, -12, 0), target=(0, 0, 0), width=32, height=32), ("depth",),
+               accel="none", tile_size=8, cancel=Esc())
