@@ -66,8 +66,8 @@ def spawn_offset(magnitude: NDArray, ulps: float | None = None, floor: float | N
         return np.fmax(ulps * np.spacing(m), floor) + m * 0.0  # keeps NaN and inf
 
 
-def spawn_origins(P: NDArray, R: NDArray, Ng: NDArray, rule: str = tolerances.SPAWN_RULE,
-                  threshold: float = tolerances.Threshold, magnitude: NDArray | None = None):
+def spawn_origins(P: NDArray, R: NDArray, Ng: NDArray, rule: str | None = None,
+                  threshold: float | None = None, magnitude: NDArray | None = None):
     """Start points and ``tmin`` of secondary rays by ``rule`` (see the module docstring).
 
     Parameters
@@ -78,9 +78,10 @@ def spawn_origins(P: NDArray, R: NDArray, Ng: NDArray, rule: str = tolerances.SP
         Unit directions of the new rays.
     Ng : (N, 3) float64
         Unit geometric normals at ``P`` (either orientation; zero rows allowed).
-    rule : {"lecture", "scaled"}
-    threshold : float
-        The lecture's ``Threshold``.
+    rule : {"lecture", "scaled"}, optional
+        Default ``tolerances.SPAWN_RULE``.
+    threshold : float, optional
+        The lecture's ``Threshold`` (default ``tolerances.Threshold``).
     magnitude : (N,) float64, optional
         For ``"scaled"``: magnitude of the numbers ``P`` was computed from
         (default: the largest ``|P|`` coordinate).
@@ -90,6 +91,8 @@ def spawn_origins(P: NDArray, R: NDArray, Ng: NDArray, rule: str = tolerances.SP
     O : (N, 3) float64
     tmin : (N,) float64
     """
+    rule = tolerances.SPAWN_RULE if rule is None else rule
+    threshold = tolerances.Threshold if threshold is None else threshold
     if rule not in SPAWN_RULES:
         raise ValueError(f"spawn rule {rule!r}: expected one of {', '.join(SPAWN_RULES)}")
     P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
@@ -114,8 +117,8 @@ def spawn_origins(P: NDArray, R: NDArray, Ng: NDArray, rule: str = tolerances.SP
     return O, np.zeros(n)
 
 
-def spawn_rays(P: NDArray, R: NDArray, Ng: NDArray, rule: str = tolerances.SPAWN_RULE,
-               threshold: float = tolerances.Threshold, tmax: NDArray | float = np.inf,
+def spawn_rays(P: NDArray, R: NDArray, Ng: NDArray, rule: str | None = None,
+               threshold: float | None = None, tmax: NDArray | float = np.inf,
                magnitude: NDArray | None = None) -> Rays:
     """Secondary rays leaving the hit points ``P`` along ``R``.
 
@@ -127,10 +130,10 @@ def spawn_rays(P: NDArray, R: NDArray, Ng: NDArray, rule: str = tolerances.SPAWN
         Directions (normalised here).
     Ng : (N, 3) float64
         Unit geometric normals at ``P`` (``Hits.normal``; either orientation).
-    rule : {"lecture", "scaled"}
-        ``TraceOptions.spawn``.
-    threshold : float
-        ``TraceOptions.threshold``.
+    rule : {"lecture", "scaled"}, optional
+        ``TraceOptions.spawn`` (default ``tolerances.SPAWN_RULE``).
+    threshold : float, optional
+        ``TraceOptions.threshold`` (default ``tolerances.Threshold``).
     tmax : float or (N,) float64
         End of the rays (``inf``: to infinity).
     magnitude : (N,) float64, optional
@@ -146,8 +149,8 @@ def spawn_rays(P: NDArray, R: NDArray, Ng: NDArray, rule: str = tolerances.SPAWN
     return Rays(O, R, tmin, tmax)
 
 
-def spawn_rays_to(P: NDArray, Ng: NDArray, targets: NDArray, rule: str = tolerances.SPAWN_RULE,
-                  threshold: float = tolerances.Threshold, magnitude: NDArray | None = None) -> Rays:
+def spawn_rays_to(P: NDArray, Ng: NDArray, targets: NDArray, rule: str | None = None,
+                  threshold: float | None = None, magnitude: NDArray | None = None) -> Rays:
     """Shadow rays from hit points ``P`` to points ``targets`` (lights), ending there.
 
     Parameters
@@ -166,6 +169,8 @@ def spawn_rays_to(P: NDArray, Ng: NDArray, targets: NDArray, rule: str = toleran
         (shortened by ``threshold`` for ``"lecture"``, by the target's own
         ``"scaled"`` step otherwise, so a light's surface does not occlude itself).
     """
+    rule = tolerances.SPAWN_RULE if rule is None else rule
+    threshold = tolerances.Threshold if threshold is None else threshold
     P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
     targets = np.broadcast_to(np.asarray(targets, dtype=np.float64), P.shape)
     with np.errstate(**_ERRSTATE):

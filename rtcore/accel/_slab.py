@@ -4,10 +4,10 @@ A structure may only skip a box when no hit of the pair test can lie in it,
 otherwise it would not return exactly what brute force returns. Two things make
 the box tests conservative:
 
-* boxes are widened by ``margin(lo, hi)`` (a relative ``BOX_MARGIN`` of the
+* boxes are widened by ``margin(lo, hi)`` (a relative ``tolerances.BOX_MARGIN`` of the
   scene's size) before they are stored, and rounded outward when stored as
   float32 (``np.nextafter``);
-* a box's ``tfar`` is scaled by ``1 + SLAB_EPS`` before it is compared, which
+* a box's ``tfar`` is scaled by ``1 + tolerances.SLAB_EPS`` before it is compared, which
   covers the relative rounding error of ``t = (X1 - Ox) / Dx``.
 
 A zero direction component (the lecture's ``Dx = 0`` case) gets ``1 / Dx =
@@ -31,12 +31,6 @@ from ..rays import Rays
 #: Largest finite float64: the stand-in for ``1 / Dx`` where it overflows.
 HUGE = float(np.finfo(np.float64).max)
 
-#: Relative widening of stored boxes (of the extent of all items), see :func:`margin`.
-BOX_MARGIN = tolerances.BOX_MARGIN
-#: Relative slack on ``tfar`` for the float64 slab test.
-SLAB_EPS = tolerances.SLAB_EPS
-#: Relative slack on ``tfar`` and on the culling distance for the float32 node tests.
-SLAB_EPS32 = tolerances.SLAB_EPS32
 
 
 def margin(lo: NDArray, hi: NDArray) -> float:
@@ -53,7 +47,7 @@ def margin(lo: NDArray, hi: NDArray) -> float:
         high = column_reduce(hi, np.maximum)
         biggest = max(float(np.abs(low).max()), float(np.abs(high).max()), float(lo.max()),
                       float(-hi.min()))
-        return BOX_MARGIN * float((high - low).max()) + 1e-12 * biggest + 1e-300
+        return tolerances.BOX_MARGIN * float((high - low).max()) + 1e-12 * biggest + 1e-300
     finite = np.isfinite(lo) & np.isfinite(hi)
     if not finite.any():
         return 0.0
@@ -61,7 +55,7 @@ def margin(lo: NDArray, hi: NDArray) -> float:
     high = np.where(finite, hi, -np.inf).max(axis=0)
     extent = float(np.nanmax(np.where(np.isfinite(high - low), high - low, 0.0)))
     biggest = max(float(np.abs(lo[finite]).max()), float(np.abs(hi[finite]).max()))
-    return BOX_MARGIN * extent + 1e-12 * biggest + 1e-300
+    return tolerances.BOX_MARGIN * extent + 1e-12 * biggest + 1e-300
 
 
 def column_reduce(a: NDArray, op) -> NDArray:
@@ -104,7 +98,7 @@ def slab64(origins: NDArray, inv: NDArray, lo: NDArray, hi: NDArray, tmin: NDArr
         # tnear = max over the slabs, tfar = min over the slabs (lecture §10)
         tnear = np.maximum(np.maximum(tn[..., 0], tn[..., 1]), np.maximum(tn[..., 2], tmin))
         tfar = np.minimum(np.minimum(tf[..., 0], tf[..., 1]), tf[..., 2])
-        tfar = tfar + np.abs(tfar) * SLAB_EPS
+        tfar = tfar + np.abs(tfar) * tolerances.SLAB_EPS
         hit = (tnear <= tfar) & (tnear <= tmax)
     return hit, tnear, tfar
 

@@ -37,17 +37,10 @@ from .. import tolerances
 from ..rays import Rays
 from ._memory import tune_malloc
 from .results import QueryOutput, fold_grouped
-from ._slab import BOX_MARGIN, HUGE, SLAB_EPS, SLAB_EPS32, inverse_directions, item_boxes_hit, slab64
+from ._slab import HUGE, inverse_directions, item_boxes_hit
 
 DONE = np.int64(np.iinfo(np.int32).min)
-#: Pops per step skipping culled entries; a ray whose popped entry is still
-#: culled after these rejects it in the next step's box test (same answer).
-POP_ROUNDS = tolerances.POP_ROUNDS
 _F32_BIG = np.float32(1e38)
-_ONE_PLUS = np.float32(1.0 + SLAB_EPS32)
-#: A ray goes to the float64 node tests when its float32 tests' rounding
-#: (relative to the boxes' widening) would exceed this fraction, see BoxTree._far.
-FAR_FRACTION = tolerances.FAR_FRACTION
 
 
 class TreeQueries:
@@ -113,7 +106,7 @@ class BoxTree:
         self._columns64 = None
         # A lower bound of the widening of the stored boxes (see _slab.margin)
         ext = np.where(np.isfinite(root_hi - root_lo), root_hi - root_lo, 0.0)
-        self.pad = 0.5 * BOX_MARGIN * float(np.max(ext, initial=0.0))
+        self.pad = 0.5 * tolerances.BOX_MARGIN * float(np.max(ext, initial=0.0))
         self.extent = float(np.max(ext, initial=0.0))
 
     @property
@@ -177,7 +170,7 @@ class BoxTree:
                 tf = np.maximum(t1, t2, out=t2)
                 tnear = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], tmin))
                 tfar = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
-                tfar += np.abs(tfar) * SLAB_EPS
+                tfar += np.abs(tfar) * tolerances.SLAB_EPS
                 hit = (tnear <= tfar) & (tnear <= tmax)
                 hit &= np.isfinite(o64).all(axis=0) & np.isfinite(d64).all(axis=0)
                 hit &= (d64 != 0).any(axis=0) & ~(tmin > tmax)
@@ -220,7 +213,7 @@ class BoxTree:
             np.clip(inv64, -_F32_BIG, _F32_BIG, out=inv64)
             cols[3:6] = inv64
             low = np.clip(tmin - sh, -_F32_BIG, _F32_BIG)
-            cols[6] = np.nextafter((low - np.abs(low) * SLAB_EPS32).astype(np.float32),
+            cols[6] = np.nextafter((low - np.abs(low) * tolerances.SLAB_EPS32).astype(np.float32),
                                    np.float32(-np.inf))
             cols[7] = _cull32(tmax - sh)
             near_q.append(ids)
@@ -244,15 +237,18 @@ class BoxTree:
         with tiny but nonzero direction components, whose slab ``t`` would
         overflow float32 or be distorted by the clipped ``1 / D``.
         """
-        far = ~(err <= FAR_FRACTION * self.pad)
+        fraction = tolerances.FAR_FRACTION
+        far = ~(err <= fraction * self.pad)
         with np.errstate(over="ignore", invalid="ignore"):
             steep = np.where(d64 != 0, np.abs(inv64), 0.0).max(axis=0) * self.extent
-        far |= ~(steep <= FAR_FRACTION * self.pad * float(_F32_BIG))
+        far |= ~(steep <= fraction * self.pad * float(_F32_BIG))
         return far
 
     def _stream(self, rays, queue, shift, ray_cols, mode, pair_test, out) -> None:
         K = self.K
         C = min(tolerances.TRACE_CHUNK, len(queue))
+        slab_eps, one_plus = tolerances.SLAB_EPS, np.float32(1.0 + tolerances.SLAB_EPS32)
+        pop_rounds = tolerances.POP_ROUNDS
         depth = self.depth * (K - 1) + 2
         root = self.root + 1 if self.root >= 0 else self.root
         columns = self._columns
@@ -298,9 +294,9 @@ class BoxTree:
                 tn_all = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], ray[6]))
                 tf_all = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
                 if f64:
-                    tf_all += np.abs(tf_all) * SLAB_EPS
+                    tf_all += np.abs(tf_all) * slab_eps
                 else:
-                    tf_all *= _ONE_PLUS
+                    tf_all *= one_plus
                 np.minimum(tf_all, ray[7], out=tf_all)  # culled beyond the closest hit
                 hit = tn_all <= tf_all
 
@@ -371,7 +367,7 @@ class BoxTree:
 
             # Pop the stacks (skipping entries beyond the closest hit)
             s = nohit
-            for _ in range(POP_ROUNDS):
+            for _ in range(pop_rounds):
                 if not len(s):
                     break
                 k = sp[s]
@@ -430,16 +426,16 @@ def _push(stack, stack_t, sp, rid, pos, depth, node, t) -> None:
 
 
 def _cull32(t: NDArray) -> NDArray:
-    """Float32 culling distance no smaller than ``t`` (widened by ``SLAB_EPS32``)."""
+    """Float32 culling distance no smaller than ``t`` (widened by ``tolerances.SLAB_EPS32``)."""
     with np.errstate(over="ignore", invalid="ignore"):
-        c = (t + np.abs(t) * SLAB_EPS32).astype(np.float32)
+        c = (t + np.abs(t) * tolerances.SLAB_EPS32).astype(np.float32)
         return np.nextafter(c, np.float32(np.inf))
 
 
 def _cull64(t: NDArray) -> NDArray:
-    """Float64 culling distance no smaller than ``t`` (widened by ``SLAB_EPS``)."""
+    """Float64 culling distance no smaller than ``t`` (widened by ``tolerances.SLAB_EPS``)."""
     with np.errstate(over="ignore", invalid="ignore"):
-        return np.nextafter(t + np.abs(t) * SLAB_EPS, np.inf)
+        return np.nextafter(t + np.abs(t) * tolerances.SLAB_EPS, np.inf)
 
 
 def _fold_leaf(t, u, v, items, which, offs, q, g_q, out, ray, shift):

@@ -24,12 +24,6 @@ from .. import tolerances
 from ._slab import column_reduce, margin, to_float32_outward, widen
 from ._tree import BoxTree, TreeQueries
 
-#: Nodes of at most this many items are split at the median of their items'
-#: Morton order (one sort, no per-level item work) instead of by binned SAH.
-BVH_SAH_MIN = tolerances.BVH_SAH_MIN
-#: Levels whose nodes hold fewer items than this on average use half the SAH bins
-#: (measured at 1.3M triangles: 15% less build time, node visits per ray +0.1%).
-BVH_SMALL_NODE_ITEMS = tolerances.BVH_SMALL_NODE_ITEMS
 
 
 class BVH(TreeQueries):
@@ -120,7 +114,7 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int,
     box_max = (finite_hi - center).astype(np.float32)
     unbounded = not fin.all()
 
-    sah_min = BVH_SAH_MIN if sah_min is None else sah_min
+    sah_min = 0 if sah_min is None else sah_min
     bins_top = bins
     ids = np.arange(P, dtype=np.int64)  # items of the open nodes, node after node
     nstart = np.zeros(1, dtype=np.int64)
@@ -145,7 +139,7 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int,
         Pa = rec.shape[1]
         node_of = np.repeat(np.arange(M), ncount)
         # Fewer bins where the level's nodes are small (the split barely changes)
-        bins = bins_top if Pa >= BVH_SMALL_NODE_ITEMS * M else max(2, bins_top // 2)
+        bins = bins_top if Pa >= tolerances.BVH_SMALL_NODE_ITEMS * M else max(2, bins_top // 2)
 
         # Longest axis of each node's centroid box (twice the centroids: the bins are the same)
         c = rec[0:3] + rec[3:6]  # (3, Pa)

@@ -26,10 +26,6 @@ from ..rays import Rays
 from ._slab import inverse_directions, item_boxes_hit, margin, slab64, widen
 from .results import QueryOutput, expand_pairs, fold_grouped
 
-#: Largest number of cells per axis.
-MAX_CELLS_PER_AXIS = tolerances.MAX_CELLS_PER_AXIS
-#: A ray whose rounding exceeds this fraction of the items' widening skips the DDA.
-FAR_FRACTION = tolerances.FAR_FRACTION
 
 
 class Grid:
@@ -70,7 +66,7 @@ class Grid:
         flat = ext < 1e-9 * ext.max()
         ext_eff = np.where(flat, ext.max(), ext)
         h = (np.prod(ext_eff) / (k * len(bounded))) ** (1.0 / 3.0)
-        res = np.clip(np.ceil(ext / h), 1, MAX_CELLS_PER_AXIS).astype(np.int64)
+        res = np.clip(np.ceil(ext / h), 1, tolerances.MAX_CELLS_PER_AXIS).astype(np.int64)
         res[flat] = 1
         self.res = res
         self.cell = ext / res
@@ -143,7 +139,7 @@ class Grid:
         skipped. Such rays are tested against every item box (see
         :meth:`_test_far`).
         """
-        return ~(self._err(rays, ids) <= FAR_FRACTION * self.pad)
+        return ~(self._err(rays, ids) <= tolerances.FAR_FRACTION * self.pad)
 
     def _err(self, rays: Rays, ids: NDArray) -> NDArray:
         """(M,) bound of the position error of the pair test along each ray, within the grid."""

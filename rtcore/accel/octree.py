@@ -25,8 +25,6 @@ from ._slab import margin, to_float32_outward, widen
 from ._tree import BoxTree, TreeQueries
 
 K = 8
-#: A child holding more than this fraction of its parent's items is not split further.
-OCTREE_SPLIT_GAIN = tolerances.OCTREE_SPLIT_GAIN
 
 
 class Octree(TreeQueries):
@@ -125,7 +123,7 @@ def build_octree(lo: NDArray, hi: NDArray, leaf_size: int, max_depth: int) -> Bo
         # A child stops when small, at the depth limit, or when the split did not
         # separate its items (it kept most of its parent's: splitting further only copies)
         parent_count = np.repeat(np.bincount(pair_cell, minlength=M), 8)
-        stuck = ccount > OCTREE_SPLIT_GAIN * parent_count
+        stuck = ccount > tolerances.OCTREE_SPLIT_GAIN * parent_count
         is_leaf = present & ((ccount <= leaf_size) | (level >= max_depth) | stuck)
         is_inner = present & ~is_leaf
         leaf_rank = np.cumsum(is_leaf) - is_leaf

@@ -16,7 +16,7 @@ Conventions
   of a mesh wound counter-clockwise seen from outside (Blender's convention).
 * Barycentrics ``(w, u, v)``, ``P = w·P0 + u·P1 + v·P2`` (``Hits.uv = (u, v)``).
 * ``all_hits``: every crossing, sorted; ``entering = Dray·Ng < 0``. Crossings of
-  the same ray closer than ``EVENT_MERGE`` (relative) are one place reported by
+  the same ray closer than ``tolerances.EVENT_MERGE`` (relative) are one place reported by
   several triangles (a ray through an edge or a vertex): they become one
   crossing in their net direction (entries minus exits), or an entry and an
   exit at one ``t`` when that is zero (a ray touching the surface at a vertex
@@ -41,13 +41,9 @@ from numpy.typing import NDArray
 from .. import accel as accel_module
 from .. import stats, tolerances
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, cross, dot, normalize
-from ..validate import positive
+from ..validate import number
 from . import triangles
 from .base import Shape
-
-#: Two crossings of one ray in the same direction closer than this (relative to
-#: ``max(1, |t|)``) are one crossing found by two triangles sharing an edge.
-EVENT_MERGE = tolerances.EVENT_MERGE
 
 #: Directions of the parity rays of :meth:`Mesh.contains` (generic: no axis, no
 #: simple diagonal, so that they rarely run along an edge of a modelled mesh).
@@ -337,7 +333,7 @@ class Mesh(Shape):
         # Clusters: crossings of one ray at ~ the same t (a ray through an edge or a vertex)
         new_cluster = np.ones(len(t), dtype=bool)
         new_cluster[1:] = (ray[1:] != ray[:-1]) | (
-            t[1:] - t[:-1] > EVENT_MERGE * np.maximum(1.0, np.abs(t[1:]))
+            t[1:] - t[:-1] > tolerances.EVENT_MERGE * np.maximum(1.0, np.abs(t[1:]))
         )
         cluster = np.cumsum(new_cluster) - 1
         head = np.flatnonzero(new_cluster)
@@ -435,7 +431,7 @@ class Mesh(Shape):
         """
         if int(subdivisions) != subdivisions or subdivisions < 1:
             raise ValueError(f"icosphere subdivisions: expected an integer >= 1, got {subdivisions!r}")
-        positive(radius, "icosphere radius")
+        number(radius, "icosphere radius", positive=True)
         # The icosahedron: poles and two rings of five at z = ±1/√5
         ring = 2 / np.sqrt(5)
         k = np.arange(5)
@@ -502,7 +498,7 @@ class Mesh(Shape):
         for name, value in (("segments", segments), ("rings", rings)):
             if int(value) != value or value < 3:
                 raise ValueError(f"uv_sphere {name}: expected an integer >= 3, got {value!r}")
-        positive(radius, "uv_sphere radius")
+        number(radius, "uv_sphere radius", positive=True)
         segments, rings = int(segments), int(rings)
         # Vertices: top pole, rings - 1 rings of `segments`, bottom pole
         theta = np.pi * np.arange(1, rings) / rings  # polar angle of each ring
@@ -563,7 +559,7 @@ class Mesh(Shape):
         for name, value in (("x_segments", x_segments), ("y_segments", y_segments)):
             if int(value) != value or value < 1:
                 raise ValueError(f"grid_plane {name}: expected an integer >= 1, got {value!r}")
-        positive(size, "grid_plane size")
+        number(size, "grid_plane size", positive=True)
         nx, ny = int(x_segments), int(y_segments)
         # Vertex lattice, row-major in y then x
         gu, gv = np.meshgrid(np.linspace(0, 1, nx + 1), np.linspace(0, 1, ny + 1), indexing="xy")
@@ -590,7 +586,7 @@ class Mesh(Shape):
         size : float > 0
         center : (3,) float
         """
-        positive(size, "cube size")
+        number(size, "cube size", positive=True)
         # Corners: bit k of the index chooses the high side along axis k
         idx = np.arange(8)
         verts = (np.stack(((idx >> 0) & 1, (idx >> 1) & 1, (idx >> 2) & 1), axis=-1) - 0.5) * size

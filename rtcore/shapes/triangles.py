@@ -41,10 +41,6 @@ VERTEX_COLUMNS = 10
 #: triangle's sine of angle is below about 1e-15), and its normal is meaningless.
 DEGENERATE_EPS = 4.0 * np.finfo(np.float64).eps
 
-#: Pairs per kernel call inside a pair test: a block's gathered records (about
-#: 1 MB) stay in the core's L2 cache; whole 262k-pair blocks ran 2-3x slower.
-PAIR_BLOCK = tolerances.PAIR_BLOCK
-
 _ERRSTATE = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
 
 
@@ -419,9 +415,10 @@ def make_pair_test(kind: str, records: NDArray, threshold: float, rays=None):
         t = np.empty(m)
         u = np.empty(m)
         v = np.empty(m)
-        # Blocks of PAIR_BLOCK pairs: the gathered records stay in cache
-        for start in range(0, m, PAIR_BLOCK):
-            sl = slice(start, start + PAIR_BLOCK)
+        # Blocks of tolerances.PAIR_BLOCK pairs: the gathered records stay in cache
+        block = tolerances.PAIR_BLOCK
+        for start in range(0, m, block):
+            sl = slice(start, start + block)
             rec = np.take(records, item_idx[sl], axis=0)
             extra = (ray_idx[sl],) if wants_rays else ()
             t[sl], u[sl], v[sl] = kernel(rec, origins[sl], directions[sl], tmin[sl], tmax[sl], *extra)
