@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .rays import Rays, cross, dot, normalize
-from .validate import finite_array, positive, vector
+from .validate import finite_array, number, vector
 
 #: Where Cycles' first sample sits within a pixel, from the pixel's top-left
 #: corner (x right, y down): the centre plus 0.0005 px right and 0.0005 px up.
@@ -84,7 +84,7 @@ class Camera:
         for name in ("Loc", "Dir", "Right", "Up"):
             setattr(self, name, vector(getattr(self, name), f"camera {name}"))
         for name in ("ProjDist", "Wp", "Hp"):
-            setattr(self, name, positive(getattr(self, name), f"camera {name}"))
+            setattr(self, name, number(getattr(self, name), f"camera {name}", positive=True))
         for name in ("width", "height"):
             value = getattr(self, name)
             if int(value) != value or value < 1:

@@ -21,14 +21,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 
-def number(value, label: str) -> float:
-    """``value`` as a finite float.
+def number(value, label: str, *, positive: bool = False) -> float:
+    """``value`` as a finite float (a coordinate, a radius, a slope).
 
     Parameters
     ----------
     value : number
     label : str
-        The field's name in the message (``"Plane d"``).
+        The field's name in the message (``"Plane d"``, ``"Sphere radius"``).
+    positive : bool
+        It must also be > 0.
 
     Returns
     -------
@@ -37,41 +39,16 @@ def number(value, label: str) -> float:
     Raises
     ------
     ValueError
-        Not a number, or NaN or infinite.
+        Not a number, NaN or infinite, or (``positive``) zero or negative.
     """
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{label}: expected a number, got {value!r}") from None
+    if positive and not (np.isfinite(v) and v > 0):
+        raise ValueError(f"{label}: expected a positive finite number, got {value!r}")
     if not np.isfinite(v):
         raise ValueError(f"{label}: expected a finite number, got {value!r}")
-    return v
-
-
-def positive(value, label: str) -> float:
-    """``value`` as a float, if finite and > 0 (a radius, a size, a slope).
-
-    Parameters
-    ----------
-    value : number
-    label : str
-        The field's name in the message (``"Sphere radius"``).
-
-    Returns
-    -------
-    float
-
-    Raises
-    ------
-    ValueError
-        Not a number, or NaN, infinite, zero or negative.
-    """
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{label}: expected a number, got {value!r}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise ValueError(f"{label}: expected a positive finite number, got {value!r}")
     return v
 
 
@@ -108,7 +85,7 @@ def finite_array(value, label: str, shape: tuple[int, ...], what: str) -> NDArra
     return v
 
 
-def vector(value, label: str, size: int = 3) -> NDArray:
+def vector(value, label: str, size: int = 3, *, positive: bool = False) -> NDArray:
     """``value`` as a finite ``(size,)`` float64 vector (a copy).
 
     Parameters
@@ -117,6 +94,8 @@ def vector(value, label: str, size: int = 3) -> NDArray:
     label : str
         The field's name in the message (``"Sphere center"``).
     size : int
+    positive : bool
+        Every component must also be > 0 (per-axis radii).
 
     Returns
     -------
@@ -125,31 +104,10 @@ def vector(value, label: str, size: int = 3) -> NDArray:
     Raises
     ------
     ValueError
-        As :func:`finite_array`: ``<label>: expected 3 numbers, got shape (2,)``.
+        As :func:`finite_array` (``<label>: expected 3 numbers, got shape (2,)``), or
+        ``<label>: expected positive finite values, got [1, 0, 1]``.
     """
-    return finite_array(value, label, (size,), f"{size} numbers")
-
-
-def positive_vector(value, label: str, size: int = 3) -> NDArray:
-    """``value`` as a ``(size,)`` float64 vector of finite values > 0 (per-axis radii).
-
-    Parameters
-    ----------
-    value : array_like
-    label : str
-        The field's name in the message (``"Quadric.ellipsoid radii"``).
-    size : int
-
-    Returns
-    -------
-    (size,) float64
-
-    Raises
-    ------
-    ValueError
-        As :func:`vector`, or ``<label>: expected positive finite values, got [1, 0, 1]``.
-    """
-    v = vector(value, label, size)
-    if not (v > 0).all():
+    v = finite_array(value, label, (size,), f"{size} numbers")
+    if positive and not (v > 0).all():
         raise ValueError(f"{label}: expected positive finite values, got {value!r}")
     return v

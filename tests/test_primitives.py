@@ -750,4 +750,4 @@ def test_checks_copy_their_input():
     sphere = Sphere(center, 1)
     center[0] = 9.0
     assert sphere.center.tolist() == [1.0, 2.0, 3.0]
-    assert validate.positive(np.float32(2), "x") == 2.0 and type(validate.positive(2, "x")) is float
+    assert validate.number(np.float32(2), "x", positive=True) == 2.0 and type(validate.number(2, "x")) is float

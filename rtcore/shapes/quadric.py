@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
 from .base import Shape, in_range
-from ..validate import finite_array, number, positive, positive_vector, vector
+from ..validate import finite_array, number, vector
 from .box import face_normal, face_uv, slab
 from .sphere import spherical_uv
 
@@ -131,7 +131,7 @@ class Quadric(Shape):
     def ellipsoid(cls, center=(0.0, 0.0, 0.0), radii=(1.0, 1.0, 1.0), clip=None) -> "Quadric":
         """``Σ ((x - cx) / rx)² - 1 < 0``: the axis-aligned ellipsoid with semi-axes ``radii``."""
         center = vector(center, "Quadric.ellipsoid center")
-        radii = positive_vector(radii, "Quadric.ellipsoid radii")
+        radii = vector(radii, "Quadric.ellipsoid radii", positive=True)
         return cls._centred(np.diag(1.0 / radii**2), np.zeros(3), -1.0, center, clip)
 
     @classmethod
@@ -139,7 +139,7 @@ class Quadric(Shape):
         """Infinite circular cylinder of ``radius`` around the line through
         ``center`` along ``axis`` ("x", "y", "z" or a vector): ``r⊥² - radius² < 0``."""
         name = "Quadric.cylinder"
-        radius = positive(radius, f"{name} radius")
+        radius = number(radius, f"{name} radius", positive=True)
         a = _axis(axis, name)
         M = np.eye(3) - np.outer(a, a)
         return cls._centred(M, np.zeros(3), -radius * radius, vector(center, f"{name} center"), clip)
@@ -155,7 +155,7 @@ class Quadric(Shape):
             if not 0 < half_angle < np.pi / 2:
                 raise ValueError(f"{name} half_angle: expected radians in (0, π/2), got {half_angle!r}")
             slope = np.tan(half_angle)
-        k = positive(slope, f"{name} slope")
+        k = number(slope, f"{name} slope", positive=True)
         a = _axis(axis, name)
         M = np.eye(3) - (1.0 + k * k) * np.outer(a, a)
         return cls._centred(M, np.zeros(3), 0.0, vector(apex, f"{name} apex"), clip)
@@ -165,7 +165,7 @@ class Quadric(Shape):
         """Paraboloid of revolution ``h = curvature·r⊥²`` opening along ``axis``
         from ``apex``; the solid is inside the bowl, ``curvature·r⊥² - h < 0``."""
         name = "Quadric.paraboloid"
-        k = positive(curvature, f"{name} curvature")
+        k = number(curvature, f"{name} curvature", positive=True)
         a = _axis(axis, name)
         M = k * (np.eye(3) - np.outer(a, a))
         return cls._centred(M, -0.5 * a, 0.0, vector(apex, f"{name} apex"), clip)
@@ -182,8 +182,8 @@ class Quadric(Shape):
         name = "Quadric.hyperboloid"
         if sheets not in (1, 2):
             raise ValueError(f"{name} sheets: expected 1 or 2, got {sheets!r}")
-        R = positive(radius, f"{name} radius")
-        k = positive(slope, f"{name} slope")
+        R = number(radius, f"{name} radius", positive=True)
+        k = number(slope, f"{name} slope", positive=True)
         a = _axis(axis, name)
         M = np.eye(3) - (1.0 + k * k) * np.outer(a, a)
         gamma = R * R if sheets == 2 else -R * R

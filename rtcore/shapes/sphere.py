@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
 from .base import Shape, in_range
-from ..validate import positive, vector
+from ..validate import number, vector
 
 
 # -- §7, algebraic ----------------------------------------------------------------------
@@ -162,7 +162,7 @@ class Sphere(Shape):
 
     def __init__(self, center, radius):
         self.center = vector(center, "Sphere center")
-        self.radius = positive(radius, "Sphere radius")
+        self.radius = number(radius, "Sphere radius", positive=True)
 
     def bounds(self) -> NDArray:
         return np.stack((self.center - self.radius, self.center + self.radius))
