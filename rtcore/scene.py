@@ -9,6 +9,7 @@ uses its own bottom-level structure, shared by every instance of a mesh.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -121,19 +122,14 @@ class Scene:
 
     def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
         """Build every acceleration structure ``options`` needs now, rather than
-        lazily on first use (so that forked workers share them)."""
+        lazily on first use: the top level, then :meth:`Shape.prepare
+        <rtcore.shapes.base.Shape.prepare>` of every shape once (a mesh shared by
+        several instances builds once). :func:`rtcore.render.render` calls it
+        before its worker processes fork, so they inherit the structures."""
         if options.accel != "none" and self.objects:
             self._top_level(options.accel)
-        seen = set()
-        stack = [o.shape for o in self.objects]
-        while stack:
-            shape = stack.pop()
-            if id(shape) in seen:
-                continue
-            seen.add(id(shape))
-            if hasattr(shape, "prepare"):
-                shape.prepare(options)
-            stack.extend(shape.children())
+        for shape in walk(*(o.shape for o in self.objects), once=True):
+            shape.prepare(options)
 
     # -- top level ---------------------------------------------------------------------
 
@@ -236,7 +232,49 @@ class Scene:
 
 def _analytic_leaves(shape: Shape) -> int:
     """Number of analytic primitives (not meshes, which count their own tests) in a shape tree."""
-    kids = shape.children()
-    if kids:
-        return sum(_analytic_leaves(k) for k in kids)
-    return 0 if shape.kind == "mesh" else 1
+    return sum(1 for s in walk(shape) if not s.children() and s.kind != "mesh")
+
+
+def walk(*roots: Shape, once: bool = False, children_first: bool = False) -> Iterator[Shape]:
+    """Every shape of the trees under ``roots``, through instances and CSG nodes.
+
+    The one walker over shape trees (scene preparation, statistics, scene files,
+    the headless comparison).
+
+    Parameters
+    ----------
+    *roots : Shape
+        Trees to walk, in order (a scene's ``o.shape for o in scene.objects``).
+    once : bool
+        Yield a shape reached several times (a mesh under several instances)
+        only the first time, and do not walk its children again.
+    children_first : bool
+        Post-order (children before their parent, as a file that refers back
+        needs) instead of pre-order (a shape before its children).
+
+    Yields
+    ------
+    Shape
+        Depth first, children in the order of :meth:`Shape.children`.
+
+    Examples
+    --------
+    >>> triangles = sum(len(s.faces) for s in walk(shape) if s.kind == "mesh")
+    """
+    seen: set[int] = set()
+    # Stack of (shape, its children already pushed): no recursion, any depth
+    stack = [(shape, False) for shape in reversed(roots)]
+    while stack:
+        shape, expanded = stack.pop()
+        if expanded:
+            yield shape
+            continue
+        if once:
+            if id(shape) in seen:
+                continue
+            seen.add(id(shape))
+        if children_first:
+            stack.append((shape, True))
+        else:
+            yield shape
+        stack.extend((child, False) for child in reversed(shape.children()))

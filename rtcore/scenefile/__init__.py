@@ -36,7 +36,7 @@ from ..instance import Instance
 from ..io.atomic import atomic_open
 from ..rays import ACCELERATORS, SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
 from ..passes import PASSES
-from ..scene import LIGHT_KINDS, Light, Material, Scene, World
+from ..scene import LIGHT_KINDS, Light, Material, Scene, World, walk
 from ..shapes.box import Box
 from ..shapes.mesh import Mesh
 from ..shapes.plane import Plane, Rectangle
@@ -419,24 +419,13 @@ def _vec(a) -> list:
 
 def _shape_table(scene: Scene):
     """Every shape reachable from the objects, children before parents, once each."""
-    table, index = [], {}
-
-    def visit(shape):
-        if id(shape) in index:
-            return index[id(shape)]
+    table = list(walk(*(o.shape for o in scene.objects), once=True, children_first=True))
+    for shape in table:
         kind = getattr(shape, "kind", None)
         if kind not in SHAPE_FIELDS:
             raise SceneFileError(f"cannot save a shape of kind {kind!r} ({type(shape).__name__}): it has no "
                                  "scene-file form")
-        for child in (shape.shape,) if kind == "instance" else (shape.a, shape.b) if kind == "csg" else ():
-            visit(child)
-        index[id(shape)] = len(table)
-        table.append(shape)
-        return index[id(shape)]
-
-    for obj in scene.objects:
-        visit(obj.shape)
-    return table, index
+    return table, {id(shape): k for k, shape in enumerate(table)}
 
 
 def _shape_entry(shape, index: dict, k: int, arrays: dict) -> dict:

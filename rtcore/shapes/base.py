@@ -49,8 +49,18 @@ class Shape:
         raise NotImplementedError
 
     def children(self) -> tuple["Shape", ...]:
-        """Shapes this one is made of (instances and CSG nodes), for traversal."""
+        """Shapes this one is made of (instances and CSG nodes), for traversal
+        (:func:`rtcore.scene.walk`)."""
         return ()
+
+    def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
+        """Build now whatever answering queries with ``options`` needs (a mesh's
+        acceleration structure and triangle records), instead of on first use.
+
+        :meth:`rtcore.scene.Scene.prepare` calls it once per shape before a render
+        starts its worker processes, which then inherit what was built. Only this
+        shape: :func:`rtcore.scene.walk` reaches the children. Nothing by default.
+        """
 
 
 def in_range(t: NDArray, rays: Rays) -> NDArray:

@@ -195,6 +195,12 @@ class Mesh(Shape):
             self._structures[kind] = accel_module.build(kind, lo, hi)
         return self._structures[kind]
 
+    def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
+        """Build the structure ``options.accel`` and the records of ``options.triangle`` now
+        (see :meth:`Shape.prepare <rtcore.shapes.base.Shape.prepare>`)."""
+        self.structure(options.accel)
+        self.records(options.triangle)
+
     def pair_test(self, options: TraceOptions, rays: Rays | None = None):
         """The pair test of ``options.triangle`` over this mesh's triangles
         (see :func:`rtcore.shapes.triangles.make_pair_test`)."""

@@ -1,0 +1,99 @@
+"""Scene.prepare builds every structure once, before a render's workers start; walk() visits
+every shape of the shape trees."""
+
+import multiprocessing
+import os
+import sys
+
+import numpy as np
+import pytest
+
+from rtcore import CSG, Camera, Instance, Mesh, Scene, Sphere, TraceOptions, accel, render
+from rtcore.scene import walk
+
+
+def _grid_mesh(n, z=0.0):
+    """An n x n quad grid in the plane z, 2 n^2 triangles."""
+    xs = np.linspace(-1, 1, n + 1)
+    X, Y = np.meshgrid(xs, xs)
+    verts = np.stack((X.ravel(), Y.ravel(), np.full(X.size, z)), axis=1)
+    k = np.arange(n * n)
+    i, j = k // n, k % n
+    a = i * (n + 1) + j
+    faces = np.concatenate((np.stack((a, a + 1, a + n + 2), 1), np.stack((a, a + n + 2, a + n + 1), 1)))
+    return Mesh(verts, faces)
+
+
+def _scene():
+    ground = _grid_mesh(12)
+    rock = _grid_mesh(5, z=0.5)
+    scene = Scene()
+    scene.add(ground, name="ground", index=1)
+    scene.add(Instance(rock, np.diag([0.5, 0.5, 1.0, 1.0])), name="rock-a", index=2)
+    scene.add(Instance(rock, np.eye(4) + np.eye(4, k=3) * 0.3), name="rock-b", index=3)
+    scene.add(CSG("difference", Sphere((0, 0, 1), 0.4), Instance(rock, np.eye(4))), name="cut", index=4)
+    return scene, ground, rock
+
+
+def _count_builds(monkeypatch, log):
+    real = accel.build
+
+    def counting(name, lo, hi, **params):
+        with open(log, "a") as f:  # one line per build, whatever process builds
+            f.write(f"{os.getpid()} {name} {len(lo)}\n")
+        return real(name, lo, hi, **params)
+
+    monkeypatch.setattr(accel, "build", counting)
+
+
+@pytest.mark.skipif(sys.platform != "linux" or "fork" not in multiprocessing.get_all_start_methods(),
+                    reason="workers fork on Linux")
+def test_a_render_on_two_workers_builds_each_structure_once_before_they_start(tmp_path, monkeypatch):
+    log = tmp_path / "builds.log"
+    _count_builds(monkeypatch, log)
+    scene, ground, rock = _scene()
+    camera = Camera.look_at((0, -4, 3), (0, 0, 0), fov_deg=50, width=64, height=48)
+    two = render(scene, camera, passes=("index", "depth"), workers=2, tile_size=16)
+    builds = [line.split() for line in log.read_text().splitlines()]
+    # every build in this process (none in a worker), one per mesh, however often it is instanced
+    assert {pid for pid, _, _ in builds} == {str(os.getpid())}
+    assert sorted((name, int(n)) for _, name, n in builds) == sorted(
+        [("bvh", len(ground.faces)), ("bvh", len(rock.faces))])
+    # and the picture is the one a single process makes
+    one = render(scene, camera, passes=("index", "depth"), workers=1, tile_size=16)
+    for name in one:
+        np.testing.assert_array_equal(two[name], one[name])
+    assert (one["index"] == 4).any() and (one["index"] == 1).any()
+
+
+@pytest.mark.parametrize("kind", ["bvh", "grid", "octree"])
+def test_prepare_builds_the_structure_and_records_options_ask_for(kind):
+    scene, ground, rock = _scene()
+    options = TraceOptions(accel=kind, triangle="watertight")
+    scene.prepare(options)
+    for mesh in (ground, rock):
+        assert set(mesh._structures) == {kind}
+        assert "watertight" in mesh._records
+
+
+def test_walk_is_pre_order_through_instances_and_csg():
+    scene, ground, rock = _scene()
+    roots = [o.shape for o in scene.objects]
+    kinds = [s.kind for s in walk(*roots)]
+    assert kinds == ["mesh", "instance", "mesh", "instance", "mesh", "csg", "sphere", "instance", "mesh"]
+    once = list(walk(*roots, once=True))
+    assert [s.kind for s in once] == ["mesh", "instance", "mesh", "instance", "csg", "sphere", "instance"]
+    assert sum(s is rock for s in once) == 1
+    post = list(walk(*roots, once=True, children_first=True))
+    position = {id(s): k for k, s in enumerate(post)}
+    for s in post:
+        assert all(position[id(c)] < position[id(s)] for c in s.children())
+    assert {id(s) for s in post} == {id(s) for s in once}
+
+
+def test_walk_handles_deep_trees_without_recursion():
+    shape = Sphere((0, 0, 0), 1)
+    for _ in range(5000):
+        shape = Instance(shape, np.eye(4))
+    assert sum(1 for _ in walk(shape)) == 5001
+    assert next(iter(walk(shape, children_first=True))).kind == "sphere"
