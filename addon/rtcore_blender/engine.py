@@ -15,6 +15,10 @@ from .settings import render_arguments, trace_options
 #: memory, never in bpy.data, so the .blend is not changed by a render).
 LAST_REPORTS: dict[str, list[str]] = {}
 
+#: Exports requested from the next render instead of a picture
+#: (:class:`.render_export.Capture`: how a script gets F12's export).
+CAPTURES: list = []
+
 
 def render_result_passes() -> list:
     """The rows of :data:`rtcore.passes.PASSES` the Render Result holds (Combined, Depth, ...)."""
@@ -80,6 +84,9 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
     # -- F12 ----------------------------------------------------------------------------
 
     def render(self, depsgraph):
+        if CAPTURES:
+            CAPTURES.pop().take(depsgraph, self.camera_override)
+            return
         scene = depsgraph.scene
         settings = scene.rtcore
         started = time.perf_counter()

@@ -142,6 +142,7 @@ class Exporter:
         self.report = ExportReport()
         self.cache = cache if cache is not None else ShapeCache()
         self.instanced_by: set[str] = set()
+        self.instance_parents: set[str] = set()  # see find_instance_parents
         self.faceless: dict[str, str] = {}
 
     # -- visibility -----------------------------------------------------------------
@@ -165,39 +166,70 @@ class Exporter:
 
     # -- walking the depsgraph ----------------------------------------------------------
 
+    def shows_self(self, inst) -> bool:
+        """Whether the instance's own geometry is rendered (``show_self``, as Cycles reads it).
+
+        A viewport depsgraph answers for the viewport's "Show Instancer" flag;
+        exported as for F12 it must answer for the render's: an instancer (particle
+        emitter, vertex/face/collection instancer, geometry with instances)
+        hides itself when ``show_instancer_for_render`` is off.
+        """
+        if not (self.visibility == "RENDER" and self.mode == "VIEWPORT"):
+            return inst.show_self
+        obj = inst.object
+        viewport, render = obj.show_instancer_for_viewport, obj.show_instancer_for_render
+        if viewport == render:
+            return inst.show_self
+        # Hidden for the viewport only: shown in renders (instancer or not); the other way round: hidden if an instancer
+        return render or not self.is_instancer(obj)
+
+    def is_instancer(self, obj) -> bool:
+        """Whether Blender hides ``obj`` itself under its "Show Instancer" flags
+        (``BKE_object_visibility``: particle systems, instancing, instances in its geometry)."""
+        return bool(len(obj.particle_systems)) or bool(obj.is_instancer) or obj.original.name in self.instance_parents
+
+    def find_instance_parents(self) -> set[str]:
+        """Original names of the objects that instance others in this depsgraph, when the
+        Show Instancer flags matter (a viewport depsgraph exported as for F12), else empty."""
+        if not (self.visibility == "RENDER" and self.mode == "VIEWPORT"):
+            return set()
+        if all(o.show_instancer_for_viewport == o.show_instancer_for_render for o in self.depsgraph.objects):
+            return set()
+        return {i.parent.original.name for i in self.depsgraph.object_instances if i.is_instance and i.parent is not None}
+
     def run(self):
+        self.instance_parents = self.find_instance_parents()
         for inst in self.depsgraph.object_instances:
-            if not inst.is_instance and not inst.show_self:
-                continue
             if inst.is_instance and inst.parent is not None:
                 self.instanced_by.add(inst.parent.name)
-            if self.hidden(inst):
+            if not self.shows_self(inst) or self.hidden(inst):
                 continue
-            obj = inst.object
-            kind = obj.type
-            matrix = np.array(inst.matrix_world, dtype=np.float64)
-            name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
-            try:
-                if kind == "LIGHT":
-                    self.add_light(obj, name, matrix)
-                elif kind == "MESH" or kind in CONVERTIBLE:
-                    self.add_geometry(inst, obj, name, matrix)
-                elif kind == "EMPTY":
-                    if not (obj.instance_type == "COLLECTION" and obj.instance_collection is not None):
-                        self.report.add(name, "skipped", "an empty with no instances has no surface")
-                elif kind == "CAMERA":
-                    pass
-                else:
-                    reason = NOT_GEOMETRY.get(kind, f"object type {kind} is not supported")
-                    self.report.add(name, "skipped", reason)
-            except ExportSkip as skip:
-                self.report.add(name, "skipped", skip.reason)
+            self.add_instance(inst)
         # Objects without faces that only instance others are not "skipped"
         for name, reason in self.faceless.items():
             if name not in self.instanced_by:
                 self.report.add(name, "skipped", reason)
         self.add_world()
         return self.scene, self.report
+
+    def add_instance(self, inst):
+        """Export one instance of the depsgraph: a light, a surface, or a report line."""
+        obj = inst.object
+        kind = obj.type
+        matrix = np.array(inst.matrix_world, dtype=np.float64)
+        name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
+        try:
+            if kind == "LIGHT":
+                self.add_light(obj, name, matrix)
+            elif kind == "MESH" or kind in CONVERTIBLE:
+                self.add_geometry(inst, obj, name, matrix)
+            elif kind == "EMPTY":
+                if not (obj.instance_type == "COLLECTION" and obj.instance_collection is not None):
+                    self.report.add(name, "skipped", "an empty with no instances has no surface")
+            elif kind != "CAMERA":
+                self.report.add(name, "skipped", NOT_GEOMETRY.get(kind, f"object type {kind} is not supported"))
+        except ExportSkip as skip:
+            self.report.add(name, "skipped", skip.reason)
 
     # -- geometry -----------------------------------------------------------------------
 
