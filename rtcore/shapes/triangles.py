@@ -149,6 +149,39 @@ def _finish(hit: NDArray, t: NDArray, u: NDArray, v: NDArray):
     return np.where(hit, t, np.inf), np.where(hit, u, 0.0), np.where(hit, v, 0.0)
 
 
+def lecture_plane_uv(records: NDArray, origins: NDArray, directions: NDArray):
+    """The numbers of the lecture's triangle test (§11) before any is compared:
+    what :func:`lecture_test` decides on (and ``rtcore explain`` prints).
+
+    Parameters
+    ----------
+    records : (M, 12) float64
+        Rows of :func:`lecture_records`, gathered per pair.
+    origins, directions : (M, 3) float64
+
+    Returns
+    -------
+    NDray, t, u, v : (M,) float64
+        ``N·Dray``, the plane's ``t = (D - N·O) / (N·Dray)``, and
+        ``u = P·U1 - u0``, ``v = P·V1 - v0`` at ``P = O + Dray·t``.
+    """
+    N = records[:, 0:3]
+    D = records[:, 3]
+    U1 = records[:, 4:7]
+    u0 = records[:, 7]
+    V1 = records[:, 8:11]
+    v0 = records[:, 11]
+    with np.errstate(**_ERRSTATE):
+        # 1. Hit with the plane N·P = D: t = (D - N·O) / (N·Dray)
+        NDray = dot(N, directions)
+        t = (D - dot(N, origins)) / NDray
+        P = origins + directions * t[:, None]
+        # 2. Is P in the triangle: u = P·U1 - u0, v = P·V1 - v0
+        u = dot(P, U1) - u0
+        v = dot(P, V1) - v0
+    return NDray, t, u, v
+
+
 def lecture_test(
     records: NDArray,
     origins: NDArray,
@@ -174,20 +207,8 @@ def lecture_test(
     t, u, v : (M,) float64
         ``t = inf`` (and ``u = v = 0``) where there is no hit in ``(tmin, tmax)``.
     """
-    N = records[:, 0:3]
-    D = records[:, 3]
-    U1 = records[:, 4:7]
-    u0 = records[:, 7]
-    V1 = records[:, 8:11]
-    v0 = records[:, 11]
+    NDray, t, u, v = lecture_plane_uv(records, origins, directions)
     with np.errstate(**_ERRSTATE):
-        # 1. Hit with the plane N·P = D: t = (D - N·O) / (N·Dray)
-        NDray = dot(N, directions)
-        t = (D - dot(N, origins)) / NDray
-        P = origins + directions * t[:, None]
-        # 2. Is P in the triangle: u = P·U1 - u0, v = P·V1 - v0
-        u = dot(P, U1) - u0
-        v = dot(P, V1) - v0
         hit = (np.abs(NDray) >= threshold) & (t > tmin) & (t < tmax)
         hit &= (u >= 0) & (u <= 1) & (v >= 0) & (v <= 1) & (u + v <= 1)
     return _finish(hit, t, u, v)
@@ -250,6 +271,56 @@ def _edge_sign(E: NDArray, Px: NDArray, Py: NDArray, Qx: NDArray, Qy: NDArray) -
     return np.where(E != 0, np.sign(E), tie)
 
 
+def watertight_edges(records: NDArray, origins: NDArray, directions: NDArray, shear: NDArray | None = None):
+    """The numbers of the watertight test before ``t`` is compared: what
+    :func:`watertight_test` decides on (and ``rtcore explain`` prints).
+
+    Parameters
+    ----------
+    records : (M, 10) float64
+    origins, directions : (M, 3) float64
+    shear : (M, 9) float64, optional
+
+    Returns
+    -------
+    U, V, W : (M,) float64
+        The 2D edge functions.
+    inside : (M,) bool
+        The three signs (ties broken by :func:`_edge_sign`) agree.
+    det, t, u, v : (M,) float64
+        ``U + V + W``, and ``t``, ``u = V/det``, ``v = W/det``.
+    """
+    if shear is None:
+        shear = ray_shear(directions)
+    Mx, My, Mz = shear[:, 0:3], shear[:, 3:6], shear[:, 6:9]
+    with np.errstate(**_ERRSTATE):
+        # Vertices relative to the ray origin, sheared so that the ray is +z
+        A = records[:, 0:3] - origins
+        B = records[:, 3:6] - origins
+        C = records[:, 6:9] - origins
+        Ax, Ay = dot(A, Mx), dot(A, My)
+        Bx, By = dot(B, Mx), dot(B, My)
+        Cx, Cy = dot(C, Mx), dot(C, My)
+        # Scaled barycentric coordinates: the 2D edge functions
+        U = Cx * By - Cy * Bx
+        V = Ax * Cy - Ay * Cx
+        W = Bx * Ay - By * Ax
+        # A zero edge function takes the sign it has at the point moved by (e, e²):
+        # the two triangles sharing the edge then get opposite signs, one hit
+        sU = _edge_sign(U, Bx, By, Cx, Cy)
+        sV = _edge_sign(V, Cx, Cy, Ax, Ay)
+        sW = _edge_sign(W, Ax, Ay, Bx, By)
+        # Inside when all three have one sign, both windings
+        inside = ((sU > 0) & (sV > 0) & (sW > 0)) | ((sU < 0) & (sV < 0) & (sW < 0))
+        det = U + V + W
+        # Hit distance from the scaled z coordinates
+        T = U * dot(A, Mz) + V * dot(B, Mz) + W * dot(C, Mz)
+        t = T / det
+        u = V / det
+        v = W / det
+    return U, V, W, inside, det, t, u, v
+
+
 def watertight_test(
     records: NDArray,
     origins: NDArray,
@@ -284,34 +355,8 @@ def watertight_test(
     t, u, v : (M,) float64
         ``u = V/det``, ``v = W/det`` (weights of ``P1`` and ``P2``).
     """
-    if shear is None:
-        shear = ray_shear(directions)
-    Mx, My, Mz = shear[:, 0:3], shear[:, 3:6], shear[:, 6:9]
+    U, V, W, inside, det, t, u, v = watertight_edges(records, origins, directions, shear)
     with np.errstate(**_ERRSTATE):
-        # Vertices relative to the ray origin, sheared so that the ray is +z
-        A = records[:, 0:3] - origins
-        B = records[:, 3:6] - origins
-        C = records[:, 6:9] - origins
-        Ax, Ay = dot(A, Mx), dot(A, My)
-        Bx, By = dot(B, Mx), dot(B, My)
-        Cx, Cy = dot(C, Mx), dot(C, My)
-        # Scaled barycentric coordinates: the 2D edge functions
-        U = Cx * By - Cy * Bx
-        V = Ax * Cy - Ay * Cx
-        W = Bx * Ay - By * Ax
-        # A zero edge function takes the sign it has at the point moved by (e, e²):
-        # the two triangles sharing the edge then get opposite signs, one hit
-        sU = _edge_sign(U, Bx, By, Cx, Cy)
-        sV = _edge_sign(V, Cx, Cy, Ax, Ay)
-        sW = _edge_sign(W, Ax, Ay, Bx, By)
-        # Inside when all three have one sign, both windings
-        inside = ((sU > 0) & (sV > 0) & (sW > 0)) | ((sU < 0) & (sV < 0) & (sW < 0))
-        det = U + V + W
-        # Hit distance from the scaled z coordinates
-        T = U * dot(A, Mz) + V * dot(B, Mz) + W * dot(C, Mz)
-        t = T / det
-        u = V / det
-        v = W / det
         hit = inside & (det != 0) & (records[:, 9] > 0) & (t > tmin) & (t < tmax)
     return _finish(hit, t, u, v)
 
