@@ -59,9 +59,6 @@ class EscPressed:
     def is_set(self) -> bool:
         return self.engine.should_stop()
 
-    #: rtcore.render before its ``cancel`` became an event object called it
-    __call__ = is_set
-
 
 class RTCoreRenderEngine(bpy.types.RenderEngine):
     bl_idname = "RTCORE"
@@ -84,8 +81,8 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
     # -- F12 ----------------------------------------------------------------------------
 
     def render(self, depsgraph):
-        if CAPTURES:
-            CAPTURES.pop().take(depsgraph, self.camera_override)
+        if CAPTURES:  # a script asked for F12's export, not a picture
+            CAPTURES[0].take(depsgraph, self.camera_override)
             return
         scene = depsgraph.scene
         settings = scene.rtcore

@@ -202,6 +202,8 @@ class Exporter:
         for inst in self.depsgraph.object_instances:
             if inst.is_instance and inst.parent is not None:
                 self.instanced_by.add(inst.parent.name)
+            if inst.show_particles:
+                self.report_strands(inst)
             if not self.shows_self(inst) or self.hidden(inst):
                 continue
             self.add_instance(inst)
@@ -211,6 +213,15 @@ class Exporter:
                 self.report.add(name, "skipped", reason)
         self.add_world()
         return self.scene, self.report
+
+    def report_strands(self, inst):
+        """Particle systems drawn as strands (hair, emitters rendered as paths): not traced, said so."""
+        obj = inst.object
+        name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
+        for system in obj.particle_systems:
+            if system.settings.render_type == "PATH":
+                kind = "hair" if system.settings.type == "HAIR" else "particle paths"
+                self.report.add(name, "skipped", f"{kind} {system.name} ({len(system.particles)} strands) is not traced by rtcore")
 
     def add_instance(self, inst):
         """Export one instance of the depsgraph: a light, a surface, or a report line."""

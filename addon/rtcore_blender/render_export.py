@@ -22,17 +22,20 @@ import contextlib
 class Capture:
     """One export requested from the engine's next render."""
 
-    def __init__(self, camera_object=None, resolution=None):
+    def __init__(self, camera_object=None, resolution=None, view_layer: str = ""):
         self.camera_object = camera_object
         self.resolution = resolution
+        self.view_layer = view_layer  # the layer wanted: the engine's calls for others render nothing
         self.result = None  # (rtcore.Scene, rtcore.Camera or None, ExportReport)
         self.error: BaseException | None = None
         self.mode = None  # the depsgraph's evaluation mode ("RENDER")
 
     def take(self, depsgraph, camera_override=None) -> None:
-        """Run F12's export on the render depsgraph (called by the engine)."""
+        """Run F12's export on the render depsgraph (called by the engine for each view layer)."""
         from .exporter import export_scene
 
+        if self.result is not None or self.error is not None or depsgraph.view_layer.name != self.view_layer:
+            return
         self.mode = depsgraph.mode
         try:
             self.result = export_scene(depsgraph, self.camera_object or camera_override, resolution=self.resolution)
@@ -76,11 +79,11 @@ def export_as_render(camera_object=None, *, scene=None, view_layer=None, resolut
         raise ValueError(f"scene {scene.name!r} has no camera (set one, or pass a camera object)")
     if view_layer is None:
         view_layer = bpy.context.view_layer if bpy.context.view_layer in scene.view_layers.values() else scene.view_layers[0]
-    capture = Capture(camera_object, resolution)
-    with _rtcore_engine(), _render_settings(scene, camera_object):
+    capture = Capture(camera_object, resolution, view_layer.name)
+    with _rtcore_engine(), _render_settings(scene, camera_object, view_layer):
         CAPTURES.append(capture)
         try:
-            bpy.ops.render.render(write_still=False, layer=view_layer.name, scene=scene.name)
+            bpy.ops.render.render(write_still=False, scene=scene.name)
         finally:
             CAPTURES.clear()
     if capture.error is not None:
@@ -91,21 +94,27 @@ def export_as_render(camera_object=None, *, scene=None, view_layer=None, resolut
 
 
 @contextlib.contextmanager
-def _render_settings(scene, camera_object):
-    """The scene set to render with RTCORE through ``camera_object``, nothing after
-    the render (no compositor, no sequencer); everything restored on exit."""
+def _render_settings(scene, camera_object, view_layer):
+    """The scene set to render ``view_layer`` with RTCORE through ``camera_object``,
+    nothing after the render (no compositor, no sequencer); restored on exit."""
     render = scene.render
     saved = {"camera": scene.camera, "engine": render.engine}
+    uses = {layer.name: layer.use for layer in scene.view_layers}
     post = {name: getattr(render, name) for name in ("use_compositing", "use_sequencer") if hasattr(render, name)}
     try:
         scene.camera = camera_object
         render.engine = "RTCORE"
+        # Only the layer asked for, even if it is switched off for renders
+        for layer in scene.view_layers:
+            layer.use = layer.name == view_layer.name
         for name in post:
             setattr(render, name, False)
         yield
     finally:
         for name, value in post.items():
             setattr(render, name, value)
+        for layer in scene.view_layers:
+            layer.use = uses[layer.name]
         render.engine = saved["engine"]
         scene.camera = saved["camera"]
 

@@ -162,3 +162,34 @@ def test_export_as_render_errors(fresh_scene, addon, render_export, tmp_path):
     with pytest.raises(ValueError, match="has no camera"):
         render_export.export_as_render()
     assert hashlib.sha256(blend.read_bytes()).hexdigest() == digest
+
+
+def test_export_as_render_of_a_second_view_layer_switched_off(fresh_scene, addon, render_export):
+    """The view layer asked for is evaluated (its own excluded collections), even when it is
+    switched off for renders; the compositor does not run; every setting comes back."""
+    differing_scene(fresh_scene)
+    extra = bpy.data.collections.new("Extra")
+    fresh_scene.collection.children.link(extra)
+    extra.objects.link(bpy.data.objects.new("Lonely", bpy.data.meshes["Suzanne"]))
+    second = fresh_scene.view_layers.new("Second")
+    second.use = False
+    fresh_scene.view_layers[0].layer_collection.children["Extra"].exclude = True
+    fresh_scene.render.use_compositing = True
+    names = {o.name for o in render_export.export_as_render()[0].objects}
+    assert "Lonely" not in names
+    names = {o.name for o in render_export.export_as_render(view_layer=second)[0].objects}
+    assert "Lonely" in names
+    assert not second.use and fresh_scene.render.use_compositing and fresh_scene.render.engine == "RTCORE"
+
+
+def test_particle_hair_is_reported(fresh_scene, addon, render_export):
+    """Hair is not traced yet: the report says so (nothing disappears silently); the emitter stays."""
+    add_camera(fresh_scene)
+    head = add_primitive("primitive_uv_sphere_add", "Head", 1, (0, 0, 0))
+    head.modifiers.new("Fur", "PARTICLE_SYSTEM")
+    settings = head.particle_systems[0].settings
+    settings.type, settings.count, settings.hair_length = "HAIR", 40, 0.2
+    for scene, _, report in (render_export.export_as_render(),
+                             addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")):
+        assert report.reasons() == {"Head": "hair Fur (40 strands) is not traced by rtcore"}
+        assert [o.name for o in scene.objects] == ["Head"]
