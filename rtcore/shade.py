@@ -58,9 +58,11 @@ def headlight(scene: Scene, hits, directions: NDArray) -> NDArray:
     return np.concatenate((rgb, hit[:, None].astype(np.float64)), axis=1)
 
 
-def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: TraceOptions) -> NDArray:
+def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: TraceOptions,
+                  record: list | None = None) -> NDArray:
     """(N, 3) diffuse radiance (per unit albedo) at points ``P`` with normals ``N``
-    from every light, shadows included: irradiance / π."""
+    from every light, shadows included: irradiance / π. ``record`` (a list)
+    receives per light its shadow rays, which were visible and what each added."""
     from .spawn import spawn_rays
 
     E = np.zeros_like(P)
@@ -95,16 +97,24 @@ def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: Tr
         shadow.tmax = np.minimum(shadow.tmax, distance[lit] * (1 - 1e-9))
         visible = ~scene.occluded(shadow, options)
         E[np.flatnonzero(lit)[visible]] += (cosine[lit] * falloff[lit])[visible, None] * color
+        if record is not None:
+            record.append({"light": light, "rows": np.flatnonzero(lit), "shadow": shadow, "visible": visible,
+                           "added": (cosine[lit] * falloff[lit])[:, None] * color * visible[:, None]})
     return E
 
 
-def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, first_hits=None) -> NDArray:
+def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, first_hits=None,
+          record: list | None = None) -> NDArray:
     """Whitted ray tracing of primary ``rays``.
 
     Parameters
     ----------
     first_hits : Hits, optional
         The primary rays' hits, if already found.
+    record : list, optional
+        Receives one dict per bounce (``rays``, ``hits``, ``weight``, and for the
+        rays that hit: ``local``, ``lights``, ``children``), from which
+        :mod:`rtcore.explain` draws a pixel's tree of rays.
 
     Returns
     -------
@@ -123,6 +133,9 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
     alpha = hits.hit.astype(np.float64)
     for depth in range(max_depth + 1):
         hit = hits.hit
+        step = {"rays": rays, "hits": hits, "weight": weight, "lights": [], "children": []}
+        if record is not None:
+            record.append(step)
         # Rays that escape see the world
         np.add.at(rgb, pixel[~hit], weight[~hit] * background)
         if not hit.any():
@@ -141,8 +154,11 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         diffuse = (1 - metallic) * (1 - transmission)
         base = table["base_color"][obj]
         # Emission and diffuse direct light
-        local = table["emission"][obj] + base * diffuse[:, None] * _direct_light(scene, P, N, Ng, options)
+        albedo = base * diffuse[:, None]
+        local = table["emission"][obj] + albedo * _direct_light(
+            scene, P, N, Ng, options, step["lights"] if record is not None else None)
         np.add.at(rgb, pixel, weight * local)
+        step.update(local=local, albedo=albedo, emission=table["emission"][obj])
         if depth == max_depth:
             break
         # Secondary rays: reflection (mirror) and refraction (Snell, Schlick's Fresnel)
@@ -157,9 +173,10 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         reflect_w = weight * (metallic[:, None] * base + (transmission * fresnel)[:, None])
         refract_w = weight * (transmission * (1 - fresnel))[:, None] * base
         children = []
-        for direction, w in ((R, reflect_w), (T, refract_w)):
+        for kind, direction, w in (("reflected", R, reflect_w), ("refracted", T, refract_w)):
             go = w.max(axis=1) > 1e-4
             if go.any():
+                step["children"].append((kind, np.flatnonzero(go)))
                 children.append((spawn_rays(P[go], direction[go], Ng[go], rule=options.spawn,
                                             threshold=options.threshold), pixel[go], w[go]))
         if not children:
