@@ -12,19 +12,21 @@ from . import BlendError
 
 
 def export_rtcore(camera_obj, cycles_samples: bool = True):
-    """Export the evaluated scene, following render visibility (``hide_render``,
-    as F12 and Cycles do); returns ``(scene, camera, report, seconds)``. With
+    """Export the scene as F12 does (:func:`..render_export.export_as_render`:
+    a render-mode depsgraph, render visibility); returns ``(scene, camera, report, seconds)``. With
     ``cycles_samples`` the camera's rays go through Cycles' first sample
     position (:data:`rtcore.camera.CYCLES_SAMPLE_OFFSET`) instead of the pixel centre."""
     import bpy
 
     from rtcore.camera import CYCLES_SAMPLE_OFFSET
 
-    from ..exporter import export_scene
+    from ..render_export import export_as_render
+    from .blendfile import quiet_stdout
 
     start = time.perf_counter()
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    scene, camera, report = export_scene(depsgraph, camera_object=camera_obj, visibility="RENDER")
+    # Evaluated as F12 evaluates (render levels, every particle, instancers hidden for renders)
+    with quiet_stdout():
+        scene, camera, report = export_as_render(camera_obj)
     if camera is None:
         raise BlendError(f"{bpy.data.filepath}: the exporter made no camera ({'; '.join(report.lines())})")
     if cycles_samples:

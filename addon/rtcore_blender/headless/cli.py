@@ -14,7 +14,9 @@ line and an exit status).
 
 Every command opens the .blend with embedded scripts NOT run (auto-run off,
 whatever the file or the preferences say), exports through the add-on's
-exporter (the code F12 uses), and never saves the .blend. Frame ranges write
+exporter (the code F12 uses), and never saves the .blend. Blender runs in a
+child process (:mod:`.child`, :mod:`.process`): its hang at exit or its death
+cannot take the run with it; rtcore traces and writes in this process. Frame ranges write
 one file per frame with Blender's ``#`` convention: ``out_####.exr`` gives
 ``out_0001.exr``; a name without ``#`` gets the frame number (4 digits) before
 its extension.
@@ -23,6 +25,7 @@ its extension.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import re
 import sys
@@ -31,7 +34,7 @@ from pathlib import Path
 
 from rtcore.commandline import PROG, CommandError, Parser, check_output, pass_list, positive_int, progress_bar
 
-from . import blendfile
+from .process import BlenderProcess
 
 # -- argument types -----------------------------------------------------------------------
 
@@ -129,64 +132,52 @@ def _log(message: str) -> None:
     sys.stderr.write(f"{PROG}: {message}\n")
 
 
-def _print_report(report) -> None:
-    """The export report (the same lines the render engine's panel shows), on stderr."""
-    for line in report.lines():
+def _print_report(lines) -> None:
+    """The export report (``ExportReport.lines()``, as the render engine's panel shows it), on stderr."""
+    for line in lines:
         sys.stderr.write(f"{line}\n")
 
 
-def _open(args):
-    blendfile.open_blend(args.scene)
-    return blendfile.scene_camera(args.camera)
+def _job(args, **extra) -> dict:
+    """What the Blender child needs of the command line."""
+    keys = ("command", "scene", "camera", "width", "height", "frame", "frames", "accel", "threads", "out")
+    return {**{k: getattr(args, k) for k in keys if hasattr(args, k)}, **extra}
 
 
 # -- commands -----------------------------------------------------------------------------
 
 
 def cmd_render(args, cancel) -> int:
-    import bpy
-
     from rtcore.io.images import passes_for, write_passes
     from rtcore.rays import TraceOptions
     from rtcore.render import Cancelled, render, tiles
-
-    from .bridge import export_rtcore
 
     out = check_output(args.output or Path(args.scene).stem + ".exr")
     passes = passes_for(out, args.passes)
     options = TraceOptions(**{k: getattr(args, k) for k in ("accel", "sphere", "triangle") if getattr(args, k)})
     workers = args.workers if args.workers > 0 else None
 
-    camera_obj = _open(args)
-    blendfile.set_resolution(args.width, args.height)
-    scene = bpy.context.scene
-    if args.frames:
-        frames = list(range(args.frames[0], args.frames[1] + 1))
-    else:
-        frames = [args.frame if args.frame is not None else scene.frame_current]
-    many = len(frames) > 1 or "#" in out.name
-
     start = time.perf_counter()
-    written, objects, camera = [], 0, None
-    with progress_bar(quiet=args.quiet) as bar:  # one bar over every frame's tiles
-        for frame in frames:
-            blendfile.set_frame(frame)
-            rt_scene, camera, report, _ = export_rtcore(camera_obj, cycles_samples=False)
-            if frame == frames[0]:
-                _print_report(report)
-                bar.start(len(tiles(camera)) * len(frames))
+    written, objects, camera, many = [], 0, None, "#" in out.name
+    with BlenderProcess(_job(args), debug=args.debug) as blender, progress_bar(quiet=args.quiet) as bar:
+        for message in blender.messages():
+            if message[0] == "frames":  # one bar over every frame's tiles, started with the first camera
+                frames = message[1]
+                many = many or len(frames) > 1
+                continue
+            _, frame, rt_scene, camera, report, _ = message
+            _print_report(report)
+            bar.start(len(tiles(camera)) * len(frames))
             objects = len(rt_scene.objects)
-            # Blender's calls into Python may swallow a SIGINT's KeyboardInterrupt: the event says it came
-            if cancel.is_set():
-                raise KeyboardInterrupt
             try:
                 images = render(rt_scene, camera, passes, options=options, mode=args.mode, workers=workers,
                                 progress=bar.step, cancel=cancel)
-            except Cancelled:
+            except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
                 raise KeyboardInterrupt from None
             target = frame_path(out, frame) if many else out
             write_passes(target, images)
             written.append(target)
+        blender.finish()
     elapsed = time.perf_counter() - start
     if not args.quiet:
         files = str(written[0]) if len(written) == 1 else f"{written[0]} ... {written[-1]}"
@@ -198,28 +189,28 @@ def cmd_render(args, cancel) -> int:
 def cmd_export(args, cancel) -> int:
     from rtcore import scenefile
 
-    from .bridge import export_rtcore
-
     out = check_output(args.output, suffixes=())
-    camera_obj = _open(args)
-    blendfile.set_resolution(args.width, args.height)
-    blendfile.set_frame(args.frame)
-    scene, camera, report, seconds = export_rtcore(camera_obj, cycles_samples=False)
-    _print_report(report)
-    path = scenefile.save(scene, out, camera=camera)
+    with BlenderProcess(_job(args), debug=args.debug) as blender:
+        for _, frame, scene, camera, report, seconds in blender.messages():
+            _print_report(report)
+            path = scenefile.save(scene, out, camera=camera)
+        blender.finish()
     print(f"{PROG}: wrote {path} ({len(scene.objects)} objects, {len(scene.lights)} lights, "
           f"camera {camera.width}x{camera.height}; exported in {seconds:.2f} s)")
     return 0
 
 
 def cmd_compare(args, cancel) -> int:
-    from .compare import compare_blend
     from .summary import dumps, summary_lines
 
-    result = compare_blend(args.scene, camera_name=args.camera, accel=args.accel, threads=args.threads,
-                           out_dir=args.out, log=_log)
-    for line in result["report"]:
-        sys.stderr.write(f"{line}\n")
+    with BlenderProcess(_job(args), debug=args.debug) as blender:
+        for kind, value in blender.messages():
+            if kind == "log":
+                _log(value)
+            else:
+                result = value
+        blender.finish()
+    _print_report(result["report"])
     if args.json:
         print(dumps(result))
     else:
@@ -233,12 +224,12 @@ COMMANDS = {"render": cmd_render, "export": cmd_export, "compare": cmd_compare}
 
 def main(argv: list[str], cancel) -> int:
     """Run ``render``, ``export`` or ``compare`` of a .blend (``argv[0]`` the
-    command); return the exit status. Errors are raised for the caller
+    command); return the exit status. Blender runs in a child process
+    (:mod:`.process`); errors are raised for the caller
     (:func:`rtcore.commandline.run_guarded`) to report in one line."""
     command = argv[0] if argv else "render"
-    try:
-        blendfile.import_bpy()
-    except ImportError as exc:
-        raise CommandError(f"'rtcore {command}' needs bpy: pip install bpy ({exc})") from None
+    if importlib.util.find_spec("bpy") is None:
+        raise CommandError(f"'rtcore {command}' needs bpy: pip install bpy")
     args = build_parser().parse_args(argv)
+    args.debug = "--debug" in argv
     return COMMANDS[args.command](args, cancel)

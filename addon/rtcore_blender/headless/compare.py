@@ -21,28 +21,36 @@ from .metrics import Rendered, compare_passes
 from .picture import picture
 
 
-def compare_blend(path, *, camera_name=None, accel=None, threads: int = 1, out_dir=None, log=None) -> dict:
+def compare_blend(path, *, camera_name=None, accel=None, threads: int = 1, out_dir=None, log=None,
+                  stage=None) -> dict:
     """Open ``path`` (scripts off), render with rtcore and Cycles, compare.
 
+    ``log(text)`` gets notes for the user; ``stage(key, text)`` is told each
+    step before it starts (the headless child reports it if Blender dies).
     Returns the result dict that ``compare --json`` prints.
     """
     import bpy
 
-    log = log or (lambda message: None)
+    log = log or (lambda text: None)
+    stage = stage or (lambda key, text: None)
     path = Path(path)
     before = file_hash(path)
+    stage("open", "opening the file")
     open_blend(path)
     camera_obj = scene_camera(camera_name)
     changed = ensure_pass_indices()
     if changed:
         log(f"pass index 0 is the background's: gave {', '.join(changed)} unused indices (in memory only)")
+    stage("export", "exporting the scene")
     scene, camera, report, export_s = export_rtcore(camera_obj)
     facts = object_facts(scene)
+    stage("rtcore", "rendering with rtcore")
     rt_passes, render_s = render_rtcore(scene, camera, accel=accel, workers=threads)
     rt = Rendered(
         depth=rt_passes["depth"], index=rt_passes["index"], normal=rt_passes["normal"],
         seconds=export_s + render_s, detail={"export_s": export_s, "render_s": render_s},
     )
+    stage("cycles", "rendering with Cycles")
     cy = render_cycles(camera_obj, threads=threads)
     result = compare_passes(rt, cy, facts)
     result.update(

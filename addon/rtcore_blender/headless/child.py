@@ -1,0 +1,157 @@
+"""The Blender side of a headless run, in its own process (``python -m rtcore_blender.headless.child``).
+
+The parent (:mod:`.process`) writes one pickled job on this process's stdin;
+the answers go back as a stream of pickled messages on the pipe the job names:
+
+``("stage", text)``              what Blender does now (named in the parent's line if it dies)
+``("log", text)``                a line for the parent's stderr
+``("frames", [frame, ...])``     the frames a render will send
+``("scene", frame, scene, camera, report_lines, seconds)``  an exported frame
+``("result", dict)``             compare's result
+``("error", text)``              an expected failure (one line); ``("bug", text, traceback)``: a bug
+``("done",)``                    all sent
+
+and then the process ends with ``os._exit``: it never runs bpy's exit-time
+clean-up, which waits for ever on a file with a Python-expression driver (its
+``delayed_close`` thread) and frees simulation caches that can make Mantaflow
+abort. It ignores SIGINT (the parent stops it), dies with its parent (Linux),
+and ``RTCORE_TEST_BLENDER_ABORT=STAGE`` (a test hook: ``open``, ``frame:N``,
+``export``, ``cycles``, ``exit``) makes it call ``os.abort()`` at that stage.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import pickle
+import signal
+import sys
+import traceback
+
+#: Environment variable of the test hook: the stage at which to call os.abort().
+ABORT_HOOK = "RTCORE_TEST_BLENDER_ABORT"
+
+
+class Channel:
+    """The message stream to the parent, and the stage the child is at."""
+
+    def __init__(self, fd: int):
+        self.stream = os.fdopen(fd, "wb")
+
+    def send(self, *message) -> None:
+        pickle.dump(message, self.stream, protocol=pickle.HIGHEST_PROTOCOL)
+        self.stream.flush()
+
+    def stage(self, key: str, text: str) -> None:
+        """Tell the parent what comes next (``text``); the test hook aborts at ``key``."""
+        self.send("stage", text)
+        if os.environ.get(ABORT_HOOK) == key:
+            os.abort()
+
+
+# -- jobs ---------------------------------------------------------------------------------
+
+
+def _open(job: dict, channel: Channel):
+    from . import blendfile
+
+    channel.stage("open", "opening the file")
+    blendfile.open_blend(job["scene"])
+    camera_obj = blendfile.scene_camera(job.get("camera"))
+    blendfile.set_resolution(job.get("width"), job.get("height"))
+    return camera_obj
+
+
+def _export(camera_obj, channel: Channel, frame, first: bool) -> None:
+    from . import blendfile
+    from .bridge import export_rtcore
+
+    channel.stage(f"frame:{frame}", f"evaluating frame {frame}")
+    blendfile.set_frame(frame)
+    channel.stage("export", f"exporting frame {frame}")
+    scene, camera, report, seconds = export_rtcore(camera_obj, cycles_samples=False)
+    channel.send("scene", frame, scene, camera, report.lines() if first else [], seconds)
+
+
+def run_render(job: dict, channel: Channel) -> None:
+    """Export each frame of the render for the parent to trace."""
+    import bpy
+
+    camera_obj = _open(job, channel)
+    if job.get("frames"):
+        frames = list(range(job["frames"][0], job["frames"][1] + 1))
+    else:
+        frames = [job["frame"] if job.get("frame") is not None else bpy.context.scene.frame_current]
+    channel.send("frames", frames)
+    for k, frame in enumerate(frames):
+        _export(camera_obj, channel, frame, first=k == 0)
+
+
+def run_export(job: dict, channel: Channel) -> None:
+    """Export one frame (default the file's current one)."""
+    import bpy
+
+    camera_obj = _open(job, channel)
+    frame = job.get("frame")
+    _export(camera_obj, channel, frame if frame is not None else bpy.context.scene.frame_current, first=True)
+
+
+def run_compare(job: dict, channel: Channel) -> None:
+    """The whole comparison with Cycles (rtcore's render of the data passes included)."""
+    from .compare import compare_blend
+
+    result = compare_blend(job["scene"], camera_name=job.get("camera"), accel=job.get("accel"),
+                           threads=job.get("threads", 1), out_dir=job.get("out"),
+                           log=lambda text: channel.send("log", text), stage=channel.stage)
+    channel.send("result", result)
+
+
+JOBS = {"render": run_render, "export": run_export, "compare": run_compare}
+
+
+# -- the process --------------------------------------------------------------------------
+
+
+def die_with_parent(parent: int) -> None:
+    """Be killed when the parent dies, however it dies (Linux ``PR_SET_PDEATHSIG``)."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # it died before that
+        os._exit(1)
+
+
+def run(job: dict, channel: Channel) -> int:
+    """Run ``job``, every outcome as a message; returns the exit status."""
+    from rtcore.commandline import error_message, expected_errors
+
+    from .blendfile import import_bpy
+
+    try:
+        import_bpy()
+        JOBS[job["command"]](job, channel)
+        channel.send("done")
+    except BrokenPipeError:  # the parent is gone
+        return 1
+    except expected_errors() as exc:
+        channel.send("error", error_message(exc))
+    except Exception as exc:  # a bug: the parent reports it in one line (--debug: this traceback)
+        channel.send("bug", f"{type(exc).__name__}: {error_message(exc)}", traceback.format_exc())
+    channel.stage("exit", "closing Blender")
+    return 0
+
+
+def main() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    job = pickle.load(sys.stdin.buffer)
+    die_with_parent(job["parent"])
+    status = 1
+    try:
+        status = run(job, Channel(job["fd"]))
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+
+
+if __name__ == "__main__":
+    main()
