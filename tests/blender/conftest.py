@@ -70,3 +70,23 @@ def fresh_scene(addon):
     scene.render.engine = "RTCORE"
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 64, 48, 100
     return scene
+
+
+@pytest.fixture(scope="session")
+def made_blend(tmp_path_factory):
+    """``made_blend(kind)``: the path of a small .blend built by make_blend.py
+    (``good``, ``driver``, ``fluid``, ``nocamera``), built once per session in its own process."""
+    folder = tmp_path_factory.mktemp("made")
+    built = {}
+
+    def make(kind: str) -> Path:
+        if kind not in built:
+            path = folder / kind / f"{kind}.blend"
+            path.parent.mkdir()
+            done = subprocess.run([sys.executable, str(Path(__file__).with_name("make_blend.py")), kind, str(path)],
+                                  capture_output=True, text=True, timeout=120)
+            assert done.returncode == 0 and path.is_file(), done.stderr[-2000:]
+            built[kind] = path
+        return built[kind]
+
+    return make
