@@ -221,7 +221,7 @@ class Exporter:
         for system in obj.particle_systems:
             if system.settings.render_type == "PATH":
                 kind = "hair" if system.settings.type == "HAIR" else "particle paths"
-                self.report.add(name, "skipped", f"{kind} {system.name} ({len(system.particles)} strands) is not traced by rtcore")
+                self.report.add(f"{name}/{system.name}", "skipped", f"{kind} ({len(system.particles)} strands) is not traced by rtcore")
 
     def add_instance(self, inst):
         """Export one instance of the depsgraph: a light, a surface, or a report line."""

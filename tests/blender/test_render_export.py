@@ -191,5 +191,5 @@ def test_particle_hair_is_reported(fresh_scene, addon, render_export):
     settings.type, settings.count, settings.hair_length = "HAIR", 40, 0.2
     for scene, _, report in (render_export.export_as_render(),
                              addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")):
-        assert report.reasons() == {"Head": "hair Fur (40 strands) is not traced by rtcore"}
+        assert report.reasons() == {"Head/Fur": "hair (40 strands) is not traced by rtcore"}
         assert [o.name for o in scene.objects] == ["Head"]
