@@ -1,0 +1,132 @@
+"""``rtcore render``'s distributed options, for every input kind::
+
+    rtcore render IN -o out/f_####.exr --frames 1-250 [--cluster local:N | --scheduler tcp://host:8786]
+                  [--chunk N] [--resume]
+    rtcore render IN -o big.exr --split tiles [--cluster local:N | --scheduler ADDRESS]
+
+A command line adds them with :func:`add_options`, asks :func:`wanted` after
+parsing, and hands over to :func:`run` with the :class:`Source` of its input
+(scene files here; the add-on's headless package passes its .blend source).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ..commandline import PROG, progress_bar
+from ..render import Cancelled
+from .cluster import connect, parse_cluster
+from .errors import DistributedError
+from .frames import parse_frames
+from .run import render_frames, render_tiles
+from .sources import Source
+
+#: The command-line options that are render options of a task (over the input's own).
+_GIVEN = ("passes", "tile_size", "accel", "sphere", "triangle")
+
+SPLITS = ("frames", "tiles")
+
+
+def _frames(text: str) -> list[int]:
+    try:
+        return parse_frames(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _cluster(text: str) -> str:
+    try:
+        parse_cluster(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _chunk(text: str) -> int:
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return int(text)
+
+
+def add_options(parser: argparse.ArgumentParser, *, frames: bool = True) -> None:
+    """Add ``--cluster``, ``--scheduler``, ``--split``, ``--chunk``, ``--resume``
+    (and ``--frames`` unless the parser has its own) to a render parser."""
+    group = parser.add_argument_group("distributed (Dask; see docs/distributed.md)")
+    if frames:
+        group.add_argument("--frames", type=_frames, metavar="A-B",
+                           help="frames to render, one file each (e.g. 1-250 or 1,5,9-12); the input names "
+                                "one file per frame with # (scene_####.json) and so does -o (out/f_####.exr)")
+    where = group.add_mutually_exclusive_group()
+    where.add_argument("--cluster", type=_cluster, metavar="local:N",
+                       help="render on a new local Dask cluster of N worker processes (one thread each)")
+    where.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                       help="render on the existing Dask cluster of this scheduler")
+    group.add_argument("--split", choices=SPLITS, default="frames",
+                       help="one task per frame (default), or the tiles of one large image across the cluster")
+    group.add_argument("--chunk", type=_chunk, default=1, metavar="N", help="frames per task (default 1)")
+    group.add_argument("--resume", action="store_true", help="keep the frames already written (whole)")
+
+
+def wanted(args, *, own_frames: bool = True) -> bool:
+    """Whether the parsed ``args`` ask for a distributed (or resumable) render;
+    ``own_frames``: ``--frames`` is this module's (a serial frame list counts)."""
+    return bool(getattr(args, "cluster", None) or getattr(args, "scheduler", None) or getattr(args, "resume", False)
+                or getattr(args, "split", "frames") == "tiles" or (own_frames and getattr(args, "frames", None)))
+
+
+def frames_of(args) -> list:
+    """The frames ``args`` name: ``--frames`` (a list, or an ``(A, B)`` range),
+    ``--frame N``, else the input's current frame (``[None]``)."""
+    frames = getattr(args, "frames", None)
+    if isinstance(frames, tuple):
+        return list(range(frames[0], frames[1] + 1))
+    if frames:
+        return list(frames)
+    frame = getattr(args, "frame", None)
+    return [frame]
+
+
+def run(args, source: Source, cancel=None, *, output: str | None = None) -> int:
+    """Run the render ``args`` describe on ``source``; print the summary line.
+
+    Raises
+    ------
+    DistributedError
+        Frames failed (one line naming them; the others were written), or the
+        cluster could not be used.
+    """
+    if getattr(args, "workers", None) not in (None, 1):
+        raise DistributedError("--workers does not apply to a distributed render: each task traces in one "
+                               "process; give the cluster more workers instead")
+    output = output or args.output
+    frames = frames_of(args)
+    settings = {"options": {k: getattr(args, k) for k in _GIVEN if getattr(args, k, None) is not None},
+                "mode": getattr(args, "mode", None) or "cast", "resume": args.resume, "cancel": cancel}
+    if args.split == "tiles" and len(frames) > 1:
+        raise DistributedError("--split tiles renders one image: give --frame N (or no frame), not a range")
+    remote = args.cluster or args.scheduler
+    with progress_bar(quiet=args.quiet, unit="frame" if args.split == "frames" else "block") as bar:
+        def step(done, total, *_):
+            bar.start(total)
+            bar.step()
+
+        try:
+            if remote:
+                quiet = not getattr(args, "debug", False)
+                with connect(cluster=args.cluster, scheduler=args.scheduler, quiet=quiet) as client:
+                    report = _render(source, frames, output, client, args, settings, step)
+            else:
+                report = _render(source, frames, output, None, args, settings, step)
+        except Cancelled:  # the cancel event was seen before the KeyboardInterrupt
+            raise KeyboardInterrupt from None
+    if not args.quiet:
+        print(f"{PROG}: {report.summary()}")
+    if report.failed:
+        raise DistributedError(report.failure())
+    return 0
+
+
+def _render(source, frames, output, client, args, settings, step):
+    if args.split == "tiles":
+        return render_tiles(source, output, client, frame=frames[0], progress=step, **settings)
+    return render_frames(source, frames, output, client, chunk=args.chunk, progress=step, **settings)

@@ -1,0 +1,131 @@
+"""Connecting to a Dask cluster, and what the client asks of its workers.
+
+``local:N`` starts a :class:`distributed.LocalCluster` of N worker processes
+with one thread each (a task traces in one process, so a thread per worker is
+all it uses); an address such as ``tcp://host:8786`` joins an existing
+scheduler, whose workers are plain ``dask worker tcp://host:8786`` processes
+started from rtcore's environment (see docs/distributed.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import re
+
+from ..commandline import error_message
+from .errors import DistributedError, WorkerMismatch
+from .tasks import mismatch, worker_versions
+
+#: A task whose worker dies this many times more is failed with KilledWorker (Dask's default is 3).
+ALLOWED_FAILURES = 2
+
+#: The scheduler settings of a cluster started here. A worker is handed one task at a
+#: time (saturation 1.0), so that only the task it runs counts as suspect when it dies.
+LOCAL_SCHEDULER = {
+    "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+    "distributed.scheduler.worker-saturation": 1.0,
+}
+
+#: Seconds to wait for a scheduler to answer and for its first worker.
+CONNECT_SECONDS = 30
+WORKER_SECONDS = 60
+
+
+def parse_cluster(text: str) -> int:
+    """``"local:4"`` -> 4 workers; ``"local"`` -> one per core.
+
+    Raises
+    ------
+    ValueError
+        Anything else.
+    """
+    match = re.fullmatch(r"local(?::(\d+))?", text.strip())
+    if not match or (match.group(1) is not None and int(match.group(1)) < 1):
+        raise ValueError(f"expected local or local:N with N >= 1 (N worker processes here), got {text!r}")
+    return int(match.group(1)) if match.group(1) else (os.cpu_count() or 1)
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise DistributedError("a distributed render needs Dask: pip install dask distributed") from None
+    return distributed
+
+
+@contextlib.contextmanager
+def connect(cluster: str | None = None, scheduler: str | None = None, *, quiet: bool = True):
+    """A :class:`distributed.Client` for the duration: of a new local cluster
+    (``cluster="local:N"``) or of the scheduler at ``scheduler``. On exit the
+    client is closed, and a local cluster with it (its worker processes end).
+
+    Raises
+    ------
+    DistributedError
+        The scheduler cannot be reached, or no worker joins it.
+    """
+    distributed = _distributed()
+    level = logging.CRITICAL if quiet else logging.WARNING
+    if scheduler is not None:
+        logging.getLogger("distributed").setLevel(level)
+        try:
+            client = distributed.Client(scheduler, timeout=f"{CONNECT_SECONDS}s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise DistributedError(f"{scheduler}: cannot reach the Dask scheduler ({error_message(exc)})") from None
+        try:
+            try:
+                client.wait_for_workers(1, timeout=WORKER_SECONDS)
+            except TimeoutError:
+                raise DistributedError(f"{scheduler}: no worker joined the scheduler in {WORKER_SECONDS} s") from None
+            yield client
+        finally:
+            client.close()
+        return
+    workers = parse_cluster(cluster or "local")
+    import dask
+
+    with dask.config.set(LOCAL_SCHEDULER):
+        local = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                         dashboard_address=None, silence_logs=level)
+    try:
+        client = distributed.Client(local)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        local.close()
+
+
+def worker_count(client) -> int:
+    return len(client.scheduler_info().get("workers", {}))
+
+
+def check_workers(client, source, expected: dict) -> None:
+    """Refuse the run if a worker's versions (:func:`worker_versions`) differ from ``expected``.
+
+    Raises
+    ------
+    WorkerMismatch
+        One line naming the first worker that differs and how.
+    """
+    found = client.run(worker_versions, source)
+    if not found:
+        raise DistributedError("the cluster has no worker")
+    for address, versions in sorted(found.items()):
+        words = mismatch(versions, expected)
+        if words:
+            raise WorkerMismatch(f"worker {address}: {words}; every worker needs the client's versions")
+
+
+def _suspicious(keys, dask_scheduler=None) -> dict:
+    """On the scheduler: how many workers died while running each task."""
+    tasks = dask_scheduler.tasks
+    return {key: getattr(tasks.get(key), "suspicious", 0) for key in keys}
+
+
+def retries_of(client, key) -> int:
+    """Attempts of the task ``key`` lost with a dying worker (ask before releasing it)."""
+    return int(client.run_on_scheduler(_suspicious, [key]).get(key, 0) or 0)

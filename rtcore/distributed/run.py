@@ -1,0 +1,465 @@
+"""Client side: frames (or the tiles of one image) rendered on a Dask cluster,
+each result written the moment it arrives and its future released at once.
+
+Releasing matters: a finished result lives on the worker that computed it
+until the client lets it go, and if that worker dies first, Dask recomputes
+it. A frame is written once, atomically (:mod:`rtcore.io.atomic`), so a
+killed worker, a killed client or Ctrl-C never leaves a partial file, and
+``resume`` can trust every file it finds.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..commandline import check_output, error_message
+from ..io.atomic import atomic_open
+from ..render import MODES, Cancelled
+from .cluster import check_workers, retries_of, worker_count
+from .errors import DistributedError, WorkerMismatch
+from .frames import chunks, frame_path, has_frame_marks, parse_frames
+from .sources import Input, Source, source_for
+from .tasks import (
+    RENDER_OPTIONS, Job, decode_arrays, describe_task, hold, render_block_task, render_frames_task, worker_versions,
+)
+
+#: Seconds between two looks at the cancel event while waiting for results.
+POLL_SECONDS = 0.05
+#: Render tiles per side of one task's block in a tiles split (4: 512 x 512 pixels of 128-pixel tiles).
+BLOCK_TILES = 4
+
+
+@dataclass
+class Report:
+    """What a run did.
+
+    Attributes
+    ----------
+    unit : {"frame", "tile"}
+    total : int
+        Frames (or tile blocks) asked for.
+    written : list of Path
+        Files written, in the order they were.
+    skipped : list of Path
+        Files left as they were (``resume``: already written whole).
+    failed : dict
+        Frame number (or block ``(x0, y0, x1, y1)``) -> one-line reason.
+    retries : int
+        Task attempts lost with a worker that died while running them.
+    seconds : float
+        Wall time.
+    workers : int
+        Workers of the cluster at the start (1: rendered here).
+    """
+
+    unit: str = "frame"
+    total: int = 0
+    written: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+    failed: dict = field(default_factory=dict)
+    retries: int = 0
+    seconds: float = 0.0
+    workers: int = 1
+
+    def summary(self) -> str:
+        """One line: what was written, skipped, retried and failed, and the wall time."""
+        what = f"{self.total} {self.unit}s"
+        parts = [f"{len(self.written)} file(s) written"]
+        if self.skipped:
+            parts.append(f"{len(self.skipped)} already written (resumed)")
+        parts.append(f"{self.retries} retr{'y' if self.retries == 1 else 'ies'}")
+        if self.failed:
+            parts.append(f"{len(self.failed)} failed")
+        return f"{what}: {', '.join(parts)}; {self.seconds:.2f} s on {self.workers} worker(s)"
+
+    def failure(self) -> str | None:
+        """One line naming every failed frame (or block) and why, or None."""
+        if not self.failed:
+            return None
+        ordered = sorted(self.failed.items(), key=lambda item: str(item[0]).zfill(12))
+        reasons = "; ".join(f"{self.unit} {item}: {reason}" for item, reason in ordered)
+        rest = f"the other {self.total - len(self.failed)} {self.unit}(s) were written" if self.unit == "frame" \
+            else "no image was written"
+        return f"{len(self.failed)} of {self.total} {self.unit}(s) failed: {reasons}; {rest}"
+
+
+def write_frame(path: Path, data: bytes) -> None:
+    """Write one encoded frame atomically (whole or not at all)."""
+    with atomic_open(path, "wb") as f:
+        f.write(data)
+
+
+def written_whole(path: Path) -> bool:
+    """Whether ``path`` is a finished output: every write is atomic, so a file
+    that exists is whole (an interrupted write leaves only a hidden ``.tmp``)."""
+    return path.is_file() and path.stat().st_size > 0
+
+
+# -- the shared set-up ----------------------------------------------------------------------
+
+
+def as_source(source) -> Source:
+    """A :class:`Source` as it is, or the one reading a path (:func:`source_for`)."""
+    return source if isinstance(source, Source) else source_for(source)
+
+
+def make_job(source: Source, suffix: str, options: dict | None, mode: str, samples: int, max_depth: int,
+             check: bool) -> Job:
+    """The :class:`Job` of a run, its arguments checked; ``check`` records the
+    client's versions for the workers to match."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(RENDER_OPTIONS))
+    if unknown:
+        raise ValueError(f"options {', '.join(unknown)}: expected some of {', '.join(RENDER_OPTIONS)}")
+    if mode not in MODES:
+        raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+    if int(samples) != samples or samples < 1:
+        raise ValueError(f"samples={samples!r}: expected a positive integer")
+    if int(max_depth) != max_depth or max_depth < 0:
+        raise ValueError(f"max_depth={max_depth!r}: expected a non-negative integer")
+    versions = worker_versions(source) if check else {}
+    return Job(suffix, options, mode, int(samples), int(max_depth), versions)
+
+
+def frame_targets(pattern, frames: list) -> dict:
+    """Frame -> output path (``#`` in ``pattern`` marks the number; a lone frame
+    without ``#`` writes ``pattern`` itself)."""
+    if len(frames) == 1 and not has_frame_marks(pattern):
+        return {frames[0]: Path(pattern)}
+    if None in frames:
+        raise ValueError("frames: the current frame (None) can only be rendered alone")
+    return {frame: frame_path(pattern, frame) for frame in frames}
+
+
+class _Futures:
+    """The futures of one run on a cluster: one holder per input (its payload,
+    fetched by workers once each), the tasks, and their release."""
+
+    def __init__(self, client):
+        from distributed import as_completed
+
+        self.client, self.token = client, uuid.uuid4().hex[:10]
+        self.holders, self.users, self.work = {}, Counter(), {}
+        self.pending = as_completed()
+
+    def submit(self, function, source: Source, inp: Input, *args, name: str, about):
+        """Submit ``function(source, inp.key, payload, *args)``; ``about`` says what the result is for."""
+        if inp.key not in self.holders:
+            self.holders[inp.key] = self.client.submit(hold, inp.payload, key=f"rtcore-input-{inp.key[:16]}-"
+                                                                               f"{self.token}")
+        self.users[inp.key] += 1
+        future = self.client.submit(function, source, inp.key, self.holders[inp.key], *args,
+                                    key=f"rtcore-{name}-{self.token}")
+        self.work[future.key] = (future, inp.key, about)
+        self.pending.add(future)
+
+    def completed(self, cancel):
+        """Yield ``(future, about)`` as tasks finish (checking ``cancel`` meanwhile)."""
+        while self.pending.count():
+            if cancel is not None and cancel.is_set():
+                raise Cancelled("distributed render cancelled")
+            if not self.pending.has_ready():
+                time.sleep(POLL_SECONDS)
+                continue
+            future = next(self.pending)
+            yield future, self.work[future.key][2]
+
+    def release(self, future) -> None:
+        """Drop a finished task at once (and its input's holder once no task needs it)."""
+        _, key, _ = self.work.pop(future.key)
+        future.release()
+        self.users[key] -= 1
+        if not self.users[key]:
+            self.holders.pop(key).release()
+
+    def cancel(self) -> None:
+        """Cancel what is still queued or running (a failed or interrupted run)."""
+        futures = [f for f, _, _ in self.work.values()] + list(self.holders.values())
+        if futures:
+            self.client.cancel(futures)
+        self.work.clear()
+        self.holders.clear()
+
+
+def _reason(exc: BaseException, attempts: int) -> str:
+    """One line for a task's failure; a KilledWorker names the workers it killed."""
+    if type(exc).__name__ == "KilledWorker":
+        return f"its task killed {attempts} worker(s) (KilledWorker)"
+    return error_message(exc)
+
+
+# -- frames ---------------------------------------------------------------------------------
+
+
+def render_frames(source, frames, pattern, client=None, *, options: dict | None = None, mode: str = "cast",
+                  samples: int = 1, max_depth: int = 4, chunk: int = 1, resume: bool = False, progress=None,
+                  cancel=None) -> Report:
+    """Render ``frames`` of ``source``, one file each, on a Dask cluster.
+
+    Parameters
+    ----------
+    source : Source or path-like
+        A :class:`~rtcore.distributed.sources.Source`, or a path: a scene file
+        (``scene_####.json``: one per frame) or a kind registered in
+        ``rtcore.sources`` (the add-on's ``.blend``).
+    frames : sequence of int, or str
+        Frame numbers, or a spec such as ``"1-250"`` (:func:`parse_frames`).
+        ``[None]``: the input's current frame.
+    pattern : path-like
+        Output ``.exr`` or ``.png``; ``#`` marks the frame number (``out/f_####.exr``).
+    client : distributed.Client, optional
+        The cluster; None renders here, frame by frame, with the same tasks.
+    options : dict, optional
+        Render options over the input's own: ``passes``, ``tile_size``, and the
+        fields of :class:`~rtcore.rays.TraceOptions` (``accel``, ``sphere``, ...).
+    mode, samples, max_depth
+        As :func:`rtcore.render.render`.
+    chunk : int
+        Frames per task (a chunk whose task kills its workers is retried frame by frame).
+    resume : bool
+        Leave the frames already written (whole) as they are.
+    progress : callable, optional
+        ``progress(done, total, frame, path)`` after each frame is written (or
+        has failed: path None); ``total`` counts the frames to render.
+    cancel : threading.Event, optional
+        Checked while waiting; once set, :class:`~rtcore.render.Cancelled` is
+        raised and the tasks left are cancelled (no file is half-written).
+
+    Returns
+    -------
+    Report
+        Frames that failed are in ``report.failed``, not raised: the others
+        are still written.
+
+    Raises
+    ------
+    WorkerMismatch
+        A worker's rtcore (or the source's requirements) differ from this client's.
+    """
+    start = time.perf_counter()
+    source = as_source(source)
+    frames = parse_frames(frames) if isinstance(frames, str) else list(frames)
+    targets = frame_targets(pattern, frames)
+    suffix = check_output(next(iter(targets.values()))).suffix.lower()
+    job = make_job(source, suffix, options, mode, samples, max_depth, check=client is not None)
+    report = Report("frame", len(frames))
+    todo = []
+    for frame in frames:
+        (report.skipped if resume and written_whole(targets[frame]) else todo).append(frame)
+    report.skipped = [targets[f] for f in report.skipped]
+    if todo:
+        inputs = source.inputs(todo)
+        # Consecutive frames of one input go together, ``chunk`` at a time
+        runs: list[list] = []
+        for frame in todo:
+            if runs and inputs[runs[-1][-1]] is inputs[frame] and len(runs[-1]) < chunk:
+                runs[-1].append(frame)
+            else:
+                runs.append([frame])
+        done = _Writer(report, targets, len(todo), progress)
+        if client is None:
+            _frames_here(source, inputs, runs, job, done, cancel)
+        else:
+            check_workers(client, source, job.versions)
+            report.workers = worker_count(client)
+            _frames_on_cluster(client, source, inputs, runs, job, done, cancel)
+    report.seconds = time.perf_counter() - start
+    return report
+
+
+class _Writer:
+    """Writes frames as they arrive, and records them (and failures) in the report."""
+
+    def __init__(self, report: Report, targets: dict, total: int, progress):
+        self.report, self.targets, self.progress = report, targets, progress
+        self.done, self.total = 0, total
+
+    def write(self, frame, data: bytes) -> None:
+        path = self.targets[frame]
+        write_frame(path, data)
+        self.report.written.append(path)
+        self._step(frame, path)
+
+    def fail(self, frame, reason: str) -> None:
+        self.report.failed[frame] = reason
+        self._step(frame, None)
+
+    def _step(self, frame, path) -> None:
+        self.done += 1
+        if self.progress is not None:
+            self.progress(self.done, self.total, frame, path)
+
+
+def _frames_here(source, inputs, runs, job, done: _Writer, cancel) -> None:
+    """The serial run: the tasks called in this process, frame by frame."""
+    for frames in runs:
+        for frame in frames:
+            if cancel is not None and cancel.is_set():
+                raise Cancelled("render cancelled")
+            inp = inputs[frame]
+            try:
+                results = render_frames_task(source, inp.key, inp.payload, [frame], job)
+            except (KeyboardInterrupt, Cancelled):
+                raise
+            except Exception as exc:  # reported with the frame, the others still rendered
+                done.fail(frame, error_message(exc))
+                continue
+            for number, data in results:
+                done.write(number, data)
+
+
+def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel) -> None:
+    """Submit every chunk, write each frame as its task finishes, release at once."""
+    futures = _Futures(client)
+
+    def submit(frames):
+        name = f"frames-{frames[0]}-{frames[-1]}" if len(frames) > 1 else f"frame-{frames[0]}"
+        futures.submit(render_frames_task, source, inputs[frames[0]], frames, job, name=name, about=frames)
+
+    try:
+        for frames in runs:
+            submit(frames)
+        for future, frames in futures.completed(cancel):
+            attempts = retries_of(client, future.key)
+            done.report.retries += attempts
+            if future.status == "finished":
+                for frame, data in future.result():
+                    done.write(frame, data)
+            else:
+                exc = future.exception()
+                if isinstance(exc, WorkerMismatch):
+                    raise exc
+                if type(exc).__name__ == "KilledWorker" and len(frames) > 1:
+                    for frame in frames:  # find the frame that kills its worker
+                        submit([frame])
+                else:
+                    for frame in frames:
+                        done.fail(frame, _reason(exc, attempts))
+            futures.release(future)
+            del future
+    finally:
+        futures.cancel()
+
+
+# -- tiles of one image -------------------------------------------------------------------
+
+
+def render_tiles(source, output, client=None, *, frame=None, options: dict | None = None, mode: str = "cast",
+                 samples: int = 1, max_depth: int = 4, block: int = BLOCK_TILES, resume: bool = False,
+                 progress=None, cancel=None) -> Report:
+    """Render one image as blocks of tiles across the cluster, assembled whole
+    here and written atomically (nothing is written unless every block came).
+
+    Parameters
+    ----------
+    source : Source or path-like
+        As :func:`render_frames`.
+    output : path-like
+        The ``.exr`` or ``.png`` to write.
+    client : distributed.Client, optional
+        None renders the blocks here.
+    frame : int, optional
+        The frame (default: the input's current one).
+    block : int
+        Render tiles per side of a task's block.
+    options, mode, samples, max_depth, resume, progress, cancel
+        As :func:`render_frames`; ``progress(done, total, block, None)`` after each block.
+
+    Returns
+    -------
+    Report
+        ``unit`` ``"tile"``; a failed block is in ``report.failed`` and then no image is written.
+
+    The image equals a single-process :func:`rtcore.render.render`: a block is
+    made of whole render tiles, each cast exactly as ``render`` does.
+    """
+    start = time.perf_counter()
+    source = as_source(source)
+    output = check_output(output)
+    job = make_job(source, output.suffix.lower(), options, mode, samples, max_depth, check=client is not None)
+    report = Report("tile", 0)
+    if resume and written_whole(output):
+        report.skipped.append(output)
+    else:
+        inp = source.inputs([frame])[frame]
+        if client is not None:
+            check_workers(client, source, job.versions)
+            report.workers = worker_count(client)
+        image = _Assembly(report, progress)
+        if client is None:
+            _tiles_here(source, inp, frame, job, block, image, cancel)
+        else:
+            _tiles_on_cluster(client, source, inp, frame, job, block, image, cancel)
+        if not report.failed:
+            from ..io.images import write_passes
+
+            report.written.append(write_passes(output, image.images))
+    report.seconds = time.perf_counter() - start
+    return report
+
+
+class _Assembly:
+    """The whole image, block by block."""
+
+    def __init__(self, report: Report, progress):
+        self.report, self.progress, self.images, self.done = report, progress, {}, 0
+
+    def plan(self, shape: dict) -> list:
+        self.width, self.height = shape["width"], shape["height"]
+        self.report.total = len(shape["blocks"])
+        return [tuple(b) for b in shape["blocks"]]
+
+    def paste(self, region, data: bytes) -> None:
+        import numpy as np
+
+        x0, y0, x1, y1 = region
+        for name, value in decode_arrays(data).items():
+            if name not in self.images:
+                self.images[name] = np.empty((self.height, self.width) + value.shape[2:], dtype=value.dtype)
+            self.images[name][y0:y1, x0:x1] = value
+        self._step(region)
+
+    def fail(self, region, reason: str) -> None:
+        self.report.failed[region] = reason
+        self._step(region)
+
+    def _step(self, region) -> None:
+        self.done += 1
+        if self.progress is not None:
+            self.progress(self.done, self.report.total, region, None)
+
+
+def _tiles_here(source, inp: Input, frame, job, block, image: _Assembly, cancel) -> None:
+    for region in image.plan(describe_task(source, inp.key, inp.payload, frame, job, block)):
+        if cancel is not None and cancel.is_set():
+            raise Cancelled("render cancelled")
+        image.paste(region, render_block_task(source, inp.key, inp.payload, frame, region, job))
+
+
+def _tiles_on_cluster(client, source, inp: Input, frame, job, block, image: _Assembly, cancel) -> None:
+    futures = _Futures(client)
+    try:
+        futures.submit(describe_task, source, inp, frame, job, block, name="describe", about=None)
+        for future, region in futures.completed(cancel):
+            attempts = retries_of(client, future.key)
+            image.report.retries += attempts
+            if future.status != "finished":
+                exc = future.exception()
+                if isinstance(exc, WorkerMismatch) or region is None:
+                    raise exc if isinstance(exc, DistributedError) else DistributedError(
+                        f"{inp.label}: {_reason(exc, 0)}")
+                image.fail(region, _reason(exc, attempts))
+            elif region is None:
+                for r in image.plan(future.result()):
+                    name = "tile-{}-{}-{}-{}".format(*r)
+                    futures.submit(render_block_task, source, inp, frame, r, job, name=name, about=r)
+            else:
+                image.paste(region, future.result())
+            futures.release(future)
+            del future
+    finally:
+        futures.cancel()

@@ -1,0 +1,267 @@
+"""Worker side of a distributed render: the tasks a client submits, the cache
+of opened inputs (by content hash), the encoding of what a task returns, and
+the test hooks.
+
+A task traces in ONE process (``workers=1``): a Dask worker is a daemon
+process, which may not start the process pool of ``rtcore.render``; the
+cluster's workers are the parallelism.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import os
+import signal
+import tempfile
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..passes import PASSES, check_names
+from ..rays import TraceOptions
+from ..tolerances import TILE_SIZE
+from .errors import WorkerMismatch
+from .sources import Source
+
+#: Render options a client may give, overriding an input's own (a scene file's ``render`` block).
+RENDER_OPTIONS = ("passes", "tile_size", *(f.name for f in dataclasses.fields(TraceOptions)))
+
+#: Test hooks, read by the worker when a frame starts: SIGKILL the worker on these frames
+#: (every attempt), e.g. ``3`` or ``3,5``.
+KILL_FRAME_ENV = "RTCORE_TEST_KILL_FRAME"
+#: ... and on the first attempt of this frame, stop after its first tile until killed, having
+#: written the worker's pid to ``$RTCORE_TEST_HOLD_DIR/frame-N`` (a worker busy mid-frame).
+HOLD_FRAME_ENV = "RTCORE_TEST_HOLD_FRAME"
+HOLD_DIR_ENV = "RTCORE_TEST_HOLD_DIR"
+#: How long a held frame waits to be killed before it carries on.
+HOLD_SECONDS = 120.0
+
+
+@dataclass(frozen=True)
+class Job:
+    """What every task of one run shares (pickled into each task).
+
+    Attributes
+    ----------
+    suffix : str
+        ``".exr"`` or ``".png"``: how frames are encoded (and which passes they hold).
+    given : dict
+        Render options from the caller (keys of :data:`RENDER_OPTIONS`), over the input's own.
+    mode, samples, max_depth
+        As :func:`rtcore.render.render`.
+    versions : dict
+        The client's versions (:func:`worker_versions`); a task on a worker that differs refuses to run.
+    """
+
+    suffix: str
+    given: dict = field(default_factory=dict)
+    mode: str = "cast"
+    samples: int = 1
+    max_depth: int = 4
+    versions: dict = field(default_factory=dict)
+
+
+# -- versions -----------------------------------------------------------------------------
+
+
+def worker_versions(source: Source) -> dict[str, str]:
+    """This process's rtcore version and those ``source`` needs (read now, not at import)."""
+    from .. import __version__
+
+    return {"rtcore": __version__, **source.versions()}
+
+
+def mismatch(found: dict, expected: dict) -> str | None:
+    """``"rtcore 0.2.0 (the client has 0.1.0)"``-style words for what differs, or None."""
+    differences = [f"{name} {found.get(name, 'missing')} (the client has {version})"
+                   for name, version in expected.items() if found.get(name) != version]
+    return ", ".join(differences) or None
+
+
+def check_versions(source: Source, expected: dict) -> None:
+    """Raise :class:`WorkerMismatch` unless this worker has the ``expected`` versions."""
+    if not expected:
+        return
+    words = mismatch(worker_versions(source), expected)
+    if words:
+        raise WorkerMismatch(f"worker {_worker_name()}: {words}; every worker needs the client's versions")
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return f"pid {os.getpid()}"
+
+
+# -- opened inputs, by hash -------------------------------------------------------------
+
+_OPENED: dict[str, OrderedDict] = {}
+_FRAMES: dict[str, tuple] = {}
+
+
+def opened_input(source: Source, key: str, payload):
+    """``source.open(payload)``, once per input hash ``key`` in this process
+    (the last :attr:`Source.keep_open` of each kind are kept)."""
+    kind = type(source).__qualname__
+    cache = _OPENED.setdefault(kind, OrderedDict())
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    while len(cache) >= max(1, source.keep_open):
+        _, old = cache.popitem(last=False)
+        _FRAMES.pop(kind, None)
+        source.close(old)
+    cache[key] = source.open(payload)
+    return cache[key]
+
+
+def frame_scene(source: Source, key: str, payload, frame):
+    """``(scene, camera, options)`` of ``frame`` of the input ``key``; the last
+    frame of each kind is kept, so that the tiles of one image export (and
+    build their structures) once per worker."""
+    kind = type(source).__qualname__
+    opened = opened_input(source, key, payload)
+    cached = _FRAMES.get(kind)
+    if cached is None or cached[0] != (key, frame) or cached[1] is not opened:
+        _FRAMES[kind] = ((key, frame), opened, source.frame(opened, frame))
+    return _FRAMES[kind][2]
+
+
+# -- rendering --------------------------------------------------------------------------
+
+
+def render_settings(job: Job, input_options: dict):
+    """``(passes, TraceOptions, tile_size)``: the job's options over the input's."""
+    from ..io.images import passes_for
+
+    opts = {**input_options, **{k: v for k, v in job.given.items() if v is not None}}
+    passes = passes_for(f"frame{job.suffix}", opts.get("passes"))
+    trace = TraceOptions(**{f.name: opts[f.name] for f in dataclasses.fields(TraceOptions) if f.name in opts})
+    return passes, trace, int(opts.get("tile_size") or TILE_SIZE)
+
+
+def render_frames_task(source: Source, key: str, payload, frames: list, job: Job) -> list[tuple[object, bytes]]:
+    """Render ``frames`` of one input; returns ``[(frame, encoded image), ...]``
+    (the bytes of the ``job.suffix`` file, written by the client)."""
+    from ..render import render
+
+    check_versions(source, job.versions)
+    out = []
+    for frame in frames:
+        _kill_hook(frame)
+        scene, camera, input_options = frame_scene(source, key, payload, frame)
+        passes, trace, tile_size = render_settings(job, input_options)
+        images = render(scene, camera, passes, options=trace, workers=1, tile_size=tile_size, mode=job.mode,
+                        samples=job.samples, max_depth=job.max_depth, progress=_hold_hook(frame))
+        out.append((frame, encode_image(images, job.suffix)))
+    return out
+
+
+def describe_task(source: Source, key: str, payload, frame, job: Job, block: int) -> dict:
+    """The image a tiles split makes: its size, passes and the blocks
+    (``(x0, y0, x1, y1)``, each ``block`` x ``block`` render tiles, so that
+    every render tile lies in one block and samples are seeded as in one process)."""
+    from ..render import tiles
+
+    check_versions(source, job.versions)
+    scene, camera, input_options = frame_scene(source, key, payload, frame)
+    passes, _, tile_size = render_settings(job, input_options)
+    return {"width": camera.width, "height": camera.height, "passes": passes,
+            "blocks": tiles(camera, tile_size * block)}
+
+
+def render_block_task(source: Source, key: str, payload, frame, region, job: Job) -> bytes:
+    """Render one block ``(x0, y0, x1, y1)`` of ``frame``, render tile by
+    render tile exactly as :func:`rtcore.render.render` does; returns its
+    passes encoded by :func:`encode_arrays`, each ``(y1-y0, x1-x0, ...)``."""
+    from ..render import cast_tile, tiles
+
+    check_versions(source, job.versions)
+    scene, camera, input_options = frame_scene(source, key, payload, frame)
+    passes, trace, tile_size = render_settings(job, input_options)
+    passes = check_names(passes)
+    scene.prepare(trace)
+    x0, y0, x1, y1 = region
+    block = {name: PASSES[name].empty(y1 - y0, x1 - x0) for name in passes}
+    for tile in tiles(camera, tile_size, region):
+        result = cast_tile(scene, camera, trace, tile, passes, mode=job.mode, samples=job.samples,
+                           max_depth=job.max_depth)
+        tx0, ty0, tx1, ty1 = tile
+        for name, value in result.items():
+            block[name][ty0 - y0: ty1 - y0, tx0 - x0: tx1 - x0] = value
+    return encode_arrays(block)
+
+
+# -- encoding ---------------------------------------------------------------------------
+
+
+def encode_image(images: dict, suffix: str) -> bytes:
+    """The bytes of ``images`` written as a ``suffix`` file (:func:`rtcore.io.images.write_passes`)."""
+    from ..io.images import write_passes
+
+    with tempfile.TemporaryDirectory(prefix="rtcore-frame-") as folder:
+        path = Path(folder, f"frame{suffix}")
+        write_passes(path, images)
+        return path.read_bytes()
+
+
+def encode_arrays(arrays: dict) -> bytes:
+    """Pass arrays as the bytes of an uncompressed ``.npz`` (no pickled objects)."""
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def decode_arrays(data: bytes) -> dict:
+    """The inverse of :func:`encode_arrays`."""
+    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+        return {name: npz[name] for name in npz.files}
+
+
+def hold(payload):
+    """The task that holds an input's payload on the cluster (its dependents
+    fetch it once per worker; a lost copy is recomputed from the task itself)."""
+    return payload
+
+
+# -- test hooks ---------------------------------------------------------------------------
+
+
+def _frames_in(variable: str) -> set[str]:
+    return {part.strip() for part in os.environ.get(variable, "").split(",") if part.strip()}
+
+
+def _kill_hook(frame) -> None:
+    """SIGKILL this worker if ``frame`` is listed in :data:`KILL_FRAME_ENV` (a poison frame)."""
+    if str(frame) in _frames_in(KILL_FRAME_ENV):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _hold_hook(frame):
+    """A render progress callback that, on the first attempt of the frame in
+    :data:`HOLD_FRAME_ENV`, announces this worker and waits after the first tile."""
+    folder = os.environ.get(HOLD_DIR_ENV)
+    if not folder or str(frame) not in _frames_in(HOLD_FRAME_ENV):
+        return None
+
+    def progress(done, total, tile, result):
+        if done != 1:
+            return
+        try:  # only the first attempt claims the marker
+            fd = os.open(Path(folder, f"frame-{frame}"), os.O_WRONLY | os.O_CREAT | os.O_EXCL)
+        except FileExistsError:
+            return
+        os.write(fd, str(os.getpid()).encode())
+        os.close(fd)
+        deadline = time.monotonic() + HOLD_SECONDS
+        while time.monotonic() < deadline:
+            time.sleep(0.05)
+
+    return progress
