@@ -1,0 +1,138 @@
+"""``rtcore explain``: its numbers are the renderer's (issue 15, must show 1).
+
+On 200 random pixels of 10 random seeded scenes (every primitive, instances,
+CSG, meshes; tests/scenes_random.py) the explained winner, ``t``, point and
+planar depth equal :func:`rtcore.render.render`'s passes to the last bit, with
+``accel="none"`` every object is listed and tested, each object's own ``t``
+picks the same winner, and in trace mode the colour equals the rendered
+pixel's and the tree's contributions add up to it.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from rtcore.explain import explain
+from rtcore.explain.text import to_json, to_text
+from rtcore.explain.tree import contributions
+from rtcore.render import render
+from tests.scenes_random import random_scene
+
+SEEDS = range(10)
+PIXELS_PER_SCENE = 20
+PASSES = ("combined", "depth", "object", "index", "position", "visits", "tests")
+
+
+def _pixels(seed, camera, objects=None):
+    """Random pixels; given the object pass, three in four of them on objects other than the floor."""
+    rng = np.random.default_rng(1000 + seed)
+    xs = rng.integers(0, camera.width, PIXELS_PER_SCENE)
+    ys = rng.integers(0, camera.height, PIXELS_PER_SCENE)
+    if objects is not None:
+        on_objects = np.argwhere(objects > 0)
+        pick = on_objects[rng.choice(len(on_objects), PIXELS_PER_SCENE * 3 // 4, replace=False)]
+        ys[: len(pick)], xs[: len(pick)] = pick[:, 0], pick[:, 1]
+    return list(zip(xs.tolist(), ys.tolist()))
+
+
+def _winner_of_entries(entries):
+    """(object, t) of the nearest tested object, ties to the first (as Scene.intersect)."""
+    best, best_t = -1, np.inf
+    for entry in entries:
+        if entry["t"] < best_t:
+            best, best_t = entry["object"], entry["t"]
+    return best, best_t
+
+
+def _check_against_render(result, images, x, y):
+    hit = result["hit"]
+    assert (hit["object"] if hit else -1) == images["object"][y, x]
+    assert (hit["index"] if hit else 0) == images["index"][y, x]
+    if hit:
+        assert hit["depth"] == images["depth"][y, x]
+        assert hit["point"] == images["position"][y, x].tolist()
+    else:
+        assert images["depth"][y, x] == np.inf
+    assert result["top_level"]["visits"] == images["visits"][y, x]
+    assert result["top_level"]["tests"] == images["tests"][y, x]
+    assert np.array_equal(np.float32(result["pixel_passes"]["combined"]), images["combined"][y, x])
+    # Each object's own test picks the same winner at the same t
+    obj, t = _winner_of_entries(result["objects"])
+    assert obj == (hit["object"] if hit else -1)
+    if hit:
+        assert t == hit["t"]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_explain_agrees_with_render(seed):
+    scene, camera = random_scene(seed)
+    for accel, mode in (("none", "cast"), ("bvh", "trace")):
+        images = render(scene, camera, PASSES, accel=accel, mode=mode)
+        for x, y in _pixels(seed, camera, images["object"]):
+            result = explain(scene, camera, x, y, accel=accel, mode=mode)
+            _check_against_render(result, images, x, y)
+            if accel == "none":
+                assert [e["object"] for e in result["objects"]] == list(range(len(scene.objects)))
+                assert all(e["tested"] for e in result["objects"])
+            if mode == "trace":
+                colour = np.asarray(result["tree"]["colour"])
+                assert np.array_equal(colour.astype(np.float32), images["combined"][y, x])
+                assert np.allclose(contributions(result["tree"]["root"]), colour[:3], rtol=1e-12, atol=1e-15)
+            json.loads(to_json(result))
+            assert f"pixel ({x}, {y})" in to_text(result)
+
+
+def _tests_of(test):
+    """Every shape test in a test's tree (instances' children, CSG operands)."""
+    yield test
+    for key in ("child", "operand_a", "operand_b"):
+        if key in test:
+            yield from _tests_of(test[key])
+
+
+def test_each_test_s_numbers_give_its_t():
+    """The printed numbers are the test's: a sphere's t is one of its roots, a mesh's
+    t is the nearest of its triangles' t, a plane's t its t_plane."""
+    seen = set()
+    for seed in SEEDS:
+        scene, camera = random_scene(seed)
+        objects = render(scene, camera, ("object",))["object"]
+        for x, y in _pixels(seed, camera, objects):
+            for method in ("algebraic", "geometric"):
+                result = explain(scene, camera, x, y, accel="none", sphere=method)
+                for entry in result["objects"]:
+                    for test in _tests_of(entry["test"]):
+                        if test["outcome"] != "hit":
+                            continue
+                        seen.add(test["kind"])
+                        if test["kind"] == "sphere":
+                            assert test["t"] in test["roots"]
+                        elif test["kind"] == "plane":
+                            assert test["t"] == test["t_plane"]
+                        elif test["kind"] == "mesh":
+                            assert test["t"] == min(tri["t"] for tri in test["tested"])
+                            assert test["triangle"] in [tri["triangle"] for tri in test["tested"]
+                                                        if tri["outcome"] == "hit"]
+                        elif test["kind"] == "box":
+                            assert test["t"] in (test["tnear"], test["tfar"])
+    assert {"sphere", "plane", "mesh", "box", "quadric", "instance", "csg", "rectangle"} <= seen
+
+
+def test_outcomes_name_the_lecture_s_cases():
+    """A ray from inside the floor's half-space looking down: behind; a ray past a sphere:
+    passes by; a mesh's triangles missed: outside the triangle, with the deciding comparison."""
+    scene, camera = random_scene(0)
+    codes = set()
+    decided = set()
+    for x in range(0, camera.width, 3):
+        for y in range(0, camera.height, 3):
+            for entry in explain(scene, camera, x, y, accel="none")["objects"]:
+                for test in _tests_of(entry["test"]):
+                    codes.add(test["outcome"])
+                    for tri in test.get("tested", []):
+                        decided.add(tri.get("decided_by"))
+    assert {"hit", "passes_by", "behind", "outside_triangle"} <= codes
+    assert {"u = P·U1 - u0 < 0", "v = P·V1 - v0 < 0", "u + v > 1"} <= decided
