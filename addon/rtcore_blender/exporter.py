@@ -45,6 +45,12 @@ BOOLEAN_OPS = {"DIFFERENCE": "difference", "UNION": "union", "INTERSECT": "inter
 # -- meshes ---------------------------------------------------------------------------
 
 
+def shaded_smooth(arrays) -> bool:
+    """Whether every triangle of the mesh arrays is shaded smooth."""
+    smooth = arrays.get("smooth")
+    return bool(len(smooth) and smooth.all()) if smooth is not None else True
+
+
 def _mesh_shape(arrays):
     return rtcore.Mesh(
         arrays["vertices"],
@@ -80,7 +86,7 @@ def primitive_from_arrays(arrays, primitive: str, quadric):
     if primitive in ("AUTO", "MESH") and not np.isfinite(arrays["vertices"]).all():
         raise ExportSkip("the evaluated mesh has vertex positions that are NaN or infinite")
     if primitive == "AUTO":
-        found = recognize.recognize(arrays["vertices"], arrays["faces"])
+        found = recognize.recognize(arrays["vertices"], arrays["faces"], smooth=shaded_smooth(arrays))
         if found is not None:
             return found
         return "mesh", _mesh_shape(arrays)
@@ -97,7 +103,7 @@ def _analytic_from_mesh(mesh, primitive, quadric):
         return recognize.forced_primitive(primitive, np.zeros((0, 3)), quadric)
     arrays = mesh_arrays(mesh)
     if primitive == "AUTO":
-        found = recognize.recognize(arrays["vertices"], arrays["faces"])
+        found = recognize.recognize(arrays["vertices"], arrays["faces"], smooth=shaded_smooth(arrays))
         return None if found is None else found[1]
     return recognize.forced_primitive(primitive, arrays["vertices"], quadric)
 

@@ -46,7 +46,8 @@ def mesh_arrays(mesh, notes: list[str] | None = None) -> dict:
     dict
         ``vertices`` (V, 3) float64, ``faces`` (F, 3) int64, ``normals``
         (F, 3, 3) corner normals or None (all faces flat, or no usable
-        normals), ``uvs`` (F, 3, 2) or None, ``material_index`` (F,) int32.
+        normals), ``uvs`` (F, 3, 2) or None, ``material_index`` (F,) int32,
+        ``smooth`` (F,) bool (the triangle is shaded smooth).
     """
     notes = notes if notes is not None else []
     mesh.calc_loop_triangles()
@@ -63,6 +64,7 @@ def mesh_arrays(mesh, notes: list[str] | None = None) -> dict:
         "normals": corner_normals(tris, smooth, notes),
         "uvs": corner_uvs(mesh, tris, notes),
         "material_index": material_index,
+        "smooth": smooth,
     }
 
 

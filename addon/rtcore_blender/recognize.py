@@ -8,7 +8,9 @@ its geometry says so up to float32 rounding, whatever its vertex order.
 * UV sphere / icosphere: a closed mesh whose vertices all lie at one distance
   ``r`` from the centre of the sphere fitted through them (least squares) and whose faces hug that sphere (every
   face centroid farther than ``SPHERE_MIN_SAGITTA · r``, which rejects cubes,
-  octahedra and the 12-vertex icosahedron).
+  octahedra and the 12-vertex icosahedron). Flat-shaded, its facets must also
+  lie within 1 % of the radius (:data:`FLAT_SPHERE_MIN_PLANE`), else it stays a
+  faceted mesh as Cycles renders it.
 * Plane: two triangles over four vertices forming a parallelogram (Blender's
   plane is a rectangle; a sheared one is still one :class:`Rectangle`).
 * Cube: a closed 12-triangle mesh over the 8 corners of an axis-aligned box,
@@ -34,6 +36,12 @@ SHAPE_TOLERANCE = 1e-5
 SPHERE_MIN_SAGITTA = 0.9
 #: Fewest vertices a recognised sphere has (the 2-subdivision icosphere has 42).
 SPHERE_MIN_VERTICES = 24
+#: A *flat-shaded* sphere mesh is traced as a sphere only when every facet's plane
+#: lies at least this fraction of the radius from the centre (facets within 1 % of
+#: the sphere; measured, bpy 4.5: Blender's default UV sphere 0.9904, icospheres of
+#: 3 / 4 subdivisions 0.9823 / 0.9955): a coarser faceted "rock" renders faceted in
+#: Cycles, and an analytic sphere would be smooth and up to 8 % larger.
+FLAT_SPHERE_MIN_PLANE = 0.99
 
 PRIMITIVES = ("AUTO", "MESH", "SPHERE", "PLANE", "BOX", "QUADRIC")
 
@@ -60,8 +68,12 @@ def _size(V: NDArray) -> float:
     return float(np.max(V.max(axis=0) - V.min(axis=0))) if len(V) else 0.0
 
 
-def match_sphere(vertices, faces) -> tuple[NDArray, float] | None:
-    """``(center (3,), radius)`` if the mesh is a UV sphere or icosphere, else None."""
+def match_sphere(vertices, faces, smooth: bool = True) -> tuple[NDArray, float] | None:
+    """``(center (3,), radius)`` if the mesh is a UV sphere or icosphere, else None.
+
+    ``smooth``: the mesh is shaded smooth; a flat-shaded one must be fine enough
+    (:data:`FLAT_SPHERE_MIN_PLANE`) to pass for the sphere.
+    """
     V, F = _as_arrays(vertices, faces)
     if len(V) < SPHERE_MIN_VERTICES:
         return None
@@ -83,10 +95,24 @@ def match_sphere(vertices, faces) -> tuple[NDArray, float] | None:
     sagitta = np.sqrt(c[:, 0] ** 2 + c[:, 1] ** 2 + c[:, 2] ** 2) / radius
     if sagitta.min() < SPHERE_MIN_SAGITTA:
         return None
+    if not smooth and facet_depth(V, F, center) < FLAT_SPHERE_MIN_PLANE * radius:
+        return None
     # Last, the costlier checks: every vertex used, the surface closed
     if len(np.unique(F)) != len(V) or not is_closed(F):
         return None
     return center, radius
+
+
+def facet_depth(V: NDArray, F: NDArray, center: NDArray) -> float:
+    """The smallest distance from ``center`` to the plane of a triangle of ``(V, F)``."""
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    # Plane distance |n·(a − centre)| / |n| of every triangle
+    n = np.cross(b - a, c - a)
+    length = np.sqrt(n[:, 0] ** 2 + n[:, 1] ** 2 + n[:, 2] ** 2)
+    d = a - center
+    good = length > 0
+    distance = np.abs(n[:, 0] * d[:, 0] + n[:, 1] * d[:, 1] + n[:, 2] * d[:, 2])[good] / length[good]
+    return float(distance.min()) if len(distance) else 0.0
 
 
 def match_rectangle(vertices, faces) -> tuple[NDArray, NDArray, NDArray] | None:
@@ -136,8 +162,11 @@ def match_box(vertices, faces) -> tuple[NDArray, NDArray] | None:
     return lo, hi
 
 
-def recognize(vertices, faces) -> tuple[str, object] | None:
+def recognize(vertices, faces, smooth: bool = True) -> tuple[str, object] | None:
     """The analytic primitive a mesh is, in object space, or None.
+
+    ``smooth``: every face is shaded smooth (a flat-shaded sphere mesh must be
+    fine enough to pass for a sphere, see :func:`match_sphere`).
 
     Returns
     -------
@@ -145,7 +174,7 @@ def recognize(vertices, faces) -> tuple[str, object] | None:
         ``kind`` is ``"sphere"``, ``"rectangle"`` or ``"box"`` and ``shape``
         the rtcore primitive.
     """
-    found = match_sphere(vertices, faces)
+    found = match_sphere(vertices, faces, smooth)
     if found is not None:
         return "sphere", rtcore.Sphere(center=found[0], radius=found[1])
     found = match_rectangle(vertices, faces)

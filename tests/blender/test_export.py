@@ -33,6 +33,8 @@ def test_blender_primitives_become_analytic(fresh_scene, addon):
     add_camera(fresh_scene)
     add_primitive("primitive_uv_sphere_add", "UV", 1, (1, 2, 3), radius=1.5)
     add_primitive("primitive_ico_sphere_add", "Ico", 2, (-3, 0, 1), radius=0.5)
+    bpy.ops.object.shade_smooth()  # a smooth icosphere of 2 subdivisions is a sphere
+    add_primitive("primitive_ico_sphere_add", "Rock", 6, (-3, 3, 1), radius=0.5)  # flat: a faceted mesh
     add_primitive("primitive_cube_add", "Cube", 3, (0, 0, 0), size=2.0)
     add_primitive("primitive_plane_add", "Plane", 4, (0, 0, -1), size=6.0)
     add_primitive("primitive_monkey_add", "Suzanne", 5, (0, 4, 0))
@@ -40,14 +42,15 @@ def test_blender_primitives_become_analytic(fresh_scene, addon):
     scene, camera, report = export(addon)
     objs = by_name(scene)
     kinds = {name: unwrap(o.shape)[1].kind for name, o in objs.items()}
-    assert kinds == {"UV": "sphere", "Ico": "sphere", "Cube": "box", "Plane": "rectangle", "Suzanne": "mesh"}
+    assert kinds == {"UV": "sphere", "Ico": "sphere", "Rock": "mesh", "Cube": "box", "Plane": "rectangle",
+                     "Suzanne": "mesh"}
     M, sphere = unwrap(objs["UV"].shape)
     np.testing.assert_allclose(M[:3, 3], (1, 2, 3), atol=1e-6)
     assert sphere.radius == pytest.approx(1.5, rel=1e-6)
     M, box = unwrap(objs["Cube"].shape)
     np.testing.assert_allclose(M, np.array(bpy.data.objects["Cube"].matrix_world), atol=1e-7)
     np.testing.assert_allclose(box.bounds(), [[-1] * 3, [1] * 3], atol=1e-6)
-    assert {o.index for o in scene.objects} == {1, 2, 3, 4, 5}
+    assert {o.index for o in scene.objects} == {1, 2, 3, 4, 5, 6}
     assert report.skipped == [] and camera.width == 64
 
 
@@ -312,6 +315,7 @@ def test_nested_booleans_and_collection_operands(fresh_scene, addon):
     cutters = bpy.data.collections.new("Cutters")
     for k, z in enumerate((1.0, -1.0)):
         ball = add_primitive("primitive_ico_sphere_add", f"Hole{k}", 4 + k, (0, 0, z), radius=0.4, subdivisions=3)
+        bpy.ops.object.shade_smooth()  # flat, an icosphere this coarse is a faceted mesh, no sphere
         cutters.objects.link(ball)
     for obj in (lens, clip, *cutters.objects):
         obj.hide_render = True
