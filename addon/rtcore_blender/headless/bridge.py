@@ -52,29 +52,22 @@ def render_rtcore(scene, camera, *, accel=None, workers: int = 1) -> tuple[dict,
 
 def leaf_kinds(shape) -> set[str]:
     """Kinds of the leaf shapes under ``shape`` (through instances), plus ``csg``."""
-    kinds, stack = set(), [shape]
-    while stack:
-        s = stack.pop()
-        children = tuple(s.children())
-        kind = getattr(s, "kind", type(s).__name__.lower())
-        if kind == "csg":
+    from rtcore.scene import walk
+
+    kinds = set()
+    for s in walk(shape):
+        if s.kind == "csg":
             kinds.add("csg")
-        if not children and kind != "instance":
-            kinds.add(kind)
-        stack.extend(children)
+        if not s.children() and s.kind != "instance":
+            kinds.add(s.kind)
     return kinds
 
 
 def triangle_count(shape) -> int:
-    """Triangles of the meshes under ``shape`` (through instances and CSG)."""
-    total, stack = 0, [shape]
-    while stack:
-        s = stack.pop()
-        faces = getattr(s, "faces", None)
-        if faces is not None and getattr(s, "kind", "") == "mesh":
-            total += len(faces)
-        stack.extend(s.children())
-    return total
+    """Triangles of the meshes under ``shape`` (each instance of a mesh counted)."""
+    from rtcore.scene import walk
+
+    return sum(len(s.faces) for s in walk(shape) if s.kind == "mesh")
 
 
 def object_facts(scene) -> dict[int, dict]:
