@@ -136,3 +136,50 @@ def test_outcomes_name_the_lecture_s_cases():
                         decided.add(tri.get("decided_by"))
     assert {"hit", "passes_by", "behind", "outside_triangle"} <= codes
     assert {"u = P·U1 - u0 < 0", "v = P·V1 - v0 < 0", "u + v > 1"} <= decided
+
+
+# -- the command line ---------------------------------------------------------------------------
+
+
+def _run(*argv):
+    import contextlib
+    import io
+
+    from rtcore.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main([str(a) for a in argv])
+    return status, out.getvalue(), err.getvalue()
+
+
+def test_command_line_prints_text_and_json(tmp_path):
+    from rtcore import scenefile
+
+    scene, camera = random_scene(3)
+    path = scenefile.save(scene, tmp_path / "scene.json", camera=camera)
+    images = render(scene, camera, ("object", "depth"), accel="grid", sphere="geometric")
+    y, x = np.argwhere(images["object"] > 0)[0]
+    status, out, err = _run("explain", path, "--pixel", x, y, "--json", "--accel", "grid", "--sphere", "geometric")
+    assert status == 0, err
+    result = json.loads(out)
+    assert result["hit"]["object"] == images["object"][y, x]
+    assert result["hit"]["depth"] == images["depth"][y, x]
+    assert result["options"]["accel"] == "grid" and result["options"]["sphere"] == "geometric"
+    status, out, err = _run("explain", path, "--pixel", x, y, "--mode", "trace", "--max-depth", 2)
+    assert status == 0, err
+    assert "ProjDist" in out and "rays (§1, traced backwards)" in out and "hit: " in out
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--pixel", 40, 0], "outside the 40x30 image"),
+    (["--pixel", 0, 0, "--plot", "out.exr"], "unsupported output format"),
+])
+def test_command_line_errors_are_one_line(tmp_path, argv, words):
+    from rtcore import scenefile
+
+    scene, camera = random_scene(3)
+    path = scenefile.save(scene, tmp_path / "scene.json", camera=camera)
+    status, out, err = _run("explain", path, *argv)
+    assert status == 1 and out == ""
+    assert err.count("\n") == 1 and err.startswith("rtcore: error: ") and words in err, err

@@ -18,7 +18,7 @@ OUTCOMES = {
     "beyond_tmax": "beyond tmax (clipped, or farther than a nearer hit)",
     "passes_by": "passes by (no real root)",
     "parallel": "parallel (|N·D| < Threshold)",
-    "outside": "outside the shape's bounds on its surface",
+    "outside_rectangle": "outside the rectangle",
     "outside_triangle": "outside the triangle",
     "missed_box": "missed the box",
     "not_tested": "not tested (the top-level structure did not hand it the ray)",

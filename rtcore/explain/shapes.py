@@ -114,7 +114,7 @@ def _rectangle(shape: Rectangle, rays: Rays, options: TraceOptions) -> dict:
     if not abs(out["N_dot_D"]) >= options.threshold:
         out["outcome"] = "parallel"
     elif math.isfinite(out["t"]) or not (0 <= out["a"] <= 1 and 0 <= out["b"] <= 1):
-        out["outcome"] = "hit" if math.isfinite(out["t"]) else "outside"
+        out["outcome"] = "hit" if math.isfinite(out["t"]) else "outside_rectangle"
         out["decided_by"] = _first_failed([("a = P·U1 - u0 < 0", out["a"] < 0), ("a > 1", out["a"] > 1),
                                            ("b = P·V1 - v0 < 0", out["b"] < 0), ("b > 1", out["b"] > 1)])
     else:

@@ -10,7 +10,10 @@ from .outcome import describe
 #: Keys of a test's dict that are bookkeeping, not the lecture's numbers.
 _NOT_NUMBERS = {"kind", "t", "outcome", "child", "operand_a", "operand_b", "tested", "leaves", "decided_by", "method",
                 "a_events", "b_events", "kept_events", "op", "clip", "structure",
-                "a_inside_at_start", "b_inside_at_start"}
+                "a_inside_at_start", "b_inside_at_start", "triangle", "nodes_visited", "triangle_tests"}
+
+#: Triangles of a mesh the text shows (the JSON has up to ``shapes.MAX_TRIANGLES_LISTED``).
+TEXT_TRIANGLES = 8
 
 
 def plain(value):
@@ -59,8 +62,11 @@ def _test_lines(test: dict, indent: str) -> list[str]:
     if test["kind"] == "mesh":
         lines.insert(1, f"{indent}  {test['structure']}: {test['nodes_visited']} nodes visited, "
                         f"{len(test['leaves'])} leaves, {test['triangle_tests']} triangles tested")
-        for tri in test["tested"]:
+        for tri in test["tested"][:TEXT_TRIANGLES]:
             lines.append(f"{indent}    triangle {tri['triangle']}: {_numbers(tri)} -> {_outcome(tri)}")
+        if test["triangle_tests"] > TEXT_TRIANGLES:
+            lines.append(f"{indent}    ... {test['triangle_tests'] - TEXT_TRIANGLES} more triangles tested "
+                         "(hits first; --json lists more)")
     if "child" in test:
         lines.append(f"{indent}  in object space:")
         lines += _test_lines(test["child"], indent + "    ")

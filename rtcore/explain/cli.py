@@ -1,0 +1,90 @@
+"""``rtcore explain SCENE --pixel X Y``: why one pixel is the colour it is.
+
+A command of ``rtcore`` (entry point ``explain`` of ``rtcore.commands``)::
+
+    rtcore explain SCENE.json --pixel X Y [--json] [--plot OUT.png]
+                   [--accel A] [--sphere S] [--triangle T] [--mode cast|trace]
+                   [--max-depth N] [--width W] [--height H]
+
+Scene files are read by :func:`rtcore.scenefile.load`; other inputs (``.blend``)
+by the loader a plug-in registers for their suffix in the entry-point group
+:data:`LOADERS_GROUP` (a callable ``load(path, width=, height=) -> (scene,
+camera, options)``, as :func:`rtcore.scenefile.load`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..commandline import PROG, CommandError, Parser, check_output, count, positive_int
+
+#: Entry-point group of scene loaders for other inputs, by file suffix (no dot).
+LOADERS_GROUP = "rtcore.scene_loaders"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from ..rays import ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS
+
+    parser = Parser(prog=f"{PROG} explain", description="Explain one pixel: the camera (§3), its ray, every "
+                    "object's test with the lecture's numbers, the hit, and in trace mode the tree of rays.")
+    parser.add_argument("scene", metavar="SCENE", help="scene file (.json), or an input a plug-in loads (.blend)")
+    parser.add_argument("--pixel", nargs=2, type=count, required=True, metavar=("X", "Y"),
+                        help="column and row (row 0 at the top)")
+    parser.add_argument("--json", action="store_true", help="print one JSON document instead of text")
+    parser.add_argument("--plot", metavar="OUT.png", help="draw the scene from above with the ray and its hits")
+    parser.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
+    parser.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test, §7 or §8 (default algebraic)")
+    parser.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
+    parser.add_argument("--mode", choices=("cast", "trace"), default="cast", help="ray casting or ray tracing")
+    parser.add_argument("--max-depth", type=count, default=4, metavar="N", help="bounces in trace mode")
+    parser.add_argument("--width", type=positive_int, help="image width (height follows if not given)")
+    parser.add_argument("--height", type=positive_int, help="image height (width follows if not given)")
+    parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
+    return parser
+
+
+def load_scene(path: str, width: int | None = None, height: int | None = None):
+    """``(scene, camera, options)`` of a scene file, or of an input a plug-in loads."""
+    from importlib.metadata import entry_points
+
+    from .. import scenefile
+
+    suffix = Path(path).suffix.lower().lstrip(".")
+    loaders = {ep.name: ep for ep in entry_points(group=LOADERS_GROUP)}
+    if suffix in loaders:
+        try:
+            load = loaders[suffix].load()
+        except ImportError as exc:
+            raise CommandError(f"{path}: reading .{suffix} files needs {getattr(exc, 'name', exc)}") from None
+        return load(path, width=width, height=height)
+    return scenefile.load(path, width=width, height=height)
+
+
+def main(argv: list[str], cancel=None) -> int:
+    """Run ``rtcore explain`` (``argv[0]`` is ``"explain"``); return the exit status."""
+    from ..rays import TraceOptions
+    from . import explain
+    from .text import to_json, to_text
+
+    args = build_parser().parse_args(argv[1:])
+    plot = check_output(args.plot, suffixes=(".png",)) if args.plot else None
+    scene, camera, file_options = load_scene(args.scene, args.width, args.height)
+    if camera is None:
+        raise CommandError(f"{args.scene}: camera: the scene has no camera to explain a pixel of")
+    given = {k: getattr(args, k) for k in ("accel", "sphere", "triangle")}
+    opts = {**file_options, **{k: v for k, v in given.items() if v is not None}}
+    options = TraceOptions(**{k: opts[k] for k in ("sphere", "triangle", "accel", "threshold", "spawn") if k in opts})
+    x, y = args.pixel
+    if not (x < camera.width and y < camera.height):
+        raise CommandError(f"--pixel {x} {y}: outside the {camera.width}x{camera.height} image")
+    result = explain(scene, camera, x, y, options=options, mode=args.mode, max_depth=args.max_depth)
+    sys.stdout.write((to_json(result) if args.json else to_text(result)) + "\n")
+    if plot is not None:
+        from .plot import plot_explanation
+
+        plot_explanation(scene, result, plot)
+        if not args.json:
+            sys.stdout.write(f"{PROG}: wrote {plot}\n")
+    return 0
