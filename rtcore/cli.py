@@ -119,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--workers", type=count, metavar="N", help="processes (0: every core; default 1)")
     render.add_argument("--tile-size", type=positive_int, metavar="N", help="tile edge in pixels")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    from .distributed.cli import add_options as add_distributed_options
+
+    add_distributed_options(render)
 
     validate = sub.add_parser("validate", parents=[debug], help="check a scene file",
                               description="Check SCENE.json and its arrays; print a one-line summary.")
@@ -147,6 +150,10 @@ def cmd_validate(args) -> int:
 
 
 def cmd_render(args) -> int:
+    from .distributed import SceneFiles, cli as distributed
+
+    if distributed.wanted(args):  # frames, a cluster, tiles across it, or a resume
+        return distributed.run(args, SceneFiles(args.scene, args.width, args.height), args.cancel)
     from . import scenefile
     from .io.images import passes_for, write_passes
     from .rays import TraceOptions

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 import uuid
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -136,30 +136,48 @@ def frame_targets(pattern, frames: list) -> dict:
 
 
 class _Futures:
-    """The futures of one run on a cluster: one holder per input (its payload,
-    fetched by workers once each), the tasks, and their release."""
+    """The tasks of one run on a cluster, and their inputs' payloads.
+
+    At most one task per worker thread is handed to the scheduler at a time
+    (the rest wait here), so that a worker that dies takes only the task it
+    was running with it: Dask counts every task assigned to a dying worker
+    towards its ``allowed-failures``, and an innocent frame queued behind a
+    poison one must not be failed with it. A payload used by one task travels
+    in it; one shared by several goes to a holder task that workers fetch
+    from once each (a lost copy is recomputed from the holder itself).
+    """
 
     def __init__(self, client):
         from distributed import as_completed
 
         self.client, self.token = client, uuid.uuid4().hex[:10]
-        self.holders, self.users, self.work = {}, Counter(), {}
+        self.limit = max(1, sum(client.nthreads().values()))
+        self.holders, self.users, self.work, self.waiting = {}, Counter(), {}, deque()
         self.pending = as_completed()
 
-    def submit(self, function, source: Source, inp: Input, *args, name: str, about):
-        """Submit ``function(source, inp.key, payload, *args)``; ``about`` says what the result is for."""
-        if inp.key not in self.holders:
-            self.holders[inp.key] = self.client.submit(hold, inp.payload, key=f"rtcore-input-{inp.key[:16]}-"
-                                                                               f"{self.token}")
+    def submit(self, function, source: Source, inp: Input, *args, name: str, about, shared: bool = False):
+        """Queue ``function(source, inp.key, payload, *args)`` (``about``: what
+        the result is for; ``shared``: other tasks use the same input)."""
         self.users[inp.key] += 1
-        future = self.client.submit(function, source, inp.key, self.holders[inp.key], *args,
-                                    key=f"rtcore-{name}-{self.token}")
-        self.work[future.key] = (future, inp.key, about)
-        self.pending.add(future)
+        self.waiting.append((function, source, inp, args, name, about, shared))
+        self._dispatch()
+
+    def _dispatch(self) -> None:
+        while self.waiting and len(self.work) < self.limit:
+            function, source, inp, args, name, about, shared = self.waiting.popleft()
+            payload = inp.payload
+            if shared or inp.key in self.holders:
+                if inp.key not in self.holders:
+                    self.holders[inp.key] = self.client.submit(hold, payload,
+                                                               key=f"rtcore-input-{inp.key[:16]}-{self.token}")
+                payload = self.holders[inp.key]
+            future = self.client.submit(function, source, inp.key, payload, *args, key=f"rtcore-{name}-{self.token}")
+            self.work[future.key] = (future, inp.key, about)
+            self.pending.add(future)
 
     def completed(self, cancel):
         """Yield ``(future, about)`` as tasks finish (checking ``cancel`` meanwhile)."""
-        while self.pending.count():
+        while self.pending.count() or self.waiting:
             if cancel is not None and cancel.is_set():
                 raise Cancelled("distributed render cancelled")
             if not self.pending.has_ready():
@@ -169,20 +187,36 @@ class _Futures:
             yield future, self.work[future.key][2]
 
     def release(self, future) -> None:
-        """Drop a finished task at once (and its input's holder once no task needs it)."""
+        """Drop a finished task at once (and its input's holder once no task
+        needs it), and hand the next waiting task over."""
         _, key, _ = self.work.pop(future.key)
         future.release()
         self.users[key] -= 1
-        if not self.users[key]:
+        if not self.users[key] and key in self.holders:
             self.holders.pop(key).release()
+        self.limit = max(1, sum(self.client.nthreads().values()))  # workers come and go
+        self._dispatch()
 
     def cancel(self) -> None:
         """Cancel what is still queued or running (a failed or interrupted run)."""
+        self.waiting.clear()
         futures = [f for f, _, _ in self.work.values()] + list(self.holders.values())
         if futures:
             self.client.cancel(futures)
         self.work.clear()
         self.holders.clear()
+
+
+def _outcome(future):
+    """``(result, None)``, or ``(None, exception)`` of a task that failed. A
+    result lost with its worker before it was fetched is recomputed and waited
+    for; a worker that refuses the client's versions stops the run."""
+    try:
+        return future.result(), None
+    except WorkerMismatch:
+        raise
+    except Exception as exc:  # the task's failure, reported with its frames
+        return None, exc
 
 
 def _reason(exc: BaseException, attempts: int) -> str:
@@ -316,23 +350,25 @@ def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel)
     """Submit every chunk, write each frame as its task finishes, release at once."""
     futures = _Futures(client)
 
+    uses = Counter(inputs[frames[0]].key for frames in runs)
+
     def submit(frames):
         name = f"frames-{frames[0]}-{frames[-1]}" if len(frames) > 1 else f"frame-{frames[0]}"
-        futures.submit(render_frames_task, source, inputs[frames[0]], frames, job, name=name, about=frames)
+        inp = inputs[frames[0]]
+        futures.submit(render_frames_task, source, inp, frames, job, name=name, about=frames,
+                       shared=uses[inp.key] > 1)
 
     try:
         for frames in runs:
             submit(frames)
         for future, frames in futures.completed(cancel):
+            results, exc = _outcome(future)
             attempts = retries_of(client, future.key)
             done.report.retries += attempts
-            if future.status == "finished":
-                for frame, data in future.result():
+            if exc is None:
+                for frame, data in results:
                     done.write(frame, data)
             else:
-                exc = future.exception()
-                if isinstance(exc, WorkerMismatch):
-                    raise exc
                 if type(exc).__name__ == "KilledWorker" and len(frames) > 1:
                     for frame in frames:  # find the frame that kills its worker
                         submit([frame])
@@ -443,22 +479,21 @@ def _tiles_here(source, inp: Input, frame, job, block, image: _Assembly, cancel)
 def _tiles_on_cluster(client, source, inp: Input, frame, job, block, image: _Assembly, cancel) -> None:
     futures = _Futures(client)
     try:
-        futures.submit(describe_task, source, inp, frame, job, block, name="describe", about=None)
+        futures.submit(describe_task, source, inp, frame, job, block, name="describe", about=None, shared=True)
         for future, region in futures.completed(cancel):
+            result, exc = _outcome(future)
             attempts = retries_of(client, future.key)
             image.report.retries += attempts
-            if future.status != "finished":
-                exc = future.exception()
-                if isinstance(exc, WorkerMismatch) or region is None:
-                    raise exc if isinstance(exc, DistributedError) else DistributedError(
-                        f"{inp.label}: {_reason(exc, 0)}")
+            if exc is not None and region is None:
+                raise DistributedError(f"{inp.label}: {_reason(exc, attempts)}")
+            if exc is not None:
                 image.fail(region, _reason(exc, attempts))
             elif region is None:
-                for r in image.plan(future.result()):
+                for r in image.plan(result):
                     name = "tile-{}-{}-{}-{}".format(*r)
-                    futures.submit(render_block_task, source, inp, frame, r, job, name=name, about=r)
+                    futures.submit(render_block_task, source, inp, frame, r, job, name=name, about=r, shared=True)
             else:
-                image.paste(region, future.result())
+                image.paste(region, result)
             futures.release(future)
             del future
     finally:
