@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"passes (EXR default {','.join(EXR_PASSES)}; PNG: combined, or a heatmap of visits or tests)")
     render.add_argument("--workers", type=int, default=1, metavar="N", help="processes (0: every core; default 1)")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    from . import distributed
+
+    distributed.add_options(render)  # --cluster, --scheduler, --split, --chunk, --resume
 
     export = sub.add_parser("export", help="write a .blend's scene in rtcore's format",
                             description="Export SCENE.blend to rtcore's scene file (docs/scene-format.md).")
@@ -148,6 +151,10 @@ def _job(args, **extra) -> dict:
 
 
 def cmd_render(args, cancel) -> int:
+    from . import distributed
+
+    if distributed.wanted(args):  # a Dask cluster, a tiles split or a resume (rtcore.distributed)
+        return distributed.run(args, cancel)
     from rtcore.io.images import passes_for, write_passes
     from rtcore.rays import TraceOptions
     from rtcore.render import Cancelled, render, tiles
