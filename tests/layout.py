@@ -87,12 +87,13 @@ class Layout:
                     submodule = f"{source}.{alias.name}"
                     if submodule in self.modules:
                         yield node.lineno, submodule, None
-                    elif source in self.modules and alias.name in self.defined(source):
+                    elif source in self.modules and (not self.modules[source].is_package
+                                                     or alias.name in self.defined(source)):
                         yield node.lineno, source, alias.name
 
     def defined(self, name: str) -> set[str]:
-        """Names a module binds at its top level (a name it lacks is a submodule absent from
-        the tree, such as the rtcore the add-on's build vendors, or ``*``)."""
+        """Names a module binds (a name a package lacks is a submodule absent from the
+        tree, such as the rtcore the add-on's build vendors)."""
         names = {"*"}
         for node in ast.walk(self.modules[name].tree):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):

@@ -32,9 +32,9 @@ def _tree(tmp_path: Path, files: dict[str, str]) -> dict[str, Path]:
 CLEAN = {
     "core/__init__.py": "from .a import f\n",
     "core/a.py": "from .sub import helper\ndef f():\n    return helper\n",
-    "core/sub/__init__.py": "from ._impl import _helper_in_same_package_is_fine as helper\n",
+    "core/sub/__init__.py": "from ._impl import _helper_in_same_package_is_fine\nhelper = _helper_in_same_package_is_fine\n",
     "core/sub/_impl.py": "def _helper_in_same_package_is_fine():\n    '''Names rtcore_blender in prose only.'''\n",
-    "plug/__init__.py": "import core\nfrom core.a import f\n",
+    "plug/__init__.py": "import core\nfrom core.a import f\nfrom . import vendored_at_build_time\n",
 }
 
 
@@ -48,6 +48,8 @@ def test_a_clean_tree_has_no_violation(tmp_path):
     ({"core/sub/x.py": "from .. import a\n", "core/a.py": "from .sub import x\n"},
      "import cycle: core.a <-> core.sub.x"),
     ({"core/b.py": "import plug\n"}, "core.b imports plug"),
+    ({"core/b.py": "from . import VALUE\n", "core/c.py": "from .b import x\n", "core/__init__.py": "from . import c\nVALUE = 1\n"},
+     "import cycle: core <-> core.b <-> core.c"),
     ({"core/b.py": "import importlib\nm = importlib.import_module('plug.cli')\n"},
      "names the add-on in the string"),
     ({"core/b.py": "import sys\nsys.path.append('x')\n"}, "core.b touches sys.path"),
