@@ -103,6 +103,45 @@ def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: Tr
     return E
 
 
+def specular_bounce(D: NDArray, N: NDArray, outside: NDArray, ior: NDArray, metallic: NDArray,
+                    transmission: NDArray, base: NDArray, weight: NDArray):
+    """The mirror and refracted directions at hits, and the weights they carry on.
+
+    Parameters
+    ----------
+    D : (N, 3) float64
+        Incoming unit directions.
+    N : (N, 3) float64
+        Unit shading normals facing the incoming rays.
+    outside : (N,) bool
+        The rays arrive from outside the solid (``Ng·D < 0``).
+    ior, metallic, transmission : (N,) float64
+        The hit materials' (``transmission`` already scaled by ``1 - metallic``).
+    base, weight : (N, 3) float64
+        Base colours, and the weights the incoming rays carry.
+
+    Returns
+    -------
+    R, T : (N, 3) float64
+        Reflected and refracted unit directions (Snell; ``T`` is meaningless under
+        total internal reflection, where its weight is 0).
+    reflect_w, refract_w : (N, 3) float64
+        ``weight · (metallic · base + transmission · F)`` and
+        ``weight · transmission · (1 - F) · base`` with Schlick's Fresnel ``F``.
+    """
+    cos_i = -dot(D, N)
+    R = normalize(D + 2 * cos_i[:, None] * N)
+    eta = np.where(outside, 1.0 / ior, ior)
+    k = 1 - eta**2 * (1 - cos_i**2)
+    total = k < 0
+    T = normalize(eta[:, None] * D + (eta * cos_i - np.sqrt(np.maximum(k, 0)))[:, None] * N)
+    r0 = ((1 - eta) / (1 + eta)) ** 2
+    fresnel = np.where(total, 1.0, r0 + (1 - r0) * (1 - np.clip(cos_i, 0, 1)) ** 5)
+    reflect_w = weight * (metallic[:, None] * base + (transmission * fresnel)[:, None])
+    refract_w = weight * (transmission * (1 - fresnel))[:, None] * base
+    return R, T, reflect_w, refract_w
+
+
 def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, first_hits=None,
           record: list | None = None) -> NDArray:
     """Whitted ray tracing of primary ``rays``.
@@ -162,16 +201,8 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         if depth == max_depth:
             break
         # Secondary rays: reflection (mirror) and refraction (Snell, Schlick's Fresnel)
-        cos_i = -dot(D, N)
-        R = normalize(D + 2 * cos_i[:, None] * N)
-        eta = np.where(outside, 1.0 / table["ior"][obj], table["ior"][obj])
-        k = 1 - eta**2 * (1 - cos_i**2)
-        total = k < 0
-        T = normalize(eta[:, None] * D + (eta * cos_i - np.sqrt(np.maximum(k, 0)))[:, None] * N)
-        r0 = ((1 - eta) / (1 + eta)) ** 2
-        fresnel = np.where(total, 1.0, r0 + (1 - r0) * (1 - np.clip(cos_i, 0, 1)) ** 5)
-        reflect_w = weight * (metallic[:, None] * base + (transmission * fresnel)[:, None])
-        refract_w = weight * (transmission * (1 - fresnel))[:, None] * base
+        R, T, reflect_w, refract_w = specular_bounce(D, N, outside, table["ior"][obj], metallic, transmission,
+                                                     base, weight)
         children = []
         for kind, direction, w in (("reflected", R, reflect_w), ("refracted", T, refract_w)):
             go = w.max(axis=1) > 1e-4
