@@ -92,6 +92,9 @@ def connect(cluster: str | None = None, scheduler: str | None = None, *, quiet: 
     try:
         client = distributed.Client(local)
         try:
+            from .plugin import IgnoreInterrupts
+
+            client.register_plugin(IgnoreInterrupts())
             yield client
         finally:
             client.close()
