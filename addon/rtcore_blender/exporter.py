@@ -19,8 +19,9 @@ import hashlib
 
 import numpy as np
 
-from . import recognize
+from . import cutout, recognize
 from .meshes import mesh_arrays, needs_to_mesh
+from .nodes import active_output, linked_node, node_tree
 from .core import rtcore
 from .errors import ExportSkip
 from .report import ExportReport
@@ -43,6 +44,14 @@ BOOLEAN_OPS = {"DIFFERENCE": "difference", "UNION": "union", "INTERSECT": "inter
 
 
 # -- meshes ---------------------------------------------------------------------------
+
+
+def first_material(obj):
+    """The material of the object's first filled slot, or None (all its faces use it)."""
+    for slot in obj.material_slots:
+        if slot.material is not None:
+            return slot.material
+    return None
 
 
 def shaded_smooth(arrays) -> bool:
@@ -149,6 +158,7 @@ class Exporter:
         self.cache = cache if cache is not None else ShapeCache()
         self.instanced_by: set[str] = set()
         self.instance_parents: set[str] = set()  # see find_instance_parents
+        self.masks: dict[str, object] = {}  # material name -> its cutout.AlphaMask or None
         self.faceless: dict[str, str] = {}
 
     # -- visibility -----------------------------------------------------------------
@@ -259,11 +269,12 @@ class Exporter:
         return ("to_mesh", obj.name, primitive, quadric)
 
     def add_geometry(self, inst, obj, name, matrix):
-        key = self.geometry_key(obj)
+        mask = self.alpha_mask(obj)
+        key = self.geometry_key(obj) + (() if mask is None else ("cutout",) + mask.key)
         owner = obj.name
         if key not in self.cache.shapes:
             notes = self.cache.notes[key] = []
-            self.cache.shapes[key] = self.object_shape(obj, notes)
+            self.cache.shapes[key] = self.object_shape(obj, notes, mask)
         for note in self.cache.notes.get(key, ()):
             self.report.add(owner, "approximated", note)
         self.cache.owners.setdefault(key, set()).add(owner)
@@ -279,29 +290,25 @@ class Exporter:
         material = self.add_material(obj)
         self.scene.add(placed, name=name, index=int(obj.pass_index), material=material)
 
-    def object_shape(self, obj, notes: list[str]):
+    def object_shape(self, obj, notes: list[str], mask=None):
         """``(kind, shape)``, or ``(reason, None)`` when the object has no faces;
-        ``notes`` receives what of the mesh's optional data was left out."""
+        ``notes`` receives what of the mesh's optional data was left out.
+        With an alpha ``mask`` (and no primitive forced), the opaque part of the mesh."""
         primitive, quadric = _settings(obj)
         csg = self.boolean_shape(obj, set())
         if csg is not None:
             self.cache.built += 1
             return "csg", csg
-        if obj.type == "MESH" and not needs_to_mesh(obj.data):
-            arrays = mesh_arrays(obj.data, notes)
-        else:
-            # Curves, text, metaballs; and meshes in edit mode (their evaluated arrays are empty)
-            mesh = obj.to_mesh()
-            try:
-                arrays = mesh_arrays(mesh, notes) if mesh is not None else None
-            finally:
-                obj.to_mesh_clear()
-            if arrays is not None and obj.type != "MESH":
-                self.report.add(obj.name, "mesh", f"{obj.type.lower()} converted to its evaluated mesh")
+        mask = mask if primitive in ("AUTO", "MESH") else None
+        arrays = self.object_arrays(obj, notes, mask)
         if arrays is None or not len(arrays["faces"]):
             if primitive in ("PLANE", "QUADRIC"):
                 return primitive_from_arrays({"vertices": np.zeros((0, 3)), "faces": np.zeros((0, 3))}, primitive, quadric)
             return "the evaluated mesh has no faces", None
+        if mask is not None:
+            found = self.cutout_shape(arrays, mask, notes)
+            if found is not None:
+                return found
         # Equal evaluated geometry (duplicates with the same modifiers) shares one shape
         key = ("content", content_digest(arrays, primitive, quadric))
         if key not in self.cache.shapes:
@@ -309,6 +316,60 @@ class Exporter:
             self.cache.built += 1
         self.cache.owners.setdefault(key, set()).add(obj.name)
         return self.cache.shapes[key]
+
+    def object_arrays(self, obj, notes: list[str], mask=None):
+        """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any."""
+        def read(mesh):
+            layer = cutout.uv_layer(mesh, mask.uv_map) if mask is not None else None
+            if mask is not None and layer is None:
+                notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
+            return mesh_arrays(mesh, notes, uv_layer=layer)
+
+        if obj.type == "MESH" and not needs_to_mesh(obj.data):
+            return read(obj.data)
+        # Curves, text, metaballs; and meshes in edit mode (their evaluated arrays are empty)
+        mesh = obj.to_mesh()
+        try:
+            arrays = read(mesh) if mesh is not None else None
+        finally:
+            obj.to_mesh_clear()
+        if arrays is not None and obj.type != "MESH":
+            self.report.add(obj.name, "mesh", f"{obj.type.lower()} converted to its evaluated mesh")
+        return arrays
+
+    # -- alpha cut-outs -----------------------------------------------------------------------
+
+    def alpha_mask(self, obj):
+        """The alpha mask of the object's material at the view layer's alpha threshold, or None."""
+        material = first_material(obj)
+        if material is None:
+            return None
+        if material.name not in self.masks:
+            threshold = float(self.depsgraph.view_layer_eval.pass_alpha_threshold)
+            mask, note = cutout.find_alpha_mask(material, threshold)
+            if note is not None:
+                self.report.add(f"material {material.name}", "approximated", note)
+            self.masks[material.name] = mask
+        return self.masks[material.name]
+
+    def cutout_shape(self, arrays, mask, notes: list[str]):
+        """``("mesh", shape)`` of the opaque texels, ``(reason, None)`` if none is; None: trace it solid."""
+        if arrays["uvs"] is None:
+            notes.append(f"alpha mask of {mask.material} needs UVs: traced opaque")
+            return None
+        opaque = mask.opaque()
+        found = cutout.cutout_mesh(arrays["vertices"], arrays["faces"], arrays["uvs"], opaque, mask.extension)
+        if found is None:
+            notes.append(f"alpha mask of {mask.material}: too many texels under the faces: traced opaque")
+            return None
+        vertices, faces = found
+        self.cache.built += 1
+        if not len(faces):
+            return f"its alpha ({mask.image.name}) is below {mask.threshold:g} everywhere: fully transparent", None
+        exact = "" if mask.interpolation == "Closest" else f" ({mask.interpolation} interpolation: edges within a texel)"
+        notes.append(f"alpha cut-out: {len(faces) // 2} runs of {mask.image.name} texels with opacity >= "
+                     f"{mask.threshold:g}{exact}")
+        return "mesh", rtcore.Mesh(vertices, faces)
 
     # -- Booleans as CSG --------------------------------------------------------------------
 
@@ -354,11 +415,7 @@ class Exporter:
     # -- materials, lights, world -------------------------------------------------------
 
     def add_material(self, obj):
-        material = None
-        for slot in obj.material_slots:
-            if slot.material is not None:
-                material = slot.material
-                break
+        material = first_material(obj)
         if material is None:
             return None
         if material.name not in self.scene.materials:
@@ -393,31 +450,6 @@ class Exporter:
         self.scene.world = export_world(world, self.report)
 
 
-def _node_tree(idblock):
-    """The node tree an ID renders with, or None (``use_nodes`` is gone in bpy 5:
-    materials and worlds always use their nodes there)."""
-    import bpy
-
-    if bpy.app.version < (5, 0, 0) and not idblock.use_nodes:
-        return None
-    return idblock.node_tree
-
-
-def _active_output(tree, node_type):
-    outputs = [n for n in tree.nodes if n.type == node_type]
-    for node in outputs:
-        if getattr(node, "is_active_output", False):
-            return node
-    return outputs[0] if outputs else None
-
-
-def _linked_node(node, socket_name):
-    socket = node.inputs.get(socket_name) if node is not None else None
-    if socket is None or not socket.is_linked:
-        return None
-    return socket.links[0].from_node
-
-
 def export_material(material, report: ExportReport):
     """A Blender material's Principled BSDF inputs as an :class:`rtcore.Material`."""
     label = f"material {material.name}"
@@ -426,10 +458,16 @@ def export_material(material, report: ExportReport):
         metallic=float(material.metallic),
         roughness=float(material.roughness),
     )
-    tree = _node_tree(material)
+    tree = node_tree(material)
     if tree is None:
         return out
-    shader = _linked_node(_active_output(tree, "OUTPUT_MATERIAL"), "Surface")
+    shader = linked_node(active_output(tree, "OUTPUT_MATERIAL"), "Surface")
+    if shader is not None and shader.type == "MIX_SHADER":
+        # A mix with a Transparent BSDF is the other shader where opaque (the alpha mask cuts the rest)
+        mixed = [linked_node(shader, k) for k in (1, 2)]
+        kinds = [getattr(node, "type", None) for node in mixed]
+        if "BSDF_TRANSPARENT" in kinds and kinds != ["BSDF_TRANSPARENT"] * 2:
+            shader = mixed[1 - kinds.index("BSDF_TRANSPARENT")]
     if shader is None:
         return out
     if shader.type != "BSDF_PRINCIPLED":
@@ -457,9 +495,9 @@ def export_material(material, report: ExportReport):
 
 def export_world(world, report: ExportReport):
     """Background colour and strength (the Background node, or the world colour)."""
-    tree = _node_tree(world)
+    tree = node_tree(world)
     if tree is not None:
-        background = _linked_node(_active_output(tree, "OUTPUT_WORLD"), "Surface")
+        background = linked_node(active_output(tree, "OUTPUT_WORLD"), "Surface")
         if background is not None and background.type == "BACKGROUND":
             color = background.inputs["Color"]
             if color.is_linked:

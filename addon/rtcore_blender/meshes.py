@@ -32,7 +32,7 @@ def read(collection, attribute: str, count: int, dtype) -> np.ndarray:
     return out
 
 
-def mesh_arrays(mesh, notes: list[str] | None = None) -> dict:
+def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
     """A Blender mesh's triangles as NumPy arrays (no per-vertex Python loop).
 
     Parameters
@@ -40,6 +40,8 @@ def mesh_arrays(mesh, notes: list[str] | None = None) -> dict:
     mesh : bpy.types.Mesh
     notes : list of str, optional
         Receives one line per optional attribute left out, and why.
+    uv_layer : bpy.types.MeshUVLoopLayer, optional
+        The UV map read (default: the active one).
 
     Returns
     -------
@@ -62,7 +64,7 @@ def mesh_arrays(mesh, notes: list[str] | None = None) -> dict:
         "vertices": co.reshape(nv, 3).astype(np.float64),
         "faces": faces.reshape(nt, 3).astype(np.int64),
         "normals": corner_normals(tris, smooth, notes),
-        "uvs": corner_uvs(mesh, tris, notes),
+        "uvs": corner_uvs(mesh, tris, notes, uv_layer),
         "material_index": material_index,
         "smooth": smooth,
     }
@@ -81,13 +83,13 @@ def corner_normals(tris, smooth: np.ndarray, notes: list[str]):
     return normals
 
 
-def corner_uvs(mesh, tris, notes: list[str]):
-    """``(F, 3, 2)`` UVs of the active UV map at the triangles' corners, or None.
+def corner_uvs(mesh, tris, notes: list[str], layer=None):
+    """``(F, 3, 2)`` UVs of ``layer`` (default: the active UV map) at the triangles' corners, or None.
 
     None, with a note, when the map holds no data or not one value per
     corner; None, silently, when the mesh has no UV map or no triangles.
     """
-    layer = mesh.uv_layers.active
+    layer = layer if layer is not None else mesh.uv_layers.active
     nt, corners = len(tris), len(mesh.loops)
     if layer is None or not nt:
         return None

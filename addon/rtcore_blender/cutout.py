@@ -1,0 +1,310 @@
+"""Alpha cut-outs: the parts of a textured surface Cycles' data passes see.
+
+A material whose opacity comes from an image's alpha (a Mix Shader between a
+Transparent BSDF and another shader with the image's Alpha as factor, or the
+Principled BSDF's Alpha input) is transparent where the opacity is below the
+view layer's ``pass_alpha_threshold``: Cycles' Depth, IndexOB and Normal see
+through there (a ray through a transparent surface goes on). rtcore has no
+texture lookup in its ray queries, so the exporter traces what Cycles
+sees instead: :func:`cutout_mesh` turns each triangle into the texels of its
+UV triangle whose opacity reaches the threshold, one quad per run of opaque
+texels along a texel row, mapped to 3D by the triangle's own UV → position
+map. With Closest interpolation the mask is exact (texel squares); with
+Linear or Cubic its edges differ from Cycles' interpolated ones by less than
+a texel.
+
+:func:`find_alpha_mask` reads a material (bpy); :func:`cutout_mesh` is NumPy
+only, tested without Blender.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .nodes import active_output, input_link, linked_node, node_tree
+
+#: Texel centres tested per block of triangles (bounds the memory of one block to ~100 MB).
+CUTOUT_BLOCK_TEXELS = 4_000_000
+#: Texel centres a cut-out may test in all (above it the surface is traced solid, with a note).
+CUTOUT_MAX_TEXELS = 64_000_000
+#: A Linear (or Cubic) texture is cut where its bilinearly interpolated opacity crosses the
+#: threshold: the mask is resampled finer, up to this many texels along its long side ...
+FINE_MASK_SIZE = 1024
+#: ... and at most this many times finer than the image (measured, a 48 × 32 mask magnified
+#: to 96 × 72 px: IoU against Cycles 0.94 at the image's texels, see tests/blender/test_cutout.py).
+FINE_MASK_MAX_SCALE = 8
+
+
+@dataclass(frozen=True)
+class AlphaMask:
+    """Where a material is opaque for the data passes: ``opacity ≥ threshold``,
+    the opacity an image's alpha (``1 − alpha`` when ``invert``)."""
+
+    material: str
+    image: object  # bpy.types.Image
+    invert: bool
+    threshold: float
+    extension: str  # the Image Texture's REPEAT, EXTEND, CLIP or MIRROR
+    uv_map: str  # "" for the mesh's active render UV map
+    interpolation: str
+
+    @property
+    def key(self) -> tuple:
+        """What the cut-out shape depends on (part of the shape cache key)."""
+        image = self.image
+        return (self.material, image.name, tuple(image.size), self.invert, self.threshold, self.extension, self.uv_map)
+
+    def opaque(self) -> NDArray:
+        """``(H, W)`` bool: the texels (row 0 at the bottom, as UV v = 0) opaque enough."""
+        image = self.image
+        width, height = image.size
+        channels = image.channels
+        pixels = np.empty(width * height * channels, dtype=np.float32)
+        image.pixels.foreach_get(pixels)
+        if channels < 4 or image.alpha_mode == "NONE":
+            alpha = np.ones((height, width), dtype=np.float32)
+        else:
+            alpha = pixels.reshape(height, width, channels)[..., 3]
+        opacity = 1.0 - alpha if self.invert else alpha
+        if self.interpolation != "Closest":
+            scale = int(np.clip(np.ceil(FINE_MASK_SIZE / max(width, height)), 1, FINE_MASK_MAX_SCALE))
+            opacity = bilinear_upsample(opacity, scale, self.extension)
+        return opacity >= np.float32(self.threshold)
+
+
+def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | None, str | None]:
+    """The material's alpha mask, and a note when its transparency cannot be followed.
+
+    Returns
+    -------
+    (AlphaMask or None, str or None)
+        None for the mask when the material is opaque (or transparent in a way
+        rtcore does not follow: the note says how).
+    """
+    tree = node_tree(material) if material is not None else None
+    shader = linked_node(active_output(tree, "OUTPUT_MATERIAL"), "Surface") if tree is not None else None
+    if shader is None:
+        return None, None
+    if shader.type == "MIX_SHADER":
+        kinds = [getattr(linked_node(shader, k), "type", None) for k in (1, 2)]
+        if "BSDF_TRANSPARENT" not in kinds:
+            return None, None
+        # Mix = (1 − Fac)·first + Fac·second: opaque by Fac when the first is the Transparent BSDF
+        invert = kinds[1] == "BSDF_TRANSPARENT"
+        link = input_link(shader, 0)
+        constant = None if link is not None else float(shader.inputs[0].default_value)
+    elif shader.type == "BSDF_PRINCIPLED" and "Alpha" in shader.inputs:
+        invert, link = False, input_link(shader, "Alpha")
+        constant = None if link is not None else float(shader.inputs["Alpha"].default_value)
+    else:
+        return None, None
+    if constant is not None:
+        opacity = 1.0 - constant if invert else constant
+        note = None if opacity >= threshold else f"constant opacity {opacity:g} below the alpha threshold: traced opaque"
+        return None, note
+    return _image_mask(material, link, invert, threshold)
+
+
+def _image_mask(material, link, invert: bool, threshold: float) -> tuple[AlphaMask | None, str | None]:
+    """The mask of an opacity linked from an Image Texture's Alpha, or a note why not."""
+    node = link.from_node
+    if node.type != "TEX_IMAGE" or link.from_socket.name != "Alpha":
+        return None, f"opacity from {node.name} ({node.type}) is not followed: traced opaque"
+    image = node.image
+    if image is None or not image.has_data and not _loads(image):
+        return None, f"opacity image of {node.name} has no pixels (missing file?): traced opaque"
+    uv_map = ""
+    vector = input_link(node, "Vector")
+    if vector is not None:
+        source = vector.from_node
+        if source.type == "UVMAP":
+            uv_map = source.uv_map
+        elif not (source.type == "TEX_COORD" and vector.from_socket.name == "UV"):
+            return None, f"opacity texture {node.name} is mapped by {source.name}: traced opaque"
+    return AlphaMask(material.name, image, invert, float(threshold), node.extension, uv_map, node.interpolation), None
+
+
+def _loads(image) -> bool:
+    """Whether the image has pixels once asked for them (packed and file images load lazily)."""
+    return bool(image.size[0] and image.size[1] and len(image.pixels))
+
+
+def uv_layer(mesh, name: str):
+    """The UV map a mask reads: ``name``, or the active render one, or the active one."""
+    if name:
+        return mesh.uv_layers.get(name)
+    for layer in mesh.uv_layers:
+        if layer.active_render:
+            return layer
+    return mesh.uv_layers.active
+
+
+# -- the cut-out geometry (NumPy) ----------------------------------------------------------
+
+
+def cutout_mesh(vertices, faces, uvs, opaque, extension: str = "REPEAT") -> tuple[NDArray, NDArray]:
+    """The parts of the triangles whose texels are opaque, as a triangle mesh.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (F, 3) int
+    uvs : (F, 3, 2) float
+        Corner UVs of each triangle.
+    opaque : (H, W) bool
+        Texels (row 0 at v = 0) where the surface is opaque.
+    extension : {"REPEAT", "EXTEND", "CLIP", "MIRROR"}
+        How texels outside the image are found (the Image Texture's setting).
+
+    Returns
+    -------
+    (vertices (4R, 3) float64, faces (2R, 3) int64) or None
+        One quad per run of opaque texels along a row inside a triangle
+        (a texel belongs to the triangle its centre lies in); None when the
+        triangles' UV boxes hold more than :data:`CUTOUT_MAX_TEXELS` texels.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    opaque = np.asarray(opaque, dtype=bool)
+    H, W = opaque.shape
+    # Corner UVs in texel units (u along columns, v along rows)
+    T = np.asarray(uvs, dtype=np.float64).reshape(-1, 3, 2) * (W, H)
+    lo = np.ceil(T.min(axis=1) - 0.5).astype(np.int64)
+    hi = np.floor(T.max(axis=1) - 0.5).astype(np.int64)
+    counts = np.maximum(hi - lo + 1, 0).prod(axis=1)
+    # Triangles with no UV area show no texel (and have no UV -> position map)
+    e1, e2 = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]
+    counts[np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) < 1e-12] = 0
+    if counts.sum() > CUTOUT_MAX_TEXELS:
+        return None
+    quads = []
+    # Blocks of triangles, each testing at most about CUTOUT_BLOCK_TEXELS texel centres
+    edges = np.concatenate(([0], np.cumsum(counts)))
+    start = 0
+    while start < len(F):
+        stop = int(np.searchsorted(edges, edges[start] + CUTOUT_BLOCK_TEXELS, side="right")) - 1
+        stop = max(stop, start + 1)
+        quads.append(_block_quads(V, F, T, lo, hi, counts, opaque, extension, start, min(stop, len(F))))
+        start = stop
+    corners = np.concatenate(quads) if quads else np.zeros((0, 4, 3))
+    n = len(corners)
+    base = 4 * np.arange(n)[:, None]
+    tris = np.concatenate((base + (0, 1, 2), base + (0, 2, 3)), axis=1).reshape(-1, 3)
+    return corners.reshape(-1, 3), tris
+
+
+def _block_quads(V, F, T, lo, hi, counts, opaque, extension, start, stop) -> NDArray:
+    """``(R, 4, 3)`` corners of the opaque runs of triangles ``start:stop``."""
+    tri, row, col = _texels_inside(T, lo, hi, np.arange(start, stop))
+    keep = _lookup(opaque, row, col, extension)
+    tri, row, col = tri[keep], row[keep], col[keep]
+    if not len(tri):
+        return np.zeros((0, 4, 3))
+    # Runs along a row: a new run wherever the triangle, the row or the column sequence breaks
+    first = np.ones(len(tri), dtype=bool)
+    first[1:] = (tri[1:] != tri[:-1]) | (row[1:] != row[:-1]) | (col[1:] != col[:-1] + 1)
+    starts = np.flatnonzero(first)
+    ends = np.concatenate((starts[1:], [len(tri)])) - 1
+    t, r, c0, c1 = tri[starts], row[starts], col[starts], col[ends] + 1
+    # Each run's quad in texel units, mapped by its triangle's UV -> position map
+    u = np.stack((c0, c1, c1, c0), axis=1).astype(np.float64)
+    v = np.stack((r, r, r + 1, r + 1), axis=1).astype(np.float64)
+    return _to_positions(V, F, T, t, u, v)
+
+
+def _texels_inside(T, lo, hi, tris) -> tuple[NDArray, NDArray, NDArray]:
+    """``(tri, row, col)`` of the texels whose centres lie in triangles ``tris``, in
+    triangle, row, column order. Each texel row's span across the triangle comes from
+    its edges; only the two texels at either end of a span are tested exactly."""
+    # One entry per (triangle, texel row) of the triangle's UV box
+    heights = np.maximum(hi[tris, 1] - lo[tris, 1] + 1, 0)
+    tri = np.repeat(tris, heights)
+    row = lo[tri, 1] + np.arange(len(tri)) - np.repeat(np.cumsum(heights) - heights, heights)
+    y = row + 0.5
+    # Where the row's centre line crosses the triangle's edges: the span [xl, xr]
+    xl, xr = np.full(len(tri), np.inf), np.full(len(tri), -np.inf)
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        pa, pb = T[tri, a], T[tri, b]
+        dy = pb[:, 1] - pa[:, 1]
+        crosses = ((pa[:, 1] - y) * (pb[:, 1] - y) <= 0) & (dy != 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = pa[:, 0] + (y - pa[:, 1]) * (pb[:, 0] - pa[:, 0]) / dy
+        xl, xr = np.where(crosses, np.minimum(xl, x), xl), np.where(crosses, np.maximum(xr, x), xr)
+    # Columns a texel wider on either side, within the box; the exact test decides the ends
+    c_lo = np.maximum(np.ceil(np.where(np.isfinite(xl), xl, 0) - 0.5).astype(np.int64) - 1, lo[tri, 0])
+    c_hi = np.minimum(np.floor(np.where(np.isfinite(xr), xr, -1) - 0.5).astype(np.int64) + 1, hi[tri, 0])
+    widths = np.where(np.isfinite(xl), np.maximum(c_hi - c_lo + 1, 0), 0)
+    span = np.repeat(np.arange(len(tri)), widths)
+    col = c_lo[span] + np.arange(len(span)) - np.repeat(np.cumsum(widths) - widths, widths)
+    tri, row = tri[span], row[span]
+    edge = (col <= c_lo[span] + 1) | (col >= c_hi[span] - 1)
+    keep = np.ones(len(col), dtype=bool)
+    keep[edge] = _inside(T[tri[edge]], col[edge] + 0.5, row[edge] + 0.5)
+    return tri[keep], row[keep], col[keep]
+
+
+def _inside(T: NDArray, x: NDArray, y: NDArray) -> NDArray:
+    """Whether points ``(x, y)`` lie in the triangles ``T`` (N, 3, 2), a point on an edge
+    two triangles share in exactly one of them (the top-left rule, either winding)."""
+    e1, e2 = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]
+    winding = np.sign(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    inside = np.ones(len(T), dtype=bool)
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        # Edge a -> b as it runs counter-clockwise; the point left of it, or on it for a top-left edge
+        dx, dy = winding * (T[:, b, 0] - T[:, a, 0]), winding * (T[:, b, 1] - T[:, a, 1])
+        base_x, base_y = T[:, a, 0], T[:, a, 1]
+        side = dx * (y - base_y) - dy * (x - base_x)
+        inside &= (side > 0) | ((side == 0) & ((dy < 0) | ((dy == 0) & (dx > 0))))
+    return inside
+
+
+def _lookup(image: NDArray, row: NDArray, col: NDArray, extension: str) -> NDArray:
+    """``image[row, col]`` with texels outside the image found as ``extension`` says
+    (CLIP: False, or 0, outside)."""
+    H, W = image.shape
+    if extension == "CLIP":
+        inside = (row >= 0) & (row < H) & (col >= 0) & (col < W)
+        return np.where(inside, image[np.clip(row, 0, H - 1), np.clip(col, 0, W - 1)], 0).astype(image.dtype)
+    if extension == "EXTEND":
+        return image[np.clip(row, 0, H - 1), np.clip(col, 0, W - 1)]
+    if extension == "MIRROR":
+        row, col = row % (2 * H), col % (2 * W)
+        row, col = np.where(row < H, row, 2 * H - 1 - row), np.where(col < W, col, 2 * W - 1 - col)
+        return image[row, col]
+    return image[row % H, col % W]
+
+
+def bilinear_upsample(values: NDArray, scale: int, extension: str = "REPEAT") -> NDArray:
+    """``(H·scale, W·scale)``: ``values`` (H, W) interpolated bilinearly between texel
+    centres (as a Linear Image Texture is) at the centres of a grid ``scale`` times finer."""
+    H, W = values.shape
+    if scale == 1:
+        return values
+    # Fine centres in texel coordinates, their lower-left texel and the weights
+    fine_y = (np.arange(H * scale) + 0.5) / scale - 0.5
+    fine_x = (np.arange(W * scale) + 0.5) / scale - 0.5
+    y0, x0 = np.floor(fine_y).astype(np.int64), np.floor(fine_x).astype(np.int64)
+    fy, fx = (fine_y - y0)[:, None], (fine_x - x0)[None, :]
+    r0, c0 = y0[:, None], x0[None, :]
+
+    def at(dr, dc):
+        rows, cols = np.broadcast_arrays(r0 + dr, c0 + dc)
+        return _lookup(values, rows, cols, extension)
+
+    return ((1 - fy) * ((1 - fx) * at(0, 0) + fx * at(0, 1)) + fy * ((1 - fx) * at(1, 0) + fx * at(1, 1))).astype(values.dtype)
+
+
+def _to_positions(V, F, T, t, u, v) -> NDArray:
+    """``(R, 4, 3)`` positions of the texel-space points ``(u, v)`` (R, 4) on triangles ``t``."""
+    P0, P1, P2 = V[F[t, 0]], V[F[t, 1]], V[F[t, 2]]
+    T0, T1, T2 = T[t, 0], T[t, 1], T[t, 2]
+    # Solve (u, v) = T0 + a (T1 − T0) + b (T2 − T0) for (a, b)
+    e1, e2 = T1 - T0, T2 - T0
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    du, dv = u - T0[:, :1], v - T0[:, 1:]
+    a = (du * e2[:, 1:] - dv * e2[:, :1]) / det[:, None]
+    b = (dv * e1[:, :1] - du * e1[:, 1:]) / det[:, None]
+    return P0[:, None] + a[..., None] * (P1 - P0)[:, None] + b[..., None] * (P2 - P0)[:, None]
