@@ -174,6 +174,12 @@ class Exporter:
             holders = [obj] + ([inst.parent] if inst.is_instance and inst.parent is not None else [])
             if any(getattr(h.original, "hide_render", False) for h in holders):
                 return True
+        holders = [obj] + ([inst.parent] if inst.is_instance and inst.parent is not None else [])
+        if obj.type != "LIGHT" and not all(h.visible_camera for h in holders):
+            # Cycles: the object's and its instancer's ray visibility both apply
+            self.report.add(obj.name, "skipped", "invisible to camera rays (Visibility > Ray Visibility > Camera): "
+                            "left out, with its shadows and reflections")
+            return True
         if self.visibility == "VIEWPORT" and getattr(obj, "display_type", "TEXTURED") in ("BOUNDS", "WIRE"):
             # Rendered viewport does not draw objects displayed as bounds or wire (Boolean cutters)
             self.report.add(obj.name, "skipped", f"displayed as {obj.display_type.lower()} in the viewport")

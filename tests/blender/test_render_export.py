@@ -193,3 +193,21 @@ def test_particle_hair_is_reported(fresh_scene, addon, render_export):
                              addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")):
         assert report.reasons() == {"Head/Fur": "hair (40 strands) is not traced by rtcore"}
         assert [o.name for o in scene.objects] == ["Head"]
+
+
+def test_camera_invisible_object_against_cycles(fresh_scene, addon, render_export):
+    """An object with camera visibility off is not in Cycles' camera passes, nor in rtcore's."""
+    import importlib
+
+    cycles = importlib.import_module(f"{addon.__name__}.headless.cycles")
+    camera = add_camera(fresh_scene)
+    add_primitive("primitive_cube_add", "Wall", 1, (0, 3, 1), size=4)
+    ghost = add_primitive("primitive_monkey_add", "Ghost", 2, (0, 0, 1))
+    ghost.visible_camera = False
+    scene, rt_camera, report = render_export.export_as_render()
+    assert [o.name for o in scene.objects] == ["Wall"] and "Ghost" in report.reasons()
+    rt_camera.sample_offset = tuple(float(s) for s in addon.core.rtcore.CYCLES_SAMPLE_OFFSET)
+    got = addon.core.rtcore.render(scene, rt_camera, passes=("index",))["index"]
+    want = cycles.render_cycles(camera).index
+    assert (want == 1).sum() > 100 and not (want == 2).any()
+    np.testing.assert_array_equal(got, want)
