@@ -8,6 +8,7 @@ import bpy
 import numpy as np
 
 from . import exporter, viewport
+from .camera import border_region
 from .core import rtcore
 from .settings import render_arguments, trace_options
 
@@ -109,7 +110,7 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
     def render_tiles(self, scene, layer_name, rt_scene, camera, options, kwargs, workers):
         """Render tile by tile into the Render Result (border honoured)."""
         W, H = camera.width, camera.height
-        region = exporter.border_region(scene.render, W, H)
+        region = border_region(scene.render, W, H)
         # The Render Result covers the border only; its origin is the border's bottom-left
         ox, oy = (region[0], H - region[3]) if region is not None else (0, 0)
 

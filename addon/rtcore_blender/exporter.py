@@ -1,8 +1,10 @@
 """Gather Blender's evaluated depsgraph into an rtcore scene and camera.
 
-This is the only module of the add-on that reads scene data through bpy; the
-decisions that need no Blender (is this mesh a sphere?) live in
-:mod:`.recognize`. Entry point: :func:`export_scene`.
+This module walks the depsgraph and decides what each instance becomes; the
+parts it reads through bpy have a module each (:mod:`.meshes`, :mod:`.materials`,
+:mod:`.camera`, :mod:`.cutout`), and the decisions that need no Blender (is
+this mesh a sphere?) live in :mod:`.recognize`. Entry point: :func:`export_scene`
+(F12 and the viewport); :mod:`.render_export` exports as F12 from a script.
 
 Everything is read from evaluated copies (``depsgraph.object_instances``), so
 modifiers, constraints, parenting, collection instances, geometry-nodes
@@ -20,10 +22,11 @@ import hashlib
 import numpy as np
 
 from . import cutout, recognize
-from .meshes import mesh_arrays, needs_to_mesh
-from .nodes import active_output, linked_node, node_tree
+from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
+from .materials import export_material, export_world, first_material
+from .meshes import mesh_arrays, needs_to_mesh
 from .report import ExportReport
 
 #: Object types whose evaluated geometry converts to a mesh (``to_mesh``).
@@ -44,14 +47,6 @@ BOOLEAN_OPS = {"DIFFERENCE": "difference", "UNION": "union", "INTERSECT": "inter
 
 
 # -- meshes ---------------------------------------------------------------------------
-
-
-def first_material(obj):
-    """The material of the object's first filled slot, or None (all its faces use it)."""
-    for slot in obj.material_slots:
-        if slot.material is not None:
-            return slot.material
-    return None
 
 
 def shaded_smooth(arrays) -> bool:
@@ -454,117 +449,6 @@ class Exporter:
             self.scene.world = rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
             return
         self.scene.world = export_world(world, self.report)
-
-
-def export_material(material, report: ExportReport):
-    """A Blender material's Principled BSDF inputs as an :class:`rtcore.Material`."""
-    label = f"material {material.name}"
-    out = rtcore.Material(
-        base_color=tuple(material.diffuse_color[:3]),
-        metallic=float(material.metallic),
-        roughness=float(material.roughness),
-    )
-    tree = node_tree(material)
-    if tree is None:
-        return out
-    shader = linked_node(active_output(tree, "OUTPUT_MATERIAL"), "Surface")
-    if shader is not None and shader.type == "MIX_SHADER":
-        # A mix with a Transparent BSDF is the other shader where opaque (the alpha mask cuts the rest)
-        mixed = [linked_node(shader, k) for k in (1, 2)]
-        kinds = [getattr(node, "type", None) for node in mixed]
-        if "BSDF_TRANSPARENT" in kinds and kinds != ["BSDF_TRANSPARENT"] * 2:
-            shader = mixed[1 - kinds.index("BSDF_TRANSPARENT")]
-    if shader is None:
-        return out
-    if shader.type != "BSDF_PRINCIPLED":
-        report.add(label, "approximated", f"shader node {shader.name} ({shader.type}) is not supported: viewport colour used")
-        return out
-    values = {}
-    for field, names in (
-        ("base_color", ("Base Color",)),
-        ("metallic", ("Metallic",)),
-        ("roughness", ("Roughness",)),
-        ("transmission", ("Transmission Weight", "Transmission")),
-        ("ior", ("IOR",)),
-        ("emission", ("Emission Color", "Emission")),
-        ("emission_strength", ("Emission Strength",)),
-    ):
-        socket = next((shader.inputs[n] for n in names if n in shader.inputs), None)
-        if socket is None:
-            continue
-        if socket.is_linked:
-            report.add(label, "approximated", f"input {socket.name} is driven by nodes: its own value used")
-        value = socket.default_value
-        values[field] = tuple(value[:3]) if field in ("base_color", "emission") else float(value)
-    return rtcore.Material(**{**out.__dict__, **values})
-
-
-def export_world(world, report: ExportReport):
-    """Background colour and strength (the Background node, or the world colour)."""
-    tree = node_tree(world)
-    if tree is not None:
-        background = linked_node(active_output(tree, "OUTPUT_WORLD"), "Surface")
-        if background is not None and background.type == "BACKGROUND":
-            color = background.inputs["Color"]
-            if color.is_linked:
-                report.add(f"world {world.name}", "approximated", "background colour is driven by nodes: its own value used")
-            return rtcore.World(color=tuple(color.default_value[:3]), strength=float(background.inputs["Strength"].default_value))
-        if background is not None:
-            report.add(f"world {world.name}", "approximated", f"node {background.name} is not supported: world colour used")
-    return rtcore.World(color=tuple(world.color[:3]), strength=1.0)
-
-
-# -- camera -----------------------------------------------------------------------------
-
-
-def render_resolution(render) -> tuple[int, int]:
-    """The pixel size F12 renders: resolution × percentage (Blender's integer rule)."""
-    return (
-        max(1, render.resolution_x * render.resolution_percentage // 100),
-        max(1, render.resolution_y * render.resolution_percentage // 100),
-    )
-
-
-def border_region(render, width: int, height: int):
-    """``(x0, y0, x1, y1)`` (row 0 at the top) of the render border, or None."""
-    if not render.use_border:
-        return None
-    f = np.float32
-    # Blender truncates border × size to integers, rows counted from the bottom
-    x0 = int(f(render.border_min_x) * f(width))
-    x1 = int(f(render.border_max_x) * f(width))
-    y0 = int(f(render.border_min_y) * f(height))
-    y1 = int(f(render.border_max_y) * f(height))
-    if x1 <= x0 or y1 <= y0:
-        return None
-    return x0, height - y1, x1, height - y0
-
-
-def export_camera(camera_object, render, resolution=None):
-    """An evaluated camera object as :meth:`rtcore.Camera.blender` (Cycles' pixel mapping)."""
-    data = camera_object.data
-    if data.type not in ("PERSP", "ORTHO"):
-        kind = {"PANO": "panoramic"}.get(data.type, data.type.lower())
-        raise ValueError(f"camera {camera_object.name}: {kind} cameras are not supported")
-    res_x, res_y = resolution or render_resolution(render)
-    return rtcore.Camera.blender(
-        np.array(camera_object.matrix_world, dtype=np.float64),
-        res_x=res_x,
-        res_y=res_y,
-        type=data.type,
-        lens=data.lens,
-        sensor_width=data.sensor_width,
-        sensor_height=data.sensor_height,
-        sensor_fit=data.sensor_fit,
-        ortho_scale=data.ortho_scale,
-        shift_x=data.shift_x,
-        shift_y=data.shift_y,
-        pixel_aspect_x=render.pixel_aspect_x,
-        pixel_aspect_y=render.pixel_aspect_y,
-        clip_start=data.clip_start,
-        clip_end=data.clip_end,
-        sample_offset=rtcore.CYCLES_SAMPLE_OFFSET,
-    )
 
 
 def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, resolution=None):

@@ -277,7 +277,7 @@ def test_viewport_camera_from_view_matrices(fresh_scene, addon, kind):
     region = SimpleNamespace(view_matrix=cam.matrix_world.inverted(), window_matrix=window,
                              is_perspective=kind == "PERSP")
     viewport_cam = addon.viewport.view_camera(region, 64, 48)
-    scene_cam = addon.exporter.export_camera(cam.evaluated_get(depsgraph), fresh_scene.render)
+    scene_cam = addon.camera.export_camera(cam.evaluated_get(depsgraph), fresh_scene.render)
     viewport_cam.sample_offset = scene_cam.sample_offset
     a, b = viewport_cam.rays(), scene_cam.rays()
     np.testing.assert_allclose(a.directions, b.directions, atol=1e-6)

@@ -1,0 +1,77 @@
+"""Blender materials and worlds as rtcore's :class:`rtcore.Material` and :class:`rtcore.World`.
+
+Reads the Principled BSDF's inputs (4.x and 5.x socket names), the world's
+Background node; notes in the export report what is approximated.
+"""
+
+from __future__ import annotations
+
+from .core import rtcore
+from .nodes import active_output, linked_node, node_tree
+from .report import ExportReport
+
+
+def first_material(obj):
+    """The material of the object's first filled slot, or None (all its faces use it)."""
+    for slot in obj.material_slots:
+        if slot.material is not None:
+            return slot.material
+    return None
+
+
+def export_material(material, report: ExportReport):
+    """A Blender material's Principled BSDF inputs as an :class:`rtcore.Material`."""
+    label = f"material {material.name}"
+    out = rtcore.Material(
+        base_color=tuple(material.diffuse_color[:3]),
+        metallic=float(material.metallic),
+        roughness=float(material.roughness),
+    )
+    tree = node_tree(material)
+    if tree is None:
+        return out
+    shader = linked_node(active_output(tree, "OUTPUT_MATERIAL"), "Surface")
+    if shader is not None and shader.type == "MIX_SHADER":
+        # A mix with a Transparent BSDF is the other shader where opaque (the alpha mask cuts the rest)
+        mixed = [linked_node(shader, k) for k in (1, 2)]
+        kinds = [getattr(node, "type", None) for node in mixed]
+        if "BSDF_TRANSPARENT" in kinds and kinds != ["BSDF_TRANSPARENT"] * 2:
+            shader = mixed[1 - kinds.index("BSDF_TRANSPARENT")]
+    if shader is None:
+        return out
+    if shader.type != "BSDF_PRINCIPLED":
+        report.add(label, "approximated", f"shader node {shader.name} ({shader.type}) is not supported: viewport colour used")
+        return out
+    values = {}
+    for field, names in (
+        ("base_color", ("Base Color",)),
+        ("metallic", ("Metallic",)),
+        ("roughness", ("Roughness",)),
+        ("transmission", ("Transmission Weight", "Transmission")),
+        ("ior", ("IOR",)),
+        ("emission", ("Emission Color", "Emission")),
+        ("emission_strength", ("Emission Strength",)),
+    ):
+        socket = next((shader.inputs[n] for n in names if n in shader.inputs), None)
+        if socket is None:
+            continue
+        if socket.is_linked:
+            report.add(label, "approximated", f"input {socket.name} is driven by nodes: its own value used")
+        value = socket.default_value
+        values[field] = tuple(value[:3]) if field in ("base_color", "emission") else float(value)
+    return rtcore.Material(**{**out.__dict__, **values})
+
+
+def export_world(world, report: ExportReport):
+    """Background colour and strength (the Background node, or the world colour)."""
+    tree = node_tree(world)
+    if tree is not None:
+        background = linked_node(active_output(tree, "OUTPUT_WORLD"), "Surface")
+        if background is not None and background.type == "BACKGROUND":
+            color = background.inputs["Color"]
+            if color.is_linked:
+                report.add(f"world {world.name}", "approximated", "background colour is driven by nodes: its own value used")
+            return rtcore.World(color=tuple(color.default_value[:3]), strength=float(background.inputs["Strength"].default_value))
+        if background is not None:
+            report.add(f"world {world.name}", "approximated", f"node {background.name} is not supported: world colour used")
+    return rtcore.World(color=tuple(world.color[:3]), strength=1.0)
