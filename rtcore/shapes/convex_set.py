@@ -1,0 +1,275 @@
+"""Shapes made of many convex primitives behind one structure: the common half of
+:class:`~rtcore.shapes.spheres.Spheres` (points) and :class:`~rtcore.shapes.curves.Curves` (strands).
+
+Like :class:`~rtcore.shapes.mesh.Mesh` for triangles, a :class:`ConvexSet` holds its
+primitives as arrays (never one Python object per primitive), builds an
+acceleration structure over their boxes with :func:`rtcore.accel.build` (once per
+kind, cached, built in :meth:`ConvexSet.prepare`) and answers every query in two
+phases:
+
+1. the structure runs a vectorised *pair test* over (ray, primitive) pairs;
+2. only for the winning primitive of each ray, the normal and ``uv`` are made.
+
+Each primitive is a convex solid, so a ray meets it in one span ``[near, far]``
+(the two roots of its test). A subclass gives
+
+* ``primitive_bounds()`` -> ``(lo, hi)``, each ``(P, 3)``;
+* ``pair_spans(item, rays, options)`` -> ``(near, far)``, each ``(M,)``, NaN or
+  ``near > far`` where the pair misses (``rays`` is a :class:`PairRays`);
+* ``pair_nearest(item, rays, options)`` -> ``t`` ``(M,)`` in ``(tmin, tmax)``,
+  ``inf`` for a miss (by default the first end of the span past ``tmin``);
+* ``surface(points, prim)`` -> outward unit normals ``(H, 3)`` and ``uv`` ``(H, 2)``;
+* ``inside(points, prim)`` -> ``(H,)`` bool, the point lies in that primitive.
+
+The solid is the union of the primitives: :meth:`ConvexSet.all_hits` lists the
+entries and exits of the union (overlapping primitives merged), ``inside0`` says
+whether the ray's start lies in any primitive, ``contains`` whether a point does.
+``Hits.prim`` is the primitive's index.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import accel as accel_module
+from .. import stats, tolerances
+from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions
+from .base import Shape, in_range
+
+
+class PairRays:
+    """The rays of ``M`` (ray, primitive) pairs, rows gathered by a structure.
+
+    Read by the kernels as a :class:`~rtcore.rays.Rays` (``origins``, ``directions``
+    ``(M, 3)``, ``tmin``, ``tmax`` ``(M,)``); every row is valid (the shape traces
+    only valid rays), so ``valid`` is the scalar True.
+    """
+
+    __slots__ = ("origins", "directions", "tmin", "tmax")
+    valid = True
+
+    def __init__(self, origins, directions, tmin, tmax):
+        self.origins, self.directions, self.tmin, self.tmax = origins, directions, tmin, tmax
+
+
+class ConvexSet(Shape):
+    """Base of the shapes made of many convex primitives (see the module docstring)."""
+
+    kind = "convex-set"
+
+    def __init__(self):
+        self._structures: dict[str, object] = {}
+
+    # -- what a subclass gives ---------------------------------------------------------
+
+    def __len__(self) -> int:
+        raise NotImplementedError
+
+    def primitive_bounds(self) -> tuple[NDArray, NDArray]:
+        raise NotImplementedError
+
+    def pair_spans(self, item: NDArray, rays: PairRays, options: TraceOptions):
+        raise NotImplementedError
+
+    def surface(self, points: NDArray, prim: NDArray):
+        raise NotImplementedError
+
+    def inside(self, points: NDArray, prim: NDArray) -> NDArray:
+        raise NotImplementedError
+
+    def pair_nearest(self, item: NDArray, rays: PairRays, options: TraceOptions) -> NDArray:
+        """(M,) the span's first end past ``tmin``, if before ``tmax``; ``inf`` otherwise."""
+        near, far = self.pair_spans(item, rays, options)
+        with np.errstate(invalid="ignore"):
+            t = np.where(near > rays.tmin, near, far)
+            return np.where(in_range(t, rays), t, np.inf)
+
+    # -- boxes and structures -----------------------------------------------------------
+
+    def bounds(self) -> NDArray:
+        if len(self) == 0:
+            return np.array([[np.inf] * 3, [-np.inf] * 3])
+        lo, hi = self.primitive_bounds()
+        return np.stack((lo.min(axis=0), hi.max(axis=0)))
+
+    def structure(self, kind: str):
+        """The acceleration structure ``kind`` over the primitives' boxes (built once, cached)."""
+        if kind not in accel_module.available():
+            kind = "none"
+        if kind not in self._structures:
+            lo, hi = self.primitive_bounds()
+            self._structures[kind] = accel_module.build(kind, lo, hi)
+        return self._structures[kind]
+
+    def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
+        """Build the structure ``options.accel`` now (see :meth:`Shape.prepare
+        <rtcore.shapes.base.Shape.prepare>`)."""
+        self.structure(options.accel)
+
+    def pair_test(self, options: TraceOptions, spans: bool = False):
+        """A pair test for :mod:`rtcore.accel`: ``(t, 0, 0)`` of :meth:`pair_nearest`, or
+        with ``spans`` ``(t, near, far)`` with ``t = far`` where ``far > tmin`` (every
+        primitive the ray has not left yet, for :meth:`all_hits`)."""
+
+        def kernel(item, rays):
+            if not spans:
+                t = self.pair_nearest(item, rays, options)
+                return t, np.zeros(len(t)), np.zeros(len(t))
+            near, far = self.pair_spans(item, rays, options)
+            with np.errstate(invalid="ignore"):
+                t = np.where(in_range(far, rays) & (near <= far), far, np.inf)
+            return t, near, far
+
+        def pair_test(ray_idx, item_idx, origins, directions, tmin, tmax):
+            m = len(item_idx)
+            t, u, v = np.empty(m), np.empty(m), np.empty(m)
+            # Blocks of tolerances.PAIR_BLOCK pairs: the gathered primitives stay in cache
+            block = tolerances.PAIR_BLOCK
+            for start in range(0, m, block):
+                sl = slice(start, start + block)
+                rays = PairRays(origins[sl], directions[sl], tmin[sl], tmax[sl])
+                t[sl], u[sl], v[sl] = kernel(item_idx[sl], rays)
+            return t, u, v
+
+        return pair_test
+
+    # -- queries -----------------------------------------------------------------------------
+
+    def _query(self, query: str, rays: Rays, options: TraceOptions, spans: bool = False):
+        """The structure's ``query`` (``"nearest"``, ``"any"``, ``"all"``) with this shape's
+        pair test; counts the work into :mod:`rtcore.stats` as a mesh does."""
+        structure = self.structure(options.accel)
+        pair_test = self.pair_test(options, spans)
+        if stats.active() is None or rays.ids is None:
+            return getattr(structure, query)(rays, pair_test)
+        per_ray: dict = {}
+        out = getattr(structure, query)(rays, pair_test, stats=per_ray)
+        stats.record(rays.ids, per_ray)
+        return out
+
+    def _valid_rays(self, rays: Rays):
+        """``(valid, sub)``: the valid rays' mask (N,) and the batch to trace (None: nothing to do)."""
+        valid = rays.valid
+        if len(self) == 0 or not valid.any():
+            return valid, None
+        return valid, (rays if valid.all() else rays.subset(valid))
+
+    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
+        hits = Hits.miss(len(rays))
+        valid, sub = self._valid_rays(rays)
+        if sub is None:
+            return hits
+        # Phase 1: t and primitive of the nearest hit
+        t, prim, _, _ = self._query("nearest", sub, options)
+        found = prim >= 0
+        rows = np.flatnonzero(valid)[found]
+        t, prim = t[found], prim[found]
+        # Phase 2: normals and uv of the winners only
+        with np.errstate(invalid="ignore", over="ignore"):
+            points = sub.origins[found] + sub.directions[found] * t[:, None]
+        normal, uv = self.surface(points, prim)
+        hits.t[rows] = t
+        hits.prim[rows] = prim
+        hits.normal[rows] = normal
+        hits.uv[rows] = uv
+        hits.obj[rows] = 0
+        return hits
+
+    def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> NDArray:
+        hit = np.zeros(len(rays), dtype=bool)
+        valid, sub = self._valid_rays(rays)
+        if sub is not None:
+            hit[valid] = self._query("any", sub, options)
+        return hit
+
+    def all_hits(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Events:
+        n = len(rays)
+        valid, sub = self._valid_rays(rays)
+        if sub is None:
+            return Events.none(n)
+        whole = Rays(sub.origins, sub.directions, sub.tmin, np.inf, sub.ids)
+        ray, prim, _, near, far = self._query("all", whole, options, spans=True)
+        ray = np.flatnonzero(valid)[ray]
+        # Primitives holding the start (near <= tmin < far) and the union's depth there
+        holds_start = near <= rays.tmin[ray]
+        depth0 = np.bincount(ray[holds_start], minlength=n)
+        ray, t, step, prim = union_crossings(ray, prim, near, far, holds_start, depth0)
+        keep = t < rays.tmax[ray]
+        ray, t, step, prim = ray[keep], t[keep], step[keep], prim[keep]
+        if len(ray) == 0:
+            return Events.none(n, depth0 > 0)
+        with np.errstate(invalid="ignore", over="ignore"):
+            normal, uv = self.surface(rays.origins[ray] + rays.directions[ray] * t[:, None], prim)
+        return scatter_events(n, ray, t, step > 0, normal, prim, uv, depth0 > 0)
+
+    def contains(self, points: NDArray) -> NDArray:
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        inside = np.zeros(len(points), dtype=bool)
+        if len(self) == 0 or not len(points):
+            return inside
+        # Candidate primitives: those whose box a ray from the point meets
+        rays = Rays(points, np.broadcast_to([1.0, 0.0, 0.0], points.shape), tmin=0.0)
+        ray, item = self.structure(DEFAULT_OPTIONS.accel).candidates(rays)
+        held = self.inside(points[ray], item)
+        inside[ray[held]] = True
+        return inside
+
+
+def union_crossings(ray, prim, near, far, holds_start, depth0):
+    """The crossings of the union of primitives from the spans of its (ray, primitive) pairs.
+
+    Parameters
+    ----------
+    ray, prim : (H,) int
+        Pairs whose span ends past the start (``far > tmin``).
+    near, far : (H,) float64
+        The spans.
+    holds_start : (H,) bool
+        ``near <= tmin``: the primitive holds the ray's start (no entry crossing).
+    depth0 : (N,) int
+        Primitives holding each ray's start.
+
+    Returns
+    -------
+    ray, t, step, prim : (E,)
+        Crossings of the union sorted by ray then ``t``; ``step`` +1 entering, -1 leaving.
+        An exit and an entry at one ``t`` (touching primitives) cancel.
+    """
+    # Every span's entry (+1, unless it holds the start) and exit (-1)
+    enters = ~holds_start
+    ev_ray = np.concatenate((ray[enters], ray))
+    ev_t = np.concatenate((near[enters], far))
+    ev_step = np.concatenate((np.ones(int(enters.sum()), np.int64), -np.ones(len(ray), np.int64)))
+    ev_prim = np.concatenate((prim[enters], prim))
+    # Sorted by ray, t, entries before exits at one t, then primitive
+    order = np.lexsort((ev_prim, -ev_step, ev_t, ev_ray))
+    ev_ray, ev_t, ev_step, ev_prim = ev_ray[order], ev_t[order], ev_step[order], ev_prim[order]
+    # Depth of the union after each event: depth at the start plus the ray's running sum
+    running = np.cumsum(ev_step)
+    first = np.searchsorted(ev_ray, ev_ray, side="left")
+    depth_after = depth0[ev_ray] + running - (running[first] - ev_step[first])
+    depth_before = depth_after - ev_step
+    # The union is crossed where its depth leaves or reaches zero
+    crossing = ((ev_step > 0) & (depth_before == 0)) | ((ev_step < 0) & (depth_after == 0))
+    return ev_ray[crossing], ev_t[crossing], ev_step[crossing], ev_prim[crossing]
+
+
+def scatter_events(n, ray, t, entering, normal, prim, uv, inside0) -> Events:
+    """:class:`~rtcore.rays.Events` of ``n`` rays from crossings (each ``(E,)``, sorted by ray
+    then ``t``): one column per crossing of a ray, padded with ``t = inf``."""
+    counts = np.bincount(ray, minlength=n)
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    column = np.arange(len(ray)) - starts[ray]
+    k = int(counts.max())
+    T = np.full((n, k), np.inf)
+    E = np.zeros((n, k), dtype=bool)
+    Nrm = np.zeros((n, k, 3))
+    Prm = np.full((n, k), -1, dtype=np.int64)
+    UV = np.zeros((n, k, 2))
+    T[ray, column] = t
+    E[ray, column] = entering
+    Nrm[ray, column] = normal
+    Prm[ray, column] = prim
+    UV[ray, column] = uv
+    return Events(t=T, entering=E, normal=Nrm, prim=Prm, uv=UV, inside0=inside0)

@@ -1,0 +1,285 @@
+"""Strands (hair, curves) as round segments: Cycles' "3D curves", a sphere swept along each segment.
+
+A curve is a polyline of points with a radius at each point. Segment ``A -> B``
+with radii ``ra, rb`` is the solid a sphere sweeps when it moves from ``A`` to
+``B`` while its radius goes linearly from ``ra`` to ``rb``: the convex hull of
+the two end spheres, i.e. sphere ``A`` ∪ sphere ``B`` ∪ the frustum of the cone
+tangent to both (a capsule when ``ra = rb``: the lecture's cylinder with two
+spheres). Consecutive segments share their end spheres, so a strand is smooth
+where it bends and round at its ends.
+
+Per (ray, segment) pair the span ``[near, far]`` of the hull on the ray is the
+union of three spans, each from the lecture:
+
+* sphere ``A`` and sphere ``B``: the roots of :mod:`rtcore.shapes.sphere`
+  (§7 or §8, by ``TraceOptions.sphere``);
+* the frustum: the cone's quadric (§9) restricted to the slab between the
+  planes of the two tangent circles. With ``L = |B - A|``, unit axis ``a``,
+  ``sin α = (ra - rb) / L`` (the cone's half angle), ``cos² α = 1 - sin² α``,
+  a point at height ``y = (P - A)·a`` and distance ``x`` from the axis lies in
+  the cone when ``x·cos α <= ra - y·sin α``; squared along the ray this is
+  ``q(t) = cos²α·x(t)² - (ra - sin α·y(t))² <= 0``, a quadratic in ``t``. The
+  tangent circles lie at ``y = ra·sin α`` and ``y = L + rb·sin α``; between
+  them the cone's other nappe never appears, so the frustum's span is
+  ``{q <= 0}`` ∩ the slab's span (§10 along one axis).
+
+The hull is convex and is the union of the three, so its span runs from the
+smallest ``near`` to the largest ``far``. When one end sphere holds the other
+(``L <= |ra - rb|``) the hull is the larger sphere and the frustum is empty.
+
+The normal at a surface point ``P``: with ``y`` and ``x`` as above, the point's
+spine foot ``y - x·tan α`` says which part it is on: before ``A`` the sphere
+``A``'s normal, past ``B`` sphere ``B``'s, else ``sin α·a + cos α·(radial unit)``.
+``uv`` of a hit is ``(s, 0)`` with ``s`` in ``[0, 1]`` the foot's place along the
+segment. ``Hits.prim`` is the segment's index (:attr:`Curves.segment_curve`
+gives its curve).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..rays import TraceOptions, dot, normalize
+from .convex_set import ConvexSet, PairRays
+from .sphere import sphere_roots_algebraic, sphere_roots_geometric
+from .spheres import point_array
+
+#: Columns of a segment's record (one row per segment, gathered with one ``np.take``).
+A_, B_, AXIS, LENGTH, RA, RB, SIN, COS = slice(0, 3), slice(3, 6), slice(6, 9), 9, 10, 11, 12, 13
+RECORD_WIDTH = 14
+
+
+def segment_records(A: NDArray, B: NDArray, ra: NDArray, rb: NDArray) -> NDArray:
+    """(S, 14) float64: per segment ``A, B, a, L, ra, rb, sin α, cos α`` (see the module docstring).
+
+    A segment whose end spheres nest (``L <= |ra - rb|``, a lone point included)
+    gets ``cos α = 0``: no frustum, the hull is the larger sphere.
+    """
+    AB = B - A
+    L = np.sqrt(dot(AB, AB))
+    has_frustum = L > np.abs(ra - rb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        axis = np.where(has_frustum[:, None], AB / np.where(has_frustum, L, 1.0)[:, None], 0.0)
+        sin = np.where(has_frustum, (ra - rb) / np.where(has_frustum, L, 1.0), 0.0)
+    cos = np.where(has_frustum, np.sqrt(np.maximum(1.0 - sin * sin, 0.0)), 0.0)
+    return np.ascontiguousarray(np.column_stack((A, B, axis, L, ra, rb, sin, cos)))
+
+
+def _sphere_span(O, D, C, R, options: TraceOptions):
+    """(near, far) of a sphere with the lecture's kernel; ``(inf, -inf)`` where it misses."""
+    if options.sphere == "geometric":
+        _, _, near, far = sphere_roots_geometric(O, D, C, R)
+    else:
+        near, far = sphere_roots_algebraic(O, D, C, R)
+    missed = ~(near <= far)
+    return np.where(missed, np.inf, near), np.where(missed, -np.inf, far)
+
+
+def _cone_sets(a_q, b_h, c_q):
+    """``{t : a_q·t² + 2·b_h·t + c_q <= 0}`` as two intervals ``(l1, h1), (l2, h2)`` (empty: ``l > h``)."""
+    disc = b_h * b_h - a_q * c_q
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    # Cancellation-free roots (as the quadric's): q = -(b + sign(b)·sqrt(disc)), t = q/a and c/q
+    qq = -(b_h + np.copysign(sq, b_h))
+    r1 = qq / np.where(a_q == 0, 1.0, a_q)
+    r2 = np.where(qq == 0, 0.0, c_q / np.where(qq == 0, 1.0, qq))
+    lo, hi = np.minimum(r1, r2), np.maximum(r1, r2)
+    inf = np.full(a_q.shape, np.inf)
+    # a > 0: between the roots (none if disc < 0); a < 0: outside them (everywhere if disc < 0)
+    l1 = np.where(a_q > 0, np.where(disc >= 0, lo, inf), -inf)
+    h1 = np.where(a_q > 0, np.where(disc >= 0, hi, -inf), np.where(disc >= 0, lo, inf))
+    l2 = np.where(a_q < 0, np.where(disc >= 0, hi, inf), inf)
+    h2 = np.where(a_q < 0, inf, -inf)
+    # a = 0: the linear case 2·b·t + c <= 0 (a half-line, everything or nothing)
+    root = -c_q / np.where(b_h == 0, 1.0, 2 * b_h)
+    flat = a_q == 0
+    l1 = np.where(flat, np.where(b_h > 0, -inf, np.where(b_h < 0, root, np.where(c_q <= 0, -inf, inf))), l1)
+    h1 = np.where(flat, np.where(b_h > 0, root, np.where(b_h < 0, inf, np.where(c_q <= 0, inf, -inf))), h1)
+    l2 = np.where(flat, inf, l2)
+    h2 = np.where(flat, -inf, h2)
+    return (l1, h1), (l2, h2)
+
+
+def _frustum_span(O, D, rec):
+    """(near, far) of the cone frustum between the tangent circles; ``near > far`` where it misses."""
+    A, axis, L = rec[:, A_], rec[:, AXIS], rec[:, LENGTH]
+    ra, rb, sin, cos = rec[:, RA], rec[:, RB], rec[:, SIN], rec[:, COS]
+    # Heights along the axis and the parts across it: y(t) = y0 + yd·t, x(t) = |w + Dp·t|
+    OA = O - A
+    y0, yd = dot(OA, axis), dot(D, axis)
+    w = OA - y0[:, None] * axis
+    Dp = D - yd[:, None] * axis
+    # q(t) = cos²α·x(t)² - (ra - sinα·y(t))² = a_q·t² + 2·b_h·t + c_q
+    cos2 = cos * cos
+    e0 = ra - sin * y0
+    a_q = cos2 * dot(Dp, Dp) - sin * sin * yd * yd
+    b_h = cos2 * dot(w, Dp) + sin * yd * e0
+    c_q = cos2 * dot(w, w) - e0 * e0
+    (l1, h1), (l2, h2) = _cone_sets(a_q, b_h, c_q)
+    # The slab between the tangent circles, y in [ra·sinα, L + rb·sinα] (§10 on one axis)
+    y_lo, y_hi = ra * sin, L + rb * sin
+    moving = yd != 0
+    ydm = np.where(moving, yd, 1.0)
+    t_a, t_b = (y_lo - y0) / ydm, (y_hi - y0) / ydm
+    between = (y0 >= y_lo) & (y0 <= y_hi)
+    s_lo = np.where(moving, np.minimum(t_a, t_b), np.where(between, -np.inf, np.inf))
+    s_hi = np.where(moving, np.maximum(t_a, t_b), np.where(between, np.inf, -np.inf))
+    # Each cone interval cut to the slab; the frustum is their hull (one is empty but for rounding)
+    n1, f1 = np.maximum(l1, s_lo), np.minimum(h1, s_hi)
+    n2, f2 = np.maximum(l2, s_lo), np.minimum(h2, s_hi)
+    ok1, ok2 = n1 <= f1, n2 <= f2
+    near = np.minimum(np.where(ok1, n1, np.inf), np.where(ok2, n2, np.inf))
+    far = np.maximum(np.where(ok1, f1, -np.inf), np.where(ok2, f2, -np.inf))
+    has = cos > 0
+    return np.where(has, near, np.inf), np.where(has, far, -np.inf)
+
+
+def round_segment_spans(O: NDArray, D: NDArray, rec: NDArray, options: TraceOptions):
+    """Span ``[near, far]`` of each segment's hull on its ray.
+
+    Parameters
+    ----------
+    O, D : (M, 3) float64
+        Ray origins and unit directions, one per pair.
+    rec : (M, 14) float64
+        The pairs' segment records (:func:`segment_records`).
+
+    Returns
+    -------
+    near, far : (M,) float64
+        ``near > far`` (``inf, -inf``) where the ray misses the segment.
+    """
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        nA, fA = _sphere_span(O, D, rec[:, A_], rec[:, RA], options)
+        nB, fB = _sphere_span(O, D, rec[:, B_], rec[:, RB], options)
+        nF, fF = _frustum_span(O, D, rec)
+        near = np.minimum(np.minimum(nA, nB), nF)
+        far = np.maximum(np.maximum(fA, fB), fF)
+    bad = ~(near <= far)
+    return np.where(bad, np.inf, near), np.where(bad, -np.inf, far)
+
+
+def round_segment_parts(P: NDArray, rec: NDArray):
+    """Where points ``P`` (H, 3) lie against their segments (records ``rec`` (H, 14)).
+
+    Returns
+    -------
+    foot : (H,) float64
+        The spine foot's height ``y - x·tan α`` (``< 0``: sphere ``A``'s side, ``> L``: ``B``'s).
+    y, radial : (H,), (H, 3)
+        The height along the axis and the unit vector away from it (zero on the axis).
+    """
+    axis, sin, cos = rec[:, AXIS], rec[:, SIN], rec[:, COS]
+    PA = P - rec[:, A_]
+    y = dot(PA, axis)
+    w = PA - y[:, None] * axis
+    x = np.sqrt(dot(w, w))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        foot = np.where(cos > 0, y - x * sin / np.where(cos > 0, cos, 1.0), -np.inf)
+    return foot, y, normalize(w)
+
+
+class Curves(ConvexSet):
+    """Curves made of round segments (see the module docstring); the solid is their union.
+
+    Parameters
+    ----------
+    points : (P, 3) array_like
+        Every curve's points, curve after curve.
+    radii : (P,) array_like or float
+        Positive radius at each point (one number: everywhere).
+    offsets : (C + 1,) array_like of int, optional
+        Curve ``k`` is ``points[offsets[k]:offsets[k + 1]]``; increasing from 0 to
+        ``P``. Default: one curve through all the points. A curve of one point is
+        a sphere.
+
+    Attributes
+    ----------
+    segment_curve : (S,) int64
+        The curve of each segment.
+    """
+
+    kind = "curves"
+
+    def __init__(self, points, radii, offsets=None):
+        super().__init__()
+        self.points = point_array(points, "Curves points", (3,))
+        n = len(self.points)
+        r = np.asarray(radii, dtype=np.float64) if np.ndim(radii) else np.full(n, float(radii))
+        self.radii = point_array(r, "Curves radii", (), positive=True)
+        if len(self.radii) != n:
+            raise ValueError(f"Curves radii: {len(self.radii)} radii for {n} points")
+        self.offsets = _offsets(offsets, n)
+        # Segments: consecutive points of one curve; a one-point curve is one point-segment
+        counts = np.diff(self.offsets)
+        curve_of_point = np.repeat(np.arange(len(counts)), counts)
+        starts = np.flatnonzero(curve_of_point[1:] == curve_of_point[:-1])
+        lone = self.offsets[:-1][counts == 1]
+        first = np.sort(np.concatenate((starts, lone))).astype(np.int64)
+        second = np.where(np.isin(first, lone), first, first + 1)
+        self.segment_curve = curve_of_point[first] if n else np.zeros(0, np.int64)
+        self.records = segment_records(self.points[first], self.points[second], self.radii[first], self.radii[second])
+        self.records.setflags(write=False)
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __repr__(self) -> str:
+        return f"Curves({len(self.offsets) - 1} curves, {len(self)} segments)"
+
+    def primitive_bounds(self):
+        rec = self.records
+        ra, rb = rec[:, RA:RA + 1], rec[:, RB:RB + 1]
+        lo = np.minimum(rec[:, A_] - ra, rec[:, B_] - rb)
+        hi = np.maximum(rec[:, A_] + ra, rec[:, B_] + rb)
+        return lo, hi
+
+    def pair_spans(self, item: NDArray, rays: PairRays, options: TraceOptions):
+        return round_segment_spans(rays.origins, rays.directions, np.take(self.records, item, axis=0), options)
+
+    def surface(self, points: NDArray, prim: NDArray):
+        """Outward unit normals ``(H, 3)`` and ``uv = (s, 0)`` ``(H, 2)`` at ``points`` on segments ``prim``."""
+        rec = np.take(self.records, prim, axis=0)
+        foot, _, radial = round_segment_parts(points, rec)
+        L = rec[:, LENGTH]
+        # Sphere A's side, sphere B's side, or the frustum between
+        on_a = foot <= 0
+        on_b = ~on_a & (foot >= L)
+        with np.errstate(invalid="ignore", over="ignore"):
+            frustum = rec[:, SIN, None] * rec[:, AXIS] + rec[:, COS, None] * radial
+            normal = np.where(on_a[:, None], normalize(points - rec[:, A_]),
+                              np.where(on_b[:, None], normalize(points - rec[:, B_]), frustum))
+            # A nested segment (no frustum) is its larger sphere
+            larger = np.where((rec[:, RA] >= rec[:, RB])[:, None], rec[:, A_], rec[:, B_])
+            normal = np.where((rec[:, COS] > 0)[:, None], normal, normalize(points - larger))
+            s = np.where(L > 0, np.clip(foot / np.where(L > 0, L, 1.0), 0.0, 1.0), 0.0)
+        return normal, np.stack((s, np.zeros(len(s))), axis=-1)
+
+    def inside(self, points: NDArray, prim: NDArray) -> NDArray:
+        rec = np.take(self.records, prim, axis=0)
+        with np.errstate(invalid="ignore", over="ignore"):
+            PA, PB = points - rec[:, A_], points - rec[:, B_]
+            in_a = dot(PA, PA) < rec[:, RA] ** 2
+            in_b = dot(PB, PB) < rec[:, RB] ** 2
+            _, y, _ = round_segment_parts(points, rec)
+            w = PA - y[:, None] * rec[:, AXIS]
+            x = np.sqrt(dot(w, w))
+            sin, cos = rec[:, SIN], rec[:, COS]
+            in_f = (cos > 0) & (y >= rec[:, RA] * sin) & (y <= rec[:, LENGTH] + rec[:, RB] * sin) & (
+                x * cos + y * sin < rec[:, RA])
+        return in_a | in_b | in_f
+
+
+def _offsets(offsets, n: int) -> NDArray:
+    """Curve offsets as int64 ``(C + 1,)``, checked: 0 first, ``n`` last, strictly increasing."""
+    if offsets is None:
+        return np.array([0, n] if n else [0], dtype=np.int64)
+    off = np.asarray(offsets)
+    if off.ndim != 1 or off.size == 0 or (off.size and off.dtype.kind not in "iu"):
+        raise ValueError(f"Curves offsets: expected a list of integers, got shape {off.shape} {off.dtype}")
+    off = off.astype(np.int64)
+    if off[0] != 0 or off[-1] != n or (np.diff(off) <= 0).any():
+        raise ValueError(f"Curves offsets: expected 0 first, {n} last and increasing, got "
+                         f"{off[:3].tolist()}...{off[-2:].tolist()}")
+    return off

@@ -1,0 +1,269 @@
+"""Point clouds (:class:`Spheres`) and strands (:class:`Curves`) against slow obvious twins, ray by ray.
+
+* ``Spheres`` against a scene of one :class:`Sphere` object per point: the same
+  kernels on the same numbers, so ``t``, normal and ``uv`` must agree to the last
+  bit for every structure and both sphere methods (``uv`` to an ulp of arctan2's
+  SIMD loop; ``prim`` must be the object's index); ``all_hits`` and ``contains`` against a CSG union of the spheres.
+* ``Curves`` against each segment built from the library's other shapes, a CSG
+  union of its two end :class:`Sphere` objects and the clipped §9 cone (or
+  cylinder) :class:`Quadric` under an :class:`Instance`: independent arithmetic,
+  so ``t`` agrees to 1e-9 (relative) and hit or miss exactly, rays whose hit is
+  ambiguous at double precision aside (none occur at these seeds: counted).
+"""
+
+from __future__ import annotations
+
+import gc
+
+import numpy as np
+import pytest
+
+from rtcore import CSG, Instance, Quadric, Scene, Sphere, render
+from rtcore.camera import Camera
+from rtcore.rays import ACCELERATORS, SPHERE_METHODS, Rays, TraceOptions
+from rtcore.shapes.curves import Curves
+from rtcore.shapes.spheres import Spheres
+
+OPTIONS = [TraceOptions(accel=a, sphere=s) for a in ACCELERATORS for s in SPHERE_METHODS]
+IDS = [f"{o.accel}-{o.sphere}" for o in OPTIONS]
+
+
+def unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def seeded_rays(rng, n, targets, spread=4.0):
+    """Half the rays from anywhere in a cube (some start inside the primitives), half aimed
+    from afar at random points near ``targets`` (P, 3); a few along the axes."""
+    O = rng.uniform(-spread, spread, (n, 3))
+    D = unit(rng.normal(size=(n, 3)))
+    aimed = np.arange(n // 2, n)
+    goal = targets[rng.integers(0, len(targets), len(aimed))] + rng.normal(scale=0.2, size=(len(aimed), 3))
+    O[aimed] = goal - unit(rng.normal(size=(len(aimed), 3))) * rng.uniform(3, 8, (len(aimed), 1))
+    D[aimed] = unit(goal - O[aimed])
+    D[: n // 10] = np.eye(3)[rng.integers(0, 3, n // 10)] * rng.choice([-1.0, 1.0], (n // 10, 1))
+    return Rays(O, D)
+
+
+def union(shapes):
+    out = shapes[0]
+    for s in shapes[1:]:
+        out = CSG("union", out, s)
+    return out
+
+
+def assert_events_equal(a, b, exact=True):
+    """Same crossings (t, direction, normal where real) and inside0."""
+    assert a.t.shape == b.t.shape
+    real = np.isfinite(a.t)
+    assert np.array_equal(real, np.isfinite(b.t))
+    assert np.array_equal(a.entering[real], b.entering[real])
+    assert np.array_equal(a.inside0, b.inside0)
+    if exact:
+        assert np.array_equal(a.t[real], b.t[real])
+        assert np.array_equal(a.normal[real], b.normal[real])
+    else:
+        np.testing.assert_allclose(a.t[real], b.t[real], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(a.normal[real], b.normal[real], atol=1e-7)
+
+
+# -- Spheres ---------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def cloud():
+    rng = np.random.default_rng(10)
+    n = 60
+    centers = rng.uniform(-2, 2, (n, 3))
+    radii = rng.uniform(0.05, 0.7, n)
+    scene = Scene()
+    for c, r in zip(centers, radii):
+        scene.add(Sphere(c, r))
+    rays = seeded_rays(rng, 4000, centers)
+    return Spheres(centers, radii), scene, rays, [Sphere(c, r) for c, r in zip(centers, radii)]
+
+
+@pytest.mark.parametrize("options", OPTIONS, ids=IDS)
+def test_spheres_equal_separate_sphere_objects(cloud, options):
+    spheres, scene, rays, _ = cloud
+    got = spheres.intersect(rays, options)
+    want = scene.intersect(rays, options)
+    assert 0.2 < got.hit.mean() < 0.9
+    assert np.array_equal(got.t, want.t)
+    assert np.array_equal(got.prim, want.obj)
+    assert np.array_equal(got.normal, want.normal)
+    assert np.array_equal(got.shading_normal, want.shading_normal)
+    # uv goes through arctan2 and arccos, whose SIMD loops may round an element differently
+    # by its place in the batch (one ulp): t and normals are exact, uv within 2 ulps of 1
+    np.testing.assert_allclose(got.uv, want.uv, rtol=0, atol=4.5e-16)
+    assert np.array_equal(spheres.occluded(rays, options), scene.occluded(rays, options))
+
+
+@pytest.mark.parametrize("options", OPTIONS[::3], ids=IDS[::3])
+def test_spheres_all_hits_are_the_union(cloud, options):
+    spheres, _, rays, separate = cloud
+    got = spheres.all_hits(rays, options)
+    assert got.inside0.any() and (got.count >= 4).any()
+    assert_events_equal(got, union(separate).all_hits(rays, options))
+    # From outside the union its first crossing is the nearest hit (inside, a sphere's
+    # surface within another is no crossing of the union)
+    outside = ~got.inside0
+    assert np.array_equal(got.first().t[outside], spheres.intersect(rays, options).t[outside])
+
+
+def test_spheres_contains_is_the_union(cloud):
+    spheres, _, _, separate = cloud
+    points = np.random.default_rng(11).uniform(-3, 3, (5000, 3))
+    inside = spheres.contains(points)
+    assert 0.01 < inside.mean() < 0.5
+    assert np.array_equal(inside, union(separate).contains(points))
+
+
+def test_spheres_render_as_sphere_objects(cloud):
+    spheres, _, _, separate = cloud
+    camera = Camera.look_at(eye=(0, -9, 3), target=(0, 0, 0), up=(0, 0, 1), fov_deg=40, width=48, height=36)
+    matrix = np.eye(4)
+    matrix[:3, 3] = (0.5, 0, 0)
+    one = Scene()
+    one.add(Instance(spheres, matrix), name="cloud", index=3)
+    many = Scene()
+    for s in separate:
+        many.add(Instance(s, matrix), index=3)
+    a = render(one, camera, passes=("depth", "index", "normal"))
+    b = render(many, camera, passes=("depth", "index", "normal"))
+    assert (a["index"] == 3).mean() > 0.1
+    for name in ("depth", "index", "normal"):
+        assert np.array_equal(a[name], b[name]), name
+
+
+def test_100k_spheres_make_no_object_per_point():
+    rng = np.random.default_rng(12)
+    n = 100_000
+    gc.collect()
+    before = len(gc.get_objects())
+    spheres = Spheres(rng.uniform(-1, 1, (n, 3)), rng.uniform(0.001, 0.01, n))
+    spheres.prepare(TraceOptions())
+    hits = spheres.intersect(seeded_rays(rng, 2000, spheres.centers[:100]))
+    gc.collect()
+    assert len(gc.get_objects()) - before < 2000
+    assert hits.hit.any() and spheres.bounds().shape == (2, 3)
+
+
+def test_spheres_bad_input_is_one_line():
+    with pytest.raises(ValueError, match=r"^Spheres radii: expected positive values"):
+        Spheres([[0, 0, 0]], [0.0])
+    with pytest.raises(ValueError, match=r"^Spheres centers: expected shape \(N, 3\), got \(2,\)"):
+        Spheres([0, 0], 1.0)
+    with pytest.raises(ValueError, match=r"^Spheres centers: holds NaN"):
+        Spheres([[0, np.nan, 0]], 1.0)
+    with pytest.raises(ValueError, match=r"^Spheres radii: 2 radii for 1 centers"):
+        Spheres([[0, 0, 0]], [1.0, 2.0])
+
+
+# -- Curves -----------------------------------------------------------------------------------
+
+
+def _frame(axis):
+    helper = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = unit(np.cross(axis, helper))
+    return e1, np.cross(axis, e1)
+
+
+def twin_segment(A, B, ra, rb):
+    """The round segment from the library's own shapes: two spheres and a clipped §9 cone
+    (cylinder when ``ra = rb``) along the axis, placed by an instance."""
+    L = np.linalg.norm(B - A)
+    parts = [Sphere(A, ra), Sphere(B, rb)]
+    if L > abs(ra - rb):
+        axis = (B - A) / L
+        s = (ra - rb) / L
+        c = np.sqrt(1 - s * s)
+        R = max(ra, rb) * 1.01
+        clip = [[-R, -R, ra * s], [R, R, L + rb * s]]
+        if s == 0:
+            body = Quadric.cylinder(ra, axis="z", clip=clip)
+        else:
+            body = Quadric.cone(slope=abs(s) / c, apex=(0, 0, ra / s), axis="z", clip=clip)
+        M = np.eye(4)
+        M[:3, 0], M[:3, 1] = _frame(axis)
+        M[:3, 2], M[:3, 3] = axis, A
+        parts.append(Instance(body, M))
+    return union(parts)
+
+
+@pytest.fixture(scope="module")
+def strands():
+    rng = np.random.default_rng(20)
+    points = np.cumsum(rng.normal(scale=0.6, size=(16, 3)), axis=0)
+    points -= points.mean(axis=0)
+    radii = rng.uniform(0.05, 0.4, 16)
+    radii[3] = radii[4] = 0.25  # a capsule
+    points[8] = points[7] + (0.05, 0, 0)  # nested end spheres: the larger sphere
+    radii[7], radii[8] = 0.4, 0.1
+    offsets = [0, 6, 7, 12, 16]  # curve 1 is a lone point
+    curves = Curves(points, radii, offsets)
+    segments = []
+    for k in range(len(offsets) - 1):
+        a, b = offsets[k], offsets[k + 1]
+        if b - a == 1:
+            segments.append(Sphere(points[a], radii[a]))
+        segments += [twin_segment(points[i], points[i + 1], radii[i], radii[i + 1]) for i in range(a, b - 1)]
+    scene = Scene()
+    for s in segments:
+        scene.add(s)
+    return curves, scene, segments, seeded_rays(rng, 4000, points)
+
+
+def test_curves_segments(strands):
+    curves = strands[0]
+    assert len(curves) == 13
+    assert curves.segment_curve.tolist() == [0] * 5 + [1] + [2] * 4 + [3] * 3
+
+
+@pytest.mark.parametrize("options", OPTIONS, ids=IDS)
+def test_curves_equal_their_twin(strands, options):
+    curves, scene, _, rays = strands
+    got = curves.intersect(rays, options)
+    want = scene.intersect(rays, options)
+    assert 0.2 < got.hit.mean() < 0.9
+    assert np.array_equal(got.hit, want.hit)
+    np.testing.assert_allclose(got.t[got.hit], want.t[got.hit], rtol=1e-9)
+    np.testing.assert_allclose(got.normal, want.normal, atol=1e-7)
+    assert np.array_equal(curves.occluded(rays, options), got.hit)
+    assert np.array_equal(curves.occluded(rays, options), scene.occluded(rays, options))
+
+
+@pytest.mark.parametrize("accel", ["none", "bvh"])
+def test_curves_all_hits_and_contains(strands, accel):
+    curves, _, segments, rays = strands
+    options = TraceOptions(accel=accel)
+    got = curves.all_hits(rays, options)
+    assert got.inside0.any() and (got.count >= 4).any()
+    assert_events_equal(got, union(segments).all_hits(rays, options), exact=False)
+    points = np.random.default_rng(21).uniform(-3, 3, (5000, 3))
+    inside = curves.contains(points)
+    assert 0.005 < inside.mean() < 0.5
+    assert np.array_equal(inside, union(segments).contains(points))
+
+
+def test_capsule_along_its_axis():
+    """Rays along a capsule's axis (the cone's quadratic vanishes): enter the cap sphere."""
+    curves = Curves([[0, 0, 0], [0, 0, 2]], 0.5)
+    rays = Rays([[0, 0, -3], [0.3, 0, 5], [0.6, 0, -3], [0, 0, 1]], [[0, 0, 1], [0, 0, -1], [0, 0, 1], [0, 0, 1]])
+    hits = curves.intersect(rays)
+    np.testing.assert_allclose(hits.t[:2], [2.5, 5 - 2 - np.sqrt(0.25 - 0.09)], rtol=1e-12)
+    assert not hits.hit[2]
+    np.testing.assert_allclose(hits.t[3], 1.5, rtol=1e-12)  # from inside: leaves through the far cap
+    np.testing.assert_allclose(hits.normal[:2], [[0, 0, -1], [0.6, 0, 0.8]], atol=1e-12)
+    side = curves.intersect(Rays([[3, 0, 1]], [[-1, 0, 0]]))
+    np.testing.assert_allclose(side.t, [2.5], rtol=1e-12)
+    np.testing.assert_allclose(side.normal, [[1, 0, 0]], atol=1e-12)
+
+
+def test_curves_bad_input_is_one_line():
+    with pytest.raises(ValueError, match=r"^Curves radii: expected positive values"):
+        Curves([[0, 0, 0], [1, 0, 0]], [1.0, -1.0])
+    with pytest.raises(ValueError, match=r"^Curves offsets: expected 0 first, 2 last and increasing"):
+        Curves([[0, 0, 0], [1, 0, 0]], 1.0, [0, 1, 1, 2])
+    with pytest.raises(ValueError, match=r"^Curves offsets: expected a list of integers"):
+        Curves([[0, 0, 0], [1, 0, 0]], 1.0, [0.0, 2.0])
