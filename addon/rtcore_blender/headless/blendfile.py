@@ -108,21 +108,23 @@ def scene_camera(camera_name: str | None = None):
     return scene.camera
 
 
-def set_resolution(width: int | None, height: int | None) -> None:
+def set_resolution(width: int | None, height: int | None, percentage: int | None = None) -> None:
     """Override the render size in memory (the .blend is not saved); a missing
-    side follows the file's aspect ratio."""
+    side follows the file's aspect ratio; ``percentage`` then scales the size
+    as Blender's Resolution % does."""
     import bpy
 
-    if width is None and height is None:
-        return
     r = bpy.context.scene.render
-    w = r.resolution_x * r.resolution_percentage / 100.0
-    h = r.resolution_y * r.resolution_percentage / 100.0
-    if width is None:
-        width = max(1, round(w * height / h))
-    if height is None:
-        height = max(1, round(h * width / w))
-    r.resolution_x, r.resolution_y, r.resolution_percentage = int(width), int(height), 100
+    if width is not None or height is not None:
+        w = r.resolution_x * r.resolution_percentage / 100.0
+        h = r.resolution_y * r.resolution_percentage / 100.0
+        if width is None:
+            width = max(1, round(w * height / h))
+        if height is None:
+            height = max(1, round(h * width / w))
+        r.resolution_x, r.resolution_y, r.resolution_percentage = int(width), int(height), 100
+    if percentage is not None:
+        r.resolution_percentage = int(percentage)
 
 
 def set_frame(frame: int | None) -> None:

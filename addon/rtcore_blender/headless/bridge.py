@@ -11,9 +11,10 @@ import numpy as np
 from . import BlendError
 
 
-def export_rtcore(camera_obj, cycles_samples: bool = True):
-    """Export the scene as F12 does (:func:`..render_export.export_as_render`:
-    a render-mode depsgraph, render visibility); returns ``(scene, camera, report, seconds)``. With
+def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None):
+    """Export the scene (``view_layer``, default the active one) as F12 does
+    (:func:`..render_export.export_as_render`: a render-mode depsgraph, render
+    visibility); returns ``(scene, camera, report, seconds)``. With
     ``cycles_samples`` the camera's rays go through Cycles' first sample
     position (:data:`rtcore.camera.CYCLES_SAMPLE_OFFSET`) instead of the pixel centre."""
     import bpy
@@ -26,7 +27,7 @@ def export_rtcore(camera_obj, cycles_samples: bool = True):
     start = time.perf_counter()
     # Evaluated as F12 evaluates (render levels, every particle, instancers hidden for renders)
     with quiet_stdout():
-        scene, camera, report = export_as_render(camera_obj)
+        scene, camera, report = export_as_render(camera_obj, view_layer=view_layer)
     if camera is None:
         raise BlendError(f"{bpy.data.filepath}: the exporter made no camera ({'; '.join(report.lines())})")
     if cycles_samples:

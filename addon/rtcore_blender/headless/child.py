@@ -58,7 +58,7 @@ def _open(job: dict, channel: Channel):
     channel.stage("open", "opening the file")
     blendfile.open_blend(job["scene"])
     camera_obj = blendfile.scene_camera(job.get("camera"))
-    blendfile.set_resolution(job.get("width"), job.get("height"))
+    blendfile.set_resolution(job.get("width"), job.get("height"), job.get("percentage"))
     return camera_obj
 
 
@@ -98,11 +98,9 @@ def run_export(job: dict, channel: Channel) -> None:
 
 def run_compare(job: dict, channel: Channel) -> None:
     """The whole comparison with Cycles (rtcore's render of the data passes included)."""
-    from .compare import compare_blend
+    from .compare import compare_job
 
-    result = compare_blend(job["scene"], camera_name=job.get("camera"), accel=job.get("accel"),
-                           threads=job.get("threads", 1), out_dir=job.get("out"),
-                           log=lambda text: channel.send("log", text), stage=channel.stage)
+    result = compare_job(job, log=lambda text: channel.send("log", text), stage=channel.stage)
     channel.send("result", result)
 
 

@@ -58,6 +58,8 @@ def _common(p) -> None:
 def _size(p) -> None:
     p.add_argument("--width", type=positive_int, metavar="W", help="image width (height follows if not given)")
     p.add_argument("--height", type=positive_int, metavar="H", help="image height (width follows if not given)")
+    p.add_argument("--percentage", type=positive_int, metavar="P",
+                   help="render at P%% of the size (the file's, or W x H), as Blender's Resolution %%")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,7 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
                                          "fixed seed, data passes) and rtcore; compare objects, depth, normals "
                                          "and wall times.")
     _common(compare)
+    _size(compare)
+    compare.add_argument("--view-layer", metavar="NAME", help="view layer to compare (default: the active one)")
     compare.add_argument("--json", action="store_true", help="print one JSON object")
+    compare.add_argument("-v", "--verbose", action="store_true", help="name every object given a pass index")
     compare.add_argument("--out", metavar="DIR", help="write DIR/SCENE_compare.png: rtcore | Cycles | differences")
     compare.add_argument("--accel", choices=ACCELERATORS, help="rtcore's acceleration structure (default bvh)")
     compare.add_argument("--threads", type=positive_int, default=1, metavar="N",
@@ -143,7 +148,8 @@ def _print_report(lines) -> None:
 
 def _job(args, **extra) -> dict:
     """What the Blender child needs of the command line."""
-    keys = ("command", "scene", "camera", "width", "height", "frame", "frames", "accel", "threads", "out")
+    keys = ("command", "scene", "camera", "width", "height", "percentage", "frame", "frames", "accel", "threads",
+            "out", "view_layer", "verbose")
     return {**{k: getattr(args, k) for k in keys if hasattr(args, k)}, **extra}
 
 
@@ -208,21 +214,17 @@ def cmd_export(args, cancel) -> int:
 
 
 def cmd_compare(args, cancel) -> int:
+    from .compare import run_in_child
     from .summary import dumps, summary_lines
 
-    with BlenderProcess(_job(args), debug=args.debug) as blender:
-        for kind, value in blender.messages():
-            if kind == "log":
-                _log(value)
-            else:
-                result = value
-        blender.finish()
+    result = run_in_child(_job(args), log=_log, debug=args.debug)
     _print_report(result["report"])
-    if args.json:
-        print(dumps(result))
-    else:
-        for line in summary_lines(result):
-            print(line)
+    for line in [dumps(result)] if args.json else summary_lines(result):
+        print(line)
+    failed = result["verdict"]["failures"]
+    if failed:  # the verdict, per object: exit 1 naming each one that differs
+        _log(f"error: {args.scene}: rtcore differs from Cycles on {', '.join(failed)}")
+        return 1
     return 0
 
 

@@ -1,33 +1,55 @@
-"""rtcore checked against Cycles on a .blend: open it safely, render with both, compare.
+"""rtcore checked against Cycles on a .blend: open it safely, render with both, compare, judge.
 
 rtcore renders the camera through the add-on's exporter with its rays at
 Cycles' first sample position and clipped at ``clip_start`` as Cycles clips
 (:mod:`.bridge`); Cycles renders with the exact recipe of :mod:`.cycles`;
-:mod:`.metrics` compares. The user's .blend is never saved: every change made
-for a render (render settings, pass indices of objects that had none) lives
-only in memory, and the file's hash is checked afterwards.
+:mod:`.metrics` compares and :mod:`.verdict` judges each object. Both engines
+render the same view layer (``view_layer``, default the file's active one).
+The user's .blend is never saved: every change made for a render (render
+settings, size, pass indices of objects that had none) lives only in memory,
+and the file's hash is checked afterwards.
+
+:func:`compare_blend` is the Blender side (it runs where bpy is imported, the
+headless child); :func:`compare_with_cycles` is the library call, which runs
+it in a Blender child process (:mod:`.process`) and returns the
+:class:`.verdict.Verdict`.
+
+Test hook: ``RTCORE_TEST_COMPARE_WRONG="hide:NAME,opaque:NAME"`` makes the
+rtcore export deliberately wrong (Cycles still renders the file as it is):
+``hide`` leaves the object out of rtcore's scene, ``opaque`` exports it with
+a plain opaque material instead of its own (an alpha cut-out traced solid).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
 from . import BlendError
-from .blendfile import ensure_pass_indices, file_hash, open_blend, scene_camera
+from .blendfile import GEOMETRY_TYPES, ensure_pass_indices, file_hash, open_blend, scene_camera, set_resolution
 from .bridge import export_rtcore, object_facts, render_rtcore, triangle_count
-from .cycles import render_cycles
+from .cycles import render_cycles, render_view_layer
 from .metrics import Rendered, compare_passes
 from .picture import picture
+from .verdict import DEPTH_REL, MIN_PIXELS, Verdict, judge
+
+#: Environment variable of the test hook that makes rtcore's export wrong on purpose.
+WRONG_EXPORT_HOOK = "RTCORE_TEST_COMPARE_WRONG"
+
+#: compare_blend's options that a job (``rtcore compare``'s command line, :func:`compare_with_cycles`) carries.
+OPTIONS = ("camera", "view_layer", "width", "height", "percentage", "accel", "threads", "out", "verbose")
 
 
-def compare_blend(path, *, camera_name=None, accel=None, threads: int = 1, out_dir=None, log=None,
-                  stage=None) -> dict:
-    """Open ``path`` (scripts off), render with rtcore and Cycles, compare.
+def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height=None, percentage=None,
+                  accel=None, threads: int = 1, out_dir=None, verbose: bool = False, log=None, stage=None) -> dict:
+    """Open ``path`` (scripts off), render ``view_layer`` with rtcore and Cycles, compare.
 
-    ``log(text)`` gets notes for the user; ``stage(key, text)`` is told each
-    step before it starts (the headless child reports it if Blender dies).
-    Returns the result dict that ``compare --json`` prints.
+    ``width``/``height``/``percentage`` override the render size (in memory);
+    ``log(text)`` gets notes for the user (``verbose``: every name);
+    ``stage(key, text)`` is told each step before it starts (the headless
+    child reports it if Blender dies). Returns the result dict that ``compare
+    --json`` prints, its per-object ``verdict`` (:func:`.verdict.judge`) included.
     """
     import bpy
 
@@ -38,12 +60,16 @@ def compare_blend(path, *, camera_name=None, accel=None, threads: int = 1, out_d
     stage("open", "opening the file")
     open_blend(path)
     camera_obj = scene_camera(camera_name)
+    set_resolution(width, height, percentage)
+    layer = render_view_layer(bpy.context.scene, view_layer)
     changed = ensure_pass_indices()
-    if changed:
-        log(f"pass index 0 is the background's: gave {', '.join(changed)} unused indices (in memory only)")
+    _log_pass_indices(changed, log, verbose)
     stage("export", "exporting the scene")
-    scene, camera, report, export_s = export_rtcore(camera_obj)
-    facts = object_facts(scene)
+    with _wrong_export_hook(os.environ.get(WRONG_EXPORT_HOOK)):
+        scene, camera, report, export_s = export_rtcore(camera_obj, view_layer=layer)
+    with bpy.context.temp_override(view_layer=layer):  # its depsgraph: the objects of that layer
+        facts = object_facts(scene)
+    _name_the_unexported(facts, layer)
     stage("rtcore", "rendering with rtcore")
     rt_passes, render_s = render_rtcore(scene, camera, accel=accel, workers=threads)
     rt = Rendered(
@@ -51,11 +77,12 @@ def compare_blend(path, *, camera_name=None, accel=None, threads: int = 1, out_d
         seconds=export_s + render_s, detail={"export_s": export_s, "render_s": render_s},
     )
     stage("cycles", "rendering with Cycles")
-    cy = render_cycles(camera_obj, threads=threads)
+    cy = render_cycles(camera_obj, threads=threads, view_layer=layer)
     result = compare_passes(rt, cy, facts)
     result.update(
         file=str(path),
         scene=bpy.context.scene.name,
+        view_layer=layer.name,
         camera=camera_obj.name,
         resolution=[int(camera.width), int(camera.height)],
         triangles=int(sum(triangle_count(o.shape) for o in scene.objects)),
@@ -70,9 +97,65 @@ def compare_blend(path, *, camera_name=None, accel=None, threads: int = 1, out_d
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         result["picture"] = str(picture(rt, cy, out_dir / f"{path.stem}_compare.png"))
+    result["verdict"] = judge(result).to_json()
     if file_hash(path) != before:
         raise BlendError(f"{path}: the file changed during the comparison (it must never be written)")
     return result
+
+
+def _log_pass_indices(changed: list[str], log, verbose: bool) -> None:
+    """One line for the objects given a pass index; with ``verbose`` a second one naming them."""
+    if not changed:
+        return
+    log(f"pass index 0 is the background's: gave {len(changed)} object(s) unused indices (in memory only"
+        + (")" if verbose else "; --verbose names them)"))
+    if verbose:
+        log(f"given an index: {', '.join(changed)}")
+
+
+def _name_the_unexported(facts: dict[int, dict], layer) -> None:
+    """Facts for the pass indices of ``layer``'s objects that rtcore did not export: their names,
+    no shapes (so that the verdict names an object Cycles shows and rtcore lost)."""
+    for obj in layer.objects:
+        if obj.type not in GEOMETRY_TYPES:
+            continue
+        entry = facts.get(obj.pass_index)
+        if entry is None:
+            entry = facts[obj.pass_index] = {"names": [], "shapes": [], "kind": "not exported"}
+        elif entry["shapes"]:  # exported (under this or another object's name)
+            continue
+        if obj.name not in entry["names"]:
+            entry["names"].append(obj.name)
+
+
+@contextlib.contextmanager
+def _wrong_export_hook(spec: str | None):
+    """The test hook :data:`WRONG_EXPORT_HOOK`: objects hidden from, or made opaque for, rtcore's
+    export only (in memory; restored before Cycles renders)."""
+    if not spec:
+        yield
+        return
+    import bpy
+
+    restore = []
+    plain = bpy.data.materials.new("rtcore test: opaque")
+    try:
+        for item in spec.split(","):
+            what, _, name = item.strip().partition(":")
+            obj = bpy.data.objects.get(name)
+            if obj is None or what not in ("hide", "opaque"):
+                raise BlendError(f"{WRONG_EXPORT_HOOK}={spec!r}: cannot {what} {name!r}")
+            if what == "hide":
+                restore.append((obj, "hide_render", obj.hide_render))
+                obj.hide_render = True
+            for slot in obj.material_slots if what == "opaque" else ():
+                restore.append((slot, "material", slot.material))
+                slot.material = plain
+        yield
+    finally:
+        for owner, attr, value in reversed(restore):
+            setattr(owner, attr, value)
+        bpy.data.materials.remove(plain)
 
 
 def _times(rt: Rendered, cy: Rendered, export_s: float, render_s: float) -> dict:
@@ -86,3 +169,70 @@ def _times(rt: Rendered, cy: Rendered, export_s: float, render_s: float) -> dict
         "ratio": rt.seconds / cy.seconds if cy.seconds > 0 else None,
         "render_ratio": render_s / cy.seconds if cy.seconds > 0 else None,
     }
+
+
+# -- the library call ---------------------------------------------------------------------
+
+
+def compare_job(job: dict, log=None, stage=None) -> dict:
+    """:func:`compare_blend` on a job dict (``scene`` and the :data:`OPTIONS` it has), as the child runs it."""
+    options = {k: job.get(k) for k in OPTIONS if job.get(k) is not None}
+    if "camera" in options:
+        options["camera_name"] = options.pop("camera")
+    if "out" in options:
+        options["out_dir"] = options.pop("out")
+    return compare_blend(job["scene"], **options, log=log, stage=stage)
+
+
+def run_in_child(job: dict, *, log=None, debug: bool = False) -> dict:
+    """The compare ``job`` in a Blender child process; its result dict (``log`` gets its notes)."""
+    from .process import BlenderProcess
+
+    log = log or (lambda text: None)
+    result = None
+    with BlenderProcess({**job, "command": "compare"}, debug=debug) as blender:
+        for kind, value in blender.messages():
+            if kind == "log":
+                log(value)
+            else:
+                result = value
+        blender.finish()
+    return result
+
+
+def compare_with_cycles(path, *, iou: float | None = None, depth_rel: float = DEPTH_REL,
+                        min_pixels: int = MIN_PIXELS, camera: str | None = None, view_layer: str | None = None,
+                        width: int | None = None, height: int | None = None, percentage: int | None = None,
+                        out_dir=None, threads: int = 1, accel: str | None = None, log=None) -> Verdict:
+    """Render the .blend at ``path`` with rtcore and with Cycles and judge each object.
+
+    Blender runs in a child process (a hang at its exit or its death cannot
+    take the caller with it); errors are :class:`.BlendError` with one line.
+
+    Parameters
+    ----------
+    path : path-like
+        The .blend (never modified).
+    iou, depth_rel, min_pixels
+        The verdict's thresholds (:func:`.verdict.judge`; default: exact
+        objects no pixel blamed, analytic spheres their tessellation bound).
+    camera, view_layer : str, optional
+        Camera object and view layer (default the scene camera, the active layer).
+    width, height, percentage : int, optional
+        Render size overrides (the other side follows the file's aspect).
+    out_dir : path-like, optional
+        Write ``out_dir/STEM_compare.png`` (rtcore | Cycles | differences).
+    threads : int
+        Cycles threads and rtcore processes.
+
+    Returns
+    -------
+    Verdict
+        ``.passed``, ``.objects`` (one :class:`.verdict.ObjectVerdict` per pass
+        index), ``.failures()``, ``.to_json()``, ``.result`` (every figure).
+    """
+    job = {"scene": str(path), "camera": camera, "view_layer": view_layer, "width": width, "height": height,
+           "percentage": percentage, "accel": accel, "threads": threads,
+           "out": None if out_dir is None else str(out_dir)}
+    result = run_in_child(job, log=log)
+    return judge(result, iou=iou, depth_rel=depth_rel, min_pixels=min_pixels)

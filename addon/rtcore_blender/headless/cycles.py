@@ -18,16 +18,30 @@ from .blendfile import quiet_stdout
 from .metrics import DATA_PASSES, Rendered
 
 
-def render_view_layer(scene):
-    """The view layer Cycles renders: the context's, if it belongs to ``scene``, else the first."""
+def render_view_layer(scene, name: str | None = None):
+    """The view layer to render: the one named ``name``, else the context's if
+    it belongs to ``scene`` (the file's active layer), else the scene's first.
+
+    Raises
+    ------
+    BlendError
+        ``scene`` has no view layer named ``name`` (the line lists its layers).
+    """
     import bpy
 
+    if name is not None:
+        layer = scene.view_layers.get(name)
+        if layer is None:
+            found = ", ".join(repr(v.name) for v in scene.view_layers)
+            raise BlendError(f"{bpy.data.filepath}: scene {scene.name!r} has no view layer {name!r} (found {found})")
+        return layer
     layer = bpy.context.view_layer
     return layer if layer in scene.view_layers.values() else scene.view_layers[0]
 
 
-def configure_cycles(scene, camera_obj, threads: int = 1) -> None:
-    """Set ``scene`` (in memory) to the exact, deterministic Cycles recipe."""
+def configure_cycles(scene, camera_obj, threads: int = 1, view_layer=None) -> None:
+    """Set ``scene`` (in memory) to the exact, deterministic Cycles recipe,
+    rendering ``view_layer`` only (default :func:`render_view_layer`)."""
     scene.camera = camera_obj
     r = scene.render
     r.engine = "CYCLES"
@@ -44,7 +58,7 @@ def configure_cycles(scene, camera_obj, threads: int = 1) -> None:
     c.use_animated_seed = False
     c.pixel_filter_type = "BOX"
     c.filter_width = 0.01
-    rendered = render_view_layer(scene)
+    rendered = view_layer if view_layer is not None else render_view_layer(scene)
     for layer in scene.view_layers:
         layer.use = layer == rendered
         layer.use_pass_z = layer.use_pass_object_index = layer.use_pass_normal = True
@@ -58,15 +72,18 @@ def configure_cycles(scene, camera_obj, threads: int = 1) -> None:
     im.exr_codec = "ZIP"
 
 
-def render_cycles(camera_obj, threads: int = 1, workdir=None) -> Rendered:
-    """Render the current scene's data passes with Cycles and read them back."""
+def render_cycles(camera_obj, threads: int = 1, workdir=None, view_layer=None) -> Rendered:
+    """Render the current scene's data passes of ``view_layer`` (default
+    :func:`render_view_layer`) with Cycles and read them back by the layer's
+    name (with the compositor on, the EXR holds a ``Composite`` layer too)."""
     import bpy
 
     from rtcore.io.images import read_exr
     from rtcore.passes import PASSES
 
     scene = bpy.context.scene
-    configure_cycles(scene, camera_obj, threads)
+    view_layer = view_layer if view_layer is not None else render_view_layer(scene)
+    configure_cycles(scene, camera_obj, threads, view_layer)
     with tempfile.TemporaryDirectory(dir=workdir, prefix="rtcore-cycles-") as tmp:
         path = Path(tmp) / "cycles.exr"
         start = time.perf_counter()
@@ -75,10 +92,11 @@ def render_cycles(camera_obj, threads: int = 1, workdir=None) -> Rendered:
             rendered = time.perf_counter()
             bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
         seconds = time.perf_counter() - start
-        passes = read_exr(path)
+        passes = read_exr(path, layer=view_layer.name)
     missing = [p for p in DATA_PASSES if p not in passes]
     if missing:
-        raise BlendError(f"Cycles' EXR lacks the pass(es) {', '.join(missing)} (found {', '.join(passes)})")
+        raise BlendError(f"Cycles' EXR lacks the pass(es) {', '.join(missing)} of view layer {view_layer.name!r} "
+                         f"(found {', '.join(passes)})")
     images = {name: PASSES[name].from_file(passes[name]) for name in DATA_PASSES}
     return Rendered(**images, seconds=seconds,
                     detail={"render_s": rendered - start, "save_s": seconds - (rendered - start)})

@@ -43,15 +43,17 @@ class BlendSource(Source):
     path : path-like
     camera : str, optional
         Camera object to render (default: the scene camera).
-    width, height : int, optional
-        Override the render size (a missing side follows the file's aspect ratio).
+    width, height, percentage : int, optional
+        Override the render size (a missing side follows the file's aspect ratio; percentage scales it).
     """
 
     #: bpy holds one open file: a worker keeps the last .blend it opened.
     keep_open = 1
 
-    def __init__(self, path, camera: str | None = None, width: int | None = None, height: int | None = None):
+    def __init__(self, path, camera: str | None = None, width: int | None = None, height: int | None = None,
+                 percentage: int | None = None):
         self.path, self.camera, self.width, self.height = str(path), camera, width, height
+        self.percentage = percentage
 
     def inputs(self, frames: list) -> dict:
         path = Path(self.path)
@@ -84,7 +86,7 @@ class BlendSource(Source):
     def _load(self, path: Path) -> str:
         blendfile.open_blend(path)
         camera = blendfile.scene_camera(self.camera).name
-        blendfile.set_resolution(self.width, self.height)
+        blendfile.set_resolution(self.width, self.height, self.percentage)
         return camera
 
     def frame(self, opened: _Opened, frame):
@@ -118,6 +120,7 @@ def wanted(args) -> bool:
 
 def run(args, cancel) -> int:
     """Render the .blend ``args`` name on the cluster (or resume it here)."""
-    source = BlendSource(args.scene, camera=args.camera, width=args.width, height=args.height)
+    source = BlendSource(args.scene, camera=args.camera, width=args.width, height=args.height,
+                         percentage=args.percentage)
     output = args.output or Path(args.scene).stem + ".exr"
     return distributed_cli.run(args, source, cancel, output=output)

@@ -1,11 +1,23 @@
 """rtcore's data passes against Cycles': by object, then depth and normals (no bpy).
 
 Pixels are compared by object (the pass index), then, where both engines see
-the same object, by planar depth and by the angle between the normals. A
-differing pixel is either *nearer* (rtcore sees a nearer surface than Cycles
-there: an analytic surface covering more than Cycles' inscribed mesh) or
-*farther*; a *tie* is a differing pixel where both see an object at the same
-depth (within :data:`TIE_RELATIVE_DEPTH`): a ray through an edge two objects share.
+the same object, by planar depth and by the angle between the normals. Each
+pixel whose object differs is one of four kinds (:func:`classify`):
+
+*tie*       a ray through an edge two objects share: both engines see an object
+            at the same depth (within :data:`TIE_RELATIVE_DEPTH`) AND the two
+            objects meet there in both images (each engine shows the other
+            engine's object in the pixel's 3×3 neighbourhood). Nobody's fault.
+*coplanar*  the same depth, but not on an edge: one engine sees a surface where
+            the other sees through it to a coplanar one (a decal traced opaque
+            over a floor). Blamed on both objects.
+*nearer*    rtcore sees a nearer surface than Cycles (an analytic surface
+            covering more than Cycles' inscribed mesh): blamed on rtcore's object.
+*farther*   rtcore sees a farther surface (it lets Cycles' object through, or
+            misses it): blamed on Cycles' object.
+
+An object's *judged IoU* leaves out the pixels blamed on other objects and the
+ties: ``both / (both + blamed on it)``; the verdict (:mod:`.verdict`) reads it.
 """
 
 from __future__ import annotations
@@ -67,14 +79,88 @@ def _angles_deg(a: NDArray, b: NDArray) -> NDArray:
     return np.degrees(np.arctan2(sine[good], cosine[good]))
 
 
+@dataclass
+class PixelKinds:
+    """(H, W) bool masks of :func:`classify`: ``same`` (both see the same object),
+    and the four kinds of a differing pixel (disjoint): ``ties``, ``coplanar``,
+    ``nearer``, ``farther``."""
+
+    same: NDArray
+    ties: NDArray
+    coplanar: NDArray
+    nearer: NDArray
+    farther: NDArray
+
+
+def _meets(own: NDArray, other: NDArray) -> NDArray:
+    """(H, W) bool: ``own`` (H, W) shows the object ``other`` (H, W) names, per
+    pixel, somewhere in that pixel's 3×3 neighbourhood."""
+    H, W = own.shape
+    padded = np.pad(own, 1, constant_values=-1)
+    found = np.zeros(own.shape, dtype=bool)
+    # The nine shifted copies of own, each against other
+    for dy in range(3):
+        for dx in range(3):
+            found |= padded[dy:dy + H, dx:dx + W] == other
+    return found
+
+
+def classify(rt: Rendered, cy: Rendered) -> PixelKinds:
+    """Sort the pixels by what the two engines see there (the module's four kinds)."""
+    a, b = rt.index, cy.index
+    same = (a == b) & (a > 0)
+    differ = a != b
+    with np.errstate(invalid="ignore"):
+        rt_nearer = differ & (rt.depth < cy.depth)
+        rel_gap = np.abs(rt.depth - cy.depth) / np.minimum(rt.depth, cy.depth)
+    same_depth = differ & (a > 0) & (b > 0) & (rel_gap <= TIE_RELATIVE_DEPTH)
+    # A tie only where the two objects meet in both images: an edge they share
+    on_edge = _meets(a, b) & _meets(b, a)
+    ties = same_depth & on_edge
+    coplanar = same_depth & ~on_edge
+    return PixelKinds(same=same, ties=ties, coplanar=coplanar,
+                      nearer=rt_nearer & ~same_depth, farther=differ & ~rt_nearer & ~same_depth)
+
+
+def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray,
+                  mask_rt: NDArray, mask_cy: NDArray, same_mask: NDArray) -> dict:
+    """The figures of one object (or of all) seen at ``mask_rt`` by rtcore and ``mask_cy`` by Cycles."""
+    union = mask_rt | mask_cy
+    inter = int((mask_rt & mask_cy).sum())
+    abs_err = np.abs(rt.depth[same_mask] - cy.depth[same_mask])
+    rel_err = abs_err / cy.depth[same_mask]
+    angles = _angles_deg(rt.normal[same_mask], cy.normal[same_mask])
+    inside = same_mask & interior
+    # Blame: the nearer object of the two; both objects of a coplanar pixel
+    nearer = int((kinds.nearer & mask_rt).sum())
+    farther = int((kinds.farther & mask_cy).sum())
+    coplanar = int((kinds.coplanar & union).sum())
+    blamed = nearer + farther + coplanar
+    return {
+        "pixels_rtcore": int(mask_rt.sum()),
+        "pixels_cycles": int(mask_cy.sum()),
+        "iou": float(inter / union.sum()) if union.any() else None,
+        "judged_iou": float(inter / (inter + blamed)) if inter + blamed else None,
+        "differing": int((mask_rt ^ mask_cy).sum()),
+        "nearer": nearer,
+        "farther": farther,
+        "coplanar": coplanar,
+        "blamed": blamed,
+        "ties": int((kinds.ties & union).sum()),
+        "depth_abs": _stats(abs_err),
+        "depth_rel": _stats(rel_err),
+        "normal_deg": _stats(angles),
+        "normal_deg_faces": _stats(_angles_deg(rt.normal[inside], cy.normal[inside])),
+        "normal_over_limit": int((angles > NORMAL_LIMIT_DEG).sum()),
+    }
+
+
 def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
-    Every pixel whose object differs is a *tie* (both see an object, at relative
-    depths within :data:`TIE_RELATIVE_DEPTH`), or is blamed on the object seen
-    nearer: ``nearer`` when that is rtcore's object (rtcore's surface covers
-    more than Cycles' there), ``farther`` when it is Cycles' (rtcore's surface
-    covers less: it lets Cycles' object through, or misses it).
+    Every pixel whose object differs is a tie, coplanar, nearer or farther
+    (:func:`classify`); ``nearer`` is blamed on rtcore's object, ``farther`` on
+    Cycles', ``coplanar`` on both.
 
     Parameters
     ----------
@@ -87,66 +173,36 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     Returns
     -------
     dict
-        ``overall`` and ``objects`` (pass index as a string -> metrics): IoU,
-        pixel counts (``differing``: the object's pixels in one engine only;
-        ``nearer``, ``farther``: pixels blamed on it; ``ties``), depth errors
-        (absolute and relative: median, p99, max) and normal errors in degrees
-        where both see the object.
+        ``overall`` and ``objects`` (pass index as a string -> metrics): IoU and
+        judged IoU, pixel counts (``differing``: the object's pixels in one
+        engine only; ``nearer``, ``farther``, ``coplanar``: pixels blamed on
+        it, ``blamed`` their sum; ``ties``), depth errors (absolute and
+        relative: median, p99, max) and normal errors in degrees where both
+        see the object.
     """
     if rt.index.shape != cy.index.shape:
         raise BlendError(f"rtcore rendered {rt.index.shape[::-1]} pixels, Cycles {cy.index.shape[::-1]}")
     objects = objects or {}
     a, b = rt.index, cy.index
-    total = a.size
-    # Kinds of pixels: same object, tie, rtcore nearer, rtcore farther
-    same = (a == b) & (a > 0)
-    differ = a != b
-    with np.errstate(invalid="ignore"):
-        rt_nearer = differ & (rt.depth < cy.depth)
-        rel_gap = np.abs(rt.depth - cy.depth) / np.minimum(rt.depth, cy.depth)
-    ties = differ & (a > 0) & (b > 0) & (rel_gap <= TIE_RELATIVE_DEPTH)
-    nearer = rt_nearer & ~ties
-    farther = differ & ~rt_nearer & ~ties
-
+    kinds = classify(rt, cy)
     interior = face_interior(cy)
-
-    def metrics(mask_rt, mask_cy, same_mask):
-        union = mask_rt | mask_cy
-        inter = mask_rt & mask_cy
-        abs_err = np.abs(rt.depth[same_mask] - cy.depth[same_mask])
-        rel_err = abs_err / cy.depth[same_mask]
-        angles = _angles_deg(rt.normal[same_mask], cy.normal[same_mask])
-        inside = same_mask & interior
-        return {
-            "pixels_rtcore": int(mask_rt.sum()),
-            "pixels_cycles": int(mask_cy.sum()),
-            "iou": float(inter.sum() / union.sum()) if union.any() else None,
-            "differing": int((mask_rt ^ mask_cy).sum()),
-            # Blame: the nearer object of the two
-            "nearer": int((nearer & mask_rt).sum()),
-            "farther": int((farther & mask_cy).sum()),
-            "ties": int((ties & (mask_rt | mask_cy)).sum()),
-            "depth_abs": _stats(abs_err),
-            "depth_rel": _stats(rel_err),
-            "normal_deg": _stats(angles),
-            "normal_deg_faces": _stats(_angles_deg(rt.normal[inside], cy.normal[inside])),
-            "normal_over_limit": int((angles > NORMAL_LIMIT_DEG).sum()),
-        }
-
-    overall = metrics(a > 0, b > 0, same)
+    overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)
+    differ = a != b
     overall.update(
-        pixels=total,
+        pixels=a.size,
         differing=int(differ.sum()),
-        nearer=int(nearer.sum()),
-        farther=int(farther.sum()),
-        ties=int(ties.sum()),
-        ties_fraction=float(ties.sum() / total),
+        nearer=int(kinds.nearer.sum()),
+        farther=int(kinds.farther.sum()),
+        coplanar=int(kinds.coplanar.sum()),
+        ties=int(kinds.ties.sum()),
+        ties_fraction=float(kinds.ties.sum() / a.size),
     )
+    overall["blamed"] = overall["nearer"] + overall["farther"] + overall["coplanar"]
     per_object = {}
     for k in sorted((set(np.unique(a)) | set(np.unique(b))) - {0}):
         k = int(k)
         entry = dict(objects.get(k, {}))
-        entry.update(metrics(a == k, b == k, same & (a == k)))
+        entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, kinds.same & (a == k)))
         per_object[str(k)] = entry
     return {"overall": overall, "objects": per_object}
 

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import BlendError
-from .metrics import TIE_RELATIVE_DEPTH, Rendered
+from .metrics import Rendered, classify
 
 
 def _palette(index: NDArray) -> NDArray:
@@ -30,22 +30,19 @@ def _shaded(r: Rendered) -> NDArray:
 
 def heat_map(rt: Rendered, cy: Rendered) -> NDArray:
     """(H, W, 3) float: red where rtcore sees a nearer object, blue where farther,
-    yellow for ties; where both see the same object, the relative depth error on
-    a log scale from black (1e-7 or less) to white (1e-2 or more)."""
-    a, b = rt.index, cy.index
-    out = np.zeros(a.shape + (3,))
-    same = (a == b) & (a > 0)
+    magenta where coplanar, yellow for ties (:func:`.metrics.classify`); where both
+    see the same object, the relative depth error on a log scale from black (1e-7
+    or less) to white (1e-2 or more)."""
+    kinds = classify(rt, cy)
+    out = np.zeros(rt.index.shape + (3,))
     with np.errstate(invalid="ignore", divide="ignore"):
         rel = np.abs(rt.depth - cy.depth) / np.minimum(rt.depth, cy.depth)
         level = np.clip((np.log10(np.maximum(rel, 1e-12)) + 7.0) / 5.0, 0.0, 1.0)
-    out[same] = np.where(same, level, 0.0)[same][:, None] * 0.8
-    differ = a != b
-    with np.errstate(invalid="ignore"):
-        nearer = differ & (rt.depth < cy.depth)
-    tie = differ & (a > 0) & (b > 0) & (rel <= TIE_RELATIVE_DEPTH)
-    out[differ & ~nearer] = (0.1, 0.3, 1.0)
-    out[nearer] = (1.0, 0.1, 0.1)
-    out[tie] = (1.0, 0.9, 0.1)
+    out[kinds.same] = level[kinds.same][:, None] * 0.8
+    out[kinds.farther] = (0.1, 0.3, 1.0)
+    out[kinds.nearer] = (1.0, 0.1, 0.1)
+    out[kinds.coplanar] = (1.0, 0.2, 1.0)
+    out[kinds.ties] = (1.0, 0.9, 0.1)
     return out
 
 

@@ -1,4 +1,4 @@
-"""What compare prints: the table of :func:`summary_lines` and the one-line JSON of :func:`dumps` (no bpy)."""
+"""What compare prints: the table and the verdict of :func:`summary_lines`, the one-line JSON of :func:`dumps` (no bpy)."""
 
 from __future__ import annotations
 
@@ -8,22 +8,27 @@ import numpy as np
 
 
 def summary_lines(result: dict) -> list[str]:
-    """The human-readable report of :func:`compare_blend`: one line per object, then overall."""
+    """The human-readable report of :func:`.compare.compare_blend`: one line per object, then
+    overall, then the verdict (:mod:`.verdict`): a pass/fail line per object."""
+    from .verdict import judge, kind_of
 
     def num(v, fmt):
         return "-" if v is None else format(v, fmt)
 
-    lines = [f"{result['file']}: camera {result['camera']}, {result['resolution'][0]}x{result['resolution'][1]}, "
+    layer = f", view layer {result['view_layer']}" if "view_layer" in result else ""
+    lines = [f"{result['file']}: camera {result['camera']}{layer}, {result['resolution'][0]}x{result['resolution'][1]}, "
              f"{result['triangles']:,} triangles traced as triangles"]
-    header = f"{'index':>5} {'object':<24} {'kind':<9} {'IoU':>8} {'differ':>6} {'nearer':>6} {'farther':>7} " \
-             f"{'ties':>4} {'depth rel med':>13} {'p99':>9} {'max':>9} {'normal°face':>10}"
+    header = f"{'index':>5} {'object':<24} {'kind':<9} {'IoU':>8} {'judged':>8} {'differ':>6} {'nearer':>6} " \
+             f"{'farther':>7} {'copl':>5} {'ties':>4} {'depth rel med':>13} {'p99':>9} {'max':>9} {'normal°face':>10}"
     lines.append(header)
     rows = list(result["objects"].items()) + [("all", result["overall"])]
     for key, m in rows:
         names = ",".join(m.get("names", [])) if key != "all" else "(every object)"
         lines.append(
-            f"{key:>5} {names[:24]:<24} {m.get('kind', ''):<9} {num(m['iou'], '.5f'):>8} {m['differing']:>6} "
-            f"{m['nearer']:>6} {m['farther']:>7} {m['ties']:>4} {num(m['depth_rel']['median'], '.2e'):>13} "
+            f"{key:>5} {names[:24]:<24} {kind_of(m) if key != 'all' else '':<9} {num(m['iou'], '.5f'):>8} "
+            f"{num(m['judged_iou'] if key != 'all' else None, '.5f'):>8} {m['differing']:>6} "
+            f"{m['nearer']:>6} {m['farther']:>7} {m['coplanar']:>5} {m['ties']:>4} "
+            f"{num(m['depth_rel']['median'], '.2e'):>13} "
             f"{num(m['depth_rel']['p99'], '.2e'):>9} {num(m['depth_rel']['max'], '.2e'):>9} "
             f"{num(m['normal_deg_faces']['max'], '.4f'):>10}"
         )
@@ -33,10 +38,10 @@ def summary_lines(result: dict) -> list[str]:
                  f"{num(t['ratio'], '.2f')} ({result['threads']} thread(s) each)")
     o = result["overall"]
     lines.append(f"{o['differing']} of {o['pixels']} pixels see a different object ({o['nearer']} where rtcore "
-                 f"sees nearer, {o['farther']} farther, {o['ties']} ties on shared edges)")
+                 f"sees nearer, {o['farther']} farther, {o['coplanar']} coplanar, {o['ties']} ties on shared edges)")
     if "picture" in result:
         lines.append(f"picture: {result['picture']}")
-    return lines
+    return lines + judge(result).lines()
 
 
 def dumps(result: dict) -> str:

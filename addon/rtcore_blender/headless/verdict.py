@@ -1,0 +1,207 @@
+"""compare's verdict, object by object: does rtcore see each object as Cycles does? (no bpy)
+
+Every object (pass index) seen on :data:`MIN_PIXELS` pixels or more in either
+image is judged; smaller ones are listed, not judged (a handful of pixels
+holds no IoU worth the name). An object passes when:
+
+- its *judged IoU* (:mod:`.metrics`: the pixels blamed on other objects and
+  the edge ties left out) reaches what it needs:
+
+  * an **exact** object (traced as Cycles traces it: triangle meshes, and
+    boxes and planes, the same surfaces as Blender's cube and plane): 1.0, no
+    pixel blamed on it, unless the caller asks for less (``iou``);
+  * an **analytic sphere** against Cycles' tessellated mesh: the mesh holds
+    the sphere shrunk by its inscribed ratio ``rho``, so its silhouette covers
+    at least ``rho**2`` of the sphere's (``iou_bound``, docs/cycles-checks.md):
+    ``rho**2``, or the caller's ``iou`` if that is lower;
+  * any other analytic object (CSG with spheres: no bound is computed from
+    its mesh): :data:`ANALYTIC_IOU`, or the caller's ``iou``;
+
+- for exact objects, the 99th percentile of the relative depth error where
+  both see it is at most ``depth_rel``, and on a flat-shaded one the normals
+  inside its faces are within :data:`.metrics.NORMAL_LIMIT_DEG` of Cycles';
+- rtcore exported it at all (Cycles shows it and rtcore has no object of
+  that pass index: it fails).
+
+:func:`judge` reads the result dict of :func:`.compare.compare_blend` (so a
+verdict with other thresholds needs no new render).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .metrics import NORMAL_LIMIT_DEG
+
+#: Objects seen on fewer pixels than this in both images are listed, not judged.
+MIN_PIXELS = 60
+
+#: Default largest 99th percentile of an exact object's relative planar-depth error.
+DEPTH_REL = 1e-4
+
+#: Judged IoU an analytic object without a tessellation bound needs (CSG with spheres); below the
+#: smallest measured on blend/'s CSG (0.9987) and the bound of a 32-segment UV sphere (0.981).
+ANALYTIC_IOU = 0.98
+
+#: Shapes traced exactly like Cycles' mesh of the same object (no tessellation gap).
+EXACT_SHAPES = frozenset({"mesh", "triangles", "box", "plane", "rectangle"})
+
+
+@dataclass
+class ObjectVerdict:
+    """One pass index: what it is, its figures, and what is wrong with it (``problems``)."""
+
+    index: int
+    names: list[str]
+    kind: str  # "exact", "analytic" or "not exported"
+    pixels: int  # the larger of its pixel counts in the two images
+    judged: bool
+    iou: float | None
+    judged_iou: float | None
+    needs_iou: float | None
+    depth_rel_p99: float | None
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return not self.problems
+
+    @property
+    def label(self) -> str:
+        """``"Decal (index 3)"``."""
+        return f"{','.join(self.names) or 'an unnamed object'} (index {self.index})"
+
+    def line(self) -> str:
+        """The pass/fail line of :func:`.summary.summary_lines`."""
+        if not self.judged:
+            return f"  --   {self.label}, {self.kind}: {self.pixels} px, fewer than {MIN_PIXELS}: not judged"
+        status = "pass" if self.passed else "FAIL"
+        figures = f"IoU {_num(self.iou, '.5f')}, judged {_num(self.judged_iou, '.5f')} (needs {self.needs_iou:.5f})"
+        if self.kind == "exact":
+            figures += f", depth rel p99 {_num(self.depth_rel_p99, '.1e')}"
+        return f"  {status} {self.label}, {self.kind}, {self.pixels} px: {figures}" + (
+            f": {'; '.join(self.problems)}" if self.problems else "")
+
+    def to_json(self) -> dict:
+        return {"index": self.index, "names": list(self.names), "kind": self.kind, "pixels": self.pixels,
+                "judged": self.judged, "passed": self.passed, "iou": self.iou, "judged_iou": self.judged_iou,
+                "needs_iou": self.needs_iou, "depth_rel_p99": self.depth_rel_p99, "problems": list(self.problems)}
+
+
+@dataclass
+class Verdict:
+    """The per-object verdict of one comparison (:func:`judge`); ``result`` is the whole compare result."""
+
+    file: str
+    objects: list[ObjectVerdict]
+    iou: float | None
+    depth_rel: float
+    min_pixels: int
+    result: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def passed(self) -> bool:
+        return all(o.passed for o in self.objects)
+
+    @property
+    def picture(self) -> str | None:
+        """The ``rtcore | Cycles | differences`` PNG, if one was written."""
+        return self.result.get("picture")
+
+    def failures(self) -> list[ObjectVerdict]:
+        return [o for o in self.objects if not o.passed]
+
+    def lines(self) -> list[str]:
+        """One line per object, then the verdict's."""
+        return [o.line() for o in self.objects] + [self.summary()]
+
+    def summary(self) -> str:
+        judged = [o for o in self.objects if o.judged]
+        small = len(self.objects) - len(judged)
+        rest = f" ({small} smaller not judged)" if small else ""
+        failed = self.failures()
+        if not failed:
+            return f"verdict: pass: every object of {self.min_pixels} px or more matches Cycles ({len(judged)} judged{rest})"
+        return f"verdict: FAIL: {len(failed)} of {len(judged)} objects differ from Cycles: " + \
+            ", ".join(o.label for o in failed)
+
+    def message(self) -> str:
+        """The failure text: the file, each failing object and why, the picture."""
+        lines = [f"{self.file}: rtcore does not match Cycles on {len(self.failures())} object(s):"]
+        lines += [o.line() for o in self.failures()]
+        if self.picture:
+            lines.append(f"  picture (rtcore | Cycles | differences): {self.picture}")
+        return "\n".join(lines)
+
+    def to_json(self) -> dict:
+        return {"passed": self.passed, "iou": self.iou, "depth_rel": self.depth_rel, "min_pixels": self.min_pixels,
+                "objects": [o.to_json() for o in self.objects], "failures": [o.label for o in self.failures()]}
+
+
+def _num(value, fmt: str) -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def kind_of(m: dict) -> str:
+    """``exact``, ``analytic`` or ``not exported`` for one object's metrics."""
+    shapes = set(m.get("shapes") or ())
+    if not shapes:
+        return "not exported"
+    return "exact" if shapes <= EXACT_SHAPES else "analytic"
+
+
+def needed_iou(m: dict, kind: str, iou: float | None) -> float:
+    """The judged IoU an object needs (the module's rule)."""
+    if kind == "analytic" and "iou_bound" in m:
+        return m["iou_bound"] if iou is None else min(iou, m["iou_bound"])
+    if kind == "analytic":
+        return ANALYTIC_IOU if iou is None else iou
+    return 1.0 if iou is None else iou
+
+
+def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, min_pixels: int) -> ObjectVerdict:
+    """The verdict on one object's metrics (an entry of the result's ``objects``)."""
+    kind = kind_of(m)
+    pixels = max(m["pixels_rtcore"], m["pixels_cycles"])
+    need = needed_iou(m, kind, iou)
+    rel = m["depth_rel"]["p99"]
+    verdict = ObjectVerdict(index=index, names=list(m.get("names") or []), kind=kind, pixels=pixels,
+                            judged=pixels >= min_pixels, iou=m["iou"],
+                            judged_iou=m["judged_iou"], needs_iou=need, depth_rel_p99=rel)
+    if not verdict.judged:
+        return verdict
+    problems = verdict.problems
+    if kind == "not exported":
+        problems.append(f"Cycles sees it on {m['pixels_cycles']} px, rtcore did not export it")
+    elif m["judged_iou"] is not None and m["judged_iou"] < need:
+        problems.append(f"{m['blamed']} px blamed on it ({m['nearer']} where rtcore sees it in front of what "
+                        f"Cycles sees, {m['farther']} where Cycles sees it and rtcore does not, "
+                        f"{m['coplanar']} coplanar with another object one engine sees through)")
+    if kind == "exact" and rel is not None and rel > depth_rel:
+        problems.append(f"relative depth error p99 {rel:.2e} over {depth_rel:.0e}")
+    faces = m["normal_deg_faces"]["max"]
+    if kind == "exact" and m.get("flat") and faces is not None and faces > NORMAL_LIMIT_DEG:
+        problems.append(f"normals inside flat faces off by up to {faces:.3f} degrees (limit {NORMAL_LIMIT_DEG})")
+    return verdict
+
+
+def judge(result: dict, *, iou: float | None = None, depth_rel: float = DEPTH_REL,
+          min_pixels: int = MIN_PIXELS) -> Verdict:
+    """The per-object :class:`Verdict` on a compare result (the module's rule).
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`.compare.compare_blend` returns (``objects``: pass index -> metrics).
+    iou : float, optional
+        The judged IoU every object needs instead of the defaults (an analytic
+        sphere never needs more than its tessellation bound).
+    depth_rel : float
+        Largest 99th percentile of an exact object's relative depth error.
+    min_pixels : int
+        Objects smaller than this in both images are not judged.
+    """
+    objects = [judge_object(int(k), m, iou=iou, depth_rel=depth_rel, min_pixels=min_pixels)
+               for k, m in result["objects"].items()]
+    return Verdict(file=str(result.get("file", "")), objects=objects, iou=iou, depth_rel=depth_rel,
+                   min_pixels=min_pixels, result=result)

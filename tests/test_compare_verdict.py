@@ -1,0 +1,174 @@
+"""compare's per-object verdict on hand-made passes (no bpy): ties only on shared edges,
+coplanar surfaces blamed, a lost object named, the analytic bound kept, small objects not judged."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from rtcore_blender.headless.compare import _log_pass_indices
+from rtcore_blender.headless.metrics import Rendered, classify, compare_passes
+from rtcore_blender.headless.summary import dumps, summary_lines
+from rtcore_blender.headless.verdict import MIN_PIXELS, judge
+
+H, W = 40, 60
+FLOOR, BOX, DECAL = 1, 2, 3
+EXACT = {"shapes": ["mesh"], "kind": "triangles", "flat": True}
+
+
+def passes(index: np.ndarray, depth: np.ndarray) -> Rendered:
+    """Passes with a +Z normal wherever an object is seen (background depth inf)."""
+    normal = np.zeros(index.shape + (3,))
+    normal[index > 0, 2] = 1.0
+    return Rendered(depth=np.where(index > 0, depth, np.inf), index=index, normal=normal, seconds=1.0)
+
+
+def floor_scene():
+    """A floor (index 1) at depth 10 filling the image."""
+    return np.full((H, W), FLOOR), np.full((H, W), 10.0)
+
+
+def box_in_front(rows: slice, cols: slice):
+    """Cycles' passes of the floor with a box at depth 6 over ``rows``, ``cols``."""
+    index, depth = floor_scene()
+    index[rows, cols] = BOX
+    depth[rows, cols] = 6.0
+    return passes(index, depth)
+
+
+def facts(**extra) -> dict:
+    base = {FLOOR: {"names": ["Floor"], **EXACT}, BOX: {"names": ["Box"], **EXACT},
+            DECAL: {"names": ["Decal"], **EXACT}}
+    base.update(extra)
+    return base
+
+
+def run(rt: Rendered, cy: Rendered, objects=None, **thresholds):
+    result = compare_passes(rt, cy, objects if objects is not None else facts())
+    result.update(file="scene.blend", camera="Camera", resolution=[W, H], triangles=0, threads=1,
+                  times={"rtcore_s": 1.0, "rtcore_export_s": 0.1, "rtcore_render_s": 0.9, "cycles_s": 1.0,
+                         "ratio": 1.0}, view_layer="ViewLayer")
+    return result, judge(result, **thresholds)
+
+
+def test_an_edge_two_objects_share_is_a_tie_and_nobody_fails():
+    """Two coplanar halves meeting at a column; the engines put the edge one pixel apart."""
+    index_rt, depth = floor_scene()
+    index_cy = index_rt.copy()
+    index_rt[:, 30:] = BOX
+    index_cy[:, 31:] = BOX
+    kinds = classify(passes(index_rt, depth), passes(index_cy, depth))
+    assert kinds.ties[:, 30].all() and kinds.ties.sum() == H
+    assert not kinds.coplanar.any() and not kinds.nearer.any() and not kinds.farther.any()
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth))
+    assert result["overall"]["ties"] == H and result["overall"]["coplanar"] == 0
+    assert verdict.passed, verdict.message()
+    assert [o.judged_iou for o in verdict.objects] == [1.0, 1.0]
+
+
+def test_a_decal_traced_opaque_where_cycles_sees_through_fails_by_name():
+    """The issue's case: a plane on the floor, opaque in rtcore, a checkerboard cut-out in Cycles.
+    Same depth everywhere, so the old rule counted every differing pixel a tie."""
+    index_rt, depth = floor_scene()
+    index_cy = index_rt.copy()
+    index_rt[5:35, 10:50] = DECAL
+    yy, xx = np.mgrid[5:35, 10:50]
+    index_cy[5:35, 10:50] = np.where(((yy // 5 + xx // 5) % 2) == 0, DECAL, FLOOR)
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth))
+    decal = result["objects"][str(DECAL)]
+    # 600 px differ; only those on the decal's outline, where both images show both objects, tie
+    assert decal["coplanar"] + decal["ties"] == 600 and decal["ties"] <= 2 * (30 + 40) // 2, decal
+    assert decal["judged_iou"] < 0.52
+    assert not verdict.passed
+    failed = {o.names[0] for o in verdict.failures()}
+    assert "Decal" in failed
+    assert "Decal (index 3)" in verdict.message() and "coplanar" in verdict.message()
+    # the command line's table and exit data name it too
+    lines = summary_lines(result | {"verdict": verdict.to_json()})
+    assert any(line.startswith("  FAIL Decal (index 3)") for line in lines)
+    assert "Decal (index 3)" in lines[-1] and lines[-1].startswith("verdict: FAIL")
+
+
+def test_an_object_rtcore_lost_fails_and_the_floor_it_uncovers_does_not():
+    """Cycles sees a box in front of the floor; rtcore sees the floor there (the box hidden)."""
+    index_cy, depth_cy = floor_scene()
+    index_cy[10:30, 20:40] = BOX
+    depth_cy[10:30, 20:40] = 6.0
+    index_rt, depth_rt = floor_scene()
+    result, verdict = run(passes(index_rt, depth_rt), passes(index_cy, depth_cy))
+    box, floor = result["objects"][str(BOX)], result["objects"][str(FLOOR)]
+    assert box["farther"] == 400 and box["judged_iou"] == 0.0
+    assert floor["iou"] < 1.0 and floor["judged_iou"] == 1.0  # its difference is the box's fault
+    assert [o.label for o in verdict.failures()] == ["Box (index 2)"]
+    assert verdict.to_json()["failures"] == ["Box (index 2)"]
+
+
+def test_an_object_rtcore_did_not_export_is_named_as_such():
+    objects = facts()
+    objects[BOX] = {"names": ["Box"], "shapes": [], "kind": "not exported"}
+    _, verdict = run(passes(*floor_scene()), box_in_front(slice(10, 30), slice(20, 40)), objects)
+    (box,) = verdict.failures()
+    assert box.kind == "not exported" and "did not export" in box.problems[0]
+
+
+def disk(radius: float) -> np.ndarray:
+    yy, xx = np.mgrid[0:H, 0:W]
+    return (yy + 0.5 - H / 2) ** 2 + (xx + 0.5 - W / 2) ** 2 <= radius ** 2
+
+
+@pytest.mark.parametrize("bound, passes_", [(0.80, True), (0.99, False)])
+def test_an_analytic_sphere_needs_its_tessellation_bound(bound, passes_):
+    """rtcore's disk covers more than Cycles' (the inscribed mesh): nearer pixels, judged against rho**2."""
+    index_rt, depth = floor_scene()
+    index_cy = index_rt.copy()
+    index_rt[disk(15.0)] = BOX
+    index_cy[disk(14.0)] = BOX
+    depth_rt = np.where(index_rt == BOX, 5.0, depth)
+    depth_cy = np.where(index_cy == BOX, 5.0, depth)
+    sphere = {"names": ["Ball"], "shapes": ["sphere"], "kind": "analytic", "iou_bound": bound}
+    result, verdict = run(passes(index_rt, depth_rt), passes(index_cy, depth_cy), facts(**{}) | {BOX: sphere})
+    ball = next(o for o in verdict.objects if o.names == ["Ball"])
+    assert 0.80 < ball.judged_iou < 0.99 and ball.needs_iou == bound
+    assert ball.passed is passes_
+    # a caller's threshold never asks an analytic sphere for more than its bound
+    _, strict = run(passes(index_rt, depth_rt), passes(index_cy, depth_cy), facts() | {BOX: sphere}, iou=0.999)
+    assert next(o for o in strict.objects if o.names == ["Ball"]).needs_iou == min(0.999, bound)
+
+
+def test_small_objects_are_listed_not_judged_and_thresholds_apply():
+    index_rt, depth = floor_scene()
+    small_box = box_in_front(slice(0, 5), slice(0, 10))  # 50 px: lost by rtcore, but below MIN_PIXELS
+    _, verdict = run(passes(index_rt, depth), small_box)
+    box = next(o for o in verdict.objects if o.names == ["Box"])
+    assert box.pixels == 50 < MIN_PIXELS and not box.judged and box.passed and verdict.passed
+    assert "not judged" in box.line()
+    _, strict = run(passes(index_rt, depth), small_box, min_pixels=50)
+    assert [o.names for o in strict.failures()] == [["Box"]]
+    # an exact object's depth error over depth_rel fails
+    _, deep = run(passes(index_rt, depth), passes(index_rt, depth * (1 + 1e-3)))
+    assert not deep.passed and "relative depth error" in deep.failures()[0].problems[0]
+    _, loose = run(passes(index_rt, depth), passes(index_rt, depth * (1 + 1e-3)), depth_rel=1e-2)
+    assert loose.passed
+
+
+def test_the_verdict_travels_in_the_json():
+    result, verdict = run(passes(*floor_scene()), box_in_front(slice(10, 30), slice(20, 40)))
+    loaded = json.loads(dumps(result | {"verdict": verdict.to_json()}))
+    assert loaded["verdict"]["passed"] is False and loaded["verdict"]["failures"] == ["Box (index 2)"]
+    box = next(o for o in loaded["verdict"]["objects"] if o["index"] == BOX)
+    assert box["judged_iou"] == 0.0 and box["problems"]
+    assert loaded["objects"][str(BOX)]["blamed"] == 400
+
+
+def test_the_pass_index_note_is_one_line_and_the_names_come_with_verbose():
+    names = [f"Object.{k:03d}" for k in range(100)]
+    quiet, loud = [], []
+    _log_pass_indices(names, quiet.append, verbose=False)
+    _log_pass_indices(names, loud.append, verbose=True)
+    assert len(quiet) == 1 and "100 object(s)" in quiet[0] and "Object.050" not in quiet[0]
+    assert len(loud) == 2 and loud[1].endswith(", ".join(names))
+    silent = []
+    _log_pass_indices([], silent.append, verbose=True)
+    assert silent == []
