@@ -65,6 +65,17 @@ def _mesh_shape(arrays):
     )
 
 
+def part_arrays(arrays, pick) -> dict:
+    """The mesh arrays of the triangles ``pick`` (F,) bool, with only the vertices they use."""
+    faces = arrays["faces"][pick]
+    used, faces = np.unique(faces, return_inverse=True)
+    out = {"vertices": arrays["vertices"][used], "faces": faces.reshape(-1, 3)}
+    for name in ("normals", "uvs", "material_index", "smooth"):
+        value = arrays.get(name)
+        out[name] = None if value is None else value[pick]
+    return out
+
+
 def content_digest(arrays, primitive: str, quadric) -> str:
     """A hash of a mesh's arrays and its primitive setting (same hash, same shape)."""
     h = hashlib.blake2b(digest_size=20)
@@ -270,6 +281,9 @@ class Exporter:
         return ("to_mesh", obj.name, primitive, quadric)
 
     def add_geometry(self, inst, obj, name, matrix):
+        if self.has_parts(obj):
+            self.add_parts(inst, obj, name, matrix)
+            return
         mask = self.alpha_mask(obj)
         key = self.geometry_key(obj) + (() if mask is None else ("cutout",) + mask.key)
         owner = obj.name
@@ -338,11 +352,68 @@ class Exporter:
             self.report.add(obj.name, "mesh", f"{obj.type.lower()} converted to its evaluated mesh")
         return arrays
 
+    # -- several materials ----------------------------------------------------------------------
+
+    def has_parts(self, obj) -> bool:
+        """Whether the object's faces use several materials (slots, object- or data-linked, or
+        set by geometry nodes: the evaluated object's slots) and it is traced as its triangles."""
+        materials = {slot.material.name for slot in obj.material_slots if slot.material is not None}
+        if len(materials) < 2 or _settings(obj)[0] not in ("AUTO", "MESH"):
+            return False
+        return self.boolean_shape(obj, set()) is None
+
+    def add_parts(self, inst, obj, name, matrix):
+        """One scene object per material the faces use, each its triangles (same name and index)."""
+        materials = [slot.material for slot in obj.material_slots]
+        masks = [self.material_mask(m) for m in materials]
+        key = self.geometry_key(obj) + ("parts", tuple(m.name if m is not None else None for m in materials),
+                                        tuple(m.key if m is not None else None for m in masks))
+        if key not in self.cache.shapes:
+            notes = self.cache.notes[key] = []
+            self.cache.shapes[key] = ("parts", self.part_shapes(obj, notes, masks))
+        for note in self.cache.notes.get(key, ()):
+            self.report.add(obj.name, "approximated", note)
+        self.cache.owners.setdefault(key, set()).add(obj.name)
+        if inst.is_instance and inst.parent is not None:
+            self.cache.owners[key].add(inst.parent.name)
+        parts = self.cache.shapes[key][1]
+        if not parts:
+            self.faceless[name] = "the evaluated mesh has no faces"
+            return
+        self.report.count("mesh")
+        for slot, shape in parts:
+            placed = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
+            material = self.material_name(materials[slot])
+            self.scene.add(placed, name=name, index=int(obj.pass_index), material=material)
+
+    def part_shapes(self, obj, notes: list[str], masks) -> tuple:
+        """``((slot, mesh), ...)``: the triangles of each material slot the faces use
+        (``material_index`` past the last slot uses the last, as Blender does)."""
+        arrays = self.object_arrays(obj, notes, next((m for m in masks if m is not None), None))
+        if arrays is None or not len(arrays["faces"]):
+            return ()
+        slots = np.clip(arrays["material_index"], 0, len(masks) - 1)
+        parts = []
+        for slot in np.unique(slots):  # one pass per material
+            part = part_arrays(arrays, slots == slot)
+            if masks[slot] is not None:
+                found = self.cutout_shape(part, masks[slot], notes)
+                if found is not None:
+                    if found[1] is not None:
+                        parts.append((int(slot), found[1]))
+                    continue
+            parts.append((int(slot), primitive_from_arrays(part, "MESH", None)[1]))
+            self.cache.built += 1
+        return tuple(parts)
+
     # -- alpha cut-outs -----------------------------------------------------------------------
 
     def alpha_mask(self, obj):
-        """The alpha mask of the object's material at the view layer's alpha threshold, or None."""
-        material = first_material(obj)
+        """The alpha mask of the object's (first) material, or None."""
+        return self.material_mask(first_material(obj))
+
+    def material_mask(self, material):
+        """The alpha mask of ``material`` at the view layer's alpha threshold, or None."""
         if material is None:
             return None
         if material.name not in self.masks:
@@ -416,13 +487,18 @@ class Exporter:
     # -- materials, lights, world -------------------------------------------------------
 
     def add_material(self, obj):
+        """The name of the object's one material (exported once), or None."""
         material = first_material(obj)
+        if len({s.material.name for s in obj.material_slots if s.material is not None}) > 1:
+            self.report.add(obj.name, "approximated", f"several materials: all faces use {material.name}")
+        return self.material_name(material)
+
+    def material_name(self, material):
+        """``material``'s name in ``scene.materials`` (exported the first time), or None."""
         if material is None:
             return None
         if material.name not in self.scene.materials:
             self.scene.materials[material.name] = export_material(material, self.report)
-        if len([s for s in obj.material_slots if s.material is not None]) > 1:
-            self.report.add(obj.name, "approximated", f"several materials: all faces use {material.name}")
         return material.name
 
     def add_light(self, obj, name, matrix):

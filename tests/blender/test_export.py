@@ -425,3 +425,52 @@ def test_bad_user_data_is_skipped_with_its_reason_but_bugs_raise(fresh_scene, ad
     monkeypatch.setattr(addon.exporter, "mesh_arrays", buggy)
     with pytest.raises(ValueError, match="broadcast"):
         export(addon)
+
+
+def test_every_material_slot_and_geometry_nodes_materials(fresh_scene, addon):
+    """Each face keeps its slot's material: one part per material, object- and data-linked slots,
+    and materials set by geometry nodes (the evaluated object's slots)."""
+    add_camera(fresh_scene)
+    red, blue, green = principled("Red"), principled("Blue", (0.1, 0.2, 0.9)), principled("Green", (0.1, 0.8, 0.1))
+    box = add_primitive("primitive_cube_add", "Box", 1, (0, 0, 0))
+    box.data.materials.append(red)
+    box.data.materials.append(blue)
+    box.material_slots[1].link = "OBJECT"  # slot 1 linked to the object, holding Blue
+    box.material_slots[1].material = blue
+    box.data.materials[1] = red  # the data's own slot 1 says Red: the object's link wins
+    for k, polygon in enumerate(box.data.polygons):
+        polygon.material_index = 1 if k < 2 else 0
+    scene, _, report = export(addon)
+    parts = sorted((o.material, len(unwrap(o.shape)[1].faces)) for o in scene.objects if o.name == "Box")
+    assert parts == [("Blue", 4), ("Red", 8)]
+    assert {o.index for o in scene.objects} == {1} and "several materials" not in str(report)
+    assert scene.materials["Blue"].base_color == pytest.approx((0.1, 0.2, 0.9))
+    # Geometry nodes: Set Material on the faces of index < 3
+    tree = bpy.data.node_groups.new("Paint", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    inp, out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    paint = tree.nodes.new("GeometryNodeSetMaterial")
+    paint.inputs["Material"].default_value = green
+    index, less = tree.nodes.new("GeometryNodeInputIndex"), tree.nodes.new("FunctionNodeCompare")
+    less.data_type, less.operation = "INT", "LESS_THAN"
+    a, b = [socket for socket in less.inputs if socket.enabled][:2]  # 4.x keeps every type's sockets, 5.x not
+    b.default_value = 3
+    tree.links.new(index.outputs[0], a)
+    tree.links.new(less.outputs[0], paint.inputs["Selection"])
+    tree.links.new(inp.outputs[0], paint.inputs["Geometry"])
+    tree.links.new(paint.outputs[0], out.inputs[0])
+    ball = add_primitive("primitive_cube_add", "Painted", 2, (3, 0, 0))
+    ball.data.materials.append(red)
+    ball.modifiers.new("Paint", "NODES").node_group = tree
+    scene, _, _ = export(addon)
+    parts = sorted((o.material, len(unwrap(o.shape)[1].faces)) for o in scene.objects if o.name == "Painted")
+    assert parts == [("Green", 6), ("Red", 6)]
+    # Together the parts are the mesh: the same triangles, whatever their order
+    def triangles(shape):
+        V, F = shape.vertices, shape.faces
+        return sorted(tuple(sorted(map(tuple, np.round(V[f], 6)))) for f in F)
+
+    whole = triangles(addon.exporter.primitive_from_arrays(
+        addon.meshes.mesh_arrays(ball.evaluated_get(bpy.context.evaluated_depsgraph_get()).data), "MESH", None)[1])
+    assert sorted(sum((triangles(unwrap(o.shape)[1]) for o in scene.objects if o.name == "Painted"), [])) == whole
