@@ -14,6 +14,7 @@ and libraries packed), since workers see no file of the client's.
 from __future__ import annotations
 
 import shutil
+import sys
 import tempfile
 from dataclasses import dataclass
 from importlib import metadata
@@ -73,6 +74,7 @@ class BlendSource(Source):
             return {"bpy": "not installed"}
 
     def open(self, payload) -> _Opened:
+        _import_bpy()
         folder = tempfile.mkdtemp(prefix="rtcore-blend-")
         path = Path(folder, payload["name"])
         path.write_bytes(payload["data"])
@@ -102,6 +104,22 @@ class BlendSource(Source):
 
     def close(self, opened: _Opened) -> None:
         shutil.rmtree(opened.folder, ignore_errors=True)
+
+
+def _import_bpy():
+    """bpy, in a worker process too. A worker spawned by a client that had
+    imported bpy inherits its ``sys.path``, on which bpy's own
+    ``bpy/<version>/scripts/modules`` comes first: ``import bpy`` would find
+    the Python half there (and fail on ``_bpy``). Those folders go, bpy is
+    imported, and it puts them back itself."""
+    try:
+        return blendfile.import_bpy()
+    except ModuleNotFoundError as exc:
+        if exc.name != "_bpy":
+            raise
+    sys.modules.pop("bpy", None)
+    sys.path[:] = [p for p in sys.path if not ("bpy" in Path(p).parts and "scripts" in Path(p).parts)]
+    return blendfile.import_bpy()
 
 
 # -- the .blend command line's distributed options ------------------------------------------

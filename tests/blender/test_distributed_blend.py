@@ -1,0 +1,147 @@
+"""A .blend animation on Dask distributed (issue 14, must-show 1 for .blend files).
+
+The reference is the serial headless render, ``rtcore render X.blend --frames
+1-8`` (Blender in its child process, rtcore here); the distributed run ships the
+.blend's bytes to the workers, which open a private copy and export each frame
+through the add-on. Images must be pixel-identical, pass by pass.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("bpy")
+pytest.importorskip("distributed")
+
+from rtcore import distributed as rd  # noqa: E402
+from rtcore.io.images import read_exr  # noqa: E402
+
+pytestmark = pytest.mark.blender
+
+ROOT = Path(__file__).resolve().parents[2]
+RUN_SECONDS = 300
+
+#: An 8-frame animation: a cube moving and turning over a floor, a sphere rising; 160x120, Cycles set.
+BUILD = r"""
+import math, sys
+import bpy
+bpy.ops.wm.read_homefile(use_empty=True)
+scene = bpy.context.scene
+scene.render.engine = "CYCLES"
+scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 160, 120, 100
+scene.frame_start, scene.frame_end = 1, 8
+camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+camera.location, camera.rotation_euler = (0, -9, 3), (math.radians(75), 0, 0)
+scene.collection.objects.link(camera)
+scene.camera = camera
+bpy.ops.mesh.primitive_cube_add(location=(-2, 0, 0.5), size=1.0)
+cube = bpy.context.active_object
+cube.pass_index = 1
+bpy.ops.mesh.primitive_uv_sphere_add(location=(2, 1, 0.5), radius=0.6)
+ball = bpy.context.active_object
+ball.pass_index = 2
+for frame in range(1, 9):
+    cube.location.x, cube.rotation_euler.z = -2 + 0.5 * frame, 0.3 * frame
+    ball.location.z = 0.5 + 0.2 * frame
+    cube.keyframe_insert("location", frame=frame)
+    cube.keyframe_insert("rotation_euler", frame=frame)
+    ball.keyframe_insert("location", frame=frame)
+bpy.ops.mesh.primitive_plane_add(location=(0, 0, 0), size=10)
+bpy.context.active_object.pass_index = 3
+scene.frame_set(1)
+bpy.ops.wm.save_as_mainfile(filepath=sys.argv[-1], copy=True)
+"""
+
+
+def rtcore(*args, timeout=RUN_SECONDS):
+    return subprocess.run([sys.executable, "-m", "rtcore", *map(str, args)], cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def animation(tmp_path_factory):
+    """``(the .blend, folder of its serial frames f_0001.exr ... f_0008.exr)``."""
+    folder = tmp_path_factory.mktemp("blend_animation")
+    blend = folder / "anim.blend"
+    subprocess.run([sys.executable, "-c", BUILD, str(blend)], check=True, capture_output=True, timeout=RUN_SECONDS)
+    reference = folder / "serial"
+    reference.mkdir()
+    done = rtcore("render", blend, "-o", reference / "f_####.exr", "--frames", "1-8", "-q")
+    assert done.returncode == 0, done.stderr
+    return blend, reference
+
+
+def assert_same_exr(path: Path, reference: Path) -> None:
+    got, expected = read_exr(path), read_exr(reference)
+    assert sorted(got) == sorted(expected)
+    for name, image in expected.items():
+        assert np.array_equal(got[name], image), f"{path}: pass {name} differs from the serial render"
+
+
+def test_blend_animation_on_local_cluster_is_identical_to_serial(animation, tmp_path):
+    blend, reference = animation
+    before = sha256(blend)
+    done = rtcore("render", blend, "-o", tmp_path / "f_####.exr", "--frames", "1-8", "--cluster", "local:2")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("rtcore: 8 frames: 8 file(s) written, 0 retries;"), done.stdout
+    assert set(os.listdir(tmp_path)) == {f"f_{frame:04d}.exr" for frame in range(1, 9)}
+    for frame in range(1, 9):
+        assert_same_exr(tmp_path / f"f_{frame:04d}.exr", reference / f"f_{frame:04d}.exr")
+    # The frames differ (the animation is exported per frame), and the .blend was never written
+    assert not np.array_equal(read_exr(tmp_path / "f_0001.exr")["index"], read_exr(tmp_path / "f_0008.exr")["index"])
+    assert sha256(blend) == before
+
+
+def test_blend_frames_and_tiles_through_the_api(animation, tmp_path):
+    """``render_frames("X.blend", ...)`` finds the add-on's source by its entry
+    point; a tiles split of frame 5 equals the serial frame 5."""
+    blend, reference = animation
+    with rd.connect(cluster="local:2") as client:
+        report = rd.render_frames(blend, "2-3", tmp_path / "f_####.exr", client)
+        tiles = rd.render_tiles(blend, tmp_path / "tiles5.exr", client, frame=5, block=1)
+    assert sorted(p.name for p in report.written) == ["f_0002.exr", "f_0003.exr"]
+    assert not report.failed and not tiles.failed and tiles.total == 2
+    for frame in (2, 3):
+        assert_same_exr(tmp_path / f"f_{frame:04d}.exr", reference / f"f_{frame:04d}.exr")
+    assert_same_exr(tmp_path / "tiles5.exr", reference / "f_0005.exr")
+
+
+#: Run on one worker (by value: this module imports bpy, which a worker must not do on unpickling it):
+#: the bpy version it reads becomes 3.6.0.
+PRETEND_BPY = """
+from importlib import metadata
+from rtcore_blender.headless import distributed
+
+class Metadata:
+    PackageNotFoundError = metadata.PackageNotFoundError
+
+    @staticmethod
+    def version(name):
+        return "3.6.0"
+
+distributed.metadata = Metadata
+"""
+
+
+def test_a_worker_with_another_bpy_is_refused(animation, tmp_path):
+    blend, _ = animation
+    with rd.connect(cluster="local:2") as client:
+        other = sorted(client.scheduler_info()["workers"])[0]
+        client.run(exec, PRETEND_BPY, {}, workers=[other])
+        with pytest.raises(rd.WorkerMismatch) as caught:
+            rd.render_frames(blend, "1-2", tmp_path / "f_####.exr", client)
+    assert str(caught.value) == (f"worker {other}: bpy 3.6.0 (the client has {metadata.version('bpy')}); "
+                                 "every worker needs the client's versions")
+    assert os.listdir(tmp_path) == []
