@@ -192,6 +192,22 @@ class Exporter:
             return True
         return False
 
+    def pass_index(self, inst) -> int:
+        """The instance's IndexOB value: its object's pass index, 0 (the background's) for a holdout.
+
+        Cycles writes a holdout object (``is_holdout``, or in a holdout collection of the
+        view layer, its own or its instancer's) to the data passes as background while it
+        hides what lies behind it (measured: IndexOB 0, Depth 1e10 there).
+        """
+        obj = inst.object
+        holders = [obj] + ([inst.parent] if inst.is_instance and inst.parent is not None else [])
+        layer = self.depsgraph.view_layer
+        if any(h.is_holdout or h.original.holdout_get(view_layer=layer) for h in holders):
+            self.report.add(obj.name, "approximated", "holdout: traced with pass index 0 (the background's), "
+                            "hiding what is behind it; its depth and normal are written where Cycles writes the background")
+            return 0
+        return int(obj.pass_index)
+
     # -- walking the depsgraph ----------------------------------------------------------
 
     def shows_self(self, inst) -> bool:
@@ -303,7 +319,7 @@ class Exporter:
         self.report.count(kind)
         placed = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
         material = self.add_material(obj)
-        self.scene.add(placed, name=name, index=int(obj.pass_index), material=material)
+        self.scene.add(placed, name=name, index=self.pass_index(inst), material=material)
 
     def object_shape(self, obj, notes: list[str], mask=None):
         """``(kind, shape)``, or ``(reason, None)`` when the object has no faces;
@@ -384,7 +400,7 @@ class Exporter:
         for slot, shape in parts:
             placed = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
             material = self.material_name(materials[slot])
-            self.scene.add(placed, name=name, index=int(obj.pass_index), material=material)
+            self.scene.add(placed, name=name, index=self.pass_index(inst), material=material)
 
     def part_shapes(self, obj, notes: list[str], masks) -> tuple:
         """``((slot, mesh), ...)``: the triangles of each material slot the faces use

@@ -211,3 +211,30 @@ def test_camera_invisible_object_against_cycles(fresh_scene, addon, render_expor
     want = cycles.render_cycles(camera).index
     assert (want == 1).sum() > 100 and not (want == 2).any()
     np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("holdout", ["collection", "object"])
+def test_holdout_against_cycles(fresh_scene, addon, render_export, holdout):
+    """A holdout object is background in Cycles' IndexOB but hides what is behind it: so in rtcore's."""
+    import importlib
+
+    cycles = importlib.import_module(f"{addon.__name__}.headless.cycles")
+    camera = add_camera(fresh_scene)
+    add_primitive("primitive_cube_add", "Wall", 1, (0, 3, 1), size=4)
+    hole = add_primitive("primitive_uv_sphere_add", "Hole", 2, (0, 0, 1), radius=1.2)
+    if holdout == "object":
+        hole.is_holdout = True
+    else:
+        group = bpy.data.collections.new("Holdouts")
+        fresh_scene.collection.children.link(group)
+        fresh_scene.collection.objects.unlink(hole)
+        group.objects.link(hole)
+        bpy.context.view_layer.layer_collection.children["Holdouts"].holdout = True
+    scene, rt_camera, report = render_export.export_as_render()
+    assert {o.name: o.index for o in scene.objects} == {"Wall": 1, "Hole": 0}
+    assert any(e.name == "Hole" and e.reason.startswith("holdout") for e in report.entries)
+    rt_camera.sample_offset = tuple(float(s) for s in addon.core.rtcore.CYCLES_SAMPLE_OFFSET)
+    got = addon.core.rtcore.render(scene, rt_camera, passes=("index",))["index"]
+    want = cycles.render_cycles(camera).index
+    assert (want == 1).sum() > 100 and (want == 0).sum() > 100
+    assert (got != want).mean() <= 0.002  # a pixel or two on the sphere's rim (the analytic sphere is rounder)
