@@ -139,9 +139,9 @@ def test_expected_failures_are_one_line(args, status, expected, scene_file, tmp_
 
 
 def test_usage_error_through_a_process(scene_file, tmp_path):
-    done = run(["render", scene_file[2], "-o", tmp_path / "o.exr", "--frames", "3"])
+    done = run(["render", scene_file[2], "-o", tmp_path / "o.exr", "--frobnicate", "3"])
     assert done.returncode == 2
-    assert "unrecognized arguments: --frames 3" in one_error_line(done.stderr)
+    assert "unrecognized arguments: --frobnicate 3" in one_error_line(done.stderr)
 
 
 def test_internal_error_is_one_line_unless_debug(monkeypatch, capsys, scene_file, tmp_path):
