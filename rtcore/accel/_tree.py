@@ -103,7 +103,8 @@ class BoxTree:
         self.dedupe = dedupe
         self.depth = 1
         self._columns = _with_nan_column(nodes, K)
-        self._columns64 = None
+        self._columns64 = None  # float64 boxes and int32 ids, made for the first far ray
+        self._child = None
         # A lower bound of the widening of the stored boxes (see _slab.margin)
         ext = np.where(np.isfinite(root_hi - root_lo), root_hi - root_lo, 0.0)
         self.pad = 0.5 * tolerances.BOX_MARGIN * float(np.max(ext, initial=0.0))
@@ -146,13 +147,13 @@ class BoxTree:
             ``ray_cols`` (8, Q): moved origin relative to ``center`` (3),
             ``1 / D`` (3), lowest ``t`` and culling ``t`` (both relative to the
             moved origin). Float32 for the near rays; float64 (origin not
-            moved) for the far ones, see :meth:`_far`.
+            moved, plus a 9th row: the ray's rounding) for the far ones, see
+            :meth:`_far`.
         """
         n = len(rays)
         shift = np.zeros(n)
         near_q, near_c, far_q, far_c = [], [], [], []
         block = 2 * tolerances.TRACE_CHUNK  # (bounds the float64 temporaries)
-        lo, hi = self.root_lo[:, None], self.root_hi[:, None]
         for b0 in range(0, n, block):
             b1 = min(n, b0 + block)
             # The block's rays as contiguous (3, m) columns
@@ -161,68 +162,84 @@ class BoxTree:
             d64 = np.ascontiguousarray(rays.directions[b0:b1].T)
             tmin, tmax = rays.tmin[b0:b1], rays.tmax[b0:b1]
             inv64 = inverse_directions(d64)
-            # Root-box slab test, float64 (as _slab.slab64, on columns), of the valid
-            # rays (Rays.valid: finite, a non-zero direction, tmin <= tmax)
-            with np.errstate(invalid="ignore", over="ignore"):
-                t1 = (lo - o64) * inv64
-                t2 = (hi - o64) * inv64
-                tn = np.minimum(t1, t2)
-                tf = np.maximum(t1, t2, out=t2)
-                tnear = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], tmin))
-                tfar = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
-                tfar += np.abs(tfar) * tolerances.SLAB_EPS
-                hit = (tnear <= tfar) & (tnear <= tmax)
-                hit &= np.isfinite(o64).all(axis=0) & np.isfinite(d64).all(axis=0)
-                hit &= (d64 != 0).any(axis=0) & ~(tmin > tmax)
-            del t1, t2, tn, tf
+            hit, tnear, tfar = self._root_test(o64, d64, inv64, tmin, tmax)
             if not hit.all():
                 ids, tmin, tmax, tnear, tfar = (x[hit] for x in (ids, tmin, tmax, tnear, tfar))
                 o64, d64, inv64 = (x[:, hit] for x in (o64, d64, inv64))
             sh = np.maximum(tnear, 0.0)
-            # Rounding of the pair test (and of a moved origin) at this ray's scale
-            with np.errstate(over="ignore", invalid="ignore"):
-                ao, ad = np.abs(o64), np.abs(d64)
-                scale = np.maximum(np.maximum(ao[0], ao[1]), ao[2])
-                scale += np.maximum(np.maximum(ad[0], ad[1]), ad[2]) * np.abs(tfar)
-                scale += float(np.abs(self.center).max()) + self.extent
-                err = scale * (16 * 2.0**-52)
-            del ao, ad, scale
+            err = self._rounding(o64, d64, tfar)
             far = self._far(d64, inv64, err)
             if far.any():
-                # Far rays: float64 node tests from the ray's own origin, boxes widened by err
                 f = np.flatnonzero(far)
-                cols = np.empty((9, len(f)))
-                cols[0:3] = o64[:, f] - self.center[:, None]
-                cols[3:6] = inv64[:, f]
-                cols[6] = tmin[f]
-                cols[7] = _cull64(tmax[f])
-                cols[8] = np.minimum(err[f], HUGE)
                 far_q.append(ids[f])
-                far_c.append(cols)
+                far_c.append(self._far_columns(o64[:, f], inv64[:, f], tmin[f], tmax[f], err[f]))
                 keep = ~far
                 ids, tmin, tmax, sh = (x[keep] for x in (ids, tmin, tmax, sh))
                 o64, d64, inv64 = (x[:, keep] for x in (o64, d64, inv64))
-            # Near rays: origin moved to where it enters the root box, float32
             shift[ids] = sh
-            cols = np.empty((8, len(ids)), dtype=np.float32)
-            with np.errstate(invalid="ignore", over="ignore"):
-                start = d64 * sh
-                start += o64
-                start -= self.center[:, None]
-            cols[0:3] = start
-            np.clip(inv64, -_F32_BIG, _F32_BIG, out=inv64)
-            cols[3:6] = inv64
-            low = np.clip(tmin - sh, -_F32_BIG, _F32_BIG)
-            cols[6] = np.nextafter((low - np.abs(low) * tolerances.SLAB_EPS32).astype(np.float32),
-                                   np.float32(-np.inf))
-            cols[7] = _cull32(tmax - sh)
             near_q.append(ids)
-            near_c.append(cols)
+            near_c.append(self._near_columns(o64, d64, inv64, tmin, tmax, sh))
         parts = []
         for q, c in ((near_q, near_c), (far_q, far_c)):
             if q:
                 parts.append((np.concatenate(q), np.concatenate(c, axis=1)))
         return shift, parts
+
+    def _root_test(self, o64, d64, inv64, tmin, tmax):
+        """Root-box slab test, float64 (as :func:`~rtcore.accel._slab.slab64`, on (3, m)
+        columns), of the valid rays (``Rays.valid``: finite, a non-zero direction,
+        ``tmin <= tmax``). Returns ``hit, tnear, tfar`` each (m,)."""
+        lo, hi = self.root_lo[:, None], self.root_hi[:, None]
+        with np.errstate(invalid="ignore", over="ignore"):
+            t1 = (lo - o64) * inv64
+            t2 = (hi - o64) * inv64
+            tn = np.minimum(t1, t2)
+            tf = np.maximum(t1, t2, out=t2)
+            tnear = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], tmin))
+            tfar = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
+            tfar += np.abs(tfar) * tolerances.SLAB_EPS
+            hit = (tnear <= tfar) & (tnear <= tmax)
+            hit &= np.isfinite(o64).all(axis=0) & np.isfinite(d64).all(axis=0)
+            hit &= (d64 != 0).any(axis=0) & ~(tmin > tmax)
+        return hit, tnear, tfar
+
+    def _rounding(self, o64, d64, tfar) -> NDArray:
+        """(m,) bound of the position error of the pair test (and of a moved origin)
+        along each ray, at the ray's scale."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            ao, ad = np.abs(o64), np.abs(d64)
+            scale = np.maximum(np.maximum(ao[0], ao[1]), ao[2])
+            scale += np.maximum(np.maximum(ad[0], ad[1]), ad[2]) * np.abs(tfar)
+            scale += float(np.abs(self.center).max()) + self.extent
+            return scale * (16 * 2.0**-52)
+
+    def _far_columns(self, o64, inv64, tmin, tmax, err) -> NDArray:
+        """(9, f) float64 columns of far rays: node tests from the ray's own origin,
+        boxes widened by its rounding ``err`` (row 8)."""
+        cols = np.empty((9, o64.shape[1]))
+        cols[0:3] = o64 - self.center[:, None]
+        cols[3:6] = inv64
+        cols[6] = tmin
+        cols[7] = _cull64(tmax)
+        cols[8] = np.minimum(err, HUGE)
+        return cols
+
+    def _near_columns(self, o64, d64, inv64, tmin, tmax, sh) -> NDArray:
+        """(8, m) float32 columns of near rays: origin moved by ``sh`` to where it
+        enters the root box, relative to ``center``; ``t`` relative to it."""
+        cols = np.empty((8, o64.shape[1]), dtype=np.float32)
+        with np.errstate(invalid="ignore", over="ignore"):
+            start = d64 * sh
+            start += o64
+            start -= self.center[:, None]
+        cols[0:3] = start
+        np.clip(inv64, -_F32_BIG, _F32_BIG, out=inv64)
+        cols[3:6] = inv64
+        low = np.clip(tmin - sh, -_F32_BIG, _F32_BIG)
+        cols[6] = np.nextafter((low - np.abs(low) * tolerances.SLAB_EPS32).astype(np.float32),
+                               np.float32(-np.inf))
+        cols[7] = _cull32(tmax - sh)
+        return cols
 
     def _far(self, d64, inv64, err):
         """(M,) bool: rays (columns of ``d64, inv64`` (3, M)) whose float32 node
@@ -245,158 +262,211 @@ class BoxTree:
         return far
 
     def _stream(self, rays, queue, shift, ray_cols, mode, pair_test, out) -> None:
-        K = self.K
+        """Trace the rays ``queue`` through the tree, a pool of slots at a time.
+
+        Each step is the same five named steps for every ray in the pool
+        (:class:`_Stream`): node test, leaf test (with the fold of the closest
+        hits), push, pop, refill.
+        """
+        if ray_cols.dtype == np.float64 and self._columns64 is None:
+            K = self.K
+            self._columns64 = self._columns[: 6 * K].astype(np.float64)
+            self._child = np.ascontiguousarray(self._columns[6 * K :].view(np.int32))
+        walk = _Stream(self, rays, queue, shift, ray_cols, mode, pair_test, out)
+        while len(walk.cur):
+            tn, hit, child = walk.node_test()
+            walk.leaf_test(hit)
+            nohit = walk.push(tn, hit, child)
+            walk.pop(nohit)
+            walk.refill()
+
+
+class _Stream:
+    """One stream of rays through a :class:`BoxTree`: the slot pool and its steps.
+
+    Slots hold one ray each (``gid``: its index in the query's rays), with its
+    node-test columns ``ray`` (8 or 9, A), current node ``cur`` (``DONE`` when
+    finished) and stack (``stack``/``stack_t`` rows of ``slot``, depth ``sp``).
+    """
+
+    def __init__(self, tree: BoxTree, rays, queue, shift, ray_cols, mode, pair_test, out):
+        K = tree.K
         C = min(tolerances.TRACE_CHUNK, len(queue))
-        slab_eps, one_plus = tolerances.SLAB_EPS, np.float32(1.0 + tolerances.SLAB_EPS32)
-        pop_rounds = tolerances.POP_ROUNDS
-        depth = self.depth * (K - 1) + 2
-        root = self.root + 1 if self.root >= 0 else self.root
-        columns = self._columns
-        f64 = ray_cols.dtype == np.float64
-        if f64 and self._columns64 is None:
-            self._columns64 = columns[: 6 * K].astype(np.float64)
-            self._child = np.ascontiguousarray(columns[6 * K :].view(np.int32))
-        cull_on = mode == "nearest"
-        stats_on = out.stats is not None
-        origins, directions, tmin_all, tmax_all = rays.origins, rays.directions, rays.tmin, rays.tmax
+        self.tree, self.rays, self.queue, self.shift, self.ray_cols = tree, rays, queue, shift, ray_cols
+        self.mode, self.pair_test, self.out = mode, pair_test, out
+        self.K = K
+        self.f64 = ray_cols.dtype == np.float64
+        self.depth = tree.depth * (K - 1) + 2
+        self.root = tree.root + 1 if tree.root >= 0 else tree.root
+        self.slab_eps = tolerances.SLAB_EPS
+        self.one_plus = np.float32(1.0 + tolerances.SLAB_EPS32)
+        self.pop_rounds = tolerances.POP_ROUNDS
+        # Slot state: stacks (per slot), and the compact per-slot arrays
+        self.stack = np.empty(C * self.depth, dtype=np.int32)
+        self.stack_t = np.empty(C * self.depth, dtype=ray_cols.dtype)
+        self.gid = queue[:C].copy()  # ray of each slot
+        self.slot = np.arange(C)  # stack of each position
+        self.cur = np.full(C, self.root, dtype=np.int64)  # int64: np.take is faster with intp indices
+        self.sp = np.zeros(C, dtype=np.int64)
+        self.ray = ray_cols[:, :C].copy()
+        self.fed = C
 
-        # Slot state: stack (per slot), and the compact per-slot arrays
-        stack = np.empty(C * depth, dtype=np.int32)
-        stack_t = np.empty(C * depth, dtype=ray_cols.dtype)
-        gid = queue[:C].copy()  # ray of each slot
-        slot = np.arange(C)  # stack of each position
-        cur = np.full(C, root, dtype=np.int64)  # int64: np.take is faster with intp indices
-        sp = np.zeros(C, dtype=np.int64)
-        ray = ray_cols[:, :C].copy()
-        fed = C
+    def node_test(self):
+        """Slab test of every ray's current node's K children (lecture §10).
 
-        while len(cur):
-            if stats_on:
-                out.stats["nodes"][gid] += 1
-            # Slab test of the current node's K children (lecture §10), float32;
-            # a ray at a leaf reads the NaN column 0 and meets nothing
-            a = len(cur)
-            if f64:
-                g = np.take(self._columns64, cur, axis=1, mode="clip").reshape(3, 2 * K, a)
-                child = np.take(self._child, cur, axis=1, mode="clip")
+        Float32 (float64 for far rays, boxes widened by the ray's rounding); a
+        ray at a leaf reads the NaN column 0 and meets nothing.
+
+        Returns
+        -------
+        tn : (K, A) tnear of each child; hit : (K, A) bool met (and not beyond
+        the closest hit); child : (K, A) int32 child ids.
+        """
+        K, cur, ray, tree = self.K, self.cur, self.ray, self.tree
+        if self.out.stats is not None:
+            self.out.stats["nodes"][self.gid] += 1
+        a = len(cur)
+        if self.f64:
+            g = np.take(tree._columns64, cur, axis=1, mode="clip").reshape(3, 2 * K, a)
+            child = np.take(tree._child, cur, axis=1, mode="clip")
+        else:
+            rec = np.take(tree._columns, cur, axis=1, mode="clip")
+            g = rec[: 6 * K].reshape(3, 2 * K, a)
+            child = rec[6 * K :].view(np.int32)
+        with np.errstate(invalid="ignore", over="ignore"):
+            t = g - ray[0:3, None, :]
+            if self.f64:  # boxes widened by the ray's rounding
+                t[:, :K] -= ray[8]
+                t[:, K:] += ray[8]
+            t *= ray[3:6, None, :]
+            tn = np.minimum(t[:, :K], t[:, K:])
+            tf = np.maximum(t[:, :K], t[:, K:])
+            tn_all = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], ray[6]))
+            tf_all = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
+            if self.f64:
+                tf_all += np.abs(tf_all) * self.slab_eps
             else:
-                rec = np.take(columns, cur, axis=1, mode="clip")
-                g = rec[: 6 * K].reshape(3, 2 * K, a)
-                child = rec[6 * K :].view(np.int32)
-            with np.errstate(invalid="ignore", over="ignore"):
-                t = g - ray[0:3, None, :]
-                if f64:  # boxes widened by the ray's rounding
-                    t[:, :K] -= ray[8]
-                    t[:, K:] += ray[8]
-                t *= ray[3:6, None, :]
-                tn = np.minimum(t[:, :K], t[:, K:])
-                tf = np.maximum(t[:, :K], t[:, K:])
-                tn_all = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], ray[6]))
-                tf_all = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
-                if f64:
-                    tf_all += np.abs(tf_all) * slab_eps
-                else:
-                    tf_all *= one_plus
-                np.minimum(tf_all, ray[7], out=tf_all)  # culled beyond the closest hit
-                hit = tn_all <= tf_all
+                tf_all *= self.one_plus
+            np.minimum(tf_all, ray[7], out=tf_all)  # culled beyond the closest hit
+            hit = tn_all <= tf_all
+        return tn_all, hit, child
 
-            # Rays at leaves: the pair test over the leaf's items
-            q = np.flatnonzero(cur < 0)
-            if len(q):
-                g_q = gid[q]
-                leaf = -1 - cur[q].astype(np.int64)
-                count = self.leaf_count[leaf]
-                total = int(count.sum())
-                if stats_on:
-                    out.stats["tests"][g_q] += count
-                # Pairs (ray, item) of every ray at a leaf, grouped by ray
-                offs = np.cumsum(count) - count
-                which = np.repeat(np.arange(len(q)), count)
-                slot_i = np.arange(total) - offs[which] + self.leaf_start[leaf][which]
-                items = self.leaf_items[slot_i]
-                pr = g_q[which]
-                if mode == "candidates":
-                    keep = item_boxes_hit(rays, pr, self.item_lo[items], self.item_hi[items])
-                    out.pairs.append((pr[keep], items[keep]))
-                else:
-                    tt, uu, vv = pair_test(
-                        pr, items, np.take(origins, pr, axis=0), np.take(directions, pr, axis=0),
-                        tmin_all[pr], tmax_all[pr],
-                    )
-                    if mode == "nearest":
-                        _fold_leaf(tt, uu, vv, items, which, offs, q, g_q, out, ray, shift)
-                    elif mode == "any":
-                        got = np.minimum.reduceat(tt, offs) < np.inf
-                        out.hit[g_q[got]] = True
-                        cur[q[got]] = DONE
-                        hit[:, q[got]] = True  # finished: not popped below
-                    else:
-                        keep = np.isfinite(tt)
-                        out.pairs.append((pr[keep], items[keep], tt[keep], uu[keep], vv[keep]))
+    def leaf_test(self, hit) -> None:
+        """Rays at leaves: the pair test over the leaf's items, folded by mode.
 
-            if K == 2:
-                # Near child first, the other one pushed with its tnear
-                h0, h1 = hit[0], hit[1]
-                first1 = h1 & ~(h0 & (tn_all[0] <= tn_all[1]))
-                both = np.flatnonzero(h0 & h1)
-                nohit = np.flatnonzero(~(h0 | h1))
-                if len(both):
-                    far = np.where(first1[both], child[0, both], child[1, both])
-                    far_t = np.where(first1[both], tn_all[0, both], tn_all[1, both])
-                    _push(stack, stack_t, sp, slot, both, depth, far, far_t)
-                nxt = np.where(first1, child[1], child[0])
-                if mode == "any":  # rays finished at a leaf stay finished
-                    np.copyto(cur, nxt, where=cur != DONE)
-                else:
-                    np.copyto(cur, nxt)
+        ``"nearest"`` folds into the closest hits and lowers the rays' culling
+        distance; ``"any"`` finishes a ray at its first hit (its ``hit`` column
+        set so that it is not popped).
+        """
+        q = np.flatnonzero(self.cur < 0)
+        if not len(q):
+            return
+        tree, out, mode, rays = self.tree, self.out, self.mode, self.rays
+        g_q = self.gid[q]
+        leaf = -1 - self.cur[q].astype(np.int64)
+        count = tree.leaf_count[leaf]
+        total = int(count.sum())
+        if out.stats is not None:
+            out.stats["tests"][g_q] += count
+        # Pairs (ray, item) of every ray at a leaf, grouped by ray
+        offs = np.cumsum(count) - count
+        which = np.repeat(np.arange(len(q)), count)
+        slot_i = np.arange(total) - offs[which] + tree.leaf_start[leaf][which]
+        items = tree.leaf_items[slot_i]
+        pr = g_q[which]
+        if mode == "candidates":
+            keep = item_boxes_hit(rays, pr, tree.item_lo[items], tree.item_hi[items])
+            out.pairs.append((pr[keep], items[keep]))
+            return
+        tt, uu, vv = self.pair_test(
+            pr, items, np.take(rays.origins, pr, axis=0), np.take(rays.directions, pr, axis=0),
+            rays.tmin[pr], rays.tmax[pr],
+        )
+        if mode == "nearest":
+            _fold_leaf(tt, uu, vv, items, which, offs, q, g_q, out, self.ray, self.shift)
+        elif mode == "any":
+            got = np.minimum.reduceat(tt, offs) < np.inf
+            out.hit[g_q[got]] = True
+            self.cur[q[got]] = DONE
+            hit[:, q[got]] = True  # finished: not popped below
+        else:
+            keep = np.isfinite(tt)
+            out.pairs.append((pr[keep], items[keep], tt[keep], uu[keep], vv[keep]))
+
+    def push(self, tn, hit, child) -> NDArray:
+        """Move every ray to its nearest child met; push the other children met (with
+        their ``tnear``). Returns the positions of the rays that met no child."""
+        if self.K == 2:
+            # Near child first, the other one pushed with its tnear
+            h0, h1 = hit[0], hit[1]
+            first1 = h1 & ~(h0 & (tn[0] <= tn[1]))
+            both = np.flatnonzero(h0 & h1)
+            nohit = np.flatnonzero(~(h0 | h1))
+            if len(both):
+                far = np.where(first1[both], child[0, both], child[1, both])
+                far_t = np.where(first1[both], tn[0, both], tn[1, both])
+                _push(self.stack, self.stack_t, self.sp, self.slot, both, self.depth, far, far_t)
+            nxt = np.where(first1, child[1], child[0])
+            if self.mode == "any":  # rays finished at a leaf stay finished
+                np.copyto(self.cur, nxt, where=self.cur != DONE)
             else:
-                # The nearest child next; the other children met are pushed
-                key = np.where(hit, tn_all, np.inf)
-                near = np.argmin(key, axis=0)
-                count_hit = np.count_nonzero(hit, axis=0)
-                cols = np.arange(len(cur))
-                if count_hit.max(initial=0) > 1:
-                    hit[near, cols] = False
-                    # pushed far first: the stored tnear orders nothing, but culls on pop
-                    for j in range(K - 1, -1, -1):
-                        push = np.flatnonzero(hit[j])
-                        if len(push):
-                            _push(stack, stack_t, sp, slot, push, depth, child[j, push], key[j, push])
-                np.copyto(cur, child[near, cols], where=cur != DONE)
-                nohit = np.flatnonzero(count_hit == 0)
+                np.copyto(self.cur, nxt)
+            return nohit
+        # K-wide: the nearest child next; the other children met are pushed
+        key = np.where(hit, tn, np.inf)
+        near = np.argmin(key, axis=0)
+        count_hit = np.count_nonzero(hit, axis=0)
+        cols = np.arange(len(self.cur))
+        if count_hit.max(initial=0) > 1:
+            hit[near, cols] = False
+            # pushed far first: the stored tnear orders nothing, but culls on pop
+            for j in range(self.K - 1, -1, -1):
+                pos = np.flatnonzero(hit[j])
+                if len(pos):
+                    _push(self.stack, self.stack_t, self.sp, self.slot, pos, self.depth,
+                          child[j, pos], key[j, pos])
+        np.copyto(self.cur, child[near, cols], where=self.cur != DONE)
+        return np.flatnonzero(count_hit == 0)
 
-            # Pop the stacks (skipping entries beyond the closest hit)
-            s = nohit
-            for _ in range(pop_rounds):
-                if not len(s):
-                    break
-                k = sp[s]
-                empty = k == 0
-                cur[s[empty]] = DONE
-                s, k = s[~empty], k[~empty] - 1
-                sp[s] = k
-                flat = slot[s] * depth + k
-                cur[s] = stack[flat]
-                if not cull_on:
-                    break
-                s = s[stack_t[flat] > ray[7, s]]
+    def pop(self, s) -> None:
+        """Pop the stacks of rays ``s`` (positions), skipping entries beyond the closest
+        hit (up to ``POP_ROUNDS`` times); an empty stack finishes the ray."""
+        cur, sp, ray = self.cur, self.sp, self.ray
+        for _ in range(self.pop_rounds):
+            if not len(s):
+                break
+            k = sp[s]
+            empty = k == 0
+            cur[s[empty]] = DONE
+            s, k = s[~empty], k[~empty] - 1
+            sp[s] = k
+            flat = self.slot[s] * self.depth + k
+            cur[s] = self.stack[flat]
+            if self.mode != "nearest":
+                break
+            s = s[self.stack_t[flat] > ray[7, s]]
 
-            # Finished rays leave; waiting rays take their slots
-            done = np.flatnonzero(cur == DONE)
-            if len(done):
-                take = min(len(done), len(queue) - fed)
-                if take:
-                    d = done[:take]
-                    gid[d] = queue[fed : fed + take]
-                    ray[:, d] = ray_cols[:, fed : fed + take]
-                    cur[d] = root
-                    sp[d] = 0
-                    fed += take
-                    done = done[take:]
-                if len(done):
-                    keep = np.flatnonzero(cur != DONE)
-                    gid, slot, cur, sp = gid[keep], slot[keep], cur[keep], sp[keep]
-                    ray = np.take(ray, keep, axis=1)
+    def refill(self) -> None:
+        """Finished rays leave; waiting rays take their slots; the pool shrinks once
+        the queue is empty."""
+        done = np.flatnonzero(self.cur == DONE)
+        if not len(done):
+            return
+        queue, fed = self.queue, self.fed
+        take = min(len(done), len(queue) - fed)
+        if take:
+            d = done[:take]
+            self.gid[d] = queue[fed : fed + take]
+            self.ray[:, d] = self.ray_cols[:, fed : fed + take]
+            self.cur[d] = self.root
+            self.sp[d] = 0
+            self.fed = fed + take
+            done = done[take:]
+        if len(done):
+            keep = np.flatnonzero(self.cur != DONE)
+            self.gid, self.slot, self.cur, self.sp = (
+                self.gid[keep], self.slot[keep], self.cur[keep], self.sp[keep])
+            self.ray = np.take(self.ray, keep, axis=1)
 
 
 def _with_nan_column(nodes: NDArray, K: int) -> NDArray:
