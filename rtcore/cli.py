@@ -90,7 +90,7 @@ def _plugin_input(argv: list[str], suffixes) -> str | None:
 
 def build_parser() -> argparse.ArgumentParser:
     from .io.images import EXR_PASSES
-    from .rays import ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS
+    from .rays import ACCELERATORS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
 
     parser = Parser(prog=PROG, description="rtcore: the lecture's ray tracer in NumPy.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -118,6 +118,11 @@ def build_parser() -> argparse.ArgumentParser:
                              "or a heatmap of visits or tests)")
     render.add_argument("--workers", type=count, metavar="N", help="processes (0: every core; default 1)")
     render.add_argument("--tile-size", type=positive_int, metavar="N", help="tile edge in pixels")
+    render.add_argument("--mode", choices=MODES, default="cast",
+                        help="ray casting, ray tracing (backward), or forward tracing from the lights (lecture §1)")
+    render.add_argument("--max-depth", type=count, default=4, metavar="N", help="bounces (trace, forward; default 4)")
+    render.add_argument("--photons", type=positive_int, default=1_000_000, metavar="N",
+                        help="photons in forward mode (default 1000000); where they went goes to OUT.photons.json")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     from .distributed.cli import add_options as add_distributed_options
 
@@ -174,14 +179,22 @@ def cmd_render(args) -> int:
     total = len(tiles(camera, tile_size))
 
     start = time.perf_counter()
+    photons = {}  # forward mode: where the photons went
     with progress_bar(total, quiet=args.quiet) as bar:
         try:
             images = render(scene, camera, passes, options=options, workers=workers, tile_size=tile_size,
-                            progress=bar.step, cancel=args.cancel)
+                            progress=bar.step, cancel=args.cancel, mode=args.mode, max_depth=args.max_depth,
+                            photons=args.photons, report=photons)
         except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
             raise KeyboardInterrupt from None
     elapsed = time.perf_counter() - start
     write_passes(out, images)
+    if args.mode == "forward":
+        from .forward import ForwardReport, write_report
+
+        write_report(out, photons)
+        if not args.quiet:
+            print(f"{PROG}: {ForwardReport(**photons).summary()}")
     if not args.quiet:
         print(f"{PROG}: wrote {out} ({camera.width}x{camera.height}, {len(scene.objects)} objects, passes "
               f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; accel {options.accel}, sphere "

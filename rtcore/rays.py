@@ -36,6 +36,8 @@ TRIANGLE_TESTS = ("lecture", "watertight")
 ACCELERATORS = ("none", "bounds", "grid", "octree", "bvh")
 #: Offset rules of secondary rays (:mod:`rtcore.spawn`).
 SPAWN_RULES = ("lecture", "scaled")
+#: Render modes (§1): ray casting, Whitted ray tracing (backward), light tracing from the lights (forward).
+MODES = ("cast", "trace", "forward")
 
 
 def dot(a: NDArray, b: NDArray) -> NDArray:

@@ -26,17 +26,18 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Iterator
 
 import numpy as np
 from numpy.typing import NDArray
 
+from . import forward
 from . import shade as shade_module
 from . import stats, tolerances
+from . import workers as process_pool
 from .camera import Camera
 from .passes import COUNTER_PASSES, DEFAULT_PASSES, PASSES, check_names
-from .rays import TraceOptions, dot
+from .rays import MODES, TraceOptions, dot
 from .scene import Scene
 
 
@@ -57,7 +58,6 @@ def tiles(camera: Camera, size: int = tolerances.TILE_SIZE, region=None) -> list
     ]
 
 
-MODES = ("cast", "trace")
 
 
 def cast_tile(
@@ -76,12 +76,17 @@ def cast_tile(
     ``sample_offset`` (as Cycles' do); ``combined`` averages ``samples``
     samples, the others at stratified positions jittered with a seed made of
     the tile's corner (so images do not depend on how tiles are shared out).
+    ``mode`` is ``"cast"``, ``"trace"`` or ``"eye"`` (forward mode's tiles: only
+    what the camera sees directly, the world and emission; :func:`render` adds
+    the photons).
 
     Returns
     -------
     dict
         Pass name -> array shaped ``(tile height, tile width, ...)``.
     """
+    if mode == "forward":
+        raise ValueError("mode 'forward' traces photons over the whole image, not tile by tile: use render()")
     x0, y0, x1, y1 = tile
     ys, xs = np.mgrid[y0:y1, x0:x1]
     xs, ys = xs.ravel(), ys.ravel()
@@ -128,6 +133,9 @@ def _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_dep
     def shade(sample_rays, sample_hits):
         if mode == "trace":
             return shade_module.trace(scene, sample_rays, options, max_depth, sample_hits)
+        if mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
+            alpha = sample_hits.hit[:, None].astype(np.float64)
+            return np.concatenate((forward.eye_terms(scene, sample_hits), alpha), axis=1)
         return shade_module.headlight(scene, sample_hits, sample_rays.directions)
 
     total = shade(rays, hits)
@@ -147,13 +155,6 @@ def _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_dep
 
 # -- tiles over processes -----------------------------------------------------------------
 
-_WORKER_STATE = {}
-
-
-def _worker_cast(tile):
-    s = _WORKER_STATE
-    return tile, cast_tile(s["scene"], s["camera"], s["options"], tile, s["passes"], **s["settings"])
-
 
 def iter_tiles(
     scene: Scene,
@@ -164,37 +165,17 @@ def iter_tiles(
     workers: int = 1,
     **settings,
 ) -> Iterator[tuple[tuple, dict]]:
-    """Yield ``(tile, passes)`` as tiles finish, on ``workers`` processes;
-    ``settings`` go to :func:`cast_tile`."""
-    if workers <= 1 or len(tile_list) < 2 or "fork" not in multiprocessing.get_all_start_methods():
+    """Yield ``(tile, passes)`` as tiles finish, on ``workers`` processes
+    (:func:`rtcore.workers.forked_map`: closing this generator early stops them
+    at once); ``settings`` go to :func:`cast_tile`."""
+    def cast(tile):
+        return cast_tile(scene, camera, options, tile, passes, **settings)
+
+    if workers <= 1 or len(tile_list) < 2 or not process_pool.available():
         for tile in tile_list:
-            yield tile, cast_tile(scene, camera, options, tile, passes, **settings)
+            yield tile, cast(tile)
         return
-    # Forked workers inherit the scene (and any structure already built) without pickling
-    _WORKER_STATE.update(scene=scene, camera=camera, options=options, passes=passes, settings=settings)
-    context = multiprocessing.get_context("fork")
-    others = set(multiprocessing.active_children())
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        finished = False
-        try:
-            yield from pool.map(_worker_cast, tile_list)
-            finished = True
-        finally:
-            if not finished:
-                _stop_workers(pool, others)
-            pool.shutdown(wait=True, cancel_futures=True)
-            _WORKER_STATE.clear()
-
-
-def _stop_workers(pool: ProcessPoolExecutor, others: set) -> None:
-    """Stop a pool whose render was cancelled (or failed) now: queued tiles are
-    dropped, the workers tracing a tile are terminated and joined (no orphan
-    process, no wait for the tiles in flight). ``others``: this process's
-    children that are not the pool's."""
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in set(multiprocessing.active_children()) - others:
-        process.terminate()
-        process.join()
+    yield from process_pool.forked_map(cast, tile_list, workers)
 
 
 def render(
@@ -214,6 +195,9 @@ def render(
     max_depth: int = 4,
     progress: Callable[[int, int, tuple, dict], None] | None = None,
     cancel=None,
+    photons: int = 1_000_000,
+    seed: int = 0,
+    report: dict | None = None,
 ) -> dict[str, NDArray]:
     """Render ``scene`` through ``camera``.
 
@@ -232,12 +216,19 @@ def render(
         Processes to render tiles on; None uses every core.
     region : (x0, y0, x1, y1), optional
         Render only this pixel window (row 0 at the top); the rest is background.
-    mode : {"cast", "trace"}
-        Ray casting with a headlight, or Whitted ray tracing (:mod:`rtcore.shade`).
+    mode : {"cast", "trace", "forward"}
+        Ray casting with a headlight, Whitted ray tracing (:mod:`rtcore.shade`),
+        or forward tracing from the lights (:mod:`rtcore.forward`).
     samples : int
         Samples per pixel for ``combined`` (data passes use the first).
     max_depth : int
-        Bounces of reflected and refracted rays in ``trace`` mode.
+        Bounces of reflected and refracted rays in ``trace`` mode (of photons in ``forward`` mode).
+    photons, seed : int
+        Photons emitted in ``forward`` mode (shared by the lights in proportion to
+        their power), and the seed of their random numbers.
+    report : dict, optional
+        Filled in ``forward`` mode with where the photons went
+        (:class:`rtcore.forward.ForwardReport`: ``through_pinhole``, ``offscreen``, ...).
     progress : callable, optional
         ``progress(done, total, tile, tile_passes)`` after each tile.
     cancel : threading.Event, optional
@@ -253,12 +244,7 @@ def render(
     changes = {k: v for k, v in (("sphere", sphere), ("triangle", triangle), ("accel", accel)) if v is not None}
     options = options.with_(**changes)
     passes = check_names(passes)
-    if mode not in MODES:
-        raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
-    if int(samples) != samples or samples < 1:
-        raise ValueError(f"samples={samples!r}: expected a positive integer")
-    if int(max_depth) != max_depth or max_depth < 0:
-        raise ValueError(f"max_depth={max_depth!r}: expected a non-negative integer")
+    _check_settings(mode, samples, max_depth, photons)
     if workers is None:
         workers = os.cpu_count() or 1
     scene.prepare(options)
@@ -270,8 +256,10 @@ def render(
         world = np.asarray(scene.world.color[:3], dtype=np.float32) * scene.world.strength
         images["combined"][..., :3] = world
     tile_list = tiles(camera, tile_size, region)
+    tile_mode = "eye" if mode == "forward" else mode
     work = iter_tiles(
-        scene, camera, options, passes, tile_list, workers, mode=mode, samples=int(samples), max_depth=int(max_depth)
+        scene, camera, options, passes, tile_list, workers, mode=tile_mode, samples=int(samples),
+        max_depth=int(max_depth),
     )
     try:
         for done, (tile, result) in enumerate(work, 1):
@@ -284,4 +272,27 @@ def render(
                 raise Cancelled(f"render cancelled after {done} of {len(tile_list)} tiles")
     finally:
         work.close()  # a cancelled or failed render stops its workers here, not at garbage collection
+    if mode == "forward" and "combined" in images:
+        _add_photons(images["combined"], scene, camera, options, int(photons), int(max_depth), seed, region, report)
     return images
+
+
+def _check_settings(mode, samples, max_depth, photons) -> None:
+    """One clear ValueError for a bad ``mode``, ``samples``, ``max_depth`` or ``photons``."""
+    if mode not in MODES:
+        raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+    if int(samples) != samples or samples < 1:
+        raise ValueError(f"samples={samples!r}: expected a positive integer")
+    if int(max_depth) != max_depth or max_depth < 0:
+        raise ValueError(f"max_depth={max_depth!r}: expected a non-negative integer")
+    if mode == "forward" and (int(photons) != photons or photons < 1):
+        raise ValueError(f"photons={photons!r}: expected a positive integer")
+
+
+def _add_photons(combined, scene, camera, options, photons, max_depth, seed, region, report) -> None:
+    """Add the forward-traced light to ``combined`` (H, W, 4) within ``region``; fill ``report``."""
+    rgb, counts = forward.forward_image(scene, camera, options, photons, max_depth, seed)
+    x0, y0, x1, y1 = region if region is not None else (0, 0, camera.width, camera.height)
+    combined[y0:y1, x0:x1, :3] += rgb[y0:y1, x0:x1].astype(np.float32)
+    if report is not None:
+        report.update(counts.as_dict())

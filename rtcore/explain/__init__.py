@@ -25,14 +25,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..camera import Camera
+from ..passes import PASSES
 from ..rays import Rays, TraceOptions
-from ..render import MODES, cast_tile
+from ..render import cast_tile
 from ..scene import Scene
 from .shapes import explain_shape, slab_numbers
 from .tree import ray_tree
 
-#: The passes explain reads back from the renderer for its pixel.
-PIXEL_PASSES = ("combined", "depth", "index", "object", "normal", "position", "visits", "tests")
+#: The passes explain reads back from the renderer for its pixel: all of them.
+PIXEL_PASSES = tuple(PASSES)
 
 
 def _v(x) -> list[float]:
@@ -126,7 +127,7 @@ def explain(scene: Scene, camera: Camera, x: int, y: int, *, sphere: str | None 
     options = (options or TraceOptions()).with_(
         **{k: v for k, v in (("sphere", sphere), ("triangle", triangle), ("accel", accel)) if v is not None})
     if mode not in ("cast", "trace"):
-        raise ValueError(f"mode {mode!r}: explain follows one pixel, so it takes {' or '.join(MODES[:2])}")
+        raise ValueError(f"mode {mode!r}: explain follows one pixel's rays, so it takes cast or trace")
     x, y = _check_pixel(camera, x, y)
     scene.prepare(options)
     rays = camera.rays(np.array([x]), np.array([y]))
