@@ -84,7 +84,7 @@ def test_a_decal_traced_opaque_where_cycles_sees_through_fails_by_name():
     assert not verdict.passed
     failed = {o.names[0] for o in verdict.failures()}
     assert "Decal" in failed
-    assert "Decal (index 3)" in verdict.message() and "coplanar" in verdict.message()
+    assert "Decal (index 3)" in verdict.message() and "at the same depth" in verdict.message()
     # the command line's table and exit data name it too
     lines = summary_lines(result | {"verdict": verdict.to_json()})
     assert any(line.startswith("  FAIL Decal (index 3)") for line in lines)

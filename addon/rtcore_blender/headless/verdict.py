@@ -159,6 +159,14 @@ def needed_iou(m: dict, kind: str, iou: float | None) -> float:
     return 1.0 if iou is None else iou
 
 
+def blame_text(m: dict) -> str:
+    """``"900 where Cycles sees it and rtcore does not, ..."``: the kinds of pixels blamed on an object."""
+    kinds = ((m["nearer"], "where rtcore sees it in front of what Cycles sees"),
+             (m["farther"], "where Cycles sees it and rtcore does not"),
+             (m["coplanar"], "where it and another object lie at the same depth and one engine sees through"))
+    return ", ".join(f"{n} {text}" for n, text in kinds if n)
+
+
 def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, min_pixels: int) -> ObjectVerdict:
     """The verdict on one object's metrics (an entry of the result's ``objects``)."""
     kind = kind_of(m)
@@ -174,9 +182,7 @@ def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, mi
     if kind == "not exported":
         problems.append(f"Cycles sees it on {m['pixels_cycles']} px, rtcore did not export it")
     elif m["judged_iou"] is not None and m["judged_iou"] < need:
-        problems.append(f"{m['blamed']} px blamed on it ({m['nearer']} where rtcore sees it in front of what "
-                        f"Cycles sees, {m['farther']} where Cycles sees it and rtcore does not, "
-                        f"{m['coplanar']} coplanar with another object one engine sees through)")
+        problems.append(f"{m['blamed']} px blamed on it: " + blame_text(m))
     if kind == "exact" and rel is not None and rel > depth_rel:
         problems.append(f"relative depth error p99 {rel:.2e} over {depth_rel:.0e}")
     faces = m["normal_deg_faces"]["max"]
