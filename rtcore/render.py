@@ -24,7 +24,6 @@ when ``workers > 1``.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from typing import Callable, Iterator
 
