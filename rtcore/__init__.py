@@ -14,15 +14,17 @@ from .rays import Events, Hits, Rays, TraceOptions
 from .render import PASSES, Cancelled, render
 from .scene import Light, Material, Scene, SceneObject, World
 from .shapes.box import Box
+from .shapes.curves import Curves
 from .shapes.mesh import Mesh
 from .shapes.plane import Plane, Rectangle
 from .shapes.quadric import Quadric
 from .shapes.sphere import Sphere
+from .shapes.spheres import Spheres
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Box", "CSG", "CYCLES_SAMPLE_OFFSET", "Camera", "Cancelled", "Events", "Hits", "Instance",
+    "Box", "CSG", "Curves", "CYCLES_SAMPLE_OFFSET", "Camera", "Cancelled", "Events", "Hits", "Instance",
     "Light", "Material", "Mesh", "PASSES", "Plane", "Quadric", "Rays", "Rectangle", "Scene",
-    "SceneObject", "Sphere", "TraceOptions", "World", "render",
+    "SceneObject", "Sphere", "Spheres", "TraceOptions", "World", "render",
 ]

@@ -173,7 +173,7 @@ def twin_segment(A, B, ra, rb):
     """The round segment from the library's own shapes: two spheres and a clipped §9 cone
     (cylinder when ``ra = rb``) along the axis, placed by an instance."""
     L = np.linalg.norm(B - A)
-    parts = [Sphere(A, ra), Sphere(B, rb)]
+    parts = [Sphere(C, r) for C, r in ((A, ra), (B, rb)) if r > 0]
     if L > abs(ra - rb):
         axis = (B - A) / L
         s = (ra - rb) / L
@@ -200,6 +200,7 @@ def strands():
     radii[3] = radii[4] = 0.25  # a capsule
     points[8] = points[7] + (0.05, 0, 0)  # nested end spheres: the larger sphere
     radii[7], radii[8] = 0.4, 0.1
+    radii[15] = 0.0  # a pointed tip, as particle hair's
     offsets = [0, 6, 7, 12, 16]  # curve 1 is a lone point
     curves = Curves(points, radii, offsets)
     segments = []
@@ -261,7 +262,7 @@ def test_capsule_along_its_axis():
 
 
 def test_curves_bad_input_is_one_line():
-    with pytest.raises(ValueError, match=r"^Curves radii: expected positive values"):
+    with pytest.raises(ValueError, match=r"^Curves radii: expected non-negative values"):
         Curves([[0, 0, 0], [1, 0, 0]], [1.0, -1.0])
     with pytest.raises(ValueError, match=r"^Curves offsets: expected 0 first, 2 last and increasing"):
         Curves([[0, 0, 0], [1, 0, 0]], 1.0, [0, 1, 1, 2])

@@ -21,7 +21,7 @@ import hashlib
 
 import numpy as np
 
-from . import cutout, recognize
+from . import cutout, points_curves, recognize
 from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
@@ -247,7 +247,7 @@ class Exporter:
             if inst.is_instance and inst.parent is not None:
                 self.instanced_by.add(inst.parent.name)
             if inst.show_particles:
-                self.report_strands(inst)
+                points_curves.add_hair(self, inst)
             if not self.shows_self(inst) or self.hidden(inst):
                 continue
             self.add_instance(inst)
@@ -281,6 +281,8 @@ class Exporter:
             elif kind == "EMPTY":
                 if not (obj.instance_type == "COLLECTION" and obj.instance_collection is not None):
                     self.report.add(name, "skipped", "an empty with no instances has no surface")
+            elif kind in points_curves.KINDS:
+                points_curves.add_instance(self, inst, obj, name, matrix)
             elif kind != "CAMERA":
                 self.report.add(name, "skipped", NOT_GEOMETRY.get(kind, f"object type {kind} is not supported"))
         except ExportSkip as skip:

@@ -188,7 +188,7 @@ class Curves(ConvexSet):
     points : (P, 3) array_like
         Every curve's points, curve after curve.
     radii : (P,) array_like or float
-        Positive radius at each point (one number: everywhere).
+        Radius at each point, >= 0 (one number: everywhere); a strand's tip may be 0.
     offsets : (C + 1,) array_like of int, optional
         Curve ``k`` is ``points[offsets[k]:offsets[k + 1]]``; increasing from 0 to
         ``P``. Default: one curve through all the points. A curve of one point is
@@ -207,7 +207,7 @@ class Curves(ConvexSet):
         self.points = point_array(points, "Curves points", (3,))
         n = len(self.points)
         r = np.asarray(radii, dtype=np.float64) if np.ndim(radii) else np.full(n, float(radii))
-        self.radii = point_array(r, "Curves radii", (), positive=True)
+        self.radii = point_array(r, "Curves radii", (), positive=True, zero=True)
         if len(self.radii) != n:
             raise ValueError(f"Curves radii: {len(self.radii)} radii for {n} points")
         self.offsets = _offsets(offsets, n)

@@ -26,8 +26,9 @@ from .sphere import (
 )
 
 
-def point_array(value, label: str, shape_tail: tuple, *, positive: bool = False) -> NDArray:
-    """``value`` as a read-only float64 array ``(N,) + shape_tail``, finite (and > 0 if ``positive``).
+def point_array(value, label: str, shape_tail: tuple, *, positive: bool = False, zero: bool = False) -> NDArray:
+    """``value`` as a read-only float64 array ``(N,) + shape_tail``, finite (and > 0 if
+    ``positive``, or >= 0 with ``zero`` too).
 
     Raises ``ValueError`` naming ``label`` (``"Spheres radii"``) otherwise.
     """
@@ -40,8 +41,9 @@ def point_array(value, label: str, shape_tail: tuple, *, positive: bool = False)
         raise ValueError(f"{label}: expected shape {want}, got {arr.shape}")
     if not np.isfinite(arr).all():
         raise ValueError(f"{label}: holds NaN or infinite values")
-    if positive and arr.size and not (arr > 0).all():
-        raise ValueError(f"{label}: expected positive values, got minimum {arr.min()!r}")
+    if positive and arr.size and not ((arr >= 0) if zero else (arr > 0)).all():
+        what = "non-negative" if zero else "positive"
+        raise ValueError(f"{label}: expected {what} values, got minimum {arr.min()!r}")
     arr.setflags(write=False)
     return arr
 

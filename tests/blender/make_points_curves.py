@@ -1,0 +1,159 @@
+"""Build a .blend with point clouds or strands: ``python make_points_curves.py KIND OUT.blend [N]``.
+
+``python make_points_curves.py KIND OUT.blend N SHAPE`` also sets Cycles' curve
+shape (``THICK``: 3D curves, ``RIBBONS``; default: the factory setting).
+
+Run in its own process. Every scene is a camera looking down at a floor plane
+(pass index 1) with the object under test (pass index 2), 160x120:
+
+``m2p``        an icosphere (3 subdivisions, radius 1.5) whose geometry nodes turn its
+               vertices into points of radius 0.12 (Mesh to Points).
+``gn_points``  a plane whose geometry nodes distribute points on its faces (seeded)
+               and give them random radii from 0.03 to 0.15 (Set Point Radius).
+``hair``       a UV sphere (radius 1, hidden emitter) with 300 particle hair strands
+               of length 0.8, root diameter 0.06 (radius 0.03), pointed tips.
+``curves``     a Curves object: 40 Catmull-Rom curves of 6 points in a ring, radius
+               attribute 0.04 at the root to 0.01 at the tip.
+``million``    a plane with N (default 1,000,000) distributed points of radius
+               0.004 (the benchmark's scene).
+"""
+
+import math
+import sys
+
+
+def base_scene(shape=None):
+    import bpy
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 160, 120, 100
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    cam.location, cam.rotation_euler = (0, -6, 4.5), (math.radians(53), 0, 0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    bpy.ops.mesh.primitive_plane_add(size=12, location=(0, 0, -0.01))
+    floor = bpy.context.active_object
+    floor.name, floor.pass_index = "Floor", 1
+    if shape is not None:
+        scene.cycles_curves.shape = shape
+    return scene
+
+
+def node_group(name, build):
+    """A geometry-nodes group Geometry -> ... -> Geometry; ``build(nodes, links, input, output)``."""
+    import bpy
+
+    group = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = group.nodes, group.links
+    build(nodes, links, nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput"))
+    return group
+
+
+def with_nodes(obj, group):
+    obj.modifiers.new("Nodes", "NODES").node_group = group
+    return obj
+
+
+def mesh_to_points():
+    import bpy
+
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3, radius=1.5, location=(0, 0, 1.5))
+    obj = bpy.context.active_object
+    obj.name, obj.pass_index = "Dots", 2
+
+    def build(nodes, links, gi, go):
+        m2p = nodes.new("GeometryNodeMeshToPoints")
+        m2p.inputs["Radius"].default_value = 0.12
+        links.new(gi.outputs[0], m2p.inputs["Mesh"])
+        links.new(m2p.outputs[0], go.inputs[0])
+
+    with_nodes(obj, node_group("MeshToPoints", build))
+
+
+def distributed_points(name, count, radius_range, size=3.0, density=None):
+    import bpy
+
+    bpy.ops.mesh.primitive_plane_add(size=size, location=(0, 0, 0.3))
+    obj = bpy.context.active_object
+    obj.name, obj.pass_index = name, 2
+
+    def build(nodes, links, gi, go):
+        dist = nodes.new("GeometryNodeDistributePointsOnFaces")
+        dist.inputs["Density"].default_value = density if density is not None else count / (size * size)
+        dist.inputs["Seed"].default_value = 7
+        rand = nodes.new("FunctionNodeRandomValue")
+        rand.data_type = "FLOAT"
+        rand.inputs[2].default_value, rand.inputs[3].default_value = radius_range  # Min, Max (float)
+        setr = nodes.new("GeometryNodeSetPointRadius")
+        links.new(gi.outputs[0], dist.inputs["Mesh"])
+        links.new(dist.outputs["Points"], setr.inputs["Points"])
+        links.new(rand.outputs[1], setr.inputs["Radius"])
+        links.new(setr.outputs[0], go.inputs[0])
+
+    with_nodes(obj, node_group("Scatter", build))
+
+
+def hair():
+    import bpy
+
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, location=(0, 0, 1.2))
+    head = bpy.context.active_object
+    head.name, head.pass_index = "Head", 2
+    head.modifiers.new("Fur", "PARTICLE_SYSTEM")
+    settings = head.particle_systems[0].settings
+    settings.type, settings.count, settings.hair_length = "HAIR", 300, 0.8
+    settings.root_radius, settings.tip_radius, settings.radius_scale = 1.0, 0.0, 0.06
+    settings.use_emit_random = True
+    settings.render_step, settings.display_step = 3, 2
+    settings.use_close_tip = True
+    settings.use_hair_bspline = False
+    settings.display_percentage = 40
+    head.show_instancer_for_render = False  # the emitter is hidden: only the strands render
+    head.show_instancer_for_viewport = False
+
+
+def curves_object():
+    import bpy
+    import numpy as np
+
+    data = bpy.data.hair_curves.new("Ring")
+    n_curves, n_points = 40, 6
+    data.add_curves([n_points] * n_curves)
+    angle = np.repeat(np.linspace(0, 2 * np.pi, n_curves, endpoint=False), n_points)
+    step = np.tile(np.arange(n_points), n_curves) / (n_points - 1)
+    radius_xy = 1.2 + 0.6 * step
+    positions = np.stack((radius_xy * np.cos(angle), radius_xy * np.sin(angle), 0.2 + 1.2 * np.sin(step * 2.5)), axis=1)
+    data.position_data.foreach_set("vector", positions.astype(np.float32).ravel())
+    if data.attributes.get("radius") is None:
+        data.attributes.new("radius", "FLOAT", "POINT")
+    data.attributes["radius"].data.foreach_set("value", (0.04 - 0.03 * step).astype(np.float32))
+    obj = bpy.data.objects.new("Ring", data)
+    obj.pass_index = 2
+    bpy.context.scene.collection.objects.link(obj)
+
+
+def main(kind: str, out: str, count: int, shape=None) -> None:
+    import bpy
+
+    base_scene(shape)
+    if kind == "m2p":
+        mesh_to_points()
+    elif kind == "gn_points":
+        distributed_points("Scatter", 150, (0.03, 0.15))
+    elif kind == "hair":
+        hair()
+    elif kind == "curves":
+        curves_object()
+    elif kind == "million":
+        distributed_points("Million", count, (0.004, 0.004))
+    else:
+        raise SystemExit(f"make_points_curves: unknown kind {kind!r}")
+    bpy.ops.wm.save_as_mainfile(filepath=out)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2], int(sys.argv[3]) if len(sys.argv) > 3 else 1_000_000,
+         sys.argv[4] if len(sys.argv) > 4 else None)
