@@ -5,6 +5,7 @@ on scenes whose viewport and render settings differ. Hidden instancers are also 
 viewport depsgraph is exported for a render."""
 
 import hashlib
+import importlib
 
 import numpy as np
 import pytest
@@ -96,6 +97,11 @@ def test_export_as_render_equals_f12(fresh_scene, addon, render_export, monkeypa
     assert summary(scene) == summary(f12_scene)
     np.testing.assert_array_equal(camera.rays().directions, f12_camera.rays().directions)
     assert report.lines() == f12_report.lines()
+    # The headless commands' export (render/export/compare X.blend) is that same export
+    bridge = importlib.import_module(f"{addon.__name__}.headless.bridge")
+    headless_scene, headless_camera, headless_report, _ = bridge.export_rtcore(fresh_scene.camera, cycles_samples=False)
+    assert summary(headless_scene) == summary(f12_scene) and headless_report.lines() == f12_report.lines()
+    np.testing.assert_array_equal(headless_camera.rays().directions, f12_camera.rays().directions)
     # ... and they are the render's: every particle, no emitter, no vertex instancer, render levels
     names = [o.name for o in scene.objects]
     assert names.count("Emitter/Grain") == PARTICLES and "Emitter" not in names
