@@ -40,8 +40,6 @@ NOT_GEOMETRY = {
     "LIGHT_PROBE": "light probes are not used by rtcore",
     "GPENCIL": "grease pencil is not supported",
     "GREASEPENCIL": "grease pencil is not supported",
-    "CURVES": "hair curves are not supported",
-    "POINTCLOUD": "point clouds are not supported",
 }
 BOOLEAN_OPS = {"DIFFERENCE": "difference", "UNION": "union", "INTERSECT": "intersection"}
 
@@ -257,15 +255,6 @@ class Exporter:
                 self.report.add(name, "skipped", reason)
         self.add_world()
         return self.scene, self.report
-
-    def report_strands(self, inst):
-        """Particle systems drawn as strands (hair, emitters rendered as paths): not traced, said so."""
-        obj = inst.object
-        name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
-        for system in obj.particle_systems:
-            if system.settings.render_type == "PATH":
-                kind = "hair" if system.settings.type == "HAIR" else "particle paths"
-                self.report.add(f"{name}/{system.name}", "skipped", f"{kind} ({len(system.particles)} strands) is not traced by rtcore")
 
     def add_instance(self, inst):
         """Export one instance of the depsgraph: a light, a surface, or a report line."""

@@ -86,5 +86,5 @@ def test_full_export_render_settings(tools):
     subdivision.levels = subdivision.render_levels  # in memory only
     shape = next(o.shape for o in as_viewport()[0].objects if o.name == "Cube.021")
     assert faces["Cube.021"] == len(shape.shape.faces if shape.kind == "instance" else shape.faces)
-    # Hair is listed, not dropped silently
-    assert report.reasons()["hairObject/hair"] == "hair (5000 strands) is not traced by rtcore"
+    # Hair is traced, as its own object of strands
+    assert names["hairObject/hair"] == 1 and "hairObject/hair" not in report.reasons()

@@ -188,8 +188,9 @@ def test_export_as_render_of_a_second_view_layer_switched_off(fresh_scene, addon
     assert not second.use and fresh_scene.render.use_compositing and fresh_scene.render.engine == "RTCORE"
 
 
-def test_particle_hair_is_reported(fresh_scene, addon, render_export):
-    """Hair is not traced yet: the report says so (nothing disappears silently); the emitter stays."""
+def test_particle_hair_is_traced_as_render_strands(fresh_scene, addon, render_export):
+    """Particle hair goes out as its own object (``Object/system``) of round strands, in both
+    exports; the emitter stays; the render export has the render's strands."""
     add_camera(fresh_scene)
     head = add_primitive("primitive_uv_sphere_add", "Head", 1, (0, 0, 0))
     head.modifiers.new("Fur", "PARTICLE_SYSTEM")
@@ -197,8 +198,9 @@ def test_particle_hair_is_reported(fresh_scene, addon, render_export):
     settings.type, settings.count, settings.hair_length = "HAIR", 40, 0.2
     for scene, _, report in (render_export.export_as_render(),
                              addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")):
-        assert report.reasons() == {"Head/Fur": "hair (40 strands) is not traced by rtcore"}
-        assert [o.name for o in scene.objects] == ["Head"]
+        assert not report.skipped
+        kinds = {o.name: o.shape.kind for o in scene.objects}
+        assert kinds["Head"] == "sphere" and kinds["Head/Fur"] in ("curves", "instance")
 
 
 def test_camera_invisible_object_against_cycles(fresh_scene, addon, render_export):
