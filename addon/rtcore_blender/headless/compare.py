@@ -233,6 +233,6 @@ def compare_with_cycles(path, *, iou: float | None = None, depth_rel: float = DE
     """
     job = {"scene": str(path), "camera": camera, "view_layer": view_layer, "width": width, "height": height,
            "percentage": percentage, "accel": accel, "threads": threads,
-           "out": None if out_dir is None else str(out_dir)}
+           "out": None if out_dir is None else str(Path(out_dir).resolve())}
     result = run_in_child(job, log=log)
     return judge(result, iou=iou, depth_rel=depth_rel, min_pixels=min_pixels)
