@@ -169,17 +169,19 @@ def _frame(axis):
     return e1, np.cross(axis, e1)
 
 
-def twin_segment(A, B, ra, rb):
+def twin_segment(A, B, ra, rb, cap_a=True, cap_b=True):
     """The round segment from the library's own shapes: two spheres and a clipped §9 cone
-    (cylinder when ``ra = rb``) along the axis, placed by an instance."""
+    (cylinder when ``ra = rb``) along the axis, placed by an instance; a flat end
+    (``cap_a``/``cap_b`` False) has no sphere and the clip box ends at that point."""
     L = np.linalg.norm(B - A)
-    parts = [Sphere(C, r) for C, r in ((A, ra), (B, rb)) if r > 0]
-    if L > abs(ra - rb):
+    nested = not L > abs(ra - rb)
+    parts = [Sphere(C, r) for C, r, cap in ((A, ra, cap_a), (B, rb, cap_b)) if r > 0 and (cap or nested)]
+    if not nested:
         axis = (B - A) / L
         s = (ra - rb) / L
         c = np.sqrt(1 - s * s)
-        R = max(ra, rb) * 1.01
-        clip = [[-R, -R, ra * s], [R, R, L + rb * s]]
+        R = max(ra, rb) / c * 1.01  # the cone at a flat end is ra / cos α wide
+        clip = [[-R, -R, ra * s if cap_a else 0.0], [R, R, L + rb * s if cap_b else L]]
         if s == 0:
             body = Quadric.cylinder(ra, axis="z", clip=clip)
         else:
@@ -191,8 +193,9 @@ def twin_segment(A, B, ra, rb):
     return union(parts)
 
 
-@pytest.fixture(scope="module")
-def strands():
+@pytest.fixture(scope="module", params=["flat", "round"])
+def strands(request):
+    ends = request.param
     rng = np.random.default_rng(20)
     points = np.cumsum(rng.normal(scale=0.6, size=(16, 3)), axis=0)
     points -= points.mean(axis=0)
@@ -202,13 +205,15 @@ def strands():
     radii[7], radii[8] = 0.4, 0.1
     radii[15] = 0.0  # a pointed tip, as particle hair's
     offsets = [0, 6, 7, 12, 16]  # curve 1 is a lone point
-    curves = Curves(points, radii, offsets)
+    curves = Curves(points, radii, offsets, ends=ends)
     segments = []
     for k in range(len(offsets) - 1):
         a, b = offsets[k], offsets[k + 1]
         if b - a == 1:
             segments.append(Sphere(points[a], radii[a]))
-        segments += [twin_segment(points[i], points[i + 1], radii[i], radii[i + 1]) for i in range(a, b - 1)]
+        segments += [twin_segment(points[i], points[i + 1], radii[i], radii[i + 1],
+                                  ends == "round" or i > a, ends == "round" or i + 1 < b - 1)
+                     for i in range(a, b - 1)]
     scene = Scene()
     for s in segments:
         scene.add(s)
@@ -249,7 +254,7 @@ def test_curves_all_hits_and_contains(strands, accel):
 
 def test_capsule_along_its_axis():
     """Rays along a capsule's axis (the cone's quadratic vanishes): enter the cap sphere."""
-    curves = Curves([[0, 0, 0], [0, 0, 2]], 0.5)
+    curves = Curves([[0, 0, 0], [0, 0, 2]], 0.5, ends="round")
     rays = Rays([[0, 0, -3], [0.3, 0, 5], [0.6, 0, -3], [0, 0, 1]], [[0, 0, 1], [0, 0, -1], [0, 0, 1], [0, 0, 1]])
     hits = curves.intersect(rays)
     np.testing.assert_allclose(hits.t[:2], [2.5, 5 - 2 - np.sqrt(0.25 - 0.09)], rtol=1e-12)
@@ -259,6 +264,18 @@ def test_capsule_along_its_axis():
     side = curves.intersect(Rays([[3, 0, 1]], [[-1, 0, 0]]))
     np.testing.assert_allclose(side.t, [2.5], rtol=1e-12)
     np.testing.assert_allclose(side.normal, [[1, 0, 0]], atol=1e-12)
+
+
+def test_flat_ends_are_cut_at_the_end_points():
+    """Cycles' strands end square at their end points (measured): along the axis the ray meets
+    the end disc, with the axis as normal; beside the end it misses."""
+    curves = Curves([[0, 0, 0], [0, 0, 2]], 0.5)
+    rays = Rays([[0, 0, -3], [0.3, 0, 5], [0.3, 0, -0.2], [3, 0, 1]], [[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0]])
+    hits = curves.intersect(rays)
+    np.testing.assert_allclose(hits.t, [3, 3, np.inf, 2.5], rtol=1e-12)
+    np.testing.assert_allclose(hits.normal[[0, 1, 3]], [[0, 0, -1], [0, 0, 1], [1, 0, 0]], atol=1e-12)
+    with pytest.raises(ValueError, match=r"^Curves ends: expected one of flat, round, got 'open'"):
+        Curves([[0, 0, 0], [1, 0, 0]], 1.0, ends="open")
 
 
 def test_curves_bad_input_is_one_line():

@@ -6,7 +6,9 @@ with radii ``ra, rb`` is the solid a sphere sweeps when it moves from ``A`` to
 the two end spheres, i.e. sphere ``A`` ∪ sphere ``B`` ∪ the frustum of the cone
 tangent to both (a capsule when ``ra = rb``: the lecture's cylinder with two
 spheres). Consecutive segments share their end spheres, so a strand is smooth
-where it bends and round at its ends.
+where it bends. Its two ends are flat by default, as Cycles' curves end (the
+end segment's frustum runs to the plane through the end point square to its
+axis, and that end sphere is left out), or round (``ends="round"``).
 
 Per (ray, segment) pair the span ``[near, far]`` of the hull on the ray is the
 union of three spans, each from the lecture:
@@ -46,15 +48,22 @@ from .sphere import sphere_roots_algebraic, sphere_roots_geometric
 from .spheres import point_array
 
 #: Columns of a segment's record (one row per segment, gathered with one ``np.take``).
-A_, B_, AXIS, LENGTH, RA, RB, SIN, COS = slice(0, 3), slice(3, 6), slice(6, 9), 9, 10, 11, 12, 13
-RECORD_WIDTH = 14
+A_, B_, AXIS, LENGTH, RA, RB, SIN, COS, CAP_A, CAP_B = (
+    slice(0, 3), slice(3, 6), slice(6, 9), 9, 10, 11, 12, 13, 14, 15)
+RECORD_WIDTH = 16
+#: How a strand ends: ``"flat"`` (cut square at its end points, as Cycles' curves) or ``"round"``.
+ENDS = ("flat", "round")
 
 
-def segment_records(A: NDArray, B: NDArray, ra: NDArray, rb: NDArray) -> NDArray:
-    """(S, 14) float64: per segment ``A, B, a, L, ra, rb, sin α, cos α`` (see the module docstring).
+def segment_records(A: NDArray, B: NDArray, ra: NDArray, rb: NDArray, cap_a=None, cap_b=None) -> NDArray:
+    """(S, 16) float64: per segment ``A, B, a, L, ra, rb, sin α, cos α, cap A, cap B``
+    (see the module docstring).
 
     A segment whose end spheres nest (``L <= |ra - rb|``, a lone point included)
-    gets ``cos α = 0``: no frustum, the hull is the larger sphere.
+    gets ``cos α = 0``: no frustum, the hull is the larger sphere. ``cap_a``,
+    ``cap_b`` (S,) bool (default all True): the end sphere is part of the segment;
+    where False the segment ends flat, cut by the plane through that end point
+    square to the axis (a strand's first and last points, as Cycles cuts them).
     """
     AB = B - A
     L = np.sqrt(dot(AB, AB))
@@ -63,16 +72,20 @@ def segment_records(A: NDArray, B: NDArray, ra: NDArray, rb: NDArray) -> NDArray
         axis = np.where(has_frustum[:, None], AB / np.where(has_frustum, L, 1.0)[:, None], 0.0)
         sin = np.where(has_frustum, (ra - rb) / np.where(has_frustum, L, 1.0), 0.0)
     cos = np.where(has_frustum, np.sqrt(np.maximum(1.0 - sin * sin, 0.0)), 0.0)
-    return np.ascontiguousarray(np.column_stack((A, B, axis, L, ra, rb, sin, cos)))
+    n = len(L)
+    cap_a = np.ones(n, bool) if cap_a is None else np.asarray(cap_a, bool) | ~has_frustum
+    cap_b = np.ones(n, bool) if cap_b is None else np.asarray(cap_b, bool) | ~has_frustum
+    return np.ascontiguousarray(np.column_stack((A, B, axis, L, ra, rb, sin, cos, cap_a, cap_b)))
 
 
-def _sphere_span(O, D, C, R, options: TraceOptions):
-    """(near, far) of a sphere with the lecture's kernel; ``(inf, -inf)`` where it misses."""
+def _sphere_span(O, D, C, R, options: TraceOptions, present):
+    """(near, far) of a sphere with the lecture's kernel; ``(inf, -inf)`` where it misses
+    or is not ``present`` (M,) bool."""
     if options.sphere == "geometric":
         _, _, near, far = sphere_roots_geometric(O, D, C, R)
     else:
         near, far = sphere_roots_algebraic(O, D, C, R)
-    missed = ~(near <= far)
+    missed = ~(near <= far) | ~present
     return np.where(missed, np.inf, near), np.where(missed, -np.inf, far)
 
 
@@ -117,8 +130,9 @@ def _frustum_span(O, D, rec):
     b_h = cos2 * dot(w, Dp) + sin * yd * e0
     c_q = cos2 * dot(w, w) - e0 * e0
     (l1, h1), (l2, h2) = _cone_sets(a_q, b_h, c_q)
-    # The slab between the tangent circles, y in [ra·sinα, L + rb·sinα] (§10 on one axis)
-    y_lo, y_hi = ra * sin, L + rb * sin
+    # The slab between the tangent circles, y in [ra·sinα, L + rb·sinα] (§10 on one axis),
+    # or from the end point itself where that end is flat
+    y_lo, y_hi = slab_heights(rec)
     moving = yd != 0
     ydm = np.where(moving, yd, 1.0)
     t_a, t_b = (y_lo - y0) / ydm, (y_hi - y0) / ydm
@@ -133,6 +147,15 @@ def _frustum_span(O, D, rec):
     far = np.maximum(np.where(ok1, f1, -np.inf), np.where(ok2, f2, -np.inf))
     has = cos > 0
     return np.where(has, near, np.inf), np.where(has, far, -np.inf)
+
+
+def slab_heights(rec: NDArray):
+    """(y_lo, y_hi), each (M,): the frustum's extent along the axis, ``[ra·sinα, L + rb·sinα]``
+    between the tangent circles, ``0`` or ``L`` at a flat end."""
+    sin = rec[:, SIN]
+    y_lo = np.where(rec[:, CAP_A] > 0, rec[:, RA] * sin, 0.0)
+    y_hi = np.where(rec[:, CAP_B] > 0, rec[:, LENGTH] + rec[:, RB] * sin, rec[:, LENGTH])
+    return y_lo, y_hi
 
 
 def round_segment_spans(O: NDArray, D: NDArray, rec: NDArray, options: TraceOptions):
@@ -151,8 +174,8 @@ def round_segment_spans(O: NDArray, D: NDArray, rec: NDArray, options: TraceOpti
         ``near > far`` (``inf, -inf``) where the ray misses the segment.
     """
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        nA, fA = _sphere_span(O, D, rec[:, A_], rec[:, RA], options)
-        nB, fB = _sphere_span(O, D, rec[:, B_], rec[:, RB], options)
+        nA, fA = _sphere_span(O, D, rec[:, A_], rec[:, RA], options, rec[:, CAP_A] > 0)
+        nB, fB = _sphere_span(O, D, rec[:, B_], rec[:, RB], options, rec[:, CAP_B] > 0)
         nF, fF = _frustum_span(O, D, rec)
         near = np.minimum(np.minimum(nA, nB), nF)
         far = np.maximum(np.maximum(fA, fB), fF)
@@ -167,8 +190,10 @@ def round_segment_parts(P: NDArray, rec: NDArray):
     -------
     foot : (H,) float64
         The spine foot's height ``y - x·tan α`` (``< 0``: sphere ``A``'s side, ``> L``: ``B``'s).
-    y, radial : (H,), (H, 3)
-        The height along the axis and the unit vector away from it (zero on the axis).
+    y, x : (H,)
+        The height along the axis and the distance from it.
+    radial : (H, 3)
+        The unit vector away from the axis (zero on the axis).
     """
     axis, sin, cos = rec[:, AXIS], rec[:, SIN], rec[:, COS]
     PA = P - rec[:, A_]
@@ -177,7 +202,7 @@ def round_segment_parts(P: NDArray, rec: NDArray):
     x = np.sqrt(dot(w, w))
     with np.errstate(divide="ignore", invalid="ignore"):
         foot = np.where(cos > 0, y - x * sin / np.where(cos > 0, cos, 1.0), -np.inf)
-    return foot, y, normalize(w)
+    return foot, y, x, normalize(w)
 
 
 class Curves(ConvexSet):
@@ -193,6 +218,10 @@ class Curves(ConvexSet):
         Curve ``k`` is ``points[offsets[k]:offsets[k + 1]]``; increasing from 0 to
         ``P``. Default: one curve through all the points. A curve of one point is
         a sphere.
+    ends : {"flat", "round"}
+        ``"flat"`` (Cycles' curves, measured: a straight strand ends square at its
+        end points) cuts each curve at its first and last point, square to its end
+        segments; ``"round"`` closes them with the end spheres.
 
     Attributes
     ----------
@@ -202,7 +231,7 @@ class Curves(ConvexSet):
 
     kind = "curves"
 
-    def __init__(self, points, radii, offsets=None):
+    def __init__(self, points, radii, offsets=None, ends: str = "flat"):
         super().__init__()
         self.points = point_array(points, "Curves points", (3,))
         n = len(self.points)
@@ -219,7 +248,15 @@ class Curves(ConvexSet):
         first = np.sort(np.concatenate((starts, lone))).astype(np.int64)
         second = np.where(np.isin(first, lone), first, first + 1)
         self.segment_curve = curve_of_point[first] if n else np.zeros(0, np.int64)
-        self.records = segment_records(self.points[first], self.points[second], self.radii[first], self.radii[second])
+        if ends not in ENDS:
+            raise ValueError(f"Curves ends: expected one of {', '.join(ENDS)}, got {ends!r}")
+        self.ends = ends
+        # Flat ends: no end sphere at a curve's first and last points
+        round_ends = ends == "round"
+        cap_a = round_ends | ~np.isin(first, self.offsets[:-1])
+        cap_b = round_ends | ~np.isin(second, self.offsets[1:] - 1)
+        self.records = segment_records(self.points[first], self.points[second], self.radii[first],
+                                       self.radii[second], cap_a, cap_b)
         self.records.setflags(write=False)
 
     def __len__(self) -> int:
@@ -241,18 +278,23 @@ class Curves(ConvexSet):
     def surface(self, points: NDArray, prim: NDArray):
         """Outward unit normals ``(H, 3)`` and ``uv = (s, 0)`` ``(H, 2)`` at ``points`` on segments ``prim``."""
         rec = np.take(self.records, prim, axis=0)
-        foot, _, radial = round_segment_parts(points, rec)
-        L = rec[:, LENGTH]
-        # Sphere A's side, sphere B's side, or the frustum between
-        on_a = foot <= 0
-        on_b = ~on_a & (foot >= L)
+        foot, y, x, radial = round_segment_parts(points, rec)
+        L, sin, cos = rec[:, LENGTH], rec[:, SIN], rec[:, COS]
+        cap_a, cap_b = rec[:, CAP_A] > 0, rec[:, CAP_B] > 0
         with np.errstate(invalid="ignore", over="ignore"):
-            frustum = rec[:, SIN, None] * rec[:, AXIS] + rec[:, COS, None] * radial
-            normal = np.where(on_a[:, None], normalize(points - rec[:, A_]),
-                              np.where(on_b[:, None], normalize(points - rec[:, B_]), frustum))
+            # Sphere A's side, sphere B's side, a flat end's disc (nearer its plane than the side), the frustum
+            side_gap = np.abs(x * cos + y * sin - rec[:, RA])
+            on_a = cap_a & (foot <= 0)
+            on_b = cap_b & ~on_a & (foot >= L)
+            disc_a = ~cap_a & (np.abs(y) < side_gap)
+            disc_b = ~cap_b & ~disc_a & (np.abs(y - L) < side_gap)
+            normal = sin[:, None] * rec[:, AXIS] + cos[:, None] * radial
+            normal = np.where(on_a[:, None], normalize(points - rec[:, A_]), normal)
+            normal = np.where(on_b[:, None], normalize(points - rec[:, B_]), normal)
+            normal = np.where(disc_a[:, None], -rec[:, AXIS], np.where(disc_b[:, None], rec[:, AXIS], normal))
             # A nested segment (no frustum) is its larger sphere
             larger = np.where((rec[:, RA] >= rec[:, RB])[:, None], rec[:, A_], rec[:, B_])
-            normal = np.where((rec[:, COS] > 0)[:, None], normal, normalize(points - larger))
+            normal = np.where((cos > 0)[:, None], normal, normalize(points - larger))
             s = np.where(L > 0, np.clip(foot / np.where(L > 0, L, 1.0), 0.0, 1.0), 0.0)
         return normal, np.stack((s, np.zeros(len(s))), axis=-1)
 
@@ -260,14 +302,12 @@ class Curves(ConvexSet):
         rec = np.take(self.records, prim, axis=0)
         with np.errstate(invalid="ignore", over="ignore"):
             PA, PB = points - rec[:, A_], points - rec[:, B_]
-            in_a = dot(PA, PA) < rec[:, RA] ** 2
-            in_b = dot(PB, PB) < rec[:, RB] ** 2
-            _, y, _ = round_segment_parts(points, rec)
-            w = PA - y[:, None] * rec[:, AXIS]
-            x = np.sqrt(dot(w, w))
+            in_a = (rec[:, CAP_A] > 0) & (dot(PA, PA) < rec[:, RA] ** 2)
+            in_b = (rec[:, CAP_B] > 0) & (dot(PB, PB) < rec[:, RB] ** 2)
+            _, y, x, _ = round_segment_parts(points, rec)
+            y_lo, y_hi = slab_heights(rec)
             sin, cos = rec[:, SIN], rec[:, COS]
-            in_f = (cos > 0) & (y >= rec[:, RA] * sin) & (y <= rec[:, LENGTH] + rec[:, RB] * sin) & (
-                x * cos + y * sin < rec[:, RA])
+            in_f = (cos > 0) & (y >= y_lo) & (y <= y_hi) & (x * cos + y * sin < rec[:, RA])
         return in_a | in_b | in_f
 
 
