@@ -7,7 +7,7 @@ PY313    ?= $(shell pyenv prefix 3.13 2>/dev/null || echo /root/.pyenv/versions/
 VENV313  := .venv313
 PYTEST_ARGS ?=
 
-.PHONY: help setup setup313 demo test test-quick test-core addon bench bench-quick clean
+.PHONY: help setup setup313 demo test test-quick test-core addon bench bench-quick gallery clean
 
 help:
 	@grep -E '^[a-z0-9-]+:.*?## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
@@ -49,6 +49,9 @@ bench: setup ## the full benchmark (bench/results/bench.json and bench.md, the c
 
 bench-quick: setup ## the quick benchmark (under a minute)
 	$(PY) -m rtcore bench --quick
+
+gallery: setup ## render the lecture's gallery, docs/lecture/img/*.png (about a minute)
+	$(PY) docs/lecture/gallery.py
 
 clean:
 	rm -rf $(VENV) $(VENV313) dist build *.egg-info
