@@ -75,19 +75,38 @@ class AlphaMask:
         return opacity >= np.float32(self.threshold)
 
 
-def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | None, str | None]:
+@dataclass(frozen=True)
+class Invisible:
+    """A material Cycles' data passes do not see at all (measured, bpy 4.5, one sample), and why."""
+
+    reason: str
+
+    @property
+    def key(self) -> tuple:
+        return ("invisible", self.reason)
+
+
+def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | Invisible | None, str | None]:
     """The material's alpha mask, and a note when its transparency cannot be followed.
 
     Returns
     -------
-    (AlphaMask or None, str or None)
-        None for the mask when the material is opaque (or transparent in a way
-        rtcore does not follow: the note says how).
+    (AlphaMask, Invisible or None; str or None)
+        :class:`Invisible` for a material the data passes see through
+        everywhere (a Transparent BSDF, a constant opacity below the threshold,
+        a volume with no surface); None when it is opaque (or transparent in a
+        way rtcore does not follow: the note says how).
     """
     tree = node_tree(material) if material is not None else None
-    shader = linked_node(active_output(tree, "OUTPUT_MATERIAL"), "Surface") if tree is not None else None
+    output = active_output(tree, "OUTPUT_MATERIAL") if tree is not None else None
+    shader = linked_node(output, "Surface")
     if shader is None:
+        if linked_node(output, "Volume") is not None:
+            return Invisible("a volume with no surface shader: rtcore traces no volume, and Cycles' data passes "
+                             "see through its surface"), None
         return None, None
+    if shader.type == "BSDF_TRANSPARENT":
+        return Invisible("its material is a Transparent BSDF: Cycles' data passes see through it"), None
     if shader.type == "MIX_SHADER":
         kinds = [getattr(linked_node(shader, k), "type", None) for k in (1, 2)]
         if "BSDF_TRANSPARENT" not in kinds:
@@ -103,8 +122,10 @@ def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | None, str |
         return None, None
     if constant is not None:
         opacity = 1.0 - constant if invert else constant
-        note = None if opacity >= threshold else f"constant opacity {opacity:g} below the alpha threshold: traced opaque"
-        return None, note
+        if opacity >= threshold:
+            return None, None
+        return Invisible(f"constant opacity {opacity:g} below the alpha threshold {threshold:g}: Cycles' data "
+                         f"passes see through it (but where its single sample stops there, at random)"), None
     return _image_mask(material, link, invert, threshold)
 
 

@@ -292,6 +292,9 @@ class Exporter:
             self.add_parts(inst, obj, name, matrix)
             return
         mask = self.alpha_mask(obj)
+        if isinstance(mask, cutout.Invisible):
+            self.report.add(name, "skipped", mask.reason)
+            return
         key = self.geometry_key(obj) + (() if mask is None else ("cutout",) + mask.key)
         owner = obj.name
         if key not in self.cache.shapes:
@@ -396,12 +399,15 @@ class Exporter:
     def part_shapes(self, obj, notes: list[str], masks) -> tuple:
         """``((slot, mesh), ...)``: the triangles of each material slot the faces use
         (``material_index`` past the last slot uses the last, as Blender does)."""
-        arrays = self.object_arrays(obj, notes, next((m for m in masks if m is not None), None))
+        arrays = self.object_arrays(obj, notes, next((m for m in masks if isinstance(m, cutout.AlphaMask)), None))
         if arrays is None or not len(arrays["faces"]):
             return ()
         slots = np.clip(arrays["material_index"], 0, len(masks) - 1)
         parts = []
         for slot in np.unique(slots):  # one pass per material
+            if isinstance(masks[slot], cutout.Invisible):
+                notes.append(f"faces of slot {slot + 1} left out: {masks[slot].reason}")
+                continue
             part = part_arrays(arrays, slots == slot)
             if masks[slot] is not None:
                 found = self.cutout_shape(part, masks[slot], notes)

@@ -214,3 +214,49 @@ def test_cutout_plane_against_cycles(fresh_scene, addon, principled_alpha, inter
         for dx in range(-2, 3):
             near |= np.roll(np.roll(card_rt, dy, axis=0), dx, axis=1)
     assert not (card_cy & ~card_rt & ~near).any() and iou >= 0.9
+
+
+@pytest.mark.blender
+@pytest.mark.parametrize("surface", ["transparent", "volume", "alpha 0.3", "no surface", "alpha 0.7"])
+def test_see_through_materials_against_cycles(fresh_scene, addon, surface):
+    """Materials Cycles' data passes see through everywhere leave their object out (a Transparent
+    BSDF, a volume with no surface, a constant opacity below the threshold); a material with no
+    shader at all, or an opacity above the threshold, is a solid surface there as here."""
+    bpy = pytest.importorskip("bpy")
+    import importlib
+
+    from .scenes import add_camera, add_primitive, principled
+
+    cycles = importlib.import_module(f"{addon.__name__}.headless.cycles")
+    render_export = importlib.import_module(f"{addon.__name__}.render_export")
+    rtcore = addon.core.rtcore
+    camera = add_camera(fresh_scene)
+    add_primitive("primitive_cube_add", "Wall", 1, (0, 4, 1), size=6)
+    box = add_primitive("primitive_cube_add", "Box", 2, (0, 0, 1), size=2)
+    mat = principled("Glass")
+    tree = mat.node_tree
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
+    if surface == "transparent":
+        tree.links.new(tree.nodes.new("ShaderNodeBsdfTransparent").outputs[0], out.inputs["Surface"])
+    elif surface in ("volume", "no surface"):
+        tree.links.remove(out.inputs["Surface"].links[0])
+        if surface == "volume":
+            tree.links.new(tree.nodes.new("ShaderNodeVolumePrincipled").outputs[0], out.inputs["Volume"])
+    else:
+        bsdf.inputs["Alpha"].default_value = float(surface.split()[1])
+    box.data.materials.append(mat)
+    scene, rt_camera, report = render_export.export_as_render()
+    seen = surface in ("no surface", "alpha 0.7")
+    assert ("Box" in {o.name for o in scene.objects}) == seen and ("Box" in report.reasons()) != seen
+    rt_camera.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
+    got = rtcore.render(scene, rt_camera, passes=("index",))["index"]
+    want = cycles.render_cycles(camera).index
+    if surface in ("no surface", "transparent"):
+        np.testing.assert_array_equal(got, want)
+    else:
+        # Cycles' one sample stops on a partly transparent box, or in a volume, at random: rtcore
+        # sees the wall where Cycles sometimes sees the box (or nothing), never anything else
+        differ = got != want
+        assert set(np.unique(want[differ])) <= {0, 2} and set(np.unique(got[differ])) <= ({2} if seen else {1})
+        assert differ.mean() < 0.3
