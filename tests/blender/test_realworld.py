@@ -88,3 +88,27 @@ def test_full_export_render_settings(tools):
     assert faces["Cube.021"] == len(shape.shape.faces if shape.kind == "instance" else shape.faces)
     # Hair is traced, as its own object of strands
     assert names["hairObject/hair"] == 1 and "hairObject/hair" not in report.reasons()
+
+
+def test_cut_out_logo(tools):
+    """BlenderProc's calibration plate: two logo planes whose image alpha (Mix with a Transparent
+    BSDF) cuts out the lettering are traced as their opaque texels."""
+    open_blend, as_render, _ = tools
+    open_blend(need("bp_callab.blend"))
+    scene, _, report = as_render()
+    for name in ("Plane", "Plane.001"):
+        assert any(e.name == name and e.reason.startswith("alpha cut-out") for e in report.entries), name
+        shape = next(o.shape for o in scene.objects if o.name == name)
+        mesh = shape.shape if shape.kind == "instance" else shape
+        assert mesh.kind == "mesh" and len(mesh.faces) > 1000  # runs of texels, not the one quad
+
+
+def test_every_material_slot(tools):
+    """Godot's player: one mesh whose slot 1 is the pupil; every slot's faces keep their material."""
+    open_blend, as_render, _ = tools
+    open_blend(need("gd_player.blend"))
+    scene, _, report = as_render()
+    obj = bpy.data.objects["Sphere.001"]
+    used = {s.material.name for s in obj.material_slots if s.material is not None}
+    parts = {o.material for o in scene.objects if o.name == "Sphere.001"}
+    assert len(used) > 1 and parts == used and "several materials" not in str(report)
