@@ -10,6 +10,7 @@ Every scene is a camera looking at a cube (pass index 1) and a sphere (2), 64x48
 ``fluid``    a Mantaflow fluid domain around the sphere (a smoke flow inside it), baked
              to nothing: Blender's Mantaflow code is loaded and freed with the file.
 ``nocamera`` the objects, no scene camera.
+``panorama`` the scene camera is panoramic (rtcore renders perspective and orthographic ones).
 """
 
 import math
@@ -35,6 +36,8 @@ def build(kind: str, out: str) -> None:
         cam.location, cam.rotation_euler = (0, -8, 0), (math.radians(90), 0, 0)
         scene.collection.objects.link(cam)
         scene.camera = cam
+    if kind == "panorama":
+        cam.data.type = "PANO"
     if kind == "driver":
         fcurve = cube.driver_add("location", 0)
         fcurve.driver.type = "SCRIPTED"

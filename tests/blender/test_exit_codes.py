@@ -51,3 +51,13 @@ def test_a_good_run_is_zero_for_both_inputs(made_blend, tmp_path):
         done = rtcore("render", scene, "-o", tmp_path / f"{scene.suffix[1:]}.exr", "-q")
         assert done.returncode == commandline.EXIT_OK and done.stdout == "", done.stderr
     assert len(scenefile.load(tmp_path / "s.json")[0].objects) == 2
+
+
+@pytest.mark.parametrize("command", ["render", "export", pytest.param("compare", marks=pytest.mark.slow)])
+def test_an_unsupported_camera_is_a_user_error(made_blend, tmp_path, command):
+    """A panoramic scene camera: one line naming the file and the camera (not an internal error)."""
+    scene = made_blend("panorama")
+    done = rtcore(command, scene, *outputs(tmp_path)[command])
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == commandline.EXIT_ERROR and len(lines) == 1, done.stderr
+    assert lines[0] == f"rtcore: error: {scene}: camera Camera: panoramic cameras are not supported"

@@ -88,8 +88,12 @@ def open_blend(path) -> None:
         raise BlendError(f"{path}: the .blend holds no scene (truncated or damaged)")
 
 
+#: Blender camera types rtcore renders (rtcore.Camera.blender); the others are refused up front.
+CAMERA_TYPES = ("PERSP", "ORTHO")
+
+
 def scene_camera(camera_name: str | None = None):
-    """The camera object to render: ``camera_name`` or the scene's camera."""
+    """The camera object to render: ``camera_name`` or the scene's camera, of a type rtcore renders."""
     import bpy
 
     scene = bpy.context.scene
@@ -100,12 +104,15 @@ def scene_camera(camera_name: str | None = None):
             raise BlendError(f"{bpy.data.filepath}: no object named {camera_name!r} (cameras: {cameras})")
         if obj.type != "CAMERA":
             raise BlendError(f"{bpy.data.filepath}: object {camera_name!r} is a {obj.type.lower()}, not a camera")
-        return obj
-    if scene.camera is None:
+    elif scene.camera is None:
         raise BlendError(f"{bpy.data.filepath}: scene {scene.name!r} has no camera (set one, or pass --camera NAME)")
-    if scene.camera.type != "CAMERA":
+    elif scene.camera.type != "CAMERA":
         raise BlendError(f"{bpy.data.filepath}: the scene camera {scene.camera.name!r} is not a camera object")
-    return scene.camera
+    obj = obj if camera_name is not None else scene.camera
+    if obj.data.type not in CAMERA_TYPES:
+        kind = {"PANO": "panoramic"}.get(obj.data.type, obj.data.type.lower())
+        raise BlendError(f"{bpy.data.filepath}: camera {obj.name}: {kind} cameras are not supported")
+    return obj
 
 
 def set_resolution(width: int | None, height: int | None, percentage: int | None = None) -> None:
