@@ -31,6 +31,9 @@ What is asserted, per object (pass index):
    inside a face (its four neighbours show the same face in Cycles' Normal pass);
    a ray through the edge between two faces may take either face's normal, and
    such pixels are counted (``normal_over_limit``), not failed.
+4. compare's own per-object verdict (headless/verdict.py, what ``rtcore compare``'s
+   exit status reports) passes every object, and no pixel is *coplanar* (the same
+   depth off a shared edge: a surface one engine sees through).
 """
 
 from __future__ import annotations
@@ -49,8 +52,7 @@ pytestmark = pytest.mark.blender
 ROOT = Path(__file__).resolve().parents[2]
 BLEND = ROOT / "blend"
 
-#: Shapes traced exactly like Cycles' mesh of the same object (no tessellation gap).
-EXACT_SHAPES = {"mesh", "triangles", "box", "plane", "rectangle"}
+from rtcore_blender.headless.verdict import EXACT_SHAPES  # noqa: E402  (traced as Cycles traces them)
 
 #: (scene, object) -> the IoU ../shared/CYCLES.md's table measured for that
 #: tessellation (one sphere about 99 px in radius, in one placement). It is a
@@ -108,6 +110,10 @@ def check_scene(name: str, result: dict, record) -> None:
     record("ratio", result["times"]["ratio"])
     assert overall["ties"] <= TIE_FRACTION * overall["pixels"], (
         f"{name}: {overall['ties']} edge ties, more than {TIE_FRACTION:.2%} of {overall['pixels']} pixels")
+    # compare's own per-object verdict (what its exit status says) passes every object
+    failed = [o["names"] for o in result["verdict"]["objects"] if not o["passed"]]
+    assert not failed, f"{name}: compare's verdict fails {failed}: {result['verdict']}"
+    assert overall["coplanar"] == 0, f"{name}: {overall['coplanar']} coplanar pixels"
     for k, m in result["objects"].items():
         names = m.get("names") or []
         label = f"{name}/{','.join(names) or f'index {k}'}"
