@@ -89,6 +89,9 @@ def _tree_lines(node: dict, indent: str) -> list[str]:
     lines = [f"{indent}{label}: hits {hit['name']} at t = {fmt(hit['t'])}, P = {fmt(hit['point'])}, "
              f"adds {fmt(node['adds'])}"]
     for light in node["lights"]:
+        if light.get("faces_away"):
+            lines.append(f"{indent}  no shadow ray to {light['light']} ({light['light_kind']}): it does not light this point (the surface faces away, or outside its cone)")
+            continue
         seen = "visible" if light["visible"] else f"blocked by {light['blocker']}"
         lines.append(f"{indent}  shadow ray to {light['light']} ({light['light_kind']}): {seen}, "
                      f"adds {fmt(light['adds'])}")

@@ -28,11 +28,12 @@ def _blocker(scene, shadow: Rays, row: int, options: TraceOptions) -> str | None
 
 def _lights(scene, step: dict, i: int, weight, options: TraceOptions) -> list[dict]:
     """The shadow rays of the ``i``-th hit of a bounce, one per light that faces it."""
-    out = []
+    out, traced = [], set()
     for entry in step["lights"]:
         where = np.flatnonzero(entry["rows"] == i)
         if not len(where):
             continue
+        traced.add(id(entry["light"]))
         r = int(where[0])
         visible = bool(entry["visible"][r])
         shadow = entry["shadow"]
@@ -43,6 +44,11 @@ def _lights(scene, step: dict, i: int, weight, options: TraceOptions) -> list[di
             "blocker": None if visible else _blocker(scene, shadow, r, options),
             "adds": _v(weight * step["albedo"][i] * entry["added"][r]),
         })
+    # Lights the surface faces away from (N·L <= 0, or outside a spot's cone): no shadow ray
+    for light in scene.lights:
+        if id(light) not in traced:
+            out.append({"light": light.name, "light_kind": light.kind, "visible": False, "faces_away": True,
+                        "blocker": None, "adds": [0.0, 0.0, 0.0]})
     return out
 
 
