@@ -364,7 +364,7 @@ def main(argv=None) -> int:
 
 def command(argv: list[str], cancel) -> int:
     """``rtcore bench ARGS``: the plug-in callable of the ``rtcore.commands`` entry point (``argv[0]`` is ``bench``)."""
-    return main(argv[1:])
+    return main([a for a in argv[1:] if a != "--debug"])
 
 
 if __name__ == "__main__":

@@ -23,7 +23,8 @@ Other packages add commands through entry points (``importlib.metadata``):
 group ``rtcore.commands`` (name: the subcommand) and group ``rtcore.renderers``
 (name: an input file suffix that ``rtcore render`` hands over, such as
 ``blend``). Each names a callable ``command(argv, cancel) -> int`` receiving
-the whole argument list after ``rtcore`` and the cancel event SIGINT sets
+the whole argument list after ``rtcore`` (the command's name first, a
+``--debug`` given before it moved to the end) and the cancel event SIGINT sets
 (:mod:`rtcore.commandline`). This package's ``pyproject.toml`` registers the
 Blender add-on's ``export``, ``compare`` and ``.blend`` renderer and the
 benchmark's ``bench``; the core itself knows none of them.
@@ -218,8 +219,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _dispatch(argv: list[str], cancel: threading.Event) -> int:
     """Hand the command line to a plug-in, or parse and run a core command."""
-    # Plug-in commands take their own arguments
-    rest = [a for a in argv if a != "--debug"] if argv[:1] == ["--debug"] else argv
+    # Plug-in commands take their own arguments: the command first, a global --debug moved to the end
+    rest = argv[1:] + ["--debug"] if argv[:1] == ["--debug"] else argv
     command = rest[0] if rest else None
     commands = plugins(COMMANDS_GROUP)
     if command in commands and command not in COMMANDS:

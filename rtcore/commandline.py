@@ -8,7 +8,8 @@ the signal handling that turns SIGINT into a cancel :class:`threading.Event`
 
 A plug-in command (entry point group :data:`COMMANDS_GROUP`, see
 :mod:`rtcore.cli`) is a callable ``command(argv, cancel) -> int``: ``argv`` is
-the argument list after ``rtcore`` (its first item is the command's name),
+the argument list after ``rtcore`` (its first item is the command's name; a
+``--debug`` given before it comes last),
 ``cancel`` the event SIGINT sets. It raises :class:`CommandError` (or a
 subclass) for an expected failure; :func:`run_guarded` turns that into the
 one-line error and exit status 1.

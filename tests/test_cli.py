@@ -209,7 +209,7 @@ def test_plugin_commands_get_the_arguments_and_the_cancel_event(fake_plugins):
     assert cli.main(["--debug", "compare", "a", "b"]) == 7
     assert cli.main(["render", "--width", "10", "scene.BLEND", "-o", "out.exr"]) == 7
     assert [argv for argv, _ in calls] == [["export", "in.blend", "-o", "x.json", "--whatever"],
-                                          ["compare", "a", "b"],
+                                          ["compare", "a", "b", "--debug"],
                                           ["render", "--width", "10", "scene.BLEND", "-o", "out.exr"]]
     assert all(isinstance(cancel, threading.Event) and not cancel.is_set() for _, cancel in calls)
 
