@@ -172,3 +172,19 @@ def test_the_pass_index_note_is_one_line_and_the_names_come_with_verbose():
     silent = []
     _log_pass_indices([], silent.append, verbose=True)
     assert silent == []
+
+
+def test_the_pytest_plugin_loads_nothing_heavy():
+    """pytest loads rtcore_blender.testing in every run (entry point pytest11): no bpy, no NumPy,
+    no headless tools until a comparison runs; the library names still import from it."""
+    import subprocess
+    import sys
+
+    code = ("import sys, rtcore_blender.testing as t\n"
+            "heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('bpy', 'numpy') "
+            "or m.startswith('rtcore_blender.headless'))\n"
+            "assert not heavy, heavy\n"
+            "from rtcore_blender.testing import compare_with_cycles, Verdict, assert_matches_cycles\n"
+            "assert compare_with_cycles.__module__ == 'rtcore_blender.headless.compare'\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr

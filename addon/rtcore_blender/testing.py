@@ -34,6 +34,18 @@ import pytest
 #: The test running now (its request, for the picture's folder); None outside a test.
 _running = {"request": None}
 
+#: Names this module offers without importing them at load: ``from rtcore_blender.testing import
+#: compare_with_cycles`` (the library call) and the verdict's classes.
+_LAZY = {"compare_with_cycles": "compare", "Verdict": "verdict", "ObjectVerdict": "verdict"}
+
+
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from importlib import import_module
+
+    return getattr(import_module(f"{__package__}.headless.{_LAZY[name]}"), name)
+
 
 def pytest_addoption(parser) -> None:
     group = parser.getgroup("rtcore", "rtcore against Cycles (rtcore_blender.testing)")

@@ -4,7 +4,8 @@
                   [--camera NAME] [--width W --height H] [--accel A] [--mode cast|trace]
                   [--sphere S] [--triangle T] [--passes P,...] [--workers N] [-q]
     rtcore export SCENE.blend -o scene.json [--frame N] [--camera NAME] [--width W --height H]
-    rtcore compare SCENE.blend [--json] [--out DIR] [--camera NAME] [--accel A] [--threads N]
+    rtcore compare SCENE.blend [--json] [--out DIR] [--camera NAME] [--view-layer NAME]
+                   [--width W --height H] [--percentage P] [--accel A] [--threads N] [-v]
 
 :func:`main` is the plug-in callable of the entry points (``rtcore.commands``:
 ``export``, ``compare``; ``rtcore.renderers``: ``blend``) that ``rtcore``'s
@@ -103,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     compare = sub.add_parser("compare", help="check rtcore against Cycles on a .blend",
                              description="Render SCENE.blend's camera with Cycles (1 sample, no denoising, "
                                          "fixed seed, data passes) and rtcore; compare objects, depth, normals "
-                                         "and wall times.")
+                                         "and wall times, and judge each object (exit status 1 naming those "
+                                         "that differ).")
     _common(compare)
     _size(compare)
     compare.add_argument("--view-layer", metavar="NAME", help="view layer to compare (default: the active one)")
