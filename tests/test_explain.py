@@ -183,3 +183,23 @@ def test_command_line_errors_are_one_line(tmp_path, argv, words):
     status, out, err = _run("explain", path, *argv)
     assert status == 1 and out == ""
     assert err.count("\n") == 1 and err.startswith("rtcore: error: ") and words in err, err
+
+
+def test_plot_draws_the_pixel_s_rays(tmp_path):
+    from rtcore import scenefile
+    from rtcore.explain.plot import plot_explanation
+    from rtcore.io.images import read_png
+
+    scene, camera = random_scene(5)
+    images = render(scene, camera, ("object",))
+    y, x = np.argwhere(images["object"] > 0)[0]
+    result = explain(scene, camera, x, y, mode="trace", accel="none")
+    path = plot_explanation(scene, result, tmp_path / "plot.png")
+    pixels = read_png(path)
+    assert pixels.shape[0] > 300 and pixels.shape[1] > 600 and pixels.std() > 0
+    # The command line writes the same kind of picture
+    saved = scenefile.save(scene, tmp_path / "scene.json", camera=camera)
+    status, out, err = _run("explain", saved, "--pixel", x, y, "--plot", tmp_path / "cli.png", "--json")
+    assert status == 0, err
+    assert json.loads(out)["pixel"] == [int(x), int(y)]
+    assert (tmp_path / "cli.png").stat().st_size > 10_000

@@ -84,7 +84,11 @@ def main(argv: list[str], cancel=None) -> int:
     if plot is not None:
         from .plot import plot_explanation
 
-        plot_explanation(scene, result, plot)
+        try:
+            plot_explanation(scene, result, plot)
+        except ImportError as exc:
+            raise CommandError(f"--plot {plot}: needs {getattr(exc, 'name', None) or 'matplotlib'}: "
+                               "pip install matplotlib") from None
         if not args.json:
             sys.stdout.write(f"{PROG}: wrote {plot}\n")
     return 0
