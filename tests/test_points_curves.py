@@ -22,6 +22,7 @@ from rtcore import CSG, Instance, Quadric, Scene, Sphere, render
 from rtcore.camera import Camera
 from rtcore.rays import ACCELERATORS, SPHERE_METHODS, Rays, TraceOptions
 from rtcore.shapes.curves import Curves
+from rtcore.shapes.mesh import Mesh
 from rtcore.shapes.spheres import Spheres
 
 OPTIONS = [TraceOptions(accel=a, sphere=s) for a in ACCELERATORS for s in SPHERE_METHODS]
@@ -285,3 +286,42 @@ def test_curves_bad_input_is_one_line():
         Curves([[0, 0, 0], [1, 0, 0]], 1.0, [0, 1, 1, 2])
     with pytest.raises(ValueError, match=r"^Curves offsets: expected a list of integers"):
         Curves([[0, 0, 0], [1, 0, 0]], 1.0, [0.0, 2.0])
+
+
+# -- ribbons -------------------------------------------------------------------------------------
+
+
+def ribbon_twin_t(curves, origin, direction):
+    """One ray against the segments' ribbons built as triangle meshes for that ray: the trapezoid
+    ``A ± ra·w, B ± rb·w`` with ``w`` the unit vector across the axis and the ray."""
+    rec = curves.records
+    A, B, ra, rb = rec[:, 0:3], rec[:, 3:6], rec[:, 10], rec[:, 11]
+    w = np.cross(direction, unit(B - A))
+    w = unit(w)
+    corners = np.concatenate((A + ra[:, None] * w, B + rb[:, None] * w, B - rb[:, None] * w, A - ra[:, None] * w))
+    s = len(A)
+    k = np.arange(s)
+    faces = np.concatenate((np.stack((k, k + s, k + 2 * s), 1), np.stack((k, k + 2 * s, k + 3 * s), 1)))
+    return Mesh(corners, faces).intersect(Rays([origin], [direction]), TraceOptions(accel="none")).t[0]
+
+
+def test_ribbons_equal_ray_facing_trapezoids():
+    rng = np.random.default_rng(30)
+    points = np.cumsum(rng.normal(scale=0.6, size=(12, 3)), axis=0)
+    points -= points.mean(axis=0)
+    radii = rng.uniform(0.1, 0.4, 12)
+    radii[-1] = 0.0
+    curves = Curves(points, radii, [0, 5, 12], profile="ribbon")
+    rays = seeded_rays(rng, 300, points)
+    for options in (TraceOptions(accel="none"), TraceOptions(accel="bvh")):
+        got = curves.intersect(rays, options)
+        assert 0.2 < got.hit.mean() < 0.9
+        want = np.array([ribbon_twin_t(curves, o, d) for o, d in zip(rays.origins, rays.directions)])
+        assert np.array_equal(got.hit, np.isfinite(want))
+        np.testing.assert_allclose(got.t[got.hit], want[got.hit], rtol=1e-9)
+        assert np.array_equal(curves.occluded(rays, options), got.hit)
+    # Rounded normals face the ray, unit; a ribbon holds nothing
+    assert (np.einsum("ij,ij->i", got.normal[got.hit], rays.directions[got.hit]) <= 1e-12).all()
+    np.testing.assert_allclose(np.linalg.norm(got.normal[got.hit], axis=1), 1.0, rtol=1e-12)
+    assert not curves.contains(points).any()
+    assert np.array_equal(curves.all_hits(rays).first().t, got.t)

@@ -13,10 +13,15 @@
   ``display_step`` by the depsgraph's mode as Cycles), radii from the particle
   settings (:func:`.strands.hair_radii`).
 
+Strands are traced with the scene's Cycles curve shape (``cycles_curves.shape``):
+round for "3D Curves", ray-facing ribbons for "Rounded Ribbons" (Blender 4.5's
+factory setting), both cut flat at their ends as Cycles cuts them.
+
 Every attribute is read defensively (absent, another domain or type, a length
 that does not match): a broken optional attribute becomes a note, a missing
-``position`` an :class:`ExportSkip`. What Cycles renders otherwise (ribbons, curve
-types whose handles it reads) is noted in the report with the reason.
+``position`` an :class:`ExportSkip`. Curve types whose handles or weights Cycles
+and rtcore ignore (Bezier, NURBS: their control points are the keys) are noted
+in the report with the reason.
 
 The exporter calls :func:`add_instance` for instances of ``KINDS`` and
 :func:`add_hair` for every instance that shows particles.
@@ -124,7 +129,7 @@ def curve_offsets(data, n_points: int):
     return out.astype(np.int64)
 
 
-def curves_shape(data, notes: list[str]):
+def curves_shape(data, notes: list[str], style=("round", strands.SUBDIVISIONS)):
     """``("curves", Curves)`` of a Curves geometry's strands, or ``(reason, None)`` when it has none."""
     n_points, n_curves = len(data.points), len(data.curves)
     if n_points == 0 or n_curves == 0:
@@ -137,7 +142,7 @@ def curves_shape(data, notes: list[str]):
         raise ExportSkip(f"the curve offsets do not cover the {n_points} points")
     radii = radii_or_default(data, n_points, DEFAULT_CURVE_RADIUS, notes)
     note_curve_types(data, n_curves, notes)
-    return strand_shape(positions, radii, offsets, notes)
+    return strand_shape(positions, radii, offsets, notes, style)
 
 
 def note_curve_types(data, n_curves: int, notes: list[str]) -> None:
@@ -152,8 +157,19 @@ def note_curve_types(data, n_curves: int, notes: list[str]) -> None:
                          f"as Catmull-Rom keys (handles and weights ignored)")
 
 
-def strand_shape(points, radii, offsets, notes: list[str]):
-    """``("curves", Curves)`` of strands given by their keys, subdivided on Cycles' Catmull-Rom curve."""
+def curve_style(scene) -> tuple[str, int]:
+    """``(profile, subdivisions)`` of the scene's strands as Cycles draws them (``cycles_curves``):
+    3D curves (``"round"``, :data:`.strands.SUBDIVISIONS` pieces per span) or rounded ribbons
+    (``"ribbon"``, ``2^subdivisions`` pieces per span, as Cycles subdivides them)."""
+    settings = getattr(scene, "cycles_curves", None)
+    if settings is not None and getattr(settings, "shape", "THICK") == "RIBBONS":
+        return "ribbon", 1 << max(int(getattr(settings, "subdivisions", 2)), 0)
+    return "round", strands.SUBDIVISIONS
+
+
+def strand_shape(points, radii, offsets, notes: list[str], style=("round", strands.SUBDIVISIONS)):
+    """``("curves", Curves)`` of strands given by their keys, subdivided on Cycles' Catmull-Rom curve
+    and traced with the profile of ``style`` (:func:`curve_style`)."""
     finite = np.isfinite(points).all(axis=1) & np.isfinite(radii)
     counts = np.diff(offsets)
     curve = np.repeat(np.arange(len(counts)), counts)
@@ -165,8 +181,9 @@ def strand_shape(points, radii, offsets, notes: list[str]):
         offsets = np.concatenate(([0], np.cumsum(counts[good])))
     if len(points) == 0 or not (radii > 0).any():
         return "no strand with a radius above 0", None
-    points, radii, offsets = strands.subdivide(points, np.maximum(radii, 0.0), offsets)
-    return "curves", rtcore.Curves(points, radii, offsets)
+    profile, subdivisions = style
+    points, radii, offsets = strands.subdivide(points, np.maximum(radii, 0.0), offsets, subdivisions)
+    return "curves", rtcore.Curves(points, radii, offsets, profile=profile)
 
 
 # -- particle hair ---------------------------------------------------------------------------
@@ -215,7 +232,7 @@ def hair_keys(obj, system, mode: str):
     return points, np.arange(n + 1, dtype=np.int64) * steps
 
 
-def hair_shape(obj, system, mode: str, notes: list[str]):
+def hair_shape(obj, system, mode: str, notes: list[str], style=("round", strands.SUBDIVISIONS)):
     """``("curves", Curves)`` of one particle hair system, in the object's space, or ``(reason, None)``."""
     points, offsets = hair_keys(obj, system, mode)
     if len(points) == 0:
@@ -224,7 +241,7 @@ def hair_shape(obj, system, mode: str, notes: list[str]):
     scale = float(settings.radius_scale) * 0.5
     radii = strands.hair_radii(points, offsets, scale * float(settings.root_radius), scale * float(settings.tip_radius),
                                float(settings.shape), bool(settings.use_close_tip))
-    return strand_shape(points, radii, offsets, notes)
+    return strand_shape(points, radii, offsets, notes, style)
 
 
 # -- into the scene ----------------------------------------------------------------------------
@@ -234,12 +251,13 @@ def add_instance(exporter, inst, obj, name: str, matrix) -> None:
     """Export one point-cloud or Curves instance into ``exporter.scene`` (shapes cached by geometry)."""
     data = obj.data
     kind = "points" if obj.type == "POINTCLOUD" else "curves"
-    key = (kind, data.as_pointer(), data.name, len(data.points))
-    read = point_cloud_shape if kind == "points" else curves_shape
-    placed = cached_shape(exporter, key, obj.name, lambda notes: read(data, notes), name)
+    style = curve_style(exporter.depsgraph.scene)
+    key = (kind, data.as_pointer(), data.name, len(data.points)) + ((style,) if kind == "curves" else ())
+    if kind == "points":
+        placed = cached_shape(exporter, key, obj.name, lambda notes: point_cloud_shape(data, notes), name)
+    else:
+        placed = cached_shape(exporter, key, obj.name, lambda notes: curves_shape(data, notes, style), name)
     if placed is not None:
-        if kind == "curves":
-            note_ribbons(exporter, name)
         material = data.materials[0] if len(data.materials) and data.materials[0] is not None else None
         add_to_scene(exporter, placed, name, matrix, inst, material)
 
@@ -261,11 +279,12 @@ def add_hair(exporter, inst) -> None:
         if not getattr(view_layer, "use_strand", True):
             exporter.report.add(label, "skipped", "the view layer does not render hair (Strands off)")
             continue
-        key = ("hair", obj.original.name, system.name, exporter.mode, inst.is_instance)
-        placed = cached_shape(exporter, key, obj.name, lambda notes: hair_shape(obj, system, exporter.mode, notes), label)
+        style = curve_style(exporter.depsgraph.scene)
+        key = ("hair", obj.original.name, system.name, exporter.mode, inst.is_instance, style)
+        placed = cached_shape(exporter, key, obj.name,
+                              lambda notes: hair_shape(obj, system, exporter.mode, notes, style), label)
         if placed is None:
             continue
-        note_ribbons(exporter, label)
         slot = int(system.settings.material) - 1
         slots = obj.material_slots
         material = slots[slot].material if 0 <= slot < len(slots) else None
@@ -299,10 +318,3 @@ def add_to_scene(exporter, shape, name: str, matrix, inst, material) -> None:
     namer = getattr(exporter, "material_name", None)
     material_name = namer(material) if namer is not None else (material.name if material is not None else None)
     exporter.scene.add(placed, name=name, index=index, material=material_name)
-
-
-def note_ribbons(exporter, label: str) -> None:
-    """A note when the scene has Cycles draw curves as ribbons (rtcore traces them round)."""
-    settings = getattr(exporter.depsgraph.scene, "cycles_curves", None)
-    if settings is not None and getattr(settings, "shape", "THICK") == "RIBBONS":
-        exporter.report.add(label, "approximated", "Cycles draws curves as ribbons in this scene: traced as round 3D curves")

@@ -18,7 +18,8 @@ Each primitive is a convex solid, so a ray meets it in one span ``[near, far]``
   ``near > far`` where the pair misses (``rays`` is a :class:`PairRays`);
 * ``pair_nearest(item, rays, options)`` -> ``t`` ``(M,)`` in ``(tmin, tmax)``,
   ``inf`` for a miss (by default the first end of the span past ``tmin``);
-* ``surface(points, prim)`` -> outward unit normals ``(H, 3)`` and ``uv`` ``(H, 2)``;
+* ``surface(points, prim, directions)`` -> outward unit normals ``(H, 3)`` and ``uv``
+  ``(H, 2)`` at points hit along ``directions`` ``(H, 3)``;
 * ``inside(points, prim)`` -> ``(H,)`` bool, the point lies in that primitive.
 
 The solid is the union of the primitives: :meth:`ConvexSet.all_hits` lists the
@@ -72,7 +73,7 @@ class ConvexSet(Shape):
     def pair_spans(self, item: NDArray, rays: PairRays, options: TraceOptions):
         raise NotImplementedError
 
-    def surface(self, points: NDArray, prim: NDArray):
+    def surface(self, points: NDArray, prim: NDArray, directions: NDArray):
         raise NotImplementedError
 
     def inside(self, points: NDArray, prim: NDArray) -> NDArray:
@@ -168,7 +169,7 @@ class ConvexSet(Shape):
         # Phase 2: normals and uv of the winners only
         with np.errstate(invalid="ignore", over="ignore"):
             points = sub.origins[found] + sub.directions[found] * t[:, None]
-        normal, uv = self.surface(points, prim)
+        normal, uv = self.surface(points, prim, sub.directions[found])
         hits.t[rows] = t
         hits.prim[rows] = prim
         hits.normal[rows] = normal
@@ -200,7 +201,8 @@ class ConvexSet(Shape):
         if len(ray) == 0:
             return Events.none(n, depth0 > 0)
         with np.errstate(invalid="ignore", over="ignore"):
-            normal, uv = self.surface(rays.origins[ray] + rays.directions[ray] * t[:, None], prim)
+            normal, uv = self.surface(rays.origins[ray] + rays.directions[ray] * t[:, None], prim,
+                                      rays.directions[ray])
         return scatter_events(n, ray, t, step > 0, normal, prim, uv, depth0 > 0)
 
     def contains(self, points: NDArray) -> NDArray:

@@ -1,4 +1,5 @@
-"""Strands (hair, curves) as round segments: Cycles' "3D curves", a sphere swept along each segment.
+"""Strands (hair, curves) as round segments: Cycles' "3D curves", a sphere swept along each segment
+(or its "rounded ribbons").
 
 A curve is a polyline of points with a radius at each point. Segment ``A -> B``
 with radii ``ra, rb`` is the solid a sphere sweeps when it moves from ``A`` to
@@ -33,7 +34,11 @@ The normal at a surface point ``P``: with ``y`` and ``x`` as above, the point's
 spine foot ``y - x·tan α`` says which part it is on: before ``A`` the sphere
 ``A``'s normal, past ``B`` sphere ``B``'s, else ``sin α·a + cos α·(radial unit)``.
 ``uv`` of a hit is ``(s, 0)`` with ``s`` in ``[0, 1]`` the foot's place along the
-segment. ``Hits.prim`` is the segment's index (:attr:`Curves.segment_curve`
+segment.
+
+``profile="ribbon"`` traces Cycles' other curve shape, "rounded ribbons": each
+segment is a flat strip facing the ray, as wide as the strand
+(:func:`ribbon_spans`), with rounded normals (:func:`ribbon_normals`). ``Hits.prim`` is the segment's index (:attr:`Curves.segment_curve`
 gives its curve).
 """
 
@@ -53,6 +58,8 @@ A_, B_, AXIS, LENGTH, RA, RB, SIN, COS, CAP_A, CAP_B = (
 RECORD_WIDTH = 16
 #: How a strand ends: ``"flat"`` (cut square at its end points, as Cycles' curves) or ``"round"``.
 ENDS = ("flat", "round")
+#: A strand's cross-section: swept spheres (Cycles' "3D curves") or flat ribbons facing the ray.
+PROFILES = ("round", "ribbon")
 
 
 def segment_records(A: NDArray, B: NDArray, ra: NDArray, rb: NDArray, cap_a=None, cap_b=None) -> NDArray:
@@ -69,7 +76,7 @@ def segment_records(A: NDArray, B: NDArray, ra: NDArray, rb: NDArray, cap_a=None
     L = np.sqrt(dot(AB, AB))
     has_frustum = L > np.abs(ra - rb)
     with np.errstate(divide="ignore", invalid="ignore"):
-        axis = np.where(has_frustum[:, None], AB / np.where(has_frustum, L, 1.0)[:, None], 0.0)
+        axis = np.where((L > 0)[:, None], AB / np.where(L > 0, L, 1.0)[:, None], 0.0)
         sin = np.where(has_frustum, (ra - rb) / np.where(has_frustum, L, 1.0), 0.0)
     cos = np.where(has_frustum, np.sqrt(np.maximum(1.0 - sin * sin, 0.0)), 0.0)
     n = len(L)
@@ -183,6 +190,53 @@ def round_segment_spans(O: NDArray, D: NDArray, rec: NDArray, options: TraceOpti
     return np.where(bad, np.inf, near), np.where(bad, -np.inf, far)
 
 
+def ribbon_spans(O: NDArray, D: NDArray, rec: NDArray):
+    """Where each ray crosses its segment's ribbon: ``(t, t)``, or ``(inf, -inf)`` where it misses.
+
+    The ribbon of segment ``A -> B`` for a ray of direction ``D`` is flat and faces
+    the ray: it lies in the plane through the axis ``a`` whose normal is
+    ``n = D - (D·a)·a``, and holds the points within ``r(y) = ra + (rb - ra)·y / L``
+    of the axis at heights ``0 <= y <= L`` (Cycles' "rounded ribbons"). A point-like
+    segment (``L = 0``) is the disc of radius ``max(ra, rb)`` facing the ray.
+
+    Parameters
+    ----------
+    O, D : (M, 3) float64
+    rec : (M, 16) float64
+        The pairs' segment records (:func:`segment_records`).
+    """
+    A, axis, L, ra, rb = rec[:, A_], rec[:, AXIS], rec[:, LENGTH], rec[:, RA], rec[:, RB]
+    # The plane through the axis facing the ray: n = D - (D·a)·a (n = D for a point)
+    Da = dot(D, axis)
+    n = D - Da[:, None] * axis
+    nn = dot(n, n)
+    t = dot(A - O, n) / np.where(nn > 0, nn, 1.0)
+    # Height along the axis and distance across it of the crossing
+    PA = O + D * t[:, None] - A
+    y = dot(PA, axis)
+    w = PA - y[:, None] * axis
+    across = np.sqrt(dot(w, w))
+    r = np.where(L > 0, ra + (rb - ra) * y / np.where(L > 0, L, 1.0), np.maximum(ra, rb))
+    hit = (nn > 0) & (y >= 0) & (y <= L) & (across <= r)
+    return np.where(hit, t, np.inf), np.where(hit, t, -np.inf)
+
+
+def ribbon_normals(P: NDArray, D: NDArray, rec: NDArray) -> NDArray:
+    """(H, 3) Cycles' rounded normals of ribbons at points ``P`` seen along ``D``: the normal of the
+    round strand the ribbon stands for, ``w / r + f·sqrt(1 - (|w| / r)²)`` normalised, with ``w``
+    the offset across the axis and ``f`` the ribbon's side facing the ray."""
+    axis = rec[:, AXIS]
+    PA = P - rec[:, A_]
+    y = dot(PA, axis)
+    w = PA - y[:, None] * axis
+    L = rec[:, LENGTH]
+    r = np.where(L > 0, rec[:, RA] + (rec[:, RB] - rec[:, RA]) * y / np.where(L > 0, L, 1.0), 1.0)
+    r = np.where(r > 0, r, 1.0)
+    facing = -normalize(D - dot(D, axis)[:, None] * axis)
+    across = np.minimum(np.sqrt(dot(w, w)) / r, 1.0)
+    return normalize(w / r[:, None] + facing * np.sqrt(1.0 - across * across)[:, None])
+
+
 def round_segment_parts(P: NDArray, rec: NDArray):
     """Where points ``P`` (H, 3) lie against their segments (records ``rec`` (H, 14)).
 
@@ -222,6 +276,11 @@ class Curves(ConvexSet):
         ``"flat"`` (Cycles' curves, measured: a straight strand ends square at its
         end points) cuts each curve at its first and last point, square to its end
         segments; ``"round"`` closes them with the end spheres.
+    profile : {"round", "ribbon"}
+        ``"round"``: the swept spheres (Cycles' "3D curves"); ``"ribbon"``: flat
+        strips as wide as the strand that face each ray (Cycles' "rounded
+        ribbons", :func:`ribbon_spans`), with the rounded normals of
+        :func:`ribbon_normals`; a ribbon is a surface with no inside.
 
     Attributes
     ----------
@@ -231,7 +290,7 @@ class Curves(ConvexSet):
 
     kind = "curves"
 
-    def __init__(self, points, radii, offsets=None, ends: str = "flat"):
+    def __init__(self, points, radii, offsets=None, ends: str = "flat", profile: str = "round"):
         super().__init__()
         self.points = point_array(points, "Curves points", (3,))
         n = len(self.points)
@@ -248,9 +307,10 @@ class Curves(ConvexSet):
         first = np.sort(np.concatenate((starts, lone))).astype(np.int64)
         second = np.where(np.isin(first, lone), first, first + 1)
         self.segment_curve = curve_of_point[first] if n else np.zeros(0, np.int64)
-        if ends not in ENDS:
-            raise ValueError(f"Curves ends: expected one of {', '.join(ENDS)}, got {ends!r}")
-        self.ends = ends
+        for name, value, allowed in (("ends", ends, ENDS), ("profile", profile, PROFILES)):
+            if value not in allowed:
+                raise ValueError(f"Curves {name}: expected one of {', '.join(allowed)}, got {value!r}")
+        self.ends, self.profile = ends, profile
         # Flat ends: no end sphere at a curve's first and last points
         round_ends = ends == "round"
         cap_a = round_ends | ~np.isin(first, self.offsets[:-1])
@@ -273,11 +333,21 @@ class Curves(ConvexSet):
         return lo, hi
 
     def pair_spans(self, item: NDArray, rays: PairRays, options: TraceOptions):
-        return round_segment_spans(rays.origins, rays.directions, np.take(self.records, item, axis=0), options)
+        rec = np.take(self.records, item, axis=0)
+        if self.profile == "ribbon":
+            with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+                return ribbon_spans(rays.origins, rays.directions, rec)
+        return round_segment_spans(rays.origins, rays.directions, rec, options)
 
-    def surface(self, points: NDArray, prim: NDArray):
-        """Outward unit normals ``(H, 3)`` and ``uv = (s, 0)`` ``(H, 2)`` at ``points`` on segments ``prim``."""
+    def surface(self, points: NDArray, prim: NDArray, directions: NDArray):
+        """Outward unit normals ``(H, 3)`` and ``uv = (s, 0)`` ``(H, 2)`` at ``points`` on segments ``prim``
+        hit along ``directions`` (H, 3) (ribbons face them)."""
         rec = np.take(self.records, prim, axis=0)
+        if self.profile == "ribbon":
+            with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+                L = rec[:, LENGTH]
+                s = np.clip(dot(points - rec[:, A_], rec[:, AXIS]) / np.where(L > 0, L, 1.0), 0.0, 1.0)
+                return ribbon_normals(points, directions, rec), np.stack((s, np.zeros(len(s))), axis=-1)
         foot, y, x, radial = round_segment_parts(points, rec)
         L, sin, cos = rec[:, LENGTH], rec[:, SIN], rec[:, COS]
         cap_a, cap_b = rec[:, CAP_A] > 0, rec[:, CAP_B] > 0
@@ -299,6 +369,8 @@ class Curves(ConvexSet):
         return normal, np.stack((s, np.zeros(len(s))), axis=-1)
 
     def inside(self, points: NDArray, prim: NDArray) -> NDArray:
+        if self.profile == "ribbon":
+            return np.zeros(len(prim), dtype=bool)
         rec = np.take(self.records, prim, axis=0)
         with np.errstate(invalid="ignore", over="ignore"):
             PA, PB = points - rec[:, A_], points - rec[:, B_]

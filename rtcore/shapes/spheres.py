@@ -100,9 +100,9 @@ class Spheres(ConvexSet):
 
     # -- surface ------------------------------------------------------------------------
 
-    def surface(self, points: NDArray, prim: NDArray):
+    def surface(self, points: NDArray, prim: NDArray, directions: NDArray | None = None):
         """Outward unit normals ``(H, 3)`` and ``uv`` ``(H, 2)`` at ``points`` (H, 3) on spheres ``prim``,
-        as :class:`~rtcore.shapes.sphere.Sphere` makes them."""
+        as :class:`~rtcore.shapes.sphere.Sphere` makes them (``directions`` unused)."""
         with np.errstate(invalid="ignore", over="ignore"):
             # (P - C) / R is unit only if P lies exactly on the sphere: normalise it
             normal = normalize(points - np.take(self.centers, prim, axis=0))
