@@ -25,7 +25,7 @@ from . import cutout, points_curves, recognize
 from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
-from .materials import export_material, export_world, first_material
+from .materials import export_material, export_world, first_material, light_emission
 from .meshes import mesh_arrays, needs_to_mesh
 from .report import ExportReport
 
@@ -527,9 +527,8 @@ class Exporter:
         if kind not in rtcore.scene.LIGHT_KINDS:
             self.report.add(name, "skipped", f"light type {light.type} is not supported")
             return
-        self.scene.lights.append(
-            rtcore.Light(kind=kind, name=name, color=tuple(light.color), energy=float(light.energy), matrix=matrix, **extra)
-        )
+        color, energy = light_emission(light, self.report)
+        self.scene.lights.append(rtcore.Light(kind=kind, name=name, color=color, energy=energy, matrix=matrix, **extra))
         self.report.count("lights")
 
     def add_world(self):

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 
 def node_tree(idblock):
-    """The node tree an ID renders with, or None (``use_nodes`` is gone in bpy 5:
-    materials and worlds always use their nodes there)."""
+    """The node tree an ID (material, world, light) renders with, or None (``use_nodes``
+    is gone or deprecated in bpy 5: they always use their nodes there)."""
     import bpy
 
     if bpy.app.version < (5, 0, 0) and not idblock.use_nodes:

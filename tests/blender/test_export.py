@@ -474,3 +474,29 @@ def test_every_material_slot_and_geometry_nodes_materials(fresh_scene, addon):
     whole = triangles(addon.exporter.primitive_from_arrays(
         addon.meshes.mesh_arrays(ball.evaluated_get(bpy.context.evaluated_depsgraph_get()).data), "MESH", None)[1])
     assert sorted(sum((triangles(unwrap(o.shape)[1]) for o in scene.objects if o.name == "Painted"), [])) == whole
+
+
+def test_light_emission_node_tints_the_light(fresh_scene, addon):
+    """A light's node tree Emission colour and strength multiply its colour and power (Cycles does)."""
+    add_camera(fresh_scene)
+    lamp = bpy.data.lights.new("Lamp", "POINT")
+    lamp.color, lamp.energy = (0.5, 1.0, 0.25), 100.0
+    if bpy.app.version < (5, 0, 0):  # 5.x lights always use their nodes
+        lamp.use_nodes = True
+    tree = lamp.node_tree
+    emission = next(n for n in tree.nodes if n.type == "EMISSION")
+    emission.inputs["Color"].default_value = (1.0, 0.5, 0.0, 1.0)
+    emission.inputs["Strength"].default_value = 2.0
+    fresh_scene.collection.objects.link(bpy.data.objects.new("Lamp", lamp))
+    light = export(addon)[0].lights[0]
+    assert light.color == pytest.approx((0.5, 0.5, 0.0)) and light.energy == pytest.approx(200.0)
+    # Strength from a Light Falloff's Quadratic output: that node's strength
+    falloff = tree.nodes.new("ShaderNodeLightFalloff")
+    falloff.inputs["Strength"].default_value = 3.0
+    tree.links.new(falloff.outputs["Quadratic"], emission.inputs["Strength"])
+    scene, _, report = export(addon)
+    assert scene.lights[0].energy == pytest.approx(300.0) and not report.entries
+    tree.links.new(falloff.outputs["Linear"], emission.inputs["Strength"])
+    scene, _, report = export(addon)
+    assert scene.lights[0].energy == pytest.approx(200.0)
+    assert [e.reason for e in report.entries] == ["emission strength is driven by Light Falloff: its own value used"]
