@@ -109,11 +109,13 @@ class ForwardReport:
 
     def summary(self) -> str:
         """One line for the command line."""
-        wasted = self.dark + self.escaped + self.offscreen
+        if not self.photons:
+            skipped = f" (not traced: {', '.join(self.skipped_lights)})" if self.skipped_lights else ""
+            return f"forward: no point, spot or area light to emit photons from{skipped}"
         return (f"forward: {self.photons} photons, {self.through_pinhole} through the pinhole, "
-                f"{self.connected} connected to the camera, {wasted} wasted off-screen "
-                f"({self.escaped} escaped, {self.offscreen} hits outside the view, {self.dark} dark), "
-                f"{self.hidden} hidden from the camera"
+                f"{self.connected} connected to the camera, {self.escaped + self.offscreen} wasted off-screen "
+                f"({self.escaped} escaped the scene, {self.offscreen} hit outside the view), "
+                f"{self.hidden} hidden from the camera, {self.dark} emitted dark (outside a spot's cone)"
                 + (f"; not traced: {', '.join(self.skipped_lights)}" if self.skipped_lights else ""))
 
 

@@ -70,8 +70,12 @@ def _top_level(scene: Scene, rays: Rays, options: TraceOptions) -> tuple[dict, s
         kind = "none: every object is tested"
     else:
         structure = scene._top_level(options.accel)[0]
-        kind = ("each object's box, tested one by one" if isinstance(structure, tuple)
-                else f"{options.accel} over the objects' boxes")
+        if isinstance(structure, tuple) or structure is None:
+            kind = "each object's box, tested one by one"
+        else:
+            counts: dict = {}
+            structure.candidates(rays, stats=counts)
+            kind = f"{structure.name} over the objects' boxes, {int(counts['nodes'][0])} nodes visited"
     return {"structure": kind, "objects_tested": len(handed)}, handed
 
 

@@ -39,3 +39,13 @@ def test_explain_a_blend_pixel_agrees_with_its_render(tmp_path):
             assert abs(result["hit"]["depth"] - images["depth"][y, x]) <= 1e-6 * result["hit"]["depth"]
             checked += 1
     assert checked >= 2
+
+
+def test_forward_mode_on_a_blend(tmp_path):
+    out = tmp_path / "demo.png"
+    done = rtcore("render", ROOT / "blend" / "demo.blend", "-o", out, "--width", 48, "--mode", "forward",
+                  "--photons", 50_000)
+    assert done.returncode == 0, done.stderr
+    report = json.loads((tmp_path / "demo.png.photons.json").read_text())
+    assert report["photons"] == 50_000 and report["through_pinhole"] == 0 and report["connected"] > 0
+    assert "through the pinhole" in done.stderr

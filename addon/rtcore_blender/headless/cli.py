@@ -1,7 +1,7 @@
 """The ``rtcore`` commands for .blend files, headless (through the bpy module)::
 
     rtcore render SCENE.blend [-o OUT.exr|OUT.png] [--frame N | --frames A-B]
-                  [--camera NAME] [--width W --height H] [--accel A] [--mode cast|trace]
+                  [--camera NAME] [--width W --height H] [--accel A] [--mode cast|trace|forward]
                   [--sphere S] [--triangle T] [--passes P,...] [--workers N] [-q]
     rtcore export SCENE.blend -o scene.json [--frame N] [--camera NAME] [--width W --height H]
     rtcore compare SCENE.blend [--json] [--out DIR] [--camera NAME] [--view-layer NAME]
@@ -65,7 +65,7 @@ def _size(p) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from rtcore.passes import EXR_PASSES
-    from rtcore.rays import ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS
+    from rtcore.rays import ACCELERATORS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
 
     parser = Parser(prog=PROG, description="rtcore with Blender files (headless, through the bpy module).")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -83,7 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
     frames.add_argument("--frame", type=int, metavar="N", help="frame to render (default: the current frame)")
     frames.add_argument("--frames", type=_frame_range, metavar="A-B", help="render frames A to B, one file each")
     render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
-    render.add_argument("--mode", choices=("cast", "trace"), default="cast", help="ray casting or ray tracing")
+    render.add_argument("--mode", choices=MODES, default="cast",
+                        help="ray casting, ray tracing, or forward tracing from the lights")
+    render.add_argument("--photons", type=positive_int, default=1_000_000, metavar="N",
+                        help="photons in forward mode; where they went goes to OUT.photons.json")
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=pass_list, metavar="P,P,...",
@@ -185,12 +188,18 @@ def cmd_render(args, cancel) -> int:
             bar.start(len(tiles(camera)) * len(frames))
             objects = len(rt_scene.objects)
             try:
+                photons = {}  # forward mode: where the photons went
                 images = render(rt_scene, camera, passes, options=options, mode=args.mode, workers=workers,
-                                progress=bar.step, cancel=cancel)
+                                progress=bar.step, cancel=cancel, photons=args.photons, report=photons)
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
                 raise KeyboardInterrupt from None
             target = frame_path(out, frame) if many else out
             write_passes(target, images)
+            if args.mode == "forward":
+                from rtcore.forward import ForwardReport, write_report
+
+                write_report(target, photons)
+                _log(ForwardReport(**photons).summary())
             written.append(target)
         blender.finish()
     elapsed = time.perf_counter() - start
