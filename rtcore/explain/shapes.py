@@ -29,7 +29,7 @@ from ..shapes.quadric import Quadric
 from ..shapes.sphere import Sphere, sphere_roots_algebraic, sphere_roots_geometric
 from .outcome import classify
 
-#: Triangles listed per mesh at most (the count of tests is always given).
+#: Triangles listed per mesh besides those hit (the count of tests is always given).
 MAX_TRIANGLES_LISTED = 64
 
 
@@ -189,7 +189,11 @@ def _mesh(shape: Mesh, rays: Rays, options: TraceOptions) -> dict:
            "nodes_visited": int(counts.get("nodes", [0])[0]), "triangle_tests": int(counts.get("tests", [0])[0]),
            "leaves": [[int(i) for i in items] for items, _, _ in leaves]}
     tested = np.concatenate([items for items, _, _ in leaves]) if leaves else np.zeros(0, np.int64)
-    out["tested"] = _triangles(shape, tested, rays, options)
+    tested_t = np.concatenate([t for _, t, _ in leaves]) if leaves else np.zeros(0)
+    # Listed: every triangle the pair test hit, then the others in test order
+    hit = np.isfinite(tested_t)
+    listed = np.concatenate((np.flatnonzero(hit), np.flatnonzero(~hit)))
+    out["tested"] = _triangles(shape, tested[listed[: max(MAX_TRIANGLES_LISTED, int(hit.sum()))]], rays, options)
     out["t"] = _f(shape.intersect(rays, options).t)
     out["triangle"] = int(np.asarray(prim)[0])
     if math.isfinite(out["t"]):
@@ -205,9 +209,8 @@ def _mesh(shape: Mesh, rays: Rays, options: TraceOptions) -> dict:
 
 
 def _triangles(shape: Mesh, ks: np.ndarray, rays: Rays, options: TraceOptions) -> list[dict]:
-    """The tested triangles ``ks``' numbers, all computed at once by the kernel's own helpers:
-    §11 (``u``, ``v`` and the deciding comparison) or the watertight test's edge functions.
-    Listed: every triangle hit, then the others in test order, :data:`MAX_TRIANGLES_LISTED` in all."""
+    """The numbers of triangles ``ks`` (K,), all computed at once by the kernel's own helpers:
+    §11 (``u``, ``v`` and the deciding comparison) or the watertight test's edge functions."""
     tmin, tmax = _ray_numbers(rays)
     m = len(ks)
     records = np.take(shape.records(options.triangle), ks, axis=0)
@@ -229,9 +232,8 @@ def _triangles(shape: Mesh, ks: np.ndarray, rays: Rays, options: TraceOptions) -
         failed = [("the signs of U, V, W differ", ~inside)]
         parallel = det == 0
     hit = np.isfinite(t_hit)
-    order = np.concatenate((np.flatnonzero(hit), np.flatnonzero(~hit)))[:MAX_TRIANGLES_LISTED]
     listed = []
-    for j in order:
+    for j in range(m):
         entry = {"triangle": int(ks[j]), **{name: float(values[j]) for name, values in numbers.items()},
                  "t": float(t_hit[j])}
         decided = _first_failed([(name, bool(mask[j])) for name, mask in failed])
