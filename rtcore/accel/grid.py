@@ -219,7 +219,6 @@ class Grid:
             t_max = np.where(step != 0, (boundary - o.T) * inv.T, np.inf)
             t_delta = np.where(step != 0, self.cell[:, None] * np.abs(inv.T), np.inf)
         ny, nz = self.res[1], self.res[2]
-        cols = np.arange(len(g))
         while len(g):
             if out.stats is not None:
                 out.stats["nodes"][g] += 1
