@@ -86,11 +86,13 @@ def distributed_points(name, count, radius_range, size=3.0, density=None):
         dist.inputs["Seed"].default_value = 7
         rand = nodes.new("FunctionNodeRandomValue")
         rand.data_type = "FLOAT"
-        rand.inputs[2].default_value, rand.inputs[3].default_value = radius_range  # Min, Max (float)
+        # The float Min and Max (socket order differs between Blender versions)
+        low, high = (next(i for i in rand.inputs if i.name == n and i.type == "VALUE") for n in ("Min", "Max"))
+        low.default_value, high.default_value = radius_range
         setr = nodes.new("GeometryNodeSetPointRadius")
         links.new(gi.outputs[0], dist.inputs["Mesh"])
         links.new(dist.outputs["Points"], setr.inputs["Points"])
-        links.new(rand.outputs[1], setr.inputs["Radius"])
+        links.new(next(o for o in rand.outputs if o.type == "VALUE"), setr.inputs["Radius"])
         links.new(setr.outputs[0], go.inputs[0])
 
     with_nodes(obj, node_group("Scatter", build))
