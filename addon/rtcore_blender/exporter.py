@@ -18,6 +18,7 @@ with ``to_mesh`` are freed with ``to_mesh_clear`` before the next object.
 from __future__ import annotations
 
 import hashlib
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -29,7 +30,8 @@ from .materials import export_material, export_world, first_material, light_emis
 from .meshes import mesh_arrays, needs_to_mesh
 from .report import ExportReport
 
-#: Object types whose evaluated geometry converts to a mesh (``to_mesh``).
+#: Object types whose evaluated geometry is a mesh Blender presents as a separate MESH
+#: instance (parent: the object itself), which is what is traced, as Cycles does.
 CONVERTIBLE = {"CURVE", "SURFACE", "META", "FONT"}
 #: Object types that carry no surface rtcore can trace, and why.
 NOT_GEOMETRY = {
@@ -163,6 +165,7 @@ class Exporter:
         self.instanced_by: set[str] = set()
         self.instance_parents: set[str] = set()  # see find_instance_parents
         self.masks: dict[str, object] = {}  # material name -> its cutout.AlphaMask or None
+        self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.faceless: dict[str, str] = {}
 
     # -- visibility -----------------------------------------------------------------
@@ -249,12 +252,25 @@ class Exporter:
             if not self.shows_self(inst) or self.hidden(inst):
                 continue
             self.add_instance(inst)
+        self.add_unpresented()
         # Objects without faces that only instance others are not "skipped"
         for name, reason in self.faceless.items():
             if name not in self.instanced_by:
                 self.report.add(name, "skipped", reason)
         self.add_world()
         return self.scene, self.report
+
+    def add_unpresented(self):
+        """Curves, surfaces, text and metaballs whose mesh the depsgraph did not present as an
+        instance of their own (none seen in bpy 4.2-5.x, which always do): their ``to_mesh()``."""
+        for name, (obj, matrix) in self.convertibles.items():
+            if name in self.instanced_by:
+                continue
+            stand_in = SimpleNamespace(object=obj, is_instance=False, parent=None, show_self=True)
+            try:
+                self.add_geometry(stand_in, obj, name, matrix)
+            except ExportSkip as skip:
+                self.report.add(name, "skipped", skip.reason)
 
     def add_instance(self, inst):
         """Export one instance of the depsgraph: a light, a surface, or a report line."""
@@ -265,8 +281,11 @@ class Exporter:
         try:
             if kind == "LIGHT":
                 self.add_light(obj, name, matrix)
-            elif kind == "MESH" or kind in CONVERTIBLE:
+            elif kind == "MESH":
                 self.add_geometry(inst, obj, name, matrix)
+            elif kind in CONVERTIBLE:
+                if not inst.is_instance:  # traced through its mesh instance (see add_unpresented)
+                    self.convertibles[obj.name] = (obj, matrix)
             elif kind == "EMPTY":
                 if not (obj.instance_type == "COLLECTION" and obj.instance_collection is not None):
                     self.report.add(name, "skipped", "an empty with no instances has no surface")

@@ -184,8 +184,9 @@ def test_report_lists_every_skipped_object(fresh_scene, addon, capsys):
         "Smoke": "volumes cannot be traced by rtcore",
         "Rig": "an armature has no surface",
     }
-    assert any(e.name == "Title" and e.action == "mesh" for e in report.entries)
-    assert "Title" in by_name(scene) and len(bpy.data.meshes) == meshes_before  # to_mesh cleared
+    # Text is traced once, as the mesh Blender presents as its instance (as Cycles traces it)
+    assert [o.name for o in scene.objects if o.name.startswith("Title")] == ["Title/Title"]
+    assert len(bpy.data.meshes) == meshes_before
     # Printed in headless runs, one line per object
     addon.engine.publish_report("Scene", report)
     printed = capsys.readouterr().out
@@ -500,3 +501,30 @@ def test_light_emission_node_tints_the_light(fresh_scene, addon):
     scene, _, report = export(addon)
     assert scene.lights[0].energy == pytest.approx(200.0)
     assert [e.reason for e in report.entries] == ["emission strength is driven by Light Falloff: its own value used"]
+
+
+def test_curves_text_surfaces_metaballs_are_traced_once(fresh_scene, addon):
+    """Blender presents the evaluated mesh of a curve, text, surface or metaball as an instance of
+    its own; that mesh is traced, once, and the object itself is not converted again. Were the
+    instance missing, the object's to_mesh() would stand in."""
+    add_camera(fresh_scene)
+    bpy.ops.object.text_add(location=(0, 0, 0))
+    bpy.ops.object.metaball_add(location=(3, 0, 0))
+    bpy.ops.curve.primitive_bezier_circle_add(location=(6, 0, 0))
+    bpy.context.active_object.data.bevel_depth = 0.1
+    bpy.ops.surface.primitive_nurbs_surface_sphere_add(location=(9, 0, 0))
+    for k, obj in enumerate(o for o in fresh_scene.objects if o.type != "CAMERA"):
+        obj.pass_index = k + 1
+    scene, _, report = export(addon)
+    counts = {}
+    for o in scene.objects:
+        counts[o.index] = counts.get(o.index, 0) + 1
+    assert counts == {1: 1, 2: 1, 3: 1, 4: 1} and not report.entries
+    faces = sorted(len(unwrap(o.shape)[1].faces) for o in scene.objects)
+    # The stand-in: the same surfaces through to_mesh() when no instance presents them
+    exporter = addon.exporter.Exporter(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    exporter.instanced_by = set()
+    exporter.convertibles = {o.name: (o.evaluated_get(exporter.depsgraph), np.array(o.matrix_world))
+                             for o in fresh_scene.objects if o.type in addon.exporter.CONVERTIBLE}
+    exporter.add_unpresented()
+    assert sorted(len(unwrap(o.shape)[1].faces) for o in exporter.scene.objects) == faces
