@@ -30,7 +30,9 @@ def export_material(material, report: ExportReport):
     tree = node_tree(material)
     if tree is None:
         return out
-    shader = linked_node(active_output(tree, "OUTPUT_MATERIAL"), "Surface")
+    output = active_output(tree, "OUTPUT_MATERIAL")
+    note_untraced(material, output, report)
+    shader = linked_node(output, "Surface")
     if shader is not None and shader.type == "MIX_SHADER":
         # A mix with a Transparent BSDF is the other shader where opaque (the alpha mask cuts the rest)
         mixed = [linked_node(shader, k) for k in (1, 2)]
@@ -60,6 +62,18 @@ def export_material(material, report: ExportReport):
         value = socket.default_value
         values[field] = tuple(value[:3]) if field in ("base_color", "emission") else float(value)
     return rtcore.Material(**{**out.__dict__, **values})
+
+
+def note_untraced(material, output, report: ExportReport) -> None:
+    """Notes for what Cycles renders of the material that rtcore leaves out: a volume shader
+    behind a surface, and true displacement (the surface moved, not only its normals)."""
+    label = f"material {material.name}"
+    if linked_node(output, "Surface") is not None and linked_node(output, "Volume") is not None:
+        report.add(label, "approximated", "its volume shader is not traced (the surface is)")
+    method = getattr(material, "displacement_method", None) or getattr(getattr(material, "cycles", None),
+                                                                        "displacement_method", "BUMP")
+    if linked_node(output, "Displacement") is not None and method in ("DISPLACEMENT", "BOTH"):
+        report.add(label, "approximated", "true displacement is not traced: the undisplaced surface is")
 
 
 def export_world(world, report: ExportReport):

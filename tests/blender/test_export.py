@@ -528,3 +528,23 @@ def test_curves_text_surfaces_metaballs_are_traced_once(fresh_scene, addon):
                              for o in fresh_scene.objects if o.type in addon.exporter.CONVERTIBLE}
     exporter.add_unpresented()
     assert sorted(len(unwrap(o.shape)[1].faces) for o in exporter.scene.objects) == faces
+
+
+def test_untraced_material_parts_are_noted(fresh_scene, addon):
+    """A volume behind a surface and true displacement are listed, not dropped silently."""
+    add_camera(fresh_scene)
+    box = add_primitive("primitive_cube_add", "Box", 1, (0, 0, 0))
+    mat = principled("Fog")
+    tree = mat.node_tree
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    tree.links.new(tree.nodes.new("ShaderNodeVolumePrincipled").outputs[0], out.inputs["Volume"])
+    tree.links.new(tree.nodes.new("ShaderNodeDisplacement").outputs[0], out.inputs["Displacement"])
+    mat.displacement_method = "DISPLACEMENT"
+    box.data.materials.append(mat)
+    _, _, report = export(addon)
+    assert {e.reason for e in report.entries if e.name == "material Fog"} == {
+        "its volume shader is not traced (the surface is)",
+        "true displacement is not traced: the undisplaced surface is"}
+    mat.displacement_method = "BUMP"  # bump only: the normals, which rtcore does not shade either way
+    _, _, report = export(addon)
+    assert "true displacement is not traced: the undisplaced surface is" not in {e.reason for e in report.entries}
