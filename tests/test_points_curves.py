@@ -325,3 +325,33 @@ def test_ribbons_equal_ray_facing_trapezoids():
     np.testing.assert_allclose(np.linalg.norm(got.normal[got.hit], axis=1), 1.0, rtol=1e-12)
     assert not curves.contains(points).any()
     assert np.array_equal(curves.all_hits(rays).first().t, got.t)
+
+
+# -- scene files -----------------------------------------------------------------------------------
+
+
+def test_scene_file_round_trip(tmp_path):
+    """Spheres and Curves go to a scene file (arrays in its .npz, as a mesh's) and render the same."""
+    import json
+
+    from rtcore import scenefile
+
+    rng = np.random.default_rng(40)
+    scene = Scene()
+    scene.add(Spheres(rng.uniform(-1, 1, (500, 3)), rng.uniform(0.02, 0.1, 500)), name="cloud", index=1)
+    strand = Curves(np.cumsum(rng.normal(scale=0.3, size=(20, 3)), axis=0), rng.uniform(0.02, 0.08, 20),
+                    [0, 8, 20], profile="ribbon")
+    scene.add(Instance(strand, np.diag([1.0, 1.0, 1.0, 1.0])), name="hair", index=2)
+    camera = Camera.look_at(eye=(0, -6, 2), target=(0, 0, 0), up=(0, 0, 1), fov_deg=40, width=40, height=30)
+    path = scenefile.save(scene, tmp_path / "points.json", camera)
+    entries = json.loads(path.read_text())["shapes"]
+    assert entries[0] == {"kind": "spheres", "centers": {"npz": "shape0.centers"}, "radii": {"npz": "shape0.radii"}}
+    assert entries[1]["kind"] == "curves" and entries[1]["profile"] == "ribbon" and entries[1]["ends"] == "flat"
+    loaded, loaded_camera, _ = scenefile.load(path)
+    again = loaded.objects[1].shape.shape
+    assert np.array_equal(again.offsets, strand.offsets) and np.array_equal(again.records, strand.records)
+    a = render(scene, camera, passes=("depth", "index"))
+    b = render(loaded, loaded_camera, passes=("depth", "index"))
+    assert (a["index"] > 0).mean() > 0.05
+    for name in ("depth", "index"):
+        assert np.array_equal(a[name], b[name]), name

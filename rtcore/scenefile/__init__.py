@@ -38,11 +38,13 @@ from ..rays import ACCELERATORS, SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
 from ..passes import PASSES
 from ..scene import LIGHT_KINDS, Light, Material, Scene, World, walk
 from ..shapes.box import Box
+from ..shapes.curves import ENDS, PROFILES, Curves
 from ..shapes.mesh import Mesh
 from ..shapes.plane import Plane, Rectangle
 from ..shapes.quadric import COEFFICIENTS as QUADRIC_COEFFICIENTS
 from ..shapes.quadric import Quadric
 from ..shapes.sphere import Sphere
+from ..shapes.spheres import Spheres
 from .arrays import NpzArrays, read_array, sha256
 from .checker import Node, SceneFileError, one_line
 
@@ -211,6 +213,8 @@ SHAPE_FIELDS = {
     "quadric": (QUADRIC_COEFFICIENTS, ("clip",)),
     "box": (("b1", "b2"), ()),
     "mesh": (("vertices", "faces"), ("normals", "uvs", "smooth")),
+    "spheres": (("centers", "radii"), ()),
+    "curves": (("points", "radii", "offsets"), ("ends", "profile")),
     "instance": (("shape", "matrix"), ()),
     "csg": (("op", "a", "b"), ()),
 }
@@ -250,6 +254,8 @@ def _load_shape(kind: str, f: dict, entry: Node, shapes: list, total: int, array
         return _construct(entry, lambda: Box(b1, b2))
     if kind == "mesh":
         return _load_mesh(f, entry, arrays)
+    if kind in ("spheres", "curves"):
+        return _load_points(kind, f, entry, arrays)
     if kind == "instance":
         shape = _shape_ref(f["shape"], shapes, total)
         matrix = f["matrix"].matrix(4, 4)
@@ -278,6 +284,21 @@ def _load_mesh(f: dict, entry: Node, arrays) -> Mesh:
     return _construct(entry, lambda: Mesh(vertices, faces, normals=normals, uvs=uvs, smooth=smooth))
 
 
+def _load_points(kind: str, f: dict, entry: Node, arrays):
+    """A point cloud (``centers``, ``radii``) or strands (``points``, ``radii``, ``offsets``, ``ends``,
+    ``profile``): arrays inline or in the .npz, as a mesh's."""
+    if kind == "spheres":
+        centers = read_array(f["centers"], arrays, "float", ((None, 3),))
+        radii = read_array(f["radii"], arrays, "float", ((len(centers),),))
+        return _construct(entry, lambda: Spheres(centers, radii))
+    points = read_array(f["points"], arrays, "float", ((None, 3),))
+    radii = read_array(f["radii"], arrays, "float", ((len(points),),))
+    offsets = read_array(f["offsets"], arrays, "int", ((None,),))
+    ends = f["ends"].string(ENDS) if "ends" in f else "flat"
+    profile = f["profile"].string(PROFILES) if "profile" in f else "round"
+    return _construct(entry, lambda: Curves(points, radii, offsets, ends=ends, profile=profile))
+
+
 def _load_dataclass(node: Node, cls):
     """A Material or World: every field optional, numbers or vectors of numbers."""
     defaults = {fd.name: fd.default for fd in dataclasses.fields(cls)}
@@ -287,6 +308,8 @@ def _load_dataclass(node: Node, cls):
         if isinstance(default, tuple):
             n = len(value.value) if isinstance(value.value, list) and len(value.value) in (3, 4) else len(default)
             values[name] = tuple(value.vector(n).tolist())
+        elif isinstance(default, bool):
+            values[name] = value.boolean()
         else:
             values[name] = value.number()
     return _construct(node, lambda: cls(**values))
@@ -294,7 +317,7 @@ def _load_dataclass(node: Node, cls):
 
 def _load_light(node: Node) -> Light:
     f = node.fields(("kind",), ("name", "color", "energy", "matrix", "size", "size_y", "shape", "spot_size",
-                               "spot_blend"))
+                               "spot_blend", "angle", "soft_falloff"))
     values = {"kind": f["kind"].string(LIGHT_KINDS)}
     for name, value in f.items():
         if name == "kind":
@@ -305,6 +328,8 @@ def _load_light(node: Node) -> Light:
             values[name] = tuple(value.vector(3).tolist())
         elif name == "matrix":
             values[name] = value.matrix(4, 4)
+        elif name == "soft_falloff":
+            values[name] = value.boolean()
         else:
             values[name] = value.number()
     return _construct(node, lambda: Light(**values))
@@ -455,10 +480,27 @@ def _shape_entry(shape, index: dict, k: int, arrays: dict) -> dict:
             arrays[key] = array
             entry[field] = {"npz": key}
         entry["smooth"] = bool(shape.smooth)
+    elif kind in ("spheres", "curves"):
+        entry.update(_points_entry(shape, k, arrays))
     elif kind == "instance":
         entry.update(shape=index[id(shape.shape)], matrix=_vec(shape.matrix))
     elif kind == "csg":
         entry.update(op=shape.op, a=index[id(shape.a)], b=index[id(shape.b)])
+    return entry
+
+
+def _points_entry(shape, k: int, arrays: dict) -> dict:
+    """The fields of a Spheres or Curves entry, its arrays into ``arrays`` (the .npz) as a mesh's."""
+    if shape.kind == "spheres":
+        named = {"centers": shape.centers, "radii": shape.radii}
+        entry = {}
+    else:
+        named = {"points": shape.points, "radii": shape.radii, "offsets": shape.offsets}
+        entry = {"ends": shape.ends, "profile": shape.profile}
+    for field, array in named.items():
+        key = f"shape{k}.{field}"
+        arrays[key] = np.asarray(array)
+        entry[field] = {"npz": key}
     return entry
 
 
@@ -479,7 +521,7 @@ def _plain(value):
     """A dataclass field as JSON (tuples and arrays to lists)."""
     if isinstance(value, (tuple, list, np.ndarray)):
         return np.asarray(value, dtype=np.float64).tolist()
-    if isinstance(value, str):
+    if isinstance(value, (str, bool)):
         return value
     return float(value)
 
