@@ -82,13 +82,13 @@ def test_nothing_outside_accel_reads_its_private_names():
         for path in sorted((REPO / folder).rglob("*.py")):
             if "accel" in path.relative_to(REPO).parts[:2] or path.name == Path(__file__).name:
                 continue
-            text = path.read_text()
             for module, names in _imports(path):
                 if module.startswith("rtcore.accel.") and module.split(".")[2] in PRIVATE:
                     offenders.append(f"{path.name}: {module}")
                 if module == "rtcore.accel" and PRIVATE & set(names):
                     offenders.append(f"{path.name}: {names}")
-            for name in ("accel._BUILDERS", "accel._slab", "accel._tree", "accel._memory"):
-                if name in text:
-                    offenders.append(f"{path.name}: {name}")
+            for node in ast.walk(ast.parse(path.read_text())):  # accel._X in code (not in text)
+                if (isinstance(node, ast.Attribute) and node.attr in PRIVATE
+                        and isinstance(node.value, ast.Name) and node.value.id in ("accel", "accel_module")):
+                    offenders.append(f"{path.name}:{node.lineno}: accel.{node.attr}")
     assert offenders == []

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..passes import PASSES, check_names
 from ..rays import TraceOptions
-from ..tolerances import TILE_SIZE
+from .. import tolerances
 from .errors import WorkerMismatch
 from .sources import Source
 
@@ -144,7 +144,7 @@ def render_settings(job: Job, input_options: dict):
     opts = {**input_options, **{k: v for k, v in job.given.items() if v is not None}}
     passes = passes_for(f"frame{job.suffix}", opts.get("passes"))
     trace = TraceOptions(**{f.name: opts[f.name] for f in dataclasses.fields(TraceOptions) if f.name in opts})
-    return passes, trace, int(opts.get("tile_size") or TILE_SIZE)
+    return passes, trace, int(opts.get("tile_size") or tolerances.TILE_SIZE)
 
 
 def render_frames_task(source: Source, key: str, payload, frames: list, job: Job) -> list[tuple[object, bytes]]:
