@@ -48,19 +48,26 @@ CHECKS = {
 }
 
 
+@pytest.mark.parametrize("name", list(gallery.FIGURES))
+def test_each_figure_draws_small(name, tmp_path):
+    facts = gallery.FIGURES[name](WIDTH, tmp_path / f"{name}.png")
+    assert (tmp_path / f"{name}.png").stat().st_size > 10_000
+    assert facts["hit"] == "mirror" and facts["children"] >= 1  # the mirror's reflected ray is drawn
+
+
 def test_every_page_shows_a_picture_the_script_makes():
     pages = sorted((ROOT / "docs" / "lecture").glob("[0-9][0-9]-*.md"))
     assert len(pages) == 16
     shown = set()
     for page in pages:
         text = page.read_text()
-        for name in gallery.PICTURES:
+        for name in {**gallery.PICTURES, **gallery.FIGURES}:
             if f"img/{name}.png" in text:
                 shown.add(name)
                 assert (ROOT / "docs" / "lecture" / "img" / f"{name}.png").exists(), name
         for link in [part.split(")")[0] for part in text.split("](../../")[1:]]:
             assert (ROOT / link).exists(), f"{page.name}: {link}"
-    assert shown == set(gallery.PICTURES)
+    assert shown == set(gallery.PICTURES) | set(gallery.FIGURES)
 
 
 def test_the_script_writes_pngs(tmp_path):

@@ -2,11 +2,12 @@
 
     python docs/lecture/gallery.py [--width W] [--out DIR] [NAME ...]   (make gallery)
 
-Each picture is a function ``name(width) -> (panels, facts)``: ``panels`` a
+Each picture is a function ``name(width) -> (panels, facts)`` (:data:`PICTURES`): ``panels`` a
 list of ``(title, (H, W, 3) uint8 image)`` drawn side by side, ``facts`` the
 numbers the picture shows (self-hits counted, rays through cracks, ...), which
 tests/test_gallery.py checks at a small width. :func:`write_picture` draws the
-panels with matplotlib (Agg) and writes ``DIR/NAME.png`` atomically.
+panels with matplotlib (Agg) and writes ``DIR/NAME.png`` atomically. The
+:data:`FIGURES` draw themselves (``rtcore explain --plot``).
 """
 
 from __future__ import annotations
@@ -281,6 +282,24 @@ def s15_heatmaps(width):
     return panels, facts
 
 
+def s02_explain_plot(width, path: Path) -> dict:
+    """§2 and §1: one pixel on the mirror ball, explained in trace mode and drawn from above and
+    from the side (``rtcore explain --plot``): its ray, the reflected ray, the shadow rays."""
+    from rtcore.explain import explain
+    from rtcore.explain.plot import plot_explanation
+
+    scene, camera = lecture_scene(), lecture_camera(width)
+    objects = render(scene, camera, ("object",))["object"]
+    ys, xs = np.nonzero(objects == 2)  # the mirror ball
+    x, y = int(xs[len(xs) // 2]), int(ys[len(ys) // 2])
+    result = explain(scene, camera, x, y, mode="trace")
+    plot_explanation(scene, result, path)
+    return {"pixel": (x, y), "hit": result["hit"]["name"], "children": len(result["tree"]["root"]["children"])}
+
+
+#: Pictures drawn by explain's plot rather than as panels: ``name(width, path) -> facts``.
+FIGURES = {f.__name__: f for f in (s02_explain_plot,)}
+
 PICTURES = {f.__name__: f for f in (
     s01_cast_trace_forward, s02_ray, s03_camera, s04_implicit, s05_threshold, s06_plane, s07_s08_sphere,
     s09_quadrics, s10_box, s11_triangle_cracks, s12_barycentric, s13_transformed, s14_csg, s15_heatmaps)}
@@ -311,13 +330,18 @@ def main(argv=None) -> int:
     parser.add_argument("--width", type=int, default=DEFAULT_WIDTH, help="width of each panel in pixels")
     parser.add_argument("--out", type=Path, default=HERE / "img", help="directory of the PNGs")
     args = parser.parse_args(argv)
-    unknown = sorted(set(args.names) - set(PICTURES))
+    known = {**PICTURES, **FIGURES}
+    unknown = sorted(set(args.names) - set(known))
     if unknown:
-        parser.error(f"unknown pictures {', '.join(unknown)} (expected some of {', '.join(PICTURES)})")
+        parser.error(f"unknown pictures {', '.join(unknown)} (expected some of {', '.join(known)})")
     args.out.mkdir(parents=True, exist_ok=True)
-    for name in args.names or PICTURES:
-        panels, facts = PICTURES[name](args.width)
-        path = write_picture(args.out / f"{name}.png", panels)
+    for name in args.names or known:
+        path = args.out / f"{name}.png"
+        if name in FIGURES:
+            facts = FIGURES[name](args.width, path)
+        else:
+            panels, facts = PICTURES[name](args.width)
+            write_picture(path, panels)
         print(f"{path}: {facts}")
     return 0
 

@@ -113,11 +113,11 @@ def _segments(result: dict, extent: float):
             if not light.get("faces_away"):
                 tip = np.asarray(light["origin"]) + np.asarray(light["direction"]) * light["tmax"]
                 yield light["origin"], tip, dict(color="gold", linestyle="-" if light["visible"] else ":",
-                                                 linewidth=0.8)
+                                                 linewidth=0.8, label="shadow ray (dotted: blocked)")
         for child in node["children"]:
             tip = child["hit"]["point"] if child["hit"] else far(child["origin"], child["direction"])
             colour = "tab:purple" if child["kind"] == "reflected" else "tab:cyan"
-            yield child["origin"], tip, dict(color=colour, linewidth=1.0)
+            yield child["origin"], tip, dict(color=colour, linewidth=1.0, label=f"{child['kind']} ray")
             stack.append(child)
 
 
