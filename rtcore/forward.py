@@ -248,9 +248,9 @@ def connect(scene: Scene, camera: Camera, options: TraceOptions, P, Ng, Ns, D, f
     return pixel[rows], albedo[rows] * flux[rows] * scale[:, None]
 
 
-def trace_photons(scene, camera, options, rays: Rays, flux, max_depth: int, rng, image, report) -> None:
-    """Follow one chunk of photons through ``max_depth`` specular bounces, adding every
-    diffuse hit's contribution to ``image`` (H·W, 3)."""
+def trace_photons(scene, camera, options, rays: Rays, flux, max_depth: int, rng, found: list, report) -> None:
+    """Follow one chunk of photons through ``max_depth`` specular bounces, appending every
+    diffuse hit's contribution ``(pixel (K,), radiance (K, 3))`` to ``found``, bounce by bounce."""
     table = material_table(scene)
     for depth in range(max_depth + 1):
         report.through_pinhole += through_pinhole(camera, rays.origins, rays.directions)
@@ -275,7 +275,7 @@ def trace_photons(scene, camera, options, rays: Rays, flux, max_depth: int, rng,
         report.diffuse_hits += int(np.count_nonzero(lit))
         pixel, radiance = connect(scene, camera, options, P[lit], Ng[lit], Ns[lit], D[lit], flux[lit],
                                   (base * diffuse[:, None])[lit], report)
-        np.add.at(image, pixel, radiance)
+        found.append((pixel, radiance))
         report.through_pinhole += through_pinhole(camera, P[lit], diffuse_directions(Ns[lit], rng))
         if depth == max_depth:
             return
@@ -306,9 +306,39 @@ def photon_counts(scene: Scene, photons: int) -> list[tuple[int, object, int]]:
     return [(k, light, int(n)) for (k, light), n in zip(traced, share) if n > 0]
 
 
+def photon_chunks(scene: Scene, photons: int) -> list[tuple]:
+    """``(light index, light, chunk, photons in the chunk, photons of the light)`` of every chunk."""
+    return [(k, light, chunk, min(PHOTON_CHUNK, n - start), n)
+            for k, light, n in photon_counts(scene, photons)
+            for chunk, start in enumerate(range(0, n, PHOTON_CHUNK))]
+
+
+def trace_chunk(scene, camera, options, task, max_depth: int, seed: int):
+    """Emit and trace one chunk; returns its ``(pixel (K,), radiance (K, 3), ForwardReport)``."""
+    k, light, chunk, m, n = task
+    report = ForwardReport()
+    rng = np.random.default_rng((seed, k, chunk))
+    O, D, flux = emit(light, m, rng)
+    flux *= m / n  # emit() shares the light's power over m photons; over n in all
+    report.photons += m
+    bright = flux.max(axis=1) > 0
+    report.dark += int(np.count_nonzero(~bright))
+    found: list = []
+    trace_photons(scene, camera, options, Rays(O[bright], D[bright], tmin=0.0), flux[bright], max_depth, rng,
+                  found, report)
+    pixel = np.concatenate([f[0] for f in found]) if found else np.zeros(0, dtype=np.int64)
+    radiance = np.concatenate([f[1] for f in found]) if found else np.zeros((0, 3))
+    return pixel, radiance, report
+
+
 def forward_image(scene: Scene, camera: Camera, options: TraceOptions, photons: int, max_depth: int = 4,
-                  seed: int = 0) -> tuple[NDArray, ForwardReport]:
+                  seed: int = 0, workers: int = 1, check=None) -> tuple[NDArray, ForwardReport]:
     """Light tracing of ``photons`` photons (see the module docstring).
+
+    Chunks go to ``workers`` forked processes (:func:`rtcore.workers.forked_map`);
+    their contributions are added in chunk order, so the image is the same for
+    any number of workers. ``check()``, if given, is called after each chunk
+    (it raises to cancel).
 
     Returns
     -------
@@ -317,20 +347,33 @@ def forward_image(scene: Scene, camera: Camera, options: TraceOptions, photons: 
         the world and of emission not included).
     report : ForwardReport
     """
+    from . import workers as process_pool
+
     report = ForwardReport(skipped_lights=[l.name for l in scene.lights if l.kind not in FORWARD_LIGHTS])
     image = np.zeros((camera.height * camera.width, 3))
     scene.prepare(options)
-    for k, light, n in photon_counts(scene, photons):
-        for chunk, start in enumerate(range(0, n, PHOTON_CHUNK)):
-            rng = np.random.default_rng((seed, k, chunk))
-            m = min(PHOTON_CHUNK, n - start)
-            O, D, flux = emit(light, m, rng)
-            flux *= m / n  # emit() shares the light's power over m photons; over n in all
-            report.photons += m
-            bright = flux.max(axis=1) > 0
-            report.dark += int(np.count_nonzero(~bright))
-            rays = Rays(O[bright], D[bright], tmin=0.0)
-            trace_photons(scene, camera, options, rays, flux[bright], max_depth, rng, image, report)
+    tasks = photon_chunks(scene, photons)
+
+    def run(task):
+        return trace_chunk(scene, camera, options, task, max_depth, seed)
+
+    if workers > 1 and len(tasks) > 1 and process_pool.available():
+        results = {}
+        for task, value in process_pool.forked_map(run, tasks, workers):
+            results[task[0], task[2]] = value  # (light, chunk)
+            if check is not None:
+                check()
+        ordered = (results[task[0], task[2]] for task in tasks)
+    else:
+        ordered = (run(task) for task in tasks)
+    # Contributions added in chunk order, whoever traced them
+    for pixel, radiance, counts in ordered:
+        np.add.at(image, pixel, radiance)
+        for name in ("photons", "dark", "escaped", "diffuse_hits", "connected", "offscreen", "hidden",
+                     "through_pinhole"):
+            setattr(report, name, getattr(report, name) + getattr(counts, name))
+        if check is not None:
+            check()
     return image.reshape(camera.height, camera.width, 3), report
 
 
