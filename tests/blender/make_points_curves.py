@@ -12,6 +12,10 @@ Run in its own process. Every scene is a camera looking down at a floor plane
                and give them random radii from 0.03 to 0.15 (Set Point Radius).
 ``hair``       a UV sphere (radius 1, hidden emitter) with 300 particle hair strands
                of length 0.8, root diameter 0.06 (radius 0.03), pointed tips.
+``hair_children``  the same head with 60 parent strands and 6 interpolated children each
+               (Cycles traces the children only), shape -0.5, tip radius 0.01, no close tip.
+``hair_instanced``  the hair head in a collection of its own (not in the scene), placed twice by
+               collection-instance empties, rotated and scaled.
 ``curves``     a Curves object: 40 Catmull-Rom curves of 6 points in a ring, radius
                attribute 0.04 at the root to 0.01 at the tip.
 ``million``    a plane with N (default 1,000,000) distributed points of radius
@@ -98,10 +102,10 @@ def distributed_points(name, count, radius_range, size=3.0, density=None):
     with_nodes(obj, node_group("Scatter", build))
 
 
-def hair():
+def hair(location=(0, 0, 1.2)):
     import bpy
 
-    bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, location=(0, 0, 1.2))
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, location=location)
     head = bpy.context.active_object
     head.name, head.pass_index = "Head", 2
     head.modifiers.new("Fur", "PARTICLE_SYSTEM")
@@ -115,6 +119,31 @@ def hair():
     settings.display_percentage = 40
     head.show_instancer_for_render = False  # the emitter is hidden: only the strands render
     head.show_instancer_for_viewport = False
+    return head
+
+
+def hair_children():
+    head = hair()
+    settings = head.particle_systems[0].settings
+    settings.count, settings.child_type = 60, "INTERPOLATED"
+    settings.child_percent = settings.rendered_child_count = 6
+    settings.shape, settings.tip_radius, settings.use_close_tip = -0.5, 0.01 / 0.06 * 2, False
+
+
+def hair_instanced():
+    import bpy
+
+    head = hair(location=(0, 0, 0))
+    group = bpy.data.collections.new("Heads")
+    for c in list(head.users_collection):
+        c.objects.unlink(head)
+    group.objects.link(head)
+    for k, (x, angle, scale) in enumerate(((-1.4, 0.0, 0.8), (1.4, 0.7, 1.1))):
+        empty = bpy.data.objects.new(f"Place{k}", None)
+        empty.instance_type, empty.instance_collection = "COLLECTION", group
+        empty.location, empty.rotation_euler, empty.scale = (x, 0, 1.0), (angle, 0, angle), (scale,) * 3
+        empty.pass_index = 2
+        bpy.context.scene.collection.objects.link(empty)
 
 
 def curves_object():
@@ -147,6 +176,10 @@ def main(kind: str, out: str, count: int, shape=None) -> None:
         distributed_points("Scatter", 150, (0.03, 0.15))
     elif kind == "hair":
         hair()
+    elif kind == "hair_children":
+        hair_children()
+    elif kind == "hair_instanced":
+        hair_instanced()
     elif kind == "curves":
         curves_object()
     elif kind == "million":

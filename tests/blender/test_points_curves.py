@@ -1,8 +1,9 @@
 """Point clouds, particle hair and Curves objects against Cycles, object by object.
 
 The scenes are built by make_points_curves.py in their own process (mesh to
-points, geometry-nodes distributed points, particle hair, a Curves ring, the
-strands with both of Cycles' curve shapes) and compared by compare's library
+points, geometry-nodes distributed points, particle hair with and without
+children and placed by collection instances, a Curves ring, the strands with
+both of Cycles' curve shapes) and compared by compare's library
 call (:func:`rtcore_blender.headless.compare.compare_with_cycles`). Targets of
 issue 10: every object of 60 px or more has IoU >= 0.98, no object appears that
 Cycles does not show, at most 1% of the pixels see another object.
@@ -21,7 +22,8 @@ bpy = pytest.importorskip("bpy")
 
 MAKE = Path(__file__).with_name("make_points_curves.py")
 CASES = [("m2p", "RIBBONS"), ("gn_points", "RIBBONS"), ("hair", "RIBBONS"), ("hair", "THICK"),
-         ("curves", "RIBBONS"), ("curves", "THICK")]
+         ("hair_children", "RIBBONS"), ("hair_children", "THICK"), ("hair_instanced", "RIBBONS"),
+         ("hair_instanced", "THICK"), ("curves", "RIBBONS"), ("curves", "THICK")]
 
 
 @pytest.fixture(scope="module")
