@@ -7,14 +7,17 @@ Run from the repository root::
 
 Each scene is a function below; it starts from Blender's empty factory scene,
 adds a camera and objects, and saves ``blend/<name>.blend``. Every object gets
-its own ``pass_index >= 1`` (0 is the background in Cycles' IndexOB pass), every
-modifier has the same viewport and render settings (the exporter evaluates the
-viewport depsgraph, Cycles the render one), and resolutions are small so that
-Cycles and rtcore both render in moments. Objects sit a little above the floor
+its own ``pass_index >= 1`` (0 is the background in Cycles' IndexOB pass), and
+resolutions are small so that Cycles and rtcore both render in moments. The
+scenes of issue 10 (``ISSUE10``: render levels and display percentage, hidden
+instancers, alpha cut-outs, point clouds, hair and Curves, low-poly spheres,
+several materials, ray visibility, holdouts) set viewport and render settings
+apart on purpose: headless runs evaluate as a render does. Objects sit a little above the floor
 so that no two objects share a face (a tie Cycles and rtcore may break apart).
 
 ``SCENES`` lists what each scene checks; ``tests/blender/test_compare.py``
-reads it. The corrupt and truncated .blend files the error tests need are made
+checks the first ones against Cycles, ``tests/blender/test_issue10_scenes.py``
+those of issue 10. The corrupt and truncated .blend files the error tests need are made
 by the tests themselves.
 """
 
@@ -530,6 +533,296 @@ def demo():
     light("Sun", "SUN", (4, -4, 8), 3.0, target=(0, 0, 0))
     light("Key", "AREA", (-4, -3, 5), 400.0, target=(0, 0, 0.5), size=2.0)
     light("Fill", "POINT", (3, 3, 3), 150.0, size=0.3, color=(0.9, 0.95, 1.0))
+
+
+# -- issue 10: what real files hold -------------------------------------------------------
+
+#: The scenes of issue 10 (tests/blender/test_issue10_scenes.py checks each against Cycles).
+ISSUE10: list[str] = []
+
+
+def issue10(description):
+    """@scene, and listed in ISSUE10."""
+    def register(fn):
+        ISSUE10.append(fn.__name__)
+        return scene(description)(fn)
+    return register
+
+
+SMALL = (160, 120)
+TOP_EYE, TOP_LOOK = (0.0, -6.0, 4.5), (0.0, 0.0, 0.6)
+
+
+def small_scene(res=SMALL, eye=TOP_EYE, look=TOP_LOOK, lens=35.0):
+    """A small scene, a camera looking down at it and a floor (pass index 1)."""
+    _, index = new_scene(*res)
+    add_camera(eye, look, lens=lens)
+    floor(index, size=14.0, z=-0.01)
+    return index
+
+
+def node_group(name, build):
+    """A geometry-nodes group Geometry -> ... -> Geometry; ``build(nodes, links, group_in, group_out)``."""
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    build(tree.nodes, tree.links, tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput"))
+    return tree
+
+
+def with_nodes(obj, tree):
+    obj.modifiers.new(tree.name, "NODES").node_group = tree
+    return obj
+
+
+def see_through(name):
+    """A material Cycles' data passes see through (a Transparent BSDF as its surface)."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    tree = mat.node_tree
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    tree.links.new(tree.nodes.new("ShaderNodeBsdfTransparent").outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def particle_grains(emitter, grain, count, *, display=100, show_emitter=True, seed=3):
+    """Particles on ``emitter``'s faces at frame 1, each an instance of ``grain`` (no physics)."""
+    emitter.modifiers.new("Grains", "PARTICLE_SYSTEM")
+    system = emitter.particle_systems[0]
+    system.seed = seed
+    settings = system.settings
+    settings.count, settings.frame_start, settings.frame_end = count, 1, 1
+    settings.physics_type, settings.render_type, settings.instance_object = "NO", "OBJECT", grain
+    settings.display_percentage, settings.particle_size = display, 1.0
+    settings.use_rotations, settings.rotation_mode = True, "NOR"
+    emitter.show_instancer_for_render = show_emitter
+    emitter.show_instancer_for_viewport = True
+    return settings
+
+
+def mask_image(name, width, height):
+    """A packed RGBA image: alpha 1 on a ring, a bar and a corner block, 0 elsewhere."""
+    import numpy as np
+
+    image = bpy.data.images.new(name, width, height, alpha=True)
+    v, u = np.mgrid[0:height, 0:width]
+    x, y = (u + 0.5) / width - 0.5, (v + 0.5) / height - 0.5
+    r = np.hypot(x * 1.3, y)
+    alpha = ((r > 0.22) & (r < 0.38)) | ((np.abs(x) < 0.06) & (np.abs(y) < 0.45)) | ((y > 0.3) & (x < -0.25))
+    rgba = np.empty((height, width, 4), np.float32)
+    rgba[..., 0], rgba[..., 1], rgba[..., 2] = 0.9, 0.5 + 0.4 * (u / width), 0.2
+    rgba[..., 3] = alpha
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()
+    return image
+
+
+def cutout_material(name, image, interpolation, principled_alpha=False):
+    """The image's colour on a Principled BSDF, its alpha cutting out: a Mix with a Transparent
+    BSDF (or the Principled BSDF's Alpha)."""
+    mat = material(name, (0.8, 0.6, 0.2))
+    tree = mat.node_tree
+    bsdf = tree.nodes["Principled BSDF"]
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation = image, interpolation
+    tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    if principled_alpha:
+        tree.links.new(tex.outputs["Alpha"], bsdf.inputs["Alpha"])
+        return mat
+    mix = tree.nodes.new("ShaderNodeMixShader")
+    tree.links.new(tex.outputs["Alpha"], mix.inputs["Fac"])
+    tree.links.new(tree.nodes.new("ShaderNodeBsdfTransparent").outputs[0], mix.inputs[1])
+    tree.links.new(bsdf.outputs[0], mix.inputs[2])
+    tree.links.new(mix.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+@issue10("render settings: Subdivision at viewport level 0 / render level 2, particles at 17% display")
+def render_levels():
+    index = small_scene()
+    monkey = index(suzanne("SubdividedSuzanne", location=(-1.1, 0.3, 1.0), rotation=(0, 0, 20)))
+    sub = monkey.modifiers.new("Subdivision", "SUBSURF")
+    sub.levels, sub.render_levels = 0, 2
+    emitter = index(plane("Emitter", size=2.4, location=(1.4, -0.4, 0.4), rotation=(0, 0, 10)))
+    # The grain itself lies out of view; its instances are the particles
+    grain = index(ico_sphere("Grain", subdivisions=1, radius=0.14, location=(0, 60, 0)))
+    particle_grains(emitter, grain, 80, display=17)
+
+
+@issue10("hidden emitter: particles of an emitter whose Show Emitter is off for renders (on in the viewport)")
+def hidden_emitter():
+    index = small_scene()
+    emitter = index(ico_sphere("Emitter", subdivisions=2, radius=1.0, location=(0, 0.2, 1.1)))
+    grain = index(cube("Pebble", size=0.22, location=(0, 60, 0)))
+    particle_grains(emitter, grain, 120, show_emitter=False)
+
+
+@issue10("hidden vertex instancer: a mesh instancing a cube on its vertices, Show Instancer off for renders")
+def hidden_vertex_instancer():
+    index = small_scene()
+    parent = index(ico_sphere("Dots", subdivisions=1, radius=1.3, location=(0, 0.2, 1.4)))
+    parent.instance_type = "VERTS"
+    parent.show_instancer_for_render = False
+    parent.show_instancer_for_viewport = True
+    bead = index(cube("Bead", size=0.45, location=(0, 0.2, 1.4), rotation=(0, 0, 20)))
+    bead.parent = parent
+    bead.matrix_parent_inverse = parent.matrix_world.inverted()
+
+
+def cutout_scene(interpolation, image_size):
+    index = small_scene(eye=(0.3, -1.6, 4.2), look=(0, 0, 0), lens=35)
+    card = index(plane("Card", size=3.0, location=(0, 0, 0.6), rotation=(0, 0, 15)))
+    assign(card, cutout_material("Cut", mask_image("Mask", *image_size), interpolation))
+    return card
+
+
+@issue10("alpha cut-out: a packed 48x32 image (Closest) whose alpha mixes a Transparent BSDF in, on a plane")
+def cutout_closest():
+    cutout_scene("Closest", (48, 32))
+
+
+@issue10("alpha cut-out: a packed 192x128 image (Linear) through the Principled BSDF's Alpha, on a plane")
+def cutout_linear():
+    card = cutout_scene("Linear", (192, 128))
+    assign(card, cutout_material("CutLinear", bpy.data.images["Mask"], "Linear", principled_alpha=True))
+
+
+@issue10("point cloud: an icosphere's vertices as points of radius 0.12 (geometry nodes Mesh to Points)")
+def points_mesh():
+    index = small_scene()
+    dots = index(ico_sphere("Dots", subdivisions=2, radius=1.4, location=(0, 0, 1.5)))
+
+    def build(nodes, links, gi, go):
+        m2p = nodes.new("GeometryNodeMeshToPoints")
+        m2p.inputs["Radius"].default_value = 0.12
+        links.new(gi.outputs[0], m2p.inputs["Mesh"])
+        links.new(m2p.outputs[0], go.inputs[0])
+
+    with_nodes(dots, node_group("MeshToPoints", build))
+
+
+@issue10("point cloud: 150 points distributed on a plane by geometry nodes (seeded), random radii 0.04-0.16")
+def points_geonodes():
+    index = small_scene()
+    field = index(plane("Scatter", size=3.2, location=(0, 0, 0.3)))
+
+    def build(nodes, links, gi, go):
+        dist = nodes.new("GeometryNodeDistributePointsOnFaces")
+        dist.inputs["Density"].default_value = 150 / 3.2 ** 2
+        dist.inputs["Seed"].default_value = 7
+        rand = nodes.new("FunctionNodeRandomValue")
+        rand.data_type = "FLOAT"
+        # The float Min and Max (the node has one pair per data type)
+        low, high = (next(i for i in rand.inputs if i.name == n and i.type == "VALUE") for n in ("Min", "Max"))
+        low.default_value, high.default_value = 0.04, 0.16
+        radius = nodes.new("GeometryNodeSetPointRadius")
+        links.new(gi.outputs[0], dist.inputs["Mesh"])
+        links.new(dist.outputs["Points"], radius.inputs["Points"])
+        links.new(next(o for o in rand.outputs if o.type == "VALUE"), radius.inputs["Radius"])
+        links.new(radius.outputs[0], go.inputs[0])
+
+    with_nodes(field, node_group("Scatter", build))
+
+
+@issue10("particle hair: 300 strands (3D curves, root radius 0.03, pointed tips) on a shown UV sphere, 320x240")
+def hair_particles():
+    index = small_scene(res=(320, 240))
+    bpy.context.scene.cycles_curves.shape = "THICK"
+    head = index(uv_sphere("Head", 32, 16, radius=0.9, location=(0, 0, 1.1)))
+    head.data.polygons.foreach_set("use_smooth", [True] * len(head.data.polygons))
+    head.modifiers.new("Fur", "PARTICLE_SYSTEM")
+    settings = head.particle_systems[0].settings
+    settings.type, settings.count, settings.hair_length = "HAIR", 300, 0.8
+    settings.root_radius, settings.tip_radius, settings.radius_scale = 1.0, 0.0, 0.06
+    settings.use_emit_random = True
+    settings.render_step, settings.display_step = 3, 2
+    settings.use_hair_bspline = False
+    settings.display_percentage = 40
+
+
+@issue10("Curves object: 40 Catmull-Rom curves of 6 points in a ring (ribbons), radius 0.045 to 0.015, 320x240")
+def curves_object():
+    import numpy as np
+
+    index = small_scene(res=(320, 240))
+    bpy.context.scene.cycles_curves.shape = "RIBBONS"
+    data = bpy.data.hair_curves.new("Ring")
+    n_curves, n_points = 40, 6
+    data.add_curves([n_points] * n_curves)
+    angle = np.repeat(np.linspace(0, 2 * np.pi, n_curves, endpoint=False), n_points)
+    step = np.tile(np.arange(n_points), n_curves) / (n_points - 1)
+    spread = 1.1 + 0.6 * step
+    points = np.stack((spread * np.cos(angle), spread * np.sin(angle), 0.2 + 1.3 * np.sin(step * 2.5)), axis=1)
+    data.position_data.foreach_set("vector", points.astype(np.float32).ravel())
+    if data.attributes.get("radius") is None:
+        data.attributes.new("radius", "FLOAT", "POINT")
+    data.attributes["radius"].data.foreach_set("value", (0.045 - 0.03 * step).astype(np.float32))
+    ring = bpy.data.objects.new("Ring", data)
+    bpy.context.scene.collection.objects.link(ring)
+    index(ring)
+
+
+@issue10("low-poly spheres: icospheres of 2 subdivisions, flat (a faceted rock: a mesh) and smooth (a sphere)")
+def lowpoly_spheres():
+    index = small_scene(eye=(0, -7.0, 2.5), look=(0, 0, 0.9))
+    index(ico_sphere("RockFlat", subdivisions=2, radius=1.0, location=(-1.15, 0, 1.0), rotation=(10, 20, 0)))
+    smooth = index(ico_sphere("RockSmooth", subdivisions=2, radius=1.0, location=(1.15, 0, 1.0)))
+    smooth.data.polygons.foreach_set("use_smooth", [True] * len(smooth.data.polygons))
+
+
+@issue10("several materials: a cube (object-linked slot 2 see-through) and Suzanne (data slot 2 see-through)")
+def multi_material():
+    index = small_scene()
+    solid, clear = material("Solid", (0.7, 0.2, 0.1)), see_through("Clear")
+    box = index(cube("Crate", size=1.5, location=(-1.3, 0.3, 0.76), rotation=(0, 0, 30)))
+    box.data.materials.append(solid)
+    box.data.materials.append(solid)
+    box.material_slots[1].link = "OBJECT"  # slot 2: the object's own material, not the mesh's
+    box.material_slots[1].material = clear
+    # The top and the two faces nearest the camera use slot 2: the crate's inside shows
+    centers = [p.center for p in box.data.polygons]
+    for poly, c in zip(box.data.polygons, centers):
+        poly.material_index = 1 if c.z > 0.5 or c.y < -0.5 else 0
+    monkey = index(suzanne("Suzanne", location=(1.3, 0, 1.0), rotation=(0, 0, -20)))
+    monkey.data.materials.append(material("Skin", (0.2, 0.5, 0.8)))
+    monkey.data.materials.append(clear)
+    for poly in monkey.data.polygons:  # the left half sees through
+        poly.material_index = 1 if poly.center.x > 0.05 else 0
+
+
+@issue10("ray visibility: camera-invisible Suzanne, a hide_render cube and an excluded collection in front of a wall")
+def camera_invisible():
+    index = small_scene()
+    index(cube("Wall", size=1.0, location=(0, 1.6, 1.2), scale=(3.0, 0.2, 1.2)))
+    ghost = index(suzanne("Ghost", location=(-1.0, -0.4, 1.0)))
+    ghost.visible_camera = False
+    hidden = index(cube("Hidden", size=0.9, location=(1.2, -0.6, 0.5)))
+    hidden.hide_render = True
+    index(cube("Seen", size=0.7, location=(1.6, 0.8, 0.36), rotation=(0, 0, 35)))
+    away = bpy.data.collections.new("Excluded")
+    bpy.context.scene.collection.children.link(away)
+    stray = index(cube("Stray", size=1.0, location=(0, -1.5, 0.5)))
+    for c in stray.users_collection:
+        c.objects.unlink(stray)
+    away.objects.link(stray)
+    bpy.context.view_layer.layer_collection.children["Excluded"].exclude = True
+
+
+@issue10("holdouts: a cube and Suzanne in a holdout collection, a holdout object, in front of a wall")
+def holdout_collection():
+    index = small_scene()
+    index(cube("Wall", size=1.0, location=(0, 1.6, 1.2), scale=(3.0, 0.2, 1.2)))
+    group = bpy.data.collections.new("Holdouts")
+    bpy.context.scene.collection.children.link(group)
+    for obj in (index(cube("HoleCube", size=1.0, location=(-1.3, 0.2, 0.8), rotation=(0, 0, 25))),
+                index(suzanne("HoleSuzanne", location=(0.2, 0.0, 1.1)))):
+        for c in obj.users_collection:
+            c.objects.unlink(obj)
+        group.objects.link(obj)
+    bpy.context.view_layer.layer_collection.children["Holdouts"].holdout = True
+    index(cube("HoleObject", size=0.8, location=(1.7, 0.3, 0.5), rotation=(0, 0, -20))).is_holdout = True
+    index(cube("Seen", size=0.6, location=(1.7, -1.0, 0.31)))
 
 
 def main(argv: list[str]) -> int:
