@@ -156,9 +156,12 @@ def test_scene_slow(name, slow_results, record_property):
 
 
 def test_every_scene_is_checked():
-    """Every .blend of blend/ is in one of the lists (or an error case tested elsewhere)."""
+    """Every .blend of blend/ is in one of the lists (or an error case tested elsewhere, or one of
+    issue 10's scenes, which test_issue10_scenes.py checks)."""
+    from .test_issue10_scenes import SCENES as ISSUE10
+
     built = {p.stem for p in BLEND.glob("*.blend")}
-    assert built - set(QUICK) - set(SLOW) - {"million", "no_camera"} == set()
+    assert built - set(QUICK) - set(SLOW) - set(ISSUE10) - {"million", "no_camera"} == set()
 
 
 def test_spheres_are_traced_analytically_with_a_bound(quick_results):
