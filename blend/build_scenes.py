@@ -771,7 +771,8 @@ def lowpoly_spheres():
     smooth.data.polygons.foreach_set("use_smooth", [True] * len(smooth.data.polygons))
 
 
-@issue10("several materials: a cube (object-linked slot 2 see-through) and Suzanne (data slot 2 see-through)")
+@issue10("several materials: a cube (object-linked slot 2 see-through), Suzanne (data slot 2 see-through), "
+         "a grid whose geometry nodes set a see-through material on half its faces")
 def multi_material():
     index = small_scene()
     solid, clear = material("Solid", (0.7, 0.2, 0.1)), see_through("Clear")
@@ -789,6 +790,24 @@ def multi_material():
     monkey.data.materials.append(clear)
     for poly in monkey.data.polygons:  # the left half sees through
         poly.material_index = 1 if poly.center.x > 0.05 else 0
+    tiles = index(plane("Tiles", size=1.0, location=(0.1, -1.6, 0.02)))
+
+    def build(nodes, links, gi, go):
+        grid = nodes.new("GeometryNodeMeshGrid")
+        grid.inputs["Size X"].default_value, grid.inputs["Size Y"].default_value = 2.4, 1.2
+        grid.inputs["Vertices X"].default_value, grid.inputs["Vertices Y"].default_value = 9, 5
+        base, cut = nodes.new("GeometryNodeSetMaterial"), nodes.new("GeometryNodeSetMaterial")
+        base.inputs["Material"].default_value, cut.inputs["Material"].default_value = solid, clear
+        # Faces of odd index see through (stripes across the 8 x 4 faces)
+        parity = nodes.new("ShaderNodeMath")
+        parity.operation, parity.inputs[1].default_value = "MODULO", 2.0
+        links.new(nodes.new("GeometryNodeInputIndex").outputs[0], parity.inputs[0])
+        links.new(grid.outputs["Mesh"], base.inputs["Geometry"])
+        links.new(base.outputs[0], cut.inputs["Geometry"])
+        links.new(parity.outputs[0], cut.inputs["Selection"])
+        links.new(cut.outputs[0], go.inputs[0])
+
+    with_nodes(tiles, node_group("Tiles", build))
 
 
 @issue10("ray visibility: camera-invisible Suzanne, a hide_render cube and an excluded collection in front of a wall")
