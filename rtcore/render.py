@@ -30,7 +30,7 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from . import forward
+from . import forward, lights
 from . import shade as shade_module
 from . import stats, tolerances
 from . import workers as process_pool
@@ -129,9 +129,15 @@ def cast_tile(
 
 def _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile) -> NDArray:
     """(N, 4) float32 RGBA of the tile's pixels, averaged over ``samples``."""
-    def shade(sample_rays, sample_hits):
+    if mode == "trace":
+        # The lights' samples: each pixel's in distinct strata, one stream per (tile, samples, sample)
+        corners, stratum = lights.strata(samples, len(xs), np.random.default_rng((tile[0], tile[1], samples, 1)))
+
+    def shade(sample_rays, sample_hits, s=0):
         if mode == "trace":
-            return shade_module.trace(scene, sample_rays, options, max_depth, sample_hits)
+            rng = np.random.default_rng((tile[0], tile[1], samples, s, 1))
+            return shade_module.trace(scene, sample_rays, options, max_depth, sample_hits, rng=rng,
+                                      strata=(corners[:, s], stratum))
         if mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
             alpha = sample_hits.hit[:, None].astype(np.float64)
             return np.concatenate((forward.eye_terms(scene, sample_hits), alpha), axis=1)
@@ -147,7 +153,7 @@ def _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_dep
             offset = (cell + rng.random((len(xs), 2))) / side
             jittered = camera.rays(xs + offset[:, 0] - camera.sample_offset[0],
                                    ys + offset[:, 1] - camera.sample_offset[1])
-            total += shade(jittered, scene.intersect(jittered, options))
+            total += shade(jittered, scene.intersect(jittered, options), s)
         total /= samples
     return total.astype(np.float32)
 

@@ -41,7 +41,10 @@ class Light:
 
     ``matrix`` is ``world_from_light`` (4, 4); the light shines along its −Z.
     ``size`` is the point/spot radius or the area light's size (``size_y`` for
-    rectangles); ``spot_size`` the cone angle in radians.
+    rectangles); ``spot_size`` the cone angle in radians; ``angle`` a sun's
+    angular diameter (radians); ``soft_falloff`` Blender's Soft Falloff (a point
+    or spot of some radius is then Cycles' facing disk, else a sphere).
+    See :mod:`rtcore.lights` for Cycles' units.
     """
 
     kind: str
@@ -54,6 +57,8 @@ class Light:
     shape: str = "SQUARE"
     spot_size: float = np.pi / 4
     spot_blend: float = 0.15
+    angle: float = 0.0
+    soft_falloff: bool = True
 
     def __post_init__(self):
         if self.kind not in LIGHT_KINDS:
@@ -63,10 +68,12 @@ class Light:
 
 @dataclass
 class World:
-    """Background colour and strength."""
+    """Background colour and strength; with ``lights_surfaces`` it also lights
+    the scene as Cycles' background light (trace mode; the exporter sets it)."""
 
     color: tuple = (0.05, 0.05, 0.05)
     strength: float = 1.0
+    lights_surfaces: bool = False
 
 
 @dataclass

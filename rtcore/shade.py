@@ -7,10 +7,12 @@ Ray tracing (``mode="trace"``) follows the lecture's backward tracing: at each
 hit it sends a shadow ray to every light, a reflected ray for the metallic part
 and a refracted ray for the transmissive part, recursively up to ``max_depth``
 bounces. Rays leave the surface by :func:`rtcore.spawn.spawn_rays` (§5). It is
-the classic Whitted model, not a path tracer: lights are points (area lights at
-their centre), roughness is ignored, and intensities follow Blender's units only
-roughly: a point light of power ``P`` watts has intensity ``P / 4π``, a sun's
-strength ``S`` is its irradiance in W/m², and the diffuse reflection is
+the classic Whitted model, not a path tracer (roughness is ignored), but its
+direct light is Cycles': every light in Blender's units with Cycles' conversions
+and shapes (:mod:`rtcore.lights`: soft point and spot lights, area lights, a
+sun's angle), one sample per light and per pixel sample, so soft shadows
+converge as samples grow; a world with ``lights_surfaces`` lights the diffuse
+surfaces as Cycles' background light does. The diffuse reflection is
 ``base_color / π`` times the irradiance.
 """
 
@@ -19,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from . import lights
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Material, Scene
 
@@ -58,49 +61,59 @@ def headlight(scene: Scene, hits, directions: NDArray) -> NDArray:
     return np.concatenate((rgb, hit[:, None].astype(np.float64)), axis=1)
 
 
-def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: TraceOptions,
-                  record: list | None = None) -> NDArray:
-    """(N, 3) diffuse radiance (per unit albedo) at points ``P`` with normals ``N``
-    from every light, shadows included: irradiance / π. ``record`` (a list)
-    receives per light its shadow rays, which were visible and what each added."""
-    from .spawn import spawn_rays
+class _WorldLight:
+    """What :func:`trace`'s record names the world's light by (for explain)."""
 
+    name = "world"
+    kind = "world"
+
+
+WORLD_LIGHT = _WorldLight()
+
+
+def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: TraceOptions,
+                  record: list | None = None, sampler: lights.LightSampler | None = None,
+                  pixel: NDArray | None = None) -> NDArray:
+    """(N, 3) diffuse radiance (per unit albedo) at points ``P`` with normals ``N``
+    from every light (one sample each, :func:`rtcore.lights.sample`, numbers from
+    ``sampler`` for the points' primary rays ``pixel``)
+    and from the world when it lights surfaces, shadows included: irradiance / π.
+    ``record`` (a list) receives per light its shadow rays, which were visible
+    and what each added."""
+    sampler = sampler if sampler is not None else lights.LightSampler(np.random.default_rng(0))
+    pixel = pixel if pixel is not None else np.arange(len(P))
     E = np.zeros_like(P)
     for light in scene.lights:
-        position = light.matrix[:3, 3]
-        axis = -normalize(light.matrix[:3, 2])
         color = np.asarray(light.color[:3], dtype=np.float64) * light.energy
-        # Direction and distance to the light
-        if light.kind == "sun":
-            L = np.broadcast_to(-axis, P.shape)
-            distance = np.full(len(P), np.inf)
-            falloff = np.full(len(P), 1.0 / np.pi)
-        else:
-            to_light = position - P
-            distance = np.sqrt(dot(to_light, to_light))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                L = to_light / distance[:, None]
-                falloff = 1.0 / (4.0 * np.pi**2 * distance**2)
-            if light.kind == "spot":
-                cos_angle = -dot(L, axis)
-                cos_edge = np.cos(light.spot_size / 2.0)
-                blend = np.clip((cos_angle - cos_edge) / max(light.spot_blend * (1 - cos_edge), 1e-12), 0, 1)
-                falloff = falloff * blend
-            elif light.kind == "area":
-                falloff = falloff * np.maximum(-dot(L, axis), 0.0) * np.pi
-        cosine = dot(N, L)
-        lit = (cosine > 0) & (falloff > 0) & np.isfinite(falloff)
-        if not lit.any():
-            continue
-        # Shadow rays towards the light
-        shadow = spawn_rays(P[lit], L[lit], Ng[lit], rule=options.spawn, threshold=options.threshold)
-        shadow.tmax = np.minimum(shadow.tmax, distance[lit] * (1 - 1e-9))
-        visible = ~scene.occluded(shadow, options)
-        E[np.flatnonzero(lit)[visible]] += (cosine[lit] * falloff[lit])[visible, None] * color
-        if record is not None:
-            record.append({"light": light, "rows": np.flatnonzero(lit), "shadow": shadow, "visible": visible,
-                           "added": (cosine[lit] * falloff[lit])[:, None] * color * visible[:, None]})
+        L, distance, factor = lights.sample(light, P, sampler.uniform(pixel))
+        _shadowed_add(scene, E, P, N, Ng, L, distance, factor[:, None] * color, options, record, light)
+    if scene.world.lights_surfaces and len(P):
+        # The world: cosine-weighted directions about N, its radiance where they escape
+        L = lights.cosine_hemisphere(N, sampler.uniform(pixel))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            per_cosine = world_color(scene)[None, :] / np.maximum(dot(N, L), 1e-300)[:, None]
+        _shadowed_add(scene, E, P, N, Ng, L, np.full(len(P), np.inf), per_cosine, options, record, WORLD_LIGHT)
     return E
+
+
+def _shadowed_add(scene, E, P, N, Ng, L, distance, radiance, options, record, light) -> None:
+    """Add ``radiance · (N·L)`` (radiance (N, 3)) to ``E`` where a shadow ray along
+    ``L`` reaches ``distance`` unblocked (and ``L`` leaves the surface's front)."""
+    from .spawn import spawn_rays
+
+    cosine = dot(N, L)
+    lit = (cosine > 0) & (dot(Ng, L) > 0) & (radiance.max(axis=1) > 0)
+    if not lit.any():
+        return
+    # Shadow rays towards the light
+    shadow = spawn_rays(P[lit], L[lit], Ng[lit], rule=options.spawn, threshold=options.threshold)
+    shadow.tmax = np.minimum(shadow.tmax, distance[lit] * (1 - 1e-9))
+    visible = ~scene.occluded(shadow, options)
+    added = cosine[lit, None] * radiance[lit]
+    E[np.flatnonzero(lit)[visible]] += added[visible]
+    if record is not None:
+        record.append({"light": light, "rows": np.flatnonzero(lit), "shadow": shadow, "visible": visible,
+                       "added": added * visible[:, None]})
 
 
 def specular_bounce(D: NDArray, N: NDArray, outside: NDArray, ior: NDArray, metallic: NDArray,
@@ -143,7 +156,8 @@ def specular_bounce(D: NDArray, N: NDArray, outside: NDArray, ior: NDArray, meta
 
 
 def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, first_hits=None,
-          record: list | None = None) -> NDArray:
+          record: list | None = None, rng: np.random.Generator | None = None,
+          strata: tuple[NDArray, float] | None = None) -> NDArray:
     """Whitted ray tracing of primary ``rays``.
 
     Parameters
@@ -154,6 +168,12 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         Receives one dict per bounce (``rays``, ``hits``, ``weight``, and for the
         rays that hit: ``local``, ``lights``, ``children``), from which
         :mod:`rtcore.explain` draws a pixel's tree of rays.
+    rng : numpy Generator, optional
+        The light samples' random numbers (default seeded 0); delta lights
+        (radius 0, sun angle 0) do not use them.
+    strata : ((N, 2) float64, float), optional
+        Per primary ray the corner of the stratum its light samples fall in,
+        and the strata's width (:func:`rtcore.lights.strata`).
 
     Returns
     -------
@@ -164,6 +184,8 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
 
     table = material_table(scene)
     background = world_color(scene)
+    sampler = lights.LightSampler(rng if rng is not None else np.random.default_rng(0),
+                                  *(strata if strata is not None else ()))
     n = len(rays)
     rgb = np.zeros((n, 3))
     pixel = np.arange(n)
@@ -195,7 +217,7 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         # Emission and diffuse direct light
         albedo = base * diffuse[:, None]
         local = table["emission"][obj] + albedo * _direct_light(
-            scene, P, N, Ng, options, step["lights"] if record is not None else None)
+            scene, P, N, Ng, options, step["lights"] if record is not None else None, sampler, pixel)
         np.add.at(rgb, pixel, weight * local)
         step.update(local=local, albedo=albedo, emission=table["emission"][obj])
         if depth == max_depth:

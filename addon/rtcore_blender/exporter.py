@@ -27,6 +27,7 @@ from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
 from .materials import export_material, export_world, first_material, light_emission
+from .light_units import light_exposure, light_shape_extras
 from .meshes import mesh_arrays, needs_to_mesh
 from .report import ExportReport
 
@@ -546,7 +547,9 @@ class Exporter:
         if kind not in rtcore.scene.LIGHT_KINDS:
             self.report.add(name, "skipped", f"light type {light.type} is not supported")
             return
+        extra.update(light_shape_extras(light))
         color, energy = light_emission(light, self.report)
+        energy *= light_exposure(light)
         self.scene.lights.append(rtcore.Light(kind=kind, name=name, color=color, energy=energy, matrix=matrix, **extra))
         self.report.count("lights")
 
@@ -556,6 +559,7 @@ class Exporter:
             self.scene.world = rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
             return
         self.scene.world = export_world(world, self.report)
+        self.scene.world.lights_surfaces = True  # Cycles' background light
 
 
 def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, resolution=None):

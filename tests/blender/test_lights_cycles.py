@@ -1,0 +1,152 @@
+"""Trace mode's direct light against Cycles' (issue 11, must-show 2 and 3).
+
+Each scene (a floor, a cube and a sphere of Lambertian Principled materials with
+Specular IOR Level 0) is lit by one light type, or by a uniform world only.
+Cycles renders Combined with max bounces 0 (direct light only) at 1024 samples,
+a 1 px box filter and no denoising; rtcore traces the exported scene at 256
+samples. Every object's mean radiance must be within 2% of Cycles', and after
+a 5x5 box blur 95% of the pixels within 3% of Cycles' value (or within
+:data:`DARK` of it in the darkest pixels, a spot cone's tail, where 3% is far
+below any display's step).
+"""
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import add_camera, add_primitive, principled  # noqa: E402
+
+CYCLES_SAMPLES = 1024
+RTCORE_SAMPLES = 256
+#: Differences below this (linear radiance, a quarter of 1/255) count as within 3% in the darkest pixels
+DARK = 1e-3
+
+
+def lit_scene(scene, light_type=None, **settings):
+    """The three objects, a camera, and one light of ``light_type`` (None: the world only)."""
+    add_camera(scene)
+    sphere = add_primitive("primitive_uv_sphere_add", "Ball", 1, (-1.5, 0.0, 1.0), radius=1.0, segments=48,
+                           ring_count=24)
+    bpy.ops.object.shade_smooth()
+    cube = add_primitive("primitive_cube_add", "Crate", 2, (1.6, 0.5, 0.75), size=1.5)
+    floor = add_primitive("primitive_plane_add", "Floor", 3, (0.0, 0.0, 0.0), size=14.0)
+    for obj, color in ((sphere, (0.8, 0.3, 0.2)), (cube, (0.2, 0.5, 0.8)), (floor, (0.7, 0.7, 0.7))):
+        obj.data.materials.append(principled(obj.name + "Mat", color, **{"Specular IOR Level": 0.0}))
+        obj.rtcore.primitive = "MESH"  # the triangles Cycles traces (no larger analytic sphere)
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    background = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
+    background.inputs["Color"].default_value = (0.3, 0.4, 0.5, 1.0) if light_type is None else (0, 0, 0, 1)
+    background.inputs["Strength"].default_value = 1.0
+    if light_type is None:
+        return None
+    light = bpy.data.lights.new("Lamp", light_type)
+    for key, value in settings.items():
+        setattr(light, key, value)
+    obj = bpy.data.objects.new("Lamp", light)
+    obj.location = (2.5, -3.0, 5.0)
+    direction = -np.array(obj.location) / np.linalg.norm(obj.location) + (0, 0, 0)
+    obj.rotation_euler = _aim(direction)
+    scene.collection.objects.link(obj)
+    return light
+
+
+def _aim(direction):
+    """Euler angles turning the light's −Z towards ``direction``."""
+    from mathutils import Vector
+
+    return Vector(direction).to_track_quat("-Z", "Y").to_euler()
+
+
+def cycles_combined(scene, tmp: Path, samples=CYCLES_SAMPLES):
+    """Cycles' linear Combined (H, W, 3) and IndexOB (H, W), direct light only."""
+    from rtcore.io.images import read_exr
+
+    scene.render.engine = "CYCLES"
+    c = scene.cycles
+    c.device, c.samples, c.use_adaptive_sampling, c.use_denoising = "CPU", samples, False, False
+    c.seed, c.use_animated_seed = 0, False
+    c.pixel_filter_type, c.filter_width = "BOX", 1.0
+    c.max_bounces = 0
+    scene.render.threads_mode, scene.render.threads = "FIXED", 2
+    scene.view_layers[0].use_pass_object_index = True
+    im = scene.render.image_settings
+    if hasattr(im, "media_type"):
+        im.media_type = "MULTI_LAYER_IMAGE"
+    im.file_format, im.color_depth = "OPEN_EXR_MULTILAYER", "32"
+    bpy.ops.render.render(write_still=False)
+    path = tmp / "cycles.exr"
+    bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+    passes = read_exr(path, layer=scene.view_layers[0].name)
+    scene.render.engine = "RTCORE"
+    return passes["combined"][..., :3].astype(np.float64), np.rint(passes["index"]).astype(int)
+
+
+def rtcore_combined(addon, scene, samples=RTCORE_SAMPLES):
+    rtcore = addon.core.rtcore
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    rt_scene, camera, _ = addon.exporter.export_scene(depsgraph, visibility="RENDER")
+    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="trace", samples=samples, max_depth=0)
+    return out["combined"][..., :3].astype(np.float64), out["index"], rt_scene
+
+
+def box_blur(image, k=5):
+    """Mean over k x k windows (edges padded by reflection)."""
+    pad = k // 2
+    padded = np.pad(image, ((pad, pad), (pad, pad), (0, 0)), mode="reflect")
+    c = np.cumsum(np.cumsum(padded, axis=0), axis=1)
+    c = np.pad(c, ((1, 0), (1, 0), (0, 0)))
+    return (c[k:, k:] - c[:-k, k:] - c[k:, :-k] + c[:-k, :-k]) / (k * k)
+
+
+def agreement(rt, rt_index, cy, cy_index):
+    """(worst object mean's relative error, fraction of blurred pixels within 3%)."""
+    interior = (rt_index == cy_index)
+    for axis in (0, 1):
+        for shift in (1, -1):
+            interior &= np.roll(rt_index, shift, axis) == rt_index
+    worst = 0.0
+    for index in np.unique(cy_index[cy_index > 0]):
+        mask = interior & (cy_index == index)
+        if mask.sum() < 30:
+            continue
+        a, b = rt[mask].mean(axis=0), cy[mask].mean(axis=0)
+        worst = max(worst, float(np.max(np.abs(a - b) / np.maximum(b, 1e-3 * b.max() + 1e-12))))
+    A, B = box_blur(rt), box_blur(cy)
+    within = np.abs(A - B) <= np.maximum(0.03 * B, DARK)
+    return worst, float(within.all(axis=-1).mean())
+
+
+LIGHTS = {
+    "point": ("POINT", dict(energy=1500.0, shadow_soft_size=0.5)),
+    "point_sphere": ("POINT", dict(energy=1500.0, shadow_soft_size=0.6, use_soft_falloff=False)),
+    "spot": ("SPOT", dict(energy=3000.0, shadow_soft_size=0.3, spot_size=math.radians(40), spot_blend=0.4)),
+    "area_square": ("AREA", dict(energy=1500.0, shape="SQUARE", size=1.5)),
+    "area_rectangle": ("AREA", dict(energy=1500.0, shape="RECTANGLE", size=2.0, size_y=0.7)),
+    "area_disk": ("AREA", dict(energy=1500.0, shape="DISK", size=1.5)),
+    "area_ellipse": ("AREA", dict(energy=1500.0, shape="ELLIPSE", size=2.0, size_y=0.8)),
+    "sun": ("SUN", dict(energy=3.0, angle=math.radians(8))),
+    "world": (None, {}),
+}
+
+
+@pytest.mark.parametrize("case", list(LIGHTS))
+def test_direct_light_matches_cycles(fresh_scene, addon, case):
+    light_type, settings = LIGHTS[case]
+    lit_scene(fresh_scene, light_type, **settings)
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp))
+    rt, rt_index, _ = rtcore_combined(addon, fresh_scene)
+    worst, within = agreement(rt, rt_index, cy, cy_index)
+    print(f"{case}: worst object mean {worst:.4f}, blurred pixels within 3%: {within:.4f}")
+    assert worst <= 0.02, case
+    assert within >= 0.95, case
+
