@@ -150,3 +150,21 @@ def test_direct_light_matches_cycles(fresh_scene, addon, case):
     assert worst <= 0.02, case
     assert within >= 0.95, case
 
+
+
+def test_a_light_coloured_by_its_emission_node_matches_cycles(fresh_scene, addon):
+    """Must-show 3: a white point light whose node tree's Emission is red lights the scene red."""
+    light = lit_scene(fresh_scene, "POINT", energy=1500.0, shadow_soft_size=0.3)
+    if bpy.app.version < (5, 0, 0):
+        light.use_nodes = True
+    emission = next(n for n in light.node_tree.nodes if n.type == "EMISSION")
+    emission.inputs["Color"].default_value = (1.0, 0.05, 0.02, 1.0)
+    emission.inputs["Strength"].default_value = 1.5
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), samples=256)
+    rt, rt_index, _ = rtcore_combined(addon, fresh_scene, samples=64)
+    worst, within = agreement(rt, rt_index, cy, cy_index)
+    floor = cy[cy_index == 3].mean(axis=0)
+    print(f"emission node: worst object mean {worst:.4f}, within {within:.4f}, floor {floor}")
+    assert floor[0] > 10 * floor[1]  # red, as Cycles shows it
+    assert worst <= 0.02
