@@ -5,11 +5,15 @@ Run from the repository root::
     .venv/bin/python blend/compare_all.py                 # every scene, table to docs/cycles-checks.md
     .venv/bin/python blend/compare_all.py --jsonl r.jsonl spheres_uv booleans
     .venv/bin/python blend/compare_all.py --from-jsonl r.jsonl --md docs/cycles-checks.md
+    .venv/bin/python blend/compare_all.py --in-process --realworld ../shared/realworld
 
 Each scene goes through ``rtcore compare SCENE.blend --json`` in its own
 process (``--in-process`` runs them all in this one, as the tests do, to pay
 for ``import bpy`` once). The JSON objects are written one per line with
-``--jsonl``, and the Markdown table with ``--md``.
+``--jsonl``, and the Markdown table with ``--md``. ``--realworld DIR`` also
+compares every .blend of DIR (real files from other projects, never committed)
+at :data:`REALWORLD_WIDTH` pixels wide, and the table ends with one line naming
+them and their figures (``--realworld-jsonl`` keeps their results).
 """
 
 from __future__ import annotations
@@ -27,27 +31,68 @@ ROOT = HERE.parent
 #: Scenes that are not compared: they are error cases.
 ERROR_SCENES = ("no_camera",)
 
+#: Width the real files of ``--realworld`` are compared at (their height follows their aspect).
+REALWORLD_WIDTH = 160
+
+#: Issue 10's IoU for every object of MIN_PIXELS or more (an analytic sphere: its bound if lower).
+REALWORLD_IOU, MIN_PIXELS = 0.98, 60
+
 
 def scene_names() -> list[str]:
     """Every .blend of blend/ (by name) that compare can run on."""
     return sorted(p.stem for p in HERE.glob("*.blend") if p.stem not in ERROR_SCENES)
 
 
-def compare_subprocess(name: str, threads: int = 1) -> dict:
-    """``rtcore compare blend/NAME.blend --json`` in a fresh process."""
-    cmd = [sys.executable, "-m", "rtcore", "compare", str(HERE / f"{name}.blend"), "--json", "--threads", str(threads)]
+def compare_subprocess(name, threads: int = 1, width=None) -> dict:
+    """``rtcore compare blend/NAME.blend --json`` (or of the path ``name``) in a fresh process."""
+    path = name if isinstance(name, Path) else HERE / f"{name}.blend"
+    cmd = [sys.executable, "-m", "rtcore", "compare", str(path), "--json", "--threads", str(threads)]
+    cmd += ["--width", str(width)] if width else []
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"{name}: rtcore compare failed ({done.returncode}): {done.stderr.strip()}")
+    # Exit status 1 is a verdict naming the objects that differ: the result is still printed
+    if done.returncode not in (0, 1) or not done.stdout.strip():
+        raise RuntimeError(f"{path.stem}: rtcore compare failed ({done.returncode}): {done.stderr.strip()}")
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def compare_in_process(names: list[str], threads: int = 1, out_dir=None):
-    """Yield the result of :func:`rtcore_blender.headless.compare.compare_blend` for each scene."""
+def compare_in_process(names, threads: int = 1, out_dir=None, width=None):
+    """Yield the result of :func:`rtcore_blender.headless.compare.compare_blend` for each scene (or path)."""
     from rtcore_blender.headless.compare import compare_blend
 
     for name in names:
-        yield compare_blend(HERE / f"{name}.blend", threads=threads, out_dir=out_dir)
+        path = name if isinstance(name, Path) else HERE / f"{name}.blend"
+        yield compare_blend(path, threads=threads, out_dir=out_dir, width=width)
+
+
+def realworld_line(results: list[dict], folder: str = "../shared/realworld") -> str:
+    """One line on the real files: their names, the smallest IoU of an object of MIN_PIXELS or
+    more, the differing pixels, the verdicts (issue 10's figures)."""
+    worst, failing, shares = None, [], []
+    for r in results:
+        stem = Path(r["file"]).stem
+        o = r["overall"]
+        shares.append((o["differing"] / max(o["pixels"], 1), stem))
+        for m in r["objects"].values():
+            if max(m["pixels_rtcore"], m["pixels_cycles"]) < MIN_PIXELS:
+                continue
+            need = min(REALWORLD_IOU, m["iou_bound"]) if "iou_bound" in m else REALWORLD_IOU
+            label = f"{stem}/{','.join(m['names'])}"
+            if worst is None or m["iou"] < worst[0]:
+                worst = (m["iou"], label)
+            if m["iou"] < need or not m["shapes"]:
+                failing.append(label)
+            if m["pixels_rtcore"] and not m["pixels_cycles"]:
+                failing.append(f"{label} (not in Cycles)")
+    verdicts = sum(1 for r in results if r["verdict"]["passed"])
+    share, most = max(shares)
+    names = ", ".join(f"`{Path(r['file']).name}`" for r in results)
+    smallest = f"smallest IoU {worst[0]:.5f} ({worst[1]})" if worst else "none"
+    line = (f"Real files from other projects (not in the repository: `{folder}/`, "
+            f"{REALWORLD_WIDTH} px wide): {names}. Objects of {MIN_PIXELS} px or more: {smallest}")
+    line += (f"; at most {share:.2%} of a file's pixels see another object ({most}); "
+             f"compare's verdict passes {verdicts} of {len(results)}")
+    return line + (f"; below issue 10's figures: {', '.join(failing)}." if failing else
+                   f"; every one meets issue 10's figures (IoU >= {REALWORLD_IOU}, or a sphere's bound).")
 
 
 def _f(value, fmt: str) -> str:
@@ -58,8 +103,8 @@ def _exact(m: dict) -> bool:
     return set(m.get("shapes") or []) <= EXACT_SHAPES
 
 
-def markdown(results: list[dict]) -> str:
-    """The table of docs/cycles-checks.md."""
+def markdown(results: list[dict], realworld: tuple[list[dict], str] | None = None) -> str:
+    """The table of docs/cycles-checks.md (and the line on ``realworld``: its results and folder)."""
     versions = sorted({r.get("blender", "?") for r in results})
     loads = [r["load_average"][0] for r in results if r.get("load_average")]
     threads = sorted({r["threads"] for r in results})
@@ -122,12 +167,43 @@ def markdown(results: list[dict]) -> str:
             f"| {_f(worst_of('depth_rel', 'max'), '.1e')} | {_f(normal, '.4f')} | {edges} "
             f"| {t['rtcore_s']:.3f} | {t['cycles_s']:.3f} | {_f(t['ratio'], '.2f')} |"
         )
-    lines += ["", "Per-object figures: `rtcore compare blend/SCENE.blend` (a table) or `--json`.", ""]
-    return "\n".join(lines)
+    lines += ["", "Per-object figures: `rtcore compare blend/SCENE.blend` (a table) or `--json`."]
+    if any(Path(r["file"]).stem == "cutout_linear" for r in results):
+        lines += ["", "*cutout_linear*: its differing pixels are the fringe between texels where the Linear "
+                      "alpha is fractional, which Cycles' one sample crosses at random (the card's pixels "
+                      "change by 42-49 between Cycles seeds 0-3); the Closest cut-out matches pixel for pixel."]
+    if realworld:
+        lines += ["", realworld_line(*realworld)]
+    return "\n".join(lines + [""])
 
 
 #: Shapes traced exactly like Cycles' mesh (no tessellation gap).
 EXACT_SHAPES = {"mesh", "triangles", "box", "plane", "rectangle"}
+
+
+def run_all(names, args, jsonl=None, width=None) -> list[dict]:
+    """compare on every scene name (or path), each result printed in one line and written to ``jsonl``."""
+    if args.in_process:
+        runs = compare_in_process(names, args.threads, args.out, width)
+    else:
+        runs = (compare_subprocess(n, args.threads, width) for n in names)
+    results = []
+    sink = open(jsonl, "w") if jsonl else None
+    try:
+        for result in runs:
+            results.append(result)
+            if sink:
+                from rtcore_blender.headless.summary import dumps
+
+                sink.write(dumps(result) + "\n")
+                sink.flush()
+            o, t = result["overall"], result["times"]
+            print(f"{Path(result['file']).stem}: differ {o['differing']} (nearer {o['nearer']}, farther "
+                  f"{o['farther']}, ties {o['ties']}), ratio {_f(t['ratio'], '.2f')}", file=sys.stderr)
+    finally:
+        if sink:
+            sink.close()
+    return results
 
 
 def main(argv: list[str]) -> int:
@@ -140,35 +216,26 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--in-process", action="store_true", help="run every scene in this process")
     parser.add_argument("--threads", type=int, default=1, help="threads for each engine (default 1)")
     parser.add_argument("--out", help="directory for the comparison pictures (in-process only)")
+    parser.add_argument("--realworld", metavar="DIR", help="also compare every .blend of DIR (real files, "
+                                                          f"{REALWORLD_WIDTH} px wide): one line in the table")
+    parser.add_argument("--realworld-jsonl", help="write the real files' JSON results, one per line")
     args = parser.parse_args(argv)
 
     if args.from_jsonl:
         results = [json.loads(line) for line in Path(args.from_jsonl).read_text().splitlines() if line.strip()]
     else:
-        names = args.scenes or scene_names()
-        if args.in_process:
-            runs = compare_in_process(names, args.threads, args.out)
-        else:
-            runs = (compare_subprocess(n, args.threads) for n in names)
-        results = []
-        sink = open(args.jsonl, "w") if args.jsonl else None
-        try:
-            for result in runs:
-                results.append(result)
-                if sink:
-                    from rtcore_blender.headless.summary import dumps
-
-                    sink.write(dumps(result) + "\n")
-                    sink.flush()
-                o, t = result["overall"], result["times"]
-                print(f"{Path(result['file']).stem}: differ {o['differing']} (nearer {o['nearer']}, farther "
-                      f"{o['farther']}, ties {o['ties']}), ratio {_f(t['ratio'], '.2f')}", file=sys.stderr)
-        finally:
-            if sink:
-                sink.close()
+        results = run_all(args.scenes or scene_names(), args, args.jsonl)
+    realworld = None
+    if args.realworld:
+        files = sorted(Path(args.realworld).glob("*.blend"))
+        if not files:
+            parser.error(f"--realworld {args.realworld}: no .blend files there")
+        realworld = run_all(files, args, args.realworld_jsonl, width=REALWORLD_WIDTH)
+        folder = os.path.relpath(Path(args.realworld).resolve(), ROOT)
+        print(realworld_line(realworld, folder), file=sys.stderr)
     md = args.md or (str(ROOT / "docs" / "cycles-checks.md") if not args.scenes or args.from_jsonl else None)
     if md:
-        Path(md).write_text(markdown(results))
+        Path(md).write_text(markdown(results, realworld and (realworld, folder)))
         print(f"wrote {md}", file=sys.stderr)
     return 0
 
