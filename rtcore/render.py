@@ -112,6 +112,8 @@ def cast_tile(
             value = hits.obj
         elif name == "normal":
             value = np.where(hit[:, None], hits.shading_normal * facing, 0.0)
+        elif name == "diffcol":
+            value = np.where(hit[:, None], shade_module.diffuse_color(scene, hits), 0.0)
         elif name == "position":
             value = np.where(hit[:, None], P, 0.0)
         elif name == "distance":

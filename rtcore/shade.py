@@ -47,6 +47,21 @@ def material_table(scene: Scene) -> dict[str, NDArray]:
     }
 
 
+def diffuse_albedo(table: dict, obj: NDArray) -> NDArray:
+    """(N, 3) diffuse albedo of objects ``obj`` (N,) from a :func:`material_table`:
+    ``base_color · (1 − metallic) · (1 − transmission)``, Cycles' Principled
+    diffuse weight (with Specular IOR Level 0: no dielectric layer over it)."""
+    metallic = table["metallic"][obj]
+    diffuse = (1 - metallic) * (1 - table["transmission"][obj])
+    return table["base_color"][obj] * diffuse[:, None]
+
+
+def diffuse_color(scene: Scene, hits) -> NDArray:
+    """(N, 3) the DiffCol pass at ``hits``: the hit material's diffuse albedo (0 on misses)."""
+    albedo = diffuse_albedo(material_table(scene), hits.obj)
+    return np.where(hits.hit[:, None], albedo, 0.0)
+
+
 def world_color(scene: Scene) -> NDArray:
     """(3,) background radiance."""
     return np.asarray(scene.world.color[:3], dtype=np.float64) * scene.world.strength
@@ -212,10 +227,9 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         N = normalize(hits.shading_normal * flip)
         metallic = table["metallic"][obj]
         transmission = table["transmission"][obj] * (1 - metallic)
-        diffuse = (1 - metallic) * (1 - transmission)
         base = table["base_color"][obj]
         # Emission and diffuse direct light
-        albedo = base * diffuse[:, None]
+        albedo = diffuse_albedo(table, obj)
         local = table["emission"][obj] + albedo * _direct_light(
             scene, P, N, Ng, options, step["lights"] if record is not None else None, sampler, pixel)
         np.add.at(rgb, pixel, weight * local)

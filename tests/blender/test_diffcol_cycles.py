@@ -1,0 +1,90 @@
+"""The DiffCol pass against Cycles' DiffCol (issue 11, must-show 1).
+
+Cycles' exact recipe (1 sample at its first sample position, box filter 0.01 px);
+where both see the same object, at least 99% of the pixels within 0.01 (linear,
+per channel) with Specular IOR Level 0. With Specular IOR Level at its default
+0.5 Cycles also scales the diffuse albedo by (1 − the dielectric layer's albedo):
+the figure is printed (not matched).
+"""
+
+import importlib
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import add_camera, add_primitive, principled  # noqa: E402
+
+#: (name, location, base colour, Principled inputs)
+OBJECTS = (
+    ("Plain", (-2.4, 0.0, 1.0), (0.8, 0.3, 0.2), {}),
+    ("Metal", (-0.8, 0.0, 1.0), (0.2, 0.6, 0.3), {"Metallic": 0.4}),
+    ("Glassy", (0.8, 0.0, 1.0), (0.3, 0.3, 0.9), {"Transmission Weight": 0.6}),
+    ("Both", (2.4, 0.0, 1.0), (0.9, 0.8, 0.1), {"Metallic": 0.3, "Transmission Weight": 0.5}),
+)
+
+
+def diffcol_scene(scene, specular_level):
+    add_camera(scene, location=(0.0, -9.0, 2.0), rotation=(np.radians(84), 0.0, 0.0))
+    for k, (name, location, color, inputs) in enumerate(OBJECTS, start=1):
+        obj = add_primitive("primitive_cube_add", name, k, location, size=1.3)
+        inputs = {("Transmission" if bpy.app.version < (4, 0, 0) and key.startswith("Trans") else key): v
+                  for key, v in inputs.items()}
+        obj.data.materials.append(principled(name + "Mat", color, **{"Specular IOR Level": specular_level}, **inputs))
+    floor = add_primitive("primitive_plane_add", "Floor", len(OBJECTS) + 1, (0.0, 0.0, 0.0), size=14.0)
+    floor.data.materials.append(principled("FloorMat", (0.5, 0.45, 0.4), **{"Specular IOR Level": specular_level}))
+    light = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
+    light.location = (2.0, -3.0, 5.0)
+    scene.collection.objects.link(light)
+
+
+def cycles_diffcol(addon, scene, tmp: Path):
+    """Cycles' DiffCol (H, W, 3) and IndexOB (H, W) by the exact recipe."""
+    from rtcore.io.images import read_exr
+
+    cycles = importlib.import_module(addon.__name__ + ".headless.cycles")
+    cycles.configure_cycles(scene, scene.camera, threads=2)
+    scene.view_layers[0].use_pass_diffuse_color = True
+    bpy.ops.render.render(write_still=False)
+    path = tmp / "cycles.exr"
+    bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+    passes = read_exr(path, layer=scene.view_layers[0].name)
+    scene.render.engine = "RTCORE"
+    return passes["diffcol"].astype(np.float64), np.rint(passes["index"]).astype(int)
+
+
+def rtcore_diffcol(addon):
+    bridge = importlib.import_module(addon.__name__ + ".headless.bridge")
+    rt_scene, camera, _, _ = bridge.export_rtcore(bpy.context.scene.camera)
+    out = addon.core.rtcore.render(rt_scene, camera, passes=("diffcol", "index"))
+    return out["diffcol"], out["index"]
+
+
+def within(addon, scene, specular_level):
+    diffcol_scene(scene, specular_level)
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_diffcol(addon, scene, Path(tmp))
+    rt, rt_index = rtcore_diffcol(addon)
+    same = (cy_index == rt_index) & (cy_index > 0)
+    assert same.sum() > 0.4 * same.size
+    close = (np.abs(rt - cy) <= 0.01).all(axis=-1)
+    ratio = cy[same].sum() / max(rt[same].sum(), 1e-12)
+    print(f"Specular IOR Level {specular_level}: Cycles' DiffCol / rtcore's = {ratio:.4f} (sum over pixels)")
+    return float(close[same].mean()), float(np.abs(rt - cy)[same].max())
+
+
+def test_diffcol_matches_cycles_with_specular_ior_level_0(fresh_scene, addon):
+    fraction, worst = within(addon, fresh_scene, 0.0)
+    print(f"DiffCol, Specular IOR Level 0: {fraction:.4f} of pixels within 0.01 (worst {worst:.4f})")
+    assert fraction >= 0.99
+
+
+def test_diffcol_with_the_default_specular_ior_level_is_measured(fresh_scene, addon):
+    fraction, worst = within(addon, fresh_scene, 0.5)
+    print(f"DiffCol, Specular IOR Level 0.5: {fraction:.4f} of pixels within 0.01 (worst {worst:.4f})")
+    # Cycles darkens the diffuse albedo under the dielectric layer; rtcore does not (yet)
+    assert worst > 0.01
