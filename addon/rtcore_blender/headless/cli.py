@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="ray casting, ray tracing, or forward tracing from the lights")
     render.add_argument("--photons", type=positive_int, default=1_000_000, metavar="N",
                         help="photons in forward mode; where they went goes to OUT.photons.json")
+    render.add_argument("--samples", type=positive_int, default=1, metavar="N",
+                        help="samples per pixel of combined (soft shadows, the world's light; default 1)")
+    render.add_argument("--max-depth", type=int, default=4, metavar="N", help="trace mode's bounces (default 4)")
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=pass_list, metavar="P,P,...",
@@ -190,7 +193,8 @@ def cmd_render(args, cancel) -> int:
             try:
                 photons = {}  # forward mode: where the photons went
                 images = render(rt_scene, camera, passes, options=options, mode=args.mode, workers=workers,
-                                progress=bar.step, cancel=cancel, photons=args.photons, report=photons)
+                                progress=bar.step, cancel=cancel, photons=args.photons, report=photons,
+                                samples=args.samples, max_depth=args.max_depth)
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
                 raise KeyboardInterrupt from None
             target = frame_path(out, frame) if many else out
