@@ -86,8 +86,8 @@ class TraceOptions:
     sphere: str = "algebraic"
     triangle: str = "lecture"
     accel: str = "bvh"
-    threshold: float = tolerances.Threshold
-    spawn: str = tolerances.SPAWN_RULE
+    threshold: float = field(default_factory=lambda: tolerances.Threshold)
+    spawn: str = field(default_factory=lambda: tolerances.SPAWN_RULE)
 
     def __post_init__(self):
         for name, allowed in (

@@ -44,9 +44,11 @@ class Cancelled(Exception):
     """Raised by :func:`render` when its ``cancel`` event is set."""
 
 
-def tiles(camera: Camera, size: int = tolerances.TILE_SIZE, region=None) -> list[tuple[int, int, int, int]]:
-    """Tiles ``(x0, y0, x1, y1)`` (pixels, row 0 at the top) covering ``region``
-    (default: the whole image), row by row from the top."""
+def tiles(camera: Camera, size: int | None = None, region=None) -> list[tuple[int, int, int, int]]:
+    """Tiles ``(x0, y0, x1, y1)`` (pixels, row 0 at the top) of ``size`` pixels (default
+    :data:`rtcore.tolerances.TILE_SIZE`) covering ``region`` (default: the whole image),
+    row by row from the top."""
+    size = tolerances.TILE_SIZE if size is None else size
     x0, y0, x1, y1 = region if region is not None else (0, 0, camera.width, camera.height)
     if not (0 <= x0 < x1 <= camera.width and 0 <= y0 < y1 <= camera.height):
         raise ValueError(f"render region {region}: must lie inside the {camera.width}x{camera.height} image")
@@ -195,7 +197,7 @@ def render(
     accel: str | None = None,
     options: TraceOptions | None = None,
     workers: int | None = 1,
-    tile_size: int = tolerances.TILE_SIZE,
+    tile_size: int | None = None,
     region=None,
     mode: str = "cast",
     samples: int = 1,

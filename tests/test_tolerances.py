@@ -94,5 +94,4 @@ def test_no_module_copies_a_tolerance_at_import():
                         and n.value.id == "tolerances" for n in ast.walk(default)
                     ):
                         offenders.append(f"{path.name}:{node.lineno} default of {node.name}")
-    allowed = {"render.py", "rays.py", "cli.py"}  # not this area's files (reported to their owners)
-    assert [o for o in offenders if o.split(":")[0] not in allowed] == []
+    assert offenders == []
