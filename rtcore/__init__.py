@@ -10,8 +10,9 @@
 from .camera import CYCLES_SAMPLE_OFFSET, Camera
 from .csg import CSG
 from .instance import Instance
+from .passes import PASSES
 from .rays import Events, Hits, Rays, TraceOptions
-from .render import PASSES, Cancelled, render
+from .render import Cancelled, render
 from .scene import Light, Material, Scene, SceneObject, World
 from .shapes.box import Box
 from .shapes.curves import Curves
