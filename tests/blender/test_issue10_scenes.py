@@ -26,11 +26,15 @@ Linear cut-out, where Cycles itself is not deterministic: between texels the
 alpha is fractional and Cycles' one sample stops there at random (the card's
 pixels change by 42-49 between Cycles seeds 0-3; rtcore differs from seed 0 by
 35).
+
+The real files of ../shared/realworld (never committed; skipped when absent)
+meet the same figures through blend/compare_all.py --realworld (slow).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -158,3 +162,25 @@ def test_render_settings_through_the_library(tmp_path):
     assert (tmp_path / "render_levels_compare.png").is_file()
     # 82 meshes: Suzanne, the grain and all its 80 instances, not the 17 % the viewport shows
     assert verdict.result["report"][0] == "rtcore export: 82 mesh, 2 rectangle"
+
+
+REALWORLD = Path(os.environ.get("RTCORE_REALWORLD", ROOT.parent / "shared" / "realworld"))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not REALWORLD.is_dir(), reason="../shared/realworld is not here (real files are not committed)")
+def test_real_files_meet_the_figures(tmp_path):
+    """The real files of ../shared/realworld (issue 10, must-show 3), 160 px wide, through compare_all
+    --realworld: the same three figures on each, and the line docs/cycles-checks.md ends with."""
+    jsonl, md = tmp_path / "realworld.jsonl", tmp_path / "checks.md"
+    cmd = [sys.executable, str(BLEND / "compare_all.py"), "--in-process", "--md", str(md), "--realworld",
+           str(REALWORLD), "--realworld-jsonl", str(jsonl), "empty"]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    results = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    assert sorted(Path(r["file"]).name for r in results) == sorted(p.name for p in REALWORLD.glob("*.blend"))
+    for r in results:
+        assert r["resolution"][0] == 160
+        check_figures(Path(r["file"]).stem, r)
+    line = md.read_text().strip().splitlines()[-1]
+    assert line.startswith("Real files from other projects") and "every one meets issue 10's figures" in line
