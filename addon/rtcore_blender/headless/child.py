@@ -6,6 +6,7 @@ the answers go back as a stream of pickled messages on the pipe the job names:
 ``("stage", text)``              what Blender does now (named in the parent's line if it dies)
 ``("log", text)``                a line for the parent's stderr
 ``("frames", [frame, ...])``     the frames a render will send
+``("view", dict)``               a render's colour management (:func:`.colour.view_settings`), for PNGs
 ``("scene", frame, scene, camera, report_lines, seconds)``  an exported frame
 ``("result", dict)``             compare's result
 ``("error", text)``              an expected failure (one line); ``("bug", text, traceback)``: a bug
@@ -83,6 +84,9 @@ def run_render(job: dict, channel: Channel) -> None:
     else:
         frames = [job["frame"] if job.get("frame") is not None else bpy.context.scene.frame_current]
     channel.send("frames", frames)
+    from .colour import view_settings
+
+    channel.send("view", view_settings(bpy.context.scene))  # PNGs follow the scene's colour management
     for k, frame in enumerate(frames):
         _export(camera_obj, channel, frame, first=k == 0)
 

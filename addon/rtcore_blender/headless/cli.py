@@ -169,7 +169,7 @@ def cmd_render(args, cancel) -> int:
 
     if distributed.wanted(args):  # a Dask cluster, a tiles split or a resume (rtcore.distributed)
         return distributed.run(args, cancel)
-    from rtcore.io.images import passes_for, write_passes
+    from rtcore.io.images import passes_for
     from rtcore.rays import TraceOptions
     from rtcore.render import Cancelled, render, tiles
 
@@ -179,12 +179,17 @@ def cmd_render(args, cancel) -> int:
     workers = args.workers if args.workers > 0 else None
 
     start = time.perf_counter()
-    written, objects, camera, many = [], 0, None, "#" in out.name
+    from . import colour
+
+    written, objects, camera, many, view = [], 0, None, "#" in out.name, None
     with BlenderProcess(_job(args), debug=args.debug) as blender, progress_bar(quiet=args.quiet) as bar:
         for message in blender.messages():
             if message[0] == "frames":  # one bar over every frame's tiles, started with the first camera
                 frames = message[1]
                 many = many or len(frames) > 1
+                continue
+            if message[0] == "view":  # the scene's colour management, for PNGs
+                view = message[1]
                 continue
             _, frame, rt_scene, camera, report, _ = message
             _print_report(report)
@@ -198,7 +203,7 @@ def cmd_render(args, cancel) -> int:
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
                 raise KeyboardInterrupt from None
             target = frame_path(out, frame) if many else out
-            write_passes(target, images)
+            colour.write_output(target, images, view)
             if args.mode == "forward":
                 from rtcore.forward import ForwardReport, write_report
 
