@@ -23,6 +23,7 @@ from rtcore.camera import Camera
 from rtcore.rays import ACCELERATORS, SPHERE_METHODS, Rays, TraceOptions
 from rtcore.shapes.curves import Curves
 from rtcore.shapes.mesh import Mesh
+from rtcore.shapes.plane import Plane
 from rtcore.shapes.spheres import Spheres
 
 OPTIONS = [TraceOptions(accel=a, sphere=s) for a in ACCELERATORS for s in SPHERE_METHODS]
@@ -194,7 +195,7 @@ def twin_segment(A, B, ra, rb, cap_a=True, cap_b=True):
     return union(parts)
 
 
-@pytest.fixture(scope="module", params=["flat", "round"])
+@pytest.fixture(scope="module", params=["open", "flat", "round"])
 def strands(request):
     ends = request.param
     rng = np.random.default_rng(20)
@@ -212,9 +213,23 @@ def strands(request):
         a, b = offsets[k], offsets[k + 1]
         if b - a == 1:
             segments.append(Sphere(points[a], radii[a]))
-        segments += [twin_segment(points[i], points[i + 1], radii[i], radii[i + 1],
-                                  ends == "round" or i > a, ends == "round" or i + 1 < b - 1)
-                     for i in range(a, b - 1)]
+        pieces = [twin_segment(points[i], points[i + 1], radii[i], radii[i + 1],
+                               ends == "round" or i > a, ends == "round" or i + 1 < b - 1)
+                  for i in range(a, b - 1)]
+        if ends != "round" and b - a > 1:
+            # Flat and open strands are cut square at their end points: two half-spaces (§6)
+            n_start, n_end = unit(points[a + 1] - points[a]), unit(points[b - 1] - points[b - 2])
+            cuts = (Plane(-n_start, n_start @ points[a]), Plane(n_end, -(n_end @ points[b - 1])))
+            # ... of the segments whose end spheres reach that end point
+            def reaches(i, end):
+                return min(np.linalg.norm(points[i] - points[end]), np.linalg.norm(points[i + 1] - points[end])) \
+                    <= max(radii[i], radii[i + 1])
+            for j, i in enumerate(range(a, b - 1)):
+                if reaches(i, a):
+                    pieces[j] = CSG("intersection", pieces[j], cuts[0])
+                if reaches(i, b - 1):
+                    pieces[j] = CSG("intersection", pieces[j], cuts[1])
+        segments += pieces
     scene = Scene()
     for s in segments:
         scene.add(s)
@@ -227,10 +242,42 @@ def test_curves_segments(strands):
     assert curves.segment_curve.tolist() == [0] * 5 + [1] + [2] * 4 + [3] * 3
 
 
+def open_twin_hits(curves, segments, rays, options):
+    """The twin's nearest hits with open ends: its first crossing (CSG union of the segments) that
+    does not lie on the plane of a curve's end point within the end's radius."""
+    events = union(segments).all_hits(rays, options)
+    P = rays.origins[:, None, :] + rays.directions[:, None, :] * np.where(np.isfinite(events.t), events.t, 0)[..., None]
+    on_disc = np.zeros(events.t.shape, dtype=bool)
+    for k in range(len(curves.offsets) - 1):
+        a, b = curves.offsets[k], curves.offsets[k + 1]
+        if b - a < 2:
+            continue
+        for end, inner in ((a, a + 1), (b - 1, b - 2)):
+            axis = unit(curves.points[end] - curves.points[inner])
+            d = P - curves.points[end]
+            along = d @ axis
+            across = np.linalg.norm(d - along[..., None] * axis, axis=-1)
+            on_disc |= (np.abs(along) < 1e-9) & (across <= curves.radii[end] * 1.5 + 1e-9)
+    wall = np.isfinite(events.t) & ~on_disc
+    first = np.argmax(wall, axis=1)
+    rows = np.arange(len(rays))
+    t = np.where(wall.any(axis=1), events.t[rows, first], np.inf)
+    normal = np.where(wall.any(axis=1)[:, None], events.normal[rows, first], 0.0)
+    return t, normal
+
+
 @pytest.mark.parametrize("options", OPTIONS, ids=IDS)
 def test_curves_equal_their_twin(strands, options):
-    curves, scene, _, rays = strands
+    curves, scene, segments, rays = strands
     got = curves.intersect(rays, options)
+    if curves.ends == "open":
+        t, normal = open_twin_hits(curves, segments, rays, options)
+        assert (got.hit != scene.intersect(rays, options).hit).any()  # some rays do pass through an end
+        assert np.array_equal(got.hit, np.isfinite(t))
+        np.testing.assert_allclose(got.t[got.hit], t[got.hit], rtol=1e-9)
+        np.testing.assert_allclose(got.normal, normal, atol=1e-7)
+        assert np.array_equal(curves.occluded(rays, options), got.hit)
+        return
     want = scene.intersect(rays, options)
     assert 0.2 < got.hit.mean() < 0.9
     assert np.array_equal(got.hit, want.hit)
@@ -268,15 +315,32 @@ def test_capsule_along_its_axis():
 
 
 def test_flat_ends_are_cut_at_the_end_points():
-    """Cycles' strands end square at their end points (measured): along the axis the ray meets
-    the end disc, with the axis as normal; beside the end it misses."""
-    curves = Curves([[0, 0, 0], [0, 0, 2]], 0.5)
+    """A flat end is cut square at the end point: along the axis the ray meets the end disc, with
+    the axis as normal; beside the end it misses."""
+    curves = Curves([[0, 0, 0], [0, 0, 2]], 0.5, ends="flat")
     rays = Rays([[0, 0, -3], [0.3, 0, 5], [0.3, 0, -0.2], [3, 0, 1]], [[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0]])
     hits = curves.intersect(rays)
     np.testing.assert_allclose(hits.t, [3, 3, np.inf, 2.5], rtol=1e-12)
     np.testing.assert_allclose(hits.normal[[0, 1, 3]], [[0, 0, -1], [0, 0, 1], [1, 0, 0]], atol=1e-12)
-    with pytest.raises(ValueError, match=r"^Curves ends: expected one of flat, round, got 'open'"):
-        Curves([[0, 0, 0], [1, 0, 0]], 1.0, ends="open")
+    with pytest.raises(ValueError, match=r"^Curves ends: expected one of open, flat, round, got 'closed'"):
+        Curves([[0, 0, 0], [1, 0, 0]], 1.0, ends="closed")
+
+
+def test_open_ends_let_rays_through():
+    """Cycles' 3D curves are open tubes at their ends (measured: a straight strand seen along its
+    axis shows nothing, tilted 5° only its wall): a ray in through one end meets the inside of the
+    wall, or leaves through the other end."""
+    curves = Curves([[0, 0, 0], [0, 0, 2]], 0.5)
+    assert curves.ends == "open"
+    tilt = np.radians(5.0)
+    rays = Rays([[0, 0, -3], [0.3, 0, 5], [3, 0, 1], [0.2, 0, -3], [0, 0, 1]],
+                [[0, 0, 1], [0, 0, -1], [-1, 0, 0], [np.sin(tilt), 0, np.cos(tilt)], [1, 0, 0]])
+    hits = curves.intersect(rays)
+    # Through both ends; the side; in through the bottom, out through the wall; from inside
+    assert not hits.hit[:2].any()
+    np.testing.assert_allclose(hits.t[2:], [2.5, (0.5 - 0.2) / np.sin(tilt), 0.5], rtol=1e-12)
+    np.testing.assert_allclose(hits.normal[2:], [[1, 0, 0], [1, 0, 0], [1, 0, 0]], atol=1e-12)
+    assert np.array_equal(curves.occluded(rays), hits.hit)
 
 
 def test_curves_bad_input_is_one_line():
@@ -346,7 +410,7 @@ def test_scene_file_round_trip(tmp_path):
     path = scenefile.save(scene, tmp_path / "points.json", camera)
     entries = json.loads(path.read_text())["shapes"]
     assert entries[0] == {"kind": "spheres", "centers": {"npz": "shape0.centers"}, "radii": {"npz": "shape0.radii"}}
-    assert entries[1]["kind"] == "curves" and entries[1]["profile"] == "ribbon" and entries[1]["ends"] == "flat"
+    assert entries[1]["kind"] == "curves" and entries[1]["profile"] == "ribbon" and entries[1]["ends"] == "open"
     loaded, loaded_camera, _ = scenefile.load(path)
     again = loaded.objects[1].shape.shape
     assert np.array_equal(again.offsets, strand.offsets) and np.array_equal(again.records, strand.records)

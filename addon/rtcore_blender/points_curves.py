@@ -129,7 +129,7 @@ def curve_offsets(data, n_points: int):
     return out.astype(np.int64)
 
 
-def curves_shape(data, notes: list[str], style=("round", strands.SUBDIVISIONS)):
+def curves_shape(data, notes: list[str], style=("round", strands.ROUND_PIECES)):
     """``("curves", Curves)`` of a Curves geometry's strands, or ``(reason, None)`` when it has none."""
     n_points, n_curves = len(data.points), len(data.curves)
     if n_points == 0 or n_curves == 0:
@@ -158,16 +158,16 @@ def note_curve_types(data, n_curves: int, notes: list[str]) -> None:
 
 
 def curve_style(scene) -> tuple[str, int]:
-    """``(profile, subdivisions)`` of the scene's strands as Cycles draws them (``cycles_curves``):
-    3D curves (``"round"``, :data:`.strands.SUBDIVISIONS` pieces per span) or rounded ribbons
-    (``"ribbon"``, ``2^subdivisions`` pieces per span, as Cycles subdivides them)."""
+    """``(profile, pieces)`` of the scene's strands as Cycles draws them (``cycles_curves``): 3D
+    curves (``"round"``, :data:`.strands.ROUND_PIECES` pieces per span) or
+    rounded ribbons (``"ribbon"``, ``2^subdivisions`` pieces per span, as Cycles subdivides them)."""
     settings = getattr(scene, "cycles_curves", None)
     if settings is not None and getattr(settings, "shape", "THICK") == "RIBBONS":
         return "ribbon", 1 << max(int(getattr(settings, "subdivisions", 2)), 0)
-    return "round", strands.SUBDIVISIONS
+    return "round", strands.ROUND_PIECES
 
 
-def strand_shape(points, radii, offsets, notes: list[str], style=("round", strands.SUBDIVISIONS)):
+def strand_shape(points, radii, offsets, notes: list[str], style=("round", strands.ROUND_PIECES)):
     """``("curves", Curves)`` of strands given by their keys, subdivided on Cycles' Catmull-Rom curve
     and traced with the profile of ``style`` (:func:`curve_style`)."""
     finite = np.isfinite(points).all(axis=1) & np.isfinite(radii)
@@ -181,8 +181,8 @@ def strand_shape(points, radii, offsets, notes: list[str], style=("round", stran
         offsets = np.concatenate(([0], np.cumsum(counts[good])))
     if len(points) == 0 or not (radii > 0).any():
         return "no strand with a radius above 0", None
-    profile, subdivisions = style
-    points, radii, offsets = strands.subdivide(points, np.maximum(radii, 0.0), offsets, subdivisions)
+    profile, pieces = style
+    points, radii, offsets = strands.subdivide(points, np.maximum(radii, 0.0), offsets, pieces)
     return "curves", rtcore.Curves(points, radii, offsets, profile=profile)
 
 
@@ -232,7 +232,7 @@ def hair_keys(obj, system, mode: str):
     return points, np.arange(n + 1, dtype=np.int64) * steps
 
 
-def hair_shape(obj, system, mode: str, notes: list[str], style=("round", strands.SUBDIVISIONS)):
+def hair_shape(obj, system, mode: str, notes: list[str], style=("round", strands.ROUND_PIECES)):
     """``("curves", Curves)`` of one particle hair system, in the object's space, or ``(reason, None)``."""
     points, offsets = hair_keys(obj, system, mode)
     if len(points) == 0:

@@ -4,8 +4,9 @@ Cycles traces a strand's keys as a Catmull-Rom curve (its "3D curves": a circle
 of the interpolated radius swept along it; the end keys are repeated, so the
 curve starts and ends at them). rtcore traces round linear segments
 (:class:`rtcore.shapes.curves.Curves`), so each span between two keys is
-subdivided into ``subdivisions`` pieces on that curve: positions and radii are
-interpolated with the same basis.
+subdivided into pieces on that curve (:data:`ROUND_PIECES` for 3D curves, Cycles'
+own ``2^subdivisions`` for ribbons): positions and radii are interpolated with
+the same basis.
 
 Particle hair keys get their radius from the particle settings as Cycles'
 ``shaperadius`` does: with ``time`` the key's length along the strand over the
@@ -19,10 +20,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-#: Pieces per span between two keys when strands are subdivided into round segments (count).
-#: Measured against Cycles (3D curves, tests/blender/test_points_curves.py): 4 pieces gave hair
-#: IoU 0.997 (8: 0.989, 16: 0.985) and a 6-key Curves ring 0.992 (8: 0.998, 16: 0.999).
+#: Pieces per span between two keys for ribbons when the scene does not say (Cycles' default
+#: ``cycles_curves.subdivisions`` is 2: 2^2 pieces).
 SUBDIVISIONS = 4
+#: Pieces per span of a round strand (3D curves). Measured against Cycles (tests/blender/
+#: test_points_curves.py, 480 px): 4 pieces gave a 6-key Curves ring IoU 0.9917 and a 3-key arch
+#: 0.915, 16 pieces 0.9994 and 0.997 (hair of 9 keys 0.9997 either way); pieces by the tangent's
+#: turn (2.5° each) did worse (0.990 on the ring): Cycles' curve bends between the keys.
+ROUND_PIECES = 16
 
 
 def catmull_rom_weights(u: NDArray) -> NDArray:
@@ -33,8 +38,8 @@ def catmull_rom_weights(u: NDArray) -> NDArray:
     )
 
 
-def subdivide(points: NDArray, radii: NDArray, offsets: NDArray, subdivisions: int = SUBDIVISIONS):
-    """Points of the Catmull-Rom curves through each strand's keys, ``subdivisions`` per span.
+def subdivide(points: NDArray, radii: NDArray, offsets: NDArray, pieces: int = ROUND_PIECES):
+    """Points of the Catmull-Rom curves through each strand's keys.
 
     Parameters
     ----------
@@ -42,6 +47,9 @@ def subdivide(points: NDArray, radii: NDArray, offsets: NDArray, subdivisions: i
     radii : (P,) float
     offsets : (C + 1,) int
         Strand ``k`` is keys ``offsets[k]:offsets[k + 1]`` (at least one key each).
+    pieces : int
+        Pieces per span (Cycles' ribbons: ``2^subdivisions``; round strands
+        :data:`ROUND_PIECES`).
 
     Returns
     -------
@@ -49,7 +57,7 @@ def subdivide(points: NDArray, radii: NDArray, offsets: NDArray, subdivisions: i
     radii : (Q,) float64
         Interpolated the same way, clipped at 0.
     offsets : (C + 1,) int64
-        ``Q = sum((n_k - 1)·subdivisions + 1)``; the keys themselves are kept.
+        The keys themselves are kept; each span gives its pieces.
     """
     points = np.asarray(points, dtype=np.float64)
     radii = np.asarray(radii, dtype=np.float64)
@@ -60,17 +68,21 @@ def subdivide(points: NDArray, radii: NDArray, offsets: NDArray, subdivisions: i
     # Spans: keys i with i + 1 on the same strand; their four control keys, the ends repeated
     span = np.flatnonzero(np.arange(len(points)) < last)
     controls = np.stack([np.clip(span + d, first[span], last[span]) for d in (-1, 0, 1, 2)], axis=-1)
-    k = int(subdivisions)
-    W = catmull_rom_weights(np.arange(k) / k)  # (k, 4)
     values = np.concatenate((points, radii[:, None]), axis=1)[controls]  # (S, 4, 4)
-    samples = np.einsum("kj,sjc->skc", W, values).reshape(-1, 4)
+    n = np.full(len(span), int(pieces))
+    # Samples u = j / n_s of every span s, j = 0 .. n_s - 1
+    of_span = np.repeat(np.arange(len(span)), n)
+    j = np.arange(len(of_span)) - np.repeat(np.cumsum(n) - n, n)
+    W = catmull_rom_weights(j / n[of_span])  # (Q, 4)
+    samples = np.einsum("qj,qjc->qc", W, values[of_span])
     # Order: each strand's span samples, then its last key
-    sample_key = np.repeat(span, k) * (k + 1) + np.tile(np.arange(k), len(span))
-    end_key = (offsets[1:] - 1) * (k + 1) + k
-    order = np.argsort(np.concatenate((sample_key, end_key)), kind="stable")
-    values = np.concatenate((samples, values_at(points, radii, offsets[1:] - 1)))[order]
-    new_offsets = np.concatenate(([0], np.cumsum((counts - 1) * k + 1)))
-    return values[:, :3], np.maximum(values[:, 3], 0.0), new_offsets
+    ends = offsets[1:] - 1
+    key = np.concatenate((span[of_span], ends))
+    order = np.lexsort((np.concatenate((j, np.full(len(ends), int(pieces)))), key))
+    out = np.concatenate((samples, values_at(points, radii, ends)))[order]
+    per_curve = np.bincount(curve[span], weights=n, minlength=len(counts)).astype(np.int64) + 1
+    new_offsets = np.concatenate(([0], np.cumsum(per_curve)))
+    return out[:, :3], np.maximum(out[:, 3], 0.0), new_offsets
 
 
 def values_at(points: NDArray, radii: NDArray, index: NDArray) -> NDArray:

@@ -294,7 +294,7 @@ def _load_points(kind: str, f: dict, entry: Node, arrays):
     points = read_array(f["points"], arrays, "float", ((None, 3),))
     radii = read_array(f["radii"], arrays, "float", ((len(points),),))
     offsets = read_array(f["offsets"], arrays, "int", ((None,),))
-    ends = f["ends"].string(ENDS) if "ends" in f else "flat"
+    ends = f["ends"].string(ENDS) if "ends" in f else "open"
     profile = f["profile"].string(PROFILES) if "profile" in f else "round"
     return _construct(entry, lambda: Curves(points, radii, offsets, ends=ends, profile=profile))
 

@@ -184,18 +184,32 @@ class ConvexSet(Shape):
             hit[valid] = self._query("any", sub, options)
         return hit
 
-    def all_hits(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Events:
+    def union_events(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS):
+        """The union's crossings along the whole of each ray past ``tmin`` (``tmax`` ignored).
+
+        Returns
+        -------
+        ray, t, step, prim : (E,)
+            Sorted by ray then ``t`` (:func:`union_crossings`), ``ray`` indexing ``rays``.
+        depth0 : (N,) int
+            Primitives holding each ray's start.
+        """
         n = len(rays)
         valid, sub = self._valid_rays(rays)
         if sub is None:
-            return Events.none(n)
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, np.zeros(0), empty, empty, np.zeros(n, dtype=np.int64)
         whole = Rays(sub.origins, sub.directions, sub.tmin, np.inf, sub.ids)
         ray, prim, _, near, far = self._query("all", whole, options, spans=True)
         ray = np.flatnonzero(valid)[ray]
         # Primitives holding the start (near <= tmin < far) and the union's depth there
         holds_start = near <= rays.tmin[ray]
         depth0 = np.bincount(ray[holds_start], minlength=n)
-        ray, t, step, prim = union_crossings(ray, prim, near, far, holds_start, depth0)
+        return (*union_crossings(ray, prim, near, far, holds_start, depth0), depth0)
+
+    def all_hits(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Events:
+        n = len(rays)
+        ray, t, step, prim, depth0 = self.union_events(rays, options)
         keep = t < rays.tmax[ray]
         ray, t, step, prim = ray[keep], t[keep], step[keep], prim[keep]
         if len(ray) == 0:

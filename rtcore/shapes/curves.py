@@ -47,7 +47,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..rays import TraceOptions, dot, normalize
+from ..rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions, dot, normalize
 from .convex_set import ConvexSet, PairRays
 from .sphere import sphere_roots_algebraic, sphere_roots_geometric
 from .spheres import point_array
@@ -55,9 +55,14 @@ from .spheres import point_array
 #: Columns of a segment's record (one row per segment, gathered with one ``np.take``).
 A_, B_, AXIS, LENGTH, RA, RB, SIN, COS, CAP_A, CAP_B = (
     slice(0, 3), slice(3, 6), slice(6, 9), 9, 10, 11, 12, 13, 14, 15)
-RECORD_WIDTH = 16
-#: How a strand ends: ``"flat"`` (cut square at its end points, as Cycles' curves) or ``"round"``.
-ENDS = ("flat", "round")
+#: The curve's end planes every segment is cut by (:func:`end_cut_records`): a point and normal each.
+START, START_N, END, END_N = slice(16, 19), slice(19, 22), slice(22, 25), slice(25, 28)
+RECORD_WIDTH = 28
+#: A surface point within this distance (relative to the strand's size) of an end plane lies on its disc.
+END_PLANE_REL = 1e-9
+#: How a strand ends: ``"open"`` (cut square at its end points and open there, as Cycles' 3D
+#: curves), ``"flat"`` (cut square and closed by the end disc) or ``"round"`` (the end spheres).
+ENDS = ("open", "flat", "round")
 #: A strand's cross-section: swept spheres (Cycles' "3D curves") or flat ribbons facing the ray.
 PROFILES = ("round", "ribbon")
 
@@ -82,7 +87,47 @@ def segment_records(A: NDArray, B: NDArray, ra: NDArray, rb: NDArray, cap_a=None
     n = len(L)
     cap_a = np.ones(n, bool) if cap_a is None else np.asarray(cap_a, bool) | ~has_frustum
     cap_b = np.ones(n, bool) if cap_b is None else np.asarray(cap_b, bool) | ~has_frustum
-    return np.ascontiguousarray(np.column_stack((A, B, axis, L, ra, rb, sin, cos, cap_a, cap_b)))
+    planes = np.zeros((n, 12))  # no end cuts (zero normals) until end_cut_records adds them
+    return np.ascontiguousarray(np.column_stack((A, B, axis, L, ra, rb, sin, cos, cap_a, cap_b, planes)))
+
+
+def end_cut_records(rec: NDArray, segment_curve: NDArray, offsets: NDArray, points: NDArray) -> None:
+    """Write into segment records ``rec`` (S, 28) their curve's two end planes, in place.
+
+    A flat or open strand is cut square at its end points: the segments near an
+    end (an end sphere within its radius of the end point) keep only
+    ``(P - S)·nS >= 0`` and ``(P - E)·nE <= 0``, with ``S``, ``E`` the curve's first
+    and last points and ``nS``, ``nE`` its first and last segments' axes. So a
+    joint sphere near an end (the strand's radius longer than its end segment)
+    does not bulge past the cut, as Cycles' swept curves do not; segments
+    farther away are not cut (a bent strand may cross its end planes elsewhere).
+    """
+    curves = len(offsets) - 1
+    first_segment = np.searchsorted(segment_curve, np.arange(curves), side="left")
+    last_segment = np.searchsorted(segment_curve, np.arange(curves), side="right") - 1
+    has = (first_segment <= last_segment) & (np.diff(offsets) > 1)
+    c = segment_curve
+    rec[:, START] = points[offsets[:-1]][c]
+    rec[:, END] = points[offsets[1:] - 1][c]
+    # Only the segments whose end spheres reach the end point
+    reach = np.maximum(rec[:, RA], rec[:, RB])
+    for plane, normal, segment in ((START, START_N, first_segment), (END, END_N, last_segment)):
+        near_end = np.minimum(np.linalg.norm(rec[:, A_] - rec[:, plane], axis=1),
+                              np.linalg.norm(rec[:, B_] - rec[:, plane], axis=1)) <= reach
+        axis = rec[np.clip(segment, 0, len(rec) - 1)][c][:, AXIS]
+        rec[:, normal] = np.where((has[c] & near_end)[:, None], axis, 0.0)
+
+
+def _half_space_cut(O, D, point, normal, near, far, keep_positive: bool):
+    """The span ``[near, far]`` cut to ``(P - point)·normal >= 0`` (``keep_positive``) or ``<= 0``."""
+    sign = 1.0 if keep_positive else -1.0
+    g0 = sign * dot(O - point, normal)
+    gd = sign * dot(D, normal)
+    t0 = -g0 / np.where(gd != 0, gd, 1.0)
+    near = np.where(gd > 0, np.maximum(near, t0), near)
+    far = np.where(gd < 0, np.minimum(far, t0), far)
+    outside = (gd == 0) & (g0 < 0)
+    return np.where(outside, np.inf, near), np.where(outside, -np.inf, far)
 
 
 def _sphere_span(O, D, C, R, options: TraceOptions, present):
@@ -172,13 +217,14 @@ def round_segment_spans(O: NDArray, D: NDArray, rec: NDArray, options: TraceOpti
     ----------
     O, D : (M, 3) float64
         Ray origins and unit directions, one per pair.
-    rec : (M, 14) float64
+    rec : (M, 28) float64
         The pairs' segment records (:func:`segment_records`).
 
     Returns
     -------
     near, far : (M,) float64
-        ``near > far`` (``inf, -inf``) where the ray misses the segment.
+        ``near > far`` (``inf, -inf``) where the ray misses the segment (cut by its
+        curve's end planes, :func:`end_cut_records`).
     """
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         nA, fA = _sphere_span(O, D, rec[:, A_], rec[:, RA], options, rec[:, CAP_A] > 0)
@@ -186,6 +232,9 @@ def round_segment_spans(O: NDArray, D: NDArray, rec: NDArray, options: TraceOpti
         nF, fF = _frustum_span(O, D, rec)
         near = np.minimum(np.minimum(nA, nB), nF)
         far = np.maximum(np.maximum(fA, fB), fF)
+        # Cut by the curve's end planes (zero normals: no cut)
+        near, far = _half_space_cut(O, D, rec[:, START], rec[:, START_N], near, far, True)
+        near, far = _half_space_cut(O, D, rec[:, END], rec[:, END_N], near, far, False)
     bad = ~(near <= far)
     return np.where(bad, np.inf, near), np.where(bad, -np.inf, far)
 
@@ -259,6 +308,37 @@ def round_segment_parts(P: NDArray, rec: NDArray):
     return foot, y, x, normalize(w)
 
 
+def surface_parts(points: NDArray, rec: NDArray):
+    """Which part of its segment's hull each surface point (H, 3) lies on (records ``rec`` (H, 16)).
+
+    Returns
+    -------
+    foot : (H,) float64
+        As :func:`round_segment_parts`.
+    on_a, on_b, disc_a, disc_b : (H,) bool
+        On end sphere A or B (where capped), or on the disc of a flat end at A or B
+        (nearer that end's plane than the side); none of them: on the frustum.
+    radial : (H, 3) float64
+        The unit vector away from the axis.
+    """
+    foot, y, x, radial = round_segment_parts(points, rec)
+    L, sin, cos = rec[:, LENGTH], rec[:, SIN], rec[:, COS]
+    cap_a, cap_b = rec[:, CAP_A] > 0, rec[:, CAP_B] > 0
+    with np.errstate(invalid="ignore", over="ignore"):
+        side_gap = np.abs(x * cos + y * sin - rec[:, RA])
+        on_a = cap_a & (foot <= 0)
+        on_b = cap_b & ~on_a & (foot >= L)
+        disc_a = ~cap_a & (np.abs(y) < side_gap)
+        disc_b = ~cap_b & ~disc_a & (np.abs(y - L) < side_gap)
+        # On a curve's end plane (a joint sphere cut there): that end's disc
+        scale = END_PLANE_REL * (np.abs(points).max(axis=1) + rec[:, RA] + rec[:, RB] + L)
+        at_start = (np.abs(dot(points - rec[:, START], rec[:, START_N])) <= scale) & (dot(rec[:, START_N], rec[:, START_N]) > 0)
+        at_end = (np.abs(dot(points - rec[:, END], rec[:, END_N])) <= scale) & (dot(rec[:, END_N], rec[:, END_N]) > 0)
+        disc_a = disc_a | (at_start & ~on_b)
+        disc_b = disc_b | (at_end & ~disc_a)
+    return foot, on_a, on_b, disc_a, disc_b, radial
+
+
 class Curves(ConvexSet):
     """Curves made of round segments (see the module docstring); the solid is their union.
 
@@ -272,10 +352,15 @@ class Curves(ConvexSet):
         Curve ``k`` is ``points[offsets[k]:offsets[k + 1]]``; increasing from 0 to
         ``P``. Default: one curve through all the points. A curve of one point is
         a sphere.
-    ends : {"flat", "round"}
-        ``"flat"`` (Cycles' curves, measured: a straight strand ends square at its
-        end points) cuts each curve at its first and last point, square to its end
-        segments; ``"round"`` closes them with the end spheres.
+    ends : {"open", "flat", "round"}
+        ``"open"`` (Cycles' 3D curves, measured: a straight strand ends square at
+        its end points, and seen along its axis it is an open tube: nothing at 0°,
+        only the wall at 5°) cuts each curve at its first and last point, square
+        to its end segments, and leaves the cut open: the nearest hit is the first
+        crossing of the union that is not on such an end disc (a ray in through
+        one end may leave through the other); ``all_hits`` and ``contains`` see
+        the ends closed. ``"flat"`` closes the cut with the disc; ``"round"``
+        with the end spheres.
     profile : {"round", "ribbon"}
         ``"round"``: the swept spheres (Cycles' "3D curves"); ``"ribbon"``: flat
         strips as wide as the strand that face each ray (Cycles' "rounded
@@ -290,7 +375,7 @@ class Curves(ConvexSet):
 
     kind = "curves"
 
-    def __init__(self, points, radii, offsets=None, ends: str = "flat", profile: str = "round"):
+    def __init__(self, points, radii, offsets=None, ends: str = "open", profile: str = "round"):
         super().__init__()
         self.points = point_array(points, "Curves points", (3,))
         n = len(self.points)
@@ -317,6 +402,8 @@ class Curves(ConvexSet):
         cap_b = round_ends | ~np.isin(second, self.offsets[1:] - 1)
         self.records = segment_records(self.points[first], self.points[second], self.radii[first],
                                        self.radii[second], cap_a, cap_b)
+        if not round_ends:
+            end_cut_records(self.records, self.segment_curve, self.offsets, self.points)
         self.records.setflags(write=False)
 
     def __len__(self) -> int:
@@ -339,6 +426,45 @@ class Curves(ConvexSet):
                 return ribbon_spans(rays.origins, rays.directions, rec)
         return round_segment_spans(rays.origins, rays.directions, rec, options)
 
+    # -- open ends: the first crossing that is not on an end's disc ---------------------------------
+
+    def open_ends(self) -> bool:
+        """Whether the nearest hit must skip the end discs (open round strands)."""
+        return self.ends == "open" and self.profile == "round"
+
+    def open_hits(self, rays: Rays, options: TraceOptions):
+        """``(ray, t, prim)``: per ray, the first crossing of the union past ``tmin`` and before
+        ``tmax`` that is not on an open end's disc (from :meth:`union_events`)."""
+        ray, t, _, prim, _ = self.union_events(rays, options)
+        keep = t < rays.tmax[ray]
+        ray, t, prim = ray[keep], t[keep], prim[keep]
+        with np.errstate(invalid="ignore", over="ignore"):
+            points = rays.origins[ray] + rays.directions[ray] * t[:, None]
+        _, _, _, disc_a, disc_b, _ = surface_parts(points, np.take(self.records, prim, axis=0))
+        wall = ~(disc_a | disc_b)
+        ray, t, prim = ray[wall], t[wall], prim[wall]
+        first = np.ones(len(ray), dtype=bool)
+        first[1:] = ray[1:] != ray[:-1]
+        return ray[first], t[first], prim[first]
+
+    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
+        if not self.open_ends():
+            return super().intersect(rays, options)
+        hits = Hits.miss(len(rays))
+        ray, t, prim = self.open_hits(rays, options)
+        with np.errstate(invalid="ignore", over="ignore"):
+            points = rays.origins[ray] + rays.directions[ray] * t[:, None]
+        normal, uv = self.surface(points, prim, rays.directions[ray])
+        hits.t[ray], hits.prim[ray], hits.normal[ray], hits.uv[ray], hits.obj[ray] = t, prim, normal, uv, 0
+        return hits
+
+    def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS):
+        if not self.open_ends():
+            return super().occluded(rays, options)
+        hit = np.zeros(len(rays), dtype=bool)
+        hit[self.open_hits(rays, options)[0]] = True
+        return hit
+
     def surface(self, points: NDArray, prim: NDArray, directions: NDArray):
         """Outward unit normals ``(H, 3)`` and ``uv = (s, 0)`` ``(H, 2)`` at ``points`` on segments ``prim``
         hit along ``directions`` (H, 3) (ribbons face them)."""
@@ -348,23 +474,19 @@ class Curves(ConvexSet):
                 L = rec[:, LENGTH]
                 s = np.clip(dot(points - rec[:, A_], rec[:, AXIS]) / np.where(L > 0, L, 1.0), 0.0, 1.0)
                 return ribbon_normals(points, directions, rec), np.stack((s, np.zeros(len(s))), axis=-1)
-        foot, y, x, radial = round_segment_parts(points, rec)
         L, sin, cos = rec[:, LENGTH], rec[:, SIN], rec[:, COS]
-        cap_a, cap_b = rec[:, CAP_A] > 0, rec[:, CAP_B] > 0
+        foot, on_a, on_b, disc_a, disc_b, radial = surface_parts(points, rec)
         with np.errstate(invalid="ignore", over="ignore"):
-            # Sphere A's side, sphere B's side, a flat end's disc (nearer its plane than the side), the frustum
-            side_gap = np.abs(x * cos + y * sin - rec[:, RA])
-            on_a = cap_a & (foot <= 0)
-            on_b = cap_b & ~on_a & (foot >= L)
-            disc_a = ~cap_a & (np.abs(y) < side_gap)
-            disc_b = ~cap_b & ~disc_a & (np.abs(y - L) < side_gap)
             normal = sin[:, None] * rec[:, AXIS] + cos[:, None] * radial
             normal = np.where(on_a[:, None], normalize(points - rec[:, A_]), normal)
             normal = np.where(on_b[:, None], normalize(points - rec[:, B_]), normal)
-            normal = np.where(disc_a[:, None], -rec[:, AXIS], np.where(disc_b[:, None], rec[:, AXIS], normal))
             # A nested segment (no frustum) is its larger sphere
             larger = np.where((rec[:, RA] >= rec[:, RB])[:, None], rec[:, A_], rec[:, B_])
             normal = np.where((cos > 0)[:, None], normal, normalize(points - larger))
+            # A disc faces out of the strand along the end plane's normal (the end segment's axis)
+            start_n = np.where((dot(rec[:, START_N], rec[:, START_N]) > 0)[:, None], rec[:, START_N], rec[:, AXIS])
+            end_n = np.where((dot(rec[:, END_N], rec[:, END_N]) > 0)[:, None], rec[:, END_N], rec[:, AXIS])
+            normal = np.where(disc_a[:, None], -start_n, np.where(disc_b[:, None], end_n, normal))
             s = np.where(L > 0, np.clip(foot / np.where(L > 0, L, 1.0), 0.0, 1.0), 0.0)
         return normal, np.stack((s, np.zeros(len(s))), axis=-1)
 
@@ -380,7 +502,9 @@ class Curves(ConvexSet):
             y_lo, y_hi = slab_heights(rec)
             sin, cos = rec[:, SIN], rec[:, COS]
             in_f = (cos > 0) & (y >= y_lo) & (y <= y_hi) & (x * cos + y * sin < rec[:, RA])
-        return in_a | in_b | in_f
+            # Within the curve's end planes
+            kept = (dot(points - rec[:, START], rec[:, START_N]) >= 0) & (dot(points - rec[:, END], rec[:, END_N]) <= 0)
+        return (in_a | in_b | in_f) & kept
 
 
 def _offsets(offsets, n: int) -> NDArray:
