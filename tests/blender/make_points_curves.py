@@ -18,6 +18,8 @@ Run in its own process. Every scene is a camera looking down at a floor plane
                collection-instance empties, rotated and scaled.
 ``curves``     a Curves object: 40 Catmull-Rom curves of 6 points in a ring, radius
                attribute 0.04 at the root to 0.01 at the tip.
+``strand_end``  one straight Curves strand (radius 0.3, 2 long) seen nearly along its axis by
+               an orthographic camera tilted 5° (Cycles' open ends: only the wall shows).
 ``million``    a plane with N (default 1,000,000) distributed points of radius
                0.004 (the benchmark's scene).
 """
@@ -166,6 +168,28 @@ def curves_object():
     bpy.context.scene.collection.objects.link(obj)
 
 
+def strand_end():
+    import bpy
+    import numpy as np
+
+    scene = bpy.context.scene
+    for obj in list(scene.collection.objects):
+        if obj.name == "Floor":
+            bpy.data.objects.remove(obj)
+    cam = scene.camera
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 1.5
+    tilt = math.radians(5)
+    cam.location, cam.rotation_euler = (0, -6 * math.cos(tilt), 6 * math.sin(tilt)), (math.radians(90) - tilt, 0, 0)
+    data = bpy.data.hair_curves.new("Strand")
+    data.add_curves([2])
+    data.position_data.foreach_set("vector", np.array([0, 0, 0, 0, 2, 0], dtype=np.float32))
+    data.attributes.new("radius", "FLOAT", "POINT")
+    data.attributes["radius"].data.foreach_set("value", np.full(2, 0.3, dtype=np.float32))
+    obj = bpy.data.objects.new("Strand", data)
+    obj.pass_index = 2
+    scene.collection.objects.link(obj)
+
+
 def main(kind: str, out: str, count: int, shape=None) -> None:
     import bpy
 
@@ -182,6 +206,8 @@ def main(kind: str, out: str, count: int, shape=None) -> None:
         hair_instanced()
     elif kind == "curves":
         curves_object()
+    elif kind == "strand_end":
+        strand_end()
     elif kind == "million":
         distributed_points("Million", count, (0.004, 0.004))
     else:

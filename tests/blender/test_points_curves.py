@@ -23,7 +23,7 @@ bpy = pytest.importorskip("bpy")
 MAKE = Path(__file__).with_name("make_points_curves.py")
 CASES = [("m2p", "RIBBONS"), ("gn_points", "RIBBONS"), ("hair", "RIBBONS"), ("hair", "THICK"),
          ("hair_children", "RIBBONS"), ("hair_children", "THICK"), ("hair_instanced", "RIBBONS"),
-         ("hair_instanced", "THICK"), ("curves", "RIBBONS"), ("curves", "THICK")]
+         ("hair_instanced", "THICK"), ("curves", "RIBBONS"), ("curves", "THICK"), ("strand_end", "THICK")]
 
 
 @pytest.fixture(scope="module")
@@ -60,6 +60,11 @@ def test_against_cycles(made, kind, shape):
         if max(entry["pixels_rtcore"], entry["pixels_cycles"]) >= 60:
             assert entry["iou"] >= 0.98, (index, entry["iou"])
     assert result["overall"]["differing"] <= 0.01 * result["overall"]["pixels"]
+    if kind == "strand_end":
+        # Seen through both open ends, as in Cycles: well under a closed tube's silhouette at 5°
+        # (the end ellipse pi·r²·cos 5° plus 2r·L·sin 5°, in pixels of 1.5 / 320)
+        closed = (np.pi * 0.3**2 * np.cos(np.radians(5)) + 0.6 * 2 * np.sin(np.radians(5))) / (1.5 / 320) ** 2
+        assert objects["2"]["pixels_cycles"] < 0.7 * closed and objects["2"]["iou"] > 0.999
     assert verdict.passed, verdict.message()
     assert not any("skipped" in line for line in result["report"])
 
