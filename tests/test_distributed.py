@@ -174,10 +174,25 @@ def test_local_cluster_frames_are_identical_to_serial(animation, tmp_path):
     assert_frames_equal_serial(tmp_path, reference)
 
 
+class MovingBall(rd.Source):
+    """The animation as one input (as a .blend is): its frames can go in chunks."""
+
+    def inputs(self, frames):
+        shared = rd.Input("moving-ball", "moving ball", b"")
+        return {frame: shared for frame in frames}
+
+    def open(self, payload):
+        return "opened"
+
+    def frame(self, opened, frame):
+        assert opened == "opened"
+        return (*frame_scene(frame), {})
+
+
 def test_chunks_of_frames_are_identical_to_serial(animation, tmp_path):
-    pattern, reference = animation
+    _, reference = animation
     with rd.connect(cluster="local:2") as client:
-        report = rd.render_frames(pattern, FRAMES, tmp_path / "f_####.exr", client, chunk=3)
+        report = rd.render_frames(MovingBall(), FRAMES, tmp_path / "f_####.exr", client, chunk=3)
     assert sorted(p.name for p in report.written) == sorted(frame_names())
     assert report.workers == 2 and not report.failed
     assert_frames_equal_serial(tmp_path, reference)
@@ -286,6 +301,28 @@ def test_poison_frame_is_reported_and_the_others_written(animation, tmp_path):
     others = [f for f in FRAMES if f != 3]
     assert names(tmp_path) == frame_names(others)
     assert_frames_equal_serial(tmp_path, reference, others)
+
+
+def test_a_chunk_that_kills_its_workers_is_retried_frame_by_frame(animation, tmp_path, monkeypatch):
+    _, reference = animation
+    monkeypatch.setenv(tasks.KILL_FRAME_ENV, "6")  # the local cluster's workers inherit it
+    with rd.connect(cluster="local:2") as client:
+        report = rd.render_frames(MovingBall(), FRAMES, tmp_path / "f_####.exr", client, chunk=4)
+    assert list(report.failed) == [6] and "KilledWorker" in report.failed[6]
+    # Frames 5-8 failed together first, then one by one: only 6 failed again. (An innocent frame
+    # that Dask had just assigned to the worker frame 6 killed counts a retry too, so at least.)
+    assert report.retries >= 2 * (rd.ALLOWED_FAILURES + 1)
+    others = [f for f in FRAMES if f != 6]
+    assert names(tmp_path) == frame_names(others)
+    assert_frames_equal_serial(tmp_path, reference, others)
+
+
+def test_forward_tracing_is_refused(animation, tmp_path):
+    pattern, _ = animation
+    done = rtcore("render", pattern, "-o", tmp_path / "f_####.exr", "--frames", "1-2", "--mode", "forward")
+    assert done.returncode == 1
+    assert "not forward tracing" in one_error_line(done.stderr)
+    assert names(tmp_path) == set()
 
 
 def test_a_broken_input_names_the_clients_file(animation, tmp_path):

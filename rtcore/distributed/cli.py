@@ -18,7 +18,7 @@ from ..render import Cancelled
 from .cluster import connect, parse_cluster
 from .errors import DistributedError
 from .frames import parse_frames
-from .run import render_frames, render_tiles
+from .run import MODES, render_frames, render_tiles
 from .sources import Source
 
 #: The command-line options that are render options of a task (over the input's own).
@@ -63,7 +63,8 @@ def add_options(parser: argparse.ArgumentParser, *, frames: bool = True) -> None
                        help="render on the existing Dask cluster of this scheduler")
     group.add_argument("--split", choices=SPLITS, default="frames",
                        help="one task per frame (default), or the tiles of one large image across the cluster")
-    group.add_argument("--chunk", type=_chunk, default=1, metavar="N", help="frames per task (default 1)")
+    group.add_argument("--chunk", type=_chunk, default=1, metavar="N",
+                       help="frames per task, for frames of one input such as a .blend (default 1)")
     group.add_argument("--resume", action="store_true", help="keep the frames already written (whole)")
 
 
@@ -98,10 +99,16 @@ def run(args, source: Source, cancel=None, *, output: str | None = None) -> int:
     if getattr(args, "workers", None) not in (None, 1):
         raise DistributedError("--workers does not apply to a distributed render: each task traces in one "
                                "process; give the cluster more workers instead")
+    mode = getattr(args, "mode", None) or "cast"
+    if mode not in MODES:
+        raise DistributedError(f"--mode {mode}: a distributed render does {' or '.join(MODES)} (each pixel from "
+                               "its own rays), not forward tracing")
     output = output or args.output
     frames = frames_of(args)
+    max_depth = getattr(args, "max_depth", None)
     settings = {"options": {k: getattr(args, k) for k in _GIVEN if getattr(args, k, None) is not None},
-                "mode": getattr(args, "mode", None) or "cast", "resume": args.resume, "cancel": cancel}
+                "mode": mode, "max_depth": 4 if max_depth is None else max_depth, "resume": args.resume,
+                "cancel": cancel}
     if args.split == "tiles" and len(frames) > 1:
         raise DistributedError("--split tiles renders one image: give --frame N (or no frame), not a range")
     remote = args.cluster or args.scheduler

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ..commandline import check_output, error_message
 from ..io.atomic import atomic_open
-from ..render import MODES, Cancelled
+from ..render import Cancelled
 from .cluster import check_workers, retries_of, worker_count
 from .errors import DistributedError, WorkerMismatch
 from .frames import chunks, frame_path, has_frame_marks, parse_frames
@@ -29,6 +29,13 @@ from .tasks import (
 
 #: Seconds between two looks at the cancel event while waiting for results.
 POLL_SECONDS = 0.05
+#: Seconds between two looks for idle worker threads while tasks wait and none has finished.
+RETRY_DISPATCH_SECONDS = 0.5
+#: Seconds a cluster may have no worker at all (all died, none restarted) before the run gives up.
+NO_WORKER_SECONDS = 120
+#: The render modes a task can do on its own: a pixel depends only on its own rays (forward tracing
+#: splats photons anywhere in the image, so neither its frames nor its tiles split).
+MODES = ("cast", "trace")
 #: Render tiles per side of one task's block in a tiles split (4: 512 x 512 pixels of 128-pixel tiles).
 BLOCK_TILES = 4
 
@@ -116,7 +123,8 @@ def make_job(source: Source, suffix: str, options: dict | None, mode: str, sampl
     if unknown:
         raise ValueError(f"options {', '.join(unknown)}: expected some of {', '.join(RENDER_OPTIONS)}")
     if mode not in MODES:
-        raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+        raise ValueError(f"mode {mode!r}: a distributed render does {' or '.join(MODES)} (each pixel from its own "
+                         "rays), not forward tracing")
     if int(samples) != samples or samples < 1:
         raise ValueError(f"samples={samples!r}: expected a positive integer")
     if int(max_depth) != max_depth or max_depth < 0:
@@ -138,22 +146,24 @@ def frame_targets(pattern, frames: list) -> dict:
 class _Futures:
     """The tasks of one run on a cluster, and their inputs' payloads.
 
-    At most one task per worker thread is handed to the scheduler at a time
-    (the rest wait here), so that a worker that dies takes only the task it
-    was running with it: Dask counts every task assigned to a dying worker
-    towards its ``allowed-failures``, and an innocent frame queued behind a
-    poison one must not be failed with it. A payload used by one task travels
-    in it; one shared by several goes to a holder task that workers fetch
-    from once each (a lost copy is recomputed from the holder itself).
+    A task is handed to the scheduler only when a worker thread is free (the
+    rest wait here), so that a worker that dies takes with it, as a rule, only
+    the task it was running: Dask counts every task assigned to a dying worker
+    towards ``allowed-failures``, and an innocent frame queued behind a poison
+    one must not fail with it. (Tasks are not pinned to the free worker: Dask
+    never reschedules a pinned task whose worker died while no other was up.)
+    A payload used by one task travels in it; one shared by several goes to a
+    holder task that workers fetch from once each (a lost copy is recomputed
+    from the holder itself).
     """
 
     def __init__(self, client):
         from distributed import as_completed
 
         self.client, self.token = client, uuid.uuid4().hex[:10]
-        self.limit = max(1, sum(client.nthreads().values()))
         self.holders, self.users, self.work, self.waiting = {}, Counter(), {}, deque()
         self.pending = as_completed()
+        self.tried = 0.0
 
     def submit(self, function, source: Source, inp: Input, *args, name: str, about, shared: bool = False):
         """Queue ``function(source, inp.key, payload, *args)`` (``about``: what
@@ -162,9 +172,21 @@ class _Futures:
         self.waiting.append((function, source, inp, args, name, about, shared))
         self._dispatch()
 
+    def _free_threads(self) -> int:
+        """Worker threads idle now: every thread less the tasks running
+        (anyone's) or sent by this run and not reported by the scheduler yet."""
+        threads = sum(self.client.nthreads().values())
+        running = sum(len(keys) for keys in self.client.processing().values())
+        return max(0, threads - max(running, len(self.work)))
+
     def _dispatch(self) -> None:
-        while self.waiting and len(self.work) < self.limit:
+        self.tried = time.monotonic()
+        if not self.waiting:
+            return
+        free = self._free_threads()
+        while self.waiting and free:
             function, source, inp, args, name, about, shared = self.waiting.popleft()
+            free -= 1
             payload = inp.payload
             if shared or inp.key in self.holders:
                 if inp.key not in self.holders:
@@ -176,25 +198,40 @@ class _Futures:
             self.pending.add(future)
 
     def completed(self, cancel):
-        """Yield ``(future, about)`` as tasks finish (checking ``cancel`` meanwhile)."""
+        """Yield ``(future, about)`` as tasks finish (checking ``cancel``
+        meanwhile, and for threads freed by workers that joined or came back)."""
+        alone = None  # since when the cluster has had no worker
         while self.pending.count() or self.waiting:
             if cancel is not None and cancel.is_set():
                 raise Cancelled("distributed render cancelled")
             if not self.pending.has_ready():
+                if time.monotonic() - self.tried > RETRY_DISPATCH_SECONDS:
+                    alone = self._check_workers(alone)
+                    self._dispatch()
                 time.sleep(POLL_SECONDS)
                 continue
             future = next(self.pending)
             yield future, self.work[future.key][2]
 
+    def _check_workers(self, alone):
+        """``alone`` (when the cluster was first seen without a worker, or None
+        if it has one now); a cluster empty for :data:`NO_WORKER_SECONDS` ends the run."""
+        if self.client.nthreads():
+            return None
+        now = time.monotonic()
+        if alone is not None and now - alone > NO_WORKER_SECONDS:
+            raise DistributedError(f"the cluster has had no worker for {NO_WORKER_SECONDS} s; "
+                                   f"{len(self.work) + len(self.waiting)} task(s) could not run")
+        return now if alone is None else alone
+
     def release(self, future) -> None:
         """Drop a finished task at once (and its input's holder once no task
-        needs it), and hand the next waiting task over."""
+        needs it), and hand waiting tasks to the threads now free."""
         _, key, _ = self.work.pop(future.key)
         future.release()
         self.users[key] -= 1
         if not self.users[key] and key in self.holders:
             self.holders.pop(key).release()
-        self.limit = max(1, sum(self.client.nthreads().values()))  # workers come and go
         self._dispatch()
 
     def cancel(self) -> None:
