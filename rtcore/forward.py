@@ -21,9 +21,10 @@ camera, ``α`` that of the pixel's ray to ``Dir``, ``d`` the distance to
 surface is ``A_pix·cos³α·d² / (ProjDist²·cos_cam)``). Orthographic cameras:
 ``L += (albedo/π)·φ·(N·L)/(Ng·L)·cos_cam / A_pix``.
 
-Which light paths: photons start at point, spot and area lights (area lights
-at their centre with trace mode's cosine profile; sun lights are not traced
-and are reported), and bounce as the Whitted model allows: specularly, off
+Which light paths: photons start at point, spot and area lights, emitted as
+trace mode samples them (:func:`emit`, :mod:`rtcore.lights`; sun lights and
+the world's light are not traced and are reported), and bounce as the Whitted
+model allows: specularly, off
 mirrors and through glass (:func:`rtcore.shade.specular_bounce`), up to
 ``max_depth`` bounces, each diffuse hit connected. On a scene of diffuse
 surfaces this is exactly trace mode's light (``L D E``), so the images
@@ -48,7 +49,7 @@ from numpy.typing import NDArray
 from .camera import Camera
 from .rays import Rays, TraceOptions, cross, dot, normalize
 from .scene import Scene
-from .shade import material_table, specular_bounce, world_color
+from .shade import diffuse_albedo, material_table, specular_bounce, world_color
 from .spawn import spawn_rays
 
 #: Photons traced at once (memory: a few hundred bytes each).
@@ -122,30 +123,54 @@ class ForwardReport:
 # -- emission ----------------------------------------------------------------------------------
 
 
+def uniform_sphere(n: int, rng: np.random.Generator) -> NDArray:
+    """(n, 3) unit directions uniform over the sphere (z uniform in [-1, 1], azimuth uniform)."""
+    z = rng.uniform(-1.0, 1.0, n)
+    phi = rng.uniform(0.0, 2 * np.pi, n)
+    r = np.sqrt(np.maximum(0.0, 1 - z * z))
+    return np.stack((r * np.cos(phi), r * np.sin(phi), z), axis=-1)
+
+
 def emit(light, n: int, rng: np.random.Generator):
-    """``n`` photons of ``light``: origins, unit directions (uniform over the sphere)
-    and flux ``(n, 3)`` (``energy · color / n`` times the light's profile).
+    """``n`` photons of ``light``, each carrying ``energy · color / n`` times the light's
+    profile, as trace mode's lights (:mod:`rtcore.lights`) emit them:
+
+    * a point or spot light of radius 0: from its centre, uniformly over the sphere;
+    * of radius ``r``: from a point uniform on the sphere of radius ``r``, cosine-distributed
+      about its normal (a sphere of uniform radiance, which every receiver sees as the
+      disk of radius ``r`` that Cycles' soft falloff samples);
+    * a spot: times :func:`rtcore.lights.spot_attenuation` of the photon's direction;
+    * an area light: from a point uniform on its rectangle or ellipse, cosine-distributed
+      about its front (−Z).
 
     Returns
     -------
     O, D, flux : (n, 3) float64
     """
-    position = light.matrix[:3, 3]
-    axis = -normalize(light.matrix[:3, 2])
-    # Uniform directions: z uniform in [-1, 1], azimuth uniform
-    z = rng.uniform(-1.0, 1.0, n)
-    phi = rng.uniform(0.0, 2 * np.pi, n)
-    r = np.sqrt(np.maximum(0.0, 1 - z * z))
-    D = np.stack((r * np.cos(phi), r * np.sin(phi), z), axis=-1)
-    # The light's profile, as trace mode's falloff
-    profile = np.ones(n)
-    if light.kind == "spot":
-        cos_edge = np.cos(light.spot_size / 2.0)
-        profile = np.clip((dot(D, axis) - cos_edge) / max(light.spot_blend * (1 - cos_edge), 1e-12), 0, 1)
-    elif light.kind == "area":
-        profile = np.maximum(dot(D, axis), 0.0) * np.pi
+    from . import lights
+
+    centre = light.matrix[:3, 3]
+    if light.kind == "area":
+        # A point on the rectangle (ellipse), a cosine-distributed direction in front
+        edge_u, edge_v, area, ellipse = lights.area_extent(light)
+        rand = rng.random((n, 2))
+        x, y = lights.uniform_disk(rand) if ellipse else (rand[:, 0] - 0.5, rand[:, 1] - 0.5)
+        if ellipse:
+            x, y = x / 2, y / 2
+        O = centre + x[:, None] * edge_u + y[:, None] * edge_v
+        front = np.broadcast_to(-normalize(light.matrix[:3, 2]), (n, 3))
+        D = lights.cosine_hemisphere(np.ascontiguousarray(front), rng.random((n, 2)))
+        profile = np.full(n, 1.0 if area > 0 else 0.0)
+    else:
+        normal = uniform_sphere(n, rng)
+        if light.size > 0:  # a sphere of radius size, cosine-distributed about its normals
+            O = centre + light.size * normal
+            D = lights.cosine_hemisphere(normal, rng.random((n, 2)))
+        else:
+            O, D = np.broadcast_to(centre, (n, 3)).copy(), normal
+        profile = lights.spot_attenuation(light, D) if light.kind == "spot" else np.ones(n)
     color = np.asarray(light.color[:3], dtype=np.float64) * light.energy
-    return np.broadcast_to(position, (n, 3)).copy(), D, profile[:, None] * color / n
+    return O, D, profile[:, None] * color / n
 
 
 # -- the camera's side ----------------------------------------------------------------------------
@@ -268,13 +293,13 @@ def trace_photons(scene, camera, options, rays: Rays, flux, max_depth: int, rng,
         Ns = normalize(hits.shading_normal * flip)
         metallic = table["metallic"][obj]
         transmission = table["transmission"][obj] * (1 - metallic)
-        diffuse = (1 - metallic) * (1 - transmission)
         base = table["base_color"][obj]
+        albedo = diffuse_albedo(table, obj)
         # Diffuse part: connected to the camera; its re-emission counted at the pinhole
-        lit = diffuse > 0
+        lit = albedo.max(axis=1) > 0
         report.diffuse_hits += int(np.count_nonzero(lit))
         pixel, radiance = connect(scene, camera, options, P[lit], Ng[lit], Ns[lit], D[lit], flux[lit],
-                                  (base * diffuse[:, None])[lit], report)
+                                  albedo[lit], report)
         found.append((pixel, radiance))
         report.through_pinhole += through_pinhole(camera, P[lit], diffuse_directions(Ns[lit], rng))
         if depth == max_depth:
@@ -349,7 +374,10 @@ def forward_image(scene: Scene, camera: Camera, options: TraceOptions, photons: 
     """
     from . import workers as process_pool
 
-    report = ForwardReport(skipped_lights=[l.name for l in scene.lights if l.kind not in FORWARD_LIGHTS])
+    skipped = [light.name for light in scene.lights if light.kind not in FORWARD_LIGHTS]
+    if getattr(scene.world, "lights_surfaces", False):
+        skipped.append("the world")
+    report = ForwardReport(skipped_lights=skipped)
     image = np.zeros((camera.height * camera.width, 3))
     scene.prepare(options)
     tasks = photon_chunks(scene, photons)

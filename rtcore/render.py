@@ -30,7 +30,7 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from . import forward, lights
+from . import accel, forward, lights
 from . import shade as shade_module
 from . import stats, tolerances
 from . import workers as process_pool
@@ -70,6 +70,7 @@ def cast_tile(
     mode: str = "cast",
     samples: int = 1,
     max_depth: int = 4,
+    record: list | None = None,
 ) -> dict[str, NDArray]:
     """Cast the primary rays of one tile and compute its passes.
 
@@ -79,7 +80,8 @@ def cast_tile(
     the tile's corner (so images do not depend on how tiles are shared out).
     ``mode`` is ``"cast"``, ``"trace"`` or ``"eye"`` (forward mode's tiles: only
     what the camera sees directly, the world and emission; :func:`render` adds
-    the photons).
+    the photons). ``record`` (a list) receives, in trace mode, the first sample's
+    bounces as :func:`rtcore.shade.trace` records them (for :mod:`rtcore.explain`).
 
     Returns
     -------
@@ -98,7 +100,8 @@ def cast_tile(
             hits = scene.intersect(rays, options)
         rays.ids = None
     else:
-        hits = scene.intersect(rays, options)
+        with accel.coherent():  # a camera's rays: packets (same hits, bit for bit)
+            hits = scene.intersect(rays, options)
     hit = hits.hit
     out = {}
     t = np.where(hit, hits.t, 0.0)
@@ -124,15 +127,16 @@ def cast_tile(
         elif name in COUNTER_PASSES:
             value = getattr(counters, name)
         elif name == "combined":
-            value = _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile)
+            value = _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile, record)
         else:
             raise ValueError(f"pass {name!r}: expected one of {', '.join(PASSES)}")
         out[name] = value.reshape((y1 - y0, x1 - x0) + value.shape[1:])
     return out
 
 
-def _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile) -> NDArray:
-    """(N, 4) float32 RGBA of the tile's pixels, averaged over ``samples``."""
+def _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile, record=None) -> NDArray:
+    """(N, 4) float32 RGBA of the tile's pixels, averaged over ``samples``; ``record`` receives
+    the first sample's bounces in trace mode (:func:`rtcore.shade.trace`)."""
     if mode == "trace":
         # The lights' samples: each pixel's in distinct strata, one stream per (tile, samples, sample)
         corners, stratum = lights.strata(samples, len(xs), np.random.default_rng((tile[0], tile[1], samples, 1)))
@@ -141,7 +145,7 @@ def _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_dep
         if mode == "trace":
             rng = np.random.default_rng((tile[0], tile[1], samples, s, 1))
             return shade_module.trace(scene, sample_rays, options, max_depth, sample_hits, rng=rng,
-                                      strata=(corners[:, s], stratum))
+                                      strata=(corners[:, s], stratum), record=record if s == 0 else None)
         if mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
             alpha = sample_hits.hit[:, None].astype(np.float64)
             return np.concatenate((forward.eye_terms(scene, sample_hits), alpha), axis=1)
@@ -282,7 +286,8 @@ def render(
     finally:
         work.close()  # a cancelled or failed render stops its workers here, not at garbage collection
     if mode == "forward" and "combined" in images:
-        _add_photons(images["combined"], scene, camera, options, int(photons), int(max_depth), seed, region, report)
+        _add_photons(images["combined"], scene, camera, options, int(photons), int(max_depth), seed, region, report,
+                     workers, cancel)
     return images
 
 
@@ -298,9 +303,15 @@ def _check_settings(mode, samples, max_depth, photons) -> None:
         raise ValueError(f"photons={photons!r}: expected a positive integer")
 
 
-def _add_photons(combined, scene, camera, options, photons, max_depth, seed, region, report) -> None:
-    """Add the forward-traced light to ``combined`` (H, W, 4) within ``region``; fill ``report``."""
-    rgb, counts = forward.forward_image(scene, camera, options, photons, max_depth, seed)
+def _add_photons(combined, scene, camera, options, photons, max_depth, seed, region, report, workers,
+                 cancel) -> None:
+    """Add the forward-traced light to ``combined`` (H, W, 4) within ``region`` (photons on
+    ``workers`` processes); fill ``report``."""
+    def check():
+        if cancel is not None and cancel.is_set():
+            raise Cancelled("render cancelled while tracing photons")
+
+    rgb, counts = forward.forward_image(scene, camera, options, photons, max_depth, seed, workers, check)
     x0, y0, x1, y1 = region if region is not None else (0, 0, camera.width, camera.height)
     combined[y0:y1, x0:x1, :3] += rgb[y0:y1, x0:x1].astype(np.float32)
     if report is not None:

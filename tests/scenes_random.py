@@ -3,7 +3,8 @@
 :func:`random_scene` puts one of every primitive (plane, sphere, box,
 rectangle, a quadric, a clipped quadric), a mesh, two instances (of a sphere
 and of the mesh) and a CSG node in a scene with random placements, materials
-(diffuse, mirror, glass) and two point lights, and a camera looking at it.
+(diffuse, mirror, glass), a hard and a soft point light and an area light, and a camera
+looking at it.
 """
 
 from __future__ import annotations
@@ -69,10 +70,13 @@ def random_scene(seed: int, width: int = 40, height: int = 30):
     scene.add(Plane((0, 0, 1), 0.0), name="floor", index=1, material="white")
     for k, (name, shape) in enumerate(shapes):
         scene.add(shape, name=name, index=k + 2, material=mat())
-    for k in range(2):
+    # A hard point light, a soft one (radius 0.4: its samples depend on the tile's random numbers),
+    # and a square area light facing down
+    for k, (kind, size) in enumerate((("point", 0.0), ("point", 0.4), ("area", 1.5))):
         M = np.eye(4)
         M[:3, 3] = (rng.uniform(-5, 5), rng.uniform(-6, 0), rng.uniform(4, 8))
-        scene.lights.append(Light("point", name=f"lamp{k}", energy=float(rng.uniform(500, 1500)), matrix=M))
+        scene.lights.append(Light(kind, name=f"lamp{k}", energy=float(rng.uniform(500, 1500)), matrix=M,
+                                  size=size))
     eye = (rng.uniform(-4, 4), rng.uniform(-12, -9), rng.uniform(3, 7))
     camera = Camera.look_at(eye, (0, 1, 0.8), fov_deg=float(rng.uniform(50, 70)), width=width, height=height)
     return scene, camera

@@ -78,9 +78,12 @@ def test_explain_agrees_with_render(seed):
                 assert [e["object"] for e in result["objects"]] == list(range(len(scene.objects)))
                 assert all(e["tested"] for e in result["objects"])
             if mode == "trace":
-                colour = np.asarray(result["tree"]["colour"])
-                assert np.array_equal(colour.astype(np.float32), images["combined"][y, x])
-                assert np.allclose(contributions(result["tree"]["root"]), colour[:3], rtol=1e-12, atol=1e-15)
+                colour = np.asarray(result["tree"]["colour"], dtype=np.float32)
+                assert np.array_equal(colour, images["combined"][y, x])
+                # The tree's float64 contributions add up to the float32 pixel, to its rounding
+                total = contributions(result["tree"]["root"])
+                assert np.all(np.abs(total - colour[:3]) <= np.spacing(np.float32(np.maximum(total, 1e-30)))), \
+                    (total, colour)
             json.loads(to_json(result))
             assert f"pixel ({x}, {y})" in to_text(result)
 
@@ -122,14 +125,14 @@ def test_each_test_s_numbers_give_its_t():
 
 
 def test_outcomes_name_the_lecture_s_cases():
-    """A ray from inside the floor's half-space looking down: behind; a ray past a sphere:
+    """A ray looking up at the sky meets the floor behind it; a ray past a sphere:
     passes by; a mesh's triangles missed: outside the triangle, with the deciding comparison."""
-    scene, camera = random_scene(0)
     codes = set()
     decided = set()
-    for x in range(0, camera.width, 3):
-        for y in range(0, camera.height, 3):
-            for entry in explain(scene, camera, x, y, accel="none")["objects"]:
+    for seed in (0, 1, 2):
+        scene, camera = random_scene(seed)
+        for x, y in np.ndindex(camera.width // 3, camera.height // 3):
+            for entry in explain(scene, camera, 3 * x, 3 * y, accel="none")["objects"]:
                 for test in _tests_of(entry["test"]):
                     codes.add(test["outcome"])
                     for tri in test.get("tested", []):

@@ -108,11 +108,17 @@ def test_spot_and_area_lights_send_their_profile():
     lit = flux[:, 0] > 0
     assert np.all(D[lit, 2] < -np.cos(np.pi / 6) + 1e-12)
     assert abs(lit.mean() - (1 - np.cos(np.pi / 6)) / 2) < 0.01
-    area = Light("area", energy=100.0)
-    _, D, flux = emit(area, 100_000, rng)
-    assert np.all(flux[D[:, 2] > 0] == 0)
-    # As trace mode's area light: the point light's intensity times π·max(cos, 0), which averages π/4
-    assert abs(flux[:, 0].sum() - 100.0 * np.pi / 4) < 1.0
+    # An area light: from its square, in front of it (−Z), all of its power
+    area = Light("area", energy=100.0, size=2.0)
+    O, D, flux = emit(area, 100_000, rng)
+    assert np.all(D[:, 2] < 0) and np.all(np.abs(O[:, :2]) <= 1.0) and np.all(O[:, 2] == 0)
+    assert np.isclose(flux[:, 0].sum(), 100.0)
+    # cosine-distributed: the mean of cos θ is 2/3
+    assert abs(-D[:, 2].mean() - 2 / 3) < 0.01
+    # A point light of radius 0.5: from its sphere, outwards
+    ball = Light("point", energy=100.0, size=0.5)
+    O, D, flux = emit(ball, 10_000, rng)
+    assert np.allclose(np.sqrt((O**2).sum(axis=1)), 0.5) and np.all((O * D).sum(axis=1) > 0)
 
 
 def test_forward_mode_needs_the_whole_image():

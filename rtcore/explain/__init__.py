@@ -14,7 +14,7 @@ after :func:`rtcore.explain.text.to_json`):
 ``tree``     in trace mode, the tree of rays (:mod:`rtcore.explain.tree`).
 
 Nothing is recomputed on the side: the pixel's passes come from
-:func:`rtcore.render.cast_tile` on a one-pixel tile, the ray from
+:func:`rtcore.render.cast_tile` on the pixel's own tile (its trace recorded), the ray from
 :meth:`Camera.rays`, the winner from :meth:`Scene.intersect`, each object's
 ``t`` from its own query, so ``explain`` and ``render`` cannot disagree
 (``tests/test_explain.py`` checks it on random pixels of random scenes).
@@ -27,7 +27,8 @@ import numpy as np
 from ..camera import Camera
 from ..passes import PASSES
 from ..rays import Rays, TraceOptions
-from ..render import cast_tile
+from .. import tolerances
+from ..render import cast_tile, tiles
 from ..scene import Scene
 from .shapes import explain_shape, slab_numbers
 from .tree import ray_tree
@@ -106,9 +107,22 @@ def _winner(scene: Scene, camera: Camera, rays: Rays, options: TraceOptions) -> 
             "prim": int(hits.prim[0]), "uv": _v(hits.uv[0]), "depth": float(camera.planar_depth(rays, t)[0])}
 
 
+def _pixel_passes(scene, camera, options, x, y, mode, max_depth, tile_size):
+    """The renderer's passes at ``(x, y)``, from :func:`rtcore.render.cast_tile` on the very
+    tile :func:`rtcore.render.render` renders it in (the lights' random numbers are the
+    tile's), and in trace mode its record and the pixel's position in it."""
+    tile = next(t for t in tiles(camera, tile_size) if t[0] <= x < t[2] and t[1] <= y < t[3])
+    record = [] if mode == "trace" else None
+    passes = cast_tile(scene, camera, options, tile, PIXEL_PASSES, mode=mode, samples=1, max_depth=max_depth,
+                       record=record)
+    row, column = y - tile[1], x - tile[0]
+    pixel = {name: np.asarray(value[row, column]).tolist() for name, value in passes.items()}
+    return pixel, record, row * (tile[2] - tile[0]) + column
+
+
 def explain(scene: Scene, camera: Camera, x: int, y: int, *, sphere: str | None = None,
             triangle: str | None = None, accel: str | None = None, options: TraceOptions | None = None,
-            mode: str = "cast", max_depth: int = 4) -> dict:
+            mode: str = "cast", max_depth: int = 4, tile_size: int | None = None) -> dict:
     """Everything the renderer does for pixel ``(x, y)`` (column, row from the top).
 
     Parameters
@@ -122,6 +136,9 @@ def explain(scene: Scene, camera: Camera, x: int, y: int, *, sphere: str | None 
         As :func:`rtcore.render.render` (forward tracing has no per-pixel story).
     max_depth : int
         Bounces in trace mode.
+    tile_size : int, optional
+        The render's tile size (default :data:`rtcore.tolerances.TILE_SIZE`): soft lights
+        draw their samples per tile, and explain reproduces the render's.
 
     Returns
     -------
@@ -135,10 +152,10 @@ def explain(scene: Scene, camera: Camera, x: int, y: int, *, sphere: str | None 
     x, y = _check_pixel(camera, x, y)
     scene.prepare(options)
     rays = camera.rays(np.array([x]), np.array([y]))
-    passes = cast_tile(scene, camera, options, (x, y, x + 1, y + 1), PIXEL_PASSES, mode=mode, samples=1,
-                       max_depth=max_depth)
+    pixel, record, index = _pixel_passes(scene, camera, options, x, y, mode, max_depth,
+                                         tile_size or tolerances.TILE_SIZE)
     top, handed = _top_level(scene, rays, options)
-    top.update(visits=int(passes["visits"][0, 0]), tests=int(passes["tests"][0, 0]))
+    top.update(visits=int(pixel["visits"]), tests=int(pixel["tests"]))
     result = {
         "pixel": [x, y], "mode": mode, "max_depth": int(max_depth),
         "options": {"sphere": options.sphere, "triangle": options.triangle, "accel": options.accel,
@@ -149,10 +166,10 @@ def explain(scene: Scene, camera: Camera, x: int, y: int, *, sphere: str | None 
         "top_level": top,
         "objects": _objects(scene, rays, options, handed),
         "hit": _winner(scene, camera, rays, options),
-        "pixel_passes": {name: np.asarray(value[0, 0]).tolist() for name, value in passes.items()},
+        "pixel_passes": pixel,
     }
     if mode == "trace":
-        result["tree"] = ray_tree(scene, rays, options, max_depth)
+        result["tree"] = ray_tree(scene, record, index, options, pixel["combined"])
     return result
 
 

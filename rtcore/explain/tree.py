@@ -1,8 +1,8 @@
 """The tree of rays behind one traced pixel (lecture §1, backward ray tracing).
 
-:func:`ray_tree` runs :func:`rtcore.shade.trace` itself on the pixel's one
-primary ray, with its ``record`` on, and rebuilds the tree from the bounces it
-recorded: each ray's hit, the shadow ray towards every light and what blocked
+:func:`ray_tree` rebuilds a pixel's tree from the bounces
+:func:`rtcore.shade.trace` recorded while tracing the pixel's tile for
+:func:`rtcore.render.cast_tile` (the render's own call): each ray's hit, the shadow ray towards every light and what blocked
 it, the reflected and refracted rays with their weights, and the colour each
 ray adds. The colours of all the nodes add up to the pixel's colour, which is
 the renderer's own.
@@ -79,20 +79,18 @@ def _node(scene, record: list, depth: int, j: int, kind: str, options: TraceOpti
     return node
 
 
-def ray_tree(scene, rays: Rays, options: TraceOptions, max_depth: int) -> dict:
-    """The traced tree of one primary ray.
+def ray_tree(scene, record: list, index: int, options: TraceOptions, colour) -> dict:
+    """The traced tree of primary ray ``index`` of the batch whose bounces ``record`` holds
+    (:func:`rtcore.shade.trace`'s record).
 
     Returns
     -------
     dict
-        ``colour`` (RGBA, :func:`rtcore.shade.trace`'s answer) and ``root``,
-        the primary ray's node: ``kind``, ``depth``, ``origin``, ``direction``,
-        ``weight``, ``hit``, ``adds`` (RGB it contributes), ``lights`` (shadow
-        rays) and ``children``.
+        ``colour`` (the pixel's RGBA, given) and ``root``, the primary ray's node:
+        ``kind``, ``depth``, ``origin``, ``direction``, ``weight``, ``hit``, ``adds``
+        (RGB it contributes), ``lights`` (shadow rays) and ``children``.
     """
-    record: list = []
-    colour = shade.trace(scene, rays, options, max_depth, record=record)
-    return {"colour": _v(colour[0]), "root": _node(scene, record, 0, 0, "primary", options)}
+    return {"colour": [float(c) for c in colour], "root": _node(scene, record, 0, index, "primary", options)}
 
 
 def contributions(node: dict) -> np.ndarray:
