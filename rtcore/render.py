@@ -30,7 +30,7 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, forward, lights
+from . import forward, lights
 from . import shade as shade_module
 from . import stats, tolerances
 from . import workers as process_pool
@@ -100,8 +100,7 @@ def cast_tile(
             hits = scene.intersect(rays, options)
         rays.ids = None
     else:
-        with accel.coherent():  # a camera's rays: packets (same hits, bit for bit)
-            hits = scene.intersect(rays, options)
+        hits = scene.intersect(rays, options)
     hit = hits.hit
     out = {}
     t = np.where(hit, hits.t, 0.0)
