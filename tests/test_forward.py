@@ -2,7 +2,8 @@
 
 On a diffuse scene lit by two point lights the forward image converges to the
 backward (trace mode) one: every object's mean within 3% at 4M photons (the
-measured need is about 1M; 500k misses on one object). Trace mode is rendered
+measured need is about 1M; 500k misses on one object), also with an area light
+and a soft point light. Trace mode is rendered
 with 16 stratified samples per pixel, so that both images average the pixel's
 footprint (a single centre sample differs from the footprint's mean at a
 box's edges, where one pixel sees two faces). No photon ever passes through the
@@ -81,6 +82,23 @@ def test_forward_converges_to_trace_on_a_diffuse_scene():
     assert miss.sum() > 20
     assert np.array_equal(forward["combined"][..., 3], (forward["object"] >= 0).astype(np.float32))
     assert np.array_equal(forward["combined"][miss, :3], backward["combined"][miss, :3])
+
+
+def test_forward_follows_trace_mode_s_soft_and_area_lights():
+    """Photons emitted as rtcore.lights samples them: a square area light and a point light of
+    radius 0.4 (Cycles' soft falloff) give every object's mean within 3% too (measured: < 1%)."""
+    scene, camera = diffuse_scene()
+    M = np.eye(4)
+    M[:3, 3] = (0.5, -1.5, 3.2)
+    scene.lights = [Light("area", name="panel", energy=400.0, size=1.5, matrix=M),
+                    Light("point", name="soft", energy=250.0, size=0.4, matrix=scene.lights[1].matrix)]
+    backward = render(scene, camera, ("combined", "object"), mode="trace", samples=16)
+    forward = render(scene, camera, ("combined",), mode="forward", photons=PHOTONS)
+    for k, obj in enumerate(scene.objects):
+        inner = interior(backward["object"] == k)
+        mean_b = backward["combined"][inner, :3].mean()
+        mean_f = forward["combined"][inner, :3].mean()
+        assert abs(mean_f - mean_b) <= 0.03 * mean_b, (obj.name, mean_f, mean_b)
 
 
 def test_forward_images_depend_on_the_seed_only():
