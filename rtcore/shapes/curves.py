@@ -448,22 +448,40 @@ class Curves(ConvexSet):
         return ray[first], t[first], prim[first]
 
     def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
+        """Nearest hit; with open ends the first crossing not on an end disc (:meth:`open_hits`).
+
+        Open ends take the nearest-hit query first: its answer is the open one (same
+        ``t``, same segment) unless it lies on an end disc, leaves a segment, or the
+        ray starts inside one; only those rays go through :meth:`open_hits`.
+        """
+        hits = super().intersect(rays, options)
         if not self.open_ends():
-            return super().intersect(rays, options)
-        hits = Hits.miss(len(rays))
-        ray, t, prim = self.open_hits(rays, options)
+            return hits
+        rows = np.flatnonzero(hits.hit)
+        O, D = rays.origins[rows], rays.directions[rows]
+        with np.errstate(invalid="ignore", over="ignore"):
+            points = O + D * hits.t[rows, None]
+            starts = O + D * rays.tmin[rows, None]
+        _, _, _, disc_a, disc_b, _ = surface_parts(points, np.take(self.records, hits.prim[rows], axis=0))
+        leaving = dot(D, hits.normal[rows]) > 0
+        redo = rows[disc_a | disc_b | leaving | self.contains(starts)]
+        if not len(redo):
+            return hits
+        # Those rays: the first crossing of the union that is not on an end disc
+        hits.assign(redo, Hits.miss(len(redo)))
+        ray, t, prim = self.open_hits(rays.subset(redo), options)
+        ray = redo[ray]
         with np.errstate(invalid="ignore", over="ignore"):
             points = rays.origins[ray] + rays.directions[ray] * t[:, None]
         normal, uv = self.surface(points, prim, rays.directions[ray])
         hits.t[ray], hits.prim[ray], hits.normal[ray], hits.uv[ray], hits.obj[ray] = t, prim, normal, uv, 0
+        hits.shading_normal[ray] = normal
         return hits
 
     def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS):
         if not self.open_ends():
             return super().occluded(rays, options)
-        hit = np.zeros(len(rays), dtype=bool)
-        hit[self.open_hits(rays, options)[0]] = True
-        return hit
+        return self.intersect(rays, options).hit
 
     def surface(self, points: NDArray, prim: NDArray, directions: NDArray):
         """Outward unit normals ``(H, 3)`` and ``uv = (s, 0)`` ``(H, 2)`` at ``points`` on segments ``prim``
