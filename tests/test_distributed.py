@@ -413,7 +413,7 @@ def test_split_tiles_of_a_4096_image_equals_the_single_process_render(tmp_path):
     done = rtcore("render", source, "-o", tmp_path / "poster.png", "--split", "tiles", "--cluster", "local:2",
                   timeout=3 * RUN_SECONDS)
     assert done.returncode == 0, done.stderr
-    assert "64 tiles: 1 file(s) written" in done.stdout  # 512-pixel blocks
+    assert "64 blocks: 1 file(s) written" in done.stdout  # of 4x4 render tiles: 512 pixels
     serial_render(source, tmp_path / "single.png")
     assert np.array_equal(read_png(tmp_path / "poster.png"), read_png(tmp_path / "single.png"))
 

@@ -46,9 +46,9 @@ class Report:
 
     Attributes
     ----------
-    unit : {"frame", "tile"}
+    unit : {"frame", "block"}
     total : int
-        Frames (or tile blocks) asked for.
+        Frames (or blocks of render tiles) asked for.
     written : list of Path
         Files written, in the order they were.
     skipped : list of Path
@@ -74,7 +74,7 @@ class Report:
 
     def summary(self) -> str:
         """One line: what was written, skipped, retried and failed, and the wall time."""
-        what = f"{self.total} {self.unit}s"
+        what = f"{self.total} {self.unit}{'' if self.total == 1 else 's'}"
         parts = [f"{len(self.written)} file(s) written"]
         if self.skipped:
             parts.append(f"{len(self.skipped)} already written (resumed)")
@@ -139,7 +139,8 @@ def frame_targets(pattern, frames: list) -> dict:
     if len(frames) == 1 and not has_frame_marks(pattern):
         return {frames[0]: Path(pattern)}
     if None in frames:
-        raise ValueError("frames: the current frame (None) can only be rendered alone")
+        raise DistributedError(f"{pattern}: # stands for a frame number: name the frame (--frame N or --frames "
+                               "A-B), or name one file")
     return {frame: frame_path(pattern, frame) for frame in frames}
 
 
@@ -445,16 +446,16 @@ def render_tiles(source, output, client=None, *, frame=None, options: dict | Non
     Returns
     -------
     Report
-        ``unit`` ``"tile"``; a failed block is in ``report.failed`` and then no image is written.
+        ``unit`` ``"block"``; a failed block is in ``report.failed`` and then no image is written.
 
     The image equals a single-process :func:`rtcore.render.render`: a block is
     made of whole render tiles, each cast exactly as ``render`` does.
     """
     start = time.perf_counter()
     source = as_source(source)
-    output = check_output(output)
+    output = check_output(frame_targets(output, [frame])[frame])
     job = make_job(source, output.suffix.lower(), options, mode, samples, max_depth, check=client is not None)
-    report = Report("tile", 0)
+    report = Report("block", 0)
     if resume and written_whole(output):
         report.skipped.append(output)
     else:
