@@ -16,16 +16,21 @@ finishing a frame does not make that frame run (and be written) twice.
 Modules: :mod:`~rtcore.distributed.frames` (frame specs and numbered names),
 :mod:`~rtcore.distributed.sources` (what is read: scene files, and the kinds
 other packages register), :mod:`~rtcore.distributed.tasks` (worker side),
-:mod:`~rtcore.distributed.run` (client side), :mod:`~rtcore.distributed.cluster`
-(connecting, versions), :mod:`~rtcore.distributed.cli` (``rtcore render``'s
-options). Dask is imported only when a cluster is used.
+:mod:`~rtcore.distributed.run` (client side, frames),
+:mod:`~rtcore.distributed.tiles` (client side, the tiles of one image),
+:mod:`~rtcore.distributed.futures` (a run's tasks on the cluster),
+:mod:`~rtcore.distributed.cluster` (connecting, versions),
+:mod:`~rtcore.distributed.plugin` (the local workers' SIGINT),
+:mod:`~rtcore.distributed.cli` (``rtcore render``'s options). Dask is imported
+only when a cluster is used.
 """
 
 from .cluster import ALLOWED_FAILURES, connect, parse_cluster
 from .errors import DistributedError, WorkerMismatch
 from .frames import frame_path, parse_frames
-from .run import Report, render_frames, render_tiles
+from .run import Report, render_frames
 from .sources import SOURCES_GROUP, Input, SceneFiles, Source, source_for
+from .tiles import render_tiles
 
 __all__ = [
     "ALLOWED_FAILURES", "DistributedError", "Input", "Report", "SOURCES_GROUP", "SceneFiles", "Source",

@@ -18,8 +18,9 @@ from ..render import Cancelled
 from .cluster import connect, parse_cluster
 from .errors import DistributedError
 from .frames import parse_frames
-from .run import MODES, render_frames, render_tiles
+from .run import MODES, render_frames
 from .sources import Source
+from .tiles import render_tiles
 
 #: The command-line options that are render options of a task (over the input's own).
 _GIVEN = ("passes", "tile_size", "accel", "sphere", "triangle")

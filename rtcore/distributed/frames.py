@@ -49,10 +49,3 @@ def frame_path(pattern: str | os.PathLike, frame: int) -> Path:
         run = runs[-1]
         return path.with_name(f"{name[: run.start()]}{frame:0{len(run.group())}d}{name[run.end():]}")
     return path.with_name(f"{path.stem}{frame:04d}{path.suffix}")
-
-
-def chunks(frames: list[int], size: int) -> list[list[int]]:
-    """``frames`` in runs of ``size`` (the last one shorter)."""
-    if size < 1:
-        raise ValueError(f"chunk={size!r}: expected a positive integer")
-    return [frames[k: k + size] for k in range(0, len(frames), size)]

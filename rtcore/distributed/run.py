@@ -1,5 +1,6 @@
-"""Client side: frames (or the tiles of one image) rendered on a Dask cluster,
-each result written the moment it arrives and its future released at once.
+"""Client side: frames rendered on a Dask cluster, each result written the
+moment it arrives and its future released at once (the tiles of one image:
+:mod:`~rtcore.distributed.tiles`).
 
 Releasing matters: a finished result lives on the worker that computed it
 until the client lets it go, and if that worker dies first, Dask recomputes
@@ -11,8 +12,7 @@ killed worker, a killed client or Ctrl-C never leaves a partial file, and
 from __future__ import annotations
 
 import time
-import uuid
-from collections import Counter, deque
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,24 +20,15 @@ from ..commandline import check_output, error_message
 from ..io.atomic import atomic_open
 from ..render import Cancelled
 from .cluster import check_workers, retries_of, worker_count
-from .errors import DistributedError, WorkerMismatch
-from .frames import chunks, frame_path, has_frame_marks, parse_frames
-from .sources import Input, Source, source_for
-from .tasks import (
-    RENDER_OPTIONS, Job, decode_arrays, describe_task, hold, render_block_task, render_frames_task, worker_versions,
-)
+from .errors import DistributedError
+from .frames import frame_path, has_frame_marks, parse_frames
+from .futures import RunFutures, outcome, reason
+from .sources import Source, source_for
+from .tasks import RENDER_OPTIONS, Job, render_frames_task, worker_versions
 
-#: Seconds between two looks at the cancel event while waiting for results.
-POLL_SECONDS = 0.05
-#: Seconds between two looks for idle worker threads while tasks wait and none has finished.
-RETRY_DISPATCH_SECONDS = 0.5
-#: Seconds a cluster may have no worker at all (all died, none restarted) before the run gives up.
-NO_WORKER_SECONDS = 120
 #: The render modes a task can do on its own: a pixel depends only on its own rays (forward tracing
 #: splats photons anywhere in the image, so neither its frames nor its tiles split).
 MODES = ("cast", "trace")
-#: Render tiles per side of one task's block in a tiles split (4: 512 x 512 pixels of 128-pixel tiles).
-BLOCK_TILES = 4
 
 
 @dataclass
@@ -142,126 +133,6 @@ def frame_targets(pattern, frames: list) -> dict:
         raise DistributedError(f"{pattern}: # stands for a frame number: name the frame (--frame N or --frames "
                                "A-B), or name one file")
     return {frame: frame_path(pattern, frame) for frame in frames}
-
-
-class _Futures:
-    """The tasks of one run on a cluster, and their inputs' payloads.
-
-    A task is handed to the scheduler only when a worker thread is free (the
-    rest wait here), so that a worker that dies takes with it, as a rule, only
-    the task it was running: Dask counts every task assigned to a dying worker
-    towards ``allowed-failures``, and an innocent frame queued behind a poison
-    one must not fail with it. (Tasks are not pinned to the free worker: Dask
-    never reschedules a pinned task whose worker died while no other was up.)
-    A payload used by one task travels in it; one shared by several goes to a
-    holder task that workers fetch from once each (a lost copy is recomputed
-    from the holder itself).
-    """
-
-    def __init__(self, client):
-        from distributed import as_completed
-
-        self.client, self.token = client, uuid.uuid4().hex[:10]
-        self.holders, self.users, self.work, self.waiting = {}, Counter(), {}, deque()
-        self.pending = as_completed()
-        self.tried = 0.0
-
-    def submit(self, function, source: Source, inp: Input, *args, name: str, about, shared: bool = False):
-        """Queue ``function(source, inp.key, payload, *args)`` (``about``: what
-        the result is for; ``shared``: other tasks use the same input)."""
-        self.users[inp.key] += 1
-        self.waiting.append((function, source, inp, args, name, about, shared))
-        self._dispatch()
-
-    def _free_threads(self) -> int:
-        """Worker threads idle now: every thread less the tasks running
-        (anyone's) or sent by this run and not reported by the scheduler yet."""
-        threads = sum(self.client.nthreads().values())
-        running = sum(len(keys) for keys in self.client.processing().values())
-        return max(0, threads - max(running, len(self.work)))
-
-    def _dispatch(self) -> None:
-        self.tried = time.monotonic()
-        if not self.waiting:
-            return
-        free = self._free_threads()
-        while self.waiting and free:
-            function, source, inp, args, name, about, shared = self.waiting.popleft()
-            free -= 1
-            payload = inp.payload
-            if shared or inp.key in self.holders:
-                if inp.key not in self.holders:
-                    self.holders[inp.key] = self.client.submit(hold, payload,
-                                                               key=f"rtcore-input-{inp.key[:16]}-{self.token}")
-                payload = self.holders[inp.key]
-            future = self.client.submit(function, source, inp.key, payload, *args, key=f"rtcore-{name}-{self.token}")
-            self.work[future.key] = (future, inp.key, about)
-            self.pending.add(future)
-
-    def completed(self, cancel):
-        """Yield ``(future, about)`` as tasks finish (checking ``cancel``
-        meanwhile, and for threads freed by workers that joined or came back)."""
-        alone = None  # since when the cluster has had no worker
-        while self.pending.count() or self.waiting:
-            if cancel is not None and cancel.is_set():
-                raise Cancelled("distributed render cancelled")
-            if not self.pending.has_ready():
-                if time.monotonic() - self.tried > RETRY_DISPATCH_SECONDS:
-                    alone = self._check_workers(alone)
-                    self._dispatch()
-                time.sleep(POLL_SECONDS)
-                continue
-            future = next(self.pending)
-            yield future, self.work[future.key][2]
-
-    def _check_workers(self, alone):
-        """``alone`` (when the cluster was first seen without a worker, or None
-        if it has one now); a cluster empty for :data:`NO_WORKER_SECONDS` ends the run."""
-        if self.client.nthreads():
-            return None
-        now = time.monotonic()
-        if alone is not None and now - alone > NO_WORKER_SECONDS:
-            raise DistributedError(f"the cluster has had no worker for {NO_WORKER_SECONDS} s; "
-                                   f"{len(self.work) + len(self.waiting)} task(s) could not run")
-        return now if alone is None else alone
-
-    def release(self, future) -> None:
-        """Drop a finished task at once (and its input's holder once no task
-        needs it), and hand waiting tasks to the threads now free."""
-        _, key, _ = self.work.pop(future.key)
-        future.release()
-        self.users[key] -= 1
-        if not self.users[key] and key in self.holders:
-            self.holders.pop(key).release()
-        self._dispatch()
-
-    def cancel(self) -> None:
-        """Cancel what is still queued or running (a failed or interrupted run)."""
-        self.waiting.clear()
-        futures = [f for f, _, _ in self.work.values()] + list(self.holders.values())
-        if futures:
-            self.client.cancel(futures)
-        self.work.clear()
-        self.holders.clear()
-
-
-def _outcome(future):
-    """``(result, None)``, or ``(None, exception)`` of a task that failed. A
-    result lost with its worker before it was fetched is recomputed and waited
-    for; a worker that refuses the client's versions stops the run."""
-    try:
-        return future.result(), None
-    except WorkerMismatch:
-        raise
-    except Exception as exc:  # the task's failure, reported with its frames
-        return None, exc
-
-
-def _reason(exc: BaseException, attempts: int) -> str:
-    """One line for a task's failure; a KilledWorker names the workers it killed."""
-    if type(exc).__name__ == "KilledWorker":
-        return f"its task killed {attempts} worker(s) (KilledWorker)"
-    return error_message(exc)
 
 
 # -- frames ---------------------------------------------------------------------------------
@@ -386,7 +257,7 @@ def _frames_here(source, inputs, runs, job, done: _Writer, cancel) -> None:
 
 def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel) -> None:
     """Submit every chunk, write each frame as its task finishes, release at once."""
-    futures = _Futures(client)
+    futures = RunFutures(client)
 
     uses = Counter(inputs[frames[0]].key for frames in runs)
 
@@ -400,7 +271,7 @@ def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel)
         for frames in runs:
             submit(frames)
         for future, frames in futures.completed(cancel):
-            results, exc = _outcome(future)
+            results, exc = outcome(future)
             attempts = retries_of(client, future.key)
             done.report.retries += attempts
             if exc is None:
@@ -412,126 +283,7 @@ def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel)
                         submit([frame])
                 else:
                     for frame in frames:
-                        done.fail(frame, _reason(exc, attempts))
-            futures.release(future)
-            del future
-    finally:
-        futures.cancel()
-
-
-# -- tiles of one image -------------------------------------------------------------------
-
-
-def render_tiles(source, output, client=None, *, frame=None, options: dict | None = None, mode: str = "cast",
-                 samples: int = 1, max_depth: int = 4, block: int = BLOCK_TILES, resume: bool = False,
-                 progress=None, cancel=None) -> Report:
-    """Render one image as blocks of tiles across the cluster, assembled whole
-    here and written atomically (nothing is written unless every block came).
-
-    Parameters
-    ----------
-    source : Source or path-like
-        As :func:`render_frames`.
-    output : path-like
-        The ``.exr`` or ``.png`` to write.
-    client : distributed.Client, optional
-        None renders the blocks here.
-    frame : int, optional
-        The frame (default: the input's current one).
-    block : int
-        Render tiles per side of a task's block.
-    options, mode, samples, max_depth, resume, progress, cancel
-        As :func:`render_frames`; ``progress(done, total, block, None)`` after each block.
-
-    Returns
-    -------
-    Report
-        ``unit`` ``"block"``; a failed block is in ``report.failed`` and then no image is written.
-
-    The image equals a single-process :func:`rtcore.render.render`: a block is
-    made of whole render tiles, each cast exactly as ``render`` does.
-    """
-    start = time.perf_counter()
-    source = as_source(source)
-    output = check_output(frame_targets(output, [frame])[frame])
-    job = make_job(source, output.suffix.lower(), options, mode, samples, max_depth, check=client is not None)
-    report = Report("block", 0)
-    if resume and written_whole(output):
-        report.skipped.append(output)
-    else:
-        inp = source.inputs([frame])[frame]
-        if client is not None:
-            check_workers(client, source, job.versions)
-            report.workers = worker_count(client)
-        image = _Assembly(report, progress)
-        if client is None:
-            _tiles_here(source, inp, frame, job, block, image, cancel)
-        else:
-            _tiles_on_cluster(client, source, inp, frame, job, block, image, cancel)
-        if not report.failed:
-            from ..io.images import write_passes
-
-            report.written.append(write_passes(output, image.images))
-    report.seconds = time.perf_counter() - start
-    return report
-
-
-class _Assembly:
-    """The whole image, block by block."""
-
-    def __init__(self, report: Report, progress):
-        self.report, self.progress, self.images, self.done = report, progress, {}, 0
-
-    def plan(self, shape: dict) -> list:
-        self.width, self.height = shape["width"], shape["height"]
-        self.report.total = len(shape["blocks"])
-        return [tuple(b) for b in shape["blocks"]]
-
-    def paste(self, region, data: bytes) -> None:
-        import numpy as np
-
-        x0, y0, x1, y1 = region
-        for name, value in decode_arrays(data).items():
-            if name not in self.images:
-                self.images[name] = np.empty((self.height, self.width) + value.shape[2:], dtype=value.dtype)
-            self.images[name][y0:y1, x0:x1] = value
-        self._step(region)
-
-    def fail(self, region, reason: str) -> None:
-        self.report.failed[region] = reason
-        self._step(region)
-
-    def _step(self, region) -> None:
-        self.done += 1
-        if self.progress is not None:
-            self.progress(self.done, self.report.total, region, None)
-
-
-def _tiles_here(source, inp: Input, frame, job, block, image: _Assembly, cancel) -> None:
-    for region in image.plan(describe_task(source, inp.key, inp.payload, frame, job, block)):
-        if cancel is not None and cancel.is_set():
-            raise Cancelled("render cancelled")
-        image.paste(region, render_block_task(source, inp.key, inp.payload, frame, region, job))
-
-
-def _tiles_on_cluster(client, source, inp: Input, frame, job, block, image: _Assembly, cancel) -> None:
-    futures = _Futures(client)
-    try:
-        futures.submit(describe_task, source, inp, frame, job, block, name="describe", about=None, shared=True)
-        for future, region in futures.completed(cancel):
-            result, exc = _outcome(future)
-            attempts = retries_of(client, future.key)
-            image.report.retries += attempts
-            if exc is not None and region is None:
-                raise DistributedError(f"{inp.label}: {_reason(exc, attempts)}")
-            if exc is not None:
-                image.fail(region, _reason(exc, attempts))
-            elif region is None:
-                for r in image.plan(result):
-                    name = "tile-{}-{}-{}-{}".format(*r)
-                    futures.submit(render_block_task, source, inp, frame, r, job, name=name, about=r, shared=True)
-            else:
-                image.paste(region, result)
+                        done.fail(frame, reason(exc, attempts))
             futures.release(future)
             del future
     finally:

@@ -1,0 +1,141 @@
+"""The futures of one distributed run: tasks handed to the scheduler as
+worker threads free up, their inputs' holders, and their release."""
+
+from __future__ import annotations
+
+import time
+import uuid
+from collections import Counter, deque
+
+from ..commandline import error_message
+from ..render import Cancelled
+from .errors import DistributedError, WorkerMismatch
+from .sources import Input, Source
+from .tasks import hold
+
+#: Seconds between two looks at the cancel event while waiting for results.
+POLL_SECONDS = 0.05
+#: Seconds between two looks for idle worker threads while tasks wait and none has finished.
+RETRY_DISPATCH_SECONDS = 0.5
+#: Seconds a cluster may have no worker at all (all died, none restarted) before the run gives up.
+NO_WORKER_SECONDS = 120
+
+
+class RunFutures:
+    """The tasks of one run on a cluster, and their inputs' payloads.
+
+    A task is handed to the scheduler only when a worker thread is free (the
+    rest wait here), so that a worker that dies takes with it, as a rule, only
+    the task it was running: Dask counts every task assigned to a dying worker
+    towards ``allowed-failures``, and an innocent frame queued behind a poison
+    one must not fail with it. (Tasks are not pinned to the free worker: Dask
+    never reschedules a pinned task whose worker died while no other was up.)
+    A payload used by one task travels in it; one shared by several goes to a
+    holder task that workers fetch from once each (a lost copy is recomputed
+    from the holder itself).
+    """
+
+    def __init__(self, client):
+        from distributed import as_completed
+
+        self.client, self.token = client, uuid.uuid4().hex[:10]
+        self.holders, self.users, self.work, self.waiting = {}, Counter(), {}, deque()
+        self.pending = as_completed()
+        self.tried = 0.0
+
+    def submit(self, function, source: Source, inp: Input, *args, name: str, about, shared: bool = False):
+        """Queue ``function(source, inp.key, payload, *args)`` (``about``: what
+        the result is for; ``shared``: other tasks use the same input)."""
+        self.users[inp.key] += 1
+        self.waiting.append((function, source, inp, args, name, about, shared))
+        self._dispatch()
+
+    def _free_threads(self) -> int:
+        """Worker threads idle now: every thread less the tasks running
+        (anyone's) or sent by this run and not reported by the scheduler yet."""
+        threads = sum(self.client.nthreads().values())
+        running = sum(len(keys) for keys in self.client.processing().values())
+        return max(0, threads - max(running, len(self.work)))
+
+    def _dispatch(self) -> None:
+        self.tried = time.monotonic()
+        if not self.waiting:
+            return
+        free = self._free_threads()
+        while self.waiting and free:
+            function, source, inp, args, name, about, shared = self.waiting.popleft()
+            free -= 1
+            payload = inp.payload
+            if shared or inp.key in self.holders:
+                if inp.key not in self.holders:
+                    self.holders[inp.key] = self.client.submit(hold, payload,
+                                                               key=f"rtcore-input-{inp.key[:16]}-{self.token}")
+                payload = self.holders[inp.key]
+            future = self.client.submit(function, source, inp.key, payload, *args, key=f"rtcore-{name}-{self.token}")
+            self.work[future.key] = (future, inp.key, about)
+            self.pending.add(future)
+
+    def completed(self, cancel):
+        """Yield ``(future, about)`` as tasks finish (checking ``cancel``
+        meanwhile, and for threads freed by workers that joined or came back)."""
+        alone = None  # since when the cluster has had no worker
+        while self.pending.count() or self.waiting:
+            if cancel is not None and cancel.is_set():
+                raise Cancelled("distributed render cancelled")
+            if not self.pending.has_ready():
+                if time.monotonic() - self.tried > RETRY_DISPATCH_SECONDS:
+                    alone = self._check_workers(alone)
+                    self._dispatch()
+                time.sleep(POLL_SECONDS)
+                continue
+            future = next(self.pending)
+            yield future, self.work[future.key][2]
+
+    def _check_workers(self, alone):
+        """``alone`` (when the cluster was first seen without a worker, or None
+        if it has one now); a cluster empty for :data:`NO_WORKER_SECONDS` ends the run."""
+        if self.client.nthreads():
+            return None
+        now = time.monotonic()
+        if alone is not None and now - alone > NO_WORKER_SECONDS:
+            raise DistributedError(f"the cluster has had no worker for {NO_WORKER_SECONDS} s; "
+                                   f"{len(self.work) + len(self.waiting)} task(s) could not run")
+        return now if alone is None else alone
+
+    def release(self, future) -> None:
+        """Drop a finished task at once (and its input's holder once no task
+        needs it), and hand waiting tasks to the threads now free."""
+        _, key, _ = self.work.pop(future.key)
+        future.release()
+        self.users[key] -= 1
+        if not self.users[key] and key in self.holders:
+            self.holders.pop(key).release()
+        self._dispatch()
+
+    def cancel(self) -> None:
+        """Cancel what is still queued or running (a failed or interrupted run)."""
+        self.waiting.clear()
+        futures = [f for f, _, _ in self.work.values()] + list(self.holders.values())
+        if futures:
+            self.client.cancel(futures)
+        self.work.clear()
+        self.holders.clear()
+
+
+def outcome(future):
+    """``(result, None)``, or ``(None, exception)`` of a task that failed. A
+    result lost with its worker before it was fetched is recomputed and waited
+    for; a worker that refuses the client's versions stops the run."""
+    try:
+        return future.result(), None
+    except WorkerMismatch:
+        raise
+    except Exception as exc:  # the task's failure, reported with its frames
+        return None, exc
+
+
+def reason(exc: BaseException, attempts: int) -> str:
+    """One line for a task's failure; a KilledWorker names the workers it killed."""
+    if type(exc).__name__ == "KilledWorker":
+        return f"its task killed {attempts} worker(s) (KilledWorker)"
+    return error_message(exc)
