@@ -172,6 +172,11 @@ def test_command_line_prints_text_and_json(tmp_path):
     status, out, err = _run("explain", path, "--pixel", x, y, "--mode", "trace", "--max-depth", 2)
     assert status == 0, err
     assert "ProjDist" in out and "rays (§1, traced backwards)" in out and "hit: " in out
+    # A render in tiles of 16 draws its soft lights' samples per tile of 16: so does explain
+    small = render(scene, camera, ("combined",), mode="trace", tile_size=16)["combined"]
+    status, out, err = _run("explain", path, "--pixel", x, y, "--mode", "trace", "--tile-size", 16, "--json")
+    assert status == 0, err
+    assert np.array_equal(np.float32(json.loads(out)["pixel_passes"]["combined"]), small[y, x])
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -4,7 +4,7 @@ A command of ``rtcore`` (entry point ``explain`` of ``rtcore.commands``)::
 
     rtcore explain SCENE.json --pixel X Y [--json] [--plot OUT.png]
                    [--accel A] [--sphere S] [--triangle T] [--mode cast|trace]
-                   [--max-depth N] [--width W] [--height H]
+                   [--max-depth N] [--tile-size N] [--width W] [--height H]
 
 Scene files are read by :func:`rtcore.scenefile.load`; other inputs (``.blend``)
 by the loader a plug-in registers for their suffix in the entry-point group
@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     parser.add_argument("--mode", choices=("cast", "trace"), default="cast", help="ray casting or ray tracing")
     parser.add_argument("--max-depth", type=count, default=4, metavar="N", help="bounces in trace mode")
+    parser.add_argument("--tile-size", type=positive_int, metavar="N",
+                        help="the render's tile size (soft lights sample per tile; default as render)")
     parser.add_argument("--width", type=positive_int, help="image width (height follows if not given)")
     parser.add_argument("--height", type=positive_int, help="image height (width follows if not given)")
     parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
@@ -79,7 +81,8 @@ def main(argv: list[str], cancel=None) -> int:
     x, y = args.pixel
     if not (x < camera.width and y < camera.height):
         raise CommandError(f"--pixel {x} {y}: outside the {camera.width}x{camera.height} image")
-    result = explain(scene, camera, x, y, options=options, mode=args.mode, max_depth=args.max_depth)
+    result = explain(scene, camera, x, y, options=options, mode=args.mode, max_depth=args.max_depth,
+                     tile_size=args.tile_size or opts.get("tile_size"))
     sys.stdout.write((to_json(result) if args.json else to_text(result)) + "\n")
     if plot is not None:
         from .plot import plot_explanation
