@@ -285,6 +285,19 @@ def test_external_scheduler_worker_killed_mid_frame_writes_each_frame_once(anima
     assert_frames_equal_serial(out, reference)
 
 
+def test_scheduler_option_renders_on_the_external_cluster(animation, tmp_path, external_cluster):
+    client, _ = external_cluster
+    pattern, reference = animation
+    out = tmp_path / "out"
+    out.mkdir()
+    done = rtcore("render", pattern, "-o", out / "f_####.exr", "--frames", "4-5", "--scheduler",
+                  client.scheduler.address)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("rtcore: 2 frames: 2 file(s) written, 0 retries;") and "on 2 worker(s)" in done.stdout
+    assert names(out) == frame_names([4, 5])
+    assert_frames_equal_serial(out, reference, [4, 5])
+
+
 # -- must-show 3: a poison frame --------------------------------------------------------
 
 
