@@ -355,17 +355,19 @@ def test_curves_bad_input_is_one_line():
 # -- ribbons -------------------------------------------------------------------------------------
 
 
-def ribbon_twin_t(curves, origin, direction):
-    """One ray against the segments' ribbons built as triangle meshes for that ray: the trapezoid
-    ``A ± ra·w, B ± rb·w`` with ``w`` the unit vector across the axis and the ray."""
+def ribbon_twin_t(curves, origin, direction, tangents):
+    """One ray against the segments' ribbons built as triangle meshes for that ray: the quad
+    ``A ± ra·wA, B ± rb·wB`` with ``w`` the unit vector across the ray and the tangent at that end."""
     rec = curves.records
     A, B, ra, rb = rec[:, 0:3], rec[:, 3:6], rec[:, 10], rec[:, 11]
-    w = np.cross(direction, unit(B - A))
-    w = unit(w)
-    corners = np.concatenate((A + ra[:, None] * w, B + rb[:, None] * w, B - rb[:, None] * w, A - ra[:, None] * w))
+    start = np.concatenate([np.arange(a, b - 1) for a, b in zip(curves.offsets[:-1], curves.offsets[1:])])
+    wa = unit(np.cross(direction, tangents[start]))
+    wb = unit(np.cross(direction, tangents[start + 1]))
+    corners = np.concatenate((A + ra[:, None] * wa, B + rb[:, None] * wb, B - rb[:, None] * wb, A - ra[:, None] * wa))
     s = len(A)
     k = np.arange(s)
-    faces = np.concatenate((np.stack((k, k + s, k + 2 * s), 1), np.stack((k, k + 2 * s, k + 3 * s), 1)))
+    # Cycles' split of the quad: (A + wa, B + wb, A - wa) and (B - wb, A - wa, B + wb)
+    faces = np.concatenate((np.stack((k, k + s, k + 3 * s), 1), np.stack((k + 2 * s, k + 3 * s, k + s), 1)))
     return Mesh(corners, faces).intersect(Rays([origin], [direction]), TraceOptions(accel="none")).t[0]
 
 
@@ -375,12 +377,14 @@ def test_ribbons_equal_ray_facing_trapezoids():
     points -= points.mean(axis=0)
     radii = rng.uniform(0.1, 0.4, 12)
     radii[-1] = 0.0
-    curves = Curves(points, radii, [0, 5, 12], profile="ribbon")
+    # Tangents: the polyline's own directions, turned a little (as a curve's tangent is)
+    tangents = np.gradient(points, axis=0) + rng.normal(scale=0.2, size=(12, 3))
+    curves = Curves(points, radii, [0, 5, 12], profile="ribbon", tangents=tangents)
     rays = seeded_rays(rng, 300, points)
     for options in (TraceOptions(accel="none"), TraceOptions(accel="bvh")):
         got = curves.intersect(rays, options)
         assert 0.2 < got.hit.mean() < 0.9
-        want = np.array([ribbon_twin_t(curves, o, d) for o, d in zip(rays.origins, rays.directions)])
+        want = np.array([ribbon_twin_t(curves, o, d, tangents) for o, d in zip(rays.origins, rays.directions)])
         assert np.array_equal(got.hit, np.isfinite(want))
         np.testing.assert_allclose(got.t[got.hit], want[got.hit], rtol=1e-9)
         assert np.array_equal(curves.occluded(rays, options), got.hit)

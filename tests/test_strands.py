@@ -48,3 +48,20 @@ def test_hair_radii_as_cycles_shaperadius():
         np.testing.assert_allclose(got, (1 - time) ** p * (root - tip) + tip, rtol=1e-12)
     closed = strands.hair_radii(points, offsets, root, tip, 0.0, close_tip=True)
     assert closed[4] == closed[9] == 0.0 and closed[3] > 0
+
+
+def test_subdivide_tangents_are_the_curve_derivative():
+    rng = np.random.default_rng(51)
+    keys = rng.normal(size=(6, 3))
+    offsets = np.array([0, 6])
+    points, _, _, tangents = strands.subdivide(keys, np.ones(6), offsets, 8, with_tangents=True)
+    fine, _, _ = strands.subdivide(keys, np.ones(6), offsets, 8 * 1000)
+    # Central differences on a 1000x finer sampling, in units of one span (u)
+    for q in (1, 13, 20, 39):  # inside spans
+        numeric = (fine[q * 1000 + 1] - fine[q * 1000 - 1]) / 2 * 8000
+        np.testing.assert_allclose(tangents[q], numeric, rtol=1e-5, atol=1e-6)
+    # At a key the curve is C1 only: a one-sided difference
+    np.testing.assert_allclose(tangents[8], (fine[8001] - fine[8000]) * 8000, rtol=1e-3, atol=1e-4)
+    # The last key: its last span's tangent at u = 1
+    numeric = (fine[-1] - fine[-2]) * 8000
+    np.testing.assert_allclose(tangents[-1], numeric, rtol=1e-3, atol=1e-4)

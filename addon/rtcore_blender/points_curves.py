@@ -182,8 +182,9 @@ def strand_shape(points, radii, offsets, notes: list[str], style=("round", stran
     if len(points) == 0 or not (radii > 0).any():
         return "no strand with a radius above 0", None
     profile, pieces = style
-    points, radii, offsets = strands.subdivide(points, np.maximum(radii, 0.0), offsets, pieces)
-    return "curves", rtcore.Curves(points, radii, offsets, profile=profile)
+    points, radii, offsets, tangents = strands.subdivide(points, np.maximum(radii, 0.0), offsets, pieces,
+                                                         with_tangents=True)
+    return "curves", rtcore.Curves(points, radii, offsets, profile=profile, tangents=tangents)
 
 
 # -- particle hair ---------------------------------------------------------------------------

@@ -38,7 +38,14 @@ def catmull_rom_weights(u: NDArray) -> NDArray:
     )
 
 
-def subdivide(points: NDArray, radii: NDArray, offsets: NDArray, pieces: int = ROUND_PIECES):
+def catmull_rom_derivative_weights(u: NDArray) -> NDArray:
+    """(K, 4) the derivatives in ``u`` of :func:`catmull_rom_weights` at ``u`` (K,): the curve's tangent."""
+    u2 = u * u
+    return 0.5 * np.stack((-3 * u2 + 4 * u - 1, 9 * u2 - 10 * u, -9 * u2 + 8 * u + 1, 3 * u2 - 2 * u), axis=-1)
+
+
+def subdivide(points: NDArray, radii: NDArray, offsets: NDArray, pieces: int = ROUND_PIECES,
+              with_tangents: bool = False):
     """Points of the Catmull-Rom curves through each strand's keys.
 
     Parameters
@@ -58,6 +65,9 @@ def subdivide(points: NDArray, radii: NDArray, offsets: NDArray, pieces: int = R
         Interpolated the same way, clipped at 0.
     offsets : (C + 1,) int64
         The keys themselves are kept; each span gives its pieces.
+    tangents : (Q, 3) float64
+        With ``with_tangents``: the curve's derivative at each point (a strand's last
+        key: its last span's at ``u = 1``).
     """
     points = np.asarray(points, dtype=np.float64)
     radii = np.asarray(radii, dtype=np.float64)
@@ -75,13 +85,26 @@ def subdivide(points: NDArray, radii: NDArray, offsets: NDArray, pieces: int = R
     j = np.arange(len(of_span)) - np.repeat(np.cumsum(n) - n, n)
     W = catmull_rom_weights(j / n[of_span])  # (Q, 4)
     samples = np.einsum("qj,qjc->qc", W, values[of_span])
+    if with_tangents:
+        dW = catmull_rom_derivative_weights(j / n[of_span])
+        last_span = np.flatnonzero(np.r_[span[1:] != span[:-1] + 1, True]) if len(span) else np.zeros(0, int)
+        tangent_end = np.einsum("qj,qjc->qc", catmull_rom_derivative_weights(np.ones(len(last_span))),
+                                values[last_span][:, :, :3])
+        tangents = np.einsum("qj,qjc->qc", dW, values[of_span][:, :, :3])
     # Order: each strand's span samples, then its last key
     ends = offsets[1:] - 1
     key = np.concatenate((span[of_span], ends))
     order = np.lexsort((np.concatenate((j, np.full(len(ends), int(pieces)))), key))
     out = np.concatenate((samples, values_at(points, radii, ends)))[order]
+    if with_tangents:
+        # A strand of one key has no tangent; the others end with their last span's
+        end_tangent = np.zeros((len(ends), 3))
+        end_tangent[counts > 1] = tangent_end
+        tangents = np.concatenate((tangents, end_tangent))[order]
     per_curve = np.bincount(curve[span], weights=n, minlength=len(counts)).astype(np.int64) + 1
     new_offsets = np.concatenate(([0], np.cumsum(per_curve)))
+    if with_tangents:
+        return out[:, :3], np.maximum(out[:, 3], 0.0), new_offsets, tangents
     return out[:, :3], np.maximum(out[:, 3], 0.0), new_offsets
 
 

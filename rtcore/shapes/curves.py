@@ -47,7 +47,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions, dot, normalize
+from ..rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions, cross, dot, normalize
 from .convex_set import ConvexSet, PairRays
 from .sphere import sphere_roots_algebraic, sphere_roots_geometric
 from .spheres import point_array
@@ -57,7 +57,9 @@ A_, B_, AXIS, LENGTH, RA, RB, SIN, COS, CAP_A, CAP_B = (
     slice(0, 3), slice(3, 6), slice(6, 9), 9, 10, 11, 12, 13, 14, 15)
 #: The curve's end planes every segment is cut by (:func:`end_cut_records`): a point and normal each.
 START, START_N, END, END_N = slice(16, 19), slice(19, 22), slice(22, 25), slice(25, 28)
-RECORD_WIDTH = 28
+#: The curve's tangents at the segment's ends (a ribbon's width is square to them).
+TAN_A, TAN_B = slice(28, 31), slice(31, 34)
+RECORD_WIDTH = 34
 #: A surface point within this distance (relative to the strand's size) of an end plane lies on its disc.
 END_PLANE_REL = 1e-9
 #: How a strand ends: ``"open"`` (cut square at its end points and open there, as Cycles' 3D
@@ -88,7 +90,8 @@ def segment_records(A: NDArray, B: NDArray, ra: NDArray, rb: NDArray, cap_a=None
     cap_a = np.ones(n, bool) if cap_a is None else np.asarray(cap_a, bool) | ~has_frustum
     cap_b = np.ones(n, bool) if cap_b is None else np.asarray(cap_b, bool) | ~has_frustum
     planes = np.zeros((n, 12))  # no end cuts (zero normals) until end_cut_records adds them
-    return np.ascontiguousarray(np.column_stack((A, B, axis, L, ra, rb, sin, cos, cap_a, cap_b, planes)))
+    return np.ascontiguousarray(np.column_stack((A, B, axis, L, ra, rb, sin, cos, cap_a, cap_b, planes,
+                                                 axis, axis)))
 
 
 def end_cut_records(rec: NDArray, segment_curve: NDArray, offsets: NDArray, points: NDArray) -> None:
@@ -242,32 +245,42 @@ def round_segment_spans(O: NDArray, D: NDArray, rec: NDArray, options: TraceOpti
 def ribbon_spans(O: NDArray, D: NDArray, rec: NDArray):
     """Where each ray crosses its segment's ribbon: ``(t, t)``, or ``(inf, -inf)`` where it misses.
 
-    The ribbon of segment ``A -> B`` for a ray of direction ``D`` is flat and faces
-    the ray: it lies in the plane through the axis ``a`` whose normal is
-    ``n = D - (D·a)·a``, and holds the points within ``r(y) = ra + (rb - ra)·y / L``
-    of the axis at heights ``0 <= y <= L`` (Cycles' "rounded ribbons"). A point-like
-    segment (``L = 0``) is the disc of radius ``max(ra, rb)`` facing the ray.
+    As Cycles' "rounded ribbons": the ribbon of segment ``A -> B`` for a ray of
+    direction ``D`` is the quad ``A ± ra·wA``, ``B ± rb·wB`` with ``w`` the unit
+    vector across both the ray and the curve's tangent at that end
+    (``normalize(D × T)``), so it faces the ray and consecutive quads share their
+    edges; the quad is two triangles (``A + ra·wA, B + rb·wB, A - ra·wA`` and
+    ``B - rb·wB, A - ra·wA, B + rb·wB``, Cycles' order). A point-like segment
+    (``L = 0``) has no ribbon.
 
     Parameters
     ----------
     O, D : (M, 3) float64
-    rec : (M, 16) float64
-        The pairs' segment records (:func:`segment_records`).
+    rec : (M, 34) float64
+        The pairs' segment records (:func:`segment_records`, tangents from
+        :class:`Curves`' ``tangents``).
     """
-    A, axis, L, ra, rb = rec[:, A_], rec[:, AXIS], rec[:, LENGTH], rec[:, RA], rec[:, RB]
-    # The plane through the axis facing the ray: n = D - (D·a)·a (n = D for a point)
-    Da = dot(D, axis)
-    n = D - Da[:, None] * axis
-    nn = dot(n, n)
-    t = dot(A - O, n) / np.where(nn > 0, nn, 1.0)
-    # Height along the axis and distance across it of the crossing
-    PA = O + D * t[:, None] - A
-    y = dot(PA, axis)
-    w = PA - y[:, None] * axis
-    across = np.sqrt(dot(w, w))
-    r = np.where(L > 0, ra + (rb - ra) * y / np.where(L > 0, L, 1.0), np.maximum(ra, rb))
-    hit = (nn > 0) & (y >= 0) & (y <= L) & (across <= r)
+    wa = normalize(cross(D, rec[:, TAN_A])) * rec[:, RA, None]
+    wb = normalize(cross(D, rec[:, TAN_B])) * rec[:, RB, None]
+    A, B = rec[:, A_], rec[:, B_]
+    t = np.minimum(_ray_triangle(O, D, A + wa, B + wb, A - wa), _ray_triangle(O, D, B - wb, A - wa, B + wb))
+    hit = np.isfinite(t) & (rec[:, LENGTH] > 0)
     return np.where(hit, t, np.inf), np.where(hit, t, -np.inf)
+
+
+def _ray_triangle(O: NDArray, D: NDArray, v0: NDArray, v1: NDArray, v2: NDArray) -> NDArray:
+    """(M,) ``t`` of each ray's crossing of its triangle (Möller-Trumbore, edges included), ``inf`` off it."""
+    e1, e2 = v1 - v0, v2 - v0
+    p = cross(D, e2)
+    det = dot(e1, p)
+    inv = 1.0 / np.where(det != 0, det, 1.0)
+    s = O - v0
+    u = dot(s, p) * inv
+    q = cross(s, e1)
+    v = dot(D, q) * inv
+    t = dot(e2, q) * inv
+    inside = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1)
+    return np.where(inside, t, np.inf)
 
 
 def ribbon_normals(P: NDArray, D: NDArray, rec: NDArray) -> NDArray:
@@ -366,6 +379,9 @@ class Curves(ConvexSet):
         strips as wide as the strand that face each ray (Cycles' "rounded
         ribbons", :func:`ribbon_spans`), with the rounded normals of
         :func:`ribbon_normals`; a ribbon is a surface with no inside.
+    tangents : (P, 3) array_like, optional
+        The curve's tangent at each point, across which a ribbon spreads
+        (default: each segment's own direction).
 
     Attributes
     ----------
@@ -375,7 +391,7 @@ class Curves(ConvexSet):
 
     kind = "curves"
 
-    def __init__(self, points, radii, offsets=None, ends: str = "open", profile: str = "round"):
+    def __init__(self, points, radii, offsets=None, ends: str = "open", profile: str = "round", tangents=None):
         super().__init__()
         self.points = point_array(points, "Curves points", (3,))
         n = len(self.points)
@@ -404,6 +420,13 @@ class Curves(ConvexSet):
                                        self.radii[second], cap_a, cap_b)
         if not round_ends:
             end_cut_records(self.records, self.segment_curve, self.offsets, self.points)
+        if tangents is not None:
+            # The curve's own tangents at the points (a ribbon's width is square to them)
+            self.tangents = point_array(tangents, "Curves tangents", (3,))
+            if len(self.tangents) != n:
+                raise ValueError(f"Curves tangents: {len(self.tangents)} tangents for {n} points")
+            self.records[:, TAN_A] = self.tangents[first]
+            self.records[:, TAN_B] = self.tangents[second]
         self.records.setflags(write=False)
 
     def __len__(self) -> int:
