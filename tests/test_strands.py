@@ -61,7 +61,8 @@ def test_subdivide_tangents_are_the_curve_derivative():
         numeric = (fine[q * 1000 + 1] - fine[q * 1000 - 1]) / 2 * 8000
         np.testing.assert_allclose(tangents[q], numeric, rtol=1e-5, atol=1e-6)
     # At a key the curve is C1 only: a one-sided difference
-    np.testing.assert_allclose(tangents[8], (fine[8001] - fine[8000]) * 8000, rtol=1e-3, atol=1e-4)
+    one_sided = (-3 * fine[8000] + 4 * fine[8001] - fine[8002]) / 2 * 8000
+    np.testing.assert_allclose(tangents[8], one_sided, rtol=1e-5, atol=1e-6)
     # The last key: its last span's tangent at u = 1
-    numeric = (fine[-1] - fine[-2]) * 8000
-    np.testing.assert_allclose(tangents[-1], numeric, rtol=1e-3, atol=1e-4)
+    numeric = (3 * fine[-1] - 4 * fine[-2] + fine[-3]) / 2 * 8000
+    np.testing.assert_allclose(tangents[-1], numeric, rtol=1e-5, atol=1e-6)
