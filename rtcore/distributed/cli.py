@@ -108,8 +108,8 @@ def run(args, source: Source, cancel=None, *, output: str | None = None) -> int:
     frames = frames_of(args)
     max_depth = getattr(args, "max_depth", None)
     settings = {"options": {k: getattr(args, k) for k in _GIVEN if getattr(args, k, None) is not None},
-                "mode": mode, "max_depth": 4 if max_depth is None else max_depth, "resume": args.resume,
-                "cancel": cancel}
+                "mode": mode, "samples": getattr(args, "samples", None) or 1,
+                "max_depth": 4 if max_depth is None else max_depth, "resume": args.resume, "cancel": cancel}
     if args.split == "tiles" and len(frames) > 1:
         raise DistributedError("--split tiles renders one image: give --frame N (or no frame), not a range")
     remote = args.cluster or args.scheduler

@@ -104,6 +104,20 @@ def test_blend_animation_on_local_cluster_is_identical_to_serial(animation, tmp_
     assert sha256(blend) == before
 
 
+def test_blend_trace_mode_and_samples_reach_the_workers(animation, tmp_path):
+    blend, _ = animation
+    options = ("--frames", "2-3", "--mode", "trace", "--samples", "4", "--max-depth", "2")
+    serial = rtcore("render", blend, "-o", tmp_path / "s_####.exr", *options, "-q")
+    done = rtcore("render", blend, "-o", tmp_path / "d_####.exr", *options, "--cluster", "local:2")
+    assert serial.returncode == 0 and done.returncode == 0, (serial.stderr, done.stderr)
+    for frame in (2, 3):
+        assert_same_exr(tmp_path / f"d_{frame:04d}.exr", tmp_path / f"s_{frame:04d}.exr")
+    # 4 jittered samples of trace mode are not the cast frame
+    cast = rtcore("render", blend, "-o", tmp_path / "c_####.exr", "--frames", "2-2", "-q")
+    assert cast.returncode == 0
+    assert not np.array_equal(read_exr(tmp_path / "c_0002.exr")["combined"], read_exr(tmp_path / "d_0002.exr")["combined"])
+
+
 def test_blend_frames_and_tiles_through_the_api(animation, tmp_path):
     """``render_frames("X.blend", ...)`` finds the add-on's source by its entry
     point; a tiles split of frame 5 equals the serial frame 5."""
