@@ -30,7 +30,7 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from . import forward, lights
+from . import accel, forward, lights
 from . import shade as shade_module
 from . import stats, tolerances
 from . import workers as process_pool
@@ -100,7 +100,8 @@ def cast_tile(
             hits = scene.intersect(rays, options)
         rays.ids = None
     else:
-        hits = scene.intersect(rays, options)
+        with accel.coherent():  # a camera's rays: packets (same hits, bit for bit)
+            hits = scene.intersect(rays, options)
     hit = hits.hit
     out = {}
     t = np.where(hit, hits.t, 0.0)

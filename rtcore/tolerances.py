@@ -67,6 +67,12 @@ BVH_SMALL_NODE_ITEMS = 64
 #: not tuned).
 POP_ROUNDS = 2
 
+#: Rays per packet of the packet traversal (accel/_packets.py, count): 64 is 8x8 pixels of a
+#: camera's rays (issue 13: 4x4 packets need 3x the node tests a ray, 16x16 ~24 leaves a packet).
+PACKET_SIZE = 64
+#: Rays traced together by the packet traversal (count); memory is bounded by this.
+PACKET_CHUNK = 65536
+
 # -- grid and octree (accel/grid.py, accel/octree.py) ---------------------------------------
 
 #: Target cells per item of the uniform grid (ratio): resolution ~ (k N)^(1/3) per axis;

@@ -24,6 +24,10 @@ structure the conservative box tests of :mod:`._slab` and the answer folding of
 ``tolerances.TRACE_CHUNK`` rays (the structures stream them through a pool of
 that many slots).
 
+Within :func:`coherent` (a context manager), the BVH traces ``nearest`` and
+``any`` queries in packets of neighbouring rays (:mod:`._packets`): for a
+camera's rays and shadow rays towards one point; same answers, bit for bit.
+
 For a scene's top level with few objects, :func:`widened_boxes` and
 :func:`boxes_met` are the object-box test itself, without a structure.
 """
@@ -37,6 +41,7 @@ from numpy.typing import NDArray
 
 from ..rays import Rays
 from ._memory import tune_malloc
+from ._packets import coherent
 from ._slab import boxes_met, widened_boxes
 from .bounds import Bounds
 from .brute import BruteForce
@@ -46,7 +51,7 @@ from .octree import Octree
 from .results import concat_pairs, reduce_nearest
 
 __all__ = [
-    "Accelerator", "build", "available", "register", "boxes_met", "widened_boxes", "tune_malloc",
+    "Accelerator", "build", "available", "register", "boxes_met", "widened_boxes", "tune_malloc", "coherent",
     "BruteForce", "Bounds", "Grid", "Octree", "BVH", "reduce_nearest", "concat_pairs",
 ]
 

@@ -38,6 +38,7 @@ from ..rays import Rays
 from ._memory import tune_malloc
 from .results import QueryOutput, fold_grouped
 from ._slab import HUGE, inverse_directions, item_boxes_hit
+from ._packets import coherent_active, trace_packets
 
 DONE = np.int64(np.iinfo(np.int32).min)
 _F32_BIG = np.float32(1e38)
@@ -51,11 +52,11 @@ class TreeQueries:
 
     def nearest(self, rays: Rays, pair_test, stats=None):
         """Closest hit per ray: ``(t, item, u, v)`` each ``(N,)`` (see :mod:`rtcore.accel`)."""
-        return self.tree.query(rays, "nearest", pair_test, stats)
+        return self.tree.query(rays, "nearest", pair_test, stats, packets=coherent_active())
 
     def any(self, rays: Rays, pair_test, stats=None):
         """(N,) bool: whether any item is hit (stops at the first hit)."""
-        return self.tree.query(rays, "any", pair_test, stats)
+        return self.tree.query(rays, "any", pair_test, stats, packets=coherent_active())
 
     def all(self, rays: Rays, pair_test, stats=None):
         """Every hit pair ``(ray_idx, item, t, u, v)``, each ``(H,)`` (deduplicated)."""
@@ -116,12 +117,14 @@ class BoxTree:
         return sum(a.nbytes for a in (self.nodes, self.leaf_start, self.leaf_count, self.leaf_items))
 
     # ------------------------------------------------------------------ queries
-    def query(self, rays: Rays, mode: str, pair_test=None, stats=None):
+    def query(self, rays: Rays, mode: str, pair_test=None, stats=None, packets: bool = False):
         """Run ``mode`` ("nearest", "any", "all", "candidates") for all rays.
 
         The rays stream through a pool of ``TRACE_CHUNK`` slots (one stack
         each): a finished ray's slot is refilled with the next waiting ray, so
-        every step works on a full pool until the last rays drain.
+        every step works on a full pool until the last rays drain. With
+        ``packets`` (binary trees, ``"nearest"`` and ``"any"``, no ``stats``)
+        the near rays go through :mod:`._packets` instead (same answer).
         """
         n = len(rays)
         out = QueryOutput(n, mode, stats, self.dedupe)
@@ -129,7 +132,13 @@ class BoxTree:
             return out.result()
         tune_malloc()
         shift, parts = self._prepare(rays)
+        packets = packets and self.K == 2 and mode in ("nearest", "any") and stats is None
         for queue, ray_cols in parts:
+            if packets and ray_cols.dtype == np.float32 and len(queue):
+                # Rays with a zero direction component bound no packet's slab: per ray
+                flat = ~(rays.directions[queue] != 0).all(axis=1)
+                trace_packets(self, rays, queue[~flat], mode, pair_test, out)
+                queue, ray_cols = queue[flat], ray_cols[:, flat]
             if len(queue):
                 self._stream(rays, queue, shift, ray_cols, mode, pair_test, out)
         return out.result()
