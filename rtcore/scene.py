@@ -99,6 +99,8 @@ class Scene:
         self.objects: list[SceneObject] = []
         self.lights: list[Light] = []
         self.materials: dict[str, Material] = {}
+        #: Material name -> node graph (rtcore.materials) used instead of its plain inputs
+        self.shaders: dict[str, object] = {}
         self.world = World()
         self._top: dict[str, object] = {}
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import lights
+from . import lights, materials
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Material, Scene
 
@@ -58,8 +58,55 @@ def diffuse_albedo(table: dict, obj: NDArray) -> NDArray:
 
 def diffuse_color(scene: Scene, hits) -> NDArray:
     """(N, 3) the DiffCol pass at ``hits``: the hit material's diffuse albedo (0 on misses)."""
-    albedo = diffuse_albedo(material_table(scene), hits.obj)
-    return np.where(hits.hit[:, None], albedo, 0.0)
+    albedo = np.zeros((len(hits.t), 3))
+    hit = hits.hit
+    if hit.any():
+        albedo[hit] = surfaces(scene, hits.subset(hit), material_table(scene)).diffuse
+    return albedo
+
+
+def surfaces(scene: Scene, hits, table: dict) -> materials.Surface:
+    """The closure weights (:class:`rtcore.materials.Surface`) at ``hits`` (all hits):
+    from the material table, and from the node graph of every object whose
+    material has one (``scene.shaders``), evaluated at its hits' texture
+    coordinates and corner colours."""
+    obj = hits.obj
+    metallic, transmission, base = table["metallic"][obj], table["transmission"][obj], table["base_color"][obj]
+    surface = materials.Surface(
+        diffuse=diffuse_albedo(table, obj), mirror=base * metallic[:, None],
+        transmission=transmission * (1 - metallic), tint=base, ior=table["ior"][obj],
+        emission=table["emission"][obj], transparent=np.zeros((len(obj), 3)))
+    shaders = getattr(scene, "shaders", {})
+    if not shaders:
+        return surface
+    # Objects whose material is a node graph: evaluate it at their hits (a loop over objects)
+    for k in np.unique(obj):
+        shader = shaders.get(scene.objects[k].material)
+        if shader is None:
+            continue
+        rows = np.flatnonzero(obj == k)
+        sub = materials.evaluate(shader, _hit_context(scene.objects[k].shape, hits.subset(rows)))
+        for name in ("diffuse", "mirror", "transmission", "tint", "ior", "emission", "transparent"):
+            getattr(surface, name)[rows] = getattr(sub, name)
+    return surface
+
+
+def _hit_context(shape, hits) -> materials.HitContext:
+    """Texture coordinates and corner colours at ``hits`` of an object's one mesh (none otherwise)."""
+    from .scene import walk
+    from .shapes.mesh import interpolate_corners
+
+    meshes = [s for s in walk(shape) if s.kind == "mesh"]
+    if len(meshes) != 1:
+        return materials.HitContext(len(hits.t))
+    mesh = meshes[0]
+    attributes = getattr(mesh, "corner_attributes", {})
+
+    def attribute(name):
+        values = attributes.get(name) if name else next(iter(attributes.values()), None)
+        return None if values is None else interpolate_corners(values, hits.prim, hits.uv)
+
+    return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute)
 
 
 def world_color(scene: Scene) -> NDArray:
@@ -225,26 +272,26 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         flip = np.where(outside, 1.0, -1.0)[:, None]
         Ng = hits.normal * flip
         N = normalize(hits.shading_normal * flip)
-        metallic = table["metallic"][obj]
-        transmission = table["transmission"][obj] * (1 - metallic)
-        base = table["base_color"][obj]
+        surface = surfaces(scene, hits, table)
         # Emission and diffuse direct light
-        albedo = diffuse_albedo(table, obj)
-        local = table["emission"][obj] + albedo * _direct_light(
+        albedo = surface.diffuse
+        local = surface.emission + albedo * _direct_light(
             scene, P, N, Ng, options, step["lights"] if record is not None else None, sampler, pixel)
         np.add.at(rgb, pixel, weight * local)
-        step.update(local=local, albedo=albedo, emission=table["emission"][obj])
+        step.update(local=local, albedo=albedo, emission=surface.emission)
         if depth == max_depth:
             break
-        # Secondary rays: reflection (mirror) and refraction (Snell, Schlick's Fresnel)
-        R, T, reflect_w, refract_w = specular_bounce(D, N, outside, table["ior"][obj], metallic, transmission,
-                                                     base, weight)
+        # Secondary rays: reflection (mirror), refraction (Snell, Schlick's Fresnel), straight through
+        R, T, reflect_w, refract_w = specular_bounce(D, N, outside, surface.ior, np.zeros(len(D)),
+                                                     surface.transmission, surface.tint, weight)
+        reflect_w = reflect_w + weight * surface.mirror
         children = []
-        for kind, direction, w in (("reflected", R, reflect_w), ("refracted", T, refract_w)):
+        for kind, direction, w, normal in (("reflected", R, reflect_w, Ng), ("refracted", T, refract_w, Ng),
+                                           ("transparent", D, weight * surface.transparent, -Ng)):
             go = w.max(axis=1) > 1e-4
             if go.any():
                 step["children"].append((kind, np.flatnonzero(go)))
-                children.append((spawn_rays(P[go], direction[go], Ng[go], rule=options.spawn,
+                children.append((spawn_rays(P[go], direction[go], normal[go], rule=options.spawn,
                                             threshold=options.threshold), pixel[go], w[go]))
         if not children:
             break

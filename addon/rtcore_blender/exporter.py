@@ -28,6 +28,7 @@ from .core import rtcore
 from .errors import ExportSkip
 from .materials import export_material, export_world, first_material, light_emission
 from .light_units import light_exposure, light_shape_extras
+from .shader_graph import shader_graph
 from .meshes import mesh_arrays, needs_to_mesh
 from .report import ExportReport
 
@@ -57,13 +58,15 @@ def shaded_smooth(arrays) -> bool:
 
 
 def _mesh_shape(arrays):
-    return rtcore.Mesh(
+    mesh = rtcore.Mesh(
         arrays["vertices"],
         arrays["faces"],
         normals=arrays["normals"],
         uvs=arrays["uvs"],
         smooth=arrays["normals"] is not None,
     )
+    mesh.corner_attributes = arrays.get("colors") or {}  # for Color Attribute nodes (rtcore.shade)
+    return mesh
 
 
 def part_arrays(arrays, pick) -> dict:
@@ -74,6 +77,7 @@ def part_arrays(arrays, pick) -> dict:
     for name in ("normals", "uvs", "material_index", "smooth"):
         value = arrays.get(name)
         out[name] = None if value is None else value[pick]
+    out["colors"] = {k: v[pick] for k, v in (arrays.get("colors") or {}).items()}
     return out
 
 
@@ -84,6 +88,8 @@ def content_digest(arrays, primitive: str, quadric) -> str:
     for name in ("vertices", "faces", "normals", "uvs"):
         value = arrays[name]
         h.update(name.encode() + (b"-" if value is None else np.ascontiguousarray(value).tobytes()))
+    for name, value in sorted((arrays.get("colors") or {}).items()):  # colour attributes (shade reads them)
+        h.update(name.encode() + np.ascontiguousarray(value).tobytes())
     return h.hexdigest()
 
 
@@ -168,6 +174,7 @@ class Exporter:
         self.masks: dict[str, object] = {}  # material name -> its cutout.AlphaMask or None
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.faceless: dict[str, str] = {}
+        self.images: dict = {}  # (image, interpolation, extension) -> rtcore texture, read once
 
     # -- visibility -----------------------------------------------------------------
 
@@ -531,7 +538,12 @@ class Exporter:
         if material is None:
             return None
         if material.name not in self.scene.materials:
-            self.scene.materials[material.name] = export_material(material, self.report)
+            graph = shader_graph(material, self.report, self.images)
+            # With a node graph the plain inputs are only its fallback: their notes would mislead
+            notes = self.report if graph is None else ExportReport()
+            self.scene.materials[material.name] = export_material(material, notes)
+            if graph is not None:
+                self.scene.shaders[material.name] = graph
         return material.name
 
     def add_light(self, obj, name, matrix):

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .shader_graph import corner_colors
+
 
 def needs_to_mesh(mesh) -> bool:
     """Whether an evaluated mesh must be read through ``Object.to_mesh()`` (edit mode)."""
@@ -49,7 +51,8 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
         ``vertices`` (V, 3) float64, ``faces`` (F, 3) int64, ``normals``
         (F, 3, 3) corner normals or None (all faces flat, or no usable
         normals), ``uvs`` (F, 3, 2) or None, ``material_index`` (F,) int32,
-        ``smooth`` (F,) bool (the triangle is shaded smooth).
+        ``smooth`` (F,) bool (the triangle is shaded smooth), ``colors``
+        (colour attribute name -> (F, 3, 4) corner colours).
     """
     notes = notes if notes is not None else []
     mesh.calc_loop_triangles()
@@ -67,6 +70,7 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
         "uvs": corner_uvs(mesh, tris, notes, uv_layer),
         "material_index": material_index,
         "smooth": smooth,
+        "colors": corner_colors(mesh, tris),
     }
 
 
