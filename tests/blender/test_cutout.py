@@ -189,9 +189,9 @@ def test_cutout_plane_against_cycles(fresh_scene, addon, principled_alpha, inter
     add_primitive("primitive_plane_add", "Back", 2, (0, 0, -1), size=8.0)
     rt_scene, rt_camera, report = render_export.export_as_render()
     assert any(e.name == "Card" and e.reason.startswith("alpha cut-out") for e in report.entries), report.lines()
-    # The Mix with a Transparent BSDF is followed to the Principled BSDF (only its image colour is noted)
-    assert [e.reason for e in report.entries if e.name == "material Cut"] == [
-        "input Base Color is driven by nodes: its own value used"]
+    # The Mix with a Transparent BSDF and the image colour are read as a node graph: nothing to note
+    assert [e.reason for e in report.entries if e.name == "material Cut"] == []
+    assert "Cut" in rt_scene.shaders
     rt_camera.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
     got = rtcore.render(rt_scene, rt_camera, passes=("index",))["index"]
     want = cycles.render_cycles(camera).index
