@@ -15,7 +15,8 @@
 
 Strands are traced with the scene's Cycles curve shape (``cycles_curves.shape``):
 round for "3D Curves", ray-facing ribbons for "Rounded Ribbons" (Blender 4.5's
-factory setting), both cut flat at their ends as Cycles cuts them.
+factory setting), both cut square at their end points as Cycles cuts them (round
+strands open there, as Cycles' are: seen along the axis, a strand shows its wall).
 
 Every attribute is read defensively (absent, another domain or type, a length
 that does not match): a broken optional attribute becomes a note, a missing

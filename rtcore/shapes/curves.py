@@ -7,9 +7,10 @@ with radii ``ra, rb`` is the solid a sphere sweeps when it moves from ``A`` to
 the two end spheres, i.e. sphere ``A`` ∪ sphere ``B`` ∪ the frustum of the cone
 tangent to both (a capsule when ``ra = rb``: the lecture's cylinder with two
 spheres). Consecutive segments share their end spheres, so a strand is smooth
-where it bends. Its two ends are flat by default, as Cycles' curves end (the
-end segment's frustum runs to the plane through the end point square to its
-axis, and that end sphere is left out), or round (``ends="round"``).
+where it bends. Its two ends are open by default, as Cycles' 3D curves end (the
+strand is cut by the plane through the end point square to its end segment, no
+end sphere, and the cut is not a surface: a ray may look into the tube), or
+closed flat (``ends="flat"``), or round (``ends="round"``).
 
 Per (ray, segment) pair the span ``[near, far]`` of the hull on the ray is the
 union of three spans, each from the lecture:
