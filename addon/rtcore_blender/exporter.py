@@ -27,7 +27,7 @@ from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
 from .materials import export_material, export_world, first_material, light_emission
-from .light_units import light_exposure, light_shape_extras
+from .light_units import light_exposure, light_shape_extras, light_tint, unnormalized_factor
 from .shader_graph import shader_graph
 from .meshes import mesh_arrays, needs_to_mesh
 from .report import ExportReport
@@ -561,7 +561,8 @@ class Exporter:
             return
         extra.update(light_shape_extras(light))
         color, energy = light_emission(light, self.report)
-        energy *= light_exposure(light)
+        color = tuple(c * t for c, t in zip(color, light_tint(light)))
+        energy *= light_exposure(light) * unnormalized_factor(light, matrix)
         self.scene.lights.append(rtcore.Light(kind=kind, name=name, color=color, energy=energy, matrix=matrix, **extra))
         self.report.count("lights")
 

@@ -168,3 +168,23 @@ def test_a_light_coloured_by_its_emission_node_matches_cycles(fresh_scene, addon
     print(f"emission node: worst object mean {worst:.4f}, within {within:.4f}, floor {floor}")
     assert floor[0] > 10 * floor[1]  # red, as Cycles shows it
     assert worst <= 0.02
+
+
+@pytest.mark.parametrize("light_type, settings", [
+    ("POINT", dict(energy=300.0, shadow_soft_size=0.4, normalize=False, exposure=0.5)),
+    ("AREA", dict(energy=200.0, shape="RECTANGLE", size=1.5, size_y=0.8, normalize=False)),
+    ("POINT", dict(energy=1500.0, shadow_soft_size=0.4, use_temperature=True, temperature=3200.0)),
+])
+def test_exposure_normalize_and_temperature_as_cycles(fresh_scene, addon, light_type, settings):
+    if not all(k in bpy.types.Light.bl_rna.properties or k in ("energy", "shadow_soft_size", "shape", "size", "size_y")
+               for k in settings):
+        pytest.skip("this Blender's lights lack one of the settings")
+    light = lit_scene(fresh_scene, light_type, **settings)
+    assert all(getattr(light, k) == pytest.approx(v) if isinstance(v, float) else getattr(light, k) == v
+               for k, v in settings.items())
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), samples=256)
+    rt, rt_index, _ = rtcore_combined(addon, fresh_scene, samples=64)
+    worst, _ = agreement(rt, rt_index, cy, cy_index)
+    print(f"{light_type} {settings}: worst object mean {worst:.4f}")
+    assert worst <= 0.02
