@@ -89,8 +89,6 @@ def connect(cluster: str | None = None, scheduler: str | None = None, *, quiet: 
     with dask.config.set(LOCAL_SCHEDULER):
         local = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                          dashboard_address=":0", silence_logs=level)  # None still takes 8787
-        # A nanny that fails to restart its worker (a busy machine) is replaced: N workers stay N
-        local.adapt(minimum=workers, maximum=workers)
     try:
         client = distributed.Client(local)
         try:

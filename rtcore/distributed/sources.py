@@ -40,8 +40,9 @@ class Source:
     """A kind of input. Instances are pickled to the workers, so they hold only
     small settings (a camera name, a resolution), never the opened input.
 
-    Client side: :meth:`inputs`, :meth:`versions`. Worker side: :meth:`open`
-    (called once per input hash and worker, the result cached), :meth:`frame`,
+    Client side: :meth:`inputs`, :meth:`versions`, :meth:`write` (a tiles
+    split). Worker side: :meth:`open` (called once per input hash and worker,
+    the result cached), :meth:`frame`, :meth:`output_settings`, :meth:`write`,
     :meth:`close`, :meth:`versions`.
     """
 
@@ -69,6 +70,17 @@ class Source:
 
     def close(self, opened) -> None:
         """Release an opened input the worker no longer keeps."""
+
+    def output_settings(self, opened):
+        """Worker side: plain (picklable) settings :meth:`write` needs, or None."""
+        return None
+
+    def write(self, path, images: dict, settings) -> Path:
+        """Write ``images`` to ``path`` (on a worker for a frame, on the client
+        for an assembled tiles split): by default :func:`rtcore.io.images.write_passes`."""
+        from ..io.images import write_passes
+
+        return write_passes(path, images)
 
 
 def sha256_of(*parts: bytes) -> str:

@@ -160,7 +160,8 @@ def render_frames_task(source: Source, key: str, payload, frames: list, job: Job
         passes, trace, tile_size = render_settings(job, input_options)
         images = render(scene, camera, passes, options=trace, workers=1, tile_size=tile_size, mode=job.mode,
                         samples=job.samples, max_depth=job.max_depth, progress=_hold_hook(frame))
-        out.append((frame, encode_image(images, job.suffix)))
+        settings = source.output_settings(opened_input(source, key, payload))
+        out.append((frame, encode_image(images, job.suffix, source, settings)))
     return out
 
 
@@ -174,7 +175,8 @@ def describe_task(source: Source, key: str, payload, frame, job: Job, block: int
     scene, camera, input_options = frame_scene(source, key, payload, frame)
     passes, _, tile_size = render_settings(job, input_options)
     return {"width": camera.width, "height": camera.height, "passes": passes,
-            "blocks": tiles(camera, tile_size * block)}
+            "blocks": tiles(camera, tile_size * block),
+            "output": source.output_settings(opened_input(source, key, payload))}
 
 
 def render_block_task(source: Source, key: str, payload, frame, region, job: Job) -> bytes:
@@ -202,13 +204,13 @@ def render_block_task(source: Source, key: str, payload, frame, region, job: Job
 # -- encoding ---------------------------------------------------------------------------
 
 
-def encode_image(images: dict, suffix: str) -> bytes:
-    """The bytes of ``images`` written as a ``suffix`` file (:func:`rtcore.io.images.write_passes`)."""
-    from ..io.images import write_passes
-
+def encode_image(images: dict, suffix: str, source: Source, settings=None) -> bytes:
+    """The bytes of ``images`` written as a ``suffix`` file by ``source.write``
+    (:func:`rtcore.io.images.write_passes`, or the source's own: a .blend's PNG
+    through its colour management ``settings``)."""
     with tempfile.TemporaryDirectory(prefix="rtcore-frame-") as folder:
         path = Path(folder, f"frame{suffix}")
-        write_passes(path, images)
+        source.write(path, images, settings)
         return path.read_bytes()
 
 

@@ -67,9 +67,7 @@ def render_tiles(source, output, client=None, *, frame=None, options: dict | Non
         else:
             _tiles_on_cluster(client, source, inp, frame, job, block, image, cancel)
         if not report.failed:
-            from ..io.images import write_passes
-
-            report.written.append(write_passes(output, image.images))
+            report.written.append(source.write(output, image.images, image.output))
     report.seconds = time.perf_counter() - start
     return report
 
@@ -81,7 +79,7 @@ class _Assembly:
         self.report, self.progress, self.images, self.done = report, progress, {}, 0
 
     def plan(self, shape: dict) -> list:
-        self.width, self.height = shape["width"], shape["height"]
+        self.width, self.height, self.output = shape["width"], shape["height"], shape["output"]
         self.report.total = len(shape["blocks"])
         return [tuple(b) for b in shape["blocks"]]
 

@@ -118,6 +118,24 @@ def test_blend_trace_mode_and_samples_reach_the_workers(animation, tmp_path):
     assert not np.array_equal(read_exr(tmp_path / "c_0002.exr")["combined"], read_exr(tmp_path / "d_0002.exr")["combined"])
 
 
+def test_blend_pngs_follow_the_scenes_colour_management(animation, tmp_path):
+    """The file's view transform (AgX here, Blender's default) on workers and for a tiles split."""
+    from rtcore.io.images import png_pixels, read_png
+
+    blend, reference = animation
+    serial = rtcore("render", blend, "-o", tmp_path / "s_####.png", "--frames", "2-3", "-q")
+    frames = rtcore("render", blend, "-o", tmp_path / "d_####.png", "--frames", "2-3", "--cluster", "local:2")
+    tiles = rtcore("render", blend, "-o", tmp_path / "t_####.png", "--frame", "2", "--split", "tiles", "--cluster",
+                   "local:2")
+    assert serial.returncode == frames.returncode == tiles.returncode == 0, (frames.stderr, tiles.stderr)
+    for frame in (2, 3):
+        assert np.array_equal(read_png(tmp_path / f"d_{frame:04d}.png"), read_png(tmp_path / f"s_{frame:04d}.png"))
+    assert np.array_equal(read_png(tmp_path / "t_0002.png"), read_png(tmp_path / "s_0002.png"))
+    # Not plain sRGB: the view transform changed the picture
+    plain = png_pixels(read_exr(reference / "f_0002.exr")["combined"])
+    assert not np.array_equal(read_png(tmp_path / "d_0002.png")[..., :3], plain[..., :3])
+
+
 def test_blend_frames_and_tiles_through_the_api(animation, tmp_path):
     """``render_frames("X.blend", ...)`` finds the add-on's source by its entry
     point; a tiles split of frame 5 equals the serial frame 5."""

@@ -105,6 +105,22 @@ class BlendSource(Source):
     def close(self, opened: _Opened) -> None:
         shutil.rmtree(opened.folder, ignore_errors=True)
 
+    def output_settings(self, opened: _Opened) -> dict:
+        """The scene's colour management (PNGs are written through it, as ``rtcore render X.blend`` does)."""
+        import bpy
+
+        from .colour import view_settings
+
+        return view_settings(bpy.context.scene)
+
+    def write(self, path, images: dict, settings) -> Path:
+        from . import colour
+
+        if settings is not None and not Path(settings["config"]).is_file():
+            # A tiles split assembled on a client whose bpy lives elsewhere than the worker's
+            settings = {**settings, "config": colour.blender_config()}
+        return colour.write_output(path, images, settings)
+
 
 def _import_bpy():
     """bpy, in a worker process too. A worker spawned by a client that had
