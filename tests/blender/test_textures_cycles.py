@@ -152,3 +152,29 @@ def test_a_missing_image_is_named_in_the_report(fresh_scene, addon, tmp_path):
     lines = [line for line in report.lines() if "gone" in line]
     assert lines and "magenta" in lines[0], report.lines()
 
+
+
+def test_textured_combined_under_a_point_light_and_the_world_matches_cycles(fresh_scene, addon, tmp_path):
+    """Trace mode's Combined of the diffuse set-ups (textures, colour attribute) against Cycles' direct light."""
+    from .test_lights_cycles import cycles_combined, rtcore_combined
+
+    texture_scene(fresh_scene, tmp_path)
+    world = bpy.data.worlds.new("World")
+    fresh_scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    background = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
+    background.inputs["Color"].default_value = (0.3, 0.35, 0.4, 1.0)
+    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
+    lamp.data.energy, lamp.data.shadow_soft_size = 400.0, 0.5
+    lamp.location = (1.0, 2.0, 4.0)
+    fresh_scene.collection.objects.link(lamp)
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), samples=256)
+    rt, rt_index, _ = rtcore_combined(addon, fresh_scene, samples=16)
+    for index in range(1, 13):  # the Mix and Add set-ups hold a rough metal Cycles lights by its gloss
+        same = (cy_index == index) & (rt_index == index)
+        a, b = rt[same].mean(axis=0), cy[same].mean(axis=0)
+        error = float(np.max(np.abs(a - b)) / b.max())  # of the brightest channel (magenta has no green)
+        print(f"object {index}: mean {b.round(4)} rtcore {a.round(4)} ({error:.4f})")
+        assert error <= 0.02, index
