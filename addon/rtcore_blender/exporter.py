@@ -27,7 +27,7 @@ from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
 from .materials import export_material, export_world, first_material, light_emission
-from .light_units import light_exposure, light_shape_extras, light_tint, unnormalized_factor
+from .light_units import light_exposure, light_notes, light_shape_extras, light_tint, unnormalized_factor
 from .shader_graph import shader_graph
 from .meshes import mesh_arrays, needs_to_mesh
 from .report import ExportReport
@@ -559,7 +559,12 @@ class Exporter:
         if kind not in rtcore.scene.LIGHT_KINDS:
             self.report.add(name, "skipped", f"light type {light.type} is not supported")
             return
+        if getattr(getattr(light, "cycles", None), "is_portal", False):
+            self.report.add(name, "skipped", "a Cycles light portal emits no light")
+            return
         extra.update(light_shape_extras(light))
+        for note in light_notes(light):
+            self.report.add(name, "approximated", note)
         color, energy = light_emission(light, self.report)
         color = tuple(c * t for c, t in zip(color, light_tint(light)))
         energy *= light_exposure(light) * unnormalized_factor(light, matrix)

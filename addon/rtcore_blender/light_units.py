@@ -53,3 +53,15 @@ def unnormalized_factor(light, matrix) -> float:
         half = float(light.angle) / 2
         return math.pi * math.sin(half) ** 2 if half > 0 else 1.0
     return 1.0
+
+
+def light_notes(light) -> list[str]:
+    """What rtcore traces differently from Cycles for this light (export report lines)."""
+    import math
+
+    notes = []
+    if light.type == "AREA" and float(getattr(light, "spread", math.pi)) < math.pi - 1e-6:
+        notes.append(f"spread {math.degrees(light.spread):.0f}° is traced as 180°")
+    if not getattr(light, "use_shadow", True):
+        notes.append("casts shadows in rtcore (its Cast Shadow is off)")
+    return notes

@@ -188,3 +188,19 @@ def test_exposure_normalize_and_temperature_as_cycles(fresh_scene, addon, light_
     worst, _ = agreement(rt, rt_index, cy, cy_index)
     print(f"{light_type} {settings}: worst object mean {worst:.4f}")
     assert worst <= 0.02
+
+
+def test_what_rtcore_lights_differently_is_reported(fresh_scene, addon):
+    lit_scene(fresh_scene, "AREA", energy=100.0, spread=math.radians(90))
+    shadowless = bpy.data.objects.new("Shadowless", bpy.data.lights.new("Shadowless", "POINT"))
+    shadowless.data.use_shadow = False
+    portal = bpy.data.objects.new("Portal", bpy.data.lights.new("Portal", "AREA"))
+    portal.data.cycles.is_portal = True
+    for obj in (shadowless, portal):
+        fresh_scene.collection.objects.link(obj)
+    rt_scene, _, report = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    lines = report.lines()
+    assert any("Lamp" in line and "spread 90°" in line for line in lines), lines
+    assert any("Shadowless" in line and "Cast Shadow" in line for line in lines), lines
+    assert any("Portal" in line and "portal" in line for line in lines), lines
+    assert sorted(light.name for light in rt_scene.lights) == ["Lamp", "Shadowless"]
