@@ -178,3 +178,32 @@ def test_textured_combined_under_a_point_light_and_the_world_matches_cycles(fres
         error = float(np.max(np.abs(a - b)) / b.max())  # of the brightest channel (magenta has no green)
         print(f"object {index}: mean {b.round(4)} rtcore {a.round(4)} ({error:.4f})")
         assert error <= 0.02, index
+
+
+def test_multi_material_mesh_diffcol_matches_cycles(fresh_scene, addon, tmp_path):
+    """A mesh whose faces use a textured slot and a colour-attribute slot: each face its own material."""
+    image = make_image(tmp_path, "faces")
+    obj = plane("Multi", 1, (0.0, 0.0, 0.0), textured(image, "Linear", "REPEAT"))
+    obj.data.materials.append(vertex_coloured())
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.subdivide(number_cuts=3)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    slots = np.arange(len(obj.data.polygons)) % 2
+    obj.data.polygons.foreach_set("material_index", slots.astype(np.int32))
+    colors = obj.data.color_attributes.new("Col", "BYTE_COLOR", "POINT")
+    colors.data.foreach_set("color", np.random.default_rng(5).random(len(colors.data) * 4).astype(np.float32))
+    obj.data.update()
+    cam = bpy.data.cameras.new("Camera")
+    cam.type, cam.ortho_scale = "ORTHO", 2.2
+    cam_obj = bpy.data.objects.new("Camera", cam)
+    cam_obj.location = (0.0, 0.0, 5.0)
+    fresh_scene.collection.objects.link(cam_obj)
+    fresh_scene.camera = cam_obj
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 64, 64
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp))
+    rt, rt_index = rtcore_diffcol(addon)
+    same = (cy_index == 1) & (rt_index == 1)
+    close = (np.abs(rt - cy) <= 0.01).all(axis=-1)[same]
+    print(f"multi-material: {close.mean():.4f} within 0.01 of {same.sum()} px")
+    assert same.sum() > 2000 and close.mean() >= 0.99
