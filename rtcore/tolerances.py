@@ -70,6 +70,9 @@ POP_ROUNDS = 2
 #: Rays per packet of the packet traversal (accel/_packets.py, count): 64 is 8x8 pixels of a
 #: camera's rays (issue 13: 4x4 packets need 3x the node tests a ray, 16x16 ~24 leaves a packet).
 PACKET_SIZE = 64
+#: Most leaves a packet takes in one round of the packet traversal (count): its steps double
+#: from 1 up to this, so packets finding no hit (grazing rays) need few rounds.
+PACKET_LEAVES = 16
 #: Rays traced together by the packet traversal (count); memory is bounded by this.
 PACKET_CHUNK = 65536
 

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from .. import tolerances
 from ._slab import inverse_directions
-from .results import expand_pairs, fold_grouped
+from .results import expand_pairs, reduce_nearest
 
 _COHERENT = contextvars.ContextVar("rtcore_coherent_rays", default=False)
 
@@ -134,6 +134,7 @@ class _Packets:
     def __init__(self, tree, rays, gid, start):
         r = len(gid)
         self.gid = gid
+        self.positions = np.arange(r)
         self.o = (rays.origins[gid] - tree.center).T.copy()
         self.inv = inverse_directions(rays.directions[gid]).T.copy()
         self.tmin = rays.tmin[gid]
@@ -245,27 +246,35 @@ def _descend(tree, pk: _Packets):
 
 
 def _leaf_rounds(tree, rays, pk: _Packets, leaves, mode, pair_test, out) -> None:
-    """Every packet's leaves near to far, one leaf per packet a round (see the module
-    docstring); each ray folds its closest hit (or its any-hit) as it goes."""
+    """Every packet's leaves near to far, a few leaves per packet a round (1, 1, 2, 4 ...
+    up to ``PACKET_LEAVES``: packets that find no hit soon, as the grazing rays over a
+    terrain, take bigger steps); each ray folds its closest hit (or its any-hit) after
+    every round and culls the leaves of the next."""
     packet, leaf, leaf_tn, leaf_box = leaves
     n = len(pk.start)
-    first = np.searchsorted(packet, np.arange(n))
+    nxt = np.searchsorted(packet, np.arange(n))
     end = np.searchsorted(packet, np.arange(n), side="right")
-    nxt = first.copy()
+    step = np.ones(n, dtype=np.int64)
     active = np.flatnonzero(nxt < end)
+    rounds = 0
     while len(active):
-        j = nxt[active]
-        # Packets whose next leaf lies beyond every ray's closest hit are done
-        go = ~(leaf_tn[j] > pk.packet_cull()[active])
-        active, j = active[go], j[go]
-        if not len(active):
-            break
-        which, _, slots = expand_pairs(pk.start[active], pk.count[active], np.arange(len(pk.gid)))
-        met = _leaf_box_test(pk, slots, leaf_box[:, j[which]])
-        slots, lid = slots[met], leaf[j[which[met]]]
+        # This round's (packet, leaf) entries; a leaf beyond every ray's closest hit ends its packet
+        take = np.minimum(step[active], end[active] - nxt[active])
+        e_pk = np.repeat(active, take)
+        e_j = np.repeat(nxt[active] - (np.cumsum(take) - take), take) + np.arange(len(e_pk))
+        beyond = leaf_tn[e_j] > pk.packet_cull()[e_pk]
+        end[e_pk[beyond]] = 0
+        e_pk, e_j = e_pk[~beyond], e_j[~beyond]
+        # Each entry's rays, tested against the leaf box
+        which, _, slots = expand_pairs(pk.start[e_pk], pk.count[e_pk], pk.positions)
+        met = _leaf_box_test(pk, slots, np.take(leaf_box, e_j[which], axis=1))
+        slots, lid = slots[met], leaf[e_j[which[met]]]
         if len(slots):
             _pair_tests(tree, rays, pk, slots, lid, mode, pair_test, out)
-        nxt[active] += 1
+        nxt[active] += take
+        rounds += 1
+        if rounds > 1:
+            step[active] = np.minimum(2 * step[active], tolerances.PACKET_LEAVES)
         active = active[nxt[active] < end[active]]
 
 
@@ -287,19 +296,26 @@ def _leaf_box_test(pk: _Packets, slots: NDArray, box: NDArray) -> NDArray:
 
 
 def _pair_tests(tree, rays, pk: _Packets, slots, lid, mode, pair_test, out) -> None:
-    """The pair test of rays ``slots`` (M,) with the items of their leaves ``lid`` (M,)
-    (each ray once), folded into ``out``; the rays' culling distances follow."""
+    """The pair test of rays ``slots`` (M,) with the items of leaves ``lid`` (M,) (a ray may
+    come with several leaves), folded into ``out``; the rays' culling distances follow."""
     which, offs, items = expand_pairs(tree.leaf_start[lid], tree.leaf_count[lid], tree.leaf_items)
     g = pk.gid[slots]
     pr = g[which]
     tt, uu, vv = pair_test(pr, items, np.take(rays.origins, pr, axis=0),
                            np.take(rays.directions, pr, axis=0), rays.tmin[pr], rays.tmax[pr])
-    if mode == "nearest":
-        seg = fold_grouped(tt, uu, vv, items, which, offs, g, out)
-        if len(seg):
-            s = slots[seg]
-            pk.cull[s] = np.minimum(pk.cull[s], _widen_up(out.best_t[g[seg]]))
+    # The closest pair of each (ray, leaf): the first at its smallest t (items sorted in a leaf)
+    leaf_t = np.minimum.reduceat(tt, offs)
+    got = leaf_t < np.inf
+    if mode == "any":
+        out.hit[g[got]] = True
+        pk.cull[slots[got]] = -np.inf
         return
-    got = np.minimum.reduceat(tt, offs) < np.inf
-    out.hit[g[got]] = True
-    pk.cull[slots[got]] = -np.inf
+    at_min = np.flatnonzero((tt == leaf_t[which]) & (tt < np.inf))
+    first = np.ones(len(at_min), dtype=bool)
+    first[1:] = which[at_min[1:]] != which[at_min[:-1]]
+    win = at_min[first]
+    # Folded over the ray's leaves and its earlier hits: smaller t, then lower item
+    reduce_nearest(pr[win], items[win], tt[win], uu[win], vv[win],
+                   out.best_t, out.best_item, out.best_u, out.best_v)
+    s = slots[which[win]]
+    pk.cull[s] = np.minimum(pk.cull[s], _widen_up(out.best_t[pr[win]]))
