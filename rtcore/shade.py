@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import lights, materials
+from . import accel, lights, materials
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Material, Scene
 
@@ -170,7 +170,8 @@ def _shadowed_add(scene, E, P, N, Ng, L, distance, radiance, options, record, li
     # Shadow rays towards the light
     shadow = spawn_rays(P[lit], L[lit], Ng[lit], rule=options.spawn, threshold=options.threshold)
     shadow.tmax = np.minimum(shadow.tmax, distance[lit] * (1 - 1e-9))
-    visible = ~scene.occluded(shadow, options)
+    with accel.coherent(getattr(light, "kind", None) in ("point", "spot")):  # rays towards one point: packets
+        visible = ~scene.occluded(shadow, options)
     added = cosine[lit, None] * radiance[lit]
     E[np.flatnonzero(lit)[visible]] += added[visible]
     if record is not None:
