@@ -204,3 +204,47 @@ def test_what_rtcore_lights_differently_is_reported(fresh_scene, addon):
     assert any("Shadowless" in line and "Cast Shadow" in line for line in lines), lines
     assert any("Portal" in line and "portal" in line for line in lines), lines
     assert sorted(light.name for light in rt_scene.lights) == ["Lamp", "Shadowless"]
+
+
+def test_point_light_and_mirror_stay_exact(fresh_scene, addon):
+    """Must-show 2's exact cases: a point light of radius 0 and a perfect mirror (a Glossy BSDF of
+    roughness 0), Cycles at its exact 1-sample recipe with one glossy bounce and no diffuse one,
+    rtcore at the same sample position with max depth 1: 99% of pixels within 1/255."""
+    import importlib
+
+    lit_scene(fresh_scene, "POINT", energy=1500.0, shadow_soft_size=0.0)
+    floor = bpy.data.objects["Floor"]
+    mirror = bpy.data.materials.new("Mirror")
+    if bpy.app.version < (5, 0, 0):
+        mirror.use_nodes = True
+    tree = mirror.node_tree
+    for node in list(tree.nodes):
+        if node.type != "OUTPUT_MATERIAL":
+            tree.nodes.remove(node)
+    glossy = tree.nodes.new("ShaderNodeBsdfGlossy")
+    glossy.inputs["Color"].default_value = (0.8, 0.7, 0.6, 1.0)
+    glossy.inputs["Roughness"].default_value = 0.0
+    tree.links.new(glossy.outputs[0], next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL").inputs["Surface"])
+    floor.data.materials[0] = mirror
+    cycles = importlib.import_module(addon.__name__ + ".headless.cycles")
+    bridge = importlib.import_module(addon.__name__ + ".headless.bridge")
+    from rtcore.io.images import read_exr
+
+    cycles.configure_cycles(fresh_scene, fresh_scene.camera, threads=2)
+    c = fresh_scene.cycles
+    c.max_bounces, c.diffuse_bounces, c.glossy_bounces, c.transmission_bounces = 1, 0, 1, 0
+    c.caustics_reflective = c.caustics_refractive = True
+    with tempfile.TemporaryDirectory() as tmp:
+        bpy.ops.render.render(write_still=False)
+        path = Path(tmp) / "cycles.exr"
+        bpy.data.images["Render Result"].save_render(filepath=str(path), scene=fresh_scene)
+        cy = read_exr(path, layer=fresh_scene.view_layers[0].name)["combined"][..., :3]
+    fresh_scene.render.engine = "RTCORE"
+    rt_scene, camera, _, _ = bridge.export_rtcore(fresh_scene.camera)
+    out = addon.core.rtcore.render(rt_scene, camera, ("combined", "index"), mode="trace", max_depth=1)
+    rt = out["combined"][..., :3]
+    reflections = (out["index"] == 3) & (rt.max(axis=-1) > 0.01)
+    assert reflections.sum() > 100  # the mirror floor shows the lit ball and crate
+    close = (np.abs(rt - cy) <= 1 / 255).all(axis=-1)
+    print(f"point light radius 0 and mirror: {close.mean():.4f} of pixels within 1/255")
+    assert close.mean() >= 0.99
