@@ -43,7 +43,8 @@ class Light:
     ``size`` is the point/spot radius or the area light's size (``size_y`` for
     rectangles); ``spot_size`` the cone angle in radians; ``angle`` a sun's
     angular diameter (radians); ``soft_falloff`` Blender's Soft Falloff (a point
-    or spot of some radius is then Cycles' facing disk, else a sphere).
+    or spot of some radius is then Cycles' facing disk, else a sphere);
+    ``cast_shadow`` False: nothing blocks its light (Blender's Cast Shadow).
     See :mod:`rtcore.lights` for Cycles' units.
     """
 
@@ -59,6 +60,7 @@ class Light:
     spot_blend: float = 0.15
     angle: float = 0.0
     soft_falloff: bool = True
+    cast_shadow: bool = True
 
     def __post_init__(self):
         if self.kind not in LIGHT_KINDS:

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 
 def light_shape_extras(light) -> dict:
-    """rtcore.Light keyword arguments for the sun's angle and the soft falloff."""
+    """rtcore.Light keyword arguments for the sun's angle, the soft falloff and Cast Shadow."""
     extra = {}
     if light.type == "SUN":
         extra["angle"] = float(getattr(light, "angle", 0.0))
     if light.type in ("POINT", "SPOT"):
         extra["soft_falloff"] = bool(getattr(light, "use_soft_falloff", True))
+    extra["cast_shadow"] = bool(getattr(light, "use_shadow", True))
     return extra
 
 
@@ -62,6 +63,4 @@ def light_notes(light) -> list[str]:
     notes = []
     if light.type == "AREA" and float(getattr(light, "spread", math.pi)) < math.pi - 1e-6:
         notes.append(f"spread {math.degrees(light.spread):.0f}° is traced as 180°")
-    if not getattr(light, "use_shadow", True):
-        notes.append("casts shadows in rtcore (its Cast Shadow is off)")
     return notes

@@ -317,7 +317,7 @@ def _load_dataclass(node: Node, cls):
 
 def _load_light(node: Node) -> Light:
     f = node.fields(("kind",), ("name", "color", "energy", "matrix", "size", "size_y", "shape", "spot_size",
-                               "spot_blend", "angle", "soft_falloff"))
+                               "spot_blend", "angle", "soft_falloff", "cast_shadow"))
     values = {"kind": f["kind"].string(LIGHT_KINDS)}
     for name, value in f.items():
         if name == "kind":
@@ -328,7 +328,7 @@ def _load_light(node: Node) -> Light:
             values[name] = tuple(value.vector(3).tolist())
         elif name == "matrix":
             values[name] = value.matrix(4, 4)
-        elif name == "soft_falloff":
+        elif name in ("soft_falloff", "cast_shadow"):
             values[name] = value.boolean()
         else:
             values[name] = value.number()

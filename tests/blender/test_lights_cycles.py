@@ -174,6 +174,7 @@ def test_a_light_coloured_by_its_emission_node_matches_cycles(fresh_scene, addon
     ("POINT", dict(energy=300.0, shadow_soft_size=0.4, normalize=False, exposure=0.5)),
     ("AREA", dict(energy=200.0, shape="RECTANGLE", size=1.5, size_y=0.8, normalize=False)),
     ("POINT", dict(energy=1500.0, shadow_soft_size=0.4, use_temperature=True, temperature=3200.0)),
+    ("POINT", dict(energy=1500.0, shadow_soft_size=0.4, use_shadow=False)),
 ])
 def test_exposure_normalize_and_temperature_as_cycles(fresh_scene, addon, light_type, settings):
     if not all(k in bpy.types.Light.bl_rna.properties or k in ("energy", "shadow_soft_size", "shape", "size", "size_y")
@@ -201,9 +202,9 @@ def test_what_rtcore_lights_differently_is_reported(fresh_scene, addon):
     rt_scene, _, report = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
     lines = report.lines()
     assert any("Lamp" in line and "spread 90°" in line for line in lines), lines
-    assert any("Shadowless" in line and "Cast Shadow" in line for line in lines), lines
     assert any("Portal" in line and "portal" in line for line in lines), lines
     assert sorted(light.name for light in rt_scene.lights) == ["Lamp", "Shadowless"]
+    assert [light.cast_shadow for light in sorted(rt_scene.lights, key=lambda x: x.name)] == [True, False]
 
 
 def test_point_light_and_mirror_stay_exact(fresh_scene, addon):
