@@ -128,6 +128,11 @@ class Surface:
     ior: NDArray            # (N,)
     emission: NDArray       # (N, 3)
     transparent: NDArray    # (N, 3) colour passed straight through
+    reflect_tint: NDArray = None  # (N, 3) colour of the transmission's Fresnel reflection (Glass: its colour)
+
+    def __post_init__(self):
+        if self.reflect_tint is None:
+            self.reflect_tint = np.ones_like(self.tint)
 
     @classmethod
     def zeros(cls, n: int) -> "Surface":
@@ -137,7 +142,7 @@ class Surface:
     def scaled(self, f: NDArray) -> "Surface":
         f3 = f[:, None]
         return Surface(self.diffuse * f3, self.mirror * f3, self.transmission * f, self.tint, self.ior,
-                       self.emission * f3, self.transparent * f3)
+                       self.emission * f3, self.transparent * f3, self.reflect_tint)
 
     def plus(self, other: "Surface") -> "Surface":
         # Tint and IOR of the transmissions, weighted by them
@@ -145,9 +150,10 @@ class Surface:
         with np.errstate(invalid="ignore", divide="ignore"):
             share = np.where(total > 0, self.transmission / total, 1.0)
         tint = self.tint * share[:, None] + other.tint * (1 - share)[:, None]
+        reflect_tint = self.reflect_tint * share[:, None] + other.reflect_tint * (1 - share)[:, None]
         ior = self.ior * share + other.ior * (1 - share)
         return Surface(self.diffuse + other.diffuse, self.mirror + other.mirror, total, tint, ior,
-                       self.emission + other.emission, self.transparent + other.transparent)
+                       self.emission + other.emission, self.transparent + other.transparent, reflect_tint)
 
 
 @dataclass
@@ -205,6 +211,7 @@ def evaluate(shader, ctx: HitContext) -> Surface:
         out.mirror = value(shader.color, ctx, 3)
     elif isinstance(shader, Glass):
         out.transmission, out.tint = np.ones(n), value(shader.color, ctx, 3)
+        out.reflect_tint = out.tint  # Cycles tints a Glass BSDF's reflection too
         out.ior = value(shader.ior, ctx, 1)[:, 0]
     elif isinstance(shader, Transparent):
         out.transparent = value(shader.color, ctx, 3)

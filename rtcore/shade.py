@@ -86,7 +86,7 @@ def surfaces(scene: Scene, hits, table: dict) -> materials.Surface:
             continue
         rows = np.flatnonzero(obj == k)
         sub = materials.evaluate(shader, _hit_context(scene.objects[k].shape, hits.subset(rows)))
-        for name in ("diffuse", "mirror", "transmission", "tint", "ior", "emission", "transparent"):
+        for name in ("diffuse", "mirror", "transmission", "tint", "ior", "emission", "transparent", "reflect_tint"):
             getattr(surface, name)[rows] = getattr(sub, name)
     return surface
 
@@ -285,7 +285,7 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         # Secondary rays: reflection (mirror), refraction (Snell, Schlick's Fresnel), straight through
         R, T, reflect_w, refract_w = specular_bounce(D, N, outside, surface.ior, np.zeros(len(D)),
                                                      surface.transmission, surface.tint, weight)
-        reflect_w = reflect_w + weight * surface.mirror
+        reflect_w = reflect_w * surface.reflect_tint + weight * surface.mirror
         children = []
         for kind, direction, w, normal in (("reflected", R, reflect_w, Ng), ("refracted", T, refract_w, Ng),
                                            ("transparent", D, weight * surface.transparent, -Ng)):

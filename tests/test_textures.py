@@ -123,3 +123,16 @@ def test_colour_attributes_are_interpolated_with_the_barycentrics():
     first = P[:, 0] >= P[:, 1]  # triangle 0 (corners 0, 1, 2): w = 1 - x, u = x - y, v = y
     want = np.stack((1 - P[:, 0], P[:, 0] - P[:, 1], P[:, 1]), axis=1)
     np.testing.assert_allclose(out["diffcol"][hit][first], want[first], atol=1e-9)
+
+
+def test_glass_tints_its_reflection_principled_transmission_does_not():
+    ctx = m.HitContext(3)
+    glass = m.evaluate(m.Glass(m.Constant((0.2, 0.9, 0.4)), m.Constant(1.5)), ctx)
+    np.testing.assert_allclose(glass.reflect_tint, np.tile([0.2, 0.9, 0.4], (3, 1)))
+    np.testing.assert_allclose(glass.tint, np.tile([0.2, 0.9, 0.4], (3, 1)))
+    clear = m.evaluate(m.Principled(m.Constant((0.2, 0.9, 0.4)), transmission=m.Constant(1.0)), ctx)
+    np.testing.assert_allclose(clear.reflect_tint, 1.0)
+    half = m.evaluate(m.Mix(m.Constant(0.5), m.Glass(m.Constant((0.2, 0.9, 0.4))),
+                            m.Principled(transmission=m.Constant(1.0))), ctx)
+    np.testing.assert_allclose(half.reflect_tint, np.tile([0.6, 0.95, 0.7], (3, 1)))
+    assert np.allclose(half.transmission, 1.0)
