@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..commandline import PROG, progress_bar
+from ..commandline import PROG, positive_int, progress_bar
 from ..render import Cancelled
 from .cluster import connect, parse_cluster
 from .errors import DistributedError
@@ -28,7 +28,8 @@ _GIVEN = ("passes", "tile_size", "accel", "sphere", "triangle")
 SPLITS = ("frames", "tiles")
 
 
-def _frames(text: str) -> list[int]:
+def frames_type(text: str) -> list[int]:
+    """argparse type of ``--frames``: ``"1-4,7"`` -> ``[1, 2, 3, 4, 7]`` (:func:`parse_frames`)."""
     try:
         return parse_frames(text)
     except ValueError as exc:
@@ -43,18 +44,12 @@ def _cluster(text: str) -> str:
     return text
 
 
-def _chunk(text: str) -> int:
-    if not text.isdigit() or int(text) < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return int(text)
-
-
 def add_options(parser: argparse.ArgumentParser, *, frames: bool = True) -> None:
     """Add ``--cluster``, ``--scheduler``, ``--split``, ``--chunk``, ``--resume``
     (and ``--frames`` unless the parser has its own) to a render parser."""
     group = parser.add_argument_group("distributed (Dask; see docs/distributed.md)")
     if frames:
-        group.add_argument("--frames", type=_frames, metavar="A-B",
+        group.add_argument("--frames", type=frames_type, metavar="A-B",
                            help="frames to render, one file each (e.g. 1-250 or 1,5,9-12); the input names "
                                 "one file per frame with # (scene_####.json) and so does -o (out/f_####.exr)")
     where = group.add_mutually_exclusive_group()
@@ -64,7 +59,7 @@ def add_options(parser: argparse.ArgumentParser, *, frames: bool = True) -> None
                        help="render on the existing Dask cluster of this scheduler")
     group.add_argument("--split", choices=SPLITS, default="frames",
                        help="one task per frame (default), or the tiles of one large image across the cluster")
-    group.add_argument("--chunk", type=_chunk, default=1, metavar="N",
+    group.add_argument("--chunk", type=positive_int, default=1, metavar="N",
                        help="frames per task, for frames of one input such as a .blend (default 1)")
     group.add_argument("--resume", action="store_true", help="keep the frames already written (whole)")
 

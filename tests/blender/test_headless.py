@@ -77,7 +77,7 @@ def test_frame_range_without_hashes_numbers_before_the_extension(tmp_path):
 
 
 def test_frame_path_convention():
-    from rtcore_blender.headless.cli import frame_path
+    from rtcore.distributed.frames import frame_path
 
     assert frame_path("out_####.exr", 1).name == "out_0001.exr"
     assert frame_path("a#/b_##_c.png", 7).as_posix() == "a#/b_07_c.png"

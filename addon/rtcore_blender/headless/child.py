@@ -80,7 +80,7 @@ def run_render(job: dict, channel: Channel) -> None:
 
     camera_obj = _open(job, channel)
     if job.get("frames"):
-        frames = list(range(job["frames"][0], job["frames"][1] + 1))
+        frames = list(job["frames"])
     else:
         frames = [job["frame"] if job.get("frame") is not None else bpy.context.scene.frame_current]
     channel.send("frames", frames)

@@ -27,27 +27,17 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import os
-import re
 import sys
 import time
 from pathlib import Path
 
 from rtcore.commandline import PROG, CommandError, Parser, check_output, pass_list, positive_int, progress_bar
+from rtcore.distributed.cli import frames_type
+from rtcore.distributed.frames import frame_path
 
 from .process import BlenderProcess
 
 # -- argument types -----------------------------------------------------------------------
-
-
-def _frame_range(text: str) -> tuple[int, int]:
-    match = re.fullmatch(r"\s*(-?\d+)\s*(?:-|\.\.|:)\s*(-?\d+)\s*", text)
-    if not match:
-        raise argparse.ArgumentTypeError(f"expected a frame range A-B, got {text!r}")
-    a, b = int(match.group(1)), int(match.group(2))
-    if b < a:
-        raise argparse.ArgumentTypeError(f"frame range {text!r}: the end comes before the start")
-    return a, b
 
 
 def _common(p) -> None:
@@ -81,7 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                              "(default: SCENE.exr in the current directory)")
     frames = render.add_mutually_exclusive_group()
     frames.add_argument("--frame", type=int, metavar="N", help="frame to render (default: the current frame)")
-    frames.add_argument("--frames", type=_frame_range, metavar="A-B", help="render frames A to B, one file each")
+    frames.add_argument("--frames", type=frames_type, metavar="A-B",
+                        help="frames to render, one file each (e.g. 1-250 or 1,5,9-12)")
     render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
     render.add_argument("--mode", choices=MODES, default="cast",
                         help="ray casting, ray tracing, or forward tracing from the lights")
@@ -125,23 +116,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # -- frames and file names ----------------------------------------------------------------
-
-
-def frame_path(pattern: str | os.PathLike, frame: int) -> Path:
-    """Blender's frame numbering: the last run of ``#`` becomes the zero-padded
-    frame; without ``#``, four digits go before the extension.
-
-    >>> str(frame_path("out_####.exr", 1)), str(frame_path("out.exr", 12))
-    ('out_0001.exr', 'out0012.exr')
-    """
-    path = Path(pattern)
-    name = path.name
-    runs = list(re.finditer(r"#+", name))
-    if runs:
-        run = runs[-1]
-        number = f"{frame:0{len(run.group())}d}"
-        return path.with_name(name[: run.start()] + number + name[run.end():])
-    return path.with_name(f"{path.stem}{frame:04d}{path.suffix}")
 
 
 def _log(message: str) -> None:
