@@ -30,7 +30,8 @@ def shader_graph(material, report: ExportReport, images: dict | None = None):
     link = input_link(active_output(tree, "OUTPUT_MATERIAL"), "Surface")
     if link is None or _plain(link.from_node):
         return None
-    reader = _Reader(f"material {material.name}", report, images if images is not None else {})
+    reader = _Reader(f"material {material.name}", report, images if images is not None else {},
+                     tuple(material.diffuse_color[:3]))
     return reader.shader(link.from_node)
 
 
@@ -46,12 +47,14 @@ def _socket(node, *names):
 class _Reader:
     """One material's nodes into graph nodes, noting what is approximated."""
 
-    def __init__(self, label: str, report: ExportReport, images: dict):
-        self.label, self.report, self.images = label, report, images
+    def __init__(self, label: str, report: ExportReport, images: dict, viewport_color=(0.8, 0.8, 0.8)):
+        self.label, self.report, self.images, self.viewport_color = label, report, images, viewport_color
 
     def shader(self, node):
         m = rtcore.materials
         kind = node.type
+        if kind == "REROUTE":
+            return self.linked_shader(node, 0)
         if kind == "BSDF_PRINCIPLED":
             return m.Principled(
                 base_color=self.value(_socket(node, "Base Color")), metallic=self.value(_socket(node, "Metallic")),
@@ -74,8 +77,8 @@ class _Reader:
                 return m.Add(*parts)
             return m.Mix(self.value(node.inputs[0]), *parts)
         self.report.add(self.label, "approximated", f"shader node {node.name} ({kind}) is not supported: "
-                                                    "its viewport colour used")
-        return m.Diffuse(m.Constant(tuple(getattr(node, "color", (0.8, 0.8, 0.8))[:3])))
+                                                    "the material's viewport colour used")
+        return m.Diffuse(m.Constant(self.viewport_color))
 
     def linked_shader(self, node, index):
         link = input_link(node, index)
