@@ -44,3 +44,23 @@ def test_samples_and_max_depth_reach_the_trace(tmp_path):
 def test_bad_samples_is_a_usage_error(tmp_path):
     done = rtcore("render", BLEND, "-o", tmp_path / "x.exr", "--samples", 0)
     assert done.returncode == 2 and "--samples" in done.stderr
+
+
+def test_without_options_the_files_own_settings_apply(addon, tmp_path):
+    import bpy
+
+    from rtcore import render, scenefile
+    from rtcore.io.images import read_exr
+
+    bpy.ops.wm.open_mainfile(filepath=str(BLEND), load_ui=False)
+    own = bpy.context.scene.rtcore
+    own.samples, own.max_depth = 3, 1
+    blend = tmp_path / "own.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    size = ("--width", 48)
+    assert rtcore("export", blend, "-o", tmp_path / "scene.json", *size).returncode == 0
+    scene, camera, _ = scenefile.load(tmp_path / "scene.json")
+    done = rtcore("render", blend, "-o", tmp_path / "own.exr", "--mode", "trace", "--passes", "combined", "-q", *size)
+    assert done.returncode == 0, done.stderr
+    want = render(scene, camera, ("combined",), mode="trace", samples=3, max_depth=1)["combined"]
+    np.testing.assert_array_equal(read_exr(tmp_path / "own.exr")["combined"], want)

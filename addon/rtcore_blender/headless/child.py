@@ -7,6 +7,7 @@ the answers go back as a stream of pickled messages on the pipe the job names:
 ``("log", text)``                a line for the parent's stderr
 ``("frames", [frame, ...])``     the frames a render will send
 ``("view", dict)``               a render's colour management (:func:`.colour.view_settings`), for PNGs
+``("settings", dict)``           the file's rtcore samples and max depth
 ``("scene", frame, scene, camera, report_lines, seconds)``  an exported frame
 ``("result", dict)``             compare's result
 ``("error", text)``              an expected failure (one line); ``("bug", text, traceback)``: a bug
@@ -63,7 +64,7 @@ def _open(job: dict, channel: Channel):
     return camera_obj
 
 
-def _export(camera_obj, channel: Channel, frame, first: bool) -> None:
+def _export(camera_obj, channel: Channel, frame, first: bool, settings: bool = False) -> None:
     from . import blendfile
     from .bridge import export_rtcore
 
@@ -71,7 +72,21 @@ def _export(camera_obj, channel: Channel, frame, first: bool) -> None:
     blendfile.set_frame(frame)
     channel.stage("export", f"exporting frame {frame}")
     scene, camera, report, seconds = export_rtcore(camera_obj, cycles_samples=False)
+    if settings:  # the file's samples and max depth (the command line's options override them)
+        import bpy
+
+        channel.send("settings", _own_settings(bpy.context.scene))
     channel.send("scene", frame, scene, camera, report.lines() if first else [], seconds)
+
+
+def _own_settings(scene) -> dict:
+    """The file's rtcore samples and max depth: the registered settings, else the ID
+    properties the file keeps (only those set; unset ones are the defaults)."""
+    own = getattr(scene, "rtcore", None)
+    if own is not None:
+        return {"samples": int(own.samples), "max_depth": int(own.max_depth)}
+    stored = scene.get("rtcore")
+    return {} if stored is None else {k: int(stored[k]) for k in ("samples", "max_depth") if k in stored}
 
 
 def run_render(job: dict, channel: Channel) -> None:
@@ -88,7 +103,7 @@ def run_render(job: dict, channel: Channel) -> None:
 
     channel.send("view", view_settings(bpy.context.scene))  # PNGs follow the scene's colour management
     for k, frame in enumerate(frames):
-        _export(camera_obj, channel, frame, first=k == 0)
+        _export(camera_obj, channel, frame, first=k == 0, settings=k == 0)
 
 
 def run_export(job: dict, channel: Channel) -> None:

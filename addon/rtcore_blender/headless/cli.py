@@ -78,9 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="ray casting, ray tracing, or forward tracing from the lights")
     render.add_argument("--photons", type=positive_int, default=1_000_000, metavar="N",
                         help="photons in forward mode; where they went goes to OUT.photons.json")
-    render.add_argument("--samples", type=positive_int, default=1, metavar="N",
-                        help="samples per pixel of combined (soft shadows, the world's light; default 1)")
-    render.add_argument("--max-depth", type=int, default=4, metavar="N", help="trace mode's bounces (default 4)")
+    render.add_argument("--samples", type=positive_int, metavar="N",
+                        help="samples per pixel of combined (soft shadows, the world's light; default the file's)")
+    render.add_argument("--max-depth", type=int, metavar="N", help="trace mode's bounces (default the file's)")
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=pass_list, metavar="P,P,...",
@@ -155,7 +155,7 @@ def cmd_render(args, cancel) -> int:
     start = time.perf_counter()
     from . import colour
 
-    written, objects, camera, many, view = [], 0, None, "#" in out.name, None
+    written, objects, camera, many, view, own = [], 0, None, "#" in out.name, None, {}
     with BlenderProcess(_job(args), debug=args.debug) as blender, progress_bar(quiet=args.quiet) as bar:
         for message in blender.messages():
             if message[0] == "frames":  # one bar over every frame's tiles, started with the first camera
@@ -165,6 +165,9 @@ def cmd_render(args, cancel) -> int:
             if message[0] == "view":  # the scene's colour management, for PNGs
                 view = message[1]
                 continue
+            if message[0] == "settings":  # the file's samples and max depth, unless given
+                own = message[1]
+                continue
             _, frame, rt_scene, camera, report, _ = message
             _print_report(report)
             bar.start(len(tiles(camera)) * len(frames))
@@ -173,7 +176,8 @@ def cmd_render(args, cancel) -> int:
                 photons = {}  # forward mode: where the photons went
                 images = render(rt_scene, camera, passes, options=options, mode=args.mode, workers=workers,
                                 progress=bar.step, cancel=cancel, photons=args.photons, report=photons,
-                                samples=args.samples, max_depth=args.max_depth)
+                                samples=args.samples or own.get("samples", 1),
+                                max_depth=args.max_depth if args.max_depth is not None else own.get("max_depth", 4))
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
                 raise KeyboardInterrupt from None
             target = frame_path(out, frame) if many else out
