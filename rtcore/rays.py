@@ -291,6 +291,38 @@ class Events:
             self.obj = np.where(np.isfinite(self.t), 0, -1).astype(np.int64)
 
     @classmethod
+    def from_crossings(cls, n, ray, t, entering, normal, prim, uv, inside0) -> "Events":
+        """Events of ``n`` rays from a flat list of crossings sorted by ray then ``t``.
+
+        Parameters
+        ----------
+        n : int
+        ray, t, entering, prim : (E,) arrays
+            Which ray crosses, where, whether it enters, and the primitive.
+        normal : (E, 3) array
+        uv : (E, 2) array
+        inside0 : (n,) bool array
+            Whether each ray starts inside.
+
+        One column per crossing of a ray, padded with ``t = inf``.
+        """
+        counts = np.bincount(ray, minlength=n)
+        starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+        column = np.arange(len(ray)) - starts[ray]
+        k = int(counts.max()) if len(ray) else 0
+        T = np.full((n, k), np.inf)
+        E = np.zeros((n, k), dtype=bool)
+        Nrm = np.zeros((n, k, 3))
+        Prm = np.full((n, k), -1, dtype=np.int64)
+        UV = np.zeros((n, k, 2))
+        T[ray, column] = t
+        E[ray, column] = entering
+        Nrm[ray, column] = normal
+        Prm[ray, column] = prim
+        UV[ray, column] = uv
+        return cls(t=T, entering=E, normal=Nrm, prim=Prm, uv=UV, inside0=inside0)
+
+    @classmethod
     def none(cls, n: int, inside0: NDArray | None = None) -> "Events":
         """Events of ``n`` rays that cross nothing (``K = 0``)."""
         return cls(

@@ -217,7 +217,7 @@ class ConvexSet(Shape):
         with np.errstate(invalid="ignore", over="ignore"):
             normal, uv = self.surface(rays.origins[ray] + rays.directions[ray] * t[:, None], prim,
                                       rays.directions[ray])
-        return scatter_events(n, ray, t, step > 0, normal, prim, uv, depth0 > 0)
+        return Events.from_crossings(n, ray, t, step > 0, normal, prim, uv, depth0 > 0)
 
     def contains(self, points: NDArray) -> NDArray:
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -269,23 +269,3 @@ def union_crossings(ray, prim, near, far, holds_start, depth0):
     # The union is crossed where its depth leaves or reaches zero
     crossing = ((ev_step > 0) & (depth_before == 0)) | ((ev_step < 0) & (depth_after == 0))
     return ev_ray[crossing], ev_t[crossing], ev_step[crossing], ev_prim[crossing]
-
-
-def scatter_events(n, ray, t, entering, normal, prim, uv, inside0) -> Events:
-    """:class:`~rtcore.rays.Events` of ``n`` rays from crossings (each ``(E,)``, sorted by ray
-    then ``t``): one column per crossing of a ray, padded with ``t = inf``."""
-    counts = np.bincount(ray, minlength=n)
-    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
-    column = np.arange(len(ray)) - starts[ray]
-    k = int(counts.max())
-    T = np.full((n, k), np.inf)
-    E = np.zeros((n, k), dtype=bool)
-    Nrm = np.zeros((n, k, 3))
-    Prm = np.full((n, k), -1, dtype=np.int64)
-    UV = np.zeros((n, k, 2))
-    T[ray, column] = t
-    E[ray, column] = entering
-    Nrm[ray, column] = normal
-    Prm[ray, column] = prim
-    UV[ray, column] = uv
-    return Events(t=T, entering=E, normal=Nrm, prim=Prm, uv=UV, inside0=inside0)

@@ -385,23 +385,8 @@ class Mesh(Shape):
         ray, prim, t, u, v, entering = ray[keep], prim[keep], t[keep], u[keep], v[keep], entering[keep]
         if len(ray) == 0:
             return Events.none(n, inside0)
-        counts = np.bincount(ray, minlength=n)
-        starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
-        column = np.arange(len(ray)) - starts[ray]
-        k = int(counts.max())
-        # Scatter into (N, K) padded with t = inf
-        T = np.full((n, k), np.inf)
-        E = np.zeros((n, k), dtype=bool)
-        Nrm = np.zeros((n, k, 3))
-        Prm = np.full((n, k), -1, dtype=np.int64)
-        UV = np.zeros((n, k, 2))
-        T[ray, column] = t
-        E[ray, column] = entering
-        Nrm[ray, column] = np.take(self.face_normals, prim, axis=0)
-        Prm[ray, column] = prim
-        UV[ray, column, 0] = u
-        UV[ray, column, 1] = v
-        return Events(t=T, entering=E, normal=Nrm, prim=Prm, uv=UV, inside0=inside0)
+        normal = np.take(self.face_normals, prim, axis=0)
+        return Events.from_crossings(n, ray, t, entering, normal, prim, np.stack([u, v], axis=-1), inside0)
 
     def contains(self, points: NDArray) -> NDArray:
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
