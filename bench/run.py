@@ -37,7 +37,8 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.scenes import MESHES, camera_rays, make_mesh  # noqa: E402
+from bench import render_path  # noqa: E402
+from bench.scenes import MESHES, camera_rays, make_mesh, mesh_rays  # noqa: E402
 from rtcore import accel  # noqa: E402
 from rtcore.rays import DEFAULT_OPTIONS, Rays  # noqa: E402
 
@@ -51,7 +52,7 @@ TRIMESH_SECONDS = 4.0
 FULL_FRAME_LIMIT = {"grid": 2_000_000, "octree": 2_000_000}
 
 QUICK_MESHES = ["ico-1k", "ico-80k"]
-FULL_MESHES = ["ico-1k", "ico-80k", "rock-330k", "ico-1.3M"]
+FULL_MESHES = ["ico-1k", "ico-80k", "rock-330k", "terrain-339k", "ico-1.3M"]
 
 
 def pin_one_core() -> int | None:
@@ -151,19 +152,29 @@ def run_trimesh(mesh, rays: Rays, t_ref: np.ndarray, budget: float):
     return build_s, trace_s, len(sub), agreement(t, t_ref[idx])
 
 
-def run_rtcore(kind: str, mesh, rays: Rays, t_ref: np.ndarray, repeat: int, sample: int | None):
-    """Build ``kind`` over the mesh and trace (all rays, or a seeded sample)."""
+def run_rtcore(kind: str, mesh, rays: Rays, t_ref: np.ndarray, repeat: int, sample: int | None,
+               structure=None, packets: bool = False):
+    """Build ``kind`` over the mesh (unless given) and trace (all rays, or a seeded sample),
+    per ray or in packets (``accel.coherent``; then no node counts)."""
     lo, hi = mesh.triangle_bounds()
-    build_s, structure = timed(lambda: accel.build(kind, lo, hi))
+    if structure is None:
+        build_s, structure = timed(lambda: accel.build(kind, lo, hi))
+    else:
+        build_s = 0.0
     if sample is not None and sample < len(rays):
         sub, idx = sample_rays(rays, sample, seed=3)
     else:
         sub, idx = rays, np.arange(len(rays))
     pair_test = mesh.pair_test(DEFAULT_OPTIONS, sub)
-    trace_s, (t, item, _, _) = timed(lambda: structure.nearest(sub, pair_test), repeat)
-    mem = peak_mb(lambda: structure.nearest(sub, pair_test))
+
+    def trace():
+        with accel.coherent(packets):
+            return structure.nearest(sub, pair_test)
+
+    trace_s, (t, item, _, _) = timed(trace, repeat)
+    mem = peak_mb(trace)
     stats = {}
-    if len(sub) <= 400_000:
+    if len(sub) <= 400_000 and not packets:
         structure.nearest(sub, pair_test, stats=stats)
     return {
         "build_s": build_s,
@@ -174,11 +185,15 @@ def run_rtcore(kind: str, mesh, rays: Rays, t_ref: np.ndarray, repeat: int, samp
         "nodes_per_ray": float(stats["nodes"].mean()) if stats else None,
         "tests_per_ray": float(stats["tests"].mean()) if stats else None,
         "t": t if len(sub) == len(rays) else None,
+        "structure": structure,
     }
 
 
 def bench_mesh(name: str, rays: Rays, structures, repeat: int, log, quick: bool = False) -> dict:
+    """Every engine on mesh ``name`` in one run (the BVH per ray, then in packets)."""
     mesh = make_mesh(name)
+    if MESHES[name][1] is None:  # the terrain has its own (grazing) camera
+        rays = mesh_rays(name, 640, 480)
     n_tri = len(mesh.faces)
     log(f"{name}: {n_tri} triangles")
     rows = []
@@ -202,8 +217,14 @@ def bench_mesh(name: str, rays: Rays, structures, repeat: int, log, quick: bool 
             continue
         r = run_rtcore(kind, mesh, rays, t_ref, repeat if kind == "bvh" else 1, sample)
         r.pop("t")
+        structure = r.pop("structure")
         add(f"rtcore-{kind}", r.pop("build_s"), r.pop("trace_s"), r.pop("rays_traced"),
             r.pop("agree"), **r)
+        if kind == "bvh":
+            p = run_rtcore(kind, mesh, rays, t_ref, repeat, None, structure, packets=True)
+            p.pop("t"), p.pop("structure"), p.pop("build_s")
+            add("rtcore-bvh-packets", rows[-1]["build_s"], p.pop("trace_s"), p.pop("rays_traced"),
+                p.pop("agree"), **p)
     tb, tt, count, agree = run_trimesh(mesh, rays, t_ref, TRIMESH_SECONDS / (3 if quick else 1))
     add("trimesh", tb, tt, count, agree)
     return {"mesh": name, "triangles": n_tri, "results": rows}
@@ -287,11 +308,15 @@ def goals(report: dict) -> list[dict]:
     """The issue's goals, evaluated from the report."""
     by = {m["mesh"]: {r["engine"]: r for r in m["results"]} for m in report["meshes"]}
     out = []
-    for mesh in ("ico-80k", "ico-1.3M"):
-        if mesh in by and "rtcore-bvh" in by[mesh]:
-            ratio = by[mesh]["rtcore-bvh"]["mrays_s"] / by[mesh]["embree"]["mrays_s"]
-            out.append({"goal": f"BVH throughput / Embree at {mesh}", "target": ">= 0.25",
-                        "measured": f"{ratio:.3f}", "met": ratio >= 0.25})
+    for mesh in ("ico-80k", "rock-330k", "terrain-339k", "ico-1.3M"):
+        for engine in ("rtcore-bvh", "rtcore-bvh-packets"):
+            if mesh in by and engine in by[mesh]:
+                ratio = by[mesh][engine]["mrays_s"] / by[mesh]["embree"]["mrays_s"]
+                out.append({"goal": f"primary rays, {engine} / Embree at {mesh}", "target": ">= 0.25",
+                            "measured": f"{ratio:.3f}", "met": ratio >= 0.25})
+    for r in report.get("render_path", []):
+        out.append({"goal": f"render() / one-call trace, {r['case']}", "target": "<= 1.10",
+                    "measured": f"{r['ratio']:.2f}", "met": r["ratio"] <= 1.10})
     if "ico-1.3M" in by:
         b = by["ico-1.3M"]["rtcore-bvh"]["build_s"]
         out.append({"goal": "BVH build at 1.3M triangles", "target": "< 1.5 s",
@@ -348,6 +373,7 @@ def main(argv=None) -> int:
     }
     for name in meshes:
         report["meshes"].append(bench_mesh(name, rays, structures, repeat, log, args.quick))
+    report["render_path"] = render_path.measure(log, quick=args.quick)
     if not args.quick and "ico-1.3M" in meshes:
         report["big_frame"] = big_frame_memory(log)
     report["goals"] = goals(report)

@@ -22,8 +22,9 @@ def packet_calls(monkeypatch):
     real = _packets.trace_packets
 
     def counting(tree, rays, queue, *args):
-        calls.append(len(queue))
-        return real(tree, rays, queue, *args)
+        traced = real(tree, rays, queue, *args)
+        calls.append(len(queue) if traced else 0)
+        return traced
 
     monkeypatch.setattr("rtcore.accel._tree.trace_packets", counting)
     return calls
@@ -161,3 +162,16 @@ def test_packets_on_one_leaf_and_on_rays_with_tiny_components(packet_calls):
             np.testing.assert_array_equal(a, b)
         np.testing.assert_array_equal(got_any, ref_any)
     assert sum(packet_calls) > 0
+
+
+def test_packets_give_way_to_the_per_ray_traversal_where_leaves_are_many(packet_calls, monkeypatch):
+    scene = Scene()
+    scene.add(terrain(), name="terrain")
+    rays = Camera.look_at((-6.0, -1.0, 0.3), (5.0, 0.5, 0.0), fov_deg=70, width=64, height=48).rays()
+    options = TraceOptions(accel="bvh")
+    assert_same(scene, rays, options, "packets")
+    assert sum(packet_calls) > 0
+    packet_calls.clear()
+    monkeypatch.setattr("rtcore.tolerances.PACKET_LEAF_TARGET", 0)
+    assert_same(scene, rays, options, "given way")
+    assert packet_calls and sum(packet_calls) == 0

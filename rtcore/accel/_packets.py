@@ -54,16 +54,16 @@ def coherent_active() -> bool:
     return _COHERENT.get()
 
 
-def coherent_order(origins: NDArray, directions: NDArray, reach: float = 1.0):
+def coherent_order(origins: NDArray, directions: NDArray, reach: float = 1.0, size: int | None = None):
     """Rays grouped in packets of neighbours: cells of a 2D grid across the rays.
 
     Each ray ``O + D t`` (``origins, directions`` (Q, 3)) is placed at ``O + D * reach``
     (``reach`` about the scene's size), projected on two axes across the mean
     direction: neighbouring pixels of a camera (pinhole or orthographic) land in
     neighbouring places, and so do shadow rays from neighbouring points towards a
-    light. The grid's cells hold about ``PACKET_SIZE`` rays on average; a packet is
-    a cell's rays of one direction octant (a packet never mixes signs of ``1 / D``),
-    cut in pieces of ``PACKET_SIZE``.
+    light. The grid's cells hold about ``size`` (default ``PACKET_SIZE``) rays on
+    average; a packet is a cell's rays of one direction octant (a packet never mixes
+    signs of ``1 / D``), cut in pieces of ``size``.
 
     Returns
     -------
@@ -73,7 +73,7 @@ def coherent_order(origins: NDArray, directions: NDArray, reach: float = 1.0):
         First position (in ``order``) of each packet.
     """
     q = len(origins)
-    size = tolerances.PACKET_SIZE
+    size = tolerances.PACKET_SIZE if size is None else int(size)  # (tests ask for other sizes)
     if q == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     m = directions.sum(axis=0)
@@ -102,13 +102,19 @@ def coherent_order(origins: NDArray, directions: NDArray, reach: float = 1.0):
     return order, cell_start[which] + rank * size
 
 
-def trace_packets(tree, rays, queue: NDArray, mode: str, pair_test, out) -> None:
+def trace_packets(tree, rays, queue: NDArray, mode: str, pair_test, out) -> bool:
     """Trace the near rays ``queue`` (Q,) of ``rays`` through ``tree`` in packets.
 
     ``mode`` is ``"nearest"`` (closest hits folded into ``out``) or ``"any"``
-    (``out.hit``); chunks of ``PACKET_CHUNK`` rays bound the memory.
+    (``out.hit``); chunks of ``PACKET_CHUNK`` rays bound the memory. Returns False,
+    having traced nothing, when the first chunk's packets meet more than
+    ``PACKET_LEAF_TARGET`` leaves each on average: triangles much smaller than a
+    packet's footprint, where every ray would test every leaf of its packet and the
+    per-ray traversal is faster (measured: 86 leaves a packet at 1.3M triangles,
+    packets at half the per-ray speed).
     """
-    order, start = coherent_order(rays.origins[queue], rays.directions[queue], max(tree.extent, 1e-300))
+    reach = max(tree.extent, 1e-300)
+    order, start = coherent_order(rays.origins[queue], rays.directions[queue], reach)
     order = queue[order]
     # Chunks of whole packets, about PACKET_CHUNK rays each
     bounds = np.searchsorted(start, np.arange(0, len(order), tolerances.PACKET_CHUNK))
@@ -117,7 +123,10 @@ def trace_packets(tree, rays, queue: NDArray, mode: str, pair_test, out) -> None
         r0, r1 = start[b0], (start[b1] if b1 < len(start) else len(order))
         pk = _Packets(tree, rays, order[r0:r1], start[b0:b1] - r0)
         leaves = _descend(tree, pk)
+        if b0 == 0 and len(leaves[0]) > tolerances.PACKET_LEAF_TARGET * (b1 - b0):
+            return False
         _leaf_rounds(tree, rays, pk, leaves, mode, pair_test, out)
+    return True
 
 
 class _Packets:
@@ -126,9 +135,11 @@ class _Packets:
     ``gid`` (R,) rays (query indices), packet after packet; ``o, inv`` (3, R) origins
     relative to the tree's centre and ``1 / D``; ``cull`` (R,) each ray's culling
     distance (``tmax``, then its closest hit; ``-inf`` once an any-hit ray is done);
-    ``start, count`` (n,) each packet's rays; ``bounds`` (14, n) the packet's intervals:
-    origin low (3), high (3), ``1 / D`` low (3), high (3), lowest ``tmin``, and (row 13)
-    1 where some ray has a zero direction component on an axis, as bits.
+    ``start, count`` (n,) each packet's rays; ``bounds`` (16, n) the packet's intervals:
+    the origin bounds giving the smallest and the largest slab ``t`` (3 + 3), ``1 / D``
+    low (3), high (3), lowest ``tmin``, and 1 where ``1 / D > 0`` (3). The rays of a
+    packet have no zero direction component and share the signs of their directions
+    (:func:`coherent_order`).
     """
 
     def __init__(self, tree, rays, gid, start):
@@ -141,17 +152,17 @@ class _Packets:
         self.cull = _widen_up(rays.tmax[gid])
         self.start = start
         self.count = np.diff(np.append(start, r))
-        # Interval bounds of every packet's rays
-        b = np.empty((14, len(self.start)))
-        b[0:3] = np.minimum.reduceat(self.o, self.start, axis=1)
-        b[3:6] = np.maximum.reduceat(self.o, self.start, axis=1)
-        finite = np.isfinite(self.inv)
-        safe = np.where(finite, self.inv, 0.0)
-        b[6:9] = np.minimum.reduceat(safe, self.start, axis=1)
-        b[9:12] = np.maximum.reduceat(safe, self.start, axis=1)
+        # Interval bounds of every packet's rays (one sign of 1 / D per axis in a packet)
+        b = np.empty((16, len(self.start)))
+        olo = np.minimum.reduceat(self.o, self.start, axis=1)
+        ohi = np.maximum.reduceat(self.o, self.start, axis=1)
+        pos = self.inv[:, self.start] > 0  # (3, n)
+        b[0:3] = np.where(pos, ohi, olo)  # the origin bound giving the smallest t
+        b[3:6] = np.where(pos, olo, ohi)  # ... the largest
+        b[6:9] = np.minimum.reduceat(self.inv, self.start, axis=1)
+        b[9:12] = np.maximum.reduceat(self.inv, self.start, axis=1)
         b[12] = np.minimum.reduceat(self.tmin, self.start)
-        free = np.logical_and.reduceat(finite, self.start, axis=1) == 0  # (3, n)
-        b[13] = free[0] * 1 + free[1] * 2 + free[2] * 4
+        b[13:16] = pos
         self.bounds = b
 
     def packet_cull(self) -> NDArray:
@@ -165,27 +176,27 @@ def _widen_up(t: NDArray) -> NDArray:
         return np.nextafter(t + np.abs(t) * tolerances.SLAB_EPS, np.inf)
 
 
-def _interval_slabs(lo, hi, b, free_bits):
-    """Bounds of every ray's slab interval over boxes ``lo, hi`` (3, K, F) for packets'
+def _interval_slabs(lo, hi, b):
+    """Bounds of every ray's slab interval over boxes ``lo, hi`` (3, K, F) for the packets'
     intervals ``b`` (14, F): ``tn_low, tf_high`` (K, F) with ``tn_low <= tnear`` and
-    ``tf_high >= tfar`` of every ray of the packet (NaN where unknown: never culled)."""
+    ``tf_high >= tfar`` of every ray of the packet (NaN for absent boxes).
+
+    A packet's ``1 / D`` has one sign per axis, so on each axis the ray enters through
+    one plane ``Xn`` and leaves through the other ``Xf``; ``(X - O) / D`` is monotonic in
+    ``O`` and linear in ``1 / D``, so its bounds over the intervals are at their corners:
+    ``(Xn - O') * (1/D low if Xn - O' >= 0 else 1/D high)`` (``O'`` the origin bound that
+    gives the smallest value, row 0-2 of ``b``), and likewise for the largest.
+    """
     tn = tf = None
     with np.errstate(invalid="ignore", over="ignore"):
         for a in range(3):
-            olo, ohi, ilo, ihi = b[a], b[3 + a], b[6 + a], b[9 + a]
-            # The four corner products of (X - O) * (1 / D) bound it over the intervals
-            low = high = None
-            for X in (lo[a], hi[a]):
-                d1, d2 = X - ohi, X - olo
-                p = (d1 * ilo, d1 * ihi, d2 * ilo, d2 * ihi)
-                pl = np.minimum(np.minimum(p[0], p[1]), np.minimum(p[2], p[3]))
-                ph = np.maximum(np.maximum(p[0], p[1]), np.maximum(p[2], p[3]))
-                low = pl if low is None else np.minimum(low, pl)
-                high = ph if high is None else np.maximum(high, ph)
-            # An axis where some ray's direction is zero bounds nothing
-            free = ((free_bits >> a) & 1).astype(bool)
-            low = np.where(free, -np.inf, low)
-            high = np.where(free, np.inf, high)
+            pos = b[13 + a] > 0
+            near, far = np.where(pos, lo[a], hi[a]), np.where(pos, hi[a], lo[a])
+            ilo, ihi = b[6 + a], b[9 + a]
+            dn = near - b[a]
+            low = dn * np.where(dn >= 0, ilo, ihi)
+            df = far - b[3 + a]
+            high = df * np.where(df >= 0, ihi, ilo)
             tn = low if tn is None else np.maximum(tn, low)
             tf = high if tf is None else np.minimum(tf, high)
         tn -= np.abs(tn) * tolerances.SLAB_EPS
@@ -223,7 +234,7 @@ def _descend(tree, pk: _Packets):
         lo, hi = box[:, 0], box[:, 1]
         child = rec[12:].view(np.int32).astype(np.int64)
         b = np.take(pk.bounds, front_pk, axis=1)
-        tn, tf = _interval_slabs(lo, hi, b, b[13].astype(np.int64))
+        tn, tf = _interval_slabs(lo, hi, b)
         tn = np.maximum(tn, b[12])
         met = ~(tn > tf) & ~(tn > cull[front_pk]) & ~np.isnan(lo[0])
         # Leaves met are listed; inner children met are the next frontier

@@ -137,8 +137,8 @@ class BoxTree:
             if packets and ray_cols.dtype == np.float32 and len(queue):
                 # Rays with a zero direction component bound no packet's slab: per ray
                 flat = ~(rays.directions[queue] != 0).all(axis=1)
-                trace_packets(self, rays, queue[~flat], mode, pair_test, out)
-                queue, ray_cols = queue[flat], ray_cols[:, flat]
+                if trace_packets(self, rays, queue[~flat], mode, pair_test, out):
+                    queue, ray_cols = queue[flat], ray_cols[:, flat]
             if len(queue):
                 self._stream(rays, queue, shift, ray_cols, mode, pair_test, out)
         return out.result()
