@@ -23,7 +23,7 @@ def packet_calls(monkeypatch):
 
     def counting(tree, rays, queue, *args):
         traced = real(tree, rays, queue, *args)
-        calls.append(len(queue) if traced else 0)
+        calls.append(int(traced.sum()))
         return traced
 
     monkeypatch.setattr("rtcore.accel._tree.trace_packets", counting)

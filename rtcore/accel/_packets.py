@@ -102,20 +102,25 @@ def coherent_order(origins: NDArray, directions: NDArray, reach: float = 1.0, si
     return order, cell_start[which] + rank * size
 
 
-def trace_packets(tree, rays, queue: NDArray, mode: str, pair_test, out) -> bool:
+def trace_packets(tree, rays, queue: NDArray, mode: str, pair_test, out) -> NDArray:
     """Trace the near rays ``queue`` (Q,) of ``rays`` through ``tree`` in packets.
 
     ``mode`` is ``"nearest"`` (closest hits folded into ``out``) or ``"any"``
-    (``out.hit``); chunks of ``PACKET_CHUNK`` rays bound the memory. Returns False,
-    having traced nothing, when the first chunk's packets meet more than
-    ``PACKET_LEAF_TARGET`` leaves each on average: triangles much smaller than a
-    packet's footprint, where every ray would test every leaf of its packet and the
-    per-ray traversal is faster (measured: 86 leaves a packet at 1.3M triangles,
-    packets at half the per-ray speed).
+    (``out.hit``); chunks of ``PACKET_CHUNK`` rays bound the memory. A chunk whose
+    packets meet more than ``PACKET_LEAF_TARGET`` leaves each on average is left to
+    the per-ray traversal: triangles much smaller than a packet's footprint, where
+    every ray would test every leaf of its packet (measured: 86 leaves a packet at
+    1.3M triangles, packets at half the per-ray speed).
+
+    Returns
+    -------
+    traced : (Q,) bool
+        The rays traced here (the others are left for the per-ray traversal).
     """
     reach = max(tree.extent, 1e-300)
-    order, start = coherent_order(rays.origins[queue], rays.directions[queue], reach)
-    order = queue[order]
+    position, start = coherent_order(rays.origins[queue], rays.directions[queue], reach)
+    order = queue[position]
+    traced = np.ones(len(queue), dtype=bool)
     # Chunks of whole packets, about PACKET_CHUNK rays each
     bounds = np.searchsorted(start, np.arange(0, len(order), tolerances.PACKET_CHUNK))
     bounds = np.append(np.unique(bounds), len(start))
@@ -123,10 +128,11 @@ def trace_packets(tree, rays, queue: NDArray, mode: str, pair_test, out) -> bool
         r0, r1 = start[b0], (start[b1] if b1 < len(start) else len(order))
         pk = _Packets(tree, rays, order[r0:r1], start[b0:b1] - r0)
         leaves = _descend(tree, pk)
-        if b0 == 0 and len(leaves[0]) > tolerances.PACKET_LEAF_TARGET * (b1 - b0):
-            return False
+        if len(leaves[0]) > tolerances.PACKET_LEAF_TARGET * (b1 - b0):
+            traced[position[r0:r1]] = False
+            continue
         _leaf_rounds(tree, rays, pk, leaves, mode, pair_test, out)
-    return True
+    return traced
 
 
 class _Packets:

@@ -135,10 +135,12 @@ class BoxTree:
         packets = packets and self.K == 2 and mode in ("nearest", "any") and stats is None
         for queue, ray_cols in parts:
             if packets and ray_cols.dtype == np.float32 and len(queue):
-                # Rays with a zero direction component bound no packet's slab: per ray
-                flat = ~(rays.directions[queue] != 0).all(axis=1)
-                if trace_packets(self, rays, queue[~flat], mode, pair_test, out):
-                    queue, ray_cols = queue[flat], ray_cols[:, flat]
+                # Rays with a zero direction component (and chunks of packets meeting
+                # too many leaves) go per ray
+                rest = ~(rays.directions[queue] != 0).all(axis=1)
+                packed = np.flatnonzero(~rest)
+                rest[packed[~trace_packets(self, rays, queue[packed], mode, pair_test, out)]] = True
+                queue, ray_cols = queue[rest], ray_cols[:, rest]
             if len(queue):
                 self._stream(rays, queue, shift, ray_cols, mode, pair_test, out)
         return out.result()
