@@ -1,0 +1,118 @@
+"""rtcore's trace mode beside Cycles' path tracer, one picture per .blend.
+
+Run from the repository root::
+
+    .venv/bin/python blend/side_by_side.py blend/demo.blend ../shared/realworld/*.blend
+
+Each file is rendered twice at the same size, each in its own process (scripts
+never run, the .blend never saved): by ``rtcore render X.blend --mode trace``
+and by Cycles (128 samples, denoising off, the file's colour management). The
+two PNGs are put side by side, rtcore on the left, in
+``docs/pictures/NAME.png``, and ``docs/side-by-side.md`` lists them with the
+wall time of each engine. A file that fails in one engine gets a line saying
+so, and the others go on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Renders Cycles' picture of argv[1] into argv[2], argv[3] pixels wide, with the file's own view settings.
+CYCLES_SCRIPT = """
+import os, sys
+from rtcore_blender.headless import blendfile
+path, out, width, samples = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+bpy = blendfile.import_bpy()
+blendfile.open_blend(path)
+blendfile.set_resolution(width, None)
+scene = bpy.context.scene
+scene.render.engine = "CYCLES"
+scene.cycles.device = "CPU"
+scene.cycles.samples = samples
+scene.cycles.use_denoising = False
+scene.render.use_compositing = False
+scene.render.image_settings.file_format = "PNG"
+scene.render.filepath = out
+with blendfile.quiet_stdout():
+    bpy.ops.render.render(write_still=True)
+sys.stdout.flush()
+os._exit(0)  # bpy's exit clean-up can hang on some files (drivers, fluids)
+"""
+
+
+def render_rtcore(path: Path, out: Path, width: int, samples: int) -> float:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "rtcore", "render", str(path), "-o", str(out), "--mode", "trace",
+                    "--samples", str(samples), "--width", str(width), "-q"], check=True, capture_output=True,
+                   text=True, timeout=1800)
+    return time.perf_counter() - start
+
+
+def render_cycles(path: Path, out: Path, width: int, samples: int) -> float:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-c", CYCLES_SCRIPT, str(path), str(out), str(width), str(samples)],
+                   check=True, capture_output=True, text=True, timeout=1800)
+    return time.perf_counter() - start
+
+
+def side_by_side(left: Path, right: Path, out: Path, gap: int = 4) -> None:
+    """``left | right`` on one white-separated RGB canvas (both PNGs of the same height)."""
+    images = [oiio.ImageBuf(str(p)).get_pixels(oiio.FLOAT)[..., :3] for p in (left, right)]
+    height = max(im.shape[0] for im in images)
+    padded = [np.pad(im, ((0, height - im.shape[0]), (0, 0), (0, 0)), constant_values=1.0) for im in images]
+    canvas = np.concatenate([padded[0], np.ones((height, gap, 3)), padded[1]], axis=1)
+    spec = oiio.ImageSpec(canvas.shape[1], canvas.shape[0], 3, oiio.UINT8)
+    buf = oiio.ImageBuf(spec)
+    buf.set_pixels(oiio.ROI(), canvas.astype(np.float32))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not buf.write(str(out)):
+        raise OSError(f"{out}: {buf.geterror()}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("files", nargs="+", type=Path)
+    parser.add_argument("--width", type=int, default=320)
+    parser.add_argument("--samples", type=int, default=16, help="rtcore's samples per pixel (default 16)")
+    parser.add_argument("--cycles-samples", type=int, default=128)
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "pictures")
+    parser.add_argument("--md", type=Path, default=ROOT / "docs" / "side-by-side.md")
+    args = parser.parse_args(argv)
+    rows = []
+    for path in args.files:
+        name = path.stem
+        work = args.out / f".{name}"
+        work.mkdir(parents=True, exist_ok=True)
+        try:
+            t_rt = render_rtcore(path, work / "rtcore.png", args.width, args.samples)
+            t_cy = render_cycles(path, work / "cycles.png", args.width, args.cycles_samples)
+            side_by_side(work / "rtcore.png", work / "cycles.png", args.out / f"{name}.png")
+            rows.append(f"| {name} | ![{name}](pictures/{name}.png) | {t_rt:.1f} s | {t_cy:.1f} s |")
+        except subprocess.CalledProcessError as exc:
+            reason = (exc.stderr or "").strip().splitlines()[-1:] or [f"status {exc.returncode}"]
+            rows.append(f"| {name} | failed: {reason[0]} | | |")
+        finally:
+            for p in work.glob("*"):
+                p.unlink()
+            work.rmdir()
+        print(rows[-1], flush=True)
+    text = (f"# rtcore trace | Cycles\n\nLeft: `rtcore render X.blend --mode trace --samples {args.samples}`; "
+            f"right: Cycles, {args.cycles_samples} samples, no denoising; {args.width} px wide, the file's "
+            "colour management, made by `blend/side_by_side.py`. rtcore is a Whitted tracer (direct light, "
+            "mirror and refraction, no indirect diffuse light), so Cycles' bounce light is what differs.\n\n"
+            "| file | rtcore \\| Cycles | rtcore | Cycles |\n|---|---|---:|---:|\n" + "\n".join(rows) + "\n")
+    args.md.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
