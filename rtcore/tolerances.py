@@ -72,8 +72,9 @@ POP_ROUNDS = 2
 PACKET_SIZE = 64
 #: Leaves a packet may meet on average (count) for packets to be used: beyond, each ray would
 #: test too many leaves of its packet and the per-ray traversal is faster (measured: 13 leaves
-#: per 8x8 packet at 80k triangles and ~40 on rock-330k, packets 1.3x faster; 86 at 1.3M, 0.6x).
-PACKET_LEAF_TARGET = 60
+#: per 8x8 packet at 80k triangles and 24-29 a chunk on rock-330k, packets 1.3x faster; 45-56 at
+#: 1.3M, 0.6x).
+PACKET_LEAF_TARGET = 36
 #: Most leaves a packet takes in one round of the packet traversal (count): its steps double
 #: from 1 up to this, so packets finding no hit (grazing rays) need few rounds.
 PACKET_LEAVES = 16

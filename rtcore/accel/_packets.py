@@ -126,13 +126,24 @@ def trace_packets(tree, rays, queue: NDArray, mode: str, pair_test, out) -> NDAr
     bounds = np.append(np.unique(bounds), len(start))
     for b0, b1 in zip(bounds[:-1], bounds[1:]):
         r0, r1 = start[b0], (start[b1] if b1 < len(start) else len(order))
-        pk = _Packets(tree, rays, order[r0:r1], start[b0:b1] - r0)
-        leaves = _descend(tree, pk)
-        if len(leaves[0]) > tolerances.PACKET_LEAF_TARGET * (b1 - b0):
+        first = start[b0:b1] - r0
+        if _too_many_leaves(tree, rays, order[r0:r1], first):
             traced[position[r0:r1]] = False
             continue
-        _leaf_rounds(tree, rays, pk, leaves, mode, pair_test, out)
+        pk = _Packets(tree, rays, order[r0:r1], first)
+        _leaf_rounds(tree, rays, pk, _descend(tree, pk), mode, pair_test, out)
     return traced
+
+
+def _too_many_leaves(tree, rays, ids: NDArray, start: NDArray, every: int = 8) -> bool:
+    """Whether the packets ``start`` (n,) of rays ``ids`` meet more than ``PACKET_LEAF_TARGET``
+    leaves each on average, estimated on every ``every``-th packet (a cheap descent)."""
+    pick = np.arange(0, len(start), every)
+    length = np.diff(np.append(start, len(ids)))[pick]
+    first = np.cumsum(length) - length
+    rows = np.repeat(start[pick] - first, length) + np.arange(int(length.sum()))
+    sample = _Packets(tree, rays, ids[rows], first)
+    return len(_descend(tree, sample)[0]) > tolerances.PACKET_LEAF_TARGET * len(pick)
 
 
 class _Packets:
