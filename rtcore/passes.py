@@ -172,7 +172,8 @@ PASSES: Mapping[str, Pass] = _rows(
     Pass("normal", "Normal", "XYZ", np.float64, 0.0, None, "VECTOR",
          blender_native=True, render_result=True, default=True, exr_default=True,
          description="world-space shading normal facing the camera (as Cycles' Normal)"),
-    Pass("diffcol", "DiffCol", "RGB", np.float64, 0.0, None, "COLOR", blender_native=True,
+    Pass("diffcol", "DiffCol", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Diffuse Color",),
+         blender_native=True,
          description="diffuse albedo at the first hit: base colour x (1 - metallic) x (1 - transmission) "
                      "(as Cycles' DiffCol with Specular IOR Level 0)"),
     Pass("position", "Position", "XYZ", np.float64, 0.0, None, "VECTOR",

@@ -57,6 +57,7 @@ def test_table_holds_blenders_names_and_the_output_sets():
     assert PASSES["depth"].file_background == DEPTH_BACKGROUND == 1e10
     assert PASSES["depth"].background == np.inf
     assert by_blender_name("Object Index") is PASSES["index"] is by_blender_name("IndexOB")
+    assert by_blender_name("Diffuse Color") is PASSES["diffcol"] is by_blender_name("DiffCol")  # bpy 5 / 4
     assert by_blender_name("Cryptomatte") is None
     assert DEFAULT_PASSES == RENDER_RESULT_PASSES == ("combined", "depth", "index", "normal")
     assert EXR_PASSES == ("combined", "depth", "index", "normal", "position")

@@ -85,7 +85,9 @@ def _own_settings(scene) -> dict:
     own = getattr(scene, "rtcore", None)
     if own is not None:
         return {"samples": int(own.samples), "max_depth": int(own.max_depth)}
-    stored = scene.get("rtcore")
+    # Blender 5 keeps the properties of bpy.props apart from the user's ID properties
+    system = scene.bl_system_properties_get() if hasattr(scene, "bl_system_properties_get") else scene
+    stored = system.get("rtcore") if system is not None else None
     return {} if stored is None else {k: int(stored[k]) for k in ("samples", "max_depth") if k in stored}
 
 
