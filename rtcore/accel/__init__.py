@@ -51,7 +51,7 @@ from .octree import Octree
 from .results import concat_pairs, reduce_nearest
 
 __all__ = [
-    "Accelerator", "build", "available", "register", "boxes_met", "widened_boxes", "tune_malloc", "coherent",
+    "Accelerator", "build", "build_cached", "available", "register", "boxes_met", "widened_boxes", "tune_malloc", "coherent",
     "BruteForce", "Bounds", "Grid", "Octree", "BVH", "reduce_nearest", "concat_pairs",
 ]
 
@@ -115,6 +115,20 @@ def build(name: str, lo: NDArray, hi: NDArray, **params) -> Accelerator:
     except KeyError:
         raise ValueError(f"accel={name!r}: available are {', '.join(available())}") from None
     return builder(np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64), **params)
+
+
+def build_cached(cache: dict, name: str, boxes) -> Accelerator:
+    """The structure ``name`` over the item boxes ``boxes()`` returns (``lo, hi``, each
+    ``(P, 3)``), built once and kept in ``cache`` (a shape's own dict, keyed by name).
+
+    Falls back to ``"none"`` (brute force) while ``name`` is not registered.
+    """
+    if name not in _BUILDERS:
+        name = "none"
+    if name not in cache:
+        lo, hi = boxes()
+        cache[name] = build(name, lo, hi)
+    return cache[name]
 
 
 for _structure in (BruteForce, Bounds, Grid, Octree, BVH):

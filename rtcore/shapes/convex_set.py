@@ -96,12 +96,7 @@ class ConvexSet(Shape):
 
     def structure(self, kind: str):
         """The acceleration structure ``kind`` over the primitives' boxes (built once, cached)."""
-        if kind not in accel_module.available():
-            kind = "none"
-        if kind not in self._structures:
-            lo, hi = self.primitive_bounds()
-            self._structures[kind] = accel_module.build(kind, lo, hi)
-        return self._structures[kind]
+        return accel_module.build_cached(self._structures, kind, self.primitive_bounds)
 
     def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
         """Build the structure ``options.accel`` now (see :meth:`Shape.prepare

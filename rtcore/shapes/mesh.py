@@ -188,12 +188,7 @@ class Mesh(Shape):
 
         Falls back to ``"none"`` (brute force) while ``kind`` is not registered.
         """
-        if kind not in accel_module.available():
-            kind = "none"
-        if kind not in self._structures:
-            lo, hi = self.triangle_bounds()
-            self._structures[kind] = accel_module.build(kind, lo, hi)
-        return self._structures[kind]
+        return accel_module.build_cached(self._structures, kind, self.triangle_bounds)
 
     def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
         """Build the structure ``options.accel`` and the records of ``options.triangle`` now
