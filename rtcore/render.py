@@ -24,7 +24,6 @@ when ``workers > 1``.
 
 from __future__ import annotations
 
-import os
 from typing import Callable, Iterator
 
 import numpy as np
@@ -176,19 +175,29 @@ def iter_tiles(
     passes,
     tile_list,
     workers: int = 1,
+    start_method: str | None = None,
     **settings,
 ) -> Iterator[tuple[tuple, dict]]:
-    """Yield ``(tile, passes)`` as tiles finish, on ``workers`` processes
-    (:func:`rtcore.workers.forked_map`: closing this generator early stops them
-    at once); ``settings`` go to :func:`cast_tile`."""
-    def cast(tile):
-        return cast_tile(scene, camera, options, tile, passes, **settings)
-
-    if workers <= 1 or len(tile_list) < 2 or not process_pool.available():
+    """Yield ``(tile, passes)`` as tiles finish, on ``workers`` processes, forked or
+    spawned (:func:`rtcore.workers.start_method`; closing this generator early stops
+    them at once); ``settings`` go to :func:`cast_tile`. ``scene`` is prepared."""
+    if workers <= 1 or len(tile_list) < 2:
         for tile in tile_list:
-            yield tile, cast(tile)
+            yield tile, cast_tile(scene, camera, options, tile, passes, **settings)
         return
-    yield from process_pool.forked_map(cast, tile_list, workers)
+    if process_pool.start_method(start_method) == "fork":  # the workers inherit the built structures
+        yield from process_pool.forked_map(
+            lambda tile: cast_tile(scene, camera, options, tile, passes, **settings), tile_list, workers)
+        return
+    # Spawned workers map the built structures from one shared-memory block
+    job = (scene, camera, options, tuple(passes), settings)
+    yield from process_pool.spawned_map(_cast_shared, job, tile_list, workers)
+
+
+def _cast_shared(job, tile) -> dict[str, NDArray]:
+    """:func:`cast_tile` in a spawned worker: ``job`` is what :func:`iter_tiles` shared."""
+    scene, camera, options, passes, settings = job
+    return cast_tile(scene, camera, options, tile, passes, **settings)
 
 
 def render(
@@ -201,6 +210,7 @@ def render(
     accel: str | None = None,
     options: TraceOptions | None = None,
     workers: int | None = 1,
+    start_method: str | None = None,
     tile_size: int | None = None,
     region=None,
     mode: str = "cast",
@@ -226,7 +236,9 @@ def render(
         All the algorithm choices at once (defaults: algebraic sphere, the
         lecture's triangle test, BVH).
     workers : int or None
-        Processes to render tiles on; None uses every core.
+        Processes to render tiles on; None or 0 uses every core.
+    start_method : {"fork", "spawn"}, optional
+        How workers start; default: :func:`rtcore.workers.start_method`'s safe choice.
     region : (x0, y0, x1, y1), optional
         Render only this pixel window (row 0 at the top); the rest is background.
     mode : {"cast", "trace", "forward"}
@@ -258,8 +270,7 @@ def render(
     options = options.with_(**changes)
     passes = check_names(passes)
     _check_settings(mode, samples, max_depth, photons)
-    if workers is None:
-        workers = os.cpu_count() or 1
+    workers = workers or process_pool.every_core()
     scene.prepare(options)
     H, W = camera.shape
     images = {}
@@ -271,7 +282,7 @@ def render(
     tile_list = tiles(camera, tile_size, region)
     tile_mode = "eye" if mode == "forward" else mode
     work = iter_tiles(
-        scene, camera, options, passes, tile_list, workers, mode=tile_mode, samples=int(samples),
+        scene, camera, options, passes, tile_list, workers, start_method, mode=tile_mode, samples=int(samples),
         max_depth=int(max_depth),
     )
     try:
@@ -287,7 +298,7 @@ def render(
         work.close()  # a cancelled or failed render stops its workers here, not at garbage collection
     if mode == "forward" and "combined" in images:
         _add_photons(images["combined"], scene, camera, options, int(photons), int(max_depth), seed, region, report,
-                     workers, cancel)
+                     workers, start_method, cancel)
     return images
 
 
@@ -304,9 +315,11 @@ def _check_settings(mode, samples, max_depth, photons) -> None:
 
 
 def _add_photons(combined, scene, camera, options, photons, max_depth, seed, region, report, workers,
-                 cancel) -> None:
+                 start_method, cancel) -> None:
     """Add the forward-traced light to ``combined`` (H, W, 4) within ``region`` (photons on
-    ``workers`` processes); fill ``report``."""
+    ``workers`` forked processes, on one where forking is not safe); fill ``report``."""
+    if workers > 1 and process_pool.start_method(start_method) != "fork":
+        workers = 1  # rtcore.forward forks its workers
     def check():
         if cancel is not None and cancel.is_set():
             raise Cancelled("render cancelled while tracing photons")

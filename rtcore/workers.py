@@ -1,21 +1,44 @@
-"""Tiles over worker processes: forked workers that inherit the scene, stopped at once when the render ends early.
+"""Tiles over worker processes: forked or spawned workers, stopped at once when the render ends early.
 
-:func:`forked_map` is the only place rtcore starts processes. Workers are
-forked, so they inherit the scene and any structure already built without
-pickling; they take item numbers from one queue and send each result back on
-their own pipe. The parent waits on those pipes, so it sees a result, a
-worker's exception or a worker's death as soon as it happens. When the caller
-stops early (a cancelled render, an error, KeyboardInterrupt) the workers are
-terminated and joined at once: none is left behind, none is waited for.
+This is the only place rtcore starts processes, in one of two ways:
+
+- :func:`forked_map`: workers are forked, so they inherit the scene and every
+  structure already built without pickling. Safe only in a plain Python
+  process without threads.
+- :func:`spawned_map`: workers are fresh Python interpreters (no fork of a
+  multi-threaded parent such as Blender). The prepared scene reaches them once
+  through one shared-memory block (:mod:`rtcore.shared_scene`): they map its
+  arrays instead of building or copying the structures.
+
+Both pools hand out items one at a time on each worker's own pipe (a worker
+holds at most :data:`QUEUED` items) and take results back on it, so the parent
+sees a result, a worker's exception or a worker's death as soon as it happens.
+When the caller stops early (a cancelled render, an error, KeyboardInterrupt)
+the workers are terminated and joined at once: none is left behind, none is
+waited for, and the shared block is unlinked.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import multiprocessing.connection
+import os
 import pickle
+import runpy
 import signal
+import sys
+import threading
+import types
+from functools import partial
 from typing import Callable, Iterator, Sequence
+
+from . import shared_scene
+
+#: Start methods :func:`start_method` accepts.
+START_METHODS = ("fork", "spawn")
+#: Items a worker holds at once (one being traced, the next waiting), so it never idles on the parent.
+QUEUED = 2
 
 
 class WorkerDied(RuntimeError):
@@ -27,18 +50,55 @@ def available() -> bool:
     return "fork" in multiprocessing.get_all_start_methods()
 
 
-def _serve(function, items, tasks, results) -> None:
-    """A worker: ``function(items[k])`` for every ``k`` it takes, until ``None``."""
+def every_core() -> int:
+    """The cores this process may run on (what ``workers=None`` or ``0`` means)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
+def start_method(asked: str | None = None) -> str:
+    """``asked`` (``"fork"`` or ``"spawn"``), or when None the safe one here: fork in a
+    plain Python process with no other thread, spawn otherwise."""
+    if asked is None:
+        return "fork" if available() and threading.active_count() == 1 else "spawn"
+    if asked not in START_METHODS:
+        raise ValueError(f"start_method={asked!r}: expected one of {', '.join(START_METHODS)}")
+    if asked == "fork" and not available():
+        raise ValueError("start_method='fork': this platform cannot fork; use 'spawn'")
+    return asked
+
+
+# -- the worker's side --------------------------------------------------------------------
+
+
+def _serve(function, connection) -> None:
+    """A worker: ``function(item)`` for every ``(k, item)`` it receives, until ``None``."""
     # The parent stops its workers; a Ctrl-C to the process group is the parent's to handle
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    while (k := tasks.get()) is not None:
-        try:
-            value = function(items[k])
-        except Exception as exc:  # handed to the parent, which raises it
-            results.send(("error", k, exc if _picklable(exc) else RuntimeError(repr(exc))))
-            break
-        results.send(("done", k, value))
-    results.close()
+    try:
+        while (task := connection.recv()) is not None:
+            k, item = task
+            try:
+                value = function(item)
+            except Exception as exc:  # handed to the parent, which raises it
+                connection.send(("error", k, exc if _picklable(exc) else RuntimeError(repr(exc))))
+                break
+            connection.send(("done", k, value))
+    except (EOFError, BrokenPipeError, ConnectionResetError):  # the parent is gone: nobody to serve
+        pass
+    connection.close()
+
+
+def serve_shared(handle: shared_scene.Handle, connection) -> None:
+    """A spawned worker: map the published ``(function, shared)``, then serve
+    ``function(shared, item)`` (:func:`spawned_map`)."""
+    try:
+        function, shared = shared_scene.load(handle)
+    except Exception as exc:  # e.g. a class the worker cannot import: the parent's error
+        connection.send(("error", None, exc if _picklable(exc) else RuntimeError(repr(exc))))
+        return
+    _serve(partial(function, shared), connection)
 
 
 def _picklable(value) -> bool:
@@ -47,6 +107,9 @@ def _picklable(value) -> bool:
     except Exception:  # anything pickle may raise on an odd exception object
         return False
     return True
+
+
+# -- the parent's side --------------------------------------------------------------------
 
 
 def forked_map(function: Callable, items: Sequence, workers: int) -> Iterator[tuple[object, object]]:
@@ -60,39 +123,127 @@ def forked_map(function: Callable, items: Sequence, workers: int) -> Iterator[tu
         A worker ended without finishing (killed by a signal, crashed).
     """
     context = multiprocessing.get_context("fork")
-    tasks = context.SimpleQueue()
-    for k in range(len(items)):
-        tasks.put(k)
-    for _ in range(workers):
-        tasks.put(None)
-    processes = {}
-    try:
-        for _ in range(workers):
-            reader, writer = context.Pipe(duplex=False)
-            process = context.Process(target=_serve, args=(function, items, tasks, writer), daemon=True)
+
+    def start(connection):
+        process = context.Process(target=_serve, args=(function, connection), daemon=True)
+        process.start()
+        return process
+
+    yield from _run(context, start, items, workers)
+
+
+def spawned_map(function: Callable, shared, items: Sequence, workers: int) -> Iterator[tuple[object, object]]:
+    """Yield ``(item, function(shared, item))`` for every item, as they finish, on
+    ``workers`` spawned processes.
+
+    ``shared`` (the prepared scene, ...) is pickled once into one shared-memory
+    block that every worker maps (:mod:`rtcore.shared_scene`); ``function``
+    must be importable (a module-level function of rtcore); only items and
+    results travel per item. The workers run a real Python interpreter
+    (:func:`python_executable`), import rtcore and nothing else of this
+    process (neither its ``__main__`` nor bpy).
+
+    Raises
+    ------
+    Exception
+        The first exception ``function`` raised in a worker (the others are stopped).
+    WorkerDied
+        A worker ended without finishing (killed by a signal, crashed).
+    """
+    context = multiprocessing.get_context("spawn")
+    executable = python_executable()
+    if executable != sys.executable:
+        context.set_executable(executable)  # (multiprocessing's setting is process-wide)
+    block, handle = shared_scene.publish((function, shared))
+    bootstrap = os.path.join(os.path.dirname(os.path.abspath(__file__)), "_spawned_worker.py")
+    package, directory = __package__, os.path.dirname(os.path.abspath(__file__))
+
+    def start(connection):
+        worker = {"package": package, "directory": directory, "handle": handle, "connection": connection}
+        process = context.Process(target=runpy.run_path, args=(bootstrap,), daemon=True,
+                                  kwargs={"init_globals": {"WORKER": worker}, "run_name": "__rtcore_worker__"})
+        with _plain_main():
             process.start()
-            writer.close()
-            processes[reader] = process
+        return process
+
+    try:
+        yield from _run(context, start, items, workers)
+    finally:
+        shared_scene.unlink(block)
+
+
+def python_executable() -> str:
+    """A Python interpreter to spawn workers with: ``sys.executable``, or Blender's
+    bundled Python when ``sys.executable`` is not a Python (an embedding binary)."""
+    executable = sys.executable
+    if executable and os.path.basename(executable).lower().startswith("python"):
+        return executable
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    candidates = [os.path.join(sys.prefix, "bin", name) for name in (f"python{version}", "python3", "python.exe")]
+    for candidate in candidates:
+        if os.path.isfile(candidate) and os.access(candidate, os.X_OK):
+            return candidate
+    raise RuntimeError(f"no Python interpreter to start worker processes with (sys.executable is "
+                       f"{executable!r}, none of {', '.join(candidates)} exists)")
+
+
+@contextlib.contextmanager
+def _plain_main():
+    """While workers start, ``__main__`` is an empty module, so spawn does not make them
+    re-run the parent's main script or module (pytest's, a script importing bpy)."""
+    main = sys.modules.get("__main__")
+    sys.modules["__main__"] = types.ModuleType("__main__")
+    try:
+        yield
+    finally:
+        sys.modules["__main__"] = main
+
+
+def _run(context, start, items: Sequence, workers: int) -> Iterator[tuple[object, object]]:
+    """The parent's side of both pools: start the workers (``start(connection)`` starts
+    one), hand out items, yield results, stop every worker however this ends."""
+    pending = iter(range(len(items)))
+    processes, stopped = {}, set()
+
+    def hand_out(connection):
+        if connection in stopped:
+            return
+        k = next(pending, None)
+        if k is None:
+            stopped.add(connection)
+        try:
+            connection.send(None if k is None else (k, items[k]))
+        except (BrokenPipeError, ConnectionResetError):  # the worker died: its EOF says so below
+            pass
+
+    try:
+        for _ in range(min(workers, len(items))):
+            mine, theirs = context.Pipe(duplex=True)
+            process = start(theirs)
+            theirs.close()
+            processes[mine] = process
+            for _ in range(QUEUED):
+                hand_out(mine)
         while processes:
-            for reader in multiprocessing.connection.wait(list(processes)):
+            for connection in multiprocessing.connection.wait(list(processes)):
                 try:
-                    status, k, value = reader.recv()
-                except EOFError:  # the worker is gone: done with its share, or dead
-                    process = processes.pop(reader)
+                    status, k, value = connection.recv()
+                except (EOFError, ConnectionResetError):  # the worker is gone: done with its share, or dead
+                    process = processes.pop(connection)
                     process.join()
-                    reader.close()
+                    connection.close()
                     if process.exitcode != 0:
                         raise WorkerDied(f"worker process {process.pid} died (exit status {process.exitcode})")
                     continue
                 if status == "error":
                     raise value
+                hand_out(connection)
                 yield items[k], value
     finally:
         # Early end (or the normal one, with none left): stop the rest now, then reap them
         for process in processes.values():
             if process.is_alive():
                 process.terminate()
-        for reader, process in processes.items():
+        for connection, process in processes.items():
             process.join()
-            reader.close()
-        tasks.close()
+            connection.close()

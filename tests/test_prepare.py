@@ -1,15 +1,17 @@
 """Scene.prepare builds every structure once, before a render's workers start; walk() visits
 every shape of the shape trees."""
 
-import multiprocessing
+import importlib
 import os
-import sys
 
 import numpy as np
 import pytest
 
-from rtcore import CSG, Camera, Instance, Mesh, Scene, Sphere, TraceOptions, accel, render
+from rtcore import CSG, Camera, Instance, Mesh, Scene, Sphere, TraceOptions, accel, render, workers
 from rtcore.scene import walk
+
+render_module = importlib.import_module("rtcore.render")
+POOLS = ["fork", "spawn"] if workers.available() else ["spawn"]
 
 
 def _grid_mesh(n, z=0.0):
@@ -35,30 +37,48 @@ def _scene():
     return scene, ground, rock
 
 
+BUILD_LOG = "RTCORE_TEST_BUILD_LOG"  # where every process, parent or worker, logs its builds
+_real_build = accel.build
+_real_cast_shared = render_module._cast_shared
+
+
+def _counting_build(name, lo, hi, **params):
+    with open(os.environ[BUILD_LOG], "a") as f:  # one line per build, whatever process builds
+        f.write(f"{os.getpid()} {name} {len(lo)}\n")
+    return _real_build(name, lo, hi, **params)
+
+
+def _cast_counting(job, work):
+    """The spawned workers' tile function, counting their builds (and its own calls) too."""
+    accel.build = _counting_build  # in the worker (its own fresh rtcore)
+    with open(os.environ[BUILD_LOG], "a") as f:
+        f.write(f"{os.getpid()} cast 0\n")
+    return _real_cast_shared(job, work)
+
+
 def _count_builds(monkeypatch, log):
-    real = accel.build
-
-    def counting(name, lo, hi, **params):
-        with open(log, "a") as f:  # one line per build, whatever process builds
-            f.write(f"{os.getpid()} {name} {len(lo)}\n")
-        return real(name, lo, hi, **params)
-
-    monkeypatch.setattr(accel, "build", counting)
+    monkeypatch.setenv(BUILD_LOG, str(log))
+    monkeypatch.setattr(accel, "build", _counting_build)  # here, and in forked workers
+    monkeypatch.setattr(render_module, "_cast_shared", _cast_counting)  # pickled by name to spawned workers
 
 
-@pytest.mark.skipif(sys.platform != "linux" or "fork" not in multiprocessing.get_all_start_methods(),
-                    reason="workers fork on Linux")
-def test_a_render_on_two_workers_builds_each_structure_once_before_they_start(tmp_path, monkeypatch):
+@pytest.mark.parametrize("start_method", POOLS)
+def test_a_render_on_two_workers_builds_each_structure_once_before_they_start(tmp_path, monkeypatch,
+                                                                              start_method):
     log = tmp_path / "builds.log"
     _count_builds(monkeypatch, log)
     scene, ground, rock = _scene()
     camera = Camera.look_at((0, -4, 3), (0, 0, 0), fov_deg=50, width=64, height=48)
-    two = render(scene, camera, passes=("index", "depth"), workers=2, tile_size=16)
-    builds = [line.split() for line in log.read_text().splitlines()]
+    two = render(scene, camera, passes=("index", "depth"), workers=2, tile_size=16, start_method=start_method)
+    lines = [line.split() for line in log.read_text().splitlines()]
+    builds = [line for line in lines if line[1] != "cast"]
     # every build in this process (none in a worker), one per mesh, however often it is instanced
     assert {pid for pid, _, _ in builds} == {str(os.getpid())}
     assert sorted((name, int(n)) for _, name, n in builds) == sorted(
         [("bvh", len(ground.faces)), ("bvh", len(rock.faces))])
+    if start_method == "spawn":  # the tiles were traced in the workers, which built nothing
+        casts = [pid for pid, kind, _ in lines if kind == "cast"]
+        assert len(set(casts)) == 2 and str(os.getpid()) not in casts
     # and the picture is the one a single process makes
     one = render(scene, camera, passes=("index", "depth"), workers=1, tile_size=16)
     for name in one:
