@@ -90,11 +90,12 @@ def _serve(function, connection) -> None:
     connection.close()
 
 
-def serve_shared(handle: shared_scene.Handle, connection) -> None:
-    """A spawned worker: map the published ``(function, shared)``, then serve
-    ``function(shared, item)`` (:func:`spawned_map`)."""
+def serve_shared(handle: tuple, connection) -> None:
+    """A spawned worker: map the published ``(function, shared)`` (``handle``: the fields
+    of its :class:`~rtcore.shared_scene.Handle`), then serve ``function(shared, item)``
+    (:func:`spawned_map`)."""
     try:
-        function, shared = shared_scene.load(handle)
+        function, shared = shared_scene.load(shared_scene.Handle(*handle))
     except Exception as exc:  # e.g. a class the worker cannot import: the parent's error
         connection.send(("error", None, exc if _picklable(exc) else RuntimeError(repr(exc))))
         return
@@ -159,7 +160,9 @@ def spawned_map(function: Callable, shared, items: Sequence, workers: int) -> It
     package, directory = __package__, os.path.dirname(os.path.abspath(__file__))
 
     def start(connection):
-        worker = {"package": package, "directory": directory, "handle": handle, "connection": connection}
+        # Only stdlib types: the worker unpickles this before it can import rtcore
+        worker = {"package": package, "directory": directory, "connection": connection,
+                  "handle": (handle.name, handle.stream, handle.buffers)}
         process = context.Process(target=runpy.run_path, args=(bootstrap,), daemon=True,
                                   kwargs={"init_globals": {"WORKER": worker}, "run_name": "__rtcore_worker__"})
         with _plain_main():

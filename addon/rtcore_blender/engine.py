@@ -102,7 +102,7 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
         except rtcore.Cancelled:
             self.update_stats("rtcore", "cancelled")
             return
-        except ValueError as error:  # the exporter's and rtcore's one-line user errors
+        except (ValueError, rtcore.workers.WorkerDied) as error:  # one-line errors: the user's, a dead worker
             self.report({"ERROR"}, f"rtcore: {error}")
             return
         self.update_stats("rtcore", f"done in {time.perf_counter() - started:.2f} s")
@@ -132,6 +132,7 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
             passes=[row.name for row in rows],
             options=options,
             workers=workers,
+            start_method="spawn",  # fresh Python workers: forking a multi-threaded Blender is not safe
             region=region,
             progress=progress,
             cancel=EscPressed(self),

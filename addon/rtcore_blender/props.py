@@ -67,8 +67,8 @@ class RTCORE_SceneSettings(bpy.types.PropertyGroup):
     workers: IntProperty(
         name="Processes",
         description=(
-            "Processes rendering tiles (0: every core). rtcore forks them from Blender, "
-            "which is multi-threaded: more than 1 is experimental"
+            "Processes rendering tiles (0: every core). More than 1 starts fresh Python "
+            "processes that share the scene's structures, built once; they pay off on long renders"
         ),
         default=1,
         min=0,

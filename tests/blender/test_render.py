@@ -139,21 +139,93 @@ def test_export_errors_are_reported(fresh_scene, addon):
         bpy.ops.render.render()
 
 
-# Python 3.13 warns that Blender is multi-threaded when rtcore forks its tile workers
-@pytest.mark.filterwarnings("ignore:This process .* is multi-threaded:DeprecationWarning")
-def test_tiles_on_two_processes(fresh_scene, addon, tmp_path):
+def _spawn_pool_only(addon, monkeypatch):
+    """Record the spawn pools rtcore starts, and fail any fork (Blender is multi-threaded)."""
+    import os
+
+    pools = addon.core.rtcore.workers
+    started, real = [], pools.spawned_map
+
+    def spawned_map(function, shared, items, workers):
+        started.append(workers)
+        return real(function, shared, items, workers)
+
+    def no_fork():
+        raise AssertionError("rtcore forked Blender")
+
+    monkeypatch.setattr(pools, "spawned_map", spawned_map)
+    monkeypatch.setattr(os, "fork", no_fork)
+    return started
+
+
+def _no_leftovers(addon):
+    import glob
+    import multiprocessing
+    import os
+
+    prefix = addon.core.rtcore.shared_scene.PREFIX
+    return multiprocessing.active_children() == [] and glob.glob(f"/dev/shm/{prefix}{os.getpid()}_*") == []
+
+
+def test_tiles_on_two_spawned_processes(fresh_scene, addon, tmp_path, monkeypatch):
     from rtcore.io.images import read_exr
 
     scene = fresh_scene
     basic_scene(scene)
     scene.render.resolution_x, scene.render.resolution_y = 160, 96  # 6 tiles
     scene.rtcore.workers = 2
+    started = _spawn_pool_only(addon, monkeypatch)
     exr_output(scene, tmp_path / "two.exr")
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    assert started == [2]
+    assert _no_leftovers(addon)
     got = read_exr(tmp_path / "two.exr", names="blender")
+    monkeypatch.undo()
     want, _ = direct_render(addon, scene)
     np.testing.assert_array_equal(got["IndexOB"], want["index"].astype(np.float32))
+    np.testing.assert_array_equal(got["Depth"], np.where(np.isfinite(want["depth"]), want["depth"], 1e10)
+                                  .astype(np.float32))
     np.testing.assert_array_equal(got["Combined"], want["combined"])
+
+
+def test_esc_and_a_dead_worker_with_two_processes(fresh_scene, addon, monkeypatch):
+    import os
+    import signal
+
+    scene = fresh_scene
+    basic_scene(scene)
+    scene.render.resolution_x, scene.render.resolution_y = 256, 192  # 12 tiles
+    scene.rtcore.workers = 2
+    started = _spawn_pool_only(addon, monkeypatch)
+    engine = addon.engine.RTCoreRenderEngine
+    # Esc after the second tile: the workers are stopped at once
+    calls, stopped_at = [], []
+
+    def esc_after_two(self):
+        calls.append(1)
+        if len(calls) == 2:
+            stopped_at.append(time.perf_counter())
+        return bool(stopped_at)
+
+    monkeypatch.setattr(engine, "should_stop", esc_after_two)
+    bpy.ops.render.render()
+    elapsed = time.perf_counter() - stopped_at[0]
+    print(f"cancel with 2 processes: stopped {elapsed * 1000:.1f} ms after Esc")
+    assert len(calls) == 2 and elapsed < 3.0
+    assert _no_leftovers(addon)
+    # A worker killed mid-render: one line naming it, no traceback, nothing left behind
+    import multiprocessing
+
+    def kill_the_workers(self):
+        for child in multiprocessing.active_children():
+            os.kill(child.pid, signal.SIGKILL)
+        return False
+
+    monkeypatch.setattr(engine, "should_stop", kill_the_workers)
+    with pytest.raises(RuntimeError, match=r"rtcore: worker process \d+ died \(exit status -9\)$"):
+        bpy.ops.render.render()
+    assert started == [2, 2]
+    assert _no_leftovers(addon)
 
 
 def test_f12_reports_skipped_objects(fresh_scene, addon, capfd):
