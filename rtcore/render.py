@@ -87,26 +87,69 @@ def cast_tile(
     dict
         Pass name -> array shaped ``(tile height, tile width, ...)``.
     """
+    return cast_tiles(scene, camera, options, [tile], passes, mode, samples, max_depth, record)[0]
+
+
+def cast_tiles(
+    scene: Scene,
+    camera: Camera,
+    options: TraceOptions,
+    batch,
+    passes,
+    mode: str = "cast",
+    samples: int = 1,
+    max_depth: int = 4,
+    record: list | None = None,
+) -> list[dict[str, NDArray]]:
+    """:func:`cast_tile` for each tile of ``batch``, their primary rays traced in one call.
+
+    One trace call pays its per-call and per-chunk set-up once for the batch
+    (issue 13: 16k-ray tiles traced one by one cost up to 1.3x the frame traced
+    at once). Each ray's hit does not depend on the rays traced with it, and each
+    tile's passes and samples are its own, so images do not depend on batches.
+
+    Returns
+    -------
+    list of dict
+        One :func:`cast_tile` result per tile of ``batch``, in order.
+    """
     if mode == "forward":
         raise ValueError("mode 'forward' traces photons over the whole image, not tile by tile: use render()")
-    x0, y0, x1, y1 = tile
-    ys, xs = np.mgrid[y0:y1, x0:x1]
-    xs, ys = xs.ravel(), ys.ravel()
+    # The batch's pixels, tile after tile, row-major within each tile
+    grids = [np.mgrid[y0:y1, x0:x1] for x0, y0, x1, y1 in batch]
+    ys = np.concatenate([g[0].ravel() for g in grids])
+    xs = np.concatenate([g[1].ravel() for g in grids])
     rays = camera.rays(xs, ys)
+    counted = {}
     if any(name in COUNTER_PASSES for name in passes):
         rays.ids = np.arange(len(rays))
         with stats.collect(len(rays)) as counters:
             hits = scene.intersect(rays, options)
         rays.ids = None
+        counted = {name: getattr(counters, name) for name in COUNTER_PASSES}
     else:
         with accel.coherent():  # a camera's rays: packets (same hits, bit for bit)
             hits = scene.intersect(rays, options)
+    out, start = [], 0
+    for tile in batch:
+        x0, y0, x1, y1 = tile
+        part = slice(start, start + (x1 - x0) * (y1 - y0))
+        start = part.stop
+        tile_counts = {name: values[part] for name, values in counted.items()}
+        value = _tile_passes(scene, camera, options, tile, passes, rays.subset(part), hits.subset(part),
+                             tile_counts, xs[part], ys[part], mode, samples, max_depth, record)
+        out.append(value)
+    return out
+
+
+def _tile_passes(scene, camera, options, tile, passes, rays, hits, counted, xs, ys, mode, samples, max_depth,
+                 record) -> dict[str, NDArray]:
+    """The passes of one tile from its primary ``rays`` and ``hits`` (``counted``: the counter
+    passes' per-ray values); see :func:`cast_tile`."""
+    x0, y0, x1, y1 = tile
     hit = hits.hit
     out = {}
     t = np.where(hit, hits.t, 0.0)
-    P = rays.point(t)
-    # Normals facing the incoming ray, as Cycles flips back faces
-    facing = np.where((dot(hits.shading_normal, rays.directions) > 0)[:, None], -1.0, 1.0)
     for name in passes:
         if name == "depth":
             value = np.where(hit, camera.planar_depth(rays, t), np.inf)
@@ -115,16 +158,18 @@ def cast_tile(
         elif name == "object":
             value = hits.obj
         elif name == "normal":
+            # Normals facing the incoming ray, as Cycles flips back faces
+            facing = np.where((dot(hits.shading_normal, rays.directions) > 0)[:, None], -1.0, 1.0)
             value = np.where(hit[:, None], hits.shading_normal * facing, 0.0)
         elif name == "diffcol":
             value = np.where(hit[:, None], shade_module.diffuse_color(scene, hits), 0.0)
         elif name == "position":
-            value = np.where(hit[:, None], P, 0.0)
+            value = np.where(hit[:, None], rays.point(t), 0.0)
         elif name == "distance":
-            eye = camera.Loc
-            value = np.where(hit, np.sqrt(dot(P - eye, P - eye)), np.inf)
+            offset = rays.point(t) - camera.Loc
+            value = np.where(hit, np.sqrt(dot(offset, offset)), np.inf)
         elif name in COUNTER_PASSES:
-            value = getattr(counters, name)
+            value = counted[name]
         elif name == "combined":
             value = _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile, record)
         else:
@@ -180,24 +225,67 @@ def iter_tiles(
 ) -> Iterator[tuple[tuple, dict]]:
     """Yield ``(tile, passes)`` as tiles finish, on ``workers`` processes, forked or
     spawned (:func:`rtcore.workers.start_method`; closing this generator early stops
-    them at once); ``settings`` go to :func:`cast_tile`. ``scene`` is prepared."""
+    them at once); ``settings`` go to :func:`cast_tile`. ``scene`` is prepared.
+    Tiles are cast in batches (:func:`tile_batches`), yielded tile by tile."""
+    batches = tile_batches(tile_list, passes, workers if len(tile_list) >= 2 else 1, **settings)
     if workers <= 1 or len(tile_list) < 2:
-        for tile in tile_list:
-            yield tile, cast_tile(scene, camera, options, tile, passes, **settings)
+        for batch in batches:
+            yield from zip(batch, cast_tiles(scene, camera, options, batch, passes, **settings))
         return
     if process_pool.start_method(start_method) == "fork":  # the workers inherit the built structures
-        yield from process_pool.forked_map(
-            lambda tile: cast_tile(scene, camera, options, tile, passes, **settings), tile_list, workers)
-        return
-    # Spawned workers map the built structures from one shared-memory block
-    job = (scene, camera, options, tuple(passes), settings)
-    yield from process_pool.spawned_map(_cast_shared, job, tile_list, workers)
+        done = process_pool.forked_map(
+            lambda batch: cast_tiles(scene, camera, options, batch, passes, **settings), batches, workers)
+    else:
+        # Spawned workers map the built structures from one shared-memory block
+        job = (scene, camera, options, tuple(passes), settings)
+        done = process_pool.spawned_map(_cast_shared, job, batches, workers)
+    try:
+        for batch, results in done:
+            yield from zip(batch, results)
+    finally:
+        done.close()  # closing this generator early stops the workers at once
 
 
-def _cast_shared(job, tile) -> dict[str, NDArray]:
-    """:func:`cast_tile` in a spawned worker: ``job`` is what :func:`iter_tiles` shared."""
+def _cast_shared(job, batch) -> list[dict[str, NDArray]]:
+    """:func:`cast_tiles` in a spawned worker: ``job`` is what :func:`iter_tiles` shared."""
     scene, camera, options, passes, settings = job
-    return cast_tile(scene, camera, options, tile, passes, **settings)
+    return cast_tiles(scene, camera, options, batch, passes, **settings)
+
+
+def tile_batches(tile_list, passes, workers: int = 1, mode: str = "cast", samples: int = 1,
+                 **_) -> list[tuple[tuple, ...]]:
+    """Consecutive tiles grouped to be cast together (:func:`cast_tiles`).
+
+    A batch holds up to :data:`rtcore.tolerances.TILE_BATCH_RAYS` camera rays
+    (divided by ``samples`` when ``combined`` is rendered), and at least one
+    tile; ray tracing's ``combined`` goes one tile a batch (its shading, not the
+    trace call's set-up, costs most, and cancel is checked between batches).
+    With several ``workers`` there are at least
+    :data:`rtcore.tolerances.TILE_BATCHES_PER_WORKER` batches a worker where
+    the tiles allow, so that processes share the frame evenly.
+
+    Returns
+    -------
+    list of tuple
+        Batches of ``(x0, y0, x1, y1)`` tiles, in the order of ``tile_list``.
+    """
+    budget = tolerances.TILE_BATCH_RAYS
+    if "combined" in passes:
+        budget = 0 if mode == "trace" else budget // max(1, int(samples))
+    most = len(tile_list)
+    if workers > 1:
+        most = max(1, len(tile_list) // (tolerances.TILE_BATCHES_PER_WORKER * workers))
+    batches, batch, rays = [], [], 0
+    for tile in tile_list:
+        size = (tile[2] - tile[0]) * (tile[3] - tile[1])
+        if batch and (rays + size > budget or len(batch) >= most):
+            batches.append(tuple(batch))
+            batch, rays = [], 0
+        batch.append(tile)
+        rays += size
+    if batch:
+        batches.append(tuple(batch))
+    return batches
 
 
 def render(

@@ -31,9 +31,15 @@ SCALED_OFFSET_FLOOR = 1e-12
 #: Rays traced together per chunk (count); memory is bounded by this, not by the image.
 #: Measured (docs/benchmarks.md, PERF.md): 16k-128k flat, 8k 1.4x slower.
 TRACE_CHUNK = 32768
-#: Tile edge in pixels (progress, cancel and worker processes go per tile). Measured
-#: (issue 13): 128 px tiles (16k rays) render 1.5x slower than one call over the frame.
+#: Tile edge in pixels (progress, cancel, the seeds of samples and the Blender display go per
+#: tile; worker processes per batch of tiles).
 TILE_SIZE = 128
+#: Primary rays (count) of consecutive tiles cast in one trace call (render.tile_batches):
+#: issue 13, one call per 128 px tile (16k rays) cost 1.2-1.3x the frame traced at once at
+#: 1.3M triangles (per-ray traversal: twice the steps of a frame), batches of 4 such tiles 1.0x.
+TILE_BATCH_RAYS = 65536
+#: Fewest batches of tiles (count) per worker process, so that processes share a frame evenly.
+TILE_BATCHES_PER_WORKER = 4
 #: Scenes with at most this many objects (count) skip the top-level tree: each object's
 #: box is tested against the rays directly, cheaper than a tree over so few (not tuned).
 TOP_LEVEL_DIRECT = 16

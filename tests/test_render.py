@@ -82,6 +82,60 @@ def test_workers_and_tile_sizes_give_identical_images(ball_on_floor):
         np.testing.assert_array_equal(one[name], two[name])
 
 
+def test_tile_batches_group_consecutive_tiles_within_the_ray_budget(monkeypatch):
+    from rtcore import tolerances
+    from rtcore.render import tile_batches
+
+    cam = Camera.look_at((0, -5, 0), (0, 0, 0), width=100, height=48)
+    tile_list = tiles(cam, 16)  # 7 x 3 tiles, the last column 4 px wide
+    monkeypatch.setattr(tolerances, "TILE_BATCH_RAYS", 16 * 16 * 3)
+    batches = tile_batches(tile_list, ("depth",))
+    assert [t for b in batches for t in b] == tile_list  # every tile once, in order
+    assert all(sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in b) <= 16 * 16 * 3 for b in batches)
+    assert max(len(b) for b in batches) == 3
+    # ray tracing's combined goes one tile a batch; samples shrink a batch of combined
+    assert all(len(b) == 1 for b in tile_batches(tile_list, ("combined",), mode="trace"))
+    assert all(len(b) == 1 for b in tile_batches(tile_list, ("combined",), samples=3))
+    assert max(len(b) for b in tile_batches(tile_list, ("depth",), samples=3)) == 3
+    # two workers: at least TILE_BATCHES_PER_WORKER batches each (21 tiles -> 2 a batch)
+    two = tile_batches(tile_list, ("depth",), workers=2)
+    assert len(two) >= 2 * tolerances.TILE_BATCHES_PER_WORKER and max(len(b) for b in two) == 2
+    monkeypatch.setattr(tolerances, "TILE_BATCH_RAYS", 1)  # a tile larger than the budget: alone
+    assert all(len(b) == 1 for b in tile_batches(tile_list, ("depth",)))
+
+
+@pytest.mark.parametrize("mode", ["cast", "trace"])
+def test_batched_tiles_give_the_images_of_tiles_cast_one_by_one(ball_on_floor, monkeypatch, mode):
+    """Every pass (counters, combined with jittered samples) is the same whether the tiles'
+    rays are traced together or tile by tile."""
+    import importlib
+
+    from rtcore import tolerances
+    from rtcore.passes import PASSES
+
+    render_module = importlib.import_module("rtcore.render")  # the module (rtcore.render is also the function)
+
+    scene, cam = ball_on_floor
+    names = tuple(PASSES)
+    calls = []
+    cast_tiles = render_module.cast_tiles
+    monkeypatch.setattr(render_module, "cast_tiles", lambda *a, **k: calls.append(len(a[3])) or cast_tiles(*a, **k))
+    monkeypatch.setattr(tolerances, "TILE_BATCH_RAYS", 1)
+    alone = render(scene, cam, passes=names, tile_size=16, samples=2, mode=mode)
+    assert calls == [1] * 12
+    calls.clear()
+    monkeypatch.setattr(tolerances, "TILE_BATCH_RAYS", 10**9)
+    batched = render(scene, cam, passes=[n for n in names if n != "combined"], tile_size=16, samples=2, mode=mode)
+    assert calls == [12]
+    for name in batched:
+        np.testing.assert_array_equal(batched[name], alone[name], err_msg=name)
+    if mode == "cast":  # the headlight's combined is batched too (two samples: half the rays a batch)
+        calls.clear()
+        both = render(scene, cam, passes=("combined",), tile_size=16, samples=2, mode=mode)
+        assert calls == [12]
+        np.testing.assert_array_equal(both["combined"], alone["combined"])
+
+
 def test_region_renders_only_the_window(ball_on_floor):
     scene, cam = ball_on_floor
     full = render(scene, cam, passes=("depth", "index"))
