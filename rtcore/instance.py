@@ -56,6 +56,8 @@ class Instance(Shape):
         if self.singular:
             return np.array([[np.inf] * 3, [-np.inf] * 3])
         lo, hi = self.shape.bounds()
+        if (lo > hi).any():  # nothing inside (an empty mesh, a singular instance)
+            return np.array([[np.inf] * 3, [-np.inf] * 3])
         if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
             return np.array([[-np.inf] * 3, [np.inf] * 3])
         # The eight corners of the object's box, to the world
@@ -67,25 +69,13 @@ class Instance(Shape):
 
     def to_object(self, rays: Rays) -> tuple[Rays, NDArray]:
         """The rays in object space and the scale ``|M⁻¹·D|`` ``(N,)`` of each."""
-        Minv = self.object_from_world
-        L = Minv[:3, :3]
-        O = rays.origins
-        D = rays.directions
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            # O' = M⁻¹·O and M⁻¹·D, component by component (inf·0 = NaN: an invalid ray)
-            O_obj = np.stack([dot(O, L[i]) + Minv[i, 3] for i in range(3)], axis=-1)
-            D_obj = np.stack([dot(D, L[i]) for i in range(3)], axis=-1)
-            scale = np.sqrt(dot(D_obj, D_obj))
-            D_unit = D_obj / scale[:, None]
-            tmin = rays.tmin * scale
-            tmax = rays.tmax * scale
-        return Rays(O_obj, D_unit, tmin, tmax, rays.ids), scale
+        O, D, tmin, tmax, scale = rays_to_object(
+            self.object_from_world, rays.origins, rays.directions, rays.tmin, rays.tmax)
+        return Rays(O, D, tmin, tmax, rays.ids), scale
 
     def normals_to_world(self, n: NDArray) -> NDArray:
         """Object-space normals ``(..., 3)`` to unit world normals (inverse transpose)."""
-        L = self.object_from_world[:3, :3]
-        # (M⁻¹)ᵀ·n: column i of M⁻¹ dotted with n
-        return normalize(np.stack([dot(n, L[:, i]) for i in range(3)], axis=-1))
+        return normals_to_world(self.object_from_world, n)
 
     # -- queries ---------------------------------------------------------------------------
 
@@ -126,3 +116,58 @@ class Instance(Shape):
         with np.errstate(invalid="ignore", over="ignore"):
             local = np.stack([dot(points, Minv[i, :3]) + Minv[i, 3] for i in range(3)], axis=-1)
         return self.shape.contains(local)
+
+
+# -- the transforms, for one matrix or one matrix per ray ----------------------------------
+
+
+def rays_to_object(Minv: NDArray, O: NDArray, D: NDArray, tmin: NDArray, tmax: NDArray):
+    """Rays to object space: ``O' = M⁻¹·O``, ``D' = Normalize(M⁻¹·D)``, ``t' = t·|M⁻¹·D|``.
+
+    The one spelling of the transform, for an :class:`Instance` (one matrix) and for a
+    group of instances (:mod:`rtcore.instances`, one matrix per ray): component by
+    component, so both give the same bits.
+
+    Parameters
+    ----------
+    Minv : (4, 4) or (3, 4) or (N, 3, 4) or (N, 4, 4) float64
+        ``object_from_world``, one for all rays or one per ray.
+    O, D : (N, 3) float64
+        Origins and directions.
+    tmin, tmax : (N,) float64
+
+    Returns
+    -------
+    O', D' : (N, 3) float64
+    tmin', tmax', scale : (N,) float64
+        ``scale = |M⁻¹·D|`` (NaN or inf for invalid rays, which then miss).
+    """
+    m = Minv[..., :3, :]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        # O' = M⁻¹·O and M⁻¹·D, component by component (inf·0 = NaN: an invalid ray)
+        O_obj = np.stack([O[:, 0] * m[..., i, 0] + O[:, 1] * m[..., i, 1] + O[:, 2] * m[..., i, 2]
+                          + m[..., i, 3] for i in range(3)], axis=-1)
+        D_obj = np.stack([D[:, 0] * m[..., i, 0] + D[:, 1] * m[..., i, 1] + D[:, 2] * m[..., i, 2]
+                          for i in range(3)], axis=-1)
+        scale = np.sqrt(dot(D_obj, D_obj))
+        D_unit = D_obj / scale[:, None]
+        return O_obj, D_unit, tmin * scale, tmax * scale, scale
+
+
+def normals_to_world(Minv: NDArray, n: NDArray) -> NDArray:
+    """Object-space normals to unit world normals: ``Normalize((M⁻¹)ᵀ·n)``.
+
+    Parameters
+    ----------
+    Minv : (4, 4) or (3, 4) or (N, 3, 4) float64
+        ``object_from_world``, one for all normals or one per normal (then ``n`` is (N, 3)).
+    n : (..., 3) float64
+
+    Returns
+    -------
+    (..., 3) float64
+    """
+    m = Minv[..., :3, :3]
+    # (M⁻¹)ᵀ·n: column i of M⁻¹ dotted with n
+    return normalize(np.stack([n[..., 0] * m[..., 0, i] + n[..., 1] * m[..., 1, i] + n[..., 2] * m[..., 2, i]
+                               for i in range(3)], axis=-1))

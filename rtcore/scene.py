@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, stats, tolerances
+from . import accel, instances, stats, tolerances
 from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
@@ -150,15 +150,16 @@ class Scene:
         With at most ``tolerances.TOP_LEVEL_DIRECT`` objects the "structure" is
         the tuple of the objects' widened boxes ``(lo, hi)``, tested one object
         at a time (:func:`rtcore.accel.boxes_met`), cheaper than any tree over
-        so few; ``None`` when no object is bounded."""
+        so few; ``None`` when no object is bounded. Objects with an empty box
+        (an empty mesh, a singular instance) are in neither list: no ray meets them."""
         if len(self.objects) <= tolerances.TOP_LEVEL_DIRECT:
             kind = "none"
         if kind not in self._top:
             boxes = np.array([o.shape.bounds() for o in self.objects]).reshape(-1, 2, 3)
             finite = np.isfinite(boxes).all(axis=(1, 2))
-            empty = finite & (boxes[:, 0] > boxes[:, 1]).any(axis=1)
+            empty = (boxes[:, 0] > boxes[:, 1]).any(axis=1)
             bounded = np.flatnonzero(finite & ~empty)
-            unbounded = np.flatnonzero(~finite)
+            unbounded = np.flatnonzero(~finite & ~empty)
             lo, hi = boxes[bounded, 0], boxes[bounded, 1]
             if kind == "none":
                 structure = accel.widened_boxes(lo, hi)
@@ -167,78 +168,136 @@ class Scene:
             self._top[kind] = (structure, bounded, unbounded)
         return self._top[kind]
 
+    def _groups(self) -> instances.Plan:
+        """The objects traced as groups of instances of one shape (:mod:`rtcore.instances`)."""
+        if "groups" not in self._top:
+            self._top["groups"] = instances.plan([o.shape for o in self.objects])
+        return self._top["groups"]
+
+    def _pairs(self, rays: Rays, options: TraceOptions) -> tuple[NDArray, NDArray]:
+        """``(object ids, ray ids)`` (P,) of every (object, valid ray) pair the top level
+        hands out, sorted by object then ray (not for ``accel = "none"``)."""
+        valid = np.flatnonzero(rays.valid)
+        structure, bounded, unbounded = self._top_level(options.accel)
+        pairs_obj = [np.repeat(unbounded, len(valid))]
+        pairs_ray = [np.tile(valid, len(unbounded))]
+        if isinstance(structure, tuple):
+            # Few objects: each object's (widened) box against the rays, object by object
+            box, ray = np.nonzero(accel.boxes_met(rays.subset(valid), *structure))
+            pairs_obj.append(bounded[box])
+            pairs_ray.append(valid[ray])
+        elif structure is not None and len(valid):
+            ray, item = structure.candidates(rays.subset(valid))
+            pairs_obj.append(bounded[item])
+            pairs_ray.append(valid[ray])
+        obj_ids, ray_ids = np.concatenate(pairs_obj), np.concatenate(pairs_ray)
+        order = np.lexsort((ray_ids, obj_ids))
+        return obj_ids[order], ray_ids[order]
+
     def _object_rays(self, rays: Rays, options: TraceOptions):
         """Yield ``(object id, ray ids)`` for every object and the rays that may hit it,
-        in ascending object order."""
-        valid = np.flatnonzero(rays.valid)
+        in ascending object order (with ``accel = "none"`` every object, else those met)."""
         if options.accel == "none" or not len(self.objects):
+            valid = np.flatnonzero(rays.valid)
             for k in range(len(self.objects)):
                 yield k, valid
             return
-        structure, bounded, unbounded = self._top_level(options.accel)
-        if isinstance(structure, tuple):
-            # Few objects: each object's (widened) box against the rays, object by object
-            meets = accel.boxes_met(rays.subset(valid), *structure)
-            slot = {int(k): j for j, k in enumerate(bounded)}
-            everywhere = set(unbounded.tolist())
-            for k in range(len(self.objects)):
-                if k in slot:
-                    yield k, valid[meets[slot[k]]]
-                elif k in everywhere:
-                    yield k, valid
-            return
-        pairs_ray = [np.repeat(valid, len(unbounded))]
-        pairs_obj = [np.tile(unbounded, len(valid))]
-        if structure is not None and len(valid):
-            ray_idx, item = structure.candidates(rays.subset(valid))
-            pairs_ray.append(valid[ray_idx])
-            pairs_obj.append(bounded[item])
-        ray_ids = np.concatenate(pairs_ray)
-        obj_ids = np.concatenate(pairs_obj)
-        # Group the (ray, object) pairs by object
-        order = np.lexsort((ray_ids, obj_ids))
-        ray_ids, obj_ids = ray_ids[order], obj_ids[order]
-        cuts = np.flatnonzero(np.diff(obj_ids)) + 1
-        for rays_of_object, k in zip(np.split(ray_ids, cuts), obj_ids[np.r_[0, cuts]] if len(obj_ids) else []):
-            yield int(k), rays_of_object
+        yield from _by_object(*self._pairs(rays, options))
 
     # -- queries ----------------------------------------------------------------------
 
-    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
+    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False) -> Hits:
         """Nearest hit over all objects; ``Hits.obj`` is the object's position in
-        :attr:`objects`. Equal ``t`` goes to the object added first."""
+        :attr:`objects`. Equal ``t`` goes to the object added first.
+
+        Instances of a shared shape are traced a group at a time
+        (:mod:`rtcore.instances`); ``per_object=True`` traces every object on its own
+        (the slow twin, same answers)."""
         best = Hits.miss(len(rays))
-        counting = stats.active() is not None and rays.ids is not None
-        for k, ids in self._object_rays(rays, options):
-            if not len(ids):
-                continue
-            if counting:
+        plan = self._groups()
+        if per_object or options.accel == "none" or not plan.groups:
+            for k, ids in self._object_rays(rays, options):
+                self._intersect_object(k, rays, ids, best, options)
+            return best
+        obj_ids, ray_ids = self._pairs(rays, options)
+        group = plan.group_of[obj_ids]
+        alone = group < 0
+        for k, ids in _by_object(obj_ids[alone], ray_ids[alone]):
+            self._intersect_object(k, rays, ids, best, options)
+        for g, pairs in _by_group(group, len(plan.groups)):
+            members = plan.groups[g]
+            if stats.active() is not None and rays.ids is not None:
                 # One top-level visit per (ray, object), one test per analytic primitive in it
-                leaves = _analytic_leaves(self.objects[k].shape)
-                stats.record(rays.ids[ids], {"nodes": np.ones(len(ids), int), "tests": np.full(len(ids), leaves)})
-            # Cull by the closest hit so far
-            sub = rays.subset(ids)
-            sub.tmax = np.minimum(sub.tmax, best.t[ids])
-            hits = self.objects[k].shape.intersect(sub, options)
-            closer = hits.t < best.t[ids]
-            if closer.any():
-                hits.obj = np.full(len(ids), k, dtype=np.int64)
-                best.assign(ids[closer], hits.subset(closer))
+                leaves = _analytic_leaves(members.shape)
+                stats.record(rays.ids[ray_ids[pairs]], {"nodes": np.ones(len(pairs), int),
+                                                        "tests": np.full(len(pairs), leaves)})
+            instances.nearest(members, rays, ray_ids[pairs], plan.slot[obj_ids[pairs]], best, options)
         return best
 
-    def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> NDArray:
-        """(N,) bool: whether any object lies on each ray within ``(tmin, tmax)``."""
+    def _intersect_object(self, k: int, rays: Rays, ids: NDArray, best: Hits, options: TraceOptions) -> None:
+        """Fold object ``k``'s nearest hits of rays ``ids`` into ``best`` (in place)."""
+        if not len(ids):
+            return
+        if stats.active() is not None and rays.ids is not None:
+            # One top-level visit per (ray, object), one test per analytic primitive in it
+            leaves = _analytic_leaves(self.objects[k].shape)
+            stats.record(rays.ids[ids], {"nodes": np.ones(len(ids), int), "tests": np.full(len(ids), leaves)})
+        # Cull by the closest hit so far
+        sub = rays.subset(ids)
+        sub.tmax = instances.cull_bound(sub.tmax, best.t[ids])
+        hits = self.objects[k].shape.intersect(sub, options)
+        closer = (hits.t < best.t[ids]) | ((hits.t == best.t[ids]) & (k < best.obj[ids]))
+        if closer.any():
+            hits.obj = np.full(len(ids), k, dtype=np.int64)
+            best.assign(ids[closer], hits.subset(closer))
+
+    def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False) -> NDArray:
+        """(N,) bool: whether any object lies on each ray within ``(tmin, tmax)``
+        (groups of instances traced at once unless ``per_object``, as :meth:`intersect`)."""
         blocked = np.zeros(len(rays), dtype=bool)
-        for k, ids in self._object_rays(rays, options):
-            ids = ids[~blocked[ids]]
-            if len(ids):
-                blocked[ids] = self.objects[k].shape.occluded(rays.subset(ids), options)
+        plan = self._groups()
+        if per_object or options.accel == "none" or not plan.groups:
+            for k, ids in self._object_rays(rays, options):
+                self._occluded_object(k, rays, ids, blocked, options)
+            return blocked
+        obj_ids, ray_ids = self._pairs(rays, options)
+        group = plan.group_of[obj_ids]
+        alone = group < 0
+        for k, ids in _by_object(obj_ids[alone], ray_ids[alone]):
+            self._occluded_object(k, rays, ids, blocked, options)
+        for g, pairs in _by_group(group, len(plan.groups)):
+            instances.any_hit(plan.groups[g], rays, ray_ids[pairs], plan.slot[obj_ids[pairs]], blocked, options)
         return blocked
+
+    def _occluded_object(self, k: int, rays: Rays, ids: NDArray, blocked: NDArray, options: TraceOptions) -> None:
+        """Mark in ``blocked`` the rays ``ids`` object ``k`` blocks (in place)."""
+        ids = ids[~blocked[ids]]
+        if len(ids):
+            blocked[ids] = self.objects[k].shape.occluded(rays.subset(ids), options)
 
     def pass_index(self, obj: NDArray) -> NDArray:
         """(N,) int pass index of object ids ``obj`` (0 where ``obj = -1``)."""
         table = np.array([0] + [o.index for o in self.objects], dtype=np.int64)
         return table[np.asarray(obj) + 1]
+
+
+def _by_object(obj_ids: NDArray, ray_ids: NDArray) -> Iterator[tuple[int, NDArray]]:
+    """``(object id, its ray ids)`` of pairs sorted by object (P,), object by object."""
+    if not len(obj_ids):
+        return
+    cuts = np.flatnonzero(np.diff(obj_ids)) + 1
+    for k, rays_of_object in zip(obj_ids[np.r_[0, cuts]], np.split(ray_ids, cuts)):
+        yield int(k), rays_of_object
+
+
+def _by_group(group: NDArray, n_groups: int) -> Iterator[tuple[int, NDArray]]:
+    """``(group, positions of its pairs)`` for every group with pairs (``group`` (P,), -1: none)."""
+    order = np.argsort(group, kind="stable")
+    counts = np.bincount(group + 1, minlength=n_groups + 1)
+    ends = np.cumsum(counts)
+    for g in range(n_groups):
+        if counts[g + 1]:
+            yield g, order[ends[g] : ends[g + 1]]
 
 
 def _analytic_leaves(shape: Shape) -> int:

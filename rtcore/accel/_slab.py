@@ -108,9 +108,11 @@ def item_boxes_hit(rays: Rays, ray_idx: NDArray, lo: NDArray, hi: NDArray) -> ND
 
     The exact test that ``candidates`` answers with, whatever the structure.
     """
-    inv = inverse_directions(rays.directions[ray_idx])
-    hit, _, _ = slab64(rays.origins[ray_idx], inv, lo, hi, rays.tmin[ray_idx], rays.tmax[ray_idx])
-    return hit & rays.valid[ray_idx]
+    O, D, tmin, tmax = rays.origins[ray_idx], rays.directions[ray_idx], rays.tmin[ray_idx], rays.tmax[ray_idx]
+    hit, _, _ = slab64(O, inverse_directions(D), lo, hi, tmin, tmax)
+    # Rays.valid of the pairs' rows only (not of the whole batch, once per chunk)
+    valid = np.isfinite(O).all(axis=1) & np.isfinite(D).all(axis=1) & (np.abs(D).max(axis=1) > 0) & ~(tmin > tmax)
+    return hit & valid
 
 
 def boxes_met(rays: Rays, lo: NDArray, hi: NDArray) -> NDArray:

@@ -1,0 +1,213 @@
+"""Many instances of one shape, traced together: the vectorised top level (§13 under §15).
+
+A geometry-nodes scatter exports hundreds or thousands of :class:`~rtcore.instance.Instance`
+objects sharing one mesh. Traced object by object, each costs a Python call and a walk
+through the mesh's tree for a handful of rays. Here the objects whose shapes are chains of
+instances (``Instance(leaf, M)``, or ``Instance(Instance(leaf, A), B)``: the chain's depth)
+over the *same* leaf shape object, at the same depth, form a :class:`Group`, and the
+(ray, object) pairs the scene's top level hands out for a group are traced at once:
+
+1. **to object space** in one batch per chain level: the pairs' ``object_from_world``
+   matrices gathered ``(P, 3, 4)`` and :func:`rtcore.instance.rays_to_object` (the very
+   arithmetic of :meth:`Instance.to_object <rtcore.instance.Instance.to_object>`, so every
+   pair gets the bits its own instance would give);
+2. **one call** of the leaf's query, whose rays are the concatenation of the pairs'
+   object-space rays (the leaf's structure is shared by all the pairs);
+3. **back and folded**: ``t / |M⁻¹·D|`` and inverse-transpose normals level by level, then
+   the nearest hit per ray (:func:`fold_nearest`: smaller ``t``, or equal ``t`` and the lower
+   object id, the scene's rule), with the object id of the pair's instance.
+
+Pairs go in chunks of :data:`GROUP_CHUNK`; each chunk's rays are culled by the nearest hit
+found so far, loosened by :data:`CULL_SLACK` (:func:`cull_bound`) so that the cull never
+drops a hit the tie rule would keep. :meth:`Scene.intersect(per_object=True)
+<rtcore.scene.Scene.intersect>` is the slow twin (one call per object); the tests compare
+both per ray.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .instance import Instance, normals_to_world, rays_to_object
+from .rays import Hits, Rays, TraceOptions
+from .shapes.base import Shape
+
+#: Objects sharing one leaf shape (at one chain depth) are traced as a group from this many on.
+GROUP_MIN = 2
+#: (ray, instance) pairs per call of the leaf's query (bounds the gathered temporaries).
+GROUP_CHUNK = 1 << 17
+#: Relative loosening of the closest-hit cull: a ray's later pairs are traced up to
+#: ``t + |t| * CULL_SLACK`` (the cull is an economy; the tie rule decides).
+CULL_SLACK = 1e-9
+
+
+@dataclass
+class Group:
+    """Scene objects that are instance chains of one depth over one shared leaf shape.
+
+    Attributes
+    ----------
+    shape : Shape
+        The shared leaf (a mesh, usually), traced once per chunk of pairs.
+    objects : (G,) int64
+        The members' scene object ids, ascending.
+    object_from_world : (D, G, 3, 4) float64
+        Each member's chain of ``object_from_world`` matrices (top three rows), level 0
+        the outermost instance (the one the scene holds).
+    singular : (G,) bool
+        Members with a singular matrix somewhere in the chain (never hit).
+    """
+
+    shape: Shape
+    objects: NDArray
+    object_from_world: NDArray
+    singular: NDArray
+
+
+@dataclass
+class Plan:
+    """The groups of a scene and, per object, which group it is in.
+
+    Attributes
+    ----------
+    groups : list of Group
+    group_of : (n,) int64
+        Group of each scene object, ``-1`` for an object traced on its own.
+    slot : (n,) int64
+        Position of each object among its group's members (``-1`` when alone).
+    """
+
+    groups: list
+    group_of: NDArray
+    slot: NDArray
+
+
+def chain(shape: Shape) -> tuple[Shape, list[Instance]]:
+    """``(leaf, instances)``: the shape under a chain of instances, and the chain, outermost first."""
+    instances = []
+    while isinstance(shape, Instance):
+        instances.append(shape)
+        shape = shape.shape
+    return shape, instances
+
+
+def plan(shapes: Sequence[Shape]) -> Plan:
+    """Group the scene's object shapes ``shapes`` by (leaf shape, chain depth).
+
+    Only chains of depth >= 1 group; a group needs :data:`GROUP_MIN` members.
+    """
+    n = len(shapes)
+    members: dict[tuple[int, int], list[int]] = {}
+    chains = [chain(s) for s in shapes]
+    for k, (leaf, instances) in enumerate(chains):
+        if instances:
+            members.setdefault((id(leaf), len(instances)), []).append(k)
+    groups, group_of, slot = [], np.full(n, -1, dtype=np.int64), np.full(n, -1, dtype=np.int64)
+    for (_, depth), objects in members.items():
+        if len(objects) < GROUP_MIN:
+            continue
+        links = [chains[k][1] for k in objects]
+        matrices = np.array([[inst.object_from_world[:3] for inst in c] for c in links])  # (G, D, 3, 4)
+        singular = np.array([any(inst.singular for inst in c) for c in links])
+        group_of[objects] = len(groups)
+        slot[objects] = np.arange(len(objects))
+        groups.append(Group(chains[objects[0]][0], np.array(objects, dtype=np.int64),
+                            np.ascontiguousarray(matrices.transpose(1, 0, 2, 3)), singular))
+    return Plan(groups, group_of, slot)
+
+
+def cull_bound(tmax: NDArray, best_t: NDArray) -> NDArray:
+    """(N,) ``min(tmax, t + |t| * CULL_SLACK)``: how far a ray whose nearest hit so far is
+    at ``best_t`` (``inf``: none) still needs to look."""
+    with np.errstate(invalid="ignore"):
+        loose = best_t + np.abs(best_t) * CULL_SLACK
+    return np.minimum(tmax, np.where(np.isfinite(best_t), loose, np.inf))
+
+
+def fold_nearest(best: Hits, ray_ids: NDArray, hits: Hits) -> None:
+    """Fold hit records ``hits`` (one per pair, ``hits.obj`` the object ids, all hits) of rays
+    ``ray_ids`` (P,) into ``best`` in place.
+
+    A record wins when its ``t`` is smaller, or equal with a lower object id, so the result
+    does not depend on the order objects and groups are traced in.
+    """
+    if not len(ray_ids):
+        return
+    # Sort by (ray, t, object): the first record of each ray is its best
+    order = np.lexsort((hits.obj, hits.t, ray_ids))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = ray_ids[order[1:]] != ray_ids[order[:-1]]
+    pick = order[first]
+    r, t, k = ray_ids[pick], hits.t[pick], hits.obj[pick]
+    better = (t < best.t[r]) | ((t == best.t[r]) & (k < best.obj[r]))
+    best.assign(r[better], hits.subset(pick[better]))
+
+
+def _to_leaf(group: Group, slots: NDArray, rays: Rays, ray_ids: NDArray, tmax: NDArray):
+    """The pairs' rays in the leaf's space: ``(leaf rays, matrices per level, scales per level)``."""
+    O, D, tmin = rays.origins[ray_ids], rays.directions[ray_ids], rays.tmin[ray_ids]
+    matrices, scales = [], []
+    for level in group.object_from_world:  # (loop over chain levels)
+        M = level[slots]  # (P, 3, 4)
+        O, D, tmin, tmax, scale = rays_to_object(M, O, D, tmin, tmax)
+        matrices.append(M)
+        scales.append(scale)
+    ids = None if rays.ids is None else rays.ids[ray_ids]
+    return Rays(O, D, tmin, tmax, ids), matrices, scales
+
+
+def _chunks(group: Group, slots: NDArray, ray_ids: NDArray):
+    """``(slots, ray_ids)`` of the group's non-singular pairs, in chunks of :data:`GROUP_CHUNK`."""
+    live = ~group.singular[slots]
+    slots, ray_ids = slots[live], ray_ids[live]
+    for start in range(0, len(slots), GROUP_CHUNK):
+        yield slots[start : start + GROUP_CHUNK], ray_ids[start : start + GROUP_CHUNK]
+
+
+def nearest(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, best: Hits,
+            options: TraceOptions) -> None:
+    """Trace the group's pairs and fold their nearest hits into ``best`` (in place).
+
+    Parameters
+    ----------
+    group : Group
+    rays : Rays
+        The scene query's rays (N).
+    ray_ids, slots : (P,) int64
+        The pairs: a ray and a member (its position in ``group.objects``).
+    best : Hits
+        (N) records, the nearest hits so far (culls the pairs' rays).
+    options : TraceOptions
+    """
+    for slot, ray in _chunks(group, slots, ray_ids):
+        local, matrices, scales = _to_leaf(group, slot, rays, ray, cull_bound(rays.tmax[ray], best.t[ray]))
+        hits = group.shape.intersect(local, options)
+        rows = np.flatnonzero(np.isfinite(hits.t))
+        t, normal, shading = hits.t[rows], hits.normal[rows], hits.shading_normal[rows]
+        # Back to the world, innermost level first: t' / |M⁻¹·D|, inverse-transpose normals
+        for M, scale in zip(reversed(matrices), reversed(scales)):
+            with np.errstate(invalid="ignore", over="ignore"):
+                t = t / scale[rows]
+            t[~np.isfinite(t)] = np.inf
+            normal = normals_to_world(M[rows], normal)
+            shading = normals_to_world(M[rows], shading)
+        found = np.isfinite(t)
+        rows = rows[found]
+        folded = Hits(t[found], hits.prim[rows], hits.uv[rows], normal[found], shading[found],
+                      group.objects[slot[rows]])
+        fold_nearest(best, ray[rows], folded)
+
+
+def any_hit(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, blocked: NDArray,
+            options: TraceOptions) -> None:
+    """Mark in ``blocked`` (N,) bool, in place, the rays of the group's pairs (``ray_ids``,
+    ``slots`` (P,)) that something of the group blocks within ``(tmin, tmax)``.
+    Pairs of rays already blocked are skipped."""
+    open_ = ~blocked[ray_ids]
+    for slot, ray in _chunks(group, slots[open_], ray_ids[open_]):
+        local, _, _ = _to_leaf(group, slot, rays, ray, rays.tmax[ray])
+        blocked[ray[group.shape.occluded(local, options)]] = True

@@ -1,0 +1,249 @@
+"""Instances of a shared shape traced a group at a time (rtcore.instances) equal the
+per-object path (one call per object), per ray, to the last bit."""
+
+import functools
+
+import numpy as np
+import pytest
+
+from rtcore.scene import walk
+from rtcore import CSG, Box, Camera, Instance, Mesh, Plane, Rays, Scene, Sphere, TraceOptions, instances, render, stats
+
+
+def _affine(rng, kind: str) -> np.ndarray:
+    """A random world_from_object matrix of one kind."""
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    if kind == "uniform":
+        L = q * rng.uniform(0.2, 0.6)
+    elif kind == "nonuniform":
+        L = q @ np.diag(rng.uniform(0.1, 0.8, 3))
+    elif kind == "negative":
+        L = q @ np.diag(rng.uniform(0.2, 0.6, 3) * np.array([-1, 1, 1]))
+    elif kind == "shear":
+        L = q @ (np.diag(rng.uniform(0.2, 0.6, 3)) + np.triu(rng.uniform(-0.3, 0.3, (3, 3)), 1))
+    elif kind == "singular":
+        L = q @ np.diag([0.5, 0.0, 0.5])
+    else:
+        raise AssertionError(kind)
+    M = np.eye(4)
+    M[:3, :3] = L
+    M[:3, 3] = rng.uniform(-2.5, 2.5, 3)
+    return M
+
+
+def _leaves():
+    """Shared leaf shapes: a flat mesh, a smooth mesh with UVs, a sphere, a box, a CSG node."""
+    ico = Mesh.icosphere(1)
+    smooth = Mesh.uv_sphere(12, 6, smooth=True)
+    csg = CSG("difference", Box((-1, -1, -1), (1, 1, 1)), Sphere((0.6, 0, 0), 0.7))
+    return [ico, smooth, Sphere((0, 0, 0), 1.0), Box((-1, -1, -1), (1, 1, 1)), csg]
+
+
+def random_instance_scene(seed: int, n_instances: int, ordinary: bool = True) -> Scene:
+    """Many instances of a few shared shapes, with every kind of matrix, instances of
+    instances (a shared inner instance and distinct ones), exact duplicates (ties), and
+    ordinary objects (a bare mesh, a sphere, an unbounded plane) mixed in."""
+    rng = np.random.default_rng(seed)
+    leaves = _leaves()
+    kinds = ["uniform", "nonuniform", "negative", "shear"]
+    inner = Instance(leaves[0], _affine(rng, "nonuniform"))
+    scene = Scene()
+    for k in range(n_instances):
+        # Every kind of matrix and chain in turn, random placements
+        M = _affine(rng, "singular" if k % 7 == 6 else kinds[k % 4])
+        if k % 8 in (0, 1):
+            shape = Instance(inner, M)  # depth 2, a shared inner instance
+        elif k % 8 == 2:
+            shape = Instance(Instance(leaves[1], _affine(rng, "negative")), M)  # depth 2, its own inner
+        else:
+            shape = Instance(leaves[k % len(leaves)], M)
+        scene.add(shape, name=f"inst{k}", index=k + 1)
+        if k % 11 == 3:
+            scene.add(Instance(shape.shape, shape.matrix), name=f"dup{k}", index=1000 + k)  # same t: a tie
+        if ordinary and k % 17 == 5:
+            scene.add([leaves[0], Sphere(rng.uniform(-2, 2, 3), 0.4), Box((-3, -3, -3.2), (3, 3, -3))][k % 3],
+                      name=f"plain{k}", index=500 + k)
+    if ordinary:
+        scene.add(Plane((0, 0, 1), 3.5), name="floor", index=999)
+    return scene
+
+
+def random_rays(seed: int, n: int) -> Rays:
+    """Rays from all around (some inside objects, some invalid, some with a finite tmax)."""
+    rng = np.random.default_rng(seed)
+    origins = rng.uniform(-5, 5, (n, 3))
+    targets = rng.uniform(-2.5, 2.5, (n, 3))
+    directions = targets - origins
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    directions[:5] = 0.0
+    directions[5:8] = np.nan
+    directions[8:40] = np.eye(3)[np.arange(32) % 3]  # axis-aligned: zero components
+    tmax = np.where(rng.uniform(size=n) < 0.3, rng.uniform(0.5, 8.0, n), np.inf)
+    return Rays(origins, directions, tmax=tmax, ids=np.arange(n))
+
+
+def assert_same_hits(a, b, scene=None):
+    """Every field equal to the last bit; but a sphere's ``u`` (``np.arctan2`` of its normal)
+    can differ by an ulp between two calls of the *same* path, as NumPy's SIMD and scalar
+    loops of ``arctan2`` round differently and which one runs depends on the arrays' memory
+    layout: ``uv`` of hits on objects with a sphere in them is compared to 4e-16."""
+    for name in ("obj", "t", "prim", "normal", "shading_normal"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    spherical = np.zeros(len(a), dtype=bool)
+    if scene is not None:
+        has_sphere = np.array([any(isinstance(s, Sphere) for s in walk(o.shape)) for o in scene.objects] + [False])
+        spherical = has_sphere[a.obj]
+    np.testing.assert_array_equal(a.uv[~spherical], b.uv[~spherical], err_msg="uv")
+    np.testing.assert_allclose(a.uv[spherical], b.uv[spherical], rtol=0, atol=4e-16, err_msg="uv on spheres")
+
+
+@pytest.mark.parametrize("seed, n_instances, accel", [
+    (1, 12, "bvh"),  # few objects: the top level tests each box directly
+    (2, 150, "bvh"),
+    (3, 150, "grid"),
+    (4, 80, "octree"),
+    (5, 60, "bounds"),
+])
+def test_grouped_equals_per_object_per_ray(seed, n_instances, accel):
+    scene = random_instance_scene(seed, n_instances)
+    plan = scene._groups()
+    assert len(plan.groups) >= 3 and (plan.group_of < 0).any()
+    assert any(g.object_from_world.shape[0] == 2 for g in plan.groups)  # instances of instances
+    assert any(g.singular.any() for g in plan.groups)
+    rays = random_rays(seed + 100, 20000)
+    options = TraceOptions(accel=accel)
+    grouped = scene.intersect(rays, options)
+    alone = scene.intersect(rays, options, per_object=True)
+    assert_same_hits(grouped, alone, scene)
+    kinds = {scene.objects[k].name[:4] for k in np.unique(grouped.obj[grouped.hit])}
+    assert {"inst", "plai", "floo"} <= kinds
+    assert (plan.group_of[grouped.obj[grouped.hit]] >= 0).sum() > 1000  # hits on grouped instances
+    # Any-hit (shadow) rays
+    np.testing.assert_array_equal(scene.occluded(rays, options), scene.occluded(rays, options, per_object=True))
+
+
+def test_ties_go_to_the_object_added_first():
+    """Two instances with the same shape and matrix (and a third in between, elsewhere):
+    every hit goes to the first of the twins, in both paths."""
+    mesh = Mesh.icosphere(2)
+    M = np.diag([0.8, 1.1, 0.6, 1.0])
+    scene = Scene()
+    scene.add(Instance(mesh, _placed(0.1, (4, 0, 0))), name="far")
+    scene.add(Instance(mesh, M), name="first")
+    scene.add(Instance(mesh, M), name="second")
+    rays = random_rays(7, 5000)
+    for per_object in (False, True):
+        hits = scene.intersect(rays, per_object=per_object)
+        assert (hits.obj == 1).sum() > 300
+        assert not (hits.obj == 2).any()
+
+
+def _placed(scale, offset) -> np.ndarray:
+    """world_from_object: a uniform ``scale``, then moved by ``offset``."""
+    M = np.diag([scale, scale, scale, 1.0])
+    M[:3, 3] = offset
+    return M
+
+
+class CountingSphere(Sphere):
+    """A unit sphere that counts the queries asked of it (not its own inner calls)."""
+
+    calls = 0
+    busy = False
+
+    def _counted(self, query, rays, options):
+        if CountingSphere.busy:
+            return getattr(super(), query)(rays, options)
+        CountingSphere.calls += 1
+        CountingSphere.busy = True
+        try:
+            return getattr(super(), query)(rays, options)
+        finally:
+            CountingSphere.busy = False
+
+    def intersect(self, rays, options=TraceOptions()):
+        return self._counted("intersect", rays, options)
+
+    def occluded(self, rays, options=TraceOptions()):
+        return self._counted("occluded", rays, options)
+
+
+def _grid_of_instances(shape, n_side: int) -> Scene:
+    scene = Scene()
+    for i in range(n_side):
+        for j in range(n_side):
+            M = _placed(0.3, (i - n_side / 2, j - n_side / 2, 0))
+            scene.add(Instance(shape, M), name=f"s{i}_{j}", index=1 + i * n_side + j)
+    return scene
+
+
+def test_one_call_of_the_shared_shape_per_group():
+    scene = _grid_of_instances(CountingSphere((0, 0, 0), 1.0), 15)  # 225 instances
+    camera = Camera.look_at((0, -12, 6), (0, 0, 0), width=96, height=72)
+    rays = camera.rays()
+    CountingSphere.calls = 0
+    grouped = scene.intersect(rays)
+    assert CountingSphere.calls == 1
+    scene.occluded(rays)
+    assert CountingSphere.calls == 2
+    CountingSphere.calls = 0
+    alone = scene.intersect(rays, per_object=True)
+    assert CountingSphere.calls > 100
+    assert_same_hits(grouped, alone, scene)
+    assert len(np.unique(grouped.obj[grouped.hit])) > 100
+
+
+def test_chunks_of_pairs_fold_the_same(monkeypatch):
+    scene = random_instance_scene(11, 120)
+    rays = random_rays(12, 8000)
+    whole = scene.intersect(rays)
+    monkeypatch.setattr(instances, "GROUP_CHUNK", 97)
+    assert_same_hits(scene.intersect(rays), whole, scene)
+    np.testing.assert_array_equal(scene.occluded(rays), scene.occluded(rays, per_object=True))
+
+
+def test_statistics_count_the_same_top_level_work():
+    """Spheres count no work of their own: both paths count one visit and one test per
+    (ray, object) pair the top level hands out."""
+    scene = _grid_of_instances(Sphere((0, 0, 0), 1.0), 8)
+    camera = Camera.look_at((0, -12, 6), (0, 0, 0), width=64, height=48)
+    rays = camera.rays()
+    rays.ids = np.arange(len(rays))
+    counted = []
+    for per_object in (False, True):
+        with stats.collect(len(rays)) as counters:
+            scene.intersect(rays, per_object=per_object)
+        counted.append((counters.visits.copy(), counters.tests.copy()))
+    assert counted[0][0].sum() > len(rays) // 4
+    np.testing.assert_array_equal(counted[0][0], counted[1][0])
+    np.testing.assert_array_equal(counted[0][1], counted[1][1])
+
+
+def test_render_passes_equal_per_object(monkeypatch):
+    """Index, object id, depth, normal, position and colour of a render of instances of a
+    smooth textured-UV mesh, grouped and object by object."""
+    scene = _grid_of_instances(Mesh.uv_sphere(16, 8, smooth=True), 7)
+    scene.add(Instance(Mesh.icosphere(1), _placed(0.5, (0.5, 0, 0))), name="lone", index=77)
+    camera = Camera.look_at((0, -9, 5), (0, 0, 0), width=80, height=60)
+    passes = ("combined", "depth", "index", "object", "normal", "position", "diffcol")
+    grouped = render(scene, camera, passes, workers=1)
+    monkeypatch.setattr(Scene, "intersect", functools.partialmethod(Scene.intersect, per_object=True))
+    monkeypatch.setattr(Scene, "occluded", functools.partialmethod(Scene.occluded, per_object=True))
+    alone = render(scene, camera, passes, workers=1)
+    assert (grouped["index"] > 0).mean() > 0.2
+    for name in passes:
+        np.testing.assert_array_equal(grouped[name], alone[name], err_msg=name)
+
+
+def test_plan_groups_by_leaf_and_depth():
+    mesh, other = Mesh.icosphere(1), Sphere((0, 0, 0), 1.0)
+    inner = Instance(mesh, np.diag([2.0, 1.0, 1.0, 1.0]))
+    shapes = [Instance(mesh, np.eye(4)), mesh, Instance(mesh, _placed(2, (1, 0, 0))),
+              Instance(inner, np.eye(4)), Instance(Instance(mesh, np.eye(4)), np.eye(4)), Instance(other, np.eye(4))]
+    plan = instances.plan(shapes)
+    np.testing.assert_array_equal(plan.group_of, [0, -1, 0, 1, 1, -1])
+    np.testing.assert_array_equal(plan.slot, [0, -1, 1, 0, 1, -1])
+    assert plan.groups[0].shape is mesh and plan.groups[1].shape is mesh
+    assert plan.groups[1].object_from_world.shape == (2, 2, 3, 4)
+    np.testing.assert_allclose(plan.groups[1].object_from_world[1, 0], np.linalg.inv(inner.matrix)[:3])
