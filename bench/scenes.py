@@ -90,7 +90,11 @@ def mesh_rays(name: str, width: int = 640, height: int = 480) -> Rays:
     camera 0.4 above its edge looking across it at a grazing angle."""
     if MESHES[name][1] is not None:
         return camera_rays(width, height)
+    return terrain_camera(width, height).rays()
+
+
+def terrain_camera(width: int = 640, height: int = 480):
+    """The terrain's grazing camera: 0.4 above its edge, looking across it."""
     from rtcore.camera import Camera
 
-    camera = Camera.look_at((-5.5, -1.0, 0.4), (4.0, 0.5, 0.2), fov_deg=60, width=width, height=height)
-    return camera.rays()
+    return Camera.look_at((-5.5, -1.0, 0.4), (4.0, 0.5, 0.2), fov_deg=60, width=width, height=height)
