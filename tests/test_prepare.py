@@ -117,3 +117,29 @@ def test_walk_handles_deep_trees_without_recursion():
         shape = Instance(shape, np.eye(4))
     assert sum(1 for _ in walk(shape)) == 5001
     assert next(iter(walk(shape, children_first=True))).kind == "sphere"
+
+
+def test_rtcore_render_with_workers_2_builds_each_structure_once(tmp_path, monkeypatch):
+    from rtcore import cli, scenefile
+    from rtcore.io.images import read_exr
+
+    log = tmp_path / "builds.log"
+    scene = Scene()
+    ground, rock = _grid_mesh(12), _grid_mesh(5, z=0.5)
+    scene.add(ground, name="ground", index=1)
+    scene.add(rock, name="rock", index=2)
+    camera = Camera.look_at((0, -4, 3), (0, 0, 0), fov_deg=50, width=64, height=48)
+    path = scenefile.save(scene, tmp_path / "scene.json", camera)
+    _count_builds(monkeypatch, log)
+    pools = []
+    for name in ("forked_map", "spawned_map"):  # which pool ran, on how many processes
+        real = getattr(workers, name)
+        monkeypatch.setattr(workers, name, lambda *a, real=real, name=name: pools.append((name, a[-1])) or real(*a))
+    out = tmp_path / "two.exr"
+    assert cli.main(["render", str(path), "-o", str(out), "--passes", "depth,index", "--workers", "2",
+                     "--tile-size", "16", "-q"]) == 0
+    assert [n for _, n in pools] == [2]
+    builds = [line.split() for line in log.read_text().splitlines() if " cast " not in line]
+    assert {pid for pid, _, _ in builds} == {str(os.getpid())}  # none in the workers
+    assert sorted(int(n) for _, _, n in builds) == sorted([len(rock.faces), len(ground.faces)])
+    assert set(np.unique(read_exr(out)["index"])) == {0.0, 1.0, 2.0}
