@@ -90,10 +90,14 @@ def _serve(function, connection) -> None:
     connection.close()
 
 
-def serve_shared(handle: tuple, connection) -> None:
-    """A spawned worker: map the published ``(function, shared)`` (``handle``: the fields
-    of its :class:`~rtcore.shared_scene.Handle`), then serve ``function(shared, item)``
-    (:func:`spawned_map`)."""
+def serve_shared(connection) -> None:
+    """A spawned worker: map the published ``(function, shared)`` (the parent's first
+    message: the fields of its :class:`~rtcore.shared_scene.Handle`), then serve
+    ``function(shared, item)`` (:func:`spawned_map`)."""
+    try:
+        handle = connection.recv()
+    except (EOFError, ConnectionResetError):  # the parent stopped before it published
+        return
     try:
         function, shared = shared_scene.load(shared_scene.Handle(*handle))
     except Exception as exc:  # e.g. a class the worker cannot import: the parent's error
@@ -155,24 +159,30 @@ def spawned_map(function: Callable, shared, items: Sequence, workers: int) -> It
     executable = python_executable()
     if executable != sys.executable:
         context.set_executable(executable)  # (multiprocessing's setting is process-wide)
-    block, handle = shared_scene.publish((function, shared))
     bootstrap = os.path.join(os.path.dirname(os.path.abspath(__file__)), "_spawned_worker.py")
     package, directory = __package__, os.path.dirname(os.path.abspath(__file__))
 
     def start(connection):
         # Only stdlib types: the worker unpickles this before it can import rtcore
-        worker = {"package": package, "directory": directory, "connection": connection,
-                  "handle": (handle.name, handle.stream, handle.buffers)}
+        worker = {"package": package, "directory": directory, "connection": connection}
         process = context.Process(target=runpy.run_path, args=(bootstrap,), daemon=True,
                                   kwargs={"init_globals": {"WORKER": worker}, "run_name": "__rtcore_worker__"})
         with _plain_main():
             process.start()
         return process
 
+    blocks = []
+
+    def publish():  # while the workers start up (their imports take about a second)
+        block, handle = shared_scene.publish((function, shared))
+        blocks.append(block)
+        return handle.name, handle.stream, handle.buffers
+
     try:
-        yield from _run(context, start, items, workers)
+        yield from _run(context, start, items, workers, publish)
     finally:
-        shared_scene.unlink(block)
+        for block in blocks:
+            shared_scene.unlink(block)
 
 
 def python_executable() -> str:
@@ -202,11 +212,18 @@ def _plain_main():
         sys.modules["__main__"] = main
 
 
-def _run(context, start, items: Sequence, workers: int) -> Iterator[tuple[object, object]]:
+def _run(context, start, items: Sequence, workers: int, greeting=None) -> Iterator[tuple[object, object]]:
     """The parent's side of both pools: start the workers (``start(connection)`` starts
-    one), hand out items, yield results, stop every worker however this ends."""
+    one), send each ``greeting()`` if given, hand out items, yield results, stop every
+    worker however this ends."""
     pending = iter(range(len(items)))
     processes, stopped = {}, set()
+
+    def send(connection, message):
+        try:
+            connection.send(message)
+        except (BrokenPipeError, ConnectionResetError):  # the worker died: its EOF says so below
+            pass
 
     def hand_out(connection):
         if connection in stopped:
@@ -214,19 +231,19 @@ def _run(context, start, items: Sequence, workers: int) -> Iterator[tuple[object
         k = next(pending, None)
         if k is None:
             stopped.add(connection)
-        try:
-            connection.send(None if k is None else (k, items[k]))
-        except (BrokenPipeError, ConnectionResetError):  # the worker died: its EOF says so below
-            pass
+        send(connection, None if k is None else (k, items[k]))
 
     try:
         for _ in range(min(workers, len(items))):
             mine, theirs = context.Pipe(duplex=True)
-            process = start(theirs)
+            processes[mine] = start(theirs)
             theirs.close()
-            processes[mine] = process
+        first = greeting() if greeting is not None and processes else None
+        for connection in processes:
+            if first is not None:
+                send(connection, first)
             for _ in range(QUEUED):
-                hand_out(mine)
+                hand_out(connection)
         while processes:
             for connection in multiprocessing.connection.wait(list(processes)):
                 try:
