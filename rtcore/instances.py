@@ -7,21 +7,26 @@ instances (``Instance(leaf, M)``, or ``Instance(Instance(leaf, A), B)``: the cha
 over the *same* leaf shape object, at the same depth, form a :class:`Group`, and the
 (ray, object) pairs the scene's top level hands out for a group are traced at once:
 
-1. **to object space** in one batch per chain level: the pairs' ``object_from_world``
+1. **nearest box first**: the pairs are sorted by ray and by where the ray enters the member's
+   (widened) world box; each ray's first pair goes in a first round, the others in a second,
+   where a pair whose box begins beyond the ray's nearest hit so far is not traced at all
+   (the culling that the object-by-object loop gets from its order);
+2. **to object space** in one batch per chain level: the pairs' ``object_from_world``
    matrices gathered ``(P, 3, 4)`` and :func:`rtcore.instance.rays_to_object` (the very
    arithmetic of :meth:`Instance.to_object <rtcore.instance.Instance.to_object>`, so every
    pair gets the bits its own instance would give);
-2. **one call** of the leaf's query, whose rays are the concatenation of the pairs'
+3. **one call** of the leaf's query per round, whose rays are the concatenation of the pairs'
    object-space rays (the leaf's structure is shared by all the pairs);
-3. **back and folded**: ``t / |M⁻¹·D|`` and inverse-transpose normals level by level, then
+4. **back and folded**: ``t / |M⁻¹·D|`` and inverse-transpose normals level by level, then
    the nearest hit per ray (:func:`fold_nearest`: smaller ``t``, or equal ``t`` and the lower
    object id, the scene's rule), with the object id of the pair's instance.
 
-Pairs go in chunks of :data:`GROUP_CHUNK`; each chunk's rays are culled by the nearest hit
-found so far, loosened by :data:`CULL_SLACK` (:func:`cull_bound`) so that the cull never
-drops a hit the tie rule would keep. :meth:`Scene.intersect(per_object=True)
+Pairs go in chunks of :data:`GROUP_CHUNK` (then a round makes one call per chunk). Rays are
+culled by the nearest hit found so far, loosened by :data:`CULL_SLACK` (:func:`cull_bound`)
+so that the cull never drops a hit the tie rule would keep. :meth:`Scene.intersect(per_object=True)
 <rtcore.scene.Scene.intersect>` is the slow twin (one call per object); the tests compare
-both per ray.
+both per ray. Any-hit queries (:func:`any_hit`) take the same two rounds, the second for the
+rays still open.
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from . import accel
+from .accel._slab import inverse_directions, slab64
 from .instance import Instance, normals_to_world, rays_to_object
 from .rays import Hits, Rays, TraceOptions
 from .shapes.base import Shape
@@ -60,12 +67,17 @@ class Group:
         the outermost instance (the one the scene holds).
     singular : (G,) bool
         Members with a singular matrix somewhere in the chain (never hit).
+    lo, hi : (G, 3) float64
+        The members' world boxes, widened as the top level widens them
+        (:func:`rtcore.accel.widened_boxes`; ``±inf`` for unbounded members).
     """
 
     shape: Shape
     objects: NDArray
     object_from_world: NDArray
     singular: NDArray
+    lo: NDArray
+    hi: NDArray
 
 
 @dataclass
@@ -115,8 +127,10 @@ def plan(shapes: Sequence[Shape]) -> Plan:
         singular = np.array([any(inst.singular for inst in c) for c in links])
         group_of[objects] = len(groups)
         slot[objects] = np.arange(len(objects))
+        boxes = np.array([shapes[k].bounds() for k in objects])
+        lo, hi = accel.widened_boxes(boxes[:, 0], boxes[:, 1])
         groups.append(Group(chains[objects[0]][0], np.array(objects, dtype=np.int64),
-                            np.ascontiguousarray(matrices.transpose(1, 0, 2, 3)), singular))
+                            np.ascontiguousarray(matrices.transpose(1, 0, 2, 3)), singular, lo, hi))
     return Plan(groups, group_of, slot)
 
 
@@ -168,9 +182,26 @@ def _chunks(group: Group, slots: NDArray, ray_ids: NDArray):
         yield slots[start : start + GROUP_CHUNK], ray_ids[start : start + GROUP_CHUNK]
 
 
+def _nearest_first(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray):
+    """The pairs sorted by ray then box entry (``ray_ids, slots, tnear`` (P,)) and a (P,) mask
+    of each ray's first pair: the member whose (widened) world box the ray enters first."""
+    O, D = rays.origins[ray_ids], rays.directions[ray_ids]
+    _, tnear, _ = slab64(O, inverse_directions(D), group.lo[slots], group.hi[slots], rays.tmin[ray_ids],
+                         rays.tmax[ray_ids])
+    order = np.lexsort((tnear, ray_ids))
+    ray_ids, slots, tnear = ray_ids[order], slots[order], tnear[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = ray_ids[1:] != ray_ids[:-1]
+    return ray_ids, slots, tnear, first
+
+
 def nearest(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, best: Hits,
             options: TraceOptions) -> None:
     """Trace the group's pairs and fold their nearest hits into ``best`` (in place).
+
+    Two rounds: each ray's pair whose box it enters first, then the others, culled by the
+    hits found (a pair whose box the ray enters beyond its nearest hit is not traced: no hit
+    inside the box can be nearer, or as near).
 
     Parameters
     ----------
@@ -183,31 +214,49 @@ def nearest(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, best: Hi
         (N) records, the nearest hits so far (culls the pairs' rays).
     options : TraceOptions
     """
-    for slot, ray in _chunks(group, slots, ray_ids):
-        local, matrices, scales = _to_leaf(group, slot, rays, ray, cull_bound(rays.tmax[ray], best.t[ray]))
+    ray_ids, slots, tnear, first = _nearest_first(group, rays, ray_ids, slots)
+    for this_round in (first, ~first):
+        # Pairs of the round whose box begins before the ray's nearest hit (NaN: kept)
+        live = this_round & ~(tnear > cull_bound(rays.tmax[ray_ids], best.t[ray_ids]))
+        for slot, ray in _chunks(group, slots[live], ray_ids[live]):
+            _trace_nearest(group, rays, ray, slot, best, options)
+
+
+def _trace_nearest(group: Group, rays: Rays, ray: NDArray, slot: NDArray, best: Hits,
+                   options: TraceOptions) -> None:
+    """One call of the leaf's nearest-hit query for pairs ``(ray, slot)`` (P,), folded into ``best``."""
+    local, matrices, scales = _to_leaf(group, slot, rays, ray, cull_bound(rays.tmax[ray], best.t[ray]))
+    # Per-ray traversal even for a camera's rays: the pairs' object-space rays come from many
+    # instances' points of view (measured, 240 instances, 320x240: 1.9 s, in packets 2.1-2.5 s)
+    with accel.coherent(False):
         hits = group.shape.intersect(local, options)
-        rows = np.flatnonzero(np.isfinite(hits.t))
-        t, normal, shading = hits.t[rows], hits.normal[rows], hits.shading_normal[rows]
-        # Back to the world, innermost level first: t' / |M⁻¹·D|, inverse-transpose normals
-        for M, scale in zip(reversed(matrices), reversed(scales)):
-            with np.errstate(invalid="ignore", over="ignore"):
-                t = t / scale[rows]
-            t[~np.isfinite(t)] = np.inf
-            normal = normals_to_world(M[rows], normal)
-            shading = normals_to_world(M[rows], shading)
-        found = np.isfinite(t)
-        rows = rows[found]
-        folded = Hits(t[found], hits.prim[rows], hits.uv[rows], normal[found], shading[found],
-                      group.objects[slot[rows]])
-        fold_nearest(best, ray[rows], folded)
+    rows = np.flatnonzero(np.isfinite(hits.t))
+    t, normal, shading = hits.t[rows], hits.normal[rows], hits.shading_normal[rows]
+    # Back to the world, innermost level first: t' / |M⁻¹·D|, inverse-transpose normals
+    for M, scale in zip(reversed(matrices), reversed(scales)):
+        with np.errstate(invalid="ignore", over="ignore"):
+            t = t / scale[rows]
+        t[~np.isfinite(t)] = np.inf
+        normal = normals_to_world(M[rows], normal)
+        shading = normals_to_world(M[rows], shading)
+    found = np.isfinite(t)
+    rows = rows[found]
+    folded = Hits(t[found], hits.prim[rows], hits.uv[rows], normal[found], shading[found],
+                  group.objects[slot[rows]])
+    fold_nearest(best, ray[rows], folded)
 
 
 def any_hit(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, blocked: NDArray,
             options: TraceOptions) -> None:
     """Mark in ``blocked`` (N,) bool, in place, the rays of the group's pairs (``ray_ids``,
     ``slots`` (P,)) that something of the group blocks within ``(tmin, tmax)``.
-    Pairs of rays already blocked are skipped."""
-    open_ = ~blocked[ray_ids]
-    for slot, ray in _chunks(group, slots[open_], ray_ids[open_]):
-        local, _, _ = _to_leaf(group, slot, rays, ray, rays.tmax[ray])
-        blocked[ray[group.shape.occluded(local, options)]] = True
+
+    Two rounds as :func:`nearest`: each ray's nearest box first, then the others of the
+    rays still open; pairs of rays already blocked are skipped."""
+    ray_ids, slots, _, first = _nearest_first(group, rays, ray_ids, slots)
+    for this_round in (first, ~first):
+        live = this_round & ~blocked[ray_ids]
+        for slot, ray in _chunks(group, slots[live], ray_ids[live]):
+            local, _, _ = _to_leaf(group, slot, rays, ray, rays.tmax[ray])
+            with accel.coherent(False):  # (per ray, as in _trace_nearest)
+                blocked[ray[group.shape.occluded(local, options)]] = True

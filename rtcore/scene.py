@@ -5,6 +5,9 @@ objects. The top level of the acceleration (§15) works on whole objects: the
 chosen structure, built over the objects' world boxes, hands each object only
 the rays that meet its box; each object (a mesh, instance, CSG node, ...) then
 uses its own bottom-level structure, shared by every instance of a mesh.
+Instances of one shared shape are traced a group at a time, all their (ray,
+instance) pairs in one batch (:mod:`rtcore.instances`); every other object in a
+call of its own.
 """
 
 from __future__ import annotations
@@ -20,6 +23,10 @@ from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
 LIGHT_KINDS = ("point", "sun", "spot", "area")
+#: Largest leaf (count) of a BVH over the objects' boxes: each (ray, object) pair is then
+#: found by about one box test (measured, 240 and 10,000 instance boxes, 320x240 camera
+#: rays: leaves of 1-2 halve the top level's time against the triangles' 8).
+TOP_LEVEL_LEAF_SIZE = 2
 
 
 @dataclass
@@ -164,7 +171,8 @@ class Scene:
             if kind == "none":
                 structure = accel.widened_boxes(lo, hi)
             else:
-                structure = accel.build(kind, lo, hi) if len(bounded) else None
+                params = {"leaf_size": TOP_LEVEL_LEAF_SIZE} if kind == "bvh" else {}
+                structure = accel.build(kind, lo, hi, **params) if len(bounded) else None
             self._top[kind] = (structure, bounded, unbounded)
         return self._top[kind]
 

@@ -178,15 +178,17 @@ def _grid_of_instances(shape, n_side: int) -> Scene:
     return scene
 
 
-def test_one_call_of_the_shared_shape_per_group():
+def test_one_call_of_the_shared_shape_per_round():
+    """Two calls of the shared shape per query (each ray's nearest box, then the rest),
+    whatever the number of instances; one call per object in the slow twin."""
     scene = _grid_of_instances(CountingSphere((0, 0, 0), 1.0), 15)  # 225 instances
     camera = Camera.look_at((0, -12, 6), (0, 0, 0), width=96, height=72)
     rays = camera.rays()
     CountingSphere.calls = 0
     grouped = scene.intersect(rays)
-    assert CountingSphere.calls == 1
-    scene.occluded(rays)
     assert CountingSphere.calls == 2
+    scene.occluded(rays)
+    assert CountingSphere.calls == 4
     CountingSphere.calls = 0
     alone = scene.intersect(rays, per_object=True)
     assert CountingSphere.calls > 100
