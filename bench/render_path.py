@@ -11,7 +11,7 @@ grazing camera), a 640x480 depth pass, one process:
 * ``tile by tile``: ``render()`` with one trace call per tile (``TILE_BATCH_RAYS = 1``, how
   it rendered before the batches), for the record.
 
-The three are timed alternately in one run (medians of ``repeat``): wall seconds and the
+The three are timed alternately in one run (medians of ``repeat``: 5, 3 with ``quick``): wall seconds and the
 process's CPU seconds. The ratio the goal reads is the CPU one (one thread, so CPU time is the
 work done; wall time also counts the other jobs of a shared machine); both are reported.
 """
@@ -52,12 +52,13 @@ def _tile_by_tile(fn):
     return run
 
 
-def measure(log, quick: bool = False, repeat: int = 3, cases=None) -> list[dict]:
+def measure(log, quick: bool = False, repeat: int | None = None, cases=None) -> list[dict]:
     """Wall and CPU seconds of the one-call trace, ``render()`` and ``render()`` tile by tile,
     and their ratios, per case (dicts with ``case``, ``one_call_s``, ``render_s``,
     ``tile_by_tile_s``, the ``*_cpu_s`` twins, ``ratio`` (CPU), ``ratio_wall``, ``same_depth``)."""
     out = []
     options = TraceOptions()
+    repeat = repeat or (3 if quick else 5)
     for name in cases or (QUICK_CASES if quick else FULL_CASES):
         scene, camera = scene_and_camera(name, 640, 480)
         scene.prepare(options)

@@ -17,13 +17,21 @@ Embree's threads and NumPy share the same single core): primary rays of a
   AGREE_REL * t``);
 * trimesh's ``RayMeshIntersector`` (rtree + NumPy) on a ray sample, scaled.
 
-``--quick`` runs the two smaller icospheres in under a minute. The JSON holds
-every figure; the markdown table is what ``docs/benchmarks.md`` shows.
+Then the cases of issue 13 (each its own module, ``measure(log, quick) -> list[dict]``;
+``--extras`` picks them): ``render_path`` (``render()`` against one trace call),
+``instances`` (240 and 10,000 instances, grouped top level), ``secondary`` (mirror and
+diffuse rays against Embree) and ``cycles_blend`` (whole ``rtcore render X.blend`` processes
+against Cycles, mask + depth at 1280x720, 2 threads each; its children get every CPU). A case
+whose module is absent is skipped with one line.
+
+``--quick`` runs the two smaller icospheres and the quick extras. The JSON holds every figure;
+the markdown tables and the goals are what ``docs/benchmarks.md`` shows.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import platform
@@ -37,7 +45,6 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench import render_path  # noqa: E402
 from bench.scenes import MESHES, camera_rays, make_mesh, mesh_rays  # noqa: E402
 from rtcore import accel  # noqa: E402
 from rtcore.rays import DEFAULT_OPTIONS, Rays  # noqa: E402
@@ -50,6 +57,17 @@ BRUTE_PAIRS = 4e7
 TRIMESH_SECONDS = 4.0
 #: Structures whose full-frame run is skipped above this many triangles (too slow).
 FULL_FRAME_LIMIT = {"grid": 2_000_000, "octree": 2_000_000}
+
+#: The cases of issue 13 after the meshes: module of bench/ -> what its rows measure.
+EXTRAS = {
+    "render_path": "render() against the same frame traced in one call",
+    "instances": "240 and 10,000 instances: grouped top level against one call per object",
+    "secondary": "secondary rays (mirror, diffuse) against Embree",
+    "cycles_blend": "whole .blend renders against Cycles (mask + depth, 1280x720, 2 threads each)",
+}
+
+#: The extras of ``--quick`` (the others take minutes even in their quick form).
+QUICK_EXTRAS = ["render_path"]
 
 QUICK_MESHES = ["ico-1k", "ico-80k"]
 FULL_MESHES = ["ico-1k", "ico-80k", "rock-330k", "terrain-339k", "ico-1.3M"]
@@ -230,19 +248,36 @@ def bench_mesh(name: str, rays: Rays, structures, repeat: int, log, quick: bool 
     return {"mesh": name, "triangles": n_tri, "results": rows}
 
 
-def big_frame_memory(log) -> dict:
-    """The 1920×1080 memory figure, measured in a fresh process (its own max RSS)."""
+def run_extra(name: str, log, quick: bool) -> list[dict] | None:
+    """The rows of extra case ``name`` (module ``bench.<name>``), or None (one line) when
+    its module is absent."""
+    try:
+        module = importlib.import_module(f"bench.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name not in (f"bench.{name}", "bench"):
+            raise
+        log(f"{name}: skipped (bench/{name}.py is not there)")
+        return None
+    start = time.perf_counter()
+    rows = module.measure(log, quick=quick)
+    log(f"{name}: {time.perf_counter() - start:.0f} s")
+    return rows
+
+
+def big_frame_memory(log, kind: str = "trace") -> dict:
+    """The 1920×1080 memory figure of ``kind`` ("trace": nearest hits in one call; "render":
+    ``render()`` of the index and depth passes), measured in a fresh process (its own peak RSS)."""
     import subprocess
 
-    proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--big-frame"],
+    proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--big-frame", kind],
                           capture_output=True, text=True)
     if proc.returncode != 0:
-        log(f"1920x1080 memory run failed: {proc.stderr.strip().splitlines()[-1:]}")
+        log(f"1920x1080 memory run ({kind}) failed: {proc.stderr.strip().splitlines()[-1:]}")
         return {}
     result = json.loads(proc.stdout.strip().splitlines()[-1])
-    log(f"1920x1080 at 1.3M triangles (fresh process): max RSS {result['max_rss_mb']:.0f} MB "
-        f"(mesh + BVH build + trace), traced peak during the trace {result['trace_peak_mb']:.0f} MB, "
-        f"trace {result['trace_s']:.1f} s")
+    log(f"1920x1080 {kind} at 1.3M triangles (fresh process): max RSS {result['max_rss_mb']:.0f} MB "
+        f"(mesh + BVH build + {kind}), traced peak during the {kind} {result['trace_peak_mb']:.0f} MB, "
+        f"{kind} {result['trace_s']:.1f} s")
     return result
 
 
@@ -259,19 +294,59 @@ def _high_water_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _big_frame() -> dict:
-    """Mesh, BVH and a 1920×1080 nearest-hit trace at 1.3M triangles, in this process."""
+def _big_frame(kind: str = "trace") -> dict:
+    """Mesh, BVH and a 1920×1080 frame at 1.3M triangles, in this process: a nearest-hit
+    trace of its rays in one call (``kind="trace"``) or ``render()`` of index and depth."""
     accel.tune_malloc()
     mesh = make_mesh("ico-1.3M")
-    lo, hi = mesh.triangle_bounds()
-    structure = accel.build("bvh", lo, hi)
-    rays = camera_rays(1920, 1080, focal=625.0 * 3)
-    pair_test = mesh.pair_test(DEFAULT_OPTIONS, rays)
-    trace_s, _ = timed(lambda: structure.nearest(rays, pair_test))
+    if kind == "render":
+        from rtcore import Camera, Scene
+        from rtcore.render import render
+
+        scene = Scene()
+        scene.add(mesh, index=1)
+        camera = Camera.look_at((0.0, -3.0, 0.3), (0.0, 0.0, 0.0), fov_deg=54.2, width=1920, height=1080)
+        scene.prepare()
+        run = lambda: render(scene, camera, ("index", "depth"), workers=1)  # noqa: E731
+        tree_mb = 0.0
+    else:
+        lo, hi = mesh.triangle_bounds()
+        structure = accel.build("bvh", lo, hi)
+        rays = camera_rays(1920, 1080, focal=625.0 * 3)
+        pair_test = mesh.pair_test(DEFAULT_OPTIONS, rays)
+        run = lambda: structure.nearest(rays, pair_test)  # noqa: E731
+        tree_mb = structure.tree.nbytes / 1e6
+    trace_s, _ = timed(run)
     rss = _high_water_mb()
-    mem = peak_mb(lambda: structure.nearest(rays, pair_test))
-    return {"width": 1920, "height": 1080, "triangles": len(mesh.faces), "trace_peak_mb": mem,
-            "max_rss_mb": rss, "trace_s": trace_s, "tree_mb": structure.tree.nbytes / 1e6}
+    mem = peak_mb(run)
+    return {"kind": kind, "width": 1920, "height": 1080, "triangles": len(mesh.faces), "trace_peak_mb": mem,
+            "max_rss_mb": rss, "trace_s": trace_s, "tree_mb": tree_mb}
+
+
+#: The extras' markdown tables: (header, row key, format) per column.
+EXTRA_COLUMNS = {
+    "render_path": [("case", "case", "{}"), ("one call CPU s", "one_call_cpu_s", "{:.3f}"),
+                    ("render() CPU s", "render_cpu_s", "{:.3f}"), ("ratio (CPU)", "ratio", "{:.2f}"),
+                    ("ratio (wall)", "ratio_wall", "{:.2f}"), ("tile by tile (CPU)", "ratio_tile_by_tile", "{:.2f}"),
+                    ("same depth", "same_depth", "{}")],
+    "instances": [("case", "case", "{}"), ("pairs/ray", "pairs_per_ray", "{:.2f}"), ("grouped s", "grouped_s", "{:.3f}"),
+                  ("per object s", "per_object_s", "{:.3f}"), ("speed-up", "speedup", "{:.2f}"),
+                  ("shadows grouped s", "shadow_grouped_s", "{:.3f}"), ("shadow speed-up", "shadow_speedup", "{:.2f}"),
+                  ("vs Embree (flattened)", "vs_embree", "{:.3f}"), ("same hits", "same_hits", "{}")],
+    "secondary": [("case", "case", "{}"), ("rays", "rays", "{:,}"), ("hits", "hit_fraction", "{:.2f}"),
+                  ("per ray / Embree", "per_ray_vs_embree", "{:.3f}"), ("stream / Embree", "stream_vs_embree", "{:.3f}"),
+                  ("auto / Embree", "auto_vs_embree", "{:.3f}"), ("stream / per ray", "stream_vs_per_ray", "{:.2f}"),
+                  ("same", "same", "{}")],
+    "cycles_blend": [("scene", "scene", "{}"), ("triangles", "triangles", "{:,}"), ("objects", "objects", "{}"),
+                     ("rtcore s", "rtcore_s", "{:.2f}"), ("Cycles s", "cycles_s", "{:.2f}"), ("ratio", "ratio", "{:.2f}"),
+                     ("rtcore CPU s", "rtcore_cpu_s", "{:.2f}"), ("Cycles CPU s", "cycles_cpu_s", "{:.2f}"),
+                     ("index agrees", "index_agree", "{:.4f}")],
+}
+
+
+def _cell(value, fmt: str) -> str:
+    """One table cell: ``value`` formatted, empty for None."""
+    return "" if value is None else fmt.format(value)
 
 
 def markdown(report: dict) -> str:
@@ -297,6 +372,13 @@ def markdown(report: dict) -> str:
                 f"| {r['agree_embree']:.5f} | {f('peak_mb', '{:.0f}')} | {f('nodes_per_ray', '{:.1f}')} "
                 f"| {f('tests_per_ray', '{:.1f}')} |"
             )
+    for name, columns in EXTRA_COLUMNS.items():
+        rows = report.get(name)
+        if rows:
+            lines += ["", f"{EXTRAS[name]}:", "", "| " + " | ".join(c[0] for c in columns) + " |",
+                      "|" + "|".join("---" if i == 0 else "---:" for i in range(len(columns))) + "|"]
+            for r in rows:
+                lines.append("| " + " | ".join(_cell(r.get(key), fmt) for _, key, fmt in columns) + " |")
     if report.get("goals"):
         lines += ["", "| goal | target | measured | met |", "|---|---|---|---|"]
         for g in report["goals"]:
@@ -305,35 +387,53 @@ def markdown(report: dict) -> str:
 
 
 def goals(report: dict) -> list[dict]:
-    """The issue's goals, evaluated from the report."""
+    """Issue 13's goals (and issue 3's still read), evaluated from the report; a goal whose
+    case did not run is absent."""
     by = {m["mesh"]: {r["engine"]: r for r in m["results"]} for m in report["meshes"]}
     out = []
+
+    def goal(name, target, measured, met):
+        out.append({"goal": name, "target": target, "measured": measured, "met": bool(met)})
+
     for mesh in ("ico-80k", "rock-330k", "terrain-339k", "ico-1.3M"):
         for engine in ("rtcore-bvh", "rtcore-bvh-packets"):
             if mesh in by and engine in by[mesh]:
                 ratio = by[mesh][engine]["mrays_s"] / by[mesh]["embree"]["mrays_s"]
-                out.append({"goal": f"primary rays, {engine} / Embree at {mesh}", "target": ">= 0.25",
-                            "measured": f"{ratio:.3f}", "met": ratio >= 0.25})
-    for r in report.get("render_path", []):
-        out.append({"goal": f"render() / one-call trace, {r['case']}", "target": "<= 1.10",
-                    "measured": f"{r['ratio']:.2f}", "met": r["ratio"] <= 1.10})
+                goal(f"primary rays, {engine} / Embree at {mesh}", ">= 0.25", f"{ratio:.3f}", ratio >= 0.25)
+    for r in report.get("secondary") or []:
+        if not r["case"].endswith("primary"):
+            ratio = r["auto_vs_embree"]
+            goal(f"secondary rays, rtcore / Embree, {r['case']}", ">= 0.125", f"{ratio:.3f}", ratio >= 0.125)
+    for r in report.get("cycles_blend") or []:
+        goal(f".blend mask + depth, rtcore / Cycles, {r['scene']} ({r['triangles']:,} triangles, {r['objects']} "
+             f"objects), {r['width']}x{r['height']}, {r['threads']} threads each, whole processes",
+             "<= 1.0", f"{r['ratio']:.2f}", r["ratio"] <= 1.0)
+    for r in report.get("render_path") or []:
+        goal(f"render() / one-call trace (CPU), {r['case']}", "<= 1.10", f"{r['ratio']:.2f}", r["ratio"] <= 1.10)
     if "ico-1.3M" in by:
         b = by["ico-1.3M"]["rtcore-bvh"]["build_s"]
-        out.append({"goal": "BVH build at 1.3M triangles", "target": "< 1.5 s",
-                    "measured": f"{b:.2f} s", "met": b < 1.5})
-        if "ico-80k" in by:
-            g = by["ico-1.3M"]["rtcore-bvh"]["trace_s_frame"] / by["ico-80k"]["rtcore-bvh"]["trace_s_frame"]
-            out.append({"goal": "trace time 80k -> 1.3M", "target": "< 1.5x",
-                        "measured": f"{g:.2f}x", "met": g < 1.5})
+        goal("BVH build at 1.3M triangles", "<= 1.0 s", f"{b:.2f} s", b <= 1.0)
+    for kind, what in (("render", "render() of index + depth"), ("trace", "nearest hits in one call")):
+        frame = report.get(f"big_frame_{kind}") or {}
+        if frame.get("max_rss_mb"):
+            mb = frame["max_rss_mb"]
+            goal(f"peak memory, 1920x1080 at 1.3M, {what} (fresh process, peak RSS)", "< 1000 MB",
+                 f"{mb:.0f} MB", mb < 1000)
+    agree = [r["agree_embree"] for m in report["meshes"] for r in m["results"] if r["engine"].startswith("rtcore")]
+    twins = ([r["same_depth"] for r in report.get("render_path") or []]
+             + [r["same"] for r in report.get("secondary") or []]
+             + [r["same_hits"] and r["same_shadow"] for r in report.get("instances") or []])
+    if agree:
+        goal("exactness: every rtcore row agrees with Embree on every ray (|dt| <= 1e-4 t); the fast paths "
+             "equal their twins bit for bit (render path, secondary stream, grouped instances)",
+             "1.00000, all same", f"{min(agree):.5f}, {sum(twins)} of {len(twins)} same",
+             min(agree) == 1.0 and all(twins))
+    if "ico-1.3M" in by and "ico-80k" in by:
+        g = by["ico-1.3M"]["rtcore-bvh"]["trace_s_frame"] / by["ico-80k"]["rtcore-bvh"]["trace_s_frame"]
+        goal("trace time 80k -> 1.3M (issue 3)", "< 1.5x", f"{g:.2f}x", g < 1.5)
     if "ico-80k" in by and "trimesh" in by["ico-80k"]:
-        s = by["ico-80k"]["rtcore-bvh"]["mrays_s"] / by["ico-80k"]["trimesh"]["mrays_s"]
-        out.append({"goal": "BVH vs trimesh at 80k", "target": ">= 1000x",
-                    "measured": f"{s:.0f}x", "met": s >= 1000})
-    if report.get("big_frame", {}).get("max_rss_mb"):
-        mb = report["big_frame"]["max_rss_mb"]
-        out.append({"goal": "peak memory, 1920x1080 nearest hits at 1.3M (fresh process max RSS)",
-                    "target": "< 1500 MB",
-                    "measured": f"{mb:.0f} MB", "met": mb < 1500})
+        t = by["ico-80k"]["rtcore-bvh"]["mrays_s"] / by["ico-80k"]["trimesh"]["mrays_s"]
+        goal("BVH vs trimesh at 80k (issue 3)", ">= 1000x", f"{t:.0f}x", t >= 1000)
     return out
 
 
@@ -346,10 +446,13 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=None, help="timed repeats of the BVH trace")
     parser.add_argument("--meshes", nargs="*", choices=sorted(MESHES), help="meshes to run")
     parser.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
-    parser.add_argument("--big-frame", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--extras", nargs="*", choices=list(EXTRAS), default=None, metavar="CASE",
+                        help=f"issue 13's cases to run after the meshes (default all: {', '.join(EXTRAS)}; "
+                             f"with --quick: {', '.join(QUICK_EXTRAS)}; none: --extras)")
+    parser.add_argument("--big-frame", nargs="?", const="trace", choices=("trace", "render"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.big_frame:  # the fresh process of big_frame_memory
-        print(json.dumps(_big_frame()))
+        print(json.dumps(_big_frame(args.big_frame)))
         return 0
 
     def log(msg):
@@ -373,9 +476,11 @@ def main(argv=None) -> int:
     }
     for name in meshes:
         report["meshes"].append(bench_mesh(name, rays, structures, repeat, log, args.quick))
-    report["render_path"] = render_path.measure(log, quick=args.quick)
+    for name in args.extras if args.extras is not None else (QUICK_EXTRAS if args.quick else list(EXTRAS)):
+        report[name] = run_extra(name, log, args.quick)
     if not args.quick and "ico-1.3M" in meshes:
-        report["big_frame"] = big_frame_memory(log)
+        for kind in ("trace", "render"):
+            report[f"big_frame_{kind}"] = big_frame_memory(log, kind)
     report["goals"] = goals(report)
     report["seconds"] = time.perf_counter() - t_start
     table = markdown(report)
