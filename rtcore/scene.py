@@ -146,6 +146,7 @@ class Scene:
         before its worker processes fork, so they inherit the structures."""
         if options.accel != "none" and self.objects:
             self._top_level(options.accel)
+            self._groups()
         for shape in walk(*(o.shape for o in self.objects), once=True):
             shape.prepare(options)
 

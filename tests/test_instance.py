@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rtcore import Box, Instance, Mesh, Quadric, Rays, Sphere
+from rtcore import Box, Instance, Mesh, Quadric, Rays, Scene, Sphere, TraceOptions
 
 
 def random_rays(rng, n, spread=4.0, target=1.5):
@@ -101,3 +101,42 @@ def test_singular_matrix_is_never_hit():
 def test_bad_matrices_name_the_problem(matrix, message):
     with pytest.raises(ValueError, match=message):
         Instance(Sphere((0, 0, 0), 1.0), matrix)
+
+
+def test_one_matrix_per_ray_gives_the_bits_of_each_instance():
+    """rays_to_object / normals_to_world with gathered (N, 3, 4) matrices (the grouped top
+    level) equal each instance's own transform, bit for bit."""
+    from rtcore.instance import normals_to_world, rays_to_object
+
+    rng = np.random.default_rng(26)
+    instances = [Instance(Sphere((0, 0, 0), 1.0), random_affine(rng, negative=k % 2 == 1)) for k in range(5)]
+    rays = random_rays(rng, 2000)
+    which = rng.integers(0, 5, len(rays))
+    Minv = np.array([inst.object_from_world[:3] for inst in instances])[which]
+    O, D, tmin, tmax, scale = rays_to_object(Minv, rays.origins, rays.directions, rays.tmin, rays.tmax)
+    n = rng.normal(size=(len(rays), 3))
+    world_n = normals_to_world(Minv, n)
+    for k, inst in enumerate(instances):
+        rows = which == k
+        local, s = inst.to_object(rays.subset(rows))
+        np.testing.assert_array_equal(O[rows], local.origins)
+        np.testing.assert_array_equal(D[rows], local.directions)
+        np.testing.assert_array_equal(tmax[rows], local.tmax)
+        np.testing.assert_array_equal(scale[rows], s)
+        np.testing.assert_array_equal(world_n[rows], inst.normals_to_world(n[rows]))
+
+
+def test_instance_of_nothing_is_empty_not_unbounded():
+    """An instance of a singular instance (or of an empty mesh) has an empty box: the scene's
+    top level hands it no rays (it was unbounded, handed every ray)."""
+    flat = Instance(Sphere((0, 0, 0), 1.0), np.diag([1.0, 0.0, 1.0, 1.0]))
+    empty = Mesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
+    for inner in (flat, empty):
+        lo, hi = Instance(inner, random_affine(np.random.default_rng(27))).bounds()
+        assert (lo > hi).all()
+    scene = Scene()
+    scene.add(Instance(flat, np.eye(4)), name="nothing")
+    scene.add(Sphere((0, 0, 0), 1.0), name="ball")
+    rays = random_rays(np.random.default_rng(28), 100)
+    assert [k for k, _ in scene._object_rays(rays, TraceOptions())] == [1]
+    assert not (scene.intersect(rays).obj == 0).any()
