@@ -47,6 +47,10 @@ from .shapes.base import Shape
 GROUP_MIN = 2
 #: (ray, instance) pairs per call of the leaf's query (bounds the gathered temporaries).
 GROUP_CHUNK = 1 << 17
+#: Rounds of pairs by box entry (count): each ray's first box entered, second, ..., then all
+#: the rest in one more round; each round is culled by the hits of those before (measured,
+#: 240 instances of bench/cycles_blend.py, 640x360: pairs traced 353k, 270k, 266k with 1, 2, 3).
+ENTRY_ROUNDS = 3
 #: Relative loosening of the closest-hit cull: a ray's later pairs are traced up to
 #: ``t + |t| * CULL_SLACK`` (the cull is an economy; the tie rule decides).
 CULL_SLACK = 1e-9
@@ -182,26 +186,36 @@ def _chunks(group: Group, slots: NDArray, ray_ids: NDArray):
         yield slots[start : start + GROUP_CHUNK], ray_ids[start : start + GROUP_CHUNK]
 
 
-def _nearest_first(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray):
-    """The pairs sorted by ray then box entry (``ray_ids, slots, tnear`` (P,)) and a (P,) mask
-    of each ray's first pair: the member whose (widened) world box the ray enters first."""
+def _by_entry(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray):
+    """The pairs sorted by ray then by box entry: ``ray_ids, slots, tnear, rank`` (P,), ``rank``
+    0 for the member whose (widened) world box the ray enters first, 1 for the next, ..."""
     O, D = rays.origins[ray_ids], rays.directions[ray_ids]
     _, tnear, _ = slab64(O, inverse_directions(D), group.lo[slots], group.hi[slots], rays.tmin[ray_ids],
                          rays.tmax[ray_ids])
     order = np.lexsort((tnear, ray_ids))
     ray_ids, slots, tnear = ray_ids[order], slots[order], tnear[order]
+    # Rank of each pair among its ray's: position minus the position of the ray's first pair
+    position = np.arange(len(order))
     first = np.ones(len(order), dtype=bool)
     first[1:] = ray_ids[1:] != ray_ids[:-1]
-    return ray_ids, slots, tnear, first
+    rank = position - np.maximum.accumulate(np.where(first, position, 0))
+    return ray_ids, slots, tnear, rank
+
+
+def _rounds(rank: NDArray):
+    """(P,) masks of the pairs of each round: rank 0, 1, .. ENTRY_ROUNDS - 1, then the rest."""
+    for r in range(ENTRY_ROUNDS):
+        yield rank == r
+    yield rank >= ENTRY_ROUNDS
 
 
 def nearest(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, best: Hits,
             options: TraceOptions) -> None:
     """Trace the group's pairs and fold their nearest hits into ``best`` (in place).
 
-    Two rounds: each ray's pair whose box it enters first, then the others, culled by the
-    hits found (a pair whose box the ray enters beyond its nearest hit is not traced: no hit
-    inside the box can be nearer, or as near).
+    In rounds: each ray's pair whose box it enters first, then the second, ..., each round
+    culled by the hits found before it (a pair whose box the ray enters beyond its nearest
+    hit is not traced: no hit inside the box can be nearer, or as near).
 
     Parameters
     ----------
@@ -214,8 +228,8 @@ def nearest(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, best: Hi
         (N) records, the nearest hits so far (culls the pairs' rays).
     options : TraceOptions
     """
-    ray_ids, slots, tnear, first = _nearest_first(group, rays, ray_ids, slots)
-    for this_round in (first, ~first):
+    ray_ids, slots, tnear, rank = _by_entry(group, rays, ray_ids, slots)
+    for this_round in _rounds(rank):
         # Pairs of the round whose box begins before the ray's nearest hit (NaN: kept)
         live = this_round & ~(tnear > cull_bound(rays.tmax[ray_ids], best.t[ray_ids]))
         for slot, ray in _chunks(group, slots[live], ray_ids[live]):
@@ -251,10 +265,10 @@ def any_hit(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, blocked:
     """Mark in ``blocked`` (N,) bool, in place, the rays of the group's pairs (``ray_ids``,
     ``slots`` (P,)) that something of the group blocks within ``(tmin, tmax)``.
 
-    Two rounds as :func:`nearest`: each ray's nearest box first, then the others of the
-    rays still open; pairs of rays already blocked are skipped."""
-    ray_ids, slots, _, first = _nearest_first(group, rays, ray_ids, slots)
-    for this_round in (first, ~first):
+    In rounds as :func:`nearest` (each ray's nearest box first), each for the rays still
+    open: pairs of rays already blocked are skipped."""
+    ray_ids, slots, _, rank = _by_entry(group, rays, ray_ids, slots)
+    for this_round in _rounds(rank):
         live = this_round & ~blocked[ray_ids]
         for slot, ray in _chunks(group, slots[live], ray_ids[live]):
             local, _, _ = _to_leaf(group, slot, rays, ray, rays.tmax[ray])

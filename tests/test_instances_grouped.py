@@ -179,16 +179,19 @@ def _grid_of_instances(shape, n_side: int) -> Scene:
 
 
 def test_one_call_of_the_shared_shape_per_round():
-    """Two calls of the shared shape per query (each ray's nearest box, then the rest),
-    whatever the number of instances; one call per object in the slow twin."""
+    """At most ENTRY_ROUNDS + 1 calls of the shared shape per query (each ray's first box
+    entered, second, .., the rest), whatever the number of instances; one call per object
+    in the slow twin."""
     scene = _grid_of_instances(CountingSphere((0, 0, 0), 1.0), 15)  # 225 instances
     camera = Camera.look_at((0, -12, 6), (0, 0, 0), width=96, height=72)
     rays = camera.rays()
     CountingSphere.calls = 0
+    rounds = instances.ENTRY_ROUNDS + 1
     grouped = scene.intersect(rays)
-    assert CountingSphere.calls == 2
+    assert 2 <= CountingSphere.calls <= rounds
+    CountingSphere.calls = 0
     scene.occluded(rays)
-    assert CountingSphere.calls == 4
+    assert 1 <= CountingSphere.calls <= rounds
     CountingSphere.calls = 0
     alone = scene.intersect(rays, per_object=True)
     assert CountingSphere.calls > 100
@@ -196,12 +199,14 @@ def test_one_call_of_the_shared_shape_per_round():
     assert len(np.unique(grouped.obj[grouped.hit])) > 100
 
 
-def test_chunks_of_pairs_fold_the_same(monkeypatch):
+@pytest.mark.parametrize("chunk, rounds", [(97, 3), (1 << 17, 0), (1 << 17, 1), (500, 6)])
+def test_chunks_and_rounds_fold_the_same(monkeypatch, chunk, rounds):
     scene = random_instance_scene(11, 120)
     rays = random_rays(12, 8000)
-    whole = scene.intersect(rays)
-    monkeypatch.setattr(instances, "GROUP_CHUNK", 97)
-    assert_same_hits(scene.intersect(rays), whole, scene)
+    alone = scene.intersect(rays, per_object=True)
+    monkeypatch.setattr(instances, "GROUP_CHUNK", chunk)
+    monkeypatch.setattr(instances, "ENTRY_ROUNDS", rounds)
+    assert_same_hits(scene.intersect(rays), alone, scene)
     np.testing.assert_array_equal(scene.occluded(rays), scene.occluded(rays, per_object=True))
 
 
