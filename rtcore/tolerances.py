@@ -68,10 +68,30 @@ BVH_BINS = 16
 #: Levels whose nodes average fewer items than this (count) use half the SAH bins:
 #: measured at 1.3M triangles, 15% less build time for +0.1% node visits per ray.
 BVH_SMALL_NODE_ITEMS = 64
+#: Nodes of more items than this (count) are binned on a stratified sample of this many:
+#: the SAH split of a node of a million items is chosen as well from a thousand of them.
+BVH_SAMPLE = 1024
+#: Fraction of the items (dimensionless) the BVH's top levels are built on (accel/_bvh_top.py):
+#: levels are added while every node keeps BVH_SAMPLE of them.
+BVH_TOP_RATE = 0.125
 #: Stack pops per traversal step that skip entries culled by the closest hit (count); a
 #: ray still on a culled entry rejects it in the next step's box test (same answer;
 #: not tuned).
 POP_ROUNDS = 2
+#: Top levels of a binary tree traversed node-major (accel/_stream.py, count): level by level
+#: for all rays at once, one slab test per (ray, node) pair, before each ray's own stack takes
+#: over; 0 = off, every ray set goes per ray. Measured (bench/secondary.py, one run, CPU time):
+#: 4 levels 0.91-1.01x and 8 levels 0.76-0.92x the per-ray speed on rock-330k primary, mirror
+#: and diffuse rays, 6 levels 0.8-0.97x on ico-80k: a level costs about what the per-ray steps
+#: it replaces cost, plus the hand-over to the stacks, so it is off.
+STREAM_LEVELS = 0
+#: Finished rays may idle in the per-ray pool (accel/_tree.py) until this fraction of it
+#: (dimensionless) is finished: then waiting rays take their slots, or the pool is compacted
+#: (refilling or compacting every step cost more than the idle slots' arithmetic; not tuned).
+POOL_IDLE_FRACTION = 0.0625
+#: Fewest rays (count) of a query for the node-major top levels: below, the per-ray stacks
+#: start at the root (a level's fixed NumPy cost is not shared by enough pairs).
+STREAM_MIN_RAYS = 4096
 
 #: Rays per packet of the packet traversal (accel/_packets.py, count): 64 is 8x8 pixels of a
 #: camera's rays (issue 13: 4x4 packets need 3x the node tests a ray, 16x16 ~24 leaves a packet).

@@ -39,8 +39,9 @@ from ._memory import tune_malloc
 from .results import QueryOutput, fold_grouped
 from ._slab import HUGE, inverse_directions, item_boxes_hit
 from ._packets import coherent_active, trace_packets
+from ._stream import top_levels, use_node_major
 
-DONE = np.int64(np.iinfo(np.int32).min)
+DONE = np.int32(np.iinfo(np.int32).min)
 _F32_BIG = np.float32(1e38)
 
 
@@ -141,8 +142,13 @@ class BoxTree:
                 packed = np.flatnonzero(~rest)
                 rest[packed[~trace_packets(self, rays, queue[packed], mode, pair_test, out)]] = True
                 queue, ray_cols = queue[rest], ray_cols[:, rest]
+            start = None
+            if len(queue) and stats is None and use_node_major(self, ray_cols):
+                # The top levels node-major: rays that meet no node there are done
+                alive, start = top_levels(self, ray_cols)
+                queue, ray_cols = queue[alive], ray_cols[:, alive]
             if len(queue):
-                self._stream(rays, queue, shift, ray_cols, mode, pair_test, out)
+                self._stream(rays, queue, shift, ray_cols, mode, pair_test, out, start)
         return out.result()
 
     def _prepare(self, rays: Rays):
@@ -272,23 +278,23 @@ class BoxTree:
         far |= ~(steep <= fraction * self.pad * float(_F32_BIG))
         return far
 
-    def _stream(self, rays, queue, shift, ray_cols, mode, pair_test, out) -> None:
+    def _stream(self, rays, queue, shift, ray_cols, mode, pair_test, out, start=None) -> None:
         """Trace the rays ``queue`` through the tree, a pool of slots at a time.
 
-        Each step is the same five named steps for every ray in the pool
-        (:class:`_Stream`): node test, leaf test (with the fold of the closest
-        hits), push, pop, refill.
+        Each step is the same named steps for every ray in the pool (:class:`_Stream`):
+        node test, leaf test (with the fold of the closest hits), advance (push and pop
+        in one), refill. ``start`` optionally gives each ray its first node and stack
+        (the node-major top levels of :mod:`._stream`).
         """
         if ray_cols.dtype == np.float64 and self._columns64 is None:
             K = self.K
             self._columns64 = self._columns[: 6 * K].astype(np.float64)
             self._child = np.ascontiguousarray(self._columns[6 * K :].view(np.int32))
-        walk = _Stream(self, rays, queue, shift, ray_cols, mode, pair_test, out)
+        walk = _Stream(self, rays, queue, shift, ray_cols, mode, pair_test, out, start)
         while len(walk.cur):
             tn, hit, child = walk.node_test()
-            walk.leaf_test(hit)
-            nohit = walk.push(tn, hit, child)
-            walk.pop(nohit)
+            walk.leaf_test()
+            walk.advance(tn, hit, child)
             walk.refill()
 
 
@@ -296,37 +302,66 @@ class _Stream:
     """One stream of rays through a :class:`BoxTree`: the slot pool and its steps.
 
     Slots hold one ray each (``gid``: its index in the query's rays), with its
-    node-test columns ``ray`` (8 or 9, A), current node ``cur`` (``DONE`` when
-    finished) and stack (``stack``/``stack_t`` rows of ``slot``, depth ``sp``).
+    node-test columns ``ray`` (8 or 9, A), current node ``cur`` (int32, ``DONE`` when
+    finished) and stack: entry ``k`` of slot ``s`` is ``stack[k * C + s]`` (depth-major,
+    so the pushes and pops of one step touch neighbouring memory), depth ``sp``;
+    ``slot`` is each position's slot. Finished rays may idle in the pool (their node
+    column is the NaN one) until ``POOL_IDLE_FRACTION`` of it is finished: then waiting
+    rays take their slots, or, once none wait, the pool is compacted.
     """
 
-    def __init__(self, tree: BoxTree, rays, queue, shift, ray_cols, mode, pair_test, out):
+    def __init__(self, tree: BoxTree, rays, queue, shift, ray_cols, mode, pair_test, out, start=None):
         K = tree.K
         C = min(tolerances.TRACE_CHUNK, len(queue))
         self.tree, self.rays, self.queue, self.shift, self.ray_cols = tree, rays, queue, shift, ray_cols
         self.mode, self.pair_test, self.out = mode, pair_test, out
-        self.K = K
+        self.K, self.C = K, C
         self.f64 = ray_cols.dtype == np.float64
         self.depth = tree.depth * (K - 1) + 2
         self.root = tree.root + 1 if tree.root >= 0 else tree.root
         self.slab_eps = tolerances.SLAB_EPS
         self.one_plus = np.float32(1.0 + tolerances.SLAB_EPS32)
         self.pop_rounds = tolerances.POP_ROUNDS
-        # Slot state: stacks (per slot), and the compact per-slot arrays
-        self.stack = np.empty(C * self.depth, dtype=np.int32)
-        self.stack_t = np.empty(C * self.depth, dtype=ray_cols.dtype)
+        self.idle = max(1, int(tolerances.POOL_IDLE_FRACTION * C))
+        if start is not None:  # node-major starts may hold more stack entries
+            self.depth = max(self.depth, int(start[4].max(initial=0)) + self.depth)
+        self.start = start
+        # Slot state: stacks (depth-major, one spare row for the unconditional push)
+        self.stack = np.empty((self.depth + 1) * C, dtype=np.int32)
+        self.stack_t = np.empty((self.depth + 1) * C, dtype=ray_cols.dtype)
         self.gid = queue[:C].copy()  # ray of each slot
         self.slot = np.arange(C)  # stack of each position
-        self.cur = np.full(C, self.root, dtype=np.int64)  # int64: np.take is faster with intp indices
+        self.cur = np.empty(C, dtype=np.int32)
         self.sp = np.zeros(C, dtype=np.int64)
         self.ray = ray_cols[:, :C].copy()
+        self._begin(np.arange(C), 0)
         self.fed = C
+
+    def _begin(self, pos, first) -> None:
+        """Rays ``first, first + 1, ..`` of the queue start at positions ``pos``: at the
+        root, or at their node-major start (first node and stack entries)."""
+        if self.start is None:
+            self.cur[pos] = self.root
+            self.sp[pos] = 0
+            return
+        node, entries, entries_t, offset, count = self.start
+        r = np.arange(first, first + len(pos))
+        self.cur[pos] = node[r]
+        c = count[r]
+        self.sp[pos] = c
+        # Stack entries j = 0 .. c - 1 of ray r: entries[offset[r] + j] (bottom first)
+        which = np.repeat(np.arange(len(pos)), c)
+        j = np.arange(len(which)) - np.repeat(np.cumsum(c) - c, c)
+        flat = j * self.C + self.slot[pos][which]
+        e = offset[r][which] + j
+        self.stack[flat] = entries[e]
+        self.stack_t[flat] = entries_t[e]
 
     def node_test(self):
         """Slab test of every ray's current node's K children (lecture §10).
 
         Float32 (float64 for far rays, boxes widened by the ray's rounding); a
-        ray at a leaf reads the NaN column 0 and meets nothing.
+        ray at a leaf (or finished) reads the NaN column 0 and meets nothing.
 
         Returns
         -------
@@ -335,7 +370,7 @@ class _Stream:
         """
         K, cur, ray, tree = self.K, self.cur, self.ray, self.tree
         if self.out.stats is not None:
-            self.out.stats["nodes"][self.gid] += 1
+            self.out.stats["nodes"][self.gid[cur != DONE]] += 1
         a = len(cur)
         if self.f64:
             g = np.take(tree._columns64, cur, axis=1, mode="clip").reshape(3, 2 * K, a)
@@ -345,15 +380,18 @@ class _Stream:
             g = rec[: 6 * K].reshape(3, 2 * K, a)
             child = rec[6 * K :].view(np.int32)
         with np.errstate(invalid="ignore", over="ignore"):
-            t = g - ray[0:3, None, :]
+            t = np.subtract(g, ray[0:3, None, :], out=g)
             if self.f64:  # boxes widened by the ray's rounding
                 t[:, :K] -= ray[8]
                 t[:, K:] += ray[8]
             t *= ray[3:6, None, :]
             tn = np.minimum(t[:, :K], t[:, K:])
-            tf = np.maximum(t[:, :K], t[:, K:])
-            tn_all = np.maximum(np.maximum(tn[0], tn[1]), np.maximum(tn[2], ray[6]))
-            tf_all = np.minimum(np.minimum(tf[0], tf[1]), tf[2])
+            tf = np.maximum(t[:, :K], t[:, K:], out=t[:, K:])
+            tn_all = np.maximum(tn[0], tn[1])
+            np.maximum(tn_all, tn[2], out=tn_all)
+            np.maximum(tn_all, ray[6], out=tn_all)
+            tf_all = np.minimum(tf[0], tf[1])
+            np.minimum(tf_all, tf[2], out=tf_all)
             if self.f64:
                 tf_all += np.abs(tf_all) * self.slab_eps
             else:
@@ -362,27 +400,29 @@ class _Stream:
             hit = tn_all <= tf_all
         return tn_all, hit, child
 
-    def leaf_test(self, hit) -> None:
+    def leaf_test(self) -> None:
         """Rays at leaves: the pair test over the leaf's items, folded by mode.
 
         ``"nearest"`` folds into the closest hits and lowers the rays' culling
-        distance; ``"any"`` finishes a ray at its first hit (its ``hit`` column
-        set so that it is not popped).
+        distance; ``"any"`` finishes a ray at its first hit (its stack emptied, so
+        that :meth:`advance` finishes it).
         """
-        q = np.flatnonzero(self.cur < 0)
+        cur = self.cur
+        q = np.flatnonzero((cur < 0) & (cur != DONE))
         if not len(q):
             return
         tree, out, mode, rays = self.tree, self.out, self.mode, self.rays
         g_q = self.gid[q]
-        leaf = -1 - self.cur[q].astype(np.int64)
+        leaf = -1 - cur[q].astype(np.int64)
         count = tree.leaf_count[leaf]
         total = int(count.sum())
         if out.stats is not None:
             out.stats["tests"][g_q] += count
-        # Pairs (ray, item) of every ray at a leaf, grouped by ray
+        # Pairs (ray, item) of every ray at a leaf, grouped by ray (a leaf's items are contiguous)
         offs = np.cumsum(count) - count
         which = np.repeat(np.arange(len(q)), count)
-        slot_i = np.arange(total) - offs[which] + tree.leaf_start[leaf][which]
+        slot_i = np.repeat(tree.leaf_start[leaf] - offs, count)
+        slot_i += np.arange(total)
         items = tree.leaf_items[slot_i]
         pr = g_q[which]
         if mode == "candidates":
@@ -398,32 +438,65 @@ class _Stream:
         elif mode == "any":
             got = np.minimum.reduceat(tt, offs) < np.inf
             out.hit[g_q[got]] = True
-            self.cur[q[got]] = DONE
-            hit[:, q[got]] = True  # finished: not popped below
+            self.sp[q[got]] = 0  # finished: its empty stack ends it in advance()
         else:
             keep = np.isfinite(tt)
             out.pairs.append((pr[keep], items[keep], tt[keep], uu[keep], vv[keep]))
 
-    def push(self, tn, hit, child) -> NDArray:
-        """Move every ray to its nearest child met; push the other children met (with
-        their ``tnear``). Returns the positions of the rays that met no child."""
-        if self.K == 2:
-            # Near child first, the other one pushed with its tnear
-            h0, h1 = hit[0], hit[1]
-            first1 = h1 & ~(h0 & (tn[0] <= tn[1]))
-            both = np.flatnonzero(h0 & h1)
-            nohit = np.flatnonzero(~(h0 | h1))
-            if len(both):
-                far = np.where(first1[both], child[0, both], child[1, both])
-                far_t = np.where(first1[both], tn[0, both], tn[1, both])
-                _push(self.stack, self.stack_t, self.sp, self.slot, both, self.depth, far, far_t)
-            nxt = np.where(first1, child[1], child[0])
-            if self.mode == "any":  # rays finished at a leaf stay finished
-                np.copyto(self.cur, nxt, where=self.cur != DONE)
-            else:
-                np.copyto(self.cur, nxt)
-            return nohit
-        # K-wide: the nearest child next; the other children met are pushed
+    def advance(self, tn, hit, child) -> None:
+        """Every ray moves to its nearest child met; the other children met are pushed
+        (with their ``tnear``); a ray meeting none pops its stack, skipping entries
+        beyond its closest hit (up to ``POP_ROUNDS`` pops); an empty stack finishes it."""
+        if self.K != 2:
+            self._pop(self._push_wide(tn, hit, child))
+            return
+        C, sp, slot = self.C, self.sp, self.slot
+        h0, h1 = hit[0], hit[1]
+        # Near child first: bit-selects of the two children (no branches on random masks)
+        first1 = h0 & (tn[0] <= tn[1])
+        np.logical_not(first1, out=first1)
+        first1 &= h1
+        sel = _mask(first1)
+        both = h0 & h1
+        c0, c1 = child[0], child[1]
+        swap = np.bitwise_xor(c0, c1)
+        swap &= sel
+        near, far = np.bitwise_xor(c0, swap), np.bitwise_xor(c1, swap, out=swap)
+        far_t = _select(sel, tn[0], tn[1])
+        # Push the far child for every ray (a ray that met one child or none writes above its
+        # top, unused), then the rays that met both are one deeper
+        flat = sp * C
+        flat += slot
+        self.stack[flat] = far
+        self.stack_t[flat] = far_t
+        sp += both
+        # Pop the rays that met no child (the entry below the one just written)
+        popm = h0 | h1
+        np.logical_not(popm, out=popm)
+        flat -= C
+        top = self.stack[flat]  # (an empty stack reads a wrapped, unused entry)
+        cur = _select(_mask(popm), top, near, out=top)
+        for round_ in range(self.pop_rounds):
+            empty = popm & (sp == 0)
+            popped = popm & ~empty
+            sp -= popped
+            m = _mask(empty)  # empty stacks: finished (cur = DONE by bits)
+            cur &= ~m
+            cur |= m & DONE
+            if self.mode != "nearest" or round_ == self.pop_rounds - 1:
+                break
+            # The popped entry lies beyond the closest hit: pop again
+            popm = popped & (self.stack_t[flat] > self.ray[7])
+            if not popm.any():
+                break
+            flat -= C
+            top = self.stack[flat]  # (an empty stack reads a wrapped, unused entry)
+            cur = _select(_mask(popm), top, cur, out=top)
+        self.cur = cur
+
+    def _push_wide(self, tn, hit, child) -> NDArray:
+        """K-wide trees: the nearest child met next, the other children met pushed (far
+        first). Returns the positions of the rays that met no child."""
         key = np.where(hit, tn, np.inf)
         near = np.argmin(key, axis=0)
         count_hit = np.count_nonzero(hit, axis=0)
@@ -434,12 +507,15 @@ class _Stream:
             for j in range(self.K - 1, -1, -1):
                 pos = np.flatnonzero(hit[j])
                 if len(pos):
-                    _push(self.stack, self.stack_t, self.sp, self.slot, pos, self.depth,
-                          child[j, pos], key[j, pos])
+                    k = self.sp[pos]
+                    flat = k * self.C + self.slot[pos]
+                    self.stack[flat] = child[j, pos]
+                    self.stack_t[flat] = key[j, pos]
+                    self.sp[pos] = k + 1
         np.copyto(self.cur, child[near, cols], where=self.cur != DONE)
         return np.flatnonzero(count_hit == 0)
 
-    def pop(self, s) -> None:
+    def _pop(self, s) -> None:
         """Pop the stacks of rays ``s`` (positions), skipping entries beyond the closest
         hit (up to ``POP_ROUNDS`` times); an empty stack finishes the ray."""
         cur, sp, ray = self.cur, self.sp, self.ray
@@ -451,26 +527,27 @@ class _Stream:
             cur[s[empty]] = DONE
             s, k = s[~empty], k[~empty] - 1
             sp[s] = k
-            flat = self.slot[s] * self.depth + k
+            flat = k * self.C + self.slot[s]
             cur[s] = self.stack[flat]
             if self.mode != "nearest":
                 break
             s = s[self.stack_t[flat] > ray[7, s]]
 
     def refill(self) -> None:
-        """Finished rays leave; waiting rays take their slots; the pool shrinks once
-        the queue is empty."""
-        done = np.flatnonzero(self.cur == DONE)
-        if not len(done):
+        """Once ``POOL_IDLE_FRACTION`` of the pool (or all of it) is finished: waiting rays
+        take the finished slots; once none wait, the pool is compacted."""
+        done = self.cur == DONE
+        n_done = int(np.count_nonzero(done))
+        if not n_done or n_done < min(self.idle, tolerances.POOL_IDLE_FRACTION * len(done)):
             return
+        done = np.flatnonzero(done)
         queue, fed = self.queue, self.fed
         take = min(len(done), len(queue) - fed)
         if take:
             d = done[:take]
             self.gid[d] = queue[fed : fed + take]
             self.ray[:, d] = self.ray_cols[:, fed : fed + take]
-            self.cur[d] = self.root
-            self.sp[d] = 0
+            self._begin(d, fed)
             self.fed = fed + take
             done = done[take:]
         if len(done):
@@ -478,6 +555,26 @@ class _Stream:
             self.gid, self.slot, self.cur, self.sp = (
                 self.gid[keep], self.slot[keep], self.cur[keep], self.sp[keep])
             self.ray = np.take(self.ray, keep, axis=1)
+
+
+def _mask(b: NDArray) -> NDArray:
+    """(A,) int32 bit mask of a bool array: all ones where True, 0 where False."""
+    m = b.astype(np.int32)
+    return np.negative(m, out=m)
+
+
+def _select(mask: NDArray, a: NDArray, b: NDArray, out=None) -> NDArray:
+    """``where(mask, a, b)`` by bits (``mask`` from :func:`_mask`): branch-free, so random
+    masks cost no more than any other array operation (``np.where`` on a random mask is
+    about 50 times slower than an addition). Float arrays are selected through their bits."""
+    wide = a.dtype.itemsize == 8
+    ai = a.view(np.int64 if wide else np.int32)
+    bi = b.view(np.int64 if wide else np.int32)
+    m = mask.astype(np.int64) if wide else mask
+    r = np.bitwise_xor(ai, bi, out=None if out is None else out.view(ai.dtype))
+    r &= m
+    r ^= bi
+    return r.view(a.dtype)
 
 
 def _with_nan_column(nodes: NDArray, K: int) -> NDArray:
