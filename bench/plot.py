@@ -2,12 +2,14 @@
 
 Usage::
 
-    python bench/plot.py BENCH.json [--out scaling.png]
+    python bench/plot.py BENCH.json [--out scaling.png] [--ratios ratios.png]
 
 Two log-log panels, one line per engine (rtcore structures, Embree, trimesh):
 seconds to trace the whole frame (sampled engines scaled to the frame) and
 seconds to build, against the number of triangles. Icospheres are joined by
-lines; other meshes (the uneven "rock") are drawn as lone markers.
+lines; other meshes (the uneven "rock") are drawn as lone markers. ``--ratios`` also draws
+issue 13's ratio goals as bars against their targets: ``render()`` over one trace call per
+mesh, and rtcore over Cycles per ``.blend`` scene (when the report has those cases).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("json", help="file written by bench/run.py --json")
     parser.add_argument("--out", default="scaling.png", help="PNG to write")
+    parser.add_argument("--ratios", metavar="PNG", help="also draw issue 13's ratio goals to this PNG")
     args = parser.parse_args(argv)
 
     import matplotlib
@@ -66,7 +69,33 @@ def main(argv=None) -> int:
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)
     print(f"wrote {args.out}")
+    if args.ratios:
+        ratio_bars(plt, report, args.ratios)
     return 0
+
+
+def ratio_bars(plt, report: dict, out: str) -> None:
+    """Bars of ``render()`` / one call (target 1.10) and rtcore / Cycles per .blend (target 1.0)."""
+    panels = [(f"render() / one trace call (CPU), {r.get('mesh', r['case'])}", r["ratio"], 1.10)
+              for r in report.get("render_path") or []]
+    panels += [(f"rtcore / Cycles, {r['scene']} ({r['triangles']:,} tris)", r["ratio"], 1.0)
+               for r in report.get("cycles_blend") or []]
+    if not panels:
+        print(f"{out}: no render_path or cycles_blend rows in the report, nothing drawn")
+        return
+    fig, ax = plt.subplots(figsize=(9, 0.45 * len(panels) + 1.2))
+    y = range(len(panels))
+    ax.barh(y, [v for _, v, _ in panels], color=["C2" if v <= t else "C3" for _, v, t in panels])
+    for k, (_, v, t) in enumerate(panels):
+        ax.plot([t, t], [k - 0.4, k + 0.4], "k-", lw=1.5)
+        ax.text(v, k, f" {v:.2f}", va="center", fontsize=8)
+    ax.set_yticks(list(y), [label for label, _, _ in panels], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("ratio (black tick: the goal's bound; green: met)")
+    ax.set_title("Issue 13: ratio goals")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":
