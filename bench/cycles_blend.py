@@ -8,7 +8,7 @@ Each engine is timed as a whole process from its start to its exit (Python and b
 opening the .blend, the scene's evaluation, structures, the render and writing a multilayer
 EXR included), the two engines alternated run by run, medians and the ratio of the medians:
 
-* **rtcore**: ``rtcore render X.blend -o OUT.exr --passes index,depth --width 1280 --height 720
+* **rtcore**: ``python -m rtcore render X.blend -o OUT.exr --passes index,depth --width 1280 --height 720
   --workers 2 -q`` (Blender evaluates and exports in its child process, rtcore traces on 2
   worker processes and writes the EXR);
 * **Cycles**: a Python process with bpy (this module's ``--cycles``) that opens the file the way
@@ -50,6 +50,11 @@ ROOT = Path(__file__).resolve().parent.parent
 HERE = Path(__file__).resolve()
 
 WIDTH, HEIGHT, THREADS = 1280, 720, 2
+
+
+class BenchError(Exception):
+    """A child process of the benchmark failed (one line: what, and the end of its stderr)."""
+
 #: name -> (.blend in the repository, or None: built by ``--build NAME``), what it is
 SCENES = {
     "demo": (ROOT / "blend" / "demo.blend", "blend/demo.blend"),
@@ -208,8 +213,14 @@ def _child(args: list[str], what: str) -> str:
     done = subprocess.run([sys.executable, str(HERE), *args], capture_output=True, text=True,
                           preexec_fn=_every_cpu)
     if done.returncode != 0:
-        raise SystemExit(f"bench/cycles_blend.py: {what} failed: {done.stderr.strip()[-500:]}")
+        raise BenchError(f"{what} failed: {_last_line(done.stderr)}")
     return done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
+
+
+def _last_line(text: str) -> str:
+    """The last non-empty line of a child's stderr (its error), or a note that it said nothing."""
+    lines = [line for line in text.strip().splitlines() if line.strip()]
+    return lines[-1].strip() if lines else "no message"
 
 
 def timed_process(command: list[str]) -> dict:
@@ -220,16 +231,15 @@ def timed_process(command: list[str]) -> dict:
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
-        raise SystemExit(f"bench/cycles_blend.py: {' '.join(command)} failed: {done.stderr.strip()[-500:]}")
+        raise BenchError(f"{' '.join(command)} failed: {_last_line(done.stderr)}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return {"wall_s": wall, "cpu_s": cpu}
 
 
 def commands(path: Path, folder: Path, width: int, height: int, threads: int) -> dict[str, list[str]]:
     """The two whole-process commands for ``path``: ``{"rtcore": [...], "cycles": [...]}``."""
-    rtcore = str(Path(sys.executable).with_name("rtcore"))
     return {
-        "rtcore": [rtcore, "render", str(path), "-o", str(folder / "rtcore.exr"), "--passes", "index,depth",
+        "rtcore": [sys.executable, "-m", "rtcore", "render", str(path), "-o", str(folder / "rtcore.exr"), "--passes", "index,depth",
                    "--width", str(width), "--height", str(height), "--workers", str(threads), "-q"],
         "cycles": [sys.executable, str(HERE), "--cycles", str(path), str(folder / "cycles.exr"),
                    str(threads), str(width), str(height)],
@@ -281,10 +291,17 @@ def measure_scene(name: str, folder: Path, runs: int, log, width=WIDTH, height=H
 
 
 def measure(log, quick: bool = False, runs: int | None = None, scenes=None) -> list[dict]:
-    """Every scene's row (see :func:`measure_scene`); ``quick``: two scenes, one run each."""
+    """Every scene's row (see :func:`measure_scene`); ``quick``: two scenes, one run each. A scene
+    whose child process fails (no bpy, a broken file) is skipped with one line."""
     runs = runs or (1 if quick else 3)
+    rows = []
     with tempfile.TemporaryDirectory(prefix="rtcore-cycles-blend-") as tmp:
-        return [measure_scene(name, Path(tmp), runs, log) for name in scenes or (QUICK_SCENES if quick else FULL_SCENES)]
+        for name in scenes or (QUICK_SCENES if quick else FULL_SCENES):
+            try:
+                rows.append(measure_scene(name, Path(tmp), runs, log))
+            except BenchError as exc:
+                log(f"cycles .blend {name}: skipped ({exc})")
+    return rows
 
 
 def main(argv=None) -> int:
