@@ -83,7 +83,8 @@ def test_node_major_equals_per_ray_and_brute_force(seed, count, levels, monkeypa
     assert_same_answers(node_major, (brute.nearest(rays, pair_test), brute.any(rays, pair_test),
                                      sorted_pairs(*brute.all(rays, pair_test)),
                                      sorted_pairs(*brute.candidates(rays))))
-    assert np.isfinite(per_ray[0][0]).sum() > (200 if count > 50 else 0)
+    if count > 50:  # (the scenes of a few triangles may be missed by every ray)
+        assert np.isfinite(per_ray[0][0]).sum() > 200
 
 
 def test_extreme_rays_node_major(monkeypatch, node_major_rays):

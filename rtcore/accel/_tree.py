@@ -26,6 +26,14 @@ Rays for which float32 would not be conservative (from far away, where the
 moved origin and the pair test round at ``|O|``'s scale, or with tiny direction
 components) run the same traversal with float64 node tests from their own
 origin, boxes widened by their rounding (:meth:`BoxTree._far`).
+
+The bookkeeping of a step (binary trees) is branch-free: the near and far child,
+the pushed entry and the popped one are chosen by bit-selects of whole arrays
+(``np.where`` or boolean indexing on a random mask costs 20-50 additions), every
+ray writes its far child to its stack whether it pushes or not (a ray that does
+not push writes above its top), and the stacks are depth-major, so one step's
+pushes and pops touch neighbouring memory. Optionally the top ``STREAM_LEVELS``
+levels go node-major first (:mod:`._stream`; off: measured no faster).
 """
 
 from __future__ import annotations
@@ -125,7 +133,9 @@ class BoxTree:
         each): a finished ray's slot is refilled with the next waiting ray, so
         every step works on a full pool until the last rays drain. With
         ``packets`` (binary trees, ``"nearest"`` and ``"any"``, no ``stats``)
-        the near rays go through :mod:`._packets` instead (same answer).
+        the near rays go through :mod:`._packets` instead (same answer). Near rays of
+        binary trees may first go down the top levels node-major (:mod:`._stream`,
+        ``STREAM_LEVELS``, ``STREAM_MIN_RAYS``; not with ``stats``).
         """
         n = len(rays)
         out = QueryOutput(n, mode, stats, self.dedupe)
@@ -424,7 +434,7 @@ class _Stream:
         slot_i = np.repeat(tree.leaf_start[leaf] - offs, count)
         slot_i += np.arange(total)
         items = tree.leaf_items[slot_i]
-        pr = g_q[which]
+        pr = np.repeat(g_q, count)
         if mode == "candidates":
             keep = item_boxes_hit(rays, pr, tree.item_lo[items], tree.item_hi[items])
             out.pairs.append((pr[keep], items[keep]))
