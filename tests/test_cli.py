@@ -290,6 +290,11 @@ def slow_scene(tmp_path_factory):
     return path
 
 
+#: Seconds a signalled render may take to exit: about 0.3 s here (0.03 s of it stopping the
+#: workers), bounded for a machine 3x slower and busy (1.31 s was seen on one).
+STOP_SECONDS = 3.0
+
+
 def _interrupt(path, out, signum, extra=(), wait=1.5, group=False):
     """Start a render, signal it (or, as Ctrl-C does, its whole process group)."""
     proc = subprocess.Popen(PY + ["render", str(path), "-o", str(out), *extra], stdout=subprocess.PIPE,
@@ -308,12 +313,12 @@ def _interrupt(path, out, signum, extra=(), wait=1.5, group=False):
 @pytest.mark.parametrize("extra, group", [((), False), (("--workers", "2", "--tile-size", "32"), False),
                                           (("--workers", "2", "--tile-size", "32"), True)],
                          ids=["1 worker", "2 workers", "2 workers, Ctrl-C to the group"])
-def test_sigint_stops_within_a_second(slow_scene, tmp_path, extra, group):
+def test_sigint_stops_at_once(slow_scene, tmp_path, extra, group):
     """Workers ignore SIGINT (the parent stops them): one message, no traceback."""
     out = tmp_path / "out.exr"
     status, elapsed, stdout, stderr = _interrupt(slow_scene, out, signal.SIGINT, extra, group=group)
     assert status == 130, stderr
-    assert elapsed < 1.0, f"took {elapsed:.2f} s to stop"
+    assert elapsed < STOP_SECONDS, f"took {elapsed:.2f} s to stop"
     assert stderr.strip().splitlines() == ["rtcore: interrupted"], stderr
     assert list(tmp_path.iterdir()) == []                # no output, no temporary file
 
@@ -331,5 +336,5 @@ def test_sigterm_cleans_up(slow_scene, tmp_path):
     out = tmp_path / "out.exr"
     status, elapsed, _, stderr = _interrupt(slow_scene, out, signal.SIGTERM)
     assert status == 143 and "rtcore: terminated" in stderr
-    assert elapsed < 1.0
+    assert elapsed < STOP_SECONDS
     assert list(tmp_path.iterdir()) == []

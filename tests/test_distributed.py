@@ -28,6 +28,7 @@ from rtcore import Camera, Mesh, Plane, Scene, Sphere, render, scenefile  # noqa
 from rtcore import distributed as rd  # noqa: E402
 from rtcore.distributed import run as run_module  # noqa: E402
 from rtcore.distributed import tasks  # noqa: E402
+from rtcore.distributed.cluster import LOCAL_SCHEDULER  # noqa: E402
 from rtcore.io.images import passes_for, read_exr, read_png, write_passes  # noqa: E402
 from rtcore.scenefile import SceneFileError  # noqa: E402
 
@@ -326,6 +327,25 @@ def test_a_chunk_that_kills_its_workers_is_retried_frame_by_frame(animation, tmp
     # that Dask had just assigned to the worker frame 6 killed counts a retry too, so at least.)
     assert report.retries >= 2 * (rd.ALLOWED_FAILURES + 1)
     others = [f for f in FRAMES if f != 6]
+    assert names(tmp_path) == frame_names(others)
+    assert_frames_equal_serial(tmp_path, reference, others)
+
+
+def test_an_innocent_frame_that_shares_a_dying_worker_is_not_blamed(animation, tmp_path, monkeypatch):
+    # One worker, two threads: frame 6 kills the worker every time with whatever frame runs beside
+    # it, so Dask counts the neighbour's deaths too; only the frame that kills its worker alone fails.
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    _, reference = animation
+    monkeypatch.setenv(tasks.KILL_FRAME_ENV, "6")
+    frames = FRAMES
+    with dask.config.set(LOCAL_SCHEDULER):
+        with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=":0",
+                                      silence_logs=50) as local, distributed.Client(local) as client:
+            report = rd.render_frames(MovingBall(), frames, tmp_path / "f_####.exr", client, chunk=1)
+    assert list(report.failed) == [6] and "KilledWorker" in report.failed[6]
+    others = [f for f in frames if f != 6]
     assert names(tmp_path) == frame_names(others)
     assert_frames_equal_serial(tmp_path, reference, others)
 

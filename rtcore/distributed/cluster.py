@@ -86,7 +86,7 @@ def connect(cluster: str | None = None, scheduler: str | None = None, *, quiet: 
     workers = parse_cluster(cluster or "local")
     import dask
 
-    with dask.config.set(LOCAL_SCHEDULER):
+    with dask.config.set(LOCAL_SCHEDULER), _worker_logging(level):
         local = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                          dashboard_address=":0", silence_logs=level)  # None still takes 8787
     try:
@@ -95,11 +95,46 @@ def connect(cluster: str | None = None, scheduler: str | None = None, *, quiet: 
             from .plugin import IgnoreInterrupts
 
             client.register_plugin(IgnoreInterrupts())
-            yield client
+            with _worker_logging(level):  # for the workers the nanny restarts
+                yield client
+            _settle(client, workers)
         finally:
             client.close()
     finally:
-        local.close()
+        with contextlib.suppress(KeyError):
+            # distributed 2026.11: the cluster's worker watcher may look up a worker the scheduler
+            # has just removed (a restart racing the close) and raise from close(); all is shut by then
+            local.close()
+
+
+#: Seconds a run that ended may wait for the workers its nanny is restarting, before the cluster closes.
+SETTLE_SECONDS = 10
+
+
+def _settle(client, workers: int) -> None:
+    """Wait (briefly) until the cluster has its ``workers`` again: a worker
+    that is starting while its cluster closes prints a traceback of its own."""
+    try:
+        client.wait_for_workers(workers, timeout=SETTLE_SECONDS)
+    except Exception:  # a worker that does not come back is the run's business, not the close's
+        pass
+
+
+@contextlib.contextmanager
+def _worker_logging(level: int):
+    """Worker processes started meanwhile log at ``level`` (a nanny's
+    ``silence_logs`` quiets only its own logger: a restarted worker would print
+    its INFO lines on the user's terminal). Dask reads the variable when a
+    worker process imports it."""
+    name, old = "DASK_LOGGING__DISTRIBUTED", os.environ.get("DASK_LOGGING__DISTRIBUTED")
+    os.environ[name] = logging.getLevelName(level).lower()
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = old
 
 
 def worker_count(client) -> int:

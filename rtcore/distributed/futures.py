@@ -33,6 +33,13 @@ class RunFutures:
     A payload used by one task travels in it; one shared by several goes to a
     holder task that workers fetch from once each (a lost copy is recomputed
     from the holder itself).
+
+    That rule cannot be kept while Dask reschedules the tasks of a dead worker
+    onto a live one, so a task that failed with KilledWorker is not blamed yet:
+    it is queued again with ``alone=True`` and runs once everything else is
+    done, with nothing else of the run in flight, its payload in the task (a
+    holder that was on the dying workers may have failed with them). Only what
+    kills its workers alone is a poison task.
     """
 
     def __init__(self, client):
@@ -40,15 +47,22 @@ class RunFutures:
 
         self.client, self.token = client, uuid.uuid4().hex[:10]
         self.holders, self.users, self.work, self.waiting = {}, Counter(), {}, deque()
+        self.suspects, self.alone = deque(), None  # tasks to run by themselves; the key of the one running
         self.pending = as_completed()
         self.tried = 0.0
 
-    def submit(self, function, source: Source, inp: Input, *args, name: str, about, shared: bool = False):
+    def submit(self, function, source: Source, inp: Input, *args, name: str, about, shared: bool = False,
+               alone: bool = False):
         """Queue ``function(source, inp.key, payload, *args)`` (``about``: what
-        the result is for; ``shared``: other tasks use the same input)."""
+        the result is for; ``shared``: other tasks use the same input; ``alone``:
+        run it after all others, with nothing else of this run in flight)."""
         self.users[inp.key] += 1
-        self.waiting.append((function, source, inp, args, name, about, shared))
+        (self.suspects if alone else self.waiting).append((function, source, inp, args, name, about, shared))
         self._dispatch()
+
+    def ran_alone(self, future) -> bool:
+        """Whether ``future`` was a task submitted with ``alone=True``."""
+        return future.key == self.alone
 
     def _free_threads(self) -> int:
         """Worker threads idle now: every thread less the tasks running
@@ -59,27 +73,36 @@ class RunFutures:
 
     def _dispatch(self) -> None:
         self.tried = time.monotonic()
+        if self.alone in self.work:
+            return
         if not self.waiting:
+            if self.suspects and not self.work:
+                self.alone = self._send(*self.suspects.popleft(), inline=True)
             return
         free = self._free_threads()
         while self.waiting and free:
-            function, source, inp, args, name, about, shared = self.waiting.popleft()
             free -= 1
-            payload = inp.payload
-            if shared or inp.key in self.holders:
-                if inp.key not in self.holders:
-                    self.holders[inp.key] = self.client.submit(hold, payload,
-                                                               key=f"rtcore-input-{inp.key[:16]}-{self.token}")
-                payload = self.holders[inp.key]
-            future = self.client.submit(function, source, inp.key, payload, *args, key=f"rtcore-{name}-{self.token}")
-            self.work[future.key] = (future, inp.key, about)
-            self.pending.add(future)
+            self._send(*self.waiting.popleft())
+
+    def _send(self, function, source, inp, args, name, about, shared, inline: bool = False) -> str:
+        """Hand one task to the scheduler (``inline``: with its payload, not
+        its input's holder, which may have died with the workers); its key."""
+        payload = inp.payload
+        if not inline and (shared or inp.key in self.holders):
+            if inp.key not in self.holders:
+                self.holders[inp.key] = self.client.submit(hold, payload,
+                                                           key=f"rtcore-input-{inp.key[:16]}-{self.token}")
+            payload = self.holders[inp.key]
+        future = self.client.submit(function, source, inp.key, payload, *args, key=f"rtcore-{name}-{self.token}")
+        self.work[future.key] = (future, inp.key, about)
+        self.pending.add(future)
+        return future.key
 
     def completed(self, cancel):
         """Yield ``(future, about)`` as tasks finish (checking ``cancel``
         meanwhile, and for threads freed by workers that joined or came back)."""
         alone = None  # since when the cluster has had no worker
-        while self.pending.count() or self.waiting:
+        while self.pending.count() or self.waiting or self.suspects:
             if cancel is not None and cancel.is_set():
                 raise Cancelled("distributed render cancelled")
             if not self.pending.has_ready():
@@ -115,6 +138,7 @@ class RunFutures:
     def cancel(self) -> None:
         """Cancel what is still queued or running (a failed or interrupted run)."""
         self.waiting.clear()
+        self.suspects.clear()
         futures = [f for f, _, _ in self.work.values()] + list(self.holders.values())
         if futures:
             self.client.cancel(futures)

@@ -261,11 +261,11 @@ def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel)
 
     uses = Counter(inputs[frames[0]].key for frames in runs)
 
-    def submit(frames):
+    def submit(frames, alone=False):
         name = f"frames-{frames[0]}-{frames[-1]}" if len(frames) > 1 else f"frame-{frames[0]}"
         inp = inputs[frames[0]]
-        futures.submit(render_frames_task, source, inp, frames, job, name=name, about=frames,
-                       shared=uses[inp.key] > 1)
+        futures.submit(render_frames_task, source, inp, frames, job, name=name + "-alone" * alone, about=frames,
+                       shared=uses[inp.key] > 1, alone=alone)
 
     try:
         for frames in runs:
@@ -278,9 +278,12 @@ def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel)
                 for frame, data in results:
                     done.write(frame, data)
             else:
-                if type(exc).__name__ == "KilledWorker" and len(frames) > 1:
+                killed = type(exc).__name__ == "KilledWorker"
+                if killed and len(frames) > 1:
                     for frame in frames:  # find the frame that kills its worker
                         submit([frame])
+                elif killed and not futures.ran_alone(future):
+                    submit(frames, alone=True)  # or an innocent frame that shared a dying worker
                 else:
                     for frame in frames:
                         done.fail(frame, reason(exc, attempts))

@@ -240,9 +240,15 @@ def _frames_in(variable: str) -> set[str]:
     return {part.strip() for part in os.environ.get(variable, "").split(",") if part.strip()}
 
 
+#: Seconds a poison frame (test hook) works before it kills its worker: a crash mid-frame. (Dask's
+#: nanny does not restart a worker killed while it is still starting, which an instant kill can hit.)
+POISON_SECONDS = 1.0
+
+
 def _kill_hook(frame) -> None:
     """SIGKILL this worker if ``frame`` is listed in :data:`KILL_FRAME_ENV` (a poison frame)."""
     if str(frame) in _frames_in(KILL_FRAME_ENV):
+        time.sleep(POISON_SECONDS)
         os.kill(os.getpid(), signal.SIGKILL)
 
 

@@ -118,7 +118,11 @@ def _tiles_on_cluster(client, source, inp: Input, frame, job, block, image: _Ass
             image.report.retries += attempts
             if exc is not None and region is None:
                 raise DistributedError(f"{inp.label}: {reason(exc, attempts)}")
-            if exc is not None:
+            if exc is not None and type(exc).__name__ == "KilledWorker" and not futures.ran_alone(future):
+                name = "tile-{}-{}-{}-{}-alone".format(*region)  # a poison tile kills its workers alone too
+                futures.submit(render_block_task, source, inp, frame, region, job, name=name, about=region,
+                               shared=True, alone=True)
+            elif exc is not None:
                 image.fail(region, reason(exc, attempts))
             elif region is None:
                 for r in image.plan(result):
