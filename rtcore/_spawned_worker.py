@@ -2,7 +2,7 @@
 
 multiprocessing runs this file by path (``runpy.run_path``), not as a module of
 rtcore, because rtcore may live under its parent's name: inside Blender it is
-the add-on's vendored ``bl_ext.<repo>.rtcore_blender.rtcore``, and importing
+a copy vendored inside an add-on package (``bl_ext.<repo>.<add-on>.rtcore``), and importing
 that package the usual way would run the add-on (and import bpy, which a plain
 Python has not). :func:`import_package` loads rtcore alone under that same
 name, so that the scene pickled in the parent finds its classes; then
