@@ -219,12 +219,14 @@ def emit_level(emitted: Emitted, level: Level, perm: NDArray, n_left: NDArray, n
     ccount = np.concatenate((n_left, n_right))  # (2M,) children in record order
     is_leaf = ccount <= leaf_size
     inner = ~is_leaf
-    child_id = _child_ids(emitted, is_leaf, M)
+    # Children in the order of their parents' ids (left, right): the ids' order
+    by_id = np.argsort(np.concatenate((2 * level.nid, 2 * level.nid + 1)))
+    child_id = _child_ids(emitted, is_leaf, by_id)
     # Records of the children: leaves' (their boxes, or only their items) and inner nodes'
     if is_leaf.any():
         in_leaf = np.repeat(is_leaf, ccount)
         leaf_rec = gather(level.rec, perm[in_leaf], 0 if boxes is None else 6)
-        _emit_leaves(emitted, leaf_rec[6], ccount[is_leaf], P)
+        _emit_leaves(emitted, leaf_rec[6], ccount[is_leaf], np.argsort(-1 - child_id[is_leaf]), P)
         perm = perm[~in_leaf]
     next_rec = gather(level.rec, perm)
     # Child boxes: exact unions of their items' records
@@ -245,23 +247,29 @@ def emit_level(emitted: Emitted, level: Level, perm: NDArray, n_left: NDArray, n
     return Level(next_rec, np.cumsum(count) - count, count, child_id[inner])
 
 
-def _child_ids(emitted: Emitted, is_leaf: NDArray, M: int) -> NDArray:
-    """(2M,) ids of the children (in record order): inner nodes numbered in (node, side)
-    order, so siblings are neighbours; leaves ``-1 - l`` in record order."""
-    inner_ns = ~is_leaf.reshape(2, M).T.ravel()
-    inner_id = (emitted.n_inner + np.cumsum(inner_ns) - inner_ns).reshape(M, 2).T.ravel()
-    leaf_rank = np.cumsum(is_leaf) - is_leaf
-    child_id = np.where(is_leaf, -1 - (emitted.n_leaves + leaf_rank), inner_id)
-    emitted.n_inner += int(inner_ns.sum())
-    emitted.n_leaves += int(is_leaf.sum())
+def _child_ids(emitted: Emitted, is_leaf: NDArray, by_id: NDArray) -> NDArray:
+    """(2M,) ids of the children (in record order), given in ``by_id`` in the order of
+    their parents' ids: inner nodes numbered in that order (a subtree's nodes stay close
+    in memory), leaves ``-1 - l`` too."""
+    leaf_sorted = is_leaf[by_id]
+    inner_sorted = ~leaf_sorted
+    child_id = np.empty(len(is_leaf), dtype=np.int64)
+    child_id[by_id] = np.where(leaf_sorted, -1 - (emitted.n_leaves + np.cumsum(leaf_sorted) - leaf_sorted),
+                               emitted.n_inner + np.cumsum(inner_sorted) - inner_sorted)
+    emitted.n_inner += int(inner_sorted.sum())
+    emitted.n_leaves += int(leaf_sorted.sum())
     return child_id
 
 
-def _emit_leaves(emitted: Emitted, ids: NDArray, lc: NDArray, P: int) -> None:
-    """The leaves of a level (``ids`` ``(L,)`` their records' item rows, leaf after leaf):
-    their items sorted within each leaf (the lowest item wins ties first)."""
+def _emit_leaves(emitted: Emitted, ids: NDArray, lc: NDArray, order: NDArray, P: int) -> None:
+    """The leaves of a level (``ids`` ``(L,)`` their records' item rows, leaf after leaf,
+    ``lc`` their sizes), stored in ``order`` (their leaf ids' order); their items sorted
+    within each leaf (the lowest item wins ties first)."""
     items = ids.view(np.int32).astype(np.int64)
-    emitted.leaf_items.append(_sorted_within(items, lc, P))
+    start = np.cumsum(lc) - lc
+    lc = lc[order]
+    pos = np.repeat(start[order] - (np.cumsum(lc) - lc), lc) + np.arange(len(items))
+    emitted.leaf_items.append(_sorted_within(items[pos], lc, P))
     emitted.leaf_count.append(lc)
     emitted.leaf_start.append(emitted.n_leaf_items + np.cumsum(lc) - lc)
     emitted.n_leaf_items += int(lc.sum())
