@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import accel
-from .accel._slab import inverse_directions, slab64
+from .accel import inverse_directions, slab64
 from .instance import Instance, normals_to_world, rays_to_object
 from .rays import Hits, Rays, TraceOptions
 from .shapes.base import Shape
