@@ -254,38 +254,44 @@ def _cast_shared(job, batch) -> list[dict[str, NDArray]]:
 
 def tile_batches(tile_list, passes, workers: int = 1, mode: str = "cast", samples: int = 1,
                  **_) -> list[tuple[tuple, ...]]:
-    """Consecutive tiles grouped to be cast together (:func:`cast_tiles`).
+    """Neighbouring tiles grouped to be cast together (:func:`cast_tiles`).
 
-    A batch holds up to :data:`rtcore.tolerances.TILE_BATCH_RAYS` camera rays
-    (divided by ``samples`` when ``combined`` is rendered), and at least one
-    tile; ray tracing's ``combined`` goes one tile a batch (its shading, not the
-    trace call's set-up, costs most, and cancel is checked between batches).
-    With several ``workers`` there are at least
-    :data:`rtcore.tolerances.TILE_BATCHES_PER_WORKER` batches a worker where
-    the tiles allow, so that processes share the frame evenly.
+    A batch is a block of ``rows x columns`` tiles of the tile grid, as square as
+    its count allows (a compact patch of the image: the packets of
+    :mod:`rtcore.accel` are cut from a grid over the batch's rays, which a batch of
+    two distant strips would leave half empty). It holds up to
+    :data:`rtcore.tolerances.TILE_BATCH_RAYS` camera rays (divided by ``samples``
+    when ``combined`` is rendered), and at least one tile; ray tracing's
+    ``combined`` goes one tile a batch (its shading, not the trace call's set-up,
+    costs most). With several ``workers`` there are at least
+    :data:`rtcore.tolerances.TILE_BATCHES_PER_WORKER` batches a worker where the
+    tiles allow, so that processes share the frame evenly.
 
     Returns
     -------
     list of tuple
-        Batches of ``(x0, y0, x1, y1)`` tiles, in the order of ``tile_list``.
+        Batches of ``(x0, y0, x1, y1)`` tiles, block row by block row; each
+        block's tiles in the order of ``tile_list``.
     """
+    if not tile_list:
+        return []
     budget = tolerances.TILE_BATCH_RAYS
     if "combined" in passes:
         budget = 0 if mode == "trace" else budget // max(1, int(samples))
     most = len(tile_list)
     if workers > 1:
         most = max(1, len(tile_list) // (tolerances.TILE_BATCHES_PER_WORKER * workers))
-    batches, batch, rays = [], [], 0
+    largest = max((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in tile_list)
+    count = max(1, min(budget // largest, most))
+    rows = max(1, int(np.sqrt(count)))
+    columns = max(1, count // rows)
+    # Each tile's place in the tile grid, then its block's
+    column_of = {x: k for k, x in enumerate(sorted({tile[0] for tile in tile_list}))}
+    row_of = {y: k for k, y in enumerate(sorted({tile[1] for tile in tile_list}))}
+    blocks: dict[tuple[int, int], list] = {}
     for tile in tile_list:
-        size = (tile[2] - tile[0]) * (tile[3] - tile[1])
-        if batch and (rays + size > budget or len(batch) >= most):
-            batches.append(tuple(batch))
-            batch, rays = [], 0
-        batch.append(tile)
-        rays += size
-    if batch:
-        batches.append(tuple(batch))
-    return batches
+        blocks.setdefault((row_of[tile[1]] // rows, column_of[tile[0]] // columns), []).append(tile)
+    return [tuple(blocks[key]) for key in sorted(blocks)]
 
 
 def render(

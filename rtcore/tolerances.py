@@ -34,9 +34,9 @@ TRACE_CHUNK = 32768
 #: Tile edge in pixels (progress, cancel, the seeds of samples and the Blender display go per
 #: tile; worker processes per batch of tiles).
 TILE_SIZE = 128
-#: Primary rays (count) of consecutive tiles cast in one trace call (render.tile_batches):
-#: issue 13, one call per 128 px tile (16k rays) cost 1.2-1.3x the frame traced at once at
-#: 1.3M triangles (per-ray traversal: twice the steps of a frame), batches of 4 such tiles 1.0x.
+#: Primary rays (count) of a block of neighbouring tiles cast in one trace call
+#: (render.tile_batches): issue 13, one call per 128 px tile (16k rays) cost 1.2-1.3x the frame
+#: traced at once at 1.3M triangles (per-ray traversal: twice the steps of a frame); 2x2 such tiles 1.0x.
 TILE_BATCH_RAYS = 65536
 #: Fewest batches of tiles (count) per worker process, so that processes share a frame evenly.
 TILE_BATCHES_PER_WORKER = 4

@@ -90,9 +90,18 @@ def test_tile_batches_group_consecutive_tiles_within_the_ray_budget(monkeypatch)
     tile_list = tiles(cam, 16)  # 7 x 3 tiles, the last column 4 px wide
     monkeypatch.setattr(tolerances, "TILE_BATCH_RAYS", 16 * 16 * 3)
     batches = tile_batches(tile_list, ("depth",))
-    assert [t for b in batches for t in b] == tile_list  # every tile once, in order
+    assert [t for b in batches for t in b] == tile_list  # every tile once, in order (blocks of 1 x 3)
     assert all(sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in b) <= 16 * 16 * 3 for b in batches)
     assert max(len(b) for b in batches) == 3
+    # four tiles a batch: blocks of 2 x 2 tiles, each a rectangle of the image
+    monkeypatch.setattr(tolerances, "TILE_BATCH_RAYS", 16 * 16 * 4)
+    blocks = tile_batches(tile_list, ("depth",))
+    assert sorted(t for b in blocks for t in b) == sorted(tile_list) and max(len(b) for b in blocks) == 4
+    for b in blocks:
+        box = np.array(b)
+        width, height = box[:, 2].max() - box[:, 0].min(), box[:, 3].max() - box[:, 1].min()
+        assert width * height == sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in b) and height <= 32, b
+    monkeypatch.setattr(tolerances, "TILE_BATCH_RAYS", 16 * 16 * 3)
     # ray tracing's combined goes one tile a batch; samples shrink a batch of combined
     assert all(len(b) == 1 for b in tile_batches(tile_list, ("combined",), mode="trace"))
     assert all(len(b) == 1 for b in tile_batches(tile_list, ("combined",), samples=3))
