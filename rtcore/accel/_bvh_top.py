@@ -6,8 +6,8 @@ thousand items of the node give the same split. So the top ``T`` levels are
 built on a stratified sample of ``P * BVH_TOP_RATE`` items (their own
 level-by-level build, :mod:`._bvh_steps`), and every item only follows the
 splits chosen: per level one comparison of its centroid with its node's split
-plane, the same float32 arithmetic as the sample's binning (a sampled item goes
-where the sample build put it). There is no partition or gather of the item
+plane, the float32 value at which the sample's binning test flips (found by
+bisection, :func:`_planes`: a sampled item goes where the sample build put it). There is no partition or gather of the item
 records per top level; one stable sort by top node at the end lays the records
 out for the levels below, and the top nodes' boxes are unions of the
 boxes below them, exact.

@@ -18,6 +18,8 @@ Build: all the nodes of one tree level are split at once, in four named steps
    float32 records), the level's node columns, its leaves (children of at most
    ``BVH_LEAF_SIZE`` items) and the next level's open nodes.
 
+Big trees build their top levels on a sample of the items first
+(:mod:`rtcore.accel._bvh_top`), then go on level by level from the nodes below.
 There is no Python loop over nodes or items, only over levels.
 
 The tree is flat (see :mod:`rtcore.accel._tree`): each inner node's column
