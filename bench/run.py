@@ -444,7 +444,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", metavar="FILE", help="write every figure as JSON")
     parser.add_argument("--md", metavar="FILE", help="write the markdown table")
     parser.add_argument("--repeat", type=int, default=None, help="timed repeats of the BVH trace")
-    parser.add_argument("--meshes", nargs="*", choices=sorted(MESHES), help="meshes to run")
+    parser.add_argument("--meshes", nargs="*", choices=sorted(MESHES), help="meshes to run (none: --meshes)")
     parser.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
     parser.add_argument("--extras", nargs="*", choices=list(EXTRAS), default=None, metavar="CASE",
                         help=f"issue 13's cases to run after the meshes (default all: {', '.join(EXTRAS)}; "
@@ -460,7 +460,7 @@ def main(argv=None) -> int:
 
     cpu = None if args.no_pin else pin_one_core()
     accel.tune_malloc()
-    meshes = args.meshes or (QUICK_MESHES if args.quick else FULL_MESHES)
+    meshes = args.meshes if args.meshes is not None else (QUICK_MESHES if args.quick else FULL_MESHES)
     structures = ["bvh", "grid", "octree", "bounds", "none"]
     if args.quick:
         structures = ["bvh", "grid", "octree", "none"]
