@@ -223,34 +223,20 @@ class Scene:
         (:mod:`rtcore.instances`); ``per_object=True`` traces every object on its own
         (the slow twin, same answers)."""
         best = Hits.miss(len(rays))
-        plan = self._groups()
-        if per_object or options.accel == "none" or not plan.groups:
-            for k, ids in self._object_rays(rays, options):
+        for k, ids, group in self._parts(rays, options, per_object):
+            if group is None:
                 self._intersect_object(k, rays, ids, best, options)
-            return best
-        obj_ids, ray_ids = self._pairs(rays, options)
-        group = plan.group_of[obj_ids]
-        alone = group < 0
-        for k, ids in _by_object(obj_ids[alone], ray_ids[alone]):
-            self._intersect_object(k, rays, ids, best, options)
-        for g, pairs in _by_group(group, len(plan.groups)):
-            members = plan.groups[g]
-            if stats.active() is not None and rays.ids is not None:
-                # One top-level visit per (ray, object), one test per analytic primitive in it
-                leaves = _analytic_leaves(members.shape)
-                stats.record(rays.ids[ray_ids[pairs]], {"nodes": np.ones(len(pairs), int),
-                                                        "tests": np.full(len(pairs), leaves)})
-            instances.nearest(members, rays, ray_ids[pairs], plan.slot[obj_ids[pairs]], best, options)
+                continue
+            members, slots = group
+            _record_top_visits(rays, ids, members.shape)
+            instances.nearest(members, rays, ids, slots, best, options)
         return best
 
     def _intersect_object(self, k: int, rays: Rays, ids: NDArray, best: Hits, options: TraceOptions) -> None:
         """Fold object ``k``'s nearest hits of rays ``ids`` into ``best`` (in place)."""
         if not len(ids):
             return
-        if stats.active() is not None and rays.ids is not None:
-            # One top-level visit per (ray, object), one test per analytic primitive in it
-            leaves = _analytic_leaves(self.objects[k].shape)
-            stats.record(rays.ids[ids], {"nodes": np.ones(len(ids), int), "tests": np.full(len(ids), leaves)})
+        _record_top_visits(rays, ids, self.objects[k].shape)
         # Cull by the closest hit so far
         sub = rays.subset(ids)
         sub.tmax = instances.cull_bound(sub.tmax, best.t[ids])
@@ -264,19 +250,31 @@ class Scene:
         """(N,) bool: whether any object lies on each ray within ``(tmin, tmax)``
         (groups of instances traced at once unless ``per_object``, as :meth:`intersect`)."""
         blocked = np.zeros(len(rays), dtype=bool)
+        for k, ids, group in self._parts(rays, options, per_object):
+            if group is None:
+                self._occluded_object(k, rays, ids, blocked, options)
+            else:
+                members, slots = group
+                instances.any_hit(members, rays, ids, slots, blocked, options)
+        return blocked
+
+    def _parts(self, rays: Rays, options: TraceOptions, per_object: bool):
+        """The work of one query: ``(object id, its ray ids, None)`` for every
+        object traced on its own, ``(None, ray ids, (group, instance slots))`` for
+        every group of instances of a shared shape traced at once (none when
+        ``per_object``)."""
         plan = self._groups()
         if per_object or options.accel == "none" or not plan.groups:
             for k, ids in self._object_rays(rays, options):
-                self._occluded_object(k, rays, ids, blocked, options)
-            return blocked
+                yield k, ids, None
+            return
         obj_ids, ray_ids = self._pairs(rays, options)
         group = plan.group_of[obj_ids]
         alone = group < 0
         for k, ids in _by_object(obj_ids[alone], ray_ids[alone]):
-            self._occluded_object(k, rays, ids, blocked, options)
+            yield k, ids, None
         for g, pairs in _by_group(group, len(plan.groups)):
-            instances.any_hit(plan.groups[g], rays, ray_ids[pairs], plan.slot[obj_ids[pairs]], blocked, options)
-        return blocked
+            yield None, ray_ids[pairs], (plan.groups[g], plan.slot[obj_ids[pairs]])
 
     def _occluded_object(self, k: int, rays: Rays, ids: NDArray, blocked: NDArray, options: TraceOptions) -> None:
         """Mark in ``blocked`` the rays ``ids`` object ``k`` blocks (in place)."""
@@ -307,6 +305,14 @@ def _by_group(group: NDArray, n_groups: int) -> Iterator[tuple[int, NDArray]]:
     for g in range(n_groups):
         if counts[g + 1]:
             yield g, order[ends[g] : ends[g + 1]]
+
+
+def _record_top_visits(rays: Rays, ids: NDArray, shape: Shape) -> None:
+    """Statistics (when recorded): one top-level visit per (ray, object), one
+    test per analytic primitive in the object's ``shape``."""
+    if stats.active() is not None and rays.ids is not None:
+        leaves = _analytic_leaves(shape)
+        stats.record(rays.ids[ids], {"nodes": np.ones(len(ids), int), "tests": np.full(len(ids), leaves)})
 
 
 def _analytic_leaves(shape: Shape) -> int:
