@@ -21,8 +21,8 @@ over the *same* leaf shape object, at the same depth, form a :class:`Group`, and
    the nearest hit per ray (:func:`fold_nearest`: smaller ``t``, or equal ``t`` and the lower
    object id, the scene's rule), with the object id of the pair's instance.
 
-Pairs go in chunks of :data:`GROUP_CHUNK` (then a round makes one call per chunk). Rays are
-culled by the nearest hit found so far, loosened by :data:`CULL_SLACK` (:func:`cull_bound`)
+Pairs go in chunks of :data:`rtcore.tolerances.GROUP_CHUNK` (then a round makes one call per chunk). Rays are
+culled by the nearest hit found so far, loosened by :data:`rtcore.tolerances.CULL_SLACK` (:func:`cull_bound`)
 so that the cull never drops a hit the tie rule would keep. :meth:`Scene.intersect(per_object=True)
 <rtcore.scene.Scene.intersect>` is the slow twin (one call per object); the tests compare
 both per ray. Any-hit queries (:func:`any_hit`) take the same two rounds, the second for the
@@ -37,23 +37,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel
+from . import accel, tolerances
 from .accel import inverse_directions, slab64
 from .instance import Instance, normals_to_world, rays_to_object
 from .rays import Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
-#: Objects sharing one leaf shape (at one chain depth) are traced as a group from this many on.
-GROUP_MIN = 2
-#: (ray, instance) pairs per call of the leaf's query (bounds the gathered temporaries).
-GROUP_CHUNK = 1 << 17
-#: Rounds of pairs by box entry (count): each ray's first box entered, second, ..., then all
-#: the rest in one more round; each round is culled by the hits of those before (measured,
-#: 240 instances of bench/cycles_blend.py, 640x360: pairs traced 353k, 270k, 266k with 1, 2, 3).
-ENTRY_ROUNDS = 3
-#: Relative loosening of the closest-hit cull: a ray's later pairs are traced up to
-#: ``t + |t| * CULL_SLACK`` (the cull is an economy; the tie rule decides).
-CULL_SLACK = 1e-9
 
 
 @dataclass
@@ -124,7 +113,7 @@ def plan(shapes: Sequence[Shape]) -> Plan:
             members.setdefault((id(leaf), len(instances)), []).append(k)
     groups, group_of, slot = [], np.full(n, -1, dtype=np.int64), np.full(n, -1, dtype=np.int64)
     for (_, depth), objects in members.items():
-        if len(objects) < GROUP_MIN:
+        if len(objects) < tolerances.GROUP_MIN:
             continue
         links = [chains[k][1] for k in objects]
         matrices = np.array([[inst.object_from_world[:3] for inst in c] for c in links])  # (G, D, 3, 4)
@@ -142,7 +131,7 @@ def cull_bound(tmax: NDArray, best_t: NDArray) -> NDArray:
     """(N,) ``min(tmax, t + |t| * CULL_SLACK)``: how far a ray whose nearest hit so far is
     at ``best_t`` (``inf``: none) still needs to look."""
     with np.errstate(invalid="ignore"):
-        loose = best_t + np.abs(best_t) * CULL_SLACK
+        loose = best_t + np.abs(best_t) * tolerances.CULL_SLACK
     return np.minimum(tmax, np.where(np.isfinite(best_t), loose, np.inf))
 
 
@@ -182,8 +171,8 @@ def _chunks(group: Group, slots: NDArray, ray_ids: NDArray):
     """``(slots, ray_ids)`` of the group's non-singular pairs, in chunks of :data:`GROUP_CHUNK`."""
     live = ~group.singular[slots]
     slots, ray_ids = slots[live], ray_ids[live]
-    for start in range(0, len(slots), GROUP_CHUNK):
-        yield slots[start : start + GROUP_CHUNK], ray_ids[start : start + GROUP_CHUNK]
+    for start in range(0, len(slots), tolerances.GROUP_CHUNK):
+        yield slots[start : start + tolerances.GROUP_CHUNK], ray_ids[start : start + tolerances.GROUP_CHUNK]
 
 
 def _by_entry(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray):
@@ -204,9 +193,9 @@ def _by_entry(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray):
 
 def _rounds(rank: NDArray):
     """(P,) masks of the pairs of each round: rank 0, 1, .. ENTRY_ROUNDS - 1, then the rest."""
-    for r in range(ENTRY_ROUNDS):
+    for r in range(tolerances.ENTRY_ROUNDS):
         yield rank == r
-    yield rank >= ENTRY_ROUNDS
+    yield rank >= tolerances.ENTRY_ROUNDS
 
 
 def nearest(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, best: Hits,

@@ -23,10 +23,6 @@ from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
 LIGHT_KINDS = ("point", "sun", "spot", "area")
-#: Largest leaf (count) of a BVH over the objects' boxes: each (ray, object) pair is then
-#: found by about one box test (measured, 240 and 10,000 instance boxes, 320x240 camera
-#: rays: leaves of 1-2 halve the top level's time against the triangles' 8).
-TOP_LEVEL_LEAF_SIZE = 2
 
 
 @dataclass
@@ -172,7 +168,7 @@ class Scene:
             if kind == "none":
                 structure = accel.widened_boxes(lo, hi)
             else:
-                params = {"leaf_size": TOP_LEVEL_LEAF_SIZE} if kind == "bvh" else {}
+                params = {"leaf_size": tolerances.TOP_LEVEL_LEAF_SIZE} if kind == "bvh" else {}
                 structure = accel.build(kind, lo, hi, **params) if len(bounded) else None
             self._top[kind] = (structure, bounded, unbounded)
         return self._top[kind]

@@ -43,6 +43,24 @@ TILE_BATCHES_PER_WORKER = 4
 #: Scenes with at most this many objects (count) skip the top-level tree: each object's
 #: box is tested against the rays directly, cheaper than a tree over so few (not tuned).
 TOP_LEVEL_DIRECT = 16
+#: Largest leaf (count) of a BVH over the objects' boxes: each (ray, object) pair is then
+#: found by about one box test (measured, 240 and 10,000 instance boxes, 320x240 camera
+#: rays: leaves of 1-2 halve the top level's time against the triangles' 8).
+TOP_LEVEL_LEAF_SIZE = 2
+
+# -- groups of instances of one shared shape (instances.py) -------------------------------
+
+#: Objects sharing one leaf shape (at one chain depth) are traced as a group from this many on.
+GROUP_MIN = 2
+#: (ray, instance) pairs per call of the leaf's query (bounds the gathered temporaries).
+GROUP_CHUNK = 1 << 17
+#: Rounds of pairs by box entry (count): each ray's first box entered, second, ..., then all
+#: the rest in one more round; each round is culled by the hits of those before (measured,
+#: 240 instances of bench/cycles_blend.py, 640x360: pairs traced 353k, 270k, 266k with 1, 2, 3).
+ENTRY_ROUNDS = 3
+#: Relative loosening of the closest-hit cull: a ray's later pairs are traced up to
+#: ``t + |t| * CULL_SLACK`` (the cull is an economy; the tie rule decides).
+CULL_SLACK = 1e-9
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 

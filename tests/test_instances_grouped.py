@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rtcore.scene import walk
-from rtcore import CSG, Box, Camera, Instance, Mesh, Plane, Rays, Scene, Sphere, TraceOptions, instances, render, stats
+from rtcore import CSG, Box, Camera, Instance, Mesh, Plane, Rays, Scene, Sphere, TraceOptions, instances, render, stats, tolerances
 
 
 def _affine(rng, kind: str) -> np.ndarray:
@@ -186,7 +186,7 @@ def test_one_call_of_the_shared_shape_per_round():
     camera = Camera.look_at((0, -12, 6), (0, 0, 0), width=96, height=72)
     rays = camera.rays()
     CountingSphere.calls = 0
-    rounds = instances.ENTRY_ROUNDS + 1
+    rounds = tolerances.ENTRY_ROUNDS + 1
     grouped = scene.intersect(rays)
     assert 2 <= CountingSphere.calls <= rounds
     CountingSphere.calls = 0
@@ -204,8 +204,8 @@ def test_chunks_and_rounds_fold_the_same(monkeypatch, chunk, rounds):
     scene = random_instance_scene(11, 120)
     rays = random_rays(12, 8000)
     alone = scene.intersect(rays, per_object=True)
-    monkeypatch.setattr(instances, "GROUP_CHUNK", chunk)
-    monkeypatch.setattr(instances, "ENTRY_ROUNDS", rounds)
+    monkeypatch.setattr(tolerances, "GROUP_CHUNK", chunk)
+    monkeypatch.setattr(tolerances, "ENTRY_ROUNDS", rounds)
     assert_same_hits(scene.intersect(rays), alone, scene)
     np.testing.assert_array_equal(scene.occluded(rays), scene.occluded(rays, per_object=True))
 
