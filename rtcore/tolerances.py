@@ -56,7 +56,7 @@ GROUP_MIN = 2
 GROUP_CHUNK = 1 << 17
 #: Rounds of pairs by box entry (count): each ray's first box entered, second, ..., then all
 #: the rest in one more round; each round is culled by the hits of those before (measured,
-#: 240 instances of bench/cycles_blend.py, 640x360: pairs traced 353k, 270k, 266k with 1, 2, 3).
+#: 240 instances of the benchmarks' .blend scene, 640x360: pairs traced 353k, 270k, 266k with 1, 2, 3).
 ENTRY_ROUNDS = 3
 #: Relative loosening of the closest-hit cull: a ray's later pairs are traced up to
 #: ``t + |t| * CULL_SLACK`` (the cull is an economy; the tie rule decides).
@@ -98,7 +98,7 @@ BVH_TOP_RATE = 0.125
 POP_ROUNDS = 2
 #: Top levels of a binary tree traversed node-major (accel/_stream.py, count): level by level
 #: for all rays at once, one slab test per (ray, node) pair, before each ray's own stack takes
-#: over; 0 = off, every ray set goes per ray. Measured (bench/secondary.py, one run, CPU time):
+#: over; 0 = off, every ray set goes per ray. Measured (the secondary-ray benchmark, one run, CPU):
 #: 4 levels 0.91-1.01x and 8 levels 0.76-0.92x the per-ray speed on rock-330k primary, mirror
 #: and diffuse rays, 6 levels 0.8-0.97x on ico-80k: a level costs about what the per-ray steps
 #: it replaces cost, plus the hand-over to the stacks, so it is off.

@@ -15,7 +15,7 @@ import pytest
 
 from rtcore import tolerances
 from rtcore.accel import bvh
-from rtcore.accel._slab import margin, widen
+from rtcore.accel import margin, widen
 
 try:
     from hypothesis import given, settings, strategies as st

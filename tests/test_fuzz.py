@@ -151,6 +151,10 @@ def test_fuzz_mesh_through_the_bvh(rays):
     check("mesh", SHAPES["mesh"], rays, TraceOptions(triangle="watertight", accel="bvh"))
 
 
+#: Twice a triangle's area over its longest edge squared below which it is a sliver.
+SLIVER = 1e-6
+
+
 @BUDGET
 @given(
     verts=hnp.arrays(np.float64, (6, 3), elements=st.one_of(st.floats(-3, 3, allow_nan=False),
@@ -179,6 +183,11 @@ def test_fuzz_triangle_kernels(verts, rays):
         results[kind] = (t, u, v)
     wt, wu, wv = results["watertight"]
     mt, mu, mv = results["moller-trumbore"]
-    inner = np.isfinite(mt) & (np.minimum(np.minimum(mu, mv), 1 - mu - mv) > 1e-6)
+    # Barycentric distance to the edges means nothing on a sliver (area 1e-12 on edges of 2:
+    # either kernel's u, v are rounding), so agreement is asked of well-shaped triangles only
+    E1, E2 = P1 - P0, P2 - P0
+    longest = np.max([np.sum(E1 * E1, axis=1), np.sum(E2 * E2, axis=1), np.sum((P2 - P1) ** 2, axis=1)], axis=0)
+    shaped = np.linalg.norm(np.cross(E1, E2), axis=1) > SLIVER * longest
+    inner = shaped[item] & np.isfinite(mt) & (np.minimum(np.minimum(mu, mv), 1 - mu - mv) > 1e-6)
     assert np.isfinite(wt[inner]).all()
     assert np.allclose(wt[inner], mt[inner], rtol=1e-6, atol=1e-9)

@@ -7,6 +7,7 @@ import glob
 import multiprocessing
 import os
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -173,7 +174,10 @@ def test_start_method_is_fork_only_where_it_is_safe(monkeypatch):
     finally:
         stop.set()
         thread.join()
-    assert workers.start_method() == ("fork" if workers.available() else "spawn")
+    # A plain interpreter (this one may run pytest-xdist's own threads) forks where it can
+    plain = subprocess.run([sys.executable, "-c", "from rtcore import workers; print(workers.start_method())"],
+                           capture_output=True, text=True, check=True)
+    assert plain.stdout.strip() == ("fork" if workers.available() else "spawn")
 
 
 def _scene():

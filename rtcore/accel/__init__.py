@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from ..rays import Rays
 from ._memory import tune_malloc
 from ._packets import coherent
-from ._slab import boxes_met, inverse_directions, slab64, widened_boxes
+from ._slab import boxes_met, inverse_directions, margin, slab64, widen, widened_boxes
 from .bounds import Bounds
 from .brute import BruteForce
 from .bvh import BVH
@@ -52,7 +52,7 @@ from .results import concat_pairs, reduce_nearest
 
 __all__ = [
     "Accelerator", "build", "build_cached", "available", "register", "boxes_met", "widened_boxes", "slab64",
-    "inverse_directions", "tune_malloc", "coherent",
+    "inverse_directions", "margin", "widen", "tune_malloc", "coherent",
     "BruteForce", "Bounds", "Grid", "Octree", "BVH", "reduce_nearest", "concat_pairs",
 ]
 

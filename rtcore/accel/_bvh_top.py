@@ -24,14 +24,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import tolerances
-from . import _bvh_steps as steps
+from ._bvh_steps import (Emitted, K, Level, bin_boxes, bin_frames, bin_offsets, binned_positions, centroids,
+                         choose_split, gather, unions)
 
 #: Most top levels (count): node indices below ``2**MAX_TOP_LEVELS`` sort by a 16-bit radix sort.
 MAX_TOP_LEVELS = 16
 
 
 def sampled_top(rec: NDArray, bins: int, sample: int, jitter: NDArray, clamp,
-                emitted: steps.Emitted) -> steps.Level | None:
+                emitted: Emitted) -> Level | None:
     """Build the top levels over the records ``rec`` ``(7, P)``; emit their node columns.
 
     Returns
@@ -48,9 +49,9 @@ def sampled_top(rec: NDArray, bins: int, sample: int, jitter: NDArray, clamp,
     # Stratified sample: one item of each stratum of P / n_sample (fixed: the same tree every build)
     strata = np.arange(n_sample) + np.random.default_rng(20261217).random(n_sample)
     picked = (strata * (P / n_sample)).astype(np.int64)
-    sub = steps.Level(steps.gather(rec, picked), np.zeros(1, np.int64),
+    sub = Level(gather(rec, picked), np.zeros(1, np.int64),
                       np.full(1, n_sample, np.int64), np.zeros(1, np.int64))
-    c = steps.centroids(rec, clamp)
+    c = centroids(rec, clamp)
     node = np.zeros(P, dtype=np.int64)  # every item's node index in the current top level
     depth = 0
     while depth < MAX_TOP_LEVELS:
@@ -70,7 +71,7 @@ def sampled_top(rec: NDArray, bins: int, sample: int, jitter: NDArray, clamp,
     return _lay_out(rec, node, depth, emitted)
 
 
-def _sample_level(sub: steps.Level, bins: int, sample: int, jitter: NDArray, clamp):
+def _sample_level(sub: Level, bins: int, sample: int, jitter: NDArray, clamp):
     """One top level on the sample: each node's split plane, and the sample's next level.
 
     ``sub.nid`` holds each node's index in its top level. Returns ``None`` if a child
@@ -78,14 +79,14 @@ def _sample_level(sub: steps.Level, bins: int, sample: int, jitter: NDArray, cla
     the planes ``(axis, low, scale, threshold)``, each ``(M,)`` by top index: an item
     goes right where ``(x - low) * scale >= threshold`` (its bin is past the split).
     """
-    c = steps.centroids(sub.rec, clamp)
-    axis, low, scale = steps.bin_frames(c, sub.start, bins)
+    c = centroids(sub.rec, clamp)
+    axis, low, scale = bin_frames(c, sub.start, bins)
     n = sub.count
-    x = steps.bin_offsets(c, np.repeat(axis, n), np.repeat(low, n), np.repeat(scale, n))
+    x = bin_offsets(c, np.repeat(axis, n), np.repeat(low, n), np.repeat(scale, n))
     np.clip(x, 0, bins - 1, out=x)
     b = x.astype(np.int32)
-    pos = steps.binned_positions(sub, sample, jitter)
-    split = steps.choose_split(*steps.bin_boxes(b, sub, pos, bins), clamp)[0]
+    pos = binned_positions(sub, sample, jitter)
+    split = choose_split(*bin_boxes(b, sub, pos, bins), clamp)[0]
     right = b > np.repeat(split, n)
     n_right = np.add.reduceat(right.view(np.uint8), sub.start, dtype=np.int64)
     if n_right.min() < sample or (n - n_right).min() < sample:
@@ -97,8 +98,8 @@ def _sample_level(sub: steps.Level, bins: int, sample: int, jitter: NDArray, cla
     # The sample's next level: the left children, then the right ones (top index 2j, 2j + 1)
     counts = np.concatenate((n - n_right, n_right))
     nid = np.concatenate((2 * sub.nid, 2 * sub.nid + 1))
-    rec = steps.gather(sub.rec, np.argsort(right, kind="stable"))
-    return steps.Level(rec, np.cumsum(counts) - counts, counts, nid), planes
+    rec = gather(sub.rec, np.argsort(right, kind="stable"))
+    return Level(rec, np.cumsum(counts) - counts, counts, nid), planes
 
 
 def _planes(low: NDArray, scale: NDArray, threshold: NDArray) -> NDArray:
@@ -129,26 +130,26 @@ def _from_ordered(key: NDArray) -> NDArray:
     return bits.view(np.float32)
 
 
-def _lay_out(rec: NDArray, node: NDArray, depth: int, emitted: steps.Emitted) -> steps.Level:
+def _lay_out(rec: NDArray, node: NDArray, depth: int, emitted: Emitted) -> Level:
     """Sort the records by top node; emit the top's node columns (boxes: exact unions)."""
     n_nodes = 1 << depth
     key = node.astype(np.uint16) if depth <= 16 else node
     order = np.argsort(key, kind="stable")
     counts = np.bincount(node, minlength=n_nodes).astype(np.int64)
-    rec = steps.gather(rec, order)
-    boxes = steps.unions(rec, counts)  # (6, 2**depth) boxes of the open nodes below the top
+    rec = gather(rec, order)
+    boxes = unions(rec, counts)  # (6, 2**depth) boxes of the open nodes below the top
     for d in range(depth - 1, -1, -1):
         m = 1 << d
         ids = np.arange(m, dtype=np.int64) + (m - 1)
-        col = np.empty((7 * steps.K, m), dtype=np.float32)
+        col = np.empty((7 * K, m), dtype=np.float32)
         for a in range(3):
             col[4 * a], col[4 * a + 1] = boxes[a, 0::2], boxes[a, 1::2]
             col[4 * a + 2], col[4 * a + 3] = boxes[3 + a, 0::2], boxes[3 + a, 1::2]
         child = (2 * np.arange(m) + (2 * m - 1)).astype(np.int32)
-        col[6 * steps.K :] = np.stack((child, child + 1)).view(np.float32)
+        col[6 * K :] = np.stack((child, child + 1)).view(np.float32)
         emitted.records.append((ids, col))
         boxes = np.concatenate((np.minimum(boxes[:3, 0::2], boxes[:3, 1::2]),
                                 np.maximum(boxes[3:, 0::2], boxes[3:, 1::2])))
     emitted.n_inner = 2 * n_nodes - 1
     nid = np.arange(n_nodes, dtype=np.int64) + (n_nodes - 1)
-    return steps.Level(rec, np.cumsum(counts) - counts, counts, nid)
+    return Level(rec, np.cumsum(counts) - counts, counts, nid)

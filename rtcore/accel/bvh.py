@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from .. import tolerances
 from ._slab import column_reduce, margin, to_float32_outward, widen
-from . import _bvh_steps as steps
+from ._bvh_steps import Emitted, Level, bin_boxes, bin_items, binned_positions, choose_split, emit_level, partition
 from ._bvh_top import sampled_top
 from ._tree import BoxTree, TreeQueries
 
@@ -123,23 +123,23 @@ def build_tree(lo: NDArray, hi: NDArray, leaf_size: int, bins: int, sample: int 
         clamp = ((frame.finite_lo - frame.center).astype(np.float32),
                  (frame.finite_hi - frame.center).astype(np.float32))
     rec = _item_records(frame)
-    emitted = steps.Emitted()
+    emitted = Emitted()
     level = sampled_top(rec, bins, sample, jitter, clamp, emitted) if top else None
     if level is None:
-        level = steps.Level(rec, np.zeros(1, np.int64), np.full(1, P, np.int64), np.zeros(1, np.int64))
+        level = Level(rec, np.zeros(1, np.int64), np.full(1, P, np.int64), np.zeros(1, np.int64))
     top_levels = depth = len(level.start).bit_length() - 1  # (the top is complete: 2**T nodes)
     while len(level.start):
         depth += 1
         M = len(level.start)
         # Fewer bins where the level's nodes are small (the split barely changes)
         level_bins = bins if level.rec.shape[1] >= tolerances.BVH_SMALL_NODE_ITEMS * M else max(2, bins // 2)
-        b = steps.bin_items(level, level_bins, clamp)
-        pos = steps.binned_positions(level, sample, jitter)
-        split, n_right, boxes = steps.choose_split(*steps.bin_boxes(b, level, pos, level_bins), clamp)
+        b = bin_items(level, level_bins, clamp)
+        pos = binned_positions(level, sample, jitter)
+        split, n_right, boxes = choose_split(*bin_boxes(b, level, pos, level_bins), clamp)
         exact = pos is None  # every item binned: the bins' counts and boxes are the children's
-        perm, n_left, n_right, by_rank = steps.partition(b, split, level, n_right if exact else None)
+        perm, n_left, n_right, by_rank = partition(b, split, level, n_right if exact else None)
         exact = exact and not by_rank.any()
-        level = steps.emit_level(emitted, level, perm, n_left, n_right, boxes if exact else None,
+        level = emit_level(emitted, level, perm, n_left, n_right, boxes if exact else None,
                                  leaf_size, P)
     tree = BoxTree(
         _assemble(emitted), 0,
@@ -196,7 +196,7 @@ def _item_records(frame: _Frame) -> NDArray:
     return rec
 
 
-def _assemble(emitted: steps.Emitted) -> NDArray:
+def _assemble(emitted: Emitted) -> NDArray:
     """(14, n_inner) float32: every level's node columns at their ids."""
     nodes = np.empty((7 * K, emitted.n_inner), dtype=np.float32)
     for ids_level, col in emitted.records:
