@@ -33,7 +33,6 @@ benchmark's ``bench``; the core itself knows none of them.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import threading
 import time
@@ -53,6 +52,7 @@ from .commandline import (
     run_guarded,
     signal_handlers,
 )
+from .workers import every_core
 
 
 # -- plug-ins -------------------------------------------------------------------------------
@@ -199,7 +199,7 @@ def cmd_render(args) -> int:
     if not args.quiet:
         print(f"{PROG}: wrote {out} ({camera.width}x{camera.height}, {len(scene.objects)} objects, passes "
               f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; accel {options.accel}, sphere "
-              f"{options.sphere}, triangle {options.triangle}, {workers or os.cpu_count()} worker(s))")
+              f"{options.sphere}, triangle {options.triangle}, {workers or every_core()} worker(s))")
     return 0
 
 

@@ -150,6 +150,7 @@ def _tile_passes(scene, camera, options, tile, passes, rays, hits, counted, xs, 
     hit = hits.hit
     out = {}
     t = np.where(hit, hits.t, 0.0)
+    P = rays.point(t) if "position" in passes or "distance" in passes else None
     for name in passes:
         if name == "depth":
             value = np.where(hit, camera.planar_depth(rays, t), np.inf)
@@ -164,9 +165,9 @@ def _tile_passes(scene, camera, options, tile, passes, rays, hits, counted, xs, 
         elif name == "diffcol":
             value = np.where(hit[:, None], shade_module.diffuse_color(scene, hits), 0.0)
         elif name == "position":
-            value = np.where(hit[:, None], rays.point(t), 0.0)
+            value = np.where(hit[:, None], P, 0.0)
         elif name == "distance":
-            offset = rays.point(t) - camera.Loc
+            offset = P - camera.Loc
             value = np.where(hit, np.sqrt(dot(offset, offset)), np.inf)
         elif name in COUNTER_PASSES:
             value = counted[name]
