@@ -39,6 +39,7 @@ def test_cancel_stops_the_workers_without_waiting_for_their_tiles(slow_scene):
     assert multiprocessing.active_children() == []          # terminated and joined: no orphan worker
     tile_time = seen[0] - start
     # Two tiles were in flight when the first finished: they are not waited for
+    print(f"stopped {stopped - seen[0]:.3f} s after the first tile, which took {tile_time:.3f} s")
     assert stopped - seen[0] < max(0.5, 0.5 * tile_time), (stopped - seen[0], tile_time)
 
 

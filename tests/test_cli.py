@@ -17,6 +17,7 @@ from rtcore import cli
 from rtcore.io.images import EXR_PASSES, png_pixels, read_exr, read_png
 
 from .test_scenefile import every_kind_scene
+from .timing import STOP_SECONDS
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = [sys.executable, "-m", "rtcore"]
@@ -288,11 +289,6 @@ def slow_scene(tmp_path_factory):
     path = tmp_path_factory.mktemp("slow") / "slow.json"
     scenefile.save(scene, path, camera, options={"accel": "none"})
     return path
-
-
-#: Seconds a signalled render may take to exit: about 0.3 s here (0.03 s of it stopping the
-#: workers), bounded for a machine 3x slower and busy (1.31 s was seen on one).
-STOP_SECONDS = 3.0
 
 
 def _interrupt(path, out, signum, extra=(), wait=1.5, group=False):

@@ -93,7 +93,6 @@ def lecture_records(P0: NDArray, P1: NDArray, P2: NDArray) -> NDArray:
     P0 = np.asarray(P0, dtype=np.float64)
     P1 = np.asarray(P1, dtype=np.float64)
     P2 = np.asarray(P2, dtype=np.float64)
-    records = np.zeros((len(P0), LECTURE_COLUMNS))
     bad = degenerate(P0, P1, P2)
     with np.errstate(**_ERRSTATE):
         # Plane N·P = D through the triangle (unit N)
@@ -111,13 +110,9 @@ def lecture_records(P0: NDArray, P1: NDArray, P2: NDArray) -> NDArray:
         V1 = (s2 * s1s1[:, None] - s1 * s1s2[:, None]) / den[:, None]
         u0 = dot(P0, U1)
         v0 = dot(P0, V1)
-    good = ~bad
-    records[good, 0:3] = N[good]
-    records[good, 3] = D[good]
-    records[good, 4:7] = U1[good]
-    records[good, 7] = u0[good]
-    records[good, 8:11] = V1[good]
-    records[good, 11] = v0[good]
+    records = np.concatenate([N, D[:, None], U1, u0[:, None], V1, v0[:, None]], axis=1)
+    # Degenerate triangles: all zeros (one row-mask write: masked column writes cost 1 s a million)
+    records[bad] = 0.0
     return records
 
 

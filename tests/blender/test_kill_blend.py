@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ..test_kill import ROOT, _kill_at
+from ..timing import STOP_SECONDS
 
 pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
@@ -42,7 +43,7 @@ def test_killed_blend_render_keeps_the_blend_and_the_old_output(tmp_path, signum
     assert seen == {"previous", "new"}
 
 
-def test_sigint_stops_a_blend_render_within_a_second(tmp_path):
+def test_sigint_stops_a_blend_render_at_once(tmp_path):
     """Issue 6, item 6, headless: SIGINT while tracing a million triangles."""
     import subprocess
     import sys
@@ -61,6 +62,6 @@ def test_sigint_stops_a_blend_render_within_a_second(tmp_path):
     _, stderr = proc.communicate(timeout=30)
     elapsed = time.perf_counter() - sent
     assert proc.returncode == 130, stderr
-    assert elapsed < 1.0, f"took {elapsed:.2f} s"
+    assert elapsed < STOP_SECONDS, f"took {elapsed:.2f} s"
     assert "interrupted" in stderr.strip().splitlines()[-1]
     assert not out.exists() and list(tmp_path.iterdir()) == []

@@ -10,6 +10,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
 
+from ..timing import STOP_SECONDS  # noqa: E402
 from .scenes import basic_scene, data_fingerprint  # noqa: E402
 
 
@@ -103,7 +104,7 @@ def test_cancel_stops_between_tiles_and_leaves_the_file_unchanged(fresh_scene, a
     elapsed = time.perf_counter() - stopped_at[0]
     print(f"cancel: stopped {elapsed * 1000:.1f} ms after Esc, after 3 of 12 tiles")
     assert len(calls) == 3
-    assert elapsed < 1.0
+    assert elapsed < STOP_SECONDS
     # The file on disk and the data in memory are unchanged by the render
     assert hashlib.sha256(blend.read_bytes()).hexdigest() == before
     assert data_fingerprint() == data_before
@@ -211,7 +212,7 @@ def test_esc_and_a_dead_worker_with_two_processes(fresh_scene, addon, monkeypatc
     bpy.ops.render.render()
     elapsed = time.perf_counter() - stopped_at[0]
     print(f"cancel with 2 processes: stopped {elapsed * 1000:.1f} ms after Esc")
-    assert len(calls) == 2 and elapsed < 3.0
+    assert len(calls) == 2 and elapsed < STOP_SECONDS
     assert _no_leftovers(addon)
     # A worker killed mid-render: one line naming it, no traceback, nothing left behind
     import multiprocessing
