@@ -141,15 +141,16 @@ class Scene:
         several instances builds once). :func:`rtcore.render.render` calls it
         before its worker processes fork, so they inherit the structures."""
         if options.accel != "none" and self.objects:
-            self._top_level(options.accel)
+            self.top_level(options.accel)
             self._groups()
         for shape in walk(*(o.shape for o in self.objects), once=True):
             shape.prepare(options)
 
     # -- top level ---------------------------------------------------------------------
 
-    def _top_level(self, kind: str):
-        """(structure over bounded objects, their ids, ids of unbounded objects).
+    def top_level(self, kind: str):
+        """The top level over the objects' boxes, built once per ``kind``:
+        ``(structure over bounded objects, their ids (B,), ids of unbounded objects (U,))``.
 
         With at most ``tolerances.TOP_LEVEL_DIRECT`` objects the "structure" is
         the tuple of the objects' widened boxes ``(lo, hi)``, tested one object
@@ -183,7 +184,7 @@ class Scene:
         """``(object ids, ray ids)`` (P,) of every (object, valid ray) pair the top level
         hands out, sorted by object then ray (not for ``accel = "none"``)."""
         valid = np.flatnonzero(rays.valid)
-        structure, bounded, unbounded = self._top_level(options.accel)
+        structure, bounded, unbounded = self.top_level(options.accel)
         pairs_obj = [np.repeat(unbounded, len(valid))]
         pairs_ray = [np.tile(valid, len(unbounded))]
         if isinstance(structure, tuple):
@@ -199,9 +200,24 @@ class Scene:
         order = np.lexsort((ray_ids, obj_ids))
         return obj_ids[order], ray_ids[order]
 
-    def _object_rays(self, rays: Rays, options: TraceOptions):
-        """Yield ``(object id, ray ids)`` for every object and the rays that may hit it,
-        in ascending object order (with ``accel = "none"`` every object, else those met)."""
+    def object_rays(self, rays: Rays, options: TraceOptions):
+        """The top level's answer: which rays each object is handed.
+
+        Parameters
+        ----------
+        rays : Rays
+            N rays.
+        options : TraceOptions
+            ``options.accel`` picks the top level's structure.
+
+        Yields
+        ------
+        k : int
+            An object's position in :attr:`objects`, ascending (with ``accel = "none"``
+            every object, else those whose box some ray meets).
+        ids : (M,) int
+            The ray ids that may hit object ``k``.
+        """
         if options.accel == "none" or not len(self.objects):
             valid = np.flatnonzero(rays.valid)
             for k in range(len(self.objects)):
@@ -261,7 +277,7 @@ class Scene:
         ``per_object``)."""
         plan = self._groups()
         if per_object or options.accel == "none" or not plan.groups:
-            for k, ids in self._object_rays(rays, options):
+            for k, ids in self.object_rays(rays, options):
                 yield k, ids, None
             return
         obj_ids, ray_ids = self._pairs(rays, options)

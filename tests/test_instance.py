@@ -138,5 +138,5 @@ def test_instance_of_nothing_is_empty_not_unbounded():
     scene.add(Instance(flat, np.eye(4)), name="nothing")
     scene.add(Sphere((0, 0, 0), 1.0), name="ball")
     rays = random_rays(np.random.default_rng(28), 100)
-    assert [k for k, _ in scene._object_rays(rays, TraceOptions())] == [1]
+    assert [k for k, _ in scene.object_rays(rays, TraceOptions())] == [1]
     assert not (scene.intersect(rays).obj == 0).any()

@@ -66,11 +66,11 @@ def _check_pixel(camera: Camera, x, y) -> tuple[int, int]:
 
 def _top_level(scene: Scene, rays: Rays, options: TraceOptions) -> tuple[dict, set[int]]:
     """The top level's structure and the objects it handed the ray to."""
-    handed = {k for k, ids in scene._object_rays(rays, options) if len(ids)}
+    handed = {k for k, ids in scene.object_rays(rays, options) if len(ids)}
     if options.accel == "none" or not len(scene.objects):
         kind = "none: every object is tested"
     else:
-        structure = scene._top_level(options.accel)[0]
+        structure = scene.top_level(options.accel)[0]
         if isinstance(structure, tuple) or structure is None:
             kind = "each object's box, tested one by one"
         else:
