@@ -222,12 +222,15 @@ def iter_tiles(
     tile_list,
     workers: int = 1,
     start_method: str | None = None,
+    check=None,
     **settings,
 ) -> Iterator[tuple[tuple, dict]]:
     """Yield ``(tile, passes)`` as tiles finish, on ``workers`` processes, forked or
     spawned (:func:`rtcore.workers.start_method`; closing this generator early stops
-    them at once); ``settings`` go to :func:`cast_tile`. ``scene`` is prepared.
-    Tiles are cast in batches (:func:`tile_batches`), yielded tile by tile."""
+    them at once; ``check()`` is called while they start and trace, see
+    :func:`rtcore.workers.forked_map`); ``settings`` go to :func:`cast_tile`.
+    ``scene`` is prepared. Tiles are cast in batches (:func:`tile_batches`), yielded
+    tile by tile."""
     batches = tile_batches(tile_list, passes, workers if len(tile_list) >= 2 else 1, **settings)
     if workers <= 1 or len(tile_list) < 2:
         for batch in batches:
@@ -235,11 +238,11 @@ def iter_tiles(
         return
     if process_pool.start_method(start_method) == "fork":  # the workers inherit the built structures
         done = process_pool.forked_map(
-            lambda batch: cast_tiles(scene, camera, options, batch, passes, **settings), batches, workers)
+            lambda batch: cast_tiles(scene, camera, options, batch, passes, **settings), batches, workers, check)
     else:
         # Spawned workers map the built structures from one shared-memory block
         job = (scene, camera, options, tuple(passes), settings)
-        done = process_pool.spawned_map(_cast_shared, job, batches, workers)
+        done = process_pool.spawned_map(_cast_shared, job, batches, workers, check)
     try:
         for batch, results in done:
             yield from zip(batch, results)
@@ -352,8 +355,10 @@ def render(
     progress : callable, optional
         ``progress(done, total, tile, tile_passes)`` after each tile.
     cancel : threading.Event, optional
-        Or any object with ``is_set()``: checked between tiles; once it is set,
-        :class:`Cancelled` is raised (and worker processes are stopped).
+        Or any object with ``is_set()``: checked between tiles (and, with worker
+        processes, every :data:`rtcore.workers.CHECK_SECONDS` while they start up
+        or trace); once it is set, :class:`Cancelled` is raised (and worker
+        processes are stopped).
 
     Returns
     -------
@@ -376,9 +381,15 @@ def render(
         images["combined"][..., :3] = world
     tile_list = tiles(camera, tile_size, region)
     tile_mode = "eye" if mode == "forward" else mode
+    done = 0
+
+    def check():  # Esc: between tiles, and while worker processes start up or trace
+        if cancel is not None and cancel.is_set():
+            raise Cancelled(f"render cancelled after {done} of {len(tile_list)} tiles")
+
     work = iter_tiles(
-        scene, camera, options, passes, tile_list, workers, start_method, mode=tile_mode, samples=int(samples),
-        max_depth=int(max_depth),
+        scene, camera, options, passes, tile_list, workers, start_method, check, mode=tile_mode,
+        samples=int(samples), max_depth=int(max_depth),
     )
     try:
         for done, (tile, result) in enumerate(work, 1):
@@ -387,8 +398,7 @@ def render(
                 images[name][y0:y1, x0:x1] = value
             if progress is not None:
                 progress(done, len(tile_list), tile, result)
-            if cancel is not None and cancel.is_set():
-                raise Cancelled(f"render cancelled after {done} of {len(tile_list)} tiles")
+            check()
     finally:
         work.close()  # a cancelled or failed render stops its workers here, not at garbage collection
     if mode == "forward" and "combined" in images:

@@ -39,6 +39,8 @@ from . import shared_scene
 START_METHODS = ("fork", "spawn")
 #: Items a worker holds at once (one being traced, the next waiting), so it never idles on the parent.
 QUEUED = 2
+#: Seconds between two calls of a pool's ``check`` while no result arrives (Esc reaction time).
+CHECK_SECONDS = 0.05
 
 
 class WorkerDied(RuntimeError):
@@ -117,13 +119,19 @@ def _picklable(value) -> bool:
 # -- the parent's side --------------------------------------------------------------------
 
 
-def forked_map(function: Callable, items: Sequence, workers: int) -> Iterator[tuple[object, object]]:
+def forked_map(function: Callable, items: Sequence, workers: int, check: Callable[[], None] | None = None,
+               ) -> Iterator[tuple[object, object]]:
     """Yield ``(item, function(item))`` for every item, as they finish, on ``workers`` forked processes.
+
+    ``check()``, if given, is called every :data:`CHECK_SECONDS` while no result
+    arrives (workers starting up, long items); what it raises stops the workers
+    and reaches the caller (a render's Esc).
 
     Raises
     ------
     Exception
-        The first exception ``function`` raised in a worker (the others are stopped).
+        The first exception ``function`` raised in a worker (the others are stopped),
+        or that ``check`` raised.
     WorkerDied
         A worker ended without finishing (killed by a signal, crashed).
     """
@@ -134,10 +142,11 @@ def forked_map(function: Callable, items: Sequence, workers: int) -> Iterator[tu
         process.start()
         return process
 
-    yield from _run(context, start, items, workers)
+    yield from _run(context, start, items, workers, check=check)
 
 
-def spawned_map(function: Callable, shared, items: Sequence, workers: int) -> Iterator[tuple[object, object]]:
+def spawned_map(function: Callable, shared, items: Sequence, workers: int, check: Callable[[], None] | None = None,
+                ) -> Iterator[tuple[object, object]]:
     """Yield ``(item, function(shared, item))`` for every item, as they finish, on
     ``workers`` spawned processes.
 
@@ -146,12 +155,14 @@ def spawned_map(function: Callable, shared, items: Sequence, workers: int) -> It
     must be importable (a module-level function of rtcore); only items and
     results travel per item. The workers run a real Python interpreter
     (:func:`python_executable`), import rtcore and nothing else of this
-    process (neither its ``__main__`` nor bpy).
+    process (neither its ``__main__`` nor bpy). ``check`` as in :func:`forked_map`
+    (it is called during the workers' start-up too, about a second).
 
     Raises
     ------
     Exception
-        The first exception ``function`` raised in a worker (the others are stopped).
+        The first exception ``function`` raised in a worker (the others are stopped),
+        or that ``check`` raised.
     WorkerDied
         A worker ended without finishing (killed by a signal, crashed).
     """
@@ -179,7 +190,7 @@ def spawned_map(function: Callable, shared, items: Sequence, workers: int) -> It
         return handle.name, handle.stream, handle.buffers
 
     try:
-        yield from _run(context, start, items, workers, publish)
+        yield from _run(context, start, items, workers, publish, check)
     finally:
         for block in blocks:
             shared_scene.unlink(block)
@@ -212,10 +223,10 @@ def _plain_main():
         sys.modules["__main__"] = main
 
 
-def _run(context, start, items: Sequence, workers: int, greeting=None) -> Iterator[tuple[object, object]]:
+def _run(context, start, items: Sequence, workers: int, greeting=None, check=None) -> Iterator[tuple[object, object]]:
     """The parent's side of both pools: start the workers (``start(connection)`` starts
-    one), send each ``greeting()`` if given, hand out items, yield results, stop every
-    worker however this ends."""
+    one), send each ``greeting()`` if given, hand out items, yield results (calling
+    ``check()`` while none comes), stop every worker however this ends."""
     pending = iter(range(len(items)))
     processes, stopped = {}, set()
 
@@ -245,7 +256,10 @@ def _run(context, start, items: Sequence, workers: int, greeting=None) -> Iterat
             for _ in range(QUEUED):
                 hand_out(connection)
         while processes:
-            for connection in multiprocessing.connection.wait(list(processes)):
+            ready = multiprocessing.connection.wait(list(processes), None if check is None else CHECK_SECONDS)
+            if check is not None and not ready:
+                check()
+            for connection in ready:
                 try:
                     status, k, value = connection.recv()
                 except (EOFError, ConnectionResetError):  # the worker is gone: done with its share, or dead

@@ -56,3 +56,18 @@ def test_anything_with_is_set_cancels(slow_scene):
     with pytest.raises(Cancelled, match="after 3 of"):
         render(scene, Camera.look_at(eye=(0, -12, 0), target=(0, 0, 0), width=32, height=32), ("depth",),
                accel="none", tile_size=8, cancel=Esc())
+
+
+@pytest.mark.parametrize("start_method", ["fork", "spawn"] if "fork" in multiprocessing.get_all_start_methods()
+                         else ["spawn"])
+def test_esc_while_the_workers_start_up_stops_before_any_tile(slow_scene, start_method):
+    """Esc pressed before the workers have finished a tile (spawned ones take about a
+    second to start): the render stops without waiting for the first tile."""
+    scene, camera = slow_scene
+    cancel = threading.Event()
+    cancel.set()
+    seen = []
+    with pytest.raises(Cancelled, match="after 0 of 16 tiles"):
+        render(scene, camera, ("depth",), accel="none", workers=2, tile_size=64, start_method=start_method,
+               progress=lambda *a: seen.append(a), cancel=cancel)
+    assert seen == [] and multiprocessing.active_children() == []

@@ -132,9 +132,9 @@ def test_rtcore_render_with_workers_2_builds_each_structure_once(tmp_path, monke
     path = scenefile.save(scene, tmp_path / "scene.json", camera)
     _count_builds(monkeypatch, log)
     pools = []
-    for name in ("forked_map", "spawned_map"):  # which pool ran, on how many processes
+    for name, at in (("forked_map", 2), ("spawned_map", 3)):  # which pool ran, on how many processes (argument `at`)
         real = getattr(workers, name)
-        monkeypatch.setattr(workers, name, lambda *a, real=real, name=name: pools.append((name, a[-1])) or real(*a))
+        monkeypatch.setattr(workers, name, lambda *a, real=real, name=name, at=at: pools.append((name, a[at])) or real(*a))
     out = tmp_path / "two.exr"
     assert cli.main(["render", str(path), "-o", str(out), "--passes", "depth,index", "--workers", "2",
                      "--tile-size", "16", "-q"]) == 0

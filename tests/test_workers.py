@@ -108,6 +108,35 @@ def test_stopping_early_terminates_the_busy_workers(kind):
     assert no_leftovers()
 
 
+def slow(shared, k):
+    time.sleep(60)
+    return k
+
+
+class StopAfter(Exception):
+    """What the check below raises (a render's Cancelled)."""
+
+
+@pytest.mark.parametrize("kind", POOLS)
+def test_the_check_stops_the_pool_before_any_result(kind):
+    """Esc while spawned workers start up (about a second) or trace a long item: the
+    pool's check is called while no result comes, and what it raises stops every worker."""
+    calls = []
+
+    def check():
+        calls.append(time.perf_counter())
+        if len(calls) == 3:
+            raise StopAfter
+
+    function = partial(slow, None) if kind == "fork" else slow
+    results = (workers.forked_map(function, range(4), 2, check) if kind == "fork"
+               else workers.spawned_map(function, None, range(4), 2, check))
+    with pytest.raises(StopAfter):
+        next(results)                # no item can finish: each sleeps a minute
+    assert len(calls) == 3
+    assert no_leftovers()
+
+
 @pytest.mark.parametrize("kind", POOLS)
 def test_workers_ignore_sigint(kind):
     seen = []
@@ -192,7 +221,7 @@ def test_workers_0_and_none_mean_every_core(asked, monkeypatch):
     used = []
     monkeypatch.setattr(workers, "every_core", lambda: 3)
     real = workers.forked_map
-    monkeypatch.setattr(workers, "forked_map", lambda f, items, n: used.append(n) or real(f, items, n))
+    monkeypatch.setattr(workers, "forked_map", lambda f, items, n, check=None: used.append(n) or real(f, items, n, check))
     scene, camera = _scene()
     render(scene, camera, passes=("index",), workers=asked, tile_size=16, start_method="fork")
     assert used == [3]

@@ -147,9 +147,9 @@ def _spawn_pool_only(addon, monkeypatch):
     pools = addon.core.rtcore.workers
     started, real = [], pools.spawned_map
 
-    def spawned_map(function, shared, items, workers):
+    def spawned_map(function, shared, items, workers, check=None):
         started.append(workers)
-        return real(function, shared, items, workers)
+        return real(function, shared, items, workers, check)
 
     def no_fork():
         raise AssertionError("rtcore forked Blender")
