@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .core import rtcore
+
+#: Blender camera types rtcore renders (rtcore.Camera.blender); panoramic and custom ones are refused.
+CAMERA_TYPES = ("PERSP", "ORTHO")
 
 
 def render_resolution(render) -> tuple[int, int]:
@@ -30,28 +35,63 @@ def border_region(render, width: int, height: int):
     return x0, height - y1, x1, height - y0
 
 
-def export_camera(camera_object, render, resolution=None):
-    """An evaluated camera object as :meth:`rtcore.Camera.blender` (Cycles' pixel mapping)."""
+#: Cycles' camera for an object that is not a camera (``BlenderCamera``'s defaults in
+#: intern/cycles/blender/camera.cpp, which ``blender_camera_from_object`` keeps for an Empty or a mesh).
+CYCLES_DEFAULT_CAMERA = {
+    "type": "PERSP", "lens": 50.0, "sensor_width": 36.0, "sensor_height": 24.0, "sensor_fit": "AUTO",
+    "ortho_scale": 1.0, "shift_x": 0.0, "shift_y": 0.0, "clip_start": 1e-5, "clip_end": 1e5,
+}
+#: Blender's spot size of a light that has none in Python (``DNA_light_defaults.h``: 45°), which
+#: Cycles still reads through a point, sun or area light.
+DEFAULT_SPOT_SIZE = math.radians(45.0)
+
+
+def camera_settings(camera_object) -> dict:
+    """The :meth:`rtcore.Camera.blender` keywords of the object rendered through: its camera
+    data, or Cycles' defaults for any other object (a light: the lens of its spot cone)."""
     data = camera_object.data
-    if data.type not in ("PERSP", "ORTHO"):
+    if camera_object.type != "CAMERA":
+        settings = dict(CYCLES_DEFAULT_CAMERA)
+        if camera_object.type == "LIGHT":
+            # Cycles: "can also look through spot light", lens = 16 / tan(spot_size / 2)
+            lens = 16.0 / math.tan(getattr(data, "spot_size", DEFAULT_SPOT_SIZE) * 0.5)
+            settings["lens"] = lens if lens > 0.0 else settings["lens"]
+        return settings
+    if data.type not in CAMERA_TYPES:
         kind = {"PANO": "panoramic"}.get(data.type, data.type.lower())
         raise ValueError(f"camera {camera_object.name}: {kind} cameras are not supported")
+    names = ("lens", "sensor_width", "sensor_height", "sensor_fit", "ortho_scale", "shift_x", "shift_y",
+             "clip_start", "clip_end")
+    return {"type": data.type, **{name: getattr(data, name) for name in names}}
+
+
+def camera_notes(camera_object, render, report) -> None:
+    """Report lines for what Cycles renders through this camera and rtcore does not trace."""
+    data = camera_object.data if camera_object.type == "CAMERA" else None
+    if data is not None and data.dof.use_dof:
+        report.add(camera_object.name, "approximated",
+                   "depth of field is not traced: a pinhole camera, everything in focus")
+    if render.use_motion_blur:
+        report.add("scene", "approximated", "motion blur is not traced: the frame's instant")
+    if getattr(render, "use_multiview", False):
+        report.add("scene", "approximated",
+                   f"stereoscopy (multiview) is not rendered: the mono view of {camera_object.name} only")
+
+
+def export_camera(camera_object, render, resolution=None, report=None):
+    """An evaluated object as :meth:`rtcore.Camera.blender` (Cycles' pixel mapping), seen
+    through as Cycles sees through it (:func:`camera_settings`: any object can be the camera);
+    ``report`` gets :func:`camera_notes`."""
+    settings = camera_settings(camera_object)
+    if report is not None:
+        camera_notes(camera_object, render, report)
     res_x, res_y = resolution or render_resolution(render)
     return rtcore.Camera.blender(
         np.array(camera_object.matrix_world, dtype=np.float64),
         res_x=res_x,
         res_y=res_y,
-        type=data.type,
-        lens=data.lens,
-        sensor_width=data.sensor_width,
-        sensor_height=data.sensor_height,
-        sensor_fit=data.sensor_fit,
-        ortho_scale=data.ortho_scale,
-        shift_x=data.shift_x,
-        shift_y=data.shift_y,
         pixel_aspect_x=render.pixel_aspect_x,
         pixel_aspect_y=render.pixel_aspect_y,
-        clip_start=data.clip_start,
-        clip_end=data.clip_end,
         sample_offset=rtcore.CYCLES_SAMPLE_OFFSET,
+        **settings,
     )

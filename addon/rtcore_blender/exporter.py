@@ -195,11 +195,38 @@ class Exporter:
             self.report.add(obj.name, "skipped", "invisible to camera rays (Visibility > Ray Visibility > Camera): "
                             "left out, with its shadows and reflections")
             return True
+        if obj.type != "LIGHT" and self.indirect_only(inst):
+            # Cycles clears camera visibility of an indirect-only object, as Ray Visibility > Camera does
+            self.report.add(obj.name, "skipped", "in an indirect-only collection (invisible to camera rays): "
+                            "left out, with its shadows and reflections")
+            return True
         if self.visibility == "VIEWPORT" and getattr(obj, "display_type", "TEXTURED") in ("BOUNDS", "WIRE"):
             # Rendered viewport does not draw objects displayed as bounds or wire (Boolean cutters)
             self.report.add(obj.name, "skipped", f"displayed as {obj.display_type.lower()} in the viewport")
             return True
         return False
+
+    def holders(self, inst) -> list:
+        """The object and, for an instance, its instancer (whose flags apply to it too)."""
+        return [inst.object] + ([inst.parent] if inst.is_instance and inst.parent is not None else [])
+
+    def held_out(self, inst) -> bool:
+        """Whether the instance is a holdout object (``is_holdout``, or its own or its
+        instancer's collection is a holdout in the view layer)."""
+        layer = self.depsgraph.view_layer
+        return any(h.is_holdout or h.original.holdout_get(view_layer=layer) for h in self.holders(inst))
+
+    def indirect_only(self, inst) -> bool:
+        """Whether the instance is in an indirect-only collection of the view layer.
+
+        Cycles (``BlenderSync::sync_object``) asks the instancer for an instance,
+        the object itself otherwise, and a holdout is never indirect-only.
+        """
+        holder = inst.parent if inst.is_instance and inst.parent is not None else inst.object
+        test = getattr(getattr(holder, "original", holder), "indirect_only_get", None)
+        if test is None or self.held_out(inst):  # (Object.indirect_only_get: bpy 2.91 and later)
+            return False
+        return bool(test(view_layer=self.depsgraph.view_layer))
 
     def pass_index(self, inst) -> int:
         """The instance's IndexOB value: its object's pass index, 0 (the background's) for a holdout.
@@ -611,5 +638,5 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
     if camera_object is None:
         report.add("scene", "skipped", "no camera: set the scene camera")
     else:
-        camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution)
+        camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution, report)
     return scene, camera, report

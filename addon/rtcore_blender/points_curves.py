@@ -295,7 +295,8 @@ def add_hair(exporter, inst) -> None:
 
 def cached_shape(exporter, key, owner: str, make, name: str):
     """The shape of ``key`` from the exporter's cache (made by ``make(notes)`` the first time), or None
-    when it has nothing to trace (then ``name`` is reported with the reason)."""
+    when it has nothing to trace (then ``name`` is reported with the reason, at the end of the export
+    unless ``name`` instances something: ``exporter.faceless``)."""
     cache = exporter.cache
     if key not in cache.shapes:
         notes = cache.notes[key] = []
@@ -306,7 +307,13 @@ def cached_shape(exporter, key, owner: str, make, name: str):
     cache.owners.setdefault(key, set()).add(owner)
     kind, shape = cache.shapes[key]
     if shape is None:
-        exporter.report.add(name, "skipped", kind)
+        # Reported at the end unless the object instances something (a node tree's mesh), as
+        # the exporter reports faceless meshes
+        faceless = getattr(exporter, "faceless", None)
+        if faceless is None:
+            exporter.report.add(name, "skipped", kind)
+        else:
+            faceless[name] = kind
         return None
     exporter.report.count(kind)
     return shape

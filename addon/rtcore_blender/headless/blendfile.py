@@ -88,13 +88,13 @@ def open_blend(path) -> None:
         raise BlendError(f"{path}: the .blend holds no scene (truncated or damaged)")
 
 
-#: Blender camera types rtcore renders (rtcore.Camera.blender); the others are refused up front.
-CAMERA_TYPES = ("PERSP", "ORTHO")
-
-
 def scene_camera(camera_name: str | None = None):
-    """The camera object to render: ``camera_name`` or the scene's camera, of a type rtcore renders."""
+    """The object to render through: ``camera_name`` or the scene's camera. Any object, as
+    Cycles and F12 render through any (an Empty or a mesh with Cycles' default camera:
+    :func:`..camera.camera_settings`); a camera of a type rtcore does not render is refused."""
     import bpy
+
+    from ..camera import camera_settings
 
     scene = bpy.context.scene
     if camera_name is not None:
@@ -102,16 +102,13 @@ def scene_camera(camera_name: str | None = None):
         if obj is None:
             cameras = ", ".join(o.name for o in bpy.data.objects if o.type == "CAMERA") or "none"
             raise BlendError(f"{bpy.data.filepath}: no object named {camera_name!r} (cameras: {cameras})")
-        if obj.type != "CAMERA":
-            raise BlendError(f"{bpy.data.filepath}: object {camera_name!r} is a {obj.type.lower()}, not a camera")
     elif scene.camera is None:
         raise BlendError(f"{bpy.data.filepath}: scene {scene.name!r} has no camera (set one, or pass --camera NAME)")
-    elif scene.camera.type != "CAMERA":
-        raise BlendError(f"{bpy.data.filepath}: the scene camera {scene.camera.name!r} is not a camera object")
     obj = obj if camera_name is not None else scene.camera
-    if obj.data.type not in CAMERA_TYPES:
-        kind = {"PANO": "panoramic"}.get(obj.data.type, obj.data.type.lower())
-        raise BlendError(f"{bpy.data.filepath}: camera {obj.name}: {kind} cameras are not supported")
+    try:
+        camera_settings(obj)
+    except ValueError as error:  # a panoramic camera: the line F12 shows
+        raise BlendError(f"{bpy.data.filepath}: {error}") from None
     return obj
 
 

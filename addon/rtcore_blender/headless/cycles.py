@@ -1,10 +1,14 @@
 """Cycles as the referee: the exact, deterministic recipe of ../shared/CYCLES.md, rendered, read back.
 
 CPU, 1 sample, no adaptive sampling, no denoising, seed 0 (not animated), a
-BOX filter 0.01 px wide, and the data passes (:data:`metrics.DATA_PASSES`) saved
+BOX filter 0.01 px wide, no motion blur, no depth of field, no stereoscopy (one
+view, the mono camera), and the data passes (:data:`metrics.DATA_PASSES`) saved
 to a multilayer EXR that :func:`rtcore.io.images.read_exr` reads back and
 :mod:`rtcore.passes` converts to rtcore's conventions (Depth's 1e10 background
-to inf). Every setting is changed in memory only.
+to inf). Motion blur and depth of field are off because rtcore traces neither
+(the export report notes them): the comparison measures geometry, not blur.
+Every setting is changed in memory only (compare works on the file opened in
+memory; the .blend is never saved).
 """
 
 from __future__ import annotations
@@ -58,6 +62,12 @@ def configure_cycles(scene, camera_obj, threads: int = 1, view_layer=None) -> No
     c.use_animated_seed = False
     c.pixel_filter_type = "BOX"
     c.filter_width = 0.01
+    # What rtcore does not trace: the frame's instant through a pinhole, one view
+    r.use_motion_blur = False
+    if camera_obj.type == "CAMERA":
+        camera_obj.data.dof.use_dof = False
+    if hasattr(r, "use_multiview"):  # a stereo render's Render Result cannot be saved as one EXR
+        r.use_multiview = False
     rendered = view_layer if view_layer is not None else render_view_layer(scene)
     for layer in scene.view_layers:
         layer.use = layer == rendered
