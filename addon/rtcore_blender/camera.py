@@ -53,8 +53,9 @@ def camera_settings(camera_object) -> dict:
     if camera_object.type != "CAMERA":
         settings = dict(CYCLES_DEFAULT_CAMERA)
         if camera_object.type == "LIGHT":
-            # Cycles: "can also look through spot light", lens = 16 / tan(spot_size / 2)
-            lens = 16.0 / math.tan(getattr(data, "spot_size", DEFAULT_SPOT_SIZE) * 0.5)
+            # Cycles: "can also look through spot light", lens = 16 / tan(spot_size / 2) in float32
+            f = np.float32
+            lens = float(f(16.0) / np.tan(f(getattr(data, "spot_size", DEFAULT_SPOT_SIZE)) * f(0.5)))
             settings["lens"] = lens if lens > 0.0 else settings["lens"]
         return settings
     if data.type not in CAMERA_TYPES:
