@@ -197,8 +197,10 @@ class Exporter:
             return True
         if obj.type != "LIGHT" and self.indirect_only(inst):
             # Cycles clears camera visibility of an indirect-only object, as Ray Visibility > Camera does
-            self.report.add(obj.name, "skipped", "in an indirect-only collection (invisible to camera rays): "
-                            "left out, with its shadows and reflections")
+            if obj.type != "EMPTY":  # (an instancer's instances are named instead)
+                name = f"{inst.parent.name}/{obj.name}" if inst.is_instance and inst.parent is not None else obj.name
+                self.report.add(name, "skipped", "in an indirect-only collection (invisible to camera rays): "
+                                "left out, with its shadows and reflections")
             return True
         if self.visibility == "VIEWPORT" and getattr(obj, "display_type", "TEXTURED") in ("BOUNDS", "WIRE"):
             # Rendered viewport does not draw objects displayed as bounds or wire (Boolean cutters)

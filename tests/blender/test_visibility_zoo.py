@@ -1,0 +1,102 @@
+"""Visibility cases a zoo of adversarial scenes found (bpy 4.5 against Cycles), each against Cycles' IndexOB:
+
+- an object in an indirect-only collection, and the instances of a collection-instance Empty
+  in one, are invisible to camera rays (a holdout collection wins over indirect-only);
+- a material whose surface is a Holdout (the node, or a Mix Shader with Fac 1 towards one) is
+  background in the data passes while it hides what is behind it, per material slot;
+- a zero scale: Cycles applies the transform of a mesh with one user and traces it flat (a
+  sphere of scale (1, 1, 0) seen from above is a disc); linked duplicates it instances, unseen;
+- a dense volume: Cycles writes the background there, not what is behind (rtcore skips it).
+"""
+
+import importlib
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import add_camera, add_primitive, principled  # noqa: E402
+
+#: Share of the pixels allowed to differ from Cycles where a smooth rim is traced (a pixel or two).
+RIM = 0.002
+
+
+@pytest.fixture
+def against_cycles(addon):
+    """``against_cycles(camera)``: (rtcore's IndexOB, Cycles' IndexOB, the report) of the scene exported as F12."""
+    cycles = importlib.import_module(f"{addon.__name__}.headless.cycles")
+    render_export = importlib.import_module(f"{addon.__name__}.render_export")
+    rtcore = addon.core.rtcore
+
+    def run(camera):
+        scene, rt_camera, report = render_export.export_as_render()
+        rt_camera.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
+        got = rtcore.render(scene, rt_camera, passes=("index",))["index"]
+        return got, cycles.render_cycles(camera).index, report
+
+    return run
+
+
+def collection(scene, name, *objects):
+    """A new child collection of the scene holding ``objects`` (moved out of the scene's own)."""
+    group = bpy.data.collections.new(name)
+    scene.collection.children.link(group)
+    for obj in objects:
+        for owner in list(obj.users_collection):
+            owner.objects.unlink(obj)
+        group.objects.link(obj)
+    return group
+
+
+def layer(name):
+    return bpy.context.view_layer.layer_collection.children[name]
+
+
+def lines(report) -> list[str]:
+    return [f"{e.name}: {e.action}: {e.reason}" for e in report.entries]
+
+
+# -- D2: indirect-only collections ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("flags", [("indirect_only",), ("indirect_only", "holdout")])
+def test_indirect_only_object_against_cycles(fresh_scene, against_cycles, flags):
+    """Indirect-only: not in Cycles' camera passes, nor in rtcore's; holdout as well: a holdout."""
+    camera = add_camera(fresh_scene)
+    add_primitive("primitive_cube_add", "Wall", 1, (0, 3, 1), size=4)
+    bouncer = add_primitive("primitive_cube_add", "Bouncer", 2, (-0.8, 0, 1), size=1.2)
+    add_primitive("primitive_cube_add", "Direct", 3, (1.2, 0, 1), size=1.0)
+    collection(fresh_scene, "Indirect", bouncer)
+    for flag in flags:
+        setattr(layer("Indirect"), flag, True)
+    got, want, report = against_cycles(camera)
+    assert (want == 1).sum() > 100 and (want == 3).sum() > 50 and not (want == 2).any()
+    if flags == ("indirect_only",):
+        assert "Bouncer: skipped: in an indirect-only collection" in "\n".join(lines(report))
+        np.testing.assert_array_equal(got, want)
+    else:  # Cycles: a holdout is never indirect-only
+        assert (want == 0).sum() > (want == 3).sum() and "Bouncer" not in report.reasons()
+        np.testing.assert_array_equal(got, want)
+
+
+def test_instances_of_an_indirect_only_instancer_against_cycles(fresh_scene, against_cycles):
+    """A collection-instance Empty in an indirect-only collection: its instances unseen, another Empty's seen."""
+    camera = add_camera(fresh_scene)
+    add_primitive("primitive_cube_add", "Wall", 1, (0, 3, 1), size=4)
+    head = add_primitive("primitive_monkey_add", "Head", 2, (0, 0, 0))
+    head.scale = (0.6, 0.6, 0.6)
+    source = collection(fresh_scene, "Src", head)
+    layer("Src").exclude = True
+    for x, name in ((-1.6, "IndirectHolder"), (1.6, "Plain")):
+        empty = bpy.data.objects.new(name + "Inst", None)
+        empty.instance_type, empty.instance_collection = "COLLECTION", source
+        empty.location = (x, 0, 1)
+        collection(fresh_scene, name).objects.link(empty)
+    layer("IndirectHolder").indirect_only = True
+    got, want, report = against_cycles(camera)
+    columns = np.flatnonzero((want == 2).any(axis=0))
+    assert len(columns) > 5 and columns.min() > want.shape[1] // 2  # only the Plain one, right of the middle
+    assert "IndirectHolderInst/Head: skipped: in an indirect-only collection" in "\n".join(lines(report))
+    assert (got != want).mean() <= RIM
