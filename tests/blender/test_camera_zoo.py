@@ -23,8 +23,9 @@ pytestmark = pytest.mark.blender
 from .scenes import add_primitive, basic_scene  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-#: Cycles' camera for an object that is not a camera (intern/cycles/blender/camera.cpp, BlenderCamera).
-CYCLES_DEFAULTS = {"lens": 50.0, "sensor_width": 36.0, "sensor_height": 24.0, "sensor_fit": "AUTO",
+#: Cycles' camera for an object that is not a camera (intern/cycles/blender/camera.cpp, BlenderCamera;
+#: the lens: 50 mm with bpy 4.5, 35 mm with bpy 5.3, measured against Cycles' own render).
+CYCLES_DEFAULTS = {"sensor_width": 36.0, "sensor_height": 24.0, "sensor_fit": "AUTO",
                    "shift_x": 0.0, "shift_y": 0.0, "clip_start": 1e-5, "clip_end": 1e5}
 SPOT_SIZE = math.radians(60.0)
 
@@ -95,7 +96,7 @@ def test_f12_through_an_object_that_is_not_a_camera(fresh_scene, addon, tmp_path
     basic_scene(scene)
     scene.camera = viewer(kind, scene)
     got = f12_passes(scene, tmp_path / "through.exr")
-    settings = dict(CYCLES_DEFAULTS)
+    settings = dict(CYCLES_DEFAULTS, lens=50.0 if bpy.app.version < (5, 0, 0) else 35.0)  # measured
     if kind == "SPOT":
         # Cycles: "can also look through spot light", in float32 (what a camera's lens holds)
         settings["lens"] = float(np.float32(16.0) / np.tan(np.float32(SPOT_SIZE) * np.float32(0.5)))
@@ -112,15 +113,16 @@ def test_f12_through_an_object_that_is_not_a_camera(fresh_scene, addon, tmp_path
     assert {1.0, 2.0, 3.0} <= set(np.unique(got["IndexOB"]))  # the scene is in view
 
 
-def test_headless_renders_through_an_empty_as_cycles(fresh_scene, addon, tmp_path):
-    """compare agrees with Cycles through an Empty (it refused the file), and render reports no error."""
+@pytest.mark.parametrize("kind", ["EMPTY", "SPOT"])
+def test_headless_renders_through_an_object_as_cycles(fresh_scene, addon, tmp_path, kind):
+    """compare agrees with Cycles through an Empty or a spot light (it refused the file)."""
     scene = fresh_scene
     basic_scene(scene)
-    scene.camera = viewer("EMPTY", scene)
-    path = save_copy(tmp_path, "empty_camera")
+    scene.camera = viewer(kind, scene)
+    path = save_copy(tmp_path, "object_camera")
     done, result = compare(path)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert result["camera"] == "ViewEmpty" and result["verdict"]["passed"], result["verdict"]
+    assert result["camera"] == scene.camera.name and result["verdict"]["passed"], result["verdict"]
     assert {n for m in result["objects"].values() for n in m["names"]} == {"Ball", "Crate", "Floor"}
 
 
