@@ -129,6 +129,43 @@ def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | Invisible |
     return _image_mask(material, link, invert, threshold)
 
 
+def holdout_weight(node, depth: int = 0) -> float | None:
+    """The Holdout weight a shader node's closure carries (Cycles sums it over the closures:
+    1 for a Holdout, mixed by a constant Fac, added by an Add Shader), or None when it
+    depends on a linked Fac (varies over the surface) or the tree is too deep to follow."""
+    if node is None:
+        return 0.0  # an unlinked shader socket: no closure
+    if depth > 64:
+        return None
+    kind = node.type
+    if kind == "HOLDOUT":
+        return 1.0
+    if kind == "REROUTE":
+        return holdout_weight(linked_node(node, 0), depth + 1)
+    if kind == "ADD_SHADER":
+        parts = [holdout_weight(linked_node(node, k), depth + 1) for k in (0, 1)]
+        return None if None in parts else parts[0] + parts[1]
+    if kind == "MIX_SHADER":
+        parts = [holdout_weight(linked_node(node, k), depth + 1) for k in (1, 2)]
+        if None in parts or parts[0] == parts[1]:
+            return None if None in parts else parts[0]
+        if input_link(node, 0) is not None:
+            return None
+        fac = min(max(float(node.inputs[0].default_value), 0.0), 1.0)  # Cycles clamps it
+        return (1.0 - fac) * parts[0] + fac * parts[1]
+    return 0.0
+
+
+def is_holdout(material) -> bool:
+    """Whether ``material``'s surface is a Holdout wherever it is hit (its Holdout weight is
+    exactly 1: Cycles then writes the background to the data passes, as for a holdout object).
+    A partial or texture-driven holdout is not: Cycles writes the surface's data there."""
+    tree = node_tree(material) if material is not None else None
+    output = active_output(tree, "OUTPUT_MATERIAL") if tree is not None else None
+    shader = linked_node(output, "Surface")
+    return shader is not None and holdout_weight(shader) == 1.0
+
+
 def _image_mask(material, link, invert: bool, threshold: float) -> tuple[AlphaMask | None, str | None]:
     """The mask of an opacity linked from an Image Texture's Alpha, or a note why not."""
     node = link.from_node

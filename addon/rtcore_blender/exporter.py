@@ -172,6 +172,7 @@ class Exporter:
         self.instanced_by: set[str] = set()
         self.instance_parents: set[str] = set()  # see find_instance_parents
         self.masks: dict[str, object] = {}  # material name -> its cutout.AlphaMask or None
+        self.holdouts: dict[str, bool] = {}  # material name -> whether its surface is a Holdout
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.faceless: dict[str, str] = {}
         self.images: dict = {}  # (image, interpolation, extension) -> rtcore texture, read once
@@ -230,21 +231,37 @@ class Exporter:
             return False
         return bool(test(view_layer=self.depsgraph.view_layer))
 
-    def pass_index(self, inst) -> int:
+    def pass_index(self, inst, materials=()) -> int:
         """The instance's IndexOB value: its object's pass index, 0 (the background's) for a holdout.
 
         Cycles writes a holdout object (``is_holdout``, or in a holdout collection of the
         view layer, its own or its instancer's) to the data passes as background while it
-        hides what lies behind it (measured: IndexOB 0, Depth 1e10 there).
+        hides what lies behind it (measured: IndexOB 0, Depth 1e10 there); and so a surface
+        whose material is a Holdout (:func:`cutout.is_holdout`): ``materials`` are those of
+        the faces placed (every one must be a Holdout).
         """
         obj = inst.object
-        holders = [obj] + ([inst.parent] if inst.is_instance and inst.parent is not None else [])
-        layer = self.depsgraph.view_layer
-        if any(h.is_holdout or h.original.holdout_get(view_layer=layer) for h in holders):
+        if self.held_out(inst):
             self.report.add(obj.name, "approximated", "holdout: traced with pass index 0 (the background's), "
                             "hiding what is behind it; its depth and normal are written where Cycles writes the background")
             return 0
+        materials = [m for m in materials if m is not None]
+        if materials and all(self.holdout_material(m) for m in materials):
+            names = ", ".join(sorted({m.name for m in materials}))
+            self.report.add(obj.name, "approximated", f"material {names} is a Holdout: traced with pass index 0 (the "
+                            "background's), hiding what is behind it; its depth and normal are written where Cycles "
+                            "writes the background")
+            return 0
+        if any(self.holdout_material(m) for m in materials):
+            self.report.add(obj.name, "approximated", "some of its materials are Holdouts, but it is traced whole "
+                            f"({_settings(obj)[0].lower()} primitive or Boolean CSG): not held out")
         return int(obj.pass_index)
+
+    def holdout_material(self, material) -> bool:
+        """Whether ``material``'s surface is a Holdout everywhere (read once per material)."""
+        if material.name not in self.holdouts:
+            self.holdouts[material.name] = cutout.is_holdout(material)
+        return self.holdouts[material.name]
 
     # -- walking the depsgraph ----------------------------------------------------------
 
@@ -369,7 +386,8 @@ class Exporter:
         self.report.count(kind)
         placed = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
         material = self.add_material(obj)
-        self.scene.add(placed, name=name, index=self.pass_index(inst), material=material)
+        index = self.pass_index(inst, [slot.material for slot in obj.material_slots])
+        self.scene.add(placed, name=name, index=index, material=material)
 
     def object_shape(self, obj, notes: list[str], mask=None):
         """``(kind, shape)``, or ``(reason, None)`` when the object has no faces;
@@ -450,7 +468,7 @@ class Exporter:
         for slot, shape in parts:
             placed = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
             material = self.material_name(materials[slot])
-            self.scene.add(placed, name=name, index=self.pass_index(inst), material=material)
+            self.scene.add(placed, name=name, index=self.pass_index(inst, [materials[slot]]), material=material)
 
     def part_shapes(self, obj, notes: list[str], masks) -> tuple:
         """``((slot, mesh), ...)``: the triangles of each material slot the faces use

@@ -1,7 +1,7 @@
 """Blender shader node trees as rtcore node graphs (:mod:`rtcore.materials`), images and colours.
 
 :func:`shader_graph` reads a material's surface: Principled, Diffuse,
-Glossy/Metallic, Glass, Transparent, Emission, Mix Shader and Add Shader, whose
+Glossy/Metallic, Glass, Transparent, Emission, Holdout (black), Mix Shader and Add Shader, whose
 inputs are constants, Image Texture nodes (through the mesh's UV map) or Color
 Attribute nodes; anything else becomes its viewport colour with a report line.
 A plain Principled BSDF with constant inputs gives None (the material's plain
@@ -76,6 +76,11 @@ class _Reader:
             if kind == "ADD_SHADER":
                 return m.Add(*parts)
             return m.Mix(self.value(node.inputs[0]), *parts)
+        if kind == "HOLDOUT":
+            # Cycles' holdout: no light, and alpha cleared (a surface all Holdout: see cutout.is_holdout)
+            self.report.add(self.label, "approximated", f"{node.name}: shaded black (Cycles also clears the "
+                                                        "alpha where it is a holdout)")
+            return m.Diffuse(m.Constant((0.0, 0.0, 0.0)))
         self.report.add(self.label, "approximated", f"shader node {node.name} ({kind}) is not supported: "
                                                     "the material's viewport colour used")
         return m.Diffuse(m.Constant(self.viewport_color))

@@ -100,3 +100,57 @@ def test_instances_of_an_indirect_only_instancer_against_cycles(fresh_scene, aga
     assert len(columns) > 5 and columns.min() > want.shape[1] // 2  # only the Plain one, right of the middle
     assert "IndirectHolderInst/Head: skipped: in an indirect-only collection" in "\n".join(lines(report))
     assert (got != want).mean() <= RIM
+
+
+# -- D3: Holdout shader nodes --------------------------------------------------------------------
+
+
+def holdout_material(name, kind):
+    """A material whose surface is a Holdout node, or a Mix Shader between a Principled BSDF and one."""
+    mat = principled(name)
+    tree = mat.node_tree
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    holdout = tree.nodes.new("ShaderNodeHoldout")
+    if kind == "node":
+        tree.links.new(holdout.outputs[0], out.inputs["Surface"])
+        return mat
+    mix = tree.nodes.new("ShaderNodeMixShader")
+    mix.inputs[0].default_value = {"mix 1": 1.0, "mix 0.5": 0.5}[kind]
+    tree.links.new(next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED").outputs[0], mix.inputs[1])
+    tree.links.new(holdout.outputs[0], mix.inputs[2])
+    tree.links.new(mix.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+@pytest.mark.parametrize("kind", ["node", "mix 1", "mix 0.5"])
+def test_holdout_material_against_cycles(fresh_scene, against_cycles, kind):
+    """A surface all Holdout is background in IndexOB and hides the wall; half a Holdout is the object."""
+    camera = add_camera(fresh_scene)
+    add_primitive("primitive_cube_add", "Wall", 1, (0, 3, 1), size=4)
+    box = add_primitive("primitive_cube_add", "Box", 2, (0, 0, 1), size=1.5)
+    box.data.materials.append(holdout_material("Hold", kind))
+    got, want, report = against_cycles(camera)
+    held = kind != "mix 0.5"
+    assert (want == 1).sum() > 100 and ((want == 0) if held else (want == 2)).sum() > 100
+    assert not (want == 2).any() if held else True
+    assert any(line.startswith("Box: approximated: material Hold is a Holdout") for line in lines(report)) == held
+    np.testing.assert_array_equal(got, want)
+
+
+def test_holdout_material_slot_against_cycles(fresh_scene, against_cycles):
+    """A cube whose front face has a Holdout material and the others not: only that face is held out."""
+    camera = add_camera(fresh_scene, location=(0.0, -8.0, 6.0), rotation=(np.radians(55), 0.0, 0.0))
+    add_primitive("primitive_cube_add", "Wall", 1, (0, 3, 1), size=4)
+    box = add_primitive("primitive_cube_add", "Box", 2, (0, 0, 1), size=2)
+    box.data.materials.append(principled("Solid"))
+    box.data.materials.append(holdout_material("Hold", "node"))
+    front = [p.index for p in box.data.polygons if p.normal.y < -0.5]
+    assert len(front) == 1
+    box.data.polygons[front[0]].material_index = 1
+    got, want, report = against_cycles(camera)
+    # The top face is the box; the front face (below it in the picture) the background
+    assert (want == 2).sum() > 100 and (want == 0).sum() > 100
+    rows_box, rows_hole = np.flatnonzero((want == 2).any(axis=1)), np.flatnonzero((want == 0).any(axis=1))
+    assert rows_box.mean() < rows_hole.mean()
+    assert "Box: approximated: material Hold is a Holdout" in "\n".join(lines(report))
+    np.testing.assert_array_equal(got, want)
