@@ -130,6 +130,30 @@ def _analytic_from_mesh(mesh, primitive, quadric):
     return recognize.forced_primitive(primitive, arrays["vertices"], quadric)
 
 
+#: A transform whose linear part has a condition number this large (or a zero or
+#: non-finite one) flattens what it places (a zero scale): see Exporter.place.
+FLAT_CONDITION = 1e8
+
+
+def flattening(matrix) -> bool:
+    """Whether the 4x4 ``matrix`` flattens space (its 3x3 part's smallest singular value
+    below 1/FLAT_CONDITION of its largest: relative to the matrix's own scale)."""
+    singular = np.linalg.svd(np.asarray(matrix, dtype=np.float64)[:3, :3], compute_uv=False)
+    return not (np.isfinite(singular).all() and singular[-1] > singular[0] / FLAT_CONDITION)
+
+
+def world_mesh(mesh, matrix):
+    """``mesh`` with ``matrix`` applied to its vertices (flat shaded, its UVs and colour
+    attributes kept), or None when no triangle keeps an area (flattened to a line or point)."""
+    M = np.asarray(matrix, dtype=np.float64)
+    vertices = mesh.vertices @ M[:3, :3].T + M[:3, 3]
+    flat = rtcore.Mesh(vertices, mesh.faces, uvs=mesh.uvs)
+    if not np.abs(flat.face_normals).any():
+        return None
+    flat.corner_attributes = getattr(mesh, "corner_attributes", None) or {}
+    return flat
+
+
 # -- the exporter ---------------------------------------------------------------------
 
 
@@ -173,6 +197,9 @@ class Exporter:
         self.instance_parents: set[str] = set()  # see find_instance_parents
         self.masks: dict[str, object] = {}  # material name -> its cutout.AlphaMask or None
         self.holdouts: dict[str, bool] = {}  # material name -> whether its surface is a Holdout
+        self.users: dict[tuple, int] = {}  # geometry key -> objects placing it (see place)
+        self.flattened: list[tuple] = []  # objects under a singular matrix, placed by add_flattened
+        self.flat_meshes: dict[tuple, list] = {}  # shape key -> triangle meshes of its shapes (flat_sources)
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.faceless: dict[str, str] = {}
         self.images: dict = {}  # (image, interpolation, extension) -> rtcore texture, read once
@@ -307,6 +334,7 @@ class Exporter:
                 continue
             self.add_instance(inst)
         self.add_unpresented()
+        self.add_flattened()
         # Objects without faces that only instance others are not "skipped"
         for name, reason in self.faceless.items():
             if name not in self.instanced_by:
@@ -384,10 +412,9 @@ class Exporter:
             self.faceless[name] = kind
             return
         self.report.count(kind)
-        placed = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
         material = self.add_material(obj)
         index = self.pass_index(inst, [slot.material for slot in obj.material_slots])
-        self.scene.add(placed, name=name, index=index, material=material)
+        self.place(obj, name, matrix, self.geometry_key(obj), [(shape, material, index)], key)
 
     def object_shape(self, obj, notes: list[str], mask=None):
         """``(kind, shape)``, or ``(reason, None)`` when the object has no faces;
@@ -465,10 +492,64 @@ class Exporter:
             self.faceless[name] = "the evaluated mesh has no faces"
             return
         self.report.count("mesh")
-        for slot, shape in parts:
-            placed = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
-            material = self.material_name(materials[slot])
-            self.scene.add(placed, name=name, index=self.pass_index(inst, [materials[slot]]), material=material)
+        placed = [(shape, self.material_name(materials[slot]), self.pass_index(inst, [materials[slot]]))
+                  for slot, shape in parts]
+        self.place(obj, name, matrix, self.geometry_key(obj), placed, key)
+
+    # -- placing shapes, and transforms with a zero scale -------------------------------------
+
+    def place(self, obj, name, matrix, users_key, placed, key):
+        """Add ``placed`` ``[(shape, material, index), ...]``, the shapes of one object, at ``matrix``.
+
+        A singular matrix (a zero scale) flattens them: rtcore's :class:`~rtcore.Instance`
+        is never hit then, while Cycles applies the transform of a mesh only one object
+        uses to its vertices and traces it flat (measured: a sphere of scale (1, 1, 0)
+        seen from above is a disc); a mesh several objects use it instances, and shows
+        nothing. Which of the two is known once every object is counted (``users_key``,
+        its geometry: :meth:`add_flattened`); the triangles are read now (``key``, the
+        shape's cache key), while the depsgraph's instance is alive.
+        """
+        self.users[users_key] = self.users.get(users_key, 0) + 1
+        if flattening(matrix):
+            sources = self.flat_sources(obj, key, placed)
+            self.flattened.append((users_key, name, matrix, placed, sources))
+            return
+        for shape, material, index in placed:
+            shape = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
+            self.scene.add(shape, name=name, index=index, material=material)
+
+    def flat_sources(self, obj, key, placed) -> list:
+        """The triangle meshes of ``placed``'s shapes (an analytic shape's: the evaluated mesh), or None each."""
+        if key not in self.flat_meshes:
+            meshes = [shape if shape.kind == "mesh" else None for shape, _, _ in placed]
+            if None in meshes:
+                arrays = self.object_arrays(obj, [])
+                mesh = _mesh_shape(arrays) if arrays is not None and len(arrays["faces"]) else None
+                meshes = [m if m is not None else mesh for m in meshes]
+            self.flat_meshes[key] = meshes
+        return self.flat_meshes[key]
+
+    def add_flattened(self):
+        """The objects under a singular matrix: traced flat in world space when their mesh has one user."""
+        for users_key, name, matrix, placed, sources in self.flattened:
+            users = self.users[users_key]
+            if users > 1:
+                kept = [(rtcore.Instance(shape, matrix), material, index) for shape, material, index in placed]
+                kept = [k for k in kept if not k[0].singular]
+                if not kept:
+                    self.report.add(name, "skipped", f"a zero scale flattens it, and its mesh is used by {users} objects: "
+                                    "not seen (as in Cycles, which applies only a single user's transform)")
+            else:
+                kept = [(world_mesh(mesh, matrix), material, index)
+                        for mesh, (_, material, index) in zip(sources, placed) if mesh is not None]
+                kept = [k for k in kept if k[0] is not None]
+                if kept:
+                    self.report.add(name, "mesh", "a zero scale flattens it: its triangles traced in world space "
+                                    "(as Cycles applies the transform of a mesh with one user)")
+                else:
+                    self.report.add(name, "skipped", "a zero scale flattens it to a line or a point: nothing to see")
+            for shape, material, index in kept:
+                self.scene.add(shape, name=name, index=index, material=material)
 
     def part_shapes(self, obj, notes: list[str], masks) -> tuple:
         """``((slot, mesh), ...)``: the triangles of each material slot the faces use
@@ -537,6 +618,9 @@ class Exporter:
         operands (in the object's space), or None (then the evaluated mesh is traced)."""
         modifiers = [m for m in obj.modifiers if self.modifier_enabled(m)]
         if not modifiers or any(m.type != "BOOLEAN" for m in modifiers):
+            return None
+        if flattening(obj.matrix_world):
+            self.report.add(obj.name, "mesh", "Boolean object with a zero scale: evaluated mesh traced")
             return None
         primitive, quadric = _settings(obj)
         # The base is the mesh before the modifiers, read (not changed) from the original

@@ -154,3 +154,37 @@ def test_holdout_material_slot_against_cycles(fresh_scene, against_cycles):
     assert rows_box.mean() < rows_hole.mean()
     assert "Box: approximated: material Hold is a Holdout" in "\n".join(lines(report))
     np.testing.assert_array_equal(got, want)
+
+
+# -- D4: zero scales -----------------------------------------------------------------------------
+
+
+def test_zero_scale_against_cycles(fresh_scene, against_cycles):
+    """Seen from above: single-user meshes of a zero z scale are flat shapes (a disc, a flat Suzanne,
+    a flat Boolean), as in Cycles; three linked duplicates of a flattened rock are not seen in either."""
+    camera = add_camera(fresh_scene, location=(0.0, 0.0, 9.0), rotation=(0.0, 0.0, 0.0))
+    add_primitive("primitive_plane_add", "Floor", 1, (0, 0, 0), size=30)
+    ball = add_primitive("primitive_uv_sphere_add", "FlatBall", 2, (-2.2, 0, 0.8), radius=1.0)
+    monkey = add_primitive("primitive_monkey_add", "FlatMonkey", 3, (0.4, 1.2, 0.5))
+    rock = add_primitive("primitive_ico_sphere_add", "FlatRock", 4, (2.2, -1, 0.5), radius=0.7, subdivisions=2)
+    gone = add_primitive("primitive_cube_add", "ZeroAll", 5, (0.4, -1.5, 0.5), size=1.0)
+    crate = add_primitive("primitive_cube_add", "FlatCrate", 6, (-0.9, -1.6, 0.5), size=0.8)
+    cutter = add_primitive("primitive_uv_sphere_add", "Cutter", 7, (-0.9, -1.6, 0.9), radius=0.3)
+    cutter.hide_render = True
+    crate.modifiers.new("Cut", "BOOLEAN").object = cutter
+    for k in range(2):
+        dup = bpy.data.objects.new(f"FlatRockDup{k}", rock.data)
+        fresh_scene.collection.objects.link(dup)
+        dup.location, dup.pass_index = (2.2, 0.6 + 1.4 * k, 0.5), 4
+    for obj in (ball, monkey, rock, crate, *(o for o in fresh_scene.objects if o.name.startswith("FlatRockDup"))):
+        obj.scale = (1.0, 1.0, 0.0)
+    gone.scale = (0.0, 0.0, 0.0)
+    got, want, report = against_cycles(camera)
+    assert (want == 2).sum() > 200 and (want == 3).sum() > 100 and (want == 6).sum() > 20
+    assert not (want == 4).any() and not (want == 5).any()
+    text = "\n".join(lines(report))
+    for name in ("FlatBall", "FlatMonkey", "FlatCrate"):
+        assert f"{name}: mesh: a zero scale flattens it" in text
+    assert "FlatRockDup1: skipped: a zero scale flattens it, and its mesh is used by 3 objects" in text
+    assert "ZeroAll: skipped: a zero scale flattens it to a line or a point" in text
+    assert (got != want).mean() <= RIM
