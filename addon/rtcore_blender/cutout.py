@@ -77,7 +77,8 @@ class AlphaMask:
 
 @dataclass(frozen=True)
 class Invisible:
-    """A material Cycles' data passes do not see at all (measured, bpy 4.5, one sample), and why."""
+    """A material left out (measured, bpy 4.5, one sample: Cycles' data passes do not see a
+    Transparent BSDF at all; a dense volume they do see, and rtcore cannot trace it), and why."""
 
     reason: str
 
@@ -93,8 +94,8 @@ def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | Invisible |
     -------
     (AlphaMask, Invisible or None; str or None)
         :class:`Invisible` for a material the data passes see through
-        everywhere (a Transparent BSDF, a constant opacity below the threshold,
-        a volume with no surface); None when it is opaque (or transparent in a
+        everywhere (a Transparent BSDF, a constant opacity below the threshold),
+        or cannot trace (a volume with no surface); None when it is opaque (or transparent in a
         way rtcore does not follow: the note says how).
     """
     tree = node_tree(material) if material is not None else None
@@ -102,8 +103,8 @@ def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | Invisible |
     shader = linked_node(output, "Surface")
     if shader is None:
         if linked_node(output, "Volume") is not None:
-            return Invisible("a volume with no surface shader: rtcore traces no volume, and Cycles' data passes "
-                             "see through its surface"), None
+            return Invisible("a volume with no surface shader: volumes cannot be traced by rtcore "
+                             "(Cycles' passes show what is behind only where the volume is thin)"), None
         return None, None
     if shader.type == "BSDF_TRANSPARENT":
         return Invisible("its material is a Transparent BSDF: Cycles' data passes see through it"), None

@@ -188,3 +188,28 @@ def test_zero_scale_against_cycles(fresh_scene, against_cycles):
     assert "FlatRockDup1: skipped: a zero scale flattens it, and its mesh is used by 3 objects" in text
     assert "ZeroAll: skipped: a zero scale flattens it to a line or a point" in text
     assert (got != want).mean() <= RIM
+
+
+# -- D7: dense volumes ---------------------------------------------------------------------------
+
+
+def test_dense_volume_message_against_cycles(fresh_scene, against_cycles):
+    """A dense volume: Cycles writes the background there (not the wall behind), as the skip line says."""
+    camera = add_camera(fresh_scene)
+    add_primitive("primitive_cube_add", "Wall", 1, (0, 3, 1), size=4)
+    fog = add_primitive("primitive_cube_add", "Fog", 2, (0, 0, 1), size=2)
+    mat = principled("Fog")
+    tree = mat.node_tree
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    tree.links.remove(out.inputs["Surface"].links[0])
+    volume = tree.nodes.new("ShaderNodeVolumePrincipled")
+    volume.inputs["Density"].default_value = 5.0
+    tree.links.new(volume.outputs[0], out.inputs["Volume"])
+    fog.data.materials.append(mat)
+    got, want, report = against_cycles(camera)
+    reason = report.reasons()["Fog"]
+    assert "volumes cannot be traced by rtcore" in reason and "only where the volume is thin" in reason
+    assert "see through" not in reason
+    # Inside the fog's silhouette (rtcore's wall pixels in front of which Cycles sees the fog) Cycles writes 0
+    hidden = (got == 1) & (want != 1)
+    assert hidden.sum() > 200 and (want[hidden] == 0).mean() > 0.9
