@@ -537,8 +537,8 @@ class Exporter:
                 kept = [(rtcore.Instance(shape, matrix), material, index) for shape, material, index in placed]
                 kept = [k for k in kept if not k[0].singular]
                 if not kept:
-                    self.report.add(name, "skipped", f"a zero scale flattens it, and its mesh is used by {users} objects: "
-                                    "not seen (as in Cycles, which applies only a single user's transform)")
+                    self.report.add(name, "skipped", f"a zero scale flattens it, and its mesh is used by {users} "
+                                    "objects: not seen (as in Cycles, which applies only a single user's transform)")
             else:
                 kept = [(world_mesh(mesh, matrix), material, index)
                         for mesh, (_, material, index) in zip(sources, placed) if mesh is not None]
