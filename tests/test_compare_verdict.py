@@ -1,5 +1,7 @@
 """compare's per-object verdict on hand-made passes (no bpy): ties only on shared edges,
-coplanar surfaces blamed, a lost object named, the analytic bound kept, small objects not judged."""
+coplanar surfaces blamed (on the approximated object where it meets an exact one), a lost object
+named (with the reason it was skipped), the analytic bound kept in pixels, a cut-out's fringe
+allowed on its edges only, small objects not judged."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import pytest
 from rtcore_blender.headless.compare import _log_pass_indices
 from rtcore_blender.headless.metrics import Rendered, classify, compare_passes
 from rtcore_blender.headless.summary import dumps, summary_lines
-from rtcore_blender.headless.verdict import MIN_PIXELS, judge
+from rtcore_blender.headless.verdict import MIN_PIXELS, OUTLINE_FLIP_FRACTION, judge
 
 H, W = 40, 60
 FLOOR, BOX, DECAL = 1, 2, 3
@@ -111,6 +113,12 @@ def test_an_object_rtcore_did_not_export_is_named_as_such():
     _, verdict = run(passes(*floor_scene()), box_in_front(slice(10, 30), slice(20, 40)), objects)
     (box,) = verdict.failures()
     assert box.kind == "not exported" and "did not export" in box.problems[0]
+    # skipped on purpose: the export report's reason is repeated, and it still fails
+    reason = "constant opacity 0.4 below the alpha threshold 0.5"
+    objects[BOX] = {"names": ["Box"], "shapes": [], "kind": "not exported", "skipped": reason}
+    _, verdict = run(passes(*floor_scene()), box_in_front(slice(10, 30), slice(20, 40)), objects)
+    (box,) = verdict.failures()
+    assert box.problems == [f"Cycles sees it on 400 px, rtcore did not export it ({reason})"]
 
 
 def disk(radius: float) -> np.ndarray:
@@ -130,11 +138,108 @@ def test_an_analytic_sphere_needs_its_tessellation_bound(bound, passes_):
     sphere = {"names": ["Ball"], "shapes": ["sphere"], "kind": "analytic", "iou_bound": bound}
     result, verdict = run(passes(index_rt, depth_rt), passes(index_cy, depth_cy), facts(**{}) | {BOX: sphere})
     ball = next(o for o in verdict.objects if o.names == ["Ball"])
-    assert 0.80 < ball.judged_iou < 0.99 and ball.needs_iou == bound
-    assert ball.passed is passes_
+    m = result["objects"][str(BOX)]
+    n = ball.pixels
+    allowed = int(np.ceil((1 - bound) * n) + np.ceil(OUTLINE_FLIP_FRACTION * 2 * np.sqrt(np.pi * n)))
+    assert 0.80 < ball.judged_iou < 0.99 and ball.needs_iou == m["both"] / (m["both"] + allowed)
+    assert ball.passed is passes_ is (m["blamed"] <= allowed)
     # a caller's threshold never asks an analytic sphere for more than its bound
     _, strict = run(passes(index_rt, depth_rt), passes(index_cy, depth_cy), facts() | {BOX: sphere}, iou=0.999)
-    assert next(o for o in strict.objects if o.names == ["Ball"]).needs_iou == min(0.999, bound)
+    assert next(o for o in strict.objects if o.names == ["Ball"]).needs_iou == min(0.999, ball.needs_iou)
+
+
+RHO2_UV_SPHERE = 0.9809662902832819  # Blender's 32 x 16 UV sphere (bridge.inscribed_ratio squared)
+
+
+def small_sphere_scene(extra_px: int, chunk: int = 0):
+    """Cycles' faceted sphere: a 90-px disc; rtcore's analytic one: the same disc with ``extra_px``
+    pixels more on its outline, and ``chunk`` pixels of floor seen inside it (a real error)."""
+    yy, xx = np.mgrid[0:H, 0:W]
+    r2 = (yy + 0.5 - 20.3) ** 2 + (xx + 0.5 - 30.2) ** 2
+    order = np.argsort(r2, axis=None)  # pixels by distance from the centre
+    inside_cy = np.zeros(H * W, dtype=bool)
+    inside_cy[order[:90]] = True
+    inside_rt = np.zeros(H * W, dtype=bool)
+    inside_rt[order[:90 + extra_px]] = True
+    inside_rt[order[:chunk]] = False  # the floor through a hole at its centre
+    index_cy, depth = floor_scene()
+    index_rt = index_cy.copy()
+    index_cy[inside_cy.reshape(H, W)] = BOX
+    index_rt[inside_rt.reshape(H, W)] = BOX
+    sphere = {"names": ["Ball"], "shapes": ["sphere"], "kind": "analytic", "iou_bound": RHO2_UV_SPHERE}
+    rt = passes(index_rt, np.where(index_rt == BOX, 5.0, depth))
+    cy = passes(index_cy, np.where(index_cy == BOX, 5.0, depth))
+    return rt, cy, facts() | {BOX: sphere}
+
+
+def test_a_small_sphere_may_differ_by_its_facets_and_outline_pixels_not_by_a_wrong_chunk():
+    """The sweep's small spheres (71-110 px, 2-3 px more than Cycles' mesh: IoU 0.972-0.979 against
+    rho**2 = 0.981) pass on pixel counts; 10 px of floor seen through the sphere do not."""
+    rt, cy, objects = small_sphere_scene(extra_px=3)
+    result, verdict = run(rt, cy, objects)
+    ball = next(o for o in verdict.objects if o.names == ["Ball"])
+    assert result["objects"][str(BOX)]["nearer"] == 3 and ball.judged_iou < RHO2_UV_SPHERE
+    assert ball.passed, verdict.message()
+    # 2 px for the facets (ceil(0.019 * 93)), 4 for the outline (ceil(0.1 * 2 sqrt(93 pi))): 6 allowed
+    rt, cy, objects = small_sphere_scene(extra_px=0, chunk=10)
+    result, verdict = run(rt, cy, objects)
+    ball = next(o for o in verdict.objects if o.names == ["Ball"])
+    assert result["objects"][str(BOX)]["farther"] == 10
+    assert not ball.passed and "10 px blamed on it (6 allowed)" in ball.problems[0]
+    # still 3 px more on the outline, with the chunk: fails
+    _, verdict = run(*small_sphere_scene(extra_px=3, chunk=10))
+    assert not next(o for o in verdict.objects if o.names == ["Ball"]).passed
+
+
+def test_where_an_exact_box_meets_an_analytic_sphere_at_the_same_depth_the_sphere_is_blamed():
+    """blenderseed duplis/03 at 400 px: an instanced box through an analytic sphere; pixels at the
+    same depth off the edge they share were blamed on both, failing the exact box."""
+    index_cy, depth = floor_scene()
+    index_cy[10:30, 10:30] = BOX
+    index_cy[10:30, 30:50] = DECAL
+    depth = np.where(index_cy == FLOOR, 10.0, 5.0)
+    index_rt = index_cy.copy()
+    index_rt[20, 36] = BOX  # one engine sees the box's face where the other sees the sphere's
+    index_rt[12, 40] = BOX
+    sphere = {"names": ["Ball"], "shapes": ["sphere"], "kind": "analytic", "iou_bound": 0.98}
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), facts() | {DECAL: sphere})
+    box, ball = result["objects"][str(BOX)], result["objects"][str(DECAL)]
+    assert box["coplanar"] == 0 and ball["coplanar"] == 2 and box["judged_iou"] == 1.0
+    assert next(o for o in verdict.objects if o.names == ["Box"]).passed
+    # two exact objects at the same depth: both blamed, as before
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth))
+    assert result["objects"][str(BOX)]["coplanar"] == 2 and result["objects"][str(DECAL)]["coplanar"] == 2
+    assert {o.names[0] for o in verdict.failures()} == {"Box", "Decal"}
+
+
+def test_a_linear_cutout_may_differ_on_its_own_edges_only():
+    """An exact mesh with holes of a Linear-filtered alpha: Cycles' single sample decides the pixels
+    near the threshold, along the holes' edges; a wrong pixel inside the opaque part still fails."""
+    index_cy, depth = floor_scene()
+    index_cy[5:35, 10:50] = DECAL
+    index_cy[15:25, 20:30] = FLOOR  # a hole
+    depth = np.where(index_cy == DECAL, 6.0, 10.0)
+    index_rt = index_cy.copy()
+    fringe = [(15, 22), (24, 27), (18, 19)]  # on the hole's edge: two inside the hole, one on its rim
+    for y, x in fringe:
+        index_rt[y, x] = DECAL if index_cy[y, x] == FLOOR else FLOOR
+    rt_depth = np.where(index_rt == DECAL, 6.0, 10.0)
+    cutout = {"names": ["Decal"], **EXACT, "cutout_fringe": True}
+    result, verdict = run(passes(index_rt, rt_depth), passes(index_cy, depth), facts() | {DECAL: cutout})
+    decal = result["objects"][str(DECAL)]
+    assert decal["blamed"] == decal["blamed_on_edges"] == 3
+    assert verdict.passed, verdict.message()
+    # the same pixels without the cut-out fact: an exact object, they fail it
+    _, plain = run(passes(index_rt, rt_depth), passes(index_cy, depth))
+    assert [o.names for o in plain.failures()] == [["Decal"]]
+    # one more pixel wrong, in the middle of the opaque part: fails
+    index_rt[8, 40] = FLOOR
+    rt_depth = np.where(index_rt == DECAL, 6.0, 10.0)
+    result, verdict = run(passes(index_rt, rt_depth), passes(index_cy, depth), facts() | {DECAL: cutout})
+    decal = result["objects"][str(DECAL)]
+    assert decal["blamed"] == 4 and decal["blamed_on_edges"] == 3
+    assert [o.names for o in verdict.failures()] == [["Decal"]]
+    assert "4 px blamed on it (3 allowed)" in verdict.failures()[0].problems[0]
 
 
 def test_small_objects_are_listed_not_judged_and_thresholds_apply():

@@ -70,6 +70,7 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     with bpy.context.temp_override(view_layer=layer):  # its depsgraph: the objects of that layer
         facts = object_facts(scene)
     _name_the_unexported(facts, layer)
+    _add_report_facts(facts, report)
     stage("rtcore", "rendering with rtcore")
     rt_passes, render_s = render_rtcore(scene, camera, accel=accel, workers=threads)
     rt = Rendered(
@@ -126,6 +127,23 @@ def _name_the_unexported(facts: dict[int, dict], layer) -> None:
             continue
         if obj.name not in entry["names"]:
             entry["names"].append(obj.name)
+
+
+def _add_report_facts(facts: dict[int, dict], report) -> None:
+    """The export report's facts the verdict reads: ``skipped`` (why rtcore left an object
+    out) on the entries not exported, ``cutout_fringe`` on an object traced as an alpha
+    cut-out of a Linear or Cubic texture (its edges within a texel of Cycles')."""
+    reasons = report.reasons()
+    fringe = {e.name for e in report.entries if e.reason.startswith("alpha cut-out:") and "interpolation" in e.reason}
+    for entry in facts.values():
+        # An instance is named "parent/object"; the report names the object
+        own = {name.rpartition("/")[2] for name in entry["names"]} | set(entry["names"])
+        if not entry["shapes"]:
+            why = sorted({reasons[n] for n in own if n in reasons})
+            if why:
+                entry["skipped"] = "; ".join(why)
+        elif own & fringe:
+            entry["cutout_fringe"] = True
 
 
 @contextlib.contextmanager

@@ -10,14 +10,23 @@ pixel whose object differs is one of four kinds (:func:`classify`):
             engine's object in the pixel's 3×3 neighbourhood). Nobody's fault.
 *coplanar*  the same depth, but not on an edge: one engine sees a surface where
             the other sees through it to a coplanar one (a decal traced opaque
-            over a floor). Blamed on both objects.
+            over a floor). Blamed on both objects, except where one of the two
+            is exact (:data:`EXACT_SHAPES`) and the other approximated (an
+            analytic sphere against Cycles' faceted mesh): there the pixel is
+            blamed on the approximated one only, the exact surface being where
+            Cycles has it (measured: an instanced box through an analytic
+            sphere, blenderseed "duplis/03" at 400 px, 2 such pixels, 13 ties).
 *nearer*    rtcore sees a nearer surface than Cycles (an analytic surface
             covering more than Cycles' inscribed mesh): blamed on rtcore's object.
 *farther*   rtcore sees a farther surface (it lets Cycles' object through, or
             misses it): blamed on Cycles' object.
 
 An object's *judged IoU* leaves out the pixels blamed on other objects and the
-ties: ``both / (both + blamed on it)``; the verdict (:mod:`.verdict`) reads it.
+ties: ``both / (both + blamed on it)``; the verdict (:mod:`.verdict`) reads it,
+with ``both`` (the pixels both engines see it on), ``blamed_on_edges`` (those
+of its blamed pixels on an edge of it in both images: their 8 neighbours hold
+both a hit and a miss in rtcore's mask of it and in Cycles': its outline and
+the edges of its holes, where the two engines put an edge a pixel apart).
 """
 
 from __future__ import annotations
@@ -35,6 +44,9 @@ TIE_RELATIVE_DEPTH = 1e-4
 
 #: Normals on flat faces must agree with Cycles' within this angle (degrees).
 NORMAL_LIMIT_DEG = 0.1
+
+#: Shapes traced exactly like Cycles' mesh of the same object (no tessellation gap).
+EXACT_SHAPES = frozenset({"mesh", "triangles", "box", "plane", "rectangle"})
 
 #: The passes compared (rtcore names, rows of :data:`rtcore.passes.PASSES`).
 DATA_PASSES = ("depth", "index", "normal")
@@ -83,13 +95,23 @@ def _angles_deg(a: NDArray, b: NDArray) -> NDArray:
 class PixelKinds:
     """(H, W) bool masks of :func:`classify`: ``same`` (both see the same object),
     and the four kinds of a differing pixel (disjoint): ``ties``, ``coplanar``,
-    ``nearer``, ``farther``."""
+    ``nearer``, ``farther``; ``coplanar_rt`` and ``coplanar_cy``: the coplanar
+    pixels blamed on rtcore's and on Cycles' object (both, but for an exact
+    object against an approximated one)."""
 
     same: NDArray
     ties: NDArray
     coplanar: NDArray
     nearer: NDArray
     farther: NDArray
+    coplanar_rt: NDArray = None
+    coplanar_cy: NDArray = None
+
+    def __post_init__(self):
+        if self.coplanar_rt is None:
+            self.coplanar_rt = self.coplanar
+        if self.coplanar_cy is None:
+            self.coplanar_cy = self.coplanar
 
 
 def _meets(own: NDArray, other: NDArray) -> NDArray:
@@ -105,8 +127,12 @@ def _meets(own: NDArray, other: NDArray) -> NDArray:
     return found
 
 
-def classify(rt: Rendered, cy: Rendered) -> PixelKinds:
-    """Sort the pixels by what the two engines see there (the module's four kinds)."""
+def classify(rt: Rendered, cy: Rendered, approximated=()) -> PixelKinds:
+    """Sort the pixels by what the two engines see there (the module's four kinds).
+
+    ``approximated``: the pass indices of objects rtcore traces other than as
+    Cycles' mesh (analytic shapes); a coplanar pixel between one of them and
+    an exact object is blamed on the approximated one only."""
     a, b = rt.index, cy.index
     same = (a == b) & (a > 0)
     differ = a != b
@@ -118,8 +144,13 @@ def classify(rt: Rendered, cy: Rendered) -> PixelKinds:
     on_edge = _meets(a, b) & _meets(b, a)
     ties = same_depth & on_edge
     coplanar = same_depth & ~on_edge
+    # Exact against approximated: the approximated object is the one off
+    approx = np.asarray(sorted(approximated), dtype=np.int64)
+    approx_a, approx_b = np.isin(a, approx), np.isin(b, approx)
+    one_side = approx_a ^ approx_b
     return PixelKinds(same=same, ties=ties, coplanar=coplanar,
-                      nearer=rt_nearer & ~same_depth, farther=differ & ~rt_nearer & ~same_depth)
+                      nearer=rt_nearer & ~same_depth, farther=differ & ~rt_nearer & ~same_depth,
+                      coplanar_rt=coplanar & (~one_side | approx_a), coplanar_cy=coplanar & (~one_side | approx_b))
 
 
 def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray,
@@ -131,14 +162,17 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
     rel_err = abs_err / cy.depth[same_mask]
     angles = _angles_deg(rt.normal[same_mask], cy.normal[same_mask])
     inside = same_mask & interior
-    # Blame: the nearer object of the two; both objects of a coplanar pixel
+    # Blame: the nearer object of the two; both objects of a coplanar pixel (but an exact one's)
+    blamed_at = (kinds.nearer & mask_rt) | (kinds.farther & mask_cy) | (kinds.coplanar_rt & mask_rt) | \
+        (kinds.coplanar_cy & mask_cy)
     nearer = int((kinds.nearer & mask_rt).sum())
     farther = int((kinds.farther & mask_cy).sum())
-    coplanar = int((kinds.coplanar & union).sum())
+    coplanar = int((((kinds.coplanar_rt & mask_rt) | (kinds.coplanar_cy & mask_cy))).sum())
     blamed = nearer + farther + coplanar
     return {
         "pixels_rtcore": int(mask_rt.sum()),
         "pixels_cycles": int(mask_cy.sum()),
+        "both": inter,
         "iou": float(inter / union.sum()) if union.any() else None,
         "judged_iou": float(inter / (inter + blamed)) if inter + blamed else None,
         "differing": int((mask_rt ^ mask_cy).sum()),
@@ -146,6 +180,7 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
         "farther": farther,
         "coplanar": coplanar,
         "blamed": blamed,
+        "blamed_on_edges": _blamed_on_edges(mask_rt, mask_cy, blamed_at),
         "ties": int((kinds.ties & union).sum()),
         "depth_abs": _stats(abs_err),
         "depth_rel": _stats(rel_err),
@@ -153,6 +188,33 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
         "normal_deg_faces": _stats(_angles_deg(rt.normal[inside], cy.normal[inside])),
         "normal_over_limit": int((angles > NORMAL_LIMIT_DEG).sum()),
     }
+
+
+def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> int:
+    """The pixels of ``blamed_at`` (H, W) on an edge of the object seen at ``mask_rt`` by
+    rtcore and ``mask_cy`` by Cycles (H, W) in both images: their 8 neighbours hold both a
+    hit and a miss in each mask (so a pixel wrong on its own, or a chunk wrong in one image
+    only, is no edge). Computed in the bounding box of the three, grown by one."""
+    rows, cols = np.nonzero(mask_rt | mask_cy | blamed_at)
+    if not len(rows):
+        return 0
+    y0, y1, x0, x1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    h, w = y1 - y0, x1 - x0
+    on_edges = blamed_at[y0:y1, x0:x1].copy()
+    for mask in (mask_rt, mask_cy):
+        padded = np.pad(mask, 1, constant_values=False)[y0:y1 + 2, x0:x1 + 2]
+        any_hit = np.zeros((h, w), dtype=bool)
+        any_miss = np.zeros((h, w), dtype=bool)
+        # The eight neighbours of each pixel of the box
+        for dy in range(3):
+            for dx in range(3):
+                if dy == dx == 1:
+                    continue
+                shifted = padded[dy:dy + h, dx:dx + w]
+                any_hit |= shifted
+                any_miss |= ~shifted
+        on_edges &= any_hit & any_miss
+    return int(on_edges.sum())
 
 
 def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None) -> dict:
@@ -167,8 +229,9 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     rt, cy : Rendered
         The passes (row 0 at the top) of rtcore and Cycles, same shape.
     objects : dict, optional
-        Pass index -> facts about the object (``names``, ``kind``, ``flat``),
-        copied into the per-object results.
+        Pass index -> facts about the object (``names``, ``kind``, ``flat``,
+        ``shapes``: which are exact, :data:`EXACT_SHAPES`, and which
+        approximated), copied into the per-object results.
 
     Returns
     -------
@@ -176,7 +239,8 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         ``overall`` and ``objects`` (pass index as a string -> metrics): IoU and
         judged IoU, pixel counts (``differing``: the object's pixels in one
         engine only; ``nearer``, ``farther``, ``coplanar``: pixels blamed on
-        it, ``blamed`` their sum; ``ties``), depth errors (absolute and
+        it, ``blamed`` their sum, ``blamed_on_edges`` those on an edge of it in
+        both images; ``both``; ``ties``), depth errors (absolute and
         relative: median, p99, max) and normal errors in degrees where both
         see the object.
     """
@@ -184,7 +248,8 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         raise BlendError(f"rtcore rendered {rt.index.shape[::-1]} pixels, Cycles {cy.index.shape[::-1]}")
     objects = objects or {}
     a, b = rt.index, cy.index
-    kinds = classify(rt, cy)
+    approximated = {k for k, f in objects.items() if f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES}
+    kinds = classify(rt, cy, approximated)
     interior = face_interior(cy)
     overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)
     differ = a != b

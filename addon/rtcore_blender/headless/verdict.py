@@ -5,15 +5,28 @@ image is judged; smaller ones are listed, not judged (a handful of pixels
 holds no IoU worth the name). An object passes when:
 
 - its *judged IoU* (:mod:`.metrics`: the pixels blamed on other objects and
-  the edge ties left out) reaches what it needs:
+  the edge ties left out) reaches what it needs. An object may have
+  ``allowed`` blamed pixels (:func:`allowed_pixels`), and needs the judged
+  IoU it would have with exactly that many: ``both / (both + allowed)``
+  (``both``: the pixels both engines see it on), or the caller's ``iou`` if
+  that is lower:
 
   * an **exact** object (traced as Cycles traces it: triangle meshes, and
-    boxes and planes, the same surfaces as Blender's cube and plane): 1.0, no
-    pixel blamed on it, unless the caller asks for less (``iou``);
+    boxes and planes, the same surfaces as Blender's cube and plane): none,
+    so 1.0, unless the caller asks for less (``iou``);
+  * an exact mesh with an **alpha cut-out of a Linear or Cubic texture**
+    (the fact ``cutout_fringe``): its blamed pixels on its edges only
+    (``blamed_on_edges``: on its outline or a hole's in both images). Cycles' single
+    sample decides the pixels whose interpolated alpha is near the threshold
+    at random (docs/addon.md; measured on glTF's "blender_global_test": 1 px
+    at 160 px wide, 5 px at 400, every one on such an edge); a blamed pixel
+    inside the mask, away from every edge, still fails;
   * an **analytic sphere** against Cycles' tessellated mesh: the mesh holds
     the sphere shrunk by its inscribed ratio ``rho``, so its silhouette covers
     at least ``rho**2`` of the sphere's (``iou_bound``, docs/cycles-checks.md):
-    ``rho**2``, or the caller's ``iou`` if that is lower;
+    ``ceil((1 - rho**2) * N)`` pixels of its ``N``, plus
+    :data:`OUTLINE_FLIP_FRACTION` of its outline's length ``2 sqrt(pi N)``
+    (rounded up) for the pixel sampling of that thin band;
   * any other analytic object (CSG with spheres: no bound is computed from
     its mesh): :data:`ANALYTIC_IOU`, or the caller's ``iou``;
 
@@ -21,7 +34,8 @@ holds no IoU worth the name). An object passes when:
   both see it is at most ``depth_rel``, and on a flat-shaded one the normals
   inside its faces are within :data:`.metrics.NORMAL_LIMIT_DEG` of Cycles';
 - rtcore exported it at all (Cycles shows it and rtcore has no object of
-  that pass index: it fails).
+  that pass index: it fails, with the export report's reason when rtcore
+  skipped it on purpose: the fact ``skipped``).
 
 :func:`judge` reads the result dict of :func:`.compare.compare_blend` (so a
 verdict with other thresholds needs no new render).
@@ -29,9 +43,10 @@ verdict with other thresholds needs no new render).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
-from .metrics import NORMAL_LIMIT_DEG
+from .metrics import EXACT_SHAPES, NORMAL_LIMIT_DEG
 
 #: Objects seen on fewer pixels than this in both images are listed, not judged.
 MIN_PIXELS = 60
@@ -43,8 +58,16 @@ DEPTH_REL = 1e-4
 #: smallest measured on blend/'s CSG (0.9987) and the bound of a 32-segment UV sphere (0.981).
 ANALYTIC_IOU = 0.98
 
-#: Shapes traced exactly like Cycles' mesh of the same object (no tessellation gap).
-EXACT_SHAPES = frozenset({"mesh", "triangles", "box", "plane", "rectangle"})
+#: Pixels of an analytic sphere's outline that sampling may flip, as a fraction of the outline's
+#: length 2 sqrt(pi N) (N its pixels). The silhouettes differ in the thin band between the sphere
+#: and its inscribed mesh, of area (1 - rho**2) N on average; the pixel centres that band holds
+#: vary with where the outline falls on the pixel grid. Measured (a disc of radius R against the
+#: disc of radius rho R, the widest band the mesh can leave, rho**2 = 0.981 of Blender's 32 x 16
+#: UV sphere; 80 radii of 4.3-30 px x 1000 random centres): the band holds at most
+#: ceil((1 - rho**2) N) + 0.081 x outline pixel centres in 99% of the cases (0.131 in 99.9%,
+#: 0.235 at worst). On Cycles' real spheres of 54-171 px (glTF's 04_common_materials, 19_sheen,
+#: 20_specular, 31_interpolation_sampled at 160 px wide): at most 3 px, ceil((1 - rho**2) N) + 1.
+OUTLINE_FLIP_FRACTION = 0.1
 
 
 @dataclass
@@ -150,13 +173,37 @@ def kind_of(m: dict) -> str:
     return "exact" if shapes <= EXACT_SHAPES else "analytic"
 
 
+def allowed_pixels(m: dict, kind: str) -> int | None:
+    """The blamed pixels an object may have (the module's rule); None: judged by
+    :data:`ANALYTIC_IOU` instead (an analytic object with no tessellation bound)."""
+    if kind == "analytic" and "iou_bound" in m:
+        n = max(m["pixels_rtcore"], m["pixels_cycles"])
+        facets = math.ceil((1.0 - m["iou_bound"]) * n)
+        outline = math.ceil(OUTLINE_FLIP_FRACTION * 2.0 * math.sqrt(math.pi * n))
+        return facets + outline
+    if kind == "analytic":
+        return None
+    if m.get("cutout_fringe"):
+        return int(m.get("blamed_on_edges", 0))
+    return 0
+
+
+def _both(m: dict) -> int:
+    """Pixels both engines see the object on (from its IoU in results older than ``both``)."""
+    if "both" in m:
+        return int(m["both"])
+    iou = m["iou"] or 0.0
+    return round(iou * (m["pixels_rtcore"] + m["pixels_cycles"]) / (1.0 + iou))
+
+
 def needed_iou(m: dict, kind: str, iou: float | None) -> float:
     """The judged IoU an object needs (the module's rule)."""
-    if kind == "analytic" and "iou_bound" in m:
-        return m["iou_bound"] if iou is None else min(iou, m["iou_bound"])
-    if kind == "analytic":
+    allowed = allowed_pixels(m, kind)
+    if allowed is None:
         return ANALYTIC_IOU if iou is None else iou
-    return 1.0 if iou is None else iou
+    both = _both(m)
+    need = both / (both + allowed) if both + allowed else 1.0
+    return need if iou is None else min(iou, need)
 
 
 def blame_text(m: dict) -> str:
@@ -180,9 +227,12 @@ def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, mi
         return verdict
     problems = verdict.problems
     if kind == "not exported":
-        problems.append(f"Cycles sees it on {m['pixels_cycles']} px, rtcore did not export it")
+        why = f" ({m['skipped']})" if m.get("skipped") else ""
+        problems.append(f"Cycles sees it on {m['pixels_cycles']} px, rtcore did not export it{why}")
     elif m["judged_iou"] is not None and m["judged_iou"] < need:
-        problems.append(f"{m['blamed']} px blamed on it: " + blame_text(m))
+        allowed = allowed_pixels(m, kind)
+        allowance = f" ({allowed} allowed)" if allowed else ""
+        problems.append(f"{m['blamed']} px blamed on it{allowance}: " + blame_text(m))
     if kind == "exact" and rel is not None and rel > depth_rel:
         problems.append(f"relative depth error p99 {rel:.2e} over {depth_rel:.0e}")
     faces = m["normal_deg_faces"]["max"]
