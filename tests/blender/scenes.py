@@ -17,6 +17,16 @@ def add_camera(scene, location=(0.0, -9.0, 3.0), rotation=(math.radians(75), 0.0
     return obj
 
 
+def exr_output(scene, path):
+    """Make F12 write a 32-bit multilayer EXR at ``path`` (bpy 5 sets the media type first)."""
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    scene.render.filepath = str(path)
+
+
 def add_primitive(op, name, pass_index, location, **kwargs):
     getattr(bpy.ops.mesh, op)(location=location, **kwargs)
     obj = bpy.context.active_object

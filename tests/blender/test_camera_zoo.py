@@ -20,7 +20,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
 
-from .scenes import add_primitive, basic_scene  # noqa: E402
+from .scenes import add_primitive, basic_scene, exr_output  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 #: Cycles' camera for an object that is not a camera (intern/cycles/blender/camera.cpp, BlenderCamera;
@@ -41,12 +41,7 @@ def f12_passes(scene, path):
     """F12 of ``scene`` into a multilayer EXR at ``path``, read back by Blender's pass names."""
     from rtcore.io.images import read_exr
 
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):  # bpy 5: set the media type before the format
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
-    settings.color_depth = "32"
-    scene.render.filepath = str(path)
+    exr_output(scene, path)
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
     return read_exr(path, names="blender")
 

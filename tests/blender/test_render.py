@@ -11,16 +11,7 @@ bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
 
 from ..timing import STOP_SECONDS  # noqa: E402
-from .scenes import basic_scene, data_fingerprint  # noqa: E402
-
-
-def exr_output(scene, path):
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):  # bpy 5: set the media type before the format
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
-    settings.color_depth = "32"
-    scene.render.filepath = str(path)
+from .scenes import basic_scene, data_fingerprint, exr_output  # noqa: E402
 
 
 def direct_render(addon, scene):
