@@ -1,9 +1,13 @@
 """Alpha cut-outs: the parts of a textured surface Cycles' data passes see.
 
-A material whose opacity comes from an image's alpha (a Mix Shader between a
+A material whose opacity comes from an image (a Mix Shader between a
 Transparent BSDF and another shader with the image's Alpha as factor, or the
-Principled BSDF's Alpha input) is transparent where the opacity is below the
-view layer's ``pass_alpha_threshold``: Cycles' Depth, IndexOB and Normal see
+Principled BSDF's Alpha input, also inside Add Shaders; the image's Alpha or
+Color, possibly through a Separate Color and Math Multiplies by constants, as
+the glTF importer builds) is transparent where the opacity is below the
+view layer's ``pass_alpha_threshold``. Cycles sums the transparency of the
+surface's closures (:func:`transparency`; a volume node in the Surface socket
+makes none). Cycles' Depth, IndexOB and Normal see
 through there (a ray through a transparent surface goes on). rtcore has no
 texture lookup in its ray queries, so the exporter traces what Cycles
 sees instead: :func:`cutout_mesh` turns each triangle into the texels of its
@@ -50,12 +54,14 @@ class AlphaMask:
     extension: str  # the Image Texture's REPEAT, EXTEND, CLIP or MIRROR
     uv_map: str  # "" for the mesh's active render UV map
     interpolation: str
+    channel: str = "alpha"  # the image's Alpha, or its Color as "luminance", "red", "green", "blue"
 
     @property
     def key(self) -> tuple:
         """What the cut-out shape depends on (part of the shape cache key)."""
         image = self.image
-        return (self.material, image.name, tuple(image.size), self.invert, self.threshold, self.extension, self.uv_map)
+        return (self.material, image.name, tuple(image.size), self.invert, self.threshold, self.extension,
+                self.uv_map, self.channel)
 
     def opaque(self) -> NDArray:
         """``(H, W)`` bool: the texels (row 0 at the bottom, as UV v = 0) opaque enough."""
@@ -64,11 +70,14 @@ class AlphaMask:
         channels = image.channels
         pixels = np.empty(width * height * channels, dtype=np.float32)
         image.pixels.foreach_get(pixels)
-        if channels < 4 or image.alpha_mode == "NONE":
-            alpha = np.ones((height, width), dtype=np.float32)
+        pixels = pixels.reshape(height, width, channels)
+        if self.channel != "alpha":
+            value = colour_value(pixels, self.channel, linear_pixels(image))
+        elif channels < 4 or image.alpha_mode == "NONE":
+            value = np.ones((height, width), dtype=np.float32)
         else:
-            alpha = pixels.reshape(height, width, channels)[..., 3]
-        opacity = 1.0 - alpha if self.invert else alpha
+            value = pixels[..., 3]
+        opacity = 1.0 - value if self.invert else value
         if self.interpolation != "Closest":
             scale = int(np.clip(np.ceil(FINE_MASK_SIZE / max(width, height)), 1, FINE_MASK_MAX_SCALE))
             opacity = bilinear_upsample(opacity, scale, self.extension)
@@ -87,8 +96,28 @@ class Invisible:
         return ("invisible", self.reason)
 
 
+#: Volume shader nodes: in the Surface socket they make no closure (Cycles evaluates volume closures
+#: only for a material's Volume), so they add no transparency (and no colour).
+VOLUME_NODES = ("VOLUME_ABSORPTION", "VOLUME_SCATTER", "PRINCIPLED_VOLUME", "VOLUME_COEFFICIENTS")
+
+
+@dataclass(frozen=True)
+class Transparency:
+    """A surface's transparency as Cycles sums it over its closures (a Transparent BSDF's weight,
+    ``1 − Alpha`` of a Principled BSDF): ``offset + scale · value``, ``value`` what ``link``
+    carries (no link: the constant ``offset``); ``note`` when it is not followed."""
+
+    offset: float = 0.0
+    scale: float = 0.0
+    link: object = None
+    note: str | None = None
+
+
 def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | Invisible | None, str | None]:
     """The material's alpha mask, and a note when its transparency cannot be followed.
+
+    The surface's opacity is ``1 − transparency`` (:func:`transparency`), where Cycles' data
+    passes see the surface when it reaches ``threshold``.
 
     Returns
     -------
@@ -108,26 +137,77 @@ def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | Invisible |
         return None, None
     if shader.type == "BSDF_TRANSPARENT":
         return Invisible("its material is a Transparent BSDF: Cycles' data passes see through it"), None
-    if shader.type == "MIX_SHADER":
-        kinds = [getattr(linked_node(shader, k), "type", None) for k in (1, 2)]
-        if "BSDF_TRANSPARENT" not in kinds:
-            return None, None
-        # Mix = (1 − Fac)·first + Fac·second: opaque by Fac when the first is the Transparent BSDF
-        invert = kinds[1] == "BSDF_TRANSPARENT"
-        link = input_link(shader, 0)
-        constant = None if link is not None else float(shader.inputs[0].default_value)
-    elif shader.type == "BSDF_PRINCIPLED" and "Alpha" in shader.inputs:
-        invert, link = False, input_link(shader, "Alpha")
-        constant = None if link is not None else float(shader.inputs["Alpha"].default_value)
-    else:
-        return None, None
-    if constant is not None:
-        opacity = 1.0 - constant if invert else constant
-        if opacity >= threshold:
-            return None, None
-        return Invisible(f"constant opacity {opacity:g} below the alpha threshold {threshold:g}: Cycles' data "
-                         f"passes see through it (but where its single sample stops there, at random)"), None
-    return _image_mask(material, link, invert, threshold)
+    found = transparency(shader)
+    if found.note is not None:
+        return None, found.note
+    if found.link is None or found.scale == 0.0:
+        return _constant_mask(found, threshold)
+    return _linked_mask(material, found, threshold)
+
+
+def transparency(node, depth: int = 0) -> Transparency:
+    """The transparency of a shader node's closures (see :class:`Transparency`)."""
+    if node is None or node.type in VOLUME_NODES:
+        return Transparency()  # an unlinked shader socket, or a volume: no surface closure
+    if depth > 64:
+        return Transparency(note=f"shader tree deeper than 64 nodes at {node.name}: traced opaque")
+    kind = node.type
+    if kind == "REROUTE":
+        return transparency(linked_node(node, 0), depth + 1)
+    if kind == "BSDF_TRANSPARENT":
+        return Transparency(1.0)
+    if kind == "BSDF_PRINCIPLED" and "Alpha" in node.inputs:
+        return _principled_transparency(node)
+    if kind == "ADD_SHADER":
+        return _add_transparency(node, depth)
+    if kind == "MIX_SHADER":
+        return _mix_transparency(node, depth)
+    return Transparency()  # any other BSDF, emission, holdout: opaque
+
+
+def _principled_transparency(node) -> Transparency:
+    """A Principled BSDF is transparent by ``1 − Alpha`` (Cycles clamps Alpha to [0, 1])."""
+    link = input_link(node, "Alpha")
+    if link is not None:
+        return Transparency(1.0, -1.0, link)
+    return Transparency(1.0 - min(max(float(node.inputs["Alpha"].default_value), 0.0), 1.0))
+
+
+def _add_transparency(node, depth: int) -> Transparency:
+    """An Add Shader sums its closures' transparencies: followed while at most one of them varies."""
+    first, second = (transparency(linked_node(node, k), depth + 1) for k in (0, 1))
+    for part in (first, second):
+        if part.note is not None:
+            return part
+    if first.link is not None and second.link is not None:
+        return Transparency(note=f"opacity of {node.name} (Add Shader) adds two textured transparencies: "
+                                 "not followed, traced opaque")
+    varying = first if first.link is not None else second
+    return Transparency(first.offset + second.offset, varying.scale, varying.link)
+
+
+def _mix_transparency(node, depth: int) -> Transparency:
+    """A Mix Shader blends its closures' transparencies, ``(1 − Fac)·first + Fac·second``
+    (Fac clamped to [0, 1]): followed when Fac is constant and at most one side varies, or
+    when Fac varies and both sides are constant."""
+    first, second = (transparency(linked_node(node, k), depth + 1) for k in (1, 2))
+    for part in (first, second):
+        if part.note is not None:
+            return part
+    fac_link = input_link(node, 0)
+    if fac_link is None:
+        fac = min(max(float(node.inputs[0].default_value), 0.0), 1.0)
+        if first.link is not None and second.link is not None:
+            return Transparency(note=f"opacity of {node.name} (Mix Shader) mixes two textured transparencies: "
+                                     "not followed, traced opaque")
+        varying, weight = (first, 1.0 - fac) if first.link is not None else (second, fac)
+        return Transparency((1.0 - fac) * first.offset + fac * second.offset, weight * varying.scale, varying.link)
+    if first.link is not None or second.link is not None:
+        return Transparency(note=f"opacity of {node.name} (Mix Shader) has a textured Fac and a textured "
+                                 "transparency: not followed, traced opaque")
+    if first.offset == second.offset:
+        return Transparency(first.offset)
+    return Transparency(first.offset, second.offset - first.offset, fac_link)
 
 
 def holdout_weight(node, depth: int = 0) -> float | None:
@@ -167,14 +247,95 @@ def is_holdout(material) -> bool:
     return shader is not None and holdout_weight(shader) == 1.0
 
 
-def _image_mask(material, link, invert: bool, threshold: float) -> tuple[AlphaMask | None, str | None]:
-    """The mask of an opacity linked from an Image Texture's Alpha, or a note why not."""
+def _linked_mask(material, found: Transparency, threshold: float) -> tuple[AlphaMask | None, str | None]:
+    """The mask where ``1 − offset − scale · value ≥ threshold``, ``value`` = ``k · sample`` what
+    the link carries (:func:`image_sample`), as an :class:`AlphaMask` on the sample."""
+    sample, note = image_sample(found.link)
+    if sample is None:
+        return None, note
+    node, channel, k = sample
+    c = found.scale * k
+    if c == 0.0:
+        return _constant_mask(Transparency(found.offset), threshold)
+    if c < 0:  # opaque where sample ≥ (threshold − (1 − offset)) / −c
+        invert, limit = False, (threshold + (found.offset - 1.0)) / -c
+    else:  # opaque where sample ≤ (1 − offset − threshold) / c, i.e. 1 − sample ≥ ...
+        invert, limit = True, ((found.offset - 1.0 + c) + threshold) / c
+    mask, note = _image_mask(material, node, channel, invert, limit)
+    if mask is not None and limit > 1.0 and not mask.image.is_float:  # a byte image's values are at most 1
+        return Invisible(f"its opacity ({1.0 - found.offset:g} {'+' if c < 0 else '-'} {abs(c):g} x the {channel} "
+                         f"of {mask.image.name}) never reaches the alpha threshold {threshold:g}: Cycles' data "
+                         "passes see through it"), None
+    return mask, note
+
+
+def _constant_mask(found: Transparency, threshold: float) -> tuple[Invisible | None, None]:
+    """A constant transparency: opaque (None), or :class:`Invisible` below the threshold."""
+    opacity = min(max(1.0 - found.offset, 0.0), 1.0)
+    if opacity >= threshold:
+        return None, None
+    return Invisible(f"constant opacity {opacity:g} below the alpha threshold {threshold:g}: Cycles' data "
+                     f"passes see through it (but where its single sample stops there, at random)"), None
+
+
+def image_sample(link, depth: int = 0) -> tuple[tuple | None, str | None]:
+    """``(Image Texture node, channel, k)``: the link carries ``k ·`` the node's ``channel``
+    (see :attr:`AlphaMask.channel`); or ``(None, note)`` when it carries something else."""
     node = link.from_node
-    if node.type != "TEX_IMAGE" or link.from_socket.name != "Alpha":
-        return None, f"opacity from {node.name} ({node.type}) is not followed: traced opaque"
+    if depth > 64:
+        return None, f"opacity from {node.name}: chain deeper than 64 nodes, traced opaque"
+    if node.type == "REROUTE":
+        inner = input_link(node, 0)
+        return (None, f"opacity from {node.name} is not linked: traced opaque") if inner is None else \
+            image_sample(inner, depth + 1)
+    if node.type == "TEX_IMAGE":
+        return _texture_output(node, link.from_socket.name)
+    if node.type == "MATH" and node.operation == "MULTIPLY":
+        return _multiply_by_constant(node, depth)
+    if node.type == "SEPARATE_COLOR":
+        return _separated_channel(node, link.from_socket.name)
+    return None, f"opacity from {node.name} ({node.type}) is not followed: traced opaque"
+
+
+def _texture_output(node, output: str) -> tuple[tuple | None, str | None]:
+    """An Image Texture's Alpha, or its Color read as a value (Cycles: its luminance)."""
+    if output == "Alpha":
+        return (node, "alpha", 1.0), None
+    return (node, "luminance", 1.0), None
+
+
+def _multiply_by_constant(node, depth: int) -> tuple[tuple | None, str | None]:
+    """A Math Multiply of one linked value by a constant ``k`` (the glTF importer's image alpha ×
+    alpha factor): the same sample, scaled by ``k``."""
+    linked = [s for s in node.inputs[:2] if s.is_linked]
+    if len(linked) != 1:
+        return None, (f"opacity from {node.name} (Multiply of {len(linked)} linked values) is not followed: "
+                      "traced opaque")
+    constant = next(s for s in node.inputs[:2] if not s.is_linked)
+    sample, note = image_sample(linked[0].links[0], depth + 1)
+    if sample is None:
+        return None, note
+    texture, channel, k = sample
+    return (texture, channel, k * float(constant.default_value)), None
+
+
+def _separated_channel(node, output: str) -> tuple[tuple | None, str | None]:
+    """One channel of a Separate Color (RGB mode) of an Image Texture's Color."""
+    source = input_link(node, 0)
+    if getattr(node, "mode", "RGB") != "RGB" or source is None or source.from_node.type != "TEX_IMAGE" \
+            or source.from_socket.name != "Color" or output not in ("Red", "Green", "Blue"):
+        return None, f"opacity from {node.name} (Separate Color) is not followed: traced opaque"
+    return (source.from_node, output.lower(), 1.0), None
+
+
+def _image_mask(material, node, channel: str, invert: bool, threshold: float) -> tuple[AlphaMask | None, str | None]:
+    """The mask of an Image Texture's ``channel`` at ``threshold``, or a note why not."""
     image = node.image
     if image is None or not image.has_data and not _loads(image):
         return None, f"opacity image of {node.name} has no pixels (missing file?): traced opaque"
+    if channel != "alpha" and linear_pixels(image) is None:
+        return None, (f"opacity from the colour of {node.name}: colour space {image.colorspace_settings.name} "
+                      "not read: traced opaque")
     uv_map = ""
     vector = input_link(node, "Vector")
     if vector is not None:
@@ -183,7 +344,32 @@ def _image_mask(material, link, invert: bool, threshold: float) -> tuple[AlphaMa
             uv_map = source.uv_map
         elif not (source.type == "TEX_COORD" and vector.from_socket.name == "UV"):
             return None, f"opacity texture {node.name} is mapped by {source.name}: traced opaque"
-    return AlphaMask(material.name, image, invert, float(threshold), node.extension, uv_map, node.interpolation), None
+    return AlphaMask(material.name, image, invert, float(threshold), node.extension, uv_map, node.interpolation,
+                     channel), None
+
+
+#: Cycles turns a colour into a value by its luminance, Rec. 709 weights in Blender's scene linear space.
+LUMINANCE = (0.2126, 0.7152, 0.0722)
+
+
+def linear_pixels(image) -> bool | None:
+    """Whether ``image.pixels`` hold scene-linear colours (float images, Non-Color, Linear), False
+    for sRGB ones (decoded by :func:`colour_value`), None for another colour space."""
+    space = image.colorspace_settings.name
+    if image.is_float or space in ("Non-Color", "Linear Rec.709", "Linear", "Raw"):
+        return True
+    return False if space == "sRGB" else None
+
+
+def colour_value(pixels: NDArray, channel: str, linear: bool) -> NDArray:
+    """``(H, W)`` float32: the luminance (or a channel) of ``pixels`` (H, W, C) in linear colour."""
+    rgb = pixels[..., :3] if pixels.shape[-1] >= 3 else np.repeat(pixels[..., :1], 3, axis=-1)
+    if not linear:
+        # The sRGB transfer function undone, as Cycles reads an sRGB image's colour
+        rgb = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    if channel == "luminance":
+        return (rgb @ np.array(LUMINANCE, dtype=np.float32)).astype(np.float32)
+    return rgb[..., ("red", "green", "blue").index(channel)].astype(np.float32)
 
 
 def _loads(image) -> bool:

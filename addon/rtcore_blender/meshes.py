@@ -49,8 +49,8 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
     -------
     dict
         ``vertices`` (V, 3) float64, ``faces`` (F, 3) int64, ``normals``
-        (F, 3, 3) corner normals or None (all faces flat, or no usable
-        normals), ``uvs`` (F, 3, 2) or None, ``material_index`` (F,) int32,
+        (F, 3, 3) corner normals or None (all faces flat with no custom normals,
+        or no usable normals), ``uvs`` (F, 3, 2) or None, ``material_index`` (F,) int32,
         ``smooth`` (F,) bool (the triangle is shaded smooth), ``colors``
         (colour attribute name -> (F, 3, 4) corner colours).
     """
@@ -66,7 +66,7 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
     return {
         "vertices": co.reshape(nv, 3).astype(np.float64),
         "faces": faces.reshape(nt, 3).astype(np.int64),
-        "normals": corner_normals(tris, smooth, notes),
+        "normals": corner_normals(tris, smooth, notes, getattr(mesh, "normals_domain", None)),
         "uvs": corner_uvs(mesh, tris, notes, uv_layer),
         "material_index": material_index,
         "smooth": smooth,
@@ -74,10 +74,18 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
     }
 
 
-def corner_normals(tris, smooth: np.ndarray, notes: list[str]):
-    """``(F, 3, 3)`` split normals of the triangles when any is smooth, else None."""
+def corner_normals(tris, smooth: np.ndarray, notes: list[str], domain: str | None = None):
+    """``(F, 3, 3)`` split normals of the triangles, or None when every face is flat.
+
+    ``domain`` is the mesh's ``normals_domain`` (Blender 4.1 on): ``"FACE"`` when all faces
+    are flat, ``"POINT"`` when all are smooth (the vertex normals), ``"CORNER"`` when sharp
+    edges, mixed shading or custom normals make them differ per corner: Cycles then shades
+    with the corner normals, flat-shaded faces' custom normals included. Without it (None),
+    the triangles' smooth flags decide.
+    """
     nt = len(tris)
-    if not smooth.any():
+    flat = domain == "FACE" if domain is not None else not smooth.any()
+    if flat or not nt:
         return None
     # Split normals: sharp edges and custom normals included
     normals = read(tris, "split_normals", nt * 9, np.float32).reshape(nt, 3, 3).astype(np.float64)

@@ -1,7 +1,8 @@
 """Blender shader node trees as rtcore node graphs (:mod:`rtcore.materials`), images and colours.
 
 :func:`shader_graph` reads a material's surface: Principled, Diffuse,
-Glossy/Metallic, Glass, Transparent, Emission, Holdout (black), Mix Shader and Add Shader, whose
+Glossy/Metallic, Glass, Transparent, Emission, Holdout (black), Mix Shader and Add Shader (a volume
+node there is no closure, as in Cycles), whose
 inputs are constants, Image Texture nodes (through the mesh's UV map) or Color
 Attribute nodes; anything else becomes its viewport colour with a report line.
 A plain Principled BSDF with constant inputs gives None (the material's plain
@@ -15,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from .core import rtcore
-from .nodes import active_output, input_link, node_tree
+from .cutout import VOLUME_NODES
+from .nodes import active_output, input_link, linked_node, node_tree
 from .report import ExportReport
 
 SHADERS = ("BSDF_PRINCIPLED", "BSDF_DIFFUSE", "BSDF_GLOSSY", "BSDF_METALLIC", "BSDF_GLASS", "BSDF_TRANSPARENT",
@@ -30,9 +32,23 @@ def shader_graph(material, report: ExportReport, images: dict | None = None):
     link = input_link(active_output(tree, "OUTPUT_MATERIAL"), "Surface")
     if link is None or _plain(link.from_node):
         return None
-    reader = _Reader(f"material {material.name}", report, images if images is not None else {},
-                     tuple(material.diffuse_color[:3]))
+    label = f"material {material.name}"
+    if no_closure(link.from_node):
+        report.add(label, "approximated", f"its Surface is only volume nodes ({link.from_node.name}): Cycles makes "
+                                          "no surface closure of them (a black, opaque surface)")
+    reader = _Reader(label, report, images if images is not None else {}, tuple(material.diffuse_color[:3]))
     return reader.shader(link.from_node)
+
+
+def no_closure(node, depth: int = 0) -> bool:
+    """Whether a shader node makes no surface closure: nothing linked, a volume node (Cycles
+    evaluates volume closures only for the Volume socket), or an Add/Mix Shader of such."""
+    if node is None or node.type in VOLUME_NODES:
+        return True
+    if depth > 64 or node.type not in ("REROUTE", "ADD_SHADER", "MIX_SHADER"):
+        return False
+    sockets = {"REROUTE": (0,), "ADD_SHADER": (0, 1), "MIX_SHADER": (1, 2)}[node.type]
+    return all(no_closure(linked_node(node, k), depth + 1) for k in sockets)
 
 
 def _plain(node) -> bool:
@@ -76,6 +92,8 @@ class _Reader:
             if kind == "ADD_SHADER":
                 return m.Add(*parts)
             return m.Mix(self.value(node.inputs[0]), *parts)
+        if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)
+            return m.Diffuse(m.Constant((0.0, 0.0, 0.0)))
         if kind == "HOLDOUT":
             # Cycles' holdout: no light, and alpha cleared (a surface all Holdout: see cutout.is_holdout)
             self.report.add(self.label, "approximated", f"{node.name}: shaded black (Cycles also clears the "
