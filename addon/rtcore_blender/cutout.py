@@ -263,9 +263,11 @@ def _linked_mask(material, found: Transparency, threshold: float) -> tuple[Alpha
         invert, limit = True, ((found.offset - 1.0 + c) + threshold) / c
     mask, note = _image_mask(material, node, channel, invert, limit)
     if mask is not None and limit > 1.0 and not mask.image.is_float:  # a byte image's values are at most 1
-        return Invisible(f"its opacity ({1.0 - found.offset:g} {'+' if c < 0 else '-'} {abs(c):g} x the {channel} "
-                         f"of {mask.image.name}) never reaches the alpha threshold {threshold:g}: Cycles' data "
-                         "passes see through it"), None
+        base = 1.0 - found.offset
+        sign = "+" if c < 0 else "-"
+        opacity = f"{abs(c):g} x" if base == 0.0 and c < 0 else f"{base:g} {sign} {abs(c):g} x"
+        return Invisible(f"its opacity ({opacity} the {channel} of {mask.image.name}) never reaches the alpha "
+                         f"threshold {threshold:g}: Cycles' data passes see through it"), None
     return mask, note
 
 
