@@ -74,6 +74,26 @@ def test_principled_added_to_a_volume_against_cycles(fresh_scene, addon, alpha, 
     assert differ.mean() < 0.1
 
 
+def test_a_surface_of_volumes_only_is_opaque_against_cycles(fresh_scene, addon):
+    """A Volume Absorption alone in the Surface socket makes no closure: Cycles' data passes see
+    an opaque surface there (measured), rtcore traces it so, with a line saying why it is black."""
+    from .scenes import add_camera, add_primitive, principled
+
+    camera = add_camera(fresh_scene)
+    add_primitive("primitive_cube_add", "Wall", 1, (0, 4, 1), size=6)
+    box = add_primitive("primitive_cube_add", "Box", 2, (0, 0, 1), size=2)
+    mat = principled("Fog")
+    tree = mat.node_tree
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    tree.links.new(tree.nodes.new("ShaderNodeVolumeAbsorption").outputs[0], out.inputs["Surface"])
+    box.data.materials.append(mat)
+    rt_scene, got, want, report = _render_both(addon, camera)
+    lines = [e.reason for e in report.entries if e.name == "material Fog"]
+    assert len(lines) == 1 and "only volume nodes" in lines[0], report.lines()
+    assert (want.index == 2).sum() > 300
+    np.testing.assert_array_equal(got["index"], want.index)
+
+
 # -- image Alpha x factor, image Color x factor (the glTF importer's nodes) --------------------------
 
 
