@@ -118,7 +118,7 @@ def test_an_object_rtcore_did_not_export_is_named_as_such():
     objects[BOX] = {"names": ["Box"], "shapes": [], "kind": "not exported", "skipped": reason}
     _, verdict = run(passes(*floor_scene()), box_in_front(slice(10, 30), slice(20, 40)), objects)
     (box,) = verdict.failures()
-    assert box.problems == [f"Cycles sees it on 400 px, rtcore did not export it ({reason})"]
+    assert box.problems == [f"Cycles sees it on 400 px, rtcore skipped it: {reason}"]
 
 
 def disk(radius: float) -> np.ndarray:

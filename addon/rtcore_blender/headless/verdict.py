@@ -227,8 +227,8 @@ def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, mi
         return verdict
     problems = verdict.problems
     if kind == "not exported":
-        why = f" ({m['skipped']})" if m.get("skipped") else ""
-        problems.append(f"Cycles sees it on {m['pixels_cycles']} px, rtcore did not export it{why}")
+        why = f"rtcore skipped it: {m['skipped']}" if m.get("skipped") else "rtcore did not export it"
+        problems.append(f"Cycles sees it on {m['pixels_cycles']} px, {why}")
     elif m["judged_iou"] is not None and m["judged_iou"] < need:
         allowed = allowed_pixels(m, kind)
         allowance = f" ({allowed} allowed)" if allowed else ""
