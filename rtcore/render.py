@@ -355,10 +355,9 @@ def render(
     progress : callable, optional
         ``progress(done, total, tile, tile_passes)`` after each tile.
     cancel : threading.Event, optional
-        Or any object with ``is_set()``: checked between tiles (and, with worker
-        processes, every :data:`rtcore.workers.CHECK_SECONDS` while they start up
-        or trace); once it is set, :class:`Cancelled` is raised (and worker
-        processes are stopped).
+        Or any object with ``is_set()``: checked between tiles (and while worker
+        processes start up or trace, :data:`rtcore.workers.CHECK_SECONDS`); once it
+        is set, :class:`Cancelled` is raised and worker processes are stopped.
 
     Returns
     -------
@@ -372,13 +371,7 @@ def render(
     _check_settings(mode, samples, max_depth, photons)
     workers = workers or process_pool.every_core()
     scene.prepare(options)
-    H, W = camera.shape
-    images = {}
-    for name in passes:
-        images[name] = PASSES[name].empty(H, W)
-    if "combined" in images:
-        world = np.asarray(scene.world.color[:3], dtype=np.float32) * scene.world.strength
-        images["combined"][..., :3] = world
+    images = _background(scene, camera, passes)
     tile_list = tiles(camera, tile_size, region)
     tile_mode = "eye" if mode == "forward" else mode
     done = 0
@@ -404,6 +397,16 @@ def render(
     if mode == "forward" and "combined" in images:
         _add_photons(images["combined"], scene, camera, options, int(photons), int(max_depth), seed, region, report,
                      workers, start_method, cancel)
+    return images
+
+
+def _background(scene: Scene, camera: Camera, passes) -> dict[str, NDArray]:
+    """Every pass's image before any tile: its background value (``combined``: the world's colour)."""
+    H, W = camera.shape
+    images = {name: PASSES[name].empty(H, W) for name in passes}
+    if "combined" in images:
+        world = np.asarray(scene.world.color[:3], dtype=np.float32) * scene.world.strength
+        images["combined"][..., :3] = world
     return images
 
 
