@@ -180,12 +180,12 @@ def test_a_small_sphere_may_differ_by_its_facets_and_outline_pixels_not_by_a_wro
     ball = next(o for o in verdict.objects if o.names == ["Ball"])
     assert result["objects"][str(BOX)]["nearer"] == 3 and ball.judged_iou < RHO2_UV_SPHERE
     assert ball.passed, verdict.message()
-    # 2 px for the facets (ceil(0.019 * 93)), 4 for the outline (ceil(0.1 * 2 sqrt(93 pi))): 6 allowed
+    # 2 px for the facets (ceil(0.019 * 90)), 3 for the outline (ceil(0.081 * 2 sqrt(90 pi))): 5 allowed
     rt, cy, objects = small_sphere_scene(extra_px=0, chunk=10)
     result, verdict = run(rt, cy, objects)
     ball = next(o for o in verdict.objects if o.names == ["Ball"])
     assert result["objects"][str(BOX)]["farther"] == 10
-    assert not ball.passed and "10 px blamed on it (6 allowed)" in ball.problems[0]
+    assert not ball.passed and "10 px blamed on it (5 allowed)" in ball.problems[0]
     # still 3 px more on the outline, with the chunk: fails
     _, verdict = run(*small_sphere_scene(extra_px=3, chunk=10))
     assert not next(o for o in verdict.objects if o.names == ["Ball"]).passed

@@ -60,14 +60,15 @@ ANALYTIC_IOU = 0.98
 
 #: Pixels of an analytic sphere's outline that sampling may flip, as a fraction of the outline's
 #: length 2 sqrt(pi N) (N its pixels). The silhouettes differ in the thin band between the sphere
-#: and its inscribed mesh, of area (1 - rho**2) N on average; the pixel centres that band holds
-#: vary with where the outline falls on the pixel grid. Measured (a disc of radius R against the
+#: and its inscribed mesh, of area (1 - rho**2) N at most; how many pixel centres that band holds
+#: varies with where the outline falls on the pixel grid. Measured (a disc of radius R against the
 #: disc of radius rho R, the widest band the mesh can leave, rho**2 = 0.981 of Blender's 32 x 16
-#: UV sphere; 80 radii of 4.3-30 px x 1000 random centres): the band holds at most
+#: UV sphere; 80 radii of 4.3-30 px x 1000 random centres, seed 1): the band holds at most
 #: ceil((1 - rho**2) N) + 0.081 x outline pixel centres in 99% of the cases (0.131 in 99.9%,
-#: 0.235 at worst). On Cycles' real spheres of 54-171 px (glTF's 04_common_materials, 19_sheen,
-#: 20_specular, 31_interpolation_sampled at 160 px wide): at most 3 px, ceil((1 - rho**2) N) + 1.
-OUTLINE_FLIP_FRACTION = 0.1
+#: 0.235 at worst); this is that 99th percentile. On the 99 spheres of 60 px or more of the
+#: 210-file sweep (160 and 400 px wide; 54-171 px ones failed the old rho**2 IoU on 2-3 px), none
+#: had more blamed pixels than ceil((1 - rho**2) N).
+OUTLINE_FLIP_FRACTION = 0.081
 
 
 @dataclass
