@@ -41,9 +41,12 @@ CYCLES_DEFAULT_CAMERA = {
     "type": "PERSP", "lens": 50.0, "sensor_width": 36.0, "sensor_height": 24.0, "sensor_fit": "AUTO",
     "ortho_scale": 1.0, "shift_x": 0.0, "shift_y": 0.0, "clip_start": 1e-5, "clip_end": 1e5,
 }
-#: The lens Cycles gives such an object from Blender 5.0 on (measured against Cycles' render: 50 mm
-#: with bpy 4.5, 35 mm with bpy 5.3; sensor, clipping and a spot light's lens unchanged).
+#: The lens Cycles gives such an object from Blender 5.1 on (measured against Cycles' render: 50 mm
+#: with bpy 4.2, 4.5 and 5.0, 35 mm with bpy 5.3; Cycles 5.1.2 and 5.2.4 crash (SIGSEGV) rendering
+#: through an Empty; sensor, clipping and a spot light's lens unchanged).
 CYCLES_DEFAULT_LENS_5 = 35.0
+#: The first Blender whose Cycles renders a non-camera object through :data:`CYCLES_DEFAULT_LENS_5`.
+CYCLES_DEFAULT_LENS_5_FROM = (5, 1, 0)
 #: Blender's spot size of a light that has none in Python (``DNA_light_defaults.h``: 45°), which
 #: Cycles still reads through a point, sun or area light.
 DEFAULT_SPOT_SIZE = math.radians(45.0)
@@ -61,7 +64,7 @@ def camera_settings(camera_object) -> dict:
     data = camera_object.data
     if camera_object.type != "CAMERA":
         settings = dict(CYCLES_DEFAULT_CAMERA)
-        if blender_version() >= (5, 0, 0):
+        if blender_version() >= CYCLES_DEFAULT_LENS_5_FROM:
             settings["lens"] = CYCLES_DEFAULT_LENS_5
         if camera_object.type == "LIGHT":
             # Cycles: "can also look through spot light", lens = 16 / tan(spot_size / 2) in float32

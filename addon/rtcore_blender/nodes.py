@@ -8,11 +8,20 @@ from __future__ import annotations
 
 
 def node_tree(idblock):
-    """The node tree an ID (material, world, light) renders with, or None (``use_nodes``
-    is gone or deprecated in bpy 5: they always use their nodes there)."""
-    import bpy
+    """The node tree an ID (material, world, light) renders with, or None.
 
-    if bpy.app.version < (5, 0, 0) and not idblock.use_nodes:
+    ``use_nodes`` decides while Blender honours it; where reading it warns that it
+    is deprecated, the ID always renders with its nodes (materials and worlds from
+    Blender 5.0, lights later: measured, a 5.0 light still has ``use_nodes`` off by
+    default and no tree, a 5.3 light's is deprecated).
+    """
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        use_nodes = getattr(idblock, "use_nodes", True)
+    deprecated = any(issubclass(w.category, DeprecationWarning) for w in caught)
+    if not (use_nodes or deprecated):
         return None
     return idblock.node_tree
 

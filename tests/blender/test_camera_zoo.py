@@ -91,7 +91,7 @@ def test_f12_through_an_object_that_is_not_a_camera(fresh_scene, addon, tmp_path
     basic_scene(scene)
     scene.camera = viewer(kind, scene)
     got = f12_passes(scene, tmp_path / "through.exr")
-    settings = dict(CYCLES_DEFAULTS, lens=50.0 if bpy.app.version < (5, 0, 0) else 35.0)  # measured
+    settings = dict(CYCLES_DEFAULTS, lens=50.0 if bpy.app.version < (5, 1, 0) else 35.0)  # measured
     if kind == "SPOT":
         # Cycles: "can also look through spot light", in float32 (what a camera's lens holds)
         settings["lens"] = float(np.float32(16.0) / np.tan(np.float32(SPOT_SIZE) * np.float32(0.5)))
@@ -116,6 +116,9 @@ def test_headless_renders_through_an_object_as_cycles(fresh_scene, addon, tmp_pa
     scene.camera = viewer(kind, scene)
     path = save_copy(tmp_path, "object_camera")
     done, result = compare(path)
+    if kind == "EMPTY" and "Blender crashed (SIGSEGV) while rendering with Cycles" in done.stderr:
+        assert (5, 1, 0) <= bpy.app.version < (5, 3, 0), done.stderr  # the crash is one clear line
+        pytest.skip("Cycles 5.1 and 5.2 crash (SIGSEGV) rendering through an Empty (measured: 5.1.2, 5.2.4)")
     assert done.returncode == 0, done.stderr[-2000:]
     assert result["camera"] == scene.camera.name and result["verdict"]["passed"], result["verdict"]
     assert {n for m in result["objects"].values() for n in m["names"]} == {"Ball", "Crate", "Floor"}

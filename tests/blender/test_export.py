@@ -482,7 +482,7 @@ def test_light_emission_node_tints_the_light(fresh_scene, addon):
     add_camera(fresh_scene)
     lamp = bpy.data.lights.new("Lamp", "POINT")
     lamp.color, lamp.energy = (0.5, 1.0, 0.25), 100.0
-    if bpy.app.version < (5, 0, 0):  # 5.x lights always use their nodes
+    if lamp.node_tree is None:  # (a light's use_nodes is off by default up to 5.0; deprecated, always on, in 5.3)
         lamp.use_nodes = True
     tree = lamp.node_tree
     emission = next(n for n in tree.nodes if n.type == "EMISSION")

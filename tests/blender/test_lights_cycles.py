@@ -155,7 +155,7 @@ def test_direct_light_matches_cycles(fresh_scene, addon, case):
 def test_a_light_coloured_by_its_emission_node_matches_cycles(fresh_scene, addon):
     """Must-show 3: a white point light whose node tree's Emission is red lights the scene red."""
     light = lit_scene(fresh_scene, "POINT", energy=1500.0, shadow_soft_size=0.3)
-    if bpy.app.version < (5, 0, 0):
+    if light.node_tree is None:  # (a light's use_nodes is off by default up to 5.0; deprecated, always on, in 5.3)
         light.use_nodes = True
     emission = next(n for n in light.node_tree.nodes if n.type == "EMISSION")
     emission.inputs["Color"].default_value = (1.0, 0.05, 0.02, 1.0)
