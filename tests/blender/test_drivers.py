@@ -52,7 +52,8 @@ def run_until_written(args, output: Path, cwd=ROOT):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(bpy.app.version >= (5, 0, 0), reason="bpy 5.3 exits after such a file (measured): 4.5 hangs")
+@pytest.mark.skipif(not (4, 5, 0) <= bpy.app.version < (5, 0, 0),
+                    reason="bpy 4.2.23 and 5.3 exit after such a file (measured): 4.5 hangs")
 def test_the_driver_scene_hangs_a_plain_bpy_process(made_blend):
     """The control: bpy itself, opening the file and evaluating it, does not exit in 10 s."""
     code = ("import bpy; bpy.ops.wm.open_mainfile(filepath=%r, use_scripts=False); "

@@ -172,6 +172,10 @@ REALWORLD = Path(os.environ.get("RTCORE_REALWORLD", ROOT.parent / "shared" / "re
 def test_real_files_meet_the_figures(tmp_path):
     """The real files of ../shared/realworld (issue 10, must-show 3), 160 px wide, through compare_all
     --realworld: the same three figures on each, and the line docs/cycles-checks.md ends with."""
+    from .test_realworld import skip_unreadable
+
+    for path in REALWORLD.glob("*.blend"):
+        skip_unreadable(path)
     jsonl, md = tmp_path / "realworld.jsonl", tmp_path / "checks.md"
     cmd = [sys.executable, str(BLEND / "compare_all.py"), "--in-process", "--md", str(md), "--realworld",
            str(REALWORLD), "--realworld-jsonl", str(jsonl), "empty"]

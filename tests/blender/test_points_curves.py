@@ -89,6 +89,8 @@ def test_report_names_what_is_not_traced(fresh_scene, addon):
     data = bpy.data.hair_curves.new("Bent")
     data.add_curves([4, 4])
     data.position_data.foreach_set("vector", np.random.default_rng(1).normal(size=24).astype(np.float32))
+    if not hasattr(data, "set_types"):  # (writing the curve_type attribute instead crashes 4.2.23: measured)
+        pytest.skip(f"bpy {bpy.app.version_string} cannot make a Bezier curve in Python (no Curves.set_types)")
     data.set_types(type="BEZIER", indices=(0,))
     fresh_scene.collection.objects.link(bpy.data.objects.new("Bent", data))
     scene, _, report = exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")

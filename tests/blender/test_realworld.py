@@ -15,6 +15,17 @@ REALWORLD = Path(os.environ.get("RTCORE_REALWORLD", Path(__file__).resolve().par
 FILES = sorted(REALWORLD.glob("*.blend")) if REALWORLD.is_dir() else []
 
 
+def skip_unreadable(path):
+    """Skip a file saved in the 5.x format when this Blender cannot read it (before 4.5: measured
+    with 4.2.23, whose open_blend then names the file's version in its one line)."""
+    from rtcore_blender.headless.blendfile import saved_version  # (addon/ is on sys.path: conftest.py)
+
+    saved = saved_version(path)
+    if bpy.app.version < (4, 5, 0) and saved is not None and saved >= (5, 0):
+        pytest.skip(f"{path.name} was saved by Blender {saved[0]}.{saved[1]}: Blender {bpy.app.version_string} "
+                    "cannot read the 5.x file format")
+
+
 def need(name):
     path = REALWORLD / name
     if not path.is_file():
@@ -41,6 +52,7 @@ def tools(addon):
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
 def test_real_file_exports_without_a_reading_error(path, tools):
     open_blend, as_render, _ = tools
+    skip_unreadable(path)
     open_blend(path)
     scene, camera, report = as_render()
     assert camera is not None

@@ -180,10 +180,16 @@ def test_zero_scale_against_cycles(fresh_scene, against_cycles):
         obj.scale = (1.0, 1.0, 0.0)
     gone.scale = (0.0, 0.0, 0.0)
     got, want, report = against_cycles(camera)
-    assert (want == 2).sum() > 200 and (want == 3).sum() > 100 and (want == 6).sum() > 20
+    assert (want == 2).sum() > 200 and (want == 3).sum() > 100
     assert not (want == 4).any() and not (want == 5).any()
     text = "\n".join(lines(report))
-    for name in ("FlatBall", "FlatMonkey", "FlatCrate"):
+    flat = ["FlatBall", "FlatMonkey"]
+    if (want == 6).any():
+        assert (want == 6).sum() > 20
+        flat.append("FlatCrate")
+    else:  # Blender's Boolean of the flattened crate has no faces (measured: 4.2.23), in Cycles too
+        assert "FlatCrate: skipped: the evaluated mesh has no faces" in text
+    for name in flat:
         assert f"{name}: mesh: a zero scale flattens it" in text
     assert "FlatRockDup1: skipped: a zero scale flattens it, and its mesh is used by 3 objects" in text
     assert "ZeroAll: skipped: a zero scale flattens it to a line or a point" in text

@@ -52,6 +52,38 @@ def import_bpy():
     return bpy
 
 
+def saved_version(path) -> tuple[int, int] | None:
+    """``(major, minor)`` of the Blender that saved ``path``, from its header (plain,
+    gzip or zstd), or None when it cannot be read.
+
+    Headers: ``BLENDER-v304`` (up to 4.x: pointer size, endianness, ``304`` = 3.4) and
+    ``BLENDER17-01v0502`` (from 5.0: header size, format version, endianness, ``0502`` = 5.2).
+    """
+    import gzip
+    import re
+
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+        if head.startswith(b"\x1f\x8b"):
+            with gzip.open(path, "rb") as f:
+                head = f.read(32)
+        elif head.startswith(b"\x28\xb5\x2f\xfd"):
+            import zstandard  # (a dependency of the bpy module)
+
+            with open(path, "rb") as f, zstandard.ZstdDecompressor().stream_reader(f) as z:
+                head = z.read(32)
+    except (OSError, EOFError, ImportError, ValueError):
+        return None
+    if head[:7] != b"BLENDER":
+        return None
+    if match := re.match(rb"BLENDER\d\d-\d\d[vV](\d\d)(\d\d)", head):
+        return int(match[1]), int(match[2])
+    if match := re.match(rb"BLENDER[-_][vV](\d)(\d\d)", head):
+        return int(match[1]), int(match[2])
+    return None
+
+
 def open_blend(path) -> None:
     """Open ``path`` in the running bpy with embedded scripts NOT run.
 
@@ -78,6 +110,10 @@ def open_blend(path) -> None:
             result = bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
     except RuntimeError as exc:  # how bpy operators report a failure
         reason = " ".join(str(exc).split()).removeprefix("Error: ") or "unknown error"
+        saved = saved_version(path)
+        if saved is not None and saved > tuple(bpy.app.version[:2]):
+            reason = (f"it was saved by Blender {saved[0]}.{saved[1]}, which this Blender "
+                      f"{bpy.app.version_string} cannot read (a newer file format)")
         raise BlendError(f"{path}: cannot read the .blend: {reason}") from None
     if "FINISHED" not in result:
         raise BlendError(f"{path}: cannot read the .blend")
