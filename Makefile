@@ -7,7 +7,7 @@ PY313    ?= $(shell pyenv prefix 3.13 2>/dev/null || echo /root/.pyenv/versions/
 VENV313  := .venv313
 PYTEST_ARGS ?=
 
-.PHONY: help setup setup313 demo test test-quick test-core addon bench bench-quick gallery clean
+.PHONY: help setup setup313 demo test test-quick test-core test-bpy addon bench bench-quick gallery clean
 
 help:
 	@grep -E '^[a-z0-9-]+:.*?## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
@@ -35,6 +35,17 @@ test: setup setup313 ## the whole test suite (slow ones too), on every core: bpy
 	$(PY) -m pytest -q -n auto $(PYTEST_ARGS)
 	$(VENV313)/bin/python -m pytest -q -n auto tests/blender $(PYTEST_ARGS)
 
+# Other Blender lines, one venv each: BPY=4.2 or 5.0 (Python 3.11), 5.1 or 5.2 (Python 3.13)
+BPY      ?= 4.2
+BPY_PY   := $(if $(filter 4.% 5.0,$(BPY)),$(PYTHON),$(PY313))
+BPY_NEXT := $(shell echo $(BPY) | awk -F. '{print $$1 "." $$2 + 1}')
+
+test-bpy: ## the add-on's tests with another bpy line: make test-bpy BPY=4.2 (or 5.0, 5.1, 5.2), in .venv-bpy$(BPY)
+	test -f .venv-bpy$(BPY)/.done || ($(BPY_PY) -m venv .venv-bpy$(BPY) && \
+	  .venv-bpy$(BPY)/bin/python -m pip install -q --upgrade pip && \
+	  .venv-bpy$(BPY)/bin/python -m pip install -q -e '.[test]' 'bpy>=$(BPY),<$(BPY_NEXT)' && touch .venv-bpy$(BPY)/.done)
+	.venv-bpy$(BPY)/bin/python -m pytest -q -n auto tests/blender $(PYTEST_ARGS)
+
 test-quick: setup ## everything but the tests marked slow (the issues' full-size counts)
 	$(PY) -m pytest -q -n auto -m 'not slow' $(PYTEST_ARGS)
 
@@ -54,4 +65,4 @@ gallery: setup ## render the lecture's gallery, docs/lecture/img/*.png (about a 
 	$(PY) docs/lecture/gallery.py
 
 clean:
-	rm -rf $(VENV) $(VENV313) dist build *.egg-info
+	rm -rf $(VENV) $(VENV313) .venv-bpy* dist build *.egg-info

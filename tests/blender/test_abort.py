@@ -46,11 +46,12 @@ def assert_died_line(done, path: Path, *words):
 
 
 def test_the_fluid_scene_aborts_a_plain_bpy_process(made_blend):
-    """The control: bpy opening our fluid domain dies of Mantaflow's abort when it frees the file."""
+    """The control: bpy opening our fluid domain dies when it frees the file (Mantaflow's abort;
+    measured: SIGABRT with bpy 4.2.23, 4.5, 5.0.1, 5.1.2 and 5.3, SIGSEGV with 5.2.4)."""
     code = ("import bpy; bpy.ops.wm.open_mainfile(filepath=%r, use_scripts=False); "
             "bpy.context.evaluated_depsgraph_get()" % str(made_blend("fluid")))
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert done.returncode == -signal.SIGABRT, (done.returncode, done.stderr[-2000:])
+    assert done.returncode in (-signal.SIGABRT, -signal.SIGSEGV), (done.returncode, done.stderr[-2000:])
 
 
 @pytest.mark.parametrize("command, mode", [("render", "cast"), ("render", "trace"),
