@@ -42,6 +42,7 @@ depends on the seed and the photon count only.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -357,12 +358,15 @@ def trace_chunk(scene, camera, options, task, max_depth: int, seed: int):
 
 
 def forward_image(scene: Scene, camera: Camera, options: TraceOptions, photons: int, max_depth: int = 4,
-                  seed: int = 0, workers: int = 1, check=None) -> tuple[NDArray, ForwardReport]:
+                  seed: int = 0, workers: int = 1, check=None, start_method: str | None = None,
+                  ) -> tuple[NDArray, ForwardReport]:
     """Light tracing of ``photons`` photons (see the module docstring).
 
-    Chunks go to ``workers`` forked processes (:func:`rtcore.workers.forked_map`);
-    their contributions are added in chunk order, so the image is the same for
-    any number of workers. ``check()``, if given, is called after each chunk
+    Chunks go to ``workers`` processes, forked or spawned as ``start_method``
+    says (:func:`rtcore.workers.start_method`: spawned ones map the prepared
+    scene from shared memory); their contributions are added in chunk order, so
+    the image is the same for any number of workers and either start method.
+    ``check()``, if given, is called after each chunk and while workers start
     (it raises to cancel).
 
     Returns
@@ -382,18 +386,20 @@ def forward_image(scene: Scene, camera: Camera, options: TraceOptions, photons: 
     scene.prepare(options)
     tasks = photon_chunks(scene, photons)
 
-    def run(task):
-        return trace_chunk(scene, camera, options, task, max_depth, seed)
-
-    if workers > 1 and len(tasks) > 1 and process_pool.available():
+    job = (scene, camera, options, max_depth, seed)
+    if workers > 1 and len(tasks) > 1:
+        if process_pool.start_method(start_method) == "fork":
+            done = process_pool.forked_map(partial(_trace_shared, job), tasks, workers, check)
+        else:
+            done = process_pool.spawned_map(_trace_shared, job, tasks, workers, check)
         results = {}
-        for task, value in process_pool.forked_map(run, tasks, workers):
+        for task, value in done:
             results[task[0], task[2]] = value  # (light, chunk)
             if check is not None:
                 check()
         ordered = (results[task[0], task[2]] for task in tasks)
     else:
-        ordered = (run(task) for task in tasks)
+        ordered = (_trace_shared(job, task) for task in tasks)
     # Contributions added in chunk order, whoever traced them
     for pixel, radiance, counts in ordered:
         np.add.at(image, pixel, radiance)
@@ -403,6 +409,13 @@ def forward_image(scene: Scene, camera: Camera, options: TraceOptions, photons: 
         if check is not None:
             check()
     return image.reshape(camera.height, camera.width, 3), report
+
+
+def _trace_shared(job, task):
+    """:func:`trace_chunk` of one ``task`` for ``job = (scene, camera, options, max_depth, seed)``
+    (module level: spawned workers import it)."""
+    scene, camera, options, max_depth, seed = job
+    return trace_chunk(scene, camera, options, task, max_depth, seed)
 
 
 def eye_terms(scene: Scene, hits) -> NDArray:

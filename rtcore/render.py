@@ -425,14 +425,13 @@ def _check_settings(mode, samples, max_depth, photons) -> None:
 def _add_photons(combined, scene, camera, options, photons, max_depth, seed, region, report, workers,
                  start_method, cancel) -> None:
     """Add the forward-traced light to ``combined`` (H, W, 4) within ``region`` (photons on
-    ``workers`` forked processes, on one where forking is not safe); fill ``report``."""
-    if workers > 1 and process_pool.start_method(start_method) != "fork":
-        workers = 1  # rtcore.forward forks its workers
+    ``workers`` processes, forked or spawned as the tiles were); fill ``report``."""
     def check():
         if cancel is not None and cancel.is_set():
             raise Cancelled("render cancelled while tracing photons")
 
-    rgb, counts = forward.forward_image(scene, camera, options, photons, max_depth, seed, workers, check)
+    rgb, counts = forward.forward_image(scene, camera, options, photons, max_depth, seed, workers, check,
+                                        start_method)
     x0, y0, x1, y1 = region if region is not None else (0, 0, camera.width, camera.height)
     combined[y0:y1, x0:x1, :3] += rgb[y0:y1, x0:x1].astype(np.float32)
     if report is not None:

@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from rtcore.camera import Camera
-from rtcore.forward import ForwardReport, emit, through_pinhole
+from rtcore import workers
+from rtcore.forward import ForwardReport, emit, forward_image, through_pinhole
 from rtcore.render import cast_tile, render
 from rtcore.rays import TraceOptions
 from rtcore.scene import Light, Material, Scene
@@ -101,13 +102,30 @@ def test_forward_follows_trace_mode_s_soft_and_area_lights():
         assert abs(mean_f - mean_b) <= 0.03 * mean_b, (obj.name, mean_f, mean_b)
 
 
-def test_forward_images_depend_on_the_seed_only():
+@pytest.mark.parametrize("start_method", ["fork", "spawn"] if workers.available() else ["spawn"])
+def test_forward_images_depend_on_the_seed_only(start_method):
+    """The same image on one process and on two, forked or spawned (F12 spawns)."""
     scene, camera = diffuse_scene()
     a = render(scene, camera, ("combined",), mode="forward", photons=50_000, seed=3)["combined"]
-    b = render(scene, camera, ("combined",), mode="forward", photons=50_000, seed=3, workers=2, tile_size=16)
+    report = {}
+    b = render(scene, camera, ("combined",), mode="forward", photons=50_000, seed=3, workers=2, tile_size=16,
+               start_method=start_method, report=report)
     c = render(scene, camera, ("combined",), mode="forward", photons=50_000, seed=4)["combined"]
     assert np.array_equal(a, b["combined"])
     assert not np.array_equal(a, c)
+    assert report["photons"] == 50_000
+
+
+@pytest.mark.parametrize("start_method", ["fork", "spawn"] if workers.available() else ["spawn"])
+def test_photons_go_to_every_worker(start_method, monkeypatch):
+    """Photon chunks run on the pool the tiles use (under spawn they ran in one process)."""
+    scene, camera = diffuse_scene()
+    used = []
+    for name in ("forked_map", "spawned_map"):
+        real = getattr(workers, name)
+        monkeypatch.setattr(workers, name, lambda *a, real=real, name=name: used.append(name) or real(*a))
+    forward_image(scene, camera, TraceOptions(), 50_000, workers=2, start_method=start_method)
+    assert used == [{"fork": "forked_map", "spawn": "spawned_map"}[start_method]]
 
 
 def test_a_ray_through_the_pinhole_is_counted():
