@@ -17,8 +17,14 @@ map. With Closest interpolation the mask is exact (texel squares); with
 Linear or Cubic its edges differ from Cycles' interpolated ones by less than
 a texel.
 
-:func:`find_alpha_mask` reads a material (bpy); :func:`cutout_mesh` is NumPy
-only, tested without Blender.
+When the opacity is a Color Attribute node's Alpha (or its Color, times constants), it
+is interpolated across each triangle: :func:`vertex_cutout` clips each triangle along the
+line where it reaches the threshold (:mod:`.alpha_clip`), exactly what Cycles always sees
+(below the threshold its one sample still stops at random: measured, tests/blender/test_vertex_alpha.py).
+A node with no layer name reads the mesh's default colour attribute (Cycles' ``geom:vertex_color``).
+
+:func:`find_alpha_mask` reads a material (bpy); :func:`cutout_mesh` and :func:`vertex_cutout`
+are NumPy only, tested without Blender.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .alpha_clip import clip_triangles, interpolate
 from .nodes import active_output, input_link, linked_node, node_tree
 
 #: Texel centres tested per block of triangles (bounds the memory of one block to ~100 MB).
@@ -96,6 +103,26 @@ class Invisible:
         return ("invisible", self.reason)
 
 
+@dataclass(frozen=True)
+class VertexAlphaMask:
+    """Where a material is opaque for the data passes by a Color Attribute node: ``opacity ≥ limit``,
+    the opacity the attribute's ``channel`` (``1 −`` it when ``invert``), interpolated across each
+    triangle (:func:`vertex_cutout`). ``layer`` "" reads the mesh's default colour attribute (Cycles'
+    ``geom:vertex_color``, Blender's render colour)."""
+
+    material: str
+    layer: str
+    channel: str  # "alpha", or "luminance" of the Color
+    invert: bool
+    limit: float
+    threshold: float  # the view layer's pass_alpha_threshold (for the report)
+
+    @property
+    def key(self) -> tuple:
+        """What the cut-out shape depends on (part of the shape cache key)."""
+        return ("vertex", self.material, self.layer, self.channel, self.invert, self.limit)
+
+
 #: Volume shader nodes: in the Surface socket they make no closure (Cycles evaluates volume closures
 #: only for a material's Volume), so they add no transparency (and no colour).
 VOLUME_NODES = ("VOLUME_ABSORPTION", "VOLUME_SCATTER", "PRINCIPLED_VOLUME", "VOLUME_COEFFICIENTS")
@@ -113,7 +140,7 @@ class Transparency:
     note: str | None = None
 
 
-def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | Invisible | None, str | None]:
+def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | VertexAlphaMask | Invisible | None, str | None]:
     """The material's alpha mask, and a note when its transparency cannot be followed.
 
     The surface's opacity is ``1 − transparency`` (:func:`transparency`), where Cycles' data
@@ -121,7 +148,7 @@ def find_alpha_mask(material, threshold: float) -> tuple[AlphaMask | Invisible |
 
     Returns
     -------
-    (AlphaMask, Invisible or None; str or None)
+    (AlphaMask, VertexAlphaMask, Invisible or None; str or None)
         :class:`Invisible` for a material the data passes see through
         everywhere (a Transparent BSDF, a constant opacity below the threshold),
         or cannot trace (a volume with no surface); None when it is opaque (or transparent in a
@@ -249,7 +276,8 @@ def is_holdout(material) -> bool:
 
 def _linked_mask(material, found: Transparency, threshold: float) -> tuple[AlphaMask | None, str | None]:
     """The mask where ``1 − offset − scale · value ≥ threshold``, ``value`` = ``k · sample`` what
-    the link carries (:func:`image_sample`), as an :class:`AlphaMask` on the sample."""
+    the link carries (:func:`image_sample`), as an :class:`AlphaMask` (or :class:`VertexAlphaMask`)
+    on the sample."""
     sample, note = image_sample(found.link)
     if sample is None:
         return None, note
@@ -261,6 +289,8 @@ def _linked_mask(material, found: Transparency, threshold: float) -> tuple[Alpha
         invert, limit = False, (threshold + (found.offset - 1.0)) / -c
     else:  # opaque where sample ≤ (1 − offset − threshold) / c, i.e. 1 − sample ≥ ...
         invert, limit = True, ((found.offset - 1.0 + c) + threshold) / c
+    if node.type == "VERTEX_COLOR":
+        return VertexAlphaMask(material.name, node.layer_name, channel, invert, float(limit), float(threshold)), None
     mask, note = _image_mask(material, node, channel, invert, limit)
     if mask is not None and limit > 1.0 and not mask.image.is_float:  # a byte image's values are at most 1
         base = 1.0 - found.offset
@@ -281,8 +311,8 @@ def _constant_mask(found: Transparency, threshold: float) -> tuple[Invisible | N
 
 
 def image_sample(link, depth: int = 0) -> tuple[tuple | None, str | None]:
-    """``(Image Texture node, channel, k)``: the link carries ``k ·`` the node's ``channel``
-    (see :attr:`AlphaMask.channel`); or ``(None, note)`` when it carries something else."""
+    """``(Image Texture or Color Attribute node, channel, k)``: the link carries ``k ·`` the node's
+    ``channel`` (see :attr:`AlphaMask.channel`); or ``(None, note)`` when it carries something else."""
     node = link.from_node
     if depth > 64:
         return None, f"opacity from {node.name}: chain deeper than 64 nodes, traced opaque"
@@ -292,6 +322,8 @@ def image_sample(link, depth: int = 0) -> tuple[tuple | None, str | None]:
             image_sample(inner, depth + 1)
     if node.type == "TEX_IMAGE":
         return _texture_output(node, link.from_socket.name)
+    if node.type == "VERTEX_COLOR":  # a Color Attribute's Alpha, or its Color read as a value
+        return (node, "alpha" if link.from_socket.name == "Alpha" else "luminance", 1.0), None
     if node.type == "MATH" and node.operation == "MULTIPLY":
         return _multiply_by_constant(node, depth)
     if node.type == "SEPARATE_COLOR":
@@ -555,3 +587,46 @@ def _to_positions(V, F, T, t, u, v) -> NDArray:
     a = (du * e2[:, 1:] - dv * e2[:, :1]) / det[:, None]
     b = (dv * e1[:, :1] - du * e1[:, 1:]) / det[:, None]
     return P0[:, None] + a[..., None] * (P1 - P0)[:, None] + b[..., None] * (P2 - P0)[:, None]
+
+
+# -- the vertex-alpha cut-out (NumPy) -----------------------------------------------------------
+
+
+def vertex_cutout(arrays: dict, mask: VertexAlphaMask) -> tuple[dict | None, str]:
+    """The mesh ``arrays`` (:func:`.meshes.mesh_arrays`, plus ``default_color``, the mesh's default
+    colour attribute) clipped to where ``mask``'s interpolated opacity reaches its limit.
+
+    Each triangle is kept whole, left out, or cut along the opacity's iso-line
+    (:func:`.alpha_clip.clip_triangles`); the pieces' positions, corner normals, UVs and colours
+    are interpolated from their triangle's, so they shade as the part of it they are.
+
+    Returns
+    -------
+    (dict or None, str)
+        The clipped arrays (no faces: transparent everywhere) and a line for the report; None
+        (traced opaque) when the attribute is not there, the line saying so.
+    """
+    name = mask.layer or arrays.get("default_color") or ""
+    rgba = (arrays.get("colors") or {}).get(name)
+    if rgba is None:
+        return None, f"opacity of {mask.material} from colour attribute {name!r}, which the mesh has not: traced opaque"
+    # The opacity at each triangle corner, and the pieces where it reaches the limit
+    value = rgba[..., 3] if mask.channel == "alpha" else colour_value(rgba, "luminance", True)
+    opacity = 1.0 - value if mask.invert else value
+    source, bary = clip_triangles(opacity, mask.limit)
+    corners = arrays["vertices"][arrays["faces"]]  # (F, 3, 3)
+    pieces = len(source)
+    out = {"vertices": interpolate(corners, source, bary).reshape(-1, 3),
+           "faces": np.arange(3 * pieces, dtype=np.int64).reshape(pieces, 3)}
+    for key in ("normals", "uvs"):
+        out[key] = None if arrays.get(key) is None else interpolate(arrays[key], source, bary)
+    for key in ("material_index", "smooth"):
+        out[key] = None if arrays.get(key) is None else arrays[key][source]
+    out["colors"] = {k: interpolate(v, source, bary) for k, v in (arrays.get("colors") or {}).items()}
+    whole = int(np.count_nonzero((opacity >= mask.limit).all(axis=1)))
+    if not pieces:
+        return out, (f"its opacity (the {mask.channel} of colour attribute {name}) is below the alpha threshold "
+                     f"{mask.threshold:g} everywhere: fully transparent")
+    return out, (f"vertex-alpha cut-out: {whole} of {len(opacity)} triangles kept whole, {pieces - whole} pieces "
+                 f"cut where the interpolated {mask.channel} of colour attribute {name} reaches the alpha "
+                 f"threshold {mask.threshold:g}")

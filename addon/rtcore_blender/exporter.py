@@ -78,6 +78,7 @@ def part_arrays(arrays, pick) -> dict:
         value = arrays.get(name)
         out[name] = None if value is None else value[pick]
     out["colors"] = {k: v[pick] for k, v in (arrays.get("colors") or {}).items()}
+    out["default_color"] = arrays.get("default_color", "")
     return out
 
 
@@ -446,10 +447,13 @@ class Exporter:
     def object_arrays(self, obj, notes: list[str], mask=None):
         """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any."""
         def read(mesh):
-            layer = cutout.uv_layer(mesh, mask.uv_map) if mask is not None else None
-            if mask is not None and layer is None:
+            image_mask = isinstance(mask, cutout.AlphaMask)
+            layer = cutout.uv_layer(mesh, mask.uv_map) if image_mask else None
+            if image_mask and layer is None:
                 notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
-            return mesh_arrays(mesh, notes, uv_layer=layer)
+            arrays = mesh_arrays(mesh, notes, uv_layer=layer)
+            arrays["default_color"] = getattr(getattr(mesh, "color_attributes", None), "default_color_name", "")
+            return arrays
 
         if obj.type == "MESH" and not needs_to_mesh(obj.data):
             return read(obj.data)
@@ -594,6 +598,12 @@ class Exporter:
 
     def cutout_shape(self, arrays, mask, notes: list[str]):
         """``("mesh", shape)`` of the opaque texels, ``(reason, None)`` if none is; None: trace it solid."""
+        if isinstance(mask, cutout.VertexAlphaMask):  # the triangles clipped by the interpolated opacity
+            clipped, note = cutout.vertex_cutout(arrays, mask)
+            if clipped is not None and not len(clipped["faces"]):
+                return note, None
+            notes.append(note)
+            return None if clipped is None else ("mesh", _mesh_shape(clipped))
         if arrays["uvs"] is None:
             notes.append(f"alpha mask of {mask.material} needs UVs: traced opaque")
             return None
