@@ -103,3 +103,40 @@ def test_all_or_nothing():
     assert source.tolist() == [0] and np.allclose(bary[0], np.eye(3))
     source, bary = clip_triangles(np.zeros((0, 3)), THRESHOLD)
     assert source.shape == (0,) and bary.shape == (0, 3, 3)
+
+
+def test_vertex_cutout_carries_the_mesh_data():
+    """The mesh arrays clipped by a colour attribute's alpha: pieces lie in their triangles' planes,
+    wind as they do, and carry corner normals, UVs and colours interpolated; all kept: the mesh as
+    it is (no line); none kept: no faces, and the reason."""
+    from rtcore_blender.cutout import VertexAlphaMask, vertex_cutout
+
+    rng = np.random.default_rng(6)
+    V = rng.uniform(-1, 1, (30, 3))
+    F = np.array([rng.choice(30, 3, replace=False) for _ in range(40)])
+    colors = {"Wave": rng.uniform(0, 1, (40, 3, 4)), "Other": np.ones((40, 3, 4))}
+    arrays = {"vertices": V, "faces": F, "normals": rng.normal(size=(40, 3, 3)), "uvs": rng.uniform(size=(40, 3, 2)),
+              "material_index": np.arange(40, dtype=np.int32), "smooth": np.ones(40, bool), "colors": colors,
+              "default_color": "Other"}
+    mask = VertexAlphaMask("Mat", "Wave", "alpha", False, THRESHOLD, THRESHOLD)
+    out, note = vertex_cutout(arrays, mask)
+    source, bary = clip_triangles(colors["Wave"][..., 3], THRESHOLD)
+    assert note.startswith("vertex-alpha cut-out:") and len(out["faces"]) == len(source)
+    P = out["vertices"][out["faces"]]
+    # Each piece lies in its source triangle's plane, with the same facing (flat shading keeps its normal)
+    A = V[F[source]]
+    n_src = np.cross(A[:, 1] - A[:, 0], A[:, 2] - A[:, 0])
+    n_out = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    assert np.allclose(np.cross(n_src, n_out), 0, atol=1e-9) and (np.einsum("ij,ij->i", n_src, n_out) > 0).all()
+    assert np.allclose(np.einsum("mcj,mjk->mck", bary, A), P)
+    for key in ("normals", "uvs"):
+        assert np.allclose(out[key], interpolate(arrays[key], source, bary))
+    assert (out["colors"]["Wave"][..., 3] >= THRESHOLD - 1e-9).all()
+    assert (out["material_index"] == source).all()
+    # The node's empty name reads the default attribute ("Other": alpha 1, all kept as it is)
+    assert vertex_cutout(arrays, VertexAlphaMask("Mat", "", "alpha", False, THRESHOLD, THRESHOLD)) == (None, None)
+    # Inverted (opacity 1 - alpha 1 = 0): nothing kept; a missing attribute: traced as it is, with a line
+    out, note = vertex_cutout(arrays, VertexAlphaMask("Mat", "Other", "alpha", True, THRESHOLD, THRESHOLD))
+    assert len(out["faces"]) == 0 and "fully transparent" in note
+    out, note = vertex_cutout(arrays, VertexAlphaMask("Mat", "Missing", "alpha", False, THRESHOLD, THRESHOLD))
+    assert out is None and "'Missing'" in note

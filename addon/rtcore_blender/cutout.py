@@ -602,9 +602,10 @@ def vertex_cutout(arrays: dict, mask: VertexAlphaMask) -> tuple[dict | None, str
 
     Returns
     -------
-    (dict or None, str)
+    (dict or None, str or None)
         The clipped arrays (no faces: transparent everywhere) and a line for the report; None
-        (traced opaque) when the attribute is not there, the line saying so.
+        (traced as it is) when the attribute is not there, the line saying so, or (no line) when
+        every corner's opacity reaches the limit.
     """
     name = mask.layer or arrays.get("default_color") or ""
     rgba = (arrays.get("colors") or {}).get(name)
@@ -613,6 +614,8 @@ def vertex_cutout(arrays: dict, mask: VertexAlphaMask) -> tuple[dict | None, str
     # The opacity at each triangle corner, and the pieces where it reaches the limit
     value = rgba[..., 3] if mask.channel == "alpha" else colour_value(rgba, "luminance", True)
     opacity = 1.0 - value if mask.invert else value
+    if (opacity >= mask.limit).all():
+        return None, None  # opaque enough everywhere: the mesh as it is
     source, bary = clip_triangles(opacity, mask.limit)
     corners = arrays["vertices"][arrays["faces"]]  # (F, 3, 3)
     pieces = len(source)

@@ -602,7 +602,7 @@ class Exporter:
             clipped, note = cutout.vertex_cutout(arrays, mask)
             if clipped is not None and not len(clipped["faces"]):
                 return note, None
-            notes.append(note)
+            notes.extend([note] if note else [])
             return None if clipped is None else ("mesh", _mesh_shape(clipped))
         if arrays["uvs"] is None:
             notes.append(f"alpha mask of {mask.material} needs UVs: traced opaque")
