@@ -309,11 +309,7 @@ def cached_shape(exporter, key, owner: str, make, name: str):
     if shape is None:
         # Reported at the end unless the object instances something (a node tree's mesh), as
         # the exporter reports faceless meshes
-        faceless = getattr(exporter, "faceless", None)
-        if faceless is None:
-            exporter.report.add(name, "skipped", kind)
-        else:
-            faceless[name] = kind
+        exporter.faceless[name] = kind
         return None
     exporter.report.count(kind)
     return shape
