@@ -37,6 +37,9 @@ from numpy.typing import NDArray
 from .alpha_clip import clip_triangles, interpolate
 from .nodes import active_output, input_link, linked_node, node_tree
 
+#: The words of a cut-out's report line when its texture is Linear or Cubic (edges within a texel
+#: of Cycles' interpolated ones): what ``rtcore compare`` reads to allow those edges (``cutout_fringe``).
+INTERPOLATED_EDGES = "interpolation: edges within a texel"
 #: Texel centres tested per block of triangles (bounds the memory of one block to ~100 MB).
 CUTOUT_BLOCK_TEXELS = 4_000_000
 #: Texel centres a cut-out may test in all (above it the surface is traced solid, with a note).

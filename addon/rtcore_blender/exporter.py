@@ -616,7 +616,7 @@ class Exporter:
         self.cache.built += 1
         if not len(faces):
             return f"its alpha ({mask.image.name}) is below {mask.threshold:g} everywhere: fully transparent", None
-        exact = "" if mask.interpolation == "Closest" else f" ({mask.interpolation} interpolation: edges within a texel)"
+        exact = "" if mask.interpolation == "Closest" else f" ({mask.interpolation} {cutout.INTERPOLATED_EDGES})"
         notes.append(f"alpha cut-out: {len(faces) // 2} runs of {mask.image.name} texels with opacity >= "
                      f"{mask.threshold:g}{exact}")
         return "mesh", rtcore.Mesh(vertices, faces)

@@ -26,6 +26,7 @@ import contextlib
 import os
 from pathlib import Path
 
+from ..cutout import INTERPOLATED_EDGES
 from . import BlendError
 from .blendfile import GEOMETRY_TYPES, ensure_pass_indices, file_hash, open_blend, scene_camera, set_resolution
 from .bridge import export_rtcore, object_facts, render_rtcore, triangle_count
@@ -134,7 +135,8 @@ def _add_report_facts(facts: dict[int, dict], report) -> None:
     out) on the entries not exported, ``cutout_fringe`` on an object traced as an alpha
     cut-out of a Linear or Cubic texture (its edges within a texel of Cycles')."""
     reasons = report.reasons()
-    fringe = {e.name for e in report.entries if e.reason.startswith("alpha cut-out:") and "interpolation" in e.reason}
+    fringe = {e.name for e in report.entries
+              if e.reason.startswith("alpha cut-out:") and INTERPOLATED_EDGES in e.reason}
     for entry in facts.values():
         # An instance is named "parent/object"; the report names the object
         own = {name.rpartition("/")[2] for name in entry["names"]} | set(entry["names"])
