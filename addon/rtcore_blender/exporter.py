@@ -213,12 +213,11 @@ class Exporter:
     def hidden(self, inst) -> bool:
         """Whether Blender would not render this instance although the depsgraph has it."""
         obj = inst.object
+        holders = self.holders(inst)
         if self.visibility == "RENDER" and self.mode == "VIEWPORT":
             # A viewport depsgraph exported as for F12: honour "Disable in Renders"
-            holders = [obj] + ([inst.parent] if inst.is_instance and inst.parent is not None else [])
             if any(getattr(h.original, "hide_render", False) for h in holders):
                 return True
-        holders = [obj] + ([inst.parent] if inst.is_instance and inst.parent is not None else [])
         if obj.type != "LIGHT" and not all(h.visible_camera for h in holders):
             # Cycles: the object's and its instancer's ray visibility both apply
             self.report.add(obj.name, "skipped", "invisible to camera rays (Visibility > Ray Visibility > Camera): "
