@@ -29,7 +29,7 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, forward, lights
+from . import accel, forward, itembuffer, lights
 from . import shade as shade_module
 from . import stats, tolerances
 from . import workers as process_pool
@@ -70,6 +70,7 @@ def cast_tile(
     samples: int = 1,
     max_depth: int = 4,
     record: list | None = None,
+    primary: itembuffer.Frame | None = None,
 ) -> dict[str, NDArray]:
     """Cast the primary rays of one tile and compute its passes.
 
@@ -81,13 +82,15 @@ def cast_tile(
     what the camera sees directly, the world and emission; :func:`render` adds
     the photons). ``record`` (a list) receives, in trace mode, the first sample's
     bounces as :func:`rtcore.shade.trace` records them (for :mod:`rtcore.explain`).
+    ``primary``: the frame's camera-ray hits found by the item buffer
+    (:func:`rtcore.itembuffer.frame_hits`), used instead of tracing them.
 
     Returns
     -------
     dict
         Pass name -> array shaped ``(tile height, tile width, ...)``.
     """
-    return cast_tiles(scene, camera, options, [tile], passes, mode, samples, max_depth, record)[0]
+    return cast_tiles(scene, camera, options, [tile], passes, mode, samples, max_depth, record, primary)[0]
 
 
 def cast_tiles(
@@ -100,6 +103,7 @@ def cast_tiles(
     samples: int = 1,
     max_depth: int = 4,
     record: list | None = None,
+    primary: itembuffer.Frame | None = None,
 ) -> list[dict[str, NDArray]]:
     """:func:`cast_tile` for each tile of ``batch``, their primary rays traced in one call.
 
@@ -127,6 +131,8 @@ def cast_tiles(
             hits = scene.intersect(rays, options)
         rays.ids = None
         counted = {name: getattr(counters, name) for name in COUNTER_PASSES}
+    elif primary is not None:  # the item buffer found them for the whole frame
+        hits = primary.at(xs, ys)
     else:
         with accel.coherent():  # a camera's rays: packets (same hits, bit for bit)
             hits = scene.intersect(rays, options)
@@ -318,7 +324,7 @@ def render(
     cancel=None,
     photons: int = 1_000_000,
     seed: int = 0,
-    report: dict | None = None,
+    report: dict | None = None, camera_rays: str = "auto",
 ) -> dict[str, NDArray]:
     """Render ``scene`` through ``camera``.
 
@@ -351,7 +357,8 @@ def render(
         their power), and the seed of their random numbers.
     report : dict, optional
         Filled in ``forward`` mode with where the photons went
-        (:class:`rtcore.forward.ForwardReport`: ``through_pinhole``, ``offscreen``, ...).
+        (:class:`rtcore.forward.ForwardReport`), in every mode ``camera_rays``: the one that ran.
+    camera_rays : {"auto", "item-buffer", "traverse"} camera rays by :mod:`rtcore.itembuffer` or traversal.
     progress : callable, optional
         ``progress(done, total, tile, tile_passes)`` after each tile.
     cancel : threading.Event, optional
@@ -364,15 +371,14 @@ def render(
     dict
         Pass name -> image array (shapes in the module docstring).
     """
-    options = options or TraceOptions()
     changes = {k: v for k, v in (("sphere", sphere), ("triangle", triangle), ("accel", accel)) if v is not None}
-    options = options.with_(**changes)
+    options = (options or TraceOptions()).with_(**changes)
     passes = check_names(passes)
     _check_settings(mode, samples, max_depth, photons)
     workers = workers or process_pool.every_core()
-    scene.prepare(options)
-    images = _background(scene, camera, passes)
     tile_list = tiles(camera, tile_size, region)
+    primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, report)
+    images = _background(scene, camera, passes)
     tile_mode = "eye" if mode == "forward" else mode
     done = 0
 
@@ -382,7 +388,7 @@ def render(
 
     work = iter_tiles(
         scene, camera, options, passes, tile_list, workers, start_method, check, mode=tile_mode,
-        samples=int(samples), max_depth=int(max_depth),
+        samples=int(samples), max_depth=int(max_depth), primary=primary,
     )
     try:
         for done, (tile, result) in enumerate(work, 1):
@@ -398,6 +404,17 @@ def render(
         _add_photons(images["combined"], scene, camera, options, int(photons), int(max_depth), seed, region, report,
                      workers, start_method, cancel)
     return images
+
+
+def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, report):
+    """The frame's camera-ray hits from the item buffer (None: the tiles trace them), after
+    building the structures the frame's other rays need (all of them if it traverses)."""
+    chosen = itembuffer.choose(scene, camera, passes, camera_rays, region)
+    if report is not None:
+        report["camera_rays"] = chosen
+    if chosen == "traverse" or itembuffer.needs_structures(passes, mode, samples):
+        scene.prepare(options)
+    return itembuffer.frame_hits(scene, camera, options, region) if chosen == "item-buffer" else None
 
 
 def _background(scene: Scene, camera: Camera, passes) -> dict[str, NDArray]:

@@ -62,6 +62,19 @@ ENTRY_ROUNDS = 3
 #: ``t + |t| * CULL_SLACK`` (the cull is an economy; the tie rule decides).
 CULL_SLACK = 1e-9
 
+# -- camera rays through the item buffer (rtcore/itembuffer) --------------------------------
+
+#: (pixel, triangle) pairs (count) evaluated per broadcast of the item buffer's edge functions
+#: (the prototype's measured optimum: 64k pairs keep the temporaries in cache).
+ITEM_BUFFER_PAIRS_CHUNK = 1 << 16
+#: Triangles (count) projected at once (members of a batch of instances times the mesh's faces).
+ITEM_BUFFER_TRIANGLES_CHUNK = 1 << 17
+#: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
+#: triangles (instances counted) per pixel of the region, the traversal beyond: the item
+#: buffer's cost is per triangle per frame (prototype: 10-13x faster than rtcore's BVH at
+#: 1.3M triangles on 640x480, 4.3 a pixel; not tuned further).
+ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 8.0
+
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 
 #: Widening of stored item and node boxes, as a fraction of the items' extent

@@ -1,0 +1,211 @@
+"""Candidate (pixel, triangle) pairs of the item buffer, conservative by construction.
+
+Each triangle is tested only against the pixels of its screen window (its screen bounds,
+clipped at the near plane first), windows grouped in size classes so that a class's pairs
+are one broadcast of ``(offsets, 1)`` against ``(1, triangles)``: the triangle axis last.
+A pair is a *candidate* when the pixel's line may cross the triangle: its three per-eye edge
+functions (:mod:`rtcore.itembuffer.screen`) share one sign up to a margin that bounds the
+rounding of this arithmetic and of the triangle tests that will re-test it
+(:mod:`rtcore.itembuffer.exact`). A pair is *sure* when the signs agree by more than the
+margin, the ray is far from grazing and the depth is well inside the clip range: then the
+selected triangle test hits it for certain, and its depth's upper bound caps the pixel
+(``zcut``): a candidate whose least possible depth lies beyond a pixel's cap can never be its
+nearest hit and is dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import tolerances
+from .items import MeshBatch
+from .screen import Screen
+
+EPS = np.finfo(np.float64).eps
+_QUIET = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
+
+
+@dataclass
+class Setup:
+    """Per-triangle numbers of one chunk of triangles (each array (T,) or (3, T)).
+
+    ``F0, Fx, Fy`` (3, T): the three edge functions at the window's first pixel and their
+    steps per pixel; ``m``: the sign margin; ``x0, y0, wx, wy``: the window; ``item``: the
+    triangle's item number in its batch; ``zmin``: a lower bound of its depth; the depth terms
+    ``NA`` (perspective) or ``Z0, Zx, Zy`` (orthographic), ``rho`` (relative, perspective) or
+    ``zerr`` (absolute, orthographic) their rounding; ``steep``: least ``|s|`` of a sure pair.
+    """
+
+    F0: NDArray
+    Fx: NDArray
+    Fy: NDArray
+    m: NDArray
+    x0: NDArray
+    y0: NDArray
+    wx: NDArray
+    wy: NDArray
+    item: NDArray
+    zmin: NDArray
+    depth: tuple
+    steep: NDArray
+
+    def take(self, sel: NDArray) -> "Setup":
+        cut = lambda a: a[..., sel]  # noqa: E731
+        return Setup(cut(self.F0), cut(self.Fx), cut(self.Fy), cut(self.m), cut(self.x0), cut(self.y0),
+                     cut(self.wx), cut(self.wy), cut(self.item), cut(self.zmin),
+                     tuple(cut(a) for a in self.depth), cut(self.steep))
+
+
+@dataclass
+class Pairs:
+    """Candidate pairs gathered over a frame: pixel (flat, ``y·W + x``), batch, item, least depth."""
+
+    pix: list
+    batch: list
+    item: list
+    lower: list
+
+    def arrays(self):
+        if not self.pix:
+            z = np.zeros(0, dtype=np.int64)
+            return z, z, z, np.zeros(0)
+        return tuple(np.concatenate(part) for part in (self.pix, self.batch, self.item, self.lower))
+
+
+def camera_from_object(screen: Screen, batch: MeshBatch, members: slice) -> NDArray:
+    """(G, 3, 4) the members' matrices from the mesh's space to camera coordinates."""
+    W = batch.world_from_object[members]
+    F = screen.frame
+    out = np.empty_like(W)
+    out[:, :, :3] = np.einsum("ij,gjk->gik", F[:, :3], W[:, :, :3])
+    out[:, :, 3] = np.einsum("ij,gj->gi", F[:, :3], W[:, :, 3]) + F[:, 3]
+    return out
+
+
+def setup(screen: Screen, batch: MeshBatch, members: slice) -> Setup | None:
+    """The :class:`Setup` of the triangles of ``batch``'s ``members`` (None: nothing visible)."""
+    mesh = batch.mesh
+    M = camera_from_object(screen, batch, members)
+    g = len(M)
+    # Corners in camera coordinates, (3 corners, 3 coordinates, G·F), the triangle axis last
+    cam = np.einsum("gij,vj->gvi", M[:, :, :3], mesh.vertices) + M[:, None, :, 3]
+    P = np.take(cam, mesh.faces, axis=1).transpose(2, 3, 0, 1).reshape(3, 3, -1)
+    proper = np.tile(np.any(mesh.face_normals != 0, axis=1), g)
+    item = np.arange(members.start * len(mesh.faces), members.start * len(mesh.faces) + P.shape[2])
+    x0, x1, y0, y1 = screen.triangle_windows(P)
+    seen = proper & (x1 > x0) & (y1 > y0)
+    if not seen.any():
+        return None
+    P, item, x0, x1, y0, y1 = P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen]
+    # Rounding scale: member's condition, the world size of its points and the eye's
+    W = batch.world_from_object[members]
+    radius = float(np.sqrt((mesh.vertices**2).sum(axis=1).max()))
+    world_r = np.sqrt((W[:, :, :3] ** 2).sum(axis=(1, 2))) * radius + np.sqrt((W[:, :, 3] ** 2).sum(axis=1))
+    K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(mesh.faces))[seen]
+    scale = np.repeat(world_r, len(mesh.faces))[seen] + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
+    return _coefficients(screen, P, item, x0, x1, y0, y1, K, scale)
+
+
+def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
+    """Edge functions, margins and depth terms of triangles ``P`` (3, 3, T) (see :func:`setup`)."""
+    b0, db, c0, dc = screen.steps()
+    w = screen.w
+    with np.errstate(**_QUIET):
+        # Homogeneous corners: (r, u, d) seen from the eye, or (r, u, 1) along Dir
+        H = P.copy()
+        if screen.orthographic:
+            H[:, 2] = 1.0
+        n = np.stack([np.cross(H[i], H[j], axis=0) for i, j in ((1, 2), (2, 0), (0, 1))])  # (3 edges, 3, T)
+        bx = b0 + db * x0
+        cy = c0 + dc * y0
+        F0 = n[:, 0] * bx + n[:, 1] * cy + n[:, 2] * w
+        Fx, Fy = n[:, 0] * db, n[:, 1] * dc
+        # Sign margin: rounding of the edge functions here and of the triangle tests
+        R = np.sqrt((H**2).sum(axis=1)).max(axis=0)
+        edges = np.stack([P[j] - P[i] for i, j in ((0, 1), (1, 2), (2, 0))])
+        L = np.sqrt((edges**2).sum(axis=1)).max(axis=0)
+        qmax = screen.q_max()
+        span = (np.abs(F0) + np.abs(Fx) * (x1 - x0) + np.abs(Fy) * (y1 - y0)).sum(axis=0)
+        m = K * EPS * (qmax * (3 * R * R + scale * L) + span)
+        # Depth: the plane N·(P - A) = 0 along the pixel's line
+        N = np.cross(P[1] - P[0], P[2] - P[0], axis=0)
+        Nlen = np.sqrt((N**2).sum(axis=0))
+        NA = (N * P[0]).sum(axis=0)
+        zmin = P[:, 2].min(axis=0) - K * EPS * (R + scale)
+        if screen.orthographic:
+            Z0 = (NA - N[0] * bx - N[1] * cy) / N[2]
+            depth = (Z0, -N[0] * db / N[2], -N[1] * dc / N[2], K * EPS * (R + scale + qmax) * Nlen / np.abs(N[2]))
+            steep = 1e-3 * Nlen
+        else:
+            depth = (w * NA, K * EPS * (R + scale) * Nlen / np.abs(NA))
+            steep = 1e-3 * Nlen * qmax
+    return Setup(F0, Fx, Fy, m, x0, y0, x1 - x0, y1 - y0, item, zmin, depth, steep)
+
+
+def size_classes(s: Setup):
+    """``(columns, rows, triangles)`` of each size class: windows up to ``columns × rows``
+    (powers of two), the triangles nearest first."""
+    a = np.ceil(np.log2(np.maximum(s.wx, 1))).astype(np.int64)
+    b = np.ceil(np.log2(np.maximum(s.wy, 1))).astype(np.int64)
+    key = a * 64 + b
+    order = np.lexsort((s.zmin, key))
+    cuts = np.flatnonzero(np.diff(key[order])) + 1
+    for part in np.split(order, cuts):
+        yield 1 << int(a[part[0]]), 1 << int(b[part[0]]), part
+
+
+def add_pairs(screen: Screen, s: Setup, batch_id: int, zcut: NDArray, out: Pairs) -> None:
+    """Find the candidate pairs of every triangle of ``s``, lower ``zcut`` (H·W,) by the sure
+    ones, and append those not beyond ``zcut`` to ``out``."""
+    budget = tolerances.ITEM_BUFFER_PAIRS_CHUNK
+    for cols, rows, part in size_classes(s):
+        offsets = cols * rows
+        per_chunk = max(1, budget // offsets)
+        for start in range(0, len(part), per_chunk):
+            chunk = s.take(part[start : start + per_chunk])
+            for first in range(0, offsets, budget):
+                o = np.arange(first, min(first + budget, offsets))
+                _pairs_of(screen, chunk, (o % cols)[:, None], (o // cols)[:, None], batch_id, zcut, out)
+
+
+def _pairs_of(screen: Screen, s: Setup, dx: NDArray, dy: NDArray, batch_id: int, zcut: NDArray,
+              out: Pairs) -> None:
+    """The pairs of triangles ``s`` (T) with window offsets ``dx, dy`` (S, 1)."""
+    with np.errstate(**_QUIET):
+        # Edge functions at every (offset, triangle): the triangle axis last
+        f = [s.F0[i] + s.Fx[i] * dx + s.Fy[i] * dy for i in range(3)]
+        lo = np.minimum(np.minimum(f[0], f[1]), f[2])
+        hi = np.maximum(np.maximum(f[0], f[1]), f[2])
+        # Candidate: one sign up to the margin (NaN: kept); sure: one sign beyond it
+        candidate = (dx < s.wx) & (dy < s.wy) & ~((lo < -s.m) & (hi > s.m))
+        idx = np.flatnonzero(candidate)
+        if not len(idx):
+            return
+        si, ti = np.divmod(idx, len(s.m))
+        sure = ((lo.ravel()[idx] > s.m[ti]) | (hi.ravel()[idx] < -s.m[ti]))
+        total = f[0].ravel()[idx] + f[1].ravel()[idx] + f[2].ravel()[idx]
+        ddx, ddy = dx[si, 0], dy[si, 0]
+        # Depth along Dir of the plane's point on the pixel's line, and its rounding
+        if screen.orthographic:
+            Z0, Zx, Zy, zerr = s.depth
+            z = Z0[ti] + Zx[ti] * ddx + Zy[ti] * ddy
+            zerr = zerr[ti]
+        else:
+            wNA, rho = s.depth
+            z = wNA[ti] / total
+            zerr = np.abs(z) * (rho[ti] + 3.0 * s.m[ti] / np.abs(total))
+        near = z - zerr
+        lower = np.where(near >= s.zmin[ti], near, s.zmin[ti])  # NaN: the triangle's least depth
+        start = 2.0 * screen.near
+        sure &= (np.abs(total) >= s.steep[ti]) & (near > start * (1 + 1e-6) + 1e-5)
+        sure &= (z + zerr < screen.far * (1 - 1e-6)) & (zerr < 1e-3 * np.abs(z))
+        pix = (s.y0[ti] + ddy) * screen.camera.width + s.x0[ti] + ddx
+    np.minimum.at(zcut, pix[sure], (z + zerr)[sure])
+    keep = ~(lower > zcut[pix])
+    out.pix.append(pix[keep])
+    out.batch.append(np.full(int(keep.sum()), batch_id, dtype=np.int64))
+    out.item.append(s.item[ti[keep]])
+    out.lower.append(lower[keep])
