@@ -91,7 +91,7 @@ def _plugin_input(argv: list[str], suffixes) -> str | None:
 
 def build_parser() -> argparse.ArgumentParser:
     from .io.images import EXR_PASSES
-    from .rays import ACCELERATORS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
+    from .rays import ACCELERATORS, CAMERA_RAYS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
 
     parser = Parser(prog=PROG, description="rtcore: the lecture's ray tracer in NumPy.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -112,6 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--width", type=positive_int, help="image width in pixels (height follows if not given)")
     render.add_argument("--height", type=positive_int, help="image height in pixels (width follows if not given)")
     render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
+    render.add_argument("--camera-rays", choices=CAMERA_RAYS, default="auto",
+                        help="camera rays through the item buffer, the traversal of --accel, or either by an "
+                             "estimate of the work (default auto; the same images either way)")
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test, §7 or §8 (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=pass_list, metavar="P,P,...",
@@ -156,7 +159,9 @@ def cmd_validate(args) -> int:
 
 
 def cmd_render(args) -> int:
+    from .accel import BUILT
     from .distributed import SceneFiles, cli as distributed
+    from .itembuffer import choose
 
     if distributed.wanted(args):  # frames, a cluster, tiles across it, or a resume
         return distributed.run(args, SceneFiles(args.scene, args.width, args.height), args.cancel)
@@ -181,11 +186,12 @@ def cmd_render(args) -> int:
 
     start = time.perf_counter()
     photons = {}  # forward mode: where the photons went
+    camera_rays, built = choose(scene, camera, passes, args.camera_rays), sum(BUILT.values())
     with progress_bar(total, quiet=args.quiet) as bar:
         try:
             images = render(scene, camera, passes, options=options, workers=workers, tile_size=tile_size,
                             progress=bar.step, cancel=args.cancel, mode=args.mode, max_depth=args.max_depth,
-                            photons=args.photons, report=photons)
+                            photons=args.photons, report=photons, camera_rays=camera_rays)
         except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
             raise KeyboardInterrupt from None
     elapsed = time.perf_counter() - start
@@ -198,7 +204,8 @@ def cmd_render(args) -> int:
             print(f"{PROG}: {ForwardReport(**photons).summary()}")
     if not args.quiet:
         print(f"{PROG}: wrote {out} ({camera.width}x{camera.height}, {len(scene.objects)} objects, passes "
-              f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; accel {options.accel}, sphere "
+              f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; camera rays {camera_rays}, "
+              f"{sum(BUILT.values()) - built} structures built, accel {options.accel}, sphere "
               f"{options.sphere}, triangle {options.triangle}, {workers or every_core()} worker(s))")
     return 0
 

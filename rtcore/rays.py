@@ -38,6 +38,9 @@ ACCELERATORS = ("none", "bounds", "grid", "octree", "bvh")
 SPAWN_RULES = ("lecture", "scaled")
 #: Render modes (§1): ray casting, Whitted ray tracing (backward), light tracing from the lights (forward).
 MODES = ("cast", "trace", "forward")
+#: How camera rays find their first hits (:mod:`rtcore.itembuffer`): by an estimate of the work,
+#: through the item buffer, or by the traversal of the structure ``accel`` names.
+CAMERA_RAYS = ("auto", "item-buffer", "traverse")
 
 
 def dot(a: NDArray, b: NDArray) -> NDArray:

@@ -357,7 +357,7 @@ def render(
         their power), and the seed of their random numbers.
     report : dict, optional
         Filled in ``forward`` mode with where the photons went
-        (:class:`rtcore.forward.ForwardReport`), in every mode ``camera_rays``: the one that ran.
+        (:class:`rtcore.forward.ForwardReport`: ``through_pinhole``, ``offscreen``, ...).
     camera_rays : {"auto", "item-buffer", "traverse"} camera rays by :mod:`rtcore.itembuffer` or traversal.
     progress : callable, optional
         ``progress(done, total, tile, tile_passes)`` after each tile.
@@ -377,14 +377,15 @@ def render(
     _check_settings(mode, samples, max_depth, photons)
     workers = workers or process_pool.every_core()
     tile_list = tiles(camera, tile_size, region)
-    primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, report)
-    images = _background(scene, camera, passes)
     tile_mode = "eye" if mode == "forward" else mode
     done = 0
 
     def check():  # Esc: between tiles, and while worker processes start up or trace
         if cancel is not None and cancel.is_set():
             raise Cancelled(f"render cancelled after {done} of {len(tile_list)} tiles")
+
+    primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check)
+    images = _background(scene, camera, passes)
 
     work = iter_tiles(
         scene, camera, options, passes, tile_list, workers, start_method, check, mode=tile_mode,
@@ -406,15 +407,13 @@ def render(
     return images
 
 
-def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, report):
+def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check):
     """The frame's camera-ray hits from the item buffer (None: the tiles trace them), after
     building the structures the frame's other rays need (all of them if it traverses)."""
     chosen = itembuffer.choose(scene, camera, passes, camera_rays, region)
-    if report is not None:
-        report["camera_rays"] = chosen
     if chosen == "traverse" or itembuffer.needs_structures(passes, mode, samples):
         scene.prepare(options)
-    return itembuffer.frame_hits(scene, camera, options, region) if chosen == "item-buffer" else None
+    return itembuffer.frame_hits(scene, camera, options, region, check) if chosen == "item-buffer" else None
 
 
 def _background(scene: Scene, camera: Camera, passes) -> dict[str, NDArray]:

@@ -34,6 +34,7 @@ For a scene's top level with few objects, :func:`widened_boxes` and
 
 from __future__ import annotations
 
+from collections import Counter
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -53,8 +54,12 @@ from .results import concat_pairs, reduce_nearest
 __all__ = [
     "Accelerator", "build", "build_cached", "available", "register", "boxes_met", "widened_boxes", "slab64",
     "inverse_directions", "margin", "widen", "tune_malloc", "coherent",
-    "BruteForce", "Bounds", "Grid", "Octree", "BVH", "reduce_nearest", "concat_pairs",
+    "BruteForce", "Bounds", "Grid", "Octree", "BVH", "reduce_nearest", "concat_pairs", "BUILT",
 ]
+
+#: Structures built by :func:`build` in this process, by name (what a render's summary and the
+#: tests count: a frame of camera rays through the item buffer builds none).
+BUILT: Counter = Counter()
 
 
 @runtime_checkable
@@ -115,6 +120,7 @@ def build(name: str, lo: NDArray, hi: NDArray, **params) -> Accelerator:
         builder = _BUILDERS[name]
     except KeyError:
         raise ValueError(f"accel={name!r}: available are {', '.join(available())}") from None
+    BUILT[name] += 1
     return builder(np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64), **params)
 
 

@@ -30,14 +30,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import tolerances
+from .. import accel, tolerances
 from ..passes import COUNTER_PASSES
-from ..rays import Hits, Rays, TraceOptions
+from ..rays import CAMERA_RAYS, Hits, Rays, TraceOptions
 from . import exact, items, raster
 from .screen import Screen
 
-#: The choices of ``camera_rays``.
-CAMERA_RAYS = ("auto", "item-buffer", "traverse")
+__all__ = ["CAMERA_RAYS", "Frame", "choose", "frame_hits", "needs_structures", "projective"]
 
 
 @dataclass
@@ -105,8 +104,9 @@ def needs_structures(passes, mode: str, samples: int) -> bool:
     return mode != "cast" or (int(samples) > 1 and "combined" in passes)
 
 
-def frame_hits(scene, camera, options: TraceOptions, region=None) -> Frame:
-    """The nearest hits of the camera rays of ``region`` (default: the whole image).
+def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) -> Frame:
+    """The nearest hits of the camera rays of ``region`` (default: the whole image);
+    ``check()`` (Esc: it raises to stop) is called between chunks of the work.
 
     Returns
     -------
@@ -114,6 +114,8 @@ def frame_hits(scene, camera, options: TraceOptions, region=None) -> Frame:
         Hits of the region's pixels, row-major, bit for bit the traversal's.
     """
     began = time.perf_counter()
+    check = check or (lambda: None)
+    accel.tune_malloc()  # its temporaries of a few MB, as the structures' (glibc's mmap threshold)
     screen = Screen.of(camera, region)
     x0, y0, x1, y1 = screen.region
     ys, xs = np.mgrid[y0:y1, x0:x1]
@@ -125,6 +127,7 @@ def frame_hits(scene, camera, options: TraceOptions, region=None) -> Frame:
     for b, batch in enumerate(batches):
         step = max(1, tolerances.ITEM_BUFFER_TRIANGLES_CHUNK // len(batch.mesh.faces))
         for start in range(0, len(batch.objects), step):
+            check()
             s = raster.setup(screen, batch, slice(start, min(start + step, len(batch.objects))))
             if s is not None:
                 raster.add_pairs(screen, s, b, zcut, pairs)
@@ -139,9 +142,11 @@ def frame_hits(scene, camera, options: TraceOptions, region=None) -> Frame:
     cuts = np.searchsorted(bat[order], np.arange(len(batches) + 1))
     for b, batch in enumerate(batches):
         part = order[cuts[b] : cuts[b + 1]]
+        check()
         exact.batch_nearest(batch, rays, rows[part], item[part], best, options)
     tested = len(pix)
     for other in others:
+        check()
         tested += _other(scene, screen, other.object, rays, zcut, best, options)
     fallback = _fallback(scene, camera, rays, rows_zcut(screen, zcut), best, options)
     heat = np.bincount(rows, minlength=len(rays)).reshape(y1 - y0, width)

@@ -55,7 +55,7 @@ def _size(p) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from rtcore.passes import EXR_PASSES
-    from rtcore.rays import ACCELERATORS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
+    from rtcore.rays import ACCELERATORS, CAMERA_RAYS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
 
     parser = Parser(prog=PROG, description="rtcore with Blender files (headless, through the bpy module).")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -74,6 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     frames.add_argument("--frames", type=frames_type, metavar="A-B",
                         help="frames to render, one file each (e.g. 1-250 or 1,5,9-12)")
     render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
+    render.add_argument("--camera-rays", choices=CAMERA_RAYS, default="auto",
+                        help="camera rays through the item buffer, the traversal of --accel, or either by an "
+                             "estimate of the work (default auto; the same images either way)")
     render.add_argument("--mode", choices=MODES, default="cast",
                         help="ray casting, ray tracing, or forward tracing from the lights")
     render.add_argument("--photons", type=positive_int, default=1_000_000, metavar="N",
@@ -143,7 +146,9 @@ def cmd_render(args, cancel) -> int:
 
     if distributed.wanted(args):  # a Dask cluster, a tiles split or a resume (rtcore.distributed)
         return distributed.run(args, cancel)
+    from rtcore.accel import BUILT
     from rtcore.io.images import passes_for
+    from rtcore.itembuffer import choose
     from rtcore.rays import TraceOptions
     from rtcore.render import Cancelled, render, tiles
 
@@ -156,6 +161,7 @@ def cmd_render(args, cancel) -> int:
     from . import colour
 
     written, objects, camera, many, view, own = [], 0, None, "#" in out.name, None, {}
+    built, ran = sum(BUILT.values()), set()  # structures built in this process; the camera rays' way
     with BlenderProcess(_job(args), debug=args.debug) as blender, progress_bar(quiet=args.quiet) as bar:
         for message in blender.messages():
             if message[0] == "frames":  # one bar over every frame's tiles, started with the first camera
@@ -174,8 +180,10 @@ def cmd_render(args, cancel) -> int:
             objects = len(rt_scene.objects)
             try:
                 photons = {}  # forward mode: where the photons went
+                ran.add(choose(rt_scene, camera, passes, args.camera_rays))
                 images = render(rt_scene, camera, passes, options=options, mode=args.mode, workers=workers,
                                 progress=bar.step, cancel=cancel, photons=args.photons, report=photons,
+                                camera_rays=args.camera_rays,
                                 samples=args.samples or own.get("samples", 1),
                                 max_depth=args.max_depth if args.max_depth is not None else own.get("max_depth", 4))
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
@@ -193,7 +201,8 @@ def cmd_render(args, cancel) -> int:
     if not args.quiet:
         files = str(written[0]) if len(written) == 1 else f"{written[0]} ... {written[-1]}"
         print(f"{PROG}: wrote {len(written)} frame(s) {files} ({camera.width}x{camera.height}, {objects} objects, "
-              f"passes {','.join(passes)}, {elapsed:.2f} s; accel {options.accel}, mode {args.mode})")
+              f"passes {','.join(passes)}, {elapsed:.2f} s; camera rays {'+'.join(sorted(ran))}, "
+              f"{sum(BUILT.values()) - built} structures built, accel {options.accel}, mode {args.mode})")
     return 0
 
 
