@@ -386,7 +386,6 @@ def render(
 
     primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check)
     images = _background(scene, camera, passes)
-
     work = iter_tiles(
         scene, camera, options, passes, tile_list, workers, start_method, check, mode=tile_mode,
         samples=int(samples), max_depth=int(max_depth), primary=primary,
