@@ -21,6 +21,10 @@ CHOICE_TEXT = {
     "geometric": ("Geometric", "Closest approach to the centre (lecture §8)"),
     "lecture": ("Lecture", "Plane hit, then the precomputed U1, u0, V1, v0 test (lecture §11)"),
     "watertight": ("Watertight", "Woop, Benthin and Wald (2013): no cracks between triangles"),
+    "auto": ("Auto", "The item buffer or the traversal, by an estimate of the frame's work"),
+    "item-buffer": ("Item Buffer", "Project every item into the image, re-test the candidates of each pixel "
+                                   "(Weghorst, Hooper and Greenberg 1984): no structure is built"),
+    "traverse": ("Traverse", "Trace each camera ray through the Acceleration structure"),
 }
 
 
@@ -38,6 +42,8 @@ def choice_items(names) -> tuple:
 ACCELERATOR_ITEMS = choice_items(tuple(reversed(rtcore.rays.ACCELERATORS)))
 SPHERE_ITEMS = choice_items(rtcore.rays.SPHERE_METHODS)
 TRIANGLE_ITEMS = choice_items(rtcore.rays.TRIANGLE_TESTS)
+#: How camera rays find their first hits; saved numbers auto 0, item-buffer 1, traverse 2
+CAMERA_RAYS_ITEMS = choice_items(rtcore.rays.CAMERA_RAYS)
 
 
 class RTCORE_SceneSettings(bpy.types.PropertyGroup):
@@ -52,6 +58,7 @@ class RTCORE_SceneSettings(bpy.types.PropertyGroup):
         default="CAST",
     )
     accel: EnumProperty(name="Acceleration", items=ACCELERATOR_ITEMS, default="bvh")
+    camera_rays: EnumProperty(name="Camera Rays", items=CAMERA_RAYS_ITEMS, default="auto")
     sphere: EnumProperty(name="Sphere Method", items=SPHERE_ITEMS, default="algebraic")
     triangle: EnumProperty(name="Triangle Test", items=TRIANGLE_ITEMS, default="lecture")
     samples: IntProperty(name="Samples", description="Samples per pixel", default=1, min=1, soft_max=64)

@@ -22,8 +22,9 @@ def trace_options(settings) -> rtcore.TraceOptions:
 
 
 def render_arguments(settings) -> dict:
-    """Keyword arguments of ``rtcore.render`` for the mode, samples and max depth settings."""
-    return {"mode": settings.mode.lower(), "samples": int(settings.samples), "max_depth": int(settings.max_depth)}
+    """Keyword arguments of ``rtcore.render`` for the mode, samples, max depth and camera rays settings."""
+    return {"mode": settings.mode.lower(), "samples": int(settings.samples), "max_depth": int(settings.max_depth),
+            "camera_rays": getattr(settings, "camera_rays", "auto")}
 
 
 def viewport_scale(settings) -> int:

@@ -67,6 +67,7 @@ class RENDER_PT_rtcore(RTCorePanel, bpy.types.Panel):
         settings = context.scene.rtcore
         layout.prop(settings, "mode")
         layout.prop(settings, "accel")
+        layout.prop(settings, "camera_rays")
         layout.prop(settings, "sphere")
         layout.prop(settings, "triangle")
         col = layout.column()

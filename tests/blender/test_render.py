@@ -116,7 +116,7 @@ def test_trace_mode_and_samples_reach_rtcore(fresh_scene, addon, tmp_path):
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
     got = read_exr(tmp_path / "trace.exr", names="blender")
     kwargs = addon.settings.render_arguments(scene.rtcore)
-    assert kwargs == {"mode": "trace", "samples": 2, "max_depth": 2}
+    assert kwargs == {"mode": "trace", "samples": 2, "max_depth": 2, "camera_rays": "auto"}
     rtcore = addon.core.rtcore
     rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
     want = rtcore.render(rt_scene, camera, passes=("combined", "index"), options=addon.settings.trace_options(scene.rtcore), **kwargs)
@@ -188,6 +188,7 @@ def test_esc_and_a_dead_worker_with_two_processes(fresh_scene, addon, monkeypatc
     basic_scene(scene)
     scene.render.resolution_x, scene.render.resolution_y = 256, 192  # 12 tiles
     scene.rtcore.workers = 2
+    scene.rtcore.camera_rays = "traverse"  # the tiles' rays on the workers (the item buffer checks Esc too)
     started = _spawn_pool_only(addon, monkeypatch)
     engine = addon.engine.RTCoreRenderEngine
     # Esc after the second tile: the workers are stopped at once

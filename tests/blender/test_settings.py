@@ -22,6 +22,8 @@ def test_enum_choices_are_rtcores_and_keep_their_saved_numbers(addon):
     assert enum_items("accel") == {"bvh": 0, "octree": 1, "grid": 2, "bounds": 3, "none": 4}
     assert enum_items("sphere") == {"algebraic": 0, "geometric": 1}
     assert enum_items("triangle") == {"lecture": 0, "watertight": 1}
+    assert enum_items("camera_rays") == {"auto": 0, "item-buffer": 1, "traverse": 2}
+    assert set(enum_items("camera_rays")) == set(rays.CAMERA_RAYS)
     assert set(enum_items("accel")) == set(rays.ACCELERATORS)
     assert set(enum_items("sphere")) == set(rays.SPHERE_METHODS)
     assert set(enum_items("triangle")) == set(rays.TRIANGLE_TESTS)
@@ -53,11 +55,12 @@ def test_quadric_letters_are_rtcores(fresh_scene, addon):
 def test_settings_become_rtcore_arguments(fresh_scene, addon):
     settings = fresh_scene.rtcore
     settings.accel, settings.sphere, settings.triangle, settings.threshold = "octree", "geometric", "watertight", 1e-4
-    settings.mode, settings.samples, settings.max_depth = "TRACE", 3, 5
+    settings.mode, settings.samples, settings.max_depth, settings.camera_rays = "TRACE", 3, 5, "item-buffer"
     options = addon.settings.trace_options(settings)
     assert (options.accel, options.sphere, options.triangle) == ("octree", "geometric", "watertight")
     assert options.threshold == pytest.approx(1e-4)
-    assert addon.settings.render_arguments(settings) == {"mode": "trace", "samples": 3, "max_depth": 5}
+    assert addon.settings.render_arguments(settings) == {"mode": "trace", "samples": 3, "max_depth": 5,
+                                                         "camera_rays": "item-buffer"}
     # Plain objects with the same fields will do (the module reads attributes only)
     plain = SimpleNamespace(accel="grid", sphere="algebraic", triangle="lecture", threshold=1e-6, viewport_scale=0)
     assert addon.settings.trace_options(plain).accel == "grid" and addon.settings.viewport_scale(plain) == 1
