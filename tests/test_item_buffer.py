@@ -44,14 +44,17 @@ def assert_same_hits(scene, camera, options, region=None):
     return frame
 
 
-def blender_camera(eye, target, res=(64, 48), **settings):
-    """A Blender camera at ``eye`` looking at ``target`` (z up)."""
+def blender_camera(eye, target, res=(64, 48), float32=False, **settings):
+    """A Blender camera at ``eye`` looking at ``target`` (z up); ``float32``: its matrix rounded
+    as Blender stores it (the frame then is orthogonal only to ~1e-8)."""
     eye, target = np.asarray(eye, float), np.asarray(target, float)
     back = (eye - target) / np.linalg.norm(eye - target)
     right = np.cross((0, 0, 1.0), back)
     right /= np.linalg.norm(right)
     M = np.eye(4)
     M[:3, 0], M[:3, 1], M[:3, 2], M[:3, 3] = right, np.cross(back, right), back, eye
+    if float32:
+        M = M.astype(np.float32).astype(np.float64)
     return Camera.blender(M, res_x=res[0], res_y=res[1], **settings)
 
 
@@ -199,7 +202,9 @@ def test_shifted_orthographic_and_clipped_cameras():
         {"clip_start": 4.7, "clip_end": 5.3},
     ]
     for s in settings:
-        assert_same_hits(scene, blender_camera((0.3, -5.2, 0.4), (0, 0, 0), res=(50, 40), **s), TraceOptions())
+        for float32 in (False, True):
+            camera = blender_camera((0.3, -5.2, 0.4), (0.1, 0.2, 0.05), res=(50, 40), float32=float32, **s)
+            assert_same_hits(scene, camera, TraceOptions())
 
 
 def test_cut_outs():

@@ -148,7 +148,7 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     for other in others:
         check()
         tested += _other(scene, screen, other.object, rays, zcut, best, options)
-    fallback = _fallback(scene, camera, rays, rows_zcut(screen, zcut), best, options)
+    fallback = _fallback(scene, screen, rays, rows_zcut(screen, zcut), best, options)
     heat = np.bincount(rows, minlength=len(rays)).reshape(y1 - y0, width)
     counts = {"candidates": int(len(pix)), "tested": int(tested), "fallback": fallback,
               "seconds": time.perf_counter() - began}
@@ -176,11 +176,13 @@ def _other(scene, screen: Screen, k: int, rays: Rays, zcut: NDArray, best: Hits,
     return len(rows)
 
 
-def _fallback(scene, camera, rays: Rays, cap: NDArray, best: Hits, options) -> int:
+def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, best: Hits, options) -> int:
     """The safety net: pixels whose nearest hit lies beyond their sure bound (a margin too
     small) are traced by the traversal. Returns their count (0 when the margins hold)."""
-    depth = camera.planar_depth(rays, best.t)
-    broken = np.flatnonzero(np.isfinite(cap) & ~(depth <= cap * (1 + 1e-9)))
+    with np.errstate(invalid="ignore"):
+        depth = screen.to_camera(rays.point(np.where(best.hit, best.t, 0.0)))[:, 2]
+    depth = np.where(best.hit, depth, np.inf)
+    broken = np.flatnonzero(np.isfinite(cap) & ~(depth <= cap + 1e-7 * np.abs(cap)))
     if len(broken):
         best.assign(broken, scene.intersect(rays.subset(broken), options))
     return int(len(broken))

@@ -35,7 +35,8 @@ class Screen:
     region : (x0, y0, x1, y1)
         Pixels rendered (row 0 at the top).
     frame : (3, 4) float64
-        ``camera_from_world``: rows ``Right``, ``Up``, ``Dir``, translated by ``-Loc``.
+        ``camera_from_world``: coordinates ``(r, u, d)`` of ``P - Loc`` in the basis
+        ``Right``, ``Up``, ``Dir``; ``d`` is the depth the item buffer orders hits by.
     near : float
         Depth along ``Dir`` in front of which no camera ray can hit: items are clipped
         there before their screen bounds are taken (half the clip start or ``ProjDist``).
@@ -53,8 +54,11 @@ class Screen:
     def of(cls, camera: Camera, region=None) -> "Screen":
         """The screen of ``camera`` over ``region`` (default: the whole image)."""
         region = tuple(region) if region is not None else (0, 0, camera.width, camera.height)
+        # Coordinates in the basis Right, Up, Dir itself (not dot products with it): a camera
+        # frame read from float32 data is orthogonal only to ~1e-8, and in these coordinates a
+        # pixel's ray is exactly the line of (b, c, ProjDist) (or (b, c, t)) all the same
         frame = np.zeros((3, 4))
-        frame[:, :3] = np.stack((camera.Right, camera.Up, camera.Dir))
+        frame[:, :3] = np.linalg.inv(np.stack((camera.Right, camera.Up, camera.Dir), axis=1))
         frame[:, 3] = -frame[:, :3] @ camera.Loc
         # Nearest depth a hit can have: the clip start, or the projection plane where rays start
         start = camera.ProjDist if camera.clip_start is None else camera.clip_start
@@ -135,7 +139,7 @@ class Screen:
             b_lo, b_hi, c_lo, c_hi = self._clipped_bounds(P)
         x0, x1, y0, y1 = self.pixel_window(b_lo, b_hi, c_lo, c_hi)
         # Wholly in front of the near plane or beyond the far one: nothing to see
-        gone = (d.max(axis=0) < self.near) | (d.min(axis=0) > self.far * (1 + 1e-9))
+        gone = (d.max(axis=0) < self.near) | (d.min(axis=0) > self.far * (1 + 1e-6))
         x1 = np.where(gone, x0, x1)
         return x0, x1, y0, y1
 
@@ -181,7 +185,7 @@ class Screen:
         corners = np.stack(np.meshgrid(*zip(box[0], box[1]), indexing="ij"), axis=-1).reshape(-1, 3)
         cam = self.to_camera(corners)
         depth_lo = float(cam[:, 2].min())
-        if cam[:, 2].max() < self.near or depth_lo > self.far * (1 + 1e-9):
+        if cam[:, 2].max() < self.near or depth_lo > self.far * (1 + 1e-6):
             return (rx0, rx0, ry0, ry0), depth_lo
         if self.orthographic:
             b, c = cam[:, 0], cam[:, 1]
