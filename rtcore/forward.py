@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 from .camera import Camera
 from .rays import Rays, TraceOptions, cross, dot, normalize
 from .scene import Scene
-from .shade import diffuse_albedo, material_table, specular_bounce, world_color
+from .shade import specular_bounce, surfaces, world_color
 from .spawn import spawn_rays
 
 #: Photons traced at once (memory: a few hundred bytes each).
@@ -277,7 +277,6 @@ def connect(scene: Scene, camera: Camera, options: TraceOptions, P, Ng, Ns, D, f
 def trace_photons(scene, camera, options, rays: Rays, flux, max_depth: int, rng, found: list, report) -> None:
     """Follow one chunk of photons through ``max_depth`` specular bounces, appending every
     diffuse hit's contribution ``(pixel (K,), radiance (K, 3))`` to ``found``, bounce by bounce."""
-    table = material_table(scene)
     for depth in range(max_depth + 1):
         report.through_pinhole += through_pinhole(camera, rays.origins, rays.directions)
         hits = scene.intersect(rays, options)
@@ -285,17 +284,15 @@ def trace_photons(scene, camera, options, rays: Rays, flux, max_depth: int, rng,
         rays, hits, flux = rays.subset(hits.hit), hits.subset(hits.hit), flux[hits.hit]
         if not len(rays):
             return
-        obj, D = hits.obj, rays.directions
+        D = rays.directions
         P = rays.point(hits.t)
         # Normals facing the photon
         outside = dot(hits.normal, D) < 0
         flip = np.where(outside, 1.0, -1.0)[:, None]
         Ng = hits.normal * flip
         Ns = normalize(hits.shading_normal * flip)
-        metallic = table["metallic"][obj]
-        transmission = table["transmission"][obj] * (1 - metallic)
-        base = table["base_color"][obj]
-        albedo = diffuse_albedo(table, obj)
+        surface = surfaces(scene, hits)
+        albedo = surface.diffuse
         # Diffuse part: connected to the camera; its re-emission counted at the pinhole
         lit = albedo.max(axis=1) > 0
         report.diffuse_hits += int(np.count_nonzero(lit))
@@ -305,14 +302,15 @@ def trace_photons(scene, camera, options, rays: Rays, flux, max_depth: int, rng,
         report.through_pinhole += through_pinhole(camera, P[lit], diffuse_directions(Ns[lit], rng))
         if depth == max_depth:
             return
-        # Specular part: the photon goes on, as the Whitted model allows
-        R, T, reflect_w, refract_w = specular_bounce(D, Ns, outside, table["ior"][obj], metallic, transmission,
-                                                     base, flux)
+        # Specular part: the photon goes on, as the Whitted model allows (trace's rule, shade.trace)
+        R, T, reflect_w, refract_w = specular_bounce(D, Ns, outside, surface.ior, np.zeros(len(D)),
+                                                     surface.transmission, surface.tint, flux)
+        reflect_w = reflect_w * surface.reflect_tint + flux * surface.mirror
         parts = []
-        for direction, w in ((R, reflect_w), (T, refract_w)):
+        for direction, w, normal in ((R, reflect_w, Ng), (T, refract_w, Ng), (D, flux * surface.transparent, -Ng)):
             go = w.max(axis=1) > MIN_WEIGHT * flux.max(axis=1)
             if go.any():
-                parts.append((spawn_rays(P[go], direction[go], Ng[go], rule=options.spawn,
+                parts.append((spawn_rays(P[go], direction[go], normal[go], rule=options.spawn,
                                          threshold=options.threshold), w[go]))
         if not parts:
             return
@@ -421,8 +419,10 @@ def _trace_shared(job, task):
 def eye_terms(scene: Scene, hits) -> NDArray:
     """(N, 3) what the camera sees directly along primary rays with ``hits``: the
     world where they escape, the emission of what they hit."""
-    table = material_table(scene)
-    return np.where(hits.hit[:, None], table["emission"][hits.obj], world_color(scene))
+    out = np.broadcast_to(world_color(scene), (len(hits.t), 3)).copy()
+    if hits.hit.any():
+        out[hits.hit] = surfaces(scene, hits.subset(hits.hit)).emission
+    return out
 
 
 def write_report(image_path, report: dict):

@@ -1,25 +1,30 @@
-"""Materials as small node graphs (what the add-on reads from Blender's shader nodes).
+"""Materials: shader node graphs, and the surface they make at a set of hits.
 
-A graph is a tree of shader nodes (:class:`Principled`, :class:`Diffuse`,
-:class:`Glossy`, :class:`Glass`, :class:`Transparent`, :class:`Emission`,
-:class:`Mix`, :class:`Add`) whose inputs are values: a :class:`Constant`, an
-:class:`Image` texture or a :class:`ColorAttribute` (vertex colours). A
-:class:`rtcore.Material` with a ``shader`` uses it instead of its plain inputs.
+A material is a graph (``Scene.materials`` maps a name to one): a tree of
+shader nodes (:class:`Principled`, :class:`Diffuse`, :class:`Glossy`,
+:class:`Glass`, :class:`Transparent`, :class:`Emission`, :class:`Mix`,
+:class:`Add`) whose inputs are values: a :class:`Constant`, an :class:`Image`
+texture or a :class:`ColorAttribute` (a mesh's corner colours). A plain
+material is a Principled of constants (:func:`Material`).
 
-:func:`evaluate` turns a graph into per-hit closure weights, a :class:`Surface`:
-the diffuse albedo (what the DiffCol pass holds), the mirror colour, the
-transmission weight, colour and IOR, the emission and the straight-through
-(transparent) colour. Mixes blend the weights linearly with their factor, as
-Cycles' closures do; Add sums them. Cycles' Principled BSDF gives
-``diffuse = base · (1 − metallic) · (1 − transmission)`` (without the
-dielectric specular layer over it, exact with Specular IOR Level 0),
-``mirror = base · metallic`` and transmission ``(1 − metallic) · transmission``
-of colour ``base``; roughness is ignored (Whitted).
+:func:`evaluate` turns a graph into a :class:`Surface` at N hits: the closure
+weights the Whitted model reads (the diffuse albedo, which the DiffCol pass
+holds, the mirror colour, the transmission weight, colour and IOR, the emission
+and the straight-through colour) and the closure parameters a BSDF reads
+(roughness, metallic, specular, coat, sheen, alpha). Mixes blend the weights
+linearly with their factor, as Cycles' closures do; Add sums them. Cycles'
+Principled BSDF gives ``diffuse = base · (1 − metallic) · (1 − transmission)``
+(without the dielectric specular layer over it, exact with Specular IOR Level
+0), ``mirror = base · metallic`` and transmission ``(1 − metallic) ·
+transmission`` of colour ``base``; roughness is ignored (Whitted).
+:func:`rtcore.shade.surfaces` is the one caller every mode and pass goes
+through.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import dataclasses
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,30 +67,67 @@ def _c(value):
 
 @dataclass
 class Principled:
+    """Principled BSDF: every input Blender's (defaults Blender's), those the Whitted
+    model does not use yet kept for a BSDF that does (:class:`Surface`)."""
+
     base_color: object = _c((0.8, 0.8, 0.8))
     metallic: object = _c(0.0)
+    roughness: object = _c(0.5)
     transmission: object = _c(0.0)
     ior: object = _c(1.45)
     emission: object = _c((0.0, 0.0, 0.0))
     emission_strength: object = _c(0.0)
+    alpha: object = _c(1.0)
+    specular_ior_level: object = _c(0.5)
+    specular_tint: object = _c((1.0, 1.0, 1.0))
+    coat_weight: object = _c(0.0)
+    coat_roughness: object = _c(0.03)
+    coat_ior: object = _c(1.5)
+    coat_tint: object = _c((1.0, 1.0, 1.0))
+    sheen_weight: object = _c(0.0)
+    sheen_roughness: object = _c(0.5)
+    sheen_tint: object = _c((1.0, 1.0, 1.0))
+
+
+def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=1.45,
+             emission=(0.0, 0.0, 0.0), emission_strength=0.0, **inputs) -> Principled:
+    """A plain material: a :class:`Principled` BSDF of constants (the graph every material is).
+
+    Keyword arguments are the Principled's inputs (numbers or colours), e.g.
+    ``Material(base_color=(0.8, 0.1, 0.1), metallic=1.0)``.
+    """
+    values = dict(base_color=tuple(base_color), metallic=metallic, roughness=roughness, transmission=transmission,
+                  ior=ior, emission=tuple(emission), emission_strength=emission_strength, **inputs)
+    known = {f.name for f in fields(Principled)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise TypeError(f"Material: unknown input {unknown[0]!r} (the Principled's are {', '.join(sorted(known))})")
+    return Principled(**{k: Constant(tuple(v) if isinstance(v, (list, tuple)) else v) for k, v in values.items()})
+
+
+#: The material of an object without one (Blender's default surface: a grey Principled).
+DEFAULT_MATERIAL = Material()
 
 
 @dataclass
 class Diffuse:
     color: object = _c((0.8, 0.8, 0.8))
+    roughness: object = _c(0.0)
 
 
 @dataclass
 class Glossy:
-    """Glossy or Metallic BSDF: a mirror of its colour (roughness ignored)."""
+    """Glossy or Metallic BSDF: a mirror of its colour (roughness kept for a BSDF, ignored by Whitted)."""
 
     color: object = _c((0.8, 0.8, 0.8))
+    roughness: object = _c(0.5)
 
 
 @dataclass
 class Glass:
     color: object = _c((1.0, 1.0, 1.0))
     ior: object = _c(1.45)
+    roughness: object = _c(0.0)
 
 
 @dataclass
@@ -114,46 +156,140 @@ class Add:
     b: object
 
 
+#: Every shader node type (what a graph's root, and a Mix's or an Add's inputs, may be).
+SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Emission, Mix, Add)
+
+#: Every value node type (what a shader's inputs may be).
+VALUE_TYPES = (Constant, Image, ColorAttribute)
+
+
+def varies(shader) -> bool:
+    """Whether a graph reads anything per hit (an image or a colour attribute), so that
+    it must be evaluated at every hit rather than once per material."""
+    stack = [shader]
+    while stack:
+        node = stack.pop()
+        if node is None or isinstance(node, Constant):
+            continue
+        if isinstance(node, (Image, ColorAttribute)):
+            return True
+        stack.extend(getattr(node, f.name) for f in fields(node))
+    return False
+
+
 # -- evaluation ---------------------------------------------------------------------------
+
+#: Surface fields that are closure weights: a Mix scales them, an Add sums them.
+WEIGHTS = ("diffuse", "mirror", "transmission", "emission", "transparent", "base_color", "weight", "alpha")
+
+#: Surface fields of the refraction (colour, IOR, its reflection's tint): blended by transmission weight.
+REFRACTION = ("tint", "ior", "reflect_tint")
+
+#: Surface fields that are closure parameters: blended by BSDF weight (a BSDF's inputs).
+PARAMETERS = ("roughness", "metallic", "specular_ior_level", "specular_tint", "coat_weight",
+              "coat_roughness", "coat_ior", "coat_tint", "sheen_weight", "sheen_roughness", "sheen_tint")
+
+#: The value of every field where a hit has no closure (:meth:`Surface.zeros`): a colour or a number.
+EMPTY = {"diffuse": (0.0,) * 3, "mirror": (0.0,) * 3, "transmission": 0.0, "emission": (0.0,) * 3,
+         "transparent": (0.0,) * 3, "base_color": (0.0,) * 3, "weight": 0.0, "tint": (1.0,) * 3, "ior": 1.45,
+         "reflect_tint": (1.0,) * 3, "roughness": 0.0, "metallic": 0.0, "alpha": 1.0, "specular_ior_level": 0.0,
+         "specular_tint": (1.0,) * 3, "coat_weight": 0.0, "coat_roughness": 0.03, "coat_ior": 1.5,
+         "coat_tint": (1.0,) * 3, "sheen_weight": 0.0, "sheen_roughness": 0.5, "sheen_tint": (1.0,) * 3}
 
 
 @dataclass
 class Surface:
-    """Per-hit closure weights; every array has one row per hit."""
+    """What a surface is at N hits: its closures' weights and parameters, one row per hit.
 
-    diffuse: NDArray        # (N, 3) diffuse albedo
-    mirror: NDArray         # (N, 3) perfect-mirror colour
-    transmission: NDArray   # (N,) refraction weight (Fresnel splits it)
-    tint: NDArray           # (N, 3) refraction colour
-    ior: NDArray            # (N,)
-    emission: NDArray       # (N, 3)
-    transparent: NDArray    # (N, 3) colour passed straight through
-    reflect_tint: NDArray = None  # (N, 3) colour of the transmission's Fresnel reflection (Glass: its colour)
+    The Whitted model (:mod:`rtcore.shade`, :mod:`rtcore.forward`) reads the weights
+    ``diffuse``, ``mirror``, ``transmission`` (with ``tint``, ``ior``,
+    ``reflect_tint``), ``emission`` and ``transparent``; the headlight reads
+    ``base_color``; the DiffCol pass ``diffuse``. The parameters (``roughness``,
+    ``metallic``, ``specular_ior_level`` ...) are the Principled BSDF's inputs at
+    the hits, for a BSDF that evaluates them (Whitted ignores them); ``alpha`` is
+    the opacity the graph gives (the add-on cuts the transparent parts out of the
+    geometry), ``normal`` the shading normal (set by :func:`rtcore.shade.surfaces`).
+    """
+
+    diffuse: NDArray                 # (N, 3) diffuse albedo (the DiffCol pass)
+    mirror: NDArray                  # (N, 3) perfect-mirror colour
+    transmission: NDArray            # (N,) refraction weight (Fresnel splits it)
+    tint: NDArray                    # (N, 3) refraction colour
+    ior: NDArray                     # (N,)
+    emission: NDArray                # (N, 3) emitted radiance
+    transparent: NDArray             # (N, 3) colour passed straight through
+    reflect_tint: NDArray = None     # (N, 3) tint of the transmission's Fresnel reflection (Glass: its colour)
+    base_color: NDArray = None       # (N, 3) the surface's colour (Principled's Base Color; what the headlight shows)
+    weight: NDArray = None           # (N,) total BSDF weight (1 for one BSDF; Mix factors scale it; emission and
+    #                                  transparency are no BSDF)
+    roughness: NDArray = None        # (N,)
+    metallic: NDArray = None         # (N,)
+    alpha: NDArray = None            # (N,) opacity (a weight: a Transparent BSDF adds none; at most 1)
+    specular_ior_level: NDArray = None  # (N,)
+    specular_tint: NDArray = None    # (N, 3)
+    coat_weight: NDArray = None      # (N,)
+    coat_roughness: NDArray = None   # (N,)
+    coat_ior: NDArray = None         # (N,)
+    coat_tint: NDArray = None        # (N, 3)
+    sheen_weight: NDArray = None     # (N,)
+    sheen_roughness: NDArray = None  # (N,)
+    sheen_tint: NDArray = None       # (N, 3)
+    normal: NDArray = None           # (N, 3) shading normal, or None
 
     def __post_init__(self):
-        if self.reflect_tint is None:
-            self.reflect_tint = np.ones_like(self.tint)
+        n = len(self.transmission)
+        for name in WEIGHTS + REFRACTION + PARAMETERS:
+            if getattr(self, name) is None:
+                setattr(self, name, _filled(EMPTY[name], n))
 
     @classmethod
     def zeros(cls, n: int) -> "Surface":
-        z3 = np.zeros((n, 3))
-        return cls(z3, z3.copy(), np.zeros(n), np.ones((n, 3)), np.full(n, 1.45), z3.copy(), z3.copy())
+        """No closure at ``n`` hits (black, opaque)."""
+        return cls(**{name: _filled(EMPTY[name], n) for name in ("diffuse", "mirror", "transmission", "tint", "ior",
+                                                                 "emission", "transparent")})
+
+    def __len__(self) -> int:
+        return len(self.transmission)
 
     def scaled(self, f: NDArray) -> "Surface":
-        f3 = f[:, None]
-        return Surface(self.diffuse * f3, self.mirror * f3, self.transmission * f, self.tint, self.ior,
-                       self.emission * f3, self.transparent * f3, self.reflect_tint)
+        """The closures' weights times ``f`` (N,), their parameters as they are."""
+        out = dataclasses.replace(self)
+        for name in WEIGHTS:
+            value = getattr(self, name)
+            setattr(out, name, value * (f[:, None] if value.ndim == 2 else f))
+        return out
 
     def plus(self, other: "Surface") -> "Surface":
-        # Tint and IOR of the transmissions, weighted by them
-        total = self.transmission + other.transmission
-        with np.errstate(invalid="ignore", divide="ignore"):
-            share = np.where(total > 0, self.transmission / total, 1.0)
-        tint = self.tint * share[:, None] + other.tint * (1 - share)[:, None]
-        reflect_tint = self.reflect_tint * share[:, None] + other.reflect_tint * (1 - share)[:, None]
-        ior = self.ior * share + other.ior * (1 - share)
-        return Surface(self.diffuse + other.diffuse, self.mirror + other.mirror, total, tint, ior,
-                       self.emission + other.emission, self.transparent + other.transparent, reflect_tint)
+        """Both surfaces' closures: weights summed, parameters blended by weight."""
+        out = dataclasses.replace(self)
+        for name in WEIGHTS:
+            setattr(out, name, getattr(self, name) + getattr(other, name))
+        for names, a, b in ((REFRACTION, self.transmission, other.transmission), (PARAMETERS, self.weight, other.weight)):
+            # Each side's share of the blended parameters, by its weight
+            total = a + b
+            with np.errstate(invalid="ignore", divide="ignore"):
+                share = np.where(total > 0, a / total, 1.0)
+            for name in names:
+                x, y = getattr(self, name), getattr(other, name)
+                s = share[:, None] if x.ndim == 2 else share
+                setattr(out, name, x * s + y * (1 - s))
+        return out
+
+    def take(self, rows: NDArray) -> "Surface":
+        """The surface at hits ``rows`` (an index or a bool array)."""
+        return Surface(**{f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[rows]
+                          for f in fields(self)})
+
+    def put(self, rows: NDArray, other: "Surface") -> None:
+        """Write ``other`` (one row per entry of ``rows``) into hits ``rows``, in place."""
+        for f in fields(self):
+            if getattr(other, f.name) is not None and getattr(self, f.name) is not None:
+                getattr(self, f.name)[rows] = getattr(other, f.name)
+
+
+def _filled(value, n: int) -> NDArray:
+    """(N,) or (N, 3) filled with a number or a colour."""
+    return np.full(n, value, dtype=np.float64) if np.ndim(value) == 0 else np.tile(np.asarray(value, np.float64), (n, 1))
 
 
 @dataclass
@@ -187,44 +323,71 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
     return rgb if width == 3 else (0.2126 * rgb[:, :1] + 0.7152 * rgb[:, 1:2] + 0.0722 * rgb[:, 2:3])
 
 
+def _scalar(node, ctx: HitContext) -> NDArray:
+    return value(node, ctx, 1)[:, 0]
+
+
 def evaluate(shader, ctx: HitContext) -> Surface:
-    """The :class:`Surface` of a shader graph at ``ctx.n`` hits."""
-    n = ctx.n
-    out = Surface.zeros(n)
+    """The :class:`Surface` of a shader graph at ``ctx.n`` hits (``None``: no closure,
+    black and opaque, as Cycles).
+
+    The Principled rule (the one place it is written): ``diffuse = base · (1 −
+    metallic) · (1 − transmission)``, ``mirror = base · metallic``, transmission
+    ``(1 − metallic) · transmission`` of colour ``base``.
+    """
+    out = _closures(shader, ctx)
+    out.alpha = np.minimum(out.alpha, 1.0)
+    return out
+
+
+def _closures(shader, ctx: HitContext) -> Surface:
+    """:func:`evaluate` of one node and, recursively, what it mixes or adds."""
     if isinstance(shader, Mix):
-        f = np.clip(value(shader.factor, ctx, 1)[:, 0], 0.0, 1.0)
-        return evaluate(shader.a, ctx).scaled(1 - f).plus(evaluate(shader.b, ctx).scaled(f))
+        f = np.clip(_scalar(shader.factor, ctx), 0.0, 1.0)
+        return _closures(shader.a, ctx).scaled(1 - f).plus(_closures(shader.b, ctx).scaled(f))
     if isinstance(shader, Add):
-        return evaluate(shader.a, ctx).plus(evaluate(shader.b, ctx))
+        return _closures(shader.a, ctx).plus(_closures(shader.b, ctx))
+    out = Surface.zeros(ctx.n)
+    if shader is None:
+        return out
+    out.weight = np.ones(ctx.n)
     if isinstance(shader, Principled):
-        base = value(shader.base_color, ctx, 3)
-        m = np.clip(value(shader.metallic, ctx, 1)[:, 0], 0, 1)
-        t = np.clip(value(shader.transmission, ctx, 1)[:, 0], 0, 1)
-        out.diffuse = base * ((1 - m) * (1 - t))[:, None]
-        out.mirror = base * m[:, None]
-        out.transmission, out.tint = (1 - m) * t, base
-        out.ior = value(shader.ior, ctx, 1)[:, 0]
-        out.emission = value(shader.emission, ctx, 3) * value(shader.emission_strength, ctx, 1)
+        _principled(shader, ctx, out)
     elif isinstance(shader, Diffuse):
-        out.diffuse = value(shader.color, ctx, 3)
+        out.diffuse = out.base_color = value(shader.color, ctx, 3)
+        out.roughness = _scalar(shader.roughness, ctx)
     elif isinstance(shader, Glossy):
-        out.mirror = value(shader.color, ctx, 3)
+        out.mirror = out.base_color = value(shader.color, ctx, 3)
+        out.roughness, out.metallic = _scalar(shader.roughness, ctx), np.ones(ctx.n)
     elif isinstance(shader, Glass):
-        out.transmission, out.tint = np.ones(n), value(shader.color, ctx, 3)
-        out.reflect_tint = out.tint  # Cycles tints a Glass BSDF's reflection too
-        out.ior = value(shader.ior, ctx, 1)[:, 0]
+        out.transmission, out.tint = np.ones(ctx.n), value(shader.color, ctx, 3)
+        out.reflect_tint = out.base_color = out.tint  # Cycles tints a Glass BSDF's reflection too
+        out.ior, out.roughness = _scalar(shader.ior, ctx), _scalar(shader.roughness, ctx)
     elif isinstance(shader, Transparent):
         out.transparent = value(shader.color, ctx, 3)
+        out.alpha, out.weight = np.zeros(ctx.n), np.zeros(ctx.n)
     elif isinstance(shader, Emission):
         out.emission = value(shader.color, ctx, 3) * value(shader.strength, ctx, 1)
-    elif shader is not None:
+        out.weight = np.zeros(ctx.n)
+    else:
         raise TypeError(f"material: unsupported shader node {type(shader).__name__}")
     return out
 
 
-def plain(material, n: int) -> Surface:
-    """The :class:`Surface` of a :class:`rtcore.Material`'s plain Principled inputs at ``n`` hits."""
-    shader = Principled(Constant(tuple(material.base_color[:3])), Constant(material.metallic),
-                        Constant(material.transmission), Constant(material.ior),
-                        Constant(tuple(material.emission[:3])), Constant(material.emission_strength))
-    return evaluate(shader, HitContext(n))
+def _principled(shader: Principled, ctx: HitContext, out: Surface) -> None:
+    """The Principled BSDF's closures and parameters into ``out`` (in place)."""
+    base = value(shader.base_color, ctx, 3)
+    m = np.clip(_scalar(shader.metallic, ctx), 0, 1)
+    t = np.clip(_scalar(shader.transmission, ctx), 0, 1)
+    out.diffuse = base * ((1 - m) * (1 - t))[:, None]
+    out.mirror = base * m[:, None]
+    out.transmission, out.tint = (1 - m) * t, base
+    out.ior = _scalar(shader.ior, ctx)
+    out.emission = value(shader.emission, ctx, 3) * value(shader.emission_strength, ctx, 1)
+    out.base_color, out.metallic = base, m
+    out.alpha = np.clip(_scalar(shader.alpha, ctx), 0, 1)
+    for name in ("roughness", "specular_ior_level", "coat_weight", "coat_roughness", "coat_ior", "sheen_weight",
+                 "sheen_roughness"):
+        setattr(out, name, _scalar(getattr(shader, name), ctx))
+    for name in ("specular_tint", "coat_tint", "sheen_tint"):
+        setattr(out, name, value(getattr(shader, name), ctx, 3))

@@ -19,23 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import accel, instances, stats, tolerances
+from .materials import Material  # noqa: F401  (a plain material: rtcore.Material)
 from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
 LIGHT_KINDS = ("point", "sun", "spot", "area")
-
-
-@dataclass
-class Material:
-    """The Principled BSDF inputs rtcore keeps (for shading to come)."""
-
-    base_color: tuple = (0.8, 0.8, 0.8)
-    metallic: float = 0.0
-    roughness: float = 0.5
-    transmission: float = 0.0
-    ior: float = 1.45
-    emission: tuple = (0.0, 0.0, 0.0)
-    emission_strength: float = 0.0
 
 
 @dataclass
@@ -103,9 +91,8 @@ class Scene:
     def __init__(self):
         self.objects: list[SceneObject] = []
         self.lights: list[Light] = []
-        self.materials: dict[str, Material] = {}
-        #: Material name -> node graph (rtcore.materials) used instead of its plain inputs
-        self.shaders: dict[str, object] = {}
+        #: Material name -> its shader graph (:mod:`rtcore.materials`; a plain one: ``rtcore.Material(...)``)
+        self.materials: dict[str, object] = {}
         self.world = World()
         self._top: dict[str, object] = {}
 

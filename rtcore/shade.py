@@ -23,37 +23,51 @@ from numpy.typing import NDArray
 
 from . import accel, lights, materials
 from .rays import Rays, TraceOptions, dot, normalize
-from .scene import Material, Scene
+from .scene import Scene
 
-DEFAULT_MATERIAL = Material()
+DEFAULT_MATERIAL = materials.DEFAULT_MATERIAL
 
 
-def material_table(scene: Scene) -> dict[str, NDArray]:
-    """Per-object material arrays, with one extra row (the last) for misses.
+def surfaces(scene: Scene, hits) -> materials.Surface:
+    """What the surface is at ``hits`` (all hits): the one function every mode and
+    pass asks (cast's headlight, trace, forward, DiffCol, explain).
+
+    Each hit object's material graph (``scene.materials``; :data:`DEFAULT_MATERIAL`
+    without one) is evaluated by :func:`rtcore.materials.evaluate`: once per
+    material when it is constant (then gathered per hit), else at the object's
+    hits with their texture coordinates and corner colours.
 
     Returns
     -------
-    dict
-        ``base_color`` (K+1, 3), ``metallic``, ``transmission``, ``ior`` (K+1,),
-        ``emission`` (K+1, 3) (already multiplied by the strength).
+    rtcore.materials.Surface
+        One row per hit, ``normal`` the hits' shading normals.
     """
-    mats = [scene.materials.get(o.material, DEFAULT_MATERIAL) for o in scene.objects] + [DEFAULT_MATERIAL]
-    return {
-        "base_color": np.array([m.base_color[:3] for m in mats], dtype=np.float64),
-        "metallic": np.array([m.metallic for m in mats], dtype=np.float64),
-        "transmission": np.array([m.transmission for m in mats], dtype=np.float64),
-        "ior": np.array([m.ior for m in mats], dtype=np.float64),
-        "emission": np.array([np.asarray(m.emission[:3]) * m.emission_strength for m in mats], dtype=np.float64),
-    }
+    obj = hits.obj
+    graphs, of_object = _material_ids(scene)
+    # Constant graphs: one row per material, gathered per hit
+    constant = [i for i, graph in enumerate(graphs) if not materials.varies(graph)]
+    table = materials.Surface.zeros(len(graphs))
+    for i in constant:
+        table.put(np.array([i]), materials.evaluate(graphs[i], materials.HitContext(1)))
+    surface = table.take(of_object[obj])
+    # Graphs that read images or corner colours: at their objects' hits (a loop over objects)
+    varying = np.flatnonzero(~np.isin(of_object, constant))
+    for k in np.intersect1d(np.unique(obj), varying):
+        rows = np.flatnonzero(obj == k)
+        ctx = _hit_context(scene.objects[k].shape, hits.subset(rows))
+        surface.put(rows, materials.evaluate(graphs[of_object[k]], ctx))
+    surface.normal = hits.shading_normal
+    return surface
 
 
-def diffuse_albedo(table: dict, obj: NDArray) -> NDArray:
-    """(N, 3) diffuse albedo of objects ``obj`` (N,) from a :func:`material_table`:
-    ``base_color · (1 − metallic) · (1 − transmission)``, Cycles' Principled
-    diffuse weight (with Specular IOR Level 0: no dielectric layer over it)."""
-    metallic = table["metallic"][obj]
-    diffuse = (1 - metallic) * (1 - table["transmission"][obj])
-    return table["base_color"][obj] * diffuse[:, None]
+def _material_ids(scene: Scene) -> tuple[list, NDArray]:
+    """The scene's distinct material graphs and, per object, its graph's position
+    ((K,) int; objects without a material, or naming an unknown one, the default)."""
+    graphs, position = [DEFAULT_MATERIAL], {None: 0}
+    for name, graph in scene.materials.items():
+        position[name] = len(graphs)
+        graphs.append(graph)
+    return graphs, np.array([position.get(o.material, 0) for o in scene.objects], dtype=np.int64)
 
 
 def diffuse_color(scene: Scene, hits) -> NDArray:
@@ -61,34 +75,8 @@ def diffuse_color(scene: Scene, hits) -> NDArray:
     albedo = np.zeros((len(hits.t), 3))
     hit = hits.hit
     if hit.any():
-        albedo[hit] = surfaces(scene, hits.subset(hit), material_table(scene)).diffuse
+        albedo[hit] = surfaces(scene, hits.subset(hit)).diffuse
     return albedo
-
-
-def surfaces(scene: Scene, hits, table: dict) -> materials.Surface:
-    """The closure weights (:class:`rtcore.materials.Surface`) at ``hits`` (all hits):
-    from the material table, and from the node graph of every object whose
-    material has one (``scene.shaders``), evaluated at its hits' texture
-    coordinates and corner colours."""
-    obj = hits.obj
-    metallic, transmission, base = table["metallic"][obj], table["transmission"][obj], table["base_color"][obj]
-    surface = materials.Surface(
-        diffuse=diffuse_albedo(table, obj), mirror=base * metallic[:, None],
-        transmission=transmission * (1 - metallic), tint=base, ior=table["ior"][obj],
-        emission=table["emission"][obj], transparent=np.zeros((len(obj), 3)))
-    shaders = getattr(scene, "shaders", {})
-    if not shaders:
-        return surface
-    # Objects whose material is a node graph: evaluate it at their hits (a loop over objects)
-    for k in np.unique(obj):
-        shader = shaders.get(scene.objects[k].material)
-        if shader is None:
-            continue
-        rows = np.flatnonzero(obj == k)
-        sub = materials.evaluate(shader, _hit_context(scene.objects[k].shape, hits.subset(rows)))
-        for name in ("diffuse", "mirror", "transmission", "tint", "ior", "emission", "transparent", "reflect_tint"):
-            getattr(surface, name)[rows] = getattr(sub, name)
-    return surface
 
 
 def _hit_context(shape, hits) -> materials.HitContext:
@@ -100,10 +88,9 @@ def _hit_context(shape, hits) -> materials.HitContext:
     if len(meshes) != 1:
         return materials.HitContext(len(hits.t))
     mesh = meshes[0]
-    attributes = getattr(mesh, "corner_attributes", {})
 
     def attribute(name):
-        values = attributes.get(name) if name else next(iter(attributes.values()), None)
+        values = mesh.color(name)
         return None if values is None else interpolate_corners(values, hits.prim, hits.uv)
 
     return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute)
@@ -115,11 +102,13 @@ def world_color(scene: Scene) -> NDArray:
 
 
 def headlight(scene: Scene, hits, directions: NDArray) -> NDArray:
-    """(N, 4) RGBA: ``base_color · |N·D|`` where hit, the world colour elsewhere."""
-    table = material_table(scene)["base_color"]
+    """(N, 4) RGBA: ``base_color · |N·D|`` where hit (the surface's colour,
+    :func:`surfaces`), the world colour elsewhere."""
     hit = hits.hit
-    rgb = table[hits.obj] * np.abs(dot(hits.shading_normal, directions))[:, None]
-    rgb = np.where(hit[:, None], rgb, world_color(scene))
+    rgb = np.broadcast_to(world_color(scene), (len(hit), 3)).copy()
+    if hit.any():
+        base = surfaces(scene, hits.subset(hit)).base_color
+        rgb[hit] = base * np.abs(dot(hits.shading_normal[hit], directions[hit]))[:, None]
     return np.concatenate((rgb, hit[:, None].astype(np.float64)), axis=1)
 
 
@@ -245,7 +234,6 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
     """
     from .spawn import spawn_rays
 
-    table = material_table(scene)
     background = world_color(scene)
     sampler = lights.LightSampler(rng if rng is not None else np.random.default_rng(0),
                                   *(strata if strata is not None else ()))
@@ -273,7 +261,7 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         flip = np.where(outside, 1.0, -1.0)[:, None]
         Ng = hits.normal * flip
         N = normalize(hits.shading_normal * flip)
-        surface = surfaces(scene, hits, table)
+        surface = surfaces(scene, hits)
         # Emission and diffuse direct light
         albedo = surface.diffuse
         local = surface.emission + albedo * _direct_light(

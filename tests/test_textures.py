@@ -94,12 +94,11 @@ def test_mix_and_add_weigh_the_closures():
 def quad_scene(shader):
     """A unit quad facing the camera with UVs 0..1 and corner colours."""
     mesh = Mesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]],
-                uvs=[[0, 0], [1, 0], [1, 1], [0, 1]])
-    mesh.corner_attributes = {"Col": np.array([[[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 1]]] * 2, dtype=float)}
+                uvs=[[0, 0], [1, 0], [1, 1], [0, 1]],
+                colors={"Col": np.array([[[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 1]]] * 2, dtype=float)})
     scene = Scene()
     scene.add(mesh, name="quad", index=1, material="graph")
-    scene.materials["graph"] = Material()
-    scene.shaders["graph"] = shader
+    scene.materials["graph"] = shader
     camera = Camera.look_at(eye=(0.5, 0.5, 3), target=(0.5, 0.5, 0), up=(0, 1, 0), fov_deg=20, width=16, height=16)
     return scene, camera
 

@@ -58,15 +58,17 @@ def shaded_smooth(arrays) -> bool:
 
 
 def _mesh_shape(arrays):
-    mesh = rtcore.Mesh(
+    colors = arrays.get("colors") or {}  # for Color Attribute nodes (rtcore.shade)
+    default = arrays.get("default_color") or ""
+    return rtcore.Mesh(
         arrays["vertices"],
         arrays["faces"],
         normals=arrays["normals"],
         uvs=arrays["uvs"],
         smooth=arrays["normals"] is not None,
+        colors=colors,
+        default_color=default if default in colors else "",
     )
-    mesh.corner_attributes = arrays.get("colors") or {}  # for Color Attribute nodes (rtcore.shade)
-    return mesh
 
 
 def part_arrays(arrays, pick) -> dict:
@@ -91,6 +93,7 @@ def content_digest(arrays, primitive: str, quadric) -> str:
         h.update(name.encode() + (b"-" if value is None else np.ascontiguousarray(value).tobytes()))
     for name, value in sorted((arrays.get("colors") or {}).items()):  # colour attributes (shade reads them)
         h.update(name.encode() + np.ascontiguousarray(value).tobytes())
+    h.update(b"default colour " + str(arrays.get("default_color") or "").encode())
     return h.hexdigest()
 
 
@@ -148,10 +151,9 @@ def world_mesh(mesh, matrix):
     attributes kept), or None when no triangle keeps an area (flattened to a line or point)."""
     M = np.asarray(matrix, dtype=np.float64)
     vertices = mesh.vertices @ M[:3, :3].T + M[:3, 3]
-    flat = rtcore.Mesh(vertices, mesh.faces, uvs=mesh.uvs)
+    flat = rtcore.Mesh(vertices, mesh.faces, uvs=mesh.uvs, colors=mesh.colors, default_color=mesh.default_color)
     if not np.abs(flat.face_normals).any():
         return None
-    flat.corner_attributes = getattr(mesh, "corner_attributes", None) or {}
     return flat
 
 
@@ -679,11 +681,9 @@ class Exporter:
             return None
         if material.name not in self.scene.materials:
             graph = shader_graph(material, self.report, self.images)
-            # With a node graph the plain inputs are only its fallback: their notes would mislead
-            notes = self.report if graph is None else ExportReport()
-            self.scene.materials[material.name] = export_material(material, notes)
-            if graph is not None:
-                self.scene.shaders[material.name] = graph
+            # A material is its graph; a plain Principled (or no nodes) is one of constants
+            self.scene.materials[material.name] = graph if graph is not None else export_material(material,
+                                                                                                   self.report)
         return material.name
 
     def add_light(self, obj, name, matrix):

@@ -22,11 +22,9 @@ def first_material(obj):
 def export_material(material, report: ExportReport):
     """A Blender material's Principled BSDF inputs as an :class:`rtcore.Material`."""
     label = f"material {material.name}"
-    out = rtcore.Material(
-        base_color=tuple(material.diffuse_color[:3]),
-        metallic=float(material.metallic),
-        roughness=float(material.roughness),
-    )
+    viewport = {"base_color": tuple(material.diffuse_color[:3]), "metallic": float(material.metallic),
+                "roughness": float(material.roughness)}
+    out = rtcore.Material(**viewport)
     tree = node_tree(material)
     if tree is None:
         return out
@@ -61,7 +59,7 @@ def export_material(material, report: ExportReport):
             report.add(label, "approximated", f"input {socket.name} is driven by nodes: its own value used")
         value = socket.default_value
         values[field] = tuple(value[:3]) if field in ("base_color", "emission") else float(value)
-    return rtcore.Material(**{**out.__dict__, **values})
+    return rtcore.Material(**{**viewport, **values})
 
 
 def note_untraced(material, output, report: ExportReport) -> None:

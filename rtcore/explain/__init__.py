@@ -27,7 +27,7 @@ import numpy as np
 from ..camera import Camera
 from ..passes import PASSES
 from ..rays import Rays, TraceOptions
-from .. import tolerances
+from .. import shade, tolerances
 from ..render import cast_tile, tiles
 from ..scene import Scene
 from .shapes import explain_shape, slab_numbers
@@ -104,7 +104,23 @@ def _winner(scene: Scene, camera: Camera, rays: Rays, options: TraceOptions) -> 
     t = hits.t[:1]
     return {"object": k, "name": scene.objects[k].name, "index": scene.objects[k].index, "t": float(t[0]),
             "point": _v(rays.point(t)), "normal": _v(hits.normal[0]), "shading_normal": _v(hits.shading_normal[0]),
-            "prim": int(hits.prim[0]), "uv": _v(hits.uv[0]), "depth": float(camera.planar_depth(rays, t)[0])}
+            "prim": int(hits.prim[0]), "uv": _v(hits.uv[0]), "depth": float(camera.planar_depth(rays, t)[0]),
+            "surface": surface_numbers(scene, hits.subset(np.array([0])))}
+
+
+#: The surface's fields explain shows (:class:`rtcore.materials.Surface`), in the order a student reads them.
+SURFACE_FIELDS = ("base_color", "diffuse", "mirror", "transmission", "ior", "emission", "transparent", "roughness",
+                  "metallic", "alpha")
+
+
+def surface_numbers(scene: Scene, hits) -> dict:
+    """What the surface is at one hit (:func:`rtcore.shade.surfaces`, as every mode reads it):
+    its material's name and the fields of :data:`SURFACE_FIELDS`."""
+    surface = shade.surfaces(scene, hits)
+    material = scene.objects[int(hits.obj[0])].material
+    out = {"material": material if material in scene.materials else None}
+    out.update({name: _v(getattr(surface, name)[0]) for name in SURFACE_FIELDS})
+    return out
 
 
 def _pixel_passes(scene, camera, options, x, y, mode, max_depth, tile_size):

@@ -132,6 +132,12 @@ def to_text(result: dict) -> str:
     else:
         lines.append(f"hit: {hit['name']!r} (index {hit['index']}) at t = {fmt(hit['t'])}, point {fmt(hit['point'])}, "
                      f"normal {fmt(hit['normal'])}, depth {fmt(hit['depth'])}")
+        surface = hit["surface"]
+        material = repr(surface["material"]) if surface["material"] is not None else "none (the default grey)"
+        lines.append(f"surface: material {material}: base colour {fmt(surface['base_color'])}, diffuse "
+                     f"{fmt(surface['diffuse'])}, mirror {fmt(surface['mirror'])}, transmission "
+                     f"{fmt(surface['transmission'])} (IOR {fmt(surface['ior'])}), emission {fmt(surface['emission'])}, "
+                     f"alpha {fmt(surface['alpha'])}")
     if "tree" in result:
         lines.append("rays (§1, traced backwards):")
         lines += _tree_lines(result["tree"]["root"], "  ")

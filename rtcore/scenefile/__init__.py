@@ -2,12 +2,13 @@
 
 The format is documented in ``docs/scene-format.md``. In short::
 
-    {"format": "rtcore-scene", "version": 1,
+    {"format": "rtcore-scene", "version": 2,
      "arrays": {"file": "scene.npz", "sha256": "..."},      # only if arrays are used
      "camera": {"model": "lecture" | "look_at" | "blender", ...} | null,
      "shapes": [{"kind": "sphere", "center": [0, 0, 1], "radius": 1}, ...],
      "objects": [{"name": "ball", "shape": 0, "index": 1, "material": "red"}, ...],
-     "materials": {"red": {"base_color": [0.8, 0.1, 0.1]}, ...},
+     "materials": {"red": {"node": "principled", "base_color": [0.8, 0.1, 0.1]}, ...},
+     "images": [{"name": "mask.png", "pixels": {"npz": "image0.pixels"}, ...}, ...],
      "lights": [...], "world": {...}, "render": {...}}
 
 Shapes form a table: each is written once and referred to by its position, by
@@ -33,10 +34,11 @@ import numpy as np
 from ..camera import CAMERA_TYPES, SENSOR_FITS, Camera
 from ..csg import CSG, OPERATIONS
 from ..instance import Instance
+from .. import materials as graphs
 from ..io.atomic import atomic_open
 from ..rays import ACCELERATORS, SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
 from ..passes import PASSES
-from ..scene import LIGHT_KINDS, Light, Material, Scene, World, walk
+from ..scene import LIGHT_KINDS, Light, Scene, World, walk
 from ..shapes.box import Box
 from ..shapes.curves import ENDS, PROFILES, Curves
 from ..shapes.mesh import Mesh
@@ -45,16 +47,20 @@ from ..shapes.quadric import COEFFICIENTS as QUADRIC_COEFFICIENTS
 from ..shapes.quadric import Quadric
 from ..shapes.sphere import Sphere
 from ..shapes.spheres import Spheres
+from . import materials as material_file
 from .arrays import NpzArrays, read_array, sha256
 from .checker import Node, SceneFileError, one_line
 
 __all__ = ["FORMAT", "VERSION", "SceneFileError", "load", "loads_json", "save"]
 
 FORMAT = "rtcore-scene"
-VERSION = 1
+VERSION = 2
+
+#: Versions this rtcore reads (version 1: plain materials only, no colour attributes).
+READS = (1, 2)
 
 TOP_REQUIRED = ("format", "version", "objects", "shapes")
-TOP_OPTIONAL = ("arrays", "camera", "materials", "lights", "world", "render")
+TOP_OPTIONAL = ("arrays", "camera", "materials", "images", "lights", "world", "render")
 
 #: Render options a scene file may carry, with their allowed values.
 RENDER_OPTIONS = ("passes", "sphere", "triangle", "accel", "spawn", "threshold", "workers", "tile_size")
@@ -133,19 +139,23 @@ def load(path: str | os.PathLike, *, width: int | None = None, height: int | Non
     if fmt.value != FORMAT:
         fmt.fail(f"expected {FORMAT!r}, got {fmt.value!r} (not an rtcore scene file)")
     version = top["version"].integer()
-    if version != VERSION:
-        top["version"].fail(f"version {version} is not supported (this rtcore reads version {VERSION})")
+    if version not in READS:
+        top["version"].fail(f"version {version} is not supported (this rtcore reads versions "
+                            f"{', '.join(map(str, READS))})")
+    if version == 1 and "images" in top:
+        top["images"].fail("version 1 files have no images (version 2 does)")
 
     arrays = _open_arrays(top.get("arrays"), path)
     try:
-        shapes = _load_shapes(top["shapes"], arrays)
+        shapes = _load_shapes(top["shapes"], arrays, version)
+        images = material_file.load_images(top["images"], arrays) if "images" in top else []
     finally:
         if arrays is not None:
             arrays.close()
     scene = Scene()
     if "materials" in top:
         for name, node in top["materials"].items():
-            scene.materials[name] = _load_dataclass(node, Material)
+            scene.materials[name] = material_file.load_material(node, images, version)
     for node in top["objects"].list():
         _add_object(scene, node, shapes)
     if "lights" in top:
@@ -212,7 +222,7 @@ SHAPE_FIELDS = {
     "sphere": (("center", "radius"), ()),
     "quadric": (QUADRIC_COEFFICIENTS, ("clip",)),
     "box": (("b1", "b2"), ()),
-    "mesh": (("vertices", "faces"), ("normals", "uvs", "smooth")),
+    "mesh": (("vertices", "faces"), ("normals", "uvs", "smooth", "colors", "default_color")),
     "spheres": (("centers", "radii"), ()),
     "curves": (("points", "radii", "offsets"), ("ends", "profile")),
     "instance": (("shape", "matrix"), ()),
@@ -220,7 +230,7 @@ SHAPE_FIELDS = {
 }
 
 
-def _load_shapes(node: Node, arrays: NpzArrays | None) -> list:
+def _load_shapes(node: Node, arrays: NpzArrays | None, version: int = VERSION) -> list:
     shapes = []
     entries = node.list()
     for entry in entries:
@@ -230,6 +240,8 @@ def _load_shapes(node: Node, arrays: NpzArrays | None) -> list:
             entry.child("kind", None).fail("missing required field")
         kind = entry.child("kind", entry.value["kind"]).string(tuple(SHAPE_FIELDS))
         required, optional = SHAPE_FIELDS[kind]
+        if kind == "mesh" and version == 1:
+            optional = tuple(n for n in optional if n not in ("colors", "default_color"))
         f = entry.fields(("kind",) + required, optional)
         shapes.append(_load_shape(kind, f, entry, shapes, len(entries), arrays))
     return shapes
@@ -281,7 +293,15 @@ def _load_mesh(f: dict, entry: Node, arrays) -> Mesh:
     if "uvs" in f and not f["uvs"].optional():
         uvs = read_array(f["uvs"], arrays, "float", ((V, 2), (F, 3, 2)))
     smooth = f["smooth"].boolean() if "smooth" in f else False
-    return _construct(entry, lambda: Mesh(vertices, faces, normals=normals, uvs=uvs, smooth=smooth))
+    colors = {}
+    if "colors" in f:
+        for name, value in f["colors"].items():
+            colors[name] = read_array(value, arrays, "float", ((F, 3, 4),))
+    default_color = f["default_color"].string() if "default_color" in f else ""
+    if default_color and default_color not in colors:
+        f["default_color"].fail(f"{default_color!r} is not one of its colors ({', '.join(colors) or 'none'})")
+    return _construct(entry, lambda: Mesh(vertices, faces, normals=normals, uvs=uvs, smooth=smooth, colors=colors,
+                                          default_color=default_color))
 
 
 def _load_points(kind: str, f: dict, entry: Node, arrays):
@@ -300,7 +320,7 @@ def _load_points(kind: str, f: dict, entry: Node, arrays):
 
 
 def _load_dataclass(node: Node, cls):
-    """A Material or World: every field optional, numbers or vectors of numbers."""
+    """A World: every field optional, numbers or vectors of numbers."""
     defaults = {fd.name: fd.default for fd in dataclasses.fields(cls)}
     values = {}
     for name, value in node.fields((), tuple(defaults)).items():
@@ -480,6 +500,12 @@ def _shape_entry(shape, index: dict, k: int, arrays: dict) -> dict:
             arrays[key] = array
             entry[field] = {"npz": key}
         entry["smooth"] = bool(shape.smooth)
+        if shape.colors:
+            entry["colors"] = {}
+            for c, (name, rgba) in enumerate(shape.colors.items()):
+                arrays[f"shape{k}.color{c}"] = np.asarray(rgba, dtype=np.float64)
+                entry["colors"][name] = {"npz": f"shape{k}.color{c}"}
+            entry["default_color"] = shape.default_color
     elif kind in ("spheres", "curves"):
         entry.update(_points_entry(shape, k, arrays))
     elif kind == "instance":
@@ -535,20 +561,23 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
     table, index = _shape_table(scene)
     arrays: dict[str, np.ndarray] = {}
     shapes = [_shape_entry(shape, index, k, arrays) for k, shape in enumerate(table)]
-    materials = {name: {k: _plain(v) for k, v in dataclasses.asdict(m).items()} for name, m in scene.materials.items()}
+    materials, images = material_file.materials_entry(scene.materials, arrays)
     objects = []
     for obj in scene.objects:
         entry = {"name": obj.name, "shape": index[id(obj.shape)], "index": int(obj.index)}
         if obj.material is not None:
             entry["material"] = obj.material
             # A name the scene does not define renders with the default material: keep that explicit
-            materials.setdefault(obj.material, {k: _plain(v) for k, v in dataclasses.asdict(Material()).items()})
+            if obj.material not in materials:
+                materials.update(material_file.materials_entry({obj.material: graphs.DEFAULT_MATERIAL}, arrays)[0])
         objects.append(entry)
     data = {"format": FORMAT, "version": VERSION}
     data["camera"] = None if camera is None else _camera_entry(camera)
     data["shapes"] = shapes
     data["objects"] = objects
     data["materials"] = materials
+    if images:
+        data["images"] = images
     data["lights"] = [{k: _plain(v) for k, v in dataclasses.asdict(light).items()} for light in scene.lights]
     data["world"] = {k: _plain(v) for k, v in dataclasses.asdict(scene.world).items()}
     if options:

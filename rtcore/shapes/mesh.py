@@ -114,6 +114,12 @@ class Mesh(Shape):
         normalised) for the shading normal.
     uvs : (V, 2) or (F, 3, 2) float, optional
         Vertex or corner texture coordinates (:meth:`interpolate_uv`).
+    colors : dict, optional
+        Colour attributes per triangle corner: name -> (F, 3, 4) float RGBA
+        (linear), read by Color Attribute nodes (:meth:`color`).
+    default_color : str
+        The attribute a Color Attribute node without a name reads (Blender's
+        default colour attribute; empty: the first of ``colors``).
     smooth : bool
         Without ``normals``: True interpolates area-weighted vertex normals made
         from the faces, False shades with the geometric normal. With
@@ -121,7 +127,7 @@ class Mesh(Shape):
 
     Attributes
     ----------
-    vertices, faces, normals, uvs, smooth
+    vertices, faces, normals, uvs, colors, default_color, smooth
         The parameters, validated, as read-only arrays.
     face_normals : (F, 3) float64
         Unit geometric normals (zero for degenerate triangles).
@@ -129,7 +135,7 @@ class Mesh(Shape):
 
     kind = "mesh"
 
-    def __init__(self, vertices, faces, normals=None, uvs=None, smooth=False):
+    def __init__(self, vertices, faces, normals=None, uvs=None, smooth=False, colors=None, default_color=""):
         self.vertices = _array(vertices, "vertices", np.float64, ((None, 3),))
         faces_in = np.asarray(faces)
         if faces_in.size and faces_in.dtype.kind not in "iu":
@@ -143,6 +149,12 @@ class Mesh(Shape):
         self.normals = None if normals is None else _array(
             normals, "normals", np.float64, ((n_vert, 3), (n_face, 3, 3)))
         self.uvs = None if uvs is None else _array(uvs, "uvs", np.float64, ((n_vert, 2), (n_face, 3, 2)))
+        self.colors = {str(name): _array(rgba, f"colors[{name!r}]", np.float64, ((n_face, 3, 4),))
+                       for name, rgba in (colors or {}).items()}
+        if not isinstance(default_color, str) or (default_color and default_color not in self.colors):
+            raise ValueError(f"mesh default_color: expected '' or one of the colour attributes "
+                             f"{sorted(self.colors)}, got {default_color!r}")
+        self.default_color = default_color
         if not isinstance(smooth, (bool, np.bool_)):
             raise ValueError(f"mesh smooth: expected True or False, got {smooth!r}")
         self.smooth = bool(smooth)
@@ -235,6 +247,13 @@ class Mesh(Shape):
             return geometric
         n = normalize(interpolate_corners(corners, prim, uv))
         return np.where((dot(n, n) > 0)[:, None], n, geometric)
+
+    def color(self, name: str) -> NDArray | None:
+        """(F, 3, 4) the corner colours a Color Attribute node named ``name`` reads
+        (an empty name: :attr:`default_color`, else the first), or None if the mesh has none such."""
+        if not name:
+            name = self.default_color or next(iter(self.colors), "")
+        return self.colors.get(name)
 
     def interpolate_uv(self, prim: NDArray, uv: NDArray) -> NDArray:
         """(H, 2) texture coordinates at barycentric ``uv`` (H, 2) of triangles ``prim`` (H,).

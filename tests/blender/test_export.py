@@ -221,8 +221,8 @@ def test_lights_materials_world_camera(fresh_scene, addon):
     assert lights["AREA"].size_y == pytest.approx(0.5) and lights["SPOT"].spot_size == pytest.approx(0.5)
     assert lights["SUN"].kind == "sun" and lights["SUN"].energy == pytest.approx(7.0)
     red = scene.materials["Red"]
-    assert red.metallic == pytest.approx(0.25) and red.roughness == pytest.approx(0.3)
-    assert red.base_color == pytest.approx((0.8, 0.2, 0.1))
+    assert red.metallic.value == pytest.approx(0.25) and red.roughness.value == pytest.approx(0.3)
+    assert red.base_color.value == pytest.approx((0.8, 0.2, 0.1))
     assert by_name(scene)["Ball"].material == "Red"
     assert scene.world.color == pytest.approx((0.1, 0.2, 0.3)) and scene.world.strength == 2.0
     assert camera.orthographic and (camera.width, camera.height) == (32, 24)
@@ -445,7 +445,7 @@ def test_every_material_slot_and_geometry_nodes_materials(fresh_scene, addon):
     parts = sorted((o.material, len(unwrap(o.shape)[1].faces)) for o in scene.objects if o.name == "Box")
     assert parts == [("Blue", 4), ("Red", 8)]
     assert {o.index for o in scene.objects} == {1} and "several materials" not in str(report)
-    assert scene.materials["Blue"].base_color == pytest.approx((0.1, 0.2, 0.9))
+    assert scene.materials["Blue"].base_color.value == pytest.approx((0.1, 0.2, 0.9))
     # Geometry nodes: Set Material on the faces of index < 3
     tree = bpy.data.node_groups.new("Paint", "GeometryNodeTree")
     tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")

@@ -1,0 +1,164 @@
+"""The scene file's ``materials`` and ``images``: shader graphs to JSON and back.
+
+A material is its graph (:mod:`rtcore.materials`) written as nested objects::
+
+    "materials": {
+      "red": {"node": "principled", "base_color": [0.8, 0.1, 0.1], "metallic": 0.0},
+      "decal": {"node": "mix", "factor": {"image": 0, "output": "Alpha"},
+                "a": {"node": "transparent"}, "b": {"node": "diffuse", "color": {"attribute": "Col"}}},
+      "void": null
+    },
+    "images": [{"name": "mask.png", "pixels": {"npz": "image0.pixels"}, "interpolation": "Closest", ...}]
+
+A shader's inputs are numbers, colours ([3] or [4]), an image of the ``images``
+table (its ``Color`` or ``Alpha``) or a colour attribute of the mesh (by name);
+``null`` is no closure. Inputs left out take the node's defaults. Version 1's
+plain materials (``{"base_color": [...], "metallic": ...}``, no ``node``) load as
+a Principled of constants.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .. import materials as graphs
+from ..textures import EXTENSIONS, INTERPOLATIONS, ImageTexture
+from .arrays import read_array
+from .checker import Node
+
+#: Scene-file node name -> graph node class.
+NODES = {"principled": graphs.Principled, "diffuse": graphs.Diffuse, "glossy": graphs.Glossy,
+         "glass": graphs.Glass, "transparent": graphs.Transparent, "emission": graphs.Emission,
+         "mix": graphs.Mix, "add": graphs.Add}
+NODE_NAMES = {cls: name for name, cls in NODES.items()}
+
+#: The shader-valued fields (the others are values).
+SHADER_FIELDS = ("a", "b")
+
+#: Fields of a version 1 plain material.
+PLAIN_FIELDS = ("base_color", "metallic", "roughness", "transmission", "ior", "emission", "emission_strength")
+
+OUTPUTS = ("Color", "Alpha")
+
+
+# -- loading --------------------------------------------------------------------------------
+
+
+def load_images(node: Node, arrays) -> list[ImageTexture]:
+    """The ``images`` table: pixels (H, W, 4) inline or in the .npz, and how they are read."""
+    images = []
+    for entry in node.list():
+        f = entry.fields(("pixels",), ("name", "interpolation", "extension", "colorspace"))
+        pixels = read_array(f["pixels"], arrays, "float", ((None, None, 4),))
+        if 0 in pixels.shape:
+            f["pixels"].fail(f"expected at least one pixel, got shape {pixels.shape}")
+        images.append(ImageTexture(
+            pixels.astype(np.float32),
+            f["interpolation"].string(INTERPOLATIONS) if "interpolation" in f else "Linear",
+            f["extension"].string(EXTENSIONS) if "extension" in f else "REPEAT",
+            f["colorspace"].string() if "colorspace" in f else "sRGB",
+            f["name"].string() if "name" in f else ""))
+    return images
+
+
+def load_material(node: Node, images: list, version: int):
+    """One entry of ``materials``: a graph (version 1: the plain fields too)."""
+    if version == 1 or (isinstance(node.value, dict) and "node" not in node.value):
+        if version != 1:
+            node.child("node", None).fail("missing required field (a shader node: "
+                                          f"{', '.join(NODES)}; or null)")
+        values = {}
+        for name, value in node.fields((), PLAIN_FIELDS).items():
+            if name in ("base_color", "emission"):
+                n = len(value.value) if isinstance(value.value, list) and len(value.value) in (3, 4) else 3
+                values[name] = tuple(value.vector(n).tolist())
+            else:
+                values[name] = value.number()
+        return graphs.Material(**values)
+    return _shader(node, images, 0)
+
+
+def _shader(node: Node, images: list, depth: int):
+    if node.optional():
+        return None
+    if depth > 64:
+        node.fail("shader graph nested more than 64 deep")
+    if not isinstance(node.value, dict) or "node" not in node.value:
+        node.fail("expected a shader node ({\"node\": ...}) or null")
+    cls = NODES[node.child("node", node.value["node"]).string(tuple(NODES))]
+    names = [fd.name for fd in dataclasses.fields(cls)]
+    required = [fd.name for fd in dataclasses.fields(cls) if fd.default is dataclasses.MISSING
+                and fd.default_factory is dataclasses.MISSING]
+    f = node.fields(["node"] + required, [n for n in names if n not in required])
+    args = {}
+    for name, value in f.items():
+        if name == "node":
+            continue
+        args[name] = _shader(value, images, depth + 1) if name in SHADER_FIELDS else _value(value, images)
+    return cls(**args)
+
+
+def _value(node: Node, images: list):
+    """A shader input: a number, a colour, ``{"image": k, "output": ...}`` or ``{"attribute": name, ...}``."""
+    v = node.value
+    if isinstance(v, list):
+        if len(v) not in (3, 4):
+            node.fail(f"expected a number, a colour of 3 or 4 numbers, or an input node, got a list of {len(v)}")
+        return graphs.Constant(tuple(node.vector(len(v)).tolist()))
+    if not isinstance(v, dict):
+        return graphs.Constant(node.number())
+    if "image" in v:
+        f = node.fields(("image",), ("output",))
+        k = f["image"].integer(minimum=0)
+        if k >= len(images):
+            f["image"].fail(f"unknown image {k} (the images table has {len(images)})")
+        return graphs.Image(images[k], f["output"].string(OUTPUTS) if "output" in f else "Color")
+    f = node.fields(("attribute",), ("output",))
+    return graphs.ColorAttribute(f["attribute"].string(), f["output"].string(OUTPUTS) if "output" in f else "Color")
+
+
+# -- saving ---------------------------------------------------------------------------------
+
+
+def materials_entry(scene_materials: dict, arrays: dict) -> tuple[dict, list]:
+    """``(materials, images)`` of the JSON: every graph, its images once each (pixels into ``arrays``)."""
+    images: list[dict] = []
+    index: dict[int, int] = {}
+    out = {name: _shader_entry(graph, images, index, arrays) for name, graph in scene_materials.items()}
+    return out, images
+
+
+def _shader_entry(shader, images: list, index: dict, arrays: dict):
+    if shader is None:
+        return None
+    if type(shader) not in NODE_NAMES:
+        raise TypeError(f"material: {type(shader).__name__} is not a shader node (expected one of "
+                        f"{', '.join(cls.__name__ for cls in NODE_NAMES)})")
+    entry = {"node": NODE_NAMES[type(shader)]}
+    for fd in dataclasses.fields(shader):
+        value = getattr(shader, fd.name)
+        if fd.name in SHADER_FIELDS:
+            entry[fd.name] = _shader_entry(value, images, index, arrays)
+        else:
+            entry[fd.name] = _value_entry(value, images, index, arrays)
+    return entry
+
+
+def _value_entry(node, images: list, index: dict, arrays: dict):
+    if isinstance(node, graphs.Constant):
+        v = node.value
+        return np.asarray(v, dtype=np.float64).tolist() if isinstance(v, (tuple, list, np.ndarray)) else float(v)
+    if isinstance(node, graphs.ColorAttribute):
+        return {"attribute": node.name, "output": node.output}
+    if isinstance(node, graphs.Image):
+        texture = node.texture
+        if id(texture) not in index:
+            k = index[id(texture)] = len(images)
+            key = f"image{k}.pixels"
+            arrays[key] = np.asarray(texture.pixels, dtype=np.float32)
+            images.append({"name": texture.name, "pixels": {"npz": key}, "interpolation": texture.interpolation,
+                           "extension": texture.extension, "colorspace": texture.colorspace})
+        return {"image": index[id(texture)], "output": node.output}
+    raise TypeError(f"material input: {type(node).__name__} is not a value node")
