@@ -7,7 +7,7 @@
 >>> out = render(scene, cam, passes=("depth", "index"))
 """
 
-from .camera import CYCLES_SAMPLE_OFFSET, Camera
+from .camera import CYCLES_SAMPLE_OFFSET, Camera, PanoramicCamera
 from .csg import CSG
 from .instance import Instance
 from .passes import PASSES
@@ -26,6 +26,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Box", "CSG", "Curves", "CYCLES_SAMPLE_OFFSET", "Camera", "Cancelled", "Events", "Hits", "Instance",
-    "Light", "Material", "Mesh", "PASSES", "Plane", "Quadric", "Rays", "Rectangle", "Scene",
+    "Light", "Material", "Mesh", "PanoramicCamera", "PASSES", "Plane", "Quadric", "Rays", "Rectangle", "Scene",
     "SceneObject", "Sphere", "Spheres", "TraceOptions", "World", "render",
 ]

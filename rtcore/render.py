@@ -173,6 +173,8 @@ def _tile_passes(scene, camera, options, tile, passes, rays, hits, counted, xs, 
             value = counted[name]
         elif name == "combined":
             value = _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile, record)
+            if camera.panoramic:  # no ray outside a fisheye's circle: Cycles writes opaque black there
+                value = np.where(rays.valid[:, None], value, np.float32((0.0, 0.0, 0.0, 1.0)))
         else:
             raise ValueError(f"pass {name!r}: expected one of {', '.join(PASSES)}")
         out[name] = value.reshape((y1 - y0, x1 - x0) + value.shape[1:])
@@ -368,7 +370,7 @@ def render(
     changes = {k: v for k, v in (("sphere", sphere), ("triangle", triangle), ("accel", accel)) if v is not None}
     options = options.with_(**changes)
     passes = check_names(passes)
-    _check_settings(mode, samples, max_depth, photons)
+    _check_settings(mode, samples, max_depth, photons, camera.panoramic)
     workers = workers or process_pool.every_core()
     scene.prepare(options)
     images = _background(scene, camera, passes)
@@ -410,10 +412,12 @@ def _background(scene: Scene, camera: Camera, passes) -> dict[str, NDArray]:
     return images
 
 
-def _check_settings(mode, samples, max_depth, photons) -> None:
+def _check_settings(mode, samples, max_depth, photons, panoramic=False) -> None:
     """One clear ValueError for a bad ``mode``, ``samples``, ``max_depth`` or ``photons``."""
     if mode not in MODES:
         raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+    if mode == "forward" and panoramic:
+        raise ValueError("mode 'forward' joins photons to a pinhole's film: a panoramic camera takes cast or trace")
     if int(samples) != samples or samples < 1:
         raise ValueError(f"samples={samples!r}: expected a positive integer")
     if int(max_depth) != max_depth or max_depth < 0:

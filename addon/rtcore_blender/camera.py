@@ -8,8 +8,15 @@ import numpy as np
 
 from .core import rtcore
 
-#: Blender camera types rtcore renders (rtcore.Camera.blender); panoramic and custom ones are refused.
-CAMERA_TYPES = ("PERSP", "ORTHO")
+#: Blender camera types rtcore renders: rtcore.Camera.blender, and PANO as rtcore.PanoramicCamera
+#: (custom OSL cameras are refused).
+CAMERA_TYPES = ("PERSP", "ORTHO", "PANO")
+#: The panoramic settings Cycles reads, by their Blender names (on the Camera from Blender 4.x; the
+#: central cylinder's only from Blender 4.3: read where they exist).
+PANORAMA_SETTINGS = ("fisheye_fov", "fisheye_lens", "latitude_min", "latitude_max", "longitude_min",
+                     "longitude_max")
+POLYNOMIAL = tuple(f"fisheye_polynomial_k{k}" for k in range(5))
+CYLINDER = tuple(f"central_cylindrical_range_{k}" for k in ("u_min", "u_max", "v_min", "v_max"))
 
 
 def render_resolution(render) -> tuple[int, int]:
@@ -75,9 +82,30 @@ def camera_settings(camera_object) -> dict:
     if data.type not in CAMERA_TYPES:
         kind = {"PANO": "panoramic"}.get(data.type, data.type.lower())
         raise ValueError(f"camera {camera_object.name}: {kind} cameras are not supported")
+    if data.type == "PANO":
+        return panoramic_settings(camera_object)
     names = ("lens", "sensor_width", "sensor_height", "sensor_fit", "ortho_scale", "shift_x", "shift_y",
              "clip_start", "clip_end")
     return {"type": data.type, **{name: getattr(data, name) for name in names}}
+
+
+def panoramic_settings(camera_object) -> dict:
+    """The :meth:`rtcore.PanoramicCamera.blender` keywords of a panoramic camera (Blender 4.x and 5.x
+    hold them on the Camera; older files' Cycles settings are read where the Camera has none)."""
+    data = camera_object.data
+    source = data if hasattr(data, "panorama_type") else data.cycles
+    kind = source.panorama_type
+    if kind not in rtcore.camera.PANORAMA_TYPES:
+        raise ValueError(f"camera {camera_object.name}: the {kind.lower()} panorama is not supported")
+    settings = {"type": "PANO", "panorama_type": kind, "shift": (data.shift_x, data.shift_y),
+                **{name: getattr(data, name) for name in ("sensor_width", "sensor_height", "sensor_fit",
+                                                          "clip_start", "clip_end")},
+                **{name: getattr(source, name) for name in PANORAMA_SETTINGS},
+                "polynomial": tuple(getattr(source, name) for name in POLYNOMIAL)}
+    if kind == "CENTRAL_CYLINDRICAL":  # Blender 4.3 on: the type exists only where its settings do
+        settings["central_cylindrical_range"] = tuple(getattr(source, name) for name in CYLINDER)
+        settings["central_cylindrical_radius"] = source.central_cylindrical_radius
+    return settings
 
 
 def camera_notes(camera_object, render, report) -> None:
@@ -101,6 +129,12 @@ def export_camera(camera_object, render, resolution=None, report=None):
     if report is not None:
         camera_notes(camera_object, render, report)
     res_x, res_y = resolution or render_resolution(render)
+    kind = settings.pop("type")
+    if kind == "PANO":
+        return rtcore.PanoramicCamera.blender(
+            np.array(camera_object.matrix_world, dtype=np.float64), res_x=res_x, res_y=res_y,
+            pixel_aspect_x=render.pixel_aspect_x, pixel_aspect_y=render.pixel_aspect_y,
+            sample_offset=rtcore.CYCLES_SAMPLE_OFFSET, **settings)
     return rtcore.Camera.blender(
         np.array(camera_object.matrix_world, dtype=np.float64),
         res_x=res_x,
@@ -108,5 +142,6 @@ def export_camera(camera_object, render, resolution=None, report=None):
         pixel_aspect_x=render.pixel_aspect_x,
         pixel_aspect_y=render.pixel_aspect_y,
         sample_offset=rtcore.CYCLES_SAMPLE_OFFSET,
+        type=kind,
         **settings,
     )

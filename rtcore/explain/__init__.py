@@ -42,7 +42,10 @@ def _v(x) -> list[float]:
 
 
 def camera_numbers(camera: Camera, x: float, y: float) -> dict:
-    """§3 for pixel ``(x, y)``: the camera's fields and ``A, B, C, X`` of the pixel."""
+    """§3 for pixel ``(x, y)``: the camera's fields and ``A, B, C, X`` of the pixel (a
+    panoramic camera: its image coordinates ``u, v`` and direction, :meth:`PanoramicCamera.numbers`)."""
+    if camera.panoramic:
+        return camera.numbers(x, y)
     sx, sy = camera.sample_offset
     # A = Dir·ProjDist, B = Right·(xs + 0.5 - Wscr/2)·Wp/Wscr, C = Up·(-(ys + 0.5) + Hscr/2)·Hp/Hscr
     b = (x + sx - camera.width / 2.0) * camera.Wp / camera.width + camera.shift[0]

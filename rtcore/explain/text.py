@@ -100,6 +100,33 @@ def _tree_lines(node: dict, indent: str) -> list[str]:
     return lines
 
 
+def _camera_lines(cam: dict) -> list[str]:
+    """The camera's numbers: the lecture's plane (§3), or a panoramic camera's mapping."""
+    if cam.get("model") == "panoramic":
+        own = ", ".join(f"{name} = {fmt(cam[name])}" for name in cam if name in PANORAMIC_SETTINGS)
+        where = "" if cam["inside"] else " (outside the lens: Cycles traces no ray)"
+        return [
+            f"camera (panoramic, Cycles' {cam['panorama_type']}):",
+            f"  Loc = {fmt(cam['Loc'])}, Dir = {fmt(cam['Dir'])}, Right = {fmt(cam['Right'])}, Up = {fmt(cam['Up'])}",
+            f"  Wscr x Hscr = {cam['Wscr']} x {cam['Hscr']}, shift = {fmt(cam['shift'])}" + (f"; {own}" if own else ""),
+            f"  image coordinates u = {fmt(cam['u'])}, v = {fmt(cam['v'])} -> direction in the lens frame "
+            f"{fmt(cam['d_panorama'])}{where}",
+        ]
+    return [
+        "camera (§3):",
+        f"  Loc = {fmt(cam['Loc'])}, Dir = {fmt(cam['Dir'])}, Right = {fmt(cam['Right'])}, Up = {fmt(cam['Up'])}",
+        f"  ProjDist = {fmt(cam['ProjDist'])}, Wp = {fmt(cam['Wp'])}, Hp = {fmt(cam['Hp'])}, "
+        f"Wscr x Hscr = {cam['Wscr']} x {cam['Hscr']}",
+        f"  A = {fmt(cam['A'])}, B = {fmt(cam['B'])}, C = {fmt(cam['C'])}",
+        f"  X = A + B + C = {fmt(cam['X'])}; on the projection plane: {fmt(cam['plane_point'])}",
+    ]
+
+
+#: The panoramic numbers :func:`_camera_lines` prints after the image size, when the type reads them.
+PANORAMIC_SETTINGS = ("latitude_min", "latitude_max", "longitude_min", "longitude_max", "cylinder_range",
+                      "fisheye_fov", "fisheye_lens", "polynomial", "sensor_size")
+
+
 def to_text(result: dict) -> str:
     """The explanation as the lines a student reads."""
     cam, ray, top = result["camera"], result["ray"], result["top_level"]
@@ -108,12 +135,7 @@ def to_text(result: dict) -> str:
     lines = [
         f"pixel ({x}, {y}), mode {result['mode']}; sphere {opts['sphere']}, triangle {opts['triangle']}, "
         f"accel {opts['accel']}, Threshold {fmt(opts['threshold'])}",
-        "camera (§3):",
-        f"  Loc = {fmt(cam['Loc'])}, Dir = {fmt(cam['Dir'])}, Right = {fmt(cam['Right'])}, Up = {fmt(cam['Up'])}",
-        f"  ProjDist = {fmt(cam['ProjDist'])}, Wp = {fmt(cam['Wp'])}, Hp = {fmt(cam['Hp'])}, "
-        f"Wscr x Hscr = {cam['Wscr']} x {cam['Hscr']}",
-        f"  A = {fmt(cam['A'])}, B = {fmt(cam['B'])}, C = {fmt(cam['C'])}",
-        f"  X = A + B + C = {fmt(cam['X'])}; on the projection plane: {fmt(cam['plane_point'])}",
+        *_camera_lines(cam),
         f"ray (§2): O = {fmt(ray['origin'])}, D = {fmt(ray['direction'])}, tmin = {fmt(ray['tmin'])}, "
         f"tmax = {fmt(ray['tmax'])}",
         f"top level: {top['structure']}; {top['objects_tested']} objects tested, {top['visits']} visits, "
