@@ -175,3 +175,67 @@ def test_bad_blender_camera_names_the_field():
         Camera.blender(np.eye(4), res_x=4, res_y=4, sensor_fit="DIAGONAL")
     with pytest.raises(ValueError, match="matrix_world"):
         Camera.blender(np.full((4, 4), np.nan), res_x=4, res_y=4)
+
+
+# -- panoramic cameras (Cycles' projections; measured against Cycles in tests/blender/test_panoramic.py)
+
+from rtcore import PanoramicCamera  # noqa: E402
+from rtcore.camera import PANORAMA_TYPES  # noqa: E402
+
+
+@pytest.mark.parametrize("kind", PANORAMA_TYPES)
+def test_panoramic_centre_looks_along_dir_and_rays_are_unit_or_zero(kind):
+    M = _random_matrix(np.random.default_rng(11))
+    cam = PanoramicCamera.blender(M, res_x=41, res_y=31, panorama_type=kind, sample_offset=(0.5, 0.5),
+                                  fisheye_fov=np.pi, polynomial=(0.0, -0.05, 0.0, 0.0, 0.0))
+    rays = cam.rays()
+    length = np.linalg.norm(rays.directions, axis=1)
+    assert np.all((np.abs(length - 1) < 1e-12) | (length == 0))
+    centre = cam.rays(np.array([20]), np.array([15])).directions[0]
+    np.testing.assert_allclose(centre, cam.Dir, atol=1e-12)
+    np.testing.assert_allclose(rays.origins, np.broadcast_to(M[:3, 3], rays.origins.shape))
+    # Clipped along the ray: t is the distance
+    assert (rays.tmin == cam.clip_start).all() and (rays.tmax == cam.clip_end).all()
+
+
+def test_fisheye_has_no_ray_outside_its_circle_and_the_top_looks_up():
+    cam = PanoramicCamera(Loc=(0, 0, 0), Dir=(0, 1, 0), Right=(1, 0, 0), Up=(0, 0, 1), width=40, height=20,
+                          panorama_type="FISHEYE_EQUIDISTANT", fisheye_fov=np.pi)
+    rays = cam.rays()
+    u, v = cam.image_coordinates(*cam.pixel_grid())
+    inside = (2 * u - 1) ** 2 + (2 * v - 1) ** 2 <= 1
+    np.testing.assert_array_equal(rays.valid, inside)
+    # The circle's top edge looks 90° up, its right edge 90° right (equidistant, 180° field of view)
+    top = cam.rays(np.array([19.5]), np.array([-0.5]))
+    np.testing.assert_allclose(top.directions[0], (0, 0, 1), atol=1e-12)
+    wide = PanoramicCamera(Loc=(0, 0, 0), Dir=(0, 1, 0), Right=(1, 0, 0), Up=(0, 0, 1), width=20, height=20,
+                           panorama_type="FISHEYE_EQUIDISTANT", fisheye_fov=np.pi)
+    np.testing.assert_allclose(wide.rays(np.array([19.5]), np.array([9.5])).directions[0], (1, 0, 0), atol=1e-12)
+
+
+def test_equirectangular_ranges_and_depth_is_the_distance():
+    cam = PanoramicCamera(Loc=(1, 2, 3), Dir=(0, 1, 0), Right=(1, 0, 0), Up=(0, 0, 1), width=8, height=4,
+                          latitude_min=-0.5, latitude_max=1.0, longitude_min=-2.0, longitude_max=1.0,
+                          sample_offset=(0.0, 0.0))
+    # Pixel (0, 0)'s corner: the left (longitude_min) and top (latitude_max) of the ranges
+    d = cam.rays(np.array([0]), np.array([0])).directions[0]
+    lon, lat = -2.0, 1.0  # a negative longitude looks left of Dir (Right is +x)
+    want = np.array((np.cos(lat) * np.sin(lon), np.cos(lat) * np.cos(lon), np.sin(lat)))
+    np.testing.assert_allclose(d, want, atol=1e-12)
+    rays = cam.rays(np.array([3]), np.array([1]))
+    t = np.array([2.5])
+    np.testing.assert_allclose(cam.planar_depth(rays, t), 2.5)
+
+
+def test_panoramic_bad_fields_and_forward_mode_are_one_line_errors():
+    with pytest.raises(ValueError, match="panorama_type 'FISHEYE'"):
+        PanoramicCamera(Loc=(0, 0, 0), Dir=(0, 1, 0), Right=(1, 0, 0), Up=(0, 0, 1), width=4, height=4,
+                        panorama_type="FISHEYE")
+    with pytest.raises(ValueError, match="central_cylindrical_radius"):
+        PanoramicCamera.blender(np.eye(4), res_x=4, res_y=4, central_cylindrical_radius=0.0)
+    from rtcore import Scene, render
+
+    cam = PanoramicCamera(Loc=(0, 0, 0), Dir=(0, 1, 0), Right=(1, 0, 0), Up=(0, 0, 1), width=4, height=4)
+    with pytest.raises(ValueError, match="panoramic camera takes cast or trace"):
+        render(Scene(), cam, mode="forward")
+    assert cam.panoramic and not Camera.look_at((0, 0, 0), (0, 1, 0)).panoramic
