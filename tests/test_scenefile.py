@@ -556,3 +556,19 @@ def test_fuzzed_npz_bytes_fail_in_one_line(fuzz_base, flips, cut):
         scenefile.load(path)
     except SceneFileError as exc:
         assert "\n" not in str(exc) and "bytes." in str(exc)
+
+
+def test_a_panoramic_camera_round_trips(tmp_path):
+    from rtcore import PanoramicCamera, Scene, Sphere
+    from rtcore.scenefile import load, save
+
+    camera = PanoramicCamera.blender(np.eye(4), res_x=24, res_y=12, panorama_type="FISHEYE_LENS_POLYNOMIAL",
+                                     polynomial=(0.0, -0.02, 0.0, 1e-6, 0.0), fisheye_fov=2.0, shift=(0.1, 0.0),
+                                     sample_offset=(0.5005, 0.4995))
+    scene = Scene()
+    scene.add(Sphere((0.0, 0.0, -3.0), 1.0))
+    _, loaded, _ = load(save(scene, tmp_path / "pano.json", camera=camera))
+    assert isinstance(loaded, PanoramicCamera) and loaded.panorama_type == camera.panorama_type
+    np.testing.assert_array_equal(loaded.rays().directions, camera.rays().directions)
+    _, half, _ = load(tmp_path / "pano.json", width=12)
+    assert half.shape == (6, 12) and half.polynomial == camera.polynomial

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..camera import CAMERA_TYPES, SENSOR_FITS, Camera
+from ..camera import CAMERA_TYPES, PANORAMA_TYPES, SENSOR_FITS, Camera, PanoramicCamera
 from ..csg import CSG, OPERATIONS
 from ..instance import Instance
 from ..io.atomic import atomic_open
@@ -59,8 +59,15 @@ TOP_OPTIONAL = ("arrays", "camera", "materials", "lights", "world", "render")
 #: Render options a scene file may carry, with their allowed values.
 RENDER_OPTIONS = ("passes", "sphere", "triangle", "accel", "spawn", "threshold", "workers", "tile_size")
 
-#: How a camera is given: the lecture's fields, look-at, or Blender's camera data.
-CAMERA_MODELS = ("lecture", "look_at", "blender")
+#: How a camera is given: the lecture's fields, look-at, Blender's camera data, or a panoramic camera.
+CAMERA_MODELS = ("lecture", "look_at", "blender", "panoramic")
+#: A panoramic camera's fields (:class:`rtcore.PanoramicCamera`), vectors by their lengths.
+CAMERA_PANORAMIC = {"Loc": 3, "Dir": 3, "Right": 3, "Up": 3, "width": 0, "height": 0, "panorama_type": 0}
+CAMERA_PANORAMIC_OPTIONAL = {
+    "fisheye_fov": 1, "fisheye_lens": 1, "latitude_min": 1, "latitude_max": 1, "longitude_min": 1,
+    "longitude_max": 1, "polynomial": 5, "cylinder_range": 4, "sensor_size": 2, "shift": 2, "sample_offset": 2,
+    "clip_start": 1, "clip_end": 1,
+}
 CAMERA_LECTURE = ("Loc", "Dir", "Right", "Up", "ProjDist", "Wp", "Hp", "width", "height")
 CAMERA_LECTURE_OPTIONAL = ("orthographic", "shift", "sample_offset", "clip_start", "clip_end")
 CAMERA_BLENDER_OPTIONAL = (
@@ -341,8 +348,25 @@ def _load_camera(node: Node, width: int | None, height: int | None) -> Camera:
     if "model" not in node.value:
         node.child("model", None).fail("missing required field")
     kind = node.child("model", node.value["model"]).string(CAMERA_MODELS)
-    build = {"lecture": _lecture_camera, "look_at": _look_at_camera, "blender": _blender_camera}[kind]
+    build = {"lecture": _lecture_camera, "look_at": _look_at_camera, "blender": _blender_camera,
+             "panoramic": _panoramic_camera}[kind]
     return build(node, width, height)
+
+
+def _panoramic_camera(node: Node, width: int | None, height: int | None) -> PanoramicCamera:
+    """``model: "panoramic"``: :class:`rtcore.PanoramicCamera`'s own fields."""
+    f = node.fields(("model",) + tuple(CAMERA_PANORAMIC), tuple(CAMERA_PANORAMIC_OPTIONAL))
+    sizes = {**CAMERA_PANORAMIC, **CAMERA_PANORAMIC_OPTIONAL}
+    args = {}
+    for n, value in f.items():
+        if n in ("width", "height"):
+            args[n] = value.integer(minimum=1)
+        elif n == "panorama_type":
+            args[n] = value.string(PANORAMA_TYPES)
+        elif n != "model":
+            args[n] = value.number() if sizes[n] == 1 else tuple(value.vector(sizes[n]).tolist())
+    args["width"], args["height"] = resize_spec(args["width"], args["height"], width, height)
+    return _construct(node, lambda: PanoramicCamera(**args))
 
 
 def _lecture_camera(node: Node, width: int | None, height: int | None) -> Camera:
@@ -505,6 +529,14 @@ def _points_entry(shape, k: int, arrays: dict) -> dict:
 
 
 def _camera_entry(camera: Camera) -> dict:
+    if camera.panoramic:
+        entry = {"model": "panoramic", "width": int(camera.width), "height": int(camera.height),
+                 "panorama_type": camera.panorama_type}
+        for name, size in {**CAMERA_PANORAMIC, **CAMERA_PANORAMIC_OPTIONAL}.items():
+            if size:
+                value = getattr(camera, name)
+                entry[name] = float(value) if size == 1 else list(map(float, value))
+        return entry
     entry = {"model": "lecture"}
     for name in ("Loc", "Dir", "Right", "Up"):
         entry[name] = _vec(getattr(camera, name))
