@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from rtcore import itembuffer
-from rtcore.camera import Camera
+from rtcore.camera import Camera, PanoramicCamera
 from rtcore.instance import Instance
 from rtcore.rays import TraceOptions
 from rtcore.scene import Scene
@@ -230,5 +230,8 @@ def test_the_choice():
     dense = Scene()
     dense.add(Mesh.icosphere(6))  # 20,480 triangles on 40x30 pixels: 17 a pixel
     assert itembuffer.choose(dense, camera, ["depth"], "auto") == "traverse"
+    # Panoramic cameras have no view plane: always the traversal
+    pano = PanoramicCamera((0, 0, 0), (0, 1, 0), (1, 0, 0), (0, 0, 1), width=40, height=30)
+    assert itembuffer.choose(scene, pano, ["depth"], "item-buffer") == "traverse"
     with pytest.raises(ValueError, match="camera_rays='fast'"):
         itembuffer.choose(scene, camera, ["depth"], "fast")

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import accel, tolerances
+from ..camera import Camera
 from ..passes import COUNTER_PASSES
 from ..rays import CAMERA_RAYS, Hits, Rays, TraceOptions
 from . import exact, items, raster
@@ -71,9 +72,9 @@ class Frame:
 
 
 def projective(camera) -> bool:
-    """Whether ``camera`` sends its rays from one eye or along one direction (not panoramic)."""
-    kind = str(getattr(camera, "panorama_type", "") or getattr(camera, "type", "PERSP") or "PERSP").upper()
-    return kind in ("PERSP", "ORTHO") and not getattr(camera, "panoramic", False)
+    """Whether ``camera`` sends its rays from one eye or along one direction through a view
+    plane (:class:`rtcore.camera.Camera`; a :class:`~rtcore.camera.PanoramicCamera` has none)."""
+    return isinstance(camera, Camera) and not camera.panoramic
 
 
 def choose(scene, camera, passes, camera_rays: str = "auto", region=None) -> str:
