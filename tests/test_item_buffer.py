@@ -33,14 +33,18 @@ TESTS = ("lecture", "watertight")
 
 
 def assert_same_hits(scene, camera, options, region=None):
-    """The item buffer's frame equals the traversal's per pixel, every field."""
+    """The item buffer's frame equals the traversal's at every pixel of the region, every field."""
     frame = itembuffer.frame_hits(scene, camera, options, region)
-    reference = scene.intersect(frame.rays, options)
+    x0, y0, x1, y1 = region or (0, 0, camera.width, camera.height)
+    ys, xs = np.mgrid[y0:y1, x0:x1]
+    xs, ys = xs.ravel(), ys.ravel()
+    got_hits, reference = frame.at(xs, ys), scene.intersect(camera.rays(xs, ys), options)
     for name in FIELDS:
-        got, want = getattr(frame.hits, name), getattr(reference, name)
+        got, want = getattr(got_hits, name), getattr(reference, name)
         differ = np.flatnonzero(~((got == want) | (np.isnan(got) & np.isnan(want))).reshape(len(got), -1).all(1))
         assert not len(differ), f"{name}: {len(differ)} of {len(got)} pixels differ, first {differ[:5]}"
     assert frame.counts["fallback"] == 0, frame.counts
+    frame.hits = got_hits  # the whole region's, for the callers' checks
     return frame
 
 

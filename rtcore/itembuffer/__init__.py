@@ -47,10 +47,13 @@ class Frame:
     Attributes
     ----------
     region : (x0, y0, x1, y1)
+    rows : (M,) int64
+        The region's pixels (row-major positions) that had anything to test, ascending; the
+        others see nothing.
     rays : Rays
-        The region's camera rays, row-major (the very rays :meth:`Camera.rays` gives a tile).
+        Their camera rays (the very rays :meth:`Camera.rays` gives a tile).
     hits : Hits
-        Their nearest hits.
+        Their nearest hits (M).
     counts : dict
         ``candidates`` (pairs kept for the re-test), ``tested`` (pairs re-tested),
         ``fallback`` (pixels whose sure bound was broken and went to the traversal: 0 when
@@ -60,6 +63,7 @@ class Frame:
     """
 
     region: tuple
+    rows: NDArray
     rays: Rays
     hits: Hits
     counts: dict = field(default_factory=dict)
@@ -68,7 +72,12 @@ class Frame:
     def at(self, xs: NDArray, ys: NDArray) -> Hits:
         """The hits (N,) of pixels ``(xs, ys)`` (N,) of the region."""
         x0, y0, x1, _ = self.region
-        return self.hits.subset((np.asarray(ys) - y0) * (x1 - x0) + (np.asarray(xs) - x0))
+        rows = (np.asarray(ys) - y0) * (x1 - x0) + (np.asarray(xs) - x0)
+        where = np.minimum(np.searchsorted(self.rows, rows), max(0, len(self.rows) - 1))
+        found = np.flatnonzero(self.rows[where] == rows) if len(self.rows) else np.zeros(0, dtype=np.int64)
+        out = Hits.miss(len(rows))
+        exact.put(out, found, self.hits.subset(where[found]))
+        return out
 
 
 def projective(camera) -> bool:
@@ -112,19 +121,47 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     Returns
     -------
     Frame
-        Hits of the region's pixels, row-major, bit for bit the traversal's.
+        Hits of the region's pixels, bit for bit the traversal's.
     """
     began = time.perf_counter()
     check = check or (lambda: None)
     accel.tune_malloc()  # its temporaries of a few MB, as the structures' (glibc's mmap threshold)
     screen = Screen.of(camera, region)
     x0, y0, x1, y1 = screen.region
-    ys, xs = np.mgrid[y0:y1, x0:x1]
-    rays = camera.rays(xs.ravel(), ys.ravel())
     batches, others = items.gather(scene.objects)
     zcut = np.full(camera.width * camera.height, np.inf)
+    pix, bat, item = _candidates(screen, batches, zcut, check)
+    # The pixels with anything to test, their rays, and each candidate's place among them
+    width = x1 - x0
+    rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
+    windows = [_other_rows(scene, screen, other.object, zcut) for other in others]
+    need = np.unique(np.concatenate([rows, *windows]))
+    ys, xs = np.divmod(need, width)
+    rays = camera.rays(xs + x0, ys + y0)
+    local = np.searchsorted(need, rows)
+    # The exact re-test, batch by batch, then the other objects by their own tests
+    order = np.argsort(bat, kind="stable")
+    cuts = np.searchsorted(bat[order], np.arange(len(batches) + 1))
+    parts = []
+    for b, batch in enumerate(batches):
+        check()
+        part = order[cuts[b] : cuts[b + 1]]
+        parts.append(exact.batch_nearest(batch, rays, local[part], item[part], options))
+    for other, window in zip(others, windows):
+        check()
+        parts.append(exact.object_nearest(scene, other.object, rays, np.searchsorted(need, window), options))
+    best = exact.fold(len(need), parts)
+    cap = zcut.reshape(camera.height, camera.width)[ys + y0, xs + x0]
+    fallback = _fallback(scene, screen, rays, cap, best, options)
+    heat = np.bincount(rows, minlength=width * (y1 - y0)).reshape(y1 - y0, width)
+    counts = {"candidates": int(len(pix)), "tested": int(len(pix) + sum(len(w) for w in windows)),
+              "fallback": fallback, "seconds": time.perf_counter() - began}
+    return Frame(screen.region, need, rays, best, counts, heat)
+
+
+def _candidates(screen: Screen, batches, zcut: NDArray, check):
+    """Every batch's candidate pairs not beyond their pixel's sure bound: ``(pix, batch, item)``."""
     pairs = raster.Pairs([], [], [], [])
-    # Candidates of every triangle of every batch, chunks of members at a time
     for b, batch in enumerate(batches):
         step = max(1, tolerances.ITEM_BUFFER_TRIANGLES_CHUNK // len(batch.mesh.faces))
         for start in range(0, len(batch.objects), step):
@@ -134,56 +171,31 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
                 raster.add_pairs(screen, s, b, zcut, pairs)
     pix, bat, item, lower = pairs.arrays()
     keep = ~(lower > zcut[pix])
-    pix, bat, item = pix[keep], bat[keep], item[keep]
-    width = x1 - x0
-    rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
-    best = Hits.miss(len(rays))
-    # The exact re-test, batch by batch, then the other objects by their own tests
-    order = np.argsort(bat, kind="stable")
-    cuts = np.searchsorted(bat[order], np.arange(len(batches) + 1))
-    for b, batch in enumerate(batches):
-        part = order[cuts[b] : cuts[b + 1]]
-        check()
-        exact.batch_nearest(batch, rays, rows[part], item[part], best, options)
-    tested = len(pix)
-    for other in others:
-        check()
-        tested += _other(scene, screen, other.object, rays, zcut, best, options)
-    fallback = _fallback(scene, screen, rays, rows_zcut(screen, zcut), best, options)
-    heat = np.bincount(rows, minlength=len(rays)).reshape(y1 - y0, width)
-    counts = {"candidates": int(len(pix)), "tested": int(tested), "fallback": fallback,
-              "seconds": time.perf_counter() - began}
-    return Frame(screen.region, rays, best, counts, heat)
+    return pix[keep], bat[keep], item[keep]
 
 
-def rows_zcut(screen: Screen, zcut: NDArray) -> NDArray:
-    """(N,) the sure depth bound of each pixel of the region, row-major."""
-    x0, y0, x1, y1 = screen.region
-    return zcut.reshape(screen.camera.height, screen.camera.width)[y0:y1, x0:x1].ravel()
-
-
-def _other(scene, screen: Screen, k: int, rays: Rays, zcut: NDArray, best: Hits, options) -> int:
-    """Object ``k``'s own test over the pixels of its screen bounds (those whose sure bound
-    its box does not lie beyond); returns the rays tested."""
+def _other_rows(scene, screen: Screen, k: int, zcut: NDArray) -> NDArray:
+    """The region's pixels (row-major positions) object ``k``'s screen bounds cover, but for
+    those whose sure bound its box lies beyond."""
     (wx0, wx1, wy0, wy1), depth_lo = screen.box_window(np.asarray(scene.objects[k].shape.bounds()))
     if wx1 <= wx0 or wy1 <= wy0:
-        return 0
+        return np.zeros(0, dtype=np.int64)
     ys, xs = np.mgrid[wy0:wy1, wx0:wx1]
     xs, ys = xs.ravel(), ys.ravel()
     near = ~(depth_lo > zcut[ys * screen.camera.width + xs])
     x0, y0, x1, _ = screen.region
-    rows = ((ys - y0) * (x1 - x0) + (xs - x0))[near]
-    exact.object_nearest(scene, k, rays, rows, best, options)
-    return len(rows)
+    return ((ys - y0) * (x1 - x0) + (xs - x0))[near]
 
 
 def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, best: Hits, options) -> int:
     """The safety net: pixels whose nearest hit lies beyond their sure bound (a margin too
     small) are traced by the traversal. Returns their count (0 when the margins hold)."""
+    capped = np.flatnonzero(np.isfinite(cap))
+    hit = best.hit[capped]
     with np.errstate(invalid="ignore"):
-        depth = screen.to_camera(rays.point(np.where(best.hit, best.t, 0.0)))[:, 2]
-    depth = np.where(best.hit, depth, np.inf)
-    broken = np.flatnonzero(np.isfinite(cap) & ~(depth <= cap + 1e-7 * np.abs(cap)))
+        depth = screen.to_camera(rays.origins[capped] + rays.directions[capped] * np.where(hit, best.t[capped],
+                                                                                         0.0)[:, None])[:, 2]
+    broken = capped[~(hit & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
     if len(broken):
-        best.assign(broken, scene.intersect(rays.subset(broken), options))
+        exact.put(best, broken, scene.intersect(rays.subset(broken), options))
     return int(len(broken))

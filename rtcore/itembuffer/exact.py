@@ -19,9 +19,11 @@ from numpy.typing import NDArray
 
 from .. import tolerances
 from ..instance import normals_to_world, rays_to_object
-from ..instances import fold_nearest
 from ..rays import Hits, Rays, TraceOptions
 from .items import MeshBatch
+
+#: The fields of a hit record, in :class:`~rtcore.rays.Hits`' order.
+FIELDS = ("t", "prim", "uv", "normal", "shading_normal", "obj")
 
 
 def _local_rays(batch: MeshBatch, rays: Rays, rows: NDArray, slot: NDArray):
@@ -50,30 +52,39 @@ def _tested(batch: MeshBatch, rays: Rays, rows: NDArray, face: NDArray, slot: ND
     return t, u, v
 
 
-def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, best: Hits,
-                  options: TraceOptions) -> None:
-    """Re-test the candidate pairs ``(rows, item)`` (P,) of one batch and fold the nearest hit of
-    each (ray, member) into ``best`` (N rays), in place."""
-    if not len(rows):
-        return
+def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, options: TraceOptions):
+    """Re-test the candidate pairs ``(rows, item)`` (P,) of one batch: the nearest hit of each
+    (ray, member), as ``(rows, Hits)`` (one record per ray and member that hits)."""
     n_faces = len(batch.mesh.faces)
     slot, face = np.divmod(item, n_faces)
     t, u, v = _tested(batch, rays, rows, face, slot, options)
     # Per (ray, member): the smallest t in the mesh's space, ties to the lowest triangle
     hit = np.flatnonzero(np.isfinite(t))
-    key = rows[hit] * len(batch.objects) + slot[hit]
-    order = hit[np.lexsort((face[hit], t[hit], key))]
-    first = np.ones(len(order), dtype=bool)
-    keys = rows[order] * len(batch.objects) + slot[order]
-    first[1:] = keys[1:] != keys[:-1]
-    win = order[first]
-    if not len(win):
-        return
-    _fold(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win], best)
+    if len(batch.objects) == 1:
+        win = first_of(rows[hit], t[hit], face[hit], len(rays))
+    else:
+        key = rows[hit] * len(batch.objects) + slot[hit]
+        order = np.lexsort((face[hit], t[hit], key))
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = key[order[1:]] != key[order[:-1]]
+        win = order[first]
+    win = hit[win]
+    return _records(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win])
 
 
-def _fold(batch, rays, rows, slot, face, t, u, v, best: Hits) -> None:
-    """The winners' hit records, as the mesh and its instances make them, folded into ``best``."""
+def first_of(rows: NDArray, t: NDArray, tie: NDArray, n: int) -> NDArray:
+    """Positions of the record of each row (``rows`` (P,) in ``[0, n)``) with the smallest ``t``,
+    ties to the smallest ``tie`` (unique per row among its records at that ``t``)."""
+    t_min = np.full(n, np.inf)
+    np.minimum.at(t_min, rows, t)
+    at_min = np.flatnonzero(t == t_min[rows])
+    tie_min = np.full(n, np.iinfo(np.int64).max)
+    np.minimum.at(tie_min, rows[at_min], tie[at_min])
+    return at_min[tie[at_min] == tie_min[rows[at_min]]]
+
+
+def _records(batch, rays, rows, slot, face, t, u, v):
+    """The winners' hit records, as the mesh and its instances make them: ``(rows, Hits)``."""
     mesh = batch.mesh
     uv = np.stack((u, v), axis=-1)
     normal = np.take(mesh.face_normals, face, axis=0)
@@ -88,16 +99,37 @@ def _fold(batch, rays, rows, slot, face, t, u, v, best: Hits) -> None:
             normal = normals_to_world(M, normal)
             shading = normals_to_world(M, shading)
     found = np.isfinite(t)
-    hits = Hits(t[found], face[found], uv[found], normal[found], shading[found], batch.objects[slot[found]])
-    fold_nearest(best, rows[found], hits)
+    return rows[found], Hits(t[found], face[found], uv[found], normal[found], shading[found],
+                             batch.objects[slot[found]])
 
 
-def object_nearest(scene, k: int, rays: Rays, rows: NDArray, best: Hits, options: TraceOptions) -> None:
-    """Object ``k``'s own nearest-hit test of rays ``rows``, folded into ``best`` (in place)."""
-    if not len(rows):
-        return
+def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptions):
+    """Object ``k``'s own nearest-hit test of rays ``rows``: ``(rows, Hits)`` of those that hit."""
     hits = scene.objects[k].shape.intersect(rays.subset(rows), options)
     found = np.flatnonzero(np.isfinite(hits.t))
     hits = hits.subset(found)
     hits.obj = np.full(len(found), k, dtype=np.int64)
-    fold_nearest(best, rows[found], hits)
+    return rows[found], hits
+
+
+def fold(n: int, parts) -> Hits:
+    """The nearest hit of each of ``n`` rays from records ``parts`` (``(rows, Hits)`` pairs, one
+    record per ray and object): the smallest ``t``, ties to the lowest object, the scene's rule
+    (:func:`rtcore.instances.fold_nearest`)."""
+    best = Hits.miss(n)
+    parts = [p for p in parts if len(p[0])]
+    if not parts:
+        return best
+    rows = np.concatenate([p[0] for p in parts])
+    hits = Hits(*(np.concatenate([getattr(p[1], f) for p in parts]) for f in FIELDS))
+    win = first_of(rows, hits.t, hits.obj, n)
+    put(best, rows[win], hits.subset(win))
+    return best
+
+
+def put(target: Hits, index: NDArray, source: Hits) -> None:
+    """``target[index] = source`` for every field (``index`` (K,) int, ``source`` K records)."""
+    if target.shading_normal is target.normal:  # (Hits.miss shares the two arrays)
+        target.shading_normal = target.normal.copy()
+    for name in FIELDS:
+        getattr(target, name)[index] = getattr(source, name)

@@ -95,18 +95,20 @@ def setup(screen: Screen, batch: MeshBatch, members: slice) -> Setup | None:
     P = np.take(cam, mesh.faces, axis=1).transpose(2, 3, 0, 1).reshape(3, 3, -1)
     proper = np.tile(np.any(mesh.face_normals != 0, axis=1), g)
     item = np.arange(members.start * len(mesh.faces), members.start * len(mesh.faces) + P.shape[2])
-    x0, x1, y0, y1 = screen.triangle_windows(P)
-    seen = proper & (x1 > x0) & (y1 > y0)
-    if not seen.any():
-        return None
-    P, item, x0, x1, y0, y1 = P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen]
     # Rounding scale: member's condition, the world size of its points and the eye's
     W = batch.world_from_object[members]
     radius = float(np.sqrt((mesh.vertices**2).sum(axis=1).max()))
     world_r = np.sqrt((W[:, :, :3] ** 2).sum(axis=(1, 2))) * radius + np.sqrt((W[:, :, 3] ** 2).sum(axis=1))
-    K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(mesh.faces))[seen]
-    scale = np.repeat(world_r, len(mesh.faces))[seen] + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
-    return _coefficients(screen, P, item, x0, x1, y0, y1, K, scale)
+    K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(mesh.faces))
+    scale = np.repeat(world_r, len(mesh.faces)) + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
+    with np.errstate(**_QUIET):
+        R = np.sqrt((P**2).sum(axis=1)).max(axis=0)
+        x0, x1, y0, y1 = screen.triangle_windows(P, K * EPS * (R + scale))
+    seen = proper & (x1 > x0) & (y1 > y0)
+    if not seen.any():
+        return None
+    return _coefficients(screen, P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen], K[seen],
+                         scale[seen])
 
 
 def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:

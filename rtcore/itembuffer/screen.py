@@ -100,36 +100,42 @@ class Screen:
         f = self.frame
         return points @ f[:, :3].T + f[:, 3]
 
-    def pixel_window(self, b_lo, b_hi, c_lo, c_hi) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    def pixel_window(self, b_lo, b_hi, c_lo, c_hi, slack=0.0) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Pixel ranges ``x0, x1, y0, y1`` (ends exclusive, clipped to the region; empty where
-        ``x0 >= x1``) whose samples may lie in the plane window ``[b_lo, b_hi] × [c_lo, c_hi]``,
-        one pixel wider on every side than the window's exact cover."""
+        ``x0 >= x1``) whose samples lie in the plane window ``[b_lo, b_hi] × [c_lo, c_hi]``
+        widened by ``slack`` (plane units) and a thousandth of a pixel."""
         b0, db, c0, dc = self.steps()
         rx0, ry0, rx1, ry1 = self.region
         with np.errstate(invalid="ignore", over="ignore"):
-            xa = (np.asarray(b_lo) - b0) / db
-            xb = (np.asarray(b_hi) - b0) / db
-            ya = (np.asarray(c_hi) - c0) / dc  # c decreases down the image
-            yb = (np.asarray(c_lo) - c0) / dc
-        x0 = np.clip(np.nan_to_num(np.floor(xa) - 1, nan=rx0, posinf=rx1, neginf=rx0), rx0, rx1).astype(np.int64)
-        x1 = np.clip(np.nan_to_num(np.ceil(xb) + 2, nan=rx1, posinf=rx1, neginf=rx0), rx0, rx1).astype(np.int64)
-        y0 = np.clip(np.nan_to_num(np.floor(ya) - 1, nan=ry0, posinf=ry1, neginf=ry0), ry0, ry1).astype(np.int64)
-        y1 = np.clip(np.nan_to_num(np.ceil(yb) + 2, nan=ry1, posinf=ry1, neginf=ry0), ry0, ry1).astype(np.int64)
+            sx = 1e-3 + np.asarray(slack) / abs(db)
+            sy = 1e-3 + np.asarray(slack) / abs(dc)
+            xa = (np.asarray(b_lo) - b0) / db - sx
+            xb = (np.asarray(b_hi) - b0) / db + sx
+            ya = (np.asarray(c_hi) - c0) / dc - sy  # c decreases down the image
+            yb = (np.asarray(c_lo) - c0) / dc + sy
+
+        def clip(v, lo, hi, nan):
+            return np.clip(np.nan_to_num(v, nan=nan, posinf=hi, neginf=lo), lo, hi).astype(np.int64)
+
+        x0, x1 = clip(np.ceil(xa), rx0, rx1, rx0), clip(np.floor(xb) + 1, rx0, rx1, rx1)
+        y0, y1 = clip(np.ceil(ya), ry0, ry1, ry0), clip(np.floor(yb) + 1, ry0, ry1, ry1)
         return x0, x1, y0, y1
 
-    def triangle_windows(self, P: NDArray):
+    def triangle_windows(self, P: NDArray, slack: NDArray):
         """Screen windows of triangles, clipped at :attr:`near` first.
 
         Parameters
         ----------
         P : (3, 3, T) float64
             Corners in camera coordinates: corner, coordinate ``(r, u, d)``, triangle.
+        slack : (T,) float64
+            How far (world units) rounding may move a corner, or a hit of the triangle tests.
 
         Returns
         -------
         x0, x1, y0, y1 : (T,) int64
             Pixel ranges (empty for a triangle wholly nearer than :attr:`near` or beyond
-            :attr:`far`).
+            :attr:`far`, or between pixel samples).
         """
         d = P[:, 2]  # (3, T)
         if self.orthographic:
@@ -137,7 +143,10 @@ class Screen:
             c_lo, c_hi = P[:, 1].min(axis=0), P[:, 1].max(axis=0)
         else:
             b_lo, b_hi, c_lo, c_hi = self._clipped_bounds(P)
-        x0, x1, y0, y1 = self.pixel_window(b_lo, b_hi, c_lo, c_hi)
+            # A move of the world point by `slack` at depth d moves its projection by up to this
+            with np.errstate(invalid="ignore", divide="ignore"):
+                slack = slack * (self.w + self.q_max()) / np.maximum(d.min(axis=0), self.near)
+        x0, x1, y0, y1 = self.pixel_window(b_lo, b_hi, c_lo, c_hi, slack)
         # Wholly in front of the near plane or beyond the far one: nothing to see
         gone = (d.max(axis=0) < self.near) | (d.min(axis=0) > self.far * (1 + 1e-6))
         x1 = np.where(gone, x0, x1)
@@ -193,5 +202,6 @@ class Screen:
             return (rx0, rx1, ry0, ry1), depth_lo
         else:
             b, c = self.w * cam[:, 0] / cam[:, 2], self.w * cam[:, 1] / cam[:, 2]
-        x0, x1, y0, y1 = self.pixel_window(b.min(), b.max(), c.min(), c.max())
+        size = float(np.abs(cam).max())
+        x0, x1, y0, y1 = self.pixel_window(b.min(), b.max(), c.min(), c.max(), 1e-9 * (size + abs(self.w)))
         return (int(x0), int(x1), int(y0), int(y1)), depth_lo
