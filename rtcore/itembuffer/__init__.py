@@ -135,10 +135,14 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     width = x1 - x0
     rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
     windows = [_other_rows(scene, screen, other.object, zcut) for other in others]
-    need = np.unique(np.concatenate([rows, *windows]))
+    lookup = np.zeros(width * (y1 - y0), dtype=np.int64)
+    for part in (rows, *windows):
+        lookup[part] = 1
+    need = np.flatnonzero(lookup)
+    lookup[need] = np.arange(len(need))
     ys, xs = np.divmod(need, width)
     rays = camera.rays(xs + x0, ys + y0)
-    local = np.searchsorted(need, rows)
+    local = lookup[rows]
     # The exact re-test, batch by batch, then the other objects by their own tests
     order = np.argsort(bat, kind="stable")
     cuts = np.searchsorted(bat[order], np.arange(len(batches) + 1))
@@ -149,7 +153,7 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
         parts.append(exact.batch_nearest(batch, rays, local[part], item[part], options))
     for other, window in zip(others, windows):
         check()
-        parts.append(exact.object_nearest(scene, other.object, rays, np.searchsorted(need, window), options))
+        parts.append(exact.object_nearest(scene, other.object, rays, lookup[window], options))
     best = exact.fold(len(need), parts)
     cap = zcut.reshape(camera.height, camera.width)[ys + y0, xs + x0]
     fallback = _fallback(scene, screen, rays, cap, best, options)

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from .. import tolerances
 from .items import MeshBatch
-from .screen import Screen
+from .screen import Screen, max3, min3
 
 EPS = np.finfo(np.float64).eps
 _QUIET = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
@@ -93,7 +93,8 @@ def setup(screen: Screen, batch: MeshBatch, members: slice) -> Setup | None:
     # Corners in camera coordinates, (3 corners, 3 coordinates, G·F), the triangle axis last
     cam = np.einsum("gij,vj->gvi", M[:, :, :3], mesh.vertices) + M[:, None, :, 3]
     P = np.take(cam, mesh.faces, axis=1).transpose(2, 3, 0, 1).reshape(3, 3, -1)
-    proper = np.tile(np.any(mesh.face_normals != 0, axis=1), g)
+    fn = mesh.face_normals
+    proper = np.tile((fn[:, 0] != 0) | (fn[:, 1] != 0) | (fn[:, 2] != 0), g)
     item = np.arange(members.start * len(mesh.faces), members.start * len(mesh.faces) + P.shape[2])
     # Rounding scale: member's condition, the world size of its points and the eye's
     W = batch.world_from_object[members]
@@ -102,7 +103,7 @@ def setup(screen: Screen, batch: MeshBatch, members: slice) -> Setup | None:
     K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(mesh.faces))
     scale = np.repeat(world_r, len(mesh.faces)) + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
     with np.errstate(**_QUIET):
-        R = np.sqrt((P**2).sum(axis=1)).max(axis=0)
+        R = max3(np.stack([_norm(P[k]) for k in range(3)]))
         x0, x1, y0, y1 = screen.triangle_windows(P, K * EPS * (R + scale))
     seen = proper & (x1 > x0) & (y1 > y0)
     if not seen.any():
@@ -120,23 +121,22 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
         H = P.copy()
         if screen.orthographic:
             H[:, 2] = 1.0
-        n = np.stack([np.cross(H[i], H[j], axis=0) for i, j in ((1, 2), (2, 0), (0, 1))])  # (3 edges, 3, T)
+        n = np.stack([_cross(H[i], H[j]) for i, j in ((1, 2), (2, 0), (0, 1))])  # (3 edges, 3, T)
         bx = b0 + db * x0
         cy = c0 + dc * y0
         F0 = n[:, 0] * bx + n[:, 1] * cy + n[:, 2] * w
         Fx, Fy = n[:, 0] * db, n[:, 1] * dc
         # Sign margin: rounding of the edge functions here and of the triangle tests
-        R = np.sqrt((H**2).sum(axis=1)).max(axis=0)
-        edges = np.stack([P[j] - P[i] for i, j in ((0, 1), (1, 2), (2, 0))])
-        L = np.sqrt((edges**2).sum(axis=1)).max(axis=0)
+        R = max3(np.stack([_norm(H[k]) for k in range(3)]))
+        L = max3(np.stack([_norm(P[j] - P[i]) for i, j in ((0, 1), (1, 2), (2, 0))]))
         qmax = screen.q_max()
-        span = (np.abs(F0) + np.abs(Fx) * (x1 - x0) + np.abs(Fy) * (y1 - y0)).sum(axis=0)
+        span = sum(np.abs(F0[i]) + np.abs(Fx[i]) * (x1 - x0) + np.abs(Fy[i]) * (y1 - y0) for i in range(3))
         m = K * EPS * (qmax * (3 * R * R + scale * L) + span)
         # Depth: the plane N·(P - A) = 0 along the pixel's line
-        N = np.cross(P[1] - P[0], P[2] - P[0], axis=0)
-        Nlen = np.sqrt((N**2).sum(axis=0))
-        NA = (N * P[0]).sum(axis=0)
-        zmin = P[:, 2].min(axis=0) - K * EPS * (R + scale)
+        N = _cross(P[1] - P[0], P[2] - P[0])
+        Nlen = _norm(N)
+        NA = N[0] * P[0, 0] + N[1] * P[0, 1] + N[2] * P[0, 2]
+        zmin = min3(P[:, 2]) - K * EPS * (R + scale)
         if screen.orthographic:
             Z0 = (NA - N[0] * bx - N[1] * cy) / N[2]
             depth = (Z0, -N[0] * db / N[2], -N[1] * dc / N[2], K * EPS * (R + scale + qmax) * Nlen / np.abs(N[2]))
@@ -147,27 +147,39 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
     return Setup(F0, Fx, Fy, m, x0, y0, x1 - x0, y1 - y0, item, zmin, depth, steep)
 
 
+def _norm(v: NDArray) -> NDArray:
+    """(T,) lengths of vectors ``v`` (3, T)."""
+    return np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def _cross(a: NDArray, b: NDArray) -> NDArray:
+    """(3, T) cross products of vectors ``a, b`` (3, T)."""
+    return np.stack((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
+
+
 def size_classes(s: Setup):
-    """``(columns, rows, triangles)`` of each size class: windows up to ``columns × rows``
-    (powers of two), the triangles nearest first."""
+    """``(s sorted by class, [(columns, rows, start, stop), ...])``: the size classes, windows up
+    to ``columns × rows`` (powers of two), each a slice of the sorted triangles, nearest first."""
     a = np.ceil(np.log2(np.maximum(s.wx, 1))).astype(np.int64)
     b = np.ceil(np.log2(np.maximum(s.wy, 1))).astype(np.int64)
     key = a * 64 + b
-    order = np.lexsort((s.zmin, key))
-    cuts = np.flatnonzero(np.diff(key[order])) + 1
-    for part in np.split(order, cuts):
-        yield 1 << int(a[part[0]]), 1 << int(b[part[0]]), part
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    cuts = np.r_[0, np.flatnonzero(np.diff(key)) + 1, len(key)]
+    classes = [(1 << int(key[i] // 64), 1 << int(key[i] % 64), int(i), int(j)) for i, j in zip(cuts[:-1], cuts[1:])]
+    return s.take(order), classes
 
 
 def add_pairs(screen: Screen, s: Setup, batch_id: int, zcut: NDArray, out: Pairs) -> None:
     """Find the candidate pairs of every triangle of ``s``, lower ``zcut`` (H·W,) by the sure
     ones, and append those not beyond ``zcut`` to ``out``."""
     budget = tolerances.ITEM_BUFFER_PAIRS_CHUNK
-    for cols, rows, part in size_classes(s):
+    s, classes = size_classes(s)
+    for cols, rows, begin, end in classes:
         offsets = cols * rows
         per_chunk = max(1, budget // offsets)
-        for start in range(0, len(part), per_chunk):
-            chunk = s.take(part[start : start + per_chunk])
+        for start in range(begin, end, per_chunk):
+            chunk = s.take(slice(start, min(start + per_chunk, end)))  # views
             for first in range(0, offsets, budget):
                 o = np.arange(first, min(first + budget, offsets))
                 _pairs_of(screen, chunk, (o % cols)[:, None], (o // cols)[:, None], batch_id, zcut, out)

@@ -25,6 +25,16 @@ from numpy.typing import NDArray
 from ..camera import Camera
 
 
+def min3(a: NDArray) -> NDArray:
+    """Element-wise minimum of ``a[0], a[1], a[2]`` (faster than ``a.min(axis=0)`` on (3, T))."""
+    return np.minimum(np.minimum(a[0], a[1]), a[2])
+
+
+def max3(a: NDArray) -> NDArray:
+    """Element-wise maximum of ``a[0], a[1], a[2]``."""
+    return np.maximum(np.maximum(a[0], a[1]), a[2])
+
+
 @dataclass
 class Screen:
     """A camera's frame and pixel grid, restricted to a region.
@@ -138,19 +148,34 @@ class Screen:
             :attr:`far`, or between pixel samples).
         """
         d = P[:, 2]  # (3, T)
+        d_lo, d_hi = min3(d), max3(d)
         if self.orthographic:
-            b_lo, b_hi = P[:, 0].min(axis=0), P[:, 0].max(axis=0)
-            c_lo, c_hi = P[:, 1].min(axis=0), P[:, 1].max(axis=0)
+            b_lo, b_hi = min3(P[:, 0]), max3(P[:, 0])
+            c_lo, c_hi = min3(P[:, 1]), max3(P[:, 1])
         else:
-            b_lo, b_hi, c_lo, c_hi = self._clipped_bounds(P)
+            b_lo, b_hi, c_lo, c_hi = self._projected_bounds(P)
             # A move of the world point by `slack` at depth d moves its projection by up to this
             with np.errstate(invalid="ignore", divide="ignore"):
-                slack = slack * (self.w + self.q_max()) / np.maximum(d.min(axis=0), self.near)
+                slack = slack * (self.w + self.q_max()) / np.maximum(d_lo, self.near)
         x0, x1, y0, y1 = self.pixel_window(b_lo, b_hi, c_lo, c_hi, slack)
         # Wholly in front of the near plane or beyond the far one: nothing to see
-        gone = (d.max(axis=0) < self.near) | (d.min(axis=0) > self.far * (1 + 1e-6))
+        gone = (d_hi < self.near) | (d_lo > self.far * (1 + 1e-6))
         x1 = np.where(gone, x0, x1)
         return x0, x1, y0, y1
+
+    def _projected_bounds(self, P: NDArray):
+        """Plane bounds of the perspective projections of triangles (3, 3, T): of their corners
+        where all lie beyond the near plane, else of the triangle clipped there."""
+        w = self.w
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            b = w * P[:, 0] / P[:, 2]
+            c = w * P[:, 1] / P[:, 2]
+        bounds = [min3(b), max3(b), min3(c), max3(c)]
+        crossing = np.flatnonzero(~(min3(P[:, 2]) >= self.near))  # NaN: clipped too
+        if len(crossing):
+            for bound, clipped in zip(bounds, self._clipped_bounds(P[..., crossing])):
+                bound[crossing] = clipped
+        return bounds
 
     def _clipped_bounds(self, P: NDArray):
         """Plane bounds of the perspective projections of triangles (3, 3, T) clipped by the
