@@ -239,3 +239,25 @@ def test_the_choice():
     assert itembuffer.choose(scene, pano, ["depth"], "item-buffer") == "traverse"
     with pytest.raises(ValueError, match="camera_rays='fast'"):
         itembuffer.choose(scene, camera, ["depth"], "fast")
+
+
+def test_the_safety_net_traces_a_pixel_whose_sure_bound_breaks(monkeypatch):
+    """Records lost after the cut (as if a sure pair had missed) send their pixels to the traversal."""
+    from rtcore.itembuffer import exact
+
+    scene, camera = random_scene(1, 48, 36)
+    nearest = exact.batch_nearest
+
+    def losing_every_other(*args):
+        rows, hits = nearest(*args)
+        keep = np.arange(len(rows)) % 2 == 0
+        return rows[keep], hits.subset(keep)
+
+    monkeypatch.setattr(exact, "batch_nearest", losing_every_other)
+    frame = itembuffer.frame_hits(scene, camera, TraceOptions())
+    assert frame.counts["fallback"] > 0
+    monkeypatch.setattr(exact, "batch_nearest", nearest)
+    xs, ys = camera.pixel_grid()
+    got, want = frame.at(xs, ys), scene.intersect(camera.rays(xs, ys), TraceOptions())
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)

@@ -51,9 +51,11 @@ class Frame:
         The region's pixels (row-major positions) that had anything to test, ascending; the
         others see nothing.
     rays : Rays
-        Their camera rays (the very rays :meth:`Camera.rays` gives a tile).
+        Their camera rays (M; the very rays :meth:`Camera.rays` gives a tile).
+    hit_of : (M,) int64
+        Each one's record in :attr:`hits`, ``-1`` where it sees nothing.
     hits : Hits
-        Their nearest hits (M).
+        The nearest hits found.
     counts : dict
         ``candidates`` (pairs kept for the re-test), ``tested`` (pairs re-tested),
         ``fallback`` (pixels whose sure bound was broken and went to the traversal: 0 when
@@ -65,6 +67,7 @@ class Frame:
     region: tuple
     rows: NDArray
     rays: Rays
+    hit_of: NDArray
     hits: Hits
     counts: dict = field(default_factory=dict)
     pairs: NDArray | None = None
@@ -73,10 +76,13 @@ class Frame:
         """The hits (N,) of pixels ``(xs, ys)`` (N,) of the region."""
         x0, y0, x1, _ = self.region
         rows = (np.asarray(ys) - y0) * (x1 - x0) + (np.asarray(xs) - x0)
-        where = np.minimum(np.searchsorted(self.rows, rows), max(0, len(self.rows) - 1))
-        found = np.flatnonzero(self.rows[where] == rows) if len(self.rows) else np.zeros(0, dtype=np.int64)
         out = Hits.miss(len(rows))
-        exact.put(out, found, self.hits.subset(where[found]))
+        if not len(self.rows):
+            return out
+        where = np.minimum(np.searchsorted(self.rows, rows), len(self.rows) - 1)
+        record = np.where(self.rows[where] == rows, self.hit_of[where], -1)
+        found = np.flatnonzero(record >= 0)
+        exact.put(out, found, self.hits.subset(record[found]))
         return out
 
 
@@ -154,13 +160,15 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     for other, window in zip(others, windows):
         check()
         parts.append(exact.object_nearest(scene, other.object, rays, lookup[window], options))
-    best = exact.fold(len(need), parts)
+    win_rows, hits = exact.fold(len(need), parts)
+    hit_of = np.full(len(need), -1, dtype=np.int64)
+    hit_of[win_rows] = np.arange(len(win_rows))
     cap = zcut.reshape(camera.height, camera.width)[ys + y0, xs + x0]
-    fallback = _fallback(scene, screen, rays, cap, best, options)
+    hits, fallback = _fallback(scene, screen, rays, cap, hit_of, hits, options)
     heat = np.bincount(rows, minlength=width * (y1 - y0)).reshape(y1 - y0, width)
     counts = {"candidates": int(len(pix)), "tested": int(len(pix) + sum(len(w) for w in windows)),
               "fallback": fallback, "seconds": time.perf_counter() - began}
-    return Frame(screen.region, need, rays, best, counts, heat)
+    return Frame(screen.region, need, rays, hit_of, hits, counts, heat)
 
 
 def _candidates(screen: Screen, batches, zcut: NDArray, check):
@@ -191,15 +199,24 @@ def _other_rows(scene, screen: Screen, k: int, zcut: NDArray) -> NDArray:
     return ((ys - y0) * (x1 - x0) + (xs - x0))[near]
 
 
-def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, best: Hits, options) -> int:
-    """The safety net: pixels whose nearest hit lies beyond their sure bound (a margin too
-    small) are traced by the traversal. Returns their count (0 when the margins hold)."""
+def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, hit_of: NDArray, hits: Hits, options):
+    """The safety net: rays (M) whose nearest hit lies beyond their sure bound ``cap`` (M,) (a
+    margin too small) are traced by the traversal, their records appended to ``hits`` and
+    ``hit_of`` (M,) pointed at them. Returns ``(hits, count)`` (count 0 when the margins hold)."""
     capped = np.flatnonzero(np.isfinite(cap))
-    hit = best.hit[capped]
-    with np.errstate(invalid="ignore"):
-        depth = screen.to_camera(rays.origins[capped] + rays.directions[capped] * np.where(hit, best.t[capped],
-                                                                                         0.0)[:, None])[:, 2]
-    broken = capped[~(hit & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
-    if len(broken):
-        exact.put(best, broken, scene.intersect(rays.subset(broken), options))
-    return int(len(broken))
+    record = hit_of[capped]
+    t = np.where(record >= 0, hits.t[np.maximum(record, 0)] if len(hits) else 0.0, 0.0)
+    # Depth of the hit point, the third camera coordinate only
+    row = screen.frame[2]
+    P = rays.origins[capped] + rays.directions[capped] * t[:, None]
+    depth = P[:, 0] * row[0] + P[:, 1] * row[1] + P[:, 2] * row[2] + row[3]
+    broken = capped[~((record >= 0) & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
+    if not len(broken):
+        return hits, 0
+    traced = scene.intersect(rays.subset(broken), options)
+    found = np.flatnonzero(traced.hit)
+    hit_of[broken] = -1
+    hit_of[broken[found]] = len(hits) + np.arange(len(found))
+    extra = traced.subset(found)
+    hits = Hits(*(np.concatenate((getattr(hits, f), getattr(extra, f))) for f in exact.FIELDS))
+    return hits, int(len(broken))

@@ -112,19 +112,19 @@ def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptio
     return rows[found], hits
 
 
-def fold(n: int, parts) -> Hits:
+def fold(n: int, parts) -> tuple[NDArray, Hits]:
     """The nearest hit of each of ``n`` rays from records ``parts`` (``(rows, Hits)`` pairs, one
     record per ray and object): the smallest ``t``, ties to the lowest object, the scene's rule
-    (:func:`rtcore.instances.fold_nearest`)."""
-    best = Hits.miss(n)
+    (:func:`rtcore.instances.fold_nearest`). Returns ``(rows, Hits)``, one record per ray hit."""
     parts = [p for p in parts if len(p[0])]
+    if len(parts) == 1:  # one batch or object: a record per ray already
+        return parts[0]
     if not parts:
-        return best
+        return np.zeros(0, dtype=np.int64), Hits.miss(0)
     rows = np.concatenate([p[0] for p in parts])
     hits = Hits(*(np.concatenate([getattr(p[1], f) for p in parts]) for f in FIELDS))
     win = first_of(rows, hits.t, hits.obj, n)
-    put(best, rows[win], hits.subset(win))
-    return best
+    return rows[win], hits.subset(win)
 
 
 def put(target: Hits, index: NDArray, source: Hits) -> None:
