@@ -64,6 +64,7 @@ EXTRAS = {
     "instances": "240 and 10,000 instances: grouped top level against one call per object",
     "secondary": "secondary rays (mirror, diffuse) against Embree",
     "cycles_blend": "whole .blend renders against Cycles (mask + depth, 1280x720, 2 threads each)",
+    "item_buffer": "camera rays (mask + depth) through the item buffer against the traversal and Embree",
 }
 
 #: The extras of ``--quick`` (the others take minutes even in their quick form).
@@ -410,6 +411,7 @@ def goals(report: dict) -> list[dict]:
              "<= 1.0", f"{r['ratio']:.2f}", r["ratio"] <= 1.0)
     for r in report.get("render_path") or []:
         goal(f"render() / one-call trace (CPU), {r['case']}", "<= 1.10", f"{r['ratio']:.2f}", r["ratio"] <= 1.10)
+    _item_buffer_goals(report.get("item_buffer") or [], goal)
     if "ico-1.3M" in by:
         b = by["ico-1.3M"]["rtcore-bvh"]["build_s"]
         goal("BVH build at 1.3M triangles", "<= 1.0 s", f"{b:.2f} s", b <= 1.0)
@@ -435,6 +437,26 @@ def goals(report: dict) -> list[dict]:
         t = by["ico-80k"]["rtcore-bvh"]["mrays_s"] / by["ico-80k"]["trimesh"]["mrays_s"]
         goal("BVH vs trimesh at 80k (issue 3)", ">= 1000x", f"{t:.0f}x", t >= 1000)
     return out
+
+
+def _item_buffer_goals(rows, goal) -> None:
+    """Issue 18's goals of camera rays through the item buffer (rows of ``bench/item_buffer.py``)."""
+    for r in rows:
+        size = (r["width"], r["height"])
+        if size == (1280, 720):
+            target = 1.5 if r["mesh"] in ("ico-80k", "rock-330k") else 1.0
+        elif size == (640, 480):
+            target = 0.7
+        else:
+            continue
+        ratio = r["item_buffer_vs_embree"]
+        goal(f"camera rays (mask + depth), item buffer / Embree at {r['mesh']}, {size[0]}x{size[1]} "
+             f"({r['pairs_px']:.2f} pairs/px, {r['peak_mb']:.0f} MB; x{r['item_buffer_vs_traverse']:.1f} "
+             f"the traversal)", f">= {target}", f"{ratio:.2f}", ratio >= target)
+    if rows:
+        same = sum(r["same"] and not r["fallback"] for r in rows)
+        goal("exactness: the item buffer's hits equal the traversal's on every pixel (no safety-net pixel)",
+             f"{len(rows)} of {len(rows)}", f"{same} of {len(rows)}", same == len(rows))
 
 
 def main(argv=None) -> int:

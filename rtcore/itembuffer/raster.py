@@ -159,14 +159,17 @@ def _cross(a: NDArray, b: NDArray) -> NDArray:
 
 def size_classes(s: Setup):
     """``(s sorted by class, [(columns, rows, start, stop), ...])``: the size classes, windows up
-    to ``columns × rows`` (powers of two), each a slice of the sorted triangles, nearest first."""
-    a = np.ceil(np.log2(np.maximum(s.wx, 1))).astype(np.int64)
-    b = np.ceil(np.log2(np.maximum(s.wy, 1))).astype(np.int64)
-    key = a * 64 + b
+    to ``columns × rows`` (the size itself up to 4 pixels, powers of two beyond), each a slice of
+    the sorted triangles."""
+    def rounded(n):
+        return np.where(n <= 4, n, 1 << np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64))
+
+    cols, rows = rounded(s.wx), rounded(s.wy)
+    key = cols * (1 << 20) + rows
     order = np.argsort(key, kind="stable")
     key = key[order]
     cuts = np.r_[0, np.flatnonzero(np.diff(key)) + 1, len(key)]
-    classes = [(1 << int(key[i] // 64), 1 << int(key[i] % 64), int(i), int(j)) for i, j in zip(cuts[:-1], cuts[1:])]
+    classes = [(int(key[i] >> 20), int(key[i] & ((1 << 20) - 1)), int(i), int(j)) for i, j in zip(cuts[:-1], cuts[1:])]
     return s.take(order), classes
 
 

@@ -1,0 +1,117 @@
+"""Camera rays (mask + depth) through the item buffer, against the BVH traversal and Embree (issue 18).
+
+Each benchmark mesh as one object in front of its camera (:func:`bench.render_path.scene_and_camera`)
+at 640x480 and 1280x720, one process, side by side in one run:
+
+* ``item buffer``: :func:`rtcore.itembuffer.frame_hits` (projection, candidates, the exact
+  re-test and the fold: the frame's whole cost; it builds nothing beforehand) plus the planar
+  depth of the hits;
+* ``traverse``: the frame's camera rays through ``Scene.intersect`` in packets, as ``render()``
+  casts them, plus the depth (the BVH built beforehand, its build reported beside);
+* ``Embree``: embreex's ``run`` on the same rays in float32 (its build reported beside).
+
+Timed alternately, medians of ``repeat`` (3; 1 with ``quick``, the traversal once). Also the
+candidate pairs per pixel (``pairs_px``, what the re-test sees; ``tested_px`` with other
+objects), peak traced memory of the item buffer's frame (tracemalloc, an untimed run), and
+``same``: the item buffer's hits equal the traversal's, ``t``, triangle and object, on every pixel.
+"""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+
+import numpy as np
+
+from bench.render_path import scene_and_camera
+from rtcore import TraceOptions, accel, itembuffer
+
+QUICK = [("ico-80k", 640, 480)]
+FULL = [(mesh, w, h) for mesh in ("ico-80k", "rock-330k", "terrain-339k", "ico-1.3M")
+        for w, h in ((640, 480), (1280, 720))]
+
+
+def _embree(mesh, rays):
+    """``(build seconds, trace function)`` of embreex over ``mesh`` for ``rays`` (float32)."""
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    start = time.perf_counter()
+    scene = rtcore_scene.EmbreeScene()
+    TriangleMesh(scene, mesh.vertices[mesh.faces].astype(np.float32))
+    o, d = rays.origins.astype(np.float32), rays.directions.astype(np.float32)
+    scene.run(o[:1], d[:1], output=1)  # commits (builds) the BVH
+    return time.perf_counter() - start, lambda: scene.run(o, d, output=1)
+
+
+def _item_buffer(scene, camera, options):
+    frame = itembuffer.frame_hits(scene, camera, options)
+    seen = np.flatnonzero(frame.hit_of >= 0)
+    depth = camera.planar_depth(frame.rays.subset(seen), frame.hits.t[frame.hit_of[seen]])
+    return frame, depth
+
+
+def _traverse(scene, camera, rays, options):
+    with accel.coherent():
+        hits = scene.intersect(rays, options)
+    return hits, camera.planar_depth(rays, hits.t)
+
+
+def _peak_mb(fn) -> float:
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
+
+
+def case(name: str, width: int, height: int, repeat: int, log) -> dict:
+    """One mesh at one size: the three side by side."""
+    scene, camera = scene_and_camera(name, width, height)
+    options = TraceOptions()
+    rays = camera.rays()
+    mesh = scene.objects[0].shape
+    embree_build, embree = _embree(mesh, rays)
+    start = time.perf_counter()
+    scene.prepare(options)
+    bvh_build = time.perf_counter() - start
+    times = {"item_buffer": [], "traverse": [], "embree": []}
+    for k in range(repeat):
+        for what, fn in (("embree", embree), ("item_buffer", lambda: _item_buffer(scene, camera, options)),
+                         ("traverse", lambda: _traverse(scene, camera, rays, options))):
+            if what == "traverse" and k:
+                continue  # slow: once
+            t0 = time.perf_counter()
+            result = fn()
+            times[what].append(time.perf_counter() - t0)
+            if what == "item_buffer":
+                frame = result[0]
+            elif what == "traverse":
+                reference = result[0]
+    xs, ys = camera.pixel_grid()
+    got = frame.at(xs, ys)
+    same = all(np.array_equal(getattr(got, f), getattr(reference, f)) for f in ("t", "prim", "obj", "normal"))
+    s = {k: float(np.median(v)) for k, v in times.items()}
+    pixels = width * height
+    row = {"mesh": name, "width": width, "height": height, "triangles": len(mesh.faces),
+           "item_buffer_s": s["item_buffer"], "traverse_s": s["traverse"], "embree_s": s["embree"],
+           "item_buffer_vs_embree": s["embree"] / s["item_buffer"],
+           "traverse_vs_embree": s["embree"] / s["traverse"],
+           "item_buffer_vs_traverse": s["traverse"] / s["item_buffer"],
+           "item_buffer_build_s": 0.0, "bvh_build_s": bvh_build, "embree_build_s": embree_build,
+           "pairs_px": frame.counts["candidates"] / pixels, "tested_px": frame.counts["tested"] / pixels,
+           "fallback": frame.counts["fallback"],
+           "peak_mb": _peak_mb(lambda: _item_buffer(scene, camera, options)), "same": bool(same)}
+    log(f"item buffer {name} {width}x{height}: {s['item_buffer']:.3f} s, traverse {s['traverse']:.3f} s, "
+        f"Embree {s['embree']:.3f} s (item buffer / Embree {row['item_buffer_vs_embree']:.2f}, "
+        f"x{row['item_buffer_vs_traverse']:.1f} the traversal), {row['pairs_px']:.2f} pairs/px, "
+        f"{row['peak_mb']:.0f} MB, same {same}")
+    return row
+
+
+def measure(log, quick: bool = False) -> list[dict]:
+    """The rows (see the module docstring)."""
+    repeat = 1 if quick else 3
+    return [case(name, w, h, repeat, log) for name, w, h in (QUICK if quick else FULL)]
