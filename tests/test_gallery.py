@@ -43,7 +43,8 @@ CHECKS = {
     "s11_triangle_cracks": lambda f: (f["lecture_cracks"] > 0 and f["watertight_cracks"] == 0) or pytest.fail(str(f)),
     "s12_barycentric": lambda f: f["sum_is_one"] or pytest.fail(str(f)),
     "s13_transformed": lambda f: f["max_depth_difference"] < 1e-9 or pytest.fail(str(f)),
-    "s15_heatmaps": lambda f: (f["none_mean_tests"] > f["bounds_mean_tests"] > f["bvh_mean_tests"])
+    "s15_heatmaps": lambda f: (f["none_mean_tests"] > f["bounds_mean_tests"] > f["bvh_mean_tests"]
+                               > f["item_buffer_mean_pairs"] > 0)
     or pytest.fail(str(f)),
 }
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rtcore import itembuffer
 from rtcore.camera import Camera
 from rtcore.csg import CSG
 from rtcore.instance import Instance
@@ -279,6 +280,10 @@ def s15_heatmaps(width):
     for accel, tests in counts.items():
         facts[f"{accel}_mean_tests"] = float(tests.mean())
         panels.append((f"{accel}: {tests.mean():.0f} tests/pixel", heatmap_pixels(tests, vmax=vmax)[..., :3]))
+    # The item buffer (camera rays only): the pairs it re-tests per pixel, on the same scale
+    pairs = itembuffer.frame_hits(scene, camera, TraceOptions()).pairs
+    facts["item_buffer_mean_pairs"] = float(pairs.mean())
+    panels.append((f"item buffer: {pairs.mean():.1f} pairs/pixel", heatmap_pixels(pairs, vmax=vmax)[..., :3]))
     return panels, facts
 
 

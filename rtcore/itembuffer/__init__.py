@@ -61,7 +61,8 @@ class Frame:
         ``fallback`` (pixels whose sure bound was broken and went to the traversal: 0 when
         the margins hold), ``seconds``.
     pairs : (H', W') int64
-        Candidate pairs per pixel of the region (the item buffer's cost heatmap).
+        Pairs re-tested per pixel of the region (mesh candidates and other objects' own
+        tests): the item buffer's cost heatmap.
     """
 
     region: tuple
@@ -165,7 +166,7 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     hit_of[win_rows] = np.arange(len(win_rows))
     cap = zcut.reshape(camera.height, camera.width)[ys + y0, xs + x0]
     hits, fallback = _fallback(scene, screen, rays, cap, hit_of, hits, options)
-    heat = np.bincount(rows, minlength=width * (y1 - y0)).reshape(y1 - y0, width)
+    heat = np.bincount(np.concatenate([rows, *windows]), minlength=width * (y1 - y0)).reshape(y1 - y0, width)
     counts = {"candidates": int(len(pix)), "tested": int(len(pix) + sum(len(w) for w in windows)),
               "fallback": fallback, "seconds": time.perf_counter() - began}
     return Frame(screen.region, need, rays, hit_of, hits, counts, heat)
