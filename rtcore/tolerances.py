@@ -69,6 +69,9 @@ CULL_SLACK = 1e-9
 ITEM_BUFFER_PAIRS_CHUNK = 1 << 16
 #: Triangles (count) projected at once (members of a batch of instances times the mesh's faces).
 ITEM_BUFFER_TRIANGLES_CHUNK = 1 << 17
+#: Slices of a chunk's triangles, nearest first, each culled against the sure depths the ones
+#: before it left (a max-depth pyramid: the prototype measured 15-50% fewer pairs with ~3).
+ITEM_BUFFER_DEPTH_BATCHES = 3
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
 #: buffer's cost is per triangle per frame (prototype: 10-13x faster than rtcore's BVH at

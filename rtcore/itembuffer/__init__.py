@@ -179,8 +179,8 @@ def _candidates(screen: Screen, batches, zcut: NDArray, check):
         step = max(1, tolerances.ITEM_BUFFER_TRIANGLES_CHUNK // len(batch.mesh.faces))
         for start in range(0, len(batch.objects), step):
             check()
-            s = raster.setup(screen, batch, slice(start, min(start + step, len(batch.objects))))
-            if s is not None:
+            triangles = raster.visible(screen, batch, slice(start, min(start + step, len(batch.objects))))
+            for s in raster.depth_batches(screen, triangles, zcut) if triangles is not None else ():
                 raster.add_pairs(screen, s, b, zcut, pairs)
     pix, bat, item, lower = pairs.arrays()
     keep = ~(lower > zcut[pix])

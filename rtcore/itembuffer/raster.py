@@ -85,8 +85,9 @@ def camera_from_object(screen: Screen, batch: MeshBatch, members: slice) -> NDAr
     return out
 
 
-def setup(screen: Screen, batch: MeshBatch, members: slice) -> Setup | None:
-    """The :class:`Setup` of the triangles of ``batch``'s ``members`` (None: nothing visible)."""
+def visible(screen: Screen, batch: MeshBatch, members: slice):
+    """The triangles of ``batch``'s ``members`` whose windows hold a pixel, nearest first: ``(P
+    (3, 3, T), item, x0, x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
     mesh = batch.mesh
     M = camera_from_object(screen, batch, members)
     g = len(M)
@@ -105,11 +106,51 @@ def setup(screen: Screen, batch: MeshBatch, members: slice) -> Setup | None:
     with np.errstate(**_QUIET):
         R = max3(np.stack([_norm(P[k]) for k in range(3)]))
         x0, x1, y0, y1 = screen.triangle_windows(P, K * EPS * (R + scale))
-    seen = proper & (x1 > x0) & (y1 > y0)
-    if not seen.any():
+        zmin = min3(P[:, 2]) - K * EPS * (R + scale)
+    seen = np.flatnonzero(proper & (x1 > x0) & (y1 > y0))
+    if not len(seen):
         return None
-    return _coefficients(screen, P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen], K[seen],
-                         scale[seen])
+    seen = seen[np.argsort(np.nan_to_num(zmin[seen], nan=-np.inf), kind="stable")]
+    return P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen], K[seen], scale[seen], zmin[seen]
+
+
+def depth_batches(screen: Screen, triangles, zcut: NDArray):
+    """The :class:`Setup` of each of :data:`rtcore.tolerances.ITEM_BUFFER_DEPTH_BATCHES` slices of
+    ``triangles`` (from :func:`visible`, nearest first), made when the one before it has lowered
+    ``zcut``: a triangle whose window lies wholly behind the pixels' sure bounds is culled first
+    (a max-depth pyramid of ``zcut``; all its pairs would be dropped)."""
+    P, item, x0, x1, y0, y1, K, scale, zmin = triangles
+    cuts = np.linspace(0, len(item), tolerances.ITEM_BUFFER_DEPTH_BATCHES + 1).astype(np.int64)
+    for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
+        part = np.arange(a, b)
+        if k and len(part):
+            part = part[~(window_max(screen, zcut, x0[part], x1[part], y0[part], y1[part]) < zmin[part])]
+        if len(part):
+            yield _coefficients(screen, P[..., part], item[part], x0[part], x1[part], y0[part], y1[part], K[part],
+                                scale[part])
+
+
+def window_max(screen: Screen, zcut: NDArray, x0, x1, y0, y1) -> NDArray:
+    """(T,) an upper bound of ``zcut`` (H·W,) over each window: the max-depth pyramid's level
+    whose cells are as large as the window, at most 2 × 2 of its cells."""
+    cam = screen.camera
+    levels = [zcut.reshape(cam.height, cam.width)]
+    while levels[-1].shape[0] > 1 or levels[-1].shape[1] > 1:
+        z = levels[-1]
+        h, w = z.shape
+        padded = np.full((h + h % 2, w + w % 2), -np.inf)
+        padded[:h, :w] = z
+        levels.append(padded.reshape(padded.shape[0] // 2, 2, padded.shape[1] // 2, 2).max(axis=(1, 3)))
+    size = np.maximum(x1 - x0, y1 - y0)
+    level = np.minimum(np.ceil(np.log2(np.maximum(size, 1))).astype(np.int64), len(levels) - 1)
+    out = np.full(len(x0), -np.inf)
+    for L in np.unique(level):  # (loop over pyramid levels)
+        at = np.flatnonzero(level == L)
+        z = levels[L]
+        for xs in (x0[at] >> L, (x1[at] - 1) >> L):
+            for ys in (y0[at] >> L, (y1[at] - 1) >> L):
+                out[at] = np.maximum(out[at], z[np.minimum(ys, z.shape[0] - 1), np.minimum(xs, z.shape[1] - 1)])
+    return out
 
 
 def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
@@ -136,7 +177,7 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
         N = _cross(P[1] - P[0], P[2] - P[0])
         Nlen = _norm(N)
         NA = N[0] * P[0, 0] + N[1] * P[0, 1] + N[2] * P[0, 2]
-        zmin = min3(P[:, 2]) - K * EPS * (R + scale)
+        zmin = min3(P[:, 2]) - K * EPS * (R + scale)  # (as visible() found it)
         if screen.orthographic:
             Z0 = (NA - N[0] * bx - N[1] * cy) / N[2]
             depth = (Z0, -N[0] * db / N[2], -N[1] * dc / N[2], K * EPS * (R + scale + qmax) * Nlen / np.abs(N[2]))
