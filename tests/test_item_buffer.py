@@ -261,3 +261,18 @@ def test_the_safety_net_traces_a_pixel_whose_sure_bound_breaks(monkeypatch):
     got, want = frame.at(xs, ys), scene.intersect(camera.rays(xs, ys), TraceOptions())
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+
+
+def test_chunks_of_members_and_of_faces(monkeypatch):
+    """Small chunks (a mesh in parts, instances a few at a time) and one depth batch or many: same hits."""
+    from rtcore import tolerances
+
+    scene, camera = random_scene(2, 48, 36)
+    for k in range(12):
+        M = np.eye(4)
+        M[:3, 3] = (k % 4 - 1.5, 2 + k // 4, 1.0)
+        scene.add(Instance(scene.objects[9].shape, M), index=20 + k)  # the raw cube, twelve times
+    for chunk, batches in ((7, 1), (50, 5), (1 << 17, 3)):
+        monkeypatch.setattr(tolerances, "ITEM_BUFFER_TRIANGLES_CHUNK", chunk)
+        monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", batches)
+        assert_same_hits(scene, camera, TraceOptions())

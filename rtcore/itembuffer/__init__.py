@@ -176,12 +176,15 @@ def _candidates(screen: Screen, batches, zcut: NDArray, check):
     """Every batch's candidate pairs not beyond their pixel's sure bound: ``(pix, batch, item)``."""
     pairs = raster.Pairs([], [], [], [])
     for b, batch in enumerate(batches):
-        step = max(1, tolerances.ITEM_BUFFER_TRIANGLES_CHUNK // len(batch.mesh.faces))
+        chunk, n_faces = tolerances.ITEM_BUFFER_TRIANGLES_CHUNK, len(batch.mesh.faces)
+        step = max(1, chunk // n_faces)
         for start in range(0, len(batch.objects), step):
-            check()
-            triangles = raster.visible(screen, batch, slice(start, min(start + step, len(batch.objects))))
-            for s in raster.depth_batches(screen, triangles, zcut) if triangles is not None else ():
-                raster.add_pairs(screen, s, b, zcut, pairs)
+            members = slice(start, min(start + step, len(batch.objects)))
+            for first in range(0, n_faces, chunk if step == 1 else n_faces):  # a big mesh in parts
+                check()
+                triangles = raster.visible(screen, batch, members, slice(first, first + chunk))
+                for s in raster.depth_batches(screen, triangles, zcut) if triangles is not None else ():
+                    raster.add_pairs(screen, s, b, zcut, pairs)
     pix, bat, item, lower = pairs.arrays()
     keep = ~(lower > zcut[pix])
     return pix[keep], bat[keep], item[keep]

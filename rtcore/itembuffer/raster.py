@@ -85,24 +85,25 @@ def camera_from_object(screen: Screen, batch: MeshBatch, members: slice) -> NDAr
     return out
 
 
-def visible(screen: Screen, batch: MeshBatch, members: slice):
-    """The triangles of ``batch``'s ``members`` whose windows hold a pixel, nearest first: ``(P
-    (3, 3, T), item, x0, x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
+def visible(screen: Screen, batch: MeshBatch, members: slice, faces: slice = slice(None)):
+    """The triangles ``faces`` of ``batch``'s ``members`` whose windows hold a pixel, nearest
+    first: ``(P (3, 3, T), item, x0, x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
     mesh = batch.mesh
     M = camera_from_object(screen, batch, members)
     g = len(M)
-    # Corners in camera coordinates, (3 corners, 3 coordinates, G·F), the triangle axis last
+    # Corners in camera coordinates, (3 corners, 3 coordinates, G·F'), the triangle axis last
     cam = np.einsum("gij,vj->gvi", M[:, :, :3], mesh.vertices) + M[:, None, :, 3]
-    P = np.take(cam, mesh.faces, axis=1).transpose(2, 3, 0, 1).reshape(3, 3, -1)
-    fn = mesh.face_normals
+    P = np.take(cam, mesh.faces[faces], axis=1).transpose(2, 3, 0, 1).reshape(3, 3, -1)
+    fn = mesh.face_normals[faces]
     proper = np.tile((fn[:, 0] != 0) | (fn[:, 1] != 0) | (fn[:, 2] != 0), g)
-    item = np.arange(members.start * len(mesh.faces), members.start * len(mesh.faces) + P.shape[2])
+    face = np.arange(len(mesh.faces))[faces]
+    item = ((members.start + np.arange(g))[:, None] * len(mesh.faces) + face).ravel()
     # Rounding scale: member's condition, the world size of its points and the eye's
     W = batch.world_from_object[members]
     radius = float(np.sqrt((mesh.vertices**2).sum(axis=1).max()))
     world_r = np.sqrt((W[:, :, :3] ** 2).sum(axis=(1, 2))) * radius + np.sqrt((W[:, :, 3] ** 2).sum(axis=1))
-    K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(mesh.faces))
-    scale = np.repeat(world_r, len(mesh.faces)) + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
+    K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(face))
+    scale = np.repeat(world_r, len(face)) + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
     with np.errstate(**_QUIET):
         R = max3(np.stack([_norm(P[k]) for k in range(3)]))
         x0, x1, y0, y1 = screen.triangle_windows(P, K * EPS * (R + scale))
