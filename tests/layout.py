@@ -9,7 +9,9 @@ The rules of docs/architecture.md that a machine can check:
   string, no ``sys.path`` edit);
 - no private name (``_x``, module or attribute) is imported or read across
   packages: ``rtcore.render`` may not use ``rtcore.accel._tree``;
-- no function is longer than :data:`MAX_FUNCTION_LINES`.
+- no function is longer than :data:`MAX_FUNCTION_LINES`;
+- no add-on module reads a Blender node tree (:data:`NODE_TREE_WORDS`) but those of
+  its material package (``rtcore_blender.material``: one reader of materials).
 
 :func:`check_tree` returns every violation as a one-line string, so that a test
 prints them all at once.
@@ -246,6 +248,27 @@ def long_functions(layout: Layout, limit: int = MAX_FUNCTION_LINES) -> list[str]
     return found
 
 
+#: Attributes that read a Blender node tree (its nodes' links and outputs).
+NODE_TREE_WORDS = ("node_tree", "from_node", "from_socket", "is_linked", "links", "internal_links", "use_nodes",
+                   "is_active_output")
+
+
+def node_tree_readers(layout: Layout, core: str = "rtcore") -> list[str]:
+    """Modules outside the core that read a node tree, but those of their root's ``material`` package."""
+    found = []
+    for module in layout.modules.values():
+        root = module.name.split(".")[0]
+        allowed = f"{root}.material"
+        if root == core or module.name == allowed or module.name.startswith(allowed + "."):
+            continue
+        for node in ast.walk(module.tree):
+            if isinstance(node, ast.Attribute) and node.attr in NODE_TREE_WORDS:
+                found.append(f"{module.path}:{node.lineno}: {module.name} reads a node tree (.{node.attr}): "
+                             f"only {allowed} does")
+                break
+    return found
+
+
 def check_tree(roots: dict[str, Path], core: str = "rtcore") -> list[str]:
     """Every layout violation under ``roots``, one line each."""
     layout = Layout.read(roots)
@@ -253,4 +276,5 @@ def check_tree(roots: dict[str, Path], core: str = "rtcore") -> list[str]:
     problems += core_reaches_up(layout, core)
     problems += private_uses(layout)
     problems += long_functions(layout)
+    problems += node_tree_readers(layout, core)
     return problems

@@ -109,7 +109,8 @@ def test_vertex_cutout_carries_the_mesh_data():
     """The mesh arrays clipped by a colour attribute's alpha: pieces lie in their triangles' planes,
     wind as they do, and carry corner normals, UVs and colours interpolated; all kept: the mesh as
     it is (no line); none kept: no faces, and the reason."""
-    from rtcore_blender.cutout import VertexAlphaMask, vertex_cutout
+    from rtcore_blender.cutout import vertex_cutout
+    from rtcore_blender.material.opacity import VertexAlphaMask
 
     rng = np.random.default_rng(6)
     V = rng.uniform(-1, 1, (30, 3))

@@ -30,6 +30,7 @@ def _tree(tmp_path: Path, files: dict[str, str]) -> dict[str, Path]:
 
 
 CLEAN = {
+    "plug/material/__init__.py": "def graph(material):\n    return material.node_tree.nodes[0].inputs[0].is_linked\n",
     "core/__init__.py": "from .a import f\n",
     "core/a.py": "from .sub import helper\ndef f():\n    return helper\n",
     "core/sub/__init__.py": "from ._impl import _helper_in_same_package_is_fine\nhelper = _helper_in_same_package_is_fine\n",
@@ -58,6 +59,8 @@ def test_a_clean_tree_has_no_violation(tmp_path):
     ({"core/b.py": "from .sub import _helper_in_same_package_is_fine\n"}, "imports the private name"),
     ({"core/b.py": "from . import sub\nx = sub._helper_in_same_package_is_fine\n"}, "reads the private core.sub"),
     ({"core/b.py": "def long():\n" + "    x = 1\n" * MAX_FUNCTION_LINES}, "core.b.long has 101 lines"),
+    ({"plug/export.py": "def colour(material):\n    return material.node_tree.nodes\n"},
+     "plug.export reads a node tree (.node_tree): only plug.material does"),
 ])
 def test_each_rule_catches_its_violation(tmp_path, files, expected):
     problems = check_tree(_tree(tmp_path, {**CLEAN, **files}), core="core")

@@ -26,9 +26,9 @@ from . import cutout, points_curves, recognize
 from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
-from .materials import export_material, export_world, first_material, light_emission
+from .material import (AlphaMask, Invisible, Materials, VertexAlphaMask, default_color_name, export_world,
+                       first_material, light_emission, uv_layer)
 from .light_units import light_exposure, light_notes, light_shape_extras, light_tint, unnormalized_factor
-from .shader_graph import shader_graph
 from .meshes import mesh_arrays, needs_to_mesh
 from .report import ExportReport
 
@@ -198,14 +198,14 @@ class Exporter:
         self.cache = cache if cache is not None else ShapeCache()
         self.instanced_by: set[str] = set()
         self.instance_parents: set[str] = set()  # see find_instance_parents
-        self.masks: dict[str, object] = {}  # material name -> its cutout.AlphaMask or None
-        self.holdouts: dict[str, bool] = {}  # material name -> whether its surface is a Holdout
+        # Each material read once (graph, cut-out mask, holdout, notes), keyed by its datablock
+        self.materials = Materials(
+            self.report, lambda: float(depsgraph.view_layer_eval.pass_alpha_threshold))
         self.users: dict[tuple, int] = {}  # geometry key -> objects placing it (see place)
         self.flattened: list[tuple] = []  # objects under a singular matrix, placed by add_flattened
         self.flat_meshes: dict[tuple, list] = {}  # shape key -> triangle meshes of its shapes (flat_sources)
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.faceless: dict[str, str] = {}
-        self.images: dict = {}  # (image, interpolation, extension) -> rtcore texture, read once
 
     # -- visibility -----------------------------------------------------------------
 
@@ -266,7 +266,7 @@ class Exporter:
         Cycles writes a holdout object (``is_holdout``, or in a holdout collection of the
         view layer, its own or its instancer's) to the data passes as background while it
         hides what lies behind it (measured: IndexOB 0, Depth 1e10 there); and so a surface
-        whose material is a Holdout (:func:`cutout.is_holdout`): ``materials`` are those of
+        whose material is a Holdout (its Holdout weight is 1, :mod:`.material.opacity`): ``materials`` are those of
         the faces placed (every one must be a Holdout).
         """
         obj = inst.object
@@ -288,9 +288,7 @@ class Exporter:
 
     def holdout_material(self, material) -> bool:
         """Whether ``material``'s surface is a Holdout everywhere (read once per material)."""
-        if material.name not in self.holdouts:
-            self.holdouts[material.name] = cutout.is_holdout(material)
-        return self.holdouts[material.name]
+        return self.materials.read(material).holdout == 1.0
 
     # -- walking the depsgraph ----------------------------------------------------------
 
@@ -395,7 +393,7 @@ class Exporter:
             self.add_parts(inst, obj, name, matrix)
             return
         mask = self.alpha_mask(obj)
-        if isinstance(mask, cutout.Invisible):
+        if isinstance(mask, Invisible):
             self.report.add(name, "skipped", mask.reason)
             return
         key = self.geometry_key(obj) + (() if mask is None else ("cutout",) + mask.key)
@@ -448,12 +446,12 @@ class Exporter:
     def object_arrays(self, obj, notes: list[str], mask=None):
         """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any."""
         def read(mesh):
-            image_mask = isinstance(mask, cutout.AlphaMask)
-            layer = cutout.uv_layer(mesh, mask.uv_map) if image_mask else None
+            image_mask = isinstance(mask, AlphaMask)
+            layer = uv_layer(mesh, mask.uv_map if image_mask else "")  # Cycles' render UV map by default
             if image_mask and layer is None:
                 notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
             arrays = mesh_arrays(mesh, notes, uv_layer=layer)
-            arrays["default_color"] = getattr(getattr(mesh, "color_attributes", None), "default_color_name", "")
+            arrays["default_color"] = default_color_name(mesh)
             return arrays
 
         if obj.type == "MESH" and not needs_to_mesh(obj.data):
@@ -559,13 +557,13 @@ class Exporter:
     def part_shapes(self, obj, notes: list[str], masks) -> tuple:
         """``((slot, mesh), ...)``: the triangles of each material slot the faces use
         (``material_index`` past the last slot uses the last, as Blender does)."""
-        arrays = self.object_arrays(obj, notes, next((m for m in masks if isinstance(m, cutout.AlphaMask)), None))
+        arrays = self.object_arrays(obj, notes, next((m for m in masks if isinstance(m, AlphaMask)), None))
         if arrays is None or not len(arrays["faces"]):
             return ()
         slots = np.clip(arrays["material_index"], 0, len(masks) - 1)
         parts = []
         for slot in np.unique(slots):  # one pass per material
-            if isinstance(masks[slot], cutout.Invisible):
+            if isinstance(masks[slot], Invisible):
                 notes.append(f"faces of slot {slot + 1} left out: {masks[slot].reason}")
                 continue
             part = part_arrays(arrays, slots == slot)
@@ -589,17 +587,11 @@ class Exporter:
         """The alpha mask of ``material`` at the view layer's alpha threshold, or None."""
         if material is None:
             return None
-        if material.name not in self.masks:
-            threshold = float(self.depsgraph.view_layer_eval.pass_alpha_threshold)
-            mask, note = cutout.find_alpha_mask(material, threshold)
-            if note is not None:
-                self.report.add(f"material {material.name}", "approximated", note)
-            self.masks[material.name] = mask
-        return self.masks[material.name]
+        return self.materials.read(material).mask
 
     def cutout_shape(self, arrays, mask, notes: list[str]):
         """``("mesh", shape)`` of the opaque texels, ``(reason, None)`` if none is; None: trace it solid."""
-        if isinstance(mask, cutout.VertexAlphaMask):  # the triangles clipped by the interpolated opacity
+        if isinstance(mask, VertexAlphaMask):  # the triangles clipped by the interpolated opacity
             clipped, note = cutout.vertex_cutout(arrays, mask)
             if clipped is not None and not len(clipped["faces"]):
                 return note, None
@@ -676,15 +668,12 @@ class Exporter:
         return self.material_name(material)
 
     def material_name(self, material):
-        """``material``'s name in ``scene.materials`` (exported the first time), or None."""
+        """``material``'s name in ``scene.materials`` (its graph exported the first time), or None."""
         if material is None:
             return None
-        if material.name not in self.scene.materials:
-            graph = shader_graph(material, self.report, self.images)
-            # A material is its graph; a plain Principled (or no nodes) is one of constants
-            self.scene.materials[material.name] = graph if graph is not None else export_material(material,
-                                                                                                   self.report)
-        return material.name
+        found = self.materials.read(material)
+        self.scene.materials.setdefault(found.name, found.graph)
+        return found.name
 
     def add_light(self, obj, name, matrix):
         light = obj.data

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .shader_graph import corner_colors
+from .material.attributes import corner_colors, uv_layer as material_uv_layer
 
 
 def needs_to_mesh(mesh) -> bool:
@@ -96,12 +96,12 @@ def corner_normals(tris, smooth: np.ndarray, notes: list[str], domain: str | Non
 
 
 def corner_uvs(mesh, tris, notes: list[str], layer=None):
-    """``(F, 3, 2)`` UVs of ``layer`` (default: the active UV map) at the triangles' corners, or None.
+    """``(F, 3, 2)`` UVs of ``layer`` (default: the render UV map, as Cycles) at the triangles' corners, or None.
 
     None, with a note, when the map holds no data or not one value per
     corner; None, silently, when the mesh has no UV map or no triangles.
     """
-    layer = layer if layer is not None else mesh.uv_layers.active
+    layer = layer if layer is not None else material_uv_layer(mesh)
     nt, corners = len(tris), len(mesh.loops)
     if layer is None or not nt:
         return None

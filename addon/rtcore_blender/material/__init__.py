@@ -1,0 +1,114 @@
+"""Blender materials, read once: the one place the add-on reads shader node trees.
+
+:class:`Materials` reads each material datablock of an export once (keyed by the
+datablock itself, not its name: names repeat across linked libraries) into a
+:class:`MaterialRead`: its rtcore shader graph (:mod:`.graph`), the cut-out mask
+Cycles' data passes see (:mod:`.opacity`), its Holdout weight and the notes for
+the export report. Beside it: the node table and Cycles' rules for following
+links (:mod:`.nodes`), the images and the colour-space rule (:mod:`.images`),
+the UV map and colour attributes a material reads (:mod:`.attributes`), and the
+world's and lights' node trees (:mod:`.world`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .attributes import corner_colors, default_color_name, uv_layer
+from .graph import surface_graph
+from .nodes import active_output, input_link, node_tree
+from .opacity import AlphaMask, Invisible, VertexAlphaMask, find_alpha_mask, holdout_weight
+from .world import export_world, light_emission
+
+__all__ = ["AlphaMask", "Invisible", "MaterialRead", "Materials", "VertexAlphaMask", "corner_colors",
+           "default_color_name", "export_world", "first_material", "light_emission", "read_material", "uv_layer"]
+
+
+@dataclass
+class MaterialRead:
+    """What one material is for rtcore.
+
+    Attributes
+    ----------
+    name : str
+        Its name in ``rtcore.Scene.materials`` (unique in the export).
+    graph : object
+        Its surface as an rtcore shader graph (None: no closure, black and opaque).
+    mask : AlphaMask, VertexAlphaMask, Invisible or None
+        Where Cycles' data passes see it (None: opaque everywhere).
+    holdout : float or None
+        The Holdout weight of its surface (1: a holdout wherever hit; None: it varies).
+    notes : list of str
+        What is approximated, for the export report (under ``material <name>``).
+    """
+
+    name: str
+    graph: object
+    mask: object = None
+    holdout: float | None = 0.0
+    notes: list[str] = field(default_factory=list)
+
+
+def read_material(material, threshold: float, name: str | None = None, images: dict | None = None) -> MaterialRead:
+    """Read ``material`` (a ``bpy.types.Material``) at the view layer's alpha ``threshold``.
+
+    ``images`` caches the textures read (keyed by image datablock, interpolation and
+    extension) across materials.
+    """
+    name = name if name is not None else material.name
+    notes: list[str] = []
+    graph = surface_graph(material, notes, images if images is not None else {})
+    mask, note = find_alpha_mask(material, threshold, name)
+    if note is not None:
+        notes.append(note)
+    tree = node_tree(material)
+    output = active_output(tree, "OUTPUT_MATERIAL") if tree is not None else None
+    link = input_link(output, "Surface")
+    holdout = 0.0 if link is None else holdout_weight(link.from_node)
+    return MaterialRead(name, graph, mask, holdout, notes)
+
+
+class Materials:
+    """The materials of one export, each read once (see :func:`read_material`), and their notes
+    written to ``report`` once.
+
+    ``threshold`` is a function giving the view layer's ``pass_alpha_threshold`` (asked
+    when the first material is read).
+    """
+
+    def __init__(self, report, threshold):
+        self.report = report
+        self.threshold = threshold
+        self.reads: dict = {}  # material datablock -> MaterialRead
+        self.names: set[str] = set()
+        self.images: dict = {}
+
+    def read(self, material) -> MaterialRead:
+        """The :class:`MaterialRead` of ``material`` (read the first time)."""
+        if material not in self.reads:
+            name = self.unique_name(material)
+            found = read_material(material, float(self.threshold()), name, self.images)
+            for note in found.notes:
+                self.report.add(f"material {name}", "approximated", note)
+            self.reads[material] = found
+        return self.reads[material]
+
+    def unique_name(self, material) -> str:
+        """The material's name, its library's added when another material has it already
+        (``name_full``, then a number)."""
+        for name in (material.name, getattr(material, "name_full", material.name)):
+            if name not in self.names:
+                break
+        else:
+            name = next(f"{material.name} ({k})" for k in range(2, len(self.names) + 3)
+                        if f"{material.name} ({k})" not in self.names)
+        self.names.add(name)
+        return name
+
+
+def first_material(obj):
+    """The material of the object's first filled slot, or None (all its faces use it)."""
+    for slot in obj.material_slots:
+        if slot.material is not None:
+            return slot.material
+    return None

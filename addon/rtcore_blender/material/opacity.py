@@ -1,0 +1,360 @@
+"""Where a material is opaque for Cycles' data passes: transparency, cut-out masks, holdout.
+
+A material whose opacity comes from an image (a Mix Shader between a
+Transparent BSDF and another shader with the image's Alpha as factor, or the
+Principled BSDF's Alpha input, also inside Add Shaders; the image's Alpha or
+Color, possibly through a Separate Color and Math Multiplies by constants, as
+the glTF importer builds) is transparent where the opacity is below the
+view layer's ``pass_alpha_threshold``. Cycles sums the transparency of the
+surface's closures (:func:`transparency`; a volume node in the Surface socket
+makes none, nor does a node only EEVEE evaluates: Cycles drops it). Cycles'
+Depth, IndexOB and Normal see through there. :func:`find_alpha_mask` says where
+(an :class:`AlphaMask` of an image's texels, a :class:`VertexAlphaMask` of a
+colour attribute, :class:`Invisible`, or opaque); the exporter cuts the geometry
+(:mod:`..cutout`). :func:`holdout_weight` is the Holdout weight Cycles sums.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cutout import bilinear_upsample
+from .images import colour_space, colour_value, has_pixels, pixels_of
+from .nodes import VOLUME_NODES, active_output, input_link, linked_node, node_tree
+
+#: A Linear (or Cubic) texture is cut where its bilinearly interpolated opacity crosses the
+#: threshold: the mask is resampled finer, up to this many texels along its long side ...
+FINE_MASK_SIZE = 1024
+#: ... and at most this many times finer than the image (measured, a 48 × 32 mask magnified
+#: to 96 × 72 px: IoU against Cycles 0.94 at the image's texels, see tests/blender/test_cutout.py).
+FINE_MASK_MAX_SCALE = 8
+
+
+@dataclass(frozen=True)
+class AlphaMask:
+    """Where a material is opaque for the data passes: ``opacity ≥ threshold``,
+    the opacity an image's alpha (``1 − alpha`` when ``invert``)."""
+
+    material: str
+    image: object  # bpy.types.Image
+    invert: bool
+    threshold: float
+    extension: str  # the Image Texture's REPEAT, EXTEND, CLIP or MIRROR
+    uv_map: str  # "" for the mesh's active render UV map
+    interpolation: str
+    channel: str = "alpha"  # the image's Alpha, or its Color as "luminance", "red", "green", "blue"
+
+    @property
+    def key(self) -> tuple:
+        """What the cut-out shape depends on (part of the shape cache key)."""
+        image = self.image
+        return (self.material, getattr(image, "name_full", image.name), tuple(image.size), self.invert, self.threshold, self.extension,
+                self.uv_map, self.channel)
+
+    def opaque(self) -> NDArray:
+        """``(H, W)`` bool: the texels (row 0 at the bottom, as UV v = 0) opaque enough."""
+        image = self.image
+        width, height = image.size
+        pixels = pixels_of(image)
+        channels = pixels.shape[2]
+        if self.channel != "alpha":
+            value = colour_value(pixels, self.channel, colour_space(image) == "Linear")
+        elif channels < 4 or image.alpha_mode == "NONE":
+            value = np.ones((height, width), dtype=np.float32)
+        else:
+            value = pixels[..., 3]
+        opacity = 1.0 - value if self.invert else value
+        if self.interpolation != "Closest":
+            scale = int(np.clip(np.ceil(FINE_MASK_SIZE / max(width, height)), 1, FINE_MASK_MAX_SCALE))
+            opacity = bilinear_upsample(opacity, scale, self.extension)
+        return opacity >= np.float32(self.threshold)
+
+
+@dataclass(frozen=True)
+class Invisible:
+    """A material left out (measured, bpy 4.5, one sample: Cycles' data passes do not see a
+    Transparent BSDF at all; a dense volume they do see, and rtcore cannot trace it), and why."""
+
+    reason: str
+
+    @property
+    def key(self) -> tuple:
+        return ("invisible", self.reason)
+
+
+@dataclass(frozen=True)
+class VertexAlphaMask:
+    """Where a material is opaque for the data passes by a Color Attribute node: ``opacity ≥ limit``,
+    the opacity the attribute's ``channel`` (``1 −`` it when ``invert``), interpolated across each
+    triangle (:func:`vertex_cutout`). ``layer`` "" reads the mesh's default colour attribute (Cycles'
+    ``geom:vertex_color``, Blender's render colour)."""
+
+    material: str
+    layer: str
+    channel: str  # "alpha", or "luminance" of the Color
+    invert: bool
+    limit: float
+    threshold: float  # the view layer's pass_alpha_threshold (for the report)
+
+    @property
+    def key(self) -> tuple:
+        """What the cut-out shape depends on (part of the shape cache key)."""
+        return ("vertex", self.material, self.layer, self.channel, self.invert, self.limit)
+
+
+
+@dataclass(frozen=True)
+class Transparency:
+    """A surface's transparency as Cycles sums it over its closures (a Transparent BSDF's weight,
+    ``1 − Alpha`` of a Principled BSDF): ``offset + scale · value``, ``value`` what ``link``
+    carries (no link: the constant ``offset``); ``note`` when it is not followed."""
+
+    offset: float = 0.0
+    scale: float = 0.0
+    link: object = None
+    note: str | None = None
+
+
+def find_alpha_mask(material, threshold: float, name: str | None = None) -> tuple[AlphaMask | VertexAlphaMask | Invisible | None, str | None]:
+    """The material's alpha mask, and a note when its transparency cannot be followed.
+
+    The surface's opacity is ``1 − transparency`` (:func:`transparency`), where Cycles' data
+    passes see the surface when it reaches ``threshold``.
+
+    Returns
+    -------
+    (AlphaMask, VertexAlphaMask, Invisible or None; str or None)
+        :class:`Invisible` for a material the data passes see through
+        everywhere (a Transparent BSDF, a constant opacity below the threshold),
+        or cannot trace (a volume with no surface); None when it is opaque (or transparent in a
+        way rtcore does not follow: the note says how).
+    """
+    tree = node_tree(material) if material is not None else None
+    output = active_output(tree, "OUTPUT_MATERIAL") if tree is not None else None
+    shader = linked_node(output, "Surface")
+    if shader is None:
+        if linked_node(output, "Volume") is not None:
+            return Invisible("a volume with no surface shader: volumes cannot be traced by rtcore "
+                             "(Cycles' passes show what is behind only where the volume is thin)"), None
+        return None, None
+    if shader.type == "BSDF_TRANSPARENT":
+        return Invisible("its material is a Transparent BSDF: Cycles' data passes see through it"), None
+    found = transparency(shader)
+    if found.note is not None:
+        return None, found.note
+    if found.link is None or found.scale == 0.0:
+        return _constant_mask(found, threshold)
+    return _linked_mask(name if name is not None else material.name, found, threshold)
+
+
+def transparency(node, depth: int = 0) -> Transparency:
+    """The transparency of a shader node's closures (see :class:`Transparency`)."""
+    if node is None or node.type in VOLUME_NODES:
+        return Transparency()  # an unlinked shader socket, or a volume: no surface closure
+    if depth > 64:
+        return Transparency(note=f"shader tree deeper than 64 nodes at {node.name}: traced opaque")
+    kind = node.type
+    if kind == "REROUTE":
+        return transparency(linked_node(node, 0), depth + 1)
+    if kind == "BSDF_TRANSPARENT":
+        return Transparency(1.0)
+    if kind == "BSDF_PRINCIPLED" and "Alpha" in node.inputs:
+        return _principled_transparency(node)
+    if kind == "ADD_SHADER":
+        return _add_transparency(node, depth)
+    if kind == "MIX_SHADER":
+        return _mix_transparency(node, depth)
+    return Transparency()  # any other BSDF, emission, holdout: opaque
+
+
+def _principled_transparency(node) -> Transparency:
+    """A Principled BSDF is transparent by ``1 − Alpha`` (Cycles clamps Alpha to [0, 1])."""
+    link = input_link(node, "Alpha")
+    if link is not None:
+        return Transparency(1.0, -1.0, link)
+    return Transparency(1.0 - min(max(float(node.inputs["Alpha"].default_value), 0.0), 1.0))
+
+
+def _add_transparency(node, depth: int) -> Transparency:
+    """An Add Shader sums its closures' transparencies: followed while at most one of them varies."""
+    first, second = (transparency(linked_node(node, k), depth + 1) for k in (0, 1))
+    for part in (first, second):
+        if part.note is not None:
+            return part
+    if first.link is not None and second.link is not None:
+        return Transparency(note=f"opacity of {node.name} (Add Shader) adds two textured transparencies: "
+                                 "not followed, traced opaque")
+    varying = first if first.link is not None else second
+    return Transparency(first.offset + second.offset, varying.scale, varying.link)
+
+
+def _mix_transparency(node, depth: int) -> Transparency:
+    """A Mix Shader blends its closures' transparencies, ``(1 − Fac)·first + Fac·second``
+    (Fac clamped to [0, 1]): followed when Fac is constant and at most one side varies, or
+    when Fac varies and both sides are constant."""
+    first, second = (transparency(linked_node(node, k), depth + 1) for k in (1, 2))
+    for part in (first, second):
+        if part.note is not None:
+            return part
+    fac_link = input_link(node, 0)
+    if fac_link is None:
+        fac = min(max(float(node.inputs[0].default_value), 0.0), 1.0)
+        if first.link is not None and second.link is not None:
+            return Transparency(note=f"opacity of {node.name} (Mix Shader) mixes two textured transparencies: "
+                                     "not followed, traced opaque")
+        varying, weight = (first, 1.0 - fac) if first.link is not None else (second, fac)
+        return Transparency((1.0 - fac) * first.offset + fac * second.offset, weight * varying.scale, varying.link)
+    if first.link is not None or second.link is not None:
+        return Transparency(note=f"opacity of {node.name} (Mix Shader) has a textured Fac and a textured "
+                                 "transparency: not followed, traced opaque")
+    if first.offset == second.offset:
+        return Transparency(first.offset)
+    return Transparency(first.offset, second.offset - first.offset, fac_link)
+
+
+def holdout_weight(node, depth: int = 0) -> float | None:
+    """The Holdout weight a shader node's closure carries (Cycles sums it over the closures:
+    1 for a Holdout, mixed by a constant Fac, added by an Add Shader), or None when it
+    depends on a linked Fac (varies over the surface) or the tree is too deep to follow."""
+    if node is None:
+        return 0.0  # an unlinked shader socket: no closure
+    if depth > 64:
+        return None
+    kind = node.type
+    if kind == "HOLDOUT":
+        return 1.0
+    if kind == "REROUTE":
+        return holdout_weight(linked_node(node, 0), depth + 1)
+    if kind == "ADD_SHADER":
+        parts = [holdout_weight(linked_node(node, k), depth + 1) for k in (0, 1)]
+        return None if None in parts else parts[0] + parts[1]
+    if kind == "MIX_SHADER":
+        parts = [holdout_weight(linked_node(node, k), depth + 1) for k in (1, 2)]
+        if None in parts or parts[0] == parts[1]:
+            return None if None in parts else parts[0]
+        if input_link(node, 0) is not None:
+            return None
+        fac = min(max(float(node.inputs[0].default_value), 0.0), 1.0)  # Cycles clamps it
+        return (1.0 - fac) * parts[0] + fac * parts[1]
+    return 0.0
+
+
+def is_holdout(material) -> bool:
+    """Whether ``material``'s surface is a Holdout wherever it is hit (its Holdout weight is
+    exactly 1: Cycles then writes the background to the data passes, as for a holdout object).
+    A partial or texture-driven holdout is not: Cycles writes the surface's data there."""
+    tree = node_tree(material) if material is not None else None
+    output = active_output(tree, "OUTPUT_MATERIAL") if tree is not None else None
+    shader = linked_node(output, "Surface")
+    return shader is not None and holdout_weight(shader) == 1.0
+
+
+def _linked_mask(name: str, found: Transparency, threshold: float) -> tuple[AlphaMask | None, str | None]:
+    """The mask where ``1 − offset − scale · value ≥ threshold``, ``value`` = ``k · sample`` what
+    the link carries (:func:`image_sample`), as an :class:`AlphaMask` (or :class:`VertexAlphaMask`)
+    on the sample."""
+    sample, note = image_sample(found.link)
+    if sample is None:
+        return None, note
+    node, channel, k = sample
+    c = found.scale * k
+    if c == 0.0:
+        return _constant_mask(Transparency(found.offset), threshold)
+    if c < 0:  # opaque where sample ≥ (threshold − (1 − offset)) / −c
+        invert, limit = False, (threshold + (found.offset - 1.0)) / -c
+    else:  # opaque where sample ≤ (1 − offset − threshold) / c, i.e. 1 − sample ≥ ...
+        invert, limit = True, ((found.offset - 1.0 + c) + threshold) / c
+    if node.type == "VERTEX_COLOR":
+        return VertexAlphaMask(name, node.layer_name, channel, invert, float(limit), float(threshold)), None
+    mask, note = _image_mask(name, node, channel, invert, limit)
+    if mask is not None and limit > 1.0 and not mask.image.is_float:  # a byte image's values are at most 1
+        base = 1.0 - found.offset
+        sign = "+" if c < 0 else "-"
+        opacity = f"{abs(c):g} x" if base == 0.0 and c < 0 else f"{base:g} {sign} {abs(c):g} x"
+        return Invisible(f"its opacity ({opacity} the {channel} of {mask.image.name}) never reaches the alpha "
+                         f"threshold {threshold:g}: Cycles' data passes see through it"), None
+    return mask, note
+
+
+def _constant_mask(found: Transparency, threshold: float) -> tuple[Invisible | None, None]:
+    """A constant transparency: opaque (None), or :class:`Invisible` below the threshold."""
+    opacity = min(max(1.0 - found.offset, 0.0), 1.0)
+    if opacity >= threshold:
+        return None, None
+    return Invisible(f"constant opacity {opacity:g} below the alpha threshold {threshold:g}: Cycles' data "
+                     f"passes see through it (but where its single sample stops there, at random)"), None
+
+
+def image_sample(link, depth: int = 0) -> tuple[tuple | None, str | None]:
+    """``(Image Texture or Color Attribute node, channel, k)``: the link carries ``k ·`` the node's
+    ``channel`` (see :attr:`AlphaMask.channel`); or ``(None, note)`` when it carries something else."""
+    node = link.from_node
+    if depth > 64:
+        return None, f"opacity from {node.name}: chain deeper than 64 nodes, traced opaque"
+    if node.type == "REROUTE":
+        inner = input_link(node, 0)
+        return (None, f"opacity from {node.name} is not linked: traced opaque") if inner is None else \
+            image_sample(inner, depth + 1)
+    if node.type == "TEX_IMAGE":
+        return _texture_output(node, link.from_socket.name)
+    if node.type == "VERTEX_COLOR":  # a Color Attribute's Alpha, or its Color read as a value
+        return (node, "alpha" if link.from_socket.name == "Alpha" else "luminance", 1.0), None
+    if node.type == "MATH" and node.operation == "MULTIPLY":
+        return _multiply_by_constant(node, depth)
+    if node.type == "SEPARATE_COLOR":
+        return _separated_channel(node, link.from_socket.name)
+    return None, f"opacity from {node.name} ({node.type}) is not followed: traced opaque"
+
+
+def _texture_output(node, output: str) -> tuple[tuple | None, str | None]:
+    """An Image Texture's Alpha, or its Color read as a value (Cycles: its luminance)."""
+    if output == "Alpha":
+        return (node, "alpha", 1.0), None
+    return (node, "luminance", 1.0), None
+
+
+def _multiply_by_constant(node, depth: int) -> tuple[tuple | None, str | None]:
+    """A Math Multiply of one linked value by a constant ``k`` (the glTF importer's image alpha ×
+    alpha factor): the same sample, scaled by ``k``."""
+    linked = [s for s in node.inputs[:2] if s.is_linked]
+    if len(linked) != 1:
+        return None, (f"opacity from {node.name} (Multiply of {len(linked)} linked values) is not followed: "
+                      "traced opaque")
+    constant = next(s for s in node.inputs[:2] if not s.is_linked)
+    sample, note = image_sample(linked[0].links[0], depth + 1)
+    if sample is None:
+        return None, note
+    texture, channel, k = sample
+    return (texture, channel, k * float(constant.default_value)), None
+
+
+def _separated_channel(node, output: str) -> tuple[tuple | None, str | None]:
+    """One channel of a Separate Color (RGB mode) of an Image Texture's Color."""
+    source = input_link(node, 0)
+    if getattr(node, "mode", "RGB") != "RGB" or source is None or source.from_node.type != "TEX_IMAGE" \
+            or source.from_socket.name != "Color" or output not in ("Red", "Green", "Blue"):
+        return None, f"opacity from {node.name} (Separate Color) is not followed: traced opaque"
+    return (source.from_node, output.lower(), 1.0), None
+
+
+def _image_mask(name: str, node, channel: str, invert: bool, threshold: float) -> tuple[AlphaMask | None, str | None]:
+    """The mask of an Image Texture's ``channel`` at ``threshold``, or a note why not."""
+    image = node.image
+    if not has_pixels(image):
+        return None, f"opacity image of {node.name} has no pixels (missing file?): traced opaque"
+    if channel != "alpha" and colour_space(image) is None:
+        return None, (f"opacity from the colour of {node.name}: colour space {image.colorspace_settings.name} "
+                      "not read: traced opaque")
+    uv_map = ""
+    vector = input_link(node, "Vector")
+    if vector is not None:
+        source = vector.from_node
+        if source.type == "UVMAP":
+            uv_map = source.uv_map
+        elif not (source.type == "TEX_COORD" and vector.from_socket.name == "UV"):
+            return None, f"opacity texture {node.name} is mapped by {source.name}: traced opaque"
+    return AlphaMask(name, image, invert, float(threshold), node.extension, uv_map, node.interpolation,
+                     channel), None

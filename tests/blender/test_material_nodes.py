@@ -1,0 +1,124 @@
+"""Nodes only EEVEE evaluates, read as Cycles reads them (issue 21), and the material package's
+reader (issue 19), against Cycles' IndexOB.
+
+Cycles' shader sync (intern/cycles/blender/shader.cpp, ``add_node``) makes no node of EEVEE's
+Specular BSDF or of Shader to RGB, so their links carry nothing: a Surface fed by the Specular
+BSDF is no closure (black and opaque, whatever its Transparency: the collision boxes of
+ph_simple_walker_finished.blend), a Mix Shader whose factor comes from Shader to RGB mixes by
+its own factor; and Cycles renders the output node targeting All or Cycles, never the one
+targeting EEVEE only, even when that one is active. Before the material package, rtcore cut
+the box with an EEVEE output out (its Transparent BSDF), and traced the Shader-to-RGB card opaque
+(a factor it could not follow), where Cycles sees through it.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+
+
+def specular_material(bpy, name="Collision"):
+    """EEVEE's Specular BSDF with Transparency 0.8 (as the Phobos add-on makes collision materials)."""
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    tree = mat.node_tree
+    tree.nodes.remove(next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED"))
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    spec = tree.nodes.new("ShaderNodeEeveeSpecular")
+    spec.inputs["Base Color"].default_value = (0.8, 0.5, 0.0, 0.2)
+    spec.inputs["Transparency"].default_value = 0.8
+    tree.links.new(spec.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def eevee_output_material(bpy):
+    """Two outputs: the active one targets EEVEE (a Transparent BSDF), the other All (a Principled)."""
+    from .scenes import principled
+
+    mat = principled("TwoOutputs", (0.1, 0.6, 0.2))
+    tree = mat.node_tree
+    eevee = tree.nodes.new("ShaderNodeOutputMaterial")
+    eevee.target = "EEVEE"
+    tree.links.new(tree.nodes.new("ShaderNodeBsdfTransparent").outputs[0], eevee.inputs["Surface"])
+    eevee.is_active_output = True
+    return mat
+
+
+def shader_to_rgb_material(bpy):
+    """A Mix Shader (factor 1: all Transparent) whose factor is linked from Shader to RGB's Alpha."""
+    from .scenes import principled
+
+    mat = principled("ToRGB", (0.2, 0.3, 0.9))
+    tree = mat.node_tree
+    bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    mix = tree.nodes.new("ShaderNodeMixShader")
+    mix.inputs[0].default_value = 1.0
+    to_rgb = tree.nodes.new("ShaderNodeShaderToRGB")
+    tree.links.new(tree.nodes.new("ShaderNodeBsdfDiffuse").outputs[0], to_rgb.inputs[0])
+    tree.links.new(to_rgb.outputs["Alpha"], mix.inputs[0])
+    tree.links.new(bsdf.outputs[0], mix.inputs[1])
+    tree.links.new(tree.nodes.new("ShaderNodeBsdfTransparent").outputs[0], mix.inputs[2])
+    tree.links.new(mix.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+@pytest.mark.blender
+def test_eevee_only_nodes_as_cycles_reads_them(fresh_scene, addon):
+    bpy = pytest.importorskip("bpy")
+    from .scenes import add_camera, add_primitive
+
+    cycles = importlib.import_module(f"{addon.__name__}.headless.cycles")
+    render_export = importlib.import_module(f"{addon.__name__}.render_export")
+    rtcore = addon.core.rtcore
+    scene = fresh_scene
+    scene.render.resolution_x, scene.render.resolution_y = 96, 64
+    camera = add_camera(scene, location=(0.0, -7.0, 2.5), rotation=(1.25, 0.0, 0.0))
+    boxes = {}
+    for k, (name, make) in enumerate((("Specular", specular_material), ("Outputs", eevee_output_material),
+                                      ("ToRGB", shader_to_rgb_material))):
+        box = add_primitive("primitive_cube_add", name, k + 1, (-2.2 + 2.2 * k, 0.0, 1.0), size=1.4)
+        box.data.materials.append(make(bpy))
+        boxes[name] = box
+    add_primitive("primitive_plane_add", "Floor", 4, (0.0, 0.0, 0.0), size=14.0)
+    rt_scene, rt_camera, report = render_export.export_as_render()
+    rt_camera.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
+    got = rtcore.render(rt_scene, rt_camera, passes=("index", "diffcol"))
+    want = cycles.render_cycles(camera).index
+    counts = {k: (int((want == k).sum()), int((got["index"] == k).sum())) for k in (1, 2, 3)}
+    print("pixels per box (Cycles, rtcore):", counts)
+    # Cycles: the Specular box and the two-output box opaque, the Shader-to-RGB box unseen
+    assert counts[1][0] > 300 and counts[2][0] > 300 and counts[3][0] == 0
+    assert (got["index"] != want).mean() <= 0.005
+    for k in (1, 2):
+        iou = ((got["index"] == k) & (want == k)).sum() / ((got["index"] == k) | (want == k)).sum()
+        assert iou >= 0.98, (k, iou)
+    # The Specular BSDF is no closure: black (DiffCol 0), and the report says why
+    assert rt_scene.materials["Collision"] is None
+    assert np.all(got["diffcol"][got["index"] == 1] == 0)
+    lines = [e.reason for e in report.entries if e.name == "material Collision"]
+    assert any("only EEVEE evaluates" in line and "ShaderNodeEeveeSpecular" in line for line in lines), lines
+    assert any("ShaderNodeShaderToRGB" in e.reason for e in report.entries if e.name == "material ToRGB")
+
+
+@pytest.mark.blender
+def test_materials_are_read_once_per_datablock_and_the_render_uv_map_is_the_default(fresh_scene, addon):
+    bpy = pytest.importorskip("bpy")
+    from .scenes import add_primitive, principled
+
+    material = importlib.import_module(f"{addon.__name__}.material")
+    report = importlib.import_module(f"{addon.__name__}.report").ExportReport()
+    reader = material.Materials(report, lambda: 0.5)
+    red = principled("Paint", (0.9, 0.1, 0.1))
+    first = reader.read(red)
+    assert reader.read(red) is first and first.graph.base_color.value == pytest.approx((0.9, 0.1, 0.1))
+    assert first.mask is None and first.holdout == 0.0
+    # Cycles' default UV map is the render one (active_render), not the one active for editing
+    cube = add_primitive("primitive_cube_add", "Cube", 1, (0, 0, 1))
+    render = cube.data.uv_layers.new(name="Render")
+    render.active_render = True
+    cube.data.uv_layers.active = cube.data.uv_layers[0]
+    assert material.uv_layer(cube.data).name == "Render"
