@@ -191,7 +191,10 @@ def test_cutout_plane_against_cycles(fresh_scene, addon, principled_alpha, inter
     assert any(e.name == "Card" and e.reason.startswith("alpha cut-out") for e in report.entries), report.lines()
     # The Mix with a Transparent BSDF and the image colour are read as a node graph: nothing to note
     assert [e.reason for e in report.entries if e.name == "material Cut"] == []
-    assert isinstance(rt_scene.materials["Cut"], rtcore.materials.Mix)
+    graph = rt_scene.materials["Cut"]
+    assert isinstance(graph, rtcore.materials.Principled if principled_alpha else rtcore.materials.Mix)
+    textured = graph if principled_alpha else graph.b
+    assert isinstance(textured.base_color, rtcore.materials.Image)
     rt_camera.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
     got = rtcore.render(rt_scene, rt_camera, passes=("index",))["index"]
     want = cycles.render_cycles(camera).index
