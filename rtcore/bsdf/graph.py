@@ -1,0 +1,66 @@
+"""A material's shader graph (:mod:`rtcore.materials`) as :class:`~rtcore.bsdf.Closures` at hits.
+
+The graph's nodes give their inputs per hit (:func:`rtcore.materials.value`: constants,
+textures, colour attributes); each BSDF node becomes its closures here, Mix and Add Shaders
+combine them as Cycles does. Inputs a graph node does not carry take Blender's defaults.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import materials
+from . import closures as c
+from .principled import PrincipledInputs, principled
+
+#: Principled inputs read from the graph node: (attribute, width)
+_PRINCIPLED = {"base_color": 3, "metallic": 1, "roughness": 1, "ior": 1, "alpha": 1, "subsurface_weight": 1,
+               "specular_ior_level": 1, "specular_tint": 3, "anisotropic": 1, "transmission": 1,
+               "coat_weight": 1, "coat_roughness": 1, "coat_ior": 1, "coat_tint": 3, "sheen_weight": 1,
+               "sheen_tint": 3, "sheen_roughness": 1}
+
+
+def _input(node, name, ctx, width, default=None):
+    """(N,) or (N, 3) the node's input ``name`` at the hits, ``default`` if the node has none."""
+    source = getattr(node, name, None)
+    if source is None:
+        return default
+    v = materials.value(source, ctx, width)
+    return v[:, 0] if width == 1 else v
+
+
+def closures(shader, ctx, mu: NDArray, backfacing: NDArray | None = None) -> c.Closures:
+    """The closures of graph ``shader`` at ``ctx.n`` hits seen at view cosines ``mu`` (N,)."""
+    n = ctx.n
+    backfacing = np.zeros(n, bool) if backfacing is None else backfacing
+    if shader is None:
+        return c.Closures(n)
+    if isinstance(shader, materials.Mix):
+        f = _input(shader, "factor", ctx, 1)
+        return c.mix(f, closures(shader.a, ctx, mu, backfacing), closures(shader.b, ctx, mu, backfacing))
+    if isinstance(shader, materials.Add):
+        return c.add(closures(shader.a, ctx, mu, backfacing), closures(shader.b, ctx, mu, backfacing))
+    distribution = getattr(shader, "distribution", None)
+    if isinstance(shader, materials.Principled):
+        values = {k: v for k, w in _PRINCIPLED.items() if (v := _input(shader, k, ctx, w)) is not None}
+        emission = _input(shader, "emission", ctx, 3) * _input(shader, "emission_strength", ctx, 1)[:, None]
+        p = PrincipledInputs(n, emission=emission, distribution=distribution or "MULTI_GGX", **values)
+        return principled(p, mu, backfacing)
+    if isinstance(shader, materials.Diffuse):
+        return c.diffuse(_input(shader, "color", ctx, 3))
+    if isinstance(shader, materials.Glossy):
+        rough = _input(shader, "roughness", ctx, 1, np.full(n, 0.5))
+        return c.glossy(_input(shader, "color", ctx, 3), rough, mu, distribution or "MULTI_GGX")
+    if isinstance(shader, materials.Glass):
+        rough = _input(shader, "roughness", ctx, 1, np.zeros(n))
+        return c.glass(_input(shader, "color", ctx, 3), rough, _input(shader, "ior", ctx, 1), mu, backfacing,
+                       distribution or "MULTI_GGX_GLASS")
+    if isinstance(shader, materials.Transparent):
+        return c.transparent(_input(shader, "color", ctx, 3))
+    if isinstance(shader, materials.Emission):
+        return c.emission(_input(shader, "color", ctx, 3) * _input(shader, "strength", ctx, 1)[:, None])
+    translucent = getattr(materials, "Translucent", None)
+    if translucent is not None and isinstance(shader, translucent):
+        return c.translucent(_input(shader, "color", ctx, 3))
+    raise TypeError(f"material: unsupported shader node {type(shader).__name__}")
