@@ -5,7 +5,8 @@ The node is a stack of layers, each taking its share of the weight left by those
 1. alpha: a transparent closure of ``1 − alpha``;
 2. sheen (weight × tint): attenuates what is below by its albedo;
 3. coat (dielectric GGX of Coat IOR and Roughness): attenuates by its albedo estimate
-   (``closure_layering_weight``), then tints what is below by ``coat_tint^(1 / cos_t)``;
+   (``closure_layering_weight``; from Blender 5 without its energy-preservation darkening),
+   then tints what is below by ``coat_tint^(1 / cos_t)``;
 4. emission, under sheen and coat;
 5. metallic: an F82-Tint conductor of ``f0 = base colour`` and ``F82 = specular tint``,
    then ``weight × (1 − metallic)``;
@@ -39,6 +40,10 @@ APPROXIMATED = {"sheen": "the sheen layer's albedo does not attenuate the layers
 _WHITE = (1.0, 1.0, 1.0)
 #: Cycles' CLOSURE_WEIGHT_CUTOFF: lighter layers are not made
 CUTOFF = 1e-5
+#: From this Blender version the coat attenuates the layers under it by its albedo estimate
+#: without its energy-preservation darkening (measured: Cycles 5.3 so, 4.5 with it; 5.0 to 5.2
+#: not measured, assumed as 5.3)
+COAT_LAYERING_UNDARKENED = (5, 0)
 
 
 @dataclass
@@ -65,6 +70,8 @@ class PrincipledInputs:
     sheen_roughness: NDArray = 0.5
     emission: NDArray = (0.0, 0.0, 0.0)   # colour times strength
     distribution: str = "MULTI_GGX"
+    #: the Blender (Cycles) version whose layering to follow (:data:`COAT_LAYERING_UNDARKENED`)
+    version: tuple = (5, 3)
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -72,7 +79,7 @@ class PrincipledInputs:
             self.base_color = (0.8, 0.8, 0.8)
         for name, default in self.__dataclass_fields__.items():
             value = getattr(self, name)
-            if name in ("n", "distribution", "extra"):
+            if name in ("n", "distribution", "version", "extra"):
                 continue
             colour = isinstance(default.default, tuple) or name == "base_color"
             shape = (self.n, 3) if colour else (self.n,)
@@ -162,7 +169,8 @@ def _coat(p: PrincipledInputs, mu, weight, out: Closures) -> NDArray:
     alpha = rough ** 2
     _add_glossy(out, Lobe("reflection", coat * weight * dark,
                           {"alpha_x": alpha, "alpha_y": alpha, "ior": ior, "fresnel": "dielectric"}), albedo)
-    weight = energy.layering_weight(coat * dark * albedo, weight)
+    layered = albedo if tuple(p.version) >= COAT_LAYERING_UNDARKENED else dark * albedo
+    weight = energy.layering_weight(coat * layered, weight)
     # The coat's tint over an optical depth of 1 / cos of the refracted view ray
     cos_t = np.sqrt(1.0 - (1.0 / ior) ** 2 * (1.0 - mu * mu))
     tinted = np.power(np.maximum(p.coat_tint, 0.0), (1.0 / cos_t)[:, None])

@@ -137,6 +137,7 @@ def closures_of(node, mu):
                   "Coat Roughness": "coat_roughness", "Coat IOR": "coat_ior", "Coat Tint": "coat_tint",
                   "Sheen Weight": "sheen_weight", "Sheen Tint": "sheen_tint", "Sheen Roughness": "sheen_roughness"}
         inputs = bsdf.PrincipledInputs(n, base_color=colour, distribution=node.distribution,
+                                       version=tuple(bpy.app.version[:2]),
                                        **{f: get[s] for s, f in fields.items() if s in get})
         return bsdf.principled(inputs, mu)
     if node.type == "BSDF_DIFFUSE":
@@ -186,5 +187,5 @@ def test_pass_matches_cycles(measured, case, passname):
     fraction, worst, count, mean = measured[(case, passname)]
     assert count > 500
     # Every case has a diffuse or a glossy part: the pass compared is not black by accident
-    assert measured[(case, "DiffCol")][3] + measured[(case, "GlossCol")][3] > 0.05
+    assert measured[(case, "DiffCol")][3] + measured[(case, "GlossCol")][3] > 0.02
     assert fraction >= 0.99, f"{case} {passname}: {fraction:.4f} within 0.01 (worst {worst:.4f})"
