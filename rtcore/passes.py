@@ -174,8 +174,12 @@ PASSES: Mapping[str, Pass] = _rows(
          description="world-space shading normal facing the camera (as Cycles' Normal)"),
     Pass("diffcol", "DiffCol", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Diffuse Color",),
          blender_native=True,
-         description="diffuse albedo at the first hit: base colour x (1 - metallic) x (1 - transmission) "
-                     "(as Cycles' DiffCol with Specular IOR Level 0)"),
+         description="diffuse albedo at the first hit: the diffuse closures' weights as Cycles' "
+                     "Principled layers leave them (as Cycles' DiffCol)"),
+    Pass("glosscol", "GlossCol", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Glossy Color",),
+         blender_native=True,
+         description="glossy albedo at the first hit: the reflection albedo of every glossy and glass "
+                     "closure (as Cycles' GlossCol)"),
     Pass("position", "Position", "XYZ", np.float64, 0.0, None, "VECTOR",
          blender_native=True, exr_default=True,
          description="world-space hit point"),

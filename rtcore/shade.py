@@ -70,13 +70,37 @@ def _material_ids(scene: Scene) -> tuple[list, NDArray]:
     return graphs, np.array([position.get(o.material, 0) for o in scene.objects], dtype=np.int64)
 
 
-def diffuse_color(scene: Scene, hits) -> NDArray:
-    """(N, 3) the DiffCol pass at ``hits``: the hit material's diffuse albedo (0 on misses)."""
-    albedo = np.zeros((len(hits.t), 3))
+def diffuse_color(scene: Scene, hits, directions: NDArray) -> NDArray:
+    """(N, 3) the DiffCol pass at ``hits`` seen along ``directions`` (N, 3): the diffuse
+    closures' weights as Cycles' layers leave them (:func:`closure_colors`; 0 on misses)."""
+    return closure_colors(scene, hits, directions)["diffuse"]
+
+
+def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray]:
+    """The colours Cycles' passes read from the closures at ``hits`` seen along ``directions``
+    (N, 3), each (N, 3) and 0 on misses: ``diffuse`` (DiffCol), ``glossy`` (GlossCol) and
+    ``transmission`` (TransCol). Each object's material graph becomes its closures as Cycles
+    builds them (:func:`rtcore.bsdf.graph.closures`, at the hits' view cosines; a loop over objects)."""
+    from .bsdf import graph
+
+    n = len(hits.t)
+    out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission")}
+    graphs, of_object = _material_ids(scene)
     hit = hits.hit
-    if hit.any():
-        albedo[hit] = surfaces(scene, hits.subset(hit)).diffuse
-    return albedo
+    # The shading normal on the side the ray comes from, and the cosine to the viewer
+    back = dot(hits.normal, directions) > 0
+    N = normalize(hits.shading_normal * np.where(back, -1.0, 1.0)[:, None])
+    mu = np.clip(-dot(N, directions), 1e-6, 1.0)
+    for k in np.unique(hits.obj[hit]):
+        rows = np.flatnonzero(hit & (hits.obj == k))
+        graph_k = graphs[of_object[k]]
+        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if materials.varies(graph_k)
+               else materials.HitContext(len(rows)))
+        found = graph.closures(graph_k, ctx, mu[rows], back[rows])
+        out["diffuse"][rows] = found.diffuse_color
+        out["glossy"][rows] = found.glossy_color
+        out["transmission"][rows] = found.transmission_color
+    return out
 
 
 def _hit_context(shape, hits) -> materials.HitContext:

@@ -33,7 +33,8 @@ def red_scene():
     corners[..., 0], corners[..., 3] = RED[0], 1.0
     ico = Mesh.icosphere(2, 0.6, (1.3, 0.0, 0.6))
     ico = Mesh(ico.vertices, ico.faces, colors={"Col": corners[: len(ico.faces)]})
-    scene.materials["painted"] = m.Principled(m.ColorAttribute("Col"))
+    # Specular IOR Level 0: no dielectric layer, DiffCol is the colour itself (the layers: test_principled_cycles)
+    scene.materials["painted"] = m.Principled(m.ColorAttribute("Col"), specular_ior_level=m.Constant(0.0))
     scene.materials["white"] = Material(base_color=(0.8, 0.8, 0.8))
     scene.add(Sphere((-0.5, 0.0, 0.8), 0.8), name="ball", index=1, material="red graph")
     scene.add(ico, name="ico", index=2, material="painted")
@@ -109,10 +110,11 @@ def test_trace_and_forward_agree_on_the_red(renders):
 def test_diffcol_is_the_graphs_diffuse_albedo():
     scene, camera = red_scene()
     scene.materials["red graph"] = m.Principled(m.Constant(RED), metallic=m.Constant(0.25),
-                                                transmission=m.Constant(0.5))
+                                                transmission=m.Constant(0.5), specular_ior_level=m.Constant(0.0))
     out = render(scene, camera, passes=("diffcol", "index"))
     where = out["index"] == 1
-    want = np.float32(np.array(RED) * ((1 - 0.25) * (1 - 0.5)))  # base · (1 − metallic) · (1 − transmission)
+    # base · (1 − metallic) · (1 − transmission): Cycles' layers without the specular one
+    want = np.float32(np.array(RED) * ((1 - 0.25) * (1 - 0.5)))
     np.testing.assert_allclose(out["diffcol"][where], np.tile(want, (where.sum(), 1)), rtol=1e-7)
 
 

@@ -53,7 +53,8 @@ def raw_pixels(path) -> np.ndarray:
 def test_table_holds_blenders_names_and_the_output_sets():
     blender = {name: (row.blender, row.channels) for name, row in PASSES.items() if row.blender_native}
     assert blender == {"combined": ("Combined", "RGBA"), "depth": ("Depth", "Z"), "index": ("IndexOB", "X"),
-                       "normal": ("Normal", "XYZ"), "position": ("Position", "XYZ"), "diffcol": ("DiffCol", "RGB")}
+                       "normal": ("Normal", "XYZ"), "position": ("Position", "XYZ"), "diffcol": ("DiffCol", "RGB"),
+                       "glosscol": ("GlossCol", "RGB")}
     assert PASSES["depth"].file_background == DEPTH_BACKGROUND == 1e10
     assert PASSES["depth"].background == np.inf
     assert by_blender_name("Object Index") is PASSES["index"] is by_blender_name("IndexOB")

@@ -105,7 +105,8 @@ def quad_scene(shader):
 
 def test_diffcol_reads_the_texture_at_the_hits_uv():
     texture = ImageTexture(PIXELS, "Closest", "REPEAT", "Linear")
-    scene, camera = quad_scene(m.Principled(m.Image(texture)))
+    # Specular IOR Level 0: DiffCol is the texture itself (no dielectric layer over it)
+    scene, camera = quad_scene(m.Principled(m.Image(texture), specular_ior_level=m.Constant(0.0)))
     out = render(scene, camera, passes=("diffcol", "position", "index"))
     hit = out["index"] == 1
     assert hit.sum() > 50
