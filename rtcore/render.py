@@ -168,9 +168,10 @@ def _tile_passes(scene, camera, options, tile, passes, rays, hits, counted, xs, 
             # Normals facing the incoming ray, as Cycles flips back faces
             facing = np.where((dot(hits.shading_normal, rays.directions) > 0)[:, None], -1.0, 1.0)
             value = np.where(hit[:, None], hits.shading_normal * facing, 0.0)
-        elif name in ("diffcol", "glosscol"):
-            colours = shade_module.closure_colors(scene, hits, rays.directions)
-            value = colours["diffuse" if name == "diffcol" else "glossy"]
+        elif name == "diffcol":
+            value = shade_module.closure_colors(scene, hits, rays.directions)["diffuse"]
+        elif name == "glosscol":
+            value = shade_module.closure_colors(scene, hits, rays.directions)["glossy"]
         elif name == "position":
             value = np.where(hit[:, None], P, 0.0)
         elif name == "distance":
