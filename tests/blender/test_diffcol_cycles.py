@@ -1,10 +1,10 @@
-"""The DiffCol pass against Cycles' DiffCol (issue 11, must-show 1).
+"""The DiffCol pass against Cycles' DiffCol (issue 11, must-show 1; issue 20).
 
 Cycles' exact recipe (1 sample at its first sample position, box filter 0.01 px);
 where both see the same object, at least 99% of the pixels within 0.01 (linear,
-per channel) with Specular IOR Level 0. With Specular IOR Level at its default
-0.5 Cycles also scales the diffuse albedo by (1 − the dielectric layer's albedo):
-the figure is printed (not matched).
+per channel), with Specular IOR Level 0 and at its default 0.5 (Cycles scales the
+diffuse albedo by what the dielectric layer leaves: rtcore.bsdf does too). Measured
+before issue 20: 0% of the pixels within 0.01 at 0.5 (Cycles / rtcore 0.90).
 """
 
 import importlib
@@ -83,8 +83,7 @@ def test_diffcol_matches_cycles_with_specular_ior_level_0(fresh_scene, addon):
     assert fraction >= 0.99
 
 
-def test_diffcol_with_the_default_specular_ior_level_is_measured(fresh_scene, addon):
+def test_diffcol_matches_cycles_with_the_default_specular_ior_level(fresh_scene, addon):
     fraction, worst = within(addon, fresh_scene, 0.5)
     print(f"DiffCol, Specular IOR Level 0.5: {fraction:.4f} of pixels within 0.01 (worst {worst:.4f})")
-    # Cycles darkens the diffuse albedo under the dielectric layer; rtcore does not (yet)
-    assert worst > 0.01
+    assert fraction >= 0.99
