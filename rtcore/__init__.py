@@ -7,20 +7,41 @@
 >>> out = render(scene, cam, passes=("depth", "index"))
 """
 
-from .camera import CYCLES_SAMPLE_OFFSET, Camera
-from .csg import CSG
-from .instance import Instance
-from .passes import PASSES
-from .rays import Events, Hits, Rays, TraceOptions
-from .render import Cancelled, render
-from .scene import Light, Material, Scene, SceneObject, World
-from .shapes.box import Box
-from .shapes.curves import Curves
-from .shapes.mesh import Mesh
-from .shapes.plane import Plane, Rectangle
-from .shapes.quadric import Quadric
-from .shapes.sphere import Sphere
-from .shapes.spheres import Spheres
+from . import entry as _entry
+
+_entry.install()  # the rtcore command's SIGINT, SIGTERM and SIGHUP, before anything else is imported
+
+import sys  # noqa: E402
+import types  # noqa: E402
+
+#: Where each public name lives: imported on first use, so that `import rtcore` (and the
+#: command line's entry point, rtcore.cli) costs nothing before its signal handling is in place.
+_EXPORTS = {
+    "CYCLES_SAMPLE_OFFSET": ".camera",
+    "Camera": ".camera",
+    "CSG": ".csg",
+    "Instance": ".instance",
+    "PASSES": ".passes",
+    "Events": ".rays",
+    "Hits": ".rays",
+    "Rays": ".rays",
+    "TraceOptions": ".rays",
+    "Cancelled": ".render",
+    "render": ".render",
+    "Light": ".scene",
+    "Material": ".scene",
+    "Scene": ".scene",
+    "SceneObject": ".scene",
+    "World": ".scene",
+    "Box": ".shapes.box",
+    "Curves": ".shapes.curves",
+    "Mesh": ".shapes.mesh",
+    "Plane": ".shapes.plane",
+    "Rectangle": ".shapes.plane",
+    "Quadric": ".shapes.quadric",
+    "Sphere": ".shapes.sphere",
+    "Spheres": ".shapes.spheres",
+}
 
 __version__ = "0.1.0"
 
@@ -29,3 +50,32 @@ __all__ = [
     "Light", "Material", "Mesh", "PASSES", "Plane", "Quadric", "Rays", "Rectangle", "Scene",
     "SceneObject", "Sphere", "Spheres", "TraceOptions", "World", "render",
 ]
+
+
+def __getattr__(name: str):
+    """``rtcore.Camera`` and the other public names, imported when first asked for."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+class _Package(types.ModuleType):
+    """The package, whose ``render`` stays the function when the submodule ``rtcore.render`` is
+    imported (the import system sets the package's attribute to the submodule)."""
+
+    def __setattr__(self, name, value):
+        if name == "render" and isinstance(value, types.ModuleType) and hasattr(value, "render"):
+            value = value.render
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -37,13 +37,15 @@ def import_package(name: str, directory: str):
     return package
 
 
-def main(package: str, directory: str, connection) -> None:
+def main(package: str, directory: str, connection, parent: int | None = None) -> None:
     """Serve the parent's tiles; the process ends here (no interpreter teardown: the
     scene's arrays are views of the shared block until the end)."""
     # The parent stops its workers; a Ctrl-C to the process group is the parent's to handle
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     import_package(package, directory)
     workers = importlib.import_module(f"{package}.workers")
+    if parent is not None:
+        workers.die_with_parent(parent)
     workers.serve_shared(connection)
     sys.stdout.flush()
     sys.stderr.flush()

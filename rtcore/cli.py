@@ -32,16 +32,21 @@ benchmark's ``bench``; the core itself knows none of them.
 
 from __future__ import annotations
 
-import argparse
+import os
 import sys
+
+# The command's signals are handled from rtcore's first instruction (rtcore/__init__.py, rtcore.entry)
+from .entry import launched_as_command  # noqa: F401 (the shim's own question, below)
+
+import argparse
 import threading
 import time
-from importlib.metadata import entry_points
 
 from .commandline import (
     COMMANDS_GROUP,
     PROG,
     RENDERERS_GROUP,
+    EXIT_SIGINT,
     CommandError,
     Parser,
     check_output,
@@ -52,7 +57,6 @@ from .commandline import (
     run_guarded,
     signal_handlers,
 )
-from .workers import every_core
 
 
 # -- plug-ins -------------------------------------------------------------------------------
@@ -60,6 +64,8 @@ from .workers import every_core
 
 def plugins(group: str) -> dict:
     """Entry points of ``group``, by name (not loaded)."""
+    from importlib.metadata import entry_points
+
     return {ep.name: ep for ep in entry_points(group=group)}
 
 
@@ -197,6 +203,8 @@ def cmd_render(args) -> int:
         if not args.quiet:
             print(f"{PROG}: {ForwardReport(**photons).summary()}")
     if not args.quiet:
+        from .workers import every_core
+
         print(f"{PROG}: wrote {out} ({camera.width}x{camera.height}, {len(scene.objects)} objects, passes "
               f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; accel {options.accel}, sphere "
               f"{options.sphere}, triangle {options.triangle}, {workers or every_core()} worker(s))")
@@ -214,7 +222,26 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     with signal_handlers(threading.Event()) as cancel:
-        return run_guarded(_dispatch, argv, cancel, debug=debug)
+        status = run_guarded(_dispatch, argv, cancel, debug=debug)
+    if status == EXIT_SIGINT and launched_as_command():
+        _exit_interrupted()
+    return status
+
+
+def _exit_interrupted() -> None:
+    """End the command with status 130 now (exit-time functions run, output flushed). A
+    KeyboardInterrupt that passed through C code running Python (a pybind11 module's import:
+    OpenImageIO's) leaves CPython's flag set that ends the process by SIGINT at its normal exit,
+    whatever the status (seen 1 time in 20 at ~0.9 s)."""
+    import atexit
+
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 (a closed stream: nothing to save)
+            pass
+    os._exit(EXIT_SIGINT)
 
 
 def _dispatch(argv: list[str], cancel: threading.Event) -> int:

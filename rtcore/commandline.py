@@ -45,7 +45,18 @@ class CommandError(Exception):
 
 
 class Terminated(BaseException):
-    """Raised in the main process on SIGTERM, so that cleanup runs."""
+    """Raised in the main process on SIGTERM (or SIGHUP: a closed terminal), so that cleanup runs.
+
+    Attributes
+    ----------
+    status : int
+        The exit status: :data:`EXIT_SIGTERM`, or 129 for SIGHUP.
+    """
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signal.Signals(signum).name)
+        self.status = EXIT_SIGTERM if signum == signal.SIGTERM else 128 + int(signum)
+        self.line = "terminated" if signum == signal.SIGTERM else f"terminated ({signal.Signals(signum).name})"
 
 
 class Parser(argparse.ArgumentParser):
@@ -200,9 +211,9 @@ def run_guarded(command, *args, debug: bool = False) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"{PROG}: interrupted\n")
         return EXIT_SIGINT
-    except Terminated:
-        sys.stderr.write(f"{PROG}: terminated\n")
-        return EXIT_SIGTERM
+    except Terminated as exc:
+        sys.stderr.write(f"{PROG}: {exc.line}\n")
+        return exc.status
     except SystemExit:
         raise
     except expected_errors() as exc:
@@ -221,9 +232,10 @@ def run_guarded(command, *args, debug: bool = False) -> int:
 @contextlib.contextmanager
 def signal_handlers(cancel: threading.Event):
     """For the duration: SIGINT sets ``cancel`` and raises KeyboardInterrupt,
-    SIGTERM raises :class:`Terminated`, in this process only. Forked render
-    workers ignore SIGINT (the parent stops them cleanly) and die on SIGTERM as
-    usual. Off the main thread (a test's thread) nothing is installed."""
+    SIGTERM and SIGHUP raise :class:`Terminated`, in this process only. Forked render
+    workers ignore SIGINT (the parent stops them cleanly), die on SIGTERM and SIGHUP
+    as usual, and with their parent whatever ends it (:func:`rtcore.workers.die_with_parent`).
+    Off the main thread (a test's thread) nothing is installed."""
     main_pid = os.getpid()
 
     def on_sigint(signum, frame):
@@ -233,16 +245,18 @@ def signal_handlers(cancel: threading.Event):
 
     def on_sigterm(signum, frame):
         if os.getpid() == main_pid:
-            raise Terminated
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        os.kill(os.getpid(), signal.SIGTERM)
+            raise Terminated(signum)
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
 
     if threading.current_thread() is not threading.main_thread():
         yield cancel
         return
-    previous = {signal.SIGINT: signal.getsignal(signal.SIGINT), signal.SIGTERM: signal.getsignal(signal.SIGTERM)}
+    ending = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, *ending)}
     signal.signal(signal.SIGINT, on_sigint)
-    signal.signal(signal.SIGTERM, on_sigterm)
+    for signum in ending:
+        signal.signal(signum, on_sigterm)
     try:
         yield cancel
     finally:

@@ -74,10 +74,24 @@ def start_method(asked: str | None = None) -> str:
 # -- the worker's side --------------------------------------------------------------------
 
 
-def _serve(function, connection) -> None:
+def die_with_parent(parent: int) -> None:
+    """End this process when its parent ``parent`` ends, however it ends (SIGHUP, SIGKILL...):
+    Linux's ``PR_SET_PDEATHSIG`` (elsewhere a worker ends at its pipe's end, after its item)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # it ended before that
+        os._exit(1)
+
+
+def _serve(function, connection, parent: int | None = None) -> None:
     """A worker: ``function(item)`` for every ``(k, item)`` it receives, until ``None``."""
     # The parent stops its workers; a Ctrl-C to the process group is the parent's to handle
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if parent is not None:
+        die_with_parent(parent)
     try:
         while (task := connection.recv()) is not None:
             k, item = task
@@ -138,7 +152,7 @@ def forked_map(function: Callable, items: Sequence, workers: int, check: Callabl
     context = multiprocessing.get_context("fork")
 
     def start(connection):
-        process = context.Process(target=_serve, args=(function, connection), daemon=True)
+        process = context.Process(target=_serve, args=(function, connection, os.getpid()), daemon=True)
         process.start()
         return process
 
@@ -175,7 +189,7 @@ def spawned_map(function: Callable, shared, items: Sequence, workers: int, check
 
     def start(connection):
         # Only stdlib types: the worker unpickles this before it can import rtcore
-        worker = {"package": package, "directory": directory, "connection": connection}
+        worker = {"package": package, "directory": directory, "connection": connection, "parent": os.getpid()}
         process = context.Process(target=runpy.run_path, args=(bootstrap,), daemon=True,
                                   kwargs={"init_globals": {"WORKER": worker}, "run_name": "__rtcore_worker__"})
         with _plain_main():

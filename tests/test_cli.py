@@ -291,19 +291,67 @@ def slow_scene(tmp_path_factory):
     return path
 
 
-def _interrupt(path, out, signum, extra=(), wait=1.5, group=False):
-    """Start a render, signal it (or, as Ctrl-C does, its whole process group)."""
-    proc = subprocess.Popen(PY + ["render", str(path), "-o", str(out), *extra], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=group)
-    time.sleep(wait)                                  # imported, loaded, rendering
+def _readable(fd: int, seconds: float) -> bool:
+    import select
+
+    return bool(select.select([fd], [], [], seconds)[0])
+
+
+def _read_all(fd: int) -> bytes:
+    """What is left on a pty's master side once its writer has exited (the test keeps the slave
+    side open, so nothing is lost to EIO; a pty passes data on asynchronously: wait until it is quiet)."""
+    data = b""
+    while _readable(fd, 1.0):
+        data += os.read(fd, 65536)
+    return data
+
+
+def terminal_lines(data: bytes) -> list[str]:
+    """The lines a terminal keeps of ``data``: without the progress bar that redraws itself
+    (``rtcore:  25%|##   | 3/12 [00:01<00:03, 2.9tile/s]``)."""
+    import re
+
+    text = re.sub(r"\x1b\[[0-9;]*[A-Za-z]", "", data.decode(errors="replace"))
+    text = re.sub(r"rtcore:\s*\d+%\|.*?\]", "", text)
+    parts = [part.strip() for part in text.replace("\r", "\n").splitlines()]
+    return [part for part in parts if part]
+
+
+def start_rendering(args, group=False):
+    """Start ``rtcore render ARGS`` with stderr on a terminal, and return once it says it is
+    rendering: its progress bar appears (never a fixed wait). ``(process, pty master, bar text)``."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # (a bar needs columns)
+    proc = subprocess.Popen(PY + [str(a) for a in args], stdout=subprocess.PIPE, stderr=slave, text=True,
+                            cwd=ROOT, start_new_session=group)
+    seen, deadline = b"", time.monotonic() + 120
+    while b"%|" not in seen and time.monotonic() < deadline and proc.poll() is None:
+        if _readable(master, 0.1):
+            seen += os.read(master, 65536)
+    assert b"%|" in seen, f"no progress bar: {seen!r} {proc.poll()}"
+    return proc, (master, slave), seen
+
+
+def _interrupt(path, out, signum, extra=(), group=False):
+    """Start a render, wait until it renders, signal it (or, as Ctrl-C does, its whole process group)."""
+    proc, (master, slave), seen = start_rendering(["render", path, "-o", out, *extra], group=group)
     assert proc.poll() is None, "the render finished before the signal: make it slower"
     sent = time.perf_counter()
     if group:
         os.killpg(proc.pid, signum)
     else:
         proc.send_signal(signum)
-    stdout, stderr = proc.communicate(timeout=30)
-    return proc.returncode, time.perf_counter() - sent, stdout, stderr
+    stdout, _ = proc.communicate(timeout=30)
+    elapsed = time.perf_counter() - sent
+    stderr = "\n".join(terminal_lines(seen + _read_all(master)))
+    os.close(master)
+    os.close(slave)
+    return proc.returncode, elapsed, stdout, stderr
 
 
 @pytest.mark.parametrize("extra, group", [((), False), (("--workers", "2", "--tile-size", "32"), False),
@@ -334,3 +382,96 @@ def test_sigterm_cleans_up(slow_scene, tmp_path):
     assert status == 143 and "rtcore: terminated" in stderr
     assert elapsed < STOP_SECONDS
     assert list(tmp_path.iterdir()) == []
+
+
+# -- Ctrl-C at any moment, workers that end with their parent ---------------------------------
+
+#: Seconds after the start at which the signal comes: Python's start-up (0-0.05 s here, 0.1 s at a
+#: load of 50), rtcore's imports (to about 0.5 s), the scene's load, the render.
+MOMENTS = (0.0, 0.02, 0.05, 0.1, 0.2, 0.35, 0.6, 1.0, 1.6, 2.5)
+
+
+def _command(form: str) -> list[str]:
+    if form == "python -m":
+        return PY
+    script = Path(sys.executable).with_name("rtcore")
+    if not script.exists():
+        pytest.skip("the rtcore console script is not installed in this environment")
+    return [str(script)]
+
+
+def before_rtcore(status: int, stderr: str) -> bool:
+    """Whether the signal came in Python's own start-up, before rtcore's first instruction: the
+    default SIGINT (death by the signal, silent), or Python's KeyboardInterrupt with no frame of
+    rtcore's (in ``site`` and its ``.pth`` files, e.g. an editable install's finder: status 1; or
+    while the import system looks for the package: death by SIGINT)."""
+    if status == -signal.SIGINT and stderr == "":
+        return True
+    return status in (1, -signal.SIGINT) and stderr.rstrip().endswith("KeyboardInterrupt") and \
+        str(ROOT / "rtcore") not in stderr
+
+
+@pytest.mark.parametrize("form", ["console script", "python -m"])
+def test_ctrl_c_at_any_moment_is_one_line_and_keeps_the_output(slow_scene, tmp_path, form):
+    command = _command(form)
+    out = tmp_path / "out.png"
+    outcomes = []
+    for moment in MOMENTS:
+        out.write_bytes(b"the previous render")
+        proc = subprocess.Popen(command + ["render", str(slow_scene), "-o", str(out)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        time.sleep(moment)  # a moment to sample, not a wait for readiness
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+        assert proc.returncode != 0, f"at {moment} s the render finished first: make it slower"
+        clean = proc.returncode == 130 and stderr == "rtcore: interrupted\n" and stdout == ""
+        assert clean or before_rtcore(proc.returncode, stderr), f"at {moment} s: {proc.returncode} {stderr}"
+        assert out.read_bytes() == b"the previous render", moment
+        assert [p.name for p in tmp_path.iterdir()] == ["out.png"], moment
+        outcomes.append("130" if clean else "python start-up")
+    # Python's own start-up is over within 1 s even on a machine 3x slower and busy
+    assert outcomes[MOMENTS.index(1.0):] == ["130"] * 3, outcomes
+
+
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(p) for p in path.read_text().split()] if path.exists() else []
+
+
+def _running(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc and PR_SET_PDEATHSIG")
+@pytest.mark.parametrize("signum, status", [(signal.SIGHUP, 129), (signal.SIGKILL, -signal.SIGKILL)],
+                         ids=["SIGHUP", "SIGKILL"])
+def test_forked_workers_end_with_their_parent(slow_scene, tmp_path, signum, status):
+    """A closed terminal (SIGHUP) or any death of the parent ends its render workers."""
+    proc, (master, slave), _ = start_rendering(["render", slow_scene, "-o", tmp_path / "o.exr", "--workers", "2",
+                                                "--tile-size", "32"])
+    deadline = time.monotonic() + 60
+    while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    workers = _children(proc.pid)
+    assert len(workers) >= 2, workers  # (and multiprocessing's resource tracker, if it runs)
+    proc.send_signal(signum)
+    assert proc.wait(timeout=30) == status
+    deadline = time.monotonic() + STOP_SECONDS
+    while any(map(_running, workers)) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.close(master)
+    os.close(slave)
+    assert not any(map(_running, workers)), f"workers {workers} outlived their parent"
+    assert list(tmp_path.iterdir()) == [] or signum == signal.SIGKILL
+
+
+def test_the_entry_point_is_a_thin_shim():
+    """Importing the console script's target imports neither NumPy nor the renderer: the command's
+    signals are handled before the heavy imports."""
+    code = "import sys, rtcore.cli; print(sorted(m for m in sys.modules if m.split('.')[0] in ('numpy', 'rtcore')))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "['rtcore', 'rtcore.cli', 'rtcore.commandline', 'rtcore.entry']"
