@@ -19,6 +19,7 @@ import types  # noqa: E402
 _EXPORTS = {
     "CYCLES_SAMPLE_OFFSET": ".camera",
     "Camera": ".camera",
+    "PanoramicCamera": ".camera",
     "CSG": ".csg",
     "Instance": ".instance",
     "PASSES": ".passes",
@@ -47,7 +48,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Box", "CSG", "Curves", "CYCLES_SAMPLE_OFFSET", "Camera", "Cancelled", "Events", "Hits", "Instance",
-    "Light", "Material", "Mesh", "PASSES", "Plane", "Quadric", "Rays", "Rectangle", "Scene",
+    "Light", "Material", "Mesh", "PanoramicCamera", "PASSES", "Plane", "Quadric", "Rays", "Rectangle", "Scene",
     "SceneObject", "Sphere", "Spheres", "TraceOptions", "World", "render",
 ]
 
