@@ -44,6 +44,12 @@ def _cluster(text: str) -> str:
     return text
 
 
+def _scheduler(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a scheduler's address such as tcp://HOST:8786, got ''")
+    return text.strip()
+
+
 def add_options(parser: argparse.ArgumentParser, *, frames: bool = True) -> None:
     """Add ``--cluster``, ``--scheduler``, ``--split``, ``--chunk``, ``--resume``
     (and ``--frames`` unless the parser has its own) to a render parser."""
@@ -55,8 +61,12 @@ def add_options(parser: argparse.ArgumentParser, *, frames: bool = True) -> None
     where = group.add_mutually_exclusive_group()
     where.add_argument("--cluster", type=_cluster, metavar="local:N",
                        help="render on a new local Dask cluster of N worker processes (one thread each)")
-    where.add_argument("--scheduler", metavar="tcp://HOST:8786",
-                       help="render on the existing Dask cluster of this scheduler")
+    where.add_argument("--scheduler", type=_scheduler, metavar="tcp://HOST:8786",
+                       help="render on the existing Dask cluster of this scheduler (tls://HOST:8786 with the "
+                            "--tls-* certificates; docs/distributed.md: whom a cluster trusts)")
+    group.add_argument("--tls-ca-file", metavar="CA.pem", help="the certificate authority of a tls:// scheduler")
+    group.add_argument("--tls-cert", metavar="CERT.pem", help="this client's certificate for a tls:// scheduler")
+    group.add_argument("--tls-key", metavar="KEY.pem", help="the key of --tls-cert")
     group.add_argument("--split", choices=SPLITS, default="frames",
                        help="one task per frame (default), or the tiles of one large image across the cluster")
     group.add_argument("--chunk", type=positive_int, default=1, metavar="N",
@@ -67,7 +77,8 @@ def add_options(parser: argparse.ArgumentParser, *, frames: bool = True) -> None
 def wanted(args, *, own_frames: bool = True) -> bool:
     """Whether the parsed ``args`` ask for a distributed (or resumable) render;
     ``own_frames``: ``--frames`` is this module's (a serial frame list counts)."""
-    return bool(getattr(args, "cluster", None) or getattr(args, "scheduler", None) or getattr(args, "resume", False)
+    return bool(getattr(args, "cluster", None) or getattr(args, "scheduler", None) is not None
+                or getattr(args, "resume", False)
                 or getattr(args, "split", "frames") == "tiles" or (own_frames and getattr(args, "frames", None)))
 
 
@@ -107,7 +118,9 @@ def run(args, source: Source, cancel=None, *, output: str | None = None) -> int:
                 "max_depth": 4 if max_depth is None else max_depth, "resume": args.resume, "cancel": cancel}
     if args.split == "tiles" and len(frames) > 1:
         raise DistributedError("--split tiles renders one image: give --frame N (or no frame), not a range")
-    remote = args.cluster or args.scheduler
+    remote = args.cluster or args.scheduler is not None
+    tls = {"ca_file": getattr(args, "tls_ca_file", None), "cert": getattr(args, "tls_cert", None),
+           "key": getattr(args, "tls_key", None)}
     with progress_bar(quiet=args.quiet, unit="frame" if args.split == "frames" else "block") as bar:
         def step(done, total, *_):
             bar.start(total)
@@ -116,7 +129,7 @@ def run(args, source: Source, cancel=None, *, output: str | None = None) -> int:
         try:
             if remote:
                 quiet = not getattr(args, "debug", False)
-                with connect(cluster=args.cluster, scheduler=args.scheduler, quiet=quiet) as client:
+                with connect(cluster=args.cluster, scheduler=args.scheduler, quiet=quiet, tls=tls) as client:
                     report = _render(source, frames, output, client, args, settings, step)
             else:
                 report = _render(source, frames, output, None, args, settings, step)

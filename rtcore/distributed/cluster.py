@@ -28,7 +28,7 @@ LOCAL_SCHEDULER = {
     "distributed.scheduler.worker-saturation": 1.0,
 }
 
-#: Seconds to wait for a scheduler to answer and for its first worker.
+#: Seconds to wait for a scheduler to answer (Dask's distributed.comm.timeouts.connect) and for its first worker.
 CONNECT_SECONDS = 30
 WORKER_SECONDS = 60
 
@@ -55,25 +55,118 @@ def _distributed():
     return distributed
 
 
+def security_for(scheduler: str, tls: dict | None = None):
+    """The :class:`distributed.Security` of a connection to ``scheduler``: the certificates
+    ``tls`` names (``ca_file``, ``cert``, ``key``: paths), else Dask's own configuration
+    (``distributed.comm.tls.*``); encryption required for a ``tls://`` address.
+
+    Raises
+    ------
+    DistributedError
+        A ``tls://`` address without certificates, or a certificate file that is missing.
+    """
+    distributed = _distributed()
+    tls = {k: v for k, v in (tls or {}).items() if v}
+    for name, path in tls.items():
+        if not os.path.isfile(path):
+            raise DistributedError(f"{path}: no such file (the TLS {name.replace('_', ' ')} for {scheduler})")
+    encrypted = scheduler.startswith("tls://")
+    if tls:
+        if not encrypted:
+            raise DistributedError(f"{scheduler}: TLS certificates were given for a scheduler that does not use "
+                                   "TLS (its address would start with tls://)")
+        if not tls.get("ca_file") or not tls.get("cert"):
+            raise DistributedError(f"{scheduler}: a TLS scheduler needs --tls-ca-file and --tls-cert (and "
+                                   "--tls-key unless the certificate file holds the key)")
+        return distributed.Security(tls_ca_file=tls["ca_file"], tls_client_cert=tls["cert"],
+                                    tls_client_key=tls.get("key"), require_encryption=True)
+    security = distributed.Security()  # Dask's configuration
+    if encrypted and not security.tls_ca_file:
+        raise DistributedError(f"{scheduler}: a TLS scheduler needs certificates: give --tls-ca-file, --tls-cert "
+                               "and --tls-key (or set distributed.comm.tls.ca-file and .client.cert/.key in "
+                               "Dask's configuration)")
+    return security
+
+
+def _client(distributed, scheduler: str, security):
+    """A client of ``scheduler``, or one line naming it: unreachable, silent, or not speaking Dask."""
+    if not scheduler.strip():
+        raise DistributedError("--scheduler '': expected a scheduler's address such as tcp://HOST:8786")
+    try:
+        seconds = connect_seconds()
+        _identity(scheduler, security, seconds)  # the Client's own start never gives up on a silent peer
+        return distributed.Client(scheduler, timeout=f"{seconds}s", security=security)
+    except TimeoutError:
+        raise DistributedError(f"{scheduler}: no answer from a Dask scheduler in {seconds:g} s (a frozen "
+                               "scheduler, or another service on that port?)") from None
+    except OSError as exc:
+        raise DistributedError(f"{scheduler}: cannot reach the Dask scheduler ({_short(error_message(exc))})") from None
+    except (MemoryError, ValueError, TypeError, EOFError) as exc:  # another protocol's bytes read as Dask's frames
+        raise DistributedError(f"{scheduler}: does not answer as a Dask scheduler (another service on that port? "
+                               f"{type(exc).__name__}: {_short(error_message(exc))})") from None
+    except Exception as exc:  # noqa: BLE001 (whatever the handshake raised: still the address's fault)
+        raise DistributedError(f"{scheduler}: the Dask handshake failed ({type(exc).__name__}: "
+                               f"{_short(error_message(exc))})") from None
+
+
+def _identity(scheduler: str, security, seconds: float) -> dict:
+    """The scheduler's ``identity``, asked on a connection of its own, within ``seconds`` for the
+    handshake and as many for the answer.
+
+    Raises
+    ------
+    TimeoutError
+        No answer in time. (OSError: no connection; other errors: the peer does not speak Dask.)
+    """
+    import asyncio
+
+    from distributed.comm import connect as comm_connect
+
+    async def ask():
+        comm = await comm_connect(scheduler, timeout=seconds, **security.get_connection_args("client"))
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await asyncio.wait_for(comm.read(), seconds)
+        finally:
+            comm.abort()
+
+    answer = asyncio.run(asyncio.wait_for(ask(), 3 * seconds))
+    if not isinstance(answer, dict) or answer.get("type") != "Scheduler":
+        raise ValueError(f"it answered {_short(repr(answer), 60)}, not as a scheduler")
+    return answer
+
+
+def connect_seconds() -> float:
+    """Seconds to wait for a scheduler's answer: Dask's ``distributed.comm.timeouts.connect``
+    (:data:`CONNECT_SECONDS` unless configured)."""
+    import dask
+    from dask.utils import parse_timedelta
+
+    return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.connect", CONNECT_SECONDS), "s"))
+
+
+def _short(text: str, limit: int = 200) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 @contextlib.contextmanager
-def connect(cluster: str | None = None, scheduler: str | None = None, *, quiet: bool = True):
+def connect(cluster: str | None = None, scheduler: str | None = None, *, quiet: bool = True,
+            tls: dict | None = None):
     """A :class:`distributed.Client` for the duration: of a new local cluster
-    (``cluster="local:N"``) or of the scheduler at ``scheduler``. On exit the
+    (``cluster="local:N"``, on loopback, its dashboard too) or of the scheduler at
+    ``scheduler`` (``tls``: its certificates, :func:`security_for`). On exit the
     client is closed, and a local cluster with it (its worker processes end).
 
     Raises
     ------
     DistributedError
-        The scheduler cannot be reached, or no worker joins it.
+        The scheduler cannot be reached, does not answer as a Dask scheduler, or no worker joins it.
     """
     distributed = _distributed()
     level = logging.CRITICAL if quiet else logging.WARNING
     if scheduler is not None:
         logging.getLogger("distributed").setLevel(level)
-        try:
-            client = distributed.Client(scheduler, timeout=f"{CONNECT_SECONDS}s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise DistributedError(f"{scheduler}: cannot reach the Dask scheduler ({error_message(exc)})") from None
+        client = _client(distributed, scheduler, security_for(scheduler, tls))
         try:
             try:
                 client.wait_for_workers(1, timeout=WORKER_SECONDS)
@@ -88,7 +181,8 @@ def connect(cluster: str | None = None, scheduler: str | None = None, *, quiet: 
 
     with dask.config.set(LOCAL_SCHEDULER), _worker_logging(level):
         local = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                         dashboard_address=":0", silence_logs=level)  # None still takes 8787
+                                         host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                         silence_logs=level)  # (dashboard None still takes 8787)
     try:
         client = distributed.Client(local)
         try:
