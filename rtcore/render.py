@@ -169,7 +169,9 @@ def _tile_passes(scene, camera, options, tile, passes, rays, hits, counted, xs, 
             facing = np.where((dot(hits.shading_normal, rays.directions) > 0)[:, None], -1.0, 1.0)
             value = np.where(hit[:, None], hits.shading_normal * facing, 0.0)
         elif name == "diffcol":
-            value = np.where(hit[:, None], shade_module.diffuse_color(scene, hits), 0.0)
+            value = shade_module.closure_colors(scene, hits, rays.directions)["diffuse"]
+        elif name == "glosscol":
+            value = shade_module.closure_colors(scene, hits, rays.directions)["glossy"]
         elif name == "position":
             value = np.where(hit[:, None], P, 0.0)
         elif name == "distance":
