@@ -115,3 +115,27 @@ def measure(log, quick: bool = False) -> list[dict]:
     """The rows (see the module docstring)."""
     repeat = 1 if quick else 3
     return [case(name, w, h, repeat, log) for name, w, h in (QUICK if quick else FULL)]
+
+
+def markdown(rows: list[dict]) -> str:
+    """The rows as docs/benchmarks.md shows them."""
+    lines = ["| mesh | size | item buffer s | traversal s | Embree s | item buffer / Embree | traversal / Embree "
+             "| item buffer / traversal | pairs/px | peak MB | BVH build s | Embree build s | same |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        lines.append(f"| {r['mesh']} | {r['width']}x{r['height']} | {r['item_buffer_s']:.3f} | {r['traverse_s']:.3f} "
+                     f"| {r['embree_s']:.3f} | {r['item_buffer_vs_embree']:.3f} | {r['traverse_vs_embree']:.3f} "
+                     f"| {r['item_buffer_vs_traverse']:.1f}x | {r['pairs_px']:.2f} | {r['peak_mb']:.0f} "
+                     f"| {r['bvh_build_s']:.2f} | {r['embree_build_s']:.2f} | {'yes' if r['same'] else 'NO'} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # python bench/item_buffer.py REPORT.json: the tables of a run of bench/run.py
+    import json
+    import sys
+
+    report = json.loads(open(sys.argv[1]).read())
+    print(markdown(report["item_buffer"]))
+    print("| goal | target | measured | met |\n|---|---|---|---|")
+    for g in report["goals"]:
+        print(f"| {g['goal']} | {g['target']} | {g['measured']} | {'yes' if g['met'] else '**no**'} |")

@@ -29,10 +29,11 @@ def test_every_pass_of_cast_mode_is_the_traversals(seed):
     assert_same_images(fast, slow)
 
 
-def test_trace_mode_samples_regions_and_workers():
+def test_trace_and_forward_modes_samples_regions_and_workers():
     scene, _ = random_scene(2, 40, 30)
     camera = blender_camera((2.0, -10.0, 5.0), (0, 1, 0.8), res=(40, 30), shift_x=0.1)
-    for settings in ({"mode": "trace", "max_depth": 2}, {"samples": 4}, {"region": (5, 3, 33, 25)},
+    for settings in ({"mode": "trace", "max_depth": 2}, {"mode": "forward", "photons": 3000}, {"samples": 4},
+                     {"region": (5, 3, 33, 25)},
                      {"workers": 2, "start_method": "fork"}):
         fast = render(scene, camera, DATA, camera_rays="item-buffer", **settings)
         slow = render(scene, camera, DATA, camera_rays="traverse", **settings)
