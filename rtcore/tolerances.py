@@ -74,9 +74,10 @@ ITEM_BUFFER_TRIANGLES_CHUNK = 1 << 17
 ITEM_BUFFER_DEPTH_BATCHES = 3
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
-#: buffer's cost is per triangle per frame (prototype: 10-13x faster than rtcore's BVH at
-#: 1.3M triangles on 640x480, 4.3 a pixel; not tuned further).
-ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 8.0
+#: buffer's cost is per triangle per frame. Measured side by side (bench/item_buffer.py, 23 Dec,
+#: machine at load 40-70): 1.6-5.8x faster than the BVH at 0.09-1.4 triangles a pixel (ico-80k,
+#: rock-330k, terrain-339k at both sizes, ico-1.3M at 1280x720), 0.9x at 4.3 (ico-1.3M at 640x480).
+ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 
