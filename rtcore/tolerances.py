@@ -72,6 +72,9 @@ ITEM_BUFFER_TRIANGLES_CHUNK = 1 << 17
 #: Slices of a chunk's triangles, nearest first, each culled against the sure depths the ones
 #: before it left (a max-depth pyramid: the prototype measured 15-50% fewer pairs with ~3).
 ITEM_BUFFER_DEPTH_BATCHES = 3
+#: Fewest triangles (count) of a depth batch for which the max-depth pyramid is built to cull
+#: them (the pyramid costs about a pass over the image).
+ITEM_BUFFER_CULL_MIN = 4096
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
 #: buffer's cost is per triangle per frame. Measured side by side (bench/item_buffer.py, 23 Dec,

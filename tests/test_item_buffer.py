@@ -264,15 +264,22 @@ def test_the_safety_net_traces_a_pixel_whose_sure_bound_breaks(monkeypatch):
 
 
 def test_chunks_of_members_and_of_faces(monkeypatch):
-    """Small chunks (a mesh in parts, instances a few at a time) and one depth batch or many: same hits."""
+    """Small chunks (a mesh in parts, instances a few at a time), one depth batch or many, each
+    culled by the max-depth pyramid: same hits."""
     from rtcore import tolerances
 
-    scene, camera = random_scene(2, 48, 36)
-    for k in range(12):
+    scene = Scene()
+    # A ground of two big triangles first: nearest first, it caps the pixels behind the cubes
+    scene.add(Mesh.grid_plane(1, 1, size=40.0), index=1)
+    cube = Mesh.cube(0.8)
+    for k in range(24):
         M = np.eye(4)
-        M[:3, 3] = (k % 4 - 1.5, 2 + k // 4, 1.0)
-        scene.add(Instance(scene.objects[9].shape, M), index=20 + k)  # the raw cube, twelve times
+        M[:3, 3] = (k % 6 - 2.5, 1 + k // 6 * 1.5, 0.35)
+        scene.add(Instance(cube, M), index=2 + k)
+    camera = Camera.look_at((0.5, -6, 2.5), (0, 3, 0), width=64, height=48)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CULL_MIN", 1)  # the max-depth pyramid culls every batch
     for chunk, batches in ((7, 1), (50, 5), (1 << 17, 3)):
         monkeypatch.setattr(tolerances, "ITEM_BUFFER_TRIANGLES_CHUNK", chunk)
         monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", batches)
-        assert_same_hits(scene, camera, TraceOptions())
+        frame = assert_same_hits(scene, camera, TraceOptions())
+        assert len(np.unique(frame.hits.obj)) == 26  # every cube seen, and the ground

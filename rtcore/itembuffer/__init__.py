@@ -180,9 +180,10 @@ def _candidates(screen: Screen, batches, zcut: NDArray, check):
         step = max(1, chunk // n_faces)
         for start in range(0, len(batch.objects), step):
             members = slice(start, min(start + step, len(batch.objects)))
+            cam = raster.camera_points(screen, batch, members)
             for first in range(0, n_faces, chunk if step == 1 else n_faces):  # a big mesh in parts
                 check()
-                triangles = raster.visible(screen, batch, members, slice(first, first + chunk))
+                triangles = raster.visible(screen, batch, members, cam, slice(first, first + chunk))
                 for s in raster.depth_batches(screen, triangles, zcut) if triangles is not None else ():
                     raster.add_pairs(screen, s, b, zcut, pairs)
     pix, bat, item, lower = pairs.arrays()

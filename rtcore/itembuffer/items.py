@@ -45,6 +45,14 @@ class MeshBatch:
     condition: NDArray
 
     @property
+    def radius(self) -> float:
+        """The largest distance of a vertex of the mesh from its origin."""
+        if not hasattr(self, "_radius"):
+            v = self.mesh.vertices
+            self._radius = float(np.sqrt((v[:, 0] ** 2 + v[:, 1] ** 2 + v[:, 2] ** 2).max()))
+        return self._radius
+
+    @property
     def depth(self) -> int:
         return len(self.object_from_world)
 

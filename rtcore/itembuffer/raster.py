@@ -85,14 +85,19 @@ def camera_from_object(screen: Screen, batch: MeshBatch, members: slice) -> NDAr
     return out
 
 
-def visible(screen: Screen, batch: MeshBatch, members: slice, faces: slice = slice(None)):
-    """The triangles ``faces`` of ``batch``'s ``members`` whose windows hold a pixel, nearest
-    first: ``(P (3, 3, T), item, x0, x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
-    mesh = batch.mesh
+def camera_points(screen: Screen, batch: MeshBatch, members: slice) -> NDArray:
+    """(G, V, 3) the mesh's vertices in camera coordinates, per member of ``members``."""
     M = camera_from_object(screen, batch, members)
-    g = len(M)
+    return np.einsum("gij,vj->gvi", M[:, :, :3], batch.mesh.vertices) + M[:, None, :, 3]
+
+
+def visible(screen: Screen, batch: MeshBatch, members: slice, cam: NDArray, faces: slice = slice(None)):
+    """The triangles ``faces`` of ``batch``'s ``members`` (their vertices ``cam`` from
+    :func:`camera_points`) whose windows hold a pixel, nearest first: ``(P (3, 3, T), item, x0,
+    x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
+    mesh = batch.mesh
+    g = len(cam)
     # Corners in camera coordinates, (3 corners, 3 coordinates, G·F'), the triangle axis last
-    cam = np.einsum("gij,vj->gvi", M[:, :, :3], mesh.vertices) + M[:, None, :, 3]
     P = np.take(cam, mesh.faces[faces], axis=1).transpose(2, 3, 0, 1).reshape(3, 3, -1)
     fn = mesh.face_normals[faces]
     proper = np.tile((fn[:, 0] != 0) | (fn[:, 1] != 0) | (fn[:, 2] != 0), g)
@@ -100,7 +105,7 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, faces: slice = sli
     item = ((members.start + np.arange(g))[:, None] * len(mesh.faces) + face).ravel()
     # Rounding scale: member's condition, the world size of its points and the eye's
     W = batch.world_from_object[members]
-    radius = float(np.sqrt((mesh.vertices**2).sum(axis=1).max()))
+    radius = batch.radius
     world_r = np.sqrt((W[:, :, :3] ** 2).sum(axis=(1, 2))) * radius + np.sqrt((W[:, :, 3] ** 2).sum(axis=1))
     K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(face))
     scale = np.repeat(world_r, len(face)) + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
@@ -124,24 +129,33 @@ def depth_batches(screen: Screen, triangles, zcut: NDArray):
     cuts = np.linspace(0, len(item), tolerances.ITEM_BUFFER_DEPTH_BATCHES + 1).astype(np.int64)
     for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
         part = np.arange(a, b)
-        if k and len(part):
-            part = part[~(window_max(screen, zcut, x0[part], x1[part], y0[part], y1[part]) < zmin[part])]
+        if k and len(part) >= tolerances.ITEM_BUFFER_CULL_MIN:
+            pyramid = max_pyramid(screen, zcut)
+            part = part[~(window_max(pyramid, x0[part], x1[part], y0[part], y1[part]) < zmin[part])]
         if len(part):
             yield _coefficients(screen, P[..., part], item[part], x0[part], x1[part], y0[part], y1[part], K[part],
                                 scale[part])
 
 
-def window_max(screen: Screen, zcut: NDArray, x0, x1, y0, y1) -> NDArray:
-    """(T,) an upper bound of ``zcut`` (H·W,) over each window: the max-depth pyramid's level
-    whose cells are as large as the window, at most 2 × 2 of its cells."""
+def max_pyramid(screen: Screen, zcut: NDArray) -> list[NDArray]:
+    """Levels of maxima of ``zcut`` (H·W,) over 2^L x 2^L pixel cells (beyond the image: -inf)."""
     cam = screen.camera
     levels = [zcut.reshape(cam.height, cam.width)]
     while levels[-1].shape[0] > 1 or levels[-1].shape[1] > 1:
         z = levels[-1]
         h, w = z.shape
-        padded = np.full((h + h % 2, w + w % 2), -np.inf)
-        padded[:h, :w] = z
-        levels.append(padded.reshape(padded.shape[0] // 2, 2, padded.shape[1] // 2, 2).max(axis=(1, 3)))
+        if h % 2 or w % 2:
+            padded = np.full((h + h % 2, w + w % 2), -np.inf)
+            padded[:h, :w] = z
+            z = padded
+        # Maxima of the four pixels of each cell, from strided views (faster than a reduction)
+        levels.append(np.maximum(np.maximum(z[0::2, 0::2], z[1::2, 0::2]), np.maximum(z[0::2, 1::2], z[1::2, 1::2])))
+    return levels
+
+
+def window_max(levels: list[NDArray], x0, x1, y0, y1) -> NDArray:
+    """(T,) an upper bound of the pyramid's level 0 over each window: the level whose cells are
+    as large as the window, at most 2 x 2 of its cells."""
     size = np.maximum(x1 - x0, y1 - y0)
     level = np.minimum(np.ceil(np.log2(np.maximum(size, 1))).astype(np.int64), len(levels) - 1)
     out = np.full(len(x0), -np.inf)
