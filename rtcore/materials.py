@@ -1,6 +1,7 @@
 """Materials: shader node graphs, and the surface they make at a set of hits.
 
 A material is a graph (``Scene.materials`` maps a name to one): a tree of
+frozen (immutable: to change a material, give its name a new graph)
 shader nodes (:class:`Principled`, :class:`Diffuse`, :class:`Glossy`,
 :class:`Glass`, :class:`Transparent`, :class:`Emission`, :class:`Mix`,
 :class:`Add`) whose inputs are values: a :class:`Constant`, an :class:`Image`
@@ -34,14 +35,14 @@ from .textures import ImageTexture
 # -- values -------------------------------------------------------------------------------
 
 
-@dataclass
+@dataclass(frozen=True)
 class Constant:
     """A constant input: a float or an RGB(A) tuple."""
 
     value: object = 0.0
 
 
-@dataclass
+@dataclass(frozen=True)
 class Image:
     """An Image Texture node's ``Color`` (RGB) or ``Alpha`` output, at the hit's UV map."""
 
@@ -49,7 +50,7 @@ class Image:
     output: str = "Color"
 
 
-@dataclass
+@dataclass(frozen=True)
 class ColorAttribute:
     """A Color Attribute node's ``Color`` or ``Alpha``: the mesh's corner colours ``name``,
     interpolated with the hit's barycentrics."""
@@ -65,7 +66,7 @@ def _c(value):
     return field(default_factory=lambda: Constant(value))
 
 
-@dataclass
+@dataclass(frozen=True)
 class Principled:
     """Principled BSDF: every input Blender's (defaults Blender's), those the Whitted
     model does not use yet kept for a BSDF that does (:class:`Surface`)."""
@@ -109,13 +110,13 @@ def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmissi
 DEFAULT_MATERIAL = Material()
 
 
-@dataclass
+@dataclass(frozen=True)
 class Diffuse:
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.0)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Glossy:
     """Glossy or Metallic BSDF: a mirror of its colour (roughness kept for a BSDF, ignored by Whitted)."""
 
@@ -123,25 +124,25 @@ class Glossy:
     roughness: object = _c(0.5)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Glass:
     color: object = _c((1.0, 1.0, 1.0))
     ior: object = _c(1.45)
     roughness: object = _c(0.0)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Transparent:
     color: object = _c((1.0, 1.0, 1.0))
 
 
-@dataclass
+@dataclass(frozen=True)
 class Emission:
     color: object = _c((1.0, 1.0, 1.0))
     strength: object = _c(1.0)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Mix:
     """Mix Shader: ``(1 − factor) · a + factor · b``."""
 
@@ -150,7 +151,7 @@ class Mix:
     b: object
 
 
-@dataclass
+@dataclass(frozen=True)
 class Add:
     a: object
     b: object

@@ -18,6 +18,8 @@ surfaces as Cycles' background light does. The diffuse reflection is
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -34,8 +36,8 @@ def surfaces(scene: Scene, hits) -> materials.Surface:
 
     Each hit object's material graph (``scene.materials``; :data:`DEFAULT_MATERIAL`
     without one) is evaluated by :func:`rtcore.materials.evaluate`: once per
-    material when it is constant (then gathered per hit), else at the object's
-    hits with their texture coordinates and corner colours.
+    material when it is constant (:func:`constant_surfaces`, gathered per hit),
+    else at the object's hits with their texture coordinates and corner colours.
 
     Returns
     -------
@@ -43,15 +45,9 @@ def surfaces(scene: Scene, hits) -> materials.Surface:
         One row per hit, ``normal`` the hits' shading normals.
     """
     obj = hits.obj
-    graphs, of_object = _material_ids(scene)
-    # Constant graphs: one row per material, gathered per hit
-    constant = [i for i, graph in enumerate(graphs) if not materials.varies(graph)]
-    table = materials.Surface.zeros(len(graphs))
-    for i in constant:
-        table.put(np.array([i]), materials.evaluate(graphs[i], materials.HitContext(1)))
+    graphs, of_object, table, varying = constant_surfaces(scene)
     surface = table.take(of_object[obj])
     # Graphs that read images or corner colours: at their objects' hits (a loop over objects)
-    varying = np.flatnonzero(~np.isin(of_object, constant))
     for k in np.intersect1d(np.unique(obj), varying):
         rows = np.flatnonzero(obj == k)
         ctx = _hit_context(scene.objects[k].shape, hits.subset(rows))
@@ -60,14 +56,36 @@ def surfaces(scene: Scene, hits) -> materials.Surface:
     return surface
 
 
-def _material_ids(scene: Scene) -> tuple[list, NDArray]:
-    """The scene's distinct material graphs and, per object, its graph's position
-    ((K,) int; objects without a material, or naming an unknown one, the default)."""
+#: Per scene, its last material table (:func:`constant_surfaces`), kept while its graphs are the same.
+_TABLES: "weakref.WeakKeyDictionary[Scene, tuple]" = weakref.WeakKeyDictionary()
+
+
+def constant_surfaces(scene: Scene) -> tuple[list, NDArray, materials.Surface, NDArray]:
+    """The scene's material table: its distinct graphs, per object its graph's position ((K,) int;
+    no material, or an unknown name: the default's, 0), the :class:`~rtcore.materials.Surface`
+    of every constant graph (one row per graph) and the objects whose graph varies per hit.
+
+    Built once while the objects' materials and the graphs (immutable) stay the same."""
+    names = [o.material for o in scene.objects]
+    key = (names, list(scene.materials.items()))
+    cached = _TABLES.get(scene)
+    if cached is not None and cached[0][0] == key[0] and len(cached[0][1]) == len(key[1]) and all(
+            a[0] == b[0] and a[1] is b[1] for a, b in zip(cached[0][1], key[1])):
+        return cached[1]
     graphs, position = [DEFAULT_MATERIAL], {None: 0}
     for name, graph in scene.materials.items():
         position[name] = len(graphs)
         graphs.append(graph)
-    return graphs, np.array([position.get(o.material, 0) for o in scene.objects], dtype=np.int64)
+    of_object = np.array([position.get(name, 0) for name in names], dtype=np.int64)
+    # Constant graphs: one row each
+    table = materials.Surface.zeros(len(graphs))
+    constant = [i for i, graph in enumerate(graphs) if not materials.varies(graph)]
+    for i in constant:
+        table.put(np.array([i]), materials.evaluate(graphs[i], materials.HitContext(1)))
+    varying = np.flatnonzero(~np.isin(of_object, constant))
+    found = (graphs, of_object, table, varying)
+    _TABLES[scene] = (key, found)
+    return found
 
 
 def diffuse_color(scene: Scene, hits) -> NDArray:
