@@ -293,3 +293,36 @@ def test_the_pytest_plugin_loads_nothing_heavy():
             "assert compare_with_cycles.__module__ == 'rtcore_blender.headless.compare'\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def test_coincident_duplicates_are_judged_as_their_union_and_named_stochastic():
+    """bv_testing's case: three cubes filling one box; rtcore reports one of them everywhere,
+    Cycles' tie-break a mix. Each alone differs on most of its pixels; their union is the same."""
+    CUBE, COPY, OTHER = 2, 3, 4
+    index_rt, depth = floor_scene()
+    index_cy = index_rt.copy()
+    index_rt[5:35, 10:50] = CUBE
+    yy, xx = np.mgrid[5:35, 10:50]
+    index_cy[5:35, 10:50] = np.where(xx < 14, CUBE, np.where(yy < 12, OTHER, COPY))
+    depth[5:35, 10:50] = 6.0
+    box = [[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]]
+    cubes = {k: {"names": [name], "boxes": [box], **EXACT} for k, name in
+             ((CUBE, "Cube"), (COPY, "Parent_Object"), (OTHER, "Cube.001"))}
+    objects = {FLOOR: {"names": ["Floor"], "boxes": [[[-5, -5, 0], [5, 5, 0]]], **EXACT}, **cubes}
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), objects)
+    assert result["coincident"][0]["indices"] == [CUBE, COPY, OTHER]
+    assert verdict.passed, verdict.message()
+    cube = next(o for o in verdict.objects if o.index == CUBE)
+    assert cube.stochastic.startswith("coincident with Parent_Object, Cube.001") and cube.judged_iou == 1.0
+    assert "shown on 100% of it by rtcore, 10% by Cycles" in cube.stochastic
+    assert any("stochastic (coincident with" in line for line in summary_lines(result | {"verdict": verdict.to_json()}))
+    # The union must still be right: a copy that rtcore lost where Cycles shows it fails
+    index_rt[5:35, 40:50] = FLOOR
+    depth_rt = np.where(index_rt == FLOOR, 10.0, 6.0)
+    result, verdict = run(passes(index_rt, depth_rt), passes(index_cy, depth), objects)
+    assert not verdict.passed and {"Cube", "Parent_Object", "Cube.001"} <= {o.names[0] for o in verdict.failures()}
+    # Not the same box (a decal on a floor, a smaller copy): judged alone
+    objects[COPY] = dict(objects[COPY], boxes=[[[-1, -1, -1], [1, 1, 0.5]]])
+    objects[OTHER] = dict(objects[OTHER], boxes=[[[-1, -1, -1], [1, 1, 0.5]]])
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), objects)
+    assert result["coincident"] == [] and not verdict.passed

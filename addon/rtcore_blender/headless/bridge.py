@@ -71,9 +71,14 @@ def triangle_count(shape) -> int:
     return sum(len(s.faces) for s in walk(shape) if s.kind == "mesh")
 
 
+#: World boxes kept per pass index in :func:`object_facts` (for compare's coincident objects).
+MAX_BOXES = 64
+
+
 def object_facts(scene) -> dict[int, dict]:
     """Pass index -> ``names``, ``kind`` (``triangles`` when everything with that
-    index is a triangle mesh, else ``analytic``), ``shapes`` and ``flat`` (every
+    index is a triangle mesh, else ``analytic``), ``shapes``, ``boxes`` (the world box
+    ``[lo, hi]`` of each of its objects, the first :data:`MAX_BOXES`) and ``flat`` (every
     Blender mesh with that index is flat shaded)."""
     import bpy
 
@@ -83,6 +88,9 @@ def object_facts(scene) -> dict[int, dict]:
         if obj.name not in entry["names"]:
             entry["names"].append(obj.name)
         entry["shapes"] |= leaf_kinds(obj.shape)
+        boxes = entry.setdefault("boxes", [])
+        if len(boxes) < MAX_BOXES:
+            boxes.append([np.asarray(v, dtype=np.float64).tolist() for v in obj.shape.bounds()])
     for entry in facts.values():
         entry["kind"] = "triangles" if entry["shapes"] <= {"mesh", "triangles"} else "analytic"
         entry["shapes"] = sorted(entry["shapes"])

@@ -42,6 +42,18 @@ from . import BlendError
 #: a tie on a shared edge, not a wrong object.
 TIE_RELATIVE_DEPTH = 1e-4
 
+#: Two objects are *coincident* (the same surface twice: duplicates at one place) where the
+#: pixels at which the two engines see one and the other at the same depth, away from a shared
+#: edge, are at least this fraction of the smaller one's pixels (and :data:`COINCIDENT_MIN_PIXELS`).
+#: Both must also fill the same world box (the export's ``boxes``, within :data:`COINCIDENT_BOUNDS`
+#: of its size): a decal on a floor is no duplicate of the floor.
+#: Which of two coincident surfaces a ray reports is each engine's tie-break (measured on
+#: bv_testing.blend: three cubes on [-1, 1]^3, Cycles shows one on 5 % of their union, 10 % and
+#: 85 % the others; rtcore all on one): judged as one object, their union (:func:`coincident_groups`).
+COINCIDENT_FRACTION = 0.05
+COINCIDENT_MIN_PIXELS = 20
+COINCIDENT_BOUNDS = 1e-4
+
 #: Normals on flat faces must agree with Cycles' within this angle (degrees).
 NORMAL_LIMIT_DEG = 0.1
 
@@ -269,7 +281,80 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         entry = dict(objects.get(k, {}))
         entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, kinds.same & (a == k)))
         per_object[str(k)] = entry
-    return {"overall": overall, "objects": per_object}
+    coincident = []
+    for group in coincident_groups(a, b, kinds, objects):
+        entry = _group_metrics(rt, cy, kinds, interior, group)
+        entry["shapes"] = sorted({s for k in group for s in objects.get(k, {}).get("shapes") or ()})
+        entry["names"] = [n for k in group for n in objects.get(k, {}).get("names") or ()]
+        for k in group:
+            per_object[str(k)]["coincident"] = len(coincident)
+        coincident.append(entry)
+    return {"overall": overall, "objects": per_object, "coincident": coincident}
+
+
+def same_box(one: dict, other: dict) -> bool:
+    """Whether an object of each of two pass indices fills the same finite world box (their
+    facts' ``boxes``, within :data:`COINCIDENT_BOUNDS` of its size)."""
+    a = np.asarray(one.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(-1, 1, 2, 3)
+    b = np.asarray(other.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(1, -1, 2, 3)
+    if not a.size or not b.size:
+        return False
+    with np.errstate(invalid="ignore"):
+        size = np.maximum(np.maximum((a[:, :, 1] - a[:, :, 0]).max(-1), (b[:, :, 1] - b[:, :, 0]).max(-1)), 1e-12)
+        close = np.abs(a - b).max(axis=(-1, -2)) <= COINCIDENT_BOUNDS * size
+    return bool((close & np.isfinite(size)).any())
+
+
+def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) -> list[list[int]]:
+    """Pass indices whose surfaces coincide (the rule of :data:`COINCIDENT_FRACTION`), grouped:
+    each group's objects are linked by coplanar pixels, pairwise, through the group.
+
+    Parameters
+    ----------
+    a, b : (H, W) int
+        rtcore's and Cycles' pass indices.
+    kinds : PixelKinds
+        :func:`classify`'s pixels.
+    objects : dict
+        Pass index -> facts (``boxes``: only objects filling the same box coincide).
+    """
+    pa, pb = a[kinds.coplanar], b[kinds.coplanar]
+    if not len(pa):
+        return []
+    pairs, counts = np.unique(np.stack((np.minimum(pa, pb), np.maximum(pa, pb)), axis=1), axis=0,
+                              return_counts=True)
+    parent: dict[int, int] = {}
+
+    def root(k):
+        while parent.setdefault(k, k) != k:
+            k = parent[k]
+        return k
+
+    # Link the pairs whose coplanar pixels are a real share of the smaller object
+    for (i, j), n in zip(pairs.tolist(), counts.tolist()):
+        smaller = min(max(int((a == k).sum()), int((b == k).sum())) for k in (i, j))
+        if n >= COINCIDENT_MIN_PIXELS and n >= COINCIDENT_FRACTION * smaller and \
+                same_box(objects.get(i, {}), objects.get(j, {})):
+            parent[root(i)] = root(j)
+    groups: dict[int, list[int]] = {}
+    for k in list(parent):
+        groups.setdefault(root(k), []).append(k)
+    return sorted(sorted(g) for g in groups.values() if len(g) > 1)
+
+
+def _group_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray, group: list[int]) -> dict:
+    """:func:`_mask_metrics` of coincident objects taken as one (a pixel where the engines see two
+    of them is a pixel both see the group on), with each member's share of the group's pixels."""
+    mask_rt, mask_cy = np.isin(rt.index, group), np.isin(cy.index, group)
+    inside = mask_rt & mask_cy
+    merged = PixelKinds(same=kinds.same | inside, ties=kinds.ties & ~inside, coplanar=kinds.coplanar & ~inside,
+                        nearer=kinds.nearer & ~inside, farther=kinds.farther & ~inside,
+                        coplanar_rt=kinds.coplanar_rt & ~inside, coplanar_cy=kinds.coplanar_cy & ~inside)
+    entry = _mask_metrics(rt, cy, merged, interior, mask_rt, mask_cy, inside)
+    entry["indices"] = list(group)
+    entry["shares"] = {str(k): {"rtcore": float((rt.index == k).sum() / max(mask_rt.sum(), 1)),
+                                "cycles": float((cy.index == k).sum() / max(mask_cy.sum(), 1))} for k in group}
+    return entry
 
 
 def face_interior(r: Rendered) -> NDArray:

@@ -33,6 +33,9 @@ holds no IoU worth the name). An object passes when:
 - for exact objects, the 99th percentile of the relative depth error where
   both see it is at most ``depth_rel``, and on a flat-shaded one the normals
   inside its faces are within :data:`.metrics.NORMAL_LIMIT_DEG` of Cycles';
+- objects whose surfaces coincide (duplicates at one place, :data:`.metrics.COINCIDENT_FRACTION`)
+  are *stochastic*: which of them a ray reports is each engine's tie-break, so each is judged by
+  their union (the group's figures, as above), and its verdict names the others;
 - rtcore exported it at all (Cycles shows it and rtcore has no object of
   that pass index: it fails, with the export report's reason when rtcore
   skipped it on purpose: the fact ``skipped``).
@@ -85,6 +88,7 @@ class ObjectVerdict:
     needs_iou: float | None
     depth_rel_p99: float | None
     problems: list[str] = field(default_factory=list)
+    stochastic: str = ""  # why its own mask is not comparable (coincident surfaces), judged as what
 
     @property
     def passed(self) -> bool:
@@ -103,13 +107,16 @@ class ObjectVerdict:
         figures = f"IoU {_num(self.iou, '.5f')}, judged {_num(self.judged_iou, '.5f')} (needs {self.needs_iou:.5f})"
         if self.kind == "exact":
             figures += f", depth rel p99 {_num(self.depth_rel_p99, '.1e')}"
+        if self.stochastic:
+            figures = f"stochastic ({self.stochastic}): {figures}"
         return f"  {status} {self.label}, {self.kind}, {self.pixels} px: {figures}" + (
             f": {'; '.join(self.problems)}" if self.problems else "")
 
     def to_json(self) -> dict:
         return {"index": self.index, "names": list(self.names), "kind": self.kind, "pixels": self.pixels,
                 "judged": self.judged, "passed": self.passed, "iou": self.iou, "judged_iou": self.judged_iou,
-                "needs_iou": self.needs_iou, "depth_rel_p99": self.depth_rel_p99, "problems": list(self.problems)}
+                "needs_iou": self.needs_iou, "depth_rel_p99": self.depth_rel_p99, "problems": list(self.problems),
+                "stochastic": self.stochastic}
 
 
 @dataclass
@@ -215,15 +222,33 @@ def blame_text(m: dict) -> str:
     return ", ".join(f"{n} {text}" for n, text in kinds if n)
 
 
-def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, min_pixels: int) -> ObjectVerdict:
-    """The verdict on one object's metrics (an entry of the result's ``objects``)."""
+def coincident_text(m: dict, group: dict) -> str:
+    """``"coincident with Cube.001, Parent_Object: ..."``: why a coincident object is judged by its group."""
+    own = set(m.get("names") or ())
+    others = [n for n in group.get("names") or () if n not in own] or [f"index {k}" for k in group["indices"]]
+    share = group["shares"].get(str(m.get("index", "")), None)
+    return (f"coincident with {', '.join(others)}: which one a ray reports is each engine's tie-break; judged "
+            f"as their union" + ("" if share is None else
+                                 f", shown on {share['rtcore']:.0%} of it by rtcore, {share['cycles']:.0%} by Cycles"))
+
+
+def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, min_pixels: int,
+                 group: dict | None = None) -> ObjectVerdict:
+    """The verdict on one object's metrics (an entry of the result's ``objects``); ``group``: the
+    figures of the coincident objects it belongs to (the result's ``coincident``), judged instead."""
     kind = kind_of(m)
     pixels = max(m["pixels_rtcore"], m["pixels_cycles"])
+    if group is not None and kind != "not exported":
+        m = dict(m, **{k: group[k] for k in ("iou", "judged_iou", "both", "blamed", "blamed_on_edges", "nearer",
+                                             "farther", "coplanar", "depth_rel", "pixels_rtcore", "pixels_cycles")},
+                 index=index)
+        kind = kind_of(group)
     need = needed_iou(m, kind, iou)
     rel = m["depth_rel"]["p99"]
     verdict = ObjectVerdict(index=index, names=list(m.get("names") or []), kind=kind, pixels=pixels,
                             judged=pixels >= min_pixels, iou=m["iou"],
-                            judged_iou=m["judged_iou"], needs_iou=need, depth_rel_p99=rel)
+                            judged_iou=m["judged_iou"], needs_iou=need, depth_rel_p99=rel,
+                            stochastic="" if group is None else coincident_text(m, group))
     if not verdict.judged:
         return verdict
     problems = verdict.problems
@@ -258,7 +283,9 @@ def judge(result: dict, *, iou: float | None = None, depth_rel: float = DEPTH_RE
     min_pixels : int
         Objects smaller than this in both images are not judged.
     """
-    objects = [judge_object(int(k), m, iou=iou, depth_rel=depth_rel, min_pixels=min_pixels)
+    groups = result.get("coincident") or []
+    objects = [judge_object(int(k), m, iou=iou, depth_rel=depth_rel, min_pixels=min_pixels,
+                            group=groups[m["coincident"]] if "coincident" in m else None)
                for k, m in result["objects"].items()]
     return Verdict(file=str(result.get("file", "")), objects=objects, iou=iou, depth_rel=depth_rel,
                    min_pixels=min_pixels, result=result)
