@@ -763,7 +763,7 @@ def curves_object():
     index(ring)
 
 
-@issue10("low-poly spheres: icospheres of 2 subdivisions, flat (a faceted rock: a mesh) and smooth (a sphere)")
+@issue10("low-poly spheres: icospheres of 2 subdivisions, flat and smooth (both faceted in Cycles: meshes)")
 def lowpoly_spheres():
     index = small_scene(eye=(0, -7.0, 2.5), look=(0, 0, 0.9))
     index(ico_sphere("RockFlat", subdivisions=2, radius=1.0, location=(-1.15, 0, 1.0), rotation=(10, 20, 0)))

@@ -321,8 +321,8 @@ def test_coincident_duplicates_are_judged_as_their_union_and_named_stochastic():
     depth_rt = np.where(index_rt == FLOOR, 10.0, 6.0)
     result, verdict = run(passes(index_rt, depth_rt), passes(index_cy, depth), objects)
     assert not verdict.passed and {"Cube", "Parent_Object", "Cube.001"} <= {o.names[0] for o in verdict.failures()}
-    # Not the same box (a decal on a floor, a smaller copy): judged alone
-    objects[COPY] = dict(objects[COPY], boxes=[[[-1, -1, -1], [1, 1, 0.5]]])
-    objects[OTHER] = dict(objects[OTHER], boxes=[[[-1, -1, -1], [1, 1, 0.5]]])
+    # Not nested solids sharing a face (a flat decal, a copy moved aside): judged alone
+    objects[COPY] = dict(objects[COPY], boxes=[[[-1, -1, -1], [1, 1, -1]]])
+    objects[OTHER] = dict(objects[OTHER], boxes=[[[-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]]])
     result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), objects)
     assert result["coincident"] == [] and not verdict.passed

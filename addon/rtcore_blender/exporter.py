@@ -166,6 +166,7 @@ class ShapeCache:
         self.shapes: dict[tuple, tuple[str, object]] = {}
         self.owners: dict[tuple, set[str]] = {}
         self.notes: dict[tuple, list[str]] = {}  # what reading the geometry left out, and why
+        self.facets: dict[int, tuple] = {}  # id of a recognised sphere -> (it, its mesh's deviation, the mesh)
         self.built = 0  # shapes made from Blender data so far (meshes read, CSG trees)
 
     def invalidate(self, names) -> int:
@@ -182,6 +183,7 @@ class ShapeCache:
         self.shapes.clear()
         self.owners.clear()
         self.notes.clear()
+        self.facets.clear()
 
 
 class Exporter:
@@ -204,6 +206,7 @@ class Exporter:
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.faceless: dict[str, str] = {}
         self.images: dict = {}  # (image, interpolation, extension) -> rtcore texture, read once
+        self.camera = None  # the render's camera, for recognize.facets_visible (export_scene sets it)
 
     # -- visibility -----------------------------------------------------------------
 
@@ -411,10 +414,24 @@ class Exporter:
             # The reason was recorded in `kind`
             self.faceless[name] = kind
             return
+        kind, shape = self.sphere_or_facets(kind, shape, matrix)
         self.report.count(kind)
         material = self.add_material(obj)
         index = self.pass_index(inst, [slot.material for slot in obj.material_slots])
         self.place(obj, name, matrix, self.geometry_key(obj), [(shape, material, index)], key)
+
+    def sphere_or_facets(self, kind, shape, matrix):
+        """A sphere Auto recognised, or its mesh where the facets show at the render's resolution
+        (:func:`.recognize.facets_visible`: Cycles draws them)."""
+        sphere, deviation, mesh = self.cache.facets.get(id(shape), (None, 0.0, None))
+        if kind != "sphere" or sphere is not shape or self.camera is None:
+            return kind, shape
+        M = np.asarray(matrix, dtype=np.float64)
+        scale = float(np.linalg.norm(M[:3, :3], axis=0).max())
+        center = M[:3, :3] @ np.asarray(shape.center, dtype=np.float64) + M[:3, 3]
+        if recognize.facets_visible(deviation * scale, center, float(shape.radius) * scale, self.camera):
+            return "mesh", mesh
+        return kind, shape
 
     def object_shape(self, obj, notes: list[str], mask=None):
         """``(kind, shape)``, or ``(reason, None)`` when the object has no faces;
@@ -440,6 +457,10 @@ class Exporter:
         if key not in self.cache.shapes:
             self.cache.shapes[key] = primitive_from_arrays(arrays, primitive, quadric)
             self.cache.built += 1
+            kind, shape = self.cache.shapes[key]
+            if kind == "sphere" and primitive == "AUTO":  # its facets may show (sphere_or_facets)
+                deviation = recognize.sphere_deviation(arrays["vertices"], arrays["faces"], shape.center)
+                self.cache.facets[id(shape)] = (shape, deviation, _mesh_shape(arrays))
         self.cache.owners.setdefault(key, set()).add(obj.name)
         return self.cache.shapes[key]
 
@@ -744,12 +765,14 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
         The camera is None (with a report line) when the scene has none.
     """
     exporter = Exporter(depsgraph, visibility=visibility, cache=cache)
-    scene, report = exporter.run()
     scene_eval = depsgraph.scene_eval
     camera_object = camera_object if camera_object is not None else scene_eval.camera
     camera = None
     if camera_object is None:
-        report.add("scene", "skipped", "no camera: set the scene camera")
-    else:
-        camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution, report)
+        exporter.report.add("scene", "skipped", "no camera: set the scene camera")
+    else:  # first: Auto's spheres depend on it (recognize.facets_visible)
+        camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution,
+                               exporter.report)
+    exporter.camera = camera
+    scene, report = exporter.run()
     return scene, camera, report

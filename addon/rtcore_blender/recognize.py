@@ -44,6 +44,11 @@ SPHERE_MIN_VERTICES = 24
 FLAT_SPHERE_MIN_PLANE = 0.99
 
 PRIMITIVES = ("AUTO", "MESH", "SPHERE", "PLANE", "BOX", "QUADRIC")
+#: Auto traces a sphere mesh as a sphere only where its facets' largest gap to the sphere
+#: (:func:`sphere_deviation`) projects below this many pixels at the render's resolution
+#: (:func:`facets_visible`): Cycles draws the facets, whatever the shading (measured: bp_coco's
+#: three 2-subdivision icospheres, IoU 0.92 as spheres).
+FACET_PIXELS = 0.5
 
 
 def _as_arrays(vertices, faces) -> tuple[NDArray, NDArray]:
@@ -113,6 +118,43 @@ def facet_depth(V: NDArray, F: NDArray, center: NDArray) -> float:
     good = length > 0
     distance = np.abs(n[:, 0] * d[:, 0] + n[:, 1] * d[:, 1] + n[:, 2] * d[:, 2])[good] / length[good]
     return float(distance.min()) if len(distance) else 0.0
+
+
+def sphere_deviation(vertices, faces, center) -> float:
+    """The largest gap between a sphere mesh and its sphere: the radius (its vertices' largest
+    distance to ``center``) less the nearest facet plane's distance (:func:`facet_depth`)."""
+    V, F = _as_arrays(vertices, faces)
+    d = V - np.asarray(center, dtype=np.float64)
+    radius = float(np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2).max())
+    return max(radius - facet_depth(V, F, np.asarray(center, dtype=np.float64)), 0.0)
+
+
+def pixel_footprint(camera, point, distance: float) -> float:
+    """The world size of one pixel at ``distance`` from ``camera`` (an :class:`rtcore.Camera` or
+    :class:`rtcore.PanoramicCamera`) near ``point`` (3,): the plane's pixel pitch times the depth
+    (a pinhole), the pitch (orthographic), a central pixel's angle times the distance (panoramic)."""
+    if camera.panoramic:
+        cx, cy = camera.width // 2, camera.height // 2
+        rays = camera.rays(np.array([cx, cx + 1, cx]), np.array([cy, cy, cy + 1]))
+        d = rays.directions
+        step = max(float(np.arccos(np.clip(d[0] @ d[k], -1.0, 1.0))) for k in (1, 2))
+        return step * distance
+    pitch = min(camera.Wp / camera.width, camera.Hp / camera.height) / camera.ProjDist
+    return pitch * camera.ProjDist if camera.orthographic else pitch * distance
+
+
+def facets_visible(deviation: float, center, radius: float, camera) -> bool:
+    """Whether a sphere mesh's largest ``deviation`` (world units) from the sphere of ``center``
+    (3,) and ``radius`` projects to :data:`FACET_PIXELS` or more where the sphere comes nearest to
+    ``camera``; a sphere around or behind the camera counts as near (its facets show)."""
+    center = np.asarray(center, dtype=np.float64)
+    if camera.panoramic:
+        distance = float(np.linalg.norm(center - camera.Loc)) - radius
+    else:
+        distance = float((center - camera.Loc) @ camera.Dir) - radius
+    near = camera.clip_start if camera.clip_start else 1e-6
+    footprint = pixel_footprint(camera, center, max(distance, near))
+    return bool(deviation >= FACET_PIXELS * footprint)
 
 
 def match_rectangle(vertices, faces) -> tuple[NDArray, NDArray, NDArray] | None:

@@ -52,6 +52,12 @@ def test_blender_primitives_become_analytic(fresh_scene, addon):
     np.testing.assert_allclose(box.bounds(), [[-1] * 3, [1] * 3], atol=1e-6)
     assert {o.index for o in scene.objects} == {1, 2, 3, 4, 5, 6}
     assert report.skipped == [] and camera.width == 64
+    # At 1920 px the spheres' facets project to half a pixel or more: Cycles draws them, so do we
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 1920, 1440
+    scene, camera, report = export(addon)
+    kinds = {name: unwrap(o.shape)[1].kind for name, o in by_name(scene).items()}
+    assert kinds["Ico"] == "mesh" and kinds["UV"] == "mesh" and kinds["Cube"] == "box"
+    assert report.counts["mesh"] == 4 and "sphere" not in report.counts
 
 
 def test_primitive_setting_overrides_auto(fresh_scene, addon):

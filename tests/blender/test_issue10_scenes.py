@@ -66,7 +66,8 @@ SCENES = {
     "points_geonodes": ({"Scatter/Scatter": {"spheres"}}, (), ()),
     "hair_particles": ({"Head/Fur": {"curves", "sphere"}}, (), ()),
     "curves_object": ({"Ring": {"curves"}}, (), ()),
-    "lowpoly_spheres": ({"RockFlat": {"mesh"}, "RockSmooth": {"sphere"}}, (), ()),
+    # Cycles draws the facets, smooth or not: at this size they show (recognize.facets_visible)
+    "lowpoly_spheres": ({"RockFlat": {"mesh"}, "RockSmooth": {"mesh"}}, (), ()),
     "multi_material": ({"Crate": {"mesh"}, "Suzanne": {"mesh"}, "Tiles": {"mesh"}}, (),
                        ("Crate: approximated: faces of slot 2 left out", "Suzanne: approximated: faces of slot 2 left out",
                         "Tiles: approximated: faces of slot 3 left out")),

@@ -198,3 +198,37 @@ def test_report_lines():
     assert report.reasons() == {"Smoke": "volumes cannot be traced by rtcore"}
     with pytest.raises(ValueError):
         report.add("x", "ignored", "no such action")
+
+
+def test_a_smooth_sphere_mesh_is_a_sphere_only_where_its_facets_hide_in_a_pixel():
+    """Issue 21 (bp_coco): Cycles draws a 2-subdivision icosphere's facets however it is shaded;
+    Auto traces the analytic sphere only where the tessellation's largest gap projects below half a
+    pixel (recognize.FACET_PIXELS) at the render's resolution."""
+    import rtcore
+
+    V, F = icosphere(2, radius=1.0)
+    center, radius = recognize.match_sphere(V, F, smooth=True)
+    deviation = recognize.sphere_deviation(V, F, center)
+    assert deviation == pytest.approx(radius - recognize.facet_depth(V, F, center))
+    assert 0.05 < deviation < 0.07  # the 2-subdivision icosphere's facets sink 6 % of the radius
+    finer = icosphere(4, radius=1.0)
+    assert recognize.sphere_deviation(*finer, (0, 0, 0)) < deviation / 10
+
+    def camera(width, distance=10.0):
+        return rtcore.Camera.blender(np.array([[1, 0, 0, 0], [0, 0, -1, -distance], [0, 1, 0, 0], [0, 0, 0, 1.0]]),
+                                     res_x=width, res_y=width)
+
+    # 50 mm lens on 36 mm: the pixel at 9 units (the sphere's front) is 9·0.72/width wide
+    for width, visible in ((24, False), (40, False), (64, True), (1920, True)):
+        assert recognize.facets_visible(deviation, (0, 0, 0), 1.0, camera(width)) is visible, width
+    threshold = 0.5 * 9.0 * 0.72 / deviation  # the width where the gap is half a pixel
+    assert recognize.facets_visible(deviation, (0, 0, 0), 1.0, camera(int(threshold) + 1))
+    assert not recognize.facets_visible(deviation, (0, 0, 0), 1.0, camera(int(threshold) - 1))
+    # Orthographic: the pitch; panoramic: a central pixel's angle times the distance
+    ortho = rtcore.Camera.blender(np.eye(4), res_x=100, res_y=100, type="ORTHO", ortho_scale=6.0)
+    assert recognize.facets_visible(deviation, (0, 0, -5), 1.0, ortho) is (deviation >= 0.5 * 0.06)
+    pano = rtcore.PanoramicCamera(Loc=(0, 0, 0), Dir=(0, 1, 0), Right=(1, 0, 0), Up=(0, 0, 1), width=400, height=200)
+    step = 2 * np.pi / 400
+    assert recognize.facets_visible(deviation, (0, 10, 0), 1.0, pano) is (deviation >= 0.5 * step * 9.0)
+    # A sphere around the camera: near, its facets show
+    assert recognize.facets_visible(deviation, (0, 0, 0), 1.0, pano)

@@ -42,15 +42,14 @@ from . import BlendError
 #: a tie on a shared edge, not a wrong object.
 TIE_RELATIVE_DEPTH = 1e-4
 
-#: Two objects are *coincident* (the same surface twice: duplicates at one place) where the
-#: pixels at which the two engines see one and the other at the same depth, away from a shared
-#: edge, are at least this fraction of the smaller one's pixels (and :data:`COINCIDENT_MIN_PIXELS`).
-#: Both must also fill the same world box (the export's ``boxes``, within :data:`COINCIDENT_BOUNDS`
-#: of its size): a decal on a floor is no duplicate of the floor.
-#: Which of two coincident surfaces a ray reports is each engine's tie-break (measured on
-#: bv_testing.blend: three cubes on [-1, 1]^3, Cycles shows one on 5 % of their union, 10 % and
-#: 85 % the others; rtcore all on one): judged as one object, their union (:func:`coincident_groups`).
-COINCIDENT_FRACTION = 0.05
+#: Two objects are *coincident* (the same surface twice: duplicates at one place, a cylinder
+#: capped by a cube's faces) where the engines see one and the other at the same depth, away from
+#: a shared edge, on this many pixels or more, and they are solids whose world boxes nest with a
+#: face plane in common (the export's ``boxes``, :func:`nested_solids`; a flat decal on a floor is
+#: judged alone). Which of coincident surfaces a ray reports is each engine's tie-break (measured
+#: on bv_testing.blend: three cubes on [-1, 1]^3 and two cylinders capped by their faces; Cycles
+#: shows the cube Cube on 5 % of their union, rtcore on 34 %): judged as one object, their union
+#: (:func:`coincident_groups`).
 COINCIDENT_MIN_PIXELS = 20
 COINCIDENT_BOUNDS = 1e-4
 
@@ -292,21 +291,27 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     return {"overall": overall, "objects": per_object, "coincident": coincident}
 
 
-def same_box(one: dict, other: dict) -> bool:
-    """Whether an object of each of two pass indices fills the same finite world box (their
-    facts' ``boxes``, within :data:`COINCIDENT_BOUNDS` of its size)."""
+def nested_solids(one: dict, other: dict) -> bool:
+    """Whether an object of each of two pass indices fills a solid world box (no flat side) and
+    one box holds the other with a face plane in common (their facts' ``boxes``, within
+    :data:`COINCIDENT_BOUNDS` of the larger's size): duplicates, or a cylinder capped by a cube's
+    faces; a decal (flat) on a floor never."""
     a = np.asarray(one.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(-1, 1, 2, 3)
     b = np.asarray(other.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(1, -1, 2, 3)
     if not a.size or not b.size:
         return False
     with np.errstate(invalid="ignore"):
-        size = np.maximum(np.maximum((a[:, :, 1] - a[:, :, 0]).max(-1), (b[:, :, 1] - b[:, :, 0]).max(-1)), 1e-12)
-        close = np.abs(a - b).max(axis=(-1, -2)) <= COINCIDENT_BOUNDS * size
-    return bool((close & np.isfinite(size)).any())
+        ext_a, ext_b = a[..., 1, :] - a[..., 0, :], b[..., 1, :] - b[..., 0, :]
+        tol = COINCIDENT_BOUNDS * np.maximum(ext_a.max(-1), ext_b.max(-1))[..., None]
+        solid = (ext_a > tol).all(-1) & (ext_b > tol).all(-1)
+        a_in_b = ((a[..., 0, :] >= b[..., 0, :] - tol) & (a[..., 1, :] <= b[..., 1, :] + tol)).all(-1)
+        b_in_a = ((b[..., 0, :] >= a[..., 0, :] - tol) & (b[..., 1, :] <= a[..., 1, :] + tol)).all(-1)
+        face = (np.abs(a - b) <= tol[..., None, :]).any(axis=(-1, -2))
+    return bool((solid & (a_in_b | b_in_a) & face & np.isfinite(tol[..., 0])).any())
 
 
 def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) -> list[list[int]]:
-    """Pass indices whose surfaces coincide (the rule of :data:`COINCIDENT_FRACTION`), grouped:
+    """Pass indices whose surfaces coincide (the rule of :data:`COINCIDENT_MIN_PIXELS`), grouped:
     each group's objects are linked by coplanar pixels, pairwise, through the group.
 
     Parameters
@@ -316,7 +321,7 @@ def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) 
     kinds : PixelKinds
         :func:`classify`'s pixels.
     objects : dict
-        Pass index -> facts (``boxes``: only objects filling the same box coincide).
+        Pass index -> facts (``boxes``: only nested solids coincide, :func:`nested_solids`).
     """
     pa, pb = a[kinds.coplanar], b[kinds.coplanar]
     if not len(pa):
@@ -330,11 +335,9 @@ def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) 
             k = parent[k]
         return k
 
-    # Link the pairs whose coplanar pixels are a real share of the smaller object
+    # Link the nested solids seen at one depth on enough pixels
     for (i, j), n in zip(pairs.tolist(), counts.tolist()):
-        smaller = min(max(int((a == k).sum()), int((b == k).sum())) for k in (i, j))
-        if n >= COINCIDENT_MIN_PIXELS and n >= COINCIDENT_FRACTION * smaller and \
-                same_box(objects.get(i, {}), objects.get(j, {})):
+        if n >= COINCIDENT_MIN_PIXELS and nested_solids(objects.get(i, {}), objects.get(j, {})):
             parent[root(i)] = root(j)
     groups: dict[int, list[int]] = {}
     for k in list(parent):

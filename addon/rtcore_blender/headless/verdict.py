@@ -33,7 +33,7 @@ holds no IoU worth the name). An object passes when:
 - for exact objects, the 99th percentile of the relative depth error where
   both see it is at most ``depth_rel``, and on a flat-shaded one the normals
   inside its faces are within :data:`.metrics.NORMAL_LIMIT_DEG` of Cycles';
-- objects whose surfaces coincide (duplicates at one place, :data:`.metrics.COINCIDENT_FRACTION`)
+- objects whose surfaces coincide (duplicates at one place, :data:`.metrics.COINCIDENT_MIN_PIXELS`)
   are *stochastic*: which of them a ray reports is each engine's tie-break, so each is judged by
   their union (the group's figures, as above), and its verdict names the others;
 - rtcore exported it at all (Cycles shows it and rtcore has no object of
