@@ -326,3 +326,21 @@ def test_coincident_duplicates_are_judged_as_their_union_and_named_stochastic():
     objects[OTHER] = dict(objects[OTHER], boxes=[[[-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]]])
     result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), objects)
     assert result["coincident"] == [] and not verdict.passed
+
+
+def test_an_opacity_below_the_threshold_is_a_stipple_in_cycles_and_judged_stochastic():
+    """Measured (docs/addon.md): Cycles writes a card of constant opacity 0.16 on 6.9 % of its
+    pixels, other ones with each seed; rtcore leaves it out (the alpha threshold's rule)."""
+    objects = facts()
+    reason = "constant opacity 0.16 below the alpha threshold 0.5: Cycles' data passes see through it"
+    objects[BOX] = {"names": ["Collider"], "shapes": [], "kind": "not exported", "skipped": reason}
+    index_cy, depth_cy = floor_scene()
+    stipple = np.random.default_rng(3).random((20, 30)) < 0.07
+    index_cy[10:30, 20:50][stipple] = BOX
+    depth_cy[10:30, 20:50][stipple] = 6.0
+    result, verdict = run(passes(*floor_scene()), passes(index_cy, depth_cy), objects, min_pixels=20)
+    assert result["objects"][str(BOX)]["clustered"] < 0.4
+    assert verdict.passed, verdict.message()
+    collider = next(o for o in verdict.objects if o.index == BOX)
+    assert collider.judged and collider.stochastic.startswith("opacity below the alpha threshold")
+    assert f"{int(stipple.sum())} scattered px" in collider.line()

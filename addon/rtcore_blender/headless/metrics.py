@@ -279,6 +279,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         k = int(k)
         entry = dict(objects.get(k, {}))
         entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, kinds.same & (a == k)))
+        entry["clustered"] = clustered(b == k)
         per_object[str(k)] = entry
     coincident = []
     for group in coincident_groups(a, b, kinds, objects):
@@ -308,6 +309,18 @@ def nested_solids(one: dict, other: dict) -> bool:
         b_in_a = ((b[..., 0, :] >= a[..., 0, :] - tol) & (b[..., 1, :] <= a[..., 1, :] + tol)).all(-1)
         face = (np.abs(a - b) <= tol[..., None, :]).any(axis=(-1, -2))
     return bool((solid & (a_in_b | b_in_a) & face & np.isfinite(tol[..., 0])).any())
+
+
+def clustered(mask: NDArray) -> float | None:
+    """The share of the pixels of ``mask`` (H, W) that have one of their four neighbours in it too:
+    about 1 for a surface, ``1 − (1 − p)^4`` for a stipple of density ``p`` (Cycles' one sample
+    stopping at random on an opacity below the alpha threshold: 0.25 at p = 0.07). None if empty."""
+    if not mask.any():
+        return None
+    padded = np.pad(mask, 1, constant_values=False)
+    H, W = mask.shape
+    near = padded[:H, 1:W + 1] | padded[2:, 1:W + 1] | padded[1:H + 1, :W] | padded[1:H + 1, 2:]
+    return float((near & mask).sum() / mask.sum())
 
 
 def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) -> list[list[int]]:

@@ -36,6 +36,12 @@ holds no IoU worth the name). An object passes when:
 - objects whose surfaces coincide (duplicates at one place, :data:`.metrics.COINCIDENT_MIN_PIXELS`)
   are *stochastic*: which of them a ray reports is each engine's tie-break, so each is judged by
   their union (the group's figures, as above), and its verdict names the others;
+- an object rtcore left out because its opacity is below the alpha threshold (the export report's
+  reason, :data:`BELOW_THRESHOLD`) is *stochastic* where Cycles shows it as a stipple (its pixels'
+  :func:`.metrics.clustered` share at most :data:`STIPPLE_CLUSTERED`): Cycles' one sample stops on
+  such a surface at random (docs/addon.md: 6.9 % of a card of opacity 0.16, 14.3 % at 0.3, other
+  pixels with each seed; 100 % from the threshold on). It passes, named so; a solid patch of it in
+  Cycles still fails;
 - rtcore exported it at all (Cycles shows it and rtcore has no object of
   that pass index: it fails, with the export report's reason when rtcore
   skipped it on purpose: the fact ``skipped``).
@@ -50,6 +56,11 @@ import math
 from dataclasses import dataclass, field
 
 from .metrics import EXACT_SHAPES, NORMAL_LIMIT_DEG
+
+#: The export report's words for an object left out as below the alpha threshold (cutout.py's reasons).
+BELOW_THRESHOLD = "below the alpha threshold"
+#: Largest :func:`.metrics.clustered` share of a stipple (a random one of density 0.2 has 0.59).
+STIPPLE_CLUSTERED = 0.6
 
 #: Objects seen on fewer pixels than this in both images are listed, not judged.
 MIN_PIXELS = 60
@@ -252,7 +263,11 @@ def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, mi
     if not verdict.judged:
         return verdict
     problems = verdict.problems
-    if kind == "not exported":
+    if kind == "not exported" and BELOW_THRESHOLD in (m.get("skipped") or "") and \
+            (m.get("clustered") or 0.0) <= STIPPLE_CLUSTERED:
+        verdict.stochastic = (f"opacity below the alpha threshold: Cycles' one sample stops on it at random, "
+                              f"{m['pixels_cycles']} scattered px")
+    elif kind == "not exported":
         why = f"rtcore skipped it: {m['skipped']}" if m.get("skipped") else "rtcore did not export it"
         problems.append(f"Cycles sees it on {m['pixels_cycles']} px, {why}")
     elif m["judged_iou"] is not None and m["judged_iou"] < need:
