@@ -10,7 +10,8 @@ Every scene is a camera looking at a cube (pass index 1) and a sphere (2), 64x48
 ``fluid``    a Mantaflow fluid domain around the sphere (a smoke flow inside it), baked
              to nothing: Blender's Mantaflow code is loaded and freed with the file.
 ``nocamera`` the objects, no scene camera.
-``panorama`` the scene camera is panoramic (rtcore renders perspective and orthographic ones).
+``custom_camera`` the scene camera is a custom (OSL) one (rtcore renders perspective, orthographic
+and panoramic ones); Blender 4.2 has none, and makes the plain scene.
 """
 
 import math
@@ -36,8 +37,8 @@ def build(kind: str, out: str) -> None:
         cam.location, cam.rotation_euler = (0, -8, 0), (math.radians(90), 0, 0)
         scene.collection.objects.link(cam)
         scene.camera = cam
-    if kind == "panorama":
-        cam.data.type = "PANO"
+    if kind == "custom_camera" and "CUSTOM" in {i.identifier for i in cam.data.bl_rna.properties["type"].enum_items}:
+        cam.data.type = "CUSTOM"
     if kind == "driver":
         fcurve = cube.driver_add("location", 0)
         fcurve.driver.type = "SCRIPTED"

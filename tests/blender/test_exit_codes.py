@@ -12,7 +12,7 @@ import pytest
 
 from rtcore import commandline
 
-pytest.importorskip("bpy")
+bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -55,9 +55,11 @@ def test_a_good_run_is_zero_for_both_inputs(made_blend, tmp_path):
 
 @pytest.mark.parametrize("command", ["render", "export", pytest.param("compare", marks=pytest.mark.slow)])
 def test_an_unsupported_camera_is_a_user_error(made_blend, tmp_path, command):
-    """A panoramic scene camera: one line naming the file and the camera (not an internal error)."""
-    scene = made_blend("panorama")
+    """A custom (OSL) scene camera: one line naming the file and the camera (not an internal error)."""
+    if "CUSTOM" not in {i.identifier for i in bpy.types.Camera.bl_rna.properties["type"].enum_items}:
+        pytest.skip("this Blender has no custom camera (the one kind rtcore refuses)")
+    scene = made_blend("custom_camera")
     done = rtcore(command, scene, *outputs(tmp_path)[command])
     lines = done.stderr.strip().splitlines()
     assert done.returncode == commandline.EXIT_ERROR and len(lines) == 1, done.stderr
-    assert lines[0] == f"rtcore: error: {scene}: camera Camera: panoramic cameras are not supported"
+    assert lines[0] == f"rtcore: error: {scene}: camera Camera: custom cameras are not supported"

@@ -126,8 +126,10 @@ def test_trace_mode_and_samples_reach_rtcore(fresh_scene, addon, tmp_path):
 
 def test_export_errors_are_reported(fresh_scene, addon):
     basic_scene(fresh_scene)
-    fresh_scene.camera.data.type = "PANO"
-    with pytest.raises(RuntimeError, match="rtcore: camera Camera: panoramic cameras are not supported"):
+    if "CUSTOM" not in {i.identifier for i in bpy.types.Camera.bl_rna.properties["type"].enum_items}:
+        pytest.skip("this Blender has no custom camera (the one kind rtcore refuses)")
+    fresh_scene.camera.data.type = "CUSTOM"
+    with pytest.raises(RuntimeError, match="rtcore: camera Camera: custom cameras are not supported"):
         bpy.ops.render.render()
 
 

@@ -160,8 +160,10 @@ def test_export_as_render_errors(fresh_scene, addon, render_export, tmp_path):
     blend = tmp_path / "scene.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     digest = hashlib.sha256(blend.read_bytes()).hexdigest()
-    fresh_scene.camera.data.type = "PANO"
-    with pytest.raises(ValueError, match="panoramic cameras are not supported"):
+    if "CUSTOM" not in {i.identifier for i in bpy.types.Camera.bl_rna.properties["type"].enum_items}:
+        pytest.skip("this Blender has no custom camera (the one kind rtcore refuses)")
+    fresh_scene.camera.data.type = "CUSTOM"
+    with pytest.raises(ValueError, match="custom cameras are not supported"):
         render_export.export_as_render()
     assert fresh_scene.render.engine == "RTCORE" and not addon.engine.CAPTURES
     fresh_scene.camera = None
