@@ -32,16 +32,21 @@ benchmark's ``bench``; the core itself knows none of them.
 
 from __future__ import annotations
 
-import argparse
+import os
 import sys
+
+# The command's signals are handled from rtcore's first instruction (rtcore/__init__.py, rtcore.entry)
+from .entry import launched_as_command  # noqa: F401 (the shim's own question, below)
+
+import argparse
 import threading
 import time
-from importlib.metadata import entry_points
 
 from .commandline import (
     COMMANDS_GROUP,
     PROG,
     RENDERERS_GROUP,
+    EXIT_SIGINT,
     CommandError,
     Parser,
     check_output,
@@ -52,7 +57,6 @@ from .commandline import (
     run_guarded,
     signal_handlers,
 )
-from .workers import every_core
 
 
 # -- plug-ins -------------------------------------------------------------------------------
@@ -60,6 +64,8 @@ from .workers import every_core
 
 def plugins(group: str) -> dict:
     """Entry points of ``group``, by name (not loaded)."""
+    from importlib.metadata import entry_points
+
     return {ep.name: ep for ep in entry_points(group=group)}
 
 
@@ -91,7 +97,7 @@ def _plugin_input(argv: list[str], suffixes) -> str | None:
 
 def build_parser() -> argparse.ArgumentParser:
     from .io.images import EXR_PASSES
-    from .rays import ACCELERATORS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
+    from .rays import ACCELERATORS, CAMERA_RAYS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
 
     parser = Parser(prog=PROG, description="rtcore: the lecture's ray tracer in NumPy.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -112,6 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--width", type=positive_int, help="image width in pixels (height follows if not given)")
     render.add_argument("--height", type=positive_int, help="image height in pixels (width follows if not given)")
     render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
+    render.add_argument("--camera-rays", choices=CAMERA_RAYS, default="auto",
+                        help="camera rays through the item buffer, the traversal of --accel, or either by an "
+                             "estimate of the work (default auto; the same images either way)")
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test, §7 or §8 (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=pass_list, metavar="P,P,...",
@@ -156,7 +165,9 @@ def cmd_validate(args) -> int:
 
 
 def cmd_render(args) -> int:
+    from .accel import BUILT
     from .distributed import SceneFiles, cli as distributed
+    from .itembuffer import choose
 
     if distributed.wanted(args):  # frames, a cluster, tiles across it, or a resume
         return distributed.run(args, SceneFiles(args.scene, args.width, args.height), args.cancel)
@@ -181,11 +192,12 @@ def cmd_render(args) -> int:
 
     start = time.perf_counter()
     photons = {}  # forward mode: where the photons went
+    camera_rays, built = choose(scene, camera, passes, args.camera_rays), sum(BUILT.values())
     with progress_bar(total, quiet=args.quiet) as bar:
         try:
             images = render(scene, camera, passes, options=options, workers=workers, tile_size=tile_size,
                             progress=bar.step, cancel=args.cancel, mode=args.mode, max_depth=args.max_depth,
-                            photons=args.photons, report=photons)
+                            photons=args.photons, report=photons, camera_rays=camera_rays)
         except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
             raise KeyboardInterrupt from None
     elapsed = time.perf_counter() - start
@@ -197,8 +209,11 @@ def cmd_render(args) -> int:
         if not args.quiet:
             print(f"{PROG}: {ForwardReport(**photons).summary()}")
     if not args.quiet:
+        from .workers import every_core
+
         print(f"{PROG}: wrote {out} ({camera.width}x{camera.height}, {len(scene.objects)} objects, passes "
-              f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; accel {options.accel}, sphere "
+              f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; camera rays {camera_rays}, "
+              f"{sum(BUILT.values()) - built} structures built, accel {options.accel}, sphere "
               f"{options.sphere}, triangle {options.triangle}, {workers or every_core()} worker(s))")
     return 0
 
@@ -214,7 +229,26 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     with signal_handlers(threading.Event()) as cancel:
-        return run_guarded(_dispatch, argv, cancel, debug=debug)
+        status = run_guarded(_dispatch, argv, cancel, debug=debug)
+    if status == EXIT_SIGINT and launched_as_command():
+        _exit_interrupted()
+    return status
+
+
+def _exit_interrupted() -> None:
+    """End the command with status 130 now (exit-time functions run, output flushed). A
+    KeyboardInterrupt that passed through C code running Python (a pybind11 module's import:
+    OpenImageIO's) leaves CPython's flag set that ends the process by SIGINT at its normal exit,
+    whatever the status (seen 1 time in 20 at ~0.9 s)."""
+    import atexit
+
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 (a closed stream: nothing to save)
+            pass
+    os._exit(EXIT_SIGINT)
 
 
 def _dispatch(argv: list[str], cancel: threading.Event) -> int:

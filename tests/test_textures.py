@@ -94,19 +94,19 @@ def test_mix_and_add_weigh_the_closures():
 def quad_scene(shader):
     """A unit quad facing the camera with UVs 0..1 and corner colours."""
     mesh = Mesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]],
-                uvs=[[0, 0], [1, 0], [1, 1], [0, 1]])
-    mesh.corner_attributes = {"Col": np.array([[[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 1]]] * 2, dtype=float)}
+                uvs=[[0, 0], [1, 0], [1, 1], [0, 1]],
+                colors={"Col": np.array([[[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 1]]] * 2, dtype=float)})
     scene = Scene()
     scene.add(mesh, name="quad", index=1, material="graph")
-    scene.materials["graph"] = Material()
-    scene.shaders["graph"] = shader
+    scene.materials["graph"] = shader
     camera = Camera.look_at(eye=(0.5, 0.5, 3), target=(0.5, 0.5, 0), up=(0, 1, 0), fov_deg=20, width=16, height=16)
     return scene, camera
 
 
 def test_diffcol_reads_the_texture_at_the_hits_uv():
     texture = ImageTexture(PIXELS, "Closest", "REPEAT", "Linear")
-    scene, camera = quad_scene(m.Principled(m.Image(texture)))
+    # Specular IOR Level 0: DiffCol is the texture itself (no dielectric layer over it)
+    scene, camera = quad_scene(m.Principled(m.Image(texture), specular_ior_level=m.Constant(0.0)))
     out = render(scene, camera, passes=("diffcol", "position", "index"))
     hit = out["index"] == 1
     assert hit.sum() > 50

@@ -1,0 +1,201 @@
+"""Camera rays through the item buffer (Weghorst, Hooper and Greenberg 1984; Glassner ch. 6).
+
+All camera rays leave one eye (or, orthographic, run along one direction) through a pixel
+grid, so their first hits need no structure: each item of the scene is projected into the
+image and tested only against the pixels its screen bounds cover, keeping per pixel what is
+nearest. Here the projection only *proposes*: :mod:`.raster` finds, with margins that bound
+every rounding, the candidates of each pixel (every triangle its ray could hit at or before
+the nearest hit), and :mod:`.exact` re-tests them with the selected triangle test and folds
+them by the traversal's tie rules. The frame's hits are the BVH traversal's, bit for bit
+(``tests/test_item_buffer.py`` compares them per pixel), and no structure is built for them.
+
+Items: the triangles of meshes and of instance chains over meshes, a batch per shared mesh
+(:mod:`.items`); every other object (analytic shapes, point clouds, curves, CSG) by its screen
+bounds through its own test. Items crossing the eye's plane are clipped at the near plane
+before their screen bounds are taken (:mod:`.screen`).
+
+``camera_rays`` (``render(..., camera_rays=)``, ``--camera-rays``, the add-on's panel):
+``"item-buffer"``, ``"traverse"`` (the structure of ``options.accel``, the slow twin), or
+``"auto"``: the item buffer unless its estimated work (triangles per pixel) is larger than
+:data:`rtcore.tolerances.ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL`. Cameras other than the
+perspective and orthographic ones, and the counter passes (which count the traversal's
+steps), always take the traversal.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import accel, tolerances
+from ..camera import Camera
+from ..passes import COUNTER_PASSES
+from ..rays import CAMERA_RAYS, Hits, Rays, TraceOptions
+from . import exact, items, raster
+from .screen import Screen
+
+__all__ = ["CAMERA_RAYS", "Frame", "choose", "frame_hits", "needs_structures", "projective"]
+
+
+@dataclass
+class Frame:
+    """The camera rays' nearest hits of one frame's region, found by the item buffer.
+
+    Attributes
+    ----------
+    region : (x0, y0, x1, y1)
+    rows : (M,) int64
+        The region's pixels (row-major positions) that had anything to test, ascending; the
+        others see nothing.
+    rays : Rays
+        Their camera rays (the very rays :meth:`Camera.rays` gives a tile).
+    hits : Hits
+        Their nearest hits (M).
+    counts : dict
+        ``candidates`` (pairs kept for the re-test), ``tested`` (pairs re-tested),
+        ``fallback`` (pixels whose sure bound was broken and went to the traversal: 0 when
+        the margins hold), ``seconds``.
+    pairs : (H', W') int64
+        Candidate pairs per pixel of the region (the item buffer's cost heatmap).
+    """
+
+    region: tuple
+    rows: NDArray
+    rays: Rays
+    hits: Hits
+    counts: dict = field(default_factory=dict)
+    pairs: NDArray | None = None
+
+    def at(self, xs: NDArray, ys: NDArray) -> Hits:
+        """The hits (N,) of pixels ``(xs, ys)`` (N,) of the region."""
+        x0, y0, x1, _ = self.region
+        rows = (np.asarray(ys) - y0) * (x1 - x0) + (np.asarray(xs) - x0)
+        where = np.minimum(np.searchsorted(self.rows, rows), max(0, len(self.rows) - 1))
+        found = np.flatnonzero(self.rows[where] == rows) if len(self.rows) else np.zeros(0, dtype=np.int64)
+        out = Hits.miss(len(rows))
+        exact.put(out, found, self.hits.subset(where[found]))
+        return out
+
+
+def projective(camera) -> bool:
+    """Whether ``camera`` sends its rays from one eye or along one direction through a view
+    plane (:class:`rtcore.camera.Camera`; a :class:`~rtcore.camera.PanoramicCamera` has none)."""
+    return isinstance(camera, Camera) and not camera.panoramic
+
+
+def choose(scene, camera, passes, camera_rays: str = "auto", region=None) -> str:
+    """``"item-buffer"`` or ``"traverse"``: what casts this frame's camera rays.
+
+    Parameters
+    ----------
+    camera_rays : {"auto", "item-buffer", "traverse"}
+    region : (x0, y0, x1, y1), optional
+    """
+    if camera_rays not in CAMERA_RAYS:
+        raise ValueError(f"camera_rays={camera_rays!r}: expected one of {', '.join(CAMERA_RAYS)}")
+    if camera_rays == "traverse" or not projective(camera) or any(p in COUNTER_PASSES for p in passes):
+        return "traverse"
+    if camera_rays == "item-buffer":
+        return "item-buffer"
+    # Auto: the item buffer's cost is per triangle per frame, the traversal's per ray
+    x0, y0, x1, y1 = region if region is not None else (0, 0, camera.width, camera.height)
+    batches, _ = items.gather(scene.objects)
+    triangles = sum(len(b.mesh.faces) * len(b.objects) for b in batches)
+    per_pixel = triangles / max(1, (x1 - x0) * (y1 - y0))
+    return "item-buffer" if per_pixel <= tolerances.ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL else "traverse"
+
+
+def needs_structures(passes, mode: str, samples: int) -> bool:
+    """Whether a frame traces rays other than the first sample's camera rays (then the
+    structures are built before it: shadow, reflected, refracted rays, jittered samples)."""
+    return mode != "cast" or (int(samples) > 1 and "combined" in passes)
+
+
+def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) -> Frame:
+    """The nearest hits of the camera rays of ``region`` (default: the whole image);
+    ``check()`` (Esc: it raises to stop) is called between chunks of the work.
+
+    Returns
+    -------
+    Frame
+        Hits of the region's pixels, bit for bit the traversal's.
+    """
+    began = time.perf_counter()
+    check = check or (lambda: None)
+    accel.tune_malloc()  # its temporaries of a few MB, as the structures' (glibc's mmap threshold)
+    screen = Screen.of(camera, region)
+    x0, y0, x1, y1 = screen.region
+    batches, others = items.gather(scene.objects)
+    zcut = np.full(camera.width * camera.height, np.inf)
+    pix, bat, item = _candidates(screen, batches, zcut, check)
+    # The pixels with anything to test, their rays, and each candidate's place among them
+    width = x1 - x0
+    rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
+    windows = [_other_rows(scene, screen, other.object, zcut) for other in others]
+    need = np.unique(np.concatenate([rows, *windows]))
+    ys, xs = np.divmod(need, width)
+    rays = camera.rays(xs + x0, ys + y0)
+    local = np.searchsorted(need, rows)
+    # The exact re-test, batch by batch, then the other objects by their own tests
+    order = np.argsort(bat, kind="stable")
+    cuts = np.searchsorted(bat[order], np.arange(len(batches) + 1))
+    parts = []
+    for b, batch in enumerate(batches):
+        check()
+        part = order[cuts[b] : cuts[b + 1]]
+        parts.append(exact.batch_nearest(batch, rays, local[part], item[part], options))
+    for other, window in zip(others, windows):
+        check()
+        parts.append(exact.object_nearest(scene, other.object, rays, np.searchsorted(need, window), options))
+    best = exact.fold(len(need), parts)
+    cap = zcut.reshape(camera.height, camera.width)[ys + y0, xs + x0]
+    fallback = _fallback(scene, screen, rays, cap, best, options)
+    heat = np.bincount(rows, minlength=width * (y1 - y0)).reshape(y1 - y0, width)
+    counts = {"candidates": int(len(pix)), "tested": int(len(pix) + sum(len(w) for w in windows)),
+              "fallback": fallback, "seconds": time.perf_counter() - began}
+    return Frame(screen.region, need, rays, best, counts, heat)
+
+
+def _candidates(screen: Screen, batches, zcut: NDArray, check):
+    """Every batch's candidate pairs not beyond their pixel's sure bound: ``(pix, batch, item)``."""
+    pairs = raster.Pairs([], [], [], [])
+    for b, batch in enumerate(batches):
+        step = max(1, tolerances.ITEM_BUFFER_TRIANGLES_CHUNK // len(batch.mesh.faces))
+        for start in range(0, len(batch.objects), step):
+            check()
+            s = raster.setup(screen, batch, slice(start, min(start + step, len(batch.objects))))
+            if s is not None:
+                raster.add_pairs(screen, s, b, zcut, pairs)
+    pix, bat, item, lower = pairs.arrays()
+    keep = ~(lower > zcut[pix])
+    return pix[keep], bat[keep], item[keep]
+
+
+def _other_rows(scene, screen: Screen, k: int, zcut: NDArray) -> NDArray:
+    """The region's pixels (row-major positions) object ``k``'s screen bounds cover, but for
+    those whose sure bound its box lies beyond."""
+    (wx0, wx1, wy0, wy1), depth_lo = screen.box_window(np.asarray(scene.objects[k].shape.bounds()))
+    if wx1 <= wx0 or wy1 <= wy0:
+        return np.zeros(0, dtype=np.int64)
+    ys, xs = np.mgrid[wy0:wy1, wx0:wx1]
+    xs, ys = xs.ravel(), ys.ravel()
+    near = ~(depth_lo > zcut[ys * screen.camera.width + xs])
+    x0, y0, x1, _ = screen.region
+    return ((ys - y0) * (x1 - x0) + (xs - x0))[near]
+
+
+def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, best: Hits, options) -> int:
+    """The safety net: pixels whose nearest hit lies beyond their sure bound (a margin too
+    small) are traced by the traversal. Returns their count (0 when the margins hold)."""
+    capped = np.flatnonzero(np.isfinite(cap))
+    hit = best.hit[capped]
+    with np.errstate(invalid="ignore"):
+        depth = screen.to_camera(rays.origins[capped] + rays.directions[capped] * np.where(hit, best.t[capped],
+                                                                                         0.0)[:, None])[:, 2]
+    broken = capped[~(hit & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
+    if len(broken):
+        exact.put(best, broken, scene.intersect(rays.subset(broken), options))
+    return int(len(broken))

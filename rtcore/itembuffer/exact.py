@@ -1,0 +1,135 @@
+"""Exact by contract: the item buffer's candidates re-tested as the traversal tests them.
+
+The candidates of a pixel hold every triangle whose selected test could hit its ray at or
+before the nearest hit (:mod:`rtcore.itembuffer.raster`). Each is re-tested with the mesh's
+own pair test (``options.triangle``, ``options.threshold``) on the very rays the traversal
+would give it: the camera ray itself for a mesh object, or the ray moved to the mesh's space
+by :func:`rtcore.instance.rays_to_object` level by level for an instance. Then the
+traversal's rules pick the winner: per object the smallest ``t`` in the mesh's space, ties
+to the lowest triangle; across objects the smallest world ``t``, ties to the lowest object
+(:func:`rtcore.instances.fold_nearest`). The hit records are made as
+:meth:`Mesh.intersect <rtcore.shapes.mesh.Mesh.intersect>` and the instances make them, so
+every field is the traversal's to the last bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import tolerances
+from ..instance import normals_to_world, rays_to_object
+from ..rays import Hits, Rays, TraceOptions
+from .items import MeshBatch
+
+#: The fields of a hit record, in :class:`~rtcore.rays.Hits`' order.
+FIELDS = ("t", "prim", "uv", "normal", "shading_normal", "obj")
+
+
+def _local_rays(batch: MeshBatch, rays: Rays, rows: NDArray, slot: NDArray):
+    """The pairs' rays in the mesh's space: ``(rays, matrices per level, scales per level)``."""
+    O, D, tmin, tmax = rays.origins[rows], rays.directions[rows], rays.tmin[rows], rays.tmax[rows]
+    matrices, scales = [], []
+    for level in batch.object_from_world:  # (loop over chain levels)
+        M = level[slot]
+        O, D, tmin, tmax, scale = rays_to_object(M, O, D, tmin, tmax)
+        matrices.append(M)
+        scales.append(scale)
+    return Rays(O, D, tmin, tmax), matrices, scales
+
+
+def _tested(batch: MeshBatch, rays: Rays, rows: NDArray, face: NDArray, slot: NDArray, options: TraceOptions):
+    """``(t, u, v)`` (P,) of the pairs' selected triangle test in the mesh's space, chunk by chunk."""
+    t, u, v = np.empty(len(rows)), np.empty(len(rows)), np.empty(len(rows))
+    step = tolerances.GROUP_CHUNK
+    for start in range(0, len(rows), step):
+        part = slice(start, start + step)
+        local, _, _ = _local_rays(batch, rays, rows[part], slot[part])
+        pair_test = batch.mesh.pair_test(options, local)
+        n = len(local)
+        t[part], u[part], v[part] = pair_test(np.arange(n), face[part], local.origins, local.directions,
+                                              local.tmin, local.tmax)
+    return t, u, v
+
+
+def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, options: TraceOptions):
+    """Re-test the candidate pairs ``(rows, item)`` (P,) of one batch: the nearest hit of each
+    (ray, member), as ``(rows, Hits)`` (one record per ray and member that hits)."""
+    n_faces = len(batch.mesh.faces)
+    slot, face = np.divmod(item, n_faces)
+    t, u, v = _tested(batch, rays, rows, face, slot, options)
+    # Per (ray, member): the smallest t in the mesh's space, ties to the lowest triangle
+    hit = np.flatnonzero(np.isfinite(t))
+    if len(batch.objects) == 1:
+        win = first_of(rows[hit], t[hit], face[hit], len(rays))
+    else:
+        key = rows[hit] * len(batch.objects) + slot[hit]
+        order = np.lexsort((face[hit], t[hit], key))
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = key[order[1:]] != key[order[:-1]]
+        win = order[first]
+    win = hit[win]
+    return _records(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win])
+
+
+def first_of(rows: NDArray, t: NDArray, tie: NDArray, n: int) -> NDArray:
+    """Positions of the record of each row (``rows`` (P,) in ``[0, n)``) with the smallest ``t``,
+    ties to the smallest ``tie`` (unique per row among its records at that ``t``)."""
+    t_min = np.full(n, np.inf)
+    np.minimum.at(t_min, rows, t)
+    at_min = np.flatnonzero(t == t_min[rows])
+    tie_min = np.full(n, np.iinfo(np.int64).max)
+    np.minimum.at(tie_min, rows[at_min], tie[at_min])
+    return at_min[tie[at_min] == tie_min[rows[at_min]]]
+
+
+def _records(batch, rays, rows, slot, face, t, u, v):
+    """The winners' hit records, as the mesh and its instances make them: ``(rows, Hits)``."""
+    mesh = batch.mesh
+    uv = np.stack((u, v), axis=-1)
+    normal = np.take(mesh.face_normals, face, axis=0)
+    shading = mesh.shading_normals(face, uv)
+    if batch.depth:
+        _, matrices, scales = _local_rays(batch, rays, rows, slot)
+        # Back to the world, innermost level first: t' / |M⁻¹·D|, inverse-transpose normals
+        for M, scale in zip(reversed(matrices), reversed(scales)):
+            with np.errstate(invalid="ignore", over="ignore"):
+                t = t / scale
+            t[~np.isfinite(t)] = np.inf
+            normal = normals_to_world(M, normal)
+            shading = normals_to_world(M, shading)
+    found = np.isfinite(t)
+    return rows[found], Hits(t[found], face[found], uv[found], normal[found], shading[found],
+                             batch.objects[slot[found]])
+
+
+def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptions):
+    """Object ``k``'s own nearest-hit test of rays ``rows``: ``(rows, Hits)`` of those that hit."""
+    hits = scene.objects[k].shape.intersect(rays.subset(rows), options)
+    found = np.flatnonzero(np.isfinite(hits.t))
+    hits = hits.subset(found)
+    hits.obj = np.full(len(found), k, dtype=np.int64)
+    return rows[found], hits
+
+
+def fold(n: int, parts) -> Hits:
+    """The nearest hit of each of ``n`` rays from records ``parts`` (``(rows, Hits)`` pairs, one
+    record per ray and object): the smallest ``t``, ties to the lowest object, the scene's rule
+    (:func:`rtcore.instances.fold_nearest`)."""
+    best = Hits.miss(n)
+    parts = [p for p in parts if len(p[0])]
+    if not parts:
+        return best
+    rows = np.concatenate([p[0] for p in parts])
+    hits = Hits(*(np.concatenate([getattr(p[1], f) for p in parts]) for f in FIELDS))
+    win = first_of(rows, hits.t, hits.obj, n)
+    put(best, rows[win], hits.subset(win))
+    return best
+
+
+def put(target: Hits, index: NDArray, source: Hits) -> None:
+    """``target[index] = source`` for every field (``index`` (K,) int, ``source`` K records)."""
+    if target.shading_normal is target.normal:  # (Hits.miss shares the two arrays)
+        target.shading_normal = target.normal.copy()
+    for name in FIELDS:
+        getattr(target, name)[index] = getattr(source, name)
