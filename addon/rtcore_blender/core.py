@@ -13,4 +13,10 @@ if importlib.util.find_spec(f"{__package__}.rtcore") is not None:
 else:  # development checkout: the rtcore on sys.path
     import rtcore
 
+#: The submodules the add-on reads as ``rtcore.<module>.<name>``: rtcore imports its names lazily, so
+#: a submodule is an attribute of the package only once imported (props.py reads rtcore.rays at import).
+SUBMODULES = ("camera", "passes", "rays", "scene", "shapes.curves", "shapes.quadric", "shapes.spheres", "textures")
+for _name in SUBMODULES:
+    importlib.import_module(f"{rtcore.__name__}.{_name}")
+
 __all__ = ["rtcore"]

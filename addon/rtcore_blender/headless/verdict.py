@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 
 from .metrics import EXACT_SHAPES, NORMAL_LIMIT_DEG
 
-#: The export report's words for an object left out as below the alpha threshold (cutout.py's reasons).
+#: The export report's words for an object left out as below the alpha threshold (the reasons of material/opacity.py and cutout.py).
 BELOW_THRESHOLD = "below the alpha threshold"
 #: Largest :func:`.metrics.clustered` share of a stipple (a random one of density 0.2 has 0.59).
 STIPPLE_CLUSTERED = 0.6
