@@ -11,6 +11,7 @@ killed worker, a killed client or Ctrl-C never leaves a partial file, and
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -214,6 +215,18 @@ def render_frames(source, frames, pattern, client=None, *, options: dict | None 
     return report
 
 
+_SAID: set = set()
+
+
+def say(lines) -> None:
+    """A worker's report lines (a .blend's export report) on stderr, each once per run of this
+    process, as a serial render prints its first frame's."""
+    for line in lines or ():
+        if line not in _SAID:
+            _SAID.add(line)
+            sys.stderr.write(f"{line}\n")
+
+
 class _Writer:
     """Writes frames as they arrive, and records them (and failures) in the report."""
 
@@ -221,7 +234,8 @@ class _Writer:
         self.report, self.targets, self.progress = report, targets, progress
         self.done, self.total = 0, total
 
-    def write(self, frame, data: bytes) -> None:
+    def write(self, frame, data: bytes, report=()) -> None:
+        say(report)
         path = self.targets[frame]
         write_frame(path, data)
         self.report.written.append(path)
@@ -251,8 +265,8 @@ def _frames_here(source, inputs, runs, job, done: _Writer, cancel) -> None:
             except Exception as exc:  # reported with the frame, the others still rendered
                 done.fail(frame, error_message(exc))
                 continue
-            for number, data in results:
-                done.write(number, data)
+            for number, data, report in results:
+                done.write(number, data, report)
 
 
 def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel) -> None:
@@ -275,8 +289,8 @@ def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel)
             attempts = retries_of(client, future.key)
             done.report.retries += attempts
             if exc is None:
-                for frame, data in results:
-                    done.write(frame, data)
+                for frame, data, report in results:
+                    done.write(frame, data, report)
             else:
                 killed = type(exc).__name__ == "KilledWorker"
                 if killed and len(frames) > 1:

@@ -42,7 +42,7 @@ class Source:
 
     Client side: :meth:`inputs`, :meth:`versions`, :meth:`write` (a tiles
     split). Worker side: :meth:`open` (called once per input hash and worker,
-    the result cached), :meth:`frame`, :meth:`output_settings`, :meth:`write`,
+    the result cached), :meth:`frame`, :meth:`report`, :meth:`output_settings`, :meth:`write`,
     :meth:`close`, :meth:`versions`.
     """
 
@@ -70,6 +70,11 @@ class Source:
 
     def close(self, opened) -> None:
         """Release an opened input the worker no longer keeps."""
+
+    def report(self, opened) -> list[str]:
+        """Worker side: lines about the last frame :meth:`frame` made, for the user (a .blend's
+        export report: what was skipped, a missing texture); by default none."""
+        return []
 
     def output_settings(self, opened):
         """Worker side: plain (picklable) settings :meth:`write` needs, or None."""

@@ -147,9 +147,9 @@ def render_settings(job: Job, input_options: dict):
     return passes, trace, int(opts.get("tile_size") or tolerances.TILE_SIZE)
 
 
-def render_frames_task(source: Source, key: str, payload, frames: list, job: Job) -> list[tuple[object, bytes]]:
-    """Render ``frames`` of one input; returns ``[(frame, encoded image), ...]``
-    (the bytes of the ``job.suffix`` file, written by the client)."""
+def render_frames_task(source: Source, key: str, payload, frames: list, job: Job) -> list[tuple[object, bytes, list]]:
+    """Render ``frames`` of one input; returns ``[(frame, encoded image, report lines), ...]``
+    (the bytes of the ``job.suffix`` file, written by the client, and :meth:`Source.report`'s lines)."""
     from ..render import render
 
     check_versions(source, job.versions)
@@ -160,8 +160,9 @@ def render_frames_task(source: Source, key: str, payload, frames: list, job: Job
         passes, trace, tile_size = render_settings(job, input_options)
         images = render(scene, camera, passes, options=trace, workers=1, tile_size=tile_size, mode=job.mode,
                         samples=job.samples, max_depth=job.max_depth, progress=_hold_hook(frame))
-        settings = source.output_settings(opened_input(source, key, payload))
-        out.append((frame, encode_image(images, job.suffix, source, settings)))
+        opened = opened_input(source, key, payload)
+        settings = source.output_settings(opened)
+        out.append((frame, encode_image(images, job.suffix, source, settings), source.report(opened)))
     return out
 
 
@@ -174,9 +175,10 @@ def describe_task(source: Source, key: str, payload, frame, job: Job, block: int
     check_versions(source, job.versions)
     scene, camera, input_options = frame_scene(source, key, payload, frame)
     passes, _, tile_size = render_settings(job, input_options)
+    opened = opened_input(source, key, payload)
     return {"width": camera.width, "height": camera.height, "passes": passes,
-            "blocks": tiles(camera, tile_size * block),
-            "output": source.output_settings(opened_input(source, key, payload))}
+            "blocks": tiles(camera, tile_size * block), "output": source.output_settings(opened),
+            "report": source.report(opened)}
 
 
 def render_block_task(source: Source, key: str, payload, frame, region, job: Job) -> bytes:

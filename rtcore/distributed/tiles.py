@@ -12,7 +12,7 @@ from ..render import Cancelled
 from .cluster import check_workers, retries_of, worker_count
 from .errors import DistributedError
 from .futures import RunFutures, outcome, reason
-from .run import Report, as_source, frame_targets, make_job, written_whole
+from .run import Report, as_source, frame_targets, make_job, say, written_whole
 from .sources import Input
 from .tasks import decode_arrays, describe_task, render_block_task
 
@@ -79,6 +79,7 @@ class _Assembly:
         self.report, self.progress, self.images, self.done = report, progress, {}, 0
 
     def plan(self, shape: dict) -> list:
+        say(shape.get("report"))
         self.width, self.height, self.output = shape["width"], shape["height"], shape["output"]
         self.report.total = len(shape["blocks"])
         return [tuple(b) for b in shape["blocks"]]

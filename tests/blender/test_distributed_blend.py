@@ -177,3 +177,82 @@ def test_a_worker_with_another_bpy_is_refused(animation, tmp_path):
     assert str(caught.value) == (f"worker {other}: bpy 3.6.0 (the client has {metadata.version('bpy')}); "
                                  "every worker needs the client's versions")
     assert os.listdir(tmp_path) == []
+
+
+# -- issue 22: the same image on a cluster, its report, no copy left behind ----------------------
+
+#: A plane textured from ``//ext/tex.png`` (a file beside the .blend, not packed) and a ball whose
+#: texture ``//ext/missing.png`` does not exist (magenta, and a report line), 64x48.
+TEXTURED = r"""
+import math, os, sys
+import bpy
+import numpy as np
+bpy.ops.wm.read_homefile(use_empty=True)
+scene = bpy.context.scene
+scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 64, 48, 100
+camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+camera.location, camera.rotation_euler = (0, -6, 2), (math.radians(72), 0, 0)
+scene.collection.objects.link(camera)
+scene.camera = camera
+blend = sys.argv[-1]
+folder = os.path.join(os.path.dirname(blend), "ext")
+os.makedirs(folder, exist_ok=True)
+image = bpy.data.images.new("tex", 8, 8)
+pixels = np.zeros((8, 8, 4), np.float32)
+pixels[..., 0] = np.linspace(0, 1, 8)[None, :]
+pixels[..., 1] = np.linspace(0, 1, 8)[:, None]
+pixels[..., 3] = 1
+image.pixels[:] = pixels.ravel()
+image.filepath_raw = os.path.join(folder, "tex.png")
+image.file_format = "PNG"
+image.save()
+def textured(name, path):
+    material = bpy.data.materials.new(name)
+    material.use_nodes = True
+    tree = material.node_tree
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.image = bpy.data.images.load(path, check_existing=False) if os.path.exists(path) else bpy.data.images.new(name, 4, 4)
+    if not os.path.exists(path):
+        node.image.source = "FILE"
+        node.image.filepath = path
+    tree.links.new(node.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    return material
+bpy.ops.mesh.primitive_plane_add(size=4, location=(0, 0, 0), rotation=(math.radians(90), 0, 0))
+plane = bpy.context.active_object
+plane.data.materials.append(textured("Textured", os.path.join(folder, "tex.png")))
+plane.pass_index = 1
+bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(1.2, -1, 1.2))
+ball = bpy.context.active_object
+ball.data.materials.append(textured("Missing", os.path.join(folder, "missing.png")))
+ball.pass_index = 2
+bpy.ops.file.make_paths_relative()
+bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True, relative_remap=True)
+"""
+
+
+def test_cluster_finds_relative_textures_reports_and_leaves_no_copy(tmp_path):
+    folder = tmp_path / "project"
+    folder.mkdir()
+    blend = folder / "textured.blend"
+    subprocess.run([sys.executable, "-c", TEXTURED, str(blend)], check=True, capture_output=True, timeout=RUN_SECONDS)
+    assert (folder / "ext" / "tex.png").is_file()
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    env = {**os.environ, "TMPDIR": str(temp)}
+    run = lambda *args: subprocess.run([sys.executable, "-m", "rtcore", "render", str(blend), *map(str, args)],  # noqa: E731
+                                       cwd=ROOT, capture_output=True, text=True, timeout=RUN_SECONDS, env=env)
+    serial = run("-o", tmp_path / "serial.exr", "--passes", "combined,index", "-q")
+    cluster = run("-o", tmp_path / "cluster.exr", "--passes", "combined,index", "--frames", "1-1", "--cluster",
+                  "local:1")
+    assert serial.returncode == 0 and cluster.returncode == 0, (serial.stderr, cluster.stderr)
+    # The same image: the texture found beside the original .blend, not magenta
+    assert_same_exr(tmp_path / "cluster.exr", tmp_path / "serial.exr")
+    image = read_exr(tmp_path / "cluster.exr")
+    green = image["combined"][..., 1][image["index"] == 1]
+    assert green.size and np.ptp(green) > 0.02, green  # the texture's green ramp (magenta has no green)
+    # The export report (the missing texture) reaches the user as in the serial render
+    report = [line for line in serial.stderr.splitlines() if line.strip()]
+    assert any("image Missing is missing" in line for line in report), serial.stderr
+    assert all(line in cluster.stderr.splitlines() for line in report), cluster.stderr
+    # No private copy of the .blend left in the temporary folder
+    assert not [p.name for p in temp.rglob("rtcore-blend-*")], list(temp.rglob("*"))

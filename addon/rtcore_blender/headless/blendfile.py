@@ -84,6 +84,29 @@ def saved_version(path) -> tuple[int, int] | None:
     return None
 
 
+def check_blend_path(path) -> None:
+    """Refuse, in one line, a path that is no regular file: missing, a directory, a FIFO or a device.
+
+    Raises
+    ------
+    BlendError
+    """
+    import stat
+
+    path = Path(path)
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise BlendError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise BlendError(f"{path}: cannot read: {exc.strerror}") from None
+    if stat.S_ISDIR(mode):
+        raise BlendError(f"{path}: is a directory, not a .blend file")
+    if not stat.S_ISREG(mode):
+        kind = "a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode) else "a device"
+        raise BlendError(f"{path}: is {kind}, not a .blend file")
+
+
 def open_blend(path) -> None:
     """Open ``path`` in the running bpy with embedded scripts NOT run.
 
@@ -98,8 +121,7 @@ def open_blend(path) -> None:
     import bpy
 
     path = Path(path)
-    if not path.is_file():
-        raise BlendError(f"{path}: no such file")
+    check_blend_path(path)
     with open(path, "rb") as f:
         head = f.read(12)
     if not head.startswith(BLEND_MAGIC):

@@ -16,7 +16,9 @@ from __future__ import annotations
 import shutil
 import sys
 import tempfile
-from dataclasses import dataclass
+import contextlib
+import os
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
@@ -27,13 +29,19 @@ from rtcore.distributed.sources import sha256_of
 from . import BlendError, blendfile
 
 
+#: Blender's data whose file paths ``//`` makes relative to the .blend's folder.
+PATH_DATA = ("libraries", "images", "volumes", "cache_files", "fonts", "sounds", "movieclips")
+
+
 @dataclass
 class _Opened:
-    """A .blend opened on a worker: its private copy and the camera's name."""
+    """A .blend opened on a worker: its bytes (the copy on disk is removed once Blender has
+    read it), the path Blender knows it by, the camera's name and the last frame's report."""
 
-    folder: str
+    payload: dict
     path: Path
     camera: str
+    report: list = field(default_factory=list)
 
 
 class BlendSource(Source):
@@ -58,12 +66,13 @@ class BlendSource(Source):
 
     def inputs(self, frames: list) -> dict:
         path = Path(self.path)
-        if not path.is_file():
-            raise BlendError(f"{path}: no such file")
+        blendfile.check_blend_path(path)
         data = path.read_bytes()
         if not data.startswith(blendfile.BLEND_MAGIC):
             raise BlendError(f"{path}: not a .blend file (it does not start with a Blender header)")
-        inp = Input(sha256_of(data), str(path), {"name": path.name, "directory": str(path.parent), "data": data})
+        directory = str(path.resolve().parent)
+        payload = {"name": path.name, "directory": directory, "shown": str(path.parent), "data": data}
+        inp = Input(sha256_of(data), str(path), payload)
         return {frame: inp for frame in frames}
 
     def versions(self) -> dict:
@@ -75,35 +84,43 @@ class BlendSource(Source):
 
     def open(self, payload) -> _Opened:
         _import_bpy()
+        path, camera = self._load(payload)
+        return _Opened(payload, path, camera)
+
+    def _load(self, payload) -> tuple[Path, str]:
+        """Open a private copy of the .blend (removed as soon as Blender has read it, however
+        this ends), its ``//`` paths resolved against the original's folder; ``(path, camera)``."""
         folder = tempfile.mkdtemp(prefix="rtcore-blend-")
         path = Path(folder, payload["name"])
-        path.write_bytes(payload["data"])
         try:
-            camera = self._load(path)
+            path.write_bytes(payload["data"])
+            blendfile.open_blend(path)
+            resolve_relative_paths(payload["directory"])
+            camera = blendfile.scene_camera(self.camera).name
+            blendfile.set_resolution(self.width, self.height, self.percentage)
         except BlendError as exc:  # name the client's file, not the worker's copy
+            raise BlendError(str(exc).replace(folder, payload.get("shown", payload["directory"]))) from None
+        finally:
             shutil.rmtree(folder, ignore_errors=True)
-            raise BlendError(str(exc).replace(folder, payload["directory"])) from None
-        return _Opened(folder, path, camera)
-
-    def _load(self, path: Path) -> str:
-        blendfile.open_blend(path)
-        camera = blendfile.scene_camera(self.camera).name
-        blendfile.set_resolution(self.width, self.height, self.percentage)
-        return camera
+        return path, camera
 
     def frame(self, opened: _Opened, frame):
         import bpy
 
         from .bridge import export_rtcore
 
-        if Path(bpy.data.filepath).resolve() != opened.path.resolve():  # another file was opened here since
-            self._load(opened.path)
+        if Path(bpy.data.filepath) != opened.path:  # another file was opened here since
+            opened.path, opened.camera = self._load(opened.payload)
         blendfile.set_frame(frame)
-        scene, camera, _, _ = export_rtcore(bpy.data.objects[opened.camera], cycles_samples=False)
+        scene, camera, report, _ = export_rtcore(bpy.data.objects[opened.camera], cycles_samples=False)
+        opened.report = report.lines()
         return scene, camera, {}
 
+    def report(self, opened: _Opened) -> list:
+        return list(opened.report)
+
     def close(self, opened: _Opened) -> None:
-        shutil.rmtree(opened.folder, ignore_errors=True)
+        opened.payload = None
 
     def output_settings(self, opened: _Opened) -> dict:
         """The scene's colour management (PNGs are written through it, as ``rtcore render X.blend`` does)."""
@@ -120,6 +137,24 @@ class BlendSource(Source):
             # A tiles split assembled on a client whose bpy lives elsewhere than the worker's
             settings = {**settings, "config": colour.blender_config()}
         return colour.write_output(path, images, settings)
+
+
+def resolve_relative_paths(directory: str) -> None:
+    """Make the open file's ``//`` paths (textures, libraries, caches...) absolute against
+    ``directory``, the original .blend's folder rather than the private copy's, as a serial
+    render finds them; libraries are loaded again from there. Packed and linked data keep theirs."""
+    import bpy
+
+    for collection in PATH_DATA:
+        for block in getattr(bpy.data, collection, ()):
+            path = getattr(block, "filepath", "") or ""
+            if not path.startswith("//") or getattr(block, "packed_file", None) is not None \
+                    or getattr(block, "library", None) is not None:
+                continue
+            block.filepath = os.path.normpath(os.path.join(directory, path[2:]))
+            if collection == "libraries":
+                with contextlib.suppress(RuntimeError):  # still missing: the export report says so
+                    block.reload()
 
 
 def _import_bpy():
