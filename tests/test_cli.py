@@ -475,3 +475,28 @@ def test_the_entry_point_is_a_thin_shim():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "['rtcore', 'rtcore.cli', 'rtcore.commandline', 'rtcore.entry']"
+
+
+def test_an_output_error_names_the_output_not_the_hidden_temporary_file(monkeypatch, capsys, scene_file, tmp_path):
+    from rtcore.io import images
+
+    def full(oiio, tmp, *args):  # what a writer raises: the name it was given (the temporary file)
+        raise OSError(28, "No space left on device", str(tmp))
+
+    monkeypatch.setattr(images, "_write_oiio", full)
+    assert cli.main(["render", str(scene_file[2]), "-o", str(tmp_path / "o.exr"), "-q"]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert line == f"rtcore: error: {tmp_path / 'o.exr'}: No space left on device", line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_rerender_keeps_the_files_permissions(scene_file, tmp_path):
+    """A private (0600) output stays private; a hard link to it keeps the previous image (the
+    new file is a new inode: atomic replacement, never a rewrite in place)."""
+    out, link = tmp_path / "o.png", tmp_path / "link.png"
+    out.write_bytes(b"previous")
+    os.chmod(out, 0o600)
+    os.link(out, link)
+    assert cli.main(["render", str(scene_file[2]), "-o", str(out), "-q"]) == 0
+    assert out.stat().st_mode & 0o777 == 0o600
+    assert link.read_bytes() == b"previous" and out.read_bytes() != b"previous"

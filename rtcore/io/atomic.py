@@ -8,6 +8,11 @@ with ``fsync``, and only then replaces the target with :func:`os.replace`
 including ``KeyboardInterrupt``, the temporary file is removed and the target
 is left untouched. Only a SIGKILL can leave a stray ``.tmp`` file behind,
 never a damaged target.
+
+The new file keeps the permissions of the one it replaces. It is a new file
+(a new inode): a hard link to the previous one keeps the previous contents.
+Rewriting in place would keep the link but cannot be atomic, so rtcore never
+does it.
 """
 
 from __future__ import annotations
@@ -44,6 +49,23 @@ def _fsync_dir(directory: Path) -> None:
             os.close(fd)
 
 
+def _mode_for(target: Path) -> int:
+    """The permissions of the new file: those of the file it replaces (a private 0600 render
+    stays private), else what a plain ``open()`` gives (mkstemp's file is private)."""
+    try:
+        return target.stat().st_mode & 0o7777
+    except OSError:
+        return 0o666 & ~_umask()
+
+
+def _name_the_target(exc: BaseException, tmp: Path, target: Path) -> None:
+    """Make ``exc`` name the output the user gave, not the hidden temporary file."""
+    if isinstance(exc, OSError) and exc.filename is not None and str(exc.filename) == str(tmp):
+        exc.filename = str(target)
+    elif exc.args and isinstance(exc.args[0], str) and tmp.name in exc.args[0]:
+        exc.args = (exc.args[0].replace(str(tmp), str(target)).replace(tmp.name, target.name), *exc.args[1:])
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``path``.
@@ -66,12 +88,12 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield tmp
         fsync_path(tmp)
-        # mkstemp makes the file private; give it the permissions a plain open() would
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, _mode_for(target))
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()
+        _name_the_target(exc, tmp, target)
         raise
     _fsync_dir(directory)
 
