@@ -455,6 +455,13 @@ def main(argv=None) -> int:
         print(json.dumps(_big_frame(args.big_frame)))
         return 0
 
+    # The outputs' folders are checked before the benchmark, not after it
+    from rtcore.commandline import check_output
+
+    for output in (args.json, args.md):
+        if output:
+            check_output(output, suffixes=())
+
     def log(msg):
         print(msg, flush=True)
 

@@ -169,13 +169,26 @@ def progress_bar(total: int | None = None, *, quiet: bool = False, unit: str = "
 # -- errors -------------------------------------------------------------------------------
 
 
+#: Longest word an error line shows whole (a 1000-character name or path is shortened in its middle).
+LONGEST_WORD = 160
+
+
+def shorten(word: str, limit: int = LONGEST_WORD) -> str:
+    """``word`` if it is at most ``limit`` characters, else its start and end around ``...``."""
+    if len(word) <= limit:
+        return word
+    keep = (limit - 3) // 2
+    return f"{word[:keep]}...{word[-keep:]} ({len(word)} characters)"
+
+
 def error_message(exc: BaseException) -> str:
-    """``exc`` as one line (an OSError as ``file: reason``)."""
+    """``exc`` as one line (an OSError as ``file: reason``), every word of it shortened to
+    :data:`LONGEST_WORD` characters."""
     if isinstance(exc, OSError) and exc.strerror and exc.filename:
         text = f"{exc.filename}: {exc.strerror}"
     else:
         text = str(exc) or type(exc).__name__
-    return " ".join(text.split())
+    return " ".join(shorten(word) for word in text.split())
 
 
 def report_error(exc: BaseException, *, expected: bool) -> int:

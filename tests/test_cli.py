@@ -500,3 +500,36 @@ def test_a_rerender_keeps_the_files_permissions(scene_file, tmp_path):
     assert cli.main(["render", str(scene_file[2]), "-o", str(out), "-q"]) == 0
     assert out.stat().st_mode & 0o777 == 0o600
     assert link.read_bytes() == b"previous" and out.read_bytes() != b"previous"
+
+
+# -- messages that misled (issue 22) -----------------------------------------------------------
+
+
+def test_a_long_name_is_shortened_in_the_error_line(tmp_path):
+    from rtcore.commandline import error_message
+
+    name = "n" * 1000
+    line = error_message(ValueError(f"no object named {name!r} (cameras: Camera)"))
+    assert len(line) < 250 and "(1002 characters)" in line and line.endswith("(cameras: Camera)")
+    done = run(["render", tmp_path / f"{name}.json", "-o", tmp_path / "o.exr"])
+    assert done.returncode == 1 and len(one_error_line(done.stderr)) < 400, done.stderr
+
+
+def test_a_blends_negative_workers_is_refused_as_the_core_does(tmp_path):
+    import importlib.util
+
+    if importlib.util.find_spec("bpy") is None:
+        pytest.skip("the .blend commands need bpy")
+    for scene in ("x.blend", "x.json"):
+        done = run(["render", tmp_path / scene, "-o", tmp_path / "o.exr", "--workers", "-3"])
+        assert done.returncode == 2, (scene, done.stderr)
+        assert "argument --workers: expected an integer >= 0, got '-3'" in one_error_line(done.stderr)
+
+
+def test_bench_json_in_a_missing_folder_fails_before_the_benchmark():
+    start = time.monotonic()
+    done = run(["bench", "--quick", "--json", "/nonexistent/x.json"])
+    assert done.returncode == 1
+    assert one_error_line(done.stderr) == "rtcore: error: /nonexistent/x.json: directory /nonexistent does not exist"
+    assert done.stdout == ""  # nothing was measured
+    assert time.monotonic() - start < 60  # (the quick benchmark itself takes minutes)

@@ -471,3 +471,13 @@ def test_a_worker_with_another_rtcore_is_refused(animation, tmp_path):
     assert message.startswith(f"worker {other}: rtcore 0.0.1-other (the client has ")
     assert "\n" not in message
     assert names(tmp_path) == set()
+
+
+def test_a_failure_line_names_frames_once_per_reason():
+    report = rd.Report("frame", 8, failed={1: "disk full", 2: "disk full", 3: "disk full", 5: "no camera",
+                                           7: "disk full"})
+    assert report.failure() == ("5 of 8 frame(s) failed: frames 1-3, 7: disk full; frame 5: no camera; "
+                                "the other 3 frame(s) were written")
+    current = rd.Report("frame", 1, failed={None: "a .blend without a camera"})
+    assert current.failure() == ("1 of 1 frame(s) failed: the current frame: a .blend without a camera; "
+                                 "the other 0 frame(s) were written")

@@ -75,12 +75,30 @@ class Report:
             parts.append(f"{len(self.failed)} failed")
         return f"{what}: {', '.join(parts)}; {self.seconds:.2f} s on {self.workers} worker(s)"
 
+    def _name(self, items: list) -> str:
+        """``frame 3``, ``frames 1-4, 7``, ``the current frame``, ``block (0, 0, 512, 512)``."""
+        if self.unit != "frame":
+            return f"{self.unit}{'s' if len(items) > 1 else ''} {', '.join(map(str, items))}"
+        if items == [None]:
+            return "the current frame"
+        runs: list[list[int]] = []
+        for frame in items:
+            if runs and frame == runs[-1][-1] + 1:
+                runs[-1].append(frame)
+            else:
+                runs.append([frame])
+        words = [f"{run[0]}-{run[-1]}" if len(run) > 2 else ", ".join(map(str, run)) for run in runs]
+        return f"frame{'s' if len(items) > 1 else ''} {', '.join(words)}"
+
     def failure(self) -> str | None:
         """One line naming every failed frame (or block) and why, or None."""
         if not self.failed:
             return None
-        ordered = sorted(self.failed.items(), key=lambda item: str(item[0]).zfill(12))
-        reasons = "; ".join(f"{self.unit} {item}: {reason}" for item, reason in ordered)
+        # One reason once, with every frame (or block) that failed for it
+        by_reason: dict[str, list] = {}
+        for item, why in sorted(self.failed.items(), key=lambda item: str(item[0]).zfill(12)):
+            by_reason.setdefault(why, []).append(item)
+        reasons = "; ".join(f"{self._name(items)}: {why}" for why, items in by_reason.items())
         rest = f"the other {self.total - len(self.failed)} {self.unit}(s) were written" if self.unit == "frame" \
             else "no image was written"
         return f"{len(self.failed)} of {self.total} {self.unit}(s) failed: {reasons}; {rest}"

@@ -31,7 +31,7 @@ import sys
 import time
 from pathlib import Path
 
-from rtcore.commandline import PROG, CommandError, Parser, check_output, pass_list, positive_int, progress_bar
+from rtcore.commandline import PROG, CommandError, Parser, check_output, count, pass_list, positive_int, progress_bar
 from rtcore.distributed.cli import frames_type
 from rtcore.distributed.frames import frame_path
 
@@ -88,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=pass_list, metavar="P,P,...",
                         help=f"passes (EXR default {','.join(EXR_PASSES)}; PNG: combined, or a heatmap of visits or tests)")
-    render.add_argument("--workers", type=int, default=1, metavar="N", help="processes (0: every core; default 1)")
+    render.add_argument("--workers", type=count, default=1, metavar="N", help="processes (0: every core; default 1)")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     from . import distributed
 
