@@ -103,7 +103,7 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
 
     n = len(hits.t)
     out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission")}
-    graphs, of_object = _material_ids(scene)
+    graphs, of_object, _, _ = constant_surfaces(scene)
     hit = hits.hit
     # The shading normal on the side the ray comes from, and the cosine to the viewer
     back = dot(hits.normal, directions) > 0
