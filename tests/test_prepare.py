@@ -69,7 +69,9 @@ def test_a_render_on_two_workers_builds_each_structure_once_before_they_start(tm
     _count_builds(monkeypatch, log)
     scene, ground, rock = _scene()
     camera = Camera.look_at((0, -4, 3), (0, 0, 0), fov_deg=50, width=64, height=48)
-    two = render(scene, camera, passes=("index", "depth"), workers=2, tile_size=16, start_method=start_method)
+    # camera rays by traversal (the item buffer builds nothing at all: tests/test_item_buffer_render.py)
+    two = render(scene, camera, passes=("index", "depth"), workers=2, tile_size=16, start_method=start_method,
+                 camera_rays="traverse")
     lines = [line.split() for line in log.read_text().splitlines()]
     builds = [line for line in lines if line[1] != "cast"]
     # every build in this process (none in a worker), one per mesh, however often it is instanced
@@ -137,7 +139,7 @@ def test_rtcore_render_with_workers_2_builds_each_structure_once(tmp_path, monke
         monkeypatch.setattr(workers, name, lambda *a, real=real, name=name, at=at: pools.append((name, a[at])) or real(*a))
     out = tmp_path / "two.exr"
     assert cli.main(["render", str(path), "-o", str(out), "--passes", "depth,index", "--workers", "2",
-                     "--tile-size", "16", "-q"]) == 0
+                     "--tile-size", "16", "--camera-rays", "traverse", "-q"]) == 0
     assert [n for _, n in pools] == [2]
     builds = [line.split() for line in log.read_text().splitlines() if " cast " not in line]
     assert {pid for pid, _, _ in builds} == {str(os.getpid())}  # none in the workers
