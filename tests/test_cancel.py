@@ -53,9 +53,9 @@ def test_anything_with_is_set_cancels(slow_scene):
             self.calls += 1
             return self.calls >= 3
 
-    with pytest.raises(Cancelled, match="after 3 of"):
+    with pytest.raises(Cancelled, match="after 3 of"):  # (traversal: the item buffer checks Esc in its frame too)
         render(scene, Camera.look_at(eye=(0, -12, 0), target=(0, 0, 0), width=32, height=32), ("depth",),
-               accel="none", tile_size=8, cancel=Esc())
+               accel="none", tile_size=8, cancel=Esc(), camera_rays="traverse")
 
 
 @pytest.mark.parametrize("start_method", ["fork", "spawn"] if "fork" in multiprocessing.get_all_start_methods()

@@ -71,3 +71,15 @@ def test_the_command_line_names_the_camera_rays_and_gives_one_exr(tmp_path, caps
     with pytest.raises(SystemExit) as usage:
         cli.main(["render", str(path), "-o", str(tmp_path / "x.exr"), "--camera-rays", "fast"])
     assert usage.value.code == 2
+
+
+def test_esc_during_the_item_buffers_frame():
+    import threading
+
+    from rtcore.render import Cancelled
+
+    scene, camera = random_scene(3, 40, 30)
+    cancel = threading.Event()
+    cancel.set()
+    with pytest.raises(Cancelled, match="after 0 of"):
+        render(scene, camera, ("depth",), camera_rays="item-buffer", cancel=cancel)
