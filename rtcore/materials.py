@@ -157,6 +157,21 @@ class Add:
     b: object
 
 
+@dataclass(frozen=True)
+class Rows:
+    """Values given per hit, (N, width): the inputs of many constant graphs at once
+    (:func:`evaluate_constants`); not a node of a material."""
+
+    rows: NDArray
+
+
+#: The width of each Principled input (1: a number, 3: a colour).
+PRINCIPLED_WIDTHS = {"base_color": 3, "metallic": 1, "roughness": 1, "transmission": 1, "ior": 1, "emission": 3,
+                     "emission_strength": 1, "alpha": 1, "specular_ior_level": 1, "specular_tint": 3,
+                     "coat_weight": 1, "coat_roughness": 1, "coat_ior": 1, "coat_tint": 3, "sheen_weight": 1,
+                     "sheen_roughness": 1, "sheen_tint": 3}
+
+
 #: Every shader node type (what a graph's root, and a Mix's or an Add's inputs, may be).
 SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Emission, Mix, Add)
 
@@ -290,7 +305,7 @@ class Surface:
 
 def _filled(value, n: int) -> NDArray:
     """(N,) or (N, 3) filled with a number or a colour."""
-    return np.full(n, value, dtype=np.float64) if np.ndim(value) == 0 else np.tile(np.asarray(value, np.float64), (n, 1))
+    return np.full(n if np.ndim(value) == 0 else (n, len(value)), value, dtype=np.float64)
 
 
 @dataclass
@@ -308,6 +323,8 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         v = np.atleast_1d(np.asarray(node.value, dtype=np.float64))
         v = np.repeat(v[:1], width) if len(v) < width else v[:width]
         return np.broadcast_to(v, (ctx.n, width)).copy()
+    if isinstance(node, Rows):
+        return node.rows
     if isinstance(node, Image):
         uv = ctx.uv if ctx.uv is not None else np.zeros((ctx.n, 2))
         rgba = node.texture.sample(uv)
@@ -373,6 +390,28 @@ def _closures(shader, ctx: HitContext) -> Surface:
     else:
         raise TypeError(f"material: unsupported shader node {type(shader).__name__}")
     return out
+
+
+def evaluate_constants(graphs: list) -> Surface:
+    """The :class:`Surface` of constant graphs (no :func:`varies`), one row per graph: every
+    Principled of constants at once (their inputs as :class:`Rows`: the same arithmetic, row by
+    row, as :func:`evaluate` of each), the other graphs one by one."""
+    out = Surface.zeros(len(graphs))
+    plain = [i for i, g in enumerate(graphs) if isinstance(g, Principled)
+             and all(isinstance(getattr(g, name), Constant) for name in PRINCIPLED_WIDTHS)]
+    if plain:
+        columns = {name: Rows(np.array([_constant_row(getattr(graphs[i], name).value, width) for i in plain]))
+                   for name, width in PRINCIPLED_WIDTHS.items()}
+        out.put(np.array(plain), evaluate(Principled(**columns), HitContext(len(plain))))
+    for i in sorted(set(range(len(graphs))) - set(plain)):
+        out.put(np.array([i]), evaluate(graphs[i], HitContext(1)))
+    return out
+
+
+def _constant_row(v, width: int) -> list[float]:
+    """A constant's value as :func:`value` makes it: ``width`` numbers (a number repeated, a colour cut)."""
+    v = [float(x) for x in v] if isinstance(v, (tuple, list, np.ndarray)) else [float(v)]
+    return v[:1] * width if len(v) < width else v[:width]
 
 
 def _principled(shader: Principled, ctx: HitContext, out: Surface) -> None:

@@ -77,11 +77,11 @@ def constant_surfaces(scene: Scene) -> tuple[list, NDArray, materials.Surface, N
         position[name] = len(graphs)
         graphs.append(graph)
     of_object = np.array([position.get(name, 0) for name in names], dtype=np.int64)
-    # Constant graphs: one row each
-    table = materials.Surface.zeros(len(graphs))
+    # Constant graphs: one row each (the rows of varying graphs stay empty)
     constant = [i for i, graph in enumerate(graphs) if not materials.varies(graph)]
-    for i in constant:
-        table.put(np.array([i]), materials.evaluate(graphs[i], materials.HitContext(1)))
+    table = materials.Surface.zeros(len(graphs))
+    if constant:
+        table.put(np.array(constant), materials.evaluate_constants([graphs[i] for i in constant]))
     varying = np.flatnonzero(~np.isin(of_object, constant))
     found = (graphs, of_object, table, varying)
     _TABLES[scene] = (key, found)

@@ -207,3 +207,22 @@ def test_explain_names_the_surface_every_mode_reads(renders):
     assert surface["material"] == "red graph"
     assert surface["base_color"] == pytest.approx(list(RED)) and surface["diffuse"] == pytest.approx(list(RED))
     assert "surface: material 'red graph': base colour" in to_text(result)
+
+
+def test_the_constant_table_equals_each_graph_evaluated_alone():
+    """shade.constant_surfaces evaluates every Principled of constants at once
+    (materials.evaluate_constants): bit for bit what evaluate gives each graph (its slow twin)."""
+    rng = np.random.default_rng(9)
+    graphs = [m.Material(base_color=tuple(rng.uniform(0, 1, 3)), metallic=float(rng.uniform(-0.2, 1.2)),
+                         transmission=float(rng.uniform(0, 1)), ior=float(rng.uniform(1, 2)),
+                         emission=tuple(rng.uniform(0, 1, 4)), emission_strength=float(rng.uniform(0, 3)),
+                         roughness=float(rng.uniform()), coat_weight=float(rng.uniform()))
+              for _ in range(20)]
+    graphs += [m.Principled(base_color=m.Constant(0.25)), m.DEFAULT_MATERIAL, None,
+               m.Mix(m.Constant(0.3), graphs[0], m.Glass(m.Constant((0.2, 0.9, 0.4)))), m.Transparent()]
+    table = m.evaluate_constants(graphs)
+    for i, graph in enumerate(graphs):
+        alone = m.evaluate(graph, m.HitContext(1))
+        row = table.take(np.array([i]))
+        for name in m.WEIGHTS + m.REFRACTION + m.PARAMETERS:
+            assert np.array_equal(getattr(row, name), getattr(alone, name)), (i, name)
