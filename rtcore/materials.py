@@ -105,14 +105,15 @@ def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmissi
     return Principled(**{k: Constant(tuple(v) if isinstance(v, (list, tuple)) else v) for k, v in values.items()})
 
 
-#: The material of an object without one (Blender's default surface: a grey Principled).
-DEFAULT_MATERIAL = Material()
-
-
 @dataclass
 class Diffuse:
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.0)
+
+
+#: The material of an object without one: Cycles' default surface, a grey Diffuse BSDF
+#: (``ShaderManager::add_default``; a new Blender material is a Principled, no material is not)
+DEFAULT_MATERIAL = Diffuse(Constant((0.8, 0.8, 0.8)))
 
 
 @dataclass
