@@ -87,6 +87,8 @@ class Principled:
     sheen_weight: object = _c(0.0)
     sheen_roughness: object = _c(0.5)
     sheen_tint: object = _c((1.0, 1.0, 1.0))
+    #: the node's microfacet distribution, Blender's names: ``MULTI_GGX`` preserves energy, ``GGX`` not
+    distribution: str = "MULTI_GGX"
 
 
 def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=1.45,
@@ -102,7 +104,8 @@ def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmissi
     unknown = sorted(set(values) - known)
     if unknown:
         raise TypeError(f"Material: unknown input {unknown[0]!r} (the Principled's are {', '.join(sorted(known))})")
-    return Principled(**{k: Constant(tuple(v) if isinstance(v, (list, tuple)) else v) for k, v in values.items()})
+    return Principled(**{k: v if isinstance(v, str) else Constant(tuple(v) if isinstance(v, (list, tuple)) else v)
+                         for k, v in values.items()})
 
 
 @dataclass
@@ -122,6 +125,7 @@ class Glossy:
 
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.5)
+    distribution: str = "MULTI_GGX"
 
 
 @dataclass
@@ -129,6 +133,7 @@ class Glass:
     color: object = _c((1.0, 1.0, 1.0))
     ior: object = _c(1.45)
     roughness: object = _c(0.0)
+    distribution: str = "MULTI_GGX"
 
 
 @dataclass
@@ -170,7 +175,7 @@ def varies(shader) -> bool:
     stack = [shader]
     while stack:
         node = stack.pop()
-        if node is None or isinstance(node, Constant):
+        if node is None or isinstance(node, (Constant, str)):
             continue
         if isinstance(node, (Image, ColorAttribute)):
             return True

@@ -59,6 +59,7 @@ def export_material(material, report: ExportReport):
             report.add(label, "approximated", f"input {socket.name} is driven by nodes: its own value used")
         value = socket.default_value
         values[field] = tuple(value[:3]) if field in ("base_color", "emission") else float(value)
+    values["distribution"] = shader.distribution  # GGX or MULTI_GGX: whether its lobes preserve energy
     return rtcore.Material(**{**viewport, **values})
 
 

@@ -76,13 +76,15 @@ class _Reader:
                 base_color=self.value(_socket(node, "Base Color")), metallic=self.value(_socket(node, "Metallic")),
                 transmission=self.value(_socket(node, "Transmission Weight", "Transmission")),
                 ior=self.value(_socket(node, "IOR")), emission=self.value(_socket(node, "Emission Color", "Emission")),
-                emission_strength=self.value(_socket(node, "Emission Strength")))
+                emission_strength=self.value(_socket(node, "Emission Strength")), distribution=node.distribution)
         if kind == "BSDF_DIFFUSE":
             return m.Diffuse(self.value(node.inputs["Color"]))
         if kind in ("BSDF_GLOSSY", "BSDF_METALLIC"):
-            return m.Glossy(self.value(_socket(node, "Color", "Base Color")))
+            return m.Glossy(self.value(_socket(node, "Color", "Base Color")),
+                            distribution=getattr(node, "distribution", "MULTI_GGX"))
         if kind == "BSDF_GLASS":
-            return m.Glass(self.value(node.inputs["Color"]), self.value(node.inputs["IOR"]))
+            return m.Glass(self.value(node.inputs["Color"]), self.value(node.inputs["IOR"]),
+                           distribution=node.distribution)
         if kind == "BSDF_TRANSPARENT":
             return m.Transparent(self.value(node.inputs["Color"]))
         if kind == "EMISSION":

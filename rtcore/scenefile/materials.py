@@ -37,6 +37,9 @@ NODE_NAMES = {cls: name for name, cls in NODES.items()}
 #: The shader-valued fields (the others are values).
 SHADER_FIELDS = ("a", "b")
 
+#: Fields that are a name (a node's setting, not an input).
+STRING_FIELDS = ("distribution",)
+
 #: Fields of a version 1 plain material.
 PLAIN_FIELDS = ("base_color", "metallic", "roughness", "transmission", "ior", "emission", "emission_strength")
 
@@ -96,6 +99,9 @@ def _shader(node: Node, images: list, depth: int):
     for name, value in f.items():
         if name == "node":
             continue
+        if name in STRING_FIELDS:
+            args[name] = value.string()
+            continue
         args[name] = _shader(value, images, depth + 1) if name in SHADER_FIELDS else _value(value, images)
     return cls(**args)
 
@@ -139,7 +145,9 @@ def _shader_entry(shader, images: list, index: dict, arrays: dict):
     entry = {"node": NODE_NAMES[type(shader)]}
     for fd in dataclasses.fields(shader):
         value = getattr(shader, fd.name)
-        if fd.name in SHADER_FIELDS:
+        if fd.name in STRING_FIELDS:
+            entry[fd.name] = str(value)
+        elif fd.name in SHADER_FIELDS:
             entry[fd.name] = _shader_entry(value, images, index, arrays)
         else:
             entry[fd.name] = _value_entry(value, images, index, arrays)
