@@ -26,8 +26,8 @@ def export_material(material, report: ExportReport):
                 "roughness": float(material.roughness)}
     out = rtcore.Material(**viewport)
     tree = node_tree(material)
-    if tree is None:
-        return out
+    if tree is None:  # Cycles renders a material without nodes as a Diffuse BSDF of its viewport colour
+        return rtcore.materials.Diffuse(rtcore.materials.Constant(viewport["base_color"]))
     output = active_output(tree, "OUTPUT_MATERIAL")
     note_untraced(material, output, report)
     shader = linked_node(output, "Surface")
