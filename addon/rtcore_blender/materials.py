@@ -42,23 +42,17 @@ def export_material(material, report: ExportReport):
     if shader.type != "BSDF_PRINCIPLED":
         report.add(label, "approximated", f"shader node {shader.name} ({shader.type}) is not supported: viewport colour used")
         return out
+    from .shader_graph import PRINCIPLED_SOCKETS
+
     values = {}
-    for field, names in (
-        ("base_color", ("Base Color",)),
-        ("metallic", ("Metallic",)),
-        ("roughness", ("Roughness",)),
-        ("transmission", ("Transmission Weight", "Transmission")),
-        ("ior", ("IOR",)),
-        ("emission", ("Emission Color", "Emission")),
-        ("emission_strength", ("Emission Strength",)),
-    ):
+    for field, names in PRINCIPLED_SOCKETS.items():
         socket = next((shader.inputs[n] for n in names if n in shader.inputs), None)
         if socket is None:
             continue
         if socket.is_linked:
             report.add(label, "approximated", f"input {socket.name} is driven by nodes: its own value used")
         value = socket.default_value
-        values[field] = tuple(value[:3]) if field in ("base_color", "emission") else float(value)
+        values[field] = tuple(value[:3]) if hasattr(value, "__len__") else float(value)
     values["distribution"] = shader.distribution  # GGX or MULTI_GGX: whether its lobes preserve energy
     return rtcore.Material(**{**viewport, **values})
 

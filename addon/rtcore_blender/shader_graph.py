@@ -24,6 +24,18 @@ SHADERS = ("BSDF_PRINCIPLED", "BSDF_DIFFUSE", "BSDF_GLOSSY", "BSDF_METALLIC", "B
            "EMISSION", "MIX_SHADER", "ADD_SHADER")
 
 
+#: Principled inputs read: graph field -> socket names (4.x/5.x first, then older names)
+PRINCIPLED_SOCKETS = {
+    "base_color": ("Base Color",), "metallic": ("Metallic",), "roughness": ("Roughness",),
+    "transmission": ("Transmission Weight", "Transmission"), "ior": ("IOR",),
+    "emission": ("Emission Color", "Emission"), "emission_strength": ("Emission Strength",), "alpha": ("Alpha",),
+    "specular_ior_level": ("Specular IOR Level", "Specular"), "specular_tint": ("Specular Tint",),
+    "coat_weight": ("Coat Weight", "Clearcoat"), "coat_roughness": ("Coat Roughness", "Clearcoat Roughness"),
+    "coat_ior": ("Coat IOR",), "coat_tint": ("Coat Tint",), "sheen_weight": ("Sheen Weight", "Sheen"),
+    "sheen_roughness": ("Sheen Roughness",), "sheen_tint": ("Sheen Tint",),
+}
+
+
 def shader_graph(material, report: ExportReport, images: dict | None = None):
     """The rtcore graph of ``material``'s surface, or None when its plain inputs are exact."""
     tree = node_tree(material)
@@ -72,19 +84,16 @@ class _Reader:
         if kind == "REROUTE":
             return self.linked_shader(node, 0)
         if kind == "BSDF_PRINCIPLED":
-            return m.Principled(
-                base_color=self.value(_socket(node, "Base Color")), metallic=self.value(_socket(node, "Metallic")),
-                transmission=self.value(_socket(node, "Transmission Weight", "Transmission")),
-                ior=self.value(_socket(node, "IOR")), emission=self.value(_socket(node, "Emission Color", "Emission")),
-                emission_strength=self.value(_socket(node, "Emission Strength")), distribution=node.distribution)
+            return m.Principled(**{field: self.value(_socket(node, *names)) for field, names in PRINCIPLED_SOCKETS.items()
+                                   if _socket(node, *names) is not None}, distribution=node.distribution)
         if kind == "BSDF_DIFFUSE":
             return m.Diffuse(self.value(node.inputs["Color"]))
         if kind in ("BSDF_GLOSSY", "BSDF_METALLIC"):
-            return m.Glossy(self.value(_socket(node, "Color", "Base Color")),
+            return m.Glossy(self.value(_socket(node, "Color", "Base Color")), self.value(_socket(node, "Roughness")),
                             distribution=getattr(node, "distribution", "MULTI_GGX"))
         if kind == "BSDF_GLASS":
             return m.Glass(self.value(node.inputs["Color"]), self.value(node.inputs["IOR"]),
-                           distribution=node.distribution)
+                           self.value(_socket(node, "Roughness")), distribution=node.distribution)
         if kind == "BSDF_TRANSPARENT":
             return m.Transparent(self.value(node.inputs["Color"]))
         if kind == "EMISSION":
