@@ -42,38 +42,39 @@ def diffcol_scene(scene, specular_level):
     scene.collection.objects.link(light)
 
 
-def cycles_diffcol(addon, scene, tmp: Path):
-    """Cycles' DiffCol (H, W, 3) and IndexOB (H, W) by the exact recipe."""
+def cycles_diffcol(addon, scene, tmp: Path, name="diffcol"):
+    """Cycles' DiffCol (or GlossCol: ``name="glosscol"``) (H, W, 3) and IndexOB (H, W) by the exact recipe."""
     from rtcore.io.images import read_exr
 
     cycles = importlib.import_module(addon.__name__ + ".headless.cycles")
     cycles.configure_cycles(scene, scene.camera, threads=2)
-    scene.view_layers[0].use_pass_diffuse_color = True
+    scene.view_layers[0].use_pass_diffuse_color = scene.view_layers[0].use_pass_glossy_color = True
     bpy.ops.render.render(write_still=False)
     path = tmp / "cycles.exr"
     bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
     passes = read_exr(path, layer=scene.view_layers[0].name)
     scene.render.engine = "RTCORE"
-    return passes["diffcol"].astype(np.float64), np.rint(passes["index"]).astype(int)
+    colour = passes[name] if name in passes else passes[{"glosscol": "GlossCol"}.get(name, name)]
+    return colour[..., :3].astype(np.float64), np.rint(passes["index"]).astype(int)
 
 
-def rtcore_diffcol(addon):
+def rtcore_diffcol(addon, name="diffcol"):
     bridge = importlib.import_module(addon.__name__ + ".headless.bridge")
     rt_scene, camera, _, _ = bridge.export_rtcore(bpy.context.scene.camera)
-    out = addon.core.rtcore.render(rt_scene, camera, passes=("diffcol", "index"))
-    return out["diffcol"], out["index"]
+    out = addon.core.rtcore.render(rt_scene, camera, passes=(name, "index"))
+    return out[name], out["index"]
 
 
-def within(addon, scene, specular_level):
+def within(addon, scene, specular_level, name="diffcol"):
     diffcol_scene(scene, specular_level)
     with tempfile.TemporaryDirectory() as tmp:
-        cy, cy_index = cycles_diffcol(addon, scene, Path(tmp))
-    rt, rt_index = rtcore_diffcol(addon)
+        cy, cy_index = cycles_diffcol(addon, scene, Path(tmp), name)
+    rt, rt_index = rtcore_diffcol(addon, name)
     same = (cy_index == rt_index) & (cy_index > 0)
     assert same.sum() > 0.4 * same.size
     close = (np.abs(rt - cy) <= 0.01).all(axis=-1)
     ratio = cy[same].sum() / max(rt[same].sum(), 1e-12)
-    print(f"Specular IOR Level {specular_level}: Cycles' DiffCol / rtcore's = {ratio:.4f} (sum over pixels)")
+    print(f"Specular IOR Level {specular_level}: Cycles' {name} / rtcore's = {ratio:.4f} (sum over pixels)")
     return float(close[same].mean()), float(np.abs(rt - cy)[same].max())
 
 
@@ -86,4 +87,10 @@ def test_diffcol_matches_cycles_with_specular_ior_level_0(fresh_scene, addon):
 def test_diffcol_matches_cycles_with_the_default_specular_ior_level(fresh_scene, addon):
     fraction, worst = within(addon, fresh_scene, 0.5)
     print(f"DiffCol, Specular IOR Level 0.5: {fraction:.4f} of pixels within 0.01 (worst {worst:.4f})")
+    assert fraction >= 0.99
+
+
+def test_glosscol_matches_cycles_with_the_default_specular_ior_level(fresh_scene, addon):
+    fraction, worst = within(addon, fresh_scene, 0.5, "glosscol")
+    print(f"GlossCol, Specular IOR Level 0.5: {fraction:.4f} of pixels within 0.01 (worst {worst:.4f})")
     assert fraction >= 0.99
