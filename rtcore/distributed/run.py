@@ -11,6 +11,7 @@ killed worker, a killed client or Ctrl-C never leaves a partial file, and
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -74,12 +75,30 @@ class Report:
             parts.append(f"{len(self.failed)} failed")
         return f"{what}: {', '.join(parts)}; {self.seconds:.2f} s on {self.workers} worker(s)"
 
+    def _name(self, items: list) -> str:
+        """``frame 3``, ``frames 1-4, 7``, ``the current frame``, ``block (0, 0, 512, 512)``."""
+        if self.unit != "frame":
+            return f"{self.unit}{'s' if len(items) > 1 else ''} {', '.join(map(str, items))}"
+        if items == [None]:
+            return "the current frame"
+        runs: list[list[int]] = []
+        for frame in items:
+            if runs and frame == runs[-1][-1] + 1:
+                runs[-1].append(frame)
+            else:
+                runs.append([frame])
+        words = [f"{run[0]}-{run[-1]}" if len(run) > 2 else ", ".join(map(str, run)) for run in runs]
+        return f"frame{'s' if len(items) > 1 else ''} {', '.join(words)}"
+
     def failure(self) -> str | None:
         """One line naming every failed frame (or block) and why, or None."""
         if not self.failed:
             return None
-        ordered = sorted(self.failed.items(), key=lambda item: str(item[0]).zfill(12))
-        reasons = "; ".join(f"{self.unit} {item}: {reason}" for item, reason in ordered)
+        # One reason once, with every frame (or block) that failed for it
+        by_reason: dict[str, list] = {}
+        for item, why in sorted(self.failed.items(), key=lambda item: str(item[0]).zfill(12)):
+            by_reason.setdefault(why, []).append(item)
+        reasons = "; ".join(f"{self._name(items)}: {why}" for why, items in by_reason.items())
         rest = f"the other {self.total - len(self.failed)} {self.unit}(s) were written" if self.unit == "frame" \
             else "no image was written"
         return f"{len(self.failed)} of {self.total} {self.unit}(s) failed: {reasons}; {rest}"
@@ -214,6 +233,18 @@ def render_frames(source, frames, pattern, client=None, *, options: dict | None 
     return report
 
 
+_SAID: set = set()
+
+
+def say(lines) -> None:
+    """A worker's report lines (a .blend's export report) on stderr, each once per run of this
+    process, as a serial render prints its first frame's."""
+    for line in lines or ():
+        if line not in _SAID:
+            _SAID.add(line)
+            sys.stderr.write(f"{line}\n")
+
+
 class _Writer:
     """Writes frames as they arrive, and records them (and failures) in the report."""
 
@@ -221,7 +252,8 @@ class _Writer:
         self.report, self.targets, self.progress = report, targets, progress
         self.done, self.total = 0, total
 
-    def write(self, frame, data: bytes) -> None:
+    def write(self, frame, data: bytes, report=()) -> None:
+        say(report)
         path = self.targets[frame]
         write_frame(path, data)
         self.report.written.append(path)
@@ -251,8 +283,8 @@ def _frames_here(source, inputs, runs, job, done: _Writer, cancel) -> None:
             except Exception as exc:  # reported with the frame, the others still rendered
                 done.fail(frame, error_message(exc))
                 continue
-            for number, data in results:
-                done.write(number, data)
+            for number, data, report in results:
+                done.write(number, data, report)
 
 
 def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel) -> None:
@@ -275,8 +307,8 @@ def _frames_on_cluster(client, source, inputs, runs, job, done: _Writer, cancel)
             attempts = retries_of(client, future.key)
             done.report.retries += attempts
             if exc is None:
-                for frame, data in results:
-                    done.write(frame, data)
+                for frame, data, report in results:
+                    done.write(frame, data, report)
             else:
                 killed = type(exc).__name__ == "KilledWorker"
                 if killed and len(frames) > 1:
