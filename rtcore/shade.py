@@ -103,7 +103,7 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
 
     n = len(hits.t)
     out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission")}
-    graphs, of_object = _material_ids(scene)
+    graphs, of_object, _, varying = constant_surfaces(scene)
     hit = hits.hit
     # The shading normal on the side the ray comes from, and the cosine to the viewer
     back = dot(hits.normal, directions) > 0
@@ -112,7 +112,7 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     for k in np.unique(hits.obj[hit]):
         rows = np.flatnonzero(hit & (hits.obj == k))
         graph_k = graphs[of_object[k]]
-        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if materials.varies(graph_k)
+        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k in varying
                else materials.HitContext(len(rows)))
         found = graph.closures(graph_k, ctx, mu[rows], back[rows])
         out["diffuse"][rows] = found.diffuse_color

@@ -9,7 +9,7 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from rtcore import Camera, Scene, Sphere, render
+from rtcore import Camera, Material, Scene, Sphere, render
 from rtcore import passes as passes_module
 from rtcore.io import images
 from rtcore.io.images import read_exr, write_exr
@@ -22,7 +22,8 @@ from rtcore.passes import (
 def every_pass():
     """All passes of a small sphere, whose corners see the background."""
     scene = Scene()
-    scene.add(Sphere((0, 0, 0), 1), name="ball", index=3)
+    scene.add(Sphere((0, 0, 0), 1), name="ball", index=3, material="grey")
+    scene.materials["grey"] = Material()  # a Principled: diffuse and glossy closures (DiffCol, GlossCol)
     camera = Camera.look_at(eye=(0, -4, 0), target=(0, 0, 0), width=12, height=9)
     return render(scene, camera, passes=PASSES)
 
