@@ -94,3 +94,26 @@ def test_glosscol_matches_cycles_with_the_default_specular_ior_level(fresh_scene
     fraction, worst = within(addon, fresh_scene, 0.5, "glosscol")
     print(f"GlossCol, Specular IOR Level 0.5: {fraction:.4f} of pixels within 0.01 (worst {worst:.4f})")
     assert fraction >= 0.99
+
+
+def test_a_group_without_output_is_no_closure_as_in_cycles(fresh_scene, addon):
+    """A Surface fed by a node group that has no output (what a missing linked library leaves,
+    as in gltf_02_suzanne): Cycles makes no closure (DiffCol 0); rtcore too (it drew the
+    viewport colour before)."""
+    diffcol_scene(fresh_scene, 0.5)
+    mat = bpy.data.objects["Plain"].active_material
+    tree = bpy.data.node_groups.new("Gone", "ShaderNodeTree")
+    tree.interface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")  # no Group Output node
+    group = mat.node_tree.nodes.new("ShaderNodeGroup")
+    group.node_tree = tree
+    output = next(n for n in mat.node_tree.nodes if n.type == "OUTPUT_MATERIAL")
+    mat.node_tree.links.new(group.outputs["Shader"], output.inputs["Surface"])
+    bsdf = next(n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    mat.node_tree.nodes.remove(bsdf)
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp))
+    rt, rt_index = rtcore_diffcol(addon)
+    plain = (cy_index == 1) & (rt_index == 1)
+    assert plain.sum() > 100
+    assert np.abs(cy[plain]).max() < 1e-6
+    assert np.abs(rt[plain]).max() < 1e-6

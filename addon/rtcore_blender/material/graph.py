@@ -112,6 +112,12 @@ class _Reader:
             # Cycles' holdout: no light, and alpha cleared (a surface all Holdout: see opacity.holdout_weight)
             self.notes.append(f"{node.name}: shaded black (Cycles also clears the alpha where it is a holdout)")
             return None
+        if kind == "GROUP" and not any(n.type == "GROUP_OUTPUT" for n in getattr(node.node_tree, "nodes", ())):
+            # A group with no tree or no output (a missing linked library leaves an empty one, even
+            # where the evaluated copy no longer says is_missing): Cycles makes no closure of it
+            self.notes.append(f"{node.name}: its node group is missing or has no output: no closure (black), "
+                              "as in Cycles")
+            return None
         self.notes.append(f"shader node {node.name} ({kind}) is not supported: the material's viewport colour used")
         return m.Diffuse(m.Constant(self.viewport_color))
 
