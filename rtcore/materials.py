@@ -88,6 +88,8 @@ class Principled:
     sheen_weight: object = _c(0.0)
     sheen_roughness: object = _c(0.5)
     sheen_tint: object = _c((1.0, 1.0, 1.0))
+    #: the node's microfacet distribution, Blender's names: ``MULTI_GGX`` preserves energy, ``GGX`` not
+    distribution: str = "MULTI_GGX"
 
 
 def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=1.45,
@@ -103,11 +105,8 @@ def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmissi
     unknown = sorted(set(values) - known)
     if unknown:
         raise TypeError(f"Material: unknown input {unknown[0]!r} (the Principled's are {', '.join(sorted(known))})")
-    return Principled(**{k: Constant(tuple(v) if isinstance(v, (list, tuple)) else v) for k, v in values.items()})
-
-
-#: The material of an object without one (Blender's default surface: a grey Principled).
-DEFAULT_MATERIAL = Material()
+    return Principled(**{k: v if isinstance(v, str) else Constant(tuple(v) if isinstance(v, (list, tuple)) else v)
+                         for k, v in values.items()})
 
 
 @dataclass(frozen=True)
@@ -116,12 +115,18 @@ class Diffuse:
     roughness: object = _c(0.0)
 
 
+#: The material of an object without one: Cycles' default surface, a grey Diffuse BSDF
+#: (``ShaderManager::add_default``; a new Blender material is a Principled, no material is not)
+DEFAULT_MATERIAL = Diffuse(Constant((0.8, 0.8, 0.8)))
+
+
 @dataclass(frozen=True)
 class Glossy:
     """Glossy or Metallic BSDF: a mirror of its colour (roughness kept for a BSDF, ignored by Whitted)."""
 
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.5)
+    distribution: str = "MULTI_GGX"
 
 
 @dataclass(frozen=True)
@@ -129,6 +134,7 @@ class Glass:
     color: object = _c((1.0, 1.0, 1.0))
     ior: object = _c(1.45)
     roughness: object = _c(0.0)
+    distribution: str = "MULTI_GGX"
 
 
 @dataclass(frozen=True)
@@ -185,7 +191,7 @@ def varies(shader) -> bool:
     stack = [shader]
     while stack:
         node = stack.pop()
-        if node is None or isinstance(node, Constant):
+        if node is None or isinstance(node, (Constant, str)):
             continue
         if isinstance(node, (Image, ColorAttribute)):
             return True
