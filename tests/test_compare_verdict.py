@@ -344,3 +344,35 @@ def test_an_opacity_below_the_threshold_is_a_stipple_in_cycles_and_judged_stocha
     collider = next(o for o in verdict.objects if o.index == BOX)
     assert collider.judged and collider.stochastic.startswith("opacity below the alpha threshold")
     assert f"{int(stipple.sum())} scattered px" in collider.line()
+
+
+def test_a_silhouette_through_the_sample_point_is_a_graze_not_a_wrong_pixel():
+    """A ray tangent to a sphere: rtcore's sample misses or hits by its float64 rounding, Cycles'
+    float32 the other way; a ray 0.0015 px away (the cameras' agreement) sees what Cycles saw, so
+    compare counts the pixel a tie (measured: bp_coco at 1920 px, gltf_01 at 160 px: one such pixel each)."""
+    from rtcore import Camera, Scene, Sphere, render
+    from rtcore.rays import TraceOptions
+
+    from rtcore_blender.headless.bridge import grazing_pixels
+
+    camera = Camera.look_at((0, -10, 0), (0, 0, 0), fov_deg=30, width=W, height=H)
+    x, y = 45, 20
+    ray = camera.rays(np.array([x]), np.array([y]))
+    O, D = ray.origins[0], ray.directions[0]
+    # The sphere about the origin whose surface the pixel's ray just touches
+    radius = float(np.linalg.norm(np.cross(-O, D)))
+    scene = Scene()
+    scene.add(Sphere((0.0, 0.0, 0.0), radius), name="Ball", index=BOX)
+    mine = render(scene, camera, passes=("depth", "index", "normal"))
+    rt = Rendered(depth=mine["depth"], index=mine["index"].astype(np.int64), normal=mine["normal"], seconds=1.0)
+    tangent = float(-(O @ D)) * float(D @ camera.Dir)
+    flipped_index, flipped_depth = rt.index.copy(), rt.depth.copy()
+    flipped_index[y, x] = 0 if rt.index[y, x] else BOX
+    flipped_depth[y, x] = np.inf if rt.index[y, x] else tangent
+    # And a pixel wrong for real: well inside the sphere's disc
+    flipped_index[H // 2, W // 2], flipped_depth[H // 2, W // 2] = 0, np.inf
+    cy = Rendered(depth=flipped_depth, index=flipped_index, normal=rt.normal, seconds=1.0)
+    grazes = grazing_pixels(scene, camera, rt, cy, TraceOptions())
+    assert grazes[y, x] and grazes.sum() == 1
+    result = compare_passes(rt, cy, {BOX: {"names": ["Ball"], **EXACT}}, grazes)
+    assert result["overall"]["grazes"] == 1 and result["objects"][str(BOX)]["blamed"] == 1  # the real one

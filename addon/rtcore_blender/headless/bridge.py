@@ -71,6 +71,43 @@ def triangle_count(shape) -> int:
     return sum(len(s.faces) for s in walk(shape) if s.kind == "mesh")
 
 
+#: How far (px) from its sample point a ray may move and still stand for the pixel: the agreement of
+#: rtcore's camera rays with Cycles' (../shared/CYCLES.md; tests/blender/test_panoramic.py: 4e-4 px).
+SAMPLE_PRECISION_PX = 0.0015
+#: Relative depth within which a moved ray's hit on Cycles' object is the one Cycles saw (a ray
+#: 0.0015 px inside a sphere's outline at 40 px meets it 0.2 % nearer than at the tangent).
+GRAZE_DEPTH = 1e-2
+#: Differing pixels looked at again by :func:`grazing_pixels` at most (more: none is).
+MAX_GRAZE_CHECKS = 4096
+
+
+def grazing_pixels(scene, camera, rt, cy, options) -> np.ndarray:
+    """(H, W) bool: the differing pixels where a ray moved :data:`SAMPLE_PRECISION_PX` from the
+    sample point (eight directions) sees what Cycles sees: its object at its depth (within
+    :data:`GRAZE_DEPTH`: near a tangent the depth changes fast), or nothing where Cycles sees nothing. A silhouette passing that close to the sample is
+    on either side of it by the two engines' float precisions (measured: bp_coco at 1920 px, a ray
+    missing a box's edge by 2.3e-6 of 33 units, which Cycles' float32 test hits)."""
+    differ = rt.index != cy.index
+    out = np.zeros(differ.shape, dtype=bool)
+    ys, xs = np.nonzero(differ)
+    if not len(ys) or len(ys) > MAX_GRAZE_CHECKS:
+        return out
+    want, want_depth = cy.index[ys, xs], cy.depth[ys, xs]
+    found = np.zeros(len(ys), dtype=bool)
+    d = SAMPLE_PRECISION_PX
+    # Eight rays around each sample point
+    for dx, dy in ((d, 0), (-d, 0), (0, d), (0, -d), (d, d), (d, -d), (-d, d), (-d, -d)):
+        rays = camera.rays(xs + dx, ys + dy)
+        hits = scene.intersect(rays, options)
+        index = np.where(hits.hit, scene.pass_index(hits.obj), 0)
+        depth = np.where(hits.hit, camera.planar_depth(rays, np.where(hits.hit, hits.t, 0.0)), np.inf)
+        with np.errstate(invalid="ignore"):
+            same = (index == want) & ((want == 0) | (np.abs(depth - want_depth) <= GRAZE_DEPTH * want_depth))
+        found |= same
+    out[ys[found], xs[found]] = True
+    return out
+
+
 #: World boxes kept per pass index in :func:`object_facts` (for compare's coincident objects).
 MAX_BOXES = 64
 

@@ -29,7 +29,7 @@ from pathlib import Path
 from ..cutout import INTERPOLATED_EDGES
 from . import BlendError
 from .blendfile import GEOMETRY_TYPES, ensure_pass_indices, file_hash, open_blend, scene_camera, set_resolution
-from .bridge import export_rtcore, object_facts, render_rtcore, triangle_count
+from .bridge import export_rtcore, grazing_pixels, object_facts, render_rtcore, triangle_count
 from .cycles import render_cycles, render_view_layer
 from .metrics import Rendered, compare_passes
 from .picture import picture
@@ -80,7 +80,10 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     )
     stage("cycles", "rendering with Cycles")
     cy = render_cycles(camera_obj, threads=threads, view_layer=layer)
-    result = compare_passes(rt, cy, facts)
+    from rtcore.rays import TraceOptions
+
+    grazes = grazing_pixels(scene, camera, rt, cy, TraceOptions(accel=accel) if accel else TraceOptions())
+    result = compare_passes(rt, cy, facts, grazes)
     result.update(
         file=str(path),
         scene=bpy.context.scene.name,

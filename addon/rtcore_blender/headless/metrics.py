@@ -138,12 +138,14 @@ def _meets(own: NDArray, other: NDArray) -> NDArray:
     return found
 
 
-def classify(rt: Rendered, cy: Rendered, approximated=()) -> PixelKinds:
+def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None) -> PixelKinds:
     """Sort the pixels by what the two engines see there (the module's four kinds).
 
     ``approximated``: the pass indices of objects rtcore traces other than as
     Cycles' mesh (analytic shapes); a coplanar pixel between one of them and
-    an exact object is blamed on the approximated one only."""
+    an exact object is blamed on the approximated one only. ``grazes`` (H, W) bool:
+    differing pixels where a ray within the cameras' agreement of the sample point sees
+    what Cycles sees (:func:`.bridge.grazing_pixels`): ties, nobody's fault."""
     a, b = rt.index, cy.index
     same = (a == b) & (a > 0)
     differ = a != b
@@ -159,9 +161,11 @@ def classify(rt: Rendered, cy: Rendered, approximated=()) -> PixelKinds:
     approx = np.asarray(sorted(approximated), dtype=np.int64)
     approx_a, approx_b = np.isin(a, approx), np.isin(b, approx)
     one_side = approx_a ^ approx_b
-    return PixelKinds(same=same, ties=ties, coplanar=coplanar,
-                      nearer=rt_nearer & ~same_depth, farther=differ & ~rt_nearer & ~same_depth,
-                      coplanar_rt=coplanar & (~one_side | approx_a), coplanar_cy=coplanar & (~one_side | approx_b))
+    kept = ~(differ & grazes) if grazes is not None else np.ones_like(differ)
+    return PixelKinds(same=same, ties=ties | ~kept, coplanar=coplanar & kept,
+                      nearer=rt_nearer & ~same_depth & kept, farther=differ & ~rt_nearer & ~same_depth & kept,
+                      coplanar_rt=coplanar & (~one_side | approx_a) & kept,
+                      coplanar_cy=coplanar & (~one_side | approx_b) & kept)
 
 
 def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray,
@@ -228,7 +232,7 @@ def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> 
     return int(on_edges.sum())
 
 
-def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None) -> dict:
+def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
     Every pixel whose object differs is a tie, coplanar, nearer or farther
@@ -243,6 +247,8 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         Pass index -> facts about the object (``names``, ``kind``, ``flat``,
         ``shapes``: which are exact, :data:`EXACT_SHAPES`, and which
         approximated), copied into the per-object results.
+    grazes : (H, W) bool, optional
+        Differing pixels that are ties all the same (:func:`classify`).
 
     Returns
     -------
@@ -260,7 +266,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     objects = objects or {}
     a, b = rt.index, cy.index
     approximated = {k for k, f in objects.items() if f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES}
-    kinds = classify(rt, cy, approximated)
+    kinds = classify(rt, cy, approximated, grazes)
     interior = face_interior(cy)
     overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)
     differ = a != b
@@ -272,6 +278,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         coplanar=int(kinds.coplanar.sum()),
         ties=int(kinds.ties.sum()),
         ties_fraction=float(kinds.ties.sum() / a.size),
+        grazes=int((grazes & (a != b)).sum()) if grazes is not None else 0,
     )
     overall["blamed"] = overall["nearer"] + overall["farther"] + overall["coplanar"]
     per_object = {}
