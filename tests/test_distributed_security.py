@@ -250,3 +250,60 @@ def test_an_empty_scheduler_address_is_refused(scene, tmp_path):
     assert done.returncode == 2
     assert "--scheduler: expected a scheduler's address" in one_error_line(done.stderr)
     assert not (tmp_path / "out.exr").exists()
+
+
+@pytest.fixture
+def plain_cluster(tmp_path):
+    """A ``dask scheduler`` and one worker on loopback; yields ``(address, scheduler process)``."""
+    import json
+
+    file = tmp_path / "scheduler.json"
+    log = open(tmp_path / "dask.log", "wb")
+    processes = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", file,
+                       log=log)]
+    try:
+        _wait_for(file, processes)
+        address = json.loads(file.read_text())["address"]
+        processes.append(_dask("worker", address, "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1",
+                               log=log))
+        yield address, processes[0]
+    finally:
+        with_continue = processes[0]
+        if with_continue.poll() is None:
+            os.killpg(with_continue.pid, signal.SIGCONT)
+        for process in reversed(processes):
+            _stop(process)
+        log.close()
+
+
+def test_a_scheduler_frozen_during_the_run_is_one_line_naming_it(tmp_path, plain_cluster):
+    """SIGSTOP the scheduler once the first frame is written: the client gives up within Dask's
+    ``comm.timeouts.tcp`` (12 s here) and says which scheduler stopped answering."""
+    from .test_distributed import FRAMES
+
+    address, scheduler = plain_cluster
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    for frame in FRAMES:
+        sc, camera = frame_scene(frame)
+        scenefile.save(sc, folder / f"s_{frame:04d}.json", camera=camera)
+    out = tmp_path / "out"
+    out.mkdir()
+    env = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__TCP": "12s",  # (Dask's least: 11 s)
+           "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": f"{ANSWER_SECONDS}s"}
+    process = subprocess.Popen([sys.executable, "-m", "rtcore", "render", str(folder / "s_####.json"), "-o",
+                                str(out / "f_####.exr"), "--frames", "1-8", "--scheduler", address], cwd=ROOT,
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + RUN_SECONDS
+    while not list(out.glob("f_*.exr")) and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.05)
+    assert list(out.glob("f_*.exr")), process.communicate()
+    os.killpg(scheduler.pid, signal.SIGSTOP)
+    frozen = time.monotonic()
+    stdout, stderr = process.communicate(timeout=HANG_BOUND)
+    elapsed = time.monotonic() - frozen
+    assert process.returncode == 1, stderr
+    line = one_error_line(stderr)
+    assert line.startswith(f"rtcore: error: {address}: the Dask scheduler stopped answering"), line
+    assert elapsed < HANG_BOUND
+    assert all(not p.name.startswith(".") for p in out.iterdir())  # whole frames only

@@ -145,6 +145,15 @@ def connect_seconds() -> float:
     return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.connect", CONNECT_SECONDS), "s"))
 
 
+def answer_seconds() -> float:
+    """Seconds the scheduler has to answer a question during a run: Dask's
+    ``distributed.comm.timeouts.tcp`` (30 s unless configured)."""
+    import dask
+    from dask.utils import parse_timedelta
+
+    return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.tcp", 30), "s"))
+
+
 def _short(text: str, limit: int = 200) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
@@ -260,4 +269,9 @@ def _suspicious(keys, dask_scheduler=None) -> dict:
 
 def retries_of(client, key) -> int:
     """Attempts of the task ``key`` lost with a dying worker (ask before releasing it)."""
-    return int(client.run_on_scheduler(_suspicious, [key]).get(key, 0) or 0)
+    try:
+        found = client.run_on_scheduler(_suspicious, [key], callback_timeout=answer_seconds())
+    except TimeoutError:
+        raise DistributedError(f"{client.scheduler.address}: the Dask scheduler stopped answering (nothing in "
+                               f"{answer_seconds():g} s)") from None
+    return int(found.get(key, 0) or 0)

@@ -9,6 +9,7 @@ from collections import Counter, deque
 
 from ..commandline import error_message
 from ..render import Cancelled
+from .cluster import answer_seconds
 from .errors import DistributedError, WorkerMismatch
 from .sources import Input, Source
 from .tasks import hold
@@ -49,7 +50,7 @@ class RunFutures:
         self.holders, self.users, self.work, self.waiting = {}, Counter(), {}, deque()
         self.suspects, self.alone = deque(), None  # tasks to run by themselves; the key of the one running
         self.pending = as_completed()
-        self.tried = 0.0
+        self.tried, self.lost = 0.0, False
 
     def submit(self, function, source: Source, inp: Input, *args, name: str, about, shared: bool = False,
                alone: bool = False):
@@ -64,11 +65,27 @@ class RunFutures:
         """Whether ``future`` was a task submitted with ``alone=True``."""
         return future.key == self.alone
 
+    def ask(self, question: str) -> dict:
+        """The scheduler's answer to ``question`` (``"ncores"``, ``"processing"``) within
+        Dask's ``distributed.comm.timeouts.tcp``: a scheduler that stopped answering (frozen,
+        its machine gone) ends the run in one line naming it, not a silent wait."""
+        seconds = answer_seconds()
+        try:
+            return self.client.sync(getattr(self.client.scheduler, question), workers=None, callback_timeout=seconds)
+        except TimeoutError:
+            self.lost = True
+            raise DistributedError(f"{self.client.scheduler.address}: the Dask scheduler stopped answering (nothing "
+                                   f"in {seconds:g} s); {len(self.work) + len(self.waiting)} task(s) unfinished")
+        except OSError as exc:
+            self.lost = True
+            raise DistributedError(f"{self.client.scheduler.address}: lost the Dask scheduler "
+                                   f"({error_message(exc)})") from None
+
     def _free_threads(self) -> int:
         """Worker threads idle now: every thread less the tasks running
         (anyone's) or sent by this run and not reported by the scheduler yet."""
-        threads = sum(self.client.nthreads().values())
-        running = sum(len(keys) for keys in self.client.processing().values())
+        threads = sum(self.ask("ncores").values())
+        running = sum(len(keys) for keys in self.ask("processing").values())
         return max(0, threads - max(running, len(self.work)))
 
     def _dispatch(self) -> None:
@@ -117,7 +134,7 @@ class RunFutures:
     def _check_workers(self, alone):
         """``alone`` (when the cluster was first seen without a worker, or None
         if it has one now); a cluster empty for :data:`NO_WORKER_SECONDS` ends the run."""
-        if self.client.nthreads():
+        if self.ask("ncores"):
             return None
         now = time.monotonic()
         if alone is not None and now - alone > NO_WORKER_SECONDS:
@@ -136,11 +153,12 @@ class RunFutures:
         self._dispatch()
 
     def cancel(self) -> None:
-        """Cancel what is still queued or running (a failed or interrupted run)."""
+        """Cancel what is still queued or running (a failed or interrupted run; with a
+        scheduler that stopped answering, there is nobody to tell)."""
         self.waiting.clear()
         self.suspects.clear()
         futures = [f for f, _, _ in self.work.values()] + list(self.holders.values())
-        if futures:
+        if futures and not self.lost:
             self.client.cancel(futures)
         self.work.clear()
         self.holders.clear()
