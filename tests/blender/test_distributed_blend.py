@@ -256,3 +256,38 @@ def test_cluster_finds_relative_textures_reports_and_leaves_no_copy(tmp_path):
     assert all(line in cluster.stderr.splitlines() for line in report), cluster.stderr
     # No private copy of the .blend left in the temporary folder
     assert not [p.name for p in temp.rglob("rtcore-blend-*")], list(temp.rglob("*"))
+
+
+#: lib.blend holds a collection Props; main.blend instances it (linked, relative path) and has a camera.
+LINKED = r"""
+import bpy, sys, os
+folder = sys.argv[-1]
+bpy.ops.wm.read_homefile(use_empty=True)
+coll = bpy.data.collections.new("Props")
+bpy.context.scene.collection.children.link(coll)
+mesh = bpy.data.meshes.new("m")
+mesh.from_pydata([(0, 0, 0), (1, 0, 0), (0, 0, 1)], [], [(0, 1, 2)])
+coll.objects.link(bpy.data.objects.new("Tri", mesh))
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(folder, "lib.blend"))
+bpy.ops.wm.read_homefile(use_empty=True)
+with bpy.data.libraries.load(os.path.join(folder, "lib.blend"), link=True, relative=True) as (src, dst):
+    dst.collections = ["Props"]
+empty = bpy.data.objects.new("PropsInstance", None)
+empty.instance_type, empty.instance_collection = "COLLECTION", dst.collections[0]
+bpy.context.scene.collection.objects.link(empty)
+camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+camera.location, camera.rotation_euler = (0.3, -5, 0.3), (1.5708, 0, 0)
+bpy.context.scene.collection.objects.link(camera)
+bpy.context.scene.camera = camera
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(folder, "main.blend"), relative_remap=True)
+"""
+
+
+def test_a_missing_library_is_named_in_the_report(tmp_path):
+    subprocess.run([sys.executable, "-c", LINKED, str(tmp_path)], check=True, capture_output=True, timeout=RUN_SECONDS)
+    found = rtcore("render", tmp_path / "main.blend", "-o", tmp_path / "found.exr", "--width", "32")
+    assert found.returncode == 0 and "is missing" not in found.stderr, found.stderr
+    (tmp_path / "lib.blend").unlink()
+    done = rtcore("render", tmp_path / "main.blend", "-o", tmp_path / "o.exr", "--width", "32")
+    assert done.returncode == 0, done.stderr
+    assert "library //lib.blend: skipped: the file is missing: what the .blend links from it (Props)" in done.stderr

@@ -30,6 +30,12 @@ def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None):
         scene, camera, report = export_as_render(camera_obj, view_layer=view_layer)
     if camera is None:
         raise BlendError(f"{bpy.data.filepath}: the exporter made no camera ({'; '.join(report.lines())})")
+    for library in bpy.data.libraries:  # what Blender could not link is not in the depsgraph at all
+        if getattr(library, "is_missing", False):
+            users = [block.name for collection in ("collections", "objects", "meshes", "materials")
+                     for block in getattr(bpy.data, collection) if block.library == library]
+            report.add(f"library {library.filepath}", "skipped", "the file is missing: what the .blend links from "
+                                                               f"it ({', '.join(users) or 'nothing found'}) is not rendered")
     if cycles_samples:
         camera.sample_offset = tuple(float(s) for s in CYCLES_SAMPLE_OFFSET)
     return scene, camera, report, time.perf_counter() - start
