@@ -239,3 +239,40 @@ def test_the_choice():
     assert itembuffer.choose(scene, pano, ["depth"], "item-buffer") == "traverse"
     with pytest.raises(ValueError, match="camera_rays='fast'"):
         itembuffer.choose(scene, camera, ["depth"], "fast")
+
+
+def test_the_safety_net_traces_a_pixel_whose_sure_bound_breaks(monkeypatch):
+    """Records lost after the cut (as if a sure pair had missed) send their pixels to the traversal."""
+    from rtcore.itembuffer import exact
+
+    scene, camera = random_scene(1, 48, 36)
+    nearest = exact.batch_nearest
+
+    def losing_every_other(*args):
+        rows, hits = nearest(*args)
+        keep = np.arange(len(rows)) % 2 == 0
+        return rows[keep], hits.subset(keep)
+
+    monkeypatch.setattr(exact, "batch_nearest", losing_every_other)
+    frame = itembuffer.frame_hits(scene, camera, TraceOptions())
+    assert frame.counts["fallback"] > 0
+    monkeypatch.setattr(exact, "batch_nearest", nearest)
+    xs, ys = camera.pixel_grid()
+    got, want = frame.at(xs, ys), scene.intersect(camera.rays(xs, ys), TraceOptions())
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+
+
+def test_chunks_of_members_and_of_faces(monkeypatch):
+    """Small chunks (a mesh in parts, instances a few at a time) and one depth batch or many: same hits."""
+    from rtcore import tolerances
+
+    scene, camera = random_scene(2, 48, 36)
+    for k in range(12):
+        M = np.eye(4)
+        M[:3, 3] = (k % 4 - 1.5, 2 + k // 4, 1.0)
+        scene.add(Instance(scene.objects[9].shape, M), index=20 + k)  # the raw cube, twelve times
+    for chunk, batches in ((7, 1), (50, 5), (1 << 17, 3)):
+        monkeypatch.setattr(tolerances, "ITEM_BUFFER_TRIANGLES_CHUNK", chunk)
+        monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", batches)
+        assert_same_hits(scene, camera, TraceOptions())
