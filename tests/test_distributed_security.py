@@ -22,7 +22,7 @@ from rtcore import scenefile  # noqa: E402
 from rtcore import distributed as rd  # noqa: E402
 from rtcore.io.images import read_exr  # noqa: E402
 
-from .test_distributed import RUN_SECONDS, frame_scene, one_error_line, rtcore, serial_render  # noqa: E402
+from .test_distributed import RUN_SECONDS, _dask, _stop, frame_scene, one_error_line, rtcore, serial_render  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -100,22 +100,6 @@ def certificates(tmp_path_factory):
     _openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", "/CN=stranger",
              "-keyout", "stranger.key", "-out", "stranger.pem", cwd=folder)
     return {name: folder / name for name in ("ca.pem", "node.pem", "node.key", "stranger.pem", "stranger.key")}
-
-
-def _dask(*args, log):
-    executable = Path(sys.executable).with_name("dask")
-    return subprocess.Popen([str(executable), *map(str, args)], stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True)
-
-
-def _stop(process: subprocess.Popen) -> None:
-    if process.poll() is None:
-        os.killpg(process.pid, signal.SIGTERM)
-        try:
-            process.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
 
 
 def _wait_for(path: Path, processes) -> None:
