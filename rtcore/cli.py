@@ -51,6 +51,7 @@ from .commandline import (
     Parser,
     check_output,
     count,
+    note_unwritten_passes,
     pass_list,
     positive_int,
     progress_bar,
@@ -185,6 +186,7 @@ def cmd_render(args) -> int:
     given = {k: getattr(args, k) for k in ("accel", "sphere", "triangle", "passes", "workers", "tile_size")}
     opts = {**file_options, **{k: v for k, v in given.items() if v is not None}}
     passes = passes_for(out, opts.get("passes"))
+    note_unwritten_passes(out, opts.get("passes"), passes)
     options = TraceOptions(**{k: opts[k] for k in ("sphere", "triangle", "accel", "threshold", "spawn") if k in opts})
     workers = opts.get("workers", 1) or None
     tile_size = opts.get("tile_size", TILE_SIZE)

@@ -129,6 +129,15 @@ def check_output(path: str | os.PathLike, suffixes: tuple[str, ...] | None = Non
     return out
 
 
+def note_unwritten_passes(out, requested, written) -> None:
+    """One line on stderr when the output holds fewer passes than were asked for (a PNG holds
+    one image): the others are not silently dropped."""
+    left = [name for name in (requested or ()) if name not in written]
+    if left:
+        sys.stderr.write(f"{PROG}: note: {out} holds {', '.join(written)} only; the passes {', '.join(left)} are not "
+                         "written (an .exr holds them all)\n")
+
+
 class ProgressBar:
     """A tqdm bar on stderr, started once its total is known (:meth:`start`);
     off when ``quiet``, when stderr is not a terminal, or for a single step.

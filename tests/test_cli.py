@@ -533,3 +533,14 @@ def test_bench_json_in_a_missing_folder_fails_before_the_benchmark():
     assert one_error_line(done.stderr) == "rtcore: error: /nonexistent/x.json: directory /nonexistent does not exist"
     assert done.stdout == ""  # nothing was measured
     assert time.monotonic() - start < 60  # (the quick benchmark itself takes minutes)
+
+
+def test_png_output_says_which_passes_it_does_not_write(scene_file, tmp_path, capsys):
+    out = tmp_path / "o.png"
+    assert cli.main(["render", str(scene_file[2]), "-o", str(out), "--passes", "combined,depth,index", "-q"]) == 0
+    assert capsys.readouterr().err == (f"rtcore: note: {out} holds combined only; the passes depth, index are not "
+                                       "written (an .exr holds them all)\n")
+    assert out.is_file()
+    assert cli.main(["render", str(scene_file[2]), "-o", str(tmp_path / "o.exr"), "--passes", "combined,depth",
+                     "-q"]) == 0
+    assert capsys.readouterr().err == ""

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..commandline import PROG, positive_int, progress_bar
+from ..commandline import PROG, note_unwritten_passes, positive_int, progress_bar
 from ..render import Cancelled
 from .cluster import connect, parse_cluster
 from .errors import DistributedError
@@ -111,6 +111,10 @@ def run(args, source: Source, cancel=None, *, output: str | None = None) -> int:
         raise DistributedError(f"--mode {mode}: a distributed render does {' or '.join(MODES)} (each pixel from "
                                "its own rays), not forward tracing")
     output = output or args.output
+    if getattr(args, "passes", None):
+        from ..io.images import passes_for
+
+        note_unwritten_passes(output, args.passes, passes_for(output, args.passes))
     frames = frames_of(args)
     max_depth = getattr(args, "max_depth", None)
     settings = {"options": {k: getattr(args, k) for k in _GIVEN if getattr(args, k, None) is not None},

@@ -31,7 +31,8 @@ import sys
 import time
 from pathlib import Path
 
-from rtcore.commandline import PROG, CommandError, Parser, check_output, count, pass_list, positive_int, progress_bar
+from rtcore.commandline import (PROG, CommandError, Parser, check_output, count, note_unwritten_passes, pass_list,
+                                positive_int, progress_bar)
 from rtcore.distributed.cli import frames_type
 from rtcore.distributed.frames import frame_path
 
@@ -154,6 +155,7 @@ def cmd_render(args, cancel) -> int:
 
     out = check_output(args.output or Path(args.scene).stem + ".exr")
     passes = passes_for(out, args.passes)
+    note_unwritten_passes(out, args.passes, passes)
     options = TraceOptions(**{k: getattr(args, k) for k in ("accel", "sphere", "triangle") if getattr(args, k)})
     workers = args.workers if args.workers > 0 else None
 
