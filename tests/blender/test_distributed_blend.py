@@ -291,3 +291,16 @@ def test_a_missing_library_is_named_in_the_report(tmp_path):
     done = rtcore("render", tmp_path / "main.blend", "-o", tmp_path / "o.exr", "--width", "32")
     assert done.returncode == 0, done.stderr
     assert "library //lib.blend: skipped: the file is missing: what the .blend links from it (Props)" in done.stderr
+
+
+def test_a_directory_or_fifo_given_as_blend_says_what_it_is(tmp_path):
+    folder = tmp_path / "shot.blend"
+    folder.mkdir()
+    fifo = tmp_path / "pipe.blend"
+    os.mkfifo(fifo)
+    for path, what in ((folder, "is a directory"), (fifo, "is a FIFO")):
+        for extra in ((), ("--frames", "1-2", "--cluster", "local:1")):
+            done = rtcore("render", path, "-o", tmp_path / "o_####.exr", *extra)
+            assert done.returncode == 1, done.stderr
+            lines = done.stderr.strip().splitlines()
+            assert lines == [f"rtcore: error: {path}: {what}, not a .blend file"], (extra, done.stderr)
