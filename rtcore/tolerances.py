@@ -77,7 +77,7 @@ ITEM_BUFFER_DEPTH_BATCHES = 3
 ITEM_BUFFER_CULL_MIN = 4096
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
-#: buffer's cost is per triangle per frame. Measured side by side (bench/item_buffer.py, 23 Dec,
+#: buffer's cost is per triangle per frame. Measured side by side (the item-buffer benchmark, 23 Dec,
 #: machine at load 40-70): 1.6-5.8x faster than the BVH at 0.09-1.4 triangles a pixel (ico-80k,
 #: rock-330k, terrain-339k at both sizes, ico-1.3M at 1280x720), 0.9x at 4.3 (ico-1.3M at 640x480).
 ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
