@@ -37,7 +37,10 @@ def load_scene(path: Path, workdir: Path, width=None):
 def main(argv=None) -> int:
     from rtcore import render
     from rtcore.io.images import write_heatmap
-    from rtcore.rays import ACCELERATORS
+    from rtcore.accel import available
+    from rtcore.rays import TraceOptions
+
+    ACCELERATORS = available()
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scene", nargs="?", default=str(REPO / "blend" / "demo.blend"))
@@ -48,7 +51,7 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         scene, camera = load_scene(Path(args.scene), Path(tmp), args.width)
-    counts = {accel: render(scene, camera, passes=("visits", "tests"), accel=accel) for accel in ACCELERATORS}
+    counts = {accel: render(scene, camera, passes=("visits", "tests"), options=TraceOptions(accel=accel)) for accel in ACCELERATORS}
     scale = {name: max(np.percentile(counts[a][name], 99.5) for a in ACCELERATORS if a != "none")
              for name in ("visits", "tests")}
     rows = ["| structure | visits mean | visits max | tests mean | tests max |", "|---|---|---|---|---|"]

@@ -8,6 +8,7 @@
 """
 
 from .camera import CYCLES_SAMPLE_OFFSET, Camera
+from . import accel, options
 from .csg import CSG
 from .instance import Instance
 from .passes import PASSES

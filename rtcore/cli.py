@@ -44,10 +44,10 @@ from .commandline import (
     RENDERERS_GROUP,
     CommandError,
     Parser,
+    add_debug,
+    add_output,
+    add_quiet,
     check_output,
-    count,
-    pass_list,
-    positive_int,
     progress_bar,
     run_guarded,
     signal_handlers,
@@ -88,19 +88,22 @@ def _plugin_input(argv: list[str], suffixes) -> str | None:
 
 # -- argument parsing ---------------------------------------------------------------------
 
+#: The render options ``rtcore render SCENE.json`` takes (declared in :mod:`rtcore.options`).
+RENDER_OPTIONS = ("width", "height", "accel", "sphere", "triangle", "passes", "workers", "tile_size", "mode",
+                  "samples", "max_depth", "photons")
+
 
 def build_parser() -> argparse.ArgumentParser:
-    from .io.images import EXR_PASSES
-    from .rays import ACCELERATORS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
+    from . import options
 
     parser = Parser(prog=PROG, description="rtcore: the lecture's ray tracer in NumPy.")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    add_debug(parser, everywhere=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
 
     # Options that may also follow the subcommand
     debug = Parser(add_help=False)
-    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks on errors")
+    add_debug(debug)
 
     suffixes = ", ".join(f".{name}" for name in plugins(RENDERERS_GROUP))
     render = sub.add_parser("render", parents=[debug], help="render a scene file to an EXR or PNG",
@@ -108,23 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
                                         f"{suffixes or 'none installed'}) to OUT.exr (multilayer, Blender's "
                                         "pass names) or OUT.png (Combined, sRGB).")
     render.add_argument("scene", metavar="SCENE", help=f"scene file (.json; {suffixes or 'no plug-in inputs'})")
-    render.add_argument("-o", "--output", required=True, metavar="OUT", help="output image, .exr or .png")
-    render.add_argument("--width", type=positive_int, help="image width in pixels (height follows if not given)")
-    render.add_argument("--height", type=positive_int, help="image height in pixels (width follows if not given)")
-    render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
-    render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test, §7 or §8 (default algebraic)")
-    render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
-    render.add_argument("--passes", type=pass_list, metavar="P,P,...",
-                        help=f"passes to render (EXR default: {','.join(EXR_PASSES)}; PNG: combined, "
-                             "or a heatmap of visits or tests)")
-    render.add_argument("--workers", type=count, metavar="N", help="processes (0: every core; default 1)")
-    render.add_argument("--tile-size", type=positive_int, metavar="N", help="tile edge in pixels")
-    render.add_argument("--mode", choices=MODES, default="cast",
-                        help="ray casting, ray tracing (backward), or forward tracing from the lights (lecture §1)")
-    render.add_argument("--max-depth", type=count, default=4, metavar="N", help="bounces (trace, forward; default 4)")
-    render.add_argument("--photons", type=positive_int, default=1_000_000, metavar="N",
-                        help="photons in forward mode (default 1000000); where they went goes to OUT.photons.json")
-    render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    add_output(render, required=True, help="output image, .exr or .png")
+    options.add_options(render, *RENDER_OPTIONS)
+    add_quiet(render)
     from .distributed.cli import add_options as add_distributed_options
 
     add_distributed_options(render)
@@ -160,37 +149,34 @@ def cmd_render(args) -> int:
 
     if distributed.wanted(args):  # frames, a cluster, tiles across it, or a resume
         return distributed.run(args, SceneFiles(args.scene, args.width, args.height), args.cancel)
-    from . import scenefile
+    from . import options, scenefile
     from .io.images import passes_for, write_passes
-    from .rays import TraceOptions
     from .render import Cancelled, render, tiles
-    from .tolerances import TILE_SIZE
 
     # Check the output before spending time on the render
     out = check_output(args.output)
     scene, camera, file_options = scenefile.load(args.scene, width=args.width, height=args.height)
     if camera is None:
         raise CommandError(f"{args.scene}: camera: the scene file has no camera to render from")
-    given = {k: getattr(args, k) for k in ("accel", "sphere", "triangle", "passes", "workers", "tile_size")}
-    opts = {**file_options, **{k: v for k, v in given.items() if v is not None}}
-    passes = passes_for(out, opts.get("passes"))
-    options = TraceOptions(**{k: opts[k] for k in ("sphere", "triangle", "accel", "threshold", "spawn") if k in opts})
-    workers = opts.get("workers", 1) or None
-    tile_size = opts.get("tile_size", TILE_SIZE)
-    total = len(tiles(camera, tile_size))
+    settings = options.merge(args, file_options)
+    passes = passes_for(out, settings["passes"])
+    trace = options.trace_options(settings)
+    workers = options.workers(settings)
+    total = len(tiles(camera, settings["tile_size"]))
 
     start = time.perf_counter()
     photons = {}  # forward mode: where the photons went
     with progress_bar(total, quiet=args.quiet) as bar:
         try:
-            images = render(scene, camera, passes, options=options, workers=workers, tile_size=tile_size,
-                            progress=bar.step, cancel=args.cancel, mode=args.mode, max_depth=args.max_depth,
-                            photons=args.photons, report=photons)
+            images = render(scene, camera, passes, options=trace, workers=workers, tile_size=settings["tile_size"],
+                            progress=bar.step, cancel=args.cancel, mode=settings["mode"],
+                            samples=settings["samples"], max_depth=settings["max_depth"],
+                            photons=settings["photons"], report=photons)
         except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
             raise KeyboardInterrupt from None
     elapsed = time.perf_counter() - start
     write_passes(out, images)
-    if args.mode == "forward":
+    if settings["mode"] == "forward":
         from .forward import ForwardReport, write_report
 
         write_report(out, photons)
@@ -198,8 +184,8 @@ def cmd_render(args) -> int:
             print(f"{PROG}: {ForwardReport(**photons).summary()}")
     if not args.quiet:
         print(f"{PROG}: wrote {out} ({camera.width}x{camera.height}, {len(scene.objects)} objects, passes "
-              f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; accel {options.accel}, sphere "
-              f"{options.sphere}, triangle {options.triangle}, {workers or every_core()} worker(s))")
+              f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; accel {trace.accel}, sphere "
+              f"{trace.sphere}, triangle {trace.triangle}, {workers or every_core()} worker(s))")
     return 0
 
 

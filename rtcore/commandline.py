@@ -92,6 +92,31 @@ def pass_list(text: str) -> tuple[str, ...]:
     return names
 
 
+# -- the options every command shares (each declared here once) ----------------------------
+
+
+def add_debug(parser, *, everywhere: bool = False) -> None:
+    """``--debug``: tracebacks on errors. ``everywhere``: the top-level parser's (it
+    defaults to False; after a subcommand it is only set when given)."""
+    default = False if everywhere else argparse.SUPPRESS
+    parser.add_argument("--debug", action="store_true", default=default, help="show tracebacks on errors")
+
+
+def add_output(parser, *, required: bool, help: str, metavar: str = "OUT") -> None:
+    """``-o/--output``: the file a command writes."""
+    parser.add_argument("-o", "--output", required=required, metavar=metavar, help=help)
+
+
+def add_quiet(parser) -> None:
+    """``-q/--quiet``: no progress bar, no summary."""
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+
+
+def add_json(parser, *, help: str = "print one JSON document instead of text") -> None:
+    """``--json``: the result as one JSON document on stdout."""
+    parser.add_argument("--json", action="store_true", help=help)
+
+
 # -- outputs and progress -----------------------------------------------------------------
 
 

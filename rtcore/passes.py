@@ -7,8 +7,9 @@ outputs (default render, EXR, PNG, Blender's Render Result) carry it.
 them, :mod:`rtcore.scenefile` checks the names, the add-on registers them in
 the Render Result, and compare reads Cycles' files through it.
 
-Adding a pass: add a row to :data:`PASSES` and compute it in
-:func:`rtcore.render.cast_tile`.
+Adding a pass: add a row to :data:`PASSES` and its one function in
+:mod:`rtcore.pass_values` (registered under the row's name; a test fails for a
+row without one).
 
 Blender facts (measured with bpy 4.5.17 and 5.3.1, Cycles, read back with
 OpenImageIO 3.0): Cycles writes ``1e10`` to Depth where nothing is hit

@@ -26,14 +26,13 @@ from numpy.typing import NDArray
 from . import tolerances
 
 # The choices of TraceOptions, defined here only: the CLIs, the scene file and
-# the add-on's settings import them.
+# the add-on's settings import them. The structure names are the registry's
+# (rtcore.accel.available()), which builds on this module.
 
 #: Sphere tests: the lecture's §7 (roots of the quadratic) and §8 (closest approach).
 SPHERE_METHODS = ("algebraic", "geometric")
 #: Triangle tests: §11's precomputed ``U1, u0, V1, v0`` test, and Woop, Benthin and Wald (2013).
 TRIANGLE_TESTS = ("lecture", "watertight")
-#: Acceleration structures (§15), the names :func:`rtcore.accel.build` takes; ``"none"`` is brute force.
-ACCELERATORS = ("none", "bounds", "grid", "octree", "bvh")
 #: Offset rules of secondary rays (:mod:`rtcore.spawn`).
 SPAWN_RULES = ("lecture", "scaled")
 #: Render modes (§1): ray casting, Whitted ray tracing (backward), light tracing from the lights (forward).
@@ -75,8 +74,12 @@ class TraceOptions:
         §7 or §8.
     triangle : {"lecture", "watertight"}
         §11's precomputed ``U1, u0, V1, v0`` test, or Woop, Benthin and Wald (2013).
-    accel : {"none", "bounds", "grid", "octree", "bvh"}
-        Acceleration structure (§15).
+    accel : str
+        Acceleration structure (§15): a name of :func:`rtcore.accel.available`
+        (``"none"``, ``"bounds"``, ``"grid"``, ``"octree"``, ``"bvh"`` and any
+        registered). Checked where a structure is built (:meth:`Scene.prepare
+        <rtcore.scene.Scene.prepare>`, :func:`rtcore.options.trace_options`): the
+        registry builds on this module, so this one cannot ask it.
     threshold : float
         The lecture's ``Threshold`` (§5).
     spawn : {"lecture", "scaled"}
@@ -93,7 +96,6 @@ class TraceOptions:
         for name, allowed in (
             ("sphere", SPHERE_METHODS),
             ("triangle", TRIANGLE_TESTS),
-            ("accel", ACCELERATORS),
             ("spawn", SPAWN_RULES),
         ):
             value = getattr(self, name)
@@ -225,11 +227,6 @@ class Hits:
     def hit(self) -> NDArray:
         """(N,) bool: rays that hit something."""
         return np.isfinite(self.t)
-
-    def take_closer(self, other: "Hits") -> None:
-        """Replace, in place, every hit that ``other`` beats (strictly nearer)."""
-        closer = other.t < self.t
-        self.assign(closer, other)
 
     def assign(self, mask: NDArray, other: "Hits") -> None:
         """Copy ``other``'s records into this one where ``mask`` is True.

@@ -29,13 +29,11 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, forward, lights
-from . import shade as shade_module
-from . import stats, tolerances
+from . import accel, forward, pass_values, stats, tolerances
 from . import workers as process_pool
 from .camera import Camera
 from .passes import COUNTER_PASSES, DEFAULT_PASSES, PASSES, check_names
-from .rays import MODES, TraceOptions, dot
+from .rays import MODES, TraceOptions
 from .scene import Scene
 
 
@@ -56,8 +54,6 @@ def tiles(camera: Camera, size: int | None = None, region=None) -> list[tuple[in
         for y in range(y0, y1, size)
         for x in range(x0, x1, size)
     ]
-
-
 
 
 def cast_tile(
@@ -135,80 +131,11 @@ def cast_tiles(
         x0, y0, x1, y1 = tile
         part = slice(start, start + (x1 - x0) * (y1 - y0))
         start = part.stop
-        tile_counts = {name: values[part] for name, values in counted.items()}
-        value = _tile_passes(scene, camera, options, tile, passes, rays.subset(part), hits.subset(part),
-                             tile_counts, xs[part], ys[part], mode, samples, max_depth, record)
-        out.append(value)
+        context = pass_values.Tile(scene, camera, options, tile, rays.subset(part), hits.subset(part), xs[part],
+                                   ys[part], {name: values[part] for name, values in counted.items()}, mode,
+                                   samples, max_depth, record)
+        out.append({name: pass_values.compute(name, context) for name in passes})
     return out
-
-
-def _tile_passes(scene, camera, options, tile, passes, rays, hits, counted, xs, ys, mode, samples, max_depth,
-                 record) -> dict[str, NDArray]:
-    """The passes of one tile from its primary ``rays`` and ``hits`` (``counted``: the counter
-    passes' per-ray values); see :func:`cast_tile`."""
-    x0, y0, x1, y1 = tile
-    hit = hits.hit
-    out = {}
-    t = np.where(hit, hits.t, 0.0)
-    P = rays.point(t) if "position" in passes or "distance" in passes else None
-    for name in passes:
-        if name == "depth":
-            value = np.where(hit, camera.planar_depth(rays, t), np.inf)
-        elif name == "index":
-            value = scene.pass_index(hits.obj)
-        elif name == "object":
-            value = hits.obj
-        elif name == "normal":
-            # Normals facing the incoming ray, as Cycles flips back faces
-            facing = np.where((dot(hits.shading_normal, rays.directions) > 0)[:, None], -1.0, 1.0)
-            value = np.where(hit[:, None], hits.shading_normal * facing, 0.0)
-        elif name == "diffcol":
-            value = np.where(hit[:, None], shade_module.diffuse_color(scene, hits), 0.0)
-        elif name == "position":
-            value = np.where(hit[:, None], P, 0.0)
-        elif name == "distance":
-            offset = P - camera.Loc
-            value = np.where(hit, np.sqrt(dot(offset, offset)), np.inf)
-        elif name in COUNTER_PASSES:
-            value = counted[name]
-        elif name == "combined":
-            value = _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile, record)
-        else:
-            raise ValueError(f"pass {name!r}: expected one of {', '.join(PASSES)}")
-        out[name] = value.reshape((y1 - y0, x1 - x0) + value.shape[1:])
-    return out
-
-
-def _combined(scene, camera, options, rays, hits, xs, ys, mode, samples, max_depth, tile, record=None) -> NDArray:
-    """(N, 4) float32 RGBA of the tile's pixels, averaged over ``samples``; ``record`` receives
-    the first sample's bounces in trace mode (:func:`rtcore.shade.trace`)."""
-    if mode == "trace":
-        # The lights' samples: each pixel's in distinct strata, one stream per (tile, samples, sample)
-        corners, stratum = lights.strata(samples, len(xs), np.random.default_rng((tile[0], tile[1], samples, 1)))
-
-    def shade(sample_rays, sample_hits, s=0):
-        if mode == "trace":
-            rng = np.random.default_rng((tile[0], tile[1], samples, s, 1))
-            return shade_module.trace(scene, sample_rays, options, max_depth, sample_hits, rng=rng,
-                                      strata=(corners[:, s], stratum), record=record if s == 0 else None)
-        if mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
-            alpha = sample_hits.hit[:, None].astype(np.float64)
-            return np.concatenate((forward.eye_terms(scene, sample_hits), alpha), axis=1)
-        return shade_module.headlight(scene, sample_hits, sample_rays.directions)
-
-    total = shade(rays, hits)
-    if samples > 1:
-        # Stratified jitter over a sqrt(samples) grid, seeded by the tile
-        rng = np.random.default_rng((tile[0], tile[1], samples))
-        side = int(np.ceil(np.sqrt(samples)))
-        for s in range(1, samples):
-            cell = np.array(divmod(s, side)[::-1], dtype=np.float64)
-            offset = (cell + rng.random((len(xs), 2))) / side
-            jittered = camera.rays(xs + offset[:, 0] - camera.sample_offset[0],
-                                   ys + offset[:, 1] - camera.sample_offset[1])
-            total += shade(jittered, scene.intersect(jittered, options), s)
-        total /= samples
-    return total.astype(np.float32)
 
 
 # -- tiles over processes -----------------------------------------------------------------
@@ -303,9 +230,6 @@ def render(
     camera: Camera,
     passes=DEFAULT_PASSES,
     *,
-    sphere: str | None = None,
-    triangle: str | None = None,
-    accel: str | None = None,
     options: TraceOptions | None = None,
     workers: int | None = 1,
     start_method: str | None = None,
@@ -328,11 +252,9 @@ def render(
     camera : Camera
     passes : sequence of str
         Any of :data:`PASSES`.
-    sphere, triangle, accel : str, optional
-        Override the corresponding :class:`~rtcore.rays.TraceOptions` field.
     options : TraceOptions, optional
-        All the algorithm choices at once (defaults: algebraic sphere, the
-        lecture's triangle test, BVH).
+        The algorithm choices (defaults: algebraic sphere, the lecture's triangle
+        test, BVH): ``options=TraceOptions(accel="none")``; the one way to pass them.
     workers : int or None
         Processes to render tiles on; None or 0 uses every core.
     start_method : {"fork", "spawn"}, optional
@@ -365,8 +287,6 @@ def render(
         Pass name -> image array (shapes in the module docstring).
     """
     options = options or TraceOptions()
-    changes = {k: v for k, v in (("sphere", sphere), ("triangle", triangle), ("accel", accel)) if v is not None}
-    options = options.with_(**changes)
     passes = check_names(passes)
     _check_settings(mode, samples, max_depth, photons)
     workers = workers or process_pool.every_core()

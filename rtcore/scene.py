@@ -139,7 +139,14 @@ class Scene:
         lazily on first use: the top level, then :meth:`Shape.prepare
         <rtcore.shapes.base.Shape.prepare>` of every shape once (a mesh shared by
         several instances builds once). :func:`rtcore.render.render` calls it
-        before its worker processes fork, so they inherit the structures."""
+        before its worker processes fork, so they inherit the structures.
+
+        Raises
+        ------
+        ValueError
+            For a structure name no structure is registered under (naming the known ones).
+        """
+        accel.check(options.accel)
         if options.accel != "none" and self.objects:
             self.top_level(options.accel)
             self._groups()

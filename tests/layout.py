@@ -9,7 +9,13 @@ The rules of docs/architecture.md that a machine can check:
   string, no ``sys.path`` edit);
 - no private name (``_x``, module or attribute) is imported or read across
   packages: ``rtcore.render`` may not use ``rtcore.accel._tree``;
-- no function is longer than :data:`MAX_FUNCTION_LINES`.
+- no function is longer than :data:`MAX_FUNCTION_LINES`, no class longer than
+  :data:`MAX_CLASS_LINES`;
+- no command-line option is declared twice: each flag appears in one
+  ``add_argument`` call (or one ``Option`` of :mod:`rtcore.options`) in the
+  whole tree, so that every command takes it through the same door;
+- every module is in the architecture map (docs/architecture.md, see
+  :func:`unmapped_modules`).
 
 :func:`check_tree` returns every violation as a one-line string, so that a test
 prints them all at once.
@@ -23,6 +29,17 @@ from pathlib import Path
 
 #: A function longer than this (``def`` to its last line, docstring included) is split into named steps.
 MAX_FUNCTION_LINES = 100
+#: A class longer than this (``class`` to its last line) holds more than one concern: give them modules.
+MAX_CLASS_LINES = 250
+#: The classes over :data:`MAX_CLASS_LINES` when the rule came (issue 19), with their lengths then: each
+#: may shrink, never grow; take it off the list once split. (Exporter: issue 19's exporter split;
+#: Mesh and Quadric: the shape modules' split; _Stream: the tree traversal's.)
+CLASS_DEBT = {
+    "rtcore_blender.exporter.Exporter": 534,
+    "rtcore.shapes.mesh.Mesh": 482,
+    "rtcore.shapes.quadric.Quadric": 335,
+    "rtcore.accel._tree._Stream": 257,
+}
 
 #: Besides the other roots' names, words that name the add-on or Blender; none may appear in the core
 #: outside prose.
@@ -246,6 +263,61 @@ def long_functions(layout: Layout, limit: int = MAX_FUNCTION_LINES) -> list[str]
     return found
 
 
+def long_classes(layout: Layout, limit: int = MAX_CLASS_LINES, debt: dict | None = None) -> list[str]:
+    """Classes longer than ``limit`` lines (one of :data:`CLASS_DEBT`: longer than it was)."""
+    debt = CLASS_DEBT if debt is None else debt
+    found = []
+    for module in layout.modules.values():
+        for node in ast.walk(module.tree):
+            if isinstance(node, ast.ClassDef):
+                length = node.end_lineno - node.lineno + 1
+                if length > debt.get(f"{module.name}.{node.name}", limit):
+                    found.append(f"{module.path}:{node.lineno}: class {module.name}.{node.name} has {length} lines")
+    return found
+
+
+def _declared_flags(node: ast.AST) -> list[str]:
+    """The option flags (``"--accel"``, ``"-o"``) a call declares: ``add_argument("-o", "--output", ...)``,
+    or ``Option("--accel", ...)`` (the table of :mod:`rtcore.options`)."""
+    if not isinstance(node, ast.Call):
+        return []
+    func = node.func
+    name = func.attr if isinstance(func, ast.Attribute) else func.id if isinstance(func, ast.Name) else ""
+    if name not in ("add_argument", "Option"):
+        return []
+    return [a.value for a in node.args
+            if isinstance(a, ast.Constant) and isinstance(a.value, str) and a.value.startswith("-")]
+
+
+def options_declared_twice(layout: Layout) -> list[str]:
+    """Command-line flags declared in more than one place (every parser of every root counts)."""
+    places: dict[str, list[str]] = {}
+    for module in layout.modules.values():
+        for node in ast.walk(module.tree):
+            for flag in _declared_flags(node):
+                places.setdefault(flag, []).append(f"{module.path}:{node.lineno}")
+    return [f"option {flag} is declared {len(where)} times: {', '.join(where)}"
+            for flag, where in sorted(places.items()) if len(where) > 1]
+
+
+def module_doc_line(module: Module) -> str:
+    """The first line of a module's docstring ("" for none)."""
+    doc = ast.get_docstring(module.tree) or ""
+    return doc.strip().splitlines()[0].strip() if doc.strip() else ""
+
+
+def unmapped_modules(layout: Layout, map_text: str) -> list[str]:
+    """Modules without a docstring, or whose name is not in the map (``map_text``,
+    docs/architecture.md: each module named as ``rtcore.render`` in backquotes)."""
+    found = []
+    for module in layout.modules.values():
+        if not module_doc_line(module):
+            found.append(f"{module.path}: {module.name} has no docstring (its first line is its job in the map)")
+        elif f"`{module.name}`" not in map_text:
+            found.append(f"{module.path}: {module.name} is not in the architecture map (run docs/make_map.py)")
+    return found
+
+
 def check_tree(roots: dict[str, Path], core: str = "rtcore") -> list[str]:
     """Every layout violation under ``roots``, one line each."""
     layout = Layout.read(roots)
@@ -253,4 +325,6 @@ def check_tree(roots: dict[str, Path], core: str = "rtcore") -> list[str]:
     problems += core_reaches_up(layout, core)
     problems += private_uses(layout)
     problems += long_functions(layout)
+    problems += long_classes(layout)
+    problems += options_declared_twice(layout)
     return problems

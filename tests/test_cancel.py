@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from rtcore import Camera, Cancelled, Scene, Sphere, render
+from rtcore import Camera, Cancelled, Scene, Sphere, TraceOptions, render
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,7 @@ def test_cancel_stops_the_workers_without_waiting_for_their_tiles(slow_scene):
 
     start = time.perf_counter()
     with pytest.raises(Cancelled, match="after 1 of 16 tiles"):
-        render(scene, camera, ("depth",), accel="none", workers=2, tile_size=64, progress=progress, cancel=cancel)
+        render(scene, camera, ("depth",), options=TraceOptions(accel="none"), workers=2, tile_size=64, progress=progress, cancel=cancel)
     stopped = time.perf_counter()
     assert multiprocessing.active_children() == []          # terminated and joined: no orphan worker
     tile_time = seen[0] - start
@@ -55,7 +55,7 @@ def test_anything_with_is_set_cancels(slow_scene):
 
     with pytest.raises(Cancelled, match="after 3 of"):
         render(scene, Camera.look_at(eye=(0, -12, 0), target=(0, 0, 0), width=32, height=32), ("depth",),
-               accel="none", tile_size=8, cancel=Esc())
+               options=TraceOptions(accel="none"), tile_size=8, cancel=Esc())
 
 
 @pytest.mark.parametrize("start_method", ["fork", "spawn"] if "fork" in multiprocessing.get_all_start_methods()
@@ -68,6 +68,6 @@ def test_esc_while_the_workers_start_up_stops_before_any_tile(slow_scene, start_
     cancel.set()
     seen = []
     with pytest.raises(Cancelled, match="after 0 of 16 tiles"):
-        render(scene, camera, ("depth",), accel="none", workers=2, tile_size=64, start_method=start_method,
+        render(scene, camera, ("depth",), options=TraceOptions(accel="none"), workers=2, tile_size=64, start_method=start_method,
                progress=lambda *a: seen.append(a), cancel=cancel)
     assert seen == [] and multiprocessing.active_children() == []

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rtcore import Camera, Scene, Sphere, render, scenefile
+from rtcore import Camera, Scene, Sphere, TraceOptions, render, scenefile
 from rtcore import cli
 from rtcore.io.images import EXR_PASSES, png_pixels, read_exr, read_png
 
@@ -55,7 +55,7 @@ def test_render_exr_matches_the_api(scene_file, tmp_path):
     summary = done.stdout.splitlines()
     assert len(summary) == 1 and summary[0].startswith(f"rtcore: wrote {out} (24x18,")
     _, camera, _ = scenefile.load(path, width=24)
-    expected = render(scene, camera, passes=EXR_PASSES, sphere="geometric")
+    expected = render(scene, camera, passes=EXR_PASSES, options=TraceOptions(sphere="geometric"))
     back = read_exr(out)
     assert set(back) == set(EXR_PASSES)
     for name, image in expected.items():

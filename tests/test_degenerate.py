@@ -224,7 +224,7 @@ def test_camera_inside_an_object_sees_its_inside(shape):
     scene = Scene()
     scene.add(solid, name="room", index=4)
     camera = small_camera(eye=(0.1, 0.2, -0.3), target=(1.0, 0.5, 0.2))
-    out = render(scene, camera, passes=("index", "distance", "normal"), triangle="watertight")
+    out = render(scene, camera, passes=("index", "distance", "normal"), options=TraceOptions(triangle="watertight"))
     assert (out["index"] == 4).all()
     # Every pixel sees the wall: between the inscribed and the circumscribed distance
     assert (out["distance"] > 1.0).all() and (out["distance"] < 4.0).all()

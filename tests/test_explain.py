@@ -18,6 +18,7 @@ import pytest
 from rtcore.explain import explain
 from rtcore.explain.text import to_json, to_text
 from rtcore.explain.tree import contributions
+from rtcore.rays import TraceOptions
 from rtcore.render import render
 from tests.scenes_random import random_scene
 
@@ -70,9 +71,9 @@ def _check_against_render(result, images, x, y):
 def test_explain_agrees_with_render(seed):
     scene, camera = random_scene(seed)
     for accel, mode in (("none", "cast"), ("bvh", "trace")):
-        images = render(scene, camera, PASSES, accel=accel, mode=mode)
+        images = render(scene, camera, PASSES, options=TraceOptions(accel=accel), mode=mode)
         for x, y in _pixels(seed, camera, images["object"]):
-            result = explain(scene, camera, x, y, accel=accel, mode=mode)
+            result = explain(scene, camera, x, y, options=TraceOptions(accel=accel), mode=mode)
             _check_against_render(result, images, x, y)
             if accel == "none":
                 assert [e["object"] for e in result["objects"]] == list(range(len(scene.objects)))
@@ -105,7 +106,7 @@ def test_each_test_s_numbers_give_its_t():
         objects = render(scene, camera, ("object",))["object"]
         for x, y in _pixels(seed, camera, objects):
             for method in ("algebraic", "geometric"):
-                result = explain(scene, camera, x, y, accel="none", sphere=method)
+                result = explain(scene, camera, x, y, options=TraceOptions(accel="none", sphere=method))
                 for entry in result["objects"]:
                     for test in _tests_of(entry["test"]):
                         if test["outcome"] != "hit":
@@ -132,7 +133,7 @@ def test_outcomes_name_the_lecture_s_cases():
     for seed in (0, 1, 2):
         scene, camera = random_scene(seed)
         for x, y in np.ndindex(camera.width // 3, camera.height // 3):
-            for entry in explain(scene, camera, 3 * x, 3 * y, accel="none")["objects"]:
+            for entry in explain(scene, camera, 3 * x, 3 * y, options=TraceOptions(accel="none"))["objects"]:
                 for test in _tests_of(entry["test"]):
                     codes.add(test["outcome"])
                     for tri in test.get("tested", []):
@@ -161,7 +162,7 @@ def test_command_line_prints_text_and_json(tmp_path):
 
     scene, camera = random_scene(3)
     path = scenefile.save(scene, tmp_path / "scene.json", camera=camera)
-    images = render(scene, camera, ("object", "depth"), accel="grid", sphere="geometric")
+    images = render(scene, camera, ("object", "depth"), options=TraceOptions(accel="grid", sphere="geometric"))
     y, x = np.argwhere(images["object"] > 0)[0]
     status, out, err = _run("explain", path, "--pixel", x, y, "--json", "--accel", "grid", "--sphere", "geometric")
     assert status == 0, err
@@ -201,7 +202,7 @@ def test_plot_draws_the_pixel_s_rays(tmp_path):
     scene, camera = random_scene(5)
     images = render(scene, camera, ("object",))
     y, x = np.argwhere(images["object"] > 0)[0]
-    result = explain(scene, camera, x, y, mode="trace", accel="none")
+    result = explain(scene, camera, x, y, mode="trace", options=TraceOptions(accel="none"))
     path = plot_explanation(scene, result, tmp_path / "plot.png")
     pixels = read_png(path)
     assert pixels.shape[0] > 300 and pixels.shape[1] > 600 and pixels.std() > 0

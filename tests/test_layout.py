@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.layout import MAX_FUNCTION_LINES, check_tree
+from tests.layout import MAX_CLASS_LINES, MAX_FUNCTION_LINES, check_tree
 
 ROOT = Path(__file__).resolve().parents[1]
 ROOTS = {"rtcore": ROOT / "rtcore", "rtcore_blender": ROOT / "addon" / "rtcore_blender"}
@@ -58,6 +58,9 @@ def test_a_clean_tree_has_no_violation(tmp_path):
     ({"core/b.py": "from .sub import _helper_in_same_package_is_fine\n"}, "imports the private name"),
     ({"core/b.py": "from . import sub\nx = sub._helper_in_same_package_is_fine\n"}, "reads the private core.sub"),
     ({"core/b.py": "def long():\n" + "    x = 1\n" * MAX_FUNCTION_LINES}, "core.b.long has 101 lines"),
+    ({"core/b.py": "class Big:\n" + "    x = 1\n" * MAX_CLASS_LINES}, "class core.b.Big has 251 lines"),
+    ({"core/b.py": "def f(p):\n    p.add_argument('--x')\n", "core/c.py": "def g(p):\n    p.add_argument('-x', '--x')\n"},
+     "option --x is declared 2 times"),
 ])
 def test_each_rule_catches_its_violation(tmp_path, files, expected):
     problems = check_tree(_tree(tmp_path, {**CLEAN, **files}), core="core")

@@ -134,3 +134,37 @@ def test_a_changed_row_changes_the_file(tmp_path, monkeypatch):
     assert file_channels(path) == ["ViewLayer.Zed.Z"]
     assert raw_pixels(path)[0, :, 0].tolist() == [1.0, -1.0]
     assert passes_module.PASSES["depth"].blender == "Depth"          # the real table is untouched
+
+
+def test_every_row_of_the_table_has_one_function_computing_it():
+    """A pass owns how it is computed: one function per row (rtcore.pass_values), no function
+    without a row, and the render looks them up (a row without one fails here first)."""
+    from rtcore import pass_values
+
+    assert set(pass_values.COMPUTE) == set(PASSES), "rows without a function: " + ", ".join(
+        sorted(set(PASSES) - set(pass_values.COMPUTE)))
+    assert all(callable(f) and f.__doc__ for f in pass_values.COMPUTE.values())
+    with pytest.raises(ValueError, match="computed twice"):
+        pass_values.computes("depth")(lambda tile: None)
+    with pytest.raises(ValueError, match="no row"):
+        pass_values.computes("albedo")(lambda tile: None)
+
+
+def test_a_pass_is_computed_by_its_own_function(monkeypatch):
+    """render() asks the table's function of each pass, over one Tile context."""
+    from rtcore import Camera, Scene, Sphere, render
+    from rtcore import pass_values
+
+    scene = Scene()
+    scene.add(Sphere((0, 0, 0), 1.0), index=3)
+    camera = Camera.look_at(eye=(0, -5, 0), target=(0, 0, 0), width=8, height=6)
+    seen = []
+
+    def depth_plus_one(tile):
+        seen.append((tile.tile, tile.rays.origins.shape, tile.hits.t.shape))
+        return np.where(tile.hit, 1.0, np.inf)
+
+    monkeypatch.setitem(pass_values.COMPUTE, "depth", depth_plus_one)
+    images = render(scene, camera, ("depth", "index"))
+    assert seen == [((0, 0, 8, 6), (48, 3), (48,))]
+    assert set(np.unique(images["depth"])) == {1.0, np.inf} and images["index"].max() == 3

@@ -20,13 +20,14 @@ import pytest
 
 from rtcore import CSG, Instance, Quadric, Scene, Sphere, render
 from rtcore.camera import Camera
-from rtcore.rays import ACCELERATORS, SPHERE_METHODS, Rays, TraceOptions
+from rtcore.accel import available
+from rtcore.rays import SPHERE_METHODS, Rays, TraceOptions
 from rtcore.shapes.curves import Curves
 from rtcore.shapes.mesh import Mesh
 from rtcore.shapes.plane import Plane
 from rtcore.shapes.spheres import Spheres
 
-OPTIONS = [TraceOptions(accel=a, sphere=s) for a in ACCELERATORS for s in SPHERE_METHODS]
+OPTIONS = [TraceOptions(accel=a, sphere=s) for a in available() for s in SPHERE_METHODS]
 IDS = [f"{o.accel}-{o.sphere}" for o in OPTIONS]
 
 

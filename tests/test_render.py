@@ -5,7 +5,7 @@ import types
 import numpy as np
 import pytest
 
-from rtcore import Camera, Cancelled, Material, Plane, Scene, Sphere, render
+from rtcore import Camera, Cancelled, Material, Plane, Scene, Sphere, TraceOptions, render
 from rtcore.render import tiles
 
 
@@ -170,15 +170,15 @@ def test_unknown_pass_and_option_name_the_value(ball_on_floor):
     with pytest.raises(ValueError, match="'albedo'"):
         render(scene, cam, passes=("albedo",))
     with pytest.raises(ValueError, match="accel='kdtree'"):
-        render(scene, cam, accel="kdtree")
+        render(scene, cam, options=TraceOptions(accel="kdtree"))
 
 
 @pytest.mark.parametrize("sphere", ["algebraic", "geometric"])
 def test_every_accelerator_renders_the_same_image(ball_on_floor, sphere):
     scene, cam = ball_on_floor
-    ref = render(scene, cam, passes=("depth", "index", "normal"), accel="none", sphere=sphere)
+    ref = render(scene, cam, passes=("depth", "index", "normal"), options=TraceOptions(accel="none", sphere=sphere))
     for accel in ("bounds", "grid", "octree", "bvh"):
-        out = render(scene, cam, passes=("depth", "index", "normal"), accel=accel, sphere=sphere)
+        out = render(scene, cam, passes=("depth", "index", "normal"), options=TraceOptions(accel=accel, sphere=sphere))
         for name in ref:
             np.testing.assert_array_equal(out[name], ref[name], err_msg=f"{accel} {name}")
 
@@ -205,11 +205,14 @@ def test_no_module_of_rtcore_spells_out_a_list_of_choices_again():
 
     import rtcore
     from rtcore.passes import PASSES
-    from rtcore.rays import ACCELERATORS, SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
+    from rtcore.accel import available
+    from rtcore.rays import SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
     from rtcore.shapes.quadric import COEFFICIENTS
 
     root = Path(rtcore.__file__).parent
-    homes = {"rays.py": (ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS, SPAWN_RULES), "passes.py": (tuple(PASSES),),
+    # The structure names have no literal home at all: the registry (accel/__init__.py) holds classes
+    homes = {"rays.py": (SPHERE_METHODS, TRIANGLE_TESTS, SPAWN_RULES), "passes.py": (tuple(PASSES),),
+             "accel/__init__.py": (available(),),
              "shapes/quadric.py": (COEFFICIENTS,)}
     copies = []
     for path in sorted(root.rglob("*.py")):
@@ -225,9 +228,27 @@ def test_no_module_of_rtcore_spells_out_a_list_of_choices_again():
 
 
 def test_every_choice_has_an_implementation():
-    from rtcore import accel
-    from rtcore.rays import ACCELERATORS, TRIANGLE_TESTS
+    from rtcore import accel, rays
+    from rtcore.rays import TRIANGLE_TESTS
     from rtcore.shapes import triangles
 
-    assert set(accel.available()) == set(ACCELERATORS)
+    # The structure names are the registry's alone, in the lecture's order
+    assert accel.available() == ("none", "bounds", "grid", "octree", "bvh")
+    assert not hasattr(rays, "ACCELERATORS")
+    lo, hi = np.zeros((2, 3)), np.ones((2, 3))
+    for name in accel.available():
+        assert accel.build(name, lo, hi).name == name
     assert set(TRIANGLE_TESTS) <= set(triangles.TESTS)
+
+
+def test_an_unknown_structure_is_an_error_naming_the_known_ones():
+    from rtcore import accel, options
+
+    known = "available are none, bounds, grid, octree, bvh"
+    with pytest.raises(ValueError, match=f"accel='kdtree': {known}"):
+        accel.build_cached({}, "kdtree", lambda: (np.zeros((1, 3)), np.ones((1, 3))))
+    with pytest.raises(ValueError, match=known):
+        options.trace_options({"accel": "kdtree"})
+    # A scene with no structure to build still says so (checked before any build)
+    with pytest.raises(ValueError, match=known):
+        Scene().prepare(TraceOptions(accel="kdtree"))

@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 
-from rtcore import Camera, Mesh, Scene, Sphere, render
+from rtcore import Camera, Mesh, Scene, Sphere, TraceOptions, render
 from rtcore.io.images import heatmap_pixels, passes_for, read_png, write_passes
-from rtcore.rays import ACCELERATORS
+from rtcore.accel import available
+
+ACCELERATORS = available()
 
 
 @pytest.fixture(scope="module")
@@ -21,16 +23,16 @@ def scene_and_camera():
 
 def test_brute_force_tests_every_primitive_for_every_pixel(scene_and_camera):
     scene, cam, faces = scene_and_camera
-    out = render(scene, cam, passes=("visits", "tests"), accel="none")
+    out = render(scene, cam, passes=("visits", "tests"), options=TraceOptions(accel="none"))
     np.testing.assert_array_equal(out["tests"], faces + 2)
     np.testing.assert_array_equal(out["visits"], 3)  # every object considered
 
 
 def test_each_structure_saves_work_where_it_should(scene_and_camera):
     scene, cam, faces = scene_and_camera
-    ref = render(scene, cam, passes=("index", "visits", "tests"), accel="none")
+    ref = render(scene, cam, passes=("index", "visits", "tests"), options=TraceOptions(accel="none"))
     for accel in ACCELERATORS[1:]:
-        out = render(scene, cam, passes=("index", "visits", "tests"), accel=accel)
+        out = render(scene, cam, passes=("index", "visits", "tests"), options=TraceOptions(accel=accel))
         np.testing.assert_array_equal(out["index"], ref["index"])  # counting changes nothing
         # One box around the mesh saves only outside it; the hierarchies save inside too
         saving = 2 if accel == "bounds" else 10
@@ -50,7 +52,7 @@ def test_heatmap_colours_grow_with_the_count():
 
 def test_a_png_of_a_count_pass_is_a_heatmap(tmp_path, scene_and_camera):
     scene, cam, _ = scene_and_camera
-    out = render(scene, cam, passes=("tests",), accel="bvh")
+    out = render(scene, cam, passes=("tests",), options=TraceOptions(accel="bvh"))
     path = write_passes(tmp_path / "tests.png", out)
     pixels = read_png(path)
     assert pixels.shape == (32, 48, 3)

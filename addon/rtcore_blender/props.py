@@ -1,16 +1,19 @@
 """Settings stored in the .blend: ``scene.rtcore`` and ``object.rtcore``.
 
 The choices of Acceleration, Sphere Method and Triangle Test are rtcore's own
-lists (:data:`rtcore.rays.ACCELERATORS`, ``SPHERE_METHODS``,
-``TRIANGLE_TESTS``); this module only adds the words the UI shows for them.
+lists (the structure registry :func:`rtcore.accel.available`,
+:data:`rtcore.rays.SPHERE_METHODS`, ``TRIANGLE_TESTS``); this module only adds
+the words the UI shows for them and the numbers .blend files store.
 """
+
+import zlib
 
 import bpy
 from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty
 
 from .core import rtcore
 
-#: UI label and tooltip of each choice rtcore offers (a choice missing here fails at import).
+#: UI label and tooltip of each choice rtcore offers (a choice missing here shows its own name).
 CHOICE_TEXT = {
     "bvh": ("BVH", "Bounding volume hierarchy (SAH)"),
     "octree": ("Octree", "Octree of boxes"),
@@ -23,21 +26,39 @@ CHOICE_TEXT = {
     "watertight": ("Watertight", "Woop, Benthin and Wald (2013): no cracks between triangles"),
 }
 
+#: The number .blend files store for each choice: never change one, give a new choice the next free
+#: number (``tests/blender/test_settings.py`` pins them). The structures keep the add-on's first order.
+CHOICE_NUMBERS = {
+    "accel": {"bvh": 0, "octree": 1, "grid": 2, "bounds": 3, "none": 4},
+    "sphere": {"algebraic": 0, "geometric": 1},
+    "triangle": {"lecture": 0, "watertight": 1},
+}
 
-def choice_items(names) -> tuple:
-    """EnumProperty items ``(identifier, label, tooltip, number)`` of rtcore's choices ``names``.
+#: Where the numbers of choices without one start (a registered plug-in structure, say).
+UNLISTED_NUMBERS = 1000
 
-    The number is the position in ``names``. .blend files store that number,
-    not the identifier: ``tests/blender/test_settings.py`` pins the numbers
-    of the existing choices, so that a new choice cannot renumber them.
-    """
-    return tuple((name, *CHOICE_TEXT[name], number) for number, name in enumerate(names))
+
+def choice_number(setting: str, name: str) -> int:
+    """The stored number of choice ``name`` of ``setting``: its entry in :data:`CHOICE_NUMBERS`, else
+    one derived from the name alone (stable whatever else is registered, and above the listed ones)."""
+    listed = CHOICE_NUMBERS.get(setting, {})
+    if name in listed:
+        return listed[name]
+    return UNLISTED_NUMBERS + zlib.crc32(name.encode()) % 1_000_000
+
+
+def choice_items(setting: str, names) -> tuple:
+    """EnumProperty items ``(identifier, label, tooltip, number)`` of rtcore's choices ``names``
+    of ``setting`` (listed ones first, in their numbers' order; the UI words of
+    :data:`CHOICE_TEXT`, or the name itself for a choice it lacks)."""
+    items = [(name, *CHOICE_TEXT.get(name, (name.title(), name)), choice_number(setting, name)) for name in names]
+    return tuple(sorted(items, key=lambda item: item[3]))
 
 
 #: Structures, the most capable first (the add-on's order since its first version)
-ACCELERATOR_ITEMS = choice_items(tuple(reversed(rtcore.rays.ACCELERATORS)))
-SPHERE_ITEMS = choice_items(rtcore.rays.SPHERE_METHODS)
-TRIANGLE_ITEMS = choice_items(rtcore.rays.TRIANGLE_TESTS)
+ACCELERATOR_ITEMS = choice_items("accel", rtcore.accel.available())
+SPHERE_ITEMS = choice_items("sphere", rtcore.rays.SPHERE_METHODS)
+TRIANGLE_ITEMS = choice_items("triangle", rtcore.rays.TRIANGLE_TESTS)
 
 
 class RTCORE_SceneSettings(bpy.types.PropertyGroup):

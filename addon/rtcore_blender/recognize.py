@@ -43,8 +43,6 @@ SPHERE_MIN_VERTICES = 24
 #: Cycles, and an analytic sphere would be smooth and up to 8 % larger.
 FLAT_SPHERE_MIN_PLANE = 0.99
 
-PRIMITIVES = ("AUTO", "MESH", "SPHERE", "PLANE", "BOX", "QUADRIC")
-
 
 def _as_arrays(vertices, faces) -> tuple[NDArray, NDArray]:
     V = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)

@@ -12,13 +12,9 @@ from .core import rtcore
 
 
 def trace_options(settings) -> rtcore.TraceOptions:
-    """The :class:`rtcore.TraceOptions` of the scene's rtcore settings."""
-    return rtcore.TraceOptions(
-        sphere=settings.sphere,
-        triangle=settings.triangle,
-        accel=settings.accel,
-        threshold=float(settings.threshold),
-    )
+    """The :class:`rtcore.TraceOptions` of the scene's rtcore settings (:func:`rtcore.options.trace_options`)."""
+    return rtcore.options.trace_options({"sphere": settings.sphere, "triangle": settings.triangle,
+                                         "accel": settings.accel, "threshold": float(settings.threshold)})
 
 
 def render_arguments(settings) -> dict:

@@ -23,7 +23,8 @@ from rtcore.csg import CSG
 from rtcore.instance import Instance
 from rtcore.io.atomic import atomic_path
 from rtcore.io.images import heatmap_pixels, png_pixels
-from rtcore.rays import ACCELERATORS, TraceOptions
+from rtcore.accel import available as accelerators
+from rtcore.rays import TraceOptions
 from rtcore.render import render
 from rtcore.scene import Light, Material, Scene
 from rtcore.shapes.box import Box
@@ -147,8 +148,8 @@ def s06_plane(width):
 def s07_s08_sphere(width):
     """§7 against §8: the algebraic and geometric sphere tests, and where their t differ (ulps)."""
     scene, camera = lecture_scene(), lecture_camera(width)
-    a = render(scene, camera, ("depth", "combined"), sphere="algebraic")
-    g = render(scene, camera, ("depth",), sphere="geometric")
+    a = render(scene, camera, ("depth", "combined"), options=TraceOptions(sphere="algebraic"))
+    g = render(scene, camera, ("depth",), options=TraceOptions(sphere="geometric"))
     hit = np.isfinite(a["depth"])
     ulps = np.where(hit, np.abs(a["depth"] - g["depth"]) / np.spacing(np.where(hit, a["depth"], 1.0)), 0.0)
     return ([("§7 algebraic", _rgb(a["combined"])), ("|t§7 - t§8| in ulps", heatmap_pixels(ulps)[..., :3])],
@@ -206,7 +207,7 @@ def s11_triangle_cracks(width):
     scene, camera = crack_scene(width)
     panels, facts = [], {}
     for test in ("lecture", "watertight"):
-        obj = render(scene, camera, ("object",), triangle=test, accel="none")["object"]
+        obj = render(scene, camera, ("object",), options=TraceOptions(triangle=test, accel="none"))["object"]
         facts[f"{test}_cracks"] = int((obj < 0).sum())
         panels.append((f"{test}: {int((obj < 0).sum())} rays through", _mask(obj < 0)))
     return panels, facts
@@ -274,7 +275,7 @@ def s15_heatmaps(width):
     scene.add(Plane((0, 0, 1), 0.0), name="floor", index=7)
     camera = Camera.look_at((0, -5, 3.5), (0, 0.7, 0.3), fov_deg=55, width=width, height=max(1, width * 3 // 4))
     panels, facts = [], {}
-    counts = {accel: render(scene, camera, ("tests",), accel=accel)["tests"] for accel in ACCELERATORS}
+    counts = {accel: render(scene, camera, ("tests",), options=TraceOptions(accel=accel))["tests"] for accel in accelerators()}
     vmax = max(float(c.max()) for c in counts.values())
     for accel, tests in counts.items():
         facts[f"{accel}_mean_tests"] = float(tests.mean())

@@ -51,7 +51,7 @@ from .octree import Octree
 from .results import concat_pairs, reduce_nearest
 
 __all__ = [
-    "Accelerator", "build", "build_cached", "available", "register", "boxes_met", "widened_boxes", "slab64",
+    "Accelerator", "build", "build_cached", "available", "check", "register", "boxes_met", "widened_boxes", "slab64",
     "inverse_directions", "margin", "widen", "tune_malloc", "coherent",
     "BruteForce", "Bounds", "Grid", "Octree", "BVH", "reduce_nearest", "concat_pairs",
 ]
@@ -100,8 +100,23 @@ def register(name: str, builder) -> None:
 
 
 def available() -> tuple[str, ...]:
-    """Names :func:`build` accepts, sorted."""
-    return tuple(sorted(_BUILDERS))
+    """Names :func:`build` accepts, in the order registered (the lecture's: brute force first,
+    ``"bvh"`` last; plug-ins after). The only list of structure names: the command lines,
+    the scene file and the add-on read it."""
+    return tuple(_BUILDERS)
+
+
+def check(name: str) -> str:
+    """``name`` if a structure is registered under it.
+
+    Raises
+    ------
+    ValueError
+        ``accel='kdtree': available are none, bounds, ...`` for any other name.
+    """
+    if name not in _BUILDERS:
+        raise ValueError(f"accel={name!r}: available are {', '.join(available())}")
+    return name
 
 
 def build(name: str, lo: NDArray, hi: NDArray, **params) -> Accelerator:
@@ -111,10 +126,7 @@ def build(name: str, lo: NDArray, hi: NDArray, **params) -> Accelerator:
     BVH, ``max_depth`` of the octree, ``cells_per_item`` of the grid); their
     defaults are read from :mod:`rtcore.tolerances` at build time.
     """
-    try:
-        builder = _BUILDERS[name]
-    except KeyError:
-        raise ValueError(f"accel={name!r}: available are {', '.join(available())}") from None
+    builder = _BUILDERS[check(name)]
     return builder(np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64), **params)
 
 
@@ -122,11 +134,13 @@ def build_cached(cache: dict, name: str, boxes) -> Accelerator:
     """The structure ``name`` over the item boxes ``boxes()`` returns (``lo, hi``, each
     ``(P, 3)``), built once and kept in ``cache`` (a shape's own dict, keyed by name).
 
-    Falls back to ``"none"`` (brute force) while ``name`` is not registered.
+    Raises
+    ------
+    ValueError
+        For a name no structure is registered under (:func:`check`).
     """
-    if name not in _BUILDERS:
-        name = "none"
     if name not in cache:
+        check(name)
         lo, hi = boxes()
         cache[name] = build(name, lo, hi)
     return cache[name]

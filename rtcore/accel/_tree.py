@@ -604,15 +604,6 @@ def _with_nan_column(nodes: NDArray, K: int) -> NDArray:
     return cols
 
 
-def _push(stack, stack_t, sp, rid, pos, depth, node, t) -> None:
-    """Push ``node`` (with its ``tnear``) on the stacks of the active rays ``pos``."""
-    k = sp[pos]
-    flat = rid[pos] * depth + k
-    stack[flat] = node
-    stack_t[flat] = t
-    sp[pos] = k + 1
-
-
 def _cull32(t: NDArray) -> NDArray:
     """Float32 culling distance no smaller than ``t`` (widened by ``tolerances.SLAB_EPS32``)."""
     with np.errstate(over="ignore", invalid="ignore"):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 
+from .. import options
 from ..commandline import PROG, positive_int, progress_bar
 from ..render import Cancelled
 from .cluster import connect, parse_cluster
@@ -22,7 +23,7 @@ from .run import MODES, render_frames
 from .sources import Source
 from .tiles import render_tiles
 
-#: The command-line options that are render options of a task (over the input's own).
+#: The options of :mod:`rtcore.options` that are render options of a task (over the input's own).
 _GIVEN = ("passes", "tile_size", "accel", "sphere", "triangle")
 
 SPLITS = ("frames", "tiles")
@@ -44,14 +45,18 @@ def _cluster(text: str) -> str:
     return text
 
 
+def add_frames(parser, *, help: str = "frames to render, one file each (e.g. 1-250 or 1,5,9-12)") -> None:
+    """``--frames A-B``: a frame list (:func:`frames_type`), for a parser or a group of one."""
+    parser.add_argument("--frames", type=frames_type, metavar="A-B", help=help)
+
+
 def add_options(parser: argparse.ArgumentParser, *, frames: bool = True) -> None:
     """Add ``--cluster``, ``--scheduler``, ``--split``, ``--chunk``, ``--resume``
     (and ``--frames`` unless the parser has its own) to a render parser."""
     group = parser.add_argument_group("distributed (Dask; see docs/distributed.md)")
     if frames:
-        group.add_argument("--frames", type=frames_type, metavar="A-B",
-                           help="frames to render, one file each (e.g. 1-250 or 1,5,9-12); the input names "
-                                "one file per frame with # (scene_####.json) and so does -o (out/f_####.exr)")
+        add_frames(group, help="frames to render, one file each (e.g. 1-250 or 1,5,9-12); the input names "
+                               "one file per frame with # (scene_####.json) and so does -o (out/f_####.exr)")
     where = group.add_mutually_exclusive_group()
     where.add_argument("--cluster", type=_cluster, metavar="local:N",
                        help="render on a new local Dask cluster of N worker processes (one thread each)")
@@ -102,7 +107,8 @@ def run(args, source: Source, cancel=None, *, output: str | None = None) -> int:
     output = output or args.output
     frames = frames_of(args)
     max_depth = getattr(args, "max_depth", None)
-    settings = {"options": {k: getattr(args, k) for k in _GIVEN if getattr(args, k, None) is not None},
+    given = options.given(args)
+    settings = {"options": {k: given[k] for k in _GIVEN if k in given},
                 "mode": mode, "samples": getattr(args, "samples", None) or 1,
                 "max_depth": 4 if max_depth is None else max_depth, "resume": args.resume, "cancel": cancel}
     if args.split == "tiles" and len(frames) > 1:

@@ -9,7 +9,6 @@ cluster's workers are the parallelism.
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import os
 import signal
@@ -21,14 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import options
 from ..passes import PASSES, check_names
-from ..rays import TraceOptions
-from .. import tolerances
 from .errors import WorkerMismatch
 from .sources import Source
 
 #: Render options a client may give, overriding an input's own (a scene file's ``render`` block).
-RENDER_OPTIONS = ("passes", "tile_size", *(f.name for f in dataclasses.fields(TraceOptions)))
+RENDER_OPTIONS = ("passes", "tile_size", *options.TRACE_FIELDS)
 
 #: Test hooks, read by the worker when a frame starts: SIGKILL the worker on these frames
 #: (every attempt), e.g. ``3`` or ``3,5``.
@@ -141,10 +139,9 @@ def render_settings(job: Job, input_options: dict):
     """``(passes, TraceOptions, tile_size)``: the job's options over the input's."""
     from ..io.images import passes_for
 
-    opts = {**input_options, **{k: v for k, v in job.given.items() if v is not None}}
-    passes = passes_for(f"frame{job.suffix}", opts.get("passes"))
-    trace = TraceOptions(**{f.name: opts[f.name] for f in dataclasses.fields(TraceOptions) if f.name in opts})
-    return passes, trace, int(opts.get("tile_size") or tolerances.TILE_SIZE)
+    settings = options.merge(None, input_options, job.given)
+    passes = passes_for(f"frame{job.suffix}", settings["passes"])
+    return passes, options.trace_options(settings), int(settings["tile_size"])
 
 
 def render_frames_task(source: Source, key: str, payload, frames: list, job: Job) -> list[tuple[object, bytes]]:

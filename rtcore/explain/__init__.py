@@ -120,8 +120,7 @@ def _pixel_passes(scene, camera, options, x, y, mode, max_depth, tile_size):
     return pixel, record, row * (tile[2] - tile[0]) + column
 
 
-def explain(scene: Scene, camera: Camera, x: int, y: int, *, sphere: str | None = None,
-            triangle: str | None = None, accel: str | None = None, options: TraceOptions | None = None,
+def explain(scene: Scene, camera: Camera, x: int, y: int, *, options: TraceOptions | None = None,
             mode: str = "cast", max_depth: int = 4, tile_size: int | None = None) -> dict:
     """Everything the renderer does for pixel ``(x, y)`` (column, row from the top).
 
@@ -130,7 +129,7 @@ def explain(scene: Scene, camera: Camera, x: int, y: int, *, sphere: str | None 
     scene, camera
     x, y : int
         The pixel.
-    sphere, triangle, accel, options
+    options : TraceOptions, optional
         As :func:`rtcore.render.render`.
     mode : {"cast", "trace"}
         As :func:`rtcore.render.render` (forward tracing has no per-pixel story).
@@ -145,8 +144,7 @@ def explain(scene: Scene, camera: Camera, x: int, y: int, *, sphere: str | None 
     dict
         See the module docstring.
     """
-    options = (options or TraceOptions()).with_(
-        **{k: v for k, v in (("sphere", sphere), ("triangle", triangle), ("accel", accel)) if v is not None})
+    options = options or TraceOptions()
     if mode not in ("cast", "trace"):
         raise ValueError(f"mode {mode!r}: explain follows one pixel's rays, so it takes cast or trace")
     x, y = _check_pixel(camera, x, y)

@@ -18,32 +18,26 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..commandline import PROG, CommandError, Parser, check_output, count, positive_int
+from ..commandline import PROG, CommandError, Parser, add_debug, add_json, check_output, count
 
 #: Entry-point group of scene loaders for other inputs, by file suffix (no dot).
 LOADERS_GROUP = "rtcore.scene_loaders"
+#: The render options ``rtcore explain`` takes (declared in :mod:`rtcore.options`).
+EXPLAIN_OPTIONS = ("accel", "sphere", "triangle", "mode", "max_depth", "tile_size", "width", "height")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ..rays import ACCELERATORS, SPHERE_METHODS, TRIANGLE_TESTS
+    from .. import options
 
     parser = Parser(prog=f"{PROG} explain", description="Explain one pixel: the camera (§3), its ray, every "
                     "object's test with the lecture's numbers, the hit, and in trace mode the tree of rays.")
     parser.add_argument("scene", metavar="SCENE", help="scene file (.json), or an input a plug-in loads (.blend)")
     parser.add_argument("--pixel", nargs=2, type=count, required=True, metavar=("X", "Y"),
                         help="column and row (row 0 at the top)")
-    parser.add_argument("--json", action="store_true", help="print one JSON document instead of text")
+    add_json(parser)
     parser.add_argument("--plot", metavar="OUT.png", help="draw the scene from above with the ray and its hits")
-    parser.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
-    parser.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test, §7 or §8 (default algebraic)")
-    parser.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
-    parser.add_argument("--mode", choices=("cast", "trace"), default="cast", help="ray casting or ray tracing")
-    parser.add_argument("--max-depth", type=count, default=4, metavar="N", help="bounces in trace mode")
-    parser.add_argument("--tile-size", type=positive_int, metavar="N",
-                        help="the render's tile size (soft lights sample per tile; default as render)")
-    parser.add_argument("--width", type=positive_int, help="image width (height follows if not given)")
-    parser.add_argument("--height", type=positive_int, help="image height (width follows if not given)")
-    parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
+    options.add_options(parser, *EXPLAIN_OPTIONS, modes=("cast", "trace"))
+    add_debug(parser)
     return parser
 
 
@@ -66,7 +60,7 @@ def load_scene(path: str, width: int | None = None, height: int | None = None):
 
 def main(argv: list[str], cancel=None) -> int:
     """Run ``rtcore explain`` (``argv[0]`` is ``"explain"``); return the exit status."""
-    from ..rays import TraceOptions
+    from .. import options
     from . import explain
     from .text import to_json, to_text
 
@@ -75,14 +69,12 @@ def main(argv: list[str], cancel=None) -> int:
     scene, camera, file_options = load_scene(args.scene, args.width, args.height)
     if camera is None:
         raise CommandError(f"{args.scene}: camera: the scene has no camera to explain a pixel of")
-    given = {k: getattr(args, k) for k in ("accel", "sphere", "triangle")}
-    opts = {**file_options, **{k: v for k, v in given.items() if v is not None}}
-    options = TraceOptions(**{k: opts[k] for k in ("sphere", "triangle", "accel", "threshold", "spawn") if k in opts})
+    settings = options.merge(args, file_options)
     x, y = args.pixel
     if not (x < camera.width and y < camera.height):
         raise CommandError(f"--pixel {x} {y}: outside the {camera.width}x{camera.height} image")
-    result = explain(scene, camera, x, y, options=options, mode=args.mode, max_depth=args.max_depth,
-                     tile_size=args.tile_size or opts.get("tile_size"))
+    result = explain(scene, camera, x, y, options=options.trace_options(settings), mode=settings["mode"],
+                     max_depth=settings["max_depth"], tile_size=settings["tile_size"])
     sys.stdout.write((to_json(result) if args.json else to_text(result)) + "\n")
     if plot is not None:
         from .plot import plot_explanation

@@ -30,11 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import accel
 from ..camera import CAMERA_TYPES, SENSOR_FITS, Camera
 from ..csg import CSG, OPERATIONS
 from ..instance import Instance
 from ..io.atomic import atomic_open
-from ..rays import ACCELERATORS, SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
+from ..rays import SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
 from ..passes import PASSES
 from ..scene import LIGHT_KINDS, Light, Material, Scene, World, walk
 from ..shapes.box import Box
@@ -423,7 +424,7 @@ def _load_render_options(node: Node) -> dict:
         if name == "passes":
             out[name] = tuple(v.string(PASSES) for v in value.list())
         elif name in ("sphere", "triangle", "accel", "spawn"):
-            choices = {"sphere": SPHERE_METHODS, "triangle": TRIANGLE_TESTS, "accel": ACCELERATORS,
+            choices = {"sphere": SPHERE_METHODS, "triangle": TRIANGLE_TESTS, "accel": accel.available(),
                        "spawn": SPAWN_RULES}[name]
             out[name] = value.string(choices)
         elif name == "threshold":
@@ -526,8 +527,7 @@ def _plain(value):
     return float(value)
 
 
-def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = None,
-            npz_name: str = "scene.npz") -> tuple[dict, dict]:
+def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = None) -> tuple[dict, dict]:
     """The scene as a JSON-ready dict and its arrays (member name -> array).
 
     The ``arrays`` field (with its ``sha256``) is added by :func:`save`.

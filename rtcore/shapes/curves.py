@@ -60,7 +60,6 @@ A_, B_, AXIS, LENGTH, RA, RB, SIN, COS, CAP_A, CAP_B = (
 START, START_N, END, END_N = slice(16, 19), slice(19, 22), slice(22, 25), slice(25, 28)
 #: The curve's tangents at the segment's ends (a ribbon's width is square to them).
 TAN_A, TAN_B = slice(28, 31), slice(31, 34)
-RECORD_WIDTH = 34
 #: A surface point within this distance (relative to the strand's size) of an end plane lies on its disc.
 END_PLANE_REL = 1e-9
 #: How a strand ends: ``"open"`` (cut square at its end points and open there, as Cycles' 3D

@@ -31,8 +31,6 @@ from numpy.typing import NDArray
 from .. import tolerances
 from ..rays import TRIANGLE_TESTS, cross, dot
 
-#: Columns of a lecture record: ``N`` (unit), ``D``, ``U1``, ``u0``, ``V1``, ``v0``.
-LECTURE_COLUMNS = 12
 #: Columns of a vertex record (watertight and Möller–Trumbore): ``P0, P1, P2, ok``.
 VERTEX_COLUMNS = 10
 

@@ -14,7 +14,9 @@ REPO = Path(__file__).resolve().parents[2]
 
 def test_heatmaps_of_the_demo_scene_for_every_structure(tmp_path, capsys):
     from rtcore.io.images import read_png
-    from rtcore.rays import ACCELERATORS
+    from rtcore.accel import available
+
+    ACCELERATORS = available()
 
     spec = importlib.util.spec_from_file_location("heatmaps", REPO / "bench" / "heatmaps.py")
     heatmaps = importlib.util.module_from_spec(spec)

@@ -1,5 +1,5 @@
 """The add-on's settings come from rtcore's own lists: the enum choices from
-rtcore.rays, the quadric letters from rtcore.shapes.quadric, the Render Result
+rtcore.accel's registry and rtcore.rays, the quadric letters from rtcore.shapes.quadric, the Render Result
 passes from rtcore.passes; settings.py turns scene.rtcore into rtcore's arguments."""
 
 from types import SimpleNamespace
@@ -22,12 +22,27 @@ def test_enum_choices_are_rtcores_and_keep_their_saved_numbers(addon):
     assert enum_items("accel") == {"bvh": 0, "octree": 1, "grid": 2, "bounds": 3, "none": 4}
     assert enum_items("sphere") == {"algebraic": 0, "geometric": 1}
     assert enum_items("triangle") == {"lecture": 0, "watertight": 1}
-    assert set(enum_items("accel")) == set(rays.ACCELERATORS)
+    assert set(enum_items("accel")) == set(addon.core.rtcore.accel.available())
     assert set(enum_items("sphere")) == set(rays.SPHERE_METHODS)
     assert set(enum_items("triangle")) == set(rays.TRIANGLE_TESTS)
-    # A choice rtcore adds gets its UI words or the add-on fails to import (no silent gap)
-    with pytest.raises(KeyError):
-        addon.props.choice_items(("kdtree",))
+    assert addon.props.CHOICE_NUMBERS == {"accel": {"bvh": 0, "octree": 1, "grid": 2, "bounds": 3, "none": 4},
+                                          "sphere": {"algebraic": 0, "geometric": 1},
+                                          "triangle": {"lecture": 0, "watertight": 1}}
+
+
+def test_a_new_structure_neither_renumbers_the_saved_choices_nor_breaks_the_import(addon):
+    """A structure registered before the add-on loads (a plug-in's "kdtree", with no UI words):
+    the add-on imports, shows its name, and every existing choice keeps its stored number."""
+    props = addon.props
+    with_new = props.choice_items("accel", ("kdtree", *addon.core.rtcore.accel.available()))
+    numbers = {item[0]: item[3] for item in with_new}
+    assert {k: v for k, v in numbers.items() if k != "kdtree"} == props.CHOICE_NUMBERS["accel"]
+    assert numbers["kdtree"] >= props.UNLISTED_NUMBERS and numbers["kdtree"] == props.choice_number("accel", "kdtree")
+    assert next(item for item in with_new if item[0] == "kdtree")[1:3] == ("Kdtree", "kdtree")
+    # Its number depends on its name alone: another plug-in registered beside it changes nothing
+    again = props.choice_items("accel", ("quadtree", "kdtree", *addon.core.rtcore.accel.available()))
+    assert {item[0]: item[3] for item in again}["kdtree"] == numbers["kdtree"]
+    assert len({item[3] for item in again}) == len(again)
 
 
 def test_quadric_letters_are_rtcores(fresh_scene, addon):

@@ -37,14 +37,13 @@ def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None):
 
 def render_rtcore(scene, camera, *, accel=None, workers: int = 1) -> tuple[dict, float]:
     """Render the data passes with rtcore; returns ``(passes, seconds)``."""
-    from rtcore.rays import TraceOptions
+    from rtcore.options import trace_options
     from rtcore.render import render
 
     from .metrics import DATA_PASSES
 
-    options = TraceOptions(accel=accel) if accel else TraceOptions()
     start = time.perf_counter()
-    passes = render(scene, camera, DATA_PASSES, options=options, workers=workers)
+    passes = render(scene, camera, DATA_PASSES, options=trace_options({"accel": accel}), workers=workers)
     return passes, time.perf_counter() - start
 
 

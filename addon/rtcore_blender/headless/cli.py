@@ -31,85 +31,73 @@ import sys
 import time
 from pathlib import Path
 
-from rtcore.commandline import PROG, CommandError, Parser, check_output, pass_list, positive_int, progress_bar
-from rtcore.distributed.cli import frames_type
+from rtcore import options
+from rtcore.commandline import (PROG, CommandError, Parser, add_debug, add_json, add_output, add_quiet, check_output,
+                                positive_int, progress_bar)
+from rtcore.distributed.cli import add_frames
 from rtcore.distributed.frames import frame_path
 
 from .process import BlenderProcess
 
-# -- argument types -----------------------------------------------------------------------
+# -- argument parsing ---------------------------------------------------------------------
 
 
-def _common(p) -> None:
+#: The render options of ``rtcore render SCENE.blend`` and ``rtcore compare`` (declared in
+#: :mod:`rtcore.options`; the size is the .blend's unless given).
+RENDER_OPTIONS = ("width", "height", "accel", "mode", "photons", "samples", "max_depth", "sphere", "triangle",
+                  "passes", "workers", "tile_size")
+COMPARE_OPTIONS = ("width", "height", "accel")
+
+
+def _common(p, *options_taken: str) -> None:
     p.add_argument("scene", metavar="SCENE.blend", help="the .blend file (never modified)")
     p.add_argument("--camera", metavar="NAME", help="camera object to render (default: the scene camera)")
-    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
-
-
-def _size(p) -> None:
-    p.add_argument("--width", type=positive_int, metavar="W", help="image width (height follows if not given)")
-    p.add_argument("--height", type=positive_int, metavar="H", help="image height (width follows if not given)")
+    add_debug(p)
+    options.add_options(p, *options_taken)
     p.add_argument("--percentage", type=positive_int, metavar="P",
                    help="render at P%% of the size (the file's, or W x H), as Blender's Resolution %%")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from rtcore.passes import EXR_PASSES
-    from rtcore.rays import ACCELERATORS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
+def _frame(p) -> None:
+    p.add_argument("--frame", type=int, metavar="N", help="frame to render (default: the current frame)")
 
+
+def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog=PROG, description="rtcore with Blender files (headless, through the bpy module).")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    add_debug(parser, everywhere=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
 
     render = sub.add_parser("render", help="render a .blend with rtcore",
                             description="Render SCENE.blend with rtcore to a multilayer EXR (Blender's pass "
                                         "names) or a PNG (Combined).")
-    _common(render)
-    _size(render)
-    render.add_argument("-o", "--output", metavar="OUT", help="OUT.exr or OUT.png; # marks the frame number "
-                                                             "(default: SCENE.exr in the current directory)")
+    _common(render, *RENDER_OPTIONS)
+    add_output(render, required=False, help="OUT.exr or OUT.png; # marks the frame number (default: SCENE.exr "
+                                            "in the current directory)")
     frames = render.add_mutually_exclusive_group()
-    frames.add_argument("--frame", type=int, metavar="N", help="frame to render (default: the current frame)")
-    frames.add_argument("--frames", type=frames_type, metavar="A-B",
-                        help="frames to render, one file each (e.g. 1-250 or 1,5,9-12)")
-    render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
-    render.add_argument("--mode", choices=MODES, default="cast",
-                        help="ray casting, ray tracing, or forward tracing from the lights")
-    render.add_argument("--photons", type=positive_int, default=1_000_000, metavar="N",
-                        help="photons in forward mode; where they went goes to OUT.photons.json")
-    render.add_argument("--samples", type=positive_int, metavar="N",
-                        help="samples per pixel of combined (soft shadows, the world's light; default the file's)")
-    render.add_argument("--max-depth", type=int, metavar="N", help="trace mode's bounces (default the file's)")
-    render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test (default algebraic)")
-    render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
-    render.add_argument("--passes", type=pass_list, metavar="P,P,...",
-                        help=f"passes (EXR default {','.join(EXR_PASSES)}; PNG: combined, or a heatmap of visits or tests)")
-    render.add_argument("--workers", type=int, default=1, metavar="N", help="processes (0: every core; default 1)")
-    render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    _frame(frames)
+    add_frames(frames)
+    add_quiet(render)
     from . import distributed
 
     distributed.add_options(render)  # --cluster, --scheduler, --split, --chunk, --resume
 
     export = sub.add_parser("export", help="write a .blend's scene in rtcore's format",
                             description="Export SCENE.blend to rtcore's scene file (docs/scene-format.md).")
-    _common(export)
-    _size(export)
-    export.add_argument("-o", "--output", required=True, metavar="scene.json", help="the scene file to write")
-    export.add_argument("--frame", type=int, metavar="N", help="frame to export (default: the current frame)")
+    _common(export, "width", "height")
+    add_output(export, required=True, metavar="scene.json", help="the scene file to write")
+    _frame(export)
 
     compare = sub.add_parser("compare", help="check rtcore against Cycles on a .blend",
                              description="Render SCENE.blend's camera with Cycles (1 sample, no denoising, "
                                          "fixed seed, data passes) and rtcore; compare objects, depth, normals "
                                          "and wall times, and judge each object (exit status 1 naming those "
                                          "that differ).")
-    _common(compare)
-    _size(compare)
+    _common(compare, *COMPARE_OPTIONS)
     compare.add_argument("--view-layer", metavar="NAME", help="view layer to compare (default: the active one)")
-    compare.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json(compare, help="print one JSON object")
     compare.add_argument("-v", "--verbose", action="store_true", help="name every object given a pass index")
     compare.add_argument("--out", metavar="DIR", help="write DIR/SCENE_compare.png: rtcore | Cycles | differences")
-    compare.add_argument("--accel", choices=ACCELERATORS, help="rtcore's acceleration structure (default bvh)")
     compare.add_argument("--threads", type=positive_int, default=1, metavar="N",
                          help="Cycles threads and rtcore processes (default 1, the same for both)")
     return parser
@@ -144,13 +132,12 @@ def cmd_render(args, cancel) -> int:
     if distributed.wanted(args):  # a Dask cluster, a tiles split or a resume (rtcore.distributed)
         return distributed.run(args, cancel)
     from rtcore.io.images import passes_for
-    from rtcore.rays import TraceOptions
     from rtcore.render import Cancelled, render, tiles
 
     out = check_output(args.output or Path(args.scene).stem + ".exr")
     passes = passes_for(out, args.passes)
-    options = TraceOptions(**{k: getattr(args, k) for k in ("accel", "sphere", "triangle") if getattr(args, k)})
-    workers = args.workers if args.workers > 0 else None
+    trace = options.trace_options(options.merge(args))
+    workers = options.workers(options.merge(args))
 
     start = time.perf_counter()
     from . import colour
@@ -170,19 +157,20 @@ def cmd_render(args, cancel) -> int:
                 continue
             _, frame, rt_scene, camera, report, _ = message
             _print_report(report)
-            bar.start(len(tiles(camera)) * len(frames))
+            settings = options.merge(args, own)  # the flags over the file's samples and max depth
+            bar.start(len(tiles(camera, settings["tile_size"])) * len(frames))
             objects = len(rt_scene.objects)
             try:
                 photons = {}  # forward mode: where the photons went
-                images = render(rt_scene, camera, passes, options=options, mode=args.mode, workers=workers,
-                                progress=bar.step, cancel=cancel, photons=args.photons, report=photons,
-                                samples=args.samples or own.get("samples", 1),
-                                max_depth=args.max_depth if args.max_depth is not None else own.get("max_depth", 4))
+                images = render(rt_scene, camera, passes, options=trace, mode=settings["mode"], workers=workers,
+                                tile_size=settings["tile_size"], progress=bar.step, cancel=cancel,
+                                photons=settings["photons"], report=photons, samples=settings["samples"],
+                                max_depth=settings["max_depth"])
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
                 raise KeyboardInterrupt from None
             target = frame_path(out, frame) if many else out
             colour.write_output(target, images, view)
-            if args.mode == "forward":
+            if settings["mode"] == "forward":
                 from rtcore.forward import ForwardReport, write_report
 
                 write_report(target, photons)
@@ -193,7 +181,7 @@ def cmd_render(args, cancel) -> int:
     if not args.quiet:
         files = str(written[0]) if len(written) == 1 else f"{written[0]} ... {written[-1]}"
         print(f"{PROG}: wrote {len(written)} frame(s) {files} ({camera.width}x{camera.height}, {objects} objects, "
-              f"passes {','.join(passes)}, {elapsed:.2f} s; accel {options.accel}, mode {args.mode})")
+              f"passes {','.join(passes)}, {elapsed:.2f} s; accel {trace.accel}, mode {args.mode or 'cast'})")
     return 0
 
 

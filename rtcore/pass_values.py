@@ -1,0 +1,229 @@
+"""How each pass is computed for a tile: one function per row of the pass table, over one :class:`Tile` context.
+
+:data:`rtcore.passes.PASSES` says what a pass is (names, layout, background);
+this module says how its values are made from a tile's primary rays and hits.
+Every row has exactly one function here, registered with :func:`computes`
+under the row's name and looked up by :func:`compute` (``tests/test_passes.py``
+fails for a row without one, or a function without a row). Adding a pass: a
+row in :data:`~rtcore.passes.PASSES`, and here::
+
+    @computes("mypass")
+    def mypass(tile: Tile) -> NDArray:
+        # (N,) or (N, C) values, one row per primary ray of the tile (row-major)
+        return np.where(tile.hit, ..., background)
+
+:func:`rtcore.render.cast_tiles` builds the :class:`Tile` (its rays traced,
+hits found) and reshapes each pass's ``(N, ...)`` values to the tile.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import forward, lights
+from . import shade as shade_module
+from .camera import Camera
+from .passes import COUNTER_PASSES, PASSES
+from .rays import Hits, Rays, TraceOptions, dot
+from .scene import Scene
+
+
+@dataclass
+class Tile:
+    """What every pass of one tile is computed from.
+
+    Attributes
+    ----------
+    scene, camera, options
+        What the render was given.
+    tile : (x0, y0, x1, y1)
+        The tile's pixels (row 0 at the top).
+    rays : Rays
+        Its ``N`` primary rays (first sample, at the camera's ``sample_offset``), row-major.
+    hits : Hits
+        Their nearest hits.
+    xs, ys : (N,) int
+        Each ray's pixel.
+    counted : dict
+        Counter pass name -> ``(N,)`` int64, the rays' :mod:`rtcore.stats` counts
+        (present when a counter pass was asked for).
+    mode : {"cast", "trace", "eye"}
+        As :func:`rtcore.render.cast_tile`.
+    samples, max_depth : int
+    record : list or None
+        Receives trace mode's first-sample bounces (:mod:`rtcore.explain`).
+    """
+
+    scene: Scene
+    camera: Camera
+    options: TraceOptions
+    tile: tuple
+    rays: Rays
+    hits: Hits
+    xs: NDArray
+    ys: NDArray
+    counted: dict = field(default_factory=dict)
+    mode: str = "cast"
+    samples: int = 1
+    max_depth: int = 4
+    record: list | None = None
+
+    @cached_property
+    def hit(self) -> NDArray:
+        """(N,) bool: the rays that hit something."""
+        return self.hits.hit
+
+    @cached_property
+    def point(self) -> NDArray:
+        """(N, 3) hit points (the ray origin, ``t = 0``, where nothing is hit)."""
+        return self.rays.point(np.where(self.hit, self.hits.t, 0.0))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(tile height, tile width)``."""
+        x0, y0, x1, y1 = self.tile
+        return y1 - y0, x1 - x0
+
+
+#: Pass name -> the function computing its ``(N, ...)`` values from a :class:`Tile`.
+COMPUTE: dict[str, Callable[[Tile], NDArray]] = {}
+
+
+def computes(name: str):
+    """Register the decorated function as the one computing pass ``name`` (a row of the table)."""
+    def register(function):
+        if name not in PASSES:
+            raise ValueError(f"pass {name!r}: no row in rtcore.passes.PASSES")
+        if name in COMPUTE:
+            raise ValueError(f"pass {name!r}: computed twice ({COMPUTE[name].__name__}, {function.__name__})")
+        COMPUTE[name] = function
+        return function
+    return register
+
+
+def compute(name: str, tile: Tile) -> NDArray:
+    """Pass ``name`` of ``tile``, shaped ``(tile height, tile width[, C])``."""
+    try:
+        function = COMPUTE[name]
+    except KeyError:
+        raise ValueError(f"pass {name!r}: expected one of {', '.join(COMPUTE)}") from None
+    value = function(tile)
+    return value.reshape(tile.shape + value.shape[1:])
+
+
+# -- the data passes ------------------------------------------------------------------------
+
+
+@computes("depth")
+def depth(tile: Tile) -> NDArray:
+    """(N,) planar depth along the view axis, ``inf`` where nothing is hit."""
+    t = np.where(tile.hit, tile.hits.t, 0.0)
+    return np.where(tile.hit, tile.camera.planar_depth(tile.rays, t), np.inf)
+
+
+@computes("index")
+def index(tile: Tile) -> NDArray:
+    """(N,) the object's pass index, 0 for the background."""
+    return tile.scene.pass_index(tile.hits.obj)
+
+
+@computes("object")
+def object_position(tile: Tile) -> NDArray:
+    """(N,) the object's position in ``scene.objects``, -1 for the background."""
+    return tile.hits.obj
+
+
+@computes("normal")
+def normal(tile: Tile) -> NDArray:
+    """(N, 3) shading normals facing the incoming ray (as Cycles flips back faces), 0 for the background."""
+    facing = np.where((dot(tile.hits.shading_normal, tile.rays.directions) > 0)[:, None], -1.0, 1.0)
+    return np.where(tile.hit[:, None], tile.hits.shading_normal * facing, 0.0)
+
+
+@computes("diffcol")
+def diffcol(tile: Tile) -> NDArray:
+    """(N, 3) diffuse albedo at the first hit (:func:`rtcore.shade.diffuse_color`)."""
+    return np.where(tile.hit[:, None], shade_module.diffuse_color(tile.scene, tile.hits), 0.0)
+
+
+@computes("position")
+def position(tile: Tile) -> NDArray:
+    """(N, 3) world-space hit points, 0 for the background."""
+    return np.where(tile.hit[:, None], tile.point, 0.0)
+
+
+@computes("distance")
+def distance(tile: Tile) -> NDArray:
+    """(N,) distance from the camera's location to the hit, ``inf`` for the background."""
+    offset = tile.point - tile.camera.Loc
+    return np.where(tile.hit, np.sqrt(dot(offset, offset)), np.inf)
+
+
+def _counter(name: str):
+    @computes(name)
+    def counter(tile: Tile) -> NDArray:
+        return tile.counted[name]
+
+    counter.__name__ = counter.__qualname__ = name
+    counter.__doc__ = f"(N,) int64: the primary ray's {name} (:mod:`rtcore.stats`)."
+    return counter
+
+
+for _name in COUNTER_PASSES:
+    _counter(_name)
+del _name
+
+
+# -- combined -------------------------------------------------------------------------------
+
+
+@computes("combined")
+def combined(tile: Tile) -> NDArray:
+    """(N, 4) float32 RGBA of the tile's pixels, averaged over ``samples``; ``record``
+    receives the first sample's bounces in trace mode (:func:`rtcore.shade.trace`)."""
+    strata = _strata(tile)
+    total = _shade(tile, tile.rays, tile.hits, 0, strata)
+    if tile.samples > 1:
+        # Stratified jitter over a sqrt(samples) grid, seeded by the tile
+        x0, y0 = tile.tile[:2]
+        rng = np.random.default_rng((x0, y0, tile.samples))
+        side = int(np.ceil(np.sqrt(tile.samples)))
+        for s in range(1, tile.samples):
+            cell = np.array(divmod(s, side)[::-1], dtype=np.float64)
+            offset = (cell + rng.random((len(tile.xs), 2))) / side
+            camera = tile.camera
+            jittered = camera.rays(tile.xs + offset[:, 0] - camera.sample_offset[0],
+                                   tile.ys + offset[:, 1] - camera.sample_offset[1])
+            total += _shade(tile, jittered, tile.scene.intersect(jittered, tile.options), s, strata)
+        total /= tile.samples
+    return total.astype(np.float32)
+
+
+def _strata(tile: Tile):
+    """Trace mode's light samples: each pixel's in distinct strata, one stream per (tile, samples)."""
+    if tile.mode != "trace":
+        return None
+    x0, y0 = tile.tile[:2]
+    return lights.strata(tile.samples, len(tile.xs), np.random.default_rng((x0, y0, tile.samples, 1)))
+
+
+def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata) -> NDArray:
+    """(N, 4) RGBA of sample ``s`` (its rays and hits) in the tile's mode."""
+    scene = tile.scene
+    if tile.mode == "trace":
+        corners, stratum = strata
+        rng = np.random.default_rng((tile.tile[0], tile.tile[1], tile.samples, s, 1))
+        return shade_module.trace(scene, rays, tile.options, tile.max_depth, hits, rng=rng,
+                                  strata=(corners[:, s], stratum), record=tile.record if s == 0 else None)
+    if tile.mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
+        alpha = hits.hit[:, None].astype(np.float64)
+        return np.concatenate((forward.eye_terms(scene, hits), alpha), axis=1)
+    return shade_module.headlight(scene, hits, rays.directions)
+
+
+__all__ = ["Tile", "COMPUTE", "computes", "compute"]
