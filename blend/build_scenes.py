@@ -283,7 +283,7 @@ def cam_ortho_top():
     content(index)
 
 
-@scene("UV spheres 32x16, 64x32, 128x64, 100 px in radius, as ../shared/CYCLES.md's table measured them")
+@scene("UV spheres 32x16, 64x32, 128x64, 100 px in radius, as docs/cycles-facts.md's table measured them")
 def spheres_uv():
     _, index = new_scene(640, 240)
     add_camera((0, -20, 0), (0, 0, 0), type="ORTHO", ortho_scale=12.8)
@@ -292,7 +292,7 @@ def spheres_uv():
     index(uv_sphere("UV128", 128, 64, radius=2.0, location=(4.2, 0, 0)))
 
 
-@scene("icospheres of 4 and 6 subdivisions, 100 px in radius, as ../shared/CYCLES.md's table measured them")
+@scene("icospheres of 4 and 6 subdivisions, 100 px in radius, as docs/cycles-facts.md's table measured them")
 def spheres_ico():
     _, index = new_scene(440, 240)
     add_camera((0, -20, 0), (0, 0, 0), type="ORTHO", ortho_scale=8.8)

@@ -89,8 +89,8 @@ def _plugin_input(argv: list[str], suffixes) -> str | None:
 # -- argument parsing ---------------------------------------------------------------------
 
 #: The render options ``rtcore render SCENE.json`` takes (declared in :mod:`rtcore.options`).
-RENDER_OPTIONS = ("width", "height", "accel", "sphere", "triangle", "passes", "workers", "tile_size", "mode",
-                  "samples", "max_depth", "photons")
+RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "sphere", "triangle", "passes", "workers", "tile_size",
+                  "mode", "samples", "max_depth", "photons")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -145,7 +145,9 @@ def cmd_validate(args) -> int:
 
 
 def cmd_render(args) -> int:
+    from .accel import BUILT
     from .distributed import SceneFiles, cli as distributed
+    from .itembuffer import choose
 
     if distributed.wanted(args):  # frames, a cluster, tiles across it, or a resume
         return distributed.run(args, SceneFiles(args.scene, args.width, args.height), args.cancel)
@@ -166,12 +168,13 @@ def cmd_render(args) -> int:
 
     start = time.perf_counter()
     photons = {}  # forward mode: where the photons went
+    camera_rays, built = choose(scene, camera, passes, settings["camera_rays"]), sum(BUILT.values())
     with progress_bar(total, quiet=args.quiet) as bar:
         try:
             images = render(scene, camera, passes, options=trace, workers=workers, tile_size=settings["tile_size"],
                             progress=bar.step, cancel=args.cancel, mode=settings["mode"],
                             samples=settings["samples"], max_depth=settings["max_depth"],
-                            photons=settings["photons"], report=photons)
+                            photons=settings["photons"], report=photons, camera_rays=camera_rays)
         except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
             raise KeyboardInterrupt from None
     elapsed = time.perf_counter() - start
@@ -184,7 +187,8 @@ def cmd_render(args) -> int:
             print(f"{PROG}: {ForwardReport(**photons).summary()}")
     if not args.quiet:
         print(f"{PROG}: wrote {out} ({camera.width}x{camera.height}, {len(scene.objects)} objects, passes "
-              f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; accel {trace.accel}, sphere "
+              f"{','.join(passes)}, {total} tiles in {elapsed:.2f} s; camera rays {camera_rays}, "
+              f"{sum(BUILT.values()) - built} structures built, accel {trace.accel}, sphere "
               f"{trace.sphere}, triangle {trace.triangle}, {workers or every_core()} worker(s))")
     return 0
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from . import accel, tolerances
 from .commandline import count, pass_list, positive_int
-from .rays import MODES, SPHERE_METHODS, TRIANGLE_TESTS, TraceOptions
+from .rays import CAMERA_RAYS, MODES, SPHERE_METHODS, TRIANGLE_TESTS, TraceOptions
 
 #: The fields of :class:`~rtcore.rays.TraceOptions`, in its order.
 TRACE_FIELDS = tuple(f.name for f in dataclasses.fields(TraceOptions))
@@ -57,6 +57,9 @@ OPTIONS = {option.key: option for option in (
     Option("--width", "width", "image width in pixels (height follows if not given)", positive_int, "W"),
     Option("--height", "height", "image height in pixels (width follows if not given)", positive_int, "H"),
     Option("--accel", "accel", "acceleration structure (default bvh)", choices=accel.available),
+    Option("--camera-rays", "camera_rays", "camera rays through the item buffer, the traversal of --accel, or "
+           "either by an estimate of the work (default auto; the same images either way)",
+           choices=lambda: CAMERA_RAYS),
     Option("--sphere", "sphere", "sphere test, §7 or §8 (default algebraic)", choices=lambda: SPHERE_METHODS),
     Option("--triangle", "triangle", "triangle test (default lecture)", choices=lambda: TRIANGLE_TESTS),
     Option("--mode", "mode", "ray casting, ray tracing (backward), or forward tracing from the lights (lecture §1; "
@@ -73,7 +76,7 @@ OPTIONS = {option.key: option for option in (
 
 #: The value of each option nobody gave (``passes``: None, the output's own list).
 DEFAULTS = {**{name: getattr(TraceOptions(), name) for name in TRACE_FIELDS},
-            "width": None, "height": None, "mode": "cast", "passes": None, "samples": 1, "max_depth": 4,
+            "width": None, "height": None, "camera_rays": "auto", "mode": "cast", "passes": None, "samples": 1, "max_depth": 4,
             "photons": 1_000_000, "workers": 1, "tile_size": tolerances.TILE_SIZE}
 
 

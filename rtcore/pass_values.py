@@ -201,7 +201,10 @@ def combined(tile: Tile) -> NDArray:
                                    tile.ys + offset[:, 1] - camera.sample_offset[1])
             total += _shade(tile, jittered, tile.scene.intersect(jittered, tile.options), s, strata)
         total /= tile.samples
-    return total.astype(np.float32)
+    total = total.astype(np.float32)
+    if tile.camera.panoramic:  # no ray outside a fisheye's circle: Cycles writes opaque black there
+        total = np.where(tile.rays.valid[:, None], total, np.float32((0.0, 0.0, 0.0, 1.0)))
+    return total
 
 
 def _strata(tile: Tile):

@@ -29,7 +29,7 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, forward, pass_values, stats, tolerances
+from . import accel, forward, itembuffer, pass_values, stats, tolerances
 from . import workers as process_pool
 from .camera import Camera
 from .passes import COUNTER_PASSES, DEFAULT_PASSES, PASSES, check_names
@@ -66,6 +66,7 @@ def cast_tile(
     samples: int = 1,
     max_depth: int = 4,
     record: list | None = None,
+    primary: itembuffer.Frame | None = None,
 ) -> dict[str, NDArray]:
     """Cast the primary rays of one tile and compute its passes.
 
@@ -77,13 +78,15 @@ def cast_tile(
     what the camera sees directly, the world and emission; :func:`render` adds
     the photons). ``record`` (a list) receives, in trace mode, the first sample's
     bounces as :func:`rtcore.shade.trace` records them (for :mod:`rtcore.explain`).
+    ``primary``: the frame's camera-ray hits found by the item buffer
+    (:func:`rtcore.itembuffer.frame_hits`), used instead of tracing them.
 
     Returns
     -------
     dict
         Pass name -> array shaped ``(tile height, tile width, ...)``.
     """
-    return cast_tiles(scene, camera, options, [tile], passes, mode, samples, max_depth, record)[0]
+    return cast_tiles(scene, camera, options, [tile], passes, mode, samples, max_depth, record, primary)[0]
 
 
 def cast_tiles(
@@ -96,6 +99,7 @@ def cast_tiles(
     samples: int = 1,
     max_depth: int = 4,
     record: list | None = None,
+    primary: itembuffer.Frame | None = None,
 ) -> list[dict[str, NDArray]]:
     """:func:`cast_tile` for each tile of ``batch``, their primary rays traced in one call.
 
@@ -123,6 +127,8 @@ def cast_tiles(
             hits = scene.intersect(rays, options)
         rays.ids = None
         counted = {name: getattr(counters, name) for name in COUNTER_PASSES}
+    elif primary is not None:  # the item buffer found them for the whole frame
+        hits = primary.at(xs, ys)
     else:
         with accel.coherent():  # a camera's rays: packets (same hits, bit for bit)
             hits = scene.intersect(rays, options)
@@ -242,7 +248,7 @@ def render(
     cancel=None,
     photons: int = 1_000_000,
     seed: int = 0,
-    report: dict | None = None,
+    report: dict | None = None, camera_rays: str = "auto",
 ) -> dict[str, NDArray]:
     """Render ``scene`` through ``camera``.
 
@@ -274,6 +280,7 @@ def render(
     report : dict, optional
         Filled in ``forward`` mode with where the photons went
         (:class:`rtcore.forward.ForwardReport`: ``through_pinhole``, ``offscreen``, ...).
+    camera_rays : {"auto", "item-buffer", "traverse"} camera rays by :mod:`rtcore.itembuffer` or traversal.
     progress : callable, optional
         ``progress(done, total, tile, tile_passes)`` after each tile.
     cancel : threading.Event, optional
@@ -287,11 +294,10 @@ def render(
         Pass name -> image array (shapes in the module docstring).
     """
     options = options or TraceOptions()
+    accel.check(options.accel)  # before any structure is built, or none is (the item buffer)
     passes = check_names(passes)
-    _check_settings(mode, samples, max_depth, photons)
+    _check_settings(mode, samples, max_depth, photons, camera.panoramic)
     workers = workers or process_pool.every_core()
-    scene.prepare(options)
-    images = _background(scene, camera, passes)
     tile_list = tiles(camera, tile_size, region)
     tile_mode = "eye" if mode == "forward" else mode
     done = 0
@@ -300,9 +306,11 @@ def render(
         if cancel is not None and cancel.is_set():
             raise Cancelled(f"render cancelled after {done} of {len(tile_list)} tiles")
 
+    primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check)
+    images = _background(scene, camera, passes)
     work = iter_tiles(
         scene, camera, options, passes, tile_list, workers, start_method, check, mode=tile_mode,
-        samples=int(samples), max_depth=int(max_depth),
+        samples=int(samples), max_depth=int(max_depth), primary=primary,
     )
     try:
         for done, (tile, result) in enumerate(work, 1):
@@ -320,6 +328,15 @@ def render(
     return images
 
 
+def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check):
+    """The frame's camera-ray hits from the item buffer (None: the tiles trace them), after
+    building the structures the frame's other rays need (all of them if it traverses)."""
+    chosen = itembuffer.choose(scene, camera, passes, camera_rays, region)
+    if chosen == "traverse" or itembuffer.needs_structures(passes, mode, samples):
+        scene.prepare(options)
+    return itembuffer.frame_hits(scene, camera, options, region, check) if chosen == "item-buffer" else None
+
+
 def _background(scene: Scene, camera: Camera, passes) -> dict[str, NDArray]:
     """Every pass's image before any tile: its background value (``combined``: the world's colour)."""
     H, W = camera.shape
@@ -330,10 +347,12 @@ def _background(scene: Scene, camera: Camera, passes) -> dict[str, NDArray]:
     return images
 
 
-def _check_settings(mode, samples, max_depth, photons) -> None:
+def _check_settings(mode, samples, max_depth, photons, panoramic=False) -> None:
     """One clear ValueError for a bad ``mode``, ``samples``, ``max_depth`` or ``photons``."""
     if mode not in MODES:
         raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+    if mode == "forward" and panoramic:
+        raise ValueError("mode 'forward' joins photons to a pinhole's film: a panoramic camera takes cast or trace")
     if int(samples) != samples or samples < 1:
         raise ValueError(f"samples={samples!r}: expected a positive integer")
     if int(max_depth) != max_depth or max_depth < 0:

@@ -1,4 +1,7 @@
-"""``rtcore render``'s distributed options, for every input kind::
+"""``rtcore render``'s distributed options, for every input kind.
+
+::
+
 
     rtcore render IN -o out/f_####.exr --frames 1-250 [--cluster local:N | --scheduler tcp://host:8786]
                   [--chunk N] [--resume]

@@ -1,7 +1,7 @@
 """rtcore checked against Cycles on every scene of blend/ (issue 5, must-show 1-3 and 6).
 
 Each scene is opened with scripts off, exported through the add-on's exporter,
-rendered by rtcore and by Cycles (the exact recipe of ../shared/CYCLES.md), and
+rendered by rtcore and by Cycles (the exact recipe of docs/cycles-facts.md), and
 compared pixel by pixel (addon/rtcore_blender/headless/). A few scenes run in the quick suite;
 the rest, and the million-triangle scene, are marked slow. The scenes run in one
 subprocess (blend/compare_all.py --in-process, the code ``rtcore compare`` calls)
@@ -25,7 +25,7 @@ What is asserted, per object (pass index):
    inscribed ratio ``rho`` (nearest face plane over farthest vertex, from the
    evaluated Blender mesh, not from rtcore's export), so the mesh's silhouette
    covers at least ``rho**2`` of the analytic one: ``IoU >= rho**2`` (for an
-   ellipsoid too, affine maps keep the ratio). ../shared/CYCLES.md's measured
+   ellipsoid too, affine maps keep the ratio). docs/cycles-facts.md's measured
    IoUs (0.998 for a 64x32 UV sphere) are recorded beside each result.
 3. Flat-shaded exact objects: normals within 0.1 degree of Cycles' on every pixel
    inside a face (its four neighbours show the same face in Cycles' Normal pass);
@@ -54,7 +54,7 @@ BLEND = ROOT / "blend"
 
 from rtcore_blender.headless.verdict import EXACT_SHAPES  # noqa: E402  (traced as Cycles traces them)
 
-#: (scene, object) -> the IoU ../shared/CYCLES.md's table measured for that
+#: (scene, object) -> the IoU docs/cycles-facts.md's table measured for that
 #: tessellation (one sphere about 99 px in radius, in one placement). It is a
 #: measurement, not a bound: the count of boundary pixels changes with the
 #: placement by a few pixels, so it is recorded beside the result, and the

@@ -44,7 +44,7 @@ from .process import BlenderProcess
 
 #: The render options of ``rtcore render SCENE.blend`` and ``rtcore compare`` (declared in
 #: :mod:`rtcore.options`; the size is the .blend's unless given).
-RENDER_OPTIONS = ("width", "height", "accel", "mode", "photons", "samples", "max_depth", "sphere", "triangle",
+RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "mode", "photons", "samples", "max_depth", "sphere", "triangle",
                   "passes", "workers", "tile_size")
 COMPARE_OPTIONS = ("width", "height", "accel")
 
@@ -131,7 +131,9 @@ def cmd_render(args, cancel) -> int:
 
     if distributed.wanted(args):  # a Dask cluster, a tiles split or a resume (rtcore.distributed)
         return distributed.run(args, cancel)
+    from rtcore.accel import BUILT
     from rtcore.io.images import passes_for
+    from rtcore.itembuffer import choose
     from rtcore.render import Cancelled, render, tiles
 
     out = check_output(args.output or Path(args.scene).stem + ".exr")
@@ -143,6 +145,7 @@ def cmd_render(args, cancel) -> int:
     from . import colour
 
     written, objects, camera, many, view, own = [], 0, None, "#" in out.name, None, {}
+    built, ran = sum(BUILT.values()), set()  # structures built in this process; the camera rays' way
     with BlenderProcess(_job(args), debug=args.debug) as blender, progress_bar(quiet=args.quiet) as bar:
         for message in blender.messages():
             if message[0] == "frames":  # one bar over every frame's tiles, started with the first camera
@@ -162,10 +165,11 @@ def cmd_render(args, cancel) -> int:
             objects = len(rt_scene.objects)
             try:
                 photons = {}  # forward mode: where the photons went
+                ran.add(choose(rt_scene, camera, passes, settings["camera_rays"]))
                 images = render(rt_scene, camera, passes, options=trace, mode=settings["mode"], workers=workers,
                                 tile_size=settings["tile_size"], progress=bar.step, cancel=cancel,
                                 photons=settings["photons"], report=photons, samples=settings["samples"],
-                                max_depth=settings["max_depth"])
+                                max_depth=settings["max_depth"], camera_rays=settings["camera_rays"])
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
                 raise KeyboardInterrupt from None
             target = frame_path(out, frame) if many else out
@@ -181,7 +185,8 @@ def cmd_render(args, cancel) -> int:
     if not args.quiet:
         files = str(written[0]) if len(written) == 1 else f"{written[0]} ... {written[-1]}"
         print(f"{PROG}: wrote {len(written)} frame(s) {files} ({camera.width}x{camera.height}, {objects} objects, "
-              f"passes {','.join(passes)}, {elapsed:.2f} s; accel {trace.accel}, mode {args.mode or 'cast'})")
+              f"passes {','.join(passes)}, {elapsed:.2f} s; camera rays {'+'.join(sorted(ran))}, "
+              f"{sum(BUILT.values()) - built} structures built, accel {trace.accel}, mode {args.mode or 'cast'})")
     return 0
 
 
