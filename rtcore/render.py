@@ -56,19 +56,9 @@ def tiles(camera: Camera, size: int | None = None, region=None) -> list[tuple[in
     ]
 
 
-def cast_tile(
-    scene: Scene,
-    camera: Camera,
-    options: TraceOptions,
-    tile,
-    passes,
-    mode: str = "cast",
-    samples: int = 1,
-    max_depth: int = 4,
-    record: list | None = None,
-    primary: itembuffer.Frame | None = None,
-) -> dict[str, NDArray]:
-    """Cast the primary rays of one tile and compute its passes.
+def cast_tile(scene: Scene, camera: Camera, options: TraceOptions, tile, passes, **settings) -> dict[str, NDArray]:
+    """Cast the primary rays of one tile and compute its passes; ``settings`` are
+    :func:`cast_tiles`' (``mode``, ``samples``, ``max_depth``, ``record``, ``primary``).
 
     The data passes come from the first sample, at the camera's
     ``sample_offset`` (as Cycles' do); ``combined`` averages ``samples``
@@ -86,7 +76,7 @@ def cast_tile(
     dict
         Pass name -> array shaped ``(tile height, tile width, ...)``.
     """
-    return cast_tiles(scene, camera, options, [tile], passes, mode, samples, max_depth, record, primary)[0]
+    return cast_tiles(scene, camera, options, [tile], passes, **settings)[0]
 
 
 def cast_tiles(

@@ -60,3 +60,15 @@ def record(ids: NDArray | None, per_ray: dict) -> None:
     for name, values in per_ray.items():
         if name in COUNTERS:
             np.add.at(getattr(counters, COUNTERS[name]), ids, np.asarray(values, dtype=np.int64))
+
+
+def counted_query(structure, query: str, rays, pair_test):
+    """``structure.<query>(rays, pair_test)`` (``"nearest"``, ``"any"``, ``"all"``), its work counted
+    into the active collector when there is one and the rays carry ids (otherwise no ``stats``
+    dict is made at all): the one path of a shape's queries over its primitives."""
+    if active() is None or rays.ids is None:
+        return getattr(structure, query)(rays, pair_test)
+    per_ray: dict = {}
+    out = getattr(structure, query)(rays, pair_test, stats=per_ray)
+    record(rays.ids, per_ray)
+    return out

@@ -135,14 +135,7 @@ class ConvexSet(Shape):
     def _query(self, query: str, rays: Rays, options: TraceOptions, spans: bool = False):
         """The structure's ``query`` (``"nearest"``, ``"any"``, ``"all"``) with this shape's
         pair test; counts the work into :mod:`rtcore.stats` as a mesh does."""
-        structure = self.structure(options.accel)
-        pair_test = self.pair_test(options, spans)
-        if stats.active() is None or rays.ids is None:
-            return getattr(structure, query)(rays, pair_test)
-        per_ray: dict = {}
-        out = getattr(structure, query)(rays, pair_test, stats=per_ray)
-        stats.record(rays.ids, per_ray)
-        return out
+        return stats.counted_query(self.structure(options.accel), query, rays, self.pair_test(options, spans))
 
     def _valid_rays(self, rays: Rays):
         """``(valid, sub)``: the valid rays' mask (N,) and the batch to trace (None: nothing to do)."""

@@ -277,14 +277,7 @@ class Mesh(Shape):
         last bit. Counts the work into :mod:`rtcore.stats` when a collector is active
         and the rays carry ids (otherwise no ``stats`` dict is made at all).
         """
-        structure = self.structure(options.accel)
-        pair_test = self.pair_test(options, rays)
-        if stats.active() is None or rays.ids is None:
-            return getattr(structure, query)(rays, pair_test)
-        per_ray: dict = {}
-        out = getattr(structure, query)(rays, pair_test, stats=per_ray)
-        stats.record(rays.ids, per_ray)
-        return out
+        return stats.counted_query(self.structure(options.accel), query, rays, self.pair_test(options, rays))
 
     def _valid_rays(self, rays: Rays) -> tuple[NDArray, Rays | None]:
         """``(valid, sub)``: the valid rays' mask (N,) and the batch to trace (None: nothing to do)."""
