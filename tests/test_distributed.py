@@ -27,7 +27,7 @@ pytest.importorskip("distributed")
 from rtcore import Camera, Mesh, Plane, Scene, Sphere, render, scenefile  # noqa: E402
 from rtcore import distributed as rd  # noqa: E402
 from rtcore.distributed import run as run_module  # noqa: E402
-from tests import distributed_hooks  # noqa: E402
+from rtcore.distributed import tasks  # noqa: E402
 from rtcore.distributed.cluster import LOCAL_SCHEDULER  # noqa: E402
 from rtcore.io.images import passes_for, read_exr, read_png, write_passes  # noqa: E402
 from rtcore.scenefile import SceneFileError  # noqa: E402
@@ -230,7 +230,7 @@ def external_cluster(tmp_path):
     log = open(tmp_path / "dask.log", "wb")
     processes = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
                        file, log=log)]
-    hooks = distributed_hooks.env(hold="3", hold_dir=hold)
+    hooks = {tasks.HOLD_FRAME_ENV: "3", tasks.HOLD_DIR_ENV: str(hold)}
     try:
         deadline = time.monotonic() + RUN_SECONDS
         while not file.exists() and time.monotonic() < deadline:
@@ -305,7 +305,7 @@ def test_scheduler_option_renders_on_the_external_cluster(animation, tmp_path, e
 def test_poison_frame_is_reported_and_the_others_written(animation, tmp_path):
     pattern, reference = animation
     done = rtcore("render", pattern, "-o", tmp_path / "f_####.exr", "--frames", "1-8", "--cluster", "local:2",
-                  env=distributed_hooks.env(kill="3"))
+                  env={tasks.KILL_FRAME_ENV: "3"})
     assert done.returncode == 1, done.stderr
     line = one_error_line(done.stderr)
     assert "1 of 8 frame(s) failed: frame 3: its task killed" in line and "KilledWorker" in line, line
@@ -319,8 +319,8 @@ def test_poison_frame_is_reported_and_the_others_written(animation, tmp_path):
 
 def test_a_chunk_that_kills_its_workers_is_retried_frame_by_frame(animation, tmp_path, monkeypatch):
     _, reference = animation
-    monkeypatch.setenv(distributed_hooks.KILL_FRAME_ENV, "6")  # the local cluster's workers inherit it
-    with distributed_hooks.preloaded(), rd.connect(cluster="local:2") as client:
+    monkeypatch.setenv(tasks.KILL_FRAME_ENV, "6")  # the local cluster's workers inherit it
+    with rd.connect(cluster="local:2") as client:
         report = rd.render_frames(MovingBall(), FRAMES, tmp_path / "f_####.exr", client, chunk=4)
     assert list(report.failed) == [6] and "KilledWorker" in report.failed[6]
     # Frames 5-8 failed together first, then one by one: only 6 failed again. (An innocent frame
@@ -338,9 +338,9 @@ def test_an_innocent_frame_that_shares_a_dying_worker_is_not_blamed(animation, t
     import dask
 
     _, reference = animation
-    monkeypatch.setenv(distributed_hooks.KILL_FRAME_ENV, "6")
+    monkeypatch.setenv(tasks.KILL_FRAME_ENV, "6")
     frames = FRAMES
-    with dask.config.set(LOCAL_SCHEDULER), distributed_hooks.preloaded():
+    with dask.config.set(LOCAL_SCHEDULER):
         with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=":0",
                                       silence_logs=50) as local, distributed.Client(local) as client:
             report = rd.render_frames(MovingBall(), frames, tmp_path / "f_####.exr", client, chunk=1)
@@ -391,7 +391,7 @@ def test_ctrl_c_then_resume_is_identical_to_serial(animation, tmp_path):
     command = [sys.executable, "-m", "rtcore", "render", str(pattern), "-o", str(out / "f_####.exr"), "--frames",
                "1-8", "--cluster", "local:2"]
     # Frame 5 stops after its first tile: Ctrl-C comes while it is being rendered
-    env = {**os.environ, **distributed_hooks.env(hold="5", hold_dir=hold)}
+    env = {**os.environ, tasks.HOLD_FRAME_ENV: "5", tasks.HOLD_DIR_ENV: str(hold)}
     process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)
     deadline = time.monotonic() + RUN_SECONDS

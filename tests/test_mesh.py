@@ -370,9 +370,11 @@ def test_invalid_rays_miss_and_structures_are_shared():
         np.testing.assert_array_equal(hits.hit, [True, False, False, False])
         np.testing.assert_array_equal(mesh.occluded(Rays(O, D), options(tri)), [True, False, False, False])
         np.testing.assert_array_equal(mesh.all_hits(Rays(O, D), options(tri)).count, [2, 0, 0, 0])
-    # Built once per accelerator kind; an unregistered kind falls back to brute force
+    # Built once per accelerator kind; an unregistered kind is an error naming the known ones
     assert mesh.structure("none") is mesh.structure("none")
     assert mesh.structure("octree") is not None
+    with pytest.raises(ValueError, match="accel='kdtree': available are none, bounds, grid, octree, bvh"):
+        mesh.structure("kdtree")
 
 
 @pytest.mark.parametrize(

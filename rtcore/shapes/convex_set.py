@@ -33,10 +33,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import accel as accel_module
-from .. import stats, tolerances
+from .. import tolerances
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions
-from .base import Shape, in_range
+from .base import in_range
+from .primitive_set import PrimitiveSet
 
 
 class PairRays:
@@ -54,21 +54,18 @@ class PairRays:
         self.origins, self.directions, self.tmin, self.tmax = origins, directions, tmin, tmax
 
 
-class ConvexSet(Shape):
+class ConvexSet(PrimitiveSet):
     """Base of the shapes made of many convex primitives (see the module docstring)."""
 
     kind = "convex-set"
-
-    def __init__(self):
-        self._structures: dict[str, object] = {}
 
     # -- what a subclass gives ---------------------------------------------------------
 
     def __len__(self) -> int:
         raise NotImplementedError
 
-    def primitive_bounds(self) -> tuple[NDArray, NDArray]:
-        raise NotImplementedError
+    def primitive_count(self) -> int:
+        return len(self)
 
     def pair_spans(self, item: NDArray, rays: PairRays, options: TraceOptions):
         raise NotImplementedError
@@ -86,22 +83,7 @@ class ConvexSet(Shape):
             t = np.where(near > rays.tmin, near, far)
             return np.where(in_range(t, rays), t, np.inf)
 
-    # -- boxes and structures -----------------------------------------------------------
-
-    def bounds(self) -> NDArray:
-        if len(self) == 0:
-            return np.array([[np.inf] * 3, [-np.inf] * 3])
-        lo, hi = self.primitive_bounds()
-        return np.stack((lo.min(axis=0), hi.max(axis=0)))
-
-    def structure(self, kind: str):
-        """The acceleration structure ``kind`` over the primitives' boxes (built once, cached)."""
-        return accel_module.build_cached(self._structures, kind, self.primitive_bounds)
-
-    def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
-        """Build the structure ``options.accel`` now (see :meth:`Shape.prepare
-        <rtcore.shapes.base.Shape.prepare>`)."""
-        self.structure(options.accel)
+    # -- the pair test ------------------------------------------------------------------
 
     def pair_test(self, options: TraceOptions, spans: bool = False):
         """A pair test for :mod:`rtcore.accel`: ``(t, 0, 0)`` of :meth:`pair_nearest`, or
@@ -134,15 +116,8 @@ class ConvexSet(Shape):
 
     def _query(self, query: str, rays: Rays, options: TraceOptions, spans: bool = False):
         """The structure's ``query`` (``"nearest"``, ``"any"``, ``"all"``) with this shape's
-        pair test; counts the work into :mod:`rtcore.stats` as a mesh does."""
-        return stats.counted_query(self.structure(options.accel), query, rays, self.pair_test(options, spans))
-
-    def _valid_rays(self, rays: Rays):
-        """``(valid, sub)``: the valid rays' mask (N,) and the batch to trace (None: nothing to do)."""
-        valid = rays.valid
-        if len(self) == 0 or not valid.any():
-            return valid, None
-        return valid, (rays if valid.all() else rays.subset(valid))
+        pair test (:meth:`PrimitiveSet._structure_query`)."""
+        return self._structure_query(query, rays, options, self.pair_test(options, spans))
 
     def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
         hits = Hits.miss(len(rays))

@@ -38,12 +38,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import accel as accel_module
-from .. import stats, tolerances
+from .. import tolerances
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, cross, dot, normalize
 from ..validate import number
 from . import triangles
-from .base import Shape
+from .primitive_set import PrimitiveSet
 
 #: Directions of the parity rays of :meth:`Mesh.contains` (generic: no axis, no
 #: simple diagonal, so that they rarely run along an edge of a modelled mesh).
@@ -101,7 +100,7 @@ def interpolate_corners(values: NDArray, prim: NDArray, uv: NDArray) -> NDArray:
     return np.where(found[:, None], out, 0.0)
 
 
-class Mesh(Shape):
+class Mesh(PrimitiveSet):
     """A triangle mesh.
 
     Parameters
@@ -169,7 +168,7 @@ class Mesh(Shape):
         self.face_normals[bad] = 0.0
         self.face_normals.setflags(write=False)
         self._records: dict[str, NDArray] = {}
-        self._structures: dict[str, object] = {}
+        PrimitiveSet.__init__(self)
         self._corner_normals: NDArray | None = None
 
     def __repr__(self) -> str:
@@ -177,17 +176,16 @@ class Mesh(Shape):
 
     # -- boxes, records, structures --------------------------------------------------
 
+    def primitive_count(self) -> int:
+        return len(self.faces)
+
     def triangle_bounds(self) -> tuple[NDArray, NDArray]:
         """Boxes of the triangles: ``(lo, hi)``, each (F, 3) float64."""
         lo = np.minimum(np.minimum(self._P0, self._P1), self._P2)
         hi = np.maximum(np.maximum(self._P0, self._P1), self._P2)
         return lo, hi
 
-    def bounds(self) -> NDArray:
-        if len(self.faces) == 0:
-            return np.array([[np.inf] * 3, [-np.inf] * 3])
-        lo, hi = self.triangle_bounds()
-        return np.stack((lo.min(axis=0), hi.max(axis=0)))
+    primitive_bounds = triangle_bounds
 
     def records(self, kind: str) -> NDArray:
         """The per-triangle records of kernel ``kind`` (built once, cached)."""
@@ -195,17 +193,10 @@ class Mesh(Shape):
             self._records[kind] = triangles.build_records(kind, self._P0, self._P1, self._P2)
         return self._records[kind]
 
-    def structure(self, kind: str):
-        """The acceleration structure ``kind`` over the triangles (built once, cached).
-
-        Falls back to ``"none"`` (brute force) while ``kind`` is not registered.
-        """
-        return accel_module.build_cached(self._structures, kind, self.triangle_bounds)
-
     def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
         """Build the structure ``options.accel`` and the records of ``options.triangle`` now
         (see :meth:`Shape.prepare <rtcore.shapes.base.Shape.prepare>`)."""
-        self.structure(options.accel)
+        PrimitiveSet.prepare(self, options)
         self.records(options.triangle)
 
     def pair_test(self, options: TraceOptions, rays: Rays | None = None):
@@ -274,17 +265,9 @@ class Mesh(Shape):
         """Run the structure's ``query`` (``"nearest"``, ``"any"`` or ``"all"``) for ``rays``
         with the pair test of ``options.triangle``: the one path of every query, so
         that the three see the same kernel on the same pairs and ``t`` agrees to the
-        last bit. Counts the work into :mod:`rtcore.stats` when a collector is active
-        and the rays carry ids (otherwise no ``stats`` dict is made at all).
+        last bit (:meth:`PrimitiveSet._structure_query`, counted into :mod:`rtcore.stats`).
         """
-        return stats.counted_query(self.structure(options.accel), query, rays, self.pair_test(options, rays))
-
-    def _valid_rays(self, rays: Rays) -> tuple[NDArray, Rays | None]:
-        """``(valid, sub)``: the valid rays' mask (N,) and the batch to trace (None: nothing to do)."""
-        valid = rays.valid
-        if len(self.faces) == 0 or not valid.any():
-            return valid, None
-        return valid, (rays if valid.all() else rays.subset(valid))
+        return self._structure_query(query, rays, options, self.pair_test(options, rays))
 
     def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
         n = len(rays)
