@@ -45,7 +45,18 @@ class CommandError(Exception):
 
 
 class Terminated(BaseException):
-    """Raised in the main process on SIGTERM, so that cleanup runs."""
+    """Raised in the main process on SIGTERM (or SIGHUP: a closed terminal), so that cleanup runs.
+
+    Attributes
+    ----------
+    status : int
+        The exit status: :data:`EXIT_SIGTERM`, or 129 for SIGHUP.
+    """
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signal.Signals(signum).name)
+        self.status = EXIT_SIGTERM if signum == signal.SIGTERM else 128 + int(signum)
+        self.line = "terminated" if signum == signal.SIGTERM else f"terminated ({signal.Signals(signum).name})"
 
 
 class Parser(argparse.ArgumentParser):
@@ -143,6 +154,15 @@ def check_output(path: str | os.PathLike, suffixes: tuple[str, ...] | None = Non
     return out
 
 
+def note_unwritten_passes(out, requested, written) -> None:
+    """One line on stderr when the output holds fewer passes than were asked for (a PNG holds
+    one image): the others are not silently dropped."""
+    left = [name for name in (requested or ()) if name not in written]
+    if left:
+        sys.stderr.write(f"{PROG}: note: {out} holds {', '.join(written)} only; the passes {', '.join(left)} are not "
+                         "written (an .exr holds them all)\n")
+
+
 class ProgressBar:
     """A tqdm bar on stderr, started once its total is known (:meth:`start`);
     off when ``quiet``, when stderr is not a terminal, or for a single step.
@@ -183,13 +203,26 @@ def progress_bar(total: int | None = None, *, quiet: bool = False, unit: str = "
 # -- errors -------------------------------------------------------------------------------
 
 
+#: Longest word an error line shows whole (a 1000-character name or path is shortened in its middle).
+LONGEST_WORD = 160
+
+
+def shorten(word: str, limit: int = LONGEST_WORD) -> str:
+    """``word`` if it is at most ``limit`` characters, else its start and end around ``...``."""
+    if len(word) <= limit:
+        return word
+    keep = (limit - 3) // 2
+    return f"{word[:keep]}...{word[-keep:]} ({len(word)} characters)"
+
+
 def error_message(exc: BaseException) -> str:
-    """``exc`` as one line (an OSError as ``file: reason``)."""
+    """``exc`` as one line (an OSError as ``file: reason``), every word of it shortened to
+    :data:`LONGEST_WORD` characters."""
     if isinstance(exc, OSError) and exc.strerror and exc.filename:
         text = f"{exc.filename}: {exc.strerror}"
     else:
         text = str(exc) or type(exc).__name__
-    return " ".join(text.split())
+    return " ".join(shorten(word) for word in text.split())
 
 
 def report_error(exc: BaseException, *, expected: bool) -> int:
@@ -225,9 +258,9 @@ def run_guarded(command, *args, debug: bool = False) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"{PROG}: interrupted\n")
         return EXIT_SIGINT
-    except Terminated:
-        sys.stderr.write(f"{PROG}: terminated\n")
-        return EXIT_SIGTERM
+    except Terminated as exc:
+        sys.stderr.write(f"{PROG}: {exc.line}\n")
+        return exc.status
     except SystemExit:
         raise
     except expected_errors() as exc:
@@ -246,9 +279,10 @@ def run_guarded(command, *args, debug: bool = False) -> int:
 @contextlib.contextmanager
 def signal_handlers(cancel: threading.Event):
     """For the duration: SIGINT sets ``cancel`` and raises KeyboardInterrupt,
-    SIGTERM raises :class:`Terminated`, in this process only. Forked render
-    workers ignore SIGINT (the parent stops them cleanly) and die on SIGTERM as
-    usual. Off the main thread (a test's thread) nothing is installed."""
+    SIGTERM and SIGHUP raise :class:`Terminated`, in this process only. Forked render
+    workers ignore SIGINT (the parent stops them cleanly), die on SIGTERM and SIGHUP
+    as usual, and with their parent whatever ends it (:func:`rtcore.workers.die_with_parent`).
+    Off the main thread (a test's thread) nothing is installed."""
     main_pid = os.getpid()
 
     def on_sigint(signum, frame):
@@ -258,16 +292,18 @@ def signal_handlers(cancel: threading.Event):
 
     def on_sigterm(signum, frame):
         if os.getpid() == main_pid:
-            raise Terminated
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        os.kill(os.getpid(), signal.SIGTERM)
+            raise Terminated(signum)
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
 
     if threading.current_thread() is not threading.main_thread():
         yield cancel
         return
-    previous = {signal.SIGINT: signal.getsignal(signal.SIGINT), signal.SIGTERM: signal.getsignal(signal.SIGTERM)}
+    ending = [signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
+    previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, *ending)}
     signal.signal(signal.SIGINT, on_sigint)
-    signal.signal(signal.SIGTERM, on_sigterm)
+    for signum in ending:
+        signal.signal(signum, on_sigterm)
     try:
         yield cancel
     finally:

@@ -83,6 +83,12 @@ class Tile:
         """(N, 3) hit points (the ray origin, ``t = 0``, where nothing is hit)."""
         return self.rays.point(np.where(self.hit, self.hits.t, 0.0))
 
+    @cached_property
+    def closure_colors(self) -> dict:
+        """The first hits' colour of each closure kind (``"diffuse"``, ``"glossy"``: (N, 3) each;
+        :func:`rtcore.shade.closure_colors`), evaluated once for the tile's colour passes."""
+        return shade_module.closure_colors(self.scene, self.hits, self.rays.directions)
+
     @property
     def shape(self) -> tuple[int, int]:
         """``(tile height, tile width)``."""
@@ -147,8 +153,14 @@ def normal(tile: Tile) -> NDArray:
 
 @computes("diffcol")
 def diffcol(tile: Tile) -> NDArray:
-    """(N, 3) diffuse albedo at the first hit (:func:`rtcore.shade.diffuse_color`)."""
-    return np.where(tile.hit[:, None], shade_module.diffuse_color(tile.scene, tile.hits), 0.0)
+    """(N, 3) the diffuse closures' colour at the first hit (:func:`rtcore.shade.closure_colors`)."""
+    return tile.closure_colors["diffuse"]
+
+
+@computes("glosscol")
+def glosscol(tile: Tile) -> NDArray:
+    """(N, 3) the glossy closures' colour at the first hit (:func:`rtcore.shade.closure_colors`)."""
+    return tile.closure_colors["glossy"]
 
 
 @computes("position")

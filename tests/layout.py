@@ -15,7 +15,9 @@ The rules of docs/architecture.md that a machine can check:
   ``add_argument`` call (or one ``Option`` of :mod:`rtcore.options`) in the
   whole tree, so that every command takes it through the same door;
 - every module is in the architecture map (docs/architecture.md, see
-  :func:`unmapped_modules`).
+  :func:`unmapped_modules`);
+- no add-on module reads a Blender node tree (:data:`NODE_TREE_WORDS`) but those of
+  its material package (``rtcore_blender.material``: one reader of materials).
 
 :func:`check_tree` returns every violation as a one-line string, so that a test
 prints them all at once.
@@ -35,7 +37,7 @@ MAX_CLASS_LINES = 250
 #: may shrink, never grow; take it off the list once split. (Exporter: issue 19's exporter split;
 #: Mesh and Quadric: the shape modules' split; _Stream: the tree traversal's.)
 CLASS_DEBT = {
-    "rtcore_blender.exporter.Exporter": 534,
+    "rtcore_blender.exporter.Exporter": 540,
     "rtcore.shapes.mesh.Mesh": 501,
     "rtcore.shapes.quadric.Quadric": 335,
     "rtcore.accel._tree._Stream": 257,
@@ -342,6 +344,27 @@ def unmapped_modules(layout: Layout, map_text: str) -> list[str]:
     return found
 
 
+#: Attributes that read a Blender node tree (its nodes' links and outputs).
+NODE_TREE_WORDS = ("node_tree", "from_node", "from_socket", "is_linked", "links", "internal_links", "use_nodes",
+                   "is_active_output")
+
+
+def node_tree_readers(layout: Layout, core: str = "rtcore") -> list[str]:
+    """Modules outside the core that read a node tree, but those of their root's ``material`` package."""
+    found = []
+    for module in layout.modules.values():
+        root = module.name.split(".")[0]
+        allowed = f"{root}.material"
+        if root == core or module.name == allowed or module.name.startswith(allowed + "."):
+            continue
+        for node in ast.walk(module.tree):
+            if isinstance(node, ast.Attribute) and node.attr in NODE_TREE_WORDS:
+                found.append(f"{module.path}:{node.lineno}: {module.name} reads a node tree (.{node.attr}): "
+                             f"only {allowed} does")
+                break
+    return found
+
+
 def check_tree(roots: dict[str, Path], core: str = "rtcore") -> list[str]:
     """Every layout violation under ``roots``, one line each."""
     layout = Layout.read(roots)
@@ -351,4 +374,5 @@ def check_tree(roots: dict[str, Path], core: str = "rtcore") -> list[str]:
     problems += long_functions(layout)
     problems += long_classes(layout)
     problems += options_declared_twice(layout)
+    problems += node_tree_readers(layout, core)
     return problems

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from rtcore import itembuffer
-from rtcore.camera import Camera
+from rtcore.camera import Camera, PanoramicCamera
 from rtcore.instance import Instance
 from rtcore.rays import TraceOptions
 from rtcore.scene import Scene
@@ -33,25 +33,32 @@ TESTS = ("lecture", "watertight")
 
 
 def assert_same_hits(scene, camera, options, region=None):
-    """The item buffer's frame equals the traversal's per pixel, every field."""
+    """The item buffer's frame equals the traversal's at every pixel of the region, every field."""
     frame = itembuffer.frame_hits(scene, camera, options, region)
-    reference = scene.intersect(frame.rays, options)
+    x0, y0, x1, y1 = region or (0, 0, camera.width, camera.height)
+    ys, xs = np.mgrid[y0:y1, x0:x1]
+    xs, ys = xs.ravel(), ys.ravel()
+    got_hits, reference = frame.at(xs, ys), scene.intersect(camera.rays(xs, ys), options)
     for name in FIELDS:
-        got, want = getattr(frame.hits, name), getattr(reference, name)
+        got, want = getattr(got_hits, name), getattr(reference, name)
         differ = np.flatnonzero(~((got == want) | (np.isnan(got) & np.isnan(want))).reshape(len(got), -1).all(1))
         assert not len(differ), f"{name}: {len(differ)} of {len(got)} pixels differ, first {differ[:5]}"
     assert frame.counts["fallback"] == 0, frame.counts
+    frame.hits = got_hits  # the whole region's, for the callers' checks
     return frame
 
 
-def blender_camera(eye, target, res=(64, 48), **settings):
-    """A Blender camera at ``eye`` looking at ``target`` (z up)."""
+def blender_camera(eye, target, res=(64, 48), float32=False, **settings):
+    """A Blender camera at ``eye`` looking at ``target`` (z up); ``float32``: its matrix rounded
+    as Blender stores it (the frame then is orthogonal only to ~1e-8)."""
     eye, target = np.asarray(eye, float), np.asarray(target, float)
     back = (eye - target) / np.linalg.norm(eye - target)
     right = np.cross((0, 0, 1.0), back)
     right /= np.linalg.norm(right)
     M = np.eye(4)
     M[:3, 0], M[:3, 1], M[:3, 2], M[:3, 3] = right, np.cross(back, right), back, eye
+    if float32:
+        M = M.astype(np.float32).astype(np.float64)
     return Camera.blender(M, res_x=res[0], res_y=res[1], **settings)
 
 
@@ -199,7 +206,9 @@ def test_shifted_orthographic_and_clipped_cameras():
         {"clip_start": 4.7, "clip_end": 5.3},
     ]
     for s in settings:
-        assert_same_hits(scene, blender_camera((0.3, -5.2, 0.4), (0, 0, 0), res=(50, 40), **s), TraceOptions())
+        for float32 in (False, True):
+            camera = blender_camera((0.3, -5.2, 0.4), (0.1, 0.2, 0.05), res=(50, 40), float32=float32, **s)
+            assert_same_hits(scene, camera, TraceOptions())
 
 
 def test_cut_outs():
@@ -225,5 +234,52 @@ def test_the_choice():
     dense = Scene()
     dense.add(Mesh.icosphere(6))  # 20,480 triangles on 40x30 pixels: 17 a pixel
     assert itembuffer.choose(dense, camera, ["depth"], "auto") == "traverse"
+    # Panoramic cameras have no view plane: always the traversal
+    pano = PanoramicCamera((0, 0, 0), (0, 1, 0), (1, 0, 0), (0, 0, 1), width=40, height=30)
+    assert itembuffer.choose(scene, pano, ["depth"], "item-buffer") == "traverse"
     with pytest.raises(ValueError, match="camera_rays='fast'"):
         itembuffer.choose(scene, camera, ["depth"], "fast")
+
+
+def test_the_safety_net_traces_a_pixel_whose_sure_bound_breaks(monkeypatch):
+    """Records lost after the cut (as if a sure pair had missed) send their pixels to the traversal."""
+    from rtcore.itembuffer import exact
+
+    scene, camera = random_scene(1, 48, 36)
+    nearest = exact.batch_nearest
+
+    def losing_every_other(*args):
+        rows, hits = nearest(*args)
+        keep = np.arange(len(rows)) % 2 == 0
+        return rows[keep], hits.subset(keep)
+
+    monkeypatch.setattr(exact, "batch_nearest", losing_every_other)
+    frame = itembuffer.frame_hits(scene, camera, TraceOptions())
+    assert frame.counts["fallback"] > 0
+    monkeypatch.setattr(exact, "batch_nearest", nearest)
+    xs, ys = camera.pixel_grid()
+    got, want = frame.at(xs, ys), scene.intersect(camera.rays(xs, ys), TraceOptions())
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+
+
+def test_chunks_of_members_and_of_faces(monkeypatch):
+    """Small chunks (a mesh in parts, instances a few at a time), one depth batch or many, each
+    culled by the max-depth pyramid: same hits."""
+    from rtcore import tolerances
+
+    scene = Scene()
+    # A ground of two big triangles first: nearest first, it caps the pixels behind the cubes
+    scene.add(Mesh.grid_plane(1, 1, size=40.0), index=1)
+    cube = Mesh.cube(0.8)
+    for k in range(24):
+        M = np.eye(4)
+        M[:3, 3] = (k % 6 - 2.5, 1 + k // 6 * 1.5, 0.35)
+        scene.add(Instance(cube, M), index=2 + k)
+    camera = Camera.look_at((0.5, -6, 2.5), (0, 3, 0), width=64, height=48)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CULL_MIN", 1)  # the max-depth pyramid culls every batch
+    for chunk, batches in ((7, 1), (50, 5), (1 << 17, 3)):
+        monkeypatch.setattr(tolerances, "ITEM_BUFFER_TRIANGLES_CHUNK", chunk)
+        monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", batches)
+        frame = assert_same_hits(scene, camera, TraceOptions())
+        assert len(np.unique(frame.hits.obj)) == 26  # every cube seen, and the ground

@@ -47,6 +47,7 @@ def _tree(tmp_path: Path, files: dict[str, str]) -> dict[str, Path]:
 
 
 CLEAN = {
+    "plug/material/__init__.py": "def graph(material):\n    return material.node_tree.nodes[0].inputs[0].is_linked\n",
     "core/__init__.py": "from .a import f\n",
     "core/a.py": "from .sub import helper\ndef f():\n    return helper\n",
     "core/sub/__init__.py": "from ._impl import _helper_in_same_package_is_fine\nhelper = _helper_in_same_package_is_fine\n",
@@ -78,6 +79,8 @@ def test_a_clean_tree_has_no_violation(tmp_path):
     ({"core/b.py": "class Big:\n" + "    x = 1\n" * MAX_CLASS_LINES}, "class core.b.Big has 251 lines"),
     ({"core/b.py": "def f(p):\n    p.add_argument('--x')\n", "core/c.py": "def g(p):\n    p.add_argument('-x', '--x')\n"},
      "option --x is declared 2 times"),
+    ({"plug/export.py": "def colour(material):\n    return material.node_tree.nodes\n"},
+     "plug.export reads a node tree (.node_tree): only plug.material does"),
 ])
 def test_each_rule_catches_its_violation(tmp_path, files, expected):
     problems = check_tree(_tree(tmp_path, {**CLEAN, **files}), core="core")

@@ -33,7 +33,8 @@ def red_scene():
     corners[..., 0], corners[..., 3] = RED[0], 1.0
     ico = Mesh.icosphere(2, 0.6, (1.3, 0.0, 0.6))
     ico = Mesh(ico.vertices, ico.faces, colors={"Col": corners[: len(ico.faces)]})
-    scene.materials["painted"] = m.Principled(m.ColorAttribute("Col"))
+    # Specular IOR Level 0: no dielectric layer, DiffCol is the colour itself (the layers: test_principled_cycles)
+    scene.materials["painted"] = m.Principled(m.ColorAttribute("Col"), specular_ior_level=m.Constant(0.0))
     scene.materials["white"] = Material(base_color=(0.8, 0.8, 0.8))
     scene.add(Sphere((-0.5, 0.0, 0.8), 0.8), name="ball", index=1, material="red graph")
     scene.add(ico, name="ico", index=2, material="painted")
@@ -109,10 +110,11 @@ def test_trace_and_forward_agree_on_the_red(renders):
 def test_diffcol_is_the_graphs_diffuse_albedo():
     scene, camera = red_scene()
     scene.materials["red graph"] = m.Principled(m.Constant(RED), metallic=m.Constant(0.25),
-                                                transmission=m.Constant(0.5))
+                                                transmission=m.Constant(0.5), specular_ior_level=m.Constant(0.0))
     out = render(scene, camera, passes=("diffcol", "index"))
     where = out["index"] == 1
-    want = np.float32(np.array(RED) * ((1 - 0.25) * (1 - 0.5)))  # base · (1 − metallic) · (1 − transmission)
+    # base · (1 − metallic) · (1 − transmission): Cycles' layers without the specular one
+    want = np.float32(np.array(RED) * ((1 - 0.25) * (1 - 0.5)))
     np.testing.assert_allclose(out["diffcol"][where], np.tile(want, (where.sum(), 1)), rtol=1e-7)
 
 
@@ -207,3 +209,22 @@ def test_explain_names_the_surface_every_mode_reads(renders):
     assert surface["material"] == "red graph"
     assert surface["base_color"] == pytest.approx(list(RED)) and surface["diffuse"] == pytest.approx(list(RED))
     assert "surface: material 'red graph': base colour" in to_text(result)
+
+
+def test_the_constant_table_equals_each_graph_evaluated_alone():
+    """shade.constant_surfaces evaluates every Principled of constants at once
+    (materials.evaluate_constants): bit for bit what evaluate gives each graph (its slow twin)."""
+    rng = np.random.default_rng(9)
+    graphs = [m.Material(base_color=tuple(rng.uniform(0, 1, 3)), metallic=float(rng.uniform(-0.2, 1.2)),
+                         transmission=float(rng.uniform(0, 1)), ior=float(rng.uniform(1, 2)),
+                         emission=tuple(rng.uniform(0, 1, 4)), emission_strength=float(rng.uniform(0, 3)),
+                         roughness=float(rng.uniform()), coat_weight=float(rng.uniform()))
+              for _ in range(20)]
+    graphs += [m.Principled(base_color=m.Constant(0.25)), m.DEFAULT_MATERIAL, None,
+               m.Mix(m.Constant(0.3), graphs[0], m.Glass(m.Constant((0.2, 0.9, 0.4)))), m.Transparent()]
+    table = m.evaluate_constants(graphs)
+    for i, graph in enumerate(graphs):
+        alone = m.evaluate(graph, m.HitContext(1))
+        row = table.take(np.array([i]))
+        for name in m.WEIGHTS + m.REFRACTION + m.PARAMETERS:
+            assert np.array_equal(getattr(row, name), getattr(alone, name)), (i, name)

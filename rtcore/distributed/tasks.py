@@ -144,9 +144,9 @@ def render_settings(job: Job, input_options: dict):
     return passes, options.trace_options(settings), int(settings["tile_size"])
 
 
-def render_frames_task(source: Source, key: str, payload, frames: list, job: Job) -> list[tuple[object, bytes]]:
-    """Render ``frames`` of one input; returns ``[(frame, encoded image), ...]``
-    (the bytes of the ``job.suffix`` file, written by the client)."""
+def render_frames_task(source: Source, key: str, payload, frames: list, job: Job) -> list[tuple[object, bytes, list]]:
+    """Render ``frames`` of one input; returns ``[(frame, encoded image, report lines), ...]``
+    (the bytes of the ``job.suffix`` file, written by the client, and :meth:`Source.report`'s lines)."""
     from ..render import render
 
     check_versions(source, job.versions)
@@ -157,8 +157,9 @@ def render_frames_task(source: Source, key: str, payload, frames: list, job: Job
         passes, trace, tile_size = render_settings(job, input_options)
         images = render(scene, camera, passes, options=trace, workers=1, tile_size=tile_size, mode=job.mode,
                         samples=job.samples, max_depth=job.max_depth, progress=_hold_hook(frame))
-        settings = source.output_settings(opened_input(source, key, payload))
-        out.append((frame, encode_image(images, job.suffix, source, settings)))
+        opened = opened_input(source, key, payload)
+        settings = source.output_settings(opened)
+        out.append((frame, encode_image(images, job.suffix, source, settings), source.report(opened)))
     return out
 
 
@@ -171,9 +172,10 @@ def describe_task(source: Source, key: str, payload, frame, job: Job, block: int
     check_versions(source, job.versions)
     scene, camera, input_options = frame_scene(source, key, payload, frame)
     passes, _, tile_size = render_settings(job, input_options)
+    opened = opened_input(source, key, payload)
     return {"width": camera.width, "height": camera.height, "passes": passes,
-            "blocks": tiles(camera, tile_size * block),
-            "output": source.output_settings(opened_input(source, key, payload))}
+            "blocks": tiles(camera, tile_size * block), "output": source.output_settings(opened),
+            "report": source.report(opened)}
 
 
 def render_block_task(source: Source, key: str, payload, frame, region, job: Job) -> bytes:

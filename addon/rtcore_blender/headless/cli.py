@@ -33,7 +33,7 @@ from pathlib import Path
 
 from rtcore import options
 from rtcore.commandline import (PROG, CommandError, Parser, add_debug, add_json, add_output, add_quiet, check_output,
-                                positive_int, progress_bar)
+                                note_unwritten_passes, positive_int, progress_bar)
 from rtcore.distributed.cli import add_frames
 from rtcore.distributed.frames import frame_path
 
@@ -138,6 +138,7 @@ def cmd_render(args, cancel) -> int:
 
     out = check_output(args.output or Path(args.scene).stem + ".exr")
     passes = passes_for(out, args.passes)
+    note_unwritten_passes(out, args.passes, passes)
     trace = options.trace_options(options.merge(args))
     workers = options.workers(options.merge(args))
 

@@ -42,6 +42,17 @@ from . import BlendError
 #: a tie on a shared edge, not a wrong object.
 TIE_RELATIVE_DEPTH = 1e-4
 
+#: Two objects are *coincident* (the same surface twice: duplicates at one place, a cylinder
+#: capped by a cube's faces) where the engines see one and the other at the same depth, away from
+#: a shared edge, on this many pixels or more, and they are solids whose world boxes nest with a
+#: face plane in common (the export's ``boxes``, :func:`nested_solids`; a flat decal on a floor is
+#: judged alone). Which of coincident surfaces a ray reports is each engine's tie-break (measured
+#: on bv_testing.blend: three cubes on [-1, 1]^3 and two cylinders capped by their faces; Cycles
+#: shows the cube Cube on 5 % of their union, rtcore on 34 %): judged as one object, their union
+#: (:func:`coincident_groups`).
+COINCIDENT_MIN_PIXELS = 20
+COINCIDENT_BOUNDS = 1e-4
+
 #: Normals on flat faces must agree with Cycles' within this angle (degrees).
 NORMAL_LIMIT_DEG = 0.1
 
@@ -127,12 +138,14 @@ def _meets(own: NDArray, other: NDArray) -> NDArray:
     return found
 
 
-def classify(rt: Rendered, cy: Rendered, approximated=()) -> PixelKinds:
+def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None) -> PixelKinds:
     """Sort the pixels by what the two engines see there (the module's four kinds).
 
     ``approximated``: the pass indices of objects rtcore traces other than as
     Cycles' mesh (analytic shapes); a coplanar pixel between one of them and
-    an exact object is blamed on the approximated one only."""
+    an exact object is blamed on the approximated one only. ``grazes`` (H, W) bool:
+    differing pixels where a ray within the cameras' agreement of the sample point sees
+    what Cycles sees (:func:`.bridge.grazing_pixels`): ties, nobody's fault."""
     a, b = rt.index, cy.index
     same = (a == b) & (a > 0)
     differ = a != b
@@ -148,9 +161,11 @@ def classify(rt: Rendered, cy: Rendered, approximated=()) -> PixelKinds:
     approx = np.asarray(sorted(approximated), dtype=np.int64)
     approx_a, approx_b = np.isin(a, approx), np.isin(b, approx)
     one_side = approx_a ^ approx_b
-    return PixelKinds(same=same, ties=ties, coplanar=coplanar,
-                      nearer=rt_nearer & ~same_depth, farther=differ & ~rt_nearer & ~same_depth,
-                      coplanar_rt=coplanar & (~one_side | approx_a), coplanar_cy=coplanar & (~one_side | approx_b))
+    kept = ~(differ & grazes) if grazes is not None else np.ones_like(differ)
+    return PixelKinds(same=same, ties=ties | ~kept, coplanar=coplanar & kept,
+                      nearer=rt_nearer & ~same_depth & kept, farther=differ & ~rt_nearer & ~same_depth & kept,
+                      coplanar_rt=coplanar & (~one_side | approx_a) & kept,
+                      coplanar_cy=coplanar & (~one_side | approx_b) & kept)
 
 
 def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray,
@@ -217,7 +232,7 @@ def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> 
     return int(on_edges.sum())
 
 
-def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None) -> dict:
+def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
     Every pixel whose object differs is a tie, coplanar, nearer or farther
@@ -232,6 +247,8 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         Pass index -> facts about the object (``names``, ``kind``, ``flat``,
         ``shapes``: which are exact, :data:`EXACT_SHAPES`, and which
         approximated), copied into the per-object results.
+    grazes : (H, W) bool, optional
+        Differing pixels that are ties all the same (:func:`classify`).
 
     Returns
     -------
@@ -249,7 +266,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     objects = objects or {}
     a, b = rt.index, cy.index
     approximated = {k for k, f in objects.items() if f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES}
-    kinds = classify(rt, cy, approximated)
+    kinds = classify(rt, cy, approximated, grazes)
     interior = face_interior(cy)
     overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)
     differ = a != b
@@ -261,6 +278,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         coplanar=int(kinds.coplanar.sum()),
         ties=int(kinds.ties.sum()),
         ties_fraction=float(kinds.ties.sum() / a.size),
+        grazes=int((grazes & (a != b)).sum()) if grazes is not None else 0,
     )
     overall["blamed"] = overall["nearer"] + overall["farther"] + overall["coplanar"]
     per_object = {}
@@ -268,8 +286,98 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         k = int(k)
         entry = dict(objects.get(k, {}))
         entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, kinds.same & (a == k)))
+        entry["clustered"] = clustered(b == k)
         per_object[str(k)] = entry
-    return {"overall": overall, "objects": per_object}
+    coincident = []
+    for group in coincident_groups(a, b, kinds, objects):
+        entry = _group_metrics(rt, cy, kinds, interior, group)
+        entry["shapes"] = sorted({s for k in group for s in objects.get(k, {}).get("shapes") or ()})
+        entry["names"] = [n for k in group for n in objects.get(k, {}).get("names") or ()]
+        for k in group:
+            per_object[str(k)]["coincident"] = len(coincident)
+        coincident.append(entry)
+    return {"overall": overall, "objects": per_object, "coincident": coincident}
+
+
+def nested_solids(one: dict, other: dict) -> bool:
+    """Whether an object of each of two pass indices fills a solid world box (no flat side) and
+    one box holds the other with a face plane in common (their facts' ``boxes``, within
+    :data:`COINCIDENT_BOUNDS` of the larger's size): duplicates, or a cylinder capped by a cube's
+    faces; a decal (flat) on a floor never."""
+    a = np.asarray(one.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(-1, 1, 2, 3)
+    b = np.asarray(other.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(1, -1, 2, 3)
+    if not a.size or not b.size:
+        return False
+    with np.errstate(invalid="ignore"):
+        ext_a, ext_b = a[..., 1, :] - a[..., 0, :], b[..., 1, :] - b[..., 0, :]
+        tol = COINCIDENT_BOUNDS * np.maximum(ext_a.max(-1), ext_b.max(-1))[..., None]
+        solid = (ext_a > tol).all(-1) & (ext_b > tol).all(-1)
+        a_in_b = ((a[..., 0, :] >= b[..., 0, :] - tol) & (a[..., 1, :] <= b[..., 1, :] + tol)).all(-1)
+        b_in_a = ((b[..., 0, :] >= a[..., 0, :] - tol) & (b[..., 1, :] <= a[..., 1, :] + tol)).all(-1)
+        face = (np.abs(a - b) <= tol[..., None, :]).any(axis=(-1, -2))
+    return bool((solid & (a_in_b | b_in_a) & face & np.isfinite(tol[..., 0])).any())
+
+
+def clustered(mask: NDArray) -> float | None:
+    """The share of the pixels of ``mask`` (H, W) that have one of their four neighbours in it too:
+    about 1 for a surface, ``1 − (1 − p)^4`` for a stipple of density ``p`` (Cycles' one sample
+    stopping at random on an opacity below the alpha threshold: 0.25 at p = 0.07). None if empty."""
+    if not mask.any():
+        return None
+    padded = np.pad(mask, 1, constant_values=False)
+    H, W = mask.shape
+    near = padded[:H, 1:W + 1] | padded[2:, 1:W + 1] | padded[1:H + 1, :W] | padded[1:H + 1, 2:]
+    return float((near & mask).sum() / mask.sum())
+
+
+def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) -> list[list[int]]:
+    """Pass indices whose surfaces coincide (the rule of :data:`COINCIDENT_MIN_PIXELS`), grouped:
+    each group's objects are linked by coplanar pixels, pairwise, through the group.
+
+    Parameters
+    ----------
+    a, b : (H, W) int
+        rtcore's and Cycles' pass indices.
+    kinds : PixelKinds
+        :func:`classify`'s pixels.
+    objects : dict
+        Pass index -> facts (``boxes``: only nested solids coincide, :func:`nested_solids`).
+    """
+    pa, pb = a[kinds.coplanar], b[kinds.coplanar]
+    if not len(pa):
+        return []
+    pairs, counts = np.unique(np.stack((np.minimum(pa, pb), np.maximum(pa, pb)), axis=1), axis=0,
+                              return_counts=True)
+    parent: dict[int, int] = {}
+
+    def root(k):
+        while parent.setdefault(k, k) != k:
+            k = parent[k]
+        return k
+
+    # Link the nested solids seen at one depth on enough pixels
+    for (i, j), n in zip(pairs.tolist(), counts.tolist()):
+        if n >= COINCIDENT_MIN_PIXELS and nested_solids(objects.get(i, {}), objects.get(j, {})):
+            parent[root(i)] = root(j)
+    groups: dict[int, list[int]] = {}
+    for k in list(parent):
+        groups.setdefault(root(k), []).append(k)
+    return sorted(sorted(g) for g in groups.values() if len(g) > 1)
+
+
+def _group_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray, group: list[int]) -> dict:
+    """:func:`_mask_metrics` of coincident objects taken as one (a pixel where the engines see two
+    of them is a pixel both see the group on), with each member's share of the group's pixels."""
+    mask_rt, mask_cy = np.isin(rt.index, group), np.isin(cy.index, group)
+    inside = mask_rt & mask_cy
+    merged = PixelKinds(same=kinds.same | inside, ties=kinds.ties & ~inside, coplanar=kinds.coplanar & ~inside,
+                        nearer=kinds.nearer & ~inside, farther=kinds.farther & ~inside,
+                        coplanar_rt=kinds.coplanar_rt & ~inside, coplanar_cy=kinds.coplanar_cy & ~inside)
+    entry = _mask_metrics(rt, cy, merged, interior, mask_rt, mask_cy, inside)
+    entry["indices"] = list(group)
+    entry["shares"] = {str(k): {"rtcore": float((rt.index == k).sum() / max(mask_rt.sum(), 1)),
+                                "cycles": float((cy.index == k).sum() / max(mask_cy.sum(), 1))} for k in group}
+    return entry
 
 
 def face_interior(r: Rendered) -> NDArray:
