@@ -26,7 +26,7 @@ def lecture_ray(cam, xs, ys):
 
 
 def cycles_ray(M, res_x, res_y, i, r, *, type, lens, sw, sh, fit, ortho_scale, sx, sy, pax, pay, offset):
-    """../shared/CYCLES.md's mapping, literally, for pixel column i and row r (from the top)."""
+    """docs/cycles-facts.md's mapping, literally, for pixel column i and row r (from the top)."""
     jb = res_y - 1 - r
     W, H = res_x * pax, res_y * pay
     if fit == "AUTO":
