@@ -44,13 +44,14 @@ TIE_RELATIVE_DEPTH = 1e-4
 
 #: Two objects are *coincident* (the same surface twice: duplicates at one place, a cylinder
 #: capped by a cube's faces) where the engines see one and the other at the same depth, away from
-#: a shared edge, on this many pixels or more, and they are solids whose world boxes nest with a
+#: a shared edge, on this many pixels or more (one: the boxes are the evidence, and at 160 px wide
+#: bv_testing's coincident cylinder shows on 9), and they are solids whose world boxes nest with a
 #: face plane in common (the export's ``boxes``, :func:`nested_solids`; a flat decal on a floor is
 #: judged alone). Which of coincident surfaces a ray reports is each engine's tie-break (measured
 #: on bv_testing.blend: three cubes on [-1, 1]^3 and two cylinders capped by their faces; Cycles
 #: shows the cube Cube on 5 % of their union, rtcore on 34 %): judged as one object, their union
 #: (:func:`coincident_groups`).
-COINCIDENT_MIN_PIXELS = 20
+COINCIDENT_MIN_PIXELS = 1
 COINCIDENT_BOUNDS = 1e-4
 
 #: Normals on flat faces must agree with Cycles' within this angle (degrees).
