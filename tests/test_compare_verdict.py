@@ -376,3 +376,23 @@ def test_a_silhouette_through_the_sample_point_is_a_graze_not_a_wrong_pixel():
     assert grazes[y, x] and grazes.sum() == 1
     result = compare_passes(rt, cy, {BOX: {"names": ["Ball"], **EXACT}}, grazes)
     assert result["overall"]["grazes"] == 1 and result["objects"][str(BOX)]["blamed"] == 1  # the real one
+
+
+def test_a_linear_cutout_may_have_lone_stipple_dots_outside_it_and_the_floor_is_not_blamed():
+    """Below the threshold Cycles' one sample stops on the fringe at random (measured: 6.9 % at
+    opacity 0.16): lone dots of the decal where rtcore sees the floor under it, at the same depth."""
+    index_cy, depth = floor_scene()
+    index_cy[10:30, 10:40] = DECAL
+    index_rt = index_cy.copy()
+    for y, x in ((6, 20), (33, 15), (20, 44)):  # lone dots two or more pixels outside its edge
+        index_cy[y, x] = DECAL
+    cutout = {"names": ["Decal"], **EXACT, "cutout_fringe": True}
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), facts() | {DECAL: cutout})
+    decal, floor = result["objects"][str(DECAL)], result["objects"][str(FLOOR)]
+    assert decal["blamed_stipple"] == 3 and floor["blamed"] == 0
+    assert verdict.passed, verdict.message()
+    # Two dots side by side are a patch, not a stipple: they fail it
+    index_cy[6, 21] = DECAL
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), facts() | {DECAL: cutout})
+    assert result["objects"][str(DECAL)]["blamed_stipple"] == 2
+    assert [o.names for o in verdict.failures()] == [["Decal"]]

@@ -26,7 +26,10 @@ ties: ``both / (both + blamed on it)``; the verdict (:mod:`.verdict`) reads it,
 with ``both`` (the pixels both engines see it on), ``blamed_on_edges`` (those
 of its blamed pixels on an edge of it in both images: their 8 neighbours hold
 both a hit and a miss in rtcore's mask of it and in Cycles': its outline and
-the edges of its holes, where the two engines put an edge a pixel apart).
+the edges of its holes, where the two engines put an edge a pixel apart) and
+``blamed_stipple`` (those where only Cycles sees it, none of their 8 neighbours
+showing it in Cycles' image: a dot of the stipple Cycles' one sample leaves on
+an opacity below the alpha threshold).
 """
 
 from __future__ import annotations
@@ -185,6 +188,7 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
     farther = int((kinds.farther & mask_cy).sum())
     coplanar = int((((kinds.coplanar_rt & mask_rt) | (kinds.coplanar_cy & mask_cy))).sum())
     blamed = nearer + farther + coplanar
+    edges = _blamed_on_edges(mask_rt, mask_cy, blamed_at)
     return {
         "pixels_rtcore": int(mask_rt.sum()),
         "pixels_cycles": int(mask_cy.sum()),
@@ -196,7 +200,8 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
         "farther": farther,
         "coplanar": coplanar,
         "blamed": blamed,
-        "blamed_on_edges": _blamed_on_edges(mask_rt, mask_cy, blamed_at),
+        "blamed_on_edges": int(edges.sum()),
+        "blamed_stipple": int((blamed_at & mask_cy & ~mask_rt & _alone(mask_cy)).sum()),
         "ties": int((kinds.ties & union).sum()),
         "depth_abs": _stats(abs_err),
         "depth_rel": _stats(rel_err),
@@ -206,14 +211,27 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
     }
 
 
-def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> int:
-    """The pixels of ``blamed_at`` (H, W) on an edge of the object seen at ``mask_rt`` by
+def _alone(mask: NDArray) -> NDArray:
+    """(H, W) bool: the pixels none of whose eight neighbours is in ``mask`` (H, W)."""
+    H, W = mask.shape
+    padded = np.pad(mask, 1, constant_values=False)
+    near = np.zeros((H, W), dtype=bool)
+    for dy in range(3):
+        for dx in range(3):
+            if dy != 1 or dx != 1:
+                near |= padded[dy:dy + H, dx:dx + W]
+    return ~near
+
+
+def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> NDArray:
+    """(H, W) bool: the pixels of ``blamed_at`` (H, W) on an edge of the object seen at ``mask_rt`` by
     rtcore and ``mask_cy`` by Cycles (H, W) in both images: their 8 neighbours hold both a
     hit and a miss in each mask (so a pixel wrong on its own, or a chunk wrong in one image
     only, is no edge). Computed in the bounding box of the three, grown by one."""
+    out = np.zeros(blamed_at.shape, dtype=bool)
     rows, cols = np.nonzero(mask_rt | mask_cy | blamed_at)
     if not len(rows):
-        return 0
+        return out
     y0, y1, x0, x1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
     h, w = y1 - y0, x1 - x0
     on_edges = blamed_at[y0:y1, x0:x1].copy()
@@ -230,7 +248,8 @@ def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> 
                 any_hit |= shifted
                 any_miss |= ~shifted
         on_edges &= any_hit & any_miss
-    return int(on_edges.sum())
+    out[y0:y1, x0:x1] = on_edges
+    return out
 
 
 def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None) -> dict:
@@ -266,7 +285,9 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         raise BlendError(f"rtcore rendered {rt.index.shape[::-1]} pixels, Cycles {cy.index.shape[::-1]}")
     objects = objects or {}
     a, b = rt.index, cy.index
-    approximated = {k for k, f in objects.items() if f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES}
+    # Analytic shapes, and cut-outs of interpolated textures (their fringe is Cycles' random sample)
+    approximated = {k for k, f in objects.items()
+                    if (f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES) or f.get("cutout_fringe")}
     kinds = classify(rt, cy, approximated, grazes)
     interior = face_interior(cy)
     overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)

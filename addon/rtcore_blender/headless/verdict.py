@@ -19,7 +19,11 @@ holds no IoU worth the name). An object passes when:
     (``blamed_on_edges``: on its outline or a hole's in both images). Cycles' single
     sample decides the pixels whose interpolated alpha is near the threshold
     at random (docs/addon.md; measured on glTF's "blender_global_test": 1 px
-    at 160 px wide, 5 px at 400, every one on such an edge); a blamed pixel
+    at 160 px wide, 5 px at 400, every one on such an edge), and the dots of the
+    stipple Cycles' sample leaves on the fringe below the threshold
+    (``blamed_stipple``: pixels only Cycles shows it on, with none of it around in
+    Cycles' image). The surface under such a cut-out is not blamed for their
+    coplanar pixels (the cut-out is, as an approximated object); a blamed pixel
     inside the mask, away from every edge, still fails;
   * an **analytic sphere** against Cycles' tessellated mesh: the mesh holds
     the sphere shrunk by its inscribed ratio ``rho``, so its silhouette covers
@@ -203,7 +207,7 @@ def allowed_pixels(m: dict, kind: str) -> int | None:
     if kind == "analytic":
         return None
     if m.get("cutout_fringe"):
-        return int(m.get("blamed_on_edges", 0))
+        return int(m.get("blamed_on_edges", 0)) + int(m.get("blamed_stipple", 0))
     return 0
 
 
