@@ -51,20 +51,24 @@ class Frame:
         The region's pixels (row-major positions) that had anything to test, ascending; the
         others see nothing.
     rays : Rays
-        Their camera rays (the very rays :meth:`Camera.rays` gives a tile).
+        Their camera rays (M; the very rays :meth:`Camera.rays` gives a tile).
+    hit_of : (M,) int64
+        Each one's record in :attr:`hits`, ``-1`` where it sees nothing.
     hits : Hits
-        Their nearest hits (M).
+        The nearest hits found.
     counts : dict
         ``candidates`` (pairs kept for the re-test), ``tested`` (pairs re-tested),
         ``fallback`` (pixels whose sure bound was broken and went to the traversal: 0 when
         the margins hold), ``seconds``.
     pairs : (H', W') int64
-        Candidate pairs per pixel of the region (the item buffer's cost heatmap).
+        Pairs re-tested per pixel of the region (mesh candidates and other objects' own
+        tests): the item buffer's cost heatmap.
     """
 
     region: tuple
     rows: NDArray
     rays: Rays
+    hit_of: NDArray
     hits: Hits
     counts: dict = field(default_factory=dict)
     pairs: NDArray | None = None
@@ -73,10 +77,13 @@ class Frame:
         """The hits (N,) of pixels ``(xs, ys)`` (N,) of the region."""
         x0, y0, x1, _ = self.region
         rows = (np.asarray(ys) - y0) * (x1 - x0) + (np.asarray(xs) - x0)
-        where = np.minimum(np.searchsorted(self.rows, rows), max(0, len(self.rows) - 1))
-        found = np.flatnonzero(self.rows[where] == rows) if len(self.rows) else np.zeros(0, dtype=np.int64)
         out = Hits.miss(len(rows))
-        exact.put(out, found, self.hits.subset(where[found]))
+        if not len(self.rows):
+            return out
+        where = np.minimum(np.searchsorted(self.rows, rows), len(self.rows) - 1)
+        record = np.where(self.rows[where] == rows, self.hit_of[where], -1)
+        found = np.flatnonzero(record >= 0)
+        exact.put(out, found, self.hits.subset(record[found]))
         return out
 
 
@@ -135,10 +142,14 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     width = x1 - x0
     rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
     windows = [_other_rows(scene, screen, other.object, zcut) for other in others]
-    need = np.unique(np.concatenate([rows, *windows]))
+    lookup = np.zeros(width * (y1 - y0), dtype=np.int64)
+    for part in (rows, *windows):
+        lookup[part] = 1
+    need = np.flatnonzero(lookup)
+    lookup[need] = np.arange(len(need))
     ys, xs = np.divmod(need, width)
     rays = camera.rays(xs + x0, ys + y0)
-    local = np.searchsorted(need, rows)
+    local = lookup[rows]
     # The exact re-test, batch by batch, then the other objects by their own tests
     order = np.argsort(bat, kind="stable")
     cuts = np.searchsorted(bat[order], np.arange(len(batches) + 1))
@@ -149,26 +160,32 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
         parts.append(exact.batch_nearest(batch, rays, local[part], item[part], options))
     for other, window in zip(others, windows):
         check()
-        parts.append(exact.object_nearest(scene, other.object, rays, np.searchsorted(need, window), options))
-    best = exact.fold(len(need), parts)
+        parts.append(exact.object_nearest(scene, other.object, rays, lookup[window], options))
+    win_rows, hits = exact.fold(len(need), parts)
+    hit_of = np.full(len(need), -1, dtype=np.int64)
+    hit_of[win_rows] = np.arange(len(win_rows))
     cap = zcut.reshape(camera.height, camera.width)[ys + y0, xs + x0]
-    fallback = _fallback(scene, screen, rays, cap, best, options)
-    heat = np.bincount(rows, minlength=width * (y1 - y0)).reshape(y1 - y0, width)
+    hits, fallback = _fallback(scene, screen, rays, cap, hit_of, hits, options)
+    heat = np.bincount(np.concatenate([rows, *windows]), minlength=width * (y1 - y0)).reshape(y1 - y0, width)
     counts = {"candidates": int(len(pix)), "tested": int(len(pix) + sum(len(w) for w in windows)),
               "fallback": fallback, "seconds": time.perf_counter() - began}
-    return Frame(screen.region, need, rays, best, counts, heat)
+    return Frame(screen.region, need, rays, hit_of, hits, counts, heat)
 
 
 def _candidates(screen: Screen, batches, zcut: NDArray, check):
     """Every batch's candidate pairs not beyond their pixel's sure bound: ``(pix, batch, item)``."""
     pairs = raster.Pairs([], [], [], [])
     for b, batch in enumerate(batches):
-        step = max(1, tolerances.ITEM_BUFFER_TRIANGLES_CHUNK // len(batch.mesh.faces))
+        chunk, n_faces = tolerances.ITEM_BUFFER_TRIANGLES_CHUNK, len(batch.mesh.faces)
+        step = max(1, chunk // n_faces)
         for start in range(0, len(batch.objects), step):
-            check()
-            s = raster.setup(screen, batch, slice(start, min(start + step, len(batch.objects))))
-            if s is not None:
-                raster.add_pairs(screen, s, b, zcut, pairs)
+            members = slice(start, min(start + step, len(batch.objects)))
+            cam = raster.camera_points(screen, batch, members)
+            for first in range(0, n_faces, chunk if step == 1 else n_faces):  # a big mesh in parts
+                check()
+                triangles = raster.visible(screen, batch, members, cam, slice(first, first + chunk))
+                for s in raster.depth_batches(screen, triangles, zcut) if triangles is not None else ():
+                    raster.add_pairs(screen, s, b, zcut, pairs)
     pix, bat, item, lower = pairs.arrays()
     keep = ~(lower > zcut[pix])
     return pix[keep], bat[keep], item[keep]
@@ -187,15 +204,24 @@ def _other_rows(scene, screen: Screen, k: int, zcut: NDArray) -> NDArray:
     return ((ys - y0) * (x1 - x0) + (xs - x0))[near]
 
 
-def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, best: Hits, options) -> int:
-    """The safety net: pixels whose nearest hit lies beyond their sure bound (a margin too
-    small) are traced by the traversal. Returns their count (0 when the margins hold)."""
+def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, hit_of: NDArray, hits: Hits, options):
+    """The safety net: rays (M) whose nearest hit lies beyond their sure bound ``cap`` (M,) (a
+    margin too small) are traced by the traversal, their records appended to ``hits`` and
+    ``hit_of`` (M,) pointed at them. Returns ``(hits, count)`` (count 0 when the margins hold)."""
     capped = np.flatnonzero(np.isfinite(cap))
-    hit = best.hit[capped]
-    with np.errstate(invalid="ignore"):
-        depth = screen.to_camera(rays.origins[capped] + rays.directions[capped] * np.where(hit, best.t[capped],
-                                                                                         0.0)[:, None])[:, 2]
-    broken = capped[~(hit & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
-    if len(broken):
-        exact.put(best, broken, scene.intersect(rays.subset(broken), options))
-    return int(len(broken))
+    record = hit_of[capped]
+    t = np.where(record >= 0, hits.t[np.maximum(record, 0)] if len(hits) else 0.0, 0.0)
+    # Depth of the hit point, the third camera coordinate only
+    row = screen.frame[2]
+    P = rays.origins[capped] + rays.directions[capped] * t[:, None]
+    depth = P[:, 0] * row[0] + P[:, 1] * row[1] + P[:, 2] * row[2] + row[3]
+    broken = capped[~((record >= 0) & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
+    if not len(broken):
+        return hits, 0
+    traced = scene.intersect(rays.subset(broken), options)
+    found = np.flatnonzero(traced.hit)
+    hit_of[broken] = -1
+    hit_of[broken[found]] = len(hits) + np.arange(len(found))
+    extra = traced.subset(found)
+    hits = Hits(*(np.concatenate((getattr(hits, f), getattr(extra, f))) for f in exact.FIELDS))
+    return hits, int(len(broken))
