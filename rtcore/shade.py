@@ -77,11 +77,11 @@ def constant_surfaces(scene: Scene) -> tuple[list, NDArray, materials.Surface, N
         position[name] = len(graphs)
         graphs.append(graph)
     of_object = np.array([position.get(name, 0) for name in names], dtype=np.int64)
-    # Constant graphs: one row each
-    table = materials.Surface.zeros(len(graphs))
+    # Constant graphs: one row each (the rows of varying graphs stay empty)
     constant = [i for i, graph in enumerate(graphs) if not materials.varies(graph)]
-    for i in constant:
-        table.put(np.array([i]), materials.evaluate(graphs[i], materials.HitContext(1)))
+    table = materials.Surface.zeros(len(graphs))
+    if constant:
+        table.put(np.array(constant), materials.evaluate_constants([graphs[i] for i in constant]))
     varying = np.flatnonzero(~np.isin(of_object, constant))
     found = (graphs, of_object, table, varying)
     _TABLES[scene] = (key, found)
@@ -103,7 +103,7 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
 
     n = len(hits.t)
     out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission")}
-    graphs, of_object, _, _ = constant_surfaces(scene)
+    graphs, of_object, _, varying = constant_surfaces(scene)
     hit = hits.hit
     # The shading normal on the side the ray comes from, and the cosine to the viewer
     back = dot(hits.normal, directions) > 0
@@ -112,7 +112,7 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     for k in np.unique(hits.obj[hit]):
         rows = np.flatnonzero(hit & (hits.obj == k))
         graph_k = graphs[of_object[k]]
-        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if materials.varies(graph_k)
+        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k in varying
                else materials.HitContext(len(rows)))
         found = graph.closures(graph_k, ctx, mu[rows], back[rows])
         out["diffuse"][rows] = found.diffuse_color

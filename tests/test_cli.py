@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rtcore import Camera, Scene, Sphere, render, scenefile
+from rtcore import Camera, Scene, Sphere, TraceOptions, render, scenefile
 from rtcore import cli
 from rtcore.io.images import EXR_PASSES, png_pixels, read_exr, read_png
 
@@ -55,7 +55,7 @@ def test_render_exr_matches_the_api(scene_file, tmp_path):
     summary = done.stdout.splitlines()
     assert len(summary) == 1 and summary[0].startswith(f"rtcore: wrote {out} (24x18,")
     _, camera, _ = scenefile.load(path, width=24)
-    expected = render(scene, camera, passes=EXR_PASSES, sphere="geometric")
+    expected = render(scene, camera, passes=EXR_PASSES, options=TraceOptions(sphere="geometric"))
     back = read_exr(out)
     assert set(back) == set(EXR_PASSES)
     for name, image in expected.items():
@@ -533,3 +533,14 @@ def test_bench_json_in_a_missing_folder_fails_before_the_benchmark():
     assert one_error_line(done.stderr) == "rtcore: error: /nonexistent/x.json: directory /nonexistent does not exist"
     assert done.stdout == ""  # nothing was measured
     assert time.monotonic() - start < 60  # (the quick benchmark itself takes minutes)
+
+
+def test_png_output_says_which_passes_it_does_not_write(scene_file, tmp_path, capsys):
+    out = tmp_path / "o.png"
+    assert cli.main(["render", str(scene_file[2]), "-o", str(out), "--passes", "combined,depth,index", "-q"]) == 0
+    assert capsys.readouterr().err == (f"rtcore: note: {out} holds combined only; the passes depth, index are not "
+                                       "written (an .exr holds them all)\n")
+    assert out.is_file()
+    assert cli.main(["render", str(scene_file[2]), "-o", str(tmp_path / "o.exr"), "--passes", "combined,depth",
+                     "-q"]) == 0
+    assert capsys.readouterr().err == ""
