@@ -19,6 +19,7 @@ from rtcore.shade import surfaces
 from rtcore.shapes.plane import Plane
 from rtcore.shapes.sphere import Sphere
 from rtcore.textures import ImageTexture
+from tests.test_forward import interior  # pixels whose four neighbours are in the mask too
 
 RED = (0.9, 0.0, 0.0)
 
@@ -53,17 +54,6 @@ def renders():
     trace = render(scene, camera, passes=("combined", "index"), mode="trace")  # one centre sample: the pixel the index pass names
     forward = render(scene, camera, passes=("combined", "index"), mode="forward", photons=400_000)
     return scene, camera, cast, trace, forward
-
-
-def interior(mask):
-    """Pixels of ``mask`` whose four neighbours are in it too (a forward photon on the floor
-    behind an edge lands in the edge's pixel)."""
-    inner = mask.copy()
-    inner[1:] &= mask[:-1]
-    inner[:-1] &= mask[1:]
-    inner[:, 1:] &= mask[:, :-1]
-    inner[:, :-1] &= mask[:, 1:]
-    return inner
 
 
 @pytest.mark.parametrize("index", (1, 2))
