@@ -14,7 +14,7 @@ Blender's perspective camera is the same camera with ``ProjDist = 1`` and the
 plane shifted by ``(shift_x, shift_y)``; its rays start at ``Loc`` and hits
 nearer than ``clip_start`` (measured along ``Dir``) are clipped, as in Cycles.
 Its orthographic camera sends parallel rays along ``Dir`` from the points of the
-plane. :meth:`Camera.blender` derives every parameter as ../shared/CYCLES.md
+plane. :meth:`Camera.blender` derives every parameter as docs/cycles-facts.md
 measured.
 """
 
@@ -150,7 +150,7 @@ class Camera:
 
         Parameters follow Blender's ``Camera`` data-block and render settings;
         ``matrix_world`` is the camera object's ``(4, 4)`` world matrix (its
-        scale is ignored, as Cycles does). See ../shared/CYCLES.md.
+        scale is ignored, as Cycles does). See docs/cycles-facts.md.
         """
         if type not in CAMERA_TYPES:
             raise ValueError(f"camera type {type!r}: expected one of {', '.join(CAMERA_TYPES)}")

@@ -7,8 +7,9 @@ outputs (default render, EXR, PNG, Blender's Render Result) carry it.
 them, :mod:`rtcore.scenefile` checks the names, the add-on registers them in
 the Render Result, and compare reads Cycles' files through it.
 
-Adding a pass: add a row to :data:`PASSES` and compute it in
-:func:`rtcore.render.cast_tile`.
+Adding a pass: add a row to :data:`PASSES` and its one function in
+:mod:`rtcore.pass_values` (registered under the row's name; a test fails for a
+row without one).
 
 Blender facts (measured with bpy 4.5.17 and 5.3.1, Cycles, read back with
 OpenImageIO 3.0): Cycles writes ``1e10`` to Depth where nothing is hit
@@ -174,8 +175,12 @@ PASSES: Mapping[str, Pass] = _rows(
          description="world-space shading normal facing the camera (as Cycles' Normal)"),
     Pass("diffcol", "DiffCol", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Diffuse Color",),
          blender_native=True,
-         description="diffuse albedo at the first hit: base colour x (1 - metallic) x (1 - transmission) "
-                     "(as Cycles' DiffCol with Specular IOR Level 0)"),
+         description="diffuse albedo at the first hit: the diffuse closures' weights as Cycles' "
+                     "Principled layers leave them (as Cycles' DiffCol)"),
+    Pass("glosscol", "GlossCol", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Glossy Color",),
+         blender_native=True,
+         description="glossy albedo at the first hit: the reflection albedo of every glossy and glass "
+                     "closure (as Cycles' GlossCol)"),
     Pass("position", "Position", "XYZ", np.float64, 0.0, None, "VECTOR",
          blender_native=True, exr_default=True,
          description="world-space hit point"),

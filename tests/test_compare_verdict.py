@@ -293,3 +293,106 @@ def test_the_pytest_plugin_loads_nothing_heavy():
             "assert compare_with_cycles.__module__ == 'rtcore_blender.headless.compare'\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def test_coincident_duplicates_are_judged_as_their_union_and_named_stochastic():
+    """bv_testing's case: three cubes filling one box; rtcore reports one of them everywhere,
+    Cycles' tie-break a mix. Each alone differs on most of its pixels; their union is the same."""
+    CUBE, COPY, OTHER = 2, 3, 4
+    index_rt, depth = floor_scene()
+    index_cy = index_rt.copy()
+    index_rt[5:35, 10:50] = CUBE
+    yy, xx = np.mgrid[5:35, 10:50]
+    index_cy[5:35, 10:50] = np.where(xx < 14, CUBE, np.where(yy < 12, OTHER, COPY))
+    depth[5:35, 10:50] = 6.0
+    box = [[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]]
+    cubes = {k: {"names": [name], "boxes": [box], **EXACT} for k, name in
+             ((CUBE, "Cube"), (COPY, "Parent_Object"), (OTHER, "Cube.001"))}
+    objects = {FLOOR: {"names": ["Floor"], "boxes": [[[-5, -5, 0], [5, 5, 0]]], **EXACT}, **cubes}
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), objects)
+    assert result["coincident"][0]["indices"] == [CUBE, COPY, OTHER]
+    assert verdict.passed, verdict.message()
+    cube = next(o for o in verdict.objects if o.index == CUBE)
+    assert cube.stochastic.startswith("coincident with Parent_Object, Cube.001") and cube.judged_iou == 1.0
+    assert "shown on 100% of it by rtcore, 10% by Cycles" in cube.stochastic
+    assert any("stochastic (coincident with" in line for line in summary_lines(result | {"verdict": verdict.to_json()}))
+    # The union must still be right: a copy that rtcore lost where Cycles shows it fails
+    index_rt[5:35, 40:50] = FLOOR
+    depth_rt = np.where(index_rt == FLOOR, 10.0, 6.0)
+    result, verdict = run(passes(index_rt, depth_rt), passes(index_cy, depth), objects)
+    assert not verdict.passed and {"Cube", "Parent_Object", "Cube.001"} <= {o.names[0] for o in verdict.failures()}
+    # Not nested solids sharing a face (a flat decal, a copy moved aside): judged alone
+    objects[COPY] = dict(objects[COPY], boxes=[[[-1, -1, -1], [1, 1, -1]]])
+    objects[OTHER] = dict(objects[OTHER], boxes=[[[-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]]])
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), objects)
+    assert result["coincident"] == [] and not verdict.passed
+
+
+def test_an_opacity_below_the_threshold_is_a_stipple_in_cycles_and_judged_stochastic():
+    """Measured (docs/addon.md): Cycles writes a card of constant opacity 0.16 on 6.9 % of its
+    pixels, other ones with each seed; rtcore leaves it out (the alpha threshold's rule)."""
+    objects = facts()
+    reason = "constant opacity 0.16 below the alpha threshold 0.5: Cycles' data passes see through it"
+    objects[BOX] = {"names": ["Collider"], "shapes": [], "kind": "not exported", "skipped": reason}
+    index_cy, depth_cy = floor_scene()
+    stipple = np.random.default_rng(3).random((20, 30)) < 0.07
+    index_cy[10:30, 20:50][stipple] = BOX
+    depth_cy[10:30, 20:50][stipple] = 6.0
+    result, verdict = run(passes(*floor_scene()), passes(index_cy, depth_cy), objects, min_pixels=20)
+    assert result["objects"][str(BOX)]["clustered"] < 0.4
+    assert verdict.passed, verdict.message()
+    collider = next(o for o in verdict.objects if o.index == BOX)
+    assert collider.judged and collider.stochastic.startswith("opacity below the alpha threshold")
+    assert f"{int(stipple.sum())} scattered px" in collider.line()
+
+
+def test_a_silhouette_through_the_sample_point_is_a_graze_not_a_wrong_pixel():
+    """A ray tangent to a sphere: rtcore's sample misses or hits by its float64 rounding, Cycles'
+    float32 the other way; a ray 0.0015 px away (the cameras' agreement) sees what Cycles saw, so
+    compare counts the pixel a tie (measured: bp_coco at 1920 px, gltf_01 at 160 px: one such pixel each)."""
+    from rtcore import Camera, Scene, Sphere, render
+    from rtcore.rays import TraceOptions
+
+    from rtcore_blender.headless.bridge import grazing_pixels
+
+    camera = Camera.look_at((0, -10, 0), (0, 0, 0), fov_deg=30, width=W, height=H)
+    x, y = 45, 20
+    ray = camera.rays(np.array([x]), np.array([y]))
+    O, D = ray.origins[0], ray.directions[0]
+    # The sphere about the origin whose surface the pixel's ray just touches
+    radius = float(np.linalg.norm(np.cross(-O, D)))
+    scene = Scene()
+    scene.add(Sphere((0.0, 0.0, 0.0), radius), name="Ball", index=BOX)
+    mine = render(scene, camera, passes=("depth", "index", "normal"))
+    rt = Rendered(depth=mine["depth"], index=mine["index"].astype(np.int64), normal=mine["normal"], seconds=1.0)
+    tangent = float(-(O @ D)) * float(D @ camera.Dir)
+    flipped_index, flipped_depth = rt.index.copy(), rt.depth.copy()
+    flipped_index[y, x] = 0 if rt.index[y, x] else BOX
+    flipped_depth[y, x] = np.inf if rt.index[y, x] else tangent
+    # And a pixel wrong for real: well inside the sphere's disc
+    flipped_index[H // 2, W // 2], flipped_depth[H // 2, W // 2] = 0, np.inf
+    cy = Rendered(depth=flipped_depth, index=flipped_index, normal=rt.normal, seconds=1.0)
+    grazes = grazing_pixels(scene, camera, rt, cy, TraceOptions())
+    assert grazes[y, x] and grazes.sum() == 1
+    result = compare_passes(rt, cy, {BOX: {"names": ["Ball"], **EXACT}}, grazes)
+    assert result["overall"]["grazes"] == 1 and result["objects"][str(BOX)]["blamed"] == 1  # the real one
+
+
+def test_a_linear_cutout_may_have_lone_stipple_dots_outside_it_and_the_floor_is_not_blamed():
+    """Below the threshold Cycles' one sample stops on the fringe at random (measured: 6.9 % at
+    opacity 0.16): lone dots of the decal where rtcore sees the floor under it, at the same depth."""
+    index_cy, depth = floor_scene()
+    index_cy[10:30, 10:40] = DECAL
+    index_rt = index_cy.copy()
+    for y, x in ((6, 20), (33, 15), (20, 44)):  # lone dots two or more pixels outside its edge
+        index_cy[y, x] = DECAL
+    cutout = {"names": ["Decal"], **EXACT, "cutout_fringe": True}
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), facts() | {DECAL: cutout})
+    decal, floor = result["objects"][str(DECAL)], result["objects"][str(FLOOR)]
+    assert decal["blamed_stipple"] == 3 and floor["blamed"] == 0
+    assert verdict.passed, verdict.message()
+    # Two dots side by side are a patch, not a stipple: they fail it
+    index_cy[6, 21] = DECAL
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), facts() | {DECAL: cutout})
+    assert result["objects"][str(DECAL)]["blamed_stipple"] == 2
+    assert [o.names for o in verdict.failures()] == [["Decal"]]

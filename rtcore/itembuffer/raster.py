@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from .. import tolerances
 from .items import MeshBatch
-from .screen import Screen
+from .screen import Screen, max3, min3
 
 EPS = np.finfo(np.float64).eps
 _QUIET = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
@@ -85,28 +85,87 @@ def camera_from_object(screen: Screen, batch: MeshBatch, members: slice) -> NDAr
     return out
 
 
-def setup(screen: Screen, batch: MeshBatch, members: slice) -> Setup | None:
-    """The :class:`Setup` of the triangles of ``batch``'s ``members`` (None: nothing visible)."""
-    mesh = batch.mesh
+def camera_points(screen: Screen, batch: MeshBatch, members: slice) -> NDArray:
+    """(G, V, 3) the mesh's vertices in camera coordinates, per member of ``members``."""
     M = camera_from_object(screen, batch, members)
-    g = len(M)
-    # Corners in camera coordinates, (3 corners, 3 coordinates, G·F), the triangle axis last
-    cam = np.einsum("gij,vj->gvi", M[:, :, :3], mesh.vertices) + M[:, None, :, 3]
-    P = np.take(cam, mesh.faces, axis=1).transpose(2, 3, 0, 1).reshape(3, 3, -1)
-    proper = np.tile(np.any(mesh.face_normals != 0, axis=1), g)
-    item = np.arange(members.start * len(mesh.faces), members.start * len(mesh.faces) + P.shape[2])
-    x0, x1, y0, y1 = screen.triangle_windows(P)
-    seen = proper & (x1 > x0) & (y1 > y0)
-    if not seen.any():
-        return None
-    P, item, x0, x1, y0, y1 = P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen]
+    return np.einsum("gij,vj->gvi", M[:, :, :3], batch.mesh.vertices) + M[:, None, :, 3]
+
+
+def visible(screen: Screen, batch: MeshBatch, members: slice, cam: NDArray, faces: slice = slice(None)):
+    """The triangles ``faces`` of ``batch``'s ``members`` (their vertices ``cam`` from
+    :func:`camera_points`) whose windows hold a pixel, nearest first: ``(P (3, 3, T), item, x0,
+    x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
+    mesh = batch.mesh
+    g = len(cam)
+    # Corners in camera coordinates, (3 corners, 3 coordinates, G·F'), the triangle axis last
+    P = np.take(cam, mesh.faces[faces], axis=1).transpose(2, 3, 0, 1).reshape(3, 3, -1)
+    fn = mesh.face_normals[faces]
+    proper = np.tile((fn[:, 0] != 0) | (fn[:, 1] != 0) | (fn[:, 2] != 0), g)
+    face = np.arange(len(mesh.faces))[faces]
+    item = ((members.start + np.arange(g))[:, None] * len(mesh.faces) + face).ravel()
     # Rounding scale: member's condition, the world size of its points and the eye's
     W = batch.world_from_object[members]
-    radius = float(np.sqrt((mesh.vertices**2).sum(axis=1).max()))
+    radius = batch.radius
     world_r = np.sqrt((W[:, :, :3] ** 2).sum(axis=(1, 2))) * radius + np.sqrt((W[:, :, 3] ** 2).sum(axis=1))
-    K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(mesh.faces))[seen]
-    scale = np.repeat(world_r, len(mesh.faces))[seen] + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
-    return _coefficients(screen, P, item, x0, x1, y0, y1, K, scale)
+    K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(face))
+    scale = np.repeat(world_r, len(face)) + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
+    with np.errstate(**_QUIET):
+        R = max3(np.stack([_norm(P[k]) for k in range(3)]))
+        x0, x1, y0, y1 = screen.triangle_windows(P, K * EPS * (R + scale))
+        zmin = min3(P[:, 2]) - K * EPS * (R + scale)
+    seen = np.flatnonzero(proper & (x1 > x0) & (y1 > y0))
+    if not len(seen):
+        return None
+    seen = seen[np.argsort(np.nan_to_num(zmin[seen], nan=-np.inf), kind="stable")]
+    return P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen], K[seen], scale[seen], zmin[seen]
+
+
+def depth_batches(screen: Screen, triangles, zcut: NDArray):
+    """The :class:`Setup` of each of :data:`rtcore.tolerances.ITEM_BUFFER_DEPTH_BATCHES` slices of
+    ``triangles`` (from :func:`visible`, nearest first), made when the one before it has lowered
+    ``zcut``: a triangle whose window lies wholly behind the pixels' sure bounds is culled first
+    (a max-depth pyramid of ``zcut``; all its pairs would be dropped)."""
+    P, item, x0, x1, y0, y1, K, scale, zmin = triangles
+    cuts = np.linspace(0, len(item), tolerances.ITEM_BUFFER_DEPTH_BATCHES + 1).astype(np.int64)
+    for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
+        part = np.arange(a, b)
+        if k and len(part) >= tolerances.ITEM_BUFFER_CULL_MIN:
+            pyramid = max_pyramid(screen, zcut)
+            part = part[~(window_max(pyramid, x0[part], x1[part], y0[part], y1[part]) < zmin[part])]
+        if len(part):
+            yield _coefficients(screen, P[..., part], item[part], x0[part], x1[part], y0[part], y1[part], K[part],
+                                scale[part])
+
+
+def max_pyramid(screen: Screen, zcut: NDArray) -> list[NDArray]:
+    """Levels of maxima of ``zcut`` (H·W,) over 2^L x 2^L pixel cells (beyond the image: -inf)."""
+    cam = screen.camera
+    levels = [zcut.reshape(cam.height, cam.width)]
+    while levels[-1].shape[0] > 1 or levels[-1].shape[1] > 1:
+        z = levels[-1]
+        h, w = z.shape
+        if h % 2 or w % 2:
+            padded = np.full((h + h % 2, w + w % 2), -np.inf)
+            padded[:h, :w] = z
+            z = padded
+        # Maxima of the four pixels of each cell, from strided views (faster than a reduction)
+        levels.append(np.maximum(np.maximum(z[0::2, 0::2], z[1::2, 0::2]), np.maximum(z[0::2, 1::2], z[1::2, 1::2])))
+    return levels
+
+
+def window_max(levels: list[NDArray], x0, x1, y0, y1) -> NDArray:
+    """(T,) an upper bound of the pyramid's level 0 over each window: the level whose cells are
+    as large as the window, at most 2 x 2 of its cells."""
+    size = np.maximum(x1 - x0, y1 - y0)
+    level = np.minimum(np.ceil(np.log2(np.maximum(size, 1))).astype(np.int64), len(levels) - 1)
+    out = np.full(len(x0), -np.inf)
+    for L in np.unique(level):  # (loop over pyramid levels)
+        at = np.flatnonzero(level == L)
+        z = levels[L]
+        for xs in (x0[at] >> L, (x1[at] - 1) >> L):
+            for ys in (y0[at] >> L, (y1[at] - 1) >> L):
+                out[at] = np.maximum(out[at], z[np.minimum(ys, z.shape[0] - 1), np.minimum(xs, z.shape[1] - 1)])
+    return out
 
 
 def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
@@ -118,23 +177,22 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
         H = P.copy()
         if screen.orthographic:
             H[:, 2] = 1.0
-        n = np.stack([np.cross(H[i], H[j], axis=0) for i, j in ((1, 2), (2, 0), (0, 1))])  # (3 edges, 3, T)
+        n = np.stack([_cross(H[i], H[j]) for i, j in ((1, 2), (2, 0), (0, 1))])  # (3 edges, 3, T)
         bx = b0 + db * x0
         cy = c0 + dc * y0
         F0 = n[:, 0] * bx + n[:, 1] * cy + n[:, 2] * w
         Fx, Fy = n[:, 0] * db, n[:, 1] * dc
         # Sign margin: rounding of the edge functions here and of the triangle tests
-        R = np.sqrt((H**2).sum(axis=1)).max(axis=0)
-        edges = np.stack([P[j] - P[i] for i, j in ((0, 1), (1, 2), (2, 0))])
-        L = np.sqrt((edges**2).sum(axis=1)).max(axis=0)
+        R = max3(np.stack([_norm(H[k]) for k in range(3)]))
+        L = max3(np.stack([_norm(P[j] - P[i]) for i, j in ((0, 1), (1, 2), (2, 0))]))
         qmax = screen.q_max()
-        span = (np.abs(F0) + np.abs(Fx) * (x1 - x0) + np.abs(Fy) * (y1 - y0)).sum(axis=0)
+        span = sum(np.abs(F0[i]) + np.abs(Fx[i]) * (x1 - x0) + np.abs(Fy[i]) * (y1 - y0) for i in range(3))
         m = K * EPS * (qmax * (3 * R * R + scale * L) + span)
         # Depth: the plane N·(P - A) = 0 along the pixel's line
-        N = np.cross(P[1] - P[0], P[2] - P[0], axis=0)
-        Nlen = np.sqrt((N**2).sum(axis=0))
-        NA = (N * P[0]).sum(axis=0)
-        zmin = P[:, 2].min(axis=0) - K * EPS * (R + scale)
+        N = _cross(P[1] - P[0], P[2] - P[0])
+        Nlen = _norm(N)
+        NA = N[0] * P[0, 0] + N[1] * P[0, 1] + N[2] * P[0, 2]
+        zmin = min3(P[:, 2]) - K * EPS * (R + scale)  # (as visible() found it)
         if screen.orthographic:
             Z0 = (NA - N[0] * bx - N[1] * cy) / N[2]
             depth = (Z0, -N[0] * db / N[2], -N[1] * dc / N[2], K * EPS * (R + scale + qmax) * Nlen / np.abs(N[2]))
@@ -145,27 +203,42 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
     return Setup(F0, Fx, Fy, m, x0, y0, x1 - x0, y1 - y0, item, zmin, depth, steep)
 
 
+def _norm(v: NDArray) -> NDArray:
+    """(T,) lengths of vectors ``v`` (3, T)."""
+    return np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def _cross(a: NDArray, b: NDArray) -> NDArray:
+    """(3, T) cross products of vectors ``a, b`` (3, T)."""
+    return np.stack((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
+
+
 def size_classes(s: Setup):
-    """``(columns, rows, triangles)`` of each size class: windows up to ``columns × rows``
-    (powers of two), the triangles nearest first."""
-    a = np.ceil(np.log2(np.maximum(s.wx, 1))).astype(np.int64)
-    b = np.ceil(np.log2(np.maximum(s.wy, 1))).astype(np.int64)
-    key = a * 64 + b
-    order = np.lexsort((s.zmin, key))
-    cuts = np.flatnonzero(np.diff(key[order])) + 1
-    for part in np.split(order, cuts):
-        yield 1 << int(a[part[0]]), 1 << int(b[part[0]]), part
+    """``(s sorted by class, [(columns, rows, start, stop), ...])``: the size classes, windows up
+    to ``columns × rows`` (the size itself up to 4 pixels, powers of two beyond), each a slice of
+    the sorted triangles."""
+    def rounded(n):
+        return np.where(n <= 4, n, 1 << np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64))
+
+    cols, rows = rounded(s.wx), rounded(s.wy)
+    key = cols * (1 << 20) + rows
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    cuts = np.r_[0, np.flatnonzero(np.diff(key)) + 1, len(key)]
+    classes = [(int(key[i] >> 20), int(key[i] & ((1 << 20) - 1)), int(i), int(j)) for i, j in zip(cuts[:-1], cuts[1:])]
+    return s.take(order), classes
 
 
 def add_pairs(screen: Screen, s: Setup, batch_id: int, zcut: NDArray, out: Pairs) -> None:
     """Find the candidate pairs of every triangle of ``s``, lower ``zcut`` (H·W,) by the sure
     ones, and append those not beyond ``zcut`` to ``out``."""
     budget = tolerances.ITEM_BUFFER_PAIRS_CHUNK
-    for cols, rows, part in size_classes(s):
+    s, classes = size_classes(s)
+    for cols, rows, begin, end in classes:
         offsets = cols * rows
         per_chunk = max(1, budget // offsets)
-        for start in range(0, len(part), per_chunk):
-            chunk = s.take(part[start : start + per_chunk])
+        for start in range(begin, end, per_chunk):
+            chunk = s.take(slice(start, min(start + per_chunk, end)))  # views
             for first in range(0, offsets, budget):
                 o = np.arange(first, min(first + budget, offsets))
                 _pairs_of(screen, chunk, (o % cols)[:, None], (o // cols)[:, None], batch_id, zcut, out)

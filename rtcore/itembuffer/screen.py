@@ -25,6 +25,16 @@ from numpy.typing import NDArray
 from ..camera import Camera
 
 
+def min3(a: NDArray) -> NDArray:
+    """Element-wise minimum of ``a[0], a[1], a[2]`` (faster than ``a.min(axis=0)`` on (3, T))."""
+    return np.minimum(np.minimum(a[0], a[1]), a[2])
+
+
+def max3(a: NDArray) -> NDArray:
+    """Element-wise maximum of ``a[0], a[1], a[2]``."""
+    return np.maximum(np.maximum(a[0], a[1]), a[2])
+
+
 @dataclass
 class Screen:
     """A camera's frame and pixel grid, restricted to a region.
@@ -35,7 +45,8 @@ class Screen:
     region : (x0, y0, x1, y1)
         Pixels rendered (row 0 at the top).
     frame : (3, 4) float64
-        ``camera_from_world``: rows ``Right``, ``Up``, ``Dir``, translated by ``-Loc``.
+        ``camera_from_world``: coordinates ``(r, u, d)`` of ``P - Loc`` in the basis
+        ``Right``, ``Up``, ``Dir``; ``d`` is the depth the item buffer orders hits by.
     near : float
         Depth along ``Dir`` in front of which no camera ray can hit: items are clipped
         there before their screen bounds are taken (half the clip start or ``ProjDist``).
@@ -53,8 +64,11 @@ class Screen:
     def of(cls, camera: Camera, region=None) -> "Screen":
         """The screen of ``camera`` over ``region`` (default: the whole image)."""
         region = tuple(region) if region is not None else (0, 0, camera.width, camera.height)
+        # Coordinates in the basis Right, Up, Dir itself (not dot products with it): a camera
+        # frame read from float32 data is orthogonal only to ~1e-8, and in these coordinates a
+        # pixel's ray is exactly the line of (b, c, ProjDist) (or (b, c, t)) all the same
         frame = np.zeros((3, 4))
-        frame[:, :3] = np.stack((camera.Right, camera.Up, camera.Dir))
+        frame[:, :3] = np.linalg.inv(np.stack((camera.Right, camera.Up, camera.Dir), axis=1))
         frame[:, 3] = -frame[:, :3] @ camera.Loc
         # Nearest depth a hit can have: the clip start, or the projection plane where rays start
         start = camera.ProjDist if camera.clip_start is None else camera.clip_start
@@ -96,48 +110,72 @@ class Screen:
         f = self.frame
         return points @ f[:, :3].T + f[:, 3]
 
-    def pixel_window(self, b_lo, b_hi, c_lo, c_hi) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    def pixel_window(self, b_lo, b_hi, c_lo, c_hi, slack=0.0) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Pixel ranges ``x0, x1, y0, y1`` (ends exclusive, clipped to the region; empty where
-        ``x0 >= x1``) whose samples may lie in the plane window ``[b_lo, b_hi] × [c_lo, c_hi]``,
-        one pixel wider on every side than the window's exact cover."""
+        ``x0 >= x1``) whose samples lie in the plane window ``[b_lo, b_hi] × [c_lo, c_hi]``
+        widened by ``slack`` (plane units) and a thousandth of a pixel."""
         b0, db, c0, dc = self.steps()
         rx0, ry0, rx1, ry1 = self.region
         with np.errstate(invalid="ignore", over="ignore"):
-            xa = (np.asarray(b_lo) - b0) / db
-            xb = (np.asarray(b_hi) - b0) / db
-            ya = (np.asarray(c_hi) - c0) / dc  # c decreases down the image
-            yb = (np.asarray(c_lo) - c0) / dc
-        x0 = np.clip(np.nan_to_num(np.floor(xa) - 1, nan=rx0, posinf=rx1, neginf=rx0), rx0, rx1).astype(np.int64)
-        x1 = np.clip(np.nan_to_num(np.ceil(xb) + 2, nan=rx1, posinf=rx1, neginf=rx0), rx0, rx1).astype(np.int64)
-        y0 = np.clip(np.nan_to_num(np.floor(ya) - 1, nan=ry0, posinf=ry1, neginf=ry0), ry0, ry1).astype(np.int64)
-        y1 = np.clip(np.nan_to_num(np.ceil(yb) + 2, nan=ry1, posinf=ry1, neginf=ry0), ry0, ry1).astype(np.int64)
+            sx = 1e-3 + np.asarray(slack) / abs(db)
+            sy = 1e-3 + np.asarray(slack) / abs(dc)
+            xa = (np.asarray(b_lo) - b0) / db - sx
+            xb = (np.asarray(b_hi) - b0) / db + sx
+            ya = (np.asarray(c_hi) - c0) / dc - sy  # c decreases down the image
+            yb = (np.asarray(c_lo) - c0) / dc + sy
+
+        def clip(v, lo, hi, nan):
+            return np.clip(np.nan_to_num(v, nan=nan, posinf=hi, neginf=lo), lo, hi).astype(np.int64)
+
+        x0, x1 = clip(np.ceil(xa), rx0, rx1, rx0), clip(np.floor(xb) + 1, rx0, rx1, rx1)
+        y0, y1 = clip(np.ceil(ya), ry0, ry1, ry0), clip(np.floor(yb) + 1, ry0, ry1, ry1)
         return x0, x1, y0, y1
 
-    def triangle_windows(self, P: NDArray):
+    def triangle_windows(self, P: NDArray, slack: NDArray):
         """Screen windows of triangles, clipped at :attr:`near` first.
 
         Parameters
         ----------
         P : (3, 3, T) float64
             Corners in camera coordinates: corner, coordinate ``(r, u, d)``, triangle.
+        slack : (T,) float64
+            How far (world units) rounding may move a corner, or a hit of the triangle tests.
 
         Returns
         -------
         x0, x1, y0, y1 : (T,) int64
             Pixel ranges (empty for a triangle wholly nearer than :attr:`near` or beyond
-            :attr:`far`).
+            :attr:`far`, or between pixel samples).
         """
         d = P[:, 2]  # (3, T)
+        d_lo, d_hi = min3(d), max3(d)
         if self.orthographic:
-            b_lo, b_hi = P[:, 0].min(axis=0), P[:, 0].max(axis=0)
-            c_lo, c_hi = P[:, 1].min(axis=0), P[:, 1].max(axis=0)
+            b_lo, b_hi = min3(P[:, 0]), max3(P[:, 0])
+            c_lo, c_hi = min3(P[:, 1]), max3(P[:, 1])
         else:
-            b_lo, b_hi, c_lo, c_hi = self._clipped_bounds(P)
-        x0, x1, y0, y1 = self.pixel_window(b_lo, b_hi, c_lo, c_hi)
+            b_lo, b_hi, c_lo, c_hi = self._projected_bounds(P)
+            # A move of the world point by `slack` at depth d moves its projection by up to this
+            with np.errstate(invalid="ignore", divide="ignore"):
+                slack = slack * (self.w + self.q_max()) / np.maximum(d_lo, self.near)
+        x0, x1, y0, y1 = self.pixel_window(b_lo, b_hi, c_lo, c_hi, slack)
         # Wholly in front of the near plane or beyond the far one: nothing to see
-        gone = (d.max(axis=0) < self.near) | (d.min(axis=0) > self.far * (1 + 1e-9))
+        gone = (d_hi < self.near) | (d_lo > self.far * (1 + 1e-6))
         x1 = np.where(gone, x0, x1)
         return x0, x1, y0, y1
+
+    def _projected_bounds(self, P: NDArray):
+        """Plane bounds of the perspective projections of triangles (3, 3, T): of their corners
+        where all lie beyond the near plane, else of the triangle clipped there."""
+        w = self.w
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            b = w * P[:, 0] / P[:, 2]
+            c = w * P[:, 1] / P[:, 2]
+        bounds = [min3(b), max3(b), min3(c), max3(c)]
+        crossing = np.flatnonzero(~(min3(P[:, 2]) >= self.near))  # NaN: clipped too
+        if len(crossing):
+            for bound, clipped in zip(bounds, self._clipped_bounds(P[..., crossing])):
+                bound[crossing] = clipped
+        return bounds
 
     def _clipped_bounds(self, P: NDArray):
         """Plane bounds of the perspective projections of triangles (3, 3, T) clipped by the
@@ -181,7 +219,7 @@ class Screen:
         corners = np.stack(np.meshgrid(*zip(box[0], box[1]), indexing="ij"), axis=-1).reshape(-1, 3)
         cam = self.to_camera(corners)
         depth_lo = float(cam[:, 2].min())
-        if cam[:, 2].max() < self.near or depth_lo > self.far * (1 + 1e-9):
+        if cam[:, 2].max() < self.near or depth_lo > self.far * (1 + 1e-6):
             return (rx0, rx0, ry0, ry0), depth_lo
         if self.orthographic:
             b, c = cam[:, 0], cam[:, 1]
@@ -189,5 +227,6 @@ class Screen:
             return (rx0, rx1, ry0, ry1), depth_lo
         else:
             b, c = self.w * cam[:, 0] / cam[:, 2], self.w * cam[:, 1] / cam[:, 2]
-        x0, x1, y0, y1 = self.pixel_window(b.min(), b.max(), c.min(), c.max())
+        size = float(np.abs(cam).max())
+        x0, x1, y0, y1 = self.pixel_window(b.min(), b.max(), c.min(), c.max(), 1e-9 * (size + abs(self.w)))
         return (int(x0), int(x1), int(y0), int(y1)), depth_lo

@@ -177,3 +177,130 @@ def test_a_worker_with_another_bpy_is_refused(animation, tmp_path):
     assert str(caught.value) == (f"worker {other}: bpy 3.6.0 (the client has {metadata.version('bpy')}); "
                                  "every worker needs the client's versions")
     assert os.listdir(tmp_path) == []
+
+
+# -- issue 22: the same image on a cluster, its report, no copy left behind ----------------------
+
+#: A plane textured from ``//ext/tex.png`` (a file beside the .blend, not packed) and a ball whose
+#: texture ``//ext/missing.png`` does not exist (magenta, and a report line), 64x48.
+TEXTURED = r"""
+import math, os, sys
+import bpy
+import numpy as np
+bpy.ops.wm.read_homefile(use_empty=True)
+scene = bpy.context.scene
+scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 64, 48, 100
+camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+camera.location, camera.rotation_euler = (0, -6, 2), (math.radians(72), 0, 0)
+scene.collection.objects.link(camera)
+scene.camera = camera
+blend = sys.argv[-1]
+folder = os.path.join(os.path.dirname(blend), "ext")
+os.makedirs(folder, exist_ok=True)
+image = bpy.data.images.new("tex", 8, 8)
+pixels = np.zeros((8, 8, 4), np.float32)
+pixels[..., 0] = np.linspace(0, 1, 8)[None, :]
+pixels[..., 1] = np.linspace(0, 1, 8)[:, None]
+pixels[..., 3] = 1
+image.pixels[:] = pixels.ravel()
+image.filepath_raw = os.path.join(folder, "tex.png")
+image.file_format = "PNG"
+image.save()
+def textured(name, path):
+    material = bpy.data.materials.new(name)
+    material.use_nodes = True
+    tree = material.node_tree
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.image = bpy.data.images.load(path, check_existing=False) if os.path.exists(path) else bpy.data.images.new(name, 4, 4)
+    if not os.path.exists(path):
+        node.image.source = "FILE"
+        node.image.filepath = path
+    tree.links.new(node.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    return material
+bpy.ops.mesh.primitive_plane_add(size=4, location=(0, 0, 0), rotation=(math.radians(90), 0, 0))
+plane = bpy.context.active_object
+plane.data.materials.append(textured("Textured", os.path.join(folder, "tex.png")))
+plane.pass_index = 1
+bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(1.2, -1, 1.2))
+ball = bpy.context.active_object
+ball.data.materials.append(textured("Missing", os.path.join(folder, "missing.png")))
+ball.pass_index = 2
+bpy.ops.file.make_paths_relative()
+bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True, relative_remap=True)
+"""
+
+
+def test_cluster_finds_relative_textures_reports_and_leaves_no_copy(tmp_path):
+    folder = tmp_path / "project"
+    folder.mkdir()
+    blend = folder / "textured.blend"
+    subprocess.run([sys.executable, "-c", TEXTURED, str(blend)], check=True, capture_output=True, timeout=RUN_SECONDS)
+    assert (folder / "ext" / "tex.png").is_file()
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    env = {**os.environ, "TMPDIR": str(temp)}
+    run = lambda *args: subprocess.run([sys.executable, "-m", "rtcore", "render", str(blend), *map(str, args)],  # noqa: E731
+                                       cwd=ROOT, capture_output=True, text=True, timeout=RUN_SECONDS, env=env)
+    serial = run("-o", tmp_path / "serial.exr", "--passes", "combined,index", "-q")
+    cluster = run("-o", tmp_path / "cluster.exr", "--passes", "combined,index", "--frames", "1-1", "--cluster",
+                  "local:1")
+    assert serial.returncode == 0 and cluster.returncode == 0, (serial.stderr, cluster.stderr)
+    # The same image: the texture found beside the original .blend, not magenta
+    assert_same_exr(tmp_path / "cluster.exr", tmp_path / "serial.exr")
+    image = read_exr(tmp_path / "cluster.exr")
+    green = image["combined"][..., 1][image["index"] == 1]
+    assert green.size and np.ptp(green) > 0.02, green  # the texture's green ramp (magenta has no green)
+    # The export report (the missing texture) reaches the user as in the serial render
+    report = [line for line in serial.stderr.splitlines() if line.strip()]
+    assert any("image Missing is missing" in line for line in report), serial.stderr
+    assert all(line in cluster.stderr.splitlines() for line in report), cluster.stderr
+    # No private copy of the .blend left in the temporary folder
+    assert not [p.name for p in temp.rglob("rtcore-blend-*")], list(temp.rglob("*"))
+
+
+#: lib.blend holds a collection Props; main.blend instances it (linked, relative path) and has a camera.
+LINKED = r"""
+import bpy, sys, os
+folder = sys.argv[-1]
+bpy.ops.wm.read_homefile(use_empty=True)
+coll = bpy.data.collections.new("Props")
+bpy.context.scene.collection.children.link(coll)
+mesh = bpy.data.meshes.new("m")
+mesh.from_pydata([(0, 0, 0), (1, 0, 0), (0, 0, 1)], [], [(0, 1, 2)])
+coll.objects.link(bpy.data.objects.new("Tri", mesh))
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(folder, "lib.blend"))
+bpy.ops.wm.read_homefile(use_empty=True)
+with bpy.data.libraries.load(os.path.join(folder, "lib.blend"), link=True, relative=True) as (src, dst):
+    dst.collections = ["Props"]
+empty = bpy.data.objects.new("PropsInstance", None)
+empty.instance_type, empty.instance_collection = "COLLECTION", dst.collections[0]
+bpy.context.scene.collection.objects.link(empty)
+camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+camera.location, camera.rotation_euler = (0.3, -5, 0.3), (1.5708, 0, 0)
+bpy.context.scene.collection.objects.link(camera)
+bpy.context.scene.camera = camera
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(folder, "main.blend"), relative_remap=True)
+"""
+
+
+def test_a_missing_library_is_named_in_the_report(tmp_path):
+    subprocess.run([sys.executable, "-c", LINKED, str(tmp_path)], check=True, capture_output=True, timeout=RUN_SECONDS)
+    found = rtcore("render", tmp_path / "main.blend", "-o", tmp_path / "found.exr", "--width", "32")
+    assert found.returncode == 0 and "is missing" not in found.stderr, found.stderr
+    (tmp_path / "lib.blend").unlink()
+    done = rtcore("render", tmp_path / "main.blend", "-o", tmp_path / "o.exr", "--width", "32")
+    assert done.returncode == 0, done.stderr
+    assert "library //lib.blend: skipped: the file is missing: what the .blend links from it (Props)" in done.stderr
+
+
+def test_a_directory_or_fifo_given_as_blend_says_what_it_is(tmp_path):
+    folder = tmp_path / "shot.blend"
+    folder.mkdir()
+    fifo = tmp_path / "pipe.blend"
+    os.mkfifo(fifo)
+    for path, what in ((folder, "is a directory"), (fifo, "is a FIFO")):
+        for extra in ((), ("--frames", "1-2", "--cluster", "local:1")):
+            done = rtcore("render", path, "-o", tmp_path / "o_####.exr", *extra)
+            assert done.returncode == 1, done.stderr
+            lines = done.stderr.strip().splitlines()
+            assert lines == [f"rtcore: error: {path}: {what}, not a .blend file"], (extra, done.stderr)

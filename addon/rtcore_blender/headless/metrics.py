@@ -26,7 +26,10 @@ ties: ``both / (both + blamed on it)``; the verdict (:mod:`.verdict`) reads it,
 with ``both`` (the pixels both engines see it on), ``blamed_on_edges`` (those
 of its blamed pixels on an edge of it in both images: their 8 neighbours hold
 both a hit and a miss in rtcore's mask of it and in Cycles': its outline and
-the edges of its holes, where the two engines put an edge a pixel apart).
+the edges of its holes, where the two engines put an edge a pixel apart) and
+``blamed_stipple`` (those where only Cycles sees it, none of their 8 neighbours
+showing it in Cycles' image: a dot of the stipple Cycles' one sample leaves on
+an opacity below the alpha threshold).
 """
 
 from __future__ import annotations
@@ -41,6 +44,18 @@ from . import BlendError
 #: Two objects seen at relative depths closer than this in a differing pixel are
 #: a tie on a shared edge, not a wrong object.
 TIE_RELATIVE_DEPTH = 1e-4
+
+#: Two objects are *coincident* (the same surface twice: duplicates at one place, a cylinder
+#: capped by a cube's faces) where the engines see one and the other at the same depth, away from
+#: a shared edge, on this many pixels or more (one: the boxes are the evidence, and at 160 px wide
+#: bv_testing's coincident cylinder shows on 9), and they are solids whose world boxes nest with a
+#: face plane in common (the export's ``boxes``, :func:`nested_solids`; a flat decal on a floor is
+#: judged alone). Which of coincident surfaces a ray reports is each engine's tie-break (measured
+#: on bv_testing.blend: three cubes on [-1, 1]^3 and two cylinders capped by their faces; Cycles
+#: shows the cube Cube on 5 % of their union, rtcore on 34 %): judged as one object, their union
+#: (:func:`coincident_groups`).
+COINCIDENT_MIN_PIXELS = 1
+COINCIDENT_BOUNDS = 1e-4
 
 #: Normals on flat faces must agree with Cycles' within this angle (degrees).
 NORMAL_LIMIT_DEG = 0.1
@@ -127,12 +142,14 @@ def _meets(own: NDArray, other: NDArray) -> NDArray:
     return found
 
 
-def classify(rt: Rendered, cy: Rendered, approximated=()) -> PixelKinds:
+def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None) -> PixelKinds:
     """Sort the pixels by what the two engines see there (the module's four kinds).
 
     ``approximated``: the pass indices of objects rtcore traces other than as
     Cycles' mesh (analytic shapes); a coplanar pixel between one of them and
-    an exact object is blamed on the approximated one only."""
+    an exact object is blamed on the approximated one only. ``grazes`` (H, W) bool:
+    differing pixels where a ray within the cameras' agreement of the sample point sees
+    what Cycles sees (:func:`.bridge.grazing_pixels`): ties, nobody's fault."""
     a, b = rt.index, cy.index
     same = (a == b) & (a > 0)
     differ = a != b
@@ -148,9 +165,11 @@ def classify(rt: Rendered, cy: Rendered, approximated=()) -> PixelKinds:
     approx = np.asarray(sorted(approximated), dtype=np.int64)
     approx_a, approx_b = np.isin(a, approx), np.isin(b, approx)
     one_side = approx_a ^ approx_b
-    return PixelKinds(same=same, ties=ties, coplanar=coplanar,
-                      nearer=rt_nearer & ~same_depth, farther=differ & ~rt_nearer & ~same_depth,
-                      coplanar_rt=coplanar & (~one_side | approx_a), coplanar_cy=coplanar & (~one_side | approx_b))
+    kept = ~(differ & grazes) if grazes is not None else np.ones_like(differ)
+    return PixelKinds(same=same, ties=ties | ~kept, coplanar=coplanar & kept,
+                      nearer=rt_nearer & ~same_depth & kept, farther=differ & ~rt_nearer & ~same_depth & kept,
+                      coplanar_rt=coplanar & (~one_side | approx_a) & kept,
+                      coplanar_cy=coplanar & (~one_side | approx_b) & kept)
 
 
 def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray,
@@ -169,6 +188,7 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
     farther = int((kinds.farther & mask_cy).sum())
     coplanar = int((((kinds.coplanar_rt & mask_rt) | (kinds.coplanar_cy & mask_cy))).sum())
     blamed = nearer + farther + coplanar
+    edges = _blamed_on_edges(mask_rt, mask_cy, blamed_at)
     return {
         "pixels_rtcore": int(mask_rt.sum()),
         "pixels_cycles": int(mask_cy.sum()),
@@ -180,7 +200,8 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
         "farther": farther,
         "coplanar": coplanar,
         "blamed": blamed,
-        "blamed_on_edges": _blamed_on_edges(mask_rt, mask_cy, blamed_at),
+        "blamed_on_edges": int(edges.sum()),
+        "blamed_stipple": int((blamed_at & mask_cy & ~mask_rt & _alone(mask_cy)).sum()),
         "ties": int((kinds.ties & union).sum()),
         "depth_abs": _stats(abs_err),
         "depth_rel": _stats(rel_err),
@@ -190,14 +211,27 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
     }
 
 
-def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> int:
-    """The pixels of ``blamed_at`` (H, W) on an edge of the object seen at ``mask_rt`` by
+def _alone(mask: NDArray) -> NDArray:
+    """(H, W) bool: the pixels none of whose eight neighbours is in ``mask`` (H, W)."""
+    H, W = mask.shape
+    padded = np.pad(mask, 1, constant_values=False)
+    near = np.zeros((H, W), dtype=bool)
+    for dy in range(3):
+        for dx in range(3):
+            if dy != 1 or dx != 1:
+                near |= padded[dy:dy + H, dx:dx + W]
+    return ~near
+
+
+def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> NDArray:
+    """(H, W) bool: the pixels of ``blamed_at`` (H, W) on an edge of the object seen at ``mask_rt`` by
     rtcore and ``mask_cy`` by Cycles (H, W) in both images: their 8 neighbours hold both a
     hit and a miss in each mask (so a pixel wrong on its own, or a chunk wrong in one image
     only, is no edge). Computed in the bounding box of the three, grown by one."""
+    out = np.zeros(blamed_at.shape, dtype=bool)
     rows, cols = np.nonzero(mask_rt | mask_cy | blamed_at)
     if not len(rows):
-        return 0
+        return out
     y0, y1, x0, x1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
     h, w = y1 - y0, x1 - x0
     on_edges = blamed_at[y0:y1, x0:x1].copy()
@@ -214,10 +248,11 @@ def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> 
                 any_hit |= shifted
                 any_miss |= ~shifted
         on_edges &= any_hit & any_miss
-    return int(on_edges.sum())
+    out[y0:y1, x0:x1] = on_edges
+    return out
 
 
-def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None) -> dict:
+def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
     Every pixel whose object differs is a tie, coplanar, nearer or farther
@@ -232,6 +267,8 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         Pass index -> facts about the object (``names``, ``kind``, ``flat``,
         ``shapes``: which are exact, :data:`EXACT_SHAPES`, and which
         approximated), copied into the per-object results.
+    grazes : (H, W) bool, optional
+        Differing pixels that are ties all the same (:func:`classify`).
 
     Returns
     -------
@@ -248,8 +285,10 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         raise BlendError(f"rtcore rendered {rt.index.shape[::-1]} pixels, Cycles {cy.index.shape[::-1]}")
     objects = objects or {}
     a, b = rt.index, cy.index
-    approximated = {k for k, f in objects.items() if f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES}
-    kinds = classify(rt, cy, approximated)
+    # Analytic shapes, and cut-outs of interpolated textures (their fringe is Cycles' random sample)
+    approximated = {k for k, f in objects.items()
+                    if (f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES) or f.get("cutout_fringe")}
+    kinds = classify(rt, cy, approximated, grazes)
     interior = face_interior(cy)
     overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)
     differ = a != b
@@ -261,6 +300,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         coplanar=int(kinds.coplanar.sum()),
         ties=int(kinds.ties.sum()),
         ties_fraction=float(kinds.ties.sum() / a.size),
+        grazes=int((grazes & (a != b)).sum()) if grazes is not None else 0,
     )
     overall["blamed"] = overall["nearer"] + overall["farther"] + overall["coplanar"]
     per_object = {}
@@ -268,8 +308,98 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         k = int(k)
         entry = dict(objects.get(k, {}))
         entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, kinds.same & (a == k)))
+        entry["clustered"] = clustered(b == k)
         per_object[str(k)] = entry
-    return {"overall": overall, "objects": per_object}
+    coincident = []
+    for group in coincident_groups(a, b, kinds, objects):
+        entry = _group_metrics(rt, cy, kinds, interior, group)
+        entry["shapes"] = sorted({s for k in group for s in objects.get(k, {}).get("shapes") or ()})
+        entry["names"] = [n for k in group for n in objects.get(k, {}).get("names") or ()]
+        for k in group:
+            per_object[str(k)]["coincident"] = len(coincident)
+        coincident.append(entry)
+    return {"overall": overall, "objects": per_object, "coincident": coincident}
+
+
+def nested_solids(one: dict, other: dict) -> bool:
+    """Whether an object of each of two pass indices fills a solid world box (no flat side) and
+    one box holds the other with a face plane in common (their facts' ``boxes``, within
+    :data:`COINCIDENT_BOUNDS` of the larger's size): duplicates, or a cylinder capped by a cube's
+    faces; a decal (flat) on a floor never."""
+    a = np.asarray(one.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(-1, 1, 2, 3)
+    b = np.asarray(other.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(1, -1, 2, 3)
+    if not a.size or not b.size:
+        return False
+    with np.errstate(invalid="ignore"):
+        ext_a, ext_b = a[..., 1, :] - a[..., 0, :], b[..., 1, :] - b[..., 0, :]
+        tol = COINCIDENT_BOUNDS * np.maximum(ext_a.max(-1), ext_b.max(-1))[..., None]
+        solid = (ext_a > tol).all(-1) & (ext_b > tol).all(-1)
+        a_in_b = ((a[..., 0, :] >= b[..., 0, :] - tol) & (a[..., 1, :] <= b[..., 1, :] + tol)).all(-1)
+        b_in_a = ((b[..., 0, :] >= a[..., 0, :] - tol) & (b[..., 1, :] <= a[..., 1, :] + tol)).all(-1)
+        face = (np.abs(a - b) <= tol[..., None, :]).any(axis=(-1, -2))
+    return bool((solid & (a_in_b | b_in_a) & face & np.isfinite(tol[..., 0])).any())
+
+
+def clustered(mask: NDArray) -> float | None:
+    """The share of the pixels of ``mask`` (H, W) that have one of their four neighbours in it too:
+    about 1 for a surface, ``1 − (1 − p)^4`` for a stipple of density ``p`` (Cycles' one sample
+    stopping at random on an opacity below the alpha threshold: 0.25 at p = 0.07). None if empty."""
+    if not mask.any():
+        return None
+    padded = np.pad(mask, 1, constant_values=False)
+    H, W = mask.shape
+    near = padded[:H, 1:W + 1] | padded[2:, 1:W + 1] | padded[1:H + 1, :W] | padded[1:H + 1, 2:]
+    return float((near & mask).sum() / mask.sum())
+
+
+def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) -> list[list[int]]:
+    """Pass indices whose surfaces coincide (the rule of :data:`COINCIDENT_MIN_PIXELS`), grouped:
+    each group's objects are linked by coplanar pixels, pairwise, through the group.
+
+    Parameters
+    ----------
+    a, b : (H, W) int
+        rtcore's and Cycles' pass indices.
+    kinds : PixelKinds
+        :func:`classify`'s pixels.
+    objects : dict
+        Pass index -> facts (``boxes``: only nested solids coincide, :func:`nested_solids`).
+    """
+    pa, pb = a[kinds.coplanar], b[kinds.coplanar]
+    if not len(pa):
+        return []
+    pairs, counts = np.unique(np.stack((np.minimum(pa, pb), np.maximum(pa, pb)), axis=1), axis=0,
+                              return_counts=True)
+    parent: dict[int, int] = {}
+
+    def root(k):
+        while parent.setdefault(k, k) != k:
+            k = parent[k]
+        return k
+
+    # Link the nested solids seen at one depth on enough pixels
+    for (i, j), n in zip(pairs.tolist(), counts.tolist()):
+        if n >= COINCIDENT_MIN_PIXELS and nested_solids(objects.get(i, {}), objects.get(j, {})):
+            parent[root(i)] = root(j)
+    groups: dict[int, list[int]] = {}
+    for k in list(parent):
+        groups.setdefault(root(k), []).append(k)
+    return sorted(sorted(g) for g in groups.values() if len(g) > 1)
+
+
+def _group_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray, group: list[int]) -> dict:
+    """:func:`_mask_metrics` of coincident objects taken as one (a pixel where the engines see two
+    of them is a pixel both see the group on), with each member's share of the group's pixels."""
+    mask_rt, mask_cy = np.isin(rt.index, group), np.isin(cy.index, group)
+    inside = mask_rt & mask_cy
+    merged = PixelKinds(same=kinds.same | inside, ties=kinds.ties & ~inside, coplanar=kinds.coplanar & ~inside,
+                        nearer=kinds.nearer & ~inside, farther=kinds.farther & ~inside,
+                        coplanar_rt=kinds.coplanar_rt & ~inside, coplanar_cy=kinds.coplanar_cy & ~inside)
+    entry = _mask_metrics(rt, cy, merged, interior, mask_rt, mask_cy, inside)
+    entry["indices"] = list(group)
+    entry["shares"] = {str(k): {"rtcore": float((rt.index == k).sum() / max(mask_rt.sum(), 1)),
+                                "cycles": float((cy.index == k).sum() / max(mask_cy.sum(), 1))} for k in group}
+    return entry
 
 
 def face_interior(r: Rendered) -> NDArray:

@@ -98,6 +98,8 @@ class _Reader:
         if kind in GRAPH_NODES:
             inputs = {field: self.value(node, _socket(node, names), field)
                       for field, names in SHADER_SOCKETS[kind].items() if _socket(node, names) is not None}
+            if hasattr(node, "distribution"):  # GGX or MULTI_GGX: whether its lobes preserve energy (rtcore.bsdf)
+                inputs["distribution"] = node.distribution
             return getattr(m, GRAPH_NODES[kind])(**inputs)
         if kind in ("MIX_SHADER", "ADD_SHADER"):
             parts = [self.linked_shader(node, k, depth) for k in ((1, 2) if kind == "MIX_SHADER" else (0, 1))]
@@ -109,6 +111,12 @@ class _Reader:
         if kind == "HOLDOUT":
             # Cycles' holdout: no light, and alpha cleared (a surface all Holdout: see opacity.holdout_weight)
             self.notes.append(f"{node.name}: shaded black (Cycles also clears the alpha where it is a holdout)")
+            return None
+        if kind == "GROUP" and not any(n.type == "GROUP_OUTPUT" for n in getattr(node.node_tree, "nodes", ())):
+            # A group with no tree or no output (a missing linked library leaves an empty one, even
+            # where the evaluated copy no longer says is_missing): Cycles makes no closure of it
+            self.notes.append(f"{node.name}: its node group is missing or has no output: no closure (black), "
+                              "as in Cycles")
             return None
         self.notes.append(f"shader node {node.name} ({kind}) is not supported: the material's viewport colour used")
         return m.Diffuse(m.Constant(self.viewport_color))
