@@ -25,7 +25,9 @@ and rtcore ignore (Bezier, NURBS: their control points are the keys) are noted
 in the report with the reason.
 
 The exporter calls :func:`add_instance` for instances of ``KINDS`` and
-:func:`add_hair` for every instance that shows particles.
+:func:`add_hair` for every instance that shows particles; their shapes are cached
+and placed (a zero scale included) by :mod:`.placement`, their visibility and
+pass index come from :mod:`.visibility`.
 """
 
 from __future__ import annotations
@@ -249,77 +251,70 @@ def hair_shape(obj, system, mode: str, notes: list[str], style=("round", strands
 # -- into the scene ----------------------------------------------------------------------------
 
 
-def add_instance(exporter, inst, obj, name: str, matrix) -> None:
-    """Export one point-cloud or Curves instance into ``exporter.scene`` (shapes cached by geometry)."""
+def add_instance(placement, seen, material_name, inst, obj, name: str, matrix) -> None:
+    """Export one point-cloud or Curves instance through ``placement`` (a :class:`.placement.Placement`:
+    shapes cached by geometry), with ``seen``'s pass index (a :class:`.visibility.Visibility`) and
+    ``material_name(material)``, the name the scene gives a Blender material."""
     data = obj.data
     kind = "points" if obj.type == "POINTCLOUD" else "curves"
-    style = curve_style(exporter.depsgraph.scene)
+    style = curve_style(seen.depsgraph.scene)
     key = (kind, data.as_pointer(), data.name, len(data.points)) + ((style,) if kind == "curves" else ())
     if kind == "points":
-        placed = cached_shape(exporter, key, obj.name, lambda notes: point_cloud_shape(data, notes), name)
+        placed = cached_shape(placement, key, obj.name, lambda notes: point_cloud_shape(data, notes), name)
     else:
-        placed = cached_shape(exporter, key, obj.name, lambda notes: curves_shape(data, notes, style), name)
+        placed = cached_shape(placement, key, obj.name, lambda notes: curves_shape(data, notes, style), name)
     if placed is not None:
         material = data.materials[0] if len(data.materials) and data.materials[0] is not None else None
-        add_to_scene(exporter, placed, name, matrix, inst, material)
+        index = seen.pass_index(inst)  # (before the material: the report's order)
+        placement.place(name, matrix, key, [(placed, material_name(material), index)], key, lambda: [None])
 
 
-def add_hair(exporter, inst) -> None:
+def add_hair(placement, seen, material_name, inst) -> None:
     """Export the particle hair of one instance that shows particles (one scene object per system,
     named ``object/system``); emitter paths, which Cycles does not draw, are reported."""
     obj = inst.object
     name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
-    systems = hair_systems(obj, exporter.mode)
-    if not systems or exporter.hidden(inst):
+    systems = hair_systems(obj, seen.mode)
+    if not systems or seen.hidden(inst):
         return
-    view_layer = getattr(exporter.depsgraph, "view_layer_eval", None)
+    report = placement.report
+    view_layer = getattr(seen.depsgraph, "view_layer_eval", None)
     for system, is_hair in systems:
         label = f"{name}/{system.name}"
         if not is_hair:
-            exporter.report.add(label, "skipped", "particle paths of an emitter: Cycles does not render them either")
+            report.add(label, "skipped", "particle paths of an emitter: Cycles does not render them either")
             continue
         if not getattr(view_layer, "use_strand", True):
-            exporter.report.add(label, "skipped", "the view layer does not render hair (Strands off)")
+            report.add(label, "skipped", "the view layer does not render hair (Strands off)")
             continue
-        style = curve_style(exporter.depsgraph.scene)
-        key = ("hair", obj.original.name, system.name, exporter.mode, inst.is_instance, style)
-        placed = cached_shape(exporter, key, obj.name,
-                              lambda notes: hair_shape(obj, system, exporter.mode, notes, style), label)
+        style = curve_style(seen.depsgraph.scene)
+        key = ("hair", obj.original.name, system.name, seen.mode, inst.is_instance, style)
+        placed = cached_shape(placement, key, obj.name,
+                              lambda notes: hair_shape(obj, system, seen.mode, notes, style), label)
         if placed is None:
             continue
         slot = int(system.settings.material) - 1
         slots = obj.material_slots
         material = slots[slot].material if 0 <= slot < len(slots) else None
-        add_to_scene(exporter, placed, label, np.array(inst.matrix_world, dtype=np.float64), inst, material)
+        index = seen.pass_index(inst)
+        placement.place(label, np.array(inst.matrix_world, dtype=np.float64), key,
+                        [(placed, material_name(material), index)], key, lambda: [None])
 
 
-def cached_shape(exporter, key, owner: str, make, name: str):
-    """The shape of ``key`` from the exporter's cache (made by ``make(notes)`` the first time), or None
+def cached_shape(placement, key, owner: str, make, name: str):
+    """The shape of ``key`` from the placement's cache (made by ``make(notes)`` the first time), or None
     when it has nothing to trace (then ``name`` is reported with the reason, at the end of the export
-    unless ``name`` instances something: ``exporter.faceless``)."""
-    cache = exporter.cache
-    if key not in cache.shapes:
-        notes = cache.notes[key] = []
-        cache.shapes[key] = make(notes)
-        cache.built += 1
-    for note in cache.notes.get(key, ()):
-        exporter.report.add(owner, "approximated", note)
-    cache.owners.setdefault(key, set()).add(owner)
-    kind, shape = cache.shapes[key]
+    unless ``name`` instances something: ``placement.faceless``)."""
+    def build(notes):
+        made = make(notes)
+        placement.cache.built += 1
+        return made
+
+    kind, shape = placement.cached(key, [owner], build)
     if shape is None:
         # Reported at the end unless the object instances something (a node tree's mesh), as
         # the exporter reports faceless meshes
-        exporter.faceless[name] = kind
+        placement.faceless[name] = kind
         return None
-    exporter.report.count(kind)
+    placement.report.count(kind)
     return shape
-
-
-def add_to_scene(exporter, shape, name: str, matrix, inst, material) -> None:
-    """``shape`` placed by ``matrix`` as scene object ``name`` with the instance's pass index
-    (the exporter's rule: 0 for a holdout)."""
-    index = exporter.pass_index(inst) if hasattr(exporter, "pass_index") else int(inst.object.pass_index)
-    placed = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
-    namer = getattr(exporter, "material_name", None)
-    material_name = namer(material) if namer is not None else (material.name if material is not None else None)
-    exporter.scene.add(placed, name=name, index=index, material=material_name)

@@ -1,0 +1,49 @@
+"""Blender lights as rtcore lights (kind, size, colour and power as Cycles reads them), and the world's light.
+
+The unit conversions and the settings beyond colour and power are in
+:mod:`.light_units`; the Emission node of a light's node tree and the world's
+Background node are read by :mod:`.material`.
+"""
+
+from __future__ import annotations
+
+from .core import rtcore
+from .light_units import light_exposure, light_notes, light_shape_extras, light_tint, unnormalized_factor
+from .material import export_world, light_emission
+
+
+def add_light(scene, report, obj, name, matrix):
+    """Add light object ``obj`` as ``name`` at ``matrix`` (4, 4) to ``scene``, or a report line saying why not."""
+    light = obj.data
+    kind = light.type.lower()
+    extra = {}
+    if light.type in ("POINT", "SPOT"):
+        extra["size"] = float(light.shadow_soft_size)
+    if light.type == "SPOT":
+        extra.update(spot_size=float(light.spot_size), spot_blend=float(light.spot_blend))
+    if light.type == "AREA":
+        extra.update(size=float(light.size), size_y=float(light.size_y), shape=light.shape)
+    if kind not in rtcore.scene.LIGHT_KINDS:
+        report.add(name, "skipped", f"light type {light.type} is not supported")
+        return
+    if getattr(getattr(light, "cycles", None), "is_portal", False):
+        report.add(name, "skipped", "a Cycles light portal emits no light")
+        return
+    extra.update(light_shape_extras(light))
+    for note in light_notes(light):
+        report.add(name, "approximated", note)
+    color, energy = light_emission(light, report)
+    color = tuple(c * t for c, t in zip(color, light_tint(light)))
+    energy *= light_exposure(light) * unnormalized_factor(light, matrix)
+    scene.lights.append(rtcore.Light(kind=kind, name=name, color=color, energy=energy, matrix=matrix, **extra))
+    report.count("lights")
+
+
+def world_light(world, report):
+    """The scene's ``world`` as an :class:`rtcore.World` that lights the surfaces, as Cycles'
+    background light does (black without a world); ``report`` receives what was approximated."""
+    if world is None:
+        return rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
+    out = export_world(world, report)
+    out.lights_surfaces = True  # Cycles' background light
+    return out

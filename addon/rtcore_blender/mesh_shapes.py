@@ -1,0 +1,144 @@
+"""Evaluated mesh arrays into rtcore shapes: recognised primitives, sphere facets, cut-outs, material parts.
+
+An object's "rtcore primitive" panel (:func:`primitive_settings`) says what its
+mesh becomes: Auto recognises Blender's primitive meshes (:mod:`.recognize`), Mesh
+keeps the triangles, the others force an analytic shape; a sphere's facets show
+when the render resolves them, and an alpha mask keeps the opaque part. The
+arrays are those of :func:`.meshes.mesh_arrays`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from . import cutout, recognize
+from .core import rtcore
+from .errors import ExportSkip
+from .material import VertexAlphaMask
+from .meshes import mesh_arrays
+
+
+def shaded_smooth(arrays) -> bool:
+    """Whether every triangle of the mesh arrays is shaded smooth."""
+    smooth = arrays.get("smooth")
+    return bool(len(smooth) and smooth.all()) if smooth is not None else True
+
+
+def mesh_shape(arrays):
+    colors = arrays.get("colors") or {}  # for Color Attribute nodes (rtcore.shade)
+    default = arrays.get("default_color") or ""
+    return rtcore.Mesh(
+        arrays["vertices"],
+        arrays["faces"],
+        normals=arrays["normals"],
+        uvs=arrays["uvs"],
+        smooth=arrays["normals"] is not None,
+        colors=colors,
+        default_color=default if default in colors else "",
+    )
+
+
+def part_arrays(arrays, pick) -> dict:
+    """The mesh arrays of the triangles ``pick`` (F,) bool, with only the vertices they use."""
+    faces = arrays["faces"][pick]
+    used, faces = np.unique(faces, return_inverse=True)
+    out = {"vertices": arrays["vertices"][used], "faces": faces.reshape(-1, 3)}
+    for name in ("normals", "uvs", "material_index", "smooth"):
+        value = arrays.get(name)
+        out[name] = None if value is None else value[pick]
+    out["colors"] = {k: v[pick] for k, v in (arrays.get("colors") or {}).items()}
+    out["default_color"] = arrays.get("default_color", "")
+    return out
+
+
+def content_digest(arrays, primitive: str, quadric) -> str:
+    """A hash of a mesh's arrays and its primitive setting (same hash, same shape)."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(repr((primitive, quadric)).encode())
+    for name in ("vertices", "faces", "normals", "uvs"):
+        value = arrays[name]
+        h.update(name.encode() + (b"-" if value is None else np.ascontiguousarray(value).tobytes()))
+    for name, value in sorted((arrays.get("colors") or {}).items()):  # colour attributes (shade reads them)
+        h.update(name.encode() + np.ascontiguousarray(value).tobytes())
+    h.update(b"default colour " + str(arrays.get("default_color") or "").encode())
+    return h.hexdigest()
+
+
+def primitive_settings(obj):
+    """(primitive, quadric coefficients) of an object's "rtcore primitive" panel,
+    read from the original object (the user's choice; evaluated copies may lag)."""
+    original = getattr(obj, "original", None) or obj
+    settings = getattr(original, "rtcore", None)
+    if settings is None:
+        return "AUTO", None
+    return settings.primitive, tuple(settings.quadric)
+
+
+def primitive_from_arrays(arrays, primitive: str, quadric):
+    """``(kind, shape)`` for an object's mesh arrays and its primitive setting."""
+    if primitive in ("AUTO", "MESH") and not np.isfinite(arrays["vertices"]).all():
+        raise ExportSkip("the evaluated mesh has vertex positions that are NaN or infinite")
+    if primitive == "AUTO":
+        found = recognize.recognize(arrays["vertices"], arrays["faces"], smooth=shaded_smooth(arrays))
+        if found is not None:
+            return found
+        return "mesh", mesh_shape(arrays)
+    if primitive == "MESH":
+        return "mesh", mesh_shape(arrays)
+    return primitive.lower(), recognize.forced_primitive(primitive, arrays["vertices"], quadric)
+
+
+def analytic_from_mesh(mesh, primitive, quadric):
+    """The analytic primitive of a mesh under the object's setting, or None."""
+    if primitive == "MESH":
+        return None
+    if primitive in ("PLANE", "QUADRIC"):
+        return recognize.forced_primitive(primitive, np.zeros((0, 3)), quadric)
+    arrays = mesh_arrays(mesh)
+    if primitive == "AUTO":
+        found = recognize.recognize(arrays["vertices"], arrays["faces"], smooth=shaded_smooth(arrays))
+        return None if found is None else found[1]
+    return recognize.forced_primitive(primitive, arrays["vertices"], quadric)
+
+
+def sphere_or_facets(kind, shape, matrix, facets, camera):
+    """A sphere Auto recognised, or its mesh where the facets show at the render's resolution through
+    ``camera`` (:func:`.recognize.facets_visible`: Cycles draws them); ``facets``: :attr:`.ShapeCache.facets`."""
+    sphere, deviation, mesh = facets.get(id(shape), (None, 0.0, None))
+    if kind != "sphere" or sphere is not shape or camera is None:
+        return kind, shape
+    M = np.asarray(matrix, dtype=np.float64)
+    scale = float(np.linalg.norm(M[:3, :3], axis=0).max())
+    center = M[:3, :3] @ np.asarray(shape.center, dtype=np.float64) + M[:3, 3]
+    if recognize.facets_visible(deviation * scale, center, float(shape.radius) * scale, camera):
+        return "mesh", mesh
+    return kind, shape
+
+
+def cutout_shape(arrays, mask, notes: list[str], cache):
+    """``("mesh", shape)`` of the opaque texels of ``mask``, ``(reason, None)`` if none is; None: trace it
+    solid. ``notes`` receives what was approximated; ``cache.built`` counts the meshes made."""
+    if isinstance(mask, VertexAlphaMask):  # the triangles clipped by the interpolated opacity
+        clipped, note = cutout.vertex_cutout(arrays, mask)
+        if clipped is not None and not len(clipped["faces"]):
+            return note, None
+        notes.extend([note] if note else [])
+        return None if clipped is None else ("mesh", mesh_shape(clipped))
+    if arrays["uvs"] is None:
+        notes.append(f"alpha mask of {mask.material} needs UVs: traced opaque")
+        return None
+    opaque = mask.opaque()
+    found = cutout.cutout_mesh(arrays["vertices"], arrays["faces"], arrays["uvs"], opaque, mask.extension)
+    if found is None:
+        notes.append(f"alpha mask of {mask.material}: too many texels under the faces: traced opaque")
+        return None
+    vertices, faces = found
+    cache.built += 1
+    if not len(faces):
+        return f"its alpha ({mask.image.name}) is below {mask.threshold:g} everywhere: fully transparent", None
+    exact = "" if mask.interpolation == "Closest" else f" ({mask.interpolation} {cutout.INTERPOLATED_EDGES})"
+    notes.append(f"alpha cut-out: {len(faces) // 2} runs of {mask.image.name} texels with opacity >= "
+                 f"{mask.threshold:g}{exact}")
+    return "mesh", rtcore.Mesh(vertices, faces)

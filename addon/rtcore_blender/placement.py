@@ -1,0 +1,135 @@
+"""Shapes into the scene: the shape cache, and placing a shape by its object's matrix (zero scale included).
+
+Every exporter of geometry (meshes in :mod:`.exporter`, point clouds and strands in
+:mod:`.points_curves`) reads a geometry once into the :class:`ShapeCache` and places
+it with :meth:`Placement.place`: an :class:`rtcore.Instance` of the cached shape, or
+the shape itself under the identity. A matrix with a zero scale flattens what it
+places; Cycles traces a mesh with one user flat in world space and shows nothing of
+a mesh several objects use, which is known once every object is counted
+(:meth:`Placement.add_flattened`, at the end of an export).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .core import rtcore
+
+#: A transform whose linear part has a condition number this large (or a zero or
+#: non-finite one) flattens what it places (a zero scale): see Placement.place.
+FLAT_CONDITION = 1e8
+
+
+def flattening(matrix) -> bool:
+    """Whether the 4x4 ``matrix`` flattens space (its 3x3 part's smallest singular value
+    below 1/FLAT_CONDITION of its largest: relative to the matrix's own scale)."""
+    singular = np.linalg.svd(np.asarray(matrix, dtype=np.float64)[:3, :3], compute_uv=False)
+    return not (np.isfinite(singular).all() and singular[-1] > singular[0] / FLAT_CONDITION)
+
+
+def world_mesh(mesh, matrix):
+    """``mesh`` with ``matrix`` applied to its vertices (flat shaded, its UVs and colour
+    attributes kept), or None when no triangle keeps an area (flattened to a line or point)."""
+    M = np.asarray(matrix, dtype=np.float64)
+    vertices = mesh.vertices @ M[:3, :3].T + M[:3, 3]
+    flat = rtcore.Mesh(vertices, mesh.faces, uvs=mesh.uvs, colors=mesh.colors, default_color=mesh.default_color)
+    if not np.abs(flat.face_normals).any():
+        return None
+    return flat
+
+
+class ShapeCache:
+    """Shapes by geometry key, kept across exports (the viewport re-exports only
+    what changed). ``owner`` remembers which object names each key came from."""
+
+    def __init__(self):
+        self.shapes: dict[tuple, tuple[str, object]] = {}
+        self.owners: dict[tuple, set[str]] = {}
+        self.notes: dict[tuple, list[str]] = {}  # what reading the geometry left out, and why
+        self.facets: dict[int, tuple] = {}  # id of a recognised sphere -> (it, its mesh's deviation, the mesh)
+        self.built = 0  # shapes made from Blender data so far (meshes read, CSG trees)
+
+    def invalidate(self, names) -> int:
+        """Forget the shapes of objects ``names``; returns how many were dropped."""
+        names = set(names)
+        stale = [k for k, owners in self.owners.items() if owners & names]
+        for key in stale:
+            self.shapes.pop(key, None)
+            self.owners.pop(key, None)
+            self.notes.pop(key, None)
+        return len(stale)
+
+    def clear(self):
+        self.shapes.clear()
+        self.owners.clear()
+        self.notes.clear()
+        self.facets.clear()
+
+
+class Placement:
+    """One export's shapes into ``scene``: read through ``cache``, placed by matrix, reported in ``report``."""
+
+    def __init__(self, scene, report, cache: ShapeCache):
+        self.scene = scene
+        self.report = report
+        self.cache = cache
+        self.users: dict[tuple, int] = {}  # geometry key -> objects placing it (see place)
+        self.flattened: list[tuple] = []  # objects under a singular matrix, placed by add_flattened
+        self.flat_meshes: dict[tuple, list] = {}  # shape key -> triangle meshes of its shapes (see place)
+        self.faceless: dict[str, str] = {}  # scene object name -> why it has nothing to trace
+
+    def cached(self, key, owners, make):
+        """``(kind, shape)`` of ``key``, made by ``make(notes)`` the first time; the notes reading it
+        left are reported for ``owners[0]``, and ``owners`` (object names) hold the key in the cache."""
+        cache = self.cache
+        if key not in cache.shapes:
+            notes = cache.notes[key] = []
+            cache.shapes[key] = make(notes)
+        for note in cache.notes.get(key, ()):
+            self.report.add(owners[0], "approximated", note)
+        cache.owners.setdefault(key, set()).update(owners)
+        return cache.shapes[key]
+
+    def place(self, name, matrix, users_key, placed, key, sources):
+        """Add ``placed`` ``[(shape, material, index), ...]``, the shapes of one object, at ``matrix``.
+
+        A singular matrix (a zero scale) flattens them: rtcore's :class:`~rtcore.Instance`
+        is never hit then, while Cycles applies the transform of a mesh only one object
+        uses to its vertices and traces it flat (measured: a sphere of scale (1, 1, 0)
+        seen from above is a disc); a mesh several objects use it instances, and shows
+        nothing. Which of the two is known once every object is counted (``users_key``,
+        its geometry: :meth:`add_flattened`); the triangles (``sources()``: a triangle
+        mesh or None per shape) are read now, once per ``key`` (the shape's cache key),
+        while the depsgraph's instance is alive.
+        """
+        self.users[users_key] = self.users.get(users_key, 0) + 1
+        if flattening(matrix):
+            if key not in self.flat_meshes:
+                self.flat_meshes[key] = sources()
+            self.flattened.append((users_key, name, matrix, placed, self.flat_meshes[key]))
+            return
+        for shape, material, index in placed:
+            shape = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
+            self.scene.add(shape, name=name, index=index, material=material)
+
+    def add_flattened(self):
+        """The objects under a singular matrix: traced flat in world space when their mesh has one user."""
+        for users_key, name, matrix, placed, sources in self.flattened:
+            users = self.users[users_key]
+            if users > 1:
+                kept = [(rtcore.Instance(shape, matrix), material, index) for shape, material, index in placed]
+                kept = [k for k in kept if not k[0].singular]
+                if not kept:
+                    self.report.add(name, "skipped", f"a zero scale flattens it, and its mesh is used by {users} "
+                                    "objects: not seen (as in Cycles, which applies only a single user's transform)")
+            else:
+                kept = [(world_mesh(mesh, matrix), material, index)
+                        for mesh, (_, material, index) in zip(sources, placed) if mesh is not None]
+                kept = [k for k in kept if k[0] is not None]
+                if kept:
+                    self.report.add(name, "mesh", "a zero scale flattens it: its triangles traced in world space "
+                                    "(as Cycles applies the transform of a mesh with one user)")
+                else:
+                    self.report.add(name, "skipped", "a zero scale flattens it to a line or a point: nothing to see")
+            for shape, material, index in kept:
+                self.scene.add(shape, name=name, index=index, material=material)
