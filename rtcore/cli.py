@@ -167,7 +167,9 @@ def cmd_render(args) -> int:
     from .tolerances import TILE_SIZE
 
     # Check the output before spending time on the render
-    out = check_output(args.output)
+    out = check_output(args.output, inputs=(args.scene,))
+    if args.mode == "forward":  # where the photons went: OUT.photons.json
+        check_output(f"{out}.photons.json", suffixes=(), inputs=(args.scene,))
     scene, camera, file_options = scenefile.load(args.scene, width=args.width, height=args.height)
     if camera is None:
         raise CommandError(f"{args.scene}: camera: the scene file has no camera to render from")

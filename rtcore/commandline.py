@@ -95,9 +95,11 @@ def pass_list(text: str) -> tuple[str, ...]:
 # -- outputs and progress -----------------------------------------------------------------
 
 
-def check_output(path: str | os.PathLike, suffixes: tuple[str, ...] | None = None) -> Path:
+def check_output(path: str | os.PathLike, suffixes: tuple[str, ...] | None = None,
+                 inputs: tuple[str | os.PathLike, ...] = ()) -> Path:
     """``path`` if it can be written: its suffix one of ``suffixes`` (default the
-    image formats, ``.exr`` and ``.png``) and its directory existing.
+    image formats, ``.exr`` and ``.png``; ``()`` any), its directory existing,
+    never a ``.blend`` and never one of the command's ``inputs``.
 
     Raises
     ------
@@ -109,13 +111,30 @@ def check_output(path: str | os.PathLike, suffixes: tuple[str, ...] | None = Non
     out = Path(path)
     suffixes = OUTPUT_FORMATS if suffixes is None else suffixes
     suffix = out.suffix.lower()
+    if suffix == ".blend" or suffix.startswith(".blend") and suffix[6:].isdigit():  # .blend, .blend1 backups
+        raise CommandError(f"{out}: refusing to write a .blend file (rtcore never writes or overwrites .blend files)")
     if suffixes and suffix not in suffixes:
         expected = " or ".join(suffixes)
         raise CommandError(f"{out}: unsupported output format {suffix or '(none)'!r} (expected {expected})")
     directory = out.parent if str(out.parent) else Path(".")
     if not directory.is_dir():
         raise CommandError(f"{out}: directory {directory} does not exist")
+    for given in inputs:
+        if same_file(out, given):
+            raise CommandError(f"{out}: the output is the input {given}; refusing to overwrite it")
     return out
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether two paths name one file: the same path once links are resolved,
+    or (both existing) the same inode, as hard links are."""
+    a, b = Path(a), Path(b)
+    try:
+        if a.resolve() == b.resolve():
+            return True
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except (OSError, RuntimeError):  # a link loop: not a file we could write anyway
+        return False
 
 
 class ProgressBar:

@@ -219,7 +219,7 @@ def test_blend_output_name_is_not_a_blend_input(fake_plugins, tmp_path, capsys):
     calls, _ = fake_plugins
     assert cli.main(["render", str(tmp_path / "none.json"), "-o", "x.blend"]) == 1
     assert calls == []
-    assert "unsupported output format '.blend'" in capsys.readouterr().err
+    assert "x.blend: refusing to write a .blend file" in capsys.readouterr().err
 
 
 def test_plugin_that_cannot_import_is_one_line(fake_plugins, capsys):

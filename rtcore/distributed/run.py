@@ -18,6 +18,7 @@ from pathlib import Path
 
 from ..commandline import check_output, error_message
 from ..io.atomic import atomic_open
+from ..io.images import check_image, is_whole_image
 from ..render import Cancelled
 from .cluster import check_workers, retries_of, worker_count
 from .errors import DistributedError
@@ -86,15 +87,16 @@ class Report:
 
 
 def write_frame(path: Path, data: bytes) -> None:
-    """Write one encoded frame atomically (whole or not at all)."""
-    with atomic_open(path, "wb") as f:
+    """Write one encoded frame atomically (whole or not at all: read back before it is installed)."""
+    with atomic_open(path, "wb", verify=lambda tmp: check_image(tmp, target=path)) as f:
         f.write(data)
 
 
 def written_whole(path: Path) -> bool:
-    """Whether ``path`` is a finished output: every write is atomic, so a file
-    that exists is whole (an interrupted write leaves only a hidden ``.tmp``)."""
-    return path.is_file() and path.stat().st_size > 0
+    """Whether ``path`` is a finished output: an image that reads back whole
+    (every pixel decoded), not merely a file that exists (a full disk under an
+    older rtcore, or another program, can leave a short one)."""
+    return is_whole_image(path)
 
 
 # -- the shared set-up ----------------------------------------------------------------------

@@ -71,7 +71,7 @@ def main(argv: list[str], cancel=None) -> int:
     from .text import to_json, to_text
 
     args = build_parser().parse_args(argv[1:])
-    plot = check_output(args.plot, suffixes=(".png",)) if args.plot else None
+    plot = check_output(args.plot, suffixes=(".png",), inputs=(args.scene,)) if args.plot else None
     scene, camera, file_options = load_scene(args.scene, args.width, args.height)
     if camera is None:
         raise CommandError(f"{args.scene}: camera: the scene has no camera to explain a pixel of")

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.atomic import atomic_path
+from ..io.images import check_image
 from ..shapes.mesh import Mesh
 from ..shapes.plane import Plane
 from ..shapes.sphere import Sphere
@@ -157,7 +158,7 @@ def plot_explanation(scene, result: dict, path) -> Path:
     unique = dict(zip(labels, handles))
     fig.legend(unique.values(), unique.keys(), loc="lower center", ncol=4, fontsize=7)
     fig.tight_layout(rect=(0, 0.12, 1, 1))
-    with atomic_path(path) as tmp:
+    with atomic_path(path, verify=lambda tmp: check_image(tmp, target=path)) as tmp:
         fig.savefig(tmp, dpi=100, format="png")
     plt.close(fig)
     return Path(path)

@@ -8,6 +8,13 @@ with ``fsync``, and only then replaces the target with :func:`os.replace`
 including ``KeyboardInterrupt``, the temporary file is removed and the target
 is left untouched. Only a SIGKILL can leave a stray ``.tmp`` file behind,
 never a damaged target.
+
+A full disk does not always raise where the data is written (libpng, under
+OpenImageIO, ignores short writes), so nothing is installed on trust: every
+writer checks what reached the file before the rename. :func:`atomic_open`
+compares the file's size with the bytes written; :func:`atomic_path` takes a
+``verify`` callable (the image writers re-read the file they wrote). A file
+that fails its check raises :class:`ShortWriteError` and the target is kept.
 """
 
 from __future__ import annotations
@@ -16,7 +23,12 @@ import contextlib
 import os
 import tempfile
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
+
+
+class ShortWriteError(OSError):
+    """What reached the disk is not what was written (a full disk, a lost write):
+    nothing was installed. One line naming the target."""
 
 
 def _umask() -> int:
@@ -45,11 +57,20 @@ def _fsync_dir(directory: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike, verify: Callable[[Path], None] | None = None) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``path``.
 
     The temporary name keeps the target's extension, so libraries that choose
     the format by extension (OpenImageIO) write the right one.
+
+    Parameters
+    ----------
+    path : path-like
+        The target.
+    verify : callable, optional
+        ``verify(tmp)`` after the data is flushed and before the rename; it
+        raises (an ``OSError``, best :class:`ShortWriteError`) if the file is
+        not whole. An empty file is always refused.
 
     Examples
     --------
@@ -66,6 +87,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield tmp
         fsync_path(tmp)
+        if tmp.stat().st_size == 0:
+            raise ShortWriteError(f"{target}: nothing was written (disk full?); the previous file is kept")
+        if verify is not None:
+            verify(tmp)
         # mkstemp makes the file private; give it the permissions a plain open() would
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
@@ -77,15 +102,23 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike, mode: str = "wb", **kwargs):
+def atomic_open(path: str | os.PathLike, mode: str = "wb", *, verify: Callable[[Path], None] | None = None,
+                **kwargs):
     """Open a temporary file for writing; on success it replaces ``path``.
 
-    ``mode`` is ``"wb"`` or ``"w"`` (with ``encoding`` etc. in ``kwargs``).
+    ``mode`` is ``"wb"`` or ``"w"`` (with ``encoding`` etc. in ``kwargs``);
+    ``verify`` as :func:`atomic_path`'s, after the size check.
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open: mode must be 'w' or 'wb', got {mode!r}")
-    with atomic_path(path) as tmp:
+    with atomic_path(path, verify) as tmp:
         with open(tmp, mode, **kwargs) as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
+            # Every byte written must be in the file
+            written = (f.buffer if hasattr(f, "buffer") else f).tell()
+            on_disk = os.fstat(f.fileno()).st_size
+            if on_disk != written:
+                raise ShortWriteError(f"{path}: only {on_disk} of {written} bytes reached the disk (disk full?); "
+                                      "the previous file is kept")

@@ -20,7 +20,10 @@ Pass names, channel letters and backgrounds come from :data:`rtcore.passes.PASSE
 
 :func:`write_exr` writes the bpy 4.5 layout (single part); :func:`read_exr`
 reads both layouts, and plain ``R/G/B/A`` files as Combined. Every write is
-atomic (:mod:`rtcore.io.atomic`).
+atomic (:mod:`rtcore.io.atomic`) and verified before it is installed: the
+temporary file is read back whole (:func:`check_image`), so a full disk never
+replaces a good image with a short one. :func:`is_whole_image` is the same
+check for files already on disk (``--resume``).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from numpy.typing import NDArray
 from ..passes import (
     DEFAULT_LAYER, DEPTH_BACKGROUND, EXR_PASSES, HEATMAP_PASSES, PASSES, PNG_PASSES, Pass, by_blender_name,
 )
-from .atomic import atomic_path
+from .atomic import ShortWriteError, atomic_path
 
 #: Header attribute by which Blender recognises its multilayer EXR files.
 BLENDER_MULTICHANNEL = ("BlenderMultiChannel", "Blender V2.55.1 and newer")
@@ -135,7 +138,7 @@ def write_exr(
     spec.attribute("Software", "rtcore")
     for key, value in (attributes or {}).items():
         spec.attribute(key, value)
-    with atomic_path(path) as tmp:
+    with atomic_path(path, verify=lambda tmp: check_image(tmp, (H, W, C), path)) as tmp:
         _write_oiio(oiio, tmp, spec, pixels, path)
     return path
 
@@ -285,10 +288,10 @@ def write_png(path: str | os.PathLike, combined: NDArray, *, alpha: bool = False
         Keep the alpha channel (RGBA PNG); default RGB, as Blender with an
         opaque film. The sRGB curve is Blender's "Standard" view transform.
     """
-    return _write_uint8(path, png_pixels(combined, alpha), colorspace="sRGB")
+    return write_uint8(path, png_pixels(combined, alpha), colorspace="sRGB")
 
 
-def _write_uint8(path: str | os.PathLike, pixels: NDArray, colorspace: str | None = None) -> Path:
+def write_uint8(path: str | os.PathLike, pixels: NDArray, colorspace: str | None = None) -> Path:
     """Write ``(H, W, C)`` uint8 pixels (row 0 at the top) atomically, by OIIO."""
     oiio = _oiio()
     path = Path(path)
@@ -298,7 +301,7 @@ def _write_uint8(path: str | os.PathLike, pixels: NDArray, colorspace: str | Non
     if colorspace:
         spec.attribute("oiio:ColorSpace", colorspace)
     spec.attribute("Software", "rtcore")
-    with atomic_path(path) as tmp:
+    with atomic_path(path, verify=lambda tmp: check_image(tmp, (H, W, C), path)) as tmp:
         _write_oiio(oiio, tmp, spec, pixels, path)
     return path
 
@@ -316,6 +319,67 @@ def read_png(path: str | os.PathLike) -> NDArray:
     finally:
         inp.close()
     return np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)
+
+
+# -- checks of written files ---------------------------------------------------------------
+
+#: The last 12 bytes of every whole PNG: the IEND chunk (length 0, type, CRC).
+PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
+
+
+def check_image(path: str | os.PathLike, shape: tuple[int, int, int] | None = None,
+                target: str | os.PathLike | None = None) -> None:
+    """Raise :class:`ShortWriteError` unless ``path`` reads back whole.
+
+    Parameters
+    ----------
+    path : path-like
+        A PNG or EXR just written (or found on disk).
+    shape : (H, W, C), optional
+        The size it must have.
+    target : path-like, optional
+        The name the message gives (the output the user asked for, not the
+        hidden temporary file).
+
+    Every pixel is decoded (OpenImageIO reports a truncated EXR or PNG only
+    then) and a PNG must end with its ``IEND`` chunk.
+    """
+    oiio = _oiio()
+    path, name = Path(path), Path(target if target is not None else path)
+    if path.suffix.lower() == ".png":
+        with open(path, "rb") as f:
+            f.seek(max(0, path.stat().st_size - len(PNG_END)))
+            if f.read() != PNG_END:
+                raise ShortWriteError(f"{name}: the written PNG is truncated (disk full?); nothing was installed")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise ShortWriteError(f"{name}: the written file does not read back as an image "
+                              f"({' '.join(oiio.geterror().split()) or 'unknown format'}); nothing was installed")
+    try:
+        spec = inp.spec()
+        found = (spec.height, spec.width, spec.nchannels)
+        if shape is not None and found != tuple(shape):
+            raise ShortWriteError(f"{name}: the written image reads back as {found}, not {tuple(shape)}")
+        k = 0
+        while inp.seek_subimage(k, 0):
+            pixels = inp.read_image(k, 0, 0, inp.spec().nchannels, "float")
+            if pixels is None:
+                raise ShortWriteError(f"{name}: the written image is truncated ({' '.join(inp.geterror().split())})")
+            k += 1
+    finally:
+        inp.close()
+
+
+def is_whole_image(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is an image file that reads back whole (:func:`check_image`)."""
+    path = Path(path)
+    if not path.is_file() or path.stat().st_size == 0:
+        return False
+    try:
+        check_image(path)
+    except OSError:
+        return False
+    return True
 
 
 # -- heatmaps ----------------------------------------------------------------------------
@@ -353,7 +417,7 @@ def heatmap_pixels(counts: NDArray, vmax: float | None = None) -> NDArray:
 
 def write_heatmap(path: str | os.PathLike, counts: NDArray, vmax: float | None = None) -> Path:
     """Write per-pixel counts as a heatmap PNG (atomically); see :func:`heatmap_pixels`."""
-    return _write_uint8(path, heatmap_pixels(counts, vmax))
+    return write_uint8(path, heatmap_pixels(counts, vmax))
 
 
 # -- by extension -------------------------------------------------------------------------

@@ -45,7 +45,7 @@ from ..shapes.quadric import COEFFICIENTS as QUADRIC_COEFFICIENTS
 from ..shapes.quadric import Quadric
 from ..shapes.sphere import Sphere
 from ..shapes.spheres import Spheres
-from .arrays import NpzArrays, read_array, sha256
+from .arrays import NpzArrays, check_npz, read_array, sha256
 from .checker import Node, SceneFileError, one_line
 
 __all__ = ["FORMAT", "VERSION", "SceneFileError", "load", "loads_json", "save"]
@@ -605,7 +605,7 @@ def save(scene: Scene, path: str | os.PathLike, camera: Camera | None = None, op
     data, arrays = to_json(scene, camera, options)
     if arrays:
         # Arrays first, so that the JSON never names an .npz not fully written
-        with atomic_open(npz_path, "wb") as f:
+        with atomic_open(npz_path, "wb", verify=check_npz) as f:
             np.savez(f, **arrays)
         data = {"format": data["format"], "version": data["version"],
                 "arrays": {"file": npz_path.name, "sha256": sha256(npz_path)},

@@ -37,6 +37,20 @@ def sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
+def check_npz(path: Path) -> None:
+    """Raise :class:`~rtcore.io.atomic.ShortWriteError` unless the ``.npz`` at
+    ``path`` reads back whole (every member's CRC checked)."""
+    from ..io.atomic import ShortWriteError
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            bad = archive.testzip()
+    except READ_ERRORS as exc:
+        raise ShortWriteError(one_line(f"{path}: the written arrays do not read back ({exc})")) from None
+    if bad is not None:
+        raise ShortWriteError(f"{path}: the written arrays are damaged (member {bad!r})")
+
+
 def read_header(fileobj) -> tuple[tuple[int, ...], bool, np.dtype]:
     """(shape, fortran_order, dtype) from an ``.npy`` stream, reading only its header."""
     version = np.lib.format.read_magic(fileobj)

@@ -147,7 +147,7 @@ def cmd_render(args, cancel) -> int:
     from rtcore.rays import TraceOptions
     from rtcore.render import Cancelled, render, tiles
 
-    out = check_output(args.output or Path(args.scene).stem + ".exr")
+    out = check_output(args.output or Path(args.scene).stem + ".exr", inputs=(args.scene,))
     passes = passes_for(out, args.passes)
     options = TraceOptions(**{k: getattr(args, k) for k in ("accel", "sphere", "triangle") if getattr(args, k)})
     workers = args.workers if args.workers > 0 else None
@@ -200,7 +200,8 @@ def cmd_render(args, cancel) -> int:
 def cmd_export(args, cancel) -> int:
     from rtcore import scenefile
 
-    out = check_output(args.output, suffixes=())
+    out = check_output(args.output, suffixes=(), inputs=(args.scene,))
+    check_output(out.with_suffix(".npz"), suffixes=(), inputs=(args.scene,))  # the arrays beside it
     with BlenderProcess(_job(args), debug=args.debug) as blender:
         for _, frame, scene, camera, report, seconds in blender.messages():
             _print_report(report)

@@ -102,19 +102,6 @@ def write_output(path, images: dict, settings: dict | None) -> Path:
 
 def write_png(path, pixels: NDArray) -> Path:
     """Write (H, W, 3) uint8 display pixels (row 0 at the top) as a PNG, whole or not at all."""
-    import OpenImageIO as oiio
+    from rtcore.io.images import write_uint8
 
-    from rtcore.io.atomic import atomic_path
-
-    path = Path(path)
-    H, W, C = pixels.shape
-    spec = oiio.ImageSpec(W, H, C, "uint8")
-    spec.attribute("oiio:ColorSpace", "sRGB")
-    spec.attribute("Software", "rtcore")
-    with atomic_path(path) as tmp:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None or not out.open(str(tmp), spec) or not out.write_image(np.ascontiguousarray(pixels)):
-            raise OSError(f"{path}: cannot write: {oiio.geterror() if out is None else out.geterror()}")
-        if not out.close():
-            raise OSError(f"{path}: cannot write: {out.geterror()}")
-    return path
+    return write_uint8(path, pixels, colorspace="sRGB")

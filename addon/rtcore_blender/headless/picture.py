@@ -48,21 +48,12 @@ def heat_map(rt: Rendered, cy: Rendered) -> NDArray:
 
 def picture(rt: Rendered, cy: Rendered, path) -> Path:
     """Write ``rtcore | Cycles | heat map`` side by side to the PNG ``path`` (atomically)."""
-    import OpenImageIO as oiio
-
-    from rtcore.io.atomic import atomic_path
+    from rtcore.io.images import write_uint8
 
     gap = np.ones(rt.index.shape[:1] + (4, 3))
     image = np.concatenate((_shaded(rt), gap, _shaded(cy), gap, heat_map(rt, cy)), axis=1)
     pixels = np.ascontiguousarray(np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8))
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, "uint8")
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None or not out.open(str(tmp), spec):
-            raise BlendError(f"{path}: cannot write the picture: {oiio.geterror()}")
-        try:
-            out.write_image(pixels)
-        finally:
-            out.close()
-    return path
+    try:
+        return write_uint8(path, pixels)
+    except OSError as exc:
+        raise BlendError(f"{path}: cannot write the picture: {exc}") from None
