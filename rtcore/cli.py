@@ -44,8 +44,10 @@ from .commandline import (
     RENDERERS_GROUP,
     CommandError,
     Parser,
+    bounces,
     check_output,
     count,
+    image_side,
     pass_list,
     positive_int,
     progress_bar,
@@ -109,8 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
                                         "pass names) or OUT.png (Combined, sRGB).")
     render.add_argument("scene", metavar="SCENE", help=f"scene file (.json; {suffixes or 'no plug-in inputs'})")
     render.add_argument("-o", "--output", required=True, metavar="OUT", help="output image, .exr or .png")
-    render.add_argument("--width", type=positive_int, help="image width in pixels (height follows if not given)")
-    render.add_argument("--height", type=positive_int, help="image height in pixels (width follows if not given)")
+    render.add_argument("--width", type=image_side, help="image width in pixels (height follows if not given)")
+    render.add_argument("--height", type=image_side, help="image height in pixels (width follows if not given)")
     render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test, §7 or §8 (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
@@ -121,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--tile-size", type=positive_int, metavar="N", help="tile edge in pixels")
     render.add_argument("--mode", choices=MODES, default="cast",
                         help="ray casting, ray tracing (backward), or forward tracing from the lights (lecture §1)")
-    render.add_argument("--max-depth", type=count, default=4, metavar="N", help="bounces (trace, forward; default 4)")
+    render.add_argument("--max-depth", type=bounces, default=4, metavar="N", help="bounces (trace, forward; default 4)")
     render.add_argument("--photons", type=positive_int, default=1_000_000, metavar="N",
                         help="photons in forward mode (default 1000000); where they went goes to OUT.photons.json")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
@@ -162,6 +164,7 @@ def cmd_render(args) -> int:
         return distributed.run(args, SceneFiles(args.scene, args.width, args.height), args.cancel)
     from . import scenefile
     from .io.images import passes_for, write_passes
+    from .limits import check_render_memory
     from .rays import TraceOptions
     from .render import Cancelled, render, tiles
     from .tolerances import TILE_SIZE
@@ -179,6 +182,8 @@ def cmd_render(args) -> int:
     options = TraceOptions(**{k: opts[k] for k in ("sphere", "triangle", "accel", "threshold", "spawn") if k in opts})
     workers = opts.get("workers", 1) or None
     tile_size = opts.get("tile_size", TILE_SIZE)
+    check_render_memory(camera.width, camera.height, passes, tile_size=tile_size, workers=workers or every_core(),
+                        suffix=out.suffix)  # before anything is allocated
     total = len(tiles(camera, tile_size))
 
     start = time.perf_counter()

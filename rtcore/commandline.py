@@ -59,14 +59,15 @@ class Parser(argparse.ArgumentParser):
 # -- argument types -----------------------------------------------------------------------
 
 
-def _integer_at_least(text: str, minimum: int, expected: str) -> int:
-    """``text`` as an int ``>= minimum``, or an argparse error saying what was ``expected``."""
+def _integer_at_least(text: str, minimum: int, expected: str, maximum: int | None = None) -> int:
+    """``text`` as an int in ``[minimum, maximum]``, or an argparse error saying what was ``expected``."""
     try:
         value = int(text)
     except ValueError:
         value = None
-    if value is None or value < minimum:
-        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+    if value is None or value < minimum or (maximum is not None and value > maximum):
+        shown = text if len(text) <= 40 else text[:37] + "..."
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {shown!r}")
     return value
 
 
@@ -77,6 +78,29 @@ def positive_int(text: str) -> int:
 def count(text: str) -> int:
     """An integer >= 0 (a worker count, where 0 means every core)."""
     return _integer_at_least(text, 0, "an integer >= 0")
+
+
+def image_side(text: str) -> int:
+    """A width or height in pixels: 1 .. :data:`rtcore.limits.MAX_IMAGE_SIDE` (Blender's limit)."""
+    from .limits import MAX_IMAGE_SIDE
+
+    return _integer_at_least(text, 1, f"1 to {MAX_IMAGE_SIDE} pixels (Blender's limit)", MAX_IMAGE_SIDE)
+
+
+def frame_number(text: str) -> int:
+    """A frame in Blender's range (:data:`rtcore.limits.FRAME_MIN` .. ``FRAME_MAX``)."""
+    from .limits import FRAME_MAX, FRAME_MIN
+
+    return _integer_at_least(text, FRAME_MIN, f"a frame from {FRAME_MIN} to {FRAME_MAX} (Blender's range)", FRAME_MAX)
+
+
+def bounces(text: str) -> int:
+    """A bounce count: 0 .. :data:`MAX_BOUNCES`."""
+    return _integer_at_least(text, 0, f"0 to {MAX_BOUNCES} bounces", MAX_BOUNCES)
+
+
+#: The most bounces ``--max-depth`` takes (a path rarely survives 100; Cycles' own limit is 1024).
+MAX_BOUNCES = 1024
 
 
 def pass_list(text: str) -> tuple[str, ...]:
@@ -201,9 +225,10 @@ def report_error(exc: BaseException, *, expected: bool) -> int:
 def expected_errors() -> tuple[type[BaseException], ...]:
     """The exception classes that are a user's error, not a bug: a one-line message each."""
     from .io.images import ImageFileError
+    from .limits import LimitError
     from .scenefile import SceneFileError
 
-    return (CommandError, SceneFileError, ImageFileError, OSError)
+    return (CommandError, SceneFileError, ImageFileError, LimitError, OSError)
 
 
 def run_guarded(command, *args, debug: bool = False) -> int:

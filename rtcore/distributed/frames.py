@@ -6,6 +6,8 @@ import os
 import re
 from pathlib import Path
 
+from ..limits import FRAME_MAX, FRAME_MIN
+
 _RANGE = re.compile(r"\s*(-?\d+)\s*(?:(?:-|\.\.|:)\s*(-?\d+)\s*)?")
 
 
@@ -26,6 +28,9 @@ def parse_frames(text: str) -> list[int]:
         last = int(match.group(2)) if match.group(2) is not None else first
         if last < first:
             raise ValueError(f"frame range {part.strip()!r}: the end comes before the start")
+        if first < FRAME_MIN or last > FRAME_MAX:  # checked before the list is built
+            raise ValueError(f"frame range {part.strip()[:40]!r}: frames go from {FRAME_MIN} to {FRAME_MAX} "
+                             "(Blender's range)")
         frames.update(range(first, last + 1))
     return sorted(frames)
 

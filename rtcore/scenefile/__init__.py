@@ -26,14 +26,16 @@ import dataclasses
 import json
 import math
 import os
+import stat
 from pathlib import Path
 
 import numpy as np
 
 from ..camera import CAMERA_TYPES, SENSOR_FITS, Camera
 from ..csg import CSG, OPERATIONS
-from ..instance import Instance
+from ..instance import SINGULAR_CONDITION, Instance
 from ..io.atomic import atomic_open
+from ..limits import MAX_IMAGE_SIDE, MAX_WORKERS, MAX_SCENE_BYTES, MAX_PASS_INDEX, MIN_POSITIVE, LimitError, check_image_size, check_shape_tree, shape_tree
 from ..rays import ACCELERATORS, SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
 from ..passes import PASSES
 from ..scene import LIGHT_KINDS, Light, Material, Scene, World, walk
@@ -63,6 +65,9 @@ RENDER_OPTIONS = ("passes", "sphere", "triangle", "accel", "spawn", "threshold",
 CAMERA_MODELS = ("lecture", "look_at", "blender")
 CAMERA_LECTURE = ("Loc", "Dir", "Right", "Up", "ProjDist", "Wp", "Hp", "width", "height")
 CAMERA_LECTURE_OPTIONAL = ("orthographic", "shift", "sample_offset", "clip_start", "clip_end")
+#: Blender camera fields that are sizes (> 0): a lens of 0 mm has no field of view.
+BLENDER_CAMERA_SIZES = ("lens", "sensor_width", "sensor_height", "ortho_scale", "pixel_aspect_x", "pixel_aspect_y",
+                        "clip_end")
 CAMERA_BLENDER_OPTIONAL = (
     "type", "lens", "sensor_width", "sensor_height", "sensor_fit", "ortho_scale", "shift_x", "shift_y",
     "pixel_aspect_x", "pixel_aspect_y", "clip_start", "clip_end", "sample_offset",
@@ -123,10 +128,7 @@ def load(path: str | os.PathLike, *, width: int | None = None, height: int | Non
     """
     path = Path(path)
     label = str(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise SceneFileError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    data = _read_scene_bytes(path, label)
     root = Node(loads_json(data, label), "", label)
     top = root.fields(TOP_REQUIRED, TOP_OPTIONAL)
     fmt = top["format"]
@@ -159,12 +161,31 @@ def load(path: str | os.PathLike, *, width: int | None = None, height: int | Non
     return scene, camera, options
 
 
+def _read_scene_bytes(path: Path, label: str) -> bytes:
+    """The bytes of a scene file: a regular file of at most :data:`rtcore.limits.MAX_SCENE_BYTES`
+    (not a device such as /dev/zero, a FIFO or a directory)."""
+    try:
+        info = path.stat()
+        if stat.S_ISDIR(info.st_mode):
+            raise SceneFileError(f"{label}: is a directory, not a scene file")
+        if not stat.S_ISREG(info.st_mode):
+            raise SceneFileError(f"{label}: not a regular file (a device or a pipe), not a scene file")
+        with open(path, "rb") as f:
+            data = f.read(MAX_SCENE_BYTES + 1)
+    except OSError as exc:
+        raise SceneFileError(f"{label}: cannot read: {exc.strerror or exc}") from None
+    if len(data) > MAX_SCENE_BYTES:
+        raise SceneFileError(f"{label}: larger than {MAX_SCENE_BYTES // 2**20} MiB of JSON (the arrays belong in "
+                             "its .npz)")
+    return data
+
+
 def _add_object(scene: Scene, node: Node, shapes: list) -> None:
     """One entry of ``objects``: a shape of the table, its name, pass index and material."""
     f = node.fields(("shape",), ("name", "index", "material"))
     shape = _shape_ref(f["shape"], shapes, len(shapes))
     name = f["name"].string() if "name" in f else None
-    index = f["index"].integer(minimum=0) if "index" in f else 0
+    index = f["index"].integer(minimum=0, maximum=MAX_PASS_INDEX) if "index" in f else 0
     material = None
     if "material" in f and not f["material"].optional():
         material = f["material"].string()
@@ -222,6 +243,7 @@ SHAPE_FIELDS = {
 
 def _load_shapes(node: Node, arrays: NpzArrays | None) -> list:
     shapes = []
+    trees: dict[int, tuple[int, int]] = {}  # id(shape) -> (depth, nodes), for the limits
     entries = node.list()
     for entry in entries:
         if not isinstance(entry.value, dict):
@@ -232,6 +254,10 @@ def _load_shapes(node: Node, arrays: NpzArrays | None) -> list:
         required, optional = SHAPE_FIELDS[kind]
         f = entry.fields(("kind",) + required, optional)
         shapes.append(_load_shape(kind, f, entry, shapes, len(entries), arrays))
+        try:
+            check_shape_tree(*shape_tree(shapes[-1], trees))
+        except LimitError as exc:
+            entry.fail(str(exc))
     return shapes
 
 
@@ -251,6 +277,9 @@ def _load_shape(kind: str, f: dict, entry: Node, shapes: list, total: int, array
         return _construct(entry, lambda: Quadric(*coefficients, clip=clip))
     if kind == "box":
         b1, b2 = f["b1"].vector(3), f["b2"].vector(3)
+        extent = np.abs(b2 - b1)
+        if ((extent > 0) & (extent < MIN_POSITIVE * np.maximum(1.0, np.abs(b1)))).any():  # 1/extent overflows
+            f["b2"].fail(f"the box's extent {extent.tolist()} is below {MIN_POSITIVE:g} on an axis (and not 0)")
         return _construct(entry, lambda: Box(b1, b2))
     if kind == "mesh":
         return _load_mesh(f, entry, arrays)
@@ -311,8 +340,12 @@ def _load_dataclass(node: Node, cls):
         elif isinstance(default, bool):
             values[name] = value.boolean()
         else:
-            values[name] = value.number()
+            values[name] = value.number(positive=name in POSITIVE_FIELDS)
     return _construct(node, lambda: cls(**values))
+
+
+#: Number fields of materials and the world that are ratios or sizes (> 0): an IOR of 0 divides by zero.
+POSITIVE_FIELDS = ("ior",)
 
 
 def _load_light(node: Node) -> Light:
@@ -327,12 +360,24 @@ def _load_light(node: Node) -> Light:
         elif name == "color":
             values[name] = tuple(value.vector(3).tolist())
         elif name == "matrix":
-            values[name] = value.matrix(4, 4)
+            values[name] = _light_matrix(value, values["kind"])
         elif name in ("soft_falloff", "cast_shadow"):
             values[name] = value.boolean()
         else:
             values[name] = value.number()
     return _construct(node, lambda: Light(**values))
+
+
+#: Lights whose matrix gives a direction or a shape (its 3x3 part must be invertible).
+ORIENTED_LIGHTS = ("sun", "spot", "area")
+
+
+def _light_matrix(node: Node, kind: str) -> np.ndarray:
+    """A light's 4x4 ``matrix_world``; a sun, spot or area light's must not be singular."""
+    matrix = node.matrix(4, 4)
+    if kind in ORIENTED_LIGHTS and not np.linalg.cond(matrix[:3, :3]) < SINGULAR_CONDITION:
+        node.fail(f"a {kind} light's matrix is singular (a zero scale): it has no direction")
+    return matrix
 
 
 def _load_camera(node: Node, width: int | None, height: int | None) -> Camera:
@@ -349,8 +394,11 @@ def _lecture_camera(node: Node, width: int | None, height: int | None) -> Camera
     """``model: "lecture"``: the lecture's own fields (``Loc``, ``Dir``, ... ``ProjDist``, ``Wp``, ``Hp``)."""
     f = node.fields(("model",) + CAMERA_LECTURE, CAMERA_LECTURE_OPTIONAL)
     args = {n: f[n].vector(3) for n in ("Loc", "Dir", "Right", "Up")}
+    for n in ("Dir", "Right", "Up"):  # directions: a zero vector points nowhere
+        if not np.abs(args[n]).max() >= MIN_POSITIVE:
+            f[n].fail(f"expected a direction, got the zero vector {args[n].tolist()}")
     args.update({n: f[n].number(positive=True) for n in ("ProjDist", "Wp", "Hp")})
-    args.update({n: f[n].integer(minimum=1) for n in ("width", "height")})
+    args.update({n: f[n].integer(minimum=1, maximum=MAX_IMAGE_SIDE) for n in ("width", "height")})
     if "orthographic" in f:
         args["orthographic"] = f["orthographic"].boolean()
     for n in ("shift", "sample_offset"):
@@ -368,8 +416,10 @@ def _look_at_camera(node: Node, width: int | None, height: int | None) -> Camera
     """``model: "look_at"``: eye, target, up and a horizontal field of view."""
     f = node.fields(("model", "eye", "target", "width", "height"), ("up", "fov_deg", "near"))
     args = {n: f[n].vector(3) for n in ("eye", "target", "up") if n in f}
-    args.update({n: f[n].number(positive=True) for n in ("fov_deg", "near") if n in f})
-    w, h = f["width"].integer(minimum=1), f["height"].integer(minimum=1)
+    args.update({n: f[n].number(positive=True) for n in ("near",) if n in f})
+    if "fov_deg" in f:  # a pinhole sees less than a half space
+        args["fov_deg"] = f["fov_deg"].number(positive=True, below=180)
+    w, h = f["width"].integer(minimum=1, maximum=MAX_IMAGE_SIDE), f["height"].integer(minimum=1, maximum=MAX_IMAGE_SIDE)
     args["width"], args["height"] = resize_spec(w, h, width, height)
     return _construct(node, lambda: Camera.look_at(**args))
 
@@ -378,7 +428,9 @@ def _blender_camera(node: Node, width: int | None, height: int | None) -> Camera
     """``model: "blender"``: Blender's camera data and render settings (:meth:`Camera.blender`)."""
     f = node.fields(("model", "matrix_world", "res_x", "res_y"), CAMERA_BLENDER_OPTIONAL)
     args = {"matrix_world": f["matrix_world"].matrix(4, 4)}
-    w, h = f["res_x"].integer(minimum=1), f["res_y"].integer(minimum=1)
+    if not np.linalg.cond(args["matrix_world"][:3, :3]) < SINGULAR_CONDITION:
+        f["matrix_world"].fail("singular (a zero scale): the camera has no view direction")
+    w, h = f["res_x"].integer(minimum=1, maximum=MAX_IMAGE_SIDE), f["res_y"].integer(minimum=1, maximum=MAX_IMAGE_SIDE)
     args["res_x"], args["res_y"] = resize_spec(w, h, width, height)
     for n, value in f.items():
         if n in ("model", "matrix_world", "res_x", "res_y"):
@@ -390,20 +442,23 @@ def _blender_camera(node: Node, width: int | None, height: int | None) -> Camera
         elif n == "type":
             args[n] = value.string(CAMERA_TYPES)
         else:
-            args[n] = value.number()
+            args[n] = value.number(positive=n in BLENDER_CAMERA_SIZES, nonnegative=n == "clip_start")
     return _construct(node, lambda: Camera.blender(**args))
 
 
 def resize_spec(w: int, h: int, width: int | None, height: int | None) -> tuple[int, int]:
     """The new ``(width, height)``: a dimension not given follows the other's
-    scale, so the picture keeps its aspect."""
+    scale, so the picture keeps its aspect (both within :data:`rtcore.limits.MAX_IMAGE_SIDE`)."""
     if width is None and height is None:
-        return w, h
-    if height is None:
-        return width, max(1, round(h * width / w))
-    if width is None:
-        return max(1, round(w * height / h)), height
-    return width, height
+        W, H = w, h
+    elif height is None:
+        W, H = width, max(1, round(h * width / w))
+    elif width is None:
+        W, H = max(1, round(w * height / h)), height
+    else:
+        W, H = width, height
+    check_image_size(W, H, "resized image")
+    return W, H
 
 
 def _resized_lecture(args: dict, width: int | None, height: int | None) -> dict:
@@ -428,8 +483,10 @@ def _load_render_options(node: Node) -> dict:
             out[name] = value.string(choices)
         elif name == "threshold":
             out[name] = value.number(positive=True)
+        elif name == "tile_size":
+            out[name] = value.integer(minimum=1, maximum=MAX_IMAGE_SIDE)
         else:
-            out[name] = value.integer(minimum=1)
+            out[name] = value.integer(minimum=1, maximum=MAX_WORKERS)
     return out
 
 

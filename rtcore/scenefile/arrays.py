@@ -4,7 +4,11 @@ Every member's ``.npy`` header is read first, straight from the zip member
 (:func:`numpy.lib.format.read_magic` and ``read_array_header_1_0/2_0``), and
 the file is refused before any data is loaded if a member holds Python objects
 (``dtype.hasobject``: pickled data), is not an ``.npy`` array, or has more
-elements than :data:`rtcore.tolerances.MAX_ARRAY_ELEMENTS`. Arrays are then
+elements than :data:`rtcore.tolerances.MAX_ARRAY_ELEMENTS`. The same number
+is the budget of the whole file: every reference to a member counts its
+elements (each referring shape builds its own structures from it), so six
+shapes naming one large member cannot multiply the memory; a member is loaded
+and checked once, and shared by the fields that name it. Arrays are then
 loaded with ``np.load(..., allow_pickle=False)`` as a second lock on the door.
 An array field in the JSON is either an inline list or ``{"npz": "<member>"}``.
 """
@@ -21,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import tolerances
+from ..limits import MAX_MAGNITUDE
 from .checker import Node, SceneFileError, describe, one_line
 
 #: Read errors of a damaged zip or npy member.
@@ -79,6 +84,8 @@ class NpzArrays:
         self.path = Path(path)
         self.label = label
         self.headers: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+        self.referenced = 0  # elements named so far, against the budget
+        self._checked: dict[tuple[str, str], np.ndarray] = {}  # (member, kind) -> the checked array
         if not self.path.is_file():
             raise SceneFileError(f"{label}: no such file (the scene's arrays)")
         if expected_sha256 is not None and sha256(self.path) != expected_sha256:
@@ -112,6 +119,14 @@ class NpzArrays:
 
     def close(self) -> None:
         self._npz.close()
+        self._checked.clear()
+
+    def reserve(self, key: str, node: Node) -> None:
+        """Count a reference to ``key`` against the file's element budget (before loading)."""
+        self.referenced += math.prod(self.headers[key][0])
+        if self.referenced > tolerances.MAX_ARRAY_ELEMENTS:
+            node.fail(f"array {key!r}: the arrays referenced so far hold {self.referenced:,} elements, over the "
+                      f"budget of {tolerances.MAX_ARRAY_ELEMENTS:,} per scene file (every reference counts)")
 
     def load(self, key: str, node: Node) -> np.ndarray:
         """The array ``key``, referenced by the JSON field ``node``."""
@@ -151,6 +166,9 @@ def read_array(node: Node, arrays: NpzArrays | None, kind: str, shapes) -> np.nd
         if shape is None:
             node.fail(f"array {ref!r} is not in {arrays.path.name}")
         _check_dtype_shape(node, dtype, shape, kind, shapes, f"{arrays.path.name} array {ref!r}")
+        arrays.reserve(ref, node)
+        if (ref, kind) in arrays._checked:  # loaded and checked once, shared
+            return arrays._checked[(ref, kind)]
         array = arrays.load(ref, node)
     elif isinstance(value, list):
         try:
@@ -165,12 +183,18 @@ def read_array(node: Node, arrays: NpzArrays | None, kind: str, shapes) -> np.nd
     else:
         node.fail(f"expected a list or {{\"npz\": name}}, got {describe(value)}")
     if kind == "float":
-        array = array.astype(np.float64)
+        array = array.astype(np.float64, copy=False)
         if not np.isfinite(array).all():
             bad = np.argwhere(~np.isfinite(array))[0]
             node.fail(f"holds NaN or infinite values (first at {tuple(int(i) for i in bad)})")
+        if array.size and np.abs(array).max() > MAX_MAGNITUDE:
+            bad = np.argwhere(np.abs(array) > MAX_MAGNITUDE)[0]
+            node.fail(f"holds values beyond +-{MAX_MAGNITUDE:g} (first at {tuple(int(i) for i in bad)}: "
+                      f"{array[tuple(bad)]!r})")
     else:
-        array = array.astype(np.int64)
+        array = array.astype(np.int64, copy=False)
+    if isinstance(value, dict):
+        arrays._checked[(ref, kind)] = array
     return array
 
 

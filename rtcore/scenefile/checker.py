@@ -19,6 +19,8 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from ..limits import MAX_MAGNITUDE, MIN_POSITIVE
+
 
 class SceneFileError(ValueError):
     """A scene file that cannot be read; the message is one line naming the
@@ -111,18 +113,27 @@ class Node:
 
     # -- scalars --------------------------------------------------------------------------
 
-    def number(self, *, positive: bool = False, nonnegative: bool = False) -> float:
-        """A finite number (JSON true/false are not numbers)."""
+    def number(self, *, positive: bool = False, nonnegative: bool = False, below: float | None = None) -> float:
+        """A finite number (JSON true/false are not numbers) within the scene
+        file's range (:data:`rtcore.limits.MAX_MAGNITUDE`); ``positive``: at least
+        :data:`rtcore.limits.MIN_POSITIVE`; ``below``: less than that bound."""
         v = self.value
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.fail(f"expected a number, got {describe(v)}")
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:  # an integer beyond any float
+            self.fail(f"expected a number from -{MAX_MAGNITUDE:g} to {MAX_MAGNITUDE:g}, got {describe(self.value)}")
         if not math.isfinite(v):
             self.fail(f"expected a finite number, got {v!r}")
-        if positive and not v > 0:
-            self.fail(f"expected a positive number, got {v!r}")
+        if abs(v) > MAX_MAGNITUDE:
+            self.fail(f"expected a number from -{MAX_MAGNITUDE:g} to {MAX_MAGNITUDE:g}, got {v!r}")
+        if positive and not v >= MIN_POSITIVE:
+            self.fail(f"expected a positive number (at least {MIN_POSITIVE:g}), got {v!r}")
         if nonnegative and not v >= 0:
             self.fail(f"expected a non-negative number, got {v!r}")
+        if below is not None and not v < below:
+            self.fail(f"expected a number below {below:g}, got {v!r}")
         return v
 
     def integer(self, *, minimum: int | None = None, maximum: int | None = None) -> int:
@@ -130,6 +141,8 @@ class Node:
         v = self.value
         if isinstance(v, bool) or not isinstance(v, (int, float)) or (isinstance(v, float) and not v.is_integer()):
             self.fail(f"expected an integer, got {describe(v)}")
+        if isinstance(v, int) and v.bit_length() > 63:
+            self.fail(f"expected an integer of at most 63 bits, got {describe(v)}")
         v = int(v)
         if minimum is not None and v < minimum:
             self.fail(f"expected an integer >= {minimum}, got {v}")

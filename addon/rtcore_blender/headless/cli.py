@@ -31,7 +31,9 @@ import sys
 import time
 from pathlib import Path
 
-from rtcore.commandline import PROG, CommandError, Parser, check_output, pass_list, positive_int, progress_bar
+from rtcore.commandline import (
+    PROG, CommandError, Parser, bounces, check_output, frame_number, image_side, pass_list, positive_int, progress_bar,
+)
 from rtcore.distributed.cli import frames_type
 from rtcore.distributed.frames import frame_path
 
@@ -47,8 +49,8 @@ def _common(p) -> None:
 
 
 def _size(p) -> None:
-    p.add_argument("--width", type=positive_int, metavar="W", help="image width (height follows if not given)")
-    p.add_argument("--height", type=positive_int, metavar="H", help="image height (width follows if not given)")
+    p.add_argument("--width", type=image_side, metavar="W", help="image width (height follows if not given)")
+    p.add_argument("--height", type=image_side, metavar="H", help="image height (width follows if not given)")
     p.add_argument("--percentage", type=positive_int, metavar="P",
                    help="render at P%% of the size (the file's, or W x H), as Blender's Resolution %%")
 
@@ -70,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("-o", "--output", metavar="OUT", help="OUT.exr or OUT.png; # marks the frame number "
                                                              "(default: SCENE.exr in the current directory)")
     frames = render.add_mutually_exclusive_group()
-    frames.add_argument("--frame", type=int, metavar="N", help="frame to render (default: the current frame)")
+    frames.add_argument("--frame", type=frame_number, metavar="N", help="frame to render (default: the current frame)")
     frames.add_argument("--frames", type=frames_type, metavar="A-B",
                         help="frames to render, one file each (e.g. 1-250 or 1,5,9-12)")
     render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
@@ -80,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="photons in forward mode; where they went goes to OUT.photons.json")
     render.add_argument("--samples", type=positive_int, metavar="N",
                         help="samples per pixel of combined (soft shadows, the world's light; default the file's)")
-    render.add_argument("--max-depth", type=int, metavar="N", help="trace mode's bounces (default the file's)")
+    render.add_argument("--max-depth", type=bounces, metavar="N", help="trace mode's bounces (default the file's)")
     render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test (default algebraic)")
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=pass_list, metavar="P,P,...",
@@ -96,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     _common(export)
     _size(export)
     export.add_argument("-o", "--output", required=True, metavar="scene.json", help="the scene file to write")
-    export.add_argument("--frame", type=int, metavar="N", help="frame to export (default: the current frame)")
+    export.add_argument("--frame", type=frame_number, metavar="N", help="frame to export (default: the current frame)")
 
     compare = sub.add_parser("compare", help="check rtcore against Cycles on a .blend",
                              description="Render SCENE.blend's camera with Cycles (1 sample, no denoising, "
@@ -144,6 +146,7 @@ def cmd_render(args, cancel) -> int:
     if distributed.wanted(args):  # a Dask cluster, a tiles split or a resume (rtcore.distributed)
         return distributed.run(args, cancel)
     from rtcore.io.images import passes_for
+    from rtcore.limits import check_render_memory
     from rtcore.rays import TraceOptions
     from rtcore.render import Cancelled, render, tiles
 
@@ -170,6 +173,7 @@ def cmd_render(args, cancel) -> int:
                 continue
             _, frame, rt_scene, camera, report, _ = message
             _print_report(report)
+            check_render_memory(camera.width, camera.height, passes, workers=workers or 1, suffix=out.suffix)
             bar.start(len(tiles(camera)) * len(frames))
             objects = len(rt_scene.objects)
             try:
