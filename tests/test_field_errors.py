@@ -64,3 +64,20 @@ def test_a_scene_that_is_not_a_regular_file_is_one_line(tmp_path, capsys, specia
     assert cli.main(["validate", path]) == 1  # /dev/zero read for ever before
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and ("not a regular file" in err or "is a directory" in err), err
+
+
+def test_a_scene_file_over_the_size_limit_is_refused_without_reading_it(tmp_path, capsys, monkeypatch):
+    import tracemalloc
+
+    from rtcore import scenefile
+
+    path = tmp_path / "big.json"
+    path.write_text(" " * 5000 + "{}")
+    monkeypatch.setattr(scenefile, "MAX_SCENE_BYTES", 4096)
+    tracemalloc.start()
+    try:
+        assert cli.main(["validate", str(path)]) == 1
+        assert tracemalloc.get_traced_memory()[1] < 1 << 20  # read(MAX + 1) once allocated 256 MiB
+    finally:
+        tracemalloc.stop()
+    assert "larger than 0 MiB of JSON" in capsys.readouterr().err

@@ -170,11 +170,12 @@ def _read_scene_bytes(path: Path, label: str) -> bytes:
             raise SceneFileError(f"{label}: is a directory, not a scene file")
         if not stat.S_ISREG(info.st_mode):
             raise SceneFileError(f"{label}: not a regular file (a device or a pipe), not a scene file")
-        with open(path, "rb") as f:
-            data = f.read(MAX_SCENE_BYTES + 1)
+        if info.st_size <= MAX_SCENE_BYTES:
+            with open(path, "rb") as f:  # read(n) allocates n bytes first: ask only for what is there
+                data = f.read(info.st_size + 1)
     except OSError as exc:
         raise SceneFileError(f"{label}: cannot read: {exc.strerror or exc}") from None
-    if len(data) > MAX_SCENE_BYTES:
+    if info.st_size > MAX_SCENE_BYTES or len(data) > MAX_SCENE_BYTES:
         raise SceneFileError(f"{label}: larger than {MAX_SCENE_BYTES // 2**20} MiB of JSON (the arrays belong in "
                              "its .npz)")
     return data
