@@ -333,7 +333,7 @@ def _delete(*keys):
 # Shape table of the base scene: 0 sphere, 1 mesh, 2 instance
 BAD_FILES = {
     "wrong format": (_set("format", value="blender-scene"), "scene.json: format: expected 'rtcore-scene'"),
-    "wrong version": (_set("version", value=2), "scene.json: version: version 2 is not supported"),
+    "wrong version": (_set("version", value=3), "scene.json: version: version 3 is not supported"),
     "version as string": (_set("version", value="1"), "scene.json: version: expected an integer"),
     "missing objects": (_delete("objects"), "scene.json: objects: missing required field"),
     "missing radius": (_delete("shapes", 0, "radius"), "scene.json: shapes[0].radius: missing required field"),
@@ -355,8 +355,16 @@ BAD_FILES = {
     "truncated JSON": (_truncate(".json", 0.6, False), "scene.json: invalid JSON at line"),
     "binary JSON": (lambda p: p.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe"), "scene.json: not UTF-8 text"),
     "JSON list": (lambda p: p.write_text("[1, 2]"), "scene.json: expected an object, got a list of 2"),
-    "duplicate key": (lambda p: p.write_text(p.read_text().replace('"version": 1', '"version": 1, "version": 1', 1)),
+    "duplicate key": (lambda p: p.write_text(p.read_text().replace('"version": 2', '"version": 2, "version": 2', 1)),
                       "scene.json: invalid JSON: duplicate key 'version'"),
+    "unknown shader node": (_set("materials", value={"m": {"node": "toon"}}),
+                            "scene.json: materials.m.node: 'toon' is not one of"),
+    "plain material in version 2": (_set("materials", value={"m": {"base_color": [1, 0, 0]}}),
+                                    "scene.json: materials.m.node: missing required field"),
+    "unknown image": (_set("materials", value={"m": {"node": "diffuse", "color": {"image": 0}}}),
+                      "scene.json: materials.m.color.image: unknown image 0"),
+    "shader input wrong type": (_set("materials", value={"m": {"node": "diffuse", "color": "red"}}),
+                                "scene.json: materials.m.color: expected a number"),
     "unknown material": (_set("objects", 0, "material", value="gold"), "scene.json: objects[0].material: unknown material 'gold'"),
     "camera width 0": (_set("camera", "width", value=0), "scene.json: camera.width: expected an integer >= 1"),
     "camera model": (_set("camera", "model", value="fisheye"), "scene.json: camera.model: 'fisheye' is not one of"),
@@ -556,3 +564,19 @@ def test_fuzzed_npz_bytes_fail_in_one_line(fuzz_base, flips, cut):
         scenefile.load(path)
     except SceneFileError as exc:
         assert "\n" not in str(exc) and "bytes." in str(exc)
+
+
+def test_a_panoramic_camera_round_trips(tmp_path):
+    from rtcore import PanoramicCamera, Scene, Sphere
+    from rtcore.scenefile import load, save
+
+    camera = PanoramicCamera.blender(np.eye(4), res_x=24, res_y=12, panorama_type="FISHEYE_LENS_POLYNOMIAL",
+                                     polynomial=(0.0, -0.02, 0.0, 1e-6, 0.0), fisheye_fov=2.0, shift=(0.1, 0.0),
+                                     sample_offset=(0.5005, 0.4995))
+    scene = Scene()
+    scene.add(Sphere((0.0, 0.0, -3.0), 1.0))
+    _, loaded, _ = load(save(scene, tmp_path / "pano.json", camera=camera))
+    assert isinstance(loaded, PanoramicCamera) and loaded.panorama_type == camera.panorama_type
+    np.testing.assert_array_equal(loaded.rays().directions, camera.rays().directions)
+    _, half, _ = load(tmp_path / "pano.json", width=12)
+    assert half.shape == (6, 12) and half.polynomial == camera.polynomial
