@@ -31,6 +31,8 @@ from .passes import PASSES
 #: MIN_POSITIVE (its square is a normal float64).
 MAX_MAGNITUDE = 1e15
 MIN_POSITIVE = 1e-12
+#: Shader inputs that are ratios (> 0): an IOR of 0 divides by zero.
+POSITIVE_INPUTS = ("ior", "coat_ior")
 #: The largest object index: what the EXR's float32 IndexOB channel holds exactly (2^24).
 MAX_PASS_INDEX = 2**24
 #: The largest scene file's JSON (the arrays go to its .npz).

@@ -24,7 +24,8 @@ from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 from rtcore import cli
-from rtcore.scene import Light, Material, World
+from rtcore import materials as graphs
+from rtcore.scene import Light, World
 
 #: NaN, +-inf, +-1e308, 0, -1, the smallest subnormal, 2^70 and 1e-300 (the issue's list).
 HOSTILE = (float("nan"), float("inf"), float("-inf"), 1e308, -1e308, 0, -1, 5e-324, 2**70, 1e-300)
@@ -39,6 +40,17 @@ def _plain(value):
     if hasattr(value, "tolist"):
         return value.tolist()
     return list(value) if isinstance(value, tuple) else value
+
+
+def _shader(cls, name: str, **given) -> dict:
+    """A shader node of the scene file with every input a constant (its default, ``given`` over them)."""
+    out = {"node": name}
+    for fd in dataclasses.fields(cls):
+        default = fd.default_factory() if fd.default_factory is not dataclasses.MISSING else fd.default
+        value = getattr(default, "value", default)
+        if isinstance(value, (int, float, tuple, list)) and not isinstance(value, bool):
+            out[fd.name] = _plain(value)
+    return {**out, **given}
 
 
 def _fields(cls, **given) -> dict:
@@ -74,10 +86,14 @@ def _shapes() -> list:
 def _base(camera: dict) -> dict:
     shapes = _shapes()
     return {
-        "format": "rtcore-scene", "version": 1, "camera": camera, "shapes": shapes,
-        "objects": [{"name": f"o{k}", "shape": k, "index": k + 1, "material": "m"} for k in range(len(shapes))],
-        "materials": {"m": _fields(Material, base_color=[0.8, 0.5, 0.2], metallic=0.5, transmission=0.2,
-                                   emission=[0.1, 0.1, 0.1], emission_strength=0.5)},
+        "format": "rtcore-scene", "version": 2, "camera": camera, "shapes": shapes,
+        "objects": [{"name": f"o{k}", "shape": k, "index": k + 1, "material": "mg"[k % 2]} for k in range(len(shapes))],
+        "materials": {
+            "m": _shader(graphs.Principled, "principled", base_color=[0.8, 0.5, 0.2], metallic=0.5,
+                         transmission=0.2, emission=[0.1, 0.1, 0.1], emission_strength=0.5, coat_weight=0.2,
+                         sheen_weight=0.2),
+            "g": _shader(graphs.Glass, "glass"),
+        },
         "lights": [
             {"kind": "point", **_fields(Light, matrix=LIGHT_AT, size=0.1)},
             {"kind": "sun", **_fields(Light, energy=2.0, angle=0.05)},
@@ -99,13 +115,30 @@ CAMERAS = {
                 "lens": 50.0, "sensor_width": 36.0, "sensor_height": 24.0, "ortho_scale": 6.0, "shift_x": 0.0,
                 "shift_y": 0.0, "pixel_aspect_x": 1.0, "pixel_aspect_y": 1.0, "clip_start": 0.1,
                 "clip_end": 100.0, "sample_offset": [0.5, 0.5]},
+    "panoramic": {"model": "panoramic", "Loc": [0, -6, 1], "Dir": [0, 1, 0], "Right": [1, 0, 0], "Up": [0, 0, 1],
+                  "width": 8, "height": 6, "panorama_type": "EQUIRECTANGULAR", "latitude_min": -1.5,
+                  "latitude_max": 1.5, "longitude_min": -3.0, "longitude_max": 3.0, "shift": [0, 0],
+                  "sample_offset": [0.5, 0.5], "clip_start": 0.1, "clip_end": 100.0},
+}
+
+#: Panoramic projections with fields of their own: the fisheyes' lens, field of view, sensor
+#: and polynomial, the cylinder's range.
+PANORAMAS = {
+    "fisheye": {"panorama_type": "FISHEYE_EQUISOLID", "fisheye_fov": 3.0, "fisheye_lens": 10.5,
+                "sensor_size": [36.0, 24.0]},
+    "polynomial": {"panorama_type": "FISHEYE_LENS_POLYNOMIAL", "polynomial": [0.0, 0.02, 0.0, 0.0, 0.0],
+                   "fisheye_fov": 3.0, "sensor_size": [36.0, 24.0]},
+    "cylindrical": {"panorama_type": "CENTRAL_CYLINDRICAL", "cylinder_range": [-3.0, 3.0, -1.0, 1.0]},
 }
 
 
 def base_scenes() -> dict[str, dict]:
-    """One scene per camera model (the ``blender`` one also in ``ORTHO``)."""
+    """One scene per camera model (the ``blender`` one also in ``ORTHO``, the panoramic one per projection)."""
     scenes = {name: _base(copy.deepcopy(camera)) for name, camera in CAMERAS.items()}
     scenes["blender_ortho"] = _base({**copy.deepcopy(CAMERAS["blender"]), "type": "ORTHO"})
+    core = {k: v for k, v in CAMERAS["panoramic"].items() if not k.startswith(("latitude", "longitude"))}
+    for name, fields in PANORAMAS.items():
+        scenes[name] = _base({**copy.deepcopy(core), **copy.deepcopy(fields)})
     return copy.deepcopy(scenes)  # no list shared with the module's constants or another field
 
 

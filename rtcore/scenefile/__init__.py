@@ -371,12 +371,8 @@ def _load_dataclass(node: Node, cls):
         elif isinstance(default, bool):
             values[name] = value.boolean()
         else:
-            values[name] = value.number(positive=name in POSITIVE_FIELDS)
+            values[name] = value.number()
     return _construct(node, lambda: cls(**values))
-
-
-#: Number fields of materials and the world that are ratios or sizes (> 0): an IOR of 0 divides by zero.
-POSITIVE_FIELDS = ("ior",)
 
 
 def _load_light(node: Node) -> Light:
@@ -395,8 +391,26 @@ def _load_light(node: Node) -> Light:
         elif name in ("soft_falloff", "cast_shadow"):
             values[name] = value.boolean()
         else:
-            values[name] = value.number()
+            values[name] = _light_number(value, name)
     return _construct(node, lambda: Light(**values))
+
+
+#: Blender's ranges of a light's sizes and angles (radians); energy may be any number.
+LIGHT_RANGES = {"size": (0.0, None), "size_y": (0.0, None), "angle": (0.0, math.pi),
+                "spot_size": (math.radians(1.0), math.pi), "spot_blend": (0.0, 1.0)}
+
+
+def _light_number(node: Node, name: str) -> float:
+    """A light's number within :data:`LIGHT_RANGES`; a size or angle is 0 or at least
+    :data:`rtcore.limits.MIN_POSITIVE` (its square must not vanish)."""
+    if name not in LIGHT_RANGES:
+        return node.number()
+    low, high = LIGHT_RANGES[name]
+    v = node.number(nonnegative=True)
+    if v < low or (high is not None and v > high) or 0 < v < MIN_POSITIVE:
+        shown = f"{low:g} to {high:g}" if high is not None else f"0 or at least {MIN_POSITIVE:g}"
+        node.fail(f"expected {shown}{' (0 or at least 1e-12)' if high is not None and low == 0 else ''}, got {v!r}")
+    return v
 
 
 #: Lights whose matrix gives a direction or a shape (its 3x3 part must be invertible).

@@ -26,6 +26,7 @@ import numpy as np
 from .. import materials as graphs
 from ..textures import EXTENSIONS, INTERPOLATIONS, ImageTexture
 from .arrays import read_array
+from ..limits import POSITIVE_INPUTS
 from .checker import Node
 
 #: Scene-file node name -> graph node class.
@@ -75,7 +76,7 @@ def load_material(node: Node, images: list, version: int):
                 n = len(value.value) if isinstance(value.value, list) and len(value.value) in (3, 4) else 3
                 values[name] = tuple(value.vector(n).tolist())
             else:
-                values[name] = value.number()
+                values[name] = value.number(positive=name in POSITIVE_INPUTS)
         return graphs.Material(**values)
     return _shader(node, images, 0)
 
@@ -96,19 +97,21 @@ def _shader(node: Node, images: list, depth: int):
     for name, value in f.items():
         if name == "node":
             continue
-        args[name] = _shader(value, images, depth + 1) if name in SHADER_FIELDS else _value(value, images)
+        args[name] = (_shader(value, images, depth + 1) if name in SHADER_FIELDS
+                      else _value(value, images, positive=name in POSITIVE_INPUTS))
     return cls(**args)
 
 
-def _value(node: Node, images: list):
-    """A shader input: a number, a colour, ``{"image": k, "output": ...}`` or ``{"attribute": name, ...}``."""
+def _value(node: Node, images: list, positive: bool = False):
+    """A shader input: a number, a colour, ``{"image": k, "output": ...}`` or ``{"attribute": name, ...}``
+    (a number ``positive``: an IOR)."""
     v = node.value
     if isinstance(v, list):
         if len(v) not in (3, 4):
             node.fail(f"expected a number, a colour of 3 or 4 numbers, or an input node, got a list of {len(v)}")
         return graphs.Constant(tuple(node.vector(len(v)).tolist()))
     if not isinstance(v, dict):
-        return graphs.Constant(node.number())
+        return graphs.Constant(node.number(positive=positive))
     if "image" in v:
         f = node.fields(("image",), ("output",))
         k = f["image"].integer(minimum=0)
