@@ -79,6 +79,8 @@ CAMERA_PANORAMIC_OPTIONAL = {
     "longitude_max": 1, "polynomial": 5, "cylinder_range": 4, "sensor_size": 2, "shift": 2, "sample_offset": 2,
     "clip_start": 1, "clip_end": 1,
 }
+#: A panoramic camera's fields that are sizes (> 0): a fisheye lens of 0 mm has no image.
+PANORAMIC_SIZES = ("fisheye_fov", "fisheye_lens", "clip_end")
 CAMERA_LECTURE = ("Loc", "Dir", "Right", "Up", "ProjDist", "Wp", "Hp", "width", "height")
 CAMERA_LECTURE_OPTIONAL = ("orthographic", "shift", "sample_offset", "clip_start", "clip_end")
 #: Blender camera fields that are sizes (> 0): a lens of 0 mm has no field of view.
@@ -447,7 +449,11 @@ def _panoramic_camera(node: Node, width: int | None, height: int | None) -> Pano
         elif n == "panorama_type":
             args[n] = value.string(PANORAMA_TYPES)
         elif n != "model":
-            args[n] = value.number() if sizes[n] == 1 else tuple(value.vector(sizes[n]).tolist())
+            args[n] = (value.number(positive=n in PANORAMIC_SIZES, nonnegative=n == "clip_start") if sizes[n] == 1
+                       else tuple(value.vector(sizes[n]).tolist()))
+    if "sensor_size" in args and not min(args["sensor_size"]) >= MIN_POSITIVE:
+        f["sensor_size"].fail(f"expected two positive sizes (at least {MIN_POSITIVE:g}), "
+                              f"got {list(args['sensor_size'])}")
     _check_directions(f, args)
     args["width"], args["height"] = resize_spec(args["width"], args["height"], width, height)
     return _construct(node, lambda: PanoramicCamera(**args))
