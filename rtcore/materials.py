@@ -1,6 +1,7 @@
 """Materials: shader node graphs, and the surface they make at a set of hits.
 
 A material is a graph (``Scene.materials`` maps a name to one): a tree of
+frozen (immutable: to change a material, give its name a new graph)
 shader nodes (:class:`Principled`, :class:`Diffuse`, :class:`Glossy`,
 :class:`Glass`, :class:`Transparent`, :class:`Emission`, :class:`Mix`,
 :class:`Add`) whose inputs are values: a :class:`Constant`, an :class:`Image`
@@ -34,14 +35,14 @@ from .textures import ImageTexture
 # -- values -------------------------------------------------------------------------------
 
 
-@dataclass
+@dataclass(frozen=True)
 class Constant:
     """A constant input: a float or an RGB(A) tuple."""
 
     value: object = 0.0
 
 
-@dataclass
+@dataclass(frozen=True)
 class Image:
     """An Image Texture node's ``Color`` (RGB) or ``Alpha`` output, at the hit's UV map."""
 
@@ -49,7 +50,7 @@ class Image:
     output: str = "Color"
 
 
-@dataclass
+@dataclass(frozen=True)
 class ColorAttribute:
     """A Color Attribute node's ``Color`` or ``Alpha``: the mesh's corner colours ``name``,
     interpolated with the hit's barycentrics."""
@@ -65,7 +66,7 @@ def _c(value):
     return field(default_factory=lambda: Constant(value))
 
 
-@dataclass
+@dataclass(frozen=True)
 class Principled:
     """Principled BSDF: every input Blender's (defaults Blender's), those the Whitted
     model does not use yet kept for a BSDF that does (:class:`Surface`)."""
@@ -87,6 +88,8 @@ class Principled:
     sheen_weight: object = _c(0.0)
     sheen_roughness: object = _c(0.5)
     sheen_tint: object = _c((1.0, 1.0, 1.0))
+    #: the node's microfacet distribution, Blender's names: ``MULTI_GGX`` preserves energy, ``GGX`` not
+    distribution: str = "MULTI_GGX"
 
 
 def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=1.45,
@@ -102,46 +105,50 @@ def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmissi
     unknown = sorted(set(values) - known)
     if unknown:
         raise TypeError(f"Material: unknown input {unknown[0]!r} (the Principled's are {', '.join(sorted(known))})")
-    return Principled(**{k: Constant(tuple(v) if isinstance(v, (list, tuple)) else v) for k, v in values.items()})
+    return Principled(**{k: v if isinstance(v, str) else Constant(tuple(v) if isinstance(v, (list, tuple)) else v)
+                         for k, v in values.items()})
 
 
-#: The material of an object without one (Blender's default surface: a grey Principled).
-DEFAULT_MATERIAL = Material()
-
-
-@dataclass
+@dataclass(frozen=True)
 class Diffuse:
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.0)
 
 
-@dataclass
+#: The material of an object without one: Cycles' default surface, a grey Diffuse BSDF
+#: (``ShaderManager::add_default``; a new Blender material is a Principled, no material is not)
+DEFAULT_MATERIAL = Diffuse(Constant((0.8, 0.8, 0.8)))
+
+
+@dataclass(frozen=True)
 class Glossy:
     """Glossy or Metallic BSDF: a mirror of its colour (roughness kept for a BSDF, ignored by Whitted)."""
 
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.5)
+    distribution: str = "MULTI_GGX"
 
 
-@dataclass
+@dataclass(frozen=True)
 class Glass:
     color: object = _c((1.0, 1.0, 1.0))
     ior: object = _c(1.45)
     roughness: object = _c(0.0)
+    distribution: str = "MULTI_GGX"
 
 
-@dataclass
+@dataclass(frozen=True)
 class Transparent:
     color: object = _c((1.0, 1.0, 1.0))
 
 
-@dataclass
+@dataclass(frozen=True)
 class Emission:
     color: object = _c((1.0, 1.0, 1.0))
     strength: object = _c(1.0)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Mix:
     """Mix Shader: ``(1 − factor) · a + factor · b``."""
 
@@ -150,10 +157,25 @@ class Mix:
     b: object
 
 
-@dataclass
+@dataclass(frozen=True)
 class Add:
     a: object
     b: object
+
+
+@dataclass(frozen=True)
+class Rows:
+    """Values given per hit, (N, width): the inputs of many constant graphs at once
+    (:func:`evaluate_constants`); not a node of a material."""
+
+    rows: NDArray
+
+
+#: The width of each Principled input (1: a number, 3: a colour).
+PRINCIPLED_WIDTHS = {"base_color": 3, "metallic": 1, "roughness": 1, "transmission": 1, "ior": 1, "emission": 3,
+                     "emission_strength": 1, "alpha": 1, "specular_ior_level": 1, "specular_tint": 3,
+                     "coat_weight": 1, "coat_roughness": 1, "coat_ior": 1, "coat_tint": 3, "sheen_weight": 1,
+                     "sheen_roughness": 1, "sheen_tint": 3}
 
 
 #: Every shader node type (what a graph's root, and a Mix's or an Add's inputs, may be).
@@ -169,7 +191,7 @@ def varies(shader) -> bool:
     stack = [shader]
     while stack:
         node = stack.pop()
-        if node is None or isinstance(node, Constant):
+        if node is None or isinstance(node, (Constant, str)):
             continue
         if isinstance(node, (Image, ColorAttribute)):
             return True
@@ -289,7 +311,7 @@ class Surface:
 
 def _filled(value, n: int) -> NDArray:
     """(N,) or (N, 3) filled with a number or a colour."""
-    return np.full(n, value, dtype=np.float64) if np.ndim(value) == 0 else np.tile(np.asarray(value, np.float64), (n, 1))
+    return np.full(n if np.ndim(value) == 0 else (n, len(value)), value, dtype=np.float64)
 
 
 @dataclass
@@ -307,6 +329,8 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         v = np.atleast_1d(np.asarray(node.value, dtype=np.float64))
         v = np.repeat(v[:1], width) if len(v) < width else v[:width]
         return np.broadcast_to(v, (ctx.n, width)).copy()
+    if isinstance(node, Rows):
+        return node.rows
     if isinstance(node, Image):
         uv = ctx.uv if ctx.uv is not None else np.zeros((ctx.n, 2))
         rgba = node.texture.sample(uv)
@@ -372,6 +396,28 @@ def _closures(shader, ctx: HitContext) -> Surface:
     else:
         raise TypeError(f"material: unsupported shader node {type(shader).__name__}")
     return out
+
+
+def evaluate_constants(graphs: list) -> Surface:
+    """The :class:`Surface` of constant graphs (no :func:`varies`), one row per graph: every
+    Principled of constants at once (their inputs as :class:`Rows`: the same arithmetic, row by
+    row, as :func:`evaluate` of each), the other graphs one by one."""
+    out = Surface.zeros(len(graphs))
+    plain = [i for i, g in enumerate(graphs) if isinstance(g, Principled)
+             and all(isinstance(getattr(g, name), Constant) for name in PRINCIPLED_WIDTHS)]
+    if plain:
+        columns = {name: Rows(np.array([_constant_row(getattr(graphs[i], name).value, width) for i in plain]))
+                   for name, width in PRINCIPLED_WIDTHS.items()}
+        out.put(np.array(plain), evaluate(Principled(**columns), HitContext(len(plain))))
+    for i in sorted(set(range(len(graphs))) - set(plain)):
+        out.put(np.array([i]), evaluate(graphs[i], HitContext(1)))
+    return out
+
+
+def _constant_row(v, width: int) -> list[float]:
+    """A constant's value as :func:`value` makes it: ``width`` numbers (a number repeated, a colour cut)."""
+    v = [float(x) for x in v] if isinstance(v, (tuple, list, np.ndarray)) else [float(v)]
+    return v[:1] * width if len(v) < width else v[:width]
 
 
 def _principled(shader: Principled, ctx: HitContext, out: Surface) -> None:

@@ -239,3 +239,47 @@ def test_the_choice():
     assert itembuffer.choose(scene, pano, ["depth"], "item-buffer") == "traverse"
     with pytest.raises(ValueError, match="camera_rays='fast'"):
         itembuffer.choose(scene, camera, ["depth"], "fast")
+
+
+def test_the_safety_net_traces_a_pixel_whose_sure_bound_breaks(monkeypatch):
+    """Records lost after the cut (as if a sure pair had missed) send their pixels to the traversal."""
+    from rtcore.itembuffer import exact
+
+    scene, camera = random_scene(1, 48, 36)
+    nearest = exact.batch_nearest
+
+    def losing_every_other(*args):
+        rows, hits = nearest(*args)
+        keep = np.arange(len(rows)) % 2 == 0
+        return rows[keep], hits.subset(keep)
+
+    monkeypatch.setattr(exact, "batch_nearest", losing_every_other)
+    frame = itembuffer.frame_hits(scene, camera, TraceOptions())
+    assert frame.counts["fallback"] > 0
+    monkeypatch.setattr(exact, "batch_nearest", nearest)
+    xs, ys = camera.pixel_grid()
+    got, want = frame.at(xs, ys), scene.intersect(camera.rays(xs, ys), TraceOptions())
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+
+
+def test_chunks_of_members_and_of_faces(monkeypatch):
+    """Small chunks (a mesh in parts, instances a few at a time), one depth batch or many, each
+    culled by the max-depth pyramid: same hits."""
+    from rtcore import tolerances
+
+    scene = Scene()
+    # A ground of two big triangles first: nearest first, it caps the pixels behind the cubes
+    scene.add(Mesh.grid_plane(1, 1, size=40.0), index=1)
+    cube = Mesh.cube(0.8)
+    for k in range(24):
+        M = np.eye(4)
+        M[:3, 3] = (k % 6 - 2.5, 1 + k // 6 * 1.5, 0.35)
+        scene.add(Instance(cube, M), index=2 + k)
+    camera = Camera.look_at((0.5, -6, 2.5), (0, 3, 0), width=64, height=48)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CULL_MIN", 1)  # the max-depth pyramid culls every batch
+    for chunk, batches in ((7, 1), (50, 5), (1 << 17, 3)):
+        monkeypatch.setattr(tolerances, "ITEM_BUFFER_TRIANGLES_CHUNK", chunk)
+        monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", batches)
+        frame = assert_same_hits(scene, camera, TraceOptions())
+        assert len(np.unique(frame.hits.obj)) == 26  # every cube seen, and the ground

@@ -32,7 +32,8 @@ import time
 from pathlib import Path
 
 from rtcore.commandline import (
-    PROG, CommandError, Parser, bounces, check_output, frame_number, image_side, pass_list, positive_int, progress_bar,
+    PROG, CommandError, Parser, bounces, check_output, count, frame_number, image_side, note_unwritten_passes,
+    pass_list, positive_int, progress_bar,
 )
 from rtcore.distributed.cli import frames_type
 from rtcore.distributed.frames import frame_path
@@ -90,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
     render.add_argument("--passes", type=pass_list, metavar="P,P,...",
                         help=f"passes (EXR default {','.join(EXR_PASSES)}; PNG: combined, or a heatmap of visits or tests)")
-    render.add_argument("--workers", type=int, default=1, metavar="N", help="processes (0: every core; default 1)")
+    render.add_argument("--workers", type=count, default=1, metavar="N", help="processes (0: every core; default 1)")
     render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     from . import distributed
 
@@ -157,6 +158,7 @@ def cmd_render(args, cancel) -> int:
 
     out = check_output(args.output or Path(args.scene).stem + ".exr", inputs=(args.scene,))
     passes = passes_for(out, args.passes)
+    note_unwritten_passes(out, args.passes, passes)
     options = TraceOptions(**{k: getattr(args, k) for k in ("accel", "sphere", "triangle") if getattr(args, k)})
     workers = args.workers if args.workers > 0 else None
 
