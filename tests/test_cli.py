@@ -112,7 +112,7 @@ def test_console_script_and_module_agree(scene_file, tmp_path):
 
 @pytest.mark.parametrize("args, status, expected", [
     (["render", "{scene}", "-o", "{tmp}/o.exr", "--bogus"], 2, "unrecognized arguments: --bogus"),
-    (["render", "{scene}", "-o", "{tmp}/o.exr", "--width", "-5"], 2, "argument --width: expected a positive integer"),
+    (["render", "{scene}", "-o", "{tmp}/o.exr", "--width", "-5"], 2, "argument --width: expected 1 to 65536 pixels"),
     (["render", "{scene}", "-o", "{tmp}/o.exr", "--accel", "kdtree"], 2, "argument --accel: invalid choice: 'kdtree'"),
     (["render", "{scene}", "-o", "{tmp}/o.exr", "--passes", "beauty"], 2, "unknown pass 'beauty'"),
     (["render", "{scene}"], 2, "the following arguments are required: -o/--output"),
