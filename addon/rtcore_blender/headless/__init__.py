@@ -6,7 +6,7 @@ One job per module:
                scripts off, the scene camera, resolution, frame, pass indices.
 ``bridge``     the add-on's exporter (the code F12 uses) and rtcore's render of
                the exported scene; what each exported object is.
-``cycles``     Cycles set to the exact recipe of ../shared/CYCLES.md, rendered,
+``cycles``     Cycles set to the exact recipe of docs/cycles-facts.md, rendered,
                its EXR read back through :mod:`rtcore.passes`.
 ``metrics``    rtcore's passes against Cycles' (no bpy).
 ``picture``    the ``rtcore | Cycles | differences`` PNG (no bpy).

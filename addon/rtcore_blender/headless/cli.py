@@ -31,91 +31,74 @@ import sys
 import time
 from pathlib import Path
 
-from rtcore.commandline import (
-    PROG, CommandError, Parser, bounces, check_output, count, frame_number, image_side, note_unwritten_passes,
-    pass_list, positive_int, progress_bar,
-)
-from rtcore.distributed.cli import frames_type
+from rtcore import options
+from rtcore.commandline import (PROG, CommandError, Parser, add_debug, add_json, add_output, add_quiet, check_output,
+                                frame_number,
+                                note_unwritten_passes, positive_int, progress_bar)
+from rtcore.distributed.cli import add_frames
 from rtcore.distributed.frames import frame_path
 
 from .process import BlenderProcess
 
-# -- argument types -----------------------------------------------------------------------
+# -- argument parsing ---------------------------------------------------------------------
 
 
-def _common(p) -> None:
+#: The render options of ``rtcore render SCENE.blend`` and ``rtcore compare`` (declared in
+#: :mod:`rtcore.options`; the size is the .blend's unless given).
+RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "mode", "photons", "samples", "max_depth", "sphere", "triangle",
+                  "passes", "workers", "tile_size")
+COMPARE_OPTIONS = ("width", "height", "accel")
+
+
+def _common(p, *options_taken: str) -> None:
     p.add_argument("scene", metavar="SCENE.blend", help="the .blend file (never modified)")
     p.add_argument("--camera", metavar="NAME", help="camera object to render (default: the scene camera)")
-    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
-
-
-def _size(p) -> None:
-    p.add_argument("--width", type=image_side, metavar="W", help="image width (height follows if not given)")
-    p.add_argument("--height", type=image_side, metavar="H", help="image height (width follows if not given)")
+    add_debug(p)
+    options.add_options(p, *options_taken)
     p.add_argument("--percentage", type=positive_int, metavar="P",
                    help="render at P%% of the size (the file's, or W x H), as Blender's Resolution %%")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from rtcore.passes import EXR_PASSES
-    from rtcore.rays import ACCELERATORS, CAMERA_RAYS, MODES, SPHERE_METHODS, TRIANGLE_TESTS
+def _frame(p) -> None:
+    p.add_argument("--frame", type=frame_number, metavar="N", help="frame to render (default: the current frame)")
 
+
+def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog=PROG, description="rtcore with Blender files (headless, through the bpy module).")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    add_debug(parser, everywhere=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
 
     render = sub.add_parser("render", help="render a .blend with rtcore",
                             description="Render SCENE.blend with rtcore to a multilayer EXR (Blender's pass "
                                         "names) or a PNG (Combined).")
-    _common(render)
-    _size(render)
-    render.add_argument("-o", "--output", metavar="OUT", help="OUT.exr or OUT.png; # marks the frame number "
-                                                             "(default: SCENE.exr in the current directory)")
+    _common(render, *RENDER_OPTIONS)
+    add_output(render, required=False, help="OUT.exr or OUT.png; # marks the frame number (default: SCENE.exr "
+                                            "in the current directory)")
     frames = render.add_mutually_exclusive_group()
-    frames.add_argument("--frame", type=frame_number, metavar="N", help="frame to render (default: the current frame)")
-    frames.add_argument("--frames", type=frames_type, metavar="A-B",
-                        help="frames to render, one file each (e.g. 1-250 or 1,5,9-12)")
-    render.add_argument("--accel", choices=ACCELERATORS, help="acceleration structure (default bvh)")
-    render.add_argument("--camera-rays", choices=CAMERA_RAYS, default="auto",
-                        help="camera rays through the item buffer, the traversal of --accel, or either by an "
-                             "estimate of the work (default auto; the same images either way)")
-    render.add_argument("--mode", choices=MODES, default="cast",
-                        help="ray casting, ray tracing, or forward tracing from the lights")
-    render.add_argument("--photons", type=positive_int, default=1_000_000, metavar="N",
-                        help="photons in forward mode; where they went goes to OUT.photons.json")
-    render.add_argument("--samples", type=positive_int, metavar="N",
-                        help="samples per pixel of combined (soft shadows, the world's light; default the file's)")
-    render.add_argument("--max-depth", type=bounces, metavar="N", help="trace mode's bounces (default the file's)")
-    render.add_argument("--sphere", choices=SPHERE_METHODS, help="sphere test (default algebraic)")
-    render.add_argument("--triangle", choices=TRIANGLE_TESTS, help="triangle test (default lecture)")
-    render.add_argument("--passes", type=pass_list, metavar="P,P,...",
-                        help=f"passes (EXR default {','.join(EXR_PASSES)}; PNG: combined, or a heatmap of visits or tests)")
-    render.add_argument("--workers", type=count, default=1, metavar="N", help="processes (0: every core; default 1)")
-    render.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    _frame(frames)
+    add_frames(frames)
+    add_quiet(render)
     from . import distributed
 
     distributed.add_options(render)  # --cluster, --scheduler, --split, --chunk, --resume
 
     export = sub.add_parser("export", help="write a .blend's scene in rtcore's format",
                             description="Export SCENE.blend to rtcore's scene file (docs/scene-format.md).")
-    _common(export)
-    _size(export)
-    export.add_argument("-o", "--output", required=True, metavar="scene.json", help="the scene file to write")
-    export.add_argument("--frame", type=frame_number, metavar="N", help="frame to export (default: the current frame)")
+    _common(export, "width", "height")
+    add_output(export, required=True, metavar="scene.json", help="the scene file to write")
+    _frame(export)
 
     compare = sub.add_parser("compare", help="check rtcore against Cycles on a .blend",
                              description="Render SCENE.blend's camera with Cycles (1 sample, no denoising, "
                                          "fixed seed, data passes) and rtcore; compare objects, depth, normals "
                                          "and wall times, and judge each object (exit status 1 naming those "
                                          "that differ).")
-    _common(compare)
-    _size(compare)
+    _common(compare, *COMPARE_OPTIONS)
     compare.add_argument("--view-layer", metavar="NAME", help="view layer to compare (default: the active one)")
-    compare.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json(compare, help="print one JSON object")
     compare.add_argument("-v", "--verbose", action="store_true", help="name every object given a pass index")
     compare.add_argument("--out", metavar="DIR", help="write DIR/SCENE_compare.png: rtcore | Cycles | differences")
-    compare.add_argument("--accel", choices=ACCELERATORS, help="rtcore's acceleration structure (default bvh)")
     compare.add_argument("--threads", type=positive_int, default=1, metavar="N",
                          help="Cycles threads and rtcore processes (default 1, the same for both)")
     return parser
@@ -151,16 +134,15 @@ def cmd_render(args, cancel) -> int:
         return distributed.run(args, cancel)
     from rtcore.accel import BUILT
     from rtcore.io.images import passes_for
-    from rtcore.itembuffer import choose
     from rtcore.limits import check_render_memory
-    from rtcore.rays import TraceOptions
+    from rtcore.itembuffer import choose
     from rtcore.render import Cancelled, render, tiles
 
     out = check_output(args.output or Path(args.scene).stem + ".exr", inputs=(args.scene,))
     passes = passes_for(out, args.passes)
     note_unwritten_passes(out, args.passes, passes)
-    options = TraceOptions(**{k: getattr(args, k) for k in ("accel", "sphere", "triangle") if getattr(args, k)})
-    workers = args.workers if args.workers > 0 else None
+    trace = options.trace_options(options.merge(args))
+    workers = options.workers(options.merge(args))
 
     start = time.perf_counter()
     from . import colour
@@ -181,22 +163,23 @@ def cmd_render(args, cancel) -> int:
                 continue
             _, frame, rt_scene, camera, report, _ = message
             _print_report(report)
-            check_render_memory(camera.width, camera.height, passes, workers=workers or 1, suffix=out.suffix)
-            bar.start(len(tiles(camera)) * len(frames))
+            settings = options.merge(args, own)  # the flags over the file's samples and max depth
+            check_render_memory(camera.width, camera.height, passes, tile_size=settings["tile_size"],
+                                workers=workers or 1, suffix=out.suffix)
+            bar.start(len(tiles(camera, settings["tile_size"])) * len(frames))
             objects = len(rt_scene.objects)
             try:
                 photons = {}  # forward mode: where the photons went
-                ran.add(choose(rt_scene, camera, passes, args.camera_rays))
-                images = render(rt_scene, camera, passes, options=options, mode=args.mode, workers=workers,
-                                progress=bar.step, cancel=cancel, photons=args.photons, report=photons,
-                                camera_rays=args.camera_rays,
-                                samples=args.samples or own.get("samples", 1),
-                                max_depth=args.max_depth if args.max_depth is not None else own.get("max_depth", 4))
+                ran.add(choose(rt_scene, camera, passes, settings["camera_rays"]))
+                images = render(rt_scene, camera, passes, options=trace, mode=settings["mode"], workers=workers,
+                                tile_size=settings["tile_size"], progress=bar.step, cancel=cancel,
+                                photons=settings["photons"], report=photons, samples=settings["samples"],
+                                max_depth=settings["max_depth"], camera_rays=settings["camera_rays"])
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
                 raise KeyboardInterrupt from None
             target = frame_path(out, frame) if many else out
             colour.write_output(target, images, view)
-            if args.mode == "forward":
+            if settings["mode"] == "forward":
                 from rtcore.forward import ForwardReport, write_report
 
                 write_report(target, photons)
@@ -208,7 +191,7 @@ def cmd_render(args, cancel) -> int:
         files = str(written[0]) if len(written) == 1 else f"{written[0]} ... {written[-1]}"
         print(f"{PROG}: wrote {len(written)} frame(s) {files} ({camera.width}x{camera.height}, {objects} objects, "
               f"passes {','.join(passes)}, {elapsed:.2f} s; camera rays {'+'.join(sorted(ran))}, "
-              f"{sum(BUILT.values()) - built} structures built, accel {options.accel}, mode {args.mode})")
+              f"{sum(BUILT.values()) - built} structures built, accel {trace.accel}, mode {args.mode or 'cast'})")
     return 0
 
 

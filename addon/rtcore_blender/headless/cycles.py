@@ -1,4 +1,4 @@
-"""Cycles as the referee: the exact, deterministic recipe of ../shared/CYCLES.md, rendered, read back.
+"""Cycles as the referee: the exact, deterministic recipe of docs/cycles-facts.md, rendered, read back.
 
 CPU, 1 sample, no adaptive sampling, no denoising, seed 0 (not animated), a
 BOX filter 0.01 px wide, no motion blur, no depth of field, no stereoscopy (one
