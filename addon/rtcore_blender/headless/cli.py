@@ -33,8 +33,7 @@ from pathlib import Path
 
 from rtcore import options
 from rtcore.commandline import (PROG, CommandError, Parser, add_debug, add_json, add_output, add_quiet, check_output,
-                                frame_number,
-                                note_unwritten_passes, positive_int, progress_bar)
+                                frame_number, note_unwritten_passes, positive_int, progress_bar)
 from rtcore.distributed.cli import add_frames
 from rtcore.distributed.frames import frame_path
 
