@@ -97,7 +97,7 @@ def _plugin_input(argv: list[str], suffixes) -> str | None:
 
 #: The render options ``rtcore render SCENE.json`` takes (declared in :mod:`rtcore.options`).
 RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "sphere", "triangle", "passes", "workers", "tile_size",
-                  "mode", "samples", "max_depth", "photons")
+                  "mode", "samples", "max_depth", "bounces", "photons")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -182,7 +182,8 @@ def cmd_render(args) -> int:
             images = render(scene, camera, passes, options=trace, workers=workers, tile_size=settings["tile_size"],
                             progress=bar.step, cancel=args.cancel, mode=settings["mode"],
                             samples=settings["samples"], max_depth=settings["max_depth"],
-                            photons=settings["photons"], report=photons, camera_rays=camera_rays)
+                            photons=settings["photons"], report=photons, camera_rays=camera_rays,
+                            bounces=settings["bounces"])
         except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
             raise KeyboardInterrupt from None
     elapsed = time.perf_counter() - start

@@ -90,6 +90,14 @@ def count(text: str) -> int:
     return _integer_at_least(text, 0, "an integer >= 0")
 
 
+def bounce_limits(text: str) -> tuple[int, int, int, int]:
+    """``"12,4,4,12"`` -> path mode's (max, diffuse, glossy, transmission) bounce limits, each >= 0."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 4:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected four bounce limits MAX,DIFFUSE,GLOSSY,TRANSMISSION")
+    return tuple(count(p) for p in parts)
+
+
 def pass_list(text: str) -> tuple[str, ...]:
     """``"depth,index"`` -> ``("depth", "index")``, each a pass ``rtcore.render`` knows."""
     from .passes import PASSES

@@ -21,7 +21,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from . import accel, tolerances
-from .commandline import count, pass_list, positive_int
+from .commandline import bounce_limits, count, pass_list, positive_int
 from .rays import CAMERA_RAYS, MODES, SPHERE_METHODS, TRIANGLE_TESTS, TraceOptions
 
 #: The fields of :class:`~rtcore.rays.TraceOptions`, in its order.
@@ -62,12 +62,14 @@ OPTIONS = {option.key: option for option in (
            choices=lambda: CAMERA_RAYS),
     Option("--sphere", "sphere", "sphere test, §7 or §8 (default algebraic)", choices=lambda: SPHERE_METHODS),
     Option("--triangle", "triangle", "triangle test (default lecture)", choices=lambda: TRIANGLE_TESTS),
-    Option("--mode", "mode", "ray casting, ray tracing (backward), or forward tracing from the lights (lecture §1; "
-           "default cast)", choices=lambda: MODES),
+    Option("--mode", "mode", "ray casting, ray tracing (backward), forward tracing from the lights (lecture §1), or path "
+           "tracing (default cast)", choices=lambda: MODES),
     Option("--passes", "passes", _passes_help, pass_list, "P,P,..."),
     Option("--samples", "samples", "samples per pixel of combined (soft shadows, the world's light; default 1 or "
            "the input's)", positive_int, "N"),
     Option("--max-depth", "max_depth", "bounces (trace, forward; default 4 or the input's)", count, "N"),
+    Option("--bounces", "bounces", "path mode's bounce limits max,diffuse,glossy,transmission (default Cycles' "
+           "12,4,4,12 or the input's)", bounce_limits, "M,D,G,T"),
     Option("--photons", "photons", "photons in forward mode (default 1000000); where they went goes to "
            "OUT.photons.json", positive_int, "N"),
     Option("--workers", "workers", "processes (0: every core; default 1)", count, "N"),
@@ -76,7 +78,7 @@ OPTIONS = {option.key: option for option in (
 
 #: The value of each option nobody gave (``passes``: None, the output's own list).
 DEFAULTS = {**{name: getattr(TraceOptions(), name) for name in TRACE_FIELDS},
-            "width": None, "height": None, "camera_rays": "auto", "mode": "cast", "passes": None, "samples": 1, "max_depth": 4,
+            "width": None, "height": None, "camera_rays": "auto", "mode": "cast", "passes": None, "samples": 1, "max_depth": 4, "bounces": (12, 4, 4, 12),
             "photons": 1_000_000, "workers": 1, "tile_size": tolerances.TILE_SIZE}
 
 

@@ -25,7 +25,7 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from . import forward, lights
+from . import forward, lights, path
 from . import shade as shade_module
 from .camera import Camera
 from .passes import COUNTER_PASSES, PASSES
@@ -52,9 +52,10 @@ class Tile:
     counted : dict
         Counter pass name -> ``(N,)`` int64, the rays' :mod:`rtcore.stats` counts
         (present when a counter pass was asked for).
-    mode : {"cast", "trace", "eye"}
+    mode : {"cast", "trace", "eye", "path"}
         As :func:`rtcore.render.cast_tile`.
     samples, max_depth : int
+    bounces : (max, diffuse, glossy, transmission) path mode's limits
     record : list or None
         Receives trace mode's first-sample bounces (:mod:`rtcore.explain`).
     """
@@ -72,6 +73,7 @@ class Tile:
     samples: int = 1
     max_depth: int = 4
     record: list | None = None
+    bounces: tuple = (12, 4, 4, 12)
 
     @cached_property
     def hit(self) -> NDArray:
@@ -235,6 +237,9 @@ def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata) -> NDArray:
         rng = np.random.default_rng((tile.tile[0], tile.tile[1], tile.samples, s, 1))
         return shade_module.trace(scene, rays, tile.options, tile.max_depth, hits, rng=rng,
                                   strata=(corners[:, s], stratum), record=tile.record if s == 0 else None)
+    if tile.mode == "path":  # one stream per (tile, samples, sample): tiles and workers do not change it
+        rng = np.random.default_rng((tile.tile[0], tile.tile[1], tile.samples, s, 2))
+        return path.trace_paths(scene, rays, tile.options, hits, rng, tile.bounces)
     if tile.mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
         alpha = hits.hit[:, None].astype(np.float64)
         return np.concatenate((forward.eye_terms(scene, hits), alpha), axis=1)

@@ -36,7 +36,7 @@ TRIANGLE_TESTS = ("lecture", "watertight")
 #: Offset rules of secondary rays (:mod:`rtcore.spawn`).
 SPAWN_RULES = ("lecture", "scaled")
 #: Render modes (§1): ray casting, Whitted ray tracing (backward), light tracing from the lights (forward).
-MODES = ("cast", "trace", "forward")
+MODES = ("cast", "trace", "forward", "path")
 #: How camera rays find their first hits (:mod:`rtcore.itembuffer`): by an estimate of the work,
 #: through the item buffer, or by the traversal of the structure ``accel`` names.
 CAMERA_RAYS = ("auto", "item-buffer", "traverse")

@@ -90,6 +90,7 @@ def cast_tiles(
     max_depth: int = 4,
     record: list | None = None,
     primary: itembuffer.Frame | None = None,
+    bounces: tuple = (12, 4, 4, 12),
 ) -> list[dict[str, NDArray]]:
     """:func:`cast_tile` for each tile of ``batch``, their primary rays traced in one call.
 
@@ -129,7 +130,7 @@ def cast_tiles(
         start = part.stop
         context = pass_values.Tile(scene, camera, options, tile, rays.subset(part), hits.subset(part), xs[part],
                                    ys[part], {name: values[part] for name, values in counted.items()}, mode,
-                                   samples, max_depth, record)
+                                   samples, max_depth, record, tuple(bounces))
         out.append({name: pass_values.compute(name, context) for name in passes})
     return out
 
@@ -204,7 +205,7 @@ def tile_batches(tile_list, passes, workers: int = 1, mode: str = "cast", sample
         return []
     budget = tolerances.TILE_BATCH_RAYS
     if "combined" in passes:
-        budget = 0 if mode == "trace" else budget // max(1, int(samples))
+        budget = 0 if mode in ("trace", "path") else budget // max(1, int(samples))
     most = len(tile_list)
     if workers > 1:
         most = max(1, len(tile_list) // (tolerances.TILE_BATCHES_PER_WORKER * workers))
@@ -238,7 +239,7 @@ def render(
     cancel=None,
     photons: int = 1_000_000,
     seed: int = 0,
-    report: dict | None = None, camera_rays: str = "auto",
+    report: dict | None = None, camera_rays: str = "auto", bounces: tuple = (12, 4, 4, 12),
 ) -> dict[str, NDArray]:
     """Render ``scene`` through ``camera``.
 
@@ -257,9 +258,11 @@ def render(
         How workers start; default: :func:`rtcore.workers.start_method`'s safe choice.
     region : (x0, y0, x1, y1), optional
         Render only this pixel window (row 0 at the top); the rest is background.
-    mode : {"cast", "trace", "forward"}
+    mode : {"cast", "trace", "forward", "path"}
         Ray casting with a headlight, Whitted ray tracing (:mod:`rtcore.shade`),
-        or forward tracing from the lights (:mod:`rtcore.forward`).
+        forward tracing from the lights (:mod:`rtcore.forward`), or path tracing (:mod:`rtcore.path`).
+    bounces : (max, diffuse, glossy, transmission)
+        Path mode's bounce limits (Cycles' defaults 12, 4, 4, 12).
     samples : int
         Samples per pixel for ``combined`` (data passes use the first).
     max_depth : int
@@ -300,7 +303,7 @@ def render(
     images = _background(scene, camera, passes)
     work = iter_tiles(
         scene, camera, options, passes, tile_list, workers, start_method, check, mode=tile_mode,
-        samples=int(samples), max_depth=int(max_depth), primary=primary,
+        samples=int(samples), max_depth=int(max_depth), primary=primary, bounces=tuple(int(b) for b in bounces),
     )
     try:
         for done, (tile, result) in enumerate(work, 1):

@@ -1,0 +1,252 @@
+"""Evaluating and sampling closures for the path mode: every lobe of a set of hits in one flat table.
+
+The hits' closures (:class:`~rtcore.bsdf.Closures`, one set per object) become one
+:class:`LobeTable`, a row per lobe with the hit it belongs to, so that every hit's
+lobes are evaluated (:func:`evaluate`) and one of them drawn (:func:`sample`) without a
+loop over hits. Directions are in each hit's shading frame (z = the normal on the
+viewer's side), pointing away from the surface; values include the cosine of ``wo``.
+
+- ``diffuse``: Lambert, ``weight · cos / π``, sampled cosine-weighted (pdf ``cos / π``);
+  ``translucent`` the same on the far side;
+- ``reflection``: single-scattering GGX (:func:`rtcore.bsdf.ggx.eval_reflection`) times
+  its Fresnel model, over ``E`` (the table albedo: Multiscatter GGX's energy
+  preservation, the weight carrying the Kulla-Conty darkening), sampled from the
+  visible normals (Heitz 2018; pdf ``G1(wi) D(H) / (4 cos_i)``);
+- ``glass``: GGX reflection or refraction chosen by the dielectric Fresnel of the sampled
+  facet; *singular* (sampled, never evaluated: no light sampling through it).
+
+Not handled: the ``sheen`` lobe (left out), anisotropy's tangent (the frame is arbitrary
+about the normal), refraction through rough glass with light sampling.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import fresnel, ggx
+from .tables import lookup
+
+#: Lobe kinds by their number in :attr:`LobeTable.kind`
+KINDS = ("diffuse", "translucent", "reflection", "glass")
+#: Fresnel models by their number in :attr:`LobeTable.model`
+MODELS = ("none", "dielectric", "schlick_ior", "f82")
+#: Which bounce counter each kind's scattering adds to (:mod:`rtcore.path`)
+COUNTER = {"diffuse": "diffuse", "translucent": "diffuse", "reflection": "glossy", "glass": "transmission"}
+
+
+@dataclass
+class LobeTable:
+    """``L`` lobes of ``n`` hits: ``row`` (L,) the hit, ``kind`` and ``model`` (L,) numbers of
+    :data:`KINDS` and :data:`MODELS`, ``weight``, ``f0``, ``b``, ``tint_r``, ``tint_t`` (L, 3),
+    ``alpha``, ``ior``, ``f90`` (L,)."""
+
+    n: int
+    row: NDArray
+    kind: NDArray
+    model: NDArray
+    weight: NDArray
+    f0: NDArray
+    b: NDArray
+    tint_r: NDArray
+    tint_t: NDArray
+    alpha: NDArray
+    ior: NDArray
+    f90: NDArray
+
+    @classmethod
+    def of(cls, n: int, parts: list) -> "LobeTable":
+        """The table of ``parts``: ``(rows, closures)`` pairs, the hits (k,) and their closures."""
+        columns = {name: [] for name in ("row", "kind", "model", "weight", "f0", "b", "tint_r", "tint_t",
+                                         "alpha", "ior", "f90")}
+        for rows, found in parts:
+            k = len(rows)
+            for lobe in found.lobes:
+                if lobe.kind not in KINDS:
+                    continue
+                p = lobe.params
+
+                def get(name, default, width=None):
+                    shape = (k,) if width is None else (k, 3)
+                    value = np.asarray(p.get(name, default), dtype=np.float64)
+                    if width is not None and value.ndim == 1 and value.shape[0] == k:
+                        value = value[:, None]
+                    return np.broadcast_to(value, shape).astype(np.float64)
+
+                columns["row"].append(rows)
+                columns["kind"].append(np.full(k, KINDS.index(lobe.kind)))
+                columns["model"].append(np.full(k, MODELS.index(p.get("fresnel", "none"))))
+                columns["weight"].append(np.broadcast_to(lobe.weight, (k, 3)).astype(np.float64))
+                alpha = np.sqrt(get("alpha_x", 0.0) * get("alpha_y", 0.0))  # isotropic: the frame has no tangent
+                for name, value in (("f0", get("f0", 0.0, 3)), ("b", get("b", 0.0, 3)),
+                                    ("tint_r", get("reflection_tint", 1.0, 3)),
+                                    ("tint_t", get("transmission_tint", 1.0, 3)), ("alpha", alpha),
+                                    ("ior", get("ior", 1.5)), ("f90", get("f90", 1.0))):
+                    columns[name].append(value)
+        empty = {"row": (0,), "kind": (0,), "model": (0,), "alpha": (0,), "ior": (0,), "f90": (0,)}
+        arrays = {name: (np.concatenate(v) if v else np.zeros(empty.get(name, (0, 3))))
+                  for name, v in columns.items()}
+        arrays["row"] = arrays["row"].astype(np.int64)
+        arrays["kind"] = arrays["kind"].astype(np.int64)
+        arrays["model"] = arrays["model"].astype(np.int64)
+        return cls(n, **arrays)
+
+    def singular(self) -> NDArray:
+        """(L,) bool: lobes that are sampled only (glass)."""
+        return self.kind == KINDS.index("glass")
+
+
+def fresnel_of(t: LobeTable, cos_h: NDArray) -> NDArray:
+    """(L, 3) each reflection lobe's Fresnel at the facet cosines ``cos_h`` (L,)."""
+    F = np.ones((len(cos_h), 3))
+    for m, name in enumerate(MODELS):
+        rows = np.flatnonzero(t.model == m)
+        if name == "none" or not len(rows):
+            continue
+        c = cos_h[rows]
+        if name == "dielectric":
+            F[rows] = fresnel.dielectric(c, t.ior[rows])[0][:, None]
+        elif name == "schlick_ior":
+            s = fresnel.schlick_ior_factor(c, t.ior[rows])[:, None]
+            F[rows] = (t.f0[rows] + (t.f90[rows, None] - t.f0[rows]) * s) * t.tint_r[rows]
+        else:
+            F[rows] = fresnel.f82(c, t.f0[rows], t.b[rows])
+    return F
+
+
+def _energy_scale(alpha: NDArray, cos_i: NDArray) -> NDArray:
+    """(L,) ``1 / E``: Multiscatter GGX's scale making a white lobe's albedo 1."""
+    E = lookup("ggx_E", np.sqrt(alpha), np.clip(cos_i, 0.0, 1.0))
+    return 1.0 / np.maximum(E, 1e-6)
+
+
+def evaluate(t: LobeTable, wi: NDArray, wo: NDArray, usable: NDArray | None = None,
+             only_usable: bool = False) -> tuple[NDArray, NDArray]:
+    """Every hit's non-singular lobes at directions ``wi``, ``wo`` (n, 3) (local frames).
+
+    Returns
+    -------
+    value : (n, 3) the BSDF times ``cos(wo)`` summed over the lobes (the ``usable`` ones if ``only_usable``)
+    pdf : (n,) the density of drawing ``wo`` by :func:`sample` among the lobes ``usable``
+        (L,) bool (default all), per unit solid angle
+    """
+    usable = np.ones(len(t.row), bool) if usable is None else usable
+    value, pdf = np.zeros((t.n, 3)), np.zeros(t.n)
+    a, b = wi[t.row], wo[t.row]
+    v, p = np.zeros((len(t.row), 3)), np.zeros(len(t.row))
+    # Lambert on the viewer's side (diffuse) or the far side (translucent)
+    for kind, sign in (("diffuse", 1.0), ("translucent", -1.0)):
+        rows = np.flatnonzero(t.kind == KINDS.index(kind))
+        cos_o = np.maximum(sign * b[rows, 2], 0.0)
+        v[rows] = t.weight[rows] * (cos_o / np.pi)[:, None]
+        p[rows] = cos_o / np.pi
+    # GGX reflection: D G2 F / (4 cos_i) over E; pdf of the visible normals G1 D / (4 cos_i)
+    rows = np.flatnonzero(t.kind == KINDS.index("reflection"))
+    if len(rows):
+        al, ai, ao = t.alpha[rows], a[rows], b[rows]
+        al = np.maximum(al, 1e-4)
+        H = ai + ao
+        H = H / np.maximum(np.linalg.norm(H, axis=1, keepdims=True), 1e-300)
+        F = fresnel_of(_subset(t, rows), np.sum(ai * H, axis=1))
+        f = ggx.eval_reflection(al, al, ai, ao) * _energy_scale(al, ai[:, 2])
+        v[rows] = t.weight[rows] * F * f[:, None]
+        ok = (ai[:, 2] > 0) & (ao[:, 2] > 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pr = ggx.D(al, al, H) / (1.0 + ggx.lambda_(al, al, ai)) / (4.0 * ai[:, 2])
+        p[rows] = np.where(ok, pr, 0.0)
+    keep = ~t.singular()
+    counted = keep & usable if only_usable else keep
+    np.add.at(value, t.row[counted], v[counted])
+    prob = selection(t) * (usable & keep)
+    prob = prob / np.maximum(np.bincount(t.row, prob, t.n)[t.row], 1e-300)
+    np.add.at(pdf, t.row, prob * p)
+    return value, pdf
+
+
+def _subset(t: LobeTable, rows: NDArray) -> LobeTable:
+    return LobeTable(t.n, *(getattr(t, f)[rows] for f in ("row", "kind", "model", "weight", "f0", "b", "tint_r",
+                                                          "tint_t", "alpha", "ior", "f90")))
+
+
+def selection(t: LobeTable) -> NDArray:
+    """(L,) how likely each lobe is drawn, unnormalised: its weight's mean (Fresnel aside)."""
+    return np.maximum(t.weight.mean(axis=1), 0.0)
+
+
+def choose(t: LobeTable, usable: NDArray, u: NDArray) -> tuple[NDArray, NDArray]:
+    """One lobe per hit among ``usable`` (L,) ones, with probability proportional to
+    :func:`selection`, for uniform ``u`` (n,): ``(lobe (n,) int, -1 where none; its probability (n,))``."""
+    prob = selection(t) * usable
+    total = np.bincount(t.row, prob, t.n)
+    order = np.argsort(t.row, kind="stable")
+    C = np.cumsum(prob[order])
+    # Per hit: its lobes' span in the sorted order and the cumulative sum before it
+    start = np.searchsorted(t.row[order], np.arange(t.n), side="left")
+    end = np.searchsorted(t.row[order], np.arange(t.n), side="right")
+    base = np.where(start > 0, C[np.maximum(start - 1, 0)] if len(C) else 0.0, 0.0)
+    k = np.searchsorted(C, base + u * total, side="right") if len(C) else np.zeros(t.n, np.int64)
+    k = np.clip(k, start, np.maximum(end - 1, start))
+    ok = (total > 0) & (end > start)
+    lobe = np.where(ok, order[np.minimum(k, max(len(order) - 1, 0))] if len(order) else -1, -1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = np.where(ok, prob[np.maximum(lobe, 0)] / total, 0.0) if len(prob) else np.zeros(t.n)
+    return lobe, p
+
+
+def sample(t: LobeTable, wi: NDArray, usable: NDArray, u: NDArray):
+    """A direction per hit from one of its ``usable`` (L,) lobes, for uniform ``u`` (n, 4).
+
+    Returns
+    -------
+    wo : (n, 3) local directions
+    weight : (n, 3) the BSDF times the cosine over the pdf (0 where no lobe could be drawn)
+    pdf : (n,) the mixture's density of ``wo`` (:func:`evaluate`; ``inf`` after a singular lobe)
+    lobe : (n,) the drawn lobe's row in ``t``, -1 for none
+    """
+    n = t.n
+    lobe, p_lobe = choose(t, usable, u[:, 0])
+    drawn = lobe >= 0
+    L = np.maximum(lobe, 0)
+    kind = np.where(drawn, t.kind[L] if len(t.kind) else -1, -1)
+    wo = np.zeros((n, 3))
+    wo[:, 2] = 1.0
+    # Cosine-weighted about the normal, or about its opposite (translucent)
+    x, y = _disk(u[:, 1], u[:, 2])
+    z = np.sqrt(np.maximum(0.0, 1.0 - x * x - y * y))
+    lambert = (kind == 0) | (kind == 1)
+    wo[lambert] = np.stack([x, y, np.where(kind == 1, -z, z)], axis=1)[lambert]
+    # GGX: a visible normal, mirrored (reflection) or mirrored/refracted by its Fresnel (glass)
+    micro = (kind == 2) | (kind == 3)
+    glass_w = np.zeros((n, 3))
+    if micro.any():
+        rows = np.flatnonzero(micro)
+        al = np.maximum(t.alpha[L[rows]], 1e-4)
+        H = ggx.sample_vndf(wi[rows], al, al, u[rows, 1], u[rows, 2])
+        R = ggx.reflect(wi[rows], H)
+        wo[rows] = R
+        glass = np.flatnonzero(kind[rows] == 3)
+        if len(glass):
+            g, lg = rows[glass], L[rows[glass]]
+            Hg = H[glass]
+            F, cos_t = fresnel.dielectric(np.sum(wi[g] * Hg, axis=1), t.ior[lg])
+            refracts = u[g, 3] >= F
+            T = ggx.refract(wi[g], Hg, cos_t, t.ior[lg])
+            wo[g] = np.where(refracts[:, None], T, R[glass])
+            ratio = ggx.masking_ratio(al[glass], al[glass], wi[g], wo[g])
+            tint = np.where(refracts[:, None], t.tint_t[lg], t.tint_r[lg])
+            ok = np.where(refracts, wo[g, 2] < 0, wo[g, 2] > 0)
+            glass_w[g] = t.weight[lg] * tint * (ratio * ok)[:, None]
+    value, pdf = evaluate(t, wi, wo, usable, only_usable=True)
+    singular = kind == 3
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weight = np.where(singular[:, None], glass_w / np.maximum(p_lobe, 1e-300)[:, None],
+                          np.where((pdf > 0)[:, None], value / pdf[:, None], 0.0))
+    weight = np.where(drawn[:, None] & np.isfinite(weight), weight, 0.0)
+    return wo, weight, np.where(singular, np.inf, pdf), lobe
+
+
+def _disk(u1: NDArray, u2: NDArray) -> tuple[NDArray, NDArray]:
+    r, phi = np.sqrt(u1), 2.0 * np.pi * u2
+    return r * np.cos(phi), r * np.sin(phi)
