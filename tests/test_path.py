@@ -1,0 +1,173 @@
+"""Path mode (rtcore.path): furnaces, convergence, MIS against its two strategies, bounce limits, seeds.
+
+Closed forms used:
+- White furnace, diffuse: a closed convex object of albedo ``a`` under a uniform world ``L``
+  sees only the world from every point, so it reads ``a · L`` exactly; with the cosine
+  sampling of both strategies every sample is exact (no noise at all).
+- White furnace, glossy: a white Multiscatter GGX lobe preserves energy (its albedo is 1 at
+  every angle), so the sphere reads ``L`` in expectation, with noise: its error against 1
+  falls as ``1/sqrt(samples)``.
+- Bounce limits: with max bounces 0 a diffuse scene lit by a sharp sun shows only direct
+  light, which trace mode computes exactly (``a/π · S · cos``, shadows).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rtcore import Camera, Light, Plane, Scene, Sphere, World, materials, render
+from rtcore import path as path_mode
+from rtcore.rays import TraceOptions
+
+WHITE = materials.Constant((1.0, 1.0, 1.0))
+
+
+def _sun_matrix(towards):
+    z = np.asarray(towards, float) / np.linalg.norm(towards)
+    x = np.cross([0, 1, 0], z)
+    x /= np.linalg.norm(x)
+    M = np.eye(4)
+    M[:3, 0], M[:3, 1], M[:3, 2] = x, np.cross(z, x), z
+    return M
+
+
+def furnace(shader, size=24):
+    scene = Scene()
+    scene.add(Sphere(center=(0, 0, 0), radius=1), name="ball", index=1, material="m")
+    scene.materials["m"] = shader
+    scene.world = World(color=(1.0, 1.0, 1.0), strength=1.0)
+    camera = Camera.look_at(eye=(0, -4, 0), target=(0, 0, 0), up=(0, 0, 1), fov_deg=35, width=size, height=size)
+    return scene, camera
+
+
+def ball_on_floor(world=0.3, size=24):
+    """A diffuse ball on a diffuse floor under a sharp sun and a uniform world."""
+    scene = Scene()
+    scene.add(Sphere(center=(0, 0, 1), radius=1), name="ball", index=1, material="white")
+    scene.add(Plane(normal=(0, 0, 1), d=0), name="floor", index=2, material="grey")
+    scene.materials["white"] = materials.Diffuse(materials.Constant((0.8, 0.8, 0.8)))
+    scene.materials["grey"] = materials.Diffuse(materials.Constant((0.5, 0.5, 0.5)))
+    scene.lights.append(Light(kind="sun", energy=2.0, matrix=_sun_matrix([0.3, -0.2, 1.0])))
+    scene.world = World(color=(world, world, world), strength=1.0)
+    camera = Camera.look_at(eye=(0, -7, 3), target=(0, 0, 0.5), up=(0, 0, 1), fov_deg=50, width=size,
+                            height=size)
+    return scene, camera
+
+
+def test_diffuse_white_furnace_reads_the_world_exactly():
+    scene, camera = furnace(materials.Diffuse(WHITE))
+    out = render(scene, camera, ("combined", "index"), mode="path", samples=2, bounces=(64, 64, 64, 64))
+    assert (out["index"] == 1).sum() > 100
+    np.testing.assert_allclose(out["combined"][..., :3], 1.0, atol=1e-5)
+    grey = furnace(materials.Diffuse(materials.Constant((0.5, 0.5, 0.5))))
+    ball = render(*grey, ("combined", "index"), mode="path")  # one sample: at the pixel centres, as the index
+    np.testing.assert_allclose(ball["combined"][ball["index"] == 1][:, :3], 0.5, atol=1e-5)
+
+
+def _glossy_errors(samples_list):
+    scene, camera = furnace(materials.Glossy(WHITE, materials.Constant(0.5)), size=20)
+    errors, means = [], []
+    for samples in samples_list:
+        out = render(scene, camera, ("combined", "index"), mode="path", samples=samples)
+        ball = out["index"] == 1
+        values = out["combined"][ball][:, :3].mean(axis=1)
+        errors.append(float(np.sqrt(np.mean((values - 1.0) ** 2))))
+        means.append((float(values.mean()), float(values.std() / np.sqrt(ball.sum()))))
+    return errors, means
+
+
+def test_glossy_white_furnace_and_convergence():
+    errors, means = _glossy_errors((4, 16, 64))
+    # The furnace: the mean is 1 within noise (and within 2%)
+    mean, stderr = means[-1]
+    assert abs(mean - 1.0) < max(4 * stderr, 0.005) and abs(mean - 1.0) < 0.02, means
+    # 1/sqrt(samples): the error halves when samples go x4 (a generous band)
+    ratios = [a / b for a, b in zip(errors, errors[1:])]
+    assert all(1.5 < r < 2.7 for r in ratios), (errors, ratios)
+
+
+def _paths(scene, camera, strategy, samples, seed=0):
+    """(H·W, 3) path-mode radiance per pixel, ``samples`` paths each, by ``strategy``."""
+    H, W = camera.shape
+    ys, xs = np.mgrid[0:H, 0:W]
+    rays = camera.rays(xs.ravel() + 0.0, ys.ravel() + 0.0)
+    total = np.zeros((H * W, 3))
+    rng = np.random.default_rng(seed)
+    for _ in range(samples):
+        total += path_mode.trace_paths(scene, rays, TraceOptions(), rng=rng, strategy=strategy)[:, :3]
+    return total / samples
+
+
+def test_light_sampling_and_bsdf_sampling_agree_with_mis():
+    scene, camera = ball_on_floor(world=1.0, size=20)
+    found = {s: _paths(scene, camera, s, 8) for s in path_mode.STRATEGIES}
+    for strategy in ("nee", "bsdf"):
+        diff = found[strategy] - found["mis"]
+        mean, stderr = diff.mean(), diff.std() / np.sqrt(diff.size)
+        assert abs(mean) < 4 * stderr + 1e-4, (strategy, mean, stderr)
+    # MIS is no noisier than the worse of the two
+    noise = {s: np.abs(np.diff(v.reshape(20, 20, 3), axis=1)).mean() for s, v in found.items()}
+    assert noise["mis"] <= max(noise["nee"], noise["bsdf"]), noise
+
+
+def test_max_bounces_zero_shows_direct_light_only():
+    scene, camera = ball_on_floor(world=0.0)
+    direct = render(scene, camera, ("combined",), mode="trace", max_depth=0)["combined"]
+    zero = render(scene, camera, ("combined",), mode="path", bounces=(0, 4, 4, 12))["combined"]
+    np.testing.assert_allclose(zero, direct, atol=1e-6)
+    # No diffuse bounce allowed: the same in this all-diffuse scene
+    no_diffuse = render(scene, camera, ("combined",), mode="path", bounces=(12, 0, 4, 12))["combined"]
+    np.testing.assert_allclose(no_diffuse, direct, atol=1e-6)
+    # With bounces, the ball's shadow gets indirect light (only indirect light: the world is black)
+    full = render(scene, camera, ("combined",), mode="path", samples=4)["combined"]
+    shadow = (direct[..., :3].sum(axis=-1) == 0) & (direct[..., 3] == 1)
+    assert shadow.sum() > 10 and (full[shadow, :3].sum(axis=-1) > 0).mean() > 0.9
+    assert full[..., :3].sum() > direct[..., :3].sum() * 1.02
+
+
+def test_the_same_seed_gives_the_same_image():
+    scene, camera = ball_on_floor(world=0.5)
+    a = render(scene, camera, ("combined",), mode="path", samples=3)["combined"]
+    b = render(scene, camera, ("combined",), mode="path", samples=3)["combined"]
+    c = render(scene, camera, ("combined",), mode="path", samples=3, workers=2, start_method="fork",
+               tile_size=12)["combined"]
+    d = render(scene, camera, ("combined",), mode="path", samples=3, tile_size=12)["combined"]
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(c, d)  # workers do not change it
+    assert not np.array_equal(a, render(scene, camera, ("combined",), mode="path", samples=2)["combined"])
+
+
+def test_glass_and_transparent_pass_light_in_a_furnace():
+    for shader in (materials.Glass(WHITE, materials.Constant(1.45), materials.Constant(0.0)),
+                   materials.Transparent(WHITE)):
+        scene, camera = furnace(shader, size=16)
+        out = render(scene, camera, ("combined",), mode="path", samples=2, bounces=(64, 64, 64, 64))
+        np.testing.assert_allclose(out["combined"][..., :3].mean(), 1.0, atol=0.02)
+
+
+def test_render_command_line_path_mode(tmp_path):
+    import contextlib
+    import io
+
+    from rtcore import scenefile
+    from rtcore.cli import main
+
+    scene, camera = ball_on_floor()
+    scene.materials["white"] = materials.Material(base_color=(0.8, 0.8, 0.8))
+    path = scenefile.save(scene, tmp_path / "scene.json", camera=camera)
+    out = tmp_path / "path.exr"
+    with contextlib.redirect_stdout(io.StringIO()):
+        status = main(["render", str(path), "-o", str(out), "--mode", "path", "--samples", "2",
+                       "--bounces", "6,2,2,6"])
+    assert status == 0 and out.exists()
+
+
+def test_bad_strategy_and_bounces_are_one_line_errors():
+    scene, camera = ball_on_floor()
+    with pytest.raises(ValueError, match="strategy"):
+        path_mode.trace_paths(scene, camera.rays(np.array([0.0]), np.array([0.0])), TraceOptions(), strategy="x")
+    from rtcore.commandline import bounce_limits
+
+    with pytest.raises(Exception, match="four bounce limits"):
+        bounce_limits("1,2")
