@@ -289,7 +289,7 @@ def render(
     options = options or TraceOptions()
     accel.check(options.accel)  # before any structure is built, or none is (the item buffer)
     passes = check_names(passes)
-    _check_settings(mode, samples, max_depth, photons, camera.panoramic)
+    _check_settings(mode, samples, max_depth, photons, camera.panoramic, bounces)
     workers = workers or process_pool.every_core()
     tile_list = tiles(camera, tile_size, region)
     tile_mode = "eye" if mode == "forward" else mode
@@ -340,8 +340,11 @@ def _background(scene: Scene, camera: Camera, passes) -> dict[str, NDArray]:
     return images
 
 
-def _check_settings(mode, samples, max_depth, photons, panoramic=False) -> None:
-    """One clear ValueError for a bad ``mode``, ``samples``, ``max_depth`` or ``photons``."""
+def _check_settings(mode, samples, max_depth, photons, panoramic=False, bounces=(12, 4, 4, 12)) -> None:
+    """One clear ValueError for a bad ``mode``, ``samples``, ``max_depth``, ``photons`` or ``bounces``."""
+    if len(bounces) != 4 or any(int(b) != b or b < 0 for b in bounces):
+        raise ValueError(f"bounces={bounces!r}: expected four non-negative integers (max, diffuse, glossy, "
+                         "transmission)")
     if mode not in MODES:
         raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
     if mode == "forward" and panoramic:

@@ -167,6 +167,8 @@ def test_bad_strategy_and_bounces_are_one_line_errors():
     scene, camera = ball_on_floor()
     with pytest.raises(ValueError, match="strategy"):
         path_mode.trace_paths(scene, camera.rays(np.array([0.0]), np.array([0.0])), TraceOptions(), strategy="x")
+    with pytest.raises(ValueError, match="bounces"):
+        render(scene, camera, mode="path", bounces=(1, 2))
     from rtcore.commandline import bounce_limits
 
     with pytest.raises(Exception, match="four bounce limits"):

@@ -88,7 +88,7 @@ def test_samples_average_and_do_not_depend_on_tiles_or_workers(sunny):
 def test_bad_render_settings_name_the_setting(sunny):
     scene, cam = sunny
     with pytest.raises(ValueError, match="mode"):
-        render(scene, cam, mode="path")
+        render(scene, cam, mode="photon")
     with pytest.raises(ValueError, match="samples"):
         render(scene, cam, samples=0)
     with pytest.raises(ValueError, match="max_depth"):
