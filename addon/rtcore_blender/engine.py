@@ -10,7 +10,7 @@ import numpy as np
 from . import exporter, viewport
 from .camera import border_region
 from .core import rtcore
-from .settings import render_arguments, trace_options
+from .settings import cycles_bounces, render_arguments, trace_options
 
 #: Scene name -> lines of the last export report (shown by the panel; kept in
 #: memory, never in bpy.data, so the .blend is not changed by a render).
@@ -91,6 +91,8 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
         try:
             rt_scene, camera, report = exporter.export_scene(depsgraph, self.camera_override)
             kwargs = render_arguments(settings)
+            if kwargs["mode"] == "path":
+                kwargs["bounces"] = cycles_bounces(scene)
             publish_report(scene.name, report)
             if camera is None:
                 self.report({"ERROR"}, "rtcore: the scene has no camera")

@@ -37,6 +37,7 @@ CHOICE_NUMBERS = {
     "sphere": {"algebraic": 0, "geometric": 1},
     "triangle": {"lecture": 0, "watertight": 1},
     "camera_rays": {"auto": 0, "item-buffer": 1, "traverse": 2},
+    "mode": {"cast": 0, "trace": 1, "path": 2},
 }
 
 #: Where the numbers of choices without one start (a registered plug-in structure, say).
@@ -74,8 +75,12 @@ class RTCORE_SceneSettings(bpy.types.PropertyGroup):
     mode: EnumProperty(
         name="Mode",
         items=(
-            ("CAST", "Cast", "One primary ray per pixel, headlight shading (lecture §1)"),
-            ("TRACE", "Trace", "Recursive ray tracing with lights, shadows, reflection and refraction"),
+            ("CAST", "Cast", "One primary ray per pixel, headlight shading (lecture §1)",
+             CHOICE_NUMBERS["mode"]["cast"]),
+            ("TRACE", "Trace", "Recursive ray tracing with lights, shadows, reflection and refraction",
+             CHOICE_NUMBERS["mode"]["trace"]),
+            ("PATH", "Path", "Path tracing with the material's BSDFs, light sampling and MIS; bounces from "
+             "the scene's Cycles Light Paths settings", CHOICE_NUMBERS["mode"]["path"]),
         ),
         default="CAST",
     )

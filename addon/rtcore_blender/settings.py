@@ -23,6 +23,17 @@ def render_arguments(settings) -> dict:
             "camera_rays": getattr(settings, "camera_rays", "auto")}
 
 
+#: Cycles' Light Paths settings path mode reads (``scene.cycles``), and their defaults
+CYCLES_BOUNCES = (("max_bounces", 12), ("diffuse_bounces", 4), ("glossy_bounces", 4), ("transmission_bounces", 12))
+
+
+def cycles_bounces(scene) -> tuple[int, int, int, int]:
+    """Path mode's (max, diffuse, glossy, transmission) bounce limits: the scene's Cycles Light
+    Paths settings (``scene.cycles.max_bounces`` ...), Cycles' defaults where there are none."""
+    cycles = getattr(scene, "cycles", None)
+    return tuple(int(getattr(cycles, name, default)) for name, default in CYCLES_BOUNCES)
+
+
 def viewport_scale(settings) -> int:
     """The viewport's pixel size N (it renders at 1/N of the region), at least 1."""
     return max(1, int(settings.viewport_scale))

@@ -23,6 +23,7 @@ def test_enum_choices_are_rtcores_and_keep_their_saved_numbers(addon):
     assert enum_items("sphere") == {"algebraic": 0, "geometric": 1}
     assert enum_items("triangle") == {"lecture": 0, "watertight": 1}
     assert enum_items("camera_rays") == {"auto": 0, "item-buffer": 1, "traverse": 2}
+    assert enum_items("mode") == {"CAST": 0, "TRACE": 1, "PATH": 2}
     assert set(enum_items("camera_rays")) == set(rays.CAMERA_RAYS)
     assert set(enum_items("accel")) == set(addon.core.rtcore.accel.available())
     assert set(enum_items("sphere")) == set(rays.SPHERE_METHODS)
@@ -30,7 +31,8 @@ def test_enum_choices_are_rtcores_and_keep_their_saved_numbers(addon):
     assert addon.props.CHOICE_NUMBERS == {"accel": {"bvh": 0, "octree": 1, "grid": 2, "bounds": 3, "none": 4},
                                           "sphere": {"algebraic": 0, "geometric": 1},
                                           "triangle": {"lecture": 0, "watertight": 1},
-                                          "camera_rays": {"auto": 0, "item-buffer": 1, "traverse": 2}}
+                                          "camera_rays": {"auto": 0, "item-buffer": 1, "traverse": 2},
+                                          "mode": {"cast": 0, "trace": 1, "path": 2}}
 
 
 def test_a_new_structure_neither_renumbers_the_saved_choices_nor_breaks_the_import(addon):
@@ -77,6 +79,11 @@ def test_settings_become_rtcore_arguments(fresh_scene, addon):
     assert options.threshold == pytest.approx(1e-4)
     assert addon.settings.render_arguments(settings) == {"mode": "trace", "samples": 3, "max_depth": 5,
                                                          "camera_rays": "item-buffer"}
+    # Path mode's bounces: the scene's Cycles Light Paths settings, Cycles' defaults without them
+    cycles = fresh_scene.cycles
+    cycles.max_bounces, cycles.diffuse_bounces, cycles.glossy_bounces, cycles.transmission_bounces = 7, 3, 2, 5
+    assert addon.settings.cycles_bounces(fresh_scene) == (7, 3, 2, 5)
+    assert addon.settings.cycles_bounces(SimpleNamespace()) == (12, 4, 4, 12)
     # Plain objects with the same fields will do (the module reads attributes only)
     plain = SimpleNamespace(accel="grid", sphere="algebraic", triangle="lecture", threshold=1e-6, viewport_scale=0)
     assert addon.settings.trace_options(plain).accel == "grid" and addon.settings.viewport_scale(plain) == 1
