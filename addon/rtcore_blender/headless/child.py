@@ -81,14 +81,19 @@ def _export(camera_obj, channel: Channel, frame, first: bool, settings: bool = F
 
 def _own_settings(scene) -> dict:
     """The file's rtcore samples and max depth: the registered settings, else the ID
-    properties the file keeps (only those set; unset ones are the defaults)."""
+    properties the file keeps (only those set; unset ones are the defaults); and path mode's
+    bounces, the file's Cycles Light Paths settings."""
+    from ..settings import cycles_bounces
+
+    bounces = {"bounces": cycles_bounces(scene)}
     own = getattr(scene, "rtcore", None)
     if own is not None:
-        return {"samples": int(own.samples), "max_depth": int(own.max_depth)}
+        return {"samples": int(own.samples), "max_depth": int(own.max_depth), **bounces}
     # Blender 5 keeps the properties of bpy.props apart from the user's ID properties
     system = scene.bl_system_properties_get() if hasattr(scene, "bl_system_properties_get") else scene
     stored = system.get("rtcore") if system is not None else None
-    return {} if stored is None else {k: int(stored[k]) for k in ("samples", "max_depth") if k in stored}
+    found = {} if stored is None else {k: int(stored[k]) for k in ("samples", "max_depth") if k in stored}
+    return {**found, **bounces}
 
 
 def run_render(job: dict, channel: Channel) -> None:

@@ -44,8 +44,8 @@ from .process import BlenderProcess
 
 #: The render options of ``rtcore render SCENE.blend`` and ``rtcore compare`` (declared in
 #: :mod:`rtcore.options`; the size is the .blend's unless given).
-RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "mode", "photons", "samples", "max_depth", "sphere", "triangle",
-                  "passes", "workers", "tile_size")
+RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "mode", "photons", "samples", "max_depth", "bounces",
+                  "sphere", "triangle", "passes", "workers", "tile_size")
 COMPARE_OPTIONS = ("width", "height", "accel")
 
 
@@ -170,7 +170,8 @@ def cmd_render(args, cancel) -> int:
                 images = render(rt_scene, camera, passes, options=trace, mode=settings["mode"], workers=workers,
                                 tile_size=settings["tile_size"], progress=bar.step, cancel=cancel,
                                 photons=settings["photons"], report=photons, samples=settings["samples"],
-                                max_depth=settings["max_depth"], camera_rays=settings["camera_rays"])
+                                max_depth=settings["max_depth"], camera_rays=settings["camera_rays"],
+                                bounces=settings["bounces"])
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
                 raise KeyboardInterrupt from None
             target = frame_path(out, frame) if many else out
