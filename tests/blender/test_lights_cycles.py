@@ -66,8 +66,8 @@ def _aim(direction):
     return Vector(direction).to_track_quat("-Z", "Y").to_euler()
 
 
-def cycles_combined(scene, tmp: Path, samples=CYCLES_SAMPLES):
-    """Cycles' linear Combined (H, W, 3) and IndexOB (H, W), direct light only."""
+def cycles_combined(scene, tmp: Path, samples=CYCLES_SAMPLES, max_bounces=0):
+    """Cycles' linear Combined (H, W, 3) and IndexOB (H, W), direct light only (or up to ``max_bounces``)."""
     from rtcore.io.images import read_exr
 
     scene.render.engine = "CYCLES"
@@ -75,7 +75,7 @@ def cycles_combined(scene, tmp: Path, samples=CYCLES_SAMPLES):
     c.device, c.samples, c.use_adaptive_sampling, c.use_denoising = "CPU", samples, False, False
     c.seed, c.use_animated_seed = 0, False
     c.pixel_filter_type, c.filter_width = "BOX", 1.0
-    c.max_bounces = 0
+    c.max_bounces = max_bounces
     scene.render.threads_mode, scene.render.threads = "FIXED", 2
     scene.view_layers[0].use_pass_object_index = True
     im = scene.render.image_settings
