@@ -160,10 +160,14 @@ def cmd_render(args) -> int:
         return distributed.run(args, SceneFiles(args.scene, args.width, args.height), args.cancel)
     from . import options, scenefile
     from .io.images import passes_for, write_passes
+    from .limits import check_render_memory
     from .render import Cancelled, render, tiles
+    from .workers import every_core
 
     # Check the output before spending time on the render
-    out = check_output(args.output)
+    out = check_output(args.output, inputs=(args.scene,))
+    if args.mode == "forward":  # where the photons went: OUT.photons.json
+        check_output(f"{out}.photons.json", suffixes=(), inputs=(args.scene,))
     scene, camera, file_options = scenefile.load(args.scene, width=args.width, height=args.height)
     if camera is None:
         raise CommandError(f"{args.scene}: camera: the scene file has no camera to render from")
@@ -172,6 +176,8 @@ def cmd_render(args) -> int:
     note_unwritten_passes(out, settings["passes"], passes)
     trace = options.trace_options(settings)
     workers = options.workers(settings)
+    check_render_memory(camera.width, camera.height, passes, tile_size=settings["tile_size"],
+                        workers=workers or every_core(), suffix=out.suffix)  # before anything is allocated
     total = len(tiles(camera, settings["tile_size"]))
 
     start = time.perf_counter()

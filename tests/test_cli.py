@@ -112,7 +112,7 @@ def test_console_script_and_module_agree(scene_file, tmp_path):
 
 @pytest.mark.parametrize("args, status, expected", [
     (["render", "{scene}", "-o", "{tmp}/o.exr", "--bogus"], 2, "unrecognized arguments: --bogus"),
-    (["render", "{scene}", "-o", "{tmp}/o.exr", "--width", "-5"], 2, "argument --width: expected a positive integer"),
+    (["render", "{scene}", "-o", "{tmp}/o.exr", "--width", "-5"], 2, "argument --width: expected 1 to 65536 pixels"),
     (["render", "{scene}", "-o", "{tmp}/o.exr", "--accel", "kdtree"], 2, "argument --accel: invalid choice: 'kdtree'"),
     (["render", "{scene}", "-o", "{tmp}/o.exr", "--passes", "beauty"], 2, "unknown pass 'beauty'"),
     (["render", "{scene}"], 2, "the following arguments are required: -o/--output"),
@@ -219,7 +219,7 @@ def test_blend_output_name_is_not_a_blend_input(fake_plugins, tmp_path, capsys):
     calls, _ = fake_plugins
     assert cli.main(["render", str(tmp_path / "none.json"), "-o", "x.blend"]) == 1
     assert calls == []
-    assert "unsupported output format '.blend'" in capsys.readouterr().err
+    assert "x.blend: refusing to write a .blend file" in capsys.readouterr().err
 
 
 def test_plugin_that_cannot_import_is_one_line(fake_plugins, capsys):
