@@ -113,17 +113,22 @@ def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
         if go.any():
             seen = _visible(scene, options, P[go], Ng[go], L[go], distance[go], getattr(light, "cast_shadow", True))
             out[np.flatnonzero(go)[seen]] += (f[go] * (np.pi * factor[go])[:, None] * color)[seen]
-    if strategy == "bsdf" or not n:
+    if not n:
         return out
     # The world: cosine-weighted about the normal, radiance where the shadow ray escapes
+    # (BSDF sampling alone still lights the directions no usable lobe can draw: the last bounce)
     L = lights.cosine_hemisphere(N, rng.random((n, 2)))
     pl = world_pdf(N, L)
-    f, pb = sampling.evaluate(table, wi, _local(L, T, B, N), usable)
-    w = power_heuristic(pl, pb) if strategy == "mis" else np.ones(n)
+    # (the lobes that cannot be sampled any more, a full bounce counter, are lit by light sampling alone)
+    local = _local(L, T, B, N)
+    f = sampling.evaluate(table, wi, local)[0]
+    f_usable, pb = sampling.evaluate(table, wi, local, usable, only_usable=True)
+    w = {"mis": power_heuristic(pl, pb), "nee": np.ones(n), "bsdf": (pb == 0).astype(np.float64)}[strategy]
+    f = f_usable * w[:, None] + (f - f_usable)
     go = (pl > 0) & (f.max(axis=1) > 0)
     if go.any():
         seen = _visible(scene, options, P[go], Ng[go], L[go], np.full(go.sum(), np.inf))
-        radiance = _background(scene) * (w / np.maximum(pl, 1e-300))[:, None] * f
+        radiance = _background(scene) * (1.0 / np.maximum(pl, 1e-300))[:, None] * f
         out[np.flatnonzero(go)[seen]] += radiance[go][seen]
     return out
 
