@@ -7,10 +7,13 @@ exit 0 (rendered), 1 (one line naming the field) or 2 (usage), never an
 internal error, never a warning, within :data:`SECONDS` and :data:`MEMORY`.
 
 The default run takes one component of every field with two of the values
-(every value is used); ``-m slow`` runs the whole cross product (3,580 cases).
+(every value is used); ``RTCORE_FULL_SWEEP=1`` runs the whole cross product too (thousands of
+cases, about an hour on two cores: docs/robustness.md has its figures; it stays out of ``make test``).
 """
 
 from __future__ import annotations
+
+import os
 
 import pytest
 
@@ -60,6 +63,7 @@ def test_field_sweep_sample(case, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("RTCORE_FULL_SWEEP") != "1", reason="the full cross product: RTCORE_FULL_SWEEP=1")
 @pytest.mark.parametrize("case", [c for c in ALL if c not in SAMPLE], ids=field_sweep.case_id)
 def test_field_sweep_full(case, tmp_path):
     check(case, tmp_path)
