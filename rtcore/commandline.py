@@ -53,8 +53,9 @@ class Terminated(BaseException):
         The exit status: :data:`EXIT_SIGTERM`, or 129 for SIGHUP.
     """
 
-    def __init__(self, signum: int = signal.SIGTERM):
-        super().__init__(signal.Signals(signum).name)
+    def __init__(self, signum: int | str = signal.SIGTERM):
+        signum = signal.Signals[signum] if isinstance(signum, str) else signal.Signals(signum)  # (str: unpickled)
+        super().__init__(signum.name)
         self.status = EXIT_SIGTERM if signum == signal.SIGTERM else 128 + int(signum)
         self.line = "terminated" if signum == signal.SIGTERM else f"terminated ({signal.Signals(signum).name})"
 

@@ -35,6 +35,8 @@ def leave(signum, frame) -> None:
 def launched_as_command() -> bool:
     """Whether this process is the ``rtcore`` command (its console script or ``python -m rtcore``)."""
     main = sys.modules.get("__main__")
+    if getattr(main, "__name__", None) != "__main__":  # a worker process that multiprocessing started
+        return False                                    # (its __main__ is the parent's, as __mp_main__)
     if getattr(getattr(main, "__spec__", None), "name", None) == "rtcore.__main__":
         return True
     given = getattr(sys, "orig_argv", [])
