@@ -71,14 +71,15 @@ class Parser(argparse.ArgumentParser):
 # -- argument types -----------------------------------------------------------------------
 
 
-def _integer_at_least(text: str, minimum: int, expected: str) -> int:
-    """``text`` as an int ``>= minimum``, or an argparse error saying what was ``expected``."""
+def _integer_at_least(text: str, minimum: int, expected: str, maximum: int | None = None) -> int:
+    """``text`` as an int in ``[minimum, maximum]``, or an argparse error saying what was ``expected``."""
     try:
         value = int(text)
     except ValueError:
         value = None
-    if value is None or value < minimum:
-        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+    if value is None or value < minimum or (maximum is not None and value > maximum):
+        shown = text if len(text) <= 40 else text[:37] + "..."
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {shown!r}")
     return value
 
 
@@ -89,6 +90,29 @@ def positive_int(text: str) -> int:
 def count(text: str) -> int:
     """An integer >= 0 (a worker count, where 0 means every core)."""
     return _integer_at_least(text, 0, "an integer >= 0")
+
+
+def image_side(text: str) -> int:
+    """A width or height in pixels: 1 .. :data:`rtcore.limits.MAX_IMAGE_SIDE` (Blender's limit)."""
+    from .limits import MAX_IMAGE_SIDE
+
+    return _integer_at_least(text, 1, f"1 to {MAX_IMAGE_SIDE} pixels (Blender's limit)", MAX_IMAGE_SIDE)
+
+
+def frame_number(text: str) -> int:
+    """A frame in Blender's range (:data:`rtcore.limits.FRAME_MIN` .. ``FRAME_MAX``)."""
+    from .limits import FRAME_MAX, FRAME_MIN
+
+    return _integer_at_least(text, FRAME_MIN, f"a frame from {FRAME_MIN} to {FRAME_MAX} (Blender's range)", FRAME_MAX)
+
+
+def bounces(text: str) -> int:
+    """A bounce count: 0 .. :data:`MAX_BOUNCES`."""
+    return _integer_at_least(text, 0, f"0 to {MAX_BOUNCES} bounces", MAX_BOUNCES)
+
+
+#: The most bounces ``--max-depth`` takes (a path rarely survives 100; Cycles' own limit is 1024).
+MAX_BOUNCES = 1024
 
 
 def pass_list(text: str) -> tuple[str, ...]:
@@ -104,12 +128,39 @@ def pass_list(text: str) -> tuple[str, ...]:
     return names
 
 
+# -- the options every command shares (each declared here once) ----------------------------
+
+
+def add_debug(parser, *, everywhere: bool = False) -> None:
+    """``--debug``: tracebacks on errors. ``everywhere``: the top-level parser's (it
+    defaults to False; after a subcommand it is only set when given)."""
+    default = False if everywhere else argparse.SUPPRESS
+    parser.add_argument("--debug", action="store_true", default=default, help="show tracebacks on errors")
+
+
+def add_output(parser, *, required: bool, help: str, metavar: str = "OUT") -> None:
+    """``-o/--output``: the file a command writes."""
+    parser.add_argument("-o", "--output", required=required, metavar=metavar, help=help)
+
+
+def add_quiet(parser) -> None:
+    """``-q/--quiet``: no progress bar, no summary."""
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+
+
+def add_json(parser, *, help: str = "print one JSON document instead of text") -> None:
+    """``--json``: the result as one JSON document on stdout."""
+    parser.add_argument("--json", action="store_true", help=help)
+
+
 # -- outputs and progress -----------------------------------------------------------------
 
 
-def check_output(path: str | os.PathLike, suffixes: tuple[str, ...] | None = None) -> Path:
+def check_output(path: str | os.PathLike, suffixes: tuple[str, ...] | None = None,
+                 inputs: tuple[str | os.PathLike, ...] = ()) -> Path:
     """``path`` if it can be written: its suffix one of ``suffixes`` (default the
-    image formats, ``.exr`` and ``.png``) and its directory existing.
+    image formats, ``.exr`` and ``.png``; ``()`` any), its directory existing,
+    never a ``.blend`` and never one of the command's ``inputs``.
 
     Raises
     ------
@@ -121,13 +172,30 @@ def check_output(path: str | os.PathLike, suffixes: tuple[str, ...] | None = Non
     out = Path(path)
     suffixes = OUTPUT_FORMATS if suffixes is None else suffixes
     suffix = out.suffix.lower()
+    if suffix == ".blend" or suffix.startswith(".blend") and suffix[6:].isdigit():  # .blend, .blend1 backups
+        raise CommandError(f"{out}: refusing to write a .blend file (rtcore never writes or overwrites .blend files)")
     if suffixes and suffix not in suffixes:
         expected = " or ".join(suffixes)
         raise CommandError(f"{out}: unsupported output format {suffix or '(none)'!r} (expected {expected})")
     directory = out.parent if str(out.parent) else Path(".")
     if not directory.is_dir():
         raise CommandError(f"{out}: directory {directory} does not exist")
+    for given in inputs:
+        if same_file(out, given):
+            raise CommandError(f"{out}: the output is the input {given}; refusing to overwrite it")
     return out
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether two paths name one file: the same path once links are resolved,
+    or (both existing) the same inode, as hard links are."""
+    a, b = Path(a), Path(b)
+    try:
+        if a.resolve() == b.resolve():
+            return True
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except (OSError, RuntimeError):  # a link loop: not a file we could write anyway
+        return False
 
 
 def note_unwritten_passes(out, requested, written) -> None:
@@ -216,9 +284,10 @@ def report_error(exc: BaseException, *, expected: bool) -> int:
 def expected_errors() -> tuple[type[BaseException], ...]:
     """The exception classes that are a user's error, not a bug: a one-line message each."""
     from .io.images import ImageFileError
+    from .limits import LimitError
     from .scenefile import SceneFileError
 
-    return (CommandError, SceneFileError, ImageFileError, OSError)
+    return (CommandError, SceneFileError, ImageFileError, LimitError, OSError)
 
 
 def run_guarded(command, *args, debug: bool = False) -> int:

@@ -88,6 +88,8 @@ class Principled:
     sheen_weight: object = _c(0.0)
     sheen_roughness: object = _c(0.5)
     sheen_tint: object = _c((1.0, 1.0, 1.0))
+    #: the node's microfacet distribution, Blender's names: ``MULTI_GGX`` preserves energy, ``GGX`` not
+    distribution: str = "MULTI_GGX"
 
 
 def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=1.45,
@@ -103,11 +105,8 @@ def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmissi
     unknown = sorted(set(values) - known)
     if unknown:
         raise TypeError(f"Material: unknown input {unknown[0]!r} (the Principled's are {', '.join(sorted(known))})")
-    return Principled(**{k: Constant(tuple(v) if isinstance(v, (list, tuple)) else v) for k, v in values.items()})
-
-
-#: The material of an object without one (Blender's default surface: a grey Principled).
-DEFAULT_MATERIAL = Material()
+    return Principled(**{k: v if isinstance(v, str) else Constant(tuple(v) if isinstance(v, (list, tuple)) else v)
+                         for k, v in values.items()})
 
 
 @dataclass(frozen=True)
@@ -116,12 +115,18 @@ class Diffuse:
     roughness: object = _c(0.0)
 
 
+#: The material of an object without one: Cycles' default surface, a grey Diffuse BSDF
+#: (``ShaderManager::add_default``; a new Blender material is a Principled, no material is not)
+DEFAULT_MATERIAL = Diffuse(Constant((0.8, 0.8, 0.8)))
+
+
 @dataclass(frozen=True)
 class Glossy:
     """Glossy or Metallic BSDF: a mirror of its colour (roughness kept for a BSDF, ignored by Whitted)."""
 
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.5)
+    distribution: str = "MULTI_GGX"
 
 
 @dataclass(frozen=True)
@@ -129,6 +134,7 @@ class Glass:
     color: object = _c((1.0, 1.0, 1.0))
     ior: object = _c(1.45)
     roughness: object = _c(0.0)
+    distribution: str = "MULTI_GGX"
 
 
 @dataclass(frozen=True)
@@ -157,6 +163,21 @@ class Add:
     b: object
 
 
+@dataclass(frozen=True)
+class Rows:
+    """Values given per hit, (N, width): the inputs of many constant graphs at once
+    (:func:`evaluate_constants`); not a node of a material."""
+
+    rows: NDArray
+
+
+#: The width of each Principled input (1: a number, 3: a colour).
+PRINCIPLED_WIDTHS = {"base_color": 3, "metallic": 1, "roughness": 1, "transmission": 1, "ior": 1, "emission": 3,
+                     "emission_strength": 1, "alpha": 1, "specular_ior_level": 1, "specular_tint": 3,
+                     "coat_weight": 1, "coat_roughness": 1, "coat_ior": 1, "coat_tint": 3, "sheen_weight": 1,
+                     "sheen_roughness": 1, "sheen_tint": 3}
+
+
 #: Every shader node type (what a graph's root, and a Mix's or an Add's inputs, may be).
 SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Emission, Mix, Add)
 
@@ -170,7 +191,7 @@ def varies(shader) -> bool:
     stack = [shader]
     while stack:
         node = stack.pop()
-        if node is None or isinstance(node, Constant):
+        if node is None or isinstance(node, (Constant, str)):
             continue
         if isinstance(node, (Image, ColorAttribute)):
             return True
@@ -290,7 +311,7 @@ class Surface:
 
 def _filled(value, n: int) -> NDArray:
     """(N,) or (N, 3) filled with a number or a colour."""
-    return np.full(n, value, dtype=np.float64) if np.ndim(value) == 0 else np.tile(np.asarray(value, np.float64), (n, 1))
+    return np.full(n if np.ndim(value) == 0 else (n, len(value)), value, dtype=np.float64)
 
 
 @dataclass
@@ -308,6 +329,8 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         v = np.atleast_1d(np.asarray(node.value, dtype=np.float64))
         v = np.repeat(v[:1], width) if len(v) < width else v[:width]
         return np.broadcast_to(v, (ctx.n, width)).copy()
+    if isinstance(node, Rows):
+        return node.rows
     if isinstance(node, Image):
         uv = ctx.uv if ctx.uv is not None else np.zeros((ctx.n, 2))
         rgba = node.texture.sample(uv)
@@ -373,6 +396,28 @@ def _closures(shader, ctx: HitContext) -> Surface:
     else:
         raise TypeError(f"material: unsupported shader node {type(shader).__name__}")
     return out
+
+
+def evaluate_constants(graphs: list) -> Surface:
+    """The :class:`Surface` of constant graphs (no :func:`varies`), one row per graph: every
+    Principled of constants at once (their inputs as :class:`Rows`: the same arithmetic, row by
+    row, as :func:`evaluate` of each), the other graphs one by one."""
+    out = Surface.zeros(len(graphs))
+    plain = [i for i, g in enumerate(graphs) if isinstance(g, Principled)
+             and all(isinstance(getattr(g, name), Constant) for name in PRINCIPLED_WIDTHS)]
+    if plain:
+        columns = {name: Rows(np.array([_constant_row(getattr(graphs[i], name).value, width) for i in plain]))
+                   for name, width in PRINCIPLED_WIDTHS.items()}
+        out.put(np.array(plain), evaluate(Principled(**columns), HitContext(len(plain))))
+    for i in sorted(set(range(len(graphs))) - set(plain)):
+        out.put(np.array([i]), evaluate(graphs[i], HitContext(1)))
+    return out
+
+
+def _constant_row(v, width: int) -> list[float]:
+    """A constant's value as :func:`value` makes it: ``width`` numbers (a number repeated, a colour cut)."""
+    v = [float(x) for x in v] if isinstance(v, (tuple, list, np.ndarray)) else [float(v)]
+    return v[:1] * width if len(v) < width else v[:width]
 
 
 def _principled(shader: Principled, ctx: HitContext, out: Surface) -> None:

@@ -29,10 +29,11 @@ def test_every_pass_of_cast_mode_is_the_traversals(seed):
     assert_same_images(fast, slow)
 
 
-def test_trace_mode_samples_regions_and_workers():
+def test_trace_and_forward_modes_samples_regions_and_workers():
     scene, _ = random_scene(2, 40, 30)
     camera = blender_camera((2.0, -10.0, 5.0), (0, 1, 0.8), res=(40, 30), shift_x=0.1)
-    for settings in ({"mode": "trace", "max_depth": 2}, {"samples": 4}, {"region": (5, 3, 33, 25)},
+    for settings in ({"mode": "trace", "max_depth": 2}, {"mode": "forward", "photons": 3000}, {"samples": 4},
+                     {"region": (5, 3, 33, 25)},
                      {"workers": 2, "start_method": "fork"}):
         fast = render(scene, camera, DATA, camera_rays="item-buffer", **settings)
         slow = render(scene, camera, DATA, camera_rays="traverse", **settings)
@@ -70,3 +71,15 @@ def test_the_command_line_names_the_camera_rays_and_gives_one_exr(tmp_path, caps
     with pytest.raises(SystemExit) as usage:
         cli.main(["render", str(path), "-o", str(tmp_path / "x.exr"), "--camera-rays", "fast"])
     assert usage.value.code == 2
+
+
+def test_esc_during_the_item_buffers_frame():
+    import threading
+
+    from rtcore.render import Cancelled
+
+    scene, camera = random_scene(3, 40, 30)
+    cancel = threading.Event()
+    cancel.set()
+    with pytest.raises(Cancelled, match="after 0 of"):
+        render(scene, camera, ("depth",), camera_rays="item-buffer", cancel=cancel)

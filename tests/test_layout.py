@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.layout import MAX_FUNCTION_LINES, check_tree
+from tests.layout import MAX_CLASS_LINES, MAX_FUNCTION_LINES, Layout, check_tree, map_section, module_map, unmapped_modules
 
 ROOT = Path(__file__).resolve().parents[1]
 ROOTS = {"rtcore": ROOT / "rtcore", "rtcore_blender": ROOT / "addon" / "rtcore_blender"}
@@ -16,6 +16,23 @@ ROOTS = {"rtcore": ROOT / "rtcore", "rtcore_blender": ROOT / "addon" / "rtcore_b
 def test_the_code_follows_the_layout_rules():
     problems = check_tree(ROOTS)
     assert not problems, "layout violations:\n" + "\n".join(problems)
+
+
+def test_every_module_is_in_the_architecture_map():
+    """docs/architecture.md's module table is generated from each module's first docstring line
+    (docs/make_map.py): every module has one, is in the map, and the table is up to date."""
+    layout = Layout.read(ROOTS)
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    problems = unmapped_modules(layout, text)
+    assert not problems, "\n".join(problems)
+    assert map_section(text) == module_map(layout), "the module table is out of date: run docs/make_map.py"
+
+
+def test_the_map_check_finds_a_missing_module(tmp_path):
+    layout = Layout.read(_tree(tmp_path, {**CLEAN, "core/new.py": '"""A new module."""\n'}))
+    problems = unmapped_modules(layout, module_map(layout).replace("`core.new`", "`core.old`"))
+    assert any("core.new is not in the architecture map" in p for p in problems), problems
+    assert any("core.a has no docstring" in p for p in problems), problems
 
 
 # -- the checker itself, on small trees that break one rule each -----------------------------
@@ -59,6 +76,9 @@ def test_a_clean_tree_has_no_violation(tmp_path):
     ({"core/b.py": "from .sub import _helper_in_same_package_is_fine\n"}, "imports the private name"),
     ({"core/b.py": "from . import sub\nx = sub._helper_in_same_package_is_fine\n"}, "reads the private core.sub"),
     ({"core/b.py": "def long():\n" + "    x = 1\n" * MAX_FUNCTION_LINES}, "core.b.long has 101 lines"),
+    ({"core/b.py": "class Big:\n" + "    x = 1\n" * MAX_CLASS_LINES}, "class core.b.Big has 251 lines"),
+    ({"core/b.py": "def f(p):\n    p.add_argument('--x')\n", "core/c.py": "def g(p):\n    p.add_argument('-x', '--x')\n"},
+     "option --x is declared 2 times"),
     ({"plug/export.py": "def colour(material):\n    return material.node_tree.nodes\n"},
      "plug.export reads a node tree (.node_tree): only plug.material does"),
 ])

@@ -19,6 +19,7 @@ from rtcore.shade import surfaces
 from rtcore.shapes.plane import Plane
 from rtcore.shapes.sphere import Sphere
 from rtcore.textures import ImageTexture
+from tests.test_forward import interior  # pixels whose four neighbours are in the mask too
 
 RED = (0.9, 0.0, 0.0)
 
@@ -54,17 +55,6 @@ def renders():
     trace = render(scene, camera, passes=("combined", "index"), mode="trace")  # one centre sample: the pixel the index pass names
     forward = render(scene, camera, passes=("combined", "index"), mode="forward", photons=400_000)
     return scene, camera, cast, trace, forward
-
-
-def interior(mask):
-    """Pixels of ``mask`` whose four neighbours are in it too (a forward photon on the floor
-    behind an edge lands in the edge's pixel)."""
-    inner = mask.copy()
-    inner[1:] &= mask[:-1]
-    inner[:-1] &= mask[1:]
-    inner[:, 1:] &= mask[:, :-1]
-    inner[:, :-1] &= mask[:, 1:]
-    return inner
 
 
 @pytest.mark.parametrize("index", (1, 2))
@@ -209,3 +199,22 @@ def test_explain_names_the_surface_every_mode_reads(renders):
     assert surface["material"] == "red graph"
     assert surface["base_color"] == pytest.approx(list(RED)) and surface["diffuse"] == pytest.approx(list(RED))
     assert "surface: material 'red graph': base colour" in to_text(result)
+
+
+def test_the_constant_table_equals_each_graph_evaluated_alone():
+    """shade.constant_surfaces evaluates every Principled of constants at once
+    (materials.evaluate_constants): bit for bit what evaluate gives each graph (its slow twin)."""
+    rng = np.random.default_rng(9)
+    graphs = [m.Material(base_color=tuple(rng.uniform(0, 1, 3)), metallic=float(rng.uniform(-0.2, 1.2)),
+                         transmission=float(rng.uniform(0, 1)), ior=float(rng.uniform(1, 2)),
+                         emission=tuple(rng.uniform(0, 1, 4)), emission_strength=float(rng.uniform(0, 3)),
+                         roughness=float(rng.uniform()), coat_weight=float(rng.uniform()))
+              for _ in range(20)]
+    graphs += [m.Principled(base_color=m.Constant(0.25)), m.DEFAULT_MATERIAL, None,
+               m.Mix(m.Constant(0.3), graphs[0], m.Glass(m.Constant((0.2, 0.9, 0.4)))), m.Transparent()]
+    table = m.evaluate_constants(graphs)
+    for i, graph in enumerate(graphs):
+        alone = m.evaluate(graph, m.HitContext(1))
+        row = table.take(np.array([i]))
+        for name in m.WEIGHTS + m.REFRACTION + m.PARAMETERS:
+            assert np.array_equal(getattr(row, name), getattr(alone, name)), (i, name)

@@ -43,7 +43,6 @@ SPHERE_MIN_VERTICES = 24
 #: Cycles, and an analytic sphere would be smooth and up to 8 % larger.
 FLAT_SPHERE_MIN_PLANE = 0.99
 
-PRIMITIVES = ("AUTO", "MESH", "SPHERE", "PLANE", "BOX", "QUADRIC")
 #: Auto traces a sphere mesh as a sphere only where its facets' largest gap to the sphere
 #: (:func:`sphere_deviation`) projects below this many pixels at the render's resolution
 #: (:func:`facets_visible`): Cycles draws the facets, whatever the shading (measured: bp_coco's
