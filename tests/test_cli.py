@@ -418,7 +418,8 @@ def test_ctrl_c_at_any_moment_is_one_line_and_keeps_the_output(slow_scene, tmp_p
     outcomes = []
     for moment in MOMENTS:
         out.write_bytes(b"the previous render")
-        proc = subprocess.Popen(command + ["render", str(slow_scene), "-o", str(out)], stdout=subprocess.PIPE,
+        proc = subprocess.Popen(command + ["render", str(slow_scene), "-o", str(out), "--camera-rays", "traverse"],
+                                stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, cwd=ROOT)
         time.sleep(moment)  # a moment to sample, not a wait for readiness
         proc.send_signal(signal.SIGINT)
