@@ -245,6 +245,20 @@ class Camera:
             tmax=self.clip_end / cos_view,
         )
 
+    def raster(self, points: NDArray) -> NDArray:
+        """(N, 2) where world ``points`` (N, 3) project on the screen, in pixels
+        (x right, y down from the top-left corner; a pixel's centre at ``+ 0.5``):
+        the inverse of :meth:`plane_points`. NaN behind a pinhole camera."""
+        X = np.asarray(points, dtype=np.float64) - self.Loc
+        b, c, depth = dot(X, self.Right), dot(X, self.Up), dot(X, self.Dir)
+        if not self.orthographic:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                scale = np.where(depth > 0, self.ProjDist / depth, np.nan)
+            b, c = b * scale, c * scale
+        x = (b - self.shift[0]) * self.width / self.Wp + self.width / 2.0
+        y = self.height / 2.0 - (c - self.shift[1]) * self.height / self.Hp
+        return np.stack((x, y), axis=1)
+
     def planar_depth(self, rays: Rays, t: NDArray) -> NDArray:
         """(N,) distance of the hits along the view axis ``Dir``, from ``Loc``
         (from the camera plane for orthographic cameras); ``inf`` for misses."""

@@ -25,7 +25,7 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from . import forward, lights
+from . import forward, lights, motion
 from . import shade as shade_module
 from .camera import Camera
 from .passes import COUNTER_PASSES, PASSES
@@ -174,6 +174,19 @@ def distance(tile: Tile) -> NDArray:
     """(N,) distance from the camera's location to the hit, ``inf`` for the background."""
     offset = tile.point - tile.camera.Loc
     return np.where(tile.hit, np.sqrt(dot(offset, offset)), np.inf)
+
+
+@computes("vector")
+def vector(tile: Tile) -> NDArray:
+    """(N, 4) Blender's Vector pass (:mod:`rtcore.motion`): each hit carried to the previous and
+    next frame by its object's motion and projected through that frame's camera; 0 for the background."""
+    camera = tile.camera
+    if camera.panoramic:
+        raise ValueError("pass 'vector': needs a perspective or orthographic camera (a panoramic one has no raster)")
+    cameras = tile.scene.cameras or (camera, camera)
+    motions = [o.motion for o in tile.scene.objects]
+    points = motion.neighbour_points(motions, tile.hits.obj, tile.hits.prim, tile.hits.uv, tile.point)
+    return motion.vector(cameras, camera, points, tile.point, tile.hit)
 
 
 def _counter(name: str):

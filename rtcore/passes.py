@@ -184,6 +184,10 @@ PASSES: Mapping[str, Pass] = _rows(
     Pass("position", "Position", "XYZ", np.float64, 0.0, None, "VECTOR",
          blender_native=True, exr_default=True,
          description="world-space hit point"),
+    Pass("vector", "Vector", "XYZW", np.float64, 0.0, None, "VECTOR",
+         blender_native=True,
+         description="motion in pixels to the previous (XY) and from the next (ZW) frame, "
+                     "as Cycles' Vector: raster(prev) - raster(now), raster(now) - raster(next), y up"),
     Pass("distance", "Distance", "Z", np.float64, np.inf, DEPTH_BACKGROUND, "VALUE",
          description="distance from the camera's location to the hit"),
     Pass("object", "ObjectID", "X", np.int64, -1, None, "VALUE",

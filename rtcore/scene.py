@@ -71,12 +71,14 @@ class World:
 
 @dataclass
 class SceneObject:
-    """One object of the scene: a shape, a name, a pass index, a material name."""
+    """One object of the scene: a shape, a name, a pass index, a material name, and
+    optionally its :class:`rtcore.motion.Motion` to the neighbouring frames (None: static)."""
 
     shape: Shape
     name: str
     index: int = 0
     material: str | None = None
+    motion: object = None
 
 
 class Scene:
@@ -94,6 +96,8 @@ class Scene:
         #: Material name -> its shader graph (:mod:`rtcore.materials`; a plain one: ``rtcore.Material(...)``)
         self.materials: dict[str, object] = {}
         self.world = World()
+        #: The previous and next frame's cameras for the Vector pass (None: the render's camera, still)
+        self.cameras: tuple | None = None
         self._top: dict[str, object] = {}
 
     def add(self, shape: Shape, name: str | None = None, index: int = 0, material: str | None = None):

@@ -9,7 +9,7 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from rtcore import Camera, Material, Scene, Sphere, render
+from rtcore import Camera, Material, Motion, Scene, Sphere, render
 from rtcore import passes as passes_module
 from rtcore.io import images
 from rtcore.io.images import read_exr, write_exr
@@ -22,7 +22,8 @@ from rtcore.passes import (
 def every_pass():
     """All passes of a small sphere, whose corners see the background."""
     scene = Scene()
-    scene.add(Sphere((0, 0, 0), 1), name="ball", index=3, material="grey")
+    ball = scene.add(Sphere((0, 0, 0), 1), name="ball", index=3, material="grey")
+    ball.motion = Motion([np.eye(4), np.diag([1.5, 1.0, 1.0, 1.0])])  # grows: a Vector to see
     scene.materials["grey"] = Material()  # a Principled: diffuse and glossy closures (DiffCol, GlossCol)
     camera = Camera.look_at(eye=(0, -4, 0), target=(0, 0, 0), width=12, height=9)
     return render(scene, camera, passes=PASSES)
@@ -55,7 +56,7 @@ def test_table_holds_blenders_names_and_the_output_sets():
     blender = {name: (row.blender, row.channels) for name, row in PASSES.items() if row.blender_native}
     assert blender == {"combined": ("Combined", "RGBA"), "depth": ("Depth", "Z"), "index": ("IndexOB", "X"),
                        "normal": ("Normal", "XYZ"), "position": ("Position", "XYZ"), "diffcol": ("DiffCol", "RGB"),
-                       "glosscol": ("GlossCol", "RGB")}
+                       "glosscol": ("GlossCol", "RGB"), "vector": ("Vector", "XYZW")}
     assert PASSES["depth"].file_background == DEPTH_BACKGROUND == 1e10
     assert PASSES["depth"].background == np.inf
     assert by_blender_name("Object Index") is PASSES["index"] is by_blender_name("IndexOB")

@@ -21,10 +21,12 @@ LAST_REPORTS: dict[str, list[str]] = {}
 CAPTURES: list = []
 
 
-def render_result_passes() -> list:
-    """The rows of :data:`rtcore.passes.PASSES` the Render Result holds (Combined, Depth, ...)."""
+def render_result_passes(layer=None) -> list:
+    """The rows of :data:`rtcore.passes.PASSES` the Render Result holds (Combined, Depth, ...);
+    Vector too when the view layer ``layer`` asks for it (``use_pass_vector``)."""
     table = rtcore.passes
-    return [table.PASSES[name] for name in table.RENDER_RESULT_PASSES]
+    names = table.RENDER_RESULT_PASSES + (("vector",) if getattr(layer, "use_pass_vector", False) else ())
+    return [table.PASSES[name] for name in names]
 
 
 def publish_report(scene_name: str, report) -> list[str]:
@@ -76,20 +78,22 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
     # -- passes -------------------------------------------------------------------------
 
     def update_render_passes(self, scene=None, renderlayer=None):
-        for row in render_result_passes():
+        for row in render_result_passes(renderlayer):
             self.register_pass(scene, renderlayer, row.blender, len(row.channels), row.channels, row.blender_type)
 
     # -- F12 ----------------------------------------------------------------------------
 
     def render(self, depsgraph):
         if CAPTURES:  # a script asked for F12's export, not a picture
-            CAPTURES[0].take(depsgraph, self.camera_override)
+            CAPTURES[0].take(depsgraph, self.camera_override, engine=self)
             return
         scene = depsgraph.scene
         settings = scene.rtcore
         started = time.perf_counter()
         try:
-            rt_scene, camera, report = exporter.export_scene(depsgraph, self.camera_override)
+            vector = depsgraph.view_layer.use_pass_vector  # the neighbouring frames too (.motion)
+            rt_scene, camera, report = exporter.export_scene(depsgraph, self.camera_override,
+                                                             engine=self if vector else None)
             kwargs = render_arguments(settings)
             publish_report(scene.name, report)
             if camera is None:
@@ -114,7 +118,7 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
         # The Render Result covers the border only; its origin is the border's bottom-left
         ox, oy = (region[0], H - region[3]) if region is not None else (0, 0)
 
-        rows = render_result_passes()
+        rows = render_result_passes(scene.view_layers.get(layer_name))
 
         def progress(done, total, tile, passes):
             x0, y0, x1, y1 = tile

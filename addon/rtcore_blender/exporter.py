@@ -22,7 +22,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from . import cutout, points_curves, recognize
+from . import cutout, motion, points_curves, recognize
 from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
@@ -335,7 +335,7 @@ class Exporter:
                 points_curves.add_hair(self, inst)
             if not self.shows_self(inst) or self.hidden(inst):
                 continue
-            self.add_instance(inst)
+            motion.track(self, inst)  # add_instance, remembering which instance each object is
         self.add_unpresented()
         self.add_flattened()
         # Objects without faces that only instance others are not "skipped"
@@ -730,7 +730,7 @@ class Exporter:
         self.scene.world.lights_surfaces = True  # Cycles' background light
 
 
-def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, resolution=None):
+def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, resolution=None, engine=None):
     """Export an evaluated depsgraph to rtcore.
 
     Parameters
@@ -747,6 +747,9 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
         Shapes kept from a previous export (viewport updates).
     resolution : (int, int), optional
         Override the render resolution × percentage.
+    engine : bpy.types.RenderEngine, optional
+        The engine rendering ``depsgraph``: given, the neighbouring frames are read for
+        the Vector pass (:func:`.motion.add_motion`).
 
     Returns
     -------
@@ -763,5 +766,8 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
         camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution,
                                exporter.report)
     exporter.camera = camera
+    exporter.motion_keys = {}  # scene object position -> (instance key, world matrix): motion.track
     scene, report = exporter.run()
+    if engine is not None and camera is not None:
+        motion.add_motion(engine, depsgraph, scene, exporter.motion_keys, camera_object, resolution)
     return scene, camera, report

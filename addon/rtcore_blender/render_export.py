@@ -22,15 +22,16 @@ import contextlib
 class Capture:
     """One export requested from the engine's next render."""
 
-    def __init__(self, camera_object=None, resolution=None, view_layer: str = ""):
+    def __init__(self, camera_object=None, resolution=None, view_layer: str = "", motion: bool = False):
         self.camera_object = camera_object
+        self.motion = motion  # read the neighbouring frames too (the Vector pass: .motion)
         self.resolution = resolution
         self.view_layer = view_layer  # the layer wanted: the engine's calls for others render nothing
         self.result = None  # (rtcore.Scene, rtcore.Camera or None, ExportReport)
         self.error: BaseException | None = None
         self.mode = None  # the depsgraph's evaluation mode ("RENDER")
 
-    def take(self, depsgraph, camera_override=None) -> None:
+    def take(self, depsgraph, camera_override=None, engine=None) -> None:
         """Run F12's export on the render depsgraph (called by the engine for each view layer)."""
         from .exporter import export_scene
 
@@ -38,12 +39,13 @@ class Capture:
             return
         self.mode = depsgraph.mode
         try:
-            self.result = export_scene(depsgraph, self.camera_object or camera_override, resolution=self.resolution)
+            self.result = export_scene(depsgraph, self.camera_object or camera_override, resolution=self.resolution,
+                                       engine=engine if self.motion else None)
         except BaseException as error:  # re-raised by export_as_render, outside Blender's render loop
             self.error = error
 
 
-def export_as_render(camera_object=None, *, scene=None, view_layer=None, resolution=None):
+def export_as_render(camera_object=None, *, scene=None, view_layer=None, resolution=None, motion=False):
     """Export ``scene`` evaluated for a render, as F12 exports it.
 
     Parameters
@@ -57,6 +59,8 @@ def export_as_render(camera_object=None, *, scene=None, view_layer=None, resolut
         the scene's first).
     resolution : (int, int), optional
         Override the render resolution × percentage.
+    motion : bool
+        Also read the frames before and after, for the Vector pass (:mod:`.motion`).
 
     Returns
     -------
@@ -79,7 +83,7 @@ def export_as_render(camera_object=None, *, scene=None, view_layer=None, resolut
         raise ValueError(f"scene {scene.name!r} has no camera (set one, or pass a camera object)")
     if view_layer is None:
         view_layer = bpy.context.view_layer if bpy.context.view_layer in scene.view_layers.values() else scene.view_layers[0]
-    capture = Capture(camera_object, resolution, view_layer.name)
+    capture = Capture(camera_object, resolution, view_layer.name, motion)
     with _rtcore_engine(), _render_settings(scene, camera_object, view_layer):
         CAPTURES.append(capture)
         try:

@@ -11,12 +11,13 @@ import numpy as np
 from . import BlendError
 
 
-def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None):
+def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None, motion: bool = False):
     """Export the scene (``view_layer``, default the active one) as F12 does
     (:func:`..render_export.export_as_render`: a render-mode depsgraph, render
     visibility); returns ``(scene, camera, report, seconds)``. With
     ``cycles_samples`` the camera's rays go through Cycles' first sample
-    position (:data:`rtcore.camera.CYCLES_SAMPLE_OFFSET`) instead of the pixel centre."""
+    position (:data:`rtcore.camera.CYCLES_SAMPLE_OFFSET`) instead of the pixel centre. With
+    ``motion`` the neighbouring frames are read for the Vector pass."""
     import bpy
 
     from rtcore.camera import CYCLES_SAMPLE_OFFSET
@@ -27,7 +28,7 @@ def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None):
     start = time.perf_counter()
     # Evaluated as F12 evaluates (render levels, every particle, instancers hidden for renders)
     with quiet_stdout():
-        scene, camera, report = export_as_render(camera_obj, view_layer=view_layer)
+        scene, camera, report = export_as_render(camera_obj, view_layer=view_layer, motion=motion)
     if camera is None:
         raise BlendError(f"{bpy.data.filepath}: the exporter made no camera ({'; '.join(report.lines())})")
     for library in bpy.data.libraries:  # what Blender could not link is not in the depsgraph at all

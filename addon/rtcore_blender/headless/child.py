@@ -64,14 +64,14 @@ def _open(job: dict, channel: Channel):
     return camera_obj
 
 
-def _export(camera_obj, channel: Channel, frame, first: bool, settings: bool = False) -> None:
+def _export(camera_obj, channel: Channel, frame, first: bool, settings: bool = False, motion: bool = False) -> None:
     from . import blendfile
     from .bridge import export_rtcore
 
     channel.stage(f"frame:{frame}", f"evaluating frame {frame}")
     blendfile.set_frame(frame)
     channel.stage("export", f"exporting frame {frame}")
-    scene, camera, report, seconds = export_rtcore(camera_obj, cycles_samples=False)
+    scene, camera, report, seconds = export_rtcore(camera_obj, cycles_samples=False, motion=motion)
     if settings:  # the file's samples and max depth (the command line's options override them)
         import bpy
 
@@ -105,7 +105,7 @@ def run_render(job: dict, channel: Channel) -> None:
 
     channel.send("view", view_settings(bpy.context.scene))  # PNGs follow the scene's colour management
     for k, frame in enumerate(frames):
-        _export(camera_obj, channel, frame, first=k == 0, settings=k == 0)
+        _export(camera_obj, channel, frame, first=k == 0, settings=k == 0, motion=bool(job.get("motion")))
 
 
 def run_export(job: dict, channel: Channel) -> None:

@@ -147,7 +147,8 @@ def cmd_render(args, cancel) -> int:
 
     written, objects, camera, many, view, own = [], 0, None, "#" in out.name, None, {}
     built, ran = sum(BUILT.values()), set()  # structures built in this process; the camera rays' way
-    with BlenderProcess(_job(args), debug=args.debug) as blender, progress_bar(quiet=args.quiet) as bar:
+    with BlenderProcess(_job(args, motion="vector" in passes), debug=args.debug) as blender, \
+            progress_bar(quiet=args.quiet) as bar:
         for message in blender.messages():
             if message[0] == "frames":  # one bar over every frame's tiles, started with the first camera
                 frames = message[1]

@@ -1,0 +1,157 @@
+"""The Vector pass (issue 21) against Cycles': a moving, a deforming and an instanced object.
+
+Cycles' convention (measured, :mod:`rtcore.motion`): XY = raster(previous) - raster(now),
+ZW = raster(now) - raster(next), pixels, y up; written only with motion blur off. Each scene
+is rendered at frame 2 by Cycles (one sample, its Vector, IndexOB) and by rtcore from the
+export with the neighbouring frames (``export_as_render(motion=True)``); the vectors are
+compared on the pixels where both see the same object."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import exr_output  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+#: The largest per-pixel difference (px) from Cycles' Vector on pixels both see the same object
+#: (measured: see the report; float32 in Cycles' film).
+MAX_PX = 0.01
+
+
+def _linear(obj):
+    """Every key of ``obj``'s (or its shape keys') animation linear, as bpy 4 and 5 spell it."""
+    for data in (obj.animation_data, getattr(getattr(obj.data, "shape_keys", None), "animation_data", None)):
+        action = getattr(data, "action", None)
+        if action is None:
+            continue
+        curves = list(getattr(action, "fcurves", ()))
+        for layer in getattr(action, "layers", ()):
+            for strip in layer.strips:
+                for bag in strip.channelbags:
+                    curves += list(bag.fcurves)
+        for curve in curves:
+            for key in curve.keyframe_points:
+                key.interpolation = "LINEAR"
+
+
+def _base(scene):
+    scene.render.engine = "CYCLES"
+    cycles = scene.cycles
+    cycles.device, cycles.samples, cycles.use_adaptive_sampling, cycles.use_denoising = "CPU", 1, False, False
+    cycles.seed = 0
+    scene.render.use_motion_blur = False
+    layer = scene.view_layers[0]
+    layer.use_pass_z = layer.use_pass_object_index = layer.use_pass_vector = True
+    data = bpy.data.cameras.new("Cam")
+    camera = bpy.data.objects.new("Cam", data)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    # The camera moves too (its motion is in the vector)
+    for frame, at in ((1, (0.2, -9.0, 3.0)), (2, (0.0, -9.0, 3.2)), (3, (-0.3, -9.2, 3.3))):
+        camera.location, camera.rotation_euler = at, (1.28, 0.0, 0.02 * frame)
+        camera.keyframe_insert("location", frame=frame)
+        camera.keyframe_insert("rotation_euler", frame=frame)
+    _linear(camera)
+    bpy.ops.mesh.primitive_plane_add(size=30.0, location=(0, 4, -1))  # a still floor: camera motion only
+    bpy.context.active_object.pass_index = 9
+    return camera
+
+
+def moving(scene):
+    bpy.ops.mesh.primitive_cube_add(size=2.0)
+    cube = bpy.context.active_object
+    cube.pass_index = 1
+    for frame, at, turn in ((1, (-0.6, 0.0, 0.2), 0.0), (2, (0.0, 0.1, 0.3), 0.2), (3, (0.9, 0.0, 0.1), 0.5)):
+        cube.location, cube.rotation_euler = at, (0.1, 0.2, turn)
+        cube.keyframe_insert("location", frame=frame)
+        cube.keyframe_insert("rotation_euler", frame=frame)
+    _linear(cube)
+
+
+def deforming(scene):
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=1.5, segments=16, ring_count=8)
+    ball = bpy.context.active_object
+    ball.pass_index = 2
+    ball.shape_key_add(name="Basis")
+    key = ball.shape_key_add(name="Squash")
+    for k, vertex in enumerate(key.data):
+        x, y, z = vertex.co
+        vertex.co = (x * 1.4 + 0.1 * z, y, z * 0.6 + 0.2 * x)
+    for frame, value in ((1, 0.0), (2, 0.4), (3, 1.0)):
+        key.value = value
+        key.keyframe_insert("value", frame=frame)
+    _linear(ball)
+
+
+def instanced(scene):
+    group = bpy.data.collections.new("Group")
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0.8, 0, 0))
+    cube = bpy.context.active_object
+    cube.pass_index = 3
+    for collection in list(cube.users_collection):
+        collection.objects.unlink(cube)
+    group.objects.link(cube)
+    empty = bpy.data.objects.new("Holder", None)
+    empty.instance_type, empty.instance_collection = "COLLECTION", group
+    scene.collection.objects.link(empty)
+    for frame, at, turn in ((1, (-0.5, 0.0, 0.0), -0.3), (2, (0.0, 0.0, 0.2), 0.0), (3, (0.7, 0.2, 0.3), 0.4)):
+        empty.location, empty.rotation_euler = at, (0.0, 0.0, turn)
+        empty.keyframe_insert("location", frame=frame)
+        empty.keyframe_insert("rotation_euler", frame=frame)
+    _linear(empty)
+
+
+CASES = {"moving": moving, "deforming": deforming, "instanced": instanced}
+
+
+@pytest.fixture
+def render_export(addon):
+    import importlib
+
+    return importlib.import_module(f"{addon.__name__}.render_export")
+
+
+def _cycles(scene, path):
+    from rtcore.io.images import read_exr
+
+    scene.frame_set(2)
+    exr_output(scene, path)
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    return read_exr(path, names="blender")
+
+
+def errors(scene, render_export, tmp_path, case):
+    """(Cycles' passes, rtcore's passes, the (M,) per-pixel vector errors on shared pixels)."""
+    import rtcore
+    from rtcore.camera import CYCLES_SAMPLE_OFFSET
+
+    _base(scene)
+    CASES[case](scene)
+    got = _cycles(scene, tmp_path / "cycles.exr")
+    rt_scene, camera, _ = render_export.export_as_render(motion=True)
+    assert scene.frame_current == 2
+    camera.sample_offset = tuple(float(s) for s in CYCLES_SAMPLE_OFFSET)
+    mine = rtcore.render(rt_scene, camera, passes=("vector", "index"))
+    same = (mine["index"] == got["IndexOB"]) & (got["IndexOB"] > 0)
+    error = np.abs(mine["vector"] - got["Vector"]).max(axis=-1)[same]
+    return got, mine, same, error
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_vector_pass_matches_cycles(fresh_scene, render_export, tmp_path, case):
+    got, mine, same, error = errors(fresh_scene, render_export, tmp_path, case)
+    index = {"moving": 1, "deforming": 2, "instanced": 3}[case]
+    mover = same & (got["IndexOB"] == index)
+    assert mover.sum() >= 100
+    assert np.abs(got["Vector"][mover]).max() > 2.0  # the object moves pixels per frame
+    print(f"{case}: max {error.max():.2e} px, median {np.median(error):.2e} px on {same.sum()} pixels")
+    assert error.max() <= MAX_PX, (case, error.max(), np.median(error))
+    assert not mine["vector"][mine["index"] == 0].any() and not got["Vector"][got["IndexOB"] == 0].any()
