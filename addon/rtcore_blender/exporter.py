@@ -770,4 +770,7 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
     scene, report = exporter.run()
     if engine is not None and camera is not None:
         motion.add_motion(engine, depsgraph, scene, exporter.motion_keys, camera_object, resolution)
+        if scene_eval.render.use_motion_blur:  # measured: Cycles then writes zeros to Vector
+            report.add("Vector pass", "approximated", "motion blur is on, so Cycles writes Vector as zeros; rtcore "
+                       "writes the motion to the neighbouring frames (turn motion blur off to compare)")
     return scene, camera, report

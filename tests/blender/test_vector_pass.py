@@ -155,3 +155,49 @@ def test_vector_pass_matches_cycles(fresh_scene, render_export, tmp_path, case):
     print(f"{case}: max {error.max():.2e} px, median {np.median(error):.2e} px on {same.sum()} pixels")
     assert error.max() <= MAX_PX, (case, error.max(), np.median(error))
     assert not mine["vector"][mine["index"] == 0].any() and not got["Vector"][got["IndexOB"] == 0].any()
+
+
+def test_deformation_needs_the_neighbouring_vertices(fresh_scene, render_export, tmp_path):
+    # Without the triangle corners at each frame (rigid motion only) the squashing ball is wrong
+    import rtcore
+
+    got, mine, same, error = errors(fresh_scene, render_export, tmp_path, "deforming")
+    rt_scene, camera, _ = render_export.export_as_render(motion=True)
+    ball = [o for o in rt_scene.objects if o.index == 2]
+    assert ball and all(o.motion is not None and o.motion.corners is not None for o in ball)
+    floor = [o for o in rt_scene.objects if o.index == 9]
+    assert all(o.motion is None for o in floor)  # the floor stays still (the camera moves)
+    for o in ball:
+        o.motion = rtcore.Motion(o.motion.moves)
+    from rtcore.camera import CYCLES_SAMPLE_OFFSET
+
+    camera.sample_offset = tuple(float(s) for s in CYCLES_SAMPLE_OFFSET)
+    rigid = rtcore.render(rt_scene, camera, passes=("vector",))["vector"]
+    on_ball = same & (got["IndexOB"] == 2)
+    assert np.abs(rigid - got["Vector"]).max(axis=-1)[on_ball].max() > 0.5
+
+
+def test_f12_and_the_command_line_write_the_vector_pass(fresh_scene, render_export, tmp_path):
+    from rtcore.io.images import read_exr
+
+    scene = fresh_scene
+    _, _, same, _ = errors(scene, render_export, tmp_path, "moving")
+    cycles = read_exr(tmp_path / "cycles.exr", names="blender")
+    # F12 with the view layer's Vector pass on
+    scene.render.engine = "RTCORE"
+    exr_output(scene, tmp_path / "f12.exr")
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    assert scene.frame_current == 2
+    f12 = read_exr(tmp_path / "f12.exr", names="blender")
+    # rtcore's rays go through pixel centres, Cycles' through its first sample: a perspective's vectors
+    # vary by ~1e-3 px across a pixel
+    assert np.abs(f12["Vector"] - cycles["Vector"]).max(axis=-1)[same].max() < 0.05
+    # The command line
+    path = tmp_path / "moving.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    done = subprocess.run([sys.executable, "-m", "rtcore", "render", str(path), "-o", str(tmp_path / "cli.exr"),
+                           "--passes", "vector,index", "--frame", "2", "-q"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    cli = read_exr(tmp_path / "cli.exr", names="blender")
+    np.testing.assert_allclose(cli["Vector"], f12["Vector"], atol=1e-5)
