@@ -58,3 +58,22 @@ def test_deformation_uses_the_triangle_corners_at_each_frame():
     px = p[:, :2] * 8.0  # pixels from the centre, y up
     expected = np.concatenate((px * 0.5 - px, px - px * 2.0), axis=1)
     np.testing.assert_allclose(vec["vector"][inside], expected, atol=1e-6)
+
+
+def test_workers_render_the_same_vector():
+    # The motion and the neighbouring cameras travel with the scene to spawned workers
+    scene = _scene()
+    scene.objects[0].motion = Motion([_shift(-0.5, -1.0), _shift(1.0, 2.0)])
+    scene.cameras = (_camera(-0.25), _camera(0.5))
+    one = rtcore.render(scene, _camera(), passes=("vector",), tile_size=16)["vector"]
+    two = rtcore.render(scene, _camera(), passes=("vector",), tile_size=16, workers=2)["vector"]
+    assert np.abs(one).max() > 1.0
+    np.testing.assert_array_equal(one, two)
+
+
+def test_a_panoramic_camera_refuses_the_vector_pass():
+    import pytest
+
+    camera = rtcore.PanoramicCamera.blender(np.eye(4), res_x=32, res_y=16)
+    with pytest.raises(ValueError, match="vector"):
+        rtcore.render(_scene(), camera, passes=("vector",))

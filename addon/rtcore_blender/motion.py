@@ -31,20 +31,27 @@ def track(exporter, inst) -> None:
     world matrix) each scene object it adds is, for :func:`add_motion`."""
     added = len(exporter.scene.objects)
     exporter.add_instance(inst)
-    tracked = (instance_key(inst), np.array(inst.matrix_world, dtype=np.float64))
+    tracked = (instance_key(inst), np.array(inst.matrix_world, dtype=np.float64), _mesh_key(inst.object))
     for k in range(added, len(exporter.scene.objects)):
         exporter.motion_keys[k] = tracked
 
 
+def _mesh_key(obj):
+    """What names an evaluated mesh across frames: (object, mesh) names; None for other types.
+    (A geometry-nodes instance's object is its instancer; its mesh names the instanced geometry.)"""
+    return (obj.name, obj.data.name) if obj.type == "MESH" and obj.data is not None else None
+
+
 def _read_frame(depsgraph) -> tuple[dict, dict]:
-    """Instance key -> (4, 4) world matrix; mesh object name -> (V, 3) object-space vertices."""
+    """Instance key -> (4, 4) world matrix; mesh key -> (V, 3) object-space vertices."""
     matrices, vertices = {}, {}
     for inst in depsgraph.object_instances:
-        obj = inst.object
         matrices[instance_key(inst)] = np.array(inst.matrix_world, dtype=np.float64)
-        if obj.type == "MESH" and obj.name not in vertices and obj.data is not None:
-            n = len(obj.data.vertices)
-            vertices[obj.name] = read(obj.data.vertices, "co", n * 3, np.float32).reshape(n, 3).astype(np.float64)
+        key = _mesh_key(inst.object)
+        if key is not None and key not in vertices:
+            mesh = inst.object.data
+            n = len(mesh.vertices)
+            vertices[key] = read(mesh.vertices, "co", n * 3, np.float32).reshape(n, 3).astype(np.float64)
     return matrices, vertices
 
 
@@ -56,15 +63,18 @@ def _mesh_of(shape):
     return (shape, matrix) if getattr(shape, "kind", None) == "mesh" else (None, None)
 
 
-def _object_motion(obj, key, matrix, frames) -> object:
+def _object_motion(obj, key, matrix, mesh_key, frames) -> object:
     """One scene object's Motion from the neighbouring frames' reads (None: it stays still)."""
-    now_inverse = np.linalg.inv(matrix)
+    try:
+        now_inverse = np.linalg.inv(matrix)
+    except np.linalg.LinAlgError:  # a zero scale has no inverse
+        now_inverse = np.linalg.pinv(matrix)
     moves = np.stack([f[0].get(key, matrix) @ now_inverse for f in frames])
     mesh, shape_matrix = _mesh_of(obj.shape)
     corners = None
     if mesh is not None:
         here = mesh.vertices @ shape_matrix[:3, :3].T + shape_matrix[:3, 3]  # world now
-        neighbours = [f[1].get(key[1]) for f in frames]
+        neighbours = [f[1].get(mesh_key) for f in frames]
         if all(v is not None and len(v) == len(mesh.vertices) for v in neighbours):
             # Deformation: each frame's vertices, in that frame's world, at the mesh's triangles
             worlds = [v @ f[0].get(key, matrix)[:3, :3].T + f[0].get(key, matrix)[:3, 3]
@@ -87,8 +97,8 @@ def add_motion(engine, depsgraph, scene, keys, camera_object, resolution=None) -
     scene : rtcore.Scene
         The current frame's export.
     keys : dict
-        Scene object position -> (instance key, (4, 4) world matrix), as the exporter
-        placed it; objects not in it (hair, zero-scale ones) stay still.
+        Scene object position -> (instance key, (4, 4) world matrix, mesh key), as the
+        exporter placed it (:func:`track`); objects not in it (hair, zero-scale ones) stay still.
     camera_object : bpy.types.Object
     """
     from .camera import export_camera
@@ -105,8 +115,8 @@ def add_motion(engine, depsgraph, scene, keys, camera_object, resolution=None) -
     finally:
         engine.frame_set(frame, subframe)
     scene.cameras = tuple(cameras)
-    for k, (key, matrix) in keys.items():
-        scene.objects[k].motion = _object_motion(scene.objects[k], key, matrix, frames)
+    for k, (key, matrix, mesh_key) in keys.items():
+        scene.objects[k].motion = _object_motion(scene.objects[k], key, matrix, mesh_key, frames)
 
 
 __all__ = ["instance_key", "track", "add_motion"]

@@ -109,7 +109,32 @@ def instanced(scene):
     _linear(empty)
 
 
-CASES = {"moving": moving, "deforming": deforming, "instanced": instanced}
+def nodes_instanced(scene):
+    """Geometry nodes: a cube instanced on each vertex of a moving, turning plane (persistent ids)."""
+    bpy.ops.mesh.primitive_plane_add(size=2.6)
+    holder = bpy.context.active_object
+    holder.pass_index = 4
+    tree = bpy.data.node_groups.new("Cubes", "GeometryNodeTree")
+    if hasattr(tree, "interface"):
+        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    given, out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    points, cube = tree.nodes.new("GeometryNodeMeshToPoints"), tree.nodes.new("GeometryNodeMeshCube")
+    cube.inputs["Size"].default_value = (0.9, 0.9, 0.9)
+    on_points = tree.nodes.new("GeometryNodeInstanceOnPoints")
+    tree.links.new(given.outputs[0], points.inputs["Mesh"])
+    tree.links.new(points.outputs["Points"], on_points.inputs["Points"])
+    tree.links.new(cube.outputs["Mesh"], on_points.inputs["Instance"])
+    tree.links.new(on_points.outputs["Instances"], out.inputs[0])
+    holder.modifiers.new("Cubes", "NODES").node_group = tree
+    for frame, at, turn in ((1, (-0.4, 0.0, 0.0), -0.2), (2, (0.0, 0.0, 0.3), 0.0), (3, (0.5, 0.3, 0.4), 0.3)):
+        holder.location, holder.rotation_euler = at, (0.0, 0.0, turn)
+        holder.keyframe_insert("location", frame=frame)
+        holder.keyframe_insert("rotation_euler", frame=frame)
+    _linear(holder)
+
+
+CASES = {"moving": moving, "deforming": deforming, "instanced": instanced, "nodes_instanced": nodes_instanced}
 
 
 @pytest.fixture
@@ -148,7 +173,7 @@ def errors(scene, render_export, tmp_path, case):
 @pytest.mark.parametrize("case", list(CASES))
 def test_vector_pass_matches_cycles(fresh_scene, render_export, tmp_path, case):
     got, mine, same, error = errors(fresh_scene, render_export, tmp_path, case)
-    index = {"moving": 1, "deforming": 2, "instanced": 3}[case]
+    index = {"moving": 1, "deforming": 2, "instanced": 3, "nodes_instanced": 4}[case]
     mover = same & (got["IndexOB"] == index)
     assert mover.sum() >= 100
     assert np.abs(got["Vector"][mover]).max() > 2.0  # the object moves pixels per frame
