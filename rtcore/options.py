@@ -21,7 +21,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from . import accel, tolerances
-from .commandline import count, pass_list, positive_int
+from .commandline import bounces, count, image_side, pass_list, positive_int
 from .rays import CAMERA_RAYS, MODES, SPHERE_METHODS, TRIANGLE_TESTS, TraceOptions
 
 #: The fields of :class:`~rtcore.rays.TraceOptions`, in its order.
@@ -54,8 +54,8 @@ def _passes_help() -> str:
 
 #: Every render option a command line may take, by settings key.
 OPTIONS = {option.key: option for option in (
-    Option("--width", "width", "image width in pixels (height follows if not given)", positive_int, "W"),
-    Option("--height", "height", "image height in pixels (width follows if not given)", positive_int, "H"),
+    Option("--width", "width", "image width in pixels (height follows if not given)", image_side, "W"),
+    Option("--height", "height", "image height in pixels (width follows if not given)", image_side, "H"),
     Option("--accel", "accel", "acceleration structure (default bvh)", choices=accel.available),
     Option("--camera-rays", "camera_rays", "camera rays through the item buffer, the traversal of --accel, or "
            "either by an estimate of the work (default auto; the same images either way)",
@@ -67,7 +67,7 @@ OPTIONS = {option.key: option for option in (
     Option("--passes", "passes", _passes_help, pass_list, "P,P,..."),
     Option("--samples", "samples", "samples per pixel of combined (soft shadows, the world's light; default 1 or "
            "the input's)", positive_int, "N"),
-    Option("--max-depth", "max_depth", "bounces (trace, forward; default 4 or the input's)", count, "N"),
+    Option("--max-depth", "max_depth", "bounces (trace, forward; default 4 or the input's)", bounces, "N"),
     Option("--photons", "photons", "photons in forward mode (default 1000000); where they went goes to "
            "OUT.photons.json", positive_int, "N"),
     Option("--workers", "workers", "processes (0: every core; default 1)", count, "N"),

@@ -33,6 +33,7 @@ from pathlib import Path
 
 from rtcore import options
 from rtcore.commandline import (PROG, CommandError, Parser, add_debug, add_json, add_output, add_quiet, check_output,
+                                frame_number,
                                 note_unwritten_passes, positive_int, progress_bar)
 from rtcore.distributed.cli import add_frames
 from rtcore.distributed.frames import frame_path
@@ -59,7 +60,7 @@ def _common(p, *options_taken: str) -> None:
 
 
 def _frame(p) -> None:
-    p.add_argument("--frame", type=int, metavar="N", help="frame to render (default: the current frame)")
+    p.add_argument("--frame", type=frame_number, metavar="N", help="frame to render (default: the current frame)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -133,10 +134,11 @@ def cmd_render(args, cancel) -> int:
         return distributed.run(args, cancel)
     from rtcore.accel import BUILT
     from rtcore.io.images import passes_for
+    from rtcore.limits import check_render_memory
     from rtcore.itembuffer import choose
     from rtcore.render import Cancelled, render, tiles
 
-    out = check_output(args.output or Path(args.scene).stem + ".exr")
+    out = check_output(args.output or Path(args.scene).stem + ".exr", inputs=(args.scene,))
     passes = passes_for(out, args.passes)
     note_unwritten_passes(out, args.passes, passes)
     trace = options.trace_options(options.merge(args))
@@ -163,6 +165,8 @@ def cmd_render(args, cancel) -> int:
             _, frame, rt_scene, camera, report, _ = message
             _print_report(report)
             settings = options.merge(args, own)  # the flags over the file's samples and max depth
+            check_render_memory(camera.width, camera.height, passes, tile_size=settings["tile_size"],
+                                workers=workers or 1, suffix=out.suffix)
             bar.start(len(tiles(camera, settings["tile_size"])) * len(frames))
             objects = len(rt_scene.objects)
             try:
@@ -195,7 +199,8 @@ def cmd_render(args, cancel) -> int:
 def cmd_export(args, cancel) -> int:
     from rtcore import scenefile
 
-    out = check_output(args.output, suffixes=())
+    out = check_output(args.output, suffixes=(), inputs=(args.scene,))
+    check_output(out.with_suffix(".npz"), suffixes=(), inputs=(args.scene,))  # the arrays beside it
     with BlenderProcess(_job(args), debug=args.debug) as blender:
         for _, frame, scene, camera, report, seconds in blender.messages():
             _print_report(report)
