@@ -769,7 +769,7 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
     exporter.motion_keys = {}  # scene object position -> (instance key, world matrix): motion.track
     scene, report = exporter.run()
     if engine is not None and camera is not None:
-        motion.add_motion(engine, depsgraph, scene, exporter.motion_keys, camera_object, resolution)
+        motion.add_motion(engine, depsgraph, scene, exporter.motion_keys, camera_object, resolution, report)
         if scene_eval.render.use_motion_blur:  # measured: Cycles then writes zeros to Vector
             report.add("Vector pass", "approximated", "motion blur is on, so Cycles writes Vector as zeros; rtcore "
                        "writes the motion to the neighbouring frames (turn motion blur off to compare)")

@@ -87,7 +87,7 @@ def _object_motion(obj, key, matrix, mesh_key, frames) -> object:
     return rtcore.Motion(moves, corners)
 
 
-def add_motion(engine, depsgraph, scene, keys, camera_object, resolution=None) -> None:
+def add_motion(engine, depsgraph, scene, keys, camera_object, resolution=None, report=None) -> None:
     """Give ``scene``'s objects their motion and ``scene.cameras`` the neighbouring frames' cameras.
 
     Parameters
@@ -100,12 +100,15 @@ def add_motion(engine, depsgraph, scene, keys, camera_object, resolution=None) -
         Scene object position -> (instance key, (4, 4) world matrix, mesh key), as the
         exporter placed it (:func:`track`); objects not in it (hair, zero-scale ones) stay still.
     camera_object : bpy.types.Object
+    report : ExportReport, optional
+        Told of meshes whose vertex count changes between frames (their deformation is not captured).
     """
     from .camera import export_camera
 
     blender_scene = depsgraph.scene
     frame, subframe = blender_scene.frame_current, blender_scene.frame_subframe
     frames, cameras = [], []
+    now = _read_frame(depsgraph)[1]
     try:
         for step in (-1, 1):
             engine.frame_set(frame + step, 0.0)
@@ -117,6 +120,10 @@ def add_motion(engine, depsgraph, scene, keys, camera_object, resolution=None) -
     scene.cameras = tuple(cameras)
     for k, (key, matrix, mesh_key) in keys.items():
         scene.objects[k].motion = _object_motion(scene.objects[k], key, matrix, mesh_key, frames)
+        counts = {len(v[mesh_key]) for v in [now] + [f[1] for f in frames] if mesh_key in v}
+        if report is not None and len(counts) > 1:
+            report.add(mesh_key[0], "approximated", "Vector pass: its vertex count changes between frames "
+                       f"({', '.join(map(str, sorted(counts)))}): only its object motion is in Vector")
 
 
 __all__ = ["instance_key", "track", "add_motion"]

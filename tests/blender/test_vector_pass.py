@@ -21,9 +21,10 @@ pytestmark = pytest.mark.blender
 from .scenes import exr_output  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-#: The largest per-pixel difference (px) from Cycles' Vector on pixels both see the same object
-#: (measured: see the report; float32 in Cycles' film).
-MAX_PX = 0.01
+#: The largest per-pixel difference (px) from Cycles' Vector on pixels both see the same object.
+#: Measured (bpy 4.5.17 and 5.3.1): max 7e-5 (moving), 8.4e-5 (deforming), 6.5e-5 (collection
+#: instance), 1.2e-4 (geometry-nodes instances), medians 6-7e-6: Cycles' float32; 4x headroom.
+MAX_PX = 5e-4
 
 
 def _linear(obj):
@@ -226,3 +227,23 @@ def test_f12_and_the_command_line_write_the_vector_pass(fresh_scene, render_expo
     assert done.returncode == 0, done.stderr[-2000:]
     cli = read_exr(tmp_path / "cli.exr", names="blender")
     np.testing.assert_allclose(cli["Vector"], f12["Vector"], atol=1e-5)
+
+
+def test_a_changing_vertex_count_is_reported(fresh_scene, render_export):
+    # A Subdivision whose levels are animated changes the vertex count: object motion only, said so
+    scene = fresh_scene
+    _base(scene)
+    moving(scene)
+    cube = bpy.data.objects["Cube"]
+    subdivided = cube.modifiers.new("Subdivide", "SUBSURF")
+    for frame, levels in ((1, 0), (2, 1), (3, 2)):
+        subdivided.levels = subdivided.render_levels = levels
+        subdivided.keyframe_insert("render_levels", frame=frame)
+        subdivided.keyframe_insert("levels", frame=frame)
+    scene.frame_set(2)
+    rt_scene, camera, report = render_export.export_as_render(motion=True)
+    assert scene.frame_current == 2
+    lines = "\n".join(report.lines())
+    assert "Cube" in lines and "vertex count changes between frames" in lines, lines
+    moved = [o for o in rt_scene.objects if o.index == 1]
+    assert moved and all(o.motion is not None and o.motion.corners is None for o in moved)
