@@ -247,3 +247,14 @@ def test_a_changing_vertex_count_is_reported(fresh_scene, render_export):
     assert "Cube" in lines and "vertex count changes between frames" in lines, lines
     moved = [o for o in rt_scene.objects if o.index == 1]
     assert moved and all(o.motion is not None and o.motion.corners is None for o in moved)
+
+
+def test_a_distributed_render_refuses_the_vector_pass(fresh_scene, tmp_path):
+    _base(fresh_scene)
+    path = tmp_path / "still.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    done = subprocess.run([sys.executable, "-m", "rtcore", "render", str(path), "-o", str(tmp_path / "out.exr"),
+                           "--passes", "vector", "--split", "tiles"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode != 0 and "Vector pass is rendered on this machine only" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "out.exr").exists()

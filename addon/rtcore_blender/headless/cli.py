@@ -131,6 +131,9 @@ def cmd_render(args, cancel) -> int:
     from . import distributed
 
     if distributed.wanted(args):  # a Dask cluster, a tiles split or a resume (rtcore.distributed)
+        if "vector" in (args.passes or ()):  # its workers export one frame each, not its neighbours
+            raise CommandError(f"{args.scene}: the Vector pass is rendered on this machine only (no --scheduler, "
+                               "--cluster, --split tiles or --resume)")
         return distributed.run(args, cancel)
     from rtcore.accel import BUILT
     from rtcore.io.images import passes_for
