@@ -130,6 +130,9 @@ def cmd_render(args, cancel) -> int:
     from . import distributed
 
     if distributed.wanted(args):  # a Dask cluster, a tiles split or a resume (rtcore.distributed)
+        if "vector" in (args.passes or ()):  # its workers export one frame each, not its neighbours
+            raise CommandError(f"{args.scene}: the Vector pass is rendered on this machine only (no --scheduler, "
+                               "--cluster, --split tiles or --resume)")
         return distributed.run(args, cancel)
     from rtcore.accel import BUILT
     from rtcore.io.images import passes_for
@@ -148,7 +151,8 @@ def cmd_render(args, cancel) -> int:
 
     written, objects, camera, many, view, own = [], 0, None, "#" in out.name, None, {}
     built, ran = sum(BUILT.values()), set()  # structures built in this process; the camera rays' way
-    with BlenderProcess(_job(args), debug=args.debug) as blender, progress_bar(quiet=args.quiet) as bar:
+    with BlenderProcess(_job(args, motion="vector" in passes), debug=args.debug) as blender, \
+            progress_bar(quiet=args.quiet) as bar:
         for message in blender.messages():
             if message[0] == "frames":  # one bar over every frame's tiles, started with the first camera
                 frames = message[1]
