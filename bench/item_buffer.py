@@ -19,10 +19,10 @@ objects), peak traced memory of the item buffer's frame (tracemalloc, an untimed
 from __future__ import annotations
 
 import time
-import tracemalloc
 
 import numpy as np
 
+from bench import run
 from bench.render_path import scene_and_camera
 from rtcore import TraceOptions, accel, itembuffer
 
@@ -55,16 +55,6 @@ def _traverse(scene, camera, rays, options):
     with accel.coherent():
         hits = scene.intersect(rays, options)
     return hits, camera.planar_depth(rays, hits.t)
-
-
-def _peak_mb(fn) -> float:
-    tracemalloc.start()
-    tracemalloc.reset_peak()
-    try:
-        fn()
-        return tracemalloc.get_traced_memory()[1] / 1e6
-    finally:
-        tracemalloc.stop()
 
 
 def case(name: str, width: int, height: int, repeat: int, log) -> dict:
@@ -103,7 +93,7 @@ def case(name: str, width: int, height: int, repeat: int, log) -> dict:
            "item_buffer_build_s": 0.0, "bvh_build_s": bvh_build, "embree_build_s": embree_build,
            "pairs_px": frame.counts["candidates"] / pixels, "tested_px": frame.counts["tested"] / pixels,
            "fallback": frame.counts["fallback"],
-           "peak_mb": _peak_mb(lambda: _item_buffer(scene, camera, options)), "same": bool(same)}
+           "peak_mb": run.peak_mb(lambda: _item_buffer(scene, camera, options)), "same": bool(same)}
     log(f"item buffer {name} {width}x{height}: {s['item_buffer']:.3f} s, traverse {s['traverse']:.3f} s, "
         f"Embree {s['embree']:.3f} s (item buffer / Embree {row['item_buffer_vs_embree']:.2f}, "
         f"x{row['item_buffer_vs_traverse']:.1f} the traversal), {row['pairs_px']:.2f} pairs/px, "
