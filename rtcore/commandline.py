@@ -53,8 +53,9 @@ class Terminated(BaseException):
         The exit status: :data:`EXIT_SIGTERM`, or 129 for SIGHUP.
     """
 
-    def __init__(self, signum: int = signal.SIGTERM):
-        super().__init__(signal.Signals(signum).name)
+    def __init__(self, signum: int | str = signal.SIGTERM):
+        signum = signal.Signals[signum] if isinstance(signum, str) else signal.Signals(signum)  # (str: unpickled)
+        super().__init__(signum.name)
         self.status = EXIT_SIGTERM if signum == signal.SIGTERM else 128 + int(signum)
         self.line = "terminated" if signum == signal.SIGTERM else f"terminated ({signal.Signals(signum).name})"
 
@@ -112,6 +113,14 @@ def bounces(text: str) -> int:
 
 #: The most bounces ``--max-depth`` takes (a path rarely survives 100; Cycles' own limit is 1024).
 MAX_BOUNCES = 1024
+
+
+def bounce_limits(text: str) -> tuple[int, int, int, int]:
+    """``"12,4,4,12"`` -> path mode's (max, diffuse, glossy, transmission) bounce limits, each >= 0."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 4:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected four bounce limits MAX,DIFFUSE,GLOSSY,TRANSMISSION")
+    return tuple(bounces(p) for p in parts)
 
 
 def pass_list(text: str) -> tuple[str, ...]:

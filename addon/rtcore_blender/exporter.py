@@ -26,7 +26,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from . import points_curves, recognize
+from . import motion, points_curves, recognize
 from .booleans import boolean_shape
 from .camera import export_camera
 from .core import rtcore
@@ -85,7 +85,7 @@ class Exporter:
                 points_curves.add_hair(self.placement, self.seen, self.material_name, inst)
             if not self.seen.shows_self(inst) or self.seen.hidden(inst):
                 continue
-            self.add_instance(inst)
+            motion.track(self, inst)  # add_instance, remembering which instance each object is
         self.add_unpresented()
         self.placement.add_flattened()
         # Objects without faces that only instance others are not "skipped"
@@ -306,7 +306,7 @@ def owners(inst) -> list[str]:
     return [inst.object.name] + ([inst.parent.name] if inst.is_instance and inst.parent is not None else [])
 
 
-def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, resolution=None):
+def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, resolution=None, engine=None):
     """Export an evaluated depsgraph to rtcore.
 
     Parameters
@@ -323,6 +323,9 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
         Shapes kept from a previous export (viewport updates).
     resolution : (int, int), optional
         Override the render resolution × percentage.
+    engine : bpy.types.RenderEngine, optional
+        The engine rendering ``depsgraph``: given, the neighbouring frames are read for
+        the Vector pass (:func:`.motion.add_motion`).
 
     Returns
     -------
@@ -339,5 +342,11 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
         camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution,
                                exporter.report)
     exporter.camera = camera
+    exporter.motion_keys = {}  # scene object position -> (instance key, world matrix): motion.track
     scene, report = exporter.run()
+    if engine is not None and camera is not None:
+        motion.add_motion(engine, depsgraph, scene, exporter.motion_keys, camera_object, resolution, report)
+        if scene_eval.render.use_motion_blur:  # measured: Cycles then writes zeros to Vector
+            report.add("Vector pass", "approximated", "motion blur is on, so Cycles writes Vector as zeros; rtcore "
+                       "writes the motion to the neighbouring frames (turn motion blur off to compare)")
     return scene, camera, report

@@ -64,14 +64,14 @@ def _open(job: dict, channel: Channel):
     return camera_obj
 
 
-def _export(camera_obj, channel: Channel, frame, first: bool, settings: bool = False) -> None:
+def _export(camera_obj, channel: Channel, frame, first: bool, settings: bool = False, motion: bool = False) -> None:
     from . import blendfile
     from .bridge import export_rtcore
 
     channel.stage(f"frame:{frame}", f"evaluating frame {frame}")
     blendfile.set_frame(frame)
     channel.stage("export", f"exporting frame {frame}")
-    scene, camera, report, seconds = export_rtcore(camera_obj, cycles_samples=False)
+    scene, camera, report, seconds = export_rtcore(camera_obj, cycles_samples=False, motion=motion)
     if settings:  # the file's samples and max depth (the command line's options override them)
         import bpy
 
@@ -81,14 +81,19 @@ def _export(camera_obj, channel: Channel, frame, first: bool, settings: bool = F
 
 def _own_settings(scene) -> dict:
     """The file's rtcore samples and max depth: the registered settings, else the ID
-    properties the file keeps (only those set; unset ones are the defaults)."""
+    properties the file keeps (only those set; unset ones are the defaults); and path mode's
+    bounces, the file's Cycles Light Paths settings."""
+    from ..settings import cycles_bounces
+
+    bounces = {"bounces": cycles_bounces(scene)}
     own = getattr(scene, "rtcore", None)
     if own is not None:
-        return {"samples": int(own.samples), "max_depth": int(own.max_depth)}
+        return {"samples": int(own.samples), "max_depth": int(own.max_depth), **bounces}
     # Blender 5 keeps the properties of bpy.props apart from the user's ID properties
     system = scene.bl_system_properties_get() if hasattr(scene, "bl_system_properties_get") else scene
     stored = system.get("rtcore") if system is not None else None
-    return {} if stored is None else {k: int(stored[k]) for k in ("samples", "max_depth") if k in stored}
+    found = {} if stored is None else {k: int(stored[k]) for k in ("samples", "max_depth") if k in stored}
+    return {**found, **bounces}
 
 
 def run_render(job: dict, channel: Channel) -> None:
@@ -105,7 +110,7 @@ def run_render(job: dict, channel: Channel) -> None:
 
     channel.send("view", view_settings(bpy.context.scene))  # PNGs follow the scene's colour management
     for k, frame in enumerate(frames):
-        _export(camera_obj, channel, frame, first=k == 0, settings=k == 0)
+        _export(camera_obj, channel, frame, first=k == 0, settings=k == 0, motion=bool(job.get("motion")))
 
 
 def run_export(job: dict, channel: Channel) -> None:
