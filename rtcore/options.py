@@ -76,10 +76,11 @@ OPTIONS = {option.key: option for option in (
     Option("--tile-size", "tile_size", "tile edge in pixels (soft lights sample per tile)", positive_int, "N"),
 )}
 
-#: The value of each option nobody gave (``passes``: None, the output's own list).
+#: The value of each option nobody gave (``passes``: None, the output's own list; ``tile_size``:
+#: None here, :data:`rtcore.tolerances.TILE_SIZE` as it is when :func:`merge` runs).
 DEFAULTS = {**{name: getattr(TraceOptions(), name) for name in TRACE_FIELDS},
             "width": None, "height": None, "camera_rays": "auto", "mode": "cast", "passes": None, "samples": 1, "max_depth": 4, "bounces": (12, 4, 4, 12),
-            "photons": 1_000_000, "workers": 1, "tile_size": tolerances.TILE_SIZE}
+            "photons": 1_000_000, "workers": 1, "tile_size": None}
 
 
 def add_options(parser, *keys: str, modes: tuple[str, ...] | None = None) -> None:
@@ -104,7 +105,7 @@ def given(args) -> dict:
 def merge(args=None, *layers: dict | None) -> dict:
     """The settings: :data:`DEFAULTS`, then each of ``layers`` (the input's own settings,
     lowest first; None values skipped), then the flags given in ``args``."""
-    settings = dict(DEFAULTS)
+    settings = dict(DEFAULTS, tile_size=tolerances.TILE_SIZE)
     for layer in layers:
         settings.update({k: v for k, v in (layer or {}).items() if v is not None})
     if args is not None:

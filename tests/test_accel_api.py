@@ -1,12 +1,13 @@
 """The public face of rtcore.accel: build/available/Accelerator, and nobody else reads its insides."""
 
+import argparse
 import ast
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rtcore import accel
+from rtcore import accel, options
 from rtcore.rays import Rays
 
 REPO = Path(__file__).resolve().parent.parent
@@ -33,7 +34,7 @@ def test_build_passes_parameters_and_names_the_choices_on_a_bad_name():
     small = accel.build("bvh", lo, hi, leaf_size=2).tree.leaf_count.max()
     big = accel.build("bvh", lo, hi, leaf_size=100).tree.leaf_count.max()
     assert small <= 2 < big
-    with pytest.raises(ValueError, match="available are bounds, bvh, grid, none, octree"):
+    with pytest.raises(ValueError, match="available are none, bounds, grid, octree, bvh"):
         accel.build("kd", lo, hi)
 
 
@@ -92,3 +93,15 @@ def test_nothing_outside_accel_reads_its_private_names():
                         and isinstance(node.value, ast.Name) and node.value.id in ("accel", "accel_module")):
                     offenders.append(f"{path.name}:{node.lineno}: accel.{node.attr}")
     assert offenders == []
+
+
+# (here, not in test_options.py: it swaps the registry, a private name of accel's)
+def test_a_structure_registered_later_is_offered_and_an_unknown_one_named(monkeypatch):
+    registry = dict(accel._BUILDERS)
+    monkeypatch.setattr(accel, "_BUILDERS", registry)
+    accel.register("kdtree", accel.BVH)
+    parser = argparse.ArgumentParser()
+    options.add_options(parser, "accel")
+    assert options.trace_options(options.merge(parser.parse_args(["--accel", "kdtree"]))).accel == "kdtree"
+    with pytest.raises(ValueError, match="accel='nope': available are none, bounds, grid, octree, bvh, kdtree"):
+        options.trace_options({"accel": "nope"})

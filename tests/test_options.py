@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from rtcore import accel, options
+from rtcore import accel, options, tolerances
 from rtcore.rays import TraceOptions
 
 
@@ -73,7 +73,7 @@ def test_defaults_then_the_inputs_settings_then_the_flags():
     parser = argparse.ArgumentParser()
     options.add_options(parser, *options.OPTIONS)
     none_given = parser.parse_args([])
-    assert options.merge(none_given) == options.DEFAULTS
+    assert options.merge(none_given) == dict(options.DEFAULTS, tile_size=tolerances.TILE_SIZE)
     file = {"accel": "grid", "tile_size": 16, "samples": None, "threshold": 1e-4}
     settings = options.merge(parser.parse_args(["--accel", "octree", "--max-depth", "0"]), file)
     assert (settings["accel"], settings["tile_size"], settings["max_depth"]) == ("octree", 16, 0)
@@ -81,17 +81,6 @@ def test_defaults_then_the_inputs_settings_then_the_flags():
     trace = options.trace_options(settings)
     assert trace == TraceOptions(accel="octree", threshold=1e-4)
     assert options.workers({"workers": 0}) is None and options.workers({"workers": 3}) == 3
-
-
-def test_a_structure_registered_later_is_offered_and_an_unknown_one_named(monkeypatch):
-    registry = dict(accel._BUILDERS)
-    monkeypatch.setattr(accel, "_BUILDERS", registry)
-    accel.register("kdtree", accel.BVH)
-    parser = argparse.ArgumentParser()
-    options.add_options(parser, "accel")
-    assert options.trace_options(options.merge(parser.parse_args(["--accel", "kdtree"]))).accel == "kdtree"
-    with pytest.raises(ValueError, match="accel='nope': available are none, bounds, grid, octree, bvh, kdtree"):
-        options.trace_options({"accel": "nope"})
 
 
 def test_render_takes_the_options_one_way():
