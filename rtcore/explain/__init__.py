@@ -132,7 +132,8 @@ def _pixel_passes(scene, camera, options, x, y, mode, max_depth, tile_size):
     tile's), and in trace mode its record and the pixel's position in it."""
     tile = next(t for t in tiles(camera, tile_size) if t[0] <= x < t[2] and t[1] <= y < t[3])
     record = [] if mode == "trace" else None
-    passes = cast_tile(scene, camera, options, tile, PIXEL_PASSES, mode=mode, samples=1, max_depth=max_depth,
+    names = tuple(p for p in PIXEL_PASSES if not (p == "vector" and camera.panoramic))  # no raster to move on
+    passes = cast_tile(scene, camera, options, tile, names, mode=mode, samples=1, max_depth=max_depth,
                        record=record)
     row, column = y - tile[1], x - tile[0]
     pixel = {name: np.asarray(value[row, column]).tolist() for name, value in passes.items()}

@@ -165,10 +165,14 @@ def test_every_scene_is_checked():
 
 
 def test_spheres_are_traced_analytically_with_a_bound(quick_results):
-    """The spheres the IoU bounds are about are analytic in rtcore, and bounded."""
-    objects = quick_results["spheres_uv"]["objects"].values()
+    """The spheres the IoU bounds are about are analytic in rtcore, and bounded; a UV sphere whose
+    facets would show at this size (UV32: its largest gap projects over half a pixel) stays a mesh,
+    as Cycles draws it (issue 21's Auto rule)."""
+    objects = list(quick_results["spheres_uv"]["objects"].values())
     spheres = {n for m in objects for n in m["names"] if "sphere" in m["shapes"] and "iou_bound" in m}
-    assert spheres == {"UV32", "UV64", "UV128"}
+    assert spheres == {"UV64", "UV128"}
+    uv32 = [m for m in objects if "UV32" in m["names"]]
+    assert uv32 and "sphere" not in uv32[0]["shapes"]
 
 
 def test_empty_scene_sees_nothing(quick_results):

@@ -35,8 +35,8 @@ def test_zip_vendors_rtcore_unchanged(built_zip, source_root):
         core = sorted(n for n in names if n.startswith("rtcore/"))
         expected = sorted(
             "rtcore/" + p.relative_to(source_root / "rtcore").as_posix()
-            for p in (source_root / "rtcore").rglob("*.py")
-            if "__pycache__" not in p.parts
+            for p in (source_root / "rtcore").rglob("*")  # its modules and data (rtcore/bsdf's tables)
+            if p.is_file() and "__pycache__" not in p.parts
         )
         assert core == expected
         for name in core:
@@ -107,7 +107,7 @@ def test_panels_draw_every_setting(fresh_scene, addon):
         log = []
         panel.draw(SimpleNamespace(layout=FakeLayout(log)), context)
         drawn[panel.__name__] = log
-    assert drawn["RENDER_PT_rtcore"] == ["mode", "accel", "sphere", "triangle", "samples", "max_depth", "threshold",
+    assert drawn["RENDER_PT_rtcore"] == ["mode", "accel", "camera_rays", "sphere", "triangle", "samples", "max_depth", "threshold",
                                          "workers", "viewport_scale"]
     assert drawn["OBJECT_PT_rtcore_primitive"] == ["primitive"] + ["quadric"] * 10
     addon.engine.LAST_REPORTS[fresh_scene.name] = ["rtcore export: 1 mesh; 1 skipped", "Smoke: skipped: volumes"]
