@@ -8,7 +8,7 @@ import pytest
 
 from rtcore import cli
 
-from .field_sweep import base_scenes
+from .field_sweep import base_scenes, mutated
 
 
 def render(tmp_path, capsys, data, *extra, mode="trace"):
@@ -21,15 +21,6 @@ def render(tmp_path, capsys, data, *extra, mode="trace"):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "internal error" not in err, err
     return status, err
-
-
-def edit(scene, path, value):
-    data = base_scenes()[scene]
-    node = data
-    for key in path[:-1]:
-        node = node[key]
-    node[path[-1]] = value
-    return data
 
 
 @pytest.mark.parametrize("scene, path, value, message", [
@@ -45,7 +36,7 @@ def edit(scene, path, value):
     ("lecture", ("shapes", 5, "vertices", 0, 0), 1e300, "shapes[5].vertices: holds values beyond +-1e+15"),
 ])
 def test_hostile_fields_are_field_errors(tmp_path, capsys, scene, path, value, message):
-    status, err = render(tmp_path, capsys, edit(scene, path, value))
+    status, err = render(tmp_path, capsys, mutated((scene, path, value)))
     assert status == 1 and message in err, err
 
 
