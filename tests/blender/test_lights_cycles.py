@@ -20,7 +20,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
 
-from .scenes import add_camera, add_primitive, principled  # noqa: E402
+from .scenes import add_camera, add_primitive, exr_output, principled  # noqa: E402
 
 CYCLES_SAMPLES = 1024
 RTCORE_SAMPLES = 256
@@ -78,12 +78,9 @@ def cycles_combined(scene, tmp: Path, samples=CYCLES_SAMPLES, max_bounces=0):
     c.max_bounces = max_bounces
     scene.render.threads_mode, scene.render.threads = "FIXED", 2
     scene.view_layers[0].use_pass_object_index = True
-    im = scene.render.image_settings
-    if hasattr(im, "media_type"):
-        im.media_type = "MULTI_LAYER_IMAGE"
-    im.file_format, im.color_depth = "OPEN_EXR_MULTILAYER", "32"
-    bpy.ops.render.render(write_still=False)
     path = tmp / "cycles.exr"
+    exr_output(scene, path)
+    bpy.ops.render.render(write_still=False)
     bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
     passes = read_exr(path, layer=scene.view_layers[0].name)
     scene.render.engine = "RTCORE"

@@ -16,6 +16,7 @@ pytestmark = pytest.mark.blender
 
 from rtcore import bsdf  # noqa: E402
 from rtcore.io.images import read_exr  # noqa: E402
+from .scenes import exr_output  # noqa: E402
 
 #: Principled cases: (name, {socket: value}, distribution or None)
 PRINCIPLED = (
@@ -104,12 +105,9 @@ def render_cycles(scene, tmp_path):
     layer = scene.view_layers[0]
     layer.use_pass_diffuse_color = layer.use_pass_glossy_color = True
     layer.use_pass_normal = layer.use_pass_object_index = True
-    im = scene.render.image_settings
-    if hasattr(im, "media_type"):
-        im.media_type = "MULTI_LAYER_IMAGE"
-    im.file_format, im.color_depth = "OPEN_EXR_MULTILAYER", "32"
-    bpy.ops.render.render(write_still=False)
     path = tmp_path / "cycles.exr"
+    exr_output(scene, path)
+    bpy.ops.render.render(write_still=False)
     bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
     passes = read_exr(path, names="blender", layer=layer.name)
 
