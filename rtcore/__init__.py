@@ -22,6 +22,7 @@ _EXPORTS = {
     "PanoramicCamera": ".camera",
     "CSG": ".csg",
     "Instance": ".instance",
+    "InstanceArray": ".instances",
     "Motion": ".motion",
     "PASSES": ".passes",
     "Events": ".rays",
@@ -49,7 +50,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Box", "CSG", "Curves", "CYCLES_SAMPLE_OFFSET", "Camera", "Cancelled", "Events", "Hits", "Instance",
-    "Light", "Material", "Mesh", "Motion", "PanoramicCamera", "PASSES", "Plane", "Quadric", "Rays", "Rectangle", "Scene",
+    "InstanceArray", "Light", "Material", "Mesh", "Motion", "PanoramicCamera", "PASSES", "Plane", "Quadric", "Rays", "Rectangle", "Scene",
     "SceneObject", "Sphere", "Spheres", "TraceOptions", "World", "render",
 ]
 

@@ -27,6 +27,15 @@ so that the cull never drops a hit the tie rule would keep. :meth:`Scene.interse
 <rtcore.scene.Scene.intersect>` is the slow twin (one call per object); the tests compare
 both per ray. Any-hit queries (:func:`any_hit`) take the same two rounds, the second for the
 rays still open.
+
+**Instances as arrays.** A scatter of a hundred thousand instances is not a hundred thousand
+objects: :class:`InstanceArray` is one shape placed ``G`` times, its matrices one ``(G, 4, 4)``
+array (what the add-on reads from a geometry-nodes scatter and the scene file stores). It is
+one scene object (one name, pass index and material); inside it, a structure over its
+members' boxes hands out (ray, member) pairs and :func:`nearest` traces them as a
+:class:`Group` whose members are the array's rows: the nearest hit, equal ``t`` to the lower
+row. Its slow twin is the same placements as ``G`` objects of one :class:`~rtcore.instance.Instance`
+each (``tests/test_instances_grouped.py`` compares the two per pixel).
 """
 
 from __future__ import annotations
@@ -39,9 +48,13 @@ from numpy.typing import NDArray
 
 from . import accel, tolerances
 from .accel import inverse_directions, slab64
-from .instance import Instance, normals_to_world, rays_to_object
-from .rays import Hits, Rays, TraceOptions
+from .instance import SINGULAR_CONDITION, Instance, normals_to_world, rays_to_object
+from .rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions
 from .shapes.base import Shape
+
+#: Rays times members tested at once when an :class:`InstanceArray` pairs them without a
+#: structure (``accel="none"``).
+BRUTE_PAIRS_CHUNK = 1 << 22
 
 
 
@@ -263,3 +276,180 @@ def any_hit(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, blocked:
             local, _, _ = _to_leaf(group, slot, rays, ray, rays.tmax[ray])
             with accel.coherent(False):  # (per ray, as in _trace_nearest)
                 blocked[ray[group.shape.occluded(local, options)]] = True
+
+
+# -- many instances of one shape as arrays --------------------------------------------------
+
+
+class InstanceArray(Shape):
+    """``shape`` placed in the world once per matrix of ``matrices``: G instances as arrays.
+
+    Parameters
+    ----------
+    shape : Shape
+        The shared shape (a mesh, usually; any shape), never copied.
+    matrices : (G, 4, 4) or (G, 3, 4) array_like
+        ``world_from_object`` of each instance; a 4x4's last row must be ``(0, 0, 0, 1)``.
+
+    Attributes
+    ----------
+    world_from_object, object_from_world : (G, 4, 4) float64
+        Each row's matrix and its inverse (zeros for a singular row), the very bits an
+        :class:`~rtcore.instance.Instance` of that matrix holds.
+    singular : (G,) bool
+        Rows whose matrix flattens space (never hit, as a singular Instance).
+    """
+
+    kind = "instances"
+
+    def __init__(self, shape: Shape, matrices):
+        if not isinstance(shape, Shape):
+            raise TypeError(f"instance array shape: expected a Shape, got {type(shape).__name__}")
+        M = _matrices(matrices)
+        self.shape = shape
+        self.world_from_object = M
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            condition = np.linalg.cond(M[:, :3, :3]) if len(M) else np.zeros(0)
+        self.singular = ~(condition < SINGULAR_CONDITION)
+        self.object_from_world = np.zeros_like(M)
+        if (~self.singular).any():
+            self.object_from_world[~self.singular] = np.linalg.inv(M[~self.singular])
+        self._top: dict = {}
+
+    def __len__(self) -> int:
+        return len(self.world_from_object)
+
+    def children(self):
+        return (self.shape,)
+
+    def instances(self) -> list[Instance]:
+        """The slow twin: one :class:`~rtcore.instance.Instance` per row (for tests and explain)."""
+        return [Instance(self.shape, M) for M in self.world_from_object]
+
+    # -- bounds ------------------------------------------------------------------------
+
+    def member_boxes(self) -> tuple[NDArray, NDArray]:
+        """``(lo, hi)`` (G, 3): each row's world box (the shape's box through its matrix:
+        centre moved, half extent through ``|M|``); ``+inf, -inf`` (empty) for a singular row
+        or an empty shape, ``-inf, +inf`` for an unbounded shape."""
+        if "boxes" not in self._top:
+            g = len(self)
+            lo, hi = np.asarray(self.shape.bounds(), dtype=np.float64)
+            if (lo > hi).any():
+                box = np.full((g, 3), np.inf), np.full((g, 3), -np.inf)
+            elif not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+                box = np.full((g, 3), -np.inf), np.full((g, 3), np.inf)
+            else:
+                M = self.world_from_object
+                centre, half = (lo + hi) / 2, (hi - lo) / 2
+                # Centre to the world, half extent through |M|, rounded outward by a few ulps
+                c = M[:, :3, :3] @ centre + M[:, :3, 3]
+                e = np.abs(M[:, :3, :3]) @ half
+                pad = 4 * np.finfo(np.float64).eps * (np.abs(c) + e)
+                box = c - e - pad, c + e + pad
+                box[0][self.singular], box[1][self.singular] = np.inf, -np.inf
+            self._top["boxes"] = box
+        return self._top["boxes"]
+
+    def bounds(self) -> NDArray:
+        lo, hi = self.member_boxes()
+        live = ~(lo > hi).any(axis=1)
+        if not live.any():
+            return np.array([[np.inf] * 3, [-np.inf] * 3])
+        return np.stack((lo[live].min(axis=0), hi[live].max(axis=0)))
+
+    # -- the members as a group, and the pairs a structure over their boxes hands out -----
+
+    def group(self) -> Group:
+        """The rows as a :class:`Group` (depth 1, member ids the row numbers)."""
+        if "group" not in self._top:
+            lo, hi = self.member_boxes()
+            wide_lo, wide_hi = accel.widened_boxes(lo, hi)
+            self._top["group"] = Group(self.shape, np.arange(len(self), dtype=np.int64),
+                                       np.ascontiguousarray(self.object_from_world[None, :, :3]),
+                                       self.singular, wide_lo, wide_hi)
+        return self._top["group"]
+
+    def structure(self, kind: str):
+        """``(structure over the bounded rows or None, their rows (B,), unbounded rows (U,))``,
+        built once per ``kind`` (``"none"``: no structure, the boxes tested directly)."""
+        if kind not in self._top:
+            lo, hi = self.member_boxes()
+            finite = np.isfinite(lo).all(axis=1) & np.isfinite(hi).all(axis=1)
+            empty = (lo > hi).any(axis=1)
+            bounded, unbounded = np.flatnonzero(finite & ~empty), np.flatnonzero(~finite & ~empty)
+            structure = None
+            if kind != "none" and len(bounded):
+                params = {"leaf_size": tolerances.TOP_LEVEL_LEAF_SIZE} if kind == "bvh" else {}
+                structure = accel.build(kind, lo[bounded], hi[bounded], **params)
+            self._top[kind] = (structure, bounded, unbounded)
+        return self._top[kind]
+
+    def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
+        if options.accel != "none":
+            self.structure(options.accel)
+        self.group()
+
+    def pairs(self, rays: Rays, options: TraceOptions) -> tuple[NDArray, NDArray]:
+        """``(ray ids, rows)`` (P,) of every (valid ray, row) whose (widened) box the ray meets."""
+        valid = np.flatnonzero(rays.valid)
+        structure, bounded, unbounded = self.structure(options.accel)
+        ray_parts, row_parts = [np.tile(valid, len(unbounded))], [np.repeat(unbounded, len(valid))]
+        if structure is not None and len(valid):
+            ray, item = structure.candidates(rays.subset(valid))
+            ray_parts.append(valid[ray])
+            row_parts.append(bounded[item])
+        elif len(bounded) and len(valid):
+            # No structure: every box against every ray, a chunk of rows at a time
+            group, sub = self.group(), rays.subset(valid)
+            step = max(1, BRUTE_PAIRS_CHUNK // len(valid))
+            for start in range(0, len(bounded), step):
+                rows = bounded[start : start + step]
+                box, ray = np.nonzero(accel.boxes_met(sub, group.lo[rows], group.hi[rows]))
+                ray_parts.append(valid[ray])
+                row_parts.append(rows[box])
+        return np.concatenate(ray_parts), np.concatenate(row_parts)
+
+    # -- queries ---------------------------------------------------------------------------
+
+    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
+        """Nearest hit over the rows; equal ``t`` goes to the lower row. ``Hits.obj`` holds
+        the row until the scene sets its object id."""
+        best = Hits.miss(len(rays))
+        ray_ids, rows = self.pairs(rays, options)
+        if len(ray_ids):
+            nearest(self.group(), rays, ray_ids, rows, best, options)
+        return best
+
+    def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> NDArray:
+        blocked = np.zeros(len(rays), dtype=bool)
+        ray_ids, rows = self.pairs(rays, options)
+        if len(ray_ids):
+            any_hit(self.group(), rays, ray_ids, rows, blocked, options)
+        return blocked
+
+    def all_hits(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Events:
+        raise TypeError("an instance array cannot be an operand of CSG (place the CSG node's instances one by one)")
+
+    def contains(self, points: NDArray) -> NDArray:
+        raise TypeError("an instance array cannot be an operand of CSG (place the CSG node's instances one by one)")
+
+
+def _matrices(matrices) -> NDArray:
+    """``matrices`` as a finite (G, 4, 4) float64 array (a (G, 3, 4) one gets its last rows)."""
+    try:
+        M = np.array(matrices, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError("instance array matrices: expected a (G, 4, 4) or (G, 3, 4) array of numbers") from None
+    if M.ndim != 3 or M.shape[1:] not in ((4, 4), (3, 4)):
+        raise ValueError(f"instance array matrices: expected shape (G, 4, 4) or (G, 3, 4), got {M.shape}")
+    if not np.isfinite(M).all():
+        bad = int(np.flatnonzero(~np.isfinite(M).all(axis=(1, 2)))[0])
+        raise ValueError(f"instance array matrices: row {bad} holds NaN or infinite values")
+    if M.shape[1] == 3:
+        last = np.broadcast_to(np.array([0.0, 0.0, 0.0, 1.0]), (len(M), 1, 4))
+        return np.concatenate((M, last), axis=1)
+    wrong = ~np.isclose(M[:, 3], (0.0, 0.0, 0.0, 1.0)).all(axis=1)
+    if wrong.any():
+        raise ValueError(f"instance array matrices: row {int(np.flatnonzero(wrong)[0])}: the last row must be (0, 0, 0, 1)")
+    return M

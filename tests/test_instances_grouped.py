@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rtcore.scene import walk
-from rtcore import CSG, Box, Camera, Instance, Mesh, Plane, Rays, Scene, Sphere, TraceOptions, instances, render, stats, tolerances
+from rtcore import CSG, Box, Camera, Hits, Instance, Mesh, Plane, Rays, Scene, Sphere, TraceOptions, instances, render, stats, tolerances
 
 
 def _affine(rng, kind: str) -> np.ndarray:
@@ -254,3 +254,90 @@ def test_plan_groups_by_leaf_and_depth():
     assert plan.groups[0].shape is mesh and plan.groups[1].shape is mesh
     assert plan.groups[1].object_from_world.shape == (2, 2, 3, 4)
     np.testing.assert_allclose(plan.groups[1].object_from_world[1, 0], np.linalg.inv(inner.matrix)[:3])
+
+
+# -- instances as arrays: one InstanceArray object against one Instance object per row --------
+
+
+def array_twins(seed: int, per_leaf: int, leaves=None):
+    """The same placements twice: ``(arrays, alone, owner)``: in ``arrays`` one
+    :class:`InstanceArray` per leaf (every kind of matrix, singular rows, a repeated row: a
+    tie, and an inner instance as a leaf), in ``alone`` one Instance object per row, both
+    with the same ordinary objects; ``owner`` (objects of ``alone`` + 1,) maps each object
+    of ``alone`` (and -1, a miss) to its object in ``arrays``."""
+    rng = np.random.default_rng(seed)
+    kinds = ["uniform", "nonuniform", "negative", "shear"]
+    leaves = leaves or _leaves()[:4] + [Instance(Mesh.icosphere(1), _affine(rng, "nonuniform"))]
+    arrays, alone, owner = Scene(), Scene(), []
+    arrays.add(Plane((0, 0, 1), 3.5), name="floor", index=1)
+    alone.add(Plane((0, 0, 1), 3.5), name="floor", index=1)
+    owner.append(0)
+    for j, leaf in enumerate(leaves):
+        M = [_affine(rng, "singular" if k % 7 == 6 else kinds[k % 4]) for k in range(per_leaf)]
+        M.insert(3, M[1])  # the same matrix twice: every hit goes to the first
+        arrays.add(instances.InstanceArray(leaf, np.array(M)), name=f"array{j}", index=2 + j)
+        for k, m in enumerate(M):
+            alone.add(Instance(leaf, m), name=f"array{j}/{k}", index=2 + j)
+            owner.append(len(arrays.objects) - 1)
+    return arrays, alone, np.array(owner + [-1])
+
+
+def assert_same_array_hits(arrays_hits, alone_hits, owner, scene):
+    """Every field of the hits equal, the object ids through ``owner``."""
+    mapped = Hits(alone_hits.t, alone_hits.prim, alone_hits.uv, alone_hits.normal, alone_hits.shading_normal,
+                  owner[alone_hits.obj])
+    assert_same_hits(arrays_hits, mapped, scene)
+
+
+@pytest.mark.parametrize("seed, accel", [(21, "bvh"), (22, "grid"), (23, "none")])
+def test_instance_array_equals_one_object_per_row(seed, accel):
+    arrays, alone, owner = array_twins(seed, 40 if accel != "none" else 12)
+    rays = random_rays(seed + 100, 20000)
+    options = TraceOptions(accel=accel)
+    hits = arrays.intersect(rays, options)
+    assert_same_array_hits(hits, alone.intersect(rays, options), owner, arrays)
+    assert len(np.unique(hits.obj[hits.hit])) == len(arrays.objects)  # every array and the floor seen
+    np.testing.assert_array_equal(arrays.occluded(rays, options), alone.occluded(rays, options))
+    np.testing.assert_array_equal(arrays.pass_index(hits.obj), alone.pass_index(alone.intersect(rays, options).obj))
+
+
+def test_instance_array_rows_hold_an_instances_bits():
+    rng = np.random.default_rng(5)
+    M = np.array([_affine(rng, kind) for kind in ("uniform", "shear", "singular", "negative")])
+    array = instances.InstanceArray(Mesh.icosphere(1), M)
+    for row, inst in enumerate(array.instances()):
+        np.testing.assert_array_equal(array.object_from_world[row], inst.object_from_world)
+        assert array.singular[row] == inst.singular
+        if not inst.singular:  # each row's box holds its instance's
+            lo, hi = array.member_boxes()
+            assert (lo[row] <= inst.bounds()[0]).all() and (hi[row] >= inst.bounds()[1]).all()
+    np.testing.assert_array_equal(instances.InstanceArray(Mesh.icosphere(1), M[:, :3]).world_from_object, M)
+
+
+@pytest.mark.parametrize("matrices, message", [
+    (np.zeros((2, 4, 3)), "expected shape"),
+    (np.full((1, 4, 4), np.nan), "row 0 holds NaN"),
+    (np.ones((1, 4, 4)), "row 0: the last row must be"),
+    ("many", "expected a"),
+])
+def test_instance_array_refuses_bad_matrices(matrices, message):
+    with pytest.raises(ValueError, match=message):
+        instances.InstanceArray(Mesh.icosphere(1), matrices)
+
+
+@pytest.mark.parametrize("camera_rays", ["item-buffer", "traverse"])
+def test_instance_array_renders_as_one_object_per_row(camera_rays):
+    """Every cast pass of a render of instance arrays (meshes, an instance of a mesh, a sphere)
+    equals the one of the same rows as objects, through the item buffer and the traversal."""
+    arrays, alone, _ = array_twins(31, 60)
+    camera = Camera.look_at((0, -9, 6), (0, 0, 0), width=96, height=72)
+    passes = ("depth", "index", "normal", "position", "diffcol")
+    a = render(arrays, camera, passes, workers=1, camera_rays=camera_rays)
+    b = render(alone, camera, passes, workers=1, camera_rays=camera_rays)
+    assert len(np.unique(a["index"])) == len(arrays.objects)  # the floor and every array seen
+    for name in passes:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    if camera_rays == "item-buffer":  # and the item buffer equals the traversal
+        c = render(arrays, camera, passes, workers=1, camera_rays="traverse")
+        for name in passes:
+            np.testing.assert_array_equal(a[name], c[name], err_msg=name)

@@ -69,7 +69,16 @@ def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, op
         first[1:] = key[order[1:]] != key[order[:-1]]
         win = order[first]
     win = hit[win]
-    return _records(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win])
+    rows, hits, slot = _records(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win])
+    if len(batch.objects) > 1 and (batch.objects[1:] == batch.objects[:-1]).any():
+        # Members of one object (an instance array's rows): per (ray, object) the smallest world t,
+        # ties to the lowest member, as the array's own traversal folds them
+        order = np.lexsort((slot, hits.t, hits.obj, rows))
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = (rows[order[1:]] != rows[order[:-1]]) | (hits.obj[order[1:]] != hits.obj[order[:-1]])
+        keep = order[first]
+        rows, hits = rows[keep], hits.subset(keep)
+    return rows, hits
 
 
 def first_of(rows: NDArray, t: NDArray, tie: NDArray, n: int) -> NDArray:
@@ -84,7 +93,7 @@ def first_of(rows: NDArray, t: NDArray, tie: NDArray, n: int) -> NDArray:
 
 
 def _records(batch, rays, rows, slot, face, t, u, v):
-    """The winners' hit records, as the mesh and its instances make them: ``(rows, Hits)``."""
+    """The winners' hit records, as the mesh and its instances make them: ``(rows, Hits, members)``."""
     mesh = batch.mesh
     uv = np.stack((u, v), axis=-1)
     normal = np.take(mesh.face_normals, face, axis=0)
@@ -100,7 +109,7 @@ def _records(batch, rays, rows, slot, face, t, u, v):
             shading = normals_to_world(M, shading)
     found = np.isfinite(t)
     return rows[found], Hits(t[found], face[found], uv[found], normal[found], shading[found],
-                             batch.objects[slot[found]])
+                             batch.objects[slot[found]]), slot[found]
 
 
 def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptions):

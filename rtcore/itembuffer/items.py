@@ -67,41 +67,64 @@ class ObjectItem:
 def gather(objects) -> tuple[list[MeshBatch], list[ObjectItem]]:
     """The item buffer's items of ``objects`` (a scene's :class:`~rtcore.scene.SceneObject` list).
 
-    Objects that can never be hit (an empty mesh, a singular instance) are left out.
+    Objects that can never be hit (an empty mesh, a singular instance) are left out; so are the
+    singular rows of an :class:`~rtcore.instances.InstanceArray`, whose other rows join the
+    batch of their mesh as members (all of them that object's: the batch's ``objects`` repeats it).
 
     Returns
     -------
     batches : list of MeshBatch
     others : list of ObjectItem
     """
-    members: dict[tuple[int, int], list[int]] = {}
-    leaves, chains, others = {}, {}, []
+    members: dict[tuple[int, int], list[tuple]] = {}
+    leaves, others = {}, []
     for k, obj in enumerate(objects):
-        leaf, chain = instances.chain(obj.shape)
-        if not isinstance(leaf, Mesh):
+        placed = _placements(k, obj.shape)
+        if placed is None:
             others.append(ObjectItem(k))
             continue
-        if any(inst.singular for inst in chain) or len(leaf.faces) == 0:
+        leaf, part = placed
+        if part is None or len(leaf.faces) == 0:
             continue  # never hit, by the traversal either
-        key = (id(leaf), len(chain))
-        members.setdefault(key, []).append(k)
+        key = (id(leaf), len(part[1]))
+        members.setdefault(key, []).append(part)
         leaves[key] = leaf
-        chains[k] = chain
-    batches = [_batch(leaves[key], ks, [chains[k] for k in ks]) for key, ks in members.items()]
-    return batches, others
+    return [_batch(leaves[key], parts) for key, parts in members.items()], others
 
 
-def _batch(mesh: Mesh, ks: list[int], links: list) -> MeshBatch:
-    """One :class:`MeshBatch` of objects ``ks`` whose instance chains are ``links``."""
-    depth, g = len(links[0]), len(ks)
-    if depth == 0:
-        identity = np.broadcast_to(np.eye(4)[:3], (g, 3, 4)).copy()
-        return MeshBatch(mesh, np.array(ks, dtype=np.int64), np.zeros((0, g, 3, 4)), identity, np.ones(g))
-    object_from_world = np.array([[inst.object_from_world[:3] for inst in c] for c in links])  # (G, D, 3, 4)
+def _placements(k: int, shape):
+    """``(mesh, (objects (G,), object_from_world (D, G, 3, 4), world_from_object (G, 4, 4)))`` of
+    object ``k`` whose shape places a mesh (``part`` None: nothing of it can be hit), or None for
+    any other object. An instance array's rows are level 0 of its members' chains."""
+    rows = None
+    if isinstance(shape, instances.InstanceArray):
+        live = np.flatnonzero(~shape.singular)
+        rows = (shape.object_from_world[live, :3], shape.world_from_object[live])
+        shape = shape.shape
+    leaf, chain = instances.chain(shape)
+    if not isinstance(leaf, Mesh):
+        return None
+    if any(inst.singular for inst in chain):
+        return leaf, None
+    levels = [inst.object_from_world[:3][None] for inst in chain]  # (1, 3, 4) each
     # The chain's product, outermost first: world_from_object = M0 · M1 · ...
-    world = np.array([c[0].world_from_object for c in links])
-    for level in range(1, depth):
-        world = world @ np.array([c[level].world_from_object for c in links])
+    world = np.eye(4)
+    for inst in chain:
+        world = world @ inst.world_from_object
+    if rows is None:
+        return leaf, (np.array([k]), np.array(levels).reshape(len(chain), 1, 3, 4), world[None])
+    g = len(rows[0])
+    chains = [np.broadcast_to(level, (g, 3, 4)) for level in levels]
+    return leaf, (np.full(g, k), np.array([rows[0], *chains]).reshape(len(chain) + 1, g, 3, 4), rows[1] @ world)
+
+
+def _batch(mesh: Mesh, parts: list) -> MeshBatch:
+    """One :class:`MeshBatch` of the placements ``parts`` (see :func:`_placements`) of one mesh at one depth."""
+    objects = np.concatenate([p[0] for p in parts]).astype(np.int64)
+    object_from_world = np.concatenate([p[1] for p in parts], axis=1)
+    world = np.concatenate([p[2] for p in parts])
+    if not len(object_from_world):  # a plain mesh: the identity
+        return MeshBatch(mesh, objects, object_from_world, np.ascontiguousarray(world[:, :3]), np.ones(len(objects)))
     condition = np.linalg.cond(world[:, :3, :3])
-    return MeshBatch(mesh, np.array(ks, dtype=np.int64), np.ascontiguousarray(object_from_world.transpose(1, 0, 2, 3)),
-                     np.ascontiguousarray(world[:, :3]), np.where(np.isfinite(condition), condition, np.inf))
+    return MeshBatch(mesh, objects, np.ascontiguousarray(object_from_world), np.ascontiguousarray(world[:, :3]),
+                     np.where(np.isfinite(condition), condition, np.inf))
