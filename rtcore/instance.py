@@ -44,8 +44,9 @@ class Instance(Shape):
         self.shape = shape
         self.matrix = M
         self.world_from_object = M
-        self.singular = not np.linalg.cond(M[:3, :3]) < SINGULAR_CONDITION
-        self.object_from_world = np.zeros((4, 4)) if self.singular else np.linalg.inv(M)
+        inverse, condition = affine_inverse(M[None])
+        self.singular = not condition[0] < SINGULAR_CONDITION
+        self.object_from_world = np.zeros((4, 4)) if self.singular else inverse[0]
 
     def children(self):
         return (self.shape,)
@@ -119,6 +120,45 @@ class Instance(Shape):
 
 
 # -- the transforms, for one matrix or one matrix per ray ----------------------------------
+
+
+def affine_inverse(M: NDArray) -> tuple[NDArray, NDArray]:
+    """Inverses of affine matrices by the adjugate, and their condition numbers.
+
+    The one spelling for an :class:`Instance` and for :class:`rtcore.instances.InstanceArray`'s
+    rows (the same bits for the same matrix), a few array operations for any number of them.
+
+    Parameters
+    ----------
+    M : (G, 4, 4) float64
+        ``world_from_object`` matrices (last rows ``(0, 0, 0, 1)``).
+
+    Returns
+    -------
+    inverse : (G, 4, 4) float64
+        ``[A⁻¹, -A⁻¹·t; 0, 1]`` of ``M = [A, t; 0, 1]`` (NaN or inf where ``A`` is singular).
+    condition : (G,) float64
+        ``‖A‖_F · ‖A⁻¹‖_F``, at least the 2-norm condition number of ``A`` and at most three
+        times it (``inf`` or NaN for a singular ``A``).
+    """
+    A, t = M[:, :3, :3], M[:, :3, 3]
+    a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
+    d, e, f = A[:, 1, 0], A[:, 1, 1], A[:, 1, 2]
+    g, h, i = A[:, 2, 0], A[:, 2, 1], A[:, 2, 2]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # The adjugate (transposed cofactors) over the determinant
+        adjugate = np.stack([e * i - f * h, c * h - b * i, b * f - c * e,
+                             f * g - d * i, a * i - c * g, c * d - a * f,
+                             d * h - e * g, b * g - a * h, a * e - b * d], axis=-1).reshape(-1, 3, 3)
+        det = a * adjugate[:, 0, 0] + b * adjugate[:, 1, 0] + c * adjugate[:, 2, 0]
+        A_inv = adjugate / det[:, None, None]
+        inverse = np.zeros_like(M)
+        inverse[:, :3, :3] = A_inv
+        inverse[:, :3, 3] = -(A_inv[:, :, 0] * t[:, :1] + A_inv[:, :, 1] * t[:, 1:2] + A_inv[:, :, 2] * t[:, 2:])
+        inverse[:, 3, 3] = 1.0
+        condition = np.sqrt((A * A).sum(axis=(1, 2))) * np.sqrt((A_inv * A_inv).sum(axis=(1, 2)))
+    return inverse, np.where(np.isfinite(condition), condition, np.inf)
+
 
 
 def rays_to_object(Minv: NDArray, O: NDArray, D: NDArray, tmin: NDArray, tmax: NDArray):

@@ -48,7 +48,7 @@ from numpy.typing import NDArray
 
 from . import accel, tolerances
 from .accel import inverse_directions, slab64
-from .instance import SINGULAR_CONDITION, Instance, normals_to_world, rays_to_object
+from .instance import SINGULAR_CONDITION, Instance, affine_inverse, normals_to_world, rays_to_object
 from .rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
@@ -308,12 +308,10 @@ class InstanceArray(Shape):
         M = _matrices(matrices)
         self.shape = shape
         self.world_from_object = M
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            condition = np.linalg.cond(M[:, :3, :3]) if len(M) else np.zeros(0)
+        inverse, condition = affine_inverse(M)
         self.singular = ~(condition < SINGULAR_CONDITION)
-        self.object_from_world = np.zeros_like(M)
-        if (~self.singular).any():
-            self.object_from_world[~self.singular] = np.linalg.inv(M[~self.singular])
+        inverse[self.singular] = 0.0
+        self.object_from_world = inverse
         self._top: dict = {}
 
     def __len__(self) -> int:

@@ -73,19 +73,27 @@ class Exporter:
         self.placement = Placement(self.scene, self.report, self.cache)
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.camera = None  # the render's camera, for recognize.facets_visible (export_scene sets it)
+        self.gather_rows = True  # instances of one kind as arrays (off when each one's motion is read)
 
     # -- walking the depsgraph ----------------------------------------------------------
 
     def run(self):
         self.seen.instance_parents = self.seen.find_instance_parents()
+        rows = self.placement.rows
         for inst in self.depsgraph.object_instances:
             if inst.is_instance and inst.parent is not None:
                 self.instanced_by.add(inst.parent.name)
+                key = self.rows_key(inst)
+                if key in rows:  # one more of a gathered kind: only its matrix rows are read
+                    rows[key].add(inst.matrix_world)
+                    continue
+                self.placement.collecting = key
             if inst.show_particles:
                 points_curves.add_hair(self.placement, self.seen, self.material_name, inst)
-            if not self.seen.shows_self(inst) or self.seen.hidden(inst):
-                continue
-            motion.track(self, inst)  # add_instance, remembering which instance each object is
+            if self.seen.shows_self(inst) and not self.seen.hidden(inst):
+                motion.track(self, inst)  # add_instance, remembering which instance each object is
+            self.placement.collecting = None
+        self.placement.add_rows(self.camera)
         self.add_unpresented()
         self.placement.add_flattened()
         # Objects without faces that only instance others are not "skipped"
@@ -94,6 +102,15 @@ class Exporter:
                 self.report.add(name, "skipped", reason)
         self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report)
         return self.scene, self.report
+
+    def rows_key(self, inst):
+        """What instances gathered as arrays share (:class:`.placement.Rows`): instancer, object
+        and mesh; None (each placed alone) when the Vector pass follows each instance's motion,
+        for hair and for what is not a mesh."""
+        obj = inst.object
+        if not self.gather_rows or inst.show_particles or obj.type != "MESH":
+            return None
+        return inst.parent.name, obj.name, obj.data.name
 
     def add_unpresented(self):
         """Curves, surfaces, text and metaballs whose mesh the depsgraph did not present as an
@@ -342,6 +359,7 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
         camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution,
                                exporter.report)
     exporter.camera = camera
+    exporter.gather_rows = engine is None
     exporter.motion_keys = {}  # scene object position -> (instance key, world matrix): motion.track
     scene, report = exporter.run()
     if engine is not None and camera is not None:

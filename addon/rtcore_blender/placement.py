@@ -7,12 +7,19 @@ the shape itself under the identity. A matrix with a zero scale flattens what it
 places; Cycles traces a mesh with one user flat in world space and shows nothing of
 a mesh several objects use, which is known once every object is counted
 (:meth:`Placement.add_flattened`, at the end of an export).
+
+Instances by the hundred thousand (a geometry-nodes scatter) are placed as arrays: the first
+instance of each (instancer, object, mesh) goes the whole way, deciding what it becomes, and is
+collected (:attr:`Placement.collecting`) rather than added; the others only add their matrix
+rows (:class:`Rows`), and :meth:`Placement.add_rows` adds one :class:`rtcore.InstanceArray` per
+shape placed, never a Python object per instance.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from . import recognize
 from .core import rtcore
 
 #: A transform whose linear part has a condition number this large (or a zero or
@@ -66,6 +73,27 @@ class ShapeCache:
         self.facets.clear()
 
 
+class Rows:
+    """Instances of one (instancer, object, mesh) as arrays: what the first placed
+    (``name``, ``placed`` ``[(shape, material, index), ...]``, the shapes' ``users_key``) and the
+    world matrices of all, the first's included (rows of 12 numbers: the top three rows)."""
+
+    def __init__(self, name, placed, users_key, matrix):
+        self.name, self.placed, self.users_key = name, placed, users_key
+        self.rows = [tuple(np.asarray(matrix, dtype=np.float64)[:3].ravel())]
+        self.arrays = []  # (G, 4, 4) blocks read at once (a geometry set's instances)
+
+    def add(self, matrix) -> None:
+        """One more instance's ``matrix`` (a ``mathutils.Matrix``: its rows read, no NumPy call)."""
+        self.rows.append(matrix[0][:] + matrix[1][:] + matrix[2][:])
+
+    def matrices(self) -> np.ndarray:
+        """(G, 4, 4) float64: every instance's world matrix."""
+        top = np.array(self.rows, dtype=np.float64).reshape(-1, 3, 4)
+        last = np.broadcast_to(np.array([0.0, 0.0, 0.0, 1.0]), (len(top), 1, 4))
+        return np.concatenate([np.concatenate((top, last), axis=1), *self.arrays])
+
+
 class Placement:
     """One export's shapes into ``scene``: read through ``cache``, placed by matrix, reported in ``report``."""
 
@@ -73,6 +101,9 @@ class Placement:
         self.scene = scene
         self.report = report
         self.cache = cache
+        #: The key of the instance being placed when its like are gathered as rows (None: placed alone)
+        self.collecting = None
+        self.rows: dict[tuple, Rows] = {}
         self.users: dict[tuple, int] = {}  # geometry key -> objects placing it (see place)
         self.flattened: list[tuple] = []  # objects under a singular matrix, placed by add_flattened
         self.flat_meshes: dict[tuple, list] = {}  # shape key -> triangle meshes of its shapes (see place)
@@ -103,6 +134,9 @@ class Placement:
         while the depsgraph's instance is alive.
         """
         self.users[users_key] = self.users.get(users_key, 0) + 1
+        if self.collecting is not None and not flattening(matrix):
+            self.rows[self.collecting] = Rows(name, placed, users_key, matrix)
+            return
         if flattening(matrix):
             if key not in self.flat_meshes:
                 self.flat_meshes[key] = sources()
@@ -111,6 +145,51 @@ class Placement:
         for shape, material, index in placed:
             shape = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
             self.scene.add(shape, name=name, index=index, material=material)
+
+    def add_rows(self, camera=None):
+        """The gathered instances: one :class:`rtcore.InstanceArray` per shape placed (one
+        instance: placed as :meth:`place` places it). A recognised sphere's rows whose facets
+        show through ``camera`` place its mesh instead, row by row as for one instance."""
+        for group in self.rows.values():
+            M = group.matrices()
+            self.users[group.users_key] += len(M) - 1
+            if len(M) == 1:
+                self.collecting = None
+                self.place(group.name, M[0], group.users_key, group.placed, None, lambda: None)
+                self.users[group.users_key] -= 1
+                continue
+            # A zero scale (a singular row) hides an instance of a mesh several objects use, as in Cycles
+            singular = 0
+            for shape, material, index in group.placed:
+                for part, rows in self.sphere_rows(shape, M, camera):
+                    array = rtcore.InstanceArray(part, M[rows])
+                    singular += int(array.singular.sum())
+                    if not array.singular.all():
+                        self.scene.add(array, name=group.name, index=index, material=material)
+            if singular:
+                self.report.add(group.name, "skipped", f"a zero scale flattens {singular} of its instances, and its "
+                                f"mesh is used by {self.users[group.users_key]} objects: not seen (as in Cycles, "
+                                "which applies only a single user's transform)")
+
+    def sphere_rows(self, shape, M, camera):
+        """``[(shape, rows), ...]``: ``shape`` for every row of ``M`` (G, 4, 4), or, for a recognised sphere
+        (or its facets' mesh), the sphere for the rows whose facets do not show and the mesh for the others."""
+        entry = next((e for e in self.cache.facets.values() if shape is e[0] or shape is e[2]), None)
+        if entry is None or camera is None:
+            return [(shape, np.arange(len(M)))]
+        sphere, deviation, mesh = entry
+        scale = np.linalg.norm(M[:, :3, :3], axis=1).max(axis=1)
+        centers = M[:, :3, :3] @ np.asarray(sphere.center, dtype=np.float64) + M[:, :3, 3]
+        radii = float(sphere.radius) * scale
+        if camera.panoramic:
+            distance = np.linalg.norm(centers - camera.Loc, axis=1) - radii
+        else:
+            distance = (centers - camera.Loc) @ camera.Dir - radii
+        near = camera.clip_start if camera.clip_start else 1e-6
+        footprint = recognize.pixel_footprint(camera, None, np.maximum(distance, near))
+        facets = deviation * scale >= recognize.FACET_PIXELS * footprint
+        return [(part, rows) for part, rows in ((sphere, np.flatnonzero(~facets)), (mesh, np.flatnonzero(facets)))
+                if len(rows)]
 
     def add_flattened(self):
         """The objects under a singular matrix: traced flat in world space when their mesh has one user."""

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import instances
+from ..instance import affine_inverse
 from ..shapes.mesh import Mesh
 
 
@@ -125,6 +126,6 @@ def _batch(mesh: Mesh, parts: list) -> MeshBatch:
     world = np.concatenate([p[2] for p in parts])
     if not len(object_from_world):  # a plain mesh: the identity
         return MeshBatch(mesh, objects, object_from_world, np.ascontiguousarray(world[:, :3]), np.ones(len(objects)))
-    condition = np.linalg.cond(world[:, :3, :3])
+    condition = affine_inverse(world)[1]  # (an upper bound of the 2-norm condition number)
     return MeshBatch(mesh, objects, np.ascontiguousarray(object_from_world), np.ascontiguousarray(world[:, :3]),
                      np.where(np.isfinite(condition), condition, np.inf))
