@@ -293,10 +293,11 @@ class Exporter:
         return self.material_name(material)
 
     def material_name(self, material):
-        """``material``'s name in ``scene.materials`` (its graph exported the first time), or None."""
-        if material is None:
+        """``material``'s name in ``scene.materials`` (its graph exported the first time); for no
+        material, the default surface of the running Blender (None: the core's default)."""
+        found = self.materials.read(material) if material is not None else self.materials.default_surface()
+        if found is None:
             return None
-        found = self.materials.read(material)
         self.scene.materials.setdefault(found.name, found.graph)
         return found.name
 

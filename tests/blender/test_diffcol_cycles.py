@@ -117,3 +117,29 @@ def test_a_group_without_output_is_no_closure_as_in_cycles(fresh_scene, addon):
     assert plain.sum() > 100
     assert np.abs(cy[plain]).max() < 1e-6
     assert np.abs(rt[plain]).max() < 1e-6
+
+
+def test_an_object_without_a_material_is_shaded_as_cycles_shades_it(fresh_scene, addon):
+    """An object with no material (and one with an empty slot): Blender 4.x's Cycles shades it
+    as its grey Diffuse (DiffCol a flat 0.8), Blender 5's as a default Principled (DiffCol
+    darkened by the specular layer as the view turns, 0.63-0.77 over a sphere: measured on 5.3.1, gltf_38's
+    point cloud and as_particle_emitter's particles). rtcore follows the running Blender: 100%
+    of the pixels within 0.01 (before: 0% on Blender 5, Cycles / rtcore 0.94)."""
+    add_camera(fresh_scene, location=(0.0, -7.0, 0.0), rotation=(np.radians(90), 0.0, 0.0))
+    bare = add_primitive("primitive_cube_add", "Bare", 1, (-1.3, 0.0, 0.0), size=1.4)
+    empty_slot = add_primitive("primitive_cube_add", "EmptySlot", 2, (1.3, 0.0, 0.0), size=1.4)
+    empty_slot.data.materials.append(None)
+    for obj in (bare, empty_slot):
+        obj.rotation_euler = (np.radians(30), np.radians(20), np.radians(40))
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp))
+    rt, rt_index = rtcore_diffcol(addon)
+    for index in (1, 2):
+        same = (cy_index == index) & (rt_index == index)
+        assert same.sum() > 300
+        flat = np.ptp(cy[same][:, 0]) < 1e-4
+        assert flat == (bpy.app.version < (5, 0, 0))  # the two Blender lines differ: the test knows which it met
+        close = (np.abs(rt - cy) <= 0.01).all(axis=-1)[same]
+        print(f"object {index}: {close.mean():.4f} within 0.01, Cycles / rtcore "
+              f"{cy[same].sum() / rt[same].sum():.4f}")
+        assert close.mean() == 1.0

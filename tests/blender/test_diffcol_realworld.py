@@ -21,17 +21,12 @@ FILES = sorted(REALWORLD.glob("*.blend")) if REALWORLD.is_dir() else []
 #: Files still below the goal, with the diagnosis (docs/bsdf.md)
 KNOWN = {"bp_callab.blend": "alpha cut-out cards (a Mix with a Transparent BSDF): Cycles' DiffCol is brighter "
                             "by about 0.05 where the card is partly transparent"}
-#: Files below the goal on Blender 5 only (they pass on 4.5): measured 23 Dec on bpy 5.3.1, not yet diagnosed
-KNOWN_5 = {name: "bpy 5.3: the DiffCol ratio is 0.94 on every pixel (4.5: 1.000, all within 0.01); not yet diagnosed"
-           for name in ("as_particle_emitter.blend", "gltf_38_pointcloud_GN.blend")}
 
 
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
 def test_diffcol_matches_cycles_on_the_real_file(path):
     if path.name in KNOWN:
         pytest.xfail(KNOWN[path.name])
-    if bpy.app.version >= (5, 0, 0) and path.name in KNOWN_5:
-        pytest.xfail(KNOWN_5[path.name])
     done = subprocess.run([sys.executable, "-m", "bench.diffcol_realworld", "--one", str(path)], cwd=ROOT,
                           capture_output=True, text=True, timeout=900)
     line = next((s for s in done.stdout.splitlines() if s.startswith("RESULT ")), None)

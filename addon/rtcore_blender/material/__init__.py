@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .attributes import corner_colors, default_color_name, uv_layer
+from .default import DEFAULT_SURFACE, bpy_version, default_surface_graph
 from .graph import surface_graph
 from .nodes import active_output, input_link, node_tree
 from .opacity import AlphaMask, Invisible, VertexAlphaMask, find_alpha_mask, holdout_weight
@@ -93,15 +94,25 @@ class Materials:
             self.reads[material] = found
         return self.reads[material]
 
-    def unique_name(self, material) -> str:
+    def default_surface(self) -> MaterialRead | None:
+        """The surface of an object without a material (:mod:`.default`), or None where it is
+        the core's :data:`rtcore.materials.DEFAULT_MATERIAL` (Blender 4.x)."""
+        graph = default_surface_graph(bpy_version())
+        if graph is None:
+            return None
+        if DEFAULT_SURFACE not in self.reads:
+            self.reads[DEFAULT_SURFACE] = MaterialRead(self.unique_name(None, DEFAULT_SURFACE), graph)
+        return self.reads[DEFAULT_SURFACE]
+
+    def unique_name(self, material, name: str | None = None) -> str:
         """The material's name, its library's added when another material has it already
         (``name_full``, then a number)."""
-        for name in (material.name, getattr(material, "name_full", material.name)):
+        base = name if material is None else material.name
+        for name in (base, getattr(material, "name_full", base)):
             if name not in self.names:
                 break
         else:
-            name = next(f"{material.name} ({k})" for k in range(2, len(self.names) + 3)
-                        if f"{material.name} ({k})" not in self.names)
+            name = next(f"{base} ({k})" for k in range(2, len(self.names) + 3) if f"{base} ({k})" not in self.names)
         self.names.add(name)
         return name
 
