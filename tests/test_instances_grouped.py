@@ -341,3 +341,49 @@ def test_instance_array_renders_as_one_object_per_row(camera_rays):
         c = render(arrays, camera, passes, workers=1, camera_rays="traverse")
         for name in passes:
             np.testing.assert_array_equal(a[name], c[name], err_msg=name)
+
+
+def test_instance_array_scene_file_round_trip(tmp_path):
+    """An instance array is one entry whose matrices are one .npz array; the file is version 3,
+    a file without one stays version 2; the loaded scene renders the same."""
+    import json
+
+    from rtcore import scenefile
+
+    arrays, alone, _ = array_twins(41, 30)
+    camera = Camera.look_at((0, -9, 6), (0, 0, 0), width=48, height=36)
+    path = scenefile.save(arrays, tmp_path / "arrays.json", camera=camera)
+    text = json.loads(path.read_text())
+    assert text["version"] == scenefile.VERSION_INSTANCES
+    assert sum(e["kind"] == "instances" for e in text["shapes"]) == 5
+    assert sum(e["kind"] == "instance" for e in text["shapes"]) == 1  # the inner instance, a leaf
+    loaded, cam, _ = scenefile.load(path)
+    for a, b in zip(arrays.objects, loaded.objects):
+        if a.shape.kind == "instances":
+            np.testing.assert_array_equal(a.shape.world_from_object, b.shape.world_from_object)
+    passes = ("depth", "index", "normal")
+    for name, image in render(loaded, cam, passes, workers=1).items():
+        np.testing.assert_array_equal(image, render(arrays, camera, passes, workers=1)[name], err_msg=name)
+    assert json.loads(scenefile.save(alone, tmp_path / "alone.json").read_text())["version"] == 2
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d.update(version=2), "version 2 files have no instance arrays"),
+    (lambda d: d["shapes"][-1].update(matrices=[[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 2, 1]]]),
+     "row 0: the last row must be"),
+    (lambda d: d["shapes"][-1].update(matrices=[[1, 0, 0]]), "expected shape"),
+])
+def test_instance_array_scene_file_errors(tmp_path, edit, message):
+    import json
+
+    from rtcore import scenefile
+
+    scene = Scene()
+    scene.add(instances.InstanceArray(Mesh.icosphere(1), np.array([np.eye(4), _placed(0.5, (2, 0, 0))])), index=1)
+    path = scenefile.save(scene, tmp_path / "scene.json")
+    data = json.loads(path.read_text())
+    edit(data)
+    path.write_text(json.dumps(data))
+    with pytest.raises(scenefile.SceneFileError, match=message) as error:
+        scenefile.load(path)
+    assert "\n" not in str(error.value)

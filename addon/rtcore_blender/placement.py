@@ -212,3 +212,53 @@ class Placement:
                     self.report.add(name, "skipped", "a zero scale flattens it to a line or a point: nothing to see")
             for shape, material, index in kept:
                 self.scene.add(shape, name=name, index=index, material=material)
+
+
+# -- geometry-nodes instances read as arrays (bpy 4.5+: Object.evaluated_geometry) ------------
+
+
+def geometry_instances(depsgraph) -> dict[str, tuple]:
+    """Instancer name -> ``(instancer, [(object, (G, 4, 4) world matrices), ...])`` for every evaluated object
+    whose geometry-nodes instances can all be read as arrays: each instance one of a mesh object
+    (Object references only, none with instances of its own). Their matrices come from the
+    instances' ``instance_transform`` attribute in one ``foreach_get``, times the instancer's world
+    matrix, as the depsgraph's instances have them. Empty where Blender has no
+    ``evaluated_geometry`` (before 4.5): there the instances are read one by one."""
+    found = {}
+    for obj in depsgraph.objects:
+        if not hasattr(obj, "evaluated_geometry") or not any(m.type == "NODES" for m in obj.modifiers):
+            continue
+        read = _instance_arrays(obj, depsgraph)
+        if read:
+            found[obj.name] = (obj, read)
+    return found
+
+
+def _instance_arrays(obj, depsgraph):
+    """``[(object, matrices), ...]`` of ``obj``'s instances (see :func:`geometry_instances`), or None."""
+    geometry = obj.evaluated_geometry()
+    points = geometry.instances_pointcloud()
+    if points is None:
+        return None
+    references = list(geometry.instance_references())
+    if not references or not all(_mesh_object(r) for r in references):
+        return None  # collections, geometry, nothing: the depsgraph's iterator walks them
+    objects = [r.original for r in references]
+    objects = [r.evaluated_get(depsgraph) for r in objects]
+    if any(r.evaluated_geometry().instances_pointcloud() is not None for r in objects):
+        return None  # instances of instances: the depsgraph's iterator walks them
+    n = len(points.points)
+    transforms, which = np.zeros(16 * n, dtype=np.float32), np.zeros(n, dtype=np.int32)
+    points.attributes["instance_transform"].data.foreach_get("value", transforms)
+    if ".reference_index" in points.attributes:
+        points.attributes[".reference_index"].data.foreach_get("value", which)
+    # The attribute holds each matrix column by column; the instancer's world matrix first
+    local = transforms.reshape(n, 4, 4).transpose(0, 2, 1).astype(np.float64)
+    world = np.array(obj.matrix_world, dtype=np.float64) @ local
+    return [(r, world[which == k]) for k, r in enumerate(objects) if (which == k).any()]
+
+
+def _mesh_object(reference) -> bool:
+    """Whether an instance reference of a geometry set is a mesh object."""
+    rna = getattr(reference, "bl_rna", None)
+    return rna is not None and rna.identifier == "Object" and reference.type == "MESH"

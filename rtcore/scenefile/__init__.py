@@ -36,6 +36,7 @@ from .. import accel
 from ..camera import CAMERA_TYPES, PANORAMA_TYPES, SENSOR_FITS, Camera, PanoramicCamera
 from ..csg import CSG, OPERATIONS
 from ..instance import SINGULAR_CONDITION, Instance
+from ..instances import InstanceArray
 from .. import materials as graphs
 from ..io.atomic import atomic_open
 from ..limits import (
@@ -61,9 +62,13 @@ __all__ = ["FORMAT", "VERSION", "SceneFileError", "load", "loads_json", "save"]
 
 FORMAT = "rtcore-scene"
 VERSION = 2
+#: The version a file with an instance array (kind ``instances``) is written as; other files stay
+#: version 2, byte for byte as before.
+VERSION_INSTANCES = 3
 
-#: Versions this rtcore reads (version 1: plain materials only, no colour attributes).
-READS = (1, 2)
+#: Versions this rtcore reads (version 1: plain materials only, no colour attributes; version 2:
+#: no instance arrays).
+READS = (1, 2, 3)
 
 TOP_REQUIRED = ("format", "version", "objects", "shapes")
 TOP_OPTIONAL = ("arrays", "camera", "materials", "images", "lights", "world", "render")
@@ -261,6 +266,7 @@ SHAPE_FIELDS = {
     "spheres": (("centers", "radii"), ()),
     "curves": (("points", "radii", "offsets"), ("ends", "profile")),
     "instance": (("shape", "matrix"), ()),
+    "instances": (("shape", "matrices"), ()),
     "csg": (("op", "a", "b"), ()),
 }
 
@@ -275,6 +281,9 @@ def _load_shapes(node: Node, arrays: NpzArrays | None, version: int = VERSION) -
         if "kind" not in entry.value:
             entry.child("kind", None).fail("missing required field")
         kind = entry.child("kind", entry.value["kind"]).string(tuple(SHAPE_FIELDS))
+        if kind == "instances" and version < VERSION_INSTANCES:
+            entry.child("kind", kind).fail(f"version {version} files have no instance arrays (version "
+                                           f"{VERSION_INSTANCES} does)")
         required, optional = SHAPE_FIELDS[kind]
         if kind == "mesh" and version == 1:
             optional = tuple(n for n in optional if n not in ("colors", "default_color"))
@@ -317,6 +326,10 @@ def _load_shape(kind: str, f: dict, entry: Node, shapes: list, total: int, array
         if not np.allclose(matrix[3], (0, 0, 0, 1)):  # the tolerance Instance itself applies
             f["matrix"].fail(f"the last row must be [0, 0, 0, 1], got {matrix[3].tolist()}")
         return _construct(entry, lambda: Instance(shape, matrix))
+    if kind == "instances":
+        shape = _shape_ref(f["shape"], shapes, total)
+        matrices = read_array(f["matrices"], arrays, "float", ((None, 3, 4), (None, 4, 4)))
+        return _construct(f["matrices"], lambda: InstanceArray(shape, matrices))
     op = f["op"].string(tuple(OPERATIONS))
     a, b = _shape_ref(f["a"], shapes, total), _shape_ref(f["b"], shapes, total)
     return _construct(entry, lambda: CSG(op, a, b))
@@ -622,6 +635,9 @@ def _shape_entry(shape, index: dict, k: int, arrays: dict) -> dict:
         entry.update(_points_entry(shape, k, arrays))
     elif kind == "instance":
         entry.update(shape=index[id(shape.shape)], matrix=_vec(shape.matrix))
+    elif kind == "instances":  # the rows' top three matrix rows, (G, 3, 4), in the .npz
+        arrays[f"shape{k}.matrices"] = np.ascontiguousarray(shape.world_from_object[:, :3], dtype=np.float64)
+        entry.update(shape=index[id(shape.shape)], matrices={"npz": f"shape{k}.matrices"})
     elif kind == "csg":
         entry.update(op=shape.op, a=index[id(shape.a)], b=index[id(shape.b)])
     return entry
@@ -690,7 +706,7 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
             if obj.material not in materials:
                 materials.update(material_file.materials_entry({obj.material: graphs.DEFAULT_MATERIAL}, arrays)[0])
         objects.append(entry)
-    data = {"format": FORMAT, "version": VERSION}
+    data = {"format": FORMAT, "version": VERSION_INSTANCES if any(e["kind"] == "instances" for e in shapes) else VERSION}
     data["camera"] = None if camera is None else _camera_entry(camera)
     data["shapes"] = shapes
     data["objects"] = objects
