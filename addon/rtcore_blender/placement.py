@@ -253,9 +253,19 @@ def _instance_arrays(obj, depsgraph):
     if ".reference_index" in points.attributes:
         points.attributes[".reference_index"].data.foreach_get("value", which)
     # The attribute holds each matrix column by column; the instancer's world matrix first
-    local = transforms.reshape(n, 4, 4).transpose(0, 2, 1).astype(np.float64)
-    world = np.array(obj.matrix_world, dtype=np.float64) @ local
+    local = transforms.reshape(n, 4, 4).transpose(0, 2, 1)
+    world = float32_product(np.array(obj.matrix_world, dtype=np.float32), local).astype(np.float64)
     return [(r, world[which == k]) for k, r in enumerate(objects) if (which == k).any()]
+
+
+def float32_product(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(G, 4, 4) float32 ``A @ B[g]`` rounded as Blender multiplies an instancer's matrix ``A``
+    (4, 4) by an instance's ``B`` (G, 4, 4): in float32, the four products summed in order (the
+    depsgraph's instance matrices to the bit)."""
+    total = A[None, :, 0, None] * B[:, None, 0, :]
+    for k in range(1, 4):
+        total = total + A[None, :, k, None] * B[:, None, k, :]
+    return total
 
 
 def _mesh_object(reference) -> bool:

@@ -113,18 +113,19 @@ def test_instances_share_one_shape(fresh_scene, addon):
 
     scene, _, report = export(addon)
     monkeys = [o for o in scene.objects if unwrap(o.shape)[1].kind == "mesh"]
-    assert len(monkeys) == 2 + 2 + 3, [o.name for o in scene.objects]
-    # One mesh read once for the object, its duplicate and the collection instances,
-    # one for the geometry-nodes instances (Object Info hands them an evaluated copy)
-    scattered = [o for o in monkeys if o.name.startswith("Carrier/")]
-    others = [o for o in monkeys if not o.name.startswith("Carrier/")]
-    assert len(scattered) == 3 and len({id(unwrap(o.shape)[1]) for o in scattered}) == 1
-    assert len({id(unwrap(o.shape)[1]) for o in others}) == 1
+    assert len(monkeys) == 2 + 2, [o.name for o in scene.objects]
+    # One mesh read once for the object, its duplicate and the collection instances, one
+    # for the geometry-nodes instances (Object Info hands them an evaluated copy): the three
+    # of those one InstanceArray object (issue 18)
+    scattered = [o for o in scene.objects if o.name.startswith("Carrier/")]
+    assert len(scattered) == 1 and scattered[0].shape.kind == "instances" and len(scattered[0].shape) == 3
+    assert len({id(unwrap(o.shape)[1]) for o in monkeys}) == 1
     # Each instance at its place: the instance matrices of the depsgraph
     expected = sorted(tuple(np.round(np.array(i.matrix_world)[:3, 3], 6))
                       for i in bpy.context.evaluated_depsgraph_get().object_instances
                       if i.object.type == "MESH" and len(i.object.data.polygons) == 500)
-    got = sorted(tuple(np.round(unwrap(o.shape)[0][:3, 3], 6)) for o in monkeys)
+    got = sorted([tuple(np.round(unwrap(o.shape)[0][:3, 3], 6)) for o in monkeys]
+                 + [tuple(np.round(m[:3, 3], 6)) for m in scattered[0].shape.world_from_object])
     assert got == expected
     assert "Carrier" not in report.reasons() and "Holder0" not in report.reasons()
 
