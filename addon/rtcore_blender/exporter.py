@@ -36,7 +36,7 @@ from .material import AlphaMask, Invisible, Materials, default_color_name, first
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
-from .placement import Placement, ShapeCache, geometry_instances
+from .placement import Placement, ShapeCache, add_geometry_instances, read_separately
 from .report import ExportReport
 from .visibility import Visibility
 
@@ -73,25 +73,17 @@ class Exporter:
         self.placement = Placement(self.scene, self.report, self.cache)
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.camera = None  # the render's camera, for recognize.facets_visible (export_scene sets it)
-        self.gather_rows = True  # instances of one kind as arrays (off when each one's motion is read)
 
     # -- walking the depsgraph ----------------------------------------------------------
 
     def run(self):
         self.seen.instance_parents = self.seen.find_instance_parents()
-        rows = self.placement.rows
-        read = self.add_geometry_instances()
-        every = read and not self.other_instancers(read)  # then every instance of the iterator was read
+        skip = read_separately(self.depsgraph, add_geometry_instances(self), CONVERTIBLE)
         for inst in self.depsgraph.object_instances:
-            if inst.is_instance and (every or inst.parent is not None and inst.parent.name in read):
+            if inst.is_instance and skip(inst):
                 continue
-            if inst.is_instance and inst.parent is not None:
-                self.instanced_by.add(inst.parent.name)
-                key = self.rows_key(inst)
-                if key in rows:  # one more of a gathered kind: only its matrix rows are read
-                    rows[key].add(inst.matrix_world)
-                    continue
-                self.placement.collecting = key
+            if inst.is_instance and inst.parent is not None and self.placement.gathered(inst, self.instanced_by):
+                continue  # one more of a kind gathered as rows: only its matrix is read
             if inst.show_particles:
                 points_curves.add_hair(self.placement, self.seen, self.material_name, inst)
             if self.seen.shows_self(inst) and not self.seen.hidden(inst):
@@ -106,42 +98,6 @@ class Exporter:
                 self.report.add(name, "skipped", reason)
         self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report)
         return self.scene, self.report
-
-    def rows_key(self, inst):
-        """What instances gathered as arrays share (:class:`.placement.Rows`): instancer, object
-        and mesh; None (each placed alone) when the Vector pass follows each instance's motion,
-        for hair and for what is not a mesh."""
-        obj = inst.object
-        if not self.gather_rows or inst.show_particles or obj.type != "MESH":
-            return None
-        return inst.parent.name, obj.name, obj.data.name
-
-    def add_geometry_instances(self) -> set[str]:
-        """The geometry-nodes instances read as arrays (:func:`.placement.geometry_instances`): the
-        first of each object placed as an instance of the iterator would be, deciding what all
-        become, the others' matrices added to its rows. Returns the instancers' names."""
-        if not self.gather_rows:
-            return set()
-        found = geometry_instances(self.depsgraph)
-        for parent_name, (parent, parts) in found.items():
-            self.instanced_by.add(parent_name)
-            for k, (obj, matrices) in enumerate(parts):
-                first = SimpleNamespace(object=obj, parent=parent, is_instance=True, show_self=True,
-                                        show_particles=False, matrix_world=matrices[0], persistent_id=(k,) * 8)
-                key = self.rows_key(first)
-                self.placement.collecting = key
-                if self.seen.shows_self(first) and not self.seen.hidden(first):
-                    self.add_instance(first)
-                self.placement.collecting = None
-                if key in self.placement.rows:
-                    self.placement.rows[key].arrays.append(matrices[1:])
-        return set(found)
-
-    def other_instancers(self, read: set[str]) -> bool:
-        """Whether an object not in ``read`` may have instances in the depsgraph's iterator."""
-        return any(obj.name not in read and (obj.is_instancer or len(obj.particle_systems) or obj.type in CONVERTIBLE
-                                              or any(m.type == "NODES" for m in obj.modifiers))
-                   for obj in self.depsgraph.objects)
 
     def add_unpresented(self):
         """Curves, surfaces, text and metaballs whose mesh the depsgraph did not present as an
@@ -391,7 +347,7 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
         camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution,
                                exporter.report)
     exporter.camera = camera
-    exporter.gather_rows = engine is None
+    exporter.placement.gather = engine is None  # (each instance alone when its motion is read)
     exporter.motion_keys = {}  # scene object position -> (instance key, world matrix): motion.track
     scene, report = exporter.run()
     if engine is not None and camera is not None:

@@ -17,6 +17,8 @@ shape placed, never a Python object per instance.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from . import recognize
@@ -101,6 +103,8 @@ class Placement:
         self.scene = scene
         self.report = report
         self.cache = cache
+        #: Whether instances of one kind are gathered as rows (off when each one's motion is read)
+        self.gather = True
         #: The key of the instance being placed when its like are gathered as rows (None: placed alone)
         self.collecting = None
         self.rows: dict[tuple, Rows] = {}
@@ -108,6 +112,26 @@ class Placement:
         self.flattened: list[tuple] = []  # objects under a singular matrix, placed by add_flattened
         self.flat_meshes: dict[tuple, list] = {}  # shape key -> triangle meshes of its shapes (see place)
         self.faceless: dict[str, str] = {}  # scene object name -> why it has nothing to trace
+
+    def rows_key(self, inst):
+        """What instances gathered as arrays share (:class:`Rows`): instancer, object and mesh;
+        None (each placed alone) when :attr:`gather` is off, for hair and for what is not a mesh."""
+        obj = inst.object
+        if not self.gather or inst.show_particles or obj.type != "MESH":
+            return None
+        return inst.parent.name, obj.name, obj.data.name
+
+    def gathered(self, inst, instanced_by: set) -> bool:
+        """Whether the depsgraph instance ``inst`` is one more of a kind gathered as rows (then its
+        matrix is added to them); if not, the next :meth:`place` collects it when it can be. Its
+        instancer's name goes into ``instanced_by``."""
+        instanced_by.add(inst.parent.name)
+        key = self.rows_key(inst)
+        if key in self.rows:
+            self.rows[key].add(inst.matrix_world)
+            return True
+        self.collecting = key
+        return False
 
     def cached(self, key, owners, make):
         """``(kind, shape)`` of ``key``, made by ``make(notes)`` the first time; the notes reading it
@@ -232,6 +256,46 @@ def geometry_instances(depsgraph) -> dict[str, tuple]:
         if read:
             found[obj.name] = (obj, read)
     return found
+
+
+def add_geometry_instances(exporter) -> set[str]:
+    """The geometry-nodes instances read as arrays (:func:`geometry_instances`) into ``exporter``'s
+    scene: the first of each object placed as an instance of the iterator would be
+    (:meth:`.Exporter.add_instance`), deciding what all become, the others' matrices added to its
+    :class:`Rows`. Returns the instancers' names (none when the exporter places each instance alone)."""
+    if not exporter.placement.gather:
+        return set()
+    found = geometry_instances(exporter.depsgraph)
+    rows = exporter.placement.rows
+    for parent_name, (parent, parts) in found.items():
+        exporter.instanced_by.add(parent_name)
+        for k, (obj, matrices) in enumerate(parts):
+            first = SimpleNamespace(object=obj, parent=parent, is_instance=True, show_self=True,
+                                    show_particles=False, matrix_world=matrices[0], persistent_id=(k,) * 8)
+            key = exporter.placement.rows_key(first)
+            exporter.placement.collecting = key
+            if exporter.seen.shows_self(first) and not exporter.seen.hidden(first):
+                exporter.add_instance(first)
+            exporter.placement.collecting = None
+            if key in rows:
+                rows[key].arrays.append(matrices[1:])
+    return set(found)
+
+
+def read_separately(depsgraph, read: set[str], convertible):
+    """``skip(inst)``: whether a depsgraph instance (one with a parent) was read as arrays
+    (its instancer in ``read``); every such one when no other object may have instances in the
+    iterator (an instancer, a particle system, geometry nodes, a ``convertible`` type presented as
+    a mesh), so that the iterator then costs no attribute read per instance."""
+    if not read:
+        return lambda inst: False
+    # (an instance without a parent is never skipped)
+    others = any(obj.name not in read and (obj.is_instancer or len(obj.particle_systems) or obj.type in convertible
+                                            or any(m.type == "NODES" for m in obj.modifiers))
+                 for obj in depsgraph.objects)
+    if others:
+        return lambda inst: inst.parent is not None and inst.parent.name in read
+    return lambda inst: inst.parent is not None
 
 
 def _instance_arrays(obj, depsgraph):

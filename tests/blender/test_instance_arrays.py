@@ -69,7 +69,7 @@ def scatter(scene, count=400):
 def export(addon, rows: bool):
     """The scene, exported with instances as arrays (``rows``) or one object per instance."""
     exporter = addon.exporter.Exporter(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
-    exporter.gather_rows = rows
+    exporter.placement.gather = rows
     exporter.motion_keys = {}
     return exporter.run()[0]
 
@@ -92,7 +92,7 @@ def test_arrays_render_as_one_object_per_instance(fresh_scene, addon, monkeypatc
 
     scatter(fresh_scene)
     if source == "iterator":  # as on Blender 4.2 (no evaluated_geometry): the iterator's instances gathered
-        monkeypatch.setattr(addon.exporter, "geometry_instances", lambda depsgraph: {})
+        monkeypatch.setattr(addon.placement, "geometry_instances", lambda depsgraph: {})
     elif not hasattr(bpy.types.Object, "evaluated_geometry"):
         pytest.skip("this Blender has no Object.evaluated_geometry (4.5+)")
     arrays, alone = export(addon, rows=True), export(addon, rows=False)
