@@ -94,8 +94,10 @@ def _placed(obj, name, location=(0, 0, 0), rotation=(0, 0, 0), scale=(1, 1, 1)):
     return obj
 
 
-def uv_sphere(name, segments=64, rings=32, radius=1.0, **place):
+def uv_sphere(name, segments=64, rings=32, radius=1.0, smooth=False, **place):
     bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=rings, radius=radius, calc_uvs=False)
+    if smooth:
+        bpy.ops.object.shade_smooth()  # (flat, Auto keeps the facets: a mesh, as Cycles shades it)
     return _placed(bpy.context.object, name, **place)
 
 
@@ -287,9 +289,9 @@ def cam_ortho_top():
 def spheres_uv():
     _, index = new_scene(640, 240)
     add_camera((0, -20, 0), (0, 0, 0), type="ORTHO", ortho_scale=12.8)
-    index(uv_sphere("UV32", 32, 16, radius=2.0, location=(-4.2, 0, 0)))
-    index(uv_sphere("UV64", 64, 32, radius=2.0, location=(0, 0, 0)))
-    index(uv_sphere("UV128", 128, 64, radius=2.0, location=(4.2, 0, 0)))
+    index(uv_sphere("UV32", 32, 16, radius=2.0, smooth=True, location=(-4.2, 0, 0)))
+    index(uv_sphere("UV64", 64, 32, radius=2.0, smooth=True, location=(0, 0, 0)))
+    index(uv_sphere("UV128", 128, 64, radius=2.0, smooth=True, location=(4.2, 0, 0)))
 
 
 @scene("icospheres of 4 and 6 subdivisions, 100 px in radius, as docs/cycles-facts.md's table measured them")

@@ -8,9 +8,11 @@ its geometry says so up to float32 rounding, whatever its vertex order.
 * UV sphere / icosphere: a closed mesh whose vertices all lie at one distance
   ``r`` from the centre of the sphere fitted through them (least squares) and whose faces hug that sphere (every
   face centroid farther than ``SPHERE_MIN_SAGITTA · r``, which rejects cubes,
-  octahedra and the 12-vertex icosahedron). Flat-shaded, its facets must also
-  lie within 1 % of the radius (:data:`FLAT_SPHERE_MIN_PLANE`), else it stays a
-  faceted mesh as Cycles renders it.
+  octahedra and the 12-vertex icosahedron), shaded smooth: a flat-shaded one stays
+  a faceted mesh, as Cycles shades and writes it (each facet's own normal, in the
+  Normal pass, DiffCol and the picture: a flat default UV sphere's normals are up to
+  7.5 degrees from the sphere's, and 8% of its Principled DiffCol pixels off by more
+  than 0.01 as a sphere, measured on bpy 5.3.1).
 * Plane: two triangles over four vertices forming a parallelogram (Blender's
   plane is a rectangle; a sheared one is still one :class:`Rectangle`).
 * Cube: a closed 12-triangle mesh over the 8 corners of an axis-aligned box,
@@ -36,13 +38,6 @@ SHAPE_TOLERANCE = 1e-5
 SPHERE_MIN_SAGITTA = 0.9
 #: Fewest vertices a recognised sphere has (the 2-subdivision icosphere has 42).
 SPHERE_MIN_VERTICES = 24
-#: A *flat-shaded* sphere mesh is traced as a sphere only when every facet's plane
-#: lies at least this fraction of the radius from the centre (facets within 1 % of
-#: the sphere; measured, bpy 4.5: Blender's default UV sphere 0.9904, icospheres of
-#: 3 / 4 subdivisions 0.9823 / 0.9955): a coarser faceted "rock" renders faceted in
-#: Cycles, and an analytic sphere would be smooth and up to 8 % larger.
-FLAT_SPHERE_MIN_PLANE = 0.99
-
 #: Auto traces a sphere mesh as a sphere only where its facets' largest gap to the sphere
 #: (:func:`sphere_deviation`) projects below this many pixels at the render's resolution
 #: (:func:`facets_visible`): Cycles draws the facets, whatever the shading (measured: bp_coco's
@@ -75,11 +70,11 @@ def _size(V: NDArray) -> float:
 def match_sphere(vertices, faces, smooth: bool = True) -> tuple[NDArray, float] | None:
     """``(center (3,), radius)`` if the mesh is a UV sphere or icosphere, else None.
 
-    ``smooth``: the mesh is shaded smooth; a flat-shaded one must be fine enough
-    (:data:`FLAT_SPHERE_MIN_PLANE`) to pass for the sphere.
+    ``smooth``: the mesh is shaded smooth (a flat-shaded one is never the sphere: Cycles
+    shades its facets).
     """
     V, F = _as_arrays(vertices, faces)
-    if len(V) < SPHERE_MIN_VERTICES:
+    if not smooth or len(V) < SPHERE_MIN_VERTICES:
         return None
     # Least-squares sphere through the vertices: |P|² = 2 c·P + k
     scale = _size(V) or 1.0
@@ -98,8 +93,6 @@ def match_sphere(vertices, faces, smooth: bool = True) -> tuple[NDArray, float] 
     c = V[F].mean(axis=1) - center
     sagitta = np.sqrt(c[:, 0] ** 2 + c[:, 1] ** 2 + c[:, 2] ** 2) / radius
     if sagitta.min() < SPHERE_MIN_SAGITTA:
-        return None
-    if not smooth and facet_depth(V, F, center) < FLAT_SPHERE_MIN_PLANE * radius:
         return None
     # Last, the costlier checks: every vertex used, the surface closed
     if len(np.unique(F)) != len(V) or not is_closed(F):
@@ -206,8 +199,8 @@ def match_box(vertices, faces) -> tuple[NDArray, NDArray] | None:
 def recognize(vertices, faces, smooth: bool = True) -> tuple[str, object] | None:
     """The analytic primitive a mesh is, in object space, or None.
 
-    ``smooth``: every face is shaded smooth (a flat-shaded sphere mesh must be
-    fine enough to pass for a sphere, see :func:`match_sphere`).
+    ``smooth``: every face is shaded smooth (a flat-shaded sphere mesh stays a mesh,
+    see :func:`match_sphere`).
 
     Returns
     -------

@@ -32,6 +32,8 @@ def unwrap(shape):
 def test_blender_primitives_become_analytic(fresh_scene, addon):
     add_camera(fresh_scene)
     add_primitive("primitive_uv_sphere_add", "UV", 1, (1, 2, 3), radius=1.5)
+    bpy.ops.object.shade_smooth()
+    add_primitive("primitive_uv_sphere_add", "FlatUV", 7, (4, 2, 3), radius=1.5)  # flat: Cycles shades the facets
     add_primitive("primitive_ico_sphere_add", "Ico", 2, (-3, 0, 1), radius=0.5)
     bpy.ops.object.shade_smooth()  # a smooth icosphere of 2 subdivisions is a sphere
     add_primitive("primitive_ico_sphere_add", "Rock", 6, (-3, 3, 1), radius=0.5)  # flat: a faceted mesh
@@ -42,22 +44,22 @@ def test_blender_primitives_become_analytic(fresh_scene, addon):
     scene, camera, report = export(addon)
     objs = by_name(scene)
     kinds = {name: unwrap(o.shape)[1].kind for name, o in objs.items()}
-    assert kinds == {"UV": "sphere", "Ico": "sphere", "Rock": "mesh", "Cube": "box", "Plane": "rectangle",
-                     "Suzanne": "mesh"}
+    assert kinds == {"UV": "sphere", "FlatUV": "mesh", "Ico": "sphere", "Rock": "mesh", "Cube": "box",
+                     "Plane": "rectangle", "Suzanne": "mesh"}
     M, sphere = unwrap(objs["UV"].shape)
     np.testing.assert_allclose(M[:3, 3], (1, 2, 3), atol=1e-6)
     assert sphere.radius == pytest.approx(1.5, rel=1e-6)
     M, box = unwrap(objs["Cube"].shape)
     np.testing.assert_allclose(M, np.array(bpy.data.objects["Cube"].matrix_world), atol=1e-7)
     np.testing.assert_allclose(box.bounds(), [[-1] * 3, [1] * 3], atol=1e-6)
-    assert {o.index for o in scene.objects} == {1, 2, 3, 4, 5, 6}
+    assert {o.index for o in scene.objects} == {1, 2, 3, 4, 5, 6, 7}
     assert report.skipped == [] and camera.width == 64
     # At 1920 px the spheres' facets project to half a pixel or more: Cycles draws them, so do we
     fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 1920, 1440
     scene, camera, report = export(addon)
     kinds = {name: unwrap(o.shape)[1].kind for name, o in by_name(scene).items()}
     assert kinds["Ico"] == "mesh" and kinds["UV"] == "mesh" and kinds["Cube"] == "box"
-    assert report.counts["mesh"] == 4 and "sphere" not in report.counts
+    assert report.counts["mesh"] == 5 and "sphere" not in report.counts
 
 
 def test_primitive_setting_overrides_auto(fresh_scene, addon):
@@ -132,6 +134,7 @@ def test_instances_share_one_shape(fresh_scene, addon):
 def test_boolean_with_analytic_operands_is_csg(fresh_scene, addon):
     add_camera(fresh_scene, location=(0, -6, 0), rotation=(math.radians(90), 0, 0))
     base = add_primitive("primitive_uv_sphere_add", "Base", 1, (0, 0, 0), radius=1.0, segments=64, ring_count=32)
+    bpy.ops.object.shade_smooth()
     cutter = add_primitive("primitive_cube_add", "Cutter", 2, (0.8, -0.8, 0.0), size=1.2)
     cutter.hide_render = True
     cutter.display_type = "BOUNDS"
@@ -316,6 +319,7 @@ def test_nested_booleans_and_collection_operands(fresh_scene, addon):
     add_camera(fresh_scene)
     base = add_primitive("primitive_cube_add", "Base", 1, (0, 0, 0), size=2.0)
     lens = add_primitive("primitive_uv_sphere_add", "Lens", 2, (1, 0, 0), radius=0.8)
+    bpy.ops.object.shade_smooth()
     clip = add_primitive("primitive_cube_add", "Clip", 3, (1.5, 0, 0), size=1.0)
     lens.modifiers.new("Clip", "BOOLEAN").object = clip
     lens.modifiers["Clip"].operation = "INTERSECT"

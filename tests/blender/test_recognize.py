@@ -86,19 +86,15 @@ def test_icospheres_are_spheres(subdivisions):
     assert kind == "sphere" and shape.radius == pytest.approx(0.7, rel=1e-6)
 
 
-@pytest.mark.parametrize("make, fine", [(lambda: uv_sphere(32, 16), True), (lambda: uv_sphere(16, 8), False),
-                                        (lambda: icosphere(2), False), (lambda: icosphere(3), False),
-                                        (lambda: icosphere(4), True)])
-def test_flat_shaded_spheres_must_be_fine(make, fine):
-    """Flat-shaded, only facets within 1 % of the radius pass for a sphere (Blender's default UV
-    sphere, icospheres of 4+ subdivisions); a coarser faceted mesh stays a mesh, as Cycles shows it.
-    Shaded smooth, every one of them is a sphere."""
+@pytest.mark.parametrize("make", [lambda: uv_sphere(32, 16), lambda: uv_sphere(16, 8), lambda: icosphere(2),
+                                  lambda: icosphere(4)])
+def test_flat_shaded_spheres_stay_meshes(make):
+    """Shaded smooth, every sphere mesh is a sphere; flat-shaded, none is (even Blender's
+    default UV sphere, whose silhouette is within 1% of the sphere's): Cycles shades and
+    writes each facet with its own normal."""
     V, F = make()
     assert recognize.recognize(V, F, smooth=True)[0] == "sphere"
-    found = recognize.recognize(V, F, smooth=False)
-    assert (found is not None and found[0] == "sphere") == fine
-    depth = recognize.facet_depth(V.astype(float), F, np.zeros(3))
-    assert (depth >= recognize.FLAT_SPHERE_MIN_PLANE * np.linalg.norm(V, axis=1).max()) == fine
+    assert recognize.recognize(V, F, smooth=False) is None
 
 
 def test_not_spheres():

@@ -195,6 +195,7 @@ def test_particle_hair_is_traced_as_render_strands(fresh_scene, addon, render_ex
     exports; the emitter stays; the render export has the render's strands."""
     add_camera(fresh_scene)
     head = add_primitive("primitive_uv_sphere_add", "Head", 1, (0, 0, 0))
+    bpy.ops.object.shade_smooth()
     head.modifiers.new("Fur", "PARTICLE_SYSTEM")
     settings = head.particle_systems[0].settings
     settings.type, settings.count, settings.hair_length = "HAIR", 40, 0.2
