@@ -6,7 +6,7 @@ square field, on a ground plane (an ordinary object), seen by a 640x480 pinhole 
 above at an angle (320x240 with ``quick``). Per case, side by side in one run (the two
 variants alternate, medians of ``repeat``):
 
-* **grouped**: ``Scene.intersect`` (instances traced a group at a time, :mod:`rtcore.instances`);
+* **grouped**: ``Scene.intersect`` (instances traced a group at a time, :mod:`rtcore.shapes.instances`);
 * **per object**: ``Scene.intersect(per_object=True)``, one call per object (the slow twin);
 * the same two for shadow rays (``Scene.occluded``) from the primary hits to a point;
 * **Embree** (embreex): its Python API has no instancing (only ``TriangleMesh`` and

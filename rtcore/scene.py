@@ -6,7 +6,7 @@ chosen structure, built over the objects' world boxes, hands each object only
 the rays that meet its box; each object (a mesh, instance, CSG node, ...) then
 uses its own bottom-level structure, shared by every instance of a mesh.
 Instances of one shared shape are traced a group at a time, all their (ray,
-instance) pairs in one batch (:mod:`rtcore.instances`); every other object in a
+instance) pairs in one batch (:mod:`rtcore.shapes.instances`); every other object in a
 call of its own.
 """
 
@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, instances, stats, tolerances
+from . import accel, stats, tolerances
+from .shapes import instances
 from .materials import Material  # noqa: F401  (a plain material: rtcore.Material)
 from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
@@ -173,7 +174,7 @@ class Scene:
         return self._top[kind]
 
     def _groups(self) -> instances.Plan:
-        """The objects traced as groups of instances of one shape (:mod:`rtcore.instances`)."""
+        """The objects traced as groups of instances of one shape (:mod:`rtcore.shapes.instances`)."""
         if "groups" not in self._top:
             self._top["groups"] = instances.plan([o.shape for o in self.objects])
         return self._top["groups"]
@@ -230,7 +231,7 @@ class Scene:
         :attr:`objects`. Equal ``t`` goes to the object added first.
 
         Instances of a shared shape are traced a group at a time
-        (:mod:`rtcore.instances`); ``per_object=True`` traces every object on its own
+        (:mod:`rtcore.shapes.instances`); ``per_object=True`` traces every object on its own
         (the slow twin, same answers)."""
         best = Hits.miss(len(rays))
         for k, ids, group in self._parts(rays, options, per_object):

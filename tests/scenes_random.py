@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from rtcore.camera import Camera
-from rtcore.csg import CSG, OPERATIONS
-from rtcore.instance import Instance
+from rtcore.shapes.csg import CSG, OPERATIONS
+from rtcore.shapes.instance import Instance
 from rtcore.scene import Light, Material, Scene
 from rtcore.shapes.box import Box
 from rtcore.shapes.mesh import Mesh

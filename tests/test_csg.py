@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from rtcore import CSG, Box, Instance, Rays, Sphere
-from rtcore.csg import combine
+from rtcore.shapes.csg import combine
 from rtcore.rays import Events
 
 N = 4000

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from rtcore.camera import Camera
-from rtcore.csg import CSG
-from rtcore.instance import Instance
+from rtcore.shapes.csg import CSG
+from rtcore.shapes.instance import Instance
 from rtcore.rays import Rays, TraceOptions, normalize
 from rtcore.render import render
 from rtcore.scene import Scene

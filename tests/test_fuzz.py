@@ -17,8 +17,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from rtcore.csg import CSG
-from rtcore.instance import Instance
+from rtcore.shapes.csg import CSG
+from rtcore.shapes.instance import Instance
 from rtcore.rays import Rays, TraceOptions, dot
 from rtcore.shapes import triangles as tri
 from rtcore.shapes.box import Box

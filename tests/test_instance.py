@@ -106,7 +106,7 @@ def test_bad_matrices_name_the_problem(matrix, message):
 def test_one_matrix_per_ray_gives_the_bits_of_each_instance():
     """rays_to_object / normals_to_world with gathered (N, 3, 4) matrices (the grouped top
     level) equal each instance's own transform, bit for bit."""
-    from rtcore.instance import normals_to_world, rays_to_object
+    from rtcore.shapes.instance import normals_to_world, rays_to_object
 
     rng = np.random.default_rng(26)
     instances = [Instance(Sphere((0, 0, 0), 1.0), random_affine(rng, negative=k % 2 == 1)) for k in range(5)]

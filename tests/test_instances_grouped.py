@@ -1,4 +1,4 @@
-"""Instances of a shared shape traced a group at a time (rtcore.instances) equal the
+"""Instances of a shared shape traced a group at a time (rtcore.shapes.instances) equal the
 per-object path (one call per object), per ray, to the last bit."""
 
 import functools
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from rtcore.scene import walk
-from rtcore import CSG, Box, Camera, Instance, Mesh, Plane, Rays, Scene, Sphere, TraceOptions, instances, render, stats, tolerances
+from rtcore import CSG, Box, Camera, Instance, Mesh, Plane, Rays, Scene, Sphere, TraceOptions, render, stats, tolerances
+from rtcore.shapes import instances
 
 
 def _affine(rng, kind: str) -> np.ndarray:

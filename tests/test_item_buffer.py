@@ -18,7 +18,7 @@ import pytest
 
 from rtcore import itembuffer
 from rtcore.camera import Camera, PanoramicCamera
-from rtcore.instance import Instance
+from rtcore.shapes.instance import Instance
 from rtcore.rays import TraceOptions
 from rtcore.scene import Scene
 from rtcore.shapes.mesh import Mesh

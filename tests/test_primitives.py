@@ -16,7 +16,7 @@ import pytest
 
 from rtcore import validate
 from rtcore.camera import Camera
-from rtcore.instance import Instance
+from rtcore.shapes.instance import Instance
 from rtcore.rays import Rays, TraceOptions
 from rtcore.shapes.box import Box
 from rtcore.shapes.mesh import Mesh

@@ -1,7 +1,7 @@
 """Secondary rays (issue 6, must show 2): no self-intersection at any scale.
 
 For triangles, spheres and convex quadrics (ellipsoid, capped cylinder, capped
-paraboloid), each under a random :class:`~rtcore.instance.Instance` transform
+paraboloid), each under a random :class:`~rtcore.shapes.instance.Instance` transform
 (rotation, non-uniform scale 0.5..2, translation up to 10 sizes) at scales
 1e-6 .. 1e6: a primary ray hits the object at ``P``; rays spawned from ``P``
 leaving the surface (both sides for a triangle, the outside for the convex
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from rtcore import tolerances
-from rtcore.instance import Instance
+from rtcore.shapes.instance import Instance
 from rtcore.rays import Rays, TraceOptions, dot, normalize
 from rtcore.shapes.mesh import Mesh
 from rtcore.shapes.quadric import Quadric

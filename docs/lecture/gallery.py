@@ -20,8 +20,8 @@ import numpy as np
 
 from rtcore import itembuffer
 from rtcore.camera import Camera
-from rtcore.csg import CSG
-from rtcore.instance import Instance
+from rtcore.shapes.csg import CSG
+from rtcore.shapes.instance import Instance
 from rtcore.io.atomic import atomic_path
 from rtcore.io.images import heatmap_pixels, png_pixels
 from rtcore.accel import available as accelerators

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from ..csg import CSG
-from ..instance import Instance
+from ..shapes.csg import CSG
+from ..shapes.instance import Instance
 from ..rays import Rays, TraceOptions, dot
 from ..shapes import triangles
 from ..shapes.box import Box, slab

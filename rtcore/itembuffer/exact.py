@@ -4,10 +4,10 @@ The candidates of a pixel hold every triangle whose selected test could hit its 
 before the nearest hit (:mod:`rtcore.itembuffer.raster`). Each is re-tested with the mesh's
 own pair test (``options.triangle``, ``options.threshold``) on the very rays the traversal
 would give it: the camera ray itself for a mesh object, or the ray moved to the mesh's space
-by :func:`rtcore.instance.rays_to_object` level by level for an instance. Then the
+by :func:`rtcore.shapes.instance.rays_to_object` level by level for an instance. Then the
 traversal's rules pick the winner: per object the smallest ``t`` in the mesh's space, ties
 to the lowest triangle; across objects the smallest world ``t``, ties to the lowest object
-(:func:`rtcore.instances.fold_nearest`). The hit records are made as
+(:func:`rtcore.shapes.instances.fold_nearest`). The hit records are made as
 :meth:`Mesh.intersect <rtcore.shapes.mesh.Mesh.intersect>` and the instances make them, so
 every field is the traversal's to the last bit.
 """
@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import tolerances
-from ..instance import normals_to_world, rays_to_object
+from ..shapes.instance import normals_to_world, rays_to_object
 from ..rays import Hits, Rays, TraceOptions
 from .items import MeshBatch
 
@@ -115,7 +115,7 @@ def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptio
 def fold(n: int, parts) -> tuple[NDArray, Hits]:
     """The nearest hit of each of ``n`` rays from records ``parts`` (``(rows, Hits)`` pairs, one
     record per ray and object): the smallest ``t``, ties to the lowest object, the scene's rule
-    (:func:`rtcore.instances.fold_nearest`). Returns ``(rows, Hits)``, one record per ray hit."""
+    (:func:`rtcore.shapes.instances.fold_nearest`). Returns ``(rows, Hits)``, one record per ray hit."""
     parts = [p for p in parts if len(p[0])]
     if len(parts) == 1:  # one batch or object: a record per ray already
         return parts[0]

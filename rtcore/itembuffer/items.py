@@ -1,7 +1,7 @@
 """The scene's items as the item buffer takes them: batches of mesh triangles, and other objects.
 
 Every scene object whose shape is a mesh, or a chain of instances over a mesh, joins the
-:class:`MeshBatch` of its (mesh, chain depth), as :func:`rtcore.instances.plan` groups them:
+:class:`MeshBatch` of its (mesh, chain depth), as :func:`rtcore.shapes.instances.plan` groups them:
 a thousand instances of one tree part are one batch, projected with one matrix product per
 chunk of members, never a Python call per instance. Any other object (the analytic shapes,
 point clouds, curves, CSG, instances of them) is an :class:`ObjectItem`: its screen bounds
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import instances
+from ..shapes import instances
 from ..shapes.mesh import Mesh
 
 
@@ -30,7 +30,7 @@ class MeshBatch:
         The members' scene object ids, ascending.
     object_from_world : (D, G, 3, 4) float64
         Each member's chain of ``object_from_world`` matrices, level 0 the outermost
-        (:class:`rtcore.instances.Group`'s layout; ``D = 0`` for a plain mesh).
+        (:class:`rtcore.shapes.instances.Group`'s layout; ``D = 0`` for a plain mesh).
     world_from_object : (G, 3, 4) float64
         The chain's product: the mesh's points to the world.
     condition : (G,) float64

@@ -34,8 +34,8 @@ import numpy as np
 
 from .. import accel
 from ..camera import CAMERA_TYPES, PANORAMA_TYPES, SENSOR_FITS, Camera, PanoramicCamera
-from ..csg import CSG, OPERATIONS
-from ..instance import SINGULAR_CONDITION, Instance
+from ..shapes.csg import CSG, OPERATIONS
+from ..shapes.instance import SINGULAR_CONDITION, Instance
 from .. import materials as graphs
 from ..io.atomic import atomic_open
 from ..limits import (

@@ -2,7 +2,7 @@
 
 Both are written out below, side by side, as the lecture gives them; the
 query option ``TraceOptions.sphere`` picks one. Ray directions are unit (the
-:class:`~rtcore.rays.Rays` contract; an :class:`~rtcore.instance.Instance`
+:class:`~rtcore.rays.Rays` contract; an :class:`~rtcore.shapes.instance.Instance`
 normalises them), which both methods assume, as the lecture does.
 
 Rays start at ``tmin`` (the lecture's ``Threshold`` by default), not at ``O``:

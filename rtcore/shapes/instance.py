@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
-from .shapes.base import Shape
-from .validate import finite_array
+from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
+from .base import Shape
+from ..validate import finite_array
 
 #: Matrices whose condition number exceeds this are treated as singular.
 SINGULAR_CONDITION = 1e14
@@ -125,7 +125,7 @@ def rays_to_object(Minv: NDArray, O: NDArray, D: NDArray, tmin: NDArray, tmax: N
     """Rays to object space: ``O' = M⁻¹·O``, ``D' = Normalize(M⁻¹·D)``, ``t' = t·|M⁻¹·D|``.
 
     The one spelling of the transform, for an :class:`Instance` (one matrix) and for a
-    group of instances (:mod:`rtcore.instances`, one matrix per ray): component by
+    group of instances (:mod:`rtcore.shapes.instances`, one matrix per ray): component by
     component, so both give the same bits.
 
     Parameters

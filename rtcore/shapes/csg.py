@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .rays import DEFAULT_OPTIONS, Events, Rays, TraceOptions
-from .shapes.base import Shape
+from ..rays import DEFAULT_OPTIONS, Events, Rays, TraceOptions
+from .base import Shape
 
 OPERATIONS = {
     "union": np.logical_or,

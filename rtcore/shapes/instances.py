@@ -1,6 +1,6 @@
 """Many instances of one shape, traced together: the vectorised top level (§13 under §15).
 
-A geometry-nodes scatter exports hundreds or thousands of :class:`~rtcore.instance.Instance`
+A geometry-nodes scatter exports hundreds or thousands of :class:`~rtcore.shapes.instance.Instance`
 objects sharing one mesh. Traced object by object, each costs a Python call and a walk
 through the mesh's tree for a handful of rays. Here the objects whose shapes are chains of
 instances (``Instance(leaf, M)``, or ``Instance(Instance(leaf, A), B)``: the chain's depth)
@@ -12,8 +12,8 @@ over the *same* leaf shape object, at the same depth, form a :class:`Group`, and
    where a pair whose box begins beyond the ray's nearest hit so far is not traced at all
    (the culling that the object-by-object loop gets from its order);
 2. **to object space** in one batch per chain level: the pairs' ``object_from_world``
-   matrices gathered ``(P, 3, 4)`` and :func:`rtcore.instance.rays_to_object` (the very
-   arithmetic of :meth:`Instance.to_object <rtcore.instance.Instance.to_object>`, so every
+   matrices gathered ``(P, 3, 4)`` and :func:`rtcore.shapes.instance.rays_to_object` (the very
+   arithmetic of :meth:`Instance.to_object <rtcore.shapes.instance.Instance.to_object>`, so every
    pair gets the bits its own instance would give);
 3. **one call** of the leaf's query per round, whose rays are the concatenation of the pairs'
    object-space rays (the leaf's structure is shared by all the pairs);
@@ -37,11 +37,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, tolerances
-from .accel import inverse_directions, slab64
+from .. import accel, tolerances
+from ..accel import inverse_directions, slab64
 from .instance import Instance, normals_to_world, rays_to_object
-from .rays import Hits, Rays, TraceOptions
-from .shapes.base import Shape
+from ..rays import Hits, Rays, TraceOptions
+from .base import Shape
 
 
 
