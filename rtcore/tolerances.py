@@ -69,6 +69,9 @@ CULL_SLACK = 1e-9
 ITEM_BUFFER_PAIRS_CHUNK = 1 << 16
 #: Triangles (count) projected at once (members of a batch of instances times the mesh's faces).
 ITEM_BUFFER_TRIANGLES_CHUNK = 1 << 17
+#: Triangles (count) of a cluster of the item buffer's camera-independent build (runs of a
+#: mesh's triangles in Morton order; the prototype's 128).
+ITEM_BUFFER_CLUSTER_SIZE = 128
 #: Slices of a chunk's triangles, nearest first, each culled against the sure depths the ones
 #: before it left (a max-depth pyramid: the prototype measured 15-50% fewer pairs with ~3).
 ITEM_BUFFER_DEPTH_BATCHES = 3

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from rtcore import itembuffer
+from rtcore.itembuffer import clusters
 from rtcore.camera import Camera, PanoramicCamera
 from rtcore.instance import Instance
 from rtcore.rays import TraceOptions
@@ -265,7 +266,7 @@ def test_the_safety_net_traces_a_pixel_whose_sure_bound_breaks(monkeypatch):
 
 def test_chunks_of_members_and_of_faces(monkeypatch):
     """Small chunks (a mesh in parts, instances a few at a time), one depth batch or many, each
-    culled by the max-depth pyramid: same hits."""
+    culled by the max-depth pyramid, clusters of 1 to 128 triangles: same hits."""
     from rtcore import tolerances
 
     scene = Scene()
@@ -278,8 +279,10 @@ def test_chunks_of_members_and_of_faces(monkeypatch):
         scene.add(Instance(cube, M), index=2 + k)
     camera = Camera.look_at((0.5, -6, 2.5), (0, 3, 0), width=64, height=48)
     monkeypatch.setattr(tolerances, "ITEM_BUFFER_CULL_MIN", 1)  # the max-depth pyramid culls every batch
-    for chunk, batches in ((7, 1), (50, 5), (1 << 17, 3)):
+    for chunk, batches, cluster in ((7, 1, 128), (50, 5, 3), (1 << 17, 3, 1), (1 << 17, 3, 128)):
         monkeypatch.setattr(tolerances, "ITEM_BUFFER_TRIANGLES_CHUNK", chunk)
+        monkeypatch.setattr(tolerances, "ITEM_BUFFER_CLUSTER_SIZE", cluster)
+        monkeypatch.setattr(clusters, "_CACHE", clusters.weakref.WeakKeyDictionary())
         monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", batches)
         frame = assert_same_hits(scene, camera, TraceOptions())
         assert len(np.unique(frame.hits.obj)) == 26  # every cube seen, and the ground

@@ -34,7 +34,7 @@ from .. import accel, tolerances
 from ..camera import Camera
 from ..passes import COUNTER_PASSES
 from ..rays import CAMERA_RAYS, Hits, Rays, TraceOptions
-from . import exact, items, raster
+from . import clusters, exact, items, raster
 from .screen import Screen
 
 __all__ = ["CAMERA_RAYS", "Frame", "choose", "frame_hits", "needs_structures", "projective"]
@@ -179,16 +179,44 @@ def _candidates(screen: Screen, batches, zcut: NDArray, check):
         chunk, n_faces = tolerances.ITEM_BUFFER_TRIANGLES_CHUNK, len(batch.mesh.faces)
         step = max(1, chunk // n_faces)
         for start in range(0, len(batch.objects), step):
+            check()
             members = slice(start, min(start + step, len(batch.objects)))
             cam = raster.camera_points(screen, batch, members)
-            for first in range(0, n_faces, chunk if step == 1 else n_faces):  # a big mesh in parts
-                check()
-                triangles = raster.visible(screen, batch, members, cam, slice(first, first + chunk))
-                for s in raster.depth_batches(screen, triangles, zcut) if triangles is not None else ():
-                    raster.add_pairs(screen, s, b, zcut, pairs)
+            for levels, g, face in _live_triangles(screen, batch, members, zcut):
+                for first in range(0, len(face), chunk):  # a big mesh in parts
+                    check()
+                    part = slice(first, first + chunk)
+                    triangles = raster.visible(screen, batch, members, cam, g[part], face[part])
+                    if triangles is not None and levels is not None:
+                        triangles = raster.culled(levels, triangles)
+                    if triangles is not None:
+                        raster.add_pairs(screen, raster.setup(screen, triangles), b, zcut, pairs)
     pix, bat, item, lower = pairs.arrays()
     keep = ~(lower > zcut[pix])
     return pix[keep], bat[keep], item[keep]
+
+
+def _live_triangles(screen: Screen, batch, members: slice, zcut: NDArray):
+    """The triangles of ``batch``'s ``members`` in depth batches, nearest clusters first:
+    ``(pyramid, g, face)`` per batch (members' positions in ``members`` and triangle numbers,
+    each (T,)), made when the batch before has lowered ``zcut``. A cluster off the screen, or
+    (after the first batch) wholly behind the sure depths of its window, is left out before
+    any per-triangle work; ``pyramid`` (None for the first) culls the rest triangle by triangle."""
+    found = clusters.of(batch.mesh)
+    x0, x1, y0, y1, zmin = raster.cluster_windows(screen, batch, members, found)
+    seen = np.flatnonzero((x1 > x0) & (y1 > y0))
+    seen = seen[np.argsort(np.nan_to_num(zmin[seen], nan=-np.inf), kind="stable")]
+    cuts = np.linspace(0, len(seen), tolerances.ITEM_BUFFER_DEPTH_BATCHES + 1).astype(np.int64)
+    size = len(batch.mesh.faces) / max(1, len(found))
+    for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
+        part, levels = seen[a:b], None
+        if k and len(part) * size >= tolerances.ITEM_BUFFER_CULL_MIN:
+            levels = raster.max_pyramid(screen, zcut)
+            part = part[~(raster.window_max(levels, x0[part], x1[part], y0[part], y1[part]) < zmin[part])]
+        if len(part):
+            g, cluster = np.divmod(part, len(found))
+            which, face = found.members(cluster)
+            yield levels, g[which], face
 
 
 def _other_rows(scene, screen: Screen, k: int, zcut: NDArray) -> NDArray:

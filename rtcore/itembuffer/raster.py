@@ -91,24 +91,68 @@ def camera_points(screen: Screen, batch: MeshBatch, members: slice) -> NDArray:
     return np.einsum("gij,vj->gvi", M[:, :, :3], batch.mesh.vertices) + M[:, None, :, 3]
 
 
-def visible(screen: Screen, batch: MeshBatch, members: slice, cam: NDArray, faces: slice = slice(None)):
-    """The triangles ``faces`` of ``batch``'s ``members`` (their vertices ``cam`` from
-    :func:`camera_points`) whose windows hold a pixel, nearest first: ``(P (3, 3, T), item, x0,
+def member_scales(screen: Screen, batch: MeshBatch, members: slice) -> tuple[NDArray, NDArray]:
+    """``(K, scale)`` (G,) of the members: the rounding factor of each member's condition and the
+    world size of its points and of the eye (the rounding bounds' ``K·eps·(R + scale)``)."""
+    W = batch.world_from_object[members]
+    world_r = np.sqrt((W[:, :, :3] ** 2).sum(axis=(1, 2))) * batch.radius + np.sqrt((W[:, :, 3] ** 2).sum(axis=1))
+    K = 4096.0 * np.maximum(1.0, batch.condition[members])
+    return K, world_r + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
+
+
+#: The eight corners of a box as choices of (lo, hi) per axis.
+_CORNERS = np.array([[(k >> a) & 1 for a in range(3)] for k in range(8)], dtype=bool)
+
+
+def cluster_windows(screen: Screen, batch: MeshBatch, members: slice, clusters) -> tuple:
+    """Screen windows and least depths of every (member, cluster) of ``batch``'s ``members``:
+    ``(x0, x1, y0, y1, zmin)``, each (G·C,), member-major. Each window holds the window
+    :func:`visible` gives any triangle of the cluster, and ``zmin`` is at most any of their
+    ``zmin`` (the box's corners bound them, with the rounding of both ways of reaching them);
+    a box reaching in front of the near plane gets the whole region (NaN boxes too)."""
+    M = camera_from_object(screen, batch, members)
+    K, scale = member_scales(screen, batch, members)
+    n = len(clusters)
+    corners = np.where(_CORNERS[:, None, :], clusters.hi[None], clusters.lo[None])  # (8, C, 3)
+    # Corners in camera coordinates, (8 corners, 3 coordinates, G·C)
+    P = (np.einsum("gij,kcj->kigc", M[:, :, :3], corners) + M[:, :, 3].T[None, :, :, None]).reshape(8, 3, -1)
+    K, scale = np.repeat(K, n), np.repeat(scale, n)
+    with np.errstate(**_QUIET):
+        R = np.sqrt((P * P).sum(axis=1)).max(axis=0)
+        slack = (K * 1.01 + 16.0) * EPS * (R + scale)
+        d_lo, d_hi = P[:, 2].min(axis=0), P[:, 2].max(axis=0)
+        if screen.orthographic:
+            b, c, plane_slack = P[:, 0], P[:, 1], slack
+        else:
+            b, c = screen.w * P[:, 0] / P[:, 2], screen.w * P[:, 1] / P[:, 2]
+            plane_slack = slack * (screen.w + screen.q_max()) / np.maximum(d_lo, screen.near)
+        x0, x1, y0, y1 = screen.pixel_window(b.min(axis=0), b.max(axis=0), c.min(axis=0), c.max(axis=0), plane_slack)
+    rx0, ry0, rx1, ry1 = screen.region
+    # A pixel more each way; the whole region where the box reaches the near plane (or is NaN)
+    everywhere = ~(d_lo >= screen.near) if not screen.orthographic else ~np.isfinite(d_lo + b.sum(0) + c.sum(0))
+    x0 = np.where(everywhere, rx0, np.maximum(x0 - 1, rx0))
+    x1 = np.where(everywhere, rx1, np.minimum(x1 + 1, rx1))
+    y0 = np.where(everywhere, ry0, np.maximum(y0 - 1, ry0))
+    y1 = np.where(everywhere, ry1, np.minimum(y1 + 1, ry1))
+    gone = (d_hi < screen.near) | (d_lo > screen.far * (1 + 1e-6))
+    x1 = np.where(gone | (x1 <= x0) | (y1 <= y0), x0, x1)
+    return x0, x1, y0, y1, d_lo - slack
+
+
+def visible(screen: Screen, batch: MeshBatch, members: slice, cam: NDArray, g: NDArray, face: NDArray):
+    """The triangles ``face`` (T,) of members ``g`` (T,) (positions in ``members``, whose vertices
+    ``cam`` are from :func:`camera_points`) whose windows hold a pixel: ``(P (3, 3, T'), item, x0,
     x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
     mesh = batch.mesh
-    g = len(cam)
-    # Corners in camera coordinates, (3 corners, 3 coordinates, G·F'), the triangle axis last
-    P = np.take(cam, mesh.faces[faces], axis=1).transpose(2, 3, 0, 1).reshape(3, 3, -1)
-    fn = mesh.face_normals[faces]
-    proper = np.tile((fn[:, 0] != 0) | (fn[:, 1] != 0) | (fn[:, 2] != 0), g)
-    face = np.arange(len(mesh.faces))[faces]
-    item = ((members.start + np.arange(g))[:, None] * len(mesh.faces) + face).ravel()
+    # Corners in camera coordinates, (3 corners, 3 coordinates, T), the triangle axis last
+    corner = mesh.faces[face]
+    P = np.ascontiguousarray(cam[g[None, :], corner.T].transpose(0, 2, 1))
+    fn = mesh.face_normals[face]
+    proper = (fn[:, 0] != 0) | (fn[:, 1] != 0) | (fn[:, 2] != 0)
+    item = (members.start + g) * len(mesh.faces) + face
     # Rounding scale: member's condition, the world size of its points and the eye's
-    W = batch.world_from_object[members]
-    radius = batch.radius
-    world_r = np.sqrt((W[:, :, :3] ** 2).sum(axis=(1, 2))) * radius + np.sqrt((W[:, :, 3] ** 2).sum(axis=1))
-    K = 4096.0 * np.repeat(np.maximum(1.0, batch.condition[members]), len(face))
-    scale = np.repeat(world_r, len(face)) + float(np.sqrt(screen.camera.Loc @ screen.camera.Loc))
+    K, scale = member_scales(screen, batch, members)
+    K, scale = K[g], scale[g]
     with np.errstate(**_QUIET):
         R = max3(np.stack([_norm(P[k]) for k in range(3)]))
         x0, x1, y0, y1 = screen.triangle_windows(P, K * EPS * (R + scale))
@@ -116,25 +160,23 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, cam: NDArray, face
     seen = np.flatnonzero(proper & (x1 > x0) & (y1 > y0))
     if not len(seen):
         return None
-    seen = seen[np.argsort(np.nan_to_num(zmin[seen], nan=-np.inf), kind="stable")]
     return P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen], K[seen], scale[seen], zmin[seen]
 
 
-def depth_batches(screen: Screen, triangles, zcut: NDArray):
-    """The :class:`Setup` of each of :data:`rtcore.tolerances.ITEM_BUFFER_DEPTH_BATCHES` slices of
-    ``triangles`` (from :func:`visible`, nearest first), made when the one before it has lowered
-    ``zcut``: a triangle whose window lies wholly behind the pixels' sure bounds is culled first
-    (a max-depth pyramid of ``zcut``; all its pairs would be dropped)."""
+def culled(levels: list[NDArray], triangles):
+    """``triangles`` (from :func:`visible`) but for those whose window lies wholly behind the
+    sure depths of a max-depth pyramid (all their pairs would be dropped), or None."""
     P, item, x0, x1, y0, y1, K, scale, zmin = triangles
-    cuts = np.linspace(0, len(item), tolerances.ITEM_BUFFER_DEPTH_BATCHES + 1).astype(np.int64)
-    for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
-        part = np.arange(a, b)
-        if k and len(part) >= tolerances.ITEM_BUFFER_CULL_MIN:
-            pyramid = max_pyramid(screen, zcut)
-            part = part[~(window_max(pyramid, x0[part], x1[part], y0[part], y1[part]) < zmin[part])]
-        if len(part):
-            yield _coefficients(screen, P[..., part], item[part], x0[part], x1[part], y0[part], y1[part], K[part],
-                                scale[part])
+    live = np.flatnonzero(~(window_max(levels, x0, x1, y0, y1) < zmin))
+    if not len(live):
+        return None
+    return P[..., live], item[live], x0[live], x1[live], y0[live], y1[live], K[live], scale[live], zmin[live]
+
+
+def setup(screen: Screen, triangles) -> Setup:
+    """The :class:`Setup` of ``triangles`` (from :func:`visible`)."""
+    P, item, x0, x1, y0, y1, K, scale, zmin = triangles
+    return _coefficients(screen, P, item, x0, x1, y0, y1, K, scale)
 
 
 def max_pyramid(screen: Screen, zcut: NDArray) -> list[NDArray]:
