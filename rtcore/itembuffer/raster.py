@@ -36,7 +36,9 @@ class Setup:
     steps per pixel; ``m``: the sign margin; ``x0, y0, wx, wy``: the window; ``item``: the
     triangle's item number in its batch; ``zmin``: a lower bound of its depth; the depth terms
     ``NA`` (perspective) or ``Z0, Zx, Zy`` (orthographic), ``rho`` (relative, perspective) or
-    ``zerr`` (absolute, orthographic) their rounding; ``steep``: least ``|s|`` of a sure pair.
+    ``zerr`` (absolute, orthographic) their rounding; ``steep``: least ``|s|`` of a sure pair;
+    ``oriented``: the edge functions are signed so that a pixel whose ray can hit the triangle
+    has all three at least ``-m`` (else, where the orientation is not certain, either sign).
     """
 
     F0: NDArray
@@ -51,12 +53,13 @@ class Setup:
     zmin: NDArray
     depth: tuple
     steep: NDArray
+    oriented: NDArray
 
     def take(self, sel: NDArray) -> "Setup":
         cut = lambda a: a[..., sel]  # noqa: E731
         return Setup(cut(self.F0), cut(self.Fx), cut(self.Fy), cut(self.m), cut(self.x0), cut(self.y0),
                      cut(self.wx), cut(self.wy), cut(self.item), cut(self.zmin),
-                     tuple(cut(a) for a in self.depth), cut(self.steep))
+                     tuple(cut(a) for a in self.depth), cut(self.steep), cut(self.oriented))
 
 
 @dataclass
@@ -220,6 +223,12 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
         if screen.orthographic:
             H[:, 2] = 1.0
         n = np.stack([_cross(H[i], H[j]) for i, j in ((1, 2), (2, 0), (0, 1))])  # (3 edges, 3, T)
+        # Orientation: a ray's line through the triangle, forwards, has every edge function of
+        # the sign of det(H) (the hit is a positive mix of the corners); signed by it where
+        # its rounding cannot flip it and the margins are finite, else tested with either sign
+        det = n[0, 0] * H[0, 0] + n[0, 1] * H[0, 1] + n[0, 2] * H[0, 2]
+        sign = np.where(det < 0, -1.0, 1.0)
+        n *= sign
         bx = b0 + db * x0
         cy = c0 + dc * y0
         F0 = n[:, 0] * bx + n[:, 1] * cy + n[:, 2] * w
@@ -230,6 +239,7 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
         qmax = screen.q_max()
         span = sum(np.abs(F0[i]) + np.abs(Fx[i]) * (x1 - x0) + np.abs(Fy[i]) * (y1 - y0) for i in range(3))
         m = K * EPS * (qmax * (3 * R * R + scale * L) + span)
+        oriented = np.isfinite(m) & np.isfinite(det) & (np.abs(det) > 64.0 * EPS * R * R * R)
         # Depth: the plane N·(P - A) = 0 along the pixel's line
         N = _cross(P[1] - P[0], P[2] - P[0])
         Nlen = _norm(N)
@@ -240,9 +250,9 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
             depth = (Z0, -N[0] * db / N[2], -N[1] * dc / N[2], K * EPS * (R + scale + qmax) * Nlen / np.abs(N[2]))
             steep = 1e-3 * Nlen
         else:
-            depth = (w * NA, K * EPS * (R + scale) * Nlen / np.abs(NA))
+            depth = (w * NA * sign, K * EPS * (R + scale) * Nlen / np.abs(NA))  # (the sign of the sum)
             steep = 1e-3 * Nlen * qmax
-    return Setup(F0, Fx, Fy, m, x0, y0, x1 - x0, y1 - y0, item, zmin, depth, steep)
+    return Setup(F0, Fx, Fy, m, x0, y0, x1 - x0, y1 - y0, item, zmin, depth, steep, oriented)
 
 
 def _norm(v: NDArray) -> NDArray:
@@ -256,18 +266,19 @@ def _cross(a: NDArray, b: NDArray) -> NDArray:
 
 
 def size_classes(s: Setup):
-    """``(s sorted by class, [(columns, rows, start, stop), ...])``: the size classes, windows up
-    to ``columns × rows`` (the size itself up to 4 pixels, powers of two beyond), each a slice of
-    the sorted triangles."""
+    """``(s sorted by class, [(columns, rows, oriented, start, stop), ...])``: the size classes,
+    windows up to ``columns × rows`` (the size itself up to 4 pixels, powers of two beyond), the
+    oriented triangles apart, each a slice of the sorted triangles."""
     def rounded(n):
         return np.where(n <= 4, n, 1 << np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64))
 
     cols, rows = rounded(s.wx), rounded(s.wy)
-    key = cols * (1 << 20) + rows
+    key = (s.oriented.astype(np.int64) << 42) + cols * (1 << 21) + rows
     order = np.argsort(key, kind="stable")
     key = key[order]
     cuts = np.r_[0, np.flatnonzero(np.diff(key)) + 1, len(key)]
-    classes = [(int(key[i] >> 20), int(key[i] & ((1 << 20) - 1)), int(i), int(j)) for i, j in zip(cuts[:-1], cuts[1:])]
+    classes = [(int((key[i] >> 21) & ((1 << 21) - 1)), int(key[i] & ((1 << 21) - 1)), bool(key[i] >> 42), int(i), int(j))
+               for i, j in zip(cuts[:-1], cuts[1:])]
     return s.take(order), classes
 
 
@@ -276,48 +287,83 @@ def add_pairs(screen: Screen, s: Setup, batch_id: int, zcut: NDArray, out: Pairs
     ones, and append those not beyond ``zcut`` to ``out``."""
     budget = tolerances.ITEM_BUFFER_PAIRS_CHUNK
     s, classes = size_classes(s)
-    for cols, rows, begin, end in classes:
-        offsets = cols * rows
-        per_chunk = max(1, budget // offsets)
-        for start in range(begin, end, per_chunk):
-            chunk = s.take(slice(start, min(start + per_chunk, end)))  # views
-            for first in range(0, offsets, budget):
-                o = np.arange(first, min(first + budget, offsets))
-                _pairs_of(screen, chunk, (o % cols)[:, None], (o // cols)[:, None], batch_id, zcut, out)
-
-
-def _pairs_of(screen: Screen, s: Setup, dx: NDArray, dy: NDArray, batch_id: int, zcut: NDArray,
-              out: Pairs) -> None:
-    """The pairs of triangles ``s`` (T) with window offsets ``dx, dy`` (S, 1)."""
     with np.errstate(**_QUIET):
-        # Edge functions at every (offset, triangle): the triangle axis last
-        f = [s.F0[i] + s.Fx[i] * dx + s.Fy[i] * dy for i in range(3)]
-        lo = np.minimum(np.minimum(f[0], f[1]), f[2])
-        hi = np.maximum(np.maximum(f[0], f[1]), f[2])
-        # Candidate: one sign up to the margin (NaN: kept); sure: one sign beyond it
-        candidate = (dx < s.wx) & (dy < s.wy) & ~((lo < -s.m) & (hi > s.m))
-        idx = np.flatnonzero(candidate)
-        if not len(idx):
-            return
-        si, ti = np.divmod(idx, len(s.m))
-        sure = ((lo.ravel()[idx] > s.m[ti]) | (hi.ravel()[idx] < -s.m[ti]))
-        total = f[0].ravel()[idx] + f[1].ravel()[idx] + f[2].ravel()[idx]
-        ddx, ddy = dx[si, 0], dy[si, 0]
-        # Depth along Dir of the plane's point on the pixel's line, and its rounding
-        if screen.orthographic:
-            Z0, Zx, Zy, zerr = s.depth
-            z = Z0[ti] + Zx[ti] * ddx + Zy[ti] * ddy
-            zerr = zerr[ti]
-        else:
-            wNA, rho = s.depth
-            z = wNA[ti] / total
-            zerr = np.abs(z) * (rho[ti] + 3.0 * s.m[ti] / np.abs(total))
-        near = z - zerr
-        lower = np.where(near >= s.zmin[ti], near, s.zmin[ti])  # NaN: the triangle's least depth
-        start = 2.0 * screen.near
-        sure &= (np.abs(total) >= s.steep[ti]) & (near > start * (1 + 1e-6) + 1e-5)
-        sure &= (z + zerr < screen.far * (1 - 1e-6)) & (zerr < 1e-3 * np.abs(z))
-        pix = (s.y0[ti] + ddy) * screen.camera.width + s.x0[ti] + ddx
+        for cols, rows, oriented, begin, end in classes:
+            per_chunk = max(1, budget // (cols * rows))
+            row_step = max(1, budget // cols)
+            for start in range(begin, end, per_chunk):
+                chunk = s.take(slice(start, min(start + per_chunk, end)))  # views
+                for first in range(0, rows, row_step):
+                    dy = np.arange(first, min(first + row_step, rows))[:, None]
+                    kernel = _oriented_pairs if oriented else _two_sided_pairs
+                    found = kernel(chunk, np.arange(cols)[:, None], dy, cols < 5 and rows < 5)
+                    if found is not None:
+                        _keep_pairs(screen, chunk, found, batch_id, zcut, out)
+
+
+def _oriented_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
+    """Candidates of oriented triangles ``s`` (T) at window offsets ``dx`` (C, 1) and ``dy``
+    (R, 1): ``(r, c, t, f)``, the candidates' offset rows, columns, triangles and the three edge
+    functions there (each (P,)), or None. An edge function is the row part plus the column
+    part, ``(F0 + Fy·dy) + Fx·dx``, one broadcast of (R, 1, T) and (1, C, T)."""
+    rows = [s.F0[i] + s.Fy[i] * dy for i in range(3)]  # (R, T)
+    cols = [s.Fx[i] * dx for i in range(3)]  # (C, T)
+    # Least of the three edge functions, in two buffers: a candidate has it at least -m
+    low = np.add(rows[0][:, None], cols[0][None])
+    other = np.add(rows[1][:, None], cols[1][None])
+    np.minimum(low, other, out=low)
+    np.add(rows[2][:, None], cols[2][None], out=other)
+    np.minimum(low, other, out=low)
+    candidate = np.greater_equal(low, -s.m, out=np.empty(low.shape, dtype=bool))
+    if not exact_size:  # offsets beyond the window's own size
+        candidate &= (dx < s.wx)[None] & (dy < s.wy)[:, None]
+    idx = np.flatnonzero(candidate)
+    if not len(idx):
+        return None
+    r, rest = np.divmod(idx, low.shape[1] * low.shape[2])
+    c, t = np.divmod(rest, low.shape[2])
+    return r, c, t, [rows[i][r, t] + cols[i][c, t] for i in range(3)]
+
+
+def _two_sided_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
+    """As :func:`_oriented_pairs` for triangles whose orientation is not certain: a candidate
+    has one sign up to the margin, either (NaN: kept)."""
+    f = [(s.F0[i] + s.Fy[i] * dy)[:, None] + (s.Fx[i] * dx)[None] for i in range(3)]  # (R, C, T)
+    lo = np.minimum(np.minimum(f[0], f[1]), f[2])
+    hi = np.maximum(np.maximum(f[0], f[1]), f[2])
+    candidate = (dx < s.wx)[None] & (dy < s.wy)[:, None] & ~((lo < -s.m) & (hi > s.m))
+    idx = np.flatnonzero(candidate)
+    if not len(idx):
+        return None
+    r, rest = np.divmod(idx, lo.shape[1] * lo.shape[2])
+    c, t = np.divmod(rest, lo.shape[2])
+    return r, c, t, [f[i][r, c, t] for i in range(3)]
+
+
+def _keep_pairs(screen: Screen, s: Setup, found, batch_id: int, zcut: NDArray, out: Pairs) -> None:
+    """Depths of the candidates ``found`` (from a kernel, offsets ``ddy, ddx``): lower ``zcut``
+    by the sure ones and append those not beyond it to ``out``."""
+    ddy, ddx, ti, f = found
+    lo = np.minimum(np.minimum(f[0], f[1]), f[2])
+    hi = np.maximum(np.maximum(f[0], f[1]), f[2])
+    m = s.m[ti]
+    sure = (lo > m) | (hi < -m)
+    total = f[0] + f[1] + f[2]
+    # Depth along Dir of the plane's point on the pixel's line, and its rounding
+    if screen.orthographic:
+        Z0, Zx, Zy, zerr = s.depth
+        z = Z0[ti] + Zx[ti] * ddx + Zy[ti] * ddy
+        zerr = zerr[ti]
+    else:
+        wNA, rho = s.depth
+        z = wNA[ti] / total
+        zerr = np.abs(z) * (rho[ti] + 3.0 * m / np.abs(total))
+    near = z - zerr
+    lower = np.where(near >= s.zmin[ti], near, s.zmin[ti])  # NaN: the triangle's least depth
+    start = 2.0 * screen.near
+    sure &= (np.abs(total) >= s.steep[ti]) & (near > start * (1 + 1e-6) + 1e-5)
+    sure &= (z + zerr < screen.far * (1 - 1e-6)) & (zerr < 1e-3 * np.abs(z))
+    pix = (s.y0[ti] + ddy) * screen.camera.width + s.x0[ti] + ddx
     np.minimum.at(zcut, pix[sure], (z + zerr)[sure])
     keep = ~(lower > zcut[pix])
     out.pix.append(pix[keep])
