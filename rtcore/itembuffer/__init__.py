@@ -182,11 +182,12 @@ def _candidates(screen: Screen, batches, zcut: NDArray, check):
             check()
             members = slice(start, min(start + step, len(batch.objects)))
             cam = raster.camera_points(screen, batch, members)
-            for levels, g, face in _live_triangles(screen, batch, members, zcut):
-                for first in range(0, len(face), chunk):  # a big mesh in parts
+            found = clusters.of(batch.mesh)
+            for levels, g, at in _live_triangles(screen, batch, members, found, zcut):
+                for first in range(0, len(at), chunk):  # a big mesh in parts
                     check()
                     part = slice(first, first + chunk)
-                    triangles = raster.visible(screen, batch, members, cam, g[part], face[part])
+                    triangles = raster.visible(screen, batch, members, cam, g[part], at[part], found)
                     if triangles is not None and levels is not None:
                         triangles = raster.culled(levels, triangles)
                     if triangles is not None:
@@ -196,13 +197,12 @@ def _candidates(screen: Screen, batches, zcut: NDArray, check):
     return pix[keep], bat[keep], item[keep]
 
 
-def _live_triangles(screen: Screen, batch, members: slice, zcut: NDArray):
-    """The triangles of ``batch``'s ``members`` in depth batches, nearest clusters first:
-    ``(pyramid, g, face)`` per batch (members' positions in ``members`` and triangle numbers,
-    each (T,)), made when the batch before has lowered ``zcut``. A cluster off the screen, or
+def _live_triangles(screen: Screen, batch, members: slice, found, zcut: NDArray):
+    """The triangles of ``batch``'s ``members`` in depth batches of its clusters ``found``,
+    nearest first: ``(pyramid, g, at)`` per batch (members' positions in ``members`` and the
+    triangles' places in ``found.faces``, each (T,)), made when the batch before has lowered ``zcut``. A cluster off the screen, or
     (after the first batch) wholly behind the sure depths of its window, is left out before
     any per-triangle work; ``pyramid`` (None for the first) culls the rest triangle by triangle."""
-    found = clusters.of(batch.mesh)
     x0, x1, y0, y1, zmin = raster.cluster_windows(screen, batch, members, found)
     seen = np.flatnonzero((x1 > x0) & (y1 > y0))
     seen = seen[np.argsort(np.nan_to_num(zmin[seen], nan=-np.inf), kind="stable")]
@@ -215,8 +215,8 @@ def _live_triangles(screen: Screen, batch, members: slice, zcut: NDArray):
             part = part[~(raster.window_max(levels, x0[part], x1[part], y0[part], y1[part]) < zmin[part])]
         if len(part):
             g, cluster = np.divmod(part, len(found))
-            which, face = found.members(cluster)
-            yield levels, g[which], face
+            which, at = found.members(cluster)
+            yield levels, g[which], at
 
 
 def _other_rows(scene, screen: Screen, k: int, zcut: NDArray) -> NDArray:

@@ -27,9 +27,12 @@ class Clusters:
 
     Attributes
     ----------
-    faces : (F,) int64
+    faces : (F',) int64
         The mesh's triangle numbers in Morton order: cluster ``c`` holds
-        ``faces[start[c]:start[c + 1]]``.
+        ``faces[start[c]:start[c + 1]]``. Triangles that can never be hit (a zero normal:
+        degenerate) are left out.
+    corners : (3, F') int64
+        Their corners' vertex numbers, in the same order.
     start : (C + 1,) int64
         Where each cluster begins in :attr:`faces` (and the end).
     lo, hi : (C, 3) float64
@@ -39,6 +42,7 @@ class Clusters:
     """
 
     faces: NDArray
+    corners: NDArray
     start: NDArray
     lo: NDArray
     hi: NDArray
@@ -48,12 +52,12 @@ class Clusters:
         return len(self.lo)
 
     def members(self, cluster: NDArray) -> tuple[NDArray, NDArray]:
-        """The triangles of clusters ``cluster`` (K,): ``(which (T,), face (T,))``, ``which``
-        the position in ``cluster`` each triangle comes from."""
+        """The triangles of clusters ``cluster`` (K,): ``(which (T,), at (T,))``, ``which`` the
+        position in ``cluster`` each triangle comes from, ``at`` its place in :attr:`faces`."""
         size = self.start[cluster + 1] - self.start[cluster]
         which = np.repeat(np.arange(len(cluster)), size)
         first = np.repeat(self.start[cluster] - np.cumsum(size) + size, size)
-        return which, self.faces[first + np.arange(len(which))]
+        return which, first + np.arange(len(which))
 
 
 _CACHE: "weakref.WeakKeyDictionary[Mesh, Clusters]" = weakref.WeakKeyDictionary()
@@ -80,11 +84,14 @@ def build(mesh: Mesh, size: int | None = None) -> Clusters:
     cells = np.clip((centre - low) / np.maximum(high - low, 1e-300) * 1023, 0, 1023).astype(np.int64)
     code = _spread(cells[:, 0]) | (_spread(cells[:, 1]) << 1) | (_spread(cells[:, 2]) << 2)
     faces = np.argsort(code, kind="stable")
+    normal = mesh.face_normals[faces]
+    faces = faces[(normal[:, 0] != 0) | (normal[:, 1] != 0) | (normal[:, 2] != 0)]
     start = np.r_[np.arange(0, len(faces), size), len(faces)].astype(np.int64)
     # Boxes of the runs (NaN propagates: such a cluster is never culled)
     c_lo = np.minimum.reduceat(lo[faces], start[:-1], axis=0) if len(faces) else np.zeros((0, 3))
     c_hi = np.maximum.reduceat(hi[faces], start[:-1], axis=0) if len(faces) else np.zeros((0, 3))
-    return Clusters(faces, start, c_lo, c_hi, time.perf_counter() - began)
+    corners = np.ascontiguousarray(mesh.faces[faces].T)
+    return Clusters(faces, corners, start, c_lo, c_hi, time.perf_counter() - began)
 
 
 def _spread(v: NDArray) -> NDArray:

@@ -28,7 +28,8 @@ FIELDS = ("t", "prim", "uv", "normal", "shading_normal", "obj")
 
 def _local_rays(batch: MeshBatch, rays: Rays, rows: NDArray, slot: NDArray):
     """The pairs' rays in the mesh's space: ``(rays, matrices per level, scales per level)``."""
-    O, D, tmin, tmax = rays.origins[rows], rays.directions[rows], rays.tmin[rows], rays.tmax[rows]
+    O, D = np.take(rays.origins, rows, axis=0), np.take(rays.directions, rows, axis=0)
+    tmin, tmax = np.take(rays.tmin, rows), np.take(rays.tmax, rows)
     matrices, scales = [], []
     for level in batch.object_from_world:  # (loop over chain levels)
         M = level[slot]

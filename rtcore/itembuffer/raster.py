@@ -142,17 +142,17 @@ def cluster_windows(screen: Screen, batch: MeshBatch, members: slice, clusters) 
     return x0, x1, y0, y1, d_lo - slack
 
 
-def visible(screen: Screen, batch: MeshBatch, members: slice, cam: NDArray, g: NDArray, face: NDArray):
-    """The triangles ``face`` (T,) of members ``g`` (T,) (positions in ``members``, whose vertices
-    ``cam`` are from :func:`camera_points`) whose windows hold a pixel: ``(P (3, 3, T'), item, x0,
-    x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
-    mesh = batch.mesh
+def visible(screen: Screen, batch: MeshBatch, members: slice, cam: NDArray, g: NDArray, at: NDArray, clusters):
+    """The triangles ``clusters.faces[at]`` (T,) of members ``g`` (T,) (positions in ``members``,
+    whose vertices ``cam`` are from :func:`camera_points`) whose windows hold a pixel: ``(P (3,
+    3, T'), item, x0, x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
+    n_faces, n_vertices = len(batch.mesh.faces), len(batch.mesh.vertices)
+    face = clusters.faces[at]
     # Corners in camera coordinates, (3 corners, 3 coordinates, T), the triangle axis last
-    corner = mesh.faces[face]
-    P = np.ascontiguousarray(cam[g[None, :], corner.T].transpose(0, 2, 1))
-    fn = mesh.face_normals[face]
-    proper = (fn[:, 0] != 0) | (fn[:, 1] != 0) | (fn[:, 2] != 0)
-    item = (members.start + g) * len(mesh.faces) + face
+    vertex = clusters.corners[:, at] + (g * n_vertices)[None]
+    columns = cam.reshape(-1, 3).T
+    P = np.stack([np.stack([np.take(columns[k], vertex[c]) for k in range(3)]) for c in range(3)])
+    item = (members.start + g) * n_faces + face
     # Rounding scale: member's condition, the world size of its points and the eye's
     K, scale = member_scales(screen, batch, members)
     K, scale = K[g], scale[g]
@@ -160,7 +160,7 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, cam: NDArray, g: N
         R = max3(np.stack([_norm(P[k]) for k in range(3)]))
         x0, x1, y0, y1 = screen.triangle_windows(P, K * EPS * (R + scale))
         zmin = min3(P[:, 2]) - K * EPS * (R + scale)
-    seen = np.flatnonzero(proper & (x1 > x0) & (y1 > y0))
+    seen = np.flatnonzero((x1 > x0) & (y1 > y0))
     if not len(seen):
         return None
     return P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen], K[seen], scale[seen], zmin[seen]
