@@ -241,7 +241,7 @@ def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, hit_of: NDArray, 
     t = np.where(record >= 0, hits.t[np.maximum(record, 0)] if len(hits) else 0.0, 0.0)
     # Depth of the hit point, the third camera coordinate only
     row = screen.frame[2]
-    P = rays.origins[capped] + rays.directions[capped] * t[:, None]
+    P = np.take(rays.origins, capped, axis=0) + np.take(rays.directions, capped, axis=0) * t[:, None]
     depth = P[:, 0] * row[0] + P[:, 1] * row[1] + P[:, 2] * row[2] + row[3]
     broken = capped[~((record >= 0) & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
     if not len(broken):

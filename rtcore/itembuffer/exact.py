@@ -99,9 +99,11 @@ def _records(batch, rays, rows, slot, face, t, u, v):
             t[~np.isfinite(t)] = np.inf
             normal = normals_to_world(M, normal)
             shading = normals_to_world(M, shading)
-    found = np.isfinite(t)
-    return rows[found], Hits(t[found], face[found], uv[found], normal[found], shading[found],
-                             batch.objects[slot[found]])
+    found = np.flatnonzero(np.isfinite(t))
+    if len(found) < len(t):
+        rows, t, face, uv, normal, shading, slot = (np.take(a, found, axis=0)
+                                                    for a in (rows, t, face, uv, normal, shading, slot))
+    return rows, Hits(t, face, uv, normal, shading, batch.objects[slot])
 
 
 def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptions):
