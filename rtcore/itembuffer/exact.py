@@ -28,7 +28,8 @@ FIELDS = ("t", "prim", "uv", "normal", "shading_normal", "obj")
 
 def _local_rays(batch: MeshBatch, rays: Rays, rows: NDArray, slot: NDArray):
     """The pairs' rays in the mesh's space: ``(rays, matrices per level, scales per level)``."""
-    O, D, tmin, tmax = rays.origins[rows], rays.directions[rows], rays.tmin[rows], rays.tmax[rows]
+    O, D = np.take(rays.origins, rows, axis=0), np.take(rays.directions, rows, axis=0)
+    tmin, tmax = np.take(rays.tmin, rows), np.take(rays.tmax, rows)
     matrices, scales = [], []
     for level in batch.object_from_world:  # (loop over chain levels)
         M = level[slot]
@@ -98,9 +99,11 @@ def _records(batch, rays, rows, slot, face, t, u, v):
             t[~np.isfinite(t)] = np.inf
             normal = normals_to_world(M, normal)
             shading = normals_to_world(M, shading)
-    found = np.isfinite(t)
-    return rows[found], Hits(t[found], face[found], uv[found], normal[found], shading[found],
-                             batch.objects[slot[found]])
+    found = np.flatnonzero(np.isfinite(t))
+    if len(found) < len(t):
+        rows, t, face, uv, normal, shading, slot = (np.take(a, found, axis=0)
+                                                    for a in (rows, t, face, uv, normal, shading, slot))
+    return rows, Hits(t, face, uv, normal, shading, batch.objects[slot])
 
 
 def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptions):
