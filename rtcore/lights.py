@@ -229,3 +229,105 @@ def strata(samples: int, count: int, rng: np.random.Generator) -> tuple[NDArray,
     order = rng.permuted(np.tile(np.arange(side * side), (count, 1)), axis=1)[:, :samples]
     corners = np.stack((order % side, order // side), axis=-1) / side
     return corners, 1.0 / side
+
+
+# -- lights hit by rays (camera and BSDF samples) -------------------------------------------
+
+
+#: Blender's ray visibility of a light (Object > Visibility > Ray Visibility) by the ray types of :mod:`rtcore.path`
+RAY_TYPES = ("camera", "diffuse", "glossy", "transmission")
+
+
+def visible_to(light, ray_type: str) -> bool:
+    """Whether ``light`` is seen by (and lights through) rays of ``ray_type`` (:data:`RAY_TYPES`)."""
+    return bool(getattr(light, f"visible_{ray_type}", True))
+
+
+def hittable(light) -> bool:
+    """Whether rays can hit ``light``: an area light, a point or spot of some radius, a sun of some angle."""
+    if light.kind == "area":
+        return area_extent(light)[2] > 0
+    if light.kind == "sun":
+        return getattr(light, "angle", 0.0) > 0
+    return float(light.size) > 0
+
+
+def intersect(light, O: NDArray, D: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """Where rays ``O + t·D`` (N, 3 each, ``D`` unit) meet a :func:`hittable` ``light``, as Cycles draws it.
+
+    Returns
+    -------
+    t : (N,) float64
+        Distance to the light (``inf`` for a sun, and where the ray misses).
+    radiance : (N,) float64
+        The radiance the ray sees, over the light's ``colour · energy`` (0 where it misses,
+        from an area light's back, or outside a spot's cone); the same radiance
+        :func:`sample` estimates.
+    pdf : (N,) float64
+        The density, per unit solid angle, with which :func:`sample` draws ``D`` from ``O``
+        (0 where it never does), for multiple importance sampling.
+    """
+    n = len(O)
+    t, radiance, pdf = np.full(n, np.inf), np.zeros(n), np.zeros(n)
+    if light.kind == "sun":
+        half = getattr(light, "angle", 0.0) / 2.0
+        inside = dot(D, np.broadcast_to(normalize(light.matrix[:3, 2]), D.shape)) >= np.cos(half)
+        radiance[inside] = 1.0 / (np.pi * np.sin(half) ** 2)
+        pdf[inside] = 1.0 / (2.0 * np.pi * (1.0 - np.cos(half)))
+        return t, radiance, pdf
+    if light.kind == "area":
+        found = _area_hit(light, O, D)
+    elif getattr(light, "soft_falloff", True):
+        found = _disk_hit(light, O, D)
+    else:
+        found = _sphere_hit(light, O, D)
+    rows, t_hit, rad, p = found
+    if light.kind == "spot":
+        rad = rad * spot_attenuation(light, -D[rows])
+    t[rows], radiance[rows], pdf[rows] = t_hit, rad, p
+    return t, radiance, pdf
+
+
+def _area_hit(light, O, D):
+    """Rays meeting the front (−Z) of an area light's rectangle or ellipse: radiance 1 / (A π), pdf t² / (A cos)."""
+    edge_u, edge_v, area, ellipse = area_extent(light)
+    front = -normalize(light.matrix[:3, 2])
+    cos_l = -(D @ front)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = ((light.matrix[:3, 3] - O) @ front) / -cos_l
+    X = O + D * np.where(np.isfinite(t), t, 0.0)[:, None] - light.matrix[:3, 3]
+    u, v = X @ edge_u / (edge_u @ edge_u), X @ edge_v / (edge_v @ edge_v)
+    inside = u * u + v * v <= 0.25 if ellipse else (np.abs(u) <= 0.5) & (np.abs(v) <= 0.5)
+    rows = np.flatnonzero((cos_l > 0) & (t > 0) & inside)
+    return rows, t[rows], np.full(len(rows), 1.0 / (area * np.pi)), t[rows] ** 2 / (area * cos_l[rows])
+
+
+def _disk_hit(light, O, D):
+    """Rays meeting a point light's disk of radius r facing the ray's origin (Soft Falloff):
+    radiance 1 / (4π² r²), pdf t² / (π r² cos)."""
+    r = float(light.size)
+    toward = normalize(O - light.matrix[:3, 3])
+    cos_l = -dot(D, toward)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = dot(light.matrix[:3, 3] - O, toward) / -cos_l
+    X = O + D * np.where(np.isfinite(t), t, 0.0)[:, None] - light.matrix[:3, 3]
+    rows = np.flatnonzero((cos_l > 0) & (t > 0) & (dot(X, X) <= r * r))
+    return rows, t[rows], np.full(len(rows), 1.0 / (4.0 * np.pi**2 * r * r)), t[rows] ** 2 / (np.pi * r * r * cos_l[rows])
+
+
+def _sphere_hit(light, O, D):
+    """Rays meeting a point light's sphere (no Soft Falloff): radiance 1 / (4π² r²), pdf 1 / (2π (1 − cos))
+    of its visible cap (0 from inside, where :func:`sample` sends nothing)."""
+    r = float(light.size)
+    away = O - light.matrix[:3, 3]
+    b, c = dot(away, D), dot(away, away) - r * r
+    disc = b * b - c
+    root = np.sqrt(np.maximum(disc, 0.0))
+    t = np.where(c > 0, -b - root, -b + root)
+    rows = np.flatnonzero((disc >= 0) & (t > 0))
+    d_sq = dot(away, away)[rows]
+    sin_sq = np.minimum(r * r / np.maximum(d_sq, 1e-300), 1.0)
+    one_minus_cos = np.where(sin_sq < 1e-4, sin_sq / 2 + sin_sq**2 / 8, 1.0 - np.sqrt(1.0 - sin_sq))
+    with np.errstate(divide="ignore"):
+        pdf = np.where(c[rows] > 0, 1.0 / (2.0 * np.pi * one_minus_cos), 0.0)
+    return rows, t[rows], np.full(len(rows), 1.0 / (4.0 * np.pi**2 * r * r)), pdf

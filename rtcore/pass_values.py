@@ -18,7 +18,7 @@ hits found) and reshapes each pass's ``(N, ...)`` values to the tile.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Callable
 
@@ -90,6 +90,14 @@ class Tile:
         """The first hits' colour of each closure kind (``"diffuse"``, ``"glossy"``: (N, 3) each;
         :func:`rtcore.shade.closure_colors`), evaluated once for the tile's colour passes."""
         return shade_module.closure_colors(self.scene, self.hits, self.rays.directions)
+
+    @cached_property
+    def path_run(self) -> tuple:
+        """Path mode's ``(combined (N, 4) averaged over the samples, its light passes``
+        :class:`rtcore.path.Parts` ``summed over them)``, traced once for every pass that needs it
+        (in every mode: the light passes are the path tracer's)."""
+        parts = path.Parts(len(self.xs), np.random.default_rng((self.tile[0], self.tile[1], self.samples, 3)))
+        return _sampled(self if self.mode == "path" else replace(self, mode="path"), parts), parts
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -213,8 +221,17 @@ del _name
 def combined(tile: Tile) -> NDArray:
     """(N, 4) float32 RGBA of the tile's pixels, averaged over ``samples``; ``record``
     receives the first sample's bounces in trace mode (:func:`rtcore.shade.trace`)."""
+    total = tile.path_run[0] if tile.mode == "path" else _sampled(tile)
+    total = total.astype(np.float32)
+    if tile.camera.panoramic:  # no ray outside a fisheye's circle: Cycles writes opaque black there
+        total = np.where(tile.rays.valid[:, None], total, np.float32((0.0, 0.0, 0.0, 1.0)))
+    return total
+
+
+def _sampled(tile: Tile, parts=None) -> NDArray:
+    """(N, 4) RGBA averaged over the tile's samples (``parts``: path mode's light passes, summed)."""
     strata = _strata(tile)
-    total = _shade(tile, tile.rays, tile.hits, 0, strata)
+    total = _shade(tile, tile.rays, tile.hits, 0, strata, parts)
     if tile.samples > 1:
         # Stratified jitter over a sqrt(samples) grid, seeded by the tile
         x0, y0 = tile.tile[:2]
@@ -226,12 +243,37 @@ def combined(tile: Tile) -> NDArray:
             camera = tile.camera
             jittered = camera.rays(tile.xs + offset[:, 0] - camera.sample_offset[0],
                                    tile.ys + offset[:, 1] - camera.sample_offset[1])
-            total += _shade(tile, jittered, tile.scene.intersect(jittered, tile.options), s, strata)
+            total += _shade(tile, jittered, tile.scene.intersect(jittered, tile.options), s, strata, parts)
         total /= tile.samples
-    total = total.astype(np.float32)
-    if tile.camera.panoramic:  # no ray outside a fisheye's circle: Cycles writes opaque black there
-        total = np.where(tile.rays.valid[:, None], total, np.float32((0.0, 0.0, 0.0, 1.0)))
     return total
+
+
+# -- path mode's light passes (Cycles' Emit, Env, DiffDir, DiffInd, GlossDir, GlossInd, AO) ----------
+
+
+def _light_pass(name: str, divided_by: str | None = None):
+    """Register pass ``name``: path mode's :class:`rtcore.path.Parts` ``name`` averaged over the
+    samples, divided by the colour ``divided_by`` as Cycles' film divides it (0 where it is 0)."""
+    @computes(name)
+    def light_pass(tile: Tile) -> NDArray:
+        parts = tile.path_run[1]
+        value = getattr(parts, name)
+        if divided_by is None:
+            return value / tile.samples
+        color = getattr(parts, divided_by)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(color > 0, value / color, 0.0)
+
+    light_pass.__name__ = light_pass.__qualname__ = name
+    light_pass.__doc__ = (f"(N, 3) path mode's {name} light (:class:`rtcore.path.Parts`)"
+                          + (f", over the first hit's {divided_by}." if divided_by else "."))
+    return light_pass
+
+
+for _name, _color in (("emit", None), ("env", None), ("ao", None), ("diffdir", "diffcol"), ("diffind", "diffcol"),
+                      ("glossdir", "glosscol"), ("glossind", "glosscol")):
+    _light_pass(_name, _color)
+del _name, _color
 
 
 def _strata(tile: Tile):
@@ -242,7 +284,7 @@ def _strata(tile: Tile):
     return lights.strata(tile.samples, len(tile.xs), np.random.default_rng((x0, y0, tile.samples, 1)))
 
 
-def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata) -> NDArray:
+def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata, parts=None) -> NDArray:
     """(N, 4) RGBA of sample ``s`` (its rays and hits) in the tile's mode."""
     scene = tile.scene
     if tile.mode == "trace":
@@ -252,7 +294,7 @@ def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata) -> NDArray:
                                   strata=(corners[:, s], stratum), record=tile.record if s == 0 else None)
     if tile.mode == "path":  # one stream per (tile, samples, sample): workers do not change it
         rng = np.random.default_rng((tile.tile[0], tile.tile[1], tile.samples, s, 2))
-        return path.trace_paths(scene, rays, tile.options, hits, rng, tile.bounces)
+        return path.trace_paths(scene, rays, tile.options, hits, rng, tile.bounces, parts=parts)
     if tile.mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
         alpha = hits.hit[:, None].astype(np.float64)
         return np.concatenate((forward.eye_terms(scene, hits), alpha), axis=1)

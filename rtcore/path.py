@@ -4,17 +4,28 @@ Each primary ray starts a path; at every hit the material's closures
 (:mod:`rtcore.bsdf`, flattened by :mod:`rtcore.bsdf.sampling`) are
 
 - lit by next-event estimation: one sample of every light (:func:`rtcore.lights.sample`:
-  point, spot, sun, area) with a shadow ray, and one of the world, a constant-colour
-  environment light sampled cosine-weighted about the normal;
+  point, spot, sun, area) with a shadow ray, and one of the world (:mod:`rtcore.world`:
+  a colour or an environment texture), sampled cosine-weighted about the normal;
 - sampled for the next direction (cosine-weighted diffuse, GGX visible normals, glass by
   its Fresnel; a Transparent closure passes straight on).
 
-The world is reached both ways, so its two estimates are combined by the power heuristic
-(``strategy="mis"``; ``"nee"`` or ``"bsdf"`` keep one, for tests). Lights are not in the
-geometry, so only light sampling finds them; emitting surfaces only BSDF (and camera) rays.
+Lights are seen as Cycles draws them (:func:`rtcore.lights.intersect`: an area light's
+front, a point light's disk or sphere, a sun's disc): camera and BSDF rays that pass one
+add its radiance and go on (Cycles' lights block nothing), each ray type only where the
+light's ray visibility allows it (its light sampling likewise only lights the lobes of
+the visible types). The world is seen by every ray that leaves the scene. A light or the
+world reached both ways has its two estimates combined by the power heuristic
+(``strategy="mis"``; ``"nee"`` or ``"bsdf"`` keep one, for tests). Emitting surfaces are
+found by BSDF (and camera) rays only.
+
+Film transparency (``scene.world.film_transparent``): the world seen by camera rays
+(straight or through Transparent closures) is left out and Combined's alpha is ``1 −``
+what of it the camera saw; otherwise alpha is 1 everywhere, as Cycles.
+
 Bounces follow Cycles' limits (:data:`DEFAULT_BOUNCES`: max, diffuse, glossy,
 transmission; transparent :data:`TRANSPARENT_BOUNCES`): a lobe whose counter is full is not
 sampled (its direct light still is). Russian roulette after :data:`ROULETTE_AFTER` bounces.
+The light passes (:class:`Parts`) split the same contributions as Cycles does.
 Vectorised over rays: the only loops are over bounces, lights and objects.
 """
 
@@ -24,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import lights, materials
+from . import world as world_module
 from .bsdf import graph, sampling
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Scene
@@ -34,8 +46,41 @@ DEFAULT_BOUNCES = (12, 4, 4, 12)
 TRANSPARENT_BOUNCES = 8
 #: Bounces before Russian roulette may end a path (Cycles' min bounce is 3)
 ROULETTE_AFTER = 3
-#: How the world's light is estimated
+#: How the world's and the lights' light is estimated
 STRATEGIES = ("mis", "nee", "bsdf")
+#: The ray types of :data:`rtcore.lights.RAY_TYPES` by number: what the path's last scattering was
+CAMERA, DIFFUSE, GLOSSY, TRANSMISSION = range(4)
+#: The class (diffuse, glossy, transmission) of the light each lobe kind scatters, for the passes
+KIND_CLASS = {"diffuse": 0, "translucent": 0, "reflection": 1, "glass": 2}
+#: The light passes' prefixes by class
+CLASSES = ("diff", "gloss", "trans")
+
+
+class Parts:
+    """Per primary ray (n), the light passes of Cycles' ``film_write_*``: ``emit`` (emission and
+    lights seen before any scattering), ``env`` (the world seen so), ``diffdir``, ``diffind``,
+    ``glossdir``, ``glossind``, ``transdir``, ``transind`` (light through the first scattering's
+    diffuse, glossy or transmission part: direct when it arrives right after it, indirect after
+    more), the first scattering's colours ``diffcol``, ``glosscol`` (for the division) and ``ao``,
+    each (n, 3), undivided."""
+
+    NAMES = ("emit", "env", "diffdir", "diffind", "glossdir", "glossind", "transdir", "transind",
+             "diffcol", "glosscol", "ao")
+
+    def __init__(self, n: int, rng: np.random.Generator | None = None):
+        for name in self.NAMES:
+            setattr(self, name, np.zeros((n, 3)))
+        #: The AO rays' random numbers (their own: the paths' are the same with or without passes)
+        self.rng = rng if rng is not None else np.random.default_rng(1)
+
+    def add_light(self, pixel, stage, split, value):
+        """Add ``value`` (m, 3) arriving after ``stage`` (m,) scatterings at rays ``pixel`` (m,), split
+        (m, 3 classes, 3) by class from the first scattering on (``split`` None at stage 0)."""
+        for s, names in ((1, ("diffdir", "glossdir", "transdir")), (2, ("diffind", "glossind", "transind"))):
+            rows = (stage == s) if s == 1 else (stage >= 2)
+            if split is not None and rows.any():
+                for c, name in enumerate(names):
+                    np.add.at(getattr(self, name), pixel[rows], split[rows, c] * value[rows])
 
 
 def hit_closures(scene: Scene, hits, D: NDArray):
@@ -93,48 +138,81 @@ def world_pdf(N: NDArray, L: NDArray) -> NDArray:
 
 def power_heuristic(a: NDArray, b: NDArray) -> NDArray:
     """(n,) the weight ``a² / (a² + b²)`` of the strategy of density ``a`` (1 where ``b`` is 0)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         w = np.where(np.isinf(a), 1.0, a * a / (a * a + b * b))
     return np.where(b > 0, np.nan_to_num(w, nan=1.0), 1.0)
 
 
+def _light_weight(pl: NDArray, pb: NDArray, strategy: str) -> NDArray:
+    """(n,) the weight of a light sample of density ``pl`` (``inf``: a point or sharp sun no ray
+    finds) against the BSDF's ``pb`` (n,)."""
+    if strategy == "mis":
+        return power_heuristic(pl, pb)
+    return np.ones(len(pl)) if strategy == "nee" else ((pb == 0) | np.isinf(pl)).astype(np.float64)
+
+
+def _hit_weight(pb: NDArray, pl: NDArray, strategy: str) -> NDArray:
+    """(n,) the weight of a BSDF (or camera, ``pb`` inf) ray of density ``pb`` finding a light
+    that light sampling draws with density ``pl``."""
+    if strategy == "mis":
+        return power_heuristic(pb, pl)
+    return ((pl == 0) | np.isinf(pb)).astype(np.float64) if strategy == "nee" else np.ones(len(pb))
+
+
+def _lit_lobes(table, light) -> NDArray:
+    """(L,) bool: the lobes ``light`` lights, by its ray visibility (diffuse, glossy)."""
+    kinds = [k for k, name in enumerate(sampling.KINDS)
+             if lights.visible_to(light, ("diffuse", "diffuse", "glossy", "transmission")[k])]
+    return np.isin(table.kind, kinds)
+
+
+def _weighted_light(table, wi, local, usable, lit, pl, strategy) -> NDArray:
+    """(n, 3 classes, 3): the lobes ``lit`` (L,) at directions ``local`` (n, 3) by class, the
+    ``usable`` ones weighted against BSDF sampling (light density ``pl``, n), the rest in full."""
+    v, p = sampling.lobe_values(table, wi, local)
+    pb = sampling.mixture_pdf(table, p, usable)
+    w = _light_weight(pl, pb, strategy)[table.row]
+    keep = lit & ~table.singular()
+    weight = np.where(usable, w, 1.0) * keep
+    classes = np.array([KIND_CLASS[k] for k in sampling.KINDS])[table.kind]
+    out = np.zeros((table.n, 3, 3))
+    np.add.at(out, (table.row, classes), v * weight[:, None])
+    return out
+
+
 def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy) -> NDArray:
-    """(n, 3) light sampled at the hits ``P`` (n, 3): every light once, and the world
-    (unless ``strategy == "bsdf"``), weighted by the power heuristic against the BSDF's
-    density over its ``usable`` lobes (when ``strategy == "mis"``)."""
+    """(n, 3 classes, 3) light sampled at the hits ``P`` (n, 3) by class of lobe (diffuse, glossy,
+    transmission): every light once and the world, each weighted by the power heuristic against
+    the BSDF's density over its ``usable`` lobes where rays can find it too (``strategy``)."""
     T, B, N = frame
     n = len(P)
-    out = np.zeros((n, 3))
+    out = np.zeros((n, 3, 3))
+    everything = np.ones(len(table.row), bool)
     for light in scene.lights:
         color = np.asarray(light.color[:3], dtype=np.float64) * light.energy
         L, distance, factor = lights.sample(light, P, rng.random((n, 2)))
-        f, _ = sampling.evaluate(table, wi, _local(L, T, B, N))
-        go = (factor > 0) & (f.max(axis=1) > 0)
+        pl = lights.intersect(light, P, L)[2] if lights.hittable(light) else np.full(n, np.inf)
+        f = _weighted_light(table, wi, _local(L, T, B, N), usable, _lit_lobes(table, light), pl, strategy)
+        go = (factor > 0) & (f.max(axis=(1, 2)) > 0)
         if go.any():
             seen = _visible(scene, options, P[go], Ng[go], L[go], distance[go], getattr(light, "cast_shadow", True))
-            out[np.flatnonzero(go)[seen]] += (f[go] * (np.pi * factor[go])[:, None] * color)[seen]
+            rows = np.flatnonzero(go)[seen]
+            out[rows] += f[rows] * (np.pi * factor[rows])[:, None, None] * color
     if not n:
         return out
     # The world: cosine-weighted about the normal, radiance where the shadow ray escapes
     # (BSDF sampling alone still lights the directions no usable lobe can draw: the last bounce)
     L = lights.cosine_hemisphere(N, rng.random((n, 2)))
     pl = world_pdf(N, L)
-    # (the lobes that cannot be sampled any more, a full bounce counter, are lit by light sampling alone)
-    local = _local(L, T, B, N)
-    f = sampling.evaluate(table, wi, local)[0]
-    f_usable, pb = sampling.evaluate(table, wi, local, usable, only_usable=True)
-    w = {"mis": power_heuristic(pl, pb), "nee": np.ones(n), "bsdf": (pb == 0).astype(np.float64)}[strategy]
-    f = f_usable * w[:, None] + (f - f_usable)
-    go = (pl > 0) & (f.max(axis=1) > 0)
+    f = _weighted_light(table, wi, _local(L, T, B, N), usable, everything, pl, strategy)
+    go = (pl > 0) & (f.max(axis=(1, 2)) > 0)
     if go.any():
-        seen = _visible(scene, options, P[go], Ng[go], L[go], np.full(go.sum(), np.inf))
-        radiance = _background(scene) * (1.0 / np.maximum(pl, 1e-300))[:, None] * f
-        out[np.flatnonzero(go)[seen]] += radiance[go][seen]
+        rows = np.flatnonzero(go)
+        seen = _visible(scene, options, P[rows], Ng[rows], L[rows], np.full(len(rows), np.inf))
+        rows = rows[seen]
+        radiance = world_module.radiance(scene.world, L[rows]) / pl[rows, None]
+        out[rows] += f[rows] * radiance[:, None, :]
     return out
-
-
-def _background(scene: Scene) -> NDArray:
-    return np.asarray(scene.world.color[:3], dtype=np.float64) * scene.world.strength
 
 
 def _usable(table, counts: NDArray, bounces) -> NDArray:
@@ -151,78 +229,183 @@ def _escaped(scene, state, miss, strategy) -> NDArray:
     """(m, 3) what the paths ``miss`` (bool, n) that left the scene bring back from the world."""
     pb, N_prev, D = state["pdf"][miss], state["N"][miss], state["D"][miss]
     pl = np.where(np.isinf(pb), 0.0, world_pdf(N_prev, D))
-    if strategy == "mis":
-        w = power_heuristic(pb, pl)
-    elif strategy == "nee":
-        w = (pl == 0).astype(np.float64)  # only what light sampling cannot reach
-    else:
-        w = np.ones(len(pb))
-    return state["throughput"][miss] * _background(scene) * w[:, None]
+    w = _hit_weight(pb, pl, strategy)
+    return state["throughput"][miss] * world_module.radiance(scene.world, D) * w[:, None]
+
+
+def _lights_passed(scene, state, rays, hits, strategy) -> NDArray:
+    """(n, 3) the radiance of the lights the rays (n) pass before their hit (or escaping), as each
+    ray's type may see them, weighted against light sampling from the ray's origin."""
+    reach = np.where(hits.hit, hits.t, np.inf)
+    out = np.zeros((len(rays), 3))
+    for light in scene.lights:
+        if not lights.hittable(light):
+            continue
+        sees = np.array([lights.visible_to(light, name) for name in lights.RAY_TYPES])[state["ray"]]
+        if not sees.any():
+            continue
+        t, radiance, pl = lights.intersect(light, rays.origins, rays.directions)
+        found = sees & (radiance > 0) & ((t < reach) if light.kind != "sun" else ~hits.hit)
+        if found.any():
+            w = _hit_weight(state["pdf"], np.where(np.isinf(state["pdf"]), 0.0, pl), strategy)
+            color = np.asarray(light.color[:3], dtype=np.float64) * light.energy
+            out[found] += (radiance * w)[found, None] * color
+    return out
+
+
+def _record_seen(parts, state, seen, escaped, miss, film_transparent):
+    """Add what the rays saw on their way (lights passed ``seen`` (n, 3); the world ``escaped``
+    (m, 3) by the rays ``miss``) to the passes; returns (n, 3) the part of it Combined shows."""
+    stage = state["counts"][:, 0]
+    world = np.zeros_like(seen)
+    world[miss] = escaped
+    camera = stage == 0
+    if parts is not None:
+        np.add.at(parts.emit, state["pixel"][camera], (seen * state["throughput"])[camera])
+        np.add.at(parts.env, state["pixel"][camera], world[camera])
+        later = ~camera
+        parts.add_light(state["pixel"][later], stage[later], state["share"][later],
+                        (seen * state["throughput"] + world)[later])
+    shown = seen * state["throughput"] + world
+    if film_transparent:
+        shown = np.where((camera & miss)[:, None], seen * state["throughput"], shown)
+    return shown
 
 
 def trace_paths(scene: Scene, rays: Rays, options: TraceOptions, hits=None, rng: np.random.Generator | None = None,
-                bounces=DEFAULT_BOUNCES, strategy: str = "mis") -> NDArray:
-    """(n, 4) RGBA: one path per primary ray of ``rays`` (n), alpha 1 where it hit.
+                bounces=DEFAULT_BOUNCES, strategy: str = "mis", parts: Parts | None = None) -> NDArray:
+    """(n, 4) RGBA: one path per primary ray of ``rays`` (n); alpha 1, or with film
+    transparency ``1 −`` the part of the world the camera saw.
 
     ``hits``: the primary rays' hits if already found; ``rng``: the paths' random numbers
     (default seeded 0); ``bounces``: (max, diffuse, glossy, transmission) limits;
-    ``strategy``: how the world's light is found (:data:`STRATEGIES`)."""
-    from .spawn import spawn_rays
-
+    ``strategy``: how the world's and the lights' light is found (:data:`STRATEGIES`);
+    ``parts``: a :class:`Parts` of ``n`` rows receiving the light passes (added to)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     rng = rng if rng is not None else np.random.default_rng(0)
     n = len(rays)
     hits = hits if hits is not None else scene.intersect(rays, options)
-    alpha = hits.hit.astype(np.float64)
-    rgb = np.zeros((n, 3))
+    film_transparent = bool(getattr(scene.world, "film_transparent", False))
+    rgb, transparency = np.zeros((n, 3)), np.zeros(n)
     state = {"pixel": np.arange(n), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
              "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
-             "transparent": np.zeros(n, np.int64)}
+             "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3))}
     for depth in range(sum(bounces) + TRANSPARENT_BOUNCES + 1):
         miss = ~hits.hit
-        np.add.at(rgb, state["pixel"][miss], _escaped(scene, state, miss, strategy))
+        seen = _lights_passed(scene, state, rays, hits, strategy)
+        escaped = _escaped(scene, state, miss, strategy)
+        np.add.at(rgb, state["pixel"], _record_seen(parts, state, seen, escaped, miss, film_transparent))
+        camera_miss = miss & (state["counts"][:, 0] == 0)
+        np.add.at(transparency, state["pixel"][camera_miss], state["throughput"][camera_miss].mean(axis=1))
         state = {k: v[~miss] for k, v in state.items()}
         rays, hits = rays.subset(~miss), hits.subset(~miss)
         if not len(rays):
             break
-        D = rays.directions
-        P = rays.point(hits.t)
-        table, emission, transparent, N, Ng = hit_closures(scene, hits, D)
-        T, B = lights.frame(N)
-        wi = _local(-D, T, B, N)
-        usable = _usable(table, state["counts"], bounces)
-        # Emission (camera and BSDF rays), then the lights
-        local = emission + direct_light(scene, options, rng, P, (T, B, N), Ng, wi, table, usable, strategy)
-        np.add.at(rgb, state["pixel"], state["throughput"] * local)
-        # The next direction: straight through a Transparent closure, or from a lobe
-        wo, weight, pdf, lobe = sampling.sample(table, wi, usable, rng.random((len(P), 4)))
-        share = np.bincount(table.row, sampling.selection(table) * usable, len(P))
-        passes = transparent.mean(axis=1) * (state["transparent"] < TRANSPARENT_BOUNCES)
-        p_through = np.where(passes > 0, passes / np.maximum(passes + share, 1e-300), 0.0)
-        through = rng.random(len(P)) < p_through
-        with np.errstate(divide="ignore", invalid="ignore"):
-            weight = np.where(through[:, None], transparent / p_through[:, None],
-                              weight / (1.0 - p_through)[:, None])
-        direction = np.where(through[:, None], D, _world(wo, T, B, N))
-        pdf = np.where(through, np.inf, pdf)
-        # Bounce counters, and Russian roulette after a few bounces
-        kind = np.where(lobe >= 0, table.kind[np.maximum(lobe, 0)] if len(table.kind) else 0, 0)
-        counted = ~through & (lobe >= 0)
-        state["counts"][counted, 0] += 1
-        for k, name in enumerate(sampling.KINDS):
-            column = ("max", "diffuse", "glossy", "transmission").index(sampling.COUNTER[name])
-            state["counts"][counted & (kind == k), column] += 1
-        state["transparent"] += through
-        throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)
-        q = np.clip(throughput.max(axis=1), 0.0, 1.0)
-        q = np.where(state["counts"][:, 0] >= ROULETTE_AFTER, q, 1.0)
-        alive = (throughput.max(axis=1) > 0) & (rng.random(len(P)) < q)
-        state.update(throughput=throughput / np.maximum(q, 1e-300)[:, None], pdf=pdf, N=N, D=direction)
-        state = {k: v[alive] for k, v in state.items()}
-        if not alive.any():
+        state, rays, hits = _bounce(scene, options, rng, bounces, strategy, state, rays, hits, rgb, parts)
+        if not len(rays):
             break
-        side = np.where((dot(Ng[alive], direction[alive]) >= 0)[:, None], Ng[alive], -Ng[alive])
-        rays = spawn_rays(P[alive], direction[alive], side, rule=options.spawn, threshold=options.threshold)
-        hits = scene.intersect(rays, options)
+    alpha = 1.0 - np.clip(transparency, 0.0, 1.0) if film_transparent else np.ones(n)
     return np.concatenate((rgb, alpha[:, None]), axis=1)
+
+
+def _bounce(scene, options, rng, bounces, strategy, state, rays, hits, rgb, parts):
+    """Shade the hits of one bounce (``rgb`` and ``parts`` receive their light) and spawn the
+    surviving paths' next rays: ``(state, rays, hits)`` of the next bounce."""
+    from .spawn import spawn_rays
+
+    D = rays.directions
+    P = rays.point(hits.t)
+    table, emission, transparent, N, Ng = hit_closures(scene, hits, D)
+    T, B = lights.frame(N)
+    wi = _local(-D, T, B, N)
+    usable = _usable(table, state["counts"], bounces)
+    stage = state["counts"][:, 0]
+    first = stage == 0
+    if parts is not None and first.any():
+        _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first)
+    # Emission (camera and BSDF rays), then the lights by class of lobe
+    nee = direct_light(scene, options, rng, P, (T, B, N), Ng, wi, table, usable, strategy)
+    total = nee.sum(axis=1)
+    np.add.at(rgb, state["pixel"], (emission + total) * state["throughput"])
+    if parts is not None:
+        later = ~first
+        np.add.at(parts.emit, state["pixel"][first], (emission * state["throughput"])[first])
+        parts.add_light(state["pixel"][later], stage[later], state["share"][later],
+                        (emission * state["throughput"])[later])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            by_lobe = np.where(total[:, None] > 0, nee / total[:, None], 0.0)
+        parts.add_light(state["pixel"], stage + 1, np.where(first[:, None, None], by_lobe, state["share"]),
+                        total * state["throughput"])
+    # The next direction: straight through a Transparent closure, or from a lobe
+    wo, weight, pdf, lobe = sampling.sample(table, wi, usable, rng.random((len(P), 4)))
+    share = np.bincount(table.row, sampling.selection(table) * usable, len(P))
+    passes = transparent.mean(axis=1) * (state["transparent"] < TRANSPARENT_BOUNCES)
+    p_through = np.where(passes > 0, passes / np.maximum(passes + share, 1e-300), 0.0)
+    through = rng.random(len(P)) < p_through
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weight = np.where(through[:, None], transparent / p_through[:, None],
+                          weight / (1.0 - p_through)[:, None])
+    direction = np.where(through[:, None], D, _world(wo, T, B, N))
+    pdf = np.where(through, np.inf, pdf)
+    # Bounce counters, the ray's type, and Russian roulette after a few bounces
+    kind = np.where(lobe >= 0, table.kind[np.maximum(lobe, 0)] if len(table.kind) else 0, 0)
+    counted = ~through & (lobe >= 0)
+    refracted = dot(direction, Ng) < 0  # (Ng faces the incoming ray)
+    ray_class = np.where(kind == 3, np.where(refracted, 2, 1), np.array([KIND_CLASS[k] for k in sampling.KINDS])[kind])
+    if first.any():
+        state["share"] = _first_share(state["share"], table, wi, wo, first & counted, ray_class)
+    state["ray"] = np.where(counted, ray_class + 1, state["ray"])
+    state["counts"][counted, 0] += 1
+    for k, name in enumerate(sampling.KINDS):
+        column = ("max", "diffuse", "glossy", "transmission").index(sampling.COUNTER[name])
+        state["counts"][counted & (kind == k), column] += 1
+    state["transparent"] += through
+    throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)
+    q = np.clip(throughput.max(axis=1), 0.0, 1.0)
+    q = np.where(state["counts"][:, 0] >= ROULETTE_AFTER, q, 1.0)
+    alive = (throughput.max(axis=1) > 0) & (rng.random(len(P)) < q)
+    state.update(throughput=throughput / np.maximum(q, 1e-300)[:, None], pdf=pdf, N=N, D=direction)
+    state = {k: v[alive] for k, v in state.items()}
+    if not alive.any():
+        return state, rays.subset(alive), hits.subset(alive)
+    side = np.where((dot(Ng[alive], direction[alive]) >= 0)[:, None], Ng[alive], -Ng[alive])
+    rays = spawn_rays(P[alive], direction[alive], side, rule=options.spawn, threshold=options.threshold)
+    return state, rays, scene.intersect(rays, options)
+
+
+def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:
+    """(n, 3 classes, 3): at the first scattering ``rows`` (n bool), the part of the sampled
+    direction's BSDF value (or, singular, the drawn lobe) of each class, as Cycles'
+    ``pass_diffuse_weight`` and ``pass_glossy_weight``; ``share`` elsewhere."""
+    v, _ = sampling.lobe_values(table, wi, wo)
+    classes = np.array([KIND_CLASS[k] for k in sampling.KINDS])[table.kind]
+    by_class = np.zeros((table.n, 3, 3))
+    keep = ~table.singular()
+    np.add.at(by_class, (table.row[keep], classes[keep]), v[keep])
+    total = by_class.sum(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fraction = np.where(total > 0, by_class / total, 0.0)
+    singular = (total.max(axis=(1, 2)) <= 0)
+    fraction[singular] = 0.0
+    fraction[singular, ray_class[singular]] = 1.0
+    return np.where(rows[:, None, None], fraction, share)
+
+
+def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
+    """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``
+    (times what of the ray reached them) and ``ao`` (an unoccluded cosine-weighted ray within
+    the world's AO distance) of the passes."""
+    from .shade import closure_colors
+
+    rows = np.flatnonzero(first)
+    colors = closure_colors(scene, hits.subset(first), D[rows])
+    throughput, pixel = state["throughput"][rows], state["pixel"][rows]
+    np.add.at(parts.diffcol, pixel, colors["diffuse"] * throughput)
+    np.add.at(parts.glosscol, pixel, colors["glossy"] * throughput)
+    L = lights.cosine_hemisphere(N[rows], parts.rng.random((len(rows), 2)))
+    up = dot(Ng[rows], L) > 0
+    distance = float(getattr(scene.world, "ao_distance", 10.0))
+    open_ = np.zeros(len(rows), bool)
+    open_[up] = _visible(scene, options, P[rows][up], Ng[rows][up], L[up], np.full(up.sum(), distance))
+    np.add.at(parts.ao, pixel[open_], throughput[open_])

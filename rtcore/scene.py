@@ -35,7 +35,9 @@ class Light:
     rectangles); ``spot_size`` the cone angle in radians; ``angle`` a sun's
     angular diameter (radians); ``soft_falloff`` Blender's Soft Falloff (a point
     or spot of some radius is then Cycles' facing disk, else a sphere);
-    ``cast_shadow`` False: nothing blocks its light (Blender's Cast Shadow).
+    ``cast_shadow`` False: nothing blocks its light (Blender's Cast Shadow);
+    ``visible_*``: the light object's ray visibility (path mode: seen by, and lighting
+    through, camera, diffuse, glossy and transmission rays; :mod:`rtcore.lights`).
     See :mod:`rtcore.lights` for Cycles' units.
     """
 
@@ -52,6 +54,10 @@ class Light:
     angle: float = 0.0
     soft_falloff: bool = True
     cast_shadow: bool = True
+    visible_camera: bool = True
+    visible_diffuse: bool = True
+    visible_glossy: bool = True
+    visible_transmission: bool = True
 
     def __post_init__(self):
         if self.kind not in LIGHT_KINDS:
@@ -62,11 +68,20 @@ class Light:
 @dataclass
 class World:
     """Background colour and strength; with ``lights_surfaces`` it also lights
-    the scene as Cycles' background light (trace mode; the exporter sets it)."""
+    the scene as Cycles' background light (trace mode; the exporter sets it).
+
+    Path mode also reads ``texture`` (an :class:`rtcore.world.EnvironmentTexture`
+    replacing the colour, None: uniform), ``film_transparent`` (Blender's Film >
+    Transparent: the background seen by camera rays is left out and Combined's alpha
+    is 0 there; else alpha is 1 everywhere, as Cycles) and ``ao_distance`` (the AO
+    pass's reach, Blender's world Ambient Occlusion distance)."""
 
     color: tuple = (0.05, 0.05, 0.05)
     strength: float = 1.0
     lights_surfaces: bool = False
+    film_transparent: bool = False
+    ao_distance: float = 10.0
+    texture: object = None
 
 
 @dataclass

@@ -56,7 +56,10 @@ def test_table_holds_blenders_names_and_the_output_sets():
     blender = {name: (row.blender, row.channels) for name, row in PASSES.items() if row.blender_native}
     assert blender == {"combined": ("Combined", "RGBA"), "depth": ("Depth", "Z"), "index": ("IndexOB", "X"),
                        "normal": ("Normal", "XYZ"), "position": ("Position", "XYZ"), "diffcol": ("DiffCol", "RGB"),
-                       "glosscol": ("GlossCol", "RGB"), "vector": ("Vector", "XYZW")}
+                       "glosscol": ("GlossCol", "RGB"), "vector": ("Vector", "XYZW"), "emit": ("Emit", "RGB"),
+                       "env": ("Env", "RGB"), "diffdir": ("DiffDir", "RGB"), "diffind": ("DiffInd", "RGB"),
+                       "glossdir": ("GlossDir", "RGB"), "glossind": ("GlossInd", "RGB"), "ao": ("AO", "RGB")}
+    assert by_blender_name("Diffuse Direct") is PASSES["diffdir"] is by_blender_name("DiffDir")  # bpy 5 / 4
     assert PASSES["depth"].file_background == DEPTH_BACKGROUND == 1e10
     assert PASSES["depth"].background == np.inf
     assert by_blender_name("Object Index") is PASSES["index"] is by_blender_name("IndexOB")
@@ -85,9 +88,12 @@ def test_render_images_have_the_tables_shape_dtype_and_background():
         corner = image[0, 0]
         if name == "combined":
             assert corner[3] == 0.0                                  # the world colour, alpha 0
+        elif name == "env":
+            assert np.allclose(corner, 0.05), name                   # the world, seen directly
         elif not row.counter:
             assert np.all(corner == row.background), name            # a miss holds the table's background
-        assert not np.all(image == image[0, 0]), name                # and the sphere something else
+        if name not in ("emit", "diffind", "glossind"):  # (no emitter; a lone ball sees no indirect light)
+            assert not np.all(image == image[0, 0]), name            # and the sphere something else
     region = render(Scene(), Camera.look_at(eye=(0, -4, 0), target=(0, 0, 0), width=4, height=3), passes=PASSES,
                     region=(0, 0, 2, 2))
     for name, row in PASSES.items():

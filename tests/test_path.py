@@ -115,10 +115,11 @@ def test_max_bounces_zero_shows_direct_light_only():
     scene, camera = ball_on_floor(world=0.0)
     direct = render(scene, camera, ("combined",), mode="trace", max_depth=0)["combined"]
     zero = render(scene, camera, ("combined",), mode="path", bounces=(0, 4, 4, 12))["combined"]
-    np.testing.assert_allclose(zero, direct, atol=1e-6)
+    np.testing.assert_allclose(zero[..., :3], direct[..., :3], atol=1e-6)
+    np.testing.assert_array_equal(zero[..., 3], 1.0)  # Cycles' alpha without film transparency
     # No diffuse bounce allowed: the same in this all-diffuse scene
     no_diffuse = render(scene, camera, ("combined",), mode="path", bounces=(12, 0, 4, 12))["combined"]
-    np.testing.assert_allclose(no_diffuse, direct, atol=1e-6)
+    np.testing.assert_allclose(no_diffuse[..., :3], direct[..., :3], atol=1e-6)
     # With bounces, the ball's shadow gets indirect light (only indirect light: the world is black)
     full = render(scene, camera, ("combined",), mode="path", samples=4)["combined"]
     shadow = (direct[..., :3].sum(axis=-1) == 0) & (direct[..., 3] == 1)

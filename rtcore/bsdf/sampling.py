@@ -133,7 +133,17 @@ def evaluate(t: LobeTable, wi: NDArray, wo: NDArray, usable: NDArray | None = No
         (L,) bool (default all), per unit solid angle
     """
     usable = np.ones(len(t.row), bool) if usable is None else usable
-    value, pdf = np.zeros((t.n, 3)), np.zeros(t.n)
+    v, p = lobe_values(t, wi, wo)
+    value = np.zeros((t.n, 3))
+    keep = ~t.singular()
+    counted = keep & usable if only_usable else keep
+    np.add.at(value, t.row[counted], v[counted])
+    return value, mixture_pdf(t, p, usable)
+
+
+def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray) -> tuple[NDArray, NDArray]:
+    """Each lobe's value (L, 3) (the BSDF times ``cos(wo)``) and own sampling density (L,) at its
+    hit's directions ``wi``, ``wo`` (n, 3); singular lobes' are not meaningful (:func:`evaluate`)."""
     a, b = wi[t.row], wo[t.row]
     v, p = np.zeros((len(t.row), 3)), np.zeros(len(t.row))
     # Lambert on the viewer's side (diffuse) or the far side (translucent)
@@ -156,13 +166,17 @@ def evaluate(t: LobeTable, wi: NDArray, wo: NDArray, usable: NDArray | None = No
         with np.errstate(divide="ignore", invalid="ignore"):
             pr = ggx.D(al, al, H) / (1.0 + ggx.lambda_(al, al, ai)) / (4.0 * ai[:, 2])
         p[rows] = np.where(ok, pr, 0.0)
-    keep = ~t.singular()
-    counted = keep & usable if only_usable else keep
-    np.add.at(value, t.row[counted], v[counted])
-    prob = selection(t) * (usable & keep)
+    return v, p
+
+
+def mixture_pdf(t: LobeTable, p: NDArray, usable: NDArray) -> NDArray:
+    """(n,) the density of :func:`sample` drawing a direction whose lobe densities are ``p`` (L,),
+    among the lobes ``usable`` (L,) bool (singular lobes never draw it)."""
+    prob = selection(t) * (usable & ~t.singular())
     prob = prob / np.maximum(np.bincount(t.row, prob, t.n)[t.row], 1e-300)
+    pdf = np.zeros(t.n)
     np.add.at(pdf, t.row, prob * p)
-    return value, pdf
+    return pdf
 
 
 def _subset(t: LobeTable, rows: NDArray) -> LobeTable:

@@ -378,9 +378,14 @@ def _load_dataclass(node: Node, cls):
     return _construct(node, lambda: cls(**values))
 
 
+#: A light's yes/no fields
+LIGHT_FLAGS = ("soft_falloff", "cast_shadow", "visible_camera", "visible_diffuse", "visible_glossy",
+               "visible_transmission")
+
+
 def _load_light(node: Node) -> Light:
     f = node.fields(("kind",), ("name", "color", "energy", "matrix", "size", "size_y", "shape", "spot_size",
-                               "spot_blend", "angle", "soft_falloff", "cast_shadow"))
+                               "spot_blend", "angle") + LIGHT_FLAGS)
     values = {"kind": f["kind"].string(LIGHT_KINDS)}
     for name, value in f.items():
         if name == "kind":
@@ -391,7 +396,7 @@ def _load_light(node: Node) -> Light:
             values[name] = tuple(value.vector(3).tolist())
         elif name == "matrix":
             values[name] = _light_matrix(value, values["kind"])
-        elif name in ("soft_falloff", "cast_shadow"):
+        elif name in LIGHT_FLAGS:
             values[name] = value.boolean()
         else:
             values[name] = _light_number(value, name)
@@ -698,7 +703,9 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
     if images:
         data["images"] = images
     data["lights"] = [{k: _plain(v) for k, v in dataclasses.asdict(light).items()} for light in scene.lights]
-    data["world"] = {k: _plain(v) for k, v in dataclasses.asdict(scene.world).items()}
+    # (a world texture, rtcore.world.EnvironmentTexture, is not written: the file's world is its colour)
+    data["world"] = {f.name: _plain(getattr(scene.world, f.name)) for f in dataclasses.fields(scene.world)
+                     if f.name != "texture"}
     if options:
         data["render"] = {k: (list(v) if isinstance(v, (tuple, list)) else v) for k, v in options.items()}
     return data, arrays
