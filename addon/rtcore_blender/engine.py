@@ -21,12 +21,20 @@ LAST_REPORTS: dict[str, list[str]] = {}
 CAPTURES: list = []
 
 
+#: View layer pass flags -> the pass the Render Result then holds too (the light passes are path mode's)
+LAYER_PASSES = {"use_pass_vector": "vector", "use_pass_diffuse_color": "diffcol", "use_pass_glossy_color": "glosscol",
+                "use_pass_emit": "emit", "use_pass_environment": "env", "use_pass_diffuse_direct": "diffdir",
+                "use_pass_diffuse_indirect": "diffind", "use_pass_glossy_direct": "glossdir",
+                "use_pass_glossy_indirect": "glossind", "use_pass_ambient_occlusion": "ao"}
+
+
 def render_result_passes(layer=None) -> list:
     """The rows of :data:`rtcore.passes.PASSES` the Render Result holds (Combined, Depth, ...);
-    Vector too when the view layer ``layer`` asks for it (``use_pass_vector``)."""
+    Vector, the colour and the light passes too when the view layer ``layer`` asks for them
+    (:data:`LAYER_PASSES`)."""
     table = rtcore.passes
-    names = table.RENDER_RESULT_PASSES + (("vector",) if getattr(layer, "use_pass_vector", False) else ())
-    return [table.PASSES[name] for name in names]
+    asked = tuple(name for flag, name in LAYER_PASSES.items() if getattr(layer, flag, False))
+    return [table.PASSES[name] for name in table.RENDER_RESULT_PASSES + asked]
 
 
 def publish_report(scene_name: str, report) -> list[str]:

@@ -92,7 +92,7 @@ class Exporter:
         for name, reason in self.placement.faceless.items():
             if name not in self.instanced_by:
                 self.report.add(name, "skipped", reason)
-        self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report)
+        self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report, self.depsgraph.scene_eval.render)
         return self.scene, self.report
 
     def add_unpresented(self):

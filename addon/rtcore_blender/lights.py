@@ -30,6 +30,7 @@ def add_light(scene, report, obj, name, matrix):
         report.add(name, "skipped", "a Cycles light portal emits no light")
         return
     extra.update(light_shape_extras(light))
+    extra.update(ray_visibility(obj))
     for note in light_notes(light):
         report.add(name, "approximated", note)
     color, energy = light_emission(light, report)
@@ -39,11 +40,23 @@ def add_light(scene, report, obj, name, matrix):
     report.count("lights")
 
 
-def world_light(world, report):
+def ray_visibility(obj) -> dict:
+    """rtcore.Light keyword arguments for the light object's Ray Visibility (Cycles honours camera,
+    diffuse, glossy and transmission rays: seen by them, and lighting those closures)."""
+    return {f"visible_{kind}": bool(getattr(obj, f"visible_{kind}", True))
+            for kind in ("camera", "diffuse", "glossy", "transmission")}
+
+
+def world_light(world, report, render=None):
     """The scene's ``world`` as an :class:`rtcore.World` that lights the surfaces, as Cycles'
-    background light does (black without a world); ``report`` receives what was approximated."""
+    background light does (black without a world); ``report`` receives what was approximated.
+    ``render`` (the scene's render settings) gives Film > Transparent."""
     if world is None:
-        return rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
-    out = export_world(world, report)
-    out.lights_surfaces = True  # Cycles' background light
+        out = rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
+    else:
+        out = export_world(world, report)
+        out.lights_surfaces = True  # Cycles' background light
+        settings = getattr(world, "light_settings", None)
+        out.ao_distance = float(getattr(settings, "distance", out.ao_distance))
+    out.film_transparent = bool(getattr(render, "film_transparent", False))
     return out
