@@ -396,3 +396,34 @@ def test_a_linear_cutout_may_have_lone_stipple_dots_outside_it_and_the_floor_is_
     result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), facts() | {DECAL: cutout})
     assert result["objects"][str(DECAL)]["blamed_stipple"] == 2
     assert [o.names for o in verdict.failures()] == [["Decal"]]
+
+
+def test_behind_a_volume_cycles_background_is_stochastic_and_anything_else_is_judged():
+    """Measured (docs/addon.md): Cycles' one sample scatters in a volume and writes nothing there,
+    so behind a 2 m cube of Principled Volume of density 0.3 it shows the floor on 61 % of the
+    pixels and the background on the rest; rtcore leaves the volume out and draws the floor."""
+    behind = np.zeros((H, W), dtype=bool)
+    behind[10:30, 20:50] = True
+    index_cy, depth_cy = floor_scene()
+    scattered = np.random.default_rng(5).random((20, 30)) < 0.4
+    index_cy[10:30, 20:50][scattered] = 0
+    rt, cy = passes(*floor_scene()), passes(index_cy, depth_cy)
+    before = judge(run(rt, cy)[0])
+    assert [o.names for o in before.failures()] == [["Floor"]]  # without the volume's footprint
+    result = compare_passes(rt, cy, facts(), behind_volume=behind)
+    result.update(file="scene.blend", volumes=["Smoke"])
+    floor = result["objects"][str(FLOOR)]
+    assert floor["behind_volume"] == int(scattered.sum()) and floor["blamed"] == 0 and floor["judged_iou"] == 1.0
+    verdict = judge(result)
+    assert verdict.passed, verdict.message()
+    line = next(o for o in verdict.objects if o.index == FLOOR).line()
+    assert f"stochastic (behind a volume (Smoke): Cycles' one sample scattered in it and shows the background on " \
+           f"{int(scattered.sum())} px" in line
+    # Outside the footprint the background is rtcore's fault; behind it, another object is too
+    index_cy[2, 2] = 0
+    index_cy[15, 25] = BOX
+    depth_cy[15, 25] = 6.0
+    result = compare_passes(rt, passes(index_cy, depth_cy), facts(), behind_volume=behind)
+    result.update(file="scene.blend", volumes=["Smoke"])
+    assert result["objects"][str(FLOOR)]["blamed"] == 1 and result["objects"][str(BOX)]["blamed"] == 1
+    assert {o.label for o in judge(result, min_pixels=1).failures()} == {"Floor (index 1)", "Box (index 2)"}

@@ -33,6 +33,7 @@ from .core import rtcore
 from .errors import ExportSkip
 from .lights import add_light, world_light
 from .material import AlphaMask, Invisible, Materials, default_color_name, first_material, uv_layer
+from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
@@ -45,7 +46,7 @@ from .visibility import Visibility
 CONVERTIBLE = {"CURVE", "SURFACE", "META", "FONT"}
 #: Object types that carry no surface rtcore can trace, and why.
 NOT_GEOMETRY = {
-    "VOLUME": "volumes cannot be traced by rtcore",
+    "VOLUME": VOLUME_NOT_DRAWN,
     "ARMATURE": "an armature has no surface",
     "LATTICE": "a lattice has no surface",
     "SPEAKER": "a speaker has no surface",

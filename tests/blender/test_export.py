@@ -2,6 +2,7 @@
 recognition, instancing, Booleans as CSG, lights, materials, world, the report,
 the user's data untouched, and the viewport's incremental re-export."""
 
+import importlib
 import math
 
 import numpy as np
@@ -187,7 +188,7 @@ def test_report_lists_every_skipped_object(fresh_scene, addon, capsys):
     scene, _, report = export(addon)
     assert report.reasons() == {
         "Marker": "an empty with no instances has no surface",
-        "Smoke": "volumes cannot be traced by rtcore",
+        "Smoke": importlib.import_module(f"{addon.__name__}.material.volume").NOT_DRAWN,
         "Rig": "an armature has no surface",
     }
     # Text is traced once, as the mesh Blender presents as its instance (as Cycles traces it)
@@ -196,7 +197,7 @@ def test_report_lists_every_skipped_object(fresh_scene, addon, capsys):
     # Printed in headless runs, one line per object
     addon.engine.publish_report("Scene", report)
     printed = capsys.readouterr().out
-    assert "Smoke: skipped: volumes cannot be traced by rtcore" in printed
+    assert "Smoke: skipped: a volume: not drawn" in printed
     assert addon.engine.LAST_REPORTS["Scene"][0].startswith("rtcore export:")
 
 
@@ -549,7 +550,7 @@ def test_untraced_material_parts_are_noted(fresh_scene, addon):
     box.data.materials.append(mat)
     _, _, report = export(addon)
     assert {e.reason for e in report.entries if e.name == "material Fog"} == {
-        "its volume shader is not traced (the surface is)",
+        "its volume shader is not drawn (the surface is: Cycles' data passes stop on it)",
         "true displacement is not traced: the undisplaced surface is"}
     mat.displacement_method = "BUMP"  # bump only: the normals, which rtcore does not shade either way
     _, _, report = export(addon)

@@ -230,6 +230,7 @@ def test_f12_reports_skipped_objects(fresh_scene, addon, capfd):
     out = capfd.readouterr()
     printed = out.out + out.err
     # Printed headless (one line per object), raised as a warning, kept for the panel
-    assert "Smoke: skipped: volumes cannot be traced by rtcore" in printed
+    assert "Smoke: skipped: a volume: not drawn" in printed
     assert "1 skipped (see Render Properties > rtcore > Export Report)" in printed
-    assert "Smoke: skipped: volumes cannot be traced by rtcore" in addon.engine.LAST_REPORTS[fresh_scene.name]
+    reports = addon.engine.LAST_REPORTS[fresh_scene.name]
+    assert any(line.startswith("Smoke: skipped: a volume: not drawn") for line in reports)

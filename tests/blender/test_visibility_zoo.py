@@ -214,7 +214,7 @@ def test_dense_volume_message_against_cycles(fresh_scene, against_cycles):
     fog.data.materials.append(mat)
     got, want, report = against_cycles(camera)
     reason = report.reasons()["Fog"]
-    assert "volumes cannot be traced by rtcore" in reason and "only where the volume is thin" in reason
+    assert reason.startswith("a volume: not drawn") and "without scattering" in reason
     assert "see through" not in reason
     # Inside the fog's silhouette (rtcore's wall pixels in front of which Cycles sees the fog) Cycles writes 0
     hidden = (got == 1) & (want != 1)

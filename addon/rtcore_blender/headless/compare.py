@@ -27,6 +27,7 @@ import os
 from pathlib import Path
 
 from ..cutout import INTERPOLATED_EDGES
+from ..material.volume import world_volume
 from . import BlendError
 from .blendfile import GEOMETRY_TYPES, ensure_pass_indices, file_hash, open_blend, scene_camera, set_resolution
 from .bridge import export_rtcore, grazing_pixels, object_facts, render_rtcore, triangle_count
@@ -34,6 +35,7 @@ from .cycles import render_cycles, render_view_layer
 from .metrics import Rendered, compare_passes
 from .picture import picture
 from .verdict import DEPTH_REL, MIN_PIXELS, Verdict, judge
+from .volumes import behind_volumes, volume_triangles
 
 #: Environment variable of the test hook that makes rtcore's export wrong on purpose.
 WRONG_EXPORT_HOOK = "RTCORE_TEST_COMPARE_WRONG"
@@ -70,6 +72,7 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
         scene, camera, report, export_s = export_rtcore(camera_obj, view_layer=layer)
     with bpy.context.temp_override(view_layer=layer):  # its depsgraph: the objects of that layer
         facts = object_facts(scene)
+        volumes = volume_triangles(bpy.context.evaluated_depsgraph_get())
     _name_the_unexported(facts, layer)
     _add_report_facts(facts, report)
     stage("rtcore", "rendering with rtcore")
@@ -82,8 +85,11 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     cy = render_cycles(camera_obj, threads=threads, view_layer=layer)
     from rtcore.rays import TraceOptions
 
-    grazes = grazing_pixels(scene, camera, rt, cy, TraceOptions(accel=accel) if accel else TraceOptions())
-    result = compare_passes(rt, cy, facts, grazes)
+    options = TraceOptions(accel=accel) if accel else TraceOptions()
+    grazes = grazing_pixels(scene, camera, rt, cy, options)
+    in_world_volume = world_volume(bpy.context.scene.world)
+    behind = behind_volumes(camera, volumes, rt.depth, options, everywhere=in_world_volume)
+    result = compare_passes(rt, cy, facts, grazes, behind)
     result.update(
         file=str(path),
         scene=bpy.context.scene.name,
@@ -97,6 +103,7 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
         times=_times(rt, cy, export_s, render_s),
         report=report.lines(),
         pass_index_assigned=changed,
+        volumes=[name for name, _ in volumes] + (["the world's volume"] if in_world_volume else []),
     )
     if out_dir is not None:
         out_dir = Path(out_dir)

@@ -30,6 +30,13 @@ the edges of its holes, where the two engines put an edge a pixel apart) and
 ``blamed_stipple`` (those where only Cycles sees it, none of their 8 neighbours
 showing it in Cycles' image: a dot of the stipple Cycles' one sample leaves on
 an opacity below the alpha threshold).
+
+A fifth kind is nobody's fault either: *scattered*, a pixel behind a volume
+(``behind_volume``: its camera ray crosses a volume before the surface rtcore
+sees, :func:`.bridge.behind_volumes`) where Cycles shows the background. Cycles'
+one sample scattered in the volume there and wrote nothing; rtcore draws what
+is behind every volume (docs/addon.md). It is left out of the blame and counted
+per object (``behind_volume``) for the verdict to name.
 """
 
 from __future__ import annotations
@@ -112,7 +119,8 @@ class PixelKinds:
     and the four kinds of a differing pixel (disjoint): ``ties``, ``coplanar``,
     ``nearer``, ``farther``; ``coplanar_rt`` and ``coplanar_cy``: the coplanar
     pixels blamed on rtcore's and on Cycles' object (both, but for an exact
-    object against an approximated one)."""
+    object against an approximated one); ``scattered``: the differing pixels behind a
+    volume where Cycles shows the background (none of the four, nobody's fault)."""
 
     same: NDArray
     ties: NDArray
@@ -121,8 +129,11 @@ class PixelKinds:
     farther: NDArray
     coplanar_rt: NDArray = None
     coplanar_cy: NDArray = None
+    scattered: NDArray = None
 
     def __post_init__(self):
+        if self.scattered is None:
+            self.scattered = np.zeros_like(self.same)
         if self.coplanar_rt is None:
             self.coplanar_rt = self.coplanar
         if self.coplanar_cy is None:
@@ -142,14 +153,16 @@ def _meets(own: NDArray, other: NDArray) -> NDArray:
     return found
 
 
-def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None) -> PixelKinds:
+def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None, behind_volume=None) -> PixelKinds:
     """Sort the pixels by what the two engines see there (the module's four kinds).
 
     ``approximated``: the pass indices of objects rtcore traces other than as
     Cycles' mesh (analytic shapes); a coplanar pixel between one of them and
     an exact object is blamed on the approximated one only. ``grazes`` (H, W) bool:
     differing pixels where a ray within the cameras' agreement of the sample point sees
-    what Cycles sees (:func:`.bridge.grazing_pixels`): ties, nobody's fault."""
+    what Cycles sees (:func:`.bridge.grazing_pixels`): ties, nobody's fault. ``behind_volume``
+    (H, W) bool: pixels whose camera ray crosses a volume before rtcore's surface; where Cycles
+    shows the background there, the pixel is *scattered* (the module's fifth kind)."""
     a, b = rt.index, cy.index
     same = (a == b) & (a > 0)
     differ = a != b
@@ -166,10 +179,13 @@ def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None) -> PixelK
     approx_a, approx_b = np.isin(a, approx), np.isin(b, approx)
     one_side = approx_a ^ approx_b
     kept = ~(differ & grazes) if grazes is not None else np.ones_like(differ)
-    return PixelKinds(same=same, ties=ties | ~kept, coplanar=coplanar & kept,
+    # Behind a volume, Cycles' background is its sample scattering there
+    scattered = differ & (b == 0) & behind_volume if behind_volume is not None else np.zeros_like(differ)
+    kept &= ~scattered
+    return PixelKinds(same=same, ties=ties | (differ & ~kept & ~scattered), coplanar=coplanar & kept,
                       nearer=rt_nearer & ~same_depth & kept, farther=differ & ~rt_nearer & ~same_depth & kept,
                       coplanar_rt=coplanar & (~one_side | approx_a) & kept,
-                      coplanar_cy=coplanar & (~one_side | approx_b) & kept)
+                      coplanar_cy=coplanar & (~one_side | approx_b) & kept, scattered=scattered)
 
 
 def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray,
@@ -203,6 +219,7 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
         "blamed_on_edges": int(edges.sum()),
         "blamed_stipple": int((blamed_at & mask_cy & ~mask_rt & _alone(mask_cy)).sum()),
         "ties": int((kinds.ties & union).sum()),
+        "behind_volume": int((kinds.scattered & mask_rt).sum()),
         "depth_abs": _stats(abs_err),
         "depth_rel": _stats(rel_err),
         "normal_deg": _stats(angles),
@@ -252,7 +269,8 @@ def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> 
     return out
 
 
-def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None) -> dict:
+def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None,
+                   behind_volume=None) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
     Every pixel whose object differs is a tie, coplanar, nearer or farther
@@ -269,6 +287,8 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         approximated), copied into the per-object results.
     grazes : (H, W) bool, optional
         Differing pixels that are ties all the same (:func:`classify`).
+    behind_volume : (H, W) bool, optional
+        Pixels whose camera ray crosses a volume before rtcore's surface (:func:`classify`).
 
     Returns
     -------
@@ -277,7 +297,8 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         judged IoU, pixel counts (``differing``: the object's pixels in one
         engine only; ``nearer``, ``farther``, ``coplanar``: pixels blamed on
         it, ``blamed`` their sum, ``blamed_on_edges`` those on an edge of it in
-        both images; ``both``; ``ties``), depth errors (absolute and
+        both images; ``both``; ``ties``; ``behind_volume``: its pixels where Cycles
+        shows the background behind a volume, not blamed), depth errors (absolute and
         relative: median, p99, max) and normal errors in degrees where both
         see the object.
     """
@@ -288,7 +309,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     # Analytic shapes, and cut-outs of interpolated textures (their fringe is Cycles' random sample)
     approximated = {k for k, f in objects.items()
                     if (f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES) or f.get("cutout_fringe")}
-    kinds = classify(rt, cy, approximated, grazes)
+    kinds = classify(rt, cy, approximated, grazes, behind_volume)
     interior = face_interior(cy)
     overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)
     differ = a != b
@@ -301,6 +322,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         ties=int(kinds.ties.sum()),
         ties_fraction=float(kinds.ties.sum() / a.size),
         grazes=int((grazes & (a != b)).sum()) if grazes is not None else 0,
+        behind_volume=int(kinds.scattered.sum()),
     )
     overall["blamed"] = overall["nearer"] + overall["farther"] + overall["coplanar"]
     per_object = {}
@@ -394,7 +416,8 @@ def _group_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDAr
     inside = mask_rt & mask_cy
     merged = PixelKinds(same=kinds.same | inside, ties=kinds.ties & ~inside, coplanar=kinds.coplanar & ~inside,
                         nearer=kinds.nearer & ~inside, farther=kinds.farther & ~inside,
-                        coplanar_rt=kinds.coplanar_rt & ~inside, coplanar_cy=kinds.coplanar_cy & ~inside)
+                        coplanar_rt=kinds.coplanar_rt & ~inside, coplanar_cy=kinds.coplanar_cy & ~inside,
+                        scattered=kinds.scattered & ~inside)
     entry = _mask_metrics(rt, cy, merged, interior, mask_rt, mask_cy, inside)
     entry["indices"] = list(group)
     entry["shares"] = {str(k): {"rtcore": float((rt.index == k).sum() / max(mask_rt.sum(), 1)),

@@ -46,6 +46,15 @@ holds no IoU worth the name). An object passes when:
   such a surface at random (docs/addon.md: 6.9 % of a card of opacity 0.16, 14.3 % at 0.3, other
   pixels with each seed; 100 % from the threshold on). It passes, named so; a solid patch of it in
   Cycles still fails;
+- an object seen behind a volume (a Volume object, or a mesh whose material has a Volume and no
+  Surface, or a world volume: the result's ``volumes``) is *stochastic* on the pixels where Cycles
+  shows the background there (:mod:`.metrics`' *scattered* pixels, ``behind_volume``): Cycles'
+  data passes never show a volume, and its one sample writes what is behind only where the path
+  crosses the volume without scattering (docs/addon.md: behind a 2 m cube of Principled Volume the
+  floor on 91 % of it at density 0.05, 61 % at 0.3, 19 % at 1; always behind an absorption-only
+  volume); rtcore leaves the volume out and draws what is behind everywhere. Those pixels are left
+  out of its blame and named; it passes or fails on the rest. The volume itself is listed
+  (``volume, not drawn``): Cycles shows it on no pixel; were it seen, it fails;
 - rtcore exported it at all (Cycles shows it and rtcore has no object of
   that pass index: it fails, with the export report's reason when rtcore
   skipped it on purpose: the fact ``skipped``).
@@ -63,6 +72,8 @@ from .metrics import EXACT_SHAPES, NORMAL_LIMIT_DEG
 
 #: The export report's words for an object left out as below the alpha threshold (the reasons of material/opacity.py and cutout.py).
 BELOW_THRESHOLD = "below the alpha threshold"
+#: The export report's words for a volume (:data:`..volumes.NOT_DRAWN`): not drawn, by either engine.
+VOLUME_NOT_DRAWN = "a volume: not drawn"
 #: Largest :func:`.metrics.clustered` share of a stipple (a random one of density 0.2 has 0.59).
 STIPPLE_CLUSTERED = 0.6
 
@@ -95,7 +106,7 @@ class ObjectVerdict:
 
     index: int
     names: list[str]
-    kind: str  # "exact", "analytic" or "not exported"
+    kind: str  # "exact", "analytic", "not exported" or "volume, not drawn"
     pixels: int  # the larger of its pixel counts in the two images
     judged: bool
     iou: float | None
@@ -103,7 +114,7 @@ class ObjectVerdict:
     needs_iou: float | None
     depth_rel_p99: float | None
     problems: list[str] = field(default_factory=list)
-    stochastic: str = ""  # why its own mask is not comparable (coincident surfaces), judged as what
+    stochastic: str = ""  # why (part of) its mask is not comparable (coincident surfaces, a volume), judged as what
 
     @property
     def passed(self) -> bool:
@@ -189,10 +200,10 @@ def _num(value, fmt: str) -> str:
 
 
 def kind_of(m: dict) -> str:
-    """``exact``, ``analytic`` or ``not exported`` for one object's metrics."""
+    """``exact``, ``analytic``, ``not exported`` or ``volume, not drawn`` for one object's metrics."""
     shapes = set(m.get("shapes") or ())
     if not shapes:
-        return "not exported"
+        return "volume, not drawn" if VOLUME_NOT_DRAWN in (m.get("skipped") or "") else "not exported"
     return "exact" if shapes <= EXACT_SHAPES else "analytic"
 
 
@@ -247,13 +258,21 @@ def coincident_text(m: dict, group: dict) -> str:
                                  f", shown on {share['rtcore']:.0%} of it by rtcore, {share['cycles']:.0%} by Cycles"))
 
 
+def volume_text(m: dict, volumes) -> str:
+    """``"behind a volume (Smoke): ..."``: why an object's pixels where Cycles shows the background are not blamed."""
+    names = ", ".join(volumes or ()) or "a volume"
+    return (f"behind a volume ({names}): Cycles' one sample scattered in it and shows the background on "
+            f"{m['behind_volume']} px of it, rtcore draws it there; judged on the rest")
+
+
 def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, min_pixels: int,
-                 group: dict | None = None) -> ObjectVerdict:
+                 group: dict | None = None, volumes=()) -> ObjectVerdict:
     """The verdict on one object's metrics (an entry of the result's ``objects``); ``group``: the
-    figures of the coincident objects it belongs to (the result's ``coincident``), judged instead."""
+    figures of the coincident objects it belongs to (the result's ``coincident``), judged instead;
+    ``volumes``: the names of the volumes in the view (the result's ``volumes``)."""
     kind = kind_of(m)
     pixels = max(m["pixels_rtcore"], m["pixels_cycles"])
-    if group is not None and kind != "not exported":
+    if group is not None and m.get("shapes"):
         m = dict(m, **{k: group[k] for k in ("iou", "judged_iou", "both", "blamed", "blamed_on_edges", "nearer",
                                              "farther", "coplanar", "depth_rel", "pixels_rtcore", "pixels_cycles")},
                  index=index)
@@ -264,6 +283,8 @@ def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, mi
                             judged=pixels >= min_pixels, iou=m["iou"],
                             judged_iou=m["judged_iou"], needs_iou=need, depth_rel_p99=rel,
                             stochastic="" if group is None else coincident_text(m, group))
+    if m.get("behind_volume"):
+        verdict.stochastic = "; ".join(filter(None, (verdict.stochastic, volume_text(m, volumes))))
     if not verdict.judged:
         return verdict
     problems = verdict.problems
@@ -271,7 +292,7 @@ def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, mi
             (m.get("clustered") or 0.0) <= STIPPLE_CLUSTERED:
         verdict.stochastic = (f"opacity below the alpha threshold: Cycles' one sample stops on it at random, "
                               f"{m['pixels_cycles']} scattered px")
-    elif kind == "not exported":
+    elif kind in ("not exported", "volume, not drawn"):
         why = f"rtcore skipped it: {m['skipped']}" if m.get("skipped") else "rtcore did not export it"
         problems.append(f"Cycles sees it on {m['pixels_cycles']} px, {why}")
     elif m["judged_iou"] is not None and m["judged_iou"] < need:
@@ -304,7 +325,8 @@ def judge(result: dict, *, iou: float | None = None, depth_rel: float = DEPTH_RE
     """
     groups = result.get("coincident") or []
     objects = [judge_object(int(k), m, iou=iou, depth_rel=depth_rel, min_pixels=min_pixels,
-                            group=groups[m["coincident"]] if "coincident" in m else None)
+                            group=groups[m["coincident"]] if "coincident" in m else None,
+                            volumes=result.get("volumes"))
                for k, m in result["objects"].items()]
     return Verdict(file=str(result.get("file", "")), objects=objects, iou=iou, depth_rel=depth_rel,
                    min_pixels=min_pixels, result=result)

@@ -54,7 +54,7 @@ def note_untraced(material, output, notes: list[str]) -> None:
     """Notes for what Cycles renders of the material that rtcore leaves out: a volume shader
     behind a surface, and true displacement (the surface moved, not only its normals)."""
     if input_link(output, "Surface") is not None and input_link(output, "Volume") is not None:
-        notes.append("its volume shader is not traced (the surface is)")
+        notes.append("its volume shader is not drawn (the surface is: Cycles' data passes stop on it)")
     method = getattr(material, "displacement_method", None) or getattr(getattr(material, "cycles", None),
                                                                         "displacement_method", "BUMP")
     if input_link(output, "Displacement") is not None and method in ("DISPLACEMENT", "BOTH"):

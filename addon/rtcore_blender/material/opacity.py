@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from ..cutout import bilinear_upsample
 from .images import colour_space, colour_value, has_pixels, pixels_of
 from .nodes import VOLUME_NODES, active_output, input_link, linked_node, node_tree
+from .volume import NOT_DRAWN
 
 #: A Linear (or Cubic) texture is cut where its bilinearly interpolated opacity crosses the
 #: threshold: the mask is resampled finer, up to this many texels along its long side ...
@@ -137,8 +138,7 @@ def find_alpha_mask(material, threshold: float, name: str | None = None) -> tupl
     shader = linked_node(output, "Surface")
     if shader is None:
         if linked_node(output, "Volume") is not None:
-            return Invisible("a volume with no surface shader: volumes cannot be traced by rtcore "
-                             "(Cycles' passes show what is behind only where the volume is thin)"), None
+            return Invisible(NOT_DRAWN), None
         return None, None
     if shader.type == "BSDF_TRANSPARENT":
         return Invisible("its material is a Transparent BSDF: Cycles' data passes see through it"), None
