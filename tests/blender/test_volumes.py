@@ -105,6 +105,8 @@ def test_faces_of_a_volume_material_on_a_mesh_of_two_materials(scene):
     done, result = compare(scene("slots", 0.5))
     assert done.returncode == 0, done.stderr[-2000:]
     assert result["volumes"] == ["Crate"]
+    assert any(line.startswith("Crate: approximated: faces of slot 2 left out: a volume: not drawn")
+               for line in result["report"])
     crate = result["objects"][VOLUME]
     assert crate["behind_volume"] > 20 and crate["blamed"] == 0 and crate["judged_iou"] == 1.0
 
