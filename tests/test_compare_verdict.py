@@ -427,3 +427,45 @@ def test_behind_a_volume_cycles_background_is_stochastic_and_anything_else_is_ju
     result.update(file="scene.blend", volumes=["Smoke"])
     assert result["objects"][str(FLOOR)]["blamed"] == 1 and result["objects"][str(BOX)]["blamed"] == 1
     assert {o.label for o in judge(result, min_pixels=1).failures()} == {"Floor (index 1)", "Box (index 2)"}
+
+
+def test_coincident_faces_of_one_mesh_with_other_normals_are_a_tie_not_a_normal_error():
+    """Godot's living_room: an n-gon and the quads over it hold the same triangles, the n-gon's
+    flat normal 0.3° off; Cycles shows the quads' normal on pixels where rtcore hits the n-gon.
+    A face whose own normal is off still fails."""
+    from rtcore import Camera, Mesh, Scene, render
+    from rtcore.rays import TraceOptions
+
+    from rtcore_blender.headless.face_ties import coincident_faces
+    from rtcore_blender.headless.metrics import normal_outliers
+
+    camera = Camera.look_at((0, -10, 0), (0, 0, 0), fov_deg=30, width=W, height=H)
+    corners = np.array([[-5.0, 0, -5], [5, 0, -5], [5, 0, 5], [-5, 0, 5]])
+    tilt = np.radians(0.3)
+    tilted = np.array([np.sin(tilt), -np.cos(tilt), 0.0])
+    wall = np.array([0.0, -1.0, 0.0])
+    faces = np.array([[0, 1, 2], [0, 2, 3]] * 2)
+    for twice in (True, False):
+        normals = np.array([tilted] * 6 + [wall] * 6).reshape(4, 3, 3)
+        scene = Scene()
+        scene.add(Mesh(corners, faces if twice else faces[:2], normals=normals if twice else normals[:2]),
+                  name="Wall", index=FLOOR)
+        mine = render(scene, camera, passes=("depth", "index", "normal"))
+        rt = Rendered(depth=mine["depth"], index=mine["index"].astype(np.int64), normal=mine["normal"], seconds=1.0)
+        shown = tilted if np.allclose(rt.normal[H // 2, W // 2], wall) else wall  # the other face's
+        cy = Rendered(depth=rt.depth, index=rt.index, normal=np.where(rt.index[..., None] > 0, shown, 0.0),
+                      seconds=1.0)
+        if not twice:  # one face only: its normal is wrong
+            cy.normal[:] = wall
+        outliers = normal_outliers(rt, cy)
+        assert outliers.sum() > 0.9 * H * W
+        ties = coincident_faces(scene, camera, cy, outliers, TraceOptions())
+        objects = {FLOOR: {"names": ["Wall"], **EXACT}}
+        result = compare_passes(rt, cy, objects, face_ties=ties)
+        result.update(file="scene.blend")
+        if twice:
+            assert ties.sum() == outliers.sum() and result["objects"][str(FLOOR)]["face_ties"] == ties.sum()
+            assert judge(result).passed and not judge(compare_passes(rt, cy, objects)).passed  # failed before
+        else:
+            assert ties.sum() == 0 and not judge(result).passed
+            assert "normals inside flat faces off by up to 0.300 degrees" in judge(result).message()

@@ -32,7 +32,8 @@ from . import BlendError
 from .blendfile import GEOMETRY_TYPES, ensure_pass_indices, file_hash, open_blend, scene_camera, set_resolution
 from .bridge import export_rtcore, grazing_pixels, object_facts, render_rtcore, triangle_count
 from .cycles import render_cycles, render_view_layer
-from .metrics import Rendered, compare_passes
+from .face_ties import coincident_faces
+from .metrics import Rendered, compare_passes, normal_outliers
 from .picture import picture
 from .verdict import DEPTH_REL, MIN_PIXELS, Verdict, judge
 from .volumes import behind_volumes, volume_triangles
@@ -89,7 +90,8 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     grazes = grazing_pixels(scene, camera, rt, cy, options)
     in_world_volume = world_volume(bpy.context.scene.world)
     behind = behind_volumes(camera, volumes, rt.depth, options, everywhere=in_world_volume)
-    result = compare_passes(rt, cy, facts, grazes, behind)
+    face_ties = coincident_faces(scene, camera, cy, normal_outliers(rt, cy), options)
+    result = compare_passes(rt, cy, facts, grazes, behind, face_ties)
     result.update(
         file=str(path),
         scene=bpy.context.scene.name,

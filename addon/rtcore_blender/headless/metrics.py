@@ -270,7 +270,7 @@ def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> 
 
 
 def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None,
-                   behind_volume=None) -> dict:
+                   behind_volume=None, face_ties=None) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
     Every pixel whose object differs is a tie, coplanar, nearer or farther
@@ -289,6 +289,10 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         Differing pixels that are ties all the same (:func:`classify`).
     behind_volume : (H, W) bool, optional
         Pixels whose camera ray crosses a volume before rtcore's surface (:func:`classify`).
+    face_ties : (H, W) bool, optional
+        Pixels where the ray meets two coincident faces of one object and Cycles shows the
+        other's normal (:func:`.face_ties.coincident_faces`): left out of ``normal_deg_faces``
+        and counted (``face_ties``).
 
     Returns
     -------
@@ -310,8 +314,10 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     approximated = {k for k, f in objects.items()
                     if (f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES) or f.get("cutout_fringe")}
     kinds = classify(rt, cy, approximated, grazes, behind_volume)
-    interior = face_interior(cy)
+    ties = np.zeros(a.shape, dtype=bool) if face_ties is None else face_ties
+    interior = face_interior(cy) & ~ties
     overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)
+    overall["face_ties"] = int(ties.sum())
     differ = a != b
     overall.update(
         pixels=a.size,
@@ -331,6 +337,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         entry = dict(objects.get(k, {}))
         entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, kinds.same & (a == k)))
         entry["clustered"] = clustered(b == k)
+        entry["face_ties"] = int((ties & (a == k)).sum())
         per_object[str(k)] = entry
     coincident = []
     for group in coincident_groups(a, b, kinds, objects):
@@ -423,6 +430,19 @@ def _group_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDAr
     entry["shares"] = {str(k): {"rtcore": float((rt.index == k).sum() / max(mask_rt.sum(), 1)),
                                 "cycles": float((cy.index == k).sum() / max(mask_cy.sum(), 1))} for k in group}
     return entry
+
+
+def normal_outliers(rt: Rendered, cy: Rendered) -> NDArray:
+    """(H, W) bool: the pixels inside a face (:func:`face_interior` of Cycles' image) where both
+    see the same object with normals more than :data:`NORMAL_LIMIT_DEG` apart."""
+    same = (rt.index == cy.index) & (rt.index > 0) & face_interior(cy)
+    out = np.zeros(same.shape, dtype=bool)
+    angles = np.full(int(same.sum()), np.inf)
+    a, b = rt.normal[same], cy.normal[same]
+    good = (np.abs(a).max(axis=1) > 0) & (np.abs(b).max(axis=1) > 0)
+    angles[good] = _angles_deg(a[good], b[good])
+    out[same] = angles > NORMAL_LIMIT_DEG
+    return out
 
 
 def face_interior(r: Rendered) -> NDArray:
