@@ -396,3 +396,76 @@ def test_a_linear_cutout_may_have_lone_stipple_dots_outside_it_and_the_floor_is_
     result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), facts() | {DECAL: cutout})
     assert result["objects"][str(DECAL)]["blamed_stipple"] == 2
     assert [o.names for o in verdict.failures()] == [["Decal"]]
+
+
+def test_behind_a_volume_cycles_background_is_stochastic_and_anything_else_is_judged():
+    """Measured (docs/addon.md): Cycles' one sample scatters in a volume and writes nothing there,
+    so behind a 2 m cube of Principled Volume of density 0.3 it shows the floor on 61 % of the
+    pixels and the background on the rest; rtcore leaves the volume out and draws the floor."""
+    behind = np.zeros((H, W), dtype=bool)
+    behind[10:30, 20:50] = True
+    index_cy, depth_cy = floor_scene()
+    scattered = np.random.default_rng(5).random((20, 30)) < 0.4
+    index_cy[10:30, 20:50][scattered] = 0
+    rt, cy = passes(*floor_scene()), passes(index_cy, depth_cy)
+    before = judge(run(rt, cy)[0])
+    assert [o.names for o in before.failures()] == [["Floor"]]  # without the volume's footprint
+    result = compare_passes(rt, cy, facts(), behind_volume=behind)
+    result.update(file="scene.blend", volumes=["Smoke"])
+    floor = result["objects"][str(FLOOR)]
+    assert floor["behind_volume"] == int(scattered.sum()) and floor["blamed"] == 0 and floor["judged_iou"] == 1.0
+    verdict = judge(result)
+    assert verdict.passed, verdict.message()
+    line = next(o for o in verdict.objects if o.index == FLOOR).line()
+    assert f"stochastic (behind a volume (Smoke): Cycles' one sample scattered in it and shows the background on " \
+           f"{int(scattered.sum())} px" in line
+    # Outside the footprint the background is rtcore's fault; behind it, another object is too
+    index_cy[2, 2] = 0
+    index_cy[15, 25] = BOX
+    depth_cy[15, 25] = 6.0
+    result = compare_passes(rt, passes(index_cy, depth_cy), facts(), behind_volume=behind)
+    result.update(file="scene.blend", volumes=["Smoke"])
+    assert result["objects"][str(FLOOR)]["blamed"] == 1 and result["objects"][str(BOX)]["blamed"] == 1
+    assert {o.label for o in judge(result, min_pixels=1).failures()} == {"Floor (index 1)", "Box (index 2)"}
+
+
+def test_coincident_faces_of_one_mesh_with_other_normals_are_a_tie_not_a_normal_error():
+    """Godot's living_room: an n-gon and the quads over it hold the same triangles, the n-gon's
+    flat normal 0.3° off; Cycles shows the quads' normal on pixels where rtcore hits the n-gon.
+    A face whose own normal is off still fails."""
+    from rtcore import Camera, Mesh, Scene, render
+    from rtcore.rays import TraceOptions
+
+    from rtcore_blender.headless.face_ties import coincident_faces
+    from rtcore_blender.headless.metrics import normal_outliers
+
+    camera = Camera.look_at((0, -10, 0), (0, 0, 0), fov_deg=30, width=W, height=H)
+    corners = np.array([[-5.0, 0, -5], [5, 0, -5], [5, 0, 5], [-5, 0, 5]])
+    tilt = np.radians(0.3)
+    tilted = np.array([np.sin(tilt), -np.cos(tilt), 0.0])
+    wall = np.array([0.0, -1.0, 0.0])
+    faces = np.array([[0, 1, 2], [0, 2, 3]] * 2)
+    for twice in (True, False):
+        normals = np.array([tilted] * 6 + [wall] * 6).reshape(4, 3, 3)
+        scene = Scene()
+        scene.add(Mesh(corners, faces if twice else faces[:2], normals=normals if twice else normals[:2]),
+                  name="Wall", index=FLOOR)
+        mine = render(scene, camera, passes=("depth", "index", "normal"))
+        rt = Rendered(depth=mine["depth"], index=mine["index"].astype(np.int64), normal=mine["normal"], seconds=1.0)
+        shown = tilted if np.allclose(rt.normal[H // 2, W // 2], wall) else wall  # the other face's
+        cy = Rendered(depth=rt.depth, index=rt.index, normal=np.where(rt.index[..., None] > 0, shown, 0.0),
+                      seconds=1.0)
+        if not twice:  # one face only: its normal is wrong
+            cy.normal[:] = wall
+        outliers = normal_outliers(rt, cy)
+        assert outliers.sum() > 0.9 * H * W
+        ties = coincident_faces(scene, camera, cy, outliers, TraceOptions())
+        objects = {FLOOR: {"names": ["Wall"], **EXACT}}
+        result = compare_passes(rt, cy, objects, face_ties=ties)
+        result.update(file="scene.blend")
+        if twice:
+            assert ties.sum() == outliers.sum() and result["objects"][str(FLOOR)]["face_ties"] == ties.sum()
+            assert judge(result).passed and not judge(compare_passes(rt, cy, objects)).passed  # failed before
+        else:
+            assert ties.sum() == 0 and not judge(result).passed
+            assert "normals inside flat faces off by up to 0.300 degrees" in judge(result).message()
