@@ -56,6 +56,8 @@ class Tile:
         As :func:`rtcore.render.cast_tile`.
     samples, max_depth : int
     bounces : (max, diffuse, glossy, transmission) path mode's limits
+    seed : int
+        Path mode's seed (0: the default streams; another value gives an independent image).
     record : list or None
         Receives trace mode's first-sample bounces (:mod:`rtcore.explain`).
     """
@@ -74,6 +76,7 @@ class Tile:
     max_depth: int = 4
     record: list | None = None
     bounces: tuple = (12, 4, 4, 12)
+    seed: int = 0
 
     @cached_property
     def hit(self) -> NDArray:
@@ -251,7 +254,8 @@ def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata) -> NDArray:
         return shade_module.trace(scene, rays, tile.options, tile.max_depth, hits, rng=rng,
                                   strata=(corners[:, s], stratum), record=tile.record if s == 0 else None)
     if tile.mode == "path":  # one stream per (tile, samples, sample): workers do not change it
-        rng = np.random.default_rng((tile.tile[0], tile.tile[1], tile.samples, s, 2))
+        stream = (tile.tile[0], tile.tile[1], tile.samples, s, 2) + ((tile.seed,) if tile.seed else ())
+        rng = np.random.default_rng(stream)
         return path.trace_paths(scene, rays, tile.options, hits, rng, tile.bounces)
     if tile.mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
         alpha = hits.hit[:, None].astype(np.float64)

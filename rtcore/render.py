@@ -91,6 +91,7 @@ def cast_tiles(
     record: list | None = None,
     primary: itembuffer.Frame | None = None,
     bounces: tuple = (12, 4, 4, 12),
+    seed: int = 0,
 ) -> list[dict[str, NDArray]]:
     """:func:`cast_tile` for each tile of ``batch``, their primary rays traced in one call.
 
@@ -130,7 +131,7 @@ def cast_tiles(
         start = part.stop
         context = pass_values.Tile(scene, camera, options, tile, rays.subset(part), hits.subset(part), xs[part],
                                    ys[part], {name: values[part] for name, values in counted.items()}, mode,
-                                   samples, max_depth, record, tuple(bounces))
+                                   samples, max_depth, record, tuple(bounces), int(seed))
         out.append({name: pass_values.compute(name, context) for name in passes})
     return out
 
@@ -269,7 +270,8 @@ def render(
         Bounces of reflected and refracted rays in ``trace`` mode (of photons in ``forward`` mode).
     photons, seed : int
         Photons emitted in ``forward`` mode (shared by the lights in proportion to
-        their power), and the seed of their random numbers.
+        their power), and the seed of their random numbers (and of path mode's paths:
+        another seed, an independent image; 0 the default).
     report : dict, optional
         Filled in ``forward`` mode with where the photons went
         (:class:`rtcore.forward.ForwardReport`: ``through_pinhole``, ``offscreen``, ...).
@@ -304,6 +306,7 @@ def render(
     work = iter_tiles(
         scene, camera, options, passes, tile_list, workers, start_method, check, mode=tile_mode,
         samples=int(samples), max_depth=int(max_depth), primary=primary, bounces=tuple(int(b) for b in bounces),
+        seed=int(seed),
     )
     try:
         for done, (tile, result) in enumerate(work, 1):

@@ -123,10 +123,13 @@ def run_export(job: dict, channel: Channel) -> None:
 
 
 def run_compare(job: dict, channel: Channel) -> None:
-    """The whole comparison with Cycles (rtcore's render of the data passes included)."""
+    """The whole comparison with Cycles (rtcore's render of the data passes included; with
+    ``combined``, the pictures of :mod:`.combined_render`)."""
+    from .combined_render import combined_job
     from .compare import compare_job
 
-    result = compare_job(job, log=lambda text: channel.send("log", text), stage=channel.stage)
+    run = combined_job if job.get("combined") else compare_job
+    result = run(job, log=lambda text: channel.send("log", text), stage=channel.stage)
     channel.send("result", result)
 
 

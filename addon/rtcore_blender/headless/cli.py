@@ -6,6 +6,7 @@
     rtcore export SCENE.blend -o scene.json [--frame N] [--camera NAME] [--width W --height H]
     rtcore compare SCENE.blend [--json] [--out DIR] [--camera NAME] [--view-layer NAME]
                    [--width W --height H] [--percentage P] [--accel A] [--threads N] [-v]
+                   [--combined [--samples N] [--cycles-samples M] [--tolerance T]]
 
 :func:`main` is the plug-in callable of the entry points (``rtcore.commands``:
 ``export``, ``compare``; ``rtcore.renderers``: ``blend``) that ``rtcore``'s
@@ -100,6 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--out", metavar="DIR", help="write DIR/SCENE_compare.png: rtcore | Cycles | differences")
     compare.add_argument("--threads", type=positive_int, default=1, metavar="N",
                          help="Cycles threads and rtcore processes (default 1, the same for both)")
+    from .combined_render import add_options
+
+    add_options(compare)  # --combined, --samples, --cycles-samples, --tolerance
     return parser
 
 
@@ -218,6 +222,11 @@ def cmd_compare(args, cancel) -> int:
     from .compare import run_in_child
     from .summary import dumps, summary_lines
 
+    if args.combined:  # the picture, path mode against Cycles, with a noise-aware verdict
+        from .combined_render import cmd_combined
+
+        return cmd_combined(args, _job(args, combined=True, samples=args.samples, cycles_samples=args.cycles_samples),
+                            _log)
     result = run_in_child(_job(args), log=_log, debug=args.debug)
     _print_report(result["report"])
     for line in [dumps(result)] if args.json else summary_lines(result):
