@@ -136,6 +136,7 @@ def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES
     from ..settings import cycles_bounces
     from .blendfile import ensure_pass_indices, file_hash, open_blend, scene_camera, set_resolution
     from .bridge import export_rtcore, object_facts
+    from .compare import WRONG_EXPORT_HOOK, _wrong_export_hook
     from .cycles import render_view_layer
 
     stage = stage or (lambda key, text: None)
@@ -148,7 +149,8 @@ def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES
     layer = render_view_layer(bpy.context.scene, view_layer)
     ensure_pass_indices()
     stage("export", "exporting the scene")
-    scene, camera, report, export_s = export_rtcore(camera_obj, view_layer=layer)
+    with _wrong_export_hook(os.environ.get(WRONG_EXPORT_HOOK)):  # compare's test hook, for rtcore only
+        scene, camera, report, export_s = export_rtcore(camera_obj, view_layer=layer)
     with bpy.context.temp_override(view_layer=layer):
         facts = object_facts(scene)
     bounces = cycles_bounces(bpy.context.scene)
