@@ -155,3 +155,25 @@ def test_helpers():
     assert interior(index)[2, 2] and not interior(index)[1, 2]
     x = np.linspace(-4, 4, 81)
     assert erf(x) == pytest.approx([__import__("math").erf(v) for v in x], abs=2e-7)
+
+
+def test_path_mode_seeds_give_independent_halves_with_an_honest_variance():
+    """render(seed=) in path mode: seed 0 is the default image, another seed the same image's
+    independent twin; two halves' variance estimate matches the spread of many renders."""
+    from rtcore import render
+    from tests.test_path import ball_on_floor
+
+    scene, camera = ball_on_floor(world=0.5, size=12)
+
+    def picture(seed, samples=2):
+        return render(scene, camera, ("combined",), mode="path", samples=samples, seed=seed)["combined"][..., :3]
+
+    default = render(scene, camera, ("combined",), mode="path", samples=2)["combined"][..., :3]
+    np.testing.assert_array_equal(picture(0), default)
+    np.testing.assert_array_equal(picture(5), picture(5))
+    renders = np.array([picture(seed) for seed in range(1, 9)], np.float64)
+    assert not np.array_equal(renders[0], renders[1])
+    # Over the picture, (a - b)^2 / 4 of two seeds estimates the variance of their mean as the 8 renders do
+    halves = Estimate.from_halves(renders[0], renders[1], 4).variance.mean()
+    spread = renders.var(axis=0, ddof=1).mean() / 2
+    assert halves == pytest.approx(spread, rel=0.35)
