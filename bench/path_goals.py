@@ -48,6 +48,10 @@ def measure_scene(name: str, samples: int, cycles_samples: int, scale: int, log)
            "blender": verdict.result["blender"], "bounces": verdict.result["bounces"]}
     times = row["times"]
     row["speed_ratio"] = times["rtcore_s"] / times["cycles_at_s"] if times.get("cycles_at_s") else None
+    judged = [o for o in row["objects"] if o["passed"] is not None]
+    row.update(rtcore_s=times["rtcore_s"], cycles_at_s=times.get("cycles_at_s"),
+               worst_mean=max((abs(o["error"]) for o in judged), default=None),
+               objects_within=f"{sum(o['passed'] for o in judged)} of {len(judged)}")
     for line in verdict.lines():
         log(line)
     log(f"  rtcore {times['rtcore_s']:.1f} s, Cycles at {samples} samples {times.get('cycles_at_s', 0):.1f} s "

@@ -65,6 +65,7 @@ EXTRAS = {
     "secondary": "secondary rays (mirror, diffuse) against Embree",
     "cycles_blend": "whole .blend renders against Cycles (mask + depth, 1280x720, 2 threads each)",
     "item_buffer": "camera rays (mask + depth) through the item buffer against the traversal and Embree",
+    "path_goals": "path mode against Cycles on issue 20's goal scenes (Combined; equal samples for the speed)",
 }
 
 #: The extras of ``--quick`` (the others take minutes even in their quick form).
@@ -342,6 +343,10 @@ EXTRA_COLUMNS = {
                      ("rtcore s", "rtcore_s", "{:.2f}"), ("Cycles s", "cycles_s", "{:.2f}"), ("ratio", "ratio", "{:.2f}"),
                      ("rtcore CPU s", "rtcore_cpu_s", "{:.2f}"), ("Cycles CPU s", "cycles_cpu_s", "{:.2f}"),
                      ("index agrees", "index_agree", "{:.4f}")],
+    "path_goals": [("scene", "scene", "{}"), ("objects within", "objects_within", "{}"),
+                   ("worst mean", "worst_mean", "{:.2%}"), ("pixels within 5%", "within", "{:.1%}"),
+                   ("noise alone", "within_noise", "{:.1%}"), ("rtcore s", "rtcore_s", "{:.0f}"),
+                   ("Cycles s", "cycles_at_s", "{:.1f}"), ("ratio", "speed_ratio", "{:.0f}")],
 }
 
 

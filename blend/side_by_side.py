@@ -1,12 +1,14 @@
-"""rtcore's trace mode beside Cycles' path tracer, one picture per .blend.
+"""rtcore's path mode beside Cycles' path tracer, one picture per .blend.
 
 Run from the repository root::
 
     .venv/bin/python blend/side_by_side.py blend/demo.blend ../shared/realworld/*.blend
 
 Each file is rendered twice at the same size, each in its own process (scripts
-never run, the .blend never saved): by ``rtcore render X.blend --mode trace``
-and by Cycles (128 samples, denoising off, the file's colour management). The
+never run, the .blend never saved): by ``rtcore render X.blend --mode path``
+(``--samples``, the file's Light Paths bounces; ``--mode trace`` for the
+lecture's Whitted picture) and by Cycles (``--cycles-samples``, denoising off,
+the file's colour management), one core each. The
 two PNGs are put side by side, rtcore on the left, in
 ``docs/pictures/NAME.png``, and ``docs/side-by-side.md`` lists them with the
 wall time of each engine. A file that fails in one engine gets a line saying
@@ -39,6 +41,7 @@ scene.render.engine = "CYCLES"
 scene.cycles.device = "CPU"
 scene.cycles.samples = samples
 scene.cycles.use_denoising = False
+scene.render.threads_mode, scene.render.threads = "FIXED", 1  # one core each
 scene.render.use_compositing = False
 scene.render.image_settings.file_format = "PNG"
 scene.render.filepath = out
@@ -49,9 +52,9 @@ os._exit(0)  # bpy's exit clean-up can hang on some files (drivers, fluids)
 """
 
 
-def render_rtcore(path: Path, out: Path, width: int, samples: int) -> float:
+def render_rtcore(path: Path, out: Path, width: int, samples: int, mode: str = "path") -> float:
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "rtcore", "render", str(path), "-o", str(out), "--mode", "trace",
+    subprocess.run([sys.executable, "-m", "rtcore", "render", str(path), "-o", str(out), "--mode", mode,
                     "--samples", str(samples), "--width", str(width), "-q"], check=True, capture_output=True,
                    text=True, timeout=1800)
     return time.perf_counter() - start
@@ -78,11 +81,21 @@ def side_by_side(left: Path, right: Path, out: Path, gap: int = 4) -> None:
         raise OSError(f"{out}: {buf.geterror()}")
 
 
+#: What the page says of each mode's picture.
+PATH_NOTE = ("rtcore's path mode: next-event estimation of every light and the world, MIS, indirect diffuse and "
+             "glossy light; not yet: lights seen directly by the camera, world textures (a constant colour), "
+             "emitting meshes sampled as lights, rough glass; a 1 px box filter (Cycles the file's, usually "
+             "Blackman-Harris 1.5 px) and no clamping. Noise: rtcore at few samples.")
+TRACE_NOTE = ("rtcore is a Whitted tracer (direct light, mirror and refraction, no indirect diffuse light), so "
+              "Cycles' bounce light is what differs.")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="+", type=Path)
-    parser.add_argument("--width", type=int, default=320)
+    parser.add_argument("--width", type=int, default=128)
     parser.add_argument("--samples", type=int, default=16, help="rtcore's samples per pixel (default 16)")
+    parser.add_argument("--mode", choices=("path", "trace"), default="path", help="rtcore's mode (default path)")
     parser.add_argument("--cycles-samples", type=int, default=128)
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "pictures")
     parser.add_argument("--md", type=Path, default=ROOT / "docs" / "side-by-side.md")
@@ -93,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         work = args.out / f".{name}"
         work.mkdir(parents=True, exist_ok=True)
         try:
-            t_rt = render_rtcore(path, work / "rtcore.png", args.width, args.samples)
+            t_rt = render_rtcore(path, work / "rtcore.png", args.width, args.samples, args.mode)
             t_cy = render_cycles(path, work / "cycles.png", args.width, args.cycles_samples)
             side_by_side(work / "rtcore.png", work / "cycles.png", args.out / f"{name}.png")
             rows.append(f"| {name} | ![{name}](pictures/{name}.png) | {t_rt:.1f} s | {t_cy:.1f} s |")
@@ -105,10 +118,11 @@ def main(argv: list[str] | None = None) -> int:
                 p.unlink()
             work.rmdir()
         print(rows[-1], flush=True)
-    text = (f"# rtcore trace | Cycles\n\nLeft: `rtcore render X.blend --mode trace --samples {args.samples}`; "
-            f"right: Cycles, {args.cycles_samples} samples, no denoising; {args.width} px wide, the file's "
-            "colour management, made by `blend/side_by_side.py`. rtcore is a Whitted tracer (direct light, "
-            "mirror and refraction, no indirect diffuse light), so Cycles' bounce light is what differs.\n\n"
+    text = (f"# rtcore {args.mode} | Cycles\n\nLeft: `rtcore render X.blend --mode {args.mode} --samples "
+            f"{args.samples}`; right: Cycles, {args.cycles_samples} samples, no denoising; {args.width} px wide, "
+            "the file's colour management and Light Paths bounces, wall times on a shared machine, made by "
+            f"`blend/side_by_side.py{' --mode trace' if args.mode == 'trace' else ''}`. "
+            + (PATH_NOTE if args.mode == "path" else TRACE_NOTE) + "\n\n"
             "| file | rtcore \\| Cycles | rtcore | Cycles |\n|---|---|---:|---:|\n" + "\n".join(rows) + "\n")
     args.md.write_text(text)
     return 0
