@@ -1,6 +1,6 @@
 """Many instances of one shape, traced together: the vectorised top level (§13 under §15).
 
-A geometry-nodes scatter exports hundreds or thousands of :class:`~rtcore.instance.Instance`
+A geometry-nodes scatter exports hundreds or thousands of :class:`~rtcore.shapes.instance.Instance`
 objects sharing one mesh. Traced object by object, each costs a Python call and a walk
 through the mesh's tree for a handful of rays. Here the objects whose shapes are chains of
 instances (``Instance(leaf, M)``, or ``Instance(Instance(leaf, A), B)``: the chain's depth)
@@ -12,8 +12,8 @@ over the *same* leaf shape object, at the same depth, form a :class:`Group`, and
    where a pair whose box begins beyond the ray's nearest hit so far is not traced at all
    (the culling that the object-by-object loop gets from its order);
 2. **to object space** in one batch per chain level: the pairs' ``object_from_world``
-   matrices gathered ``(P, 3, 4)`` and :func:`rtcore.instance.rays_to_object` (the very
-   arithmetic of :meth:`Instance.to_object <rtcore.instance.Instance.to_object>`, so every
+   matrices gathered ``(P, 3, 4)`` and :func:`rtcore.shapes.instance.rays_to_object` (the very
+   arithmetic of :meth:`Instance.to_object <rtcore.shapes.instance.Instance.to_object>`, so every
    pair gets the bits its own instance would give);
 3. **one call** of the leaf's query per round, whose rays are the concatenation of the pairs'
    object-space rays (the leaf's structure is shared by all the pairs);
@@ -34,7 +34,7 @@ array (what the add-on reads from a geometry-nodes scatter and the scene file st
 one scene object (one name, pass index and material); inside it, a structure over its
 members' boxes hands out (ray, member) pairs and :func:`nearest` traces them as a
 :class:`Group` whose members are the array's rows: the nearest hit, equal ``t`` to the lower
-row. Its slow twin is the same placements as ``G`` objects of one :class:`~rtcore.instance.Instance`
+row. Its slow twin is the same placements as ``G`` objects of one :class:`~rtcore.shapes.instance.Instance`
 each (``tests/test_instances_grouped.py`` compares the two per pixel).
 """
 
@@ -46,11 +46,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, tolerances
-from .accel import inverse_directions, slab64
+from .. import accel, tolerances
+from ..accel import inverse_directions, slab64
 from .instance import SINGULAR_CONDITION, Instance, affine_inverse, normals_to_world, rays_to_object
-from .rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions
-from .shapes.base import Shape
+from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions
+from .base import Shape
 
 #: Rays times members tested at once when an :class:`InstanceArray` pairs them without a
 #: structure (``accel="none"``).
@@ -295,7 +295,7 @@ class InstanceArray(Shape):
     ----------
     world_from_object, object_from_world : (G, 4, 4) float64
         Each row's matrix and its inverse (zeros for a singular row), the very bits an
-        :class:`~rtcore.instance.Instance` of that matrix holds.
+        :class:`~rtcore.shapes.instance.Instance` of that matrix holds.
     singular : (G,) bool
         Rows whose matrix flattens space (never hit, as a singular Instance).
     """
@@ -321,7 +321,7 @@ class InstanceArray(Shape):
         return (self.shape,)
 
     def instances(self) -> list[Instance]:
-        """The slow twin: one :class:`~rtcore.instance.Instance` per row (for tests and explain)."""
+        """The slow twin: one :class:`~rtcore.shapes.instance.Instance` per row (for tests and explain)."""
         return [Instance(self.shape, M) for M in self.world_from_object]
 
     # -- bounds ------------------------------------------------------------------------
