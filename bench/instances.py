@@ -27,11 +27,28 @@ flattened scene), ``vs_embree`` (``embree_s / grouped_s``: rtcore's throughput r
 to Embree's). Values that were not measured are None: Embree at 10,000 instances, and the
 per-object twin at 10,000 with ``quick`` (it costs about 12 ms an object, two minutes a
 query; without ``quick`` it runs once, not ``repeat`` times).
+
+**Scatters in .blend files, whole processes** (:func:`measure_scatter`, ``--scatter``; issue 18):
+``blend/scatter_100k.blend`` and ``blend/scatter_1m.blend`` (``blend/build_scatter.py``: Distribute
+Points on Faces, Instance on Points of a ten-mesh collection, random pick, rotation and scale) at
+320x240, mask and depth, 2 threads each: ``rtcore render X.blend --passes index,depth`` against
+Cycles through bpy (:mod:`bench.cycles_blend`'s referee recipe), alternated run by run. Each run is
+one whole process (start, bpy, open, evaluation, export, trace, EXR), timed from outside with its
+peak memory (the largest single process of its tree, ``ru_maxrss`` of ``os.wait4``). Row fields:
+``instances``, ``rtcore_s``, ``cycles_s`` (wall medians), ``ratio`` (their ratio), ``ratio_pairs``
+(run by run), ``rtcore_peak_mb``, ``cycles_peak_mb``, ``index_agree`` (fraction of pixels of equal
+Object Index), ``iou`` (pass index -> IoU of the two masks), ``depth_rel_median``.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -188,8 +205,79 @@ def measure(log, quick: bool = False, repeat: int | None = None) -> list[dict]:
     return out
 
 
-if __name__ == "__main__":
-    import sys
+# -- whole .blend processes against Cycles -------------------------------------------------
 
-    for r in measure(print, quick="--quick" in sys.argv):
-        print(r)
+ROOT = Path(__file__).resolve().parent.parent
+#: Instances -> the scatter file (blend/build_scatter.py).
+SCATTERS = {100_000: ROOT / "blend" / "scatter_100k.blend", 1_000_000: ROOT / "blend" / "scatter_1m.blend"}
+SCATTER_SIZE, SCATTER_THREADS = (320, 240), 2
+
+
+def whole_process(command: list[str]) -> dict:
+    """Wall and CPU seconds and peak memory (MB, the largest single process of its tree) of one run."""
+    from bench.cycles_blend import BenchError, _every_cpu
+
+    with tempfile.TemporaryFile() as err:
+        start = time.perf_counter()
+        child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=_every_cpu)
+        _, status, usage = os.wait4(child.pid, 0)
+        wall = time.perf_counter() - start
+        if status != 0:
+            err.seek(0)
+            raise BenchError(f"{' '.join(command)} failed: {err.read().decode(errors='replace')[-300:]}")
+    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "peak_mb": usage.ru_maxrss / 1024}
+
+
+def masks_iou(folder: Path) -> dict:
+    """Pass index -> IoU of rtcore's and Cycles' masks of it (``rtcore.exr``, ``cycles.exr`` in ``folder``)."""
+    from rtcore.io.images import read_exr
+    from rtcore.passes import PASSES
+
+    ours, theirs = (PASSES["index"].from_file(read_exr(folder / f)["index"]) for f in ("rtcore.exr", "cycles.exr"))
+    iou = {}
+    for k in np.union1d(np.unique(ours), np.unique(theirs)):
+        a, b = ours == k, theirs == k
+        iou[int(k)] = float((a & b).sum() / (a | b).sum())
+    return iou
+
+
+def measure_scatter(log, runs: int = 3, counts=(100_000, 1_000_000)) -> list[dict]:
+    """rtcore against Cycles on each scatter, ``runs`` alternated pairs (one for a million)."""
+    from bench.cycles_blend import agreement, commands
+
+    rows = []
+    for n in counts:
+        with tempfile.TemporaryDirectory(prefix="rtcore-scatter-") as tmp:
+            folder = Path(tmp)
+            cmd = commands(SCATTERS[n], folder, *SCATTER_SIZE, SCATTER_THREADS)
+            times = {"rtcore": [], "cycles": []}
+            for _ in range(runs if n <= 100_000 else 1):
+                for engine in ("rtcore", "cycles"):
+                    times[engine].append(whole_process(cmd[engine]))
+            row = {"instances": n, "file": SCATTERS[n].name, "width": SCATTER_SIZE[0], "height": SCATTER_SIZE[1],
+                   "threads": SCATTER_THREADS, "runs": len(times["rtcore"]), **agreement(folder),
+                   "iou": masks_iou(folder)}
+        for engine, values in times.items():
+            row[f"{engine}_s"] = float(np.median([v["wall_s"] for v in values]))
+            row[f"{engine}_cpu_s"] = float(np.median([v["cpu_s"] for v in values]))
+            row[f"{engine}_peak_mb"] = float(max(v["peak_mb"] for v in values))
+        row["ratio"] = row["rtcore_s"] / row["cycles_s"]
+        row["ratio_pairs"] = [round(a["wall_s"] / b["wall_s"], 3) for a, b in zip(times["rtcore"], times["cycles"])]
+        log(f"scatter {n:,} instances: rtcore {row['rtcore_s']:.2f} s ({row['rtcore_peak_mb']:.0f} MB peak), Cycles "
+            f"{row['cycles_s']:.2f} s ({row['cycles_peak_mb']:.0f} MB): ratio {row['ratio']:.2f}; index agrees on "
+            f"{row['index_agree']:.5f} of the pixels, least IoU {min(row['iou'].values()):.4f}")
+        rows.append(row)
+    return rows
+
+
+if __name__ == "__main__":
+    if "--scatter" in sys.argv:
+        sys.path.insert(0, str(ROOT))
+        found = measure_scatter(print, runs=1 if "--quick" in sys.argv else 3)
+        from rtcore.io.atomic import atomic_open
+
+        with atomic_open(ROOT / "bench" / "results" / "instances_scatter.json", "w") as f:
+            f.write(json.dumps({"machine": f"{os.uname().machine}, {os.cpu_count()} CPUs", "rows": found}, indent=1))
+    else:
+        for r in measure(print, quick="--quick" in sys.argv):
+            print(r)

@@ -182,6 +182,7 @@ class Placement:
                 self.place(group.name, M[0], group.users_key, group.placed, None, lambda: None)
                 self.users[group.users_key] -= 1
                 continue
+            self.report.count("instances placed as arrays", len(M))
             # A zero scale (a singular row) hides an instance of a mesh several objects use, as in Cycles
             singular = 0
             for shape, material, index in group.placed:
