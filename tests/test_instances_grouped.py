@@ -388,3 +388,21 @@ def test_instance_array_scene_file_errors(tmp_path, edit, message):
     with pytest.raises(scenefile.SceneFileError, match=message) as error:
         scenefile.load(path)
     assert "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize("eye, target", [((0, -9, 6), (0, 0, 0)), ((0.3, -1.0, 0.4), (0, 3, 0.2))])
+def test_eye_pairs_equal_the_structures_pairs(eye, target):
+    """Rays from one eye are paired with an array's rows through their directions: the very pairs
+    the structure over the rows' boxes hands out, boxes behind the eye and across its plane too."""
+    arrays, _, _ = array_twins(51, 80)
+    rays = Camera.look_at(eye, target, width=64, height=48).rays()
+    rays.tmax[::3] = 2.5
+    valid = np.flatnonzero(rays.valid)
+    frame = instances.eye_frame(rays, valid)
+    assert frame is not None
+    for obj in arrays.objects[1:]:
+        structure, bounded, _ = obj.shape.structure("bvh")
+        ray, item = structure.candidates(rays.subset(valid))
+        expected = set(zip(valid[ray].tolist(), bounded[item].tolist()))
+        got = set(zip(*(a.tolist() for a in instances.eye_pairs(obj.shape.group(), rays, valid, *frame))))
+        assert got == expected and len(got) > 100

@@ -55,6 +55,10 @@ from .base import Shape
 #: Rays times members tested at once when an :class:`InstanceArray` pairs them without a
 #: structure (``accel="none"``).
 BRUTE_PAIRS_CHUNK = 1 << 22
+#: Rays from one eye (and rows of an array) from which :func:`eye_pairs` pairs them by direction.
+EYE_PAIRS_MIN = 64
+#: Rays per direction cell of :func:`eye_pairs` (about).
+EYE_RAYS_PER_CELL = 4
 
 
 
@@ -389,8 +393,12 @@ class InstanceArray(Shape):
         self.group()
 
     def pairs(self, rays: Rays, options: TraceOptions) -> tuple[NDArray, NDArray]:
-        """``(ray ids, rows)`` (P,) of every (valid ray, row) whose (widened) box the ray meets."""
+        """``(ray ids, rows)`` (P,) of every (valid ray, row) whose (widened) box the ray meets
+        (a few more from one eye, :func:`eye_pairs`: their traced hits are the same)."""
         valid = np.flatnonzero(rays.valid)
+        eye = eye_frame(rays, valid) if options.accel != "none" and len(self) >= EYE_PAIRS_MIN else None
+        if eye is not None:
+            return eye_pairs(self.group(), rays, valid, *eye)
         structure, bounded, unbounded = self.structure(options.accel)
         ray_parts, row_parts = [np.tile(valid, len(unbounded))], [np.repeat(unbounded, len(valid))]
         if structure is not None and len(valid):
@@ -431,6 +439,87 @@ class InstanceArray(Shape):
 
     def contains(self, points: NDArray) -> NDArray:
         raise TypeError("an instance array cannot be an operand of CSG (place the CSG node's instances one by one)")
+
+
+def eye_frame(rays: Rays, valid: NDArray):
+    """``(eye (3,), frame (3, 3))`` when the ``valid`` rays all lie on lines from one eye, each
+    starting at or beyond it (a camera's rays: from the eye, or from its projection plane), within
+    about 78 degrees of their mean direction, else None. ``frame``'s rows: two axes across the mean
+    direction, then the mean direction ``w``."""
+    if len(valid) < EYE_PAIRS_MIN:
+        return None
+    O, D = rays.origins[valid], rays.directions[valid]
+    eye = O[0]
+    if not (O == eye).all():
+        # The point nearest both the first ray's line and the one most apart from it
+        k = int(np.argmin(D @ D[0]))
+        b, d, e = D[0] @ D[k], D[0] @ (O[0] - O[k]), D[k] @ (O[0] - O[k])
+        if not 1 - b * b > 1e-12:
+            return None
+        eye = O[0] + D[0] * ((b * e - d) / (1 - b * b))
+        away = O - eye
+        off = np.cross(away, D)
+        size = np.abs(away).max() + np.abs(eye).max() + 1.0
+        if not (np.sqrt((off * off).sum(axis=1)).max() <= 1e-9 * size and (away * D).sum(axis=1).min() >= -1e-9 * size):
+            return None
+    w = D.mean(axis=0)
+    w = w / np.sqrt(w @ w)
+    if not np.isfinite(w).all() or not (D @ w).min() > 0.2:
+        return None
+    e1 = np.cross(w, np.eye(3)[np.argmin(np.abs(w))])
+    e1 = e1 / np.sqrt(e1 @ e1)
+    return np.array(eye, dtype=np.float64), np.stack((e1, np.cross(w, e1), w))
+
+
+def eye_pairs(group: Group, rays: Rays, valid: NDArray, eye: NDArray, frame: NDArray):
+    """``(ray ids, rows)``: the pairs of rays from ``eye`` and the rows whose widened boxes they
+    meet, found through the rays' directions binned on a grid of ``(u, v) = (d·e1, d·e2) / d·w``
+    (``frame`` from :func:`eye_frame`): a box wholly in front of the eye covers the cells of its
+    corners' ``(u, v)`` rectangle; its rays there get the slab test. A box across the eye's plane
+    meets any ray; one wholly behind, none."""
+    D = rays.directions[valid] @ frame.T
+    uv = D[:, :2] / D[:, 2:]
+    side = max(1, int(np.sqrt(len(valid) / EYE_RAYS_PER_CELL)))
+    low, step = uv.min(axis=0), np.maximum((uv.max(axis=0) - uv.min(axis=0)) / side, 1e-300)
+    cell_xy = np.clip(((uv - low) / step).astype(np.int64), 0, side - 1)
+    order = np.argsort(cell_xy[:, 1] * side + cell_xy[:, 0], kind="stable")
+    starts = np.searchsorted((cell_xy[:, 1] * side + cell_xy[:, 0])[order], np.arange(side * side + 1))
+    # Each live row's widened box: its corners in the eye's frame
+    rows = np.flatnonzero(~group.singular & ~(group.lo > group.hi).any(axis=1))
+    lo, hi = group.lo[rows] - eye, group.hi[rows] - eye
+    corners = np.stack([np.stack((x[:, 0], y[:, 1], z[:, 2]), axis=-1) for x in (lo, hi) for y in (lo, hi)
+                        for z in (lo, hi)], axis=1) @ frame.T  # (B, 8, 3)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        front = (corners[..., 2] > 0).all(axis=1)
+        across = ~front & ~(corners[..., 2] < 0).all(axis=1)
+        cuv = corners[front][..., :2] / corners[front][..., 2:]
+        pad = 1e-7 * (np.abs(cuv).max(axis=1) + 1.0)
+        first = np.floor((cuv.min(axis=1) - pad - low) / step)
+        last = np.floor((cuv.max(axis=1) + pad - low) / step)
+    shown = np.isfinite(first).all(axis=1) & np.isfinite(last).all(axis=1) & (last >= 0).all(axis=1) \
+        & (first < side).all(axis=1)
+    first = np.clip(first[shown], 0, side - 1).astype(np.int64)
+    last = np.clip(last[shown], 0, side - 1).astype(np.int64)
+    boxes = rows[front][shown]
+    # (box, cell) for every cell of each box's rectangle, then (box, ray) for every ray of the cell
+    width = last[:, 0] - first[:, 0] + 1
+    count = width * (last[:, 1] - first[:, 1] + 1)
+    owner = np.repeat(np.arange(len(boxes)), count)
+    k = np.arange(len(owner)) - np.repeat(np.cumsum(count) - count, count)
+    cell = (first[owner, 1] + k // width[owner]) * side + first[owner, 0] + k % width[owner]
+    n_rays = starts[cell + 1] - starts[cell]
+    pair_box = np.repeat(boxes[owner], n_rays)
+    j = np.arange(len(pair_box)) - np.repeat(np.cumsum(n_rays) - n_rays, n_rays)
+    pair_ray = valid[order[np.repeat(starts[cell], n_rays) + j]]
+    pair_box = np.concatenate((pair_box, np.repeat(rows[across], len(valid))))
+    pair_ray = np.concatenate((pair_ray, np.tile(valid, int(across.sum()))))
+    # The slab test the structures answer with, on the same widened boxes
+    met, inv = np.zeros(len(pair_ray), dtype=bool), inverse_directions(rays.directions)
+    for start in range(0, len(pair_ray), tolerances.GROUP_CHUNK):
+        part = slice(start, start + tolerances.GROUP_CHUNK)
+        r, b = pair_ray[part], pair_box[part]
+        met[part] = slab64(rays.origins[r], inv[r], group.lo[b], group.hi[b], rays.tmin[r], rays.tmax[r])[0]
+    return pair_ray[met], pair_box[met]
 
 
 def _matrices(matrices) -> NDArray:
