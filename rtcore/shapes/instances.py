@@ -388,8 +388,8 @@ class InstanceArray(Shape):
         return self._top[kind]
 
     def prepare(self, options: TraceOptions = DEFAULT_OPTIONS) -> None:
-        if options.accel != "none":
-            self.structure(options.accel)
+        """The rows as a group; the structure over their boxes waits for rays not from one eye
+        (:func:`eye_pairs` pairs a camera's rays without it)."""
         self.group()
 
     def pairs(self, rays: Rays, options: TraceOptions) -> tuple[NDArray, NDArray]:
