@@ -273,10 +273,10 @@ def _light_pass(name: str, divided_by: str | None = None):
     return light_pass
 
 
-for _name, _color in (("emit", None), ("env", None), ("ao", None), ("diffdir", "diffcol"), ("diffind", "diffcol"),
-                      ("glossdir", "glosscol"), ("glossind", "glosscol")):
-    _light_pass(_name, _color)
-del _name, _color
+for _row in PASSES.values():
+    if _row.light:
+        _light_pass(_row.name, _row.divided_by)
+del _row
 
 
 def _strata(tile: Tile):

@@ -78,6 +78,10 @@ class Pass:
         A per-pixel count of :mod:`rtcore.stats` (needs ``stats.collect``).
     description : str
         One line for docs and ``--help``.
+    light : bool
+        A light pass of path mode (:class:`rtcore.path.Parts`).
+    divided_by : str or None
+        The colour pass a light pass is divided by, as Cycles' film divides it.
     """
 
     name: str
@@ -95,6 +99,8 @@ class Pass:
     png: str | None = None
     counter: bool = False
     description: str = ""
+    light: bool = False
+    divided_by: str | None = None
 
     def shape(self, height: int, width: int) -> tuple[int, ...]:
         """The in-memory image shape: ``(H, W)`` for one channel, else ``(H, W, C)``."""
@@ -181,27 +187,30 @@ PASSES: Mapping[str, Pass] = _rows(
          blender_native=True,
          description="glossy albedo at the first hit: the reflection albedo of every glossy and glass "
                      "closure (as Cycles' GlossCol)"),
-    Pass("emit", "Emit", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Emission",), blender_native=True,
+    Pass("emit", "Emit", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Emission",),
+         blender_native=True, light=True,
          description="path mode: emission and lights seen before any scattering (as Cycles' Emit)"),
-    Pass("env", "Env", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Environment",), blender_native=True,
+    Pass("env", "Env", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Environment",),
+         blender_native=True, light=True,
          description="path mode: the world seen before any scattering, film transparency or not (as Cycles' Env)"),
     Pass("diffdir", "DiffDir", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Diffuse Direct",),
-         blender_native=True,
+         blender_native=True, light=True, divided_by="diffcol",
          description="path mode: light reaching the first hit's diffuse closures straight from a light, the "
                      "world or an emitter, divided by their colour (as Cycles' DiffDir)"),
     Pass("diffind", "DiffInd", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Diffuse Indirect",),
-         blender_native=True,
+         blender_native=True, light=True, divided_by="diffcol",
          description="path mode: light reaching the first hit's diffuse closures after more bounces, "
                      "divided by their colour (as Cycles' DiffInd)"),
     Pass("glossdir", "GlossDir", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Glossy Direct",),
-         blender_native=True,
+         blender_native=True, light=True, divided_by="glosscol",
          description="path mode: direct light through the first hit's glossy closures, divided by their "
                      "colour (as Cycles' GlossDir)"),
     Pass("glossind", "GlossInd", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Glossy Indirect",),
-         blender_native=True,
+         blender_native=True, light=True, divided_by="glosscol",
          description="path mode: indirect light through the first hit's glossy closures, divided by their "
                      "colour (as Cycles' GlossInd)"),
-    Pass("ao", "AO", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Ambient Occlusion",), blender_native=True,
+    Pass("ao", "AO", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Ambient Occlusion",),
+         blender_native=True, light=True,
          description="path mode: the first hit's unoccluded fraction of cosine-weighted rays within the "
                      "world's AO distance (as Cycles' AO)"),
     Pass("position", "Position", "XYZ", np.float64, 0.0, None, "VECTOR",
