@@ -96,8 +96,8 @@ def _plugin_input(argv: list[str], suffixes) -> str | None:
 # -- argument parsing ---------------------------------------------------------------------
 
 #: The render options ``rtcore render SCENE.json`` takes (declared in :mod:`rtcore.options`).
-RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "sphere", "triangle", "passes", "workers", "tile_size",
-                  "mode", "samples", "max_depth", "bounces", "photons")
+RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "shadow_rays", "sphere", "triangle", "passes", "workers",
+                  "tile_size", "mode", "samples", "max_depth", "bounces", "photons")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from . import accel, tolerances
 from .commandline import bounce_limits, bounces, count, image_side, pass_list, positive_int
-from .rays import CAMERA_RAYS, MODES, SPHERE_METHODS, TRIANGLE_TESTS, TraceOptions
+from .rays import CAMERA_RAYS, MODES, SHADOW_RAYS, SPHERE_METHODS, TRIANGLE_TESTS, TraceOptions
 
 #: The fields of :class:`~rtcore.rays.TraceOptions`, in its order.
 TRACE_FIELDS = tuple(f.name for f in dataclasses.fields(TraceOptions))
@@ -60,6 +60,9 @@ OPTIONS = {option.key: option for option in (
     Option("--camera-rays", "camera_rays", "camera rays through the item buffer, the traversal of --accel, or "
            "either by an estimate of the work (default auto; the same images either way)",
            choices=lambda: CAMERA_RAYS),
+    Option("--shadow-rays", "shadow_rays", "shadow rays to point and spot lights through the light buffer, the "
+           "traversal of --accel, or either by an estimate of the work (default auto; the same images either way)",
+           choices=lambda: SHADOW_RAYS),
     Option("--sphere", "sphere", "sphere test, §7 or §8 (default algebraic)", choices=lambda: SPHERE_METHODS),
     Option("--triangle", "triangle", "triangle test (default lecture)", choices=lambda: TRIANGLE_TESTS),
     Option("--mode", "mode", "ray casting, ray tracing (backward), forward tracing from the lights (lecture §1), or path "

@@ -40,6 +40,9 @@ MODES = ("cast", "trace", "forward", "path")
 #: How camera rays find their first hits (:mod:`rtcore.itembuffer`): by an estimate of the work,
 #: through the item buffer, or by the traversal of the structure ``accel`` names.
 CAMERA_RAYS = ("auto", "item-buffer", "traverse")
+#: How shadow rays to point and spot lights find blockers (:mod:`rtcore.lightbuffer`): by an
+#: estimate of the work, through the light buffer, or by the traversal of ``accel``.
+SHADOW_RAYS = ("auto", "light-buffer", "traverse")
 
 
 def dot(a: NDArray, b: NDArray) -> NDArray:
@@ -87,6 +90,9 @@ class TraceOptions:
         The lecture's ``Threshold`` (§5).
     spawn : {"lecture", "scaled"}
         Offset rule for secondary rays (see :mod:`rtcore.tolerances`).
+    shadow_rays : {"auto", "light-buffer", "traverse"}
+        Shadow rays to point and spot lights through :mod:`rtcore.lightbuffer` or the
+        traversal (the same answers either way).
     """
 
     sphere: str = "algebraic"
@@ -94,12 +100,14 @@ class TraceOptions:
     accel: str = "bvh"
     threshold: float = field(default_factory=lambda: tolerances.Threshold)
     spawn: str = field(default_factory=lambda: tolerances.SPAWN_RULE)
+    shadow_rays: str = "auto"
 
     def __post_init__(self):
         for name, allowed in (
             ("sphere", SPHERE_METHODS),
             ("triangle", TRIANGLE_TESTS),
             ("spawn", SPAWN_RULES),
+            ("shadow_rays", SHADOW_RAYS),
         ):
             value = getattr(self, name)
             if value not in allowed:

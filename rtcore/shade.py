@@ -23,7 +23,7 @@ import weakref
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, lights, materials
+from . import accel, lightbuffer, lights, materials
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Scene
 
@@ -202,7 +202,8 @@ def _shadowed_add(scene, E, P, N, Ng, L, distance, radiance, options, record, li
     shadow = spawn_rays(P[lit], L[lit], Ng[lit], rule=options.spawn, threshold=options.threshold)
     shadow.tmax = np.minimum(shadow.tmax, distance[lit] * (1 - 1e-9))
     with accel.coherent(getattr(light, "kind", None) in ("point", "spot")):  # rays towards one point: packets
-        visible = ~scene.occluded(shadow, options) if getattr(light, "cast_shadow", True) else np.ones(lit.sum(), bool)
+        visible = ~lightbuffer.shadowed(scene, shadow, options, light) if getattr(light, "cast_shadow", True) \
+            else np.ones(lit.sum(), bool)
     added = cosine[lit, None] * radiance[lit]
     E[np.flatnonzero(lit)[visible]] += added[visible]
     if record is not None:

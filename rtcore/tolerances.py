@@ -85,6 +85,14 @@ ITEM_BUFFER_CULL_MIN = 4096
 #: rock-330k, terrain-339k at both sizes, ico-1.3M at 1280x720), 0.9x at 4.3 (ico-1.3M at 640x480).
 ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
 
+# -- shadow rays through the light buffer (rtcore/lightbuffer.py) ---------------------------
+
+#: Most cells (count) along a side of each of the light buffer's six faces.
+LIGHT_BUFFER_MAX_CELLS = 256
+#: ``shadow_rays="auto"`` takes the light buffer while its cells list at most this many
+#: triangles per shadow ray (on average), the traversal beyond.
+LIGHT_BUFFER_MAX_PAIRS = 12.0
+
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 
 #: Widening of stored item and node boxes, as a fraction of the items' extent

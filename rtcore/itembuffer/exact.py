@@ -39,7 +39,7 @@ def _local_rays(batch: MeshBatch, rays: Rays, rows: NDArray, slot: NDArray):
     return Rays(O, D, tmin, tmax), matrices, scales
 
 
-def _tested(batch: MeshBatch, rays: Rays, rows: NDArray, face: NDArray, slot: NDArray, options: TraceOptions):
+def tested(batch: MeshBatch, rays: Rays, rows: NDArray, face: NDArray, slot: NDArray, options: TraceOptions):
     """``(t, u, v)`` (P,) of the pairs' selected triangle test in the mesh's space, chunk by chunk."""
     t, u, v = np.empty(len(rows)), np.empty(len(rows)), np.empty(len(rows))
     step = tolerances.GROUP_CHUNK
@@ -58,7 +58,7 @@ def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, op
     (ray, member), as ``(rows, Hits)`` (one record per ray and member that hits)."""
     n_faces = len(batch.mesh.faces)
     slot, face = np.divmod(item, n_faces)
-    t, u, v = _tested(batch, rays, rows, face, slot, options)
+    t, u, v = tested(batch, rays, rows, face, slot, options)
     # Per (ray, member): the smallest t in the mesh's space, ties to the lowest triangle
     hit = np.flatnonzero(np.isfinite(t))
     if len(batch.objects) == 1:

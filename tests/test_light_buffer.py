@@ -1,0 +1,162 @@
+"""The light buffer (rtcore/lightbuffer.py) against its slow twin, the traversal: per shadow ray,
+the same blocked / not blocked as ``Scene.occluded`` on the random scenes of the accel tests and
+on purpose-built traps, with both triangle tests; and trace mode identical either way."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rtcore import lightbuffer
+from rtcore.camera import Camera
+from rtcore.instance import Instance
+from rtcore.rays import Rays, TraceOptions
+from rtcore.scene import Light, Scene
+from rtcore.shapes.mesh import Mesh
+from rtcore.spawn import spawn_rays
+from tests.scenes_random import random_scene
+
+TESTS = ("lecture", "watertight")
+
+
+def shadow_rays(scene, camera, light_point, options):
+    """The shadow rays from the camera's visible points towards ``light_point``, as trace mode
+    spawns them (offset along the normal, ending just short of the light)."""
+    hits = scene.intersect(camera.rays(), options)
+    seen = np.flatnonzero(hits.hit)
+    rays = camera.rays()
+    P = rays.origins[seen] + rays.directions[seen] * hits.t[seen, None]
+    Ng = hits.normal[seen]
+    to = light_point - P
+    distance = np.sqrt((to * to).sum(axis=1))
+    L = to / distance[:, None]
+    Ng = np.where(((Ng * L).sum(axis=1) < 0)[:, None], -Ng, Ng)
+    shadow = spawn_rays(P, L, Ng, rule=options.spawn, threshold=options.threshold)
+    shadow.tmax = np.minimum(shadow.tmax, distance * (1 - 1e-9))
+    return shadow
+
+
+def assert_same(scene, rays, light_point, options):
+    got = lightbuffer.occluded(scene, rays, options, light_point)
+    want = scene.occluded(rays, options)
+    differ = np.flatnonzero(got != want)
+    assert not len(differ), f"{len(differ)} of {len(rays)} shadow rays differ, first {differ[:5]}"
+    return got
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("triangle", TESTS)
+def test_random_scenes(seed, triangle):
+    scene, camera = random_scene(seed, 48, 36)
+    options = TraceOptions(triangle=triangle)
+    light = np.random.default_rng(seed).uniform((-3, -3, 2), (3, 5, 5))
+    got = assert_same(scene, shadow_rays(scene, camera, light, options), light, options)
+    assert 0.05 < got.mean() < 0.95  # some blocked, some lit
+
+
+def _ground_and_blockers():
+    scene = Scene()
+    scene.add(Mesh.grid_plane(8, 8, size=12.0), index=1)
+    scene.add(Mesh.icosphere(3, radius=0.7, center=(0.3, 0.2, 1.0)), index=2)
+    cube = Mesh.cube(0.5)
+    for k in range(6):
+        M = np.eye(4)
+        M[:3, :3] *= (1.0, -1.0, 1.0) if k % 2 else (1.0, 1.0, 1.0)  # negative scale too
+        M[0, 1] = 0.3 * (k % 3)  # sheared
+        M[:3, 3] = (k - 2.5, -1.5, 0.6)
+        scene.add(Instance(cube, M), index=3 + k)
+    camera = Camera.look_at((0.0, -7.0, 4.0), (0, 0, 0.5), width=48, height=36)
+    return scene, camera
+
+
+@pytest.mark.parametrize("triangle", TESTS)
+@pytest.mark.parametrize("light", [(0.5, 0.4, 4.0), (0.0, 0.0, 1.0 + 0.7 + 1e-3), (5.0, 5.0, 0.3), (0.0, 0.0, 2.5)])
+def test_traps(triangle, light):
+    """A light on the diagonals of the cube's faces (corner and edge cells), just above a sphere
+    (triangles near the light), low over the ground (grazing), over instances with negative
+    scale and shear."""
+    scene, camera = _ground_and_blockers()
+    options = TraceOptions(triangle=triangle)
+    light = np.asarray(light)
+    assert_same(scene, shadow_rays(scene, camera, light, options), light, options)
+
+
+def test_rays_on_cell_edges_and_through_vertices():
+    """Rays aimed at the light exactly through mesh vertices and along the cube's face diagonals."""
+    scene = Scene()
+    mesh = Mesh.grid_plane(16, 16, size=4.0)
+    scene.add(mesh, index=1)
+    light = np.array([0.0, 0.0, 2.0])
+    targets = np.concatenate((mesh.vertices, mesh.vertices[:40] * 1.0000001))
+    origins = light + 2.0 * (targets - light)  # beyond the plane, aimed through the vertices
+    D = light - origins
+    dist = np.sqrt((D * D).sum(axis=1))
+    rays = Rays(origins, D / dist[:, None], np.full(len(D), 1e-6), dist * (1 - 1e-9))
+    diagonal = np.array([[1.0, 1.0, -1.0], [-1.0, 1.0, -1.0], [1.0, 0.0, -1.0]]) * 3
+    rays2 = Rays(light + diagonal, -diagonal / np.linalg.norm(diagonal, axis=1)[:, None], np.zeros(3),
+                 np.linalg.norm(diagonal, axis=1) * (1 - 1e-9))
+    for r in (rays, rays2):
+        for triangle in TESTS:
+            assert_same(scene, r, light, TraceOptions(triangle=triangle))
+
+
+def test_degenerate_nan_and_wild_rays():
+    """Huge (1e30) and degenerate triangles, rays not aimed at the light (the traversal takes them), a
+    ray starting at the light, and invalid rays."""
+    scene, _ = _ground_and_blockers()
+    V = np.array([[0, 0, 1.0], [1, 0, 1.0], [2, 0, 1.0], [1e30, 0, 1], [0, 1, 1], [0, 0, 1.0]])
+    scene.add(Mesh(V, [[0, 1, 2], [3, 4, 0], [0, 4, 5], [0, 1, 4]]), index=20)
+    light = np.array([0.2, 0.3, 3.0])
+    rng = np.random.default_rng(3)
+    O = rng.uniform(-3, 3, (400, 3)) * (1, 1, 0.3)
+    D = rng.normal(size=(400, 3))
+    D /= np.linalg.norm(D, axis=1)[:, None]
+    aimed = light - O[:200]
+    D[:200] = aimed / np.linalg.norm(aimed, axis=1)[:, None]
+    tmax = np.where(np.arange(400) < 200, np.linalg.norm(light - O, axis=1) * (1 - 1e-9), 10.0)
+    O[5], D[6] = light, np.nan
+    rays = Rays(O, D, np.full(400, 1e-6), tmax)
+    for triangle in TESTS:
+        assert_same(scene, rays, light, TraceOptions(triangle=triangle))
+
+
+def test_trace_mode_is_the_same_either_way():
+    """Trace mode's image with shadow rays through the light buffer is the traversal's, bit for bit."""
+    from rtcore.render import render
+
+    scene, camera = _ground_and_blockers()
+    scene.lights.append(Light("point", matrix=np.array([[1, 0, 0, 0.5], [0, 1, 0, 0.4], [0, 0, 1, 4.0], [0, 0, 0, 1]],
+                                                        dtype=float), energy=200.0))
+    scene.lights.append(Light("spot", matrix=np.array([[1, 0, 0, -1], [0, 1, 0, 0], [0, 0, 1, 3.0], [0, 0, 0, 1]],
+                                                       dtype=float), energy=300.0, spot_size=1.2))
+    images = {}
+    for way in ("light-buffer", "traverse"):
+        options = TraceOptions(shadow_rays=way)
+        images[way] = render(scene, camera, ("combined",), mode="trace", options=options, workers=1)["combined"]
+    np.testing.assert_array_equal(images["light-buffer"], images["traverse"])
+    assert images["traverse"][..., :3].max() > 0
+
+
+@pytest.mark.parametrize("radius", [0.002, 0.02, 0.4])
+def test_soft_light_rays_stray_from_the_centre(radius):
+    """Rays to random points of a ball around the light's centre (a soft light's samples): their
+    lines miss the centre by up to ``radius``, so the cells' margins, the near triangles and the
+    straddling triangles' whole faces all matter; blockers near the light and around it."""
+    scene, camera = _ground_and_blockers()
+    centre = np.array([0.3, 0.2, 2.2])  # 0.5 above the sphere
+    scene.add(Mesh.icosphere(1, radius=0.25, center=centre + (0.6, 0.0, 0.0)), index=30)  # beside the light
+    M = np.eye(4)
+    M[:3, 3] = centre - (0.0, 0.0, 0.35)
+    scene.add(Instance(Mesh.grid_plane(1, 1, size=1.6), M), index=31)  # big, near: it straddles faces
+    rng = np.random.default_rng(7)
+    hits = scene.intersect(camera.rays(), TraceOptions())
+    seen = np.flatnonzero(hits.hit)
+    rays = camera.rays()
+    P = rays.origins[seen] + rays.directions[seen] * hits.t[seen, None]
+    target = centre + rng.uniform(-radius, radius, (len(P), 3))
+    to = target - P
+    dist = np.linalg.norm(to, axis=1)
+    shadow = Rays(P + 1e-4 * hits.normal[seen], to / dist[:, None], np.full(len(P), 1e-6), dist * (1 - 1e-9))
+    for triangle in TESTS:
+        got = assert_same(scene, shadow, centre, TraceOptions(triangle=triangle))
+        assert 0.05 < got.mean() < 0.95
