@@ -3,9 +3,10 @@
 Each benchmark mesh as one object in front of its camera (:func:`bench.render_path.scene_and_camera`)
 at 640x480 and 1280x720, one process, side by side in one run:
 
-* ``item buffer``: :func:`rtcore.itembuffer.frame_hits` (projection, candidates, the exact
-  re-test and the fold: the frame's whole cost; it builds nothing beforehand) plus the planar
-  depth of the hits;
+* ``item buffer``: :func:`rtcore.itembuffer.frame_hits` (projection, the clusters' culling,
+  candidates, the exact re-test and the fold: the frame's whole cost) plus the planar depth of
+  the hits; its one camera-independent build, the mesh's clusters
+  (:mod:`rtcore.itembuffer.clusters`), is made beforehand and reported beside Embree's build;
 * ``traverse``: the frame's camera rays through ``Scene.intersect`` in packets, as ``render()``
   casts them, plus the depth (the BVH built beforehand, its build reported beside);
 * ``Embree``: embreex's ``run`` on the same rays in float32 (its build reported beside).
@@ -25,6 +26,7 @@ import numpy as np
 from bench import run
 from bench.render_path import scene_and_camera
 from rtcore import TraceOptions, accel, itembuffer
+from rtcore.itembuffer import clusters
 
 QUICK = [("ico-80k", 640, 480)]
 FULL = [(mesh, w, h) for mesh in ("ico-80k", "rock-330k", "terrain-339k", "ico-1.3M")
@@ -64,6 +66,7 @@ def case(name: str, width: int, height: int, repeat: int, log) -> dict:
     rays = camera.rays()
     mesh = scene.objects[0].shape
     embree_build, embree = _embree(mesh, rays)
+    item_buffer_build = clusters.of(mesh).seconds
     start = time.perf_counter()
     scene.prepare(options)
     bvh_build = time.perf_counter() - start
@@ -90,7 +93,7 @@ def case(name: str, width: int, height: int, repeat: int, log) -> dict:
            "item_buffer_vs_embree": s["embree"] / s["item_buffer"],
            "traverse_vs_embree": s["embree"] / s["traverse"],
            "item_buffer_vs_traverse": s["traverse"] / s["item_buffer"],
-           "item_buffer_build_s": 0.0, "bvh_build_s": bvh_build, "embree_build_s": embree_build,
+           "item_buffer_build_s": item_buffer_build, "bvh_build_s": bvh_build, "embree_build_s": embree_build,
            "pairs_px": frame.counts["candidates"] / pixels, "tested_px": frame.counts["tested"] / pixels,
            "fallback": frame.counts["fallback"],
            "peak_mb": run.peak_mb(lambda: _item_buffer(scene, camera, options)), "same": bool(same)}
@@ -110,13 +113,13 @@ def measure(log, quick: bool = False) -> list[dict]:
 def markdown(rows: list[dict]) -> str:
     """The rows as docs/benchmarks.md shows them."""
     lines = ["| mesh | size | item buffer s | traversal s | Embree s | item buffer / Embree | traversal / Embree "
-             "| item buffer / traversal | pairs/px | peak MB | BVH build s | Embree build s | same |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "| item buffer / traversal | pairs/px | peak MB | clusters build s | BVH build s | Embree build s | same |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         lines.append(f"| {r['mesh']} | {r['width']}x{r['height']} | {r['item_buffer_s']:.3f} | {r['traverse_s']:.3f} "
                      f"| {r['embree_s']:.3f} | {r['item_buffer_vs_embree']:.3f} | {r['traverse_vs_embree']:.3f} "
                      f"| {r['item_buffer_vs_traverse']:.1f}x | {r['pairs_px']:.2f} | {r['peak_mb']:.0f} "
-                     f"| {r['bvh_build_s']:.2f} | {r['embree_build_s']:.2f} | {'yes' if r['same'] else 'NO'} |")
+                     f"| {r.get('item_buffer_build_s', 0.0):.2f} | {r['bvh_build_s']:.2f} | {r['embree_build_s']:.2f} | {'yes' if r['same'] else 'NO'} |")
     return "\n".join(lines) + "\n"
 
 

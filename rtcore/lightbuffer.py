@@ -176,7 +176,7 @@ def build(batches, light_point: NDArray, stray: float) -> Buffer:
     around ``light_point`` (3,), for rays whose lines pass within ``stray`` of it."""
     Q, batch, item = _light_corners(batches, light_point)
     T = Q.shape[2]
-    n = int(np.clip(np.sqrt(T / 12.0), 4, tolerances.LIGHT_BUFFER_MAX_CELLS))
+    n = int(np.clip(2.0 * np.sqrt(T), 4, tolerances.LIGHT_BUFFER_MAX_CELLS))
     # Triangles nearer than `near` are left to every ray; the others' cells are widened by
     # how far (an angle) a ray's segment beyond `near` strays from its origin's direction
     dmin, dmax = _distances(Q)
@@ -187,7 +187,7 @@ def build(batches, light_point: NDArray, stray: float) -> Buffer:
     margin = 3.5 * angle + 1e-9  # (the gnomonic coordinates' slope near a face: at most ~3.3)
     near_tri = np.flatnonzero(~(dmin >= near))
     far = np.flatnonzero(dmin >= near)
-    cells, tris, cover, cover_far = _lists(Q, far, n, margin, dmax)
+    cells, tris, cover, cover_far = _lists(Q, far, n, margin, dmin, dmax)
     order = np.lexsort((dmin[tris], cells))
     cells, tris = cells[order], tris[order]
     start = np.searchsorted(cells, np.arange(6 * n * n + 1))
@@ -222,7 +222,7 @@ def _distances(Q: NDArray) -> tuple[NDArray, NDArray]:
         return np.where(bad, 0.0, np.maximum(dmin, 0.0)), np.where(bad, np.inf, dmax)
 
 
-def _lists(Q: NDArray, tri: NDArray, n: int, margin: float, dmax: NDArray):
+def _lists(Q: NDArray, tri: NDArray, n: int, margin: float, dmin: NDArray, dmax: NDArray):
     """(cell, triangle) entries of triangles ``tri`` on the six faces, and per cell a covering
     triangle (or -1) with its greatest distance."""
     cells, tris = [], []
@@ -232,20 +232,51 @@ def _lists(Q: NDArray, tri: NDArray, n: int, margin: float, dmax: NDArray):
     for f, (a, s, bu, bv) in enumerate(FACES):  # (loop over the cube's six faces)
         z = s * P[:, a]  # (3, T)
         front = (z > 0).all(axis=0)
-        touches = ~(z <= 0).all(axis=0)  # some corner in front (NaN: too)
-        with np.errstate(**_QUIET):
-            u, v = P[:, bu] / z, P[:, bv] / z
-        whole = touches & ~(front & np.isfinite(u).all(axis=0) & np.isfinite(v).all(axis=0))
-        i0 = np.where(whole, 0, _cell_index(u.min(axis=0) - margin, n))
-        i1 = np.where(whole, n - 1, _cell_index(u.max(axis=0) + margin, n))
-        j0 = np.where(whole, 0, _cell_index(v.min(axis=0) - margin, n))
-        j1 = np.where(whole, n - 1, _cell_index(v.max(axis=0) + margin, n))
-        on = np.flatnonzero(touches & (i1 >= i0) & (j1 >= j0))
+        u, v = P[:, bu] / z, P[:, bv] / z
+        u_lo, u_hi, v_lo, v_hi = u.min(axis=0), u.max(axis=0), v.min(axis=0), v.max(axis=0)
+        # Across the face's plane: the part nearer it than dmin/2 is outside the face (|u| or
+        # |v| > 1.2), so the triangle clipped there bounds what the face's rays can reach
+        cross = np.flatnonzero(~front & ~(z <= 0).all(axis=0))
+        eps = 0.5 * dmin[tri[cross]] * (1 - 1e-9)
+        u_lo[cross], u_hi[cross], v_lo[cross], v_hi[cross] = _clipped(P[:, :, cross], a, s, bu, bv, eps)
+        bad = ~np.isfinite(u_lo + u_hi + v_lo + v_hi)  # (NaN corners, a triangle at the light)
+        touches = front | ~(z <= 0).all(axis=0)
+        i0 = np.where(bad, 0, _cell_index(u_lo - margin, n))
+        i1 = np.where(bad, n - 1, _cell_index(u_hi + margin, n))
+        j0 = np.where(bad, 0, _cell_index(v_lo - margin, n))
+        j1 = np.where(bad, n - 1, _cell_index(v_hi + margin, n))
+        on = np.flatnonzero(touches & (i1 >= i0) & (j1 >= j0) & ~(u_lo > 1.5) & ~(u_hi < -1.5) & ~(v_lo > 1.5)
+                            & ~(v_hi < -1.5))
         c, t = _expand(i0[on], i1[on], j0[on], j1[on], n)
         cells.append(f * n * n + c)
         tris.append(tri[on[t]])
-        _covering(f, n, margin, u, v, front, on, c, t, tri, dmax, cover, cover_far)
+        _covering(f, n, margin, u, v, front & ~bad, on, c, t, tri, dmax, cover, cover_far)
     return np.concatenate(cells), np.concatenate(tris), cover, cover_far
+
+
+def _clipped(P: NDArray, a: int, s: float, bu: int, bv: int, eps: NDArray):
+    """Face-coordinate bounds of triangles ``P`` (3, 3, K) clipped to ``z >= eps`` (K,) (one
+    plane of Sutherland-Hodgman: the corners beyond it and where the edges cross it), widened
+    by a relative 1e-7; empty where nothing is left, NaN where ``eps`` is not positive or the
+    arithmetic failed (then the whole face)."""
+    z = s * P[:, a]
+    points_u, points_v, keep = [], [], []
+    for k in range(3):
+        points_u.append(P[k, bu] / z[k])
+        points_v.append(P[k, bv] / z[k])
+        keep.append(z[k] >= eps)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        t = (eps - z[i]) / (z[j] - z[i])
+        points_u.append((P[i, bu] + (P[j, bu] - P[i, bu]) * t) / eps)
+        points_v.append((P[i, bv] + (P[j, bv] - P[i, bv]) * t) / eps)
+        keep.append((z[i] >= eps) != (z[j] >= eps))
+    U, V, K = np.stack(points_u), np.stack(points_v), np.stack(keep)
+    u_lo, u_hi = np.where(K, U, np.inf).min(axis=0), np.where(K, U, -np.inf).max(axis=0)
+    v_lo, v_hi = np.where(K, V, np.inf).min(axis=0), np.where(K, V, -np.inf).max(axis=0)
+    widen = 1e-7 * (np.abs(u_lo) + np.abs(u_hi) + np.abs(v_lo) + np.abs(v_hi) + 1.0)
+    widen = np.where(K.any(axis=0), widen, 0.0)  # (nothing left: empty bounds, +inf to -inf)
+    out = [u_lo - widen, u_hi + widen, v_lo - widen, v_hi + widen]
+    return tuple(np.where(eps > 0, b, np.nan) for b in out)
 
 
 def _cell_index(u: NDArray, n: int) -> NDArray:
@@ -336,15 +367,15 @@ def _pair_rounds(buffer: Buffer, rays: Rays, ids: NDArray, light_point: NDArray,
     a, b = buffer.start[cell], buffer.start[cell + 1]
     count = b - a
     which = np.repeat(np.arange(len(ids)), count)
-    at = np.arange(len(which)) - np.repeat(np.cumsum(count) - count, count) + np.repeat(a, count)
-    tri = buffer.tri[at]
+    rank = np.arange(len(which)) - np.repeat(np.cumsum(count) - count, count)
+    tri = buffer.tri[rank + np.repeat(a, count)]
     keep = buffer.dmin[tri] <= reach[which]
-    rows, pairs = ids[which[keep]], tri[keep]
+    # A few of each list first, the rest for the rays still open
+    for part in (keep & (rank < tolerances.LIGHT_BUFFER_FIRST_ROUND), keep & (rank >= tolerances.LIGHT_BUFFER_FIRST_ROUND)):
+        yield ids[which[part]], tri[part]
     if len(buffer.near_tri):
         near = buffer.near_tri
-        rows = np.concatenate((rows, np.repeat(ids, len(near))))
-        pairs = np.concatenate((pairs, np.tile(near, len(ids))))
-    yield rows, pairs
+        yield np.repeat(ids, len(near)), np.tile(near, len(ids))
 
 
 def _test(batches, buffer: Buffer, rays: Rays, rows: NDArray, pairs: NDArray, options, blocked: NDArray) -> None:

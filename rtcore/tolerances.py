@@ -92,6 +92,9 @@ LIGHT_BUFFER_MAX_CELLS = 256
 #: ``shadow_rays="auto"`` takes the light buffer while its cells list at most this many
 #: triangles per shadow ray (on average), the traversal beyond.
 LIGHT_BUFFER_MAX_PAIRS = 12.0
+#: Entries (count) of each shadow ray's list tested in a first round; only the rays they leave
+#: open test the rest (an any-hit query stops at its first hit).
+LIGHT_BUFFER_FIRST_ROUND = 3
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 
