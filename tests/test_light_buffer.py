@@ -9,7 +9,7 @@ import pytest
 
 from rtcore import lightbuffer
 from rtcore.camera import Camera
-from rtcore.instance import Instance
+from rtcore.shapes.instance import Instance
 from rtcore.rays import Rays, TraceOptions
 from rtcore.scene import Light, Scene
 from rtcore.shapes.mesh import Mesh
