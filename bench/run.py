@@ -417,6 +417,7 @@ def goals(report: dict) -> list[dict]:
     for r in report.get("render_path") or []:
         goal(f"render() / one-call trace (CPU), {r['case']}", "<= 1.10", f"{r['ratio']:.2f}", r["ratio"] <= 1.10)
     _item_buffer_goals(report.get("item_buffer") or [], goal)
+    _light_buffer_goals(report.get("light_buffer") or [], goal)
     if "ico-1.3M" in by:
         b = by["ico-1.3M"]["rtcore-bvh"]["build_s"]
         goal("BVH build at 1.3M triangles", "<= 1.0 s", f"{b:.2f} s", b <= 1.0)
@@ -462,6 +463,20 @@ def _item_buffer_goals(rows, goal) -> None:
         same = sum(r["same"] and not r["fallback"] for r in rows)
         goal("exactness: the item buffer's hits equal the traversal's on every pixel (no safety-net pixel)",
              f"{len(rows)} of {len(rows)}", f"{same} of {len(rows)}", same == len(rows))
+
+
+def _light_buffer_goals(rows, goal) -> None:
+    """Issue 18's goals of shadow rays through the light buffer (rows of ``bench/light_buffer.py``)."""
+    for r in rows:
+        if "light_buffer_vs_embree" in r:
+            size = f"{r['width']}x{r['height']}, {r['rays']:,} rays"
+            goal(f"shadow rays to one point light, light buffer / Embree's occlusion, {r['scene']} ({size})",
+                 ">= 0.5", f"{r['light_buffer_vs_embree']:.3f}", r["light_buffer_vs_embree"] >= 0.5)
+            goal(f"shadow rays to one point light, light buffer / rtcore's BVH, {r['scene']} ({size}; same {r['same']})",
+                 ">= 3", f"{r['light_buffer_vs_traverse']:.2f}", r["light_buffer_vs_traverse"] >= 3 and r["same"])
+        elif "speedup" in r:
+            goal(f"{r['scene']} in trace mode at {r['width']}x{r['height']}, shadow rays auto against traversal",
+                 ">= 2", f"{r['speedup']:.2f}", r["speedup"] >= 2 and r["same"])
 
 
 def main(argv=None) -> int:

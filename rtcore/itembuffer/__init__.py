@@ -241,8 +241,7 @@ def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, hit_of: NDArray, 
     t = np.where(record >= 0, hits.t[np.maximum(record, 0)] if len(hits) else 0.0, 0.0)
     # Depth of the hit point, the third camera coordinate only
     row = screen.frame[2]
-    P = np.take(rays.origins, capped, axis=0) + np.take(rays.directions, capped, axis=0) * t[:, None]
-    depth = P[:, 0] * row[0] + P[:, 1] * row[1] + P[:, 2] * row[2] + row[3]
+    depth = (rays.origins @ row[:3])[capped] + row[3] + t * (rays.directions @ row[:3])[capped]
     broken = capped[~((record >= 0) & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
     if not len(broken):
         return hits, 0
