@@ -73,6 +73,7 @@ def case(scene, camera, repeat: int, log) -> dict:
     embree_build, embree = _embree(scene, rays)
 
     def buffered():
+        lightbuffer._KEPT.clear()  # (the buffer is built per light and frame: its build counts)
         return lightbuffer.occluded(scene, rays, options, point, lightbuffer.Plan.of(scene, rays, point))
 
     def traverse():

@@ -23,6 +23,7 @@ curves, CSG) answer by their own ``occluded``. So :func:`occluded` is
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,16 +115,38 @@ class Plan:
 
     @classmethod
     def of(cls, scene, rays: Rays, light_point: NDArray) -> "Plan":
-        """Gather the items, measure the valid rays' lines and build the buffer (mesh triangles)."""
+        """Gather the items, measure the valid rays' lines and build the buffer (mesh triangles),
+        or take the one kept from an earlier query of this scene and light (built for rays
+        that strayed as far or farther: its margins hold for these)."""
         ids = np.flatnonzero(rays.valid)
         batches, others = items.gather(scene.objects)
         delta, ahead = _lines(rays, ids, light_point)
         if not len(ids) or not batches:
             return cls(batches, others, ids, delta, ahead, None, 0.0)
-        buffer = build(batches, light_point, float(delta.max()))
+        buffer = _kept(scene, batches, light_point, float(delta.max()))
         cell, _ = ray_cells(rays, ids, light_point, buffer.n)
         per_ray = float((buffer.start[cell + 1] - buffer.start[cell]).mean() + len(buffer.near_tri))
         return cls(batches, others, ids, delta, ahead, buffer, per_ray)
+
+
+#: Light buffers kept between queries: id(scene) -> (weak reference, {light point: (objects'
+#: shapes, stray, buffer)}); a buffer is made for twice the stray its first rays needed.
+_KEPT: dict = {}
+
+
+def _kept(scene, batches, light_point: NDArray, stray: float) -> Buffer:
+    """The buffer of ``scene``'s mesh triangles around ``light_point`` for rays straying up to
+    ``stray``: kept from an earlier query when the objects' shapes are the same ones."""
+    ref, per_light = _KEPT.get(id(scene), (None, None))
+    if ref is None or ref() is not scene:
+        per_light = {}
+        _KEPT[id(scene)] = (weakref.ref(scene, lambda _, key=id(scene): _KEPT.pop(key, None)), per_light)
+    shapes = tuple(id(o.shape) for o in scene.objects)
+    key = tuple(float(x) for x in light_point)
+    found = per_light.get(key)
+    if found is None or found[0] != shapes or found[1] < stray:
+        found = per_light[key] = (shapes, 2.0 * stray, build(batches, light_point, 2.0 * stray))
+    return found[2]
 
 
 def occluded(scene, rays: Rays, options: TraceOptions, light_point: NDArray, plan: Plan | None = None) -> NDArray:
