@@ -122,3 +122,50 @@ def test_materials_are_read_once_per_datablock_and_the_render_uv_map_is_the_defa
     render.active_render = True
     cube.data.uv_layers.active = cube.data.uv_layers[0]
     assert material.uv_layer(cube.data).name == "Render"
+
+
+def mixed_material(bpy):
+    """Mix Shader (Fac 0.25) of a Holdout and an Add Shader of a Transparent BSDF and a Toon BSDF
+    (which rtcore does not read), behind a reroute: every rule of the one walk at once."""
+    mat = bpy.data.materials.new("Mixed")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    tree = mat.node_tree
+    tree.nodes.remove(next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED"))
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    mix, add = tree.nodes.new("ShaderNodeMixShader"), tree.nodes.new("ShaderNodeAddShader")
+    mix.inputs[0].default_value = 0.25
+    toon = tree.nodes.new("ShaderNodeBsdfToon")
+    reroute = tree.nodes.new("NodeReroute")
+    tree.links.new(tree.nodes.new("ShaderNodeHoldout").outputs[0], mix.inputs[1])
+    tree.links.new(tree.nodes.new("ShaderNodeBsdfTransparent").outputs[0], add.inputs[0])
+    tree.links.new(toon.outputs[0], add.inputs[1])
+    tree.links.new(add.outputs[0], mix.inputs[2])
+    tree.links.new(mix.outputs[0], reroute.inputs[0])
+    tree.links.new(reroute.outputs[0], out.inputs["Surface"])
+    return mat, toon
+
+
+@pytest.mark.blender
+def test_the_reader_walks_a_node_tree_once_for_graph_mask_holdout_and_notes(fresh_scene, addon, monkeypatch):
+    bpy = pytest.importorskip("bpy")
+    reader = importlib.import_module(f"{addon.__name__}.material.reader")
+    m = importlib.import_module(f"{addon.__name__}.core").rtcore.materials  # the add-on's own rtcore
+    mat, toon = mixed_material(bpy)
+    visits = []
+    shader = reader.Reader.shader
+    monkeypatch.setattr(reader.Reader, "shader", lambda self, node, depth=0: (visits.append(node.name),
+                                                                              shader(self, node, depth))[1])
+    read = reader.read_material(mat, 0.5)
+    # Each shader node once: the reroute, the Mix, the Holdout, the Add, the Transparent and the Toon
+    assert sorted(visits) == sorted(n.name for n in mat.node_tree.nodes if n.type != "OUTPUT_MATERIAL")
+    assert isinstance(read.graph, m.Mix) and read.graph.factor.value == 0.25 and read.graph.a is None
+    assert isinstance(read.graph.b, m.Add) and isinstance(read.graph.b.a, m.Transparent)
+    assert isinstance(read.graph.b.b, m.Diffuse)  # the Toon BSDF: the viewport colour
+    assert read.holdout == pytest.approx(0.75)  # (1 − 0.25) · 1 + 0.25 · 0
+    # Transparency 0.25 · 1 (the Transparent inside the Add): opacity 0.75 ≥ 0.5, opaque for the passes
+    assert read.mask is None
+    assert [note.split(":")[0] for note in read.notes] == ["Holdout", f"shader node {toon.name} (BSDF_TOON) is not "
+                                                           "supported"]
+    # At a threshold above the opacity, the data passes see through it
+    assert "constant opacity 0.75" in reader.read_material(mat, 0.9).mask.reason

@@ -2,9 +2,9 @@
 
 :class:`Materials` reads each material datablock of an export once (keyed by the
 datablock itself, not its name: names repeat across linked libraries) into a
-:class:`MaterialRead`: its rtcore shader graph (:mod:`.graph`), the cut-out mask
-Cycles' data passes see (:mod:`.opacity`), its Holdout weight and the notes for
-the export report. Beside it: the node table and Cycles' rules for following
+:class:`MaterialRead`, in one walk of its node tree (:mod:`.reader`): its rtcore
+shader graph (:mod:`.graph`), the cut-out mask Cycles' data passes see
+(:mod:`.opacity`), its Holdout weight and the notes for the export report. Beside it: the node table and Cycles' rules for following
 links (:mod:`.nodes`), the images and the colour-space rule (:mod:`.images`),
 the UV map and colour attributes a material reads (:mod:`.attributes`), and the
 world's and lights' node trees (:mod:`.world`).
@@ -12,60 +12,13 @@ world's and lights' node trees (:mod:`.world`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 from .attributes import corner_colors, default_color_name, uv_layer
-from .graph import surface_graph
-from .nodes import active_output, input_link, node_tree
-from .opacity import AlphaMask, Invisible, VertexAlphaMask, find_alpha_mask, holdout_weight
+from .opacity import AlphaMask, Invisible, VertexAlphaMask
+from .reader import MaterialRead, read_material
 from .world import export_world, light_emission
 
 __all__ = ["AlphaMask", "Invisible", "MaterialRead", "Materials", "VertexAlphaMask", "corner_colors",
            "default_color_name", "export_world", "first_material", "light_emission", "read_material", "uv_layer"]
-
-
-@dataclass
-class MaterialRead:
-    """What one material is for rtcore.
-
-    Attributes
-    ----------
-    name : str
-        Its name in ``rtcore.Scene.materials`` (unique in the export).
-    graph : object
-        Its surface as an rtcore shader graph (None: no closure, black and opaque).
-    mask : AlphaMask, VertexAlphaMask, Invisible or None
-        Where Cycles' data passes see it (None: opaque everywhere).
-    holdout : float or None
-        The Holdout weight of its surface (1: a holdout wherever hit; None: it varies).
-    notes : list of str
-        What is approximated, for the export report (under ``material <name>``).
-    """
-
-    name: str
-    graph: object
-    mask: object = None
-    holdout: float | None = 0.0
-    notes: list[str] = field(default_factory=list)
-
-
-def read_material(material, threshold: float, name: str | None = None, images: dict | None = None) -> MaterialRead:
-    """Read ``material`` (a ``bpy.types.Material``) at the view layer's alpha ``threshold``.
-
-    ``images`` caches the textures read (keyed by image datablock, interpolation and
-    extension) across materials.
-    """
-    name = name if name is not None else material.name
-    notes: list[str] = []
-    graph = surface_graph(material, notes, images if images is not None else {})
-    mask, note = find_alpha_mask(material, threshold, name)
-    if note is not None:
-        notes.append(note)
-    tree = node_tree(material)
-    output = active_output(tree, "OUTPUT_MATERIAL") if tree is not None else None
-    link = input_link(output, "Surface")
-    holdout = 0.0 if link is None else holdout_weight(link.from_node)
-    return MaterialRead(name, graph, mask, holdout, notes)
 
 
 class Materials:

@@ -1,6 +1,7 @@
-"""A Blender material's surface as an rtcore shader graph (:mod:`rtcore.materials`).
+"""A Blender material's shader nodes as rtcore shader graph nodes (:mod:`rtcore.materials`).
 
-:func:`surface_graph` reads the surface Cycles renders: Principled, Diffuse,
+:class:`GraphNodes` makes the graph of the surface Cycles renders, node by node
+as the reader (:mod:`.reader`) walks the tree: Principled, Diffuse,
 Glossy/Metallic, Glass, Transparent, Emission, Holdout (black), Mix Shader and
 Add Shader, whose inputs are constants, Image Texture nodes (through the mesh's
 UV map) or Color Attribute nodes. As Cycles: a material without a node tree is a
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 from ..core import rtcore
 from .images import image_texture
-from .nodes import SHADER_SOCKETS, VOLUME_NODES, active_output, input_link, node_tree, skipped_source
+from .nodes import SHADER_SOCKETS, VOLUME_NODES, input_link, skipped_source
 
 #: Inputs the Whitted model shades with: a link rtcore cannot follow into one of them is noted (the
 #: others are closure parameters kept for a BSDF, and the Alpha the cut-out masks read).
@@ -27,27 +28,6 @@ SHADED_FIELDS = ("base_color", "metallic", "transmission", "ior", "emission", "e
 GRAPH_NODES = {"BSDF_PRINCIPLED": "Principled", "BSDF_DIFFUSE": "Diffuse", "BSDF_GLOSSY": "Glossy",
                "BSDF_METALLIC": "Glossy", "BSDF_GLASS": "Glass", "BSDF_TRANSPARENT": "Transparent",
                "EMISSION": "Emission"}
-
-
-def surface_graph(material, notes: list[str], images: dict):
-    """The rtcore graph of ``material``'s surface (None: no closure), its notes appended to ``notes``."""
-    m = rtcore.materials
-    tree = node_tree(material)
-    if tree is None:
-        return m.Diffuse(m.Constant(tuple(material.diffuse_color[:3])))
-    output = active_output(tree, "OUTPUT_MATERIAL")
-    note_untraced(material, output, notes)
-    link = input_link(output, "Surface")
-    if link is None:
-        skipped = skipped_source(output, "Surface")
-        if skipped is not None:
-            notes.append(f"{skipped.name} ({skipped.bl_idname}) is a node only EEVEE evaluates: Cycles makes no "
-                         "closure of it (a black, opaque surface), and so does rtcore")
-        return None
-    if no_closure(link.from_node):
-        notes.append(f"its Surface is only volume nodes ({link.from_node.name}): Cycles makes no surface closure of "
-                     "them (a black, opaque surface)")
-    return _Reader(notes, images, tuple(material.diffuse_color[:3])).shader(link.from_node)
 
 
 def note_untraced(material, output, notes: list[str]) -> None:
@@ -61,55 +41,31 @@ def note_untraced(material, output, notes: list[str]) -> None:
         notes.append("true displacement is not traced: the undisplaced surface is")
 
 
-def no_closure(node, depth: int = 0) -> bool:
-    """Whether a shader node makes no surface closure: nothing linked, a volume node (Cycles
-    evaluates volume closures only for the Volume socket), or an Add/Mix Shader of such."""
-    if node is None or node.type in VOLUME_NODES:
-        return True
-    if depth > 64 or node.type not in ("REROUTE", "ADD_SHADER", "MIX_SHADER"):
-        return False
-    sockets = {"REROUTE": (0,), "ADD_SHADER": (0, 1), "MIX_SHADER": (1, 2)}[node.type]
-    return all(no_closure(_linked(node, k), depth + 1) for k in sockets)
-
-
-def _linked(node, socket):
-    link = input_link(node, socket)
-    return None if link is None else link.from_node
-
-
 def _socket(node, names):
     return next((node.inputs[n] for n in names if n in node.inputs), None)
 
 
-class _Reader:
-    """One material's nodes into graph nodes, noting what is approximated."""
+class GraphNodes:
+    """One material's shader nodes as graph nodes, noting what is approximated (the reader,
+    :mod:`.reader`, walks the tree and gives each node its shaders' graphs)."""
 
     def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8)):
         self.notes, self.images, self.viewport_color = notes, images, viewport_color
 
-    def shader(self, node, depth: int = 0):
+    def leaf(self, node):
+        """The graph node of a shader node without shader inputs (a BSDF, Emission, Holdout, a volume, ...)."""
         m = rtcore.materials
         kind = node.type
-        if depth > 64:
-            self.notes.append(f"shader tree deeper than 64 nodes at {node.name}: no closure below it")
-            return None
-        if kind == "REROUTE":
-            return self.linked_shader(node, 0, depth)
         if kind in GRAPH_NODES:
             inputs = {field: self.value(node, _socket(node, names), field)
                       for field, names in SHADER_SOCKETS[kind].items() if _socket(node, names) is not None}
             if hasattr(node, "distribution"):  # GGX or MULTI_GGX: whether its lobes preserve energy (rtcore.bsdf)
                 inputs["distribution"] = node.distribution
             return getattr(m, GRAPH_NODES[kind])(**inputs)
-        if kind in ("MIX_SHADER", "ADD_SHADER"):
-            parts = [self.linked_shader(node, k, depth) for k in ((1, 2) if kind == "MIX_SHADER" else (0, 1))]
-            if kind == "ADD_SHADER":
-                return m.Add(*parts)
-            return m.Mix(self.value(node, node.inputs[0], "factor"), *parts)
         if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)
             return None
         if kind == "HOLDOUT":
-            # Cycles' holdout: no light, and alpha cleared (a surface all Holdout: see opacity.holdout_weight)
+            # Cycles' holdout: no light, and alpha cleared (a surface all Holdout: MaterialRead.holdout)
             self.notes.append(f"{node.name}: shaded black (Cycles also clears the alpha where it is a holdout)")
             return None
         if kind == "GROUP" and not any(n.type == "GROUP_OUTPUT" for n in getattr(node.node_tree, "nodes", ())):
@@ -121,15 +77,27 @@ class _Reader:
         self.notes.append(f"shader node {node.name} ({kind}) is not supported: the material's viewport colour used")
         return m.Diffuse(m.Constant(self.viewport_color))
 
-    def linked_shader(self, node, index, depth: int):
-        link = input_link(node, index)
-        if link is None:  # an unlinked shader socket, or one fed by a node Cycles skips: no closure
-            skipped = skipped_source(node, index)
-            if skipped is not None:
-                self.notes.append(f"{skipped.name} ({skipped.bl_idname}) is a node only EEVEE evaluates: Cycles "
-                                  "makes no closure of it (black, opaque), and so does rtcore")
-            return None
-        return self.shader(link.from_node, depth + 1)
+    def mix(self, node, first, second):
+        """A Mix Shader of the graphs ``first`` and ``second`` (its Fac read from ``node``)."""
+        m = rtcore.materials
+        return m.Mix(self.value(node, node.inputs[0], "factor"), first, second)
+
+    @staticmethod
+    def add(first, second):
+        """An Add Shader of the graphs ``first`` and ``second``."""
+        return rtcore.materials.Add(first, second)
+
+    def too_deep(self, node):
+        """No graph below a node deeper than the reader follows (noted)."""
+        self.notes.append(f"shader tree deeper than 64 nodes at {node.name}: no closure below it")
+        return None
+
+    def skipped(self, node, index) -> None:
+        """Note the node only EEVEE evaluates that feeds shader socket ``index`` of ``node``, if one does."""
+        skipped = skipped_source(node, index)
+        if skipped is not None:
+            self.notes.append(f"{skipped.name} ({skipped.bl_idname}) is a node only EEVEE evaluates: Cycles "
+                              "makes no closure of it (black, opaque), and so does rtcore")
 
     def value(self, node, socket, field: str):
         """A graph input for ``socket``: constant, image, colour attribute (else its own value)."""

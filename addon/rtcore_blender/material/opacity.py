@@ -6,12 +6,14 @@ Principled BSDF's Alpha input, also inside Add Shaders; the image's Alpha or
 Color, possibly through a Separate Color and Math Multiplies by constants, as
 the glTF importer builds) is transparent where the opacity is below the
 view layer's ``pass_alpha_threshold``. Cycles sums the transparency of the
-surface's closures (:func:`transparency`; a volume node in the Surface socket
-makes none, nor does a node only EEVEE evaluates: Cycles drops it). Cycles'
-Depth, IndexOB and Normal see through there. :func:`find_alpha_mask` says where
-(an :class:`AlphaMask` of an image's texels, a :class:`VertexAlphaMask` of a
-colour attribute, :class:`Invisible`, or opaque); the exporter cuts the geometry
-(:mod:`..cutout`). :func:`holdout_weight` is the Holdout weight Cycles sums.
+surface's closures (a volume node in the Surface socket makes none, nor does a
+node only EEVEE evaluates: Cycles drops it), and their Holdout weights: the
+reader (:mod:`.reader`) walks the tree once and combines them node by node with
+the rules here (:func:`own_transparency`, :func:`mix_transparency`, ...,
+:func:`mix_holdout`). Cycles' Depth, IndexOB and Normal see through there.
+:func:`alpha_mask` says where (an :class:`AlphaMask` of an image's texels, a
+:class:`VertexAlphaMask` of a colour attribute, :class:`Invisible`, or opaque);
+the exporter cuts the geometry (:mod:`..cutout`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from numpy.typing import NDArray
 
 from ..cutout import bilinear_upsample
 from .images import colour_space, colour_value, has_pixels, pixels_of
-from .nodes import VOLUME_NODES, active_output, input_link, linked_node, node_tree
+from .nodes import VOLUME_NODES, input_link, linked_node
 
 #: A Linear (or Cubic) texture is cut where its bilinearly interpolated opacity crosses the
 #: threshold: the mask is resampled finer, up to this many texels along its long side ...
@@ -118,11 +120,13 @@ class Transparency:
     note: str | None = None
 
 
-def find_alpha_mask(material, threshold: float, name: str | None = None) -> tuple[AlphaMask | VertexAlphaMask | Invisible | None, str | None]:
-    """The material's alpha mask, and a note when its transparency cannot be followed.
+def alpha_mask(name: str, output, shader, found: Transparency, threshold: float) -> tuple[AlphaMask | VertexAlphaMask | Invisible | None, str | None]:
+    """The alpha mask of a material whose Material Output is ``output`` and whose Surface is
+    fed by ``shader`` (a node, or None), of transparency ``found`` (the reader's, summed over the
+    surface's closures), and a note when its transparency cannot be followed.
 
-    The surface's opacity is ``1 − transparency`` (:func:`transparency`), where Cycles' data
-    passes see the surface when it reaches ``threshold``.
+    The surface's opacity is ``1 − transparency``, where Cycles' data passes see the surface
+    when it reaches ``threshold``.
 
     Returns
     -------
@@ -132,9 +136,6 @@ def find_alpha_mask(material, threshold: float, name: str | None = None) -> tupl
         or cannot trace (a volume with no surface); None when it is opaque (or transparent in a
         way rtcore does not follow: the note says how).
     """
-    tree = node_tree(material) if material is not None else None
-    output = active_output(tree, "OUTPUT_MATERIAL") if tree is not None else None
-    shader = linked_node(output, "Surface")
     if shader is None:
         if linked_node(output, "Volume") is not None:
             return Invisible("a volume with no surface shader: volumes cannot be traced by rtcore "
@@ -142,32 +143,37 @@ def find_alpha_mask(material, threshold: float, name: str | None = None) -> tupl
         return None, None
     if shader.type == "BSDF_TRANSPARENT":
         return Invisible("its material is a Transparent BSDF: Cycles' data passes see through it"), None
-    found = transparency(shader)
     if found.note is not None:
         return None, found.note
     if found.link is None or found.scale == 0.0:
         return _constant_mask(found, threshold)
-    return _linked_mask(name if name is not None else material.name, found, threshold)
+    return _linked_mask(name, found, threshold)
 
 
-def transparency(node, depth: int = 0) -> Transparency:
-    """The transparency of a shader node's closures (see :class:`Transparency`)."""
-    if node is None or node.type in VOLUME_NODES:
-        return Transparency()  # an unlinked shader socket, or a volume: no surface closure
-    if depth > 64:
-        return Transparency(note=f"shader tree deeper than 64 nodes at {node.name}: traced opaque")
-    kind = node.type
-    if kind == "REROUTE":
-        return transparency(linked_node(node, 0), depth + 1)
-    if kind == "BSDF_TRANSPARENT":
+# -- one shader node's transparency and Holdout weight, from its closures' (the reader walks) --
+
+
+def too_deep_transparency(node) -> Transparency:
+    """The transparency of a node deeper than the reader follows (a volume still makes none)."""
+    if node.type in VOLUME_NODES:
+        return Transparency()
+    return Transparency(note=f"shader tree deeper than 64 nodes at {node.name}: traced opaque")
+
+
+def own_transparency(node) -> Transparency:
+    """The transparency of a shader node that has no shader inputs: a Transparent BSDF is
+    transparent, a Principled BSDF by ``1 − Alpha``; any other BSDF, emission, holdout or
+    volume is opaque (a volume in the Surface makes no surface closure)."""
+    if node.type == "BSDF_TRANSPARENT":
         return Transparency(1.0)
-    if kind == "BSDF_PRINCIPLED" and "Alpha" in node.inputs:
+    if node.type == "BSDF_PRINCIPLED" and "Alpha" in node.inputs:
         return _principled_transparency(node)
-    if kind == "ADD_SHADER":
-        return _add_transparency(node, depth)
-    if kind == "MIX_SHADER":
-        return _mix_transparency(node, depth)
-    return Transparency()  # any other BSDF, emission, holdout: opaque
+    return Transparency()
+
+
+def own_holdout(node) -> float:
+    """The Holdout weight of a shader node that has no shader inputs: 1 for a Holdout."""
+    return 1.0 if node.type == "HOLDOUT" else 0.0
 
 
 def _principled_transparency(node) -> Transparency:
@@ -178,9 +184,8 @@ def _principled_transparency(node) -> Transparency:
     return Transparency(1.0 - min(max(float(node.inputs["Alpha"].default_value), 0.0), 1.0))
 
 
-def _add_transparency(node, depth: int) -> Transparency:
+def add_transparency(node, first: Transparency, second: Transparency) -> Transparency:
     """An Add Shader sums its closures' transparencies: followed while at most one of them varies."""
-    first, second = (transparency(linked_node(node, k), depth + 1) for k in (0, 1))
     for part in (first, second):
         if part.note is not None:
             return part
@@ -191,17 +196,16 @@ def _add_transparency(node, depth: int) -> Transparency:
     return Transparency(first.offset + second.offset, varying.scale, varying.link)
 
 
-def _mix_transparency(node, depth: int) -> Transparency:
+def mix_transparency(node, first: Transparency, second: Transparency) -> Transparency:
     """A Mix Shader blends its closures' transparencies, ``(1 − Fac)·first + Fac·second``
     (Fac clamped to [0, 1]): followed when Fac is constant and at most one side varies, or
     when Fac varies and both sides are constant."""
-    first, second = (transparency(linked_node(node, k), depth + 1) for k in (1, 2))
     for part in (first, second):
         if part.note is not None:
             return part
     fac_link = input_link(node, 0)
     if fac_link is None:
-        fac = min(max(float(node.inputs[0].default_value), 0.0), 1.0)
+        fac = _constant_fac(node)
         if first.link is not None and second.link is not None:
             return Transparency(note=f"opacity of {node.name} (Mix Shader) mixes two textured transparencies: "
                                      "not followed, traced opaque")
@@ -215,41 +219,25 @@ def _mix_transparency(node, depth: int) -> Transparency:
     return Transparency(first.offset, second.offset - first.offset, fac_link)
 
 
-def holdout_weight(node, depth: int = 0) -> float | None:
-    """The Holdout weight a shader node's closure carries (Cycles sums it over the closures:
-    1 for a Holdout, mixed by a constant Fac, added by an Add Shader), or None when it
-    depends on a linked Fac (varies over the surface) or the tree is too deep to follow."""
-    if node is None:
-        return 0.0  # an unlinked shader socket: no closure
-    if depth > 64:
+def add_holdout(first: float | None, second: float | None) -> float | None:
+    """An Add Shader sums its closures' Holdout weights (None: one of them varies)."""
+    return None if None in (first, second) else first + second
+
+
+def mix_holdout(node, first: float | None, second: float | None) -> float | None:
+    """A Mix Shader blends its closures' Holdout weights by a constant Fac (None: it varies,
+    by a linked Fac or a varying side)."""
+    if None in (first, second) or first == second:
+        return None if None in (first, second) else first
+    if input_link(node, 0) is not None:
         return None
-    kind = node.type
-    if kind == "HOLDOUT":
-        return 1.0
-    if kind == "REROUTE":
-        return holdout_weight(linked_node(node, 0), depth + 1)
-    if kind == "ADD_SHADER":
-        parts = [holdout_weight(linked_node(node, k), depth + 1) for k in (0, 1)]
-        return None if None in parts else parts[0] + parts[1]
-    if kind == "MIX_SHADER":
-        parts = [holdout_weight(linked_node(node, k), depth + 1) for k in (1, 2)]
-        if None in parts or parts[0] == parts[1]:
-            return None if None in parts else parts[0]
-        if input_link(node, 0) is not None:
-            return None
-        fac = min(max(float(node.inputs[0].default_value), 0.0), 1.0)  # Cycles clamps it
-        return (1.0 - fac) * parts[0] + fac * parts[1]
-    return 0.0
+    fac = _constant_fac(node)
+    return (1.0 - fac) * first + fac * second
 
 
-def is_holdout(material) -> bool:
-    """Whether ``material``'s surface is a Holdout wherever it is hit (its Holdout weight is
-    exactly 1: Cycles then writes the background to the data passes, as for a holdout object).
-    A partial or texture-driven holdout is not: Cycles writes the surface's data there."""
-    tree = node_tree(material) if material is not None else None
-    output = active_output(tree, "OUTPUT_MATERIAL") if tree is not None else None
-    shader = linked_node(output, "Surface")
-    return shader is not None and holdout_weight(shader) == 1.0
+def _constant_fac(node) -> float:
+    """A Mix Shader's unlinked Fac, clamped to [0, 1] as Cycles does."""
+    return min(max(float(node.inputs[0].default_value), 0.0), 1.0)
 
 
 def _linked_mask(name: str, found: Transparency, threshold: float) -> tuple[AlphaMask | None, str | None]:
