@@ -66,16 +66,23 @@ def _c(value):
     return field(default_factory=lambda: Constant(value))
 
 
+#: Blender's default IOR of the Principled and Glass BSDFs (4.0 to 5.x; 3.x had 1.45; measured
+#: bpy 4.5.18 and 5.3). The Refraction BSDF's stays 1.45 (not read by rtcore).
+DEFAULT_IOR = 1.5
+
+
 @dataclass(frozen=True)
 class Principled:
-    """Principled BSDF: every input Blender's (defaults Blender's), those the Whitted
-    model does not use yet kept for a BSDF that does (:class:`Surface`)."""
+    """Principled BSDF: every input Blender's (defaults Blender's 4.x/5.x), those the Whitted
+    model does not use yet kept for a BSDF that does (:class:`Surface`). The one owner of
+    the node's inputs and their defaults: :class:`rtcore.bsdf.PrincipledInputs` takes them
+    from here (their widths: :data:`PRINCIPLED_WIDTHS`)."""
 
     base_color: object = _c((0.8, 0.8, 0.8))
     metallic: object = _c(0.0)
     roughness: object = _c(0.5)
     transmission: object = _c(0.0)
-    ior: object = _c(1.45)
+    ior: object = _c(DEFAULT_IOR)
     emission: object = _c((0.0, 0.0, 0.0))
     emission_strength: object = _c(0.0)
     alpha: object = _c(1.0)
@@ -92,7 +99,7 @@ class Principled:
     distribution: str = "MULTI_GGX"
 
 
-def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=1.45,
+def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=DEFAULT_IOR,
              emission=(0.0, 0.0, 0.0), emission_strength=0.0, **inputs) -> Principled:
     """A plain material: a :class:`Principled` BSDF of constants (the graph every material is).
 
@@ -132,7 +139,7 @@ class Glossy:
 @dataclass(frozen=True)
 class Glass:
     color: object = _c((1.0, 1.0, 1.0))
-    ior: object = _c(1.45)
+    ior: object = _c(DEFAULT_IOR)
     roughness: object = _c(0.0)
     distribution: str = "MULTI_GGX"
 
@@ -213,7 +220,7 @@ PARAMETERS = ("roughness", "metallic", "specular_ior_level", "specular_tint", "c
 
 #: The value of every field where a hit has no closure (:meth:`Surface.zeros`): a colour or a number.
 EMPTY = {"diffuse": (0.0,) * 3, "mirror": (0.0,) * 3, "transmission": 0.0, "emission": (0.0,) * 3,
-         "transparent": (0.0,) * 3, "base_color": (0.0,) * 3, "weight": 0.0, "tint": (1.0,) * 3, "ior": 1.45,
+         "transparent": (0.0,) * 3, "base_color": (0.0,) * 3, "weight": 0.0, "tint": (1.0,) * 3, "ior": DEFAULT_IOR,
          "reflect_tint": (1.0,) * 3, "roughness": 0.0, "metallic": 0.0, "alpha": 1.0, "specular_ior_level": 0.0,
          "specular_tint": (1.0,) * 3, "coat_weight": 0.0, "coat_roughness": 0.03, "coat_ior": 1.5,
          "coat_tint": (1.0,) * 3, "sheen_weight": 0.0, "sheen_roughness": 0.5, "sheen_tint": (1.0,) * 3}

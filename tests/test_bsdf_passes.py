@@ -33,7 +33,7 @@ def test_default_principled_diffcol_and_glosscol_are_the_layered_closures():
     out = render(scene, camera, passes=("diffcol", "glosscol", "position", "index"))
     hit, mu = view_cosines(out, camera)
     assert hit.sum() > 300
-    want = bsdf.principled(bsdf.PrincipledInputs(len(mu), base_color=(0.7, 0.4, 0.2), roughness=0.35, ior=1.45), mu)
+    want = bsdf.principled(bsdf.PrincipledInputs(len(mu), base_color=(0.7, 0.4, 0.2), roughness=0.35), mu)
     np.testing.assert_allclose(out["diffcol"][hit], want.diffuse_color, atol=1e-6)
     np.testing.assert_allclose(out["glosscol"][hit], want.glossy_color, atol=1e-6)
     # The dielectric layer darkens the diffuse (most at grazing angles) and shows in GlossCol

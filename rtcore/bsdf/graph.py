@@ -14,11 +14,9 @@ from .. import materials
 from . import closures as c
 from .principled import PrincipledInputs, principled
 
-#: Principled inputs read from the graph node: (attribute, width)
-_PRINCIPLED = {"base_color": 3, "metallic": 1, "roughness": 1, "ior": 1, "alpha": 1, "subsurface_weight": 1,
-               "specular_ior_level": 1, "specular_tint": 3, "anisotropic": 1, "transmission": 1,
-               "coat_weight": 1, "coat_roughness": 1, "coat_ior": 1, "coat_tint": 3, "sheen_weight": 1,
-               "sheen_tint": 3, "sheen_roughness": 1}
+#: Principled inputs read from the graph node as they are: (attribute, width) (the emission is its colour
+#: times its strength)
+_PRINCIPLED = {k: w for k, w in materials.PRINCIPLED_WIDTHS.items() if k not in ("emission", "emission_strength")}
 
 
 def _input(node, name, ctx, width, default=None):

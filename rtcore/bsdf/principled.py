@@ -26,18 +26,18 @@ integrated here: sheen is listed as a lobe but does not attenuate the layers bel
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import materials
 from . import energy, fresnel
 from .closures import MULTISCATTER, Closures, Lobe
 
 #: what this model does not do as Cycles does (the exporter's report names it)
 APPROXIMATED = {"sheen": "the sheen layer's albedo does not attenuate the layers under it"}
 
-_WHITE = (1.0, 1.0, 1.0)
 #: Cycles' CLOSURE_WEIGHT_CUTOFF: lighter layers are not made
 CUTOFF = 1e-5
 #: From this Blender version the coat attenuates the layers under it by its albedo estimate
@@ -46,44 +46,58 @@ CUTOFF = 1e-5
 COAT_LAYERING_UNDARKENED = (5, 0)
 
 
+#: Inputs of the node that the graph's Principled does not carry yet (numbers, with Blender's defaults).
+UNGRAPHED = {"subsurface_weight": 0.0, "anisotropic": 0.0}
+
+#: The graph's Principled of default inputs: the one owner of the node's defaults (Blender's).
+_DEFAULTS = materials.Principled()
+
+
 @dataclass
 class PrincipledInputs:
-    """The node's inputs at N hits: floats (N,) and colours (N, 3), Blender's defaults."""
+    """The node's inputs at N hits: floats (N,) and colours (N, 3). An input not given (None)
+    takes the node's default, which :class:`rtcore.materials.Principled` owns (widths:
+    :data:`rtcore.materials.PRINCIPLED_WIDTHS`); ``emission`` is the colour times the strength."""
 
     n: int
     base_color: NDArray = None
-    metallic: NDArray = 0.0
-    roughness: NDArray = 0.5
-    ior: NDArray = 1.5
-    alpha: NDArray = 1.0
-    subsurface_weight: NDArray = 0.0
-    specular_ior_level: NDArray = 0.5
-    specular_tint: NDArray = _WHITE
-    anisotropic: NDArray = 0.0
-    transmission: NDArray = 0.0
-    coat_weight: NDArray = 0.0
-    coat_roughness: NDArray = 0.03
-    coat_ior: NDArray = 1.5
-    coat_tint: NDArray = _WHITE
-    sheen_weight: NDArray = 0.0
-    sheen_tint: NDArray = _WHITE
-    sheen_roughness: NDArray = 0.5
-    emission: NDArray = (0.0, 0.0, 0.0)   # colour times strength
-    distribution: str = "MULTI_GGX"
+    metallic: NDArray = None
+    roughness: NDArray = None
+    ior: NDArray = None
+    alpha: NDArray = None
+    subsurface_weight: NDArray = UNGRAPHED["subsurface_weight"]
+    specular_ior_level: NDArray = None
+    specular_tint: NDArray = None
+    anisotropic: NDArray = UNGRAPHED["anisotropic"]
+    transmission: NDArray = None
+    coat_weight: NDArray = None
+    coat_roughness: NDArray = None
+    coat_ior: NDArray = None
+    coat_tint: NDArray = None
+    sheen_weight: NDArray = None
+    sheen_tint: NDArray = None
+    sheen_roughness: NDArray = None
+    emission: NDArray = None
+    distribution: str = _DEFAULTS.distribution
     #: the Blender (Cycles) version whose layering to follow (:data:`COAT_LAYERING_UNDARKENED`)
     version: tuple = (5, 3)
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.base_color is None:
-            self.base_color = (0.8, 0.8, 0.8)
-        for name, default in self.__dataclass_fields__.items():
-            value = getattr(self, name)
-            if name in ("n", "distribution", "version", "extra"):
+        for f in fields(self):
+            if f.name in ("n", "distribution", "version", "extra"):
                 continue
-            colour = isinstance(default.default, tuple) or name == "base_color"
-            shape = (self.n, 3) if colour else (self.n,)
-            setattr(self, name, np.broadcast_to(np.asarray(value, dtype=np.float64), shape).astype(np.float64))
+            value = getattr(self, f.name)
+            value = _default(f.name) if value is None else value
+            shape = (self.n, 3) if materials.PRINCIPLED_WIDTHS.get(f.name) == 3 else (self.n,)
+            setattr(self, f.name, np.broadcast_to(np.asarray(value, dtype=np.float64), shape).astype(np.float64))
+
+
+def _default(name: str):
+    """The node's default of input ``name`` (a number or a colour)."""
+    if name == "emission":
+        return np.asarray(_DEFAULTS.emission.value) * _DEFAULTS.emission_strength.value
+    return getattr(_DEFAULTS, name).value
 
 
 def principled(p: PrincipledInputs, mu: NDArray, backfacing: NDArray | None = None) -> Closures:
