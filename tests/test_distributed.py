@@ -27,10 +27,10 @@ pytest.importorskip("distributed")
 from rtcore import Camera, Mesh, Plane, Scene, Sphere, render, scenefile  # noqa: E402
 from rtcore import distributed as rd  # noqa: E402
 from rtcore.distributed import run as run_module  # noqa: E402
-from rtcore.distributed import tasks  # noqa: E402
 from rtcore.distributed.cluster import LOCAL_SCHEDULER  # noqa: E402
 from rtcore.io.images import passes_for, read_exr, read_png, write_passes  # noqa: E402
 from rtcore.scenefile import SceneFileError  # noqa: E402
+from tests.distributed_hooks import FrameHooks, command  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAMES = list(range(1, 9))
@@ -222,7 +222,8 @@ def _stop(process: subprocess.Popen) -> None:
 def external_cluster(tmp_path):
     """A ``dask scheduler`` and two ``dask worker`` processes (nanny, one thread
     each) on loopback, as docs/distributed.md starts them; the workers hold
-    frame 3 after its first tile on its first attempt (test hook)."""
+    frame 3 after its first tile on its first attempt (test hook: a worker plugin, which the
+    workers import from this repository)."""
     distributed = pytest.importorskip("distributed")
     file = tmp_path / "scheduler.json"
     hold = tmp_path / "hold"
@@ -230,16 +231,17 @@ def external_cluster(tmp_path):
     log = open(tmp_path / "dask.log", "wb")
     processes = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
                        file, log=log)]
-    hooks = {tasks.HOLD_FRAME_ENV: "3", tasks.HOLD_DIR_ENV: str(hold)}
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)
     try:
         deadline = time.monotonic() + RUN_SECONDS
         while not file.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
         for k in range(2):
             processes.append(_dask("worker", "--scheduler-file", file, "--nthreads", "1", "--nworkers", "1",
-                                   "--no-dashboard", "--name", f"w{k}", env=hooks, log=log))
+                                   "--no-dashboard", "--name", f"w{k}", env={"PYTHONPATH": path}, log=log))
         client = distributed.Client(scheduler_file=str(file), timeout="60s")
         client.wait_for_workers(2, timeout=RUN_SECONDS)
+        FrameHooks(hold="3", hold_dir=hold).register(client)
         yield client, hold
         client.close()
     finally:
@@ -304,8 +306,9 @@ def test_scheduler_option_renders_on_the_external_cluster(animation, tmp_path, e
 
 def test_poison_frame_is_reported_and_the_others_written(animation, tmp_path):
     pattern, reference = animation
-    done = rtcore("render", pattern, "-o", tmp_path / "f_####.exr", "--frames", "1-8", "--cluster", "local:2",
-                  env={tasks.KILL_FRAME_ENV: "3"})
+    argv, env = command("render", pattern, "-o", tmp_path / "f_####.exr", "--frames", "1-8", "--cluster", "local:2",
+                        kill="3")
+    done = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, env=env, timeout=RUN_SECONDS)
     assert done.returncode == 1, done.stderr
     line = one_error_line(done.stderr)
     assert "1 of 8 frame(s) failed: frame 3: its task killed" in line and "KilledWorker" in line, line
@@ -317,10 +320,10 @@ def test_poison_frame_is_reported_and_the_others_written(animation, tmp_path):
     assert_frames_equal_serial(tmp_path, reference, others)
 
 
-def test_a_chunk_that_kills_its_workers_is_retried_frame_by_frame(animation, tmp_path, monkeypatch):
+def test_a_chunk_that_kills_its_workers_is_retried_frame_by_frame(animation, tmp_path):
     _, reference = animation
-    monkeypatch.setenv(tasks.KILL_FRAME_ENV, "6")  # the local cluster's workers inherit it
     with rd.connect(cluster="local:2") as client:
+        FrameHooks(kill="6").register(client)
         report = rd.render_frames(MovingBall(), FRAMES, tmp_path / "f_####.exr", client, chunk=4)
     assert list(report.failed) == [6] and "KilledWorker" in report.failed[6]
     # Frames 5-8 failed together first, then one by one: only 6 failed again. (An innocent frame
@@ -331,18 +334,18 @@ def test_a_chunk_that_kills_its_workers_is_retried_frame_by_frame(animation, tmp
     assert_frames_equal_serial(tmp_path, reference, others)
 
 
-def test_an_innocent_frame_that_shares_a_dying_worker_is_not_blamed(animation, tmp_path, monkeypatch):
+def test_an_innocent_frame_that_shares_a_dying_worker_is_not_blamed(animation, tmp_path):
     # One worker, two threads: frame 6 kills the worker every time with whatever frame runs beside
     # it, so Dask counts the neighbour's deaths too; only the frame that kills its worker alone fails.
     distributed = pytest.importorskip("distributed")
     import dask
 
     _, reference = animation
-    monkeypatch.setenv(tasks.KILL_FRAME_ENV, "6")
     frames = FRAMES
     with dask.config.set(LOCAL_SCHEDULER):
         with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=":0",
                                       silence_logs=50) as local, distributed.Client(local) as client:
+            FrameHooks(kill="6").register(client)
             report = rd.render_frames(MovingBall(), frames, tmp_path / "f_####.exr", client, chunk=1)
     assert list(report.failed) == [6] and "KilledWorker" in report.failed[6]
     others = [f for f in frames if f != 6]
@@ -388,11 +391,10 @@ def test_ctrl_c_then_resume_is_identical_to_serial(animation, tmp_path):
     out, hold = tmp_path / "out", tmp_path / "hold"
     out.mkdir()
     hold.mkdir()
-    command = [sys.executable, "-m", "rtcore", "render", str(pattern), "-o", str(out / "f_####.exr"), "--frames",
-               "1-8", "--cluster", "local:2"]
     # Frame 5 stops after its first tile: Ctrl-C comes while it is being rendered
-    env = {**os.environ, tasks.HOLD_FRAME_ENV: "5", tasks.HOLD_DIR_ENV: str(hold)}
-    process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    argv, env = command("render", pattern, "-o", out / "f_####.exr", "--frames", "1-8", "--cluster", "local:2",
+                        hold="5", hold_dir=hold)
+    process = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)
     deadline = time.monotonic() + RUN_SECONDS
     while not (hold / "frame-5").exists() and time.monotonic() < deadline and process.poll() is None:

@@ -1,6 +1,5 @@
 """Worker side of a distributed render: the tasks a client submits, the cache
-of opened inputs (by content hash), the encoding of what a task returns, and
-the test hooks.
+of opened inputs (by content hash) and the encoding of what a task returns.
 
 A task traces in ONE process (``workers=1``): a Dask worker is a daemon
 process, which may not start the process pool of ``rtcore.render``; the
@@ -11,9 +10,7 @@ from __future__ import annotations
 
 import io
 import os
-import signal
 import tempfile
-import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,17 +24,6 @@ from .sources import Source
 
 #: Render options a client may give, overriding an input's own (a scene file's ``render`` block).
 RENDER_OPTIONS = ("passes", "tile_size", *options.TRACE_FIELDS)
-
-#: Test hooks, read by the worker when a frame starts: SIGKILL the worker on these frames
-#: (every attempt), e.g. ``3`` or ``3,5``.
-KILL_FRAME_ENV = "RTCORE_TEST_KILL_FRAME"
-#: ... and on the first attempt of this frame, stop after its first tile until killed, having
-#: written the worker's pid to ``$RTCORE_TEST_HOLD_DIR/frame-N`` (a worker busy mid-frame).
-HOLD_FRAME_ENV = "RTCORE_TEST_HOLD_FRAME"
-HOLD_DIR_ENV = "RTCORE_TEST_HOLD_DIR"
-#: How long a held frame waits to be killed before it carries on.
-HOLD_SECONDS = 120.0
-
 
 @dataclass(frozen=True)
 class Job:
@@ -152,11 +138,10 @@ def render_frames_task(source: Source, key: str, payload, frames: list, job: Job
     check_versions(source, job.versions)
     out = []
     for frame in frames:
-        _kill_hook(frame)
         scene, camera, input_options = frame_scene(source, key, payload, frame)
         passes, trace, tile_size = render_settings(job, input_options)
         images = render(scene, camera, passes, options=trace, workers=1, tile_size=tile_size, mode=job.mode,
-                        samples=job.samples, max_depth=job.max_depth, progress=_hold_hook(frame))
+                        samples=job.samples, max_depth=job.max_depth)
         opened = opened_input(source, key, payload)
         settings = source.output_settings(opened)
         out.append((frame, encode_image(images, job.suffix, source, settings), source.report(opened)))
@@ -230,45 +215,3 @@ def hold(payload):
     """The task that holds an input's payload on the cluster (its dependents
     fetch it once per worker; a lost copy is recomputed from the task itself)."""
     return payload
-
-
-# -- test hooks ---------------------------------------------------------------------------
-
-
-def _frames_in(variable: str) -> set[str]:
-    return {part.strip() for part in os.environ.get(variable, "").split(",") if part.strip()}
-
-
-#: Seconds a poison frame (test hook) works before it kills its worker: a crash mid-frame. (Dask's
-#: nanny does not restart a worker killed while it is still starting, which an instant kill can hit.)
-POISON_SECONDS = 1.0
-
-
-def _kill_hook(frame) -> None:
-    """SIGKILL this worker if ``frame`` is listed in :data:`KILL_FRAME_ENV` (a poison frame)."""
-    if str(frame) in _frames_in(KILL_FRAME_ENV):
-        time.sleep(POISON_SECONDS)
-        os.kill(os.getpid(), signal.SIGKILL)
-
-
-def _hold_hook(frame):
-    """A render progress callback that, on the first attempt of the frame in
-    :data:`HOLD_FRAME_ENV`, announces this worker and waits after the first tile."""
-    folder = os.environ.get(HOLD_DIR_ENV)
-    if not folder or str(frame) not in _frames_in(HOLD_FRAME_ENV):
-        return None
-
-    def progress(done, total, tile, result):
-        if done != 1:
-            return
-        try:  # only the first attempt claims the marker
-            fd = os.open(Path(folder, f"frame-{frame}"), os.O_WRONLY | os.O_CREAT | os.O_EXCL)
-        except FileExistsError:
-            return
-        os.write(fd, str(os.getpid()).encode())
-        os.close(fd)
-        deadline = time.monotonic() + HOLD_SECONDS
-        while time.monotonic() < deadline:
-            time.sleep(0.05)
-
-    return progress
