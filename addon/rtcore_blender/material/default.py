@@ -29,6 +29,6 @@ def default_surface_graph(version: tuple):
     where it is the core's default (a grey Diffuse, Blender before 5.0)."""
     if version < (5, 0, 0):
         return None
-    # Blender's default Principled BSDF node, input by input (base 0.8, roughness 0.5, IOR 1.5,
-    # Specular IOR Level 0.5, the rest off)
-    return rtcore.Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, ior=1.5)
+    # Blender's default Principled BSDF node (rtcore.materials.Principled owns its defaults: base 0.8,
+    # roughness 0.5, IOR 1.5, Specular IOR Level 0.5, the rest off)
+    return rtcore.materials.Principled()
