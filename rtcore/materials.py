@@ -67,7 +67,7 @@ def _c(value):
 
 
 #: Blender's default IOR of the Principled and Glass BSDFs (4.0 to 5.x; 3.x had 1.45; measured
-#: bpy 4.5.18 and 5.3). The Refraction BSDF's stays 1.45 (not read by rtcore).
+#: bpy 4.5.18 and 5.3.1). The Refraction BSDF's stays 1.45 (not read by rtcore).
 DEFAULT_IOR = 1.5
 
 
@@ -83,7 +83,7 @@ class Principled:
     roughness: object = _c(0.5)
     transmission: object = _c(0.0)
     ior: object = _c(DEFAULT_IOR)
-    emission: object = _c((0.0, 0.0, 0.0))
+    emission: object = _c((1.0, 1.0, 1.0))  # Blender's Emission Color (times a Strength of 0)
     emission_strength: object = _c(0.0)
     alpha: object = _c(1.0)
     specular_ior_level: object = _c(0.5)
@@ -100,7 +100,7 @@ class Principled:
 
 
 def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=DEFAULT_IOR,
-             emission=(0.0, 0.0, 0.0), emission_strength=0.0, **inputs) -> Principled:
+             emission=(1.0, 1.0, 1.0), emission_strength=0.0, **inputs) -> Principled:
     """A plain material: a :class:`Principled` BSDF of constants (the graph every material is).
 
     Keyword arguments are the Principled's inputs (numbers or colours), e.g.

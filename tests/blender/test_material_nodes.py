@@ -169,3 +169,24 @@ def test_the_reader_walks_a_node_tree_once_for_graph_mask_holdout_and_notes(fres
                                                            "supported"]
     # At a threshold above the opacity, the data passes see through it
     assert "constant opacity 0.75" in reader.read_material(mat, 0.9).mask.reason
+
+
+@pytest.mark.blender
+def test_the_graphs_defaults_are_those_of_blenders_new_nodes(fresh_scene, addon):
+    # rtcore.materials owns the Principled's (and Glass's) defaults: a new node of the running Blender
+    # reads as the graph node of no arguments (the IOR was 1.45, Blender 3.x's, until issue 19)
+    bpy = pytest.importorskip("bpy")
+    import dataclasses
+
+    graph = importlib.import_module(f"{addon.__name__}.material.graph")
+    m = importlib.import_module(f"{addon.__name__}.core").rtcore.materials
+    tree = bpy.data.node_groups.new("Defaults", "ShaderNodeTree")
+    for kind, default in (("ShaderNodeBsdfPrincipled", m.Principled()), ("ShaderNodeBsdfGlass", m.Glass())):
+        read = graph.GraphNodes([], {}).leaf(tree.nodes.new(kind))
+        for field in dataclasses.fields(default):
+            got, want = getattr(read, field.name), getattr(default, field.name)
+            if isinstance(want, str):
+                assert got == want, (kind, field.name)
+            else:
+                assert np.allclose(got.value, want.value, atol=1e-6), (kind, field.name, got.value, want.value)
+    assert m.Principled().ior.value == m.Glass().ior.value == 1.5
