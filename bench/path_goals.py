@@ -132,13 +132,16 @@ def main(argv=None) -> int:
     def log(message):
         print(message, flush=True)
 
-    rows = [measure_scene(name, args.samples, args.cycles_samples, args.scale, log) for name in args.scenes]
-    rows = _with_earlier_rows(args.json, rows, (args.samples, args.cycles_samples, args.scale))
-    report = {"samples": args.samples, "cycles_samples": args.cycles_samples, "scale": args.scale, "rows": rows,
-              "date": time.strftime("%d %b %Y", time.gmtime()), "load": os.getloadavg()[0]}
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
-    write_markdown(args.md, markdown(report))
+    settings = (args.samples, args.cycles_samples, args.scale)
+    for name in args.scenes:  # each scene's row written as soon as it is measured (runs can be stopped)
+        rows = _with_earlier_rows(args.json, [measure_scene(name, *settings, log)], settings)
+        report = {"samples": args.samples, "cycles_samples": args.cycles_samples, "scale": args.scale, "rows": rows,
+                  "date": time.strftime("%d %b %Y", time.gmtime()), "load": os.getloadavg()[0]}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        partial = args.json.with_suffix(".partial")
+        partial.write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
+        os.replace(partial, args.json)
+        write_markdown(args.md, markdown(report))
     return 0
 
 
