@@ -18,6 +18,7 @@ so, and the others go on.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import time
@@ -90,6 +91,51 @@ TRACE_NOTE = ("rtcore is a Whitted tracer (direct light, mirror and refraction, 
               "Cycles' bounce light is what differs.")
 
 
+def render_row(path: Path, args) -> str:
+    """Render ``path`` with both engines into ``args.out/NAME.png``; its table row (or why it failed)."""
+    name = path.stem
+    work = args.out / f".{name}"
+    work.mkdir(parents=True, exist_ok=True)
+    try:
+        t_rt = render_rtcore(path, work / "rtcore.png", args.width, args.samples, args.mode)
+        t_cy = render_cycles(path, work / "cycles.png", args.width, args.cycles_samples)
+        side_by_side(work / "rtcore.png", work / "cycles.png", args.out / f"{name}.png")
+        return f"| {name} | ![{name}](pictures/{name}.png) | {t_rt:.1f} s | {t_cy:.1f} s |"
+    except subprocess.CalledProcessError as exc:
+        reason = (exc.stderr or "").strip().splitlines()[-1:] or [f"status {exc.returncode}"]
+        return f"| {name} | failed: {reason[0]} | | |"
+    finally:
+        for p in work.glob("*"):
+            p.unlink()
+        work.rmdir()
+
+
+def header(args) -> str:
+    """The page above the table (what was run, and what the pictures show)."""
+    return (f"# rtcore {args.mode} | Cycles\n\nLeft: `rtcore render X.blend --mode {args.mode} --samples "
+            f"{args.samples}`; right: Cycles, {args.cycles_samples} samples, no denoising; {args.width} px wide, "
+            "the file's colour management and Light Paths bounces, wall times on a shared machine, made by "
+            f"`blend/side_by_side.py{' --mode trace' if args.mode == 'trace' else ''}`. "
+            + (PATH_NOTE if args.mode == "path" else TRACE_NOTE) + "\n\n"
+            "| file | rtcore \\| Cycles | rtcore | Cycles |\n|---|---|---:|---:|\n")
+
+
+def earlier_rows(md: Path, args) -> dict[str, str]:
+    """File name -> row of the page at ``md`` if it was made with the same settings (else none)."""
+    if not md.is_file() or not md.read_text().startswith(header(args)):
+        return {}
+    lines = md.read_text()[len(header(args)):].splitlines()
+    return {line.split("|")[1].strip(): line for line in lines if line.startswith("| ")}
+
+
+def write_page(md: Path, args, rows: dict[str, str]) -> None:
+    """The page: the header and one row per file (``demo`` first, then by name)."""
+    order = sorted(rows, key=lambda name: (name != "demo", name))
+    partial = md.with_suffix(".partial")
+    partial.write_text(header(args) + "\n".join(rows[name] for name in order) + "\n")
+    os.replace(partial, md)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="+", type=Path)
@@ -100,31 +146,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "pictures")
     parser.add_argument("--md", type=Path, default=ROOT / "docs" / "side-by-side.md")
     args = parser.parse_args(argv)
-    rows = []
+    rows = earlier_rows(args.md, args)  # the page's rows of files not rendered now (same settings)
     for path in args.files:
-        name = path.stem
-        work = args.out / f".{name}"
-        work.mkdir(parents=True, exist_ok=True)
-        try:
-            t_rt = render_rtcore(path, work / "rtcore.png", args.width, args.samples, args.mode)
-            t_cy = render_cycles(path, work / "cycles.png", args.width, args.cycles_samples)
-            side_by_side(work / "rtcore.png", work / "cycles.png", args.out / f"{name}.png")
-            rows.append(f"| {name} | ![{name}](pictures/{name}.png) | {t_rt:.1f} s | {t_cy:.1f} s |")
-        except subprocess.CalledProcessError as exc:
-            reason = (exc.stderr or "").strip().splitlines()[-1:] or [f"status {exc.returncode}"]
-            rows.append(f"| {name} | failed: {reason[0]} | | |")
-        finally:
-            for p in work.glob("*"):
-                p.unlink()
-            work.rmdir()
-        print(rows[-1], flush=True)
-    text = (f"# rtcore {args.mode} | Cycles\n\nLeft: `rtcore render X.blend --mode {args.mode} --samples "
-            f"{args.samples}`; right: Cycles, {args.cycles_samples} samples, no denoising; {args.width} px wide, "
-            "the file's colour management and Light Paths bounces, wall times on a shared machine, made by "
-            f"`blend/side_by_side.py{' --mode trace' if args.mode == 'trace' else ''}`. "
-            + (PATH_NOTE if args.mode == "path" else TRACE_NOTE) + "\n\n"
-            "| file | rtcore \\| Cycles | rtcore | Cycles |\n|---|---|---:|---:|\n" + "\n".join(rows) + "\n")
-    args.md.write_text(text)
+        rows[path.stem] = render_row(path, args)
+        print(rows[path.stem], flush=True)
+        write_page(args.md, args, rows)  # after each file: a stopped run keeps what it made
     return 0
 
 
