@@ -9,9 +9,9 @@ Each scene (``GOALS``) is made for path tracing: light that bounces. They are sm
 (64 x 64 or 64 x 48 pixels) so that Cycles at 4096 samples and rtcore's path mode at
 1024 render in minutes (``bench/path_goals.py``). Every object has its own pass index
 (the verdict of ``rtcore compare --combined`` names objects by IndexOB). Materials are
-Principled BSDFs at Blender's defaults except the inputs named. The world is a constant
-colour for now (world textures are not yet exported); the Cornell box's area light is
-hidden from the camera (rtcore's path mode does not draw lights seen directly yet).
+Principled BSDFs at Blender's defaults except the inputs named. The spheres' world is an
+Environment Texture (a packed sky image), the others' a constant colour; the Cornell box's
+area light is hidden from the camera (as first built, when rtcore did not draw lights).
 Helpers come from :mod:`build_scenes` (the other scenes of blend/).
 """
 
@@ -48,6 +48,34 @@ def world_colour(scene, rgb, strength=1.0):
     world.color = rgb
 
 
+def world_texture(scene, strength=1.0, width=128, height=64):
+    """An Environment Texture world (equirectangular, packed): a sky blue at the zenith, pale at
+    the horizon, a warm glow towards -Y and a darker ground below the horizon."""
+    import numpy as np
+
+    u = (np.arange(width) + 0.5) / width
+    v = (np.arange(height) + 0.5) / height  # 0 at the bottom (nadir), 1 at the top (zenith)
+    U, V = np.meshgrid(u, v)
+    up = np.clip((V - 0.5) * 2, 0, 1)
+    glow = np.exp(-((U - 0.75) ** 2) / 0.01) * np.exp(-(up ** 2) / 0.05)
+    sky = np.stack([0.9 - 0.6 * up + 0.8 * glow, 0.95 - 0.45 * up + 0.5 * glow, 1.0 - 0.1 * up + 0.1 * glow], -1)
+    ground = np.broadcast_to((0.25, 0.22, 0.2), sky.shape)
+    rgb = np.where((V < 0.5)[..., None], ground, sky)
+    image = bpy.data.images.new("Sky", width, height, float_buffer=True)
+    image.pixels.foreach_set(np.concatenate([rgb, np.ones_like(U)[..., None]], -1).astype(np.float32).ravel())
+    image.update()
+    image.pack()
+    world = scene.world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    tree = world.node_tree
+    background = next(n for n in tree.nodes if n.type == "BACKGROUND")
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image, env.projection, env.interpolation = image, "EQUIRECTANGULAR", "Linear"
+    tree.links.new(env.outputs["Color"], background.inputs["Color"])
+    background.inputs["Strength"].default_value = strength
+
+
 def wall(index, name, size, location, rotation, mat, scale=(1, 1, 1)):
     """A plane ``size`` wide (scaled) with its own pass index and material."""
     return b.assign(index(b.plane(name, size=size, location=location, rotation=rotation, scale=scale)), mat)
@@ -74,10 +102,10 @@ def goal_cornell():
     lamp.visible_camera = False
 
 
-@goal("a glossy and a metallic sphere over a floor under a sky-coloured world and a sun")
+@goal("a glossy and a metallic sphere over a floor under a world texture (a packed sky image) and a sun")
 def goal_spheres():
     scene, index = b.new_scene(64, 48)
-    world_colour(scene, (0.45, 0.55, 0.75), 1.0)
+    world_texture(scene, 1.0)
     b.add_camera((0.0, -6.0, 1.6), (0.0, 0.0, 0.7), lens=40.0)
     b.assign(b.floor(index, size=30.0), b.material("Floor", (0.5, 0.5, 0.5), roughness=0.7))
     glossy = b.material("Glossy", (0.7, 0.15, 0.1), roughness=0.15)
