@@ -25,7 +25,8 @@ what of it the camera saw; otherwise alpha is 1 everywhere, as Cycles.
 Bounces follow Cycles' limits (:data:`DEFAULT_BOUNCES`: max, diffuse, glossy,
 transmission; transparent :data:`TRANSPARENT_BOUNCES`): a lobe whose counter is full is not
 sampled (its direct light still is). Russian roulette after :data:`ROULETTE_AFTER` bounces.
-The light passes (:class:`Parts`) split the same contributions as Cycles does.
+Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
+(:data:`BLUR_GLOSSY`), which Cycles uses by default. The light passes (:class:`Parts`) split the same contributions as Cycles does.
 Vectorised over rays: the only loops are over bounces, lights and objects.
 """
 
@@ -46,6 +47,10 @@ DEFAULT_BOUNCES = (12, 4, 4, 12)
 TRANSPARENT_BOUNCES = 8
 #: Bounces before Russian roulette may end a path (Cycles' min bounce is 3)
 ROULETTE_AFTER = 3
+#: Cycles' Filter Glossy (``scene.cycles.blur_glossy``, Light Paths > Caustics), its default 1:
+#: after a bounce of density ``p`` (the least so far), glossy lobes are at least
+#: ``sqrt(1 − p / blur_glossy) / 2`` rough (GGX alpha) where ``p < blur_glossy``; 0 turns it off
+BLUR_GLOSSY = 1.0
 #: How the world's and the lights' light is estimated
 STRATEGIES = ("mis", "nee", "bsdf")
 #: The ray types of :data:`rtcore.lights.RAY_TYPES` by number: what the path's last scattering was
@@ -273,14 +278,16 @@ def _record_seen(parts, state, seen, escaped, miss, film_transparent):
 
 
 def trace_paths(scene: Scene, rays: Rays, options: TraceOptions, hits=None, rng: np.random.Generator | None = None,
-                bounces=DEFAULT_BOUNCES, strategy: str = "mis", parts: Parts | None = None) -> NDArray:
+                bounces=DEFAULT_BOUNCES, strategy: str = "mis", parts: Parts | None = None,
+                blur_glossy: float = BLUR_GLOSSY) -> NDArray:
     """(n, 4) RGBA: one path per primary ray of ``rays`` (n); alpha 1, or with film
     transparency ``1 −`` the part of the world the camera saw.
 
     ``hits``: the primary rays' hits if already found; ``rng``: the paths' random numbers
     (default seeded 0); ``bounces``: (max, diffuse, glossy, transmission) limits;
     ``strategy``: how the world's and the lights' light is found (:data:`STRATEGIES`);
-    ``parts``: a :class:`Parts` of ``n`` rows receiving the light passes (added to)."""
+    ``parts``: a :class:`Parts` of ``n`` rows receiving the light passes (added to);
+    ``blur_glossy``: Cycles' Filter Glossy (:data:`BLUR_GLOSSY`, 0: off)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     rng = rng if rng is not None else np.random.default_rng(0)
@@ -290,7 +297,8 @@ def trace_paths(scene: Scene, rays: Rays, options: TraceOptions, hits=None, rng:
     rgb, transparency = np.zeros((n, 3)), np.zeros(n)
     state = {"pixel": np.arange(n), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
              "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
-             "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3))}
+             "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
+             "min_pdf": np.full(n, np.inf)}
     for depth in range(sum(bounces) + TRANSPARENT_BOUNCES + 1):
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
@@ -302,21 +310,37 @@ def trace_paths(scene: Scene, rays: Rays, options: TraceOptions, hits=None, rng:
         rays, hits = rays.subset(~miss), hits.subset(~miss)
         if not len(rays):
             break
-        state, rays, hits = _bounce(scene, options, rng, bounces, strategy, state, rays, hits, rgb, parts)
+        state, rays, hits = _bounce(scene, options, rng, (bounces, blur_glossy), strategy, state, rays, hits, rgb,
+                                    parts)
         if not len(rays):
             break
     alpha = 1.0 - np.clip(transparency, 0.0, 1.0) if film_transparent else np.ones(n)
     return np.concatenate((rgb, alpha[:, None]), axis=1)
 
 
-def _bounce(scene, options, rng, bounces, strategy, state, rays, hits, rgb, parts):
+def _blurred(table, min_pdf: NDArray, blur_glossy: float):
+    """``table`` with its glossy and glass lobes made at least as rough as Cycles' Filter Glossy
+    makes them after bounces of least density ``min_pdf`` (n,)."""
+    if blur_glossy <= 0 or not len(table.row):
+        return table
+    blur_pdf = min_pdf[table.row] / blur_glossy
+    rough = np.where(blur_pdf < 1.0, np.sqrt(np.maximum(1.0 - blur_pdf, 0.0)) * 0.5, 0.0)
+    glossy = np.isin(table.kind, (sampling.KINDS.index("reflection"), sampling.KINDS.index("glass")))
+    table.alpha = np.where(glossy, np.maximum(table.alpha, rough), table.alpha)
+    return table
+
+
+def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts):
     """Shade the hits of one bounce (``rgb`` and ``parts`` receive their light) and spawn the
-    surviving paths' next rays: ``(state, rays, hits)`` of the next bounce."""
+    surviving paths' next rays: ``(state, rays, hits)`` of the next bounce. ``limits``:
+    the bounce limits and Filter Glossy."""
     from .spawn import spawn_rays
 
+    bounces, blur_glossy = limits
     D = rays.directions
     P = rays.point(hits.t)
     table, emission, transparent, N, Ng = hit_closures(scene, hits, D)
+    table = _blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
     usable = _usable(table, state["counts"], bounces)
@@ -361,6 +385,7 @@ def _bounce(scene, options, rng, bounces, strategy, state, rays, hits, rgb, part
         column = ("max", "diffuse", "glossy", "transmission").index(sampling.COUNTER[name])
         state["counts"][counted & (kind == k), column] += 1
     state["transparent"] += through
+    state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)
     q = np.clip(throughput.max(axis=1), 0.0, 1.0)
     q = np.where(state["counts"][:, 0] >= ROULETTE_AFTER, q, 1.0)
