@@ -469,3 +469,52 @@ def test_coincident_faces_of_one_mesh_with_other_normals_are_a_tie_not_a_normal_
         else:
             assert ties.sum() == 0 and not judge(result).passed
             assert "normals inside flat faces off by up to 0.300 degrees" in judge(result).message()
+
+
+def test_outside_its_texel_fringe_a_linear_lookup_agrees_with_the_texel_squares_rtcore_traces():
+    """Cycles' Linear lookup weighs the 2x2 texels around the point: where they all lie on one side
+    of the threshold, so does the interpolated opacity, and rtcore's texel squares (the nearest
+    texel's side) are exact; only the fringe (:func:`in_fringe`) can differ."""
+    from rtcore_blender.headless.cutout_fringe import in_fringe
+
+    rng = np.random.default_rng(11)
+    alpha = rng.random((12, 16)) ** 2
+    opaque = alpha >= 0.5
+    uv = rng.random((20000, 2))
+    # Cycles' bilinear lookup (repeat), texel centres at (i + 0.5) / W
+    x, y = uv[:, 0] * 16 - 0.5, uv[:, 1] * 12 - 0.5
+    i, j = np.floor(x).astype(int), np.floor(y).astype(int)
+    fx, fy = x - i, y - j
+    lerp = lambda jj, ii: alpha[jj % 12, ii % 16]  # noqa: E731
+    bilinear = ((1 - fy) * ((1 - fx) * lerp(j, i) + fx * lerp(j, i + 1))
+                + fy * ((1 - fx) * lerp(j + 1, i) + fx * lerp(j + 1, i + 1)))
+    nearest = opaque[np.floor(uv[:, 1] * 12).astype(int) % 12, np.floor(uv[:, 0] * 16).astype(int) % 16]
+    fringe = in_fringe(uv, opaque, 2)
+    assert ((bilinear >= 0.5) == nearest)[~fringe].all()
+    assert ((bilinear >= 0.5) != nearest)[fringe].any() and 0.2 < fringe.mean() < 0.8
+    # An opaque block's middle is no fringe; its corner texel's outer side is
+    block = np.zeros((8, 8), dtype=bool)
+    block[2:6, 2:6] = True
+    assert in_fringe(np.array([[0.5, 0.5], [2.4 / 8, 2.4 / 8], [1.9 / 8, 4 / 8]]), block, 2).tolist() == \
+        [False, True, True]
+    assert not in_fringe(np.array([[0.5, 0.5]]), block, 4)[0] and in_fringe(np.array([[3.4 / 8, 0.5]]), block, 4)[0]
+
+
+def test_a_linear_cutout_may_differ_in_its_texel_fringe_only():
+    """bp_callab at 400 px: a lone pixel inside each logo where Cycles' lookup opens a one-texel gap
+    and rtcore's texel squares do not (and the reverse): no edge of the mask in either image, but in
+    the texel fringe (blamed_in_fringe). The same pixel outside the fringe fails."""
+    index_cy, depth = floor_scene()
+    index_cy[10:30, 10:40] = DECAL
+    index_rt = index_cy.copy()
+    index_cy[20, 25] = FLOOR  # Cycles sees the floor through a sub-pixel gap
+    cutout = {"names": ["Decal"], **EXACT, "cutout_fringe": True}
+    fringe = np.zeros((H, W), dtype=bool)
+    rt, cy = passes(index_rt, depth), passes(index_cy, depth)
+    for in_it in (False, True):
+        fringe[20, 25] = in_it
+        result = compare_passes(rt, cy, facts() | {DECAL: cutout}, texel_fringe=fringe)
+        result.update(file="scene.blend")
+        decal = result["objects"][str(DECAL)]
+        assert decal["blamed"] == 1 and decal["blamed_on_edges"] == 0 and decal["blamed_in_fringe"] == int(in_it)
+        assert judge(result).passed == in_it and result["objects"][str(FLOOR)]["blamed"] == 0

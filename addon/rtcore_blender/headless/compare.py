@@ -32,6 +32,7 @@ from . import BlendError
 from .blendfile import GEOMETRY_TYPES, ensure_pass_indices, file_hash, open_blend, scene_camera, set_resolution
 from .bridge import export_rtcore, grazing_pixels, object_facts, render_rtcore, triangle_count
 from .cycles import render_cycles, render_view_layer
+from .cutout_fringe import fringe_pixels
 from .face_ties import coincident_faces
 from .metrics import Rendered, compare_passes, normal_outliers
 from .picture import picture
@@ -91,7 +92,11 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     in_world_volume = world_volume(bpy.context.scene.world)
     behind = behind_volumes(camera, volumes, rt.depth, options, everywhere=in_world_volume)
     face_ties = coincident_faces(scene, camera, cy, normal_outliers(rt, cy), options)
-    result = compare_passes(rt, cy, facts, grazes, behind, face_ties)
+    cutouts = {k: f["names"] for k, f in facts.items() if f.get("cutout_fringe")}
+    with bpy.context.temp_override(view_layer=layer):
+        fringe = fringe_pixels(camera, rt.index, cy.index, cutouts, bpy.context.evaluated_depsgraph_get(),
+                               float(layer.pass_alpha_threshold), options)
+    result = compare_passes(rt, cy, facts, grazes, behind, face_ties, fringe)
     result.update(
         file=str(path),
         scene=bpy.context.scene.name,

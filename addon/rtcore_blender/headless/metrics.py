@@ -29,7 +29,9 @@ both a hit and a miss in rtcore's mask of it and in Cycles': its outline and
 the edges of its holes, where the two engines put an edge a pixel apart) and
 ``blamed_stipple`` (those where only Cycles sees it, none of their 8 neighbours
 showing it in Cycles' image: a dot of the stipple Cycles' one sample leaves on
-an opacity below the alpha threshold).
+an opacity below the alpha threshold) and ``blamed_in_fringe`` (the others whose ray
+meets an interpolated alpha cut-out where the texels Cycles' lookup weighs straddle
+the threshold: ``texel_fringe``, :mod:`.cutout_fringe`).
 
 A fifth kind is nobody's fault either: *scattered*, a pixel behind a volume
 (``behind_volume``: its camera ray crosses a volume before the surface rtcore
@@ -189,7 +191,7 @@ def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None, behind_vo
 
 
 def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray,
-                  mask_rt: NDArray, mask_cy: NDArray, same_mask: NDArray) -> dict:
+                  mask_rt: NDArray, mask_cy: NDArray, same_mask: NDArray, fringe: NDArray | None = None) -> dict:
     """The figures of one object (or of all) seen at ``mask_rt`` by rtcore and ``mask_cy`` by Cycles."""
     union = mask_rt | mask_cy
     inter = int((mask_rt & mask_cy).sum())
@@ -205,6 +207,8 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
     coplanar = int((((kinds.coplanar_rt & mask_rt) | (kinds.coplanar_cy & mask_cy))).sum())
     blamed = nearer + farther + coplanar
     edges = _blamed_on_edges(mask_rt, mask_cy, blamed_at)
+    stipple = blamed_at & mask_cy & ~mask_rt & _alone(mask_cy)
+    in_fringe = blamed_at & ~edges & ~stipple & (fringe if fringe is not None else False)
     return {
         "pixels_rtcore": int(mask_rt.sum()),
         "pixels_cycles": int(mask_cy.sum()),
@@ -217,7 +221,8 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
         "coplanar": coplanar,
         "blamed": blamed,
         "blamed_on_edges": int(edges.sum()),
-        "blamed_stipple": int((blamed_at & mask_cy & ~mask_rt & _alone(mask_cy)).sum()),
+        "blamed_stipple": int(stipple.sum()),
+        "blamed_in_fringe": int(in_fringe.sum()),
         "ties": int((kinds.ties & union).sum()),
         "behind_volume": int((kinds.scattered & mask_rt).sum()),
         "depth_abs": _stats(abs_err),
@@ -270,7 +275,7 @@ def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> 
 
 
 def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None,
-                   behind_volume=None, face_ties=None) -> dict:
+                   behind_volume=None, face_ties=None, texel_fringe=None) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
     Every pixel whose object differs is a tie, coplanar, nearer or farther
@@ -293,6 +298,10 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         Pixels where the ray meets two coincident faces of one object and Cycles shows the
         other's normal (:func:`.face_ties.coincident_faces`): left out of ``normal_deg_faces``
         and counted (``face_ties``).
+    texel_fringe : (H, W) bool, optional
+        Pixels whose ray meets an interpolated alpha cut-out in its texel fringe
+        (:func:`.cutout_fringe.fringe_pixels`): its blamed pixels there, off its edges and
+        stipple, are counted (``blamed_in_fringe``).
 
     Returns
     -------
@@ -335,7 +344,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     for k in sorted((set(np.unique(a)) | set(np.unique(b))) - {0}):
         k = int(k)
         entry = dict(objects.get(k, {}))
-        entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, kinds.same & (a == k)))
+        entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, kinds.same & (a == k), texel_fringe))
         entry["clustered"] = clustered(b == k)
         entry["face_ties"] = int((ties & (a == k)).sum())
         per_object[str(k)] = entry

@@ -22,9 +22,13 @@ holds no IoU worth the name). An object passes when:
     at 160 px wide, 5 px at 400, every one on such an edge), and the dots of the
     stipple Cycles' sample leaves on the fringe below the threshold
     (``blamed_stipple``: pixels only Cycles shows it on, with none of it around in
-    Cycles' image). The surface under such a cut-out is not blamed for their
+    Cycles' image), and those whose ray meets it in its *texel fringe*
+    (``blamed_in_fringe``, :mod:`.cutout_fringe`: the texels Cycles' lookup weighs
+    there straddle the threshold; where texels are smaller than pixels a one-texel gap
+    or sliver shows as a lone pixel in one image: bp_callab's logos at 400 px, 1 px
+    each). The surface under such a cut-out is not blamed for their
     coplanar pixels (the cut-out is, as an approximated object); a blamed pixel
-    inside the mask, away from every edge, still fails;
+    inside the mask, away from every edge and the texel fringe, still fails;
   * an **analytic sphere** against Cycles' tessellated mesh: the mesh holds
     the sphere shrunk by its inscribed ratio ``rho``, so its silhouette covers
     at least ``rho**2`` of the sphere's (``iou_bound``, docs/cycles-checks.md):
@@ -218,7 +222,7 @@ def allowed_pixels(m: dict, kind: str) -> int | None:
     if kind == "analytic":
         return None
     if m.get("cutout_fringe"):
-        return int(m.get("blamed_on_edges", 0)) + int(m.get("blamed_stipple", 0))
+        return int(m.get("blamed_on_edges", 0)) + int(m.get("blamed_stipple", 0)) + int(m.get("blamed_in_fringe", 0))
     return 0
 
 
