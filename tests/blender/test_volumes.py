@@ -4,7 +4,8 @@ volume, rtcore shows, and compare judges the pixels behind it as stochastic.
 Measured (bpy 4.5, a 2 m cube over a floor, one sample, seeds 0-1; docs/addon.md): Cycles' data
 passes never show a volume-only material's object; behind it they show the floor where the path
 crosses without scattering (Principled Volume: 91 % of the cube's footprint at density 0.05, 61 %
-at 0.3, 19 % at 1, 2 % at 3; Volume Scatter 0.3: 67 %) and the background elsewhere; behind a
+at 0.3, 19 % at 1, 2 % at 3; Volume Scatter 0.3: 67 %; on bpy 5.3 38-60 % whatever the density)
+and the background elsewhere; behind a
 Volume Absorption always the floor (no scattering); a material with a Surface and a Volume is its
 surface on every pixel; a world volume stipples everything (Volume Scatter 0.02: the cube 9 m away
 on 87 % of its pixels). rtcore leaves the volume out and draws what is behind it everywhere.
