@@ -6,7 +6,7 @@ chosen structure, built over the objects' world boxes, hands each object only
 the rays that meet its box; each object (a mesh, instance, CSG node, ...) then
 uses its own bottom-level structure, shared by every instance of a mesh.
 Instances of one shared shape are traced a group at a time, all their (ray,
-instance) pairs in one batch (:mod:`rtcore.instances`); every other object in a
+instance) pairs in one batch (:mod:`rtcore.shapes.instances`); every other object in a
 call of its own.
 """
 
@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, instances, stats, tolerances
+from . import accel, stats, tolerances
+from .shapes import instances
 from .materials import Material  # noqa: F401  (a plain material: rtcore.Material)
 from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
@@ -35,7 +36,9 @@ class Light:
     rectangles); ``spot_size`` the cone angle in radians; ``angle`` a sun's
     angular diameter (radians); ``soft_falloff`` Blender's Soft Falloff (a point
     or spot of some radius is then Cycles' facing disk, else a sphere);
-    ``cast_shadow`` False: nothing blocks its light (Blender's Cast Shadow).
+    ``cast_shadow`` False: nothing blocks its light (Blender's Cast Shadow);
+    ``visible_*``: the light object's ray visibility (path mode: seen by, and lighting
+    through, camera, diffuse, glossy and transmission rays; :mod:`rtcore.lights`).
     See :mod:`rtcore.lights` for Cycles' units.
     """
 
@@ -52,6 +55,10 @@ class Light:
     angle: float = 0.0
     soft_falloff: bool = True
     cast_shadow: bool = True
+    visible_camera: bool = True
+    visible_diffuse: bool = True
+    visible_glossy: bool = True
+    visible_transmission: bool = True
 
     def __post_init__(self):
         if self.kind not in LIGHT_KINDS:
@@ -62,11 +69,20 @@ class Light:
 @dataclass
 class World:
     """Background colour and strength; with ``lights_surfaces`` it also lights
-    the scene as Cycles' background light (trace mode; the exporter sets it)."""
+    the scene as Cycles' background light (trace mode; the exporter sets it).
+
+    Path mode also reads ``texture`` (an :class:`rtcore.world.EnvironmentTexture`
+    replacing the colour, None: uniform), ``film_transparent`` (Blender's Film >
+    Transparent: the background seen by camera rays is left out and Combined's alpha
+    is 0 there; else alpha is 1 everywhere, as Cycles) and ``ao_distance`` (the AO
+    pass's reach, Blender's world Ambient Occlusion distance)."""
 
     color: tuple = (0.05, 0.05, 0.05)
     strength: float = 1.0
     lights_surfaces: bool = False
+    film_transparent: bool = False
+    ao_distance: float = 10.0
+    texture: object = None
 
 
 @dataclass
@@ -173,7 +189,7 @@ class Scene:
         return self._top[kind]
 
     def _groups(self) -> instances.Plan:
-        """The objects traced as groups of instances of one shape (:mod:`rtcore.instances`)."""
+        """The objects traced as groups of instances of one shape (:mod:`rtcore.shapes.instances`)."""
         if "groups" not in self._top:
             self._top["groups"] = instances.plan([o.shape for o in self.objects])
         return self._top["groups"]
@@ -230,7 +246,7 @@ class Scene:
         :attr:`objects`. Equal ``t`` goes to the object added first.
 
         Instances of a shared shape are traced a group at a time
-        (:mod:`rtcore.instances`); ``per_object=True`` traces every object on its own
+        (:mod:`rtcore.shapes.instances`); ``per_object=True`` traces every object on its own
         (the slow twin, same answers)."""
         best = Hits.miss(len(rays))
         for k, ids, group in self._parts(rays, options, per_object):
