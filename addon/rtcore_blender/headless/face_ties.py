@@ -19,6 +19,8 @@ from .metrics import NORMAL_LIMIT_DEG
 SAME_POINT = 1e-6
 #: Pixels looked at again by :func:`coincident_faces` at most (more: none is).
 MAX_CHECKS = 4096
+#: Triangles hit on those pixels looked at at most, each a query of its mesh without it (more: none is).
+MAX_TRIANGLES = 64
 
 
 def coincident_faces(scene, camera, cy, pixels, options) -> np.ndarray:
@@ -35,6 +37,8 @@ def coincident_faces(scene, camera, cy, pixels, options) -> np.ndarray:
     rays = camera.rays(xs, ys)
     hits = scene.intersect(rays, options)
     pairs = np.unique(np.stack((hits.obj, hits.prim), axis=1)[hits.hit], axis=0)
+    if len(pairs) > MAX_TRIANGLES:
+        return out
     # One query per (object, triangle) hit: the object's mesh without the faces of its normal
     for obj, prim in pairs.tolist():
         shape, matrix = scene.objects[obj].shape, np.eye(4)
