@@ -518,3 +518,28 @@ def test_a_linear_cutout_may_differ_in_its_texel_fringe_only():
         decal = result["objects"][str(DECAL)]
         assert decal["blamed"] == 1 and decal["blamed_on_edges"] == 0 and decal["blamed_in_fringe"] == int(in_it)
         assert judge(result).passed == in_it and result["objects"][str(FLOOR)]["blamed"] == 0
+
+
+def test_the_pixels_behind_a_volume_are_those_whose_ray_crosses_it_before_the_surface():
+    """headless/volumes.behind_volumes: a Volume object's bounding box (Blender's corner order) in
+    front of a wall, behind it, and around the camera; a NaN corner crosses nothing."""
+    from rtcore import Camera
+    from rtcore.rays import TraceOptions
+
+    from rtcore_blender.headless.volumes import BOX_FACES, behind_volumes
+
+    camera = Camera.look_at((0, -10, 0), (0, 0, 0), fov_deg=30, width=W, height=H)
+    box = np.array([[-1, -1, -1], [-1, -1, 1], [-1, 1, 1], [-1, 1, -1],
+                    [1, -1, -1], [1, -1, 1], [1, 1, 1], [1, 1, -1]], dtype=np.float64)[BOX_FACES]
+    wall = np.full((H, W), 15.0)  # planar depth of a wall 5 m behind the box
+    behind = behind_volumes(camera, [("Cloud", box)], wall, TraceOptions())
+    rows, cols = np.nonzero(behind)
+    assert behind[H // 2, W // 2] and not behind[0, 0] and 0.1 < behind.mean() < 0.5
+    assert abs(rows.mean() - (H - 1) / 2) < 1 and abs(cols.mean() - (W - 1) / 2) < 1  # centred
+    assert not behind_volumes(camera, [("Cloud", box)], np.full((H, W), 5.0), TraceOptions()).any()  # in front
+    broken = box.copy()
+    broken[0, 0, 0] = np.nan
+    assert behind_volumes(camera, [("Cloud", broken)], wall, TraceOptions()).sum() == behind.sum()
+    inside = Camera.look_at((0, 0, 0), (0, 1, 0), fov_deg=30, width=W, height=H)
+    assert behind_volumes(inside, [("Cloud", box)], np.full((H, W), 0.5), TraceOptions()).all()
+    assert behind_volumes(camera, [], wall, TraceOptions(), everywhere=True).all()

@@ -78,7 +78,8 @@ def behind_volumes(camera, volumes, depth, options, everywhere: bool = False) ->
 
     if everywhere:
         return np.ones(depth.shape, dtype=bool)
-    triangles = [t for _, t in volumes if len(t)]
+    triangles = [t[np.isfinite(t).all(axis=(1, 2))] for _, t in volumes]  # a NaN corner crosses nothing
+    triangles = [t for t in triangles if len(t)]
     if not triangles:
         return np.zeros(depth.shape, dtype=bool)
     corners = np.concatenate(triangles).reshape(-1, 3)
