@@ -10,6 +10,9 @@ Principled Volume on its Volume) and, by ``KIND``:
 ``slots``       a 2 m cube ``Crate`` (2) whose top and bottom faces are a volume-only material,
                 its four sides a diffuse surface (a mesh of two materials).
 ``world``       the world's Volume is a Volume Scatter of ``DENSITY``; a plain cube ``Smoke`` (2).
+``grid``        the cube made a volume grid by geometry nodes (Mesh to Volume of ``DENSITY``, Set
+                Material: a Principled Volume of density 1): a Volume in the depsgraph, as an
+                OpenVDB object is.
 """
 
 import math
@@ -56,6 +59,25 @@ def world_volume(scene, density):
     scene.world = world
 
 
+def mesh_to_volume(obj, density):
+    """A geometry-nodes modifier turning ``obj``'s mesh into a volume grid with a volume material."""
+    import bpy
+
+    group = bpy.data.node_groups.new("ToVolume", "GeometryNodeTree")
+    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = group.nodes, group.links
+    given, result = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    grid = nodes.new("GeometryNodeMeshToVolume")
+    grid.inputs["Density"].default_value = density
+    material = nodes.new("GeometryNodeSetMaterial")
+    material.inputs["Material"].default_value = volume_material("Cloud", "ShaderNodeVolumePrincipled", 1.0)
+    links.new(given.outputs[0], grid.inputs["Mesh"])
+    links.new(grid.outputs[0], material.inputs["Geometry"])
+    links.new(material.outputs[0], result.inputs[0])
+    obj.modifiers.new("ToVolume", "NODES").node_group = group
+
+
 def build(kind: str, density: float, out: str) -> None:
     import bpy
 
@@ -82,6 +104,8 @@ def build(kind: str, density: float, out: str) -> None:
             face.material_index = 1 if abs(face.normal.z) > 0.5 else 0
     elif kind == "world":
         world_volume(scene, density)
+    elif kind == "grid":
+        mesh_to_volume(smoke, density)
     else:
         raise SystemExit(f"unknown kind {kind!r}")
     bpy.ops.wm.save_as_mainfile(filepath=out)

@@ -120,3 +120,14 @@ def test_a_world_volume_stipples_every_object_and_compare_says_so(scene):
         m = result["objects"][index]
         assert m["behind_volume"] > 10 and m["blamed"] == 0, (index, m)
         assert verdict_of(result, index)["stochastic"].startswith("behind a volume (the world's volume)")
+
+
+def test_a_volume_grid_made_by_geometry_nodes_is_a_volume_object(scene):
+    """Mesh to Volume: the depsgraph holds a Volume (as an OpenVDB object is), not drawn; its
+    bounding box is the footprint compare judges."""
+    done, result = compare(scene("grid", 1.0))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert result["volumes"] == ["Smoke/Smoke"]
+    assert any(line.startswith("Smoke/Smoke: skipped: a volume: not drawn") for line in result["report"])
+    floor = result["objects"][FLOOR]
+    assert floor["behind_volume"] > 100 and floor["blamed"] == 0 and verdict_of(result, FLOOR)["passed"]
