@@ -35,7 +35,7 @@ the threshold: ``texel_fringe``, :mod:`.cutout_fringe`).
 
 A fifth kind is nobody's fault either: *scattered*, a pixel behind a volume
 (``behind_volume``: its camera ray crosses a volume before the surface rtcore
-sees, :func:`.bridge.behind_volumes`) where Cycles shows the background. Cycles'
+sees, :func:`.volumes.behind_volumes`) where Cycles shows the background. Cycles'
 one sample scattered in the volume there and wrote nothing; rtcore draws what
 is behind every volume (docs/addon.md). It is left out of the blame and counted
 per object (``behind_volume``) for the verdict to name.

@@ -56,9 +56,10 @@ holds no IoU worth the name). An object passes when:
   data passes never show a volume, and its one sample writes what is behind only where the path
   crosses the volume without scattering (docs/addon.md: behind a 2 m cube of Principled Volume the
   floor on 91 % of it at density 0.05, 61 % at 0.3, 19 % at 1 on bpy 4.5, 38-60 % whatever the
-  density on 5.3; always behind an absorption-only volume); rtcore leaves the volume out and draws what is behind everywhere. Those pixels are left
-  out of its blame and named; it passes or fails on the rest. The volume itself is listed
-  (``volume, not drawn``): Cycles shows it on no pixel; were it seen, it fails;
+  density on 5.3; always behind an absorption-only volume); rtcore leaves the volume out and
+  draws what is behind everywhere. Those pixels are left out of its blame and named; it passes or
+  fails on the rest. The volume itself is listed (``volume, not drawn``): Cycles shows it on no
+  pixel; were it seen, it fails;
 - rtcore exported it at all (Cycles shows it and rtcore has no object of
   that pass index: it fails, with the export report's reason when rtcore
   skipped it on purpose: the fact ``skipped``).
