@@ -419,6 +419,9 @@ def test_behind_a_volume_cycles_background_is_stochastic_and_anything_else_is_ju
     line = next(o for o in verdict.objects if o.index == FLOOR).line()
     assert f"stochastic (behind a volume (Smoke): Cycles' one sample scattered in it and shows the background on " \
            f"{int(scattered.sum())} px" in line
+    result.update(camera="Camera", resolution=[W, H], triangles=0, threads=1, view_layer="ViewLayer",
+                  times={"rtcore_s": 1.0, "rtcore_export_s": 0.1, "rtcore_render_s": 0.9, "cycles_s": 1.0, "ratio": 1.0})
+    assert "volumes, not drawn (Cycles' data passes never show one): Smoke" in summary_lines(result)
     # Outside the footprint the background is rtcore's fault; behind it, another object is too
     index_cy[2, 2] = 0
     index_cy[15, 25] = BOX

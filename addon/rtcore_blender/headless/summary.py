@@ -39,6 +39,8 @@ def summary_lines(result: dict) -> list[str]:
     o = result["overall"]
     lines.append(f"{o['differing']} of {o['pixels']} pixels see a different object ({o['nearer']} where rtcore "
                  f"sees nearer, {o['farther']} farther, {o['coplanar']} coplanar, {o['ties']} ties on shared edges)")
+    if result.get("volumes"):
+        lines.append(f"volumes, not drawn (Cycles' data passes never show one): {', '.join(result['volumes'])}")
     if "picture" in result:
         lines.append(f"picture: {result['picture']}")
     return lines + judge(result).lines()

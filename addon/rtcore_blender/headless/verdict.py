@@ -58,8 +58,8 @@ holds no IoU worth the name). An object passes when:
   floor on 91 % of it at density 0.05, 61 % at 0.3, 19 % at 1 on bpy 4.5, 38-60 % whatever the
   density on 5.3; always behind an absorption-only volume); rtcore leaves the volume out and
   draws what is behind everywhere. Those pixels are left out of its blame and named; it passes or
-  fails on the rest. The volume itself is listed (``volume, not drawn``): Cycles shows it on no
-  pixel; were it seen, it fails;
+  fails on the rest. The volumes are named (the result's ``volumes``; the summary's line); Cycles
+  shows a volume on no pixel: were one seen (``volume, not drawn``), it fails;
 - rtcore exported it at all (Cycles shows it and rtcore has no object of
   that pass index: it fails, with the export report's reason when rtcore
   skipped it on purpose: the fact ``skipped``).
