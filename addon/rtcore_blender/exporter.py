@@ -34,6 +34,7 @@ from .errors import ExportSkip
 from .lights import add_light, world_light
 from .material import AlphaMask, Invisible, Materials, default_color_name, first_material, uv_layer
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
+from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
@@ -94,6 +95,8 @@ class Exporter:
             if name not in self.instanced_by:
                 self.report.add(name, "skipped", reason)
         self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report, self.depsgraph.scene_eval.render)
+        if world_volume(self.depsgraph.scene_eval.world):
+            self.report.add("world", "approximated", WORLD_VOLUME_NOT_DRAWN)
         return self.scene, self.report
 
     def add_unpresented(self):

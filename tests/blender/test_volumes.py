@@ -116,6 +116,7 @@ def test_a_world_volume_stipples_every_object_and_compare_says_so(scene):
     done, result = compare(scene("world", 0.02))
     assert done.returncode == 0, done.stderr[-2000:]
     assert result["volumes"] == ["the world's volume"]
+    assert any(line.startswith("world: approximated: its volume is not drawn") for line in result["report"])
     for index in (FLOOR, VOLUME, JELLY):
         m = result["objects"][index]
         assert m["behind_volume"] > 10 and m["blamed"] == 0, (index, m)

@@ -15,6 +15,9 @@ from .nodes import active_output, input_link, node_tree
 #: The export report's reason for a volume (an object of type Volume, or a volume-only material).
 NOT_DRAWN = ("a volume: not drawn (Cycles' data passes never show a volume; what is behind it is drawn, "
              "which Cycles' one sample shows only where its path crosses the volume without scattering)")
+#: The export report's note for a world with a Volume shader (every camera ray travels through it).
+WORLD_NOT_DRAWN = ("its volume is not drawn: rtcore draws every surface, which Cycles' one sample shows only "
+                   "where its path reaches it without scattering in the world's volume")
 
 
 def is_volume_material(material) -> bool:
