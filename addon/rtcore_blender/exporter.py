@@ -82,10 +82,8 @@ class Exporter:
         self.seen.instance_parents = self.seen.find_instance_parents()
         skip = read_separately(self.depsgraph, add_geometry_instances(self), CONVERTIBLE)
         for inst in self.depsgraph.object_instances:
-            if inst.is_instance and skip(inst):
-                continue
-            if inst.is_instance and inst.parent is not None and self.placement.gathered(inst, self.instanced_by):
-                continue  # one more of a kind gathered as rows: only its matrix is read
+            if inst.is_instance and (skip(inst) or inst.parent is not None and self.placement.gathered(inst, self.instanced_by)):
+                continue  # read as arrays, or one more of a kind gathered as rows (only its matrix is read)
             if inst.show_particles:
                 points_curves.add_hair(self.placement, self.seen, self.material_name, inst)
             if self.seen.shows_self(inst) and not self.seen.hidden(inst):
