@@ -25,6 +25,11 @@ def render_export(addon):
     return importlib.import_module(f"{addon.__name__}.render_export")
 
 
+def placed_names(objects) -> list[str]:
+    """Each scene object's name, once per instance it places (an instance array's rows: issue 18)."""
+    return [o.name for o in objects for _ in range(len(o.shape) if o.shape.kind == "instances" else 1)]
+
+
 def unwrap(shape):
     if shape.kind == "instance":
         return shape.matrix, shape.shape
@@ -103,7 +108,7 @@ def test_export_as_render_equals_f12(fresh_scene, addon, render_export, monkeypa
     assert summary(headless_scene) == summary(f12_scene) and headless_report.lines() == f12_report.lines()
     np.testing.assert_array_equal(headless_camera.rays().directions, f12_camera.rays().directions)
     # ... and they are the render's: every particle, no emitter, no vertex instancer, render levels
-    names = [o.name for o in scene.objects]
+    names = placed_names(scene.objects)
     assert names.count("Emitter/Grain") == PARTICLES and "Emitter" not in names
     assert names.count("Dots/Bead") == 4 and "Dots" not in names
     faces = {name: entries[0][1] for name, entries in summary(scene).items()}
@@ -120,7 +125,7 @@ def test_viewport_depsgraph_for_a_render_hides_instancers_but_keeps_viewport_eva
     differing_scene(fresh_scene)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     scene, _, report = addon.exporter.export_scene(depsgraph, visibility="RENDER")
-    names = [o.name for o in scene.objects]
+    names = placed_names(scene.objects)
     assert "Emitter" not in names and "Dots" not in names and names.count("Dots/Bead") == 4
     assert 0 < names.count("Emitter/Grain") < PARTICLES / 2  # 17 % of them: the viewport's
     faces = {o.name: len(unwrap(o.shape)[1].faces) for o in scene.objects if o.name in ("Sub", "Half")}
@@ -135,7 +140,7 @@ def test_viewport_depsgraph_for_a_render_hides_instancers_but_keeps_viewport_eva
         obj = bpy.data.objects[name]
         obj.show_instancer_for_viewport, obj.show_instancer_for_render = False, True
     scene, _, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
-    names = [o.name for o in scene.objects]
+    names = placed_names(scene.objects)
     assert "Emitter" in names and "Dots" not in names
     names = [o.name for o in render_export.export_as_render()[0].objects]
     assert "Emitter" in names and "Dots" in names
@@ -150,7 +155,7 @@ def test_export_as_render_without_the_engine_registered(fresh_scene, addon, rend
     try:
         scene, _, _ = render_export.export_as_render()
         assert not Engine.is_registered
-        assert [o.name for o in scene.objects].count("Emitter/Grain") == PARTICLES
+        assert placed_names(scene.objects).count("Emitter/Grain") == PARTICLES
     finally:
         bpy.utils.register_class(Engine)
 
