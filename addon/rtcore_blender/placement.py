@@ -119,7 +119,7 @@ class Placement:
         obj = inst.object
         if not self.gather or inst.show_particles or obj.type != "MESH":
             return None
-        return inst.parent.name, obj.name, obj.data.name
+        return inst.parent.name, obj.name, obj.data.name, obj.data.as_pointer()  # (two meshes may share a name)
 
     def gathered(self, inst, instanced_by: set) -> bool:
         """Whether the depsgraph instance ``inst`` is one more of a kind gathered as rows (then its
