@@ -107,3 +107,51 @@ def test_arrays_render_as_one_object_per_instance(fresh_scene, addon, monkeypatc
     for name in ("index", "depth"):
         np.testing.assert_array_equal(pa[name], pb[name], err_msg=name)
     assert set(np.unique(pa["index"])) >= {1, 2, 3, 4}  # the ground and every mesh seen
+
+
+def test_instances_of_geometry_gathered_by_their_mesh(fresh_scene, addon):
+    """Instances of two geometries made by the nodes (a cube and a sphere through Geometry to
+    Instance, picked at random): references that are geometry, not objects, so the depsgraph's
+    iterator is read; each mesh gets its own rows, as one object per instance places them."""
+    add_camera(fresh_scene)
+    bpy.ops.mesh.primitive_plane_add(size=1.0)
+    carrier = bpy.context.object
+    carrier.pass_index = 5
+    tree = bpy.data.node_groups.new("Pick", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = tree.nodes, tree.links
+    line = nodes.new("GeometryNodeMeshLine")
+    line.inputs["Count"].default_value = 12
+    cube, ball = nodes.new("GeometryNodeMeshCube"), nodes.new("GeometryNodeMeshIcoSphere")
+    cube.inputs["Size"].default_value = (0.3, 0.3, 0.3)
+    ball.inputs["Radius"].default_value = 0.2
+    both = nodes.new("GeometryNodeGeometryToInstance")
+    links.new(cube.outputs["Mesh"], both.inputs[0])
+    links.new(ball.outputs["Mesh"], both.inputs[0])
+    place = nodes.new("GeometryNodeInstanceOnPoints")
+    place.inputs["Pick Instance"].default_value = True
+    pick = nodes.new("FunctionNodeRandomValue")
+    pick.data_type = "INT"
+    next(s for s in pick.inputs if s.name == "Max" and s.type == "INT").default_value = 1
+    links.new(line.outputs["Mesh"], place.inputs["Points"])
+    links.new(both.outputs[0], place.inputs["Instance"])
+    links.new(next(s for s in pick.outputs if s.type == "INT"), place.inputs["Instance Index"])
+    links.new(place.outputs["Instances"], nodes.new("NodeGroupOutput").inputs[0])
+    carrier.modifiers.new("Pick", "NODES").node_group = tree
+    arrays, alone = export(addon, rows=True), export(addon, rows=False)
+    assert len(alone.objects) == 12 and 1 <= len(arrays.objects) <= 2
+    by_mesh = lambda scene: sorted((s.kind, len(M)) for s, M in _rows_of(scene))  # noqa: E731
+    assert by_mesh(arrays) == by_mesh(alone) and len(by_mesh(arrays)) == 2
+
+
+def _rows_of(scene):
+    """``[(leaf shape, matrices), ...]`` per leaf shape of the scene's instances, from either path."""
+    found = {}
+    for obj in scene.objects:
+        shape = obj.shape
+        if shape.kind in ("instances", "instance"):
+            rows, leaf = (shape.world_from_object if shape.kind == "instances" else [shape.matrix]), shape.shape
+        else:  # placed under the identity: the shape itself
+            rows, leaf = [np.eye(4)], shape
+        found.setdefault(id(leaf), (leaf, []))[1].extend(rows)
+    return list(found.values())
