@@ -312,11 +312,15 @@ def _instance_arrays(obj, depsgraph):
     objects = [r.evaluated_get(depsgraph) for r in objects]
     if any(r.evaluated_geometry().instances_pointcloud() is not None for r in objects):
         return None  # instances of instances: the depsgraph's iterator walks them
+    if "instance_transform" not in points.attributes:
+        return None
     n = len(points.points)
     transforms, which = np.zeros(16 * n, dtype=np.float32), np.zeros(n, dtype=np.int32)
     points.attributes["instance_transform"].data.foreach_get("value", transforms)
     if ".reference_index" in points.attributes:
         points.attributes[".reference_index"].data.foreach_get("value", which)
+    elif len(objects) > 1:  # (a Blender that names it otherwise: the iterator tells them apart)
+        return None
     # The attribute holds each matrix column by column; the instancer's world matrix first
     local = transforms.reshape(n, 4, 4).transpose(0, 2, 1)
     world = float32_product(np.array(obj.matrix_world, dtype=np.float32), local).astype(np.float64)
