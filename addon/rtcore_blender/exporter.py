@@ -289,9 +289,7 @@ class Exporter:
 
     def material_mask(self, material):
         """The alpha mask of ``material`` at the view layer's alpha threshold, or None."""
-        if material is None:
-            return None
-        return self.materials.read(material).mask
+        return None if material is None else self.materials.read(material).mask
 
     def add_material(self, obj):
         """The name of the object's one material (exported once), or None."""
