@@ -170,6 +170,8 @@ def occluded(scene, rays: Rays, options: TraceOptions, light_point: NDArray, pla
         buffer, (s_near, s_end) = plan.buffer, plan.ahead
         reach = np.sqrt(np.maximum(buffer.near**2 - plan.delta**2, 0.0))
         aimed = ~blocked[plan.ids] & (s_near > 0) & (s_end - s_near <= 0.5 * reach)
+        if len(buffer.near_tri) > tolerances.LIGHT_BUFFER_MAX_NEAR:  # (rays straying far: a soft light)
+            aimed[:] = False
         wild = plan.ids[~aimed & ~blocked[plan.ids]]
         if len(wild):
             blocked[wild] = scene.occluded(rays.subset(wild), options)
@@ -197,6 +199,11 @@ def _lines(rays: Rays, ids: NDArray, light_point: NDArray):
 def build(batches, light_point: NDArray, stray: float) -> Buffer:
     """The light buffer of the triangles of ``batches`` (:func:`rtcore.itembuffer.items.gather`)
     around ``light_point`` (3,), for rays whose lines pass within ``stray`` of it."""
+    with np.errstate(**_QUIET):
+        return _build(batches, light_point, stray)
+
+
+def _build(batches, light_point: NDArray, stray: float) -> Buffer:
     Q, batch, item = _light_corners(batches, light_point)
     T = Q.shape[2]
     n = int(np.clip(2.0 * np.sqrt(T), 4, tolerances.LIGHT_BUFFER_MAX_CELLS))

@@ -95,6 +95,9 @@ LIGHT_BUFFER_MAX_PAIRS = 12.0
 #: Entries (count) of each shadow ray's list tested in a first round; only the rays they leave
 #: open test the rest (an any-hit query stops at its first hit).
 LIGHT_BUFFER_FIRST_ROUND = 3
+#: Most triangles (count) near the light (within the distance its rays' strays allow) the light
+#: buffer tests every ray against; beyond (a soft light's samples), its rays take the traversal.
+LIGHT_BUFFER_MAX_NEAR = 64
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 
