@@ -119,6 +119,28 @@ def test_vertices_and_edges_on_pixel_centres(triangle):
     assert_same_hits(scene, persp, TraceOptions(triangle=triangle))
 
 
+@pytest.mark.parametrize("cluster", [1, 4])
+def test_clusters_culled_to_the_pixel(monkeypatch, cluster):
+    """A grid peeking out from behind a nearer one by one column of pixel samples (its edge on
+    them), on the left and on the right, culled cluster by cluster in many depth batches: the
+    clusters' windows must hold that column (a window one pixel short on the right loses it)."""
+    from rtcore import tolerances
+
+    camera = pixel_lattice_camera()
+    grid = Mesh.grid_plane(32, 24, size=1.0)  # cells of half a pixel: windows of one column at the edges
+    scene = Scene()
+    for dx, z, index in ((0.5, 1.0, 1), (0.0, 0.995, 2), (1.25, 0.99, 3)):  # front, behind left, behind right
+        verts = grid.vertices * (16, 12, 0) + (8.5 + dx, 6.5, z)
+        scene.add(Mesh(verts, grid.faces), index=index)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CLUSTER_SIZE", cluster)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CULL_MIN", 1)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", 40)
+    monkeypatch.setattr(clusters, "_CACHE", clusters.weakref.WeakKeyDictionary())
+    for triangle in TESTS:
+        frame = assert_same_hits(scene, camera, TraceOptions(triangle=triangle))
+        assert {0, 1, 2} <= set(np.unique(frame.hits.obj).tolist())  # every grid seen
+
+
 @pytest.mark.parametrize("triangle", TESTS)
 def test_slivers_degenerate_and_overflowing_triangles(triangle):
     rng = np.random.default_rng(7)
