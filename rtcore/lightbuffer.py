@@ -140,7 +140,10 @@ def _kept(scene, batches, light_point: NDArray, stray: float) -> Buffer:
     ref, per_light = _KEPT.get(id(scene), (None, None))
     if ref is None or ref() is not scene:
         per_light = {}
-        _KEPT[id(scene)] = (weakref.ref(scene, lambda _, key=id(scene): _KEPT.pop(key, None)), per_light)
+        try:
+            _KEPT[id(scene)] = (weakref.ref(scene, lambda _, key=id(scene): _KEPT.pop(key, None)), per_light)
+        except TypeError:  # (a scene without weak references: built every time)
+            return build(batches, light_point, stray)
     shapes = tuple(id(o.shape) for o in scene.objects)
     key = tuple(float(x) for x in light_point)
     found = per_light.get(key)
