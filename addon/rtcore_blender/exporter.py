@@ -98,7 +98,7 @@ class Exporter:
         for name, reason in self.placement.faceless.items():
             if name not in self.instanced_by:
                 self.report.add(name, "skipped", reason)
-        self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report, self.depsgraph.scene_eval.render)
+        self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report, self.depsgraph.scene_eval)
         if world_volume(self.depsgraph.scene_eval.world):
             self.report.add("world", "approximated", WORLD_VOLUME_NOT_DRAWN)
         return self.scene, self.report

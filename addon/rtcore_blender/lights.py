@@ -47,10 +47,10 @@ def ray_visibility(obj) -> dict:
             for kind in ("camera", "diffuse", "glossy", "transmission")}
 
 
-def world_light(world, report, render=None):
+def world_light(world, report, scene=None):
     """The scene's ``world`` as an :class:`rtcore.World` that lights the surfaces, as Cycles'
     background light does (black without a world); ``report`` receives what was approximated.
-    ``render`` (the scene's render settings) gives Film > Transparent."""
+    ``scene`` gives Film > Transparent (and a Filter Glossy other than path mode's is noted)."""
     if world is None:
         out = rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
     else:
@@ -58,5 +58,9 @@ def world_light(world, report, render=None):
         out.lights_surfaces = True  # Cycles' background light
         settings = getattr(world, "light_settings", None)
         out.ao_distance = float(getattr(settings, "distance", out.ao_distance))
-    out.film_transparent = bool(getattr(render, "film_transparent", False))
+    out.film_transparent = bool(getattr(getattr(scene, "render", None), "film_transparent", False))
+    blur = float(getattr(getattr(scene, "cycles", None), "blur_glossy", rtcore.path.BLUR_GLOSSY))
+    if blur != rtcore.path.BLUR_GLOSSY:
+        report.add(f"scene {scene.name}", "approximated",
+                   f"Filter Glossy {blur:g} is traced as {rtcore.path.BLUR_GLOSSY:g} (path mode)")
     return out

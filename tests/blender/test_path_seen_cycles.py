@@ -251,3 +251,20 @@ def test_light_passes_as_cycles(fresh_scene, addon):
                               f"{name} object {index}")
     sky = interior(cy["index"]) & (cy["index"] == 0) & (rt["index"] == 0)
     compare_means(rt["env"], cy["env"][..., :3], sky, "env of the sky", bound=0.005)
+
+
+def test_the_export_reads_film_transparency_visibility_and_the_world_texture(fresh_scene, addon):
+    """What path mode takes from the file, and the line a Filter Glossy other than 1 gets."""
+    textured_world(fresh_scene)
+    lamp = add_light(fresh_scene, "AREA", (0, 0, 4), (0, 0, 0), energy=10.0, size=1.0)
+    lamp.visible_glossy = False
+    fresh_scene.render.film_transparent = True
+    fresh_scene.cycles.blur_glossy = 0.5
+    fresh_scene.world.light_settings.distance = 3.0
+    rt_scene, _, report = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    world, light = rt_scene.world, rt_scene.lights[0]
+    assert world.film_transparent and world.ao_distance == pytest.approx(3.0) and world.strength == 1.5
+    assert world.texture is not None and world.texture.projection == "EQUIRECTANGULAR"
+    assert world.texture.image.pixels.shape == (48, 96, 4)
+    assert light.visible_camera and light.visible_diffuse and not light.visible_glossy
+    assert any("Filter Glossy 0.5 is traced as 1" in line for line in report.lines())
