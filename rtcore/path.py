@@ -5,7 +5,8 @@ Each primary ray starts a path; at every hit the material's closures
 
 - lit by next-event estimation: one sample of every light (:func:`rtcore.lights.sample`:
   point, spot, sun, area) with a shadow ray, and one of the world (:mod:`rtcore.world`:
-  a colour or an environment texture), sampled cosine-weighted about the normal;
+  a colour, sampled cosine-weighted about the normal, or an environment texture, sampled by
+  its brightness: :class:`rtcore.world.TextureSampler`);
 - sampled for the next direction (cosine-weighted diffuse, GGX visible normals, glass by
   its Fresnel; a Transparent closure passes straight on).
 
@@ -136,9 +137,22 @@ def _visible(scene, options, P, Ng, L, distance, cast_shadow=True) -> NDArray:
     return ~scene.occluded(shadow, options)
 
 
-def world_pdf(N: NDArray, L: NDArray) -> NDArray:
-    """(n,) the world's light-sampling density of directions ``L`` at normals ``N``: ``cos / π``."""
+def world_pdf(N: NDArray, L: NDArray, world=None) -> NDArray:
+    """(n,) the world's light-sampling density of directions ``L`` at normals ``N``: its texture's
+    (:class:`rtcore.world.TextureSampler`) or ``cos / π``."""
+    found = world_module.sampler(world) if world is not None else None
+    if found is not None:
+        return found.pdf(L)
     return np.maximum(dot(N, L), 0.0) / np.pi
+
+
+def _world_sample(world, N: NDArray, rng) -> tuple[NDArray, NDArray]:
+    """``(L (n, 3), pdf (n,))``: one light-sampling direction of the world per normal ``N``."""
+    found = world_module.sampler(world)
+    if found is not None:
+        return found.sample(rng.random((len(N), 4)))
+    L = lights.cosine_hemisphere(N, rng.random((len(N), 2)))
+    return L, world_pdf(N, L)
 
 
 def power_heuristic(a: NDArray, b: NDArray) -> NDArray:
@@ -205,10 +219,9 @@ def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
             out[rows] += f[rows] * (np.pi * factor[rows])[:, None, None] * color
     if not n:
         return out
-    # The world: cosine-weighted about the normal, radiance where the shadow ray escapes
-    # (BSDF sampling alone still lights the directions no usable lobe can draw: the last bounce)
-    L = lights.cosine_hemisphere(N, rng.random((n, 2)))
-    pl = world_pdf(N, L)
+    # The world: by its texture's brightness (or cosine-weighted about the normal), radiance where
+    # the shadow ray escapes (BSDF sampling alone still lights the directions no usable lobe can draw)
+    L, pl = _world_sample(scene.world, N, rng)
     f = _weighted_light(table, wi, _local(L, T, B, N), usable, everything, pl, strategy)
     go = (pl > 0) & (f.max(axis=(1, 2)) > 0)
     if go.any():
@@ -233,7 +246,7 @@ def _usable(table, counts: NDArray, bounces) -> NDArray:
 def _escaped(scene, state, miss, strategy) -> NDArray:
     """(m, 3) what the paths ``miss`` (bool, n) that left the scene bring back from the world."""
     pb, N_prev, D = state["pdf"][miss], state["N"][miss], state["D"][miss]
-    pl = np.where(np.isinf(pb), 0.0, world_pdf(N_prev, D))
+    pl = np.where(np.isinf(pb), 0.0, world_pdf(N_prev, D, scene.world))
     w = _hit_weight(pb, pl, strategy)
     return state["throughput"][miss] * world_module.radiance(scene.world, D) * w[:, None]
 

@@ -90,3 +90,76 @@ def radiance(world, D: NDArray) -> NDArray:
 def is_uniform(world) -> bool:
     """Whether ``world`` shows one colour in every direction."""
     return getattr(world, "texture", None) is None
+
+
+# -- importance sampling of an equirectangular texture ---------------------------------------
+
+
+class TextureSampler:
+    """Directions drawn in proportion to an equirectangular texture's brightness times ``sin θ``
+    (a piecewise-constant density over its texels, each texel's 3 × 3 neighbourhood's largest
+    value so that bilinear interpolation never shows light where the density is 0).
+
+    Parameters
+    ----------
+    texture : EnvironmentTexture
+        Equirectangular, its mapping a rotation (:func:`sampler` checks).
+    """
+
+    def __init__(self, texture: EnvironmentTexture):
+        pixels = np.asarray(texture.image.pixels, dtype=np.float64)[..., :3].mean(axis=2)
+        H, W = pixels.shape
+        # Each texel's largest neighbour (u wraps, v is clamped), a floor, times sin θ of its row
+        padded = np.pad(np.pad(pixels, ((0, 0), (1, 1)), mode="wrap"), ((1, 1), (0, 0)), mode="edge")
+        spread = np.max([padded[1 + dy:1 + dy + H, 1 + dx:1 + dx + W] for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
+                        axis=0)
+        spread = np.maximum(spread, 0.0) + 1e-3 * max(float(np.maximum(pixels, 0).mean()), 1e-12)
+        sin_theta = np.sin(np.pi * (1.0 - (np.arange(H) + 0.5) / H))
+        weight = spread * sin_theta[:, None]
+        self.rows = weight.sum(axis=1) / weight.sum()               # P(row)
+        self.columns = weight / weight.sum(axis=1, keepdims=True)   # P(column | row)
+        self.row_cdf = np.cumsum(self.rows)
+        self.column_cdf = np.cumsum(self.columns, axis=1)
+        self.shape = (H, W)
+        self.rotation = texture.mapping[:3, :3]
+
+    def sample(self, rand: NDArray) -> tuple[NDArray, NDArray]:
+        """``(D (N, 3) unit world directions, pdf (N,) per unit solid angle)`` from uniform ``rand`` (N, 4)."""
+        H, W = self.shape
+        j = np.minimum(np.searchsorted(self.row_cdf, rand[:, 0] * self.row_cdf[-1], side="right"), H - 1)
+        cdf = self.column_cdf[j]
+        i = np.minimum((cdf < (rand[:, 1] * cdf[:, -1])[:, None]).sum(axis=1), W - 1)
+        u, v = (i + rand[:, 2]) / W, (j + rand[:, 3]) / H
+        phi, theta = np.pi - 2.0 * np.pi * u, np.pi * (1.0 - v)
+        co = np.stack((np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)), axis=1)
+        return co @ self.rotation, self._pdf(j, i, theta)
+
+    def pdf(self, D: NDArray) -> NDArray:
+        """(N,) the density :meth:`sample` draws unit world directions ``D`` (N, 3) with."""
+        H, W = self.shape
+        uv = equirectangular_uv(D @ self.rotation.T)
+        i = np.clip(np.floor(np.mod(uv[:, 0], 1.0) * W).astype(np.int64), 0, W - 1)
+        j = np.clip(np.floor(uv[:, 1] * H).astype(np.int64), 0, H - 1)
+        return self._pdf(j, i, np.pi * (1.0 - uv[:, 1]))
+
+    def _pdf(self, j, i, theta):
+        sin_theta = np.sin(theta)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = self.rows[j] * self.columns[j, i] * (self.shape[0] * self.shape[1]) / (2 * np.pi**2 * sin_theta)
+        return np.where(sin_theta > 0, p, 0.0)
+
+
+def sampler(world) -> TextureSampler | None:
+    """The world's :class:`TextureSampler` (built once per texture), or None where the world is
+    uniform or its texture is not an equirectangular one under a rotation (cosine sampling then)."""
+    texture = getattr(world, "texture", None)
+    if texture is None or texture.projection != "EQUIRECTANGULAR":
+        return None
+    R = texture.mapping[:3, :3]
+    if not (np.allclose(R @ R.T, np.eye(3), atol=1e-9) and np.allclose(texture.mapping[:3, 3], 0.0)):
+        return None
+    cached = getattr(texture, "_sampler", None)
+    if cached is None:
+        cached = TextureSampler(texture)
+        texture._sampler = cached
+    return cached

@@ -188,3 +188,48 @@ def test_the_light_passes_add_up_to_combined():
     # Through the pass table: divided by the colours, as Cycles' film divides them
     out = render(scene, camera, ("combined", "diffdir", "diffcol", "emit", "ao"), mode="path", samples=2)
     assert out["ao"].max() <= 1.0 + 1e-12 and out["emit"][..., 0].max() > 1.0
+
+
+def spot_world(height=64, width=128):
+    """An equirectangular world, dim, with a small bright patch (a sun in an HDRI) and a tilt of it."""
+    pixels = np.full((height, width, 3), 0.2, np.float32)
+    pixels[44:48, 30:34] = 200.0
+    theta = np.radians(30)
+    mapping = np.eye(4)
+    mapping[:2, :2] = [[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]]
+    return EnvironmentTexture(textures.ImageTexture(pixels, "Linear", "REPEAT", "Linear", "spot"), mapping=mapping)
+
+
+def test_the_world_textures_sampling_density_is_what_it_draws():
+    from rtcore.world import sampler
+
+    found = sampler(World(texture=spot_world()))
+    rng = np.random.default_rng(5)
+    D, pdf = found.sample(rng.random((20000, 4)))
+    np.testing.assert_allclose(np.linalg.norm(D, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(found.pdf(D), pdf, rtol=1e-9)
+    # It integrates to 1 over the sphere (uniform directions, 4π times the mean density)
+    u = rng.normal(size=(200000, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    assert abs(4 * np.pi * found.pdf(u).mean() - 1.0) < 0.02
+    # A third of the draws land where the patch shows above 100 (its density is spread over the 6 x 6
+    # texels its bilinear light reaches), against 0.24% of the sphere's directions
+    assert (radiance(World(texture=spot_world()), D)[:, 0] > 100).mean() > 0.3
+
+
+def test_mis_nee_and_bsdf_agree_under_a_world_with_a_sun_in_it():
+    scene, camera = lit_floor("area")
+    scene.lights.clear()
+    scene.world = World(texture=spot_world())
+    rays = _rays(camera)
+    found = {}
+    for strategy in path_mode.STRATEGIES:
+        rng = np.random.default_rng(11)
+        found[strategy] = np.mean([path_mode.trace_paths(scene, rays, TraceOptions(), rng=rng, strategy=strategy,
+                                                         bounces=(1, 1, 1, 1))[:, :3] for _ in range(32)], axis=0)
+    floor_noise = {s: v.std() for s, v in found.items()}
+    for strategy in ("nee", "bsdf"):
+        diff = found[strategy] - found["mis"]
+        stderr = diff.std() / np.sqrt(diff.size)
+        assert abs(diff.mean()) < 4 * stderr + 1e-3 * found["mis"].mean(), (strategy, diff.mean(), stderr)
+    print("spread per pixel", floor_noise)
