@@ -7,7 +7,8 @@ are compared within a relative bound plus four standard errors of the two means 
 pixels' spread: an upper bound, the shading's own variation is in it).
 
 Measured (bpy 4.5.18, Cycles 256 spp, rtcore 64 spp): visible lights 136 bright pixels in both
-(135 shared), their mean +0.00%, ball +0.54%, floor -0.13%; textured world: sky per pixel worst
+(135 shared), their mean +0.00%; a sun's 12° disc and a sphere light (Cycles 64, rtcore 16 spp):
+304 and 21 pixels in both, means +0.00%; ball +0.54%, floor -0.13%; textured world: sky per pixel worst
 2e-4 (values 0.82), mirror ball +0.9%, floor under it +1.1% (with Cycles' Filter Glossy off on
 both sides: -0.22% and +0.04%; rtcore's copy of the filter leaves that 1%), 90% of the ball's
 blurred pixels within 5%; film transparency: alpha mean 0.2487 vs 0.2495; the light passes:
@@ -147,6 +148,26 @@ def test_visible_area_and_point_lights_as_cycles(fresh_scene, addon):
     compare_means(rt_rgb, cy_rgb, core, "the lights' own pixels")
     # The hidden light's disk is not drawn (its side of the picture has no bright pixel) but lights the floor
     assert not bright_cy[:, 56:].any() and not bright_rt[:, 56:].any()
+
+
+def test_a_suns_disc_and_a_sphere_light_seen_as_cycles(fresh_scene, addon):
+    """A sun of 12° in the camera's view (its disc, radiance S / (π sin²(α/2))) and a point light
+    without Soft Falloff (a sphere)."""
+    floor_and_ball(fresh_scene)
+    add_camera(fresh_scene, location=(0.0, -9.0, 1.0), rotation=(math.radians(98), 0.0, 0.0))
+    fresh_scene.camera = bpy.data.objects["Camera.001"]
+    add_light(fresh_scene, "SUN", (0, 0, 0), (0.05, -1.0, -0.28), energy=2.0, angle=math.radians(12))
+    add_light(fresh_scene, "POINT", (2.2, 1.0, 1.9), (0.0, -9.0, 1.0), energy=300.0, shadow_soft_size=0.3,
+              use_soft_falloff=False)
+    cy = cycles_passes(fresh_scene, samples=64)
+    rt = rtcore_passes(addon, fresh_scene, samples=16)
+    rt_rgb, cy_rgb = rt["combined"][..., :3].astype(np.float64), cy["combined"][..., :3].astype(np.float64)
+    for threshold, label in ((70.0, "sphere light (84)"), (30.0, "sun disc (58) and sphere")):
+        a, b = rt_rgb.mean(axis=-1) > threshold, cy_rgb.mean(axis=-1) > threshold
+        print(f"{label} pixels (> {threshold}): rtcore {a.sum()}, cycles {b.sum()}, both {(a & b).sum()}")
+        assert b.sum() >= 8 and abs(int(a.sum()) - int(b.sum())) <= 0.1 * b.sum() + 3
+        core = interior(b.astype(int)) & a & b
+        compare_means(rt_rgb, cy_rgb, core, f"{label}: its pixels")
 
 
 # -- the world ----------------------------------------------------------------------------------
