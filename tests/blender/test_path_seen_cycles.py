@@ -291,3 +291,26 @@ def test_the_export_reads_film_transparency_visibility_and_the_world_texture(fre
     assert world.texture.image.pixels.shape == (48, 96, 4)
     assert light.visible_camera and light.visible_diffuse and not light.visible_glossy
     assert any("Filter Glossy 0.5 is traced as 1" in line for line in report.lines())
+
+
+def test_f12_fills_the_light_passes_the_view_layer_asks_for(fresh_scene, addon):
+    """The rtcore engine's Render Result holds DiffDir, Env and AO when the view layer asks, the
+    same images rtcore.render makes of the exported scene."""
+    from rtcore.io.images import read_exr
+
+    floor_and_ball(fresh_scene, world=(0.3, 0.4, 0.5))
+    fresh_scene.rtcore.mode, fresh_scene.rtcore.samples, fresh_scene.rtcore.workers = "PATH", 4, 1
+    layer = fresh_scene.view_layers[0]
+    for flag in ("use_pass_diffuse_direct", "use_pass_environment", "use_pass_ambient_occlusion",
+                 "use_pass_diffuse_color"):
+        setattr(layer, flag, True)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "f12.exr"
+        exr_output(fresh_scene, path)
+        bpy.ops.render.render(write_still=False)
+        bpy.data.images["Render Result"].save_render(filepath=str(path), scene=fresh_scene)
+        f12 = read_exr(path, layer=layer.name)
+    rt = rtcore_passes(addon, fresh_scene, samples=4, passes=("diffdir", "env", "ao", "diffcol"))
+    for name in ("diffdir", "env", "ao", "diffcol"):
+        assert name in f12, sorted(f12)
+        np.testing.assert_allclose(f12[name][..., :3], rt[name], atol=1e-4, err_msg=name)
