@@ -104,6 +104,9 @@ def render_row(path: Path, args) -> str:
     except subprocess.CalledProcessError as exc:
         reason = (exc.stderr or "").strip().splitlines()[-1:] or [f"status {exc.returncode}"]
         return f"| {name} | failed: {reason[0]} | | |"
+    except subprocess.TimeoutExpired as exc:
+        engine = "Cycles" if exc.cmd[1] == "-c" else "rtcore"
+        return f"| {name} | {engine} timed out after {exc.timeout:.0f} s (a shared machine) | | |"
     finally:
         for p in work.glob("*"):
             p.unlink()
