@@ -83,7 +83,7 @@ def markdown(report: dict) -> str:
         for o in row["objects"]:
             ok = {True: "yes", False: "**no**", None: "too small"}[o["passed"]]
             out.append(f"| {row['scene']} | {o['name']} | {o['pixels']} | {_pct(o['error'])} | "
-                       f"{o['confidence']:.2%} | {ok} |")
+                       f"{_pct(o['confidence']).lstrip('+')} | {ok} |")
     out += ["", "| scene | size | within 5% after blur | noise alone | verdict | rtcore s | Cycles s (same samples) "
                 "| rtcore / Cycles |", "|---|---|---:|---:|---|---:|---:|---:|"]
     for row in rows:

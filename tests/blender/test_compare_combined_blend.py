@@ -1,7 +1,7 @@
 """rtcore compare --combined end to end on a small goal scene (blend/goal_spheres.blend at a
 quarter of its size): the library call and the command line, a right export passing on every
 object and a wrong one (the glossy ball exported with a plain material, through compare's test
-hook) failing by name. Path mode against Cycles at few samples, so the blurred-pixel criterion is
+hook) failing by name (the worst of the objects: the floor and the metal ball see its light too). Path mode against Cycles at few samples, so the blurred-pixel criterion is
 noise-limited here and only said so; the objects' means are what is held."""
 
 from __future__ import annotations
@@ -46,7 +46,9 @@ def test_combined_on_the_command_line_names_a_wrong_object(tmp_path):
     assert done.returncode == 1, done.stderr[-2000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert "GlossyBall" in result["verdict"]["failures"]
-    assert "MetalBall" not in result["verdict"]["failures"] and "Floor" not in result["verdict"]["failures"]
+    # The floor and the metal ball see the wrong ball's light too: the ball itself is the worst
+    errors = {o["name"]: abs(o["error"]) for o in result["verdict"]["objects"] if o["passed"] is not None}
+    assert max(errors, key=errors.get) == "GlossyBall", errors
     assert "differs from Cycles' on GlossyBall" in done.stderr
     assert (tmp_path / "goal_spheres_combined.png").is_file()
 
