@@ -83,10 +83,10 @@ def side_by_side(left: Path, right: Path, out: Path, gap: int = 4) -> None:
 
 
 #: What the page says of each mode's picture.
-PATH_NOTE = ("rtcore's path mode: next-event estimation of every light and the world, MIS, indirect diffuse and "
-             "glossy light; not yet: lights seen directly by the camera, world textures (a constant colour), "
-             "emitting meshes sampled as lights, rough glass; a 1 px box filter (Cycles the file's, usually "
-             "Blackman-Harris 1.5 px) and no clamping. Noise: rtcore at few samples.")
+PATH_NOTE = ("rtcore's path mode as of the commit that made each picture (docs/bsdf.md: what it does and does "
+             "not yet; the pictures made before lights seen by the camera and world textures reached it show "
+             "neither); a 1 px box filter (Cycles the file's, usually Blackman-Harris 1.5 px), no clamping; "
+             "the noise is rtcore's few samples.")
 TRACE_NOTE = ("rtcore is a Whitted tracer (direct light, mirror and refraction, no indirect diffuse light), so "
               "Cycles' bounce light is what differs.")
 

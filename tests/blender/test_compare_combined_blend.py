@@ -49,7 +49,8 @@ def test_combined_on_the_command_line_names_a_wrong_object(tmp_path):
     # The floor and the metal ball see the wrong ball's light too: the ball itself is the worst
     errors = {o["name"]: abs(o["error"]) for o in result["verdict"]["objects"] if o["passed"] is not None}
     assert max(errors, key=errors.get) == "GlossyBall", errors
-    assert "differs from Cycles' on GlossyBall" in done.stderr
+    verdict_line = next(line for line in done.stderr.splitlines() if "differs from Cycles' on" in line)
+    assert "GlossyBall" in verdict_line
     assert (tmp_path / "goal_spheres_combined.png").is_file()
 
 
