@@ -99,8 +99,6 @@ class Exporter:
             if name not in self.instanced_by:
                 self.report.add(name, "skipped", reason)
         self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report, self.depsgraph.scene_eval.render)
-        if world_volume(self.depsgraph.scene_eval.world):
-            self.report.add("world", "approximated", WORLD_VOLUME_NOT_DRAWN)
         return self.scene, self.report
 
     def add_unpresented(self):
@@ -354,6 +352,8 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
     exporter.placement.gather = engine is None  # (each instance alone when its motion is read)
     exporter.motion_keys = {}  # scene object position -> (instance key, world matrix): motion.track
     scene, report = exporter.run()
+    if world_volume(scene_eval.world):
+        report.add("world", "approximated", WORLD_VOLUME_NOT_DRAWN)
     if engine is not None and camera is not None:
         motion.add_motion(engine, depsgraph, scene, exporter.motion_keys, camera_object, resolution, report)
         if scene_eval.render.use_motion_blur:  # measured: Cycles then writes zeros to Vector
