@@ -417,8 +417,8 @@ def test_behind_a_volume_cycles_background_is_stochastic_and_anything_else_is_ju
     verdict = judge(result)
     assert verdict.passed, verdict.message()
     line = next(o for o in verdict.objects if o.index == FLOOR).line()
-    assert f"stochastic (behind a volume (Smoke): Cycles' one sample scattered in it and shows the background on " \
-           f"{int(scattered.sum())} px" in line
+    assert f"stochastic (behind a volume (Smoke): Cycles' one sample scattered in it on {int(scattered.sum())} px " \
+           "of it and wrote the background there" in line
     result.update(camera="Camera", resolution=[W, H], triangles=0, threads=1, view_layer="ViewLayer",
                   times={"rtcore_s": 1.0, "rtcore_export_s": 0.1, "rtcore_render_s": 0.9, "cycles_s": 1.0, "ratio": 1.0})
     assert "volumes, not drawn (Cycles' data passes never show one): Smoke" in summary_lines(result)

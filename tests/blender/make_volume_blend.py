@@ -9,6 +9,8 @@ Principled Volume on its Volume) and, by ``KIND``:
 ``absorb``      the same cube with a Volume Absorption of ``DENSITY`` (no scattering).
 ``slots``       a 2 m cube ``Crate`` (2) whose top and bottom faces are a volume-only material,
                 its four sides a diffuse surface (a mesh of two materials).
+``veil``        the cube's material a Transparent BSDF on its Surface and a Principled Volume of
+                ``DENSITY`` on its Volume.
 ``world``       the world's Volume is a Volume Scatter of ``DENSITY``; a plain cube ``Smoke`` (2).
 ``grid``        the cube made a volume grid by geometry nodes (Mesh to Volume of ``DENSITY``, Set
                 Material: a Principled Volume of density 1): a Volume in the depsgraph, as an
@@ -19,7 +21,7 @@ import math
 import sys
 
 
-def volume_material(name, node_type, density, surface=False):
+def volume_material(name, node_type, density, surface=False, surface_node="ShaderNodeBsdfPrincipled"):
     import bpy
 
     mat = bpy.data.materials.new(name)
@@ -33,7 +35,7 @@ def volume_material(name, node_type, density, surface=False):
     volume.inputs["Density"].default_value = density
     tree.links.new(volume.outputs[0], out.inputs["Volume"])
     if surface:
-        tree.links.new(tree.nodes.new("ShaderNodeBsdfPrincipled").outputs[0], out.inputs["Surface"])
+        tree.links.new(tree.nodes.new(surface_node).outputs[0], out.inputs["Surface"])
     return mat
 
 
@@ -104,6 +106,9 @@ def build(kind: str, density: float, out: str) -> None:
             face.material_index = 1 if abs(face.normal.z) > 0.5 else 0
     elif kind == "world":
         world_volume(scene, density)
+    elif kind == "veil":
+        smoke.data.materials.append(volume_material("Veil", "ShaderNodeVolumePrincipled", density, surface=True,
+                                                    surface_node="ShaderNodeBsdfTransparent"))
     elif kind == "grid":
         mesh_to_volume(smoke, density)
     else:

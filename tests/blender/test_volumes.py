@@ -78,7 +78,7 @@ def test_behind_a_scattering_volume_cycles_stipples_and_compare_says_stochastic(
     assert floor["judged_iou"] == 1.0 and floor["iou"] < 0.99
     judged = verdict_of(result, FLOOR)
     assert judged["passed"] and judged["stochastic"].startswith("behind a volume (Smoke)")
-    assert f"background on {floor['behind_volume']} px" in judged["stochastic"]
+    assert f"scattered in it on {floor['behind_volume']} px of it and wrote the background" in judged["stochastic"]
     # A surface with a volume behind it is its surface, on every pixel
     jelly = result["objects"][JELLY]
     assert jelly["iou"] == 1.0 and not verdict_of(result, JELLY)["stochastic"]
@@ -132,3 +132,19 @@ def test_a_volume_grid_made_by_geometry_nodes_is_a_volume_object(scene):
     assert any(line.startswith("Smoke/Smoke: skipped: a volume: not drawn") for line in result["report"])
     floor = result["objects"][FLOOR]
     assert floor["behind_volume"] > 100 and floor["blamed"] == 0 and verdict_of(result, FLOOR)["passed"]
+
+
+def test_a_volume_inside_a_transparent_surface_cycles_writes_where_it_scatters(scene):
+    """Measured (bpy 4.5, density 1): Cycles' passes see through the Transparent BSDF and write the
+    object itself where the sample scatters inside (81.6 % of its footprint), the floor elsewhere;
+    rtcore draws neither the surface nor the volume. Both are stochastic, named so."""
+    done, result = compare(scene("veil", 1.0))
+    assert done.returncode == 0, done.stderr[-2000:] + done.stdout[-2000:]
+    assert result["volumes"] == ["Smoke"]
+    assert any(line.startswith("Smoke: skipped: a volume: not drawn") for line in result["report"])
+    veil, floor = result["objects"][VOLUME], result["objects"][FLOOR]
+    assert veil["pixels_rtcore"] == 0 and veil["pixels_cycles"] > 100
+    assert veil["scattered_in_it"] == veil["pixels_cycles"] and floor["behind_volume"] >= veil["pixels_cycles"]
+    judged = verdict_of(result, VOLUME)
+    assert judged["passed"] and judged["stochastic"].startswith("a volume inside a Transparent BSDF")
+    assert verdict_of(result, FLOOR)["passed"] and floor["blamed"] == 0

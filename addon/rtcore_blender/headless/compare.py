@@ -96,7 +96,9 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     with bpy.context.temp_override(view_layer=layer):
         fringe = fringe_pixels(camera, rt.index, cy.index, cutouts, bpy.context.evaluated_depsgraph_get(),
                                float(layer.pass_alpha_threshold), options)
-    result = compare_passes(rt, cy, facts, grazes, behind, face_ties, fringe)
+    named = {name for name, _ in volumes}
+    volume_indices = [k for k, f in facts.items() if not f["shapes"] and named & set(f["names"])]
+    result = compare_passes(rt, cy, facts, grazes, behind, face_ties, fringe, volume_indices)
     result.update(
         file=str(path),
         scene=bpy.context.scene.name,

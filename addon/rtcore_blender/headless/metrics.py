@@ -155,7 +155,7 @@ def _meets(own: NDArray, other: NDArray) -> NDArray:
     return found
 
 
-def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None, behind_volume=None) -> PixelKinds:
+def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None, behind_volume=None, volumes=()) -> PixelKinds:
     """Sort the pixels by what the two engines see there (the module's four kinds).
 
     ``approximated``: the pass indices of objects rtcore traces other than as
@@ -164,7 +164,9 @@ def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None, behind_vo
     differing pixels where a ray within the cameras' agreement of the sample point sees
     what Cycles sees (:func:`.bridge.grazing_pixels`): ties, nobody's fault. ``behind_volume``
     (H, W) bool: pixels whose camera ray crosses a volume before rtcore's surface; where Cycles
-    shows the background there, the pixel is *scattered* (the module's fifth kind)."""
+    shows the background there, or a volume itself (``volumes``: their pass indices; a volume inside a
+    Transparent BSDF, which Cycles writes where its sample scatters inside), the pixel is *scattered*
+    (the module's fifth kind)."""
     a, b = rt.index, cy.index
     same = (a == b) & (a > 0)
     differ = a != b
@@ -182,7 +184,8 @@ def classify(rt: Rendered, cy: Rendered, approximated=(), grazes=None, behind_vo
     one_side = approx_a ^ approx_b
     kept = ~(differ & grazes) if grazes is not None else np.ones_like(differ)
     # Behind a volume, Cycles' background is its sample scattering there
-    scattered = differ & (b == 0) & behind_volume if behind_volume is not None else np.zeros_like(differ)
+    scattered = differ & ((b == 0) | np.isin(b, np.asarray(list(volumes), dtype=np.int64))) & behind_volume \
+        if behind_volume is not None else np.zeros_like(differ)
     kept &= ~scattered
     return PixelKinds(same=same, ties=ties | (differ & ~kept & ~scattered), coplanar=coplanar & kept,
                       nearer=rt_nearer & ~same_depth & kept, farther=differ & ~rt_nearer & ~same_depth & kept,
@@ -225,6 +228,7 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
         "blamed_in_fringe": int(in_fringe.sum()),
         "ties": int((kinds.ties & union).sum()),
         "behind_volume": int((kinds.scattered & mask_rt).sum()),
+        "scattered_in_it": int((kinds.scattered & mask_cy).sum()),
         "depth_abs": _stats(abs_err),
         "depth_rel": _stats(rel_err),
         "normal_deg": _stats(angles),
@@ -275,7 +279,7 @@ def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> 
 
 
 def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None,
-                   behind_volume=None, face_ties=None, texel_fringe=None) -> dict:
+                   behind_volume=None, face_ties=None, texel_fringe=None, volumes=()) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
     Every pixel whose object differs is a tie, coplanar, nearer or farther
@@ -294,6 +298,8 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         Differing pixels that are ties all the same (:func:`classify`).
     behind_volume : (H, W) bool, optional
         Pixels whose camera ray crosses a volume before rtcore's surface (:func:`classify`).
+    volumes : iterable of int
+        Pass indices of the volumes (Cycles' scattered pixels may show them, :func:`classify`).
     face_ties : (H, W) bool, optional
         Pixels where the ray meets two coincident faces of one object and Cycles shows the
         other's normal (:func:`.face_ties.coincident_faces`): left out of ``normal_deg_faces``
@@ -322,7 +328,7 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     # Analytic shapes, and cut-outs of interpolated textures (their fringe is Cycles' random sample)
     approximated = {k for k, f in objects.items()
                     if (f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES) or f.get("cutout_fringe")}
-    kinds = classify(rt, cy, approximated, grazes, behind_volume)
+    kinds = classify(rt, cy, approximated, grazes, behind_volume, volumes)
     ties = np.zeros(a.shape, dtype=bool) if face_ties is None else face_ties
     interior = face_interior(cy) & ~ties
     overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)

@@ -59,7 +59,10 @@ holds no IoU worth the name). An object passes when:
   density on 5.3; always behind an absorption-only volume); rtcore leaves the volume out and
   draws what is behind everywhere. Those pixels are left out of its blame and named; it passes or
   fails on the rest. The volumes are named (the result's ``volumes``; the summary's line); Cycles
-  shows a volume on no pixel: were one seen (``volume, not drawn``), it fails;
+  shows a volume on no pixel, but where it lies inside a Transparent BSDF surface (the data passes
+  see through it) it writes the volume where its sample scattered inside: such pixels (behind the
+  volume's surface) are stochastic too, and the volume (``volume, not drawn``) passes on them,
+  named so; seen anywhere else, it fails;
 - rtcore exported it at all (Cycles shows it and rtcore has no object of
   that pass index: it fails, with the export report's reason when rtcore
   skipped it on purpose: the fact ``skipped``).
@@ -264,10 +267,11 @@ def coincident_text(m: dict, group: dict) -> str:
 
 
 def volume_text(m: dict, volumes) -> str:
-    """``"behind a volume (Smoke): ..."``: why an object's pixels where Cycles shows the background are not blamed."""
+    """``"behind a volume (Smoke): ..."``: why an object's scattered pixels (:mod:`.metrics`) are not blamed."""
     names = ", ".join(volumes or ()) or "a volume"
-    return (f"behind a volume ({names}): Cycles' one sample scattered in it and shows the background on "
-            f"{m['behind_volume']} px of it, rtcore draws it there; judged on the rest")
+    return (f"behind a volume ({names}): Cycles' one sample scattered in it on {m['behind_volume']} px of it "
+            f"and wrote the background there (or the volume, inside a transparent surface), rtcore draws it; "
+            f"judged on the rest")
 
 
 def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, min_pixels: int,
@@ -293,7 +297,10 @@ def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, mi
     if not verdict.judged:
         return verdict
     problems = verdict.problems
-    if kind == "not exported" and BELOW_THRESHOLD in (m.get("skipped") or "") and \
+    if kind == "volume, not drawn" and m.get("scattered_in_it") == m["pixels_cycles"]:
+        verdict.stochastic = (f"a volume inside a Transparent BSDF: Cycles writes it where its one sample "
+                              f"scattered inside, {m['pixels_cycles']} px; rtcore never draws a volume")
+    elif kind == "not exported" and BELOW_THRESHOLD in (m.get("skipped") or "") and \
             (m.get("clustered") or 0.0) <= STIPPLE_CLUSTERED:
         verdict.stochastic = (f"opacity below the alpha threshold: Cycles' one sample stops on it at random, "
                               f"{m['pixels_cycles']} scattered px")

@@ -142,6 +142,8 @@ def alpha_mask(name: str, output, shader, found: Transparency, threshold: float)
             return Invisible(NOT_DRAWN), None
         return None, None
     if shader.type == "BSDF_TRANSPARENT":
+        if linked_node(output, "Volume") is not None:  # the data passes see through, into the volume
+            return Invisible(NOT_DRAWN), None
         return Invisible("its material is a Transparent BSDF: Cycles' data passes see through it"), None
     if found.note is not None:
         return None, found.note

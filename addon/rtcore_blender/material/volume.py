@@ -22,10 +22,15 @@ WORLD_NOT_DRAWN = ("its volume is not drawn: rtcore draws every surface, which C
 
 def is_volume_material(material) -> bool:
     """Whether ``material`` is a volume for Cycles' camera rays: its output's Volume is linked and
-    its Surface is not (so no surface stops the ray where the volume begins)."""
+    its Surface is not, or is a Transparent BSDF (so no surface stops the ray where the volume
+    begins; measured: behind a Transparent BSDF Cycles writes the object where its sample
+    scatters inside, docs/addon.md)."""
     tree = node_tree(material) if material is not None else None
     output = active_output(tree, "OUTPUT_MATERIAL") if tree is not None else None
-    return output is not None and input_link(output, "Volume") is not None and input_link(output, "Surface") is None
+    if output is None or input_link(output, "Volume") is None:
+        return False
+    surface = input_link(output, "Surface")
+    return surface is None or surface.from_node.type == "BSDF_TRANSPARENT"
 
 
 def world_volume(world) -> bool:
