@@ -72,7 +72,9 @@ def test_two_view_layers_each_compared_by_name(scene):
     done, other = compare(path, "--view-layer", "Spheres")
     assert done.returncode == 0, done.stderr[-2000:]
     assert other["view_layer"] == "Spheres" and names_seen(other) == {"Floor", "Sphere"}
-    assert other["verdict"]["passed"] and other["objects"]["3"]["iou"] >= other["objects"]["3"]["iou_bound"]
+    sphere = other["objects"]["3"]
+    # A flat-shaded UV sphere is traced as its mesh (Auto keeps it: Cycles shades each facet), so exact
+    assert other["verdict"]["passed"] and sphere["shapes"] == ["mesh"] and sphere["iou"] == 1.0
 
 
 def test_an_unknown_view_layer_is_one_line(scene):
