@@ -350,6 +350,8 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
     exporter.placement.gather = engine is None  # (each instance alone when its motion is read)
     exporter.motion_keys = {}  # scene object position -> (instance key, world matrix): motion.track
     scene, report = exporter.run()
+    if world_volume(scene_eval.world):
+        report.add("world", "approximated", WORLD_VOLUME_NOT_DRAWN)
     if engine is not None and camera is not None:
         motion.add_motion(engine, depsgraph, scene, exporter.motion_keys, camera_object, resolution, report)
         if scene_eval.render.use_motion_blur:  # measured: Cycles then writes zeros to Vector
