@@ -124,7 +124,7 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
 def _hit_context(shape, hits) -> materials.HitContext:
     """Texture coordinates and corner colours at ``hits`` of an object's one mesh (none otherwise)."""
     from .scene import walk
-    from .shapes.mesh import interpolate_corners
+    from .shapes.mesh_surface import interpolate_corners
 
     meshes = [s for s in walk(shape) if s.kind == "mesh"]
     if len(meshes) != 1:

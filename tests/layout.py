@@ -34,11 +34,9 @@ MAX_FUNCTION_LINES = 100
 #: A class longer than this (``class`` to its last line) holds more than one concern: give them modules.
 MAX_CLASS_LINES = 250
 #: The classes over :data:`MAX_CLASS_LINES` when the rule came (issue 19), with their lengths then: each
-#: may shrink, never grow; take it off the list once split. (Mesh and Quadric: the shape modules'
-#: split; _Stream: the tree traversal's.)
+#: may shrink, never grow; take it off the list once split. (Mesh and Quadric left it: their constructors,
+#: surface data and explanations have modules of their own; _Stream: the tree traversal's split.)
 CLASS_DEBT = {
-    "rtcore.shapes.mesh.Mesh": 501,
-    "rtcore.shapes.quadric.Quadric": 335,
     "rtcore.accel._tree._Stream": 257,
 }
 

@@ -34,28 +34,17 @@ import numpy as np
 
 from .. import accel
 from ..camera import CAMERA_TYPES, PANORAMA_TYPES, SENSOR_FITS, Camera, PanoramicCamera
-from ..shapes.csg import CSG, OPERATIONS
-from ..shapes.instance import SINGULAR_CONDITION, Instance
+from ..shapes.instance import SINGULAR_CONDITION
 from .. import materials as graphs
 from ..io.atomic import atomic_open
-from ..limits import (
-    MAX_IMAGE_SIDE, MAX_PASS_INDEX, MAX_SCENE_BYTES, MAX_WORKERS, MIN_POSITIVE, LimitError, check_image_size,
-    check_shape_tree, shape_tree,
-)
+from ..limits import MAX_IMAGE_SIDE, MAX_PASS_INDEX, MAX_SCENE_BYTES, MAX_WORKERS, MIN_POSITIVE, check_image_size
 from ..rays import SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
 from ..passes import PASSES
-from ..scene import LIGHT_KINDS, Light, Scene, World, walk
-from ..shapes.box import Box
-from ..shapes.curves import ENDS, PROFILES, Curves
-from ..shapes.mesh import Mesh
-from ..shapes.plane import Plane, Rectangle
-from ..shapes.quadric import COEFFICIENTS as QUADRIC_COEFFICIENTS
-from ..shapes.quadric import Quadric
-from ..shapes.sphere import Sphere
-from ..shapes.spheres import Spheres
+from ..scene import LIGHT_KINDS, Light, Scene, World
 from . import materials as material_file
-from .arrays import NpzArrays, check_npz, read_array, sha256
+from .arrays import NpzArrays, check_npz, sha256
 from .checker import Node, SceneFileError, one_line
+from .shapes import load_shapes, shape_entries, shape_ref, shape_table
 
 __all__ = ["FORMAT", "VERSION", "SceneFileError", "load", "loads_json", "save"]
 
@@ -162,7 +151,7 @@ def load(path: str | os.PathLike, *, width: int | None = None, height: int | Non
 
     arrays = _open_arrays(top.get("arrays"), path)
     try:
-        shapes = _load_shapes(top["shapes"], arrays, version)
+        shapes = load_shapes(top["shapes"], arrays, version)
         images = material_file.load_images(top["images"], arrays) if "images" in top else []
     finally:
         if arrays is not None:
@@ -207,7 +196,7 @@ def _read_scene_bytes(path: Path, label: str) -> bytes:
 def _add_object(scene: Scene, node: Node, shapes: list) -> None:
     """One entry of ``objects``: a shape of the table, its name, pass index and material."""
     f = node.fields(("shape",), ("name", "index", "material"))
-    shape = _shape_ref(f["shape"], shapes, len(shapes))
+    shape = shape_ref(f["shape"], shapes, len(shapes))
     name = f["name"].string() if "name" in f else None
     index = f["index"].integer(minimum=0, maximum=MAX_PASS_INDEX) if "index" in f else 0
     material = None
@@ -232,134 +221,12 @@ def _open_arrays(node: Node | None, path: Path) -> NpzArrays | None:
     return NpzArrays(path.with_name(name), label, digest)
 
 
-def _shape_ref(node: Node, shapes: list, total: int):
-    """The shape a field refers to, by index into a table of ``total`` shapes of
-    which ``shapes`` are built (references must point to earlier entries)."""
-    k = node.integer()
-    if not 0 <= k < total:
-        node.fail(f"unknown shape index {k} (the table has {total} shapes)")
-    if k >= len(shapes):
-        node.fail(f"shape index {k} must refer to an earlier shape (no cycles)")
-    return shapes[k]
-
-
 def _construct(node: Node, build):
     """Call a constructor; its ValueError/TypeError becomes this field's error."""
     try:
         return build()
     except (ValueError, TypeError) as exc:
         node.fail(str(exc))
-
-
-SHAPE_FIELDS = {
-    "plane": (("normal", "d"), ()),
-    "rectangle": (("corner", "edge_u", "edge_v"), ()),
-    "sphere": (("center", "radius"), ()),
-    "quadric": (QUADRIC_COEFFICIENTS, ("clip",)),
-    "box": (("b1", "b2"), ()),
-    "mesh": (("vertices", "faces"), ("normals", "uvs", "smooth", "colors", "default_color")),
-    "spheres": (("centers", "radii"), ()),
-    "curves": (("points", "radii", "offsets"), ("ends", "profile")),
-    "instance": (("shape", "matrix"), ()),
-    "csg": (("op", "a", "b"), ()),
-}
-
-
-def _load_shapes(node: Node, arrays: NpzArrays | None, version: int = VERSION) -> list:
-    shapes = []
-    trees: dict[int, tuple[int, int]] = {}  # id(shape) -> (depth, nodes), for the limits
-    entries = node.list()
-    for entry in entries:
-        if not isinstance(entry.value, dict):
-            entry.fail("expected an object with a 'kind'")
-        if "kind" not in entry.value:
-            entry.child("kind", None).fail("missing required field")
-        kind = entry.child("kind", entry.value["kind"]).string(tuple(SHAPE_FIELDS))
-        required, optional = SHAPE_FIELDS[kind]
-        if kind == "mesh" and version == 1:
-            optional = tuple(n for n in optional if n not in ("colors", "default_color"))
-        f = entry.fields(("kind",) + required, optional)
-        shapes.append(_load_shape(kind, f, entry, shapes, len(entries), arrays))
-        try:
-            check_shape_tree(*shape_tree(shapes[-1], trees))
-        except LimitError as exc:
-            entry.fail(str(exc))
-    return shapes
-
-
-def _load_shape(kind: str, f: dict, entry: Node, shapes: list, total: int, arrays):
-    if kind == "plane":
-        normal, d = f["normal"].vector(3), f["d"].number()
-        return _construct(entry, lambda: Plane(normal, d))
-    if kind == "rectangle":
-        corner, u, v = (f[n].vector(3) for n in ("corner", "edge_u", "edge_v"))
-        return _construct(entry, lambda: Rectangle(corner, u, v))
-    if kind == "sphere":
-        center, radius = f["center"].vector(3), f["radius"].number(positive=True)
-        return _construct(entry, lambda: Sphere(center, radius))
-    if kind == "quadric":
-        coefficients = [f[c].number() for c in QUADRIC_COEFFICIENTS]
-        clip = None if "clip" not in f or f["clip"].optional() else f["clip"].matrix(2, 3)
-        return _construct(entry, lambda: Quadric(*coefficients, clip=clip))
-    if kind == "box":
-        b1, b2 = f["b1"].vector(3), f["b2"].vector(3)
-        extent = np.abs(b2 - b1)
-        if ((extent > 0) & (extent < MIN_POSITIVE * np.maximum(1.0, np.abs(b1)))).any():  # 1/extent overflows
-            f["b2"].fail(f"the box's extent {extent.tolist()} is below {MIN_POSITIVE:g} on an axis (and not 0)")
-        return _construct(entry, lambda: Box(b1, b2))
-    if kind == "mesh":
-        return _load_mesh(f, entry, arrays)
-    if kind in ("spheres", "curves"):
-        return _load_points(kind, f, entry, arrays)
-    if kind == "instance":
-        shape = _shape_ref(f["shape"], shapes, total)
-        matrix = f["matrix"].matrix(4, 4)
-        if not np.allclose(matrix[3], (0, 0, 0, 1)):  # the tolerance Instance itself applies
-            f["matrix"].fail(f"the last row must be [0, 0, 0, 1], got {matrix[3].tolist()}")
-        return _construct(entry, lambda: Instance(shape, matrix))
-    op = f["op"].string(tuple(OPERATIONS))
-    a, b = _shape_ref(f["a"], shapes, total), _shape_ref(f["b"], shapes, total)
-    return _construct(entry, lambda: CSG(op, a, b))
-
-
-def _load_mesh(f: dict, entry: Node, arrays) -> Mesh:
-    vertices = read_array(f["vertices"], arrays, "float", ((None, 3),))
-    faces = read_array(f["faces"], arrays, "int", ((None, 3),))
-    V, F = len(vertices), len(faces)
-    # Face indices must name existing vertices
-    if F and (faces.min() < 0 or faces.max() >= V):
-        bad = int(np.flatnonzero((faces < 0).any(axis=1) | (faces >= V).any(axis=1))[0])
-        f["faces"].fail(f"face {bad} {faces[bad].tolist()}: vertex index out of range [0, {V})")
-    normals = uvs = None
-    if "normals" in f and not f["normals"].optional():
-        normals = read_array(f["normals"], arrays, "float", ((V, 3), (F, 3, 3)))
-    if "uvs" in f and not f["uvs"].optional():
-        uvs = read_array(f["uvs"], arrays, "float", ((V, 2), (F, 3, 2)))
-    smooth = f["smooth"].boolean() if "smooth" in f else False
-    colors = {}
-    if "colors" in f:
-        for name, value in f["colors"].items():
-            colors[name] = read_array(value, arrays, "float", ((F, 3, 4),))
-    default_color = f["default_color"].string() if "default_color" in f else ""
-    if default_color and default_color not in colors:
-        f["default_color"].fail(f"{default_color!r} is not one of its colors ({', '.join(colors) or 'none'})")
-    return _construct(entry, lambda: Mesh(vertices, faces, normals=normals, uvs=uvs, smooth=smooth, colors=colors,
-                                          default_color=default_color))
-
-
-def _load_points(kind: str, f: dict, entry: Node, arrays):
-    """A point cloud (``centers``, ``radii``) or strands (``points``, ``radii``, ``offsets``, ``ends``,
-    ``profile``): arrays inline or in the .npz, as a mesh's."""
-    if kind == "spheres":
-        centers = read_array(f["centers"], arrays, "float", ((None, 3),))
-        radii = read_array(f["radii"], arrays, "float", ((len(centers),),))
-        return _construct(entry, lambda: Spheres(centers, radii))
-    points = read_array(f["points"], arrays, "float", ((None, 3),))
-    radii = read_array(f["radii"], arrays, "float", ((len(points),),))
-    offsets = read_array(f["offsets"], arrays, "int", ((None,),))
-    ends = f["ends"].string(ENDS) if "ends" in f else "open"
-    profile = f["profile"].string(PROFILES) if "profile" in f else "round"
-    return _construct(entry, lambda: Curves(points, radii, offsets, ends=ends, profile=profile))
 
 
 def _load_dataclass(node: Node, cls):
@@ -574,74 +441,6 @@ def _vec(a) -> list:
     return np.asarray(a, dtype=np.float64).tolist()
 
 
-def _shape_table(scene: Scene):
-    """Every shape reachable from the objects, children before parents, once each."""
-    table = list(walk(*(o.shape for o in scene.objects), once=True, children_first=True))
-    for shape in table:
-        kind = getattr(shape, "kind", None)
-        if kind not in SHAPE_FIELDS:
-            raise SceneFileError(f"cannot save a shape of kind {kind!r} ({type(shape).__name__}): it has no "
-                                 "scene-file form")
-    return table, {id(shape): k for k, shape in enumerate(table)}
-
-
-def _shape_entry(shape, index: dict, k: int, arrays: dict) -> dict:
-    kind = shape.kind
-    entry = {"kind": kind}
-    if kind == "plane":
-        entry.update(normal=_vec(shape.normal), d=float(shape.d))
-    elif kind == "rectangle":
-        entry.update(corner=_vec(shape.corner), edge_u=_vec(shape.edge_u), edge_v=_vec(shape.edge_v))
-    elif kind == "sphere":
-        entry.update(center=_vec(shape.center), radius=float(shape.radius))
-    elif kind == "quadric":
-        entry.update({c: float(getattr(shape, c)) for c in QUADRIC_COEFFICIENTS})
-        entry["clip"] = None if shape.clip is None else _vec(shape.clip)
-    elif kind == "box":
-        entry.update(b1=_vec(shape.b1), b2=_vec(shape.b2))
-    elif kind == "mesh":
-        faces = np.asarray(shape.faces)
-        if len(shape.vertices) < 2**31:
-            faces = faces.astype(np.int32)
-        named = {"vertices": np.asarray(shape.vertices, dtype=np.float64), "faces": faces}
-        for extra in ("normals", "uvs"):
-            if getattr(shape, extra, None) is not None:
-                named[extra] = np.asarray(getattr(shape, extra), dtype=np.float64)
-        for field, array in named.items():
-            key = f"shape{k}.{field}"
-            arrays[key] = array
-            entry[field] = {"npz": key}
-        entry["smooth"] = bool(shape.smooth)
-        if shape.colors:
-            entry["colors"] = {}
-            for c, (name, rgba) in enumerate(shape.colors.items()):
-                arrays[f"shape{k}.color{c}"] = np.asarray(rgba, dtype=np.float64)
-                entry["colors"][name] = {"npz": f"shape{k}.color{c}"}
-            entry["default_color"] = shape.default_color
-    elif kind in ("spheres", "curves"):
-        entry.update(_points_entry(shape, k, arrays))
-    elif kind == "instance":
-        entry.update(shape=index[id(shape.shape)], matrix=_vec(shape.matrix))
-    elif kind == "csg":
-        entry.update(op=shape.op, a=index[id(shape.a)], b=index[id(shape.b)])
-    return entry
-
-
-def _points_entry(shape, k: int, arrays: dict) -> dict:
-    """The fields of a Spheres or Curves entry, its arrays into ``arrays`` (the .npz) as a mesh's."""
-    if shape.kind == "spheres":
-        named = {"centers": shape.centers, "radii": shape.radii}
-        entry = {}
-    else:
-        named = {"points": shape.points, "radii": shape.radii, "offsets": shape.offsets}
-        entry = {"ends": shape.ends, "profile": shape.profile}
-    for field, array in named.items():
-        key = f"shape{k}.{field}"
-        arrays[key] = np.asarray(array)
-        entry[field] = {"npz": key}
-    return entry
-
-
 def _camera_entry(camera: Camera) -> dict:
     if camera.panoramic:
         entry = {"model": "panoramic", "width": int(camera.width), "height": int(camera.height),
@@ -677,9 +476,9 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
 
     The ``arrays`` field (with its ``sha256``) is added by :func:`save`.
     """
-    table, index = _shape_table(scene)
+    table, index = shape_table(scene)
     arrays: dict[str, np.ndarray] = {}
-    shapes = [_shape_entry(shape, index, k, arrays) for k, shape in enumerate(table)]
+    shapes = shape_entries(table, index, arrays)
     materials, images = material_file.materials_entry(scene.materials, arrays)
     objects = []
     for obj in scene.objects:

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions
+from ..limits import MIN_POSITIVE
 from ..validate import vector
 from .base import Shape, in_range
 
@@ -119,6 +120,7 @@ class Box(Shape):
     """
 
     kind = "box"
+    FIELDS = (("b1", "b2"), ())
 
     def __init__(self, b1, b2):
         b1 = vector(b1, "Box b1")
@@ -127,6 +129,25 @@ class Box(Shape):
         self.b2 = b2
         self.lo = np.minimum(b1, b2)
         self.hi = np.maximum(b1, b2)
+
+    def to_entry(self, out) -> dict:
+        return {"b1": out.vector(self.b1), "b2": out.vector(self.b2)}
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "Box":
+        b1, b2 = f["b1"].vector(3), f["b2"].vector(3)
+        extent = np.abs(b2 - b1)
+        if ((extent > 0) & (extent < MIN_POSITIVE * np.maximum(1.0, np.abs(b1)))).any():  # 1/extent overflows
+            f["b2"].fail(f"the box's extent {extent.tolist()} is below {MIN_POSITIVE:g} on an axis (and not 0)")
+        return cls(b1, b2)
+
+    def explain(self, rays: Rays, options: TraceOptions, ex) -> dict:
+        out = ex.slab(rays, self.lo, self.hi)
+        out.update(kind="box", lo=ex.vector(self.lo), hi=ex.vector(self.hi))
+        out["t"] = ex.number(self.intersect(rays, options).t)
+        tmin, tmax = ex.ray_range(rays)
+        out["outcome"] = "missed_box" if out["miss"] else ex.classify([out["tnear"], out["tfar"]], out["t"], tmin, tmax)
+        return out
 
     def bounds(self) -> NDArray:
         return np.stack((self.lo, self.hi))

@@ -14,6 +14,8 @@ faces) are decided together, so that ``A − A`` is empty and ``A ∪ A = A``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -38,6 +40,7 @@ class CSG(Shape):
     """
 
     kind = "csg"
+    FIELDS = (("op", "a", "b"), ())
 
     def __init__(self, op: str, a: Shape, b: Shape):
         if op not in OPERATIONS:
@@ -51,6 +54,27 @@ class CSG(Shape):
 
     def children(self):
         return (self.a, self.b)
+
+    def to_entry(self, out) -> dict:
+        return {"op": self.op, "a": out.ref(self.a), "b": out.ref(self.b)}
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "CSG":
+        op = f["op"].string(tuple(OPERATIONS))
+        return cls(op, read.shape(f["a"]), read.shape(f["b"]))
+
+    def explain(self, rays: Rays, options: TraceOptions, ex) -> dict:
+        """§14: every crossing of both operands, merged; the kept ones change the result's inside-ness."""
+        a_events = self.a.all_hits(rays, options)
+        b_events = self.b.all_hits(rays, options)
+        out = {"kind": "csg", "op": self.op,
+               "a_events": _events(a_events), "a_inside_at_start": bool(a_events.inside0[0]),
+               "b_events": _events(b_events), "b_inside_at_start": bool(b_events.inside0[0]),
+               "kept_events": _events(self.all_hits(rays, options)),
+               "operand_a": ex.shape(self.a, rays), "operand_b": ex.shape(self.b, rays)}
+        out["t"] = ex.number(self.intersect(rays, options).t)
+        out["outcome"] = "hit" if math.isfinite(out["t"]) else "missed"
+        return out
 
     def bounds(self) -> NDArray:
         a, b = self.a.bounds(), self.b.bounds()
@@ -133,3 +157,8 @@ def combine(op: str, A: Events, B: Events) -> Events:
         inside0=inside0,
         obj=obj,
     )
+
+
+def _events(events) -> list[dict]:
+    """One ray's crossings as ``{"t", "entering"}`` dicts (explain)."""
+    return [{"t": float(t), "entering": bool(e)} for t, e in zip(events.t[0], events.entering[0]) if np.isfinite(t)]

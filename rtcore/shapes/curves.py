@@ -390,6 +390,7 @@ class Curves(ConvexSet):
     """
 
     kind = "curves"
+    FIELDS = (("points", "radii", "offsets"), ("ends", "profile"))
 
     def __init__(self, points, radii, offsets=None, ends: str = "open", profile: str = "round", tangents=None):
         super().__init__()
@@ -428,6 +429,21 @@ class Curves(ConvexSet):
             self.records[:, TAN_A] = self.tangents[first]
             self.records[:, TAN_B] = self.tangents[second]
         self.records.setflags(write=False)
+
+    def to_entry(self, out) -> dict:
+        """The strands' points, radii and offsets (in the ``.npz``), ends and profile (the tangents
+        are not saved: a loaded ribbon faces the ray)."""
+        return {"ends": self.ends, "profile": self.profile, **{
+            name: out.array(name, getattr(self, name)) for name in ("points", "radii", "offsets")}}
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "Curves":
+        points = read.array(f["points"], "float", ((None, 3),))
+        radii = read.array(f["radii"], "float", ((len(points),),))
+        offsets = read.array(f["offsets"], "int", ((None,),))
+        ends = f["ends"].string(ENDS) if "ends" in f else "open"
+        profile = f["profile"].string(PROFILES) if "profile" in f else "round"
+        return cls(points, radii, offsets, ends=ends, profile=profile)
 
     def __len__(self) -> int:
         return len(self.records)

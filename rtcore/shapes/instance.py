@@ -10,6 +10,8 @@ such an instance is never hit.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -34,6 +36,7 @@ class Instance(Shape):
     """
 
     kind = "instance"
+    FIELDS = (("shape", "matrix"), ())
 
     def __init__(self, shape: Shape, matrix):
         M = finite_array(matrix, "instance matrix", (4, 4), "a 4x4 matrix")
@@ -49,6 +52,28 @@ class Instance(Shape):
 
     def children(self):
         return (self.shape,)
+
+    def to_entry(self, out) -> dict:
+        return {"shape": out.ref(self.shape), "matrix": out.vector(self.matrix)}
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "Instance":
+        shape = read.shape(f["shape"])
+        matrix = f["matrix"].matrix(4, 4)
+        if not np.allclose(matrix[3], (0, 0, 0, 1)):  # the tolerance of __init__
+            f["matrix"].fail(f"the last row must be [0, 0, 0, 1], got {matrix[3].tolist()}")
+        return cls(shape, matrix)
+
+    def explain(self, rays: Rays, options: TraceOptions, ex) -> dict:
+        """§13: ``O' = M⁻¹·O``, ``D' = Normalize(M⁻¹·D)``, ``t = t' / |M⁻¹·D|``; the child on the moved ray."""
+        out = {"kind": "instance", "singular": bool(self.singular)}
+        if not self.singular:
+            local, scale = self.to_object(rays)
+            out.update(O_object=ex.vector(local.origins), D_object=ex.vector(local.directions),
+                       scale=ex.number(scale), child=ex.shape(self.shape, local))
+        out["t"] = ex.number(self.intersect(rays, options).t)
+        out["outcome"] = "hit" if math.isfinite(out["t"]) else out.get("child", {}).get("outcome", "missed")
+        return out
 
     # -- bounds ------------------------------------------------------------------------
 

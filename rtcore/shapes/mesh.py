@@ -40,8 +40,9 @@ from numpy.typing import NDArray
 
 from .. import tolerances
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, cross, dot, normalize
-from ..validate import number
-from . import triangles
+from . import mesh_forms, triangles
+from .mesh_explain import explain_mesh
+from .mesh_surface import MeshSurface, default_name, mesh_array
 from .primitive_set import PrimitiveSet
 
 #: Directions of the parity rays of :meth:`Mesh.contains` (generic: no axis, no
@@ -57,50 +58,7 @@ CONTAINS_DIRECTIONS = normalize(
 )
 
 
-def _array(value, name: str, dtype, shapes: tuple[tuple, ...]) -> NDArray:
-    """``value`` as a read-only array of ``dtype`` whose shape matches one of ``shapes``."""
-    try:
-        arr = np.array(value, dtype=dtype, copy=True)
-    except (TypeError, ValueError):
-        raise ValueError(f"mesh {name}: expected numbers") from None
-    if not any(arr.ndim == len(s) and all(a == b or b is None for a, b in zip(arr.shape, s)) for s in shapes):
-        want = " or ".join("(" + ", ".join("?" if b is None else str(b) for b in s) + ")" for s in shapes)
-        raise ValueError(f"mesh {name}: expected shape {want}, got {arr.shape}")
-    if arr.dtype.kind == "f" and not np.isfinite(arr).all():
-        raise ValueError(f"mesh {name}: holds NaN or infinite values")
-    arr.setflags(write=False)
-    return arr
-
-
-def interpolate_corners(values: NDArray, prim: NDArray, uv: NDArray) -> NDArray:
-    """Barycentric interpolation of per-corner values (§12).
-
-    Parameters
-    ----------
-    values : (F, 3, K) float64
-        Values at the three corners of each triangle.
-    prim : (H,) int
-        Triangle per point (``-1``: no triangle, gives zeros).
-    uv : (H, 2) float64
-        Barycentric ``(u, v)``; ``w = 1 - u - v``.
-
-    Returns
-    -------
-    (H, K) float64
-        ``w·values[prim, 0] + u·values[prim, 1] + v·values[prim, 2]``.
-    """
-    prim = np.asarray(prim, dtype=np.int64)
-    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-    found = prim >= 0
-    corners = np.take(values, np.where(found, prim, 0), axis=0)
-    u = uv[:, 0:1]
-    v = uv[:, 1:2]
-    w = 1.0 - u - v
-    out = w * corners[:, 0] + u * corners[:, 1] + v * corners[:, 2]
-    return np.where(found[:, None], out, 0.0)
-
-
-class Mesh(PrimitiveSet):
+class Mesh(MeshSurface, PrimitiveSet):
     """A triangle mesh.
 
     Parameters
@@ -112,7 +70,12 @@ class Mesh(PrimitiveSet):
         Vertex normals or corner normals, interpolated (as given, then
         normalised) for the shading normal.
     uvs : (V, 2) or (F, 3, 2) float, optional
-        Vertex or corner texture coordinates (:meth:`interpolate_uv`).
+        Vertex or corner texture coordinates of one unnamed UV map (:meth:`interpolate_uv`).
+    uv_layers : dict, optional
+        Named UV maps instead: name -> (V, 2) or (F, 3, 2) float (Blender's UV maps).
+    default_uv : str
+        The UV map a texture without a named map reads (Blender's render UV map, Cycles'
+        ``ATTR_STD_UV``; empty: the first of ``uv_layers``); it is also :attr:`uvs`.
     colors : dict, optional
         Colour attributes per triangle corner: name -> (F, 3, 4) float RGBA
         (linear), read by Color Attribute nodes (:meth:`color`).
@@ -126,34 +89,41 @@ class Mesh(PrimitiveSet):
 
     Attributes
     ----------
-    vertices, faces, normals, uvs, colors, default_color, smooth
-        The parameters, validated, as read-only arrays.
+    vertices, faces, normals, uvs, uv_layers, default_uv, colors, default_color, smooth
+        The parameters, validated, as read-only arrays (``uvs``: the default UV map's).
     face_normals : (F, 3) float64
         Unit geometric normals (zero for degenerate triangles).
     """
 
     kind = "mesh"
+    FIELDS = (("vertices", "faces"), ("normals", "uvs", "smooth", "colors", "default_color", "uv_layers", "default_uv"))
+    FIELDS_SINCE = {"colors": 2, "default_color": 2, "uv_layers": 2, "default_uv": 2}
 
-    def __init__(self, vertices, faces, normals=None, uvs=None, smooth=False, colors=None, default_color=""):
-        self.vertices = _array(vertices, "vertices", np.float64, ((None, 3),))
+    def __init__(self, vertices, faces, normals=None, uvs=None, smooth=False, colors=None, default_color="",
+                 uv_layers=None, default_uv=""):
+        self.vertices = mesh_array(vertices, "vertices", np.float64, ((None, 3),))
         faces_in = np.asarray(faces)
         if faces_in.size and faces_in.dtype.kind not in "iu":
             raise ValueError(f"mesh faces: expected integers, got {faces_in.dtype}")
-        self.faces = _array(faces_in, "faces", np.int64, ((None, 3),))
+        self.faces = mesh_array(faces_in, "faces", np.int64, ((None, 3),))
         n_vert = len(self.vertices)
         n_face = len(self.faces)
         if n_face and (self.faces.min() < 0 or self.faces.max() >= n_vert):
             raise ValueError(f"mesh faces: vertex indices must lie in [0, {n_vert}), got "
                              f"[{self.faces.min()}, {self.faces.max()}]")
-        self.normals = None if normals is None else _array(
+        self.normals = None if normals is None else mesh_array(
             normals, "normals", np.float64, ((n_vert, 3), (n_face, 3, 3)))
-        self.uvs = None if uvs is None else _array(uvs, "uvs", np.float64, ((n_vert, 2), (n_face, 3, 2)))
-        self.colors = {str(name): _array(rgba, f"colors[{name!r}]", np.float64, ((n_face, 3, 4),))
+        if uvs is not None and uv_layers:
+            raise ValueError("mesh uvs, uv_layers: give one unnamed UV map or named ones, not both")
+        self.uv_layers = {str(name): mesh_array(values, f"uv_layers[{name!r}]", np.float64, ((n_vert, 2), (n_face, 3, 2)))
+                          for name, values in (uv_layers or {}).items()}
+        self.default_uv = default_name(default_uv, self.uv_layers, "default_uv", "UV maps")
+        self.uvs = None if uvs is None else mesh_array(uvs, "uvs", np.float64, ((n_vert, 2), (n_face, 3, 2)))
+        if self.uv_layers:
+            self.uvs = self.uv_layers[self.default_uv or next(iter(self.uv_layers))]
+        self.colors = {str(name): mesh_array(rgba, f"colors[{name!r}]", np.float64, ((n_face, 3, 4),))
                        for name, rgba in (colors or {}).items()}
-        if not isinstance(default_color, str) or (default_color and default_color not in self.colors):
-            raise ValueError(f"mesh default_color: expected '' or one of the colour attributes "
-                             f"{sorted(self.colors)}, got {default_color!r}")
-        self.default_color = default_color
+        self.default_color = default_name(default_color, self.colors, "default_color", "colour attributes")
         if not isinstance(smooth, (bool, np.bool_)):
             raise ValueError(f"mesh smooth: expected True or False, got {smooth!r}")
         self.smooth = bool(smooth)
@@ -173,6 +143,18 @@ class Mesh(PrimitiveSet):
 
     def __repr__(self) -> str:
         return f"Mesh({len(self.vertices)} vertices, {len(self.faces)} faces)"
+
+    # -- the scene file and explain ----------------------------------------------------
+
+    def to_entry(self, out) -> dict:
+        return mesh_entry(self, out)
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "Mesh":
+        return mesh_from_entry(cls, f, read)
+
+    def explain(self, rays: Rays, options: TraceOptions, ex) -> dict:
+        return explain_mesh(self, rays, options, ex)
 
     # -- boxes, records, structures --------------------------------------------------
 
@@ -204,60 +186,6 @@ class Mesh(PrimitiveSet):
         (see :func:`rtcore.shapes.triangles.make_pair_test`)."""
         kind = options.triangle
         return triangles.make_pair_test(kind, self.records(kind), options.threshold, rays)
-
-    # -- surface data of hits (phase 2) ----------------------------------------------
-
-    def corner_normals(self) -> NDArray | None:
-        """(F, 3, 3) normals at the triangles' corners, or None for flat shading."""
-        if self._corner_normals is None:
-            if self.normals is not None:
-                if self.normals.ndim == 3:
-                    self._corner_normals = self.normals
-                else:
-                    self._corner_normals = np.take(self.normals, self.faces, axis=0)
-            elif self.smooth:
-                # Area-weighted vertex normals: sum of the faces' raw cross products
-                raw = cross(self._P1 - self._P0, self._P2 - self._P0)
-                flat = self.faces.reshape(-1)
-                vn = np.stack(
-                    [np.bincount(flat, np.repeat(raw[:, k], 3), len(self.vertices)) for k in range(3)],
-                    axis=-1,
-                )
-                self._corner_normals = np.take(normalize(vn), self.faces, axis=0)
-        return self._corner_normals
-
-    def shading_normals(self, prim: NDArray, uv: NDArray) -> NDArray:
-        """(H, 3) unit shading normals at barycentric ``uv`` (H, 2) of triangles ``prim`` (H,).
-
-        Interpolated corner normals, normalised; the geometric normal where there
-        are none (flat mesh) or where they cancel out.
-        """
-        geometric = np.take(self.face_normals, prim, axis=0)
-        corners = self.corner_normals()
-        if corners is None or len(prim) == 0:
-            return geometric
-        n = normalize(interpolate_corners(corners, prim, uv))
-        return np.where((dot(n, n) > 0)[:, None], n, geometric)
-
-    def color(self, name: str) -> NDArray | None:
-        """(F, 3, 4) the corner colours a Color Attribute node named ``name`` reads
-        (an empty name: :attr:`default_color`, else the first), or None if the mesh has none such."""
-        if not name:
-            name = self.default_color or next(iter(self.colors), "")
-        return self.colors.get(name)
-
-    def interpolate_uv(self, prim: NDArray, uv: NDArray) -> NDArray:
-        """(H, 2) texture coordinates at barycentric ``uv`` (H, 2) of triangles ``prim`` (H,).
-
-        Without ``uvs`` every triangle's corners get ``(0, 0), (1, 0), (0, 1)``,
-        so the result is ``uv`` itself. ``prim = -1`` gives zeros.
-        """
-        prim = np.asarray(prim, dtype=np.int64)
-        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-        if self.uvs is None:
-            return np.where((prim >= 0)[:, None], uv, 0.0)
-        corners = self.uvs if self.uvs.ndim == 3 else np.take(self.uvs, self.faces, axis=0)
-        return interpolate_corners(corners, prim, uv)
 
     # -- queries ---------------------------------------------------------------------
 
@@ -326,41 +254,7 @@ class Mesh(PrimitiveSet):
         order = np.lexsort((prim, t, ray))
         ray, prim, t, u, v = ray[order], prim[order], t[order], u[order], v[order]
         entering = dot(rays.directions[ray], np.take(self.face_normals, prim, axis=0)) < 0
-        # Clusters: crossings of one ray at ~ the same t (a ray through an edge or a vertex)
-        new_cluster = np.ones(len(t), dtype=bool)
-        new_cluster[1:] = (ray[1:] != ray[:-1]) | (
-            t[1:] - t[:-1] > tolerances.EVENT_MERGE * np.maximum(1.0, np.abs(t[1:]))
-        )
-        cluster = np.cumsum(new_cluster) - 1
-        head = np.flatnonzero(new_cluster)
-        n_c = len(head)
-        ray_c, t_c = ray[head], t[head]
-        # Net direction of each cluster: entries minus exits (a vertex of a non-convex
-        # fan is met by front and back faces at once, yet crossed once, or touched)
-        net = np.bincount(cluster, weights=np.where(entering, 1.0, -1.0), minlength=n_c)
-        # First pair of each direction in each cluster (-1: none)
-        first_in = np.full(n_c, -1, dtype=np.int64)
-        first_out = np.full(n_c, -1, dtype=np.int64)
-        for side, first in ((entering, first_in), (~entering, first_out)):
-            idx = np.flatnonzero(side)
-            lead = np.ones(len(idx), dtype=bool)
-            lead[1:] = cluster[idx[1:]] != cluster[idx[:-1]]
-            first[cluster[idx[lead]]] = idx[lead]
-        # State before a cancelling cluster: outside unless the ray's next net crossing exits
-        nonzero_at = np.where(net != 0, np.arange(n_c), n_c)
-        next_nz = np.minimum.accumulate(nonzero_at[::-1])[::-1]
-        has_next = next_nz < n_c
-        nxt = np.minimum(next_nz, n_c - 1)
-        outside = ~has_next | (ray_c[nxt] != ray_c) | (net[nxt] > 0)
-        # One or two crossings per cluster, in order
-        touch = net == 0
-        a = np.where(net > 0, first_in, np.where(net < 0, first_out, np.where(outside, first_in, first_out)))
-        b = np.where(touch, np.where(outside, first_out, first_in), -1)
-        pick = np.stack((a, b), axis=1).reshape(-1)
-        owner = np.repeat(np.arange(n_c), 2)
-        keep = pick >= 0
-        pick, owner = pick[keep], owner[keep]
-        return ray_c[owner], prim[pick], t_c[owner], u[pick], v[pick], entering[pick]
+        return merge_clusters(ray, prim, t, u, v, entering)
 
     def all_hits(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Events:
         n = len(rays)
@@ -392,196 +286,108 @@ class Mesh(PrimitiveSet):
             votes += np.bincount(ray, minlength=n) % 2
         return votes >= 2
 
-    # -- constructors ----------------------------------------------------------------
+    # -- constructors (Blender's primitives, :mod:`rtcore.shapes.mesh_forms`) -------------
 
-    @classmethod
-    def icosphere(cls, subdivisions: int = 2, radius: float = 1.0, center=(0.0, 0.0, 0.0), smooth=False) -> "Mesh":
-        """Blender's icosphere: an icosahedron, each level splitting every triangle in four.
-
-        As Blender's ``subdivisions``, 1 is the icosahedron itself (20 faces) and
-        each further level multiplies the faces by 4: ``F = 20·4^(subdivisions-1)``,
-        ``V = 10·4^(subdivisions-1) + 2``. New vertices are edge midpoints pushed
-        onto the sphere. One pole at ``+z`` as Blender's.
-
-        Parameters
-        ----------
-        subdivisions : int >= 1
-        radius : float > 0
-        center : (3,) float
-        smooth : bool
-        """
-        if int(subdivisions) != subdivisions or subdivisions < 1:
-            raise ValueError(f"icosphere subdivisions: expected an integer >= 1, got {subdivisions!r}")
-        number(radius, "icosphere radius", positive=True)
-        # The icosahedron: poles and two rings of five at z = ±1/√5
-        ring = 2 / np.sqrt(5)
-        k = np.arange(5)
-        low = np.radians(-36.0 - 72.0 * k)
-        high = np.radians(-72.0 - 72.0 * k)
-        verts = np.concatenate(
-            (
-                [[0.0, 0.0, -1.0]],
-                np.stack((ring * np.cos(low), ring * np.sin(low), np.full(5, -1 / np.sqrt(5))), axis=-1),
-                np.stack((ring * np.cos(high), ring * np.sin(high), np.full(5, 1 / np.sqrt(5))), axis=-1),
-                [[0.0, 0.0, 1.0]],
-            )
-        )
-        b = 1 + k  # lower ring 1..5
-        h = 6 + k  # upper ring 6..10; high[k] lies between low[k] and low[k+1]
-        b1 = 1 + (k + 1) % 5
-        h_prev = 6 + (k - 1) % 5
-        faces = np.concatenate(
-            (
-                np.stack((np.zeros(5, int), b, b1), axis=-1),
-                np.stack((b, h, b1), axis=-1),
-                np.stack((b, h_prev, h), axis=-1),
-                np.stack((np.full(5, 11), h, h_prev), axis=-1),
-            )
-        )
-        faces = _orient_outward(verts, faces, np.zeros(3))
-        # Each level: one midpoint per unique edge, four triangles per triangle
-        for _ in range(int(subdivisions) - 1):
-            edges = np.sort(faces[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
-            unique, inverse = np.unique(edges, axis=0, return_inverse=True)
-            mid = normalize(verts[unique[:, 0]] + verts[unique[:, 1]])
-            m = (len(verts) + inverse.reshape(-1)).reshape(-1, 3)  # midpoints of edges 01, 12, 20
-            a, b_, c = faces[:, 0], faces[:, 1], faces[:, 2]
-            ab, bc, ca = m[:, 0], m[:, 1], m[:, 2]
-            faces = np.concatenate(
-                (
-                    np.stack((a, ab, ca), axis=-1),
-                    np.stack((ab, b_, bc), axis=-1),
-                    np.stack((ca, bc, c), axis=-1),
-                    np.stack((ab, bc, ca), axis=-1),
-                )
-            )
-            verts = np.concatenate((verts, mid))
-        normals = verts.copy() if smooth else None
-        return cls(verts * radius + np.asarray(center, dtype=np.float64), faces, normals=normals, smooth=smooth)
-
-    @classmethod
-    def uv_sphere(cls, segments: int = 32, rings: int = 16, radius: float = 1.0, center=(0.0, 0.0, 0.0),
-                  smooth=False) -> "Mesh":
-        """Blender's UV sphere: ``segments`` around ``z``, ``rings`` from pole to pole.
-
-        Triangles fan out of the two poles; the quads between rings are split
-        in two. ``F = 2·segments·(rings - 1)``, ``V = segments·(rings - 1) + 2``.
-        Corner UVs: ``u`` around (0 to 1 from +x), ``v`` from the bottom (0) to the top (1).
-
-        Parameters
-        ----------
-        segments : int >= 3
-        rings : int >= 3
-        radius : float > 0
-        center : (3,) float
-        smooth : bool
-        """
-        for name, value in (("segments", segments), ("rings", rings)):
-            if int(value) != value or value < 3:
-                raise ValueError(f"uv_sphere {name}: expected an integer >= 3, got {value!r}")
-        number(radius, "uv_sphere radius", positive=True)
-        segments, rings = int(segments), int(rings)
-        # Vertices: top pole, rings - 1 rings of `segments`, bottom pole
-        theta = np.pi * np.arange(1, rings) / rings  # polar angle of each ring
-        phi = 2 * np.pi * np.arange(segments) / segments
-        th, ph = np.meshgrid(theta, phi, indexing="ij")
-        ring_verts = np.stack((np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)), axis=-1)
-        verts = np.concatenate(([[0.0, 0.0, 1.0]], ring_verts.reshape(-1, 3), [[0.0, 0.0, -1.0]]))
-        bottom = len(verts) - 1
-        j = np.arange(segments)
-        j1 = (j + 1) % segments
-
-        def vid(i, jj):
-            return 1 + i * segments + jj
-
-        # Faces and corner UVs (u at the seam is 1, not 0)
-        fan_top = np.stack((np.zeros(segments, int), vid(0, j), vid(0, j1)), axis=-1)
-        fan_bottom = np.stack((np.full(segments, bottom), vid(rings - 2, j1), vid(rings - 2, j)), axis=-1)
-        i = np.arange(rings - 2)[:, None]
-        quad_a = np.stack(np.broadcast_arrays(vid(i, j), vid(i + 1, j), vid(i + 1, j1)), axis=-1).reshape(-1, 3)
-        quad_b = np.stack(np.broadcast_arrays(vid(i, j), vid(i + 1, j1), vid(i, j1)), axis=-1).reshape(-1, 3)
-        faces = np.concatenate((fan_top, quad_a, quad_b, fan_bottom))
-
-        def uv_of(i_ring, jj):  # i_ring: -1 top pole ... rings - 1 bottom pole
-            return np.stack(np.broadcast_arrays(jj / segments, 1.0 - (i_ring + 1) / rings), axis=-1)
-
-        jm = j + 0.5
-        uvs = np.concatenate(
-            (
-                np.stack((uv_of(-1, jm), uv_of(0, j), uv_of(0, j + 1)), axis=1),
-                np.stack(
-                    (uv_of(i, j), uv_of(i + 1, j), uv_of(i + 1, j + 1)), axis=-2
-                ).reshape(-1, 3, 2),
-                np.stack((uv_of(i, j), uv_of(i + 1, j + 1), uv_of(i, j + 1)), axis=-2).reshape(-1, 3, 2),
-                np.stack((uv_of(rings - 1, jm), uv_of(rings - 2, j + 1), uv_of(rings - 2, j)), axis=1),
-            )
-        )
-        oriented = _orient_outward(verts, faces, np.zeros(3))
-        flipped = (oriented != faces).any(axis=1)
-        uvs[flipped] = uvs[flipped][:, ::-1]
-        normals = verts.copy() if smooth else None
-        return cls(verts * radius + np.asarray(center, dtype=np.float64), oriented, normals=normals,
-                   uvs=uvs, smooth=smooth)
-
-    @classmethod
-    def grid_plane(cls, x_segments: int = 1, y_segments: int = 1, size: float = 2.0,
-                   center=(0.0, 0.0, 0.0)) -> "Mesh":
-        """Blender's grid: a ``size × size`` square in the ``z = 0`` plane, facing +z.
-
-        ``x_segments × y_segments`` quads, each split in two triangles; vertex
-        normals ``+z`` and vertex UVs spanning ``[0, 1]²`` (``u`` along x, ``v`` along y).
-
-        Parameters
-        ----------
-        x_segments, y_segments : int >= 1
-        size : float > 0
-        center : (3,) float
-        """
-        for name, value in (("x_segments", x_segments), ("y_segments", y_segments)):
-            if int(value) != value or value < 1:
-                raise ValueError(f"grid_plane {name}: expected an integer >= 1, got {value!r}")
-        number(size, "grid_plane size", positive=True)
-        nx, ny = int(x_segments), int(y_segments)
-        # Vertex lattice, row-major in y then x
-        gu, gv = np.meshgrid(np.linspace(0, 1, nx + 1), np.linspace(0, 1, ny + 1), indexing="xy")
-        uvs = np.stack((gu.ravel(), gv.ravel()), axis=-1)
-        verts = np.concatenate(((uvs - 0.5) * size, np.zeros((len(uvs), 1))), axis=1)
-        verts = verts + np.asarray(center, dtype=np.float64)
-        # Two counter-clockwise triangles per quad
-        i, j = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
-        v00 = (i * (nx + 1) + j).ravel()
-        v10 = v00 + 1
-        v01 = v00 + nx + 1
-        v11 = v01 + 1
-        faces = np.concatenate((np.stack((v00, v10, v11), axis=-1), np.stack((v00, v11, v01), axis=-1)))
-        normals = np.broadcast_to([0.0, 0.0, 1.0], verts.shape)
-        return cls(verts, faces, normals=normals, uvs=uvs)
-
-    @classmethod
-    def cube(cls, size: float = 2.0, center=(0.0, 0.0, 0.0)) -> "Mesh":
-        """Blender's cube: an axis-aligned cube of edge ``size``, 8 shared vertices,
-        12 outward-wound triangles.
-
-        Parameters
-        ----------
-        size : float > 0
-        center : (3,) float
-        """
-        number(size, "cube size", positive=True)
-        # Corners: bit k of the index chooses the high side along axis k
-        idx = np.arange(8)
-        verts = (np.stack(((idx >> 0) & 1, (idx >> 1) & 1, (idx >> 2) & 1), axis=-1) - 0.5) * size
-        verts = verts + np.asarray(center, dtype=np.float64)
-        quads = np.array(
-            [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
-        )
-        faces = np.concatenate((quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]))
-        faces = _orient_outward(verts, faces, np.asarray(center, dtype=np.float64))
-        return cls(verts, faces)
+    icosphere = classmethod(mesh_forms.icosphere)
+    uv_sphere = classmethod(mesh_forms.uv_sphere)
+    grid_plane = classmethod(mesh_forms.grid_plane)
+    cube = classmethod(mesh_forms.cube)
 
 
-def _orient_outward(verts: NDArray, faces: NDArray, center: NDArray) -> NDArray:
-    """Faces of a star-shaped solid around ``center`` with their winding made outward."""
-    P0, P1, P2 = (verts[faces[:, k]] for k in range(3))
-    outward = dot(cross(P1 - P0, P2 - P0), (P0 + P1 + P2) / 3 - center) >= 0
-    return np.where(outward[:, None], faces, faces[:, ::-1])
+# -- crossings ------------------------------------------------------------------------------
+
+
+def merge_clusters(ray: NDArray, prim: NDArray, t: NDArray, u: NDArray, v: NDArray, entering: NDArray):
+    """The crossings of :meth:`Mesh._crossings`, sorted by ray then ``t``, with each cluster (one
+    ray's crossings closer than ``tolerances.EVENT_MERGE``) made one crossing in its net direction,
+    or an entry and an exit when that is zero, every one at the cluster's smallest ``t``.
+
+    All (H,), the same arrays out, fewer of them.
+    """
+    # Clusters: crossings of one ray at ~ the same t (a ray through an edge or a vertex)
+    new_cluster = np.ones(len(t), dtype=bool)
+    new_cluster[1:] = (ray[1:] != ray[:-1]) | (
+        t[1:] - t[:-1] > tolerances.EVENT_MERGE * np.maximum(1.0, np.abs(t[1:]))
+    )
+    cluster = np.cumsum(new_cluster) - 1
+    head = np.flatnonzero(new_cluster)
+    n_c = len(head)
+    ray_c, t_c = ray[head], t[head]
+    # Net direction of each cluster: entries minus exits (a vertex of a non-convex
+    # fan is met by front and back faces at once, yet crossed once, or touched)
+    net = np.bincount(cluster, weights=np.where(entering, 1.0, -1.0), minlength=n_c)
+    # First pair of each direction in each cluster (-1: none)
+    first_in = np.full(n_c, -1, dtype=np.int64)
+    first_out = np.full(n_c, -1, dtype=np.int64)
+    for side, first in ((entering, first_in), (~entering, first_out)):
+        idx = np.flatnonzero(side)
+        lead = np.ones(len(idx), dtype=bool)
+        lead[1:] = cluster[idx[1:]] != cluster[idx[:-1]]
+        first[cluster[idx[lead]]] = idx[lead]
+    # State before a cancelling cluster: outside unless the ray's next net crossing exits
+    nonzero_at = np.where(net != 0, np.arange(n_c), n_c)
+    next_nz = np.minimum.accumulate(nonzero_at[::-1])[::-1]
+    has_next = next_nz < n_c
+    nxt = np.minimum(next_nz, n_c - 1)
+    outside = ~has_next | (ray_c[nxt] != ray_c) | (net[nxt] > 0)
+    # One or two crossings per cluster, in order
+    touch = net == 0
+    a = np.where(net > 0, first_in, np.where(net < 0, first_out, np.where(outside, first_in, first_out)))
+    b = np.where(touch, np.where(outside, first_out, first_in), -1)
+    pick = np.stack((a, b), axis=1).reshape(-1)
+    owner = np.repeat(np.arange(n_c), 2)
+    keep = pick >= 0
+    pick, owner = pick[keep], owner[keep]
+    return ray_c[owner], prim[pick], t_c[owner], u[pick], v[pick], entering[pick]
+
+
+# -- the scene-file entry ------------------------------------------------------------------
+
+
+def mesh_entry(mesh: Mesh, out) -> dict:
+    """:meth:`Mesh.to_entry`: the arrays in the ``.npz`` (faces as int32 below 2³¹ vertices),
+    ``smooth``, the colours and the named UV maps with their defaults."""
+    faces = np.asarray(mesh.faces)
+    if len(mesh.vertices) < 2**31:
+        faces = faces.astype(np.int32)
+    entry = {"vertices": out.array("vertices", np.asarray(mesh.vertices, dtype=np.float64)),
+             "faces": out.array("faces", faces)}
+    if mesh.normals is not None:
+        entry["normals"] = out.array("normals", np.asarray(mesh.normals, dtype=np.float64))
+    if mesh.uvs is not None and not mesh.uv_layers:
+        entry["uvs"] = out.array("uvs", np.asarray(mesh.uvs, dtype=np.float64))
+    entry["smooth"] = bool(mesh.smooth)
+    for field, default, named, prefix in (("colors", "default_color", mesh.colors, "color"),
+                                          ("uv_layers", "default_uv", mesh.uv_layers, "uv")):
+        if named:
+            entry[field] = {name: out.array(f"{prefix}{c}", np.asarray(values, dtype=np.float64))
+                            for c, (name, values) in enumerate(named.items())}
+            entry[default] = getattr(mesh, default)
+    return entry
+
+
+def mesh_from_entry(cls, f: dict, read) -> Mesh:
+    """:meth:`Mesh.from_entry`: face indices checked against the vertices, each attribute
+    against the faces, each default against its attributes."""
+    vertices = read.array(f["vertices"], "float", ((None, 3),))
+    faces = read.array(f["faces"], "int", ((None, 3),))
+    V, F = len(vertices), len(faces)
+    # Face indices must name existing vertices
+    if F and (faces.min() < 0 or faces.max() >= V):
+        bad = int(np.flatnonzero((faces < 0).any(axis=1) | (faces >= V).any(axis=1))[0])
+        f["faces"].fail(f"face {bad} {faces[bad].tolist()}: vertex index out of range [0, {V})")
+    given = {}
+    for name, shapes in (("normals", ((V, 3), (F, 3, 3))), ("uvs", ((V, 2), (F, 3, 2)))):
+        if name in f and not f[name].optional():
+            given[name] = read.array(f[name], "float", shapes)
+    if "uvs" in given and "uv_layers" in f:
+        f["uv_layers"].fail("a mesh has 'uvs' (one unnamed UV map) or 'uv_layers', not both")
+    for field, default, shapes in (("colors", "default_color", ((F, 3, 4),)),
+                                   ("uv_layers", "default_uv", ((V, 2), (F, 3, 2)))):
+        named = {name: read.array(value, "float", shapes) for name, value in f[field].items()} if field in f else {}
+        given[field] = named
+        given[default] = f[default].string() if default in f else ""
+        if given[default] and given[default] not in named:
+            f[default].fail(f"{given[default]!r} is not one of its {field} ({', '.join(named) or 'none'})")
+    smooth = f["smooth"].boolean() if "smooth" in f else False
+    return cls(vertices, faces, smooth=smooth, **given)

@@ -16,6 +16,8 @@ Rectangle
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -81,6 +83,7 @@ class Plane(Shape):
     """
 
     kind = "plane"
+    FIELDS = (("normal", "d"), ())
 
     def __init__(self, normal, d):
         self.normal = vector(normal, "Plane normal")
@@ -91,6 +94,25 @@ class Plane(Shape):
         self.N = self.normal / length
         self.D = d / length
         self.T1, self.T2 = tangent_frame(self.N)
+
+    def to_entry(self, out) -> dict:
+        return {"normal": out.vector(self.normal), "d": float(self.d)}
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "Plane":
+        return cls(f["normal"].vector(3), f["d"].number())
+
+    def explain(self, rays: Rays, options: TraceOptions, ex) -> dict:
+        tmin, tmax = ex.ray_range(rays)
+        # §6: t = -(N·O + D) / (N·D_ray)
+        with np.errstate(invalid="ignore", over="ignore"):
+            t_plane, NO_D, ND = plane_t(rays.origins, rays.directions, self.N, self.D, options.threshold)
+        out = {"kind": "plane", "N": ex.vector(self.N), "D": float(self.D), "N_dot_O_plus_D": ex.number(NO_D),
+               "N_dot_D": ex.number(ND), "t_plane": ex.number(t_plane)}
+        out["t"] = ex.number(self.intersect(rays, options).t)
+        parallel = not abs(out["N_dot_D"]) >= options.threshold
+        out["outcome"] = "parallel" if parallel else ex.classify([out["t_plane"]], out["t"], tmin, tmax)
+        return out
 
     def bounds(self) -> NDArray:
         box = np.array([[-np.inf] * 3, [np.inf] * 3])
@@ -172,6 +194,7 @@ class Rectangle(Shape):
     """
 
     kind = "rectangle"
+    FIELDS = (("corner", "edge_u", "edge_v"), ())
 
     def __init__(self, corner, edge_u, edge_v):
         self.corner = vector(corner, "Rectangle corner")
@@ -194,6 +217,33 @@ class Rectangle(Shape):
         self.u0 = dot(self.corner, self.U1)
         self.V1 = (s2 * s1s1 - s1 * s1s2) / den
         self.v0 = dot(self.corner, self.V1)
+
+    def to_entry(self, out) -> dict:
+        return {"corner": out.vector(self.corner), "edge_u": out.vector(self.edge_u), "edge_v": out.vector(self.edge_v)}
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "Rectangle":
+        return cls(*(f[n].vector(3) for n in ("corner", "edge_u", "edge_v")))
+
+    def explain(self, rays: Rays, options: TraceOptions, ex) -> dict:
+        tmin, tmax = ex.ray_range(rays)
+        with np.errstate(invalid="ignore", over="ignore"):
+            t_plane, _, ND = plane_t(rays.origins, rays.directions, self.N, self.D, options.threshold)
+            P = rays.point(np.where(np.isfinite(t_plane), t_plane, 0.0))
+            a = dot(P, self.U1) - self.u0
+            b = dot(P, self.V1) - self.v0
+        out = {"kind": "rectangle", "N": ex.vector(self.N), "N_dot_D": ex.number(ND), "t_plane": ex.number(t_plane),
+               "a": ex.number(a), "b": ex.number(b)}
+        out["t"] = ex.number(self.intersect(rays, options).t)
+        if not abs(out["N_dot_D"]) >= options.threshold:
+            out["outcome"] = "parallel"
+        elif math.isfinite(out["t"]) or not (0 <= out["a"] <= 1 and 0 <= out["b"] <= 1):
+            out["outcome"] = "hit" if math.isfinite(out["t"]) else "outside_rectangle"
+            out["decided_by"] = ex.first_failed([("a = P·U1 - u0 < 0", out["a"] < 0), ("a > 1", out["a"] > 1),
+                                                 ("b = P·V1 - v0 < 0", out["b"] < 0), ("b > 1", out["b"] > 1)])
+        else:
+            out["outcome"] = ex.classify([out["t_plane"]], out["t"], tmin, tmax)
+        return out
 
     def corners(self) -> NDArray:
         """(4, 3) the corners at ``(a, b) = (0,0), (1,0), (1,1), (0,1)``."""

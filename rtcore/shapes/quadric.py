@@ -40,19 +40,21 @@ Clipping
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
 from ..rays import DEFAULT_OPTIONS, Events, Hits, Rays, TraceOptions, dot, normalize
 from .base import Shape, in_range
-from ..validate import finite_array, number, vector
+from ..validate import finite_array, number
 from .box import face_normal, face_uv, slab
 from .sphere import spherical_uv
+from . import quadric_forms
 
 COEFFICIENTS = ("A", "B", "C", "D", "E", "F", "G", "H", "I", "J")
 QUADRATIC = ("A", "B", "C", "E", "F", "H")
 LINEAR = ("D", "G", "I")
-AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 #: ``src`` of a span end on the quadric itself (0, 1, 2: a cap across that axis).
 ON_QUADRIC = -1
@@ -76,6 +78,7 @@ class Quadric(Shape):
     """
 
     kind = "quadric"
+    FIELDS = (COEFFICIENTS, ("clip",))
 
     def __init__(self, A, B, C, D, E, F, G, H, I, J, clip=None):
         given = dict(zip(COEFFICIENTS, (A, B, C, D, E, F, G, H, I, J)))
@@ -97,6 +100,19 @@ class Quadric(Shape):
             self.clip_lo = box.min(axis=0)
             self.clip_hi = box.max(axis=0)
 
+    def to_entry(self, out) -> dict:
+        entry = {c: float(getattr(self, c)) for c in COEFFICIENTS}
+        entry["clip"] = None if self.clip is None else out.vector(self.clip)
+        return entry
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "Quadric":
+        clip = None if "clip" not in f or f["clip"].optional() else f["clip"].matrix(2, 3)
+        return cls(*(f[c].number() for c in COEFFICIENTS), clip=clip)
+
+    def explain(self, rays: Rays, options: TraceOptions, ex) -> dict:
+        return explain_quadric(self, rays, options, ex)
+
     # -- the matrix ----------------------------------------------------------------------------
 
     @property
@@ -105,89 +121,14 @@ class Quadric(Shape):
         A, B, C, D, E, F, G, H, I, J = (getattr(self, k) for k in COEFFICIENTS)
         return np.array([[A, B, C, D], [B, E, F, G], [C, F, H, I], [D, G, I, J]], dtype=np.float64)
 
-    @classmethod
-    def from_matrix(cls, Q, clip=None) -> "Quadric":
-        """The quadric of a symmetric ``(4, 4)`` matrix ``Q``."""
-        Q = np.asarray(Q, dtype=np.float64)
-        if Q.shape != (4, 4):
-            raise ValueError(f"Quadric matrix: expected shape (4, 4), got {Q.shape}")
-        if not np.isfinite(Q).all():
-            raise ValueError("Quadric matrix: holds NaN or infinite values")
-        if np.abs(Q - Q.T).max() > 1e-12 * np.abs(Q).max():
-            raise ValueError("Quadric matrix: must be symmetric")
-        Q = 0.5 * (Q + Q.T)
-        return cls(Q[0, 0], Q[0, 1], Q[0, 2], Q[0, 3], Q[1, 1], Q[1, 2], Q[1, 3], Q[2, 2], Q[2, 3], Q[3, 3], clip=clip)
+    # -- constructors (the lecture's named quadrics, :mod:`rtcore.shapes.quadric_forms`) -----------
 
-    # -- constructors ------------------------------------------------------------------------
-
-    @classmethod
-    def _centred(cls, M: NDArray, beta: NDArray, gamma: float, center: NDArray, clip) -> "Quadric":
-        """``F(p) = qᵀMq + 2βᵀq + γ`` with ``q = p - center``, expanded to ``A..J``."""
-        b = beta - M @ center
-        J = center @ M @ center - 2 * beta @ center + gamma
-        return cls(M[0, 0], M[0, 1], M[0, 2], b[0], M[1, 1], M[1, 2], b[1], M[2, 2], b[2], J, clip=clip)
-
-    @classmethod
-    def ellipsoid(cls, center=(0.0, 0.0, 0.0), radii=(1.0, 1.0, 1.0), clip=None) -> "Quadric":
-        """``Σ ((x - cx) / rx)² - 1 < 0``: the axis-aligned ellipsoid with semi-axes ``radii``."""
-        center = vector(center, "Quadric.ellipsoid center")
-        radii = vector(radii, "Quadric.ellipsoid radii", positive=True)
-        return cls._centred(np.diag(1.0 / radii**2), np.zeros(3), -1.0, center, clip)
-
-    @classmethod
-    def cylinder(cls, radius=1.0, center=(0.0, 0.0, 0.0), axis="z", clip=None) -> "Quadric":
-        """Infinite circular cylinder of ``radius`` around the line through
-        ``center`` along ``axis`` ("x", "y", "z" or a vector): ``r⊥² - radius² < 0``."""
-        name = "Quadric.cylinder"
-        radius = number(radius, f"{name} radius", positive=True)
-        a = _axis(axis, name)
-        M = np.eye(3) - np.outer(a, a)
-        return cls._centred(M, np.zeros(3), -radius * radius, vector(center, f"{name} center"), clip)
-
-    @classmethod
-    def cone(cls, slope=1.0, apex=(0.0, 0.0, 0.0), axis="z", half_angle=None, clip=None) -> "Quadric":
-        """Infinite double cone ``r⊥² - slope²·h² < 0`` (``h`` along ``axis`` from
-        ``apex``, ``r⊥`` the distance to the axis); ``half_angle`` in radians
-        gives ``slope = tan(half_angle)`` instead."""
-        name = "Quadric.cone"
-        if half_angle is not None:
-            half_angle = float(half_angle)
-            if not 0 < half_angle < np.pi / 2:
-                raise ValueError(f"{name} half_angle: expected radians in (0, π/2), got {half_angle!r}")
-            slope = np.tan(half_angle)
-        k = number(slope, f"{name} slope", positive=True)
-        a = _axis(axis, name)
-        M = np.eye(3) - (1.0 + k * k) * np.outer(a, a)
-        return cls._centred(M, np.zeros(3), 0.0, vector(apex, f"{name} apex"), clip)
-
-    @classmethod
-    def paraboloid(cls, curvature=1.0, apex=(0.0, 0.0, 0.0), axis="z", clip=None) -> "Quadric":
-        """Paraboloid of revolution ``h = curvature·r⊥²`` opening along ``axis``
-        from ``apex``; the solid is inside the bowl, ``curvature·r⊥² - h < 0``."""
-        name = "Quadric.paraboloid"
-        k = number(curvature, f"{name} curvature", positive=True)
-        a = _axis(axis, name)
-        M = k * (np.eye(3) - np.outer(a, a))
-        return cls._centred(M, -0.5 * a, 0.0, vector(apex, f"{name} apex"), clip)
-
-    @classmethod
-    def hyperboloid(cls, radius=1.0, slope=1.0, center=(0.0, 0.0, 0.0), axis="z", sheets=1, clip=None) -> "Quadric":
-        """Hyperboloid of revolution about ``axis`` through ``center``.
-
-        ``sheets=1``: ``r⊥² - slope²·h² - radius² < 0``, the inside of the
-        hourglass whose waist has ``radius``. ``sheets=2``:
-        ``radius² + r⊥² - slope²·h² < 0``, the inside of two bowls with vertices
-        at ``h = ±radius / slope``. Both have the asymptotic cone of ``slope``.
-        """
-        name = "Quadric.hyperboloid"
-        if sheets not in (1, 2):
-            raise ValueError(f"{name} sheets: expected 1 or 2, got {sheets!r}")
-        R = number(radius, f"{name} radius", positive=True)
-        k = number(slope, f"{name} slope", positive=True)
-        a = _axis(axis, name)
-        M = np.eye(3) - (1.0 + k * k) * np.outer(a, a)
-        gamma = R * R if sheets == 2 else -R * R
-        return cls._centred(M, np.zeros(3), gamma, vector(center, f"{name} center"), clip)
+    from_matrix = classmethod(quadric_forms.from_matrix)
+    ellipsoid = classmethod(quadric_forms.ellipsoid)
+    cylinder = classmethod(quadric_forms.cylinder)
+    cone = classmethod(quadric_forms.cone)
+    paraboloid = classmethod(quadric_forms.paraboloid)
+    hyperboloid = classmethod(quadric_forms.hyperboloid)
 
     # -- the equation ---------------------------------------------------------------------
 
@@ -262,38 +203,7 @@ class Quadric(Shape):
             clip box face it lies on.
         """
         n = len(rays)
-        a, b, c = self.ray_coefficients(rays)
-        inf = np.full(n, np.inf)
-
-        # Quadratic case: roots by the cancellation-free form of the quadratic formula
-        linear = ~(np.abs(a) >= options.threshold)
-        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            discriminant = b * b - 4 * a * c
-            q = -0.5 * (b + np.copysign(np.sqrt(discriminant), b))
-            r1 = q / a
-            r2 = np.where(q == 0, r1, c / q)
-        r1, r2 = self.refine(rays, r1), self.refine(rays, r2)
-        real = discriminant >= 0
-        t1 = np.minimum(r1, r2)
-        t2 = np.maximum(r1, r2)
-
-        # a > 0: inside between the roots; a < 0: outside them, or everywhere without roots
-        between = ~linear & (a > 0) & real
-        outside = ~linear & (a < 0) & real
-        everywhere = ~linear & (a < 0) & ~real
-        lo0 = np.where(between, t1, np.where(outside | everywhere, -inf, inf))
-        hi0 = np.where(between, t2, np.where(outside, t1, np.where(everywhere, inf, -inf)))
-        lo1 = np.where(outside, t2, inf)
-        hi1 = np.where(outside, inf, -inf)
-
-        # Linear case |a| < Threshold: b·t + c < 0 before (b > 0) or after (b < 0) t = -c/b
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            t0 = self.refine(rays, -c / b)
-        lo0 = np.where(linear, np.where(b < 0, t0, np.where((b > 0) | (c < 0), -inf, inf)), lo0)
-        hi0 = np.where(linear, np.where(b > 0, t0, np.where((b < 0) | (c < 0), inf, -inf)), hi0)
-
-        lo = np.stack((lo0, lo1), axis=1)
-        hi = np.stack((hi0, hi1), axis=1)
+        lo, hi = equation_spans(self, rays, options.threshold)
         lo_src = np.full((n, 2), ON_QUADRIC, dtype=np.int64)
         hi_src = np.full((n, 2), ON_QUADRIC, dtype=np.int64)
 
@@ -401,14 +311,60 @@ class Quadric(Shape):
         return box
 
 
-def _axis(axis, owner: str) -> NDArray:
-    """A unit (3,) axis from "x", "y", "z" or a non-zero vector."""
-    if isinstance(axis, str):
-        if axis.lower() not in AXES:
-            raise ValueError(f"{owner} axis: expected 'x', 'y', 'z' or a vector, got {axis!r}")
-        return np.array(AXES[axis.lower()])
-    a = vector(axis, f"{owner} axis")
-    length = np.sqrt(a @ a)
-    if not length > 0:
-        raise ValueError(f"{owner} axis: must not be the zero vector")
-    return a / length
+def equation_spans(quadric: Quadric, rays: Rays, threshold: float) -> tuple[NDArray, NDArray]:
+    """``(lo, hi)``, each (N, 2): the spans ``F(O + D·t) < 0`` of the equation alone (no clip box),
+    an absent span ``(inf, -inf)``; ``|a| < threshold`` is the linear case."""
+    a, b, c = quadric.ray_coefficients(rays)
+    inf = np.full(len(rays), np.inf)
+
+    # Quadratic case: roots by the cancellation-free form of the quadratic formula
+    linear = ~(np.abs(a) >= threshold)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        discriminant = b * b - 4 * a * c
+        q = -0.5 * (b + np.copysign(np.sqrt(discriminant), b))
+        r1 = q / a
+        r2 = np.where(q == 0, r1, c / q)
+    r1, r2 = quadric.refine(rays, r1), quadric.refine(rays, r2)
+    real = discriminant >= 0
+    t1 = np.minimum(r1, r2)
+    t2 = np.maximum(r1, r2)
+
+    # a > 0: inside between the roots; a < 0: outside them, or everywhere without roots
+    between = ~linear & (a > 0) & real
+    outside = ~linear & (a < 0) & real
+    everywhere = ~linear & (a < 0) & ~real
+    lo0 = np.where(between, t1, np.where(outside | everywhere, -inf, inf))
+    hi0 = np.where(between, t2, np.where(outside, t1, np.where(everywhere, inf, -inf)))
+    lo1 = np.where(outside, t2, inf)
+    hi1 = np.where(outside, inf, -inf)
+
+    # Linear case |a| < Threshold: b·t + c < 0 before (b > 0) or after (b < 0) t = -c/b
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        t0 = quadric.refine(rays, -c / b)
+    lo0 = np.where(linear, np.where(b < 0, t0, np.where((b > 0) | (c < 0), -inf, inf)), lo0)
+    hi0 = np.where(linear, np.where(b > 0, t0, np.where((b < 0) | (c < 0), inf, -inf)), hi0)
+
+    return np.stack((lo0, lo1), axis=1), np.stack((hi0, hi1), axis=1)
+
+
+def explain_quadric(shape: Quadric, rays: Rays, options: TraceOptions, ex) -> dict:
+    """:meth:`Quadric.explain`: §9's ``a, b, c``, the discriminant, the spans inside, the clip box's slabs."""
+    tmin, tmax = ex.ray_range(rays)
+    f = ex.number
+    # §9: F(O + D·t) = a·t² + b·t + c
+    a, b, c = shape.ray_coefficients(rays)
+    with np.errstate(invalid="ignore", over="ignore"):
+        discriminant = b * b - 4 * a * c
+    lo, hi, _, _ = shape.spans(rays, options)
+    spans = [[float(x), float(y)] for x, y in zip(lo[0], hi[0]) if x <= y]
+    out = {"kind": "quadric", "a": f(a), "b": f(b), "c": f(c), "discriminant": f(discriminant),
+           "linear": not abs(f(a)) >= options.threshold, "spans": spans}
+    if shape.clip is not None:
+        out["clip"] = ex.slab(rays, shape.clip_lo, shape.clip_hi)
+    out["t"] = f(shape.intersect(rays, options).t)
+    ends = [e for span in spans for e in span]
+    if out.get("clip", {}).get("miss") and not math.isfinite(out["t"]):
+        out["outcome"] = "missed_box"
+    else:
+        out["outcome"] = ex.classify(ends, out["t"], tmin, tmax)
+    return out

@@ -26,6 +26,8 @@ same numbers as in the algebraic method up to rounding.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -159,10 +161,21 @@ class Sphere(Shape):
     """
 
     kind = "sphere"
+    FIELDS = (("center", "radius"), ())
 
     def __init__(self, center, radius):
         self.center = vector(center, "Sphere center")
         self.radius = number(radius, "Sphere radius", positive=True)
+
+    def to_entry(self, out) -> dict:
+        return {"center": out.vector(self.center), "radius": float(self.radius)}
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "Sphere":
+        return cls(f["center"].vector(3), f["radius"].number(positive=True))
+
+    def explain(self, rays: Rays, options: TraceOptions, ex) -> dict:
+        return explain_sphere(self, rays, options, ex)
 
     def bounds(self) -> NDArray:
         return np.stack((self.center - self.radius, self.center + self.radius))
@@ -224,3 +237,32 @@ class Sphere(Shape):
             uv=uv,
             inside0=inside0,
         )
+
+
+def explain_sphere(shape: Sphere, rays: Rays, options: TraceOptions, ex) -> dict:
+    """:meth:`Sphere.explain`: §7's discriminant or §8's steps, the roots, ``t`` and the outcome."""
+    O, D, C, R = rays.origins, rays.directions, shape.center, shape.radius
+    tmin, tmax = ex.ray_range(rays)
+    out = {"kind": "sphere", "center": ex.vector(C), "radius": float(R), "method": options.sphere}
+    f = ex.number
+    with np.errstate(invalid="ignore", over="ignore"):
+        if options.sphere == "geometric":
+            # §8: OC = C - O, OK = OC·D, h² = R² - (OC² - OK²)
+            OK, h2, near, far = sphere_roots_geometric(O, D, C, R)
+            OC = C - O
+            S = O + D * rays.tmin[:, None]
+            starts_inside = f(dot(C - S, C - S)) < R * R
+            step = 1 if starts_inside else 2 if f(OK) < tmin else 3 if f(h2) < 0 else 4
+            out.update(OC=ex.vector(OC), OC2=f(dot(OC, OC)), OK=f(OK), h2=f(h2), step=step)
+        else:
+            # §7: t = -D·(O - C) ± sqrt((D·(O - C))² - (O - C)² + R²)
+            near, far = sphere_roots_algebraic(O, D, C, R)
+            OmC = O - C
+            DOmC = dot(D, OmC)
+            out.update(O_minus_C=ex.vector(OmC), D_dot_O_minus_C=f(DOmC),
+                       discriminant=f(DOmC * DOmC - dot(OmC, OmC) + R * R))
+    out["roots"] = [f(near), f(far)]
+    out["t"] = f(shape.intersect(rays, options).t)
+    out["outcome"] = "behind" if out.get("step") == 2 and not math.isfinite(out["t"]) else ex.classify(
+        out["roots"], out["t"], tmin, tmax)
+    return out

@@ -60,6 +60,7 @@ class Spheres(ConvexSet):
     """
 
     kind = "spheres"
+    FIELDS = (("centers", "radii"), ())
 
     def __init__(self, centers, radii):
         super().__init__()
@@ -68,6 +69,14 @@ class Spheres(ConvexSet):
         self.radii = point_array(r, "Spheres radii", (), positive=True)
         if len(self.radii) != len(self.centers):
             raise ValueError(f"Spheres radii: {len(self.radii)} radii for {len(self.centers)} centers")
+
+    def to_entry(self, out) -> dict:
+        return {"centers": out.array("centers", self.centers), "radii": out.array("radii", self.radii)}
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "Spheres":
+        centers = read.array(f["centers"], "float", ((None, 3),))
+        return cls(centers, read.array(f["radii"], "float", ((len(centers),),)))
 
     def __len__(self) -> int:
         return len(self.centers)
