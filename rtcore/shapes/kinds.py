@@ -13,10 +13,14 @@ import pkgutil
 from . import base
 
 _PACKAGE = __name__.rpartition(".")[0]
+_imported: list[str] = []  # the package's modules, once imported
 
 
 def kinds() -> dict[str, type[base.Shape]]:
     """:data:`rtcore.shapes.base.KINDS` with every module of :mod:`rtcore.shapes` imported: kind -> class."""
-    for info in pkgutil.iter_modules(importlib.import_module(_PACKAGE).__path__):
-        importlib.import_module(f"{_PACKAGE}.{info.name}")
+    if not _imported:
+        names = [info.name for info in pkgutil.iter_modules(importlib.import_module(_PACKAGE).__path__)]
+        for name in names:
+            importlib.import_module(f"{_PACKAGE}.{name}")
+        _imported.extend(names)
     return base.KINDS
