@@ -23,7 +23,7 @@ from rtcore.shapes import base
 from rtcore.shapes.kinds import kinds
 
 ROOT = Path(__file__).resolve().parents[1]
-BUILT_IN = ("box", "csg", "curves", "instance", "mesh", "plane", "quadric", "rectangle", "sphere", "spheres")
+BUILT_IN = ("box", "csg", "curves", "instance", "instances", "mesh", "plane", "quadric", "rectangle", "sphere", "spheres")
 
 
 @pytest.fixture

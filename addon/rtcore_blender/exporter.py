@@ -34,10 +34,11 @@ from .errors import ExportSkip
 from .lights import add_light, world_light
 from .material import AlphaMask, Invisible, Materials, default_color_name, first_material, uv_layer
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
+from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
-from .placement import Placement, ShapeCache
+from .placement import Placement, ShapeCache, add_geometry_instances, read_separately
 from .report import ExportReport
 from .visibility import Visibility
 
@@ -79,14 +80,18 @@ class Exporter:
 
     def run(self):
         self.seen.instance_parents = self.seen.find_instance_parents()
+        skip = read_separately(self.depsgraph, add_geometry_instances(self), CONVERTIBLE)
         for inst in self.depsgraph.object_instances:
-            if inst.is_instance and inst.parent is not None:
-                self.instanced_by.add(inst.parent.name)
+            if inst.is_instance and skip(inst):
+                continue
+            if inst.is_instance and inst.parent is not None and self.placement.gathered(inst, self.instanced_by):
+                continue  # one more of a kind gathered as rows: only its matrix is read
             if inst.show_particles:
                 points_curves.add_hair(self.placement, self.seen, self.material_name, inst)
-            if not self.seen.shows_self(inst) or self.seen.hidden(inst):
-                continue
-            motion.track(self, inst)  # add_instance, remembering which instance each object is
+            if self.seen.shows_self(inst) and not self.seen.hidden(inst):
+                motion.track(self, inst)  # add_instance, remembering which instance each object is
+            self.placement.collecting = None
+        self.placement.add_rows(self.camera)
         self.add_unpresented()
         self.placement.add_flattened()
         # Objects without faces that only instance others are not "skipped"
@@ -94,6 +99,8 @@ class Exporter:
             if name not in self.instanced_by:
                 self.report.add(name, "skipped", reason)
         self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report, self.depsgraph.scene_eval.render)
+        if world_volume(self.depsgraph.scene_eval.world):
+            self.report.add("world", "approximated", WORLD_VOLUME_NOT_DRAWN)
         return self.scene, self.report
 
     def add_unpresented(self):
@@ -344,6 +351,7 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
         camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution,
                                exporter.report)
     exporter.camera = camera
+    exporter.placement.gather = engine is None  # (each instance alone when its motion is read)
     exporter.motion_keys = {}  # scene object position -> (instance key, world matrix): motion.track
     scene, report = exporter.run()
     if engine is not None and camera is not None:

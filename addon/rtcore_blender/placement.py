@@ -7,12 +7,21 @@ the shape itself under the identity. A matrix with a zero scale flattens what it
 places; Cycles traces a mesh with one user flat in world space and shows nothing of
 a mesh several objects use, which is known once every object is counted
 (:meth:`Placement.add_flattened`, at the end of an export).
+
+Instances by the hundred thousand (a geometry-nodes scatter) are placed as arrays: the first
+instance of each (instancer, object, mesh) goes the whole way, deciding what it becomes, and is
+collected (:attr:`Placement.collecting`) rather than added; the others only add their matrix
+rows (:class:`Rows`), and :meth:`Placement.add_rows` adds one :class:`rtcore.InstanceArray` per
+shape placed, never a Python object per instance.
 """
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
+from . import recognize
 from .core import rtcore
 
 #: A transform whose linear part has a condition number this large (or a zero or
@@ -66,6 +75,27 @@ class ShapeCache:
         self.facets.clear()
 
 
+class Rows:
+    """Instances of one (instancer, object, mesh) as arrays: what the first placed
+    (``name``, ``placed`` ``[(shape, material, index), ...]``, the shapes' ``users_key``) and the
+    world matrices of all, the first's included (rows of 12 numbers: the top three rows)."""
+
+    def __init__(self, name, placed, users_key, matrix):
+        self.name, self.placed, self.users_key = name, placed, users_key
+        self.rows = [tuple(np.asarray(matrix, dtype=np.float64)[:3].ravel())]
+        self.arrays = []  # (G, 4, 4) blocks read at once (a geometry set's instances)
+
+    def add(self, matrix) -> None:
+        """One more instance's ``matrix`` (a ``mathutils.Matrix``: its rows read, no NumPy call)."""
+        self.rows.append(matrix[0][:] + matrix[1][:] + matrix[2][:])
+
+    def matrices(self) -> np.ndarray:
+        """(G, 4, 4) float64: every instance's world matrix."""
+        top = np.array(self.rows, dtype=np.float64).reshape(-1, 3, 4)
+        last = np.broadcast_to(np.array([0.0, 0.0, 0.0, 1.0]), (len(top), 1, 4))
+        return np.concatenate([np.concatenate((top, last), axis=1), *self.arrays])
+
+
 class Placement:
     """One export's shapes into ``scene``: read through ``cache``, placed by matrix, reported in ``report``."""
 
@@ -73,10 +103,35 @@ class Placement:
         self.scene = scene
         self.report = report
         self.cache = cache
+        #: Whether instances of one kind are gathered as rows (off when each one's motion is read)
+        self.gather = True
+        #: The key of the instance being placed when its like are gathered as rows (None: placed alone)
+        self.collecting = None
+        self.rows: dict[tuple, Rows] = {}
         self.users: dict[tuple, int] = {}  # geometry key -> objects placing it (see place)
         self.flattened: list[tuple] = []  # objects under a singular matrix, placed by add_flattened
         self.flat_meshes: dict[tuple, list] = {}  # shape key -> triangle meshes of its shapes (see place)
         self.faceless: dict[str, str] = {}  # scene object name -> why it has nothing to trace
+
+    def rows_key(self, inst):
+        """What instances gathered as arrays share (:class:`Rows`): instancer, object and mesh;
+        None (each placed alone) when :attr:`gather` is off, for hair and for what is not a mesh."""
+        obj = inst.object
+        if not self.gather or inst.show_particles or obj.type != "MESH":
+            return None
+        return inst.parent.name, obj.name, obj.data.name
+
+    def gathered(self, inst, instanced_by: set) -> bool:
+        """Whether the depsgraph instance ``inst`` is one more of a kind gathered as rows (then its
+        matrix is added to them); if not, the next :meth:`place` collects it when it can be. Its
+        instancer's name goes into ``instanced_by``."""
+        instanced_by.add(inst.parent.name)
+        key = self.rows_key(inst)
+        if key in self.rows:
+            self.rows[key].add(inst.matrix_world)
+            return True
+        self.collecting = key
+        return False
 
     def cached(self, key, owners, make):
         """``(kind, shape)`` of ``key``, made by ``make(notes)`` the first time; the notes reading it
@@ -103,6 +158,9 @@ class Placement:
         while the depsgraph's instance is alive.
         """
         self.users[users_key] = self.users.get(users_key, 0) + 1
+        if self.collecting is not None and not flattening(matrix):
+            self.rows[self.collecting] = Rows(name, placed, users_key, matrix)
+            return
         if flattening(matrix):
             if key not in self.flat_meshes:
                 self.flat_meshes[key] = sources()
@@ -111,6 +169,52 @@ class Placement:
         for shape, material, index in placed:
             shape = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
             self.scene.add(shape, name=name, index=index, material=material)
+
+    def add_rows(self, camera=None):
+        """The gathered instances: one :class:`rtcore.InstanceArray` per shape placed (one
+        instance: placed as :meth:`place` places it). A recognised sphere's rows whose facets
+        show through ``camera`` place its mesh instead, row by row as for one instance."""
+        for group in self.rows.values():
+            M = group.matrices()
+            self.users[group.users_key] += len(M) - 1
+            if len(M) == 1:
+                self.collecting = None
+                self.place(group.name, M[0], group.users_key, group.placed, None, lambda: None)
+                self.users[group.users_key] -= 1
+                continue
+            self.report.count("instances placed as arrays", len(M))
+            # A zero scale (a singular row) hides an instance of a mesh several objects use, as in Cycles
+            singular = 0
+            for shape, material, index in group.placed:
+                for part, rows in self.sphere_rows(shape, M, camera):
+                    array = rtcore.InstanceArray(part, M[rows])
+                    singular += int(array.singular.sum())
+                    if not array.singular.all():
+                        self.scene.add(array, name=group.name, index=index, material=material)
+            if singular:
+                self.report.add(group.name, "skipped", f"a zero scale flattens {singular} of its instances, and its "
+                                f"mesh is used by {self.users[group.users_key]} objects: not seen (as in Cycles, "
+                                "which applies only a single user's transform)")
+
+    def sphere_rows(self, shape, M, camera):
+        """``[(shape, rows), ...]``: ``shape`` for every row of ``M`` (G, 4, 4), or, for a recognised sphere
+        (or its facets' mesh), the sphere for the rows whose facets do not show and the mesh for the others."""
+        entry = next((e for e in self.cache.facets.values() if shape is e[0] or shape is e[2]), None)
+        if entry is None or camera is None:
+            return [(shape, np.arange(len(M)))]
+        sphere, deviation, mesh = entry
+        scale = np.linalg.norm(M[:, :3, :3], axis=1).max(axis=1)
+        centers = M[:, :3, :3] @ np.asarray(sphere.center, dtype=np.float64) + M[:, :3, 3]
+        radii = float(sphere.radius) * scale
+        if camera.panoramic:
+            distance = np.linalg.norm(centers - camera.Loc, axis=1) - radii
+        else:
+            distance = (centers - camera.Loc) @ camera.Dir - radii
+        near = camera.clip_start if camera.clip_start else 1e-6
+        footprint = recognize.pixel_footprint(camera, None, np.maximum(distance, near))
+        facets = deviation * scale >= recognize.FACET_PIXELS * footprint
+        return [(part, rows) for part, rows in ((sphere, np.flatnonzero(~facets)), (mesh, np.flatnonzero(facets)))
+                if len(rows)]
 
     def add_flattened(self):
         """The objects under a singular matrix: traced flat in world space when their mesh has one user."""
@@ -133,3 +237,103 @@ class Placement:
                     self.report.add(name, "skipped", "a zero scale flattens it to a line or a point: nothing to see")
             for shape, material, index in kept:
                 self.scene.add(shape, name=name, index=index, material=material)
+
+
+# -- geometry-nodes instances read as arrays (bpy 4.5+: Object.evaluated_geometry) ------------
+
+
+def geometry_instances(depsgraph) -> dict[str, tuple]:
+    """Instancer name -> ``(instancer, [(object, (G, 4, 4) world matrices), ...])`` for every evaluated object
+    whose geometry-nodes instances can all be read as arrays: each instance one of a mesh object
+    (Object references only, none with instances of its own). Their matrices come from the
+    instances' ``instance_transform`` attribute in one ``foreach_get``, times the instancer's world
+    matrix, as the depsgraph's instances have them. Empty where Blender has no
+    ``evaluated_geometry`` (before 4.5): there the instances are read one by one."""
+    found = {}
+    for obj in depsgraph.objects:
+        if not hasattr(obj, "evaluated_geometry") or not any(m.type == "NODES" for m in obj.modifiers):
+            continue
+        read = _instance_arrays(obj, depsgraph)
+        if read:
+            found[obj.name] = (obj, read)
+    return found
+
+
+def add_geometry_instances(exporter) -> set[str]:
+    """The geometry-nodes instances read as arrays (:func:`geometry_instances`) into ``exporter``'s
+    scene: the first of each object placed as an instance of the iterator would be
+    (:meth:`.Exporter.add_instance`), deciding what all become, the others' matrices added to its
+    :class:`Rows`. Returns the instancers' names (none when the exporter places each instance alone)."""
+    if not exporter.placement.gather:
+        return set()
+    found = geometry_instances(exporter.depsgraph)
+    rows = exporter.placement.rows
+    for parent_name, (parent, parts) in found.items():
+        exporter.instanced_by.add(parent_name)
+        for k, (obj, matrices) in enumerate(parts):
+            first = SimpleNamespace(object=obj, parent=parent, is_instance=True, show_self=True,
+                                    show_particles=False, matrix_world=matrices[0], persistent_id=(k,) * 8)
+            key = exporter.placement.rows_key(first)
+            exporter.placement.collecting = key
+            if exporter.seen.shows_self(first) and not exporter.seen.hidden(first):
+                exporter.add_instance(first)
+            exporter.placement.collecting = None
+            if key in rows:
+                rows[key].arrays.append(matrices[1:])
+    return set(found)
+
+
+def read_separately(depsgraph, read: set[str], convertible):
+    """``skip(inst)``: whether a depsgraph instance (one with a parent) was read as arrays
+    (its instancer in ``read``); every such one when no other object may have instances in the
+    iterator (an instancer, a particle system, geometry nodes, a ``convertible`` type presented as
+    a mesh), so that the iterator then costs no attribute read per instance."""
+    if not read:
+        return lambda inst: False
+    # (an instance without a parent is never skipped)
+    others = any(obj.name not in read and (obj.is_instancer or len(obj.particle_systems) or obj.type in convertible
+                                            or any(m.type == "NODES" for m in obj.modifiers))
+                 for obj in depsgraph.objects)
+    if others:
+        return lambda inst: inst.parent is not None and inst.parent.name in read
+    return lambda inst: inst.parent is not None
+
+
+def _instance_arrays(obj, depsgraph):
+    """``[(object, matrices), ...]`` of ``obj``'s instances (see :func:`geometry_instances`), or None."""
+    geometry = obj.evaluated_geometry()
+    points = geometry.instances_pointcloud()
+    if points is None:
+        return None
+    references = list(geometry.instance_references())
+    if not references or not all(_mesh_object(r) for r in references):
+        return None  # collections, geometry, nothing: the depsgraph's iterator walks them
+    objects = [r.original for r in references]
+    objects = [r.evaluated_get(depsgraph) for r in objects]
+    if any(r.evaluated_geometry().instances_pointcloud() is not None for r in objects):
+        return None  # instances of instances: the depsgraph's iterator walks them
+    n = len(points.points)
+    transforms, which = np.zeros(16 * n, dtype=np.float32), np.zeros(n, dtype=np.int32)
+    points.attributes["instance_transform"].data.foreach_get("value", transforms)
+    if ".reference_index" in points.attributes:
+        points.attributes[".reference_index"].data.foreach_get("value", which)
+    # The attribute holds each matrix column by column; the instancer's world matrix first
+    local = transforms.reshape(n, 4, 4).transpose(0, 2, 1)
+    world = float32_product(np.array(obj.matrix_world, dtype=np.float32), local).astype(np.float64)
+    return [(r, world[which == k]) for k, r in enumerate(objects) if (which == k).any()]
+
+
+def float32_product(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(G, 4, 4) float32 ``A @ B[g]`` rounded as Blender multiplies an instancer's matrix ``A``
+    (4, 4) by an instance's ``B`` (G, 4, 4): in float32, the four products summed in order (the
+    depsgraph's instance matrices to the bit)."""
+    total = A[None, :, 0, None] * B[:, None, 0, :]
+    for k in range(1, 4):
+        total = total + A[None, :, k, None] * B[:, None, k, :]
+    return total
+
+
+def _mesh_object(reference) -> bool:
+    """Whether an instance reference of a geometry set is a mesh object."""
+    rna = getattr(reference, "bl_rna", None)
+    return rna is not None and rna.identifier == "Object" and reference.type == "MESH"

@@ -39,7 +39,7 @@ def _local_rays(batch: MeshBatch, rays: Rays, rows: NDArray, slot: NDArray):
     return Rays(O, D, tmin, tmax), matrices, scales
 
 
-def _tested(batch: MeshBatch, rays: Rays, rows: NDArray, face: NDArray, slot: NDArray, options: TraceOptions):
+def tested(batch: MeshBatch, rays: Rays, rows: NDArray, face: NDArray, slot: NDArray, options: TraceOptions):
     """``(t, u, v)`` (P,) of the pairs' selected triangle test in the mesh's space, chunk by chunk."""
     t, u, v = np.empty(len(rows)), np.empty(len(rows)), np.empty(len(rows))
     step = tolerances.GROUP_CHUNK
@@ -58,7 +58,7 @@ def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, op
     (ray, member), as ``(rows, Hits)`` (one record per ray and member that hits)."""
     n_faces = len(batch.mesh.faces)
     slot, face = np.divmod(item, n_faces)
-    t, u, v = _tested(batch, rays, rows, face, slot, options)
+    t, u, v = tested(batch, rays, rows, face, slot, options)
     # Per (ray, member): the smallest t in the mesh's space, ties to the lowest triangle
     hit = np.flatnonzero(np.isfinite(t))
     if len(batch.objects) == 1:
@@ -70,7 +70,16 @@ def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, op
         first[1:] = key[order[1:]] != key[order[:-1]]
         win = order[first]
     win = hit[win]
-    return _records(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win])
+    rows, hits, slot = _records(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win])
+    if len(batch.objects) > 1 and (batch.objects[1:] == batch.objects[:-1]).any():
+        # Members of one object (an instance array's rows): per (ray, object) the smallest world t,
+        # ties to the lowest member, as the array's own traversal folds them
+        order = np.lexsort((slot, hits.t, hits.obj, rows))
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = (rows[order[1:]] != rows[order[:-1]]) | (hits.obj[order[1:]] != hits.obj[order[:-1]])
+        keep = order[first]
+        rows, hits = rows[keep], hits.subset(keep)
+    return rows, hits
 
 
 def first_of(rows: NDArray, t: NDArray, tie: NDArray, n: int) -> NDArray:
@@ -85,7 +94,7 @@ def first_of(rows: NDArray, t: NDArray, tie: NDArray, n: int) -> NDArray:
 
 
 def _records(batch, rays, rows, slot, face, t, u, v):
-    """The winners' hit records, as the mesh and its instances make them: ``(rows, Hits)``."""
+    """The winners' hit records, as the mesh and its instances make them: ``(rows, Hits, members)``."""
     mesh = batch.mesh
     uv = np.stack((u, v), axis=-1)
     normal = np.take(mesh.face_normals, face, axis=0)
@@ -103,7 +112,7 @@ def _records(batch, rays, rows, slot, face, t, u, v):
     if len(found) < len(t):
         rows, t, face, uv, normal, shading, slot = (np.take(a, found, axis=0)
                                                     for a in (rows, t, face, uv, normal, shading, slot))
-    return rows, Hits(t, face, uv, normal, shading, batch.objects[slot])
+    return rows, Hits(t, face, uv, normal, shading, batch.objects[slot]), slot
 
 
 def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptions):

@@ -50,9 +50,13 @@ __all__ = ["FORMAT", "VERSION", "SceneFileError", "load", "loads_json", "save"]
 
 FORMAT = "rtcore-scene"
 VERSION = 2
+#: The version a file with an instance array (kind ``instances``) is written as; other files stay
+#: version 2, byte for byte as before.
+VERSION_INSTANCES = 3
 
-#: Versions this rtcore reads (version 1: plain materials only, no colour attributes).
-READS = (1, 2)
+#: Versions this rtcore reads (version 1: plain materials only, no colour attributes; version 2:
+#: no instance arrays).
+READS = (1, 2, 3)
 
 TOP_REQUIRED = ("format", "version", "objects", "shapes")
 TOP_OPTIONAL = ("arrays", "camera", "materials", "images", "lights", "world", "render")
@@ -494,7 +498,7 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
             if obj.material not in materials:
                 materials.update(material_file.materials_entry({obj.material: graphs.DEFAULT_MATERIAL}, arrays)[0])
         objects.append(entry)
-    data = {"format": FORMAT, "version": VERSION}
+    data = {"format": FORMAT, "version": max([VERSION] + [type(shape).SINCE for shape in table])}
     data["camera"] = None if camera is None else _camera_entry(camera)
     data["shapes"] = shapes
     data["objects"] = objects

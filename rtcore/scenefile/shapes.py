@@ -87,7 +87,11 @@ def load_shapes(node: Node, arrays: NpzArrays | None, version: int) -> list:
             entry.fail("expected an object with a 'kind'")
         if "kind" not in entry.value:
             entry.child("kind", None).fail("missing required field")
-        cls = registry[entry.child("kind", entry.value["kind"]).string(names)]
+        kind = entry.child("kind", entry.value["kind"])
+        cls = registry[kind.string(names)]
+        if version < cls.SINCE:
+            kind.fail(f"version {version} files have no {cls.PLURAL or repr(cls.kind) + ' shapes'} (version "
+                      f"{cls.SINCE} does)")
         required, optional = cls.entry_fields(version)
         f = entry.fields(("kind",) + required, optional)
         try:

@@ -39,6 +39,10 @@ class Shape:
     FIELDS: tuple[tuple[str, ...], tuple[str, ...]] | None = None
     #: Optional fields that came with a later scene-file version: name -> the first version that has it.
     FIELDS_SINCE: dict[str, int] = {}
+    #: The first scene-file version with this kind (a file holding it is written as that version at least).
+    SINCE: int = 1
+    #: What the kind is called in a message ("version 2 files have no instance arrays").
+    PLURAL: str = ""
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

@@ -4,7 +4,8 @@ volume, rtcore shows, and compare judges the pixels behind it as stochastic.
 Measured (bpy 4.5, a 2 m cube over a floor, one sample, seeds 0-1; docs/addon.md): Cycles' data
 passes never show a volume-only material's object; behind it they show the floor where the path
 crosses without scattering (Principled Volume: 91 % of the cube's footprint at density 0.05, 61 %
-at 0.3, 19 % at 1, 2 % at 3; Volume Scatter 0.3: 67 %) and the background elsewhere; behind a
+at 0.3, 19 % at 1, 2 % at 3; Volume Scatter 0.3: 67 %; on bpy 5.3 38-60 % whatever the density)
+and the background elsewhere; behind a
 Volume Absorption always the floor (no scattering); a material with a Surface and a Volume is its
 surface on every pixel; a world volume stipples everything (Volume Scatter 0.02: the cube 9 m away
 on 87 % of its pixels). rtcore leaves the volume out and draws what is behind it everywhere.
@@ -115,7 +116,19 @@ def test_a_world_volume_stipples_every_object_and_compare_says_so(scene):
     done, result = compare(scene("world", 0.02))
     assert done.returncode == 0, done.stderr[-2000:]
     assert result["volumes"] == ["the world's volume"]
+    assert any(line.startswith("world: approximated: its volume is not drawn") for line in result["report"])
     for index in (FLOOR, VOLUME, JELLY):
         m = result["objects"][index]
         assert m["behind_volume"] > 10 and m["blamed"] == 0, (index, m)
         assert verdict_of(result, index)["stochastic"].startswith("behind a volume (the world's volume)")
+
+
+def test_a_volume_grid_made_by_geometry_nodes_is_a_volume_object(scene):
+    """Mesh to Volume: the depsgraph holds a Volume (as an OpenVDB object is), not drawn; its
+    bounding box is the footprint compare judges."""
+    done, result = compare(scene("grid", 1.0))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert result["volumes"] == ["Smoke/Smoke"]
+    assert any(line.startswith("Smoke/Smoke: skipped: a volume: not drawn") for line in result["report"])
+    floor = result["objects"][FLOOR]
+    assert floor["behind_volume"] > 100 and floor["blamed"] == 0 and verdict_of(result, FLOOR)["passed"]
