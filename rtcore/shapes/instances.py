@@ -305,6 +305,9 @@ class InstanceArray(Shape):
     """
 
     kind = "instances"
+    FIELDS = (("shape", "matrices"), ())
+    SINCE = 3  # rtcore.scenefile.VERSION_INSTANCES
+    PLURAL = "instance arrays"
 
     def __init__(self, shape: Shape, matrices):
         if not isinstance(shape, Shape):
@@ -323,6 +326,20 @@ class InstanceArray(Shape):
 
     def children(self):
         return (self.shape,)
+
+    def to_entry(self, out) -> dict:
+        """The shared shape's index and the rows' top three matrix rows, (G, 3, 4), in the ``.npz``."""
+        matrices = np.ascontiguousarray(self.world_from_object[:, :3], dtype=np.float64)
+        return {"shape": out.ref(self.shape), "matrices": out.array("matrices", matrices)}
+
+    @classmethod
+    def from_entry(cls, f: dict, read) -> "InstanceArray":
+        shape = read.shape(f["shape"])
+        matrices = read.array(f["matrices"], "float", ((None, 3, 4), (None, 4, 4)))
+        try:
+            return cls(shape, matrices)
+        except (ValueError, TypeError) as exc:  # a row's matrix: the field's error
+            f["matrices"].fail(str(exc))
 
     def instances(self) -> list[Instance]:
         """The slow twin: one :class:`~rtcore.shapes.instance.Instance` per row (for tests and explain)."""
