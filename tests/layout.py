@@ -35,10 +35,9 @@ MAX_FUNCTION_LINES = 100
 MAX_CLASS_LINES = 250
 #: The classes over :data:`MAX_CLASS_LINES` when the rule came (issue 19), with their lengths then: each
 #: may shrink, never grow; take it off the list once split. (Mesh and Quadric left it: their constructors,
-#: surface data and explanations have modules of their own; _Stream: the tree traversal's split.)
-CLASS_DEBT = {
-    "rtcore.accel._tree._Stream": 257,
-}
+#: surface data and explanations have modules of their own; _Stream: the K-wide push and pop are
+#: functions of their own.)
+CLASS_DEBT: dict[str, int] = {}
 
 #: Besides the other roots' names, words that name the add-on or Blender; none may appear in the core
 #: outside prose.

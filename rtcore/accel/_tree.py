@@ -458,7 +458,7 @@ class _Stream:
         (with their ``tnear``); a ray meeting none pops its stack, skipping entries
         beyond its closest hit (up to ``POP_ROUNDS`` pops); an empty stack finishes it."""
         if self.K != 2:
-            self._pop(self._push_wide(tn, hit, child))
+            _pop(self, _push_wide(self, tn, hit, child))
             return
         C, sp, slot = self.C, self.sp, self.slot
         h0, h1 = hit[0], hit[1]
@@ -504,45 +504,6 @@ class _Stream:
             cur = _select(_mask(popm), top, cur, out=top)
         self.cur = cur
 
-    def _push_wide(self, tn, hit, child) -> NDArray:
-        """K-wide trees: the nearest child met next, the other children met pushed (far
-        first). Returns the positions of the rays that met no child."""
-        key = np.where(hit, tn, np.inf)
-        near = np.argmin(key, axis=0)
-        count_hit = np.count_nonzero(hit, axis=0)
-        cols = np.arange(len(self.cur))
-        if count_hit.max(initial=0) > 1:
-            hit[near, cols] = False
-            # pushed far first: the stored tnear orders nothing, but culls on pop
-            for j in range(self.K - 1, -1, -1):
-                pos = np.flatnonzero(hit[j])
-                if len(pos):
-                    k = self.sp[pos]
-                    flat = k * self.C + self.slot[pos]
-                    self.stack[flat] = child[j, pos]
-                    self.stack_t[flat] = key[j, pos]
-                    self.sp[pos] = k + 1
-        np.copyto(self.cur, child[near, cols], where=self.cur != DONE)
-        return np.flatnonzero(count_hit == 0)
-
-    def _pop(self, s) -> None:
-        """Pop the stacks of rays ``s`` (positions), skipping entries beyond the closest
-        hit (up to ``POP_ROUNDS`` times); an empty stack finishes the ray."""
-        cur, sp, ray = self.cur, self.sp, self.ray
-        for _ in range(self.pop_rounds):
-            if not len(s):
-                break
-            k = sp[s]
-            empty = k == 0
-            cur[s[empty]] = DONE
-            s, k = s[~empty], k[~empty] - 1
-            sp[s] = k
-            flat = k * self.C + self.slot[s]
-            cur[s] = self.stack[flat]
-            if self.mode != "nearest":
-                break
-            s = s[self.stack_t[flat] > ray[7, s]]
-
     def refill(self) -> None:
         """Once ``POOL_IDLE_FRACTION`` of the pool (or all of it) is finished: waiting rays
         take the finished slots; once none wait, the pool is compacted."""
@@ -565,6 +526,47 @@ class _Stream:
             self.gid, self.slot, self.cur, self.sp = (
                 self.gid[keep], self.slot[keep], self.cur[keep], self.sp[keep])
             self.ray = np.take(self.ray, keep, axis=1)
+
+
+def _push_wide(walk: _Stream, tn, hit, child) -> NDArray:
+    """K-wide trees (:meth:`_Stream.advance`): the nearest child met next, the other children
+    met pushed (far first). Returns the positions of the rays that met no child."""
+    key = np.where(hit, tn, np.inf)
+    near = np.argmin(key, axis=0)
+    count_hit = np.count_nonzero(hit, axis=0)
+    cols = np.arange(len(walk.cur))
+    if count_hit.max(initial=0) > 1:
+        hit[near, cols] = False
+        # pushed far first: the stored tnear orders nothing, but culls on pop
+        for j in range(walk.K - 1, -1, -1):
+            pos = np.flatnonzero(hit[j])
+            if len(pos):
+                k = walk.sp[pos]
+                flat = k * walk.C + walk.slot[pos]
+                walk.stack[flat] = child[j, pos]
+                walk.stack_t[flat] = key[j, pos]
+                walk.sp[pos] = k + 1
+    np.copyto(walk.cur, child[near, cols], where=walk.cur != DONE)
+    return np.flatnonzero(count_hit == 0)
+
+
+def _pop(walk: _Stream, s) -> None:
+    """Pop the stacks of rays ``s`` (positions), skipping entries beyond the closest
+    hit (up to ``POP_ROUNDS`` times); an empty stack finishes the ray."""
+    cur, sp, ray = walk.cur, walk.sp, walk.ray
+    for _ in range(walk.pop_rounds):
+        if not len(s):
+            break
+        k = sp[s]
+        empty = k == 0
+        cur[s[empty]] = DONE
+        s, k = s[~empty], k[~empty] - 1
+        sp[s] = k
+        flat = k * walk.C + walk.slot[s]
+        cur[s] = walk.stack[flat]
+        if walk.mode != "nearest":
+            break
+        s = s[walk.stack_t[flat] > ray[7, s]]
 
 
 def _mask(b: NDArray) -> NDArray:
