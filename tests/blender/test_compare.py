@@ -155,13 +155,21 @@ def test_scene_slow(name, slow_results, record_property):
     check_scene(name, slow_results[name], record_property)
 
 
+#: Scenes of blend/ checked elsewhere: the path-mode goal scenes by ``compare --combined``
+#: (test_compare_combined_blend.py, bench/path_goals.py), the 100k and 1M instance scatters by
+#: bench/instances.py --scatter (their masks against Cycles', too big for a test), the
+#: million-triangle scene and the camera-less error case by their own tests.
+CHECKED_ELSEWHERE = {"million", "no_camera", "goal_cornell", "goal_glass", "goal_interior", "goal_spheres",
+                     "scatter_100k", "scatter_1m"}
+
+
 def test_every_scene_is_checked():
-    """Every .blend of blend/ is in one of the lists (or an error case tested elsewhere, or one of
+    """Every .blend of blend/ is in one of the lists (or :data:`CHECKED_ELSEWHERE`, or one of
     issue 10's scenes, which test_issue10_scenes.py checks)."""
     from .test_issue10_scenes import SCENES as ISSUE10
 
     built = {p.stem for p in BLEND.glob("*.blend")}
-    assert built - set(QUICK) - set(SLOW) - set(ISSUE10) - {"million", "no_camera"} == set()
+    assert built - set(QUICK) - set(SLOW) - set(ISSUE10) - CHECKED_ELSEWHERE == set()
 
 
 def test_spheres_are_traced_analytically_with_a_bound(quick_results):
