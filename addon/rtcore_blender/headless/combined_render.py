@@ -134,23 +134,15 @@ def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES
     import bpy
 
     from ..settings import cycles_bounces
-    from .blendfile import ensure_pass_indices, file_hash, open_blend, scene_camera, set_resolution
-    from .bridge import export_rtcore, object_facts
-    from .compare import WRONG_EXPORT_HOOK, _wrong_export_hook
-    from .cycles import render_view_layer
+    from .blendfile import file_hash
+    from .bridge import object_facts
+    from .compare import open_and_export
 
     stage = stage or (lambda key, text: None)
     path = Path(path)
-    before = file_hash(path)
-    stage("open", "opening the file")
-    open_blend(path)
-    camera_obj = scene_camera(camera_name)
-    set_resolution(width, height, percentage)
-    layer = render_view_layer(bpy.context.scene, view_layer)
-    ensure_pass_indices()
-    stage("export", "exporting the scene")
-    with _wrong_export_hook(os.environ.get(WRONG_EXPORT_HOOK)):  # compare's test hook, for rtcore only
-        scene, camera, report, export_s = export_rtcore(camera_obj, view_layer=layer)
+    before, camera_obj, layer, _, exported = open_and_export(path, camera_name, view_layer, width, height,
+                                                             percentage, stage)
+    scene, camera, report, export_s = exported
     with bpy.context.temp_override(view_layer=layer):
         facts = object_facts(scene)
     bounces = cycles_bounces(bpy.context.scene)

@@ -61,17 +61,10 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     log = log or (lambda text: None)
     stage = stage or (lambda key, text: None)
     path = Path(path)
-    before = file_hash(path)
-    stage("open", "opening the file")
-    open_blend(path)
-    camera_obj = scene_camera(camera_name)
-    set_resolution(width, height, percentage)
-    layer = render_view_layer(bpy.context.scene, view_layer)
-    changed = ensure_pass_indices()
+    before, camera_obj, layer, changed, exported = open_and_export(path, camera_name, view_layer, width, height,
+                                                                   percentage, stage)
+    scene, camera, report, export_s = exported
     _log_pass_indices(changed, log, verbose)
-    stage("export", "exporting the scene")
-    with _wrong_export_hook(os.environ.get(WRONG_EXPORT_HOOK)):
-        scene, camera, report, export_s = export_rtcore(camera_obj, view_layer=layer)
     with bpy.context.temp_override(view_layer=layer):  # its depsgraph: the objects of that layer
         facts = object_facts(scene)
         volumes = volume_triangles(bpy.context.evaluated_depsgraph_get())
@@ -122,6 +115,29 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     if file_hash(path) != before:
         raise BlendError(f"{path}: the file changed during the comparison (it must never be written)")
     return result
+
+
+def open_and_export(path: Path, camera_name, view_layer, width, height, percentage, stage):
+    """Open ``path`` (scripts off) at the asked size, give every object a pass index and export
+    ``view_layer`` through the camera (compare's test hook on the export, for rtcore only).
+
+    Returns ``(before, camera_obj, layer, changed, exported)``: the file's hash before it was
+    opened, the Blender camera and view layer, the objects given a pass index, and
+    :func:`.bridge.export_rtcore`'s ``(scene, camera, report, export_s)``.
+    """
+    import bpy
+
+    before = file_hash(path)
+    stage("open", "opening the file")
+    open_blend(path)
+    camera_obj = scene_camera(camera_name)
+    set_resolution(width, height, percentage)
+    layer = render_view_layer(bpy.context.scene, view_layer)
+    changed = ensure_pass_indices()
+    stage("export", "exporting the scene")
+    with _wrong_export_hook(os.environ.get(WRONG_EXPORT_HOOK)):
+        exported = export_rtcore(camera_obj, view_layer=layer)
+    return before, camera_obj, layer, changed, exported
 
 
 def _log_pass_indices(changed: list[str], log, verbose: bool) -> None:
