@@ -26,6 +26,7 @@ from pathlib import Path
 from rtcore import cli
 from rtcore import materials as graphs
 from rtcore.scene import Light, World
+from rtcore.scenefile import WORLD_FIELDS
 
 #: NaN, +-inf, +-1e308, 0, -1, the smallest subnormal, 2^70 and 1e-300 (the issue's list).
 HOSTILE = (float("nan"), float("inf"), float("-inf"), 1e308, -1e308, 0, -1, 5e-324, 2**70, 1e-300)
@@ -100,7 +101,7 @@ def _base(camera: dict) -> dict:
             {"kind": "spot", **_fields(Light, matrix=LIGHT_AT, size=0.1)},
             {"kind": "area", **_fields(Light, matrix=LIGHT_AT, size=0.5, size_y=0.25)},
         ],
-        "world": _fields(World),
+        "world": {k: v for k, v in _fields(World).items() if k in WORLD_FIELDS},
         "render": {"threshold": 1e-6, "tile_size": 8},
     }
 

@@ -169,7 +169,7 @@ def load(path: str | os.PathLike, *, width: int | None = None, height: int | Non
     if "lights" in top:
         scene.lights = [_load_light(node) for node in top["lights"].list()]
     if "world" in top:
-        scene.world = _load_dataclass(top["world"], World)
+        scene.world = _load_world(top["world"])
     camera = None
     if "camera" in top and not top["camera"].optional():
         camera = _load_camera(top["camera"], width, height)
@@ -233,9 +233,14 @@ def _construct(node: Node, build):
         node.fail(str(exc))
 
 
-def _load_dataclass(node: Node, cls):
-    """A World: every field optional, numbers or vectors of numbers."""
-    defaults = {fd.name: fd.default for fd in dataclasses.fields(cls)}
+#: The World's fields a scene file holds (a world texture, rtcore.world.EnvironmentTexture, is not
+#: written: the file's world is its colour)
+WORLD_FIELDS = tuple(fd.name for fd in dataclasses.fields(World) if fd.name != "texture")
+
+
+def _load_world(node: Node) -> World:
+    """A World: every field of :data:`WORLD_FIELDS` optional, numbers or vectors of numbers."""
+    defaults = {fd.name: fd.default for fd in dataclasses.fields(World) if fd.name in WORLD_FIELDS}
     values = {}
     for name, value in node.fields((), tuple(defaults)).items():
         default = defaults[name]
@@ -246,7 +251,7 @@ def _load_dataclass(node: Node, cls):
             values[name] = value.boolean()
         else:
             values[name] = value.number()
-    return _construct(node, lambda: cls(**values))
+    return _construct(node, lambda: World(**values))
 
 
 #: A light's yes/no fields
@@ -506,9 +511,7 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
     if images:
         data["images"] = images
     data["lights"] = [{k: _plain(v) for k, v in dataclasses.asdict(light).items()} for light in scene.lights]
-    # (a world texture, rtcore.world.EnvironmentTexture, is not written: the file's world is its colour)
-    data["world"] = {f.name: _plain(getattr(scene.world, f.name)) for f in dataclasses.fields(scene.world)
-                     if f.name != "texture"}
+    data["world"] = {name: _plain(getattr(scene.world, name)) for name in WORLD_FIELDS}
     if options:
         data["render"] = {k: (list(v) if isinstance(v, (tuple, list)) else v) for k, v in options.items()}
     return data, arrays
