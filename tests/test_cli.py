@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -408,7 +409,19 @@ def before_rtcore(status: int, stderr: str) -> bool:
     if status == -signal.SIGINT and stderr == "":
         return True
     return status in (1, -signal.SIGINT) and stderr.rstrip().endswith("KeyboardInterrupt") and \
-        str(ROOT / "rtcore") not in stderr
+        all(frame in BEFORE_THE_HANDLER for frame in re.findall(r'File "([^"]*/rtcore/[^"]*)", line (\d+)', stderr))
+
+
+def _lines_of(module: str, *texts: str) -> set:
+    """``(path, line number)`` of the lines of rtcore's ``module`` that start with ``texts``."""
+    path = ROOT / "rtcore" / module
+    lines = path.read_text(encoding="utf-8").splitlines()
+    return {(str(path), str(k)) for k, line in enumerate(lines, start=1) if line.startswith(texts)}
+
+
+#: The frames of rtcore that run before its first handler can exist: the package's import of
+#: ``entry`` and ``entry``'s imports of the standard library (on a fresh clone they compile first)
+BEFORE_THE_HANDLER = _lines_of("__init__.py", "from . import entry") | _lines_of("entry.py", "import ")
 
 
 @pytest.mark.parametrize("form", ["console script", "python -m"])

@@ -161,8 +161,8 @@ def test_render_settings_through_the_library(tmp_path):
     check_figures("render_levels", verdict.result)
     check_contents("render_levels", verdict.result)
     assert (tmp_path / "render_levels_compare.png").is_file()
-    # 82 meshes: Suzanne, the grain and all its 80 instances, not the 17 % the viewport shows
-    assert verdict.result["report"][0] == "rtcore export: 82 mesh, 2 rectangle"
+    # Suzanne, the grain and all its 80 instances (as arrays, issue 18), not the 17 % the viewport shows
+    assert verdict.result["report"][0] == "rtcore export: 80 instances placed as arrays, 3 mesh, 2 rectangle"
 
 
 REALWORLD = Path(os.environ.get("RTCORE_REALWORLD", ROOT.parent / "shared" / "realworld"))
