@@ -138,7 +138,9 @@ def test_panoramic_rays_are_cycles_rays(fresh_scene, render_export, tmp_path, mo
 
 @pytest.mark.parametrize("model", ["EQUIRECTANGULAR_RANGES", "FISHEYE_EQUISOLID", "MIRRORBALL", "CENTRAL_CYLINDRICAL"])
 def test_panoramic_render_matches_cycles_depth_and_index(fresh_scene, render_export, tmp_path, model):
-    import rtcore
+    import importlib
+
+    rtcore = importlib.import_module(render_export.__package__ + ".core").rtcore  # the add-on's own copy
 
     scene = fresh_scene
     panoramic_scene(scene, model)
