@@ -74,14 +74,22 @@ def test_hidden_particle_emitter(tools):
     assert Counter(o.name for o in as_viewport()[0].objects) == names
 
 
+def placed(scene) -> Counter:
+    """How many times each object name is placed: one per scene object, or the rows of an
+    instance array (issue 18: instances gathered as arrays)."""
+    counts = Counter()
+    for o in scene.objects:
+        counts[o.name] += len(o.shape.world_from_object) if o.shape.kind == "instances" else 1
+    return counts
+
+
 def test_full_export_render_settings(tools):
     """BlendLuxCore's full export: particles at 17 % display, a hidden vertex instancer,
     Subdivision at viewport level 1 / render level 2, hair."""
     open_blend, as_render, as_viewport = tools
     open_blend(need("lux_full_export_nofluid.blend"))
     scene, _, report = as_render()
-    names = Counter(o.name for o in scene.objects)
-    viewport = Counter(o.name for o in as_viewport()[0].objects)
+    names, viewport = placed(scene), placed(as_viewport()[0])
     # Every living particle, not the 17 % the viewport shows
     system = bpy.data.objects["Plane"].particle_systems[0]
     alive = sum(1 for p in system.particles if p.alive_state == "ALIVE")
