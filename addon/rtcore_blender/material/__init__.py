@@ -13,7 +13,8 @@ world's and lights' node trees (:mod:`.world`).
 from __future__ import annotations
 
 from .attributes import corner_colors, default_color_name, uv_layer
-from .default import DEFAULT_SURFACE, bpy_version, default_surface_graph
+from ..camera import blender_version
+from .default import DEFAULT_SURFACE, default_surface_graph
 from .opacity import AlphaMask, Invisible, VertexAlphaMask
 from .reader import MaterialRead, read_material
 from .world import export_world, light_emission
@@ -50,7 +51,7 @@ class Materials:
     def default_surface(self) -> MaterialRead | None:
         """The surface of an object without a material (:mod:`.default`), or None where it is
         the core's :data:`rtcore.materials.DEFAULT_MATERIAL` (Blender 4.x)."""
-        graph = default_surface_graph(bpy_version())
+        graph = default_surface_graph(blender_version())
         if graph is None:
             return None
         if DEFAULT_SURFACE not in self.reads:

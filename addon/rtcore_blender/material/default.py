@@ -17,13 +17,6 @@ from ..core import rtcore
 DEFAULT_SURFACE = "(no material)"
 
 
-def bpy_version() -> tuple:
-    """The running Blender's version, e.g. ``(5, 3, 1)``."""
-    import bpy
-
-    return tuple(bpy.app.version)
-
-
 def default_surface_graph(version: tuple):
     """The rtcore graph of an object without a material under Blender ``version``, or None
     where it is the core's default (a grey Diffuse, Blender before 5.0)."""
