@@ -11,6 +11,8 @@ import pytest
 bpy = pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
 
+from .test_render_export import placed_names  # noqa: E402
+
 REALWORLD = Path(os.environ.get("RTCORE_REALWORLD", Path(__file__).resolve().parents[3] / "shared" / "realworld"))
 FILES = sorted(REALWORLD.glob("*.blend")) if REALWORLD.is_dir() else []
 
@@ -74,22 +76,13 @@ def test_hidden_particle_emitter(tools):
     assert Counter(o.name for o in as_viewport()[0].objects) == names
 
 
-def placed(scene) -> Counter:
-    """How many times each object name is placed: one per scene object, or the rows of an
-    instance array (issue 18: instances gathered as arrays)."""
-    counts = Counter()
-    for o in scene.objects:
-        counts[o.name] += len(o.shape.world_from_object) if o.shape.kind == "instances" else 1
-    return counts
-
-
 def test_full_export_render_settings(tools):
     """BlendLuxCore's full export: particles at 17 % display, a hidden vertex instancer,
     Subdivision at viewport level 1 / render level 2, hair."""
     open_blend, as_render, as_viewport = tools
     open_blend(need("lux_full_export_nofluid.blend"))
     scene, _, report = as_render()
-    names, viewport = placed(scene), placed(as_viewport()[0])
+    names, viewport = Counter(placed_names(scene.objects)), Counter(placed_names(as_viewport()[0].objects))
     # Every living particle, not the 17 % the viewport shows
     system = bpy.data.objects["Plane"].particle_systems[0]
     alive = sum(1 for p in system.particles if p.alive_state == "ALIVE")
