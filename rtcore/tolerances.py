@@ -98,6 +98,14 @@ LIGHT_BUFFER_FIRST_ROUND = 3
 #: Most triangles (count) near the light (within the distance its rays' strays allow) the light
 #: buffer tests every ray against; beyond (a soft light's samples), its rays take the traversal.
 LIGHT_BUFFER_MAX_NEAR = 64
+#: Shadow-ray pairs (count) the light buffer makes and decides at once (the gathered rows stay
+#: in cache).
+LIGHT_BUFFER_CHUNK = 1 << 14
+#: The light buffer's world-space verdict on a pair is sure when its edge functions and its
+#: ``t`` clear their bounds by this much relative to the coordinates' magnitude (times the
+#: transform's condition number): about 4.5e6 float64 epsilons, far beyond the rounding of
+#: either test; the pairs within it are re-tested by the mesh's own test.
+LIGHT_BUFFER_EXACT_MARGIN = 1e-9
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 

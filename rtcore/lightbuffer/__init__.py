@@ -1,0 +1,193 @@
+"""Shadow rays to a point or spot light through a light buffer (Haines and Greenberg 1986).
+
+Around the light, a cube of six grids (the faces ``±x, ±y, ±z`` of the directions from the
+light, gnomonic coordinates ``u, v`` in ``[-1, 1]``): each cell lists the triangles seen
+through it, sorted by their least distance from the light. A shadow ray from a point towards
+the light crosses only the cell of that point's direction (up to a margin that bounds how
+far its segment strays from the line through the light), and only the triangles of the
+cell nearer the light than its origin can block it. Each ray falls in one class,
+counted in :data:`CLASSES`: *empty* (nothing nearer the light in its cell: lit, no test),
+*covered* (a triangle covers its whole cell nearer the light than its origin: blocked, no test,
+:mod:`~rtcore.lightbuffer.cover`) or *mixed* (its cell's list, in rounds).
+
+Exact by contract: a pair is decided in the world by the triangle's edge planes through the
+light (:mod:`~rtcore.lightbuffer.edges`) where the verdict is sure by a margin, else by the
+selected triangle test (``options.triangle``, ``options.threshold``) on the very rays the
+traversal gives the mesh (:func:`rtcore.itembuffer.exact.tested`); the candidates hold every
+triangle whose test could hit the ray. Objects other than meshes (analytic shapes,
+curves, CSG) answer by their own ``occluded``. So :func:`occluded` is
+:meth:`Scene.occluded <rtcore.scene.Scene.occluded>` ray for ray (``tests/test_light_buffer.py``).
+
+``shadow_rays`` (:class:`rtcore.rays.TraceOptions`, ``--shadow-rays``): ``"light-buffer"``,
+``"traverse"``, or ``"auto"`` (the light buffer when its estimated pairs per ray are few).
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import tolerances
+from ..itembuffer import items
+from ..rays import Rays, TraceOptions
+from . import cover, edges, pairs
+from .grid import Buffer, build, ray_cells
+
+__all__ = ["Buffer", "CHOSEN", "CLASSES", "Plan", "build", "occluded", "ray_cells", "shadowed"]
+
+EPS = np.finfo(np.float64).eps
+_QUIET = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
+
+
+#: What cast each light's shadow rays so far (for reports): choice -> count of calls.
+CHOSEN = {"light-buffer": 0, "traverse": 0}
+#: Shadow rays the light buffer answered so far, by class: no test (``empty``, ``covered``),
+#: its cell's list (``mixed``), other shapes' own test or the traversal (``other``).
+CLASSES = {"empty": 0, "covered": 0, "mixed": 0, "other": 0}
+
+
+def shadowed(scene, rays: Rays, options: TraceOptions, light) -> NDArray:
+    """(N,) bool: :meth:`Scene.occluded` of shadow ``rays`` towards ``light`` (a
+    :class:`rtcore.scene.Light`), through the light buffer for a point or spot light when
+    ``options.shadow_rays`` is ``"light-buffer"``, or ``"auto"`` and its estimated pairs per ray
+    are at most :data:`rtcore.tolerances.LIGHT_BUFFER_MAX_PAIRS`; else by the traversal."""
+    way = options.shadow_rays
+    if getattr(light, "kind", None) not in ("point", "spot") or way == "traverse" or not len(rays):
+        CHOSEN["traverse"] += 1
+        return scene.occluded(rays, options)
+    point = np.asarray(light.matrix, dtype=np.float64)[:3, 3]
+    with np.errstate(**_QUIET):
+        plan = Plan.of(scene, rays, point)
+        if way == "auto" and plan.pairs_per_ray > tolerances.LIGHT_BUFFER_MAX_PAIRS:
+            CHOSEN["traverse"] += 1
+            return scene.occluded(rays, options)
+        CHOSEN["light-buffer"] += 1
+        return occluded(scene, rays, options, point, plan)
+
+
+@dataclass
+class Plan:
+    """The light buffer of one query: its rays' lines and cells, the buffer, the work estimate.
+
+    ``pairs_per_ray``: the listed triangles a ray of a cell not covered meets, on average over
+    the valid rays (the triangles near the light included)."""
+
+    batches: list
+    others: list
+    ids: NDArray
+    delta: NDArray
+    ahead: tuple
+    buffer: Buffer | None
+    pairs_per_ray: float
+    cell: NDArray | None = None
+    distance: NDArray | None = None
+
+    @classmethod
+    def of(cls, scene, rays: Rays, light_point: NDArray) -> "Plan":
+        """Gather the items, measure the valid rays' lines and build the buffer (mesh triangles),
+        or take the one kept from an earlier query of this scene and light (built for rays
+        that strayed as far or farther: its margins hold for these); examine the rays' cells
+        for a covering triangle."""
+        ids = np.flatnonzero(rays.valid)
+        batches, others = items.gather(scene.objects)
+        delta, ahead = _lines(rays, ids, light_point)
+        if not len(ids) or not batches:
+            return cls(batches, others, ids, delta, ahead, None, 0.0)
+        buffer = _kept(scene, batches, light_point, float(delta.max()))
+        cell, distance = ray_cells(rays, ids, light_point, buffer.n)
+        cover.examine(buffer, cell)
+        listed = buffer.start[cell + 1] - buffer.start[cell]
+        per_ray = float(np.where(buffer.cover[cell] >= 0, 0, listed).mean() + len(buffer.near_tri))
+        return cls(batches, others, ids, delta, ahead, buffer, per_ray, cell, distance)
+
+
+#: Light buffers kept between queries: id(scene) -> (weak reference, {light point: (objects'
+#: shapes, stray, buffer)}); a buffer is made for twice the stray its first rays needed.
+_KEPT: dict = {}
+
+
+def _kept(scene, batches, light_point: NDArray, stray: float) -> Buffer:
+    """The buffer of ``scene``'s mesh triangles around ``light_point`` for rays straying up to
+    ``stray``: kept from an earlier query when the objects' shapes are the same ones."""
+    ref, per_light = _KEPT.get(id(scene), (None, None))
+    if ref is None or ref() is not scene:
+        per_light = {}
+        try:
+            _KEPT[id(scene)] = (weakref.ref(scene, lambda _, key=id(scene): _KEPT.pop(key, None)), per_light)
+        except TypeError:  # (a scene without weak references: built every time)
+            return build(batches, light_point, stray)
+    shapes = tuple(id(o.shape) for o in scene.objects)
+    key = tuple(float(x) for x in light_point)
+    found = per_light.get(key)
+    if found is None or found[0] != shapes or found[1] < stray:
+        found = per_light[key] = (shapes, 2.0 * stray, build(batches, light_point, 2.0 * stray))
+    return found[2]
+
+
+def occluded(scene, rays: Rays, options: TraceOptions, light_point: NDArray, plan: Plan | None = None) -> NDArray:
+    """(N,) bool: whether anything lies on each ray within ``(tmin, tmax)`` (as
+    :meth:`Scene.occluded`), the mesh triangles through a light buffer around ``light_point`` (3,)
+    (``plan``: made by :meth:`Plan.of` for these rays, or made here).
+
+    Any rays are answered exactly; rays not aimed at the light (whose segments reach beyond it
+    by more than the buffer's near distance) go to the traversal."""
+    light_point = np.asarray(light_point, dtype=np.float64)
+    with np.errstate(**_QUIET):
+        plan = plan or Plan.of(scene, rays, light_point)
+        blocked = np.zeros(len(rays), dtype=bool)
+        for other in plan.others:
+            ids = plan.ids[~blocked[plan.ids]]
+            if len(ids):
+                blocked[ids] = scene.objects[other.object].shape.occluded(rays.subset(ids), options)
+        if plan.buffer is None:
+            return blocked
+        _through_buffer(scene, rays, options, light_point, plan, blocked)
+    return blocked
+
+
+def _through_buffer(scene, rays: Rays, options, light_point: NDArray, plan: Plan, blocked: NDArray) -> None:
+    """Mark in ``blocked`` plan's valid rays that a mesh triangle blocks: the ones not aimed at
+    the light by the traversal, the others by their class."""
+    buffer, (s_near, s_end) = plan.buffer, plan.ahead
+    # Aimed: what lies beyond the line's nearest point to the light stays within `near` of it
+    reach = np.sqrt(np.maximum(buffer.near**2 - plan.delta**2, 0.0))
+    aimed = ~blocked[plan.ids] & (s_near > 0) & (s_end - s_near <= 0.5 * reach)
+    if len(buffer.near_tri) > tolerances.LIGHT_BUFFER_MAX_NEAR:  # (rays straying far: a soft light)
+        aimed[:] = False
+    wild = plan.ids[~aimed & ~blocked[plan.ids]]
+    CLASSES["other"] += int(len(plan.ids) - aimed.sum())
+    if len(wild):
+        blocked[wild] = scene.occluded(rays.subset(wild), options)
+    keep = np.flatnonzero(aimed)
+    ids, cell, distance = plan.ids[keep], plan.cell[keep], plan.distance[keep]
+    table = edges.ray_table(rays, ids, light_point, plan.delta[keep])
+    threshold = options.threshold if options.triangle == "lecture" else None
+    sure = cover.covered(buffer, cell, (s_near[keep], s_end[keep]), plan.delta[keep], table[:, edges.R_TMIN],
+                         table[:, edges.R_LEN], threshold)
+    blocked[ids[sure]] = True
+    empty = (buffer.start[cell + 1] == buffer.start[cell]) & ~sure
+    CLASSES["covered"] += int(sure.sum())
+    CLASSES["empty"] += int(empty.sum())
+    CLASSES["mixed"] += int(len(ids) - sure.sum() - empty.sum())
+    mixed = np.flatnonzero(~sure)
+    pairs.test_mixed(plan.batches, buffer, rays, ids[mixed], cell[mixed], distance[mixed] * (1 + 1e-9) + 1e-12,
+                     table[mixed], options, blocked)
+
+
+def _lines(rays: Rays, ids: NDArray, light_point: NDArray):
+    """``(delta, (s_near, s_end))`` (R,) of rays ``ids``: each line's distance from the light (an
+    upper bound), and the distances along it from the origin to its nearest point to the light
+    and to the segment's end."""
+    away = light_point - rays.origins[ids]
+    D = rays.directions[ids]
+    with np.errstate(**_QUIET):
+        length = np.sqrt((D * D).sum(axis=1))
+        cross = np.cross(away, D)
+        size = np.sqrt((away * away).sum(axis=1))
+        delta = np.sqrt((cross * cross).sum(axis=1)) / length * (1 + 1e-12) + 8 * EPS * size
+        s_near = (away * D).sum(axis=1) / length
+        s_end = rays.tmax[ids] * length
+    return np.nan_to_num(delta, nan=np.inf), (s_near, s_end)
