@@ -138,13 +138,12 @@ def occluded(scene, rays: Rays, options: TraceOptions, light_point: NDArray, pla
     with np.errstate(**_QUIET):
         plan = plan or Plan.of(scene, rays, light_point)
         blocked = np.zeros(len(rays), dtype=bool)
-        for other in plan.others:
+        if plan.buffer is not None:
+            _through_buffer(scene, rays, options, light_point, plan, blocked)
+        for other in plan.others:  # (the other shapes, on the rays the meshes left open)
             ids = plan.ids[~blocked[plan.ids]]
             if len(ids):
                 blocked[ids] = scene.objects[other.object].shape.occluded(rays.subset(ids), options)
-        if plan.buffer is None:
-            return blocked
-        _through_buffer(scene, rays, options, light_point, plan, blocked)
     return blocked
 
 

@@ -58,11 +58,16 @@ def table(Q: NDArray, dmax: NDArray, condition: NDArray, light_point: NDArray) -
 
 def edge_table(table_: NDArray) -> NDArray:
     """(T, 12): the columns of :func:`table` the first look needs: ``n_0, n_1, n_2``, longest
-    edge, condition number, and the triangle's share of the rounding bound
-    (``2·LIGHT_BUFFER_EXACT_MARGIN·cond·scale²``)."""
+    edge, condition number, and the edge functions' rounding bound (set per query by
+    :func:`set_rounding`)."""
+    return np.ascontiguousarray(np.column_stack((table_[:, np.r_[0:9, E_MAX, COND]], np.full(len(table_), np.inf))))
+
+
+def set_rounding(edge_table_: NDArray, table_: NDArray, scale: float) -> None:
+    """Write into ``edge_table_`` (column 11) each triangle's rounding bound of its edge functions
+    for rays whose origins' coordinates are at most ``scale``: ``tol·cond·(S_tri + scale)²``."""
     with np.errstate(**_QUIET):
-        share = 2 * tolerances.LIGHT_BUFFER_EXACT_MARGIN * table_[:, COND] * table_[:, SCALE] ** 2
-        return np.ascontiguousarray(np.column_stack((table_[:, np.r_[0:9, E_MAX, COND]], share)))
+        edge_table_[:, 11] = tolerances.LIGHT_BUFFER_EXACT_MARGIN * table_[:, COND] * (table_[:, SCALE] + scale) ** 2
 
 
 def ray_table(rays, ids: NDArray, light_point: NDArray, delta: NDArray) -> NDArray:
@@ -78,21 +83,17 @@ def ray_table(rays, ids: NDArray, light_point: NDArray, delta: NDArray) -> NDArr
     return np.ascontiguousarray(out.T)
 
 
-def outside(edge_rows: NDArray, ray_rows: NDArray, scale: float) -> NDArray:
+def outside(edge_rows: NDArray, ray_rows: NDArray) -> NDArray:
     """(P,) bool: pairs whose ray surely misses the triangle's edges (two edge functions of
     opposite signs beyond their margins), the first look at every pair (gathered rows of
-    :func:`edge_table` and :func:`ray_table`, transposed: (12, P) and (10, P)); ``scale``: the
-    largest coordinate of the rays' origins. (The rounding bound ``tol·cond·(S_tri + scale)²``
-    is taken as ``2·tol·cond·(S_tri² + scale²)``.)"""
+    :func:`edge_table` and :func:`ray_table`, transposed: (12, P) and (10, P))."""
     with np.errstate(**_QUIET):
-        Dx, Dy, Dz = ray_rows[0], ray_rows[1], ray_rows[2]
-        E = edge_rows
-        rays_share = 2 * tolerances.LIGHT_BUFFER_EXACT_MARGIN * scale * scale
-        m = ray_rows[R_LEN] * (E[9] * ray_rows[R_DELTA] + E[11] + rays_share * E[10])
+        Dx, Dy, Dz, E = ray_rows[0], ray_rows[1], ray_rows[2], edge_rows
+        m = ray_rows[R_LEN] * (E[9] * ray_rows[R_DELTA] + E[11])
         s0 = Dx * E[0] + Dy * E[1] + Dz * E[2]
         s1 = Dx * E[3] + Dy * E[4] + Dz * E[5]
         s2 = Dx * E[6] + Dy * E[7] + Dz * E[8]
-        return ((s0 > m) | (s1 > m) | (s2 > m)) & ((s0 < -m) | (s1 < -m) | (s2 < -m))
+        return (np.maximum(np.maximum(s0, s1), s2) > m) & (np.minimum(np.minimum(s0, s1), s2) < -m)
 
 
 def classify(tri_table: NDArray, ray_rows: NDArray, scale: float, threshold: float | None):
@@ -107,12 +108,22 @@ def classify(tri_table: NDArray, ray_rows: NDArray, scale: float, threshold: flo
 def _classify(T: NDArray, R: NDArray, scale: float, threshold):
     tol = tolerances.LIGHT_BUFFER_EXACT_MARGIN
     Dx, Dy, Dz = R[0], R[1], R[2]
-    length, cond = R[R_LEN], T[COND]
     size = T[SCALE] + scale
-    rounding = tol * cond * size
+    rounding = tol * T[COND] * size
     # Edge functions from the light, and their margin (the line's stray, rounding)
     s = [Dx * T[3 * i] + Dy * T[3 * i + 1] + Dz * T[3 * i + 2] for i in range(3)]
-    m = length * (T[E_MAX] * R[R_DELTA] + rounding * size)
+    m = R[R_LEN] * (T[E_MAX] * R[R_DELTA] + rounding * size)
+    return plane_verdict(T, R, s, m, rounding, threshold)
+
+
+def plane_verdict(T: NDArray, R: NDArray, s: list, m: NDArray, rounding: NDArray, threshold):
+    """``(hit, unsure)`` (P,) of pairs with edge functions ``s`` (three (P,)) sure beyond ``m``
+    (P,), by the plane's ``t`` within ``(tmin, tmax)`` (its bound from ``rounding``, (P,): the
+    rounding bound of a coordinate) and the lecture's ``Threshold`` (columns ``T`` (16, P) as
+    :func:`table`'s from the plane on, ``R`` (10, P) as :func:`ray_table`'s, origins relative to
+    the point the plane offsets are)."""
+    Dx, Dy, Dz = R[0], R[1], R[2]
+    length, cond = R[R_LEN], T[COND]
     above = [x > m for x in s]
     below = [x < -m for x in s]
     inside = (above[0] & above[1] & above[2]) | (below[0] & below[1] & below[2])
@@ -120,10 +131,10 @@ def _classify(T: NDArray, R: NDArray, scale: float, threshold):
     # The plane's t along the ray, and its margin
     den = Dx * T[9] + Dy * T[10] + Dz * T[11]
     t = (T[C_PLANE] - (R[3] * T[9] + R[4] * T[10] + R[5] * T[11])) / den
-    mt = cond * (rounding + tol * cond * np.abs(t) * length) / np.abs(den)
+    mt = cond * (rounding + tolerances.LIGHT_BUFFER_EXACT_MARGIN * cond * np.abs(t) * length) / np.abs(den)
     within = (t - mt > R[R_TMIN]) & (t + mt < R[R_TMAX])
     beyond = (t + mt < R[R_TMIN]) | (t - mt > R[R_TMAX])
     hit = inside & within
     if threshold is not None:  # (|N·D| / |D| >= Threshold in the mesh's space too)
-        hit &= np.abs(den) > length * cond * (threshold * (1 + 1e-6) + tol)
+        hit &= np.abs(den) > length * cond * (threshold * (1 + 1e-6) + tolerances.LIGHT_BUFFER_EXACT_MARGIN)
     return hit, ~hit & ~(outside | beyond)

@@ -26,6 +26,8 @@ def test_mixed(batches, buffer: Buffer, rays, rows: NDArray, cell: NDArray, reac
     """Mark in ``blocked`` the rays ``rows`` (R,) (cells ``cell``, origins' distances ``reach``,
     rows of ``ray_table`` (R, 10), :func:`edges.ray_table`) that a candidate blocks."""
     a, b = buffer.start[cell], buffer.start[cell + 1]
+    scale = float(np.abs(rays.origins[rows]).max(initial=0.0))
+    edges.set_rounding(buffer.edge_table, buffer.table, scale)
     rounds = ((0, tolerances.LIGHT_BUFFER_FIRST_ROUND), (tolerances.LIGHT_BUFFER_FIRST_ROUND, None))
     for lo, hi in rounds:  # (the nearest few of each list first, then the rest for the rays still open)
         first = np.minimum(a + lo, b)
@@ -37,14 +39,14 @@ def test_mixed(batches, buffer: Buffer, rays, rows: NDArray, cell: NDArray, reac
             which = np.repeat(k, count)
             tri = buffer.tri[np.arange(count.sum()) - np.repeat(np.cumsum(count) - count - first[k], count)]
             keep = buffer.dmin[tri] <= reach[which]
-            _decide(batches, buffer, rays, rows, which[keep], tri[keep], ray_table, options, blocked)
+            _decide(batches, buffer, rays, rows, which[keep], tri[keep], ray_table, scale, options, blocked)
     near = buffer.near_tri
     if len(near):
         open_ = np.flatnonzero(~blocked[rows])
         for part in _chunks(np.full(len(open_), len(near))):
             k = open_[part]
-            _decide(batches, buffer, rays, rows, np.repeat(k, len(near)), np.tile(near, len(k)), ray_table, options,
-                    blocked)
+            _decide(batches, buffer, rays, rows, np.repeat(k, len(near)), np.tile(near, len(k)), ray_table, scale,
+                    options, blocked)
 
 
 def _chunks(count: NDArray):
@@ -56,20 +58,18 @@ def _chunks(count: NDArray):
     return [slice(s, e) for s, e in zip(edges_[:-1], edges_[1:]) if e > s]
 
 
-def _decide(batches, buffer: Buffer, rays, rows, which: NDArray, tri: NDArray, ray_table: NDArray, options,
-            blocked: NDArray) -> None:
+def _decide(batches, buffer: Buffer, rays, rows, which: NDArray, tri: NDArray, ray_table: NDArray, scale: float,
+            options, blocked: NDArray) -> None:
     """Decide the pairs (ray positions ``which`` into ``rows``, triangles ``tri``) of one chunk:
     a first look at the edges, then the plane's ``t`` for the pairs it leaves, then the exact
     test for the unsure."""
     live = np.flatnonzero(~blocked[rows[which]])
     which, tri = which[live], tri[live]
     COUNTS["pairs"] += len(tri)
-    scale = float(np.abs(rays.origins[rows[which]]).max(initial=0.0))
     # (rows gathered whole, then read as columns: the fastest gather NumPy has)
     R = np.take(ray_table, which, axis=0)
-    near = np.flatnonzero(~edges.outside(np.take(buffer.edge_table, tri, axis=0).T, R.T, scale))
+    near = np.flatnonzero(~edges.outside(np.take(buffer.edge_table, tri, axis=0).T, R.T))
     which, tri, R = which[near], tri[near], R[near]
-    COUNTS["looked"] += len(tri)
     COUNTS["looked"] += len(tri)
     threshold = options.threshold if options.triangle == "lecture" else None
     hit, unsure = edges.classify(np.take(buffer.table, tri, axis=0).T, R.T, scale, threshold)
