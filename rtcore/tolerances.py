@@ -106,6 +106,9 @@ LIGHT_BUFFER_CHUNK = 1 << 14
 #: transform's condition number): about 4.5e6 float64 epsilons, far beyond the rounding of
 #: either test; the pairs within it are re-tested by the mesh's own test.
 LIGHT_BUFFER_EXACT_MARGIN = 1e-9
+#: Largest ``|D/|D| - w|`` (about the angle, radians) of a shadow ray the sun's grid takes
+#: (a soft sun's samples); beyond, its rays take the traversal.
+LIGHT_BUFFER_SUN_STRAY = 0.02
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 

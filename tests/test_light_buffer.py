@@ -160,3 +160,104 @@ def test_soft_light_rays_stray_from_the_centre(radius):
     for triangle in TESTS:
         got = assert_same(scene, shadow, centre, TraceOptions(triangle=triangle))
         assert 0.05 < got.mean() < 0.95
+
+
+def test_covered_cells_need_no_test_and_agree():
+    """A big quad between the light and the ground covers whole cells: the rays there are blocked
+    with no pair test (counted), the rays beside it and above it are not, all as the traversal."""
+    scene, camera = _ground_and_blockers()
+    M = np.eye(4)
+    M[:3, 3] = (0.0, 0.0, 3.0)
+    scene.add(Instance(Mesh.grid_plane(1, 1, size=3.0), M), index=40)  # two big triangles
+    light = np.array([0.1, 0.05, 4.5])
+    for triangle in TESTS:
+        options = TraceOptions(triangle=triangle)
+        before = dict(lightbuffer.CLASSES)
+        got = assert_same(scene, shadow_rays(scene, camera, light, options), light, options)
+        covered = lightbuffer.CLASSES["covered"] - before["covered"]
+        assert covered > 0.2 * got.sum(), (covered, got.sum())
+        assert 0.05 < got.mean() < 0.95
+
+
+def _sun_rays(scene, camera, light, options):
+    """Trace mode's shadow rays to a sun (one sample each of its cone when it has an angle)."""
+    from rtcore import lights
+
+    hits = scene.intersect(camera.rays(), options)
+    seen = np.flatnonzero(hits.hit)
+    rays = camera.rays()
+    P = rays.origins[seen] + rays.directions[seen] * hits.t[seen, None]
+    L, _, _ = lights.sample(light, P, np.random.default_rng(1).uniform(size=(len(P), 2)))
+    Ng = hits.normal[seen]
+    Ng = np.where(((Ng * L).sum(axis=1) < 0)[:, None], -Ng, Ng)
+    return spawn_rays(P, L, Ng, rule=options.spawn, threshold=options.threshold)
+
+
+def _sun(angle, tilt=0.6):
+    M = np.eye(4)
+    c, s = np.cos(tilt), np.sin(tilt)
+    M[:3, :3] = [[1, 0, 0], [0, c, -s], [0, s, c]]
+    light = Light("sun", matrix=M, energy=3.0)
+    light.angle = angle
+    return light
+
+
+@pytest.mark.parametrize("triangle", TESTS)
+@pytest.mark.parametrize("angle", [0.0, 0.01, 0.05])
+def test_sun_grid(triangle, angle):
+    """Shadow rays to a hard sun and to soft suns (their directions stray by up to the angle; at
+    0.05 beyond the grid's cap, so the traversal takes them) through the orthographic grid: the
+    traversal's verdict ray for ray, on the traps and on a random scene."""
+    from rtcore.lightbuffer import sun
+
+    options = TraceOptions(triangle=triangle, shadow_rays="light-buffer")
+    for scene, camera in (_ground_and_blockers(), random_scene(2, 48, 36)):
+        light = _sun(angle)
+        rays = _sun_rays(scene, camera, light, options)
+        sun._KEPT.clear()
+        before = lightbuffer.CHOSEN["light-buffer"]
+        got = lightbuffer.shadowed(scene, rays, options, light)
+        assert lightbuffer.CHOSEN["light-buffer"] == before + 1
+        want = scene.occluded(rays, options)
+        differ = np.flatnonzero(got != want)
+        assert not len(differ), f"{len(differ)} of {len(rays)} sun rays differ"
+        assert 0.02 < want.mean() < 0.98
+
+
+def test_sun_rays_from_below_the_scene_and_parallel_to_faces():
+    """Sun rays starting far below the scene (their sideways stray over the climb exceeds the
+    grid's widening: the traversal takes them), rays grazing a vertical wall's plane, and a sun
+    straight along an axis (rays in the grid's plane directions)."""
+    scene = Scene()
+    scene.add(Mesh.grid_plane(4, 4, size=2.0), index=1)
+    wall = np.eye(4)
+    wall[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # the plane turned upright
+    wall[:3, 3] = (0.0, 0.5, 1.0)
+    scene.add(Instance(Mesh.grid_plane(3, 3, size=1.0), wall), index=2)
+    rng = np.random.default_rng(5)
+    O = np.concatenate((rng.uniform(-1, 1, (300, 3)) * (1, 1, 0) - (0, 0, 50.0), rng.uniform(-1.2, 1.2, (300, 3))
+                        * (1, 0, 1) + (0, 0.5, 0)))
+    for angle, tilt in ((0.0, 0.0), (0.01, 0.0), (0.01, 0.3)):
+        light = _sun(angle, tilt)
+        w = light.matrix[:3, 2]
+        D = np.broadcast_to(w, O.shape) + rng.normal(scale=angle / 3, size=O.shape)
+        D /= np.linalg.norm(D, axis=1)[:, None]
+        rays = Rays(O, D, np.zeros(len(O)), np.full(len(O), np.inf))
+        for triangle in TESTS:
+            options = TraceOptions(triangle=triangle, shadow_rays="light-buffer")
+            got = lightbuffer.shadowed(scene, rays, options, light)
+            np.testing.assert_array_equal(got, scene.occluded(rays, options))
+
+
+def test_trace_mode_with_a_sun_is_the_same_either_way():
+    """Trace mode's image with a soft sun's shadow rays through the grid is the traversal's."""
+    from rtcore.render import render
+
+    scene, camera = _ground_and_blockers()
+    scene.lights.append(_sun(0.01))
+    images = {}
+    for way in ("light-buffer", "traverse"):
+        images[way] = render(scene, camera, ("combined",), mode="trace", options=TraceOptions(shadow_rays=way),
+                             workers=1)["combined"]
+    np.testing.assert_array_equal(images["light-buffer"], images["traverse"])
+    assert images["traverse"][..., :3].max() > 0

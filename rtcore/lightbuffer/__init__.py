@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from .. import tolerances
 from ..itembuffer import items
 from ..rays import Rays, TraceOptions
-from . import cover, edges, pairs
+from . import cover, edges, pairs, sun
 from .grid import Buffer, build, ray_cells
 
 __all__ = ["Buffer", "CHOSEN", "CLASSES", "Plan", "build", "occluded", "ray_cells", "shadowed"]
@@ -51,11 +51,18 @@ CLASSES = {"empty": 0, "covered": 0, "mixed": 0, "other": 0}
 
 def shadowed(scene, rays: Rays, options: TraceOptions, light) -> NDArray:
     """(N,) bool: :meth:`Scene.occluded` of shadow ``rays`` towards ``light`` (a
-    :class:`rtcore.scene.Light`), through the light buffer for a point or spot light when
-    ``options.shadow_rays`` is ``"light-buffer"``, or ``"auto"`` and its estimated pairs per ray
-    are at most :data:`rtcore.tolerances.LIGHT_BUFFER_MAX_PAIRS`; else by the traversal."""
-    way = options.shadow_rays
-    if getattr(light, "kind", None) not in ("point", "spot") or way == "traverse" or not len(rays):
+    :class:`rtcore.scene.Light`), through the light buffer for a point or spot light (the
+    orthographic grid of :mod:`~rtcore.lightbuffer.sun` for a sun) when ``options.shadow_rays``
+    is ``"light-buffer"``, or ``"auto"`` and its estimated pairs per ray are at most
+    :data:`rtcore.tolerances.LIGHT_BUFFER_MAX_PAIRS`; else by the traversal."""
+    way, kind = options.shadow_rays, getattr(light, "kind", None)
+    if kind == "sun" and way != "traverse" and len(rays):
+        with np.errstate(**_QUIET):
+            blocked = sun.shadowed(scene, rays, options, light, way)
+        if blocked is not None:
+            CHOSEN["light-buffer"] += 1
+            return blocked
+    if kind not in ("point", "spot") or way == "traverse" or not len(rays):
         CHOSEN["traverse"] += 1
         return scene.occluded(rays, options)
     point = np.asarray(light.matrix, dtype=np.float64)[:3, 3]

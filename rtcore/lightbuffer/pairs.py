@@ -33,7 +33,7 @@ def test_mixed(batches, buffer: Buffer, rays, rows: NDArray, cell: NDArray, reac
         first = np.minimum(a + lo, b)
         last = b if hi is None else np.minimum(a + hi, b)
         open_ = np.flatnonzero(~blocked[rows] & (last > first))
-        for part in _chunks(last[open_] - first[open_]):  # (loop over chunks of rays)
+        for part in chunks(last[open_] - first[open_]):  # (loop over chunks of rays)
             k = open_[part]
             count = last[k] - first[k]
             which = np.repeat(k, count)
@@ -43,13 +43,13 @@ def test_mixed(batches, buffer: Buffer, rays, rows: NDArray, cell: NDArray, reac
     near = buffer.near_tri
     if len(near):
         open_ = np.flatnonzero(~blocked[rows])
-        for part in _chunks(np.full(len(open_), len(near))):
+        for part in chunks(np.full(len(open_), len(near))):
             k = open_[part]
             _decide(batches, buffer, rays, rows, np.repeat(k, len(near)), np.tile(near, len(k)), ray_table, scale,
                     options, blocked)
 
 
-def _chunks(count: NDArray):
+def chunks(count: NDArray):
     """Slices of consecutive rays with about ``LIGHT_BUFFER_CHUNK`` pairs each (``count`` (R,))."""
     ends = np.cumsum(count)
     step = tolerances.LIGHT_BUFFER_CHUNK
