@@ -203,7 +203,7 @@ def _sun(angle, tilt=0.6):
 
 
 @pytest.mark.parametrize("triangle", TESTS)
-@pytest.mark.parametrize("angle", [0.0, 0.01, 0.05])
+@pytest.mark.parametrize("angle", [0.0, 0.01, 0.04, 0.05])
 def test_sun_grid(triangle, angle):
     """Shadow rays to a hard sun and to soft suns (their directions stray by up to the angle; at
     0.05 beyond the grid's cap, so the traversal takes them) through the orthographic grid: the
@@ -211,7 +211,11 @@ def test_sun_grid(triangle, angle):
     from rtcore.lightbuffer import sun
 
     options = TraceOptions(triangle=triangle, shadow_rays="light-buffer")
-    for scene, camera in (_ground_and_blockers(), random_scene(2, 48, 36)):
+    dense = Scene()  # (small cells under a fine sphere high above: soft rays cross cells on the way)
+    dense.add(Mesh.grid_plane(8, 8, size=3.0), index=1)
+    dense.add(Mesh.icosphere(4, radius=0.4, center=(0.0, -1.7, 2.5)), index=2)
+    dense_camera = Camera.look_at((0.0, -4.0, 3.0), (0, 0, 0.3), width=48, height=36)
+    for scene, camera in (_ground_and_blockers(), random_scene(2, 48, 36), (dense, dense_camera)):
         light = _sun(angle)
         rays = _sun_rays(scene, camera, light, options)
         sun._KEPT.clear()
@@ -261,3 +265,94 @@ def test_trace_mode_with_a_sun_is_the_same_either_way():
                              workers=1)["combined"]
     np.testing.assert_array_equal(images["light-buffer"], images["traverse"])
     assert images["traverse"][..., :3].max() > 0
+
+
+@pytest.mark.parametrize("triangle", TESTS)
+def test_rays_straying_across_an_edge(triangle):
+    """Rays whose line through the light's centre passes 1e-5 inside (outside) a quad's edge while
+    the ray itself, aimed 1e-3 beside the centre, passes outside (inside): the edge functions from
+    the light are right only with the stray's margin."""
+    scene = Scene()
+    scene.add(Mesh.grid_plane(1, 1, size=2.0, center=(0.0, 0.0, 2.0)), index=1)
+    light = np.array([0.0, 0.0, 5.0])
+    y = np.linspace(-0.9, 0.9, 40)
+    origins, targets = [], []
+    for side in (-1e-5, 1e-5):  # (the centre line just inside, just outside the edge x = 1)
+        for shift in (1e-3, -1e-3):
+            X = np.stack((np.full_like(y, 1.0 + side), y, np.full_like(y, 2.0)), axis=1)
+            origins.append(light + (X - light) * (5.0 / 3.0))
+            targets.append(np.broadcast_to(light + (shift, 0.0, 0.0), X.shape))
+    O, T = np.concatenate(origins), np.concatenate(targets)
+    to = T - O
+    dist = np.linalg.norm(to, axis=1)
+    rays = Rays(O, to / dist[:, None], np.zeros(len(O)), dist * (1 - 1e-9))
+    got = assert_same(scene, rays, light, TraceOptions(triangle=triangle))
+    assert 0.3 < got.mean() < 0.7
+
+
+def _sheared_cubes():
+    """The traps' sheared, negatively scaled cube instances alone, and their world vertices."""
+    scene, _ = _ground_and_blockers()
+    cubes = Scene()
+    corners = []
+    for obj in scene.objects[2:]:
+        cubes.add(obj.shape, index=obj.index)
+        M = obj.shape.world_from_object
+        corners.append(obj.shape.shape.vertices @ M[:3, :3].T + M[:3, 3])
+    return cubes, np.concatenate(corners)
+
+
+@pytest.mark.parametrize("triangle", TESTS)
+def test_rays_starting_on_and_passing_through_instances(triangle):
+    """Rays starting exactly on a sheared instance's faces (``tmin = 0``: the plane's ``t`` is
+    rounding noise, in the world and in the mesh's space differently) and rays through its
+    vertices and along its edges, to a point light and to a sun: only the re-test gets them
+    right."""
+    from rtcore.lightbuffer import sun
+
+    cubes, V = _sheared_cubes()
+    light = np.array([0.3, 0.7, 4.0])
+    rng = np.random.default_rng(11)
+    faces = [(obj.shape.shape.vertices[obj.shape.shape.faces] @ obj.shape.world_from_object[:3, :3].T
+              + obj.shape.world_from_object[:3, 3]) for obj in cubes.objects]
+    tri = np.concatenate(faces)  # (F, 3 corners, 3)
+    u, v = rng.uniform(size=(2, 4000))
+    u, v = np.where(u + v > 1, 1 - u, u), np.where(u + v > 1, 1 - v, v)
+    pick = rng.integers(0, len(tri), 4000)
+    on = tri[pick, 0] + u[:, None] * (tri[pick, 1] - tri[pick, 0]) + v[:, None] * (tri[pick, 2] - tri[pick, 0])
+    edge = tri[pick, 0] + u[:, None] * (tri[pick, 1] - tri[pick, 0])
+    through = np.concatenate((V, edge))
+    options = TraceOptions(triangle=triangle, shadow_rays="light-buffer")
+    # To the point light: from the faces, and from beyond the vertices and edges through them
+    O = np.concatenate((on, light + 1.5 * (through - light)))
+    to = light - O
+    dist = np.linalg.norm(to, axis=1)
+    rays = Rays(O, to / dist[:, None], np.zeros(len(O)), dist * (1 - 1e-9))
+    assert_same(cubes, rays, light, options)
+    # To a hard sun: the same from the faces, and from below the vertices and edges
+    w = _sun(0.0, 0.4).matrix[:3, 2]
+    O = np.concatenate((on, through - 3.0 * w))
+    rays = Rays(O, np.broadcast_to(w, O.shape).copy(), np.zeros(len(O)), np.full(len(O), np.inf))
+    sun._KEPT.clear()
+    got = lightbuffer.shadowed(cubes, rays, options, _sun(0.0, 0.4))
+    np.testing.assert_array_equal(got, cubes.occluded(rays, options))
+
+
+def test_grazing_rays_under_the_lecture_threshold():
+    """Rays crossing a wall at |N·D| = 5e-7 (under the lecture's Threshold: no hit) and 5e-6 (a
+    hit): the world's sure verdict must leave the first to the threshold."""
+    scene = Scene()
+    scene.add(Mesh.grid_plane(1, 1, size=2.0), index=1)  # z = 0, facing +z
+    y = np.linspace(-0.5, 0.5, 50)
+    rays, lights = [], []
+    for slope in (5e-7, 5e-6):
+        O = np.stack((np.full_like(y, -0.5), y, np.full_like(y, 0.2 * slope)), axis=1)
+        D = np.array([1.0, 0.0, -slope])
+        D /= np.linalg.norm(D)
+        light = O[0] + D * 1.0  # the rays cross z = 0 at x = -0.3, 0.8 before the light
+        rays.append(Rays(O, np.broadcast_to(D, O.shape).copy(), np.zeros(len(O)), np.full(len(O), 1.0 - 1e-9)))
+        lights.append(light)
+    for r, light, blocked in zip(rays, lights, (False, True)):
+        # (rows of one line each: the light lies on the first row's line, the others stray by |y|)
+        got = assert_same(scene, r, light, TraceOptions(triangle="lecture"))
+        assert got[0] == blocked
