@@ -29,6 +29,15 @@ CHOICE_TEXT = {
                                    "(Weghorst, Hooper and Greenberg 1984): no structure is built"),
     "traverse": ("Traverse", "Trace each camera ray through the Acceleration structure"),
 }
+#: A setting's own words for a choice whose name another setting shares (shadow rays' auto, traverse).
+SETTING_TEXT = {
+    "shadow_rays": {
+        "auto": ("Auto", "The light buffer or the traversal, per light, by an estimate of the work"),
+        "light-buffer": ("Light Buffer", "Shadow rays to point, spot and sun lights test only the items of their "
+                                         "cell of a grid around the light (Haines and Greenberg 1986)"),
+        "traverse": ("Traverse", "Trace each shadow ray through the Acceleration structure"),
+    },
+}
 
 #: The number .blend files store for each choice: never change one, give a new choice the next free
 #: number (``tests/blender/test_settings.py`` pins them). The structures keep the add-on's first order.
@@ -37,6 +46,7 @@ CHOICE_NUMBERS = {
     "sphere": {"algebraic": 0, "geometric": 1},
     "triangle": {"lecture": 0, "watertight": 1},
     "camera_rays": {"auto": 0, "item-buffer": 1, "traverse": 2},
+    "shadow_rays": {"auto": 0, "light-buffer": 1, "traverse": 2},
     "mode": {"cast": 0, "trace": 1, "path": 2},
 }
 
@@ -57,7 +67,8 @@ def choice_items(setting: str, names) -> tuple:
     """EnumProperty items ``(identifier, label, tooltip, number)`` of rtcore's choices ``names``
     of ``setting`` (listed ones first, in their numbers' order; the UI words of
     :data:`CHOICE_TEXT`, or the name itself for a choice it lacks)."""
-    items = [(name, *CHOICE_TEXT.get(name, (name.title(), name)), choice_number(setting, name)) for name in names]
+    text = {**CHOICE_TEXT, **SETTING_TEXT.get(setting, {})}
+    items = [(name, *text.get(name, (name.title(), name)), choice_number(setting, name)) for name in names]
     return tuple(sorted(items, key=lambda item: item[3]))
 
 
@@ -67,6 +78,8 @@ SPHERE_ITEMS = choice_items("sphere", rtcore.rays.SPHERE_METHODS)
 TRIANGLE_ITEMS = choice_items("triangle", rtcore.rays.TRIANGLE_TESTS)
 #: How camera rays find their first hits
 CAMERA_RAYS_ITEMS = choice_items("camera_rays", rtcore.rays.CAMERA_RAYS)
+#: How shadow rays find blockers
+SHADOW_RAYS_ITEMS = choice_items("shadow_rays", rtcore.rays.SHADOW_RAYS)
 
 
 class RTCORE_SceneSettings(bpy.types.PropertyGroup):
@@ -86,6 +99,7 @@ class RTCORE_SceneSettings(bpy.types.PropertyGroup):
     )
     accel: EnumProperty(name="Acceleration", items=ACCELERATOR_ITEMS, default="bvh")
     camera_rays: EnumProperty(name="Camera Rays", items=CAMERA_RAYS_ITEMS, default="auto")
+    shadow_rays: EnumProperty(name="Shadow Rays", items=SHADOW_RAYS_ITEMS, default="auto")
     sphere: EnumProperty(name="Sphere Method", items=SPHERE_ITEMS, default="algebraic")
     triangle: EnumProperty(name="Triangle Test", items=TRIANGLE_ITEMS, default="lecture")
     samples: IntProperty(name="Samples", description="Samples per pixel", default=1, min=1, soft_max=64)

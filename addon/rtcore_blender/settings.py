@@ -14,7 +14,8 @@ from .core import rtcore
 def trace_options(settings) -> rtcore.TraceOptions:
     """The :class:`rtcore.TraceOptions` of the scene's rtcore settings (:func:`rtcore.options.trace_options`)."""
     return rtcore.options.trace_options({"sphere": settings.sphere, "triangle": settings.triangle,
-                                         "accel": settings.accel, "threshold": float(settings.threshold)})
+                                         "accel": settings.accel, "threshold": float(settings.threshold),
+                                         "shadow_rays": getattr(settings, "shadow_rays", "auto")})
 
 
 def render_arguments(settings) -> dict:

@@ -68,6 +68,7 @@ class RENDER_PT_rtcore(RTCorePanel, bpy.types.Panel):
         layout.prop(settings, "mode")
         layout.prop(settings, "accel")
         layout.prop(settings, "camera_rays")
+        layout.prop(settings, "shadow_rays")
         layout.prop(settings, "sphere")
         layout.prop(settings, "triangle")
         col = layout.column()

@@ -107,8 +107,8 @@ def test_panels_draw_every_setting(fresh_scene, addon):
         log = []
         panel.draw(SimpleNamespace(layout=FakeLayout(log)), context)
         drawn[panel.__name__] = log
-    assert drawn["RENDER_PT_rtcore"] == ["mode", "accel", "camera_rays", "sphere", "triangle", "samples", "max_depth", "threshold",
-                                         "workers", "viewport_scale"]
+    assert drawn["RENDER_PT_rtcore"] == ["mode", "accel", "camera_rays", "shadow_rays", "sphere", "triangle", "samples",
+                                         "max_depth", "threshold", "workers", "viewport_scale"]
     assert drawn["OBJECT_PT_rtcore_primitive"] == ["primitive"] + ["quadric"] * 10
     addon.engine.LAST_REPORTS[fresh_scene.name] = ["rtcore export: 1 mesh; 1 skipped", "Smoke: skipped: volumes"]
     log = []

@@ -32,6 +32,7 @@ def test_enum_choices_are_rtcores_and_keep_their_saved_numbers(addon):
                                           "sphere": {"algebraic": 0, "geometric": 1},
                                           "triangle": {"lecture": 0, "watertight": 1},
                                           "camera_rays": {"auto": 0, "item-buffer": 1, "traverse": 2},
+                                          "shadow_rays": {"auto": 0, "light-buffer": 1, "traverse": 2},
                                           "mode": {"cast": 0, "trace": 1, "path": 2}}
 
 

@@ -45,8 +45,8 @@ from .process import BlenderProcess
 
 #: The render options of ``rtcore render SCENE.blend`` and ``rtcore compare`` (declared in
 #: :mod:`rtcore.options`; the size is the .blend's unless given).
-RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "mode", "photons", "samples", "max_depth", "bounces",
-                  "sphere", "triangle", "passes", "workers", "tile_size")
+RENDER_OPTIONS = ("width", "height", "accel", "camera_rays", "shadow_rays", "mode", "photons", "samples", "max_depth",
+                  "bounces", "sphere", "triangle", "passes", "workers", "tile_size")
 COMPARE_OPTIONS = ("width", "height", "accel")
 
 
