@@ -483,3 +483,36 @@ def test_a_failure_line_names_frames_once_per_reason():
     current = rd.Report("frame", 1, failed={None: "a .blend without a camera"})
     assert current.failure() == ("1 of 1 frame(s) failed: the current frame: a .blend without a camera; "
                                  "the other 0 frame(s) were written")
+
+
+class _Scheduler:
+    """A stand-in for the scheduler's answers: its workers' cores and its event log."""
+
+    def __init__(self):
+        self.ncores, self.events = {}, [(1.0, {"action": "add-worker", "worker": "tcp://a"})]
+
+    def answer(self, question, **arguments):
+        return self.ncores if question == "ncores" else self.events
+
+
+def test_an_empty_cluster_ends_the_run_only_when_no_worker_joined_meanwhile(monkeypatch):
+    # A nanny restarting a worker that its task kills at once leaves the cluster empty at every
+    # look: the run must wait on while workers keep joining, and end once none has joined for long.
+    from rtcore.distributed import futures
+
+    clock = [0.0]
+    monkeypatch.setattr(futures.time, "monotonic", lambda: clock[0])
+    scheduler, run = _Scheduler(), futures.RunFutures.__new__(futures.RunFutures)
+    run.ask, run.work, run.waiting = scheduler.answer, {}, []
+    alone = run._check_workers(None)
+    for joined in range(2, 12):  # a worker joins and dies between every two looks, 60 s apart
+        clock[0] += 60
+        scheduler.events.append((float(joined), {"action": "add-worker", "worker": f"tcp://{joined}"}))
+        alone = run._check_workers(alone)
+    scheduler.ncores = {"tcp://up": 1}
+    assert run._check_workers(alone) is None
+    scheduler.ncores = {}
+    alone = run._check_workers(None)
+    clock[0] += futures.NO_WORKER_SECONDS + 1
+    with pytest.raises(rd.DistributedError, match="no worker for"):
+        run._check_workers(alone)

@@ -65,13 +65,14 @@ class RunFutures:
         """Whether ``future`` was a task submitted with ``alone=True``."""
         return future.key == self.alone
 
-    def ask(self, question: str) -> dict:
-        """The scheduler's answer to ``question`` (``"ncores"``, ``"processing"``) within
+    def ask(self, question: str, **arguments):
+        """The scheduler's answer to ``question`` (``"ncores"``, ``"processing"``, ``"events"``) within
         Dask's ``distributed.comm.timeouts.tcp``: a scheduler that stopped answering (frozen,
         its machine gone) ends the run in one line naming it, not a silent wait."""
         seconds = answer_seconds()
         try:
-            return self.client.sync(getattr(self.client.scheduler, question), workers=None, callback_timeout=seconds)
+            arguments = arguments or {"workers": None}
+            return self.client.sync(getattr(self.client.scheduler, question), **arguments, callback_timeout=seconds)
         except TimeoutError:
             self.lost = True
             raise DistributedError(f"{self.client.scheduler.address}: the Dask scheduler stopped answering (nothing "
@@ -118,7 +119,7 @@ class RunFutures:
     def completed(self, cancel):
         """Yield ``(future, about)`` as tasks finish (checking ``cancel``
         meanwhile, and for threads freed by workers that joined or came back)."""
-        alone = None  # since when the cluster has had no worker
+        alone = None  # since when the cluster has had no worker (see _check_workers)
         while self.pending.count() or self.waiting or self.suspects:
             if cancel is not None and cancel.is_set():
                 raise Cancelled("distributed render cancelled")
@@ -132,15 +133,26 @@ class RunFutures:
             yield future, self.work[future.key][2]
 
     def _check_workers(self, alone):
-        """``alone`` (when the cluster was first seen without a worker, or None
-        if it has one now); a cluster empty for :data:`NO_WORKER_SECONDS` ends the run."""
+        """``alone``: ``(since, last_join)``, when the cluster was first seen without a
+        worker and the scheduler's time of the last worker that joined before that, or
+        None if it has one now. A cluster empty for :data:`NO_WORKER_SECONDS` ends the
+        run; a worker that joined and died between two looks starts the wait again (a
+        nanny restarting a worker that a task kills again at once is not an empty cluster)."""
         if self.ask("ncores"):
             return None
-        now = time.monotonic()
-        if alone is not None and now - alone > NO_WORKER_SECONDS:
+        now, joined = time.monotonic(), self._last_join()
+        if alone is None or joined != alone[1]:
+            return now, joined
+        if now - alone[0] > NO_WORKER_SECONDS:
             raise DistributedError(f"the cluster has had no worker for {NO_WORKER_SECONDS} s; "
                                    f"{len(self.work) + len(self.waiting)} task(s) could not run")
-        return now if alone is None else alone
+        return alone
+
+    def _last_join(self) -> float | None:
+        """The scheduler's timestamp of the last worker that joined it (its event log), None if none is logged."""
+        joins = [when for when, event in self.ask("events", topic="all")
+                 if isinstance(event, dict) and event.get("action") == "add-worker"]
+        return max(joins, default=None)
 
     def release(self, future) -> None:
         """Drop a finished task at once (and its input's holder once no task
