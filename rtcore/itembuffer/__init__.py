@@ -139,24 +139,30 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     zcut = np.full(camera.width * camera.height, np.inf)
     pix, bat, item = _candidates(screen, batches, zcut, check)
     # The pixels with anything to test, their rays, and each candidate's place among them
-    width = x1 - x0
+    width, n_pixels = x1 - x0, (x1 - x0) * (y1 - y0)
     rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
     windows = [_other_rows(scene, screen, other.object, zcut) for other in others]
-    lookup = np.zeros(width * (y1 - y0), dtype=np.int64)
-    for part in (rows, *windows):
-        lookup[part] = 1
-    need = np.flatnonzero(lookup)
-    lookup[need] = np.arange(len(need))
+    count = np.bincount(rows, minlength=n_pixels)
+    heat = count + sum(np.bincount(w, minlength=n_pixels) for w in windows)
+    need = np.flatnonzero(heat)
+    lookup = np.cumsum(heat > 0) - 1 if others or len(batches) > 1 else None  # pixel -> place in need
     ys, xs = np.divmod(need, width)
-    rays = camera.rays(xs + x0, ys + y0)
-    local = lookup[rows]
-    # The exact re-test, batch by batch, then the other objects by their own tests
-    order = np.argsort(bat, kind="stable")
-    cuts = np.searchsorted(bat[order], np.arange(len(batches) + 1))
+    rays = screen.rays(xs + x0, ys + y0)
+    # The exact re-test, batch by batch in ascending pixels, then the other objects by their own tests
+    order = exact.by_row(rows, count)
+    if len(batches) > 1:
+        order = order[np.argsort(bat[order].astype(np.int32), kind="stable")]
+    item = np.take(item, order)
+    if len(batches) > 1:
+        bat = np.take(bat, order)
+        local = np.take(lookup, np.take(rows, order))
+    else:  # the need pixels' positions, each repeated by its pairs
+        local = np.repeat(np.arange(len(need)), count[need])
+    cuts = np.searchsorted(bat, np.arange(len(batches) + 1)) if len(batches) > 1 else [0, len(item)]
     parts = []
     for b, batch in enumerate(batches):
         check()
-        part = order[cuts[b] : cuts[b + 1]]
+        part = slice(cuts[b], cuts[b + 1])
         parts.append(exact.batch_nearest(batch, rays, local[part], item[part], options))
     for other, window in zip(others, windows):
         check()
@@ -164,9 +170,9 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     win_rows, hits = exact.fold(len(need), parts)
     hit_of = np.full(len(need), -1, dtype=np.int64)
     hit_of[win_rows] = np.arange(len(win_rows))
-    cap = zcut.reshape(camera.height, camera.width)[ys + y0, xs + x0]
+    cap = np.take(zcut, (ys + y0) * camera.width + (xs + x0))
     hits, fallback = _fallback(scene, screen, rays, cap, hit_of, hits, options)
-    heat = np.bincount(np.concatenate([rows, *windows]), minlength=width * (y1 - y0)).reshape(y1 - y0, width)
+    heat = heat.reshape(y1 - y0, width)
     counts = {"candidates": int(len(pix)), "tested": int(len(pix) + sum(len(w) for w in windows)),
               "fallback": fallback, "seconds": time.perf_counter() - began}
     return Frame(screen.region, need, rays, hit_of, hits, counts, heat)
@@ -236,13 +242,13 @@ def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, hit_of: NDArray, 
     """The safety net: rays (M) whose nearest hit lies beyond their sure bound ``cap`` (M,) (a
     margin too small) are traced by the traversal, their records appended to ``hits`` and
     ``hit_of`` (M,) pointed at them. Returns ``(hits, count)`` (count 0 when the margins hold)."""
-    capped = np.flatnonzero(np.isfinite(cap))
-    record = hit_of[capped]
-    t = np.where(record >= 0, hits.t[np.maximum(record, 0)] if len(hits) else 0.0, 0.0)
+    record = hit_of
+    t = np.where(record >= 0, np.take(hits.t, np.maximum(record, 0)) if len(hits) else 0.0, 0.0)
     # Depth of the hit point, the third camera coordinate only
     row = screen.frame[2]
-    depth = (rays.origins @ row[:3])[capped] + row[3] + t * (rays.directions @ row[:3])[capped]
-    broken = capped[~((record >= 0) & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
+    depth = (rays.origins @ row[:3]) + row[3] + t * (rays.directions @ row[:3])
+    with np.errstate(invalid="ignore"):
+        broken = np.flatnonzero(np.isfinite(cap) & ~((record >= 0) & (depth <= cap + 1e-7 * np.abs(cap))))
     if not len(broken):
         return hits, 0
     traced = scene.intersect(rays.subset(broken), options)

@@ -26,10 +26,14 @@ from .items import MeshBatch
 FIELDS = ("t", "prim", "uv", "normal", "shading_normal", "obj")
 
 
-def _local_rays(batch: MeshBatch, rays: Rays, rows: NDArray, slot: NDArray):
-    """The pairs' rays in the mesh's space: ``(rays, matrices per level, scales per level)``."""
-    O, D = np.take(rays.origins, rows, axis=0), np.take(rays.directions, rows, axis=0)
-    tmin, tmax = np.take(rays.tmin, rows), np.take(rays.tmax, rows)
+def _local_rays(batch: MeshBatch, rays: Rays, rows, slot: NDArray):
+    """The pairs' rays in the mesh's space: ``(rays, matrices per level, scales per level)``
+    (``rows`` (P,) int, or a slice of ``rays``: then a plain mesh's rays are views of them)."""
+    if isinstance(rows, slice):
+        O, D, tmin, tmax = rays.origins[rows], rays.directions[rows], rays.tmin[rows], rays.tmax[rows]
+    else:
+        O, D = np.take(rays.origins, rows, axis=0), np.take(rays.directions, rows, axis=0)
+        tmin, tmax = np.take(rays.tmin, rows), np.take(rays.tmax, rows)
     matrices, scales = [], []
     for level in batch.object_from_world:  # (loop over chain levels)
         M = level[slot]
@@ -40,17 +44,38 @@ def _local_rays(batch: MeshBatch, rays: Rays, rows: NDArray, slot: NDArray):
 
 
 def tested(batch: MeshBatch, rays: Rays, rows: NDArray, face: NDArray, slot: NDArray, options: TraceOptions):
-    """``(t, u, v)`` (P,) of the pairs' selected triangle test in the mesh's space, chunk by chunk."""
+    """``(t, u, v)`` (P,) of the pairs' selected triangle test in the mesh's space, chunk by chunk
+    (``rows`` (P,) the pairs' rays; ``rows == arange(len(rays))``: the rays are read in place)."""
     t, u, v = np.empty(len(rows)), np.empty(len(rows)), np.empty(len(rows))
     step = tolerances.GROUP_CHUNK
+    in_place = len(rows) == len(rays) and bool(len(rows)) and rows[0] == 0 and (np.diff(rows) == 1).all()
     for start in range(0, len(rows), step):
         part = slice(start, start + step)
-        local, _, _ = _local_rays(batch, rays, rows[part], slot[part])
+        local, _, _ = _local_rays(batch, rays, part if in_place else rows[part], slot[part])
         pair_test = batch.mesh.pair_test(options, local)
         n = len(local)
         t[part], u[part], v[part] = pair_test(np.arange(n), face[part], local.origins, local.directions,
                                               local.tmin, local.tmax)
     return t, u, v
+
+
+def by_row(rows: NDArray, count: NDArray) -> NDArray:
+    """The permutation (P,) putting pairs of rays ``rows`` (P,) in ascending order of their row,
+    stable, ``count`` (N,) the pairs of each row: a counting sort (a pixel has one candidate
+    pair but for a few, which alone are sorted)."""
+    start = np.cumsum(count) - count
+    dest = start[rows]
+    several = np.flatnonzero(count[rows] > 1)
+    if len(several):
+        # Rank of each pair among its row's, for the rows with several pairs
+        several = several[np.argsort(rows[several], kind="stable")]
+        r = rows[several]
+        first = np.r_[0, np.flatnonzero(r[1:] != r[:-1]) + 1]
+        rank = np.arange(len(r)) - np.repeat(first, np.diff(np.r_[first, len(r)]))
+        dest[several] += rank
+    order = np.empty(len(rows), dtype=np.int64)
+    order[dest] = np.arange(len(rows))
+    return order
 
 
 def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, options: TraceOptions):
@@ -62,7 +87,7 @@ def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, op
     # Per (ray, member): the smallest t in the mesh's space, ties to the lowest triangle
     hit = np.flatnonzero(np.isfinite(t))
     if len(batch.objects) == 1:
-        win = first_of(rows[hit], t[hit], face[hit], len(rays))
+        win = _nearest_per_row(rows[hit], t[hit], face[hit], len(rays))
     else:
         key = rows[hit] * len(batch.objects) + slot[hit]
         order = np.lexsort((face[hit], t[hit], key))
@@ -80,6 +105,22 @@ def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, op
         keep = order[first]
         rows, hits = rows[keep], hits.subset(keep)
     return rows, hits
+
+
+def _nearest_per_row(rows: NDArray, t: NDArray, face: NDArray, n: int) -> NDArray:
+    """:func:`first_of` (ties to the lowest ``face``), quicker for ``rows`` ascending: a row
+    with one record (most) is its own nearest, only the rows with several are folded."""
+    if not (rows[1:] >= rows[:-1]).all():
+        return first_of(rows, t, face, n)
+    same = rows[1:] == rows[:-1]
+    if not same.any():
+        return np.arange(len(rows))
+    several = np.zeros(len(rows), dtype=bool)
+    several[1:] |= same
+    several[:-1] |= same
+    alone, folded = np.flatnonzero(~several), np.flatnonzero(several)
+    folded = folded[first_of(rows[folded], t[folded], face[folded], n)]
+    return np.sort(np.concatenate((alone, folded)))
 
 
 def first_of(rows: NDArray, t: NDArray, tie: NDArray, n: int) -> NDArray:

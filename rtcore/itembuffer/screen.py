@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..camera import Camera
+from ..rays import Rays
 
 
 def min3(a: NDArray) -> NDArray:
@@ -104,6 +105,53 @@ class Screen:
         b = max(abs(b0), abs(b0 + db * (cam.width - 1)))
         c = max(abs(c0), abs(c0 + dc * (cam.height - 1)))
         return float(np.sqrt(b * b + c * c + self.w**2))
+
+    def rays(self, xs: NDArray, ys: NDArray) -> Rays:
+        """The camera rays (N) through pixels ``(xs, ys)`` (N,) int, bit for bit
+        :meth:`Camera.rays <rtcore.camera.Camera.rays>`' (``tests/test_item_buffer.py`` compares
+        them), its per-pixel arithmetic done once per column and once per row.
+
+        The plane vector ``X = (A + Right·b) + Up·c`` of :meth:`Camera.plane_points` is, per
+        coordinate, a column's term plus a row's term: two gathers from tables of ``W`` and
+        ``H`` values and one sum, in the same order of operations.
+        """
+        cam = self.camera
+        xs, ys = np.asarray(xs, dtype=np.int64), np.asarray(ys, dtype=np.int64)
+        n = len(xs)
+        sx, sy = cam.sample_offset
+        b = (np.arange(cam.width, dtype=np.float64) + sx - cam.width / 2.0) * cam.Wp / cam.width + cam.shift[0]
+        c = (-(np.arange(cam.height, dtype=np.float64) + sy) + cam.height / 2.0) * cam.Hp / cam.height + cam.shift[1]
+        A = cam.Dir * cam.ProjDist
+        # X's coordinates (3, N): the column's A + Right·b, then the row's Up·c
+        X = np.empty((3, n))
+        for k in range(3):  # (loop over coordinates)
+            np.add(np.take(A[k] + cam.Right[k] * b, xs), np.take(cam.Up[k] * c, ys), out=X[k])
+        O, D = np.empty((n, 3)), np.empty((n, 3))
+        if cam.orthographic:
+            # Parallel rays along Dir from the plane through Loc (and from the plane, unclipped)
+            for k in range(3):
+                O[:, k] = (cam.Loc[k] + X[k]) - A[k]
+                if cam.clip_start is None:
+                    O[:, k] += A[k]
+            D[:] = cam.Dir
+            if cam.clip_start is None:
+                return Rays(O, D)
+            return Rays(O, D, tmin=cam.clip_start, tmax=cam.clip_end)
+        # D = normalize(X); zero or non-finite rows as rtcore.rays.normalize makes them
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            length = np.sqrt(X[0] * X[0] + X[1] * X[1] + X[2] * X[2])
+            U = X / length
+        if not ((length > 0) & (length < np.inf)).all():
+            U = np.where((length > 0) & np.isfinite(U), U, 0.0)
+        D[:] = U.T
+        if cam.clip_start is None:
+            for k in range(3):
+                np.add(cam.Loc[k], X[k], out=O[:, k])
+            return Rays(O, D)
+        # Clipping planes at clip_start and clip_end along Dir, as Cycles
+        O[:] = cam.Loc
+        cos_view = U[0] * cam.Dir[0] + U[1] * cam.Dir[1] + U[2] * cam.Dir[2]
+        return Rays(O, D, tmin=cam.clip_start / cos_view, tmax=cam.clip_end / cos_view)
 
     def to_camera(self, points: NDArray) -> NDArray:
         """(..., 3) world points to camera coordinates ``(r, u, d)``."""
