@@ -233,8 +233,12 @@ def combined(tile: Tile) -> NDArray:
 
 def _sampled(tile: Tile, parts=None) -> NDArray:
     """(N, 4) RGBA averaged over the tile's samples (``parts``: path mode's light passes, summed)."""
+    if tile.mode == "path":  # all samples at once (rtcore.path), one stream per (tile, samples): workers do not change it
+        stream = (tile.tile[0], tile.tile[1], tile.samples) + ((tile.seed,) if tile.seed else ())
+        return path.render_samples(tile.scene, tile.camera, tile.options, (tile.xs, tile.ys, tile.rays, tile.hits),
+                                   tile.samples, stream, tile.bounces, parts)
     strata = _strata(tile)
-    total = _shade(tile, tile.rays, tile.hits, 0, strata, parts)
+    total = _shade(tile, tile.rays, tile.hits, 0, strata)
     if tile.samples > 1:
         # Stratified jitter over a sqrt(samples) grid, seeded by the tile
         x0, y0 = tile.tile[:2]
@@ -246,7 +250,7 @@ def _sampled(tile: Tile, parts=None) -> NDArray:
             camera = tile.camera
             jittered = camera.rays(tile.xs + offset[:, 0] - camera.sample_offset[0],
                                    tile.ys + offset[:, 1] - camera.sample_offset[1])
-            total += _shade(tile, jittered, tile.scene.intersect(jittered, tile.options), s, strata, parts)
+            total += _shade(tile, jittered, tile.scene.intersect(jittered, tile.options), s, strata)
         total /= tile.samples
     return total
 
@@ -287,7 +291,7 @@ def _strata(tile: Tile):
     return lights.strata(tile.samples, len(tile.xs), np.random.default_rng((x0, y0, tile.samples, 1)))
 
 
-def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata, parts=None) -> NDArray:
+def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata) -> NDArray:
     """(N, 4) RGBA of sample ``s`` (its rays and hits) in the tile's mode."""
     scene = tile.scene
     if tile.mode == "trace":
@@ -295,10 +299,6 @@ def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata, parts=None) -> ND
         rng = np.random.default_rng((tile.tile[0], tile.tile[1], tile.samples, s, 1))
         return shade_module.trace(scene, rays, tile.options, tile.max_depth, hits, rng=rng,
                                   strata=(corners[:, s], stratum), record=tile.record if s == 0 else None)
-    if tile.mode == "path":  # one stream per (tile, samples, sample): workers do not change it
-        stream = (tile.tile[0], tile.tile[1], tile.samples, s, 2) + ((tile.seed,) if tile.seed else ())
-        rng = np.random.default_rng(stream)
-        return path.trace_paths(scene, rays, tile.options, hits, rng, tile.bounces, parts=parts)
     if tile.mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
         alpha = hits.hit[:, None].astype(np.float64)
         return np.concatenate((forward.eye_terms(scene, hits), alpha), axis=1)

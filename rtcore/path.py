@@ -39,9 +39,12 @@ from numpy.typing import NDArray
 from . import lights, materials
 from . import world as world_module
 from .bsdf import graph, sampling
-from .rays import Rays, TraceOptions, dot, normalize
+from .rays import Hits, Rays, TraceOptions, dot, normalize
 from .scene import Scene
 
+#: Paths traced together (a tile's samples go in wavefronts of about this many paths: each
+#: bounce's work is one set of array operations for all of them)
+WAVEFRONT_PATHS = 32768
 #: Cycles' defaults: max, diffuse, glossy and transmission bounces
 DEFAULT_BOUNCES = (12, 4, 4, 12)
 #: Cycles' default transparent bounces
@@ -301,14 +304,86 @@ def trace_paths(scene: Scene, rays: Rays, options: TraceOptions, hits=None, rng:
     ``strategy``: how the world's and the lights' light is found (:data:`STRATEGIES`);
     ``parts``: a :class:`Parts` of ``n`` rows receiving the light passes (added to);
     ``blur_glossy``: Cycles' Filter Glossy (:data:`BLUR_GLOSSY`, 0: off)."""
+    n = len(rays)
+    rgb, transparency = _trace(scene, rays, options, hits, rng, (bounces, blur_glossy), strategy, parts,
+                               np.arange(n), n)
+    film_transparent = bool(getattr(scene.world, "film_transparent", False))
+    alpha = 1.0 - np.clip(transparency, 0.0, 1.0) if film_transparent else np.ones(n)
+    return np.concatenate((rgb, alpha[:, None]), axis=1)
+
+
+def render_samples(scene: Scene, camera, options: TraceOptions, first: tuple, samples: int, stream: tuple,
+                   bounces=DEFAULT_BOUNCES, parts: Parts | None = None, strategy: str = "mis",
+                   blur_glossy: float = BLUR_GLOSSY) -> NDArray:
+    """(N, 4) RGBA of ``N`` pixels averaged over ``samples`` paths each, the samples traced
+    together in wavefronts of about :data:`WAVEFRONT_PATHS` paths (one trace call per bounce
+    for all of them, not one per sample).
+
+    ``first``: ``(xs, ys, rays, hits)`` the pixels (N,) and their first sample's rays and hits
+    (at the camera's ``sample_offset``); the other samples are jittered in the strata of a
+    ``ceil(√samples)`` grid over the pixel. ``stream``: the seed of the random numbers (a
+    tuple of ints: a tile's corner, its samples and the render's seed), so that an image does
+    not depend on how tiles are shared out. ``parts``: a :class:`Parts` of ``N`` rows
+    receiving the light passes summed over the samples."""
+    xs, ys, rays, hits = first
+    n = len(xs)
+    chunk = max(1, min(samples, WAVEFRONT_PATHS // max(n, 1)))
+    rgb, transparency = np.zeros((n, 3)), np.zeros(n)
+    for s0 in range(0, samples, chunk):  # a loop over wavefronts of samples
+        count = min(chunk, samples - s0)
+        chunk_rays, chunk_hits = _jittered(scene, camera, options, first, samples, range(s0, s0 + count),
+                                           np.random.default_rng(stream + (s0, 4)))
+        rng = np.random.default_rng(stream + (s0, 2))
+        pixel = np.tile(np.arange(n), count)
+        light, seen = _trace(scene, chunk_rays, options, chunk_hits, rng, (bounces, blur_glossy), strategy, parts,
+                             pixel, n)
+        rgb += light
+        transparency += seen
+    film_transparent = bool(getattr(scene.world, "film_transparent", False))
+    alpha = 1.0 - np.clip(transparency / samples, 0.0, 1.0) if film_transparent else np.ones(n)
+    return np.concatenate((rgb / samples, alpha[:, None]), axis=1)
+
+
+def _jittered(scene, camera, options, first, samples, which, rng) -> tuple[Rays, object]:
+    """The camera rays (and their hits) of samples ``which`` (a range) of the pixels of ``first``,
+    sample after sample: sample 0 ``first``'s own, sample ``s`` jittered in cell ``s`` of a
+    ``ceil(√samples)`` grid over the pixel; traced in one call."""
+    xs, ys, rays, hits = first
+    n, side = len(xs), int(np.ceil(np.sqrt(samples)))
+    jitter = [s for s in which if s > 0]
+    if not jitter:
+        return rays, hits
+    # Each sample's cell of the grid, plus a uniform offset within it
+    cells = np.array([divmod(s, side)[::-1] for s in jitter], dtype=np.float64)
+    offset = (np.repeat(cells, n, axis=0) + rng.random((n * len(jitter), 2))) / side
+    X = np.tile(xs, len(jitter)) + offset[:, 0] - camera.sample_offset[0]
+    Y = np.tile(ys, len(jitter)) + offset[:, 1] - camera.sample_offset[1]
+    jittered = camera.rays(X, Y)
+    found = scene.intersect(jittered, options)
+    if len(jitter) == len(which):
+        return jittered, found
+    # Sample 0 first: the pixel centres' rays and hits, then the jittered ones
+    both = Rays(np.concatenate((rays.origins, jittered.origins)), np.concatenate((rays.directions, jittered.directions)),
+                np.concatenate((rays.tmin, jittered.tmin)), np.concatenate((rays.tmax, jittered.tmax)))
+    merged = Hits.miss(len(both))
+    merged.assign(np.arange(len(both)) < n, hits)
+    merged.assign(np.arange(len(both)) >= n, found)
+    return both, merged
+
+
+def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -> tuple[NDArray, NDArray]:
+    """The paths of ``rays`` (n) for the pixels ``pixel`` (n,) of ``m``: ``(rgb (m, 3), transparency
+    (m,))`` summed over each pixel's paths (transparency: the world the camera saw, as a share).
+    ``limits``: the bounce limits and Filter Glossy."""
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     rng = rng if rng is not None else np.random.default_rng(0)
+    bounces = limits[0]
     n = len(rays)
     hits = hits if hits is not None else scene.intersect(rays, options)
     film_transparent = bool(getattr(scene.world, "film_transparent", False))
-    rgb, transparency = np.zeros((n, 3)), np.zeros(n)
-    state = {"pixel": np.arange(n), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
+    rgb, transparency = np.zeros((m, 3)), np.zeros(m)
+    state = {"pixel": np.asarray(pixel, np.int64), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
              "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
              "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
              "min_pdf": np.full(n, np.inf)}
@@ -316,19 +391,26 @@ def trace_paths(scene: Scene, rays: Rays, options: TraceOptions, hits=None, rng:
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
         escaped = _escaped(scene, state, miss, strategy)
-        np.add.at(rgb, state["pixel"], _record_seen(parts, state, seen, escaped, miss, film_transparent))
+        _add_rows(rgb, state["pixel"], _record_seen(parts, state, seen, escaped, miss, film_transparent))
         camera_miss = miss & (state["counts"][:, 0] == 0)
-        np.add.at(transparency, state["pixel"][camera_miss], state["throughput"][camera_miss].mean(axis=1))
+        _add_rows(transparency, state["pixel"][camera_miss], state["throughput"][camera_miss].mean(axis=1))
         state = {k: v[~miss] for k, v in state.items()}
         rays, hits = rays.subset(~miss), hits.subset(~miss)
         if not len(rays):
             break
-        state, rays, hits = _bounce(scene, options, rng, (bounces, blur_glossy), strategy, state, rays, hits, rgb,
-                                    parts)
+        state, rays, hits = _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts)
         if not len(rays):
             break
-    alpha = 1.0 - np.clip(transparency, 0.0, 1.0) if film_transparent else np.ones(n)
-    return np.concatenate((rgb, alpha[:, None]), axis=1)
+    return rgb, transparency
+
+
+def _add_rows(out: NDArray, rows: NDArray, values: NDArray) -> None:
+    """``out[rows] += values`` with repeated ``rows`` (m,) summed: ``out`` (M,) or (M, C)."""
+    if out.ndim == 1:
+        out += np.bincount(rows, values, len(out))
+        return
+    for c in range(out.shape[1]):
+        out[:, c] += np.bincount(rows, values[:, c], len(out))
 
 
 def _blurred(table, min_pdf: NDArray, blur_glossy: float):
@@ -364,7 +446,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     # Emission (camera and BSDF rays), then the lights by class of lobe
     nee = direct_light(scene, options, rng, P, (T, B, N), Ng, wi, table, usable, strategy)
     total = nee.sum(axis=1)
-    np.add.at(rgb, state["pixel"], (emission + total) * state["throughput"])
+    _add_rows(rgb, state["pixel"], (emission + total) * state["throughput"])
     if parts is not None:
         later = ~first
         np.add.at(parts.emit, state["pixel"][first], (emission * state["throughput"])[first])

@@ -121,7 +121,7 @@ def test_max_bounces_zero_shows_direct_light_only():
     no_diffuse = render(scene, camera, ("combined",), mode="path", bounces=(12, 0, 4, 12))["combined"]
     np.testing.assert_allclose(no_diffuse[..., :3], direct[..., :3], atol=1e-6)
     # With bounces, the ball's shadow gets indirect light (only indirect light: the world is black)
-    full = render(scene, camera, ("combined",), mode="path", samples=4)["combined"]
+    full = render(scene, camera, ("combined",), mode="path", samples=16)["combined"]
     shadow = (direct[..., :3].sum(axis=-1) == 0) & (direct[..., 3] == 1)
     assert shadow.sum() > 10 and (full[shadow, :3].sum(axis=-1) > 0).mean() > 0.9
     assert full[..., :3].sum() > direct[..., :3].sum() * 1.02
