@@ -110,11 +110,15 @@ def hit_closures(scene: Scene, hits, D: NDArray):
     mu = np.clip(-dot(N, D), 1e-6, 1.0)
     graphs, of_object, _, varying = constant_surfaces(scene)
     emission, transparent, parts = np.zeros((n, 3)), np.zeros((n, 3)), []
-    for k in np.unique(hits.obj):  # a loop over objects
-        rows = np.flatnonzero(hits.obj == k)
-        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k in varying
+    # Objects whose graph varies per hit one by one; the others' hits by graph (one call per material)
+    per_hit = np.isin(hits.obj, varying)
+    groups = [(graphs[of_object[k]], np.flatnonzero(hits.obj == k), k) for k in np.unique(hits.obj[per_hit])]
+    material = of_object[hits.obj]
+    groups += [(graphs[g], np.flatnonzero(~per_hit & (material == g)), None) for g in np.unique(material[~per_hit])]
+    for surface, rows, k in groups:  # a loop over objects and materials
+        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k is not None
                else materials.HitContext(len(rows)))
-        found = graph.closures(graphs[of_object[k]], ctx, mu[rows], back[rows])
+        found = graph.closures(surface, ctx, mu[rows], back[rows])
         emission[rows], transparent[rows] = found.emission, found.transparent
         parts.append((rows, found))
     return sampling.LobeTable.of(n, parts), emission, transparent, N, Ng
