@@ -58,6 +58,9 @@ class Tile:
     bounces : (max, diffuse, glossy, transmission) path mode's limits
     seed : int
         Path mode's seed (0: the default streams; another value gives an independent image).
+    light_passes : bool
+        Whether a light pass of path mode is asked for (without one, path mode does not split
+        its light into :class:`rtcore.path.Parts`).
     record : list or None
         Receives trace mode's first-sample bounces (:mod:`rtcore.explain`).
     """
@@ -77,6 +80,7 @@ class Tile:
     record: list | None = None
     bounces: tuple = (12, 4, 4, 12)
     seed: int = 0
+    light_passes: bool = True
 
     @cached_property
     def hit(self) -> NDArray:
@@ -97,9 +101,10 @@ class Tile:
     @cached_property
     def path_run(self) -> tuple:
         """Path mode's ``(combined (N, 4) averaged over the samples, its light passes``
-        :class:`rtcore.path.Parts` ``summed over them)``, traced once for every pass that needs it
-        (in every mode: the light passes are the path tracer's)."""
-        parts = path.Parts(len(self.xs), np.random.default_rng((self.tile[0], self.tile[1], self.samples, 3)))
+        :class:`rtcore.path.Parts` ``summed over them``, None without ``light_passes``), traced once
+        for every pass that needs it (in every mode: the light passes are the path tracer's)."""
+        parts = (path.Parts(len(self.xs), np.random.default_rng((self.tile[0], self.tile[1], self.samples, 3)))
+                 if self.light_passes else None)
         return _sampled(self if self.mode == "path" else replace(self, mode="path"), parts), parts
 
     @property

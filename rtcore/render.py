@@ -131,7 +131,8 @@ def cast_tiles(
         start = part.stop
         context = pass_values.Tile(scene, camera, options, tile, rays.subset(part), hits.subset(part), xs[part],
                                    ys[part], {name: values[part] for name, values in counted.items()}, mode,
-                                   samples, max_depth, record, tuple(bounces), int(seed))
+                                   samples, max_depth, record, tuple(bounces), int(seed),
+                                   any(PASSES[name].light for name in passes))
         out.append({name: pass_values.compute(name, context) for name in passes})
     return out
 
