@@ -83,12 +83,16 @@ def side_by_side(left: Path, right: Path, out: Path, gap: int = 4) -> None:
 
 
 #: What the page says of each mode's picture.
-PATH_NOTE = ("rtcore's path mode as of the commit that made each picture (docs/bsdf.md: what it does and does "
-             "not yet; the pictures made before lights seen by the camera and world textures reached it show "
-             "neither); a 1 px box filter (Cycles the file's, usually Blackman-Harris 1.5 px), no clamping; "
+PATH_NOTE = ("rtcore's path mode of that commit (docs/bsdf.md: what it does and does not yet), lights seen by "
+             "the camera and the world's graph included; a 1 px box filter (Cycles the file's, usually Blackman-Harris 1.5 px), no clamping; "
              "the noise is rtcore's few samples.")
 TRACE_NOTE = ("rtcore is a Whitted tracer (direct light, mirror and refraction, no indirect diffuse light), so "
               "Cycles' bounce light is what differs.")
+
+
+#: Files rendered smaller than the page's size, ``name: (width, rtcore samples, why)``
+SMALLER = {"lux_full_export_nofluid": (64, 4, "rtcore took over 1,800 s at 128 px, 16 samples on the shared "
+                                                 "machine (its 79 particle instances and a large interior)")}
 
 
 def render_row(path: Path, args) -> str:
@@ -96,11 +100,14 @@ def render_row(path: Path, args) -> str:
     name = path.stem
     work = args.out / f".{name}"
     work.mkdir(parents=True, exist_ok=True)
+    width, samples, why = SMALLER.get(name, (args.width, args.samples, None))
+    cycles_samples = args.cycles_samples if why is None else max(1, args.cycles_samples * samples // args.samples)
     try:
-        t_rt = render_rtcore(path, work / "rtcore.png", args.width, args.samples, args.mode)
-        t_cy = render_cycles(path, work / "cycles.png", args.width, args.cycles_samples)
+        t_rt = render_rtcore(path, work / "rtcore.png", width, samples, args.mode)
+        t_cy = render_cycles(path, work / "cycles.png", width, cycles_samples)
         side_by_side(work / "rtcore.png", work / "cycles.png", args.out / f"{name}.png")
-        return f"| {name} | ![{name}](pictures/{name}.png) | {t_rt:.1f} s | {t_cy:.1f} s |"
+        note = "" if why is None else f" ({width} px, rtcore {samples} and Cycles {cycles_samples} samples: {why})"
+        return f"| {name}{note} | ![{name}](pictures/{name}.png) | {t_rt:.1f} s | {t_cy:.1f} s |"
     except subprocess.CalledProcessError as exc:
         reason = (exc.stderr or "").strip().splitlines()[-1:] or [f"status {exc.returncode}"]
         return f"| {name} | failed: {reason[0]} | | |"
@@ -113,9 +120,16 @@ def render_row(path: Path, args) -> str:
         work.rmdir()
 
 
+def commit() -> str:
+    """The short hash of the checked-out commit the pictures are made from (``+`` if the tree has changes)."""
+    run = lambda *a: subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    return run("rev-parse", "--short", "HEAD") + ("+" if run("status", "--porcelain", "--untracked-files=no") else "")
+
+
 def header(args) -> str:
-    """The page above the table (what was run, and what the pictures show)."""
-    return (f"# rtcore {args.mode} | Cycles\n\nLeft: `rtcore render X.blend --mode {args.mode} --samples "
+    """The page above the table (what was run, from which commit, and what the pictures show)."""
+    return (f"# rtcore {args.mode} | Cycles\n\nMade from commit {commit()}. "
+            f"Left: `rtcore render X.blend --mode {args.mode} --samples "
             f"{args.samples}`; right: Cycles, {args.cycles_samples} samples, no denoising; {args.width} px wide, "
             "the file's colour management and Light Paths bounces, wall times on a shared machine, made by "
             f"`blend/side_by_side.py{' --mode trace' if args.mode == 'trace' else ''}`. "
@@ -128,7 +142,7 @@ def earlier_rows(md: Path, args) -> dict[str, str]:
     if not md.is_file() or not md.read_text().startswith(header(args)):
         return {}
     lines = md.read_text()[len(header(args)):].splitlines()
-    return {line.split("|")[1].strip(): line for line in lines if line.startswith("| ")}
+    return {line.split("|")[1].split()[0]: line for line in lines if line.startswith("| ")}
 
 
 def write_page(md: Path, args, rows: dict[str, str]) -> None:
