@@ -88,7 +88,7 @@ ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
 # -- shadow rays through the light buffer (rtcore/lightbuffer.py) ---------------------------
 
 #: Most cells (count) along a side of each of the light buffer's six faces.
-LIGHT_BUFFER_MAX_CELLS = 256
+LIGHT_BUFFER_MAX_CELLS = 512
 #: ``shadow_rays="auto"`` takes the light buffer while its cells list at most this many
 #: triangles per shadow ray (on average), the traversal beyond.
 LIGHT_BUFFER_MAX_PAIRS = 12.0

@@ -84,7 +84,7 @@ def build(batches, light_point: NDArray, stray: float) -> Buffer:
 def _build(batches, light_point: NDArray, stray: float) -> Buffer:
     Q, batch, item, condition = _light_corners(batches, light_point)
     T = Q.shape[2]
-    n = int(np.clip(2.0 * np.sqrt(T), 4, tolerances.LIGHT_BUFFER_MAX_CELLS))
+    n = int(np.clip(3.0 * np.sqrt(T), 4, tolerances.LIGHT_BUFFER_MAX_CELLS))
     # Triangles nearer than `near` are left to every ray; the others' cells are widened by
     # how far (an angle) a ray's segment beyond `near` strays from its origin's direction
     dmin, dmax = _distances(Q)

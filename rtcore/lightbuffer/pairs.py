@@ -33,20 +33,36 @@ def test_mixed(batches, buffer: Buffer, rays, rows: NDArray, cell: NDArray, reac
         first = np.minimum(a + lo, b)
         last = b if hi is None else np.minimum(a + hi, b)
         open_ = np.flatnonzero(~blocked[rows] & (last > first))
+        unsure = []
         for part in chunks(last[open_] - first[open_]):  # (loop over chunks of rays)
             k = open_[part]
             count = last[k] - first[k]
             which = np.repeat(k, count)
             tri = buffer.tri[np.arange(count.sum()) - np.repeat(np.cumsum(count) - count - first[k], count)]
             keep = buffer.dmin[tri] <= reach[which]
-            _decide(batches, buffer, rays, rows, which[keep], tri[keep], ray_table, scale, options, blocked)
+            unsure.append(_decide(buffer, rays, rows, which[keep], tri[keep], ray_table, scale, options, blocked))
+        retest_all(batches, buffer, rays, unsure, options, blocked)
     near = buffer.near_tri
     if len(near):
         open_ = np.flatnonzero(~blocked[rows])
+        unsure = []
         for part in chunks(np.full(len(open_), len(near))):
             k = open_[part]
-            _decide(batches, buffer, rays, rows, np.repeat(k, len(near)), np.tile(near, len(k)), ray_table, scale,
-                    options, blocked)
+            unsure.append(_decide(buffer, rays, rows, np.repeat(k, len(near)), np.tile(near, len(k)), ray_table, scale,
+                                  options, blocked))
+        retest_all(batches, buffer, rays, unsure, options, blocked)
+
+
+def retest_all(batches, buffer, rays, unsure: list, options, blocked: NDArray) -> None:
+    """Re-test the unsure pairs of a round's chunks at once (``(rays, triangles)`` of each),
+    those of rays still open."""
+    if not unsure:
+        return
+    ray_ids, tri = np.concatenate([u[0] for u in unsure]), np.concatenate([u[1] for u in unsure])
+    live = np.flatnonzero(~blocked[ray_ids])
+    COUNTS["unsure"] += len(live)
+    if len(live):
+        retest(batches, buffer, rays, ray_ids[live], tri[live], options, blocked)
 
 
 def chunks(count: NDArray):
@@ -58,11 +74,11 @@ def chunks(count: NDArray):
     return [slice(s, e) for s, e in zip(edges_[:-1], edges_[1:]) if e > s]
 
 
-def _decide(batches, buffer: Buffer, rays, rows, which: NDArray, tri: NDArray, ray_table: NDArray, scale: float,
-            options, blocked: NDArray) -> None:
+def _decide(buffer: Buffer, rays, rows, which: NDArray, tri: NDArray, ray_table: NDArray, scale: float, options,
+            blocked: NDArray) -> tuple[NDArray, NDArray]:
     """Decide the pairs (ray positions ``which`` into ``rows``, triangles ``tri``) of one chunk:
-    a first look at the edges, then the plane's ``t`` for the pairs it leaves, then the exact
-    test for the unsure."""
+    a first look at the edges, then the plane's ``t`` for the pairs it leaves. Returns the
+    unsure pairs ``(ray ids, triangles)``, for the exact test."""
     live = np.flatnonzero(~blocked[rows[which]])
     which, tri = which[live], tri[live]
     COUNTS["pairs"] += len(tri)
@@ -74,10 +90,7 @@ def _decide(batches, buffer: Buffer, rays, rows, which: NDArray, tri: NDArray, r
     threshold = options.threshold if options.triangle == "lecture" else None
     hit, unsure = edges.classify(np.take(buffer.table, tri, axis=0).T, R.T, scale, threshold)
     blocked[rows[which[hit]]] = True
-    unsure &= ~blocked[rows[which]]
-    if unsure.any():
-        COUNTS["unsure"] += int(unsure.sum())
-        retest(batches, buffer, rays, rows[which[unsure]], tri[unsure], options, blocked)
+    return rows[which[unsure]], tri[unsure]
 
 
 def retest(batches, buffer: Buffer, rays, rows: NDArray, pairs: NDArray, options, blocked: NDArray) -> None:

@@ -72,7 +72,7 @@ def _build(batches, w: NDArray, stray: float) -> SunGrid:
     pad = 1.01 * stray * depth + 1e-9 * extent
     lo = np.array([x[:, finite].min(initial=0.0), y[:, finite].min(initial=0.0)]) - pad
     hi = np.array([x[:, finite].max(initial=0.0), y[:, finite].max(initial=0.0)]) + pad
-    n = int(np.clip(2.0 * np.sqrt(T), 4, tolerances.LIGHT_BUFFER_MAX_CELLS * 2))
+    n = int(np.clip(2.0 * np.sqrt(T), 4, tolerances.LIGHT_BUFFER_MAX_CELLS))
     size = float(max(hi[0] - lo[0], hi[1] - lo[1], 1e-300)) / n
     i0, i1 = _index(x.min(axis=0) - pad, lo[0], size, n), _index(x.max(axis=0) + pad, lo[0], size, n)
     j0, j1 = _index(y.min(axis=0) - pad, lo[1], size, n), _index(y.max(axis=0) + pad, lo[1], size, n)
@@ -125,6 +125,7 @@ def _test_cells(sun: SunGrid, batches, rays, ids, cell, floor, ray_table, option
     count = b - a
     scale = float(np.abs(rays.origins[ids]).max(initial=0.0))
     threshold = options.threshold if options.triangle == "lecture" else None
+    unsure = []
     for part in pairs.chunks(count):  # (loop over chunks of rays)
         k = np.arange(len(ids))[part]
         c = count[k]
@@ -133,13 +134,11 @@ def _test_cells(sun: SunGrid, batches, rays, ids, cell, floor, ray_table, option
         keep = (sun.top[tri] >= floor[which]) & ~blocked[ids[which]]
         which, tri = which[keep], tri[keep]
         pairs.COUNTS["pairs"] += len(tri)
-        hit, unsure = classify(np.take(sun.table, tri, axis=0).T, np.take(ray_table, which, axis=0).T, scale,
-                               threshold)
+        hit, pick = classify(np.take(sun.table, tri, axis=0).T, np.take(ray_table, which, axis=0).T, scale,
+                             threshold)
         blocked[ids[which[hit]]] = True
-        unsure &= ~blocked[ids[which]]
-        if unsure.any():
-            pairs.COUNTS["unsure"] += int(unsure.sum())
-            pairs.retest(batches, sun, rays, ids[which[unsure]], tri[unsure], options, blocked)
+        unsure.append((ids[which[pick]], tri[pick]))
+    pairs.retest_all(batches, sun, rays, unsure, options, blocked)
 
 
 def classify(T: NDArray, R: NDArray, scale: float, threshold):
