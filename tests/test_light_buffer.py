@@ -356,3 +356,24 @@ def test_grazing_rays_under_the_lecture_threshold():
         # (rows of one line each: the light lies on the first row's line, the others stray by |y|)
         got = assert_same(scene, r, light, TraceOptions(triangle="lecture"))
         assert got[0] == blocked
+
+
+def test_auto_takes_the_light_buffer_for_a_point_light_and_the_traversal_for_a_soft_one():
+    """``shadow_rays="auto"``: a hard point light's rays through the buffer; a soft light's
+    samples (rays straying by 0.3 around the centre) by the traversal, no buffer built; the
+    verdicts the traversal's either way."""
+    scene, camera = _ground_and_blockers()
+    options = TraceOptions(shadow_rays="auto")
+    hard = Light("point", matrix=np.array([[1, 0, 0, 0.5], [0, 1, 0, 0.4], [0, 0, 1, 4.0], [0, 0, 0, 1]], float))
+    rays = shadow_rays(scene, camera, hard.matrix[:3, 3], options)
+    before = dict(lightbuffer.CHOSEN)
+    np.testing.assert_array_equal(lightbuffer.shadowed(scene, rays, options, hard), scene.occluded(rays, options))
+    assert lightbuffer.CHOSEN["light-buffer"] == before["light-buffer"] + 1
+    rng = np.random.default_rng(2)
+    target = hard.matrix[:3, 3] + rng.uniform(-0.3, 0.3, (len(rays), 3))
+    to = target - rays.origins
+    dist = np.linalg.norm(to, axis=1)
+    soft = Rays(rays.origins, to / dist[:, None], rays.tmin, dist * (1 - 1e-9))
+    lightbuffer._KEPT.clear()
+    np.testing.assert_array_equal(lightbuffer.shadowed(scene, soft, options, hard), scene.occluded(soft, options))
+    assert lightbuffer.CHOSEN["traverse"] == before["traverse"] + 1 and not lightbuffer._KEPT

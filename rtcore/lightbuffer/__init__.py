@@ -67,7 +67,7 @@ def shadowed(scene, rays: Rays, options: TraceOptions, light) -> NDArray:
         return scene.occluded(rays, options)
     point = np.asarray(light.matrix, dtype=np.float64)[:3, 3]
     with np.errstate(**_QUIET):
-        plan = Plan.of(scene, rays, point)
+        plan = Plan.of(scene, rays, point, auto=way == "auto")
         if way == "auto" and plan.pairs_per_ray > tolerances.LIGHT_BUFFER_MAX_PAIRS:
             CHOSEN["traverse"] += 1
             return scene.occluded(rays, options)
@@ -93,22 +93,35 @@ class Plan:
     distance: NDArray | None = None
 
     @classmethod
-    def of(cls, scene, rays: Rays, light_point: NDArray) -> "Plan":
+    def of(cls, scene, rays: Rays, light_point: NDArray, auto: bool = False) -> "Plan":
         """Gather the items, measure the valid rays' lines and build the buffer (mesh triangles),
         or take the one kept from an earlier query of this scene and light (built for rays
         that strayed as far or farther: its margins hold for these); examine the rays' cells
-        for a covering triangle."""
+        for a covering triangle. ``auto``: no buffer when the rays stray so far (a soft light's
+        samples) that most of their segments would lie within its near distance (``pairs_per_ray``
+        is then inf)."""
         ids = np.flatnonzero(rays.valid)
         batches, others = items.gather(scene.objects)
         delta, ahead = _lines(rays, ids, light_point)
         if not len(ids) or not batches:
             return cls(batches, others, ids, delta, ahead, None, 0.0)
+        if auto and _too_stray(batches, delta, ahead[0]):
+            return cls(batches, others, ids, delta, ahead, None, np.inf)
         buffer = _kept(scene, batches, light_point, float(delta.max()))
         cell, distance = ray_cells(rays, ids, light_point, buffer.n)
         cover.examine(buffer, cell)
         listed = buffer.start[cell + 1] - buffer.start[cell]
         per_ray = float(np.where(buffer.cover[cell] >= 0, 0, listed).mean() + len(buffer.near_tri))
         return cls(batches, others, ids, delta, ahead, buffer, per_ray, cell, distance)
+
+
+def _too_stray(batches, delta: NDArray, s_near: NDArray) -> bool:
+    """Whether a buffer for rays straying ``delta`` (R,) would test every ray against the
+    triangles near the light: its near distance (:func:`rtcore.lightbuffer.grid.build`, for twice
+    the largest stray) beyond half the rays' median distance to the light."""
+    T = sum(len(b.mesh.faces) * len(b.objects) for b in batches)
+    n = np.clip(3.0 * np.sqrt(T), 4, tolerances.LIGHT_BUFFER_MAX_CELLS)
+    return bool(24.0 * float(delta.max()) * n > 0.5 * float(np.median(s_near)))
 
 
 #: Light buffers kept between queries: id(scene) -> (weak reference, {light point: (objects'
@@ -187,13 +200,13 @@ def _lines(rays: Rays, ids: NDArray, light_point: NDArray):
     """``(delta, (s_near, s_end))`` (R,) of rays ``ids``: each line's distance from the light (an
     upper bound), and the distances along it from the origin to its nearest point to the light
     and to the segment's end."""
-    away = light_point - rays.origins[ids]
-    D = rays.directions[ids]
+    ax, ay, az = (light_point[k] - rays.origins[ids, k] for k in range(3))
+    dx, dy, dz = (rays.directions[ids, k] for k in range(3))
     with np.errstate(**_QUIET):
-        length = np.sqrt((D * D).sum(axis=1))
-        cross = np.cross(away, D)
-        size = np.sqrt((away * away).sum(axis=1))
-        delta = np.sqrt((cross * cross).sum(axis=1)) / length * (1 + 1e-12) + 8 * EPS * size
-        s_near = (away * D).sum(axis=1) / length
+        length = np.sqrt(dx * dx + dy * dy + dz * dz)
+        cx, cy, cz = ay * dz - az * dy, az * dx - ax * dz, ax * dy - ay * dx  # away × D
+        size = np.sqrt(ax * ax + ay * ay + az * az)
+        delta = np.sqrt(cx * cx + cy * cy + cz * cz) / length * (1 + 1e-12) + 8 * EPS * size
+        s_near = (ax * dx + ay * dy + az * dz) / length
         s_end = rays.tmax[ids] * length
     return np.nan_to_num(delta, nan=np.inf), (s_near, s_end)

@@ -23,8 +23,7 @@ _QUIET = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
 def examine(buffer: Buffer, cells: NDArray) -> None:
     """Find the covering triangle (the nearest-ending one) of each of ``cells`` (K,) not yet
     examined, into ``buffer.cover`` and ``buffer.cover_far``."""
-    cells = np.unique(cells)
-    cells = cells[~buffer.cover_done[cells]]
+    cells = np.unique(cells[~buffer.cover_done[cells]])
     buffer.cover_done[cells] = True
     count = buffer.start[cells + 1] - buffer.start[cells]
     if not count.sum():
