@@ -111,6 +111,11 @@ LIGHT_BUFFER_EXACT_MARGIN = 1e-9
 #: Largest ``|D/|D| - w|`` (about the angle, radians) of a shadow ray the sun's grid takes
 #: (a soft sun's samples); beyond, its rays take the traversal.
 LIGHT_BUFFER_SUN_STRAY = 0.02
+#: ``shadow_rays="auto"`` takes the sun's grid while its cells list at most this many triangles
+#: per ray (on average): a sun pair costs more (exact edge functions, the own face re-tested).
+#: Measured (23 Dec, machine loaded): the demo under a hard sun at 320x240, 3.1 listed a ray,
+#: takes 0.61 of the traversal's CPU time; its soft sun (13 listed, strays spanning cells) 1.2-1.8x.
+LIGHT_BUFFER_SUN_MAX_PAIRS = 8.0
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 

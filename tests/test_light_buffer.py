@@ -377,3 +377,23 @@ def test_auto_takes_the_light_buffer_for_a_point_light_and_the_traversal_for_a_s
     lightbuffer._KEPT.clear()
     np.testing.assert_array_equal(lightbuffer.shadowed(scene, soft, options, hard), scene.occluded(soft, options))
     assert lightbuffer.CHOSEN["traverse"] == before["traverse"] + 1 and not lightbuffer._KEPT
+
+
+def test_auto_takes_the_grid_for_a_hard_sun_and_the_traversal_for_a_soft_one():
+    """``auto`` and the sun: a hard sun's rays through its grid; a soft sun (angle 0.03, its strays
+    span cells over the scene's depth) by the traversal, no grid built; the same verdicts."""
+    from rtcore.lightbuffer import sun
+
+    scene = Scene()
+    scene.add(Mesh.grid_plane(24, 24, size=6.0), index=1)
+    scene.add(Mesh.icosphere(3, radius=0.8, center=(0.0, 0.0, 1.2)), index=2)
+    camera = Camera.look_at((0.0, -6.0, 4.0), (0, 0, 0.5), width=32, height=24)
+    options = TraceOptions(shadow_rays="auto")
+    for angle, way in ((0.0, "light-buffer"), (0.03, "traverse")):
+        light = _sun(angle, 0.3)
+        rays = _sun_rays(scene, camera, light, options)
+        sun._KEPT.clear()
+        before = dict(lightbuffer.CHOSEN)
+        np.testing.assert_array_equal(lightbuffer.shadowed(scene, rays, options, light), scene.occluded(rays, options))
+        assert lightbuffer.CHOSEN[way] == before[way] + 1
+        assert bool(sun._KEPT) == (way == "light-buffer")

@@ -166,8 +166,10 @@ _KEPT: dict = {}
 
 def shadowed(scene, rays, options, light, way: str):
     """(N,) bool blocked of shadow ``rays`` to sun ``light`` through its grid, or None when
-    ``way`` is ``"auto"`` and the grid would not win (its rays stray too far, or its cells list
-    more than ``LIGHT_BUFFER_MAX_PAIRS`` triangles a ray)."""
+    ``way`` is ``"auto"`` and the grid would not win: its rays stray too far (over the scene's
+    depth, by more than a cell of ``2·sqrt(T)`` across its width: ``stray > 1 / (4·sqrt(T))``,
+    decided before any build), or its cells list more than ``LIGHT_BUFFER_SUN_MAX_PAIRS``
+    triangles a ray."""
     w = np.asarray(light.matrix, dtype=np.float64)[:3, 2]
     w = w / np.linalg.norm(w)
     ids = np.flatnonzero(rays.valid)
@@ -176,12 +178,15 @@ def shadowed(scene, rays, options, light, way: str):
     straight = stray <= cap
     if not batches or not straight.any():
         return None if way == "auto" else scene.occluded(rays, options)
+    if way == "auto" and float(stray[straight].max()) * 4.0 * np.sqrt(sum(len(b.mesh.faces) * len(b.objects)
+                                                                         for b in batches)) > 1.0:
+        return None  # (a soft sun whose strays over the scene's depth span cells: its grid would not win)
     sun = _kept(scene, batches, w, float(stray[straight].max()))
     # (and rays whose sideways stray below the scene's top stays within the grid's widening)
     rise = float(np.nan_to_num(sun.top, posinf=-np.inf).max(initial=0.0)) - rays.origins[ids] @ sun.axes[2]
     straight &= (stray == 0) | (1.01 * stray * np.maximum(rise, 0.0) <= sun.pad - 1e-9 * np.abs(rays.origins[ids]).max(
         axis=1))
-    if way == "auto" and _pairs_per_ray(sun, rays, ids[straight]) > tolerances.LIGHT_BUFFER_MAX_PAIRS:
+    if way == "auto" and _pairs_per_ray(sun, rays, ids[straight]) > tolerances.LIGHT_BUFFER_SUN_MAX_PAIRS:
         return None
     blocked = np.zeros(len(rays), dtype=bool)
     occluded(scene, rays, options, w, sun, batches, ids[straight], blocked)
