@@ -185,11 +185,13 @@ def trace_mode(scene, camera, log) -> dict:
 def measure(log, quick: bool = False, sizes=((640, 480), (1280, 720)), trace: bool = True) -> list[dict]:
     """The rows (see the module docstring): shadow rays at each of ``sizes`` (the point light and
     the sun), and trace mode at the last size."""
+    from rtcore import scenefile
+
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
+        load_scene(ROOT / "blend" / "demo.blend", Path(tmp))  # (exported once, loaded at each size)
         for width, height in sizes[:1] if quick else sizes:
-            scene, camera = load_scene(ROOT / "blend" / "demo.blend", Path(tmp), width)
-            camera = camera.with_size(width, height) if hasattr(camera, "with_size") else camera
+            scene, camera, _ = scenefile.load(Path(tmp) / "scene.json", width=width, height=height)
             rows.append(case(scene, camera, 1 if quick else 3, log))
             rows.append(sun_case(scene, camera, 1 if quick else 3, log))
         if trace and not quick:
