@@ -187,15 +187,13 @@ def _candidates(screen: Screen, batches, zcut: NDArray, check):
         for start in range(0, len(batch.objects), step):
             check()
             members = slice(start, min(start + step, len(batch.objects)))
-            cam = raster.camera_points(screen, batch, members)
+            cam = raster.project(screen, batch, members)
             found = clusters.of(batch.mesh)
             for levels, g, at in _live_triangles(screen, batch, members, found, zcut):
                 for first in range(0, len(at), chunk):  # a big mesh in parts
                     check()
                     part = slice(first, first + chunk)
-                    triangles = raster.visible(screen, batch, members, cam, g[part], at[part], found)
-                    if triangles is not None and levels is not None:
-                        triangles = raster.culled(levels, triangles)
+                    triangles = raster.visible(screen, batch, members, cam, g[part], at[part], found, levels)
                     if triangles is not None:
                         raster.add_pairs(screen, raster.setup(screen, triangles), b, zcut, pairs)
     pix, bat, item, lower = pairs.arrays()

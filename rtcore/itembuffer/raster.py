@@ -88,12 +88,6 @@ def camera_from_object(screen: Screen, batch: MeshBatch, members: slice) -> NDAr
     return out
 
 
-def camera_points(screen: Screen, batch: MeshBatch, members: slice) -> NDArray:
-    """(G, V, 3) the mesh's vertices in camera coordinates, per member of ``members``."""
-    M = camera_from_object(screen, batch, members)
-    return np.einsum("gij,vj->gvi", M[:, :, :3], batch.mesh.vertices) + M[:, None, :, 3]
-
-
 def member_scales(screen: Screen, batch: MeshBatch, members: slice) -> tuple[NDArray, NDArray]:
     """``(K, scale)`` (G,) of the members: the rounding factor of each member's condition and the
     world size of its points and of the eye (the rounding bounds' ``K·eps·(R + scale)``)."""
@@ -142,43 +136,118 @@ def cluster_windows(screen: Screen, batch: MeshBatch, members: slice, clusters) 
     return x0, x1, y0, y1, d_lo - slack
 
 
-def visible(screen: Screen, batch: MeshBatch, members: slice, cam: NDArray, g: NDArray, at: NDArray, clusters):
-    """The triangles ``clusters.faces[at]`` (T,) of members ``g`` (T,) (positions in ``members``,
-    whose vertices ``cam`` are from :func:`camera_points`) whose windows hold a pixel: ``(P (3,
-    3, T'), item, x0, x1, y0, y1, K, scale, zmin)`` (see :class:`Setup`), or None."""
-    n_faces, n_vertices = len(batch.mesh.faces), len(batch.mesh.vertices)
-    face = clusters.faces[at]
-    # Corners in camera coordinates, (3 corners, 3 coordinates, T), the triangle axis last
-    vertex = clusters.corners[:, at] + (g * n_vertices)[None]
-    columns = cam.reshape(-1, 3).T
-    P = np.stack([np.stack([np.take(columns[k], vertex[c]) for k in range(3)]) for c in range(3)])
-    item = (members.start + g) * n_faces + face
-    # Rounding scale: member's condition, the world size of its points and the eye's
+@dataclass
+class Projected:
+    """A chunk of members' vertices as the camera sees them, read by every triangle's window.
+
+    Attributes
+    ----------
+    columns : (3, G·V) float64
+        The vertices' camera coordinates (:func:`camera_from_object`'s), member-major, one row a coordinate.
+    windows : (G·V,) int64
+        Per vertex, four int16 packed: the pixel range ``x0, x1, y0, y1`` of its projection
+        widened by its member's slack (a triangle's window is the least ``x0, y0`` and the
+        largest ``x1, y1`` of its corners); ``x0 = NO_WINDOW`` for a vertex in front of the near
+        plane (perspective), or not finite: its triangles take the per-triangle path.
+    depth : (G·V,) float64
+        The vertices' depths ``d``.
+    slack : (G,) float64
+        Each member's rounding bound ``K·eps·(R + scale)`` (``R`` its largest vertex norm).
+    """
+
+    columns: NDArray
+    windows: NDArray
+    depth: NDArray
+    slack: NDArray
+
+
+#: The ``x0`` of a vertex whose triangles' windows are found triangle by triangle.
+NO_WINDOW = np.iinfo(np.int16).min
+
+
+def project(screen: Screen, batch: MeshBatch, members: slice) -> Projected:
+    """The :class:`Projected` vertices of ``batch``'s ``members``.
+
+    A vertex's window uses its member's largest slack and least depth, so a triangle's window
+    (the bounds of its corners' windows) holds the window :meth:`Screen.triangle_windows` gives it
+    (monotone rounding: the bounds of the corners' ranges are the ranges of their bounds)."""
+    M = camera_from_object(screen, batch, members)
+    V = batch.mesh.vertices
+    # Camera coordinates, (3, G·V): one matrix product per member chunk
+    columns = np.ascontiguousarray((np.matmul(M[:, :, :3], V.T) + M[:, :, 3, None]).transpose(1, 0, 2)).reshape(3, -1)
     K, scale = member_scales(screen, batch, members)
-    K, scale = K[g], scale[g]
+    G = len(K)
+    rx0, ry0, rx1, ry1 = screen.region
     with np.errstate(**_QUIET):
-        R = max3(np.stack([_norm(P[k]) for k in range(3)]))
-        x0, x1, y0, y1 = screen.triangle_windows(P, K * EPS * (R + scale))
-        zmin = min3(P[:, 2]) - K * EPS * (R + scale)
-    seen = np.flatnonzero((x1 > x0) & (y1 > y0))
+        r, u, d = columns
+        R = np.sqrt(r * r + u * u + d * d).reshape(G, -1)
+        ok = np.isfinite(R) if screen.orthographic else np.isfinite(R) & (d.reshape(G, -1) >= screen.near)
+        slack = K * EPS * (np.where(ok, R, 0.0).max(axis=1, initial=0.0) + scale)
+        if screen.orthographic:
+            b, c, plane_slack = r, u, slack
+        else:
+            b, c = screen.w * r / d, screen.w * u / d
+            d_floor = np.maximum(np.where(ok, d.reshape(G, -1), np.inf).min(axis=1, initial=np.inf), screen.near)
+            plane_slack = slack * (screen.w + screen.q_max()) / d_floor
+        window = screen.pixel_window(b, b, c, c, np.repeat(plane_slack, len(V)))
+    packed = np.empty((len(d), 4), dtype=np.int16)
+    for k in range(4):  # (loop over the four bounds)
+        packed[:, k] = window[k]
+    packed[~ok.ravel() | (max(rx1, ry1) > np.iinfo(np.int16).max), 0] = NO_WINDOW
+    return Projected(columns, packed.view(np.int64).ravel(), d, slack)
+
+
+def visible(screen: Screen, batch: MeshBatch, members: slice, cam: Projected, g: NDArray, at: NDArray,
+            clusters, levels: list[NDArray] | None = None):
+    """The triangles ``clusters.faces[at]`` (T,) of members ``g`` (T,) (positions in ``members``,
+    whose vertices ``cam`` are from :func:`project`) whose windows hold a pixel, but for those
+    whose window lies wholly behind the sure depths of the max-depth pyramid ``levels`` (all
+    their pairs would be dropped): ``(P (3, 3, T'), item, x0, x1, y0, y1, K, scale)`` (see
+    :class:`Setup`), or None."""
+    n_faces, n_vertices = len(batch.mesh.faces), len(batch.mesh.vertices)
+    vertex = np.stack([np.take(clusters.corners[c], at) for c in range(3)])
+    if len(cam.slack) > 1:
+        vertex += (g * n_vertices)[None]
+    # Windows: the bounds of the corners' windows (three gathers of four int16)
+    corner = np.take(cam.windows, vertex).view(np.int16).reshape(3, -1, 4)
+    x0, x1 = min3(corner[..., 0]).astype(np.int64), max3(corner[..., 1]).astype(np.int64)
+    y0, y1 = min3(corner[..., 2]).astype(np.int64), max3(corner[..., 3]).astype(np.int64)
+    # Depths: the least for the pyramid's culling, the range for the clip range
+    zmin, gone = None, np.zeros(len(at), dtype=bool)
+    if levels is not None or screen.orthographic or np.isfinite(screen.far):
+        d = np.take(cam.depth, vertex)
+        d_lo, d_hi = min3(d), max3(d)
+        zmin = d_lo - cam.slack[g]
+        gone = (d_hi < screen.near) | (d_lo > screen.far * (1 + 1e-6))
+    K, scale = member_scales(screen, batch, members)
+    columns = cam.columns
+    # Triangles through the near plane or with a corner not finite: their own windows, clipped
+    odd = np.flatnonzero(x0 == NO_WINDOW)
+    if len(odd):
+        P = np.stack([np.stack([np.take(columns[k], vertex[c, odd]) for k in range(3)]) for c in range(3)])
+        Ko, scale_o = K[g[odd]], scale[g[odd]]
+        with np.errstate(**_QUIET):
+            R = max3(np.stack([_norm(P[k]) for k in range(3)]))
+            x0[odd], x1[odd], y0[odd], y1[odd] = screen.triangle_windows(P, Ko * EPS * (R + scale_o))
+            if zmin is not None:
+                zmin[odd] = min3(P[:, 2]) - Ko * EPS * (R + scale_o)
+        gone[odd] = False  # (triangle_windows empties those wholly out of the clip range)
+    seen = np.flatnonzero((x1 > x0) & (y1 > y0) & ~gone)
+    if levels is not None and len(seen):
+        seen = seen[~(window_max(levels, x0[seen], x1[seen], y0[seen], y1[seen]) < zmin[seen])]
     if not len(seen):
         return None
-    return P[..., seen], item[seen], x0[seen], x1[seen], y0[seen], y1[seen], K[seen], scale[seen], zmin[seen]
-
-
-def culled(levels: list[NDArray], triangles):
-    """``triangles`` (from :func:`visible`) but for those whose window lies wholly behind the
-    sure depths of a max-depth pyramid (all their pairs would be dropped), or None."""
-    P, item, x0, x1, y0, y1, K, scale, zmin = triangles
-    live = np.flatnonzero(~(window_max(levels, x0, x1, y0, y1) < zmin))
-    if not len(live):
-        return None
-    return P[..., live], item[live], x0[live], x1[live], y0[live], y1[live], K[live], scale[live], zmin[live]
+    # Corners in camera coordinates of the triangles kept, (3 corners, 3 coordinates, T'), the triangle axis last
+    vertex = vertex[:, seen]
+    P = np.stack([np.stack([np.take(columns[k], vertex[c]) for k in range(3)]) for c in range(3)])
+    g = g[seen]
+    item = (members.start + g) * n_faces + clusters.faces[at[seen]]
+    return P, item, x0[seen], x1[seen], y0[seen], y1[seen], K[g], scale[g]
 
 
 def setup(screen: Screen, triangles) -> Setup:
     """The :class:`Setup` of ``triangles`` (from :func:`visible`)."""
-    P, item, x0, x1, y0, y1, K, scale, zmin = triangles
+    P, item, x0, x1, y0, y1, K, scale = triangles
     return _coefficients(screen, P, item, x0, x1, y0, y1, K, scale)
 
 
@@ -244,7 +313,7 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
         N = _cross(P[1] - P[0], P[2] - P[0])
         Nlen = _norm(N)
         NA = N[0] * P[0, 0] + N[1] * P[0, 1] + N[2] * P[0, 2]
-        zmin = min3(P[:, 2]) - K * EPS * (R + scale)  # (as visible() found it)
+        zmin = min3(P[:, 2]) - K * EPS * (R + scale)  # (visible() culls by a lower one: its member's slack)
         if screen.orthographic:
             Z0 = (NA - N[0] * bx - N[1] * cy) / N[2]
             depth = (Z0, -N[0] * db / N[2], -N[1] * dc / N[2], K * EPS * (R + scale + qmax) * Nlen / np.abs(N[2]))
@@ -269,15 +338,18 @@ def size_classes(s: Setup):
     """``(s sorted by class, [(columns, rows, oriented, start, stop), ...])``: the size classes,
     windows up to ``columns × rows`` (the size itself up to 4 pixels, powers of two beyond), the
     oriented triangles apart, each a slice of the sorted triangles."""
-    def rounded(n):
-        return np.where(n <= 4, n, 1 << np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64))
+    def rank(n):  # 1..4 the size, then 5 + log2 of the power of two above it
+        return np.where(n <= 4, n, 3 + np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64))
 
-    cols, rows = rounded(s.wx), rounded(s.wy)
-    key = (s.oriented.astype(np.int64) << 42) + cols * (1 << 21) + rows
+    def size(r):
+        return r if r <= 4 else 1 << (r - 3)
+
+    # A small key (< 2·64·64): NumPy's stable sort of int16 is a radix sort
+    key = ((s.oriented.astype(np.int64) * 64 + rank(s.wx)) * 64 + rank(s.wy)).astype(np.int16)
     order = np.argsort(key, kind="stable")
     key = key[order]
     cuts = np.r_[0, np.flatnonzero(np.diff(key)) + 1, len(key)]
-    classes = [(int((key[i] >> 21) & ((1 << 21) - 1)), int(key[i] & ((1 << 21) - 1)), bool(key[i] >> 42), int(i), int(j))
+    classes = [(size((int(key[i]) >> 6) & 63), size(int(key[i]) & 63), bool(int(key[i]) >> 12), int(i), int(j))
                for i, j in zip(cuts[:-1], cuts[1:])]
     return s.take(order), classes
 
@@ -320,9 +392,12 @@ def _oriented_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
     idx = np.flatnonzero(candidate)
     if not len(idx):
         return None
-    r, rest = np.divmod(idx, low.shape[1] * low.shape[2])
-    c, t = np.divmod(rest, low.shape[2])
-    return r, c, t, [rows[i][r, t] + cols[i][c, t] for i in range(3)]
+    # Offsets and triangles of the candidates, and their edge functions from flat gathers
+    n = low.shape[2]
+    r, ct = np.divmod(idx, low.shape[1] * n)
+    c, t = np.divmod(ct, n)
+    rt = r * n + t
+    return r, c, t, [np.take(rows[i], rt) + np.take(cols[i], ct) for i in range(3)]
 
 
 def _two_sided_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
