@@ -141,6 +141,35 @@ def test_clusters_culled_to_the_pixel(monkeypatch, cluster):
         assert {0, 1, 2} <= set(np.unique(frame.hits.obj).tolist())  # every grid seen
 
 
+@pytest.mark.parametrize("cluster", [1, 4])
+def test_clusters_culled_at_a_pyramid_cell_edge(monkeypatch, cluster):
+    """A grid behind a quad peeking out by one pixel column or row on each of its four sides,
+    each at a cell edge of the max-depth pyramid (columns 3 and 28, rows 3 and 20: cells of 4
+    pixels begin at 4 and 28, 4 and 20), the quad's pixels sure (no sample on its edges): a
+    cluster's window one pixel short on any side is culled against the quad's cells alone, and
+    that side's pixels lose the grid (on the left and at the top the test above cannot see it:
+    there the short window stays in the cell of the pixel it lost)."""
+    from rtcore import tolerances
+
+    camera = pixel_lattice_camera()  # pixel (x, y)'s sample at world (x + 0.5, 23.5 - y)
+    scene = Scene()
+    quad = [[4.0, 4.0, 1.0], [28.0, 4.0, 1.0], [28.0, 20.0, 1.0], [4.0, 20.0, 1.0]]
+    scene.add(Mesh(quad, [[0, 1, 2], [0, 2, 3]]), index=1)  # samples of columns 4-27, rows 4-19
+    grid = Mesh.grid_plane(51, 36, size=1.0)  # cells of half a pixel, samples inside them
+    verts = grid.vertices * (25.5, 18.0, 0) + (16.0, 11.75, 0.99)  # columns 3-28, rows 3-20
+    scene.add(Mesh(verts, grid.faces), index=2)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CLUSTER_SIZE", cluster)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CULL_MIN", 1)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", 40)
+    monkeypatch.setattr(clusters, "_CACHE", clusters.weakref.WeakKeyDictionary())
+    for triangle in TESTS:
+        frame = assert_same_hits(scene, camera, TraceOptions(triangle=triangle))
+        obj = frame.hits.obj.reshape(24, 32)
+        assert (obj[3, 3:29] == 1).all() and (obj[20, 3:29] == 1).all()  # the rows peeking out
+        assert (obj[3:21, 3] == 1).all() and (obj[3:21, 28] == 1).all()  # the columns
+        assert (obj[4:20, 4:28] == 0).all()
+
+
 @pytest.mark.parametrize("triangle", TESTS)
 def test_slivers_degenerate_and_overflowing_triangles(triangle):
     rng = np.random.default_rng(7)
