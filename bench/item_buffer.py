@@ -47,9 +47,13 @@ def _embree(mesh, rays):
 
 
 def _item_buffer(scene, camera, options):
+    """The frame's hits and its depth image (H·W,) (``inf`` where nothing is hit)."""
     frame = itembuffer.frame_hits(scene, camera, options)
-    seen = np.flatnonzero(frame.hit_of >= 0)
-    depth = camera.planar_depth(frame.rays.subset(seen), frame.hits.t[frame.hit_of[seen]])
+    t = np.full(len(frame.rows), np.inf)
+    seen = frame.hit_of >= 0
+    t[seen] = frame.hits.t[frame.hit_of[seen]]
+    depth = np.full(camera.width * camera.height, np.inf)
+    depth[frame.rows] = camera.planar_depth(frame.rays, t)
     return frame, depth
 
 
@@ -80,12 +84,13 @@ def case(name: str, width: int, height: int, repeat: int, log) -> dict:
             result = fn()
             times[what].append(time.perf_counter() - t0)
             if what == "item_buffer":
-                frame = result[0]
+                frame, depth = result
             elif what == "traverse":
-                reference = result[0]
+                reference, traversed_depth = result
     xs, ys = camera.pixel_grid()
     got = frame.at(xs, ys)
     same = all(np.array_equal(getattr(got, f), getattr(reference, f)) for f in ("t", "prim", "obj", "normal"))
+    same = same and np.array_equal(depth, traversed_depth)
     s = {k: float(np.median(v)) for k, v in times.items()}
     pixels = width * height
     row = {"mesh": name, "width": width, "height": height, "triangles": len(mesh.faces),

@@ -139,7 +139,8 @@ def _records(batch, rays, rows, slot, face, t, u, v):
     mesh = batch.mesh
     uv = np.stack((u, v), axis=-1)
     normal = np.take(mesh.face_normals, face, axis=0)
-    shading = mesh.shading_normals(face, uv)
+    # (flat shading: the geometric normal, as Mesh.shading_normals gives it, without a second gather)
+    shading = normal.copy() if mesh.corner_normals() is None else mesh.shading_normals(face, uv)
     if batch.depth:
         _, matrices, scales = _local_rays(batch, rays, rows, slot)
         # Back to the world, innermost level first: t' / |M⁻¹·D|, inverse-transpose normals
