@@ -78,6 +78,11 @@ ITEM_BUFFER_DEPTH_BATCHES = 3
 #: Fewest triangles (count) of a depth batch for which the max-depth pyramid is built to cull
 #: them (the pyramid costs about a pass over the image).
 ITEM_BUFFER_CULL_MIN = 4096
+#: Most waves (count) the item buffer's members (instances, rows of instance arrays) go in,
+#: nearest first, each culled by the sure depths of the waves before it (rtcore/itembuffer/members.py).
+ITEM_BUFFER_WAVES = 16
+#: Fewest triangles (count) of such a wave (a frame of fewer goes in one wave).
+ITEM_BUFFER_WAVE_TRIANGLES = 1 << 17
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
 #: buffer's cost is per triangle per frame. Measured side by side (the item-buffer benchmark, 23 Dec,

@@ -406,3 +406,49 @@ def test_eye_pairs_equal_the_structures_pairs(eye, target):
         expected = set(zip(valid[ray].tolist(), bounded[item].tolist()))
         got = set(zip(*(a.tolist() for a in instances.eye_pairs(obj.shape.group(), rays, valid, *frame))))
         assert got == expected and len(got) > 100
+
+
+def scatter_with_a_wall(seed: int, side: int = 14):
+    """A field of ``side``² instance-array rows (two meshes, every kind of matrix), a wall in front
+    hiding part of it, rows behind the eye and off the screen, and a grazing camera: the item
+    buffer's instance waves have rows to cull behind nearer ones, and rows no window holds."""
+    rng = np.random.default_rng(seed)
+    kinds = ["uniform", "nonuniform", "negative", "shear"]
+    scene = Scene()
+    scene.add(Mesh.grid_plane(2, 2, size=40.0), name="ground", index=1)
+    wall = Mesh.grid_plane(1, 1, size=6.0)
+    scene.add(Instance(wall, np.array([[1, 0, 0, -2.0], [0, 0, -1, -2.0], [0, 1, 0, 1.0], [0, 0, 0, 1]])),
+              name="wall", index=2)
+    for j, leaf in enumerate((Mesh.icosphere(2), Mesh.uv_sphere(10, 5, smooth=True))):
+        xy = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2) * 1.1 - side * 0.55
+        M = np.array([_affine(rng, kinds[k % 4]) for k in range(len(xy))])
+        M[:, :2, 3] = xy + rng.uniform(-0.2, 0.2, xy.shape) + (0.3 * j, 0.3 * j)
+        M[:, 2, 3] = rng.uniform(0.0, 0.6, len(xy))
+        M[: side // 2, :3, 3] = (0.0, -40.0, 2.0)  # behind the eye
+        M[side // 2 : side, :3, 3] += (60.0, 0, 0)  # off the screen
+        scene.add(instances.InstanceArray(leaf, M), name=f"field{j}", index=3 + j)
+    camera = Camera.look_at((0.5, -13.0, 2.2), (0.0, 0.0, 0.3), fov_deg=55.0, width=72, height=48)
+    return scene, camera
+
+
+@pytest.mark.parametrize("triangle", ["lecture", "watertight"])
+def test_item_buffer_waves_cull_instances_and_keep_the_traversals_hits(monkeypatch, triangle):
+    """Instances in depth waves: those off the screen or behind the eye are gone, those wholly
+    behind the sure depths of the nearer waves are culled, and every pixel's hit is still the
+    traversal's (the same in one wave)."""
+    from rtcore import itembuffer
+    from tests.test_item_buffer import assert_same_hits
+
+    scene, camera = scatter_with_a_wall(7)
+    options = TraceOptions(triangle=triangle)
+    one = assert_same_hits(scene, camera, options).counts
+    assert one["members_culled"] == 0  # one wave: nothing before it to cull by
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_WAVE_TRIANGLES", 1)  # as many waves as allowed
+    counts = assert_same_hits(scene, camera, options).counts
+    assert counts["members"] == 2 * 14 * 14 + 2 and counts["members_seen"] <= counts["members"] - 2 * 7  # behind the eye
+    assert counts["members_culled"] > 20, counts
+    assert counts["candidates"] <= one["candidates"]
+    images = [render(scene, camera, ("index", "depth", "normal"), camera_rays=way) for way in ("item-buffer", "traverse")]
+    for name in images[0]:
+        np.testing.assert_array_equal(images[0][name], images[1][name], err_msg=name)
+    assert itembuffer.choose(scene, camera, ("index",), "item-buffer") == "item-buffer"

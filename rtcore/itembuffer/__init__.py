@@ -34,7 +34,7 @@ from .. import accel, tolerances
 from ..camera import Camera
 from ..passes import COUNTER_PASSES
 from ..rays import CAMERA_RAYS, Hits, Rays, TraceOptions
-from . import clusters, exact, items, raster
+from . import clusters, exact, items, members, raster
 from .screen import Screen
 
 __all__ = ["CAMERA_RAYS", "Frame", "choose", "frame_hits", "needs_structures", "projective"]
@@ -59,7 +59,9 @@ class Frame:
     counts : dict
         ``candidates`` (pairs kept for the re-test), ``tested`` (pairs re-tested),
         ``fallback`` (pixels whose sure bound was broken and went to the traversal: 0 when
-        the margins hold), ``seconds``.
+        the margins hold), ``members`` (of the mesh batches: instances, rows of instance
+        arrays), ``members_seen`` (their screen windows hold a pixel), ``members_culled`` (wholly
+        behind the sure depths of the waves before theirs), ``seconds``.
     pairs : (H', W') int64
         Pairs re-tested per pixel of the region (mesh candidates and other objects' own
         tests): the item buffer's cost heatmap.
@@ -137,7 +139,8 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     x0, y0, x1, y1 = screen.region
     batches, others = items.gather(scene.objects)
     zcut = np.full(camera.width * camera.height, np.inf)
-    pix, bat, item = _candidates(screen, batches, zcut, check)
+    tally = {"members": int(sum(len(b.objects) for b in batches)), "members_seen": 0, "members_culled": 0}
+    pix, bat, item = _candidates(screen, batches, zcut, check, tally)
     # The pixels with anything to test, their rays, and each candidate's place among them
     width = x1 - x0
     rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
@@ -168,33 +171,53 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     hits, fallback = _fallback(scene, screen, rays, cap, hit_of, hits, options)
     heat = np.bincount(np.concatenate([rows, *windows]), minlength=width * (y1 - y0)).reshape(y1 - y0, width)
     counts = {"candidates": int(len(pix)), "tested": int(len(pix) + sum(len(w) for w in windows)),
-              "fallback": fallback, "seconds": time.perf_counter() - began}
+              "fallback": fallback, **tally, "seconds": time.perf_counter() - began}
     return Frame(screen.region, need, rays, hit_of, hits, counts, heat)
 
 
-def _candidates(screen: Screen, batches, zcut: NDArray, check):
-    """Every batch's candidate pairs not beyond their pixel's sure bound: ``(pix, batch, item)``."""
+def _candidates(screen: Screen, batches, zcut: NDArray, check, tally: dict):
+    """Every batch's candidate pairs not beyond their pixel's sure bound: ``(pix, batch, item)``.
+    Members go in depth waves (:mod:`.members`), each culled by the sure depths of those before
+    (``tally``'s ``members_seen`` and ``members_culled`` count them)."""
     pairs = raster.Pairs([], [], [], [])
-    for b, batch in enumerate(batches):
-        chunk, n_faces = tolerances.ITEM_BUFFER_TRIANGLES_CHUNK, len(batch.mesh.faces)
-        step = max(1, chunk // n_faces)
-        for start in range(0, len(batch.objects), step):
-            check()
-            members = slice(start, min(start + step, len(batch.objects)))
-            cam = raster.camera_points(screen, batch, members)
-            found = clusters.of(batch.mesh)
-            for levels, g, at in _live_triangles(screen, batch, members, found, zcut):
-                for first in range(0, len(at), chunk):  # a big mesh in parts
-                    check()
-                    part = slice(first, first + chunk)
-                    triangles = raster.visible(screen, batch, members, cam, g[part], at[part], found)
-                    if triangles is not None and levels is not None:
-                        triangles = raster.culled(levels, triangles)
-                    if triangles is not None:
-                        raster.add_pairs(screen, raster.setup(screen, triangles), b, zcut, pairs)
+    for k, wave in enumerate(members.waves(screen, batches)):
+        check()
+        levels = raster.max_pyramid(screen, zcut) if k else None
+        for part in wave:
+            live = members.live(part, levels)
+            tally["members_seen"] += len(part.members)
+            tally["members_culled"] += len(part.members) - len(live)
+            if len(live):
+                batch = batches[part.batch]
+                found = raster.Pairs([], [], [], [])
+                _batch_pairs(screen, members.subset(batch, live), part.batch, zcut, check, found)
+                pairs.pix += found.pix
+                pairs.batch += found.batch
+                pairs.lower += found.lower
+                pairs.item += [members.to_batch_items(item, live, len(batch.mesh.faces)) for item in found.item]
     pix, bat, item, lower = pairs.arrays()
     keep = ~(lower > zcut[pix])
     return pix[keep], bat[keep], item[keep]
+
+
+def _batch_pairs(screen: Screen, batch, b: int, zcut: NDArray, check, pairs) -> None:
+    """The candidate pairs of ``batch`` (number ``b``), its members a chunk at a time, appended to ``pairs``."""
+    chunk, n_faces = tolerances.ITEM_BUFFER_TRIANGLES_CHUNK, len(batch.mesh.faces)
+    step = max(1, chunk // n_faces)
+    found = clusters.of(batch.mesh)
+    for start in range(0, len(batch.objects), step):
+        check()
+        chosen = slice(start, min(start + step, len(batch.objects)))
+        cam = raster.camera_points(screen, batch, chosen)
+        for levels, g, at in _live_triangles(screen, batch, chosen, found, zcut):
+            for first in range(0, len(at), chunk):  # a big mesh in parts
+                check()
+                part = slice(first, first + chunk)
+                triangles = raster.visible(screen, batch, chosen, cam, g[part], at[part], found)
+                if triangles is not None and levels is not None:
+                    triangles = raster.culled(levels, triangles)
+                if triangles is not None:
+                    raster.add_pairs(screen, raster.setup(screen, triangles), b, zcut, pairs)
 
 
 def _live_triangles(screen: Screen, batch, members: slice, found, zcut: NDArray):
