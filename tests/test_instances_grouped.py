@@ -452,3 +452,19 @@ def test_item_buffer_waves_cull_instances_and_keep_the_traversals_hits(monkeypat
     for name in images[0]:
         np.testing.assert_array_equal(images[0][name], images[1][name], err_msg=name)
     assert itembuffer.choose(scene, camera, ("index",), "item-buffer") == "item-buffer"
+
+
+def test_item_buffer_waves_of_one_big_mesh_and_a_few_instances(monkeypatch):
+    """A mesh of more triangles than a wave's share leaves waves empty (the next one goes on)."""
+    from tests.test_item_buffer import assert_same_hits
+
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_WAVE_TRIANGLES", 64)
+    scene = Scene()
+    scene.add(Mesh.icosphere(3), name="big", index=1)
+    M = np.array([np.eye(4)] * 3)
+    M[:, 0, 3] = (-2.5, 2.5, 0.0)
+    M[2, 1, 3] = 3.0
+    scene.add(instances.InstanceArray(Mesh.icosphere(1), M), name="small", index=2)
+    camera = Camera.look_at((0, -8, 1), (0, 0, 0), width=40, height=30)
+    counts = assert_same_hits(scene, camera, TraceOptions()).counts
+    assert counts["members"] == 4 and counts["members_seen"] == 4

@@ -98,6 +98,8 @@ def waves(screen: Screen, batches: list[MeshBatch]) -> list[list[Wave]]:
     out = []
     for k in range(count):
         at = order[wave_of == k]
+        if not len(at):  # (a mesh of many triangles fills more than one wave's share)
+            continue
         at = at[np.argsort(b[at], kind="stable")]  # batch by batch, nearest first in each
         cuts = np.r_[0, np.flatnonzero(np.diff(b[at])) + 1, len(at)]
         out.append([Wave(int(b[at[i]]), members[at[i:j]], x0[at[i:j]], x1[at[i:j]], y0[at[i:j]], y1[at[i:j]],
