@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from . import accel, forward, itembuffer, pass_values, stats, tolerances
 from . import workers as process_pool
+from .itembuffer import strips
 from .camera import Camera
 from .passes import COUNTER_PASSES, DEFAULT_PASSES, PASSES, check_names
 from .rays import MODES, TraceOptions
@@ -301,7 +302,8 @@ def render(
         if cancel is not None and cancel.is_set():
             raise Cancelled(f"render cancelled after {done} of {len(tile_list)} tiles")
 
-    primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check)
+    primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check, workers,
+                           start_method)
     images = _background(scene, camera, passes)
     work = iter_tiles(
         scene, camera, options, passes, tile_list, workers, start_method, check, mode=tile_mode,
@@ -324,13 +326,17 @@ def render(
     return images
 
 
-def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check):
+def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check, workers=1,
+                 start_method=None):
     """The frame's camera-ray hits from the item buffer (None: the tiles trace them), after
-    building the structures the frame's other rays need (all of them if it traverses)."""
+    building the structures the frame's other rays need (all of them if it traverses); on
+    ``workers`` processes in vertical strips (:mod:`rtcore.itembuffer.strips`)."""
     chosen = itembuffer.choose(scene, camera, passes, camera_rays, region)
     if chosen == "traverse" or itembuffer.needs_structures(passes, mode, samples):
         scene.prepare(options)
-    return itembuffer.frame_hits(scene, camera, options, region, check) if chosen == "item-buffer" else None
+    if chosen != "item-buffer":
+        return None
+    return strips.frame_hits_on(scene, camera, options, region, check, workers, start_method)
 
 
 def _background(scene: Scene, camera: Camera, passes) -> dict[str, NDArray]:

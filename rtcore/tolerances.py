@@ -83,6 +83,9 @@ ITEM_BUFFER_CULL_MIN = 4096
 ITEM_BUFFER_WAVES = 16
 #: Fewest triangles (count) of such a wave (a frame of fewer goes in one wave).
 ITEM_BUFFER_WAVE_TRIANGLES = 1 << 17
+#: Vertical strips (count) of a frame per worker process when the item buffer runs on several
+#: (rtcore/itembuffer/strips.py): each strip repeats the members' projection, more even the load.
+ITEM_BUFFER_STRIPS_PER_WORKER = 1
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
 #: buffer's cost is per triangle per frame. Measured side by side (the item-buffer benchmark, 23 Dec,

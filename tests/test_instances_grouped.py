@@ -468,3 +468,15 @@ def test_item_buffer_waves_of_one_big_mesh_and_a_few_instances(monkeypatch):
     camera = Camera.look_at((0, -8, 1), (0, 0, 0), width=40, height=30)
     counts = assert_same_hits(scene, camera, TraceOptions()).counts
     assert counts["members"] == 4 and counts["members_seen"] == 4
+
+
+def test_item_buffer_without_meshes():
+    """A frame of only other objects (a box, a sphere) has no member waves."""
+    from tests.test_item_buffer import assert_same_hits
+
+    scene = Scene()
+    scene.add(Box((-1, -1, -1), (1, 1, 1)), name="box", index=1)
+    scene.add(Sphere((2, 0, 0), 0.7), name="ball", index=2)
+    camera = Camera.look_at((0, -8, 2), (0, 0, 0), width=32, height=24)
+    counts = assert_same_hits(scene, camera, TraceOptions()).counts
+    assert counts["members"] == counts["members_seen"] == 0

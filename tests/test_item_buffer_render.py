@@ -83,3 +83,27 @@ def test_esc_during_the_item_buffers_frame():
     cancel.set()
     with pytest.raises(Cancelled, match="after 0 of"):
         render(scene, camera, ("depth",), camera_rays="item-buffer", cancel=cancel)
+
+
+@pytest.mark.parametrize("start_method", ["fork", "spawn"])
+def test_the_frame_in_strips_on_workers_is_one_process_frame(monkeypatch, start_method):
+    """The item buffer on 2 workers, the region in 6 vertical strips joined, gives every pixel
+    the record one process gives it (rtcore.itembuffer.strips), and the same images."""
+    from rtcore import itembuffer, tolerances
+    from rtcore.itembuffer import strips
+    from rtcore.rays import TraceOptions
+
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_STRIPS_PER_WORKER", 3)
+    scene, camera = random_scene(3, 40, 30)
+    region = (3, 2, 37, 28)
+    one = itembuffer.frame_hits(scene, camera, TraceOptions(), region)
+    joined = strips.frame_hits_on(scene, camera, TraceOptions(), region, workers=2, start_method=start_method)
+    assert joined.region == region and joined.rays is None and joined.pairs.shape == one.pairs.shape
+    np.testing.assert_array_equal(joined.pairs, one.pairs)
+    ys, xs = np.mgrid[region[1]:region[3], region[0]:region[2]]
+    a, b = one.at(xs.ravel(), ys.ravel()), joined.at(xs.ravel(), ys.ravel())
+    for name in ("t", "prim", "uv", "normal", "shading_normal", "obj"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.hit.any() and (~a.hit).any()
+    fast = render(scene, camera, DATA[:4], camera_rays="item-buffer", workers=2, start_method=start_method)
+    assert_same_images(fast, render(scene, camera, DATA[:4], camera_rays="traverse"))

@@ -86,6 +86,8 @@ def waves(screen: Screen, batches: list[MeshBatch]) -> list[list[Wave]]:
         x0, x1, y0, y1, zmin = member_windows(screen, batch)
         seen = np.flatnonzero((x1 > x0) & (y1 > y0))
         found.append((np.full(len(seen), b), seen, x0[seen], x1[seen], y0[seen], y1[seen], zmin[seen]))
+    if not found:  # (no meshes: only other objects)
+        return []
     b, members, x0, x1, y0, y1, zmin = (np.concatenate([f[k] for f in found]) for k in range(7))
     if not len(b):
         return []

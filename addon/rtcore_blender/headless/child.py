@@ -13,8 +13,9 @@ the answers go back as a stream of pickled messages on the pipe the job names:
 ``("error", text)``              an expected failure (one line); ``("bug", text, traceback)``: a bug
 ``("done",)``                    all sent
 
-and then the process ends with ``os._exit``: it never runs bpy's exit-time
-clean-up, which waits for ever on a file with a Python-expression driver (its
+It imports bpy as soon as it starts, before its job arrives (the parent starts it before
+it parses its own command line, :func:`.process.start_early`). In the end the process ends
+with ``os._exit``: it never runs bpy's exit-time clean-up, which waits for ever on a file with a Python-expression driver (its
 ``delayed_close`` thread) and frees simulation caches that can make Mantaflow
 abort. It ignores SIGINT (the parent stops it), dies with its parent (Linux),
 and ``RTCORE_TEST_BLENDER_ABORT=STAGE`` (a test hook: ``open``, ``frame:N``,
@@ -167,9 +168,25 @@ def run(job: dict, channel: Channel) -> int:
     return 0
 
 
+def _import_bpy_early() -> None:
+    """Import bpy before the job arrives (the parent may start this process before it has parsed
+    its command line); a failure is reported when the job runs (:func:`run` imports it again)."""
+    try:
+        from .blendfile import import_bpy
+
+        import_bpy()
+    except Exception:  # noqa: BLE001 (reported by run(), with the channel to report it on)
+        pass
+
+
 def main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    job = pickle.load(sys.stdin.buffer)
+    die_with_parent(os.getppid())
+    _import_bpy_early()
+    try:
+        job = pickle.load(sys.stdin.buffer)
+    except EOFError:  # the parent needed no Blender after all (an error, --help): started early for nothing
+        os._exit(0)
     die_with_parent(job["parent"])
     status = 1
     try:

@@ -32,13 +32,10 @@ import sys
 import time
 from pathlib import Path
 
-from rtcore import options
 from rtcore.commandline import (PROG, CommandError, Parser, add_debug, add_json, add_output, add_quiet, check_output,
                                 frame_number, note_unwritten_passes, positive_int, progress_bar)
-from rtcore.distributed.cli import add_frames
-from rtcore.distributed.frames import frame_path
 
-from .process import BlenderProcess
+from .process import BlenderProcess, drop_early, start_early
 
 # -- argument parsing ---------------------------------------------------------------------
 
@@ -51,6 +48,8 @@ COMPARE_OPTIONS = ("width", "height", "accel")
 
 
 def _common(p, *options_taken: str) -> None:
+    from rtcore import options
+
     p.add_argument("scene", metavar="SCENE.blend", help="the .blend file (never modified)")
     p.add_argument("--camera", metavar="NAME", help="camera object to render (default: the scene camera)")
     add_debug(p)
@@ -64,6 +63,8 @@ def _frame(p) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from rtcore.distributed.cli import add_frames
+
     parser = Parser(prog=PROG, description="rtcore with Blender files (headless, through the bpy module).")
     add_debug(parser, everywhere=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
@@ -137,8 +138,11 @@ def cmd_render(args, cancel) -> int:
         if "vector" in (args.passes or ()):  # its workers export one frame each, not its neighbours
             raise CommandError(f"{args.scene}: the Vector pass is rendered on this machine only (no --scheduler, "
                                "--cluster, --split tiles or --resume)")
+        drop_early()  # its workers open the file themselves
         return distributed.run(args, cancel)
+    from rtcore import options
     from rtcore.accel import BUILT
+    from rtcore.distributed.frames import frame_path
     from rtcore.io.images import passes_for
     from rtcore.limits import check_render_memory
     from rtcore.itembuffer import choose
@@ -249,6 +253,11 @@ def main(argv: list[str], cancel) -> int:
     command = argv[0] if argv else "render"
     if importlib.util.find_spec("bpy") is None:
         raise CommandError(f"'rtcore {command}' needs bpy: pip install bpy")
-    args = build_parser().parse_args(argv)
-    args.debug = "--debug" in argv
-    return COMMANDS[args.command](args, cancel)
+    if command in ("render", "export") and not {"-h", "--help"} & set(argv):
+        start_early()  # Blender's start-up while rtcore is imported and the command line parsed
+    try:
+        args = build_parser().parse_args(argv)
+        args.debug = "--debug" in argv
+        return COMMANDS[args.command](args, cancel)
+    finally:
+        drop_early()  # (not taken: the command failed first, or ran on a cluster)

@@ -39,6 +39,49 @@ def how_it_died(status: int) -> str:
     return f"{verb} ({name})"
 
 
+def start_child():
+    """A new Blender child (it imports bpy while it waits for its job): ``(process, reader, fd)``,
+    ``reader`` the parent's end of the message pipe, ``fd`` the child's end (closed here)."""
+    read, write = os.pipe()
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "rtcore_blender.headless.child"], stdin=subprocess.PIPE,
+                                pass_fds=(write,), process_group=0)
+    except BaseException:
+        os.close(read)
+        raise
+    finally:
+        os.close(write)
+    return proc, os.fdopen(read, "rb"), write
+
+
+#: The child :func:`start_early` started, until a :class:`BlenderProcess` takes it.
+_EARLY: list = []
+
+
+def start_early() -> None:
+    """Start the Blender child now, before the command line is parsed and rtcore imported (its
+    bpy import, about a second, then overlaps theirs); the next :class:`BlenderProcess` takes
+    it, and :func:`drop_early` stops it if none does."""
+    if not _EARLY:
+        _EARLY.append(start_child())
+
+
+def take_early():
+    """The child :func:`start_early` started, or None."""
+    return _EARLY.pop() if _EARLY else None
+
+
+def drop_early() -> None:
+    """Stop the child :func:`start_early` started if no run took it (an error, ``--help``, a cluster)."""
+    while _EARLY:
+        proc, reader, _ = _EARLY.pop()
+        proc.kill()
+        proc.wait()
+        reader.close()
+        if proc.stdin is not None:
+            proc.stdin.close()
+
+
 class BlenderProcess:
     """One child process running ``job`` (a dict: ``command``, ``scene`` and its options).
 
@@ -55,13 +98,7 @@ class BlenderProcess:
         self.reader = None
 
     def __enter__(self) -> "BlenderProcess":
-        read, write = os.pipe()
-        try:
-            self.proc = subprocess.Popen([sys.executable, "-m", "rtcore_blender.headless.child"],
-                                         stdin=subprocess.PIPE, pass_fds=(write,), process_group=0)
-        finally:
-            os.close(write)
-        self.reader = os.fdopen(read, "rb")
+        self.proc, self.reader, write = take_early() or start_child()
         job = {**self.job, "fd": write, "parent": os.getpid()}
         try:
             pickle.dump(job, self.proc.stdin)
