@@ -96,7 +96,7 @@ ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
 # -- shadow rays through the light buffer (rtcore/lightbuffer.py) ---------------------------
 
 #: Most cells (count) along a side of each of the light buffer's six faces.
-LIGHT_BUFFER_MAX_CELLS = 256
+LIGHT_BUFFER_MAX_CELLS = 512
 #: ``shadow_rays="auto"`` takes the light buffer while its cells list at most this many
 #: triangles per shadow ray (on average), the traversal beyond.
 LIGHT_BUFFER_MAX_PAIRS = 12.0
@@ -114,6 +114,9 @@ LIGHT_BUFFER_CHUNK = 1 << 14
 #: transform's condition number): about 4.5e6 float64 epsilons, far beyond the rounding of
 #: either test; the pairs within it are re-tested by the mesh's own test.
 LIGHT_BUFFER_EXACT_MARGIN = 1e-9
+#: Largest ``|D/|D| - w|`` (about the angle, radians) of a shadow ray the sun's grid takes
+#: (a soft sun's samples); beyond, its rays take the traversal.
+LIGHT_BUFFER_SUN_STRAY = 0.02
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 
