@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numpy.typing import NDArray
 
+from . import material_nodes
 from .textures import ImageTexture
 
 # -- values -------------------------------------------------------------------------------
@@ -44,16 +45,20 @@ class Constant:
 
 @dataclass(frozen=True)
 class Image:
-    """An Image Texture node's ``Color`` (RGB) or ``Alpha`` output, at the hit's UV map."""
+    """An Image Texture node's ``Color`` (RGB) or ``Alpha`` output, at the hit's UV map.
+    ``alpha_linked``: whether the node's Alpha output is used at all (Cycles then divides
+    the colour by the alpha; else its Color is premultiplied: :mod:`rtcore.textures`)."""
 
     texture: ImageTexture
     output: str = "Color"
+    alpha_linked: bool = True
 
 
 @dataclass(frozen=True)
 class ColorAttribute:
-    """A Color Attribute node's ``Color`` or ``Alpha``: the mesh's corner colours ``name``,
-    interpolated with the hit's barycentrics."""
+    """A Color Attribute node's ``Color`` or ``Alpha`` (an Attribute node's also ``Fac``, the
+    average of the colour): the mesh's corner colours ``name``, interpolated with the hit's
+    barycentrics (0 where the mesh has no such attribute, as Cycles)."""
 
     name: str
     output: str = "Color"
@@ -188,8 +193,9 @@ PRINCIPLED_WIDTHS = {"base_color": 3, "metallic": 1, "roughness": 1, "transmissi
 #: Every shader node type (what a graph's root, and a Mix's or an Add's inputs, may be).
 SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Emission, Mix, Add)
 
-#: Every value node type (what a shader's inputs may be).
-VALUE_TYPES = (Constant, Image, ColorAttribute)
+#: Every value node type (what a shader's inputs may be; the colour and number nodes between:
+#: :mod:`rtcore.material_nodes`).
+VALUE_TYPES = (Constant, Image, ColorAttribute) + material_nodes.NODE_TYPES
 
 
 def varies(shader) -> bool:
@@ -198,11 +204,11 @@ def varies(shader) -> bool:
     stack = [shader]
     while stack:
         node = stack.pop()
-        if node is None or isinstance(node, (Constant, str)):
+        if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
         if isinstance(node, (Image, ColorAttribute)):
             return True
-        stack.extend(getattr(node, f.name) for f in fields(node))
+        stack.extend(getattr(node, f.name) for f in fields(node) if f.name not in material_nodes.SETTINGS)
     return False
 
 
@@ -338,9 +344,12 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         return np.broadcast_to(v, (ctx.n, width)).copy()
     if isinstance(node, Rows):
         return node.rows
+    if isinstance(node, material_nodes.NODE_TYPES):
+        v = material_nodes.evaluate(node, lambda source, w: value(source, ctx, w))
+        return _width(v, width)
     if isinstance(node, Image):
         uv = ctx.uv if ctx.uv is not None else np.zeros((ctx.n, 2))
-        rgba = node.texture.sample(uv)
+        rgba = node.texture.sample(uv, unassociate=node.alpha_linked)
     elif isinstance(node, ColorAttribute):
         rgba = ctx.attribute(node.name) if ctx.attribute is not None else None
         if rgba is None:
@@ -349,9 +358,19 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         raise TypeError(f"material input: unsupported node {type(node).__name__}")
     if node.output == "Alpha":
         return np.repeat(rgba[:, 3:4], width, axis=1)
-    rgb = rgba[:, :3]
-    # A colour into a scalar input: Cycles' conversion is the colour's luminance (Rec.709 weights)
-    return rgb if width == 3 else (0.2126 * rgb[:, :1] + 0.7152 * rgb[:, 1:2] + 0.0722 * rgb[:, 2:3])
+    if node.output == "Fac":
+        return np.repeat(rgba[:, :3].mean(axis=1, keepdims=True), width, axis=1)
+    return _width(rgba[:, :3], width)
+
+
+def _width(v: NDArray, width: int) -> NDArray:
+    """(N, width) of a colour (N, 3) or a number (N, 1) as Cycles converts between sockets: a colour
+    into a number is its luminance (Rec.709 weights), a number into a colour is grey."""
+    if v.shape[1] == width:
+        return v
+    if width == 3:
+        return np.repeat(v[:, :1], 3, axis=1)
+    return 0.2126 * v[:, :1] + 0.7152 * v[:, 1:2] + 0.0722 * v[:, 2:3]
 
 
 def _scalar(node, ctx: HitContext) -> NDArray:

@@ -13,7 +13,14 @@ looks up texture coordinates ``(u, v)`` with Cycles' rules:
 
 An sRGB image is interpolated as stored and converted to linear after the
 lookup (as Cycles does for 8-bit sRGB textures); linear and non-colour data are
-used as they are. Alpha is straight (not premultiplied).
+used as they are. Alpha as Cycles (``ImageManager`` associates a straight image's alpha
+when it loads it, ``kernel/svm/image.h`` ``svm_image_texture``): the texels of an image
+whose ``alpha_mode`` is ``STRAIGHT`` are premultiplied by their alpha as stored (before the
+sRGB decoding), ``PREMUL`` ones are so already; the lookup interpolates them and, when the
+node's Alpha is used (``unassociate``), divides the colour by the interpolated alpha (where
+it is neither 0 nor 1), before the sRGB decoding. So an image's Color output is
+premultiplied when its Alpha is not used. ``CHANNEL_PACKED`` and ``NONE`` keep the colour as
+stored (``NONE`` reads alpha 1).
 """
 
 from __future__ import annotations
@@ -25,6 +32,8 @@ from numpy.typing import NDArray
 
 INTERPOLATIONS = ("Linear", "Closest", "Cubic", "Smart")
 EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
+#: Blender's image alpha modes (``Image.alpha_mode``)
+ALPHA_MODES = ("STRAIGHT", "PREMUL", "CHANNEL_PACKED", "NONE")
 
 #: The colour a missing image renders in (Blender's and Cycles' magenta).
 MISSING_COLOR = (1.0, 0.0, 1.0, 1.0)
@@ -62,6 +71,8 @@ class ImageTexture:
         ``"sRGB"`` (decoded after the lookup) or anything else (used as is).
     name : str
         The image's name (for messages).
+    alpha_mode : str
+        One of :data:`ALPHA_MODES` (how Cycles associates the colour with the alpha).
     """
 
     pixels: NDArray
@@ -69,6 +80,7 @@ class ImageTexture:
     extension: str = "REPEAT"
     colorspace: str = "sRGB"
     name: str = ""
+    alpha_mode: str = "STRAIGHT"
 
     def __post_init__(self):
         pixels = np.asarray(self.pixels, dtype=np.float32)
@@ -86,9 +98,28 @@ class ImageTexture:
                              f"{', '.join(INTERPOLATIONS)}")
         if self.extension not in EXTENSIONS:
             raise ValueError(f"image {self.name!r}: extension {self.extension!r}: expected one of {', '.join(EXTENSIONS)}")
+        if self.alpha_mode not in ALPHA_MODES:
+            raise ValueError(f"image {self.name!r}: alpha mode {self.alpha_mode!r}: expected one of "
+                             f"{', '.join(ALPHA_MODES)}")
+        self._texels = None
 
-    def sample(self, uv: NDArray) -> NDArray:
-        """(N, 4) linear RGBA at texture coordinates ``uv`` (N, 2)."""
+    @property
+    def texels(self) -> NDArray:
+        """(H, W, 4) float32 what the lookups interpolate: the pixels with their alpha associated
+        as Cycles loads them (a straight image premultiplied; ``NONE``: alpha 1)."""
+        if self._texels is None:
+            texels = self.pixels
+            if self.alpha_mode == "STRAIGHT" and (texels[..., 3] != 1).any():
+                texels = np.concatenate((texels[..., :3] * texels[..., 3:], texels[..., 3:]), axis=2)
+            elif self.alpha_mode == "NONE":
+                texels = np.concatenate((texels[..., :3], np.ones_like(texels[..., 3:])), axis=2)
+            self._texels = texels
+        return self._texels
+
+    def sample(self, uv: NDArray, unassociate: bool = True) -> NDArray:
+        """(N, 4) linear RGBA at texture coordinates ``uv`` (N, 2); with ``unassociate`` (the
+        node's Alpha is used) the colour divided by the alpha, else premultiplied (Cycles' rule,
+        see the module's notes)."""
         uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
         if self.interpolation == "Closest":
             rgba = self._closest(uv)
@@ -99,6 +130,11 @@ class ImageTexture:
         if self.extension == "CLIP" and self.interpolation == "Closest":
             outside = (uv < 0).any(axis=1) | (uv > 1).any(axis=1)
             rgba = np.where(outside[:, None], 0.0, rgba)
+        if unassociate and self.alpha_mode in ("STRAIGHT", "PREMUL"):
+            alpha = rgba[:, 3:]
+            partial = (alpha != 0) & (alpha != 1)
+            rgba = np.concatenate((np.where(partial, rgba[:, :3] / np.where(partial, alpha, 1.0), rgba[:, :3]),
+                                   alpha), axis=1)
         if self.colorspace == "sRGB":
             rgba = np.concatenate((srgb_to_linear(rgba[:, :3]), rgba[:, 3:]), axis=1)
         return rgba
@@ -107,7 +143,7 @@ class ImageTexture:
         H, W, _ = self.pixels.shape
         ix = _wrap(np.floor(uv[:, 0] * W).astype(np.int64), W, self.extension)
         iy = _wrap(np.floor(uv[:, 1] * H).astype(np.int64), H, self.extension)
-        return self.pixels[iy, ix].astype(np.float64)
+        return self.texels[iy, ix].astype(np.float64)
 
     def _filtered(self, uv: NDArray, weights, taps: int) -> NDArray:
         """Separable filter over ``taps × taps`` texels starting ``taps/2 − 1`` before the one below."""
@@ -124,7 +160,7 @@ class ImageTexture:
             row = _wrap(iy, H, self.extension)
             for i in range(taps):
                 ix = x0.astype(np.int64) + first + i
-                texel = self.pixels[row, _wrap(ix, W, self.extension)].astype(np.float64)
+                texel = self.texels[row, _wrap(ix, W, self.extension)].astype(np.float64)
                 if self.extension == "CLIP":  # beyond the edge reads transparent black
                     texel = np.where((inside_y & (ix >= 0) & (ix < W))[:, None], texel, 0.0)
                 out += (wx[:, i] * wy[:, j])[:, None] * texel

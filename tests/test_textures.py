@@ -58,10 +58,34 @@ def twin(u, v, interpolation, extension):
 @pytest.mark.parametrize("extension", ["REPEAT", "EXTEND", "CLIP", "MIRROR"])
 def test_lookups_equal_the_per_point_twin(interpolation, extension):
     uv = np.random.default_rng(1).uniform(-0.7, 1.7, (300, 2))
-    texture = ImageTexture(PIXELS, interpolation, extension, "Linear")
+    # Channel-packed: the texels as stored (the alpha association is tested below)
+    texture = ImageTexture(PIXELS, interpolation, extension, "Linear", alpha_mode="CHANNEL_PACKED")
     got = texture.sample(uv)
     want = np.array([twin(u, v, interpolation, extension) for u, v in uv])
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("interpolation", ["Closest", "Linear"])
+def test_straight_alpha_is_premultiplied_as_stored_and_divided_out_after_the_lookup(interpolation):
+    # Cycles: a straight image is premultiplied when loaded (in its stored encoding); the lookup
+    # divides the colour by the interpolated alpha when the node's Alpha is used, then decodes sRGB
+    uv = np.random.default_rng(3).random((200, 2))
+    packed = ImageTexture(PIXELS * np.concatenate((PIXELS[..., 3:],) * 3 + (np.ones_like(PIXELS[..., 3:]),), axis=2),
+                          interpolation, "REPEAT", "Linear", alpha_mode="CHANNEL_PACKED").sample(uv)
+    alpha = ImageTexture(PIXELS, interpolation, "REPEAT", "Linear", alpha_mode="CHANNEL_PACKED").sample(uv)[:, 3:]
+    straight = ImageTexture(PIXELS, interpolation, "REPEAT", "sRGB")
+    np.testing.assert_allclose(straight.sample(uv, unassociate=False)[:, :3], srgb_to_linear(packed[:, :3]), atol=1e-6)
+    np.testing.assert_allclose(straight.sample(uv)[:, :3], srgb_to_linear(packed[:, :3] / alpha), atol=1e-5)
+    np.testing.assert_allclose(straight.sample(uv)[:, 3:], alpha, atol=1e-6)
+    # Closest with a straight image: the stored colour back
+    if interpolation == "Closest":
+        np.testing.assert_allclose(straight.sample(uv)[:, :3], ImageTexture(
+            PIXELS, "Closest", "REPEAT", "sRGB", alpha_mode="CHANNEL_PACKED").sample(uv)[:, :3], atol=1e-5)
+    # Premultiplied images are not multiplied again; NONE reads alpha 1
+    premul = ImageTexture(PIXELS, interpolation, "REPEAT", "Linear", alpha_mode="PREMUL").sample(uv, unassociate=False)
+    np.testing.assert_allclose(premul, ImageTexture(PIXELS, interpolation, "REPEAT", "Linear",
+                                                    alpha_mode="CHANNEL_PACKED").sample(uv), atol=1e-12)
+    np.testing.assert_allclose(ImageTexture(PIXELS, interpolation, alpha_mode="NONE").sample(uv)[:, 3], 1.0, atol=1e-12)
 
 
 def test_srgb_images_are_decoded_after_the_lookup():

@@ -36,7 +36,7 @@ CUTOUT_MAX_TEXELS = 64_000_000
 # -- the cut-out geometry (NumPy) ----------------------------------------------------------
 
 
-def cutout_mesh(vertices, faces, uvs, opaque, extension: str = "REPEAT") -> tuple[NDArray, NDArray]:
+def cutout_mesh(vertices, faces, uvs, opaque, extension: str = "REPEAT", sources: bool = False) -> tuple:
     """The parts of the triangles whose texels are opaque, as a triangle mesh.
 
     Parameters
@@ -49,6 +49,8 @@ def cutout_mesh(vertices, faces, uvs, opaque, extension: str = "REPEAT") -> tupl
         Texels (row 0 at v = 0) where the surface is opaque.
     extension : {"REPEAT", "EXTEND", "CLIP", "MIRROR"}
         How texels outside the image are found (the Image Texture's setting).
+    sources : bool
+        Also return where each new triangle lies in its source triangle.
 
     Returns
     -------
@@ -56,6 +58,9 @@ def cutout_mesh(vertices, faces, uvs, opaque, extension: str = "REPEAT") -> tupl
         One quad per run of opaque texels along a row inside a triangle
         (a texel belongs to the triangle its centre lies in); None when the
         triangles' UV boxes hold more than :data:`CUTOUT_MAX_TEXELS` texels.
+        With ``sources``, also ``source`` (2R,) each new triangle's source triangle and
+        ``bary`` (2R, 3, 3) its corners' barycentrics there (for :func:`.alpha_clip.interpolate`:
+        the corner normals, UVs and colours of the pieces).
     """
     V = np.asarray(vertices, dtype=np.float64)
     F = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
@@ -80,20 +85,26 @@ def cutout_mesh(vertices, faces, uvs, opaque, extension: str = "REPEAT") -> tupl
         stop = max(stop, start + 1)
         quads.append(_block_quads(V, F, T, lo, hi, counts, opaque, extension, start, min(stop, len(F))))
         start = stop
-    corners = np.concatenate(quads) if quads else np.zeros((0, 4, 3))
+    corners = np.concatenate([q[0] for q in quads]) if quads else np.zeros((0, 4, 3))
     n = len(corners)
     base = 4 * np.arange(n)[:, None]
     tris = np.concatenate((base + (0, 1, 2), base + (0, 2, 3)), axis=1).reshape(-1, 3)
-    return corners.reshape(-1, 3), tris
+    if not sources:
+        return corners.reshape(-1, 3), tris
+    # Each quad's two triangles in its source triangle: corners (0, 1, 2) and (0, 2, 3)
+    source = np.repeat(np.concatenate([q[1] for q in quads]) if quads else np.zeros(0, np.int64), 2)
+    bary = (np.concatenate([q[2] for q in quads]) if quads else np.zeros((0, 4, 3)))[:, [0, 1, 2, 0, 2, 3]]
+    return corners.reshape(-1, 3), tris, source, bary.reshape(-1, 3, 3)
 
 
-def _block_quads(V, F, T, lo, hi, counts, opaque, extension, start, stop) -> NDArray:
-    """``(R, 4, 3)`` corners of the opaque runs of triangles ``start:stop``."""
+def _block_quads(V, F, T, lo, hi, counts, opaque, extension, start, stop) -> tuple:
+    """``(R, 4, 3)`` corners of the opaque runs of triangles ``start:stop``, each run's
+    triangle (R,) and its corners' barycentrics there (R, 4, 3)."""
     tri, row, col = _texels_inside(T, lo, hi, np.arange(start, stop))
     keep = _lookup(opaque, row, col, extension)
     tri, row, col = tri[keep], row[keep], col[keep]
     if not len(tri):
-        return np.zeros((0, 4, 3))
+        return np.zeros((0, 4, 3)), np.zeros(0, np.int64), np.zeros((0, 4, 3))
     # Runs along a row: a new run wherever the triangle, the row or the column sequence breaks
     first = np.ones(len(tri), dtype=bool)
     first[1:] = (tri[1:] != tri[:-1]) | (row[1:] != row[:-1]) | (col[1:] != col[:-1] + 1)
@@ -103,7 +114,8 @@ def _block_quads(V, F, T, lo, hi, counts, opaque, extension, start, stop) -> NDA
     # Each run's quad in texel units, mapped by its triangle's UV -> position map
     u = np.stack((c0, c1, c1, c0), axis=1).astype(np.float64)
     v = np.stack((r, r, r + 1, r + 1), axis=1).astype(np.float64)
-    return _to_positions(V, F, T, t, u, v)
+    positions, a, b = _to_positions(V, F, T, t, u, v)
+    return positions, t, np.stack((1.0 - a - b, a, b), axis=-1)
 
 
 def _texels_inside(T, lo, hi, tris) -> tuple[NDArray, NDArray, NDArray]:
@@ -188,8 +200,9 @@ def bilinear_upsample(values: NDArray, scale: int, extension: str = "REPEAT") ->
     return ((1 - fy) * ((1 - fx) * at(0, 0) + fx * at(0, 1)) + fy * ((1 - fx) * at(1, 0) + fx * at(1, 1))).astype(values.dtype)
 
 
-def _to_positions(V, F, T, t, u, v) -> NDArray:
-    """``(R, 4, 3)`` positions of the texel-space points ``(u, v)`` (R, 4) on triangles ``t``."""
+def _to_positions(V, F, T, t, u, v) -> tuple[NDArray, NDArray, NDArray]:
+    """``(R, 4, 3)`` positions of the texel-space points ``(u, v)`` (R, 4) on triangles ``t``, and
+    their barycentrics ``a``, ``b`` (R, 4) along the triangles' second and third corners."""
     P0, P1, P2 = V[F[t, 0]], V[F[t, 1]], V[F[t, 2]]
     T0, T1, T2 = T[t, 0], T[t, 1], T[t, 2]
     # Solve (u, v) = T0 + a (T1 − T0) + b (T2 − T0) for (a, b)
@@ -198,7 +211,7 @@ def _to_positions(V, F, T, t, u, v) -> NDArray:
     du, dv = u - T0[:, :1], v - T0[:, 1:]
     a = (du * e2[:, 1:] - dv * e2[:, :1]) / det[:, None]
     b = (dv * e1[:, :1] - du * e1[:, 1:]) / det[:, None]
-    return P0[:, None] + a[..., None] * (P1 - P0)[:, None] + b[..., None] * (P2 - P0)[:, None]
+    return P0[:, None] + a[..., None] * (P1 - P0)[:, None] + b[..., None] * (P2 - P0)[:, None], a, b
 
 
 # -- the vertex-alpha cut-out (NumPy) -----------------------------------------------------------

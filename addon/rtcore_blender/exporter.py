@@ -141,7 +141,7 @@ class Exporter:
 
     def geometry_key(self, obj):
         data = obj.data
-        primitive, quadric = primitive_settings(obj)
+        primitive, quadric = traced_primitive(obj, self.materials)
         if obj.type == "MESH":
             # Evaluated meshes are shared by linked duplicates and geometry-nodes instances
             return ("mesh", data.as_pointer(), data.name, len(data.vertices), len(data.polygons), primitive, quadric)
@@ -171,7 +171,7 @@ class Exporter:
         """``(kind, shape)``, or ``(reason, None)`` when the object has no faces;
         ``notes`` receives what of the mesh's optional data was left out.
         With an alpha ``mask`` (and no primitive forced), the opaque part of the mesh."""
-        primitive, quadric = primitive_settings(obj)
+        primitive, quadric = traced_primitive(obj, self.materials)
         csg = boolean_shape(obj, self.depsgraph, self.report)
         if csg is not None:
             self.cache.built += 1
@@ -304,6 +304,17 @@ class Exporter:
             return None
         self.scene.materials.setdefault(found.name, found.graph)
         return found.name
+
+
+def traced_primitive(obj, materials: Materials) -> tuple:
+    """``(primitive, quadric)`` the object is traced as: its panel's setting, except that Auto
+    keeps the mesh when the material reads the mesh at the hits (a texture through the UV map, a
+    colour attribute): a recognised sphere, box or rectangle has no UVs or corner colours."""
+    primitive, quadric = primitive_settings(obj)
+    material = first_material(obj)
+    if primitive == "AUTO" and material is not None and rtcore.materials.varies(materials.read(material).graph):
+        return "MESH", quadric
+    return primitive, quadric
 
 
 def owners(inst) -> list[str]:

@@ -14,6 +14,7 @@ import hashlib
 import numpy as np
 
 from . import cutout, recognize
+from .alpha_clip import interpolate
 from .core import rtcore
 from .errors import ExportSkip
 from .material import VertexAlphaMask
@@ -130,15 +131,20 @@ def cutout_shape(arrays, mask, notes: list[str], cache):
         notes.append(f"alpha mask of {mask.material} needs UVs: traced opaque")
         return None
     opaque = mask.opaque()
-    found = cutout.cutout_mesh(arrays["vertices"], arrays["faces"], arrays["uvs"], opaque, mask.extension)
+    found = cutout.cutout_mesh(arrays["vertices"], arrays["faces"], arrays["uvs"], opaque, mask.extension, True)
     if found is None:
         notes.append(f"alpha mask of {mask.material}: too many texels under the faces: traced opaque")
         return None
-    vertices, faces = found
+    vertices, faces, source, bary = found
     cache.built += 1
     if not len(faces):
         return f"its alpha ({mask.image.name}) is below {mask.threshold:g} everywhere: fully transparent", None
     exact = "" if mask.interpolation == "Closest" else f" ({mask.interpolation} {cutout.INTERPOLATED_EDGES})"
     notes.append(f"alpha cut-out: {len(faces) // 2} runs of {mask.image.name} texels with opacity >= "
                  f"{mask.threshold:g}{exact}")
-    return "mesh", rtcore.Mesh(vertices, faces)
+    # The pieces keep their triangles' corner normals, UVs and colours (what the material reads)
+    pieces = {"vertices": vertices, "faces": faces, "default_color": arrays.get("default_color")}
+    for key in ("normals", "uvs"):
+        pieces[key] = None if arrays.get(key) is None else interpolate(arrays[key], source, bary)
+    pieces["colors"] = {k: interpolate(v, source, bary) for k, v in (arrays.get("colors") or {}).items()}
+    return "mesh", mesh_shape(pieces)

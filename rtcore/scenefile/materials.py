@@ -11,8 +11,11 @@ A material is its graph (:mod:`rtcore.materials`) written as nested objects::
     "images": [{"name": "mask.png", "pixels": {"npz": "image0.pixels"}, "interpolation": "Closest", ...}]
 
 A shader's inputs are numbers, colours ([3] or [4]), an image of the ``images``
-table (its ``Color`` or ``Alpha``) or a colour attribute of the mesh (by name);
-``null`` is no closure. Inputs left out take the node's defaults. Version 1's
+table (its ``Color`` or ``Alpha``; ``"alpha_linked": false`` when the node's Alpha is
+unused, so its Color is premultiplied), a colour attribute of the mesh (by name), or a
+colour or number node (:mod:`rtcore.material_nodes`: ``{"value_node": "mix_color", "blend":
+"MULTIPLY", "factor": 1.0, "a": ..., "b": ...}``, its settings as they are, its inputs as
+inputs); ``null`` is no closure. Inputs left out take the node's defaults. Version 1's
 plain materials (``{"base_color": [...], "metallic": ...}``, no ``node``) load as
 a Principled of constants.
 """
@@ -23,8 +26,9 @@ import dataclasses
 
 import numpy as np
 
+from .. import material_nodes as nodes
 from .. import materials as graphs
-from ..textures import EXTENSIONS, INTERPOLATIONS, ImageTexture
+from ..textures import ALPHA_MODES, EXTENSIONS, INTERPOLATIONS, ImageTexture
 from .arrays import read_array
 from ..limits import POSITIVE_INPUTS
 from .checker import Node
@@ -44,7 +48,14 @@ STRING_FIELDS = ("distribution",)
 #: Fields of a version 1 plain material.
 PLAIN_FIELDS = ("base_color", "metallic", "roughness", "transmission", "ior", "emission", "emission_strength")
 
-OUTPUTS = ("Color", "Alpha")
+OUTPUTS = ("Color", "Alpha", "Fac")
+
+#: Scene-file name -> colour or number node class (:mod:`rtcore.material_nodes`).
+VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math": nodes.Math,
+               "invert": nodes.Invert, "gamma": nodes.Gamma, "bright_contrast": nodes.BrightContrast,
+               "to_bw": nodes.ToBW, "separate": nodes.Separate, "combine": nodes.Combine, "clamp": nodes.Clamp,
+               "map_range": nodes.MapRange, "color_ramp": nodes.ColorRamp}
+VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
 # -- loading --------------------------------------------------------------------------------
@@ -54,7 +65,7 @@ def load_images(node: Node, arrays) -> list[ImageTexture]:
     """The ``images`` table: pixels (H, W, 4) inline or in the .npz, and how they are read."""
     images = []
     for entry in node.list():
-        f = entry.fields(("pixels",), ("name", "interpolation", "extension", "colorspace"))
+        f = entry.fields(("pixels",), ("name", "interpolation", "extension", "colorspace", "alpha_mode"))
         pixels = read_array(f["pixels"], arrays, "float", ((None, None, 4),))
         if 0 in pixels.shape:
             f["pixels"].fail(f"expected at least one pixel, got shape {pixels.shape}")
@@ -63,7 +74,8 @@ def load_images(node: Node, arrays) -> list[ImageTexture]:
             f["interpolation"].string(INTERPOLATIONS) if "interpolation" in f else "Linear",
             f["extension"].string(EXTENSIONS) if "extension" in f else "REPEAT",
             f["colorspace"].string() if "colorspace" in f else "sRGB",
-            f["name"].string() if "name" in f else ""))
+            f["name"].string() if "name" in f else "",
+            f["alpha_mode"].string(ALPHA_MODES) if "alpha_mode" in f else "STRAIGHT"))
     return images
 
 
@@ -118,14 +130,42 @@ def _value(node: Node, images: list, positive: bool = False):
         return graphs.Constant(tuple(node.vector(len(v)).tolist()))
     if not isinstance(v, dict):
         return graphs.Constant(node.number(positive=positive))
+    if "value_node" in v:
+        return _value_node(node, images)
     if "image" in v:
-        f = node.fields(("image",), ("output",))
+        f = node.fields(("image",), ("output", "alpha_linked"))
         k = f["image"].integer(minimum=0)
         if k >= len(images):
             f["image"].fail(f"unknown image {k} (the images table has {len(images)})")
-        return graphs.Image(images[k], f["output"].string(OUTPUTS) if "output" in f else "Color")
+        return graphs.Image(images[k], f["output"].string(OUTPUTS) if "output" in f else "Color",
+                            f["alpha_linked"].boolean() if "alpha_linked" in f else True)
     f = node.fields(("attribute",), ("output",))
     return graphs.ColorAttribute(f["attribute"].string(), f["output"].string(OUTPUTS) if "output" in f else "Color")
+
+
+def _value_node(node: Node, images: list):
+    """A colour or number node: ``{"value_node": name, settings..., inputs...}``."""
+    cls = VALUE_NODES[node.child("value_node", node.value["value_node"]).string(tuple(VALUE_NODES))]
+    fds = dataclasses.fields(cls)
+    required = [fd.name for fd in fds if fd.default is dataclasses.MISSING]
+    f = node.fields(["value_node"] + required, [fd.name for fd in fds if fd.name not in required])
+    args = {}
+    for name, value in f.items():
+        if name == "value_node":
+            continue
+        if name not in nodes.SETTINGS:
+            args[name] = _value(value, images)
+        elif name == "positions":
+            args[name] = tuple(float(x.number()) for x in value.list())
+        elif name == "colors":
+            args[name] = tuple(tuple(x.vector(4).tolist()) for x in value.list())
+        elif isinstance(value.value, bool):
+            args[name] = value.boolean()
+        elif isinstance(value.value, int):
+            args[name] = value.integer()
+        else:
+            args[name] = value.string()
+    return cls(**args)
 
 
 # -- saving ---------------------------------------------------------------------------------
@@ -163,6 +203,13 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
         return np.asarray(v, dtype=np.float64).tolist() if isinstance(v, (tuple, list, np.ndarray)) else float(v)
     if isinstance(node, graphs.ColorAttribute):
         return {"attribute": node.name, "output": node.output}
+    if type(node) in VALUE_NODE_NAMES:
+        entry = {"value_node": VALUE_NODE_NAMES[type(node)]}
+        for fd in dataclasses.fields(node):
+            v = getattr(node, fd.name)
+            entry[fd.name] = (json_setting(v) if fd.name in nodes.SETTINGS
+                              else _value_entry(v, images, index, arrays))
+        return entry
     if isinstance(node, graphs.Image):
         texture = node.texture
         if id(texture) not in index:
@@ -170,6 +217,17 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
             key = f"image{k}.pixels"
             arrays[key] = np.asarray(texture.pixels, dtype=np.float32)
             images.append({"name": texture.name, "pixels": {"npz": key}, "interpolation": texture.interpolation,
-                           "extension": texture.extension, "colorspace": texture.colorspace})
-        return {"image": index[id(texture)], "output": node.output}
+                           "extension": texture.extension, "colorspace": texture.colorspace,
+                           "alpha_mode": texture.alpha_mode})
+        entry = {"image": index[id(texture)], "output": node.output}
+        if not node.alpha_linked:
+            entry["alpha_linked"] = False
+        return entry
     raise TypeError(f"material input: {type(node).__name__} is not a value node")
+
+
+def json_setting(v):
+    """A node's setting as JSON: a name, a flag, a number, or (nested) tuples as lists."""
+    if isinstance(v, tuple):
+        return [json_setting(x) for x in v]
+    return v

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from ..core import rtcore
 from .images import image_texture
+from .value_nodes import by_identifier, own_value, value_node
 from .nodes import SHADER_SOCKETS, VOLUME_NODES, input_link, skipped_source
 
 #: Inputs the Whitted model shades with: a link rtcore cannot follow into one of them is noted (the
@@ -100,30 +101,75 @@ class GraphNodes:
                               "makes no closure of it (black, opaque), and so does rtcore")
 
     def value(self, node, socket, field: str):
-        """A graph input for ``socket``: constant, image, colour attribute (else its own value)."""
+        """A graph input for ``socket``: constant, image, colour attribute, the colour and number
+        nodes between (:mod:`rtcore.material_nodes`, through node groups), else its own value."""
         m = rtcore.materials
-        own = socket.default_value
-        own = tuple(own[:3]) if hasattr(own, "__len__") else float(own)
-        link = input_link(node, list(node.inputs).index(socket))
-        while link is not None and link.from_node.type == "REROUTE":
-            link = input_link(link.from_node, 0)
+        index = list(node.inputs).index(socket)
+        found = self.source(node, index, (), field)
+        return m.Constant(own_value(socket)) if found is None else found
+
+    def source(self, node, index, groups: tuple, field: str, depth: int = 0):
+        """The graph value feeding input ``index`` of ``node`` (None: the socket's own value);
+        ``groups`` are the group nodes the walk is inside (innermost last)."""
+        link = input_link(node, index)
         if link is None:
-            skipped = skipped_source(node, list(node.inputs).index(socket))
+            skipped = skipped_source(node, index)
             if skipped is not None and field in SHADED_FIELDS:
-                self.notes.append(f"input {socket.name} is driven by {skipped.name} ({skipped.bl_idname}), a node "
-                                  "only EEVEE evaluates: its own value used, as Cycles")
-            return m.Constant(own)
-        source = link.from_node
-        output = "Alpha" if link.from_socket.name == "Alpha" else "Color"
-        if source.type == "TEX_IMAGE":
+                self.notes.append(f"input {node.inputs[index].name} is driven by {skipped.name} "
+                                  f"({skipped.bl_idname}), a node only EEVEE evaluates: its own value used, as Cycles")
+            return None
+        if depth > 64:
+            self.notes.append(f"input {node.inputs[index].name}: nodes deeper than 64: its own value used")
+            return None
+        return self.output_value(link.from_node, link.from_socket, groups, field, depth + 1)
+
+    def output_value(self, source, output, groups: tuple, field: str, depth: int):
+        """The graph value of output socket ``output`` of node ``source`` (None: not followed)."""
+        m = rtcore.materials
+        kind = source.type
+        if kind == "REROUTE":
+            return self.source(source, 0, groups, field, depth)
+        if kind == "GROUP":
+            inner = next((n for n in getattr(source.node_tree, "nodes", ()) if n.type == "GROUP_OUTPUT"
+                          and getattr(n, "is_active_output", True)), None)
+            at = by_identifier(inner, output.identifier) if inner is not None else None
+            if at is None:
+                return None
+            found = self.source(inner, at, groups + (source,), field, depth)
+            return m.Constant(own_value(inner.inputs[at])) if found is None else found
+        if kind == "GROUP_INPUT":
+            if not groups:
+                return None
+            outer = groups[-1]
+            at = by_identifier(outer, output.identifier)
+            if at is None:
+                return None
+            found = self.source(outer, at, groups[:-1], field, depth)
+            return m.Constant(own_value(outer.inputs[at])) if found is None else found
+        if kind == "TEX_IMAGE":
             if input_link(source, "Vector") is not None:
                 self.notes.append(f"{source.name}: its Vector input is ignored (UV map used)")
-            return m.Image(self.texture(source), output)
-        if source.type == "VERTEX_COLOR":
-            return m.ColorAttribute(source.layer_name, output)
-        if field in SHADED_FIELDS:
-            self.notes.append(f"input {socket.name} is driven by {source.name}: its own value used")
-        return m.Constant(own)
+            alpha = source.outputs.get("Alpha")
+            used = alpha is not None and any(not getattr(k, "is_muted", False) for k in alpha.links)
+            return m.Image(self.texture(source), "Alpha" if output.name == "Alpha" else "Color", used)
+        if kind == "VERTEX_COLOR":
+            return m.ColorAttribute(source.layer_name, "Alpha" if output.name == "Alpha" else "Color")
+        if kind == "ATTRIBUTE" and getattr(source, "attribute_type", "GEOMETRY") == "GEOMETRY":
+            name = {"Alpha": "Alpha", "Fac": "Fac"}.get(output.name, "Color")
+            return m.ColorAttribute(source.attribute_name, name)
+        if kind in ("RGB", "VALUE"):
+            return m.Constant(own_value(output))
+        read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731
+        found = value_node(source, output, read)
+        if found is None and field in SHADED_FIELDS:
+            self.notes.append(f"input driven by {source.name} ({source.bl_idname}): not evaluated, its own value used")
+        return found
+
+    def input(self, node, at, groups: tuple, field: str, depth: int):
+        """The graph value of ``node``'s input ``at`` (an index or an identifier): linked or its own."""
+        index = by_identifier(node, at) if isinstance(at, str) else at
+        found = self.source(node, index, groups, field, depth)
+        return rtcore.materials.Constant(own_value(node.inputs[index])) if found is None else found
 
     def texture(self, node):
         """The node's image as an :class:`rtcore.textures.ImageTexture` (magenta when missing), read once."""

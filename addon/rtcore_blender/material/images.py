@@ -66,7 +66,18 @@ def image_texture(image, node, notes: list[str]):
         space = "sRGB"
     pixels = pixels_of(image)
     interpolation = node.interpolation if node.interpolation in textures.INTERPOLATIONS else "Linear"
-    return textures.ImageTexture(pixels, interpolation, node.extension, space, name)
+    return textures.ImageTexture(pixels, interpolation, node.extension, space, name, alpha_mode(image))
+
+
+def alpha_mode(image) -> str:
+    """How Cycles associates the image's colour with its alpha (:mod:`rtcore.textures`): a float
+    buffer is premultiplied as Blender holds it, non-colour data is never associated."""
+    if image.colorspace_settings.name == "Non-Color":
+        return "CHANNEL_PACKED"
+    if image.is_float:
+        return "PREMUL" if image.alpha_mode != "NONE" else "NONE"
+    mode = getattr(image, "alpha_mode", "STRAIGHT")
+    return mode if mode in rtcore.textures.ALPHA_MODES else "STRAIGHT"
 
 
 def colour_value(pixels: NDArray, channel: str, linear: bool) -> NDArray:

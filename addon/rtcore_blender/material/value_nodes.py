@@ -1,0 +1,99 @@
+"""Blender's colour and number nodes as rtcore's (:mod:`rtcore.material_nodes`).
+
+:func:`value_node` makes the graph value of one node's output from its settings and its
+inputs (``read(index or identifier)`` gives each input's graph value, linked or its own);
+None for a node rtcore does not evaluate (the input it feeds keeps its own value, noted by
+the caller). Socket names and identifiers of Blender 4.2 to 5.x.
+"""
+
+from __future__ import annotations
+
+from ..core import rtcore
+
+_SEPARATE_CHANNELS = {"Red": 0, "Green": 1, "Blue": 2, "R": 0, "G": 1, "B": 2, "X": 0, "Y": 1, "Z": 2}
+
+
+def by_identifier(node, identifier: str):
+    """The index of ``node``'s input whose identifier (else name) is ``identifier``, or None."""
+    for i, socket in enumerate(node.inputs):
+        if socket.identifier == identifier:
+            return i
+    for i, socket in enumerate(node.inputs):
+        if socket.name == identifier:
+            return i
+    return None
+
+
+def own_value(socket):
+    """A socket's own value: a number, or a colour or vector cut to 3."""
+    own = getattr(socket, "default_value", 0.0)
+    return tuple(own[:3]) if hasattr(own, "__len__") else float(own)
+
+
+def value_node(node, output, read):
+    """The :mod:`rtcore.material_nodes` node of ``node``'s ``output``, or None."""
+    n = rtcore.material_nodes
+    kind = node.type
+    if kind == "MIX":
+        return _mix(node, read)
+    if kind == "MIX_RGB":
+        if node.blend_type not in n.BLENDS:
+            return None
+        return n.MixColor(node.blend_type, read(0), read(1), read(2), True, bool(node.use_clamp))
+    if kind == "MATH":
+        if node.operation not in n.MATH:
+            return None
+        return n.Math(node.operation, read(0), read(1), read(2), bool(node.use_clamp))
+    if kind == "INVERT":
+        return n.Invert(read(0), read(1))
+    if kind == "GAMMA":
+        return n.Gamma(read(0), read(1))
+    if kind == "BRIGHTCONTRAST":
+        return n.BrightContrast(read(0), read(1), read(2))
+    if kind == "RGBTOBW":
+        return n.ToBW(read(0))
+    if kind in ("SEPARATE_COLOR", "SEPRGB", "SEPXYZ"):
+        if getattr(node, "mode", "RGB") != "RGB" or output.name not in _SEPARATE_CHANNELS:
+            return None
+        return n.Separate(read(0), _SEPARATE_CHANNELS[output.name])
+    if kind in ("COMBINE_COLOR", "COMBRGB", "COMBXYZ"):
+        if getattr(node, "mode", "RGB") != "RGB":
+            return None
+        return n.Combine(read(0), read(1), read(2))
+    if kind == "CLAMP":
+        return n.Clamp(read(0), read(1), read(2), getattr(node, "clamp_type", "MINMAX"))
+    if kind == "MAP_RANGE":
+        if getattr(node, "data_type", "FLOAT") != "FLOAT" or node.interpolation_type != "LINEAR":
+            return None
+        return n.MapRange(read(0), read(1), read(2), read(3), read(4), bool(node.clamp))
+    if kind == "VALTORGB":
+        return _ramp(node, output, read)
+    return None
+
+
+def _mix(node, read):
+    """The Mix node (colour, float or vector with a uniform factor)."""
+    n = rtcore.material_nodes
+    data = node.data_type
+    clamp = bool(getattr(node, "clamp_factor", True))
+    if data == "RGBA":
+        if node.blend_type not in n.BLENDS:
+            return None
+        return n.MixColor(node.blend_type, read("Factor_Float"), read("A_Color"), read("B_Color"), clamp,
+                          bool(getattr(node, "clamp_result", False)))
+    if data == "FLOAT":
+        return n.MixFloat(read("Factor_Float"), read("A_Float"), read("B_Float"), clamp, 1)
+    if data == "VECTOR" and getattr(node, "factor_mode", "UNIFORM") == "UNIFORM":
+        return n.MixFloat(read("Factor_Float"), read("A_Vector"), read("B_Vector"), clamp, 3)
+    return None
+
+
+def _ramp(node, output, read):
+    """A Color Ramp (RGB colour mode; B-spline and cardinal ramps are not evaluated)."""
+    ramp = node.color_ramp
+    if ramp.color_mode != "RGB" or ramp.interpolation not in ("LINEAR", "CONSTANT", "EASE"):
+        return None
+    stops = sorted(ramp.elements, key=lambda e: e.position)
+    return rtcore.material_nodes.ColorRamp(read(0), tuple(float(e.position) for e in stops),
+                                           tuple(tuple(float(c) for c in e.color) for e in stops),
+                                           ramp.interpolation, "Alpha" if output.name == "Alpha" else "Color")

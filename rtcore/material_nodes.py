@@ -1,0 +1,297 @@
+"""The colour and number nodes between a texture and a shader's input, as Cycles' SVM evaluates them.
+
+A shader input (:mod:`rtcore.materials`) may be the result of a small graph of value nodes:
+a Mix (Blender's Mix node and the legacy MixRGB, every blend of Cycles' ``svm_mix`` except
+the four HSV ones: ``kernel/svm/color_util.h``), Math (``kernel/svm/math_util.h``), Invert,
+Gamma, Bright/Contrast, RGB to BW, Separate and Combine RGB, Clamp, Map Range (linear) and
+Color Ramp. Each node gives its natural width (a colour (N, 3) or a number (N, 1)); the
+reader of an input converts as Cycles does (a colour into a number: its luminance; a number
+into a colour: grey). :func:`evaluate` is the one place they are computed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: The blends of Cycles' ``svm_mix`` rtcore computes (Blender's ``blend_type`` names)
+BLENDS = ("MIX", "ADD", "MULTIPLY", "SUBTRACT", "SCREEN", "DIVIDE", "DIFFERENCE", "EXCLUSION", "DARKEN",
+          "LIGHTEN", "OVERLAY", "DODGE", "BURN", "SOFT_LIGHT", "LINEAR_LIGHT")
+
+
+@dataclass(frozen=True)
+class MixColor:
+    """Mix (colour) of ``a`` and ``b`` by ``factor``: ``blend`` one of :data:`BLENDS`; the
+    factor clamped to [0, 1] with ``clamp_factor``, the result with ``clamp_result``."""
+
+    blend: str
+    factor: object
+    a: object
+    b: object
+    clamp_factor: bool = True
+    clamp_result: bool = False
+
+
+@dataclass(frozen=True)
+class MixFloat:
+    """Mix (float or vector): ``a + factor (b − a)``, of width ``width`` (1 or 3)."""
+
+    factor: object
+    a: object
+    b: object
+    clamp_factor: bool = True
+    width: int = 1
+
+
+#: The Math node's operations rtcore computes, with their number of inputs
+MATH = {"ADD": 2, "SUBTRACT": 2, "MULTIPLY": 2, "DIVIDE": 2, "MULTIPLY_ADD": 3, "POWER": 2, "MINIMUM": 2,
+        "MAXIMUM": 2, "ABSOLUTE": 1, "SQRT": 1, "INVERSE_SQRT": 1, "LESS_THAN": 2, "GREATER_THAN": 2,
+        "ROUND": 1, "FLOOR": 1, "CEIL": 1, "FRACT": 1, "TRUNC": 1, "MODULO": 2, "FLOORED_MODULO": 2,
+        "SINE": 1, "COSINE": 1, "SIGN": 1, "EXPONENT": 1, "LOGARITHM": 2, "SNAP": 2}
+
+
+@dataclass(frozen=True)
+class Math:
+    """Math node: ``operation`` (:data:`MATH`) of ``a``, ``b``, ``c``; ``clamp``: to [0, 1]."""
+
+    operation: str
+    a: object
+    b: object
+    c: object
+    clamp: bool = False
+
+
+@dataclass(frozen=True)
+class Invert:
+    factor: object
+    color: object
+
+
+@dataclass(frozen=True)
+class Gamma:
+    color: object
+    gamma: object
+
+
+@dataclass(frozen=True)
+class BrightContrast:
+    color: object
+    bright: object
+    contrast: object
+
+
+@dataclass(frozen=True)
+class ToBW:
+    """RGB to BW: the colour's luminance."""
+
+    color: object
+
+
+@dataclass(frozen=True)
+class Separate:
+    """Separate RGB (or Color in RGB mode): channel ``channel`` (0, 1, 2) of the colour."""
+
+    color: object
+    channel: int
+
+
+@dataclass(frozen=True)
+class Combine:
+    """Combine RGB (or Color in RGB mode; Combine XYZ): a colour of three numbers."""
+
+    r: object
+    g: object
+    b: object
+
+
+@dataclass(frozen=True)
+class Clamp:
+    """Clamp: ``MINMAX`` (``min(max(v, lo), hi)``) or ``RANGE`` (the bounds in either order)."""
+
+    value: object
+    lo: object
+    hi: object
+    kind: str = "MINMAX"
+
+
+@dataclass(frozen=True)
+class MapRange:
+    """Map Range (float, linear): ``value`` from [from_lo, from_hi] to [to_lo, to_hi]."""
+
+    value: object
+    from_lo: object
+    from_hi: object
+    to_lo: object
+    to_hi: object
+    clamp: bool = True
+
+
+@dataclass(frozen=True)
+class ColorRamp:
+    """Color Ramp: ``positions`` (K,) and ``colors`` (K, 4) of its stops, ``interpolation``
+    ``LINEAR``, ``CONSTANT`` or ``EASE``; ``output`` ``Color`` or ``Alpha``."""
+
+    factor: object
+    positions: tuple
+    colors: tuple
+    interpolation: str = "LINEAR"
+    output: str = "Color"
+
+
+#: Every value node type of this module.
+NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Separate, Combine, Clamp, MapRange,
+              ColorRamp)
+
+#: Their fields that are settings, not inputs.
+SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
+            "positions", "colors", "interpolation", "output")
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+
+def evaluate(node, read) -> NDArray:
+    """(N, 3) or (N, 1) the node's value at the hits; ``read(input, width)`` gives an input's
+    (N, width) value (:func:`rtcore.materials.value`)."""
+    if isinstance(node, MixColor):
+        t = read(node.factor, 1)
+        t = np.clip(t, 0.0, 1.0) if node.clamp_factor else t
+        out = mix(node.blend, t, read(node.a, 3), read(node.b, 3))
+        return np.clip(out, 0.0, 1.0) if node.clamp_result else out
+    if isinstance(node, MixFloat):
+        t = read(node.factor, 1)
+        t = np.clip(t, 0.0, 1.0) if node.clamp_factor else t
+        a = read(node.a, node.width)
+        return a + t * (read(node.b, node.width) - a)
+    if isinstance(node, Math):
+        out = math(node.operation, read(node.a, 1), read(node.b, 1), read(node.c, 1))
+        return np.clip(out, 0.0, 1.0) if node.clamp else out
+    if isinstance(node, Invert):
+        color = read(node.color, 3)
+        return color + read(node.factor, 1) * (1.0 - 2.0 * color)
+    if isinstance(node, Gamma):
+        # Cycles' svm_node_gamma: only positive channels are raised
+        color, gamma = read(node.color, 3), read(node.gamma, 1)
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            return np.where(color > 0, np.power(np.maximum(color, 1e-300), gamma), color)
+    if isinstance(node, BrightContrast):
+        contrast = read(node.contrast, 1)
+        return np.maximum((1.0 + contrast) * read(node.color, 3) + read(node.bright, 1) - 0.5 * contrast, 0.0)
+    if isinstance(node, ToBW):
+        return read(node.color, 3) @ LUMINANCE[:, None]
+    if isinstance(node, Separate):
+        return read(node.color, 3)[:, node.channel:node.channel + 1]
+    if isinstance(node, Combine):
+        return np.concatenate((read(node.r, 1), read(node.g, 1), read(node.b, 1)), axis=1)
+    if isinstance(node, Clamp):
+        lo, hi = read(node.lo, 1), read(node.hi, 1)
+        if node.kind == "RANGE":
+            lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+        return np.minimum(np.maximum(read(node.value, 1), lo), hi)
+    if isinstance(node, MapRange):
+        return _map_range(node, read)
+    if isinstance(node, ColorRamp):
+        return _ramp(node, read(node.factor, 1)[:, 0])
+    raise TypeError(f"material input: unsupported node {type(node).__name__}")
+
+
+def mix(blend: str, t: NDArray, c1: NDArray, c2: NDArray) -> NDArray:
+    """Cycles' ``svm_mix`` of colours ``c1``, ``c2`` (N, 3) by ``t`` (N, 1)."""
+    tm = 1.0 - t
+    if blend == "MIX":
+        return c1 + t * (c2 - c1)
+    if blend in ("ADD", "MULTIPLY", "SUBTRACT", "DIFFERENCE", "DARKEN", "LIGHTEN", "EXCLUSION"):
+        target = {"ADD": lambda: c1 + c2, "MULTIPLY": lambda: c1 * c2, "SUBTRACT": lambda: c1 - c2,
+                  "DIFFERENCE": lambda: np.abs(c1 - c2), "DARKEN": lambda: np.minimum(c1, c2),
+                  "LIGHTEN": lambda: np.maximum(c1, c2), "EXCLUSION": lambda: c1 + c2 - 2.0 * c1 * c2}[blend]()
+        out = c1 + t * (target - c1)
+        return np.maximum(out, 0.0) if blend == "EXCLUSION" else out
+    if blend == "SCREEN":
+        return 1.0 - (tm + t * (1.0 - c2)) * (1.0 - c1)
+    if blend == "OVERLAY":
+        return np.where(c1 < 0.5, c1 * (tm + 2.0 * t * c2), 1.0 - (tm + 2.0 * t * (1.0 - c2)) * (1.0 - c1))
+    if blend == "DIVIDE":
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(c2 != 0, tm * c1 + t * c1 / np.where(c2 != 0, c2, 1.0), c1)
+    if blend == "DODGE":
+        below = 1.0 - t * c2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dodged = np.where(below <= 0, 1.0, np.minimum(c1 / np.where(below > 0, below, 1.0), 1.0))
+        return np.where(c1 != 0, dodged, c1)
+    if blend == "BURN":
+        below = tm + t * c2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            burnt = np.clip(1.0 - (1.0 - c1) / np.where(below > 0, below, 1.0), 0.0, 1.0)
+        return np.where(below <= 0, 0.0, burnt)
+    if blend == "SOFT_LIGHT":
+        screen = 1.0 - (1.0 - c2) * (1.0 - c1)
+        return tm * c1 + t * ((1.0 - c1) * c2 * c1 + c1 * screen)
+    if blend == "LINEAR_LIGHT":
+        return c1 + t * (2.0 * c2 - 1.0)
+    raise ValueError(f"Mix: blend {blend!r} is not computed (expected one of {', '.join(BLENDS)})")
+
+
+def math(op: str, a: NDArray, b: NDArray, c: NDArray) -> NDArray:
+    """Cycles' ``svm_math`` of (N, 1) numbers (the safe variants: a division by 0 gives 0)."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        nonzero_b = np.where(b != 0, b, 1.0)
+        table = {
+            "ADD": lambda: a + b, "SUBTRACT": lambda: a - b, "MULTIPLY": lambda: a * b,
+            "DIVIDE": lambda: np.where(b != 0, a / nonzero_b, 0.0), "MULTIPLY_ADD": lambda: a * b + c,
+            "POWER": lambda: _safe_power(a, b), "MINIMUM": lambda: np.minimum(a, b),
+            "MAXIMUM": lambda: np.maximum(a, b), "ABSOLUTE": lambda: np.abs(a),
+            "SQRT": lambda: np.where(a > 0, np.sqrt(np.maximum(a, 0.0)), 0.0),
+            "INVERSE_SQRT": lambda: np.where(a > 0, 1.0 / np.sqrt(np.where(a > 0, a, 1.0)), 0.0),
+            "LESS_THAN": lambda: (a < b).astype(np.float64), "GREATER_THAN": lambda: (a > b).astype(np.float64),
+            "ROUND": lambda: np.floor(a + 0.5), "FLOOR": lambda: np.floor(a), "CEIL": lambda: np.ceil(a),
+            "FRACT": lambda: a - np.floor(a), "TRUNC": lambda: np.trunc(a),
+            "MODULO": lambda: np.where(b != 0, np.fmod(a, nonzero_b), 0.0),
+            "FLOORED_MODULO": lambda: np.where(b != 0, a - np.floor(a / nonzero_b) * b, 0.0),
+            "SINE": lambda: np.sin(a), "COSINE": lambda: np.cos(a), "SIGN": lambda: np.sign(a),
+            "EXPONENT": lambda: np.exp(a),
+            "LOGARITHM": lambda: np.where((a > 0) & (b > 0) & (b != 1), np.log(np.maximum(a, 1e-300))
+                                          / np.log(np.where((b > 0) & (b != 1), b, 2.0)), 0.0),
+            "SNAP": lambda: np.where(b != 0, np.floor(a / nonzero_b) * b, 0.0),
+        }
+        if op not in table:
+            raise ValueError(f"Math: operation {op!r} is not computed (expected one of {', '.join(MATH)})")
+        return table[op]()
+
+
+def _safe_power(a, b):
+    """Cycles' ``safe_powf``: 0 for a negative base with a fractional exponent."""
+    integral = b == np.floor(b)
+    out = np.power(np.abs(a), b) * np.where((a < 0) & integral & (np.mod(b, 2) == 1), -1.0, 1.0)
+    return np.where((a < 0) & ~integral, 0.0, out)
+
+
+def _map_range(node: MapRange, read) -> NDArray:
+    """Map Range, linear: Cycles' ``svm_node_map_range`` (0 where the source range is empty)."""
+    lo, hi = read(node.from_lo, 1), read(node.from_hi, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.where(hi != lo, (read(node.value, 1) - lo) / np.where(hi != lo, hi - lo, 1.0), 0.0)
+    to_lo, to_hi = read(node.to_lo, 1), read(node.to_hi, 1)
+    out = to_lo + f * (to_hi - to_lo)
+    if node.clamp:
+        out = np.clip(out, np.minimum(to_lo, to_hi), np.maximum(to_lo, to_hi))
+    return out
+
+
+def _ramp(node: ColorRamp, f: NDArray) -> NDArray:
+    """A Color Ramp at factors ``f`` (N,): its stops interpolated (Blender's ``BKE_colorband_evaluate``)."""
+    positions = np.asarray(node.positions, dtype=np.float64)
+    colors = np.asarray(node.colors, dtype=np.float64).reshape(-1, 4)
+    f = np.clip(f, 0.0, 1.0)
+    k = np.clip(np.searchsorted(positions, f, side="right") - 1, 0, len(positions) - 1)
+    k1 = np.minimum(k + 1, len(positions) - 1)
+    span = positions[k1] - positions[k]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(span > 0, (f - positions[k]) / np.where(span > 0, span, 1.0), 0.0)
+    s = np.where(f < positions[0], 0.0, s)
+    if node.interpolation == "CONSTANT":
+        s = np.zeros_like(s)
+    elif node.interpolation == "EASE":
+        s = s * s * (3.0 - 2.0 * s)
+    rgba = colors[k] + s[:, None] * (colors[k1] - colors[k])
+    return rgba[:, 3:4] if node.output == "Alpha" else rgba[:, :3]

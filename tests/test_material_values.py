@@ -1,0 +1,121 @@
+"""The colour and number nodes between a texture and a shader input (rtcore.material_nodes), without Blender.
+
+Each blend of Cycles' ``svm_mix`` against the formula written out per channel in plain Python
+(``kernel/svm/color_util.h``), the Math node's safe operations, the Color Ramp, the width
+conversions of a socket, and a graph of them through every reader (DiffCol, the Whitted
+surface, the scene file)."""
+
+import numpy as np
+import pytest
+
+from rtcore import Camera, Mesh, Scene, materials as m, render, scenefile
+from rtcore import material_nodes as n
+from rtcore.bsdf import graph as bsdf_graph
+
+RNG = np.random.default_rng(11)
+C1, C2 = RNG.uniform(-0.2, 1.3, (64, 3)), RNG.uniform(-0.2, 1.3, (64, 3))
+T = RNG.uniform(0, 1, (64, 1))
+
+
+def blend_twin(blend, t, a, b):
+    """One channel of Cycles' svm_mix, as written there."""
+    tm = 1 - t
+    if blend == "SCREEN":
+        return 1 - (tm + t * (1 - b)) * (1 - a)
+    if blend == "OVERLAY":
+        return a * (tm + 2 * t * b) if a < 0.5 else 1 - (tm + 2 * t * (1 - b)) * (1 - a)
+    if blend == "DIVIDE":
+        return tm * a + t * a / b if b != 0 else a
+    if blend == "DODGE":
+        if a == 0:
+            return a
+        tmp = 1 - t * b
+        return 1.0 if tmp <= 0 else min(a / tmp, 1.0)
+    if blend == "BURN":
+        tmp = tm + t * b
+        return 0.0 if tmp <= 0 else min(max(1 - (1 - a) / tmp, 0.0), 1.0)
+    if blend == "SOFT_LIGHT":
+        return tm * a + t * ((1 - a) * b * a + a * (1 - (1 - b) * (1 - a)))
+    if blend == "LINEAR_LIGHT":
+        return a + t * (2 * b - 1)
+    target = {"MIX": b, "ADD": a + b, "MULTIPLY": a * b, "SUBTRACT": a - b, "DIFFERENCE": abs(a - b),
+              "DARKEN": min(a, b), "LIGHTEN": max(a, b), "EXCLUSION": a + b - 2 * a * b}[blend]
+    out = a + t * (target - a)
+    return max(out, 0.0) if blend == "EXCLUSION" else out
+
+
+@pytest.mark.parametrize("blend", n.BLENDS)
+def test_every_blend_is_cycles_svm_mix(blend):
+    got = n.mix(blend, T, C1, C2)
+    want = np.array([[blend_twin(blend, T[i, 0], C1[i, c], C2[i, c]) for c in range(3)] for i in range(len(T))])
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_math_is_safe_where_cycles_is():
+    a, b = np.array([[4.0], [-8.0], [3.0], [-2.0]]), np.array([[0.0], [1 / 3], [2.0], [0.5]])
+    np.testing.assert_array_equal(n.math("DIVIDE", a, b, a)[:, 0], [0.0, -24.0, 1.5, -4.0])
+    np.testing.assert_array_equal(n.math("POWER", a, b, a)[:, 0], [1.0, 0.0, 9.0, 0.0])  # negative ** fraction: 0
+    np.testing.assert_array_equal(n.math("SQRT", a, b, a)[:, 0], [2.0, 0.0, np.sqrt(3.0), 0.0])
+    np.testing.assert_array_equal(n.math("MODULO", a, b, a)[:, 0], [0.0, np.fmod(-8.0, 1 / 3), 1.0, -0.0])
+    np.testing.assert_array_equal(n.math("MULTIPLY_ADD", a, b, a)[:, 0], a[:, 0] * b[:, 0] + a[:, 0])
+
+
+def test_color_ramp_interpolates_its_stops():
+    ramp = n.ColorRamp(m.Rows(np.array([[0.0], [0.25], [0.5], [0.9], [1.2]])), (0.0, 0.5, 1.0),
+                       ((0, 0, 0, 1), (1, 0.5, 0, 0.5), (1, 1, 1, 0)))
+    ctx = m.HitContext(5)
+    np.testing.assert_allclose(m.value(ramp, ctx, 3), [[0, 0, 0], [0.5, 0.25, 0], [1, 0.5, 0], [1, 0.9, 0.8],
+                                                       [1, 1, 1]])
+    constant = n.ColorRamp(ramp.factor, ramp.positions, ramp.colors, "CONSTANT", "Alpha")
+    np.testing.assert_allclose(m.value(constant, ctx, 1)[:, 0], [1, 1, 0.5, 0.5, 0])
+
+
+def test_a_colour_into_a_number_is_its_luminance_a_number_into_a_colour_is_grey():
+    ctx = m.HitContext(2)
+    colour = n.MixColor("MIX", m.Constant(0.0), m.Constant((0.2, 0.4, 0.6)), m.Constant((0, 0, 0)))
+    np.testing.assert_allclose(m.value(colour, ctx, 1)[:, 0], 0.2126 * 0.2 + 0.7152 * 0.4 + 0.0722 * 0.6)
+    number = n.Math("ADD", m.Constant(0.25), m.Constant(0.5), m.Constant(0.0))
+    np.testing.assert_allclose(m.value(number, ctx, 3), 0.75)
+    np.testing.assert_allclose(m.value(n.Separate(m.Constant((0.2, 0.4, 0.6)), 2), ctx, 1), 0.6)
+
+
+def product_graph():
+    """gltf_XX_blender_global_test's Base Color: a Multiply of a Multiply of constants and a colour attribute."""
+    first = n.MixColor("MULTIPLY", m.Constant(1.0), m.Constant((0.9, 0.8, 0.7)), m.Constant((0.1, 0.2, 0.3)))
+    base = n.MixColor("MULTIPLY", m.Constant(1.0), first, m.ColorAttribute("Col"))
+    return m.Principled(base, roughness=n.MapRange(m.ColorAttribute("Col", "Fac"), m.Constant(0.0), m.Constant(1.0),
+                                                   m.Constant(0.2), m.Constant(0.6)),
+                        specular_ior_level=m.Constant(0.0))
+
+
+def test_a_product_with_a_colour_attribute_reaches_diffcol_and_the_whitted_surface():
+    graph = product_graph()
+    assert m.varies(graph)
+    colours = np.array([[0.5, 1.0, 0.25, 1.0], [1.0, 0.0, 1.0, 1.0]])
+    ctx = m.HitContext(2, attribute=lambda name: colours if name == "Col" else None)
+    want = np.array([0.09, 0.16, 0.21]) * colours[:, :3]
+    np.testing.assert_allclose(m.evaluate(graph, ctx).diffuse, want)
+    found = bsdf_graph.closures(graph, ctx, np.ones(2))
+    np.testing.assert_allclose(found.diffuse_color, want)
+
+
+def test_value_nodes_round_trip_through_the_scene_file(tmp_path):
+    scene = Scene()
+    plane = Mesh.grid_plane(2, 2, size=2.0)
+    colors = {"Col": RNG.uniform(0, 1, (len(plane.faces), 3, 4))}
+    scene.add(Mesh(plane.vertices, plane.faces, uvs=plane.uvs, colors=colors), name="card", index=1, material="x")
+    ramp = n.ColorRamp(m.ColorAttribute("Col", "Fac"), (0.0, 0.6), ((0.1, 0.2, 0.3, 1.0), (0.9, 0.5, 0.1, 1.0)), "EASE")
+    scene.materials["x"] = m.Principled(
+        n.MixColor("OVERLAY", n.Math("MULTIPLY", m.Constant(0.5), m.Constant(1.5), m.Constant(0.0), True), ramp,
+                   n.Invert(m.Constant(0.3), n.Combine(m.Constant(0.2), n.Separate(m.ColorAttribute("Col"), 1),
+                                                       m.Constant(0.7)))),
+        roughness=n.Clamp(n.Gamma(m.ColorAttribute("Col"), m.Constant(2.2)), m.Constant(0.1), m.Constant(0.8)))
+    camera = Camera.look_at((0.0, 0.0, 4.0), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov_deg=40, width=24, height=16)
+    path = scenefile.save(scene, tmp_path / "scene.json", camera)
+    assert '"value_node": "mix_color"' in path.read_text()
+    loaded, camera2, _ = scenefile.load(path)
+    assert loaded.materials["x"] == scene.materials["x"]
+    a = render(scene, camera, passes=("diffcol",))
+    b = render(loaded, camera2, passes=("diffcol",))
+    np.testing.assert_array_equal(a["diffcol"], b["diffcol"])
+    assert (a["diffcol"].max(axis=-1) > 0).mean() > 0.5   # the card fills the picture
