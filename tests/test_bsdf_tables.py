@@ -137,3 +137,33 @@ def test_darkening_is_one_for_white_and_below_for_colour():
     d = energy.darkening(rough, mu, np.array([[1.0, 1.0, 1.0], [0.5, 0.5, 0.5]]))
     assert d[0] == pytest.approx(np.ones(3))
     assert (d[1] < 1).all() and (d[1] > tables.lookup("ggx_E", 0.5, 0.7)).all()
+
+
+def test_the_sheen_table_is_read_as_cycles_reads_it_and_darkens_the_layers_below():
+    """Cycles' sheen albedo (measured, bench/sheen_albedo.py; its own check against Cycles off the
+    nodes: tests/blender/test_principled_cycles.py's sheen cases): 32 × 32 in [0, 1], node values
+    read back at the nodes, the roughness clamped at 1e-3, the measurements it was made from
+    reconstructed; a Principled of base colour 0 has DiffCol = weight · tint · albedo and its
+    diffuse under the sheen is darkened by 1 − max(weight · tint · albedo)."""
+    from bench.sheen_albedo import table_from
+
+    with np.load(tables.SHEEN_PATH) as data:
+        stored, measured = data["sheen_albedo"].astype(np.float64), data["measured"].astype(np.float64)
+    assert stored.shape == (32, 32) and stored.min() > -1e-4 and stored.max() < 1.0
+    np.testing.assert_allclose(table_from(measured), stored, atol=1e-6)
+    nodes = np.arange(32) / 31
+    r, mu = np.meshgrid(nodes[1:], nodes, indexing="ij")
+    np.testing.assert_allclose(energy.sheen_albedo(r.ravel(), mu.ravel()),
+                               np.where(stored[1:] < 1e-5, 0.0, np.clip(stored[1:], 0, 1)).ravel(), atol=1e-6)
+    np.testing.assert_array_equal(energy.sheen_albedo(np.zeros(3), np.full(3, 0.4)),
+                                  energy.sheen_albedo(np.full(3, 1e-3), np.full(3, 0.4)))
+    mu = np.linspace(0.05, 1.0, 9)
+    tint = np.array([0.9, 0.6, 0.3])
+    black = bsdf.principled(bsdf.PrincipledInputs(9, base_color=(0, 0, 0), sheen_weight=0.7, sheen_tint=tint,
+                                                  sheen_roughness=0.45, specular_ior_level=0.0), mu)
+    albedo = energy.sheen_albedo(np.full(9, 0.45), mu)
+    np.testing.assert_allclose(black.diffuse_color, 0.7 * tint * albedo[:, None], atol=1e-12)
+    white = bsdf.principled(bsdf.PrincipledInputs(9, base_color=(1, 1, 1), sheen_weight=0.7, sheen_tint=tint,
+                                                  sheen_roughness=0.45, specular_ior_level=0.0), mu)
+    np.testing.assert_allclose(white.diffuse_color - black.diffuse_color,
+                               np.repeat((1 - 0.7 * 0.9 * albedo)[:, None], 3, axis=1), atol=1e-12)

@@ -76,6 +76,17 @@ def dielectric_albedo(rough, mu, ior) -> NDArray:
     return np.where(ior > 1.0, _mix(F0, 1.0, s), fresnel.dielectric(mu, ior)[0])
 
 
+#: Cycles' clamp of the sheen roughness, and the albedo under which it makes no closure (bsdf_sheen_setup)
+SHEEN_ROUGHNESS_MIN, SHEEN_ALBEDO_MIN = 1e-3, 1e-5
+
+
+def sheen_albedo(rough: NDArray, mu: NDArray) -> NDArray:
+    """(N,) the sheen's albedo at view cosines ``mu``: Cycles' fitted table at ``(mu, roughness)``
+    (``bsdf_sheen_setup``; 0 where Cycles skips the closure)."""
+    albedo = lookup("sheen_albedo", mu, np.clip(rough, SHEEN_ROUGHNESS_MIN, 1.0))
+    return np.where(albedo < SHEEN_ALBEDO_MIN, 0.0, albedo)
+
+
 def layering_weight(albedo_ratio: NDArray, weight: NDArray) -> NDArray:
     """(N, 3) ``closure_layering_weight``: what a layer of albedo ``albedo_ratio · weight``
     leaves to the closures under it, ``weight · (1 − max over channels of the ratio)``."""

@@ -3,7 +3,7 @@
 The node is a stack of layers, each taking its share of the weight left by those above it:
 
 1. alpha: a transparent closure of ``1 − alpha``;
-2. sheen (weight × tint): attenuates what is below by its albedo;
+2. sheen (weight × tint × its albedo, a diffuse closure): attenuates what is below by that albedo;
 3. coat (dielectric GGX of Coat IOR and Roughness): attenuates by its albedo estimate
    (``closure_layering_weight``; from Blender 5 without its energy-preservation darkening),
    then tints what is below by ``coat_tint^(1 / cos_t)``;
@@ -34,9 +34,6 @@ from numpy.typing import NDArray
 from .. import materials
 from . import energy, fresnel
 from .closures import MULTISCATTER, Closures, Lobe
-
-#: what this model does not do as Cycles does (the exporter's report names it)
-APPROXIMATED = {"sheen": "the sheen layer's albedo does not attenuate the layers under it"}
 
 #: Cycles' CLOSURE_WEIGHT_CUTOFF: lighter layers are not made
 CUTOFF = 1e-5
@@ -125,10 +122,8 @@ def principled(p: PrincipledInputs, mu: NDArray, backfacing: NDArray | None = No
     alpha = np.clip(p.alpha, 0.0, 1.0)[:, None]
     out.transparent = weight * (1.0 - alpha)
     weight = weight * alpha
-    # 2. Sheen (no attenuation of what is below: APPROXIMATED)
-    sheen = np.maximum(p.sheen_weight, 0.0)[:, None] * np.maximum(p.sheen_tint, 0.0) * weight
-    if (sheen > 0).any():
-        out.lobes.append(Lobe("sheen", sheen, {"roughness": np.clip(p.sheen_roughness, 0, 1)}))
+    # 2. Sheen
+    weight = _sheen(p, mu, weight, out)
     # 3. Coat
     weight = _coat(p, mu, weight, out)
     # 4. Emission, under sheen and coat
@@ -152,8 +147,27 @@ def principled(p: PrincipledInputs, mu: NDArray, backfacing: NDArray | None = No
     subsurface = np.clip(p.subsurface_weight, 0, 1)[:, None]
     diffuse = base * (1.0 - subsurface) * weight + clamped * subsurface * weight
     out.lobes.append(Lobe("diffuse", diffuse))
-    out.diffuse_color = diffuse
+    out.diffuse_color = out.diffuse_color + diffuse
     return out
+
+
+def _sheen(p: PrincipledInputs, mu, weight, out: Closures) -> NDArray:
+    """Add the sheen lobe (a diffuse closure: in DiffCol); the weight (N, 3) left under it.
+
+    Cycles (``svm/closure.h``, the Principled's first layer; ``closure/bsdf_sheen.h``): the
+    closure's weight is ``weight · sheen · tint`` times the table's albedo at ``(mu,
+    roughness)``, and ``closure_layering_weight`` of that albedo darkens what is below."""
+    sheen_weight = np.where(p.sheen_weight > CUTOFF, p.sheen_weight, 0.0)
+    if not (sheen_weight > 0).any():
+        return weight
+    rough = np.clip(p.sheen_roughness, energy.SHEEN_ROUGHNESS_MIN, 1.0)
+    albedo = energy.sheen_albedo(rough, mu)[:, None]
+    lobe = sheen_weight[:, None] * np.maximum(p.sheen_tint, 0.0) * weight * albedo
+    out.lobes.append(Lobe("sheen", lobe, {"roughness": rough}))
+    out.diffuse_color = out.diffuse_color + lobe
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(weight != 0, lobe / weight, 0.0)
+    return energy.layering_weight(ratio, weight)
 
 
 def _anisotropic_alpha(roughness, anisotropic):

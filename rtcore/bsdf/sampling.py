@@ -15,8 +15,10 @@ viewer's side), pointing away from the surface; values include the cosine of ``w
 - ``glass``: GGX reflection or refraction chosen by the dielectric Fresnel of the sampled
   facet; *singular* (sampled, never evaluated: no light sampling through it).
 
-Not handled: the ``sheen`` lobe (left out), anisotropy's tangent (the frame is arbitrary
-about the normal), refraction through rough glass with light sampling.
+Approximated: the ``sheen`` lobe is a Lambert lobe of its weight (its albedo is Cycles'; the
+shape of Cycles' LTC lobe, whose fitted transform rtcore has not, is not). Not handled:
+anisotropy's tangent (the frame is arbitrary about the normal), refraction through rough glass
+with light sampling.
 """
 
 from __future__ import annotations
@@ -64,7 +66,8 @@ class LobeTable:
         for rows, found in parts:
             k = len(rows)
             for lobe in found.lobes:
-                if lobe.kind not in KINDS:
+                kind = "diffuse" if lobe.kind == "sheen" else lobe.kind  # its albedo, a Lambert shape
+                if kind not in KINDS:
                     continue
                 p = lobe.params
 
@@ -76,7 +79,7 @@ class LobeTable:
                     return np.broadcast_to(value, shape).astype(np.float64)
 
                 columns["row"].append(rows)
-                columns["kind"].append(np.full(k, KINDS.index(lobe.kind)))
+                columns["kind"].append(np.full(k, KINDS.index(kind)))
                 columns["model"].append(np.full(k, MODELS.index(p.get("fresnel", "none"))))
                 columns["weight"].append(np.broadcast_to(lobe.weight, (k, 3)).astype(np.float64))
                 alpha = np.sqrt(get("alpha_x", 0.0) * get("alpha_y", 0.0))  # isotropic: the frame has no tangent

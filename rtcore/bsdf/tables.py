@@ -17,6 +17,7 @@ its noise). Tables (axes last to first: roughness, mu, then z):
   towards ``f90`` (Cycles' generalized Schlick on the real Fresnel curve), 0 for samples
   reflected below the surface.
 - ``ggx_gen_schlick_s`` (16³): the same for the Schlick exponent ``5 (1 − z) / z``.
+- ``sheen_albedo`` (32 × 32, read at ``(mu, roughness)``): measured, not integrated (:data:`SHEEN_PATH`).
 
 The IOR axis is ``z``: ``ior = ior_from_F0(z⁴)`` (read back with ``z = sqrt((ior − 1) / (ior + 1))``).
 Grid points are ``k / (size − 1)``, roughness and mu clamped to ``[1e-4, 1]`` and z to
@@ -35,6 +36,9 @@ from numpy.typing import NDArray
 from . import fresnel, ggx
 
 PATH = Path(__file__).with_name("albedo_tables.npz")
+#: Cycles' sheen albedo (32 roughness × 32 view cosines), a fitted table rtcore measures from Cycles'
+#: DiffCol rather than integrates (``bench/sheen_albedo.py``)
+SHEEN_PATH = Path(__file__).with_name("sheen_albedo.npz")
 #: quadrature points per axis of (u1, u2) in the stored tables (the 2D ones are cheap: finer)
 SAMPLES = {"ggx_E": 256, "ggx_Eavg": 256}
 SAMPLES_3D = 64
@@ -162,9 +166,13 @@ def compute(name: str, n: int | None = None) -> NDArray:
 
 @lru_cache(maxsize=1)
 def tables() -> dict[str, NDArray]:
-    """Every table, from ``albedo_tables.npz``."""
+    """Every table, from ``albedo_tables.npz`` (and ``sheen_albedo``, axes (roughness, mu), from
+    ``sheen_albedo.npz``)."""
     with np.load(PATH) as data:
-        return {name: np.clip(data[name].astype(np.float64), 0.0, 1.0) for name in SIZES}
+        found = {name: np.clip(data[name].astype(np.float64), 0.0, 1.0) for name in SIZES}
+    with np.load(SHEEN_PATH) as data:
+        found["sheen_albedo"] = np.clip(data["sheen_albedo"].astype(np.float64), 0.0, 1.0)
+    return found
 
 
 def lookup(name: str, *coords) -> NDArray:

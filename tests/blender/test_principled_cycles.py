@@ -37,6 +37,11 @@ PRINCIPLED = (
     ("coat", {"Coat Weight": 1.0, "Coat Roughness": 0.1, "Coat Tint": (0.8, 0.9, 0.6, 1.0)}, None),
     ("coat_rough", {"Coat Weight": 0.6, "Coat Roughness": 0.6, "Coat IOR": 1.8}, None),
     ("subsurface", {"Subsurface Weight": 0.5}, None),
+    # Sheen darkens the layers below by its albedo (Cycles' fitted table, measured: bench/sheen_albedo.py),
+    # at roughnesses between the table's nodes
+    ("sheen", {"Sheen Weight": 1.0, "Sheen Roughness": 0.3, "Sheen Tint": (0.9, 0.7, 0.5, 1.0)}, None),
+    ("sheen_coat", {"Sheen Weight": 0.6, "Sheen Roughness": 0.77, "Coat Weight": 0.5, "Roughness": 0.3}, None),
+    ("sheen_metal", {"Sheen Weight": 0.8, "Sheen Roughness": 0.12, "Metallic": 0.5, "Roughness": 0.4}, None),
 )
 #: other nodes: (name, node type, {socket: value}, distribution or None)
 NODES = (
