@@ -278,20 +278,34 @@ def _map_range(node: MapRange, read) -> NDArray:
     return out
 
 
+#: Cycles bakes a Color Ramp into a table of this many entries (``kernel/svm/ramp.h``)
+RAMP_TABLE_SIZE = 256
+
+
 def _ramp(node: ColorRamp, f: NDArray) -> NDArray:
-    """A Color Ramp at factors ``f`` (N,): its stops interpolated (Blender's ``BKE_colorband_evaluate``)."""
+    """A Color Ramp at factors ``f`` (N,) as Cycles reads it: the colour band (Blender's
+    ``BKE_colorband_evaluate``) baked at :data:`RAMP_TABLE_SIZE` points of [0, 1], looked up
+    linearly (the entry below for CONSTANT) at the clamped factor (``rgb_ramp_lookup``)."""
+    table = _band(node, np.linspace(0.0, 1.0, RAMP_TABLE_SIZE))
+    x = np.clip(f, 0.0, 1.0) * (RAMP_TABLE_SIZE - 1)
+    i = np.clip(x.astype(np.int64), 0, RAMP_TABLE_SIZE - 1)
+    t = (x - i)[:, None] if node.interpolation != "CONSTANT" else np.zeros((len(x), 1))
+    rgba = (1.0 - t) * table[i] + t * table[np.minimum(i + 1, RAMP_TABLE_SIZE - 1)]
+    return rgba[:, 3:4] if node.output == "Alpha" else rgba[:, :3]
+
+
+def _band(node: ColorRamp, f: NDArray) -> NDArray:
+    """(M, 4) the colour band at ``f`` (M,) in [0, 1]: its stops interpolated."""
     positions = np.asarray(node.positions, dtype=np.float64)
     colors = np.asarray(node.colors, dtype=np.float64).reshape(-1, 4)
-    f = np.clip(f, 0.0, 1.0)
     k = np.clip(np.searchsorted(positions, f, side="right") - 1, 0, len(positions) - 1)
     k1 = np.minimum(k + 1, len(positions) - 1)
     span = positions[k1] - positions[k]
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.where(span > 0, (f - positions[k]) / np.where(span > 0, span, 1.0), 0.0)
-    s = np.where(f < positions[0], 0.0, s)
+    s = np.clip(np.where(f < positions[0], 0.0, s), 0.0, 1.0)
     if node.interpolation == "CONSTANT":
         s = np.zeros_like(s)
     elif node.interpolation == "EASE":
         s = s * s * (3.0 - 2.0 * s)
-    rgba = colors[k] + s[:, None] * (colors[k1] - colors[k])
-    return rgba[:, 3:4] if node.output == "Alpha" else rgba[:, :3]
+    return colors[k] + s[:, None] * (colors[k1] - colors[k])

@@ -64,10 +64,13 @@ def test_color_ramp_interpolates_its_stops():
     ramp = n.ColorRamp(m.Rows(np.array([[0.0], [0.25], [0.5], [0.9], [1.2]])), (0.0, 0.5, 1.0),
                        ((0, 0, 0, 1), (1, 0.5, 0, 0.5), (1, 1, 1, 0)))
     ctx = m.HitContext(5)
+    # Cycles bakes the band into 256 entries: at a stop between two entries the lookup is off by
+    # up to the band's change over 1/255
     np.testing.assert_allclose(m.value(ramp, ctx, 3), [[0, 0, 0], [0.5, 0.25, 0], [1, 0.5, 0], [1, 0.9, 0.8],
-                                                       [1, 1, 1]])
+                                                       [1, 1, 1]], atol=1 / 255 + 1e-12)
     constant = n.ColorRamp(ramp.factor, ramp.positions, ramp.colors, "CONSTANT", "Alpha")
-    np.testing.assert_allclose(m.value(constant, ctx, 1)[:, 0], [1, 1, 0.5, 0.5, 0])
+    # CONSTANT reads the entry below: at 0.5 that is 127/255, still the first stop's
+    np.testing.assert_allclose(m.value(constant, ctx, 1)[:, 0], [1, 1, 1, 0.5, 0])
 
 
 def test_a_colour_into_a_number_is_its_luminance_a_number_into_a_colour_is_grey():
