@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 from .camera import Camera
 from .rays import Rays, TraceOptions, cross, dot, normalize
 from .scene import Scene
-from .shade import specular_bounce, surfaces, world_color
+from .shade import specular_bounce, surfaces, world_seen
 from .spawn import spawn_rays
 
 #: Photons traced at once (memory: a few hundred bytes each).
@@ -416,10 +416,11 @@ def _trace_shared(job, task):
     return trace_chunk(scene, camera, options, task, max_depth, seed)
 
 
-def eye_terms(scene: Scene, hits) -> NDArray:
-    """(N, 3) what the camera sees directly along primary rays with ``hits``: the
+def eye_terms(scene: Scene, hits, directions: NDArray) -> NDArray:
+    """(N, 3) what the camera sees directly along primary rays of unit ``directions`` (N, 3) with ``hits``: the
     world where they escape, the emission of what they hit."""
-    out = np.broadcast_to(world_color(scene), (len(hits.t), 3)).copy()
+    out = np.zeros((len(hits.t), 3))
+    out[~hits.hit] = world_seen(scene, directions[~hits.hit])
     if hits.hit.any():
         out[hits.hit] = surfaces(scene, hits.subset(hits.hit)).emission
     return out

@@ -301,7 +301,7 @@ def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata, parts=None) -> ND
         return path.trace_paths(scene, rays, tile.options, hits, rng, tile.bounces, parts=parts)
     if tile.mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
         alpha = hits.hit[:, None].astype(np.float64)
-        return np.concatenate((forward.eye_terms(scene, hits), alpha), axis=1)
+        return np.concatenate((forward.eye_terms(scene, hits, rays.directions), alpha), axis=1)
     return shade_module.headlight(scene, hits, rays.directions)
 
 

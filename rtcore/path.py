@@ -248,7 +248,8 @@ def _escaped(scene, state, miss, strategy) -> NDArray:
     pb, N_prev, D = state["pdf"][miss], state["N"][miss], state["D"][miss]
     pl = np.where(np.isinf(pb), 0.0, world_pdf(N_prev, D, scene.world))
     w = _hit_weight(pb, pl, strategy)
-    return state["throughput"][miss] * world_module.radiance(scene.world, D) * w[:, None]
+    camera = state["ray"][miss] == lights.RAY_TYPES.index("camera")  # the world's Is Camera Ray
+    return state["throughput"][miss] * world_module.radiance(scene.world, D, camera) * w[:, None]
 
 
 def _lights_passed(scene, state, rays, hits, strategy) -> NDArray:

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import accel, lightbuffer, lights, materials
+from . import world as world_module
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Scene
 
@@ -139,15 +140,22 @@ def _hit_context(shape, hits) -> materials.HitContext:
 
 
 def world_color(scene: Scene) -> NDArray:
-    """(3,) background radiance."""
+    """(3,) the background radiance of a uniform world (its colour times its strength)."""
     return np.asarray(scene.world.color[:3], dtype=np.float64) * scene.world.strength
+
+
+def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:
+    """(N, 3) the world's radiance along unit directions ``D`` (N, 3), its graph's Is Camera Ray
+    ``camera`` (bool or (N,) bool): :func:`rtcore.world.radiance`."""
+    return world_module.radiance(scene.world, D, camera)
 
 
 def headlight(scene: Scene, hits, directions: NDArray) -> NDArray:
     """(N, 4) RGBA: ``base_color · |N·D|`` where hit (the surface's colour,
-    :func:`surfaces`), the world colour elsewhere."""
+    :func:`surfaces`), the world (as the camera sees it) elsewhere."""
     hit = hits.hit
-    rgb = np.broadcast_to(world_color(scene), (len(hit), 3)).copy()
+    rgb = np.zeros((len(hit), 3))
+    rgb[~hit] = world_seen(scene, directions[~hit])
     if hit.any():
         base = surfaces(scene, hits.subset(hit)).base_color
         rgb[hit] = base * np.abs(dot(hits.shading_normal[hit], directions[hit]))[:, None]
@@ -184,7 +192,7 @@ def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: Tr
         # The world: cosine-weighted directions about N, its radiance where they escape
         L = lights.cosine_hemisphere(N, sampler.uniform(pixel))
         with np.errstate(divide="ignore", invalid="ignore"):
-            per_cosine = world_color(scene)[None, :] / np.maximum(dot(N, L), 1e-300)[:, None]
+            per_cosine = world_seen(scene, L, False) / np.maximum(dot(N, L), 1e-300)[:, None]
         _shadowed_add(scene, E, P, N, Ng, L, np.full(len(P), np.inf), per_cosine, options, record, WORLD_LIGHT)
     return E
 
@@ -277,25 +285,25 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
     """
     from .spawn import spawn_rays
 
-    background = world_color(scene)
     sampler = lights.LightSampler(rng if rng is not None else np.random.default_rng(0),
                                   *(strata if strata is not None else ()))
     n = len(rays)
     rgb = np.zeros((n, 3))
     pixel = np.arange(n)
     weight = np.ones((n, 3))
+    camera = np.ones(n, bool)  # camera rays and what they see straight through transparency
     hits = first_hits if first_hits is not None else scene.intersect(rays, options)
     alpha = hits.hit.astype(np.float64)
     for depth in range(max_depth + 1):
         hit = hits.hit
-        step = {"rays": rays, "hits": hits, "weight": weight, "lights": [], "children": []}
+        step = {"rays": rays, "hits": hits, "weight": weight, "camera": camera, "lights": [], "children": []}
         if record is not None:
             record.append(step)
         # Rays that escape see the world
-        np.add.at(rgb, pixel[~hit], weight[~hit] * background)
+        np.add.at(rgb, pixel[~hit], weight[~hit] * world_seen(scene, rays.directions[~hit], camera[~hit]))
         if not hit.any():
             break
-        rays, hits, pixel, weight = rays.subset(hit), hits.subset(hit), pixel[hit], weight[hit]
+        rays, hits, pixel, weight, camera = rays.subset(hit), hits.subset(hit), pixel[hit], weight[hit], camera[hit]
         obj = hits.obj
         D = rays.directions
         P = rays.point(hits.t)
@@ -324,7 +332,8 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
             if go.any():
                 step["children"].append((kind, np.flatnonzero(go)))
                 children.append((spawn_rays(P[go], direction[go], normal[go], rule=options.spawn,
-                                            threshold=options.threshold), pixel[go], w[go]))
+                                            threshold=options.threshold), pixel[go], w[go],
+                                 camera[go] & (kind == "transparent")))
         if not children:
             break
         rays = Rays(
@@ -335,5 +344,6 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         )
         pixel = np.concatenate([c[1] for c in children])
         weight = np.concatenate([c[2] for c in children])
+        camera = np.concatenate([c[3] for c in children])
         hits = scene.intersect(rays, options)
     return np.concatenate((rgb, alpha[:, None]), axis=1)

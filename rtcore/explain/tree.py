@@ -59,7 +59,8 @@ def _node(scene, record: list, depth: int, j: int, kind: str, options: TraceOpti
     node = {"kind": kind, "depth": depth, "origin": _v(rays.origins[j]), "direction": _v(rays.directions[j]),
             "tmin": float(rays.tmin[j]), "weight": _v(weight), "hit": None, "lights": [], "children": []}
     if not hits.hit[j]:
-        node["adds"] = _v(weight * shade.world_color(scene))
+        camera = step["camera"][j] if "camera" in step else depth == 0
+        node["adds"] = _v(weight * shade.world_seen(scene, rays.directions[j:j + 1], camera)[0])
         node["sees"] = "the world"
         return node
     i = int(np.count_nonzero(hits.hit[:j]))  # position among the bounce's hits
