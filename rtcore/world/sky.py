@@ -238,9 +238,14 @@ class SkyTexture:
             self._sun = precompute_sun(float(self.sun_elevation), float(self.sun_size), altitude, self.density)
         return self._table
 
+    @property
+    def kernel_rotation(self) -> float:
+        """The rotation Cycles' kernel turns the table by: ``2π − sun_rotation`` (wrapped to [0, 2π))."""
+        return 2.0 * np.pi - float(np.mod(self.sun_rotation, 2.0 * np.pi))
+
     def sun_direction(self) -> NDArray:
         """(3,) the unit direction towards the sun's centre."""
-        e, r = float(self.sun_elevation), float(self.sun_rotation)
+        e, r = float(self.sun_elevation), self.kernel_rotation
         return np.array([-np.cos(e) * np.sin(r), np.cos(e) * np.cos(r), np.sin(e)])
 
     def peaks(self) -> NDArray:
@@ -257,7 +262,7 @@ class SkyTexture:
         theta = np.arccos(np.clip(D[:, 2], -1.0, 1.0))
         phi = np.arctan2(D[:, 1], D[:, 0])
         elevation = np.pi / 2 - theta
-        x = np.mod((-phi - np.pi / 2 + float(self.sun_rotation)) / (2 * np.pi), 1.0)
+        x = np.mod((-phi - np.pi / 2 + self.kernel_rotation) / (2 * np.pi), 1.0)
         above = D[:, 2] >= 0.0
         # The sky: above the horizon by the table's rows, below it the horizon faded to black at z = −0.4
         y = np.where(above, np.sqrt(np.maximum(elevation, 0.0) / (np.pi / 2)), -0.5)

@@ -8,63 +8,46 @@ from __future__ import annotations
 from ..core import rtcore
 from ..report import ExportReport
 from .nodes import active_output, linked_node, node_tree
+from .world_graph import WorldGraphReader, environment_texture
 
 
 def export_world(world, report: ExportReport):
-    """Background colour and strength (the Background node, or the world colour); an
-    Environment Texture into the Background's colour as an :class:`rtcore.world.EnvironmentTexture`."""
+    """The world as Cycles shows it: a Background of constants as a colour and strength; a
+    Background whose colour is an Environment Texture (of the direction, or through a Mapping)
+    as that texture and the strength; any other tree read into a world graph
+    (:mod:`.world_graph`, what it cannot read noted in the report)."""
     tree = node_tree(world)
-    if tree is not None:
-        background = linked_node(active_output(tree, "OUTPUT_WORLD"), "Surface")
-        if background is not None and background.type == "BACKGROUND":
-            color = background.inputs["Color"]
-            strength = float(background.inputs["Strength"].default_value)
-            out = rtcore.World(color=tuple(color.default_value[:3]), strength=strength)
-            source = linked_node(background, "Color")
-            if source is not None and source.type == "TEX_ENVIRONMENT":
-                out.texture = environment_texture(source, world, report)
-            elif color.is_linked:
-                report.add(f"world {world.name}", "approximated", "background colour is driven by nodes: its own value used")
-            return out
-        if background is not None:
-            report.add(f"world {world.name}", "approximated", f"node {background.name} is not supported: world colour used")
-    return rtcore.World(color=tuple(world.color[:3]), strength=1.0)
+    if tree is None:
+        return rtcore.World(color=tuple(world.color[:3]), strength=1.0)
+    output = active_output(tree, "OUTPUT_WORLD")
+    reader = WorldGraphReader(world, report)
+    link = reader._link(output, "Surface") if output is not None else None
+    background = link.from_node if link is not None else None
+    if background is None:
+        return rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)  # Cycles: no surface, a black world
+    if background.type == "BACKGROUND" and not reader._link(background, "Strength"):
+        strength = float(background.inputs["Strength"].default_value)
+        source = reader._link(background, "Color")
+        if source is None:
+            return rtcore.World(color=tuple(background.inputs["Color"].default_value[:3]), strength=strength)
+        if source.from_node.type == "TEX_ENVIRONMENT" and source.from_socket.name == "Color" \
+                and _plain_vector(reader, source.from_node):
+            texture = environment_texture(source.from_node, world, report)
+            return rtcore.World(color=(0.0, 0.0, 0.0), strength=strength, texture=texture)
+    graph = reader.shader(output, "Surface")
+    return rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0, texture=graph)
 
 
-def environment_texture(node, world, report: ExportReport):
-    """An Environment Texture node (its image, projection, interpolation) fed by the default
-    direction or a Mapping node of it, as Cycles samples it; None (and a report line) when
-    its image cannot be read (Cycles then shows black... here: the Background's own colour)."""
-    from .images import colour_space, has_pixels, pixels_of
-
-    label = f"world {world.name}"
-    image = node.image
-    if not has_pixels(image):
-        report.add(label, "approximated", f"{node.name}: image {getattr(image, 'name', '(none)')} is missing: "
-                                          "rendered magenta")
-        return rtcore.world.EnvironmentTexture(rtcore.textures.missing(getattr(image, "name", "")))
-    interpolation = node.interpolation if node.interpolation in rtcore.textures.INTERPOLATIONS else "Linear"
-    texture = rtcore.textures.ImageTexture(pixels_of(image), interpolation, "REPEAT", colour_space(image) or "sRGB",
-                                           image.name)
-    return rtcore.world.EnvironmentTexture(texture, node.projection, _mapping(node, label, report))
-
-
-def _mapping(node, label, report):
-    """(4, 4) the point transform of a Mapping node (type Point) between the direction and ``node``."""
-    import numpy as np
-    from mathutils import Euler, Matrix
-
-    source = linked_node(node, "Vector")
-    if source is None or source.type == "TEX_COORD":
-        return np.eye(4)
-    if source.type != "MAPPING" or source.vector_type != "POINT" or any(
-            source.inputs[k].is_linked for k in ("Location", "Rotation", "Scale")):
-        report.add(label, "approximated", f"{node.name}'s vector from {source.name} is not followed: the direction used")
-        return np.eye(4)
-    location, rotation, scale = (source.inputs[k].default_value for k in ("Location", "Rotation", "Scale"))
-    matrix = Matrix.Translation(location) @ Euler(rotation, "XYZ").to_matrix().to_4x4() @ Matrix.Diagonal(
-        (*scale, 1.0))
-    return np.array(matrix, dtype=np.float64)
+def _plain_vector(reader, node) -> bool:
+    """Whether an Environment Texture reads the direction, or a Mapping (Point, constants) of it."""
+    link = reader._link(node, "Vector")
+    if link is None or link.from_node.type == "TEX_COORD" and link.from_socket.name == "Generated":
+        return True
+    source = link.from_node
+    return source.type == "MAPPING" and source.vector_type == "POINT" and not any(
+        source.inputs[k].is_linked for k in ("Location", "Rotation", "Scale") if k in source.inputs) and (
+        reader._link(source, "Vector") is None or reader._link(source, "Vector").from_node.type == "TEX_COORD"
+        and reader._link(source, "Vector").from_socket.name == "Generated")
 
 
 def light_emission(light, report: ExportReport) -> tuple[tuple, float]:

@@ -1,0 +1,143 @@
+"""World node graphs against Cycles (issue 20): the Nishita sky, its sun, and a graph of a Light
+Path "Is Camera Ray" mix, a gradient through a colour ramp and a MixRGB, seen directly and
+lighting a ball; the export report's line for a node rtcore does not read.
+
+Cycles renders the world (a 1 px box filter, no denoising, seed 0), rtcore's path mode the
+exported scene; pixels that see only the world are compared one by one, objects by their means
+(:func:`test_path_seen_cycles.compare_means`).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import add_camera, add_primitive, principled  # noqa: E402
+from .test_path_seen_cycles import compare_means, cycles_passes, interior, rtcore_passes  # noqa: E402
+
+
+def node_world(scene):
+    """A new world with nodes, its Background and output (the tree otherwise empty)."""
+    world = bpy.data.worlds.new("Graph")
+    world.use_nodes = True
+    scene.world = world
+    tree = world.node_tree
+    background = next(n for n in tree.nodes if n.type == "BACKGROUND")
+    output = next(n for n in tree.nodes if n.type == "OUTPUT_WORLD")
+    return tree, background, output
+
+
+def sky_world(scene, **settings):
+    tree, background, _ = node_world(scene)
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    sky.sky_type = "NISHITA"
+    for key, value in settings.items():
+        setattr(sky, key, value)
+    tree.links.new(sky.outputs["Color"], background.inputs["Color"])
+    return sky
+
+
+def relative_error(rt, cy, mask):
+    a, b = rt[mask].astype(np.float64), cy[mask].astype(np.float64)
+    return np.abs(a - b) / np.maximum(np.abs(b), 1e-3)
+
+
+def test_nishita_sky_seen_directly_as_cycles(fresh_scene, addon):
+    """A wide view over the horizon (the sky above, the faded ground below), the sun turned 60°
+    off the view and no disc: every pixel against Cycles'."""
+    sky_world(fresh_scene, sun_disc=False, sun_elevation=math.radians(25), sun_rotation=math.radians(60),
+              altitude=300.0, air_density=1.3, dust_density=2.0, ozone_density=0.8)
+    add_camera(fresh_scene, location=(0, 0, 1), rotation=(math.radians(80), 0, math.radians(-30)), lens=14)
+    cy = cycles_passes(fresh_scene, samples=128)
+    rt = rtcore_passes(addon, fresh_scene, samples=64)
+    sky = np.ones(cy["index"].shape, bool)
+    error = relative_error(rt["combined"][..., :3], cy["combined"][..., :3], sky)
+    print(f"nishita sky: {sky.sum()} pixels, mean {cy['combined'][..., :3].mean():.4f}, relative error "
+          f"median {np.median(error):.4f}, 99th percentile {np.percentile(error, 99):.4f}, worst {error.max():.4f}")
+    assert np.median(error) < 0.01 and np.percentile(error, 99) < 0.05
+
+
+def test_nishita_sun_disc_as_cycles(fresh_scene, addon):
+    """A narrow view at the sun: its disc where Cycles draws it, its light within 2%."""
+    elevation, rotation = math.radians(20), math.radians(-35)
+    sky_world(fresh_scene, sun_elevation=elevation, sun_rotation=rotation, sun_intensity=0.5)
+    # The camera at the sun (Blender's sun rotation turns it clockwise seen from above: -Z of the
+    # camera turned by (π/2 + elevation) about X, then by -rotation about Z)
+    add_camera(fresh_scene, location=(0, 0, 0), rotation=(math.pi / 2 + elevation, 0, -rotation), lens=400)
+    cy = cycles_passes(fresh_scene, samples=64)
+    rt = rtcore_passes(addon, fresh_scene, samples=16)
+    a, b = rt["combined"][..., 1].astype(np.float64), cy["combined"][..., 1].astype(np.float64)
+    disc_cy, disc_rt = b > 10 * np.median(b), a > 10 * np.median(a)
+    print(f"sun disc: {disc_cy.sum()} pixels in Cycles, {disc_rt.sum()} in rtcore, {(disc_cy & disc_rt).sum()} shared; "
+          f"total light {a.sum():.1f} vs {b.sum():.1f} ({a.sum() / b.sum() - 1:+.2%})")
+    assert disc_cy.sum() > 20 and (disc_cy & disc_rt).sum() >= 0.9 * disc_cy.sum()
+    assert abs(a.sum() / b.sum() - 1) < 0.02
+
+
+def graph_world(scene):
+    """The camera sees a vertical gradient through a colour ramp, multiplied by an RGB (MixRGB);
+    every other ray sees a warm white of strength 1.5 (Mix Shader by Is Camera Ray)."""
+    tree, background, output = node_world(scene)
+    coord = tree.nodes.new("ShaderNodeTexCoord")
+    mapping = tree.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = (0.0, math.radians(-90), 0.0)  # z up becomes x: LINEAR reads z
+    gradient = tree.nodes.new("ShaderNodeTexGradient")
+    ramp = tree.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].position, ramp.color_ramp.elements[0].color = 0.05, (0.9, 0.5, 0.2, 1)
+    ramp.color_ramp.elements[1].position, ramp.color_ramp.elements[1].color = 0.6, (0.1, 0.2, 0.8, 1)
+    mix = tree.nodes.new("ShaderNodeMixRGB")
+    mix.blend_type, mix.inputs["Fac"].default_value = "MULTIPLY", 0.7
+    rgb = tree.nodes.new("ShaderNodeRGB")
+    rgb.outputs[0].default_value = (0.6, 1.0, 0.8, 1.0)
+    lighting = tree.nodes.new("ShaderNodeBackground")
+    lighting.inputs["Color"].default_value, lighting.inputs["Strength"].default_value = (1.0, 0.9, 0.8, 1), 1.5
+    path = tree.nodes.new("ShaderNodeLightPath")
+    mix_shader = tree.nodes.new("ShaderNodeMixShader")
+    links = tree.links
+    links.new(coord.outputs["Generated"], mapping.inputs["Vector"])
+    links.new(mapping.outputs["Vector"], gradient.inputs["Vector"])
+    links.new(gradient.outputs["Fac"], ramp.inputs["Fac"])
+    links.new(ramp.outputs["Color"], mix.inputs["Color1"])
+    links.new(rgb.outputs[0], mix.inputs["Color2"])
+    links.new(mix.outputs["Color"], background.inputs["Color"])
+    links.new(path.outputs["Is Camera Ray"], mix_shader.inputs["Fac"])
+    links.new(lighting.outputs["Background"], mix_shader.inputs[1])
+    links.new(background.outputs["Background"], mix_shader.inputs[2])
+    links.new(mix_shader.outputs["Shader"], output.inputs["Surface"])
+
+
+def test_camera_ray_mix_of_a_gradient_ramp_and_mixrgb_as_cycles(fresh_scene, addon):
+    graph_world(fresh_scene)
+    add_camera(fresh_scene, location=(0.0, -9.0, 1.0), rotation=(math.radians(80), 0.0, 0.0))
+    ball = add_primitive("primitive_uv_sphere_add", "Ball", 1, (0.0, 0.0, 1.0), radius=1.5, segments=48,
+                         ring_count=24)
+    bpy.ops.object.shade_smooth()
+    ball.data.materials.append(principled("BallMat", (0.8, 0.8, 0.8), **{"Specular IOR Level": 0.0}))
+    cy = cycles_passes(fresh_scene, samples=128)
+    rt = rtcore_passes(addon, fresh_scene, samples=32)
+    sky = interior(cy["index"]) & (cy["index"] == 0) & (rt["index"] == 0)
+    error = np.abs(rt["combined"][..., :3].astype(np.float64) - cy["combined"][..., :3])[sky]
+    print(f"graph world seen: {sky.sum()} pixels, worst {error.max():.4f}, mean {error.mean():.5f} "
+          f"(values {cy['combined'][..., :3][sky].mean():.3f})")
+    assert sky.sum() > 300 and error.max() < 0.02
+    inside = interior(cy["index"]) & (cy["index"] == 1) & (rt["index"] == 1)
+    for channel in range(3):  # lit by the warm white only: the camera's colours would tint it blue
+        compare_means(rt["combined"][..., channel], cy["combined"][..., channel], inside, f"ball channel {channel}")
+
+
+def test_an_unread_world_node_is_named_in_the_report(fresh_scene, addon):
+    tree, background, _ = node_world(fresh_scene)
+    noise = tree.nodes.new("ShaderNodeTexNoise")
+    noise.name = "Clouds"
+    tree.links.new(noise.outputs["Color"], background.inputs["Color"])
+    background.inputs["Color"].default_value = (0.3, 0.4, 0.5, 1.0)
+    add_camera(fresh_scene)
+    rt_scene, _, report = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    lines = [line for line in report.lines() if "Clouds" in line]
+    print(lines)
+    assert len(lines) == 1 and "world Graph" in lines[0] and "its own value" in lines[0]
+    from rtcore.world import radiance
+    assert np.allclose(radiance(rt_scene.world, np.array([[0.0, 0.0, 1.0]])), (0.3, 0.4, 0.5))
