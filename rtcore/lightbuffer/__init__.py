@@ -34,7 +34,7 @@ from .. import tolerances
 from ..itembuffer import items
 from ..rays import Rays, TraceOptions
 from . import cover, edges, pairs, sun
-from .grid import Buffer, build, ray_cells
+from .grid import Buffer, build, cells_of, ray_cells
 
 __all__ = ["Buffer", "CHOSEN", "CLASSES", "Plan", "build", "occluded", "ray_cells", "shadowed"]
 
@@ -91,6 +91,7 @@ class Plan:
     pairs_per_ray: float
     cell: NDArray | None = None
     distance: NDArray | None = None
+    rel: NDArray | None = None
 
     @classmethod
     def of(cls, scene, rays: Rays, light_point: NDArray, auto: bool = False) -> "Plan":
@@ -102,17 +103,18 @@ class Plan:
         is then inf)."""
         ids = np.flatnonzero(rays.valid)
         batches, others = items.gather(scene.objects)
-        delta, ahead = _lines(rays, ids, light_point)
+        rel = rays.origins[ids] - light_point  # (the origins relative to the light, (R, 3))
+        delta, ahead, distance = _lines(rays, ids, rel)
         if not len(ids) or not batches:
             return cls(batches, others, ids, delta, ahead, None, 0.0)
         if auto and _too_stray(batches, delta, ahead[0]):
             return cls(batches, others, ids, delta, ahead, None, np.inf)
         buffer = _kept(scene, batches, light_point, float(delta.max()))
-        cell, distance = ray_cells(rays, ids, light_point, buffer.n)
+        cell = cells_of(rel, buffer.n)
         cover.examine(buffer, cell)
         listed = buffer.start[cell + 1] - buffer.start[cell]
         per_ray = float(np.where(buffer.cover[cell] >= 0, 0, listed).mean() + len(buffer.near_tri))
-        return cls(batches, others, ids, delta, ahead, buffer, per_ray, cell, distance)
+        return cls(batches, others, ids, delta, ahead, buffer, per_ray, cell, distance, rel)
 
 
 def _too_stray(batches, delta: NDArray, s_near: NDArray) -> bool:
@@ -182,7 +184,7 @@ def _through_buffer(scene, rays: Rays, options, light_point: NDArray, plan: Plan
         blocked[wild] = scene.occluded(rays.subset(wild), options)
     keep = np.flatnonzero(aimed)
     ids, cell, distance = plan.ids[keep], plan.cell[keep], plan.distance[keep]
-    table = edges.ray_table(rays, ids, light_point, plan.delta[keep])
+    table = edges.ray_table(rays, ids, plan.rel[keep], plan.delta[keep])
     threshold = options.threshold if options.triangle == "lecture" else None
     sure = cover.covered(buffer, cell, (s_near[keep], s_end[keep]), plan.delta[keep], table[:, edges.R_TMIN],
                          table[:, edges.R_LEN], threshold)
@@ -196,11 +198,12 @@ def _through_buffer(scene, rays: Rays, options, light_point: NDArray, plan: Plan
                      table[mixed], options, blocked)
 
 
-def _lines(rays: Rays, ids: NDArray, light_point: NDArray):
-    """``(delta, (s_near, s_end))`` (R,) of rays ``ids``: each line's distance from the light (an
-    upper bound), and the distances along it from the origin to its nearest point to the light
-    and to the segment's end."""
-    ax, ay, az = (light_point[k] - rays.origins[ids, k] for k in range(3))
+def _lines(rays: Rays, ids: NDArray, rel: NDArray):
+    """``(delta, (s_near, s_end), distance)`` (R,) of rays ``ids`` (origins ``rel`` (R, 3) relative
+    to the light): each line's distance from the light (an upper bound), the distances along it
+    from the origin to its nearest point to the light and to the segment's end, and the origin's
+    distance from the light."""
+    ax, ay, az = -rel[:, 0], -rel[:, 1], -rel[:, 2]
     dx, dy, dz = (rays.directions[ids, k] for k in range(3))
     with np.errstate(**_QUIET):
         length = np.sqrt(dx * dx + dy * dy + dz * dz)
@@ -209,4 +212,4 @@ def _lines(rays: Rays, ids: NDArray, light_point: NDArray):
         delta = np.sqrt(cx * cx + cy * cy + cz * cz) / length * (1 + 1e-12) + 8 * EPS * size
         s_near = (ax * dx + ay * dy + az * dz) / length
         s_end = rays.tmax[ids] * length
-    return np.nan_to_num(delta, nan=np.inf), (s_near, s_end)
+    return np.nan_to_num(delta, nan=np.inf), (s_near, s_end), size

@@ -70,17 +70,18 @@ def set_rounding(edge_table_: NDArray, table_: NDArray, scale: float) -> None:
         edge_table_[:, 11] = tolerances.LIGHT_BUFFER_EXACT_MARGIN * table_[:, COND] * (table_[:, SCALE] + scale) ** 2
 
 
-def ray_table(rays, ids: NDArray, light_point: NDArray, delta: NDArray) -> NDArray:
-    """(R, 10) per ray ``ids``: direction (columns 0:3), origin relative to the light (3:6),
-    ``tmin``, ``tmax``, its line's distance from the light ``delta`` (R,), and ``|D|``."""
-    out = np.empty((10, len(ids)))
-    out[R_D] = rays.directions[ids].T
-    out[R_O] = (rays.origins[ids] - light_point).T
-    out[R_TMIN] = rays.tmin[ids]
-    out[R_TMAX] = rays.tmax[ids]
-    out[R_DELTA] = delta
-    out[R_LEN] = np.sqrt((out[R_D] ** 2).sum(axis=0))
-    return np.ascontiguousarray(out.T)
+def ray_table(rays, ids: NDArray, rel: NDArray, delta: NDArray) -> NDArray:
+    """(R, 10) per ray ``ids``: direction (columns 0:3), origin relative to the light (3:6; given:
+    ``rel`` (R, 3)), ``tmin``, ``tmax``, its line's distance from the light ``delta`` (R,), ``|D|``."""
+    out = np.empty((len(ids), 10))
+    out[:, R_D] = rays.directions[ids]
+    out[:, R_O] = rel
+    out[:, R_TMIN] = rays.tmin[ids]
+    out[:, R_TMAX] = rays.tmax[ids]
+    out[:, R_DELTA] = delta
+    D = out[:, R_D]
+    out[:, R_LEN] = np.sqrt(D[:, 0] * D[:, 0] + D[:, 1] * D[:, 1] + D[:, 2] * D[:, 2])
+    return out
 
 
 def outside(edge_rows: NDArray, ray_rows: NDArray) -> NDArray:

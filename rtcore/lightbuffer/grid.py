@@ -214,13 +214,17 @@ def ray_cells(rays, ids: NDArray, light_point: NDArray, n: int) -> tuple[NDArray
     """``(cell, distance)`` (R,) of rays ``ids``: the cell of each origin's direction from the
     light, and its distance from it."""
     d = rays.origins[ids] - light_point
+    return cells_of(d, n), np.sqrt((d * d).sum(axis=1))
+
+
+def cells_of(d: NDArray, n: int) -> NDArray:
+    """Cells (R,) of directions ``d`` (R, 3) from the light."""
     axis = np.argmax(np.abs(d), axis=1)
-    rows = np.arange(len(ids))
+    rows = np.arange(len(d))
     z = d[rows, axis]
     sign = np.where(z >= 0, 0, 1)
     with np.errstate(**_QUIET):
         u = np.nan_to_num(d[rows, (axis + 1) % 3] / np.abs(z))
         v = np.nan_to_num(d[rows, (axis + 2) % 3] / np.abs(z))
     face = axis * 2 + sign
-    cell = face * n * n + cell_index(u, n) * n + cell_index(v, n)
-    return cell, np.sqrt((d * d).sum(axis=1))
+    return face * n * n + cell_index(u, n) * n + cell_index(v, n)

@@ -110,7 +110,7 @@ def occluded(scene, rays, options, w: NDArray, sun: SunGrid, batches, ids: NDArr
         & (y <= sun.lo[1] + sun.n * sun.size + sun.pad)
     cell = _index(x, sun.lo[0], sun.size, sun.n) * sun.n + _index(y, sun.lo[1], sun.size, sun.n)
     cell = np.where(inside, cell, -1)
-    table = edges.ray_table(rays, ids, np.zeros(3), np.zeros(len(ids)))
+    table = edges.ray_table(rays, ids, O, np.zeros(len(ids)))
     slack = tolerances.LIGHT_BUFFER_EXACT_MARGIN * (np.abs(O).max(axis=1) + 1.0) * 4
     pairs.COUNTS["sun_rays"] = pairs.COUNTS.get("sun_rays", 0) + len(ids)
     _test_cells(sun, batches, rays, ids, cell, z - slack, table, options, blocked)
