@@ -93,7 +93,7 @@ ITEM_BUFFER_STRIPS_PER_WORKER = 1
 #: rock-330k, terrain-339k at both sizes, ico-1.3M at 1280x720), 0.9x at 4.3 (ico-1.3M at 640x480).
 ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
 
-# -- shadow rays through the light buffer (rtcore/lightbuffer.py) ---------------------------
+# -- shadow rays through the light buffer (rtcore/lightbuffer/) ----------------------------
 
 #: Most cells (count) along a side of each of the light buffer's six faces.
 LIGHT_BUFFER_MAX_CELLS = 512

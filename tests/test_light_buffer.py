@@ -1,6 +1,8 @@
-"""The light buffer (rtcore/lightbuffer.py) against its slow twin, the traversal: per shadow ray,
+"""The light buffer (rtcore/lightbuffer/) against its slow twin, the traversal: per shadow ray,
 the same blocked / not blocked as ``Scene.occluded`` on the random scenes of the accel tests and
-on purpose-built traps, with both triangle tests; and trace mode identical either way."""
+on purpose-built traps (covered cells, rays straying across edges, rays on and through sheared
+instances, grazing rays under the lecture Threshold), with both triangle tests; the sun's grid
+(hard and soft); auto's choices; and trace mode identical either way."""
 
 from __future__ import annotations
 

@@ -18,8 +18,12 @@ triangle whose test could hit the ray. Objects other than meshes (analytic shape
 curves, CSG) answer by their own ``occluded``. So :func:`occluded` is
 :meth:`Scene.occluded <rtcore.scene.Scene.occluded>` ray for ray (``tests/test_light_buffer.py``).
 
-``shadow_rays`` (:class:`rtcore.rays.TraceOptions`, ``--shadow-rays``): ``"light-buffer"``,
-``"traverse"``, or ``"auto"`` (the light buffer when its estimated pairs per ray are few).
+A sun's shadow rays go through one orthographic grid across its direction
+(:mod:`~rtcore.lightbuffer.sun`).
+
+``shadow_rays`` (:class:`rtcore.rays.TraceOptions`, ``--shadow-rays``, the add-on's Shadow Rays):
+``"light-buffer"``, ``"traverse"``, or ``"auto"`` (the light buffer when its estimated pairs per
+ray are few and its rays do not stray far from the light).
 """
 
 from __future__ import annotations
