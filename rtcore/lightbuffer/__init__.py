@@ -28,7 +28,6 @@ ray are few and its rays do not stray far from the light).
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +38,7 @@ from ..itembuffer import items
 from ..rays import Rays, TraceOptions
 from . import cover, edges, pairs, sun
 from .grid import Buffer, build, cells_of, ray_cells
+from .kept import kept
 
 __all__ = ["Buffer", "CHOSEN", "CLASSES", "Plan", "build", "occluded", "ray_cells", "shadowed"]
 
@@ -138,19 +138,7 @@ _KEPT: dict = {}
 def _kept(scene, batches, light_point: NDArray, stray: float) -> Buffer:
     """The buffer of ``scene``'s mesh triangles around ``light_point`` for rays straying up to
     ``stray``: kept from an earlier query when the objects' shapes are the same ones."""
-    ref, per_light = _KEPT.get(id(scene), (None, None))
-    if ref is None or ref() is not scene:
-        per_light = {}
-        try:
-            _KEPT[id(scene)] = (weakref.ref(scene, lambda _, key=id(scene): _KEPT.pop(key, None)), per_light)
-        except TypeError:  # (a scene without weak references: built every time)
-            return build(batches, light_point, stray)
-    shapes = tuple(id(o.shape) for o in scene.objects)
-    key = tuple(float(x) for x in light_point)
-    found = per_light.get(key)
-    if found is None or found[0] != shapes or found[1] < stray:
-        found = per_light[key] = (shapes, 2.0 * stray, build(batches, light_point, 2.0 * stray))
-    return found[2]
+    return kept(_KEPT, scene, light_point, stray, lambda made: build(batches, light_point, made))
 
 
 def occluded(scene, rays: Rays, options: TraceOptions, light_point: NDArray, plan: Plan | None = None) -> NDArray:

@@ -12,7 +12,6 @@ reach above its origin. A pair is decided in the world by its exact edge functio
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +20,7 @@ from numpy.typing import NDArray
 from .. import tolerances
 from ..itembuffer import items
 from . import edges, grid, pairs
+from .kept import kept
 
 _QUIET = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
 
@@ -211,17 +211,4 @@ def _pairs_per_ray(sun: SunGrid, rays, ids: NDArray) -> float:
 def _kept(scene, batches, w: NDArray, stray: float) -> SunGrid:
     """The grid of ``scene`` across ``w`` for rays straying up to ``stray``, kept between queries
     of the same objects (made for twice the stray, at least 1e-12)."""
-    ref, per = _KEPT.get(id(scene), (None, None))
-    if ref is None or ref() is not scene:
-        per = {}
-        try:
-            _KEPT[id(scene)] = (weakref.ref(scene, lambda _, key=id(scene): _KEPT.pop(key, None)), per)
-        except TypeError:  # (a scene without weak references: built every time)
-            return build(batches, w, max(2.0 * stray, 1e-12))
-    shapes = tuple(id(o.shape) for o in scene.objects)
-    key = tuple(float(x) for x in w)
-    found = per.get(key)
-    if found is None or found[0] != shapes or found[1] < stray:
-        made = max(2.0 * stray, 1e-12)
-        found = per[key] = (shapes, made, build(batches, w, made))
-    return found[2]
+    return kept(_KEPT, scene, w, stray, lambda made: build(batches, w, made), least=1e-12)
