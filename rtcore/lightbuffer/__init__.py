@@ -34,11 +34,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import tolerances
-from ..itembuffer import items
 from ..rays import Rays, TraceOptions
 from . import cover, edges, pairs, sun
 from .grid import Buffer, build, cells_of, ray_cells
-from .kept import kept
+from .kept import gathered, kept
 
 __all__ = ["Buffer", "CHOSEN", "CLASSES", "Plan", "build", "occluded", "ray_cells", "shadowed"]
 
@@ -106,7 +105,7 @@ class Plan:
         samples) that most of their segments would lie within its near distance (``pairs_per_ray``
         is then inf)."""
         ids = np.flatnonzero(rays.valid)
-        batches, others = items.gather(scene.objects)
+        batches, others = gathered(scene)
         rel = rays.origins[ids] - light_point  # (the origins relative to the light, (R, 3))
         delta, ahead, distance = _lines(rays, ids, rel)
         if not len(ids) or not batches:

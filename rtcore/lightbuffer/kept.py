@@ -26,3 +26,15 @@ def kept(store: dict, scene, key, stray: float, make, least: float = 0.0):
     if found is None or found[0] != shapes or found[1] < stray:
         found = per[name] = (shapes, made, make(made))
     return found[2]
+
+
+#: The scene's items (:func:`rtcore.itembuffer.items.gather`) kept between queries, as :func:`kept` keeps.
+_ITEMS: dict = {}
+
+
+def gathered(scene):
+    """``(batches, others)`` of ``scene``'s objects, gathered once for the same objects' shapes
+    (trace mode asks for every tile and light)."""
+    from ..itembuffer import items
+
+    return kept(_ITEMS, scene, np.zeros(3), 0.0, lambda _: items.gather(scene.objects))

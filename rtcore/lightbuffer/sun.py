@@ -18,9 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import tolerances
-from ..itembuffer import items
 from . import edges, grid, pairs
-from .kept import kept
+from .kept import gathered, kept
 
 _QUIET = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
 
@@ -173,7 +172,7 @@ def shadowed(scene, rays, options, light, way: str):
     w = np.asarray(light.matrix, dtype=np.float64)[:3, 2]
     w = w / np.linalg.norm(w)
     ids = np.flatnonzero(rays.valid)
-    batches, others = items.gather(scene.objects)
+    batches, others = gathered(scene)
     stray, cap = aimed(rays, ids, w)
     straight = stray <= cap
     if not batches or not straight.any():
