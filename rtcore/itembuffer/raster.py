@@ -237,6 +237,9 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, cam: Projected, g:
         seen = seen[~(window_max(levels, x0[seen], x1[seen], y0[seen], y1[seen]) < zmin[seen])]
     if not len(seen):
         return None
+    # In the order of their size classes (as if oriented: most are), for add_pairs
+    seen = seen[np.argsort(_size_key(x1[seen] - x0[seen], y1[seen] - y0[seen], np.ones(len(seen), bool)),
+                           kind="stable")]
     # Corners in camera coordinates of the triangles kept, (3 corners, 3 coordinates, T'), the triangle axis last
     vertex = vertex[:, seen]
     P = np.stack([np.stack([np.take(columns[k], vertex[c]) for k in range(3)]) for c in range(3)])
@@ -334,24 +337,31 @@ def _cross(a: NDArray, b: NDArray) -> NDArray:
     return np.stack((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
 
 
+def _size_key(wx: NDArray, wy: NDArray, oriented: NDArray) -> NDArray:
+    """(T,) int16 keys of the size classes of windows ``wx × wy`` (T,) (see :func:`size_classes`):
+    the oriented bit, then ranks 1-4 for sizes up to 4 and 5 + log2 of the power of two above."""
+    def rank(n):
+        return np.where(n <= 4, n, 3 + np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64))
+
+    return ((oriented.astype(np.int64) * 64 + rank(wx)) * 64 + rank(wy)).astype(np.int16)
+
+
 def size_classes(s: Setup):
     """``(s sorted by class, [(columns, rows, oriented, start, stop), ...])``: the size classes,
     windows up to ``columns × rows`` (the size itself up to 4 pixels, powers of two beyond), the
-    oriented triangles apart, each a slice of the sorted triangles."""
-    def rank(n):  # 1..4 the size, then 5 + log2 of the power of two above it
-        return np.where(n <= 4, n, 3 + np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64))
-
+    oriented triangles apart, each a slice of the sorted triangles (:func:`visible` gives them
+    sorted by size: then, all oriented, ``s`` is already in order)."""
     def size(r):
         return r if r <= 4 else 1 << (r - 3)
 
-    # A small key (< 2·64·64): NumPy's stable sort of int16 is a radix sort
-    key = ((s.oriented.astype(np.int64) * 64 + rank(s.wx)) * 64 + rank(s.wy)).astype(np.int16)
-    order = np.argsort(key, kind="stable")
-    key = key[order]
+    key = _size_key(s.wx, s.wy, s.oriented)
+    if not (key[1:] >= key[:-1]).all():
+        order = np.argsort(key, kind="stable")  # (int16: NumPy's stable sort is a radix sort)
+        key, s = key[order], s.take(order)
     cuts = np.r_[0, np.flatnonzero(np.diff(key)) + 1, len(key)]
     classes = [(size((int(key[i]) >> 6) & 63), size(int(key[i]) & 63), bool(int(key[i]) >> 12), int(i), int(j))
                for i, j in zip(cuts[:-1], cuts[1:])]
-    return s.take(order), classes
+    return s, classes
 
 
 def add_pairs(screen: Screen, s: Setup, batch_id: int, zcut: NDArray, out: Pairs) -> None:
