@@ -78,6 +78,14 @@ ITEM_BUFFER_DEPTH_BATCHES = 3
 #: Fewest triangles (count) of a depth batch for which the max-depth pyramid is built to cull
 #: them (the pyramid costs about a pass over the image).
 ITEM_BUFFER_CULL_MIN = 4096
+#: Most waves (count) the item buffer's members (instances, rows of instance arrays) go in,
+#: nearest first, each culled by the sure depths of the waves before it (rtcore/itembuffer/members.py).
+ITEM_BUFFER_WAVES = 16
+#: Fewest triangles (count) of such a wave (a frame of fewer goes in one wave).
+ITEM_BUFFER_WAVE_TRIANGLES = 1 << 17
+#: Vertical strips (count) of a frame per worker process when the item buffer runs on several
+#: (rtcore/itembuffer/strips.py): each strip repeats the members' projection, more even the load.
+ITEM_BUFFER_STRIPS_PER_WORKER = 1
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
 #: buffer's cost is per triangle per frame. Measured side by side (the item-buffer benchmark, 23 Dec,
@@ -88,7 +96,7 @@ ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
 # -- shadow rays through the light buffer (rtcore/lightbuffer.py) ---------------------------
 
 #: Most cells (count) along a side of each of the light buffer's six faces.
-LIGHT_BUFFER_MAX_CELLS = 256
+LIGHT_BUFFER_MAX_CELLS = 512
 #: ``shadow_rays="auto"`` takes the light buffer while its cells list at most this many
 #: triangles per shadow ray (on average), the traversal beyond.
 LIGHT_BUFFER_MAX_PAIRS = 12.0
@@ -98,6 +106,17 @@ LIGHT_BUFFER_FIRST_ROUND = 3
 #: Most triangles (count) near the light (within the distance its rays' strays allow) the light
 #: buffer tests every ray against; beyond (a soft light's samples), its rays take the traversal.
 LIGHT_BUFFER_MAX_NEAR = 64
+#: Shadow-ray pairs (count) the light buffer makes and decides at once (the gathered rows stay
+#: in cache).
+LIGHT_BUFFER_CHUNK = 1 << 14
+#: The light buffer's world-space verdict on a pair is sure when its edge functions and its
+#: ``t`` clear their bounds by this much relative to the coordinates' magnitude (times the
+#: transform's condition number): about 4.5e6 float64 epsilons, far beyond the rounding of
+#: either test; the pairs within it are re-tested by the mesh's own test.
+LIGHT_BUFFER_EXACT_MARGIN = 1e-9
+#: Largest ``|D/|D| - w|`` (about the angle, radians) of a shadow ray the sun's grid takes
+#: (a soft sun's samples); beyond, its rays take the traversal.
+LIGHT_BUFFER_SUN_STRAY = 0.02
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 
