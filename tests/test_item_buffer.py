@@ -347,13 +347,16 @@ def test_the_screen_rays_are_the_cameras():
     cameras = [Camera.look_at((0.3, -9, 1.1), (0, 0, 0), width=37, height=23),
                Camera.look_at((0.3, -9, 1.1), (0, 0, 0), width=37, height=23, shift=(0.01, -0.02),
                               sample_offset=(0.25, 0.75)),
-               Camera.look_at((0.3, -9, 1.1), (0, 0, 0), width=37, height=23, orthographic=True)]
+               Camera.look_at((0.3, -9, 1.1), (0, 0, 0), width=37, height=23, orthographic=True),
+               # A view plane so wide that its vectors overflow: zero directions, as normalize() makes them
+               Camera((0, 0, 0), (0, 1, 0), (1, 0, 0), (0, 0, 1), ProjDist=1.0, Wp=1e308, Hp=1.0, width=9, height=5)]
     for settings in ({"shift_x": 0.2, "shift_y": -0.1, "sensor_fit": "VERTICAL"}, {"clip_start": 0.3, "clip_end": 50.0},
                      {"type": "ORTHO", "ortho_scale": 9.0, "shift_x": -0.15},
                      {"type": "ORTHO", "ortho_scale": 4.0, "clip_start": 1.0, "clip_end": 20.0}):
         cameras.append(blender_camera((1.3, -7.1, 2.2), (0, 1, 0.8), res=(41, 29), float32=True, **settings))
     for camera in cameras:
         ys, xs = np.divmod(np.arange(camera.width * camera.height)[::3], camera.width)
-        got, want = Screen.of(camera).rays(xs, ys), camera.rays(xs, ys)
+        with np.errstate(over="ignore", invalid="ignore"):
+            got, want = Screen.of(camera).rays(xs, ys), camera.rays(xs, ys)
         for name in ("origins", "directions", "tmin", "tmax"):
             np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)

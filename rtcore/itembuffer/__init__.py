@@ -143,7 +143,8 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     pix, bat, item = _candidates(screen, batches, zcut, check, tally)
     # The pixels with anything to test, their rays, and each candidate's place among them
     width, n_pixels = x1 - x0, (x1 - x0) * (y1 - y0)
-    rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
+    rows = pix if (x0, y0, x1, y1) == (0, 0, camera.width, camera.height) else (
+        (pix // camera.width - y0) * width + (pix % camera.width - x0))
     windows = [_other_rows(scene, screen, other.object, zcut) for other in others]
     count = np.bincount(rows, minlength=n_pixels)
     heat = count + sum(np.bincount(w, minlength=n_pixels) for w in windows)

@@ -65,7 +65,7 @@ def by_row(rows: NDArray, count: NDArray) -> NDArray:
     pair but for a few, which alone are sorted)."""
     start = np.cumsum(count) - count
     dest = start[rows]
-    several = np.flatnonzero(count[rows] > 1)
+    several = np.flatnonzero((count > 1).view(np.uint8)[rows])  # (a table of bytes: in cache)
     if len(several):
         # Rank of each pair among its row's, for the rows with several pairs
         several = several[np.argsort(rows[several], kind="stable")]

@@ -291,8 +291,9 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
     w = screen.w
     with np.errstate(**_QUIET):
         # Homogeneous corners: (r, u, d) seen from the eye, or (r, u, 1) along Dir
-        H = P.copy()
+        H = P
         if screen.orthographic:
+            H = P.copy()
             H[:, 2] = 1.0
         n = np.stack([_cross(H[i], H[j]) for i, j in ((1, 2), (2, 0), (0, 1))])  # (3 edges, 3, T)
         # Orientation: a ray's line through the triangle, forwards, has every edge function of

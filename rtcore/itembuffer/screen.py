@@ -119,13 +119,15 @@ class Screen:
         xs, ys = np.asarray(xs, dtype=np.int64), np.asarray(ys, dtype=np.int64)
         n = len(xs)
         sx, sy = cam.sample_offset
-        b = (np.arange(cam.width, dtype=np.float64) + sx - cam.width / 2.0) * cam.Wp / cam.width + cam.shift[0]
-        c = (-(np.arange(cam.height, dtype=np.float64) + sy) + cam.height / 2.0) * cam.Hp / cam.height + cam.shift[1]
-        A = cam.Dir * cam.ProjDist
-        # X's coordinates (3, N): the column's A + Right·b, then the row's Up·c
-        X = np.empty((3, n))
-        for k in range(3):  # (loop over coordinates)
-            np.add(np.take(A[k] + cam.Right[k] * b, xs), np.take(cam.Up[k] * c, ys), out=X[k])
+        quiet = np.errstate(divide="ignore", invalid="ignore", over="ignore")
+        with quiet:
+            b = (np.arange(cam.width, dtype=np.float64) + sx - cam.width / 2.0) * cam.Wp / cam.width + cam.shift[0]
+            c = (-(np.arange(cam.height, dtype=np.float64) + sy) + cam.height / 2.0) * cam.Hp / cam.height + cam.shift[1]
+            A = cam.Dir * cam.ProjDist
+            # X's coordinates (3, N): the column's A + Right·b, then the row's Up·c
+            X = np.empty((3, n))
+            for k in range(3):  # (loop over coordinates)
+                np.add(np.take(A[k] + cam.Right[k] * b, xs), np.take(cam.Up[k] * c, ys), out=X[k])
         O, D = np.empty((n, 3)), np.empty((n, 3))
         if cam.orthographic:
             # Parallel rays along Dir from the plane through Loc (and from the plane, unclipped)
@@ -138,19 +140,19 @@ class Screen:
                 return Rays(O, D)
             return Rays(O, D, tmin=cam.clip_start, tmax=cam.clip_end)
         # D = normalize(X); zero or non-finite rows as rtcore.rays.normalize makes them
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        with quiet:
             length = np.sqrt(X[0] * X[0] + X[1] * X[1] + X[2] * X[2])
-            U = X / length
+            for k in range(3):
+                np.divide(X[k], length, out=D[:, k])
         if not ((length > 0) & (length < np.inf)).all():
-            U = np.where((length > 0) & np.isfinite(U), U, 0.0)
-        D[:] = U.T
+            D = np.where((length > 0)[:, None] & np.isfinite(D), D, 0.0)
         if cam.clip_start is None:
             for k in range(3):
                 np.add(cam.Loc[k], X[k], out=O[:, k])
             return Rays(O, D)
         # Clipping planes at clip_start and clip_end along Dir, as Cycles
         O[:] = cam.Loc
-        cos_view = U[0] * cam.Dir[0] + U[1] * cam.Dir[1] + U[2] * cam.Dir[2]
+        cos_view = D[:, 0] * cam.Dir[0] + D[:, 1] * cam.Dir[1] + D[:, 2] * cam.Dir[2]
         return Rays(O, D, tmin=cam.clip_start / cos_view, tmax=cam.clip_end / cos_view)
 
     def to_camera(self, points: NDArray) -> NDArray:
