@@ -445,7 +445,8 @@ def test_item_buffer_waves_cull_instances_and_keep_the_traversals_hits(monkeypat
     assert one["members_culled"] == 0  # one wave: nothing before it to cull by
     monkeypatch.setattr(tolerances, "ITEM_BUFFER_WAVE_TRIANGLES", 1)  # as many waves as allowed
     counts = assert_same_hits(scene, camera, options).counts
-    assert counts["members"] == 2 * 14 * 14 + 2 and counts["members_seen"] <= counts["members"] - 2 * 7  # behind the eye
+    assert counts["members"] == 2 * 14 * 14 + 2
+    assert counts["members_seen"] <= counts["members"] - 2 * 14  # behind the eye, off the screen
     assert counts["members_culled"] > 20, counts
     assert counts["candidates"] <= one["candidates"]
     images = [render(scene, camera, ("index", "depth", "normal"), camera_rays=way) for way in ("item-buffer", "traverse")]

@@ -19,6 +19,7 @@ hit, so the frame's hits stay the traversal's.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,10 +73,17 @@ def member_windows(screen: Screen, batch: MeshBatch) -> tuple:
         return empty, empty, empty, empty, np.full(len(batch.objects), np.inf)
     # The mesh's box: NaN propagates from any cluster (then the whole region)
     whole = WholeMesh(found.lo.min(axis=0)[None], found.hi.max(axis=0)[None])
+    # Windows on the region widened by 2 pixels, then cut to it: a member beyond its edge gets
+    # none (clipped to the region first, a window's safety pixel would hold the edge's column)
+    rx0, ry0, rx1, ry1 = screen.region
+    wide = dataclasses.replace(screen, region=(rx0 - 2, ry0 - 2, rx1 + 2, ry1 + 2))
     step = max(1, tolerances.ITEM_BUFFER_TRIANGLES_CHUNK // 8)
-    parts = [raster.cluster_windows(screen, batch, slice(s, min(s + step, len(batch.objects))), whole)
+    parts = [raster.cluster_windows(wide, batch, slice(s, min(s + step, len(batch.objects))), whole)
              for s in range(0, len(batch.objects), step)]
-    return tuple(np.concatenate([p[k] for p in parts]) for k in range(5))
+    x0, x1, y0, y1, zmin = (np.concatenate([p[k] for p in parts]) for k in range(5))
+    x0, x1, y0, y1 = np.maximum(x0, rx0), np.minimum(x1, rx1), np.maximum(y0, ry0), np.minimum(y1, ry1)
+    empty = (x1 <= x0) | (y1 <= y0)
+    return x0, np.where(empty, x0, x1), y0, np.where(empty, y0, y1), zmin
 
 
 def waves(screen: Screen, batches: list[MeshBatch]) -> list[list[Wave]]:
