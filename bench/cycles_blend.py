@@ -181,6 +181,54 @@ def _split(path: str, width: int, height: int, workers: int) -> dict:
     return steps
 
 
+def _f12(path: str, width: int, height: int, workers: int) -> dict:
+    """Where F12 with engine RTCORE goes, step by step in one Blender (bpy) process: bpy's import,
+    the add-on's registration, opening the file, then inside the render operator the export
+    (evaluation and mesh reading), rtcore's render (workers, camera rays, tiles into the Render
+    Result) and the rest (Blender's own set-up and the result's write)."""
+    start = time.perf_counter()
+    import bpy
+
+    steps = {"import_bpy_s": time.perf_counter() - start}
+    t0 = time.perf_counter()
+    sys.path.insert(0, str(ROOT / "addon"))
+    import rtcore_blender
+    from rtcore_blender import engine, exporter
+
+    rtcore_blender.register()
+    steps["register_addon_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    _open(path)
+    steps["open_s"] = time.perf_counter() - t0
+    scene = bpy.context.scene
+    scene.render.engine = "RTCORE"
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = width, height, 100
+    scene.rtcore.workers = workers
+    layer = bpy.context.view_layer
+    layer.use_pass_z, layer.use_pass_object_index, layer.use_pass_normal = True, True, False
+    timed = {"export_s": 0.0, "render_s": 0.0}
+
+    def timing(key, function):
+        def run(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                timed[key] += time.perf_counter() - t
+        return run
+
+    exporter.export_scene = timing("export_s", exporter.export_scene)
+    engine.rtcore.render = timing("render_s", engine.rtcore.render)
+    t0 = time.perf_counter()
+    bpy.ops.render.render(write_still=False)
+    total = time.perf_counter() - t0
+    steps.update(timed)
+    steps["blender_rest_s"] = total - timed["export_s"] - timed["render_s"]
+    steps["f12_s"] = total
+    steps["whole_s"] = time.perf_counter() - start
+    return steps
+
+
 def _count(path: str) -> dict:
     """Triangles and object instances the render of ``path`` sees (with bpy)."""
     import bpy
@@ -314,6 +362,9 @@ def main(argv=None) -> int:
         os._exit(0)
     if argv[:1] == ["--split"]:
         print(json.dumps(_split(argv[1], int(argv[2]), int(argv[3]), int(argv[4]))), flush=True)
+        os._exit(0)
+    if argv[:1] == ["--f12"]:
+        print(json.dumps(_f12(argv[1], int(argv[2]), int(argv[3]), int(argv[4]))), flush=True)
         os._exit(0)
     if argv[:1] == ["--count"]:
         print(json.dumps(_count(argv[1])), flush=True)

@@ -60,6 +60,17 @@ def to_blender_rows(value: np.ndarray, row) -> np.ndarray:
     return np.ascontiguousarray(row.to_file(value[::-1])).reshape(-1, len(row.channels))
 
 
+def set_rect(render_pass, rows: np.ndarray) -> None:
+    """Write ``rows`` (from :func:`to_blender_rows`) into a Render Result pass in one call
+    (``foreach_set``: the assignment ``rect = rows`` converts element by element, 13 of the 37 s
+    of F12 on the demo at 1280x720)."""
+    rect = render_pass.rect
+    if hasattr(rect, "foreach_set"):
+        rect.foreach_set(rows.ravel())
+    else:  # (older bpy_prop_array)
+        render_pass.rect = rows
+
+
 class EscPressed:
     """Blender's Esc (``RenderEngine.test_break``) as the cancel signal rtcore.render
     checks between tiles: ``is_set()``, as a :class:`threading.Event`."""
@@ -135,7 +146,7 @@ class RTCoreRenderEngine(bpy.types.RenderEngine):
             result = self.begin_result(x0 - ox, (H - y1) - oy, x1 - x0, y1 - y0, layer=layer_name)
             layer = result.layers[0]
             for row in rows:
-                layer.passes[row.blender].rect = to_blender_rows(passes[row.name], row)
+                set_rect(layer.passes[row.blender], to_blender_rows(passes[row.name], row))
             self.end_result(result)
             self.update_progress(done / total)
             self.update_stats("rtcore", f"tile {done}/{total}")
