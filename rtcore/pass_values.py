@@ -241,7 +241,7 @@ def _sampled(tile: Tile, parts=None) -> NDArray:
     if tile.mode == "path":  # all samples at once (rtcore.path), one stream per (tile, samples): workers do not change it
         stream = (tile.tile[0], tile.tile[1], tile.samples) + ((tile.seed,) if tile.seed else ())
         return path.render_samples(tile.scene, tile.camera, tile.options, (tile.xs, tile.ys, tile.rays, tile.hits),
-                                   tile.samples, stream, tile.bounces, parts)
+                                   tile.samples, stream, tile.bounces, parts, blur_glossy=tile.scene.world.blur_glossy)
     strata = _strata(tile)
     total = _shade(tile, tile.rays, tile.hits, 0, strata)
     if tile.samples > 1:

@@ -417,18 +417,6 @@ def _add_rows(out: NDArray, rows: NDArray, values: NDArray) -> None:
         out[:, c] += np.bincount(rows, values[:, c], len(out))
 
 
-def _blurred(table, min_pdf: NDArray, blur_glossy: float):
-    """``table`` with its glossy and glass lobes made at least as rough as Cycles' Filter Glossy
-    makes them after bounces of least density ``min_pdf`` (n,)."""
-    if blur_glossy <= 0 or not len(table.row):
-        return table
-    blur_pdf = min_pdf[table.row] / blur_glossy
-    rough = np.where(blur_pdf < 1.0, np.sqrt(np.maximum(1.0 - blur_pdf, 0.0)) * 0.5, 0.0)
-    glossy = np.isin(table.kind, (sampling.KINDS.index("reflection"), sampling.KINDS.index("glass")))
-    table.alpha = np.where(glossy, np.maximum(table.alpha, rough), table.alpha)
-    return table
-
-
 def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts):
     """Shade the hits of one bounce (``rgb`` and ``parts`` receive their light) and spawn the
     surviving paths' next rays: ``(state, rays, hits)`` of the next bounce. ``limits``:
@@ -439,7 +427,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     D = rays.directions
     P = rays.point(hits.t)
     table, emission, transparent, N, Ng = hit_closures(scene, hits, D)
-    table = _blurred(table, state["min_pdf"], blur_glossy)
+    table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
     usable = _usable(table, state["counts"], bounces)

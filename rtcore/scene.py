@@ -74,14 +74,16 @@ class World:
     Path mode also reads ``texture`` (an :class:`rtcore.world.EnvironmentTexture`
     replacing the colour, None: uniform), ``film_transparent`` (Blender's Film >
     Transparent: the background seen by camera rays is left out and Combined's alpha
-    is 0 there; else alpha is 1 everywhere, as Cycles) and ``ao_distance`` (the AO
-    pass's reach, Blender's world Ambient Occlusion distance)."""
+    is 0 there; else alpha is 1 everywhere, as Cycles), ``ao_distance`` (the AO
+    pass's reach, Blender's world Ambient Occlusion distance) and ``blur_glossy`` (the file's
+    Filter Glossy, ``scene.cycles.blur_glossy``: :func:`rtcore.bsdf.sampling.blurred`; 0 off)."""
 
     color: tuple = (0.05, 0.05, 0.05)
     strength: float = 1.0
     lights_surfaces: bool = False
     film_transparent: bool = False
     ao_distance: float = 10.0
+    blur_glossy: float = 1.0
     texture: object = None
 
 

@@ -50,7 +50,7 @@ def ray_visibility(obj) -> dict:
 def world_light(world, report, scene=None):
     """The scene's ``world`` as an :class:`rtcore.World` that lights the surfaces, as Cycles'
     background light does (black without a world); ``report`` receives what was approximated.
-    ``scene`` gives Film > Transparent (and a Filter Glossy other than path mode's is noted)."""
+    ``scene`` gives Film > Transparent and Filter Glossy (path mode's blur of glossy lobes after bounces)."""
     if world is None:
         out = rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
     else:
@@ -59,8 +59,5 @@ def world_light(world, report, scene=None):
         settings = getattr(world, "light_settings", None)
         out.ao_distance = float(getattr(settings, "distance", out.ao_distance))
     out.film_transparent = bool(getattr(getattr(scene, "render", None), "film_transparent", False))
-    blur = float(getattr(getattr(scene, "cycles", None), "blur_glossy", rtcore.path.BLUR_GLOSSY))
-    if blur != rtcore.path.BLUR_GLOSSY:
-        report.add(f"scene {scene.name}", "approximated",
-                   f"Filter Glossy {blur:g} is traced as {rtcore.path.BLUR_GLOSSY:g} (path mode)")
+    out.blur_glossy = max(float(getattr(getattr(scene, "cycles", None), "blur_glossy", rtcore.path.BLUR_GLOSSY)), 0.0)
     return out

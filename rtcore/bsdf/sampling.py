@@ -267,3 +267,21 @@ def sample(t: LobeTable, wi: NDArray, usable: NDArray, u: NDArray):
 def _disk(u1: NDArray, u2: NDArray) -> tuple[NDArray, NDArray]:
     r, phi = np.sqrt(u1), 2.0 * np.pi * u2
     return r * np.cos(phi), r * np.sin(phi)
+
+
+def blurred(table: LobeTable, min_pdf: NDArray, blur_glossy: float) -> LobeTable:
+    """``table`` with its glossy and glass lobes made at least as rough as Cycles' Filter Glossy
+    makes them after bounces of least density ``min_pdf`` (n,) (``blur_glossy`` the file's
+    ``scene.cycles.blur_glossy``; 0: off).
+
+    Cycles (``kernel/integrator/surface_shader.h``, ``surface_shader_prepare_closures``, with
+    ``filter_glossy = 1 / blur_glossy`` from ``scene/integrator.cpp``): where
+    ``blur_pdf = min_ray_pdf / blur_glossy < 1`` every BSDF's GGX alpha becomes at least
+    ``sqrt(1 − blur_pdf) / 2`` (``bsdf_blur``); camera rays (``min_ray_pdf`` infinite) are not blurred."""
+    if blur_glossy <= 0 or not len(table.row):
+        return table
+    blur_pdf = min_pdf[table.row] / blur_glossy
+    rough = np.where(blur_pdf < 1.0, np.sqrt(np.maximum(1.0 - blur_pdf, 0.0)) * 0.5, 0.0)
+    glossy = np.isin(table.kind, (KINDS.index("reflection"), KINDS.index("glass")))
+    table.alpha = np.where(glossy, np.maximum(table.alpha, rough), table.alpha)
+    return table

@@ -277,7 +277,7 @@ def test_light_passes_as_cycles(fresh_scene, addon):
 
 
 def test_the_export_reads_film_transparency_visibility_and_the_world_texture(fresh_scene, addon):
-    """What path mode takes from the file, and the line a Filter Glossy other than 1 gets."""
+    """What path mode takes from the file: film transparency, ray visibility, the world texture, Filter Glossy."""
     textured_world(fresh_scene)
     lamp = add_light(fresh_scene, "AREA", (0, 0, 4), (0, 0, 0), energy=10.0, size=1.0)
     lamp.visible_glossy = False
@@ -290,7 +290,8 @@ def test_the_export_reads_film_transparency_visibility_and_the_world_texture(fre
     assert world.texture is not None and world.texture.projection == "EQUIRECTANGULAR"
     assert world.texture.image.pixels.shape == (48, 96, 4)
     assert light.visible_camera and light.visible_diffuse and not light.visible_glossy
-    assert any("Filter Glossy 0.5 is traced as 1" in line for line in report.lines())
+    assert world.blur_glossy == pytest.approx(0.5)  # the file's Filter Glossy, traced (rtcore.bsdf.sampling.blurred)
+    assert not any("Filter Glossy" in line for line in report.lines())
 
 
 def test_f12_fills_the_light_passes_the_view_layer_asks_for(fresh_scene, addon):
