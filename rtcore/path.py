@@ -16,8 +16,10 @@ add its radiance and go on (Cycles' lights block nothing), each ray type only wh
 light's ray visibility allows it (its light sampling likewise only lights the lobes of
 the visible types). The world is seen by every ray that leaves the scene. A light or the
 world reached both ways has its two estimates combined by the power heuristic
-(``strategy="mis"``; ``"nee"`` or ``"bsdf"`` keep one, for tests). Emitting surfaces are
-found by BSDF (and camera) rays only.
+(``strategy="mis"``; ``"nee"`` or ``"bsdf"`` keep one, for tests). Emitting meshes of a
+constant material are lights too (:mod:`rtcore.mesh_lights`: a point on them sampled at every
+hit, MIS against BSDF rays finding them); other emitting surfaces are found by BSDF (and
+camera) rays only.
 
 Film transparency (``scene.world.film_transparent``): the world seen by camera rays
 (straight or through Transparent closures) is left out and Combined's alpha is ``1 −``
@@ -36,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import lights, materials
+from . import lights, materials, mesh_lights
 from . import world as world_module
 from .bsdf import graph, sampling
 from .rays import Hits, Rays, TraceOptions, dot, normalize
@@ -226,6 +228,7 @@ def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
             out[rows] += f[rows] * (np.pi * factor[rows])[:, None, None] * color
     if not n:
         return out
+    out += _emitting_meshes(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
     # The world: by its texture's brightness (or cosine-weighted about the normal), radiance where
     # the shadow ray escapes (BSDF sampling alone still lights the directions no usable lobe can draw)
     L, pl = _world_sample(scene.world, N, rng)
@@ -238,6 +241,36 @@ def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
         radiance = world_module.radiance(scene.world, L[rows]) / pl[rows, None]
         out[rows] += f[rows] * radiance[:, None, :]
     return out
+
+
+def _emitting_meshes(scene, options, rng, P, frame, Ng, wi, table, usable, strategy) -> NDArray:
+    """(n, 3 classes, 3) the light of the emitting meshes (:mod:`rtcore.mesh_lights`) sampled at the
+    hits ``P`` (n, 3): one point on them per hit, weighted against BSDF sampling (:func:`direct_light`)."""
+    T, B, N = frame
+    out = np.zeros((len(P), 3, 3))
+    emitters = mesh_lights.of(scene)
+    if emitters is None:
+        return out
+    L, distance, pl, row = emitters.sample(P, rng.random((len(P), 3)))
+    f = _weighted_light(table, wi, _local(L, T, B, N), usable, np.ones(len(table.row), bool), pl, strategy)
+    rows = np.flatnonzero((pl > 0) & (f.max(axis=(1, 2)) > 0))
+    if len(rows):
+        # Shadow rays stop short of the sampled point (its own surface does not hide it)
+        rows = rows[_visible(scene, options, P[rows], Ng[rows], L[rows], distance[rows] * (1 - 1e-7))]
+        radiance = emitters.radiance(row[rows], L[rows]) / pl[rows, None]
+        out[rows] += f[rows] * radiance[:, None, :]
+    return out
+
+
+def _emission_weight(scene, state, rays, hits, strategy) -> NDArray:
+    """(n,) the weight of the emission the rays (n) find at their hits against the emitting meshes'
+    light sampling from the rays' origins (1 for objects it does not sample, and camera rays)."""
+    emitters = mesh_lights.of(scene)
+    if emitters is None:
+        return np.ones(len(rays))
+    pb = state["pdf"]
+    pl = np.where(np.isinf(pb), 0.0, emitters.pdf(rays.origins, rays.directions, hits))
+    return _hit_weight(pb, pl, strategy)
 
 
 def _usable(table, counts: NDArray, bounces) -> NDArray:
@@ -439,6 +472,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     D = rays.directions
     P = rays.point(hits.t)
     table, emission, transparent, N, Ng = hit_closures(scene, hits, D)
+    emission = emission * _emission_weight(scene, state, rays, hits, strategy)[:, None]
     table = _blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
