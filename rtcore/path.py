@@ -27,7 +27,8 @@ what of it the camera saw; otherwise alpha is 1 everywhere, as Cycles.
 
 Bounces follow Cycles' limits (:data:`DEFAULT_BOUNCES`: max, diffuse, glossy,
 transmission; transparent :data:`TRANSPARENT_BOUNCES`): a lobe whose counter is full is not
-sampled (its direct light still is). Russian roulette after :data:`ROULETTE_AFTER` bounces.
+sampled (its direct light still is); a glossy reflection spends a diffuse bounce too
+(:data:`GLOSSY_SPENDS_DIFFUSE`, measured against Cycles). Russian roulette after :data:`ROULETTE_AFTER` bounces.
 Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
 (:data:`BLUR_GLOSSY`), which Cycles uses by default. The light passes (:class:`Parts`) split the same contributions as Cycles does.
 Vectorised over rays: the only loops are over bounces, lights and objects.
@@ -49,6 +50,13 @@ from .scene import Scene
 WAVEFRONT_PATHS = 32768
 #: Cycles' defaults: max, diffuse, glossy and transmission bounces
 DEFAULT_BOUNCES = (12, 4, 4, 12)
+#: Whether a glossy reflection also spends one of the diffuse bounces (as well as a glossy one).
+#: Measured, not read from Cycles' source: at Blender's default limits (12, 4, 4, 12) Cycles 4.5
+#: gives rough interiors less indirect light than per-kind counters do (goal_interior's back wall
+#: DiffInd -10%, the Cornell box -1.5%; DiffDir equal, and equal again at 64 bounces or with glossy
+#: bounces 0), and counting glossy reflections against the diffuse limit matches it (the Cornell
+#: box's seven objects within 1% at 512 samples). False: the per-kind counters alone.
+GLOSSY_SPENDS_DIFFUSE = True
 #: Cycles' default transparent bounces
 TRANSPARENT_BOUNCES = 8
 #: Bounces before Russian roulette may end a path (Cycles' min bounce is 3)
@@ -517,6 +525,8 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     for k, name in enumerate(sampling.KINDS):
         column = ("max", "diffuse", "glossy", "transmission").index(sampling.COUNTER[name])
         state["counts"][counted & (kind == k), column] += 1
+    if GLOSSY_SPENDS_DIFFUSE:
+        state["counts"][counted & (kind == sampling.KINDS.index("reflection")), 1] += 1
     state["transparent"] += through
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)

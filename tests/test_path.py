@@ -18,7 +18,7 @@ import pytest
 
 from rtcore import Camera, Light, Plane, Scene, Sphere, World, materials, render
 from rtcore import path as path_mode
-from rtcore.rays import TraceOptions
+from rtcore.rays import Rays, TraceOptions
 
 WHITE = materials.Constant((1.0, 1.0, 1.0))
 
@@ -174,3 +174,36 @@ def test_bad_strategy_and_bounces_are_one_line_errors():
 
     with pytest.raises(Exception, match="four bounce limits"):
         bounce_limits("1,2")
+
+
+def test_a_glossy_reflection_spends_a_diffuse_bounce(monkeypatch):
+    """GLOSSY_SPENDS_DIFFUSE (measured against Cycles 4.5): after a glossy reflection off a glossy
+    floor, a path's counters read one glossy and one diffuse bounce (per-kind counters: glossy only);
+    where no limit is reached the image is the same bit for bit."""
+    scene = Scene()
+    scene.add(Plane(normal=(0, 0, 1), d=0), name="floor", index=1, material="gloss")
+    scene.materials["gloss"] = materials.Glossy(WHITE, materials.Constant(0.3))
+    scene.world = World(color=(1.0, 1.0, 1.0), strength=1.0)
+    options = TraceOptions()
+    scene.prepare(options)
+    n = 64
+    rays = Rays(np.tile([0.0, 0.0, 1.0], (n, 1)), np.tile([0.3, 0.0, -1.0] / np.hypot(0.3, 1.0), (n, 1)))
+
+    def counts(flag):
+        monkeypatch.setattr(path_mode, "GLOSSY_SPENDS_DIFFUSE", flag)
+        state = {"pixel": np.arange(n), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
+                 "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
+                 "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
+                 "min_pdf": np.full(n, np.inf)}
+        state, _, _ = path_mode._bounce(scene, options, np.random.default_rng(0), (path_mode.DEFAULT_BOUNCES, 1.0),
+                                        "mis", state, rays, scene.intersect(rays, options), np.zeros((n, 3)), None)
+        return state["counts"]
+
+    spent, kept = counts(True), counts(False)
+    assert len(spent) > n // 2 and np.all(spent == [1, 1, 1, 0]) and np.all(kept == [1, 0, 1, 0])
+    ball, camera = ball_on_floor(world=0.5, size=12)
+    images = []
+    for flag in (True, False):
+        monkeypatch.setattr(path_mode, "GLOSSY_SPENDS_DIFFUSE", flag)
+        images.append(render(ball, camera, ("combined",), mode="path", samples=2, bounces=(64, 64, 64, 64))["combined"])
+    np.testing.assert_array_equal(*images)
