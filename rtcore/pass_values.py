@@ -181,6 +181,12 @@ def glosscol(tile: Tile) -> NDArray:
     return tile.closure_colors["glossy"]
 
 
+@computes("transcol")
+def transcol(tile: Tile) -> NDArray:
+    """(N, 3) the transmission closures' colour at the first hit (:func:`rtcore.shade.closure_colors`)."""
+    return tile.closure_colors["transmission"]
+
+
 @computes("position")
 def position(tile: Tile) -> NDArray:
     """(N, 3) world-space hit points, 0 for the background."""

@@ -209,6 +209,18 @@ PASSES: Mapping[str, Pass] = _rows(
          blender_native=True, light=True, divided_by="glosscol",
          description="path mode: indirect light through the first hit's glossy closures, divided by their "
                      "colour (as Cycles' GlossInd)"),
+    Pass("transcol", "TransCol", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Transmission Color",),
+         blender_native=True,
+         description="transmission albedo at the first hit: the refraction part of every glass closure "
+                     "(as Cycles' TransCol)"),
+    Pass("transdir", "TransDir", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Transmission Direct",),
+         blender_native=True, light=True, divided_by="transcol",
+         description="path mode: light through the first hit's transmission arriving right after it, divided "
+                     "by its colour (as Cycles' TransDir)"),
+    Pass("transind", "TransInd", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Transmission Indirect",),
+         blender_native=True, light=True, divided_by="transcol",
+         description="path mode: light through the first hit's transmission after more bounces, divided by "
+                     "its colour (as Cycles' TransInd)"),
     Pass("ao", "AO", "RGB", np.float64, 0.0, None, "COLOR", aliases=("Ambient Occlusion",),
          blender_native=True, light=True,
          description="path mode: the first hit's unoccluded fraction of cosine-weighted rays within the "

@@ -80,11 +80,11 @@ class Parts:
     lights seen before any scattering), ``env`` (the world seen so), ``diffdir``, ``diffind``,
     ``glossdir``, ``glossind``, ``transdir``, ``transind`` (light through the first scattering's
     diffuse, glossy or transmission part: direct when it arrives right after it, indirect after
-    more), the first scattering's colours ``diffcol``, ``glosscol`` (for the division) and ``ao``,
+    more), the first scattering's colours ``diffcol``, ``glosscol``, ``transcol`` (for the division) and ``ao``,
     each (n, 3), undivided."""
 
     NAMES = ("emit", "env", "diffdir", "diffind", "glossdir", "glossind", "transdir", "transind",
-             "diffcol", "glosscol", "ao")
+             "diffcol", "glosscol", "transcol", "ao")
 
     def __init__(self, n: int, rng: np.random.Generator | None = None):
         for name in self.NAMES:
@@ -561,7 +561,7 @@ def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:
 
 
 def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
-    """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``
+    """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``, ``transcol``
     (times what of the ray reached them) and ``ao`` (an unoccluded cosine-weighted ray within
     the world's AO distance) of the passes."""
     from .shade import closure_colors
@@ -571,6 +571,7 @@ def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     throughput, pixel = state["throughput"][rows], state["pixel"][rows]
     np.add.at(parts.diffcol, pixel, colors["diffuse"] * throughput)
     np.add.at(parts.glosscol, pixel, colors["glossy"] * throughput)
+    np.add.at(parts.transcol, pixel, colors["transmission"] * throughput)
     L = lights.cosine_hemisphere(N[rows], parts.rng.random((len(rows), 2)))
     up = dot(Ng[rows], L) > 0
     distance = float(getattr(scene.world, "ao_distance", 10.0))

@@ -58,12 +58,14 @@ def test_table_holds_blenders_names_and_the_output_sets():
                        "normal": ("Normal", "XYZ"), "position": ("Position", "XYZ"), "diffcol": ("DiffCol", "RGB"),
                        "glosscol": ("GlossCol", "RGB"), "vector": ("Vector", "XYZW"), "emit": ("Emit", "RGB"),
                        "env": ("Env", "RGB"), "diffdir": ("DiffDir", "RGB"), "diffind": ("DiffInd", "RGB"),
-                       "glossdir": ("GlossDir", "RGB"), "glossind": ("GlossInd", "RGB"), "ao": ("AO", "RGB")}
+                       "glossdir": ("GlossDir", "RGB"), "glossind": ("GlossInd", "RGB"), "ao": ("AO", "RGB"),
+                       "transcol": ("TransCol", "RGB"), "transdir": ("TransDir", "RGB"), "transind": ("TransInd", "RGB")}
     assert by_blender_name("Diffuse Direct") is PASSES["diffdir"] is by_blender_name("DiffDir")  # bpy 5 / 4
     assert PASSES["depth"].file_background == DEPTH_BACKGROUND == 1e10
     assert PASSES["depth"].background == np.inf
     assert by_blender_name("Object Index") is PASSES["index"] is by_blender_name("IndexOB")
     assert by_blender_name("Diffuse Color") is PASSES["diffcol"] is by_blender_name("DiffCol")  # bpy 5 / 4
+    assert by_blender_name("Transmission Direct") is PASSES["transdir"] is by_blender_name("TransDir")
     assert by_blender_name("Cryptomatte") is None
     assert DEFAULT_PASSES == RENDER_RESULT_PASSES == ("combined", "depth", "index", "normal")
     assert EXR_PASSES == ("combined", "depth", "index", "normal", "position")
@@ -92,7 +94,8 @@ def test_render_images_have_the_tables_shape_dtype_and_background():
             assert np.allclose(corner, 0.05), name                   # the world, seen directly
         elif not row.counter:
             assert np.all(corner == row.background), name            # a miss holds the table's background
-        if name not in ("emit", "diffind", "glossind"):  # (no emitter; a lone ball sees no indirect light)
+        if name not in ("emit", "diffind", "glossind", "transcol", "transdir", "transind"):  # (no emitter, no glass;
+            # a lone ball sees no indirect light)
             assert not np.all(image == image[0, 0]), name            # and the sphere something else
     region = render(Scene(), Camera.look_at(eye=(0, -4, 0), target=(0, 0, 0), width=4, height=3), passes=PASSES,
                     region=(0, 0, 2, 2))

@@ -233,3 +233,27 @@ def test_mis_nee_and_bsdf_agree_under_a_world_with_a_sun_in_it():
         stderr = diff.std() / np.sqrt(diff.size)
         assert abs(diff.mean()) < 4 * stderr + 1e-3 * found["mis"].mean(), (strategy, diff.mean(), stderr)
     print("spread per pixel", floor_noise)
+
+
+def test_the_transmission_passes_hold_the_light_through_glass():
+    """TransCol, TransDir and TransInd (Cycles' names): a glass ball over the lit floor sends its
+    refracted light there, the passes still add up to Combined, and the render divides them by TransCol."""
+    scene, camera = lit_floor("area")
+    scene.materials["glass"] = materials.Glass(materials.Constant((0.9, 0.95, 1.0)), materials.Constant(1.45),
+                                               materials.Constant(0.0))
+    scene.add(Sphere(center=(-1.6, -2.5, 0.8), radius=0.8), name="glass", index=3, material="glass")
+    scene.world = World(color=(0.2, 0.3, 0.4))
+    rays = _rays(camera)
+    parts = path_mode.Parts(len(rays))
+    combined = path_mode.trace_paths(scene, rays, TraceOptions(), rng=np.random.default_rng(2), parts=parts)
+    total = parts.emit + parts.env + sum(getattr(parts, c + s) for c in path_mode.CLASSES for s in ("dir", "ind"))
+    np.testing.assert_allclose(total, combined[:, :3], rtol=1e-9, atol=1e-12)
+    out = render(scene, camera, ("combined", "index", "transcol", "transdir", "transind", "glosscol"), mode="path",
+                 samples=4)
+    glass = out["index"] == 3
+    assert glass.sum() > 15
+    # The refraction part of the glass closure (its colour times 1 - Fresnel), none elsewhere
+    assert np.all(out["transcol"][glass] <= np.array([0.9, 0.95, 1.0]) + 1e-9)
+    assert out["transcol"][glass].mean() > 0.5 and np.all(out["transcol"][~glass & (out["index"] > 0)] == 0)
+    assert out["transind"][glass].mean() > 0 and out["transdir"][~glass].max() == 0
+    np.testing.assert_array_equal(out["transdir"][out["transcol"][..., 0] == 0], 0.0)

@@ -25,7 +25,9 @@ CAPTURES: list = []
 LAYER_PASSES = {"use_pass_vector": "vector", "use_pass_diffuse_color": "diffcol", "use_pass_glossy_color": "glosscol",
                 "use_pass_emit": "emit", "use_pass_environment": "env", "use_pass_diffuse_direct": "diffdir",
                 "use_pass_diffuse_indirect": "diffind", "use_pass_glossy_direct": "glossdir",
-                "use_pass_glossy_indirect": "glossind", "use_pass_ambient_occlusion": "ao"}
+                "use_pass_glossy_indirect": "glossind", "use_pass_ambient_occlusion": "ao",
+                "use_pass_transmission_color": "transcol", "use_pass_transmission_direct": "transdir",
+                "use_pass_transmission_indirect": "transind"}
 
 
 def render_result_passes(layer=None) -> list:
