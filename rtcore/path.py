@@ -16,8 +16,10 @@ add its radiance and go on (Cycles' lights block nothing), each ray type only wh
 light's ray visibility allows it (its light sampling likewise only lights the lobes of
 the visible types). The world is seen by every ray that leaves the scene. A light or the
 world reached both ways has its two estimates combined by the power heuristic
-(``strategy="mis"``; ``"nee"`` or ``"bsdf"`` keep one, for tests). Emitting surfaces are
-found by BSDF (and camera) rays only.
+(``strategy="mis"``; ``"nee"`` or ``"bsdf"`` keep one, for tests). Emitting meshes of a
+constant material are lights too (:mod:`rtcore.mesh_lights`: a point on them sampled at every
+hit, MIS against BSDF rays finding them); other emitting surfaces are found by BSDF (and
+camera) rays only.
 
 Film transparency (``scene.world.film_transparent``): the world seen by camera rays
 (straight or through Transparent closures) is left out and Combined's alpha is ``1 −``
@@ -25,7 +27,8 @@ what of it the camera saw; otherwise alpha is 1 everywhere, as Cycles.
 
 Bounces follow Cycles' limits (:data:`DEFAULT_BOUNCES`: max, diffuse, glossy,
 transmission; transparent :data:`TRANSPARENT_BOUNCES`): a lobe whose counter is full is not
-sampled (its direct light still is). Russian roulette after :data:`ROULETTE_AFTER` bounces.
+sampled (its direct light still is); a glossy reflection spends a diffuse bounce too
+(:data:`GLOSSY_SPENDS_DIFFUSE`, measured against Cycles). Russian roulette after :data:`ROULETTE_AFTER` bounces.
 Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
 (:data:`BLUR_GLOSSY`), which Cycles uses by default. The light passes (:class:`Parts`) split the same contributions as Cycles does.
 Vectorised over rays: the only loops are over bounces, lights and objects.
@@ -36,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import lights, materials
+from . import lights, materials, mesh_lights
 from . import world as world_module
 from .bsdf import graph, sampling
 from .rays import Hits, Rays, TraceOptions, dot, normalize
@@ -47,6 +50,13 @@ from .scene import Scene
 WAVEFRONT_PATHS = 32768
 #: Cycles' defaults: max, diffuse, glossy and transmission bounces
 DEFAULT_BOUNCES = (12, 4, 4, 12)
+#: Whether a glossy reflection also spends one of the diffuse bounces (as well as a glossy one).
+#: Measured, not read from Cycles' source: at Blender's default limits (12, 4, 4, 12) Cycles 4.5
+#: gives rough interiors less indirect light than per-kind counters do (goal_interior's back wall
+#: DiffInd -10%, the Cornell box -1.5%; DiffDir equal, and equal again at 64 bounces or with glossy
+#: bounces 0), and counting glossy reflections against the diffuse limit matches it (the Cornell
+#: box's seven objects within 1% at 512 samples). False: the per-kind counters alone.
+GLOSSY_SPENDS_DIFFUSE = True
 #: Cycles' default transparent bounces
 TRANSPARENT_BOUNCES = 8
 #: Bounces before Russian roulette may end a path (Cycles' min bounce is 3)
@@ -70,11 +80,11 @@ class Parts:
     lights seen before any scattering), ``env`` (the world seen so), ``diffdir``, ``diffind``,
     ``glossdir``, ``glossind``, ``transdir``, ``transind`` (light through the first scattering's
     diffuse, glossy or transmission part: direct when it arrives right after it, indirect after
-    more), the first scattering's colours ``diffcol``, ``glosscol`` (for the division) and ``ao``,
+    more), the first scattering's colours ``diffcol``, ``glosscol``, ``transcol`` (for the division) and ``ao``,
     each (n, 3), undivided."""
 
     NAMES = ("emit", "env", "diffdir", "diffind", "glossdir", "glossind", "transdir", "transind",
-             "diffcol", "glosscol", "ao")
+             "diffcol", "glosscol", "transcol", "ao")
 
     def __init__(self, n: int, rng: np.random.Generator | None = None):
         for name in self.NAMES:
@@ -226,6 +236,7 @@ def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
             out[rows] += f[rows] * (np.pi * factor[rows])[:, None, None] * color
     if not n:
         return out
+    out += _emitting_meshes(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
     # The world: by its texture's brightness (or cosine-weighted about the normal), radiance where
     # the shadow ray escapes (BSDF sampling alone still lights the directions no usable lobe can draw)
     L, pl = _world_sample(scene.world, N, rng)
@@ -238,6 +249,36 @@ def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
         radiance = world_module.radiance(scene.world, L[rows]) / pl[rows, None]
         out[rows] += f[rows] * radiance[:, None, :]
     return out
+
+
+def _emitting_meshes(scene, options, rng, P, frame, Ng, wi, table, usable, strategy) -> NDArray:
+    """(n, 3 classes, 3) the light of the emitting meshes (:mod:`rtcore.mesh_lights`) sampled at the
+    hits ``P`` (n, 3): one point on them per hit, weighted against BSDF sampling (:func:`direct_light`)."""
+    T, B, N = frame
+    out = np.zeros((len(P), 3, 3))
+    emitters = mesh_lights.of(scene)
+    if emitters is None:
+        return out
+    L, distance, pl, row = emitters.sample(P, rng.random((len(P), 3)))
+    f = _weighted_light(table, wi, _local(L, T, B, N), usable, np.ones(len(table.row), bool), pl, strategy)
+    rows = np.flatnonzero((pl > 0) & (f.max(axis=(1, 2)) > 0))
+    if len(rows):
+        # Shadow rays stop short of the sampled point (its own surface does not hide it)
+        rows = rows[_visible(scene, options, P[rows], Ng[rows], L[rows], distance[rows] * (1 - 1e-7))]
+        radiance = emitters.radiance(row[rows], L[rows]) / pl[rows, None]
+        out[rows] += f[rows] * radiance[:, None, :]
+    return out
+
+
+def _emission_weight(scene, state, rays, hits, strategy) -> NDArray:
+    """(n,) the weight of the emission the rays (n) find at their hits against the emitting meshes'
+    light sampling from the rays' origins (1 for objects it does not sample, and camera rays)."""
+    emitters = mesh_lights.of(scene)
+    if emitters is None:
+        return np.ones(len(rays))
+    pb = state["pdf"]
+    pl = np.where(np.isinf(pb), 0.0, emitters.pdf(rays.origins, rays.directions, hits))
+    return _hit_weight(pb, pl, strategy)
 
 
 def _usable(table, counts: NDArray, bounces) -> NDArray:
@@ -428,6 +469,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     D = rays.directions
     P = rays.point(hits.t)
     table, emission, transparent, N, Ng = hit_closures(scene, hits, D)
+    emission = emission * _emission_weight(scene, state, rays, hits, strategy)[:, None]
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
@@ -472,6 +514,8 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     for k, name in enumerate(sampling.KINDS):
         column = ("max", "diffuse", "glossy", "transmission").index(sampling.COUNTER[name])
         state["counts"][counted & (kind == k), column] += 1
+    if GLOSSY_SPENDS_DIFFUSE:
+        state["counts"][counted & (kind == sampling.KINDS.index("reflection")), 1] += 1
     state["transparent"] += through
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)
@@ -506,7 +550,7 @@ def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:
 
 
 def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
-    """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``
+    """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``, ``transcol``
     (times what of the ray reached them) and ``ao`` (an unoccluded cosine-weighted ray within
     the world's AO distance) of the passes."""
     from .shade import closure_colors
@@ -516,6 +560,7 @@ def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     throughput, pixel = state["throughput"][rows], state["pixel"][rows]
     np.add.at(parts.diffcol, pixel, colors["diffuse"] * throughput)
     np.add.at(parts.glosscol, pixel, colors["glossy"] * throughput)
+    np.add.at(parts.transcol, pixel, colors["transmission"] * throughput)
     L = lights.cosine_hemisphere(N[rows], parts.rng.random((len(rows), 2)))
     up = dot(Ng[rows], L) > 0
     distance = float(getattr(scene.world, "ao_distance", 10.0))
