@@ -42,6 +42,7 @@ from ..rays import SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
 from ..passes import PASSES
 from ..scene import LIGHT_KINDS, Light, Scene, World
 from . import materials as material_file
+from . import world as world_file
 from .arrays import NpzArrays, check_npz, sha256
 from .checker import Node, SceneFileError, one_line
 from .shapes import load_shapes, shape_entries, shape_ref, shape_table
@@ -53,10 +54,12 @@ VERSION = 2
 #: The version a file with an instance array (kind ``instances``) is written as; other files stay
 #: version 2, byte for byte as before.
 VERSION_INSTANCES = 3
+#: The version that added the world's node graph (``world.graph``)
+VERSION_WORLD_GRAPH = 4
 
 #: Versions this rtcore reads (version 1: plain materials only, no colour attributes; version 2:
 #: no instance arrays).
-READS = (1, 2, 3)
+READS = (1, 2, 3, 4)
 
 TOP_REQUIRED = ("format", "version", "objects", "shapes")
 TOP_OPTIONAL = ("arrays", "camera", "materials", "images", "lights", "world", "render")
@@ -169,7 +172,7 @@ def load(path: str | os.PathLike, *, width: int | None = None, height: int | Non
     if "lights" in top:
         scene.lights = [_load_light(node) for node in top["lights"].list()]
     if "world" in top:
-        scene.world = _load_world(top["world"])
+        scene.world = _load_world(top["world"], images, version)
     camera = None
     if "camera" in top and not top["camera"].optional():
         camera = _load_camera(top["camera"], width, height)
@@ -233,16 +236,22 @@ def _construct(node: Node, build):
         node.fail(str(exc))
 
 
-#: The World's fields a scene file holds (a world texture, rtcore.world.EnvironmentTexture, is not
-#: written: the file's world is its colour)
+#: The World's fields a scene file holds as numbers, colours and flags (its node graph, the
+#: ``texture``, is the ``graph`` field: :mod:`rtcore.scenefile.world`)
 WORLD_FIELDS = tuple(fd.name for fd in dataclasses.fields(World) if fd.name != "texture")
 
 
-def _load_world(node: Node) -> World:
-    """A World: every field of :data:`WORLD_FIELDS` optional, numbers or vectors of numbers."""
+def _load_world(node: Node, images: list, version: int) -> World:
+    """A World: every field of :data:`WORLD_FIELDS` optional, numbers or vectors of numbers, and
+    (version 4) its node graph."""
     defaults = {fd.name: fd.default for fd in dataclasses.fields(World) if fd.name in WORLD_FIELDS}
     values = {}
-    for name, value in node.fields((), tuple(defaults)).items():
+    for name, value in node.fields((), tuple(defaults) + ("graph",)).items():
+        if name == "graph":
+            if version < VERSION_WORLD_GRAPH:
+                value.fail(f"version {version} files have no world graph (version {VERSION_WORLD_GRAPH} does)")
+            values["texture"] = world_file.load_graph(value, images)
+            continue
         default = defaults[name]
         if isinstance(default, tuple):
             n = len(value.value) if isinstance(value.value, list) and len(value.value) in (3, 4) else len(default)
@@ -512,6 +521,12 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
         data["images"] = images
     data["lights"] = [{k: _plain(v) for k, v in dataclasses.asdict(light).items()} for light in scene.lights]
     data["world"] = {name: _plain(getattr(scene.world, name)) for name in WORLD_FIELDS}
+    graph = world_file.graph_entry(scene.world, images, arrays)
+    if graph is not None:
+        data["world"]["graph"] = graph
+        data["version"] = max(data["version"], VERSION_WORLD_GRAPH)
+        if images:
+            data["images"] = images
     if options:
         data["render"] = {k: (list(v) if isinstance(v, (tuple, list)) else v) for k, v in options.items()}
     return data, arrays

@@ -164,12 +164,16 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
     if isinstance(node, graphs.ColorAttribute):
         return {"attribute": node.name, "output": node.output}
     if isinstance(node, graphs.Image):
-        texture = node.texture
-        if id(texture) not in index:
-            k = index[id(texture)] = len(images)
-            key = f"image{k}.pixels"
-            arrays[key] = np.asarray(texture.pixels, dtype=np.float32)
-            images.append({"name": texture.name, "pixels": {"npz": key}, "interpolation": texture.interpolation,
-                           "extension": texture.extension, "colorspace": texture.colorspace})
-        return {"image": index[id(texture)], "output": node.output}
+        return {"image": image_entry(node.texture, images, index, arrays), "output": node.output}
     raise TypeError(f"material input: {type(node).__name__} is not a value node")
+
+
+def image_entry(texture, images: list, index: dict, arrays: dict) -> int:
+    """The place of ``texture`` in the ``images`` table, added (its pixels into ``arrays``) if new."""
+    if id(texture) not in index:
+        k = index[id(texture)] = len(images)
+        key = f"image{k}.pixels"
+        arrays[key] = np.asarray(texture.pixels, dtype=np.float32)
+        images.append({"name": texture.name, "pixels": {"npz": key}, "interpolation": texture.interpolation,
+                       "extension": texture.extension, "colorspace": texture.colorspace})
+    return index[id(texture)]
