@@ -34,7 +34,7 @@ from .. import accel, tolerances
 from ..camera import Camera
 from ..passes import COUNTER_PASSES
 from ..rays import CAMERA_RAYS, Hits, Rays, TraceOptions
-from . import clusters, exact, items, raster
+from . import clusters, exact, items, members, raster
 from .screen import Screen
 
 __all__ = ["CAMERA_RAYS", "Frame", "choose", "frame_hits", "needs_structures", "projective"]
@@ -59,7 +59,9 @@ class Frame:
     counts : dict
         ``candidates`` (pairs kept for the re-test), ``tested`` (pairs re-tested),
         ``fallback`` (pixels whose sure bound was broken and went to the traversal: 0 when
-        the margins hold), ``seconds``.
+        the margins hold), ``members`` (of the mesh batches: instances, rows of instance
+        arrays), ``members_seen`` (their screen windows hold a pixel), ``members_culled`` (wholly
+        behind the sure depths of the waves before theirs), ``seconds``.
     pairs : (H', W') int64
         Pairs re-tested per pixel of the region (mesh candidates and other objects' own
         tests): the item buffer's cost heatmap.
@@ -137,26 +139,33 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     x0, y0, x1, y1 = screen.region
     batches, others = items.gather(scene.objects)
     zcut = np.full(camera.width * camera.height, np.inf)
-    pix, bat, item = _candidates(screen, batches, zcut, check)
+    tally = {"members": int(sum(len(b.objects) for b in batches)), "members_seen": 0, "members_culled": 0}
+    pix, bat, item = _candidates(screen, batches, zcut, check, tally)
     # The pixels with anything to test, their rays, and each candidate's place among them
-    width = x1 - x0
+    width, n_pixels = x1 - x0, (x1 - x0) * (y1 - y0)
     rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
     windows = [_other_rows(scene, screen, other.object, zcut) for other in others]
-    lookup = np.zeros(width * (y1 - y0), dtype=np.int64)
-    for part in (rows, *windows):
-        lookup[part] = 1
-    need = np.flatnonzero(lookup)
-    lookup[need] = np.arange(len(need))
+    count = np.bincount(rows, minlength=n_pixels)
+    heat = count + sum(np.bincount(w, minlength=n_pixels) for w in windows)
+    need = np.flatnonzero(heat)
+    lookup = np.cumsum(heat > 0) - 1 if others or len(batches) > 1 else None  # pixel -> place in need
     ys, xs = np.divmod(need, width)
-    rays = camera.rays(xs + x0, ys + y0)
-    local = lookup[rows]
-    # The exact re-test, batch by batch, then the other objects by their own tests
-    order = np.argsort(bat, kind="stable")
-    cuts = np.searchsorted(bat[order], np.arange(len(batches) + 1))
+    rays = screen.rays(xs + x0, ys + y0)
+    # The exact re-test, batch by batch in ascending pixels, then the other objects by their own tests
+    order = exact.by_row(rows, count)
+    if len(batches) > 1:
+        order = order[np.argsort(bat[order].astype(np.int32), kind="stable")]
+    item = np.take(item, order)
+    if len(batches) > 1:
+        bat = np.take(bat, order)
+        local = np.take(lookup, np.take(rows, order))
+    else:  # the need pixels' positions, each repeated by its pairs
+        local = np.repeat(np.arange(len(need)), count[need])
+    cuts = np.searchsorted(bat, np.arange(len(batches) + 1)) if len(batches) > 1 else [0, len(item)]
     parts = []
     for b, batch in enumerate(batches):
         check()
-        part = order[cuts[b] : cuts[b + 1]]
+        part = slice(cuts[b], cuts[b + 1])
         parts.append(exact.batch_nearest(batch, rays, local[part], item[part], options))
     for other, window in zip(others, windows):
         check()
@@ -164,37 +173,55 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     win_rows, hits = exact.fold(len(need), parts)
     hit_of = np.full(len(need), -1, dtype=np.int64)
     hit_of[win_rows] = np.arange(len(win_rows))
-    cap = zcut.reshape(camera.height, camera.width)[ys + y0, xs + x0]
+    cap = np.take(zcut, (ys + y0) * camera.width + (xs + x0))
     hits, fallback = _fallback(scene, screen, rays, cap, hit_of, hits, options)
-    heat = np.bincount(np.concatenate([rows, *windows]), minlength=width * (y1 - y0)).reshape(y1 - y0, width)
+    heat = heat.reshape(y1 - y0, width)
     counts = {"candidates": int(len(pix)), "tested": int(len(pix) + sum(len(w) for w in windows)),
-              "fallback": fallback, "seconds": time.perf_counter() - began}
+              "fallback": fallback, **tally, "seconds": time.perf_counter() - began}
     return Frame(screen.region, need, rays, hit_of, hits, counts, heat)
 
 
-def _candidates(screen: Screen, batches, zcut: NDArray, check):
-    """Every batch's candidate pairs not beyond their pixel's sure bound: ``(pix, batch, item)``."""
+def _candidates(screen: Screen, batches, zcut: NDArray, check, tally: dict):
+    """Every batch's candidate pairs not beyond their pixel's sure bound: ``(pix, batch, item)``.
+    Members go in depth waves (:mod:`.members`), each culled by the sure depths of those before
+    (``tally``'s ``members_seen`` and ``members_culled`` count them)."""
     pairs = raster.Pairs([], [], [], [])
-    for b, batch in enumerate(batches):
-        chunk, n_faces = tolerances.ITEM_BUFFER_TRIANGLES_CHUNK, len(batch.mesh.faces)
-        step = max(1, chunk // n_faces)
-        for start in range(0, len(batch.objects), step):
-            check()
-            members = slice(start, min(start + step, len(batch.objects)))
-            cam = raster.camera_points(screen, batch, members)
-            found = clusters.of(batch.mesh)
-            for levels, g, at in _live_triangles(screen, batch, members, found, zcut):
-                for first in range(0, len(at), chunk):  # a big mesh in parts
-                    check()
-                    part = slice(first, first + chunk)
-                    triangles = raster.visible(screen, batch, members, cam, g[part], at[part], found)
-                    if triangles is not None and levels is not None:
-                        triangles = raster.culled(levels, triangles)
-                    if triangles is not None:
-                        raster.add_pairs(screen, raster.setup(screen, triangles), b, zcut, pairs)
+    for k, wave in enumerate(members.waves(screen, batches)):
+        check()
+        levels = raster.max_pyramid(screen, zcut) if k else None
+        for part in wave:
+            live = members.live(part, levels)
+            tally["members_seen"] += len(part.members)
+            tally["members_culled"] += len(part.members) - len(live)
+            if len(live):
+                batch = batches[part.batch]
+                found = raster.Pairs([], [], [], [])
+                _batch_pairs(screen, members.subset(batch, live), part.batch, zcut, check, found)
+                pairs.pix += found.pix
+                pairs.batch += found.batch
+                pairs.lower += found.lower
+                pairs.item += [members.to_batch_items(item, live, len(batch.mesh.faces)) for item in found.item]
     pix, bat, item, lower = pairs.arrays()
     keep = ~(lower > zcut[pix])
     return pix[keep], bat[keep], item[keep]
+
+
+def _batch_pairs(screen: Screen, batch, b: int, zcut: NDArray, check, pairs) -> None:
+    """The candidate pairs of ``batch`` (number ``b``), its members a chunk at a time, appended to ``pairs``."""
+    chunk, n_faces = tolerances.ITEM_BUFFER_TRIANGLES_CHUNK, len(batch.mesh.faces)
+    step = max(1, chunk // n_faces)
+    found = clusters.of(batch.mesh)
+    for start in range(0, len(batch.objects), step):
+        check()
+        chosen = slice(start, min(start + step, len(batch.objects)))
+        cam = raster.project(screen, batch, chosen)
+        for levels, g, at in _live_triangles(screen, batch, chosen, found, zcut):
+            for first in range(0, len(at), chunk):  # a big mesh in parts
+                check()
+                part = slice(first, first + chunk)
+                triangles = raster.visible(screen, batch, chosen, cam, g[part], at[part], found, levels)
+                if triangles is not None:
+                    raster.add_pairs(screen, raster.setup(screen, triangles), b, zcut, pairs)
 
 
 def _live_triangles(screen: Screen, batch, members: slice, found, zcut: NDArray):
@@ -236,13 +263,13 @@ def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, hit_of: NDArray, 
     """The safety net: rays (M) whose nearest hit lies beyond their sure bound ``cap`` (M,) (a
     margin too small) are traced by the traversal, their records appended to ``hits`` and
     ``hit_of`` (M,) pointed at them. Returns ``(hits, count)`` (count 0 when the margins hold)."""
-    capped = np.flatnonzero(np.isfinite(cap))
-    record = hit_of[capped]
-    t = np.where(record >= 0, hits.t[np.maximum(record, 0)] if len(hits) else 0.0, 0.0)
+    record = hit_of
+    t = np.where(record >= 0, np.take(hits.t, np.maximum(record, 0)) if len(hits) else 0.0, 0.0)
     # Depth of the hit point, the third camera coordinate only
     row = screen.frame[2]
-    depth = (rays.origins @ row[:3])[capped] + row[3] + t * (rays.directions @ row[:3])[capped]
-    broken = capped[~((record >= 0) & (depth <= cap[capped] + 1e-7 * np.abs(cap[capped])))]
+    depth = (rays.origins @ row[:3]) + row[3] + t * (rays.directions @ row[:3])
+    with np.errstate(invalid="ignore"):
+        broken = np.flatnonzero(np.isfinite(cap) & ~((record >= 0) & (depth <= cap + 1e-7 * np.abs(cap))))
     if not len(broken):
         return hits, 0
     traced = scene.intersect(rays.subset(broken), options)
