@@ -121,9 +121,17 @@ def render_row(path: Path, args) -> str:
 
 
 def commit() -> str:
-    """The short hash of the checked-out commit the pictures are made from (``+`` if the tree has changes)."""
-    run = lambda *a: subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    return run("rev-parse", "--short", "HEAD") + ("+" if run("status", "--porcelain", "--untracked-files=no") else "")
+    """The short hash of the checked-out commit the pictures are made from (``+`` if the tree had
+    changes), read once: the run's first look, whatever is committed while it renders."""
+    global _COMMIT
+    if _COMMIT is None:
+        run = lambda *a: subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True).stdout.strip()  # noqa: E731
+        _COMMIT = run("rev-parse", "--short", "HEAD") + (
+            "+" if run("status", "--porcelain", "--untracked-files=no") else "")
+    return _COMMIT
+
+
+_COMMIT = None
 
 
 def header(args) -> str:

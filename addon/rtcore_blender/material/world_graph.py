@@ -116,7 +116,10 @@ class WorldGraphReader:
         return texture
 
     def _tex_sky(self, node):
-        if node.sky_type not in SKY_MODELS:
+        if node.sky_type == "MULTIPLE_SCATTERING":
+            self.note(node, "Blender 5's Multiple Scattering sky is approximated by single scattering (Nishita): "
+                            "darker, most near the horizon and at a low sun")
+        elif node.sky_type not in SKY_MODELS:
             self.note(node, f"sky type {node.sky_type} is not computed by rtcore: black used")
             return rtcore.world.nodes.MixColor("MIX", 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         dust = getattr(node, "dust_density", None)
