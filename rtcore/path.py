@@ -26,9 +26,11 @@ Film transparency (``scene.world.film_transparent``): the world seen by camera r
 what of it the camera saw; otherwise alpha is 1 everywhere, as Cycles.
 
 Bounces follow Cycles' limits (:data:`DEFAULT_BOUNCES`: max, diffuse, glossy,
-transmission; transparent :data:`TRANSPARENT_BOUNCES`): a lobe whose counter is full is not
-sampled (its direct light still is); a glossy reflection spends a diffuse bounce too
-(:data:`GLOSSY_SPENDS_DIFFUSE`, measured against Cycles). Russian roulette after :data:`ROULETTE_AFTER` bounces.
+transmission; transparent :data:`TRANSPARENT_BOUNCES`) as Cycles counts them
+(``kernel/integrator/path_state.h``, ``path_state_next``): a bounce that brings its kind's
+counter, or the total, past its setting ends the path at the next surface, which adds only its
+emission (no light sampling, no further bounce; Transparent closures are still passed
+through). Russian roulette after :data:`ROULETTE_AFTER` bounces.
 Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
 (:data:`BLUR_GLOSSY`), which Cycles uses by default. The light passes (:class:`Parts`) split the same contributions as Cycles does.
 Vectorised over rays: the only loops are over bounces, lights and objects.
@@ -50,13 +52,6 @@ from .scene import Scene
 WAVEFRONT_PATHS = 32768
 #: Cycles' defaults: max, diffuse, glossy and transmission bounces
 DEFAULT_BOUNCES = (12, 4, 4, 12)
-#: Whether a glossy reflection also spends one of the diffuse bounces (as well as a glossy one).
-#: Measured, not read from Cycles' source: at Blender's default limits (12, 4, 4, 12) Cycles 4.5
-#: gives rough interiors less indirect light than per-kind counters do (goal_interior's back wall
-#: DiffInd -10%, the Cornell box -1.5%; DiffDir equal, and equal again at 64 bounces or with glossy
-#: bounces 0), and counting glossy reflections against the diffuse limit matches it (the Cornell
-#: box's seven objects within 1% at 512 samples). False: the per-kind counters alone.
-GLOSSY_SPENDS_DIFFUSE = True
 #: Cycles' default transparent bounces
 TRANSPARENT_BOUNCES = 8
 #: Bounces before Russian roulette may end a path (Cycles' min bounce is 3)
@@ -203,13 +198,13 @@ def _lit_lobes(table, light) -> NDArray:
 
 
 def _weighted_light(table, wi, local, usable, lit, pl, strategy) -> NDArray:
-    """(n, 3 classes, 3): the lobes ``lit`` (L,) at directions ``local`` (n, 3) by class, the
-    ``usable`` ones weighted against BSDF sampling (light density ``pl``, n), the rest in full."""
+    """(n, 3 classes, 3): the lobes ``lit`` (L,) at directions ``local`` (n, 3) by class, weighted
+    against BSDF sampling (light density ``pl``, n); lobes not ``usable`` (L,) (their path ends
+    at this hit) are not lit."""
     v, p = sampling.lobe_values(table, wi, local)
     pb = sampling.mixture_pdf(table, p, usable)
     w = _light_weight(pl, pb, strategy)[table.row]
-    keep = lit & ~table.singular()
-    weight = np.where(usable, w, 1.0) * keep
+    weight = w * (lit & usable & ~table.singular())
     classes = np.array([KIND_CLASS[k] for k in sampling.KINDS])[table.kind]
     out = np.zeros((table.n, 3, 3))
     np.add.at(out, (table.row, classes), v * weight[:, None])
@@ -281,14 +276,16 @@ def _emission_weight(scene, state, rays, hits, strategy) -> NDArray:
     return _hit_weight(pb, pl, strategy)
 
 
-def _usable(table, counts: NDArray, bounces) -> NDArray:
-    """(L,) bool: lobes whose hit's bounce counters (n, 4: max, diffuse, glossy, transmission)
-    leave room for one more bounce of their kind."""
+def _ending(counts: NDArray, kind: NDArray, bounces) -> NDArray:
+    """(n,) bool: paths whose bounce of lobe ``kind`` (n,) just brought its counter or the total
+    (``counts``, n × 4: max, diffuse, glossy, transmission, already counted) past the setting
+    ``bounces``: they end at the next surface (Cycles' ``PATH_RAY_TERMINATE_AFTER_TRANSPARENT``).
+    Cycles' kernel limit is the setting plus one (``scene/integrator.cpp``: "so that a bounce
+    of 0 indicates no global illumination, only direct illumination")."""
     names = ("max", "diffuse", "glossy", "transmission")
-    counter = np.array([names.index(sampling.COUNTER[k]) for k in sampling.KINDS])[table.kind]
-    limits = np.asarray(bounces)
-    c = counts[table.row]
-    return (c[:, 0] < limits[0]) & (c[np.arange(len(counter)), counter] < limits[counter])
+    counter = np.array([names.index(sampling.COUNTER[k]) for k in sampling.KINDS])[kind]
+    limits = np.asarray(bounces) + 1
+    return (counts[:, 0] >= limits[0]) | (counts[np.arange(len(kind)), counter] >= limits[counter])
 
 
 def _escaped(scene, state, miss, strategy) -> NDArray:
@@ -432,7 +429,7 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
     state = {"pixel": np.asarray(pixel, np.int64), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
              "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
              "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
-             "min_pdf": np.full(n, np.inf)}
+             "min_pdf": np.full(n, np.inf), "ending": np.zeros(n, bool)}
     for depth in range(sum(bounces) + TRANSPARENT_BOUNCES + 1):
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
@@ -473,7 +470,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
-    usable = _usable(table, state["counts"], bounces)
+    usable = ~state["ending"][table.row]  # a path that ends here samples neither lights nor lobes
     stage = state["counts"][:, 0]
     first = stage == 0
     if parts is not None and first.any():
@@ -514,8 +511,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     for k, name in enumerate(sampling.KINDS):
         column = ("max", "diffuse", "glossy", "transmission").index(sampling.COUNTER[name])
         state["counts"][counted & (kind == k), column] += 1
-    if GLOSSY_SPENDS_DIFFUSE:
-        state["counts"][counted & (kind == sampling.KINDS.index("reflection")), 1] += 1
+    state["ending"] = np.where(counted, _ending(state["counts"], kind, bounces), state["ending"])
     state["transparent"] += through
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)

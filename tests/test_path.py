@@ -176,34 +176,25 @@ def test_bad_strategy_and_bounces_are_one_line_errors():
         bounce_limits("1,2")
 
 
-def test_a_glossy_reflection_spends_a_diffuse_bounce(monkeypatch):
-    """GLOSSY_SPENDS_DIFFUSE (measured against Cycles 4.5): after a glossy reflection off a glossy
-    floor, a path's counters read one glossy and one diffuse bounce (per-kind counters: glossy only);
-    where no limit is reached the image is the same bit for bit."""
+def test_bounce_limits_end_the_path_as_cycles_counts_them():
+    """Inside a closed emitting sphere, half Diffuse (albedo a) and half perfect mirror, lit by its
+    own emission Le only (found by BSDF rays), Cycles' counters give: a vertex with its diffuse
+    counter at c adds E(c) = 2 Le + a E(c + 1), and a diffuse bounce that takes the counter past
+    the setting D ends the path at the next surface, which adds only Le (the kernel's limit is
+    D + 1, ``path_state_next``): E = (2 + a) Le for D = 0 and (2 + 2a + a²) Le for D = 1. Mirror
+    bounces spend no diffuse bounce. A rule that lets a path go on by its mirror lobe once the
+    diffuse one is spent, or that counts the limit without Cycles' + 1, misses both."""
+    a, Le = 0.8, 1.0
     scene = Scene()
-    scene.add(Plane(normal=(0, 0, 1), d=0), name="floor", index=1, material="gloss")
-    scene.materials["gloss"] = materials.Glossy(WHITE, materials.Constant(0.3))
-    scene.world = World(color=(1.0, 1.0, 1.0), strength=1.0)
-    options = TraceOptions()
-    scene.prepare(options)
-    n = 64
-    rays = Rays(np.tile([0.0, 0.0, 1.0], (n, 1)), np.tile([0.3, 0.0, -1.0] / np.hypot(0.3, 1.0), (n, 1)))
-
-    def counts(flag):
-        monkeypatch.setattr(path_mode, "GLOSSY_SPENDS_DIFFUSE", flag)
-        state = {"pixel": np.arange(n), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
-                 "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
-                 "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
-                 "min_pdf": np.full(n, np.inf)}
-        state, _, _ = path_mode._bounce(scene, options, np.random.default_rng(0), (path_mode.DEFAULT_BOUNCES, 1.0),
-                                        "mis", state, rays, scene.intersect(rays, options), np.zeros((n, 3)), None)
-        return state["counts"]
-
-    spent, kept = counts(True), counts(False)
-    assert len(spent) > n // 2 and np.all(spent == [1, 1, 1, 0]) and np.all(kept == [1, 0, 1, 0])
-    ball, camera = ball_on_floor(world=0.5, size=12)
-    images = []
-    for flag in (True, False):
-        monkeypatch.setattr(path_mode, "GLOSSY_SPENDS_DIFFUSE", flag)
-        images.append(render(ball, camera, ("combined",), mode="path", samples=2, bounces=(64, 64, 64, 64))["combined"])
-    np.testing.assert_array_equal(*images)
+    shader = materials.Add(materials.Emission(materials.Constant((Le, Le, Le)), materials.Constant(1.0)),
+                           materials.Mix(materials.Constant(0.5), materials.Diffuse(materials.Constant((a, a, a))),
+                                         materials.Glossy(WHITE, materials.Constant(0.0))))
+    scene.add(Sphere(center=(0, 0, 0), radius=1), name="inside", index=1, material="m")
+    scene.materials["m"] = shader
+    scene.world = World(color=(0.0, 0.0, 0.0), strength=0.0)
+    camera = Camera.look_at(eye=(0, 0, 0), target=(0, 1, 0), up=(0, 0, 1), fov_deg=60, width=16, height=16)
+    for diffuse, expected in ((0, (2 + a) * Le), (1, (2 + 2 * a + a * a) * Le)):
+        out = render(scene, camera, ("combined",), mode="path", samples=16, bounces=(64, diffuse, 64, 64))
+        values = out["combined"][..., :3].mean(axis=2).ravel()
+        error = values.std() / np.sqrt(len(values))
+        assert abs(values.mean() - expected) < 4 * error + 1e-3, (diffuse, values.mean(), expected, error)
