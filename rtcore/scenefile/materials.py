@@ -211,19 +211,23 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
                               else _value_entry(v, images, index, arrays))
         return entry
     if isinstance(node, graphs.Image):
-        texture = node.texture
-        if id(texture) not in index:
-            k = index[id(texture)] = len(images)
-            key = f"image{k}.pixels"
-            arrays[key] = np.asarray(texture.pixels, dtype=np.float32)
-            images.append({"name": texture.name, "pixels": {"npz": key}, "interpolation": texture.interpolation,
-                           "extension": texture.extension, "colorspace": texture.colorspace,
-                           "alpha_mode": texture.alpha_mode})
-        entry = {"image": index[id(texture)], "output": node.output}
+        entry = {"image": image_entry(node.texture, images, index, arrays), "output": node.output}
         if not node.alpha_linked:
             entry["alpha_linked"] = False
         return entry
     raise TypeError(f"material input: {type(node).__name__} is not a value node")
+
+
+def image_entry(texture, images: list, index: dict, arrays: dict) -> int:
+    """The place of ``texture`` in the ``images`` table, added (its pixels into ``arrays``) if new."""
+    if id(texture) not in index:
+        k = index[id(texture)] = len(images)
+        key = f"image{k}.pixels"
+        arrays[key] = np.asarray(texture.pixels, dtype=np.float32)
+        images.append({"name": texture.name, "pixels": {"npz": key}, "interpolation": texture.interpolation,
+                       "extension": texture.extension, "colorspace": texture.colorspace,
+                       "alpha_mode": texture.alpha_mode})
+    return index[id(texture)]
 
 
 def json_setting(v):
