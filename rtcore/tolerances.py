@@ -102,6 +102,9 @@ LIGHT_BUFFER_MAX_CELLS = 512
 #: 23 Dec, machine loaded): at 14 listed a ray (the demo's point light, 640x480) the light buffer's
 #: query takes 0.39 of the traversal's CPU time; a pair costs ~0.1-0.3 µs, a traversed ray ~4 µs.
 LIGHT_BUFFER_MAX_PAIRS = 24.0
+#: ``shadow_rays="auto"`` builds no light buffer or sun grid over more triangles (instances
+#: counted) than this: ~400 bytes a triangle (corners, edge planes, lists), the traversal instead.
+LIGHT_BUFFER_AUTO_TRIANGLES = 2_000_000
 #: Entries (count) of each shadow ray's list tested in a first round; only the rays they leave
 #: open test the rest (an any-hit query stops at its first hit).
 LIGHT_BUFFER_FIRST_ROUND = 3

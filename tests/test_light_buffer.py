@@ -399,3 +399,22 @@ def test_auto_takes_the_grid_for_a_hard_sun_and_the_traversal_for_a_soft_one():
         np.testing.assert_array_equal(lightbuffer.shadowed(scene, rays, options, light), scene.occluded(rays, options))
         assert lightbuffer.CHOSEN[way] == before[way] + 1
         assert bool(sun._KEPT) == (way == "light-buffer")
+
+
+def test_auto_builds_nothing_over_too_many_triangles(monkeypatch):
+    """``auto`` over more triangles than ``LIGHT_BUFFER_AUTO_TRIANGLES`` (its memory): the
+    traversal, no buffer or grid built, for a point light and a sun."""
+    from rtcore import tolerances
+    from rtcore.lightbuffer import sun
+
+    scene, camera = _ground_and_blockers()
+    monkeypatch.setattr(tolerances, "LIGHT_BUFFER_AUTO_TRIANGLES", 100)
+    options = TraceOptions(shadow_rays="auto")
+    point = Light("point", matrix=np.array([[1, 0, 0, 0.5], [0, 1, 0, 0.4], [0, 0, 1, 4.0], [0, 0, 0, 1]], float))
+    for light, rays in ((point, shadow_rays(scene, camera, point.matrix[:3, 3], options)),
+                        (_sun(0.0), _sun_rays(scene, camera, _sun(0.0), options))):
+        lightbuffer._KEPT.clear()
+        sun._KEPT.clear()
+        before = lightbuffer.CHOSEN["traverse"]
+        np.testing.assert_array_equal(lightbuffer.shadowed(scene, rays, options, light), scene.occluded(rays, options))
+        assert lightbuffer.CHOSEN["traverse"] == before + 1 and not lightbuffer._KEPT and not sun._KEPT

@@ -123,8 +123,11 @@ class Plan:
 def _too_stray(batches, delta: NDArray, s_near: NDArray) -> bool:
     """Whether a buffer for rays straying ``delta`` (R,) would test every ray against the
     triangles near the light: its near distance (:func:`rtcore.lightbuffer.grid.build`, for twice
-    the largest stray) beyond half the rays' median distance to the light."""
+    the largest stray) beyond half the rays' median distance to the light; or would hold more
+    triangles than ``LIGHT_BUFFER_AUTO_TRIANGLES`` (its memory: ~400 bytes a triangle)."""
     T = sum(len(b.mesh.faces) * len(b.objects) for b in batches)
+    if T > tolerances.LIGHT_BUFFER_AUTO_TRIANGLES:
+        return True
     n = np.clip(3.0 * np.sqrt(T), 4, tolerances.LIGHT_BUFFER_MAX_CELLS)
     return bool(24.0 * float(delta.max()) * n > 0.5 * float(np.median(s_near)))
 

@@ -177,9 +177,10 @@ def shadowed(scene, rays, options, light, way: str):
     straight = stray <= cap
     if not batches or not straight.any():
         return None if way == "auto" else scene.occluded(rays, options)
-    if way == "auto" and float(stray[straight].max()) * 4.0 * np.sqrt(sum(len(b.mesh.faces) * len(b.objects)
-                                                                         for b in batches)) > 1.0:
-        return None  # (a soft sun whose strays over the scene's depth span cells: its grid would not win)
+    T = sum(len(b.mesh.faces) * len(b.objects) for b in batches)
+    if way == "auto" and (float(stray[straight].max()) * 4.0 * np.sqrt(T) > 1.0
+                          or T > tolerances.LIGHT_BUFFER_AUTO_TRIANGLES):
+        return None  # (a soft sun whose strays over the scene's depth span cells, or too many triangles)
     sun = _kept(scene, batches, w, float(stray[straight].max()))
     # (and rays whose sideways stray below the scene's top stays within the grid's widening)
     rise = float(np.nan_to_num(sun.top, posinf=-np.inf).max(initial=0.0)) - rays.origins[ids] @ sun.axes[2]
