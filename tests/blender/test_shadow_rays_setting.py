@@ -66,3 +66,13 @@ def test_f12_through_the_light_buffer_is_the_traversals_image(fresh_scene, addon
                          **addon.settings.render_arguments(scene.rtcore))["combined"]
     np.testing.assert_array_equal(got, want)
     assert want[..., :3].max() > 0
+
+
+def test_the_headless_command_line_takes_shadow_rays(addon):
+    """``rtcore render X.blend --shadow-rays light-buffer`` reaches the render's TraceOptions."""
+    import importlib
+
+    cli = importlib.import_module(addon.__name__ + ".headless.cli")
+    rtcore = addon.core.rtcore
+    args = cli.build_parser().parse_args(["render", "x.blend", "--shadow-rays", "light-buffer"])
+    assert rtcore.options.trace_options(rtcore.options.merge(args)).shadow_rays == "light-buffer"
