@@ -172,6 +172,11 @@ class _WorldLight:
 WORLD_LIGHT = _WorldLight()
 
 
+#: Trace mode's shadow rays that take the traversal, all lights' of a bounce in one
+#: :meth:`Scene.occluded` call (False: one call per light, the slow twin; same verdicts).
+BATCH_SHADOW_RAYS = True
+
+
 def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: TraceOptions,
                   record: list | None = None, sampler: lights.LightSampler | None = None,
                   pixel: NDArray | None = None) -> NDArray:
@@ -183,40 +188,86 @@ def _direct_light(scene: Scene, P: NDArray, N: NDArray, Ng: NDArray, options: Tr
     and what each added."""
     sampler = sampler if sampler is not None else lights.LightSampler(np.random.default_rng(0))
     pixel = pixel if pixel is not None else np.arange(len(P))
-    E = np.zeros_like(P)
+    jobs = []
     for light in scene.lights:
         color = np.asarray(light.color[:3], dtype=np.float64) * light.energy
         L, distance, factor = lights.sample(light, P, sampler.uniform(pixel))
-        _shadowed_add(scene, E, P, N, Ng, L, distance, factor[:, None] * color, options, record, light)
+        jobs.append(_ShadowJob.towards(light, P, N, Ng, L, distance, factor[:, None] * color, options))
     if scene.world.lights_surfaces and len(P):
         # The world: cosine-weighted directions about N, its radiance where they escape
         L = lights.cosine_hemisphere(N, sampler.uniform(pixel))
         with np.errstate(divide="ignore", invalid="ignore"):
             per_cosine = world_seen(scene, L, False) / np.maximum(dot(N, L), 1e-300)[:, None]
-        _shadowed_add(scene, E, P, N, Ng, L, np.full(len(P), np.inf), per_cosine, options, record, WORLD_LIGHT)
+        jobs.append(_ShadowJob.towards(WORLD_LIGHT, P, N, Ng, L, np.full(len(P), np.inf), per_cosine, options))
+    jobs = [job for job in jobs if job is not None]
+    _resolve_shadows(scene, jobs, options)
+    E = np.zeros_like(P)
+    for job in jobs:
+        E[job.rows[job.visible]] += job.added[job.visible]
+        if record is not None:
+            record.append({"light": job.light, "rows": job.rows, "shadow": job.shadow, "visible": job.visible,
+                           "added": job.added * job.visible[:, None]})
     return E
 
 
-def _shadowed_add(scene, E, P, N, Ng, L, distance, radiance, options, record, light) -> None:
-    """Add ``radiance · (N·L)`` (radiance (N, 3)) to ``E`` where a shadow ray along
-    ``L`` reaches ``distance`` unblocked (and ``L`` leaves the surface's front)."""
-    from .spawn import spawn_rays
+class _ShadowJob:
+    """One light's shadow rays at a bounce: the points' ``rows`` it may light, their
+    ``shadow`` rays, the radiance · (N·L) each ``added`` (rows, 3) and, once resolved,
+    which are ``visible`` (rows,) bool."""
 
-    cosine = dot(N, L)
-    lit = (cosine > 0) & (dot(Ng, L) > 0) & (radiance.max(axis=1) > 0)
-    if not lit.any():
+    def __init__(self, light, rows: NDArray, shadow: Rays, added: NDArray):
+        self.light, self.rows, self.shadow, self.added = light, rows, shadow, added
+        self.visible: NDArray | None = None
+
+    @classmethod
+    def towards(cls, light, P, N, Ng, L, distance, radiance, options) -> "_ShadowJob | None":
+        """The shadow rays along ``L`` reaching ``distance`` from the points whose surface
+        ``L`` leaves by its front and that the light's ``radiance`` (N, 3) reaches (None: none)."""
+        from .spawn import spawn_rays
+
+        cosine = dot(N, L)
+        lit = (cosine > 0) & (dot(Ng, L) > 0) & (radiance.max(axis=1) > 0)
+        if not lit.any():
+            return None
+        # Shadow rays towards the light
+        shadow = spawn_rays(P[lit], L[lit], Ng[lit], rule=options.spawn, threshold=options.threshold)
+        shadow.tmax = np.minimum(shadow.tmax, distance[lit] * (1 - 1e-9))
+        return cls(light, np.flatnonzero(lit), shadow, cosine[lit, None] * radiance[lit])
+
+
+def _resolve_shadows(scene: Scene, jobs: list, options: TraceOptions) -> None:
+    """Set each job's ``visible``: the light buffer's verdicts (:func:`rtcore.lightbuffer.shadowed`),
+    light by light; the rays it leaves to the traversal in one :meth:`Scene.occluded` call for
+    all lights (:data:`BATCH_SHADOW_RAYS`: each ray's verdict does not depend on the rays
+    traced with it) or, without it, one call per light."""
+    deferred = []
+    for job in jobs:
+        if not getattr(job.light, "cast_shadow", True):
+            job.visible = np.ones(len(job.rows), bool)
+            continue
+        coherent = getattr(job.light, "kind", None) in ("point", "spot")  # rays towards one point: packets
+        with accel.coherent(coherent):
+            blocked = lightbuffer.shadowed(scene, job.shadow, options, job.light,
+                                           traverse=_defer if BATCH_SHADOW_RAYS else None)
+        if blocked is None:
+            deferred.append(job)
+        else:
+            job.visible = ~blocked
+    if not deferred:
         return
-    # Shadow rays towards the light
-    shadow = spawn_rays(P[lit], L[lit], Ng[lit], rule=options.spawn, threshold=options.threshold)
-    shadow.tmax = np.minimum(shadow.tmax, distance[lit] * (1 - 1e-9))
-    with accel.coherent(getattr(light, "kind", None) in ("point", "spot")):  # rays towards one point: packets
-        visible = ~lightbuffer.shadowed(scene, shadow, options, light) if getattr(light, "cast_shadow", True) \
-            else np.ones(lit.sum(), bool)
-    added = cosine[lit, None] * radiance[lit]
-    E[np.flatnonzero(lit)[visible]] += added[visible]
-    if record is not None:
-        record.append({"light": light, "rows": np.flatnonzero(lit), "shadow": shadow, "visible": visible,
-                       "added": added * visible[:, None]})
+    # The deferred lights' rays, traced at once
+    rays = [job.shadow for job in deferred]
+    batch = Rays(np.concatenate([r.origins for r in rays]), np.concatenate([r.directions for r in rays]),
+                 np.concatenate([r.tmin for r in rays]), np.concatenate([r.tmax for r in rays]))
+    with accel.coherent(False):  # (rays towards several lights: no packets)
+        blocked = scene.occluded(batch, options)
+    for job, part in zip(deferred, np.split(blocked, np.cumsum([len(r) for r in rays])[:-1])):
+        job.visible = ~part
+
+
+def _defer(rays: Rays, options: TraceOptions) -> None:
+    """The traversal's stand-in while a bounce's shadow rays are gathered (:func:`_resolve_shadows`)."""
+    return None
 
 
 def specular_bounce(D: NDArray, N: NDArray, outside: NDArray, ior: NDArray, metallic: NDArray,

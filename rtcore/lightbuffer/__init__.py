@@ -52,13 +52,15 @@ CHOSEN = {"light-buffer": 0, "traverse": 0}
 CLASSES = {"empty": 0, "covered": 0, "mixed": 0, "other": 0}
 
 
-def shadowed(scene, rays: Rays, options: TraceOptions, light) -> NDArray:
+def shadowed(scene, rays: Rays, options: TraceOptions, light, traverse=None) -> NDArray:
     """(N,) bool: :meth:`Scene.occluded` of shadow ``rays`` towards ``light`` (a
     :class:`rtcore.scene.Light`), through the light buffer for a point or spot light (the
     orthographic grid of :mod:`~rtcore.lightbuffer.sun` for a sun) when ``options.shadow_rays``
     is ``"light-buffer"``, or ``"auto"`` and its estimated pairs per ray are at most
-    :data:`rtcore.tolerances.LIGHT_BUFFER_MAX_PAIRS`; else by the traversal."""
+    :data:`rtcore.tolerances.LIGHT_BUFFER_MAX_PAIRS`; else by the traversal: ``traverse(rays,
+    options)`` (default ``scene.occluded``; trace mode defers these rays to one call for all lights)."""
     way, kind = options.shadow_rays, getattr(light, "kind", None)
+    traverse = scene.occluded if traverse is None else traverse
     if kind == "sun" and way != "traverse" and len(rays):
         with np.errstate(**_QUIET):
             blocked = sun.shadowed(scene, rays, options, light, way)
@@ -67,13 +69,13 @@ def shadowed(scene, rays: Rays, options: TraceOptions, light) -> NDArray:
             return blocked
     if kind not in ("point", "spot") or way == "traverse" or not len(rays):
         CHOSEN["traverse"] += 1
-        return scene.occluded(rays, options)
+        return traverse(rays, options)
     point = np.asarray(light.matrix, dtype=np.float64)[:3, 3]
     with np.errstate(**_QUIET):
         plan = Plan.of(scene, rays, point, auto=way == "auto")
         if way == "auto" and plan.pairs_per_ray > tolerances.LIGHT_BUFFER_MAX_PAIRS:
             CHOSEN["traverse"] += 1
-            return scene.occluded(rays, options)
+            return traverse(rays, options)
         CHOSEN["light-buffer"] += 1
         return occluded(scene, rays, options, point, plan)
 
