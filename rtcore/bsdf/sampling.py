@@ -15,8 +15,10 @@ viewer's side), pointing away from the surface; values include the cosine of ``w
 - ``glass``: GGX reflection or refraction chosen by the dielectric Fresnel of the sampled
   facet; *singular* (sampled, never evaluated: no light sampling through it).
 
-Not handled: the ``sheen`` lobe (left out), anisotropy's tangent (the frame is arbitrary
-about the normal), refraction through rough glass with light sampling.
+Approximated: the ``sheen`` lobe is a Lambert lobe of its weight (its albedo is Cycles'; the
+shape of Cycles' LTC lobe, whose fitted transform rtcore has not, is not). Not handled:
+anisotropy's tangent (the frame is arbitrary about the normal), refraction through rough glass
+with light sampling.
 """
 
 from __future__ import annotations
@@ -64,7 +66,8 @@ class LobeTable:
         for rows, found in parts:
             k = len(rows)
             for lobe in found.lobes:
-                if lobe.kind not in KINDS:
+                kind = "diffuse" if lobe.kind == "sheen" else lobe.kind  # its albedo, a Lambert shape
+                if kind not in KINDS:
                     continue
                 p = lobe.params
 
@@ -76,7 +79,7 @@ class LobeTable:
                     return np.broadcast_to(value, shape).astype(np.float64)
 
                 columns["row"].append(rows)
-                columns["kind"].append(np.full(k, KINDS.index(lobe.kind)))
+                columns["kind"].append(np.full(k, KINDS.index(kind)))
                 columns["model"].append(np.full(k, MODELS.index(p.get("fresnel", "none"))))
                 columns["weight"].append(np.broadcast_to(lobe.weight, (k, 3)).astype(np.float64))
                 alpha = np.sqrt(get("alpha_x", 0.0) * get("alpha_y", 0.0))  # isotropic: the frame has no tangent
@@ -264,3 +267,21 @@ def sample(t: LobeTable, wi: NDArray, usable: NDArray, u: NDArray):
 def _disk(u1: NDArray, u2: NDArray) -> tuple[NDArray, NDArray]:
     r, phi = np.sqrt(u1), 2.0 * np.pi * u2
     return r * np.cos(phi), r * np.sin(phi)
+
+
+def blurred(table: LobeTable, min_pdf: NDArray, blur_glossy: float) -> LobeTable:
+    """``table`` with its glossy and glass lobes made at least as rough as Cycles' Filter Glossy
+    makes them after bounces of least density ``min_pdf`` (n,) (``blur_glossy`` the file's
+    ``scene.cycles.blur_glossy``; 0: off).
+
+    Cycles (``kernel/integrator/surface_shader.h``, ``surface_shader_prepare_closures``, with
+    ``filter_glossy = 1 / blur_glossy`` from ``scene/integrator.cpp``): where
+    ``blur_pdf = min_ray_pdf / blur_glossy < 1`` every BSDF's GGX alpha becomes at least
+    ``sqrt(1 − blur_pdf) / 2`` (``bsdf_blur``); camera rays (``min_ray_pdf`` infinite) are not blurred."""
+    if blur_glossy <= 0 or not len(table.row):
+        return table
+    blur_pdf = min_pdf[table.row] / blur_glossy
+    rough = np.where(blur_pdf < 1.0, np.sqrt(np.maximum(1.0 - blur_pdf, 0.0)) * 0.5, 0.0)
+    glossy = np.isin(table.kind, (KINDS.index("reflection"), KINDS.index("glass")))
+    table.alpha = np.where(glossy, np.maximum(table.alpha, rough), table.alpha)
+    return table

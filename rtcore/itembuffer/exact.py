@@ -65,7 +65,7 @@ def by_row(rows: NDArray, count: NDArray) -> NDArray:
     pair but for a few, which alone are sorted)."""
     start = np.cumsum(count) - count
     dest = start[rows]
-    several = np.flatnonzero(count[rows] > 1)
+    several = np.flatnonzero((count > 1).view(np.uint8)[rows])  # (a table of bytes: in cache)
     if len(several):
         # Rank of each pair among its row's, for the rows with several pairs
         several = several[np.argsort(rows[several], kind="stable")]
@@ -139,7 +139,8 @@ def _records(batch, rays, rows, slot, face, t, u, v):
     mesh = batch.mesh
     uv = np.stack((u, v), axis=-1)
     normal = np.take(mesh.face_normals, face, axis=0)
-    shading = mesh.shading_normals(face, uv)
+    # (flat shading: the geometric normal, as Mesh.shading_normals gives it, without a second gather)
+    shading = normal.copy() if mesh.corner_normals() is None else mesh.shading_normals(face, uv)
     if batch.depth:
         _, matrices, scales = _local_rays(batch, rays, rows, slot)
         # Back to the world, innermost level first: t' / |M⁻¹·D|, inverse-transpose normals
