@@ -13,7 +13,8 @@ Measured (bpy 4.5.18, Cycles 256 spp, rtcore 64 spp): visible lights 136 bright 
 both sides: -0.22% and +0.04%; rtcore's copy of the filter leaves that 1%), 90% of the ball's
 blurred pixels within 5%; film transparency: alpha mean 0.2487 vs 0.2495; the light passes:
 Emit 0.00%, Env 0.00%, DiffDir within 0.7%, DiffInd within 1.8%, GlossDir -1.3%, GlossInd +2.4%
-(noise 11%), AO within 0.6%, DiffCol 0.1%, GlossCol -1.7%.
+(noise 11%), AO within 0.6%, DiffCol 0.1%, GlossCol -1.7%; an Emission panel lighting the scene (no light
+object, a black world; rtcore.mesh_lights): ball -0.39%, floor -0.04%, the panel seen 0.00%.
 """
 
 import math
@@ -315,3 +316,41 @@ def test_f12_fills_the_light_passes_the_view_layer_asks_for(fresh_scene, addon):
     for name in ("diffdir", "env", "ao", "diffcol"):
         assert name in f12, sorted(f12)
         np.testing.assert_allclose(f12[name][..., :3], rt[name], atol=1e-4, err_msg=name)
+
+
+# -- emitting meshes as lights ------------------------------------------------------------------
+
+
+def test_an_emitting_mesh_lights_the_scene_as_cycles(fresh_scene, addon):
+    """A panel with an Emission material (no light object, a black world) lights the ball and the
+    floor: rtcore samples it as a light (rtcore.mesh_lights) as Cycles samples its emitting triangles."""
+    floor_and_ball(fresh_scene, world=(0.0, 0.0, 0.0))
+    panel = add_primitive("primitive_plane_add", "Panel", 3, (1.5, 1.0, 2.5), size=1.2)
+    panel.rotation_euler = (math.radians(150), 0.0, math.radians(20))
+    glow = bpy.data.materials.new("Glow")
+    if bpy.app.version < (5, 0, 0):
+        glow.use_nodes = True
+    nodes = glow.node_tree.nodes
+    for node in list(nodes):
+        if node.type != "OUTPUT_MATERIAL":
+            nodes.remove(node)
+    emission = nodes.new("ShaderNodeEmission")
+    emission.inputs["Color"].default_value = (1.0, 0.8, 0.6, 1.0)
+    emission.inputs["Strength"].default_value = 12.0
+    output = next(n for n in nodes if n.type == "OUTPUT_MATERIAL")
+    glow.node_tree.links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    panel.data.materials.append(glow)
+    panel.rtcore.primitive = "MESH"
+    rt_scene, _, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    import importlib
+
+    mesh_lights = importlib.import_module(f"{addon.core.rtcore.__name__}.mesh_lights")
+    assert mesh_lights.of(rt_scene) is not None  # the panel is sampled as a light
+    cy = cycles_passes(fresh_scene)
+    rt = rtcore_passes(addon, fresh_scene)
+    rt_rgb, cy_rgb = rt["combined"][..., :3].astype(np.float64), cy["combined"][..., :3].astype(np.float64)
+    inside = interior(cy["index"]) & (rt["index"] == cy["index"])
+    for index in (1, 2, 3):
+        mask = inside & (cy["index"] == index)
+        if mask.sum() > 10:
+            compare_means(rt_rgb, cy_rgb, mask, f"object {index}")
