@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from . import lights, materials, mesh_lights
 from . import world as world_module
 from .bsdf import graph, sampling
-from .rays import Hits, Rays, TraceOptions, dot, normalize
+from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Scene
 
 #: Paths traced together (a tile's samples go in wavefronts of about this many paths: each
@@ -365,9 +365,9 @@ def render_samples(scene: Scene, camera, options: TraceOptions, first: tuple, sa
     together in wavefronts of about :data:`WAVEFRONT_PATHS` paths (one trace call per bounce
     for all of them, not one per sample).
 
-    ``first``: ``(xs, ys, rays, hits)`` the pixels (N,) and their first sample's rays and hits
-    (at the camera's ``sample_offset``); the other samples are jittered in the strata of a
-    ``ceil(√samples)`` grid over the pixel. ``stream``: the seed of the random numbers (a
+    ``first``: ``(xs, ys, rays, hits)`` the pixels (N,) and their rays and hits at the camera's
+    ``sample_offset`` (a single sample's); more samples are spread uniformly over each pixel
+    (:func:`_jittered`). ``stream``: the seed of the random numbers (a
     tuple of ints: a tile's corner, its samples and the render's seed), so that an image does
     not depend on how tiles are shared out. ``parts``: a :class:`Parts` of ``N`` rows
     receiving the light passes summed over the samples."""
@@ -392,29 +392,26 @@ def render_samples(scene: Scene, camera, options: TraceOptions, first: tuple, sa
 
 def _jittered(scene, camera, options, first, samples, which, rng) -> tuple[Rays, object]:
     """The camera rays (and their hits) of samples ``which`` (a range) of the pixels of ``first``,
-    sample after sample: sample 0 ``first``'s own, sample ``s`` jittered in cell ``s`` of a
-    ``ceil(√samples)`` grid over the pixel; traced in one call."""
+    sample after sample, so that each pixel is sampled uniformly (a box filter one pixel wide, as
+    Cycles' is): one sample, ``first``'s own (at the camera's ``sample_offset``); more, the first
+    ``side²`` (``side = floor(√samples)``) jittered one in each cell of a ``side × side`` grid over
+    the pixel, the others uniform over it; traced in one call."""
     xs, ys, rays, hits = first
-    n, side = len(xs), int(np.ceil(np.sqrt(samples)))
-    jitter = [s for s in which if s > 0]
-    if not jitter:
+    if samples == 1:
         return rays, hits
-    # Each sample's cell of the grid, plus a uniform offset within it
-    cells = np.array([divmod(s, side)[::-1] for s in jitter], dtype=np.float64)
-    offset = (np.repeat(cells, n, axis=0) + rng.random((n * len(jitter), 2))) / side
-    X = np.tile(xs, len(jitter)) + offset[:, 0] - camera.sample_offset[0]
-    Y = np.tile(ys, len(jitter)) + offset[:, 1] - camera.sample_offset[1]
+    n, side = len(xs), int(np.sqrt(samples))
+    count = len(which)
+    # Each sample's cell of the grid (or the whole pixel), plus a uniform offset within it
+    s = np.asarray(which)
+    strata = s < side * side
+    cells = np.stack([s % side, s // side], axis=1).astype(np.float64)
+    scale = np.where(strata, 1.0 / side, 1.0)[:, None]
+    offset = (np.repeat(np.where(strata[:, None], cells, 0.0), n, axis=0) + rng.random((n * count, 2))) \
+        * np.repeat(scale, n, axis=0)
+    X = np.tile(xs, count) + offset[:, 0] - camera.sample_offset[0]
+    Y = np.tile(ys, count) + offset[:, 1] - camera.sample_offset[1]
     jittered = camera.rays(X, Y)
-    found = scene.intersect(jittered, options)
-    if len(jitter) == len(which):
-        return jittered, found
-    # Sample 0 first: the pixel centres' rays and hits, then the jittered ones
-    both = Rays(np.concatenate((rays.origins, jittered.origins)), np.concatenate((rays.directions, jittered.directions)),
-                np.concatenate((rays.tmin, jittered.tmin)), np.concatenate((rays.tmax, jittered.tmax)))
-    merged = Hits.miss(len(both))
-    merged.assign(np.arange(len(both)) < n, hits)
-    merged.assign(np.arange(len(both)) >= n, found)
-    return both, merged
+    return jittered, scene.intersect(jittered, options)
 
 
 def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -> tuple[NDArray, NDArray]:

@@ -207,3 +207,32 @@ def test_a_glossy_reflection_spends_a_diffuse_bounce(monkeypatch):
         monkeypatch.setattr(path_mode, "GLOSSY_SPENDS_DIFFUSE", flag)
         images.append(render(ball, camera, ("combined",), mode="path", samples=2, bounces=(64, 64, 64, 64))["combined"])
     np.testing.assert_array_equal(*images)
+
+
+@pytest.mark.parametrize("samples", [2, 5, 8, 9, 16])
+def test_a_pixels_samples_cover_it_uniformly(samples):
+    """A one-pixel box filter, as Cycles': every sample count spreads a pixel's samples uniformly
+    (the first floor(√samples)² one in each cell of a grid, the rest anywhere), whatever the wavefronts."""
+    class Recorder:
+        sample_offset = (0.5, 0.5)
+
+        def rays(self, X, Y):
+            self.X, self.Y = X, Y
+            return None
+
+    class NoScene:
+        def intersect(self, rays, options):
+            return None
+
+    n = 20000
+    xs, ys = np.zeros(n), np.zeros(n)
+    offsets = []
+    for which in (range(0, samples // 2), range(samples // 2, samples)):  # two wavefronts
+        camera = Recorder()
+        path_mode._jittered(NoScene(), camera, None, (xs, ys, None, None), samples, which,
+                            np.random.default_rng(which.start))
+        offsets.append(np.stack([camera.X, camera.Y], axis=1) + 0.5)
+    u = np.concatenate(offsets)
+    assert u.shape == (n * samples, 2) and np.all((u >= 0) & (u < 1))
+    for threshold in (0.25, 0.5, 0.8):  # the share left of (and above) any line is its position
+        np.testing.assert_allclose((u < threshold).mean(axis=0), threshold, atol=0.005)
