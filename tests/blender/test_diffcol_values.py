@@ -3,8 +3,9 @@
 Each cube's Base Color (and one Roughness) is what real files wire into it: a Mix Multiply of
 an image, an RGB and a colour attribute (gltf_XX_blender_global_test), Screen and Overlay
 mixes, a Color Ramp of an image's luminance, Invert and Map Range inside a node group, an
-image whose Alpha is unused (Cycles' Color is then premultiplied), and a card cut out by its
-image's alpha (bp_callab: the cut-out pieces keep their UVs). Cycles' exact recipe (1 sample);
+image whose Alpha is unused (Cycles' Color is then premultiplied), a surface made inside a node
+group (a shader and a colour fed in from outside), and a card cut out by its image's alpha
+(bp_callab: the cut-out pieces keep their UVs). Cycles' exact recipe (1 sample);
 where both see the same object, 99% of the pixels within 0.01. Before: the inputs kept their
 socket's own value (gltf_XX 24% of pixels within 0.01, bp_callab's cards 1%).
 """
@@ -136,6 +137,38 @@ def premultiplied_mat(image):
     return mat
 
 
+def group_shader_mat(image):
+    """The surface from a node group (as glTF and asset files wrap theirs): inside, a Mix Shader of
+    a shader fed in from outside (a Diffuse) and a Principled whose Base Color is a group input
+    (an image outside)."""
+    mat = principled("GroupShader")
+    t = mat.node_tree
+    for n in [n for n in t.nodes if n.type == "BSDF_PRINCIPLED"]:
+        t.nodes.remove(n)
+    inner = bpy.data.node_groups.new("Wrapped", "ShaderNodeTree")
+    inner.interface.new_socket("Colour", in_out="INPUT", socket_type="NodeSocketColor")
+    inner.interface.new_socket("Under", in_out="INPUT", socket_type="NodeSocketShader")
+    inner.interface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
+    g_in, g_out = node(inner, "NodeGroupInput"), node(inner, "NodeGroupOutput")
+    bsdf = node(inner, "ShaderNodeBsdfPrincipled")
+    bsdf.inputs["Roughness"].default_value = 0.3
+    mix = node(inner, "ShaderNodeMixShader")
+    mix.inputs[0].default_value = 0.7
+    inner.links.new(g_in.outputs[0], bsdf.inputs["Base Color"])
+    inner.links.new(g_in.outputs[1], mix.inputs[1])
+    inner.links.new(bsdf.outputs[0], mix.inputs[2])
+    inner.links.new(mix.outputs[0], g_out.inputs[0])
+    group = node(t, "ShaderNodeGroup")
+    group.node_tree = inner
+    t.links.new(image_node(t, image, "Closest").outputs["Color"], group.inputs[0])
+    diffuse = node(t, "ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Color"].default_value = (0.2, 0.7, 0.4, 1.0)
+    t.links.new(diffuse.outputs[0], group.inputs[1])
+    output = next(n for n in t.nodes if n.type == "OUTPUT_MATERIAL")
+    t.links.new(group.outputs[0], output.inputs["Surface"])
+    return mat
+
+
 def card_mat(image):
     """bp_callab's card: Mix (image alpha) of a Transparent BSDF and a textured Principled."""
     mat = principled("Card")
@@ -165,11 +198,11 @@ def card_image():
 
 
 def value_scene(scene):
-    add_camera(scene, location=(0.0, -10.0, 0.5), rotation=(math.radians(88), 0.0, 0.0))
+    add_camera(scene, location=(0.0, -12.0, 0.5), rotation=(math.radians(88), 0.0, 0.0))
     image = noise_image("Noise")
-    makers = (multiply_mat, screen_overlay_mat, ramp_group_mat, premultiplied_mat)
+    makers = (multiply_mat, screen_overlay_mat, ramp_group_mat, premultiplied_mat, group_shader_mat)
     for k, make in enumerate(makers, start=1):
-        cube = add_primitive("primitive_cube_add", make.__name__, k, (-3.3 + 2.2 * (k - 1), 0.0, 1.0), size=1.6)
+        cube = add_primitive("primitive_cube_add", make.__name__, k, (-4.4 + 2.2 * (k - 1), 0.0, 1.0), size=1.6)
         cube.rotation_euler = (math.radians(25), math.radians(10), math.radians(35))
         tint = cube.data.color_attributes.new("Tint", "FLOAT_COLOR", "POINT")
         rng = np.random.default_rng(k)
@@ -190,7 +223,7 @@ def value_scene(scene):
 
 
 def test_diffcol_of_inputs_driven_by_colour_and_number_nodes_matches_cycles(fresh_scene, addon):
-    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 160, 80
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 200, 80
     objects = value_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp))

@@ -154,8 +154,8 @@ def test_the_reader_walks_a_node_tree_once_for_graph_mask_holdout_and_notes(fres
     mat, toon = mixed_material(bpy)
     visits = []
     shader = reader.Reader.shader
-    monkeypatch.setattr(reader.Reader, "shader", lambda self, node, depth=0: (visits.append(node.name),
-                                                                              shader(self, node, depth))[1])
+    monkeypatch.setattr(reader.Reader, "shader", lambda self, node, depth=0, output=None: (
+        visits.append(node.name), shader(self, node, depth, output))[1])
     read = reader.read_material(mat, 0.5)
     # Each shader node once: the reroute, the Mix, the Holdout, the Add, the Transparent and the Toon
     assert sorted(visits) == sorted(n.name for n in mat.node_tree.nodes if n.type != "OUTPUT_MATERIAL")

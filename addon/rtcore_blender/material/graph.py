@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from ..core import rtcore
 from .images import image_texture
-from .value_nodes import by_identifier, own_value, value_node
+from .value_nodes import by_identifier, group_output, own_value, value_node
 from .nodes import SHADER_SOCKETS, VOLUME_NODES, input_link, skipped_source
 
 #: Inputs the Whitted model shades with: a link rtcore cannot follow into one of them is noted (the
@@ -52,6 +52,8 @@ class GraphNodes:
 
     def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8)):
         self.notes, self.images, self.viewport_color = notes, images, viewport_color
+        #: the group nodes the reader is inside (innermost last): their inputs feed Group Input sockets
+        self.groups: list = []
 
     def leaf(self, node):
         """The graph node of a shader node without shader inputs (a BSDF, Emission, Holdout, a volume, ...)."""
@@ -105,7 +107,7 @@ class GraphNodes:
         nodes between (:mod:`rtcore.material_nodes`, through node groups), else its own value."""
         m = rtcore.materials
         index = list(node.inputs).index(socket)
-        found = self.source(node, index, (), field)
+        found = self.source(node, index, tuple(self.groups), field)
         return m.Constant(own_value(socket)) if found is None else found
 
     def source(self, node, index, groups: tuple, field: str, depth: int = 0):
@@ -130,8 +132,7 @@ class GraphNodes:
         if kind == "REROUTE":
             return self.source(source, 0, groups, field, depth)
         if kind == "GROUP":
-            inner = next((n for n in getattr(source.node_tree, "nodes", ()) if n.type == "GROUP_OUTPUT"
-                          and getattr(n, "is_active_output", True)), None)
+            inner = group_output(source)
             at = by_identifier(inner, output.identifier) if inner is not None else None
             if at is None:
                 return None

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from ..core import rtcore
 from .graph import GraphNodes, note_untraced
 from .nodes import VOLUME_NODES, active_output, input_link, node_tree, skipped_source
+from .value_nodes import by_identifier, group_output
 from .opacity import (Transparency, add_holdout, add_transparency, alpha_mask, mix_holdout, mix_transparency,
                       own_holdout, own_transparency, too_deep_transparency)
 
@@ -66,8 +67,9 @@ class Reader:
     def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8)):
         self.graphs = GraphNodes(notes, images, viewport_color)
 
-    def shader(self, node, depth: int = 0) -> Closure:
-        """The :class:`Closure` of shader node ``node`` at ``depth`` below the output."""
+    def shader(self, node, depth: int = 0, output=None) -> Closure:
+        """The :class:`Closure` of shader node ``node`` (its output socket ``output``) at ``depth``
+        below the output. Node groups are walked into as Cycles inlines them."""
         if depth > MAX_DEPTH:
             return Closure(self.graphs.too_deep(node), too_deep_transparency(node), None,
                            node.type not in VOLUME_NODES)
@@ -76,7 +78,32 @@ class Reader:
             return self.linked(node, 0, depth)
         if kind in ("MIX_SHADER", "ADD_SHADER"):
             return self.combined(node, depth)
+        if kind == "GROUP" and output is not None and group_output(node) is not None:
+            return self.inside(node, output, depth)
+        if kind == "GROUP_INPUT" and output is not None and self.graphs.groups:
+            return self.outside(output, depth)
         return Closure(self.graphs.leaf(node), own_transparency(node), own_holdout(node), kind not in VOLUME_NODES)
+
+    def inside(self, group, output, depth: int) -> Closure:
+        """The closure of a node group's shader output ``output``: what its Group Output receives."""
+        inner = group_output(group)
+        at = by_identifier(inner, output.identifier)
+        if at is None:
+            return Closure()
+        self.graphs.groups.append(group)
+        try:
+            return self.linked(inner, at, depth)
+        finally:
+            self.graphs.groups.pop()
+
+    def outside(self, output, depth: int) -> Closure:
+        """The closure fed into the innermost group's input ``output`` (a Group Input socket)."""
+        group = self.graphs.groups.pop()
+        try:
+            at = by_identifier(group, output.identifier)
+            return Closure() if at is None else self.linked(group, at, depth)
+        finally:
+            self.graphs.groups.append(group)
 
     def combined(self, node, depth: int) -> Closure:
         """A Mix Shader (its shaders in sockets 1 and 2) or an Add Shader (0 and 1)."""
@@ -97,7 +124,7 @@ class Reader:
         if link is None:
             self.graphs.skipped(node, index)
             return Closure()
-        return self.shader(link.from_node, depth + 1)
+        return self.shader(link.from_node, depth + 1, link.from_socket)
 
 
 def read_material(material, threshold: float, name: str | None = None, images: dict | None = None) -> MaterialRead:
@@ -128,7 +155,7 @@ def read_material(material, threshold: float, name: str | None = None, images: d
         mask, _ = alpha_mask(name, output, None, Transparency(), threshold)
         return MaterialRead(name, None, mask, 0.0, notes)
     before = len(notes)
-    found = Reader(notes, images, viewport).shader(link.from_node)
+    found = Reader(notes, images, viewport).shader(link.from_node, 0, link.from_socket)
     if not found.surface:
         notes.insert(before, f"its Surface is only volume nodes ({link.from_node.name}): Cycles makes no surface "
                              "closure of them (a black, opaque surface)")

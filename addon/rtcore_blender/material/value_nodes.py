@@ -24,6 +24,12 @@ def by_identifier(node, identifier: str):
     return None
 
 
+def group_output(group):
+    """The Group Output node a node group renders through (the active one), or None."""
+    nodes = [n for n in getattr(group.node_tree, "nodes", ()) if n.type == "GROUP_OUTPUT"]
+    return next((n for n in nodes if getattr(n, "is_active_output", False)), nodes[0] if nodes else None)
+
+
 def own_value(socket):
     """A socket's own value: a number, or a colour or vector cut to 3."""
     own = getattr(socket, "default_value", 0.0)
