@@ -18,9 +18,9 @@ pytestmark = pytest.mark.blender
 ROOT = Path(__file__).resolve().parents[2]
 REALWORLD = Path(os.environ.get("RTCORE_REALWORLD", ROOT.parent / "shared" / "realworld"))
 FILES = sorted(REALWORLD.glob("*.blend")) if REALWORLD.is_dir() else []
-#: Files still below the goal, with the diagnosis (docs/bsdf.md)
-KNOWN = {"bp_callab.blend": "alpha cut-out cards (a Mix with a Transparent BSDF): Cycles' DiffCol is brighter "
-                            "by about 0.05 where the card is partly transparent"}
+#: Files still below the goal, with the diagnosis (docs/bsdf.md): none since bp_callab's cut-out cards
+#: keep their UVs (0.890 -> 0.996)
+KNOWN: dict[str, str] = {}
 
 
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
