@@ -181,6 +181,12 @@ def glosscol(tile: Tile) -> NDArray:
     return tile.closure_colors["glossy"]
 
 
+@computes("transcol")
+def transcol(tile: Tile) -> NDArray:
+    """(N, 3) the transmission closures' colour at the first hit (:func:`rtcore.shade.closure_colors`)."""
+    return tile.closure_colors["transmission"]
+
+
 @computes("position")
 def position(tile: Tile) -> NDArray:
     """(N, 3) world-space hit points, 0 for the background."""
@@ -306,7 +312,7 @@ def _shade(tile: Tile, rays: Rays, hits: Hits, s: int, strata) -> NDArray:
                                   strata=(corners[:, s], stratum), record=tile.record if s == 0 else None)
     if tile.mode == "eye":  # forward mode's tiles: what the camera sees directly; the photons add the rest
         alpha = hits.hit[:, None].astype(np.float64)
-        return np.concatenate((forward.eye_terms(scene, hits), alpha), axis=1)
+        return np.concatenate((forward.eye_terms(scene, hits, rays.directions), alpha), axis=1)
     return shade_module.headlight(scene, hits, rays.directions)
 
 
