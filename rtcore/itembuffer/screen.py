@@ -140,7 +140,7 @@ class Screen:
                 return Rays(O, D)
             return Rays(O, D, tmin=cam.clip_start, tmax=cam.clip_end)
         # D = normalize(X); zero or non-finite rows as rtcore.rays.normalize makes them
-        with quiet:
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # (NumPy 2.x: an errstate enters once)
             length = np.sqrt(X[0] * X[0] + X[1] * X[1] + X[2] * X[2])
             for k in range(3):
                 np.divide(X[k], length, out=D[:, k])
