@@ -254,8 +254,9 @@ def setup(screen: Screen, triangles) -> Setup:
     return _coefficients(screen, P, item, x0, x1, y0, y1, K, scale)
 
 
-def max_pyramid(screen: Screen, zcut: NDArray) -> list[NDArray]:
-    """Levels of maxima of ``zcut`` (H·W,) over 2^L x 2^L pixel cells (beyond the image: -inf)."""
+def max_pyramid(screen: Screen, zcut: NDArray) -> "Pyramid":
+    """Levels of maxima of ``zcut`` (H·W,) over 2^L x 2^L pixel cells (beyond the image: -inf),
+    level 0 a copy of ``zcut`` as it was (``zcut`` only decreases: its maxima stay upper bounds)."""
     cam = screen.camera
     levels = [zcut.reshape(cam.height, cam.width)]
     while levels[-1].shape[0] > 1 or levels[-1].shape[1] > 1:
@@ -267,22 +268,40 @@ def max_pyramid(screen: Screen, zcut: NDArray) -> list[NDArray]:
             z = padded
         # Maxima of the four pixels of each cell, from strided views (faster than a reduction)
         levels.append(np.maximum(np.maximum(z[0::2, 0::2], z[1::2, 0::2]), np.maximum(z[0::2, 1::2], z[1::2, 1::2])))
-    return levels
+    return Pyramid(levels)
 
 
 def window_max(levels: list[NDArray], x0, x1, y0, y1) -> NDArray:
     """(T,) an upper bound of the pyramid's level 0 over each window: the level whose cells are
-    as large as the window, at most 2 x 2 of its cells."""
+    as large as the window, at most 2 x 2 of its cells (four gathers from the levels laid end
+    to end)."""
     size = np.maximum(x1 - x0, y1 - y0)
     level = np.minimum(np.ceil(np.log2(np.maximum(size, 1))).astype(np.int64), len(levels) - 1)
-    out = np.full(len(x0), -np.inf)
-    for L in np.unique(level):  # (loop over pyramid levels)
-        at = np.flatnonzero(level == L)
-        z = levels[L]
-        for xs in (x0[at] >> L, (x1[at] - 1) >> L):
-            for ys in (y0[at] >> L, (y1[at] - 1) >> L):
-                out[at] = np.maximum(out[at], z[np.minimum(ys, z.shape[0] - 1), np.minimum(xs, z.shape[1] - 1)])
-    return out
+    flat, start, rows, cols = _laid_end_to_end(levels)
+    first, h, w = start[level], rows[level], cols[level]
+    xa, xb = np.minimum(x0 >> level, w - 1), np.minimum((x1 - 1) >> level, w - 1)
+    ya, yb = np.minimum(y0 >> level, h - 1) * w + first, np.minimum((y1 - 1) >> level, h - 1) * w + first
+    return np.maximum(np.maximum(np.take(flat, ya + xa), np.take(flat, ya + xb)),
+                      np.maximum(np.take(flat, yb + xa), np.take(flat, yb + xb)))
+
+
+class Pyramid(list):
+    """The levels of :func:`max_pyramid` (a list of (h, w) arrays), also laid end to end:
+    ``flat`` (every level ravelled, one after another), each level's ``start`` in it and its
+    ``rows`` and ``cols`` (each (L,) int64), for :func:`window_max`'s four gathers."""
+
+    def __init__(self, levels: list[NDArray]):
+        shapes = np.array([z.shape for z in levels], dtype=np.int64).reshape(-1, 2)
+        self.rows, self.cols = shapes[:, 0], shapes[:, 1]
+        self.start = np.r_[0, np.cumsum(self.rows * self.cols)[:-1]].astype(np.int64)
+        self.flat = np.concatenate([z.ravel() for z in levels])
+        super().__init__(self.flat[a:a + h * w].reshape(h, w) for a, h, w in zip(self.start, self.rows, self.cols))
+
+
+def _laid_end_to_end(levels: list[NDArray]):
+    """``(flat, start, rows, cols)`` of ``levels`` (a :class:`Pyramid`, or any list of levels)."""
+    pyramid = levels if isinstance(levels, Pyramid) else Pyramid(levels)
+    return pyramid.flat, pyramid.start, pyramid.rows, pyramid.cols
 
 
 def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
