@@ -4,8 +4,9 @@ Each benchmark mesh as one object in front of its camera (:func:`bench.render_pa
 at 640x480 and 1280x720, one process, side by side in one run:
 
 * ``item buffer``: :func:`rtcore.itembuffer.frame_hits` (projection, the clusters' culling,
-  candidates, the exact re-test and the fold: the frame's whole cost) plus the planar depth of
-  the hits; its one camera-independent build, the mesh's clusters
+  candidates, the exact re-test and the fold: the frame's whole cost) plus the depth image (the
+  planar depth of the frame's rays, ``inf`` where nothing is hit); its one camera-independent
+  build, the mesh's clusters
   (:mod:`rtcore.itembuffer.clusters`), is made beforehand and reported beside Embree's build;
 * ``traverse``: the frame's camera rays through ``Scene.intersect`` in packets, as ``render()``
   casts them, plus the depth (the BVH built beforehand, its build reported beside);
@@ -14,7 +15,8 @@ at 640x480 and 1280x720, one process, side by side in one run:
 Timed alternately, medians of ``repeat`` (3; 1 with ``quick``, the traversal once). Also the
 candidate pairs per pixel (``pairs_px``, what the re-test sees; ``tested_px`` with other
 objects), peak traced memory of the item buffer's frame (tracemalloc, an untimed run), and
-``same``: the item buffer's hits equal the traversal's, ``t``, triangle and object, on every pixel.
+``same``: the item buffer's hits equal the traversal's, ``t``, triangle, object and normal, on every
+pixel, and so do the depth images.
 """
 
 from __future__ import annotations
