@@ -16,16 +16,21 @@ add its radiance and go on (Cycles' lights block nothing), each ray type only wh
 light's ray visibility allows it (its light sampling likewise only lights the lobes of
 the visible types). The world is seen by every ray that leaves the scene. A light or the
 world reached both ways has its two estimates combined by the power heuristic
-(``strategy="mis"``; ``"nee"`` or ``"bsdf"`` keep one, for tests). Emitting surfaces are
-found by BSDF (and camera) rays only.
+(``strategy="mis"``; ``"nee"`` or ``"bsdf"`` keep one, for tests). Emitting meshes of a
+constant material are lights too (:mod:`rtcore.mesh_lights`: a point on them sampled at every
+hit, MIS against BSDF rays finding them); other emitting surfaces are found by BSDF (and
+camera) rays only.
 
 Film transparency (``scene.world.film_transparent``): the world seen by camera rays
 (straight or through Transparent closures) is left out and Combined's alpha is ``1 −``
 what of it the camera saw; otherwise alpha is 1 everywhere, as Cycles.
 
 Bounces follow Cycles' limits (:data:`DEFAULT_BOUNCES`: max, diffuse, glossy,
-transmission; transparent :data:`TRANSPARENT_BOUNCES`): a lobe whose counter is full is not
-sampled (its direct light still is). Russian roulette after :data:`ROULETTE_AFTER` bounces.
+transmission; transparent :data:`TRANSPARENT_BOUNCES`) as Cycles counts them
+(``kernel/integrator/path_state.h``, ``path_state_next``): a bounce that brings its kind's
+counter, or the total, past its setting ends the path at the next surface, which adds only its
+emission (no light sampling, no further bounce; Transparent closures are still passed
+through). Russian roulette after :data:`ROULETTE_AFTER` bounces.
 Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
 (:data:`BLUR_GLOSSY`), which Cycles uses by default. The light passes (:class:`Parts`) split the same contributions as Cycles does.
 Vectorised over rays: the only loops are over bounces, lights and objects.
@@ -36,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import lights, materials
+from . import lights, materials, mesh_lights
 from . import world as world_module
 from .bsdf import graph, sampling
 from .rays import Hits, Rays, TraceOptions, dot, normalize
@@ -70,11 +75,11 @@ class Parts:
     lights seen before any scattering), ``env`` (the world seen so), ``diffdir``, ``diffind``,
     ``glossdir``, ``glossind``, ``transdir``, ``transind`` (light through the first scattering's
     diffuse, glossy or transmission part: direct when it arrives right after it, indirect after
-    more), the first scattering's colours ``diffcol``, ``glosscol`` (for the division) and ``ao``,
+    more), the first scattering's colours ``diffcol``, ``glosscol``, ``transcol`` (for the division) and ``ao``,
     each (n, 3), undivided."""
 
     NAMES = ("emit", "env", "diffdir", "diffind", "glossdir", "glossind", "transdir", "transind",
-             "diffcol", "glosscol", "ao")
+             "diffcol", "glosscol", "transcol", "ao")
 
     def __init__(self, n: int, rng: np.random.Generator | None = None):
         for name in self.NAMES:
@@ -193,13 +198,13 @@ def _lit_lobes(table, light) -> NDArray:
 
 
 def _weighted_light(table, wi, local, usable, lit, pl, strategy) -> NDArray:
-    """(n, 3 classes, 3): the lobes ``lit`` (L,) at directions ``local`` (n, 3) by class, the
-    ``usable`` ones weighted against BSDF sampling (light density ``pl``, n), the rest in full."""
+    """(n, 3 classes, 3): the lobes ``lit`` (L,) at directions ``local`` (n, 3) by class, weighted
+    against BSDF sampling (light density ``pl``, n); lobes not ``usable`` (L,) (their path ends
+    at this hit) are not lit."""
     v, p = sampling.lobe_values(table, wi, local)
     pb = sampling.mixture_pdf(table, p, usable)
     w = _light_weight(pl, pb, strategy)[table.row]
-    keep = lit & ~table.singular()
-    weight = np.where(usable, w, 1.0) * keep
+    weight = w * (lit & usable & ~table.singular())
     classes = np.array([KIND_CLASS[k] for k in sampling.KINDS])[table.kind]
     out = np.zeros((table.n, 3, 3))
     np.add.at(out, (table.row, classes), v * weight[:, None])
@@ -226,6 +231,7 @@ def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
             out[rows] += f[rows] * (np.pi * factor[rows])[:, None, None] * color
     if not n:
         return out
+    out += _emitting_meshes(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
     # The world: by its texture's brightness (or cosine-weighted about the normal), radiance where
     # the shadow ray escapes (BSDF sampling alone still lights the directions no usable lobe can draw)
     L, pl = _world_sample(scene.world, N, rng)
@@ -240,14 +246,46 @@ def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
     return out
 
 
-def _usable(table, counts: NDArray, bounces) -> NDArray:
-    """(L,) bool: lobes whose hit's bounce counters (n, 4: max, diffuse, glossy, transmission)
-    leave room for one more bounce of their kind."""
+def _emitting_meshes(scene, options, rng, P, frame, Ng, wi, table, usable, strategy) -> NDArray:
+    """(n, 3 classes, 3) the light of the emitting meshes (:mod:`rtcore.mesh_lights`) sampled at the
+    hits ``P`` (n, 3): one point on them per hit, weighted against BSDF sampling (:func:`direct_light`)."""
+    T, B, N = frame
+    out = np.zeros((len(P), 3, 3))
+    emitters = mesh_lights.of(scene)
+    if emitters is None:
+        return out
+    L, distance, pl, row = emitters.sample(P, rng.random((len(P), 3)))
+    f = _weighted_light(table, wi, _local(L, T, B, N), usable, np.ones(len(table.row), bool), pl, strategy)
+    rows = np.flatnonzero((pl > 0) & (f.max(axis=(1, 2)) > 0))
+    if len(rows):
+        # Shadow rays stop short of the sampled point (its own surface does not hide it)
+        rows = rows[_visible(scene, options, P[rows], Ng[rows], L[rows], distance[rows] * (1 - 1e-7))]
+        radiance = emitters.radiance(row[rows], L[rows]) / pl[rows, None]
+        out[rows] += f[rows] * radiance[:, None, :]
+    return out
+
+
+def _emission_weight(scene, state, rays, hits, strategy) -> NDArray:
+    """(n,) the weight of the emission the rays (n) find at their hits against the emitting meshes'
+    light sampling from the rays' origins (1 for objects it does not sample, and camera rays)."""
+    emitters = mesh_lights.of(scene)
+    if emitters is None:
+        return np.ones(len(rays))
+    pb = state["pdf"]
+    pl = np.where(np.isinf(pb), 0.0, emitters.pdf(rays.origins, rays.directions, hits))
+    return _hit_weight(pb, pl, strategy)
+
+
+def _ending(counts: NDArray, kind: NDArray, bounces) -> NDArray:
+    """(n,) bool: paths whose bounce of lobe ``kind`` (n,) just brought its counter or the total
+    (``counts``, n × 4: max, diffuse, glossy, transmission, already counted) past the setting
+    ``bounces``: they end at the next surface (Cycles' ``PATH_RAY_TERMINATE_AFTER_TRANSPARENT``).
+    Cycles' kernel limit is the setting plus one (``scene/integrator.cpp``: "so that a bounce
+    of 0 indicates no global illumination, only direct illumination")."""
     names = ("max", "diffuse", "glossy", "transmission")
-    counter = np.array([names.index(sampling.COUNTER[k]) for k in sampling.KINDS])[table.kind]
-    limits = np.asarray(bounces)
-    c = counts[table.row]
-    return (c[:, 0] < limits[0]) & (c[np.arange(len(counter)), counter] < limits[counter])
+    counter = np.array([names.index(sampling.COUNTER[k]) for k in sampling.KINDS])[kind]
+    limits = np.asarray(bounces) + 1
+    return (counts[:, 0] >= limits[0]) | (counts[np.arange(len(kind)), counter] >= limits[counter])
 
 
 def _escaped(scene, state, miss, strategy) -> NDArray:
@@ -391,7 +429,7 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
     state = {"pixel": np.asarray(pixel, np.int64), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
              "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
              "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
-             "min_pdf": np.full(n, np.inf)}
+             "min_pdf": np.full(n, np.inf), "ending": np.zeros(n, bool)}
     for depth in range(sum(bounces) + TRANSPARENT_BOUNCES + 1):
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
@@ -418,18 +456,6 @@ def _add_rows(out: NDArray, rows: NDArray, values: NDArray) -> None:
         out[:, c] += np.bincount(rows, values[:, c], len(out))
 
 
-def _blurred(table, min_pdf: NDArray, blur_glossy: float):
-    """``table`` with its glossy and glass lobes made at least as rough as Cycles' Filter Glossy
-    makes them after bounces of least density ``min_pdf`` (n,)."""
-    if blur_glossy <= 0 or not len(table.row):
-        return table
-    blur_pdf = min_pdf[table.row] / blur_glossy
-    rough = np.where(blur_pdf < 1.0, np.sqrt(np.maximum(1.0 - blur_pdf, 0.0)) * 0.5, 0.0)
-    glossy = np.isin(table.kind, (sampling.KINDS.index("reflection"), sampling.KINDS.index("glass")))
-    table.alpha = np.where(glossy, np.maximum(table.alpha, rough), table.alpha)
-    return table
-
-
 def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts):
     """Shade the hits of one bounce (``rgb`` and ``parts`` receive their light) and spawn the
     surviving paths' next rays: ``(state, rays, hits)`` of the next bounce. ``limits``:
@@ -440,10 +466,11 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     D = rays.directions
     P = rays.point(hits.t)
     table, emission, transparent, N, Ng = hit_closures(scene, hits, D)
-    table = _blurred(table, state["min_pdf"], blur_glossy)
+    emission = emission * _emission_weight(scene, state, rays, hits, strategy)[:, None]
+    table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
-    usable = _usable(table, state["counts"], bounces)
+    usable = ~state["ending"][table.row]  # a path that ends here samples neither lights nor lobes
     stage = state["counts"][:, 0]
     first = stage == 0
     if parts is not None and first.any():
@@ -484,6 +511,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     for k, name in enumerate(sampling.KINDS):
         column = ("max", "diffuse", "glossy", "transmission").index(sampling.COUNTER[name])
         state["counts"][counted & (kind == k), column] += 1
+    state["ending"] = np.where(counted, _ending(state["counts"], kind, bounces), state["ending"])
     state["transparent"] += through
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)
@@ -518,7 +546,7 @@ def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:
 
 
 def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
-    """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``
+    """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``, ``transcol``
     (times what of the ray reached them) and ``ao`` (an unoccluded cosine-weighted ray within
     the world's AO distance) of the passes."""
     from .shade import closure_colors
@@ -528,6 +556,7 @@ def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     throughput, pixel = state["throughput"][rows], state["pixel"][rows]
     np.add.at(parts.diffcol, pixel, colors["diffuse"] * throughput)
     np.add.at(parts.glosscol, pixel, colors["glossy"] * throughput)
+    np.add.at(parts.transcol, pixel, colors["transmission"] * throughput)
     L = lights.cosine_hemisphere(N[rows], parts.rng.random((len(rows), 2)))
     up = dot(Ng[rows], L) > 0
     distance = float(getattr(scene.world, "ao_distance", 10.0))
