@@ -400,7 +400,7 @@ def add_pairs(screen: Screen, s: Setup, batch_id: int, zcut: NDArray, out: Pairs
                     kernel = _oriented_pairs if oriented else _two_sided_pairs
                     found = kernel(chunk, np.arange(cols)[:, None], dy, cols < 5 and rows < 5)
                     if found is not None:
-                        _keep_pairs(screen, chunk, found, batch_id, zcut, out)
+                        _keep_pairs(screen, chunk, found, batch_id, zcut, out, oriented)
 
 
 def _oriented_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
@@ -445,14 +445,17 @@ def _two_sided_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
     return r, c, t, [f[i][r, c, t] for i in range(3)]
 
 
-def _keep_pairs(screen: Screen, s: Setup, found, batch_id: int, zcut: NDArray, out: Pairs) -> None:
+def _keep_pairs(screen: Screen, s: Setup, found, batch_id: int, zcut: NDArray, out: Pairs,
+                oriented: bool = False) -> None:
     """Depths of the candidates ``found`` (from a kernel, offsets ``ddy, ddx``): lower ``zcut``
     by the sure ones and append those not beyond it to ``out``."""
     ddy, ddx, ti, f = found
     lo = np.minimum(np.minimum(f[0], f[1]), f[2])
-    hi = np.maximum(np.maximum(f[0], f[1]), f[2])
     m = s.m[ti]
-    sure = (lo > m) | (hi < -m)
+    if oriented:  # (every candidate has lo >= -m: all three below -m cannot be)
+        sure = lo > m
+    else:
+        sure = (lo > m) | (np.maximum(np.maximum(f[0], f[1]), f[2]) < -m)
     total = f[0] + f[1] + f[2]
     # Depth along Dir of the plane's point on the pixel's line, and its rounding
     if screen.orthographic:
