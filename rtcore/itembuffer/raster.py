@@ -184,15 +184,21 @@ def project(screen: Screen, batch: MeshBatch, members: slice) -> Projected:
         ok = np.isfinite(R) if screen.orthographic else np.isfinite(R) & (d.reshape(G, -1) >= screen.near)
         slack = K * EPS * (np.where(ok, R, 0.0).max(axis=1, initial=0.0) + scale)
         if screen.orthographic:
-            b, c, plane_slack = r, u, slack
+            b, c, plane_slack = r.reshape(G, -1), u.reshape(G, -1), slack
         else:
-            b, c = screen.w * r / d, screen.w * u / d
+            b, c = (screen.w * r / d).reshape(G, -1), (screen.w * u / d).reshape(G, -1)
             d_floor = np.maximum(np.where(ok, d.reshape(G, -1), np.inf).min(axis=1, initial=np.inf), screen.near)
             plane_slack = slack * (screen.w + screen.q_max()) / d_floor
-        window = screen.pixel_window(b, b, c, c, np.repeat(plane_slack, len(V)))
+        # Screen.pixel_window's arithmetic, a vertex's b and c both its bounds (finite where ok)
+        b0, db, c0, dc = screen.steps()
+        sx, sy = 1e-3 + plane_slack[:, None] / abs(db), 1e-3 + plane_slack[:, None] / abs(dc)
+        bx, cy = (b - b0) / db, (c - c0) / dc
+        window = (np.ceil(bx - sx), np.floor(bx + sx) + 1, np.ceil(cy - sy), np.floor(cy + sy) + 1)
+        # (a projection or slack that overflowed: the triangle's own window, as any odd corner)
+        ok &= np.isfinite(bx) & np.isfinite(cy) & np.isfinite(sx) & np.isfinite(sy)
     packed = np.empty((len(d), 4), dtype=np.int16)
-    for k in range(4):  # (loop over the four bounds)
-        packed[:, k] = window[k]
+    for k, (lo, hi) in enumerate(((rx0, rx1), (rx0, rx1), (ry0, ry1), (ry0, ry1))):  # (the four bounds)
+        packed[:, k] = np.where(ok, np.clip(window[k], lo, hi), lo).ravel()
     packed[~ok.ravel() | (max(rx1, ry1) > np.iinfo(np.int16).max), 0] = NO_WINDOW
     return Projected(columns, packed.view(np.int64).ravel(), d, slack)
 
