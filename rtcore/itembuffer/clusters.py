@@ -31,7 +31,7 @@ class Clusters:
         The mesh's triangle numbers in Morton order: cluster ``c`` holds
         ``faces[start[c]:start[c + 1]]``. Triangles that can never be hit (a zero normal:
         degenerate) are left out.
-    corners : (3, F') int64
+    corners : (3, F') int32 (int64 for meshes of 2^31 vertices or more)
         Their corners' vertex numbers, in the same order.
     start : (C + 1,) int64
         Where each cluster begins in :attr:`faces` (and the end).
@@ -91,6 +91,8 @@ def build(mesh: Mesh, size: int | None = None) -> Clusters:
     c_lo = np.minimum.reduceat(lo[faces], start[:-1], axis=0) if len(faces) else np.zeros((0, 3))
     c_hi = np.maximum.reduceat(hi[faces], start[:-1], axis=0) if len(faces) else np.zeros((0, 3))
     corners = np.ascontiguousarray(mesh.faces[faces].T)
+    if len(mesh.vertices) < np.iinfo(np.int32).max:  # (half the bytes to gather a frame)
+        corners = corners.astype(np.int32)
     return Clusters(faces, corners, start, c_lo, c_hi, time.perf_counter() - began)
 
 

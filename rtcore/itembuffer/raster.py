@@ -213,11 +213,11 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, cam: Projected, g:
     n_faces, n_vertices = len(batch.mesh.faces), len(batch.mesh.vertices)
     vertex = np.stack([np.take(clusters.corners[c], at) for c in range(3)])
     if len(cam.slack) > 1:
-        vertex += (g * n_vertices)[None]
-    # Windows: the bounds of the corners' windows (three gathers of four int16)
+        vertex = vertex + (g * n_vertices)[None]
+    # Windows: the bounds of the corners' windows (three gathers of four int16; int16 until kept)
     corner = np.take(cam.windows, vertex).view(np.int16).reshape(3, -1, 4)
-    x0, x1 = min3(corner[..., 0]).astype(np.int64), max3(corner[..., 1]).astype(np.int64)
-    y0, y1 = min3(corner[..., 2]).astype(np.int64), max3(corner[..., 3]).astype(np.int64)
+    x0, x1 = min3(corner[..., 0]), max3(corner[..., 1])
+    y0, y1 = min3(corner[..., 2]), max3(corner[..., 3])
     # Depths: the least for the pyramid's culling, the range for the clip range
     zmin, gone = None, np.zeros(len(at), dtype=bool)
     if levels is not None or screen.orthographic or np.isfinite(screen.far):
@@ -230,6 +230,7 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, cam: Projected, g:
     # Triangles through the near plane or with a corner not finite: their own windows, clipped
     odd = np.flatnonzero(x0 == NO_WINDOW)
     if len(odd):
+        x0, x1, y0, y1 = (a.astype(np.int64) for a in (x0, x1, y0, y1))
         P = np.stack([np.stack([np.take(columns[k], vertex[c, odd]) for k in range(3)]) for c in range(3)])
         Ko, scale_o = K[g[odd]], scale[g[odd]]
         with np.errstate(**_QUIET):
@@ -251,7 +252,8 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, cam: Projected, g:
     P = np.stack([np.stack([np.take(columns[k], vertex[c]) for k in range(3)]) for c in range(3)])
     g = g[seen]
     item = (members.start + g) * n_faces + clusters.faces[at[seen]]
-    return P, item, x0[seen], x1[seen], y0[seen], y1[seen], K[g], scale[g]
+    x0, x1, y0, y1 = (a[seen].astype(np.int64) for a in (x0, x1, y0, y1))
+    return P, item, x0, x1, y0, y1, K[g], scale[g]
 
 
 def setup(screen: Screen, triangles) -> Setup:
