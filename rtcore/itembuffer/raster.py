@@ -184,15 +184,21 @@ def project(screen: Screen, batch: MeshBatch, members: slice) -> Projected:
         ok = np.isfinite(R) if screen.orthographic else np.isfinite(R) & (d.reshape(G, -1) >= screen.near)
         slack = K * EPS * (np.where(ok, R, 0.0).max(axis=1, initial=0.0) + scale)
         if screen.orthographic:
-            b, c, plane_slack = r, u, slack
+            b, c, plane_slack = r.reshape(G, -1), u.reshape(G, -1), slack
         else:
-            b, c = screen.w * r / d, screen.w * u / d
+            b, c = (screen.w * r / d).reshape(G, -1), (screen.w * u / d).reshape(G, -1)
             d_floor = np.maximum(np.where(ok, d.reshape(G, -1), np.inf).min(axis=1, initial=np.inf), screen.near)
             plane_slack = slack * (screen.w + screen.q_max()) / d_floor
-        window = screen.pixel_window(b, b, c, c, np.repeat(plane_slack, len(V)))
+        # Screen.pixel_window's arithmetic, a vertex's b and c both its bounds (finite where ok)
+        b0, db, c0, dc = screen.steps()
+        sx, sy = 1e-3 + plane_slack[:, None] / abs(db), 1e-3 + plane_slack[:, None] / abs(dc)
+        bx, cy = (b - b0) / db, (c - c0) / dc
+        window = (np.ceil(bx - sx), np.floor(bx + sx) + 1, np.ceil(cy - sy), np.floor(cy + sy) + 1)
+        # (a projection or slack that overflowed: the triangle's own window, as any odd corner)
+        ok &= np.isfinite(bx) & np.isfinite(cy) & np.isfinite(sx) & np.isfinite(sy)
     packed = np.empty((len(d), 4), dtype=np.int16)
-    for k in range(4):  # (loop over the four bounds)
-        packed[:, k] = window[k]
+    for k, (lo, hi) in enumerate(((rx0, rx1), (rx0, rx1), (ry0, ry1), (ry0, ry1))):  # (the four bounds)
+        packed[:, k] = np.where(ok, np.clip(window[k], lo, hi), lo).ravel()
     packed[~ok.ravel() | (max(rx1, ry1) > np.iinfo(np.int16).max), 0] = NO_WINDOW
     return Projected(columns, packed.view(np.int64).ravel(), d, slack)
 
@@ -207,11 +213,11 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, cam: Projected, g:
     n_faces, n_vertices = len(batch.mesh.faces), len(batch.mesh.vertices)
     vertex = np.stack([np.take(clusters.corners[c], at) for c in range(3)])
     if len(cam.slack) > 1:
-        vertex += (g * n_vertices)[None]
-    # Windows: the bounds of the corners' windows (three gathers of four int16)
+        vertex = vertex + (g * n_vertices)[None]
+    # Windows: the bounds of the corners' windows (three gathers of four int16; int16 until kept)
     corner = np.take(cam.windows, vertex).view(np.int16).reshape(3, -1, 4)
-    x0, x1 = min3(corner[..., 0]).astype(np.int64), max3(corner[..., 1]).astype(np.int64)
-    y0, y1 = min3(corner[..., 2]).astype(np.int64), max3(corner[..., 3]).astype(np.int64)
+    x0, x1 = min3(corner[..., 0]), max3(corner[..., 1])
+    y0, y1 = min3(corner[..., 2]), max3(corner[..., 3])
     # Depths: the least for the pyramid's culling, the range for the clip range
     zmin, gone = None, np.zeros(len(at), dtype=bool)
     if levels is not None or screen.orthographic or np.isfinite(screen.far):
@@ -224,6 +230,7 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, cam: Projected, g:
     # Triangles through the near plane or with a corner not finite: their own windows, clipped
     odd = np.flatnonzero(x0 == NO_WINDOW)
     if len(odd):
+        x0, x1, y0, y1 = (a.astype(np.int64) for a in (x0, x1, y0, y1))
         P = np.stack([np.stack([np.take(columns[k], vertex[c, odd]) for k in range(3)]) for c in range(3)])
         Ko, scale_o = K[g[odd]], scale[g[odd]]
         with np.errstate(**_QUIET):
@@ -245,7 +252,8 @@ def visible(screen: Screen, batch: MeshBatch, members: slice, cam: Projected, g:
     P = np.stack([np.stack([np.take(columns[k], vertex[c]) for k in range(3)]) for c in range(3)])
     g = g[seen]
     item = (members.start + g) * n_faces + clusters.faces[at[seen]]
-    return P, item, x0[seen], x1[seen], y0[seen], y1[seen], K[g], scale[g]
+    x0, x1, y0, y1 = (a[seen].astype(np.int64) for a in (x0, x1, y0, y1))
+    return P, item, x0, x1, y0, y1, K[g], scale[g]
 
 
 def setup(screen: Screen, triangles) -> Setup:
@@ -254,8 +262,9 @@ def setup(screen: Screen, triangles) -> Setup:
     return _coefficients(screen, P, item, x0, x1, y0, y1, K, scale)
 
 
-def max_pyramid(screen: Screen, zcut: NDArray) -> list[NDArray]:
-    """Levels of maxima of ``zcut`` (H·W,) over 2^L x 2^L pixel cells (beyond the image: -inf)."""
+def max_pyramid(screen: Screen, zcut: NDArray) -> "Pyramid":
+    """Levels of maxima of ``zcut`` (H·W,) over 2^L x 2^L pixel cells (beyond the image: -inf),
+    level 0 a copy of ``zcut`` as it was (``zcut`` only decreases: its maxima stay upper bounds)."""
     cam = screen.camera
     levels = [zcut.reshape(cam.height, cam.width)]
     while levels[-1].shape[0] > 1 or levels[-1].shape[1] > 1:
@@ -267,22 +276,40 @@ def max_pyramid(screen: Screen, zcut: NDArray) -> list[NDArray]:
             z = padded
         # Maxima of the four pixels of each cell, from strided views (faster than a reduction)
         levels.append(np.maximum(np.maximum(z[0::2, 0::2], z[1::2, 0::2]), np.maximum(z[0::2, 1::2], z[1::2, 1::2])))
-    return levels
+    return Pyramid(levels)
 
 
 def window_max(levels: list[NDArray], x0, x1, y0, y1) -> NDArray:
     """(T,) an upper bound of the pyramid's level 0 over each window: the level whose cells are
-    as large as the window, at most 2 x 2 of its cells."""
+    as large as the window, at most 2 x 2 of its cells (four gathers from the levels laid end
+    to end)."""
     size = np.maximum(x1 - x0, y1 - y0)
     level = np.minimum(np.ceil(np.log2(np.maximum(size, 1))).astype(np.int64), len(levels) - 1)
-    out = np.full(len(x0), -np.inf)
-    for L in np.unique(level):  # (loop over pyramid levels)
-        at = np.flatnonzero(level == L)
-        z = levels[L]
-        for xs in (x0[at] >> L, (x1[at] - 1) >> L):
-            for ys in (y0[at] >> L, (y1[at] - 1) >> L):
-                out[at] = np.maximum(out[at], z[np.minimum(ys, z.shape[0] - 1), np.minimum(xs, z.shape[1] - 1)])
-    return out
+    flat, start, rows, cols = _laid_end_to_end(levels)
+    first, h, w = start[level], rows[level], cols[level]
+    xa, xb = np.minimum(x0 >> level, w - 1), np.minimum((x1 - 1) >> level, w - 1)
+    ya, yb = np.minimum(y0 >> level, h - 1) * w + first, np.minimum((y1 - 1) >> level, h - 1) * w + first
+    return np.maximum(np.maximum(np.take(flat, ya + xa), np.take(flat, ya + xb)),
+                      np.maximum(np.take(flat, yb + xa), np.take(flat, yb + xb)))
+
+
+class Pyramid(list):
+    """The levels of :func:`max_pyramid` (a list of (h, w) arrays), also laid end to end:
+    ``flat`` (every level ravelled, one after another), each level's ``start`` in it and its
+    ``rows`` and ``cols`` (each (L,) int64), for :func:`window_max`'s four gathers."""
+
+    def __init__(self, levels: list[NDArray]):
+        shapes = np.array([z.shape for z in levels], dtype=np.int64).reshape(-1, 2)
+        self.rows, self.cols = shapes[:, 0], shapes[:, 1]
+        self.start = np.r_[0, np.cumsum(self.rows * self.cols)[:-1]].astype(np.int64)
+        self.flat = np.concatenate([z.ravel() for z in levels])
+        super().__init__(self.flat[a:a + h * w].reshape(h, w) for a, h, w in zip(self.start, self.rows, self.cols))
+
+
+def _laid_end_to_end(levels: list[NDArray]):
+    """``(flat, start, rows, cols)`` of ``levels`` (a :class:`Pyramid`, or any list of levels)."""
+    pyramid = levels if isinstance(levels, Pyramid) else Pyramid(levels)
+    return pyramid.flat, pyramid.start, pyramid.rows, pyramid.cols
 
 
 def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
@@ -381,7 +408,7 @@ def add_pairs(screen: Screen, s: Setup, batch_id: int, zcut: NDArray, out: Pairs
                     kernel = _oriented_pairs if oriented else _two_sided_pairs
                     found = kernel(chunk, np.arange(cols)[:, None], dy, cols < 5 and rows < 5)
                     if found is not None:
-                        _keep_pairs(screen, chunk, found, batch_id, zcut, out)
+                        _keep_pairs(screen, chunk, found, batch_id, zcut, out, oriented)
 
 
 def _oriented_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
@@ -426,14 +453,17 @@ def _two_sided_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
     return r, c, t, [f[i][r, c, t] for i in range(3)]
 
 
-def _keep_pairs(screen: Screen, s: Setup, found, batch_id: int, zcut: NDArray, out: Pairs) -> None:
+def _keep_pairs(screen: Screen, s: Setup, found, batch_id: int, zcut: NDArray, out: Pairs,
+                oriented: bool = False) -> None:
     """Depths of the candidates ``found`` (from a kernel, offsets ``ddy, ddx``): lower ``zcut``
     by the sure ones and append those not beyond it to ``out``."""
     ddy, ddx, ti, f = found
     lo = np.minimum(np.minimum(f[0], f[1]), f[2])
-    hi = np.maximum(np.maximum(f[0], f[1]), f[2])
     m = s.m[ti]
-    sure = (lo > m) | (hi < -m)
+    if oriented:  # (every candidate has lo >= -m: all three below -m cannot be)
+        sure = lo > m
+    else:
+        sure = (lo > m) | (np.maximum(np.maximum(f[0], f[1]), f[2]) < -m)
     total = f[0] + f[1] + f[2]
     # Depth along Dir of the plane's point on the pixel's line, and its rounding
     if screen.orthographic:
