@@ -86,6 +86,10 @@ ITEM_BUFFER_WAVE_TRIANGLES = 1 << 17
 #: Vertical strips (count) of a frame per worker process when the item buffer runs on several
 #: (rtcore/itembuffer/strips.py): each strip repeats the members' projection, more even the load.
 ITEM_BUFFER_STRIPS_PER_WORKER = 1
+#: Fewest triangles (count, instances counted) of a frame the item buffer splits over the
+#: workers: below, one process (demo, 37k triangles at 1280x720: 1.4 s CPU in one process, 1.8-2.0
+#: on two, the hits' way back included; measured on a machine at load 13-25).
+ITEM_BUFFER_STRIPS_MIN_TRIANGLES = 1_000_000
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
 #: buffer's cost is per triangle per frame. Measured side by side (the item-buffer benchmark, 23 Dec,

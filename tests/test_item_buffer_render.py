@@ -94,6 +94,7 @@ def test_the_frame_in_strips_on_workers_is_one_process_frame(monkeypatch, start_
     from rtcore.rays import TraceOptions
 
     monkeypatch.setattr(tolerances, "ITEM_BUFFER_STRIPS_PER_WORKER", 3)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_STRIPS_MIN_TRIANGLES", 0)
     scene, camera = random_scene(3, 40, 30)
     region = (3, 2, 37, 28)
     one = itembuffer.frame_hits(scene, camera, TraceOptions(), region)

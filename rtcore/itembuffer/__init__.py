@@ -37,7 +37,7 @@ from ..rays import CAMERA_RAYS, Hits, Rays, TraceOptions
 from . import clusters, exact, items, members, raster
 from .screen import Screen
 
-__all__ = ["CAMERA_RAYS", "Frame", "choose", "frame_hits", "needs_structures", "projective"]
+__all__ = ["CAMERA_RAYS", "Frame", "choose", "frame_hits", "needs_structures", "projective", "triangles"]
 
 
 @dataclass
@@ -111,10 +111,14 @@ def choose(scene, camera, passes, camera_rays: str = "auto", region=None) -> str
         return "item-buffer"
     # Auto: the item buffer's cost is per triangle per frame, the traversal's per ray
     x0, y0, x1, y1 = region if region is not None else (0, 0, camera.width, camera.height)
-    batches, _ = items.gather(scene.objects)
-    triangles = sum(len(b.mesh.faces) * len(b.objects) for b in batches)
-    per_pixel = triangles / max(1, (x1 - x0) * (y1 - y0))
+    per_pixel = triangles(scene) / max(1, (x1 - x0) * (y1 - y0))
     return "item-buffer" if per_pixel <= tolerances.ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL else "traverse"
+
+
+def triangles(scene) -> int:
+    """The triangles the item buffer projects for ``scene``, every instance's counted."""
+    batches, _ = items.gather(scene.objects)
+    return int(sum(len(b.mesh.faces) * len(b.objects) for b in batches))
 
 
 def needs_structures(passes, mode: str, samples: int) -> bool:
