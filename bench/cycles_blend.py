@@ -229,6 +229,54 @@ def _f12(path: str, width: int, height: int, workers: int) -> dict:
     return steps
 
 
+def _headless(path: str, width: int, height: int, workers: int) -> dict:
+    """Where a real ``rtcore render X.blend --passes index,depth`` goes (its two processes), step
+    by step, from the command's call (Python's own start-up is not in it): until the Blender child
+    starts (the parent's imports and parsing before it), until the exported scene arrives (the
+    child's bpy import, open, evaluation, mesh reading, the scene's way back; the parent's imports
+    and parsing after the child's start overlap it), rtcore's render, the EXR, the exit."""
+    start = time.perf_counter()
+    marks = {}
+    from rtcore_blender.headless import cli, colour, process
+
+    enter, messages, write, original = (process.BlenderProcess.__enter__, process.BlenderProcess.messages,
+                                        colour.write_output, getattr(process, "start_early", None))
+
+    def timed_enter(self):
+        marks.setdefault("child_started", time.perf_counter())
+        return enter(self)
+
+    def early():
+        marks.setdefault("child_started", time.perf_counter())
+        original()
+
+    def timed_messages(self):
+        for message in messages(self):
+            if message[0] == "scene":
+                marks["scene_received"] = time.perf_counter()
+            yield message
+
+    def timed_write(*args, **kwargs):
+        marks["write_began"] = time.perf_counter()
+        out = write(*args, **kwargs)
+        marks["write_done"] = time.perf_counter()
+        return out
+
+    process.BlenderProcess.__enter__, process.BlenderProcess.messages = timed_enter, timed_messages
+    colour.write_output = timed_write
+    if hasattr(cli, "start_early"):
+        cli.start_early = early
+    with tempfile.TemporaryDirectory() as tmp:
+        cli.main(["render", path, "-o", str(Path(tmp) / "out.exr"), "--passes", "index,depth", "--width", str(width),
+                  "--height", str(height), "--workers", str(workers), "-q"], None)
+    end = time.perf_counter()
+    return {"until_the_child_starts_s": marks["child_started"] - start,
+            "until_the_scene_arrives_s": marks["scene_received"] - marks["child_started"],
+            "render_s": marks["write_began"] - marks["scene_received"],
+            "write_exr_s": marks["write_done"] - marks["write_began"], "exit_s": end - marks["write_done"],
+            "total_s": end - start}
+
+
 def _count(path: str) -> dict:
     """Triangles and object instances the render of ``path`` sees (with bpy)."""
     import bpy
@@ -365,6 +413,9 @@ def main(argv=None) -> int:
         os._exit(0)
     if argv[:1] == ["--f12"]:
         print(json.dumps(_f12(argv[1], int(argv[2]), int(argv[3]), int(argv[4]))), flush=True)
+        os._exit(0)
+    if argv[:1] == ["--headless"]:
+        print(json.dumps(_headless(argv[1], int(argv[2]), int(argv[3]), int(argv[4]))), flush=True)
         os._exit(0)
     if argv[:1] == ["--count"]:
         print(json.dumps(_count(argv[1])), flush=True)
