@@ -192,12 +192,14 @@ def _chunks(group: Group, slots: NDArray, ray_ids: NDArray):
         yield slots[start : start + tolerances.GROUP_CHUNK], ray_ids[start : start + tolerances.GROUP_CHUNK]
 
 
-def _by_entry(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray):
+def _by_entry(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, tnear: NDArray | None = None):
     """The pairs sorted by ray then by box entry: ``ray_ids, slots, tnear, rank`` (P,), ``rank``
-    0 for the member whose (widened) world box the ray enters first, 1 for the next, ..."""
-    O, D = rays.origins[ray_ids], rays.directions[ray_ids]
-    _, tnear, _ = slab64(O, inverse_directions(D), group.lo[slots], group.hi[slots], rays.tmin[ray_ids],
-                         rays.tmax[ray_ids])
+    0 for the member whose (widened) world box the ray enters first, 1 for the next, ...
+    (``tnear`` (P,): the entries if the pairing found them already, :func:`eye_pairs`)."""
+    if tnear is None:
+        O, D = rays.origins[ray_ids], rays.directions[ray_ids]
+        _, tnear, _ = slab64(O, inverse_directions(D), group.lo[slots], group.hi[slots], rays.tmin[ray_ids],
+                             rays.tmax[ray_ids])
     order = np.lexsort((tnear, ray_ids))
     ray_ids, slots, tnear = ray_ids[order], slots[order], tnear[order]
     # Rank of each pair among its ray's: position minus the position of the ray's first pair
@@ -216,7 +218,7 @@ def _rounds(rank: NDArray):
 
 
 def nearest(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, best: Hits,
-            options: TraceOptions) -> None:
+            options: TraceOptions, tnear: NDArray | None = None) -> None:
     """Trace the group's pairs and fold their nearest hits into ``best`` (in place).
 
     In rounds: each ray's pair whose box it enters first, then the second, ..., each round
@@ -233,8 +235,10 @@ def nearest(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, best: Hi
     best : Hits
         (N) records, the nearest hits so far (culls the pairs' rays).
     options : TraceOptions
+    tnear : (P,) float64, optional
+        Where each pair's ray enters its member's widened box, if the pairing found it.
     """
-    ray_ids, slots, tnear, rank = _by_entry(group, rays, ray_ids, slots)
+    ray_ids, slots, tnear, rank = _by_entry(group, rays, ray_ids, slots, tnear)
     for this_round in _rounds(rank):
         # Pairs of the round whose box begins before the ray's nearest hit (NaN: kept)
         live = this_round & ~(tnear > cull_bound(rays.tmax[ray_ids], best.t[ray_ids]))
@@ -267,13 +271,13 @@ def _trace_nearest(group: Group, rays: Rays, ray: NDArray, slot: NDArray, best: 
 
 
 def any_hit(group: Group, rays: Rays, ray_ids: NDArray, slots: NDArray, blocked: NDArray,
-            options: TraceOptions) -> None:
+            options: TraceOptions, tnear: NDArray | None = None) -> None:
     """Mark in ``blocked`` (N,) bool, in place, the rays of the group's pairs (``ray_ids``,
     ``slots`` (P,)) that something of the group blocks within ``(tmin, tmax)``.
 
     In rounds as :func:`nearest` (each ray's nearest box first), each for the rays still
     open: pairs of rays already blocked are skipped."""
-    ray_ids, slots, _, rank = _by_entry(group, rays, ray_ids, slots)
+    ray_ids, slots, _, rank = _by_entry(group, rays, ray_ids, slots, tnear)
     for this_round in _rounds(rank):
         live = this_round & ~blocked[ray_ids]
         for slot, ray in _chunks(group, slots[live], ray_ids[live]):
@@ -409,13 +413,20 @@ class InstanceArray(Shape):
         (:func:`eye_pairs` pairs a camera's rays without it)."""
         self.group()
 
-    def pairs(self, rays: Rays, options: TraceOptions) -> tuple[NDArray, NDArray]:
+    def pairs(self, rays: Rays, options: TraceOptions, entry: bool = False) -> tuple:
         """``(ray ids, rows)`` (P,) of every (valid ray, row) whose (widened) box the ray meets
-        (a few more from one eye, :func:`eye_pairs`: their traced hits are the same)."""
+        (a few more from one eye, :func:`eye_pairs`: their traced hits are the same); with
+        ``entry``, and ``tnear`` (P,) where each ray enters its row's box (None when the pairing
+        did not find it)."""
         valid = np.flatnonzero(rays.valid)
         eye = eye_frame(rays, valid) if options.accel != "none" and len(self) >= EYE_PAIRS_MIN else None
         if eye is not None:
-            return eye_pairs(self.group(), rays, valid, *eye)
+            return eye_pairs(self.group(), rays, valid, *eye, entry=entry)
+        found = self._structure_pairs(rays, options, valid)
+        return (*found, None) if entry else found
+
+    def _structure_pairs(self, rays: Rays, options: TraceOptions, valid: NDArray) -> tuple[NDArray, NDArray]:
+        """:meth:`pairs` of rays not from one eye: through the structure over the rows' boxes."""
         structure, bounded, unbounded = self.structure(options.accel)
         ray_parts, row_parts = [np.tile(valid, len(unbounded))], [np.repeat(unbounded, len(valid))]
         if structure is not None and len(valid):
@@ -439,16 +450,16 @@ class InstanceArray(Shape):
         """Nearest hit over the rows; equal ``t`` goes to the lower row. ``Hits.obj`` holds
         the row until the scene sets its object id."""
         best = Hits.miss(len(rays))
-        ray_ids, rows = self.pairs(rays, options)
+        ray_ids, rows, tnear = self.pairs(rays, options, entry=True)
         if len(ray_ids):
-            nearest(self.group(), rays, ray_ids, rows, best, options)
+            nearest(self.group(), rays, ray_ids, rows, best, options, tnear)
         return best
 
     def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> NDArray:
         blocked = np.zeros(len(rays), dtype=bool)
-        ray_ids, rows = self.pairs(rays, options)
+        ray_ids, rows, tnear = self.pairs(rays, options, entry=True)
         if len(ray_ids):
-            any_hit(self.group(), rays, ray_ids, rows, blocked, options)
+            any_hit(self.group(), rays, ray_ids, rows, blocked, options, tnear)
         return blocked
 
     def all_hits(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Events:
@@ -488,9 +499,9 @@ def eye_frame(rays: Rays, valid: NDArray):
     return np.array(eye, dtype=np.float64), np.stack((e1, np.cross(w, e1), w))
 
 
-def eye_pairs(group: Group, rays: Rays, valid: NDArray, eye: NDArray, frame: NDArray):
-    """``(ray ids, rows)``: the pairs of rays from ``eye`` and the rows whose widened boxes they
-    meet, found through the rays' directions binned on a grid of ``(u, v) = (d·e1, d·e2) / d·w``
+def eye_pairs(group: Group, rays: Rays, valid: NDArray, eye: NDArray, frame: NDArray, entry: bool = False):
+    """``(ray ids, rows)`` (and with ``entry`` each pair's ``tnear``, where its ray enters the
+    box): the pairs of rays from ``eye`` and the rows whose widened boxes they meet, found through the rays' directions binned on a grid of ``(u, v) = (d·e1, d·e2) / d·w``
     (``frame`` from :func:`eye_frame`): a box wholly in front of the eye covers the cells of its
     corners' ``(u, v)`` rectangle; its rays there get the slab test. A box across the eye's plane
     meets any ray; one wholly behind, none."""
@@ -532,10 +543,14 @@ def eye_pairs(group: Group, rays: Rays, valid: NDArray, eye: NDArray, frame: NDA
     pair_ray = np.concatenate((pair_ray, np.tile(valid, int(across.sum()))))
     # The slab test the structures answer with, on the same widened boxes
     met, inv = np.zeros(len(pair_ray), dtype=bool), inverse_directions(rays.directions)
+    tnear = np.empty(len(pair_ray))
     for start in range(0, len(pair_ray), tolerances.GROUP_CHUNK):
         part = slice(start, start + tolerances.GROUP_CHUNK)
         r, b = pair_ray[part], pair_box[part]
-        met[part] = slab64(rays.origins[r], inv[r], group.lo[b], group.hi[b], rays.tmin[r], rays.tmax[r])[0]
+        met[part], tnear[part], _ = slab64(rays.origins[r], inv[r], group.lo[b], group.hi[b], rays.tmin[r],
+                                           rays.tmax[r])
+    if entry:
+        return pair_ray[met], pair_box[met], tnear[met]
     return pair_ray[met], pair_box[met]
 
 
