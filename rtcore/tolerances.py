@@ -100,10 +100,12 @@ ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
 # -- shadow rays through the light buffer (rtcore/lightbuffer.py) ---------------------------
 
 #: Most cells (count) along a side of each of the light buffer's six faces.
-LIGHT_BUFFER_MAX_CELLS = 256
-#: ``shadow_rays="auto"`` takes the light buffer while its cells list at most this many
-#: triangles per shadow ray (on average), the traversal beyond.
-LIGHT_BUFFER_MAX_PAIRS = 12.0
+LIGHT_BUFFER_MAX_CELLS = 512
+#: ``shadow_rays="auto"`` takes the light buffer while its cells not covered list at most this
+#: many triangles per shadow ray (on average), the traversal beyond. Measured (bench/light_buffer.py,
+#: 23 Dec, machine loaded): at 14 listed a ray (the demo's point light, 640x480) the light buffer's
+#: query takes 0.39 of the traversal's CPU time; a pair costs ~0.1-0.3 µs, a traversed ray ~4 µs.
+LIGHT_BUFFER_MAX_PAIRS = 24.0
 #: Entries (count) of each shadow ray's list tested in a first round; only the rays they leave
 #: open test the rest (an any-hit query stops at its first hit).
 LIGHT_BUFFER_FIRST_ROUND = 3
@@ -118,6 +120,14 @@ LIGHT_BUFFER_CHUNK = 1 << 14
 #: transform's condition number): about 4.5e6 float64 epsilons, far beyond the rounding of
 #: either test; the pairs within it are re-tested by the mesh's own test.
 LIGHT_BUFFER_EXACT_MARGIN = 1e-9
+#: Largest ``|D/|D| - w|`` (about the angle, radians) of a shadow ray the sun's grid takes
+#: (a soft sun's samples); beyond, its rays take the traversal.
+LIGHT_BUFFER_SUN_STRAY = 0.02
+#: ``shadow_rays="auto"`` takes the sun's grid while its cells list at most this many triangles
+#: per ray (on average): a sun pair costs more (exact edge functions, the own face re-tested).
+#: Measured (23 Dec, machine loaded): the demo under a hard sun at 320x240, 3.1 listed a ray,
+#: takes 0.61 of the traversal's CPU time; its soft sun (13 listed, strays spanning cells) 1.2-1.8x.
+LIGHT_BUFFER_SUN_MAX_PAIRS = 8.0
 
 # -- the structures' conservative box tests (accel/_slab.py) --------------------------------
 

@@ -147,7 +147,8 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     pix, bat, item = _candidates(screen, batches, zcut, check, tally)
     # The pixels with anything to test, their rays, and each candidate's place among them
     width, n_pixels = x1 - x0, (x1 - x0) * (y1 - y0)
-    rows = (pix // camera.width - y0) * width + (pix % camera.width - x0)
+    rows = pix if (x0, y0, x1, y1) == (0, 0, camera.width, camera.height) else (
+        (pix // camera.width - y0) * width + (pix % camera.width - x0))
     windows = [_other_rows(scene, screen, other.object, zcut) for other in others]
     count = np.bincount(rows, minlength=n_pixels)
     heat = count + sum(np.bincount(w, minlength=n_pixels) for w in windows)
@@ -218,14 +219,12 @@ def _batch_pairs(screen: Screen, batch, b: int, zcut: NDArray, check, pairs) -> 
     for start in range(0, len(batch.objects), step):
         check()
         chosen = slice(start, min(start + step, len(batch.objects)))
-        cam = raster.camera_points(screen, batch, chosen)
+        cam = raster.project(screen, batch, chosen)
         for levels, g, at in _live_triangles(screen, batch, chosen, found, zcut):
             for first in range(0, len(at), chunk):  # a big mesh in parts
                 check()
                 part = slice(first, first + chunk)
-                triangles = raster.visible(screen, batch, chosen, cam, g[part], at[part], found)
-                if triangles is not None and levels is not None:
-                    triangles = raster.culled(levels, triangles)
+                triangles = raster.visible(screen, batch, chosen, cam, g[part], at[part], found, levels)
                 if triangles is not None:
                     raster.add_pairs(screen, raster.setup(screen, triangles), b, zcut, pairs)
 
