@@ -256,7 +256,9 @@ def render(
         The algorithm choices (defaults: algebraic sphere, the lecture's triangle
         test, BVH): ``options=TraceOptions(accel="none")``; the one way to pass them.
     workers : int or None
-        Processes to render tiles on; None or 0 uses every core.
+        Processes to render tiles on; None or 0 uses every core. A frame whose camera rays the
+        item buffer found (on these processes, in strips, when it is large) and that traces no
+        other ray computes its tiles' passes in this process.
     start_method : {"fork", "spawn"}, optional
         How workers start; default: :func:`rtcore.workers.start_method`'s safe choice.
     region : (x0, y0, x1, y1), optional
@@ -306,8 +308,10 @@ def render(
     primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check, workers,
                            start_method)
     images = _background(scene, camera, passes)
+    # Hits found and nothing more to trace: the tiles' passes in this process (workers cost more to start)
+    tile_workers = 1 if primary is not None and not itembuffer.needs_structures(passes, mode, samples) else workers
     work = iter_tiles(
-        scene, camera, options, passes, tile_list, workers, start_method, check, mode=tile_mode,
+        scene, camera, options, passes, tile_list, tile_workers, start_method, check, mode=tile_mode,
         samples=int(samples), max_depth=int(max_depth), primary=primary, bounces=tuple(int(b) for b in bounces),
         seed=int(seed),
     )

@@ -223,7 +223,8 @@ def test_workers_0_and_none_mean_every_core(asked, monkeypatch):
     real = workers.forked_map
     monkeypatch.setattr(workers, "forked_map", lambda f, items, n, check=None: used.append(n) or real(f, items, n, check))
     scene, camera = _scene()
-    render(scene, camera, passes=("index",), workers=asked, tile_size=16, start_method="fork")
+    # (traversed camera rays: after the item buffer's frame a cast render's tiles stay in this process)
+    render(scene, camera, passes=("index",), workers=asked, tile_size=16, start_method="fork", camera_rays="traverse")
     assert used == [3]
 
 

@@ -168,6 +168,7 @@ def test_tiles_on_two_spawned_processes(fresh_scene, addon, tmp_path, monkeypatc
     basic_scene(scene)
     scene.render.resolution_x, scene.render.resolution_y = 160, 96  # 6 tiles
     scene.rtcore.workers = 2
+    scene.rtcore.camera_rays = "traverse"  # (after the item buffer's frame the tiles stay in Blender's process)
     started = _spawn_pool_only(addon, monkeypatch)
     exr_output(scene, tmp_path / "two.exr")
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
