@@ -256,9 +256,7 @@ def render(
         The algorithm choices (defaults: algebraic sphere, the lecture's triangle
         test, BVH): ``options=TraceOptions(accel="none")``; the one way to pass them.
     workers : int or None
-        Processes to render tiles on; None or 0 uses every core. A frame whose camera rays the
-        item buffer found (on these processes, in strips, when it is large) and that traces no
-        other ray computes its tiles' passes in this process.
+        Processes to render on (None or 0: every core); see :func:`_tile_workers`.
     start_method : {"fork", "spawn"}, optional
         How workers start; default: :func:`rtcore.workers.start_method`'s safe choice.
     region : (x0, y0, x1, y1), optional
@@ -308,12 +306,10 @@ def render(
     primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check, workers,
                            start_method)
     images = _background(scene, camera, passes)
-    # Hits found and nothing more to trace: the tiles' passes in this process (workers cost more to start)
-    tile_workers = 1 if primary is not None and not itembuffer.needs_structures(passes, mode, samples) else workers
     work = iter_tiles(
-        scene, camera, options, passes, tile_list, tile_workers, start_method, check, mode=tile_mode,
-        samples=int(samples), max_depth=int(max_depth), primary=primary, bounces=tuple(int(b) for b in bounces),
-        seed=int(seed),
+        scene, camera, options, passes, tile_list, _tile_workers(primary, passes, mode, samples, workers),
+        start_method, check, mode=tile_mode, samples=int(samples), max_depth=int(max_depth), primary=primary,
+        bounces=tuple(int(b) for b in bounces), seed=int(seed),
     )
     try:
         for done, (tile, result) in enumerate(work, 1):
@@ -329,6 +325,13 @@ def render(
         _add_photons(images["combined"], scene, camera, options, int(photons), int(max_depth), seed, region, report,
                      workers, start_method, cancel)
     return images
+
+
+def _tile_workers(primary, passes, mode, samples, workers: int) -> int:
+    """Processes for the tiles: one (this) when the item buffer found the frame's camera-ray hits
+    (``primary``, on ``workers`` processes in strips when it is large) and no other ray is traced,
+    the tiles' passes then cost less than workers' start; else ``workers``."""
+    return 1 if primary is not None and not itembuffer.needs_structures(passes, mode, samples) else workers
 
 
 def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check, workers=1,
