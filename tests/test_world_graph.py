@@ -172,3 +172,27 @@ def test_baked_graph_sampler_density_integrates_to_one_and_finds_the_sun():
     assert np.allclose(pdf, found.pdf(L), rtol=1e-9)
     near_sun = np.degrees(np.arccos(np.clip(L @ sky.sun_direction(), -1, 1))) < 2
     assert near_sun.mean() > 0.3   # most of the light is the sun's
+
+
+def test_preetham_sky_at_the_zenith_is_its_zenith_colour():
+    """Looking straight up, Perez's distribution equals its zenith normalisation: the view shows
+    Preetham's zenith xyY (luminance ×0.06, Cycles' scale), whatever the turbidity."""
+    from rtcore.world import PreethamSky
+    from rtcore.world import sky as model
+
+    for turbidity, sun in ((2.2, (0.3, 0.5, 0.4)), (6.0, (0.0, -1.0, 0.2))):
+        node = PreethamSky(sun, turbidity)
+        s = np.asarray(sun) / np.linalg.norm(sun)
+        theta = np.arccos(s[2])
+        T = turbidity
+        chi = (4 / 9 - T / 120) * (np.pi - 2 * theta)
+        Y = ((4.0453 * T - 4.9710) * np.tan(chi) - 0.2155 * T + 2.4192) * 0.06
+        zenith, _ = model.preetham_coefficients(theta, turbidity)
+        x, y = zenith[1] * model.perez(_[1], 0.0, theta), zenith[2] * model.perez(_[2], 0.0, theta)
+        expected = model.xyz_to_rgb(np.array([[x * Y / y, Y, (1 - x - y) * Y / y]]))
+        assert np.allclose(node.evaluate(WorldRays(np.array([[0, 0, 1.0]]))), expected)
+        # Below the horizon the view's zenith angle is clamped to the horizon's: never black
+        low = node.evaluate(WorldRays(np.array([[1.0, 0, -0.5]]) / np.sqrt(1.25)))
+        assert low.min() > 0
+    with pytest.raises(ValueError, match="preetham sky: sun direction"):
+        PreethamSky((0, 0, 0))

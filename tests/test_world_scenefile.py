@@ -126,3 +126,14 @@ def test_a_world_graph_file_renders_as_its_graph(tmp_path, capsys):
     from rtcore.io.images import read_exr
     image = read_exr(tmp_path / "o.exr")["combined"]
     assert np.allclose(image[0, 0, :3], [0.2, 0.3, 0.4], atol=1e-6)
+
+
+def test_a_preetham_sky_round_trips(tmp_path):
+    from rtcore.world import PreethamSky
+
+    scene = Scene()
+    scene.add(Sphere(center=(0, 0, 0), radius=1), name="ball")
+    scene.world = World(texture=PreethamSky((0.2, -0.4, 0.5), 4.0), strength=0.5)
+    loaded, _, _ = scenefile.load(scenefile.save(scene, tmp_path / "s.json"))
+    D = np.array([[0, 0, 1.0], [0.6, 0.8, 0.0], [0.0, 0.6, -0.8]])
+    assert np.allclose(radiance(loaded.world, D), radiance(scene.world, D))

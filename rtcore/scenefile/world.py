@@ -37,6 +37,8 @@ NODES = {
                                       "sun_intensity": "number", "sun_disc": "flag", "altitude": "number",
                                       "air_density": "number", "dust_density": "number", "ozone_density": "number",
                                       "vector": "input"}, ("Color",)),
+    "preetham": (world_graphs.PreethamSky, {"sun_direction": "vector", "turbidity": "number", "vector": "input"},
+                 ("Color",)),
     "gradient": (wn.GradientTexture, {"gradient_type": "name", "vector": "input"}, ("Fac", "Color")),
     "color_ramp": (wn.ColorRamp, {"positions": "positions", "colors": "colors", "interpolation": "name",
                                   "fac": "input"}, ("Color", "Alpha")),
@@ -97,6 +99,8 @@ def _field(node: Node, kind: str, images: list, depth: int):
         return node.number()
     if kind == "matrix":
         return node.matrix(4, 4)
+    if kind == "vector":
+        return tuple(node.vector(3).tolist())
     if kind == "positions":
         return np.array([e.number() for e in node.list()], dtype=np.float64)
     if kind == "colors":

@@ -21,9 +21,9 @@ from . import nodes
 from .environment import PROJECTIONS, EnvironmentTexture, equirectangular_uv, mirror_ball_uv
 from .nodes import WorldRays, as_shader
 from .sampling import TextureSampler, sampler
-from .sky import SkyTexture
+from .sky import PreethamSky, SkyTexture
 
-__all__ = ["PROJECTIONS", "EnvironmentTexture", "SkyTexture", "TextureSampler", "WorldRays", "as_shader",
+__all__ = ["PROJECTIONS", "EnvironmentTexture", "PreethamSky", "SkyTexture", "TextureSampler", "WorldRays", "as_shader",
            "equirectangular_uv", "is_uniform", "mirror_ball_uv", "nodes", "radiance", "sampler"]
 
 

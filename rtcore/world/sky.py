@@ -1,5 +1,5 @@
 """The Sky Texture node's Nishita model (Blender 4.x ``NISHITA``, Blender 5's ``SINGLE_SCATTERING``
-is the same atmosphere), as Cycles computes it.
+is the same atmosphere) and Preetham model (:class:`PreethamSky`), as Cycles computes them.
 
 Blender precomputes the sky into a :data:`TEXTURE_SIZE` table of CIE XYZ (``intern/sky``,
 ``SKY_nishita_skymodel_precompute_texture``): for each row a latitude ``(π/2 + π/(4H))·(y/H)²``
@@ -293,3 +293,69 @@ class SkyTexture:
 def _precise_angle(a: NDArray, b: NDArray) -> NDArray:
     """(N,) the angle between unit vectors ``a`` (N, 3) and ``b`` (3,), exact near 0 (``2·atan2(|a−b|, |a+b|)``)."""
     return 2.0 * np.arctan2(np.linalg.norm(a - b, axis=1), np.linalg.norm(a + b, axis=1))
+
+
+# -- Preetham ---------------------------------------------------------------------------------
+
+
+def perez(lam: NDArray, theta: NDArray, gamma: NDArray) -> NDArray:
+    """Perez et al.'s sky luminance distribution ``(1 + A e^(B/cos θ))(1 + C e^(D γ) + E cos² γ)``
+    of a view's zenith angle ``theta`` and angle ``gamma`` to the sun; ``lam`` the five (A..E)."""
+    A, B, C, D, E = lam
+    return (1.0 + A * np.exp(B / np.cos(theta))) * (1.0 + C * np.exp(D * gamma) + E * np.cos(gamma) ** 2)
+
+
+def preetham_coefficients(theta_sun: float, turbidity: float) -> tuple[NDArray, NDArray]:
+    """``(zenith (3,) of Y, x, y; perez (3, 5) of Y, x, y)``: Preetham, Shirley and Smits' "A
+    Practical Analytic Model for Daylight" (1999) zenith values and distribution coefficients
+    for a sun ``theta_sun`` from the zenith and a ``turbidity``, with Cycles' 0.06 scale of the
+    luminance and each normalised by its distribution at the zenith (``sky_texture_precompute_preetham``)."""
+    T, t = float(turbidity), float(theta_sun)
+    chi = (4.0 / 9.0 - T / 120.0) * (np.pi - 2.0 * t)
+    Y = ((4.0453 * T - 4.9710) * np.tan(chi) - 0.2155 * T + 2.4192) * 0.06
+    powers = np.array([t**3, t**2, t, 1.0])
+    x = powers @ (np.array([0.00166, -0.00375, 0.00209, 0.0]) * T * T
+                  + np.array([-0.02903, 0.06377, -0.03202, 0.00394]) * T + np.array([0.11693, -0.21196, 0.06052, 0.25886]))
+    y = powers @ (np.array([0.00275, -0.00610, 0.00317, 0.0]) * T * T
+                  + np.array([-0.04214, 0.08970, -0.04153, 0.00516]) * T + np.array([0.15346, -0.26756, 0.06670, 0.26688]))
+    lam = np.array([[0.1787, -1.4630, -0.3554, 0.4275, -0.0227, 5.3251, 0.1206, -2.5771, -0.0670, 0.3703],
+                    [-0.0193, -0.2592, -0.0665, 0.0008, -0.0004, 0.2125, -0.0641, -0.8989, -0.0033, 0.0452],
+                    [-0.0167, -0.2608, -0.0950, 0.0092, -0.0079, 0.2102, -0.0441, -1.6537, -0.0109, 0.0529]])
+    lam = lam[:, 0::2] * T + lam[:, 1::2]
+    zenith = np.array([Y, x, y]) / np.array([perez(row, 0.0, t) for row in lam])
+    return zenith, lam
+
+
+@dataclass
+class PreethamSky:
+    """Cycles' Sky Texture node, Preetham model: the sky of a sun along ``sun_direction`` through
+    air of ``turbidity``, per view direction the xyY of :func:`perez` times the zenith values (the
+    view clamped to 0.001 rad above the horizon), to Rec.709 linear (``sky_radiance_preetham``)."""
+
+    sun_direction: object = (0.0, 0.0, 1.0)
+    turbidity: float = 2.2
+    vector: object = None
+    OUTPUT_KINDS = {"Color": "color"}
+
+    def __post_init__(self):
+        d = np.asarray(self.sun_direction, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(d)) or not np.linalg.norm(d) > 0:
+            raise ValueError(f"preetham sky: sun direction {tuple(d)}: expected a non-zero vector")
+        if not np.isfinite(float(self.turbidity)):
+            raise ValueError(f"preetham sky: turbidity {self.turbidity!r}: expected a number")
+        self.sun_direction = tuple(d.tolist())
+
+    def evaluate(self, rays, output: str = "Color") -> NDArray:
+        from .nodes import vector
+
+        D = vector(self.vector, rays)
+        D = D / np.maximum(np.linalg.norm(D, axis=1, keepdims=True), 1e-300)
+        sun = np.asarray(self.sun_direction) / np.linalg.norm(self.sun_direction)
+        zenith, lam = preetham_coefficients(np.arccos(np.clip(sun[2], -1, 1)), self.turbidity)
+        gamma = np.arccos(np.clip(D @ sun, -1.0, 1.0))
+        theta = np.minimum(np.arccos(np.clip(D[:, 2], -1.0, 1.0)), np.pi / 2 - 0.001)
+        Y, x, y = (zenith[k] * perez(lam[k], theta, gamma) for k in range(3))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.where(y != 0, Y / np.where(y != 0, y, 1.0), 0.0)
+        xyz = np.stack((x * scale, Y, (1.0 - x - y) * scale), axis=1)
+        return xyz_to_rgb(xyz)

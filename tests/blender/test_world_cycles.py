@@ -141,3 +141,19 @@ def test_an_unread_world_node_is_named_in_the_report(fresh_scene, addon):
     assert len(lines) == 1 and "world Graph" in lines[0] and "its own value" in lines[0]
     from rtcore.world import radiance
     assert np.allclose(radiance(rt_scene.world, np.array([[0.0, 0.0, 1.0]])), (0.3, 0.4, 0.5))
+
+
+def test_preetham_sky_seen_directly_as_cycles(fresh_scene, addon):
+    tree, background, _ = node_world(fresh_scene)
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    sky.sky_type, sky.turbidity = "PREETHAM", 3.5
+    sky.sun_direction = (0.4, 0.6, 0.35)
+    tree.links.new(sky.outputs["Color"], background.inputs["Color"])
+    add_camera(fresh_scene, location=(0, 0, 1), rotation=(math.radians(75), 0, math.radians(-40)), lens=14)
+    cy = cycles_passes(fresh_scene, samples=64)
+    rt = rtcore_passes(addon, fresh_scene, samples=16)
+    sky_pixels = np.ones(cy["index"].shape, bool)
+    error = relative_error(rt["combined"][..., :3], cy["combined"][..., :3], sky_pixels)
+    print(f"preetham sky: mean {cy['combined'][..., :3].mean():.4f}, relative error median {np.median(error):.4f}, "
+          f"99th percentile {np.percentile(error, 99):.4f}, worst {error.max():.4f}")
+    assert np.median(error) < 0.01 and np.percentile(error, 99) < 0.05

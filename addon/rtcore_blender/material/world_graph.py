@@ -2,7 +2,7 @@
 
 Read: Background, Add Shader, Mix Shader, RGB, Value, Texture Coordinate (Generated, Object,
 Normal, Reflection), Light Path (Is Camera Ray), Mapping, Environment Texture, Sky Texture
-(Nishita / Blender 5's Single Scattering), Gradient Texture, Color Ramp, Mix (colour, float,
+(Nishita / Blender 5's Single Scattering, Preetham), Gradient Texture, Color Ramp, Mix (colour, float,
 vector) and the older MixRGB; reroutes and muted nodes pass their input on. Anything else gets
 one line in the export report naming the world and the node, and its socket's own value is used.
 """
@@ -23,7 +23,7 @@ READ = ("BACKGROUND", "EMISSION", "ADD_SHADER", "MIX_SHADER", "RGB", "VALUE", "T
 SHADERS = ("BACKGROUND", "EMISSION", "ADD_SHADER", "MIX_SHADER")
 
 #: The Sky Texture's models rtcore computes (Blender 4.x name, Blender 5.x name)
-SKY_MODELS = ("NISHITA", "SINGLE_SCATTERING")
+SKY_MODELS = ("NISHITA", "SINGLE_SCATTERING", "MULTIPLE_SCATTERING", "PREETHAM")
 
 
 class WorldGraphReader:
@@ -116,6 +116,9 @@ class WorldGraphReader:
         return texture
 
     def _tex_sky(self, node):
+        vector = self.value(node, "Vector") if _linked(self, node, "Vector") else None
+        if node.sky_type == "PREETHAM":
+            return rtcore.world.PreethamSky(tuple(node.sun_direction), float(node.turbidity), vector)
         if node.sky_type == "MULTIPLE_SCATTERING":
             self.note(node, "Blender 5's Multiple Scattering sky is approximated by single scattering (Nishita): "
                             "darker, most near the horizon and at a low sun")
@@ -130,8 +133,7 @@ class WorldGraphReader:
             sun_elevation=float(node.sun_elevation), sun_rotation=float(node.sun_rotation),
             sun_size=float(node.sun_size), sun_intensity=float(node.sun_intensity), sun_disc=bool(node.sun_disc),
             altitude=float(node.altitude), air_density=float(node.air_density), dust_density=float(dust),
-            ozone_density=float(node.ozone_density),
-            vector=self.value(node, "Vector") if _linked(self, node, "Vector") else None)
+            ozone_density=float(node.ozone_density), vector=vector)
 
     def _tex_gradient(self, node):
         return rtcore.world.nodes.GradientTexture(
