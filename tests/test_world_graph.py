@@ -196,3 +196,23 @@ def test_preetham_sky_at_the_zenith_is_its_zenith_colour():
         assert low.min() > 0
     with pytest.raises(ValueError, match="preetham sky: sun direction"):
         PreethamSky((0, 0, 0))
+
+
+def test_blender5_single_scattering_reads_the_same_atmosphere():
+    """Blender 5's table (512 × 256, the upper half) holds the same sky as Blender 4's: the two
+    layouts agree above the horizon within the tables' interpolation (2%: Blender 4's rows sit at
+    (π/2 + π/4H)(y/H)² where its lookup assumes π/2 (y/H)², 1.3% at most), and Blender 5 adds the
+    sun's disc to the sky where Blender 4 replaces it."""
+    four = SkyTexture(sun_elevation=0.35, sun_rotation=2.0)
+    five = SkyTexture(sun_elevation=0.35, sun_rotation=2.0, layout="BLENDER5")
+    D = directions(400)
+    D[:, 2] = np.abs(D[:, 2]) + 0.05
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    a, b = four.evaluate(WorldRays(D)), five.evaluate(WorldRays(D))
+    assert np.allclose(a, b, rtol=0.02, atol=1e-3)
+    sun = four.sun_direction()[None]
+    sky_only = SkyTexture(sun_elevation=0.35, sun_rotation=2.0, sun_disc=False, layout="BLENDER5")
+    added = five.evaluate(WorldRays(sun)) - sky_only.evaluate(WorldRays(sun))
+    assert np.allclose(added, four.evaluate(WorldRays(sun)), rtol=1e-3)
+    with pytest.raises(ValueError, match="sky texture: layout 'BLENDER6'"):
+        SkyTexture(layout="BLENDER6")

@@ -36,7 +36,7 @@ NODES = {
     "sky": (world_graphs.SkyTexture, {"sun_elevation": "number", "sun_rotation": "number", "sun_size": "number",
                                       "sun_intensity": "number", "sun_disc": "flag", "altitude": "number",
                                       "air_density": "number", "dust_density": "number", "ozone_density": "number",
-                                      "vector": "input"}, ("Color",)),
+                                      "vector": "input", "layout": "name"}, ("Color",)),
     "preetham": (world_graphs.PreethamSky, {"sun_direction": "vector", "turbidity": "number", "vector": "input"},
                  ("Color",)),
     "gradient": (wn.GradientTexture, {"gradient_type": "name", "vector": "input"}, ("Fac", "Color")),

@@ -29,8 +29,12 @@ from numpy.typing import NDArray
 
 from ..textures import ImageTexture
 
-#: (width, height) of the table Cycles precomputes the Nishita sky into
+#: (width, height) of the table Cycles precomputes the Nishita sky into (Blender 4.x; Blender 5's
+#: Single Scattering: :data:`TEXTURE_SIZE_5`, the lower half for below the horizon)
 TEXTURE_SIZE = (512, 128)
+TEXTURE_SIZE_5 = (512, 256)
+#: The two ways Cycles lays out and reads the table: Blender 4.x's Nishita, Blender 5's Single Scattering
+LAYOUTS = ("BLENDER4", "BLENDER5")
 
 #: The atmosphere: Rayleigh and Mie scale heights, Mie scattering coefficient and anisotropy (m, 1/m)
 RAYLEIGH_SCALE, MIE_SCALE, MIE_COEFF, MIE_G = 8e3, 1.2e3, 2e-5, 0.76
@@ -154,17 +158,30 @@ def spectrum_to_xyz(spectrum: NDArray) -> NDArray:
 
 
 def precompute_texture(sun_elevation: float, altitude: float, density: tuple,
-                       size: tuple[int, int] = TEXTURE_SIZE) -> NDArray:
-    """(H, W, 3) the sky's XYZ table (row 0 the horizon, the sun at column W/2), as Blender's
-    ``SKY_nishita_skymodel_precompute_texture`` fills it (each half mirrors the other)."""
+                       size: tuple[int, int] = TEXTURE_SIZE, layout: str = "BLENDER4") -> NDArray:
+    """(H, W, 3) the sky's XYZ table (the sun at column W/2), as Blender fills it (each half
+    mirrors the other): Blender 4's ``SKY_nishita_skymodel_precompute_texture`` (row 0 the
+    horizon, latitude ``(π/2 + π/4H)(y/H)²``) or Blender 5's
+    ``SKY_single_scattering_precompute_texture`` (rows above the middle at ``π/2 (y/(H/2) − 1)²``,
+    the others black)."""
     W, H = size
+    if layout == "BLENDER5":
+        rows = np.arange(H // 2 + 1, H)
+        table = np.zeros((H, W, 3))
+        table[rows] = _rows(np.pi / 2 * (rows / (H // 2) - 1.0) ** 2, W, sun_elevation, altitude, density)
+        return table
+    return _rows((np.pi / 2 + np.pi / (4 * H)) * (np.arange(H) / H) ** 2, W, sun_elevation, altitude, density)
+
+
+def _rows(latitude: NDArray, W: int, sun_elevation: float, altitude: float, density: tuple) -> NDArray:
+    """(len(latitude), W, 3) XYZ of the table's rows at ``latitude``: columns at longitudes
+    ``2π·x/W − π`` about the sun, the right half the left one mirrored."""
     half = W // 2
-    latitude = (np.pi / 2 + np.pi / (4 * H)) * (np.arange(H) / H) ** 2
     longitude = 2.0 * np.pi / W * np.arange(half) - np.pi
     D = geographical(*np.meshgrid(latitude, longitude, indexing="ij")).reshape(-1, 3)
     sun = geographical(np.array(sun_elevation), np.array(0.0))
     xyz = np.concatenate([spectrum_to_xyz(single_scattering(D[k:k + 4096], sun, altitude, density))
-                          for k in range(0, len(D), 4096)]).reshape(H, half, 3)
+                          for k in range(0, len(D), 4096)]).reshape(len(latitude), half, 3)
     return np.concatenate((xyz, xyz[:, ::-1]), axis=1)
 
 
@@ -203,6 +220,10 @@ class SkyTexture:
     air_density, dust_density, ozone_density : float
     vector : :class:`rtcore.world.nodes.Socket`, optional
         Another node's vector in place of the direction.
+    layout : str
+        :data:`LAYOUTS`: Blender 4's Nishita (the sun's disc replaces the sky) or Blender 5's
+        Single Scattering (a 512 × 256 table read at ``½ + ½√(elevation/(π/2))``, the ground faded
+        from the row at 0.508, the disc added to the sky).
     """
 
     sun_elevation: float = np.radians(15.0)
@@ -215,9 +236,12 @@ class SkyTexture:
     dust_density: float = 1.0
     ozone_density: float = 1.0
     vector: object = None
+    layout: str = "BLENDER4"
     OUTPUT_KINDS = {"Color": "color"}
 
     def __post_init__(self):
+        if self.layout not in LAYOUTS:
+            raise ValueError(f"sky texture: layout {self.layout!r}: expected one of {', '.join(LAYOUTS)}")
         for name in ("sun_size", "sun_intensity", "altitude", "air_density", "dust_density", "ozone_density"):
             value = float(getattr(self, name))
             if not np.isfinite(value) or value < 0:
@@ -232,7 +256,8 @@ class SkyTexture:
         """The precomputed XYZ table as a bilinear, edge-extended texture (computed once)."""
         if self._table is None:
             altitude = float(np.clip(self.altitude, 1.0, 59999.0))
-            xyz = precompute_texture(float(self.sun_elevation), altitude, self.density)
+            size = TEXTURE_SIZE_5 if self.layout == "BLENDER5" else TEXTURE_SIZE
+            xyz = precompute_texture(float(self.sun_elevation), altitude, self.density, size, self.layout)
             pixels = np.concatenate((xyz, np.ones(xyz.shape[:2] + (1,))), axis=2).astype(np.float32)
             self._table = ImageTexture(pixels, "Linear", "EXTEND", "Linear", "nishita sky")
             self._sun = precompute_sun(float(self.sun_elevation), float(self.sun_size), altitude, self.density)
@@ -265,14 +290,17 @@ class SkyTexture:
         x = np.mod((-phi - np.pi / 2 + self.kernel_rotation) / (2 * np.pi), 1.0)
         above = D[:, 2] >= 0.0
         # The sky: above the horizon by the table's rows, below it the horizon faded to black at z = −0.4
-        y = np.where(above, np.sqrt(np.maximum(elevation, 0.0) / (np.pi / 2)), -0.5)
+        root = np.sqrt(np.maximum(elevation, 0.0) / (np.pi / 2))
+        y = np.where(above, root, -0.5) if self.layout == "BLENDER4" else np.where(above, 0.5 + 0.5 * root, 0.508)
         xyz = table.sample(np.stack((x, y), axis=1))[:, :3].astype(np.float64)
         fade = np.where(above, 1.0, np.where(D[:, 2] < -0.4, 0.0, (1.0 + 2.5 * D[:, 2]) ** 3))
         xyz = xyz * fade[:, None]
         # The sun's disc with its limb darkening
-        if self.sun_disc:
-            xyz = self._with_sun(xyz, D, elevation, above)
-        return xyz_to_rgb(xyz)
+        if not self.sun_disc:
+            return xyz_to_rgb(xyz)
+        if self.layout == "BLENDER4":
+            return xyz_to_rgb(self._with_sun(xyz, D, elevation, above))
+        return xyz_to_rgb(xyz) + xyz_to_rgb(self._with_sun(np.zeros_like(xyz), D, elevation, above))
 
     def _with_sun(self, xyz, D, elevation, above):
         half = 0.5 * float(self.sun_size)
@@ -281,7 +309,8 @@ class SkyTexture:
         inside = above & (angle < half)
         if not inside.any() or e + half <= 0.0:
             return np.where(inside[:, None], 0.0, xyz)
-        y = ((elevation - e) / float(self.sun_size) + 0.5) if e - half > 0.0 else elevation / (e + half)
+        across = e - half > 0.0 or self.layout == "BLENDER5"  # Blender 4: a sun the horizon cuts spans its top
+        y = ((elevation - e) / float(self.sun_size) + 0.5) if across else elevation / (e + half)
         y = np.broadcast_to(y, elevation.shape)[inside][:, None]
         sun = ((1.0 - y) * self._sun[0] + y * self._sun[1]) * float(self.sun_intensity)
         limb = 1.0 - 0.6 * (1.0 - np.sqrt(np.maximum(1.0 - (angle[inside] / half) ** 2, 0.0)))

@@ -33,9 +33,11 @@ def node_world(scene):
 def sky_world(scene, **settings):
     tree, background, _ = node_world(scene)
     sky = tree.nodes.new("ShaderNodeTexSky")
-    sky.sky_type = "NISHITA"
+    # Blender 4's Nishita is Blender 5's Single Scattering; its Dust is Blender 5's Aerosol
+    kinds = [item.identifier for item in sky.bl_rna.properties["sky_type"].enum_items]
+    sky.sky_type = "NISHITA" if "NISHITA" in kinds else "SINGLE_SCATTERING"
     for key, value in settings.items():
-        setattr(sky, key, value)
+        setattr(sky, key if hasattr(sky, key) else "aerosol_density", value)
     tree.links.new(sky.outputs["Color"], background.inputs["Color"])
     return sky
 

@@ -127,13 +127,12 @@ class WorldGraphReader:
             return rtcore.world.nodes.MixColor("MIX", 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         dust = getattr(node, "dust_density", None)
         dust = getattr(node, "aerosol_density", 1.0) if dust is None else dust
-        if node.sky_type == "SINGLE_SCATTERING":
-            self.note(node, "Blender 5's Single Scattering read with Blender 4's Nishita table and sun")
         return rtcore.world.SkyTexture(
             sun_elevation=float(node.sun_elevation), sun_rotation=float(node.sun_rotation),
             sun_size=float(node.sun_size), sun_intensity=float(node.sun_intensity), sun_disc=bool(node.sun_disc),
             altitude=float(node.altitude), air_density=float(node.air_density), dust_density=float(dust),
-            ozone_density=float(node.ozone_density), vector=vector)
+            ozone_density=float(node.ozone_density), vector=vector,
+            layout="BLENDER4" if node.sky_type == "NISHITA" else "BLENDER5")
 
     def _tex_gradient(self, node):
         return rtcore.world.nodes.GradientTexture(
