@@ -91,8 +91,8 @@ TRACE_NOTE = ("rtcore is a Whitted tracer (direct light, mirror and refraction, 
 
 
 #: Files rendered smaller than the page's size, ``name: (width, rtcore samples, why)``
-SMALLER = {"lux_full_export_nofluid": (64, 4, "rtcore took over 1,800 s at 128 px, 16 samples on the shared "
-                                                 "machine (its 79 particle instances and a large interior)")}
+SMALLER = {"lux_full_export_nofluid": (128, 4, "rtcore took over 1,800 s at 16 samples on the shared machine "
+                                                  "(its 79 particle instances and a large interior)")}
 
 
 def render_row(path: Path, args) -> str:
