@@ -18,7 +18,7 @@ import pytest
 
 from rtcore import Camera, Light, Plane, Scene, Sphere, World, materials, render
 from rtcore import path as path_mode
-from rtcore.rays import TraceOptions
+from rtcore.rays import Rays, TraceOptions
 
 WHITE = materials.Constant((1.0, 1.0, 1.0))
 
@@ -174,3 +174,27 @@ def test_bad_strategy_and_bounces_are_one_line_errors():
 
     with pytest.raises(Exception, match="four bounce limits"):
         bounce_limits("1,2")
+
+
+def test_bounce_limits_end_the_path_as_cycles_counts_them():
+    """Inside a closed emitting sphere, half Diffuse (albedo a) and half perfect mirror, lit by its
+    own emission Le only (found by BSDF rays), Cycles' counters give: a vertex with its diffuse
+    counter at c adds E(c) = 2 Le + a E(c + 1), and a diffuse bounce that takes the counter past
+    the setting D ends the path at the next surface, which adds only Le (the kernel's limit is
+    D + 1, ``path_state_next``): E = (2 + a) Le for D = 0 and (2 + 2a + a²) Le for D = 1. Mirror
+    bounces spend no diffuse bounce. A rule that lets a path go on by its mirror lobe once the
+    diffuse one is spent, or that counts the limit without Cycles' + 1, misses both."""
+    a, Le = 0.8, 1.0
+    scene = Scene()
+    shader = materials.Add(materials.Emission(materials.Constant((Le, Le, Le)), materials.Constant(1.0)),
+                           materials.Mix(materials.Constant(0.5), materials.Diffuse(materials.Constant((a, a, a))),
+                                         materials.Glossy(WHITE, materials.Constant(0.0))))
+    scene.add(Sphere(center=(0, 0, 0), radius=1), name="inside", index=1, material="m")
+    scene.materials["m"] = shader
+    scene.world = World(color=(0.0, 0.0, 0.0), strength=0.0)
+    camera = Camera.look_at(eye=(0, 0, 0), target=(0, 1, 0), up=(0, 0, 1), fov_deg=60, width=16, height=16)
+    for diffuse, expected in ((0, (2 + a) * Le), (1, (2 + 2 * a + a * a) * Le)):
+        out = render(scene, camera, ("combined",), mode="path", samples=16, bounces=(64, diffuse, 64, 64))
+        values = out["combined"][..., :3].mean(axis=2).ravel()
+        error = values.std() / np.sqrt(len(values))
+        assert abs(values.mean() - expected) < 4 * error + 1e-3, (diffuse, values.mean(), expected, error)
