@@ -119,8 +119,8 @@ class Screen:
         xs, ys = np.asarray(xs, dtype=np.int64), np.asarray(ys, dtype=np.int64)
         n = len(xs)
         sx, sy = cam.sample_offset
-        quiet = np.errstate(divide="ignore", invalid="ignore", over="ignore")
-        with quiet:
+        quiet = dict(divide="ignore", invalid="ignore", over="ignore")  # an errstate enters once (numpy 2.x)
+        with np.errstate(**quiet):
             b = (np.arange(cam.width, dtype=np.float64) + sx - cam.width / 2.0) * cam.Wp / cam.width + cam.shift[0]
             c = (-(np.arange(cam.height, dtype=np.float64) + sy) + cam.height / 2.0) * cam.Hp / cam.height + cam.shift[1]
             A = cam.Dir * cam.ProjDist
@@ -140,7 +140,7 @@ class Screen:
                 return Rays(O, D)
             return Rays(O, D, tmin=cam.clip_start, tmax=cam.clip_end)
         # D = normalize(X); zero or non-finite rows as rtcore.rays.normalize makes them
-        with quiet:
+        with np.errstate(**quiet):
             length = np.sqrt(X[0] * X[0] + X[1] * X[1] + X[2] * X[2])
             for k in range(3):
                 np.divide(X[k], length, out=D[:, k])

@@ -172,3 +172,46 @@ def test_preetham_sky_seen_directly_as_cycles(fresh_scene, addon):
     print(f"preetham sky: mean {cy['combined'][..., :3].mean():.4f}, relative error median {np.median(error):.4f}, "
           f"99th percentile {np.percentile(error, 99):.4f}, worst {error.max():.4f}")
     assert np.median(error) < 0.01 and np.percentile(error, 99) < 0.05
+
+
+def test_add_shader_emission_mix_node_and_reroute_as_cycles(fresh_scene, addon):
+    """An Add Shader of a Background (a Mix node, Lighten, of a radial gradient through a reroute
+    and an RGB) and an Emission (a constant colour ramp of the Normal's z), seen directly."""
+    tree, background, output = node_world(fresh_scene)
+    coord = tree.nodes.new("ShaderNodeTexCoord")
+    gradient = tree.nodes.new("ShaderNodeTexGradient")
+    gradient.gradient_type = "RADIAL"
+    reroute = tree.nodes.new("NodeReroute")
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", "LIGHTEN"
+    mix.inputs["Factor"].default_value = 0.8
+    rgb = tree.nodes.new("ShaderNodeRGB")
+    rgb.outputs[0].default_value = (0.5, 0.2, 0.4, 1.0)
+    separate = tree.nodes.new("ShaderNodeTexGradient")  # LINEAR of the Normal (-D): its x
+    ramp = tree.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.interpolation = "CONSTANT"
+    ramp.color_ramp.elements[1].position, ramp.color_ramp.elements[1].color = 0.3, (0.0, 0.3, 0.6, 1.0)
+    emission = tree.nodes.new("ShaderNodeEmission")
+    emission.inputs["Strength"].default_value = 0.5
+    add = tree.nodes.new("ShaderNodeAddShader")
+    links = tree.links
+    links.new(coord.outputs["Generated"], gradient.inputs["Vector"])
+    links.new(gradient.outputs["Color"], reroute.inputs[0])
+    links.new(reroute.outputs[0], mix.inputs[6])  # A (colour)
+    links.new(rgb.outputs[0], mix.inputs[7])      # B (colour)
+    links.new(mix.outputs[2], background.inputs["Color"])  # Result (colour)
+    links.new(coord.outputs["Normal"], separate.inputs["Vector"])
+    links.new(separate.outputs["Fac"], ramp.inputs["Fac"])
+    links.new(ramp.outputs["Color"], emission.inputs["Color"])
+    links.new(background.outputs["Background"], add.inputs[0])
+    links.new(emission.outputs["Emission"], add.inputs[1])
+    links.new(add.outputs["Shader"], output.inputs["Surface"])
+    add_camera(fresh_scene, location=(0, 0, 0), rotation=(math.radians(70), 0, math.radians(30)), lens=12)
+    cy = cycles_passes(fresh_scene, samples=64)
+    rt = rtcore_passes(addon, fresh_scene, samples=16)
+    a, b = rt["combined"][..., :3].astype(np.float64), cy["combined"][..., :3].astype(np.float64)
+    inside = interior(np.rint(b.sum(axis=-1) * 50).astype(int))  # away from the ramp's and the gradient's steps
+    error = np.abs(a - b)[inside]
+    print(f"add/emission/mix world: {inside.sum()} smooth pixels, worst {error.max():.4f}, mean {error.mean():.5f} "
+          f"(values {b[inside].mean():.3f}); all pixels mean {a.mean():.4f} vs {b.mean():.4f}")
+    assert inside.sum() > 100 and error.max() < 0.02 and abs(a.mean() / b.mean() - 1) < 0.01
