@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 from . import lights, materials, mesh_lights
 from . import world as world_module
 from .bsdf import graph, sampling
+from .passes import PASSES
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Scene
 
@@ -78,8 +79,9 @@ class Parts:
     more), the first scattering's colours ``diffcol``, ``glosscol``, ``transcol`` (for the division) and ``ao``,
     each (n, 3), undivided."""
 
-    NAMES = ("emit", "env", "diffdir", "diffind", "glossdir", "glossind", "transdir", "transind",
-             "diffcol", "glosscol", "transcol", "ao")
+    #: The light passes of the pass table and the colours they are divided by
+    NAMES = tuple(dict.fromkeys([name for name, row in PASSES.items() if row.light]
+                                + [row.divided_by for row in PASSES.values() if row.light and row.divided_by]))
 
     def __init__(self, n: int, rng: np.random.Generator | None = None):
         for name in self.NAMES:
@@ -90,7 +92,7 @@ class Parts:
     def add_light(self, pixel, stage, split, value):
         """Add ``value`` (m, 3) arriving after ``stage`` (m,) scatterings at rays ``pixel`` (m,), split
         (m, 3 classes, 3) by class from the first scattering on (``split`` None at stage 0)."""
-        for s, names in ((1, ("diffdir", "glossdir", "transdir")), (2, ("diffind", "glossind", "transind"))):
+        for s, names in ((1, [c + "dir" for c in CLASSES]), (2, [c + "ind" for c in CLASSES])):
             rows = (stage == s) if s == 1 else (stage >= 2)
             if split is not None and rows.any():
                 for c, name in enumerate(names):
@@ -467,6 +469,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
+    table = sampling.picked(table, wi)  # lobes drawn as often as Cycles draws their closures
     usable = ~state["ending"][table.row]  # a path that ends here samples neither lights nor lobes
     stage = state["counts"][:, 0]
     first = stage == 0

@@ -23,7 +23,7 @@ with light sampling.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,6 +57,7 @@ class LobeTable:
     alpha: NDArray
     ior: NDArray
     f90: NDArray
+    pick: NDArray | None = None  # (L,) Cycles' sample weights at the hits' wi (:func:`picked`)
 
     @classmethod
     def of(cls, n: int, parts: list) -> "LobeTable":
@@ -184,12 +185,36 @@ def mixture_pdf(t: LobeTable, p: NDArray, usable: NDArray) -> NDArray:
 
 def _subset(t: LobeTable, rows: NDArray) -> LobeTable:
     return LobeTable(t.n, *(getattr(t, f)[rows] for f in ("row", "kind", "model", "weight", "f0", "b", "tint_r",
-                                                          "tint_t", "alpha", "ior", "f90")))
+                                                          "tint_t", "alpha", "ior", "f90")),
+                     pick=None if t.pick is None else t.pick[rows])
 
 
 def selection(t: LobeTable) -> NDArray:
-    """(L,) how likely each lobe is drawn, unnormalised: its weight's mean (Fresnel aside)."""
-    return np.maximum(t.weight.mean(axis=1), 0.0)
+    """(L,) how likely each lobe is drawn, unnormalised: Cycles' sample weight where
+    :func:`picked` set it, else its weight's mean."""
+    return np.maximum(t.weight.mean(axis=1) if t.pick is None else t.pick, 0.0)
+
+
+def picked(t: LobeTable, wi: NDArray) -> LobeTable:
+    """``t`` with each lobe drawn as often as Cycles draws its closure at the hits' directions
+    ``wi`` (n, 3, local frames): by its sample weight, the weight's mean times, for a
+    microfacet lobe, the mean of its Fresnel albedo estimated as a smooth surface's at the
+    view cosine (``bsdf_microfacet_setup_fresnel_*``: ``sample_weight *=
+    average(bsdf_microfacet_estimate_albedo(...))``; glass: reflectance plus transmittance).
+    Which lobe a bounce draws decides the bounce counter it spends (``path_state_next``),
+    so this, not only the noise, is Cycles' picture where the bounce limits bind."""
+    pick = t.weight.mean(axis=1).copy()
+    micro = np.flatnonzero((t.kind == KINDS.index("reflection")) | (t.kind == KINDS.index("glass")))
+    if len(micro):
+        sub = _subset(t, micro)
+        cos_i = np.clip(wi[sub.row, 2], 0.0, 1.0)
+        F = fresnel_of(sub, cos_i)
+        glass = sub.kind == KINDS.index("glass")
+        if glass.any():
+            Fg = fresnel.dielectric(cos_i[glass], sub.ior[glass])[0][:, None]
+            F[glass] = Fg * sub.tint_r[glass] + (1.0 - Fg) * sub.tint_t[glass]
+        pick[micro] *= F.mean(axis=1)
+    return replace(t, pick=pick)
 
 
 def choose(t: LobeTable, usable: NDArray, u: NDArray) -> tuple[NDArray, NDArray]:
