@@ -119,23 +119,29 @@ def test_vertices_and_edges_on_pixel_centres(triangle):
     assert_same_hits(scene, persp, TraceOptions(triangle=triangle))
 
 
+def cull_cluster_by_cluster(monkeypatch, cluster: int):
+    """Clusters of ``cluster`` triangles, each mesh in 40 depth batches, every batch after the
+    first culled against the max-depth pyramid (built afresh)."""
+    from rtcore import tolerances
+
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CLUSTER_SIZE", cluster)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CULL_MIN", 1)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", 40)
+    monkeypatch.setattr(clusters, "_CACHE", clusters.weakref.WeakKeyDictionary())
+
+
 @pytest.mark.parametrize("cluster", [1, 4])
 def test_clusters_culled_to_the_pixel(monkeypatch, cluster):
     """A grid peeking out from behind a nearer one by one column of pixel samples (its edge on
     them), on the left and on the right, culled cluster by cluster in many depth batches: the
     clusters' windows must hold that column (a window one pixel short on the right loses it)."""
-    from rtcore import tolerances
-
     camera = pixel_lattice_camera()
     grid = Mesh.grid_plane(32, 24, size=1.0)  # cells of half a pixel: windows of one column at the edges
     scene = Scene()
     for dx, z, index in ((0.5, 1.0, 1), (0.0, 0.995, 2), (1.25, 0.99, 3)):  # front, behind left, behind right
         verts = grid.vertices * (16, 12, 0) + (8.5 + dx, 6.5, z)
         scene.add(Mesh(verts, grid.faces), index=index)
-    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CLUSTER_SIZE", cluster)
-    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CULL_MIN", 1)
-    monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", 40)
-    monkeypatch.setattr(clusters, "_CACHE", clusters.weakref.WeakKeyDictionary())
+    cull_cluster_by_cluster(monkeypatch, cluster)
     for triangle in TESTS:
         frame = assert_same_hits(scene, camera, TraceOptions(triangle=triangle))
         assert {0, 1, 2} <= set(np.unique(frame.hits.obj).tolist())  # every grid seen
@@ -149,8 +155,6 @@ def test_clusters_culled_at_a_pyramid_cell_edge(monkeypatch, cluster):
     cluster's window one pixel short on any side is culled against the quad's cells alone, and
     that side's pixels lose the grid (on the left and at the top the test above cannot see it:
     there the short window stays in the cell of the pixel it lost)."""
-    from rtcore import tolerances
-
     camera = pixel_lattice_camera()  # pixel (x, y)'s sample at world (x + 0.5, 23.5 - y)
     scene = Scene()
     quad = [[4.0, 4.0, 1.0], [28.0, 4.0, 1.0], [28.0, 20.0, 1.0], [4.0, 20.0, 1.0]]
@@ -158,10 +162,7 @@ def test_clusters_culled_at_a_pyramid_cell_edge(monkeypatch, cluster):
     grid = Mesh.grid_plane(51, 36, size=1.0)  # cells of half a pixel, samples inside them
     verts = grid.vertices * (25.5, 18.0, 0) + (16.0, 11.75, 0.99)  # columns 3-28, rows 3-20
     scene.add(Mesh(verts, grid.faces), index=2)
-    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CLUSTER_SIZE", cluster)
-    monkeypatch.setattr(tolerances, "ITEM_BUFFER_CULL_MIN", 1)
-    monkeypatch.setattr(tolerances, "ITEM_BUFFER_DEPTH_BATCHES", 40)
-    monkeypatch.setattr(clusters, "_CACHE", clusters.weakref.WeakKeyDictionary())
+    cull_cluster_by_cluster(monkeypatch, cluster)
     for triangle in TESTS:
         frame = assert_same_hits(scene, camera, TraceOptions(triangle=triangle))
         obj = frame.hits.obj.reshape(24, 32)
