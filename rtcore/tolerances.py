@@ -86,6 +86,10 @@ ITEM_BUFFER_WAVE_TRIANGLES = 1 << 17
 #: Vertical strips (count) of a frame per worker process when the item buffer runs on several
 #: (rtcore/itembuffer/strips.py): each strip repeats the members' projection, more even the load.
 ITEM_BUFFER_STRIPS_PER_WORKER = 1
+#: Fewest triangles (count, instances counted) of a frame the item buffer splits over the
+#: workers: below, one process (demo, 37k triangles at 1280x720: 1.4 s CPU in one process, 1.8-2.0
+#: on two, the hits' way back included; measured on a machine at load 13-25).
+ITEM_BUFFER_STRIPS_MIN_TRIANGLES = 1_000_000
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
 #: buffer's cost is per triangle per frame. Measured side by side (the item-buffer benchmark, 23 Dec,
@@ -93,7 +97,7 @@ ITEM_BUFFER_STRIPS_PER_WORKER = 1
 #: rock-330k, terrain-339k at both sizes, ico-1.3M at 1280x720), 0.9x at 4.3 (ico-1.3M at 640x480).
 ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
 
-# -- shadow rays through the light buffer (rtcore/lightbuffer.py) ---------------------------
+# -- shadow rays through the light buffer (rtcore/lightbuffer/) ----------------------------
 
 #: Most cells (count) along a side of each of the light buffer's six faces.
 LIGHT_BUFFER_MAX_CELLS = 512
@@ -102,6 +106,9 @@ LIGHT_BUFFER_MAX_CELLS = 512
 #: 23 Dec, machine loaded): at 14 listed a ray (the demo's point light, 640x480) the light buffer's
 #: query takes 0.39 of the traversal's CPU time; a pair costs ~0.1-0.3 µs, a traversed ray ~4 µs.
 LIGHT_BUFFER_MAX_PAIRS = 24.0
+#: ``shadow_rays="auto"`` builds no light buffer or sun grid over more triangles (instances
+#: counted) than this: ~400 bytes a triangle (corners, edge planes, lists), the traversal instead.
+LIGHT_BUFFER_AUTO_TRIANGLES = 2_000_000
 #: Entries (count) of each shadow ray's list tested in a first round; only the rays they leave
 #: open test the rest (an any-hit query stops at its first hit).
 LIGHT_BUFFER_FIRST_ROUND = 3

@@ -18,23 +18,26 @@ triangle whose test could hit the ray. Objects other than meshes (analytic shape
 curves, CSG) answer by their own ``occluded``. So :func:`occluded` is
 :meth:`Scene.occluded <rtcore.scene.Scene.occluded>` ray for ray (``tests/test_light_buffer.py``).
 
-``shadow_rays`` (:class:`rtcore.rays.TraceOptions`, ``--shadow-rays``): ``"light-buffer"``,
-``"traverse"``, or ``"auto"`` (the light buffer when its estimated pairs per ray are few).
+A sun's shadow rays go through one orthographic grid across its direction
+(:mod:`~rtcore.lightbuffer.sun`).
+
+``shadow_rays`` (:class:`rtcore.rays.TraceOptions`, ``--shadow-rays``, the add-on's Shadow Rays):
+``"light-buffer"``, ``"traverse"``, or ``"auto"`` (the light buffer when its estimated pairs per
+ray are few and its rays do not stray far from the light).
 """
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .. import tolerances
-from ..itembuffer import items
 from ..rays import Rays, TraceOptions
 from . import cover, edges, pairs, sun
 from .grid import Buffer, build, cells_of, ray_cells
+from .kept import gathered, kept
 
 __all__ = ["Buffer", "CHOSEN", "CLASSES", "Plan", "build", "occluded", "ray_cells", "shadowed"]
 
@@ -102,7 +105,7 @@ class Plan:
         samples) that most of their segments would lie within its near distance (``pairs_per_ray``
         is then inf)."""
         ids = np.flatnonzero(rays.valid)
-        batches, others = items.gather(scene.objects)
+        batches, others = gathered(scene)
         rel = rays.origins[ids] - light_point  # (the origins relative to the light, (R, 3))
         delta, ahead, distance = _lines(rays, ids, rel)
         if not len(ids) or not batches:
@@ -120,8 +123,11 @@ class Plan:
 def _too_stray(batches, delta: NDArray, s_near: NDArray) -> bool:
     """Whether a buffer for rays straying ``delta`` (R,) would test every ray against the
     triangles near the light: its near distance (:func:`rtcore.lightbuffer.grid.build`, for twice
-    the largest stray) beyond half the rays' median distance to the light."""
+    the largest stray) beyond half the rays' median distance to the light; or would hold more
+    triangles than ``LIGHT_BUFFER_AUTO_TRIANGLES`` (its memory: ~400 bytes a triangle)."""
     T = sum(len(b.mesh.faces) * len(b.objects) for b in batches)
+    if T > tolerances.LIGHT_BUFFER_AUTO_TRIANGLES:
+        return True
     n = np.clip(3.0 * np.sqrt(T), 4, tolerances.LIGHT_BUFFER_MAX_CELLS)
     return bool(24.0 * float(delta.max()) * n > 0.5 * float(np.median(s_near)))
 
@@ -134,19 +140,7 @@ _KEPT: dict = {}
 def _kept(scene, batches, light_point: NDArray, stray: float) -> Buffer:
     """The buffer of ``scene``'s mesh triangles around ``light_point`` for rays straying up to
     ``stray``: kept from an earlier query when the objects' shapes are the same ones."""
-    ref, per_light = _KEPT.get(id(scene), (None, None))
-    if ref is None or ref() is not scene:
-        per_light = {}
-        try:
-            _KEPT[id(scene)] = (weakref.ref(scene, lambda _, key=id(scene): _KEPT.pop(key, None)), per_light)
-        except TypeError:  # (a scene without weak references: built every time)
-            return build(batches, light_point, stray)
-    shapes = tuple(id(o.shape) for o in scene.objects)
-    key = tuple(float(x) for x in light_point)
-    found = per_light.get(key)
-    if found is None or found[0] != shapes or found[1] < stray:
-        found = per_light[key] = (shapes, 2.0 * stray, build(batches, light_point, 2.0 * stray))
-    return found[2]
+    return kept(_KEPT, scene, light_point, stray, lambda made: build(batches, light_point, made))
 
 
 def occluded(scene, rays: Rays, options: TraceOptions, light_point: NDArray, plan: Plan | None = None) -> NDArray:
