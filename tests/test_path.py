@@ -227,3 +227,28 @@ def test_a_pixels_samples_cover_it_uniformly(samples):
     assert u.shape == (n * samples, 2) and np.all((u >= 0) & (u < 1))
     for threshold in (0.25, 0.5, 0.8):  # the share left of (and above) any line is its position
         np.testing.assert_allclose((u < threshold).mean(axis=0), threshold, atol=0.005)
+
+
+def test_lobes_are_drawn_as_often_as_cycles_draws_their_closures():
+    """bsdf.sampling.picked: a dielectric reflection lobe is drawn by its weight times its Fresnel
+    at the view cosine (Cycles' sample_weight), a glass lobe by reflectance plus transmittance, a
+    diffuse lobe by its weight; a plain (no Fresnel) reflection keeps its weight."""
+    from rtcore.bsdf import fresnel, sampling
+
+    K, M = sampling.KINDS.index, sampling.MODELS.index
+    n = 2
+    table = sampling.LobeTable(
+        n, row=np.array([0, 0, 1, 1]), kind=np.array([K("diffuse"), K("reflection"), K("glass"), K("reflection")]),
+        model=np.array([M("none"), M("dielectric"), M("dielectric"), M("none")]),
+        weight=np.array([[0.6, 0.6, 0.6], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [0.5, 0.5, 0.5]]),
+        f0=np.zeros((4, 3)), b=np.zeros((4, 3)), tint_r=np.ones((4, 3)),
+        tint_t=np.array([[1.0] * 3, [1.0] * 3, [0.2, 0.4, 0.6], [1.0] * 3]),
+        alpha=np.full(4, 0.25), ior=np.full(4, 1.5), f90=np.ones(4))
+    cos = np.array([1.0, 0.6])
+    wi = np.stack([np.sqrt(1 - cos**2), np.zeros(2), cos], axis=1)
+    chosen = sampling.selection(sampling.picked(table, wi))
+    F0 = fresnel.dielectric(np.array([1.0]), np.array([1.5]))[0][0]
+    F1 = fresnel.dielectric(np.array([0.6]), np.array([1.5]))[0][0]
+    np.testing.assert_allclose(chosen, [0.6, F0, F1 + (1 - F1) * 0.4, 0.5])
+    assert 0.03 < F0 < 0.05  # the Principled's specular lobe: a few percent of the draws, not half
+    np.testing.assert_allclose(sampling.selection(table), [0.6, 1.0, 1.0, 0.5])
