@@ -140,6 +140,36 @@ class ColorRamp:
     output: str = "Color"
 
 
+#: The Mapping node's types (Blender's ``vector_type``)
+MAPPINGS = ("POINT", "TEXTURE", "VECTOR", "NORMAL")
+
+
+def mapped(mapping: tuple, uv: NDArray) -> NDArray:
+    """(N, 2) texture coordinates ``uv`` (N, 2), as the point ``(u, v, 0)``, through a Mapping node
+    ``(type, location (3,), rotation (3,) Euler XYZ, scale (3,))``: Cycles' ``svm_mapping``
+    (``kernel/svm/mapping_util.h``; the rotation ``euler_to_transform``, Rz · Ry · Rx)."""
+    kind, location, rotation, scale = mapping
+    x, y, z = rotation
+    cx, cy, cz, sx, sy, sz = np.cos(x), np.cos(y), np.cos(z), np.sin(x), np.sin(y), np.sin(z)
+    R = np.array([[cy * cz, sy * sx * cz - cx * sz, sy * cx * cz + sx * sz],
+                  [cy * sz, sy * sx * sz + cx * cz, sy * cx * sz - sx * cz],
+                  [-sy, cy * sx, cy * cx]])
+    point = np.concatenate((uv, np.zeros((len(uv), 1))), axis=1)
+    scale, location = np.asarray(scale, dtype=np.float64), np.asarray(location, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        safe = lambda a, b: np.where(b != 0, a / np.where(b != 0, b, 1.0), 0.0)  # noqa: E731 (safe_divide)
+        if kind == "POINT":
+            out = (point * scale) @ R.T + location
+        elif kind == "TEXTURE":
+            out = safe((point - location) @ R, scale)
+        elif kind == "VECTOR":
+            out = (point * scale) @ R.T
+        else:
+            out = safe(point, scale) @ R.T
+            out = out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
+    return out[:, :2]
+
+
 #: Every value node type of this module.
 NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Separate, Combine, Clamp, MapRange,
               ColorRamp)

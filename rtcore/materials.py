@@ -52,6 +52,9 @@ class Image:
     texture: ImageTexture
     output: str = "Color"
     alpha_linked: bool = True
+    #: a Mapping node of the UV map (:func:`rtcore.material_nodes.mapped`): ``(type, location,
+    #: rotation, scale)``, or None
+    mapping: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -349,6 +352,8 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         return _width(v, width)
     if isinstance(node, Image):
         uv = ctx.uv if ctx.uv is not None else np.zeros((ctx.n, 2))
+        if node.mapping is not None:
+            uv = material_nodes.mapped(node.mapping, uv)
         rgba = node.texture.sample(uv, unassociate=node.alpha_linked)
     elif isinstance(node, ColorAttribute):
         rgba = ctx.attribute(node.name) if ctx.attribute is not None else None

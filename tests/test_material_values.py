@@ -11,6 +11,7 @@ import pytest
 from rtcore import Camera, Mesh, Scene, materials as m, render, scenefile
 from rtcore import material_nodes as n
 from rtcore.bsdf import graph as bsdf_graph
+from rtcore.textures import ImageTexture
 
 RNG = np.random.default_rng(11)
 C1, C2 = RNG.uniform(-0.2, 1.3, (64, 3)), RNG.uniform(-0.2, 1.3, (64, 3))
@@ -112,13 +113,31 @@ def test_value_nodes_round_trip_through_the_scene_file(tmp_path):
         n.MixColor("OVERLAY", n.Math("MULTIPLY", m.Constant(0.5), m.Constant(1.5), m.Constant(0.0), True), ramp,
                    n.Invert(m.Constant(0.3), n.Combine(m.Constant(0.2), n.Separate(m.ColorAttribute("Col"), 1),
                                                        m.Constant(0.7)))),
-        roughness=n.Clamp(n.Gamma(m.ColorAttribute("Col"), m.Constant(2.2)), m.Constant(0.1), m.Constant(0.8)))
+        roughness=n.Clamp(n.Gamma(m.ColorAttribute("Col"), m.Constant(2.2)), m.Constant(0.1), m.Constant(0.8)),
+        coat_weight=m.Image(ImageTexture(RNG.random((4, 4, 4)).astype(np.float32), "Closest"), "Alpha", True,
+                            ("TEXTURE", (0.1, 0.2, 0.0), (0.0, 0.0, 0.3), (2.0, 1.5, 1.0))))
     camera = Camera.look_at((0.0, 0.0, 4.0), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov_deg=40, width=24, height=16)
     path = scenefile.save(scene, tmp_path / "scene.json", camera)
     assert '"value_node": "mix_color"' in path.read_text()
     loaded, camera2, _ = scenefile.load(path)
-    assert loaded.materials["x"] == scene.materials["x"]
+    got, want = loaded.materials["x"], scene.materials["x"]
+    assert got.base_color == want.base_color and got.roughness == want.roughness  # (the image: compared by render)
+    assert got.coat_weight.mapping == want.coat_weight.mapping and got.coat_weight.output == "Alpha"
     a = render(scene, camera, passes=("diffcol",))
     b = render(loaded, camera2, passes=("diffcol",))
     np.testing.assert_array_equal(a["diffcol"], b["diffcol"])
     assert (a["diffcol"].max(axis=-1) > 0).mean() > 0.5   # the card fills the picture
+
+
+def test_a_mapping_node_moves_the_uv_coordinates_as_cycles_svm_mapping():
+    uv = RNG.random((20, 2))
+    z = 0.7
+    rotate = np.array([[np.cos(z), -np.sin(z)], [np.sin(z), np.cos(z)]])  # Rz on (u, v) when x = y = 0
+    point = n.mapped(("POINT", (0.3, -0.2, 0.0), (0.0, 0.0, z), (2.0, 3.0, 1.0)), uv)
+    np.testing.assert_allclose(point, (uv * (2.0, 3.0)) @ rotate.T + (0.3, -0.2))
+    # Texture is Point's inverse
+    back = n.mapped(("TEXTURE", (0.3, -0.2, 0.0), (0.0, 0.0, z), (2.0, 3.0, 1.0)), point)
+    np.testing.assert_allclose(back, uv, atol=1e-12)
+    # A rotation about x tilts v into z: the texture sees v cos(x)
+    tilted = n.mapped(("VECTOR", (5.0, 5.0, 5.0), (0.4, 0.0, 0.0), (1.0, 1.0, 1.0)), uv)
+    np.testing.assert_allclose(tilted, np.stack((uv[:, 0], uv[:, 1] * np.cos(0.4)), axis=1))

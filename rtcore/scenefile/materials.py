@@ -133,14 +133,22 @@ def _value(node: Node, images: list, positive: bool = False):
     if "value_node" in v:
         return _value_node(node, images)
     if "image" in v:
-        f = node.fields(("image",), ("output", "alpha_linked"))
+        f = node.fields(("image",), ("output", "alpha_linked", "mapping"))
         k = f["image"].integer(minimum=0)
         if k >= len(images):
             f["image"].fail(f"unknown image {k} (the images table has {len(images)})")
         return graphs.Image(images[k], f["output"].string(OUTPUTS) if "output" in f else "Color",
-                            f["alpha_linked"].boolean() if "alpha_linked" in f else True)
+                            f["alpha_linked"].boolean() if "alpha_linked" in f else True,
+                            _mapping(f["mapping"]) if "mapping" in f else None)
     f = node.fields(("attribute",), ("output",))
     return graphs.ColorAttribute(f["attribute"].string(), f["output"].string(OUTPUTS) if "output" in f else "Color")
+
+
+def _mapping(node: Node) -> tuple:
+    """An image's Mapping: ``[type, [location], [rotation], [scale]]``."""
+    kind, location, rotation, scale = node.list(4)
+    return (kind.string(nodes.MAPPINGS), tuple(location.vector(3).tolist()), tuple(rotation.vector(3).tolist()),
+            tuple(scale.vector(3).tolist()))
 
 
 def _value_node(node: Node, images: list):
@@ -214,6 +222,8 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
         entry = {"image": image_entry(node.texture, images, index, arrays), "output": node.output}
         if not node.alpha_linked:
             entry["alpha_linked"] = False
+        if node.mapping is not None:
+            entry["mapping"] = json_setting(tuple(node.mapping))
         return entry
     raise TypeError(f"material input: {type(node).__name__} is not a value node")
 

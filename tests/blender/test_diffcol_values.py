@@ -3,8 +3,8 @@
 Each cube's Base Color (and one Roughness) is what real files wire into it: a Mix Multiply of
 an image, an RGB and a colour attribute (gltf_XX_blender_global_test), Screen and Overlay
 mixes, a Color Ramp of an image's luminance, Invert and Map Range inside a node group, an
-image whose Alpha is unused (Cycles' Color is then premultiplied), a surface made inside a node
-group (a shader and a colour fed in from outside), and a card cut out by its image's alpha
+image whose Alpha is unused (Cycles' Color is then premultiplied), an image tiled by a Mapping
+node of the UV coordinates, a surface made inside a node group (a shader and a colour fed in from outside), and a card cut out by its image's alpha
 (bp_callab: the cut-out pieces keep their UVs). Cycles' exact recipe (1 sample);
 where both see the same object, 99% of the pixels within 0.01. Before: the inputs kept their
 socket's own value (gltf_XX 24% of pixels within 0.01, bp_callab's cards 1%).
@@ -169,6 +169,22 @@ def group_shader_mat(image):
     return mat
 
 
+def mapped_mat(image):
+    """An image tiled through a Mapping node (Point: scaled, rotated, moved) of the UV coordinates."""
+    mat = principled("Mapped")
+    t = mat.node_tree
+    tex = image_node(t, image)
+    mapping = node(t, "ShaderNodeMapping", vector_type="POINT")
+    mapping.inputs["Location"].default_value = (0.2, 0.1, 0.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, 0.5)
+    mapping.inputs["Scale"].default_value = (2.0, 3.0, 1.0)
+    coords = node(t, "ShaderNodeTexCoord")
+    t.links.new(coords.outputs["UV"], mapping.inputs["Vector"])
+    t.links.new(mapping.outputs[0], tex.inputs["Vector"])
+    base_from(mat, tex.outputs["Color"])
+    return mat
+
+
 def card_mat(image):
     """bp_callab's card: Mix (image alpha) of a Transparent BSDF and a textured Principled."""
     mat = principled("Card")
@@ -198,11 +214,11 @@ def card_image():
 
 
 def value_scene(scene):
-    add_camera(scene, location=(0.0, -12.0, 0.5), rotation=(math.radians(88), 0.0, 0.0))
+    add_camera(scene, location=(0.0, -14.0, 0.5), rotation=(math.radians(88), 0.0, 0.0))
     image = noise_image("Noise")
-    makers = (multiply_mat, screen_overlay_mat, ramp_group_mat, premultiplied_mat, group_shader_mat)
+    makers = (multiply_mat, screen_overlay_mat, ramp_group_mat, premultiplied_mat, group_shader_mat, mapped_mat)
     for k, make in enumerate(makers, start=1):
-        cube = add_primitive("primitive_cube_add", make.__name__, k, (-4.4 + 2.2 * (k - 1), 0.0, 1.0), size=1.6)
+        cube = add_primitive("primitive_cube_add", make.__name__, k, (-5.5 + 2.2 * (k - 1), 0.0, 1.0), size=1.6)
         cube.rotation_euler = (math.radians(25), math.radians(10), math.radians(35))
         tint = cube.data.color_attributes.new("Tint", "FLOAT_COLOR", "POINT")
         rng = np.random.default_rng(k)
@@ -223,7 +239,7 @@ def value_scene(scene):
 
 
 def test_diffcol_of_inputs_driven_by_colour_and_number_nodes_matches_cycles(fresh_scene, addon):
-    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 200, 80
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 240, 80
     objects = value_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp))

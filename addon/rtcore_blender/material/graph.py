@@ -148,11 +148,10 @@ class GraphNodes:
             found = self.source(outer, at, groups[:-1], field, depth)
             return m.Constant(own_value(outer.inputs[at])) if found is None else found
         if kind == "TEX_IMAGE":
-            if input_link(source, "Vector") is not None:
-                self.notes.append(f"{source.name}: its Vector input is ignored (UV map used)")
             alpha = source.outputs.get("Alpha")
             used = alpha is not None and any(not getattr(k, "is_muted", False) for k in alpha.links)
-            return m.Image(self.texture(source), "Alpha" if output.name == "Alpha" else "Color", used)
+            return m.Image(self.texture(source), "Alpha" if output.name == "Alpha" else "Color", used,
+                           self.mapping(source))
         if kind == "VERTEX_COLOR":
             return m.ColorAttribute(source.layer_name, "Alpha" if output.name == "Alpha" else "Color")
         if kind == "ATTRIBUTE" and getattr(source, "attribute_type", "GEOMETRY") == "GEOMETRY":
@@ -165,6 +164,27 @@ class GraphNodes:
         if found is None and field in SHADED_FIELDS:
             self.notes.append(f"input driven by {source.name} ({source.bl_idname}): not evaluated, its own value used")
         return found
+
+    def mapping(self, image):
+        """The Mapping node of the UV map that feeds ``image``'s Vector (None: the UV map as it is;
+        anything else is noted and the UV map used)."""
+        link = input_link(image, "Vector")
+        if link is None:
+            return None
+        node = link.from_node
+        if node.type == "MAPPING" and not any(input_link(node, k) is not None for k in range(1, len(node.inputs))):
+            into = input_link(node, 0)
+            uv = into is not None and ((into.from_node.type == "TEX_COORD" and into.from_socket.name == "UV")
+                                       or (into.from_node.type == "UV_MAP" and not into.from_node.uv_map))
+            if uv:
+                get = {s.identifier: tuple(s.default_value) for s in node.inputs if s.identifier != "Vector"}
+                return (node.vector_type, get.get("Location", (0.0,) * 3), get.get("Rotation", (0.0,) * 3),
+                        get.get("Scale", (1.0,) * 3))
+        if node.type in ("TEX_COORD", "UV_MAP") and (link.from_socket.name == "UV" or node.type == "UV_MAP") \
+                and not getattr(node, "uv_map", ""):
+            return None
+        self.notes.append(f"{image.name}: its Vector input ({node.name}) is not read (the UV map used)")
+        return None
 
     def input(self, node, at, groups: tuple, field: str, depth: int):
         """The graph value of ``node``'s input ``at`` (an index or an identifier): linked or its own."""
