@@ -12,15 +12,14 @@ reach above its origin. A pair is decided in the world by its exact edge functio
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .. import tolerances
-from ..itembuffer import items
 from . import edges, grid, pairs
+from .kept import gathered, kept
 
 _QUIET = dict(divide="ignore", invalid="ignore", over="ignore", under="ignore")
 
@@ -173,14 +172,15 @@ def shadowed(scene, rays, options, light, way: str):
     w = np.asarray(light.matrix, dtype=np.float64)[:3, 2]
     w = w / np.linalg.norm(w)
     ids = np.flatnonzero(rays.valid)
-    batches, others = items.gather(scene.objects)
+    batches, others = gathered(scene)
     stray, cap = aimed(rays, ids, w)
     straight = stray <= cap
     if not batches or not straight.any():
         return None if way == "auto" else scene.occluded(rays, options)
-    if way == "auto" and float(stray[straight].max()) * 4.0 * np.sqrt(sum(len(b.mesh.faces) * len(b.objects)
-                                                                         for b in batches)) > 1.0:
-        return None  # (a soft sun whose strays over the scene's depth span cells: its grid would not win)
+    T = sum(len(b.mesh.faces) * len(b.objects) for b in batches)
+    if way == "auto" and (float(stray[straight].max()) * 4.0 * np.sqrt(T) > 1.0
+                          or T > tolerances.LIGHT_BUFFER_AUTO_TRIANGLES):
+        return None  # (a soft sun whose strays over the scene's depth span cells, or too many triangles)
     sun = _kept(scene, batches, w, float(stray[straight].max()))
     # (and rays whose sideways stray below the scene's top stays within the grid's widening)
     rise = float(np.nan_to_num(sun.top, posinf=-np.inf).max(initial=0.0)) - rays.origins[ids] @ sun.axes[2]
@@ -211,17 +211,4 @@ def _pairs_per_ray(sun: SunGrid, rays, ids: NDArray) -> float:
 def _kept(scene, batches, w: NDArray, stray: float) -> SunGrid:
     """The grid of ``scene`` across ``w`` for rays straying up to ``stray``, kept between queries
     of the same objects (made for twice the stray, at least 1e-12)."""
-    ref, per = _KEPT.get(id(scene), (None, None))
-    if ref is None or ref() is not scene:
-        per = {}
-        try:
-            _KEPT[id(scene)] = (weakref.ref(scene, lambda _, key=id(scene): _KEPT.pop(key, None)), per)
-        except TypeError:  # (a scene without weak references: built every time)
-            return build(batches, w, max(2.0 * stray, 1e-12))
-    shapes = tuple(id(o.shape) for o in scene.objects)
-    key = tuple(float(x) for x in w)
-    found = per.get(key)
-    if found is None or found[0] != shapes or found[1] < stray:
-        made = max(2.0 * stray, 1e-12)
-        found = per[key] = (shapes, made, build(batches, w, made))
-    return found[2]
+    return kept(_KEPT, scene, w, stray, lambda made: build(batches, w, made), least=1e-12)
