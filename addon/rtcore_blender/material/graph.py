@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from ..core import rtcore
 from .images import image_texture
-from .value_nodes import by_identifier, own_value, value_node
+from .value_nodes import by_identifier, group_output, own_value, value_node
 from .nodes import SHADER_SOCKETS, VOLUME_NODES, input_link, skipped_source
 
 #: Inputs the Whitted model shades with: a link rtcore cannot follow into one of them is noted (the
@@ -52,6 +52,8 @@ class GraphNodes:
 
     def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8)):
         self.notes, self.images, self.viewport_color = notes, images, viewport_color
+        #: the group nodes the reader is inside (innermost last): their inputs feed Group Input sockets
+        self.groups: list = []
 
     def leaf(self, node):
         """The graph node of a shader node without shader inputs (a BSDF, Emission, Holdout, a volume, ...)."""
@@ -105,7 +107,7 @@ class GraphNodes:
         nodes between (:mod:`rtcore.material_nodes`, through node groups), else its own value."""
         m = rtcore.materials
         index = list(node.inputs).index(socket)
-        found = self.source(node, index, (), field)
+        found = self.source(node, index, tuple(self.groups), field)
         return m.Constant(own_value(socket)) if found is None else found
 
     def source(self, node, index, groups: tuple, field: str, depth: int = 0):
@@ -130,8 +132,7 @@ class GraphNodes:
         if kind == "REROUTE":
             return self.source(source, 0, groups, field, depth)
         if kind == "GROUP":
-            inner = next((n for n in getattr(source.node_tree, "nodes", ()) if n.type == "GROUP_OUTPUT"
-                          and getattr(n, "is_active_output", True)), None)
+            inner = group_output(source)
             at = by_identifier(inner, output.identifier) if inner is not None else None
             if at is None:
                 return None
@@ -147,11 +148,10 @@ class GraphNodes:
             found = self.source(outer, at, groups[:-1], field, depth)
             return m.Constant(own_value(outer.inputs[at])) if found is None else found
         if kind == "TEX_IMAGE":
-            if input_link(source, "Vector") is not None:
-                self.notes.append(f"{source.name}: its Vector input is ignored (UV map used)")
             alpha = source.outputs.get("Alpha")
             used = alpha is not None and any(not getattr(k, "is_muted", False) for k in alpha.links)
-            return m.Image(self.texture(source), "Alpha" if output.name == "Alpha" else "Color", used)
+            return m.Image(self.texture(source), "Alpha" if output.name == "Alpha" else "Color", used,
+                           self.mapping(source))
         if kind == "VERTEX_COLOR":
             return m.ColorAttribute(source.layer_name, "Alpha" if output.name == "Alpha" else "Color")
         if kind == "ATTRIBUTE" and getattr(source, "attribute_type", "GEOMETRY") == "GEOMETRY":
@@ -164,6 +164,27 @@ class GraphNodes:
         if found is None and field in SHADED_FIELDS:
             self.notes.append(f"input driven by {source.name} ({source.bl_idname}): not evaluated, its own value used")
         return found
+
+    def mapping(self, image):
+        """The Mapping node of the UV map that feeds ``image``'s Vector (None: the UV map as it is;
+        anything else is noted and the UV map used)."""
+        link = input_link(image, "Vector")
+        if link is None:
+            return None
+        node = link.from_node
+        if node.type == "MAPPING" and not any(input_link(node, k) is not None for k in range(1, len(node.inputs))):
+            into = input_link(node, 0)
+            uv = into is not None and ((into.from_node.type == "TEX_COORD" and into.from_socket.name == "UV")
+                                       or (into.from_node.type == "UV_MAP" and not into.from_node.uv_map))
+            if uv:
+                get = {s.identifier: tuple(s.default_value) for s in node.inputs if s.identifier != "Vector"}
+                return (node.vector_type, get.get("Location", (0.0,) * 3), get.get("Rotation", (0.0,) * 3),
+                        get.get("Scale", (1.0,) * 3))
+        if node.type in ("TEX_COORD", "UV_MAP") and (link.from_socket.name == "UV" or node.type == "UV_MAP") \
+                and not getattr(node, "uv_map", ""):
+            return None
+        self.notes.append(f"{image.name}: its Vector input ({node.name}) is not read (the UV map used)")
+        return None
 
     def input(self, node, at, groups: tuple, field: str, depth: int):
         """The graph value of ``node``'s input ``at`` (an index or an identifier): linked or its own."""
