@@ -91,8 +91,7 @@ TRACE_NOTE = ("rtcore is a Whitted tracer (direct light, mirror and refraction, 
 
 
 #: Files rendered smaller than the page's size, ``name: (width, rtcore samples, why)``
-SMALLER = {"lux_full_export_nofluid": (128, 4, "rtcore took over 1,800 s at 16 samples on the shared machine "
-                                                  "(its 79 particle instances and a large interior)")}
+SMALLER: dict[str, tuple[int, int, str]] = {}  # (none: lux_full_export_nofluid took 788 s at 128 px, 16 samples)
 
 
 def render_row(path: Path, args) -> str:
@@ -171,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "pictures")
     parser.add_argument("--md", type=Path, default=ROOT / "docs" / "side-by-side.md")
     args = parser.parse_args(argv)
+    commit()  # the commit the renders start from, before anything is committed while they run
     rows = earlier_rows(args.md, args)  # the page's rows of files not rendered now (same settings)
     for path in args.files:
         rows[path.stem] = render_row(path, args)
