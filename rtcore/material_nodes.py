@@ -178,6 +178,7 @@ NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Sep
 SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
             "positions", "colors", "interpolation", "output")
 
+#: Rec.709 luminance weights of a colour read as a number (Cycles' ``linear_rgb_to_gray``)
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
@@ -313,29 +314,39 @@ RAMP_TABLE_SIZE = 256
 
 
 def _ramp(node: ColorRamp, f: NDArray) -> NDArray:
-    """A Color Ramp at factors ``f`` (N,) as Cycles reads it: the colour band (Blender's
-    ``BKE_colorband_evaluate``) baked at :data:`RAMP_TABLE_SIZE` points of [0, 1], looked up
-    linearly (the entry below for CONSTANT) at the clamped factor (``rgb_ramp_lookup``)."""
-    table = _band(node, np.linspace(0.0, 1.0, RAMP_TABLE_SIZE))
-    x = np.clip(f, 0.0, 1.0) * (RAMP_TABLE_SIZE - 1)
-    i = np.clip(x.astype(np.int64), 0, RAMP_TABLE_SIZE - 1)
-    t = (x - i)[:, None] if node.interpolation != "CONSTANT" else np.zeros((len(x), 1))
-    rgba = (1.0 - t) * table[i] + t * table[np.minimum(i + 1, RAMP_TABLE_SIZE - 1)]
+    """A Color Ramp node at factors ``f`` (N,): its colour or its alpha (:func:`ramp_lookup`)."""
+    rgba = ramp_lookup(ramp_table(node.positions, node.colors, node.interpolation), f, node.interpolation)
     return rgba[:, 3:4] if node.output == "Alpha" else rgba[:, :3]
 
 
-def _band(node: ColorRamp, f: NDArray) -> NDArray:
+def ramp_table(positions, colors, interpolation: str) -> NDArray:
+    """(RAMP_TABLE_SIZE, 4) a Color Ramp as Cycles bakes it: the colour band of stops ``positions``
+    (K,) ascending and ``colors`` (K, 4) (Blender's ``BKE_colorband_evaluate``) at
+    :data:`RAMP_TABLE_SIZE` points of [0, 1]."""
+    return band(positions, colors, interpolation, np.linspace(0.0, 1.0, RAMP_TABLE_SIZE))
+
+
+def ramp_lookup(table: NDArray, f: NDArray, interpolation: str) -> NDArray:
+    """(N, 4) Cycles' ``rgb_ramp_lookup`` of a baked ``table`` at factors ``f`` (N,): clamped to
+    [0, 1], linear between entries (the entry below for CONSTANT)."""
+    x = np.clip(f, 0.0, 1.0) * (RAMP_TABLE_SIZE - 1)
+    i = np.clip(x.astype(np.int64), 0, RAMP_TABLE_SIZE - 1)
+    t = (x - i)[:, None] if interpolation != "CONSTANT" else np.zeros((len(x), 1))
+    return (1.0 - t) * table[i] + t * table[np.minimum(i + 1, RAMP_TABLE_SIZE - 1)]
+
+
+def band(positions, colors, interpolation: str, f: NDArray) -> NDArray:
     """(M, 4) the colour band at ``f`` (M,) in [0, 1]: its stops interpolated."""
-    positions = np.asarray(node.positions, dtype=np.float64)
-    colors = np.asarray(node.colors, dtype=np.float64).reshape(-1, 4)
+    positions = np.asarray(positions, dtype=np.float64)
+    colors = np.asarray(colors, dtype=np.float64).reshape(-1, 4)
     k = np.clip(np.searchsorted(positions, f, side="right") - 1, 0, len(positions) - 1)
     k1 = np.minimum(k + 1, len(positions) - 1)
     span = positions[k1] - positions[k]
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.where(span > 0, (f - positions[k]) / np.where(span > 0, span, 1.0), 0.0)
     s = np.clip(np.where(f < positions[0], 0.0, s), 0.0, 1.0)
-    if node.interpolation == "CONSTANT":
+    if interpolation == "CONSTANT":
         s = np.zeros_like(s)
-    elif node.interpolation == "EASE":
+    elif interpolation == "EASE":
         s = s * s * (3.0 - 2.0 * s)
     return colors[k] + s[:, None] * (colors[k1] - colors[k])

@@ -21,8 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-#: Rec.709 luminance weights of a colour read as a number (Cycles' ``linear_rgb_to_gray``)
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+from .. import material_nodes
+from ..material_nodes import LUMINANCE
+
 
 
 @dataclass
@@ -241,14 +242,12 @@ class GradientTexture:
 #: The colour ramp's interpolations read exactly (B-spline and Cardinal are not)
 RAMP_INTERPOLATIONS = ("LINEAR", "EASE", "CONSTANT")
 
-#: Cycles' colour ramp table size (``RAMP_TABLE_SIZE``, ``scene/shader_nodes.h``)
-RAMP_TABLE_SIZE = 256
 
 
 @dataclass
 class ColorRamp:
     """The Color Ramp node as Cycles evaluates it: Blender's colour band evaluated at
-    :data:`RAMP_TABLE_SIZE` points of [0, 1], then looked up linearly (CONSTANT: the nearest
+    :data:`rtcore.material_nodes.RAMP_TABLE_SIZE` points of [0, 1], then looked up linearly (CONSTANT: the nearest
     entry below) at the clamped factor (``kernel/svm/ramp.h``, ``rgb_ramp_lookup``).
 
     Attributes
@@ -275,40 +274,19 @@ class ColorRamp:
                              f"{', '.join(RAMP_INTERPOLATIONS)}")
         order = np.argsort(self.positions, kind="stable")
         self.positions, self.colors = self.positions[order], self.colors[order]
-        self.table = self.band(np.linspace(0.0, 1.0, RAMP_TABLE_SIZE))
+        self.table = material_nodes.ramp_table(self.positions, self.colors, self.interpolation)
 
     def band(self, t: NDArray) -> NDArray:
         """(M, 4) Blender's colour band at ``t`` (M,) (``BKE_colorband_evaluate``)."""
-        pos, col = self.positions, self.colors
-        right = np.clip(np.searchsorted(pos, t, side="right"), 1, max(len(pos) - 1, 1))
-        left = right - 1 if len(pos) > 1 else np.zeros_like(right)
-        span = pos[right] - pos[left]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(span > 0, (t - pos[left]) / np.where(span > 0, span, 1.0), 0.0)
-        s = np.clip(s, 0.0, 1.0)
-        if self.interpolation == "EASE":
-            s = s * s * (3.0 - 2.0 * s)
-        elif self.interpolation == "CONSTANT":
-            s = np.zeros_like(s)
-        out = (1.0 - s)[:, None] * col[left] + s[:, None] * col[right]
-        out[t <= pos[0]] = col[0]
-        out[t >= pos[-1]] = col[-1]
-        return out
+        return material_nodes.band(self.positions, self.colors, self.interpolation, t)
 
     def evaluate(self, rays: WorldRays, output: str = "Color") -> NDArray:
-        f = np.clip(number(self.fac, rays), 0.0, 1.0) * (RAMP_TABLE_SIZE - 1)
-        i = np.clip(f.astype(np.int64), 0, RAMP_TABLE_SIZE - 1)
-        t = f - i
-        rgba = self.table[i]
-        if self.interpolation != "CONSTANT":
-            step = np.minimum(i + 1, RAMP_TABLE_SIZE - 1)
-            rgba = np.where((t > 0)[:, None], (1.0 - t)[:, None] * rgba + t[:, None] * self.table[step], rgba)
+        rgba = material_nodes.ramp_lookup(self.table, number(self.fac, rays), self.interpolation)
         return rgba[:, 3] if output == "Alpha" else rgba[:, :3]
 
 
-#: The Mix colour blend types read exactly (``kernel/svm/color_util.h``); the others are not read
-BLENDS = ("MIX", "ADD", "MULTIPLY", "SUBTRACT", "SCREEN", "DIVIDE", "DIFFERENCE", "DARKEN", "LIGHTEN",
-          "OVERLAY")
+#: The Mix colour blend types read exactly (``kernel/svm/color_util.h``): the material nodes' own
+BLENDS = material_nodes.BLENDS
 
 
 @dataclass
@@ -342,34 +320,8 @@ class MixColor:
             a, b = number(self.a, rays), number(self.b, rays)
             return (1.0 - t) * a + t * b
         a, b, t = color(self.a, rays), color(self.b, rays), t[:, None]
-        out = blend(self.blend_type, t, a, b) if self.data_type == "RGBA" else (1.0 - t) * a + t * b
+        out = material_nodes.mix(self.blend_type, t, a, b) if self.data_type == "RGBA" else (1.0 - t) * a + t * b
         return np.clip(out, 0.0, 1.0) if self.clamp_result and self.data_type == "RGBA" else out
-
-
-def blend(kind: str, t: NDArray, a: NDArray, b: NDArray) -> NDArray:
-    """(N, 3) Cycles' colour blend ``kind`` of ``a`` and ``b`` (N, 3) by ``t`` (N, 1)."""
-    tm = 1.0 - t
-    if kind == "MIX":
-        return tm * a + t * b
-    if kind == "ADD":
-        return a + t * b
-    if kind == "MULTIPLY":
-        return a * (tm + t * b)
-    if kind == "SUBTRACT":
-        return a - t * b
-    if kind == "SCREEN":
-        return 1.0 - (tm + t * (1.0 - b)) * (1.0 - a)
-    if kind == "DIVIDE":
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(b != 0.0, tm * a + t * a / np.where(b != 0.0, b, 1.0), a)
-    if kind == "DIFFERENCE":
-        return tm * a + t * np.abs(a - b)
-    if kind == "DARKEN":
-        return tm * a + t * np.minimum(a, b)
-    if kind == "LIGHTEN":
-        return tm * a + t * np.maximum(a, b)
-    # OVERLAY
-    return np.where(a < 0.5, a * (tm + 2.0 * t * b), 1.0 - (tm + 2.0 * t * (1.0 - b)) * (1.0 - a))
 
 
 def walk(node):
