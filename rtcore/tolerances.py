@@ -102,8 +102,8 @@ ITEM_BUFFER_MAX_TRIANGLES_PER_PIXEL = 3.0
 #: Most cells (count) along a side of each of the light buffer's six faces.
 LIGHT_BUFFER_MAX_CELLS = 512
 #: ``shadow_rays="auto"`` takes the light buffer while its cells not covered list at most this
-#: many triangles per shadow ray (on average), the traversal beyond. Measured (bench/light_buffer.py,
-#: 23 Dec, machine loaded): at 14 listed a ray (the demo's point light, 640x480) the light buffer's
+#: many triangles per shadow ray (on average), the traversal beyond. Measured (the light-buffer
+#: benchmark, 23 Dec, machine loaded): at 14 listed a ray (the demo's point light, 640x480) the light buffer's
 #: query takes 0.39 of the traversal's CPU time; a pair costs ~0.1-0.3 µs, a traversed ray ~4 µs.
 LIGHT_BUFFER_MAX_PAIRS = 24.0
 #: ``shadow_rays="auto"`` builds no light buffer or sun grid over more triangles (instances

@@ -424,8 +424,22 @@ def _lines_of(module: str, *texts: str) -> set:
 BEFORE_THE_HANDLER = _lines_of("__init__.py", "from . import entry") | _lines_of("entry.py", "import ")
 
 
+@pytest.fixture
+def terminal_sigint():
+    """SIGINT's disposition as a terminal's command inherits it. A child inherits an ignored
+    SIGINT (a background job's, or a test process whose earlier test left it ignored: seen in a
+    pytest-xdist worker on a fresh-clone CI run), and Python keeps it ignored until rtcore's first
+    instruction, so a Ctrl-C at 0 s would be lost before rtcore runs; a handled one is reset to
+    the default by exec, as a shell gives it."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 @pytest.mark.parametrize("form", ["console script", "python -m"])
-def test_ctrl_c_at_any_moment_is_one_line_and_keeps_the_output(slow_scene, tmp_path, form):
+def test_ctrl_c_at_any_moment_is_one_line_and_keeps_the_output(slow_scene, tmp_path, form, terminal_sigint):
     command = _command(form)
     out = tmp_path / "out.png"
     outcomes = []
@@ -464,8 +478,9 @@ def _running(pid: int) -> bool:
                          ids=["SIGHUP", "SIGKILL"])
 def test_forked_workers_end_with_their_parent(slow_scene, tmp_path, signum, status):
     """A closed terminal (SIGHUP) or any death of the parent ends its render workers."""
+    # (traversed camera rays: an item-buffer frame of nothing but camera rays makes its tiles in this process)
     proc, (master, slave), _ = start_rendering(["render", slow_scene, "-o", tmp_path / "o.exr", "--workers", "2",
-                                                "--tile-size", "32"])
+                                                "--tile-size", "32", "--camera-rays", "traverse"])
     deadline = time.monotonic() + 60
     while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:
         time.sleep(0.02)

@@ -37,7 +37,7 @@ from . import fresnel, ggx
 
 PATH = Path(__file__).with_name("albedo_tables.npz")
 #: Cycles' sheen albedo (32 roughness × 32 view cosines), a fitted table rtcore measures from Cycles'
-#: DiffCol rather than integrates (``bench/sheen_albedo.py``)
+#: DiffCol rather than integrates (the repository's sheen-albedo benchmark script)
 SHEEN_PATH = Path(__file__).with_name("sheen_albedo.npz")
 #: quadrature points per axis of (u1, u2) in the stored tables (the 2D ones are cheap: finer)
 SAMPLES = {"ggx_E": 256, "ggx_Eavg": 256}
