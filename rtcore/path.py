@@ -53,6 +53,10 @@ from .scene import Scene
 WAVEFRONT_PATHS = 32768
 #: Cycles' defaults: max, diffuse, glossy and transmission bounces
 DEFAULT_BOUNCES = (12, 4, 4, 12)
+#: The bounce counters of a path (its ``counts`` columns), in the order of the limits
+COUNTERS = ("max", "diffuse", "glossy", "transmission")
+#: Each lobe kind's counter (its column in ``counts``)
+COUNTER_COLUMN = np.array([COUNTERS.index(sampling.COUNTER[k]) for k in sampling.KINDS])
 #: Cycles' default transparent bounces
 TRANSPARENT_BOUNCES = 8
 #: Bounces before Russian roulette may end a path (Cycles' min bounce is 3)
@@ -284,8 +288,7 @@ def _ending(counts: NDArray, kind: NDArray, bounces) -> NDArray:
     ``bounces``: they end at the next surface (Cycles' ``PATH_RAY_TERMINATE_AFTER_TRANSPARENT``).
     Cycles' kernel limit is the setting plus one (``scene/integrator.cpp``: "so that a bounce
     of 0 indicates no global illumination, only direct illumination")."""
-    names = ("max", "diffuse", "glossy", "transmission")
-    counter = np.array([names.index(sampling.COUNTER[k]) for k in sampling.KINDS])[kind]
+    counter = COUNTER_COLUMN[kind]
     limits = np.asarray(bounces) + 1
     return (counts[:, 0] >= limits[0]) | (counts[np.arange(len(kind)), counter] >= limits[counter])
 
@@ -508,9 +511,8 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
         state["share"] = _first_share(state["share"], table, wi, wo, first & counted, ray_class)
     state["ray"] = np.where(counted, ray_class + 1, state["ray"])
     state["counts"][counted, 0] += 1
-    for k, name in enumerate(sampling.KINDS):
-        column = ("max", "diffuse", "glossy", "transmission").index(sampling.COUNTER[name])
-        state["counts"][counted & (kind == k), column] += 1
+    rows = np.flatnonzero(counted)
+    np.add.at(state["counts"], (rows, COUNTER_COLUMN[kind[rows]]), 1)
     state["ending"] = np.where(counted, _ending(state["counts"], kind, bounces), state["ending"])
     state["transparent"] += through
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])

@@ -204,16 +204,13 @@ def picked(t: LobeTable, wi: NDArray) -> LobeTable:
     Which lobe a bounce draws decides the bounce counter it spends (``path_state_next``),
     so this, not only the noise, is Cycles' picture where the bounce limits bind."""
     pick = t.weight.mean(axis=1).copy()
-    micro = np.flatnonzero((t.kind == KINDS.index("reflection")) | (t.kind == KINDS.index("glass")))
-    if len(micro):
-        sub = _subset(t, micro)
-        cos_i = np.clip(wi[sub.row, 2], 0.0, 1.0)
-        F = fresnel_of(sub, cos_i)
-        glass = sub.kind == KINDS.index("glass")
-        if glass.any():
-            Fg = fresnel.dielectric(cos_i[glass], sub.ior[glass])[0][:, None]
-            F[glass] = Fg * sub.tint_r[glass] + (1.0 - Fg) * sub.tint_t[glass]
-        pick[micro] *= F.mean(axis=1)
+    cos_i = np.clip(wi[t.row, 2], 0.0, 1.0)
+    # Reflection: its Fresnel; glass: reflectance plus transmittance
+    rows = np.flatnonzero(t.kind == KINDS.index("reflection"))
+    pick[rows] *= fresnel_of(_subset(t, rows), cos_i[rows]).mean(axis=1)
+    rows = np.flatnonzero(t.kind == KINDS.index("glass"))
+    F = fresnel.dielectric(cos_i[rows], t.ior[rows])[0][:, None]
+    pick[rows] *= (F * t.tint_r[rows] + (1.0 - F) * t.tint_t[rows]).mean(axis=1)
     return replace(t, pick=pick)
 
 
