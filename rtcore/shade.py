@@ -139,11 +139,6 @@ def _hit_context(shape, hits) -> materials.HitContext:
     return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute)
 
 
-def world_color(scene: Scene) -> NDArray:
-    """(3,) the background radiance of a uniform world (its colour times its strength)."""
-    return np.asarray(scene.world.color[:3], dtype=np.float64) * scene.world.strength
-
-
 def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:
     """(N, 3) the world's radiance along unit directions ``D`` (N, 3), its graph's Is Camera Ray
     ``camera`` (bool or (N,) bool): :func:`rtcore.world.radiance`."""
