@@ -5,7 +5,7 @@ Run with bpy: ``.venv/bin/python -m bench.diffcol_realworld FILE.blend... [--wid
 [--json out.json]``. Each file is measured in its own process (a crash or a hang in one file
 is that file's line); the .blend is opened in memory and never saved. Files whose
 materials hold no Principled BSDF are marked ``principled: false``; a file without a scene
-camera gets one framing its objects (:func:`framing_camera`).
+camera gets one framing its objects (:func:`rtcore_blender.headless.blendfile.framing_camera`).
 """
 
 from __future__ import annotations
@@ -16,28 +16,6 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
-
-
-def framing_camera():
-    """A perspective camera (50 mm) added in memory, looking at every renderable object's
-    bounding box from the front-right and above, for files saved without a camera."""
-    import bpy
-    from mathutils import Vector
-
-    corners = [o.matrix_world @ Vector(c) for o in bpy.context.scene.objects
-               if o.type in ("MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD") and not o.hide_render
-               for c in o.bound_box]
-    low = Vector([min(c[k] for c in corners) for k in range(3)]) if corners else Vector((-1, -1, -1))
-    high = Vector([max(c[k] for c in corners) for k in range(3)]) if corners else Vector((1, 1, 1))
-    centre, radius = (low + high) / 2, max((high - low).length / 2, 1e-3)
-    cam = bpy.data.objects.new("FramingCamera", bpy.data.cameras.new("FramingCamera"))
-    direction = Vector((1.0, -1.0, 0.7)).normalized()
-    cam.location = centre + direction * radius / 0.30  # sin of a little under the half-FOV of 50 mm on 24 mm
-    cam.rotation_euler = (-direction).to_track_quat("-Z", "Y").to_euler()
-    cam.data.clip_start, cam.data.clip_end = radius * 0.01, radius * 100
-    bpy.context.scene.collection.objects.link(cam)
-    bpy.context.scene.camera = cam
-    return cam
 
 
 def measure(path: str, width: int) -> dict:
@@ -52,7 +30,7 @@ def measure(path: str, width: int) -> dict:
     from rtcore_blender.headless.cycles import configure_cycles, render_view_layer
 
     blendfile.open_blend(path)
-    camera_obj = bpy.context.scene.camera or framing_camera()
+    camera_obj = blendfile.scene_camera(None, framing=True)
     blendfile.set_resolution(width, None)
     principled = any(n.type == "BSDF_PRINCIPLED" for m in bpy.data.materials if m.node_tree
                      for n in m.node_tree.nodes)

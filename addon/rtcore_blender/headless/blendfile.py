@@ -146,10 +146,11 @@ def open_blend(path) -> None:
         raise BlendError(f"{path}: the .blend holds no scene (truncated or damaged)")
 
 
-def scene_camera(camera_name: str | None = None):
+def scene_camera(camera_name: str | None = None, framing: bool = False):
     """The object to render through: ``camera_name`` or the scene's camera. Any object, as
     Cycles and F12 render through any (an Empty or a mesh with Cycles' default camera:
-    :func:`..camera.camera_settings`); a camera of a type rtcore does not render is refused."""
+    :func:`..camera.camera_settings`); a camera of a type rtcore does not render is refused.
+    With ``framing``, a scene without a camera gets :func:`framing_camera` (in memory)."""
     import bpy
 
     from ..camera import camera_settings
@@ -160,14 +161,52 @@ def scene_camera(camera_name: str | None = None):
         if obj is None:
             cameras = ", ".join(o.name for o in bpy.data.objects if o.type == "CAMERA") or "none"
             raise BlendError(f"{bpy.data.filepath}: no object named {camera_name!r} (cameras: {cameras})")
+    elif scene.camera is None and framing:
+        obj = framing_camera()
     elif scene.camera is None:
-        raise BlendError(f"{bpy.data.filepath}: scene {scene.name!r} has no camera (set one, or pass --camera NAME)")
-    obj = obj if camera_name is not None else scene.camera
+        raise BlendError(f"{bpy.data.filepath}: scene {scene.name!r} has no camera (set one, or pass --camera NAME "
+                         "or --framing-camera)")
+    else:
+        obj = scene.camera
     try:
         camera_settings(obj)
     except ValueError as error:  # a panoramic camera: the line F12 shows
         raise BlendError(f"{bpy.data.filepath}: {error}") from None
     return obj
+
+
+#: Name of the camera :func:`framing_camera` adds.
+FRAMING_CAMERA = "rtcore framing camera"
+
+
+def framing_camera():
+    """A perspective camera (50 mm) added in memory and made the scene's, looking from the
+    front-right and above at the world bounding box of everything the render shows (the
+    evaluated depsgraph's objects and instances: geometry nodes, collection instances,
+    particles), for files saved without a camera. The .blend is never saved."""
+    import bpy
+    from mathutils import Vector
+
+    scene = bpy.context.scene
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    corners = []
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type not in GEOMETRY_TYPES or (not inst.is_instance and ob.original.hide_render):
+            continue
+        matrix = inst.matrix_world.copy()
+        corners.extend(matrix @ Vector(c) for c in ob.bound_box)
+    low = Vector([min(c[k] for c in corners) for k in range(3)]) if corners else Vector((-1, -1, -1))
+    high = Vector([max(c[k] for c in corners) for k in range(3)]) if corners else Vector((1, 1, 1))
+    centre, radius = (low + high) / 2, max((high - low).length / 2, 1e-3)
+    cam = bpy.data.objects.new(FRAMING_CAMERA, bpy.data.cameras.new(FRAMING_CAMERA))
+    direction = Vector((1.0, -1.0, 0.7)).normalized()
+    cam.location = centre + direction * radius / 0.30  # sin of a little under the half-FOV of 50 mm on 24 mm
+    cam.rotation_euler = (-direction).to_track_quat("-Z", "Y").to_euler()
+    cam.data.clip_start, cam.data.clip_end = radius * 0.01, radius * 100
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    return cam
 
 
 def set_resolution(width: int | None, height: int | None, percentage: int | None = None) -> None:

@@ -60,7 +60,7 @@ def _open(job: dict, channel: Channel):
 
     channel.stage("open", "opening the file")
     blendfile.open_blend(job["scene"])
-    camera_obj = blendfile.scene_camera(job.get("camera"))
+    camera_obj = blendfile.scene_camera(job.get("camera"), framing=bool(job.get("framing_camera")))
     blendfile.set_resolution(job.get("width"), job.get("height"), job.get("percentage"))
     return camera_obj
 

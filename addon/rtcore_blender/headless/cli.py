@@ -1,10 +1,10 @@
 """The ``rtcore`` commands for .blend files, headless (through the bpy module)::
 
     rtcore render SCENE.blend [-o OUT.exr|OUT.png] [--frame N | --frames A-B]
-                  [--camera NAME] [--width W --height H] [--accel A] [--mode cast|trace|forward]
+                  [--camera NAME] [--framing-camera] [--width W --height H] [--accel A] [--mode cast|trace|forward]
                   [--sphere S] [--triangle T] [--passes P,...] [--workers N] [-q]
     rtcore export SCENE.blend -o scene.json [--frame N] [--camera NAME] [--width W --height H]
-    rtcore compare SCENE.blend [--json] [--out DIR] [--camera NAME] [--view-layer NAME]
+    rtcore compare SCENE.blend [--json] [--out DIR] [--camera NAME | --framing-camera] [--view-layer NAME]
                    [--width W --height H] [--percentage P] [--accel A] [--threads N] [-v]
                    [--combined [--samples N] [--cycles-samples M] [--tolerance T]]
 
@@ -52,6 +52,9 @@ def _common(p, *options_taken: str) -> None:
 
     p.add_argument("scene", metavar="SCENE.blend", help="the .blend file (never modified)")
     p.add_argument("--camera", metavar="NAME", help="camera object to render (default: the scene camera)")
+    p.add_argument("--framing-camera", action="store_true",
+                   help="a scene without a camera is seen through one added in memory that frames everything "
+                        "it renders (50 mm, from the front-right and above)")
     add_debug(p)
     options.add_options(p, *options_taken)
     p.add_argument("--percentage", type=positive_int, metavar="P",
@@ -123,7 +126,7 @@ def _print_report(lines) -> None:
 
 def _job(args, **extra) -> dict:
     """What the Blender child needs of the command line."""
-    keys = ("command", "scene", "camera", "width", "height", "percentage", "frame", "frames", "accel", "threads",
+    keys = ("command", "scene", "camera", "framing_camera", "width", "height", "percentage", "frame", "frames", "accel", "threads",
             "out", "view_layer", "verbose")
     return {**{k: getattr(args, k) for k in keys if hasattr(args, k)}, **extra}
 
@@ -135,6 +138,9 @@ def cmd_render(args, cancel) -> int:
     from . import distributed
 
     if distributed.wanted(args):  # a Dask cluster, a tiles split or a resume (rtcore.distributed)
+        if args.framing_camera:
+            raise CommandError(f"{args.scene}: --framing-camera is taken on this machine only (no --scheduler, "
+                               "--cluster, --split tiles or --resume)")
         if "vector" in (args.passes or ()):  # its workers export one frame each, not its neighbours
             raise CommandError(f"{args.scene}: the Vector pass is rendered on this machine only (no --scheduler, "
                                "--cluster, --split tiles or --resume)")
@@ -227,6 +233,8 @@ def cmd_compare(args, cancel) -> int:
     from .summary import dumps, summary_lines
 
     if args.combined:  # the picture, path mode against Cycles, with a noise-aware verdict
+        if args.framing_camera:
+            raise CommandError(f"{args.scene}: --framing-camera is not taken with --combined")
         from .combined_render import cmd_combined
 
         return cmd_combined(args, _job(args, combined=True, samples=args.samples, cycles_samples=args.cycles_samples),

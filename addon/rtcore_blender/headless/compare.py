@@ -43,14 +43,15 @@ from .volumes import behind_volumes, volume_triangles
 WRONG_EXPORT_HOOK = "RTCORE_TEST_COMPARE_WRONG"
 
 #: compare_blend's options that a job (``rtcore compare``'s command line, :func:`compare_with_cycles`) carries.
-OPTIONS = ("camera", "view_layer", "width", "height", "percentage", "accel", "threads", "out", "verbose")
+OPTIONS = ("camera", "framing_camera", "view_layer", "width", "height", "percentage", "accel", "threads", "out", "verbose")
 
 
-def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height=None, percentage=None,
+def compare_blend(path, *, camera_name=None, framing_camera: bool = False, view_layer=None, width=None, height=None, percentage=None,
                   accel=None, threads: int = 1, out_dir=None, verbose: bool = False, log=None, stage=None) -> dict:
     """Open ``path`` (scripts off), render ``view_layer`` with rtcore and Cycles, compare.
 
     ``width``/``height``/``percentage`` override the render size (in memory);
+    ``framing_camera``: a scene without a camera gets :func:`.blendfile.framing_camera`;
     ``log(text)`` gets notes for the user (``verbose``: every name);
     ``stage(key, text)`` is told each step before it starts (the headless
     child reports it if Blender dies). Returns the result dict that ``compare
@@ -62,7 +63,7 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     stage = stage or (lambda key, text: None)
     path = Path(path)
     before, camera_obj, layer, changed, exported = open_and_export(path, camera_name, view_layer, width, height,
-                                                                   percentage, stage)
+                                                                   percentage, stage, framing=framing_camera)
     scene, camera, report, export_s = exported
     _log_pass_indices(changed, log, verbose)
     with bpy.context.temp_override(view_layer=layer):  # its depsgraph: the objects of that layer
@@ -117,9 +118,10 @@ def compare_blend(path, *, camera_name=None, view_layer=None, width=None, height
     return result
 
 
-def open_and_export(path: Path, camera_name, view_layer, width, height, percentage, stage):
+def open_and_export(path: Path, camera_name, view_layer, width, height, percentage, stage, framing: bool = False):
     """Open ``path`` (scripts off) at the asked size, give every object a pass index and export
-    ``view_layer`` through the camera (compare's test hook on the export, for rtcore only).
+    ``view_layer`` through the camera (compare's test hook on the export, for rtcore only;
+    ``framing``: a scene without a camera gets :func:`.blendfile.framing_camera`).
 
     Returns ``(before, camera_obj, layer, changed, exported)``: the file's hash before it was
     opened, the Blender camera and view layer, the objects given a pass index, and
@@ -130,7 +132,7 @@ def open_and_export(path: Path, camera_name, view_layer, width, height, percenta
     before = file_hash(path)
     stage("open", "opening the file")
     open_blend(path)
-    camera_obj = scene_camera(camera_name)
+    camera_obj = scene_camera(camera_name, framing=framing)
     set_resolution(width, height, percentage)
     layer = render_view_layer(bpy.context.scene, view_layer)
     changed = ensure_pass_indices()
@@ -256,7 +258,8 @@ def run_in_child(job: dict, *, log=None, debug: bool = False) -> dict:
 
 
 def compare_with_cycles(path, *, iou: float | None = None, depth_rel: float = DEPTH_REL,
-                        min_pixels: int = MIN_PIXELS, camera: str | None = None, view_layer: str | None = None,
+                        min_pixels: int = MIN_PIXELS, camera: str | None = None, framing_camera: bool = False,
+                        view_layer: str | None = None,
                         width: int | None = None, height: int | None = None, percentage: int | None = None,
                         out_dir=None, threads: int = 1, accel: str | None = None, log=None) -> Verdict:
     """Render the .blend at ``path`` with rtcore and with Cycles and judge each object.
@@ -273,6 +276,8 @@ def compare_with_cycles(path, *, iou: float | None = None, depth_rel: float = DE
         objects no pixel blamed, analytic spheres their tessellation bound).
     camera, view_layer : str, optional
         Camera object and view layer (default the scene camera, the active layer).
+    framing_camera : bool
+        A scene without a camera is seen through :func:`.blendfile.framing_camera`.
     width, height, percentage : int, optional
         Render size overrides (the other side follows the file's aspect).
     out_dir : path-like, optional
@@ -286,7 +291,7 @@ def compare_with_cycles(path, *, iou: float | None = None, depth_rel: float = DE
         ``.passed``, ``.objects`` (one :class:`.verdict.ObjectVerdict` per pass
         index), ``.failures()``, ``.to_json()``, ``.result`` (every figure).
     """
-    job = {"scene": str(path), "camera": camera, "view_layer": view_layer, "width": width, "height": height,
+    job = {"scene": str(path), "camera": camera, "framing_camera": framing_camera, "view_layer": view_layer, "width": width, "height": height,
            "percentage": percentage, "accel": accel, "threads": threads,
            "out": None if out_dir is None else str(Path(out_dir).resolve())}
     result = run_in_child(job, log=log)
