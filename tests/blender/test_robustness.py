@@ -1,0 +1,65 @@
+"""What real .blend files from other projects broke (the probe of docs/robustness.md), each
+rebuilt small by make_robust_blend.py and checked through ``python -m rtcore compare`` as a
+user runs it: the framing camera of a file saved without one, ..."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("bpy")
+
+pytestmark = pytest.mark.blender
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    """``scene(kind)``: the path of a .blend built by make_robust_blend.py (once per module)."""
+    folder = tmp_path_factory.mktemp("robust_scenes")
+    built = {}
+
+    def make(kind: str) -> Path:
+        if kind not in built:
+            path = folder / f"{kind}.blend"
+            done = subprocess.run([sys.executable, str(Path(__file__).with_name("make_robust_blend.py")), kind,
+                                   str(path)], capture_output=True, text=True, timeout=180)
+            assert done.returncode == 0 and path.is_file(), done.stderr[-2000:]
+            built[kind] = path
+        return built[kind]
+
+    return make
+
+
+def compare(path, *args):
+    """``rtcore compare PATH --json ARGS``: (completed process, result dict or None)."""
+    done = subprocess.run([sys.executable, "-m", "rtcore", "compare", str(path), "--json", *map(str, args)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    lines = done.stdout.strip().splitlines()
+    return done, (json.loads(lines[-1]) if lines else None)
+
+
+def seen(result) -> dict[str, int]:
+    """Object name -> the pixels Cycles shows of it."""
+    return {n: m["pixels_cycles"] for m in result["objects"].values() for n in m["names"]}
+
+
+def test_a_file_without_a_camera_is_framed_with_its_instances(scene):
+    """--framing-camera frames what the depsgraph renders: the collection instance 10 units
+    away is in the picture (a frame of the scene's objects alone left it out), and both
+    engines agree; without the option the error names it."""
+    path = scene("framing")
+    done, _ = compare(path)
+    assert done.returncode != 0
+    assert "has no camera" in done.stderr and "--framing-camera" in done.stderr, done.stderr
+    done, result = compare(path, "--framing-camera")
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert result["camera"] == "rtcore framing camera"
+    pixels = seen(result)
+    assert pixels.get("Cube", 0) > 50 and pixels.get("Instancer/FarCube", 0) > 50, pixels
+    assert result["verdict"]["passed"]
