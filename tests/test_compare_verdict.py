@@ -523,6 +523,55 @@ def test_a_linear_cutout_may_differ_in_its_texel_fringe_only():
         assert judge(result).passed == in_it and result["objects"][str(FLOOR)]["blamed"] == 0
 
 
+def test_a_closest_or_vertex_alpha_cutout_may_differ_in_its_band_only():
+    """A cut-out whose edges are Cycles' own (a Closest texture, a colour attribute's opacity:
+    ``cutout_band``): a block of pixels where Cycles stops on it at random passes when every one
+    of them is in its band (the opacity there in (0, threshold): blamed_in_band), on its edges or
+    not, and fails when one is not; where both see it on two of its layers (its back through its
+    cut front) the depth there is no error in the band and one elsewhere."""
+    index_cy, depth = floor_scene()
+    index_cy[10:30, 10:40] = DECAL
+    depth[10:30, 10:40] = 8.0  # a card over the floor
+    index_rt = index_cy.copy()
+    index_cy[10:30, 40:44] = DECAL  # Cycles' random stops beside the cut: a strip, not lone dots
+    depth_cy = depth.copy()
+    depth_cy[10:30, 40:44] = 8.0
+    depth_cy[15:18, 20:23] = 7.2  # Cycles stopped on the front where rtcore sees the card's back
+    cutout = {"names": ["Decal"], **EXACT, "cutout_band": True}
+    rt, cy = passes(index_rt, depth), passes(index_cy, depth_cy)
+    band = np.zeros((H, W), dtype=bool)
+    band[10:30, 40:44] = True
+    band[15:18, 20:23] = True
+    for leave_out in (None, (20, 42), (slice(15, 18), slice(20, 23))):
+        fringe = band.copy()
+        if leave_out is not None:
+            fringe[leave_out] = False
+        result = compare_passes(rt, cy, facts() | {DECAL: cutout}, texel_fringe=fringe)
+        result.update(file="scene.blend")
+        decal = result["objects"][str(DECAL)]
+        assert decal["blamed"] == 80 and decal["blamed_in_band"] == (79 if leave_out == (20, 42) else 80)
+        assert decal["band_layers"] == (9 if leave_out is None or leave_out == (20, 42) else 0)
+        assert judge(result).passed == (leave_out is None), judge(result).message()
+    # Without the fact (an opaque object) the same strip fails, band or not
+    result = compare_passes(rt, cy, facts() | {DECAL: {"names": ["Decal"], **EXACT}}, texel_fringe=band)
+    result.update(file="scene.blend")
+    assert not judge(result).passed
+
+
+def test_the_band_is_where_cycles_one_sample_may_stop_or_not():
+    """in_band: an interpolated opacity in (0, threshold) or on the threshold; in_fringe with the
+    partial texels: a Closest lookup is in the band on a texel of opacity in (0, threshold) only."""
+    from rtcore_blender.headless.cutout_fringe import in_band, in_fringe
+
+    assert in_band(np.array([0.0, 1e-6, 0.3, 0.4995, 0.5, 0.5005, 0.6, 1.0]), 0.5).tolist() == \
+        [False, True, True, True, True, True, False, False]
+    alpha = np.array([[0.0, 0.2], [0.7, 1.0]])  # row 0 at v = 0
+    opaque, partial = alpha >= 0.5, (alpha > 0) & (alpha < 0.5)
+    uv = np.array([[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75], [0.74, 0.26]])
+    assert in_fringe(uv, opaque, 1, partial).tolist() == [False, True, False, False, True]
+    assert in_fringe(uv, opaque, 1).tolist() == [False] * 5  # one texel never straddles
+
+
 def test_the_pixels_behind_a_volume_are_those_whose_ray_crosses_it_before_the_surface():
     """headless/volumes.behind_volumes: a Volume object's bounding box (Blender's corner order) in
     front of a wall, behind it, and around the camera; a NaN corner crosses nothing."""

@@ -217,6 +217,20 @@ def _to_positions(V, F, T, t, u, v) -> tuple[NDArray, NDArray, NDArray]:
 # -- the vertex-alpha cut-out (NumPy) -----------------------------------------------------------
 
 
+def corner_opacity(arrays: dict, mask) -> tuple[NDArray | None, str]:
+    """``(opacity (F, 3) at each triangle corner, or None when the mesh has not the attribute, its
+    name)``: ``mask``'s channel of the colour attribute it reads (``mask.layer``, or the mesh's default
+    colour attribute ``arrays["default_color"]``), ``1 −`` it when ``mask.invert``."""
+    from .material.images import colour_value  # (the material package imports this module)
+
+    name = mask.layer or arrays.get("default_color") or ""
+    rgba = (arrays.get("colors") or {}).get(name)
+    if rgba is None:
+        return None, name
+    value = rgba[..., 3] if mask.channel == "alpha" else colour_value(rgba, "luminance", True)
+    return (1.0 - value if mask.invert else value), name
+
+
 def vertex_cutout(arrays: dict, mask) -> tuple[dict | None, str]:
     """The mesh ``arrays`` (:func:`.meshes.mesh_arrays`, plus ``default_color``, the mesh's default
     colour attribute) clipped to where ``mask``'s interpolated opacity reaches its limit.
@@ -232,13 +246,10 @@ def vertex_cutout(arrays: dict, mask) -> tuple[dict | None, str]:
         (traced as it is) when the attribute is not there, the line saying so, or (no line) when
         every corner's opacity reaches the limit.
     """
-    name = mask.layer or arrays.get("default_color") or ""
-    rgba = (arrays.get("colors") or {}).get(name)
-    if rgba is None:
+    opacity, name = corner_opacity(arrays, mask)
+    if opacity is None:
         return None, f"opacity of {mask.material} from colour attribute {name!r}, which the mesh has not: traced opaque"
-    # The opacity at each triangle corner, and the pieces where it reaches the limit
-    value = rgba[..., 3] if mask.channel == "alpha" else colour_value(rgba, "luminance", True)
-    opacity = 1.0 - value if mask.invert else value
+    # The pieces where the opacity at the triangles' corners reaches the limit
     if (opacity >= mask.limit).all():
         return None, None  # opaque enough everywhere: the mesh as it is
     source, bary = clip_triangles(opacity, mask.limit)

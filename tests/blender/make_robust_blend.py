@@ -3,6 +3,9 @@
 
 ``framing``  no camera: a cube at the origin and, 10 units away, an Empty instancing a
              collection that is not in the scene (only its instance renders).
+``vertex_colour_alpha``  a camera looking down at a floor (index 1) and an 8 x 8 grid card
+             (index 2) whose Principled Alpha is a Color Attribute node's *Color* (a grey wave
+             across the card, 0 to 1): read as its luminance, cut where it reaches the threshold.
 """
 
 import os
@@ -36,7 +39,34 @@ def framing(scene) -> None:
     scene.collection.objects.link(empty)
 
 
-BUILDERS = {"framing": framing}
+def vertex_colour_alpha(scene) -> None:
+    """A card whose opacity is a colour attribute's Color, over a floor, seen from above."""
+    import bpy
+    import numpy as np
+
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    camera.location = (0, 0, 6)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    bpy.ops.mesh.primitive_plane_add(size=10, location=(0, 0, -1))
+    bpy.context.active_object.name, bpy.context.active_object.pass_index = "Floor", 1
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=8, y_subdivisions=8, size=4)
+    card = bpy.context.active_object
+    card.name, card.pass_index = "Card", 2
+    attribute = card.data.color_attributes.new("Wave", "FLOAT_COLOR", "POINT")
+    x = np.array([v.co.x for v in card.data.vertices])
+    grey = np.clip(0.5 + 0.5 * np.sin(2.0 * x), 0.0, 1.0)
+    attribute.data.foreach_set("color", np.stack([grey, grey, grey, np.ones_like(grey)], 1).astype(np.float32).ravel())
+    material = bpy.data.materials.new("Waved")
+    material.use_nodes = True
+    tree = material.node_tree
+    node = tree.nodes.new("ShaderNodeVertexColor")
+    node.layer_name = "Wave"
+    tree.links.new(node.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Alpha"])
+    card.data.materials.append(material)
+
+
+BUILDERS = {"framing": framing, "vertex_colour_alpha": vertex_colour_alpha}
 
 
 def build(kind: str, out: str) -> None:

@@ -1,6 +1,7 @@
 """What real .blend files from other projects broke (the probe of docs/robustness.md), each
 rebuilt small by make_robust_blend.py and checked through ``python -m rtcore compare`` as a
-user runs it: the framing camera of a file saved without one, ..."""
+user runs it: the framing camera of a file saved without one, a cut-out by a colour attribute's
+Color, ..."""
 
 from __future__ import annotations
 
@@ -62,4 +63,19 @@ def test_a_file_without_a_camera_is_framed_with_its_instances(scene):
     assert result["camera"] == "rtcore framing camera"
     pixels = seen(result)
     assert pixels.get("Cube", 0) > 50 and pixels.get("Instancer/FarCube", 0) > 50, pixels
+    assert result["verdict"]["passed"]
+
+
+def test_a_colour_attributes_colour_as_alpha_is_cut_and_judged_by_its_band(scene):
+    """glTF's 24_vertex_colors: a Color Attribute node's Color as the Principled Alpha (its
+    luminance) crashed the export (NameError in cutout.vertex_cutout); cut where it reaches the
+    threshold, rtcore's card is the part Cycles always sees, and Cycles' random stops on the rest
+    of its band (opacity in (0, 0.5)) are named, not failed (they failed the verdict before)."""
+    done, result = compare(scene("vertex_colour_alpha"))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert any(line.startswith("Card: approximated: vertex-alpha cut-out:") for line in result["report"]), \
+        result["report"]
+    card = result["objects"]["2"]
+    assert card["cutout_band"] and card["pixels_rtcore"] > 1000
+    assert 0 < card["blamed_in_band"] == card["blamed"], card  # every blamed pixel in the band, some
     assert result["verdict"]["passed"]

@@ -86,9 +86,9 @@ def compare_blend(path, *, camera_name=None, framing_camera: bool = False, view_
     in_world_volume = world_volume(bpy.context.scene.world)
     behind = behind_volumes(camera, volumes, rt.depth, options, everywhere=in_world_volume)
     face_ties = coincident_faces(scene, camera, cy, normal_outliers(rt, cy), options)
-    cutouts = {k: f["names"] for k, f in facts.items() if f.get("cutout_fringe")}
+    cutouts = {k: f["names"] for k, f in facts.items() if f.get("cutout_fringe") or f.get("cutout_band")}
     with bpy.context.temp_override(view_layer=layer):
-        fringe = fringe_pixels(camera, rt.index, cy.index, cutouts, bpy.context.evaluated_depsgraph_get(),
+        fringe = fringe_pixels(camera, rt, cy, cutouts, bpy.context.evaluated_depsgraph_get(),
                                float(layer.pass_alpha_threshold), options)
     named = {name for name, _ in volumes}
     volume_indices = [k for k, f in facts.items() if not f["shapes"] and named & set(f["names"])]
@@ -170,10 +170,13 @@ def _name_the_unexported(facts: dict[int, dict], layer) -> None:
 def _add_report_facts(facts: dict[int, dict], report) -> None:
     """The export report's facts the verdict reads: ``skipped`` (why rtcore left an object
     out) on the entries not exported, ``cutout_fringe`` on an object traced as an alpha
-    cut-out of a Linear or Cubic texture (its edges within a texel of Cycles')."""
+    cut-out of a Linear or Cubic texture (its edges within a texel of Cycles'), ``cutout_band``
+    on the other cut-outs (a Closest texture's, a colour attribute's: exact edges, and Cycles'
+    random stops where the opacity is in (0, threshold), :mod:`.cutout_fringe`)."""
     reasons = report.reasons()
     fringe = {e.name for e in report.entries
               if e.reason.startswith("alpha cut-out:") and INTERPOLATED_EDGES in e.reason}
+    band = {e.name for e in report.entries if e.reason.startswith(("alpha cut-out:", "vertex-alpha cut-out:"))} - fringe
     for entry in facts.values():
         # An instance is named "parent/object"; the report names the object
         own = {name.rpartition("/")[2] for name in entry["names"]} | set(entry["names"])
@@ -183,6 +186,8 @@ def _add_report_facts(facts: dict[int, dict], report) -> None:
                 entry["skipped"] = "; ".join(why)
         elif own & fringe:
             entry["cutout_fringe"] = True
+        elif own & band:
+            entry["cutout_band"] = True
 
 
 @contextlib.contextmanager

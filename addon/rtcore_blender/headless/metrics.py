@@ -30,8 +30,11 @@ the edges of its holes, where the two engines put an edge a pixel apart) and
 ``blamed_stipple`` (those where only Cycles sees it, none of their 8 neighbours
 showing it in Cycles' image: a dot of the stipple Cycles' one sample leaves on
 an opacity below the alpha threshold) and ``blamed_in_fringe`` (the others whose ray
-meets an interpolated alpha cut-out where the texels Cycles' lookup weighs straddle
-the threshold: ``texel_fringe``, :mod:`.cutout_fringe`).
+meets an alpha cut-out where the texels Cycles' lookup weighs straddle the threshold
+or one has an opacity in (0, threshold): ``texel_fringe``, :mod:`.cutout_fringe`);
+``blamed_in_band`` counts every blamed pixel in ``texel_fringe`` (a cut-out's band,
+on its edges or not) and ``band_layers`` the pixels left out of the depth and normal
+figures there (both engines see the cut-out, on two of its layers).
 
 A fifth kind is nobody's fault either: *scattered*, a pixel behind a volume
 (``behind_volume``: its camera ray crosses a volume before the surface rtcore
@@ -198,6 +201,9 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
     """The figures of one object (or of all) seen at ``mask_rt`` by rtcore and ``mask_cy`` by Cycles."""
     union = mask_rt | mask_cy
     inter = int((mask_rt & mask_cy).sum())
+    # A cut-out's band where the engines see two of its layers: Cycles' random stop, not a depth error
+    layers = same_mask & fringe if fringe is not None else np.zeros_like(same_mask)
+    same_mask = same_mask & ~layers
     abs_err = np.abs(rt.depth[same_mask] - cy.depth[same_mask])
     rel_err = abs_err / cy.depth[same_mask]
     angles = _angles_deg(rt.normal[same_mask], cy.normal[same_mask])
@@ -211,7 +217,8 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
     blamed = nearer + farther + coplanar
     edges = _blamed_on_edges(mask_rt, mask_cy, blamed_at)
     stipple = blamed_at & mask_cy & ~mask_rt & _alone(mask_cy)
-    in_fringe = blamed_at & ~edges & ~stipple & (fringe if fringe is not None else False)
+    in_band = blamed_at & (fringe if fringe is not None else False)
+    in_fringe = in_band & ~edges & ~stipple
     return {
         "pixels_rtcore": int(mask_rt.sum()),
         "pixels_cycles": int(mask_cy.sum()),
@@ -226,6 +233,8 @@ def _mask_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArr
         "blamed_on_edges": int(edges.sum()),
         "blamed_stipple": int(stipple.sum()),
         "blamed_in_fringe": int(in_fringe.sum()),
+        "blamed_in_band": int(in_band.sum()),
+        "band_layers": int(layers.sum()),
         "ties": int((kinds.ties & union).sum()),
         "behind_volume": int((kinds.scattered & mask_rt).sum()),
         "scattered_in_it": int((kinds.scattered & mask_cy).sum()),
@@ -305,9 +314,10 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         other's normal (:func:`.face_ties.coincident_faces`): left out of ``normal_deg_faces``
         and counted (``face_ties``).
     texel_fringe : (H, W) bool, optional
-        Pixels whose ray meets an interpolated alpha cut-out in its texel fringe
-        (:func:`.cutout_fringe.fringe_pixels`): its blamed pixels there, off its edges and
-        stipple, are counted (``blamed_in_fringe``).
+        Pixels whose ray meets an alpha cut-out in its texel fringe or band
+        (:func:`.cutout_fringe.fringe_pixels`): its blamed pixels there are counted
+        (``blamed_in_band``; off its edges and stipple ``blamed_in_fringe``), and where both
+        engines see it there (two of its layers) left out of its depth and normal figures.
 
     Returns
     -------

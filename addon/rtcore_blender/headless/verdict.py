@@ -29,6 +29,13 @@ holds no IoU worth the name). An object passes when:
     each). The surface under such a cut-out is not blamed for their
     coplanar pixels (the cut-out is, as an approximated object); a blamed pixel
     inside the mask, away from every edge and the texel fringe, still fails;
+  * an exact mesh with any other cut-out (a Closest texture's, or a colour attribute's
+    opacity interpolated across its triangles: the fact ``cutout_band``): its edges are
+    Cycles' own, so only its blamed pixels in its *band* (``blamed_in_band``,
+    :mod:`.cutout_fringe`: the ray meets its uncut surface, where the engine that shows it
+    sees it, at an opacity in (0, threshold), on which Cycles' one sample stops at random,
+    or on the threshold itself); there its depth and normals are not compared where the
+    engines see two of its layers (``band_layers``);
   * an **analytic sphere** against Cycles' tessellated mesh: the mesh holds
     the sphere shrunk by its inscribed ratio ``rho``, so its silhouette covers
     at least ``rho**2`` of the sphere's (``iou_bound``, docs/cycles-checks.md):
@@ -227,6 +234,8 @@ def allowed_pixels(m: dict, kind: str) -> int | None:
         return None
     if m.get("cutout_fringe"):
         return int(m.get("blamed_on_edges", 0)) + int(m.get("blamed_stipple", 0)) + int(m.get("blamed_in_fringe", 0))
+    if m.get("cutout_band"):
+        return int(m.get("blamed_in_band", 0))
     return 0
 
 
