@@ -424,22 +424,9 @@ def _lines_of(module: str, *texts: str) -> set:
 BEFORE_THE_HANDLER = _lines_of("__init__.py", "from . import entry") | _lines_of("entry.py", "import ")
 
 
-@pytest.fixture
-def terminal_sigint():
-    """SIGINT's disposition as a terminal's command inherits it. A child inherits an ignored
-    SIGINT (a background job's, or a test process whose earlier test left it ignored: seen in a
-    pytest-xdist worker on a fresh-clone CI run), and Python keeps it ignored until rtcore's first
-    instruction, so a Ctrl-C at 0 s would be lost before rtcore runs; a handled one is reset to
-    the default by exec, as a shell gives it."""
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 @pytest.mark.parametrize("form", ["console script", "python -m"])
-def test_ctrl_c_at_any_moment_is_one_line_and_keeps_the_output(slow_scene, tmp_path, form, terminal_sigint):
+def test_ctrl_c_at_any_moment_is_one_line_and_keeps_the_output(slow_scene, tmp_path, form):
+    """(SIGINT as a terminal gives it to its children, even in a run started with it ignored: tests/conftest.py)"""
     command = _command(form)
     out = tmp_path / "out.png"
     outcomes = []
