@@ -31,9 +31,18 @@ setup313: $(VENV313)/.done ## create .venv313 (Python 3.13, bpy 5.3)
 demo: setup ## set up and render the demo scene to demo.png
 	$(PY) -m rtcore render blend/demo.blend -o demo.png --mode trace
 
+# xdist's worksteal: a worker that runs out of tests takes the rest of another's queue (no long test waits
+# behind a queue of short ones on the busy worker while the other idles)
+XDIST    := -n auto --dist worksteal
+
+# Both halves run whatever the first one's result; the target fails if either failed
 test: setup setup313 ## the whole test suite (slow ones too), on every core: bpy 4.5 in .venv, then the add-on with bpy 5.3
-	$(PY) -m pytest -q -n auto $(PYTEST_ARGS)
-	$(VENV313)/bin/python -m pytest -q -n auto tests/blender $(PYTEST_ARGS)
+	@status=0; \
+	echo "$(PY) -m pytest -q $(XDIST) $(PYTEST_ARGS)"; \
+	$(PY) -m pytest -q $(XDIST) $(PYTEST_ARGS) || status=$$?; \
+	echo "$(VENV313)/bin/python -m pytest -q $(XDIST) tests/blender $(PYTEST_ARGS)"; \
+	$(VENV313)/bin/python -m pytest -q $(XDIST) tests/blender $(PYTEST_ARGS) || status=$$?; \
+	exit $$status
 
 # Other Blender lines, one venv each: BPY=4.2 or 5.0 (Python 3.11), 5.1 or 5.2 (Python 3.13)
 BPY      ?= 4.2
@@ -44,13 +53,13 @@ test-bpy: ## the add-on's tests with another bpy line: make test-bpy BPY=4.2 (or
 	test -f .venv-bpy$(BPY)/.done || ($(BPY_PY) -m venv .venv-bpy$(BPY) && \
 	  .venv-bpy$(BPY)/bin/python -m pip install -q --upgrade pip && \
 	  .venv-bpy$(BPY)/bin/python -m pip install -q -e '.[test]' 'bpy>=$(BPY),<$(BPY_NEXT)' && touch .venv-bpy$(BPY)/.done)
-	.venv-bpy$(BPY)/bin/python -m pytest -q -n auto tests/blender $(PYTEST_ARGS)
+	.venv-bpy$(BPY)/bin/python -m pytest -q $(XDIST) tests/blender $(PYTEST_ARGS)
 
 test-quick: setup ## everything but the tests marked slow (the issues' full-size counts)
-	$(PY) -m pytest -q -n auto -m 'not slow' $(PYTEST_ARGS)
+	$(PY) -m pytest -q $(XDIST) -m 'not slow' $(PYTEST_ARGS)
 
 test-core: setup ## only the tests that need no Blender
-	$(PY) -m pytest -q -n auto -m 'not blender' $(PYTEST_ARGS)
+	$(PY) -m pytest -q $(XDIST) -m 'not blender' $(PYTEST_ARGS)
 
 addon: setup ## build the installable extension zip under dist/
 	$(PY) addon/build.py
