@@ -62,9 +62,15 @@ def test_field_sweep_sample(case, tmp_path):
     check(case, tmp_path)
 
 
+FULL = os.environ.get("RTCORE_FULL_SWEEP") == "1"
+#: The rest of the cross product, listed only when it runs (else one skipped test, not thousands:
+#: 4,474 skipped cases cost about 20 s of a two-worker run to collect, hand out and report)
+REST = [c for c in ALL if c not in SAMPLE] if FULL else [pytest.param(None, id="RTCORE_FULL_SWEEP-unset")]
+
+
 @pytest.mark.slow
-@pytest.mark.skipif(os.environ.get("RTCORE_FULL_SWEEP") != "1", reason="the full cross product: RTCORE_FULL_SWEEP=1")
-@pytest.mark.parametrize("case", [c for c in ALL if c not in SAMPLE], ids=field_sweep.case_id)
+@pytest.mark.skipif(not FULL, reason="the full cross product: RTCORE_FULL_SWEEP=1")
+@pytest.mark.parametrize("case", REST, ids=field_sweep.case_id)
 def test_field_sweep_full(case, tmp_path):
     check(case, tmp_path)
 
