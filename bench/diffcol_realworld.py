@@ -1,11 +1,15 @@
-"""DiffCol against Cycles' on real .blend files (issue 20's goal): the fraction of
+"""DiffCol and GlossCol against Cycles' on real .blend files (issue 20's goal): the fraction of
 same-object pixels within 0.01 and 0.02 (linear, every channel) per file.
 
-Run with bpy: ``.venv/bin/python -m bench.diffcol_realworld FILE.blend... [--width 160]
-[--json out.json]``. Each file is measured in its own process (a crash or a hang in one file
-is that file's line); the .blend is opened in memory and never saved. Files whose
-materials hold no Principled BSDF are marked ``principled: false``; a file without a scene
-camera gets one framing its objects (:func:`framing_camera`).
+Run with bpy: ``.venv/bin/python -m bench.diffcol_realworld PATH... [--list NAMES] [--width 160]
+[--json out.json]``. A PATH is a .blend file or a directory of them (every ``*.blend`` in it; a
+directory that is absent is skipped with one line); ``--list`` keeps only the file names it lists
+(one a line, ``#`` comments). Each file is measured in its own process (a crash or a hang in one
+file is that file's line); the .blend is opened in memory and never saved. Files whose materials
+hold no Principled BSDF are marked ``principled: false``; a file without a scene camera gets one
+framing its objects (:func:`framing_camera`). GlossCol is measured where either renderer has a
+glossy closure (its colour is not 0); ``worst`` names the objects (by pass index) least within
+0.01 and ``notes`` the material notes of the export report, for diagnosis.
 """
 
 from __future__ import annotations
@@ -16,6 +20,9 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+#: The colour passes compared: rtcore's pass name -> the Cycles view layer's switch
+PASSES = {"diffcol": "use_pass_diffuse_color", "glosscol": "use_pass_glossy_color"}
 
 
 def framing_camera():
@@ -40,6 +47,34 @@ def framing_camera():
     return cam
 
 
+def compared(ours, theirs, same, glossy: bool = False) -> dict:
+    """The figures of one colour pass: ``ours`` and ``theirs`` (H, W, 3) on the ``same``-object
+    pixels (H, W) bool (for GlossCol only where either has a glossy closure)."""
+    import numpy as np
+
+    where = same & ((ours > 0).any(axis=-1) | (theirs > 0).any(axis=-1)) if glossy else same
+    error = np.abs(ours - theirs).max(axis=-1)[where]
+    return {"pixels": int(where.sum()),
+            "within_0.01": float((error <= 0.01).mean()) if error.size else None,
+            "within_0.02": float((error <= 0.02).mean()) if error.size else None,
+            "ratio": float(theirs[where].sum() / max(ours[where].sum(), 1e-12)) if error.size else None}
+
+
+def worst_objects(ours, theirs, same, index, names: dict, count: int = 3) -> list:
+    """The ``count`` pass indices of ``index`` (H, W) with the fewest DiffCol pixels within 0.01:
+    ``[objects' names, pixels, fraction, rtcore's mean, Cycles' mean]``."""
+    import numpy as np
+
+    error = np.abs(ours - theirs).max(axis=-1)
+    rows = []
+    for k in np.unique(index[same]):
+        at = same & (index == k)
+        rows.append([names.get(int(k), str(int(k))), int(at.sum()), round(float((error[at] <= 0.01).mean()), 4),
+                     [round(float(v), 4) for v in ours[at].mean(axis=0)],
+                     [round(float(v), 4) for v in theirs[at].mean(axis=0)]])
+    return sorted(rows, key=lambda r: r[2])[:count]
+
+
 def measure(path: str, width: int) -> dict:
     """One file's figures (runs inside bpy)."""
     import bpy
@@ -59,10 +94,11 @@ def measure(path: str, width: int) -> dict:
     bscene = bpy.context.scene
     layer = render_view_layer(bscene)
     blendfile.ensure_pass_indices()
-    scene, camera, _, _ = export_rtcore(camera_obj, view_layer=layer)
-    ours = render(scene, camera, ("diffcol", "index"))
+    scene, camera, report, _ = export_rtcore(camera_obj, view_layer=layer)
+    ours = render(scene, camera, tuple(PASSES) + ("index",))
     configure_cycles(bscene, camera_obj, threads=1, view_layer=layer)
-    layer.use_pass_diffuse_color = True
+    for switch in PASSES.values():
+        setattr(layer, switch, True)
     with tempfile.TemporaryDirectory() as tmp, blendfile.quiet_stdout():
         bpy.ops.render.render(write_still=False)
         exr = Path(tmp) / "c.exr"
@@ -70,35 +106,67 @@ def measure(path: str, width: int) -> dict:
         cy = read_exr(exr, layer=layer.name)
     index = np.rint(cy["index"]).astype(int)
     same = (index == ours["index"]) & (index > 0)
-    error = np.abs(ours["diffcol"] - cy["diffcol"][..., :3]).max(axis=-1)[same]
-    return {"file": Path(path).name, "principled": principled, "pixels": int(same.sum()),
-            "within_0.01": float((error <= 0.01).mean()) if error.size else None,
-            "within_0.02": float((error <= 0.02).mean()) if error.size else None,
-            "ratio": float(cy["diffcol"][..., :3][same].sum() / max(ours["diffcol"][same].sum(), 1e-12))}
+    theirs = {name: cy[name][..., :3] for name in PASSES}
+    diffcol = compared(ours["diffcol"], theirs["diffcol"], same)
+    names: dict = {}
+    for obj in bpy.data.objects:
+        names[obj.pass_index] = names[obj.pass_index] + "," + obj.name if obj.pass_index in names else obj.name
+    return {"file": Path(path).name, "principled": principled, **diffcol,
+            "glosscol": compared(ours["glosscol"], theirs["glosscol"], same, glossy=True),
+            "worst": worst_objects(ours["diffcol"], theirs["diffcol"], same, index, names),
+            "notes": [e.line()[:300] for e in report.entries if e.name.startswith("material ")][:12]}
+
+
+def blend_files(paths, names_file: str | None = None) -> list[Path]:
+    """The .blend files of ``paths`` (files, or directories of them; absent ones skipped with a
+    line), only those named in ``names_file`` if given (in its order)."""
+    found: list[Path] = []
+    for path in map(Path, paths):
+        if path.is_dir():
+            found.extend(sorted(path.glob("*.blend")))
+        elif path.is_file():
+            found.append(path)
+        else:
+            print(f"skipped: {path} is absent", file=sys.stderr)
+    if names_file is None:
+        return found
+    wanted = [s.split("#")[0].strip() for s in Path(names_file).read_text().splitlines()]
+    by_name = {p.name: p for p in found}
+    return [by_name[name] for name in wanted if name and name in by_name]
+
+
+def measured_in_child(path: Path, width: int) -> dict:
+    """``measure`` of one file in its own process (an error or a hang is the file's row)."""
+    try:
+        done = subprocess.run([sys.executable, "-m", "bench.diffcol_realworld", "--one", str(path),
+                               "--width", str(width)], capture_output=True, text=True, timeout=600)
+    except subprocess.TimeoutExpired:
+        return {"file": path.name, "error": "timed out after 600 s"}
+    line = next((s for s in done.stdout.splitlines() if s.startswith("RESULT ")), None)
+    if line:
+        return json.loads(line[7:])
+    return {"file": path.name, "error": (done.stderr.strip().splitlines() or ["no result"])[-1]}
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("files", nargs="+")
+    parser.add_argument("paths", nargs="+", help=".blend files or directories of them")
+    parser.add_argument("--list", dest="names", help="a file of .blend names (one a line): only these")
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--json")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.one:
-        print("RESULT " + json.dumps(measure(args.files[0], args.width)))
+        print("RESULT " + json.dumps(measure(args.paths[0], args.width)))
+        return 0
+    files = blend_files(args.paths, args.names)
+    if not files:
+        print("no .blend file to measure (skipped)")
         return 0
     rows = []
-    for path in args.files:
-        try:
-            done = subprocess.run([sys.executable, "-m", "bench.diffcol_realworld", "--one", path,
-                                   "--width", str(args.width)], capture_output=True, text=True, timeout=600)
-            line = next((s for s in done.stdout.splitlines() if s.startswith("RESULT ")), None)
-            row = json.loads(line[7:]) if line else {"file": Path(path).name, "error": (done.stderr.strip().splitlines()
-                                                                                        or ["no result"])[-1]}
-        except subprocess.TimeoutExpired:
-            row = {"file": Path(path).name, "error": "timed out after 600 s"}
-        rows.append(row)
-        print(json.dumps(row), flush=True)
+    for path in files:
+        rows.append(measured_in_child(path, args.width))
+        print(json.dumps(rows[-1]), flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     return 0

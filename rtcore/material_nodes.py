@@ -140,6 +140,53 @@ class ColorRamp:
     output: str = "Color"
 
 
+#: The Vector Math node's operations rtcore computes: those whose result is a number (its Value
+#: output; the others' is a vector)
+VECTOR_MATH_VALUES = ("DOT_PRODUCT", "DISTANCE", "LENGTH")
+VECTOR_MATH = ("ADD", "SUBTRACT", "MULTIPLY", "DIVIDE", "MULTIPLY_ADD", "CROSS_PRODUCT", "PROJECT", "REFLECT",
+               "REFRACT", "FACEFORWARD", "SCALE", "NORMALIZE", "ABSOLUTE", "MINIMUM", "MAXIMUM", "FLOOR", "CEIL",
+               "FRACTION", "MODULO", "WRAP", "SNAP", "SINE", "COSINE", "TANGENT") + VECTOR_MATH_VALUES
+
+
+@dataclass(frozen=True)
+class VectorMath:
+    """Vector Math node: ``operation`` (:data:`VECTOR_MATH`) of vectors ``a``, ``b``, ``c`` and the
+    number ``scale``; ``output`` ``Vector`` or ``Value`` (Cycles' ``svm_vector_math``: the output an
+    operation does not make is 0)."""
+
+    operation: str
+    a: object
+    b: object
+    c: object
+    scale: object
+    output: str = "Vector"
+
+
+@dataclass(frozen=True)
+class Average:
+    """A vector read as a number, as Cycles converts a vector socket into a float one: the mean of
+    its three components (a colour's is its luminance, :func:`rtcore.materials.value`)."""
+
+    vector: object
+
+
+#: Fresnel and Layer Weight outputs (``kind`` of :class:`Facing`)
+FACINGS = ("FRESNEL", "LAYER_FRESNEL", "LAYER_FACING")
+
+
+@dataclass(frozen=True)
+class Facing:
+    """The Fresnel node (``FRESNEL``: ``value`` its IOR) and the Layer Weight node's Fresnel and
+    Facing outputs (``value`` its Blend), of ``normal`` seen from ``incoming`` (vectors) on a face
+    ``backfacing`` (a number): Cycles' ``svm_node_fresnel`` and ``svm_node_layer_weight``."""
+
+    kind: str
+    value: object
+    normal: object
+    incoming: object
+    backfacing: object
+
+
 #: The Mapping node's types (Blender's ``vector_type``)
 MAPPINGS = ("POINT", "TEXTURE", "VECTOR", "NORMAL")
 
@@ -172,7 +219,7 @@ def mapped(mapping: tuple, uv: NDArray) -> NDArray:
 
 #: Every value node type of this module.
 NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Separate, Combine, Clamp, MapRange,
-              ColorRamp)
+              ColorRamp, VectorMath, Average, Facing)
 
 #: Their fields that are settings, not inputs.
 SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
@@ -224,6 +271,14 @@ def evaluate(node, read) -> NDArray:
         return _map_range(node, read)
     if isinstance(node, ColorRamp):
         return _ramp(node, read(node.factor, 1)[:, 0])
+    if isinstance(node, VectorMath):
+        return vector_math(node.operation, read(node.a, 3), read(node.b, 3), read(node.c, 3), read(node.scale, 1),
+                           node.output)
+    if isinstance(node, Average):
+        return read(node.vector, 3).mean(axis=1, keepdims=True)
+    if isinstance(node, Facing):
+        return facing(node.kind, read(node.value, 1)[:, 0], read(node.normal, 3), read(node.incoming, 3),
+                      read(node.backfacing, 1)[:, 0] > 0.5)[:, None]
     raise TypeError(f"material input: unsupported node {type(node).__name__}")
 
 
@@ -288,6 +343,88 @@ def math(op: str, a: NDArray, b: NDArray, c: NDArray) -> NDArray:
         if op not in table:
             raise ValueError(f"Math: operation {op!r} is not computed (expected one of {', '.join(MATH)})")
         return table[op]()
+
+
+def _dot(a: NDArray, b: NDArray) -> NDArray:
+    return np.einsum("ij,ij->i", a, b)[:, None]
+
+
+def _safe_normalize(a: NDArray) -> NDArray:
+    length = np.sqrt(_dot(a, a))
+    return np.where(length > 0, a / np.where(length > 0, length, 1.0), 0.0)
+
+
+def vector_math(op: str, a: NDArray, b: NDArray, c: NDArray, scale: NDArray, output: str = "Vector") -> NDArray:
+    """Cycles' ``svm_vector_math`` of (N, 3) vectors and the (N, 1) ``scale``: the (N, 3) ``Vector``
+    or the (N, 1) ``Value`` output (0 for the one the operation does not make)."""
+    if op in VECTOR_MATH_VALUES:
+        number = {"DOT_PRODUCT": lambda: _dot(a, b), "DISTANCE": lambda: np.sqrt(_dot(a - b, a - b)),
+                  "LENGTH": lambda: np.sqrt(_dot(a, a))}[op]()
+        return number if output == "Value" else np.zeros_like(a)
+    if output == "Value":
+        return np.zeros((len(a), 1))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        safe = lambda x, y: np.where(y != 0, x / np.where(y != 0, y, 1.0), 0.0)  # noqa: E731 (safe_divide)
+        table = {
+            "ADD": lambda: a + b, "SUBTRACT": lambda: a - b, "MULTIPLY": lambda: a * b, "DIVIDE": lambda: safe(a, b),
+            "MULTIPLY_ADD": lambda: a * b + c, "CROSS_PRODUCT": lambda: np.cross(a, b),
+            "PROJECT": lambda: np.where(_dot(b, b) > 0, b * safe(_dot(a, b), _dot(b, b)), 0.0),
+            "REFLECT": lambda: a - 2.0 * _dot(_safe_normalize(b), a) * _safe_normalize(b),
+            "REFRACT": lambda: _refract(a, _safe_normalize(b), scale),
+            "FACEFORWARD": lambda: np.where(_dot(c, b) < 0, a, -a), "SCALE": lambda: a * scale,
+            "NORMALIZE": lambda: _safe_normalize(a), "ABSOLUTE": lambda: np.abs(a),
+            "MINIMUM": lambda: np.minimum(a, b), "MAXIMUM": lambda: np.maximum(a, b), "FLOOR": lambda: np.floor(a),
+            "CEIL": lambda: np.ceil(a), "FRACTION": lambda: a - np.floor(a),
+            "MODULO": lambda: np.where(b != 0, np.fmod(a, np.where(b != 0, b, 1.0)), 0.0),
+            "WRAP": lambda: _wrap(a, b, c), "SNAP": lambda: np.floor(safe(a, b)) * b, "SINE": lambda: np.sin(a),
+            "COSINE": lambda: np.cos(a), "TANGENT": lambda: np.tan(a),
+        }
+        if op not in table:
+            raise ValueError(f"Vector Math: operation {op!r} is not computed (expected one of {', '.join(VECTOR_MATH)})")
+        return table[op]()
+
+
+def _refract(incident: NDArray, normal: NDArray, eta: NDArray) -> NDArray:
+    """Cycles' ``refract`` (0 on total internal reflection)."""
+    d = _dot(normal, incident)
+    k = 1.0 - eta * eta * (1.0 - d * d)
+    return np.where(k < 0, 0.0, eta * incident - (eta * d + np.sqrt(np.maximum(k, 0.0))) * normal)
+
+
+def _wrap(value: NDArray, hi: NDArray, lo: NDArray) -> NDArray:
+    """Cycles' ``wrapf`` per component: ``value`` into [lo, hi) (``lo`` where the range is empty)."""
+    span = hi - lo
+    return np.where(span != 0, value - span * np.floor((value - lo) / np.where(span != 0, span, 1.0)), lo)
+
+
+def fresnel_dielectric_cos(cosi: NDArray, eta: NDArray) -> NDArray:
+    """Cycles' ``fresnel_dielectric_cos``: the unpolarised dielectric Fresnel reflectance (1 on total
+    internal reflection) at cosine ``cosi`` for relative IOR ``eta``."""
+    c = np.abs(cosi)
+    g = eta * eta - 1.0 + c * c
+    root = np.sqrt(np.maximum(g, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        A = (root - c) / (root + c)
+        B = (c * (root + c) - 1.0) / (c * (root - c) + 1.0)
+    return np.where(g > 0, 0.5 * A * A * (1.0 + B * B), 1.0)
+
+
+def facing(kind: str, value: NDArray, normal: NDArray, incoming: NDArray, backfacing: NDArray) -> NDArray:
+    """(N,) a :class:`Facing` output: ``value`` (N,) the IOR or the Blend, ``normal`` and
+    ``incoming`` (N, 3), ``backfacing`` (N,) bool."""
+    cosi = _dot(incoming, normal)[:, 0]
+    if kind == "FRESNEL":
+        eta = np.maximum(value, 1e-5)
+        return fresnel_dielectric_cos(cosi, np.where(backfacing, 1.0 / eta, eta))
+    if kind == "LAYER_FRESNEL":
+        eta = np.maximum(1.0 - value, 1e-5)
+        return fresnel_dielectric_cos(cosi, np.where(backfacing, eta, 1.0 / eta))
+    if kind != "LAYER_FACING":
+        raise ValueError(f"Facing: kind {kind!r}: expected one of {', '.join(FACINGS)}")
+    f = np.abs(cosi)
+    blend = np.clip(value, 0.0, 1.0 - 1e-5)
+    blend = np.where(blend < 0.5, 2.0 * blend, 0.5 / (1.0 - blend))
+    return 1.0 - np.where(value != 0.5, np.power(f, blend), f)
 
 
 def _safe_power(a, b):

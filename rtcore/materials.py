@@ -67,6 +67,19 @@ class ColorAttribute:
     output: str = "Color"
 
 
+#: The Geometry node's outputs rtcore reads (:class:`Geometry`)
+GEOMETRY_OUTPUTS = ("Normal", "True Normal", "Incoming", "Backfacing")
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """A Geometry node's output at the hit, as Cycles' ``ShaderData`` holds it: ``Normal`` (the
+    shading normal) and ``True Normal`` (the geometric one), both turned to the side the ray
+    comes from, ``Incoming`` (towards the viewer, ``sd->wi``) and ``Backfacing`` (1 on a back face)."""
+
+    output: str = "Normal"
+
+
 # -- shaders ------------------------------------------------------------------------------
 
 
@@ -198,7 +211,7 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Emission, Mix, 
 
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
-VALUE_TYPES = (Constant, Image, ColorAttribute) + material_nodes.NODE_TYPES
+VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry) + material_nodes.NODE_TYPES
 
 
 def varies(shader) -> bool:
@@ -209,7 +222,7 @@ def varies(shader) -> bool:
         node = stack.pop()
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
-        if isinstance(node, (Image, ColorAttribute)):
+        if isinstance(node, (Image, ColorAttribute, Geometry)):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node) if f.name not in material_nodes.SETTINGS)
     return False
@@ -332,11 +345,33 @@ def _filled(value, n: int) -> NDArray:
 
 @dataclass
 class HitContext:
-    """What graph inputs read at ``n`` hits: texture coordinates and corner attributes."""
+    """What graph inputs read at ``n`` hits: texture coordinates, corner attributes and how the
+    hit is seen (:class:`Geometry`; without them a front face seen head-on along its normal)."""
 
     n: int
     uv: NDArray | None = None                   # (N, 2) of the hit's UV map
     attribute: object = None                    # name -> (N, 4) interpolated corner colours, or None
+    normal: NDArray | None = None               # (N, 3) shading normal on the viewer's side
+    true_normal: NDArray | None = None          # (N, 3) geometric normal on the viewer's side
+    incoming: NDArray | None = None             # (N, 3) unit direction towards the viewer
+    backfacing: NDArray | None = None           # (N,) bool: a back face is hit
+
+    def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray) -> "HitContext":
+        """This context with how the hits are seen (each as in :class:`Geometry`)."""
+        return dataclasses.replace(self, normal=normal, true_normal=true_normal, incoming=incoming,
+                                   backfacing=backfacing)
+
+    def geometry(self, output: str) -> NDArray:
+        """(N, 3) or (N, 1) a :class:`Geometry` output at the hits."""
+        if output == "Backfacing":
+            back = self.backfacing if self.backfacing is not None else np.zeros(self.n, bool)
+            return np.asarray(back, dtype=np.float64).reshape(-1, 1)
+        if output not in GEOMETRY_OUTPUTS:
+            raise ValueError(f"Geometry: output {output!r} is not computed (expected one of "
+                             f"{', '.join(GEOMETRY_OUTPUTS)})")
+        found = {"Normal": self.normal, "True Normal": self.true_normal if self.true_normal is not None
+                 else self.normal, "Incoming": self.incoming}[output]
+        return np.tile([0.0, 0.0, 1.0], (self.n, 1)) if found is None else np.asarray(found, dtype=np.float64)
 
 
 def value(node, ctx: HitContext, width: int) -> NDArray:
@@ -350,6 +385,8 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
     if isinstance(node, material_nodes.NODE_TYPES):
         v = material_nodes.evaluate(node, lambda source, w: value(source, ctx, w))
         return _width(v, width)
+    if isinstance(node, Geometry):
+        return _width(ctx.geometry(node.output), width)
     if isinstance(node, Image):
         uv = ctx.uv if ctx.uv is not None else np.zeros((ctx.n, 2))
         if node.mapping is not None:

@@ -141,3 +141,58 @@ def test_a_mapping_node_moves_the_uv_coordinates_as_cycles_svm_mapping():
     # A rotation about x tilts v into z: the texture sees v cos(x)
     tilted = n.mapped(("VECTOR", (5.0, 5.0, 5.0), (0.4, 0.0, 0.0), (1.0, 1.0, 1.0)), uv)
     np.testing.assert_allclose(tilted, np.stack((uv[:, 0], uv[:, 1] * np.cos(0.4)), axis=1))
+
+
+def test_fresnel_and_layer_weight_follow_cycles_formulas():
+    """Fresnel: F0 at normal incidence, the real Fresnel curve at an angle, 1/IOR on a back face;
+    Layer Weight's Facing ``1 − |cos|^(2 blend)`` below blend 0.5."""
+    normal = np.tile([0.0, 0.0, 1.0], (3, 1))
+    incoming = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8], [0.6, 0.0, 0.8]])
+    back = np.array([False, False, True])
+    f = n.facing("FRESNEL", np.full(3, 1.5), normal, incoming, back)
+    assert f[0] == pytest.approx(0.04)
+    # Snell and the unpolarised mean of the s and p reflectances, by hand
+    for row, eta in ((1, 1.5), (2, 1 / 1.5)):
+        cos_i = 0.8
+        sin_t = np.sqrt(1 - cos_i ** 2) / eta
+        cos_t = np.sqrt(1 - sin_t ** 2)
+        rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
+        rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
+        assert f[row] == pytest.approx(0.5 * (rs ** 2 + rp ** 2))
+    facing = n.facing("LAYER_FACING", np.full(3, 0.3), normal, incoming, back)
+    np.testing.assert_allclose(facing, 1 - np.array([1.0, 0.8, 0.8]) ** 0.6)
+
+
+def test_geometry_and_vector_math_read_how_the_hit_is_seen():
+    """The old glTF group's factor ``(1 − N·I)^5`` from a Geometry node, through Vector Math, and a
+    vector into a number is its mean (Average), at hits whose context says how they are seen."""
+    normal = np.tile([0.0, 0.0, 1.0], (2, 1))
+    incoming = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]])
+    ctx = m.HitContext(2).seen(normal, normal, incoming, np.array([False, True]))
+    dot = n.VectorMath("DOT_PRODUCT", m.Geometry("Normal"), m.Geometry("Incoming"), m.Constant(0.0),
+                       m.Constant(1.0), "Value")
+    factor = n.Math("POWER", n.Math("SUBTRACT", m.Constant(1.0), dot, m.Constant(0.0)), m.Constant(5.0), m.Constant(0.0))
+    np.testing.assert_allclose(m.value(factor, ctx, 1)[:, 0], [0.0, 0.2 ** 5])
+    np.testing.assert_allclose(m.value(m.Geometry("Backfacing"), ctx, 1)[:, 0], [0.0, 1.0])
+    np.testing.assert_allclose(m.value(n.Average(m.Geometry("Incoming")), ctx, 1)[:, 0], [1 / 3, 1.4 / 3])
+    cross = n.VectorMath("CROSS_PRODUCT", m.Geometry("Incoming"), m.Geometry("Normal"), m.Constant(0.0),
+                         m.Constant(1.0))
+    np.testing.assert_allclose(m.value(cross, ctx, 3), np.cross(incoming, normal))
+    assert m.varies(factor)
+
+
+def test_seen_nodes_round_trip_through_the_scene_file(tmp_path):
+    scene = Scene()
+    scene.add(Mesh.grid_plane(2, 2, size=2.0), name="card", index=1, material="x")
+    fresnel = n.Facing("FRESNEL", m.Constant(1.45), m.Geometry("Normal"), m.Geometry("Incoming"),
+                       m.Geometry("Backfacing"))
+    scene.materials["x"] = m.Mix(fresnel, m.Diffuse(m.Constant((0.8, 0.2, 0.1))), m.Principled(
+        base_color=n.VectorMath("ABSOLUTE", m.Geometry("True Normal"), m.Constant(0.0), m.Constant(0.0),
+                                m.Constant(1.0)),
+        roughness=n.Average(m.Geometry("Incoming"))))
+    camera = Camera.look_at((0.0, 0.3, 4.0), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov_deg=40, width=24, height=16)
+    path = scenefile.save(scene, tmp_path / "scene.json", camera)
+    loaded, camera2, _ = scenefile.load(path)
+    assert loaded.materials["x"] == scene.materials["x"]
+    np.testing.assert_array_equal(render(scene, camera, passes=("diffcol",))["diffcol"],
+                                  render(loaded, camera2, passes=("diffcol",))["diffcol"])

@@ -12,7 +12,8 @@ A material is its graph (:mod:`rtcore.materials`) written as nested objects::
 
 A shader's inputs are numbers, colours ([3] or [4]), an image of the ``images``
 table (its ``Color`` or ``Alpha``; ``"alpha_linked": false`` when the node's Alpha is
-unused, so its Color is premultiplied), a colour attribute of the mesh (by name), or a
+unused, so its Color is premultiplied), a colour attribute of the mesh (by name), a Geometry
+node's output (``{"geometry": "Normal"}``), or a
 colour or number node (:mod:`rtcore.material_nodes`: ``{"value_node": "mix_color", "blend":
 "MULTIPLY", "factor": 1.0, "a": ..., "b": ...}``, its settings as they are, its inputs as
 inputs); ``null`` is no closure. Inputs left out take the node's defaults. Version 1's
@@ -54,7 +55,8 @@ OUTPUTS = ("Color", "Alpha", "Fac")
 VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math": nodes.Math,
                "invert": nodes.Invert, "gamma": nodes.Gamma, "bright_contrast": nodes.BrightContrast,
                "to_bw": nodes.ToBW, "separate": nodes.Separate, "combine": nodes.Combine, "clamp": nodes.Clamp,
-               "map_range": nodes.MapRange, "color_ramp": nodes.ColorRamp}
+               "map_range": nodes.MapRange, "color_ramp": nodes.ColorRamp, "vector_math": nodes.VectorMath,
+               "average": nodes.Average, "facing": nodes.Facing}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
@@ -140,6 +142,8 @@ def _value(node: Node, images: list, positive: bool = False):
         return graphs.Image(images[k], f["output"].string(OUTPUTS) if "output" in f else "Color",
                             f["alpha_linked"].boolean() if "alpha_linked" in f else True,
                             _mapping(f["mapping"]) if "mapping" in f else None)
+    if "geometry" in v:
+        return graphs.Geometry(node.fields(("geometry",), ())["geometry"].string(graphs.GEOMETRY_OUTPUTS))
     f = node.fields(("attribute",), ("output",))
     return graphs.ColorAttribute(f["attribute"].string(), f["output"].string(OUTPUTS) if "output" in f else "Color")
 
@@ -211,6 +215,8 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
         return np.asarray(v, dtype=np.float64).tolist() if isinstance(v, (tuple, list, np.ndarray)) else float(v)
     if isinstance(node, graphs.ColorAttribute):
         return {"attribute": node.name, "output": node.output}
+    if isinstance(node, graphs.Geometry):
+        return {"geometry": node.output}
     if type(node) in VALUE_NODE_NAMES:
         entry = {"value_node": VALUE_NODE_NAMES[type(node)]}
         for fd in dataclasses.fields(node):

@@ -123,7 +123,10 @@ class GraphNodes:
         if depth > 64:
             self.notes.append(f"input {node.inputs[index].name}: nodes deeper than 64: its own value used")
             return None
-        return self.output_value(link.from_node, link.from_socket, groups, field, depth + 1)
+        found = self.output_value(link.from_node, link.from_socket, groups, field, depth + 1)
+        if found is not None and link.from_socket.type == "VECTOR" and node.inputs[index].type == "VALUE":
+            return rtcore.material_nodes.Average(found)  # Cycles' vector-to-float conversion
+        return found
 
     def output_value(self, source, output, groups: tuple, field: str, depth: int):
         """The graph value of output socket ``output`` of node ``source`` (None: not followed)."""
@@ -155,8 +158,14 @@ class GraphNodes:
         if kind == "VERTEX_COLOR":
             return m.ColorAttribute(source.layer_name, "Alpha" if output.name == "Alpha" else "Color")
         if kind == "ATTRIBUTE" and getattr(source, "attribute_type", "GEOMETRY") == "GEOMETRY":
+            if not source.attribute_name:  # Cycles finds no attribute of no name (unlike a Color Attribute node)
+                return m.Constant((0.0, 0.0, 0.0) if output.name == "Color" else 0.0)
             name = {"Alpha": "Alpha", "Fac": "Fac"}.get(output.name, "Color")
             return m.ColorAttribute(source.attribute_name, name)
+        if kind == "NEW_GEOMETRY" and output.name in m.GEOMETRY_OUTPUTS:
+            return m.Geometry(output.name)
+        if kind == "AMBIENT_OCCLUSION":
+            self.notes.append(f"{source.name}: ambient occlusion taken as 1 (unoccluded): its Color input passed on")
         if kind in ("RGB", "VALUE"):
             return m.Constant(own_value(output))
         read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731

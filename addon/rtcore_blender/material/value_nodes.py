@@ -9,6 +9,7 @@ the caller). Socket names and identifiers of Blender 4.2 to 5.x.
 from __future__ import annotations
 
 from ..core import rtcore
+from .nodes import input_link
 
 _SEPARATE_CHANNELS = {"Red": 0, "Green": 1, "Blue": 2, "R": 0, "G": 1, "B": 2, "X": 0, "Y": 1, "Z": 2}
 
@@ -74,7 +75,24 @@ def value_node(node, output, read):
         return n.MapRange(read(0), read(1), read(2), read(3), read(4), bool(node.clamp))
     if kind == "VALTORGB":
         return _ramp(node, output, read)
+    if kind == "VECT_MATH":
+        if node.operation not in n.VECTOR_MATH:
+            return None
+        return n.VectorMath(node.operation, read(0), read(1), read(2), read("Scale"),
+                            "Value" if output.name == "Value" else "Vector")
+    if kind in ("FRESNEL", "LAYER_WEIGHT"):
+        return _facing(node, output, read)
+    if kind == "AMBIENT_OCCLUSION" and output.name == "Color":
+        return read("Color")  # unoccluded (AO 1): the caller notes it
     return None
+
+
+def _facing(node, output, read):
+    """The Fresnel node, or a Layer Weight output, of the Normal input (unlinked: the shading normal)."""
+    m, n = rtcore.materials, rtcore.material_nodes
+    kind = "FRESNEL" if node.type == "FRESNEL" else {"Fresnel": "LAYER_FRESNEL", "Facing": "LAYER_FACING"}[output.name]
+    normal = read("Normal") if input_link(node, "Normal") is not None else m.Geometry("Normal")
+    return n.Facing(kind, read(0), normal, m.Geometry("Incoming"), m.Geometry("Backfacing"))
 
 
 def _mix(node, read):

@@ -1,0 +1,193 @@
+"""DiffCol and GlossCol against Cycles where a shader's inputs come from how the hit is seen, and
+other nodes found on the unseen real files (/work/team/unseen; docs/bsdf.md).
+
+One sphere per cause, each failing before its fix:
+- a Fresnel node and a Layer Weight (Fresnel and Facing) as Mix Shader factors and a Mix factor
+  (they were the socket's own 0.5);
+- the glTF exporter's old "glTF Metallic Roughness" group: a Mix Shader factor made of
+  ``(1 − Normal · Incoming)^5`` (Geometry and Vector Math nodes) and the Geometry's Backfacing
+  (gltf_01_sphere and ten more files: GlossCol 0% within 0.01);
+- a vector linked into a number input, which Cycles converts by the mean of its components (not
+  a colour's luminance);
+- an Attribute node without a name, which Cycles reads as 0 (the mesh's default colour was read:
+  gltf_24_vertex_color_and_factor, 83% of pixels);
+- an Ambient Occlusion node's Color, its Color input where nothing occludes (gltf_01_base_color).
+Cycles' exact recipe (1 sample); where both see the same object, 99% of the pixels within 0.01.
+"""
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import add_camera, add_primitive  # noqa: E402
+from .test_diffcol_cycles import cycles_diffcol, rtcore_diffcol  # noqa: E402
+from .test_diffcol_values import node  # noqa: E402
+
+
+def bare(name):
+    """A material with only its output (returned with its tree and output node)."""
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    t = mat.node_tree
+    for n in [n for n in t.nodes if n.type != "OUTPUT_MATERIAL"]:
+        t.nodes.remove(n)
+    return mat, t, next(n for n in t.nodes if n.type == "OUTPUT_MATERIAL")
+
+
+def bsdf(t, kind, color):
+    n = node(t, kind)
+    n.inputs["Color"].default_value = (*color, 1.0)
+    return n
+
+
+def mix_of(t, output, fac_socket, first, second):
+    mix = node(t, "ShaderNodeMixShader")
+    t.links.new(fac_socket, mix.inputs[0])
+    t.links.new(first.outputs[0], mix.inputs[1])
+    t.links.new(second.outputs[0], mix.inputs[2])
+    t.links.new(mix.outputs[0], output.inputs["Surface"])
+    return mix
+
+
+def fresnel_mat():
+    """Mix (Fresnel IOR 1.6) of a Diffuse and a Glossy."""
+    mat, t, out = bare("Fresnel")
+    fresnel = node(t, "ShaderNodeFresnel")
+    fresnel.inputs["IOR"].default_value = 1.6
+    mix_of(t, out, fresnel.outputs[0], bsdf(t, "ShaderNodeBsdfDiffuse", (0.7, 0.3, 0.2)),
+           bsdf(t, "ShaderNodeBsdfGlossy", (0.9, 0.9, 0.6)))
+    return mat
+
+
+def layer_weight_mat():
+    """Mix Shader by the Layer Weight's Facing (blend 0.3) of a Principled whose Base Color is a Mix
+    by its Fresnel (blend 0.6), and a Glossy."""
+    mat, t, out = bare("LayerWeight")
+    weight = node(t, "ShaderNodeLayerWeight")
+    weight.inputs["Blend"].default_value = 0.3
+    fresnel = node(t, "ShaderNodeLayerWeight")
+    fresnel.inputs["Blend"].default_value = 0.6
+    colour = node(t, "ShaderNodeMix", data_type="RGBA")
+    colour.inputs[6].default_value, colour.inputs[7].default_value = (0.1, 0.7, 0.2, 1), (0.9, 0.2, 0.6, 1)
+    t.links.new(fresnel.outputs["Fresnel"], colour.inputs["Factor"])
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    t.links.new(colour.outputs[2], principled.inputs["Base Color"])
+    mix_of(t, out, weight.outputs["Facing"], principled, bsdf(t, "ShaderNodeBsdfGlossy", (0.5, 0.6, 0.9)))
+    return mat
+
+
+def gltf_group_mat():
+    """The old glTF group's pattern: Mix Shader by ``F0 + (1 − F0)(1 − N·I)^5`` of a Diffuse and a
+    Glossy, that under a Mix by ``max(0, 1 − Backfacing)`` with a Transparent BSDF."""
+    mat, t, out = bare("GltfGroup")
+    geometry = node(t, "ShaderNodeNewGeometry")
+    dot = node(t, "ShaderNodeVectorMath", operation="DOT_PRODUCT")
+    t.links.new(geometry.outputs["Normal"], dot.inputs[0])
+    t.links.new(geometry.outputs["Incoming"], dot.inputs[1])
+    one_minus = node(t, "ShaderNodeMath", operation="SUBTRACT")
+    one_minus.inputs[0].default_value = 1.0
+    t.links.new(dot.outputs["Value"], one_minus.inputs[1])
+    power = node(t, "ShaderNodeMath", operation="POWER")
+    power.inputs[1].default_value = 5.0
+    t.links.new(one_minus.outputs[0], power.inputs[0])
+    fresnel = node(t, "ShaderNodeMath", operation="MULTIPLY_ADD")
+    fresnel.inputs[1].default_value, fresnel.inputs[2].default_value = 0.96, 0.04
+    t.links.new(power.outputs[0], fresnel.inputs[0])
+    inner = mix_of(t, out, fresnel.outputs[0], bsdf(t, "ShaderNodeBsdfDiffuse", (0.2, 0.5, 0.8)),
+                   bsdf(t, "ShaderNodeBsdfGlossy", (1.0, 1.0, 1.0)))
+    front = node(t, "ShaderNodeMath", operation="SUBTRACT")
+    front.inputs[0].default_value = 1.0
+    t.links.new(geometry.outputs["Backfacing"], front.inputs[1])
+    mix_of(t, out, front.outputs[0], node(t, "ShaderNodeBsdfTransparent"), inner)
+    return mat
+
+
+def vector_number_mat():
+    """A Principled whose Base Color is the absolute Normal, read by a Math node (a vector into a
+    number: the mean of its components), and whose Roughness is the Normal's Z (Separate XYZ)."""
+    mat, t, out = bare("VectorNumber")
+    geometry = node(t, "ShaderNodeNewGeometry")
+    absolute = node(t, "ShaderNodeVectorMath", operation="ABSOLUTE")
+    t.links.new(geometry.outputs["Normal"], absolute.inputs[0])
+    scale = node(t, "ShaderNodeMath", operation="MULTIPLY")
+    scale.inputs[1].default_value = 0.9
+    t.links.new(absolute.outputs["Vector"], scale.inputs[0])
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    t.links.new(scale.outputs[0], principled.inputs["Base Color"])
+    t.links.new(principled.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def empty_attribute_mat():
+    """Base Color from an Attribute node without a name (Cycles: 0) plus a colour, Specular IOR
+    Level from its Fac plus 0.5."""
+    mat, t, out = bare("EmptyAttribute")
+    attribute = node(t, "ShaderNodeAttribute", attribute_name="")
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    add = node(t, "ShaderNodeMix", data_type="RGBA", blend_type="ADD")
+    add.inputs["Factor"].default_value = 1.0
+    add.inputs[7].default_value = (0.3, 0.5, 0.2, 1.0)
+    t.links.new(attribute.outputs["Color"], add.inputs[6])
+    t.links.new(add.outputs[2], principled.inputs["Base Color"])
+    level = node(t, "ShaderNodeMath", operation="ADD")
+    level.inputs[1].default_value = 0.5
+    t.links.new(attribute.outputs["Fac"], level.inputs[0])
+    t.links.new(level.outputs[0], principled.inputs["Specular IOR Level"])
+    t.links.new(principled.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def occlusion_mat():
+    """Base Color from an Ambient Occlusion node's Color (nothing within its distance to occlude)."""
+    mat, t, out = bare("Occlusion")
+    occlusion = node(t, "ShaderNodeAmbientOcclusion")
+    occlusion.inputs["Distance"].default_value = 0.2
+    occlusion.inputs["Color"].default_value = (0.2, 0.3, 0.4, 1.0)
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    t.links.new(occlusion.outputs["Color"], principled.inputs["Base Color"])
+    t.links.new(principled.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat)
+
+
+def nodes_scene(scene):
+    add_camera(scene, location=(0.0, -18.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
+    for k, make in enumerate(MAKERS, start=1):
+        sphere = add_primitive("primitive_uv_sphere_add", make.__name__, k, (-5.5 + 2.2 * (k - 1), 0.0, 0.0),
+                               radius=0.95, segments=48, ring_count=24)
+        bpy.ops.object.shade_smooth()
+        tint = sphere.data.color_attributes.new("Tint", "FLOAT_COLOR", "POINT")
+        tint.data.foreach_set("color", np.random.default_rng(k).uniform(0.2, 1.0, (len(tint.data), 4))
+                              .astype(np.float32).ravel())
+        sphere.data.materials.append(make())
+    light = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
+    light.location = (2.0, -3.0, 5.0)
+    scene.collection.objects.link(light)
+
+
+@pytest.mark.parametrize("name", ["diffcol", "glosscol"])
+def test_colours_of_inputs_driven_by_how_the_hit_is_seen_match_cycles(fresh_scene, addon, name):
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 240, 60
+    nodes_scene(fresh_scene)
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp), name)
+    rt, rt_index = rtcore_diffcol(addon, name)
+    error = np.abs(rt - cy).max(axis=-1)
+    fractions = {}
+    for index, make in enumerate(MAKERS, start=1):
+        same = (cy_index == index) & (rt_index == index)
+        fraction = float((error[same] <= 0.01).mean())
+        print(f"{make.__name__} {name}: {same.sum()} pixels, {fraction:.4f} within 0.01, worst "
+              f"{error[same].max():.4f}, mean Cycles {cy[same].mean(axis=0).round(4)} rtcore {rt[same].mean(axis=0).round(4)}")
+        assert same.sum() > 100, make.__name__
+        fractions[make.__name__] = fraction
+    assert min(fractions.values()) >= 0.99, fractions
