@@ -38,12 +38,21 @@ BEGIN, END = "<!-- path-goals: begin (bench/path_goals.py) -->", "<!-- path-goal
 
 def measure_scene(name: str, samples: int, cycles_samples: int, scale: int, log) -> dict:
     """One goal scene's verdict figures and times (a dict, JSON-ready)."""
-    from rtcore_blender.headless.combined_render import compare_combined
+    return measure_file(ROOT / "blend" / f"{name}.blend", samples, cycles_samples, log, percentage=scale)
+
+
+def measure_file(path: Path, samples: int, cycles_samples: int, log, picture: Path | None = None, **size) -> dict:
+    """The verdict figures and times of the .blend at ``path`` (a dict, JSON-ready), rendered at
+    ``size`` (compare's ``percentage`` or ``width``); ``picture``: also write ``rtcore | Cycles |
+    blurred error`` there."""
+    from rtcore_blender.headless.combined_render import compare_combined, write_picture
 
     start = time.perf_counter()
-    verdict = compare_combined(ROOT / "blend" / f"{name}.blend", samples=samples, cycles_samples=cycles_samples,
-                               percentage=scale, threads=1, cycles_cache=CACHE, time_cycles_at=samples)
-    row = {"scene": name, **verdict.to_json(), "resolution": verdict.result["resolution"],
+    verdict = compare_combined(path, samples=samples, cycles_samples=cycles_samples, threads=1, cycles_cache=CACHE,
+                               time_cycles_at=samples, **size)
+    if picture is not None:
+        write_picture(verdict, picture)
+    row = {"scene": Path(path).stem, **verdict.to_json(), "resolution": verdict.result["resolution"],
            "times": verdict.result["times"], "wall_s": time.perf_counter() - start,
            "blender": verdict.result["blender"], "bounces": verdict.result["bounces"]}
     times = row["times"]

@@ -66,6 +66,7 @@ EXTRAS = {
     "cycles_blend": "whole .blend renders against Cycles (mask + depth, 1280x720, 2 threads each)",
     "item_buffer": "camera rays (mask + depth) through the item buffer against the traversal and Embree",
     "path_goals": "path mode against Cycles on issue 20's goal scenes (Combined; equal samples for the speed)",
+    "path_realworld": "path mode against Cycles on the demo and the shared real files (compare --combined's verdict)",
 }
 
 #: The extras of ``--quick`` (the others take minutes even in their quick form).
@@ -347,6 +348,10 @@ EXTRA_COLUMNS = {
                    ("worst mean", "worst_mean", "{:.2%}"), ("pixels within 5%", "within", "{:.1%}"),
                    ("noise alone", "within_noise", "{:.1%}"), ("rtcore s", "rtcore_s", "{:.0f}"),
                    ("Cycles s", "cycles_at_s", "{:.1f}"), ("ratio", "speed_ratio", "{:.0f}")],
+    "path_realworld": [("file", "scene", "{}"), ("objects within", "objects_within", "{}"),
+                       ("worst mean", "worst_mean", "{:.2%}"), ("pixels within 5%", "within", "{:.1%}"),
+                       ("noise alone", "within_noise", "{:.1%}"), ("rtcore s", "rtcore_s", "{:.0f}"),
+                       ("Cycles s", "cycles_at_s", "{:.1f}"), ("ratio", "speed_ratio", "{:.0f}")],
 }
 
 

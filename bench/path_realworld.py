@@ -1,0 +1,162 @@
+"""Path mode against Cycles on the demo and the shared real files (issue 20's path goal on real files).
+
+Usage (from the repository root)::
+
+    python bench/path_realworld.py [--files demo bp_callab ...] [--width 32] [--json FILE] [--md docs/benchmarks.md]
+
+Each file through :func:`bench.path_goals.measure_file` (``rtcore compare --combined``'s
+library call: one Blender child per file, one core each, rtcore's path mode and Cycles
+each as two seeded halves, Cycles once more at rtcore's sample count for the speed), at
+``--width`` pixels and the samples of :data:`SAMPLES` (chosen by each file's cost on a
+shared 2-core machine; Cycles at four times rtcore's, at least 1024). Files absent from
+``../shared/realworld`` (or ``$RTCORE_REALWORLD``) are skipped with a line. Writes the JSON
+(``bench/results/path_realworld.json``, rows of earlier runs at the same width kept for
+files not run now), ``rtcore | Cycles | blurred error`` per file in
+``docs/pictures/combined/``, and the table between the ``path-realworld`` markers of ``--md``.
+``measure(log, quick)`` is ``bench/run.py``'s extra case ``path_realworld`` (quick: gltf_37_lamp_Cycles
+at 64 against 256 samples).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.path_goals import measure_file  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+REALWORLD = Path(os.environ.get("RTCORE_REALWORLD", ROOT.parent / "shared" / "realworld"))
+PICTURES = ROOT / "docs" / "pictures" / "combined"
+BEGIN, END = "<!-- path-realworld: begin (bench/path_realworld.py) -->", "<!-- path-realworld: end -->"
+#: rtcore's samples per file (the cheap files get more; the costly ones what a loaded machine affords),
+#: cheapest first: the demo and every file of ../shared/realworld.
+SAMPLES = {"gltf_37_lamp_Cycles": 1024, "lux_particles": 1024, "gltf_38_pointcloud_GN": 1024, "bp_callab": 1024,
+           "as_particle_emitter": 256, "gd_player": 256, "demo": 256, "lux_studio": 128, "lux_full_export_nofluid": 64}
+
+
+def cycles_samples(samples: int) -> int:
+    """Cycles' samples against rtcore's ``samples``: four times as many, at least 1024."""
+    return max(4 * samples, 1024)
+
+
+def blend_path(name: str) -> Path:
+    """The .blend of ``name``: ``blend/demo.blend`` or the shared real file."""
+    return ROOT / "blend" / "demo.blend" if name == "demo" else REALWORLD / f"{name}.blend"
+
+
+def measure_one(name: str, width: int, log, samples: int | None = None) -> dict | None:
+    """One file's row (None, with a line, when the file is absent)."""
+    path = blend_path(name)
+    if not path.is_file():
+        log(f"{name}: skipped ({path} is absent)")
+        return None
+    samples = samples or SAMPLES[name]
+    log(f"{name}: rtcore {samples}, Cycles {cycles_samples(samples)} samples, {width} px wide")
+    row = measure_file(path, samples, cycles_samples(samples), log, picture=PICTURES / f"{name}.png", width=width)
+    row["picture"] = str((PICTURES / f"{name}.png").relative_to(ROOT / "docs"))
+    return row
+
+
+def measure(log, quick: bool = False) -> list[dict]:
+    """``bench/run.py``'s extra case: quick, gltf_37_lamp_Cycles at 32 px, 64 against 256 samples."""
+    if quick:
+        row = measure_one("gltf_37_lamp_Cycles", 32, log, samples=64)
+        return [row] if row else []
+    return [row for name in SAMPLES if (row := measure_one(name, 32, log)) is not None]
+
+
+def _pct(value) -> str:
+    return "–" if value is None or value != value else f"{value:+.2%}"
+
+
+def markdown(report: dict) -> str:
+    """docs/benchmarks.md's real-files table: one row per file, then every object that differs."""
+    rows = report["rows"]
+    out = [f"rtcore path against Cycles (`rtcore compare --combined`'s verdict) on the demo and the files of "
+           f"../shared/realworld, {report['width']} px wide, each renderer as two seeded halves, one core each, "
+           f"{report['date']}, Blender {rows[0]['blender'] if rows else '?'}, load average {report['load']:.1f} "
+           "(a shared 2-core machine: the sizes and samples are what it affords; Cycles at 4× rtcore's samples, "
+           "at least 1024). Objects: those with at least 16 interior pixels at this size, each mean within 2% plus "
+           "three standard errors of both renders' noise. Pixels: within 5% after a 5×5 blur (goal 95%), beside what "
+           "noise alone allows at these samples. Speed: rtcore's two halves against one Cycles render at the same "
+           "total samples.", "",
+           "| file | size | samples rtcore / Cycles | objects within | worst mean | pixels within 5% | noise alone "
+           "| verdict | rtcore s | Cycles s (same samples) | ratio |",
+           "|---|---|---|---:|---:|---:|---:|---|---:|---:|---:|"]
+    for row in rows:
+        t = row["times"]
+        verdict = "pass" if row["passed"] else "fails: " + ", ".join(row["failures"])
+        ratio = f"{row['speed_ratio']:.0f}×" if row.get("speed_ratio") else "–"
+        out.append(f"| {row['scene']} | {row['resolution'][0]}×{row['resolution'][1]} | {row['samples'][0]} / "
+                   f"{row['samples'][1]} | {row['objects_within']} | {_pct(row['worst_mean'])} | {row['within']:.1%} | "
+                   f"{row['within_noise']:.1%} | {verdict} | {t['rtcore_s']:.0f} | {t.get('cycles_at_s') or 0:.1f} "
+                   f"| {ratio} |")
+    differs = [(row["scene"], o) for row in rows for o in row["objects"] if o["passed"] is False]
+    if differs:
+        out += ["", "Objects whose mean differs (rtcore's and Cycles' linear RGB means of the object's interior):", "",
+                "| file | object | pixels | mean error | ± | rtcore | Cycles |", "|---|---|---:|---:|---:|---|---|"]
+        rgb = lambda v: " ".join(f"{c:.3f}" for c in v)  # noqa: E731
+        for scene, o in differs:
+            out.append(f"| {scene} | {o['name']} | {o['pixels']} | {_pct(o['error'])} | "
+                       f"{_pct(o['confidence']).lstrip('+')} | {rgb(o['rtcore'])} | {rgb(o['cycles'])} |")
+    return "\n".join(out) + "\n"
+
+
+def write_markdown(path: Path, table: str) -> None:
+    """``table`` between the markers of ``path`` (appended in a new section the first time)."""
+    text = path.read_text(encoding="utf-8")
+    block = f"{BEGIN}\n{table}{END}"
+    if BEGIN in text:
+        text = text[:text.index(BEGIN)] + block + text[text.index(END) + len(END):]
+    else:
+        text += ("\n## Path mode against Cycles on the demo and the real files (issue 20, "
+                 "`bench/path_realworld.py`)\n\n" + block + "\n")
+    path.write_text(text, encoding="utf-8")
+
+
+def merged(path: Path, rows: list[dict], width: int) -> list[dict]:
+    """``rows`` and those of ``path``'s earlier run at the same width for files not run now, in
+    :data:`SAMPLES` order (files can be measured in separate runs)."""
+    try:
+        earlier = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        earlier = {}
+    old = earlier.get("rows", []) if earlier.get("width") == width else []
+    by_file = {r["scene"]: r for r in old} | {r["scene"]: r for r in rows}
+    return sorted(by_file.values(), key=lambda r: list(SAMPLES).index(r["scene"]) if r["scene"] in SAMPLES else 99)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--files", nargs="*", default=list(SAMPLES), choices=list(SAMPLES))
+    parser.add_argument("--width", type=int, default=32)
+    parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "path_realworld.json")
+    parser.add_argument("--md", type=Path, default=ROOT / "docs" / "benchmarks.md")
+    args = parser.parse_args(argv)
+
+    def log(message):
+        print(message, flush=True)
+
+    for name in args.files:  # each file's row written as soon as it is measured (runs can be stopped)
+        row = measure_one(name, args.width, log)
+        if row is None:
+            continue
+        report = {"width": args.width, "rows": merged(args.json, [row], args.width),
+                  "date": time.strftime("%d %b %Y %H:%M UTC", time.gmtime()), "load": os.getloadavg()[0]}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        partial = args.json.with_suffix(".partial")
+        partial.write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
+        os.replace(partial, args.json)
+        write_markdown(args.md, markdown(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
