@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import time
@@ -106,6 +107,8 @@ def render_row(path: Path, args) -> str:
         t_cy = render_cycles(path, work / "cycles.png", width, cycles_samples)
         side_by_side(work / "rtcore.png", work / "cycles.png", args.out / f"{name}.png")
         note = "" if why is None else f" ({width} px, rtcore {samples} and Cycles {cycles_samples} samples: {why})"
+        made = page_commit(args.md) if earlier_rows(args.md, args) else None
+        note += f" (made from {commit()})" if made not in (None, commit()) else ""
         return f"| {name}{note} | ![{name}](pictures/{name}.png) | {t_rt:.1f} s | {t_cy:.1f} s |"
     except subprocess.CalledProcessError as exc:
         reason = (exc.stderr or "").strip().splitlines()[-1:] or [f"status {exc.returncode}"]
@@ -133,9 +136,10 @@ def commit() -> str:
 _COMMIT = None
 
 
-def header(args) -> str:
-    """The page above the table (what was run, from which commit, and what the pictures show)."""
-    return (f"# rtcore {args.mode} | Cycles\n\nMade from commit {commit()}. "
+def header(args, made: str | None = None) -> str:
+    """The page above the table (what was run, from commit ``made`` (default: this run's), and what
+    the pictures show)."""
+    return (f"# rtcore {args.mode} | Cycles\n\nMade from commit {made or commit()}. "
             f"Left: `rtcore render X.blend --mode {args.mode} --samples "
             f"{args.samples}`; right: Cycles, {args.cycles_samples} samples, no denoising; {args.width} px wide, "
             "the file's colour management and Light Paths bounces, wall times on a shared machine, made by "
@@ -144,19 +148,35 @@ def header(args) -> str:
             "| file | rtcore \\| Cycles | rtcore | Cycles |\n|---|---|---:|---:|\n")
 
 
+#: The page's hand-written part below the table starts at this line (kept when the table is remade).
+NOTES = "<!-- notes: kept by blend/side_by_side.py -->"
+
+
+def page_commit(md: Path) -> str | None:
+    """The commit the page at ``md`` says it was made from (None: no page)."""
+    found = re.search(r"Made from commit (\S+?)\. ", md.read_text()) if md.is_file() else None
+    return found.group(1) if found else None
+
+
 def earlier_rows(md: Path, args) -> dict[str, str]:
-    """File name -> row of the page at ``md`` if it was made with the same settings (else none)."""
-    if not md.is_file() or not md.read_text().startswith(header(args)):
+    """File name -> row of the page at ``md`` if it was made with the same settings, from whichever
+    commit (else none); rows below the table's notes are not rows."""
+    made = page_commit(md)
+    if made is None or not md.read_text().startswith(header(args, made)):
         return {}
-    lines = md.read_text()[len(header(args)):].splitlines()
+    lines = md.read_text()[len(header(args, made)):].split(NOTES)[0].splitlines()
     return {line.split("|")[1].split()[0]: line for line in lines if line.startswith("| ")}
 
 
 def write_page(md: Path, args, rows: dict[str, str]) -> None:
-    """The page: the header and one row per file (``demo`` first, then by name)."""
+    """The page: the header (the commit of the page's earlier rows if there are), one row per file
+    (``demo`` first, then by name) and the page's notes below the table, kept."""
     order = sorted(rows, key=lambda name: (name != "demo", name))
+    made = page_commit(md) if earlier_rows(md, args) else None
+    text = md.read_text() if md.is_file() else ""
+    notes = "\n" + text[text.index(NOTES):] if NOTES in text else ""
     partial = md.with_suffix(".partial")
-    partial.write_text(header(args) + "\n".join(rows[name] for name in order) + "\n")
+    partial.write_text(header(args, made) + "\n".join(rows[name] for name in order) + "\n" + notes)
     os.replace(partial, md)
 
 
