@@ -191,11 +191,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--md", type=Path, default=ROOT / "docs" / "side-by-side.md")
     args = parser.parse_args(argv)
     commit()  # the commit the renders start from, before anything is committed while they run
-    rows = earlier_rows(args.md, args)  # the page's rows of files not rendered now (same settings)
+    made = {}
     for path in args.files:
-        rows[path.stem] = render_row(path, args)
-        print(rows[path.stem], flush=True)
-        write_page(args.md, args, rows)  # after each file: a stopped run keeps what it made
+        made[path.stem] = render_row(path, args)
+        print(made[path.stem], flush=True)
+        # After each file (a stopped run keeps what it made), over the page's rows as they are now
+        # (same settings: another run may have added some meanwhile)
+        write_page(args.md, args, earlier_rows(args.md, args) | made)
     return 0
 
 
