@@ -9,8 +9,8 @@ Usage::
 Each file runs as its own ``python -m rtcore compare FILE --json --width W --framing-camera``
 (Cycles 1 sample, 1 thread each; a file without a camera is seen through the framing camera of
 :func:`rtcore_blender.headless.blendfile.framing_camera`), so a crash, a hang (``--timeout``) or
-an error is that file's row. A row: the verdict, the objects that failed, the worst judged IoU
-(and its object), the largest per-object 99th percentile of the relative depth error, the
+an error is that file's row. A row: the verdict, the objects that failed, the smallest IoU of a
+judged object (and that object) and the smallest judged IoU (pixels blamed on others left out), the largest per-object 99th percentile of the relative depth error, the
 export and render times of rtcore and Cycles' time, or the one-line error. A folder that does
 not exist is skipped with a note (the probe sets are never in the repository). ``--table``
 rewrites the Markdown table from a JSON written before; ``--sources`` (a TSV of file,
@@ -53,15 +53,15 @@ def row_of(result: dict) -> dict:
     """The table's figures of one compare result."""
     verdict = result["verdict"]
     judged = [o for o in verdict["objects"] if o["judged"] and o["iou"] is not None]
-    worst = min(judged, key=lambda o: o["judged_iou"] if o["judged_iou"] is not None else o["iou"], default=None)
+    worst = min(judged, key=lambda o: o["iou"], default=None)
+    worst_judged = min((o["judged_iou"] for o in judged if o["judged_iou"] is not None), default=None)
     p99 = [o["depth_rel_p99"] for o in verdict["objects"] if o.get("depth_rel_p99") is not None]
     times = result["times"]
     framed = result["camera"] == "rtcore framing camera"
     return {"status": "pass" if verdict["passed"] else "fail", "failures": verdict["failures"],
             "objects": len(verdict["objects"]), "judged": len(judged),
             "stochastic": sum(bool(o.get("stochastic")) for o in verdict["objects"]),
-            "worst_iou": None if worst is None else (worst["judged_iou"] if worst["judged_iou"] is not None
-                                                     else worst["iou"]),
+            "worst_iou": None if worst is None else worst["iou"], "worst_judged_iou": worst_judged,
             "worst_object": None if worst is None else ",".join(worst["names"]),
             "depth_rel_p99": max(p99, default=None), "camera": result["camera"], "framed": framed,
             "resolution": result["resolution"], "triangles": result["triangles"],
@@ -86,8 +86,9 @@ def markdown(rows: list[dict], where: dict[str, str]) -> str:
     passed = sum(r["status"] == "pass" for r in rows)
     lines = [f"{passed} of {len(rows)} files pass ({sum(r['status'] == 'fail' for r in rows)} fail, "
              f"{sum(r['status'] == 'error' for r in rows)} errors).", "",
-             "| file | source | verdict | worst IoU (object) | depth rel p99 | export s | render s | Cycles s | note |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| file | source | verdict | worst IoU (object) | worst judged IoU | depth rel p99 | export s | render s "
+             "| Cycles s | note |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["status"] == "error":
             note = r["error"].replace("|", "\\|")
@@ -97,7 +98,7 @@ def markdown(rows: list[dict], where: dict[str, str]) -> str:
                                            f"{r['stochastic']} stochastic" if r.get("stochastic") else ""]))
         worst = "–" if r.get("worst_iou") is None else f"{r['worst_iou']:.4f} ({r['worst_object']})"
         lines.append(f"| {Path(r['file']).stem} | {where.get(r['file'], '')} | {r['status']} | {worst} | "
-                     f"{num(r.get('depth_rel_p99'), '.1e')} | {num(r.get('export_s'), '.2f')} | "
+                     f"{num(r.get('worst_judged_iou'), '.4f')} | {num(r.get('depth_rel_p99'), '.1e')} | {num(r.get('export_s'), '.2f')} | "
                      f"{num(r.get('render_s'), '.2f')} | {num(r.get('cycles_s'), '.2f')} | {note} |")
     return "\n".join(lines) + "\n"
 
