@@ -63,7 +63,7 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
     faces = read(tris, "vertices", nt * 3, np.int32)
     smooth = read(tris, "use_smooth", nt, bool)
     material_index = read(tris, "material_index", nt, np.int32)
-    return {
+    arrays = {
         "vertices": co.reshape(nv, 3).astype(np.float64),
         "faces": faces.reshape(nt, 3).astype(np.int64),
         "normals": corner_normals(tris, smooth, notes, getattr(mesh, "normals_domain", None)),
@@ -72,6 +72,26 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
         "smooth": smooth,
         "colors": corner_colors(mesh, tris),
     }
+    return drop_non_finite(arrays, notes)
+
+
+def drop_non_finite(arrays: dict, notes: list[str]) -> dict:
+    """``arrays`` (:func:`mesh_arrays`) without the triangles that have a NaN or infinite corner,
+    as Cycles' BVH leaves them out (a primitive whose bounds are not finite) and renders the rest;
+    the positions that are not finite are replaced by a finite one of the mesh (the vertex count,
+    which the Vector pass matches across frames, is kept). A note says how many were dropped."""
+    vertices = arrays["vertices"]
+    finite = np.isfinite(vertices).all(axis=1)
+    if finite.all() or not finite.any():
+        return arrays  # all finite, or nothing to keep (refused whole: mesh_shapes.primitive_from_arrays)
+    keep = finite[arrays["faces"]].all(axis=1)
+    out = dict(arrays, vertices=np.where(finite[:, None], vertices, vertices[np.argmax(finite)]))
+    for key in ("faces", "normals", "uvs", "material_index", "smooth"):
+        out[key] = None if arrays.get(key) is None else arrays[key][keep]
+    out["colors"] = {name: values[keep] for name, values in (arrays.get("colors") or {}).items()}
+    notes.append(f"{int((~keep).sum())} of {len(keep)} triangles have a NaN or infinite vertex position: "
+                 "left out, as Cycles leaves them out")
+    return out
 
 
 def corner_normals(tris, smooth: np.ndarray, notes: list[str], domain: str | None = None):

@@ -6,6 +6,8 @@
 ``vertex_colour_alpha``  a camera looking down at a floor (index 1) and an 8 x 8 grid card
              (index 2) whose Principled Alpha is a Color Attribute node's *Color* (a grey wave
              across the card, 0 to 1): read as its luminance, cut where it reaches the threshold.
+``nan_vertices``  the same camera and floor, and a 6 x 6 grid (index 2) three of whose vertices
+             are NaN (a broken modifier's output): Cycles renders the other triangles.
 """
 
 import os
@@ -39,10 +41,9 @@ def framing(scene) -> None:
     scene.collection.objects.link(empty)
 
 
-def vertex_colour_alpha(scene) -> None:
-    """A card whose opacity is a colour attribute's Color, over a floor, seen from above."""
+def top_view(scene) -> None:
+    """A camera 6 units above the origin looking down, and a floor (index 1) at z = -1."""
     import bpy
-    import numpy as np
 
     camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     camera.location = (0, 0, 6)
@@ -50,11 +51,27 @@ def vertex_colour_alpha(scene) -> None:
     scene.camera = camera
     bpy.ops.mesh.primitive_plane_add(size=10, location=(0, 0, -1))
     bpy.context.active_object.name, bpy.context.active_object.pass_index = "Floor", 1
-    bpy.ops.mesh.primitive_grid_add(x_subdivisions=8, y_subdivisions=8, size=4)
-    card = bpy.context.active_object
-    card.name, card.pass_index = "Card", 2
-    attribute = card.data.color_attributes.new("Wave", "FLOAT_COLOR", "POINT")
-    x = np.array([v.co.x for v in card.data.vertices])
+
+
+def card(name: str, subdivisions: int):
+    """A 4 x 4 grid of ``subdivisions`` vertices a side at the origin (index 2)."""
+    import bpy
+
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=subdivisions, y_subdivisions=subdivisions, size=4)
+    obj = bpy.context.active_object
+    obj.name, obj.pass_index = name, 2
+    return obj
+
+
+def vertex_colour_alpha(scene) -> None:
+    """A card whose opacity is a colour attribute's Color, over a floor, seen from above."""
+    import bpy
+    import numpy as np
+
+    top_view(scene)
+    card_ = card("Card", 8)
+    attribute = card_.data.color_attributes.new("Wave", "FLOAT_COLOR", "POINT")
+    x = np.array([v.co.x for v in card_.data.vertices])
     grey = np.clip(0.5 + 0.5 * np.sin(2.0 * x), 0.0, 1.0)
     attribute.data.foreach_set("color", np.stack([grey, grey, grey, np.ones_like(grey)], 1).astype(np.float32).ravel())
     material = bpy.data.materials.new("Waved")
@@ -63,10 +80,19 @@ def vertex_colour_alpha(scene) -> None:
     node = tree.nodes.new("ShaderNodeVertexColor")
     node.layer_name = "Wave"
     tree.links.new(node.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Alpha"])
-    card.data.materials.append(material)
+    card_.data.materials.append(material)
 
 
-BUILDERS = {"framing": framing, "vertex_colour_alpha": vertex_colour_alpha}
+def nan_vertices(scene) -> None:
+    """A grid with three NaN vertices, over a floor, seen from above (Blender stores an infinite
+    position as the largest float, which is finite)."""
+    top_view(scene)
+    grid = card("Broken", 6)
+    for k in (7, 15, 27):
+        grid.data.vertices[k].co.z = float("nan")
+
+
+BUILDERS = {"framing": framing, "vertex_colour_alpha": vertex_colour_alpha, "nan_vertices": nan_vertices}
 
 
 def build(kind: str, out: str) -> None:

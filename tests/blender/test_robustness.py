@@ -1,7 +1,7 @@
 """What real .blend files from other projects broke (the probe of docs/robustness.md), each
 rebuilt small by make_robust_blend.py and checked through ``python -m rtcore compare`` as a
 user runs it: the framing camera of a file saved without one, a cut-out by a colour attribute's
-Color, ..."""
+Color, a mesh with NaN vertex positions."""
 
 from __future__ import annotations
 
@@ -78,4 +78,16 @@ def test_a_colour_attributes_colour_as_alpha_is_cut_and_judged_by_its_band(scene
     card = result["objects"]["2"]
     assert card["cutout_band"] and card["pixels_rtcore"] > 1000
     assert 0 < card["blamed_in_band"] == card["blamed"], card  # every blamed pixel in the band, some
+    assert result["verdict"]["passed"]
+
+
+def test_a_mesh_with_nan_vertices_keeps_its_other_triangles(scene):
+    """Cycles leaves out the triangles with a NaN or infinite corner and renders the rest; rtcore
+    left the whole object out ("vertex positions that are NaN or infinite"), which failed it."""
+    done, result = compare(scene("nan_vertices"))
+    assert done.returncode == 0, done.stderr[-2000:]
+    note = [line for line in result["report"] if line.startswith("Broken: approximated:")]
+    assert note and "have a NaN or infinite vertex position: left out" in note[0], result["report"]
+    grid = result["objects"]["2"]
+    assert grid["pixels_cycles"] > 500 and grid["judged_iou"] == 1.0, grid
     assert result["verdict"]["passed"]
