@@ -18,7 +18,7 @@ from .alpha_clip import interpolate
 from .core import rtcore
 from .errors import ExportSkip
 from .material import VertexAlphaMask
-from .meshes import mesh_arrays
+from .meshes import MAX_COORDINATE, mesh_arrays
 
 
 def shaded_smooth(arrays) -> bool:
@@ -79,7 +79,9 @@ def primitive_settings(obj):
 
 def primitive_from_arrays(arrays, primitive: str, quadric):
     """``(kind, shape)`` for an object's mesh arrays and its primitive setting."""
-    if primitive in ("AUTO", "MESH") and not np.isfinite(arrays["vertices"]).all():
+    with np.errstate(invalid="ignore"):
+        finite = (np.abs(arrays["vertices"]) <= MAX_COORDINATE).all()
+    if primitive in ("AUTO", "MESH") and not finite:
         raise ExportSkip("the evaluated mesh has vertex positions that are NaN or infinite")
     if primitive == "AUTO":
         found = recognize.recognize(arrays["vertices"], arrays["faces"], smooth=shaded_smooth(arrays))

@@ -75,13 +75,20 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
     return drop_non_finite(arrays, notes)
 
 
+#: Largest vertex coordinate traced: rtcore's structures sum two box corners in float32 (whose
+#: largest value is 3.4e38), and Blender stores an infinite position as that largest value.
+MAX_COORDINATE = 1e37
+
+
 def drop_non_finite(arrays: dict, notes: list[str]) -> dict:
     """``arrays`` (:func:`mesh_arrays`) without the triangles that have a NaN or infinite corner,
-    as Cycles' BVH leaves them out (a primitive whose bounds are not finite) and renders the rest;
+    as Cycles' BVH leaves them out (a primitive whose bounds are not finite) and renders the rest
+    (a coordinate beyond :data:`MAX_COORDINATE`, Blender's infinity, counts as infinite);
     the positions that are not finite are replaced by a finite one of the mesh (the vertex count,
     which the Vector pass matches across frames, is kept). A note says how many were dropped."""
     vertices = arrays["vertices"]
-    finite = np.isfinite(vertices).all(axis=1)
+    with np.errstate(invalid="ignore"):
+        finite = (np.abs(vertices) <= MAX_COORDINATE).all(axis=1)
     if finite.all() or not finite.any():
         return arrays  # all finite, or nothing to keep (refused whole: mesh_shapes.primitive_from_arrays)
     keep = finite[arrays["faces"]].all(axis=1)
@@ -89,8 +96,8 @@ def drop_non_finite(arrays: dict, notes: list[str]) -> dict:
     for key in ("faces", "normals", "uvs", "material_index", "smooth"):
         out[key] = None if arrays.get(key) is None else arrays[key][keep]
     out["colors"] = {name: values[keep] for name, values in (arrays.get("colors") or {}).items()}
-    notes.append(f"{int((~keep).sum())} of {len(keep)} triangles have a NaN or infinite vertex position: "
-                 "left out, as Cycles leaves them out")
+    notes.append(f"{int((~keep).sum())} of {len(keep)} triangles have a NaN or infinite vertex position (or one "
+                 f"beyond {MAX_COORDINATE:g}): left out, as Cycles leaves them out")
     return out
 
 

@@ -7,7 +7,8 @@
              (index 2) whose Principled Alpha is a Color Attribute node's *Color* (a grey wave
              across the card, 0 to 1): read as its luminance, cut where it reaches the threshold.
 ``nan_vertices``  the same camera and floor, and a 6 x 6 grid (index 2) three of whose vertices
-             are NaN (a broken modifier's output): Cycles renders the other triangles.
+             are NaN and one infinite (Blender stores the largest float: 3.4e38), a broken
+             modifier's output: Cycles renders the other triangles.
 """
 
 import os
@@ -84,12 +85,11 @@ def vertex_colour_alpha(scene) -> None:
 
 
 def nan_vertices(scene) -> None:
-    """A grid with three NaN vertices, over a floor, seen from above (Blender stores an infinite
-    position as the largest float, which is finite)."""
+    """A grid with three NaN vertices and an infinite one, over a floor, seen from above."""
     top_view(scene)
     grid = card("Broken", 6)
-    for k in (7, 15, 27):
-        grid.data.vertices[k].co.z = float("nan")
+    for k, value in ((7, float("nan")), (15, float("nan")), (27, float("nan")), (30, float("inf"))):
+        grid.data.vertices[k].co.z = value
 
 
 BUILDERS = {"framing": framing, "vertex_colour_alpha": vertex_colour_alpha, "nan_vertices": nan_vertices}

@@ -83,11 +83,12 @@ def test_a_colour_attributes_colour_as_alpha_is_cut_and_judged_by_its_band(scene
 
 def test_a_mesh_with_nan_vertices_keeps_its_other_triangles(scene):
     """Cycles leaves out the triangles with a NaN or infinite corner and renders the rest; rtcore
-    left the whole object out ("vertex positions that are NaN or infinite"), which failed it."""
+    left the whole object out ("vertex positions that are NaN or infinite"), which failed it, and
+    a position of 3.4e38 (Blender's infinity) crashed the BVH build (float32 overflow)."""
     done, result = compare(scene("nan_vertices"))
     assert done.returncode == 0, done.stderr[-2000:]
     note = [line for line in result["report"] if line.startswith("Broken: approximated:")]
-    assert note and "have a NaN or infinite vertex position: left out" in note[0], result["report"]
+    assert note and "triangles have a NaN or infinite vertex position" in note[0], result["report"]
     grid = result["objects"]["2"]
     assert grid["pixels_cycles"] > 500 and grid["judged_iou"] == 1.0, grid
     assert result["verdict"]["passed"]
