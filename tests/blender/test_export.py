@@ -423,7 +423,7 @@ def test_bad_user_data_is_skipped_with_its_reason_but_bugs_raise(fresh_scene, ad
     broken = add_primitive("primitive_monkey_add", "Broken", 1, (0, 0, 0))
     co = np.zeros(len(broken.data.vertices) * 3, np.float32)
     broken.data.vertices.foreach_get("co", co)
-    co[4] = np.nan
+    co[1::3] = np.nan  # every vertex (one NaN vertex only drops its triangles: test_robustness)
     broken.data.vertices.foreach_set("co", co)
     broken.data.update()
     flat = add_primitive("primitive_plane_add", "Flat", 2, (3, 0, 0))
