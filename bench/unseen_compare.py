@@ -3,8 +3,8 @@
 Usage::
 
     python bench/unseen_compare.py DIR [DIR ...] [--files NAME ...] [--width 160] [--timeout 600]
-                                   [--json FILE] [--markdown FILE] [--sources SOURCES.tsv]
-    python bench/unseen_compare.py --table FILE.json [--markdown FILE] [--sources SOURCES.tsv]
+                                   [--json FILE] [--markdown FILE] [--doc FILE.md] [--sources SOURCES.tsv]
+    python bench/unseen_compare.py --table FILE.json [--markdown FILE] [--doc FILE.md] [--sources SOURCES.tsv]
 
 Each file runs as its own ``python -m rtcore compare FILE --json --width W --framing-camera``
 (Cycles 1 sample, 1 thread each; a file without a camera is seen through the framing camera of
@@ -13,8 +13,9 @@ an error is that file's row. A row: the verdict, the objects that failed, the sm
 judged object (and that object) and the smallest judged IoU (pixels blamed on others left out), the largest per-object 99th percentile of the relative depth error, the
 export and render times of rtcore and Cycles' time, or the one-line error. A folder that does
 not exist is skipped with a note (the probe sets are never in the repository). ``--table``
-rewrites the Markdown table from a JSON written before; ``--sources`` (a TSV of file,
-repository, path) names where each file comes from.
+rewrites the Markdown table from a JSON written before (``--doc``: into a page, e.g.
+docs/robustness.md, between two marker lines); ``--sources`` (a TSV of file, repository, path)
+names where each file comes from.
 """
 
 from __future__ import annotations
@@ -103,6 +104,19 @@ def markdown(rows: list[dict], where: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The lines between which ``--doc`` puts the table.
+BEGIN, END = "<!-- unseen_compare: begin -->", "<!-- unseen_compare: end -->"
+
+
+def put_in_doc(doc: Path, table: str) -> None:
+    """Replace what lies between :data:`BEGIN` and :data:`END` in ``doc`` with ``table``."""
+    text = doc.read_text(encoding="utf-8")
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"{doc}: no lines {BEGIN!r} and {END!r} to put the table between")
+    head, rest = text.split(BEGIN, 1)
+    doc.write_text(f"{head}{BEGIN}\n{table}{END}{rest.split(END, 1)[1]}", encoding="utf-8")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="*", type=Path, help="folders of .blend files")
@@ -114,6 +128,8 @@ def main(argv=None) -> int:
     parser.add_argument("--markdown", type=Path, help="write the Markdown table")
     parser.add_argument("--sources", type=Path, help="TSV of file, repository, path (default DIR/SOURCES.tsv)")
     parser.add_argument("--table", type=Path, help="only rewrite the Markdown table from this JSON")
+    parser.add_argument("--doc", type=Path, help="put the table in this Markdown file, between the lines "
+                                                 f"{BEGIN!r} and {END!r}")
     args = parser.parse_args(argv)
     if args.table:
         rows = json.loads(args.table.read_text())
@@ -131,6 +147,8 @@ def main(argv=None) -> int:
         args.sources = args.sources or next((f / "SOURCES.tsv" for f in present if (f / "SOURCES.tsv").is_file()), None)
     if args.markdown:
         args.markdown.write_text(markdown(rows, sources(args.sources)))
+    if args.doc:
+        put_in_doc(args.doc, markdown(rows, sources(args.sources)))
     print(markdown(rows, sources(args.sources)).splitlines()[0] if rows else "no .blend files compared")
     return 0
 
