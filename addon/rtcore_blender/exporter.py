@@ -40,7 +40,7 @@ from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays,
 from .meshes import mesh_arrays, needs_to_mesh
 from .placement import Placement, ShapeCache, add_geometry_instances, read_separately
 from .report import ExportReport
-from .visibility import Visibility
+from .visibility import Culling, Visibility
 
 #: Object types whose evaluated geometry is a mesh Blender presents as a separate MESH
 #: instance (parent: the object itself), which is what is traced, as Cycles does.
@@ -359,6 +359,10 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
                                exporter.report)
     exporter.camera = camera
     exporter.placement.gather = engine is None  # (each instance alone when its motion is read)
+    culling = Culling(scene_eval, camera)
+    if culling.used_by(depsgraph.objects):  # each instance tested alone (Cycles culls instance by instance)
+        exporter.seen.culling = culling
+        exporter.placement.gather = False
     exporter.motion_keys = {}  # scene object position -> (instance key, world matrix): motion.track
     scene, report = exporter.run()
     if world_volume(scene_eval.world):

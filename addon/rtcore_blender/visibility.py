@@ -1,13 +1,15 @@
-"""Which objects and instances camera rays see: hidden, holdout, indirect only, hidden instancers.
+"""Which objects and instances camera rays see: hidden, holdout, indirect only, hidden instancers, culled.
 
 Cycles' rules as :class:`Visibility` answers them for one export: an instance is
 left out when Blender would not render it although the depsgraph lists it
 (Disable in Renders, Ray Visibility > Camera, indirect-only collections, viewport
-bounds and wire), an instancer's own geometry follows its Show Instancer flags,
-and a holdout is traced with the background's pass index.
+bounds and wire, Simplify > Culling: :class:`Culling`), an instancer's own geometry
+follows its Show Instancer flags, and a holdout is traced with the background's pass index.
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from .mesh_shapes import primitive_settings
 
@@ -26,6 +28,7 @@ class Visibility:
         self.report = report
         self.materials = materials
         self.instance_parents: set[str] = set()  # see find_instance_parents
+        self.culling: Culling | None = None  # Cycles' Simplify > Culling, when some object is culled by it
 
     def hidden(self, inst) -> bool:
         """Whether Blender would not render this instance although the depsgraph has it."""
@@ -46,6 +49,11 @@ class Visibility:
                 name = f"{inst.parent.name}/{obj.name}" if inst.is_instance and inst.parent is not None else obj.name
                 self.report.add(name, "skipped", "in an indirect-only collection (invisible to camera rays): "
                                 "left out, with its shadows and reflections")
+            return True
+        if self.culling is not None and obj.type != "LIGHT" and self.culling.culled(inst):
+            name = f"{inst.parent.name}/{obj.name}" if inst.is_instance and inst.parent is not None else obj.name
+            self.report.add(name, "skipped", f"culled by Simplify > Culling ({self.culling.why(inst)}): left out, "
+                            "as Cycles leaves it out")
             return True
         if self.visibility == "VIEWPORT" and getattr(obj, "display_type", "TEXTURED") in ("BOUNDS", "WIRE"):
             # Rendered viewport does not draw objects displayed as bounds or wire (Boolean cutters)
@@ -137,3 +145,79 @@ class Visibility:
         if all(o.show_instancer_for_viewport == o.show_instancer_for_render for o in self.depsgraph.objects):
             return set()
         return {i.parent.original.name for i in self.depsgraph.object_instances if i.is_instance and i.parent is not None}
+
+
+class Culling:
+    """Cycles' Simplify > Culling (``BlenderObjectCulling``, ``blender/object_cull.cpp``) for one render.
+
+    With Simplify on, a perspective or orthographic camera and one view, an object whose Object >
+    Visibility > Culling flags ask for it is left out (with its shadows and reflections) when its
+    evaluated bounding box in the world lies outside the camera's view by more than the camera
+    margin (NDC units) and/or farther from the camera than the distance margin: both tests when both
+    apply to it, the one that does otherwise. ``camera`` is the export's (:class:`rtcore.Camera`).
+    A box that lies partly behind a perspective camera is counted in view (Cycles mirrors its
+    corners there; measured rtcore's rule only on boxes in front or wholly behind).
+    """
+
+    def __init__(self, scene, camera):
+        settings = getattr(scene, "cycles", None)
+        on = bool(scene.render.use_simplify) and settings is not None and camera is not None \
+            and not getattr(camera, "panoramic", False) and not scene.render.use_multiview
+        self.camera = camera
+        self.camera_cull = on and bool(settings.use_camera_cull)
+        self.camera_margin = float(settings.camera_cull_margin) if on else 0.0
+        self.distance_margin = float(settings.distance_cull_margin) if on else 0.0
+        self.distance_cull = on and bool(settings.use_distance_cull) and self.distance_margin != 0.0
+
+    def applies(self, obj) -> tuple[bool, bool]:
+        """Whether the camera test and the distance test apply to ``obj`` (its own flags)."""
+        flags = getattr(obj, "cycles", None)
+        return (self.camera_cull and bool(getattr(flags, "use_camera_cull", False)),
+                self.distance_cull and bool(getattr(flags, "use_distance_cull", False)))
+
+    def used_by(self, objects) -> bool:
+        """Whether any of ``objects`` may be culled."""
+        return (self.camera_cull or self.distance_cull) and any(any(self.applies(o)) for o in objects)
+
+    def culled(self, inst) -> bool:
+        """Whether Cycles leaves the instance out (its object's box at its world matrix)."""
+        camera_test, distance_test = self.applies(inst.object)
+        if not (camera_test or distance_test):
+            return False
+        corners = self.corners(inst)
+        out_of_view = camera_test and self.out_of_view(corners)
+        too_far = distance_test and self.too_far(corners)
+        return (out_of_view and too_far) or (out_of_view and not distance_test) or (too_far and not camera_test)
+
+    def why(self, inst) -> str:
+        camera_test, distance_test = self.applies(inst.object)
+        return " and ".join(filter(None, ("outside the camera's view" if camera_test else "",
+                                          f"farther than {self.distance_margin:g} from the camera"
+                                          if distance_test else "")))
+
+    @staticmethod
+    def corners(inst) -> np.ndarray:
+        """(8, 3) world corners of the instance's object's evaluated bounding box."""
+        box = np.array([tuple(c) for c in inst.object.bound_box], dtype=np.float64).reshape(8, 3)
+        matrix = np.array(inst.matrix_world, dtype=np.float64)
+        return box @ matrix[:3, :3].T + matrix[:3, 3]
+
+    def too_far(self, corners: np.ndarray) -> bool:
+        """Cycles' ``test_distance``: the box's nearest point farther than the distance margin."""
+        eye = np.asarray(self.camera.Loc, dtype=np.float64)
+        nearest = np.clip(eye, corners.min(axis=0), corners.max(axis=0))
+        return float(((eye - nearest) ** 2).sum()) > self.distance_margin ** 2
+
+    def out_of_view(self, corners: np.ndarray) -> bool:
+        """Cycles' ``test_camera``: the box's screen bounds (NDC, 0 to 1) wholly outside the view by
+        more than the camera margin, or every corner behind the camera."""
+        camera = self.camera
+        depth = (corners - camera.Loc) @ np.asarray(camera.Dir, dtype=np.float64)
+        if not camera.orthographic and (depth < 0).all():
+            return True
+        if not camera.orthographic and (depth <= 0).any():
+            return False
+        screen = camera.raster(corners)
+        x, y = screen[:, 0] / camera.width, 1.0 - screen[:, 1] / camera.height
+        m = self.camera_margin
+        return bool(x.min() >= 1.0 + m or y.min() >= 1.0 + m or x.max() <= -m or y.max() <= -m)

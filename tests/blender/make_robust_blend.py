@@ -9,6 +9,10 @@
 ``nan_vertices``  the same camera and floor, and a 6 x 6 grid (index 2) three of whose vertices
              are NaN and one infinite (Blender stores the largest float: 3.4e38), a broken
              modifier's output: Cycles renders the other triangles.
+``culling``  Simplify on, Distance Culling at 12 (Camera Culling off: with both, an object in view
+             is never culled): a floor, and cubes 4, 8 and 22 units in front of the camera, the
+             near and the far one flagged for culling, the middle one not: Cycles leaves out the
+             far flagged cube, in view but too far.
 """
 
 import os
@@ -92,7 +96,29 @@ def nan_vertices(scene) -> None:
         grid.data.vertices[k].co.z = value
 
 
-BUILDERS = {"framing": framing, "vertex_colour_alpha": vertex_colour_alpha, "nan_vertices": nan_vertices}
+def culling(scene) -> None:
+    """Cycles' Simplify > Culling: the far flagged cube is culled although it is in view."""
+    import math
+
+    import bpy
+
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    camera.location, camera.rotation_euler = (0, -4, 2), (math.radians(84), 0, 0)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    scene.render.use_simplify = True
+    scene.cycles.use_distance_cull, scene.cycles.distance_cull_margin = True, 12.0
+    scene.cycles.use_camera_cull = False
+    bpy.ops.mesh.primitive_plane_add(size=80, location=(0, 20, 0))
+    bpy.context.active_object.name = "Floor"
+    for name, y, flagged in (("Near", 0.0, True), ("Middle", 4.0, False), ("Far", 18.0, True)):
+        bpy.ops.mesh.primitive_cube_add(size=1.5 if name != "Far" else 4.0, location=(0, y, 1.0))
+        cube = bpy.context.active_object
+        cube.name = name
+        cube.cycles.use_camera_cull = cube.cycles.use_distance_cull = flagged
+
+
+BUILDERS = {"framing": framing, "culling": culling, "vertex_colour_alpha": vertex_colour_alpha, "nan_vertices": nan_vertices}
 
 
 def build(kind: str, out: str) -> None:

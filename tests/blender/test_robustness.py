@@ -1,7 +1,7 @@
 """What real .blend files from other projects broke (the probe of docs/robustness.md), each
 rebuilt small by make_robust_blend.py and checked through ``python -m rtcore compare`` as a
 user runs it: the framing camera of a file saved without one, a cut-out by a colour attribute's
-Color, a mesh with NaN vertex positions."""
+Color, a mesh with NaN vertex positions, Cycles' Simplify > Culling."""
 
 from __future__ import annotations
 
@@ -91,4 +91,17 @@ def test_a_mesh_with_nan_vertices_keeps_its_other_triangles(scene):
     assert note and "triangles have a NaN or infinite vertex position" in note[0], result["report"]
     grid = result["objects"]["2"]
     assert grid["pixels_cycles"] > 500 and grid["judged_iou"] == 1.0, grid
+    assert result["verdict"]["passed"]
+
+
+def test_simplify_distance_culling_leaves_out_what_cycles_culls(scene):
+    """Simplify > Culling > Distance: Cycles leaves out a flagged object farther than the margin,
+    in view or not; rtcore drew it (286 px where Cycles shows the floor). The unflagged and the
+    near flagged cube stay."""
+    done, result = compare(scene("culling"))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "Far: skipped: culled by Simplify > Culling (farther than 12 from the camera): left out, as Cycles " \
+           "leaves it out" in result["report"], result["report"]
+    pixels = seen(result)
+    assert pixels.get("Far", 0) == 0 and pixels["Near"] > 1000 and pixels["Middle"] > 60, pixels
     assert result["verdict"]["passed"]
