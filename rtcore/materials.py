@@ -171,6 +171,27 @@ class Transparent:
 
 
 @dataclass(frozen=True)
+class Translucent:
+    """Translucent BSDF: diffuse transmission of its colour (in Cycles' DiffCol)."""
+
+    color: object = _c((0.8, 0.8, 0.8))
+
+
+#: The Sheen BSDF node's distributions (Blender's names)
+SHEEN_DISTRIBUTIONS = ("MICROFIBER", "ASHIKHMIN")
+
+
+@dataclass(frozen=True)
+class Sheen:
+    """Sheen BSDF: ``MICROFIBER`` (a diffuse closure of its colour times its albedo, as the
+    Principled's sheen) or ``ASHIKHMIN`` (Velvet: a glossy closure of its colour, albedo 1)."""
+
+    color: object = _c((0.8, 0.8, 0.8))
+    roughness: object = _c(0.5)
+    distribution: str = "MICROFIBER"
+
+
+@dataclass(frozen=True)
 class Emission:
     color: object = _c((1.0, 1.0, 1.0))
     strength: object = _c(1.0)
@@ -207,7 +228,7 @@ PRINCIPLED_WIDTHS = {"base_color": 3, "metallic": 1, "roughness": 1, "transmissi
 
 
 #: Every shader node type (what a graph's root, and a Mix's or an Add's inputs, may be).
-SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Emission, Mix, Add)
+SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sheen, Emission, Mix, Add)
 
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
@@ -458,6 +479,10 @@ def _closures(shader, ctx: HitContext) -> Surface:
     elif isinstance(shader, Transparent):
         out.transparent = value(shader.color, ctx, 3)
         out.alpha, out.weight = np.zeros(ctx.n), np.zeros(ctx.n)
+    elif isinstance(shader, Translucent):  # Whitted: a diffuse of its colour
+        out.diffuse = out.base_color = value(shader.color, ctx, 3)
+    elif isinstance(shader, Sheen):  # Whitted: no lobe it traces (its colour for the headlight)
+        out.base_color = value(shader.color, ctx, 3)
     elif isinstance(shader, Emission):
         out.emission = value(shader.color, ctx, 3) * value(shader.strength, ctx, 1)
         out.weight = np.zeros(ctx.n)

@@ -58,7 +58,8 @@ def closures(shader, ctx, mu: NDArray, backfacing: NDArray | None = None) -> c.C
         return c.transparent(_input(shader, "color", ctx, 3))
     if isinstance(shader, materials.Emission):
         return c.emission(_input(shader, "color", ctx, 3) * _input(shader, "strength", ctx, 1)[:, None])
-    translucent = getattr(materials, "Translucent", None)
-    if translucent is not None and isinstance(shader, translucent):
+    if isinstance(shader, materials.Translucent):
         return c.translucent(_input(shader, "color", ctx, 3))
+    if isinstance(shader, materials.Sheen):
+        return c.sheen(_input(shader, "color", ctx, 3), _input(shader, "roughness", ctx, 1), mu, shader.distribution)
     raise TypeError(f"material: unsupported shader node {type(shader).__name__}")

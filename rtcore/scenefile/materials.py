@@ -37,6 +37,7 @@ from .checker import Node
 #: Scene-file node name -> graph node class.
 NODES = {"principled": graphs.Principled, "diffuse": graphs.Diffuse, "glossy": graphs.Glossy,
          "glass": graphs.Glass, "transparent": graphs.Transparent, "emission": graphs.Emission,
+         "translucent": graphs.Translucent, "sheen": graphs.Sheen,
          "mix": graphs.Mix, "add": graphs.Add}
 NODE_NAMES = {cls: name for name, cls in NODES.items()}
 

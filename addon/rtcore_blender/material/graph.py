@@ -2,14 +2,14 @@
 
 :class:`GraphNodes` makes the graph of the surface Cycles renders, node by node
 as the reader (:mod:`.reader`) walks the tree: Principled, Diffuse,
-Glossy/Metallic, Glass, Transparent, Emission, Holdout (black), Mix Shader and
+Glossy/Metallic, Glass, Transparent, Translucent, Sheen, Emission, Holdout (black), Mix Shader and
 Add Shader, whose inputs are constants, Image Texture nodes (through the mesh's
 UV map) or Color Attribute nodes. As Cycles: a material without a node tree is a
 Diffuse BSDF of its viewport colour; a surface socket with nothing Cycles
 evaluates in it (unlinked, a volume node, a node only EEVEE evaluates such as
 the Specular BSDF) is no closure, black and opaque; an input fed by a node Cycles
 skips keeps its own value. A shader node Cycles evaluates and rtcore does not
-(Toon, Translucent, a node group, ...) becomes its viewport colour with a note.
+(Toon, Hair, a node group, ...) becomes its viewport colour with a note.
 An image that is missing renders magenta, as in Blender, and is named in the notes.
 """
 
@@ -28,7 +28,7 @@ SHADED_FIELDS = ("base_color", "metallic", "transmission", "ior", "emission", "e
 #: Graph node of each shader node type rtcore reads.
 GRAPH_NODES = {"BSDF_PRINCIPLED": "Principled", "BSDF_DIFFUSE": "Diffuse", "BSDF_GLOSSY": "Glossy",
                "BSDF_METALLIC": "Glossy", "BSDF_GLASS": "Glass", "BSDF_TRANSPARENT": "Transparent",
-               "EMISSION": "Emission"}
+               "BSDF_TRANSLUCENT": "Translucent", "BSDF_SHEEN": "Sheen", "EMISSION": "Emission"}
 
 
 def note_untraced(material, output, notes: list[str]) -> None:
@@ -62,8 +62,8 @@ class GraphNodes:
         if kind in GRAPH_NODES:
             inputs = {field: self.value(node, _socket(node, names), field)
                       for field, names in SHADER_SOCKETS[kind].items() if _socket(node, names) is not None}
-            if hasattr(node, "distribution"):  # GGX or MULTI_GGX: whether its lobes preserve energy (rtcore.bsdf)
-                inputs["distribution"] = node.distribution
+            if hasattr(node, "distribution"):  # GGX or MULTI_GGX: whether its lobes preserve energy (rtcore.bsdf);
+                inputs["distribution"] = node.distribution  # a Sheen's MICROFIBER or ASHIKHMIN
             return getattr(m, GRAPH_NODES[kind])(**inputs)
         if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)
             return None

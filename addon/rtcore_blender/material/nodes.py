@@ -68,6 +68,8 @@ SHADER_SOCKETS = {
     "BSDF_METALLIC": {"color": ("Base Color", "Color"), "roughness": ("Roughness",)},
     "BSDF_GLASS": {"color": ("Color",), "ior": ("IOR",), "roughness": ("Roughness",)},
     "BSDF_TRANSPARENT": {"color": ("Color",)},
+    "BSDF_TRANSLUCENT": {"color": ("Color",)},
+    "BSDF_SHEEN": {"color": ("Color",), "roughness": ("Roughness", "Sigma")},
     "EMISSION": {"color": ("Color",), "strength": ("Strength",)},
 }
 
