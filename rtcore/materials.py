@@ -80,6 +80,23 @@ class Geometry:
     output: str = "Normal"
 
 
+#: The Light Path node's outputs and their values on a camera ray's first hit (Cycles' passes are
+#: written there): ``Ray Length`` is the hit's distance (:attr:`HitContext.ray_length`)
+LIGHT_PATH_CAMERA = {"Is Camera Ray": 1.0, "Is Shadow Ray": 0.0, "Is Diffuse Ray": 0.0, "Is Glossy Ray": 0.0,
+                     "Is Singular Ray": 0.0, "Is Reflection Ray": 0.0, "Is Transmission Ray": 0.0,
+                     "Is Volume Scatter Ray": 0.0, "Ray Depth": 0.0, "Diffuse Depth": 0.0, "Glossy Depth": 0.0,
+                     "Transparent Depth": 0.0, "Transmission Depth": 0.0, "Portal Depth": 0.0}
+
+
+@dataclass(frozen=True)
+class LightPath:
+    """A Light Path node's output at the hit. rtcore evaluates material graphs where a camera ray
+    first hits (the data passes, Whitted's surfaces): there the values of :data:`LIGHT_PATH_CAMERA`,
+    and ``Ray Length`` the hit's distance (0 where the context does not give it)."""
+
+    output: str = "Is Camera Ray"
+
+
 # -- shaders ------------------------------------------------------------------------------
 
 
@@ -232,7 +249,7 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
-VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry) + material_nodes.NODE_TYPES
+VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry, LightPath) + material_nodes.NODE_TYPES
 
 
 def varies(shader) -> bool:
@@ -243,7 +260,7 @@ def varies(shader) -> bool:
         node = stack.pop()
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
-        if isinstance(node, (Image, ColorAttribute, Geometry)):
+        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath)):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node) if f.name not in material_nodes.SETTINGS)
     return False
@@ -376,11 +393,13 @@ class HitContext:
     true_normal: NDArray | None = None          # (N, 3) geometric normal on the viewer's side
     incoming: NDArray | None = None             # (N, 3) unit direction towards the viewer
     backfacing: NDArray | None = None           # (N,) bool: a back face is hit
+    ray_length: NDArray | None = None           # (N,) distance from the ray's origin to the hit
 
-    def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray) -> "HitContext":
-        """This context with how the hits are seen (each as in :class:`Geometry`)."""
+    def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray,
+             ray_length: NDArray | None = None) -> "HitContext":
+        """This context with how the hits are seen (each as in :class:`Geometry`) and from how far."""
         return dataclasses.replace(self, normal=normal, true_normal=true_normal, incoming=incoming,
-                                   backfacing=backfacing)
+                                   backfacing=backfacing, ray_length=ray_length)
 
     def geometry(self, output: str) -> NDArray:
         """(N, 3) or (N, 1) a :class:`Geometry` output at the hits."""
@@ -408,6 +427,14 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         return _width(v, width)
     if isinstance(node, Geometry):
         return _width(ctx.geometry(node.output), width)
+    if isinstance(node, LightPath):
+        if node.output == "Ray Length":
+            length = ctx.ray_length if ctx.ray_length is not None else np.zeros(ctx.n)
+            return np.repeat(np.asarray(length, dtype=np.float64).reshape(-1, 1), width, axis=1)
+        if node.output not in LIGHT_PATH_CAMERA:
+            raise ValueError(f"Light Path: output {node.output!r} is not computed (expected one of "
+                             f"{', '.join(LIGHT_PATH_CAMERA)}, Ray Length)")
+        return np.full((ctx.n, width), LIGHT_PATH_CAMERA[node.output])
     if isinstance(node, Image):
         uv = ctx.uv if ctx.uv is not None else np.zeros((ctx.n, 2))
         if node.mapping is not None:

@@ -110,13 +110,14 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     back = dot(hits.normal, directions) > 0
     N = normalize(hits.shading_normal * np.where(back, -1.0, 1.0)[:, None])
     Ng = normalize(hits.normal * np.where(back, -1.0, 1.0)[:, None])
+    length = hits.t * np.sqrt(dot(directions, directions))
     mu = np.clip(-dot(N, directions), 1e-6, 1.0)
     for k in np.unique(hits.obj[hit]):
         rows = np.flatnonzero(hit & (hits.obj == k))
         graph_k = graphs[of_object[k]]
         ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k in varying
                else materials.HitContext(len(rows)))
-        ctx = ctx.seen(N[rows], Ng[rows], normalize(-directions[rows]), back[rows])
+        ctx = ctx.seen(N[rows], Ng[rows], normalize(-directions[rows]), back[rows], length[rows])
         found = graph.closures(graph_k, ctx, mu[rows], back[rows])
         out["diffuse"][rows] = found.diffuse_color
         out["glossy"][rows] = found.glossy_color

@@ -145,6 +145,9 @@ def _value(node: Node, images: list, positive: bool = False):
                             _mapping(f["mapping"]) if "mapping" in f else None)
     if "geometry" in v:
         return graphs.Geometry(node.fields(("geometry",), ())["geometry"].string(graphs.GEOMETRY_OUTPUTS))
+    if "light_path" in v:
+        outputs = tuple(graphs.LIGHT_PATH_CAMERA) + ("Ray Length",)
+        return graphs.LightPath(node.fields(("light_path",), ())["light_path"].string(outputs))
     f = node.fields(("attribute",), ("output",))
     return graphs.ColorAttribute(f["attribute"].string(), f["output"].string(OUTPUTS) if "output" in f else "Color")
 
@@ -218,6 +221,8 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
         return {"attribute": node.name, "output": node.output}
     if isinstance(node, graphs.Geometry):
         return {"geometry": node.output}
+    if isinstance(node, graphs.LightPath):
+        return {"light_path": node.output}
     if type(node) in VALUE_NODE_NAMES:
         entry = {"value_node": VALUE_NODE_NAMES[type(node)]}
         for fd in dataclasses.fields(node):

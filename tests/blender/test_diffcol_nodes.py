@@ -12,6 +12,7 @@ One sphere per cause, each failing before its fix:
 - an Attribute node without a name, which Cycles reads as 0 (the mesh's default colour was read:
   gltf_24_vertex_color_and_factor, 83% of pixels);
 - an Ambient Occlusion node's Color, its Color input where nothing occludes (gltf_01_base_color);
+- a Light Path node (Is Camera Ray, Ray Length): the values of a camera ray's first hit;
 - the Translucent BSDF and the Sheen BSDF (both distributions: gltf_19_sheen, 9% of pixels), which
   were the material's viewport colour.
 Cycles' exact recipe (1 sample); where both see the same object, 99% of the pixels within 0.01
@@ -159,6 +160,20 @@ def occlusion_mat():
     return mat
 
 
+def light_path_mat():
+    """The unlit trick: Mix Shader by Is Camera Ray of a Glossy and a Principled whose Base Color
+    is the Ray Length times 0.03 (the camera is 26 away)."""
+    mat, t, out = bare("LightPath")
+    path = node(t, "ShaderNodeLightPath")
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    far = node(t, "ShaderNodeMath", operation="MULTIPLY")
+    far.inputs[1].default_value = 0.03
+    t.links.new(path.outputs["Ray Length"], far.inputs[0])
+    t.links.new(far.outputs[0], principled.inputs["Base Color"])
+    mix_of(t, out, path.outputs["Is Camera Ray"], bsdf(t, "ShaderNodeBsdfGlossy", (0.9, 0.2, 0.2)), principled)
+    return mat
+
+
 def translucent_mat():
     """A Mix of a Translucent BSDF and a Principled (the Translucent was the viewport colour)."""
     mat, t, out = bare("Translucent")
@@ -187,7 +202,7 @@ def sheen_mat(distribution):
 
 
 MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat,
-          translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"))
+          translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat)
 
 #: Below 99% within 0.01, and why (the criterion these meet: 95%, the means within 2%)
 KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffCol of the Sheen BSDF node is up to "
@@ -195,9 +210,9 @@ KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffC
 
 
 def nodes_scene(scene):
-    add_camera(scene, location=(0.0, -26.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
+    add_camera(scene, location=(0.0, -28.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
     for k, make in enumerate(MAKERS, start=1):
-        sphere = add_primitive("primitive_uv_sphere_add", make.__name__, k, (-8.8 + 2.2 * (k - 1), 0.0, 0.0),
+        sphere = add_primitive("primitive_uv_sphere_add", make.__name__, k, (-9.9 + 2.2 * (k - 1), 0.0, 0.0),
                                radius=0.95, segments=48, ring_count=24)
         bpy.ops.object.shade_smooth()
         tint = sphere.data.color_attributes.new("Tint", "FLOAT_COLOR", "POINT")
@@ -211,7 +226,7 @@ def nodes_scene(scene):
 
 @pytest.mark.parametrize("name", ["diffcol", "glosscol"])
 def test_colours_of_inputs_driven_by_how_the_hit_is_seen_match_cycles(fresh_scene, addon, name):
-    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 360, 60
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 400, 60
     nodes_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp), name)

@@ -164,6 +164,8 @@ class GraphNodes:
             return m.ColorAttribute(source.attribute_name, name)
         if kind == "NEW_GEOMETRY" and output.name in m.GEOMETRY_OUTPUTS:
             return m.Geometry(output.name)
+        if kind == "LIGHT_PATH" and (output.name in m.LIGHT_PATH_CAMERA or output.name == "Ray Length"):
+            return m.LightPath(output.name)
         if kind == "AMBIENT_OCCLUSION":
             self.notes.append(f"{source.name}: ambient occlusion taken as 1 (unoccluded): its Color input passed on")
         if kind in ("RGB", "VALUE"):
