@@ -7,7 +7,7 @@ directory that is absent is skipped with one line); ``--list`` keeps only the fi
 (one a line, ``#`` comments). Each file is measured in its own process (a crash or a hang in one
 file is that file's line); the .blend is opened in memory and never saved. Files whose materials
 hold no Principled BSDF are marked ``principled: false``; a file without a scene camera gets one
-framing its objects (:func:`framing_camera`). GlossCol is measured where either renderer has a
+framing its objects (:func:`rtcore_blender.headless.blendfile.framing_camera`). GlossCol is measured where either renderer has a
 glossy closure (its colour is not 0); ``worst`` names the objects (by pass index) least within
 0.01 and ``notes`` the material notes of the export report, for diagnosis.
 """
@@ -23,28 +23,6 @@ from pathlib import Path
 
 #: The colour passes compared: rtcore's pass name -> the Cycles view layer's switch
 PASSES = {"diffcol": "use_pass_diffuse_color", "glosscol": "use_pass_glossy_color"}
-
-
-def framing_camera():
-    """A perspective camera (50 mm) added in memory, looking at every renderable object's
-    bounding box from the front-right and above, for files saved without a camera."""
-    import bpy
-    from mathutils import Vector
-
-    corners = [o.matrix_world @ Vector(c) for o in bpy.context.scene.objects
-               if o.type in ("MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD") and not o.hide_render
-               for c in o.bound_box]
-    low = Vector([min(c[k] for c in corners) for k in range(3)]) if corners else Vector((-1, -1, -1))
-    high = Vector([max(c[k] for c in corners) for k in range(3)]) if corners else Vector((1, 1, 1))
-    centre, radius = (low + high) / 2, max((high - low).length / 2, 1e-3)
-    cam = bpy.data.objects.new("FramingCamera", bpy.data.cameras.new("FramingCamera"))
-    direction = Vector((1.0, -1.0, 0.7)).normalized()
-    cam.location = centre + direction * radius / 0.30  # sin of a little under the half-FOV of 50 mm on 24 mm
-    cam.rotation_euler = (-direction).to_track_quat("-Z", "Y").to_euler()
-    cam.data.clip_start, cam.data.clip_end = radius * 0.01, radius * 100
-    bpy.context.scene.collection.objects.link(cam)
-    bpy.context.scene.camera = cam
-    return cam
 
 
 def compared(ours, theirs, same, glossy: bool = False) -> dict:
@@ -87,7 +65,7 @@ def measure(path: str, width: int) -> dict:
     from rtcore_blender.headless.cycles import configure_cycles, render_view_layer
 
     blendfile.open_blend(path)
-    camera_obj = bpy.context.scene.camera or framing_camera()
+    camera_obj = blendfile.scene_camera(None, framing=True)
     blendfile.set_resolution(width, None)
     principled = any(n.type == "BSDF_PRINCIPLED" for m in bpy.data.materials if m.node_tree
                      for n in m.node_tree.nodes)
