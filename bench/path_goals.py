@@ -57,6 +57,9 @@ def measure_file(path: Path, samples: int, cycles_samples: int, log, picture: Pa
            "blender": verdict.result["blender"], "bounces": verdict.result["bounces"]}
     times = row["times"]
     row["speed_ratio"] = times["rtcore_s"] / times["cycles_at_s"] if times.get("cycles_at_s") else None
+    # CPU seconds (one process each way): what a loaded machine's wall time hides
+    row["cpu_ratio"] = (times["rtcore_cpu_s"] / times["cycles_at_cpu_s"]
+                        if times.get("rtcore_cpu_s") and times.get("cycles_at_cpu_s") else None)
     judged = [o for o in row["objects"] if o["passed"] is not None]
     row.update(rtcore_s=times["rtcore_s"], cycles_at_s=times.get("cycles_at_s"),
                worst_mean=max((abs(o["error"]) for o in judged), default=None),

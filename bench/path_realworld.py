@@ -10,8 +10,8 @@ each as two seeded halves, Cycles once more at rtcore's sample count for the spe
 ``--width`` pixels and the samples of :data:`SAMPLES` (chosen by each file's cost on a
 shared 2-core machine; Cycles at four times rtcore's, at least 1024). Files absent from
 ``../shared/realworld`` (or ``$RTCORE_REALWORLD``) are skipped with a line. Writes the JSON
-(``bench/results/path_realworld.json``, rows of earlier runs at the same width kept for
-files not run now), ``rtcore | Cycles | blurred error`` per file in
+(``bench/results/path_realworld.json``, rows of earlier runs kept for the files and widths
+not run now), ``rtcore | Cycles | blurred error`` per file in
 ``docs/pictures/combined/``, and the table between the ``path-realworld`` markers of ``--md``.
 ``measure(log, quick)`` is ``bench/run.py``'s extra case ``path_realworld`` (quick: gltf_37_lamp_Cycles
 at 64 against 256 samples).
@@ -59,8 +59,9 @@ def measure_one(name: str, width: int, log, samples: int | None = None) -> dict 
         return None
     samples = samples or SAMPLES[name]
     log(f"{name}: rtcore {samples}, Cycles {cycles_samples(samples)} samples, {width} px wide")
-    row = measure_file(path, samples, cycles_samples(samples), log, picture=PICTURES / f"{name}.png", width=width)
-    row["picture"] = str((PICTURES / f"{name}.png").relative_to(ROOT / "docs"))
+    picture = PICTURES / (f"{name}.png" if width == 32 else f"{name}_{width}.png")
+    row = measure_file(path, samples, cycles_samples(samples), log, picture=picture, width=width)
+    row.update(width=width, picture=str(picture.relative_to(ROOT / "docs")))
     return row
 
 
@@ -80,24 +81,25 @@ def markdown(report: dict) -> str:
     """docs/benchmarks.md's real-files table: one row per file, then every object that differs."""
     rows = report["rows"]
     out = [f"rtcore path against Cycles (`rtcore compare --combined`'s verdict) on the demo and the files of "
-           f"../shared/realworld, {report['width']} px wide, each renderer as two seeded halves, one core each, "
+           f"../shared/realworld at the sizes shown, each renderer as two seeded halves, one core each, "
            f"{report['date']}, Blender {rows[0]['blender'] if rows else '?'}, load average {report['load']:.1f} "
            "(a shared 2-core machine: the sizes and samples are what it affords; Cycles at 4× rtcore's samples, "
            "at least 1024). Objects: those with at least 16 interior pixels at this size, each mean within 2% plus "
            "three standard errors of both renders' noise. Pixels: within 5% after a 5×5 blur (goal 95%), beside what "
            "noise alone allows at these samples. Speed: rtcore's two halves against one Cycles render at the same "
-           "total samples.", "",
+           "total samples, wall seconds (mostly waiting on this machine) and the ratio of CPU seconds where "
+           "measured; at 32 px both are dominated by per-call overheads, not a figure of path mode's speed.", "",
            "| file | size | samples rtcore / Cycles | objects within | worst mean | pixels within 5% | noise alone "
-           "| verdict | rtcore s | Cycles s (same samples) | ratio |",
-           "|---|---|---|---:|---:|---:|---:|---|---:|---:|---:|"]
+           "| verdict | rtcore s | Cycles s (same samples) | ratio (wall) | ratio (CPU) |",
+           "|---|---|---|---:|---:|---:|---:|---|---:|---:|---:|---:|"]
+    ratio = lambda r: f"{r:.0f}×" if r else "–"  # noqa: E731
     for row in rows:
         t = row["times"]
         verdict = "pass" if row["passed"] else "fails: " + ", ".join(row["failures"])
-        ratio = f"{row['speed_ratio']:.0f}×" if row.get("speed_ratio") else "–"
         out.append(f"| {row['scene']} | {row['resolution'][0]}×{row['resolution'][1]} | {row['samples'][0]} / "
                    f"{row['samples'][1]} | {row['objects_within']} | {_pct(row['worst_mean'])} | {row['within']:.1%} | "
                    f"{row['within_noise']:.1%} | {verdict} | {t['rtcore_s']:.0f} | {t.get('cycles_at_s') or 0:.1f} "
-                   f"| {ratio} |")
+                   f"| {ratio(row.get('speed_ratio'))} | {ratio(row.get('cpu_ratio'))} |")
     differs = [(row["scene"], o) for row in rows for o in row["objects"] if o["passed"] is False]
     if differs:
         out += ["", "Objects whose mean differs (rtcore's and Cycles' linear RGB means of the object's interior):", "",
@@ -121,34 +123,40 @@ def write_markdown(path: Path, table: str) -> None:
     path.write_text(text, encoding="utf-8")
 
 
-def merged(path: Path, rows: list[dict], width: int) -> list[dict]:
-    """``rows`` and those of ``path``'s earlier run at the same width for files not run now, in
-    :data:`SAMPLES` order (files can be measured in separate runs)."""
+def merged(path: Path, rows: list[dict]) -> list[dict]:
+    """``rows`` and those of ``path``'s earlier runs for the files and widths not run now, in
+    :data:`SAMPLES` order, then by width (files and sizes can be measured in separate runs)."""
     try:
         earlier = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         earlier = {}
-    old = earlier.get("rows", []) if earlier.get("width") == width else []
-    by_file = {r["scene"]: r for r in old} | {r["scene"]: r for r in rows}
-    return sorted(by_file.values(), key=lambda r: list(SAMPLES).index(r["scene"]) if r["scene"] in SAMPLES else 99)
+    key = lambda r: (r["scene"], r.get("width", earlier.get("width")))  # noqa: E731 (early rows: the run's width)
+    by_file = {key(r): r for r in earlier.get("rows", [])} | {key(r): r for r in rows}
+    order = lambda k: (list(SAMPLES).index(k[0]) if k[0] in SAMPLES else 99, k[1] or 0)  # noqa: E731
+    return [by_file[k] for k in sorted(by_file, key=order)]
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--files", nargs="*", default=list(SAMPLES), choices=list(SAMPLES))
     parser.add_argument("--width", type=int, default=32)
+    parser.add_argument("--samples", type=int, default=None, help="rtcore's samples (default: each file's, SAMPLES)")
     parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "path_realworld.json")
     parser.add_argument("--md", type=Path, default=ROOT / "docs" / "benchmarks.md")
+    parser.add_argument("--table", action="store_true", help="only write --md's table from --json (no renders)")
     args = parser.parse_args(argv)
+    if args.table:
+        write_markdown(args.md, markdown(json.loads(args.json.read_text(encoding="utf-8"))))
+        return 0
 
     def log(message):
         print(message, flush=True)
 
     for name in args.files:  # each file's row written as soon as it is measured (runs can be stopped)
-        row = measure_one(name, args.width, log)
+        row = measure_one(name, args.width, log, samples=args.samples)
         if row is None:
             continue
-        report = {"width": args.width, "rows": merged(args.json, [row], args.width),
+        report = {"width": args.width, "rows": merged(args.json, [row]),
                   "date": time.strftime("%d %b %Y %H:%M UTC", time.gmtime()), "load": os.getloadavg()[0]}
         args.json.parent.mkdir(parents=True, exist_ok=True)
         partial = args.json.with_suffix(".partial")

@@ -26,20 +26,24 @@ def test_an_absent_file_is_skipped_with_a_line(tmp_path, monkeypatch):
 
 def test_the_table_shows_each_verdict_and_the_objects_that_differ():
     report = {"width": 32, "date": "24 Dec 2026", "load": 3.0,
-              "rows": [row("demo"), row("bp_callab", passed=False, error=0.25)]}
+              "rows": [{**row("demo"), "cpu_ratio": 8.0}, row("bp_callab", passed=False, error=0.25)]}
     text = path_realworld.markdown(report)
-    assert "| demo | 32×18 | 256 / 1024 | 1 of 1 | +1.00% | 97.0% | 99.0% | pass | 40 | 4.0 | 10× |" in text
+    assert "| demo | 32×18 | 256 / 1024 | 1 of 1 | +1.00% | 97.0% | 99.0% | pass | 40 | 4.0 | 10× | 8× |" in text
+    assert "| bp_callab | 32×18 | 256 / 1024 | 0 of 1 |" in text and "| 10× | – |" in text  # no CPU figures
     assert "| bp_callab |" in text and "fails: Wall" in text
     assert "| bp_callab | Wall | 40 | +25.00% | 0.50% | 0.500 0.500 0.500 | 0.400 0.400 0.400 |" in text
     assert "| demo | Wall |" not in text  # only objects that differ are listed
 
 
-def test_earlier_rows_at_the_same_width_are_kept_in_file_order(tmp_path):
+def test_earlier_rows_are_kept_in_file_order_and_by_width(tmp_path):
     json_path = tmp_path / "r.json"
     json_path.write_text(json.dumps({"width": 32, "rows": [row("demo"), row("gltf_37_lamp_Cycles")]}))
-    names = [r["scene"] for r in path_realworld.merged(json_path, [row("bp_callab")], 32)]
+    names = [r["scene"] for r in path_realworld.merged(json_path, [{**row("bp_callab"), "width": 32}])]
     assert names == ["gltf_37_lamp_Cycles", "bp_callab", "demo"]
-    assert [r["scene"] for r in path_realworld.merged(json_path, [row("bp_callab")], 64)] == ["bp_callab"]
+    rows = path_realworld.merged(json_path, [{**row("demo"), "width": 64, "within": 0.5}])
+    assert [(r["scene"], r.get("width", 32)) for r in rows] == [("gltf_37_lamp_Cycles", 32), ("demo", 32), ("demo", 64)]
+    rows = path_realworld.merged(json_path, [{**row("demo"), "width": 32, "within": 0.5}])  # a rerun replaces
+    assert [(r["scene"], r["within"]) for r in rows] == [("gltf_37_lamp_Cycles", 0.97), ("demo", 0.5)]
 
 
 def test_markers_replace_the_table_in_place(tmp_path):

@@ -34,6 +34,8 @@ def test_combined_as_a_library_passes_on_every_object(monkeypatch):
     assert all(o.passed for o in verdict.objects), verdict.lines()
     assert all(0 < o.confidence < 0.1 for o in verdict.objects)
     assert verdict.result["resolution"] == [24, 18] and verdict.result["samples"] == 64
+    times = verdict.result["times"]  # CPU seconds beside the wall's (one thread: all in the child)
+    assert times["rtcore_cpu_s"] > 0
     assert not [f for f in verdict.failures() if f != "pixels"]
     json.dumps(verdict.to_json())
 

@@ -51,7 +51,7 @@ def configure(camera_obj, samples: int, threads: int, view_layer):
 
 
 def cycles_halves(camera_obj, samples: int, threads: int, view_layer) -> tuple[list, np.ndarray, float]:
-    """Cycles' Combined (H, W, 3) twice at ``samples / 2`` (seeds 0 and 1), IndexOB, seconds."""
+    """Cycles' Combined (H, W, 3) twice at ``samples / 2`` (seeds 0 and 1), IndexOB, wall seconds."""
     import bpy
 
     from rtcore.io.images import read_exr
@@ -76,17 +76,18 @@ def cycles_halves(camera_obj, samples: int, threads: int, view_layer) -> tuple[l
     return pictures, index, seconds
 
 
-def cycles_seconds(camera_obj, samples: int, threads: int, view_layer) -> float:
-    """Seconds of one Cycles render of Combined at ``samples`` (the speed at equal samples)."""
+def cycles_seconds(camera_obj, samples: int, threads: int, view_layer) -> tuple[float, float]:
+    """Wall and CPU seconds (this process's, Cycles' threads included) of one Cycles render of
+    Combined at ``samples`` (the speed at equal samples)."""
     import bpy
 
     from .blendfile import quiet_stdout
 
     configure(camera_obj, samples, threads, view_layer)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     with quiet_stdout():
         bpy.ops.render.render(write_still=False)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 def cached(cache_dir, key: str, render):
@@ -105,17 +106,18 @@ def cached(cache_dir, key: str, render):
     return pictures, index, seconds
 
 
-def rtcore_halves(scene, camera, samples: int, bounces, threads: int) -> tuple[list, np.ndarray, float]:
-    """rtcore's path-mode Combined (H, W, 3) twice at ``samples / 2`` (seeds 1 and 2), IndexOB, seconds."""
+def rtcore_halves(scene, camera, samples: int, bounces, threads: int) -> tuple[list, np.ndarray, float, float]:
+    """rtcore's path-mode Combined (H, W, 3) twice at ``samples / 2`` (seeds 1 and 2), IndexOB, wall
+    seconds and this process's CPU seconds (all of the render's with ``threads`` 1)."""
     from rtcore.render import render
 
-    pictures, index, start = [], None, time.perf_counter()
+    pictures, index, start, cpu = [], None, time.perf_counter(), time.process_time()
     for seed in (1, 2):
         out = render(scene, camera, ("combined", "index"), mode="path", samples=_halves(samples, "samples"),
                      bounces=bounces, seed=seed, workers=threads)
         pictures.append(np.asarray(out["combined"], np.float64)[..., :3])
         index = np.asarray(out["index"], np.int64)
-    return pictures, index, time.perf_counter() - start
+    return pictures, index, time.perf_counter() - start, time.process_time() - cpu
 
 
 def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES_SAMPLES, camera_name=None,
@@ -129,12 +131,14 @@ def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES
 
     Returns a dict: ``rtcore`` and ``cycles`` (two (H, W, 3) halves each), ``index``
     and ``cycles_index`` (H, W), ``names`` (pass index -> object name), ``samples``,
-    ``cycles_samples``, ``bounces``, ``times``, ``resolution``, ``blender``, ``report``.
+    ``cycles_samples``, ``bounces``, ``times``, ``resolution``, ``blender``, ``report``, ``view``
+    (the file's colour management, :func:`.colour.view_settings`).
     """
     import bpy
 
     from ..settings import cycles_bounces
     from .blendfile import file_hash
+    from .colour import view_settings
     from .bridge import object_facts
     from .compare import open_and_export
 
@@ -147,21 +151,24 @@ def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES
         facts = object_facts(scene)
     bounces = cycles_bounces(bpy.context.scene)
     stage("rtcore", f"rendering rtcore's path mode, {samples} samples")
-    rt, index, rt_s = rtcore_halves(scene, camera, samples, bounces, threads)
+    rt, index, rt_s, rt_cpu = rtcore_halves(scene, camera, samples, bounces, threads)
     stage("cycles", f"rendering with Cycles, {cycles_samples} samples")
     key = f"{before[:16]}-{camera.width}x{camera.height}-{cycles_samples}-{bpy.app.version_string}".replace(" ", "")
     cy, cy_index, cy_s = cached(cycles_cache, key, lambda: cycles_halves(camera_obj, cycles_samples, threads, layer))
+    # CPU seconds beside the wall's: on a shared machine the wall time is mostly waiting
     times = {"rtcore_s": rt_s, "rtcore_export_s": export_s, "cycles_s": cy_s}
+    if threads == 1:
+        times["rtcore_cpu_s"] = rt_cpu
     if time_cycles_at:
         stage("cycles", f"timing Cycles at {time_cycles_at} samples")
-        times["cycles_at_s"] = cycles_seconds(camera_obj, time_cycles_at, threads, layer)
+        times["cycles_at_s"], times["cycles_at_cpu_s"] = cycles_seconds(camera_obj, time_cycles_at, threads, layer)
     if file_hash(path) != before:
         raise BlendError(f"{path}: the file changed during the comparison (it must never be written)")
     names = {int(k): " / ".join(v["names"]) or f"index {k}" for k, v in facts.items()}
     return {"file": str(path), "rtcore": rt, "cycles": cy, "index": index, "cycles_index": cy_index,
             "names": names, "samples": int(samples), "cycles_samples": int(cycles_samples), "bounces": list(bounces),
             "resolution": [int(camera.width), int(camera.height)], "blender": bpy.app.version_string,
-            "threads": int(threads), "report": report.lines(),
+            "threads": int(threads), "report": report.lines(), "view": view_settings(bpy.context.scene),
             "times": {**times, "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}}
 
 
@@ -269,14 +276,19 @@ def cmd_combined(args, job: dict, log) -> int:
 
 
 def write_picture(verdict: CombinedVerdict, path: Path) -> Path:
-    """``rtcore | Cycles | blurred error`` as one PNG (a plain sRGB curve; the error 0 black, 10% white)."""
+    """``rtcore | Cycles | blurred error`` as one PNG (the file's colour management, as Blender saves a
+    render, if the result has it, else a plain sRGB curve; the error 0 black, 10% white)."""
     import OpenImageIO as oiio
 
+    from .colour import display_values
     from .combined import box_blur
 
     rt, cy = verdict.pictures
+    view = verdict.result.get("view")
 
     def srgb(x):
+        if view is not None:
+            return display_values(x, view)
         x = np.clip(x, 0.0, 1.0)
         return np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
 
