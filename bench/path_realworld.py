@@ -57,12 +57,20 @@ def measure_one(name: str, width: int, log, samples: int | None = None) -> dict 
     if not path.is_file():
         log(f"{name}: skipped ({path} is absent)")
         return None
-    samples = samples or SAMPLES[name]
+    samples, started = samples or SAMPLES[name], head()  # the code the file's child will import
     log(f"{name}: rtcore {samples}, Cycles {cycles_samples(samples)} samples, {width} px wide")
     picture = PICTURES / (f"{name}.png" if width == 32 else f"{name}_{width}.png")
     row = measure_file(path, samples, cycles_samples(samples), log, picture=picture, width=width)
-    row.update(width=width, picture=str(picture.relative_to(ROOT / "docs")))
+    row.update(width=width, picture=str(picture.relative_to(ROOT / "docs")), commit=started)
     return row
+
+
+def head() -> str:
+    """The checked-out commit's short hash (``+``: the tree had changes)."""
+    import subprocess
+
+    run = lambda *a: subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True).stdout.strip()  # noqa: E731
+    return run("rev-parse", "--short", "HEAD") + ("+" if run("status", "--porcelain", "--untracked-files=no") else "")
 
 
 def measure(log, quick: bool = False) -> list[dict]:
@@ -90,16 +98,16 @@ def markdown(report: dict) -> str:
            "total samples, wall seconds (mostly waiting on this machine) and the ratio of CPU seconds where "
            "measured; at 32 px both are dominated by per-call overheads, not a figure of path mode's speed.", "",
            "| file | size | samples rtcore / Cycles | objects within | worst mean | pixels within 5% | noise alone "
-           "| verdict | rtcore s | Cycles s (same samples) | ratio (wall) | ratio (CPU) |",
-           "|---|---|---|---:|---:|---:|---:|---|---:|---:|---:|---:|"]
+           "| verdict | rtcore s | Cycles s (same samples) | ratio (wall) | ratio (CPU) | commit |",
+           "|---|---|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---|"]
     ratio = lambda r: f"{r:.0f}×" if r else "–"  # noqa: E731
     for row in rows:
         t = row["times"]
         verdict = "pass" if row["passed"] else "fails: " + ", ".join(row["failures"])
         out.append(f"| {row['scene']} | {row['resolution'][0]}×{row['resolution'][1]} | {row['samples'][0]} / "
-                   f"{row['samples'][1]} | {row['objects_within']} | {_pct(row['worst_mean'])} | {row['within']:.1%} | "
+                   f"{row['samples'][1]} | {row['objects_within']} | {_pct(row['worst_mean']).lstrip('+')} | {row['within']:.1%} | "
                    f"{row['within_noise']:.1%} | {verdict} | {t['rtcore_s']:.0f} | {t.get('cycles_at_s') or 0:.1f} "
-                   f"| {ratio(row.get('speed_ratio'))} | {ratio(row.get('cpu_ratio'))} |")
+                   f"| {ratio(row.get('speed_ratio'))} | {ratio(row.get('cpu_ratio'))} | {row.get('commit', '?')} |")
     differs = [(row["scene"], o) for row in rows for o in row["objects"] if o["passed"] is False]
     if differs:
         out += ["", "Objects whose mean differs (rtcore's and Cycles' linear RGB means of the object's interior):", "",

@@ -26,9 +26,9 @@ def test_an_absent_file_is_skipped_with_a_line(tmp_path, monkeypatch):
 
 def test_the_table_shows_each_verdict_and_the_objects_that_differ():
     report = {"width": 32, "date": "24 Dec 2026", "load": 3.0,
-              "rows": [{**row("demo"), "cpu_ratio": 8.0}, row("bp_callab", passed=False, error=0.25)]}
+              "rows": [{**row("demo"), "cpu_ratio": 8.0, "commit": "abc1234"}, row("bp_callab", passed=False, error=0.25)]}
     text = path_realworld.markdown(report)
-    assert "| demo | 32×18 | 256 / 1024 | 1 of 1 | +1.00% | 97.0% | 99.0% | pass | 40 | 4.0 | 10× | 8× |" in text
+    assert "| demo | 32×18 | 256 / 1024 | 1 of 1 | 1.00% | 97.0% | 99.0% | pass | 40 | 4.0 | 10× | 8× | abc1234 |" in text
     assert "| bp_callab | 32×18 | 256 / 1024 | 0 of 1 |" in text and "| 10× | – |" in text  # no CPU figures
     assert "| bp_callab |" in text and "fails: Wall" in text
     assert "| bp_callab | Wall | 40 | +25.00% | 0.50% | 0.500 0.500 0.500 | 0.400 0.400 0.400 |" in text
