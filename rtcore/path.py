@@ -57,6 +57,9 @@ DEFAULT_BOUNCES = (12, 4, 4, 12)
 COUNTERS = ("max", "diffuse", "glossy", "transmission")
 #: Each lobe kind's counter (its column in ``counts``)
 COUNTER_COLUMN = np.array([COUNTERS.index(sampling.COUNTER[k]) for k in sampling.KINDS])
+#: A bounce's shadow rays of every light, the emitting meshes and the world in one occlusion
+#: call (:class:`ShadowBatch`); False: one call per light (the twin the tests compare it with)
+BATCH_SHADOW_RAYS = True
 #: Cycles' default transparent bounces
 TRANSPARENT_BOUNCES = 8
 #: Bounces before Russian roulette may end a path (Cycles' min bounce is 3)
@@ -143,16 +146,58 @@ def _world(v: NDArray, T: NDArray, B: NDArray, N: NDArray) -> NDArray:
     return T * v[:, :1] + B * v[:, 1:2] + N * v[:, 2:]
 
 
-def _visible(scene, options, P, Ng, L, distance, cast_shadow=True) -> NDArray:
-    """(n,) bool: shadow rays from ``P`` along ``L`` reach ``distance`` unblocked."""
+def _shadow_rays(options, P, Ng, L, distance) -> Rays:
+    """Shadow rays from ``P`` (n, 3) along ``L`` (n, 3), leaving on ``L``'s side of ``Ng``, ending
+    just short of ``distance`` (n,)."""
     from .spawn import spawn_rays
 
-    if not cast_shadow or not len(P):
-        return np.ones(len(P), bool)
     side = np.where((dot(Ng, L) >= 0)[:, None], Ng, -Ng)
     shadow = spawn_rays(P, L, side, rule=options.spawn, threshold=options.threshold)
     shadow.tmax = np.minimum(shadow.tmax, distance * (1 - 1e-9))
-    return ~scene.occluded(shadow, options)
+    return shadow
+
+
+def _visible(scene, options, P, Ng, L, distance, cast_shadow=True) -> NDArray:
+    """(n,) bool: shadow rays from ``P`` along ``L`` reach ``distance`` unblocked."""
+    if not cast_shadow or not len(P):
+        return np.ones(len(P), bool)
+    return ~scene.occluded(_shadow_rays(options, P, Ng, L, distance), options)
+
+
+class ShadowBatch:
+    """A bounce's shadow rays, gathered from every light, the emitting meshes and the world
+    and traced in one :meth:`Scene.occluded` call (:data:`BATCH_SHADOW_RAYS`; each ray's verdict
+    does not depend on the rays traced with it, so the picture is the same either way): each
+    light's light (m, 3 classes, 3) is added to ``out`` at its rows where its ray is unblocked."""
+
+    def __init__(self, scene, options, out: NDArray):
+        self.scene, self.options, self.out, self.jobs = scene, options, out, []
+
+    def add(self, rows, P, Ng, L, distance, light, cast_shadow=True) -> None:
+        """Queue the light ``light`` (m, 3, 3) reaching rows ``rows`` (m,) from ``P`` along ``L``."""
+        if not len(rows):
+            return
+        if not cast_shadow:
+            self.out[rows] += light
+            return
+        shadow = _shadow_rays(self.options, P, Ng, L, distance)
+        if not BATCH_SHADOW_RAYS:  # the obvious twin: one call per light
+            seen = ~self.scene.occluded(shadow, self.options)
+            self.out[rows[seen]] += light[seen]
+            return
+        self.jobs.append((rows, shadow, light))
+
+    def resolve(self) -> NDArray:
+        """Trace the queued rays at once; ``out`` with their light added."""
+        if self.jobs:
+            rays = [shadow for _, shadow, _ in self.jobs]
+            batch = Rays(np.concatenate([r.origins for r in rays]), np.concatenate([r.directions for r in rays]),
+                         np.concatenate([r.tmin for r in rays]), np.concatenate([r.tmax for r in rays]))
+            seen = ~self.scene.occluded(batch, self.options)
+            for (rows, _, light), part in zip(self.jobs, np.split(seen, np.cumsum([len(r) for r in rays])[:-1])):
+                self.out[rows[part]] += light[part]
+            self.jobs = []
+        return self.out
 
 
 def world_pdf(N: NDArray, L: NDArray, world=None) -> NDArray:
@@ -220,55 +265,48 @@ def _weighted_light(table, wi, local, usable, lit, pl, strategy) -> NDArray:
 def direct_light(scene, options, rng, P, frame, Ng, wi, table, usable, strategy) -> NDArray:
     """(n, 3 classes, 3) light sampled at the hits ``P`` (n, 3) by class of lobe (diffuse, glossy,
     transmission): every light once and the world, each weighted by the power heuristic against
-    the BSDF's density over its ``usable`` lobes where rays can find it too (``strategy``)."""
+    the BSDF's density over its ``usable`` lobes where rays can find it too (``strategy``); their
+    shadow rays traced together (:class:`ShadowBatch`)."""
     T, B, N = frame
     n = len(P)
-    out = np.zeros((n, 3, 3))
+    shadows = ShadowBatch(scene, options, np.zeros((n, 3, 3)))
     everything = np.ones(len(table.row), bool)
     for light in scene.lights:
         color = np.asarray(light.color[:3], dtype=np.float64) * light.energy
         L, distance, factor = lights.sample(light, P, rng.random((n, 2)))
         pl = lights.intersect(light, P, L)[2] if lights.hittable(light) else np.full(n, np.inf)
         f = _weighted_light(table, wi, _local(L, T, B, N), usable, _lit_lobes(table, light), pl, strategy)
-        go = (factor > 0) & (f.max(axis=(1, 2)) > 0)
-        if go.any():
-            seen = _visible(scene, options, P[go], Ng[go], L[go], distance[go], getattr(light, "cast_shadow", True))
-            rows = np.flatnonzero(go)[seen]
-            out[rows] += f[rows] * (np.pi * factor[rows])[:, None, None] * color
+        rows = np.flatnonzero((factor > 0) & (f.max(axis=(1, 2)) > 0))
+        shadows.add(rows, P[rows], Ng[rows], L[rows], distance[rows],
+                    f[rows] * (np.pi * factor[rows])[:, None, None] * color, getattr(light, "cast_shadow", True))
     if not n:
-        return out
-    out += _emitting_meshes(scene, options, rng, P, frame, Ng, wi, table, usable, strategy)
+        return shadows.out
+    _emitting_meshes(scene, rng, P, frame, Ng, wi, table, usable, strategy, shadows)
     # The world: by its texture's brightness (or cosine-weighted about the normal), radiance where
     # the shadow ray escapes (BSDF sampling alone still lights the directions no usable lobe can draw)
     L, pl = _world_sample(scene.world, N, rng)
     f = _weighted_light(table, wi, _local(L, T, B, N), usable, everything, pl, strategy)
-    go = (pl > 0) & (f.max(axis=(1, 2)) > 0)
-    if go.any():
-        rows = np.flatnonzero(go)
-        seen = _visible(scene, options, P[rows], Ng[rows], L[rows], np.full(len(rows), np.inf))
-        rows = rows[seen]
+    rows = np.flatnonzero((pl > 0) & (f.max(axis=(1, 2)) > 0))
+    if len(rows):
         radiance = world_module.radiance(scene.world, L[rows]) / pl[rows, None]
-        out[rows] += f[rows] * radiance[:, None, :]
-    return out
+        shadows.add(rows, P[rows], Ng[rows], L[rows], np.full(len(rows), np.inf), f[rows] * radiance[:, None, :])
+    return shadows.resolve()
 
 
-def _emitting_meshes(scene, options, rng, P, frame, Ng, wi, table, usable, strategy) -> NDArray:
-    """(n, 3 classes, 3) the light of the emitting meshes (:mod:`rtcore.mesh_lights`) sampled at the
-    hits ``P`` (n, 3): one point on them per hit, weighted against BSDF sampling (:func:`direct_light`)."""
+def _emitting_meshes(scene, rng, P, frame, Ng, wi, table, usable, strategy, shadows: ShadowBatch) -> None:
+    """Queue on ``shadows`` the light of the emitting meshes (:mod:`rtcore.mesh_lights`) sampled at
+    the hits ``P`` (n, 3): one point on them per hit, weighted against BSDF sampling (:func:`direct_light`)."""
     T, B, N = frame
-    out = np.zeros((len(P), 3, 3))
     emitters = mesh_lights.of(scene)
     if emitters is None:
-        return out
+        return
     L, distance, pl, row = emitters.sample(P, rng.random((len(P), 3)))
     f = _weighted_light(table, wi, _local(L, T, B, N), usable, np.ones(len(table.row), bool), pl, strategy)
     rows = np.flatnonzero((pl > 0) & (f.max(axis=(1, 2)) > 0))
     if len(rows):
         # Shadow rays stop short of the sampled point (its own surface does not hide it)
-        rows = rows[_visible(scene, options, P[rows], Ng[rows], L[rows], distance[rows] * (1 - 1e-7))]
         radiance = emitters.radiance(row[rows], L[rows]) / pl[rows, None]
-        out[rows] += f[rows] * radiance[:, None, :]
-    return out
+        shadows.add(rows, P[rows], Ng[rows], L[rows], distance[rows] * (1 - 1e-7), f[rows] * radiance[:, None, :])
 
 
 def _emission_weight(scene, state, rays, hits, strategy) -> NDArray:
@@ -472,7 +510,6 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
-    table = sampling.picked(table, wi)  # lobes drawn as often as Cycles draws their closures
     usable = ~state["ending"][table.row]  # a path that ends here samples neither lights nor lobes
     stage = state["counts"][:, 0]
     first = stage == 0

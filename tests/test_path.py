@@ -183,7 +183,9 @@ def test_bounce_limits_end_the_path_as_cycles_counts_them():
     the setting D ends the path at the next surface, which adds only Le (the kernel's limit is
     D + 1, ``path_state_next``): E = (2 + a) Le for D = 0 and (2 + 2a + a²) Le for D = 1. Mirror
     bounces spend no diffuse bounce. A rule that lets a path go on by its mirror lobe once the
-    diffuse one is spent, or that counts the limit without Cycles' + 1, misses both."""
+    diffuse one is spent, or that counts the limit without Cycles' + 1, misses both. Filter Glossy
+    is off: it would widen the mirror after a diffuse bounce, and the wider lobe keeps the energy
+    scale of its own roughness (Cycles' ``bsdf_microfacet_blur``), so it would lose energy."""
     a, Le = 0.8, 1.0
     scene = Scene()
     shader = materials.Add(materials.Emission(materials.Constant((Le, Le, Le)), materials.Constant(1.0)),
@@ -191,7 +193,7 @@ def test_bounce_limits_end_the_path_as_cycles_counts_them():
                                          materials.Glossy(WHITE, materials.Constant(0.0))))
     scene.add(Sphere(center=(0, 0, 0), radius=1), name="inside", index=1, material="m")
     scene.materials["m"] = shader
-    scene.world = World(color=(0.0, 0.0, 0.0), strength=0.0)
+    scene.world = World(color=(0.0, 0.0, 0.0), strength=0.0, blur_glossy=0.0)
     camera = Camera.look_at(eye=(0, 0, 0), target=(0, 1, 0), up=(0, 0, 1), fov_deg=60, width=16, height=16)
     for diffuse, expected in ((0, (2 + a) * Le), (1, (2 + 2 * a + a * a) * Le)):
         out = render(scene, camera, ("combined",), mode="path", samples=16, bounces=(64, diffuse, 64, 64))
@@ -230,25 +232,92 @@ def test_a_pixels_samples_cover_it_uniformly(samples):
 
 
 def test_lobes_are_drawn_as_often_as_cycles_draws_their_closures():
-    """bsdf.sampling.picked: a dielectric reflection lobe is drawn by its weight times its Fresnel
-    at the view cosine (Cycles' sample_weight), a glass lobe by reflectance plus transmittance, a
-    diffuse lobe by its weight; a plain (no Fresnel) reflection keeps its weight."""
-    from rtcore.bsdf import fresnel, sampling
+    """Each lobe is drawn by Cycles' sample weight (``bsdf_microfacet_setup_fresnel_*``): the
+    weight it is made with times, for a microfacet lobe, the mean of its albedo *estimate* at the
+    view cosine (the generalized-Schlick table for a rough surface, not the smooth Fresnel) and
+    of its energy-preservation darkening. A rough Principled wall seen at a grazing angle draws
+    its specular lobe about 1 time in 12 (the smooth Fresnel would make it 1 in 2, spending
+    glossy bounces where Cycles spends diffuse ones); a smooth one by its Fresnel."""
+    from rtcore.bsdf import energy, fresnel, sampling
+    from rtcore.bsdf.closures import glass
+    from rtcore.bsdf.principled import PrincipledInputs, principled
 
-    K, M = sampling.KINDS.index, sampling.MODELS.index
-    n = 2
-    table = sampling.LobeTable(
-        n, row=np.array([0, 0, 1, 1]), kind=np.array([K("diffuse"), K("reflection"), K("glass"), K("reflection")]),
-        model=np.array([M("none"), M("dielectric"), M("dielectric"), M("none")]),
-        weight=np.array([[0.6, 0.6, 0.6], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [0.5, 0.5, 0.5]]),
-        f0=np.zeros((4, 3)), b=np.zeros((4, 3)), tint_r=np.ones((4, 3)),
-        tint_t=np.array([[1.0] * 3, [1.0] * 3, [0.2, 0.4, 0.6], [1.0] * 3]),
-        alpha=np.full(4, 0.25), ior=np.full(4, 1.5), f90=np.ones(4))
-    cos = np.array([1.0, 0.6])
-    wi = np.stack([np.sqrt(1 - cos**2), np.zeros(2), cos], axis=1)
-    chosen = sampling.selection(sampling.picked(table, wi))
-    F0 = fresnel.dielectric(np.array([1.0]), np.array([1.5]))[0][0]
-    F1 = fresnel.dielectric(np.array([0.6]), np.array([1.5]))[0][0]
-    np.testing.assert_allclose(chosen, [0.6, F0, F1 + (1 - F1) * 0.4, 0.5])
-    assert 0.03 < F0 < 0.05  # the Principled's specular lobe: a few percent of the draws, not half
-    np.testing.assert_allclose(sampling.selection(table), [0.6, 1.0, 1.0, 0.5])
+    mu = np.array([1.0, 0.5, 0.2, 0.05])
+    K = sampling.KINDS.index
+
+    def drawn(closures):
+        table = sampling.LobeTable.of(len(mu), [(np.arange(len(mu)), closures)])
+        return table, sampling.selection(table)
+
+    base = np.array([0.75, 0.72, 0.68])
+    for rough in (0.0, 0.9):
+        table, pick = drawn(principled(PrincipledInputs(4, base_color=base, roughness=np.full(4, rough)), mu))
+        spec, diffuse = pick[table.kind == K("reflection")], pick[table.kind == K("diffuse")]
+        weight = table.weight[table.kind == K("reflection")]
+        np.testing.assert_allclose(diffuse, table.weight[table.kind == K("diffuse")].mean(axis=1))
+        # The estimate: mix(f0, 1, s) of the table (s of the real Fresnel's remap), times the darkening
+        estimate = energy.schlick_ior_albedo(np.full(4, rough), mu, np.full(4, 1.5), np.full((4, 3), 0.04))
+        dark = energy.darkening(np.full(4, rough), mu, energy.schlick_ior_Fss(np.full(4, 1.5), np.full((4, 3), 0.04)))
+        np.testing.assert_allclose(spec, estimate.mean(axis=1) * dark.mean(axis=1), rtol=1e-12)
+        np.testing.assert_allclose(weight, dark, rtol=1e-12)  # the weight carries the darkening
+        F = fresnel.dielectric(mu, np.full(4, 1.5))[0]
+        if rough == 0.0:  # smooth: the table is the Fresnel curve itself
+            np.testing.assert_allclose(spec, F, atol=0.012)
+        else:  # rough, grazing: far fewer specular draws than the smooth Fresnel would give
+            share = spec / (spec + diffuse)
+            smooth = F[-1] * weight[-1].mean()
+            assert share[-1] < 0.15 and smooth / (smooth + diffuse[-1]) > 0.45
+    # A Glass BSDF: reflection from the table plus the smooth transmittance, both tinted
+    color = np.tile([0.2, 0.4, 0.6], (4, 1))
+    table, pick = drawn(glass(color, np.full(4, 0.5), np.full(4, 1.5), mu, np.zeros(4, bool)))
+    F = 0.04 + 0.96 * fresnel.schlick_ior_factor(mu, np.full(4, 1.5))
+    reflect = energy.schlick_ior_albedo(np.full(4, 0.5), mu, np.full(4, 1.5), np.full((4, 3), 0.04))
+    expected = (reflect * color + (1 - F)[:, None] * color).mean(axis=1) * table.weight.mean(axis=1)
+    np.testing.assert_allclose(pick, expected, rtol=1e-12)
+    # A Mix Shader scales the sample weight with the weight
+    half = principled(PrincipledInputs(4, base_color=base, roughness=np.full(4, 0.9)), mu).scaled(np.full(4, 0.5))
+    full = principled(PrincipledInputs(4, base_color=base, roughness=np.full(4, 0.9)), mu)
+    np.testing.assert_allclose(drawn(half)[1], 0.5 * drawn(full)[1])
+
+
+def test_batched_shadow_rays_give_the_one_call_per_light_picture(monkeypatch):
+    """path.BATCH_SHADOW_RAYS: a bounce's shadow rays of every light, the emitting mesh and the
+    world in one occlusion call give, ray for ray, the picture of one call per light (its twin),
+    with a sun, a point light that casts no shadow, an emitting square and the world."""
+    from rtcore import Mesh
+
+    scene, camera = ball_on_floor(world=0.2, size=12)
+    scene.lights.append(Light(kind="point", energy=40.0, matrix=np.eye(4), cast_shadow=False))
+    scene.lights[-1].matrix[:3, 3] = (1.5, -1.0, 3.0)
+    square = Mesh(np.array([[-3.0, 1.0, 2.0], [-2.0, 1.0, 2.0], [-2.0, 2.0, 2.0], [-3.0, 2.0, 2.0]]),
+                  np.array([[0, 1, 2], [0, 2, 3]]))
+    scene.add(square, name="lamp", index=3, material="glow")
+    scene.materials["glow"] = materials.Emission(materials.Constant((4.0, 3.0, 2.0)), materials.Constant(1.0))
+    images = []
+    for batched in (True, False):
+        monkeypatch.setattr(path_mode, "BATCH_SHADOW_RAYS", batched)
+        images.append(render(scene, camera, ("combined",), mode="path", samples=4, seed=3)["combined"])
+    assert np.array_equal(images[0], images[1])
+    assert images[0][..., :3].max() > 0
+
+
+def test_plain_ggx_loses_what_multiscatter_ggx_keeps():
+    """A white Glossy BSDF in a white furnace: Multiscatter GGX reads 1 (its energy scale 1 / E),
+    plain GGX the single-scattering albedo E(roughness, mu) of the table (Cycles' energy scale 1,
+    ``bsdf_microfacet_ggx_setup``), about 10% less at roughness 0.5."""
+    from rtcore.bsdf.tables import lookup
+    from rtcore.rays import dot
+
+    means = {}
+    for distribution in ("MULTI_GGX", "GGX"):
+        scene, camera = furnace(materials.Glossy(WHITE, materials.Constant(0.5), distribution), size=20)
+        out = render(scene, camera, ("combined", "index"), mode="path", samples=64, bounces=(0, 0, 0, 0))
+        ball = out["index"] == 1
+        means[distribution] = out["combined"][ball][:, :3].mean()
+    ys, xs = np.nonzero(ball)
+    rays = camera.rays(xs.astype(float), ys.astype(float))
+    hits = scene.intersect(rays)
+    mu = np.clip(-dot(hits.normal, rays.directions), 0.0, 1.0)
+    expected = lookup("ggx_E", np.full(len(mu), 0.5), mu).mean()
+    assert abs(means["MULTI_GGX"] - 1.0) < 0.01, means
+    assert expected < 0.95 and abs(means["GGX"] - expected) < 0.01, (means, expected)

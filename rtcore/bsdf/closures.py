@@ -33,12 +33,16 @@ class Lobe:
     ``glass`` (GGX reflection and refraction); ``params`` holds arrays per hit: ``alpha_x``,
     ``alpha_y``, ``ior`` and the Fresnel model (``fresnel`` is ``none``, ``dielectric``,
     ``schlick_ior`` with ``f0``, ``f90``, ``reflection_tint``, ``transmission_tint``, or
-    ``f82`` with ``f0``, ``b``); ``energy_scale`` (N,) is ``1 / E`` for preserved lobes.
+    ``f82`` with ``f0``, ``b``); ``energy_scale`` (N,) is ``1 / E`` for preserved reflection
+    lobes (:func:`rtcore.bsdf.energy.energy_scale`; 1 when absent).
+    ``sample_weight`` (N,) is how often the path mode draws the lobe, Cycles' sample weight
+    (:func:`rtcore.bsdf.energy.sample_weight`); None: its weight's mean, as Cycles' ``bsdf_alloc``.
     """
 
     kind: str
     weight: NDArray
     params: dict = field(default_factory=dict)
+    sample_weight: NDArray | None = None
 
 
 @dataclass
@@ -61,7 +65,8 @@ class Closures:
     def scaled(self, f: NDArray) -> "Closures":
         """Every weight times ``f`` (N,) (a Mix Shader's share)."""
         f3 = np.asarray(f, dtype=np.float64).reshape(-1, 1)
-        lobes = [Lobe(lobe.kind, lobe.weight * f3, lobe.params) for lobe in self.lobes]
+        lobes = [Lobe(lobe.kind, lobe.weight * f3, lobe.params,
+                      None if lobe.sample_weight is None else lobe.sample_weight * f3[:, 0]) for lobe in self.lobes]
         return Closures(self.n, lobes, self.diffuse_color * f3, self.glossy_color * f3,
                         self.transmission_color * f3, self.emission * f3, self.transparent * f3)
 
@@ -110,9 +115,13 @@ def glossy(color: NDArray, roughness: NDArray, mu: NDArray, distribution: str = 
     preserves its energy with ``Fss = color``, so its GlossCol is ``color (E + Fms (1 − E))``."""
     color = np.maximum(color, 0.0)
     rough = np.clip(roughness, 0.0, 1.0)
-    weight = color * energy.darkening(rough, mu, color) if distribution in MULTISCATTER else color
+    dark = energy.darkening(rough, mu, color) if distribution in MULTISCATTER else np.ones_like(color)
+    weight = color * dark
     alpha = _alpha(rough)
-    lobe = Lobe("reflection", weight, {"alpha_x": alpha, "alpha_y": alpha, "fresnel": "none"})
+    scale = energy.energy_scale(rough, mu) if distribution in MULTISCATTER else 1.0
+    lobe = Lobe("reflection", weight,
+                {"alpha_x": alpha, "alpha_y": alpha, "fresnel": "none", "energy_scale": scale},
+                energy.sample_weight(color, dark=dark))
     return Closures(len(color), [lobe], glossy_color=weight.copy())
 
 
@@ -125,12 +134,15 @@ def glass(color: NDArray, roughness: NDArray, ior: NDArray, mu: NDArray, backfac
     ior = np.maximum(ior, 1e-5)
     eta = np.where(backfacing, 1.0 / ior, ior)
     f0 = np.repeat(fresnel.F0_from_ior(ior)[:, None], 3, axis=1)
-    scale = energy.darkening(rough, mu, color, glass_ior=eta) if distribution in MULTISCATTER else 1.0
+    scale = (energy.darkening(rough, mu, color, glass_ior=eta) if distribution in MULTISCATTER
+             else np.ones_like(color))
     weight = np.ones_like(color) * scale
     reflection = energy.schlick_ior_albedo(rough, mu, eta, f0) * color
     F, _ = fresnel.dielectric(mu, eta)
     alpha = _alpha(rough)
+    estimate = energy.schlick_ior_estimate(rough, mu, eta, f0, color, color)
     lobe = Lobe("glass", weight, {"alpha_x": alpha, "alpha_y": alpha, "ior": eta, "fresnel": "schlick_ior",
-                                  "f0": f0, "f90": 1.0, "reflection_tint": color, "transmission_tint": color})
+                                  "f0": f0, "f90": 1.0, "reflection_tint": color, "transmission_tint": color},
+                energy.sample_weight(np.ones_like(color), estimate, scale))
     return Closures(len(color), [lobe], glossy_color=weight * reflection,
                     transmission_color=weight * (1.0 - F)[:, None] * color)

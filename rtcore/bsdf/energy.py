@@ -46,11 +46,44 @@ def darkening(rough: NDArray, mu: NDArray, Fss: NDArray, glass_ior: NDArray | No
     return E + Fms * (1.0 - E)
 
 
+def energy_scale(rough: NDArray, mu: NDArray) -> NDArray:
+    """(N,) ``1 / E``: the scale a preserved GGX BRDF's value is multiplied by (its
+    ``energy_scale``), fixed when the closure is made at its own roughness and view cosine: Filter
+    Glossy's blur later widens the lobe without changing it (``bsdf_microfacet_blur``); 1 for
+    lobes whose energy is not preserved (plain GGX)."""
+    E = lookup("ggx_E", np.asarray(rough, dtype=np.float64), np.clip(mu, 0.0, 1.0))
+    return 1.0 / np.maximum(E, 1e-6)
+
+
 def schlick_ior_albedo(rough, mu, eta, f0: NDArray, f90=1.0) -> NDArray:
     """(N, 3) reflection albedo estimate of a generalized Schlick lobe on the real Fresnel curve
     of relative IOR ``eta`` (N,) (the Principled specular and transmission, the Glass BSDF)."""
     s = lookup("ggx_gen_schlick_ior_s", rough, mu, z_of_ior(eta))[:, None]
     return _mix(f0, f90, s)
+
+
+def schlick_ior_estimate(rough, mu, eta, f0: NDArray, tint_r, tint_t, f90=1.0) -> NDArray:
+    """(N, 3) ``bsdf_microfacet_estimate_albedo`` of a generalized Schlick lobe on the real Fresnel
+    curve that reflects and refracts (the Glass BSDF, the Principled transmission): the table's
+    reflection albedo times ``tint_r`` plus the smooth surface's transmittance ``(1 − F(mu))``
+    times ``tint_t`` (Cycles uses the table for the reflection only)."""
+    F = _mix(f0, f90, fresnel.schlick_ior_factor(mu, eta)[:, None])
+    return schlick_ior_albedo(rough, mu, eta, f0, f90) * tint_r + (1.0 - F) * tint_t
+
+
+def sample_weight(weight: NDArray, estimate: NDArray | None = None, dark: NDArray | None = None) -> NDArray:
+    """(N,) Cycles' sample weight of a closure, which decides how often it is drawn (and so which
+    bounce counter a path spends, :mod:`rtcore.path`): ``|average(weight)|`` of the weight it is
+    made with (``bsdf_alloc``), for a microfacet closure times ``average`` of its albedo
+    ``estimate`` (N, 3) at the view cosine (``bsdf_microfacet_setup_fresnel_*``:
+    ``sample_weight *= average(bsdf_microfacet_estimate_albedo(...))``) and of its energy
+    preservation's darkening ``dark`` (N, 3) (``microfacet_ggx_preserve_energy``:
+    ``sample_weight *= average(darkening)``), Cycles 4.2 to 5.x."""
+    out = np.abs(np.asarray(weight, dtype=np.float64).mean(axis=-1))
+    for factor in (estimate, dark):
+        if factor is not None:
+            out = out * np.asarray(factor, dtype=np.float64).mean(axis=-1)
+    return out
 
 
 def schlick_ior_Fss(eta, f0: NDArray, f90=1.0) -> NDArray:

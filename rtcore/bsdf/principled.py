@@ -133,11 +133,13 @@ def principled(p: PrincipledInputs, mu: NDArray, backfacing: NDArray | None = No
     f0 = clamped
     tint = np.minimum(np.maximum(p.specular_tint, 0.0), 1.0)
     b = np.where((tint == 1.0).all(axis=1, keepdims=True), 0.0, fresnel.f82_tint_B(f0, tint))
-    if multi:
-        metal = metal * energy.darkening(roughness, mu, fresnel.f82_Fss(f0, b))
+    dark = energy.darkening(roughness, mu, fresnel.f82_Fss(f0, b)) if multi else None
+    albedo = energy.f82_albedo(roughness, mu, f0)
+    drawn = energy.sample_weight(metal, albedo, dark)
+    metal = metal if dark is None else metal * dark
+    scale = energy.energy_scale(roughness, mu) if multi else 1.0
     _add_glossy(out, Lobe("reflection", metal, {"alpha_x": alpha_x, "alpha_y": alpha_y, "fresnel": "f82",
-                                                "f0": f0, "b": b}),
-                energy.f82_albedo(roughness, mu, f0))
+                                                "f0": f0, "b": b, "energy_scale": scale}, drawn), albedo)
     weight = weight * (1.0 - metallic)[:, None]
     # 6. Transmission: GGX glass, refraction tinted sqrt(base colour)
     weight = _transmission(p, mu, backfacing, weight, transmission, roughness, clamped, multi, out)
@@ -196,7 +198,9 @@ def _coat(p: PrincipledInputs, mu, weight, out: Closures) -> NDArray:
     albedo = energy.dielectric_albedo(rough, mu, ior)[:, None]
     alpha = rough ** 2
     _add_glossy(out, Lobe("reflection", coat * weight * dark,
-                          {"alpha_x": alpha, "alpha_y": alpha, "ior": ior, "fresnel": "dielectric"}), albedo)
+                          {"alpha_x": alpha, "alpha_y": alpha, "ior": ior, "fresnel": "dielectric",
+                           "energy_scale": energy.energy_scale(rough, mu)},
+                          energy.sample_weight(coat * weight, albedo, dark)), albedo)
     layered = albedo if tuple(p.version) >= COAT_LAYERING_UNDARKENED else dark * albedo
     weight = energy.layering_weight(coat * layered, weight)
     # The coat's tint over an optical depth of 1 / cos of the refracted view ray
@@ -214,11 +218,13 @@ def _transmission(p, mu, backfacing, weight, transmission, roughness, clamped, m
     f0 = np.minimum(fresnel.F0_from_ior(ior)[:, None] * np.maximum(p.specular_tint, 0.0), 1.0)
     tint = np.sqrt(clamped)
     lobe_weight = transmission[:, None] * weight
-    if multi:
-        lobe_weight = lobe_weight * energy.darkening(roughness, mu, tint, glass_ior=eta)
+    dark = energy.darkening(roughness, mu, tint, glass_ior=eta) if multi else None
+    drawn = energy.sample_weight(lobe_weight, energy.schlick_ior_estimate(roughness, mu, eta, f0, 1.0, tint), dark)
+    lobe_weight = lobe_weight if dark is None else lobe_weight * dark
     alpha = roughness ** 2
     lobe = Lobe("glass", lobe_weight, {"alpha_x": alpha, "alpha_y": alpha, "ior": eta, "fresnel": "schlick_ior",
-                                       "f0": f0, "f90": 1.0, "reflection_tint": 1.0, "transmission_tint": tint})
+                                       "f0": f0, "f90": 1.0, "reflection_tint": 1.0, "transmission_tint": tint},
+                drawn)
     _add_glossy(out, lobe, energy.schlick_ior_albedo(roughness, mu, eta, f0))
     F, _ = fresnel.dielectric(mu, eta)
     out.transmission_color = out.transmission_color + lobe_weight * (1.0 - F)[:, None] * tint
@@ -240,12 +246,14 @@ def _specular(p, mu, weight, roughness, alpha_x, alpha_y, multi, out) -> NDArray
         return weight
     f0_tinted = np.clip(f0[:, None] * np.maximum(p.specular_tint, 0.0), 0.0, 1.0)
     lobe_weight = weight * present[:, None]
-    if multi:
-        lobe_weight = lobe_weight * energy.darkening(roughness, mu, energy.schlick_ior_Fss(eta, f0_tinted))
+    dark = energy.darkening(roughness, mu, energy.schlick_ior_Fss(eta, f0_tinted)) if multi else None
     albedo = energy.schlick_ior_albedo(roughness, mu, eta, f0_tinted)
+    drawn = energy.sample_weight(lobe_weight, albedo, dark)
+    lobe_weight = lobe_weight if dark is None else lobe_weight * dark
+    scale = energy.energy_scale(roughness, mu) if multi else 1.0
     _add_glossy(out, Lobe("reflection", lobe_weight, {"alpha_x": alpha_x, "alpha_y": alpha_y, "ior": eta,
-                                                      "fresnel": "schlick_ior", "f0": f0_tinted, "f90": 1.0}),
-                albedo)
+                                                      "fresnel": "schlick_ior", "f0": f0_tinted, "f90": 1.0,
+                                                      "energy_scale": scale}, drawn), albedo)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(weight != 0, lobe_weight * albedo / weight, 0.0)
     return np.where(present[:, None], energy.layering_weight(ratio, weight), weight)

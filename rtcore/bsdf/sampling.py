@@ -9,8 +9,9 @@ viewer's side), pointing away from the surface; values include the cosine of ``w
 - ``diffuse``: Lambert, ``weight · cos / π``, sampled cosine-weighted (pdf ``cos / π``);
   ``translucent`` the same on the far side;
 - ``reflection``: single-scattering GGX (:func:`rtcore.bsdf.ggx.eval_reflection`) times
-  its Fresnel model, over ``E`` (the table albedo: Multiscatter GGX's energy
-  preservation, the weight carrying the Kulla-Conty darkening), sampled from the
+  its Fresnel model, times its energy scale (``1 / E`` of the table albedo at the roughness it
+  was made with: Multiscatter GGX's energy preservation, the weight carrying the Kulla-Conty
+  darkening; 1 for plain GGX), sampled from the
   visible normals (Heitz 2018; pdf ``G1(wi) D(H) / (4 cos_i)``);
 - ``glass``: GGX reflection or refraction chosen by the dielectric Fresnel of the sampled
   facet; *singular* (sampled, never evaluated: no light sampling through it).
@@ -23,13 +24,12 @@ with light sampling.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import fresnel, ggx
-from .tables import lookup
 
 #: Lobe kinds by their number in :attr:`LobeTable.kind`
 KINDS = ("diffuse", "translucent", "reflection", "glass")
@@ -43,7 +43,8 @@ COUNTER = {"diffuse": "diffuse", "translucent": "diffuse", "reflection": "glossy
 class LobeTable:
     """``L`` lobes of ``n`` hits: ``row`` (L,) the hit, ``kind`` and ``model`` (L,) numbers of
     :data:`KINDS` and :data:`MODELS`, ``weight``, ``f0``, ``b``, ``tint_r``, ``tint_t`` (L, 3),
-    ``alpha``, ``ior``, ``f90`` (L,)."""
+    ``alpha``, ``ior``, ``f90``, ``scale`` (L,: a reflection's energy scale,
+    :func:`rtcore.bsdf.energy.energy_scale`)."""
 
     n: int
     row: NDArray
@@ -57,13 +58,14 @@ class LobeTable:
     alpha: NDArray
     ior: NDArray
     f90: NDArray
-    pick: NDArray | None = None  # (L,) Cycles' sample weights at the hits' wi (:func:`picked`)
+    scale: NDArray
+    pick: NDArray | None = None  # (L,) Cycles' sample weights (:func:`selection`)
 
     @classmethod
     def of(cls, n: int, parts: list) -> "LobeTable":
         """The table of ``parts``: ``(rows, closures)`` pairs, the hits (k,) and their closures."""
         columns = {name: [] for name in ("row", "kind", "model", "weight", "f0", "b", "tint_r", "tint_t",
-                                         "alpha", "ior", "f90")}
+                                         "alpha", "ior", "f90", "scale", "pick")}
         for rows, found in parts:
             k = len(rows)
             for lobe in found.lobes:
@@ -83,13 +85,16 @@ class LobeTable:
                 columns["kind"].append(np.full(k, KINDS.index(kind)))
                 columns["model"].append(np.full(k, MODELS.index(p.get("fresnel", "none"))))
                 columns["weight"].append(np.broadcast_to(lobe.weight, (k, 3)).astype(np.float64))
+                drawn = lobe.weight.mean(axis=-1) if lobe.sample_weight is None else lobe.sample_weight
+                columns["pick"].append(np.broadcast_to(drawn, (k,)).astype(np.float64))
                 alpha = np.sqrt(get("alpha_x", 0.0) * get("alpha_y", 0.0))  # isotropic: the frame has no tangent
                 for name, value in (("f0", get("f0", 0.0, 3)), ("b", get("b", 0.0, 3)),
                                     ("tint_r", get("reflection_tint", 1.0, 3)),
                                     ("tint_t", get("transmission_tint", 1.0, 3)), ("alpha", alpha),
-                                    ("ior", get("ior", 1.5)), ("f90", get("f90", 1.0))):
+                                    ("ior", get("ior", 1.5)), ("f90", get("f90", 1.0)),
+                                    ("scale", get("energy_scale", 1.0))):
                     columns[name].append(value)
-        empty = {"row": (0,), "kind": (0,), "model": (0,), "alpha": (0,), "ior": (0,), "f90": (0,)}
+        empty = {"row": (0,), "kind": (0,), "model": (0,), "alpha": (0,), "ior": (0,), "f90": (0,), "scale": (0,), "pick": (0,)}
         arrays = {name: (np.concatenate(v) if v else np.zeros(empty.get(name, (0, 3))))
                   for name, v in columns.items()}
         arrays["row"] = arrays["row"].astype(np.int64)
@@ -118,12 +123,6 @@ def fresnel_of(t: LobeTable, cos_h: NDArray) -> NDArray:
         else:
             F[rows] = fresnel.f82(c, t.f0[rows], t.b[rows])
     return F
-
-
-def _energy_scale(alpha: NDArray, cos_i: NDArray) -> NDArray:
-    """(L,) ``1 / E``: Multiscatter GGX's scale making a white lobe's albedo 1."""
-    E = lookup("ggx_E", np.sqrt(alpha), np.clip(cos_i, 0.0, 1.0))
-    return 1.0 / np.maximum(E, 1e-6)
 
 
 def evaluate(t: LobeTable, wi: NDArray, wo: NDArray, usable: NDArray | None = None,
@@ -164,7 +163,7 @@ def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray) -> tuple[NDArray, NDArra
         H = ai + ao
         H = H / np.maximum(np.linalg.norm(H, axis=1, keepdims=True), 1e-300)
         F = fresnel_of(_subset(t, rows), np.sum(ai * H, axis=1))
-        f = ggx.eval_reflection(al, al, ai, ao) * _energy_scale(al, ai[:, 2])
+        f = ggx.eval_reflection(al, al, ai, ao) * t.scale[rows]
         v[rows] = t.weight[rows] * F * f[:, None]
         ok = (ai[:, 2] > 0) & (ao[:, 2] > 0)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -185,33 +184,17 @@ def mixture_pdf(t: LobeTable, p: NDArray, usable: NDArray) -> NDArray:
 
 def _subset(t: LobeTable, rows: NDArray) -> LobeTable:
     return LobeTable(t.n, *(getattr(t, f)[rows] for f in ("row", "kind", "model", "weight", "f0", "b", "tint_r",
-                                                          "tint_t", "alpha", "ior", "f90")),
+                                                          "tint_t", "alpha", "ior", "f90", "scale")),
                      pick=None if t.pick is None else t.pick[rows])
 
 
 def selection(t: LobeTable) -> NDArray:
-    """(L,) how likely each lobe is drawn, unnormalised: Cycles' sample weight where
-    :func:`picked` set it, else its weight's mean."""
+    """(L,) how likely each lobe is drawn, unnormalised: Cycles' sample weight, which the
+    closures set (:func:`rtcore.bsdf.energy.sample_weight`: for a microfacet lobe its weight's
+    mean times its albedo estimate at the view cosine), else its weight's mean. Which lobe a
+    bounce draws decides the bounce counter it spends (``path_state_next``), so this, not
+    only the noise, is Cycles' picture where the bounce limits bind."""
     return np.maximum(t.weight.mean(axis=1) if t.pick is None else t.pick, 0.0)
-
-
-def picked(t: LobeTable, wi: NDArray) -> LobeTable:
-    """``t`` with each lobe drawn as often as Cycles draws its closure at the hits' directions
-    ``wi`` (n, 3, local frames): by its sample weight, the weight's mean times, for a
-    microfacet lobe, the mean of its Fresnel albedo estimated as a smooth surface's at the
-    view cosine (``bsdf_microfacet_setup_fresnel_*``: ``sample_weight *=
-    average(bsdf_microfacet_estimate_albedo(...))``; glass: reflectance plus transmittance).
-    Which lobe a bounce draws decides the bounce counter it spends (``path_state_next``),
-    so this, not only the noise, is Cycles' picture where the bounce limits bind."""
-    pick = t.weight.mean(axis=1).copy()
-    cos_i = np.clip(wi[t.row, 2], 0.0, 1.0)
-    # Reflection: its Fresnel; glass: reflectance plus transmittance
-    rows = np.flatnonzero(t.kind == KINDS.index("reflection"))
-    pick[rows] *= fresnel_of(_subset(t, rows), cos_i[rows]).mean(axis=1)
-    rows = np.flatnonzero(t.kind == KINDS.index("glass"))
-    F = fresnel.dielectric(cos_i[rows], t.ior[rows])[0][:, None]
-    pick[rows] *= (F * t.tint_r[rows] + (1.0 - F) * t.tint_t[rows]).mean(axis=1)
-    return replace(t, pick=pick)
 
 
 def choose(t: LobeTable, usable: NDArray, u: NDArray) -> tuple[NDArray, NDArray]:
