@@ -116,16 +116,23 @@ class Tile:
 
 #: Pass name -> the function computing its ``(N, ...)`` values from a :class:`Tile`.
 COMPUTE: dict[str, Callable[[Tile], NDArray]] = {}
+#: The passes whose value at a pixel is a function of its camera ray and first hit alone (not of
+#: the tile, its samples or other rays): :func:`rtcore.render.frame_images` makes them for a
+#: whole item-buffer frame at once.
+PER_RAY: set[str] = set()
 
 
-def computes(name: str):
-    """Register the decorated function as the one computing pass ``name`` (a row of the table)."""
+def computes(name: str, per_ray: bool = False):
+    """Register the decorated function as the one computing pass ``name`` (a row of the table);
+    ``per_ray``: it reads only ``rays``, ``hits``, ``scene`` and ``camera`` (see :data:`PER_RAY`)."""
     def register(function):
         if name not in PASSES:
             raise ValueError(f"pass {name!r}: no row in rtcore.passes.PASSES")
         if name in COMPUTE:
             raise ValueError(f"pass {name!r}: computed twice ({COMPUTE[name].__name__}, {function.__name__})")
         COMPUTE[name] = function
+        if per_ray:
+            PER_RAY.add(name)
         return function
     return register
 
@@ -143,26 +150,26 @@ def compute(name: str, tile: Tile) -> NDArray:
 # -- the data passes ------------------------------------------------------------------------
 
 
-@computes("depth")
+@computes("depth", per_ray=True)
 def depth(tile: Tile) -> NDArray:
     """(N,) planar depth along the view axis, ``inf`` where nothing is hit."""
     t = np.where(tile.hit, tile.hits.t, 0.0)
     return np.where(tile.hit, tile.camera.planar_depth(tile.rays, t), np.inf)
 
 
-@computes("index")
+@computes("index", per_ray=True)
 def index(tile: Tile) -> NDArray:
     """(N,) the object's pass index, 0 for the background."""
     return tile.scene.pass_index(tile.hits.obj)
 
 
-@computes("object")
+@computes("object", per_ray=True)
 def object_position(tile: Tile) -> NDArray:
     """(N,) the object's position in ``scene.objects``, -1 for the background."""
     return tile.hits.obj
 
 
-@computes("normal")
+@computes("normal", per_ray=True)
 def normal(tile: Tile) -> NDArray:
     """(N, 3) shading normals facing the incoming ray (as Cycles flips back faces), 0 for the background."""
     facing = np.where((dot(tile.hits.shading_normal, tile.rays.directions) > 0)[:, None], -1.0, 1.0)
@@ -187,13 +194,13 @@ def transcol(tile: Tile) -> NDArray:
     return tile.closure_colors["transmission"]
 
 
-@computes("position")
+@computes("position", per_ray=True)
 def position(tile: Tile) -> NDArray:
     """(N, 3) world-space hit points, 0 for the background."""
     return np.where(tile.hit[:, None], tile.point, 0.0)
 
 
-@computes("distance")
+@computes("distance", per_ray=True)
 def distance(tile: Tile) -> NDArray:
     """(N,) distance from the camera's location to the hit, ``inf`` for the background."""
     offset = tile.point - tile.camera.Loc

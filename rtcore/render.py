@@ -34,7 +34,7 @@ from . import workers as process_pool
 from .itembuffer import strips
 from .camera import Camera
 from .passes import COUNTER_PASSES, DEFAULT_PASSES, PASSES, check_names
-from .rays import MODES, TraceOptions
+from .rays import MODES, Hits, TraceOptions
 from .scene import Scene
 
 
@@ -303,14 +303,11 @@ def render(
         if cancel is not None and cancel.is_set():
             raise Cancelled(f"render cancelled after {done} of {len(tile_list)} tiles")
 
-    primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check, workers,
-                           start_method)
+    settings = dict(mode=tile_mode, samples=int(samples), max_depth=int(max_depth),
+                    bounces=tuple(int(b) for b in bounces), seed=int(seed))
+    work = _work(scene, camera, options, passes, tile_list, camera_rays, region, check, workers, start_method,
+                 settings)
     images = _background(scene, camera, passes)
-    work = iter_tiles(
-        scene, camera, options, passes, tile_list, _tile_workers(primary, passes, mode, samples, workers),
-        start_method, check, mode=tile_mode, samples=int(samples), max_depth=int(max_depth), primary=primary,
-        bounces=tuple(int(b) for b in bounces), seed=int(seed),
-    )
     try:
         for done, (tile, result) in enumerate(work, 1):
             x0, y0, x1, y1 = tile
@@ -325,6 +322,146 @@ def render(
         _add_photons(images["combined"], scene, camera, options, int(photons), int(max_depth), seed, region, report,
                      workers, start_method, cancel)
     return images
+
+
+def _work(scene, camera, options, passes, tile_list, camera_rays, region, check, workers, start_method,
+          settings) -> Iterator[tuple[tuple, dict]]:
+    """The frame's ``(tile, passes)`` as they come: in strips on forked workers (:func:`strip_tiles`),
+    from the item buffer's frame in this process (:func:`frame_tiles`), or tiles traced (:func:`iter_tiles`)."""
+    mode, samples = ("forward" if settings["mode"] == "eye" else settings["mode"]), settings["samples"]
+    if _in_strips(scene, camera, passes, mode, samples, camera_rays, region, tile_list, workers, start_method):
+        return strip_tiles(scene, camera, options, passes, tile_list, workers, check, **settings)
+    primary = _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, region, check, workers,
+                           start_method)
+    tile_workers = _tile_workers(primary, passes, mode, samples, workers)
+    if tile_workers == 1 and primary is not None:
+        return (done for done in frame_tiles(scene, camera, options, passes, tile_list, primary, settings))
+    return iter_tiles(scene, camera, options, passes, tile_list, tile_workers, start_method, check, primary=primary,
+                      **settings)
+
+
+#: Whether a frame of camera rays alone through the item buffer goes on forked workers in strips
+#: of tile columns, each its strip's frame and tiles (:func:`strip_tiles`); False: the frame in
+#: this process, then its tiles (the slow twin, same images bit for bit).
+STRIP_FRAMES = True
+
+
+def _in_strips(scene, camera, passes, mode, samples, camera_rays, region, tile_list, workers, start_method) -> bool:
+    """Whether :func:`strip_tiles` renders this frame: the item buffer finds its camera rays, no
+    other ray is traced, the tiles make several columns of at least
+    :data:`rtcore.tolerances.ITEM_BUFFER_STRIP_FRAMES_MIN_PIXELS` pixels in all, and the workers
+    fork (spawned ones take about a second to start: the frame stays in this process)."""
+    if not STRIP_FRAMES or workers <= 1 or itembuffer.needs_structures(passes, mode, samples):
+        return False
+    if len({tile[0] for tile in tile_list}) < 2 or process_pool.start_method(start_method) != "fork":
+        return False
+    pixels = sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in tile_list)
+    if pixels < tolerances.ITEM_BUFFER_STRIP_FRAMES_MIN_PIXELS:
+        return False
+    return itembuffer.choose(scene, camera, passes, camera_rays, region) == "item-buffer"
+
+
+def strip_tiles(scene: Scene, camera: Camera, options: TraceOptions, passes, tile_list, workers: int, check=None,
+                **settings) -> Iterator[tuple[tuple, dict]]:
+    """Yield ``(tile, passes)`` for every tile of ``tile_list``, the frame's camera rays through
+    the item buffer strip by strip: the tiles in vertical strips of whole tile columns
+    (:data:`rtcore.tolerances.ITEM_BUFFER_STRIPS_PER_WORKER` a worker), each strip's frame
+    (:func:`rtcore.itembuffer.frame_hits` of its region) and tiles cast on one of ``workers``
+    forked processes; only the tiles' passes travel back. A pixel's hit does not depend on the
+    region around it, so every pass is the one-process frame's, bit for bit
+    (``tests/test_item_buffer_render.py``). ``settings`` as :func:`cast_tiles`' (no ``primary``)."""
+    itembuffer.warm(scene)  # the clusters, built once here for every worker
+    groups = column_groups(tile_list, workers * tolerances.ITEM_BUFFER_STRIPS_PER_WORKER)
+    done = process_pool.forked_map(lambda group: _cast_strip(scene, camera, options, passes, group, settings),
+                                   groups, workers, check)
+    try:
+        for _, results in done:
+            yield from results
+    finally:
+        done.close()
+
+
+def column_groups(tile_list, count: int) -> list[tuple[tuple, ...]]:
+    """``tile_list`` in at most ``count`` groups of whole tile columns of about equal width,
+    left to right (each group's tiles in the order of ``tile_list``)."""
+    # Each column to the group its centre falls in, the region's width in ``count`` equal parts
+    left, right = min(tile[0] for tile in tile_list), max(tile[2] for tile in tile_list)
+    centre = {tile[0]: (tile[0] + tile[2]) / 2 for tile in tile_list}
+    group_of = {x: int((c - left) * count // (right - left)) for x, c in centre.items()}
+    groups: dict[int, list] = {}
+    for tile in tile_list:
+        groups.setdefault(group_of[tile[0]], []).append(tile)
+    return [tuple(groups[k]) for k in sorted(groups)]
+
+
+def _cast_strip(scene, camera, options, passes, group, settings) -> list[tuple[tuple, dict]]:
+    """One strip's ``(tile, passes)``: the item buffer's frame of the group's region, then its
+    tiles' passes from it (a worker's item of :func:`strip_tiles`)."""
+    region = (min(t[0] for t in group), min(t[1] for t in group), max(t[2] for t in group),
+              max(t[3] for t in group))
+    return frame_tiles(scene, camera, options, passes, group, itembuffer.frame_hits(scene, camera, options, region),
+                       settings)
+
+
+# -- the passes of an item-buffer frame -----------------------------------------------------
+
+#: Whether :func:`frame_tiles` makes those passes for the frame at once; False: tile by tile
+#: through :func:`cast_tiles` (the slow twin, the same images bit for bit).
+FRAME_IMAGES = True
+
+
+def frame_tiles(scene, camera, options, passes, tile_list, frame, settings) -> list[tuple[tuple, dict]]:
+    """``(tile, passes)`` of the tiles of ``frame``'s region, its camera rays' hits
+    (:class:`rtcore.itembuffer.Frame`): cut from :func:`frame_images` when every pass is one of
+    :data:`rtcore.pass_values.PER_RAY`, else cast batch by batch from the frame (:func:`cast_tiles`)."""
+    if FRAME_IMAGES and frame.rays is not None and set(passes) <= pass_values.PER_RAY:
+        images, (x0, y0, _, _) = frame_images(scene, camera, options, frame, passes), frame.region
+        return [(tile, {name: image[tile[1] - y0:tile[3] - y0, tile[0] - x0:tile[2] - x0]
+                        for name, image in images.items()}) for tile in tile_list]
+    out = []
+    for batch in tile_batches(list(tile_list), passes, 1, **settings):
+        out.extend(zip(batch, cast_tiles(scene, camera, options, batch, passes, primary=frame, **settings)))
+    return out
+
+
+def frame_images(scene: Scene, camera: Camera, options: TraceOptions, frame: itembuffer.Frame,
+                 passes) -> dict[str, NDArray]:
+    """Passes of :data:`rtcore.pass_values.PER_RAY` over ``frame``'s whole region from its hits, computed
+    once for the pixels that had anything to test (the others keep the background).
+
+    Returns
+    -------
+    dict
+        Pass name -> ``(region height, region width, ...)`` image.
+    """
+    x0, y0, x1, y1 = frame.region
+    ys, xs = np.divmod(frame.rows, x1 - x0)
+    fields = ("t", "obj", "prim") + (("normal", "shading_normal") if "normal" in passes else ())
+    hits = _gathered(frame, fields)
+    tile = pass_values.Tile(scene, camera, options, frame.region, frame.rays, hits, xs + x0, ys + y0)
+    images = {}
+    for name in passes:
+        image = PASSES[name].empty(y1 - y0, x1 - x0)
+        flat = image.reshape((y1 - y0) * (x1 - x0), *image.shape[2:])
+        flat[frame.rows] = pass_values.COMPUTE[name](tile)
+        images[name] = image
+    return images
+
+
+def _gathered(frame, fields) -> Hits:
+    """The hit record of each of ``frame``'s rows (M): only ``fields`` gathered (the others None),
+    a miss's as :meth:`Hits.miss` gives it."""
+    n, record = len(frame.rows), frame.hit_of
+    if not len(frame.hits):
+        return Hits.miss(n)
+    at, miss = np.maximum(record, 0), record < 0
+    blank = {"t": np.inf, "obj": -1, "prim": -1, "uv": 0.0, "normal": 0.0, "shading_normal": 0.0}
+    values = {}
+    for name in fields:
+        values[name] = np.take(getattr(frame.hits, name), at, axis=0)
+        values[name][miss] = blank[name]
+    return Hits(values["t"], values["prim"], values.get("uv"), values.get("normal"), values.get("shading_normal"),
+                values["obj"])
 
 
 def _tile_workers(primary, passes, mode, samples, workers: int) -> int:

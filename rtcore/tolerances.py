@@ -90,6 +90,10 @@ ITEM_BUFFER_STRIPS_PER_WORKER = 1
 #: workers: below, one process (demo, 37k triangles at 1280x720: 1.4 s CPU in one process, 1.8-2.0
 #: on two, the hits' way back included; measured on a machine at load 13-25).
 ITEM_BUFFER_STRIPS_MIN_TRIANGLES = 1_000_000
+#: Fewest pixels (count) of a frame of camera rays alone that :func:`rtcore.render.render` renders
+#: on forked workers in strips, each its strip's item-buffer frame and tiles (below: one process,
+#: the workers' fork and the tiles' way back cost more than they save).
+ITEM_BUFFER_STRIP_FRAMES_MIN_PIXELS = 1 << 17
 #: ``camera_rays="auto"`` takes the item buffer while the frame has at most this many
 #: triangles (instances counted) per pixel of the region, the traversal beyond: the item
 #: buffer's cost is per triangle per frame. Measured side by side (the item-buffer benchmark, 23 Dec,

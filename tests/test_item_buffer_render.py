@@ -108,3 +108,74 @@ def test_the_frame_in_strips_on_workers_is_one_process_frame(monkeypatch, start_
     assert a.hit.any() and (~a.hit).any()
     fast = render(scene, camera, DATA[:4], camera_rays="item-buffer", workers=2, start_method=start_method)
     assert_same_images(fast, render(scene, camera, DATA[:4], camera_rays="traverse"))
+
+
+@pytest.mark.parametrize("passes", [("index", "depth"), DATA])
+def test_a_frame_in_strips_of_tile_columns_on_forked_workers_is_the_traversals(monkeypatch, passes):
+    """render()'s strips (rtcore.render.strip_tiles: each forked worker its strip's item-buffer
+    frame and tiles) and the frame's passes made at once (frame_images) give the traversal's
+    images, bit for bit, over the whole image and a region; and their slow twins (the frame in
+    one process, then its tiles cast one batch at a time) the same."""
+    import sys
+
+    from rtcore import tolerances
+
+    module = sys.modules["rtcore.render"]
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_STRIP_FRAMES_MIN_PIXELS", 0)
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_STRIPS_PER_WORKER", 3)
+    scene, _ = random_scene(6, 60, 40)
+    camera = blender_camera((2.0, -10.0, 5.0), (0, 1, 0.8), res=(60, 40), shift_x=0.1)
+    ran = []
+    strips = module.strip_tiles
+    monkeypatch.setattr(module, "strip_tiles", lambda *a, **k: ran.append(1) or strips(*a, **k))
+    for region in (None, (7, 3, 53, 37)):
+        settings = {"tile_size": 8, "region": region, "workers": 2, "start_method": "fork"}
+        slow = render(scene, camera, passes, camera_rays="traverse", **settings)
+        assert_same_images(render(scene, camera, passes, camera_rays="item-buffer", **settings), slow)
+        assert ran, "the strips did not run"
+        assert_same_images(render(scene, camera, passes, camera_rays="item-buffer", workers=1, tile_size=8,
+                                  region=region), slow)
+        monkeypatch.setattr(module, "STRIP_FRAMES", False)
+        monkeypatch.setattr(module, "FRAME_IMAGES", False)
+        assert_same_images(render(scene, camera, passes, camera_rays="item-buffer", **settings), slow)
+        monkeypatch.setattr(module, "STRIP_FRAMES", True)
+        monkeypatch.setattr(module, "FRAME_IMAGES", True)
+        assert len(np.unique(slow["index"])) >= 3  # several objects seen
+
+
+def test_tile_columns_are_grouped_left_to_right_in_strips_of_about_equal_width():
+    import sys
+
+    module = sys.modules["rtcore.render"]
+    camera = blender_camera((0.0, -10.0, 0.0), (0, 1, 0), res=(1280, 720))
+    tile_list = module.tiles(camera, 128)
+    groups = module.column_groups(tile_list, 2)
+    assert [sorted({t[0] for t in g}) for g in groups] == [[0, 128, 256, 384, 512], [640, 768, 896, 1024, 1152]]
+    assert sorted(t for g in groups for t in g) == sorted(tile_list)
+    assert len(module.column_groups(tile_list, 40)) == 10  # at most one a column
+    assert len(module.column_groups(module.tiles(camera, 128, (100, 0, 300, 720)), 4)) == 2  # its 2 columns
+
+
+def test_the_fold_of_winning_records_only_is_the_fold_of_every_record(monkeypatch):
+    """exact.fold gathering only the winners (FOLD_WINNERS_ONLY) gives the records its slow twin
+    (every part joined, then the winners taken) gives, with objects' kept records among the parts."""
+    from rtcore.itembuffer import exact
+    from rtcore.rays import Hits
+
+    rng = np.random.default_rng(3)
+
+    def part(n, obj, rows, keep=None):
+        t = np.round(rng.uniform(1, 3, n), 1)  # (ties)
+        hits = Hits(t, rng.integers(0, 9, n), rng.random((n, 2)), rng.random((n, 3)), rng.random((n, 3)),
+                    np.full(n, obj))
+        return (rows, hits) if keep is None else (rows, hits, keep)
+
+    keep = np.array([0, 2, 3, 7])  # 4 of the 10 records of object 1, for rays 0, 5, 6 and 29
+    parts = [part(30, 0, np.arange(30)), part(10, 1, np.array([0, 5, 6, 29]), keep), part(20, 2, np.arange(10, 30))]
+    rows, hits = exact.fold(30, parts)
+    monkeypatch.setattr(exact, "FOLD_WINNERS_ONLY", False)
+    rows_slow, hits_slow = exact.fold(30, parts)
+    np.testing.assert_array_equal(rows, rows_slow)
+    for name in exact.FIELDS:
+        np.testing.assert_array_equal(getattr(hits, name), getattr(hits_slow, name), err_msg=name)
+    assert set(hits.obj) == {0, 1, 2}

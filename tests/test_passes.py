@@ -177,6 +177,12 @@ def test_a_pass_is_computed_by_its_own_function(monkeypatch):
         return np.where(tile.hit, 1.0, np.inf)
 
     monkeypatch.setitem(pass_values.COMPUTE, "depth", depth_plus_one)
-    images = render(scene, camera, ("depth", "index"))
+    images = render(scene, camera, ("depth", "index"), camera_rays="traverse")
     assert seen == [((0, 0, 8, 6), (48, 3), (48,))]
     assert set(np.unique(images["depth"])) == {1.0, np.inf} and images["index"].max() == 3
+    # The item buffer's frame: one context for the pixels its items cover (the others see nothing)
+    seen.clear()
+    framed = render(scene, camera, ("depth", "index"), camera_rays="item-buffer")
+    assert len(seen) == 1 and seen[0][0] == (0, 0, 8, 6) and seen[0][1][0] == seen[0][2][0] <= 48
+    for name in images:
+        np.testing.assert_array_equal(framed[name], images[name])

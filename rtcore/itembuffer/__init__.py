@@ -37,7 +37,7 @@ from ..rays import CAMERA_RAYS, Hits, Rays, TraceOptions
 from . import clusters, exact, items, members, raster
 from .screen import Screen
 
-__all__ = ["CAMERA_RAYS", "Frame", "choose", "frame_hits", "needs_structures", "projective", "triangles"]
+__all__ = ["CAMERA_RAYS", "Frame", "choose", "frame_hits", "needs_structures", "projective", "triangles", "warm"]
 
 
 @dataclass
@@ -119,6 +119,15 @@ def triangles(scene) -> int:
     """The triangles the item buffer projects for ``scene``, every instance's counted."""
     batches, _ = items.gather(scene.objects)
     return int(sum(len(b.mesh.faces) * len(b.objects) for b in batches))
+
+
+def warm(scene) -> None:
+    """Build the clusters of every mesh the item buffer projects for ``scene`` (kept with the
+    meshes, :func:`.clusters.of`): before worker processes fork, so that none builds its own."""
+    accel.tune_malloc()
+    batches, _ = items.gather(scene.objects)
+    for batch in batches:
+        clusters.of(batch.mesh)
 
 
 def needs_structures(passes, mode: str, samples: int) -> bool:

@@ -158,27 +158,57 @@ def _records(batch, rays, rows, slot, face, t, u, v):
 
 
 def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptions):
-    """Object ``k``'s own nearest-hit test of rays ``rows``: ``(rows, Hits)`` of those that hit."""
+    """Object ``k``'s own nearest-hit test of rays ``rows``: ``(rows, Hits, keep)``, the records
+    ``keep`` of ``Hits`` (one per ray of ``rows``) those of the rays that hit."""
     hits = scene.objects[k].shape.intersect(rays.subset(rows), options)
+    hits.obj = np.full(len(rows), k, dtype=np.int64)
     found = np.flatnonzero(np.isfinite(hits.t))
-    hits = hits.subset(found)
-    hits.obj = np.full(len(found), k, dtype=np.int64)
-    return rows[found], hits
+    return rows[found], hits, found
+
+
+#: Whether :func:`fold` gathers only the winning records of its parts (False: every part's
+#: records joined first, then the winners taken; the same records bit for bit).
+FOLD_WINNERS_ONLY = True
 
 
 def fold(n: int, parts) -> tuple[NDArray, Hits]:
     """The nearest hit of each of ``n`` rays from records ``parts`` (``(rows, Hits)`` pairs, one
-    record per ray and object): the smallest ``t``, ties to the lowest object, the scene's rule
+    record per ray and object, or ``(rows, Hits, keep)``: the records ``keep`` of ``Hits``): the
+    smallest ``t``, ties to the lowest object, the scene's rule
     (:func:`rtcore.shapes.instances.fold_nearest`). Returns ``(rows, Hits)``, one record per ray hit."""
-    parts = [p for p in parts if len(p[0])]
-    if len(parts) == 1:  # one batch or object: a record per ray already
-        return parts[0]
+    parts = [(p[0], p[1], p[2] if len(p) > 2 else None) for p in parts if len(p[0])]
     if not parts:
         return np.zeros(0, dtype=np.int64), Hits.miss(0)
+    if len(parts) == 1:  # one batch or object: a record per ray already
+        rows, hits, keep = parts[0]
+        return rows, hits if keep is None else hits.subset(keep)
+    if not FOLD_WINNERS_ONLY:
+        joined = [(rows, hits if keep is None else hits.subset(keep)) for rows, hits, keep in parts]
+        rows = np.concatenate([p[0] for p in joined])
+        hits = Hits(*(np.concatenate([getattr(p[1], f) for p in joined]) for f in FIELDS))
+        win = first_of(rows, hits.t, hits.obj, n)
+        return rows[win], hits.subset(win)
     rows = np.concatenate([p[0] for p in parts])
-    hits = Hits(*(np.concatenate([getattr(p[1], f) for p in parts]) for f in FIELDS))
-    win = first_of(rows, hits.t, hits.obj, n)
-    return rows[win], hits.subset(win)
+    t = np.concatenate([_field(hits, "t", keep) for _, hits, keep in parts])
+    obj = np.concatenate([_field(hits, "obj", keep) for _, hits, keep in parts])
+    win = first_of(rows, t, obj, n)  # ascending: each part's winners are one run of it
+    # Each field of the winners, gathered part by part
+    starts = np.cumsum([0] + [len(p[0]) for p in parts])
+    cuts = np.searchsorted(win, starts)
+    fields = {}
+    for name in FIELDS:
+        pieces = []
+        for (_, hits, keep), a, b, start in zip(parts, cuts[:-1], cuts[1:], starts[:-1]):
+            at = win[a:b] - start
+            pieces.append(np.take(getattr(hits, name), at if keep is None else np.take(keep, at), axis=0))
+        fields[name] = np.concatenate(pieces)
+    return rows[win], Hits(**fields)
+
+
+def _field(hits: Hits, name: str, keep) -> NDArray:
+    """Field ``name`` of ``hits``' records ``keep`` (None: all)."""
+    values = getattr(hits, name)
+    return values if keep is None else np.take(values, keep, axis=0)
 
 
 def put(target: Hits, index: NDArray, source: Hits) -> None:
