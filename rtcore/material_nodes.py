@@ -49,7 +49,9 @@ class MixFloat:
 MATH = {"ADD": 2, "SUBTRACT": 2, "MULTIPLY": 2, "DIVIDE": 2, "MULTIPLY_ADD": 3, "POWER": 2, "MINIMUM": 2,
         "MAXIMUM": 2, "ABSOLUTE": 1, "SQRT": 1, "INVERSE_SQRT": 1, "LESS_THAN": 2, "GREATER_THAN": 2,
         "ROUND": 1, "FLOOR": 1, "CEIL": 1, "FRACT": 1, "TRUNC": 1, "MODULO": 2, "FLOORED_MODULO": 2,
-        "SINE": 1, "COSINE": 1, "SIGN": 1, "EXPONENT": 1, "LOGARITHM": 2, "SNAP": 2}
+        "SINE": 1, "COSINE": 1, "SIGN": 1, "EXPONENT": 1, "LOGARITHM": 2, "SNAP": 2, "WRAP": 3, "PINGPONG": 2,
+        "COMPARE": 3, "SMOOTH_MIN": 3, "SMOOTH_MAX": 3, "TANGENT": 1, "ARCSINE": 1, "ARCCOSINE": 1,
+        "ARCTANGENT": 1, "ARCTAN2": 2, "SINH": 1, "COSH": 1, "TANH": 1, "RADIANS": 1, "DEGREES": 1}
 
 
 @dataclass(frozen=True)
@@ -191,17 +193,31 @@ class Facing:
 MAPPINGS = ("POINT", "TEXTURE", "VECTOR", "NORMAL")
 
 
+@dataclass(frozen=True)
+class Mapping:
+    """Mapping node of the vector ``vector``: ``kind`` one of :data:`MAPPINGS`, ``placement`` its
+    constant ``(location, rotation, scale)`` (:func:`map_points`)."""
+
+    kind: str
+    vector: object
+    placement: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+
+
 def mapped(mapping: tuple, uv: NDArray) -> NDArray:
     """(N, 2) texture coordinates ``uv`` (N, 2), as the point ``(u, v, 0)``, through a Mapping node
-    ``(type, location (3,), rotation (3,) Euler XYZ, scale (3,))``: Cycles' ``svm_mapping``
+    ``(type, location (3,), rotation (3,) Euler XYZ, scale (3,))`` (:func:`map_points`)."""
+    point = np.concatenate((uv, np.zeros((len(uv), 1))), axis=1)
+    return map_points(*mapping, point)[:, :2]
+
+
+def map_points(kind: str, location, rotation, scale, point: NDArray) -> NDArray:
+    """(N, 3) vectors ``point`` (N, 3) through a Mapping node: Cycles' ``svm_mapping``
     (``kernel/svm/mapping_util.h``; the rotation ``euler_to_transform``, Rz · Ry · Rx)."""
-    kind, location, rotation, scale = mapping
     x, y, z = rotation
     cx, cy, cz, sx, sy, sz = np.cos(x), np.cos(y), np.cos(z), np.sin(x), np.sin(y), np.sin(z)
     R = np.array([[cy * cz, sy * sx * cz - cx * sz, sy * cx * cz + sx * sz],
                   [cy * sz, sy * sx * sz + cx * cz, sy * cx * sz - sx * cz],
                   [-sy, cy * sx, cy * cx]])
-    point = np.concatenate((uv, np.zeros((len(uv), 1))), axis=1)
     scale, location = np.asarray(scale, dtype=np.float64), np.asarray(location, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         safe = lambda a, b: np.where(b != 0, a / np.where(b != 0, b, 1.0), 0.0)  # noqa: E731 (safe_divide)
@@ -214,16 +230,16 @@ def mapped(mapping: tuple, uv: NDArray) -> NDArray:
         else:
             out = safe(point, scale) @ R.T
             out = out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
-    return out[:, :2]
+    return out
 
 
 #: Every value node type of this module.
 NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Separate, Combine, Clamp, MapRange,
-              ColorRamp, VectorMath, Average, Facing)
+              ColorRamp, VectorMath, Average, Facing, Mapping)
 
 #: Their fields that are settings, not inputs.
 SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
-            "positions", "colors", "interpolation", "output")
+            "positions", "colors", "interpolation", "output", "placement")
 
 #: Rec.709 luminance weights of a colour read as a number (Cycles' ``linear_rgb_to_gray``)
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
@@ -274,6 +290,8 @@ def evaluate(node, read) -> NDArray:
     if isinstance(node, VectorMath):
         return vector_math(node.operation, read(node.a, 3), read(node.b, 3), read(node.c, 3), read(node.scale, 1),
                            node.output)
+    if isinstance(node, Mapping):
+        return map_points(node.kind, *node.placement, read(node.vector, 3))
     if isinstance(node, Average):
         return read(node.vector, 3).mean(axis=1, keepdims=True)
     if isinstance(node, Facing):
@@ -339,6 +357,14 @@ def math(op: str, a: NDArray, b: NDArray, c: NDArray) -> NDArray:
             "LOGARITHM": lambda: np.where((a > 0) & (b > 0) & (b != 1), np.log(np.maximum(a, 1e-300))
                                           / np.log(np.where((b > 0) & (b != 1), b, 2.0)), 0.0),
             "SNAP": lambda: np.where(b != 0, np.floor(a / nonzero_b) * b, 0.0),
+            "WRAP": lambda: _wrap(a, b, c),
+            "PINGPONG": lambda: np.where(b != 0, np.abs(_fract((a - b) / (2.0 * nonzero_b)) * 2.0 * b - b), 0.0),
+            "COMPARE": lambda: (np.abs(a - b) <= np.maximum(c, 1e-5)).astype(np.float64),
+            "SMOOTH_MIN": lambda: _smooth_min(a, b, c), "SMOOTH_MAX": lambda: -_smooth_min(-a, -b, c),
+            "TANGENT": lambda: np.tan(a), "ARCSINE": lambda: np.arcsin(np.clip(a, -1.0, 1.0)),
+            "ARCCOSINE": lambda: np.arccos(np.clip(a, -1.0, 1.0)), "ARCTANGENT": lambda: np.arctan(a),
+            "ARCTAN2": lambda: np.arctan2(a, b), "SINH": lambda: np.sinh(a), "COSH": lambda: np.cosh(a),
+            "TANH": lambda: np.tanh(a), "RADIANS": lambda: np.radians(a), "DEGREES": lambda: np.degrees(a),
         }
         if op not in table:
             raise ValueError(f"Math: operation {op!r} is not computed (expected one of {', '.join(MATH)})")
@@ -425,6 +451,16 @@ def facing(kind: str, value: NDArray, normal: NDArray, incoming: NDArray, backfa
     blend = np.clip(value, 0.0, 1.0 - 1e-5)
     blend = np.where(blend < 0.5, 2.0 * blend, 0.5 / (1.0 - blend))
     return 1.0 - np.where(value != 0.5, np.power(f, blend), f)
+
+
+def _fract(x):
+    return x - np.floor(x)
+
+
+def _smooth_min(a, b, c):
+    """Cycles' ``smoothminf``: the minimum rounded over a width ``c`` (the plain minimum for c = 0)."""
+    h = np.maximum(c - np.abs(a - b), 0.0) / np.where(c != 0, c, 1.0)
+    return np.where(c != 0, np.minimum(a, b) - h * h * h * c * (1.0 / 6.0), np.minimum(a, b))
 
 
 def _safe_power(a, b):

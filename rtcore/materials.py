@@ -55,6 +55,17 @@ class Image:
     #: a Mapping node of the UV map (:func:`rtcore.material_nodes.mapped`): ``(type, location,
     #: rotation, scale)``, or None
     mapping: tuple | None = None
+    #: the node's Vector input, a value graph whose x and y are the texture coordinates (a
+    #: :class:`UVMap`, through Mapping, Vector Math, Separate/Combine XYZ ...), or None: the UV map
+    vector: object = None
+
+
+@dataclass(frozen=True)
+class UVMap:
+    """A UV map's coordinates ``(u, v, 0)`` at the hit (a Texture Coordinate node's UV, a UV Map
+    node): the map ``name``, or the mesh's default (render) one for an empty name."""
+
+    name: str = ""
 
 
 @dataclass(frozen=True)
@@ -249,7 +260,7 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
-VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry, LightPath) + material_nodes.NODE_TYPES
+VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry, LightPath, UVMap) + material_nodes.NODE_TYPES
 
 
 def varies(shader) -> bool:
@@ -260,7 +271,7 @@ def varies(shader) -> bool:
         node = stack.pop()
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
-        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath)):
+        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap)):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node) if f.name not in material_nodes.SETTINGS)
     return False
@@ -389,6 +400,7 @@ class HitContext:
     n: int
     uv: NDArray | None = None                   # (N, 2) of the hit's UV map
     attribute: object = None                    # name -> (N, 4) interpolated corner colours, or None
+    uv_map: object = None                       # name -> (N, 2) of that UV map (None: only ``uv``)
     normal: NDArray | None = None               # (N, 3) shading normal on the viewer's side
     true_normal: NDArray | None = None          # (N, 3) geometric normal on the viewer's side
     incoming: NDArray | None = None             # (N, 3) unit direction towards the viewer
@@ -435,8 +447,14 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
             raise ValueError(f"Light Path: output {node.output!r} is not computed (expected one of "
                              f"{', '.join(LIGHT_PATH_CAMERA)}, Ray Length)")
         return np.full((ctx.n, width), LIGHT_PATH_CAMERA[node.output])
+    if isinstance(node, UVMap):
+        uv = ctx.uv_map(node.name) if node.name and ctx.uv_map is not None else ctx.uv
+        uv = uv if uv is not None else np.zeros((ctx.n, 2))
+        return _width(np.concatenate((uv, np.zeros((ctx.n, 1))), axis=1), width)
     if isinstance(node, Image):
         uv = ctx.uv if ctx.uv is not None else np.zeros((ctx.n, 2))
+        if node.vector is not None:
+            uv = value(node.vector, ctx, 3)[:, :2]
         if node.mapping is not None:
             uv = material_nodes.mapped(node.mapping, uv)
         rgba = node.texture.sample(uv, unassociate=node.alpha_linked)

@@ -139,7 +139,10 @@ def _hit_context(shape, hits) -> materials.HitContext:
         values = mesh.color(name)
         return None if values is None else interpolate_corners(values, hits.prim, hits.uv)
 
-    return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute)
+    def uv_map(name):  # a map the exporter did not name is its default (render) one
+        return mesh.interpolate_uv(hits.prim, hits.uv, name if name in mesh.uv_layers else "")
+
+    return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map)
 
 
 def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:

@@ -57,7 +57,7 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "invert": nodes.Invert, "gamma": nodes.Gamma, "bright_contrast": nodes.BrightContrast,
                "to_bw": nodes.ToBW, "separate": nodes.Separate, "combine": nodes.Combine, "clamp": nodes.Clamp,
                "map_range": nodes.MapRange, "color_ramp": nodes.ColorRamp, "vector_math": nodes.VectorMath,
-               "average": nodes.Average, "facing": nodes.Facing}
+               "average": nodes.Average, "facing": nodes.Facing, "mapping": nodes.Mapping}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
@@ -136,13 +136,16 @@ def _value(node: Node, images: list, positive: bool = False):
     if "value_node" in v:
         return _value_node(node, images)
     if "image" in v:
-        f = node.fields(("image",), ("output", "alpha_linked", "mapping"))
+        f = node.fields(("image",), ("output", "alpha_linked", "mapping", "vector"))
         k = f["image"].integer(minimum=0)
         if k >= len(images):
             f["image"].fail(f"unknown image {k} (the images table has {len(images)})")
         return graphs.Image(images[k], f["output"].string(OUTPUTS) if "output" in f else "Color",
                             f["alpha_linked"].boolean() if "alpha_linked" in f else True,
-                            _mapping(f["mapping"]) if "mapping" in f else None)
+                            _mapping(f["mapping"]) if "mapping" in f else None,
+                            _value(f["vector"], images) if "vector" in f else None)
+    if "uv_map" in v:
+        return graphs.UVMap(node.fields(("uv_map",), ())["uv_map"].string())
     if "geometry" in v:
         return graphs.Geometry(node.fields(("geometry",), ())["geometry"].string(graphs.GEOMETRY_OUTPUTS))
     if "light_path" in v:
@@ -175,6 +178,8 @@ def _value_node(node: Node, images: list):
             args[name] = tuple(float(x.number()) for x in value.list())
         elif name == "colors":
             args[name] = tuple(tuple(x.vector(4).tolist()) for x in value.list())
+        elif name == "placement":
+            args[name] = tuple(tuple(x.vector(3).tolist()) for x in value.list(3))
         elif isinstance(value.value, bool):
             args[name] = value.boolean()
         elif isinstance(value.value, int):
@@ -236,7 +241,11 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
             entry["alpha_linked"] = False
         if node.mapping is not None:
             entry["mapping"] = json_setting(tuple(node.mapping))
+        if node.vector is not None:
+            entry["vector"] = _value_entry(node.vector, images, index, arrays)
         return entry
+    if isinstance(node, graphs.UVMap):
+        return {"uv_map": node.name}
     raise TypeError(f"material input: {type(node).__name__} is not a value node")
 
 

@@ -13,6 +13,9 @@ One sphere per cause, each failing before its fix:
   gltf_24_vertex_color_and_factor, 83% of pixels);
 - an Ambient Occlusion node's Color, its Color input where nothing occludes (gltf_01_base_color);
 - a Light Path node (Is Camera Ray, Ray Length): the values of a camera ray's first hit;
+- an image's Vector from a UV Map node naming the mesh's map through a Mapping node
+  (gltf_09_tex_transform_*, 18-27%), or from Separate XYZ, Ping-Pong and Wrap Math and Combine XYZ
+  (gltf_09_tex_wrapping_mirror's "by hand": the UV map was read as it is);
 - the Translucent BSDF and the Sheen BSDF (both distributions: gltf_19_sheen, 9% of pixels), which
   were the material's viewport colour.
 Cycles' exact recipe (1 sample); where both see the same object, 99% of the pixels within 0.01
@@ -31,7 +34,7 @@ pytestmark = pytest.mark.blender
 
 from .scenes import add_camera, add_primitive  # noqa: E402
 from .test_diffcol_cycles import cycles_diffcol, rtcore_diffcol  # noqa: E402
-from .test_diffcol_values import node  # noqa: E402
+from .test_diffcol_values import node, noise_image  # noqa: E402
 
 
 def bare(name):
@@ -174,6 +177,49 @@ def light_path_mat():
     return mat
 
 
+def image_through(t, vector_socket, out):
+    """A Principled of an image (random texels, Closest) whose Vector is ``vector_socket``."""
+    image = bpy.data.images.get("NodesNoise") or noise_image("NodesNoise", alpha=False, size=8, seed=7)
+    tex = node(t, "ShaderNodeTexImage", image=image, interpolation="Closest")
+    t.links.new(vector_socket, tex.inputs["Vector"])
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    t.links.new(tex.outputs["Color"], principled.inputs["Base Color"])
+    t.links.new(principled.outputs[0], out.inputs["Surface"])
+
+
+def uv_mapping_mat():
+    """gltf_09_tex_transform_*: a UV Map node naming the mesh's UV map, through a Mapping (Texture)."""
+    mat, t, out = bare("UVMapping")
+    uv = node(t, "ShaderNodeUVMap", uv_map="UVMap")
+    mapping = node(t, "ShaderNodeMapping", vector_type="TEXTURE")
+    mapping.inputs["Location"].default_value = (0.3, -0.1, 0.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, 0.6)
+    mapping.inputs["Scale"].default_value = (0.5, 0.8, 1.0)
+    t.links.new(uv.outputs["UV"], mapping.inputs["Vector"])
+    image_through(t, mapping.outputs[0], out)
+    return mat
+
+
+def by_hand_mat():
+    """gltf_09_tex_wrapping_mirror's "by hand": Combine XYZ of a Ping-Pong and a Wrap Math of the
+    Texture Coordinate's UV (Separate XYZ) into the image's Vector."""
+    mat, t, out = bare("ByHand")
+    coords = node(t, "ShaderNodeTexCoord")
+    split = node(t, "ShaderNodeSeparateXYZ")
+    t.links.new(coords.outputs["UV"], split.inputs[0])
+    ping = node(t, "ShaderNodeMath", operation="PINGPONG")
+    ping.inputs[1].default_value = 0.35
+    wrap = node(t, "ShaderNodeMath", operation="WRAP")
+    wrap.inputs[1].default_value, wrap.inputs[2].default_value = 0.8, 0.1
+    t.links.new(split.outputs["X"], ping.inputs[0])
+    t.links.new(split.outputs["Y"], wrap.inputs[0])
+    join = node(t, "ShaderNodeCombineXYZ")
+    t.links.new(ping.outputs[0], join.inputs[0])
+    t.links.new(wrap.outputs[0], join.inputs[1])
+    image_through(t, join.outputs[0], out)
+    return mat
+
+
 def translucent_mat():
     """A Mix of a Translucent BSDF and a Principled (the Translucent was the viewport colour)."""
     mat, t, out = bare("Translucent")
@@ -202,7 +248,8 @@ def sheen_mat(distribution):
 
 
 MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat,
-          translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat)
+          translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat, uv_mapping_mat,
+          by_hand_mat)
 
 #: Below 99% within 0.01, and why (the criterion these meet: 95%, the means within 2%)
 KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffCol of the Sheen BSDF node is up to "
@@ -210,9 +257,9 @@ KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffC
 
 
 def nodes_scene(scene):
-    add_camera(scene, location=(0.0, -28.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
+    add_camera(scene, location=(0.0, -20.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
     for k, make in enumerate(MAKERS, start=1):
-        sphere = add_primitive("primitive_uv_sphere_add", make.__name__, k, (-9.9 + 2.2 * (k - 1), 0.0, 0.0),
+        sphere = add_primitive("primitive_uv_sphere_add", make.__name__, k, (-6.6 + 2.2 * ((k - 1) % 7), 0.0, 1.1 - 2.2 * ((k - 1) // 7)),
                                radius=0.95, segments=48, ring_count=24)
         bpy.ops.object.shade_smooth()
         tint = sphere.data.color_attributes.new("Tint", "FLOAT_COLOR", "POINT")
@@ -226,7 +273,7 @@ def nodes_scene(scene):
 
 @pytest.mark.parametrize("name", ["diffcol", "glosscol"])
 def test_colours_of_inputs_driven_by_how_the_hit_is_seen_match_cycles(fresh_scene, addon, name):
-    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 400, 60
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 360, 120
     nodes_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp), name)

@@ -153,8 +153,10 @@ class GraphNodes:
         if kind == "TEX_IMAGE":
             alpha = source.outputs.get("Alpha")
             used = alpha is not None and any(not getattr(k, "is_muted", False) for k in alpha.links)
-            return m.Image(self.texture(source), "Alpha" if output.name == "Alpha" else "Color", used,
-                           self.mapping(source))
+            return m.Image(self.texture(source), "Alpha" if output.name == "Alpha" else "Color", used, None,
+                           self.coordinates(source, groups, depth))
+        if kind == "TEX_COORD" and output.name == "UV" or kind == "UVMAP":
+            return self.uv_map(getattr(source, "uv_map", ""))
         if kind == "VERTEX_COLOR":
             return m.ColorAttribute(source.layer_name, "Alpha" if output.name == "Alpha" else "Color")
         if kind == "ATTRIBUTE" and getattr(source, "attribute_type", "GEOMETRY") == "GEOMETRY":
@@ -171,31 +173,40 @@ class GraphNodes:
         if kind in ("RGB", "VALUE"):
             return m.Constant(own_value(output))
         read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731
-        found = value_node(source, output, read)
-        if found is None and field in SHADED_FIELDS:
+        found = self.mapping_node(source, read) if kind == "MAPPING" else value_node(source, output, read)
+        if found is None and field in SHADED_FIELDS + ("vector",):
             self.notes.append(f"input driven by {source.name} ({source.bl_idname}): not evaluated, its own value used")
         return found
 
-    def mapping(self, image):
-        """The Mapping node of the UV map that feeds ``image``'s Vector (None: the UV map as it is;
-        anything else is noted and the UV map used)."""
-        link = input_link(image, "Vector")
-        if link is None:
+    def coordinates(self, image, groups: tuple, depth: int):
+        """The value graph of ``image``'s Vector input (None: the default UV map, as unlinked)."""
+        if input_link(image, "Vector") is None:
             return None
-        node = link.from_node
-        if node.type == "MAPPING" and not any(input_link(node, k) is not None for k in range(1, len(node.inputs))):
-            into = input_link(node, 0)
-            uv = into is not None and ((into.from_node.type == "TEX_COORD" and into.from_socket.name == "UV")
-                                       or (into.from_node.type == "UV_MAP" and not into.from_node.uv_map))
-            if uv:
-                get = {s.identifier: tuple(s.default_value) for s in node.inputs if s.identifier != "Vector"}
-                return (node.vector_type, get.get("Location", (0.0,) * 3), get.get("Rotation", (0.0,) * 3),
-                        get.get("Scale", (1.0,) * 3))
-        if node.type in ("TEX_COORD", "UV_MAP") and (link.from_socket.name == "UV" or node.type == "UV_MAP") \
-                and not getattr(node, "uv_map", ""):
+        found = self.source(image, by_identifier(image, "Vector"), groups, "vector", depth)
+        if found is None:
+            self.notes.append(f"{image.name}: its Vector input ({input_link(image, 'Vector').from_node.name}) "
+                              "is not read (the UV map used)")
+        return found
+
+    def mapping_node(self, node, read):
+        """A Mapping node of constant Location, Rotation and Scale (None, noted, when they are linked)."""
+        if any(input_link(node, k) is not None for k in range(1, len(node.inputs))):
+            self.notes.append(f"{node.name}: a Mapping node with linked Location, Rotation or Scale is not "
+                              "evaluated (its input vector used)")
             return None
-        self.notes.append(f"{image.name}: its Vector input ({node.name}) is not read (the UV map used)")
-        return None
+        get = {s.identifier: tuple(s.default_value) for s in node.inputs if s.identifier != "Vector"}
+        return rtcore.material_nodes.Mapping(node.vector_type, read(0), (get.get("Location", (0.0,) * 3),
+                                             get.get("Rotation", (0.0,) * 3), get.get("Scale", (1.0,) * 3)))
+
+    def uv_map(self, name: str):
+        """A UV Map node's map: by name (a mesh whose named map is not its render one is noted: the
+        exporter writes the render map only, which the core reads for any name)."""
+        import bpy
+
+        if name and any(layer.name == name and not layer.active_render for mesh in bpy.data.meshes
+                        for layer in mesh.uv_layers):
+            self.notes.append(f"UV map {name} is read as the mesh's render UV map (only that one is exported)")
+        return rtcore.materials.UVMap(name)
 
     def input(self, node, at, groups: tuple, field: str, depth: int):
         """The graph value of ``node``'s input ``at`` (an index or an identifier): linked or its own."""
