@@ -81,6 +81,9 @@ class ImageTexture:
     colorspace: str = "sRGB"
     name: str = ""
     alpha_mode: str = "STRAIGHT"
+    #: a UDIM image's tiles: number (1001 + u + 10 v) -> (H, W, C) pixels, each read as ``pixels``
+    #: is (``pixels`` itself is unused then); None for a single image
+    tiles: dict | None = None
 
     def __post_init__(self):
         pixels = np.asarray(self.pixels, dtype=np.float32)
@@ -102,6 +105,10 @@ class ImageTexture:
             raise ValueError(f"image {self.name!r}: alpha mode {self.alpha_mode!r}: expected one of "
                              f"{', '.join(ALPHA_MODES)}")
         self._texels = None
+        self._tiles = None if self.tiles is None else {
+            int(number): ImageTexture(tile, self.interpolation, self.extension, self.colorspace,
+                                      f"{self.name} tile {number}", self.alpha_mode)
+            for number, tile in self.tiles.items()}
 
     @property
     def texels(self) -> NDArray:
@@ -121,6 +128,8 @@ class ImageTexture:
         node's Alpha is used) the colour divided by the alpha, else premultiplied (Cycles' rule,
         see the module's notes)."""
         uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        if self._tiles is not None:
+            return self._sample_tiles(uv, unassociate)
         if self.interpolation == "Closest":
             rgba = self._closest(uv)
         elif self.interpolation == "Linear":
@@ -138,6 +147,21 @@ class ImageTexture:
         if self.colorspace == "sRGB":
             rgba = np.concatenate((srgb_to_linear(rgba[:, :3]), rgba[:, 3:]), axis=1)
         return rgba
+
+    def _sample_tiles(self, uv: NDArray, unassociate: bool) -> NDArray:
+        """(N, 4) a UDIM image as Cycles reads it (``svm_image_texture``): the tile ``1001 + 10
+        floor(v) + floor(u)`` (u in [0, 10), v >= 0) at the coordinates within it; magenta where
+        there is no such tile (Cycles' missing image)."""
+        tx, ty = np.floor(uv[:, 0]), np.floor(uv[:, 1])
+        number = np.where((tx >= 0) & (ty >= 0) & (tx < 10), 1001 + 10 * ty + tx, -1).astype(np.int64)
+        out = np.tile(np.asarray(MISSING_COLOR, dtype=np.float64), (len(uv), 1))
+        # One lookup per tile the hits fall in (a loop over tiles)
+        for tile in np.unique(number):
+            rows = number == tile
+            if int(tile) in self._tiles:
+                out[rows] = self._tiles[int(tile)].sample(uv[rows] - np.stack((tx[rows], ty[rows]), axis=1),
+                                                          unassociate)
+        return out
 
     def _closest(self, uv: NDArray) -> NDArray:
         H, W, _ = self.pixels.shape

@@ -160,3 +160,28 @@ def test_glass_tints_its_reflection_principled_transmission_does_not():
                             m.Principled(transmission=m.Constant(1.0))), ctx)
     np.testing.assert_allclose(half.reflect_tint, np.tile([0.6, 0.95, 0.7], (3, 1)))
     assert np.allclose(half.transmission, 1.0)
+
+
+def test_a_udim_image_reads_the_tile_under_each_coordinate(tmp_path):
+    """Tile ``1001 + floor(u) + 10 floor(v)`` at the coordinates within it, magenta where no tile
+    is (Cycles' missing image); a scene file keeps every tile."""
+    from rtcore import scenefile
+
+    rng = np.random.default_rng(4)
+    tiles = {1001: rng.random((3, 5, 4)).astype(np.float32), 1002: rng.random((2, 2, 3)).astype(np.float32),
+             1011: rng.random((4, 4, 4)).astype(np.float32)}
+    udim = ImageTexture(tiles[1001], "Closest", "REPEAT", "Linear", "udim", "PREMUL", tiles)
+    uv = np.array([[0.3, 0.4], [1.6, 0.2], [0.1, 1.9], [1.5, 1.5], [-0.5, 0.5]])
+    got = udim.sample(uv)
+    for row, number in enumerate((1001, 1002, 1011)):
+        alone = ImageTexture(tiles[number], "Closest", "REPEAT", "Linear", "t", "PREMUL")
+        np.testing.assert_array_equal(got[row], alone.sample(uv[row:row + 1] % 1.0)[0])
+    np.testing.assert_array_equal(got[3:], [[1.0, 0.0, 1.0, 1.0]] * 2)
+    scene = Scene()
+    scene.add(Mesh.grid_plane(2, 2, size=2.0), name="card", index=1, material="x")
+    scene.materials["x"] = m.Diffuse(m.Image(udim))
+    camera = Camera.look_at((0.0, 0.0, 4.0), (0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov_deg=40, width=12, height=8)
+    loaded, _, _ = scenefile.load(scenefile.save(scene, tmp_path / "scene.json", camera))
+    back = loaded.materials["x"].color.texture
+    assert sorted(back.tiles) == [1001, 1002, 1011]
+    np.testing.assert_array_equal(back.sample(uv), got)

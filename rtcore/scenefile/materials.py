@@ -68,17 +68,24 @@ def load_images(node: Node, arrays) -> list[ImageTexture]:
     """The ``images`` table: pixels (H, W, 4) inline or in the .npz, and how they are read."""
     images = []
     for entry in node.list():
-        f = entry.fields(("pixels",), ("name", "interpolation", "extension", "colorspace", "alpha_mode"))
+        f = entry.fields(("pixels",), ("name", "interpolation", "extension", "colorspace", "alpha_mode", "tiles"))
         pixels = read_array(f["pixels"], arrays, "float", ((None, None, 4),))
         if 0 in pixels.shape:
             f["pixels"].fail(f"expected at least one pixel, got shape {pixels.shape}")
+        tiles = None
+        if "tiles" in f:  # a UDIM image: [{"number": 1001, "pixels": ...}, ...]
+            tiles = {}
+            for tile in f["tiles"].list():
+                t = tile.fields(("number", "pixels"), ())
+                tiles[t["number"].integer(minimum=1001)] = read_array(t["pixels"], arrays, "float",
+                                                                      ((None, None, 4),)).astype(np.float32)
         images.append(ImageTexture(
             pixels.astype(np.float32),
             f["interpolation"].string(INTERPOLATIONS) if "interpolation" in f else "Linear",
             f["extension"].string(EXTENSIONS) if "extension" in f else "REPEAT",
             f["colorspace"].string() if "colorspace" in f else "sRGB",
             f["name"].string() if "name" in f else "",
-            f["alpha_mode"].string(ALPHA_MODES) if "alpha_mode" in f else "STRAIGHT"))
+            f["alpha_mode"].string(ALPHA_MODES) if "alpha_mode" in f else "STRAIGHT", tiles))
     return images
 
 
@@ -258,7 +265,17 @@ def image_entry(texture, images: list, index: dict, arrays: dict) -> int:
         images.append({"name": texture.name, "pixels": {"npz": key}, "interpolation": texture.interpolation,
                        "extension": texture.extension, "colorspace": texture.colorspace,
                        "alpha_mode": texture.alpha_mode})
+        if texture.tiles is not None:
+            for number, tile in texture.tiles.items():
+                arrays[f"image{k}.tile{number}"] = _rgba(tile)
+            images[-1]["tiles"] = [{"number": int(number), "pixels": {"npz": f"image{k}.tile{number}"}}
+                                   for number in texture.tiles]
     return index[id(texture)]
+
+
+def _rgba(pixels) -> np.ndarray:
+    """(H, W, 4) float32 of (H, W, 1, 3 or 4) pixels (grey repeated, alpha 1 added), as the table holds them."""
+    return np.asarray(ImageTexture(pixels).pixels, dtype=np.float32)
 
 
 def json_setting(v):

@@ -16,6 +16,7 @@ One sphere per cause, each failing before its fix:
 - an image's Vector from a UV Map node naming the mesh's map through a Mapping node
   (gltf_09_tex_transform_*, 18-27%), or from Separate XYZ, Ping-Pong and Wrap Math and Combine XYZ
   (gltf_09_tex_wrapping_mirror's "by hand": the UV map was read as it is);
+- a UDIM image (gltf_33_udim: every tile was read as the first);
 - the Translucent BSDF and the Sheen BSDF (both distributions: gltf_19_sheen, 9% of pixels), which
   were the material's viewport colour.
 Cycles' exact recipe (1 sample); where both see the same object, 99% of the pixels within 0.01
@@ -220,6 +221,38 @@ def by_hand_mat():
     return mat
 
 
+def udim_image(directory: Path):
+    """A UDIM image of tiles 1001, 1002 and 1011 (random 4 x 4 texels, PNG files in ``directory``)."""
+    import OpenImageIO as oiio
+
+    rng = np.random.default_rng(11)
+    for number in (1001, 1002, 1011):
+        path = str(directory / f"tiles.{number}.png")
+        out = oiio.ImageOutput.create(path)
+        out.open(path, oiio.ImageSpec(4, 4, 3, "uint8"))
+        out.write_image((rng.random((4, 4, 3)) * 255).astype(np.uint8))
+        out.close()
+    image = bpy.data.images.load(str(directory / "tiles.1001.png"))
+    image.source = "TILED"
+    image.filepath = str(directory / "tiles.<UDIM>.png")
+    for number in (1002, 1011):
+        image.tiles.new(number)
+    image.reload()
+    return image
+
+
+def udim_mat():
+    """gltf_33_udim: a UDIM image (bpy's pixels hold its first tile only) over UVs scaled by 2, so
+    the sphere shows tiles 1001, 1002, 1011 and the missing 1012."""
+    mat, t, out = bare("Udim")
+    mapping = node(t, "ShaderNodeMapping", vector_type="POINT")
+    mapping.inputs["Scale"].default_value = (2.0, 2.0, 1.0)
+    t.links.new(node(t, "ShaderNodeTexCoord").outputs["UV"], mapping.inputs["Vector"])
+    image_through(t, mapping.outputs[0], out)
+    next(n for n in t.nodes if n.type == "TEX_IMAGE").image = udim_image(udim_mat.directory)
+    return mat
+
+
 def translucent_mat():
     """A Mix of a Translucent BSDF and a Principled (the Translucent was the viewport colour)."""
     mat, t, out = bare("Translucent")
@@ -249,7 +282,7 @@ def sheen_mat(distribution):
 
 MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat,
           translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat, uv_mapping_mat,
-          by_hand_mat)
+          by_hand_mat, udim_mat)
 
 #: Below 99% within 0.01, and why (the criterion these meet: 95%, the means within 2%)
 KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffCol of the Sheen BSDF node is up to "
@@ -272,7 +305,8 @@ def nodes_scene(scene):
 
 
 @pytest.mark.parametrize("name", ["diffcol", "glosscol"])
-def test_colours_of_inputs_driven_by_how_the_hit_is_seen_match_cycles(fresh_scene, addon, name):
+def test_colours_of_inputs_driven_by_how_the_hit_is_seen_match_cycles(fresh_scene, addon, name, tmp_path):
+    udim_mat.directory = tmp_path
     fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 360, 120
     nodes_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:

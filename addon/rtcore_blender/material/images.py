@@ -66,7 +66,32 @@ def image_texture(image, node, notes: list[str]):
         space = "sRGB"
     pixels = pixels_of(image)
     interpolation = node.interpolation if node.interpolation in textures.INTERPOLATIONS else "Linear"
-    return textures.ImageTexture(pixels, interpolation, node.extension, space, name, alpha_mode(image))
+    tiles = udim_tiles(image, notes) if image.source == "TILED" else None
+    return textures.ImageTexture(pixels, interpolation, node.extension, space, name, alpha_mode(image), tiles)
+
+
+def udim_tiles(image, notes: list[str]) -> dict | None:
+    """A UDIM image's tiles, number -> ``(H, W, C)`` float32 pixels as stored (row 0 at the bottom),
+    each read from its file with OpenImageIO (bpy's pixels hold one tile); None, noted, when a tile
+    cannot be read (the image is then read as its first tile)."""
+    import bpy
+    import OpenImageIO as oiio
+
+    pattern = bpy.path.abspath(image.filepath_raw or image.filepath, library=image.library)
+    tiles = {}
+    for tile in image.tiles:
+        path = pattern.replace("<UDIM>", str(tile.number))
+        found = oiio.ImageInput.open(path)
+        if found is None:
+            notes.append(f"image {image.name}: UDIM tile {tile.number} ({path}) could not be read: the image is "
+                         "read as its first tile")
+            return None
+        try:
+            pixels = found.read_image(format="float")
+        finally:
+            found.close()
+        tiles[int(tile.number)] = np.ascontiguousarray(np.asarray(pixels, dtype=np.float32)[::-1])
+    return tiles
 
 
 def alpha_mode(image) -> str:
