@@ -38,7 +38,7 @@ BEGIN, END = "<!-- path-realworld: begin (bench/path_realworld.py) -->", "<!-- p
 #: rtcore's samples per file (the cheap files get more; the costly ones what a loaded machine affords),
 #: cheapest first: the demo and every file of ../shared/realworld.
 SAMPLES = {"gltf_37_lamp_Cycles": 1024, "lux_particles": 1024, "gltf_38_pointcloud_GN": 1024, "bp_callab": 1024,
-           "as_particle_emitter": 256, "gd_player": 256, "demo": 256, "lux_studio": 128, "lux_full_export_nofluid": 64}
+           "as_particle_emitter": 256, "gd_player": 1024, "demo": 256, "lux_studio": 128, "lux_full_export_nofluid": 64}
 
 
 def cycles_samples(samples: int) -> int:
