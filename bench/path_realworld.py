@@ -12,7 +12,8 @@ shared 2-core machine; Cycles at four times rtcore's, at least 1024). Files abse
 ``../shared/realworld`` (or ``$RTCORE_REALWORLD``) are skipped with a line. Writes the JSON
 (``bench/results/path_realworld.json``, rows of earlier runs kept for the files and widths
 not run now), ``rtcore | Cycles | blurred error`` per file in
-``docs/pictures/combined/``, and the table between the ``path-realworld`` markers of ``--md``.
+``docs/pictures/combined/``, and the table between the ``path-realworld`` markers of each ``--md``
+page (docs/benchmarks.md and docs/side-by-side.md, where it sits in the notes below the pictures).
 ``measure(log, quick)`` is ``bench/run.py``'s extra case ``path_realworld`` (quick: gltf_37_lamp_Cycles
 at 64 against 256 samples).
 """
@@ -150,11 +151,14 @@ def main(argv=None) -> int:
     parser.add_argument("--width", type=int, default=32)
     parser.add_argument("--samples", type=int, default=None, help="rtcore's samples (default: each file's, SAMPLES)")
     parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "path_realworld.json")
-    parser.add_argument("--md", type=Path, default=ROOT / "docs" / "benchmarks.md")
+    parser.add_argument("--md", type=Path, nargs="+", default=[ROOT / "docs" / "benchmarks.md",
+                                                             ROOT / "docs" / "side-by-side.md"],
+                        help="pages whose table to write (default docs/benchmarks.md and docs/side-by-side.md)")
     parser.add_argument("--table", action="store_true", help="only write --md's table from --json (no renders)")
     args = parser.parse_args(argv)
     if args.table:
-        write_markdown(args.md, markdown(json.loads(args.json.read_text(encoding="utf-8"))))
+        for md in args.md:
+            write_markdown(md, markdown(json.loads(args.json.read_text(encoding="utf-8"))))
         return 0
 
     def log(message):
@@ -170,7 +174,8 @@ def main(argv=None) -> int:
         partial = args.json.with_suffix(".partial")
         partial.write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
         os.replace(partial, args.json)
-        write_markdown(args.md, markdown(report))
+        for md in args.md:
+            write_markdown(md, markdown(report))
     return 0
 
 
