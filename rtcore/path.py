@@ -55,7 +55,8 @@ WAVEFRONT_PATHS = 32768
 DEFAULT_BOUNCES = (12, 4, 4, 12)
 #: The bounce counters of a path (its ``counts`` columns), in the order of the limits
 COUNTERS = ("max", "diffuse", "glossy", "transmission")
-#: Each lobe kind's counter (its column in ``counts``)
+#: Each lobe kind's counter (its column in ``counts``); a glass lobe's reflection spends the
+#: glossy one (:func:`_counter_column`)
 COUNTER_COLUMN = np.array([COUNTERS.index(sampling.COUNTER[k]) for k in sampling.KINDS])
 #: A bounce's shadow rays of every light, the emitting meshes and the world in one occlusion
 #: call (:class:`ShadowBatch`); False: one call per light (the twin the tests compare it with)
@@ -320,15 +321,23 @@ def _emission_weight(scene, state, rays, hits, strategy) -> NDArray:
     return _hit_weight(pb, pl, strategy)
 
 
-def _ending(counts: NDArray, kind: NDArray, bounces) -> NDArray:
-    """(n,) bool: paths whose bounce of lobe ``kind`` (n,) just brought its counter or the total
+def _counter_column(kind: NDArray, refracted: NDArray) -> NDArray:
+    """(n,) the column of ``counts`` a bounce of lobe ``kind`` (n,) spends, as Cycles'
+    ``path_state_next`` counts by the sampled label: a reflection spends the diffuse counter if
+    diffuse, else the glossy one (a glass lobe's reflection too); a transmission, the
+    transmission counter (a translucent lobe's too: :data:`rtcore.bsdf.sampling.COUNTER`)."""
+    glass_reflection = (kind == sampling.KINDS.index("glass")) & ~refracted
+    return np.where(glass_reflection, COUNTERS.index("glossy"), COUNTER_COLUMN[kind])
+
+
+def _ending(counts: NDArray, column: NDArray, bounces) -> NDArray:
+    """(n,) bool: paths whose bounce just brought its counter ``column`` (n,) or the total
     (``counts``, n × 4: max, diffuse, glossy, transmission, already counted) past the setting
     ``bounces``: they end at the next surface (Cycles' ``PATH_RAY_TERMINATE_AFTER_TRANSPARENT``).
     Cycles' kernel limit is the setting plus one (``scene/integrator.cpp``: "so that a bounce
     of 0 indicates no global illumination, only direct illumination")."""
-    counter = COUNTER_COLUMN[kind]
     limits = np.asarray(bounces) + 1
-    return (counts[:, 0] >= limits[0]) | (counts[np.arange(len(kind)), counter] >= limits[counter])
+    return (counts[:, 0] >= limits[0]) | (counts[np.arange(len(column)), column] >= limits[column])
 
 
 def _escaped(scene, state, miss, strategy) -> NDArray:
@@ -549,8 +558,9 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     state["ray"] = np.where(counted, ray_class + 1, state["ray"])
     state["counts"][counted, 0] += 1
     rows = np.flatnonzero(counted)
-    np.add.at(state["counts"], (rows, COUNTER_COLUMN[kind[rows]]), 1)
-    state["ending"] = np.where(counted, _ending(state["counts"], kind, bounces), state["ending"])
+    column = _counter_column(kind, refracted)
+    np.add.at(state["counts"], (rows, column[rows]), 1)
+    state["ending"] = np.where(counted, _ending(state["counts"], column, bounces), state["ending"])
     state["transparent"] += through
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)

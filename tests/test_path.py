@@ -321,3 +321,32 @@ def test_plain_ggx_loses_what_multiscatter_ggx_keeps():
     expected = lookup("ggx_E", np.full(len(mu), 0.5), mu).mean()
     assert abs(means["MULTI_GGX"] - 1.0) < 0.01, means
     assert expected < 0.95 and abs(means["GGX"] - expected) < 0.01, (means, expected)
+
+
+def test_rough_glass_is_lit_by_light_sampling_as_by_its_own_rays():
+    """Rough glass is evaluated (reflection and Walter's refraction, as Cycles'
+    ``bsdf_microfacet_eval``), so light sampling reaches through it: a rough glass ball on a
+    floor under a sun and the world reads the same by light sampling alone, by BSDF sampling
+    alone and by MIS, and a white rough glass ball in a white furnace (Filter Glossy off) reads
+    nearly 1 (Multiscatter GGX Glass keeps its energy by the glass tables' energy scale; Cycles
+    4.5 reads 0.987 there, rtcore 0.991; counting a sample that leaves on the wrong side as the
+    other kind gave 1.036)."""
+    from rtcore.bsdf import sampling
+
+    glass = materials.Glass(WHITE, materials.Constant(1.45), materials.Constant(0.5))
+    scene, camera = ball_on_floor(world=1.0, size=16)
+    scene.materials["white"] = glass
+    found = {s: _paths(scene, camera, s, 16) for s in path_mode.STRATEGIES}
+    for strategy in ("nee", "bsdf"):
+        diff = found[strategy] - found["mis"]
+        mean, stderr = diff.mean(), diff.std() / np.sqrt(diff.size)
+        assert abs(mean) < 4 * stderr + 1e-4, (strategy, mean, stderr)
+    # The ball's light through light sampling is not the BSDF rays' alone: evaluated, not singular
+    table = sampling.LobeTable.of(1, [(np.arange(1), __import__("rtcore.bsdf.graph", fromlist=["x"]).closures(
+        glass, materials.HitContext(1), np.array([0.7])))])
+    assert not table.singular().any()
+    scene, camera = furnace(glass, size=16)
+    scene.world.blur_glossy = 0.0
+    out = render(scene, camera, ("combined", "index"), mode="path", samples=32, bounces=(64, 64, 64, 64))
+    ball = out["combined"][out["index"] == 1][:, :3]
+    assert 0.975 < ball.mean() < 1.0, ball.mean()

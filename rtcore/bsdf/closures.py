@@ -141,8 +141,10 @@ def glass(color: NDArray, roughness: NDArray, ior: NDArray, mu: NDArray, backfac
     F, _ = fresnel.dielectric(mu, eta)
     alpha = _alpha(rough)
     estimate = energy.schlick_ior_estimate(rough, mu, eta, f0, color, color)
+    preserved = energy.energy_scale(rough, mu, eta) if distribution in MULTISCATTER else 1.0
     lobe = Lobe("glass", weight, {"alpha_x": alpha, "alpha_y": alpha, "ior": eta, "fresnel": "schlick_ior",
-                                  "f0": f0, "f90": 1.0, "reflection_tint": color, "transmission_tint": color},
+                                  "f0": f0, "f90": 1.0, "reflection_tint": color, "transmission_tint": color,
+                                  "energy_scale": preserved},
                 energy.sample_weight(np.ones_like(color), estimate, scale))
     return Closures(len(color), [lobe], glossy_color=weight * reflection,
                     transmission_color=weight * (1.0 - F)[:, None] * color)

@@ -24,6 +24,19 @@ def _mix(a, b, t):
     return a + (b - a) * t
 
 
+def _albedo(rough, mu, glass_ior=None) -> tuple[NDArray, NDArray]:
+    """(N,) ``E`` and ``Eavg`` of a white GGX lobe (``microfacet_ggx_preserve_energy``'s tables): the
+    BRDF's, or with ``glass_ior`` (N,) the glass BSDF's of that relative IOR (the inverse tables below 1)."""
+    if glass_ior is None:
+        return lookup("ggx_E", rough, mu), lookup("ggx_Eavg", rough)
+    inside = glass_ior < 1.0
+    ior = np.where(inside, 1.0 / glass_ior, glass_ior)
+    z = z_of_ior(ior)
+    E = np.where(inside, lookup("ggx_glass_inv_E", rough, mu, z), lookup("ggx_glass_E", rough, mu, z))
+    Eavg = np.where(inside, lookup("ggx_glass_inv_Eavg", rough, z), lookup("ggx_glass_Eavg", rough, z))
+    return E, Eavg
+
+
 def darkening(rough: NDArray, mu: NDArray, Fss: NDArray, glass_ior: NDArray | None = None) -> NDArray:
     """(N, 3) the factor ``E + Fms (1 − E)`` a preserved lobe's weight is multiplied by.
 
@@ -33,25 +46,20 @@ def darkening(rough: NDArray, mu: NDArray, Fss: NDArray, glass_ior: NDArray | No
     Fss : (N, 3) the lobe's average single-scattering Fresnel (its colour)
     glass_ior : (N,) relative IOR of a glass lobe (reflection and refraction), None for a BRDF
     """
-    if glass_ior is None:
-        E, Eavg = lookup("ggx_E", rough, mu), lookup("ggx_Eavg", rough)
-    else:
-        inside = glass_ior < 1.0
-        ior = np.where(inside, 1.0 / glass_ior, glass_ior)
-        z = z_of_ior(ior)
-        E = np.where(inside, lookup("ggx_glass_inv_E", rough, mu, z), lookup("ggx_glass_E", rough, mu, z))
-        Eavg = np.where(inside, lookup("ggx_glass_inv_Eavg", rough, z), lookup("ggx_glass_Eavg", rough, z))
+    E, Eavg = _albedo(rough, mu, glass_ior)
     E, Eavg = E[:, None], Eavg[:, None]
     Fms = Fss * Eavg / (1.0 - Fss * (1.0 - Eavg))
     return E + Fms * (1.0 - E)
 
 
-def energy_scale(rough: NDArray, mu: NDArray) -> NDArray:
-    """(N,) ``1 / E``: the scale a preserved GGX BRDF's value is multiplied by (its
-    ``energy_scale``), fixed when the closure is made at its own roughness and view cosine: Filter
-    Glossy's blur later widens the lobe without changing it (``bsdf_microfacet_blur``); 1 for
-    lobes whose energy is not preserved (plain GGX)."""
-    E = lookup("ggx_E", np.asarray(rough, dtype=np.float64), np.clip(mu, 0.0, 1.0))
+def energy_scale(rough: NDArray, mu: NDArray, glass_ior: NDArray | None = None) -> NDArray:
+    """(N,) ``1 / E``: the scale a preserved GGX lobe's value is multiplied by (its
+    ``energy_scale``; with ``glass_ior`` a glass lobe's, of the glass tables), fixed when the
+    closure is made at its own roughness and view cosine: Filter Glossy's blur later widens the
+    lobe without changing it (``bsdf_microfacet_blur``); 1 for lobes whose energy is not
+    preserved (plain GGX)."""
+    rough = np.asarray(rough, dtype=np.float64)
+    E, _ = _albedo(rough, np.clip(np.broadcast_to(mu, rough.shape), 0.0, 1.0), glass_ior)
     return 1.0 / np.maximum(E, 1e-6)
 
 

@@ -222,9 +222,10 @@ def _transmission(p, mu, backfacing, weight, transmission, roughness, clamped, m
     drawn = energy.sample_weight(lobe_weight, energy.schlick_ior_estimate(roughness, mu, eta, f0, 1.0, tint), dark)
     lobe_weight = lobe_weight if dark is None else lobe_weight * dark
     alpha = roughness ** 2
+    scale = energy.energy_scale(roughness, mu, eta) if multi else 1.0
     lobe = Lobe("glass", lobe_weight, {"alpha_x": alpha, "alpha_y": alpha, "ior": eta, "fresnel": "schlick_ior",
-                                       "f0": f0, "f90": 1.0, "reflection_tint": 1.0, "transmission_tint": tint},
-                drawn)
+                                       "f0": f0, "f90": 1.0, "reflection_tint": 1.0, "transmission_tint": tint,
+                                       "energy_scale": scale}, drawn)
     _add_glossy(out, lobe, energy.schlick_ior_albedo(roughness, mu, eta, f0))
     F, _ = fresnel.dielectric(mu, eta)
     out.transmission_color = out.transmission_color + lobe_weight * (1.0 - F)[:, None] * tint

@@ -35,8 +35,13 @@ from . import fresnel, ggx
 KINDS = ("diffuse", "translucent", "reflection", "glass")
 #: Fresnel models by their number in :attr:`LobeTable.model`
 MODELS = ("none", "dielectric", "schlick_ior", "f82")
-#: Which bounce counter each kind's scattering adds to (:mod:`rtcore.path`)
-COUNTER = {"diffuse": "diffuse", "translucent": "diffuse", "reflection": "glossy", "glass": "transmission"}
+#: Cycles' ``BSDF_ROUGHNESS_SQ_THRESH``: a microfacet lobe whose alpha² is at most this is a
+#: perfect mirror or window, sampled only (``bsdf_microfacet_eval_flag``)
+ROUGHNESS_SQ_THRESH = 2e-10
+#: Which bounce counter each kind's scattering adds to (:mod:`rtcore.path`; Cycles' ``path_state_next``
+#: by the sampled label: a translucent lobe transmits, so it spends the transmission counter, and a
+#: glass lobe's reflection the glossy one)
+COUNTER = {"diffuse": "diffuse", "translucent": "transmission", "reflection": "glossy", "glass": "transmission"}
 
 
 @dataclass
@@ -103,8 +108,10 @@ class LobeTable:
         return cls(n, **arrays)
 
     def singular(self) -> NDArray:
-        """(L,) bool: lobes that are sampled only (glass)."""
-        return self.kind == KINDS.index("glass")
+        """(L,) bool: lobes that are sampled only, never evaluated: glass smoother than Cycles'
+        threshold (:data:`ROUGHNESS_SQ_THRESH`; rough glass is evaluated, so light sampling
+        and MIS reach through it)."""
+        return (self.kind == KINDS.index("glass")) & (self.alpha * self.alpha <= ROUGHNESS_SQ_THRESH)
 
 
 def fresnel_of(t: LobeTable, cos_h: NDArray) -> NDArray:
@@ -169,7 +176,51 @@ def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray) -> tuple[NDArray, NDArra
         with np.errstate(divide="ignore", invalid="ignore"):
             pr = ggx.D(al, al, H) / (1.0 + ggx.lambda_(al, al, ai)) / (4.0 * ai[:, 2])
         p[rows] = np.where(ok, pr, 0.0)
+    # Rough glass: reflection and refraction (singular glass is never evaluated)
+    rows = np.flatnonzero((t.kind == KINDS.index("glass")) & ~t.singular())
+    if len(rows):
+        v[rows], p[rows] = _glass_values(t, rows, a[rows], b[rows])
     return v, p
+
+
+def glass_fresnel(t: LobeTable, rows: NDArray, cos_h: NDArray) -> tuple[NDArray, NDArray]:
+    """(m, 3) each glass lobe ``rows``' reflectance and transmittance at facet cosines ``cos_h``
+    (m,), tints included (Cycles' ``microfacet_fresnel``: the generalized Schlick on the real
+    Fresnel curve, ``1 − F`` through; nothing through under total internal reflection)."""
+    c, ior = cos_h, t.ior[rows]
+    if not len(rows):
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    s = fresnel.schlick_ior_factor(c, ior)[:, None]
+    F = np.where((t.model[rows] == MODELS.index("schlick_ior"))[:, None],
+                 t.f0[rows] + (t.f90[rows, None] - t.f0[rows]) * s, fresnel.dielectric(c, ior)[0][:, None])
+    return F * t.tint_r[rows], (1.0 - F) * t.tint_t[rows]
+
+
+def _glass_values(t: LobeTable, rows: NDArray, ai: NDArray, ao: NDArray) -> tuple[NDArray, NDArray]:
+    """The glass lobes ``rows``' values (m, 3, times ``cos(wo)`` and their energy scale) and
+    densities (m,) at directions ``ai``, ``ao`` (m, 3), as Cycles' ``bsdf_microfacet_eval``:
+    reflection ``R D G2 / (4 cos_i)``, refraction (Walter et al. 2007) ``T D G2 η² |cos_hi cos_ho|
+    / (cos_i |η wo + wi|²)``; the density is the visible normals' times the share Cycles draws
+    each by (``average(R) / average(R + T)``)."""
+    al, eta = np.maximum(t.alpha[rows], 1e-4), t.ior[rows]
+    refracts = ao[:, 2] < 0
+    H = np.where(refracts[:, None], -(eta[:, None] * ao + ai), ai + ao)
+    length = np.maximum(np.linalg.norm(H, axis=1), 1e-300)
+    H = H / length[:, None]
+    H = H * np.where(H[:, 2] < 0, -1.0, 1.0)[:, None]  # the facet on the normal's side
+    cos_hi, cos_ho = np.sum(ai * H, axis=1), np.sum(ao * H, axis=1)
+    R, T = glass_fresnel(t, rows, cos_hi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = R.mean(axis=1) / (R + T).mean(axis=1)
+        common = ggx.D(al, al, H) / ai[:, 2] * np.where(
+            refracts, eta * eta * np.abs(cos_hi * cos_ho) / (length * length), 0.25)
+        li, lo = ggx.lambda_(al, al, ai), ggx.lambda_(al, al, ao)
+        value = np.where(refracts[:, None], T, R) * (common / (1.0 + li + lo) * t.scale[rows])[:, None]
+        pdf = common * np.where(refracts, 1.0 - share, share) / (1.0 + li)
+    # Valid pairs: seen from above, the facet facing wi, and wo on its far side when refracted
+    ok = (ai[:, 2] > 0) & (cos_hi > 0) & np.where(refracts, cos_ho < 0, cos_ho > 0)
+    ok &= np.isfinite(pdf) & np.isfinite(value).all(axis=1)
+    return np.where(ok[:, None], value, 0.0), np.where(ok, pdf, 0.0)
 
 
 def mixture_pdf(t: LobeTable, p: NDArray, usable: NDArray) -> NDArray:
@@ -242,30 +293,39 @@ def sample(t: LobeTable, wi: NDArray, usable: NDArray, u: NDArray):
     # GGX: a visible normal, mirrored (reflection) or mirrored/refracted by its Fresnel (glass)
     micro = (kind == 2) | (kind == 3)
     glass_w = np.zeros((n, 3))
+    # A drawn lobe's sample that leaves on the wrong side is dropped whole, as Cycles drops it
+    # (LABEL_NONE: a reflection below the surface, a refraction above), not evaluated as the other kind
+    kept = np.ones(n, bool)
     if micro.any():
         rows = np.flatnonzero(micro)
         al = np.maximum(t.alpha[L[rows]], 1e-4)
         H = ggx.sample_vndf(wi[rows], al, al, u[rows, 1], u[rows, 2])
         R = ggx.reflect(wi[rows], H)
         wo[rows] = R
+        kept[rows] = R[:, 2] > 0
         glass = np.flatnonzero(kind[rows] == 3)
         if len(glass):
+            # Reflect or refract by the share of the facet's tinted reflectance (Cycles' pdf_reflect)
             g, lg = rows[glass], L[rows[glass]]
             Hg = H[glass]
-            F, cos_t = fresnel.dielectric(np.sum(wi[g] * Hg, axis=1), t.ior[lg])
-            refracts = u[g, 3] >= F
-            T = ggx.refract(wi[g], Hg, cos_t, t.ior[lg])
-            wo[g] = np.where(refracts[:, None], T, R[glass])
-            ratio = ggx.masking_ratio(al[glass], al[glass], wi[g], wo[g])
-            tint = np.where(refracts[:, None], t.tint_t[lg], t.tint_r[lg])
+            cos_h = np.sum(wi[g] * Hg, axis=1)
+            _, cos_t = fresnel.dielectric(cos_h, t.ior[lg])
+            Rf, Tf = glass_fresnel(t, lg, cos_h)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                share = np.nan_to_num(Rf.mean(axis=1) / (Rf + Tf).mean(axis=1), nan=1.0)
+            refracts = u[g, 3] >= share
+            wo[g] = np.where(refracts[:, None], ggx.refract(wi[g], Hg, cos_t, t.ior[lg]), R[glass])
             ok = np.where(refracts, wo[g, 2] < 0, wo[g, 2] > 0)
-            glass_w[g] = t.weight[lg] * tint * (ratio * ok)[:, None]
+            kept[g] = ok
+            with np.errstate(divide="ignore", invalid="ignore"):
+                chosen = np.where(refracts[:, None], Tf / (1.0 - share)[:, None], Rf / share[:, None])
+            glass_w[g] = t.weight[lg] * np.nan_to_num(chosen) * (ok * t.scale[lg])[:, None]
     value, pdf = evaluate(t, wi, wo, usable, only_usable=True)
-    singular = kind == 3
+    singular = (kind == 3) & (t.singular()[L] if len(t.kind) else False)
     with np.errstate(divide="ignore", invalid="ignore"):
         weight = np.where(singular[:, None], glass_w / np.maximum(p_lobe, 1e-300)[:, None],
                           np.where((pdf > 0)[:, None], value / pdf[:, None], 0.0))
-    weight = np.where(drawn[:, None] & np.isfinite(weight), weight, 0.0)
+    weight = np.where((drawn & kept)[:, None] & np.isfinite(weight), weight, 0.0)
     return wo, weight, np.where(singular, np.inf, pdf), lobe
 
 

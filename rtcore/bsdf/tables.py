@@ -98,7 +98,13 @@ def ggx_albedo(rough, mu, n: int = SAMPLES_3D) -> NDArray:
 
 
 def glass_albedo(rough, mu, eta, n: int = SAMPLES_3D) -> NDArray:
-    """(C,) albedo of the GGX BSDF with dielectric Fresnel (reflection plus refraction)."""
+    """(C,) albedo of the GGX BSDF with dielectric Fresnel (reflection plus refraction), as the
+    tables Cycles ships hold it (``scene/shader.tables``, the glass ``E`` and ``Eavg``): a refraction
+    counts wherever it goes, also when it leaves above the surface (Cycles' renderer drops those,
+    ``bsdf_microfacet_sample``, but its tables were made without that check: with it, ``inv_E`` is up
+    to 0.36 lower at grazing incidence inside, and the energy scale over-corrects), and refraction
+    is a perfect window (weight 1) where the IOR is within 1e-4 of 1, as Cycles samples it.
+    Measured against Cycles' 4.5 tables: every cell within 0.007."""
     eta = np.broadcast_to(np.asarray(eta, float), np.shape(rough))
 
     def weight(wi, H, alpha, cells):
@@ -106,7 +112,8 @@ def glass_albedo(rough, mu, eta, n: int = SAMPLES_3D) -> NDArray:
         F, cos_t = fresnel.dielectric(np.sum(wi * H, axis=-1), e)
         wr, wt = ggx.reflect(wi, H), ggx.refract(wi, H, cos_t, e)
         reflected = np.where(wr[..., 2] > 0, ggx.masking_ratio(alpha, alpha, wi, wr), 0.0)
-        refracted = np.where((wt[..., 2] < 0) & (F < 1), ggx.masking_ratio(alpha, alpha, wi, wt), 0.0)
+        window = np.abs(e - 1.0) < 1e-4
+        refracted = np.where(F < 1, np.where(window, 1.0, ggx.masking_ratio(alpha, alpha, wi, wt)), 0.0)
         return F * reflected + (1.0 - F) * refracted
     return _vndf_mean(np.asarray(rough, float), np.asarray(mu, float), n, weight)
 
