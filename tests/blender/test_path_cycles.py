@@ -54,3 +54,48 @@ def test_path_mode_indirect_light_matches_cycles(fresh_scene, addon):
         assert abs(a - b) <= 0.03 * b + 4 * noise, index
         if index in (1, 2):  # ball and cube: a fifth and more of their light is indirect, in both
             assert b - d > 0.03 * b + 4 * noise, index
+
+
+@pytest.mark.parametrize("blur_glossy", [1.0, 0.0])
+def test_rough_glass_furnace_matches_cycles(fresh_scene, addon, blur_glossy):
+    """A rough Principled glass ball (roughness 0.5, IOR 1.45) in a white world, 64 bounces of
+    each kind: what it keeps of the world is Cycles' within 1% plus four standard errors, with
+    Filter Glossy (which widens the lobe after the first bounce and keeps its energy scale, so
+    the ball loses about 8%) and without it (about 1%). Measured (bpy 4.5, 512 against 32
+    samples): 0.9179 / 0.9177 and 0.9868 / 0.9912. Before rough glass was evaluated with the
+    glass tables' energy scale (Cycles' own), rtcore read 0.973 and 1.061."""
+    from .scenes import add_camera, add_primitive, principled
+
+    fresh_scene.render.resolution_x = fresh_scene.render.resolution_y = 24
+    fresh_scene.render.resolution_percentage = 100
+    add_camera(fresh_scene, location=(0.0, -10.0, 0.0), rotation=(math.radians(90), 0.0, 0.0),
+               type="ORTHO", ortho_scale=2.2)
+    ball = add_primitive("primitive_uv_sphere_add", "Ball", 1, (0.0, 0.0, 0.0), radius=1.0, segments=96,
+                         ring_count=48)
+    bpy.ops.object.shade_smooth()
+    ball.data.materials.append(principled("RoughGlass", (1.0, 1.0, 1.0), Roughness=0.5, IOR=1.45,
+                                          **{"Transmission Weight": 1.0}))
+    ball.rtcore.primitive = "MESH"
+    world = bpy.data.worlds.new("World")
+    fresh_scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    background = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
+    background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    c = fresh_scene.cycles
+    c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 64
+    c.blur_glossy = blur_glossy
+    c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), 256, max_bounces=64)
+    rtcore = addon.core.rtcore
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    assert rt_scene.world.blur_glossy == blur_glossy
+    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=32,
+                        bounces=addon.settings.cycles_bounces(fresh_scene))
+    inside = (out["index"] == 1) & (cy_index == 1)
+    a, b = out["combined"][..., :3][inside].mean(axis=1), cy[inside].mean(axis=1)
+    noise = np.hypot(a.std(), b.std()) / np.sqrt(inside.sum())
+    print(f"blur {blur_glossy}: rtcore {a.mean():.4f} cycles {b.mean():.4f} (noise {noise:.4f})")
+    assert inside.sum() > 200
+    assert abs(a.mean() - b.mean()) <= 0.01 * b.mean() + 4 * noise
