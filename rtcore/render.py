@@ -399,15 +399,26 @@ def _cast_strip(scene, camera, options, passes, group, settings) -> list[tuple[t
     tiles' passes from it (a worker's item of :func:`strip_tiles`)."""
     region = (min(t[0] for t in group), min(t[1] for t in group), max(t[2] for t in group),
               max(t[3] for t in group))
-    return frame_tiles(scene, camera, options, passes, group, itembuffer.frame_hits(scene, camera, options, region),
-                       settings)
+    frame = itembuffer.frame_hits(scene, camera, options, region, lean=lean_records(passes))
+    return frame_tiles(scene, camera, options, passes, group, frame, settings)
 
 
 # -- the passes of an item-buffer frame -----------------------------------------------------
 
-#: Whether :func:`frame_tiles` makes those passes for the frame at once; False: tile by tile
-#: through :func:`cast_tiles` (the slow twin, the same images bit for bit).
+#: Whether :func:`frame_tiles` makes the per-ray passes (rtcore.pass_values.PER_RAY) for the
+#: frame at once; False: tile by tile through :func:`cast_tiles` (the slow twin, the same images
+#: bit for bit).
 FRAME_IMAGES = True
+#: Whether a frame of such passes that reads no normal keeps lean hit records (no ``uv`` or
+#: normals computed: :func:`lean_records`); False: full records (the same images bit for bit).
+LEAN_RECORDS = True
+
+
+def lean_records(passes) -> bool:
+    """Whether an item-buffer frame for ``passes`` may keep lean records (``t``, ``prim``, ``obj``:
+    :func:`rtcore.itembuffer.frame_hits`): :func:`frame_images` makes every pass, and none reads
+    the normals."""
+    return FRAME_IMAGES and LEAN_RECORDS and set(passes) <= pass_values.PER_RAY and "normal" not in passes
 
 
 def frame_tiles(scene, camera, options, passes, tile_list, frame, settings) -> list[tuple[tuple, dict]]:
@@ -481,7 +492,9 @@ def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, reg
         scene.prepare(options)
     if chosen != "item-buffer":
         return None
-    return strips.frame_hits_on(scene, camera, options, region, check, workers, start_method)
+    # Lean records only for a frame whose passes frame_images makes (its tiles then trace nothing)
+    lean = lean_records(passes) and not itembuffer.needs_structures(passes, mode, samples)
+    return strips.frame_hits_on(scene, camera, options, region, check, workers, start_method, lean)
 
 
 def _background(scene: Scene, camera: Camera, passes) -> dict[str, NDArray]:

@@ -179,3 +179,66 @@ def test_the_fold_of_winning_records_only_is_the_fold_of_every_record(monkeypatc
     for name in exact.FIELDS:
         np.testing.assert_array_equal(getattr(hits, name), getattr(hits_slow, name), err_msg=name)
     assert set(hits.obj) == {0, 1, 2}
+
+
+def _sheared_instances():
+    """60 instances (negative scales, shears, chains of two) of two meshes, and a plain cube."""
+    from rtcore.camera import Camera
+    from rtcore.scene import Scene
+    from rtcore.shapes.instance import Instance
+    from rtcore.shapes.mesh import Mesh
+
+    rng = np.random.default_rng(3)
+    parts, scene = [Mesh.icosphere(2, radius=0.5), Mesh.cube(0.8)], Scene()
+    for k in range(60):
+        M = np.eye(4)
+        M[:3, :3] = np.diag(rng.choice([-1, 1], 3) * rng.uniform(0.3, 1.2, 3)) @ (
+            np.eye(3) + np.triu(rng.uniform(-0.8, 0.8, (3, 3)), 1))
+        M[:3, 3] = rng.uniform(-4, 4, 3)
+        inner = Instance(parts[k % 2], M)
+        scene.add(inner if k % 3 else Instance(inner, np.diag([1.0, -1.0, 1.0, 1.0])), index=k + 1)
+    scene.add(Mesh.cube(1.0, center=(0, 0, 6)), index=99)
+    return scene, Camera.look_at((1, -14, 4), (0, 0, 0), width=64, height=48)
+
+
+@pytest.mark.parametrize("which", ["random", "sheared"])
+def test_lean_records_and_their_twins(monkeypatch, which):
+    """A lean frame (frame_hits(lean=True): no uv or normals) has the full frame's t, prim and obj
+    at every pixel; the full frame is the same with the direction scales found again
+    (exact.KEPT_SCALES) and every (ray, member) key sorted (exact.SORT_SEVERAL_ONLY)."""
+    from rtcore import itembuffer
+    from rtcore.itembuffer import exact
+    from rtcore.rays import TraceOptions
+
+    scene, camera = random_scene(7, 48, 36) if which == "random" else _sheared_instances()
+    options = TraceOptions()
+    xs, ys = (a.ravel() for a in np.mgrid[0:camera.width, 0:camera.height])
+    full = itembuffer.frame_hits(scene, camera, options)
+    lean = itembuffer.frame_hits(scene, camera, options, lean=True)
+    np.testing.assert_array_equal(lean.rows, full.rows)
+    np.testing.assert_array_equal(lean.hit_of, full.hit_of)
+    for name in ("t", "prim", "obj"):
+        np.testing.assert_array_equal(getattr(lean.hits, name), getattr(full.hits, name), err_msg=name)
+    assert lean.hits.uv is None and lean.hits.normal is None and lean.hits.shading_normal is None
+    monkeypatch.setattr(exact, "KEPT_SCALES", False)
+    monkeypatch.setattr(exact, "SORT_SEVERAL_ONLY", False)
+    again = itembuffer.frame_hits(scene, camera, options).at(xs, ys)
+    got = full.at(xs, ys)
+    for name in exact.FIELDS:
+        np.testing.assert_array_equal(getattr(got, name), getattr(again, name), err_msg=name)
+    assert len(np.unique(got.obj)) > 10 if which == "sheared" else got.hit.any()
+
+
+def test_the_nearest_record_of_each_ray_and_member_sorting_only_the_rays_with_several(monkeypatch):
+    from rtcore.itembuffer import exact
+
+    rng = np.random.default_rng(5)
+    for n in (0, 1, 7, 500):
+        rows = np.sort(rng.integers(0, max(1, n // 3), n))
+        slot, face = rng.integers(0, 4, n), rng.permutation(n)
+        t = np.round(rng.uniform(1, 2, n), 1)  # ties, broken by the face
+        fast = exact.nearest_per_member(rows, slot, t, face, 4)
+        monkeypatch.setattr(exact, "SORT_SEVERAL_ONLY", False)
+        np.testing.assert_array_equal(fast, exact.nearest_per_member(rows, slot, t, face, 4))
+        monkeypatch.setattr(exact, "SORT_SEVERAL_ONLY", True)
+        assert len(fast) == len(set(zip(rows.tolist(), slot.tolist())))

@@ -136,9 +136,12 @@ def needs_structures(passes, mode: str, samples: int) -> bool:
     return mode != "cast" or (int(samples) > 1 and "combined" in passes)
 
 
-def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) -> Frame:
+def frame_hits(scene, camera, options: TraceOptions, region=None, check=None, lean: bool = False) -> Frame:
     """The nearest hits of the camera rays of ``region`` (default: the whole image);
-    ``check()`` (Esc: it raises to stop) is called between chunks of the work.
+    ``check()`` (Esc: it raises to stop) is called between chunks of the work. ``lean``: the
+    records hold ``t``, ``prim`` and ``obj`` only (``uv`` and the normals None, not computed),
+    for passes that read nothing else (depth, index...: :func:`rtcore.render.frame_images`);
+    :meth:`Frame.at` needs full records.
 
     Returns
     -------
@@ -180,10 +183,10 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None) ->
     for b, batch in enumerate(batches):
         check()
         part = slice(cuts[b], cuts[b + 1])
-        parts.append(exact.batch_nearest(batch, rays, local[part], item[part], options))
+        parts.append(exact.batch_nearest(batch, rays, local[part], item[part], options, lean))
     for other, window in zip(others, windows):
         check()
-        parts.append(exact.object_nearest(scene, other.object, rays, lookup[window], options))
+        parts.append(exact.object_nearest(scene, other.object, rays, lookup[window], options, lean))
     win_rows, hits = exact.fold(len(need), parts)
     hit_of = np.full(len(need), -1, dtype=np.int64)
     hit_of[win_rows] = np.arange(len(win_rows))
@@ -291,5 +294,5 @@ def _fallback(scene, screen: Screen, rays: Rays, cap: NDArray, hit_of: NDArray, 
     hit_of[broken] = -1
     hit_of[broken[found]] = len(hits) + np.arange(len(found))
     extra = traced.subset(found)
-    hits = Hits(*(np.concatenate((getattr(hits, f), getattr(extra, f))) for f in exact.FIELDS))
+    hits = Hits(*(exact.join((getattr(hits, f), getattr(extra, f))) for f in exact.FIELDS))
     return hits, int(len(broken))

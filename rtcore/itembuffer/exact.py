@@ -46,17 +46,27 @@ def _local_rays(batch: MeshBatch, rays: Rays, rows, slot: NDArray):
 def tested(batch: MeshBatch, rays: Rays, rows: NDArray, face: NDArray, slot: NDArray, options: TraceOptions):
     """``(t, u, v)`` (P,) of the pairs' selected triangle test in the mesh's space, chunk by chunk
     (``rows`` (P,) the pairs' rays; ``rows == arange(len(rays))``: the rays are read in place)."""
+    return tested_with_scales(batch, rays, rows, face, slot, options)[:3]
+
+
+def tested_with_scales(batch: MeshBatch, rays: Rays, rows: NDArray, face: NDArray, slot: NDArray,
+                       options: TraceOptions):
+    """:func:`tested`'s ``(t, u, v)`` and ``scales``, one (P,) array per chain level: the length
+    of the ray's direction there (:func:`rtcore.shapes.instance.rays_to_object`)."""
     t, u, v = np.empty(len(rows)), np.empty(len(rows)), np.empty(len(rows))
+    scales = [np.empty(len(rows)) for _ in range(batch.depth)]
     step = tolerances.GROUP_CHUNK
     in_place = len(rows) == len(rays) and bool(len(rows)) and rows[0] == 0 and (np.diff(rows) == 1).all()
     for start in range(0, len(rows), step):
         part = slice(start, start + step)
-        local, _, _ = _local_rays(batch, rays, part if in_place else rows[part], slot[part])
+        local, _, scale = _local_rays(batch, rays, part if in_place else rows[part], slot[part])
+        for kept, level in zip(scales, scale):
+            kept[part] = level
         pair_test = batch.mesh.pair_test(options, local)
         n = len(local)
         t[part], u[part], v[part] = pair_test(np.arange(n), face[part], local.origins, local.directions,
                                               local.tmin, local.tmax)
-    return t, u, v
+    return t, u, v, scales
 
 
 def by_row(rows: NDArray, count: NDArray) -> NDArray:
@@ -78,24 +88,23 @@ def by_row(rows: NDArray, count: NDArray) -> NDArray:
     return order
 
 
-def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, options: TraceOptions):
+def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, options: TraceOptions,
+                  lean: bool = False):
     """Re-test the candidate pairs ``(rows, item)`` (P,) of one batch: the nearest hit of each
-    (ray, member), as ``(rows, Hits)`` (one record per ray and member that hits)."""
+    (ray, member), as ``(rows, Hits)`` (one record per ray and member that hits); ``lean``: the
+    records without ``uv`` and normals (None, see :func:`rtcore.itembuffer.frame_hits`)."""
     n_faces = len(batch.mesh.faces)
     slot, face = np.divmod(item, n_faces)
-    t, u, v = tested(batch, rays, rows, face, slot, options)
+    t, u, v, scales = tested_with_scales(batch, rays, rows, face, slot, options)
     # Per (ray, member): the smallest t in the mesh's space, ties to the lowest triangle
     hit = np.flatnonzero(np.isfinite(t))
     if len(batch.objects) == 1:
         win = _nearest_per_row(rows[hit], t[hit], face[hit], len(rays))
     else:
-        key = rows[hit] * len(batch.objects) + slot[hit]
-        order = np.lexsort((face[hit], t[hit], key))
-        first = np.ones(len(order), dtype=bool)
-        first[1:] = key[order[1:]] != key[order[:-1]]
-        win = order[first]
+        win = nearest_per_member(rows[hit], slot[hit], t[hit], face[hit], len(batch.objects))
     win = hit[win]
-    rows, hits, slot = _records(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win])
+    rows, hits, slot = _records(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win],
+                                [scale[win] for scale in scales], lean)
     if len(batch.objects) > 1 and (batch.objects[1:] == batch.objects[:-1]).any():
         # Members of one object (an instance array's rows): per (ray, object) the smallest world t,
         # ties to the lowest member, as the array's own traversal folds them
@@ -103,8 +112,40 @@ def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, op
         first = np.ones(len(order), dtype=bool)
         first[1:] = (rows[order[1:]] != rows[order[:-1]]) | (hits.obj[order[1:]] != hits.obj[order[:-1]])
         keep = order[first]
-        rows, hits = rows[keep], hits.subset(keep)
+        rows, hits = rows[keep], subset(hits, keep)
     return rows, hits
+
+
+#: Whether :func:`nearest_per_member` sorts only the rows with several hits (False: every
+#: (ray, member) key sorted, the slow twin; the same winners in the same order).
+SORT_SEVERAL_ONLY = True
+
+
+def nearest_per_member(rows: NDArray, slot: NDArray, t: NDArray, face: NDArray, members: int) -> NDArray:
+    """Positions of the nearest record (smallest ``t``, ties to the lowest ``face``) of each
+    (row, member) of records ``rows, slot, t, face`` (P,), in ascending order of ``rows * members +
+    slot``; with ``rows`` ascending, the rows of one record (most) need no sort."""
+    key = rows * members + slot
+    if not SORT_SEVERAL_ONLY or not (rows[1:] >= rows[:-1]).all():
+        return _first_by_key(key, t, face)
+    same = rows[1:] == rows[:-1]
+    if not same.any():
+        return np.arange(len(rows))
+    several = np.zeros(len(rows), dtype=bool)
+    several[1:] |= same
+    several[:-1] |= same
+    alone, folded = np.flatnonzero(~several), np.flatnonzero(several)
+    folded = folded[_first_by_key(key[folded], t[folded], face[folded])]
+    # Merged by key (the two sets' rows differ)
+    return np.insert(alone, np.searchsorted(key[alone], key[folded]), folded)
+
+
+def _first_by_key(key: NDArray, t: NDArray, face: NDArray) -> NDArray:
+    """Positions of each ``key``'s record of smallest ``t``, ties to the lowest ``face``, by key."""
+    order = np.lexsort((face, t, key))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = key[order[1:]] != key[order[:-1]]
+    return order[first]
 
 
 def _nearest_per_row(rows: NDArray, t: NDArray, face: NDArray, n: int) -> NDArray:
@@ -134,34 +175,56 @@ def first_of(rows: NDArray, t: NDArray, tie: NDArray, n: int) -> NDArray:
     return at_min[tie[at_min] == tie_min[rows[at_min]]]
 
 
-def _records(batch, rays, rows, slot, face, t, u, v):
-    """The winners' hit records, as the mesh and its instances make them: ``(rows, Hits, members)``."""
+#: Whether :func:`_records` takes the chain's direction scales that :func:`tested` kept (False:
+#: the winners' rays moved to the mesh's space again; the same scales bit for bit).
+KEPT_SCALES = True
+
+
+def _records(batch, rays, rows, slot, face, t, u, v, scales=None, lean: bool = False):
+    """The winners' hit records, as the mesh and its instances make them: ``(rows, Hits, members)``;
+    ``scales`` the winners' direction scales per chain level (:func:`tested_with_scales`; None:
+    found again);
+    ``lean``: without ``uv`` and normals (None)."""
     mesh = batch.mesh
-    uv = np.stack((u, v), axis=-1)
-    normal = np.take(mesh.face_normals, face, axis=0)
-    # (flat shading: the geometric normal, as Mesh.shading_normals gives it, without a second gather)
-    shading = normal.copy() if mesh.corner_normals() is None else mesh.shading_normals(face, uv)
+    uv = normal = shading = None
+    if not lean:
+        uv = np.stack((u, v), axis=-1)
+        normal = np.take(mesh.face_normals, face, axis=0)
+        # (flat shading: the geometric normal, as Mesh.shading_normals gives it, without a second gather)
+        shading = normal.copy() if mesh.corner_normals() is None else mesh.shading_normals(face, uv)
     if batch.depth:
-        _, matrices, scales = _local_rays(batch, rays, rows, slot)
+        matrices = [None] * batch.depth if lean else [level[slot] for level in batch.object_from_world]
+        if scales is None or not KEPT_SCALES:
+            _, matrices, scales = _local_rays(batch, rays, rows, slot)
         # Back to the world, innermost level first: t' / |M⁻¹·D|, inverse-transpose normals
         for M, scale in zip(reversed(matrices), reversed(scales)):
             with np.errstate(invalid="ignore", over="ignore"):
                 t = t / scale
             t[~np.isfinite(t)] = np.inf
-            normal = normals_to_world(M, normal)
-            shading = normals_to_world(M, shading)
+            if not lean:
+                normal = normals_to_world(M, normal)
+                shading = normals_to_world(M, shading)
     found = np.flatnonzero(np.isfinite(t))
     if len(found) < len(t):
-        rows, t, face, uv, normal, shading, slot = (np.take(a, found, axis=0)
-                                                    for a in (rows, t, face, uv, normal, shading, slot))
+        rows, t, face, slot = (np.take(a, found, axis=0) for a in (rows, t, face, slot))
+        if not lean:
+            uv, normal, shading = (np.take(a, found, axis=0) for a in (uv, normal, shading))
     return rows, Hits(t, face, uv, normal, shading, batch.objects[slot]), slot
 
 
-def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptions):
+def subset(hits: Hits, index: NDArray) -> Hits:
+    """:meth:`Hits.subset` of records that may be lean (their ``uv`` and normals None)."""
+    return Hits(*(None if getattr(hits, f) is None else getattr(hits, f)[index] for f in FIELDS))
+
+
+def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptions, lean: bool = False):
     """Object ``k``'s own nearest-hit test of rays ``rows``: ``(rows, Hits, keep)``, the records
-    ``keep`` of ``Hits`` (one per ray of ``rows``) those of the rays that hit."""
+    ``keep`` of ``Hits`` (one per ray of ``rows``) those of the rays that hit (``lean``: their
+    ``uv`` and normals dropped, None)."""
     hits = scene.objects[k].shape.intersect(rays.subset(rows), options)
     hits.obj = np.full(len(rows), k, dtype=np.int64)
+    if lean:
+        hits = Hits(hits.t, hits.prim, None, None, None, hits.obj)
     found = np.flatnonzero(np.isfinite(hits.t))
     return rows[found], hits, found
 
@@ -181,13 +244,13 @@ def fold(n: int, parts) -> tuple[NDArray, Hits]:
         return np.zeros(0, dtype=np.int64), Hits.miss(0)
     if len(parts) == 1:  # one batch or object: a record per ray already
         rows, hits, keep = parts[0]
-        return rows, hits if keep is None else hits.subset(keep)
+        return rows, hits if keep is None else subset(hits, keep)
     if not FOLD_WINNERS_ONLY:
-        joined = [(rows, hits if keep is None else hits.subset(keep)) for rows, hits, keep in parts]
+        joined = [(rows, hits if keep is None else subset(hits, keep)) for rows, hits, keep in parts]
         rows = np.concatenate([p[0] for p in joined])
-        hits = Hits(*(np.concatenate([getattr(p[1], f) for p in joined]) for f in FIELDS))
+        hits = Hits(*(join([getattr(p[1], f) for p in joined]) for f in FIELDS))
         win = first_of(rows, hits.t, hits.obj, n)
-        return rows[win], hits.subset(win)
+        return rows[win], subset(hits, win)
     rows = np.concatenate([p[0] for p in parts])
     t = np.concatenate([_field(hits, "t", keep) for _, hits, keep in parts])
     obj = np.concatenate([_field(hits, "obj", keep) for _, hits, keep in parts])
@@ -197,12 +260,20 @@ def fold(n: int, parts) -> tuple[NDArray, Hits]:
     cuts = np.searchsorted(win, starts)
     fields = {}
     for name in FIELDS:
+        if any(getattr(hits, name) is None for _, hits, _ in parts):  # lean records
+            fields[name] = None
+            continue
         pieces = []
         for (_, hits, keep), a, b, start in zip(parts, cuts[:-1], cuts[1:], starts[:-1]):
             at = win[a:b] - start
             pieces.append(np.take(getattr(hits, name), at if keep is None else np.take(keep, at), axis=0))
         fields[name] = np.concatenate(pieces)
     return rows[win], Hits(**fields)
+
+
+def join(arrays) -> NDArray | None:
+    """``np.concatenate(arrays)``, or None when one of them is None (lean records)."""
+    return None if any(a is None for a in arrays) else np.concatenate(arrays)
 
 
 def _field(hits: Hits, name: str, keep) -> NDArray:

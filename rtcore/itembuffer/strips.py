@@ -30,16 +30,17 @@ def strips(region: tuple, count: int) -> list[tuple[int, int, int, int]]:
 
 
 def frame_hits_on(scene, camera, options, region=None, check=None, workers: int = 1,
-                  start_method: str | None = None) -> Frame:
+                  start_method: str | None = None, lean: bool = False) -> Frame:
     """:func:`rtcore.itembuffer.frame_hits` of ``region`` (default the whole image) on ``workers``
     processes (``start_method`` as :func:`rtcore.render.render`'s); ``check()`` is called while
     they work (Esc). The joined :class:`Frame` has no ``rays`` (None). A frame of fewer than
     :data:`rtcore.tolerances.ITEM_BUFFER_STRIPS_MIN_TRIANGLES` triangles stays in this process
-    (the workers' start and the hits' way back cost more than they save)."""
+    (the workers' start and the hits' way back cost more than they save); ``lean`` as
+    :func:`rtcore.itembuffer.frame_hits`', for that frame only (the strips' records are full)."""
     region = tuple(region) if region is not None else (0, 0, camera.width, camera.height)
     parts = strips(region, workers * tolerances.ITEM_BUFFER_STRIPS_PER_WORKER)
     if workers <= 1 or len(parts) < 2 or triangles(scene) < tolerances.ITEM_BUFFER_STRIPS_MIN_TRIANGLES:
-        return frame_hits(scene, camera, options, region, check)
+        return frame_hits(scene, camera, options, region, check, lean)
     began = time.perf_counter()
     if process_pool.start_method(start_method) == "fork":  # the workers inherit the scene
         done = process_pool.forked_map(lambda strip: _bare(frame_hits(scene, camera, options, strip)), parts,
