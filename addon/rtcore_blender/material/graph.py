@@ -2,14 +2,14 @@
 
 :class:`GraphNodes` makes the graph of the surface Cycles renders, node by node
 as the reader (:mod:`.reader`) walks the tree: Principled, Diffuse,
-Glossy/Metallic, Glass, Transparent, Emission, Holdout (black), Mix Shader and
+Glossy/Metallic, Glass, Transparent, Translucent, Sheen, Emission, Holdout (black), Mix Shader and
 Add Shader, whose inputs are constants, Image Texture nodes (through the mesh's
 UV map) or Color Attribute nodes. As Cycles: a material without a node tree is a
 Diffuse BSDF of its viewport colour; a surface socket with nothing Cycles
 evaluates in it (unlinked, a volume node, a node only EEVEE evaluates such as
 the Specular BSDF) is no closure, black and opaque; an input fed by a node Cycles
 skips keeps its own value. A shader node Cycles evaluates and rtcore does not
-(Toon, Translucent, a node group, ...) becomes its viewport colour with a note.
+(Toon, Hair, a node group, ...) becomes its viewport colour with a note.
 An image that is missing renders magenta, as in Blender, and is named in the notes.
 """
 
@@ -28,7 +28,7 @@ SHADED_FIELDS = ("base_color", "metallic", "transmission", "ior", "emission", "e
 #: Graph node of each shader node type rtcore reads.
 GRAPH_NODES = {"BSDF_PRINCIPLED": "Principled", "BSDF_DIFFUSE": "Diffuse", "BSDF_GLOSSY": "Glossy",
                "BSDF_METALLIC": "Glossy", "BSDF_GLASS": "Glass", "BSDF_TRANSPARENT": "Transparent",
-               "EMISSION": "Emission"}
+               "BSDF_TRANSLUCENT": "Translucent", "BSDF_SHEEN": "Sheen", "EMISSION": "Emission"}
 
 
 def note_untraced(material, output, notes: list[str]) -> None:
@@ -62,8 +62,8 @@ class GraphNodes:
         if kind in GRAPH_NODES:
             inputs = {field: self.value(node, _socket(node, names), field)
                       for field, names in SHADER_SOCKETS[kind].items() if _socket(node, names) is not None}
-            if hasattr(node, "distribution"):  # GGX or MULTI_GGX: whether its lobes preserve energy (rtcore.bsdf)
-                inputs["distribution"] = node.distribution
+            if hasattr(node, "distribution"):  # GGX or MULTI_GGX: whether its lobes preserve energy (rtcore.bsdf);
+                inputs["distribution"] = node.distribution  # a Sheen's MICROFIBER or ASHIKHMIN
             return getattr(m, GRAPH_NODES[kind])(**inputs)
         if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)
             return None
@@ -123,7 +123,10 @@ class GraphNodes:
         if depth > 64:
             self.notes.append(f"input {node.inputs[index].name}: nodes deeper than 64: its own value used")
             return None
-        return self.output_value(link.from_node, link.from_socket, groups, field, depth + 1)
+        found = self.output_value(link.from_node, link.from_socket, groups, field, depth + 1)
+        if found is not None and link.from_socket.type == "VECTOR" and node.inputs[index].type == "VALUE":
+            return rtcore.material_nodes.Average(found)  # Cycles' vector-to-float conversion
+        return found
 
     def output_value(self, source, output, groups: tuple, field: str, depth: int):
         """The graph value of output socket ``output`` of node ``source`` (None: not followed)."""
@@ -155,8 +158,16 @@ class GraphNodes:
         if kind == "VERTEX_COLOR":
             return m.ColorAttribute(source.layer_name, "Alpha" if output.name == "Alpha" else "Color")
         if kind == "ATTRIBUTE" and getattr(source, "attribute_type", "GEOMETRY") == "GEOMETRY":
+            if not source.attribute_name:  # Cycles finds no attribute of no name (unlike a Color Attribute node)
+                return m.Constant((0.0, 0.0, 0.0) if output.name == "Color" else 0.0)
             name = {"Alpha": "Alpha", "Fac": "Fac"}.get(output.name, "Color")
             return m.ColorAttribute(source.attribute_name, name)
+        if kind == "NEW_GEOMETRY" and output.name in m.GEOMETRY_OUTPUTS:
+            return m.Geometry(output.name)
+        if kind == "LIGHT_PATH" and (output.name in m.LIGHT_PATH_CAMERA or output.name == "Ray Length"):
+            return m.LightPath(output.name)
+        if kind == "AMBIENT_OCCLUSION":
+            self.notes.append(f"{source.name}: ambient occlusion taken as 1 (unoccluded): its Color input passed on")
         if kind in ("RGB", "VALUE"):
             return m.Constant(own_value(output))
         read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731
