@@ -18,14 +18,18 @@ the exporter cuts the geometry (:mod:`..cutout`).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core import rtcore
 from ..cutout import bilinear_upsample
+from .graph import GraphNodes
 from .images import colour_space, colour_value, has_pixels, pixels_of
 from .nodes import VOLUME_NODES, input_link, linked_node
+from .value_nodes import by_identifier, group_output, own_value
 from .volume import NOT_DRAWN
 
 #: A Linear (or Cubic) texture is cut where its bilinearly interpolated opacity crosses the
@@ -113,12 +117,34 @@ class VertexAlphaMask:
 class Transparency:
     """A surface's transparency as Cycles sums it over its closures (a Transparent BSDF's weight,
     ``1 − Alpha`` of a Principled BSDF): ``offset + scale · value``, ``value`` what ``link``
-    carries (no link: the constant ``offset``); ``note`` when it is not followed."""
+    carries (no link: the constant ``offset``) inside the node groups ``groups`` (the group nodes
+    the link is in, innermost last: a Group Input there reads their inputs); ``note`` when it is
+    not followed."""
 
     offset: float = 0.0
     scale: float = 0.0
     link: object = None
     note: str | None = None
+    groups: tuple = ()
+
+
+@dataclass(frozen=True)
+class Sample:
+    """What an opacity link carries: ``offset + scale · base``, ``base`` the ``channel`` of ``node``
+    (an Image Texture or a Color Attribute, see :attr:`AlphaMask.channel`), or, when ``cut`` is set,
+    the step ``channel < cut`` (``below``) or ``channel > cut`` as 0 or 1 (a Math Less Than or
+    Greater Than of the channel by a constant: an alpha cut-out at that threshold)."""
+
+    node: object
+    channel: str
+    scale: float = 1.0
+    offset: float = 0.0
+    cut: float | None = None
+    below: bool = False
+
+    def affine(self, scale: float, offset: float = 0.0) -> "Sample":
+        """``offset + scale ·`` this sample."""
+        return Sample(self.node, self.channel, self.scale * scale, self.offset * scale + offset, self.cut, self.below)
 
 
 def alpha_mask(name: str, output, shader, found: Transparency, threshold: float) -> tuple[AlphaMask | VertexAlphaMask | Invisible | None, str | None]:
@@ -162,14 +188,15 @@ def too_deep_transparency(node) -> Transparency:
     return Transparency(note=f"shader tree deeper than 64 nodes at {node.name}: traced opaque")
 
 
-def own_transparency(node) -> Transparency:
+def own_transparency(node, groups: tuple = ()) -> Transparency:
     """The transparency of a shader node that has no shader inputs: a Transparent BSDF is
     transparent, a Principled BSDF by ``1 − Alpha``; any other BSDF, emission, holdout or
-    volume is opaque (a volume in the Surface makes no surface closure)."""
+    volume is opaque (a volume in the Surface makes no surface closure). ``groups``: the group
+    nodes ``node`` is in (innermost last)."""
     if node.type == "BSDF_TRANSPARENT":
         return Transparency(1.0)
     if node.type == "BSDF_PRINCIPLED" and "Alpha" in node.inputs:
-        return _principled_transparency(node)
+        return _principled_transparency(node, groups)
     return Transparency()
 
 
@@ -178,11 +205,11 @@ def own_holdout(node) -> float:
     return 1.0 if node.type == "HOLDOUT" else 0.0
 
 
-def _principled_transparency(node) -> Transparency:
+def _principled_transparency(node, groups: tuple) -> Transparency:
     """A Principled BSDF is transparent by ``1 − Alpha`` (Cycles clamps Alpha to [0, 1])."""
     link = input_link(node, "Alpha")
     if link is not None:
-        return Transparency(1.0, -1.0, link)
+        return Transparency(1.0, -1.0, link, groups=groups)
     return Transparency(1.0 - min(max(float(node.inputs["Alpha"].default_value), 0.0), 1.0))
 
 
@@ -195,30 +222,35 @@ def add_transparency(node, first: Transparency, second: Transparency) -> Transpa
         return Transparency(note=f"opacity of {node.name} (Add Shader) adds two textured transparencies: "
                                  "not followed, traced opaque")
     varying = first if first.link is not None else second
-    return Transparency(first.offset + second.offset, varying.scale, varying.link)
+    return Transparency(first.offset + second.offset, varying.scale, varying.link, groups=varying.groups)
 
 
-def mix_transparency(node, first: Transparency, second: Transparency) -> Transparency:
+def mix_transparency(node, first: Transparency, second: Transparency, fac=None, groups: tuple = ()) -> Transparency:
     """A Mix Shader blends its closures' transparencies, ``(1 − Fac)·first + Fac·second``
     (Fac clamped to [0, 1]): followed when Fac is constant and at most one side varies, or
-    when Fac varies and both sides are constant."""
+    when Fac varies and both sides are constant. ``fac`` is the graph value of a linked Fac
+    (:class:`.graph.GraphNodes`): one that does not vary (:func:`folded`) is a constant;
+    ``groups`` the group nodes ``node`` is in (innermost last)."""
     for part in (first, second):
         if part.note is not None:
             return part
     fac_link = input_link(node, 0)
-    if fac_link is None:
-        fac = _constant_fac(node)
+    constant = _constant_fac(node) if fac_link is None else _clamped(folded(fac))
+    if constant is not None:
+        if constant in (0.0, 1.0):  # only one side is mixed in (the glTF group's alpha mode switch)
+            first, second = (first, Transparency()) if constant == 0.0 else (Transparency(), second)
         if first.link is not None and second.link is not None:
             return Transparency(note=f"opacity of {node.name} (Mix Shader) mixes two textured transparencies: "
                                      "not followed, traced opaque")
-        varying, weight = (first, 1.0 - fac) if first.link is not None else (second, fac)
-        return Transparency((1.0 - fac) * first.offset + fac * second.offset, weight * varying.scale, varying.link)
+        varying, weight = (first, 1.0 - constant) if first.link is not None else (second, constant)
+        return Transparency((1.0 - constant) * first.offset + constant * second.offset, weight * varying.scale,
+                            varying.link, groups=varying.groups)
     if first.link is not None or second.link is not None:
         return Transparency(note=f"opacity of {node.name} (Mix Shader) has a textured Fac and a textured "
                                  "transparency: not followed, traced opaque")
     if first.offset == second.offset:
         return Transparency(first.offset)
-    return Transparency(first.offset, second.offset - first.offset, fac_link)
+    return Transparency(first.offset, second.offset - first.offset, fac_link, groups=groups)
 
 
 def add_holdout(first: float | None, second: float | None) -> float | None:
@@ -226,15 +258,15 @@ def add_holdout(first: float | None, second: float | None) -> float | None:
     return None if None in (first, second) else first + second
 
 
-def mix_holdout(node, first: float | None, second: float | None) -> float | None:
+def mix_holdout(node, first: float | None, second: float | None, fac=None) -> float | None:
     """A Mix Shader blends its closures' Holdout weights by a constant Fac (None: it varies,
-    by a linked Fac or a varying side)."""
+    by a linked Fac or a varying side); ``fac`` as in :func:`mix_transparency`."""
     if None in (first, second) or first == second:
         return None if None in (first, second) else first
-    if input_link(node, 0) is not None:
+    constant = _constant_fac(node) if input_link(node, 0) is None else _clamped(folded(fac))
+    if constant is None:
         return None
-    fac = _constant_fac(node)
-    return (1.0 - fac) * first + fac * second
+    return (1.0 - constant) * first + constant * second
 
 
 def _constant_fac(node) -> float:
@@ -242,31 +274,104 @@ def _constant_fac(node) -> float:
     return min(max(float(node.inputs[0].default_value), 0.0), 1.0)
 
 
+def _clamped(fac: float | None) -> float | None:
+    return None if fac is None else min(max(fac, 0.0), 1.0)
+
+
+# -- values that do not vary per hit: the graph reader's value, folded by rtcore's evaluator --
+
+
+def folded(graph) -> float | None:
+    """The number a value graph (:mod:`rtcore.materials`, None: none) always is, or None when it
+    varies per hit. A graph that reads only which side is hit (a Geometry node's Backfacing, as
+    the glTF importer's double-sided switch) is that number when both sides give it."""
+    m = rtcore.materials
+    if graph is None:
+        return None
+    if not m.varies(graph):
+        return float(m.value(graph, m.HitContext(1), 1)[0, 0])
+    if not _reads_only_backfacing(graph):
+        return None
+    both = m.value(graph, m.HitContext(2, backfacing=np.array([False, True])), 1)[:, 0]
+    return float(both[0]) if both[0] == both[1] else None
+
+
+def _reads_only_backfacing(graph) -> bool:
+    """Whether the only per-hit input of ``graph`` is Geometry's Backfacing."""
+    m = rtcore.materials
+    stack = [graph]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, m.Geometry):
+            if node.output != "Backfacing":
+                return False
+        elif isinstance(node, (m.Image, m.ColorAttribute, m.LightPath, m.UVMap)):
+            return False
+        elif dataclasses.is_dataclass(node) and not isinstance(node, m.Constant):
+            stack.extend(getattr(node, f.name) for f in dataclasses.fields(node)
+                         if f.name not in rtcore.material_nodes.SETTINGS)
+    return True
+
+
+def _constant_input(node, index: int, groups: tuple) -> float | None:
+    """The number input ``index`` of ``node`` always is (linked through nodes, node groups, ...:
+    the graph reader's value of it, :func:`folded`), or None when it varies per hit."""
+    graph = GraphNodes([], {}).source(node, index, groups, "alpha")
+    if graph is None:
+        own = own_value(node.inputs[index])
+        return float(own) if isinstance(own, float) else None
+    return folded(graph)
+
+
 def _linked_mask(name: str, found: Transparency, threshold: float) -> tuple[AlphaMask | None, str | None]:
-    """The mask where ``1 − offset − scale · value ≥ threshold``, ``value`` = ``k · sample`` what
-    the link carries (:func:`image_sample`), as an :class:`AlphaMask` (or :class:`VertexAlphaMask`)
-    on the sample."""
-    sample, note = image_sample(found.link)
+    """The mask where ``1 − offset − scale · value ≥ threshold``, ``value`` what the link carries
+    (:func:`image_sample`: affine in a sample, or a step of it), as an :class:`AlphaMask` (or
+    :class:`VertexAlphaMask`) on the sample; a link that does not vary is that constant."""
+    sample, note = image_sample(found.link, found.groups)
     if sample is None:
+        constant = folded(GraphNodes([], {}).output_value(found.link.from_node, found.link.from_socket,
+                                                          found.groups, "alpha", 0))
+        if constant is not None:
+            return _constant_mask(Transparency(found.offset + found.scale * constant), threshold)
         return None, note
-    node, channel, k = sample
-    c = found.scale * k
+    offset, c = found.offset + found.scale * sample.offset, found.scale * sample.scale
     if c == 0.0:
-        return _constant_mask(Transparency(found.offset), threshold)
+        return _constant_mask(Transparency(offset), threshold)
+    if sample.cut is not None:
+        return _step_mask(name, sample, offset, c, threshold)
     if c < 0:  # opaque where sample ≥ (threshold − (1 − offset)) / −c
-        invert, limit = False, (threshold + (found.offset - 1.0)) / -c
+        invert, limit = False, (threshold + (offset - 1.0)) / -c
     else:  # opaque where sample ≤ (1 − offset − threshold) / c, i.e. 1 − sample ≥ ...
-        invert, limit = True, ((found.offset - 1.0 + c) + threshold) / c
-    if node.type == "VERTEX_COLOR":
-        return VertexAlphaMask(name, node.layer_name, channel, invert, float(limit), float(threshold)), None
-    mask, note = _image_mask(name, node, channel, invert, limit)
-    if mask is not None and limit > 1.0 and not mask.image.is_float:  # a byte image's values are at most 1
-        base = 1.0 - found.offset
+        invert, limit = True, ((offset - 1.0 + c) + threshold) / c
+    mask, note = _sample_mask(name, sample, invert, limit, threshold)
+    if isinstance(mask, AlphaMask) and limit > 1.0 and not mask.image.is_float:  # a byte image's values are at most 1
+        base = 1.0 - offset
         sign = "+" if c < 0 else "-"
         opacity = f"{abs(c):g} x" if base == 0.0 and c < 0 else f"{base:g} {sign} {abs(c):g} x"
-        return Invisible(f"its opacity ({opacity} the {channel} of {mask.image.name}) never reaches the alpha "
+        return Invisible(f"its opacity ({opacity} the {sample.channel} of {mask.image.name}) never reaches the alpha "
                          f"threshold {threshold:g}: Cycles' data passes see through it"), None
     return mask, note
+
+
+def _step_mask(name: str, sample: Sample, offset: float, c: float, threshold: float):
+    """The mask of a transparency ``offset + c · step``, the step 1 where the sample's channel is
+    below (or above) its cut: opaque on one side of the cut, or on both or neither (a constant)."""
+    opaque_on, opaque_off = 1.0 - offset - c >= threshold, 1.0 - offset >= threshold
+    if opaque_on == opaque_off:
+        return _constant_mask(Transparency(offset if opaque_off else offset + c), threshold)
+    # opaque where channel ≥ cut (invert False) or where channel ≤ cut, i.e. 1 − channel ≥ 1 − cut
+    above = opaque_off if sample.below else opaque_on
+    invert, limit = (False, sample.cut) if above else (True, 1.0 - sample.cut)
+    return _sample_mask(name, sample, invert, limit, threshold)
+
+
+def _sample_mask(name: str, sample: Sample, invert: bool, limit: float, threshold: float):
+    """The :class:`AlphaMask` or :class:`VertexAlphaMask` where ``channel`` (``1 −`` it when
+    ``invert``) ≥ ``limit``."""
+    if sample.node.type == "VERTEX_COLOR":
+        return VertexAlphaMask(name, sample.node.layer_name, sample.channel, invert, float(limit),
+                               float(threshold)), None
+    return _image_mask(name, sample.node, sample.channel, invert, limit)
 
 
 def _constant_mask(found: Transparency, threshold: float) -> tuple[Invisible | None, None]:
@@ -278,56 +383,88 @@ def _constant_mask(found: Transparency, threshold: float) -> tuple[Invisible | N
                      f"passes see through it (but where its single sample stops there, at random)"), None
 
 
-def image_sample(link, depth: int = 0) -> tuple[tuple | None, str | None]:
-    """``(Image Texture or Color Attribute node, channel, k)``: the link carries ``k ·`` the node's
-    ``channel`` (see :attr:`AlphaMask.channel`); or ``(None, note)`` when it carries something else."""
+def image_sample(link, groups: tuple = (), depth: int = 0) -> tuple[Sample | None, str | None]:
+    """The :class:`Sample` ``link`` carries, inside the node groups ``groups`` (innermost last);
+    or ``(None, note)`` when it carries something else."""
     node = link.from_node
     if depth > 64:
         return None, f"opacity from {node.name}: chain deeper than 64 nodes, traced opaque"
-    if node.type == "REROUTE":
-        inner = input_link(node, 0)
-        return (None, f"opacity from {node.name} is not linked: traced opaque") if inner is None else \
-            image_sample(inner, depth + 1)
+    if node.type in ("REROUTE", "GROUP_INPUT", "GROUP"):
+        return _through(link, groups, depth)
     if node.type == "TEX_IMAGE":
         return _texture_output(node, link.from_socket.name)
     if node.type == "VERTEX_COLOR":  # a Color Attribute's Alpha, or its Color read as a value
-        return (node, "alpha" if link.from_socket.name == "Alpha" else "luminance", 1.0), None
-    if node.type == "MATH" and node.operation == "MULTIPLY":
-        return _multiply_by_constant(node, depth)
+        return Sample(node, "alpha" if link.from_socket.name == "Alpha" else "luminance"), None
+    if node.type == "MATH" and node.operation in _SAMPLE_MATH:
+        return _math_of_sample(node, groups, depth)
     if node.type == "SEPARATE_COLOR":
         return _separated_channel(node, link.from_socket.name)
     return None, f"opacity from {node.name} ({node.type}) is not followed: traced opaque"
 
 
-def _texture_output(node, output: str) -> tuple[tuple | None, str | None]:
+def _through(link, groups: tuple, depth: int) -> tuple[Sample | None, str | None]:
+    """What a Reroute passes on, a node group's output receives (inside it) or a Group Input
+    socket is fed (the innermost group node's input, outside it)."""
+    node = link.from_node
+    if node.type == "REROUTE":
+        inner, inside = input_link(node, 0), groups
+    elif node.type == "GROUP":
+        output = group_output(node)
+        at = None if output is None else by_identifier(output, link.from_socket.identifier)
+        inner, inside = (None, groups) if at is None else (input_link(output, at), groups + (node,))
+    else:
+        at = by_identifier(groups[-1], link.from_socket.identifier) if groups else None
+        inner, inside = (None, groups) if at is None else (input_link(groups[-1], at), groups[:-1])
+    if inner is None:
+        return None, f"opacity from {node.name} is not linked: traced opaque"
+    return image_sample(inner, inside, depth + 1)
+
+
+#: Math operations of a sample by a constant followed: affine ones, and steps (a cut-out).
+_SAMPLE_MATH = ("MULTIPLY", "ADD", "SUBTRACT", "LESS_THAN", "GREATER_THAN")
+
+
+def _math_of_sample(node, groups: tuple, depth: int) -> tuple[Sample | None, str | None]:
+    """A Math node of one sample and a constant (the glTF importer's image alpha × alpha factor,
+    ``1 −`` it, or its alpha cut-off: ``alpha < cutoff``): the same sample, scaled, offset or cut."""
+    found = [image_sample(s.links[0], groups, depth + 1) if s.is_linked else (None, None) for s in node.inputs[:2]]
+    sampled = [i for i, (sample, _) in enumerate(found) if sample is not None]
+    if len(sampled) != 1:
+        notes = [note for _, note in found if note is not None]
+        return None, notes[0] if notes and not sampled else (
+            f"opacity from {node.name} ({node.operation} of {len(sampled)} textured values) is not followed: "
+            "traced opaque")
+    at = sampled[0]
+    sample, constant = found[at][0], _constant_input(node, 1 - at, groups)
+    if constant is None:
+        return None, f"opacity from {node.name} ({node.operation} of two varying values) is not followed: traced opaque"
+    op = node.operation
+    if op == "MULTIPLY":
+        return sample.affine(constant), None
+    if op == "ADD" or op == "SUBTRACT" and at == 0:
+        return sample.affine(1.0, constant if op == "ADD" else -constant), None
+    if op == "SUBTRACT":
+        return sample.affine(-1.0, constant), None
+    # a step: sample < constant (Less Than with the sample first, Greater Than with it second) or >
+    below = (op == "LESS_THAN") == (at == 0)
+    if sample.cut is not None or sample.scale == 0.0:
+        return None, f"opacity from {node.name} ({op} of a step) is not followed: traced opaque"
+    cut = (constant - sample.offset) / sample.scale  # offset + scale·x < constant ⇔ x < cut (scale > 0)
+    return Sample(sample.node, sample.channel, cut=cut, below=below if sample.scale > 0 else not below), None
+
+
+def _texture_output(node, output: str) -> tuple[Sample | None, str | None]:
     """An Image Texture's Alpha, or its Color read as a value (Cycles: its luminance)."""
-    if output == "Alpha":
-        return (node, "alpha", 1.0), None
-    return (node, "luminance", 1.0), None
+    return Sample(node, "alpha" if output == "Alpha" else "luminance"), None
 
 
-def _multiply_by_constant(node, depth: int) -> tuple[tuple | None, str | None]:
-    """A Math Multiply of one linked value by a constant ``k`` (the glTF importer's image alpha ×
-    alpha factor): the same sample, scaled by ``k``."""
-    linked = [s for s in node.inputs[:2] if s.is_linked]
-    if len(linked) != 1:
-        return None, (f"opacity from {node.name} (Multiply of {len(linked)} linked values) is not followed: "
-                      "traced opaque")
-    constant = next(s for s in node.inputs[:2] if not s.is_linked)
-    sample, note = image_sample(linked[0].links[0], depth + 1)
-    if sample is None:
-        return None, note
-    texture, channel, k = sample
-    return (texture, channel, k * float(constant.default_value)), None
-
-
-def _separated_channel(node, output: str) -> tuple[tuple | None, str | None]:
+def _separated_channel(node, output: str) -> tuple[Sample | None, str | None]:
     """One channel of a Separate Color (RGB mode) of an Image Texture's Color."""
     source = input_link(node, 0)
     if getattr(node, "mode", "RGB") != "RGB" or source is None or source.from_node.type != "TEX_IMAGE" \
             or source.from_socket.name != "Color" or output not in ("Red", "Green", "Blue"):
         return None, f"opacity from {node.name} (Separate Color) is not followed: traced opaque"
-    return (source.from_node, output.lower(), 1.0), None
+    return Sample(source.from_node, output.lower()), None
 
 
 def _image_mask(name: str, node, channel: str, invert: bool, threshold: float) -> tuple[AlphaMask | None, str | None]:

@@ -82,7 +82,8 @@ class Reader:
             return self.inside(node, output, depth)
         if kind == "GROUP_INPUT" and output is not None and self.graphs.groups:
             return self.outside(output, depth)
-        return Closure(self.graphs.leaf(node), own_transparency(node), own_holdout(node), kind not in VOLUME_NODES)
+        return Closure(self.graphs.leaf(node), own_transparency(node, tuple(self.graphs.groups)), own_holdout(node),
+                       kind not in VOLUME_NODES)
 
     def inside(self, group, output, depth: int) -> Closure:
         """The closure of a node group's shader output ``output``: what its Group Output receives."""
@@ -113,9 +114,10 @@ class Reader:
                            add_transparency(node, first.transparency, second.transparency),
                            add_holdout(first.holdout, second.holdout), first.surface or second.surface)
         first, second = self.linked(node, 1, depth), self.linked(node, 2, depth)
-        return Closure(self.graphs.mix(node, first.graph, second.graph),
-                       mix_transparency(node, first.transparency, second.transparency),
-                       mix_holdout(node, first.holdout, second.holdout), first.surface or second.surface)
+        mixed = self.graphs.mix(node, first.graph, second.graph)  # its factor: the Fac's graph value
+        return Closure(mixed, mix_transparency(node, first.transparency, second.transparency, mixed.factor,
+                                               tuple(self.graphs.groups)),
+                       mix_holdout(node, first.holdout, second.holdout, mixed.factor), first.surface or second.surface)
 
     def linked(self, node, index, depth: int) -> Closure:
         """The closure in shader socket ``index`` of ``node``: none when unlinked, or fed by a node
