@@ -282,32 +282,33 @@ def _clamped(fac: float | None) -> float | None:
 
 
 def folded(graph) -> float | None:
-    """The number a value graph (:mod:`rtcore.materials`, None: none) always is, or None when it
-    varies per hit. A graph that reads only which side is hit (a Geometry node's Backfacing, as
-    the glTF importer's double-sided switch) is that number when both sides give it."""
+    """The number a value graph (:mod:`rtcore.materials`, None: none) always is where Cycles'
+    data passes look (camera rays), or None when it varies per hit. A Light Path's camera-ray
+    outputs are their camera-ray values; a graph that reads which side is hit (a Geometry node's
+    Backfacing, as the glTF importer's double-sided switch) is that number when both sides give it."""
     m = rtcore.materials
     if graph is None:
         return None
     if not m.varies(graph):
         return float(m.value(graph, m.HitContext(1), 1)[0, 0])
-    if not _reads_only_backfacing(graph):
+    if not reads_only_side(graph):
         return None
     both = m.value(graph, m.HitContext(2, backfacing=np.array([False, True])), 1)[:, 0]
     return float(both[0]) if both[0] == both[1] else None
 
 
-def _reads_only_backfacing(graph) -> bool:
-    """Whether the only per-hit input of ``graph`` is Geometry's Backfacing."""
+def reads_only_side(graph) -> bool:
+    """Whether the only per-hit inputs of ``graph`` are Geometry's Backfacing and a Light Path's
+    camera-ray outputs (what a camera ray's first hit makes constant but for its side)."""
     m = rtcore.materials
     stack = [graph]
     while stack:
         node = stack.pop()
-        if isinstance(node, m.Geometry):
-            if node.output != "Backfacing":
-                return False
-        elif isinstance(node, (m.Image, m.ColorAttribute, m.LightPath, m.UVMap)):
+        if isinstance(node, m.Geometry) and node.output != "Backfacing" or \
+                isinstance(node, m.LightPath) and node.output not in m.LIGHT_PATH_CAMERA or \
+                isinstance(node, (m.Image, m.ColorAttribute, m.UVMap)):
             return False
-        elif dataclasses.is_dataclass(node) and not isinstance(node, m.Constant):
+        if dataclasses.is_dataclass(node) and not isinstance(node, (m.Constant, m.Geometry, m.LightPath)):
             stack.extend(getattr(node, f.name) for f in dataclasses.fields(node)
                          if f.name not in rtcore.material_nodes.SETTINGS)
     return True
@@ -329,10 +330,13 @@ def _linked_mask(name: str, found: Transparency, threshold: float) -> tuple[Alph
     :class:`VertexAlphaMask`) on the sample; a link that does not vary is that constant."""
     sample, note = image_sample(found.link, found.groups)
     if sample is None:
-        constant = folded(GraphNodes([], {}).output_value(found.link.from_node, found.link.from_socket,
-                                                          found.groups, "alpha", 0))
+        graph = GraphNodes([], {}).output_value(found.link.from_node, found.link.from_socket, found.groups, "alpha", 0)
+        constant = folded(graph)
         if constant is not None:
             return _constant_mask(Transparency(found.offset + found.scale * constant), threshold)
+        if graph is not None and reads_only_side(graph):
+            return None, (f"opacity from {found.link.from_node.name} differs between front and back faces (Backfacing: "
+                          "a single-sided material, whose back Cycles' data passes may see through): traced opaque")
         return None, note
     offset, c = found.offset + found.scale * sample.offset, found.scale * sample.scale
     if c == 0.0:
