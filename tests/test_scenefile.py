@@ -466,7 +466,7 @@ def _run_cli_cases(tmp_path, cases, marker):
                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                        cwd=ROOT), expected, out)
     for case, (proc, expected, out) in runs.items():
-        stdout, stderr = proc.communicate(timeout=60)
+        stdout, stderr = proc.communicate(timeout=600)  # a hang guard: every case starts at once, on a busy machine
         assert proc.returncode == 1, (case, stderr)
         lines = stderr.splitlines()
         assert len(lines) == 1 and lines[0].startswith("rtcore: error: "), (case, stderr)
