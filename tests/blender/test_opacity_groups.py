@@ -2,8 +2,8 @@
 (addon/rtcore_blender/material/opacity.py): the image alpha enters a group, an alpha-mode switch picks
 the cut-out branch by a Mix Shader whose Fac is a Math of a group input (a constant), a double-sided
 switch reads Backfacing (the same on both sides when double-sided), and the cut-out is a Math Greater
-Than of the alpha by a cutoff given outside the group, into a Mix with a Transparent BSDF. The plane's
-index mask is checked against Cycles'."""
+Than of the alpha by a cutoff given outside the group, into a Mix with a Transparent BSDF; and a
+Principled BSDF's Alpha of ``1 − (alpha < cutoff)``. The plane's index mask is checked against Cycles'."""
 
 import numpy as np
 import pytest
@@ -103,8 +103,23 @@ def gltf_like_material(bpy, image):
     return mat
 
 
+def step_alpha_material(bpy, image):
+    """A Principled BSDF whose Alpha is ``1 − (alpha < 0.6)`` (the glTF importer's alpha cut-off)."""
+    from .scenes import principled
+
+    mat = principled("GltfCut")
+    tree = mat.node_tree
+    bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation = image, "Closest"
+    tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    tree.links.new(math(tree, "SUBTRACT", 1.0, math(tree, "LESS_THAN", tex.outputs["Alpha"], 0.6)), bsdf.inputs["Alpha"])
+    return mat
+
+
 @pytest.mark.blender
-def test_gltf_group_cutout_against_cycles(fresh_scene, addon):
+@pytest.mark.parametrize("build", [gltf_like_material, step_alpha_material], ids=["group", "principled step"])
+def test_gltf_group_cutout_against_cycles(fresh_scene, addon, build):
     bpy = pytest.importorskip("bpy")
     import importlib
 
@@ -118,7 +133,7 @@ def test_gltf_group_cutout_against_cycles(fresh_scene, addon):
     camera = add_camera(scene, location=(0.3, -1.0, 4.0), rotation=(0.25, 0.0, 0.0))
     card = add_primitive("primitive_plane_add", "Card", 1, (0, 0, 0), size=3.0)
     card.rotation_euler = (0.0, 0.0, 0.3)
-    card.data.materials.append(gltf_like_material(bpy, graded_image(bpy)))
+    card.data.materials.append(build(bpy, graded_image(bpy)))
     add_primitive("primitive_plane_add", "Back", 2, (0, 0, -1), size=8.0)
     rt_scene, rt_camera, report = render_export.export_as_render()
     assert any(e.name == "Card" and e.reason.startswith("alpha cut-out") for e in report.entries), report.lines()
@@ -128,7 +143,7 @@ def test_gltf_group_cutout_against_cycles(fresh_scene, addon):
     want = cycles.render_cycles(camera).index
     card_rt, card_cy = got == 1, want == 1
     iou = (card_rt & card_cy).sum() / (card_rt | card_cy).sum()
-    print(f"glTF-like group cut-out: IoU {iou:.4f}, {(got != want).mean():.2%} differ")
+    print(f"glTF-like cut-out ({build.__name__}): IoU {iou:.4f}, {(got != want).mean():.2%} differ")
     # Cycles sees the backdrop through the bars (alpha 0.55 < cutoff 0.6) and the rest: only the ring is card
     assert (want == 2).sum() > card_cy.sum() and card_cy.sum() > 300
     assert iou >= 0.98 and (got != want).mean() <= 0.01
