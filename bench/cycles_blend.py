@@ -319,11 +319,18 @@ def _last_line(text: str) -> str:
     return lines[-1].strip() if lines else "no message"
 
 
+def child_environment() -> dict:
+    """The timed processes' environment: this one's, but for ``PYTHONDONTWRITEBYTECODE``, so that
+    the warm-up run leaves the bytecode every later run reads, as an installed package has it (with
+    it set, each run compiled rtcore's sources again: ~1 s of CPU on the loaded machine)."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def timed_process(command: list[str]) -> dict:
     """Wall seconds and CPU seconds (user + system of it and its children) of one whole process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, preexec_fn=_every_cpu)
+    done = subprocess.run(command, capture_output=True, text=True, preexec_fn=_every_cpu, env=child_environment())
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
@@ -366,7 +373,7 @@ def measure_scene(name: str, folder: Path, runs: int, log, width=WIDTH, height=H
         _child(["--build", name, str(path)], f"building {name}")
     counts = json.loads(_child(["--count", str(path)], f"counting {name}'s triangles"))
     cmd = commands(path, folder, width, height, threads)
-    for engine in ("rtcore", "cycles"):  # warm-up: file caches, bytecode
+    for engine in ("rtcore", "cycles"):  # warm-up: file caches, bytecode (child_environment)
         timed_process(cmd[engine])
     times = {"rtcore": [], "cycles": []}
     for _ in range(runs):
