@@ -228,6 +228,9 @@ class ProgressBar:
             return
         from tqdm import tqdm
 
+        # No monitor thread (tqdm starts one even for a disabled bar): the render's workers fork
+        # only from a process without threads (rtcore.workers.start_method), else they are spawned
+        tqdm.monitor_interval = 0
         self._bar = tqdm(total=total, unit=self.unit, file=sys.stderr, disable=None, leave=False, desc=PROG)
 
     def step(self, *_) -> None:

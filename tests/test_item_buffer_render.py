@@ -242,3 +242,17 @@ def test_the_nearest_record_of_each_ray_and_member_sorting_only_the_rays_with_se
         np.testing.assert_array_equal(fast, exact.nearest_per_member(rows, slot, t, face, 4))
         monkeypatch.setattr(exact, "SORT_SEVERAL_ONLY", True)
         assert len(fast) == len(set(zip(rows.tolist(), slot.tolist())))
+
+
+def test_the_command_lines_progress_bar_starts_no_thread():
+    """tqdm starts a monitor thread even for a bar it disables; with a thread running, the
+    render's workers are spawned, not forked, and a frame does not go in strips
+    (rtcore.workers.start_method): the command line's bar starts none."""
+    import threading
+
+    from rtcore.commandline import progress_bar
+
+    before = {t.name for t in threading.enumerate()}
+    with progress_bar(60) as bar:
+        bar.step()
+        assert {t.name for t in threading.enumerate()} == before

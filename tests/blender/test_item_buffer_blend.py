@@ -14,14 +14,18 @@ pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
 
 
-@pytest.mark.parametrize("name", ["demo.blend", "instances_geonodes.blend", "cam_ortho_vertical_shift.blend"])
-def test_index_and_depth_build_nothing_and_match_the_traversal(tmp_path, name):
+@pytest.mark.parametrize("name, size", [("demo.blend", ()), ("instances_geonodes.blend", ()),
+                                        ("cam_ortho_vertical_shift.blend", ()),
+                                        ("demo.blend", ("--width", "640", "--workers", "2"))])
+def test_index_and_depth_build_nothing_and_match_the_traversal(tmp_path, name, size):
+    """(The last case is large enough for the strips of tile columns on 2 forked workers,
+    rtcore.render.strip_tiles.)"""
     from rtcore.io.images import read_exr
 
     images = {}
     for way in ("auto", "traverse"):
         out = tmp_path / f"{way}.exr"
-        done = rtcore("render", BLEND / name, "-o", out, "--passes", "index,depth", "--width", "160",
+        done = rtcore("render", BLEND / name, "-o", out, "--passes", "index,depth", *(size or ("--width", "160")),
                       "--camera-rays", way)
         assert done.returncode == 0, done.stderr
         summary = done.stdout.strip().splitlines()[-1]
