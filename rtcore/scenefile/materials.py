@@ -57,7 +57,7 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "invert": nodes.Invert, "gamma": nodes.Gamma, "bright_contrast": nodes.BrightContrast,
                "to_bw": nodes.ToBW, "separate": nodes.Separate, "combine": nodes.Combine, "clamp": nodes.Clamp,
                "map_range": nodes.MapRange, "color_ramp": nodes.ColorRamp, "vector_math": nodes.VectorMath,
-               "average": nodes.Average, "facing": nodes.Facing}
+               "average": nodes.Average, "facing": nodes.Facing, "mapping": nodes.Mapping}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
@@ -68,17 +68,24 @@ def load_images(node: Node, arrays) -> list[ImageTexture]:
     """The ``images`` table: pixels (H, W, 4) inline or in the .npz, and how they are read."""
     images = []
     for entry in node.list():
-        f = entry.fields(("pixels",), ("name", "interpolation", "extension", "colorspace", "alpha_mode"))
+        f = entry.fields(("pixels",), ("name", "interpolation", "extension", "colorspace", "alpha_mode", "tiles"))
         pixels = read_array(f["pixels"], arrays, "float", ((None, None, 4),))
         if 0 in pixels.shape:
             f["pixels"].fail(f"expected at least one pixel, got shape {pixels.shape}")
+        tiles = None
+        if "tiles" in f:  # a UDIM image: [{"number": 1001, "pixels": ...}, ...]
+            tiles = {}
+            for tile in f["tiles"].list():
+                t = tile.fields(("number", "pixels"), ())
+                tiles[t["number"].integer(minimum=1001)] = read_array(t["pixels"], arrays, "float",
+                                                                      ((None, None, 4),)).astype(np.float32)
         images.append(ImageTexture(
             pixels.astype(np.float32),
             f["interpolation"].string(INTERPOLATIONS) if "interpolation" in f else "Linear",
             f["extension"].string(EXTENSIONS) if "extension" in f else "REPEAT",
             f["colorspace"].string() if "colorspace" in f else "sRGB",
             f["name"].string() if "name" in f else "",
-            f["alpha_mode"].string(ALPHA_MODES) if "alpha_mode" in f else "STRAIGHT"))
+            f["alpha_mode"].string(ALPHA_MODES) if "alpha_mode" in f else "STRAIGHT", tiles))
     return images
 
 
@@ -136,13 +143,16 @@ def _value(node: Node, images: list, positive: bool = False):
     if "value_node" in v:
         return _value_node(node, images)
     if "image" in v:
-        f = node.fields(("image",), ("output", "alpha_linked", "mapping"))
+        f = node.fields(("image",), ("output", "alpha_linked", "mapping", "vector"))
         k = f["image"].integer(minimum=0)
         if k >= len(images):
             f["image"].fail(f"unknown image {k} (the images table has {len(images)})")
         return graphs.Image(images[k], f["output"].string(OUTPUTS) if "output" in f else "Color",
                             f["alpha_linked"].boolean() if "alpha_linked" in f else True,
-                            _mapping(f["mapping"]) if "mapping" in f else None)
+                            _mapping(f["mapping"]) if "mapping" in f else None,
+                            _value(f["vector"], images) if "vector" in f else None)
+    if "uv_map" in v:
+        return graphs.UVMap(node.fields(("uv_map",), ())["uv_map"].string())
     if "geometry" in v:
         return graphs.Geometry(node.fields(("geometry",), ())["geometry"].string(graphs.GEOMETRY_OUTPUTS))
     if "light_path" in v:
@@ -175,6 +185,8 @@ def _value_node(node: Node, images: list):
             args[name] = tuple(float(x.number()) for x in value.list())
         elif name == "colors":
             args[name] = tuple(tuple(x.vector(4).tolist()) for x in value.list())
+        elif name == "placement":
+            args[name] = tuple(tuple(x.vector(3).tolist()) for x in value.list(3))
         elif isinstance(value.value, bool):
             args[name] = value.boolean()
         elif isinstance(value.value, int):
@@ -236,7 +248,11 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
             entry["alpha_linked"] = False
         if node.mapping is not None:
             entry["mapping"] = json_setting(tuple(node.mapping))
+        if node.vector is not None:
+            entry["vector"] = _value_entry(node.vector, images, index, arrays)
         return entry
+    if isinstance(node, graphs.UVMap):
+        return {"uv_map": node.name}
     raise TypeError(f"material input: {type(node).__name__} is not a value node")
 
 
@@ -249,7 +265,17 @@ def image_entry(texture, images: list, index: dict, arrays: dict) -> int:
         images.append({"name": texture.name, "pixels": {"npz": key}, "interpolation": texture.interpolation,
                        "extension": texture.extension, "colorspace": texture.colorspace,
                        "alpha_mode": texture.alpha_mode})
+        if texture.tiles is not None:
+            for number, tile in texture.tiles.items():
+                arrays[f"image{k}.tile{number}"] = _rgba(tile)
+            images[-1]["tiles"] = [{"number": int(number), "pixels": {"npz": f"image{k}.tile{number}"}}
+                                   for number in texture.tiles]
     return index[id(texture)]
+
+
+def _rgba(pixels) -> np.ndarray:
+    """(H, W, 4) float32 of (H, W, 1, 3 or 4) pixels (grey repeated, alpha 1 added), as the table holds them."""
+    return np.asarray(ImageTexture(pixels).pixels, dtype=np.float32)
 
 
 def json_setting(v):
