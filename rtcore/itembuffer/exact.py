@@ -128,16 +128,25 @@ def nearest_per_member(rows: NDArray, slot: NDArray, t: NDArray, face: NDArray, 
     key = rows * members + slot
     if not SORT_SEVERAL_ONLY or not (rows[1:] >= rows[:-1]).all():
         return _first_by_key(key, t, face)
-    same = rows[1:] == rows[:-1]
-    if not same.any():
+    split = _alone_and_several(rows)
+    if split is None:
         return np.arange(len(rows))
-    several = np.zeros(len(rows), dtype=bool)
-    several[1:] |= same
-    several[:-1] |= same
-    alone, folded = np.flatnonzero(~several), np.flatnonzero(several)
+    alone, folded = split
     folded = folded[_first_by_key(key[folded], t[folded], face[folded])]
     # Merged by key (the two sets' rows differ)
     return np.insert(alone, np.searchsorted(key[alone], key[folded]), folded)
+
+
+def _alone_and_several(rows: NDArray):
+    """For ``rows`` (P,) ascending: ``(positions of the rows' only records, positions of the
+    records of rows with several)``, or None when no row has several."""
+    same = rows[1:] == rows[:-1]
+    if not same.any():
+        return None
+    several = np.zeros(len(rows), dtype=bool)
+    several[1:] |= same
+    several[:-1] |= same
+    return np.flatnonzero(~several), np.flatnonzero(several)
 
 
 def _first_by_key(key: NDArray, t: NDArray, face: NDArray) -> NDArray:
@@ -153,13 +162,10 @@ def _nearest_per_row(rows: NDArray, t: NDArray, face: NDArray, n: int) -> NDArra
     with one record (most) is its own nearest, only the rows with several are folded."""
     if not (rows[1:] >= rows[:-1]).all():
         return first_of(rows, t, face, n)
-    same = rows[1:] == rows[:-1]
-    if not same.any():
+    split = _alone_and_several(rows)
+    if split is None:
         return np.arange(len(rows))
-    several = np.zeros(len(rows), dtype=bool)
-    several[1:] |= same
-    several[:-1] |= same
-    alone, folded = np.flatnonzero(~several), np.flatnonzero(several)
+    alone, folded = split
     folded = folded[first_of(rows[folded], t[folded], face[folded], n)]
     return np.sort(np.concatenate((alone, folded)))
 
