@@ -64,6 +64,11 @@ def test_a_file_without_a_camera_is_framed_with_its_instances(scene):
     pixels = seen(result)
     assert pixels.get("Cube", 0) > 50 and pixels.get("Instancer/FarCube", 0) > 50, pixels
     assert result["verdict"]["passed"]
+    # render and export take it too (the headless child's own opening of the file)
+    out = path.with_suffix(".json")
+    done = subprocess.run([sys.executable, "-m", "rtcore", "export", str(path), "--framing-camera", "-o", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "(2 objects, 0 lights, camera 96x72" in done.stdout, done.stderr[-2000:]
 
 
 def test_a_colour_attributes_colour_as_alpha_is_cut_and_judged_by_its_band(scene):
