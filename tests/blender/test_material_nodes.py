@@ -190,3 +190,37 @@ def test_the_graphs_defaults_are_those_of_blenders_new_nodes(fresh_scene, addon)
             else:
                 assert np.allclose(got.value, want.value, atol=1e-6), (kind, field.name, got.value, want.value)
     assert m.Principled().ior.value == m.Glass().ior.value == 1.5
+
+
+@pytest.mark.blender
+def test_an_image_whose_vector_is_not_all_read_reads_the_uv_map_with_a_note(fresh_scene, addon):
+    """gltf_32_custom_uvmap_attribute: a Mapping of an Attribute node naming a UV (FLOAT2) attribute,
+    which the exporter does not write: the whole Vector falls back to the UV map (noted), rather
+    than the Mapping of a zero vector; an Attribute naming a colour attribute, or none at all, is read."""
+    bpy = pytest.importorskip("bpy")
+    from .scenes import add_primitive, principled
+
+    material = importlib.import_module(f"{addon.__name__}.material")
+    cube = add_primitive("primitive_cube_add", "Cube", 1, (0, 0, 1))
+    cube.data.attributes.new("uvs", "FLOAT2", "CORNER")
+    cube.data.color_attributes.new("Tint", "FLOAT_COLOR", "POINT")
+    found = {}
+    for name in ("uvs", "Tint", "nowhere"):
+        mat = principled("Mapped" + name)
+        tree = mat.node_tree
+        image = tree.nodes.new("ShaderNodeTexImage")
+        image.image = bpy.data.images.new("Img" + name, 4, 4)
+        mapping = tree.nodes.new("ShaderNodeMapping")
+        attribute = tree.nodes.new("ShaderNodeAttribute")
+        attribute.attribute_name = name
+        tree.links.new(attribute.outputs["Vector"], mapping.inputs["Vector"])
+        tree.links.new(mapping.outputs[0], image.inputs["Vector"])
+        bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
+        tree.links.new(image.outputs["Color"], bsdf.inputs["Base Color"])
+        found[name] = material.read_material(mat, 0.5)
+    assert found["uvs"].graph.base_color.vector is None
+    assert any("uvs is not a colour attribute" in note for note in found["uvs"].notes)
+    assert any("Vector input (Mapping) is not read" in note for note in found["uvs"].notes)
+    for name in ("Tint", "nowhere"):  # a colour attribute, or one no mesh has (Cycles reads 0)
+        vector = found[name].graph.base_color.vector
+        assert vector is not None and vector.vector.name == name, found[name].notes

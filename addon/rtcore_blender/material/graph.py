@@ -42,6 +42,15 @@ def note_untraced(material, output, notes: list[str]) -> None:
         notes.append("true displacement is not traced: the undisplaced surface is")
 
 
+def colour_attribute(name: str) -> bool:
+    """Whether the attribute ``name`` is a colour attribute wherever a mesh has it (or no mesh has
+    it: Cycles then reads 0, and so does rtcore); other attributes (a UV attribute, a float) are
+    not exported."""
+    import bpy
+
+    return not any(name in mesh.attributes and name not in mesh.color_attributes for mesh in bpy.data.meshes)
+
+
 def _socket(node, names):
     return next((node.inputs[n] for n in names if n in node.inputs), None)
 
@@ -54,6 +63,8 @@ class GraphNodes:
         self.notes, self.images, self.viewport_color = notes, images, viewport_color
         #: the group nodes the reader is inside (innermost last): their inputs feed Group Input sockets
         self.groups: list = []
+        #: how many node outputs were not evaluated so far (an image's Vector with one is the UV map)
+        self.unread = 0
 
     def leaf(self, node):
         """The graph node of a shader node without shader inputs (a BSDF, Emission, Holdout, a volume, ...)."""
@@ -162,6 +173,11 @@ class GraphNodes:
         if kind == "ATTRIBUTE" and getattr(source, "attribute_type", "GEOMETRY") == "GEOMETRY":
             if not source.attribute_name:  # Cycles finds no attribute of no name (unlike a Color Attribute node)
                 return m.Constant((0.0, 0.0, 0.0) if output.name == "Color" else 0.0)
+            if not colour_attribute(source.attribute_name):
+                self.notes.append(f"{source.name}: attribute {source.attribute_name} is not a colour attribute "
+                                  "(only those are exported): not read")
+                self.unread += 1
+                return None
             name = {"Alpha": "Alpha", "Fac": "Fac"}.get(output.name, "Color")
             return m.ColorAttribute(source.attribute_name, name)
         if kind == "NEW_GEOMETRY" and output.name in m.GEOMETRY_OUTPUTS:
@@ -174,6 +190,7 @@ class GraphNodes:
             return m.Constant(own_value(output))
         read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731
         found = self.mapping_node(source, read) if kind == "MAPPING" else value_node(source, output, read)
+        self.unread += found is None
         if found is None and field in SHADED_FIELDS + ("vector",):
             self.notes.append(f"input driven by {source.name} ({source.bl_idname}): not evaluated, its own value used")
         return found
@@ -182,10 +199,12 @@ class GraphNodes:
         """The value graph of ``image``'s Vector input (None: the default UV map, as unlinked)."""
         if input_link(image, "Vector") is None:
             return None
+        unread = self.unread
         found = self.source(image, by_identifier(image, "Vector"), groups, "vector", depth)
-        if found is None:
+        if found is None or self.unread > unread:
             self.notes.append(f"{image.name}: its Vector input ({input_link(image, 'Vector').from_node.name}) "
                               "is not read (the UV map used)")
+            return None
         return found
 
     def mapping_node(self, node, read):
