@@ -189,6 +189,24 @@ class Facing:
     backfacing: object
 
 
+@dataclass(frozen=True)
+class Checker:
+    """Checker Texture of the vector ``vector`` times ``scale``: ``color1`` where the cell indices'
+    parities say so, else ``color2`` (Cycles' ``svm_checker``); ``output`` ``Color`` or ``Fac``."""
+
+    vector: object
+    color1: object
+    color2: object
+    scale: object
+    output: str = "Color"
+
+
+def checker(p: NDArray) -> NDArray:
+    """(N, 1) Cycles' ``svm_checker`` of points ``p`` (N, 3): 1 or 0 by the parities of the cells."""
+    cell = np.abs(np.floor((p + 0.000001) * 0.999999).astype(np.int64)) % 2
+    return ((cell[:, 0] == cell[:, 1]) == cell[:, 2]).astype(np.float64)[:, None]
+
+
 #: The Mapping node's types (Blender's ``vector_type``)
 MAPPINGS = ("POINT", "TEXTURE", "VECTOR", "NORMAL")
 
@@ -235,7 +253,7 @@ def map_points(kind: str, location, rotation, scale, point: NDArray) -> NDArray:
 
 #: Every value node type of this module.
 NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Separate, Combine, Clamp, MapRange,
-              ColorRamp, VectorMath, Average, Facing, Mapping)
+              ColorRamp, VectorMath, Average, Facing, Mapping, Checker)
 
 #: Their fields that are settings, not inputs.
 SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
@@ -290,6 +308,9 @@ def evaluate(node, read) -> NDArray:
     if isinstance(node, VectorMath):
         return vector_math(node.operation, read(node.a, 3), read(node.b, 3), read(node.c, 3), read(node.scale, 1),
                            node.output)
+    if isinstance(node, Checker):
+        f = checker(read(node.vector, 3) * read(node.scale, 1))
+        return f if node.output == "Fac" else np.where(f == 1.0, read(node.color1, 3), read(node.color2, 3))
     if isinstance(node, Mapping):
         return map_points(node.kind, *node.placement, read(node.vector, 3))
     if isinstance(node, Average):

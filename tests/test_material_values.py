@@ -196,3 +196,12 @@ def test_seen_nodes_round_trip_through_the_scene_file(tmp_path):
     assert loaded.materials["x"] == scene.materials["x"]
     np.testing.assert_array_equal(render(scene, camera, passes=("diffcol",))["diffcol"],
                                   render(loaded, camera2, passes=("diffcol",))["diffcol"])
+
+
+def test_the_checker_is_cycles_parity_of_cells():
+    """svm_checker: ``(x % 2 == y % 2) == z % 2`` of the absolute floors of the scaled point."""
+    points = np.array([[0.2, 0.2, 0.2], [1.2, 0.2, 0.2], [1.2, 1.2, 0.2], [-0.5, 0.2, 0.2], [0.2, 0.2, 1.5]])
+    np.testing.assert_array_equal(n.checker(points)[:, 0], [0.0, 1.0, 0.0, 1.0, 1.0])
+    node = n.Checker(m.Constant((0.3, 0.1, 0.0)), m.Constant((1.0, 0.0, 0.0)), m.Constant((0.0, 0.0, 1.0)),
+                     m.Constant(5.0))
+    np.testing.assert_allclose(m.value(node, m.HitContext(1), 3), [[1.0, 0.0, 0.0]])  # cells (1, 0, 0)

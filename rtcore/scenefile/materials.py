@@ -57,7 +57,8 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "invert": nodes.Invert, "gamma": nodes.Gamma, "bright_contrast": nodes.BrightContrast,
                "to_bw": nodes.ToBW, "separate": nodes.Separate, "combine": nodes.Combine, "clamp": nodes.Clamp,
                "map_range": nodes.MapRange, "color_ramp": nodes.ColorRamp, "vector_math": nodes.VectorMath,
-               "average": nodes.Average, "facing": nodes.Facing, "mapping": nodes.Mapping}
+               "average": nodes.Average, "facing": nodes.Facing, "mapping": nodes.Mapping,
+               "checker": nodes.Checker}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 

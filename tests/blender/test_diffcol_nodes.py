@@ -17,6 +17,7 @@ One sphere per cause, each failing before its fix:
   (gltf_09_tex_transform_*, 18-27%), or from Separate XYZ, Ping-Pong and Wrap Math and Combine XYZ
   (gltf_09_tex_wrapping_mirror's "by hand": the UV map was read as it is);
 - a UDIM image (gltf_33_udim: every tile was read as the first);
+- a Checker Texture of the UV coordinates (its own colour was used);
 - the Translucent BSDF and the Sheen BSDF (both distributions: gltf_19_sheen, 9% of pixels), which
   were the material's viewport colour.
 Cycles' exact recipe (1 sample); where both see the same object, 99% of the pixels within 0.01
@@ -253,6 +254,21 @@ def udim_mat():
     return mat
 
 
+def checker_mat():
+    """A Checker Texture of the UV coordinates (scale 7) into the Base Color, its Fac into a Mix."""
+    mat, t, out = bare("Checker")
+    tex = node(t, "ShaderNodeTexChecker")
+    tex.inputs["Scale"].default_value = 7.0
+    tex.inputs["Color1"].default_value, tex.inputs["Color2"].default_value = (0.9, 0.3, 0.1, 1), (0.1, 0.4, 0.8, 1)
+    t.links.new(node(t, "ShaderNodeTexCoord").outputs["UV"], tex.inputs["Vector"])
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    t.links.new(tex.outputs["Color"], principled.inputs["Base Color"])
+    glossy = bsdf(t, "ShaderNodeBsdfGlossy", (0.7, 0.7, 0.7))
+    mix = mix_of(t, out, tex.outputs["Fac"], principled, glossy)
+    mix.inputs[0].default_value = 0.0
+    return mat
+
+
 def translucent_mat():
     """A Mix of a Translucent BSDF and a Principled (the Translucent was the viewport colour)."""
     mat, t, out = bare("Translucent")
@@ -282,17 +298,19 @@ def sheen_mat(distribution):
 
 MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat,
           translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat, uv_mapping_mat,
-          by_hand_mat, udim_mat)
+          by_hand_mat, udim_mat, checker_mat)
 
 #: Below 99% within 0.01, and why (the criterion these meet: 95%, the means within 2%)
 KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffCol of the Sheen BSDF node is up to "
-                                 "8% above rtcore's (the Principled's sheen, same table, matches there): 4% of pixels"}
+                                 "8% above rtcore's (the Principled's sheen, same table, matches there): 4% of pixels",
+         "occlusion_mat": "rtcore takes AO as 1 (unoccluded); at the rim of a smooth sphere Cycles' AO rays "
+                          "see the sphere's own facets: 1-2% of pixels"}
 
 
 def nodes_scene(scene):
-    add_camera(scene, location=(0.0, -20.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
+    add_camera(scene, location=(0.0, -23.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
     for k, make in enumerate(MAKERS, start=1):
-        sphere = add_primitive("primitive_uv_sphere_add", make.__name__, k, (-6.6 + 2.2 * ((k - 1) % 7), 0.0, 1.1 - 2.2 * ((k - 1) // 7)),
+        sphere = add_primitive("primitive_uv_sphere_add", make.__name__, k, (-7.7 + 2.2 * ((k - 1) % 8), 0.0, 1.1 - 2.2 * ((k - 1) // 8)),
                                radius=0.95, segments=48, ring_count=24)
         bpy.ops.object.shade_smooth()
         tint = sphere.data.color_attributes.new("Tint", "FLOAT_COLOR", "POINT")
@@ -307,7 +325,7 @@ def nodes_scene(scene):
 @pytest.mark.parametrize("name", ["diffcol", "glosscol"])
 def test_colours_of_inputs_driven_by_how_the_hit_is_seen_match_cycles(fresh_scene, addon, name, tmp_path):
     udim_mat.directory = tmp_path
-    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 360, 120
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 440, 120
     nodes_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp), name)

@@ -82,6 +82,9 @@ def value_node(node, output, read):
                             "Value" if output.name == "Value" else "Vector")
     if kind in ("FRESNEL", "LAYER_WEIGHT"):
         return _facing(node, output, read)
+    if kind == "TEX_CHECKER" and input_link(node, "Vector") is not None:  # (unlinked: Generated, not read)
+        return n.Checker(read("Vector"), read("Color1"), read("Color2"), read("Scale"),
+                         "Fac" if output.name == "Fac" else "Color")
     if kind == "AMBIENT_OCCLUSION" and output.name == "Color":
         return read("Color")  # unoccluded (AO 1): the caller notes it
     return None
