@@ -67,11 +67,13 @@ def measure_one(name: str, width: int, log, samples: int | None = None) -> dict 
 
 
 def head() -> str:
-    """The checked-out commit's short hash (``+``: the tree had changes)."""
+    """The checked-out commit's short hash (``+``: rtcore/ or addon/ had changes; the bench's own
+    pages and JSON do not count)."""
     import subprocess
 
     run = lambda *a: subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True).stdout.strip()  # noqa: E731
-    return run("rev-parse", "--short", "HEAD") + ("+" if run("status", "--porcelain", "--untracked-files=no") else "")
+    changed = run("status", "--porcelain", "--untracked-files=no", "--", "rtcore", "addon")
+    return run("rev-parse", "--short", "HEAD") + ("+" if changed else "")
 
 
 def measure(log, quick: bool = False) -> list[dict]:
