@@ -33,6 +33,9 @@ emission (no light sampling, no further bounce; Transparent closures are still p
 through). Russian roulette after :data:`ROULETTE_AFTER` bounces.
 Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
 (:data:`BLUR_GLOSSY`), which Cycles uses by default. The light passes (:class:`Parts`) split the same contributions as Cycles does.
+Cycles' Clamp Direct and Indirect (``World.clamp_direct``, ``clamp_indirect``) scale each path
+contribution down as Cycles' film does (:func:`clamp_factor`); Blender's default clamps indirect
+light at 10 (``rtcore compare --combined`` turns both off, as it does for Cycles).
 Vectorised over rays: the only loops are over bounces, lights and objects.
 """
 
@@ -369,6 +372,23 @@ def _lights_passed(scene, state, rays, hits, strategy) -> NDArray:
     return out
 
 
+def clamp_factor(contribution: NDArray, bounce: NDArray, world) -> NDArray:
+    """(n,) the scale of each path contribution (n, 3) that Cycles' Clamp Direct / Indirect
+    leaves (``film_clamp_light``): where the channels' absolute sum passes three times the
+    world's ``clamp_indirect`` (``bounce`` > 0) or ``clamp_direct`` (0 off; ``scene/integrator.cpp``
+    keeps the setting times 3), it is scaled down to it. ``bounce`` (n,) is Cycles' for the
+    contribution: a vertex's light sampling its own scatterings so far, emission and the world
+    found by a ray those of the vertex it left (one fewer)."""
+    direct, indirect = (float(getattr(world, name, 0.0)) for name in ("clamp_direct", "clamp_indirect"))
+    if direct <= 0 and indirect <= 0:
+        return np.ones(len(contribution))
+    setting = np.where(np.asarray(bounce) > 0, indirect, direct)
+    limit = np.where(setting > 0, 3.0 * setting, np.inf)
+    total = np.abs(contribution).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(total > limit, limit / total, 1.0)
+
+
 def _record_seen(parts, state, seen, escaped, miss, film_transparent):
     """Add what the rays saw on their way (lights passed ``seen`` (n, 3); the world ``escaped``
     (m, 3) by the rays ``miss``) to the passes; returns (n, 3) the part of it Combined shows."""
@@ -483,6 +503,10 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
         escaped = _escaped(scene, state, miss, strategy)
+        # Clamped as Cycles' film does, at the bounce of the vertex the rays left
+        found_at = state["counts"][:, 0] - 1
+        seen = seen * clamp_factor(seen * state["throughput"], found_at, scene.world)[:, None]
+        escaped = escaped * clamp_factor(escaped, found_at[miss], scene.world)[:, None]
         _add_rows(rgb, state["pixel"], _record_seen(parts, state, seen, escaped, miss, film_transparent))
         camera_miss = miss & (state["counts"][:, 0] == 0)
         _add_rows(transparency, state["pixel"][camera_miss], state["throughput"][camera_miss].mean(axis=1))
@@ -526,6 +550,9 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
         _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first)
     # Emission (camera and BSDF rays), then the lights by class of lobe
     nee = direct_light(scene, options, rng, P, (T, B, N), Ng, wi, table, usable, strategy)
+    # Clamped as Cycles' film does: emission at the bounce of the vertex the ray left, light sampling at this one's
+    emission = emission * clamp_factor(emission * state["throughput"], stage - 1, scene.world)[:, None]
+    nee = nee * clamp_factor(nee.sum(axis=1) * state["throughput"], stage, scene.world)[:, None, None]
     total = nee.sum(axis=1)
     _add_rows(rgb, state["pixel"], (emission + total) * state["throughput"])
     if parts is not None:

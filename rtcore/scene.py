@@ -75,8 +75,11 @@ class World:
     replacing the colour, None: uniform), ``film_transparent`` (Blender's Film >
     Transparent: the background seen by camera rays is left out and Combined's alpha
     is 0 there; else alpha is 1 everywhere, as Cycles), ``ao_distance`` (the AO
-    pass's reach, Blender's world Ambient Occlusion distance) and ``blur_glossy`` (the file's
-    Filter Glossy, ``scene.cycles.blur_glossy``: :func:`rtcore.bsdf.sampling.blurred`; 0 off)."""
+    pass's reach, Blender's world Ambient Occlusion distance), ``blur_glossy`` (the file's
+    Filter Glossy, ``scene.cycles.blur_glossy``: :func:`rtcore.bsdf.sampling.blurred`; 0 off) and
+    ``clamp_direct``, ``clamp_indirect`` (Cycles' Clamp Direct and Indirect,
+    ``scene.cycles.sample_clamp_*``: each path contribution's channel sum at most three times
+    the setting, :func:`rtcore.path.clamp_factor`; 0 off)."""
 
     color: tuple = (0.05, 0.05, 0.05)
     strength: float = 1.0
@@ -84,6 +87,8 @@ class World:
     film_transparent: bool = False
     ao_distance: float = 10.0
     blur_glossy: float = 1.0
+    clamp_direct: float = 0.0
+    clamp_indirect: float = 0.0
     texture: object = None
 
 

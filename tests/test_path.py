@@ -350,3 +350,26 @@ def test_rough_glass_is_lit_by_light_sampling_as_by_its_own_rays():
     out = render(scene, camera, ("combined", "index"), mode="path", samples=32, bounces=(64, 64, 64, 64))
     ball = out["combined"][out["index"] == 1][:, :3]
     assert 0.975 < ball.mean() < 1.0, ball.mean()
+
+
+def test_clamp_direct_and_indirect_scale_each_contribution_as_cycles():
+    """Cycles' Clamp Direct / Indirect (``film_clamp_light``): a contribution whose channels sum
+    to more than three times the setting is scaled down to it; light sampling at the first hit
+    is direct, what a later vertex adds is indirect. Under a sharp sun with no world the floor's
+    direct light is one deterministic value per pixel, so a direct clamp gives exactly
+    ``v · min(1, 3c / sum(v))``; an indirect clamp leaves direct light alone and darkens the rest."""
+    scene, camera = ball_on_floor(world=0.0)
+    direct = render(scene, camera, ("combined",), mode="path", bounces=(0, 0, 0, 0))["combined"][..., :3]
+    c = 0.5 * np.abs(direct).sum(axis=-1).max() / 3.0
+    scene.world.clamp_direct = c
+    clamped = render(scene, camera, ("combined",), mode="path", bounces=(0, 0, 0, 0))["combined"][..., :3]
+    total = np.abs(direct).sum(axis=-1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        expected = direct * np.where(total > 3 * c, 3 * c / total, 1.0)
+    np.testing.assert_allclose(clamped, expected, rtol=1e-6, atol=1e-9)
+    assert (total > 3 * c).mean() > 0.2
+    scene.world.clamp_direct = 0.0
+    full = render(scene, camera, ("combined",), mode="path", samples=8)["combined"]
+    scene.world.clamp_indirect = 1e-3
+    low = render(scene, camera, ("combined",), mode="path", samples=8)["combined"]
+    assert low[..., :3].sum() < full[..., :3].sum() and low[..., :3].sum() >= direct.sum() * (1 - 1e-6)

@@ -50,7 +50,8 @@ def ray_visibility(obj) -> dict:
 def world_light(world, report, scene=None):
     """The scene's ``world`` as an :class:`rtcore.World` that lights the surfaces, as Cycles'
     background light does (black without a world); ``report`` receives what was approximated.
-    ``scene`` gives Film > Transparent and Filter Glossy (path mode's blur of glossy lobes after bounces)."""
+    ``scene`` gives Film > Transparent, Filter Glossy (path mode's blur of glossy lobes after bounces)
+    and Clamp Direct / Indirect."""
     if world is None:
         out = rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
     else:
@@ -60,4 +61,6 @@ def world_light(world, report, scene=None):
         out.ao_distance = float(getattr(settings, "distance", out.ao_distance))
     out.film_transparent = bool(getattr(getattr(scene, "render", None), "film_transparent", False))
     out.blur_glossy = max(float(getattr(getattr(scene, "cycles", None), "blur_glossy", rtcore.path.BLUR_GLOSSY)), 0.0)
+    for kind in ("direct", "indirect"):  # Clamp Direct / Indirect (path mode's per-contribution clamp)
+        setattr(out, f"clamp_{kind}", max(float(getattr(getattr(scene, "cycles", None), f"sample_clamp_{kind}", 0.0)), 0.0))
     return out

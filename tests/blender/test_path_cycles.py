@@ -99,3 +99,38 @@ def test_rough_glass_furnace_matches_cycles(fresh_scene, addon, blur_glossy):
     print(f"blur {blur_glossy}: rtcore {a.mean():.4f} cycles {b.mean():.4f} (noise {noise:.4f})")
     assert inside.sum() > 200
     assert abs(a.mean() - b.mean()) <= 0.01 * b.mean() + 4 * noise
+
+
+def test_clamp_direct_and_indirect_match_cycles(fresh_scene, addon):
+    """Clamp Direct 0.05 and Indirect 0.02 (Render Properties > Light Paths > Clamping) read from the
+    file and applied per contribution as Cycles' film does: every object's mean within 3% plus
+    four standard errors of Cycles', while the unclamped picture is far off (the clamps bind).
+    One light and a black world: Cycles samples one light per vertex (its light tree) and clamps
+    that sample, rtcore samples every light and clamps their sum, which is the same only when
+    there is one light to sample (with a world as well the ball read +9%, the floor +5%)."""
+    lit_scene(fresh_scene, "POINT", energy=400.0, shadow_soft_size=0.05)  # and a black world
+    c = fresh_scene.cycles
+    c.sample_clamp_direct, c.sample_clamp_indirect = 0.05, 0.02
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), CYCLES_SAMPLES, max_bounces=c.max_bounces)
+    rtcore = addon.core.rtcore
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    assert (rt_scene.world.clamp_direct, rt_scene.world.clamp_indirect) == pytest.approx((0.05, 0.02))
+    bounces = addon.settings.cycles_bounces(fresh_scene)
+    rt = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=RTCORE_SAMPLES,
+                       bounces=bounces)
+    rt_scene.world.clamp_direct = rt_scene.world.clamp_indirect = 0.0
+    free = rtcore.render(rt_scene, camera, passes=("combined",), mode="path", samples=16, bounces=bounces)
+    interior = rt["index"] == cy_index
+    for axis in (0, 1):
+        for shift in (1, -1):
+            interior &= np.roll(rt["index"], shift, axis) == rt["index"]
+    for index in (1, 2, 3):
+        mask = interior & (cy_index == index)
+        values = rt["combined"][..., :3][mask].mean(axis=1)
+        a, b = values.mean(), cy[mask].mean()
+        noise = np.hypot(values.std(), cy[mask].mean(axis=1).std()) / np.sqrt(mask.sum())
+        unclamped = free["combined"][..., :3][mask].mean()
+        print(f"object {index}: rtcore {a:.4f} cycles {b:.4f} ({(a - b) / b:+.2%}); unclamped {unclamped:.4f}")
+        assert abs(a - b) <= 0.03 * b + 4 * noise, index
+        assert unclamped > 1.1 * b, index

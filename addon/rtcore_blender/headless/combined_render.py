@@ -147,6 +147,7 @@ def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES
     before, camera_obj, layer, _, exported = open_and_export(path, camera_name, view_layer, width, height,
                                                              percentage, stage)
     scene, camera, report, export_s = exported
+    scene.world.clamp_direct = scene.world.clamp_indirect = 0.0  # unclamped, as Cycles renders here
     with bpy.context.temp_override(view_layer=layer):
         facts = object_facts(scene)
     bounces = cycles_bounces(bpy.context.scene)
