@@ -67,13 +67,20 @@ def _check_against_render(result, images, x, y):
         assert t == hit["t"]
 
 
+#: The tile size of the comparison: explain renders its pixel's whole tile, so small tiles make it
+#: cheap (the 40x30 image in one tile of the default 128 cost 1.4 s a pixel; a seed's test took
+#: x2.4 less time with tiles of 8, x1.3 less again with 4), and 80 tiles put the pixels at every
+#: offset of a tile (with one tile the tile lookup was never exercised)
+TILE = 4
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_explain_agrees_with_render(seed):
     scene, camera = random_scene(seed)
     for accel, mode in (("none", "cast"), ("bvh", "trace")):
-        images = render(scene, camera, PASSES, options=TraceOptions(accel=accel), mode=mode)
+        images = render(scene, camera, PASSES, options=TraceOptions(accel=accel), mode=mode, tile_size=TILE)
         for x, y in _pixels(seed, camera, images["object"]):
-            result = explain(scene, camera, x, y, options=TraceOptions(accel=accel), mode=mode)
+            result = explain(scene, camera, x, y, options=TraceOptions(accel=accel), mode=mode, tile_size=TILE)
             _check_against_render(result, images, x, y)
             if accel == "none":
                 assert [e["object"] for e in result["objects"]] == list(range(len(scene.objects)))
@@ -106,7 +113,8 @@ def test_each_test_s_numbers_give_its_t():
         objects = render(scene, camera, ("object",))["object"]
         for x, y in _pixels(seed, camera, objects):
             for method in ("algebraic", "geometric"):
-                result = explain(scene, camera, x, y, options=TraceOptions(accel="none", sphere=method))
+                # (tile_size=1: the tests' numbers do not depend on the tile; its passes are not read here)
+                result = explain(scene, camera, x, y, options=TraceOptions(accel="none", sphere=method), tile_size=1)
                 for entry in result["objects"]:
                     for test in _tests_of(entry["test"]):
                         if test["outcome"] != "hit":
@@ -128,18 +136,27 @@ def test_each_test_s_numbers_give_its_t():
 def test_outcomes_name_the_lecture_s_cases():
     """A ray looking up at the sky meets the floor behind it; a ray past a sphere:
     passes by; a mesh's triangles missed: outside the triangle, with the deciding comparison."""
-    codes = set()
-    decided = set()
-    for seed in (0, 1, 2):
-        scene, camera = random_scene(seed)
-        for x, y in np.ndindex(camera.width // 3, camera.height // 3):
-            for entry in explain(scene, camera, 3 * x, 3 * y, options=TraceOptions(accel="none"))["objects"]:
-                for test in _tests_of(entry["test"]):
-                    codes.add(test["outcome"])
-                    for tri in test.get("tested", []):
-                        decided.add(tri.get("decided_by"))
-    assert {"hit", "passes_by", "behind", "outside_triangle"} <= codes
-    assert {"u = P·U1 - u0 < 0", "v = P·V1 - v0 < 0", "u + v > 1"} <= decided
+    codes, want_codes = set(), {"hit", "passes_by", "behind", "outside_triangle"}
+    decided, want_decided = set(), {"u = P·U1 - u0 < 0", "v = P·V1 - v0 < 0", "u + v > 1"}
+
+    def every_third_pixel():
+        for seed in (0, 1, 2):
+            scene, camera = random_scene(seed)
+            for x, y in np.ndindex(camera.width // 3, camera.height // 3):
+                yield scene, camera, 3 * x, 3 * y
+
+    for scene, camera, x, y in every_third_pixel():
+        # The scan ends once every case is seen (the verdict is the full scan's); tile_size=1: the
+        # outcomes do not depend on the tile, whose passes are not read here
+        if want_codes <= codes and want_decided <= decided:
+            break
+        for entry in explain(scene, camera, x, y, options=TraceOptions(accel="none"), tile_size=1)["objects"]:
+            for test in _tests_of(entry["test"]):
+                codes.add(test["outcome"])
+                for tri in test.get("tested", []):
+                    decided.add(tri.get("decided_by"))
+    assert want_codes <= codes
+    assert want_decided <= decided
 
 
 # -- the command line ---------------------------------------------------------------------------
