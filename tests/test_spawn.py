@@ -7,7 +7,8 @@ paraboloid), each under a random :class:`~rtcore.shapes.instance.Instance` trans
 leaving the surface (both sides for a triangle, the outside for the convex
 solids; half of them grazing, 1e-6 < cos < 1e-2) must not hit the object again.
 The project's rule (``"scaled"``) must give 0 self-hits; the lecture's rule
-(``P + R·Threshold``) is measured and printed (it fails at large scales).
+(``P + R·Threshold``) is measured by :func:`print_table` (``python -m tests.test_spawn``) and must
+self-hit at 1e6 (it fails at large scales).
 Rays spawned *into* a solid must find its far side.
 
 The full counts (1,000 objects x 1,000 rays per kind and scale) are ``slow``.
@@ -203,11 +204,10 @@ def test_reflect_mirrors_about_the_normal():
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("scale", SCALES)
 def test_no_self_hits_with_the_scaled_rule(kind, scale):
+    """(The lecture's rule on the same rays: ``print_table(60, 200)``; it self-hits at 1e6, tested below.)"""
     bad, total = self_hits(kind, scale, "scaled", 60, 200)
-    lecture, _ = self_hits(kind, scale, "lecture", 60, 200)
-    print(f"\n{kind} scale {scale:g}: self-hits scaled {bad}/{total}, lecture {lecture}/{total}")
     assert total >= 50 * 200
-    assert bad == 0
+    assert bad == 0, f"{kind} scale {scale:g}: {bad}/{total} self-hits"
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -228,8 +228,21 @@ def test_rays_into_a_solid_find_its_far_side(kind, scale):
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("scale", SCALES)
 def test_no_self_hits_full(kind, scale):
-    """The issue's counts: 1,000 objects x 1,000 spawned rays."""
+    """The issue's counts: 1,000 objects x 1,000 spawned rays. (The lecture's rule's counts at
+    these sizes, docs/robustness.md's table, are printed by ``python -m tests.test_spawn``: they
+    assert nothing and a test run does not show them, so the test does not spend half its time on them.)"""
     bad, total = self_hits(kind, scale, "scaled", 1000, 1000)
-    lecture, _ = self_hits(kind, scale, "lecture", 1000, 1000)
-    print(f"\n{kind} scale {scale:g}: self-hits scaled {bad}/{total}, lecture {lecture}/{total}")
-    assert bad == 0
+    assert bad == 0, f"{kind} scale {scale:g}: {bad}/{total} self-hits"
+
+
+def print_table(n_shapes: int = 1000, n_rays: int = 1000) -> None:
+    """docs/robustness.md's table: self-hits of both rules for every kind and scale, the full counts."""
+    for kind in KINDS:
+        for rule in ("lecture", "scaled"):
+            cells = [self_hits(kind, scale, rule, n_shapes, n_rays) for scale in SCALES]
+            print(f"{kind} {rule}: " + ", ".join(f"{scale:g}: {bad}/{total}" for scale, (bad, total)
+                                                 in zip(SCALES, cells)), flush=True)
+
+
+if __name__ == "__main__":
+    print_table()
