@@ -95,12 +95,14 @@ def test_mesh_is_closed_and_jittered():
     assert r.max() - r.min() > JITTER
 
 
-def _run(name: str, accel_kind: str, n_random: int, n_vertex: int, n_edge: int):
+def _run(name: str, accel_kind: str, n_random: int, n_vertex: int, n_edge: int, lecture: bool = True):
+    """Misses per family of the watertight test (must be 0) and, if ``lecture``, of the lecture's (counted)."""
     mesh = mesh_at(name)
     families = family_rays(mesh, CENTRES[name], n_random, n_vertex, n_edge)
+    tests = ("watertight", "lecture") if lecture else ("watertight",)
     report = {}
     for family, rays in families.items():
-        report[family] = {tri: misses(mesh, rays, tri, accel_kind) for tri in ("watertight", "lecture")}
+        report[family] = {tri: misses(mesh, rays, tri, accel_kind) for tri in tests}
     print(f"\n{name} accel={accel_kind}: misses (nearest, any) per family:", report)
     for family, counts in report.items():
         assert counts["watertight"] == (0, 0), (family, counts)
@@ -148,5 +150,6 @@ def test_watertight_brute_force(name, accel_kind):
     every triangle for rays from inside (``bounds`` is one box around the mesh,
     which they all meet): the issue's full counts take about five minutes each
     there, and the kernels' results are the same whatever structure calls them
-    (tests/test_accel.py)."""
-    _run(name, accel_kind, 3_000, 1_000, 1_000)
+    (tests/test_accel.py). The lecture's test is not counted here (half the time, printed only:
+    docs/robustness.md's lecture figures are the full counts through the trees)."""
+    _run(name, accel_kind, 3_000, 1_000, 1_000, lecture=False)
