@@ -201,9 +201,11 @@ def test_unknown_structure():
 
 
 @pytest.mark.slow
-def test_100_random_scenes():
-    """100 seeded scenes of up to 5,000 triangles, every structure against brute force."""
-    for seed in range(100, 200):
+@pytest.mark.parametrize("first", range(100, 200, 10), ids=lambda first: f"seeds{first}-{first + 9}")
+def test_100_random_scenes(first):
+    """100 seeded scenes of up to 5,000 triangles, every structure against brute force (ten
+    seeds a test: ten tests that two workers share, not one of 110 s on one worker)."""
+    for seed in range(first, first + 10):
         rng = np.random.default_rng(seed)
         count = int(rng.integers(1, 5001))
         size = float(rng.choice([0.02, 0.15, 0.5]))
