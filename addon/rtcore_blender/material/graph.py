@@ -2,14 +2,14 @@
 
 :class:`GraphNodes` makes the graph of the surface Cycles renders, node by node
 as the reader (:mod:`.reader`) walks the tree: Principled, Diffuse,
-Glossy/Metallic, Glass, Transparent, Emission, Holdout (black), Mix Shader and
+Glossy/Metallic, Glass, Transparent, Translucent, Sheen, Emission, Holdout (black), Mix Shader and
 Add Shader, whose inputs are constants, Image Texture nodes (through the mesh's
 UV map) or Color Attribute nodes. As Cycles: a material without a node tree is a
 Diffuse BSDF of its viewport colour; a surface socket with nothing Cycles
 evaluates in it (unlinked, a volume node, a node only EEVEE evaluates such as
 the Specular BSDF) is no closure, black and opaque; an input fed by a node Cycles
 skips keeps its own value. A shader node Cycles evaluates and rtcore does not
-(Toon, Translucent, a node group, ...) becomes its viewport colour with a note.
+(Toon, Hair, a node group, ...) becomes its viewport colour with a note.
 An image that is missing renders magenta, as in Blender, and is named in the notes.
 """
 
@@ -28,7 +28,7 @@ SHADED_FIELDS = ("base_color", "metallic", "transmission", "ior", "emission", "e
 #: Graph node of each shader node type rtcore reads.
 GRAPH_NODES = {"BSDF_PRINCIPLED": "Principled", "BSDF_DIFFUSE": "Diffuse", "BSDF_GLOSSY": "Glossy",
                "BSDF_METALLIC": "Glossy", "BSDF_GLASS": "Glass", "BSDF_TRANSPARENT": "Transparent",
-               "EMISSION": "Emission"}
+               "BSDF_TRANSLUCENT": "Translucent", "BSDF_SHEEN": "Sheen", "EMISSION": "Emission"}
 
 
 def note_untraced(material, output, notes: list[str]) -> None:
@@ -62,8 +62,8 @@ class GraphNodes:
         if kind in GRAPH_NODES:
             inputs = {field: self.value(node, _socket(node, names), field)
                       for field, names in SHADER_SOCKETS[kind].items() if _socket(node, names) is not None}
-            if hasattr(node, "distribution"):  # GGX or MULTI_GGX: whether its lobes preserve energy (rtcore.bsdf)
-                inputs["distribution"] = node.distribution
+            if hasattr(node, "distribution"):  # GGX or MULTI_GGX: whether its lobes preserve energy (rtcore.bsdf);
+                inputs["distribution"] = node.distribution  # a Sheen's MICROFIBER or ASHIKHMIN
             return getattr(m, GRAPH_NODES[kind])(**inputs)
         if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)
             return None
@@ -123,7 +123,10 @@ class GraphNodes:
         if depth > 64:
             self.notes.append(f"input {node.inputs[index].name}: nodes deeper than 64: its own value used")
             return None
-        return self.output_value(link.from_node, link.from_socket, groups, field, depth + 1)
+        found = self.output_value(link.from_node, link.from_socket, groups, field, depth + 1)
+        if found is not None and link.from_socket.type == "VECTOR" and node.inputs[index].type == "VALUE":
+            return rtcore.material_nodes.Average(found)  # Cycles' vector-to-float conversion
+        return found
 
     def output_value(self, source, output, groups: tuple, field: str, depth: int):
         """The graph value of output socket ``output`` of node ``source`` (None: not followed)."""
@@ -150,41 +153,60 @@ class GraphNodes:
         if kind == "TEX_IMAGE":
             alpha = source.outputs.get("Alpha")
             used = alpha is not None and any(not getattr(k, "is_muted", False) for k in alpha.links)
-            return m.Image(self.texture(source), "Alpha" if output.name == "Alpha" else "Color", used,
-                           self.mapping(source))
+            return m.Image(self.texture(source), "Alpha" if output.name == "Alpha" else "Color", used, None,
+                           self.coordinates(source, groups, depth))
+        if kind == "TEX_COORD" and output.name == "UV" or kind == "UVMAP":
+            return self.uv_map(getattr(source, "uv_map", ""))
         if kind == "VERTEX_COLOR":
             return m.ColorAttribute(source.layer_name, "Alpha" if output.name == "Alpha" else "Color")
         if kind == "ATTRIBUTE" and getattr(source, "attribute_type", "GEOMETRY") == "GEOMETRY":
+            if not source.attribute_name:  # Cycles finds no attribute of no name (unlike a Color Attribute node)
+                return m.Constant((0.0, 0.0, 0.0) if output.name == "Color" else 0.0)
             name = {"Alpha": "Alpha", "Fac": "Fac"}.get(output.name, "Color")
             return m.ColorAttribute(source.attribute_name, name)
+        if kind == "NEW_GEOMETRY" and output.name in m.GEOMETRY_OUTPUTS:
+            return m.Geometry(output.name)
+        if kind == "LIGHT_PATH" and (output.name in m.LIGHT_PATH_CAMERA or output.name == "Ray Length"):
+            return m.LightPath(output.name)
+        if kind == "AMBIENT_OCCLUSION":
+            self.notes.append(f"{source.name}: ambient occlusion taken as 1 (unoccluded): its Color input passed on")
         if kind in ("RGB", "VALUE"):
             return m.Constant(own_value(output))
         read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731
-        found = value_node(source, output, read)
-        if found is None and field in SHADED_FIELDS:
+        found = self.mapping_node(source, read) if kind == "MAPPING" else value_node(source, output, read)
+        if found is None and field in SHADED_FIELDS + ("vector",):
             self.notes.append(f"input driven by {source.name} ({source.bl_idname}): not evaluated, its own value used")
         return found
 
-    def mapping(self, image):
-        """The Mapping node of the UV map that feeds ``image``'s Vector (None: the UV map as it is;
-        anything else is noted and the UV map used)."""
-        link = input_link(image, "Vector")
-        if link is None:
+    def coordinates(self, image, groups: tuple, depth: int):
+        """The value graph of ``image``'s Vector input (None: the default UV map, as unlinked)."""
+        if input_link(image, "Vector") is None:
             return None
-        node = link.from_node
-        if node.type == "MAPPING" and not any(input_link(node, k) is not None for k in range(1, len(node.inputs))):
-            into = input_link(node, 0)
-            uv = into is not None and ((into.from_node.type == "TEX_COORD" and into.from_socket.name == "UV")
-                                       or (into.from_node.type == "UV_MAP" and not into.from_node.uv_map))
-            if uv:
-                get = {s.identifier: tuple(s.default_value) for s in node.inputs if s.identifier != "Vector"}
-                return (node.vector_type, get.get("Location", (0.0,) * 3), get.get("Rotation", (0.0,) * 3),
-                        get.get("Scale", (1.0,) * 3))
-        if node.type in ("TEX_COORD", "UV_MAP") and (link.from_socket.name == "UV" or node.type == "UV_MAP") \
-                and not getattr(node, "uv_map", ""):
+        found = self.source(image, by_identifier(image, "Vector"), groups, "vector", depth)
+        if found is None:
+            self.notes.append(f"{image.name}: its Vector input ({input_link(image, 'Vector').from_node.name}) "
+                              "is not read (the UV map used)")
+        return found
+
+    def mapping_node(self, node, read):
+        """A Mapping node of constant Location, Rotation and Scale (None, noted, when they are linked)."""
+        if any(input_link(node, k) is not None for k in range(1, len(node.inputs))):
+            self.notes.append(f"{node.name}: a Mapping node with linked Location, Rotation or Scale is not "
+                              "evaluated (its input vector used)")
             return None
-        self.notes.append(f"{image.name}: its Vector input ({node.name}) is not read (the UV map used)")
-        return None
+        get = {s.identifier: tuple(s.default_value) for s in node.inputs if s.identifier != "Vector"}
+        return rtcore.material_nodes.Mapping(node.vector_type, read(0), (get.get("Location", (0.0,) * 3),
+                                             get.get("Rotation", (0.0,) * 3), get.get("Scale", (1.0,) * 3)))
+
+    def uv_map(self, name: str):
+        """A UV Map node's map: by name (a mesh whose named map is not its render one is noted: the
+        exporter writes the render map only, which the core reads for any name)."""
+        import bpy
+
+        if name and any(layer.name == name and not layer.active_render for mesh in bpy.data.meshes
+                        for layer in mesh.uv_layers):
+            self.notes.append(f"UV map {name} is read as the mesh's render UV map (only that one is exported)")
+        return rtcore.materials.UVMap(name)
 
     def input(self, node, at, groups: tuple, field: str, depth: int):
         """The graph value of ``node``'s input ``at`` (an index or an identifier): linked or its own."""
