@@ -44,7 +44,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import lights, materials, mesh_lights
+from . import lights, materials, mesh_lights, pixel_filter
 from . import world as world_module
 from .bsdf import graph, sampling
 from .passes import PASSES
@@ -435,7 +435,7 @@ def render_samples(scene: Scene, camera, options: TraceOptions, first: tuple, sa
     for all of them, not one per sample).
 
     ``first``: ``(xs, ys, rays, hits)`` the pixels (N,) and their rays and hits at the camera's
-    ``sample_offset`` (a single sample's); more samples are spread uniformly over each pixel
+    ``sample_offset`` (a single sample's); more samples are spread over each pixel by its filter
     (:func:`_jittered`). ``stream``: the seed of the random numbers (a
     tuple of ints: a tile's corner, its samples and the render's seed), so that an image does
     not depend on how tiles are shared out. ``parts``: a :class:`Parts` of ``N`` rows
@@ -461,10 +461,11 @@ def render_samples(scene: Scene, camera, options: TraceOptions, first: tuple, sa
 
 def _jittered(scene, camera, options, first, samples, which, rng) -> tuple[Rays, object]:
     """The camera rays (and their hits) of samples ``which`` (a range) of the pixels of ``first``,
-    sample after sample, so that each pixel is sampled uniformly (a box filter one pixel wide, as
-    Cycles' is): one sample, ``first``'s own (at the camera's ``sample_offset``); more, the first
-    ``side²`` (``side = floor(√samples)``) jittered one in each cell of a ``side × side`` grid over
-    the pixel, the others uniform over it; traced in one call."""
+    sample after sample: one sample, ``first``'s own (at the camera's ``sample_offset``); more, the
+    first ``side²`` (``side = floor(√samples)``) jittered one in each cell of a ``side × side`` grid
+    over the unit square, the others uniform over it, and those numbers drawn through the world's
+    pixel filter as Cycles does (:func:`rtcore.pixel_filter.sample`: the box one pixel wide keeps
+    them, uniform over the pixel); traced in one call."""
     xs, ys, rays, hits = first
     if samples == 1:
         return rays, hits
@@ -477,6 +478,9 @@ def _jittered(scene, camera, options, first, samples, which, rng) -> tuple[Rays,
     scale = np.where(strata, 1.0 / side, 1.0)[:, None]
     offset = (np.repeat(np.where(strata[:, None], cells, 0.0), n, axis=0) + rng.random((n * count, 2))) \
         * np.repeat(scale, n, axis=0)
+    # Those uniform numbers through the film's pixel filter (Cycles' inverted-CDF table)
+    film = getattr(scene, "world", None)
+    offset = pixel_filter.sample(getattr(film, "pixel_filter", "BOX"), getattr(film, "filter_width", 1.0), offset)
     X = np.tile(xs, count) + offset[:, 0] - camera.sample_offset[0]
     Y = np.tile(ys, count) + offset[:, 1] - camera.sample_offset[1]
     jittered = camera.rays(X, Y)

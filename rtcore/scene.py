@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, stats, tolerances
+from . import accel, pixel_filter, stats, tolerances
 from .shapes import instances
 from .materials import Material  # noqa: F401  (a plain material: rtcore.Material)
 from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
@@ -79,7 +79,9 @@ class World:
     Filter Glossy, ``scene.cycles.blur_glossy``: :func:`rtcore.bsdf.sampling.blurred`; 0 off) and
     ``clamp_direct``, ``clamp_indirect`` (Cycles' Clamp Direct and Indirect,
     ``scene.cycles.sample_clamp_*``: each path contribution's channel sum at most three times
-    the setting, :func:`rtcore.path.clamp_factor`; 0 off)."""
+    the setting, :func:`rtcore.path.clamp_factor`; 0 off) and ``pixel_filter``, ``filter_width``
+    (Film > Pixel Filter, ``scene.cycles.pixel_filter_type``/``filter_width``: where path mode's
+    camera samples fall, :mod:`rtcore.pixel_filter`; default a box one pixel wide)."""
 
     color: tuple = (0.05, 0.05, 0.05)
     strength: float = 1.0
@@ -89,7 +91,12 @@ class World:
     blur_glossy: float = 1.0
     clamp_direct: float = 0.0
     clamp_indirect: float = 0.0
+    pixel_filter: str = "BOX"
+    filter_width: float = 1.0
     texture: object = None
+
+    def __post_init__(self):
+        pixel_filter.check(self.pixel_filter, self.filter_width)
 
 
 @dataclass

@@ -50,8 +50,8 @@ def ray_visibility(obj) -> dict:
 def world_light(world, report, scene=None):
     """The scene's ``world`` as an :class:`rtcore.World` that lights the surfaces, as Cycles'
     background light does (black without a world); ``report`` receives what was approximated.
-    ``scene`` gives Film > Transparent, Filter Glossy (path mode's blur of glossy lobes after bounces)
-    and Clamp Direct / Indirect."""
+    ``scene`` gives Film > Transparent, Filter Glossy (path mode's blur of glossy lobes after bounces),
+    Clamp Direct / Indirect and Film > Pixel Filter."""
     if world is None:
         out = rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
     else:
@@ -63,4 +63,16 @@ def world_light(world, report, scene=None):
     out.blur_glossy = max(float(getattr(getattr(scene, "cycles", None), "blur_glossy", rtcore.path.BLUR_GLOSSY)), 0.0)
     for kind in ("direct", "indirect"):  # Clamp Direct / Indirect (path mode's per-contribution clamp)
         setattr(out, f"clamp_{kind}", max(float(getattr(getattr(scene, "cycles", None), f"sample_clamp_{kind}", 0.0)), 0.0))
+    out.pixel_filter, out.filter_width = pixel_filter(scene)
     return out
+
+
+def pixel_filter(scene) -> tuple[str, float]:
+    """Film > Pixel Filter (``scene.cycles.pixel_filter_type``, ``filter_width``) as rtcore.World's
+    ``pixel_filter``, ``filter_width``; a box one pixel wide without Cycles' settings."""
+    cycles = getattr(scene, "cycles", None)
+    kind = str(getattr(cycles, "pixel_filter_type", "BOX"))
+    width = float(getattr(cycles, "filter_width", 1.0))
+    if kind not in rtcore.pixel_filter.PIXEL_FILTERS or not width > 0.0:
+        return "BOX", 1.0
+    return kind, width

@@ -236,7 +236,7 @@ def _construct(node: Node, build):
         node.fail(str(exc))
 
 
-#: The World's fields a scene file holds as numbers, colours and flags (its node graph, the
+#: The World's fields a scene file holds as numbers, colours, flags and names (its node graph, the
 #: ``texture``, is the ``graph`` field: :mod:`rtcore.scenefile.world`)
 WORLD_FIELDS = tuple(fd.name for fd in dataclasses.fields(World) if fd.name != "texture")
 
@@ -258,6 +258,8 @@ def _load_world(node: Node, images: list, version: int) -> World:
             values[name] = tuple(value.vector(n).tolist())
         elif isinstance(default, bool):
             values[name] = value.boolean()
+        elif isinstance(default, str):
+            values[name] = value.string()
         else:
             values[name] = value.number()
     return _construct(node, lambda: World(**values))
