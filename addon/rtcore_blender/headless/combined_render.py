@@ -148,6 +148,7 @@ def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES
                                                              percentage, stage)
     scene, camera, report, export_s = exported
     scene.world.clamp_direct = scene.world.clamp_indirect = 0.0  # unclamped, as Cycles renders here
+    scene.world.pixel_filter, scene.world.filter_width = "BOX", 1.0  # Cycles' filter here (cycles_settings)
     with bpy.context.temp_override(view_layer=layer):
         facts = object_facts(scene)
     bounces = cycles_bounces(bpy.context.scene)
