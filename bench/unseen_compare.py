@@ -56,7 +56,8 @@ def row_of(result: dict) -> dict:
     judged = [o for o in verdict["objects"] if o["judged"] and o["iou"] is not None]
     worst = min(judged, key=lambda o: o["iou"], default=None)
     worst_judged = min((o["judged_iou"] for o in judged if o["judged_iou"] is not None), default=None)
-    p99 = [o["depth_rel_p99"] for o in verdict["objects"] if o.get("depth_rel_p99") is not None]
+    p99 = [o["depth_rel_p99"] for o in verdict["objects"]  # exact objects' (the verdict's bound is theirs)
+           if o.get("depth_rel_p99") is not None and o.get("kind") == "exact" and o["judged"]]
     times = result["times"]
     framed = result["camera"] == "rtcore framing camera"
     return {"status": "pass" if verdict["passed"] else "fail", "failures": verdict["failures"],

@@ -12,12 +12,14 @@ from bench import unseen_compare
 
 
 def result(passed=True):
-    objects = [{"index": 1, "names": ["Cube"], "judged": True, "iou": 0.99, "judged_iou": 1.0,
+    objects = [{"index": 1, "names": ["Cube"], "kind": "exact", "judged": True, "iou": 0.99, "judged_iou": 1.0,
                 "depth_rel_p99": 2e-7, "stochastic": ""},
-               {"index": 2, "names": ["Card"], "judged": True, "iou": 0.8, "judged_iou": 0.9 if passed else 0.5,
-                "depth_rel_p99": 3e-7, "stochastic": ""},
-               {"index": 3, "names": ["Dot"], "judged": False, "iou": 0.1, "judged_iou": 0.1,
-                "depth_rel_p99": None, "stochastic": ""}]
+               {"index": 2, "names": ["Card"], "kind": "exact", "judged": True, "iou": 0.8,
+                "judged_iou": 0.9 if passed else 0.5, "depth_rel_p99": 3e-7, "stochastic": ""},
+               {"index": 3, "names": ["Dot"], "kind": "exact", "judged": False, "iou": 0.1, "judged_iou": 0.1,
+                "depth_rel_p99": None, "stochastic": ""},
+               {"index": 4, "names": ["Ball"], "kind": "analytic", "judged": True, "iou": 0.99, "judged_iou": 0.99,
+                "depth_rel_p99": 5e-3, "stochastic": ""}]
     return {"verdict": {"passed": passed, "objects": objects, "failures": [] if passed else ["Card (index 2)"]},
             "times": {"rtcore_export_s": 0.5, "rtcore_render_s": 0.25, "cycles_s": 1.0},
             "camera": "rtcore framing camera", "resolution": [160, 90], "triangles": 12, "blender": "4.5.18",
