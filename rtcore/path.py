@@ -33,6 +33,9 @@ emission (no light sampling, no further bounce; Transparent closures are still p
 through). Russian roulette after :data:`ROULETTE_AFTER` bounces.
 Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
 (:data:`BLUR_GLOSSY`), which Cycles uses by default. The light passes (:class:`Parts`) split the same contributions as Cycles does.
+Cycles' Clamp Direct and Indirect (``World.clamp_direct``, ``clamp_indirect``) scale each path
+contribution down as Cycles' film does (:func:`clamp_factor`); Blender's default clamps indirect
+light at 10 (``rtcore compare --combined`` turns both off, as it does for Cycles).
 Vectorised over rays: the only loops are over bounces, lights and objects.
 """
 
@@ -55,7 +58,8 @@ WAVEFRONT_PATHS = 32768
 DEFAULT_BOUNCES = (12, 4, 4, 12)
 #: The bounce counters of a path (its ``counts`` columns), in the order of the limits
 COUNTERS = ("max", "diffuse", "glossy", "transmission")
-#: Each lobe kind's counter (its column in ``counts``)
+#: Each lobe kind's counter (its column in ``counts``); a glass lobe's reflection spends the
+#: glossy one (:func:`_counter_column`)
 COUNTER_COLUMN = np.array([COUNTERS.index(sampling.COUNTER[k]) for k in sampling.KINDS])
 #: A bounce's shadow rays of every light, the emitting meshes and the world in one occlusion
 #: call (:class:`ShadowBatch`); False: one call per light (the twin the tests compare it with)
@@ -320,15 +324,23 @@ def _emission_weight(scene, state, rays, hits, strategy) -> NDArray:
     return _hit_weight(pb, pl, strategy)
 
 
-def _ending(counts: NDArray, kind: NDArray, bounces) -> NDArray:
-    """(n,) bool: paths whose bounce of lobe ``kind`` (n,) just brought its counter or the total
+def _counter_column(kind: NDArray, refracted: NDArray) -> NDArray:
+    """(n,) the column of ``counts`` a bounce of lobe ``kind`` (n,) spends, as Cycles'
+    ``path_state_next`` counts by the sampled label: a reflection spends the diffuse counter if
+    diffuse, else the glossy one (a glass lobe's reflection too); a transmission, the
+    transmission counter (a translucent lobe's too: :data:`rtcore.bsdf.sampling.COUNTER`)."""
+    glass_reflection = (kind == sampling.KINDS.index("glass")) & ~refracted
+    return np.where(glass_reflection, COUNTERS.index("glossy"), COUNTER_COLUMN[kind])
+
+
+def _ending(counts: NDArray, column: NDArray, bounces) -> NDArray:
+    """(n,) bool: paths whose bounce just brought its counter ``column`` (n,) or the total
     (``counts``, n × 4: max, diffuse, glossy, transmission, already counted) past the setting
     ``bounces``: they end at the next surface (Cycles' ``PATH_RAY_TERMINATE_AFTER_TRANSPARENT``).
     Cycles' kernel limit is the setting plus one (``scene/integrator.cpp``: "so that a bounce
     of 0 indicates no global illumination, only direct illumination")."""
-    counter = COUNTER_COLUMN[kind]
     limits = np.asarray(bounces) + 1
-    return (counts[:, 0] >= limits[0]) | (counts[np.arange(len(kind)), counter] >= limits[counter])
+    return (counts[:, 0] >= limits[0]) | (counts[np.arange(len(column)), column] >= limits[column])
 
 
 def _escaped(scene, state, miss, strategy) -> NDArray:
@@ -358,6 +370,23 @@ def _lights_passed(scene, state, rays, hits, strategy) -> NDArray:
             color = np.asarray(light.color[:3], dtype=np.float64) * light.energy
             out[found] += (radiance * w)[found, None] * color
     return out
+
+
+def clamp_factor(contribution: NDArray, bounce: NDArray, world) -> NDArray:
+    """(n,) the scale of each path contribution (n, 3) that Cycles' Clamp Direct / Indirect
+    leaves (``film_clamp_light``): where the channels' absolute sum passes three times the
+    world's ``clamp_indirect`` (``bounce`` > 0) or ``clamp_direct`` (0 off; ``scene/integrator.cpp``
+    keeps the setting times 3), it is scaled down to it. ``bounce`` (n,) is Cycles' for the
+    contribution: a vertex's light sampling its own scatterings so far, emission and the world
+    found by a ray those of the vertex it left (one fewer)."""
+    direct, indirect = (float(getattr(world, name, 0.0)) for name in ("clamp_direct", "clamp_indirect"))
+    if direct <= 0 and indirect <= 0:
+        return np.ones(len(contribution))
+    setting = np.where(np.asarray(bounce) > 0, indirect, direct)
+    limit = np.where(setting > 0, 3.0 * setting, np.inf)
+    total = np.abs(contribution).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(total > limit, limit / total, 1.0)
 
 
 def _record_seen(parts, state, seen, escaped, miss, film_transparent):
@@ -474,6 +503,10 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
         escaped = _escaped(scene, state, miss, strategy)
+        # Clamped as Cycles' film does, at the bounce of the vertex the rays left
+        found_at = state["counts"][:, 0] - 1
+        seen = seen * clamp_factor(seen * state["throughput"], found_at, scene.world)[:, None]
+        escaped = escaped * clamp_factor(escaped, found_at[miss], scene.world)[:, None]
         _add_rows(rgb, state["pixel"], _record_seen(parts, state, seen, escaped, miss, film_transparent))
         camera_miss = miss & (state["counts"][:, 0] == 0)
         _add_rows(transparency, state["pixel"][camera_miss], state["throughput"][camera_miss].mean(axis=1))
@@ -517,6 +550,9 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
         _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first)
     # Emission (camera and BSDF rays), then the lights by class of lobe
     nee = direct_light(scene, options, rng, P, (T, B, N), Ng, wi, table, usable, strategy)
+    # Clamped as Cycles' film does: emission at the bounce of the vertex the ray left, light sampling at this one's
+    emission = emission * clamp_factor(emission * state["throughput"], stage - 1, scene.world)[:, None]
+    nee = nee * clamp_factor(nee.sum(axis=1) * state["throughput"], stage, scene.world)[:, None, None]
     total = nee.sum(axis=1)
     _add_rows(rgb, state["pixel"], (emission + total) * state["throughput"])
     if parts is not None:
@@ -549,8 +585,9 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     state["ray"] = np.where(counted, ray_class + 1, state["ray"])
     state["counts"][counted, 0] += 1
     rows = np.flatnonzero(counted)
-    np.add.at(state["counts"], (rows, COUNTER_COLUMN[kind[rows]]), 1)
-    state["ending"] = np.where(counted, _ending(state["counts"], kind, bounces), state["ending"])
+    column = _counter_column(kind, refracted)
+    np.add.at(state["counts"], (rows, column[rows]), 1)
+    state["ending"] = np.where(counted, _ending(state["counts"], column, bounces), state["ending"])
     state["transparent"] += through
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)
