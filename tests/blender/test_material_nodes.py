@@ -217,6 +217,8 @@ def test_an_image_whose_vector_is_not_all_read_reads_the_uv_map_with_a_note(fres
         tree.links.new(mapping.outputs[0], image.inputs["Vector"])
         bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
         tree.links.new(image.outputs["Color"], bsdf.inputs["Base Color"])
+        fac = next(o for o in attribute.outputs if o.identifier == "Fac")  # named Factor from 5.0
+        tree.links.new(fac, bsdf.inputs["Roughness"])
         found[name] = material.read_material(mat, 0.5)
     assert found["uvs"].graph.base_color.vector is None
     assert any("uvs is not a colour attribute" in note for note in found["uvs"].notes)
@@ -224,3 +226,4 @@ def test_an_image_whose_vector_is_not_all_read_reads_the_uv_map_with_a_note(fres
     for name in ("Tint", "nowhere"):  # a colour attribute, or one no mesh has (Cycles reads 0)
         vector = found[name].graph.base_color.vector
         assert vector is not None and vector.vector.name == name, found[name].notes
+        assert found[name].graph.roughness.output == "Fac"

@@ -178,7 +178,7 @@ class GraphNodes:
                                   "(only those are exported): not read")
                 self.unread += 1
                 return None
-            name = {"Alpha": "Alpha", "Fac": "Fac"}.get(output.name, "Color")
+            name = {"Alpha": "Alpha", "Fac": "Fac"}.get(output.identifier, "Color")  # 5.x names Fac "Factor"
             return m.ColorAttribute(source.attribute_name, name)
         if kind == "NEW_GEOMETRY" and output.name in m.GEOMETRY_OUTPUTS:
             return m.Geometry(output.name)

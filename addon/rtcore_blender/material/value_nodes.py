@@ -84,7 +84,7 @@ def value_node(node, output, read):
         return _facing(node, output, read)
     if kind == "TEX_CHECKER" and input_link(node, "Vector") is not None:  # (unlinked: Generated, not read)
         return n.Checker(read("Vector"), read("Color1"), read("Color2"), read("Scale"),
-                         "Fac" if output.name == "Fac" else "Color")
+                         "Fac" if output.identifier == "Fac" else "Color")  # 5.x names it "Factor"
     if kind == "AMBIENT_OCCLUSION" and output.name == "Color":
         return read("Color")  # unoccluded (AO 1): the caller notes it
     return None
