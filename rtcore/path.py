@@ -1,6 +1,7 @@
 """Path tracing (``mode="path"``): unidirectional paths with light sampling and multiple importance sampling.
 
-Each primary ray starts a path; at every hit the material's closures
+Each primary ray starts a path (more than one sample a pixel: drawn through the film's pixel filter,
+``World.pixel_filter``/``filter_width``, as Cycles does: :mod:`rtcore.pixel_filter`); at every hit the material's closures
 (:mod:`rtcore.bsdf`, flattened by :mod:`rtcore.bsdf.sampling`) are
 
 - lit by next-event estimation: one sample of every light (:func:`rtcore.lights.sample`:
