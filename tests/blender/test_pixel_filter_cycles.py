@@ -6,9 +6,10 @@ rows is the share of its camera samples that fall on the plane: the filter's int
 edge. Cycles renders it with the file's Pixel Filter (Blackman-Harris 1.5 px, Blender's default,
 and Gaussian 1.5 px) and rtcore's path mode with the filter the add-on read: each column within
 0.015 plus four standard errors, while rtcore with a 1 px box (what path mode drew before)
-misses the Blackman-Harris edge by far more. Measured (bpy 4.5, the columns either side of the
-edge, Cycles 256 / rtcore 64 samples): Blackman-Harris 0.881 / 0.117 and 0.882 / 0.120 (the
-filter's own 0.881 / 0.119); Gaussian 0.909 / 0.090 and 0.907 / 0.089; the box 1 / 0.
+misses the Blackman-Harris edge by far more. Measured (bpy 4.5 and 5.3 alike, the columns
+either side of the edge, Cycles 256 / rtcore 64 samples): Blackman-Harris 0.881 / 0.117 and
+0.882 / 0.120 (the filter's own 0.881 / 0.119); Gaussian 0.909 / 0.090 and 0.907 / 0.089; the
+box 1 / 0.
 """
 
 import tempfile
