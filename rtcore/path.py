@@ -465,7 +465,7 @@ def _jittered(scene, camera, options, first, samples, which, rng) -> tuple[Rays,
     sample after sample: one sample, ``first``'s own (at the camera's ``sample_offset``); more, the
     first ``side²`` (``side = floor(√samples)``) jittered one in each cell of a ``side × side`` grid
     over the unit square, the others uniform over it, and those numbers drawn through the world's
-    pixel filter as Cycles does (:func:`rtcore.pixel_filter.sample`: the box one pixel wide keeps
+    pixel filter as Cycles does (:func:`rtcore.pixel_filter.pixel_offsets`: the box one pixel wide keeps
     them, uniform over the pixel); traced in one call."""
     xs, ys, rays, hits = first
     if samples == 1:
@@ -481,7 +481,8 @@ def _jittered(scene, camera, options, first, samples, which, rng) -> tuple[Rays,
         * np.repeat(scale, n, axis=0)
     # Those uniform numbers through the film's pixel filter (Cycles' inverted-CDF table)
     film = getattr(scene, "world", None)
-    offset = pixel_filter.sample(getattr(film, "pixel_filter", "BOX"), getattr(film, "filter_width", 1.0), offset)
+    kind, width = getattr(film, "pixel_filter", "BOX"), getattr(film, "filter_width", 1.0)
+    offset = pixel_filter.pixel_offsets(kind, width, offset)
     X = np.tile(xs, count) + offset[:, 0] - camera.sample_offset[0]
     Y = np.tile(ys, count) + offset[:, 1] - camera.sample_offset[1]
     jittered = camera.rays(X, Y)

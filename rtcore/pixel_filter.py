@@ -98,3 +98,15 @@ def sample(kind: str, width: float, u: NDArray) -> NDArray:
     following = np.minimum(index + 1, FILTER_TABLE_SIZE - 1)
     t = x - index
     return (1.0 - t) * values[index] + t * values[following]
+
+
+def pixel_offsets(kind: str, width: float, u: NDArray) -> NDArray:
+    """Camera samples' offsets (N, 2) from their pixel's top left corner (rtcore's rows run down)
+    of uniform numbers ``u`` (N, 2): :func:`sample` of each column, the rows' read upwards from
+    the pixel's bottom edge, as Cycles' raster y runs up (the table is symmetric but for its last
+    entry). The box one pixel wide returns ``u`` itself."""
+    if is_unit_box(kind, width):
+        return np.asarray(u, np.float64)
+    offsets = sample(kind, width, u)
+    offsets[:, 1] = 1.0 - offsets[:, 1]
+    return offsets

@@ -58,6 +58,7 @@ def test_the_tables_samples_have_the_filters_distribution(kind, width):
 def test_the_box_one_pixel_wide_keeps_todays_samples_and_is_cycles_table_in_distribution():
     u = np.random.default_rng(3).random((1000, 2))
     assert np.array_equal(pixel_filter.sample("BOX", 1.0, u), u)  # bit for bit: no table read
+    assert np.array_equal(pixel_filter.pixel_offsets("BOX", 1.0, u), u)
     # Cycles' own box table (read through lookup_table_read) is uniform over the pixel as well
     table = pixel_filter.table("BOX", 1.0)
     x = np.random.default_rng(4).random(N) * (pixel_filter.FILTER_TABLE_SIZE - 1)
@@ -106,7 +107,9 @@ def test_path_mode_draws_its_camera_samples_through_the_worlds_filter():
     assert np.all((box >= 0) & (box < 1))
     blackman = _path_offsets(World(pixel_filter="BLACKMAN_HARRIS", filter_width=1.5))
     # The same uniform numbers (stratified), drawn through the filter's table
-    np.testing.assert_allclose(blackman, pixel_filter.sample("BLACKMAN_HARRIS", 1.5, box), atol=1e-12)
+    drawn = pixel_filter.sample("BLACKMAN_HARRIS", 1.5, box)
+    np.testing.assert_allclose(blackman[:, 0], drawn[:, 0], atol=1e-12)
+    np.testing.assert_allclose(blackman[:, 1], 1.0 - drawn[:, 1], atol=1e-12)  # Cycles' raster y runs up
     edges, share = _bins("BLACKMAN_HARRIS", 1.5)
     for axis in (0, 1):
         counts, _ = np.histogram(blackman[:, axis], bins=edges)
