@@ -126,6 +126,7 @@ def hit_closures(scene: Scene, hits, D: NDArray):
     flip = np.where(back, -1.0, 1.0)[:, None]
     N, Ng = normalize(hits.shading_normal * flip), hits.normal * flip
     mu = np.clip(-dot(N, D), 1e-6, 1.0)
+    length = hits.t * np.sqrt(dot(D, D))
     graphs, of_object, _, varying = constant_surfaces(scene)
     emission, transparent, parts = np.zeros((n, 3)), np.zeros((n, 3)), []
     # Objects whose graph varies per hit one by one; the others' hits by graph (one call per material)
@@ -136,6 +137,7 @@ def hit_closures(scene: Scene, hits, D: NDArray):
     for surface, rows, k in groups:  # a loop over objects and materials
         ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k is not None
                else materials.HitContext(len(rows)))
+        ctx = ctx.seen(N[rows], Ng[rows], normalize(-D[rows]), back[rows], length[rows])
         found = graph.closures(surface, ctx, mu[rows], back[rows])
         emission[rows], transparent[rows] = found.emission, found.transparent
         parts.append((rows, found))

@@ -373,3 +373,26 @@ def test_clamp_direct_and_indirect_scale_each_contribution_as_cycles():
     scene.world.clamp_indirect = 1e-3
     low = render(scene, camera, ("combined",), mode="path", samples=8)["combined"]
     assert low[..., :3].sum() < full[..., :3].sum() and low[..., :3].sum() >= direct.sum() * (1 - 1e-6)
+
+
+def test_path_mode_s_materials_read_how_each_hit_is_seen():
+    """A ball emitting red where it faces the camera and green at its rim (a Mix by Layer Weight's
+    Facing, ``1 − |cos|`` at blend 0.5): path mode's graphs read the view at each hit, as the passes'
+    do; without it every hit looks head-on and the ball is red all over."""
+    from rtcore import material_nodes as nodes
+
+    facing = nodes.Facing("LAYER_FACING", materials.Constant(0.5), materials.Geometry("Normal"),
+                          materials.Geometry("Incoming"), materials.Geometry("Backfacing"))
+    scene, camera = furnace(materials.Mix(facing, materials.Emission(materials.Constant((1.0, 0.0, 0.0))),
+                                          materials.Emission(materials.Constant((0.0, 1.0, 0.0)))), size=32)
+    scene.world = World(color=(0.0, 0.0, 0.0), strength=0.0)
+    picture = render(scene, camera, ("combined",), mode="path", samples=16)["combined"][..., :3]
+    cast = render(scene, camera, ("normal", "index"))
+    D = camera.rays().directions.reshape(32, 32, 3)
+    cos = np.abs(np.sum(cast["normal"] * D, axis=-1)) / np.linalg.norm(D, axis=-1)
+    # Pixels whose 3x3 neighbourhood is all ball: the filter's jitter stays on the ball
+    inside = cast["index"] == 1
+    inside[1:-1, 1:-1] &= inside[:-2, 1:-1] & inside[2:, 1:-1] & inside[1:-1, :-2] & inside[1:-1, 2:]
+    assert inside.sum() > 200
+    np.testing.assert_allclose(picture[inside][:, 1].mean(), (1 - cos[inside]).mean(), rtol=0.03)
+    np.testing.assert_allclose(picture[inside][:, 0].mean(), cos[inside].mean(), rtol=0.03)
