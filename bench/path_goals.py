@@ -106,16 +106,21 @@ def markdown(report: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_markdown(path: Path, table: str) -> None:
-    """``table`` between the markers of ``path`` (appended in a new section the first time)."""
+def write_between(path: Path, begin: str, end: str, table: str, heading: str) -> None:
+    """``table`` between the markers ``begin`` and ``end`` of ``path`` (appended under a new
+    section ``heading`` the first time)."""
     text = path.read_text(encoding="utf-8")
-    block = f"{BEGIN}\n{table}{END}"
-    if BEGIN in text:
-        text = text[:text.index(BEGIN)] + block + text[text.index(END) + len(END):]
+    block = f"{begin}\n{table}{end}"
+    if begin in text:
+        text = text[:text.index(begin)] + block + text[text.index(end) + len(end):]
     else:
-        text += ("\n## Path mode against Cycles on the goal scenes (issue 20, `bench/path_goals.py`)\n\n"
-                 + block + "\n")
+        text += f"\n## {heading}\n\n" + block + "\n"
     path.write_text(text, encoding="utf-8")
+
+
+def write_markdown(path: Path, table: str) -> None:
+    """``table`` between the goal scenes' markers of ``path``."""
+    write_between(path, BEGIN, END, table, "Path mode against Cycles on the goal scenes (issue 20, `bench/path_goals.py`)")
 
 
 def _with_earlier_rows(path: Path, rows: list[dict], settings: tuple) -> list[dict]:

@@ -30,7 +30,7 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.path_goals import measure_file  # noqa: E402
+from bench.path_goals import measure_file, write_between  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 REALWORLD = Path(os.environ.get("RTCORE_REALWORLD", ROOT.parent / "shared" / "realworld"))
@@ -123,15 +123,9 @@ def markdown(report: dict) -> str:
 
 
 def write_markdown(path: Path, table: str) -> None:
-    """``table`` between the markers of ``path`` (appended in a new section the first time)."""
-    text = path.read_text(encoding="utf-8")
-    block = f"{BEGIN}\n{table}{END}"
-    if BEGIN in text:
-        text = text[:text.index(BEGIN)] + block + text[text.index(END) + len(END):]
-    else:
-        text += ("\n## Path mode against Cycles on the demo and the real files (issue 20, "
-                 "`bench/path_realworld.py`)\n\n" + block + "\n")
-    path.write_text(text, encoding="utf-8")
+    """``table`` between the real files' markers of ``path``."""
+    write_between(path, BEGIN, END, table,
+                  "Path mode against Cycles on the demo and the real files (issue 20, `bench/path_realworld.py`)")
 
 
 def merged(path: Path, rows: list[dict]) -> list[dict]:

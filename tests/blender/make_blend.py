@@ -16,7 +16,6 @@ and panoramic ones); Blender 4.2 has none, and makes the plain scene.
 
 import math
 import os
-import sys
 
 
 def build(kind: str, out: str) -> None:
@@ -60,12 +59,6 @@ def build(kind: str, out: str) -> None:
 
 
 if __name__ == "__main__":
-    try:
-        build(sys.argv[1], sys.argv[2])
-        status = 0
-    except Exception as exc:  # the build of a test scene: report it, exit non-zero
-        print(f"make_blend: {exc}", file=sys.stderr)
-        status = 1
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(status)
+    from builder_main import run
+
+    run(build, "make_blend")

@@ -17,8 +17,6 @@ at a floor plane (pass index 1) with a cube (2) and a UV sphere (3) on it, 96x72
 """
 
 import math
-import os
-import sys
 
 
 def base_scene():
@@ -135,12 +133,6 @@ def build(kind: str, out: str) -> None:
 
 
 if __name__ == "__main__":
-    try:
-        build(sys.argv[1], sys.argv[2])
-        status = 0
-    except Exception as exc:  # the build of a test scene: report it, exit non-zero
-        print(f"make_compare_blend: {type(exc).__name__}: {exc}", file=sys.stderr)
-        status = 1
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(status)
+    from builder_main import run
+
+    run(build, "make_compare_blend")

@@ -15,8 +15,6 @@
              far flagged cube, in view but too far.
 """
 
-import os
-import sys
 
 
 def empty_scene():
@@ -130,12 +128,6 @@ def build(kind: str, out: str) -> None:
 
 
 if __name__ == "__main__":
-    try:
-        build(sys.argv[1], sys.argv[2])
-        status = 0
-    except Exception as exc:  # the build of a test scene: report it, exit non-zero
-        print(f"make_robust_blend: {type(exc).__name__}: {exc}", file=sys.stderr)
-        status = 1
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(status)
+    from builder_main import run
+
+    run(build, "make_robust_blend")
