@@ -85,7 +85,7 @@ def side_by_side(left: Path, right: Path, out: Path, gap: int = 4) -> None:
 
 #: What the page says of each mode's picture.
 PATH_NOTE = ("rtcore's path mode of that commit (docs/bsdf.md: what it does and does not yet), lights seen by "
-             "the camera and the world's graph included; a 1 px box filter (Cycles the file's, usually Blackman-Harris 1.5 px), no clamping; "
+             "the camera and the world's graph included; the file's pixel filter and clamps, as Cycles reads them (rows made before bfd3eab: a 1 px box, no clamping); "
              "the noise is rtcore's few samples.")
 TRACE_NOTE = ("rtcore is a Whitted tracer (direct light, mirror and refraction, no indirect diffuse light), so "
               "Cycles' bounce light is what differs.")
