@@ -53,6 +53,7 @@ from .commandline import (
     add_output,
     add_quiet,
     check_output,
+    interruption,
     note_unwritten_passes,
     progress_bar,
     run_guarded,
@@ -191,7 +192,7 @@ def cmd_render(args) -> int:
                             photons=settings["photons"], report=photons, camera_rays=camera_rays,
                             bounces=settings["bounces"])
         except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
-            raise KeyboardInterrupt from None
+            raise interruption(args.cancel) from None
     elapsed = time.perf_counter() - start
     write_passes(out, images)
     if settings["mode"] == "forward":

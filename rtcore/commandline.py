@@ -332,10 +332,19 @@ def run_guarded(command, *args, debug: bool = False) -> int:
 # -- signals ------------------------------------------------------------------------------
 
 
+def interruption(cancel: threading.Event) -> BaseException:
+    """What a render stopped by ``cancel`` raises in the command: the :class:`Terminated` of the
+    SIGTERM or SIGHUP that set it, else a KeyboardInterrupt (SIGINT). A signal's own raise can be
+    swallowed (Python ignores exceptions in at-fork hooks and finalisers); its event is not."""
+    signum = getattr(cancel, "signum", None)
+    return Terminated(signum) if signum is not None else KeyboardInterrupt()
+
+
 @contextlib.contextmanager
 def signal_handlers(cancel: threading.Event):
     """For the duration: SIGINT sets ``cancel`` and raises KeyboardInterrupt,
-    SIGTERM and SIGHUP raise :class:`Terminated`, in this process only. Forked render
+    SIGTERM and SIGHUP set it too (its ``signum`` says which: :func:`interruption`) and raise
+    :class:`Terminated`, in this process only. Forked render
     workers ignore SIGINT (the parent stops them cleanly), die on SIGTERM and SIGHUP
     as usual, and with their parent whatever ends it (:func:`rtcore.workers.die_with_parent`).
     Off the main thread (a test's thread) nothing is installed."""
@@ -348,6 +357,9 @@ def signal_handlers(cancel: threading.Event):
 
     def on_sigterm(signum, frame):
         if os.getpid() == main_pid:
+            # (the event too: a raise inside an at-fork hook or a finaliser is swallowed, the event is not)
+            cancel.signum = signum
+            cancel.set()
             raise Terminated(signum)
         signal.signal(signum, signal.SIG_DFL)
         os.kill(os.getpid(), signum)

@@ -71,3 +71,36 @@ def test_esc_while_the_workers_start_up_stops_before_any_tile(slow_scene, start_
         render(scene, camera, ("depth",), options=TraceOptions(accel="none"), workers=2, tile_size=64, start_method=start_method,
                progress=lambda *a: seen.append(a), cancel=cancel)
     assert seen == [] and multiprocessing.active_children() == []
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # (the swallowed raise)
+@pytest.mark.parametrize("signum", ["SIGTERM", "SIGHUP"])
+def test_a_termination_whose_raise_python_swallows_still_ends_the_command(signum):
+    """SIGTERM and SIGHUP raise :class:`Terminated` in the command's main thread, but Python ignores an
+    exception raised inside a finaliser or an at-fork hook (a SIGHUP during the workers' fork ended
+    in "Exception ignored in _releaseLock" and the render ran to the end, status 0). The signal also
+    sets the cancel event, so the render stops and the command ends with the signal's status."""
+    import gc
+    import os
+    import signal
+
+    from rtcore.commandline import Terminated, interruption, signal_handlers
+
+    if not hasattr(signal, signum):
+        pytest.skip(f"no {signum} here")
+    number = getattr(signal, signum)
+
+    class SignalledWhileCollected:
+        def __del__(self):
+            os.kill(os.getpid(), number)
+            for _ in range(1000):  # the handler runs between these instructions, inside __del__
+                pass
+
+    with signal_handlers(threading.Event()) as cancel:
+        SignalledWhileCollected()
+        gc.collect()
+        time.sleep(0.01)
+        assert cancel.is_set()
+    stopped = interruption(cancel)
+    assert isinstance(stopped, Terminated) and stopped.status == Terminated(number).status
+    assert isinstance(interruption(threading.Event()), KeyboardInterrupt)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 
 from .. import options
-from ..commandline import PROG, note_unwritten_passes, positive_int, progress_bar
+from ..commandline import PROG, interruption, note_unwritten_passes, positive_int, progress_bar
 from ..render import Cancelled
 from .cluster import connect, parse_cluster
 from .errors import DistributedError
@@ -147,7 +147,7 @@ def run(args, source: Source, cancel=None, *, output: str | None = None) -> int:
             else:
                 report = _render(source, frames, output, None, args, settings, step)
         except Cancelled:  # the cancel event was seen before the KeyboardInterrupt
-            raise KeyboardInterrupt from None
+            raise interruption(cancel) from None
     if not args.quiet:
         print(f"{PROG}: {report.summary()}")
     if report.failed:

@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 from rtcore.commandline import (PROG, CommandError, Parser, add_debug, add_json, add_output, add_quiet, check_output,
-                                frame_number, note_unwritten_passes, positive_int, progress_bar)
+                                frame_number, interruption, note_unwritten_passes, positive_int, progress_bar)
 
 from .process import BlenderProcess, drop_early, start_early
 
@@ -194,7 +194,7 @@ def cmd_render(args, cancel) -> int:
                                 max_depth=settings["max_depth"], camera_rays=settings["camera_rays"],
                                 bounces=settings["bounces"])
             except Cancelled:  # SIGINT arrived where its KeyboardInterrupt was swallowed
-                raise KeyboardInterrupt from None
+                raise interruption(cancel) from None
             target = frame_path(out, frame) if many else out
             colour.write_output(target, images, view)
             if settings["mode"] == "forward":
