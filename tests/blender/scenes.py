@@ -82,3 +82,24 @@ def data_fingerprint():
         h.update(repr([(m.name, m.type, m.show_render) for m in obj.modifiers]).encode())
         h.update(repr((obj.hide_render, obj.pass_index, obj.rtcore.primitive, tuple(obj.rtcore.quadric))).encode())
     return h.hexdigest()
+
+
+def card_against_cycles(scene, addon, material):
+    """A 3-unit card (pass index 1) wearing ``material`` over a backdrop (2), 96×72, seen from the
+    camera the cut-out tests share: ``(report, rt_scene, got, want)``, the export report and scene
+    and rtcore's and Cycles' index passes (H, W) at Cycles' sample position."""
+    import importlib
+
+    cycles = importlib.import_module(f"{addon.__name__}.headless.cycles")
+    render_export = importlib.import_module(f"{addon.__name__}.render_export")
+    rtcore = addon.core.rtcore
+    scene.render.resolution_x, scene.render.resolution_y = 96, 72
+    camera = add_camera(scene, location=(0.3, -1.0, 4.0), rotation=(0.25, 0.0, 0.0))
+    card = add_primitive("primitive_plane_add", "Card", 1, (0, 0, 0), size=3.0)
+    card.rotation_euler = (0.0, 0.0, 0.3)
+    card.data.materials.append(material)
+    add_primitive("primitive_plane_add", "Back", 2, (0, 0, -1), size=8.0)
+    rt_scene, rt_camera, report = render_export.export_as_render()
+    rt_camera.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
+    got = rtcore.render(rt_scene, rt_camera, passes=("index",))["index"]
+    return report, rt_scene, got, cycles.render_cycles(camera).index

@@ -173,21 +173,11 @@ def cutout_material(bpy, image, principled_alpha, interpolation):
 @pytest.mark.parametrize("principled_alpha, interpolation", [(False, "Closest"), (True, "Closest"), (False, "Linear")])
 def test_cutout_plane_against_cycles(fresh_scene, addon, principled_alpha, interpolation):
     bpy = pytest.importorskip("bpy")
-    import importlib
+    from .scenes import card_against_cycles
 
-    from .scenes import add_camera, add_primitive
-
-    cycles = importlib.import_module(f"{addon.__name__}.headless.cycles")
-    render_export = importlib.import_module(f"{addon.__name__}.render_export")
     rtcore = addon.core.rtcore
-    scene = fresh_scene
-    scene.render.resolution_x, scene.render.resolution_y = 96, 72
-    camera = add_camera(scene, location=(0.3, -1.0, 4.0), rotation=(0.25, 0.0, 0.0))
-    card = add_primitive("primitive_plane_add", "Card", 1, (0, 0, 0), size=3.0)
-    card.rotation_euler = (0.0, 0.0, 0.3)
-    card.data.materials.append(cutout_material(bpy, mask_image(bpy), principled_alpha, interpolation))
-    add_primitive("primitive_plane_add", "Back", 2, (0, 0, -1), size=8.0)
-    rt_scene, rt_camera, report = render_export.export_as_render()
+    material = cutout_material(bpy, mask_image(bpy), principled_alpha, interpolation)
+    report, rt_scene, got, want = card_against_cycles(fresh_scene, addon, material)
     assert any(e.name == "Card" and e.reason.startswith("alpha cut-out") for e in report.entries), report.lines()
     # The Mix with a Transparent BSDF and the image colour are read as a node graph: nothing to note
     assert [e.reason for e in report.entries if e.name == "material Cut"] == []
@@ -195,9 +185,6 @@ def test_cutout_plane_against_cycles(fresh_scene, addon, principled_alpha, inter
     assert isinstance(graph, rtcore.materials.Principled if principled_alpha else rtcore.materials.Mix)
     textured = graph if principled_alpha else graph.b
     assert isinstance(textured.base_color, rtcore.materials.Image)
-    rt_camera.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
-    got = rtcore.render(rt_scene, rt_camera, passes=("index",))["index"]
-    want = cycles.render_cycles(camera).index
     card_rt, card_cy = got == 1, want == 1
     iou = (card_rt & card_cy).sum() / (card_rt | card_cy).sum()
     differ = (got != want).mean()

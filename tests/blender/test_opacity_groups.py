@@ -121,26 +121,11 @@ def step_alpha_material(bpy, image):
 @pytest.mark.parametrize("build", [gltf_like_material, step_alpha_material], ids=["group", "principled step"])
 def test_gltf_group_cutout_against_cycles(fresh_scene, addon, build):
     bpy = pytest.importorskip("bpy")
-    import importlib
+    from .scenes import card_against_cycles
 
-    from .scenes import add_camera, add_primitive
-
-    cycles = importlib.import_module(f"{addon.__name__}.headless.cycles")
-    render_export = importlib.import_module(f"{addon.__name__}.render_export")
-    rtcore = addon.core.rtcore
-    scene = fresh_scene
-    scene.render.resolution_x, scene.render.resolution_y = 96, 72
-    camera = add_camera(scene, location=(0.3, -1.0, 4.0), rotation=(0.25, 0.0, 0.0))
-    card = add_primitive("primitive_plane_add", "Card", 1, (0, 0, 0), size=3.0)
-    card.rotation_euler = (0.0, 0.0, 0.3)
-    card.data.materials.append(build(bpy, graded_image(bpy)))
-    add_primitive("primitive_plane_add", "Back", 2, (0, 0, -1), size=8.0)
-    rt_scene, rt_camera, report = render_export.export_as_render()
+    report, _, got, want = card_against_cycles(fresh_scene, addon, build(bpy, graded_image(bpy)))
     assert any(e.name == "Card" and e.reason.startswith("alpha cut-out") for e in report.entries), report.lines()
     assert not [e.reason for e in report.entries if e.name == "material GltfCut" and "opacity" in e.reason]
-    rt_camera.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
-    got = rtcore.render(rt_scene, rt_camera, passes=("index",))["index"]
-    want = cycles.render_cycles(camera).index
     card_rt, card_cy = got == 1, want == 1
     iou = (card_rt & card_cy).sum() / (card_rt | card_cy).sum()
     print(f"glTF-like cut-out ({build.__name__}): IoU {iou:.4f}, {(got != want).mean():.2%} differ")
