@@ -78,7 +78,8 @@ def measure(log, quick: bool = False) -> list[dict]:
     return [measure_scene(name, 1024, 4096, 50, log) for name in SCENES]
 
 
-def _pct(value) -> str:
+def percent(value) -> str:
+    """A signed percentage, or – for none (None or NaN)."""
     return "–" if value is None or value != value else f"{value:+.2%}"
 
 
@@ -94,8 +95,8 @@ def markdown(report: dict) -> str:
     for row in rows:
         for o in row["objects"]:
             ok = {True: "yes", False: "**no**", None: "too small"}[o["passed"]]
-            out.append(f"| {row['scene']} | {o['name']} | {o['pixels']} | {_pct(o['error'])} | "
-                       f"{_pct(o['confidence']).lstrip('+')} | {ok} |")
+            out.append(f"| {row['scene']} | {o['name']} | {o['pixels']} | {percent(o['error'])} | "
+                       f"{percent(o['confidence']).lstrip('+')} | {ok} |")
     out += ["", "| scene | size | within 5% after blur | noise alone | verdict | rtcore s | Cycles s (same samples) "
                 "| rtcore / Cycles |", "|---|---|---:|---:|---|---:|---:|---:|"]
     for row in rows:

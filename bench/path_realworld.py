@@ -30,7 +30,7 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.path_goals import measure_file, write_between  # noqa: E402
+from bench.path_goals import measure_file, percent, write_between  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 REALWORLD = Path(os.environ.get("RTCORE_REALWORLD", ROOT.parent / "shared" / "realworld"))
@@ -84,10 +84,6 @@ def measure(log, quick: bool = False) -> list[dict]:
     return [row for name in SAMPLES if (row := measure_one(name, 32, log)) is not None]
 
 
-def _pct(value) -> str:
-    return "–" if value is None or value != value else f"{value:+.2%}"
-
-
 def markdown(report: dict) -> str:
     """docs/benchmarks.md's real-files table: one row per file, then every object that differs."""
     rows = report["rows"]
@@ -108,7 +104,7 @@ def markdown(report: dict) -> str:
         t = row["times"]
         verdict = "pass" if row["passed"] else "fails: " + ", ".join(row["failures"])
         out.append(f"| {row['scene']} | {row['resolution'][0]}×{row['resolution'][1]} | {row['samples'][0]} / "
-                   f"{row['samples'][1]} | {row['objects_within']} | {_pct(row['worst_mean']).lstrip('+')} | {row['within']:.1%} | "
+                   f"{row['samples'][1]} | {row['objects_within']} | {percent(row['worst_mean']).lstrip('+')} | {row['within']:.1%} | "
                    f"{row['within_noise']:.1%} | {verdict} | {t['rtcore_s']:.0f} | {t.get('cycles_at_s') or 0:.1f} "
                    f"| {ratio(row.get('speed_ratio'))} | {ratio(row.get('cpu_ratio'))} | {row.get('commit', '?')} |")
     differs = [(row["scene"], o) for row in rows for o in row["objects"] if o["passed"] is False]
@@ -117,8 +113,8 @@ def markdown(report: dict) -> str:
                 "| file | object | pixels | mean error | ± | rtcore | Cycles |", "|---|---|---:|---:|---:|---|---|"]
         rgb = lambda v: " ".join(f"{c:.3f}" for c in v)  # noqa: E731
         for scene, o in differs:
-            out.append(f"| {scene} | {o['name']} | {o['pixels']} | {_pct(o['error'])} | "
-                       f"{_pct(o['confidence']).lstrip('+')} | {rgb(o['rtcore'])} | {rgb(o['cycles'])} |")
+            out.append(f"| {scene} | {o['name']} | {o['pixels']} | {percent(o['error'])} | "
+                       f"{percent(o['confidence']).lstrip('+')} | {rgb(o['rtcore'])} | {rgb(o['cycles'])} |")
     return "\n".join(out) + "\n"
 
 
