@@ -246,6 +246,8 @@ def vertex_cutout(arrays: dict, mask) -> tuple[dict | None, str]:
         (traced as it is) when the attribute is not there, the line saying so, or (no line) when
         every corner's opacity reaches the limit.
     """
+    from .meshes import map_face_dicts  # (the material package, which meshes imports, imports this module)
+
     opacity, name = corner_opacity(arrays, mask)
     if opacity is None:
         return None, f"opacity of {mask.material} from colour attribute {name!r}, which the mesh has not: traced opaque"
@@ -261,7 +263,8 @@ def vertex_cutout(arrays: dict, mask) -> tuple[dict | None, str]:
         out[key] = None if arrays.get(key) is None else interpolate(arrays[key], source, bary)
     for key in ("material_index", "smooth"):
         out[key] = None if arrays.get(key) is None else arrays[key][source]
-    out["colors"] = {k: interpolate(v, source, bary) for k, v in (arrays.get("colors") or {}).items()}
+    out.update(map_face_dicts(arrays, lambda values: interpolate(values, source, bary)))
+    out["default_uv"] = arrays.get("default_uv", "")
     whole = int(np.count_nonzero((opacity >= mask.limit).all(axis=1)))
     if not pieces:
         return out, (f"its opacity (the {mask.channel} of colour attribute {name}) is below the alpha threshold "

@@ -33,6 +33,7 @@ from .core import rtcore
 from .errors import ExportSkip
 from .lights import add_light, world_light
 from .material import AlphaMask, Invisible, Materials, default_color_name, first_material, uv_layer
+from .material.attributes import file_attribute_names
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
 from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
@@ -75,6 +76,7 @@ class Exporter:
         self.placement = Placement(self.scene, self.report, self.cache)
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.camera = None  # the render's camera, for recognize.facets_visible (export_scene sets it)
+        self.attribute_names = file_attribute_names()  # what shader nodes read of a mesh (mesh_arrays)
 
     # -- walking the depsgraph ----------------------------------------------------------
 
@@ -205,7 +207,7 @@ class Exporter:
             layer = uv_layer(mesh, mask.uv_map if image_mask else "")  # Cycles' render UV map by default
             if image_mask and layer is None:
                 notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
-            arrays = mesh_arrays(mesh, notes, uv_layer=layer)
+            arrays = mesh_arrays(mesh, notes, uv_layer=layer, attributes=self.attribute_names)
             arrays["default_color"] = default_color_name(mesh)
             return arrays
 

@@ -18,7 +18,7 @@ from .alpha_clip import interpolate
 from .core import rtcore
 from .errors import ExportSkip
 from .material import VertexAlphaMask
-from .meshes import MAX_COORDINATE, mesh_arrays
+from .meshes import MAX_COORDINATE, map_face_dicts, mesh_arrays
 
 
 def shaded_smooth(arrays) -> bool:
@@ -28,13 +28,19 @@ def shaded_smooth(arrays) -> bool:
 
 
 def mesh_shape(arrays):
-    colors = arrays.get("colors") or {}  # for Color Attribute nodes (rtcore.shade)
+    """The :class:`rtcore.Mesh` of mesh arrays (:func:`.meshes.mesh_arrays`): its UV maps named when
+    shader nodes name others than the render one, its colour attributes for Color Attribute nodes."""
+    colors = arrays.get("colors") or {}  # for Color Attribute and Attribute nodes (rtcore.shade)
     default = arrays.get("default_color") or ""
+    others = arrays.get("uv_layers") or {}
+    named = {**({arrays.get("default_uv") or "UVMap": arrays["uvs"]} if arrays["uvs"] is not None else {}), **others}
     return rtcore.Mesh(
         arrays["vertices"],
         arrays["faces"],
         normals=arrays["normals"],
-        uvs=arrays["uvs"],
+        uvs=arrays["uvs"] if not others else None,
+        uv_layers=named if others else None,
+        default_uv=next(iter(named)) if others and arrays["uvs"] is not None else "",
         smooth=arrays["normals"] is not None,
         colors=colors,
         default_color=default if default in colors else "",
@@ -49,8 +55,9 @@ def part_arrays(arrays, pick) -> dict:
     for name in ("normals", "uvs", "material_index", "smooth"):
         value = arrays.get(name)
         out[name] = None if value is None else value[pick]
-    out["colors"] = {k: v[pick] for k, v in (arrays.get("colors") or {}).items()}
+    out.update(map_face_dicts(arrays, lambda values: values[pick]))
     out["default_color"] = arrays.get("default_color", "")
+    out["default_uv"] = arrays.get("default_uv", "")
     return out
 
 
@@ -61,8 +68,10 @@ def content_digest(arrays, primitive: str, quadric) -> str:
     for name in ("vertices", "faces", "normals", "uvs"):
         value = arrays[name]
         h.update(name.encode() + (b"-" if value is None else np.ascontiguousarray(value).tobytes()))
-    for name, value in sorted((arrays.get("colors") or {}).items()):  # colour attributes (shade reads them)
-        h.update(name.encode() + np.ascontiguousarray(value).tobytes())
+    for key in ("colors", "uv_layers"):  # colour attributes and other UV maps (shade reads them)
+        for name, value in sorted((arrays.get(key) or {}).items()):
+            h.update(key.encode() + name.encode() + np.ascontiguousarray(value).tobytes())
+    h.update(b"default uv " + str(arrays.get("default_uv") or "").encode())
     h.update(b"default colour " + str(arrays.get("default_color") or "").encode())
     return h.hexdigest()
 
@@ -145,8 +154,9 @@ def cutout_shape(arrays, mask, notes: list[str], cache):
     notes.append(f"alpha cut-out: {len(faces) // 2} runs of {mask.image.name} texels with opacity >= "
                  f"{mask.threshold:g}{exact}")
     # The pieces keep their triangles' corner normals, UVs and colours (what the material reads)
-    pieces = {"vertices": vertices, "faces": faces, "default_color": arrays.get("default_color")}
+    pieces = {"vertices": vertices, "faces": faces, "default_color": arrays.get("default_color"),
+              "default_uv": arrays.get("default_uv")}
     for key in ("normals", "uvs"):
         pieces[key] = None if arrays.get(key) is None else interpolate(arrays[key], source, bary)
-    pieces["colors"] = {k: interpolate(v, source, bary) for k, v in (arrays.get("colors") or {}).items()}
+    pieces.update(map_face_dicts(arrays, lambda values: interpolate(values, source, bary)))
     return "mesh", mesh_shape(pieces)

@@ -1,5 +1,6 @@
 """Read a Blender mesh into NumPy arrays: the triangles, and what of the optional
-corner data (split normals, the active UV map) is there to read.
+corner data (split normals, the render UV map, colour attributes, the other UV maps and
+attributes shader nodes name) is there to read.
 
 Real files hold meshes whose optional data is broken: a UV map with no data
 (``len(layer.uv)`` is 0 while the mesh has corners: meshes in edit mode read
@@ -19,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .material.attributes import corner_colors, uv_layer as material_uv_layer
+from .material.attributes import corner_colors, generic_colors, named_uvs, uv_layer as material_uv_layer
 
 
 def needs_to_mesh(mesh) -> bool:
@@ -34,7 +35,16 @@ def read(collection, attribute: str, count: int, dtype) -> np.ndarray:
     return out
 
 
-def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
+#: The per-triangle dictionaries of :func:`mesh_arrays` (name -> (F, 3, k) corner values)
+FACE_DICTS = ("colors", "uv_layers")
+
+
+def map_face_dicts(arrays: dict, change) -> dict:
+    """``{key: {name: change(values)}}`` for each of :data:`FACE_DICTS` (for picking or interpolating triangles)."""
+    return {key: {name: change(values) for name, values in (arrays.get(key) or {}).items()} for key in FACE_DICTS}
+
+
+def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None, attributes: frozenset = frozenset()) -> dict:
     """A Blender mesh's triangles as NumPy arrays (no per-vertex Python loop).
 
     Parameters
@@ -43,7 +53,9 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
     notes : list of str, optional
         Receives one line per optional attribute left out, and why.
     uv_layer : bpy.types.MeshUVLoopLayer, optional
-        The UV map read (default: the active one).
+        The UV map read as ``uvs`` (default: the render one).
+    attributes : frozenset of str
+        The attribute and UV map names shader nodes name (:func:`.attributes.referenced_names`).
 
     Returns
     -------
@@ -52,7 +64,9 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
         (F, 3, 3) corner normals or None (all faces flat with no custom normals,
         or no usable normals), ``uvs`` (F, 3, 2) or None, ``material_index`` (F,) int32,
         ``smooth`` (F,) bool (the triangle is shaded smooth), ``colors``
-        (colour attribute name -> (F, 3, 4) corner colours).
+        (colour attribute name -> (F, 3, 4) corner colours; the generic attributes in
+        ``attributes`` as colours too), ``uv_layers`` (the other UV maps in ``attributes``:
+        name -> (F, 3, 2)) and ``default_uv`` (the name of the map ``uvs`` holds).
     """
     notes = notes if notes is not None else []
     mesh.calc_loop_triangles()
@@ -63,14 +77,18 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
     faces = read(tris, "vertices", nt * 3, np.int32)
     smooth = read(tris, "use_smooth", nt, bool)
     material_index = read(tris, "material_index", nt, np.int32)
+    layer = uv_layer if uv_layer is not None else material_uv_layer(mesh)
+    default_uv = layer.name if layer is not None else ""
     arrays = {
         "vertices": co.reshape(nv, 3).astype(np.float64),
         "faces": faces.reshape(nt, 3).astype(np.int64),
         "normals": corner_normals(tris, smooth, notes, getattr(mesh, "normals_domain", None)),
-        "uvs": corner_uvs(mesh, tris, notes, uv_layer),
+        "uvs": corner_uvs(mesh, tris, notes, layer),
         "material_index": material_index,
         "smooth": smooth,
-        "colors": corner_colors(mesh, tris),
+        "colors": {**generic_colors(mesh, tris, attributes), **corner_colors(mesh, tris)},
+        "uv_layers": named_uvs(mesh, tris, attributes, default_uv),
+        "default_uv": default_uv,
     }
     return drop_non_finite(arrays, notes)
 
@@ -95,7 +113,7 @@ def drop_non_finite(arrays: dict, notes: list[str]) -> dict:
     out = dict(arrays, vertices=np.where(finite[:, None], vertices, vertices[np.argmax(finite)]))
     for key in ("faces", "normals", "uvs", "material_index", "smooth"):
         out[key] = None if arrays.get(key) is None else arrays[key][keep]
-    out["colors"] = {name: values[keep] for name, values in (arrays.get("colors") or {}).items()}
+    out.update(map_face_dicts(arrays, lambda values: values[keep]))
     notes.append(f"{int((~keep).sum())} of {len(keep)} triangles have a NaN or infinite vertex position (or one "
                  f"beyond {MAX_COORDINATE:g}): left out, as Cycles leaves them out")
     return out

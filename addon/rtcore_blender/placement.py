@@ -41,7 +41,10 @@ def world_mesh(mesh, matrix):
     attributes kept), or None when no triangle keeps an area (flattened to a line or point)."""
     M = np.asarray(matrix, dtype=np.float64)
     vertices = mesh.vertices @ M[:3, :3].T + M[:3, 3]
-    flat = rtcore.Mesh(vertices, mesh.faces, uvs=mesh.uvs, colors=mesh.colors, default_color=mesh.default_color)
+    named = bool(mesh.uv_layers)
+    flat = rtcore.Mesh(vertices, mesh.faces, uvs=None if named else mesh.uvs, colors=mesh.colors,
+                       default_color=mesh.default_color, uv_layers=mesh.uv_layers if named else None,
+                       default_uv=mesh.default_uv)
     if not np.abs(flat.face_normals).any():
         return None
     return flat

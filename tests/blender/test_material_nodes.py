@@ -193,10 +193,11 @@ def test_the_graphs_defaults_are_those_of_blenders_new_nodes(fresh_scene, addon)
 
 
 @pytest.mark.blender
-def test_an_image_whose_vector_is_not_all_read_reads_the_uv_map_with_a_note(fresh_scene, addon):
-    """gltf_32_custom_uvmap_attribute: a Mapping of an Attribute node naming a UV (FLOAT2) attribute,
-    which the exporter does not write: the whole Vector falls back to the UV map (noted), rather
-    than the Mapping of a zero vector; an Attribute naming a colour attribute, or none at all, is read."""
+def test_an_attribute_node_naming_a_uv_map_colour_or_nothing_is_read(fresh_scene, addon):
+    """gltf_32_custom_uvmap_attribute: a Mapping of an Attribute node naming a UV (FLOAT2) attribute
+    reads that UV map (``(u, v, 0)``; its Fac is ``u``: Cycles' ``svm_node_attr`` of a float2); an
+    Attribute naming a colour attribute, or one no mesh has, is a colour attribute (tests/blender/
+    test_diffcol_attributes.py renders them against Cycles)."""
     bpy = pytest.importorskip("bpy")
     from .scenes import add_primitive, principled
 
@@ -220,9 +221,10 @@ def test_an_image_whose_vector_is_not_all_read_reads_the_uv_map_with_a_note(fres
         fac = next(o for o in attribute.outputs if o.identifier == "Fac")  # named Factor from 5.0
         tree.links.new(fac, bsdf.inputs["Roughness"])
         found[name] = material.read_material(mat, 0.5)
-    assert found["uvs"].graph.base_color.vector is None
-    assert any("uvs is not a colour attribute" in note for note in found["uvs"].notes)
-    assert any("Vector input (Mapping) is not read" in note for note in found["uvs"].notes)
+    uvs = found["uvs"].graph
+    assert uvs.base_color.vector is not None and uvs.base_color.vector.vector == addon.core.rtcore.materials.UVMap("uvs")
+    assert uvs.roughness == addon.core.rtcore.material_nodes.Separate(addon.core.rtcore.materials.UVMap("uvs"), 0)
+    assert not any("not read" in note for note in found["uvs"].notes), found["uvs"].notes
     for name in ("Tint", "nowhere"):  # a colour attribute, or one no mesh has (Cycles reads 0)
         vector = found[name].graph.base_color.vector
         assert vector is not None and vector.vector.name == name, found[name].notes

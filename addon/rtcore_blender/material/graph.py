@@ -42,13 +42,12 @@ def note_untraced(material, output, notes: list[str]) -> None:
         notes.append("true displacement is not traced: the undisplaced surface is")
 
 
-def colour_attribute(name: str) -> bool:
-    """Whether the attribute ``name`` is a colour attribute wherever a mesh has it (or no mesh has
-    it: Cycles then reads 0, and so does rtcore); other attributes (a UV attribute, a float) are
-    not exported."""
+def uv_attribute(name: str) -> bool:
+    """Whether the attribute ``name`` is a 2D vector (a UV map) on some mesh: the exporter writes it
+    as a UV map, which an Attribute node reads as ``(u, v, 0)`` (Cycles' ``float2`` attributes)."""
     import bpy
 
-    return not any(name in mesh.attributes and name not in mesh.color_attributes for mesh in bpy.data.meshes)
+    return any(getattr(mesh.attributes.get(name), "data_type", "") in ("FLOAT2", "INT32_2D") for mesh in bpy.data.meshes)
 
 
 def _socket(node, names):
@@ -173,13 +172,11 @@ class GraphNodes:
         if kind == "ATTRIBUTE" and getattr(source, "attribute_type", "GEOMETRY") == "GEOMETRY":
             if not source.attribute_name:  # Cycles finds no attribute of no name (unlike a Color Attribute node)
                 return m.Constant((0.0, 0.0, 0.0) if output.name == "Color" else 0.0)
-            if not colour_attribute(source.attribute_name):
-                self.notes.append(f"{source.name}: attribute {source.attribute_name} is not a colour attribute "
-                                  "(only those are exported): not read")
-                self.unread += 1
-                return None
             name = {"Alpha": "Alpha", "Fac": "Fac"}.get(output.identifier, "Color")  # 5.x names Fac "Factor"
-            return m.ColorAttribute(source.attribute_name, name)
+            if uv_attribute(source.attribute_name):  # Fac its u, Alpha 1 (svm_node_attr of a float2)
+                uv = m.UVMap(source.attribute_name)
+                return {"Color": uv, "Fac": rtcore.material_nodes.Separate(uv, 0)}.get(name, m.Constant(1.0))
+            return m.ColorAttribute(source.attribute_name, name)  # colour and generic attributes alike
         if kind == "NEW_GEOMETRY" and output.name in m.GEOMETRY_OUTPUTS:
             return m.Geometry(output.name)
         if kind == "LIGHT_PATH" and (output.name in m.LIGHT_PATH_CAMERA or output.name == "Ray Length"):
@@ -218,13 +215,8 @@ class GraphNodes:
                                              get.get("Rotation", (0.0,) * 3), get.get("Scale", (1.0,) * 3)))
 
     def uv_map(self, name: str):
-        """A UV Map node's map: by name (a mesh whose named map is not its render one is noted: the
-        exporter writes the render map only, which the core reads for any name)."""
-        import bpy
-
-        if name and any(layer.name == name and not layer.active_render for mesh in bpy.data.meshes
-                        for layer in mesh.uv_layers):
-            self.notes.append(f"UV map {name} is read as the mesh's render UV map (only that one is exported)")
+        """A UV Map node's map, by name (the exporter writes every map a node names; a mesh without
+        it reads its render map)."""
         return rtcore.materials.UVMap(name)
 
     def input(self, node, at, groups: tuple, field: str, depth: int):
