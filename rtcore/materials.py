@@ -101,9 +101,10 @@ LIGHT_PATH_CAMERA = {"Is Camera Ray": 1.0, "Is Shadow Ray": 0.0, "Is Diffuse Ray
 
 @dataclass(frozen=True)
 class LightPath:
-    """A Light Path node's output at the hit. rtcore evaluates material graphs where a camera ray
-    first hits (the data passes, Whitted's surfaces): there the values of :data:`LIGHT_PATH_CAMERA`,
-    and ``Ray Length`` the hit's distance (0 where the context does not give it)."""
+    """A Light Path node's output at the hit: the ray's kind and depths where the context gives
+    them (:attr:`HitContext.light_path`: path mode's later bounces), else a camera ray's first hit
+    (the data passes, Whitted's surfaces), the values of :data:`LIGHT_PATH_CAMERA`; and ``Ray
+    Length`` the hit's distance (0 where the context does not give it)."""
 
     output: str = "Is Camera Ray"
 
@@ -406,12 +407,14 @@ class HitContext:
     incoming: NDArray | None = None             # (N, 3) unit direction towards the viewer
     backfacing: NDArray | None = None           # (N,) bool: a back face is hit
     ray_length: NDArray | None = None           # (N,) distance from the ray's origin to the hit
+    light_path: dict | None = None              # Light Path output -> (N,) of the ray (None: a camera ray's)
 
     def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray,
-             ray_length: NDArray | None = None) -> "HitContext":
-        """This context with how the hits are seen (each as in :class:`Geometry`) and from how far."""
+             ray_length: NDArray | None = None, light_path: dict | None = None) -> "HitContext":
+        """This context with how the hits are seen (each as in :class:`Geometry`), from how far
+        and by what ray (``light_path``: :class:`LightPath` output names to (N,) values)."""
         return dataclasses.replace(self, normal=normal, true_normal=true_normal, incoming=incoming,
-                                   backfacing=backfacing, ray_length=ray_length)
+                                   backfacing=backfacing, ray_length=ray_length, light_path=light_path)
 
     def geometry(self, output: str) -> NDArray:
         """(N, 3) or (N, 1) a :class:`Geometry` output at the hits."""
@@ -446,6 +449,9 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         if node.output not in LIGHT_PATH_CAMERA:
             raise ValueError(f"Light Path: output {node.output!r} is not computed (expected one of "
                              f"{', '.join(LIGHT_PATH_CAMERA)}, Ray Length)")
+        if ctx.light_path is not None and node.output in ctx.light_path:
+            found = np.asarray(ctx.light_path[node.output], dtype=np.float64).reshape(-1, 1)
+            return np.repeat(found, width, axis=1)
         return np.full((ctx.n, width), LIGHT_PATH_CAMERA[node.output])
     if isinstance(node, UVMap):
         uv = ctx.uv_map(node.name) if node.name and ctx.uv_map is not None else ctx.uv

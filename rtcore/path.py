@@ -31,7 +31,9 @@ transmission; transparent :data:`TRANSPARENT_BOUNCES`) as Cycles counts them
 (``kernel/integrator/path_state.h``, ``path_state_next``): a bounce that brings its kind's
 counter, or the total, past its setting ends the path at the next surface, which adds only its
 emission (no light sampling, no further bounce; Transparent closures are still passed
-through). Russian roulette after :data:`ROULETTE_AFTER` bounces.
+through). Russian roulette as Cycles' ``path_state_continuation_probability``: after
+:data:`ROULETTE_AFTER` bounces (:data:`TRANSPARENT_ROULETTE_AFTER` transparent ones) a path
+goes on with probability ``min(sqrt(max |throughput|), 1)`` (:func:`continuation_probability`).
 Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
 (:data:`BLUR_GLOSSY`), which Cycles uses by default. The light passes (:class:`Parts`) split the same contributions as Cycles does.
 Cycles' Clamp Direct and Indirect (``World.clamp_direct``, ``clamp_indirect``) scale each path
@@ -67,8 +69,11 @@ COUNTER_COLUMN = np.array([COUNTERS.index(sampling.COUNTER[k]) for k in sampling
 BATCH_SHADOW_RAYS = True
 #: Cycles' default transparent bounces
 TRANSPARENT_BOUNCES = 8
-#: Bounces before Russian roulette may end a path (Cycles' min bounce is 3)
-ROULETTE_AFTER = 3
+#: Bounces (and transparent bounces) a path makes before Russian roulette may end it: Cycles'
+#: kernel ``min_bounce`` and ``transparent_min_bounce``, Min Light Bounces and Min Transparent
+#: Bounces (default 0) plus one (``scene/integrator.cpp``)
+ROULETTE_AFTER = 1
+TRANSPARENT_ROULETTE_AFTER = 1
 #: Cycles' Filter Glossy (``scene.cycles.blur_glossy``, Light Paths > Caustics), its default 1:
 #: after a bounce of density ``p`` (the least so far), glossy lobes are at least
 #: ``sqrt(1 − p / blur_glossy) / 2`` rough (GGX alpha) where ``p < blur_glossy``; 0 turns it off
@@ -81,6 +86,13 @@ CAMERA, DIFFUSE, GLOSSY, TRANSMISSION = range(4)
 KIND_CLASS = {"diffuse": 0, "translucent": 0, "reflection": 1, "glass": 2}
 #: The light passes' prefixes by class
 CLASSES = ("diff", "gloss", "trans")
+#: Cycles' path flags (``PATH_RAY_*``) of a path's last scattering that the Light Path node reads,
+#: as bits of its ``flags`` (a camera ray's until it scatters; a Transparent closure keeps them)
+RAY_FLAGS = {"Is Camera Ray": 1, "Is Reflection Ray": 2, "Is Transmission Ray": 4, "Is Diffuse Ray": 8,
+             "Is Glossy Ray": 16, "Is Singular Ray": 32}
+#: The Light Path node's depths and the path counters they read (a ``counts`` column, or ``transparent``)
+RAY_DEPTHS = {"Ray Depth": 0, "Diffuse Depth": 1, "Glossy Depth": 2, "Transmission Depth": 3,
+              "Transparent Depth": "transparent"}
 
 
 class Parts:
@@ -111,8 +123,30 @@ class Parts:
                     np.add.at(getattr(self, name), pixel[rows], split[rows, c] * value[rows])
 
 
-def hit_closures(scene: Scene, hits, D: NDArray):
-    """The closures at ``hits`` (all hit) seen along ``D`` (n, 3).
+def light_path_values(state: dict) -> dict:
+    """The Light Path node's outputs (name -> (n,)) for the rays of the paths ``state``: their
+    last scattering's kind (:data:`RAY_FLAGS`) and their bounce counts (:data:`RAY_DEPTHS`), as
+    Cycles' ``svm_node_light_path`` reads the path state at a surface."""
+    out = {name: ((state["flags"] & bit) > 0).astype(np.float64) for name, bit in RAY_FLAGS.items()}
+    for name, column in RAY_DEPTHS.items():
+        counts = state["transparent"] if column == "transparent" else state["counts"][:, column]
+        out[name] = counts.astype(np.float64)
+    return out
+
+
+def _scattering_flags(kind: NDArray, refracted: NDArray, singular: NDArray) -> NDArray:
+    """(n,) the :data:`RAY_FLAGS` bits of bounces of lobe ``kind`` (n,) that went through the surface
+    or not (``refracted``), from a singular lobe or not, as Cycles' ``path_state_next`` sets them."""
+    diffuse = np.isin(kind, [sampling.KINDS.index(k) for k in ("diffuse", "translucent")])
+    side = np.where(refracted, RAY_FLAGS["Is Transmission Ray"], RAY_FLAGS["Is Reflection Ray"])
+    lobe = np.where(diffuse, RAY_FLAGS["Is Diffuse Ray"],
+                    RAY_FLAGS["Is Glossy Ray"] | np.where(singular, RAY_FLAGS["Is Singular Ray"], 0))
+    return side | lobe
+
+
+def hit_closures(scene: Scene, hits, D: NDArray, light_path: dict | None = None):
+    """The closures at ``hits`` (all hit) seen along ``D`` (n, 3), by rays of the Light Path
+    values ``light_path`` (name -> (n,); None: camera rays', :func:`light_path_values`).
 
     Returns
     -------
@@ -138,7 +172,8 @@ def hit_closures(scene: Scene, hits, D: NDArray):
     for surface, rows, k in groups:  # a loop over objects and materials
         ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k is not None
                else materials.HitContext(len(rows)))
-        ctx = ctx.seen(N[rows], Ng[rows], normalize(-D[rows]), back[rows], length[rows])
+        ray = None if light_path is None else {name: v[rows] for name, v in light_path.items()}
+        ctx = ctx.seen(N[rows], Ng[rows], normalize(-D[rows]), back[rows], length[rows], ray)
         found = graph.closures(surface, ctx, mu[rows], back[rows])
         emission[rows], transparent[rows] = found.emission, found.transparent
         parts.append((rows, found))
@@ -506,7 +541,8 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
     state = {"pixel": np.asarray(pixel, np.int64), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
              "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
              "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
-             "min_pdf": np.full(n, np.inf), "ending": np.zeros(n, bool)}
+             "min_pdf": np.full(n, np.inf), "ending": np.zeros(n, bool),
+             "flags": np.full(n, RAY_FLAGS["Is Camera Ray"], np.int64)}
     for depth in range(sum(bounces) + TRANSPARENT_BOUNCES + 1):
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
@@ -546,7 +582,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     bounces, blur_glossy = limits
     D = rays.directions
     P = rays.point(hits.t)
-    table, emission, transparent, N, Ng = hit_closures(scene, hits, D)
+    table, emission, transparent, N, Ng = hit_closures(scene, hits, D, light_path_values(state))
     emission = emission * _emission_weight(scene, state, rays, hits, strategy)[:, None]
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
@@ -591,6 +627,10 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     if first.any():
         state["share"] = _first_share(state["share"], table, wi, wo, first & counted, ray_class)
     state["ray"] = np.where(counted, ray_class + 1, state["ray"])
+    # A microfacet lobe at Cycles' roughness threshold scatters as a singular (mirror, window) ray
+    mirror = (table.kind >= sampling.KINDS.index("reflection")) & (table.alpha ** 2 <= sampling.ROUGHNESS_SQ_THRESH)
+    singular = mirror[np.maximum(lobe, 0)] if len(table.kind) else np.zeros(len(P), bool)
+    state["flags"] = np.where(counted, _scattering_flags(kind, refracted, singular), state["flags"])
     state["counts"][counted, 0] += 1
     rows = np.flatnonzero(counted)
     column = _counter_column(kind, refracted)
@@ -599,8 +639,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     state["transparent"] += through
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)
-    q = np.clip(throughput.max(axis=1), 0.0, 1.0)
-    q = np.where(state["counts"][:, 0] >= ROULETTE_AFTER, q, 1.0)
+    q = continuation_probability(throughput, state["counts"][:, 0], state["transparent"], through)
     alive = (throughput.max(axis=1) > 0) & (rng.random(len(P)) < q)
     state.update(throughput=throughput / np.maximum(q, 1e-300)[:, None], pdf=pdf, N=N, D=direction)
     state = {k: v[alive] for k, v in state.items()}
@@ -609,6 +648,16 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     side = np.where((dot(Ng[alive], direction[alive]) >= 0)[:, None], Ng[alive], -Ng[alive])
     rays = spawn_rays(P[alive], direction[alive], side, rule=options.spawn, threshold=options.threshold)
     return state, rays, scene.intersect(rays, options)
+
+
+def continuation_probability(throughput: NDArray, bounce: NDArray, transparent: NDArray, through: NDArray) -> NDArray:
+    """(n,) the probability that Russian roulette lets a path go on, as Cycles'
+    ``path_state_continuation_probability``: 1 while its ``bounce`` count (n,) is at most
+    :data:`ROULETTE_AFTER` (after a pass ``through`` a Transparent closure, its ``transparent``
+    count at most :data:`TRANSPARENT_ROULETTE_AFTER`), else ``min(sqrt(max |throughput|), 1)``
+    of its throughput (n, 3) (the square root "to roughly match typical view transform")."""
+    early = np.where(through, transparent <= TRANSPARENT_ROULETTE_AFTER, bounce <= ROULETTE_AFTER)
+    return np.where(early, 1.0, np.minimum(np.sqrt(np.abs(throughput).max(axis=1)), 1.0))
 
 
 def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:

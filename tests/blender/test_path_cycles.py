@@ -134,3 +134,64 @@ def test_clamp_direct_and_indirect_match_cycles(fresh_scene, addon):
         print(f"object {index}: rtcore {a:.4f} cycles {b:.4f} ({(a - b) / b:+.2%}); unclamped {unclamped:.4f}")
         assert abs(a - b) <= 0.03 * b + 4 * noise, index
         assert unclamped > 1.1 * b, index
+
+
+def _light_path_colour(mat, output, camera_colour, other_colour, math_op=None):
+    """``mat``'s Base Color: ``camera_colour`` where the Light Path ``output`` (through Math
+    ``math_op`` with 1, if given) is 0, ``other_colour`` where it is 1."""
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    bsdf = next(n for n in nodes if n.type == "BSDF_PRINCIPLED")
+    path, mix = nodes.new("ShaderNodeLightPath"), nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.inputs["A"].default_value, mix.inputs["B"].default_value = (*camera_colour, 1.0), (*other_colour, 1.0)
+    fac = path.outputs[output]
+    if math_op is not None:
+        math = nodes.new("ShaderNodeMath")
+        math.operation = math_op
+        math.inputs[1].default_value = 1.0
+        links.new(fac, math.inputs[0])
+        fac = math.outputs[0]
+    links.new(fac, mix.inputs["Factor"])
+    links.new(mix.outputs["Result"], bsdf.inputs["Base Color"])
+
+
+def test_light_path_node_at_later_bounces_matches_cycles(fresh_scene, addon):
+    """The Light Path node read by the ray that hits, as Cycles' ``svm_node_light_path`` does: a
+    ball red to camera and diffuse rays, green to glossy ones (Is Glossy Ray); a floor grey at
+    Ray Depth 0, blue deeper (min(Ray Depth, 1)); a mirror cube (Principled metallic, roughness 0)
+    showing both. Every object's mean colour within 3% plus four standard errors of Cycles' in
+    every channel. Measured (bpy 4.5, 64 against 256 samples): within 0.1% in every channel of
+    the three. Before path mode gave the node its ray (a camera ray's values at every hit), the
+    ball read +24% red, -10% blue (the floor its diffuse rays see was grey, not blue)."""
+    lit_scene(fresh_scene, "SUN", energy=3.0, angle=math.radians(8))
+    background = next(n for n in fresh_scene.world.node_tree.nodes if n.type == "BACKGROUND")
+    background.inputs["Color"].default_value = (0.3, 0.4, 0.5, 1.0)
+    ball, crate, floor = (bpy.data.objects[name] for name in ("Ball", "Crate", "Floor"))
+    _light_path_colour(ball.active_material, "Is Glossy Ray", (0.8, 0.1, 0.1), (0.1, 0.8, 0.1))
+    _light_path_colour(floor.active_material, "Ray Depth", (0.6, 0.6, 0.6), (0.1, 0.2, 0.9), "MINIMUM")
+    bsdf = next(n for n in crate.active_material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    bsdf.inputs["Base Color"].default_value = (0.9, 0.9, 0.9, 1.0)
+    bsdf.inputs["Metallic"].default_value, bsdf.inputs["Roughness"].default_value = 1.0, 0.0
+    c = fresh_scene.cycles
+    c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), CYCLES_SAMPLES, max_bounces=c.max_bounces)
+    rtcore = addon.core.rtcore
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=RTCORE_SAMPLES,
+                        bounces=addon.settings.cycles_bounces(fresh_scene))
+    rt, rt_index = out["combined"][..., :3].astype(np.float64), out["index"]
+    interior = rt_index == cy_index
+    for axis in (0, 1):
+        for shift in (1, -1):
+            interior &= np.roll(rt_index, shift, axis) == rt_index
+    for index in (1, 2, 3):
+        mask = interior & (cy_index == index)
+        a, b = rt[mask].mean(axis=0), cy[mask].mean(axis=0)
+        noise = np.hypot(rt[mask].std(axis=0), cy[mask].std(axis=0)) / np.sqrt(mask.sum())
+        print(f"object {index} ({mask.sum()} px): rtcore {a.round(4)} cycles {b.round(4)} ratio {(a / b).round(3)}")
+        assert mask.sum() > 100, index
+        assert np.all(np.abs(a - b) <= 0.03 * b + 4 * noise), index
+    crate = interior & (cy_index == 2)
+    blue = cy[crate].mean(axis=0)
+    assert blue[2] > 1.5 * blue[0]  # the mirror shows the floor blue in Cycles: the node is read
