@@ -195,3 +195,69 @@ def test_light_path_node_at_later_bounces_matches_cycles(fresh_scene, addon):
     crate = interior & (cy_index == 2)
     blue = cy[crate].mean(axis=0)
     assert blue[2] > 1.5 * blue[0]  # the mirror shows the floor blue in Cycles: the node is read
+
+
+def _glass_cube_on_floor(scene, lift):
+    """A glass cube of size 1 resting ``lift`` above a floor plane (its bottom face coplanar with
+    the floor at 0), a sun and a uniform world, seen from above at an angle."""
+    from .scenes import add_camera, add_primitive, principled
+
+    add_camera(scene, location=(0.0, -3.2, 3.0), rotation=(math.radians(48), 0.0, 0.0))
+    floor = add_primitive("primitive_plane_add", "Floor", 1, (0.0, 0.0, 0.0), size=8.0)
+    cube = add_primitive("primitive_cube_add", "GlassCube", 2, (0.0, 0.0, 0.5 + lift), size=1.0)
+    floor.data.materials.append(principled("FloorMat", (0.6, 0.5, 0.4), **{"Specular IOR Level": 0.0}))
+    cube.data.materials.append(principled("Glass", (1.0, 1.0, 1.0), Roughness=0.0, IOR=1.45,
+                                          **{"Transmission Weight": 1.0}))
+    for obj in (floor, cube):
+        obj.rtcore.primitive = "MESH"
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    background = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
+    background.inputs["Color"].default_value = (0.3, 0.4, 0.5, 1.0)
+    sun = bpy.data.lights.new("Sun", "SUN")
+    sun.energy, sun.angle = 3.0, math.radians(8)
+    obj = bpy.data.objects.new("Sun", sun)
+    obj.rotation_euler = (math.radians(30), math.radians(20), 0.0)
+    scene.collection.objects.link(obj)
+
+
+COPLANAR = pytest.mark.xfail(strict=True, reason=(
+    "Cycles' contact face of a glass cube resting on a floor is black (light through it 0.02-0.03 of "
+    "0.14-0.33 lifted); rtcore lights the floor there as if lifted (not reproduced: see docs/benchmarks.md)"))
+
+
+@pytest.mark.parametrize("lift", [pytest.param(0.0, marks=COPLANAR), 0.05])
+def test_glass_cube_resting_on_a_floor_matches_cycles(fresh_scene, addon, lift):
+    """A clear glass cube on a floor under a sun and a world: the cube's and the floor's means
+    within 3% plus four standard errors of Cycles'. Lifted 0.05 above the floor they agree
+    (bpy 4.5: cube -1.2%, floor -0.3%). Resting on it (the bottom face coplanar with the floor),
+    Cycles reads the cube 0.145 against its lifted 0.403, rtcore 0.380: where the rays through
+    the glass reach the floor, Cycles' floor gets no light from the sun (0.006 against 0.328
+    lifted) nor the world (0.023 against 0.135), while an emitting floor is seen there (0.93) --
+    rays leaving either coincident face find the other at t ~ 0 (Cycles skips only the primitive
+    a ray leaves and offsets none), so the paths there never get out. rtcore's rays leave along
+    the normal and get out. Marked xfail (strict) until rtcore makes the same choice."""
+    _glass_cube_on_floor(fresh_scene, lift)
+    c = fresh_scene.cycles
+    c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), CYCLES_SAMPLES, max_bounces=c.max_bounces)
+    rtcore = addon.core.rtcore
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=RTCORE_SAMPLES,
+                        bounces=addon.settings.cycles_bounces(fresh_scene))
+    rt, rt_index = out["combined"][..., :3].astype(np.float64), out["index"]
+    interior = rt_index == cy_index
+    for axis in (0, 1):
+        for shift in (1, -1):
+            interior &= np.roll(rt_index, shift, axis) == rt_index
+    for index in (1, 2):
+        mask = interior & (cy_index == index)
+        values = rt[mask].mean(axis=1)
+        a, b = values.mean(), cy[mask].mean()
+        noise = np.hypot(values.std(), cy[mask].mean(axis=1).std()) / np.sqrt(mask.sum())
+        print(f"lift {lift} object {index} ({mask.sum()} px): rtcore {a:.4f} cycles {b:.4f} ({a / b - 1:+.2%})")
+        assert mask.sum() > 300, index
+        assert abs(a - b) <= 0.03 * b + 4 * noise, index
