@@ -235,10 +235,12 @@ def test_glass_cube_resting_on_a_floor_matches_cycles(fresh_scene, addon, lift):
     (bpy 4.5: cube -1.2%, floor -0.3%). Resting on it (the bottom face coplanar with the floor),
     Cycles reads the cube 0.145 against its lifted 0.403, rtcore 0.380: where the rays through
     the glass reach the floor, Cycles' floor gets no light from the sun (0.006 against 0.328
-    lifted) nor the world (0.023 against 0.135), while an emitting floor is seen there (0.93) --
-    rays leaving either coincident face find the other at t ~ 0 (Cycles skips only the primitive
-    a ray leaves and offsets none), so the paths there never get out. rtcore's rays leave along
-    the normal and get out. Marked xfail (strict) until rtcore makes the same choice."""
+    lifted) nor the world (0.023 against 0.135), while an emitting floor is seen there (0.93):
+    the camera's paths reach the floor, what leaves it does not get out. The reading that fits
+    (Cycles' kernel: a new ray starts at the hit, tmin 0, skipping only the primitive it leaves,
+    ``ray.self.prim``): a ray leaving either coincident face meets the other at t ~ 0 until a
+    bounce limit ends the path. rtcore's rays step off along the normal and get out. Marked xfail
+    (strict) until rtcore makes the same choice."""
     _glass_cube_on_floor(fresh_scene, lift)
     c = fresh_scene.cycles
     c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
