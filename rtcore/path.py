@@ -39,6 +39,8 @@ Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glo
 Cycles' Clamp Direct and Indirect (``World.clamp_direct``, ``clamp_indirect``) scale each path
 contribution down as Cycles' film does (:func:`clamp_factor`); Blender's default clamps indirect
 light at 10 (``rtcore compare --combined`` turns both off, as it does for Cycles).
+Material graphs see the ray that hits as Cycles' Light Path node does (:func:`light_path_values`:
+its last scattering's kind and the path's bounce counts), not a camera ray's first hit.
 Vectorised over rays: the only loops are over bounces, lights and objects.
 """
 

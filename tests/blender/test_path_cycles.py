@@ -29,21 +29,11 @@ def test_path_mode_indirect_light_matches_cycles(fresh_scene, addon):
     lit_scene(fresh_scene, "SUN", energy=3.0, angle=math.radians(8))
     background = next(n for n in fresh_scene.world.node_tree.nodes if n.type == "BACKGROUND")
     background.inputs["Color"].default_value = (0.3, 0.4, 0.5, 1.0)
-    c = fresh_scene.cycles
-    c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
-    with tempfile.TemporaryDirectory() as tmp:
-        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), CYCLES_SAMPLES, max_bounces=c.max_bounces)
-    rtcore = addon.core.rtcore
-    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
-    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=RTCORE_SAMPLES,
-                        bounces=addon.settings.cycles_bounces(fresh_scene))
-    rt, rt_index = out["combined"][..., :3].astype(np.float64), out["index"]
+    rt, cy, cy_index, interior = _unclamped_against_cycles(fresh_scene, addon)
     # Direct light alone differs from Cycles' full picture: the test can tell indirect light apart
-    direct = rtcore.render(rt_scene, camera, passes=("combined",), mode="path", samples=8, bounces=(0, 0, 0, 0))
-    interior = rt_index == cy_index
-    for axis in (0, 1):
-        for shift in (1, -1):
-            interior &= np.roll(rt_index, shift, axis) == rt_index
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    direct = addon.core.rtcore.render(rt_scene, camera, passes=("combined",), mode="path", samples=8,
+                                      bounces=(0, 0, 0, 0))
     for index in (1, 2, 3):
         mask = interior & (cy_index == index)
         a, b = rt[mask].mean(), cy[mask].mean()
@@ -136,6 +126,26 @@ def test_clamp_direct_and_indirect_match_cycles(fresh_scene, addon):
         assert unclamped > 1.1 * b, index
 
 
+def _unclamped_against_cycles(scene, addon):
+    """Combined of ``scene`` unclamped, by Cycles at :data:`CYCLES_SAMPLES` and rtcore's path mode at
+    :data:`RTCORE_SAMPLES` (the file's bounces): ``(rt, cy, cy_index, interior)``, the pictures
+    (H, W, 3), Cycles' IndexOB and the pixels whose 4 neighbours share their object in both."""
+    c = scene.cycles
+    c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(scene, Path(tmp), CYCLES_SAMPLES, max_bounces=c.max_bounces)
+    rtcore = addon.core.rtcore
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=RTCORE_SAMPLES,
+                        bounces=addon.settings.cycles_bounces(scene))
+    rt, rt_index = out["combined"][..., :3].astype(np.float64), out["index"]
+    interior = rt_index == cy_index
+    for axis in (0, 1):
+        for shift in (1, -1):
+            interior &= np.roll(rt_index, shift, axis) == rt_index
+    return rt, cy, cy_index, interior
+
+
 def _light_path_colour(mat, output, camera_colour, other_colour, math_op=None):
     """``mat``'s Base Color: ``camera_colour`` where the Light Path ``output`` (through Math
     ``math_op`` with 1, if given) is 0, ``other_colour`` where it is 1."""
@@ -172,19 +182,7 @@ def test_light_path_node_at_later_bounces_matches_cycles(fresh_scene, addon):
     bsdf = next(n for n in crate.active_material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
     bsdf.inputs["Base Color"].default_value = (0.9, 0.9, 0.9, 1.0)
     bsdf.inputs["Metallic"].default_value, bsdf.inputs["Roughness"].default_value = 1.0, 0.0
-    c = fresh_scene.cycles
-    c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
-    with tempfile.TemporaryDirectory() as tmp:
-        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), CYCLES_SAMPLES, max_bounces=c.max_bounces)
-    rtcore = addon.core.rtcore
-    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
-    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=RTCORE_SAMPLES,
-                        bounces=addon.settings.cycles_bounces(fresh_scene))
-    rt, rt_index = out["combined"][..., :3].astype(np.float64), out["index"]
-    interior = rt_index == cy_index
-    for axis in (0, 1):
-        for shift in (1, -1):
-            interior &= np.roll(rt_index, shift, axis) == rt_index
+    rt, cy, cy_index, interior = _unclamped_against_cycles(fresh_scene, addon)
     for index in (1, 2, 3):
         mask = interior & (cy_index == index)
         a, b = rt[mask].mean(axis=0), cy[mask].mean(axis=0)
@@ -242,19 +240,7 @@ def test_glass_cube_resting_on_a_floor_matches_cycles(fresh_scene, addon, lift):
     bounce limit ends the path. rtcore's rays step off along the normal and get out. Marked xfail
     (strict) until rtcore makes the same choice."""
     _glass_cube_on_floor(fresh_scene, lift)
-    c = fresh_scene.cycles
-    c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
-    with tempfile.TemporaryDirectory() as tmp:
-        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), CYCLES_SAMPLES, max_bounces=c.max_bounces)
-    rtcore = addon.core.rtcore
-    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
-    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=RTCORE_SAMPLES,
-                        bounces=addon.settings.cycles_bounces(fresh_scene))
-    rt, rt_index = out["combined"][..., :3].astype(np.float64), out["index"]
-    interior = rt_index == cy_index
-    for axis in (0, 1):
-        for shift in (1, -1):
-            interior &= np.roll(rt_index, shift, axis) == rt_index
+    rt, cy, cy_index, interior = _unclamped_against_cycles(fresh_scene, addon)
     for index in (1, 2):
         mask = interior & (cy_index == index)
         values = rt[mask].mean(axis=1)
