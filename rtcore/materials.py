@@ -30,7 +30,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from . import material_nodes
+from . import material_nodes, procedural
 from .textures import ImageTexture
 
 # -- values -------------------------------------------------------------------------------
@@ -260,7 +260,8 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
-VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry, LightPath, UVMap) + material_nodes.NODE_TYPES
+VALUE_TYPES = ((Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate)
+               + material_nodes.NODE_TYPES + procedural.NODE_TYPES)
 
 
 def varies(shader) -> bool:
@@ -271,9 +272,10 @@ def varies(shader) -> bool:
         node = stack.pop()
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
-        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap)):
+        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate)):
             return True
-        stack.extend(getattr(node, f.name) for f in fields(node) if f.name not in material_nodes.SETTINGS)
+        stack.extend(getattr(node, f.name) for f in fields(node)
+                     if f.name not in material_nodes.SETTINGS + procedural.SETTINGS)
     return False
 
 
@@ -406,6 +408,11 @@ class HitContext:
     incoming: NDArray | None = None             # (N, 3) unit direction towards the viewer
     backfacing: NDArray | None = None           # (N,) bool: a back face is hit
     ray_length: NDArray | None = None           # (N,) distance from the ray's origin to the hit
+    #: the hit in object space (N, 3), its Generated coordinates (N, 3) and the object's 4x4
+    #: ``world_from_object`` (:class:`rtcore.procedural.TextureCoordinate`; None: not known)
+    object_position: NDArray | None = None
+    generated: NDArray | None = None
+    world_from_object: NDArray | None = None
 
     def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray,
              ray_length: NDArray | None = None) -> "HitContext":
@@ -437,6 +444,10 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
     if isinstance(node, material_nodes.NODE_TYPES):
         v = material_nodes.evaluate(node, lambda source, w: value(source, ctx, w))
         return _width(v, width)
+    if isinstance(node, procedural.NODE_TYPES):
+        return _width(procedural.evaluate(node, lambda source, w: value(source, ctx, w)), width)
+    if isinstance(node, procedural.TextureCoordinate):
+        return _width(texture_coordinate(node, ctx), width)
     if isinstance(node, Geometry):
         return _width(ctx.geometry(node.output), width)
     if isinstance(node, LightPath):
@@ -469,6 +480,31 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
     if node.output == "Fac":
         return np.repeat(rgba[:, :3].mean(axis=1, keepdims=True), width, axis=1)
     return _width(rgba[:, :3], width)
+
+
+def texture_coordinate(node, ctx: HitContext) -> NDArray:
+    """(N, 3) a :class:`rtcore.procedural.TextureCoordinate` output at the hits, as Cycles'
+    ``svm_node_tex_coord``: Object is the object-space hit (through the node's object: the world
+    hit in that object's space), Normal the shading normal (on the viewer's side) by the transpose
+    of ``world_from_object``, normalised, Position the world hit. Unknown parts read 0."""
+    zeros = np.zeros((ctx.n, 3))
+    local = ctx.object_position if ctx.object_position is not None else zeros
+    M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
+    if node.output == "Generated":
+        return ctx.generated if ctx.generated is not None else zeros
+    world = local @ M[:3, :3].T + M[:3, 3]
+    if node.output == "Position":
+        return world
+    if node.output == "Object":
+        if node.object_from_world is None:
+            return local
+        T = np.asarray(node.object_from_world, dtype=np.float64)
+        return world @ T[:3, :3].T + T[:3, 3]
+    if node.output == "Normal":
+        N = ctx.geometry("Normal") @ M[:3, :3]
+        return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    raise ValueError(f"Texture Coordinate: output {node.output!r} is not computed (expected one of "
+                     f"{', '.join(procedural.COORDINATES)})")
 
 
 def _width(v: NDArray, width: int) -> NDArray:

@@ -18,6 +18,7 @@ surfaces as Cycles' background light does. The diffuse reflection is
 
 from __future__ import annotations
 
+import dataclasses
 import weakref
 
 import numpy as np
@@ -142,7 +143,28 @@ def _hit_context(shape, hits) -> materials.HitContext:
     def uv_map(name):  # a map the exporter did not name is its default (render) one
         return mesh.interpolate_uv(hits.prim, hits.uv, name if name in mesh.uv_layers else "")
 
-    return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map)
+    ctx = materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map)
+    return _with_coordinates(ctx, shape, mesh, hits)
+
+
+def _with_coordinates(ctx: materials.HitContext, shape, mesh, hits) -> materials.HitContext:
+    """``ctx`` with the hits' object-space positions (the mesh's corners interpolated), their Generated
+    coordinates (the mesh's texture space) and the object's ``world_from_object`` (the product of its
+    instance chain; None for an instance array, whose row the hit does not name)."""
+    from .procedural import auto_texspace, generated
+    from .shapes.instance import Instance
+
+    # The hit's triangle corners, blended by its barycentrics (w, u, v)
+    corner = mesh.faces[np.maximum(hits.prim, 0)]
+    u, v = hits.uv[:, :1], hits.uv[:, 1:2]
+    V = mesh.vertices
+    local = (1.0 - u - v) * V[corner[:, 0]] + u * V[corner[:, 1]] + v * V[corner[:, 2]]
+    texspace = mesh.texspace if mesh.texspace is not None else auto_texspace(mesh.vertices)
+    M, node = np.eye(4), shape
+    while isinstance(node, Instance):
+        M, node = M @ node.world_from_object, node.shape
+    return dataclasses.replace(ctx, object_position=local, generated=generated(local, texspace),
+                               world_from_object=M if node is mesh else None)
 
 
 def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:

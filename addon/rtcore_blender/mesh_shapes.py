@@ -38,6 +38,7 @@ def mesh_shape(arrays):
         smooth=arrays["normals"] is not None,
         colors=colors,
         default_color=default if default in colors else "",
+        texspace=arrays.get("texspace"),
     )
 
 
@@ -51,6 +52,7 @@ def part_arrays(arrays, pick) -> dict:
         out[name] = None if value is None else value[pick]
     out["colors"] = {k: v[pick] for k, v in (arrays.get("colors") or {}).items()}
     out["default_color"] = arrays.get("default_color", "")
+    out["texspace"] = arrays.get("texspace")  # the whole mesh's (Generated coordinates span it)
     return out
 
 
@@ -64,6 +66,7 @@ def content_digest(arrays, primitive: str, quadric) -> str:
     for name, value in sorted((arrays.get("colors") or {}).items()):  # colour attributes (shade reads them)
         h.update(name.encode() + np.ascontiguousarray(value).tobytes())
     h.update(b"default colour " + str(arrays.get("default_color") or "").encode())
+    h.update(b"texture space " + repr(arrays.get("texspace")).encode())
     return h.hexdigest()
 
 

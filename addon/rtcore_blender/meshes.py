@@ -71,6 +71,8 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
         "material_index": material_index,
         "smooth": smooth,
         "colors": corner_colors(mesh, tris),
+        # Blender's texture space, which Generated coordinates span (Cycles' mesh_texture_space)
+        "texspace": (tuple(mesh.texspace_location), tuple(mesh.texspace_size)),
     }
     return drop_non_finite(arrays, notes)
 

@@ -56,10 +56,13 @@ VERSION = 2
 VERSION_INSTANCES = 3
 #: The version that added the world's node graph (``world.graph``)
 VERSION_WORLD_GRAPH = 4
+#: The version that added procedural textures and texture coordinates in materials, and a mesh's
+#: texture space (``texspace``)
+VERSION_PROCEDURAL = 5
 
 #: Versions this rtcore reads (version 1: plain materials only, no colour attributes; version 2:
 #: no instance arrays).
-READS = (1, 2, 3, 4)
+READS = (1, 2, 3, 4, 5)
 
 TOP_REQUIRED = ("format", "version", "objects", "shapes")
 TOP_OPTIONAL = ("arrays", "camera", "materials", "images", "lights", "world", "render")
@@ -515,6 +518,9 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
                 materials.update(material_file.materials_entry({obj.material: graphs.DEFAULT_MATERIAL}, arrays)[0])
         objects.append(entry)
     data = {"format": FORMAT, "version": max([VERSION] + [type(shape).SINCE for shape in table])}
+    if material_file.uses_procedural(scene.materials) or any(getattr(s, "texspace", None) is not None
+                                                             for s in table):
+        data["version"] = max(data["version"], VERSION_PROCEDURAL)
     data["camera"] = None if camera is None else _camera_entry(camera)
     data["shapes"] = shapes
     data["objects"] = objects

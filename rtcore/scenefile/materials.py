@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import material_nodes as nodes
 from .. import materials as graphs
+from .. import procedural
 from ..textures import ALPHA_MODES, EXTENSIONS, INTERPOLATIONS, ImageTexture
 from .arrays import read_array
 from ..limits import POSITIVE_INPUTS
@@ -58,7 +59,9 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "to_bw": nodes.ToBW, "separate": nodes.Separate, "combine": nodes.Combine, "clamp": nodes.Clamp,
                "map_range": nodes.MapRange, "color_ramp": nodes.ColorRamp, "vector_math": nodes.VectorMath,
                "average": nodes.Average, "facing": nodes.Facing, "mapping": nodes.Mapping,
-               "checker": nodes.Checker}
+               "checker": nodes.Checker, "noise_texture": procedural.NoiseTexture,
+               "voronoi_texture": procedural.VoronoiTexture, "gradient_texture": procedural.GradientTexture,
+               "white_noise_texture": procedural.WhiteNoiseTexture}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
@@ -156,6 +159,11 @@ def _value(node: Node, images: list, positive: bool = False):
         return graphs.UVMap(node.fields(("uv_map",), ())["uv_map"].string())
     if "geometry" in v:
         return graphs.Geometry(node.fields(("geometry",), ())["geometry"].string(graphs.GEOMETRY_OUTPUTS))
+    if "texture_coordinate" in v:
+        f = node.fields(("texture_coordinate",), ("object_from_world",))
+        matrix = (tuple(tuple(row) for row in f["object_from_world"].vector(16).reshape(4, 4).tolist())
+                  if "object_from_world" in f else None)
+        return procedural.TextureCoordinate(f["texture_coordinate"].string(procedural.COORDINATES), matrix)
     if "light_path" in v:
         outputs = tuple(graphs.LIGHT_PATH_CAMERA) + ("Ray Length",)
         return graphs.LightPath(node.fields(("light_path",), ())["light_path"].string(outputs))
@@ -180,7 +188,7 @@ def _value_node(node: Node, images: list):
     for name, value in f.items():
         if name == "value_node":
             continue
-        if name not in nodes.SETTINGS:
+        if name not in nodes.SETTINGS + procedural.SETTINGS:
             args[name] = _value(value, images)
         elif name == "positions":
             args[name] = tuple(float(x.number()) for x in value.list())
@@ -236,11 +244,16 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
         return {"geometry": node.output}
     if isinstance(node, graphs.LightPath):
         return {"light_path": node.output}
+    if isinstance(node, procedural.TextureCoordinate):
+        entry = {"texture_coordinate": node.output}
+        if node.object_from_world is not None:
+            entry["object_from_world"] = np.asarray(node.object_from_world, dtype=np.float64).ravel().tolist()
+        return entry
     if type(node) in VALUE_NODE_NAMES:
         entry = {"value_node": VALUE_NODE_NAMES[type(node)]}
         for fd in dataclasses.fields(node):
             v = getattr(node, fd.name)
-            entry[fd.name] = (json_setting(v) if fd.name in nodes.SETTINGS
+            entry[fd.name] = (json_setting(v) if fd.name in nodes.SETTINGS + procedural.SETTINGS
                               else _value_entry(v, images, index, arrays))
         return entry
     if isinstance(node, graphs.Image):
@@ -255,6 +268,20 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
     if isinstance(node, graphs.UVMap):
         return {"uv_map": node.name}
     raise TypeError(f"material input: {type(node).__name__} is not a value node")
+
+
+def uses_procedural(scene_materials: dict) -> bool:
+    """Whether any graph holds a procedural texture or a texture coordinate (:data:`VERSION_PROCEDURAL
+    <rtcore.scenefile.VERSION_PROCEDURAL>` files do)."""
+    kinds = procedural.NODE_TYPES + (procedural.TextureCoordinate,)
+    stack = list(scene_materials.values())
+    while stack:
+        node = stack.pop()
+        if isinstance(node, kinds):
+            return True
+        if dataclasses.is_dataclass(node) and not isinstance(node, type):
+            stack.extend(getattr(node, fd.name) for fd in dataclasses.fields(node))
+    return False
 
 
 def image_entry(texture, images: list, index: dict, arrays: dict) -> int:

@@ -86,6 +86,10 @@ class Mesh(MeshSurface, PrimitiveSet):
         Without ``normals``: True interpolates area-weighted vertex normals made
         from the faces, False shades with the geometric normal. With
         ``normals`` the given normals are used either way.
+    texspace : ((3,), (3,)) float, optional
+        Blender's texture space ``(location, size)``, which the Generated texture coordinate
+        spans (:func:`rtcore.procedural.generated`); None: Blender's automatic one, the
+        vertices' box.
 
     Attributes
     ----------
@@ -96,11 +100,12 @@ class Mesh(MeshSurface, PrimitiveSet):
     """
 
     kind = "mesh"
-    FIELDS = (("vertices", "faces"), ("normals", "uvs", "smooth", "colors", "default_color", "uv_layers", "default_uv"))
-    FIELDS_SINCE = {"colors": 2, "default_color": 2, "uv_layers": 2, "default_uv": 2}
+    FIELDS = (("vertices", "faces"), ("normals", "uvs", "smooth", "colors", "default_color", "uv_layers", "default_uv",
+                                      "texspace"))
+    FIELDS_SINCE = {"colors": 2, "default_color": 2, "uv_layers": 2, "default_uv": 2, "texspace": 5}
 
     def __init__(self, vertices, faces, normals=None, uvs=None, smooth=False, colors=None, default_color="",
-                 uv_layers=None, default_uv=""):
+                 uv_layers=None, default_uv="", texspace=None):
         self.vertices = mesh_array(vertices, "vertices", np.float64, ((None, 3),))
         faces_in = np.asarray(faces)
         if faces_in.size and faces_in.dtype.kind not in "iu":
@@ -127,6 +132,9 @@ class Mesh(MeshSurface, PrimitiveSet):
         if not isinstance(smooth, (bool, np.bool_)):
             raise ValueError(f"mesh smooth: expected True or False, got {smooth!r}")
         self.smooth = bool(smooth)
+        self.texspace = None if texspace is None else tuple(
+            tuple(float(x) for x in mesh_array(part, f"texspace[{k}]", np.float64, ((3,),))) for k, part in
+            enumerate(texspace))
 
         # Triangle corners and unit geometric normals
         corners = np.take(self.vertices, self.faces, axis=0).reshape(n_face, 3, 3)
@@ -363,6 +371,8 @@ def mesh_entry(mesh: Mesh, out) -> dict:
             entry[field] = {name: out.array(f"{prefix}{c}", np.asarray(values, dtype=np.float64))
                             for c, (name, values) in enumerate(named.items())}
             entry[default] = getattr(mesh, default)
+    if mesh.texspace is not None:
+        entry["texspace"] = [list(mesh.texspace[0]), list(mesh.texspace[1])]
     return entry
 
 
@@ -390,4 +400,7 @@ def mesh_from_entry(cls, f: dict, read) -> Mesh:
         if given[default] and given[default] not in named:
             f[default].fail(f"{given[default]!r} is not one of its {field} ({', '.join(named) or 'none'})")
     smooth = f["smooth"].boolean() if "smooth" in f else False
+    if "texspace" in f:
+        location, size = f["texspace"].list(2)
+        given["texspace"] = (location.vector(3), size.vector(3))
     return cls(vertices, faces, smooth=smooth, **given)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from ..core import rtcore
 from .images import image_texture
+from .procedural_nodes import coordinate_node
 from .value_nodes import by_identifier, group_output, own_value, value_node
 from .nodes import SHADER_SOCKETS, VOLUME_NODES, input_link, skipped_source
 
@@ -184,6 +185,9 @@ class GraphNodes:
             return m.Geometry(output.name)
         if kind == "LIGHT_PATH" and (output.name in m.LIGHT_PATH_CAMERA or output.name == "Ray Length"):
             return m.LightPath(output.name)
+        coordinate = coordinate_node(source, output, self.notes) if kind in ("TEX_COORD", "NEW_GEOMETRY") else None
+        if coordinate is not None:
+            return coordinate
         if kind == "AMBIENT_OCCLUSION":
             self.notes.append(f"{source.name}: ambient occlusion taken as 1 (unoccluded): its Color input passed on")
         if kind in ("RGB", "VALUE"):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from ..core import rtcore
 from .nodes import input_link
+from .procedural_nodes import TEXTURE_TYPES, texture_node, texture_vector
 
 _SEPARATE_CHANNELS = {"Red": 0, "Green": 1, "Blue": 2, "R": 0, "G": 1, "B": 2, "X": 0, "Y": 1, "Z": 2}
 
@@ -82,8 +83,10 @@ def value_node(node, output, read):
                             "Value" if output.name == "Value" else "Vector")
     if kind in ("FRESNEL", "LAYER_WEIGHT"):
         return _facing(node, output, read)
-    if kind == "TEX_CHECKER" and input_link(node, "Vector") is not None:  # (unlinked: Generated, not read)
-        return n.Checker(read("Vector"), read("Color1"), read("Color2"), read("Scale"),
+    if kind in TEXTURE_TYPES:
+        return texture_node(node, output, read)
+    if kind == "TEX_CHECKER":
+        return n.Checker(texture_vector(node, read), read("Color1"), read("Color2"), read("Scale"),
                          "Fac" if output.identifier == "Fac" else "Color")  # 5.x names it "Factor"
     if kind == "AMBIENT_OCCLUSION" and output.name == "Color":
         return read("Color")  # unoccluded (AO 1): the caller notes it

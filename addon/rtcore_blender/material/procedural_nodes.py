@@ -1,0 +1,95 @@
+"""Blender's procedural texture and coordinate nodes as rtcore's (:mod:`rtcore.procedural`).
+
+:func:`texture_node` reads a Noise, Voronoi, Gradient or White Noise Texture node (socket names
+and settings of Blender 4.2 to 5.x; the Musgrave node of older files is a Noise node from 4.1
+on); :func:`coordinate_node` a Texture Coordinate node's Generated, Object and Normal outputs
+and the Geometry node's Position. A texture's unlinked Vector is the Generated coordinates, as
+in Cycles. None for what is not evaluated (the caller notes it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core import rtcore
+from .nodes import input_link
+
+#: Blender node types :func:`texture_node` reads
+TEXTURE_TYPES = ("TEX_NOISE", "TEX_VORONOI", "TEX_GRADIENT", "TEX_WHITE_NOISE")
+
+_DIMENSIONS = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}
+
+
+def cell_hash() -> str:
+    """How the running Blender's Cycles hashes Voronoi cells (:data:`rtcore.procedural.CELL_HASHES`):
+    from their integer index from Blender 5.0 on (``hash_int3_to_float3``), their float position before."""
+    import bpy
+
+    return "PCG_INT" if bpy.app.version >= (5, 0, 0) else "JENKINS_FLOAT"
+
+
+def texture_vector(node, read):
+    """The node's Vector input: linked, or the Generated coordinates (Cycles' default of textures)."""
+    if input_link(node, "Vector") is None:
+        return rtcore.procedural.TextureCoordinate("Generated")
+    return read("Vector")
+
+
+def _optional(node, name, read, default: float):
+    """An input that some Blender versions lack (the Noise node's Offset and Gain before 4.1)."""
+    if name in node.inputs:
+        return read(name)
+    return rtcore.materials.Constant(default)
+
+
+def texture_node(node, output, read):
+    """The :mod:`rtcore.procedural` node of ``node``'s ``output`` (``read(identifier)``: an input's
+    graph value, linked or its own), or None when it is a feature rtcore does not compute."""
+    p = rtcore.procedural
+    kind = node.type
+    if kind == "TEX_NOISE":
+        noise_type = getattr(node, "noise_type", "FBM")
+        if noise_type not in p.NOISE_TYPES:
+            return None
+        return p.NoiseTexture(texture_vector(node, read), read("W"), read("Scale"), read("Detail"), read("Roughness"),
+                              read("Lacunarity"), _optional(node, "Offset", read, 0.0),
+                              _optional(node, "Gain", read, 1.0), read("Distortion"),
+                              _DIMENSIONS[node.noise_dimensions], noise_type, bool(getattr(node, "normalize", True)),
+                              "Color" if output.identifier == "Color" else "Fac")
+    if kind == "TEX_VORONOI":
+        if node.feature not in p.VORONOI_FEATURES or output.identifier not in ("Distance", "Color", "Position", "W"):
+            return None
+        d = _DIMENSIONS[node.voronoi_dimensions]
+        metric = node.distance if d > 1 else "EUCLIDEAN"  # 1D: the distance is |b − a| whatever the metric
+        return p.VoronoiTexture(texture_vector(node, read), read("W"), read("Scale"), read("Detail"), read("Roughness"),
+                                read("Lacunarity"), read("Smoothness"), read("Exponent"), read("Randomness"), d,
+                                node.feature, metric, bool(getattr(node, "normalize", False)), cell_hash(),
+                                output.identifier)
+    if kind == "TEX_GRADIENT":
+        return p.GradientTexture(texture_vector(node, read), node.gradient_type,
+                                 "Color" if output.identifier == "Color" else "Fac")
+    if kind == "TEX_WHITE_NOISE":
+        return p.WhiteNoiseTexture(texture_vector(node, read), read("W"), _DIMENSIONS[node.noise_dimensions],
+                                   "Color" if output.identifier == "Color" else "Value")
+    return None
+
+
+def coordinate_node(node, output, notes: list[str]):
+    """A Texture Coordinate node's Generated, Object (of the node's object, if it names one) or Normal,
+    or the Geometry node's Position, as a :class:`rtcore.procedural.TextureCoordinate`; None otherwise."""
+    p = rtcore.procedural
+    if node.type == "NEW_GEOMETRY":
+        return p.TextureCoordinate("Position") if output.name == "Position" else None
+    if node.type != "TEX_COORD" or output.name not in ("Generated", "Object", "Normal"):
+        return None
+    if output.name == "Object" and getattr(node, "object", None) is not None:
+        import bpy
+
+        target = node.object
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        world = np.array(target.evaluated_get(depsgraph).matrix_world, dtype=np.float64)
+        inverse = np.linalg.inv(world) if abs(np.linalg.det(world)) > 1e-30 else np.eye(4)
+        return p.TextureCoordinate("Object", tuple(tuple(float(x) for x in row) for row in inverse))
+    if getattr(node, "from_instancer", False):
+        notes.append(f"{node.name}: From Instancer is not read (the instance's own coordinates used)")
+    return p.TextureCoordinate(output.name)

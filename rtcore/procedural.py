@@ -1,0 +1,683 @@
+"""Procedural textures as Cycles' SVM evaluates them: Noise, Voronoi, Gradient, White Noise.
+
+Every function follows Cycles' kernel line by line (``intern/cycles/util/hash.h``,
+``kernel/svm/noise.h``, ``fractal_noise.h``, ``noisetex.h``, ``voronoi.h``, ``gradient.h``,
+``white_noise.h``; Blender 4.2 to 5.3), vectorised over N points: the Jenkins lookup3 hashes on
+uint32 arrays, Perlin's gradient noise in 1 to 4 dimensions, the five fractal types of the Noise
+node (4.1 merged Musgrave into it: fBm, multifractal, hybrid and ridged multifractal, hetero
+terrain; Normalize, Lacunarity, Distortion), and Voronoi's F1, F2 and Smooth F1 with the four
+distance metrics. Loops are over octaves and neighbour cells, never over points.
+
+Where Blender versions differ it is a node setting: Voronoi's cells are hashed from their float
+position (Jenkins, Blender 4.x; and 1D in 5.x) or from their integer index (PCG, Blender 5.0 on:
+``cell_hash``). Cycles computes in float32 and rtcore in float64: values agree to about 1e-6,
+except that hashes of a float's bits (White Noise of a continuous input) differ wherever the
+input's last bits do; Voronoi's cell corners are integers, exact in both.
+
+The nodes (:class:`NoiseTexture`, :class:`VoronoiTexture`, :class:`GradientTexture`,
+:class:`WhiteNoiseTexture`) are value nodes of a material graph (:mod:`rtcore.materials`):
+:func:`evaluate` computes one from its inputs. Their Vector, when the Blender node's is
+unlinked, is the Texture Coordinate node's Generated output (:class:`TextureCoordinate`), as in
+Cycles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+# -- hashes (util/hash.h) -------------------------------------------------------------------
+
+
+def _rot(x: NDArray, k: int) -> NDArray:
+    return (x << np.uint32(k)) | (x >> np.uint32(32 - k))
+
+
+def _final(a, b, c):
+    """lookup3's ``final`` of uint32 arrays (a new ``(a, b, c)``)."""
+    c = (c ^ b) - _rot(b, 14)
+    a = (a ^ c) - _rot(c, 11)
+    b = (b ^ a) - _rot(a, 25)
+    c = (c ^ b) - _rot(b, 16)
+    a = (a ^ c) - _rot(c, 4)
+    b = (b ^ a) - _rot(a, 14)
+    c = (c ^ b) - _rot(b, 24)
+    return a, b, c
+
+
+def _mix(a, b, c):
+    """lookup3's ``mix`` of uint32 arrays."""
+    a = (a - c) ^ _rot(c, 4)
+    c = c + b
+    b = (b - a) ^ _rot(a, 6)
+    a = a + c
+    c = (c - b) ^ _rot(b, 8)
+    b = b + a
+    a = (a - c) ^ _rot(c, 16)
+    c = c + b
+    b = (b - a) ^ _rot(a, 19)
+    a = a + c
+    c = (c - b) ^ _rot(b, 4)
+    b = b + a
+    return a, b, c
+
+
+def hash_uint(*keys: NDArray) -> NDArray:
+    """(N,) uint32 Cycles' ``hash_uint``, ``hash_uint2``, ``_3`` or ``_4`` of 1 to 4 uint32 keys (N,)."""
+    keys = [np.asarray(k, dtype=np.uint32) for k in keys]
+    n = len(keys)
+    start = np.uint32((0xDEADBEEF + (n << 2) + 13) & 0xFFFFFFFF)
+    a = np.full(keys[0].shape, start, dtype=np.uint32)
+    b, c = a.copy(), a.copy()
+    with np.errstate(over="ignore"):
+        if n == 4:
+            a, b, c = a + keys[0], b + keys[1], c + keys[2]
+            a, b, c = _mix(a, b, c)
+            a = a + keys[3]
+        else:
+            a = a + keys[0]
+            if n > 1:
+                b = b + keys[1]
+            if n > 2:
+                c = c + keys[2]
+        return _final(a, b, c)[2]
+
+
+def float_bits(x) -> NDArray:
+    """uint32 the bits of ``x`` as a float32 (Cycles' ``__float_as_uint``)."""
+    return np.ascontiguousarray(np.asarray(x, dtype=np.float32)).view(np.uint32)
+
+
+def uint_to_float(h: NDArray) -> NDArray:
+    """float64 of Cycles' ``uint_to_float_incl``: ``(float)h / 2^32`` in float32."""
+    return (h.astype(np.float32) * np.float32(1.0 / 4294967296.0)).astype(np.float64)
+
+
+def hash_float(*keys) -> NDArray:
+    """(N,) Cycles' ``hash_float_to_float`` .. ``hash_float4_to_float``: 1 to 4 floats (N,) into [0, 1]."""
+    return uint_to_float(hash_uint(*(float_bits(k) for k in keys)))
+
+
+def hash_float_to_vec(p: NDArray, width: int) -> NDArray:
+    """(N, width) Cycles' ``hash_floatD_to_float2/3/4`` of points ``p`` (N, D), D = 1 to 4 (the
+    components' order and seeds as ``util/hash.h`` writes them)."""
+    c = [p[:, i] for i in range(p.shape[1])]
+    one, two = np.ones(len(p)), np.full(len(p), 2.0)
+    d = len(c)
+    if d == 1:
+        table = {2: [c, c + [one]], 3: [c, c + [one], c + [two]]}
+    elif d == 2:
+        table = {2: [c, c + [one]], 3: [c, c + [one], c + [two]]}
+    elif d == 3:
+        x, y, z = c
+        table = {2: [[x, y, z], [z, x, y]], 3: [c, c + [one], c + [two]]}
+    else:
+        x, y, z, w = c
+        table = {2: [[x, y, z, w], [z, x, w, y]], 3: [[x, y, z, w], [z, x, w, y], [w, z, y, x]],
+                 4: [[x, y, z, w], [w, x, y, z], [z, w, x, y], [y, z, w, x]]}
+    return np.stack([hash_float(*keys) for keys in table[width]], axis=1)
+
+
+def hash_pcg(k: NDArray) -> NDArray:
+    """(N, D) int32 Cycles' ``hash_pcg2d_i`` / ``3d`` / ``4d`` of integer cells ``k`` (N, D), D = 2 to 4
+    (Blender 5's signed variant: wrapping int32 arithmetic, the result masked to 31 bits)."""
+    v = [np.asarray(k[:, i], dtype=np.int32) for i in range(k.shape[1])]
+    d = len(v)
+    with np.errstate(over="ignore"):
+        v = [x * np.int32(1664525) + np.int32(1013904223) for x in v]
+        for _ in range(2):
+            if d == 2:
+                v[0] = v[0] + v[1] * np.int32(1664525)
+                v[1] = v[1] + v[0] * np.int32(1664525)
+            elif d == 3:
+                v[0] = v[0] + v[1] * v[2]
+                v[1] = v[1] + v[2] * v[0]
+                v[2] = v[2] + v[0] * v[1]
+            else:
+                v[0] = v[0] + v[1] * v[3]
+                v[1] = v[1] + v[2] * v[0]
+                v[2] = v[2] + v[0] * v[1]
+                v[3] = v[3] + v[1] * v[2]
+            if _ == 0:
+                v = [x ^ (x >> np.int32(16)) for x in v]
+    return np.stack(v, axis=1) & np.int32(0x7FFFFFFF)
+
+
+def hash_int_to_vec(k: NDArray, width: int) -> NDArray:
+    """(N, width) Cycles' ``hash_int2/3/4_to_float2/3/4`` of integer cells ``k`` (N, D) (Blender 5):
+    a 2D cell's colour hashes ``(x, y, 0)``, a 4D cell's is the first three of its four."""
+    if k.shape[1] == 2 and width == 3:
+        k = np.concatenate((k, np.zeros((len(k), 1), dtype=k.dtype)), axis=1)
+    h = hash_pcg(k)
+    f = h.astype(np.float32) * np.float32(1.0 / 2147483648.0)
+    return f[:, :width].astype(np.float64)
+
+
+# -- Perlin noise (kernel/svm/noise.h) ------------------------------------------------------
+
+#: Cycles' ``noise_scale1`` .. ``noise_scale4``: each dimension's Perlin noise scaled to about [-1, 1]
+NOISE_SCALE = {1: 0.2500, 2: 0.6616, 3: 0.9820, 4: 0.8344}
+
+
+def _fade(t: NDArray) -> NDArray:
+    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+
+
+def _negate_if(value: NDArray, condition: NDArray) -> NDArray:
+    return np.where(condition != 0, -value, value)
+
+
+def _grad(h: NDArray, f: list) -> NDArray:
+    """Cycles' ``grad1`` .. ``grad4``: the corner's gradient (chosen by its hash ``h``) dotted with the
+    offsets ``f`` from the corner (a list of D arrays)."""
+    h = h.astype(np.int64)
+    if len(f) == 1:
+        h = h & 15
+        return _negate_if(1.0 + (h & 7), h & 8) * f[0]
+    if len(f) == 2:
+        x, y = f
+        h = h & 7
+        u, v = np.where(h < 4, x, y), 2.0 * np.where(h < 4, y, x)
+        return _negate_if(u, h & 1) + _negate_if(v, h & 2)
+    if len(f) == 3:
+        x, y, z = f
+        h = h & 15
+        u = np.where(h < 8, x, y)
+        v = np.where(h < 4, y, np.where((h == 12) | (h == 14), x, z))
+        return _negate_if(u, h & 1) + _negate_if(v, h & 2)
+    x, y, z, w = f
+    h = h & 31
+    u, v, s = np.where(h < 24, x, y), np.where(h < 16, y, z), np.where(h < 8, z, w)
+    return _negate_if(u, h & 1) + _negate_if(v, h & 2) + _negate_if(s, h & 4)
+
+
+def perlin(p: NDArray) -> NDArray:
+    """(N,) Cycles' ``perlin_1d`` .. ``perlin_4d`` at points ``p`` (N, D): gradients at the 2^D corners
+    of each point's cell (hashed from the corners' integer coordinates), blended by the quintic fade."""
+    cell = np.floor(p)
+    frac = p - cell
+    corner = cell.astype(np.int64).astype(np.uint32)
+    d = p.shape[1]
+    fade = _fade(frac)
+    values = []
+    # The 2^D corners, bit i of the corner's number its offset along axis i (Cycles' order)
+    for bits in range(1 << d):
+        offset = [(bits >> i) & 1 for i in range(d)]
+        with np.errstate(over="ignore"):
+            h = hash_uint(*(corner[:, i] + np.uint32(offset[i]) for i in range(d)))
+        values.append(_grad(h, [frac[:, i] - offset[i] for i in range(d)]))
+    # Blend along x, then y, z, w
+    for i in range(d):
+        t = fade[:, i]
+        values = [(1.0 - t) * values[k] + t * values[k + 1] for k in range(0, len(values), 2)]
+    return values[0]
+
+
+def snoise(p: NDArray) -> NDArray:
+    """(N,) Cycles' signed noise ``snoise_Nd`` of points ``p`` (N, D): Perlin noise repeated every 100000
+    (a half-cell shift beyond 1e6), scaled by :data:`NOISE_SCALE`."""
+    correction = 0.5 * (np.abs(p) >= 1000000.0)
+    return NOISE_SCALE[p.shape[1]] * perlin(np.fmod(p, 100000.0) + correction)
+
+
+# -- the Noise node's fractals (kernel/svm/fractal_noise.h) ---------------------------------
+
+#: The Noise Texture's types (Blender's ``noise_type``, 4.1 on; before: fBm)
+NOISE_TYPES = ("FBM", "MULTIFRACTAL", "HYBRID_MULTIFRACTAL", "RIDGED_MULTIFRACTAL", "HETERO_TERRAIN")
+
+
+def _octaves(detail: NDArray) -> int:
+    """How many whole octaves the loop of any point runs (``float_to_int(detail)`` + 1, the most)."""
+    return int(np.max(detail.astype(np.int64), initial=0)) + 1
+
+
+def fractal(kind: str, p: NDArray, detail, roughness, lacunarity, offset, gain, normalize: bool) -> NDArray:
+    """(N,) Cycles' ``noise_select``: the fractal ``kind`` (:data:`NOISE_TYPES`) of points ``p`` (N, D);
+    the other arguments (N,) per point (``detail`` in [0, 15])."""
+    whole = detail.astype(np.int64)  # float_to_int: towards zero (detail >= 0)
+    rmd = detail - np.floor(detail)
+    lac = lacunarity[:, None]
+    n = len(p)
+    if kind == "FBM":
+        fscale, amp, maxamp, total = np.ones(n), np.ones(n), np.zeros(n), np.zeros(n)
+        for i in range(_octaves(detail)):
+            on = i <= whole
+            t = snoise(fscale[:, None] * p)
+            total, maxamp = np.where(on, total + t * amp, total), np.where(on, maxamp + amp, maxamp)
+            amp, fscale = np.where(on, amp * roughness, amp), np.where(on, fscale * lacunarity, fscale)
+        t = snoise(fscale[:, None] * p)
+        total2 = total + t * amp
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if normalize:
+                last = 0.5 * total / maxamp + 0.5
+                more = last + rmd * (0.5 * total2 / (maxamp + amp) + 0.5 - last)
+            else:
+                last, more = total, total + rmd * (total2 - total)
+        return np.where(rmd != 0.0, more, last)
+    if kind == "MULTIFRACTAL":
+        value, pwr = np.ones(n), np.ones(n)
+        for i in range(_octaves(detail)):
+            on = i <= whole
+            value = np.where(on, value * (pwr * snoise(p) + 1.0), value)
+            pwr, p = np.where(on, pwr * roughness, pwr), np.where(on[:, None], p * lac, p)
+        return np.where(rmd != 0.0, value * (rmd * pwr * snoise(p) + 1.0), value)
+    if kind == "HETERO_TERRAIN":
+        pwr = roughness.copy()
+        value = offset + snoise(p)
+        p = p * lac
+        for i in range(1, _octaves(detail)):
+            on = i <= whole
+            value = np.where(on, value + (snoise(p) + offset) * pwr * value, value)
+            pwr, p = np.where(on, pwr * roughness, pwr), np.where(on[:, None], p * lac, p)
+        return np.where(rmd != 0.0, value + rmd * ((snoise(p) + offset) * pwr * value), value)
+    if kind == "HYBRID_MULTIFRACTAL":
+        pwr, value, weight = np.ones(n), np.zeros(n), np.ones(n)
+        running = np.ones(n, bool)
+        for i in range(_octaves(detail)):
+            running &= (weight > 0.001) & (i <= whole)
+            weight = np.where(running, np.minimum(weight, 1.0), weight)
+            signal = (snoise(p) + offset) * pwr
+            pwr = np.where(running, pwr * roughness, pwr)
+            value = np.where(running, value + weight * signal, value)
+            weight = np.where(running, weight * gain * signal, weight)
+            p = np.where(running[:, None], p * lac, p)
+        last = (rmd != 0.0) & (weight > 0.001)
+        weight = np.minimum(weight, 1.0)
+        return np.where(last, value + rmd * weight * ((snoise(p) + offset) * pwr), value)
+    if kind == "RIDGED_MULTIFRACTAL":
+        pwr = roughness.copy()
+        signal = offset - np.abs(snoise(p))
+        signal = signal * signal
+        value, weight = signal.copy(), np.ones(n)
+        for i in range(1, _octaves(detail)):
+            on = i <= whole
+            p = np.where(on[:, None], p * lac, p)
+            weight = np.where(on, np.clip(signal * gain, 0.0, 1.0), weight)
+            new = offset - np.abs(snoise(p))
+            signal = np.where(on, new * new * weight, signal)
+            value = np.where(on, value + signal * pwr, value)
+            pwr = np.where(on, pwr * roughness, pwr)
+        return value
+    raise ValueError(f"Noise Texture: type {kind!r} is not computed (expected one of {', '.join(NOISE_TYPES)})")
+
+
+def random_offsets(seed: float, d: int) -> NDArray:
+    """(D,) Cycles' ``random_float_offset`` / ``random_floatD_offset``: a fixed shift in [100, 200] per
+    axis, the seed of the Noise node's distortion and colour channels (float32 as Cycles)."""
+    if d == 1:
+        h = hash_float(np.array([seed]))
+    else:
+        h = np.array([hash_float(np.array([seed]), np.array([float(k)]))[0] for k in range(d)])
+    return (np.float32(100.0) + h.astype(np.float32) * np.float32(100.0)).astype(np.float64).reshape(d)
+
+
+def noise_texture(p: NDArray, detail, roughness, lacunarity, offset, gain, distortion, kind: str = "FBM",
+                  normalize: bool = True, color: bool = True) -> tuple[NDArray, NDArray | None]:
+    """Cycles' ``noise_texture_Nd`` at scaled points ``p`` (N, D), D = 1 to 4: ``(value (N,), colour (N, 3)
+    or None)``; ``distortion`` shifts each axis by noise of the point seeded 0 .. D−1, the colour's
+    green and blue are the fractal at the point shifted by seeds D and D + 1 (``D == 1``: 1 and 2)."""
+    d = p.shape[1]
+    distortion = np.asarray(distortion, dtype=np.float64)
+    if np.any(distortion != 0.0):
+        shift = np.stack([snoise(p + random_offsets(float(k), d)) for k in range(d)], axis=1)
+        p = p + np.where((distortion != 0.0)[:, None], shift * distortion[:, None], 0.0)
+    args = (detail, roughness, lacunarity, offset, gain, normalize)
+    value = fractal(kind, p, *args)
+    if not color:
+        return value, None
+    first = 1 if d == 1 else d
+    channels = [fractal(kind, p + random_offsets(float(first + k), d), *args) for k in range(2)]
+    return value, np.stack([value] + channels, axis=1)
+
+
+# -- Voronoi (kernel/svm/voronoi.h) -----------------------------------------------------------
+
+#: Voronoi features rtcore computes (Blender's ``feature``)
+VORONOI_FEATURES = ("F1", "F2", "SMOOTH_F1")
+#: Voronoi distance metrics (Blender's ``distance``)
+VORONOI_METRICS = ("EUCLIDEAN", "MANHATTAN", "CHEBYCHEV", "MINKOWSKI")
+#: How a Voronoi cell's point and colour are hashed: from its float position (Jenkins, Blender 4.x,
+#: and 1D always) or from its integer index (PCG, Blender 5.0 on, 2D to 4D)
+CELL_HASHES = ("JENKINS_FLOAT", "PCG_INT")
+
+
+def voronoi_distance(a: NDArray, b: NDArray, metric: str, exponent: NDArray, bound: bool = False) -> NDArray:
+    """(..., ) Cycles' ``voronoi_distance`` (``bound``: ``voronoi_distance_bound``, the cheaper form that
+    orders distances the same) between points ``a`` and ``b`` (..., D); ``exponent`` broadcast to (...)."""
+    diff = np.abs(a - b)
+    if metric == "EUCLIDEAN":
+        squared = np.sum(diff * diff, axis=-1)
+        return squared if bound else np.sqrt(squared)
+    if metric == "MANHATTAN":
+        return np.sum(diff, axis=-1)
+    if metric == "CHEBYCHEV":
+        return np.max(diff, axis=-1)
+    if metric == "MINKOWSKI":
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            total = np.sum(np.power(diff, exponent[..., None]), axis=-1)
+            return total if bound else np.power(total, 1.0 / exponent)
+    raise ValueError(f"Voronoi: metric {metric!r} is not computed (expected one of {', '.join(VORONOI_METRICS)})")
+
+
+def _cell_hashes(cells: NDArray, cell_hash: str) -> tuple[NDArray, NDArray]:
+    """Each cell's point offset (M, D) in [0, 1] and colour (M, 3), of cells (M, D) (whole numbers)."""
+    d = cells.shape[1]
+    if cell_hash == "PCG_INT" and d > 1:
+        k = cells.astype(np.int64).astype(np.int32)
+        return hash_int_to_vec(k, d), hash_int_to_vec(k, 3)
+    if d == 1:
+        return hash_float(cells[:, 0])[:, None], hash_float_to_vec(cells, 3)
+    return hash_float_to_vec(cells, d), hash_float_to_vec(cells, 3)
+
+
+def _neighbours(d: int, reach: int) -> NDArray:
+    """(K, D) the cell offsets Cycles' loops visit, in its order (x fastest), from −reach to reach."""
+    axes = np.arange(-reach, reach + 1)
+    grid = np.stack(np.meshgrid(*([axes] * d), indexing="ij"), axis=-1).reshape(-1, d)
+    return grid[:, ::-1].astype(np.float64)  # the last axis (x) varies fastest
+
+
+def voronoi_octave(coord: NDArray, feature: str, metric: str, exponent: NDArray, randomness: NDArray,
+                   smoothness: NDArray, cell_hash: str) -> tuple[NDArray, NDArray, NDArray]:
+    """One octave, Cycles' ``voronoi_f1`` / ``voronoi_f2`` / ``voronoi_smooth_f1`` at points ``coord``
+    (N, D): ``(distance (N,), colour (N, 3), position (N, D))``; ``smoothness`` already halved and clamped."""
+    n, d = coord.shape
+    cell = np.floor(coord)
+    local = coord - cell
+    smooth = feature == "SMOOTH_F1"
+    offsets = _neighbours(d, 2 if smooth else 1)
+    k = len(offsets)
+    cells = (cell[:, None, :] + offsets[None]).reshape(-1, d)
+    jitter, colors = _cell_hashes(cells, cell_hash)
+    points = offsets[None] + jitter.reshape(n, k, d) * randomness[:, None, None]
+    colors = colors.reshape(n, k, 3)
+    if smooth:
+        return _smooth_f1(points, colors, local, cell, metric, exponent, smoothness)
+    ranking = voronoi_distance(points, local[:, None, :], metric, exponent[:, None], bound=True)
+    order = np.argsort(ranking, axis=1, kind="stable")  # the first of equals wins, as Cycles' strict <
+    pick = order[:, 0] if feature == "F1" else order[:, 1]
+    rows = np.arange(n)
+    target = points[rows, pick]
+    distance = voronoi_distance(target, local, metric, exponent)
+    return distance, colors[rows, pick], target + cell
+
+
+def _smooth_f1(points, colors, local, cell, metric, exponent, smoothness):
+    """Cycles' ``voronoi_smooth_f1``: the cells' distances, colours and points blended in its loop order."""
+    n = len(local)
+    distance, color, position = np.zeros(n), np.zeros((n, 3)), np.zeros(local.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for j in range(points.shape[1]):
+            to_point = voronoi_distance(points[:, j], local, metric, exponent)
+            if j == 0:
+                h = np.ones(n)
+            else:
+                x = 0.5 + 0.5 * (distance - to_point) / smoothness
+                t = np.clip(x, 0.0, 1.0)
+                h = np.where(x < 0.0, 0.0, np.where(x >= 1.0, 1.0, (3.0 - 2.0 * t) * (t * t)))
+            correction = smoothness * h * (1.0 - h)
+            distance = distance + h * (to_point - distance) - correction
+            correction = correction / (1.0 + 3.0 * smoothness)
+            color = color + h[:, None] * (colors[:, j] - color) - correction[:, None]
+            position = position + h[:, None] * (points[:, j] - position) - correction[:, None]
+    return distance, color, cell + position
+
+
+def voronoi_texture(coord: NDArray, scale, detail, roughness, lacunarity, smoothness, exponent, randomness,
+                    feature: str = "F1", metric: str = "EUCLIDEAN", normalize: bool = False,
+                    cell_hash: str = "JENKINS_FLOAT") -> tuple[NDArray, NDArray, NDArray]:
+    """Cycles' ``svm_node_tex_voronoi`` (its ``fractal_voronoi_x_fx``) of points ``coord`` (N, D), before
+    scaling; the other inputs (N,). Returns ``(distance (N,), colour (N, 3), position (N, D))`` (the
+    position divided back by ``scale``)."""
+    if feature not in VORONOI_FEATURES:
+        raise ValueError(f"Voronoi: feature {feature!r} is not computed (expected one of {', '.join(VORONOI_FEATURES)})")
+    n, d = coord.shape
+    detail, roughness = np.clip(detail, 0.0, 15.0), np.clip(roughness, 0.0, 1.0)
+    randomness = np.clip(randomness, 0.0, 1.0)
+    smoothness = np.clip(smoothness / 2.0, 0.0, 0.5)
+    coord = coord * scale[:, None]
+    # The largest distance an octave gives (its Normalize divides by it)
+    half = np.repeat((0.5 + 0.5 * randomness)[:, None], d, axis=1)
+    max_distance = (voronoi_distance(np.zeros_like(half), half, metric, exponent) if d > 1 else half[:, 0])
+    max_distance = max_distance * (2.0 if feature == "F2" else 1.0)
+    use_smooth = feature == "SMOOTH_F1"
+    amplitude, max_amp, octave_scale = np.ones(n), np.zeros(n), np.ones(n)
+    distance, color, position = np.zeros(n), np.zeros((n, 3)), np.zeros((n, d))
+    zero_input = (detail == 0.0) | (roughness == 0.0)
+    last = np.ceil(detail)
+    for i in range(int(np.max(last, initial=0.0)) + 1):
+        on = i <= last
+        if use_smooth:  # a smoothness of 0 is F1
+            parts = [voronoi_octave(coord * octave_scale[:, None], f, metric, exponent, randomness, smoothness,
+                                    cell_hash) for f in ("SMOOTH_F1", "F1")]
+            flat = smoothness == 0.0
+            o_dist, o_col, o_pos = (np.where(flat if a.ndim == 1 else flat[:, None], b, a)
+                                    for a, b in zip(*parts))
+        else:
+            o_dist, o_col, o_pos = voronoi_octave(coord * octave_scale[:, None], feature, metric, exponent,
+                                                  randomness, smoothness, cell_hash)
+        first = on & zero_input & (i == 0)
+        whole = on & ~zero_input & (i <= detail)
+        part = on & ~zero_input & (i > detail) & (detail - np.floor(detail) != 0.0)
+        rmd = detail - np.floor(detail)
+        scaled = o_pos / octave_scale[:, None]
+        # The first octave alone (detail or roughness 0)
+        distance, color, position = (np.where(first, o_dist, distance), np.where(first[:, None], o_col, color),
+                                     np.where(first[:, None], o_pos, position))
+        max_amp = np.where(first, 1.0, max_amp)
+        # The remainder of a fractional detail: the next octave lerped in
+        mixed = position + amplitude[:, None] * (scaled - position)
+        max_amp = np.where(part, max_amp + rmd * amplitude, max_amp)
+        distance = np.where(part, distance + rmd * o_dist * amplitude, distance)
+        color = np.where(part[:, None], color + rmd[:, None] * o_col * amplitude[:, None], color)
+        position = np.where(part[:, None], position + rmd[:, None] * (mixed - position), position)
+        # A whole octave
+        max_amp = np.where(whole, max_amp + amplitude, max_amp)
+        distance = np.where(whole, distance + o_dist * amplitude, distance)
+        color = np.where(whole[:, None], color + o_col * amplitude[:, None], color)
+        position = np.where(whole[:, None], mixed, position)
+        octave_scale = np.where(whole, octave_scale * lacunarity, octave_scale)
+        amplitude = np.where(whole, amplitude * roughness, amplitude)
+    if normalize:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            distance = distance / (max_amp * max_distance)
+            color = color / max_amp[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        position = np.where(scale[:, None] != 0.0, position / np.where(scale != 0.0, scale, 1.0)[:, None], 0.0)
+    return distance, color, position
+
+
+# -- Gradient and White Noise ---------------------------------------------------------------
+
+#: The Gradient Texture's types (Blender's ``gradient_type``)
+GRADIENTS = ("LINEAR", "QUADRATIC", "EASING", "DIAGONAL", "RADIAL", "QUADRATIC_SPHERE", "SPHERICAL")
+
+
+def gradient(p: NDArray, kind: str) -> NDArray:
+    """(N,) Cycles' ``svm_gradient`` of points ``p`` (N, 3), clamped to [0, 1] as the node stores it."""
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    if kind == "LINEAR":
+        f = x
+    elif kind == "QUADRATIC":
+        f = np.maximum(x, 0.0) ** 2
+    elif kind == "EASING":
+        r = np.clip(x, 0.0, 1.0)
+        t = r * r
+        f = 3.0 * t - 2.0 * t * r
+    elif kind == "DIAGONAL":
+        f = (x + y) * 0.5
+    elif kind == "RADIAL":
+        f = np.arctan2(y, x) / (2.0 * np.pi) + 0.5
+    elif kind in ("QUADRATIC_SPHERE", "SPHERICAL"):
+        r = np.maximum(0.999999 - np.sqrt(x * x + y * y + z * z), 0.0)
+        f = r * r if kind == "QUADRATIC_SPHERE" else r
+    else:
+        raise ValueError(f"Gradient Texture: type {kind!r} is not computed (expected one of {', '.join(GRADIENTS)})")
+    return np.clip(f, 0.0, 1.0)
+
+
+def white_noise(p: NDArray) -> tuple[NDArray, NDArray]:
+    """Cycles' White Noise of points ``p`` (N, D), D = 1 to 4 (their float32 bits hashed): ``(value (N,),
+    colour (N, 3))``."""
+    return hash_float(*(p[:, i] for i in range(p.shape[1]))), hash_float_to_vec(p, 3)
+
+
+# -- texture coordinates -------------------------------------------------------------------
+
+
+def auto_texspace(vertices: NDArray) -> tuple[NDArray, NDArray]:
+    """Blender's automatic texture space of ``vertices`` (V, 3): ``(location, size)``, the centre and
+    half-extent of their box, a flat axis's size 1 and a tiny one's 1e-5 (``BKE_mesh_texspace_calc``)."""
+    if len(vertices) == 0:
+        lo, hi = -np.ones(3), np.ones(3)
+    else:
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    location, size = (lo + hi) / 2.0, (hi - lo) / 2.0
+    size = np.where(size == 0.0, 1.0, np.where((size > 0.0) & (size < 0.00001), 0.00001, size))
+    return location, size
+
+
+def generated(local: NDArray, texspace) -> NDArray:
+    """(N, 3) the Generated coordinates of object-space points ``local`` (N, 3) in a texture space
+    ``(location, size)``: ``(P − location) / (2 size) + 0.5`` (Cycles' ``mesh_texture_space``; a size
+    of 0 maps to 0 on that axis)."""
+    location, size = (np.asarray(x, dtype=np.float64) for x in texspace)
+    inverse = np.where(size != 0.0, 0.5 / np.where(size != 0.0, size, 1.0), 0.0)
+    return local * inverse - (location * inverse - 0.5)
+
+
+# -- the nodes ------------------------------------------------------------------------------
+
+#: Texture Coordinate outputs rtcore reads (:class:`TextureCoordinate`), and the Geometry node's Position
+COORDINATES = ("Generated", "Object", "Normal", "Position")
+
+
+@dataclass(frozen=True)
+class TextureCoordinate:
+    """A Texture Coordinate node's ``Generated`` (the mesh's texture space, [0, 1] over its box),
+    ``Object`` (the hit in object space, or in the space of the node's ``object``:
+    ``object_from_world`` its 4×4 inverse matrix as nested tuples) or ``Normal`` (the shading normal in
+    object space) output; and the Geometry node's ``Position`` (the hit in world space)."""
+
+    output: str = "Generated"
+    object_from_world: tuple | None = None
+
+
+@dataclass(frozen=True)
+class NoiseTexture:
+    """Noise Texture: ``dimensions`` 1 to 4 of ``vector`` (and ``w``), ``noise_type`` one of
+    :data:`NOISE_TYPES`, ``output`` ``Fac`` or ``Color`` (:func:`noise_texture`)."""
+
+    vector: object
+    w: object
+    scale: object
+    detail: object
+    roughness: object
+    lacunarity: object
+    offset: object
+    gain: object
+    distortion: object
+    dimensions: int = 3
+    noise_type: str = "FBM"
+    normalize: bool = True
+    output: str = "Fac"
+
+
+@dataclass(frozen=True)
+class VoronoiTexture:
+    """Voronoi Texture: ``dimensions`` 1 to 4, ``feature`` of :data:`VORONOI_FEATURES`, ``metric`` of
+    :data:`VORONOI_METRICS`, ``cell_hash`` of :data:`CELL_HASHES` (the Blender version's), ``output``
+    ``Distance``, ``Color``, ``Position`` or ``W`` (:func:`voronoi_texture`)."""
+
+    vector: object
+    w: object
+    scale: object
+    detail: object
+    roughness: object
+    lacunarity: object
+    smoothness: object
+    exponent: object
+    randomness: object
+    dimensions: int = 3
+    feature: str = "F1"
+    metric: str = "EUCLIDEAN"
+    normalize: bool = False
+    cell_hash: str = "JENKINS_FLOAT"
+    output: str = "Distance"
+
+
+@dataclass(frozen=True)
+class GradientTexture:
+    """Gradient Texture of ``vector``: ``gradient_type`` of :data:`GRADIENTS`; ``output`` ``Fac`` or
+    ``Color`` (grey)."""
+
+    vector: object
+    gradient_type: str = "LINEAR"
+    output: str = "Fac"
+
+
+@dataclass(frozen=True)
+class WhiteNoiseTexture:
+    """White Noise Texture: ``dimensions`` 1 to 4 of ``vector`` (and ``w``); ``output`` ``Value`` or ``Color``."""
+
+    vector: object
+    w: object
+    dimensions: int = 3
+    output: str = "Value"
+
+
+#: The procedural texture nodes :func:`evaluate` computes (value nodes of a material graph)
+NODE_TYPES = (NoiseTexture, VoronoiTexture, GradientTexture, WhiteNoiseTexture)
+
+#: Their fields that are settings, not inputs
+SETTINGS = ("dimensions", "noise_type", "normalize", "output", "feature", "metric", "cell_hash", "gradient_type",
+            "object_from_world")
+
+
+def _points(vector: NDArray, w: NDArray, dimensions: int) -> NDArray:
+    """(N, D) the node's point: W alone (1D), x and y (2D), the vector (3D) or the vector and W (4D)."""
+    if dimensions == 1:
+        return w
+    if dimensions == 2:
+        return vector[:, :2]
+    if dimensions == 3:
+        return vector
+    return np.concatenate((vector, w), axis=1)
+
+
+def evaluate(node, read) -> NDArray:
+    """(N, 3) or (N, 1) the texture node's output at the hits; ``read(input, width)`` gives an input's
+    (N, width) value (:func:`rtcore.materials.value`)."""
+    if isinstance(node, NoiseTexture):
+        scale = read(node.scale, 1)
+        p = _points(read(node.vector, 3) * scale, read(node.w, 1) * scale, node.dimensions)
+        number = lambda x: read(x, 1)[:, 0]  # noqa: E731
+        value, color = noise_texture(p, np.clip(number(node.detail), 0.0, 15.0), np.maximum(number(node.roughness), 0.0),
+                                     number(node.lacunarity), number(node.offset), number(node.gain),
+                                     number(node.distortion), node.noise_type, node.normalize,
+                                     color=node.output == "Color")
+        return color if node.output == "Color" else value[:, None]
+    if isinstance(node, VoronoiTexture):
+        number = lambda x: read(x, 1)[:, 0]  # noqa: E731
+        p = _points(read(node.vector, 3), read(node.w, 1), node.dimensions)
+        distance, color, position = voronoi_texture(
+            p, number(node.scale), number(node.detail), number(node.roughness), number(node.lacunarity),
+            number(node.smoothness), number(node.exponent), number(node.randomness), node.feature, node.metric,
+            node.normalize, node.cell_hash)
+        if node.output == "Color":
+            return color
+        if node.output in ("Position", "W"):
+            full = np.zeros((len(p), 4))  # Cycles' voronoi_position: (x, y, z, w) of each dimension's point
+            place = {1: [3], 2: [0, 1], 3: [0, 1, 2], 4: [0, 1, 2, 3]}[node.dimensions]
+            full[:, place] = position
+            return full[:, 3:4] if node.output == "W" else full[:, :3]
+        return distance[:, None]
+    if isinstance(node, GradientTexture):
+        f = gradient(read(node.vector, 3), node.gradient_type)[:, None]
+        return np.repeat(f, 3, axis=1) if node.output == "Color" else f
+    if isinstance(node, WhiteNoiseTexture):
+        value, color = white_noise(_points(read(node.vector, 3), read(node.w, 1), node.dimensions))
+        return color if node.output == "Color" else value[:, None]
+    raise TypeError(f"procedural texture: unsupported node {type(node).__name__}")

@@ -1,0 +1,166 @@
+"""Procedural textures and texture coordinates against Cycles (rtcore.procedural; docs/bsdf.md).
+
+One sphere per case, a Diffuse BSDF whose Color is the texture (DiffCol is then the texture's
+value): the Noise Texture (fBm 3D of the unlinked Vector, i.e. Generated; its Color with
+distortion and a fractional detail of Object coordinates; 4D ridged, 2D hetero terrain and 1D
+multifractal), Voronoi (F1 Color, F2 Distance normalised in Manhattan, Smooth F1 Position in
+Chebychev, 2D Minkowski with a fractal detail), Gradient (linear, spherical, radial), White
+Noise of whole cells, the Texture Coordinate's Normal and Object (of another object), the
+Geometry's Position and an unlinked Checker Texture. Before rtcore.procedural every one kept its
+socket's own colour. Cycles' exact recipe, 1 sample; where both see the same object at least 99%
+of pixels within 0.01 (measured: see the report printed).
+"""
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import add_camera, add_primitive  # noqa: E402
+from .test_diffcol_cycles import cycles_diffcol, rtcore_diffcol  # noqa: E402
+from .test_diffcol_nodes import bare  # noqa: E402
+from .test_diffcol_values import node  # noqa: E402
+
+
+def diffuse_of(name, make_color):
+    """A material: a Diffuse BSDF whose Color is ``make_color(tree)`` (an output socket)."""
+    mat, t, out = bare(name)
+    diffuse = node(t, "ShaderNodeBsdfDiffuse")
+    t.links.new(make_color(t), diffuse.inputs["Color"])
+    t.links.new(diffuse.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def coordinates(t, output):
+    return node(t, "ShaderNodeTexCoord").outputs[output]
+
+
+def scaled(t, socket, factor=0.5, add=0.5):
+    """``socket · factor + add`` (a Vector Math Multiply Add), to keep a colour in [0, 1]."""
+    math_node = node(t, "ShaderNodeVectorMath", operation="MULTIPLY_ADD")
+    t.links.new(socket, math_node.inputs[0])
+    math_node.inputs[1].default_value = (factor,) * 3
+    math_node.inputs[2].default_value = (add,) * 3
+    return math_node.outputs[0]
+
+
+def noise(t, vector=None, output="Fac", **settings):
+    inputs = settings.pop("inputs", {})
+    n = node(t, "ShaderNodeTexNoise", **settings)
+    for key, value in inputs.items():
+        n.inputs[key].default_value = value
+    if vector is not None:
+        t.links.new(vector, n.inputs["Vector"])
+    return n.outputs[output]
+
+
+def voronoi(t, vector, output, **settings):
+    inputs = settings.pop("inputs", {})
+    n = node(t, "ShaderNodeTexVoronoi", **settings)
+    for key, value in inputs.items():
+        n.inputs[key].default_value = value
+    t.links.new(vector, n.inputs["Vector"])
+    return n.outputs[output]
+
+
+def gradient(t, vector, kind):
+    n = node(t, "ShaderNodeTexGradient", gradient_type=kind)
+    if vector is not None:
+        t.links.new(vector, n.inputs["Vector"])
+    return n.outputs["Color"]
+
+
+def white_noise_of_cells(t):
+    """White Noise (3D Color) of ``floor(Object · 4)``: whole numbers, the same float bits in both."""
+    cells = node(t, "ShaderNodeVectorMath", operation="SCALE")
+    t.links.new(coordinates(t, "Object"), cells.inputs[0])
+    cells.inputs["Scale"].default_value = 4.0
+    floor = node(t, "ShaderNodeVectorMath", operation="FLOOR")
+    t.links.new(cells.outputs[0], floor.inputs[0])
+    white = node(t, "ShaderNodeTexWhiteNoise")
+    t.links.new(floor.outputs[0], white.inputs["Vector"])
+    return white.outputs["Color"]
+
+
+def object_of_target(t):
+    """The Texture Coordinate's Object output in the space of the empty "Target" (moved, turned, scaled)."""
+    texco = node(t, "ShaderNodeTexCoord")
+    texco.object = bpy.data.objects["Target"]
+    return scaled(t, texco.outputs["Object"], 0.3, 0.5)
+
+
+def checker_unlinked(t):
+    n = node(t, "ShaderNodeTexChecker")
+    n.inputs["Scale"].default_value = 3.0
+    return n.outputs["Color"]
+
+
+CASES = {
+    "noise_generated": lambda t: noise(t),
+    "noise_color_distorted": lambda t: noise(t, coordinates(t, "Object"), "Color",
+                                             inputs={"Detail": 3.5, "Roughness": 0.6, "Lacunarity": 2.3,
+                                                     "Distortion": 0.4, "Scale": 3.0}),
+    "noise_4d_ridged": lambda t: scaled(t, noise(t, coordinates(t, "Object"), noise_dimensions="4D",
+                                                 noise_type="RIDGED_MULTIFRACTAL",
+                                                 inputs={"W": 0.7, "Offset": 1.0, "Gain": 1.5, "Detail": 2.5}),
+                                        0.3, 0.0),
+    "noise_2d_hetero": lambda t: scaled(t, noise(t, coordinates(t, "Object"), noise_dimensions="2D",
+                                                 noise_type="HETERO_TERRAIN",
+                                                 inputs={"Offset": 0.5, "Detail": 1.7}), 0.3, 0.2),
+    "noise_1d_multifractal": lambda t: scaled(t, noise(t, None, noise_dimensions="1D", noise_type="MULTIFRACTAL",
+                                                       inputs={"W": 0.37, "Detail": 2.0}), 0.5, 0.0),
+    "voronoi_f1_color": lambda t: voronoi(t, coordinates(t, "Object"), "Color", inputs={"Scale": 4.0}),
+    "voronoi_f2_manhattan": lambda t: voronoi(t, coordinates(t, "Object"), "Distance", feature="F2",
+                                              distance="MANHATTAN", normalize=True, inputs={"Randomness": 0.8}),
+    "voronoi_smooth_chebychev": lambda t: scaled(t, voronoi(t, coordinates(t, "Object"), "Position",
+                                                            feature="SMOOTH_F1", distance="CHEBYCHEV",
+                                                            inputs={"Scale": 3.0, "Smoothness": 0.6}), 0.5, 0.5),
+    "voronoi_2d_fractal": lambda t: voronoi(t, coordinates(t, "Generated"), "Color", voronoi_dimensions="2D",
+                                            distance="MINKOWSKI", inputs={"Detail": 1.5, "Exponent": 1.5}),
+    "gradient_linear": lambda t: gradient(t, None, "LINEAR"),
+    "gradient_spherical": lambda t: gradient(t, coordinates(t, "Object"), "SPHERICAL"),
+    "gradient_radial": lambda t: gradient(t, coordinates(t, "Object"), "RADIAL"),
+    "white_noise_cells": white_noise_of_cells,
+    "normal_coordinates": lambda t: scaled(t, coordinates(t, "Normal")),
+    "object_of_target": object_of_target,
+    "position": lambda t: scaled(t, node(t, "ShaderNodeNewGeometry").outputs["Position"], 0.1, 0.5),
+    "checker_unlinked": checker_unlinked,
+}
+
+
+def procedural_scene(scene):
+    add_camera(scene, location=(0.0, -23.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
+    target = bpy.data.objects.new("Target", None)
+    target.location, target.rotation_euler, target.scale = (1.0, 2.0, -0.5), (0.3, 0.2, 0.9), (1.5, 0.7, 1.2)
+    scene.collection.objects.link(target)
+    for k, (name, make) in enumerate(CASES.items(), start=1):
+        location = (-7.7 + 2.2 * ((k - 1) % 8), 0.0, 2.2 - 2.2 * ((k - 1) // 8))
+        sphere = add_primitive("primitive_uv_sphere_add", name, k, location, radius=0.95, segments=48, ring_count=24)
+        sphere.rotation_euler = (0.2 * k, 0.1, 0.3)  # Object and Normal differ from the world's
+        sphere.data.materials.append(diffuse_of(name, make))
+    light = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
+    light.location = (2.0, -3.0, 5.0)
+    scene.collection.objects.link(light)
+
+
+def test_procedural_textures_match_cycles(fresh_scene, addon):
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 480, 200
+    procedural_scene(fresh_scene)
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp))
+    rt, rt_index = rtcore_diffcol(addon)
+    error = np.abs(rt - cy).max(axis=-1)
+    fractions = {}
+    for index, name in enumerate(CASES, start=1):
+        same = (cy_index == index) & (rt_index == index)
+        assert same.sum() > 100, name
+        fractions[name] = float((error[same] <= 0.01).mean())
+        print(f"{bpy.app.version_string} {name}: {same.sum()} pixels, {fractions[name]:.4f} within 0.01, worst "
+              f"{error[same].max():.4f}, mean Cycles {cy[same].mean(axis=0).round(4)} rtcore "
+              f"{rt[same].mean(axis=0).round(4)}")
+    assert min(fractions.values()) >= 0.99, fractions
