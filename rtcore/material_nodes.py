@@ -251,13 +251,39 @@ def map_points(kind: str, location, rotation, scale, point: NDArray) -> NDArray:
     return out
 
 
+@dataclass(frozen=True)
+class HueSaturation:
+    """Hue/Saturation/Value: the colour's hue shifted by ``hue − 0.5``, saturation and value scaled,
+    mixed with the colour by ``factor`` (Cycles' ``svm_node_hsv``)."""
+
+    hue: object
+    saturation: object
+    value: object
+    factor: object
+    color: object
+
+
+@dataclass(frozen=True)
+class RGBCurves:
+    """RGB Curves: ``table`` (256, 3) the curves as Cycles bakes them (each channel's curve of the
+    combined one, over ``[min_x, max_x]``), read per channel, linear beyond the ends with
+    ``extrapolate``; mixed with the colour by ``factor`` (Cycles' ``svm_node_curves``)."""
+
+    factor: object
+    color: object
+    table: tuple = ()
+    min_x: float = 0.0
+    max_x: float = 1.0
+    extrapolate: bool = False
+
+
 #: Every value node type of this module.
 NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Separate, Combine, Clamp, MapRange,
-              ColorRamp, VectorMath, Average, Facing, Mapping, Checker)
+              ColorRamp, VectorMath, Average, Facing, Mapping, Checker, HueSaturation, RGBCurves)
 
 #: Their fields that are settings, not inputs.
 SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
-            "positions", "colors", "interpolation", "output", "placement")
+            "positions", "colors", "interpolation", "output", "placement", "table", "min_x", "max_x", "extrapolate")
 
 #: Rec.709 luminance weights of a colour read as a number (Cycles' ``linear_rgb_to_gray``)
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
@@ -313,12 +339,76 @@ def evaluate(node, read) -> NDArray:
         return f if node.output == "Fac" else np.where(f == 1.0, read(node.color1, 3), read(node.color2, 3))
     if isinstance(node, Mapping):
         return map_points(node.kind, *node.placement, read(node.vector, 3))
+    if isinstance(node, HueSaturation):
+        return hue_saturation(read(node.color, 3), read(node.hue, 1), read(node.saturation, 1), read(node.value, 1),
+                              read(node.factor, 1))
+    if isinstance(node, RGBCurves):
+        return rgb_curves(node, read(node.color, 3), read(node.factor, 1))
     if isinstance(node, Average):
         return read(node.vector, 3).mean(axis=1, keepdims=True)
     if isinstance(node, Facing):
         return facing(node.kind, read(node.value, 1)[:, 0], read(node.normal, 3), read(node.incoming, 3),
                       read(node.backfacing, 1)[:, 0] > 0.5)[:, None]
     raise TypeError(f"material input: unsupported node {type(node).__name__}")
+
+
+def rgb_to_hsv(rgb: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``rgb_to_hsv`` of colours (N, 3) (``util/color.h``)."""
+    cmax, cmin = rgb.max(axis=1), rgb.min(axis=1)
+    delta = cmax - cmin
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(cmax != 0.0, delta / np.where(cmax != 0.0, cmax, 1.0), 0.0)
+        c = (cmax[:, None] - rgb) / np.where(delta != 0.0, delta, 1.0)[:, None]
+    r, g = rgb[:, 0] == cmax, rgb[:, 1] == cmax
+    h = np.where(r, c[:, 2] - c[:, 1], np.where(g, 2.0 + c[:, 0] - c[:, 2], 4.0 + c[:, 1] - c[:, 0])) / 6.0
+    h = np.where(h < 0.0, h + 1.0, h)
+    return np.stack([np.where(s != 0.0, h, 0.0), s, cmax], axis=1)
+
+
+def hsv_to_rgb(hsv: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``hsv_to_rgb`` of (hue, saturation, value) (N, 3)."""
+    h, s, v = hsv[:, 0], hsv[:, 1], hsv[:, 2]
+    h = np.where(h == 1.0, 0.0, h) * 6.0
+    i = np.floor(h)
+    f = h - i
+    p, q, t = v * (1.0 - s), v * (1.0 - s * f), v * (1.0 - s * (1.0 - f))
+    sextants = [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)]
+    rgb = np.stack(sextants[5], axis=1)
+    for k in range(4, -1, -1):  # Cycles' if-chain: i == 0 .. 4, else the last
+        rgb = np.where((i == k)[:, None], np.stack(sextants[k], axis=1), rgb)
+    return np.where((s != 0.0)[:, None], rgb, np.stack([v, v, v], axis=1))
+
+
+def hue_saturation(color: NDArray, hue: NDArray, saturation: NDArray, value: NDArray, factor: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``svm_node_hsv``: colours (N, 3), the other inputs (N, 1)."""
+    hsv = rgb_to_hsv(color)
+    shifted = hsv[:, :1] + hue + 0.5
+    hsv = np.concatenate((shifted - np.floor(shifted), np.clip(hsv[:, 1:2] * saturation, 0.0, 1.0),
+                          hsv[:, 2:3] * value), axis=1)
+    out = factor * hsv_to_rgb(hsv) + (1.0 - factor) * color
+    return np.maximum(out, 0.0)
+
+
+def rgb_curves(node: RGBCurves, color: NDArray, factor: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``svm_node_curves`` of colours (N, 3): each channel looked up in its column of
+    the baked table (``rgb_ramp_lookup`` interpolating, extrapolating with ``node.extrapolate``)."""
+    table = np.asarray(node.table, dtype=np.float64).reshape(-1, 3)
+    size = len(table)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = (color - node.min_x) / (node.max_x - node.min_x)
+    out = np.empty_like(color)
+    for ch in range(3):
+        f, column = rel[:, ch], table[:, ch]
+        x = np.clip(np.nan_to_num(f, nan=0.0), 0.0, 1.0) * (size - 1)
+        i = np.clip(x.astype(np.int64), 0, size - 1)
+        t = x - i
+        inside = np.where(t > 0.0, (1.0 - t) * column[i] + t * column[np.minimum(i + 1, size - 1)], column[i])
+        if node.extrapolate:
+            below = column[0] + (column[0] - column[1]) * (-f) * (size - 1)
+            above = column[-1] + (column[-1] - column[-2]) * (f - 1.0) * (size - 1)
+            inside = np.where(f < 0.0, below, np.where(f > 1.0, above, inside))
+        out[:, ch] = inside
+    return (1.0 - factor) * color + factor * out
 
 
 def mix(blend: str, t: NDArray, c1: NDArray, c2: NDArray) -> NDArray:

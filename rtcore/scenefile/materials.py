@@ -61,7 +61,8 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "average": nodes.Average, "facing": nodes.Facing, "mapping": nodes.Mapping,
                "checker": nodes.Checker, "noise_texture": procedural.NoiseTexture,
                "voronoi_texture": procedural.VoronoiTexture, "gradient_texture": procedural.GradientTexture,
-               "white_noise_texture": procedural.WhiteNoiseTexture}
+               "white_noise_texture": procedural.WhiteNoiseTexture, "hue_saturation": nodes.HueSaturation,
+               "rgb_curves": nodes.RGBCurves}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
@@ -196,6 +197,10 @@ def _value_node(node: Node, images: list):
             args[name] = tuple(tuple(x.vector(4).tolist()) for x in value.list())
         elif name == "placement":
             args[name] = tuple(tuple(x.vector(3).tolist()) for x in value.list(3))
+        elif name == "table":
+            args[name] = tuple(tuple(x.vector(3).tolist()) for x in value.list())
+        elif name in ("min_x", "max_x"):
+            args[name] = float(value.number())
         elif isinstance(value.value, bool):
             args[name] = value.boolean()
         elif isinstance(value.value, int):
@@ -273,7 +278,7 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
 def uses_procedural(scene_materials: dict) -> bool:
     """Whether any graph holds a procedural texture or a texture coordinate (:data:`VERSION_PROCEDURAL
     <rtcore.scenefile.VERSION_PROCEDURAL>` files do)."""
-    kinds = procedural.NODE_TYPES + (procedural.TextureCoordinate,)
+    kinds = procedural.NODE_TYPES + (procedural.TextureCoordinate, nodes.HueSaturation, nodes.RGBCurves)
     stack = list(scene_materials.values())
     while stack:
         node = stack.pop()

@@ -6,7 +6,7 @@ distortion and a fractional detail of Object coordinates; 4D ridged, 2D hetero t
 multifractal), Voronoi (F1 Color, F2 Distance normalised in Manhattan, Smooth F1 Position in
 Chebychev, 2D Minkowski with a fractal detail), Gradient (linear, spherical, radial), White
 Noise of whole cells, the Texture Coordinate's Normal and Object (of another object), the
-Geometry's Position and an unlinked Checker Texture. Before rtcore.procedural every one kept its
+Geometry's Position, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves. Before rtcore.procedural every one kept its
 socket's own colour. Cycles' exact recipe, 1 sample; where both see the same object at least 99%
 of pixels within 0.01 (measured: see the report printed).
 """
@@ -94,6 +94,28 @@ def object_of_target(t):
     return scaled(t, texco.outputs["Object"], 0.3, 0.5)
 
 
+def hue_saturation(t):
+    """Hue/Saturation/Value of a Voronoi's cell colours (many hues)."""
+    hsv = node(t, "ShaderNodeHueSaturation")
+    for key, value in {"Hue": 0.3, "Saturation": 1.4, "Value": 0.8, "Fac": 0.9}.items():
+        hsv.inputs[key].default_value = value
+    t.links.new(voronoi(t, coordinates(t, "Object"), "Color", inputs={"Scale": 3.0}), hsv.inputs["Color"])
+    return hsv.outputs["Color"]
+
+
+def rgb_curves(t):
+    """RGB Curves (the combined curve and the red one bent, extrapolated) of a noise colour."""
+    curves = node(t, "ShaderNodeRGBCurve")
+    mapping = curves.mapping
+    mapping.curves[3].points.new(0.3, 0.6)
+    mapping.curves[0].points[1].location = (0.9, 0.7)
+    mapping.extend = "EXTRAPOLATED"
+    mapping.update()
+    curves.inputs["Fac"].default_value = 0.85
+    t.links.new(noise(t, coordinates(t, "Object"), "Color", inputs={"Scale": 2.0}), curves.inputs["Color"])
+    return curves.outputs["Color"]
+
+
 def checker_unlinked(t):
     n = node(t, "ShaderNodeTexChecker")
     n.inputs["Scale"].default_value = 3.0
@@ -130,6 +152,8 @@ CASES = {
     "object_of_target": object_of_target,
     "position": lambda t: scaled(t, node(t, "ShaderNodeNewGeometry").outputs["Position"], 0.1, 0.5),
     "checker_unlinked": checker_unlinked,
+    "hue_saturation": hue_saturation,
+    "rgb_curves": rgb_curves,
 }
 
 

@@ -1,10 +1,11 @@
-"""Blender's procedural texture and coordinate nodes as rtcore's (:mod:`rtcore.procedural`).
+"""Blender's procedural texture, coordinate and colour-adjusting nodes as rtcore's (:mod:`rtcore.procedural`).
 
 :func:`texture_node` reads a Noise, Voronoi, Gradient or White Noise Texture node (socket names
 and settings of Blender 4.2 to 5.x; the Musgrave node of older files is a Noise node from 4.1
 on); :func:`coordinate_node` a Texture Coordinate node's Generated, Object and Normal outputs
 and the Geometry node's Position. A texture's unlinked Vector is the Generated coordinates, as
-in Cycles. None for what is not evaluated (the caller notes it).
+in Cycles. :func:`color_node` reads Hue/Saturation/Value and RGB Curves (the curves baked as
+Cycles bakes them). None for what is not evaluated (the caller notes it).
 """
 
 from __future__ import annotations
@@ -16,6 +17,10 @@ from .nodes import input_link
 
 #: Blender node types :func:`texture_node` reads
 TEXTURE_TYPES = ("TEX_NOISE", "TEX_VORONOI", "TEX_GRADIENT", "TEX_WHITE_NOISE")
+#: Blender node types :func:`color_node` reads
+COLOR_TYPES = ("HUE_SAT", "CURVE_RGB")
+#: Entries of a baked curve (Cycles' RAMP_TABLE_SIZE)
+CURVE_TABLE_SIZE = 256
 
 _DIMENSIONS = {"1D": 1, "2D": 2, "3D": 3, "4D": 4}
 
@@ -93,3 +98,31 @@ def coordinate_node(node, output, notes: list[str]):
     if getattr(node, "from_instancer", False):
         notes.append(f"{node.name}: From Instancer is not read (the instance's own coordinates used)")
     return p.TextureCoordinate(output.name)
+
+
+def color_node(node, read):
+    """Hue/Saturation/Value or RGB Curves as a :mod:`rtcore.material_nodes` node."""
+    n = rtcore.material_nodes
+    if node.type == "HUE_SAT":
+        return n.HueSaturation(read("Hue"), read("Saturation"), read("Value"), read("Fac"), read("Color"))
+    if node.type == "CURVE_RGB":
+        table, lo, hi = curve_table(node.mapping)
+        return n.RGBCurves(read("Fac"), read("Color"), table, lo, hi, node.mapping.extend == "EXTRAPOLATED")
+    return None
+
+
+def curve_table(mapping):
+    """``(table, min_x, max_x)`` of an RGB curve mapping as Cycles' ``curvemapping_color_to_array``
+    bakes it: :data:`CURVE_TABLE_SIZE` points over the range of every curve's end points (0 to 1 at
+    least), each channel's curve of the combined (fourth) curve."""
+    curves = list(mapping.curves)
+    lo = min([0.0] + [c.points[0].location[0] for c in curves[:4]])
+    hi = max([1.0] + [c.points[len(c.points) - 1].location[0] for c in curves[:4]])
+    mapping.initialize()
+    mapping.update()
+    table = []
+    for i in range(CURVE_TABLE_SIZE):
+        t = lo + i / (CURVE_TABLE_SIZE - 1) * (hi - lo)
+        combined = mapping.evaluate(curves[3], t)
+        table.append(tuple(float(mapping.evaluate(curves[k], combined)) for k in range(3)))
+    return tuple(table), float(lo), float(hi)

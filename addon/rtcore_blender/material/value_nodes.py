@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from ..core import rtcore
 from .nodes import input_link
-from .procedural_nodes import TEXTURE_TYPES, texture_node, texture_vector
+from .procedural_nodes import COLOR_TYPES, TEXTURE_TYPES, color_node, texture_node, texture_vector
 
 _SEPARATE_CHANNELS = {"Red": 0, "Green": 1, "Blue": 2, "R": 0, "G": 1, "B": 2, "X": 0, "Y": 1, "Z": 2}
 
@@ -85,6 +85,8 @@ def value_node(node, output, read):
         return _facing(node, output, read)
     if kind in TEXTURE_TYPES:
         return texture_node(node, output, read)
+    if kind in COLOR_TYPES:
+        return color_node(node, read)
     if kind == "TEX_CHECKER":
         return n.Checker(texture_vector(node, read), read("Color1"), read("Color2"), read("Scale"),
                          "Fac" if output.identifier == "Fac" else "Color")  # 5.x names it "Factor"
