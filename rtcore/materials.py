@@ -260,7 +260,8 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
-VALUE_TYPES = ((Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate)
+VALUE_TYPES = ((Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
+                procedural.ObjectInfo)
                + material_nodes.NODE_TYPES + procedural.NODE_TYPES)
 
 
@@ -272,7 +273,8 @@ def varies(shader) -> bool:
         node = stack.pop()
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
-        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate)):
+        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
+                             procedural.ObjectInfo)):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node)
                      if f.name not in material_nodes.SETTINGS + procedural.SETTINGS)
@@ -413,6 +415,8 @@ class HitContext:
     object_position: NDArray | None = None
     generated: NDArray | None = None
     world_from_object: NDArray | None = None
+    #: the hit object's Object Info values: ``{"color": (4,), "random": float, "index": int}`` (None: defaults)
+    object_info: dict | None = None
 
     def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray,
              ray_length: NDArray | None = None) -> "HitContext":
@@ -448,6 +452,8 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         return _width(procedural.evaluate(node, lambda source, w: value(source, ctx, w)), width)
     if isinstance(node, procedural.TextureCoordinate):
         return _width(texture_coordinate(node, ctx), width)
+    if isinstance(node, procedural.ObjectInfo):
+        return _width(object_info(node.output, ctx), width)
     if isinstance(node, Geometry):
         return _width(ctx.geometry(node.output), width)
     if isinstance(node, LightPath):
@@ -505,6 +511,21 @@ def texture_coordinate(node, ctx: HitContext) -> NDArray:
         return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
     raise ValueError(f"Texture Coordinate: output {node.output!r} is not computed (expected one of "
                      f"{', '.join(procedural.COORDINATES)})")
+
+
+def object_info(output: str, ctx: HitContext) -> NDArray:
+    """(N, 3) or (N, 1) an Object Info output at the hits (:class:`rtcore.procedural.ObjectInfo`)."""
+    info = ctx.object_info or {}
+    if output == "Location":
+        M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
+        return np.tile(M[:3, 3], (ctx.n, 1))
+    color = tuple(info.get("color", (1.0, 1.0, 1.0, 1.0)))
+    found = {"Color": color[:3], "Alpha": (color[3],), "Object Index": (float(info.get("index", 0)),),
+             "Random": (float(info.get("random", 0.0)),)}
+    if output not in found:
+        raise ValueError(f"Object Info: output {output!r} is not computed (expected one of "
+                         f"{', '.join(procedural.OBJECT_INFO)})")
+    return np.tile(np.asarray(found[output], dtype=np.float64), (ctx.n, 1))
 
 
 def _width(v: NDArray, width: int) -> NDArray:

@@ -136,7 +136,7 @@ def hit_closures(scene: Scene, hits, D: NDArray):
     material = of_object[hits.obj]
     groups += [(graphs[g], np.flatnonzero(~per_hit & (material == g)), None) for g in np.unique(material[~per_hit])]
     for surface, rows, k in groups:  # a loop over objects and materials
-        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k is not None
+        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows), scene.objects[k]) if k is not None
                else materials.HitContext(len(rows)))
         ctx = ctx.seen(N[rows], Ng[rows], normalize(-D[rows]), back[rows], length[rows])
         found = graph.closures(surface, ctx, mu[rows], back[rows])

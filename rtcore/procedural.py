@@ -565,6 +565,37 @@ class TextureCoordinate:
     object_from_world: tuple | None = None
 
 
+#: The Object Info node's outputs rtcore reads (:class:`ObjectInfo`)
+OBJECT_INFO = ("Location", "Color", "Alpha", "Object Index", "Random")
+
+
+@dataclass(frozen=True)
+class ObjectInfo:
+    """An Object Info node's output at the hit, of the hit object (Cycles' ``svm_node_object_info``):
+    ``Location`` its world position, ``Color`` and ``Alpha`` its colour, ``Object Index`` its pass index,
+    ``Random`` its random number (:func:`object_random`). (The Material Index is the material's pass
+    index: a constant of the graph.)"""
+
+    output: str = "Random"
+
+
+def hash_string(name: str) -> int:
+    """Cycles' ``hash_string`` of a name's UTF-8 bytes (``i = i · 37 + c``, C's signed ``char``)."""
+    i = 0
+    for byte in name.encode("utf-8"):
+        c = byte - 256 if byte >= 128 else byte
+        i = (i * 37 + c) & 0xFFFFFFFF
+    return i
+
+
+def object_random(random_id: int | None = None, name: str | None = None) -> float:
+    """Cycles' per-object random number: ``(float)random_id / 2^32`` in float32, ``random_id`` the
+    depsgraph instance's, or for an object that is no instance ``hash_uint2(hash_string(name), 0)``."""
+    if random_id is None:
+        random_id = int(hash_uint(np.array([hash_string(name or "")], np.uint32), np.array([0], np.uint32))[0])
+    return float(uint_to_float(np.array([random_id & 0xFFFFFFFF], np.uint32))[0])
+
+
 @dataclass(frozen=True)
 class NoiseTexture:
     """Noise Texture: ``dimensions`` 1 to 4 of ``vector`` (and ``w``), ``noise_type`` one of
@@ -631,7 +662,7 @@ class WhiteNoiseTexture:
 #: The procedural texture nodes :func:`evaluate` computes (value nodes of a material graph)
 NODE_TYPES = (NoiseTexture, VoronoiTexture, GradientTexture, WhiteNoiseTexture)
 
-#: Their fields that are settings, not inputs
+#: Their fields that are settings, not inputs (and the leaves' that read the hit)
 SETTINGS = ("dimensions", "noise_type", "normalize", "output", "feature", "metric", "cell_hash", "gradient_type",
             "object_from_world")
 

@@ -102,13 +102,17 @@ class World:
 @dataclass
 class SceneObject:
     """One object of the scene: a shape, a name, a pass index, a material name, and
-    optionally its :class:`rtcore.motion.Motion` to the neighbouring frames (None: static)."""
+    optionally its :class:`rtcore.motion.Motion` to the neighbouring frames (None: static);
+    ``color`` (RGBA) and ``random`` (in [0, 1)) are what an Object Info node reads
+    (:class:`rtcore.procedural.ObjectInfo`)."""
 
     shape: Shape
     name: str
     index: int = 0
     material: str | None = None
     motion: object = None
+    color: tuple = (1.0, 1.0, 1.0, 1.0)
+    random: float = 0.0
 
 
 class Scene:

@@ -52,7 +52,7 @@ def surfaces(scene: Scene, hits) -> materials.Surface:
     # Graphs that read images or corner colours: at their objects' hits (a loop over objects)
     for k in np.intersect1d(np.unique(obj), varying):
         rows = np.flatnonzero(obj == k)
-        ctx = _hit_context(scene.objects[k].shape, hits.subset(rows))
+        ctx = _hit_context(scene.objects[k].shape, hits.subset(rows), scene.objects[k])
         surface.put(rows, materials.evaluate(graphs[of_object[k]], ctx))
     surface.normal = hits.shading_normal
     return surface
@@ -116,7 +116,7 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     for k in np.unique(hits.obj[hit]):
         rows = np.flatnonzero(hit & (hits.obj == k))
         graph_k = graphs[of_object[k]]
-        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k in varying
+        ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows), scene.objects[k]) if k in varying
                else materials.HitContext(len(rows)))
         ctx = ctx.seen(N[rows], Ng[rows], normalize(-directions[rows]), back[rows], length[rows])
         found = graph.closures(graph_k, ctx, mu[rows], back[rows])
@@ -126,14 +126,16 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     return out
 
 
-def _hit_context(shape, hits) -> materials.HitContext:
-    """Texture coordinates and corner colours at ``hits`` of an object's one mesh (none otherwise)."""
+def _hit_context(shape, hits, obj=None) -> materials.HitContext:
+    """Texture coordinates and corner colours at ``hits`` of an object's one mesh (none otherwise), and
+    the scene object ``obj``'s Object Info values."""
     from .scene import walk
     from .shapes.mesh_surface import interpolate_corners
 
     meshes = [s for s in walk(shape) if s.kind == "mesh"]
+    info = None if obj is None else {"color": obj.color, "random": obj.random, "index": obj.index}
     if len(meshes) != 1:
-        return materials.HitContext(len(hits.t))
+        return materials.HitContext(len(hits.t), object_info=info, world_from_object=_world_from_object(shape))
     mesh = meshes[0]
 
     def attribute(name):
@@ -143,8 +145,20 @@ def _hit_context(shape, hits) -> materials.HitContext:
     def uv_map(name):  # a map the exporter did not name is its default (render) one
         return mesh.interpolate_uv(hits.prim, hits.uv, name if name in mesh.uv_layers else "")
 
-    ctx = materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map)
+    ctx = materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map,
+                               object_info=info)
     return _with_coordinates(ctx, shape, mesh, hits)
+
+
+def _world_from_object(shape):
+    """(4, 4) the product of a shape's instance chain (the identity for a bare shape), or None for an
+    instance array (the hit does not name its row)."""
+    from .shapes.instance import Instance
+
+    M, node = np.eye(4), shape
+    while isinstance(node, Instance):
+        M, node = M @ node.world_from_object, node.shape
+    return None if node.kind == "instances" else M
 
 
 def _with_coordinates(ctx: materials.HitContext, shape, mesh, hits) -> materials.HitContext:
@@ -152,7 +166,6 @@ def _with_coordinates(ctx: materials.HitContext, shape, mesh, hits) -> materials
     coordinates (the mesh's texture space) and the object's ``world_from_object`` (the product of its
     instance chain; None for an instance array, whose row the hit does not name)."""
     from .procedural import auto_texspace, generated
-    from .shapes.instance import Instance
 
     # The hit's triangle corners, blended by its barycentrics (w, u, v)
     corner = mesh.faces[np.maximum(hits.prim, 0)]
@@ -160,11 +173,8 @@ def _with_coordinates(ctx: materials.HitContext, shape, mesh, hits) -> materials
     V = mesh.vertices
     local = (1.0 - u - v) * V[corner[:, 0]] + u * V[corner[:, 1]] + v * V[corner[:, 2]]
     texspace = mesh.texspace if mesh.texspace is not None else auto_texspace(mesh.vertices)
-    M, node = np.eye(4), shape
-    while isinstance(node, Instance):
-        M, node = M @ node.world_from_object, node.shape
     return dataclasses.replace(ctx, object_position=local, generated=generated(local, texspace),
-                               world_from_object=M if node is mesh else None)
+                               world_from_object=_world_from_object(shape))
 
 
 def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:

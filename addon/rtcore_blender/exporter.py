@@ -35,6 +35,7 @@ from .lights import add_light, world_light
 from .material import AlphaMask, Invisible, Materials, default_color_name, first_material, uv_layer
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
 from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
+from .material.procedural_nodes import object_values
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
@@ -108,6 +109,7 @@ class Exporter:
             if name in self.instanced_by:
                 continue
             stand_in = SimpleNamespace(object=obj, is_instance=False, parent=None, show_self=True)
+            self.placement.info = object_values(stand_in)
             try:
                 self.add_geometry(stand_in, obj, name, matrix)
             except ExportSkip as skip:
@@ -119,6 +121,7 @@ class Exporter:
         kind = obj.type
         matrix = np.array(inst.matrix_world, dtype=np.float64)
         name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
+        self.placement.info = object_values(inst)  # what Object Info nodes read
         try:
             if kind == "LIGHT":
                 add_light(self.scene, self.report, obj, name, matrix)

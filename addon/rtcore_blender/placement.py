@@ -80,8 +80,8 @@ class Rows:
     (``name``, ``placed`` ``[(shape, material, index), ...]``, the shapes' ``users_key``) and the
     world matrices of all, the first's included (rows of 12 numbers: the top three rows)."""
 
-    def __init__(self, name, placed, users_key, matrix):
-        self.name, self.placed, self.users_key = name, placed, users_key
+    def __init__(self, name, placed, users_key, matrix, info=None):
+        self.name, self.placed, self.users_key, self.info = name, placed, users_key, info
         self.rows = [tuple(np.asarray(matrix, dtype=np.float64)[:3].ravel())]
         self.arrays = []  # (G, 4, 4) blocks read at once (a geometry set's instances)
 
@@ -112,6 +112,8 @@ class Placement:
         self.flattened: list[tuple] = []  # objects under a singular matrix, placed by add_flattened
         self.flat_meshes: dict[tuple, list] = {}  # shape key -> triangle meshes of its shapes (see place)
         self.faceless: dict[str, str] = {}  # scene object name -> why it has nothing to trace
+        #: ``(color, random)`` of the instance being placed, for Object Info nodes (None: the defaults)
+        self.info = None
 
     def rows_key(self, inst):
         """What instances gathered as arrays share (:class:`Rows`): instancer, object and mesh;
@@ -159,16 +161,22 @@ class Placement:
         """
         self.users[users_key] = self.users.get(users_key, 0) + 1
         if self.collecting is not None and not flattening(matrix):
-            self.rows[self.collecting] = Rows(name, placed, users_key, matrix)
+            self.rows[self.collecting] = Rows(name, placed, users_key, matrix, self.info)
             return
         if flattening(matrix):
             if key not in self.flat_meshes:
                 self.flat_meshes[key] = sources()
-            self.flattened.append((users_key, name, matrix, placed, self.flat_meshes[key]))
+            self.flattened.append((users_key, name, matrix, placed, self.flat_meshes[key], self.info))
             return
         for shape, material, index in placed:
             shape = shape if np.array_equal(matrix, np.eye(4)) else rtcore.Instance(shape, matrix)
-            self.scene.add(shape, name=name, index=index, material=material)
+            self.add(shape, name, index, material, self.info)
+
+    def add(self, shape, name, index, material, info):
+        """Add one scene object, with its Object Info values ``info`` ``(color, random)`` (None: defaults)."""
+        obj = self.scene.add(shape, name=name, index=index, material=material)
+        if info is not None:
+            obj.color, obj.random = info
 
     def add_rows(self, camera=None):
         """The gathered instances: one :class:`rtcore.InstanceArray` per shape placed (one
@@ -178,7 +186,7 @@ class Placement:
             M = group.matrices()
             self.users[group.users_key] += len(M) - 1
             if len(M) == 1:
-                self.collecting = None
+                self.collecting, self.info = None, group.info
                 self.place(group.name, M[0], group.users_key, group.placed, None, lambda: None)
                 self.users[group.users_key] -= 1
                 continue
@@ -189,8 +197,8 @@ class Placement:
                 for part, rows in self.sphere_rows(shape, M, camera):
                     array = rtcore.InstanceArray(part, M[rows])
                     singular += int(array.singular.sum())
-                    if not array.singular.all():
-                        self.scene.add(array, name=group.name, index=index, material=material)
+                    if not array.singular.all():  # (Object Info: the first instance's values for all)
+                        self.add(array, group.name, index, material, group.info)
             if singular:
                 self.report.add(group.name, "skipped", f"a zero scale flattens {singular} of its instances, and its "
                                 f"mesh is used by {self.users[group.users_key]} objects: not seen (as in Cycles, "
@@ -218,7 +226,7 @@ class Placement:
 
     def add_flattened(self):
         """The objects under a singular matrix: traced flat in world space when their mesh has one user."""
-        for users_key, name, matrix, placed, sources in self.flattened:
+        for users_key, name, matrix, placed, sources, info in self.flattened:
             users = self.users[users_key]
             if users > 1:
                 kept = [(rtcore.Instance(shape, matrix), material, index) for shape, material, index in placed]
@@ -236,7 +244,7 @@ class Placement:
                 else:
                     self.report.add(name, "skipped", "a zero scale flattens it to a line or a point: nothing to see")
             for shape, material, index in kept:
-                self.scene.add(shape, name=name, index=index, material=material)
+                self.add(shape, name, index, material, info)
 
 
 # -- geometry-nodes instances read as arrays (bpy 4.5+: Object.evaluated_geometry) ------------

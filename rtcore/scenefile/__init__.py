@@ -205,7 +205,7 @@ def _read_scene_bytes(path: Path, label: str) -> bytes:
 
 def _add_object(scene: Scene, node: Node, shapes: list) -> None:
     """One entry of ``objects``: a shape of the table, its name, pass index and material."""
-    f = node.fields(("shape",), ("name", "index", "material"))
+    f = node.fields(("shape",), ("name", "index", "material", "color", "random"))
     shape = shape_ref(f["shape"], shapes, len(shapes))
     name = f["name"].string() if "name" in f else None
     index = f["index"].integer(minimum=0, maximum=MAX_PASS_INDEX) if "index" in f else 0
@@ -214,7 +214,11 @@ def _add_object(scene: Scene, node: Node, shapes: list) -> None:
         material = f["material"].string()
         if material not in scene.materials:
             f["material"].fail(f"unknown material {material!r} (not in 'materials')")
-    scene.add(shape, name=name, index=index, material=material)
+    obj = scene.add(shape, name=name, index=index, material=material)
+    if "color" in f:  # what Object Info nodes read (version 5)
+        obj.color = tuple(f["color"].vector(4).tolist())
+    if "random" in f:
+        obj.random = float(f["random"].number())
 
 
 def _open_arrays(node: Node | None, path: Path) -> NpzArrays | None:
@@ -516,10 +520,14 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
             # A name the scene does not define renders with the default material: keep that explicit
             if obj.material not in materials:
                 materials.update(material_file.materials_entry({obj.material: graphs.DEFAULT_MATERIAL}, arrays)[0])
+        if tuple(obj.color) != (1.0, 1.0, 1.0, 1.0):
+            entry["color"] = [float(c) for c in obj.color]
+        if obj.random:
+            entry["random"] = float(obj.random)
         objects.append(entry)
     data = {"format": FORMAT, "version": max([VERSION] + [type(shape).SINCE for shape in table])}
-    if material_file.uses_procedural(scene.materials) or any(getattr(s, "texspace", None) is not None
-                                                             for s in table):
+    if (material_file.uses_procedural(scene.materials) or any(getattr(s, "texspace", None) is not None for s in table)
+            or any("color" in entry or "random" in entry for entry in objects)):
         data["version"] = max(data["version"], VERSION_PROCEDURAL)
     data["camera"] = None if camera is None else _camera_entry(camera)
     data["shapes"] = shapes

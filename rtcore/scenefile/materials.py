@@ -160,6 +160,8 @@ def _value(node: Node, images: list, positive: bool = False):
         return graphs.UVMap(node.fields(("uv_map",), ())["uv_map"].string())
     if "geometry" in v:
         return graphs.Geometry(node.fields(("geometry",), ())["geometry"].string(graphs.GEOMETRY_OUTPUTS))
+    if "object_info" in v:
+        return procedural.ObjectInfo(node.fields(("object_info",), ())["object_info"].string(procedural.OBJECT_INFO))
     if "texture_coordinate" in v:
         f = node.fields(("texture_coordinate",), ("object_from_world",))
         matrix = (tuple(tuple(row) for row in f["object_from_world"].vector(16).reshape(4, 4).tolist())
@@ -249,6 +251,8 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
         return {"geometry": node.output}
     if isinstance(node, graphs.LightPath):
         return {"light_path": node.output}
+    if isinstance(node, procedural.ObjectInfo):
+        return {"object_info": node.output}
     if isinstance(node, procedural.TextureCoordinate):
         entry = {"texture_coordinate": node.output}
         if node.object_from_world is not None:
@@ -278,7 +282,8 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
 def uses_procedural(scene_materials: dict) -> bool:
     """Whether any graph holds a procedural texture or a texture coordinate (:data:`VERSION_PROCEDURAL
     <rtcore.scenefile.VERSION_PROCEDURAL>` files do)."""
-    kinds = procedural.NODE_TYPES + (procedural.TextureCoordinate, nodes.HueSaturation, nodes.RGBCurves)
+    kinds = procedural.NODE_TYPES + (procedural.TextureCoordinate, procedural.ObjectInfo, nodes.HueSaturation,
+                                     nodes.RGBCurves)
     stack = list(scene_materials.values())
     while stack:
         node = stack.pop()

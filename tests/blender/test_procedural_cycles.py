@@ -6,7 +6,9 @@ distortion and a fractional detail of Object coordinates; 4D ridged, 2D hetero t
 multifractal), Voronoi (F1 Color, F2 Distance normalised in Manhattan, Smooth F1 Position in
 Chebychev, 2D Minkowski with a fractal detail), Gradient (linear, spherical, radial), White
 Noise of whole cells, the Texture Coordinate's Normal and Object (of another object), the
-Geometry's Position, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves. Before rtcore.procedural every one kept its
+Geometry's Position, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves, and
+Object Info (the object's colour, alpha, random number, location, pass index, the material's
+pass index; a noise of the random number). Before rtcore.procedural every one kept its
 socket's own colour. Cycles' exact recipe, 1 sample; where both see the same object at least 99%
 of pixels within 0.01 (measured: see the report printed).
 """
@@ -116,6 +118,16 @@ def rgb_curves(t):
     return curves.outputs["Color"]
 
 
+def object_info(output, factor=1.0, add=0.0):
+    """An Object Info output (the sphere's colour, alpha, random number, location, pass index) as a colour."""
+    def make(t):
+        info = node(t, "ShaderNodeObjectInfo")
+        if factor == 1.0:
+            return info.outputs[output]
+        return scaled(t, info.outputs[output], factor, add)
+    return make
+
+
 def checker_unlinked(t):
     n = node(t, "ShaderNodeTexChecker")
     n.inputs["Scale"].default_value = 3.0
@@ -154,26 +166,36 @@ CASES = {
     "checker_unlinked": checker_unlinked,
     "hue_saturation": hue_saturation,
     "rgb_curves": rgb_curves,
+    "object_info_color": object_info("Color"),
+    "object_info_random": object_info("Random"),
+    "object_info_alpha": object_info("Alpha"),
+    "object_info_location": object_info("Location", 0.05, 0.5),
+    "object_info_index": object_info("Object Index", 0.04),
+    "object_info_material_index": object_info("Material Index", 0.1),
+    "noise_of_random": lambda t: noise(t, scaled(t, node(t, "ShaderNodeObjectInfo").outputs["Random"], 10.0, 0.0)),
 }
 
 
 def procedural_scene(scene):
-    add_camera(scene, location=(0.0, -23.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
+    add_camera(scene, location=(0.0, -30.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
     target = bpy.data.objects.new("Target", None)
     target.location, target.rotation_euler, target.scale = (1.0, 2.0, -0.5), (0.3, 0.2, 0.9), (1.5, 0.7, 1.2)
     scene.collection.objects.link(target)
     for k, (name, make) in enumerate(CASES.items(), start=1):
-        location = (-7.7 + 2.2 * ((k - 1) % 8), 0.0, 2.2 - 2.2 * ((k - 1) // 8))
+        location = (-9.45 + 2.1 * ((k - 1) % 10), 0.0, 2.1 - 2.1 * ((k - 1) // 10))
         sphere = add_primitive("primitive_uv_sphere_add", name, k, location, radius=0.95, segments=48, ring_count=24)
         sphere.rotation_euler = (0.2 * k, 0.1, 0.3)  # Object and Normal differ from the world's
-        sphere.data.materials.append(diffuse_of(name, make))
+        sphere.color = (0.2 + 0.03 * k, 0.9 - 0.02 * k, 0.5, 0.3 + 0.02 * k)  # what Object Info reads
+        material = diffuse_of(name, make)
+        material.pass_index = k % 7
+        sphere.data.materials.append(material)
     light = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
     light.location = (2.0, -3.0, 5.0)
     scene.collection.objects.link(light)
 
 
 def test_procedural_textures_match_cycles(fresh_scene, addon):
-    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 480, 200
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 520, 200
     procedural_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp))

@@ -185,7 +185,8 @@ class GraphNodes:
             return m.Geometry(output.name)
         if kind == "LIGHT_PATH" and (output.name in m.LIGHT_PATH_CAMERA or output.name == "Ray Length"):
             return m.LightPath(output.name)
-        coordinate = coordinate_node(source, output, self.notes) if kind in ("TEX_COORD", "NEW_GEOMETRY") else None
+        coordinate = coordinate_node(source, output, self.notes) if kind in ("TEX_COORD", "NEW_GEOMETRY",
+                                                                                     "OBJECT_INFO") else None
         if coordinate is not None:
             return coordinate
         if kind == "AMBIENT_OCCLUSION":

@@ -81,8 +81,11 @@ def texture_node(node, output, read):
 
 def coordinate_node(node, output, notes: list[str]):
     """A Texture Coordinate node's Generated, Object (of the node's object, if it names one) or Normal,
-    or the Geometry node's Position, as a :class:`rtcore.procedural.TextureCoordinate`; None otherwise."""
+    or the Geometry node's Position, as a :class:`rtcore.procedural.TextureCoordinate`; an Object Info
+    output (:func:`object_info_node`); None otherwise."""
     p = rtcore.procedural
+    if node.type == "OBJECT_INFO":
+        return object_info_node(node, output, notes)
     if node.type == "NEW_GEOMETRY":
         return p.TextureCoordinate("Position") if output.name == "Position" else None
     if node.type != "TEX_COORD" or output.name not in ("Generated", "Object", "Normal"):
@@ -98,6 +101,34 @@ def coordinate_node(node, output, notes: list[str]):
     if getattr(node, "from_instancer", False):
         notes.append(f"{node.name}: From Instancer is not read (the instance's own coordinates used)")
     return p.TextureCoordinate(output.name)
+
+
+def object_info_node(node, output, notes: list[str]):
+    """An Object Info output: the hit object's (:class:`rtcore.procedural.ObjectInfo`), or for the
+    Material Index the pass index of the material whose tree holds the node (a constant)."""
+    if output.name in rtcore.procedural.OBJECT_INFO:
+        return rtcore.procedural.ObjectInfo(output.name)
+    if output.name == "Material Index":
+        import bpy
+
+        tree = getattr(node.id_data, "original", node.id_data)  # (an evaluated material's tree: its original)
+        owner = next((m for m in bpy.data.materials if m.node_tree is not None and m.node_tree == tree), None)
+        if owner is not None:
+            return rtcore.materials.Constant(float(owner.pass_index))
+        notes.append(f"{node.name}: Material Index inside a node group is not read (0 used)")
+        return rtcore.materials.Constant(0.0)
+    return None
+
+
+def object_values(inst) -> tuple:
+    """``(color (4,), random)`` of a depsgraph instance as Cycles' Object Info reads them: the object's
+    colour, and the instance's ``random_id`` (an object that is no instance: its name hashed,
+    :func:`rtcore.procedural.object_random`)."""
+    obj = inst.object
+    color = tuple(float(c) for c in getattr(obj, "color", (1.0, 1.0, 1.0, 1.0)))
+    if getattr(inst, "is_instance", False) and hasattr(inst, "random_id"):
+        return color, rtcore.procedural.object_random(int(inst.random_id))
+    return color, rtcore.procedural.object_random(name=obj.name)
 
 
 def color_node(node, read):
