@@ -170,10 +170,11 @@ def _with_coordinates(ctx: materials.HitContext, shape, mesh, hits) -> materials
     # The hit's triangle corners, blended by its barycentrics (w, u, v)
     corner = mesh.faces[np.maximum(hits.prim, 0)]
     u, v = hits.uv[:, :1], hits.uv[:, 1:2]
-    V = mesh.vertices
-    local = (1.0 - u - v) * V[corner[:, 0]] + u * V[corner[:, 1]] + v * V[corner[:, 2]]
+    blend = lambda V: (1.0 - u - v) * V[corner[:, 0]] + u * V[corner[:, 1]] + v * V[corner[:, 2]]  # noqa: E731
+    local = blend(mesh.vertices)
+    undeformed = local if mesh.orco is None else blend(mesh.orco)  # Generated follows the undeformed mesh
     texspace = mesh.texspace if mesh.texspace is not None else auto_texspace(mesh.vertices)
-    return dataclasses.replace(ctx, object_position=local, generated=generated(local, texspace),
+    return dataclasses.replace(ctx, object_position=local, generated=generated(undeformed, texspace),
                                world_from_object=_world_from_object(shape))
 
 

@@ -286,3 +286,17 @@ def test_texture_coordinates_of_a_hit():
     np.testing.assert_allclose(read("Generated"), [0.25, 0.5, 0.5])
     np.testing.assert_allclose(read("Position"), [5.5, 2.0, 0.0])
     np.testing.assert_allclose(read("Normal"), [0.0, 0.0, 1.0])
+
+
+def test_generated_follows_the_undeformed_mesh():
+    """A mesh deformed by an armature (its ``orco`` the undeformed positions): Generated reads those,
+    Object the deformed ones; the scene file keeps them."""
+    from rtcore.rays import Hits
+    from rtcore.shade import _hit_context
+
+    mesh = Mesh([[0, 0, 0], [4, 0, 0], [0, 4, 0]], [[0, 1, 2]], orco=[[0, 0, 0], [2, 0, 0], [0, 2, 0]],
+                texspace=((1.0, 1.0, 0.0), (1.0, 1.0, 1.0)))
+    hits = Hits(t=np.array([1.0]), prim=np.array([0]), uv=np.array([[0.5, 0.25]]), normal=np.array([[0, 0, 1.0]]))
+    ctx = _hit_context(mesh, hits)
+    np.testing.assert_allclose(materials.value(procedural.TextureCoordinate("Generated"), ctx, 3)[0], [0.5, 0.25, 0.5])
+    np.testing.assert_allclose(materials.value(procedural.TextureCoordinate("Object"), ctx, 3)[0], [2.0, 1.0, 0.0])

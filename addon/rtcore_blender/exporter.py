@@ -35,7 +35,7 @@ from .lights import add_light, world_light
 from .material import AlphaMask, Invisible, Materials, default_color_name, first_material, uv_layer
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
 from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
-from .material.procedural_nodes import object_values
+from .material.procedural_nodes import object_values, undeformed_positions
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
@@ -210,6 +210,7 @@ class Exporter:
                 notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
             arrays = mesh_arrays(mesh, notes, uv_layer=layer)
             arrays["default_color"] = default_color_name(mesh)
+            arrays["orco"] = undeformed_positions(obj, len(arrays["vertices"]))  # Generated follows them
             return arrays
 
         if obj.type == "MESH" and not needs_to_mesh(obj.data):

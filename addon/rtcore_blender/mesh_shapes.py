@@ -39,6 +39,7 @@ def mesh_shape(arrays):
         colors=colors,
         default_color=default if default in colors else "",
         texspace=arrays.get("texspace"),
+        orco=arrays.get("orco"),
     )
 
 
@@ -53,6 +54,7 @@ def part_arrays(arrays, pick) -> dict:
     out["colors"] = {k: v[pick] for k, v in (arrays.get("colors") or {}).items()}
     out["default_color"] = arrays.get("default_color", "")
     out["texspace"] = arrays.get("texspace")  # the whole mesh's (Generated coordinates span it)
+    out["orco"] = None if arrays.get("orco") is None else arrays["orco"][used]
     return out
 
 
@@ -67,6 +69,8 @@ def content_digest(arrays, primitive: str, quadric) -> str:
         h.update(name.encode() + np.ascontiguousarray(value).tobytes())
     h.update(b"default colour " + str(arrays.get("default_color") or "").encode())
     h.update(b"texture space " + repr(arrays.get("texspace")).encode())
+    orco = arrays.get("orco")
+    h.update(b"orco " + (b"-" if orco is None else np.ascontiguousarray(orco).tobytes()))
     return h.hexdigest()
 
 

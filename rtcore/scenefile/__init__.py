@@ -526,7 +526,8 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
             entry["random"] = float(obj.random)
         objects.append(entry)
     data = {"format": FORMAT, "version": max([VERSION] + [type(shape).SINCE for shape in table])}
-    if (material_file.uses_procedural(scene.materials) or any(getattr(s, "texspace", None) is not None for s in table)
+    texture_space = any(getattr(s, "texspace", None) is not None or getattr(s, "orco", None) is not None for s in table)
+    if (material_file.uses_procedural(scene.materials) or texture_space
             or any("color" in entry or "random" in entry for entry in objects)):
         data["version"] = max(data["version"], VERSION_PROCEDURAL)
     data["camera"] = None if camera is None else _camera_entry(camera)

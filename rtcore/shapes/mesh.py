@@ -90,6 +90,9 @@ class Mesh(MeshSurface, PrimitiveSet):
         Blender's texture space ``(location, size)``, which the Generated texture coordinate
         spans (:func:`rtcore.procedural.generated`); None: Blender's automatic one, the
         vertices' box.
+    orco : (V, 3) float, optional
+        The undeformed positions of the vertices (Blender's ``CD_ORCO``: a mesh deformed by an
+        armature or shape keys), which the Generated coordinates follow; None: the vertices.
 
     Attributes
     ----------
@@ -101,11 +104,11 @@ class Mesh(MeshSurface, PrimitiveSet):
 
     kind = "mesh"
     FIELDS = (("vertices", "faces"), ("normals", "uvs", "smooth", "colors", "default_color", "uv_layers", "default_uv",
-                                      "texspace"))
-    FIELDS_SINCE = {"colors": 2, "default_color": 2, "uv_layers": 2, "default_uv": 2, "texspace": 5}
+                                      "texspace", "orco"))
+    FIELDS_SINCE = {"colors": 2, "default_color": 2, "uv_layers": 2, "default_uv": 2, "texspace": 5, "orco": 5}
 
     def __init__(self, vertices, faces, normals=None, uvs=None, smooth=False, colors=None, default_color="",
-                 uv_layers=None, default_uv="", texspace=None):
+                 uv_layers=None, default_uv="", texspace=None, orco=None):
         self.vertices = mesh_array(vertices, "vertices", np.float64, ((None, 3),))
         faces_in = np.asarray(faces)
         if faces_in.size and faces_in.dtype.kind not in "iu":
@@ -135,6 +138,7 @@ class Mesh(MeshSurface, PrimitiveSet):
         self.texspace = None if texspace is None else tuple(
             tuple(float(x) for x in mesh_array(part, f"texspace[{k}]", np.float64, ((3,),))) for k, part in
             enumerate(texspace))
+        self.orco = None if orco is None else mesh_array(orco, "orco", np.float64, ((n_vert, 3),))
 
         # Triangle corners and unit geometric normals
         corners = np.take(self.vertices, self.faces, axis=0).reshape(n_face, 3, 3)
@@ -373,6 +377,8 @@ def mesh_entry(mesh: Mesh, out) -> dict:
             entry[default] = getattr(mesh, default)
     if mesh.texspace is not None:
         entry["texspace"] = [list(mesh.texspace[0]), list(mesh.texspace[1])]
+    if mesh.orco is not None:
+        entry["orco"] = out.array("orco", np.asarray(mesh.orco, dtype=np.float64))
     return entry
 
 
@@ -400,6 +406,8 @@ def mesh_from_entry(cls, f: dict, read) -> Mesh:
         if given[default] and given[default] not in named:
             f[default].fail(f"{given[default]!r} is not one of its {field} ({', '.join(named) or 'none'})")
     smooth = f["smooth"].boolean() if "smooth" in f else False
+    if "orco" in f:
+        given["orco"] = read.array(f["orco"], "float", ((V, 3),))
     if "texspace" in f:
         location, size = f["texspace"].list(2)
         given["texspace"] = (location.vector(3), size.vector(3))

@@ -131,6 +131,32 @@ def object_values(inst) -> tuple:
     return color, rtcore.procedural.object_random(name=obj.name)
 
 
+#: Modifiers that move vertices without changing the mesh's topology: under them Cycles' Generated
+#: coordinates (its ``CD_ORCO`` layer) are the undeformed mesh's positions, vertex for vertex
+DEFORM_MODIFIERS = frozenset(("ARMATURE", "CAST", "CURVE", "DISPLACE", "HOOK", "LAPLACIANDEFORM", "LATTICE",
+                              "MESH_DEFORM", "SHRINKWRAP", "SIMPLE_DEFORM", "SMOOTH", "CORRECTIVE_SMOOTH",
+                              "LAPLACIANSMOOTH", "SURFACE_DEFORM", "WARP", "WAVE", "MESH_CACHE"))
+
+
+def undeformed_positions(obj, count: int):
+    """(V, 3) the positions of ``obj``'s original mesh, which Generated coordinates follow (Cycles reads
+    the undeformed coordinates), when its evaluated mesh of ``count`` vertices is only deformed (shape
+    keys, :data:`DEFORM_MODIFIERS`); None when nothing deforms it or a modifier changes its topology
+    (then the evaluated positions are used)."""
+    original = getattr(obj, "original", obj)
+    data = getattr(original, "data", None)
+    if obj.type != "MESH" or data is None or len(data.vertices) != count:
+        return None
+    modifiers = [m for m in original.modifiers if m.show_render]
+    if not modifiers and data.shape_keys is None:
+        return None
+    if any(m.type not in DEFORM_MODIFIERS for m in modifiers):
+        return None
+    co = np.zeros(count * 3, dtype=np.float32)
+    data.vertices.foreach_get("co", co)
+    return co.reshape(count, 3).astype(np.float64)
+
+
 def color_node(node, read):
     """Hue/Saturation/Value or RGB Curves as a :mod:`rtcore.material_nodes` node."""
     n = rtcore.material_nodes
