@@ -8,7 +8,7 @@ Chebychev, 2D Minkowski with a fractal detail), Gradient (linear, spherical, rad
 Noise of whole cells, the Texture Coordinate's Normal and Object (of another object), the
 Geometry's Position, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves, and
 Object Info (the object's colour, alpha, random number, location, pass index, the material's
-pass index; a noise of the random number). Before rtcore.procedural every one kept its
+pass index; a noise of the random number; two collection instances' own random numbers). Before rtcore.procedural every one kept its
 socket's own colour. Cycles' exact recipe, 1 sample; where both see the same object at least 99%
 of pixels within 0.01 (measured: see the report printed).
 """
@@ -189,9 +189,27 @@ def procedural_scene(scene):
         material = diffuse_of(name, make)
         material.pass_index = k % 7
         sphere.data.materials.append(material)
+    instanced(scene, len(CASES) + 1)
     light = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
     light.location = (2.0, -3.0, 5.0)
     scene.collection.objects.link(light)
+
+
+def instanced(scene, k):
+    """Two collection instances of one sphere whose Color is its Object Info Random (each instance's
+    own: the depsgraph's random_id), at the next two places of the grid."""
+    sphere = add_primitive("primitive_uv_sphere_add", "instanced_random", k, (0.0, 0.0, 0.0), radius=0.95,
+                           segments=48, ring_count=24)
+    sphere.data.materials.append(diffuse_of("instanced_random", object_info("Random")))
+    collection = bpy.data.collections.new("Instanced")
+    for users in list(sphere.users_collection):
+        users.objects.unlink(sphere)
+    collection.objects.link(sphere)
+    for j in range(2):
+        empty = bpy.data.objects.new(f"Instancer{j}", None)
+        empty.instance_type, empty.instance_collection = "COLLECTION", collection
+        empty.location = (-9.45 + 2.1 * ((k - 1 + j) % 10), 0.0, 2.1 - 2.1 * ((k - 1 + j) // 10))
+        scene.collection.objects.link(empty)
 
 
 def test_procedural_textures_match_cycles(fresh_scene, addon):
@@ -202,7 +220,7 @@ def test_procedural_textures_match_cycles(fresh_scene, addon):
     rt, rt_index = rtcore_diffcol(addon)
     error = np.abs(rt - cy).max(axis=-1)
     fractions = {}
-    for index, name in enumerate(CASES, start=1):
+    for index, name in enumerate(list(CASES) + ["instanced_random"], start=1):
         same = (cy_index == index) & (rt_index == index)
         assert same.sum() > 100, name
         fractions[name] = float((error[same] <= 0.01).mean())
