@@ -524,6 +524,67 @@ def white_noise(p: NDArray) -> tuple[NDArray, NDArray]:
     return hash_float(*(p[:, i] for i in range(p.shape[1]))), hash_float_to_vec(p, 3)
 
 
+# -- Magic and Wave (kernel/svm/magic.h, wave.h) --------------------------------------------
+
+
+def magic(p: NDArray, scale: NDArray, depth: int, distortion: NDArray, scale_first: bool = False) -> NDArray:
+    """(N, 3) Cycles' ``svm_magic`` of points ``p`` (N, 3): ``depth`` (0 to 10) rounds of sines and
+    cosines. ``scale_first``: the point is scaled before it is wrapped into [0, 2π) (Cycles of Blender
+    5.3; before, 4.x and 5.0, the wrapped point is scaled inside the sines)."""
+    s = scale[:, None]
+    q = np.fmod(p * s, 2.0 * np.pi) if scale_first else np.fmod(p, 2.0 * np.pi)
+    k = 5.0 if scale_first else 5.0 * scale
+    px, py, pz = q[:, 0], q[:, 1], q[:, 2]
+    x, y, z = np.sin((px + py + pz) * k), np.cos((-px + py - pz) * k), -np.cos((-px - py + pz) * k)
+    d = distortion
+    if depth > 0:
+        x, y, z = x * d, y * d, z * d
+        y = -np.cos(x - y + z) * d
+        # The deeper rounds, each one component's new value (Cycles' nested ifs, n > 1 .. n > 9)
+        rounds = [("x", lambda: np.cos(x - y - z)), ("z", lambda: np.sin(-x - y - z)),
+                  ("x", lambda: -np.cos(-x + y - z)), ("y", lambda: -np.sin(-x + y + z)),
+                  ("y", lambda: -np.cos(-x + y + z)), ("x", lambda: np.cos(x + y + z)),
+                  ("z", lambda: np.sin(x + y - z)), ("x", lambda: -np.cos(-x - y + z)),
+                  ("y", lambda: -np.sin(x - y + z))]
+        for axis, value in rounds[:max(depth - 1, 0)]:
+            new = value() * d
+            x, y, z = (new, y, z) if axis == "x" else (x, new, z) if axis == "y" else (x, y, new)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        twice = np.where(d != 0.0, 2.0 * d, 1.0)
+        x, y, z = x / twice, y / twice, z / twice
+    return np.stack([0.5 - x, 0.5 - y, 0.5 - z], axis=1)
+
+
+#: The Wave Texture's settings (Blender's names)
+WAVE_TYPES, WAVE_PROFILES = ("BANDS", "RINGS"), ("SIN", "SAW", "TRI")
+BANDS_DIRECTIONS, RINGS_DIRECTIONS = ("X", "Y", "Z", "DIAGONAL"), ("X", "Y", "Z", "SPHERICAL")
+
+
+def wave(p: NDArray, kind: str, direction: str, profile: str, distortion, detail, detail_scale, detail_roughness,
+         phase) -> NDArray:
+    """(N,) Cycles' ``svm_wave`` of scaled points ``p`` (N, 3): bands along an axis (or the diagonal)
+    or rings about one (or spherical), shifted by ``phase`` and by ``distortion`` times an fBm noise
+    of the point (normalised, lacunarity 2), through a sine, saw or triangle profile."""
+    p = (p + 0.000001) * 0.999999
+    if kind == "BANDS":
+        n = {"X": lambda: p[:, 0] * 20.0, "Y": lambda: p[:, 1] * 20.0, "Z": lambda: p[:, 2] * 20.0,
+             "DIAGONAL": lambda: p.sum(axis=1) * 10.0}[direction]()
+    else:
+        keep = {"X": (0.0, 1.0, 1.0), "Y": (1.0, 0.0, 1.0), "Z": (1.0, 1.0, 0.0), "SPHERICAL": (1.0, 1.0, 1.0)}
+        n = np.linalg.norm(p * np.array(keep[direction]), axis=1) * 20.0
+    n = n + phase
+    if np.any(distortion != 0.0):
+        noise = fractal("FBM", p * detail_scale[:, None], np.clip(detail, 0.0, 15.0), detail_roughness,
+                        np.full(len(p), 2.0), np.zeros(len(p)), np.ones(len(p)), True)
+        n = n + np.where(distortion != 0.0, distortion * (noise * 2.0 - 1.0), 0.0)
+    if profile == "SIN":
+        return 0.5 + 0.5 * np.sin(n - np.pi / 2.0)
+    n = n / (2.0 * np.pi)
+    if profile == "SAW":
+        return n - np.floor(n)
+    return np.abs(n - np.floor(n + 0.5)) * 2.0
+
+
 # -- texture coordinates -------------------------------------------------------------------
 
 
@@ -659,12 +720,43 @@ class WhiteNoiseTexture:
     output: str = "Value"
 
 
+@dataclass(frozen=True)
+class MagicTexture:
+    """Magic Texture: ``depth`` its turbulence depth, ``scale_first`` the Blender version's rule
+    (:func:`magic`); ``output`` ``Color`` or ``Fac`` (the colour's mean)."""
+
+    vector: object
+    scale: object
+    distortion: object
+    depth: int = 2
+    scale_first: bool = False
+    output: str = "Color"
+
+
+@dataclass(frozen=True)
+class WaveTexture:
+    """Wave Texture: ``wave_type`` of :data:`WAVE_TYPES`, ``direction`` (its bands' or rings'),
+    ``profile`` of :data:`WAVE_PROFILES`; ``output`` ``Color`` (grey) or ``Fac`` (:func:`wave`)."""
+
+    vector: object
+    scale: object
+    distortion: object
+    detail: object
+    detail_scale: object
+    detail_roughness: object
+    phase: object
+    wave_type: str = "BANDS"
+    direction: str = "X"
+    profile: str = "SIN"
+    output: str = "Color"
+
+
 #: The procedural texture nodes :func:`evaluate` computes (value nodes of a material graph)
-NODE_TYPES = (NoiseTexture, VoronoiTexture, GradientTexture, WhiteNoiseTexture)
+NODE_TYPES = (NoiseTexture, VoronoiTexture, GradientTexture, WhiteNoiseTexture, MagicTexture, WaveTexture)
 
 #: Their fields that are settings, not inputs (and the leaves' that read the hit)
 SETTINGS = ("dimensions", "noise_type", "normalize", "output", "feature", "metric", "cell_hash", "gradient_type",
-            "object_from_world")
+            "object_from_world", "depth", "scale_first", "wave_type", "direction", "profile")
 
 
 def _points(vector: NDArray, w: NDArray, dimensions: int) -> NDArray:
@@ -711,4 +803,14 @@ def evaluate(node, read) -> NDArray:
     if isinstance(node, WhiteNoiseTexture):
         value, color = white_noise(_points(read(node.vector, 3), read(node.w, 1), node.dimensions))
         return color if node.output == "Color" else value[:, None]
+    if isinstance(node, MagicTexture):
+        color = magic(read(node.vector, 3), read(node.scale, 1)[:, 0], node.depth, read(node.distortion, 1)[:, 0],
+                      node.scale_first)
+        return color.mean(axis=1, keepdims=True) if node.output == "Fac" else color
+    if isinstance(node, WaveTexture):
+        number = lambda x: read(x, 1)[:, 0]  # noqa: E731
+        f = wave(read(node.vector, 3) * read(node.scale, 1), node.wave_type, node.direction, node.profile,
+                 number(node.distortion), number(node.detail), number(node.detail_scale),
+                 number(node.detail_roughness), number(node.phase))[:, None]
+        return np.repeat(f, 3, axis=1) if node.output == "Color" else f
     raise TypeError(f"procedural texture: unsupported node {type(node).__name__}")

@@ -61,7 +61,8 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "average": nodes.Average, "facing": nodes.Facing, "mapping": nodes.Mapping,
                "checker": nodes.Checker, "noise_texture": procedural.NoiseTexture,
                "voronoi_texture": procedural.VoronoiTexture, "gradient_texture": procedural.GradientTexture,
-               "white_noise_texture": procedural.WhiteNoiseTexture, "hue_saturation": nodes.HueSaturation,
+               "white_noise_texture": procedural.WhiteNoiseTexture,
+               "magic_texture": procedural.MagicTexture, "wave_texture": procedural.WaveTexture, "hue_saturation": nodes.HueSaturation,
                "rgb_curves": nodes.RGBCurves}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 

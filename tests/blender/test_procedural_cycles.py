@@ -128,6 +128,20 @@ def object_info(output, factor=1.0, add=0.0):
     return make
 
 
+def texture(kind, output, vector=True, **settings):
+    """A texture node ``kind`` of Object coordinates (or unlinked: Generated), its inputs set by name."""
+    def make(t):
+        inputs = settings.pop("inputs", {})
+        n = node(t, kind, **settings)
+        for key, value in inputs.items():
+            n.inputs[key].default_value = value
+        if vector:
+            t.links.new(coordinates(t, "Object"), n.inputs["Vector"])
+        settings["inputs"] = inputs
+        return n.outputs[output]
+    return make
+
+
 def checker_unlinked(t):
     n = node(t, "ShaderNodeTexChecker")
     n.inputs["Scale"].default_value = 3.0
@@ -172,6 +186,12 @@ CASES = {
     "object_info_location": object_info("Location", 0.05, 0.5),
     "object_info_index": object_info("Object Index", 0.04),
     "object_info_material_index": object_info("Material Index", 0.1),
+    "magic": texture("ShaderNodeTexMagic", "Color", turbulence_depth=4, inputs={"Scale": 2.0, "Distortion": 1.3}),
+    "magic_deep_fac": texture("ShaderNodeTexMagic", "Fac", False, turbulence_depth=10, inputs={"Distortion": 2.1}),
+    "wave_bands": texture("ShaderNodeTexWave", "Color", bands_direction="DIAGONAL", wave_profile="SAW",
+                          inputs={"Scale": 1.5, "Distortion": 3.0, "Detail": 2.5, "Phase Offset": 0.7}),
+    "wave_rings": texture("ShaderNodeTexWave", "Fac", False, wave_type="RINGS", rings_direction="Z",
+                          wave_profile="TRI", inputs={"Scale": 2.0}),
     "noise_of_random": lambda t: noise(t, scaled(t, node(t, "ShaderNodeObjectInfo").outputs["Random"], 10.0, 0.0)),
 }
 
@@ -182,7 +202,7 @@ def procedural_scene(scene):
     target.location, target.rotation_euler, target.scale = (1.0, 2.0, -0.5), (0.3, 0.2, 0.9), (1.5, 0.7, 1.2)
     scene.collection.objects.link(target)
     for k, (name, make) in enumerate(CASES.items(), start=1):
-        location = (-9.45 + 2.1 * ((k - 1) % 10), 0.0, 2.1 - 2.1 * ((k - 1) // 10))
+        location = (-9.45 + 2.1 * ((k - 1) % 10), 0.0, 3.15 - 2.1 * ((k - 1) // 10))
         sphere = add_primitive("primitive_uv_sphere_add", name, k, location, radius=0.95, segments=48, ring_count=24)
         sphere.rotation_euler = (0.2 * k, 0.1, 0.3)  # Object and Normal differ from the world's
         sphere.color = (0.2 + 0.03 * k, 0.9 - 0.02 * k, 0.5, 0.3 + 0.02 * k)  # what Object Info reads
@@ -208,12 +228,12 @@ def instanced(scene, k):
     for j in range(2):
         empty = bpy.data.objects.new(f"Instancer{j}", None)
         empty.instance_type, empty.instance_collection = "COLLECTION", collection
-        empty.location = (-9.45 + 2.1 * ((k - 1 + j) % 10), 0.0, 2.1 - 2.1 * ((k - 1 + j) // 10))
+        empty.location = (-9.45 + 2.1 * ((k - 1 + j) % 10), 0.0, 3.15 - 2.1 * ((k - 1 + j) // 10))
         scene.collection.objects.link(empty)
 
 
 def test_procedural_textures_match_cycles(fresh_scene, addon):
-    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 520, 200
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 520, 260
     procedural_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp))

@@ -16,7 +16,7 @@ from ..core import rtcore
 from .nodes import input_link
 
 #: Blender node types :func:`texture_node` reads
-TEXTURE_TYPES = ("TEX_NOISE", "TEX_VORONOI", "TEX_GRADIENT", "TEX_WHITE_NOISE")
+TEXTURE_TYPES = ("TEX_NOISE", "TEX_VORONOI", "TEX_GRADIENT", "TEX_WHITE_NOISE", "TEX_MAGIC", "TEX_WAVE")
 #: Blender node types :func:`color_node` reads
 COLOR_TYPES = ("HUE_SAT", "CURVE_RGB")
 #: Entries of a baked curve (Cycles' RAMP_TABLE_SIZE)
@@ -73,6 +73,18 @@ def texture_node(node, output, read):
     if kind == "TEX_GRADIENT":
         return p.GradientTexture(texture_vector(node, read), node.gradient_type,
                                  "Color" if output.identifier == "Color" else "Fac")
+    if kind == "TEX_MAGIC":
+        import bpy
+
+        # Cycles of 5.3 scales the point before wrapping it (5.0 and 4.x: after; 5.1 and 5.2 not measured)
+        return p.MagicTexture(texture_vector(node, read), read("Scale"), read("Distortion"), int(node.turbulence_depth),
+                              bpy.app.version >= (5, 3, 0), "Fac" if output.identifier == "Fac" else "Color")
+    if kind == "TEX_WAVE":
+        rings = node.wave_type == "RINGS"
+        return p.WaveTexture(texture_vector(node, read), read("Scale"), read("Distortion"), read("Detail"),
+                             read("Detail Scale"), read("Detail Roughness"), read("Phase Offset"), node.wave_type,
+                             node.rings_direction if rings else node.bands_direction, node.wave_profile,
+                             "Fac" if output.identifier == "Fac" else "Color")
     if kind == "TEX_WHITE_NOISE":
         return p.WhiteNoiseTexture(texture_vector(node, read), read("W"), _DIMENSIONS[node.noise_dimensions],
                                    "Color" if output.identifier == "Color" else "Value")
