@@ -157,7 +157,8 @@ def undeformed_positions(obj, count: int):
     (then the evaluated positions are used)."""
     original = getattr(obj, "original", obj)
     data = getattr(original, "data", None)
-    if obj.type != "MESH" or data is None or len(data.vertices) != count:
+    if obj.type != "MESH" or getattr(original, "type", None) != "MESH" or not hasattr(data, "vertices") \
+            or len(data.vertices) != count:
         return None
     modifiers = [m for m in original.modifiers if m.show_render]
     if not modifiers and data.shape_keys is None:
