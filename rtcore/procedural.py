@@ -585,6 +585,41 @@ def wave(p: NDArray, kind: str, direction: str, profile: str, distortion, detail
     return np.abs(n - np.floor(n + 0.5)) * 2.0
 
 
+# -- Brick (kernel/svm/brick.h) --------------------------------------------------------------
+
+
+def brick_noise(n: NDArray) -> NDArray:
+    """(N,) Cycles' ``brick_noise``: its fast integer noise of uint32 ``n`` (N,), in [0, 1)."""
+    with np.errstate(over="ignore"):
+        n = (np.asarray(n, dtype=np.uint32) + np.uint32(1013)) & np.uint32(0x7FFFFFFF)
+        n = (n >> np.uint32(13)) ^ n
+        nn = (n * (n * n * np.uint32(60493) + np.uint32(19990303)) + np.uint32(1376312589)) & np.uint32(0x7FFFFFFF)
+    return 0.5 * (nn.astype(np.float32) / np.float32(1073741824.0)).astype(np.float64)
+
+
+def brick(p: NDArray, mortar_size, mortar_smooth, bias, brick_width, row_height, offset_amount: float,
+          offset_frequency: int, squash_amount: float, squash_frequency: int) -> tuple[NDArray, NDArray]:
+    """Cycles' ``svm_brick`` of scaled points ``p`` (N, 3): ``(tint (N,), mortar (N,))``, rows of bricks
+    offset every ``offset_frequency`` rows and squashed every ``squash_frequency``."""
+    row = np.floor(p[:, 1] / row_height).astype(np.int64)
+    width = np.asarray(brick_width, dtype=np.float64) * np.ones(len(p))
+    offset = np.zeros(len(p))
+    if offset_frequency and squash_frequency:
+        width = np.where(np.fmod(row, squash_frequency) != 0, width, width * squash_amount)  # C's % truncates
+        offset = np.where(np.fmod(row, offset_frequency) != 0, 0.0, width * offset_amount)
+    number = np.floor((p[:, 0] + offset) / width).astype(np.int64)
+    x = (p[:, 0] + offset) - width * number
+    y = p[:, 1] - row_height * row
+    key = ((row.astype(np.int64) << 16) + (number & 0xFFFF)) & 0xFFFFFFFF
+    tint = np.clip(brick_noise(key.astype(np.uint32)) + bias, 0.0, 1.0)
+    distance = np.minimum(np.minimum(x, y), np.minimum(width - x, row_height - y))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = (1.0 - distance / mortar_size) / mortar_smooth
+    smooth = np.where(f <= 0.0, 0.0, np.where(f >= 1.0, 1.0, 3.0 * f * f - 2.0 * f * f * f))
+    mortar = np.where(distance >= mortar_size, 0.0, np.where(mortar_smooth == 0.0, 1.0, smooth))
+    return tint, mortar
+
+
 # -- texture coordinates -------------------------------------------------------------------
 
 
@@ -751,12 +786,34 @@ class WaveTexture:
     output: str = "Color"
 
 
+@dataclass(frozen=True)
+class BrickTexture:
+    """Brick Texture: its inputs, and ``row_offset`` ``(amount, frequency)`` and ``row_squash`` ``(amount,
+    frequency)`` its settings; ``output`` ``Color`` or ``Fac`` (the mortar) (:func:`brick`)."""
+
+    vector: object
+    color1: object
+    color2: object
+    mortar: object
+    scale: object
+    mortar_size: object
+    mortar_smooth: object
+    bias: object
+    brick_width: object
+    row_height: object
+    row_offset: tuple = (0.5, 2)
+    row_squash: tuple = (1.0, 2)
+    output: str = "Color"
+
+
 #: The procedural texture nodes :func:`evaluate` computes (value nodes of a material graph)
-NODE_TYPES = (NoiseTexture, VoronoiTexture, GradientTexture, WhiteNoiseTexture, MagicTexture, WaveTexture)
+NODE_TYPES = (NoiseTexture, VoronoiTexture, GradientTexture, WhiteNoiseTexture, MagicTexture, WaveTexture,
+              BrickTexture)
 
 #: Their fields that are settings, not inputs (and the leaves' that read the hit)
 SETTINGS = ("dimensions", "noise_type", "normalize", "output", "feature", "metric", "cell_hash", "gradient_type",
-            "object_from_world", "depth", "scale_first", "wave_type", "direction", "profile")
+            "object_from_world", "depth", "scale_first", "wave_type", "direction", "profile", "row_offset",
+            "row_squash")
 
 
 def _points(vector: NDArray, w: NDArray, dimensions: int) -> NDArray:
@@ -813,4 +870,16 @@ def evaluate(node, read) -> NDArray:
                  number(node.distortion), number(node.detail), number(node.detail_scale),
                  number(node.detail_roughness), number(node.phase))[:, None]
         return np.repeat(f, 3, axis=1) if node.output == "Color" else f
+    if isinstance(node, BrickTexture):
+        number = lambda x: read(x, 1)[:, 0]  # noqa: E731
+        tint, f = brick(read(node.vector, 3) * read(node.scale, 1), number(node.mortar_size),
+                        number(node.mortar_smooth), number(node.bias), number(node.brick_width),
+                        number(node.row_height), float(node.row_offset[0]), int(node.row_offset[1]),
+                        float(node.row_squash[0]), int(node.row_squash[1]))
+        if node.output == "Fac":
+            return f[:, None]
+        color1 = read(node.color1, 3)
+        color1 = np.where((f != 1.0)[:, None], (1.0 - tint[:, None]) * color1 + tint[:, None] * read(node.color2, 3),
+                          color1)
+        return color1 * (1.0 - f[:, None]) + read(node.mortar, 3) * f[:, None]
     raise TypeError(f"procedural texture: unsupported node {type(node).__name__}")

@@ -300,3 +300,38 @@ def test_generated_follows_the_undeformed_mesh():
     ctx = _hit_context(mesh, hits)
     np.testing.assert_allclose(materials.value(procedural.TextureCoordinate("Generated"), ctx, 3)[0], [0.5, 0.25, 0.5])
     np.testing.assert_allclose(materials.value(procedural.TextureCoordinate("Object"), ctx, 3)[0], [2.0, 1.0, 0.0])
+
+
+def test_scene_file_keeps_the_other_textures(tmp_path):
+    """Magic, Wave, Brick, Hue/Saturation, RGB Curves and Object Info, and an object's colour and random number."""
+    from rtcore import material_nodes
+
+    c = materials.Constant
+    generated = procedural.TextureCoordinate("Generated")
+    brick = procedural.BrickTexture(generated, *(c(v) for v in ((0.8, 0.1, 0.1), (0.2, 0.2, 0.2), (0.0, 0.0, 0.0),
+                                                                3.0, 0.02, 0.1, 0.0, 0.5, 0.25)), (0.3, 3), (0.7, 2))
+    magic = procedural.MagicTexture(generated, c(2.0), c(1.3), 4, True, "Fac")
+    wave = procedural.WaveTexture(generated, *(c(v) for v in (1.5, 3.0, 2.5, 1.0, 0.5, 0.7)), "RINGS", "Z", "TRI")
+    curves = material_nodes.RGBCurves(c(0.85), material_nodes.HueSaturation(c(0.3), c(1.4), c(0.8), c(0.9), brick),
+                                      tuple((k / 255, k / 255, 1 - k / 255) for k in range(256)), -0.5, 1.5, True)
+    graph = materials.Mix(magic, materials.Diffuse(curves), materials.Diffuse(
+        material_nodes.MixColor("MULTIPLY", wave, procedural.ObjectInfo("Color"), procedural.ObjectInfo("Random"))))
+    scene = Scene()
+    obj = scene.add(Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]), "tri", material="m")
+    obj.color, obj.random = (0.2, 0.4, 0.6, 0.5), 0.25
+    scene.materials["m"] = graph
+    save(scene, tmp_path / "scene.json")
+    back = load(tmp_path / "scene.json")[0]
+    assert back.materials["m"] == graph
+    assert back.objects[0].color == (0.2, 0.4, 0.6, 0.5) and back.objects[0].random == 0.25
+
+
+def test_object_random_of_a_name():
+    """Cycles' hash of an object's name: the float32 of ``hash_uint2(hash_string(name), 0) / 2^32``,
+    the twin's arithmetic (and C's signed char for a byte above 127)."""
+    for name in ("Cube", "Suzanne.001", "Ünïcode"):
+        i = 0
+        for byte in name.encode("utf-8"):
+            i = (i * 37 + (byte - 256 if byte >= 128 else byte)) & M32
+        assert procedural.object_random(name=name) == f32(float(f32(float(hash_uint(i, 0)))) * 2.0 ** -32)
+    assert procedural.object_random(2**32 - 1) < 1.0 + 1e-9

@@ -62,7 +62,8 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "checker": nodes.Checker, "noise_texture": procedural.NoiseTexture,
                "voronoi_texture": procedural.VoronoiTexture, "gradient_texture": procedural.GradientTexture,
                "white_noise_texture": procedural.WhiteNoiseTexture,
-               "magic_texture": procedural.MagicTexture, "wave_texture": procedural.WaveTexture, "hue_saturation": nodes.HueSaturation,
+               "magic_texture": procedural.MagicTexture, "wave_texture": procedural.WaveTexture,
+               "brick_texture": procedural.BrickTexture, "hue_saturation": nodes.HueSaturation,
                "rgb_curves": nodes.RGBCurves}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
@@ -204,6 +205,9 @@ def _value_node(node: Node, images: list):
             args[name] = tuple(tuple(x.vector(3).tolist()) for x in value.list())
         elif name in ("min_x", "max_x"):
             args[name] = float(value.number())
+        elif name in ("row_offset", "row_squash"):  # a Brick Texture's (amount, frequency)
+            amount, frequency = value.list(2)
+            args[name] = (float(amount.number()), frequency.integer(minimum=0))
         elif isinstance(value.value, bool):
             args[name] = value.boolean()
         elif isinstance(value.value, int):

@@ -192,6 +192,8 @@ CASES = {
                           inputs={"Scale": 1.5, "Distortion": 3.0, "Detail": 2.5, "Phase Offset": 0.7}),
     "wave_rings": texture("ShaderNodeTexWave", "Fac", False, wave_type="RINGS", rings_direction="Z",
                           wave_profile="TRI", inputs={"Scale": 2.0}),
+    "brick": texture("ShaderNodeTexBrick", "Color", offset=0.3, offset_frequency=3, squash=0.7, squash_frequency=2,
+                     inputs={"Scale": 3.0, "Mortar Smooth": 0.4, "Bias": 0.2, "Color1": (0.9, 0.3, 0.1, 1.0)}),
     "noise_of_random": lambda t: noise(t, scaled(t, node(t, "ShaderNodeObjectInfo").outputs["Random"], 10.0, 0.0)),
 }
 

@@ -16,7 +16,7 @@ from ..core import rtcore
 from .nodes import input_link
 
 #: Blender node types :func:`texture_node` reads
-TEXTURE_TYPES = ("TEX_NOISE", "TEX_VORONOI", "TEX_GRADIENT", "TEX_WHITE_NOISE", "TEX_MAGIC", "TEX_WAVE")
+TEXTURE_TYPES = ("TEX_NOISE", "TEX_VORONOI", "TEX_GRADIENT", "TEX_WHITE_NOISE", "TEX_MAGIC", "TEX_WAVE", "TEX_BRICK")
 #: Blender node types :func:`color_node` reads
 COLOR_TYPES = ("HUE_SAT", "CURVE_RGB")
 #: Entries of a baked curve (Cycles' RAMP_TABLE_SIZE)
@@ -85,6 +85,12 @@ def texture_node(node, output, read):
                              read("Detail Scale"), read("Detail Roughness"), read("Phase Offset"), node.wave_type,
                              node.rings_direction if rings else node.bands_direction, node.wave_profile,
                              "Fac" if output.identifier == "Fac" else "Color")
+    if kind == "TEX_BRICK":
+        return p.BrickTexture(texture_vector(node, read), read("Color1"), read("Color2"), read("Mortar"), read("Scale"),
+                              read("Mortar Size"), read("Mortar Smooth"), read("Bias"), read("Brick Width"),
+                              read("Row Height"), (float(node.offset), int(node.offset_frequency)),
+                              (float(node.squash), int(node.squash_frequency)),
+                              "Fac" if output.identifier == "Fac" else "Color")
     if kind == "TEX_WHITE_NOISE":
         return p.WhiteNoiseTexture(texture_vector(node, read), read("W"), _DIMENSIONS[node.noise_dimensions],
                                    "Color" if output.identifier == "Color" else "Value")
