@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 from .camera import Camera
 from .rays import Rays, TraceOptions, cross, dot, normalize
 from .scene import Scene
-from .shade import specular_bounce, surfaces, world_seen
+from .shade import material_normals, specular_bounce, surfaces, world_seen
 from .spawn import spawn_rays
 
 #: Photons traced at once (memory: a few hundred bytes each).
@@ -290,7 +290,7 @@ def trace_photons(scene, camera, options, rays: Rays, flux, max_depth: int, rng,
         outside = dot(hits.normal, D) < 0
         flip = np.where(outside, 1.0, -1.0)[:, None]
         Ng = hits.normal * flip
-        Ns = normalize(hits.shading_normal * flip)
+        Ns = normalize(material_normals(scene, hits, D) * flip)
         surface = surfaces(scene, hits)
         albedo = surface.diffuse
         # Diffuse part: connected to the camera; its re-emission counted at the pinhole

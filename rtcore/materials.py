@@ -30,7 +30,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from . import material_nodes
+from . import material_nodes, normal_map
+from .normal_map import NormalMap
 from .textures import ImageTexture
 
 # -- values -------------------------------------------------------------------------------
@@ -146,6 +147,8 @@ class Principled:
     sheen_tint: object = _c((1.0, 1.0, 1.0))
     #: the node's microfacet distribution, Blender's names: ``MULTI_GGX`` preserves energy, ``GGX`` not
     distribution: str = "MULTI_GGX"
+    #: its Normal input (a value graph, e.g. a :class:`~rtcore.normal_map.NormalMap`), None: the shading normal
+    normal: object = None
 
 
 def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=DEFAULT_IOR,
@@ -169,6 +172,7 @@ def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmissi
 class Diffuse:
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.0)
+    normal: object = None
 
 
 #: The material of an object without one: Cycles' default surface, a grey Diffuse BSDF
@@ -183,6 +187,7 @@ class Glossy:
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.5)
     distribution: str = "MULTI_GGX"
+    normal: object = None
 
 
 @dataclass(frozen=True)
@@ -191,6 +196,7 @@ class Glass:
     ior: object = _c(DEFAULT_IOR)
     roughness: object = _c(0.0)
     distribution: str = "MULTI_GGX"
+    normal: object = None
 
 
 @dataclass(frozen=True)
@@ -203,6 +209,7 @@ class Translucent:
     """Translucent BSDF: diffuse transmission of its colour (in Cycles' DiffCol)."""
 
     color: object = _c((0.8, 0.8, 0.8))
+    normal: object = None
 
 
 #: The Sheen BSDF node's distributions (Blender's names)
@@ -217,6 +224,7 @@ class Sheen:
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.5)
     distribution: str = "MICROFIBER"
+    normal: object = None
 
 
 @dataclass(frozen=True)
@@ -260,7 +268,7 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
-VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry, LightPath, UVMap) + material_nodes.NODE_TYPES
+VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, NormalMap) + material_nodes.NODE_TYPES
 
 
 def varies(shader) -> bool:
@@ -271,7 +279,7 @@ def varies(shader) -> bool:
         node = stack.pop()
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
-        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap)):
+        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, NormalMap)):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node) if f.name not in material_nodes.SETTINGS)
     return False
@@ -406,6 +414,10 @@ class HitContext:
     incoming: NDArray | None = None             # (N, 3) unit direction towards the viewer
     backfacing: NDArray | None = None           # (N,) bool: a back face is hit
     ray_length: NDArray | None = None           # (N,) distance from the ray's origin to the hit
+    #: UV map name -> ``(T, sign, n, to_world)`` of a tangent-space Normal Map (:mod:`rtcore.normal_map`), or None
+    tangent_frame: object = None
+    #: object-space normals (N, 3) -> unit world normals (the object's normal transform), or None: the identity
+    to_world: object = None
 
     def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray,
              ray_length: NDArray | None = None) -> "HitContext":
@@ -437,6 +449,8 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
     if isinstance(node, material_nodes.NODE_TYPES):
         v = material_nodes.evaluate(node, lambda source, w: value(source, ctx, w))
         return _width(v, width)
+    if isinstance(node, NormalMap):
+        return _width(normal_map.evaluate(node, ctx, lambda source, w: value(source, ctx, w)), width)
     if isinstance(node, Geometry):
         return _width(ctx.geometry(node.output), width)
     if isinstance(node, LightPath):
@@ -575,3 +589,40 @@ def _principled(shader: Principled, ctx: HitContext, out: Surface) -> None:
         setattr(out, name, _scalar(getattr(shader, name), ctx))
     for name in ("specular_tint", "coat_tint", "sheen_tint"):
         setattr(out, name, value(getattr(shader, name), ctx, 3))
+
+
+#: The shader nodes with a Normal input (their ``normal`` field); the others (Emission, Transparent) have none
+NORMAL_SHADERS = (Principled, Diffuse, Glossy, Glass, Translucent, Sheen)
+
+
+def reads_normal(shader) -> bool:
+    """Whether a BSDF of the graph has a Normal input (so its normal may differ from the shading normal)."""
+    if isinstance(shader, (Mix, Add)):
+        return reads_normal(shader.a) or reads_normal(shader.b)
+    return isinstance(shader, NORMAL_SHADERS) and shader.normal is not None
+
+
+def shading_normal(shader, ctx: HitContext) -> NDArray:
+    """(N, 3) the unit normal the graph's closures shade with at ``ctx.n`` hits, on the viewer's side:
+    each BSDF's Normal input (:func:`rtcore.normal_map.bsdf_normal`; none: ``ctx.normal``) averaged
+    with its share of the Mix Shaders above it, as Cycles' ``surface_shader_average_normal`` averages
+    its closures' normals (its Normal pass); ``ctx.normal`` where no BSDF is."""
+    Ns = ctx.geometry("Normal")
+    total = _normal_sum(shader, ctx, np.ones(ctx.n), Ns)
+    length = np.sqrt(np.einsum("ij,ij->i", total, total))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = total / length[:, None]
+    return np.where((length > 1e-12)[:, None], unit, Ns)
+
+
+def _normal_sum(shader, ctx: HitContext, share: NDArray, Ns: NDArray) -> NDArray:
+    """(N, 3) the sum of the graph's BSDF normals, each times its ``share`` (N,) of the mix."""
+    if isinstance(shader, Mix):
+        f = np.clip(_scalar(shader.factor, ctx), 0.0, 1.0)
+        return _normal_sum(shader.a, ctx, share * (1 - f), Ns) + _normal_sum(shader.b, ctx, share * f, Ns)
+    if isinstance(shader, Add):
+        return _normal_sum(shader.a, ctx, share, Ns) + _normal_sum(shader.b, ctx, share, Ns)
+    if not isinstance(shader, NORMAL_SHADERS):
+        return np.zeros((ctx.n, 3))
+    N = None if shader.normal is None else value(shader.normal, ctx, 3)
+    return share[:, None] * normal_map.bsdf_normal(N, Ns)

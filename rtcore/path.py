@@ -120,12 +120,12 @@ def hit_closures(scene: Scene, hits, D: NDArray):
     emission, transparent : (n, 3)
     N, Ng : (n, 3) shading and geometric normals on the incoming ray's side
     """
-    from .shade import _hit_context, constant_surfaces
+    from .shade import _hit_context, constant_surfaces, material_normals
 
     n = len(hits.t)
     back = dot(hits.normal, D) > 0
     flip = np.where(back, -1.0, 1.0)[:, None]
-    N, Ng = normalize(hits.shading_normal * flip), hits.normal * flip
+    N, Ng = normalize(material_normals(scene, hits, D) * flip), hits.normal * flip
     mu = np.clip(-dot(N, D), 1e-6, 1.0)
     length = hits.t * np.sqrt(dot(D, D))
     graphs, of_object, _, varying = constant_surfaces(scene)

@@ -447,7 +447,7 @@ def frame_images(scene: Scene, camera: Camera, options: TraceOptions, frame: ite
     """
     x0, y0, x1, y1 = frame.region
     ys, xs = np.divmod(frame.rows, x1 - x0)
-    fields = ("t", "obj", "prim") + (("normal", "shading_normal") if "normal" in passes else ())
+    fields = ("t", "obj", "prim") + (("normal", "shading_normal", "uv") if "normal" in passes else ())
     hits = _gathered(frame, fields)
     tile = pass_values.Tile(scene, camera, options, frame.region, frame.rays, hits, xs + x0, ys + y0)
     images = {}

@@ -23,7 +23,7 @@ import weakref
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, lightbuffer, lights, materials
+from . import accel, lightbuffer, lights, materials, normal_map
 from . import world as world_module
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Scene
@@ -106,12 +106,14 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission")}
     graphs, of_object, _, varying = constant_surfaces(scene)
     hit = hits.hit
-    # The shading normal on the side the ray comes from, and the cosine to the viewer
+    # The shading normal on the side the ray comes from, and the cosine to the viewer of the normal
+    # the material shades with (its specular layers': rtcore.normal_map.valid_reflection)
     back = dot(hits.normal, directions) > 0
     N = normalize(hits.shading_normal * np.where(back, -1.0, 1.0)[:, None])
     Ng = normalize(hits.normal * np.where(back, -1.0, 1.0)[:, None])
     length = hits.t * np.sqrt(dot(directions, directions))
-    mu = np.clip(-dot(N, directions), 1e-6, 1.0)
+    Nm = normalize(material_normals(scene, hits, directions) * np.where(back, -1.0, 1.0)[:, None])
+    mu = np.clip(-dot(normal_map.valid_reflection(Ng, -directions, Nm), directions), 1e-6, 1.0)
     for k in np.unique(hits.obj[hit]):
         rows = np.flatnonzero(hit & (hits.obj == k))
         graph_k = graphs[of_object[k]]
@@ -122,6 +124,27 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
         out["diffuse"][rows] = found.diffuse_color
         out["glossy"][rows] = found.glossy_color
         out["transmission"][rows] = found.transmission_color
+    return out
+
+
+def material_normals(scene: Scene, hits, directions: NDArray) -> NDArray:
+    """(N, 3) the unit normals the hits' materials shade with (:func:`rtcore.materials.shading_normal`:
+    their BSDFs' Normal inputs, a Normal Map), pointing out of the solid as ``hits.shading_normal``
+    does; ``hits.shading_normal`` itself where no BSDF of the hit object's graph has a Normal input.
+    ``directions`` (N, 3): the rays' (which side the surface is seen from)."""
+    graphs, of_object, _, _ = constant_surfaces(scene)
+    objects = [k for k in np.unique(hits.obj[hits.hit]) if materials.reads_normal(graphs[of_object[k]])]
+    if not objects:
+        return hits.shading_normal
+    out = np.array(hits.shading_normal, dtype=np.float64)
+    side = np.where(dot(hits.normal, directions) > 0, -1.0, 1.0)[:, None]
+    Ns, Ng = normalize(hits.shading_normal * side), hits.normal * side
+    length = hits.t * np.sqrt(dot(directions, directions))
+    for k in objects:  # a loop over objects
+        rows = np.flatnonzero(hits.hit & (hits.obj == k))
+        ctx = _hit_context(scene.objects[k].shape, hits.subset(rows)).seen(
+            Ns[rows], Ng[rows], normalize(-directions[rows]), side[rows, 0] < 0, length[rows])
+        out[rows] = materials.shading_normal(graphs[of_object[k]], ctx) * side[rows]
     return out
 
 
@@ -142,7 +165,27 @@ def _hit_context(shape, hits) -> materials.HitContext:
     def uv_map(name):  # a map the exporter did not name is its default (render) one
         return mesh.interpolate_uv(hits.prim, hits.uv, name if name in mesh.uv_layers else "")
 
-    return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map)
+    to_world = _normals_to_world(shape)
+
+    def tangent_frame(name):  # a tangent-space Normal Map's frame (rtcore.normal_map), object space
+        found = mesh.tangent_frame(name, hits.prim, hits.uv)
+        return None if found is None else found + (to_world,)
+
+    return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map,
+                                tangent_frame=tangent_frame, to_world=to_world)
+
+
+def _normals_to_world(shape):
+    """Object-space normals (N, 3) of an object's mesh -> unit world normals, through the instances
+    above it (their inverse transpose)."""
+    from .scene import walk
+    from .shapes.instance import normals_to_world
+
+    inverse = np.eye(4)
+    for s in walk(shape):
+        if s.kind == "instance":
+            inverse = s.object_from_world @ inverse  # (outermost first: the innermost's inverse applies first)
+    return lambda n: normals_to_world(inverse, n)
 
 
 def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:
@@ -159,7 +202,7 @@ def headlight(scene: Scene, hits, directions: NDArray) -> NDArray:
     rgb[~hit] = world_seen(scene, directions[~hit])
     if hit.any():
         base = surfaces(scene, hits.subset(hit)).base_color
-        rgb[hit] = base * np.abs(dot(hits.shading_normal[hit], directions[hit]))[:, None]
+        rgb[hit] = base * np.abs(dot(material_normals(scene, hits.subset(hit), directions[hit]), directions[hit]))[:, None]
     return np.concatenate((rgb, hit[:, None].astype(np.float64)), axis=1)
 
 
@@ -363,7 +406,7 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         outside = dot(hits.normal, D) < 0
         flip = np.where(outside, 1.0, -1.0)[:, None]
         Ng = hits.normal * flip
-        N = normalize(hits.shading_normal * flip)
+        N = normalize(material_normals(scene, hits, D) * flip)
         surface = surfaces(scene, hits)
         # Emission and diffuse direct light
         albedo = surface.diffuse

@@ -15,7 +15,7 @@ else:  # development checkout: the rtcore on sys.path
 
 #: The submodules the add-on reads as ``rtcore.<module>.<name>``: rtcore imports its names lazily, so
 #: a submodule is an attribute of the package only once imported (props.py reads rtcore.rays at import).
-SUBMODULES = ("accel", "camera", "options", "passes", "rays", "scene", "shapes.curves", "shapes.quadric", "shapes.spheres", "textures", "world", "path", "material_nodes")
+SUBMODULES = ("accel", "camera", "options", "passes", "rays", "scene", "shapes.curves", "shapes.quadric", "shapes.spheres", "textures", "world", "path", "material_nodes", "normal_map")
 for _name in SUBMODULES:
     importlib.import_module(f"{rtcore.__name__}.{_name}")
 

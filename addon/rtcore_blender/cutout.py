@@ -261,7 +261,8 @@ def vertex_cutout(arrays: dict, mask) -> tuple[dict | None, str]:
         out[key] = None if arrays.get(key) is None else interpolate(arrays[key], source, bary)
     for key in ("material_index", "smooth"):
         out[key] = None if arrays.get(key) is None else arrays[key][source]
-    out["colors"] = {k: interpolate(v, source, bary) for k, v in (arrays.get("colors") or {}).items()}
+    for key in ("colors", "tangents"):
+        out[key] = {k: interpolate(v, source, bary) for k, v in (arrays.get(key) or {}).items()}
     whole = int(np.count_nonzero((opacity >= mask.limit).all(axis=1)))
     if not pieces:
         return out, (f"its opacity (the {mask.channel} of colour attribute {name}) is below the alpha threshold "

@@ -199,17 +199,21 @@ class Exporter:
         return self.cache.shapes[key]
 
     def object_arrays(self, obj, notes: list[str], mask=None):
-        """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any."""
+        """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any, the
+        tangents of the UV maps its materials' Normal Maps read (computed on a copy: ``to_mesh``)."""
+        maps = sorted({name for slot in obj.material_slots if slot.material is not None
+                       for name in rtcore.normal_map.tangent_maps(self.materials.read(slot.material).graph)})
+
         def read(mesh):
             image_mask = isinstance(mask, AlphaMask)
             layer = uv_layer(mesh, mask.uv_map if image_mask else "")  # Cycles' render UV map by default
             if image_mask and layer is None:
                 notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
-            arrays = mesh_arrays(mesh, notes, uv_layer=layer)
+            arrays = mesh_arrays(mesh, notes, uv_layer=layer, tangents=maps)
             arrays["default_color"] = default_color_name(mesh)
             return arrays
 
-        if obj.type == "MESH" and not needs_to_mesh(obj.data):
+        if obj.type == "MESH" and not needs_to_mesh(obj.data) and not maps:
             return read(obj.data)
         # Curves, text, metaballs; and meshes in edit mode (their evaluated arrays are empty)
         mesh = obj.to_mesh()

@@ -38,6 +38,7 @@ def mesh_shape(arrays):
         smooth=arrays["normals"] is not None,
         colors=colors,
         default_color=default if default in colors else "",
+        tangents=arrays.get("tangents") or {},
     )
 
 
@@ -49,7 +50,8 @@ def part_arrays(arrays, pick) -> dict:
     for name in ("normals", "uvs", "material_index", "smooth"):
         value = arrays.get(name)
         out[name] = None if value is None else value[pick]
-    out["colors"] = {k: v[pick] for k, v in (arrays.get("colors") or {}).items()}
+    for key in ("colors", "tangents"):
+        out[key] = {k: v[pick] for k, v in (arrays.get(key) or {}).items()}
     out["default_color"] = arrays.get("default_color", "")
     return out
 
@@ -61,8 +63,9 @@ def content_digest(arrays, primitive: str, quadric) -> str:
     for name in ("vertices", "faces", "normals", "uvs"):
         value = arrays[name]
         h.update(name.encode() + (b"-" if value is None else np.ascontiguousarray(value).tobytes()))
-    for name, value in sorted((arrays.get("colors") or {}).items()):  # colour attributes (shade reads them)
-        h.update(name.encode() + np.ascontiguousarray(value).tobytes())
+    for key in ("colors", "tangents"):  # colour attributes and tangents (shade reads them)
+        for name, value in sorted((arrays.get(key) or {}).items()):
+            h.update(key.encode() + name.encode() + np.ascontiguousarray(value).tobytes())
     h.update(b"default colour " + str(arrays.get("default_color") or "").encode())
     return h.hexdigest()
 
@@ -148,5 +151,6 @@ def cutout_shape(arrays, mask, notes: list[str], cache):
     pieces = {"vertices": vertices, "faces": faces, "default_color": arrays.get("default_color")}
     for key in ("normals", "uvs"):
         pieces[key] = None if arrays.get(key) is None else interpolate(arrays[key], source, bary)
-    pieces["colors"] = {k: interpolate(v, source, bary) for k, v in (arrays.get("colors") or {}).items()}
+    for key in ("colors", "tangents"):
+        pieces[key] = {k: interpolate(v, source, bary) for k, v in (arrays.get(key) or {}).items()}
     return "mesh", mesh_shape(pieces)

@@ -34,7 +34,7 @@ def read(collection, attribute: str, count: int, dtype) -> np.ndarray:
     return out
 
 
-def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
+def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None, tangents=()) -> dict:
     """A Blender mesh's triangles as NumPy arrays (no per-vertex Python loop).
 
     Parameters
@@ -44,6 +44,9 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
         Receives one line per optional attribute left out, and why.
     uv_layer : bpy.types.MeshUVLoopLayer, optional
         The UV map read (default: the active one).
+    tangents : sequence of str
+        The UV maps whose MikkTSpace tangents to read ('': the render map; :func:`corner_tangents`:
+        ``mesh.calc_tangents`` writes them into ``mesh``, so give a copy, ``Object.to_mesh()``).
 
     Returns
     -------
@@ -52,7 +55,8 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
         (F, 3, 3) corner normals or None (all faces flat with no custom normals,
         or no usable normals), ``uvs`` (F, 3, 2) or None, ``material_index`` (F,) int32,
         ``smooth`` (F,) bool (the triangle is shaded smooth), ``colors``
-        (colour attribute name -> (F, 3, 4) corner colours).
+        (colour attribute name -> (F, 3, 4) corner colours), ``tangents`` (UV map name -> (F, 3, 4)
+        corner tangents and bitangent signs).
     """
     notes = notes if notes is not None else []
     mesh.calc_loop_triangles()
@@ -71,6 +75,7 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None) -> dict:
         "material_index": material_index,
         "smooth": smooth,
         "colors": corner_colors(mesh, tris),
+        "tangents": corner_tangents(mesh, tris, tangents, notes),
     }
     return drop_non_finite(arrays, notes)
 
@@ -95,7 +100,8 @@ def drop_non_finite(arrays: dict, notes: list[str]) -> dict:
     out = dict(arrays, vertices=np.where(finite[:, None], vertices, vertices[np.argmax(finite)]))
     for key in ("faces", "normals", "uvs", "material_index", "smooth"):
         out[key] = None if arrays.get(key) is None else arrays[key][keep]
-    out["colors"] = {name: values[keep] for name, values in (arrays.get("colors") or {}).items()}
+    for key in ("colors", "tangents"):
+        out[key] = {name: values[keep] for name, values in (arrays.get(key) or {}).items()}
     notes.append(f"{int((~keep).sum())} of {len(keep)} triangles have a NaN or infinite vertex position (or one "
                  f"beyond {MAX_COORDINATE:g}): left out, as Cycles leaves them out")
     return out
@@ -120,6 +126,34 @@ def corner_normals(tris, smooth: np.ndarray, notes: list[str], domain: str | Non
         notes.append("its normals hold NaN or infinite values: traced flat")
         return None
     return normals
+
+
+def corner_tangents(mesh, tris, names, notes: list[str]) -> dict:
+    """UV map name -> ``(F, 3, 4)`` MikkTSpace tangents (object space) and bitangent signs at the
+    triangles' corners, as Blender computes them for Cycles (``Mesh.calc_tangents``). A name the
+    mesh has no UV map of is left out silently (Cycles then shades with the smooth normal); a mesh
+    whose tangents cannot be computed (n-gons) is left out with a note."""
+    out = {}
+    nt, corners = len(tris), len(mesh.loops)
+    if not nt or not names:
+        return out
+    loops = read(tris, "loops", nt * 3, np.int32)
+    for name in names:
+        layer = material_uv_layer(mesh, name)
+        if layer is None or len(layer.uv) != corners:
+            continue
+        try:
+            mesh.calc_tangents(uvmap=layer.name)
+        except (RuntimeError, AttributeError) as error:
+            notes.append(f"tangents of UV map {layer.name} not computed ({str(error).strip()}): its Normal Map "
+                         "shades with the smooth normal")
+            continue
+        tangent = read(mesh.loops, "tangent", corners * 3, np.float32).reshape(-1, 3)
+        sign = read(mesh.loops, "bitangent_sign", corners, np.float32)
+        values = np.concatenate((tangent, sign[:, None]), axis=1)[loops].reshape(nt, 3, 4).astype(np.float64)
+        if np.isfinite(values).all():
+            out[name] = values
+    return out
 
 
 def corner_uvs(mesh, tris, notes: list[str], layer=None):

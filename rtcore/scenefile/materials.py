@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import material_nodes as nodes
 from .. import materials as graphs
+from ..normal_map import NormalMap
 from ..textures import ALPHA_MODES, EXTENSIONS, INTERPOLATIONS, ImageTexture
 from .arrays import read_array
 from ..limits import POSITIVE_INPUTS
@@ -58,7 +59,7 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "to_bw": nodes.ToBW, "separate": nodes.Separate, "combine": nodes.Combine, "clamp": nodes.Clamp,
                "map_range": nodes.MapRange, "color_ramp": nodes.ColorRamp, "vector_math": nodes.VectorMath,
                "average": nodes.Average, "facing": nodes.Facing, "mapping": nodes.Mapping,
-               "checker": nodes.Checker}
+               "checker": nodes.Checker, "normal_map": NormalMap}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
@@ -217,6 +218,8 @@ def _shader_entry(shader, images: list, index: dict, arrays: dict):
     entry = {"node": NODE_NAMES[type(shader)]}
     for fd in dataclasses.fields(shader):
         value = getattr(shader, fd.name)
+        if fd.name == "normal" and value is None:  # (no Normal input: the shading normal)
+            continue
         if fd.name in STRING_FIELDS:
             entry[fd.name] = str(value)
         elif fd.name in SHADER_FIELDS:

@@ -82,6 +82,10 @@ class Mesh(MeshSurface, PrimitiveSet):
     default_color : str
         The attribute a Color Attribute node without a name reads (Blender's
         default colour attribute; empty: the first of ``colors``).
+    tangents : dict, optional
+        MikkTSpace tangents per triangle corner of UV maps: name -> (F, 3, 4) float, the
+        object-space tangent and the bitangent sign (Blender's ``calc_tangents``), read by a
+        tangent-space Normal Map (:meth:`tangent_frame`; '' names the default UV map's).
     smooth : bool
         Without ``normals``: True interpolates area-weighted vertex normals made
         from the faces, False shades with the geometric normal. With
@@ -89,18 +93,19 @@ class Mesh(MeshSurface, PrimitiveSet):
 
     Attributes
     ----------
-    vertices, faces, normals, uvs, uv_layers, default_uv, colors, default_color, smooth
+    vertices, faces, normals, uvs, uv_layers, default_uv, colors, default_color, tangents, smooth
         The parameters, validated, as read-only arrays (``uvs``: the default UV map's).
     face_normals : (F, 3) float64
         Unit geometric normals (zero for degenerate triangles).
     """
 
     kind = "mesh"
-    FIELDS = (("vertices", "faces"), ("normals", "uvs", "smooth", "colors", "default_color", "uv_layers", "default_uv"))
-    FIELDS_SINCE = {"colors": 2, "default_color": 2, "uv_layers": 2, "default_uv": 2}
+    FIELDS = (("vertices", "faces"), ("normals", "uvs", "smooth", "colors", "default_color", "uv_layers", "default_uv",
+                                      "tangents"))
+    FIELDS_SINCE = {"colors": 2, "default_color": 2, "uv_layers": 2, "default_uv": 2, "tangents": 2}
 
     def __init__(self, vertices, faces, normals=None, uvs=None, smooth=False, colors=None, default_color="",
-                 uv_layers=None, default_uv=""):
+                 uv_layers=None, default_uv="", tangents=None):
         self.vertices = mesh_array(vertices, "vertices", np.float64, ((None, 3),))
         faces_in = np.asarray(faces)
         if faces_in.size and faces_in.dtype.kind not in "iu":
@@ -124,6 +129,8 @@ class Mesh(MeshSurface, PrimitiveSet):
         self.colors = {str(name): mesh_array(rgba, f"colors[{name!r}]", np.float64, ((n_face, 3, 4),))
                        for name, rgba in (colors or {}).items()}
         self.default_color = default_name(default_color, self.colors, "default_color", "colour attributes")
+        self.tangents = {str(name): mesh_array(values, f"tangents[{name!r}]", np.float64, ((n_face, 3, 4),))
+                         for name, values in (tangents or {}).items()}
         if not isinstance(smooth, (bool, np.bool_)):
             raise ValueError(f"mesh smooth: expected True or False, got {smooth!r}")
         self.smooth = bool(smooth)
@@ -363,6 +370,9 @@ def mesh_entry(mesh: Mesh, out) -> dict:
             entry[field] = {name: out.array(f"{prefix}{c}", np.asarray(values, dtype=np.float64))
                             for c, (name, values) in enumerate(named.items())}
             entry[default] = getattr(mesh, default)
+    if mesh.tangents:
+        entry["tangents"] = {name: out.array(f"tangent{c}", np.asarray(values, dtype=np.float64))
+                             for c, (name, values) in enumerate(mesh.tangents.items())}
     return entry
 
 
@@ -389,5 +399,7 @@ def mesh_from_entry(cls, f: dict, read) -> Mesh:
         given[default] = f[default].string() if default in f else ""
         if given[default] and given[default] not in named:
             f[default].fail(f"{given[default]!r} is not one of its {field} ({', '.join(named) or 'none'})")
+    if "tangents" in f:
+        given["tangents"] = {name: read.array(value, "float", ((F, 3, 4),)) for name, value in f["tangents"].items()}
     smooth = f["smooth"].boolean() if "smooth" in f else False
     return cls(vertices, faces, smooth=smooth, **given)

@@ -99,6 +99,21 @@ class MeshSurface:
         n = normalize(interpolate_corners(corners, prim, uv))
         return np.where((dot(n, n) > 0)[:, None], n, geometric)
 
+    def tangent_frame(self, name: str, prim: NDArray, uv: NDArray):
+        """``(T, sign, n)`` at barycentric ``uv`` (H, 2) of triangles ``prim`` (H,) for a tangent-space
+        Normal Map of UV map ``name``: the interpolated corner tangents (H, 3) and bitangent signs (H,)
+        and the interpolated smooth normal (H, 3; the face normal on a flat mesh), none of them
+        normalised, as Cycles reads them (object space); None if the mesh has no tangents of ``name``."""
+        values = self.tangents.get(name)
+        if values is None or len(prim) == 0:
+            return None
+        found = interpolate_corners(values, prim, uv)
+        geometric = np.take(self.face_normals, prim, axis=0)
+        corners = self.corner_normals()
+        n = geometric if corners is None else interpolate_corners(corners, prim, uv)
+        n = np.where((dot(n, n) > 0)[:, None], n, geometric)
+        return found[:, :3], found[:, 3], n
+
     def color(self, name: str) -> NDArray | None:
         """(F, 3, 4) the corner colours a Color Attribute node named ``name`` reads
         (an empty name: :attr:`default_color`, else the first), or None if the mesh has none such."""

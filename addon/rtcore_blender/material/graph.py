@@ -75,6 +75,9 @@ class GraphNodes:
                       for field, names in SHADER_SOCKETS[kind].items() if _socket(node, names) is not None}
             if hasattr(node, "distribution"):  # GGX or MULTI_GGX: whether its lobes preserve energy (rtcore.bsdf);
                 inputs["distribution"] = node.distribution  # a Sheen's MICROFIBER or ASHIKHMIN
+            normal = self.normal(node)
+            if normal is not None:
+                inputs["normal"] = normal
             return getattr(m, GRAPH_NODES[kind])(**inputs)
         if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)
             return None
@@ -90,6 +93,23 @@ class GraphNodes:
             return None
         self.notes.append(f"shader node {node.name} ({kind}) is not supported: the material's viewport colour used")
         return m.Diffuse(m.Constant(self.viewport_color))
+
+    def normal(self, node):
+        """The value graph of a BSDF's linked Normal input (a Normal Map, ...), or None: unlinked (Cycles
+        shades with the smooth normal), or fed by a node rtcore does not evaluate (noted: a Bump)."""
+        socket = node.inputs.get("Normal")
+        if socket is None or input_link(node, "Normal") is None or GRAPH_NODES.get(node.type) == "Emission":
+            return None
+        return self.source(node, list(node.inputs).index(socket), tuple(self.groups), "normal")
+
+    def normal_map(self, node, groups: tuple, depth: int):
+        """A Normal Map node (:class:`rtcore.normal_map.NormalMap`): its Color and Strength, space and UV map."""
+        if node.space not in rtcore.normal_map.SPACES:
+            self.notes.append(f"{node.name}: Normal Map space {node.space} is not evaluated (the smooth normal used)")
+            return None
+        return rtcore.normal_map.NormalMap(self.input(node, "Color", groups, "normal", depth),
+                                           self.input(node, "Strength", groups, "normal", depth),
+                                           node.space, getattr(node, "uv_map", "") or "")
 
     def mix(self, node, first, second):
         """A Mix Shader of the graphs ``first`` and ``second`` (its Fac read from ``node``)."""
@@ -188,10 +208,12 @@ class GraphNodes:
             self.notes.append(f"{source.name}: ambient occlusion taken as 1 (unoccluded): its Color input passed on")
         if kind in ("RGB", "VALUE"):
             return m.Constant(own_value(output))
+        if kind == "NORMAL_MAP":
+            return self.normal_map(source, groups, depth)
         read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731
         found = self.mapping_node(source, read) if kind == "MAPPING" else value_node(source, output, read)
         self.unread += found is None
-        if found is None and field in SHADED_FIELDS + ("vector",):
+        if found is None and field in SHADED_FIELDS + ("vector", "normal"):
             self.notes.append(f"input driven by {source.name} ({source.bl_idname}): not evaluated, its own value used")
         return found
 

@@ -1,0 +1,190 @@
+"""The Normal Map node against Cycles: the Normal pass, DiffCol and GlossCol of normal-mapped spheres.
+
+One sphere per case (48 x 24 UV spheres, shaded smooth, a default Principled of a colour): a
+tangent-space map of a generated bump pattern (glTF's graph: Image Texture (Non-Color) -> Normal
+Map -> Principled Normal) at Strength 1 and 0.6, one at Strength 0 (the smooth normal), an object
+space and a world space map of a constant colour on a rotated sphere, Blender's object variant, and
+a Normal Map into a node group and through a Reroute into a Mix of two BSDFs. Cycles' exact recipe (1 sample).
+
+The tolerance: where both renderers see the same sphere, the Normal pass within 0.01 (about 0.6
+degrees) and DiffCol/GlossCol within 0.01 on 99% of the pixels (the rest is the pixel filter at
+the silhouette and single-precision tangents); with the tangents dropped from the export the
+tangent-space spheres fall far below that.
+"""
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+pytestmark = pytest.mark.blender
+
+from .scenes import add_camera, add_primitive  # noqa: E402
+from .test_diffcol_nodes import bare  # noqa: E402
+from .test_diffcol_values import node  # noqa: E402
+
+
+def bump_image():
+    """A 64 x 64 float (Non-Color) tangent-space normal map of the height 0.15 sin(8πu) sin(6πv)."""
+    if "Bumps" in bpy.data.images:
+        return bpy.data.images["Bumps"]
+    size = 64
+    u, v = np.meshgrid((np.arange(size) + 0.5) / size, (np.arange(size) + 0.5) / size)
+    du = 0.15 * 8 * math.pi * np.cos(8 * math.pi * u) * np.sin(6 * math.pi * v)
+    dv = 0.15 * 6 * math.pi * np.sin(8 * math.pi * u) * np.cos(6 * math.pi * v)
+    n = np.stack((-du, -dv, np.ones_like(du)), axis=-1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    image = bpy.data.images.new("Bumps", size, size, float_buffer=True)
+    image.colorspace_settings.name = "Non-Color"
+    pixels = np.concatenate((0.5 * n + 0.5, np.ones((size, size, 1))), axis=-1)
+    image.pixels.foreach_set(pixels.astype(np.float32).ravel())
+    return image
+
+
+def principled(t, colour=(0.7, 0.35, 0.2)):
+    p = node(t, "ShaderNodeBsdfPrincipled")
+    p.inputs["Base Color"].default_value = (*colour, 1.0)
+    p.inputs["Roughness"].default_value = 0.4
+    return p
+
+
+def mapped(name, space="TANGENT", strength=1.0, colour=None, uv_map=""):
+    """A Principled whose Normal is a Normal Map (``space``, ``strength``) of the bump image (or of
+    the constant ``colour``)."""
+    def make():
+        mat, t, out = bare(name)
+        normal_map = node(t, "ShaderNodeNormalMap", space=space, uv_map=uv_map)
+        normal_map.inputs["Strength"].default_value = strength
+        if colour is None:
+            tex = node(t, "ShaderNodeTexImage", image=bump_image(), interpolation="Linear")
+            t.links.new(tex.outputs["Color"], normal_map.inputs["Color"])
+        else:
+            normal_map.inputs["Color"].default_value = (*colour, 1.0)
+        p = principled(t)
+        t.links.new(normal_map.outputs["Normal"], p.inputs["Normal"])
+        t.links.new(p.outputs[0], out.inputs["Surface"])
+        return mat
+
+    make.__name__ = name
+    return make
+
+
+def group_and_reroute():
+    """The Normal Map's output into a node group (passed through) and a Reroute, feeding both BSDFs
+    of a Mix Shader (a Diffuse and a Glossy)."""
+    mat, t, out = bare("GroupReroute")
+    group = bpy.data.node_groups.new("PassNormal", "ShaderNodeTree")
+    if hasattr(group, "interface"):
+        group.interface.new_socket("Normal", in_out="INPUT", socket_type="NodeSocketVector")
+        group.interface.new_socket("Normal", in_out="OUTPUT", socket_type="NodeSocketVector")
+    g_in, g_out = group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+    group.links.new(g_in.outputs[0], g_out.inputs[0])
+    inside = node(t, "ShaderNodeGroup")
+    inside.node_tree = group
+    normal_map = node(t, "ShaderNodeNormalMap")
+    tex = node(t, "ShaderNodeTexImage", image=bump_image(), interpolation="Linear")
+    t.links.new(tex.outputs["Color"], normal_map.inputs["Color"])
+    t.links.new(normal_map.outputs["Normal"], inside.inputs[0])
+    reroute = node(t, "NodeReroute")
+    t.links.new(inside.outputs[0], reroute.inputs[0])
+    diffuse, glossy = node(t, "ShaderNodeBsdfDiffuse"), node(t, "ShaderNodeBsdfGlossy")
+    diffuse.inputs["Color"].default_value = (0.2, 0.6, 0.3, 1.0)
+    glossy.inputs["Roughness"].default_value = 0.3
+    for bsdf in (diffuse, glossy):
+        t.links.new(reroute.outputs[0], bsdf.inputs["Normal"])
+    mix = node(t, "ShaderNodeMixShader")
+    mix.inputs[0].default_value = 0.4
+    t.links.new(diffuse.outputs[0], mix.inputs[1])
+    t.links.new(glossy.outputs[0], mix.inputs[2])
+    t.links.new(mix.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+TILT = (0.75, 0.4, 0.85)  # a constant normal colour: the vector (0.5, -0.2, 0.7) before normalising
+MAKERS = (mapped("tangent"), mapped("tangent_strength_06", strength=0.6), mapped("strength_0", strength=0.0),
+          mapped("object_space", "OBJECT", colour=TILT), mapped("world_space", "WORLD", colour=TILT),
+          mapped("blender_object", "BLENDER_OBJECT", colour=TILT), group_and_reroute,
+          mapped("missing_uv_map", uv_map="NoSuchMap"))
+#: The cases whose normal comes from the mesh's tangents
+TANGENT = ("tangent", "tangent_strength_06", "group_and_reroute")
+
+
+def normal_scene(scene):
+    add_camera(scene, location=(0.0, -23.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
+    for k, make in enumerate(MAKERS, start=1):
+        sphere = add_primitive("primitive_uv_sphere_add", make.__name__, k,
+                               (-6.6 + 2.2 * ((k - 1) % 7), 0.0, 1.1 - 2.2 * ((k - 1) // 7)),
+                               radius=0.95, segments=48, ring_count=24)
+        bpy.ops.object.shade_smooth()
+        sphere.rotation_euler = (0.3, 0.0, 0.5)  # (the object-space map must follow the object)
+        sphere.data.materials.append(make())
+    light = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
+    light.location = (2.0, -3.0, 5.0)
+    scene.collection.objects.link(light)
+
+
+def cycles_passes(addon, scene, tmp: Path) -> dict:
+    """Cycles' Normal, DiffCol, GlossCol and IndexOB by the exact recipe."""
+    import importlib
+
+    from rtcore.io.images import read_exr
+
+    cycles = importlib.import_module(addon.__name__ + ".headless.cycles")
+    cycles.configure_cycles(scene, scene.camera, threads=2)
+    layer = scene.view_layers[0]
+    layer.use_pass_diffuse_color = layer.use_pass_glossy_color = layer.use_pass_normal = True
+    bpy.ops.render.render(write_still=False)
+    path = tmp / "cycles.exr"
+    bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+    passes = read_exr(path, layer=layer.name)
+    scene.render.engine = "RTCORE"
+    return {"normal": passes["normal"][..., :3], "diffcol": passes["diffcol"][..., :3],
+            "glosscol": passes["glosscol"][..., :3], "index": np.rint(passes["index"]).astype(int)}
+
+
+def rtcore_passes(addon, drop_tangents=False) -> dict:
+    import importlib
+
+    bridge = importlib.import_module(addon.__name__ + ".headless.bridge")
+    rt_scene, camera, _, _ = bridge.export_rtcore(bpy.context.scene.camera)
+    if drop_tangents:
+        from rtcore.scene import walk
+
+        for shape in walk(*(o.shape for o in rt_scene.objects)):
+            if shape.kind == "mesh":
+                shape.tangents = {}
+    return addon.core.rtcore.render(rt_scene, camera, passes=("normal", "diffcol", "glosscol", "index"))
+
+
+def fractions(cy, rt, name) -> dict:
+    """Per sphere: the share of pixels both see as it whose ``name`` pass agrees within 0.01."""
+    error = np.abs(np.asarray(rt[name], dtype=np.float64) - cy[name]).max(axis=-1)
+    out = {}
+    for index, make in enumerate(MAKERS, start=1):
+        same = (cy["index"] == index) & (rt["index"] == index)
+        assert same.sum() > 300, make.__name__
+        out[make.__name__] = float((error[same] <= 0.01).mean())
+    return out
+
+
+@pytest.fixture
+def rendered(fresh_scene, addon):
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 420, 130
+    normal_scene(fresh_scene)
+    with tempfile.TemporaryDirectory() as tmp:
+        cy = cycles_passes(addon, fresh_scene, Path(tmp))
+    return cy, rtcore_passes(addon), rtcore_passes(addon, drop_tangents=True)
+
+
+def test_normal_mapped_spheres_match_cycles(rendered):
+    cy, rt, dropped = rendered
+    for name in ("normal", "diffcol", "glosscol"):
+        found, without = fractions(cy, rt, name), fractions(cy, dropped, name)
+        for case in found:
+            print(f"{name} {case}: {found[case]:.4f} within 0.01 (tangents dropped: {without[case]:.4f})")
+        assert min(found.values()) >= 0.99, (name, found)
+        if name != "glosscol":  # (GlossCol of a rough lobe varies little with the normal)
+            assert max(without[case] for case in TANGENT) < 0.9, (name, without)
