@@ -13,9 +13,10 @@ default graph: Image Texture (Non-Color) -> Normal Map (Tangent Space) -> Princi
   without tangents (no such UV map, not a mesh) the shading normal is kept;
 - object space: ``c`` to world space by the object's normal transform; world space:
   ``normalize(c)``; the Blender variants flip ``c.y`` and ``c.z`` first;
-- on a back face ``N = -N``; a Strength ``s != 1`` gives ``normalize(Ns + (N - Ns) max(s, 0))``
-  with ``Ns`` the shading normal on the viewer's side (Strength 0: the smooth normal); a
-  zero vector gives ``Ns``.
+- on a back face ``N = -N``; the Strength ``s`` scales a tangent-space ``c`` (``c.xy s``,
+  ``c.z`` mixed from 1 by ``s`` clamped to [0, 1]: Strength 0 is the smooth normal); in object
+  and world space ``s != 1`` gives ``normalize(Ns + (N - Ns) max(s, 0))`` with ``Ns`` the
+  shading normal on the viewer's side (Cycles 4.2 to 5.x); a zero vector gives ``Ns``.
 
 A BSDF then normalises its Normal input (falling back to ``Ns``), and its specular layers
 use :func:`valid_reflection` of it (Cycles' ``ensure_valid_specular_reflection``: a normal
@@ -58,7 +59,9 @@ def evaluate(node: NormalMap, ctx, read) -> NDArray:
         if frame is None:  # Cycles: no tangent attribute (or not a triangle): the unperturbed normal
             return Ns
         T, sign, n, to_world = frame
-        # The tangent-space vector on the object-space frame, then to world space
+        # Strength in tangent space, then the vector on the object-space frame, then to world space
+        strength = read(node.strength, 1)
+        c = np.concatenate((c[:, :2] * strength, 1.0 + (c[:, 2:3] - 1.0) * np.clip(strength, 0.0, 1.0)), axis=1)
         B = sign[:, None] * cross(n, T)
         N = to_world(normalize(c[:, :1] * T + c[:, 1:2] * B + c[:, 2:3] * n))
     else:
@@ -69,9 +72,9 @@ def evaluate(node: NormalMap, ctx, read) -> NDArray:
         else:
             N = normalize(c)
     N = np.where(back[:, None], -N, N)
-    # Strength: a blend towards the shading normal
+    # Strength in object and world space: a blend towards the shading normal
     strength = read(node.strength, 1)[:, 0]
-    blend = strength != 1.0
+    blend = (strength != 1.0) & (node.space != "TANGENT")
     if blend.any():
         s = np.maximum(strength, 0.0)[:, None]
         N = np.where(blend[:, None], normalize(Ns + (N - Ns) * s), N)

@@ -173,8 +173,9 @@ def object_position(tile: Tile) -> NDArray:
 def normal(tile: Tile) -> NDArray:
     """(N, 3) shading normals facing the incoming ray (as Cycles flips back faces), the material's where
     its BSDFs have a Normal input (:func:`rtcore.shade.material_normals`), 0 for the background."""
-    shading = shade_module.material_normals(tile.scene, tile.hits, tile.rays.directions)
-    facing = np.where((dot(shading, tile.rays.directions) > 0)[:, None], -1.0, 1.0)
+    D = tile.rays.directions
+    facing = np.where((dot(tile.hits.shading_normal, D) > 0)[:, None], -1.0, 1.0)
+    shading = shade_module.material_normals(tile.scene, tile.hits, D, valid=True)
     return np.where(tile.hit[:, None], shading * facing, 0.0)
 
 

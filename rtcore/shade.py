@@ -127,11 +127,12 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     return out
 
 
-def material_normals(scene: Scene, hits, directions: NDArray) -> NDArray:
+def material_normals(scene: Scene, hits, directions: NDArray, valid: bool = False) -> NDArray:
     """(N, 3) the unit normals the hits' materials shade with (:func:`rtcore.materials.shading_normal`:
     their BSDFs' Normal inputs, a Normal Map), pointing out of the solid as ``hits.shading_normal``
     does; ``hits.shading_normal`` itself where no BSDF of the hit object's graph has a Normal input.
-    ``directions`` (N, 3): the rays' (which side the surface is seen from)."""
+    ``directions`` (N, 3): the rays' (which side the surface is seen from). ``valid``: the closures'
+    average normal instead, as Cycles' Normal pass (:func:`_closure_average`)."""
     graphs, of_object, _, _ = constant_surfaces(scene)
     objects = [k for k in np.unique(hits.obj[hits.hit]) if materials.reads_normal(graphs[of_object[k]])]
     if not objects:
@@ -144,8 +145,32 @@ def material_normals(scene: Scene, hits, directions: NDArray) -> NDArray:
         rows = np.flatnonzero(hits.hit & (hits.obj == k))
         ctx = _hit_context(scene.objects[k].shape, hits.subset(rows)).seen(
             Ns[rows], Ng[rows], normalize(-directions[rows]), side[rows, 0] < 0, length[rows])
-        out[rows] = materials.shading_normal(graphs[of_object[k]], ctx) * side[rows]
+        found = materials.shading_normal(graphs[of_object[k]], ctx)
+        if valid:
+            found = _closure_average(graphs[of_object[k]], ctx, found, directions[rows])
+        out[rows] = found * side[rows]
     return out
+
+
+#: The closures that shade with the BSDF's own normal (the others, reflection and glass lobes, with
+#: its :func:`rtcore.normal_map.valid_reflection`)
+_OWN_NORMAL_LOBES = ("diffuse", "translucent", "sheen")
+
+
+def _closure_average(graph, ctx, N: NDArray, directions: NDArray) -> NDArray:
+    """(n, 3) Cycles' average closure normal (its Normal pass, ``surface_shader_average_normal``) where
+    the graph shades with ``N`` (n, 3, viewer's side): the diffuse closures' ``N`` and the specular
+    ones' valid reflection normal, weighted by their weights' means."""
+    from .bsdf import graph as closure_graph
+
+    valid = normal_map.valid_reflection(ctx.true_normal, ctx.incoming, N)
+    mu = np.clip(-dot(valid, directions), 1e-6, 1.0)
+    lobes = closure_graph.closures(graph, ctx, mu, ctx.backfacing).lobes
+    own = sum((np.abs(lobe.weight.mean(axis=1)) for lobe in lobes if lobe.kind in _OWN_NORMAL_LOBES), np.zeros(ctx.n))
+    other = sum((np.abs(lobe.weight.mean(axis=1)) for lobe in lobes if lobe.kind not in _OWN_NORMAL_LOBES),
+                np.zeros(ctx.n))
+    total = normalize(own[:, None] * N + other[:, None] * valid)
+    return np.where((own + other > 0)[:, None], total, N)
 
 
 def _hit_context(shape, hits) -> materials.HitContext:

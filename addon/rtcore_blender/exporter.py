@@ -201,9 +201,7 @@ class Exporter:
     def object_arrays(self, obj, notes: list[str], mask=None):
         """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any, the
         tangents of the UV maps its materials' Normal Maps read (computed on a copy: ``to_mesh``)."""
-        maps = sorted({name for slot in obj.material_slots if slot.material is not None
-                       for name in rtcore.normal_map.tangent_maps(self.materials.read(slot.material).graph)})
-
+        maps = tangent_maps(obj, self.materials)
         def read(mesh):
             image_mask = isinstance(mask, AlphaMask)
             layer = uv_layer(mesh, mask.uv_map if image_mask else "")  # Cycles' render UV map by default
@@ -319,6 +317,12 @@ def traced_primitive(obj, materials: Materials) -> tuple:
     if primitive == "AUTO" and material is not None and rtcore.materials.varies(materials.read(material).graph):
         return "MESH", quadric
     return primitive, quadric
+
+
+def tangent_maps(obj, materials: Materials) -> list[str]:
+    """The UV maps whose tangents the object's materials' tangent-space Normal Maps read ('': the render map)."""
+    return sorted({name for slot in obj.material_slots if slot.material is not None
+                   for name in rtcore.normal_map.tangent_maps(materials.read(slot.material).graph)})
 
 
 def owners(inst) -> list[str]:

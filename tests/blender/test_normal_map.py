@@ -186,5 +186,7 @@ def test_normal_mapped_spheres_match_cycles(rendered):
         for case in found:
             print(f"{name} {case}: {found[case]:.4f} within 0.01 (tangents dropped: {without[case]:.4f})")
         assert min(found.values()) >= 0.99, (name, found)
-        if name != "glosscol":  # (GlossCol of a rough lobe varies little with the normal)
-            assert max(without[case] for case in TANGENT) < 0.9, (name, without)
+        # Without the tangents the tangent-space spheres differ (DiffCol: only the Principled's,
+        # whose layering depends on the view angle; GlossCol of a rough lobe varies little)
+        cases = {"normal": TANGENT, "diffcol": TANGENT[:2], "glosscol": ()}[name]
+        assert all(without[case] < 0.9 for case in cases), (name, without)
