@@ -257,7 +257,7 @@ NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Sep
 
 #: Their fields that are settings, not inputs.
 SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
-            "positions", "colors", "interpolation", "output", "placement", "space", "uv_map")
+            "positions", "colors", "interpolation", "output", "placement", "space", "uv_map", "invert")
 
 #: Rec.709 luminance weights of a colour read as a number (Cycles' ``linear_rgb_to_gray``)
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])

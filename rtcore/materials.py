@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import material_nodes, normal_map
-from .normal_map import NormalMap
+from .normal_map import Bump, NormalMap
 from .textures import ImageTexture
 
 # -- values -------------------------------------------------------------------------------
@@ -268,7 +268,7 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
-VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, NormalMap) + material_nodes.NODE_TYPES
+VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, NormalMap, Bump) + material_nodes.NODE_TYPES
 
 
 def varies(shader) -> bool:
@@ -279,7 +279,7 @@ def varies(shader) -> bool:
         node = stack.pop()
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
-        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, NormalMap)):
+        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, NormalMap, Bump)):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node) if f.name not in material_nodes.SETTINGS)
     return False
@@ -418,6 +418,9 @@ class HitContext:
     tangent_frame: object = None
     #: object-space normals (N, 3) -> unit world normals (the object's normal transform), or None: the identity
     to_world: object = None
+    #: ``(du, dv)`` -> ``(context, offset)``: the context at the hits' barycentrics moved by ``(du, dv)``
+    #: and the world offset (N, 3) of those points (a Bump's height differences), or None: no triangles
+    moved: object = None
 
     def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray,
              ray_length: NDArray | None = None) -> "HitContext":
@@ -451,6 +454,9 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         return _width(v, width)
     if isinstance(node, NormalMap):
         return _width(normal_map.evaluate(node, ctx, lambda source, w: value(source, ctx, w)), width)
+    if isinstance(node, Bump):
+        return _width(normal_map.bump(node, ctx, lambda source, w: value(source, ctx, w),
+                                      lambda at, source, w: value(source, at, w)), width)
     if isinstance(node, Geometry):
         return _width(ctx.geometry(node.output), width)
     if isinstance(node, LightPath):

@@ -82,6 +82,52 @@ def evaluate(node: NormalMap, ctx, read) -> NDArray:
     return np.where(zero[:, None], Ns, N)
 
 
+@dataclass(frozen=True)
+class Bump:
+    """Bump node: ``height`` (a value graph), ``strength``, ``distance`` and ``invert`` as Blender's;
+    ``normal`` its Normal input (None: the shading normal)."""
+
+    height: object
+    strength: object
+    distance: object
+    invert: bool = False
+    normal: object = None
+
+
+#: The barycentric step of the Bump node's height differences (Cycles steps a tenth of the pixel's
+#: footprint along the ray differentials: the same surface gradient wherever the height is smooth
+#: at that scale)
+BUMP_STEP = 1e-4
+
+
+def bump(node: Bump, ctx, read, read_at) -> NDArray:
+    """(N, 3) the Bump node's unit normal at ``ctx.n`` hits (viewer's side), Cycles' ``svm_node_set_bump``:
+    the height at the hit and at two points a step along the triangle's edges (``ctx.moved``,
+    world offsets ``dx``, ``dy``), ``Rx = dy × N``, ``Ry = N × dx``, ``det = dx · Rx``, the surface
+    gradient ``(h_x − h_c) Rx + (h_y − h_c) Ry``, ``normalize(|det| N − distance sign(det) surfgrad)``
+    (distance negated by Invert), mixed with ``N`` by the Strength (at least 0). ``read_at(ctx,
+    input, width)`` reads an input at another context. Without triangles (``ctx.moved`` None) the
+    input normal is kept, as Cycles without ray differentials."""
+    Ns = ctx.geometry("Normal")
+    N = Ns if node.normal is None else bsdf_normal(read(node.normal, 3), Ns)
+    if ctx.moved is None:
+        return N
+    h_c = read(node.height, 1)[:, 0]
+    (at_x, dx), (at_y, dy) = ctx.moved(BUMP_STEP, 0.0), ctx.moved(0.0, BUMP_STEP)
+    seen = (ctx.normal, ctx.true_normal, ctx.incoming, ctx.backfacing, ctx.ray_length)
+    h_x = read_at(at_x.seen(*seen), node.height, 1)[:, 0]
+    h_y = read_at(at_y.seen(*seen), node.height, 1)[:, 0]
+    # The surface gradient of the height, and the perturbed normal
+    Rx, Ry = cross(dy, N), cross(N, dx)
+    det = dot(dx, Rx)
+    surfgrad = (h_x - h_c)[:, None] * Rx + (h_y - h_c)[:, None] * Ry
+    scale = read(node.distance, 1)[:, 0] * (-1.0 if node.invert else 1.0)
+    out = normalize(np.abs(det)[:, None] * N - (scale * np.sign(det))[:, None] * surfgrad)
+    strength = np.maximum(read(node.strength, 1)[:, 0], 0.0)[:, None]
+    mixed = normalize(strength * out + (1.0 - strength) * N)
+    return np.where((np.abs(out) > 0).any(axis=1)[:, None], mixed, N)
+
+
 def bsdf_normal(N: NDArray | None, Ns: NDArray) -> NDArray:
     """(N, 3) a BSDF's normal: its Normal input ``N`` normalised (``Ns``, the shading normal, where it is
     zero or there is no input), as Cycles' ``safe_normalize_fallback``."""

@@ -176,6 +176,7 @@ def _closure_average(graph, ctx, N: NDArray, directions: NDArray) -> NDArray:
 def _hit_context(shape, hits) -> materials.HitContext:
     """Texture coordinates and corner colours at ``hits`` of an object's one mesh (none otherwise)."""
     from .scene import walk
+    from .shapes.instance import normals_to_world
     from .shapes.mesh_surface import interpolate_corners
 
     meshes = [s for s in walk(shape) if s.kind == "mesh"]
@@ -190,27 +191,35 @@ def _hit_context(shape, hits) -> materials.HitContext:
     def uv_map(name):  # a map the exporter did not name is its default (render) one
         return mesh.interpolate_uv(hits.prim, hits.uv, name if name in mesh.uv_layers else "")
 
-    to_world = _normals_to_world(shape)
+    inverse = _object_from_world(shape)
+
+    def to_world(n):  # object-space normals to world space
+        return normals_to_world(inverse, n)
 
     def tangent_frame(name):  # a tangent-space Normal Map's frame (rtcore.normal_map), object space
         found = mesh.tangent_frame(name, hits.prim, hits.uv)
         return None if found is None else found + (to_world,)
 
+    def moved(du, dv):  # a Bump's neighbouring points: the barycentrics moved along the triangle's edges
+        shifted = hits.subset(np.arange(len(hits.t)))
+        shifted.uv = hits.uv + (du, dv)
+        edges = np.take(mesh._P1 - mesh._P0, hits.prim, axis=0) * du + np.take(mesh._P2 - mesh._P0, hits.prim,
+                                                                                 axis=0) * dv
+        return _hit_context(shape, shifted), edges @ np.linalg.inv(inverse[:3, :3]).T
+
     return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map,
-                                tangent_frame=tangent_frame, to_world=to_world)
+                                tangent_frame=tangent_frame, to_world=to_world, moved=moved)
 
 
-def _normals_to_world(shape):
-    """Object-space normals (N, 3) of an object's mesh -> unit world normals, through the instances
-    above it (their inverse transpose)."""
+def _object_from_world(shape) -> NDArray:
+    """(4, 4) an object's mesh space from world space, through the instances above it."""
     from .scene import walk
-    from .shapes.instance import normals_to_world
 
     inverse = np.eye(4)
     for s in walk(shape):
         if s.kind == "instance":
             inverse = s.object_from_world @ inverse  # (outermost first: the innermost's inverse applies first)
-    return lambda n: normals_to_world(inverse, n)
+    return inverse
 
 
 def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:

@@ -114,3 +114,31 @@ def test_a_normal_mapped_scene_round_trips_through_the_scene_file(tmp_path):
     b = shade.material_normals(loaded_scene, loaded_scene.intersect(rays), rays.directions)
     np.testing.assert_allclose(a, b, atol=1e-12)
     assert loaded_scene.materials["nm"] == scene.materials["nm"]
+
+
+def test_a_bump_of_a_linear_height_tilts_the_normal_by_its_gradient():
+    """A flat square whose height is ``a x + b y`` (a Combine of its UV coordinates): the Bump's
+    normal is ``normalize(N − distance ∇h)`` exactly (the brute force), inverted with Invert, mixed by Strength."""
+    V = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
+    mesh = rtcore.Mesh(V, [[0, 1, 2], [0, 2, 3]], uvs=V[:, :2])
+    x = rtcore.material_nodes.Separate(m.UVMap(), 0)
+    y = rtcore.material_nodes.Separate(m.UVMap(), 1)
+    height = rtcore.material_nodes.MixFloat(m.Constant(1.0), m.Constant(0.0),
+                                            rtcore.material_nodes.Math("ADD", rtcore.material_nodes.Math(
+                                                "MULTIPLY", x, m.Constant(0.3), m.Constant(0.0)),
+                                                rtcore.material_nodes.Math("MULTIPLY", y, m.Constant(-0.2),
+                                                                           m.Constant(0.0)), m.Constant(0.0)))
+    rays = _rays(200)
+    for strength, distance, invert in ((1.0, 0.5, False), (0.4, 0.5, True)):
+        scene = rtcore.Scene()
+        scene.materials["b"] = m.Principled(normal=normal_map.Bump(height, m.Constant(strength), m.Constant(distance),
+                                                                   invert))
+        scene.add(mesh, material="b")
+        hits = scene.intersect(rays)
+        found = shade.material_normals(scene, hits, rays.directions)
+        N = np.array([0.0, 0.0, 1.0])
+        out = N - (-distance if invert else distance) * np.array([0.3, -0.2, 0.0])  # (the UVs are x and y)
+        out = out / np.linalg.norm(out)
+        mixed = strength * out + (1 - strength) * N
+        np.testing.assert_allclose(found[hits.hit], np.tile(mixed / np.linalg.norm(mixed), (hits.hit.sum(), 1)),
+                                   atol=1e-6)

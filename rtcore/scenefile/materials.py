@@ -29,7 +29,7 @@ import numpy as np
 
 from .. import material_nodes as nodes
 from .. import materials as graphs
-from ..normal_map import NormalMap
+from ..normal_map import Bump, NormalMap
 from ..textures import ALPHA_MODES, EXTENSIONS, INTERPOLATIONS, ImageTexture
 from .arrays import read_array
 from ..limits import POSITIVE_INPUTS
@@ -59,7 +59,7 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "to_bw": nodes.ToBW, "separate": nodes.Separate, "combine": nodes.Combine, "clamp": nodes.Clamp,
                "map_range": nodes.MapRange, "color_ramp": nodes.ColorRamp, "vector_math": nodes.VectorMath,
                "average": nodes.Average, "facing": nodes.Facing, "mapping": nodes.Mapping,
-               "checker": nodes.Checker, "normal_map": NormalMap}
+               "checker": nodes.Checker, "normal_map": NormalMap, "bump": Bump}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
@@ -243,6 +243,8 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
         entry = {"value_node": VALUE_NODE_NAMES[type(node)]}
         for fd in dataclasses.fields(node):
             v = getattr(node, fd.name)
+            if v is None:  # (an optional input left out: a Bump without a Normal)
+                continue
             entry[fd.name] = (json_setting(v) if fd.name in nodes.SETTINGS
                               else _value_entry(v, images, index, arrays))
         return entry

@@ -111,6 +111,17 @@ class GraphNodes:
                                            self.input(node, "Strength", groups, "normal", depth),
                                            node.space, getattr(node, "uv_map", "") or "")
 
+    def bump(self, node, groups: tuple, depth: int):
+        """A Bump node (:class:`rtcore.normal_map.Bump`): its Height graph, Strength, Distance, Invert and
+        Normal (unlinked: the shading normal)."""
+        normal = None
+        if input_link(node, "Normal") is not None:
+            normal = self.source(node, by_identifier(node, "Normal"), groups, "normal", depth)
+        return rtcore.normal_map.Bump(self.input(node, "Height", groups, "normal", depth),
+                                      self.input(node, "Strength", groups, "normal", depth),
+                                      self.input(node, "Distance", groups, "normal", depth),
+                                      bool(getattr(node, "invert", False)), normal)
+
     def mix(self, node, first, second):
         """A Mix Shader of the graphs ``first`` and ``second`` (its Fac read from ``node``)."""
         m = rtcore.materials
@@ -210,6 +221,8 @@ class GraphNodes:
             return m.Constant(own_value(output))
         if kind == "NORMAL_MAP":
             return self.normal_map(source, groups, depth)
+        if kind == "BUMP":
+            return self.bump(source, groups, depth)
         read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731
         found = self.mapping_node(source, read) if kind == "MAPPING" else value_node(source, output, read)
         self.unread += found is None
