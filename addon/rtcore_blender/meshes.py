@@ -143,17 +143,56 @@ def corner_tangents(mesh, tris, names, notes: list[str]) -> dict:
         if layer is None or len(layer.uv) != corners:
             continue
         try:
-            mesh.calc_tangents(uvmap=layer.name)
-        except (RuntimeError, AttributeError) as error:
+            per_corner = loop_tangents(mesh, layer.name)
+        except (RuntimeError, AttributeError, ValueError) as error:
             notes.append(f"tangents of UV map {layer.name} not computed ({str(error).strip()}): its Normal Map "
                          "shades with the smooth normal")
             continue
-        tangent = read(mesh.loops, "tangent", corners * 3, np.float32).reshape(-1, 3)
-        sign = read(mesh.loops, "bitangent_sign", corners, np.float32)
-        values = np.concatenate((tangent, sign[:, None]), axis=1)[loops].reshape(nt, 3, 4).astype(np.float64)
+        values = per_corner[loops].reshape(nt, 3, 4).astype(np.float64)
         if np.isfinite(values).all():
             out[name] = values
     return out
+
+
+def loop_tangents(mesh, uv_map: str) -> np.ndarray:
+    """``(corners, 4)`` MikkTSpace tangents and bitangent signs of ``mesh``'s corners for UV map
+    ``uv_map`` (``Mesh.calc_tangents``, which writes them into ``mesh``). Blender computes them for
+    triangles and quads only; a mesh with n-gons is triangulated first in a temporary mesh (removed
+    again), as Cycles computes its tangents on triangles, each corner taking its n-gon corner's."""
+    corners = len(mesh.loops)
+    if all(p.loop_total <= 4 for p in mesh.polygons):
+        mesh.calc_tangents(uvmap=uv_map)
+        return _read_loop_tangents(mesh, corners)
+    import bmesh
+    import bpy
+
+    bm = bmesh.new()
+    temporary = None
+    try:
+        bm.from_mesh(mesh)
+        origin = bm.loops.layers.int.new("rtcore_corner")
+        for face in bm.faces:  # (bmesh keeps the mesh's corner order face by face)
+            for k, loop in enumerate(face.loops):
+                loop[origin] = mesh.polygons[face.index].loop_start + k
+        bmesh.ops.triangulate(bm, faces=[f for f in bm.faces if len(f.verts) > 4])
+        temporary = bpy.data.meshes.new("rtcore tangents (temporary)")
+        bm.to_mesh(temporary)
+        temporary.calc_tangents(uvmap=uv_map)
+        found = _read_loop_tangents(temporary, len(temporary.loops))
+        source = read(temporary.attributes["rtcore_corner"].data, "value", len(temporary.loops), np.int32)
+    finally:
+        bm.free()
+        if temporary is not None:
+            bpy.data.meshes.remove(temporary)
+    out = np.zeros((corners, 4), np.float32)
+    out[source] = found
+    return out
+
+
+def _read_loop_tangents(mesh, corners: int) -> np.ndarray:
+    tangent = read(mesh.loops, "tangent", corners * 3, np.float32).reshape(-1, 3)
+    sign = read(mesh.loops, "bitangent_sign", corners, np.float32)
+    return np.concatenate((tangent, sign[:, None]), axis=1)
 
 
 def corner_uvs(mesh, tris, notes: list[str], layer=None):
