@@ -142,3 +142,28 @@ def test_a_bump_of_a_linear_height_tilts_the_normal_by_its_gradient():
         mixed = strength * out + (1 - strength) * N
         np.testing.assert_allclose(found[hits.hit], np.tile(mixed / np.linalg.norm(mixed), (hits.hit.sum(), 1)),
                                    atol=1e-6)
+
+
+def test_every_mode_shades_with_the_mapped_normal():
+    """Cast, trace and path mode and the Normal pass read the material's normal: a tilted constant
+    normal map changes each picture (the same scene without the map is the reference); the Normal
+    pass is the map's normal where its mirror direction stays above the surface."""
+    from rtcore import Camera, Light
+
+    pictures = {}
+    for mapped in (False, True):
+        normal = NormalMap(m.Constant((0.5, 0.4, 1.0)), m.Constant(1.0), "WORLD") if mapped else None
+        scene, *_ = _scene(False, m.Principled(normal=normal))
+        M = np.eye(4)
+        M[:3, 2] = (0.3, -0.2, 1.0) / np.linalg.norm((0.3, -0.2, 1.0))
+        scene.lights.append(Light(kind="sun", energy=2.0, matrix=M))
+        camera = Camera.look_at((0.0, -1.0, 3.0), (0.0, 0.0, 0.0), width=12, height=10)
+        for mode in ("cast", "trace", "path"):
+            out = rtcore.render(scene, camera, passes=("combined", "normal"), mode=mode, samples=2)
+            pictures[mapped, mode] = np.asarray(out["combined"])[..., :3]
+            pictures[mapped, "normal"] = np.asarray(out["normal"])
+    for mode in ("cast", "trace", "path", "normal"):
+        assert np.abs(pictures[True, mode] - pictures[False, mode]).max() > 0.05, mode
+    expected = np.array([0.0, -0.2, 1.0]) / np.linalg.norm([0.0, -0.2, 1.0])  # (its mirror stays above: as it is)
+    hit = np.abs(pictures[True, "normal"]).sum(axis=-1) > 0
+    np.testing.assert_allclose(pictures[True, "normal"][hit], np.tile(expected, (hit.sum(), 1)), atol=1e-6)
