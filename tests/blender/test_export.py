@@ -432,7 +432,7 @@ def test_bad_user_data_is_skipped_with_its_reason_but_bugs_raise(fresh_scene, ad
     assert report.reasons() == {"Broken": "the evaluated mesh has vertex positions that are NaN or infinite",
                                 "Flat": "box from a flat mesh (zero extent along an axis)"}
     # An error that is not a named ExportSkip (a bug, here a NumPy one) is not "skipped": it propagates
-    def buggy(mesh, notes=None, uv_layer=None):
+    def buggy(mesh, notes=None, uv_layer=None, tangents=()):
         return np.ones(3) + np.ones(4)  # ValueError: operands could not be broadcast
 
     monkeypatch.setattr(addon.exporter, "mesh_arrays", buggy)

@@ -185,7 +185,7 @@ def test_the_graphs_defaults_are_those_of_blenders_new_nodes(fresh_scene, addon)
         read = graph.GraphNodes([], {}).leaf(tree.nodes.new(kind))
         for field in dataclasses.fields(default):
             got, want = getattr(read, field.name), getattr(default, field.name)
-            if isinstance(want, str):
+            if isinstance(want, str) or want is None:  # (a setting; the Normal: unlinked, none)
                 assert got == want, (kind, field.name)
             else:
                 assert np.allclose(got.value, want.value, atol=1e-6), (kind, field.name, got.value, want.value)
