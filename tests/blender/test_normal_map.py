@@ -6,8 +6,8 @@ Map -> Principled Normal) at Strength 1 and 0.6, one at Strength 0 (the smooth n
 space and a world space map of a constant colour on a rotated sphere, Blender's object variant, and
 a Normal Map into a node group and through a Reroute into a Mix of two BSDFs, a Normal Map naming
 a UV map the mesh has not (Cycles: the smooth normal), and three Bump nodes of a height image
-(Strength 1; Strength 0.5, Distance 0.3 inverted; after a Normal Map), and a flat-shaded 12-sided
-cylinder (its n-gon caps' tangents). Cycles' exact recipe (1 sample).
+(Strength 1; Strength 0.5, Distance 0.3 inverted; after a Normal Map), a flat-shaded 12-sided
+cylinder (its n-gon caps' tangents) and a flat plane seen from behind. Cycles' exact recipe (1 sample).
 
 The tolerance: where both renderers see the same sphere, the Normal pass within 0.01 (about 0.6
 degrees) and DiffCol/GlossCol within 0.01 on 99% of the pixels (the rest is the pixel filter at
@@ -148,16 +148,19 @@ MAKERS = (mapped("tangent"), mapped("tangent_strength_06", strength=0.6), mapped
           mapped("blender_object", "BLENDER_OBJECT", colour=TILT), group_and_reroute,
           mapped("missing_uv_map", uv_map="NoSuchMap"), bumped("bump"),
           bumped("bump_inverted_half", strength=0.5, distance=0.3, invert=True),
-          bumped("bump_after_normal_map", chained=True), mapped("ngon_cylinder"))
+          bumped("bump_after_normal_map", chained=True), mapped("ngon_cylinder"), mapped("back_face"))
 #: The cases whose normal comes from the mesh's tangents
-TANGENT = ("tangent", "tangent_strength_06", "group_and_reroute", "ngon_cylinder")
+TANGENT = ("tangent", "tangent_strength_06", "group_and_reroute", "ngon_cylinder", "back_face")
 
 
 def normal_scene(scene):
     add_camera(scene, location=(0.0, -23.0, 0.0), rotation=(math.radians(90), 0.0, 0.0))
     for k, make in enumerate(MAKERS, start=1):
         at = (-6.6 + 2.2 * ((k - 1) % 7), 0.0, 1.1 - 2.2 * ((k - 1) // 7))
-        if make.__name__ == "ngon_cylinder":  # (12-gon caps: Blender's tangents need a triangulated copy)
+        if make.__name__ == "back_face":  # a flat plane seen from behind (Cycles flips the mapped normal)
+            sphere = add_primitive("primitive_plane_add", make.__name__, k, at, size=1.8)
+            sphere.rotation_euler = (math.radians(-70), 0.0, 0.3)
+        elif make.__name__ == "ngon_cylinder":  # (12-gon caps: Blender's tangents need a triangulated copy)
             sphere = add_primitive("primitive_cylinder_add", make.__name__, k, at, vertices=12, radius=0.9, depth=1.2)
             sphere.rotation_euler = (1.0, 0.0, 0.4)
         else:
