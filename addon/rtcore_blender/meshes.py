@@ -131,8 +131,8 @@ def corner_normals(tris, smooth: np.ndarray, notes: list[str], domain: str | Non
 def corner_tangents(mesh, tris, names, notes: list[str]) -> dict:
     """UV map name -> ``(F, 3, 4)`` MikkTSpace tangents (object space) and bitangent signs at the
     triangles' corners, as Blender computes them for Cycles (``Mesh.calc_tangents``). A name the
-    mesh has no UV map of is left out silently (Cycles then shades with the smooth normal); a mesh
-    whose tangents cannot be computed (n-gons) is left out with a note."""
+    mesh has no UV map of is left out with a note (Cycles then shades with the smooth normal), as is
+    a mesh whose tangents cannot be computed."""
     out = {}
     nt, corners = len(tris), len(mesh.loops)
     if not nt or not names:
@@ -141,6 +141,8 @@ def corner_tangents(mesh, tris, names, notes: list[str]) -> dict:
     for name in names:
         layer = material_uv_layer(mesh, name)
         if layer is None or len(layer.uv) != corners:
+            notes.append(f"a Normal Map reads UV map {name or '(the render one)'}, which the mesh has not"
+                         f"{'' if layer is None else ' whole'}: the smooth normal used there, as in Cycles")
             continue
         try:
             per_corner = loop_tangents(mesh, layer.name)

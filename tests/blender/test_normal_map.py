@@ -199,7 +199,9 @@ def rtcore_passes(addon, monkeypatch=None) -> dict:
     import importlib
 
     bridge = importlib.import_module(addon.__name__ + ".headless.bridge")
-    rt_scene, camera, _, _ = bridge.export_rtcore(bpy.context.scene.camera)
+    rt_scene, camera, report, _ = bridge.export_rtcore(bpy.context.scene.camera)
+    # A Normal Map naming a UV map the mesh has not: one line of the export report (and Cycles' smooth normal)
+    assert any("missing_uv_map" in line and "NoSuchMap" in line for line in report.lines()), report.lines()
     if monkeypatch is not None:
         from rtcore.scene import walk
 
