@@ -126,6 +126,7 @@ def hit_closures(scene: Scene, hits, D: NDArray):
     back = dot(hits.normal, D) > 0
     flip = np.where(back, -1.0, 1.0)[:, None]
     N, Ng = normalize(material_normals(scene, hits, D) * flip), hits.normal * flip
+    Ns = normalize(hits.shading_normal * flip)  # (what a Geometry node's Normal reads: before the material's)
     mu = np.clip(-dot(N, D), 1e-6, 1.0)
     length = hits.t * np.sqrt(dot(D, D))
     graphs, of_object, _, varying = constant_surfaces(scene)
@@ -138,7 +139,7 @@ def hit_closures(scene: Scene, hits, D: NDArray):
     for surface, rows, k in groups:  # a loop over objects and materials
         ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows)) if k is not None
                else materials.HitContext(len(rows)))
-        ctx = ctx.seen(N[rows], Ng[rows], normalize(-D[rows]), back[rows], length[rows])
+        ctx = ctx.seen(Ns[rows], Ng[rows], normalize(-D[rows]), back[rows], length[rows])
         found = graph.closures(surface, ctx, mu[rows], back[rows])
         emission[rows], transparent[rows] = found.emission, found.transparent
         parts.append((rows, found))

@@ -16,7 +16,9 @@ unused, so its Color is premultiplied), a colour attribute of the mesh (by name)
 node's output (``{"geometry": "Normal"}``), or a
 colour or number node (:mod:`rtcore.material_nodes`: ``{"value_node": "mix_color", "blend":
 "MULTIPLY", "factor": 1.0, "a": ..., "b": ...}``, its settings as they are, its inputs as
-inputs); ``null`` is no closure. Inputs left out take the node's defaults. Version 1's
+inputs; a BSDF's ``normal`` is such a value too, e.g. ``{"value_node": "normal_map", "space":
+"TANGENT", "uv_map": "", "color": {"image": 0}, "strength": 1.0}`` or ``"bump"``: :mod:`rtcore.normal_map`,
+left out for the shading normal); ``null`` is no closure. Inputs left out take the node's defaults. Version 1's
 plain materials (``{"base_color": [...], "metallic": ...}``, no ``node``) load as
 a Principled of constants.
 """
