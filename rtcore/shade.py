@@ -106,14 +106,13 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission")}
     graphs, of_object, _, varying = constant_surfaces(scene)
     hit = hits.hit
-    # The shading normal on the side the ray comes from, and the cosine to the viewer of the normal
-    # the material shades with (its specular layers': rtcore.normal_map.valid_reflection)
+    # The shading normal on the side the ray comes from, and the cosine to the viewer (a BSDF with
+    # a Normal input takes its own: rtcore.bsdf.graph)
     back = dot(hits.normal, directions) > 0
     N = normalize(hits.shading_normal * np.where(back, -1.0, 1.0)[:, None])
     Ng = normalize(hits.normal * np.where(back, -1.0, 1.0)[:, None])
     length = hits.t * np.sqrt(dot(directions, directions))
-    Nm = normalize(material_normals(scene, hits, directions) * np.where(back, -1.0, 1.0)[:, None])
-    mu = np.clip(-dot(normal_map.valid_reflection(Ng, -directions, Nm), directions), 1e-6, 1.0)
+    mu = np.clip(-dot(N, directions), 1e-6, 1.0)
     for k in np.unique(hits.obj[hit]):
         rows = np.flatnonzero(hit & (hits.obj == k))
         graph_k = graphs[of_object[k]]
@@ -145,9 +144,8 @@ def material_normals(scene: Scene, hits, directions: NDArray, valid: bool = Fals
         rows = np.flatnonzero(hits.hit & (hits.obj == k))
         ctx = _hit_context(scene.objects[k].shape, hits.subset(rows)).seen(
             Ns[rows], Ng[rows], normalize(-directions[rows]), side[rows, 0] < 0, length[rows])
-        found = materials.shading_normal(graphs[of_object[k]], ctx)
-        if valid:
-            found = _closure_average(graphs[of_object[k]], ctx, found, directions[rows])
+        graph = graphs[of_object[k]]
+        found = _closure_average(graph, ctx, directions[rows]) if valid else materials.shading_normal(graph, ctx)
         out[rows] = found * side[rows]
     return out
 
@@ -157,20 +155,36 @@ def material_normals(scene: Scene, hits, directions: NDArray, valid: bool = Fals
 _OWN_NORMAL_LOBES = ("diffuse", "translucent", "sheen")
 
 
-def _closure_average(graph, ctx, N: NDArray, directions: NDArray) -> NDArray:
-    """(n, 3) Cycles' average closure normal (its Normal pass, ``surface_shader_average_normal``) where
-    the graph shades with ``N`` (n, 3, viewer's side): the diffuse closures' ``N`` and the specular
-    ones' valid reflection normal, weighted by their weights' means."""
+def _closure_average(graph, ctx, directions: NDArray) -> NDArray:
+    """(n, 3) Cycles' average closure normal (its Normal pass, ``surface_shader_average_normal``) at
+    ``ctx.n`` hits seen along ``directions``: every BSDF's closures, the diffuse ones at its normal
+    and the specular ones at its valid reflection normal, weighted by their weights' means (Mix
+    Shader factors included); the shading normal where there is no closure."""
+    Ns = ctx.geometry("Normal")
+    total = _closure_normal_sum(graph, ctx, np.ones(ctx.n), np.clip(-dot(Ns, directions), 1e-6, 1.0))
+    found = normalize(total)
+    return np.where((np.abs(found) > 0).any(axis=1)[:, None], found, Ns)
+
+
+def _closure_normal_sum(shader, ctx, share: NDArray, mu: NDArray) -> NDArray:
+    """(n, 3) the sum of the closures' normals of ``shader`` times their weights and ``share`` (n,)."""
     from .bsdf import graph as closure_graph
 
+    if isinstance(shader, materials.Mix):
+        f = np.clip(materials.value(shader.factor, ctx, 1)[:, 0], 0.0, 1.0)
+        return _closure_normal_sum(shader.a, ctx, share * (1 - f), mu) + _closure_normal_sum(shader.b, ctx, share * f, mu)
+    if isinstance(shader, materials.Add):
+        return _closure_normal_sum(shader.a, ctx, share, mu) + _closure_normal_sum(shader.b, ctx, share, mu)
+    if not isinstance(shader, materials.NORMAL_SHADERS):
+        return np.zeros((ctx.n, 3))
+    Ns = ctx.geometry("Normal")
+    N = normal_map.bsdf_normal(None if shader.normal is None else materials.value(shader.normal, ctx, 3), Ns)
     valid = normal_map.valid_reflection(ctx.true_normal, ctx.incoming, N)
-    mu = np.clip(-dot(valid, directions), 1e-6, 1.0)
-    lobes = closure_graph.closures(graph, ctx, mu, ctx.backfacing).lobes
+    lobes = closure_graph.closures(shader, ctx, mu, ctx.backfacing).lobes
     own = sum((np.abs(lobe.weight.mean(axis=1)) for lobe in lobes if lobe.kind in _OWN_NORMAL_LOBES), np.zeros(ctx.n))
     other = sum((np.abs(lobe.weight.mean(axis=1)) for lobe in lobes if lobe.kind not in _OWN_NORMAL_LOBES),
                 np.zeros(ctx.n))
-    total = normalize(own[:, None] * N + other[:, None] * valid)
-    return np.where((own + other > 0)[:, None], total, N)
+    return share[:, None] * (own[:, None] * N + other[:, None] * valid)
 
 
 def _hit_context(shape, hits) -> materials.HitContext:

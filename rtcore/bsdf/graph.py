@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import materials
+from .. import materials, normal_map
 from . import closures as c
 from .principled import PrincipledInputs, principled
 
@@ -28,6 +28,16 @@ def _input(node, name, ctx, width, default=None):
     return v[:, 0] if width == 1 else v
 
 
+def _own_view_cosine(shader, ctx, mu: NDArray) -> NDArray:
+    """(N,) the view cosine a BSDF's lobes are set up at: ``mu`` (the shading normal's), or where the
+    node has a Normal input (:mod:`rtcore.normal_map`) that of its valid reflection normal, as Cycles."""
+    if getattr(shader, "normal", None) is None or ctx.incoming is None:
+        return mu
+    N = normal_map.bsdf_normal(materials.value(shader.normal, ctx, 3), ctx.geometry("Normal"))
+    valid = normal_map.valid_reflection(ctx.geometry("True Normal"), ctx.incoming, N)
+    return np.clip(np.einsum("ij,ij->i", valid, ctx.incoming), 1e-6, 1.0)
+
+
 def closures(shader, ctx, mu: NDArray, backfacing: NDArray | None = None) -> c.Closures:
     """The closures of graph ``shader`` at ``ctx.n`` hits seen at view cosines ``mu`` (N,)."""
     n = ctx.n
@@ -40,6 +50,7 @@ def closures(shader, ctx, mu: NDArray, backfacing: NDArray | None = None) -> c.C
     if isinstance(shader, materials.Add):
         return c.add(closures(shader.a, ctx, mu, backfacing), closures(shader.b, ctx, mu, backfacing))
     distribution = getattr(shader, "distribution", None)
+    mu = _own_view_cosine(shader, ctx, mu)
     if isinstance(shader, materials.Principled):
         values = {k: v for k, w in _PRINCIPLED.items() if (v := _input(shader, k, ctx, w)) is not None}
         emission = _input(shader, "emission", ctx, 3) * _input(shader, "emission_strength", ctx, 1)[:, None]

@@ -142,13 +142,31 @@ def bumped(name, strength=1.0, distance=0.1, invert=False, chained=False):
     return make
 
 
+def mix_mapped_and_plain():
+    """A Mix Shader (0.5) of a normal-mapped Principled and a plain one: each layers at its own normal's
+    view cosine (and the Normal pass averages the two closures' normals)."""
+    mat, t, out = bare("MixMappedPlain")
+    normal_map = node(t, "ShaderNodeNormalMap")
+    tex = node(t, "ShaderNodeTexImage", image=bump_image(), interpolation="Linear")
+    t.links.new(tex.outputs["Color"], normal_map.inputs["Color"])
+    mapped_bsdf, plain = principled(t), principled(t, (0.2, 0.4, 0.8))
+    t.links.new(normal_map.outputs["Normal"], mapped_bsdf.inputs["Normal"])
+    mix = node(t, "ShaderNodeMixShader")
+    mix.inputs[0].default_value = 0.5
+    t.links.new(mapped_bsdf.outputs[0], mix.inputs[1])
+    t.links.new(plain.outputs[0], mix.inputs[2])
+    t.links.new(mix.outputs[0], out.inputs["Surface"])
+    return mat
+
+
 TILT = (0.75, 0.4, 0.85)  # a constant normal colour: the vector (0.5, -0.2, 0.7) before normalising
 MAKERS = (mapped("tangent"), mapped("tangent_strength_06", strength=0.6), mapped("strength_0", strength=0.0),
           mapped("object_space", "OBJECT", colour=TILT), mapped("world_space", "WORLD", colour=TILT),
           mapped("blender_object", "BLENDER_OBJECT", colour=TILT), group_and_reroute,
           mapped("missing_uv_map", uv_map="NoSuchMap"), bumped("bump"),
           bumped("bump_inverted_half", strength=0.5, distance=0.3, invert=True),
-          bumped("bump_after_normal_map", chained=True), mapped("ngon_cylinder"), mapped("back_face"))
+          bumped("bump_after_normal_map", chained=True), mapped("ngon_cylinder"), mapped("back_face"),
+          mix_mapped_and_plain)
 #: The cases whose normal comes from the mesh's tangents
 TANGENT = ("tangent", "tangent_strength_06", "group_and_reroute", "ngon_cylinder", "back_face")
 
