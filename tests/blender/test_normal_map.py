@@ -54,25 +54,50 @@ def principled(t, colour=(0.7, 0.35, 0.2)):
     return p
 
 
+def image_normal_map(t, **settings):
+    """A Normal Map node (``settings``) of the bump image."""
+    normal_map = node(t, "ShaderNodeNormalMap", **settings)
+    tex = node(t, "ShaderNodeTexImage", image=bump_image(), interpolation="Linear")
+    t.links.new(tex.outputs["Color"], normal_map.inputs["Color"])
+    return normal_map
+
+
+def shaded_with(t, out, normal_socket):
+    """A Principled whose Normal is ``normal_socket``, as the material's surface."""
+    p = principled(t)
+    t.links.new(normal_socket, p.inputs["Normal"])
+    t.links.new(p.outputs[0], out.inputs["Surface"])
+
+
+def mixed(t, out, factor, first, second):
+    """A Mix Shader of the shader nodes ``first`` and ``second`` by ``factor``, as the surface."""
+    mix = node(t, "ShaderNodeMixShader")
+    mix.inputs[0].default_value = factor
+    t.links.new(first.outputs[0], mix.inputs[1])
+    t.links.new(second.outputs[0], mix.inputs[2])
+    t.links.new(mix.outputs[0], out.inputs["Surface"])
+
+
+def named(make, name):
+    make.__name__ = name
+    return make
+
+
 def mapped(name, space="TANGENT", strength=1.0, colour=None, uv_map=""):
     """A Principled whose Normal is a Normal Map (``space``, ``strength``) of the bump image (or of
     the constant ``colour``)."""
     def make():
         mat, t, out = bare(name)
-        normal_map = node(t, "ShaderNodeNormalMap", space=space, uv_map=uv_map)
-        normal_map.inputs["Strength"].default_value = strength
         if colour is None:
-            tex = node(t, "ShaderNodeTexImage", image=bump_image(), interpolation="Linear")
-            t.links.new(tex.outputs["Color"], normal_map.inputs["Color"])
+            normal_map = image_normal_map(t, space=space, uv_map=uv_map)
         else:
+            normal_map = node(t, "ShaderNodeNormalMap", space=space, uv_map=uv_map)
             normal_map.inputs["Color"].default_value = (*colour, 1.0)
-        p = principled(t)
-        t.links.new(normal_map.outputs["Normal"], p.inputs["Normal"])
-        t.links.new(p.outputs[0], out.inputs["Surface"])
+        normal_map.inputs["Strength"].default_value = strength
+        shaded_with(t, out, normal_map.outputs["Normal"])
         return mat
 
-    make.__name__ = name
-    return make
+    return named(make, name)
 
 
 def group_and_reroute():
@@ -87,10 +112,7 @@ def group_and_reroute():
     group.links.new(g_in.outputs[0], g_out.inputs[0])
     inside = node(t, "ShaderNodeGroup")
     inside.node_tree = group
-    normal_map = node(t, "ShaderNodeNormalMap")
-    tex = node(t, "ShaderNodeTexImage", image=bump_image(), interpolation="Linear")
-    t.links.new(tex.outputs["Color"], normal_map.inputs["Color"])
-    t.links.new(normal_map.outputs["Normal"], inside.inputs[0])
+    t.links.new(image_normal_map(t).outputs["Normal"], inside.inputs[0])
     reroute = node(t, "NodeReroute")
     t.links.new(inside.outputs[0], reroute.inputs[0])
     diffuse, glossy = node(t, "ShaderNodeBsdfDiffuse"), node(t, "ShaderNodeBsdfGlossy")
@@ -98,11 +120,7 @@ def group_and_reroute():
     glossy.inputs["Roughness"].default_value = 0.3
     for bsdf in (diffuse, glossy):
         t.links.new(reroute.outputs[0], bsdf.inputs["Normal"])
-    mix = node(t, "ShaderNodeMixShader")
-    mix.inputs[0].default_value = 0.4
-    t.links.new(diffuse.outputs[0], mix.inputs[1])
-    t.links.new(glossy.outputs[0], mix.inputs[2])
-    t.links.new(mix.outputs[0], out.inputs["Surface"])
+    mixed(t, out, 0.4, diffuse, glossy)
     return mat
 
 
@@ -129,33 +147,20 @@ def bumped(name, strength=1.0, distance=0.1, invert=False, chained=False):
         tex = node(t, "ShaderNodeTexImage", image=height_image(), interpolation="Linear")
         t.links.new(tex.outputs["Color"], bump.inputs["Height"])
         if chained:
-            normal_map = node(t, "ShaderNodeNormalMap")
-            bumps = node(t, "ShaderNodeTexImage", image=bump_image(), interpolation="Linear")
-            t.links.new(bumps.outputs["Color"], normal_map.inputs["Color"])
-            t.links.new(normal_map.outputs["Normal"], bump.inputs["Normal"])
-        p = principled(t)
-        t.links.new(bump.outputs["Normal"], p.inputs["Normal"])
-        t.links.new(p.outputs[0], out.inputs["Surface"])
+            t.links.new(image_normal_map(t).outputs["Normal"], bump.inputs["Normal"])
+        shaded_with(t, out, bump.outputs["Normal"])
         return mat
 
-    make.__name__ = name
-    return make
+    return named(make, name)
 
 
 def mix_mapped_and_plain():
     """A Mix Shader (0.5) of a normal-mapped Principled and a plain one: each layers at its own normal's
     view cosine (and the Normal pass averages the two closures' normals)."""
     mat, t, out = bare("MixMappedPlain")
-    normal_map = node(t, "ShaderNodeNormalMap")
-    tex = node(t, "ShaderNodeTexImage", image=bump_image(), interpolation="Linear")
-    t.links.new(tex.outputs["Color"], normal_map.inputs["Color"])
     mapped_bsdf, plain = principled(t), principled(t, (0.2, 0.4, 0.8))
-    t.links.new(normal_map.outputs["Normal"], mapped_bsdf.inputs["Normal"])
-    mix = node(t, "ShaderNodeMixShader")
-    mix.inputs[0].default_value = 0.5
-    t.links.new(mapped_bsdf.outputs[0], mix.inputs[1])
-    t.links.new(plain.outputs[0], mix.inputs[2])
-    t.links.new(mix.outputs[0], out.inputs["Surface"])
+    t.links.new(image_normal_map(t).outputs["Normal"], mapped_bsdf.inputs["Normal"])
+    mixed(t, out, 0.5, mapped_bsdf, plain)
     return mat
 
 
