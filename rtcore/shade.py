@@ -23,7 +23,8 @@ import weakref
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, lightbuffer, lights, materials, normal_map
+from . import accel, lightbuffer, lights, materials
+from .bsdf.normals import average_normal
 from . import world as world_module
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Scene
@@ -131,7 +132,7 @@ def material_normals(scene: Scene, hits, directions: NDArray, valid: bool = Fals
     their BSDFs' Normal inputs, a Normal Map), pointing out of the solid as ``hits.shading_normal``
     does; ``hits.shading_normal`` itself where no BSDF of the hit object's graph has a Normal input.
     ``directions`` (N, 3): the rays' (which side the surface is seen from). ``valid``: the closures'
-    average normal instead, as Cycles' Normal pass (:func:`_closure_average`)."""
+    average normal instead, as Cycles' Normal pass (:func:`rtcore.bsdf.normals.average_normal`)."""
     graphs, of_object, _, _ = constant_surfaces(scene)
     objects = [k for k in np.unique(hits.obj[hits.hit]) if materials.reads_normal(graphs[of_object[k]])]
     if not objects:
@@ -145,46 +146,9 @@ def material_normals(scene: Scene, hits, directions: NDArray, valid: bool = Fals
         ctx = _hit_context(scene.objects[k].shape, hits.subset(rows)).seen(
             Ns[rows], Ng[rows], normalize(-directions[rows]), side[rows, 0] < 0, length[rows])
         graph = graphs[of_object[k]]
-        found = _closure_average(graph, ctx, directions[rows]) if valid else materials.shading_normal(graph, ctx)
+        found = average_normal(graph, ctx, directions[rows]) if valid else materials.shading_normal(graph, ctx)
         out[rows] = found * side[rows]
     return out
-
-
-#: The closures that shade with the BSDF's own normal (the others, reflection and glass lobes, with
-#: its :func:`rtcore.normal_map.valid_reflection`)
-_OWN_NORMAL_LOBES = ("diffuse", "translucent", "sheen")
-
-
-def _closure_average(graph, ctx, directions: NDArray) -> NDArray:
-    """(n, 3) Cycles' average closure normal (its Normal pass, ``surface_shader_average_normal``) at
-    ``ctx.n`` hits seen along ``directions``: every BSDF's closures, the diffuse ones at its normal
-    and the specular ones at its valid reflection normal, weighted by their weights' means (Mix
-    Shader factors included); the shading normal where there is no closure."""
-    Ns = ctx.geometry("Normal")
-    total = _closure_normal_sum(graph, ctx, np.ones(ctx.n), np.clip(-dot(Ns, directions), 1e-6, 1.0))
-    found = normalize(total)
-    return np.where((np.abs(found) > 0).any(axis=1)[:, None], found, Ns)
-
-
-def _closure_normal_sum(shader, ctx, share: NDArray, mu: NDArray) -> NDArray:
-    """(n, 3) the sum of the closures' normals of ``shader`` times their weights and ``share`` (n,)."""
-    from .bsdf import graph as closure_graph
-
-    if isinstance(shader, materials.Mix):
-        f = np.clip(materials.value(shader.factor, ctx, 1)[:, 0], 0.0, 1.0)
-        return _closure_normal_sum(shader.a, ctx, share * (1 - f), mu) + _closure_normal_sum(shader.b, ctx, share * f, mu)
-    if isinstance(shader, materials.Add):
-        return _closure_normal_sum(shader.a, ctx, share, mu) + _closure_normal_sum(shader.b, ctx, share, mu)
-    if not isinstance(shader, materials.NORMAL_SHADERS):
-        return np.zeros((ctx.n, 3))
-    Ns = ctx.geometry("Normal")
-    N = normal_map.bsdf_normal(None if shader.normal is None else materials.value(shader.normal, ctx, 3), Ns)
-    valid = normal_map.valid_reflection(ctx.true_normal, ctx.incoming, N)
-    lobes = closure_graph.closures(shader, ctx, mu, ctx.backfacing).lobes
-    own = sum((np.abs(lobe.weight.mean(axis=1)) for lobe in lobes if lobe.kind in _OWN_NORMAL_LOBES), np.zeros(ctx.n))
-    other = sum((np.abs(lobe.weight.mean(axis=1)) for lobe in lobes if lobe.kind not in _OWN_NORMAL_LOBES),
-                np.zeros(ctx.n))
-    return share[:, None] * (own[:, None] * N + other[:, None] * valid)
 
 
 def _hit_context(shape, hits) -> materials.HitContext:
@@ -217,9 +181,8 @@ def _hit_context(shape, hits) -> materials.HitContext:
     def moved(du, dv):  # a Bump's neighbouring points: the barycentrics moved along the triangle's edges
         shifted = hits.subset(np.arange(len(hits.t)))
         shifted.uv = hits.uv + (du, dv)
-        edges = np.take(mesh._P1 - mesh._P0, hits.prim, axis=0) * du + np.take(mesh._P2 - mesh._P0, hits.prim,
-                                                                                 axis=0) * dv
-        return _hit_context(shape, shifted), edges @ np.linalg.inv(inverse[:3, :3]).T
+        along_u, along_v = mesh.edges(hits.prim)
+        return _hit_context(shape, shifted), (along_u * du + along_v * dv) @ np.linalg.inv(inverse[:3, :3]).T
 
     return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map,
                                 tangent_frame=tangent_frame, to_world=to_world, moved=moved)
@@ -250,7 +213,8 @@ def headlight(scene: Scene, hits, directions: NDArray) -> NDArray:
     rgb[~hit] = world_seen(scene, directions[~hit])
     if hit.any():
         base = surfaces(scene, hits.subset(hit)).base_color
-        rgb[hit] = base * np.abs(dot(material_normals(scene, hits.subset(hit), directions[hit]), directions[hit]))[:, None]
+        N = material_normals(scene, hits.subset(hit), directions[hit])
+        rgb[hit] = base * np.abs(dot(N, directions[hit]))[:, None]
     return np.concatenate((rgb, hit[:, None].astype(np.float64)), axis=1)
 
 

@@ -114,6 +114,11 @@ class MeshSurface:
         n = np.where((dot(n, n) > 0)[:, None], n, geometric)
         return found[:, :3], found[:, 3], n
 
+    def edges(self, prim: NDArray) -> tuple[NDArray, NDArray]:
+        """``(P1 - P0, P2 - P0)``, each (H, 3): the edges of triangles ``prim`` (H,) along which the
+        barycentrics ``u`` and ``v`` grow."""
+        return np.take(self._P1 - self._P0, prim, axis=0), np.take(self._P2 - self._P0, prim, axis=0)
+
     def color(self, name: str) -> NDArray | None:
         """(F, 3, 4) the corner colours a Color Attribute node named ``name`` reads
         (an empty name: :attr:`default_color`, else the first), or None if the mesh has none such."""
