@@ -222,7 +222,10 @@ def rtcore_passes(addon, monkeypatch=None) -> dict:
     import importlib
 
     bridge = importlib.import_module(addon.__name__ + ".headless.bridge")
+    meshes = sorted(m.name for m in bpy.data.meshes)
     rt_scene, camera, report, _ = bridge.export_rtcore(bpy.context.scene.camera)
+    # The tangents were computed on copies: no mesh added or left behind (the n-gon's temporary one)
+    assert sorted(m.name for m in bpy.data.meshes) == meshes
     # A Normal Map naming a UV map the mesh has not: one line of the export report (and Cycles' smooth normal)
     assert any("missing_uv_map" in line and "NoSuchMap" in line for line in report.lines()), report.lines()
     if monkeypatch is not None:
