@@ -19,7 +19,9 @@ Principled BSDF gives ``diffuse = base · (1 − metallic) · (1 − transmissio
 0), ``mirror = base · metallic`` and transmission ``(1 − metallic) ·
 transmission`` of colour ``base``; roughness is ignored (Whitted).
 :func:`rtcore.shade.surfaces` is the one caller every mode and pass goes
-through.
+through. A BSDF's ``normal`` (None: the shading normal) is a value graph, usually a
+:class:`~rtcore.normal_map.NormalMap` or :class:`~rtcore.normal_map.Bump`; :func:`shading_normal`
+averages the BSDFs' normals at hits (:func:`rtcore.shade.material_normals`).
 """
 
 from __future__ import annotations
