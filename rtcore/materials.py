@@ -19,7 +19,9 @@ Principled BSDF gives ``diffuse = base · (1 − metallic) · (1 − transmissio
 0), ``mirror = base · metallic`` and transmission ``(1 − metallic) ·
 transmission`` of colour ``base``; roughness is ignored (Whitted).
 :func:`rtcore.shade.surfaces` is the one caller every mode and pass goes
-through.
+through. A BSDF's ``normal`` (None: the shading normal) is a value graph, usually a
+:class:`~rtcore.normal_map.NormalMap` or :class:`~rtcore.normal_map.Bump`; :func:`shading_normal`
+averages the BSDFs' normals at hits (:func:`rtcore.shade.material_normals`).
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from . import material_nodes, procedural
+from . import material_nodes, normal_map, procedural
+from .normal_map import Bump, NormalMap
 from .textures import ImageTexture
 
 # -- values -------------------------------------------------------------------------------
@@ -147,6 +150,8 @@ class Principled:
     sheen_tint: object = _c((1.0, 1.0, 1.0))
     #: the node's microfacet distribution, Blender's names: ``MULTI_GGX`` preserves energy, ``GGX`` not
     distribution: str = "MULTI_GGX"
+    #: its Normal input (a value graph, e.g. a :class:`~rtcore.normal_map.NormalMap`), None: the shading normal
+    normal: object = None
 
 
 def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=DEFAULT_IOR,
@@ -170,6 +175,7 @@ def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmissi
 class Diffuse:
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.0)
+    normal: object = None
 
 
 #: The material of an object without one: Cycles' default surface, a grey Diffuse BSDF
@@ -184,6 +190,7 @@ class Glossy:
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.5)
     distribution: str = "MULTI_GGX"
+    normal: object = None
 
 
 @dataclass(frozen=True)
@@ -192,6 +199,7 @@ class Glass:
     ior: object = _c(DEFAULT_IOR)
     roughness: object = _c(0.0)
     distribution: str = "MULTI_GGX"
+    normal: object = None
 
 
 @dataclass(frozen=True)
@@ -204,6 +212,7 @@ class Translucent:
     """Translucent BSDF: diffuse transmission of its colour (in Cycles' DiffCol)."""
 
     color: object = _c((0.8, 0.8, 0.8))
+    normal: object = None
 
 
 #: The Sheen BSDF node's distributions (Blender's names)
@@ -218,6 +227,7 @@ class Sheen:
     color: object = _c((0.8, 0.8, 0.8))
     roughness: object = _c(0.5)
     distribution: str = "MICROFIBER"
+    normal: object = None
 
 
 @dataclass(frozen=True)
@@ -262,7 +272,7 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
 VALUE_TYPES = ((Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
-                procedural.ObjectInfo)
+                procedural.ObjectInfo, NormalMap, Bump)
                + material_nodes.NODE_TYPES + procedural.NODE_TYPES)
 
 
@@ -275,7 +285,7 @@ def varies(shader) -> bool:
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
         if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
-                             procedural.ObjectInfo)):
+                             procedural.ObjectInfo, NormalMap, Bump)):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node)
                      if f.name not in material_nodes.SETTINGS + procedural.SETTINGS)
@@ -419,6 +429,13 @@ class HitContext:
     world_from_object: NDArray | None = None
     #: the hit object's Object Info values: ``{"color": (4,), "random": float, "index": int}`` (None: defaults)
     object_info: dict | None = None
+    #: UV map name -> ``(T, sign, n, to_world)`` of a tangent-space Normal Map (:mod:`rtcore.normal_map`), or None
+    tangent_frame: object = None
+    #: object-space normals (N, 3) -> unit world normals (the object's normal transform), or None: the identity
+    to_world: object = None
+    #: ``(du, dv)`` -> ``(context, offset)``: the context at the hits' barycentrics moved by ``(du, dv)``
+    #: and the world offset (N, 3) of those points (a Bump's height differences), or None: no triangles
+    moved: object = None
 
     def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray,
              ray_length: NDArray | None = None, light_path: dict | None = None) -> "HitContext":
@@ -457,6 +474,11 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         return _width(texture_coordinate(node, ctx), width)
     if isinstance(node, procedural.ObjectInfo):
         return _width(object_info(node.output, ctx), width)
+    if isinstance(node, NormalMap):
+        return _width(normal_map.evaluate(node, ctx, lambda source, w: value(source, ctx, w)), width)
+    if isinstance(node, Bump):
+        return _width(normal_map.bump(node, ctx, lambda source, w: value(source, ctx, w),
+                                      lambda at, source, w: value(source, at, w)), width)
     if isinstance(node, Geometry):
         return _width(ctx.geometry(node.output), width)
     if isinstance(node, LightPath):
@@ -638,3 +660,40 @@ def _principled(shader: Principled, ctx: HitContext, out: Surface) -> None:
         setattr(out, name, _scalar(getattr(shader, name), ctx))
     for name in ("specular_tint", "coat_tint", "sheen_tint"):
         setattr(out, name, value(getattr(shader, name), ctx, 3))
+
+
+#: The shader nodes with a Normal input (their ``normal`` field); the others (Emission, Transparent) have none
+NORMAL_SHADERS = (Principled, Diffuse, Glossy, Glass, Translucent, Sheen)
+
+
+def reads_normal(shader) -> bool:
+    """Whether a BSDF of the graph has a Normal input (so its normal may differ from the shading normal)."""
+    if isinstance(shader, (Mix, Add)):
+        return reads_normal(shader.a) or reads_normal(shader.b)
+    return isinstance(shader, NORMAL_SHADERS) and shader.normal is not None
+
+
+def shading_normal(shader, ctx: HitContext) -> NDArray:
+    """(N, 3) the unit normal the graph's closures shade with at ``ctx.n`` hits, on the viewer's side:
+    each BSDF's Normal input (:func:`rtcore.normal_map.bsdf_normal`; none: ``ctx.normal``) averaged
+    with its share of the Mix Shaders above it, as Cycles' ``surface_shader_average_normal`` averages
+    its closures' normals (its Normal pass); ``ctx.normal`` where no BSDF is."""
+    Ns = ctx.geometry("Normal")
+    total = _normal_sum(shader, ctx, np.ones(ctx.n), Ns)
+    length = np.sqrt(np.einsum("ij,ij->i", total, total))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = total / length[:, None]
+    return np.where((length > 1e-12)[:, None], unit, Ns)
+
+
+def _normal_sum(shader, ctx: HitContext, share: NDArray, Ns: NDArray) -> NDArray:
+    """(N, 3) the sum of the graph's BSDF normals, each times its ``share`` (N,) of the mix."""
+    if isinstance(shader, Mix):
+        f = np.clip(_scalar(shader.factor, ctx), 0.0, 1.0)
+        return _normal_sum(shader.a, ctx, share * (1 - f), Ns) + _normal_sum(shader.b, ctx, share * f, Ns)
+    if isinstance(shader, Add):
+        return _normal_sum(shader.a, ctx, share, Ns) + _normal_sum(shader.b, ctx, share, Ns)
+    if not isinstance(shader, NORMAL_SHADERS):
+        return np.zeros((ctx.n, 3))
+    N = None if shader.normal is None else value(shader.normal, ctx, 3)
+    return share[:, None] * normal_map.bsdf_normal(N, Ns)

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import accel, lightbuffer, lights, materials
+from .bsdf.normals import average_normal
 from . import world as world_module
 from .rays import Rays, TraceOptions, dot, normalize
 from .scene import Scene
@@ -107,7 +108,8 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission")}
     graphs, of_object, _, varying = constant_surfaces(scene)
     hit = hits.hit
-    # The shading normal on the side the ray comes from, and the cosine to the viewer
+    # The shading normal on the side the ray comes from, and the cosine to the viewer (a BSDF with
+    # a Normal input takes its own: rtcore.bsdf.graph)
     back = dot(hits.normal, directions) > 0
     N = normalize(hits.shading_normal * np.where(back, -1.0, 1.0)[:, None])
     Ng = normalize(hits.normal * np.where(back, -1.0, 1.0)[:, None])
@@ -126,10 +128,35 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
     return out
 
 
+def material_normals(scene: Scene, hits, directions: NDArray, valid: bool = False) -> NDArray:
+    """(N, 3) the unit normals the hits' materials shade with (:func:`rtcore.materials.shading_normal`:
+    their BSDFs' Normal inputs, a Normal Map), pointing out of the solid as ``hits.shading_normal``
+    does; ``hits.shading_normal`` itself where no BSDF of the hit object's graph has a Normal input.
+    ``directions`` (N, 3): the rays' (which side the surface is seen from). ``valid``: the closures'
+    average normal instead, as Cycles' Normal pass (:func:`rtcore.bsdf.normals.average_normal`)."""
+    graphs, of_object, _, _ = constant_surfaces(scene)
+    objects = [k for k in np.unique(hits.obj[hits.hit]) if materials.reads_normal(graphs[of_object[k]])]
+    if not objects:
+        return hits.shading_normal
+    out = np.array(hits.shading_normal, dtype=np.float64)
+    side = np.where(dot(hits.normal, directions) > 0, -1.0, 1.0)[:, None]
+    Ns, Ng = normalize(hits.shading_normal * side), hits.normal * side
+    length = hits.t * np.sqrt(dot(directions, directions))
+    for k in objects:  # a loop over objects
+        rows = np.flatnonzero(hits.hit & (hits.obj == k))
+        ctx = _hit_context(scene.objects[k].shape, hits.subset(rows), scene.objects[k]).seen(
+            Ns[rows], Ng[rows], normalize(-directions[rows]), side[rows, 0] < 0, length[rows])
+        graph = graphs[of_object[k]]
+        found = average_normal(graph, ctx, directions[rows]) if valid else materials.shading_normal(graph, ctx)
+        out[rows] = found * side[rows]
+    return out
+
+
 def _hit_context(shape, hits, obj=None) -> materials.HitContext:
-    """Texture coordinates and corner colours at ``hits`` of an object's one mesh (none otherwise), and
-    the scene object ``obj``'s Object Info values."""
+    """Texture coordinates, corner colours, tangent frames and a Bump's neighbouring points at ``hits``
+    of an object's one mesh (none otherwise), and the scene object ``obj``'s Object Info values."""
     from .scene import walk
+    from .shapes.instance import normals_to_world
     from .shapes.mesh_surface import interpolate_corners
 
     meshes = [s for s in walk(shape) if s.kind == "mesh"]
@@ -145,8 +172,23 @@ def _hit_context(shape, hits, obj=None) -> materials.HitContext:
     def uv_map(name):  # a map the exporter did not name is its default (render) one
         return mesh.interpolate_uv(hits.prim, hits.uv, name if name in mesh.uv_layers else "")
 
+    inverse = _object_from_world(shape)
+
+    def to_world(n):  # object-space normals to world space
+        return normals_to_world(inverse, n)
+
+    def tangent_frame(name):  # a tangent-space Normal Map's frame (rtcore.normal_map), object space
+        found = mesh.tangent_frame(name, hits.prim, hits.uv)
+        return None if found is None else found + (to_world,)
+
+    def moved(du, dv):  # a Bump's neighbouring points: the barycentrics moved along the triangle's edges
+        shifted = hits.subset(np.arange(len(hits.t)))
+        shifted.uv = hits.uv + (du, dv)
+        along_u, along_v = mesh.edges(hits.prim)
+        return _hit_context(shape, shifted, obj), (along_u * du + along_v * dv) @ np.linalg.inv(inverse[:3, :3]).T
+
     ctx = materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map,
-                               object_info=info)
+                               object_info=info, tangent_frame=tangent_frame, to_world=to_world, moved=moved)
     return _with_coordinates(ctx, shape, mesh, hits)
 
 
@@ -178,6 +220,17 @@ def _with_coordinates(ctx: materials.HitContext, shape, mesh, hits) -> materials
                                world_from_object=_world_from_object(shape))
 
 
+def _object_from_world(shape) -> NDArray:
+    """(4, 4) an object's mesh space from world space, through the instances above it."""
+    from .scene import walk
+
+    inverse = np.eye(4)
+    for s in walk(shape):
+        if s.kind == "instance":
+            inverse = s.object_from_world @ inverse  # (outermost first: the innermost's inverse applies first)
+    return inverse
+
+
 def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:
     """(N, 3) the world's radiance along unit directions ``D`` (N, 3), its graph's Is Camera Ray
     ``camera`` (bool or (N,) bool): :func:`rtcore.world.radiance`."""
@@ -192,7 +245,8 @@ def headlight(scene: Scene, hits, directions: NDArray) -> NDArray:
     rgb[~hit] = world_seen(scene, directions[~hit])
     if hit.any():
         base = surfaces(scene, hits.subset(hit)).base_color
-        rgb[hit] = base * np.abs(dot(hits.shading_normal[hit], directions[hit]))[:, None]
+        N = material_normals(scene, hits.subset(hit), directions[hit])
+        rgb[hit] = base * np.abs(dot(N, directions[hit]))[:, None]
     return np.concatenate((rgb, hit[:, None].astype(np.float64)), axis=1)
 
 
@@ -396,7 +450,7 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         outside = dot(hits.normal, D) < 0
         flip = np.where(outside, 1.0, -1.0)[:, None]
         Ng = hits.normal * flip
-        N = normalize(hits.shading_normal * flip)
+        N = normalize(material_normals(scene, hits, D) * flip)
         surface = surfaces(scene, hits)
         # Emission and diffuse direct light
         albedo = surface.diffuse

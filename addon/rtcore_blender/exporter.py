@@ -59,6 +59,20 @@ NOT_GEOMETRY = {
 }
 
 
+def object_mesh_arrays(obj, mesh, notes: list[str], mask, attributes: frozenset, tangents) -> dict:
+    """:func:`.meshes.mesh_arrays` of ``obj``'s evaluated ``mesh``: its UVs from the alpha ``mask``'s UV
+    map if any (else Cycles' render map), the ``attributes`` shader nodes name, the ``tangents`` of the
+    UV maps its Normal Maps read, its default colour attribute and its undeformed positions."""
+    image_mask = isinstance(mask, AlphaMask)
+    layer = uv_layer(mesh, mask.uv_map if image_mask else "")
+    if image_mask and layer is None:
+        notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
+    arrays = mesh_arrays(mesh, notes, uv_layer=layer, attributes=attributes, tangents=tangents)
+    arrays["default_color"] = default_color_name(mesh)
+    arrays["orco"] = undeformed_positions(obj, len(arrays["vertices"]))  # Generated follows them
+    return arrays
+
+
 class Exporter:
     """One export of an evaluated depsgraph (see :func:`export_scene`)."""
 
@@ -204,18 +218,11 @@ class Exporter:
         return self.cache.shapes[key]
 
     def object_arrays(self, obj, notes: list[str], mask=None):
-        """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any."""
-        def read(mesh):
-            image_mask = isinstance(mask, AlphaMask)
-            layer = uv_layer(mesh, mask.uv_map if image_mask else "")  # Cycles' render UV map by default
-            if image_mask and layer is None:
-                notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
-            arrays = mesh_arrays(mesh, notes, uv_layer=layer, attributes=self.attribute_names)
-            arrays["default_color"] = default_color_name(mesh)
-            arrays["orco"] = undeformed_positions(obj, len(arrays["vertices"]))  # Generated follows them
-            return arrays
-
-        if obj.type == "MESH" and not needs_to_mesh(obj.data):
+        """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any, the
+        tangents of the UV maps its materials' Normal Maps read (computed on a copy: ``to_mesh``)."""
+        maps = tangent_maps(obj, self.materials)
+        read = lambda mesh: object_mesh_arrays(obj, mesh, notes, mask, self.attribute_names, maps)  # noqa: E731
+        if obj.type == "MESH" and not needs_to_mesh(obj.data) and not maps:
             return read(obj.data)
         # Curves, text, metaballs; and meshes in edit mode (their evaluated arrays are empty)
         mesh = obj.to_mesh()
@@ -321,6 +328,12 @@ def traced_primitive(obj, materials: Materials) -> tuple:
     if primitive == "AUTO" and material is not None and rtcore.materials.varies(materials.read(material).graph):
         return "MESH", quadric
     return primitive, quadric
+
+
+def tangent_maps(obj, materials: Materials) -> list[str]:
+    """The UV maps whose tangents the object's materials' tangent-space Normal Maps read ('': the render map)."""
+    return sorted({name for slot in obj.material_slots if slot.material is not None
+                   for name in rtcore.normal_map.tangent_maps(materials.read(slot.material).graph)})
 
 
 def owners(inst) -> list[str]:

@@ -18,7 +18,7 @@ from .alpha_clip import interpolate
 from .core import rtcore
 from .errors import ExportSkip
 from .material import VertexAlphaMask
-from .meshes import MAX_COORDINATE, map_face_dicts, mesh_arrays
+from .meshes import FACE_DICTS, MAX_COORDINATE, map_face_dicts, mesh_arrays
 
 
 def shaded_smooth(arrays) -> bool:
@@ -46,6 +46,7 @@ def mesh_shape(arrays):
         default_color=default if default in colors else "",
         texspace=arrays.get("texspace"),
         orco=arrays.get("orco"),
+        tangents=arrays.get("tangents") or {},
     )
 
 
@@ -72,7 +73,7 @@ def content_digest(arrays, primitive: str, quadric) -> str:
     for name in ("vertices", "faces", "normals", "uvs"):
         value = arrays[name]
         h.update(name.encode() + (b"-" if value is None else np.ascontiguousarray(value).tobytes()))
-    for key in ("colors", "uv_layers"):  # colour attributes and other UV maps (shade reads them)
+    for key in FACE_DICTS:  # colour attributes, other UV maps, tangents (shade reads them)
         for name, value in sorted((arrays.get(key) or {}).items()):
             h.update(key.encode() + name.encode() + np.ascontiguousarray(value).tobytes())
     h.update(b"default uv " + str(arrays.get("default_uv") or "").encode())

@@ -82,6 +82,10 @@ class Mesh(MeshSurface, PrimitiveSet):
     default_color : str
         The attribute a Color Attribute node without a name reads (Blender's
         default colour attribute; empty: the first of ``colors``).
+    tangents : dict, optional
+        MikkTSpace tangents per triangle corner of UV maps: name -> (F, 3, 4) float, the
+        object-space tangent and the bitangent sign (Blender's ``calc_tangents``), read by a
+        tangent-space Normal Map (:meth:`tangent_frame`; '' names the default UV map's).
     smooth : bool
         Without ``normals``: True interpolates area-weighted vertex normals made
         from the faces, False shades with the geometric normal. With
@@ -96,7 +100,7 @@ class Mesh(MeshSurface, PrimitiveSet):
 
     Attributes
     ----------
-    vertices, faces, normals, uvs, uv_layers, default_uv, colors, default_color, smooth
+    vertices, faces, normals, uvs, uv_layers, default_uv, colors, default_color, tangents, smooth
         The parameters, validated, as read-only arrays (``uvs``: the default UV map's).
     face_normals : (F, 3) float64
         Unit geometric normals (zero for degenerate triangles).
@@ -104,11 +108,12 @@ class Mesh(MeshSurface, PrimitiveSet):
 
     kind = "mesh"
     FIELDS = (("vertices", "faces"), ("normals", "uvs", "smooth", "colors", "default_color", "uv_layers", "default_uv",
-                                      "texspace", "orco"))
-    FIELDS_SINCE = {"colors": 2, "default_color": 2, "uv_layers": 2, "default_uv": 2, "texspace": 5, "orco": 5}
+                                      "texspace", "orco", "tangents"))
+    FIELDS_SINCE = {"colors": 2, "default_color": 2, "uv_layers": 2, "default_uv": 2, "texspace": 5, "orco": 5,
+                   "tangents": 5}
 
     def __init__(self, vertices, faces, normals=None, uvs=None, smooth=False, colors=None, default_color="",
-                 uv_layers=None, default_uv="", texspace=None, orco=None):
+                 uv_layers=None, default_uv="", texspace=None, orco=None, tangents=None):
         self.vertices = mesh_array(vertices, "vertices", np.float64, ((None, 3),))
         faces_in = np.asarray(faces)
         if faces_in.size and faces_in.dtype.kind not in "iu":
@@ -123,15 +128,14 @@ class Mesh(MeshSurface, PrimitiveSet):
             normals, "normals", np.float64, ((n_vert, 3), (n_face, 3, 3)))
         if uvs is not None and uv_layers:
             raise ValueError("mesh uvs, uv_layers: give one unnamed UV map or named ones, not both")
-        self.uv_layers = {str(name): mesh_array(values, f"uv_layers[{name!r}]", np.float64, ((n_vert, 2), (n_face, 3, 2)))
-                          for name, values in (uv_layers or {}).items()}
+        self.uv_layers = named_arrays(uv_layers, "uv_layers", ((n_vert, 2), (n_face, 3, 2)))
         self.default_uv = default_name(default_uv, self.uv_layers, "default_uv", "UV maps")
         self.uvs = None if uvs is None else mesh_array(uvs, "uvs", np.float64, ((n_vert, 2), (n_face, 3, 2)))
         if self.uv_layers:
             self.uvs = self.uv_layers[self.default_uv or next(iter(self.uv_layers))]
-        self.colors = {str(name): mesh_array(rgba, f"colors[{name!r}]", np.float64, ((n_face, 3, 4),))
-                       for name, rgba in (colors or {}).items()}
+        self.colors = named_arrays(colors, "colors", ((n_face, 3, 4),))
         self.default_color = default_name(default_color, self.colors, "default_color", "colour attributes")
+        self.tangents = named_arrays(tangents, "tangents", ((n_face, 3, 4),))
         if not isinstance(smooth, (bool, np.bool_)):
             raise ValueError(f"mesh smooth: expected True or False, got {smooth!r}")
         self.smooth = bool(smooth)
@@ -309,6 +313,12 @@ class Mesh(MeshSurface, PrimitiveSet):
 # -- crossings ------------------------------------------------------------------------------
 
 
+def named_arrays(values: dict | None, field: str, shapes: tuple) -> dict:
+    """``{name: float64 array}`` of a mesh's named per-corner attribute ``field`` (UV maps, colours,
+    tangents), each checked against ``shapes``."""
+    return {str(name): mesh_array(array, f"{field}[{name!r}]", np.float64, shapes) for name, array in (values or {}).items()}
+
+
 def merge_clusters(ray: NDArray, prim: NDArray, t: NDArray, u: NDArray, v: NDArray, entering: NDArray):
     """The crossings of :meth:`Mesh._crossings`, sorted by ray then ``t``, with each cluster (one
     ray's crossings closer than ``tolerances.EVENT_MERGE``) made one crossing in its net direction,
@@ -379,6 +389,9 @@ def mesh_entry(mesh: Mesh, out) -> dict:
         entry["texspace"] = [list(mesh.texspace[0]), list(mesh.texspace[1])]
     if mesh.orco is not None:
         entry["orco"] = out.array("orco", np.asarray(mesh.orco, dtype=np.float64))
+    if mesh.tangents:
+        entry["tangents"] = {name: out.array(f"tangent{c}", np.asarray(values, dtype=np.float64))
+                             for c, (name, values) in enumerate(mesh.tangents.items())}
     return entry
 
 
@@ -405,6 +418,8 @@ def mesh_from_entry(cls, f: dict, read) -> Mesh:
         given[default] = f[default].string() if default in f else ""
         if given[default] and given[default] not in named:
             f[default].fail(f"{given[default]!r} is not one of its {field} ({', '.join(named) or 'none'})")
+    if "tangents" in f:
+        given["tangents"] = {name: read.array(value, "float", ((F, 3, 4),)) for name, value in f["tangents"].items()}
     smooth = f["smooth"].boolean() if "smooth" in f else False
     if "orco" in f:
         given["orco"] = read.array(f["orco"], "float", ((V, 3),))
