@@ -361,15 +361,21 @@ def voronoi_distance(a: NDArray, b: NDArray, metric: str, exponent: NDArray, bou
     raise ValueError(f"Voronoi: metric {metric!r} is not computed (expected one of {', '.join(VORONOI_METRICS)})")
 
 
-def _cell_hashes(cells: NDArray, cell_hash: str) -> tuple[NDArray, NDArray]:
-    """Each cell's point offset (M, D) in [0, 1] and colour (M, 3), of cells (M, D) (whole numbers)."""
+def _cell_jitter(cells: NDArray, cell_hash: str) -> NDArray:
+    """Each cell's point offset (M, D) in [0, 1], of cells (M, D) (whole numbers)."""
     d = cells.shape[1]
     if cell_hash == "PCG_INT" and d > 1:
-        k = cells.astype(np.int64).astype(np.int32)
-        return hash_int_to_vec(k, d), hash_int_to_vec(k, 3)
+        return hash_int_to_vec(cells.astype(np.int64).astype(np.int32), d)
     if d == 1:
-        return hash_float(cells[:, 0])[:, None], hash_float_to_vec(cells, 3)
-    return hash_float_to_vec(cells, d), hash_float_to_vec(cells, 3)
+        return hash_float(cells[:, 0])[:, None]
+    return hash_float_to_vec(cells, d)
+
+
+def _cell_color(cells: NDArray, cell_hash: str) -> NDArray:
+    """Each cell's colour (M, 3), of cells (M, D) (whole numbers)."""
+    if cell_hash == "PCG_INT" and cells.shape[1] > 1:
+        return hash_int_to_vec(cells.astype(np.int64).astype(np.int32), 3)
+    return hash_float_to_vec(cells, 3)
 
 
 def _neighbours(d: int, reach: int) -> NDArray:
@@ -390,18 +396,19 @@ def voronoi_octave(coord: NDArray, feature: str, metric: str, exponent: NDArray,
     offsets = _neighbours(d, 2 if smooth else 1)
     k = len(offsets)
     cells = (cell[:, None, :] + offsets[None]).reshape(-1, d)
-    jitter, colors = _cell_hashes(cells, cell_hash)
-    points = offsets[None] + jitter.reshape(n, k, d) * randomness[:, None, None]
-    colors = colors.reshape(n, k, 3)
+    points = offsets[None] + _cell_jitter(cells, cell_hash).reshape(n, k, d) * randomness[:, None, None]
     if smooth:
-        return _smooth_f1(points, colors, local, cell, metric, exponent, smoothness)
+        return _smooth_f1(points, _cell_color(cells, cell_hash).reshape(n, k, 3), local, cell, metric, exponent,
+                          smoothness)
     ranking = voronoi_distance(points, local[:, None, :], metric, exponent[:, None], bound=True)
-    order = np.argsort(ranking, axis=1, kind="stable")  # the first of equals wins, as Cycles' strict <
-    pick = order[:, 0] if feature == "F1" else order[:, 1]
+    if feature == "F1":
+        pick = np.argmin(ranking, axis=1)  # the first of equals, as Cycles' strict <
+    else:
+        pick = np.argsort(ranking, axis=1, kind="stable")[:, 1]
     rows = np.arange(n)
     target = points[rows, pick]
     distance = voronoi_distance(target, local, metric, exponent)
-    return distance, colors[rows, pick], target + cell
+    return distance, _cell_color(cell + offsets[pick], cell_hash), target + cell
 
 
 def _smooth_f1(points, colors, local, cell, metric, exponent, smoothness):
