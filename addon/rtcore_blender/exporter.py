@@ -36,7 +36,7 @@ from .material import AlphaMask, Invisible, Materials, default_color_name, first
 from .material.attributes import file_attribute_names
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
 from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
-from .material.procedural_nodes import object_values, undeformed_positions
+from .material.procedural_nodes import object_values, with_undeformed
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
@@ -212,8 +212,7 @@ class Exporter:
                 notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
             arrays = mesh_arrays(mesh, notes, uv_layer=layer, attributes=self.attribute_names)
             arrays["default_color"] = default_color_name(mesh)
-            arrays["orco"] = undeformed_positions(obj, len(arrays["vertices"]))  # Generated follows them
-            return arrays
+            return with_undeformed(obj, arrays)  # Generated coordinates follow the undeformed positions
 
         if obj.type == "MESH" and not needs_to_mesh(obj.data):
             return read(obj.data)

@@ -176,6 +176,11 @@ def undeformed_positions(obj, count: int):
     return co.reshape(count, 3).astype(np.float64)
 
 
+def with_undeformed(obj, arrays: dict) -> dict:
+    """``arrays`` (:func:`..meshes.mesh_arrays` of ``obj``) with ``orco``: :func:`undeformed_positions`."""
+    return dict(arrays, orco=undeformed_positions(obj, len(arrays["vertices"])))
+
+
 def color_node(node, read):
     """Hue/Saturation/Value or RGB Curves as a :mod:`rtcore.material_nodes` node."""
     n = rtcore.material_nodes
