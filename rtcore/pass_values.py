@@ -25,7 +25,7 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from . import forward, lights, motion, path
+from . import forward, lights, motion, path, see_through
 from . import shade as shade_module
 from .camera import Camera
 from .passes import COUNTER_PASSES, PASSES
@@ -46,7 +46,8 @@ class Tile:
     rays : Rays
         Its ``N`` primary rays (first sample, at the camera's ``sample_offset``), row-major.
     hits : Hits
-        Their nearest hits.
+        What the data passes see: their nearest hits past the objects the data passes see
+        through (:func:`rtcore.see_through.data_hits`).
     xs, ys : (N,) int
         Each ray's pixel.
     counted : dict
@@ -63,6 +64,9 @@ class Tile:
         its light into :class:`rtcore.path.Parts`).
     record : list or None
         Receives trace mode's first-sample bounces (:mod:`rtcore.explain`).
+    camera_hits : Hits or None
+        Their nearest hits on any object (what Combined and the colour passes start from);
+        None: ``hits`` (no object is hidden from the data passes).
     """
 
     scene: Scene
@@ -81,6 +85,12 @@ class Tile:
     bounces: tuple = (12, 4, 4, 12)
     seed: int = 0
     light_passes: bool = True
+    camera_hits: Hits | None = None
+
+    @property
+    def seen(self) -> Hits:
+        """The nearest hits on any object (Combined's and the colour passes' first surfaces)."""
+        return self.hits if self.camera_hits is None else self.camera_hits
 
     @cached_property
     def hit(self) -> NDArray:
@@ -94,9 +104,10 @@ class Tile:
 
     @cached_property
     def closure_colors(self) -> dict:
-        """The first hits' colour of each closure kind (``"diffuse"``, ``"glossy"``: (N, 3) each;
-        :func:`rtcore.shade.closure_colors`), evaluated once for the tile's colour passes."""
-        return shade_module.closure_colors(self.scene, self.hits, self.rays.directions)
+        """The colour of each closure kind (``"diffuse"``, ``"glossy"``, ``"transmission"``: (N, 3)
+        each) summed along the camera rays through transparent surfaces
+        (:func:`rtcore.see_through.colour_passes`), evaluated once for the tile's colour passes."""
+        return see_through.colour_passes(self.scene, self.rays, self.seen, self.options)
 
     @cached_property
     def path_run(self) -> tuple:
@@ -253,10 +264,10 @@ def _sampled(tile: Tile, parts=None) -> NDArray:
     """(N, 4) RGBA averaged over the tile's samples (``parts``: path mode's light passes, summed)."""
     if tile.mode == "path":  # all samples at once (rtcore.path), one stream per (tile, samples): workers do not change it
         stream = (tile.tile[0], tile.tile[1], tile.samples) + ((tile.seed,) if tile.seed else ())
-        return path.render_samples(tile.scene, tile.camera, tile.options, (tile.xs, tile.ys, tile.rays, tile.hits),
+        return path.render_samples(tile.scene, tile.camera, tile.options, (tile.xs, tile.ys, tile.rays, tile.seen),
                                    tile.samples, stream, tile.bounces, parts, blur_glossy=tile.scene.world.blur_glossy)
     strata = _strata(tile)
-    total = _shade(tile, tile.rays, tile.hits, 0, strata)
+    total = _shade(tile, tile.rays, tile.seen, 0, strata)
     if tile.samples > 1:
         # Stratified jitter over a sqrt(samples) grid, seeded by the tile
         x0, y0 = tile.tile[:2]

@@ -29,7 +29,7 @@ from typing import Callable, Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from . import accel, forward, itembuffer, pass_values, stats, tolerances
+from . import accel, forward, itembuffer, pass_values, see_through, stats, tolerances
 from . import workers as process_pool
 from .itembuffer import strips
 from .camera import Camera
@@ -125,15 +125,18 @@ def cast_tiles(
     else:
         with accel.coherent():  # a camera's rays: packets (same hits, bit for bit)
             hits = scene.intersect(rays, options)
+    # What the data passes see: past the objects below the alpha threshold (none: the same hits)
+    data = see_through.data_hits(scene, rays, hits, options)
     out, start = [], 0
     for tile in batch:
         x0, y0, x1, y1 = tile
         part = slice(start, start + (x1 - x0) * (y1 - y0))
         start = part.stop
-        context = pass_values.Tile(scene, camera, options, tile, rays.subset(part), hits.subset(part), xs[part],
+        context = pass_values.Tile(scene, camera, options, tile, rays.subset(part), data.subset(part), xs[part],
                                    ys[part], {name: values[part] for name, values in counted.items()}, mode,
                                    samples, max_depth, record, tuple(bounces), int(seed),
-                                   any(PASSES[name].light for name in passes))
+                                   any(PASSES[name].light for name in passes),
+                                   None if data is hits else hits.subset(part))
         out.append({name: pass_values.compute(name, context) for name in passes})
     return out
 
@@ -488,6 +491,8 @@ def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, reg
     building the structures the frame's other rays need (all of them if it traverses); on
     ``workers`` processes in vertical strips (:mod:`rtcore.itembuffer.strips`)."""
     chosen = itembuffer.choose(scene, camera, passes, camera_rays, region)
+    if chosen == "item-buffer" and scene.data_hidden().any():  # its hits are the nearest on any object
+        chosen = "traverse"
     if chosen == "traverse" or itembuffer.needs_structures(passes, mode, samples):
         scene.prepare(options)
     if chosen != "item-buffer":

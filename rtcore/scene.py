@@ -102,13 +102,19 @@ class World:
 @dataclass
 class SceneObject:
     """One object of the scene: a shape, a name, a pass index, a material name, and
-    optionally its :class:`rtcore.motion.Motion` to the neighbouring frames (None: static)."""
+    optionally its :class:`rtcore.motion.Motion` to the neighbouring frames (None: static).
+
+    ``data_passes`` False: a surface whose opacity stays below the view layer's alpha
+    threshold, which Cycles' data passes (Depth, IndexOB, Normal, ...) see through but Combined
+    and the colour passes draw (:mod:`rtcore.see_through`); it casts no shadow (rtcore has no
+    partial shadows: most of its light passes)."""
 
     shape: Shape
     name: str
     index: int = 0
     material: str | None = None
     motion: object = None
+    data_passes: bool = True
 
 
 class Scene:
@@ -130,17 +136,20 @@ class Scene:
         self.cameras: tuple | None = None
         self._top: dict[str, object] = {}
 
-    def add(self, shape: Shape, name: str | None = None, index: int = 0, material: str | None = None):
+    def add(self, shape: Shape, name: str | None = None, index: int = 0, material: str | None = None,
+            data_passes: bool = True):
         """Add an object and return its :class:`SceneObject`.
 
         ``index`` is the pass index written to the IndexOB pass (0 is the
-        background's, as in Blender).
+        background's, as in Blender); ``data_passes`` False: only Combined and the colour
+        passes see it (:attr:`SceneObject.data_passes`).
         """
         if not isinstance(shape, Shape):
             raise TypeError(f"scene.add: expected a Shape, got {type(shape).__name__}")
         if int(index) != index or index < 0:
             raise ValueError(f"object {name!r}: index must be a non-negative integer, got {index!r}")
-        obj = SceneObject(shape, name or f"object{len(self.objects)}", int(index), material)
+        obj = SceneObject(shape, name or f"object{len(self.objects)}", int(index), material,
+                          data_passes=bool(data_passes))
         self.objects.append(obj)
         self._top.clear()
         return obj
@@ -255,15 +264,16 @@ class Scene:
 
     # -- queries ----------------------------------------------------------------------
 
-    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False) -> Hits:
-        """Nearest hit over all objects; ``Hits.obj`` is the object's position in
-        :attr:`objects`. Equal ``t`` goes to the object added first.
+    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False,
+                  skip: NDArray | None = None) -> Hits:
+        """Nearest hit over all objects (but those ``skip`` (K,) bool marks); ``Hits.obj`` is
+        the object's position in :attr:`objects`. Equal ``t`` goes to the object added first.
 
         Instances of a shared shape are traced a group at a time
         (:mod:`rtcore.shapes.instances`); ``per_object=True`` traces every object on its own
         (the slow twin, same answers)."""
         best = Hits.miss(len(rays))
-        for k, ids, group in self._parts(rays, options, per_object):
+        for k, ids, group in self._parts(rays, options, per_object, skip):
             if group is None:
                 self._intersect_object(k, rays, ids, best, options)
                 continue
@@ -288,9 +298,11 @@ class Scene:
 
     def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False) -> NDArray:
         """(N,) bool: whether any object lies on each ray within ``(tmin, tmax)``
-        (groups of instances traced at once unless ``per_object``, as :meth:`intersect`)."""
+        (groups of instances traced at once unless ``per_object``, as :meth:`intersect`);
+        the objects the data passes see through cast no shadow."""
         blocked = np.zeros(len(rays), dtype=bool)
-        for k, ids, group in self._parts(rays, options, per_object):
+        shadowless = self.data_hidden()
+        for k, ids, group in self._parts(rays, options, per_object, shadowless if shadowless.any() else None):
             if group is None:
                 self._occluded_object(k, rays, ids, blocked, options)
             else:
@@ -298,17 +310,21 @@ class Scene:
                 instances.any_hit(members, rays, ids, slots, blocked, options)
         return blocked
 
-    def _parts(self, rays: Rays, options: TraceOptions, per_object: bool):
+    def _parts(self, rays: Rays, options: TraceOptions, per_object: bool, skip: NDArray | None = None):
         """The work of one query: ``(object id, its ray ids, None)`` for every
         object traced on its own, ``(None, ray ids, (group, instance slots))`` for
         every group of instances of a shared shape traced at once (none when
-        ``per_object``)."""
+        ``per_object``); the objects ``skip`` (K,) bool marks left out."""
         plan = self._groups()
         if per_object or options.accel == "none" or not plan.groups:
             for k, ids in self.object_rays(rays, options):
-                yield k, ids, None
+                if skip is None or not skip[k]:
+                    yield k, ids, None
             return
         obj_ids, ray_ids = self._pairs(rays, options)
+        if skip is not None:
+            kept = ~skip[obj_ids]
+            obj_ids, ray_ids = obj_ids[kept], ray_ids[kept]
         group = plan.group_of[obj_ids]
         alone = group < 0
         for k, ids in _by_object(obj_ids[alone], ray_ids[alone]):
@@ -321,6 +337,10 @@ class Scene:
         ids = ids[~blocked[ids]]
         if len(ids):
             blocked[ids] = self.objects[k].shape.occluded(rays.subset(ids), options)
+
+    def data_hidden(self) -> NDArray:
+        """(K,) bool: the objects the data passes see through (:attr:`SceneObject.data_passes` False)."""
+        return np.array([not o.data_passes for o in self.objects], dtype=bool)
 
     def pass_index(self, obj: NDArray) -> NDArray:
         """(N,) int pass index of object ids ``obj`` (0 where ``obj = -1``)."""

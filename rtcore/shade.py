@@ -97,13 +97,13 @@ def diffuse_color(scene: Scene, hits, directions: NDArray) -> NDArray:
 
 def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray]:
     """The colours Cycles' passes read from the closures at ``hits`` seen along ``directions``
-    (N, 3), each (N, 3) and 0 on misses: ``diffuse`` (DiffCol), ``glossy`` (GlossCol) and
-    ``transmission`` (TransCol). Each object's material graph becomes its closures as Cycles
+    (N, 3), each (N, 3) and 0 on misses: ``diffuse`` (DiffCol), ``glossy`` (GlossCol),
+    ``transmission`` (TransCol) and ``transparent`` (what goes on straight through: :mod:`rtcore.see_through`). Each object's material graph becomes its closures as Cycles
     builds them (:func:`rtcore.bsdf.graph.closures`, at the hits' view cosines; a loop over objects)."""
     from .bsdf import graph
 
     n = len(hits.t)
-    out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission")}
+    out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission", "transparent")}
     graphs, of_object, _, varying = constant_surfaces(scene)
     hit = hits.hit
     # The shading normal on the side the ray comes from, and the cosine to the viewer
@@ -122,6 +122,7 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
         out["diffuse"][rows] = found.diffuse_color
         out["glossy"][rows] = found.glossy_color
         out["transmission"][rows] = found.transmission_color
+        out["transparent"][rows] = found.transparent
     return out
 
 

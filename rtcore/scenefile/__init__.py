@@ -201,8 +201,9 @@ def _read_scene_bytes(path: Path, label: str) -> bytes:
 
 
 def _add_object(scene: Scene, node: Node, shapes: list) -> None:
-    """One entry of ``objects``: a shape of the table, its name, pass index and material."""
-    f = node.fields(("shape",), ("name", "index", "material"))
+    """One entry of ``objects``: a shape of the table, its name, pass index and material, and
+    ``data_passes`` (false: only Combined and the colour passes see it; default true)."""
+    f = node.fields(("shape",), ("name", "index", "material", "data_passes"))
     shape = shape_ref(f["shape"], shapes, len(shapes))
     name = f["name"].string() if "name" in f else None
     index = f["index"].integer(minimum=0, maximum=MAX_PASS_INDEX) if "index" in f else 0
@@ -211,7 +212,8 @@ def _add_object(scene: Scene, node: Node, shapes: list) -> None:
         material = f["material"].string()
         if material not in scene.materials:
             f["material"].fail(f"unknown material {material!r} (not in 'materials')")
-    scene.add(shape, name=name, index=index, material=material)
+    data_passes = f["data_passes"].boolean() if "data_passes" in f else True
+    scene.add(shape, name=name, index=index, material=material, data_passes=data_passes)
 
 
 def _open_arrays(node: Node | None, path: Path) -> NpzArrays | None:
@@ -508,6 +510,8 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
     objects = []
     for obj in scene.objects:
         entry = {"name": obj.name, "shape": index[id(obj.shape)], "index": int(obj.index)}
+        if not obj.data_passes:
+            entry["data_passes"] = False
         if obj.material is not None:
             entry["material"] = obj.material
             # A name the scene does not define renders with the default material: keep that explicit

@@ -1,0 +1,127 @@
+"""What a camera ray sees through transparent surfaces, as Cycles' film writes it.
+
+A camera ray that meets a surface with a Transparent closure goes on straight
+through it (Cycles' transparent bounce: the same ray, its ``tmin`` moved past the
+hit, ``integrate_surface_bsdf_bssrdf_bounce``), up to :data:`TRANSPARENT_BOUNCES`
+times (``path_state_next``: the surface reached after the last one is not shaded).
+Two kinds of pass are written along that path (``film/data_passes.h``):
+
+- the colour passes (DiffCol, GlossCol, TransCol) at every surface on it, each
+  times the path's throughput, which every surface multiplies by its transparency:
+  a surface of opacity ``a`` adds ``a ×`` its colours, what is behind it
+  ``(1 − a) ×`` its own (:func:`colour_passes`);
+- the data passes (Depth, IndexOB, Normal, ...) at the first surface whose opacity
+  reaches the view layer's alpha threshold. The add-on cuts each surface there
+  (:mod:`rtcore_blender.cutout`); the parts below it are objects whose
+  :attr:`~rtcore.scene.SceneObject.data_passes` is False, which the data passes look
+  past (:func:`data_hits`) and Combined draws.
+
+Each has a slow twin the tests compare ray for ray: :func:`data_hits_skipping` (one
+query that leaves those objects out) and :func:`colour_passes_per_ray` (a ray at a time).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .rays import Hits, Rays, TraceOptions
+from .scene import Scene
+
+#: Cycles' default Transparent bounces (Light Paths > Max Bounces > Transparent)
+TRANSPARENT_BOUNCES = 8
+#: The colour passes summed along the path, by their key in :func:`rtcore.shade.closure_colors`
+COLOURS = ("diffuse", "glossy", "transmission")
+#: How far past a hit (relative to its distance) the ray goes on, as Cycles' ``intersection_t_offset``
+T_OFFSET = 1e-9
+
+
+def beyond(rays: Rays, t: NDArray) -> Rays:
+    """``rays`` going on straight past their hits at ``t`` (N,): the same origins and directions
+    (so ``t`` stays the distance from the camera), ``tmin`` just past ``t``."""
+    tmin = np.maximum(rays.tmin, t + np.maximum(np.abs(t) * T_OFFSET, 1e-12))
+    return Rays(rays.origins, rays.directions, tmin, rays.tmax, rays.ids)
+
+
+# -- the data passes ---------------------------------------------------------------------
+
+
+def data_hits(scene: Scene, rays: Rays, hits: Hits, options: TraceOptions,
+              bounces: int = TRANSPARENT_BOUNCES) -> Hits:
+    """The hits the data passes see: ``hits`` (the nearest, of ``rays``) where it is on an object
+    they see, else the next hit along the ray past the objects they see through (of the first
+    ``bounces`` surfaces; the last of them when all are such objects, as Cycles writes the last
+    surface it shades).
+    Only the rays that met such an object are traced again; ``hits`` itself when none did."""
+    hidden = scene.data_hidden()
+    rows = np.flatnonzero(hits.hit & hidden[np.maximum(hits.obj, 0)]) if hidden.any() else np.zeros(0, np.int64)
+    if not len(rows):
+        return hits
+    out = hits.subset(np.arange(len(hits.t)))
+    for _ in range(bounces - 1):  # a loop over the surfaces passed
+        found = scene.intersect(beyond(rays.subset(rows), out.t[rows]), options)
+        out.assign(rows, found)
+        rows = rows[found.hit & hidden[np.maximum(found.obj, 0)]]
+        if not len(rows):
+            break
+    return out
+
+
+def data_hits_skipping(scene: Scene, rays: Rays, options: TraceOptions) -> Hits:
+    """The slow twin of :func:`data_hits`: every ray traced again in one query that leaves out
+    the objects the data passes see through (the same hits within the bounce limit)."""
+    return scene.intersect(rays, options, skip=scene.data_hidden())
+
+
+# -- the colour passes -------------------------------------------------------------------
+
+
+def colour_passes(scene: Scene, rays: Rays, hits: Hits, options: TraceOptions,
+                  bounces: int = TRANSPARENT_BOUNCES) -> dict[str, NDArray]:
+    """The colour passes of camera ``rays`` (N) whose nearest hits are ``hits``: each of
+    :data:`COLOURS` (N, 3), summed over the surfaces of the straight path through transparent
+    closures (:func:`rtcore.shade.closure_colors` at each, times the transparency of those before
+    it), at most ``bounces`` surfaces. Only the rays some transparency lets on are traced on."""
+    from .shade import closure_colors
+
+    n = len(rays)
+    out = {name: np.zeros((n, 3)) for name in COLOURS}
+    rows, throughput = np.arange(n), np.ones((n, 3))
+    for surface in range(bounces):  # a loop over the surfaces along the paths
+        hit = np.flatnonzero(hits.hit)
+        rows, throughput, rays, hits = rows[hit], throughput[hit], rays.subset(hit), hits.subset(hit)
+        if not len(rows):
+            break
+        found = closure_colors(scene, hits, rays.directions)
+        for name in COLOURS:
+            out[name][rows] += throughput * found[name]
+        # The rays their surface lets through go on, carrying its transparency
+        throughput = throughput * found["transparent"]
+        on = np.flatnonzero(throughput.max(axis=1) > 0)
+        if not len(on) or surface == bounces - 1:
+            break
+        rows, throughput, rays = rows[on], throughput[on], beyond(rays.subset(on), hits.t[on])
+        hits = scene.intersect(rays, options)
+    return out
+
+
+def colour_passes_per_ray(scene: Scene, rays: Rays, options: TraceOptions,
+                          bounces: int = TRANSPARENT_BOUNCES) -> dict[str, NDArray]:
+    """The slow twin of :func:`colour_passes`: one ray at a time, surface after surface."""
+    from .shade import closure_colors
+
+    out = {name: np.zeros((len(rays), 3)) for name in COLOURS}
+    for i in range(len(rays)):  # the obvious loop, for tests over a few rays
+        ray, throughput = rays.subset(np.array([i])), np.ones(3)
+        for _ in range(bounces):
+            hit = scene.intersect(ray, options)
+            if not hit.hit[0]:
+                break
+            found = closure_colors(scene, hit, ray.directions)
+            for name in COLOURS:
+                out[name][i] += throughput * found[name][0]
+            throughput = throughput * found["transparent"][0]
+            if throughput.max() <= 0:
+                break
+            ray = beyond(ray, hit.t)
+    return out

@@ -1,0 +1,134 @@
+"""Camera rays through transparent surfaces (rtcore.see_through): the colour passes summed along
+the straight path as Cycles' film writes them, and the data passes past the objects below the alpha
+threshold; each fast path against its slow twin, ray for ray."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rtcore import Camera, Light, Mesh, Rectangle, Scene, Sphere, render, see_through
+from rtcore import materials as m
+from rtcore.rays import DEFAULT_OPTIONS
+
+RED, GREEN, BLUE = (0.8, 0.1, 0.1), (0.1, 0.7, 0.2), (0.2, 0.3, 0.9)
+
+
+def half_card(opacity: float, hidden: bool = False, textured: bool = False, with_card: bool = True) -> Scene:
+    """A card (index 1) of ``opacity`` (a Mix of a Transparent and a red Diffuse BSDF) 1 unit above a
+    green backdrop (2), a blue ball (3) between them at one side; ``hidden``: the card is below
+    the alpha threshold for the data passes; ``textured``: the opacity varies across the card by
+    its colour attribute's alpha (0 to 1 along x); ``with_card`` False: the same scene without it."""
+    scene = Scene()
+    if textured:
+        colors = np.zeros((2, 3, 4))
+        colors[..., 3] = [[0, 1, 1], [0, 1, 0]]  # alpha 0 at x = -2, 1 at x = 2
+        card = Mesh([(-2, -2, 0), (2, -2, 0), (2, 2, 0), (-2, 2, 0)], [(0, 1, 2), (0, 2, 3)],
+                    colors={"Col": colors}, default_color="Col")
+        factor = m.ColorAttribute("Col", "Alpha")
+    else:
+        card, factor = Rectangle((-2, -2, 0), (4, 0, 0), (0, 4, 0)), m.Constant(opacity)
+    if with_card:
+        scene.add(card, name="card", index=1, material="card", data_passes=not hidden)
+    scene.add(Rectangle((-5, -5, -1), (10, 0, 0), (0, 10, 0)), name="back", index=2, material="back")
+    scene.add(Sphere((1.2, 0, -0.6), 0.3), name="ball", index=3, material="ball")
+    scene.lights.append(Light("sun", energy=3.0))  # shining down, along -Z
+    scene.materials["card"] = m.Mix(factor, m.Transparent(), m.Diffuse(m.Constant(RED)))
+    scene.materials["back"] = m.Diffuse(m.Constant(GREEN))
+    scene.materials["ball"] = m.Mix(m.Constant(0.5), m.Transparent(m.Constant((0.5, 0.5, 0.5))),
+                                    m.Diffuse(m.Constant(BLUE)))
+    return scene
+
+
+CAMERA = Camera.look_at(eye=(0, 0, 5), target=(0, 0, 0), up=(0, 1, 0), width=24, height=24)
+
+
+def test_a_half_transparent_card_adds_its_share_and_the_backdrop_the_rest():
+    scene = half_card(0.3)
+    out = render(scene, CAMERA, passes=("diffcol", "index", "depth"))
+    centre = out["diffcol"][12, 6]  # card over the backdrop, away from the ball
+    assert np.allclose(centre, 0.3 * np.array(RED) + 0.7 * np.array(GREEN))
+    # The ball behind the card, both its sides (each 0.5 blue, letting 0.5 · grey 0.5 through), then the backdrop
+    ball = out["diffcol"][12, 18]
+    assert np.allclose(ball, 0.3 * np.array(RED) + 0.7 * (0.5 * np.array(BLUE) + 0.25 * (
+        0.5 * np.array(BLUE) + 0.25 * np.array(GREEN))))
+    assert out["index"][12, 6] == 1 and out["index"][12, 18] == 1  # the card is above the threshold
+
+
+def test_a_card_below_the_threshold_is_drawn_but_not_seen_by_the_data_passes():
+    scene = half_card(0.3, hidden=True)
+    out = render(scene, CAMERA, passes=("diffcol", "index", "depth", "normal", "combined"), mode="trace")
+    assert np.allclose(out["diffcol"][12, 6], 0.3 * np.array(RED) + 0.7 * np.array(GREEN))
+    assert out["index"][12, 6] == 2 and out["index"][12, 18] == 3
+    assert out["depth"][12, 6] == pytest.approx(6.0)
+    assert np.allclose(out["normal"][12, 6], (0, 0, 1))
+    # Combined sees it: the same scene with the card gone is another picture
+    without = render(half_card(0.3, with_card=False), CAMERA, passes=("combined",), mode="trace")["combined"]
+    assert np.abs(out["combined"][12, 6, :3] - without[12, 6, :3]).max() > 0.01
+
+
+def test_objects_hidden_from_the_data_passes_cast_no_shadow():
+    from rtcore.rays import Rays
+
+    scene = half_card(0.3, hidden=True)
+    up = Rays(np.array([[0.0, 0.0, -0.5], [0.0, 0.0, 0.5]]), np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]))
+    assert not scene.occluded(up, DEFAULT_OPTIONS).any() or scene.occluded(up, DEFAULT_OPTIONS).tolist() == [False, True]
+    assert scene.occluded(up, DEFAULT_OPTIONS, per_object=True).tolist() == scene.occluded(up, DEFAULT_OPTIONS).tolist()
+    assert not scene.occluded(up.subset(np.array([0])), DEFAULT_OPTIONS)[0]  # through the card: not blocked
+
+
+def random_rays(count: int, seed: int = 7):
+    from rtcore.rays import Rays
+
+    rng = np.random.default_rng(seed)
+    origins = np.column_stack([rng.uniform(-2.5, 2.5, (count, 2)), np.full(count, 4.0)])
+    directions = np.column_stack([rng.uniform(-0.3, 0.3, (count, 2)), -np.ones(count)])
+    return Rays(origins, directions / np.linalg.norm(directions, axis=1)[:, None])
+
+
+@pytest.mark.parametrize("textured", [False, True], ids=["constant", "vertex alpha"])
+def test_colour_passes_equal_their_twin_ray_for_ray(textured):
+    scene = half_card(0.4, textured=textured)
+    rays = random_rays(300)
+    fast = see_through.colour_passes(scene, rays, scene.intersect(rays, DEFAULT_OPTIONS), DEFAULT_OPTIONS)
+    slow = see_through.colour_passes_per_ray(scene, rays, DEFAULT_OPTIONS)
+    for name in see_through.COLOURS:
+        assert np.allclose(fast[name], slow[name], atol=1e-12), name
+    assert (fast["diffuse"] > 0).any()
+
+
+def test_colour_passes_stop_at_the_transparent_bounce_limit():
+    scene = Scene()
+    for k in range(12):  # twelve clear sheets of a faint red, one under another
+        scene.add(Rectangle((-1, -1, -k * 0.1), (2, 0, 0), (0, 2, 0)), material="sheet")
+    scene.materials["sheet"] = m.Mix(m.Constant(0.1), m.Transparent(), m.Diffuse(m.Constant(RED)))
+    from rtcore.rays import Rays
+
+    rays = Rays(np.array([[0.0, 0.0, 4.0], [0.5, -0.3, 4.0]]), np.array([[0.0, 0.0, -1.0]] * 2))
+    fast = see_through.colour_passes(scene, rays, scene.intersect(rays, DEFAULT_OPTIONS), DEFAULT_OPTIONS)
+    slow = see_through.colour_passes_per_ray(scene, rays, DEFAULT_OPTIONS)
+    expected = sum(0.1 * 0.9 ** k for k in range(see_through.TRANSPARENT_BOUNCES)) * np.array(RED)
+    assert np.allclose(fast["diffuse"], expected) and np.allclose(slow["diffuse"], expected)
+
+
+def test_data_hits_equal_their_twin_ray_for_ray():
+    scene = half_card(0.3, hidden=True)
+    scene.add(Rectangle((-0.5, -0.5, 0.5), (1, 0, 0), (0, 1, 0)), name="veil", index=4, material="card",
+              data_passes=False)  # a second hidden sheet above the card
+    rays = random_rays(400, seed=3)
+    nearest = scene.intersect(rays, DEFAULT_OPTIONS)
+    fast = see_through.data_hits(scene, rays, nearest, DEFAULT_OPTIONS)
+    slow = see_through.data_hits_skipping(scene, rays, DEFAULT_OPTIONS)
+    assert np.array_equal(fast.obj, slow.obj)
+    assert np.allclose(fast.t, slow.t, rtol=1e-12)
+    assert (nearest.obj == 0).any() and (nearest.obj == 3).any() and not np.isin(fast.obj, (0, 3)).any()
+
+
+def test_a_scene_file_keeps_which_objects_the_data_passes_see(tmp_path):
+    from rtcore import scenefile
+
+    scene = half_card(0.3, hidden=True)
+    path = tmp_path / "card.json"
+    scenefile.save(scene, path, CAMERA)
+    loaded = scenefile.load(path)[0]
+    assert [o.data_passes for o in loaded.objects] == [False, True, True]
