@@ -2,14 +2,18 @@
 same-object pixels within 0.01 and 0.02 (linear, every channel) per file.
 
 Run with bpy: ``.venv/bin/python -m bench.diffcol_realworld PATH... [--list NAMES] [--width 160]
-[--json out.json]``. A PATH is a .blend file or a directory of them (every ``*.blend`` in it; a
+[--cycles-samples 1] [--json out.json]``. A PATH is a .blend file or a directory of them (every ``*.blend`` in it; a
 directory that is absent is skipped with one line); ``--list`` keeps only the file names it lists
 (one a line, ``#`` comments). Each file is measured in its own process (a crash or a hang in one
 file is that file's line); the .blend is opened in memory and never saved. Files whose materials
 hold no Principled BSDF are marked ``principled: false``; a file without a scene camera gets one
 framing its objects (:func:`rtcore_blender.headless.blendfile.framing_camera`). GlossCol is measured where either renderer has a
 glossy closure (its colour is not 0); ``worst`` names the objects (by pass index) least within
-0.01 and ``notes`` the material notes of the export report, for diagnosis.
+0.01 and ``notes`` the material notes of the export report, for diagnosis. Cycles renders one
+sample by default (its exact recipe); where a surface is partly transparent, its one sample passes
+through or stops at random and its colour passes are that sample's, while rtcore's are their
+expected value (:mod:`rtcore.see_through`): ``--cycles-samples N`` averages N (the data passes,
+which pick the objects compared, stay the first sample's).
 """
 
 from __future__ import annotations
@@ -53,7 +57,7 @@ def worst_objects(ours, theirs, same, index, names: dict, count: int = 3) -> lis
     return sorted(rows, key=lambda r: r[2])[:count]
 
 
-def measure(path: str, width: int) -> dict:
+def measure(path: str, width: int, cycles_samples: int = 1) -> dict:
     """One file's figures (runs inside bpy)."""
     import bpy
     import numpy as np
@@ -75,6 +79,7 @@ def measure(path: str, width: int) -> dict:
     scene, camera, report, _ = export_rtcore(camera_obj, view_layer=layer)
     ours = render(scene, camera, tuple(PASSES) + ("index",))
     configure_cycles(bscene, camera_obj, threads=1, view_layer=layer)
+    bscene.cycles.samples = cycles_samples
     for switch in PASSES.values():
         setattr(layer, switch, True)
     with tempfile.TemporaryDirectory() as tmp, blendfile.quiet_stdout():
@@ -113,11 +118,11 @@ def blend_files(paths, names_file: str | None = None) -> list[Path]:
     return [by_name[name] for name in wanted if name and name in by_name]
 
 
-def measured_in_child(path: Path, width: int) -> dict:
+def measured_in_child(path: Path, width: int, cycles_samples: int = 1) -> dict:
     """``measure`` of one file in its own process (an error or a hang is the file's row)."""
     try:
-        done = subprocess.run([sys.executable, "-m", "bench.diffcol_realworld", "--one", str(path),
-                               "--width", str(width)], capture_output=True, text=True, timeout=600)
+        done = subprocess.run([sys.executable, "-m", "bench.diffcol_realworld", "--one", str(path), "--width", str(width),
+                               "--cycles-samples", str(cycles_samples)], capture_output=True, text=True, timeout=600)
     except subprocess.TimeoutExpired:
         return {"file": path.name, "error": "timed out after 600 s"}
     line = next((s for s in done.stdout.splitlines() if s.startswith("RESULT ")), None)
@@ -131,11 +136,14 @@ def main(argv=None) -> int:
     parser.add_argument("paths", nargs="+", help=".blend files or directories of them")
     parser.add_argument("--list", dest="names", help="a file of .blend names (one a line): only these")
     parser.add_argument("--width", type=int, default=160)
+    parser.add_argument("--cycles-samples", type=int, default=1,
+                        help="Cycles' samples (1: its exact recipe; more: the colour passes' mean where surfaces "
+                             "are partly transparent)")
     parser.add_argument("--json")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.one:
-        print("RESULT " + json.dumps(measure(args.paths[0], args.width)))
+        print("RESULT " + json.dumps(measure(args.paths[0], args.width, args.cycles_samples)))
         return 0
     files = blend_files(args.paths, args.names)
     if not files:
@@ -143,7 +151,7 @@ def main(argv=None) -> int:
         return 0
     rows = []
     for path in files:
-        rows.append(measured_in_child(path, args.width))
+        rows.append(measured_in_child(path, args.width, args.cycles_samples))
         print(json.dumps(rows[-1]), flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))

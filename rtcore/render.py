@@ -491,7 +491,7 @@ def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, reg
     building the structures the frame's other rays need (all of them if it traverses); on
     ``workers`` processes in vertical strips (:mod:`rtcore.itembuffer.strips`)."""
     chosen = itembuffer.choose(scene, camera, passes, camera_rays, region)
-    if chosen == "item-buffer" and scene.data_hidden().any():  # its hits are the nearest on any object
+    if chosen == "item-buffer" and see_through.hides_any(scene):  # its hits are the nearest on any object
         chosen = "traverse"
     if chosen == "traverse" or itembuffer.needs_structures(passes, mode, samples):
         scene.prepare(options)

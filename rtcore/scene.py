@@ -25,6 +25,8 @@ from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
 LIGHT_KINDS = ("point", "sun", "spot", "area")
+#: Which faces of an object the data passes see (:attr:`SceneObject.data_faces`)
+DATA_FACES = ("both", "front", "back", "none")
 
 
 @dataclass
@@ -104,17 +106,23 @@ class SceneObject:
     """One object of the scene: a shape, a name, a pass index, a material name, and
     optionally its :class:`rtcore.motion.Motion` to the neighbouring frames (None: static).
 
-    ``data_passes`` False: a surface whose opacity stays below the view layer's alpha
-    threshold, which Cycles' data passes (Depth, IndexOB, Normal, ...) see through but Combined
-    and the colour passes draw (:mod:`rtcore.see_through`); it casts no shadow (rtcore has no
-    partial shadows: most of its light passes)."""
+    ``data_faces``: which of its faces Cycles' data passes (Depth, IndexOB, Normal, ...) see,
+    while Combined and the colour passes draw them all (:mod:`rtcore.see_through`): ``"both"``;
+    ``"front"`` or ``"back"`` (a single-sided material, transparent from the other side); ``"none"``
+    (a surface whose opacity stays below the view layer's alpha threshold: it casts no shadow
+    either, rtcore having no partial shadows, and most of its light passing)."""
 
     shape: Shape
     name: str
     index: int = 0
     material: str | None = None
     motion: object = None
-    data_passes: bool = True
+    data_faces: str = "both"
+
+    def __post_init__(self):
+        if self.data_faces not in DATA_FACES:
+            raise ValueError(f"object {self.name!r}: data_faces {self.data_faces!r}: expected one of "
+                             f"{', '.join(DATA_FACES)}")
 
 
 class Scene:
@@ -137,19 +145,19 @@ class Scene:
         self._top: dict[str, object] = {}
 
     def add(self, shape: Shape, name: str | None = None, index: int = 0, material: str | None = None,
-            data_passes: bool = True):
+            data_faces: str = "both"):
         """Add an object and return its :class:`SceneObject`.
 
         ``index`` is the pass index written to the IndexOB pass (0 is the
-        background's, as in Blender); ``data_passes`` False: only Combined and the colour
-        passes see it (:attr:`SceneObject.data_passes`).
+        background's, as in Blender); ``data_faces``: which of its faces the data passes see
+        (:attr:`SceneObject.data_faces`).
         """
         if not isinstance(shape, Shape):
             raise TypeError(f"scene.add: expected a Shape, got {type(shape).__name__}")
         if int(index) != index or index < 0:
             raise ValueError(f"object {name!r}: index must be a non-negative integer, got {index!r}")
         obj = SceneObject(shape, name or f"object{len(self.objects)}", int(index), material,
-                          data_passes=bool(data_passes))
+                          data_faces=data_faces)
         self.objects.append(obj)
         self._top.clear()
         return obj
@@ -339,8 +347,15 @@ class Scene:
             blocked[ids] = self.objects[k].shape.occluded(rays.subset(ids), options)
 
     def data_hidden(self) -> NDArray:
-        """(K,) bool: the objects the data passes see through (:attr:`SceneObject.data_passes` False)."""
-        return np.array([not o.data_passes for o in self.objects], dtype=bool)
+        """(K,) bool: the objects the data passes see through everywhere (:attr:`SceneObject.data_faces`
+        ``"none"``)."""
+        return np.array([o.data_faces == "none" for o in self.objects], dtype=bool)
+
+    def data_sides(self) -> tuple[NDArray, NDArray]:
+        """``(front, back)`` (K,) bool each: whether the data passes see the objects' front and back faces."""
+        faces = [o.data_faces for o in self.objects]
+        return (np.array([f in ("both", "front") for f in faces], dtype=bool),
+                np.array([f in ("both", "back") for f in faces], dtype=bool))
 
     def pass_index(self, obj: NDArray) -> NDArray:
         """(N,) int pass index of object ids ``obj`` (0 where ``obj = -1``)."""

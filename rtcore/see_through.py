@@ -13,11 +13,13 @@ Two kinds of pass are written along that path (``film/data_passes.h``):
 - the data passes (Depth, IndexOB, Normal, ...) at the first surface whose opacity
   reaches the view layer's alpha threshold. The add-on cuts each surface there
   (:mod:`rtcore_blender.cutout`); the parts below it are objects whose
-  :attr:`~rtcore.scene.SceneObject.data_passes` is False, which the data passes look
-  past (:func:`data_hits`) and Combined draws.
+  :attr:`~rtcore.scene.SceneObject.data_faces` is ``"none"``, and a single-sided material's
+  object sees one side only (``"front"``, ``"back"``): the data passes look past those faces
+  (:func:`data_hits`) and Combined draws them (a single-sided material's graph makes its other
+  side transparent).
 
-Each has a slow twin the tests compare ray for ray: :func:`data_hits_skipping` (one
-query that leaves those objects out) and :func:`colour_passes_per_ray` (a ray at a time).
+Each has a slow twin the tests compare ray for ray, a ray at a time: :func:`data_hits_per_ray`
+and :func:`colour_passes_per_ray`.
 """
 
 from __future__ import annotations
@@ -46,31 +48,52 @@ def beyond(rays: Rays, t: NDArray) -> Rays:
 # -- the data passes ---------------------------------------------------------------------
 
 
+def hides_any(scene: Scene) -> bool:
+    """Whether the data passes see through some faces of the scene (:attr:`SceneObject.data_faces`)."""
+    return any(o.data_faces != "both" for o in scene.objects)
+
+
+def unseen(scene: Scene, rays: Rays, hits: Hits) -> NDArray:
+    """(N,) bool: the ``hits`` of ``rays`` on faces the data passes see through (an object's
+    :attr:`~rtcore.scene.SceneObject.data_faces`: which side, by its geometric normal)."""
+    front, back = scene.data_sides()
+    k = np.maximum(hits.obj, 0)
+    backfacing = np.einsum("ij,ij->i", hits.normal, rays.directions) > 0
+    return hits.hit & np.where(backfacing, ~back[k], ~front[k])
+
+
 def data_hits(scene: Scene, rays: Rays, hits: Hits, options: TraceOptions,
               bounces: int = TRANSPARENT_BOUNCES) -> Hits:
-    """The hits the data passes see: ``hits`` (the nearest, of ``rays``) where it is on an object
-    they see, else the next hit along the ray past the objects they see through (of the first
-    ``bounces`` surfaces; the last of them when all are such objects, as Cycles writes the last
-    surface it shades).
-    Only the rays that met such an object are traced again; ``hits`` itself when none did."""
-    hidden = scene.data_hidden()
-    rows = np.flatnonzero(hits.hit & hidden[np.maximum(hits.obj, 0)]) if hidden.any() else np.zeros(0, np.int64)
+    """The hits the data passes see: ``hits`` (the nearest, of ``rays``) where it is on faces they
+    see, else the next hit along the ray past the faces they see through (of the first ``bounces``
+    surfaces; the last of them when all are such faces, as Cycles writes the last surface it
+    shades). Only the rays that met such faces are traced again; ``hits`` itself when none did."""
+    rows = np.flatnonzero(unseen(scene, rays, hits)) if hides_any(scene) else np.zeros(0, np.int64)
     if not len(rows):
         return hits
     out = hits.subset(np.arange(len(hits.t)))
     for _ in range(bounces - 1):  # a loop over the surfaces passed
-        found = scene.intersect(beyond(rays.subset(rows), out.t[rows]), options)
+        sub = beyond(rays.subset(rows), out.t[rows])
+        found = scene.intersect(sub, options)
         out.assign(rows, found)
-        rows = rows[found.hit & hidden[np.maximum(found.obj, 0)]]
+        rows = rows[unseen(scene, sub, found)]
         if not len(rows):
             break
     return out
 
 
-def data_hits_skipping(scene: Scene, rays: Rays, options: TraceOptions) -> Hits:
-    """The slow twin of :func:`data_hits`: every ray traced again in one query that leaves out
-    the objects the data passes see through (the same hits within the bounce limit)."""
-    return scene.intersect(rays, options, skip=scene.data_hidden())
+def data_hits_per_ray(scene: Scene, rays: Rays, options: TraceOptions, bounces: int = TRANSPARENT_BOUNCES) -> Hits:
+    """The slow twin of :func:`data_hits`: one ray at a time, surface after surface."""
+    out = Hits.miss(len(rays))
+    for i in range(len(rays)):  # the obvious loop, for tests over a few rays
+        ray = rays.subset(np.array([i]))
+        for _ in range(bounces):
+            hit = scene.intersect(ray, options)
+            out.assign(np.array([i]), hit)
+            if not unseen(scene, ray, hit)[0]:
+                break
+            ray = beyond(ray, hit.t)
+    return out
 
 
 # -- the colour passes -------------------------------------------------------------------

@@ -31,14 +31,16 @@ from .scene import Scene
 DEFAULT_MATERIAL = materials.DEFAULT_MATERIAL
 
 
-def surfaces(scene: Scene, hits) -> materials.Surface:
+def surfaces(scene: Scene, hits, directions: NDArray | None = None) -> materials.Surface:
     """What the surface is at ``hits`` (all hits): the one function every mode and
     pass asks (cast's headlight, trace, forward, DiffCol, explain).
 
     Each hit object's material graph (``scene.materials``; :data:`DEFAULT_MATERIAL`
     without one) is evaluated by :func:`rtcore.materials.evaluate`: once per
     material when it is constant (:func:`constant_surfaces`, gathered per hit),
-    else at the object's hits with their texture coordinates and corner colours.
+    else at the object's hits with their texture coordinates and corner colours
+    (and, given the rays' ``directions`` (N, 3), how each hit is seen: its side, for a
+    single-sided material's Backfacing).
 
     Returns
     -------
@@ -52,6 +54,8 @@ def surfaces(scene: Scene, hits) -> materials.Surface:
     for k in np.intersect1d(np.unique(obj), varying):
         rows = np.flatnonzero(obj == k)
         ctx = _hit_context(scene.objects[k].shape, hits.subset(rows))
+        if directions is not None:
+            ctx = _seen_along(ctx, hits.subset(rows), directions[rows])
         surface.put(rows, materials.evaluate(graphs[of_object[k]], ctx))
     surface.normal = hits.shading_normal
     return surface
@@ -144,6 +148,14 @@ def _hit_context(shape, hits) -> materials.HitContext:
         return mesh.interpolate_uv(hits.prim, hits.uv, name if name in mesh.uv_layers else "")
 
     return materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map)
+
+
+def _seen_along(ctx: materials.HitContext, hits, D: NDArray) -> materials.HitContext:
+    """``ctx`` with how ``hits`` are seen along ``D`` (normals turned to the ray's side, the side, the distance)."""
+    back = dot(hits.normal, D) > 0
+    flip = np.where(back, -1.0, 1.0)[:, None]
+    return ctx.seen(normalize(hits.shading_normal * flip), normalize(hits.normal * flip), normalize(-D), back,
+                    hits.t * np.sqrt(dot(D, D)))
 
 
 def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:
@@ -365,7 +377,7 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         flip = np.where(outside, 1.0, -1.0)[:, None]
         Ng = hits.normal * flip
         N = normalize(hits.shading_normal * flip)
-        surface = surfaces(scene, hits)
+        surface = surfaces(scene, hits, D)
         # Emission and diffuse direct light
         albedo = surface.diffuse
         local = surface.emission + albedo * _direct_light(

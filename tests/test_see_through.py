@@ -29,7 +29,7 @@ def half_card(opacity: float, hidden: bool = False, textured: bool = False, with
     else:
         card, factor = Rectangle((-2, -2, 0), (4, 0, 0), (0, 4, 0)), m.Constant(opacity)
     if with_card:
-        scene.add(card, name="card", index=1, material="card", data_passes=not hidden)
+        scene.add(card, name="card", index=1, material="card", data_faces="none" if hidden else "both")
     scene.add(Rectangle((-5, -5, -1), (10, 0, 0), (0, 10, 0)), name="back", index=2, material="back")
     scene.add(Sphere((1.2, 0, -0.6), 0.3), name="ball", index=3, material="ball")
     scene.lights.append(Light("sun", energy=3.0))  # shining down, along -Z
@@ -114,11 +114,13 @@ def test_colour_passes_stop_at_the_transparent_bounce_limit():
 def test_data_hits_equal_their_twin_ray_for_ray():
     scene = half_card(0.3, hidden=True)
     scene.add(Rectangle((-0.5, -0.5, 0.5), (1, 0, 0), (0, 1, 0)), name="veil", index=4, material="card",
-              data_passes=False)  # a second hidden sheet above the card
+              data_faces="none")  # a second hidden sheet above the card
     rays = random_rays(400, seed=3)
     nearest = scene.intersect(rays, DEFAULT_OPTIONS)
     fast = see_through.data_hits(scene, rays, nearest, DEFAULT_OPTIONS)
-    slow = see_through.data_hits_skipping(scene, rays, DEFAULT_OPTIONS)
+    slow = see_through.data_hits_per_ray(scene, rays, DEFAULT_OPTIONS)
+    skipping = scene.intersect(rays, DEFAULT_OPTIONS, skip=scene.data_hidden())  # one query without them
+    assert np.array_equal(fast.obj, skipping.obj)
     assert np.array_equal(fast.obj, slow.obj)
     assert np.allclose(fast.t, slow.t, rtol=1e-12)
     assert (nearest.obj == 0).any() and (nearest.obj == 3).any() and not np.isin(fast.obj, (0, 3)).any()
@@ -131,4 +133,19 @@ def test_a_scene_file_keeps_which_objects_the_data_passes_see(tmp_path):
     path = tmp_path / "card.json"
     scenefile.save(scene, path, CAMERA)
     loaded = scenefile.load(path)[0]
-    assert [o.data_passes for o in loaded.objects] == [False, True, True]
+    assert [o.data_faces for o in loaded.objects] == ["none", "both", "both"]
+
+
+def test_a_single_sided_card_is_seen_by_the_data_passes_from_its_front_only():
+    scene = half_card(1.0)
+    scene.objects[0].data_faces = "back"  # the card faces the camera (+z): its front is the side seen
+    out = render(scene, CAMERA, passes=("index",))["index"]
+    assert out[12, 6] == 2 and out[12, 18] == 3  # seen from its front: the data passes look past it
+    scene.objects[0].data_faces = "front"
+    assert render(scene, CAMERA, passes=("index",))["index"][12, 6] == 1
+    rays = random_rays(200, seed=5)
+    for faces in ("front", "back"):
+        scene.objects[0].data_faces = faces
+        fast = see_through.data_hits(scene, rays, scene.intersect(rays, DEFAULT_OPTIONS), DEFAULT_OPTIONS)
+        slow = see_through.data_hits_per_ray(scene, rays, DEFAULT_OPTIONS)
+        assert np.array_equal(fast.obj, slow.obj) and np.allclose(fast.t, slow.t, rtol=1e-12)

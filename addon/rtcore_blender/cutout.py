@@ -27,6 +27,10 @@ from .alpha_clip import clip_triangles, interpolate
 #: The words of a cut-out's report line when its texture is Linear or Cubic (edges within a texel
 #: of Cycles' interpolated ones): what ``rtcore compare`` reads to allow those edges (``cutout_fringe``).
 INTERPOLATED_EDGES = "interpolation: edges within a texel"
+#: The words of the report line of a surface (or the part of one) whose opacity stays below the alpha
+#: threshold: exported for Combined and the colour passes, which draw it, while the data passes see
+#: through it (``rtcore.SceneObject.data_faces`` "none"); what ``rtcore compare`` reads as left out.
+SEEN_THROUGH = "drawn in Combined and the colour passes only"
 #: Texel centres tested per block of triangles (bounds the memory of one block to ~100 MB).
 CUTOUT_BLOCK_TEXELS = 4_000_000
 #: Texel centres a cut-out may test in all (above it the surface is traced solid, with a note).
@@ -231,9 +235,10 @@ def corner_opacity(arrays: dict, mask) -> tuple[NDArray | None, str]:
     return (1.0 - value if mask.invert else value), name
 
 
-def vertex_cutout(arrays: dict, mask) -> tuple[dict | None, str]:
+def vertex_cutout(arrays: dict, mask, below: bool = False) -> tuple[dict | None, str]:
     """The mesh ``arrays`` (:func:`.meshes.mesh_arrays`, plus ``default_color``, the mesh's default
-    colour attribute) clipped to where ``mask``'s interpolated opacity reaches its limit.
+    colour attribute) clipped to where ``mask``'s interpolated opacity reaches its limit (``below``:
+    to where it stays under it, the rest, which Combined draws and the data passes see through).
 
     Each triangle is kept whole, left out, or cut along the opacity's iso-line
     (:func:`.alpha_clip.clip_triangles`); the pieces' positions, corner normals, UVs and colours
@@ -249,10 +254,10 @@ def vertex_cutout(arrays: dict, mask) -> tuple[dict | None, str]:
     opacity, name = corner_opacity(arrays, mask)
     if opacity is None:
         return None, f"opacity of {mask.material} from colour attribute {name!r}, which the mesh has not: traced opaque"
-    # The pieces where the opacity at the triangles' corners reaches the limit
+    # The pieces where the opacity at the triangles' corners reaches the limit (or stays below it)
     if (opacity >= mask.limit).all():
-        return None, None  # opaque enough everywhere: the mesh as it is
-    source, bary = clip_triangles(opacity, mask.limit)
+        return (_no_faces(arrays) if below else None), None  # opaque enough everywhere: the mesh as it is
+    source, bary = clip_triangles(-opacity, -mask.limit) if below else clip_triangles(opacity, mask.limit)
     corners = arrays["vertices"][arrays["faces"]]  # (F, 3, 3)
     pieces = len(source)
     out = {"vertices": interpolate(corners, source, bary).reshape(-1, 3),
@@ -263,9 +268,17 @@ def vertex_cutout(arrays: dict, mask) -> tuple[dict | None, str]:
         out[key] = None if arrays.get(key) is None else arrays[key][source]
     out["colors"] = {k: interpolate(v, source, bary) for k, v in (arrays.get("colors") or {}).items()}
     whole = int(np.count_nonzero((opacity >= mask.limit).all(axis=1)))
+    if below:
+        return out, None
     if not pieces:
         return out, (f"its opacity (the {mask.channel} of colour attribute {name}) is below the alpha threshold "
                      f"{mask.threshold:g} everywhere: fully transparent")
     return out, (f"vertex-alpha cut-out: {whole} of {len(opacity)} triangles kept whole, {pieces - whole} pieces "
                  f"cut where the interpolated {mask.channel} of colour attribute {name} reaches the alpha "
                  f"threshold {mask.threshold:g}")
+
+
+def _no_faces(arrays: dict) -> dict:
+    """``arrays`` with no triangle (nothing below the limit)."""
+    return {"vertices": np.zeros((0, 3)), "faces": np.zeros((0, 3), np.int64), "normals": None, "uvs": None,
+            "material_index": None, "smooth": None, "colors": {}}

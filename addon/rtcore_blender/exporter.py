@@ -26,13 +26,13 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from . import motion, points_curves, recognize
+from . import data_faces, motion, points_curves, recognize
 from .booleans import boolean_shape
 from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
 from .lights import add_light, world_light
-from .material import AlphaMask, Invisible, Materials, default_color_name, first_material, uv_layer
+from .material import AlphaMask, Invisible, Materials, OneSided, default_color_name, first_material, uv_layer
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
 from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
@@ -96,6 +96,7 @@ class Exporter:
         for name, reason in self.placement.faceless.items():
             if name not in self.instanced_by:
                 self.report.add(name, "skipped", reason)
+        data_faces.mark(self.scene, self.cache)
         self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report, self.depsgraph.scene_eval)
         if world_volume(self.depsgraph.scene_eval.world):
             self.report.add("world", "approximated", WORLD_VOLUME_NOT_DRAWN)
@@ -151,21 +152,31 @@ class Exporter:
         if self.has_parts(obj):
             self.add_parts(inst, obj, name, matrix)
             return
-        mask = self.alpha_mask(obj)
-        if isinstance(mask, Invisible):
+        mask, faces = data_faces.sided(self.alpha_mask(obj), self.report, name)
+        if isinstance(mask, Invisible) and not mask.drawn:
             self.report.add(name, "skipped", mask.reason)
             return
-        key = self.geometry_key(obj) + (() if mask is None else ("cutout",) + mask.key)
-        kind, shape = self.placement.cached(key, owners(inst), lambda notes: self.object_shape(obj, notes, mask))
-        if shape is None:
-            # The reason was recorded in `kind`
-            self.placement.faceless[name] = kind
+        index = self.seen.pass_index(inst, [slot.material for slot in obj.material_slots])
+        placed, key = [], self.geometry_key(obj) + (() if mask is None else ("cutout",) + mask.key)
+        kind = mask.reason if isinstance(mask, Invisible) else None
+        if not isinstance(mask, Invisible):  # what the data passes see (all of it without a mask)
+            kind, shape = self.placement.cached(key, owners(inst), lambda notes: self.object_shape(obj, notes, mask))
+            if shape is not None:
+                kind, shape = sphere_or_facets(kind, shape, matrix, self.cache.facets, self.camera)
+                self.report.count(kind)
+                if faces != "both":  # a shape of its own (not shared with double-sided users)
+                    shape = data_faces.one_sided(self, key, owners(inst), kind, shape, faces)
+                placed.append((shape, self.add_material(obj), index))
+        # The part below the alpha threshold, for Combined and the colour passes only
+        meshed = traced_primitive(obj, self.materials)[0] in ("AUTO", "MESH")
+        rest = data_faces.below_threshold(self, owners(inst), name, obj, mask, meshed)
+        if rest is not None:
+            placed.append((rest, self.add_material(obj), index))
+        if not placed:
+            self.placement.faceless[name] = kind  # the reason was recorded in `kind`
             return
-        kind, shape = sphere_or_facets(kind, shape, matrix, self.cache.facets, self.camera)
-        self.report.count(kind)
-        material = self.add_material(obj)
-        placed = [(shape, material, self.seen.pass_index(inst, [slot.material for slot in obj.material_slots]))]
-        self.placement.place(name, matrix, self.geometry_key(obj), placed, key, lambda: self.flat_sources(obj, placed))
+        self.placement.place(name, matrix, self.geometry_key(obj), placed, key + (("below",) if rest else ()),
+                             lambda: self.flat_sources(obj, placed))
 
     def object_shape(self, obj, notes: list[str], mask=None):
         """``(kind, shape)``, or ``(reason, None)`` when the object has no faces;
@@ -259,24 +270,15 @@ class Exporter:
     def part_shapes(self, obj, notes: list[str], masks) -> tuple:
         """``((slot, mesh), ...)``: the triangles of each material slot the faces use
         (``material_index`` past the last slot uses the last, as Blender does)."""
-        arrays = self.object_arrays(obj, notes, next((m for m in masks if isinstance(m, AlphaMask)), None))
+        own = [m.mask if isinstance(m, OneSided) else m for m in masks]  # (a single-sided material's own mask)
+        arrays = self.object_arrays(obj, notes, next((m for m in own if isinstance(m, AlphaMask)), None))
         if arrays is None or not len(arrays["faces"]):
             return ()
         slots = np.clip(arrays["material_index"], 0, len(masks) - 1)
         parts = []
         for slot in np.unique(slots):  # one pass per material
-            if isinstance(masks[slot], Invisible):
-                notes.append(f"faces of slot {slot + 1} left out: {masks[slot].reason}")
-                continue
             part = part_arrays(arrays, slots == slot)
-            if masks[slot] is not None:
-                found = cutout_shape(part, masks[slot], notes, self.cache)
-                if found is not None:
-                    if found[1] is not None:
-                        parts.append((int(slot), found[1]))
-                    continue
-            parts.append((int(slot), primitive_from_arrays(part, "MESH", None)[1]))
-            self.cache.built += 1
+            parts.extend((int(slot), shape) for shape in data_faces.slot_shapes(self, part, masks[slot], slot, notes))
         return tuple(parts)
 
     # -- materials ---------------------------------------------------------------------------

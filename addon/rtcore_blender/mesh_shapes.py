@@ -120,30 +120,37 @@ def sphere_or_facets(kind, shape, matrix, facets, camera):
     return kind, shape
 
 
-def cutout_shape(arrays, mask, notes: list[str], cache):
+def cutout_shape(arrays, mask, notes: list[str], cache, below: bool = False):
     """``("mesh", shape)`` of the opaque texels of ``mask``, ``(reason, None)`` if none is; None: trace it
-    solid. ``notes`` receives what was approximated; ``cache.built`` counts the meshes made."""
+    solid. ``notes`` receives what was approximated; ``cache.built`` counts the meshes made.
+    ``below``: the rest instead, where the opacity stays below the threshold (what Combined
+    draws and the data passes see through; None when there is none)."""
     if isinstance(mask, VertexAlphaMask):  # the triangles clipped by the interpolated opacity
-        clipped, note = cutout.vertex_cutout(arrays, mask)
+        clipped, note = cutout.vertex_cutout(arrays, mask, below)
         if clipped is not None and not len(clipped["faces"]):
-            return note, None
-        notes.extend([note] if note else [])
+            return (None if below else (note, None))
+        notes.extend([note] if note and not below else [])
         return None if clipped is None else ("mesh", mesh_shape(clipped))
     if arrays["uvs"] is None:
-        notes.append(f"alpha mask of {mask.material} needs UVs: traced opaque")
+        notes.extend([] if below else [f"alpha mask of {mask.material} needs UVs: traced opaque"])
         return None
     opaque = mask.opaque()
-    found = cutout.cutout_mesh(arrays["vertices"], arrays["faces"], arrays["uvs"], opaque, mask.extension, True)
+    found = cutout.cutout_mesh(arrays["vertices"], arrays["faces"], arrays["uvs"], ~opaque if below else opaque,
+                               mask.extension, True)
     if found is None:
-        notes.append(f"alpha mask of {mask.material}: too many texels under the faces: traced opaque")
+        notes.extend([] if below else [f"alpha mask of {mask.material}: too many texels under the faces: traced opaque"])
         return None
     vertices, faces, source, bary = found
     cache.built += 1
-    if not len(faces):
+    if below:
+        if not len(faces):
+            return None
+    elif not len(faces):
         return f"its alpha ({mask.image.name}) is below {mask.threshold:g} everywhere: fully transparent", None
-    exact = "" if mask.interpolation == "Closest" else f" ({mask.interpolation} {cutout.INTERPOLATED_EDGES})"
-    notes.append(f"alpha cut-out: {len(faces) // 2} runs of {mask.image.name} texels with opacity >= "
-                 f"{mask.threshold:g}{exact}")
+    else:
+        exact = "" if mask.interpolation == "Closest" else f" ({mask.interpolation} {cutout.INTERPOLATED_EDGES})"
+        notes.append(f"alpha cut-out: {len(faces) // 2} runs of {mask.image.name} texels with opacity >= "
+                     f"{mask.threshold:g}{exact}")
     # The pieces keep their triangles' corner normals, UVs and colours (what the material reads)
     pieces = {"vertices": vertices, "faces": faces, "default_color": arrays.get("default_color")}
     for key in ("normals", "uvs"):

@@ -57,6 +57,9 @@ class ShapeCache:
         self.notes: dict[tuple, list[str]] = {}  # what reading the geometry left out, and why
         self.facets: dict[int, tuple] = {}  # id of a recognised sphere -> (it, its mesh's deviation, the mesh)
         self.built = 0  # shapes made from Blender data so far (meshes read, CSG trees)
+        #: id -> (shape, the faces the data passes see: "none" below the alpha threshold, "front" or "back"
+        #: of a single-sided material), for ``rtcore.SceneObject.data_faces``
+        self.data_faces: dict[int, tuple] = {}
 
     def invalidate(self, names) -> int:
         """Forget the shapes of objects ``names``; returns how many were dropped."""
@@ -73,6 +76,7 @@ class ShapeCache:
         self.owners.clear()
         self.notes.clear()
         self.facets.clear()
+        self.data_faces.clear()
 
 
 class Rows:

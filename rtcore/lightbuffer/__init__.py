@@ -61,7 +61,7 @@ def shadowed(scene, rays: Rays, options: TraceOptions, light, traverse=None) -> 
     options)`` (default ``scene.occluded``; trace mode defers these rays to one call for all lights)."""
     way, kind = options.shadow_rays, getattr(light, "kind", None)
     traverse = scene.occluded if traverse is None else traverse
-    if scene.data_hidden().any():  # objects that cast no shadow (SceneObject.data_passes): the traversal skips them
+    if scene.data_hidden().any():  # objects that cast no shadow (SceneObject.data_faces "none"): the traversal skips them
         way = "traverse"
     if kind == "sun" and way != "traverse" and len(rays):
         with np.errstate(**_QUIET):

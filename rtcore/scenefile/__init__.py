@@ -40,7 +40,7 @@ from ..io.atomic import atomic_open
 from ..limits import MAX_IMAGE_SIDE, MAX_PASS_INDEX, MAX_SCENE_BYTES, MAX_WORKERS, MIN_POSITIVE, check_image_size
 from ..rays import SPAWN_RULES, SPHERE_METHODS, TRIANGLE_TESTS
 from ..passes import PASSES
-from ..scene import LIGHT_KINDS, Light, Scene, World
+from ..scene import DATA_FACES, LIGHT_KINDS, Light, Scene, World
 from . import materials as material_file
 from . import world as world_file
 from .arrays import NpzArrays, check_npz, sha256
@@ -202,8 +202,8 @@ def _read_scene_bytes(path: Path, label: str) -> bytes:
 
 def _add_object(scene: Scene, node: Node, shapes: list) -> None:
     """One entry of ``objects``: a shape of the table, its name, pass index and material, and
-    ``data_passes`` (false: only Combined and the colour passes see it; default true)."""
-    f = node.fields(("shape",), ("name", "index", "material", "data_passes"))
+    ``data_faces`` (which faces the data passes see: both, front, back or none; default both)."""
+    f = node.fields(("shape",), ("name", "index", "material", "data_faces"))
     shape = shape_ref(f["shape"], shapes, len(shapes))
     name = f["name"].string() if "name" in f else None
     index = f["index"].integer(minimum=0, maximum=MAX_PASS_INDEX) if "index" in f else 0
@@ -212,8 +212,10 @@ def _add_object(scene: Scene, node: Node, shapes: list) -> None:
         material = f["material"].string()
         if material not in scene.materials:
             f["material"].fail(f"unknown material {material!r} (not in 'materials')")
-    data_passes = f["data_passes"].boolean() if "data_passes" in f else True
-    scene.add(shape, name=name, index=index, material=material, data_passes=data_passes)
+    data_faces = f["data_faces"].string() if "data_faces" in f else "both"
+    if data_faces not in DATA_FACES:
+        f["data_faces"].fail(f"{data_faces!r}: expected one of {', '.join(DATA_FACES)}")
+    scene.add(shape, name=name, index=index, material=material, data_faces=data_faces)
 
 
 def _open_arrays(node: Node | None, path: Path) -> NpzArrays | None:
@@ -510,8 +512,8 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
     objects = []
     for obj in scene.objects:
         entry = {"name": obj.name, "shape": index[id(obj.shape)], "index": int(obj.index)}
-        if not obj.data_passes:
-            entry["data_passes"] = False
+        if obj.data_faces != "both":
+            entry["data_faces"] = obj.data_faces
         if obj.material is not None:
             entry["material"] = obj.material
             # A name the scene does not define renders with the default material: keep that explicit

@@ -209,9 +209,10 @@ def test_cutout_plane_against_cycles(fresh_scene, addon, principled_alpha, inter
 @pytest.mark.blender
 @pytest.mark.parametrize("surface", ["transparent", "volume", "alpha 0.3", "no surface", "alpha 0.7"])
 def test_see_through_materials_against_cycles(fresh_scene, addon, surface):
-    """Materials Cycles' data passes see through everywhere leave their object out (a Transparent
-    BSDF, a volume with no surface, a constant opacity below the threshold); a material with no
-    shader at all, or an opacity above the threshold, is a solid surface there as here."""
+    """Materials Cycles' data passes see through everywhere leave their object out of them (a Transparent
+    BSDF, a volume with no surface: out of the export; a constant opacity below the threshold: exported
+    for Combined only); a material with no shader at all, or an opacity above the threshold, is a solid
+    surface there as here."""
     bpy = pytest.importorskip("bpy")
     import importlib
 
@@ -237,8 +238,10 @@ def test_see_through_materials_against_cycles(fresh_scene, addon, surface):
         bsdf.inputs["Alpha"].default_value = float(surface.split()[1])
     box.data.materials.append(mat)
     scene, rt_camera, report = render_export.export_as_render()
-    seen = surface in ("no surface", "alpha 0.7")
-    assert ("Box" in {o.name for o in scene.objects}) == seen and ("Box" in report.reasons()) != seen
+    seen, drawn = surface in ("no surface", "alpha 0.7"), surface == "alpha 0.3"  # (drawn: in Combined only)
+    assert ("Box" in {o.name for o in scene.objects if o.data_faces != "none"}) == seen
+    exported = seen or drawn
+    assert ("Box" in {o.name for o in scene.objects}) == exported and ("Box" in report.reasons()) != exported
     rt_camera.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
     got = rtcore.render(scene, rt_camera, passes=("index",))["index"]
     want = cycles.render_cycles(camera).index

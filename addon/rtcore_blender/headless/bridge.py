@@ -120,13 +120,15 @@ MAX_BOXES = 64
 
 def object_facts(scene) -> dict[int, dict]:
     """Pass index -> ``names``, ``kind`` (``triangles`` when everything with that
-    index is a triangle mesh, else ``analytic``), ``shapes``, ``boxes`` (the world box
+    index is a triangle mesh, else ``analytic``; of the objects the data passes see), ``shapes``, ``boxes`` (the world box
     ``[lo, hi]`` of each of its objects, the first :data:`MAX_BOXES`) and ``flat`` (every
     Blender mesh with that index is flat shaded)."""
     import bpy
 
     facts: dict[int, dict] = {}
     for obj in scene.objects:
+        if obj.data_faces == "none":  # below the alpha threshold: the data passes see through it
+            continue
         entry = facts.setdefault(obj.index, {"names": [], "shapes": set()})
         if obj.name not in entry["names"]:
             entry["names"].append(obj.name)

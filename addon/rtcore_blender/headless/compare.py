@@ -26,7 +26,7 @@ import contextlib
 import os
 from pathlib import Path
 
-from ..cutout import INTERPOLATED_EDGES
+from ..cutout import INTERPOLATED_EDGES, SEEN_THROUGH
 from ..material.volume import world_volume
 from . import BlendError
 from .blendfile import GEOMETRY_TYPES, ensure_pass_indices, file_hash, open_blend, scene_camera, set_resolution
@@ -174,6 +174,7 @@ def _add_report_facts(facts: dict[int, dict], report) -> None:
     on the other cut-outs (a Closest texture's, a colour attribute's: exact edges, and Cycles'
     random stops where the opacity is in (0, threshold), :mod:`.cutout_fringe`)."""
     reasons = report.reasons()
+    reasons.update({e.name: e.reason for e in report.entries if SEEN_THROUGH in e.reason and e.name not in reasons})
     fringe = {e.name for e in report.entries
               if e.reason.startswith("alpha cut-out:") and INTERPOLATED_EDGES in e.reason}
     band = {e.name for e in report.entries if e.reason.startswith(("alpha cut-out:", "vertex-alpha cut-out:"))} - fringe

@@ -15,11 +15,11 @@ from __future__ import annotations
 from .attributes import corner_colors, default_color_name, uv_layer
 from ..camera import blender_version
 from .default import DEFAULT_SURFACE, default_surface_graph
-from .opacity import AlphaMask, Invisible, VertexAlphaMask
+from .opacity import AlphaMask, Invisible, OneSided, VertexAlphaMask
 from .reader import MaterialRead, read_material
 from .world import export_world, light_emission
 
-__all__ = ["AlphaMask", "Invisible", "MaterialRead", "Materials", "VertexAlphaMask", "corner_colors",
+__all__ = ["AlphaMask", "Invisible", "MaterialRead", "OneSided", "Materials", "VertexAlphaMask", "corner_colors",
            "default_color_name", "export_world", "first_material", "light_emission", "read_material", "uv_layer"]
 
 

@@ -82,14 +82,18 @@ class AlphaMask:
 
 @dataclass(frozen=True)
 class Invisible:
-    """A material left out (measured, bpy 4.5, one sample: Cycles' data passes do not see a
-    Transparent BSDF at all; a dense volume they do see, and rtcore cannot trace it), and why."""
+    """A material the data passes see through everywhere (measured, bpy 4.5, one sample: Cycles'
+    data passes do not see a Transparent BSDF at all; a dense volume they do see, and rtcore cannot
+    trace it), and why. ``drawn``: Combined and the colour passes still draw it (an opacity above
+    0 that never reaches the threshold, a tinted Transparent BSDF): exported for them only
+    (:attr:`rtcore.scene.SceneObject.data_faces` "none"); else left out."""
 
     reason: str
+    drawn: bool = False
 
     @property
     def key(self) -> tuple:
-        return ("invisible", self.reason)
+        return ("invisible", self.reason, self.drawn)
 
 
 @dataclass(frozen=True)
@@ -126,6 +130,34 @@ class Transparency:
     link: object = None
     note: str | None = None
     groups: tuple = ()
+    #: the back faces' transparency where it differs from the front's (a single-sided material: a
+    #: Mix by a Fac that only reads Geometry's Backfacing, as the glTF importer's); None: the same
+    back: "Transparency | None" = None
+
+    @property
+    def front(self) -> "Transparency":
+        """The front faces' transparency."""
+        return self if self.back is None else dataclasses.replace(self, back=None)
+
+    @property
+    def behind(self) -> "Transparency":
+        """The back faces' transparency."""
+        return self.front if self.back is None else self.back
+
+
+@dataclass(frozen=True)
+class OneSided:
+    """A single-sided material: the data passes see the faces ``faces`` (``"front"`` or ``"back"``)
+    as ``mask`` says (None: opaque) and see through the others (Cycles' glTF materials with
+    DoubleSided off are transparent from behind: a Mix by ``1 − Backfacing``)."""
+
+    mask: object
+    faces: str
+    reason: str
+
+    @property
+    def key(self) -> tuple:
+        return ("one-sided", self.faces, None if self.mask is None else self.mask.key)
 
 
 @dataclass(frozen=True)
@@ -170,12 +202,37 @@ def alpha_mask(name: str, output, shader, found: Transparency, threshold: float)
     if shader.type == "BSDF_TRANSPARENT":
         if linked_node(output, "Volume") is not None:  # the data passes see through, into the volume
             return Invisible(NOT_DRAWN), None
-        return Invisible("its material is a Transparent BSDF: Cycles' data passes see through it"), None
+        return Invisible("its material is a Transparent BSDF: Cycles' data passes see through it",
+                         drawn=_tinted(shader)), None
+    return transparency_mask(name, found, threshold)
+
+
+def transparency_mask(name: str, found: Transparency, threshold: float):
+    """:func:`alpha_mask` of a surface's summed transparency ``found``."""
     if found.note is not None:
         return None, found.note
+    if found.back is not None:
+        return _sided_mask(name, found, threshold)
     if found.link is None or found.scale == 0.0:
         return _constant_mask(found, threshold)
     return _linked_mask(name, found, threshold)
+
+
+def _sided_mask(name: str, found: Transparency, threshold: float):
+    """The mask of a transparency that differs between front and back faces: :class:`OneSided` when
+    the data passes see through one side everywhere, else the front's (noted)."""
+    masks = [transparency_mask(name, side, threshold) for side in (found.front, found.behind)]
+    notes = [note for _, note in masks if note is not None]
+    (front, _), (back, _) = masks
+    see_through = [isinstance(mask, Invisible) for mask in (front, back)]
+    if all(see_through):
+        return front, None
+    if see_through[1] and not notes:
+        return OneSided(front, "front", "single-sided: the data passes see through its back faces"), None
+    if see_through[0] and not notes:
+        return OneSided(back, "back", "single-sided: the data passes see through its front faces"), None
+    return front, (notes[0] if notes else f"opacity of {name} differs between front and back faces: traced as "
+                   "the front's from both sides")
 
 
 # -- one shader node's transparency and Holdout weight, from its closures' (the reader walks) --
@@ -218,6 +275,9 @@ def add_transparency(node, first: Transparency, second: Transparency) -> Transpa
     for part in (first, second):
         if part.note is not None:
             return part
+    if first.back is not None or second.back is not None:  # each side on its own
+        return _sides(add_transparency(node, first.front, second.front),
+                      add_transparency(node, first.behind, second.behind))
     if first.link is not None and second.link is not None:
         return Transparency(note=f"opacity of {node.name} (Add Shader) adds two textured transparencies: "
                                  "not followed, traced opaque")
@@ -235,7 +295,40 @@ def mix_transparency(node, first: Transparency, second: Transparency, fac=None, 
         if part.note is not None:
             return part
     fac_link = input_link(node, 0)
-    constant = _constant_fac(node) if fac_link is None else _clamped(folded(fac))
+    by_side = None if fac_link is None else side_values(fac)
+    if by_side is not None or first.back is not None or second.back is not None:  # each side on its own
+        front, back = by_side if by_side is not None else (None, None)
+        return _sides(_mixed(node, first.front, second.front, fac, groups, front),
+                      _mixed(node, first.behind, second.behind, fac, groups, back))
+    return _mixed(node, first, second, fac, groups)
+
+
+def _sides(front: Transparency, back: Transparency) -> Transparency:
+    """One transparency of the two sides' (a note of either wins)."""
+    for part in (front, back):
+        if part.note is not None:
+            return part
+    return front if back == front else dataclasses.replace(front, back=back)
+
+
+def side_values(graph) -> tuple[float, float] | None:
+    """``(front, back)`` the numbers a value graph always is on front and back faces (clamped to
+    [0, 1], as a Fac), when it reads nothing per hit but the side (:func:`reads_only_side`) and
+    they differ; else None."""
+    m = rtcore.materials
+    if graph is None or not m.varies(graph) or not reads_only_side(graph):
+        return None
+    both = m.value(graph, m.HitContext(2, backfacing=np.array([False, True])), 1)[:, 0]
+    front, back = (min(max(float(v), 0.0), 1.0) for v in both)
+    return None if front == back else (front, back)
+
+
+def _mixed(node, first: Transparency, second: Transparency, fac, groups: tuple,
+           constant: float | None = None) -> Transparency:
+    """:func:`mix_transparency` of one side's transparencies (``constant``: the Fac there, if known)."""
+    fac_link = input_link(node, 0)
+    if constant is None:
+        constant = _constant_fac(node) if fac_link is None else _clamped(folded(fac))
     if constant is not None:
         if constant in (0.0, 1.0):  # only one side is mixed in (the glTF group's alpha mode switch)
             first, second = (first, Transparency()) if constant == 0.0 else (Transparency(), second)
@@ -353,7 +446,7 @@ def _linked_mask(name: str, found: Transparency, threshold: float) -> tuple[Alph
         sign = "+" if c < 0 else "-"
         opacity = f"{abs(c):g} x" if base == 0.0 and c < 0 else f"{base:g} {sign} {abs(c):g} x"
         return Invisible(f"its opacity ({opacity} the {sample.channel} of {mask.image.name}) never reaches the alpha "
-                         f"threshold {threshold:g}: Cycles' data passes see through it"), None
+                         f"threshold {threshold:g}: Cycles' data passes see through it", drawn=True), None
     return mask, note
 
 
@@ -384,7 +477,16 @@ def _constant_mask(found: Transparency, threshold: float) -> tuple[Invisible | N
     if opacity >= threshold:
         return None, None
     return Invisible(f"constant opacity {opacity:g} below the alpha threshold {threshold:g}: Cycles' data "
-                     f"passes see through it (but where its single sample stops there, at random)"), None
+                     f"passes see through it (but where its single sample stops there, at random)",
+                     drawn=opacity > 0.0), None
+
+
+def _tinted(node) -> bool:
+    """Whether a Transparent BSDF changes what is seen through it (its Color linked, or not white)."""
+    color = node.inputs.get("Color") if hasattr(node.inputs, "get") else None
+    if color is None:
+        return False
+    return bool(color.is_linked or tuple(color.default_value)[:3] != (1.0, 1.0, 1.0))
 
 
 def image_sample(link, groups: tuple = (), depth: int = 0) -> tuple[Sample | None, str | None]:
