@@ -168,7 +168,8 @@ def test_image_times_a_factor_against_cycles(fresh_scene, addon, tmp_path, outpu
     assert set(np.unique(want[differ])) <= {0, 1} and set(np.unique(got[differ])) <= {2}
     if factor == 0.123:
         # Opacity 0.123 everywhere on the ring and bars (about 1700 px of the card's 96 x 72)
-        assert "Card" not in {o.name for o in rt_scene.objects} and card_cy.sum() < 500
+        # (exported for Combined only: the data passes see through it)
+        assert "Card" not in {o.name for o in rt_scene.objects if o.data_faces != "none"} and card_cy.sum() < 500
     else:
         # The ring, opaque enough, is all there; Cycles' random stops on the bars are the rest
         assert card_rt.sum() > 900 and (card_cy & ~card_rt).sum() < 0.5 * card_rt.sum()
