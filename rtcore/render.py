@@ -356,6 +356,8 @@ def _in_strips(scene, camera, passes, mode, samples, camera_rays, region, tile_l
     fork (spawned ones take about a second to start: the frame stays in this process)."""
     if not STRIP_FRAMES or workers <= 1 or itembuffer.needs_structures(passes, mode, samples):
         return False
+    if see_through.hides_any(scene):  # the item buffer's hits are the nearest on any object
+        return False
     if len({tile[0] for tile in tile_list}) < 2 or process_pool.start_method(start_method) != "fork":
         return False
     pixels = sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in tile_list)

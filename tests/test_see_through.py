@@ -149,3 +149,12 @@ def test_a_single_sided_card_is_seen_by_the_data_passes_from_its_front_only():
         fast = see_through.data_hits(scene, rays, scene.intersect(rays, DEFAULT_OPTIONS), DEFAULT_OPTIONS)
         slow = see_through.data_hits_per_ray(scene, rays, DEFAULT_OPTIONS)
         assert np.array_equal(fast.obj, slow.obj) and np.allclose(fast.t, slow.t, rtol=1e-12)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_the_item_buffer_gives_way_to_the_data_passes_past_hidden_objects(workers):
+    """Every path of render (one process, forked strips) gives the data passes past the faint card."""
+    scene = half_card(0.3, hidden=True, textured=True)  # (the card a mesh, which the item buffer projects)
+    camera = Camera.look_at(eye=(0, 0, 5), target=(0, 0, 0), up=(0, 1, 0), width=64, height=64)
+    out = render(scene, camera, passes=("index", "depth"), workers=workers, camera_rays="item-buffer")
+    assert not (out["index"] == 1).any() and (out["index"] == 2).sum() > 1000
