@@ -277,3 +277,27 @@ def test_single_sided_cards_are_transparent_from_behind(fresh_scene, addon):
     for mode in ("trace", "path"):
         ours = rt if mode == "trace" else rtcore_passes(addon, "path")[0]
         agree(ours["combined"], cy["combined"], everywhere, f"Combined ({mode} mode)")
+
+
+@pytest.mark.parametrize("facing", [True, False], ids=["front", "behind"])
+def test_the_gltf_group_single_sided_against_cycles(fresh_scene, addon, facing):
+    """The legacy glTF group (test_opacity_groups' "MR": alpha cut-out by a cutoff, a Backfacing switch)
+    with DoubleSided 0: from the front its cut-out, from behind nothing, in rtcore's masks as in Cycles'."""
+    from .test_opacity_groups import graded_image, gltf_like_material
+
+    material = gltf_like_material(bpy, graded_image(bpy))
+    next(n for n in material.node_tree.nodes if n.type == "GROUP").inputs["DoubleSided"].default_value = 0.0
+    camera = card_scene(fresh_scene, [])
+    card = add_primitive("primitive_plane_add", "Card", 1, (0, 0, 0), size=3.0)
+    card.rotation_euler = (0.0 if facing else np.pi, 0.0, 0.3)
+    card.data.materials.append(material)
+    first = importlib.import_module(addon.__name__ + ".headless.cycles").render_cycles(camera).index
+    rt, report, rt_scene = rtcore_passes(addon)
+    assert {o.data_faces for o in rt_scene.objects if o.name == "Card"} == {"front", "none"}
+    card_rt, card_cy = rt["index"] == 1, first == 1
+    print(f"glTF group, DoubleSided 0, seen from the {'front' if facing else 'back'}: rtcore {card_rt.sum()} px, "
+          f"Cycles {card_cy.sum()}, both {(card_rt & card_cy).sum()}")
+    if facing:
+        assert card_cy.sum() > 200 and (card_rt & card_cy).sum() / (card_rt | card_cy).sum() >= 0.98
+    else:
+        assert not card_cy.any() and not card_rt.any()

@@ -145,6 +145,10 @@ class Transparency:
         return self.front if self.back is None else self.back
 
 
+#: What rtcore approximates on a single-sided surface (it has no transparent shadows)
+SHADOWS_BOTH_SIDES = "its shadow is cast whichever side the light is on"
+
+
 @dataclass(frozen=True)
 class OneSided:
     """A single-sided material: the data passes see the faces ``faces`` (``"front"`` or ``"back"``)
@@ -228,9 +232,11 @@ def _sided_mask(name: str, found: Transparency, threshold: float):
     if all(see_through):
         return front, None
     if see_through[1] and not notes:
-        return OneSided(front, "front", "single-sided: the data passes see through its back faces"), None
+        return OneSided(front, "front", f"single-sided: the data passes see through its back faces, and so does "
+                        f"the picture ({SHADOWS_BOTH_SIDES})"), None
     if see_through[0] and not notes:
-        return OneSided(back, "back", "single-sided: the data passes see through its front faces"), None
+        return OneSided(back, "back", f"single-sided: the data passes see through its front faces, and so does "
+                        f"the picture ({SHADOWS_BOTH_SIDES})"), None
     return front, (notes[0] if notes else f"opacity of {name} differs between front and back faces: traced as "
                    "the front's from both sides")
 
