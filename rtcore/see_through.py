@@ -82,6 +82,11 @@ def data_hits(scene: Scene, rays: Rays, hits: Hits, options: TraceOptions,
     return out
 
 
+def data_intersect(scene: Scene, rays: Rays, options: TraceOptions) -> Hits:
+    """The hits the data passes see along ``rays``: :func:`data_hits` of their nearest."""
+    return data_hits(scene, rays, scene.intersect(rays, options), options)
+
+
 def data_hits_per_ray(scene: Scene, rays: Rays, options: TraceOptions, bounces: int = TRANSPARENT_BOUNCES) -> Hits:
     """The slow twin of :func:`data_hits`: one ray at a time, surface after surface."""
     out = Hits.miss(len(rays))

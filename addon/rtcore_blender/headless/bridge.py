@@ -93,6 +93,8 @@ def grazing_pixels(scene, camera, rt, cy, options) -> np.ndarray:
     :data:`GRAZE_DEPTH`: near a tangent the depth changes fast), or nothing where Cycles sees nothing. A silhouette passing that close to the sample is
     on either side of it by the two engines' float precisions (measured: bp_coco at 1920 px, a ray
     missing a box's edge by 2.3e-6 of 33 units, which Cycles' float32 test hits)."""
+    from rtcore import see_through
+
     differ = rt.index != cy.index
     out = np.zeros(differ.shape, dtype=bool)
     ys, xs = np.nonzero(differ)
@@ -104,7 +106,7 @@ def grazing_pixels(scene, camera, rt, cy, options) -> np.ndarray:
     # Eight rays around each sample point
     for dx, dy in ((d, 0), (-d, 0), (0, d), (0, -d), (d, d), (d, -d), (-d, d), (-d, -d)):
         rays = camera.rays(xs + dx, ys + dy)
-        hits = scene.intersect(rays, options)
+        hits = see_through.data_intersect(scene, rays, options)  # as the data passes see
         index = np.where(hits.hit, scene.pass_index(hits.obj), 0)
         depth = np.where(hits.hit, camera.planar_depth(rays, np.where(hits.hit, hits.t, 0.0)), np.inf)
         with np.errstate(invalid="ignore"):

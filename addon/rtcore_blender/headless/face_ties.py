@@ -28,14 +28,14 @@ def coincident_faces(scene, camera, cy, pixels, options) -> np.ndarray:
     its faces of the normal rtcore shows there (the hit triangle's, and its neighbours' in the
     same plane), meets the ray at the same point (:data:`SAME_POINT`) with Cycles' normal
     (``cy.normal``, within :data:`.metrics.NORMAL_LIMIT_DEG`): coincident faces, a tie."""
-    from rtcore import Instance, Mesh
+    from rtcore import Instance, Mesh, see_through
 
     out = np.zeros(pixels.shape, dtype=bool)
     ys, xs = np.nonzero(pixels)
     if not len(ys) or len(ys) > MAX_CHECKS:
         return out
     rays = camera.rays(xs, ys)
-    hits = scene.intersect(rays, options)
+    hits = see_through.data_intersect(scene, rays, options)  # as the data passes see
     pairs = np.unique(np.stack((hits.obj, hits.prim), axis=1)[hits.hit], axis=0)
     if len(pairs) > MAX_TRIANGLES:
         return out
