@@ -104,7 +104,9 @@ class World:
 @dataclass
 class SceneObject:
     """One object of the scene: a shape, a name, a pass index, a material name, and
-    optionally its :class:`rtcore.motion.Motion` to the neighbouring frames (None: static).
+    optionally its :class:`rtcore.motion.Motion` to the neighbouring frames (None: static);
+    ``color`` (RGBA) and ``random`` (in [0, 1)) are what an Object Info node reads
+    (:class:`rtcore.procedural.ObjectInfo`).
 
     ``data_faces``: which of its faces Cycles' data passes (Depth, IndexOB, Normal, ...) see,
     while Combined and the colour passes draw them all (:mod:`rtcore.see_through`): ``"both"``;
@@ -117,6 +119,8 @@ class SceneObject:
     index: int = 0
     material: str | None = None
     motion: object = None
+    color: tuple = (1.0, 1.0, 1.0, 1.0)
+    random: float = 0.0
     data_faces: str = "both"
 
     def __post_init__(self):

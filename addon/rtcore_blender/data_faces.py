@@ -17,7 +17,7 @@ import numpy as np
 
 from .core import rtcore
 from .cutout import SEEN_THROUGH
-from .material import Invisible, OneSided
+from .material import AlphaMask, Invisible, OneSided
 from .mesh_shapes import cutout_shape, primitive_from_arrays
 
 
@@ -110,3 +110,9 @@ def slot_shapes(exporter, part: dict, mask, slot: int, notes: list[str]) -> list
             return shapes + ([] if found[1] is None else [seen(found[1])])
     exporter.cache.built += 1
     return shapes + [seen(primitive_from_arrays(part, "MESH", None)[1])]
+
+
+def image_mask(masks):
+    """The first :class:`.AlphaMask` of the slots' ``masks`` (a single-sided material's own), or None."""
+    own = [m.mask if isinstance(m, OneSided) else m for m in masks]
+    return next((m for m in own if isinstance(m, AlphaMask)), None)

@@ -32,9 +32,11 @@ from .camera import export_camera
 from .core import rtcore
 from .errors import ExportSkip
 from .lights import add_light, world_light
-from .material import AlphaMask, Invisible, Materials, OneSided, default_color_name, first_material, uv_layer
+from .material import AlphaMask, Invisible, Materials, default_color_name, first_material, uv_layer
+from .material.attributes import file_attribute_names
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
 from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
+from .material.procedural_nodes import object_values, undeformed_positions
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
@@ -75,6 +77,7 @@ class Exporter:
         self.placement = Placement(self.scene, self.report, self.cache)
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.camera = None  # the render's camera, for recognize.facets_visible (export_scene sets it)
+        self.attribute_names = file_attribute_names()  # what shader nodes read of a mesh (mesh_arrays)
 
     # -- walking the depsgraph ----------------------------------------------------------
 
@@ -109,6 +112,7 @@ class Exporter:
             if name in self.instanced_by:
                 continue
             stand_in = SimpleNamespace(object=obj, is_instance=False, parent=None, show_self=True)
+            self.placement.info = object_values(stand_in)
             try:
                 self.add_geometry(stand_in, obj, name, matrix)
             except ExportSkip as skip:
@@ -120,6 +124,7 @@ class Exporter:
         kind = obj.type
         matrix = np.array(inst.matrix_world, dtype=np.float64)
         name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
+        self.placement.info = object_values(inst)  # what Object Info nodes read
         try:
             if kind == "LIGHT":
                 add_light(self.scene, self.report, obj, name, matrix)
@@ -158,20 +163,18 @@ class Exporter:
             return
         index = self.seen.pass_index(inst, [slot.material for slot in obj.material_slots])
         placed, key = [], self.geometry_key(obj) + (() if mask is None else ("cutout",) + mask.key)
-        kind = mask.reason if isinstance(mask, Invisible) else None
-        if not isinstance(mask, Invisible):  # what the data passes see (all of it without a mask)
-            kind, shape = self.placement.cached(key, owners(inst), lambda notes: self.object_shape(obj, notes, mask))
-            if shape is not None:
-                kind, shape = sphere_or_facets(kind, shape, matrix, self.cache.facets, self.camera)
-                self.report.count(kind)
-                if faces != "both":  # a shape of its own (not shared with double-sided users)
-                    shape = data_faces.one_sided(self, key, owners(inst), kind, shape, faces)
-                placed.append((shape, self.add_material(obj), index))
-        # The part below the alpha threshold, for Combined and the colour passes only
-        meshed = traced_primitive(obj, self.materials)[0] in ("AUTO", "MESH")
-        rest = data_faces.below_threshold(self, owners(inst), name, obj, mask, meshed)
-        if rest is not None:
-            placed.append((rest, self.add_material(obj), index))
+        # What the data passes see (all of it without a mask; none of an Invisible one)
+        kind, shape = (mask.reason, None) if isinstance(mask, Invisible) else self.placement.cached(
+            key, owners(inst), lambda notes: self.object_shape(obj, notes, mask))
+        if shape is not None:
+            kind, shape = sphere_or_facets(kind, shape, matrix, self.cache.facets, self.camera)
+            self.report.count(kind)
+            if faces != "both":  # a shape of its own (not shared with double-sided users)
+                shape = data_faces.one_sided(self, key, owners(inst), kind, shape, faces)
+            placed.append((shape, self.add_material(obj), index))
+        rest = data_faces.below_threshold(self, owners(inst), name, obj, mask,  # for Combined only
+                                          traced_primitive(obj, self.materials)[0] in ("AUTO", "MESH"))
+        placed += [] if rest is None else [(rest, self.add_material(obj), index)]
         if not placed:
             self.placement.faceless[name] = kind  # the reason was recorded in `kind`
             return
@@ -216,8 +219,9 @@ class Exporter:
             layer = uv_layer(mesh, mask.uv_map if image_mask else "")  # Cycles' render UV map by default
             if image_mask and layer is None:
                 notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
-            arrays = mesh_arrays(mesh, notes, uv_layer=layer)
+            arrays = mesh_arrays(mesh, notes, uv_layer=layer, attributes=self.attribute_names)
             arrays["default_color"] = default_color_name(mesh)
+            arrays["orco"] = undeformed_positions(obj, len(arrays["vertices"]))  # Generated follows them
             return arrays
 
         if obj.type == "MESH" and not needs_to_mesh(obj.data):
@@ -270,8 +274,7 @@ class Exporter:
     def part_shapes(self, obj, notes: list[str], masks) -> tuple:
         """``((slot, mesh), ...)``: the triangles of each material slot the faces use
         (``material_index`` past the last slot uses the last, as Blender does)."""
-        own = [m.mask if isinstance(m, OneSided) else m for m in masks]  # (a single-sided material's own mask)
-        arrays = self.object_arrays(obj, notes, next((m for m in own if isinstance(m, AlphaMask)), None))
+        arrays = self.object_arrays(obj, notes, data_faces.image_mask(masks))  # (its UV map)
         if arrays is None or not len(arrays["faces"]):
             return ()
         slots = np.clip(arrays["material_index"], 0, len(masks) - 1)
