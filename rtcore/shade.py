@@ -33,14 +33,16 @@ from .scene import Scene
 DEFAULT_MATERIAL = materials.DEFAULT_MATERIAL
 
 
-def surfaces(scene: Scene, hits) -> materials.Surface:
+def surfaces(scene: Scene, hits, directions: NDArray | None = None) -> materials.Surface:
     """What the surface is at ``hits`` (all hits): the one function every mode and
     pass asks (cast's headlight, trace, forward, DiffCol, explain).
 
     Each hit object's material graph (``scene.materials``; :data:`DEFAULT_MATERIAL`
     without one) is evaluated by :func:`rtcore.materials.evaluate`: once per
     material when it is constant (:func:`constant_surfaces`, gathered per hit),
-    else at the object's hits with their texture coordinates and corner colours.
+    else at the object's hits with their texture coordinates and corner colours
+    (and, given the rays' ``directions`` (N, 3), how each hit is seen: its side, for a
+    single-sided material's Backfacing).
 
     Returns
     -------
@@ -54,6 +56,8 @@ def surfaces(scene: Scene, hits) -> materials.Surface:
     for k in np.intersect1d(np.unique(obj), varying):
         rows = np.flatnonzero(obj == k)
         ctx = _hit_context(scene.objects[k].shape, hits.subset(rows), scene.objects[k])
+        if directions is not None:
+            ctx = _seen_along(ctx, hits.subset(rows), directions[rows])
         surface.put(rows, materials.evaluate(graphs[of_object[k]], ctx))
     surface.normal = hits.shading_normal
     return surface
@@ -99,13 +103,13 @@ def diffuse_color(scene: Scene, hits, directions: NDArray) -> NDArray:
 
 def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray]:
     """The colours Cycles' passes read from the closures at ``hits`` seen along ``directions``
-    (N, 3), each (N, 3) and 0 on misses: ``diffuse`` (DiffCol), ``glossy`` (GlossCol) and
-    ``transmission`` (TransCol). Each object's material graph becomes its closures as Cycles
+    (N, 3), each (N, 3) and 0 on misses: ``diffuse`` (DiffCol), ``glossy`` (GlossCol),
+    ``transmission`` (TransCol) and ``transparent`` (what goes on straight through: :mod:`rtcore.see_through`). Each object's material graph becomes its closures as Cycles
     builds them (:func:`rtcore.bsdf.graph.closures`, at the hits' view cosines; a loop over objects)."""
     from .bsdf import graph
 
     n = len(hits.t)
-    out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission")}
+    out = {name: np.zeros((n, 3)) for name in ("diffuse", "glossy", "transmission", "transparent")}
     graphs, of_object, _, varying = constant_surfaces(scene)
     hit = hits.hit
     # The shading normal on the side the ray comes from, and the cosine to the viewer (a BSDF with
@@ -125,6 +129,7 @@ def closure_colors(scene: Scene, hits, directions: NDArray) -> dict[str, NDArray
         out["diffuse"][rows] = found.diffuse_color
         out["glossy"][rows] = found.glossy_color
         out["transmission"][rows] = found.transmission_color
+        out["transparent"][rows] = found.transparent
     return out
 
 
@@ -229,6 +234,14 @@ def _object_from_world(shape) -> NDArray:
         if s.kind == "instance":
             inverse = s.object_from_world @ inverse  # (outermost first: the innermost's inverse applies first)
     return inverse
+
+
+def _seen_along(ctx: materials.HitContext, hits, D: NDArray) -> materials.HitContext:
+    """``ctx`` with how ``hits`` are seen along ``D`` (normals turned to the ray's side, the side, the distance)."""
+    back = dot(hits.normal, D) > 0
+    flip = np.where(back, -1.0, 1.0)[:, None]
+    return ctx.seen(normalize(hits.shading_normal * flip), normalize(hits.normal * flip), normalize(-D), back,
+                    hits.t * np.sqrt(dot(D, D)))
 
 
 def world_seen(scene: Scene, D: NDArray, camera=True) -> NDArray:
@@ -451,7 +464,7 @@ def trace(scene: Scene, rays: Rays, options: TraceOptions, max_depth: int = 4, f
         flip = np.where(outside, 1.0, -1.0)[:, None]
         Ng = hits.normal * flip
         N = normalize(material_normals(scene, hits, D) * flip)
-        surface = surfaces(scene, hits)
+        surface = surfaces(scene, hits, D)
         # Emission and diffuse direct light
         albedo = surface.diffuse
         local = surface.emission + albedo * _direct_light(
