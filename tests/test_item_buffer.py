@@ -340,6 +340,26 @@ def test_chunks_of_members_and_of_faces(monkeypatch):
         assert len(np.unique(frame.hits.obj)) == 26  # every cube seen, and the ground
 
 
+@pytest.mark.parametrize("triangle", TESTS)
+@pytest.mark.parametrize("budget", (1 << 16, 64, 7))
+def test_windows_larger_than_a_chunk_of_pairs(monkeypatch, triangle, budget):
+    """A triangle whose screen window holds more pixels than a chunk of pairs is tested a few
+    of its window's rows at a time: each row block's candidates are its own rows' (a wall
+    filling the view; a chunk of 64 or 7 pairs: windows of 16x8 and more go in row blocks,
+    the walls' of many; 1 << 16 at 640x480, as a frame renders)."""
+    from rtcore import tolerances
+
+    scene = Scene()
+    wall = np.array([[-3, -1, -2], [3, -1, -2], [3, -1, 2], [-3, -1, 2.0]])
+    scene.add(Mesh(wall, np.array([[0, 1, 2], [0, 2, 3]])), index=1)
+    scene.add(Mesh.cube(0.5), index=2)
+    size = (640, 480) if budget == 1 << 16 else (64, 48)
+    camera = Camera.look_at((0.4, -3, 0.2), (0, 0, 0), fov_deg=54.2, width=size[0], height=size[1])
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_PAIRS_CHUNK", budget)
+    frame = assert_same_hits(scene, camera, TraceOptions(triangle=triangle))
+    assert frame.counts["candidates"] >= size[0] * size[1]  # (the wall is everywhere)
+
+
 def test_the_screen_rays_are_the_cameras():
     """The item buffer's rays, made per column and per row, are :meth:`Camera.rays`' to the last
     bit for every kind of camera (the re-test would differ from the traversal by their bits)."""

@@ -414,8 +414,10 @@ def add_pairs(screen: Screen, s: Setup, batch_id: int, zcut: NDArray, out: Pairs
 def _oriented_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
     """Candidates of oriented triangles ``s`` (T) at window offsets ``dx`` (C, 1) and ``dy``
     (R, 1): ``(r, c, t, f)``, the candidates' offset rows, columns, triangles and the three edge
-    functions there (each (P,)), or None. An edge function is the row part plus the column
-    part, ``(F0 + Fy·dy) + Fx·dx``, one broadcast of (R, 1, T) and (1, C, T)."""
+    functions there (each (P,)), or None; the rows are offsets in the window (``dy``'s values,
+    not places in ``dy``: a big window comes a block of rows at a time). An edge function is
+    the row part plus the column part, ``(F0 + Fy·dy) + Fx·dx``, one broadcast of (R, 1, T)
+    and (1, C, T)."""
     rows = [s.F0[i] + s.Fy[i] * dy for i in range(3)]  # (R, T)
     cols = [s.Fx[i] * dx for i in range(3)]  # (C, T)
     # Least of the three edge functions, in two buffers: a candidate has it at least -m
@@ -435,7 +437,7 @@ def _oriented_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
     r, ct = np.divmod(idx, low.shape[1] * n)
     c, t = np.divmod(ct, n)
     rt = r * n + t
-    return r, c, t, [np.take(rows[i], rt) + np.take(cols[i], ct) for i in range(3)]
+    return r + dy[0, 0], c, t, [np.take(rows[i], rt) + np.take(cols[i], ct) for i in range(3)]
 
 
 def _two_sided_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
@@ -450,7 +452,7 @@ def _two_sided_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
         return None
     r, rest = np.divmod(idx, lo.shape[1] * lo.shape[2])
     c, t = np.divmod(rest, lo.shape[2])
-    return r, c, t, [f[i][r, c, t] for i in range(3)]
+    return r + dy[0, 0], c, t, [f[i][r, c, t] for i in range(3)]
 
 
 def _keep_pairs(screen: Screen, s: Setup, found, batch_id: int, zcut: NDArray, out: Pairs,
