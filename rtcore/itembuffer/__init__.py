@@ -163,7 +163,7 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None, le
         (pix // camera.width - y0) * width + (pix % camera.width - x0))
     windows = [_other_rows(scene, screen, other.object, zcut) for other in others]
     count = np.bincount(rows, minlength=n_pixels)
-    heat = count + sum(np.bincount(w, minlength=n_pixels) for w in windows)
+    heat = count + sum(np.bincount(w, minlength=n_pixels) for w in windows) if windows else count
     need = np.flatnonzero(heat)
     lookup = np.cumsum(heat > 0) - 1 if others or len(batches) > 1 else None  # pixel -> place in need
     ys, xs = np.divmod(need, width)
@@ -190,7 +190,8 @@ def frame_hits(scene, camera, options: TraceOptions, region=None, check=None, le
     win_rows, hits = exact.fold(len(need), parts)
     hit_of = np.full(len(need), -1, dtype=np.int64)
     hit_of[win_rows] = np.arange(len(win_rows))
-    cap = np.take(zcut, (ys + y0) * camera.width + (xs + x0))
+    whole = (x0, y0, x1, y1) == (0, 0, camera.width, camera.height)
+    cap = np.take(zcut, need if whole else (ys + y0) * camera.width + (xs + x0))
     hits, fallback = _fallback(scene, screen, rays, cap, hit_of, hits, options)
     heat = heat.reshape(y1 - y0, width)
     counts = {"candidates": int(len(pix)), "tested": int(len(pix) + sum(len(w) for w in windows)),

@@ -94,7 +94,10 @@ def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, op
     (ray, member), as ``(rows, Hits)`` (one record per ray and member that hits); ``lean``: the
     records without ``uv`` and normals (None, see :func:`rtcore.itembuffer.frame_hits`)."""
     n_faces = len(batch.mesh.faces)
-    slot, face = np.divmod(item, n_faces)
+    if len(batch.objects) == 1:  # (one member: every item is its triangle)
+        slot, face = np.zeros(len(item), dtype=np.int64), item
+    else:
+        slot, face = np.divmod(item, n_faces)
     t, u, v, scales = tested_with_scales(batch, rays, rows, face, slot, options)
     # Per (ray, member): the smallest t in the mesh's space, ties to the lowest triangle
     hit = np.flatnonzero(np.isfinite(t))
@@ -103,8 +106,11 @@ def batch_nearest(batch: MeshBatch, rays: Rays, rows: NDArray, item: NDArray, op
     else:
         win = nearest_per_member(rows[hit], slot[hit], t[hit], face[hit], len(batch.objects))
     win = hit[win]
-    rows, hits, slot = _records(batch, rays, rows[win], slot[win], face[win], t[win], u[win], v[win],
-                                [scale[win] for scale in scales], lean)
+    # The winners' numbers (all of them, in order, where every pair hit and won: most frames)
+    pick = (lambda a: a) if len(win) == len(t) else (lambda a: a[win])  # (win is then arange)
+    uv = (None, None) if lean else (pick(u), pick(v))
+    rows, hits, slot = _records(batch, rays, pick(rows), pick(slot), pick(face), pick(t), *uv,
+                                [pick(scale) for scale in scales], lean)
     if len(batch.objects) > 1 and (batch.objects[1:] == batch.objects[:-1]).any():
         # Members of one object (an instance array's rows): per (ray, object) the smallest world t,
         # ties to the lowest member, as the array's own traversal folds them
@@ -167,7 +173,11 @@ def _nearest_per_row(rows: NDArray, t: NDArray, face: NDArray, n: int) -> NDArra
         return np.arange(len(rows))
     alone, folded = split
     folded = folded[first_of(rows[folded], t[folded], face[folded], n)]
-    return np.sort(np.concatenate((alone, folded)))
+    # The alone and the folded winners in ascending order (a mask: no sort)
+    keep = np.zeros(len(rows), dtype=bool)
+    keep[alone] = True
+    keep[folded] = True
+    return np.flatnonzero(keep)
 
 
 def first_of(rows: NDArray, t: NDArray, tie: NDArray, n: int) -> NDArray:
