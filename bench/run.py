@@ -461,9 +461,10 @@ def _item_buffer_goals(rows, goal) -> None:
         else:
             continue
         ratio = r["item_buffer_vs_embree"]
+        cpu = f" (CPU {r['item_buffer_vs_embree_cpu']:.2f})" if "item_buffer_vs_embree_cpu" in r else ""
         goal(f"camera rays (mask + depth), item buffer / Embree at {r['mesh']}, {size[0]}x{size[1]} "
              f"({r['pairs_px']:.2f} pairs/px, {r['peak_mb']:.0f} MB; x{r['item_buffer_vs_traverse']:.1f} "
-             f"the traversal)", f">= {target}", f"{ratio:.2f}", ratio >= target)
+             f"the traversal)", f">= {target}", f"{ratio:.2f}{cpu}", ratio >= target)
     if rows:
         same = sum(r["same"] and not r["fallback"] for r in rows)
         goal("exactness: the item buffer's hits equal the traversal's on every pixel (no safety-net pixel)",
