@@ -381,3 +381,18 @@ def test_the_screen_rays_are_the_cameras():
             got, want = Screen.of(camera).rays(xs, ys), camera.rays(xs, ys)
         for name in ("origins", "directions", "tmin", "tmax"):
             np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+
+
+def test_the_size_tables_are_their_arithmetic():
+    """The window sizes' ranks and ``ceil(log2)`` read from tables are the arithmetic's, for every
+    size the tables hold and beyond them (then the arithmetic itself)."""
+    from rtcore.itembuffer import raster
+
+    sizes = np.r_[np.arange(raster._TABLE_SIZES), raster._TABLE_SIZES, 40_000, 1 << 20]
+    for table, twin in ((raster._CEIL_LOG2, raster.ceil_log2), (raster._SIZE_RANK, raster.size_rank)):
+        np.testing.assert_array_equal(raster._looked_up(table, twin, sizes), twin(sizes))
+        np.testing.assert_array_equal(raster._looked_up(table, twin, sizes[:-3]), twin(sizes[:-3]))
+    wx, wy = np.arange(1, 300), np.arange(299, 0, -1)
+    oriented = wx % 3 == 0
+    want = ((oriented.astype(np.int64) * 64 + raster.size_rank(wx)) * 64 + raster.size_rank(wy)).astype(np.int16)
+    np.testing.assert_array_equal(raster._size_key(wx, wy, oriented), want)

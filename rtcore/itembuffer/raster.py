@@ -284,7 +284,7 @@ def window_max(levels: list[NDArray], x0, x1, y0, y1) -> NDArray:
     as large as the window, at most 2 x 2 of its cells (four gathers from the levels laid end
     to end)."""
     size = np.maximum(x1 - x0, y1 - y0)
-    level = np.minimum(np.ceil(np.log2(np.maximum(size, 1))).astype(np.int64), len(levels) - 1)
+    level = np.minimum(_looked_up(_CEIL_LOG2, ceil_log2, size), len(levels) - 1).astype(np.int64)
     flat, start, rows, cols = _laid_end_to_end(levels)
     first, h, w = start[level], rows[level], cols[level]
     xa, xb = np.minimum(x0 >> level, w - 1), np.minimum((x1 - 1) >> level, w - 1)
@@ -365,13 +365,41 @@ def _cross(a: NDArray, b: NDArray) -> NDArray:
     return np.stack((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
 
 
+def ceil_log2(n: NDArray) -> NDArray:
+    """(T,) int64 ``ceil(log2(max(n, 1)))`` of window sizes ``n`` (T,) int: the slow twin of
+    :func:`_ceil_log2` (the arithmetic on every size)."""
+    return np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64)
+
+
+def size_rank(n: NDArray) -> NDArray:
+    """(T,) int64 ranks of window sizes ``n`` (T,) int: the size itself up to 4, then 5 + log2 of
+    the power of two above (the slow twin of :func:`_size_rank`)."""
+    return np.where(n <= 4, n, 3 + ceil_log2(n))
+
+
+#: Window sizes up to this (excluded) are looked up in tables (one gather instead of six passes
+#: of float arithmetic a window); larger ones, possible only in regions wider than int16
+#: windows allow, take the arithmetic.
+_TABLE_SIZES = 1 << 15
+_CEIL_LOG2 = ceil_log2(np.arange(_TABLE_SIZES)).astype(np.int16)
+_SIZE_RANK = size_rank(np.arange(_TABLE_SIZES)).astype(np.int16)
+
+
+def _looked_up(table: NDArray, twin, n: NDArray) -> NDArray:
+    """``twin(n)`` read from ``table`` (:data:`_CEIL_LOG2` or :data:`_SIZE_RANK`, int16), the
+    same numbers; ``twin`` itself where a size falls outside the table."""
+    if len(n) and not (0 <= n.min() and n.max() < len(table)):
+        return twin(n).astype(np.int16)
+    return np.take(table, n)
+
+
 def _size_key(wx: NDArray, wy: NDArray, oriented: NDArray) -> NDArray:
     """(T,) int16 keys of the size classes of windows ``wx × wy`` (T,) (see :func:`size_classes`):
-    the oriented bit, then ranks 1-4 for sizes up to 4 and 5 + log2 of the power of two above."""
-    def rank(n):
-        return np.where(n <= 4, n, 3 + np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64))
-
-    return ((oriented.astype(np.int64) * 64 + rank(wx)) * 64 + rank(wy)).astype(np.int16)
+    the oriented bit, then the ranks of :func:`size_rank` (ranks below 64: six bits each)."""
+    key = _looked_up(_SIZE_RANK, size_rank, wx) * np.int16(64)
+    key += _looked_up(_SIZE_RANK, size_rank, wy)
+    key += oriented.astype(np.int16) << 12
+    return key
 
 
 def size_classes(s: Setup):
