@@ -334,8 +334,11 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
         F0 = n[:, 0] * bx + n[:, 1] * cy + n[:, 2] * w
         Fx, Fy = n[:, 0] * db, n[:, 1] * dc
         # Sign margin: rounding of the edge functions here and of the triangle tests
-        R = max3(np.stack([_norm(H[k]) for k in range(3)]))
-        L = max3(np.stack([_norm(P[j] - P[i]) for i, j in ((0, 1), (1, 2), (2, 0))]))
+        R = max3([_norm(H[k]) for k in range(3)])
+        if screen.orthographic:
+            L = max3([_norm(P[j] - P[i]) for i, j in ((0, 1), (1, 2), (2, 0))])
+        else:  # (H is P: an edge is at most 2R long, a bound as good as its length for the margin)
+            L = 2.0 * R
         qmax = screen.q_max()
         span = sum(np.abs(F0[i]) + np.abs(Fx[i]) * (x1 - x0) + np.abs(Fy[i]) * (y1 - y0) for i in range(3))
         m = K * EPS * (qmax * (3 * R * R + scale * L) + span)
