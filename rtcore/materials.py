@@ -30,7 +30,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from . import material_nodes
+from . import material_nodes, procedural
 from .textures import ImageTexture
 
 # -- values -------------------------------------------------------------------------------
@@ -101,9 +101,10 @@ LIGHT_PATH_CAMERA = {"Is Camera Ray": 1.0, "Is Shadow Ray": 0.0, "Is Diffuse Ray
 
 @dataclass(frozen=True)
 class LightPath:
-    """A Light Path node's output at the hit. rtcore evaluates material graphs where a camera ray
-    first hits (the data passes, Whitted's surfaces): there the values of :data:`LIGHT_PATH_CAMERA`,
-    and ``Ray Length`` the hit's distance (0 where the context does not give it)."""
+    """A Light Path node's output at the hit: the ray's kind and depths where the context gives
+    them (:attr:`HitContext.light_path`: path mode's later bounces), else a camera ray's first hit
+    (the data passes, Whitted's surfaces), the values of :data:`LIGHT_PATH_CAMERA`; and ``Ray
+    Length`` the hit's distance (0 where the context does not give it)."""
 
     output: str = "Is Camera Ray"
 
@@ -260,7 +261,9 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
-VALUE_TYPES = (Constant, Image, ColorAttribute, Geometry, LightPath, UVMap) + material_nodes.NODE_TYPES
+VALUE_TYPES = ((Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
+                procedural.ObjectInfo)
+               + material_nodes.NODE_TYPES + procedural.NODE_TYPES)
 
 
 def varies(shader) -> bool:
@@ -271,9 +274,11 @@ def varies(shader) -> bool:
         node = stack.pop()
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
-        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap)):
+        if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
+                             procedural.ObjectInfo)):
             return True
-        stack.extend(getattr(node, f.name) for f in fields(node) if f.name not in material_nodes.SETTINGS)
+        stack.extend(getattr(node, f.name) for f in fields(node)
+                     if f.name not in material_nodes.SETTINGS + procedural.SETTINGS)
     return False
 
 
@@ -406,12 +411,21 @@ class HitContext:
     incoming: NDArray | None = None             # (N, 3) unit direction towards the viewer
     backfacing: NDArray | None = None           # (N,) bool: a back face is hit
     ray_length: NDArray | None = None           # (N,) distance from the ray's origin to the hit
+    light_path: dict | None = None              # Light Path output -> (N,) of the ray (None: a camera ray's)
+    #: the hit in object space (N, 3), its Generated coordinates (N, 3) and the object's 4x4
+    #: ``world_from_object`` (:class:`rtcore.procedural.TextureCoordinate`; None: not known)
+    object_position: NDArray | None = None
+    generated: NDArray | None = None
+    world_from_object: NDArray | None = None
+    #: the hit object's Object Info values: ``{"color": (4,), "random": float, "index": int}`` (None: defaults)
+    object_info: dict | None = None
 
     def seen(self, normal: NDArray, true_normal: NDArray, incoming: NDArray, backfacing: NDArray,
-             ray_length: NDArray | None = None) -> "HitContext":
-        """This context with how the hits are seen (each as in :class:`Geometry`) and from how far."""
+             ray_length: NDArray | None = None, light_path: dict | None = None) -> "HitContext":
+        """This context with how the hits are seen (each as in :class:`Geometry`), from how far
+        and by what ray (``light_path``: :class:`LightPath` output names to (N,) values)."""
         return dataclasses.replace(self, normal=normal, true_normal=true_normal, incoming=incoming,
-                                   backfacing=backfacing, ray_length=ray_length)
+                                   backfacing=backfacing, ray_length=ray_length, light_path=light_path)
 
     def geometry(self, output: str) -> NDArray:
         """(N, 3) or (N, 1) a :class:`Geometry` output at the hits."""
@@ -437,6 +451,12 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
     if isinstance(node, material_nodes.NODE_TYPES):
         v = material_nodes.evaluate(node, lambda source, w: value(source, ctx, w))
         return _width(v, width)
+    if isinstance(node, procedural.NODE_TYPES):
+        return _width(procedural.evaluate(node, lambda source, w: value(source, ctx, w)), width)
+    if isinstance(node, procedural.TextureCoordinate):
+        return _width(texture_coordinate(node, ctx), width)
+    if isinstance(node, procedural.ObjectInfo):
+        return _width(object_info(node.output, ctx), width)
     if isinstance(node, Geometry):
         return _width(ctx.geometry(node.output), width)
     if isinstance(node, LightPath):
@@ -446,6 +466,9 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         if node.output not in LIGHT_PATH_CAMERA:
             raise ValueError(f"Light Path: output {node.output!r} is not computed (expected one of "
                              f"{', '.join(LIGHT_PATH_CAMERA)}, Ray Length)")
+        if ctx.light_path is not None and node.output in ctx.light_path:
+            found = np.asarray(ctx.light_path[node.output], dtype=np.float64).reshape(-1, 1)
+            return np.repeat(found, width, axis=1)
         return np.full((ctx.n, width), LIGHT_PATH_CAMERA[node.output])
     if isinstance(node, UVMap):
         uv = ctx.uv_map(node.name) if node.name and ctx.uv_map is not None else ctx.uv
@@ -469,6 +492,46 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
     if node.output == "Fac":
         return np.repeat(rgba[:, :3].mean(axis=1, keepdims=True), width, axis=1)
     return _width(rgba[:, :3], width)
+
+
+def texture_coordinate(node, ctx: HitContext) -> NDArray:
+    """(N, 3) a :class:`rtcore.procedural.TextureCoordinate` output at the hits, as Cycles'
+    ``svm_node_tex_coord``: Object is the object-space hit (through the node's object: the world
+    hit in that object's space), Normal the shading normal (on the viewer's side) by the transpose
+    of ``world_from_object``, normalised, Position the world hit. Unknown parts read 0."""
+    zeros = np.zeros((ctx.n, 3))
+    local = ctx.object_position if ctx.object_position is not None else zeros
+    M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
+    if node.output == "Generated":
+        return ctx.generated if ctx.generated is not None else zeros
+    world = local @ M[:3, :3].T + M[:3, 3]
+    if node.output == "Position":
+        return world
+    if node.output == "Object":
+        if node.object_from_world is None:
+            return local
+        T = np.asarray(node.object_from_world, dtype=np.float64)
+        return world @ T[:3, :3].T + T[:3, 3]
+    if node.output == "Normal":
+        N = ctx.geometry("Normal") @ M[:3, :3]
+        return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    raise ValueError(f"Texture Coordinate: output {node.output!r} is not computed (expected one of "
+                     f"{', '.join(procedural.COORDINATES)})")
+
+
+def object_info(output: str, ctx: HitContext) -> NDArray:
+    """(N, 3) or (N, 1) an Object Info output at the hits (:class:`rtcore.procedural.ObjectInfo`)."""
+    info = ctx.object_info or {}
+    if output == "Location":
+        M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
+        return np.tile(M[:3, 3], (ctx.n, 1))
+    color = tuple(info.get("color", (1.0, 1.0, 1.0, 1.0)))
+    found = {"Color": color[:3], "Alpha": (color[3],), "Object Index": (float(info.get("index", 0)),),
+             "Random": (float(info.get("random", 0.0)),)}
+    if output not in found:
+        raise ValueError(f"Object Info: output {output!r} is not computed (expected one of "
+                         f"{', '.join(procedural.OBJECT_INFO)})")
+    return np.tile(np.asarray(found[output], dtype=np.float64), (ctx.n, 1))
 
 
 def _width(v: NDArray, width: int) -> NDArray:
