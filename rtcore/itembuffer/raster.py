@@ -284,7 +284,7 @@ def window_max(levels: list[NDArray], x0, x1, y0, y1) -> NDArray:
     as large as the window, at most 2 x 2 of its cells (four gathers from the levels laid end
     to end)."""
     size = np.maximum(x1 - x0, y1 - y0)
-    level = np.minimum(np.ceil(np.log2(np.maximum(size, 1))).astype(np.int64), len(levels) - 1)
+    level = np.minimum(_looked_up(_CEIL_LOG2, ceil_log2, size), len(levels) - 1).astype(np.int64)
     flat, start, rows, cols = _laid_end_to_end(levels)
     first, h, w = start[level], rows[level], cols[level]
     xa, xb = np.minimum(x0 >> level, w - 1), np.minimum((x1 - 1) >> level, w - 1)
@@ -334,8 +334,11 @@ def _coefficients(screen, P, item, x0, x1, y0, y1, K, scale) -> Setup:
         F0 = n[:, 0] * bx + n[:, 1] * cy + n[:, 2] * w
         Fx, Fy = n[:, 0] * db, n[:, 1] * dc
         # Sign margin: rounding of the edge functions here and of the triangle tests
-        R = max3(np.stack([_norm(H[k]) for k in range(3)]))
-        L = max3(np.stack([_norm(P[j] - P[i]) for i, j in ((0, 1), (1, 2), (2, 0))]))
+        R = max3([_norm(H[k]) for k in range(3)])
+        if screen.orthographic:
+            L = max3([_norm(P[j] - P[i]) for i, j in ((0, 1), (1, 2), (2, 0))])
+        else:  # (H is P: an edge is at most 2R long, a bound as good as its length for the margin)
+            L = 2.0 * R
         qmax = screen.q_max()
         span = sum(np.abs(F0[i]) + np.abs(Fx[i]) * (x1 - x0) + np.abs(Fy[i]) * (y1 - y0) for i in range(3))
         m = K * EPS * (qmax * (3 * R * R + scale * L) + span)
@@ -365,13 +368,41 @@ def _cross(a: NDArray, b: NDArray) -> NDArray:
     return np.stack((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
 
 
+def ceil_log2(n: NDArray) -> NDArray:
+    """(T,) int64 ``ceil(log2(max(n, 1)))`` of window sizes ``n`` (T,) int: the slow twin of
+    :func:`_ceil_log2` (the arithmetic on every size)."""
+    return np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64)
+
+
+def size_rank(n: NDArray) -> NDArray:
+    """(T,) int64 ranks of window sizes ``n`` (T,) int: the size itself up to 4, then 5 + log2 of
+    the power of two above (the slow twin of :func:`_size_rank`)."""
+    return np.where(n <= 4, n, 3 + ceil_log2(n))
+
+
+#: Window sizes up to this (excluded) are looked up in tables (one gather instead of six passes
+#: of float arithmetic a window); larger ones, possible only in regions wider than int16
+#: windows allow, take the arithmetic.
+_TABLE_SIZES = 1 << 15
+_CEIL_LOG2 = ceil_log2(np.arange(_TABLE_SIZES)).astype(np.int16)
+_SIZE_RANK = size_rank(np.arange(_TABLE_SIZES)).astype(np.int16)
+
+
+def _looked_up(table: NDArray, twin, n: NDArray) -> NDArray:
+    """``twin(n)`` read from ``table`` (:data:`_CEIL_LOG2` or :data:`_SIZE_RANK`, int16), the
+    same numbers; ``twin`` itself where a size falls outside the table."""
+    if len(n) and not (0 <= n.min() and n.max() < len(table)):
+        return twin(n).astype(np.int16)
+    return np.take(table, n)
+
+
 def _size_key(wx: NDArray, wy: NDArray, oriented: NDArray) -> NDArray:
     """(T,) int16 keys of the size classes of windows ``wx × wy`` (T,) (see :func:`size_classes`):
-    the oriented bit, then ranks 1-4 for sizes up to 4 and 5 + log2 of the power of two above."""
-    def rank(n):
-        return np.where(n <= 4, n, 3 + np.ceil(np.log2(np.maximum(n, 1))).astype(np.int64))
-
-    return ((oriented.astype(np.int64) * 64 + rank(wx)) * 64 + rank(wy)).astype(np.int16)
+    the oriented bit, then the ranks of :func:`size_rank` (ranks below 64: six bits each)."""
+    key = _looked_up(_SIZE_RANK, size_rank, wx) * np.int16(64)
+    key += _looked_up(_SIZE_RANK, size_rank, wy)
+    key += oriented.astype(np.int16) << 12
+    return key
 
 
 def size_classes(s: Setup):
@@ -414,8 +445,10 @@ def add_pairs(screen: Screen, s: Setup, batch_id: int, zcut: NDArray, out: Pairs
 def _oriented_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
     """Candidates of oriented triangles ``s`` (T) at window offsets ``dx`` (C, 1) and ``dy``
     (R, 1): ``(r, c, t, f)``, the candidates' offset rows, columns, triangles and the three edge
-    functions there (each (P,)), or None. An edge function is the row part plus the column
-    part, ``(F0 + Fy·dy) + Fx·dx``, one broadcast of (R, 1, T) and (1, C, T)."""
+    functions there (each (P,)), or None; the rows are offsets in the window (``dy``'s values,
+    not places in ``dy``: a big window comes a block of rows at a time). An edge function is
+    the row part plus the column part, ``(F0 + Fy·dy) + Fx·dx``, one broadcast of (R, 1, T)
+    and (1, C, T)."""
     rows = [s.F0[i] + s.Fy[i] * dy for i in range(3)]  # (R, T)
     cols = [s.Fx[i] * dx for i in range(3)]  # (C, T)
     # Least of the three edge functions, in two buffers: a candidate has it at least -m
@@ -435,7 +468,7 @@ def _oriented_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
     r, ct = np.divmod(idx, low.shape[1] * n)
     c, t = np.divmod(ct, n)
     rt = r * n + t
-    return r, c, t, [np.take(rows[i], rt) + np.take(cols[i], ct) for i in range(3)]
+    return r + dy[0, 0], c, t, [np.take(rows[i], rt) + np.take(cols[i], ct) for i in range(3)]
 
 
 def _two_sided_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
@@ -450,7 +483,7 @@ def _two_sided_pairs(s: Setup, dx: NDArray, dy: NDArray, exact_size: bool):
         return None
     r, rest = np.divmod(idx, lo.shape[1] * lo.shape[2])
     c, t = np.divmod(rest, lo.shape[2])
-    return r, c, t, [f[i][r, c, t] for i in range(3)]
+    return r + dy[0, 0], c, t, [f[i][r, c, t] for i in range(3)]
 
 
 def _keep_pairs(screen: Screen, s: Setup, found, batch_id: int, zcut: NDArray, out: Pairs,
