@@ -3,8 +3,10 @@
 Usage::
 
     python bench/unseen_compare.py DIR [DIR ...] [--files NAME ...] [--width 160] [--timeout 600]
-                                   [--json FILE] [--markdown FILE] [--doc FILE.md] [--sources SOURCES.tsv]
-    python bench/unseen_compare.py --table FILE.json [--markdown FILE] [--doc FILE.md] [--sources SOURCES.tsv]
+                                   [--json FILE] [--markdown FILE] [--doc FILE.md [--doc-table NAME]]
+                                   [--sources SOURCES.tsv]
+    python bench/unseen_compare.py --table FILE.json [--markdown FILE] [--doc FILE.md [--doc-table NAME]]
+                                   [--sources SOURCES.tsv]
 
 Each file runs as its own ``python -m rtcore compare FILE --json --width W --framing-camera``
 (Cycles 1 sample, 1 thread each; a file without a camera is seen through the framing camera of
@@ -14,7 +16,8 @@ judged object (and that object) and the smallest judged IoU (pixels blamed on ot
 export and render times of rtcore and Cycles' time, or the one-line error. A folder that does
 not exist is skipped with a note (the probe sets are never in the repository). ``--table``
 rewrites the Markdown table from a JSON written before (``--doc``: into a page, e.g.
-docs/robustness.md, between two marker lines); ``--sources`` (a TSV of file, repository, path)
+docs/robustness.md, between two marker lines; ``--doc-table NAME``: the marker lines of the table
+named NAME, one page holding several probe sets' tables); ``--sources`` (a TSV of file, repository, path)
 names where each file comes from.
 """
 
@@ -69,6 +72,7 @@ def row_of(result: dict) -> dict:
             "resolution": result["resolution"], "triangles": result["triangles"],
             "export_s": times["rtcore_export_s"], "render_s": times["rtcore_render_s"], "cycles_s": times["cycles_s"],
             "skipped": [line for line in result.get("report", []) if "skipped" in line][:3],
+            "problems": {",".join(o["names"]): o["problems"] for o in verdict["objects"] if o.get("problems")},
             "blender": result["blender"]}
 
 
@@ -109,13 +113,20 @@ def markdown(rows: list[dict], where: dict[str, str]) -> str:
 BEGIN, END = "<!-- unseen_compare: begin -->", "<!-- unseen_compare: end -->"
 
 
-def put_in_doc(doc: Path, table: str) -> None:
-    """Replace what lies between :data:`BEGIN` and :data:`END` in ``doc`` with ``table``."""
+def markers(name: str | None = None) -> tuple[str, str]:
+    """The begin and end lines of the table named ``name`` (None: :data:`BEGIN`, :data:`END`), so
+    that one page can hold the tables of several probe sets."""
+    return (BEGIN, END) if not name else (f"<!-- unseen_compare {name}: begin -->", f"<!-- unseen_compare {name}: end -->")
+
+
+def put_in_doc(doc: Path, table: str, name: str | None = None) -> None:
+    """Replace what lies between the marker lines of :func:`markers` in ``doc`` with ``table``."""
+    begin, end = markers(name)
     text = doc.read_text(encoding="utf-8")
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"{doc}: no lines {BEGIN!r} and {END!r} to put the table between")
-    head, rest = text.split(BEGIN, 1)
-    doc.write_text(f"{head}{BEGIN}\n{table}{END}{rest.split(END, 1)[1]}", encoding="utf-8")
+    if begin not in text or end not in text:
+        raise SystemExit(f"{doc}: no lines {begin!r} and {end!r} to put the table between")
+    head, rest = text.split(begin, 1)
+    doc.write_text(f"{head}{begin}\n{table}{end}{rest.split(end, 1)[1]}", encoding="utf-8")
 
 
 def main(argv=None) -> int:
@@ -131,6 +142,8 @@ def main(argv=None) -> int:
     parser.add_argument("--table", type=Path, help="only rewrite the Markdown table from this JSON")
     parser.add_argument("--doc", type=Path, help="put the table in this Markdown file, between the lines "
                                                  f"{BEGIN!r} and {END!r}")
+    parser.add_argument("--doc-table", metavar="NAME", help="--doc's table is the one between the lines "
+                                                            "'<!-- unseen_compare NAME: begin -->' and '... end -->'")
     args = parser.parse_args(argv)
     if args.table:
         rows = json.loads(args.table.read_text())
@@ -149,7 +162,7 @@ def main(argv=None) -> int:
     if args.markdown:
         args.markdown.write_text(markdown(rows, sources(args.sources)))
     if args.doc:
-        put_in_doc(args.doc, markdown(rows, sources(args.sources)))
+        put_in_doc(args.doc, markdown(rows, sources(args.sources)), args.doc_table)
     print(markdown(rows, sources(args.sources)).splitlines()[0] if rows else "no .blend files compared")
     return 0
 

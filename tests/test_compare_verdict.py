@@ -321,9 +321,34 @@ def test_coincident_duplicates_are_judged_as_their_union_and_named_stochastic():
     depth_rt = np.where(index_rt == FLOOR, 10.0, 6.0)
     result, verdict = run(passes(index_rt, depth_rt), passes(index_cy, depth), objects)
     assert not verdict.passed and {"Cube", "Parent_Object", "Cube.001"} <= {o.names[0] for o in verdict.failures()}
-    # Not nested solids sharing a face (a flat decal, a copy moved aside): judged alone
-    objects[COPY] = dict(objects[COPY], boxes=[[[-1, -1, -1], [1, 1, -1]]])
-    objects[OTHER] = dict(objects[OTHER], boxes=[[[-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]]])
+    # Not overlapping solids sharing a face plane (a flat decal, a copy inside with no face in the
+    # cube's planes, a copy beside it touching its face): judged alone
+    for copy, other in (([[-1, -1, -1], [1, 1, -1]], [[-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]]),
+                        ([[1, -1, -1], [3, 1, 1]], [[-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]])):
+        objects[COPY], objects[OTHER] = dict(objects[COPY], boxes=[copy]), dict(objects[OTHER], boxes=[other])
+        result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), objects)
+        assert result["coincident"] == [] and not verdict.passed
+
+
+def test_a_panel_poking_out_of_a_box_in_its_side_planes_is_coincident_with_it():
+    """godot-blender-exporter's invisible_objects.blend: a rig's thin panel (x on [-0.8, 0.8], z
+    below the box) whose sides lie in its physics box's side planes; on 50 px of the shared plane
+    Cycles reports the panel and rtcore the box (a tie-break), and the box failed alone (nested
+    boxes only were coincident). Overlapping solids with a face plane in common are."""
+    BOX, PANEL = 2, 3
+    index_rt, depth = floor_scene()
+    index_rt[5:35, 10:50] = BOX
+    index_cy = index_rt.copy()
+    index_cy[20:30, 10:15] = PANEL  # the shared side plane: the same depth
+    depth[5:35, 10:50] = 6.0
+    objects = {FLOOR: {"names": ["Floor"], "boxes": [[[-5, -5, 0], [5, 5, 0]]], **EXACT},
+               BOX: {"names": ["Physics"], "boxes": [[[-0.8, -0.8, 1.65], [0.8, 0.8, 4.05]]], **EXACT},
+               PANEL: {"names": ["Mesh"], "boxes": [[[-0.8, -0.1, 0.95], [0.8, 0.1, 3.36]]], **EXACT}}
+    result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), objects)
+    assert result["coincident"][0]["indices"] == [BOX, PANEL]
+    assert verdict.passed, verdict.message()
+    # The same panel moved off the box's planes (inside it): a wrong object, judged alone
+    objects[PANEL] = dict(objects[PANEL], boxes=[[[-0.7, -0.1, 0.95], [0.7, 0.1, 3.36]]])
     result, verdict = run(passes(index_rt, depth), passes(index_cy, depth), objects)
     assert result["coincident"] == [] and not verdict.passed
 

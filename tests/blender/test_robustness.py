@@ -110,3 +110,61 @@ def test_simplify_distance_culling_leaves_out_what_cycles_culls(scene):
     pixels = seen(result)
     assert pixels.get("Far", 0) == 0 and pixels["Near"] > 1000 and pixels["Middle"] > 60, pixels
     assert result["verdict"]["passed"]
+
+
+def _saved_scene(path: Path) -> Path:
+    """A small .blend (a cube and a camera) saved at ``path`` by this process's bpy."""
+    import bpy
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_cube_add()
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    bpy.context.scene.collection.objects.link(camera)
+    bpy.context.scene.camera = camera
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+class _Ops:
+    """``bpy.ops`` whose ``wm.open_mainfile`` runs Blender's (or not) and then raises what bpy raises
+    for a read that reported an error (godot-blender-exporter's material_cycle.blend: Blender opens it
+    and Cycles renders it, with "1 sequence strips were not read ...")."""
+
+    def __init__(self, real, read: bool):
+        self.real, self.read, self.wm = real, read, self
+
+    def open_mainfile(self, **keywords):
+        if self.read:
+            self.real.wm.open_mainfile(**keywords)
+        raise RuntimeError("Error: 1 sequence strips were not read because they were in a channel larger than 128\n")
+
+
+def test_a_file_blender_reads_with_errors_is_opened_and_the_errors_are_noted(tmp_path, monkeypatch):
+    """Blender reads a file on after some read errors (the operator raises, the session is the
+    file's): rtcore opened nothing and said "cannot read the .blend" where Blender and Cycles
+    render it. Now it is opened, the errors in the export report; a read that failed (the session
+    not replaced) is still the one-line error."""
+    import bpy
+
+    from rtcore_blender.headless import BlendError, blendfile
+    from rtcore_blender.headless.bridge import export_rtcore
+
+    path = _saved_scene(tmp_path / "read_with_errors.blend")
+    other = _saved_scene(tmp_path / "other.blend")
+    real = bpy.ops
+    monkeypatch.setattr(bpy, "ops", _Ops(real, read=True))
+    blendfile.open_blend(path)
+    assert Path(bpy.data.filepath) == path and "Cube" in bpy.data.objects
+    assert blendfile.READ_ERRORS == ["1 sequence strips were not read because they were in a channel larger than 128"]
+    monkeypatch.setattr(bpy, "ops", real)
+    _, _, report, _ = export_rtcore(blendfile.scene_camera())
+    assert any("Blender reported while reading it: 1 sequence strips were not read" in line
+               for line in report.lines()), report.lines()
+    assert blendfile._SENTINEL not in bpy.data.texts  # not left in the file's session
+    monkeypatch.setattr(bpy, "ops", _Ops(real, read=False))
+    with pytest.raises(BlendError, match="cannot read the .blend: 1 sequence strips were not read"):
+        blendfile.open_blend(other)
+    assert Path(bpy.data.filepath) == path and blendfile._SENTINEL not in bpy.data.texts
+    monkeypatch.setattr(bpy, "ops", real)
+    blendfile.open_blend(other)  # a clean read: no errors left from the last one
+    assert blendfile.READ_ERRORS == [] and Path(bpy.data.filepath) == other

@@ -107,11 +107,23 @@ def check_blend_path(path) -> None:
         raise BlendError(f"{path}: is {kind}, not a .blend file")
 
 
+#: What Blender reported as errors while reading the file :func:`open_blend` opened last, though it
+#: read the file (e.g. "1 sequence strips were not read because they were in a channel larger than
+#: 128": Blender opens the rest and Cycles renders it); the export report names them.
+READ_ERRORS: list[str] = []
+
+#: The name of the text block :func:`open_blend` leaves in the session it replaces: still there
+#: after a failed read, gone after one that replaced the session with the file.
+_SENTINEL = "rtcore: before open_mainfile"
+
+
 def open_blend(path) -> None:
     """Open ``path`` in the running bpy with embedded scripts NOT run.
 
     Auto-run is switched off in the preferences first and the file is opened
-    with ``use_scripts=False``, whatever the file or the preferences say.
+    with ``use_scripts=False``, whatever the file or the preferences say. A file
+    Blender reads while it reports errors (the operator raises, yet the session is
+    the file's) is opened, as Blender opens it; the errors go to :data:`READ_ERRORS`.
 
     Raises
     ------
@@ -127,16 +139,22 @@ def open_blend(path) -> None:
     if not head.startswith(BLEND_MAGIC):
         raise BlendError(f"{path}: not a .blend file (it does not start with a Blender header)")
     bpy.context.preferences.filepaths.use_scripts_auto_execute = False
+    READ_ERRORS.clear()
+    bpy.data.texts.new(_SENTINEL)  # in the session the file replaces (never in the file)
     try:
         with quiet_stdout():
             result = bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
-    except RuntimeError as exc:  # how bpy operators report a failure
+    except RuntimeError as exc:  # how bpy operators report a failure, or errors of a read that went on
         reason = " ".join(str(exc).split()).removeprefix("Error: ") or "unknown error"
-        saved = saved_version(path)
-        if saved is not None and saved > tuple(bpy.app.version[:2]):
-            reason = (f"it was saved by Blender {saved[0]}.{saved[1]}, which this Blender "
-                      f"{bpy.app.version_string} cannot read (a newer file format)")
-        raise BlendError(f"{path}: cannot read the .blend: {reason}") from None
+        if _read_anyway(path):
+            READ_ERRORS.append(reason)
+            result = {"FINISHED"}
+        else:
+            saved = saved_version(path)
+            if saved is not None and saved > tuple(bpy.app.version[:2]):
+                reason = (f"it was saved by Blender {saved[0]}.{saved[1]}, which this Blender "
+                          f"{bpy.app.version_string} cannot read (a newer file format)")
+            raise BlendError(f"{path}: cannot read the .blend: {reason}") from None
     if "FINISHED" not in result:
         raise BlendError(f"{path}: cannot read the .blend")
     if bpy.data.filepath and Path(bpy.data.filepath).resolve() != path.resolve():
@@ -144,6 +162,17 @@ def open_blend(path) -> None:
     # A truncated file may open partially: it must still have a scene
     if bpy.context.scene is None or not bpy.data.scenes:
         raise BlendError(f"{path}: the .blend holds no scene (truncated or damaged)")
+
+
+def _read_anyway(path: Path) -> bool:
+    """Whether the session is now ``path``'s though ``open_mainfile`` raised: the session was
+    replaced (:data:`_SENTINEL` gone) by that file, with a scene."""
+    import bpy
+
+    if bpy.data.texts.get(_SENTINEL) is not None:  # the old session: the read failed
+        bpy.data.texts.remove(bpy.data.texts[_SENTINEL])
+        return False
+    return bool(bpy.data.filepath) and Path(bpy.data.filepath).resolve() == path.resolve() and bool(bpy.data.scenes)
 
 
 def scene_camera(camera_name: str | None = None, framing: bool = False):

@@ -23,7 +23,7 @@ def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None, moti
     from rtcore.camera import CYCLES_SAMPLE_OFFSET
 
     from ..render_export import export_as_render
-    from .blendfile import quiet_stdout
+    from .blendfile import READ_ERRORS, quiet_stdout
 
     start = time.perf_counter()
     # Evaluated as F12 evaluates (render levels, every particle, instancers hidden for renders)
@@ -37,6 +37,8 @@ def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None, moti
                      for block in getattr(bpy.data, collection) if block.library == library]
             report.add(f"library {library.filepath}", "skipped", "the file is missing: what the .blend links from "
                                                                f"it ({', '.join(users) or 'nothing found'}) is not rendered")
+    for error in READ_ERRORS:  # read on, as Blender reads on (open_blend)
+        report.add(f"file {bpy.data.filepath}", "approximated", f"Blender reported while reading it: {error}")
     if cycles_samples:
         camera.sample_offset = tuple(float(s) for s in CYCLES_SAMPLE_OFFSET)
     return scene, camera, report, time.perf_counter() - start

@@ -60,9 +60,9 @@ TIE_RELATIVE_DEPTH = 1e-4
 #: Two objects are *coincident* (the same surface twice: duplicates at one place, a cylinder
 #: capped by a cube's faces) where the engines see one and the other at the same depth, away from
 #: a shared edge, on this many pixels or more (one: the boxes are the evidence, and at 160 px wide
-#: bv_testing's coincident cylinder shows on 9), and they are solids whose world boxes nest with a
-#: face plane in common (the export's ``boxes``, :func:`nested_solids`; a flat decal on a floor is
-#: judged alone). Which of coincident surfaces a ray reports is each engine's tie-break (measured
+#: bv_testing's coincident cylinder shows on 9), and they are solids whose world boxes overlap with
+#: a face plane in common (the export's ``boxes``, :func:`coincident_solids`; a flat decal on a floor
+#: is judged alone). Which of coincident surfaces a ray reports is each engine's tie-break (measured
 #: on bv_testing.blend: three cubes on [-1, 1]^3 and two cylinders capped by their faces; Cycles
 #: shows the cube Cube on 5 % of their union, rtcore on 34 %): judged as one object, their union
 #: (:func:`coincident_groups`).
@@ -375,11 +375,13 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     return {"overall": overall, "objects": per_object, "coincident": coincident}
 
 
-def nested_solids(one: dict, other: dict) -> bool:
+def coincident_solids(one: dict, other: dict) -> bool:
     """Whether an object of each of two pass indices fills a solid world box (no flat side) and
-    one box holds the other with a face plane in common (their facts' ``boxes``, within
-    :data:`COINCIDENT_BOUNDS` of the larger's size): duplicates, or a cylinder capped by a cube's
-    faces; a decal (flat) on a floor never."""
+    the two boxes overlap in a solid (not only on a face) with a face plane in common (their facts'
+    ``boxes``, within :data:`COINCIDENT_BOUNDS` of the larger's size): duplicates, a cylinder capped
+    by a cube's faces, a panel whose sides lie in a box's side planes and that pokes out of it (the
+    godot-blender-exporter's ``invisible_objects``: a rig's mesh in its physics box); a decal (flat)
+    on a floor never, nor two boxes side by side (touching on a face)."""
     a = np.asarray(one.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(-1, 1, 2, 3)
     b = np.asarray(other.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(1, -1, 2, 3)
     if not a.size or not b.size:
@@ -388,10 +390,9 @@ def nested_solids(one: dict, other: dict) -> bool:
         ext_a, ext_b = a[..., 1, :] - a[..., 0, :], b[..., 1, :] - b[..., 0, :]
         tol = COINCIDENT_BOUNDS * np.maximum(ext_a.max(-1), ext_b.max(-1))[..., None]
         solid = (ext_a > tol).all(-1) & (ext_b > tol).all(-1)
-        a_in_b = ((a[..., 0, :] >= b[..., 0, :] - tol) & (a[..., 1, :] <= b[..., 1, :] + tol)).all(-1)
-        b_in_a = ((b[..., 0, :] >= a[..., 0, :] - tol) & (b[..., 1, :] <= a[..., 1, :] + tol)).all(-1)
+        overlap = (np.minimum(a[..., 1, :], b[..., 1, :]) - np.maximum(a[..., 0, :], b[..., 0, :]) > tol).all(-1)
         face = (np.abs(a - b) <= tol[..., None, :]).any(axis=(-1, -2))
-    return bool((solid & (a_in_b | b_in_a) & face & np.isfinite(tol[..., 0])).any())
+    return bool((solid & overlap & face & np.isfinite(tol[..., 0])).any())
 
 
 def clustered(mask: NDArray) -> float | None:
@@ -417,7 +418,7 @@ def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) 
     kinds : PixelKinds
         :func:`classify`'s pixels.
     objects : dict
-        Pass index -> facts (``boxes``: only nested solids coincide, :func:`nested_solids`).
+        Pass index -> facts (``boxes``: only overlapping solids coincide, :func:`coincident_solids`).
     """
     pa, pb = a[kinds.coplanar], b[kinds.coplanar]
     if not len(pa):
@@ -431,9 +432,9 @@ def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) 
             k = parent[k]
         return k
 
-    # Link the nested solids seen at one depth on enough pixels
+    # Link the overlapping solids seen at one depth on enough pixels
     for (i, j), n in zip(pairs.tolist(), counts.tolist()):
-        if n >= COINCIDENT_MIN_PIXELS and nested_solids(objects.get(i, {}), objects.get(j, {})):
+        if n >= COINCIDENT_MIN_PIXELS and coincident_solids(objects.get(i, {}), objects.get(j, {})):
             parent[root(i)] = root(j)
     groups: dict[int, list[int]] = {}
     for k in list(parent):
