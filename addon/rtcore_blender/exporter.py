@@ -33,8 +33,10 @@ from .core import rtcore
 from .errors import ExportSkip
 from .lights import add_light, world_light
 from .material import AlphaMask, Invisible, Materials, default_color_name, first_material, uv_layer
+from .material.attributes import file_attribute_names
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
 from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
+from .material.procedural_nodes import object_values, undeformed_positions
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
@@ -75,6 +77,7 @@ class Exporter:
         self.placement = Placement(self.scene, self.report, self.cache)
         self.convertibles: dict[str, tuple] = {}  # see add_unpresented
         self.camera = None  # the render's camera, for recognize.facets_visible (export_scene sets it)
+        self.attribute_names = file_attribute_names()  # what shader nodes read of a mesh (mesh_arrays)
 
     # -- walking the depsgraph ----------------------------------------------------------
 
@@ -108,6 +111,7 @@ class Exporter:
             if name in self.instanced_by:
                 continue
             stand_in = SimpleNamespace(object=obj, is_instance=False, parent=None, show_self=True)
+            self.placement.info = object_values(stand_in)
             try:
                 self.add_geometry(stand_in, obj, name, matrix)
             except ExportSkip as skip:
@@ -119,6 +123,7 @@ class Exporter:
         kind = obj.type
         matrix = np.array(inst.matrix_world, dtype=np.float64)
         name = obj.name if not inst.is_instance else f"{inst.parent.name}/{obj.name}"
+        self.placement.info = object_values(inst)  # what Object Info nodes read
         try:
             if kind == "LIGHT":
                 add_light(self.scene, self.report, obj, name, matrix)
@@ -205,8 +210,9 @@ class Exporter:
             layer = uv_layer(mesh, mask.uv_map if image_mask else "")  # Cycles' render UV map by default
             if image_mask and layer is None:
                 notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
-            arrays = mesh_arrays(mesh, notes, uv_layer=layer)
+            arrays = mesh_arrays(mesh, notes, uv_layer=layer, attributes=self.attribute_names)
             arrays["default_color"] = default_color_name(mesh)
+            arrays["orco"] = undeformed_positions(obj, len(arrays["vertices"]))  # Generated follows them
             return arrays
 
         if obj.type == "MESH" and not needs_to_mesh(obj.data):

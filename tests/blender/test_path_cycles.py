@@ -29,21 +29,11 @@ def test_path_mode_indirect_light_matches_cycles(fresh_scene, addon):
     lit_scene(fresh_scene, "SUN", energy=3.0, angle=math.radians(8))
     background = next(n for n in fresh_scene.world.node_tree.nodes if n.type == "BACKGROUND")
     background.inputs["Color"].default_value = (0.3, 0.4, 0.5, 1.0)
-    c = fresh_scene.cycles
-    c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
-    with tempfile.TemporaryDirectory() as tmp:
-        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), CYCLES_SAMPLES, max_bounces=c.max_bounces)
-    rtcore = addon.core.rtcore
-    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
-    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=RTCORE_SAMPLES,
-                        bounces=addon.settings.cycles_bounces(fresh_scene))
-    rt, rt_index = out["combined"][..., :3].astype(np.float64), out["index"]
+    rt, cy, cy_index, interior = _unclamped_against_cycles(fresh_scene, addon)
     # Direct light alone differs from Cycles' full picture: the test can tell indirect light apart
-    direct = rtcore.render(rt_scene, camera, passes=("combined",), mode="path", samples=8, bounces=(0, 0, 0, 0))
-    interior = rt_index == cy_index
-    for axis in (0, 1):
-        for shift in (1, -1):
-            interior &= np.roll(rt_index, shift, axis) == rt_index
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    direct = addon.core.rtcore.render(rt_scene, camera, passes=("combined",), mode="path", samples=8,
+                                      bounces=(0, 0, 0, 0))
     for index in (1, 2, 3):
         mask = interior & (cy_index == index)
         a, b = rt[mask].mean(), cy[mask].mean()
@@ -134,3 +124,128 @@ def test_clamp_direct_and_indirect_match_cycles(fresh_scene, addon):
         print(f"object {index}: rtcore {a:.4f} cycles {b:.4f} ({(a - b) / b:+.2%}); unclamped {unclamped:.4f}")
         assert abs(a - b) <= 0.03 * b + 4 * noise, index
         assert unclamped > 1.1 * b, index
+
+
+def _unclamped_against_cycles(scene, addon):
+    """Combined of ``scene`` unclamped, by Cycles at :data:`CYCLES_SAMPLES` and rtcore's path mode at
+    :data:`RTCORE_SAMPLES` (the file's bounces): ``(rt, cy, cy_index, interior)``, the pictures
+    (H, W, 3), Cycles' IndexOB and the pixels whose 4 neighbours share their object in both."""
+    c = scene.cycles
+    c.sample_clamp_direct, c.sample_clamp_indirect = 0.0, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(scene, Path(tmp), CYCLES_SAMPLES, max_bounces=c.max_bounces)
+    rtcore = addon.core.rtcore
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    out = rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=RTCORE_SAMPLES,
+                        bounces=addon.settings.cycles_bounces(scene))
+    rt, rt_index = out["combined"][..., :3].astype(np.float64), out["index"]
+    interior = rt_index == cy_index
+    for axis in (0, 1):
+        for shift in (1, -1):
+            interior &= np.roll(rt_index, shift, axis) == rt_index
+    return rt, cy, cy_index, interior
+
+
+def _light_path_colour(mat, output, camera_colour, other_colour, math_op=None):
+    """``mat``'s Base Color: ``camera_colour`` where the Light Path ``output`` (through Math
+    ``math_op`` with 1, if given) is 0, ``other_colour`` where it is 1."""
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    bsdf = next(n for n in nodes if n.type == "BSDF_PRINCIPLED")
+    path, mix = nodes.new("ShaderNodeLightPath"), nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.inputs["A"].default_value, mix.inputs["B"].default_value = (*camera_colour, 1.0), (*other_colour, 1.0)
+    fac = path.outputs[output]
+    if math_op is not None:
+        math = nodes.new("ShaderNodeMath")
+        math.operation = math_op
+        math.inputs[1].default_value = 1.0
+        links.new(fac, math.inputs[0])
+        fac = math.outputs[0]
+    links.new(fac, mix.inputs["Factor"])
+    links.new(mix.outputs["Result"], bsdf.inputs["Base Color"])
+
+
+def test_light_path_node_at_later_bounces_matches_cycles(fresh_scene, addon):
+    """The Light Path node read by the ray that hits, as Cycles' ``svm_node_light_path`` does: a
+    ball red to camera and diffuse rays, green to glossy ones (Is Glossy Ray); a floor grey at
+    Ray Depth 0, blue deeper (min(Ray Depth, 1)); a mirror cube (Principled metallic, roughness 0)
+    showing both. Every object's mean colour within 3% plus four standard errors of Cycles' in
+    every channel. Measured (bpy 4.5, 64 against 256 samples): within 0.1% in every channel of
+    the three. Before path mode gave the node its ray (a camera ray's values at every hit), the
+    ball read +24% red, -10% blue (the floor its diffuse rays see was grey, not blue)."""
+    lit_scene(fresh_scene, "SUN", energy=3.0, angle=math.radians(8))
+    background = next(n for n in fresh_scene.world.node_tree.nodes if n.type == "BACKGROUND")
+    background.inputs["Color"].default_value = (0.3, 0.4, 0.5, 1.0)
+    ball, crate, floor = (bpy.data.objects[name] for name in ("Ball", "Crate", "Floor"))
+    _light_path_colour(ball.active_material, "Is Glossy Ray", (0.8, 0.1, 0.1), (0.1, 0.8, 0.1))
+    _light_path_colour(floor.active_material, "Ray Depth", (0.6, 0.6, 0.6), (0.1, 0.2, 0.9), "MINIMUM")
+    bsdf = next(n for n in crate.active_material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    bsdf.inputs["Base Color"].default_value = (0.9, 0.9, 0.9, 1.0)
+    bsdf.inputs["Metallic"].default_value, bsdf.inputs["Roughness"].default_value = 1.0, 0.0
+    rt, cy, cy_index, interior = _unclamped_against_cycles(fresh_scene, addon)
+    for index in (1, 2, 3):
+        mask = interior & (cy_index == index)
+        a, b = rt[mask].mean(axis=0), cy[mask].mean(axis=0)
+        noise = np.hypot(rt[mask].std(axis=0), cy[mask].std(axis=0)) / np.sqrt(mask.sum())
+        print(f"object {index} ({mask.sum()} px): rtcore {a.round(4)} cycles {b.round(4)} ratio {(a / b).round(3)}")
+        assert mask.sum() > 100, index
+        assert np.all(np.abs(a - b) <= 0.03 * b + 4 * noise), index
+    crate = interior & (cy_index == 2)
+    blue = cy[crate].mean(axis=0)
+    assert blue[2] > 1.5 * blue[0]  # the mirror shows the floor blue in Cycles: the node is read
+
+
+def _glass_cube_on_floor(scene, lift):
+    """A glass cube of size 1 resting ``lift`` above a floor plane (its bottom face coplanar with
+    the floor at 0), a sun and a uniform world, seen from above at an angle."""
+    from .scenes import add_camera, add_primitive, principled
+
+    add_camera(scene, location=(0.0, -3.2, 3.0), rotation=(math.radians(48), 0.0, 0.0))
+    floor = add_primitive("primitive_plane_add", "Floor", 1, (0.0, 0.0, 0.0), size=8.0)
+    cube = add_primitive("primitive_cube_add", "GlassCube", 2, (0.0, 0.0, 0.5 + lift), size=1.0)
+    floor.data.materials.append(principled("FloorMat", (0.6, 0.5, 0.4), **{"Specular IOR Level": 0.0}))
+    cube.data.materials.append(principled("Glass", (1.0, 1.0, 1.0), Roughness=0.0, IOR=1.45,
+                                          **{"Transmission Weight": 1.0}))
+    for obj in (floor, cube):
+        obj.rtcore.primitive = "MESH"
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    background = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
+    background.inputs["Color"].default_value = (0.3, 0.4, 0.5, 1.0)
+    sun = bpy.data.lights.new("Sun", "SUN")
+    sun.energy, sun.angle = 3.0, math.radians(8)
+    obj = bpy.data.objects.new("Sun", sun)
+    obj.rotation_euler = (math.radians(30), math.radians(20), 0.0)
+    scene.collection.objects.link(obj)
+
+
+COPLANAR = pytest.mark.xfail(strict=True, reason=(
+    "Cycles' contact face of a glass cube resting on a floor is black (light through it 0.02-0.03 of "
+    "0.14-0.33 lifted); rtcore lights the floor there as if lifted (not reproduced: see docs/benchmarks.md)"))
+
+
+@pytest.mark.parametrize("lift", [pytest.param(0.0, marks=COPLANAR), 0.05])
+def test_glass_cube_resting_on_a_floor_matches_cycles(fresh_scene, addon, lift):
+    """A clear glass cube on a floor under a sun and a world: the cube's and the floor's means
+    within 3% plus four standard errors of Cycles'. Lifted 0.05 above the floor they agree
+    (bpy 4.5: cube -1.2%, floor -0.3%). Resting on it (the bottom face coplanar with the floor),
+    Cycles reads the cube 0.145 against its lifted 0.403, rtcore 0.380: where the rays through
+    the glass reach the floor, Cycles' floor gets no light from the sun (0.006 against 0.328
+    lifted) nor the world (0.023 against 0.135), while an emitting floor is seen there (0.93):
+    the camera's paths reach the floor, what leaves it does not get out. The reading that fits
+    (Cycles' kernel: a new ray starts at the hit, tmin 0, skipping only the primitive it leaves,
+    ``ray.self.prim``): a ray leaving either coincident face meets the other at t ~ 0 until a
+    bounce limit ends the path. rtcore's rays step off along the normal and get out. Marked xfail
+    (strict) until rtcore makes the same choice."""
+    _glass_cube_on_floor(fresh_scene, lift)
+    rt, cy, cy_index, interior = _unclamped_against_cycles(fresh_scene, addon)
+    for index in (1, 2):
+        mask = interior & (cy_index == index)
+        values = rt[mask].mean(axis=1)
+        a, b = values.mean(), cy[mask].mean()
+        noise = np.hypot(values.std(), cy[mask].mean(axis=1).std()) / np.sqrt(mask.sum())
+        print(f"lift {lift} object {index} ({mask.sum()} px): rtcore {a:.4f} cycles {b:.4f} ({a / b - 1:+.2%})")
+        assert mask.sum() > 300, index
+        assert abs(a - b) <= 0.03 * b + 4 * noise, index
