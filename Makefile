@@ -12,16 +12,17 @@ PYTEST_ARGS ?=
 help:
 	@grep -E '^[a-z0-9-]+:.*?## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
 
+# The venv's own pip (23.2 with Python 3.11, 24.2 with 3.13) installs all of it: no upgrade round trip
+PIP      := -m pip install -q --disable-pip-version-check
+
 $(VENV)/.done: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,bench]' 'bpy>=4.5,<4.6'
+	$(PY) $(PIP) -e '.[test,bench]' 'bpy>=4.5,<4.6'
 	touch $@
 
 $(VENV313)/.done: pyproject.toml
 	$(PY313) -m venv $(VENV313)
-	$(VENV313)/bin/python -m pip install -q --upgrade pip
-	$(VENV313)/bin/python -m pip install -q -e '.[test]' 'bpy>=5.3,<5.4'
+	$(VENV313)/bin/python $(PIP) -e '.[test]' 'bpy>=5.3,<5.4'
 	touch $@
 
 setup: $(VENV)/.done ## create .venv (Python 3.11, bpy 4.5 LTS) with everything installed
@@ -31,15 +32,18 @@ setup313: $(VENV313)/.done ## create .venv313 (Python 3.13, bpy 5.3)
 demo: setup ## set up and render the demo scene to demo.png
 	$(PY) -m rtcore render blend/demo.blend -o demo.png --mode trace
 
-# xdist's worksteal: a worker that runs out of tests takes the rest of another's queue (no long test waits
-# behind a queue of short ones on the busy worker while the other idles)
-XDIST    := -n auto --dist worksteal
+# xdist's loadgroup, in the order tests/conftest.py gives: the tests sharing a module's fixture (a Cycles
+# render, a subprocess over several scenes) are one unit on one worker, and long units start first
+XDIST    := -n auto --dist loadgroup --no-loadscope-reorder
 
-# Both halves run whatever the first one's result; the target fails if either failed
-test: setup setup313 ## the whole test suite (slow ones too), on every core: bpy 4.5 in .venv, then the add-on with bpy 5.3
-	@status=0; \
+# Both halves run whatever the first one's result; the target fails if either failed. .venv313 installs
+# (disk and network, mostly) while the first half runs; its log is shown only if it fails.
+test: setup ## the whole test suite (slow ones too), on every core: bpy 4.5 in .venv, then the add-on with bpy 5.3
+	@status=0; log=$$(mktemp); \
+	$(MAKE) --no-print-directory setup313 >$$log 2>&1 & setup313=$$!; \
 	echo "$(PY) -m pytest -q $(XDIST) $(PYTEST_ARGS)"; \
 	$(PY) -m pytest -q $(XDIST) $(PYTEST_ARGS) || status=$$?; \
+	if ! wait $$setup313; then cat $$log; rm -f $$log; exit 1; fi; rm -f $$log; \
 	echo "$(VENV313)/bin/python -m pytest -q $(XDIST) tests/blender $(PYTEST_ARGS)"; \
 	$(VENV313)/bin/python -m pytest -q $(XDIST) tests/blender $(PYTEST_ARGS) || status=$$?; \
 	exit $$status
@@ -51,8 +55,7 @@ BPY_NEXT := $(shell echo $(BPY) | awk -F. '{print $$1 "." $$2 + 1}')
 
 test-bpy: ## the add-on's tests with another bpy line: make test-bpy BPY=4.2 (or 5.0, 5.1, 5.2), in .venv-bpy$(BPY)
 	test -f .venv-bpy$(BPY)/.done || ($(BPY_PY) -m venv .venv-bpy$(BPY) && \
-	  .venv-bpy$(BPY)/bin/python -m pip install -q --upgrade pip && \
-	  .venv-bpy$(BPY)/bin/python -m pip install -q -e '.[test]' 'bpy>=$(BPY),<$(BPY_NEXT)' && touch .venv-bpy$(BPY)/.done)
+	  .venv-bpy$(BPY)/bin/python $(PIP) -e '.[test]' 'bpy>=$(BPY),<$(BPY_NEXT)' && touch .venv-bpy$(BPY)/.done)
 	.venv-bpy$(BPY)/bin/python -m pytest -q $(XDIST) tests/blender $(PYTEST_ARGS)
 
 test-quick: setup ## everything but the tests marked slow (the issues' full-size counts)

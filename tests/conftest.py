@@ -12,6 +12,13 @@ the suite does, once per process: SIGINT handled as Python does in a terminal
 The guard: a test that leaves SIGINT's disposition other than it found it (its
 Python handler, or the process's ignored or blocked mask, which C code can set
 too) fails at teardown, named, instead of breaking a later test in the same worker.
+
+The schedule (``make test``: xdist's ``--dist loadgroup --no-loadscope-reorder``):
+the tests of a module that share a module- or class-scoped fixture (one Cycles
+render, one subprocess over several scenes) are one work unit per fixture, so that one
+worker builds it once; under worksteal a module cut between the two workers built
+it twice. Units holding a ``slow`` test go first and the grouped ones next, so
+that no long test starts last while the other worker idles.
 """
 
 from __future__ import annotations
@@ -32,6 +39,35 @@ def _sigint_state() -> tuple:
             if key in ("SigIgn", "SigBlk"):
                 masks[key] = bool(int(value, 16) >> (signal.SIGINT - 1) & 1)
     return signal.getsignal(signal.SIGINT), masks.get("SigIgn"), masks.get("SigBlk")
+
+
+def _shared_fixtures(item) -> tuple[str, ...]:
+    """The fixtures ``item`` uses that are wider than a test and narrower than the session (built once per module)."""
+    info = getattr(item, "_fixtureinfo", None)
+    defs = info.name2fixturedefs.items() if info is not None else ()
+    return tuple(sorted(name for name, chain in defs if chain and chain[-1].scope in ("module", "class", "package")))
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under xdist's loadgroup: one work unit per module and shared fixture, and the units in the order
+    slow ones, grouped ones, the rest (the collection's order within each rank)."""
+    if not (config.getoption("loadgroup", False) or config.getoption("dist", "no") == "loadgroup"):
+        return
+    units: dict[str, list] = {}
+    for item in items:
+        key = item.nodeid
+        shared = _shared_fixtures(item)
+        if shared:
+            key = item.nodeid.split("::", 1)[0] + "::" + ",".join(shared)
+            item.add_marker(pytest.mark.xdist_group(key))
+        units.setdefault(key, []).append(item)
+
+    def rank(unit: list) -> int:
+        if any(item.get_closest_marker("slow") for item in unit):
+            return 0
+        return 1 if unit[0].get_closest_marker("xdist_group") else 2
+
+    items[:] = [item for unit in sorted(units.values(), key=rank) for item in unit]
 
 
 def pytest_configure(config):
