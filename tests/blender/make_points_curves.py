@@ -2,6 +2,8 @@
 
 ``python make_points_curves.py KIND OUT.blend N SHAPE`` also sets Cycles' curve
 shape (``THICK``: 3D curves, ``RIBBONS``; default: the factory setting).
+``python make_points_curves.py --each FOLDER KIND:SHAPE ...`` builds several, N = 0, into
+``FOLDER/KIND_SHAPE_0.blend`` in one process (one Blender start-up for all).
 
 Run in its own process. Every scene is a camera looking down at a floor plane
 (pass index 1) with the object under test (pass index 2), 160x120:
@@ -25,6 +27,7 @@ Run in its own process. Every scene is a camera looking down at a floor plane
 """
 
 import math
+import os
 import sys
 
 
@@ -215,6 +218,16 @@ def main(kind: str, out: str, count: int, shape=None) -> None:
     bpy.ops.wm.save_as_mainfile(filepath=out)
 
 
+def main_each(folder: str, jobs) -> None:
+    """Each ``KIND:SHAPE`` of ``jobs`` built into ``folder/KIND_SHAPE_0.blend``, in this one process."""
+    for job in jobs:
+        kind, shape = job.split(":")
+        main(kind, os.path.join(folder, f"{kind}_{shape}_0.blend"), 0, shape)
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2], int(sys.argv[3]) if len(sys.argv) > 3 else 1_000_000,
-         sys.argv[4] if len(sys.argv) > 4 else None)
+    if sys.argv[1] == "--each":  # make_points_curves.py --each FOLDER KIND:SHAPE ...
+        main_each(sys.argv[2], sys.argv[3:])
+    else:
+        main(sys.argv[1], sys.argv[2], int(sys.argv[3]) if len(sys.argv) > 3 else 1_000_000,
+             sys.argv[4] if len(sys.argv) > 4 else None)

@@ -28,12 +28,19 @@ CASES = [("m2p", "RIBBONS"), ("gn_points", "RIBBONS"), ("hair", "RIBBONS"), ("ha
 
 @pytest.fixture(scope="module")
 def made(tmp_path_factory):
-    """``made(kind, shape)``: the path of a .blend built by make_points_curves.py (once per module)."""
+    """``made(kind, shape)``: the path of a .blend built by make_points_curves.py (once per module;
+    every case of :data:`CASES` at the first call, in one process)."""
     folder = tmp_path_factory.mktemp("points_curves")
     built = {}
 
     def make(kind, shape, count=0):
         path = folder / f"{kind}_{shape}_{count}.blend"
+        if not built:
+            done = subprocess.run([sys.executable, str(MAKE), "--each", str(folder), *(f"{k}:{s}" for k, s in CASES)],
+                                  capture_output=True, text=True, timeout=600)
+            paths = [folder / f"{k}_{s}_0.blend" for k, s in CASES]
+            assert done.returncode == 0 and all(p.is_file() for p in paths), done.stderr[-2000:]
+            built.update((p, True) for p in paths)
         if path not in built:
             done = subprocess.run([sys.executable, str(MAKE), kind, str(path), str(count), shape],
                                   capture_output=True, text=True, timeout=300)
