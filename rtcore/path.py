@@ -85,7 +85,10 @@ STRATEGIES = ("mis", "nee", "bsdf")
 #: The ray types of :data:`rtcore.lights.RAY_TYPES` by number: what the path's last scattering was
 CAMERA, DIFFUSE, GLOSSY, TRANSMISSION = range(4)
 #: The class (diffuse, glossy, transmission) of the light each lobe kind scatters, for the passes
-KIND_CLASS = {"diffuse": 0, "translucent": 0, "reflection": 1, "glass": 2}
+KIND_CLASS = {"diffuse": 0, "translucent": 0, "reflection": 1, "glass": 2, "velvet": 1}
+#: The ray type (diffuse, glossy, transmission) a bounce of each kind makes (Cycles' sampled label;
+#: a velvet lobe's is diffuse: ``LABEL_REFLECT | LABEL_DIFFUSE``)
+KIND_RAY = {"diffuse": 0, "translucent": 0, "reflection": 1, "glass": 2, "velvet": 0}
 #: The light passes' prefixes by class
 CLASSES = ("diff", "gloss", "trans")
 #: Cycles' path flags (``PATH_RAY_*``) of a path's last scattering that the Light Path node reads,
@@ -139,7 +142,7 @@ def light_path_values(state: dict) -> dict:
 def _scattering_flags(kind: NDArray, refracted: NDArray, singular: NDArray) -> NDArray:
     """(n,) the :data:`RAY_FLAGS` bits of bounces of lobe ``kind`` (n,) that went through the surface
     or not (``refracted``), from a singular lobe or not, as Cycles' ``path_state_next`` sets them."""
-    diffuse = np.isin(kind, [sampling.KINDS.index(k) for k in ("diffuse", "translucent")])
+    diffuse = np.isin(kind, [sampling.KINDS.index(k) for k in ("diffuse", "translucent", "velvet")])
     side = np.where(refracted, RAY_FLAGS["Is Transmission Ray"], RAY_FLAGS["Is Reflection Ray"])
     lobe = np.where(diffuse, RAY_FLAGS["Is Diffuse Ray"],
                     RAY_FLAGS["Is Glossy Ray"] | np.where(singular, RAY_FLAGS["Is Singular Ray"], 0))
@@ -289,7 +292,7 @@ def _hit_weight(pb: NDArray, pl: NDArray, strategy: str) -> NDArray:
 def _lit_lobes(table, light) -> NDArray:
     """(L,) bool: the lobes ``light`` lights, by its ray visibility (diffuse, glossy)."""
     kinds = [k for k, name in enumerate(sampling.KINDS)
-             if lights.visible_to(light, ("diffuse", "diffuse", "glossy", "transmission")[k])]
+             if lights.visible_to(light, ("diffuse", "diffuse", "glossy", "transmission", "glossy")[k])]
     return np.isin(table.kind, kinds)
 
 
@@ -626,12 +629,13 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     kind = np.where(lobe >= 0, table.kind[np.maximum(lobe, 0)] if len(table.kind) else 0, 0)
     counted = ~through & (lobe >= 0)
     refracted = dot(direction, Ng) < 0  # (Ng faces the incoming ray)
-    ray_class = np.where(kind == 3, np.where(refracted, 2, 1), np.array([KIND_CLASS[k] for k in sampling.KINDS])[kind])
+    ray_class = np.where(kind == 3, np.where(refracted, 2, 1), np.array([KIND_RAY[k] for k in sampling.KINDS])[kind])
     if first.any():
         state["share"] = _first_share(state["share"], table, wi, wo, first & counted, ray_class)
     state["ray"] = np.where(counted, ray_class + 1, state["ray"])
     # A microfacet lobe at Cycles' roughness threshold scatters as a singular (mirror, window) ray
-    mirror = (table.kind >= sampling.KINDS.index("reflection")) & (table.alpha ** 2 <= sampling.ROUGHNESS_SQ_THRESH)
+    microfacet = np.isin(table.kind, (sampling.KINDS.index("reflection"), sampling.KINDS.index("glass")))
+    mirror = microfacet & (table.alpha ** 2 <= sampling.ROUGHNESS_SQ_THRESH)
     singular = mirror[np.maximum(lobe, 0)] if len(table.kind) else np.zeros(len(P), bool)
     state["flags"] = np.where(counted, _scattering_flags(kind, refracted, singular), state["flags"])
     state["counts"][counted, 0] += 1

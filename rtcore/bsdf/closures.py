@@ -98,12 +98,14 @@ def translucent(color: NDArray) -> Closures:
 
 def sheen(color: NDArray, roughness: NDArray, mu: NDArray, distribution: str = "MICROFIBER") -> Closures:
     """Sheen BSDF node: ``MICROFIBER`` a diffuse closure of ``color`` times its albedo at ``(mu,
-    roughness)`` (Cycles' ``bsdf_sheen_setup``, as the Principled's sheen: DiffCol); ``ASHIKHMIN``
-    (Velvet) a glossy closure of ``color`` whose albedo Cycles takes as 1 (GlossCol). Both are
-    sampled with a Lambert shape (:mod:`.sampling`)."""
+    roughness)`` (Cycles' ``bsdf_sheen_setup``, as the Principled's sheen: DiffCol; sampled with a
+    Lambert shape); ``ASHIKHMIN`` (Velvet) a glossy closure of ``color`` whose albedo Cycles takes
+    as 1 (GlossCol), Cycles' velvet lobe of width ``sigma`` = the roughness (:mod:`.sampling`)."""
     color = np.maximum(color, 0.0)
     if distribution == "ASHIKHMIN":
-        return Closures(len(color), [Lobe("sheen", color)], glossy_color=color.copy())
+        sigma = np.clip(roughness, 0.0, 1.0)
+        return Closures(len(color), [Lobe("velvet", color, {"alpha_x": sigma, "alpha_y": sigma})],
+                        glossy_color=color.copy())
     rough = np.clip(roughness, energy.SHEEN_ROUGHNESS_MIN, 1.0)
     weight = color * energy.sheen_albedo(rough, mu)[:, None]
     return Closures(len(color), [Lobe("sheen", weight, {"roughness": rough})], diffuse_color=weight.copy())

@@ -17,7 +17,7 @@ from .graph import closures
 
 #: The closures that shade with the BSDF's own normal (the others, reflection and glass lobes, with
 #: its :func:`rtcore.normal_map.valid_reflection`)
-_OWN_NORMAL_LOBES = ("diffuse", "translucent", "sheen")
+_OWN_NORMAL_LOBES = ("diffuse", "translucent", "sheen", "velvet")
 
 
 def average_normal(graph, ctx, directions: NDArray) -> NDArray:

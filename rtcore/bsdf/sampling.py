@@ -14,7 +14,10 @@ viewer's side), pointing away from the surface; values include the cosine of ``w
   darkening; 1 for plain GGX), sampled from the
   visible normals (Heitz 2018; pdf ``G1(wi) D(H) / (4 cos_i)``);
 - ``glass``: GGX reflection or refraction chosen by the dielectric Fresnel of the sampled
-  facet; *singular* (sampled, never evaluated: no light sampling through it).
+  facet; *singular* (sampled, never evaluated: no light sampling through it);
+- ``velvet``: the Sheen BSDF node's Ashikhmin (Velvet) lobe of width ``sigma`` (kept in ``alpha``),
+  Cycles' ``bsdf_ashikhmin_velvet_eval`` (``D G / (4 cos_i)``), sampled uniformly over the
+  hemisphere (pdf ``1 / 2π``); a glossy closure for the passes, a diffuse bounce for the counters.
 
 Approximated: the ``sheen`` lobe is a Lambert lobe of its weight (its albedo is Cycles'; the
 shape of Cycles' LTC lobe, whose fitted transform rtcore has not, is not). Not handled:
@@ -32,7 +35,7 @@ from numpy.typing import NDArray
 from . import fresnel, ggx
 
 #: Lobe kinds by their number in :attr:`LobeTable.kind`
-KINDS = ("diffuse", "translucent", "reflection", "glass")
+KINDS = ("diffuse", "translucent", "reflection", "glass", "velvet")
 #: Fresnel models by their number in :attr:`LobeTable.model`
 MODELS = ("none", "dielectric", "schlick_ior", "f82")
 #: Cycles' ``BSDF_ROUGHNESS_SQ_THRESH``: a microfacet lobe whose alpha² is at most this is a
@@ -41,7 +44,8 @@ ROUGHNESS_SQ_THRESH = 2e-10
 #: Which bounce counter each kind's scattering adds to (:mod:`rtcore.path`; Cycles' ``path_state_next``
 #: by the sampled label: a translucent lobe transmits, so it spends the transmission counter, and a
 #: glass lobe's reflection the glossy one)
-COUNTER = {"diffuse": "diffuse", "translucent": "transmission", "reflection": "glossy", "glass": "transmission"}
+COUNTER = {"diffuse": "diffuse", "translucent": "transmission", "reflection": "glossy", "glass": "transmission",
+           "velvet": "diffuse"}  # (bsdf_ashikhmin_velvet_sample's label: LABEL_REFLECT | LABEL_DIFFUSE)
 
 
 @dataclass
@@ -176,11 +180,34 @@ def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray) -> tuple[NDArray, NDArra
         with np.errstate(divide="ignore", invalid="ignore"):
             pr = ggx.D(al, al, H) / (1.0 + ggx.lambda_(al, al, ai)) / (4.0 * ai[:, 2])
         p[rows] = np.where(ok, pr, 0.0)
+    # Velvet (Ashikhmin): D G / (4 cos_i) on the viewer's side, uniform over the hemisphere
+    rows = np.flatnonzero(t.kind == KINDS.index("velvet"))
+    if len(rows):
+        v[rows] = t.weight[rows] * velvet(t.alpha[rows], a[rows], b[rows])[:, None]
+        p[rows] = np.where(b[rows, 2] > 0, 0.5 / np.pi, 0.0)
     # Rough glass: reflection and refraction (singular glass is never evaluated)
     rows = np.flatnonzero((t.kind == KINDS.index("glass")) & ~t.singular())
     if len(rows):
         v[rows], p[rows] = _glass_values(t, rows, a[rows], b[rows])
     return v, p
+
+
+def velvet(sigma: NDArray, wi: NDArray, wo: NDArray) -> NDArray:
+    """(k,) Cycles' Ashikhmin velvet BSDF times ``cos(wo)`` at local directions ``wi``, ``wo`` (k, 3)
+    (``bsdf_ashikhmin_velvet_eval``: ``sigma`` (k,) at least 0.01; 0 below either side or at the poles)."""
+    inv_sigma2 = 1.0 / np.maximum(sigma, 0.01) ** 2
+    cos_i, cos_o = wi[:, 2], wo[:, 2]
+    H = wi + wo
+    H = H / np.maximum(np.linalg.norm(H, axis=1, keepdims=True), 1e-300)
+    cos_nh, cos_hi = H[:, 2], np.abs(np.sum(wi * H, axis=1))
+    ok = (cos_i > 0) & (cos_o > 0) & (np.abs(cos_nh) < 1.0 - 1e-5) & (cos_hi > 1e-5)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ratio = np.maximum(cos_nh / cos_hi, 1e-5)
+        G = np.minimum(1.0, np.minimum(2.0 * np.abs(ratio * cos_i), 2.0 * np.abs(ratio * cos_o)))
+        sin2 = 1.0 - cos_nh * cos_nh
+        D = np.exp(-(cos_nh * cos_nh) / sin2 * inv_sigma2) * inv_sigma2 / np.pi / (sin2 * sin2)
+        out = 0.25 * D * G / cos_i
+    return np.where(ok, np.nan_to_num(out), 0.0)
 
 
 def glass_fresnel(t: LobeTable, rows: NDArray, cos_h: NDArray) -> tuple[NDArray, NDArray]:
@@ -290,6 +317,11 @@ def sample(t: LobeTable, wi: NDArray, usable: NDArray, u: NDArray):
     z = np.sqrt(np.maximum(0.0, 1.0 - x * x - y * y))
     lambert = (kind == 0) | (kind == 1)
     wo[lambert] = np.stack([x, y, np.where(kind == 1, -z, z)], axis=1)[lambert]
+    # Uniform over the hemisphere (velvet: Cycles' sample_uniform_hemisphere)
+    uniform = kind == KINDS.index("velvet")
+    zu, phi = u[:, 1], 2.0 * np.pi * u[:, 2]
+    ru = np.sqrt(np.maximum(0.0, 1.0 - zu * zu))
+    wo[uniform] = np.stack([ru * np.cos(phi), ru * np.sin(phi), zu], axis=1)[uniform]
     # GGX: a visible normal, mirrored (reflection) or mirrored/refracted by its Fresnel (glass)
     micro = (kind == 2) | (kind == 3)
     glass_w = np.zeros((n, 3))

@@ -249,3 +249,49 @@ def test_glass_cube_resting_on_a_floor_matches_cycles(fresh_scene, addon, lift):
         print(f"lift {lift} object {index} ({mask.sum()} px): rtcore {a:.4f} cycles {b:.4f} ({a / b - 1:+.2%})")
         assert mask.sum() > 300, index
         assert abs(a - b) <= 0.03 * b + 4 * noise, index
+
+
+@pytest.mark.parametrize("sigma", [0.3, 1.0])
+def test_velvet_sheen_furnace_matches_cycles(fresh_scene, addon, sigma):
+    """A ball of the Sheen BSDF node's Velvet (Ashikhmin) distribution, white, in a white world: what it
+    keeps of the world is Cycles' within 2% plus four standard errors. The lobe was a Lambert one of
+    albedo 1 (gltf_19_sheen's spheres 1.38-1.69x Cycles' in Combined: docs/side-by-side.md)."""
+    from .scenes import add_camera, add_primitive
+
+    fresh_scene.render.resolution_x = fresh_scene.render.resolution_y = 24
+    fresh_scene.render.resolution_percentage = 100
+    add_camera(fresh_scene, location=(0.0, -10.0, 0.0), rotation=(math.radians(90), 0.0, 0.0),
+               type="ORTHO", ortho_scale=2.2)
+    ball = add_primitive("primitive_uv_sphere_add", "Ball", 1, (0.0, 0.0, 0.0), radius=1.0, segments=96,
+                         ring_count=48)
+    bpy.ops.object.shade_smooth()
+    mat = bpy.data.materials.new("Velvet")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    tree = mat.node_tree
+    for n in [n for n in tree.nodes if n.type != "OUTPUT_MATERIAL"]:
+        tree.nodes.remove(n)
+    sheen = tree.nodes.new("ShaderNodeBsdfSheen")
+    sheen.distribution = "ASHIKHMIN"
+    sheen.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    sheen.inputs["Roughness"].default_value = sigma
+    tree.links.new(sheen.outputs[0], next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL").inputs["Surface"])
+    ball.data.materials.append(mat)
+    ball.rtcore.primitive = "MESH"
+    world = bpy.data.worlds.new("World")
+    fresh_scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    next(n for n in world.node_tree.nodes if n.type == "BACKGROUND").inputs["Color"].default_value = (1, 1, 1, 1)
+    fresh_scene.cycles.sample_clamp_direct, fresh_scene.cycles.sample_clamp_indirect = 0.0, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), 256)
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    out = addon.core.rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=32,
+                                   bounces=addon.settings.cycles_bounces(fresh_scene))
+    inside = (out["index"] == 1) & (cy_index == 1)
+    a, b = out["combined"][..., :3][inside].mean(axis=1), cy[inside].mean(axis=1)
+    noise = np.hypot(a.std(), b.std()) / np.sqrt(inside.sum())
+    print(f"velvet sigma {sigma}: rtcore {a.mean():.4f} cycles {b.mean():.4f} (noise {noise:.4f})")
+    assert inside.sum() > 200
+    assert abs(a.mean() - b.mean()) <= 0.02 * b.mean() + 4 * noise
