@@ -69,6 +69,11 @@ def test_a_file_without_a_camera_is_framed_with_its_instances(scene):
     done = subprocess.run([sys.executable, "-m", "rtcore", "export", str(path), "--framing-camera", "-o", str(out)],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0 and "(2 objects, 0 lights, camera 96x72" in done.stdout, done.stderr[-2000:]
+    # compare --combined takes it as well (the picture of a file saved without a camera)
+    done, result = compare(path, "--framing-camera", "--combined", "--samples", 8, "--cycles-samples", 16,
+                           "--width", 24)
+    assert "Traceback" not in done.stderr and result is not None, done.stderr[-2000:]
+    assert sorted(o["name"] for o in result["verdict"]["objects"]) == ["Cube", "Instancer/FarCube"], result
 
 
 def test_a_colour_attributes_colour_as_alpha_is_cut_and_judged_by_its_band(scene):

@@ -233,8 +233,6 @@ def cmd_compare(args, cancel) -> int:
     from .summary import dumps, summary_lines
 
     if args.combined:  # the picture, path mode against Cycles, with a noise-aware verdict
-        if args.framing_camera:
-            raise CommandError(f"{args.scene}: --framing-camera is not taken with --combined")
         from .combined_render import cmd_combined
 
         return cmd_combined(args, _job(args, combined=True, samples=args.samples, cycles_samples=args.cycles_samples),

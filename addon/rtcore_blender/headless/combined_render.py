@@ -122,8 +122,10 @@ def rtcore_halves(scene, camera, samples: int, bounces, threads: int) -> tuple[l
 
 def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES_SAMPLES, camera_name=None,
                    view_layer=None, width=None, height=None, percentage=None, threads: int = 1, cycles_cache=None,
-                   time_cycles_at: int | None = None, log=None, stage=None) -> dict:
+                   time_cycles_at: int | None = None, framing_camera: bool = False, log=None, stage=None) -> dict:
     """Open ``path`` (scripts off) and render its Combined with rtcore's path mode and Cycles.
+
+    ``framing_camera``: a scene without a camera is seen through :func:`.blendfile.framing_camera`.
 
     ``cycles_cache``: a directory keeping Cycles' halves (keyed by the file's hash, size,
     samples and Blender's version); ``time_cycles_at``: also time one Cycles render at
@@ -145,7 +147,7 @@ def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES
     stage = stage or (lambda key, text: None)
     path = Path(path)
     before, camera_obj, layer, _, exported = open_and_export(path, camera_name, view_layer, width, height,
-                                                             percentage, stage)
+                                                             percentage, stage, framing=framing_camera)
     scene, camera, report, export_s = exported
     scene.world.clamp_direct = scene.world.clamp_indirect = 0.0  # unclamped, as Cycles renders here
     scene.world.pixel_filter, scene.world.filter_width = "BOX", 1.0  # Cycles' filter here (cycles_settings)
@@ -177,7 +179,7 @@ def combined_blend(path, *, samples: int = SAMPLES, cycles_samples: int = CYCLES
 def combined_job(job: dict, log=None, stage=None) -> dict:
     """:func:`combined_blend` on a compare job dict with ``combined`` set, as the child runs it."""
     keys = ("samples", "cycles_samples", "view_layer", "width", "height", "percentage", "threads", "cycles_cache",
-            "time_cycles_at")
+            "time_cycles_at", "framing_camera")
     options = {k: job[k] for k in keys if job.get(k) is not None}
     return combined_blend(job["scene"], camera_name=job.get("camera"), **options, log=log, stage=stage)
 
