@@ -44,6 +44,8 @@ def mesh_shape(arrays):
         smooth=arrays["normals"] is not None,
         colors=colors,
         default_color=default if default in colors else "",
+        texspace=arrays.get("texspace"),
+        orco=arrays.get("orco"),
     )
 
 
@@ -58,6 +60,8 @@ def part_arrays(arrays, pick) -> dict:
     out.update(map_face_dicts(arrays, lambda values: values[pick]))
     out["default_color"] = arrays.get("default_color", "")
     out["default_uv"] = arrays.get("default_uv", "")
+    out["texspace"] = arrays.get("texspace")  # the whole mesh's (Generated coordinates span it)
+    out["orco"] = None if arrays.get("orco") is None else arrays["orco"][used]
     return out
 
 
@@ -73,6 +77,9 @@ def content_digest(arrays, primitive: str, quadric) -> str:
             h.update(key.encode() + name.encode() + np.ascontiguousarray(value).tobytes())
     h.update(b"default uv " + str(arrays.get("default_uv") or "").encode())
     h.update(b"default colour " + str(arrays.get("default_color") or "").encode())
+    h.update(b"texture space " + repr(arrays.get("texspace")).encode())
+    orco = arrays.get("orco")
+    h.update(b"orco " + (b"-" if orco is None else np.ascontiguousarray(orco).tobytes()))
     return h.hexdigest()
 
 

@@ -89,6 +89,8 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None, attributes:
         "colors": {**generic_colors(mesh, tris, attributes), **corner_colors(mesh, tris)},
         "uv_layers": named_uvs(mesh, tris, attributes, default_uv),
         "default_uv": default_uv,
+        # Blender's texture space, which Generated coordinates span (Cycles' mesh_texture_space)
+        "texspace": (tuple(mesh.texspace_location), tuple(mesh.texspace_size)),
     }
     return drop_non_finite(arrays, notes)
 
