@@ -26,7 +26,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from . import motion, points_curves, recognize
+from . import data_faces, motion, points_curves, recognize
 from .booleans import boolean_shape
 from .camera import export_camera
 from .core import rtcore
@@ -36,7 +36,7 @@ from .material import AlphaMask, Invisible, Materials, default_color_name, first
 from .material.attributes import file_attribute_names
 from .material.volume import NOT_DRAWN as VOLUME_NOT_DRAWN
 from .material.volume import WORLD_NOT_DRAWN as WORLD_VOLUME_NOT_DRAWN, world_volume
-from .material.procedural_nodes import object_values, undeformed_positions
+from .material.procedural_nodes import object_values, with_undeformed
 from .mesh_shapes import (content_digest, cutout_shape, mesh_shape, part_arrays, primitive_from_arrays,
                           primitive_settings, sphere_or_facets)
 from .meshes import mesh_arrays, needs_to_mesh
@@ -57,6 +57,19 @@ NOT_GEOMETRY = {
     "GPENCIL": "grease pencil is not supported",
     "GREASEPENCIL": "grease pencil is not supported",
 }
+
+
+def object_mesh_arrays(obj, mesh, notes: list[str], mask, attributes: frozenset, tangents) -> dict:
+    """:func:`.meshes.mesh_arrays` of ``obj``'s evaluated ``mesh``: its UVs from the alpha ``mask``'s UV
+    map if any (else Cycles' render map), the ``attributes`` shader nodes name, the ``tangents`` of the
+    UV maps its Normal Maps read, its default colour attribute and its undeformed positions."""
+    image_mask = isinstance(mask, AlphaMask)
+    layer = uv_layer(mesh, mask.uv_map if image_mask else "")
+    if image_mask and layer is None:
+        notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
+    arrays = mesh_arrays(mesh, notes, uv_layer=layer, attributes=attributes, tangents=tangents)
+    arrays["default_color"] = default_color_name(mesh)
+    return with_undeformed(obj, arrays)  # Generated coordinates follow the undeformed positions
 
 
 class Exporter:
@@ -99,6 +112,7 @@ class Exporter:
         for name, reason in self.placement.faceless.items():
             if name not in self.instanced_by:
                 self.report.add(name, "skipped", reason)
+        data_faces.mark(self.scene, self.cache)
         self.scene.world = world_light(self.depsgraph.scene_eval.world, self.report, self.depsgraph.scene_eval)
         if world_volume(self.depsgraph.scene_eval.world):
             self.report.add("world", "approximated", WORLD_VOLUME_NOT_DRAWN)
@@ -156,21 +170,29 @@ class Exporter:
         if self.has_parts(obj):
             self.add_parts(inst, obj, name, matrix)
             return
-        mask = self.alpha_mask(obj)
-        if isinstance(mask, Invisible):
+        mask, faces = data_faces.sided(self.alpha_mask(obj), self.report, name)
+        if isinstance(mask, Invisible) and not mask.drawn:
             self.report.add(name, "skipped", mask.reason)
             return
-        key = self.geometry_key(obj) + (() if mask is None else ("cutout",) + mask.key)
-        kind, shape = self.placement.cached(key, owners(inst), lambda notes: self.object_shape(obj, notes, mask))
-        if shape is None:
-            # The reason was recorded in `kind`
-            self.placement.faceless[name] = kind
+        index = self.seen.pass_index(inst, [slot.material for slot in obj.material_slots])
+        placed, key = [], self.geometry_key(obj) + (() if mask is None else ("cutout",) + mask.key)
+        # What the data passes see (all of it without a mask; none of an Invisible one)
+        kind, shape = (mask.reason, None) if isinstance(mask, Invisible) else self.placement.cached(
+            key, owners(inst), lambda notes: self.object_shape(obj, notes, mask))
+        if shape is not None:
+            kind, shape = sphere_or_facets(kind, shape, matrix, self.cache.facets, self.camera)
+            self.report.count(kind)
+            if faces != "both":  # a shape of its own (not shared with double-sided users)
+                shape = data_faces.one_sided(self, key, owners(inst), kind, shape, faces)
+            placed.append((shape, self.add_material(obj), index))
+        rest = data_faces.below_threshold(self, owners(inst), name, obj, mask,  # for Combined only
+                                          traced_primitive(obj, self.materials)[0] in ("AUTO", "MESH"))
+        placed += [] if rest is None else [(rest, self.add_material(obj), index)]
+        if not placed:
+            self.placement.faceless[name] = kind  # the reason was recorded in `kind`
             return
-        kind, shape = sphere_or_facets(kind, shape, matrix, self.cache.facets, self.camera)
-        self.report.count(kind)
-        material = self.add_material(obj)
-        placed = [(shape, material, self.seen.pass_index(inst, [slot.material for slot in obj.material_slots]))]
-        self.placement.place(name, matrix, self.geometry_key(obj), placed, key, lambda: self.flat_sources(obj, placed))
+        self.placement.place(name, matrix, self.geometry_key(obj), placed, key + (("below",) if rest else ()),
+                             lambda: self.flat_sources(obj, placed))
 
     def object_shape(self, obj, notes: list[str], mask=None):
         """``(kind, shape)``, or ``(reason, None)`` when the object has no faces;
@@ -204,18 +226,11 @@ class Exporter:
         return self.cache.shapes[key]
 
     def object_arrays(self, obj, notes: list[str], mask=None):
-        """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any."""
-        def read(mesh):
-            image_mask = isinstance(mask, AlphaMask)
-            layer = uv_layer(mesh, mask.uv_map if image_mask else "")  # Cycles' render UV map by default
-            if image_mask and layer is None:
-                notes.append(f"alpha mask of {mask.material}: no UV map {mask.uv_map or ''}: traced opaque")
-            arrays = mesh_arrays(mesh, notes, uv_layer=layer, attributes=self.attribute_names)
-            arrays["default_color"] = default_color_name(mesh)
-            arrays["orco"] = undeformed_positions(obj, len(arrays["vertices"]))  # Generated follows them
-            return arrays
-
-        if obj.type == "MESH" and not needs_to_mesh(obj.data):
+        """The evaluated mesh arrays of ``obj`` (None: no mesh), UVs from the mask's UV map if any, the
+        tangents of the UV maps its materials' Normal Maps read (computed on a copy: ``to_mesh``)."""
+        maps = tangent_maps(obj, self.materials)
+        read = lambda mesh: object_mesh_arrays(obj, mesh, notes, mask, self.attribute_names, maps)  # noqa: E731
+        if obj.type == "MESH" and not needs_to_mesh(obj.data) and not maps:
             return read(obj.data)
         # Curves, text, metaballs; and meshes in edit mode (their evaluated arrays are empty)
         mesh = obj.to_mesh()
@@ -265,24 +280,14 @@ class Exporter:
     def part_shapes(self, obj, notes: list[str], masks) -> tuple:
         """``((slot, mesh), ...)``: the triangles of each material slot the faces use
         (``material_index`` past the last slot uses the last, as Blender does)."""
-        arrays = self.object_arrays(obj, notes, next((m for m in masks if isinstance(m, AlphaMask)), None))
+        arrays = self.object_arrays(obj, notes, data_faces.image_mask(masks))  # (its UV map)
         if arrays is None or not len(arrays["faces"]):
             return ()
         slots = np.clip(arrays["material_index"], 0, len(masks) - 1)
         parts = []
         for slot in np.unique(slots):  # one pass per material
-            if isinstance(masks[slot], Invisible):
-                notes.append(f"faces of slot {slot + 1} left out: {masks[slot].reason}")
-                continue
             part = part_arrays(arrays, slots == slot)
-            if masks[slot] is not None:
-                found = cutout_shape(part, masks[slot], notes, self.cache)
-                if found is not None:
-                    if found[1] is not None:
-                        parts.append((int(slot), found[1]))
-                    continue
-            parts.append((int(slot), primitive_from_arrays(part, "MESH", None)[1]))
-            self.cache.built += 1
+            parts.extend((int(slot), shape) for shape in data_faces.slot_shapes(self, part, masks[slot], slot, notes))
         return tuple(parts)
 
     # -- materials ---------------------------------------------------------------------------
@@ -321,6 +326,12 @@ def traced_primitive(obj, materials: Materials) -> tuple:
     if primitive == "AUTO" and material is not None and rtcore.materials.varies(materials.read(material).graph):
         return "MESH", quadric
     return primitive, quadric
+
+
+def tangent_maps(obj, materials: Materials) -> list[str]:
+    """The UV maps whose tangents the object's materials' tangent-space Normal Maps read ('': the render map)."""
+    return sorted({name for slot in obj.material_slots if slot.material is not None
+                   for name in rtcore.normal_map.tangent_maps(materials.read(slot.material).graph)})
 
 
 def owners(inst) -> list[str]:

@@ -36,7 +36,7 @@ def read(collection, attribute: str, count: int, dtype) -> np.ndarray:
 
 
 #: The per-triangle dictionaries of :func:`mesh_arrays` (name -> (F, 3, k) corner values)
-FACE_DICTS = ("colors", "uv_layers")
+FACE_DICTS = ("colors", "uv_layers", "tangents")
 
 
 def map_face_dicts(arrays: dict, change) -> dict:
@@ -44,7 +44,8 @@ def map_face_dicts(arrays: dict, change) -> dict:
     return {key: {name: change(values) for name, values in (arrays.get(key) or {}).items()} for key in FACE_DICTS}
 
 
-def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None, attributes: frozenset = frozenset()) -> dict:
+def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None, attributes: frozenset = frozenset(),
+                tangents=()) -> dict:
     """A Blender mesh's triangles as NumPy arrays (no per-vertex Python loop).
 
     Parameters
@@ -56,6 +57,9 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None, attributes:
         The UV map read as ``uvs`` (default: the render one).
     attributes : frozenset of str
         The attribute and UV map names shader nodes name (:func:`.attributes.referenced_names`).
+    tangents : sequence of str
+        The UV maps whose MikkTSpace tangents to read ('': the render map; :func:`corner_tangents`:
+        ``mesh.calc_tangents`` writes them into ``mesh``, so give a copy, ``Object.to_mesh()``).
 
     Returns
     -------
@@ -66,7 +70,8 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None, attributes:
         ``smooth`` (F,) bool (the triangle is shaded smooth), ``colors``
         (colour attribute name -> (F, 3, 4) corner colours; the generic attributes in
         ``attributes`` as colours too), ``uv_layers`` (the other UV maps in ``attributes``:
-        name -> (F, 3, 2)) and ``default_uv`` (the name of the map ``uvs`` holds).
+        name -> (F, 3, 2)) and ``default_uv`` (the name of the map ``uvs`` holds), ``tangents`` (UV map name -> (F, 3, 4)
+        corner tangents and bitangent signs).
     """
     notes = notes if notes is not None else []
     mesh.calc_loop_triangles()
@@ -91,6 +96,7 @@ def mesh_arrays(mesh, notes: list[str] | None = None, uv_layer=None, attributes:
         "default_uv": default_uv,
         # Blender's texture space, which Generated coordinates span (Cycles' mesh_texture_space)
         "texspace": (tuple(mesh.texspace_location), tuple(mesh.texspace_size)),
+        "tangents": corner_tangents(mesh, tris, tangents, notes),
     }
     return drop_non_finite(arrays, notes)
 
@@ -140,6 +146,75 @@ def corner_normals(tris, smooth: np.ndarray, notes: list[str], domain: str | Non
         notes.append("its normals hold NaN or infinite values: traced flat")
         return None
     return normals
+
+
+def corner_tangents(mesh, tris, names, notes: list[str]) -> dict:
+    """UV map name -> ``(F, 3, 4)`` MikkTSpace tangents (object space) and bitangent signs at the
+    triangles' corners, as Blender computes them for Cycles (``Mesh.calc_tangents``). A name the
+    mesh has no UV map of is left out with a note (Cycles then shades with the smooth normal), as is
+    a mesh whose tangents cannot be computed."""
+    out = {}
+    nt, corners = len(tris), len(mesh.loops)
+    if not nt or not names:
+        return out
+    loops = read(tris, "loops", nt * 3, np.int32)
+    for name in names:
+        layer = material_uv_layer(mesh, name)
+        if layer is None or len(layer.uv) != corners:
+            notes.append(f"a Normal Map reads UV map {name or '(the render one)'}, which the mesh has not"
+                         f"{'' if layer is None else ' whole'}: the smooth normal used there, as in Cycles")
+            continue
+        try:
+            per_corner = loop_tangents(mesh, layer.name)
+        except (RuntimeError, AttributeError, ValueError) as error:
+            notes.append(f"tangents of UV map {layer.name} not computed ({str(error).strip()}): its Normal Map "
+                         "shades with the smooth normal")
+            continue
+        values = per_corner[loops].reshape(nt, 3, 4).astype(np.float64)
+        if np.isfinite(values).all():
+            out[name] = values
+    return out
+
+
+def loop_tangents(mesh, uv_map: str) -> np.ndarray:
+    """``(corners, 4)`` MikkTSpace tangents and bitangent signs of ``mesh``'s corners for UV map
+    ``uv_map`` (``Mesh.calc_tangents``, which writes them into ``mesh``). Blender computes them for
+    triangles and quads only; a mesh with n-gons is triangulated first in a temporary mesh (removed
+    again), as Cycles computes its tangents on triangles, each corner taking its n-gon corner's."""
+    corners = len(mesh.loops)
+    if all(p.loop_total <= 4 for p in mesh.polygons):
+        mesh.calc_tangents(uvmap=uv_map)
+        return _read_loop_tangents(mesh, corners)
+    import bmesh
+    import bpy
+
+    bm = bmesh.new()
+    temporary = None
+    try:
+        bm.from_mesh(mesh)
+        origin = bm.loops.layers.int.new("rtcore_corner")
+        for face in bm.faces:  # (bmesh keeps the mesh's corner order face by face)
+            for k, loop in enumerate(face.loops):
+                loop[origin] = mesh.polygons[face.index].loop_start + k
+        bmesh.ops.triangulate(bm, faces=[f for f in bm.faces if len(f.verts) > 4])
+        temporary = bpy.data.meshes.new("rtcore tangents (temporary)")
+        bm.to_mesh(temporary)
+        temporary.calc_tangents(uvmap=uv_map)
+        found = _read_loop_tangents(temporary, len(temporary.loops))
+        source = read(temporary.attributes["rtcore_corner"].data, "value", len(temporary.loops), np.int32)
+    finally:
+        bm.free()
+        if temporary is not None:
+            bpy.data.meshes.remove(temporary)
+    out = np.zeros((corners, 4), np.float32)
+    out[source] = found
+    return out
+
+
+def _read_loop_tangents(mesh, corners: int) -> np.ndarray:
+    tangent = read(mesh.loops, "tangent", corners * 3, np.float32).reshape(-1, 3)
+    sign = read(mesh.loops, "bitangent_sign", corners, np.float32)
+    return np.concatenate((tangent, sign[:, None]), axis=1)
 
 
 def corner_uvs(mesh, tris, notes: list[str], layer=None):

@@ -16,7 +16,9 @@ unused, so its Color is premultiplied), a colour attribute of the mesh (by name)
 node's output (``{"geometry": "Normal"}``), or a
 colour or number node (:mod:`rtcore.material_nodes`: ``{"value_node": "mix_color", "blend":
 "MULTIPLY", "factor": 1.0, "a": ..., "b": ...}``, its settings as they are, its inputs as
-inputs); ``null`` is no closure. Inputs left out take the node's defaults. Version 1's
+inputs; a BSDF's ``normal`` is such a value too, e.g. ``{"value_node": "normal_map", "space":
+"TANGENT", "uv_map": "", "color": {"image": 0}, "strength": 1.0}`` or ``"bump"``: :mod:`rtcore.normal_map`,
+left out for the shading normal); ``null`` is no closure. Inputs left out take the node's defaults. Version 1's
 plain materials (``{"base_color": [...], "metallic": ...}``, no ``node``) load as
 a Principled of constants.
 """
@@ -30,6 +32,7 @@ import numpy as np
 from .. import material_nodes as nodes
 from .. import materials as graphs
 from .. import procedural
+from ..normal_map import Bump, NormalMap
 from ..textures import ALPHA_MODES, EXTENSIONS, INTERPOLATIONS, ImageTexture
 from .arrays import read_array
 from ..limits import POSITIVE_INPUTS
@@ -64,7 +67,7 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "white_noise_texture": procedural.WhiteNoiseTexture,
                "magic_texture": procedural.MagicTexture, "wave_texture": procedural.WaveTexture,
                "brick_texture": procedural.BrickTexture, "hue_saturation": nodes.HueSaturation,
-               "rgb_curves": nodes.RGBCurves}
+               "rgb_curves": nodes.RGBCurves, "normal_map": NormalMap, "bump": Bump}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
@@ -237,6 +240,8 @@ def _shader_entry(shader, images: list, index: dict, arrays: dict):
     entry = {"node": NODE_NAMES[type(shader)]}
     for fd in dataclasses.fields(shader):
         value = getattr(shader, fd.name)
+        if fd.name == "normal" and value is None:  # (no Normal input: the shading normal)
+            continue
         if fd.name in STRING_FIELDS:
             entry[fd.name] = str(value)
         elif fd.name in SHADER_FIELDS:
@@ -267,6 +272,8 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
         entry = {"value_node": VALUE_NODE_NAMES[type(node)]}
         for fd in dataclasses.fields(node):
             v = getattr(node, fd.name)
+            if v is None:  # (an optional input left out: a Bump without a Normal)
+                continue
             entry[fd.name] = (json_setting(v) if fd.name in nodes.SETTINGS + procedural.SETTINGS
                               else _value_entry(v, images, index, arrays))
         return entry
@@ -285,10 +292,10 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
 
 
 def uses_procedural(scene_materials: dict) -> bool:
-    """Whether any graph holds a procedural texture or a texture coordinate (:data:`VERSION_PROCEDURAL
-    <rtcore.scenefile.VERSION_PROCEDURAL>` files do)."""
+    """Whether any graph holds a procedural texture, a texture coordinate or a Normal Map or Bump node
+    (:data:`VERSION_PROCEDURAL <rtcore.scenefile.VERSION_PROCEDURAL>` files do; a mesh's tangents too)."""
     kinds = procedural.NODE_TYPES + (procedural.TextureCoordinate, procedural.ObjectInfo, nodes.HueSaturation,
-                                     nodes.RGBCurves)
+                                     nodes.RGBCurves, NormalMap, Bump)
     stack = list(scene_materials.values())
     while stack:
         node = stack.pop()
