@@ -20,6 +20,8 @@ os.environ["BLENDER_USER_RESOURCES"] = _USER
 sys.path.insert(0, str(ROOT / "addon"))
 
 MODULE = "bl_ext.user_default.rtcore_blender"
+#: The kinds of make_blend.py that ``made_blend`` builds
+MADE_KINDS = ("good", "driver", "fluid", "nocamera", "custom_camera")
 
 
 def pytest_unconfigure(config):
@@ -75,18 +77,16 @@ def fresh_scene(addon):
 @pytest.fixture(scope="session")
 def made_blend(tmp_path_factory):
     """``made_blend(kind)``: the path of a small .blend built by make_blend.py
-    (``good``, ``driver``, ``fluid``, ``nocamera``), built once per session in its own process."""
+    (``good``, ``driver``, ``fluid``, ``nocamera``, ``custom_camera``), built once per session: all of
+    them at the first call, in one process of their own (one Blender start-up, not one per kind)."""
     folder = tmp_path_factory.mktemp("made")
-    built = {}
+    built = {kind: folder / kind / f"{kind}.blend" for kind in MADE_KINDS}
 
     def make(kind: str) -> Path:
-        if kind not in built:
-            path = folder / kind / f"{kind}.blend"
-            path.parent.mkdir()
-            done = subprocess.run([sys.executable, str(Path(__file__).with_name("make_blend.py")), kind, str(path)],
-                                  capture_output=True, text=True, timeout=120)
-            assert done.returncode == 0 and path.is_file(), done.stderr[-2000:]
-            built[kind] = path
+        if not any(path.is_file() for path in built.values()):
+            done = subprocess.run([sys.executable, str(Path(__file__).with_name("make_blend.py")), "--each",
+                                   str(folder), *MADE_KINDS], capture_output=True, text=True, timeout=300)
+            assert done.returncode == 0 and all(p.is_file() for p in built.values()), done.stderr[-2000:]
         return built[kind]
 
     return make

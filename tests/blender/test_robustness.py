@@ -17,21 +17,21 @@ pytest.importorskip("bpy")
 pytestmark = pytest.mark.blender
 
 ROOT = Path(__file__).resolve().parents[2]
+#: make_robust_blend.py's scenes, one per test
+ROBUST_KINDS = ("framing", "vertex_colour_alpha", "nan_vertices", "culling")
 
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     """``scene(kind)``: the path of a .blend built by make_robust_blend.py (once per module)."""
     folder = tmp_path_factory.mktemp("robust_scenes")
-    built = {}
+    built = {kind: folder / kind / f"{kind}.blend" for kind in ROBUST_KINDS}
 
     def make(kind: str) -> Path:
-        if kind not in built:
-            path = folder / f"{kind}.blend"
-            done = subprocess.run([sys.executable, str(Path(__file__).with_name("make_robust_blend.py")), kind,
-                                   str(path)], capture_output=True, text=True, timeout=180)
-            assert done.returncode == 0 and path.is_file(), done.stderr[-2000:]
-            built[kind] = path
+        if not any(path.is_file() for path in built.values()):  # all four in one Blender process
+            done = subprocess.run([sys.executable, str(Path(__file__).with_name("make_robust_blend.py")), "--each",
+                                   str(folder), *ROBUST_KINDS], capture_output=True, text=True, timeout=300)
+            assert done.returncode == 0 and all(p.is_file() for p in built.values()), done.stderr[-2000:]
         return built[kind]
 
     return make
