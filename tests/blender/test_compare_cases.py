@@ -21,21 +21,21 @@ pytestmark = pytest.mark.blender
 
 ROOT = Path(__file__).resolve().parents[2]
 HOOK = "RTCORE_TEST_COMPARE_WRONG"
+#: make_compare_blend.py's scenes the tests use
+COMPARE_KINDS = ("plain", "layers", "compositor", "decal", "noindex")
 
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     """``scene(kind)``: the path of a .blend built by make_compare_blend.py (once per module)."""
     folder = tmp_path_factory.mktemp("compare_scenes")
-    built = {}
+    built = {kind: folder / kind / f"{kind}.blend" for kind in COMPARE_KINDS}
 
     def make(kind: str) -> Path:
-        if kind not in built:
-            path = folder / f"{kind}.blend"
-            done = subprocess.run([sys.executable, str(Path(__file__).with_name("make_compare_blend.py")), kind,
-                                   str(path)], capture_output=True, text=True, timeout=180)
-            assert done.returncode == 0 and path.is_file(), done.stderr[-2000:]
-            built[kind] = path
+        if not any(path.is_file() for path in built.values()):  # all of them in one Blender process
+            done = subprocess.run([sys.executable, str(Path(__file__).with_name("make_compare_blend.py")), "--each",
+                                   str(folder), *COMPARE_KINDS], capture_output=True, text=True, timeout=300)
+            assert done.returncode == 0 and all(p.is_file() for p in built.values()), done.stderr[-2000:]
         return built[kind]
 
     return make
