@@ -283,7 +283,8 @@ NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Sep
 
 #: Their fields that are settings, not inputs.
 SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
-            "positions", "colors", "interpolation", "output", "placement", "table", "min_x", "max_x", "extrapolate")
+            "positions", "colors", "interpolation", "output", "placement", "table", "min_x", "max_x", "extrapolate",
+            "space", "uv_map", "invert")
 
 #: Rec.709 luminance weights of a colour read as a number (Cycles' ``linear_rgb_to_gray``)
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])

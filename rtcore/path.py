@@ -156,12 +156,13 @@ def hit_closures(scene: Scene, hits, D: NDArray, light_path: dict | None = None)
     emission, transparent : (n, 3)
     N, Ng : (n, 3) shading and geometric normals on the incoming ray's side
     """
-    from .shade import _hit_context, constant_surfaces
+    from .shade import _hit_context, constant_surfaces, material_normals
 
     n = len(hits.t)
     back = dot(hits.normal, D) > 0
     flip = np.where(back, -1.0, 1.0)[:, None]
-    N, Ng = normalize(hits.shading_normal * flip), hits.normal * flip
+    N, Ng = normalize(material_normals(scene, hits, D) * flip), hits.normal * flip
+    Ns = normalize(hits.shading_normal * flip)  # (what a Geometry node's Normal reads: before the material's)
     mu = np.clip(-dot(N, D), 1e-6, 1.0)
     length = hits.t * np.sqrt(dot(D, D))
     graphs, of_object, _, varying = constant_surfaces(scene)
@@ -175,7 +176,7 @@ def hit_closures(scene: Scene, hits, D: NDArray, light_path: dict | None = None)
         ctx = (_hit_context(scene.objects[k].shape, hits.subset(rows), scene.objects[k]) if k is not None
                else materials.HitContext(len(rows)))
         ray = None if light_path is None else {name: v[rows] for name, v in light_path.items()}
-        ctx = ctx.seen(N[rows], Ng[rows], normalize(-D[rows]), back[rows], length[rows], ray)
+        ctx = ctx.seen(Ns[rows], Ng[rows], normalize(-D[rows]), back[rows], length[rows], ray)
         found = graph.closures(surface, ctx, mu[rows], back[rows])
         emission[rows], transparent[rows] = found.emission, found.transparent
         parts.append((rows, found))

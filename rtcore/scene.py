@@ -25,6 +25,8 @@ from .rays import DEFAULT_OPTIONS, Hits, Rays, TraceOptions
 from .shapes.base import Shape
 
 LIGHT_KINDS = ("point", "sun", "spot", "area")
+#: Which faces of an object the data passes see (:attr:`SceneObject.data_faces`)
+DATA_FACES = ("both", "front", "back", "none")
 
 
 @dataclass
@@ -104,7 +106,13 @@ class SceneObject:
     """One object of the scene: a shape, a name, a pass index, a material name, and
     optionally its :class:`rtcore.motion.Motion` to the neighbouring frames (None: static);
     ``color`` (RGBA) and ``random`` (in [0, 1)) are what an Object Info node reads
-    (:class:`rtcore.procedural.ObjectInfo`)."""
+    (:class:`rtcore.procedural.ObjectInfo`).
+
+    ``data_faces``: which of its faces Cycles' data passes (Depth, IndexOB, Normal, ...) see,
+    while Combined and the colour passes draw them all (:mod:`rtcore.see_through`): ``"both"``;
+    ``"front"`` or ``"back"`` (a single-sided material, transparent from the other side); ``"none"``
+    (a surface whose opacity stays below the view layer's alpha threshold: it casts no shadow
+    either, rtcore having no partial shadows, and most of its light passing)."""
 
     shape: Shape
     name: str
@@ -113,6 +121,12 @@ class SceneObject:
     motion: object = None
     color: tuple = (1.0, 1.0, 1.0, 1.0)
     random: float = 0.0
+    data_faces: str = "both"
+
+    def __post_init__(self):
+        if self.data_faces not in DATA_FACES:
+            raise ValueError(f"object {self.name!r}: data_faces {self.data_faces!r}: expected one of "
+                             f"{', '.join(DATA_FACES)}")
 
 
 class Scene:
@@ -134,17 +148,20 @@ class Scene:
         self.cameras: tuple | None = None
         self._top: dict[str, object] = {}
 
-    def add(self, shape: Shape, name: str | None = None, index: int = 0, material: str | None = None):
+    def add(self, shape: Shape, name: str | None = None, index: int = 0, material: str | None = None,
+            data_faces: str = "both"):
         """Add an object and return its :class:`SceneObject`.
 
         ``index`` is the pass index written to the IndexOB pass (0 is the
-        background's, as in Blender).
+        background's, as in Blender); ``data_faces``: which of its faces the data passes see
+        (:attr:`SceneObject.data_faces`).
         """
         if not isinstance(shape, Shape):
             raise TypeError(f"scene.add: expected a Shape, got {type(shape).__name__}")
         if int(index) != index or index < 0:
             raise ValueError(f"object {name!r}: index must be a non-negative integer, got {index!r}")
-        obj = SceneObject(shape, name or f"object{len(self.objects)}", int(index), material)
+        obj = SceneObject(shape, name or f"object{len(self.objects)}", int(index), material,
+                          data_faces=data_faces)
         self.objects.append(obj)
         self._top.clear()
         return obj
@@ -259,15 +276,16 @@ class Scene:
 
     # -- queries ----------------------------------------------------------------------
 
-    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False) -> Hits:
-        """Nearest hit over all objects; ``Hits.obj`` is the object's position in
-        :attr:`objects`. Equal ``t`` goes to the object added first.
+    def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False,
+                  skip: NDArray | None = None) -> Hits:
+        """Nearest hit over all objects (but those ``skip`` (K,) bool marks); ``Hits.obj`` is
+        the object's position in :attr:`objects`. Equal ``t`` goes to the object added first.
 
         Instances of a shared shape are traced a group at a time
         (:mod:`rtcore.shapes.instances`); ``per_object=True`` traces every object on its own
         (the slow twin, same answers)."""
         best = Hits.miss(len(rays))
-        for k, ids, group in self._parts(rays, options, per_object):
+        for k, ids, group in self._parts(rays, options, per_object, skip):
             if group is None:
                 self._intersect_object(k, rays, ids, best, options)
                 continue
@@ -292,9 +310,11 @@ class Scene:
 
     def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False) -> NDArray:
         """(N,) bool: whether any object lies on each ray within ``(tmin, tmax)``
-        (groups of instances traced at once unless ``per_object``, as :meth:`intersect`)."""
+        (groups of instances traced at once unless ``per_object``, as :meth:`intersect`);
+        the objects the data passes see through cast no shadow."""
         blocked = np.zeros(len(rays), dtype=bool)
-        for k, ids, group in self._parts(rays, options, per_object):
+        shadowless = self.data_hidden()
+        for k, ids, group in self._parts(rays, options, per_object, shadowless if shadowless.any() else None):
             if group is None:
                 self._occluded_object(k, rays, ids, blocked, options)
             else:
@@ -302,17 +322,21 @@ class Scene:
                 instances.any_hit(members, rays, ids, slots, blocked, options)
         return blocked
 
-    def _parts(self, rays: Rays, options: TraceOptions, per_object: bool):
+    def _parts(self, rays: Rays, options: TraceOptions, per_object: bool, skip: NDArray | None = None):
         """The work of one query: ``(object id, its ray ids, None)`` for every
         object traced on its own, ``(None, ray ids, (group, instance slots))`` for
         every group of instances of a shared shape traced at once (none when
-        ``per_object``)."""
+        ``per_object``); the objects ``skip`` (K,) bool marks left out."""
         plan = self._groups()
         if per_object or options.accel == "none" or not plan.groups:
             for k, ids in self.object_rays(rays, options):
-                yield k, ids, None
+                if skip is None or not skip[k]:
+                    yield k, ids, None
             return
         obj_ids, ray_ids = self._pairs(rays, options)
+        if skip is not None:
+            kept = ~skip[obj_ids]
+            obj_ids, ray_ids = obj_ids[kept], ray_ids[kept]
         group = plan.group_of[obj_ids]
         alone = group < 0
         for k, ids in _by_object(obj_ids[alone], ray_ids[alone]):
@@ -325,6 +349,17 @@ class Scene:
         ids = ids[~blocked[ids]]
         if len(ids):
             blocked[ids] = self.objects[k].shape.occluded(rays.subset(ids), options)
+
+    def data_hidden(self) -> NDArray:
+        """(K,) bool: the objects the data passes see through everywhere (:attr:`SceneObject.data_faces`
+        ``"none"``)."""
+        return np.array([o.data_faces == "none" for o in self.objects], dtype=bool)
+
+    def data_sides(self) -> tuple[NDArray, NDArray]:
+        """``(front, back)`` (K,) bool each: whether the data passes see the objects' front and back faces."""
+        faces = [o.data_faces for o in self.objects]
+        return (np.array([f in ("both", "front") for f in faces], dtype=bool),
+                np.array([f in ("both", "back") for f in faces], dtype=bool))
 
     def pass_index(self, obj: NDArray) -> NDArray:
         """(N,) int pass index of object ids ``obj`` (0 where ``obj = -1``)."""

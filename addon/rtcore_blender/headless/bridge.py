@@ -23,7 +23,7 @@ def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None, moti
     from rtcore.camera import CYCLES_SAMPLE_OFFSET
 
     from ..render_export import export_as_render
-    from .blendfile import quiet_stdout
+    from .blendfile import READ_ERRORS, quiet_stdout
 
     start = time.perf_counter()
     # Evaluated as F12 evaluates (render levels, every particle, instancers hidden for renders)
@@ -37,6 +37,8 @@ def export_rtcore(camera_obj, cycles_samples: bool = True, view_layer=None, moti
                      for block in getattr(bpy.data, collection) if block.library == library]
             report.add(f"library {library.filepath}", "skipped", "the file is missing: what the .blend links from "
                                                                f"it ({', '.join(users) or 'nothing found'}) is not rendered")
+    for error in READ_ERRORS:  # read on, as Blender reads on (open_blend)
+        report.add(f"file {bpy.data.filepath}", "approximated", f"Blender reported while reading it: {error}")
     if cycles_samples:
         camera.sample_offset = tuple(float(s) for s in CYCLES_SAMPLE_OFFSET)
     return scene, camera, report, time.perf_counter() - start
@@ -93,6 +95,8 @@ def grazing_pixels(scene, camera, rt, cy, options) -> np.ndarray:
     :data:`GRAZE_DEPTH`: near a tangent the depth changes fast), or nothing where Cycles sees nothing. A silhouette passing that close to the sample is
     on either side of it by the two engines' float precisions (measured: bp_coco at 1920 px, a ray
     missing a box's edge by 2.3e-6 of 33 units, which Cycles' float32 test hits)."""
+    from rtcore import see_through
+
     differ = rt.index != cy.index
     out = np.zeros(differ.shape, dtype=bool)
     ys, xs = np.nonzero(differ)
@@ -104,7 +108,7 @@ def grazing_pixels(scene, camera, rt, cy, options) -> np.ndarray:
     # Eight rays around each sample point
     for dx, dy in ((d, 0), (-d, 0), (0, d), (0, -d), (d, d), (d, -d), (-d, d), (-d, -d)):
         rays = camera.rays(xs + dx, ys + dy)
-        hits = scene.intersect(rays, options)
+        hits = see_through.data_intersect(scene, rays, options)  # as the data passes see
         index = np.where(hits.hit, scene.pass_index(hits.obj), 0)
         depth = np.where(hits.hit, camera.planar_depth(rays, np.where(hits.hit, hits.t, 0.0)), np.inf)
         with np.errstate(invalid="ignore"):
@@ -120,13 +124,15 @@ MAX_BOXES = 64
 
 def object_facts(scene) -> dict[int, dict]:
     """Pass index -> ``names``, ``kind`` (``triangles`` when everything with that
-    index is a triangle mesh, else ``analytic``), ``shapes``, ``boxes`` (the world box
+    index is a triangle mesh, else ``analytic``; of the objects the data passes see), ``shapes``, ``boxes`` (the world box
     ``[lo, hi]`` of each of its objects, the first :data:`MAX_BOXES`) and ``flat`` (every
     Blender mesh with that index is flat shaded)."""
     import bpy
 
     facts: dict[int, dict] = {}
     for obj in scene.objects:
+        if obj.data_faces == "none":  # below the alpha threshold: the data passes see through it
+            continue
         entry = facts.setdefault(obj.index, {"names": [], "shapes": set()})
         if obj.name not in entry["names"]:
             entry["names"].append(obj.name)
