@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import material_nodes
+from ..procedural import GRADIENTS, gradient
 from ..material_nodes import LUMINANCE
 
 
@@ -202,10 +203,6 @@ class Mapping:
 # -- colours ----------------------------------------------------------------------------------
 
 
-#: The Gradient Texture's types (``kernel/svm/gradient.h``)
-GRADIENTS = ("LINEAR", "QUADRATIC", "EASING", "DIAGONAL", "SPHERICAL", "QUADRATIC_SPHERE", "RADIAL")
-
-
 @dataclass
 class GradientTexture:
     """Cycles' Gradient Texture of a vector (None: the direction); ``Fac`` and ``Color`` clamped to [0, 1]."""
@@ -219,23 +216,7 @@ class GradientTexture:
             raise ValueError(f"gradient texture: type {self.gradient_type!r}: expected one of {', '.join(GRADIENTS)}")
 
     def evaluate(self, rays: WorldRays, output: str = "Fac") -> NDArray:
-        x, y, z = vector(self.vector, rays).T
-        kind = self.gradient_type
-        if kind == "LINEAR":
-            f = x
-        elif kind == "QUADRATIC":
-            f = np.maximum(x, 0.0) ** 2
-        elif kind == "EASING":
-            r = np.clip(x, 0.0, 1.0)
-            f = 3.0 * r * r - 2.0 * r ** 3
-        elif kind == "DIAGONAL":
-            f = 0.5 * (x + y)
-        elif kind == "RADIAL":
-            f = np.arctan2(y, x) / (2.0 * np.pi) + 0.5
-        else:
-            r = np.maximum(0.999999 - np.sqrt(x * x + y * y + z * z), 0.0)
-            f = r * r if kind == "QUADRATIC_SPHERE" else r
-        f = np.clip(f, 0.0, 1.0)
+        f = gradient(vector(self.vector, rays), self.gradient_type)  # (the surfaces' own, Cycles' svm_gradient)
         return f if output == "Fac" else np.repeat(f[:, None], 3, axis=1)
 
 
