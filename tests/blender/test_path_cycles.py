@@ -46,6 +46,27 @@ def test_path_mode_indirect_light_matches_cycles(fresh_scene, addon):
             assert b - d > 0.03 * b + 4 * noise, index
 
 
+def _ball_in_a_white_world(scene, material):
+    """A smooth unit ball of ``material`` (traced as its mesh) in a white world, seen by an orthographic
+    camera at 24 x 24 px."""
+    from .scenes import add_camera, add_primitive
+
+    scene.render.resolution_x = scene.render.resolution_y = 24
+    scene.render.resolution_percentage = 100
+    add_camera(scene, location=(0.0, -10.0, 0.0), rotation=(math.radians(90), 0.0, 0.0), type="ORTHO",
+               ortho_scale=2.2)
+    ball = add_primitive("primitive_uv_sphere_add", "Ball", 1, (0.0, 0.0, 0.0), radius=1.0, segments=96,
+                         ring_count=48)
+    bpy.ops.object.shade_smooth()
+    ball.data.materials.append(material)
+    ball.rtcore.primitive = "MESH"
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    next(n for n in world.node_tree.nodes if n.type == "BACKGROUND").inputs["Color"].default_value = (1, 1, 1, 1)
+
+
 @pytest.mark.parametrize("blur_glossy", [1.0, 0.0])
 def test_rough_glass_furnace_matches_cycles(fresh_scene, addon, blur_glossy):
     """A rough Principled glass ball (roughness 0.5, IOR 1.45) in a white world, 64 bounces of
@@ -54,24 +75,10 @@ def test_rough_glass_furnace_matches_cycles(fresh_scene, addon, blur_glossy):
     the ball loses about 8%) and without it (about 1%). Measured (bpy 4.5, 512 against 32
     samples): 0.9179 / 0.9177 and 0.9868 / 0.9912. Before rough glass was evaluated with the
     glass tables' energy scale (Cycles' own), rtcore read 0.973 and 1.061."""
-    from .scenes import add_camera, add_primitive, principled
+    from .scenes import principled
 
-    fresh_scene.render.resolution_x = fresh_scene.render.resolution_y = 24
-    fresh_scene.render.resolution_percentage = 100
-    add_camera(fresh_scene, location=(0.0, -10.0, 0.0), rotation=(math.radians(90), 0.0, 0.0),
-               type="ORTHO", ortho_scale=2.2)
-    ball = add_primitive("primitive_uv_sphere_add", "Ball", 1, (0.0, 0.0, 0.0), radius=1.0, segments=96,
-                         ring_count=48)
-    bpy.ops.object.shade_smooth()
-    ball.data.materials.append(principled("RoughGlass", (1.0, 1.0, 1.0), Roughness=0.5, IOR=1.45,
-                                          **{"Transmission Weight": 1.0}))
-    ball.rtcore.primitive = "MESH"
-    world = bpy.data.worlds.new("World")
-    fresh_scene.world = world
-    if bpy.app.version < (5, 0, 0):
-        world.use_nodes = True
-    background = next(n for n in world.node_tree.nodes if n.type == "BACKGROUND")
-    background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    _ball_in_a_white_world(fresh_scene, principled("RoughGlass", (1.0, 1.0, 1.0), Roughness=0.5, IOR=1.45,
+                                                   **{"Transmission Weight": 1.0}))
     c = fresh_scene.cycles
     c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 64
     c.blur_glossy = blur_glossy
@@ -256,15 +263,6 @@ def test_velvet_sheen_furnace_matches_cycles(fresh_scene, addon, sigma):
     """A ball of the Sheen BSDF node's Velvet (Ashikhmin) distribution, white, in a white world: what it
     keeps of the world is Cycles' within 2% plus four standard errors. The lobe was a Lambert one of
     albedo 1 (gltf_19_sheen's spheres 1.38-1.69x Cycles' in Combined: docs/side-by-side.md)."""
-    from .scenes import add_camera, add_primitive
-
-    fresh_scene.render.resolution_x = fresh_scene.render.resolution_y = 24
-    fresh_scene.render.resolution_percentage = 100
-    add_camera(fresh_scene, location=(0.0, -10.0, 0.0), rotation=(math.radians(90), 0.0, 0.0),
-               type="ORTHO", ortho_scale=2.2)
-    ball = add_primitive("primitive_uv_sphere_add", "Ball", 1, (0.0, 0.0, 0.0), radius=1.0, segments=96,
-                         ring_count=48)
-    bpy.ops.object.shade_smooth()
     mat = bpy.data.materials.new("Velvet")
     if bpy.app.version < (5, 0, 0):
         mat.use_nodes = True
@@ -276,13 +274,7 @@ def test_velvet_sheen_furnace_matches_cycles(fresh_scene, addon, sigma):
     sheen.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     sheen.inputs["Roughness"].default_value = sigma
     tree.links.new(sheen.outputs[0], next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL").inputs["Surface"])
-    ball.data.materials.append(mat)
-    ball.rtcore.primitive = "MESH"
-    world = bpy.data.worlds.new("World")
-    fresh_scene.world = world
-    if bpy.app.version < (5, 0, 0):
-        world.use_nodes = True
-    next(n for n in world.node_tree.nodes if n.type == "BACKGROUND").inputs["Color"].default_value = (1, 1, 1, 1)
+    _ball_in_a_white_world(fresh_scene, mat)
     fresh_scene.cycles.sample_clamp_direct, fresh_scene.cycles.sample_clamp_indirect = 0.0, 0.0
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_combined(fresh_scene, Path(tmp), 256)
