@@ -129,6 +129,15 @@ def put_in_doc(doc: Path, table: str, name: str | None = None) -> None:
     doc.write_text(f"{head}{begin}\n{table}{end}{rest.split(end, 1)[1]}", encoding="utf-8")
 
 
+def probe_files(folders, names=None) -> list[Path]:
+    """The .blend files of ``folders`` (only those ``names``, if given), sorted; a folder that is not
+    there is said and skipped (the probe files are never in the repository)."""
+    present = [f for f in folders if f.is_dir()]
+    for folder in set(folders) - set(present):
+        print(f"skipped: {folder} is not a folder (the probe files are never in the repository)")
+    return sorted(p for f in present for p in f.glob("*.blend") if not names or p.name in names)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="*", type=Path, help="folders of .blend files")
@@ -148,17 +157,14 @@ def main(argv=None) -> int:
     if args.table:
         rows = json.loads(args.table.read_text())
     else:
-        present = [f for f in args.folders if f.is_dir()]
-        for folder in set(args.folders) - set(present):
-            print(f"skipped: {folder} is not a folder (the probe files are never in the repository)")
-        files = sorted(p for f in present for p in f.glob("*.blend") if not args.files or p.name in args.files)
+        files = probe_files(args.folders, args.files)
         rows = []
         for path in files:
             rows.append(compare_file(path, args.width, args.timeout, args.out))
             print(json.dumps(rows[-1]), flush=True)
             if args.json:
                 args.json.write_text(json.dumps(rows, indent=1))
-        args.sources = args.sources or next((f / "SOURCES.tsv" for f in present if (f / "SOURCES.tsv").is_file()), None)
+        args.sources = args.sources or next((f / "SOURCES.tsv" for f in args.folders if (f / "SOURCES.tsv").is_file()), None)
     if args.markdown:
         args.markdown.write_text(markdown(rows, sources(args.sources)))
     if args.doc:

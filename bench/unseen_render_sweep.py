@@ -39,6 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.unseen_compare import probe_files
+
 ROOT = Path(__file__).resolve().parent.parent
 
 #: The outcomes, in the summary's order.
@@ -178,10 +180,7 @@ def main(argv=None) -> int:
     if args.table:
         rows = json.loads(args.table.read_text())
     else:
-        present = [f for f in args.folders if f.is_dir()]
-        for folder in set(args.folders) - set(present):
-            print(f"skipped: {folder} is not a folder (the probe files are never in the repository)")
-        files = sorted(p for f in present for p in f.glob("*.blend") if not args.files or p.name in args.files)
+        files = probe_files(args.folders, args.files)
         rows = []
         for path in files:
             new = ([render_cli(path, m, args.width, args.samples, args.timeout) for m in modes] if args.cli
