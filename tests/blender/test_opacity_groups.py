@@ -132,3 +132,33 @@ def test_gltf_group_cutout_against_cycles(fresh_scene, addon, build):
     # Cycles sees the backdrop through the bars (alpha 0.55 < cutoff 0.6) and the rest: only the ring is card
     assert (want == 2).sum() > card_cy.sum() and card_cy.sum() > 300
     assert iou >= 0.98 and (got != want).mean() <= 0.01
+
+
+def test_an_unlinked_reroute_reads_zero_as_in_cycles(fresh_scene, addon):
+    """vrm_mtoon1_2_10_0 (VRM add-on tests): a Mix Shader of a Transparent BSDF and a Diffuse whose Fac is
+    the product of a Value (1) and a Reroute with no input. Cycles' reroute is a proxy of no input, 0, so
+    the card is fully transparent; rtcore read the Math node's own second input (1) and drew it opaque
+    (IoU 0 on the file's object)."""
+    bpy = pytest.importorskip("bpy")
+    from .scenes import card_against_cycles
+
+    mat = bpy.data.materials.new("UnlinkedReroute")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    t = mat.node_tree
+    for n in [n for n in t.nodes if n.type != "OUTPUT_MATERIAL"]:
+        t.nodes.remove(n)
+    mix, value, times = t.nodes.new("ShaderNodeMixShader"), t.nodes.new("ShaderNodeValue"), t.nodes.new("ShaderNodeMath")
+    reroute = t.nodes.new("NodeReroute")
+    times.operation = "MULTIPLY"
+    value.outputs[0].default_value = 1.0
+    times.inputs[1].default_value = 1.0  # what was read in the Reroute's place
+    t.links.new(value.outputs[0], times.inputs[0])
+    t.links.new(reroute.outputs[0], times.inputs[1])
+    t.links.new(times.outputs[0], mix.inputs[0])
+    t.links.new(t.nodes.new("ShaderNodeBsdfTransparent").outputs[0], mix.inputs[1])
+    t.links.new(t.nodes.new("ShaderNodeBsdfDiffuse").outputs[0], mix.inputs[2])
+    t.links.new(mix.outputs[0], next(n for n in t.nodes if n.type == "OUTPUT_MATERIAL").inputs["Surface"])
+    _, _, got, want = card_against_cycles(fresh_scene, addon, mat)
+    assert (want == 1).sum() == 0 and (want == 2).sum() > 1000  # Cycles: the backdrop through the card
+    assert (got == want).all(), f"{(got != want).sum()} pixels differ"

@@ -174,8 +174,10 @@ class GraphNodes:
         """The graph value of output socket ``output`` of node ``source`` (None: not followed)."""
         m = rtcore.materials
         kind = source.type
-        if kind == "REROUTE":
-            return self.source(source, 0, groups, field, depth)
+        if kind == "REROUTE":  # an unlinked one is Cycles' proxy node of no input: zero
+            found = self.source(source, 0, groups, field, depth)
+            zero = (0.0, 0.0, 0.0) if hasattr(getattr(source.outputs[0], "default_value", 0.0), "__len__") else 0.0
+            return m.Constant(zero) if found is None and input_link(source, 0) is None else found
         if kind == "GROUP":
             inner = group_output(source)
             at = by_identifier(inner, output.identifier) if inner is not None else None
