@@ -11,8 +11,8 @@ Two kinds of pass are written along that path (``film/data_passes.h``):
   a surface of opacity ``a`` adds ``a ×`` its colours, what is behind it
   ``(1 − a) ×`` its own (:func:`colour_passes`);
 - the data passes (Depth, IndexOB, Normal, ...) at the first surface whose opacity
-  reaches the view layer's alpha threshold. The add-on cuts each surface there
-  (:mod:`rtcore_blender.cutout`); the parts below it are objects whose
+  reaches the view layer's alpha threshold. The add-on cuts each surface there;
+  the parts below it are objects whose
   :attr:`~rtcore.scene.SceneObject.data_faces` is ``"none"``, and a single-sided material's
   object sees one side only (``"front"``, ``"back"``): the data passes look past those faces
   (:func:`data_hits`) and Combined draws them (a single-sided material's graph makes its other

@@ -396,6 +396,13 @@ def folded(graph) -> float | None:
     return float(both[0]) if both[0] == both[1] else None
 
 
+#: Value nodes that read the hit itself (its texture coordinates, attributes, object, normal): a graph
+#: holding one varies per hit whatever side is seen
+PER_HIT = (rtcore.materials.Image, rtcore.materials.ColorAttribute, rtcore.materials.UVMap,
+           rtcore.procedural.TextureCoordinate, rtcore.procedural.ObjectInfo, rtcore.materials.NormalMap,
+           rtcore.materials.Bump)
+
+
 def reads_only_side(graph) -> bool:
     """Whether the only per-hit inputs of ``graph`` are Geometry's Backfacing and a Light Path's
     camera-ray outputs (what a camera ray's first hit makes constant but for its side)."""
@@ -405,11 +412,11 @@ def reads_only_side(graph) -> bool:
         node = stack.pop()
         if isinstance(node, m.Geometry) and node.output != "Backfacing" or \
                 isinstance(node, m.LightPath) and node.output not in m.LIGHT_PATH_CAMERA or \
-                isinstance(node, (m.Image, m.ColorAttribute, m.UVMap)):
+                isinstance(node, PER_HIT):
             return False
         if dataclasses.is_dataclass(node) and not isinstance(node, (m.Constant, m.Geometry, m.LightPath)):
             stack.extend(getattr(node, f.name) for f in dataclasses.fields(node)
-                         if f.name not in rtcore.material_nodes.SETTINGS)
+                         if f.name not in rtcore.material_nodes.SETTINGS + rtcore.procedural.SETTINGS)
     return True
 
 
