@@ -160,5 +160,8 @@ def test_an_unlinked_reroute_reads_zero_as_in_cycles(fresh_scene, addon):
     t.links.new(t.nodes.new("ShaderNodeBsdfDiffuse").outputs[0], mix.inputs[2])
     t.links.new(mix.outputs[0], next(n for n in t.nodes if n.type == "OUTPUT_MATERIAL").inputs["Surface"])
     _, _, got, want = card_against_cycles(fresh_scene, addon, mat)
-    assert (want == 1).sum() == 0 and (want == 2).sum() > 1000  # Cycles: the backdrop through the card
+    if bpy.app.version < (5, 0, 0):  # Cycles 4.x: the backdrop through the card; 5.3 (measured): the card opaque
+        assert (want == 1).sum() == 0 and (want == 2).sum() > 1000
+    else:
+        assert (want == 1).sum() > 1000
     assert (got == want).all(), f"{(got != want).sum()} pixels differ"

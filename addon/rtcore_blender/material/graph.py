@@ -15,6 +15,7 @@ An image that is missing renders magenta, as in Blender, and is named in the not
 
 from __future__ import annotations
 
+from ..camera import blender_version
 from ..core import rtcore
 from .images import image_texture
 from .procedural_nodes import coordinate_node
@@ -174,10 +175,11 @@ class GraphNodes:
         """The graph value of output socket ``output`` of node ``source`` (None: not followed)."""
         m = rtcore.materials
         kind = source.type
-        if kind == "REROUTE":  # an unlinked one is Cycles' proxy node of no input: zero
-            found = self.source(source, 0, groups, field, depth)
+        if kind == "REROUTE":  # an unlinked one: Cycles' proxy node of no input, zero (Blender 4.x; from 5.x, measured
+            found = self.source(source, 0, groups, field, depth)  # on 5.3, the socket it feeds keeps its own value)
             zero = (0.0, 0.0, 0.0) if hasattr(getattr(source.outputs[0], "default_value", 0.0), "__len__") else 0.0
-            return m.Constant(zero) if found is None and input_link(source, 0) is None else found
+            unlinked = found is None and input_link(source, 0) is None and blender_version() < (5, 0, 0)
+            return m.Constant(zero) if unlinked else found
         if kind == "GROUP":
             inner = group_output(source)
             at = by_identifier(inner, output.identifier) if inner is not None else None
