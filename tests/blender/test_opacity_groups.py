@@ -141,13 +141,9 @@ def test_an_unlinked_reroute_reads_zero_as_in_cycles(fresh_scene, addon):
     (IoU 0 on the file's object)."""
     bpy = pytest.importorskip("bpy")
     from .scenes import card_against_cycles
+    from .test_diffcol_nodes import bare
 
-    mat = bpy.data.materials.new("UnlinkedReroute")
-    if bpy.app.version < (5, 0, 0):
-        mat.use_nodes = True
-    t = mat.node_tree
-    for n in [n for n in t.nodes if n.type != "OUTPUT_MATERIAL"]:
-        t.nodes.remove(n)
+    mat, t, output = bare("UnlinkedReroute")
     mix, value, times = t.nodes.new("ShaderNodeMixShader"), t.nodes.new("ShaderNodeValue"), t.nodes.new("ShaderNodeMath")
     reroute = t.nodes.new("NodeReroute")
     times.operation = "MULTIPLY"
@@ -158,7 +154,7 @@ def test_an_unlinked_reroute_reads_zero_as_in_cycles(fresh_scene, addon):
     t.links.new(times.outputs[0], mix.inputs[0])
     t.links.new(t.nodes.new("ShaderNodeBsdfTransparent").outputs[0], mix.inputs[1])
     t.links.new(t.nodes.new("ShaderNodeBsdfDiffuse").outputs[0], mix.inputs[2])
-    t.links.new(mix.outputs[0], next(n for n in t.nodes if n.type == "OUTPUT_MATERIAL").inputs["Surface"])
+    t.links.new(mix.outputs[0], output.inputs["Surface"])
     _, _, got, want = card_against_cycles(fresh_scene, addon, mat)
     if bpy.app.version < (5, 0, 0):  # Cycles 4.x: the backdrop through the card; 5.3 (measured): the card opaque
         assert (want == 1).sum() == 0 and (want == 2).sum() > 1000

@@ -263,17 +263,14 @@ def test_velvet_sheen_furnace_matches_cycles(fresh_scene, addon, sigma):
     """A ball of the Sheen BSDF node's Velvet (Ashikhmin) distribution, white, in a white world: what it
     keeps of the world is Cycles' within 2% plus four standard errors. The lobe was a Lambert one of
     albedo 1 (gltf_19_sheen's spheres 1.38-1.69x Cycles' in Combined: docs/side-by-side.md)."""
-    mat = bpy.data.materials.new("Velvet")
-    if bpy.app.version < (5, 0, 0):
-        mat.use_nodes = True
-    tree = mat.node_tree
-    for n in [n for n in tree.nodes if n.type != "OUTPUT_MATERIAL"]:
-        tree.nodes.remove(n)
+    from .test_diffcol_nodes import bare
+
+    mat, tree, output = bare("Velvet")
     sheen = tree.nodes.new("ShaderNodeBsdfSheen")
     sheen.distribution = "ASHIKHMIN"
     sheen.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     sheen.inputs["Roughness"].default_value = sigma
-    tree.links.new(sheen.outputs[0], next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL").inputs["Surface"])
+    tree.links.new(sheen.outputs[0], output.inputs["Surface"])
     _ball_in_a_white_world(fresh_scene, mat)
     fresh_scene.cycles.sample_clamp_direct, fresh_scene.cycles.sample_clamp_indirect = 0.0, 0.0
     with tempfile.TemporaryDirectory() as tmp:
