@@ -620,3 +620,54 @@ def test_the_pixels_behind_a_volume_are_those_whose_ray_crosses_it_before_the_su
     inside = Camera.look_at((0, 0, 0), (0, 1, 0), fov_deg=30, width=W, height=H)
     assert behind_volumes(inside, [("Cloud", box)], np.full((H, W), 0.5), TraceOptions()).all()
     assert behind_volumes(camera, [], wall, TraceOptions(), everywhere=True).all()
+
+
+def test_a_surface_coincident_with_a_see_through_one_is_a_tie_where_cycles_went_past_both():
+    """The Bevy workflow's pillars: an opaque box and its collider of opacity 0.16, face on face.
+    Cycles met the collider first, went on past it and so past the pillar's face at that distance:
+    it shows the wall behind (and the pillar's own back faces); rtcore's tie-break shows the pillar.
+    Those pixels (:func:`see_through_ties`' mask) are ties, and out of the depth figures."""
+    PILLAR, COLLIDER = BOX, DECAL
+    index_rt, depth_rt = floor_scene()
+    index_rt[5:35, 20:40], depth_rt[5:35, 20:40] = PILLAR, 6.0
+    index_cy, depth_cy = floor_scene()
+    index_cy[5:35, 20:30], depth_cy[5:35, 20:30] = PILLAR, 8.0  # its back faces
+    index_cy[10, 35], depth_cy[10, 35] = COLLIDER, 6.0  # the collider's stipple over it
+    seen_through = np.zeros((H, W), dtype=bool)
+    seen_through[5:35, 20:40] = True
+    objects = facts()
+    for mask, passed in ((None, False), (seen_through, True)):
+        result = compare_passes(passes(index_rt, depth_rt), passes(index_cy, depth_cy), objects, see_through=mask)
+        pillar = result["objects"][str(PILLAR)]
+        if mask is not None:
+            pillar["see_through_partners"] = ["Collider"]
+        result.update(file="scene.blend", camera="Camera", resolution=[W, H], triangles=0, threads=1,
+                      times={"rtcore_s": 1.0, "rtcore_export_s": 0.1, "rtcore_render_s": 0.9, "cycles_s": 1.0,
+                             "ratio": 1.0}, view_layer="ViewLayer")
+        verdict = judge(result)
+        judged = next(o for o in verdict.objects if o.index == PILLAR)
+        assert verdict.passed is passed, verdict.message()
+    assert pillar["see_through_ties"] == 600 and pillar["depth_rel"]["p99"] is None, pillar
+    assert judged.stochastic.startswith("coincident with a surface the data passes see through (Collider)")
+    # Pixels off the see-through surface are still blamed: rtcore's pillar over the floor there
+    seen_through[5:35, 36:40] = False
+    result = compare_passes(passes(index_rt, depth_rt), passes(index_cy, depth_cy), objects, see_through=seen_through)
+    assert result["objects"][str(PILLAR)]["nearer"] == 120
+
+
+def test_two_cards_in_one_plane_are_coincident_and_a_lifted_decal_is_not():
+    """The Bevy workflow's level2: a collider plane and the plane it was copied from, at one height;
+    Cycles reports one, rtcore the other. make_compare_blend's decal, 1e-4 above a 20-unit floor, is
+    a decal: judged alone."""
+    from rtcore_blender.headless.metrics import coincident_cards
+
+    collider = {"boxes": [[[-6.1839, -2.2725, 0.0124], [6.0798, 2.1686, 0.0124]]]}
+    plane = {"boxes": [[[-6.1839, -2.2933, 0.0124], [6.0798, 2.1478, 0.0124]]]}
+    assert coincident_cards(collider, plane)
+    floor, decal = {"boxes": [[[-10, -10, 0], [10, 10, 0]]]}, {"boxes": [[[-2, -2.5, 1e-4], [2, 0.5, 1e-4]]]}
+    assert not coincident_cards(floor, decal)
+    beside = {"boxes": [[[6.2, -2, 0.0124], [9, 2, 0.0124]]]}  # one plane, no overlap
+    upright = {"boxes": [[[-6, 0, 0], [6, 0, 3]]]}  # flat along another axis
+    box = {"boxes": [[[-1, -1, -1], [1, 1, 1]]]}
+    assert not coincident_cards(collider, beside) and not coincident_cards(collider, upright)
+    assert not coincident_cards(box, box)

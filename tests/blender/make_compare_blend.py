@@ -13,6 +13,10 @@ at a floor plane (pass index 1) with a cube (2) and a UV sphere (3) on it, 96x72
                 checker image's alpha (Closest), so Cycles sees the floor through
                 half of it.
 ``plain``       just the floor, cube and sphere.
+``collider``    the floor, a tall box ``Pillar`` (index 2) in a ``Collider`` (4) of the same shape
+                face on face (a Principled BSDF of Alpha 0.16: the data passes see through it),
+                and two cards in one plane, ``Card`` (5) and its copy ``CardCopy`` (6) shifted
+                along it (the Bevy workflow's blueprints: colliders made from their meshes).
 ``noindex``     the floor, and five cubes whose pass index is 0 (the background's).
 """
 
@@ -71,6 +75,21 @@ def compositor(scene) -> None:
     scene.render.use_compositing = True
 
 
+def colliders() -> None:
+    """A box in a faint collider of its shape, and two cards in one plane (the ``collider`` kind)."""
+    import bpy
+
+    for name, index in (("Pillar", 2), ("Collider", 4)):
+        box = add("primitive_cube_add", name, index, size=1.5, location=(-1.2, 1.0, 1.6))
+        box.scale.z = 2.0
+    mat = bpy.data.materials.new("Collider_material")
+    mat.use_nodes = True
+    mat.node_tree.nodes["Principled BSDF"].inputs["Alpha"].default_value = 0.16
+    box.data.materials.append(mat)
+    for name, index, y in (("Card", 5, 0.0), ("CardCopy", 6, 0.1)):
+        add("primitive_plane_add", name, index, size=2.0, location=(1.8, y, 0.5))
+
+
 def two_layers(scene) -> None:
     """Cubes (active) and Spheres view layers, each excluding the other's collection."""
     import bpy
@@ -117,6 +136,8 @@ def build(kind: str, out: str) -> None:
     scene = base_scene()
     if kind == "layers":
         two_layers(scene)
+    elif kind == "collider":
+        colliders()
     else:
         add("primitive_cube_add", "Cube", 2, size=1.5, location=(-1.8, 1.0, 0.75))
         add("primitive_uv_sphere_add", "Sphere", 3, radius=1.0, location=(1.8, 1.0, 1.0))

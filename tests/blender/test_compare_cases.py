@@ -22,7 +22,7 @@ pytestmark = pytest.mark.blender
 ROOT = Path(__file__).resolve().parents[2]
 HOOK = "RTCORE_TEST_COMPARE_WRONG"
 #: make_compare_blend.py's scenes the tests use
-COMPARE_KINDS = ("plain", "layers", "compositor", "decal", "noindex")
+COMPARE_KINDS = ("plain", "layers", "compositor", "decal", "noindex", "collider")
 
 
 @pytest.fixture(scope="module")
@@ -106,6 +106,24 @@ def test_a_cutout_plane_traced_opaque_fails_by_name(scene):
     decal = wrong["objects"]["4"]
     assert decal["coplanar"] > 500 and decal["coplanar"] > 10 * decal["ties"], decal
     assert "Decal (index 4)" in done.stderr.strip().splitlines()[-1]
+
+
+def test_a_box_in_a_faint_collider_of_its_shape_and_two_cards_in_one_plane_pass(scene):
+    """The Bevy workflow's blueprints (6 of its 11 files failed): Cycles meets the collider
+    (opacity 0.16), goes on past it and past the box's face at that very distance, and shows the
+    floor; rtcore's tie-break shows the box. Two cards in one plane: each engine reports one."""
+    done, result = compare(scene("collider"))
+    assert done.returncode == 0, done.stderr[-3000:]
+    pillar, card, copy = (result["objects"][k] for k in ("2", "5", "6"))
+    assert pillar["see_through_ties"] > 0.9 * pillar["pixels_rtcore"], pillar  # Cycles went past both
+    assert pillar["see_through_partners"] == ["Collider"]
+    verdicts = {o["names"][0]: o for o in result["verdict"]["objects"]}
+    assert verdicts["Pillar"]["stochastic"].startswith("coincident with a surface the data passes see through")
+    assert "coincident with CardCopy" in verdicts["Card"]["stochastic"], verdicts["Card"]
+    assert card["pixels_rtcore"] > 100 and copy["pixels_cycles"] > 100  # a tie-break each way
+    # The collider traced opaque by rtcore is no see-through surface: it fails by name
+    done, wrong = compare(scene("collider"), wrong="opaque:Collider")
+    assert done.returncode == 1 and "Collider (index 4)" in wrong["verdict"]["failures"], done.stderr[-2000:]
 
 
 @pytest.mark.parametrize("args, size", [(["--width", 48], [48, 36]), (["--percentage", 50], [48, 36]),

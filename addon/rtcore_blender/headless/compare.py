@@ -36,6 +36,7 @@ from .cutout_fringe import fringe_pixels
 from .face_ties import coincident_faces
 from .metrics import Rendered, compare_passes, normal_outliers
 from .picture import picture
+from .see_through_ties import see_through_ties
 from .verdict import DEPTH_REL, MIN_PIXELS, Verdict, judge
 from .volumes import behind_volumes, volume_triangles
 
@@ -92,7 +93,11 @@ def compare_blend(path, *, camera_name=None, framing_camera: bool = False, view_
                                float(layer.pass_alpha_threshold), options)
     named = {name for name, _ in volumes}
     volume_indices = [k for k, f in facts.items() if not f["shapes"] and named & set(f["names"])]
-    result = compare_passes(rt, cy, facts, grazes, behind, face_ties, fringe, volume_indices)
+    coincide, partners = see_through_ties(scene, camera, rt, cy, options)
+    result = compare_passes(rt, cy, facts, grazes, behind, face_ties, fringe, volume_indices, coincide)
+    for k, names in partners.items():  # the see-through surfaces each object coincides with
+        if str(k) in result["objects"]:
+            result["objects"][str(k)]["see_through_partners"] = names
     result.update(
         file=str(path),
         scene=bpy.context.scene.name,

@@ -68,6 +68,9 @@ TIE_RELATIVE_DEPTH = 1e-4
 #: (:func:`coincident_groups`).
 COINCIDENT_MIN_PIXELS = 1
 COINCIDENT_BOUNDS = 1e-4
+#: Two flat cards lie in one plane when their levels differ by less than this, relative to their
+#: size and distance from the origin (float32 vertices: 1e-7), :func:`coincident_cards`.
+SAME_PLANE = 1e-6
 
 #: Normals on flat faces must agree with Cycles' within this angle (degrees).
 NORMAL_LIMIT_DEG = 0.1
@@ -288,7 +291,7 @@ def _blamed_on_edges(mask_rt: NDArray, mask_cy: NDArray, blamed_at: NDArray) -> 
 
 
 def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None = None, grazes=None,
-                   behind_volume=None, face_ties=None, texel_fringe=None, volumes=()) -> dict:
+                   behind_volume=None, face_ties=None, texel_fringe=None, volumes=(), see_through=None) -> dict:
     """Compare rtcore's passes with Cycles', overall and per pass index.
 
     Every pixel whose object differs is a tie, coplanar, nearer or farther
@@ -318,6 +321,11 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         (:func:`.cutout_fringe.fringe_pixels`): its blamed pixels there are counted
         (``blamed_in_band``; off its edges and stipple ``blamed_in_fringe``), and where both
         engines see it there (two of its layers) left out of its depth and normal figures.
+    see_through : (H, W) bool, optional
+        Pixels where rtcore's surface coincides with one the data passes see through and Cycles
+        sees farther (:func:`.see_through_ties.see_through_ties`): ties where the objects differ,
+        left out of the depth and normal figures where they are the same; counted per object
+        (``see_through_ties``).
 
     Returns
     -------
@@ -338,10 +346,13 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
     # Analytic shapes, and cut-outs of interpolated textures (their fringe is Cycles' random sample)
     approximated = {k for k, f in objects.items()
                     if (f.get("shapes") and not set(f["shapes"]) <= EXACT_SHAPES) or f.get("cutout_fringe")}
-    kinds = classify(rt, cy, approximated, grazes, behind_volume, volumes)
+    see_through = np.zeros(a.shape, dtype=bool) if see_through is None else see_through
+    # A coincident see-through surface is a tie, as a graze is
+    kinds = classify(rt, cy, approximated, see_through if grazes is None else grazes | see_through, behind_volume, volumes)
     ties = np.zeros(a.shape, dtype=bool) if face_ties is None else face_ties
     interior = face_interior(cy) & ~ties
-    overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, kinds.same)
+    same = kinds.same & ~see_through  # depth and normals where both see one surface
+    overall = _mask_metrics(rt, cy, kinds, interior, a > 0, b > 0, same)
     overall["face_ties"] = int(ties.sum())
     differ = a != b
     overall.update(
@@ -354,19 +365,21 @@ def compare_passes(rt: Rendered, cy: Rendered, objects: dict[int, dict] | None =
         ties_fraction=float(kinds.ties.sum() / a.size),
         grazes=int((grazes & (a != b)).sum()) if grazes is not None else 0,
         behind_volume=int(kinds.scattered.sum()),
+        see_through_ties=int(see_through.sum()),
     )
     overall["blamed"] = overall["nearer"] + overall["farther"] + overall["coplanar"]
     per_object = {}
     for k in sorted((set(np.unique(a)) | set(np.unique(b))) - {0}):
         k = int(k)
         entry = dict(objects.get(k, {}))
-        entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, kinds.same & (a == k), texel_fringe))
+        entry.update(_mask_metrics(rt, cy, kinds, interior, a == k, b == k, same & (a == k), texel_fringe))
         entry["clustered"] = clustered(b == k)
         entry["face_ties"] = int((ties & (a == k)).sum())
+        entry["see_through_ties"] = int((see_through & (a == k)).sum())
         per_object[str(k)] = entry
     coincident = []
     for group in coincident_groups(a, b, kinds, objects):
-        entry = _group_metrics(rt, cy, kinds, interior, group)
+        entry = _group_metrics(rt, cy, kinds, interior, group, see_through)
         entry["shapes"] = sorted({s for k in group for s in objects.get(k, {}).get("shapes") or ()})
         entry["names"] = [n for k in group for n in objects.get(k, {}).get("names") or ()]
         for k in group:
@@ -395,6 +408,29 @@ def coincident_solids(one: dict, other: dict) -> bool:
     return bool((solid & overlap & face & np.isfinite(tol[..., 0])).any())
 
 
+def coincident_cards(one: dict, other: dict) -> bool:
+    """Whether an object of each of two pass indices is a flat card (a world box flat along one
+    axis) and the two lie in one plane (within :data:`SAME_PLANE` of the larger's size) and overlap
+    in it: the same surface twice (the Bevy workflow's ``level2``: a level-transition collider plane
+    and the plane it was copied from, 339 px where Cycles reports one and rtcore the other). A decal
+    lifted off its floor (make_compare_blend's 1e-4 of a 20-unit floor) is not in its plane."""
+    a = np.asarray(one.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(-1, 1, 2, 3)
+    b = np.asarray(other.get("boxes") or np.zeros((0, 2, 3)), dtype=np.float64).reshape(1, -1, 2, 3)
+    if not a.size or not b.size:
+        return False
+    with np.errstate(invalid="ignore"):
+        ext_a, ext_b = a[..., 1, :] - a[..., 0, :], b[..., 1, :] - b[..., 0, :]
+        size = np.maximum(ext_a.max(-1), ext_b.max(-1))[..., None]
+        reach = np.maximum(np.abs(a).max(axis=(-1, -2)), np.abs(b).max(axis=(-1, -2)))[..., None]
+        tol = SAME_PLANE * np.maximum(size, reach)
+        flat = (ext_a <= tol) & (ext_b <= tol)  # (.., 3): the axes both are flat along
+        level = np.abs(a[..., 0, :] - b[..., 0, :]) <= tol
+        overlap = np.minimum(a[..., 1, :], b[..., 1, :]) - np.maximum(a[..., 0, :], b[..., 0, :]) > COINCIDENT_BOUNDS * size
+        # One flat axis in common, at one level, and an overlap of area along the two others
+        card = flat & level & (overlap | flat).all(-1, keepdims=True) & (flat.sum(-1, keepdims=True) == 1)
+    return bool((card.any(-1) & np.isfinite(tol[..., 0])).any())
+
+
 def clustered(mask: NDArray) -> float | None:
     """The share of the pixels of ``mask`` (H, W) that have one of their four neighbours in it too:
     about 1 for a surface, ``1 − (1 − p)^4`` for a stipple of density ``p`` (Cycles' one sample
@@ -418,7 +454,8 @@ def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) 
     kinds : PixelKinds
         :func:`classify`'s pixels.
     objects : dict
-        Pass index -> facts (``boxes``: only overlapping solids coincide, :func:`coincident_solids`).
+        Pass index -> facts (``boxes``: only overlapping solids coincide, :func:`coincident_solids`,
+        or cards in one plane, :func:`coincident_cards`).
     """
     pa, pb = a[kinds.coplanar], b[kinds.coplanar]
     if not len(pa):
@@ -434,7 +471,8 @@ def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) 
 
     # Link the overlapping solids seen at one depth on enough pixels
     for (i, j), n in zip(pairs.tolist(), counts.tolist()):
-        if n >= COINCIDENT_MIN_PIXELS and coincident_solids(objects.get(i, {}), objects.get(j, {})):
+        one, other = objects.get(i, {}), objects.get(j, {})
+        if n >= COINCIDENT_MIN_PIXELS and (coincident_solids(one, other) or coincident_cards(one, other)):
             parent[root(i)] = root(j)
     groups: dict[int, list[int]] = {}
     for k in list(parent):
@@ -442,16 +480,19 @@ def coincident_groups(a: NDArray, b: NDArray, kinds: PixelKinds, objects: dict) 
     return sorted(sorted(g) for g in groups.values() if len(g) > 1)
 
 
-def _group_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray, group: list[int]) -> dict:
+def _group_metrics(rt: Rendered, cy: Rendered, kinds: PixelKinds, interior: NDArray, group: list[int],
+                   see_through: NDArray | None = None) -> dict:
     """:func:`_mask_metrics` of coincident objects taken as one (a pixel where the engines see two
-    of them is a pixel both see the group on), with each member's share of the group's pixels."""
+    of them is a pixel both see the group on), with each member's share of the group's pixels;
+    ``see_through`` (H, W) bool: pixels left out of its depth and normal figures."""
     mask_rt, mask_cy = np.isin(rt.index, group), np.isin(cy.index, group)
     inside = mask_rt & mask_cy
     merged = PixelKinds(same=kinds.same | inside, ties=kinds.ties & ~inside, coplanar=kinds.coplanar & ~inside,
                         nearer=kinds.nearer & ~inside, farther=kinds.farther & ~inside,
                         coplanar_rt=kinds.coplanar_rt & ~inside, coplanar_cy=kinds.coplanar_cy & ~inside,
                         scattered=kinds.scattered & ~inside)
-    entry = _mask_metrics(rt, cy, merged, interior, mask_rt, mask_cy, inside)
+    entry = _mask_metrics(rt, cy, merged, interior, mask_rt, mask_cy,
+                          inside if see_through is None else inside & ~see_through)
     entry["indices"] = list(group)
     entry["shares"] = {str(k): {"rtcore": float((rt.index == k).sum() / max(mask_rt.sum(), 1)),
                                 "cycles": float((cy.index == k).sum() / max(mask_cy.sum(), 1))} for k in group}

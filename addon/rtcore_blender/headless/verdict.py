@@ -283,6 +283,14 @@ def volume_text(m: dict, volumes) -> str:
             f"judged on the rest")
 
 
+def see_through_text(m: dict) -> str:
+    """``"coincident with a surface the data passes see through (Collider): ..."``: why its
+    see-through ties (:mod:`.see_through_ties`) are not blamed."""
+    names = ", ".join(m.get("see_through_partners") or ()) or "another object"
+    return (f"coincident with a surface the data passes see through ({names}): on {m['see_through_ties']} px "
+            f"Cycles went on past both, rtcore's tie-break stopped on it; not blamed there")
+
+
 def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, min_pixels: int,
                  group: dict | None = None, volumes=()) -> ObjectVerdict:
     """The verdict on one object's metrics (an entry of the result's ``objects``); ``group``: the
@@ -303,6 +311,8 @@ def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, mi
                             stochastic="" if group is None else coincident_text(m, group))
     if m.get("behind_volume"):
         verdict.stochastic = "; ".join(filter(None, (verdict.stochastic, volume_text(m, volumes))))
+    if m.get("see_through_ties"):
+        verdict.stochastic = "; ".join(filter(None, (verdict.stochastic, see_through_text(m))))
     if not verdict.judged:
         return verdict
     problems = verdict.problems
