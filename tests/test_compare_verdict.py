@@ -369,6 +369,20 @@ def test_an_opacity_below_the_threshold_is_a_stipple_in_cycles_and_judged_stocha
     collider = next(o for o in verdict.objects if o.index == BOX)
     assert collider.judged and collider.stochastic.startswith("opacity below the alpha threshold")
     assert f"{int(stipple.sum())} scattered px" in collider.line()
+    # A dense stipple (opacity 0.49: half its footprint, clustered like a surface) passes by its footprint
+    reason = reason.replace("0.16", "0.49")
+    objects[BOX] = dict(objects[BOX], skipped=reason)
+    index_cy, depth_cy = floor_scene()
+    dense = np.random.default_rng(3).random((20, 30)) < 0.5
+    index_cy[10:30, 20:50][dense], depth_cy[10:30, 20:50][dense] = BOX, 6.0
+    for footprint, passed in ((None, False), (600, True), (int(dense.sum()), False)):  # the last: a solid patch
+        result = compare_passes(passes(*floor_scene()), passes(index_cy, depth_cy), objects)
+        result["objects"][str(BOX)]["footprint"] = footprint
+        result.update(file="scene.blend", camera="Camera", resolution=[W, H], triangles=0, threads=1,
+                      times={"rtcore_s": 1.0, "rtcore_export_s": 0.1, "rtcore_render_s": 0.9, "cycles_s": 1.0,
+                             "ratio": 1.0}, view_layer="ViewLayer")
+        assert result["objects"][str(BOX)]["clustered"] > 0.6
+        assert judge(result, min_pixels=20).passed is passed, footprint
 
 
 def test_a_silhouette_through_the_sample_point_is_a_graze_not_a_wrong_pixel():

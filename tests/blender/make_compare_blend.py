@@ -16,7 +16,9 @@ at a floor plane (pass index 1) with a cube (2) and a UV sphere (3) on it, 96x72
 ``collider``    the floor, a tall box ``Pillar`` (index 2) in a ``Collider`` (4) of the same shape
                 face on face (a Principled BSDF of Alpha 0.16: the data passes see through it),
                 and two cards in one plane, ``Card`` (5) and its copy ``CardCopy`` (6) shifted
-                along it (the Bevy workflow's blueprints: colliders made from their meshes).
+                along it (the Bevy workflow's blueprints: colliders made from their meshes);
+                a ``Rock`` (7) of Alpha 0.49 in a collection in no view layer, instanced by
+                the empty ``Pile``.
 ``noindex``     the floor, and five cubes whose pass index is 0 (the background's).
 """
 
@@ -88,6 +90,16 @@ def colliders() -> None:
     box.data.materials.append(mat)
     for name, index, y in (("Card", 5, 0.0), ("CardCopy", 6, 0.1)):
         add("primitive_plane_add", name, index, size=2.0, location=(1.8, y, 0.5))
+    # A rock of opacity 0.49 in a collection in no view layer, seen through an instance of it
+    rocks = bpy.data.collections.new("Rocks")
+    rock = add("primitive_ico_sphere_add", "Rock", 7, rocks, radius=0.8, location=(0, 0, 0))
+    faint = bpy.data.materials.new("Faint")
+    faint.use_nodes = True
+    faint.node_tree.nodes["Principled BSDF"].inputs["Alpha"].default_value = 0.49
+    rock.data.materials.append(faint)
+    pile = bpy.data.objects.new("Pile", None)
+    pile.instance_type, pile.instance_collection, pile.location = "COLLECTION", rocks, (0.3, -1.8, 0.8)
+    bpy.context.scene.collection.objects.link(pile)
 
 
 def two_layers(scene) -> None:

@@ -121,6 +121,11 @@ def test_a_box_in_a_faint_collider_of_its_shape_and_two_cards_in_one_plane_pass(
     assert verdicts["Pillar"]["stochastic"].startswith("coincident with a surface the data passes see through")
     assert "coincident with CardCopy" in verdicts["Card"]["stochastic"], verdicts["Card"]
     assert card["pixels_rtcore"] > 100 and copy["pixels_cycles"] > 100  # a tie-break each way
+    # The rock, of a collection in no view layer: named, its reason read, Cycles' dense stipple
+    rock = result["objects"]["7"]
+    assert rock["names"] == ["Rock"] and "below the alpha threshold" in rock["skipped"], rock
+    assert rock["clustered"] > 0.6 and 0 < rock["pixels_cycles"] <= 0.8 * rock["footprint"], rock
+    assert verdicts["Rock"]["stochastic"].startswith("opacity below the alpha threshold"), verdicts["Rock"]
     # The collider traced opaque by rtcore is no see-through surface: it fails by name
     done, wrong = compare(scene("collider"), wrong="opaque:Collider")
     assert done.returncode == 1 and "Collider (index 4)" in wrong["verdict"]["failures"], done.stderr[-2000:]

@@ -36,7 +36,7 @@ from .cutout_fringe import fringe_pixels
 from .face_ties import coincident_faces
 from .metrics import Rendered, compare_passes, normal_outliers
 from .picture import picture
-from .see_through_ties import see_through_ties
+from .see_through_ties import see_through_footprints, see_through_ties
 from .verdict import DEPTH_REL, MIN_PIXELS, Verdict, judge
 from .volumes import behind_volumes, volume_triangles
 
@@ -70,7 +70,7 @@ def compare_blend(path, *, camera_name=None, framing_camera: bool = False, view_
     with bpy.context.temp_override(view_layer=layer):  # its depsgraph: the objects of that layer
         facts = object_facts(scene)
         volumes = volume_triangles(bpy.context.evaluated_depsgraph_get())
-    _name_the_unexported(facts, layer)
+        _name_the_unexported(facts, layer, bpy.context.evaluated_depsgraph_get())
     _add_report_facts(facts, report)
     stage("rtcore", "rendering with rtcore")
     rt_passes, render_s = render_rtcore(scene, camera, accel=accel, workers=threads)
@@ -98,6 +98,9 @@ def compare_blend(path, *, camera_name=None, framing_camera: bool = False, view_
     for k, names in partners.items():  # the see-through surfaces each object coincides with
         if str(k) in result["objects"]:
             result["objects"][str(k)]["see_through_partners"] = names
+    for k, pixels in see_through_footprints(scene, camera, rt, options).items():  # where Cycles may stop on it
+        if str(k) in result["objects"]:
+            result["objects"][str(k)]["footprint"] = pixels
     result.update(
         file=str(path),
         scene=bpy.context.scene.name,
@@ -157,10 +160,13 @@ def _log_pass_indices(changed: list[str], log, verbose: bool) -> None:
         log(f"given an index: {', '.join(changed)}")
 
 
-def _name_the_unexported(facts: dict[int, dict], layer) -> None:
+def _name_the_unexported(facts: dict[int, dict], layer, depsgraph=None) -> None:
     """Facts for the pass indices of ``layer``'s objects that rtcore did not export: their names,
-    no shapes (so that the verdict names an object Cycles shows and rtcore lost)."""
-    for obj in layer.objects:
+    no shapes (so that the verdict names an object Cycles shows and rtcore lost). The objects
+    ``depsgraph`` instances count too (a collection of a linked library, in no view layer)."""
+    instanced = [inst.object.original for inst in depsgraph.object_instances if inst.is_instance] \
+        if depsgraph is not None else []
+    for obj in dict.fromkeys(list(layer.objects) + instanced):
         if obj.type not in GEOMETRY_TYPES:
             continue
         entry = facts.get(obj.pass_index)
@@ -180,6 +186,9 @@ def _add_report_facts(facts: dict[int, dict], report) -> None:
     random stops where the opacity is in (0, threshold), :mod:`.cutout_fringe`)."""
     reasons = report.reasons()
     reasons.update({e.name: e.reason for e in report.entries if SEEN_THROUGH in e.reason and e.name not in reasons})
+    # An instance is reported as "parent/object": its object's reason too
+    reasons.update({name.rpartition("/")[2]: why for name, why in list(reasons.items())
+                    if "/" in name and name.rpartition("/")[2] not in reasons})
     fringe = {e.name for e in report.entries
               if e.reason.startswith("alpha cut-out:") and INTERPOLATED_EDGES in e.reason}
     band = {e.name for e in report.entries if e.reason.startswith(("alpha cut-out:", "vertex-alpha cut-out:"))} - fringe

@@ -16,17 +16,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from .metrics import TIE_RELATIVE_DEPTH
+from .metrics import TIE_RELATIVE_DEPTH, normal_outliers
 
 #: Relative distance within which the see-through face meets the ray at rtcore's hit (the same point).
 SAME_POINT = 1e-6
 #: Pixels looked at at most (more: none is).
 MAX_CHECKS = 8192
+#: See-through objects whose footprints :func:`see_through_footprints` traces at most (more: none).
+MAX_OBJECTS = 64
 
 
 def see_through_ties(scene, camera, rt, cy, options) -> tuple[np.ndarray, dict[int, list[str]]]:
     """The pixels where Cycles sees farther than rtcore (another object, or the same one deeper
-    than :data:`.metrics.TIE_RELATIVE_DEPTH`) and a face the data passes see through (an object's
+    than :data:`.metrics.TIE_RELATIVE_DEPTH` or with another normal: its side face past the corner
+    of the front one, :func:`.metrics.normal_outliers`) and a face the data passes see through (an object's
     :attr:`~rtcore.scene.SceneObject.data_faces`) meets the ray at rtcore's hit; and those where
     Cycles shows such an object itself at rtcore's depth (where its one sample stopped on the
     see-through face: its stipple over the coincident surface).
@@ -42,7 +45,7 @@ def see_through_ties(scene, camera, rt, cy, options) -> tuple[np.ndarray, dict[i
     out = np.zeros(rt.index.shape, dtype=bool)
     hidden = [k for k, o in enumerate(scene.objects) if o.data_faces != "both"]
     with np.errstate(invalid="ignore"):
-        farther = (rt.index > 0) & (cy.depth > rt.depth * (1.0 + TIE_RELATIVE_DEPTH))
+        farther = (rt.index > 0) & ((cy.depth > rt.depth * (1.0 + TIE_RELATIVE_DEPTH)) | normal_outliers(rt, cy))
     ys, xs = np.nonzero(farther)
     if not hidden or len(ys) > MAX_CHECKS:
         return out, {}
@@ -73,3 +76,27 @@ def see_through_ties(scene, camera, rt, cy, options) -> tuple[np.ndarray, dict[i
             partners.setdefault(int(index), set()).add(scene.objects[k].name)
     out[ys[found], xs[found]] = True
     return out, {k: sorted(v) for k, v in partners.items()}
+
+
+def see_through_footprints(scene, camera, rt, options) -> dict[int, int]:
+    """Pass index -> the pixels where an object the data passes see through wholly (``data_faces``
+    ``"none"``) is in front of what rtcore's data passes show: where Cycles' one sample may stop
+    on it. Cycles shows such an object as a stipple there, denser as its opacity nears the alpha
+    threshold (51 % of the footprint at opacity 0.49: the Bevy workflow's rocks), never the
+    whole of it; the verdict reads the share (:data:`.verdict.STIPPLE_SHARE`)."""
+    hidden = [k for k, o in enumerate(scene.objects) if o.data_faces == "none"]
+    if not hidden or len(hidden) > MAX_OBJECTS:
+        return {}
+    H, W = rt.index.shape
+    ys, xs = np.mgrid[0:H, 0:W]
+    ys, xs = ys.ravel(), xs.ravel()
+    rays = camera.rays(xs, ys)
+    shown = rt.depth[ys, xs]
+    seen: dict[int, np.ndarray] = {}
+    # Each wholly see-through object alone, in front of rtcore's surface
+    for k in hidden:  # a loop over objects
+        met = scene.objects[k].shape.intersect(rays, options)
+        depth = np.where(met.hit, camera.planar_depth(rays, np.where(met.hit, met.t, 0.0)), np.inf)
+        index = scene.objects[k].index
+        seen[index] = seen.get(index, np.zeros(len(ys), dtype=bool)) | (met.hit & (depth < shown))
+    return {index: int(mask.sum()) for index, mask in seen.items()}

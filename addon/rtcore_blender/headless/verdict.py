@@ -55,8 +55,9 @@ holds no IoU worth the name). An object passes when:
   reason, :data:`BELOW_THRESHOLD`) is *stochastic* where Cycles shows it as a stipple (its pixels'
   :func:`.metrics.clustered` share at most :data:`STIPPLE_CLUSTERED`): Cycles' one sample stops on
   such a surface at random (docs/addon.md: 6.9 % of a card of opacity 0.16, 14.3 % at 0.3, other
-  pixels with each seed; 100 % from the threshold on). It passes, named so; a solid patch of it in
-  Cycles still fails;
+  pixels with each seed; 100 % from the threshold on), or where it covers at most
+  :data:`STIPPLE_SHARE` of its footprint (a dense stipple: the Bevy workflow's rocks of opacity
+  0.49, 51 %). It passes, named so; a solid patch of it in Cycles still fails;
 - an object seen behind a volume (a Volume object, or a mesh whose material has a Volume and no
   Surface, or a world volume: the result's ``volumes``) is *stochastic* on the pixels where Cycles
   shows the background there (:mod:`.metrics`' *scattered* pixels, ``behind_volume``): Cycles'
@@ -91,6 +92,10 @@ BELOW_THRESHOLD = "below the alpha threshold"
 VOLUME_NOT_DRAWN = "a volume: not drawn"
 #: Largest :func:`.metrics.clustered` share of a stipple (a random one of density 0.2 has 0.59).
 STIPPLE_CLUSTERED = 0.6
+#: Or: the largest share of its footprint (where it is in front of what rtcore's data passes show,
+#: :func:`.see_through_ties.see_through_footprints`) a stipple covers (measured: 51 % at opacity 0.49;
+#: a solid patch, an object rtcore lost, covers all of it).
+STIPPLE_SHARE = 0.8
 
 #: Objects seen on fewer pixels than this in both images are listed, not judged.
 MIN_PIXELS = 60
@@ -320,7 +325,8 @@ def judge_object(index: int, m: dict, *, iou: float | None, depth_rel: float, mi
         verdict.stochastic = (f"a volume inside a Transparent BSDF: Cycles writes it where its one sample "
                               f"scattered inside, {m['pixels_cycles']} px; rtcore never draws a volume")
     elif kind == "not exported" and BELOW_THRESHOLD in (m.get("skipped") or "") and \
-            (m.get("clustered") or 0.0) <= STIPPLE_CLUSTERED:
+            ((m.get("clustered") or 0.0) <= STIPPLE_CLUSTERED or
+             m["pixels_cycles"] <= STIPPLE_SHARE * (m.get("footprint") or 0)):
         verdict.stochastic = (f"opacity below the alpha threshold: Cycles' one sample stops on it at random, "
                               f"{m['pixels_cycles']} scattered px")
     elif kind in ("not exported", "volume, not drawn"):
