@@ -27,11 +27,13 @@ Film transparency (``scene.world.film_transparent``): the world seen by camera r
 what of it the camera saw; otherwise alpha is 1 everywhere, as Cycles.
 
 Bounces follow Cycles' limits (:data:`DEFAULT_BOUNCES`: max, diffuse, glossy,
-transmission; transparent :data:`TRANSPARENT_BOUNCES`) as Cycles counts them
+transmission; transparent: the world's ``transparent_bounces``, the file's) as Cycles counts them
 (``kernel/integrator/path_state.h``, ``path_state_next``): a bounce that brings its kind's
 counter, or the total, past its setting ends the path at the next surface, which adds only its
 emission (no light sampling, no further bounce; Transparent closures are still passed
-through). Russian roulette as Cycles' ``path_state_continuation_probability``: after
+through); a pass through a Transparent closure that brings the transparent count to its
+setting ends the path at the next surface too, without passing through it
+(``PATH_RAY_TERMINATE_ON_NEXT_SURFACE``: its emission only, no passes written). Russian roulette as Cycles' ``path_state_continuation_probability``: after
 :data:`ROULETTE_AFTER` bounces (:data:`TRANSPARENT_ROULETTE_AFTER` transparent ones) a path
 goes on with probability ``min(sqrt(max |throughput|), 1)`` (:func:`continuation_probability`).
 Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
@@ -49,7 +51,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import lights, materials, mesh_lights, pixel_filter
+from . import lights, materials, mesh_lights, pixel_filter, see_through
 from . import world as world_module
 from .bsdf import graph, sampling
 from .passes import PASSES
@@ -69,8 +71,8 @@ COUNTER_COLUMN = np.array([COUNTERS.index(sampling.COUNTER[k]) for k in sampling
 #: A bounce's shadow rays of every light, the emitting meshes and the world in one occlusion
 #: call (:class:`ShadowBatch`); False: one call per light (the twin the tests compare it with)
 BATCH_SHADOW_RAYS = True
-#: Cycles' default transparent bounces
-TRANSPARENT_BOUNCES = 8
+#: Cycles' default transparent bounces (a scene's own: ``World.transparent_bounces``)
+TRANSPARENT_BOUNCES = see_through.TRANSPARENT_BOUNCES
 #: Bounces (and transparent bounces) a path makes before Russian roulette may end it: Cycles'
 #: kernel ``min_bounce`` and ``transparent_min_bounce``, Min Light Bounces and Min Transparent
 #: Bounces (default 0) plus one (``scene/integrator.cpp``)
@@ -547,9 +549,10 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
     state = {"pixel": np.asarray(pixel, np.int64), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
              "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
              "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
-             "min_pdf": np.full(n, np.inf), "ending": np.zeros(n, bool),
+             "min_pdf": np.full(n, np.inf), "ending": np.zeros(n, bool), "stop": np.zeros(n, bool),
              "flags": np.full(n, RAY_FLAGS["Is Camera Ray"], np.int64)}
-    for depth in range(sum(bounces) + TRANSPARENT_BOUNCES + 1):
+    # Each surface is a bounce or a transparent pass; past the transparent limit a bounce allows one more pass
+    for depth in range(2 * sum(bounces) + see_through.surfaces(scene.world) + 2):
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
         escaped = _escaped(scene, state, miss, strategy)
@@ -593,11 +596,12 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
-    usable = ~state["ending"][table.row]  # a path that ends here samples neither lights nor lobes
+    stop = state["stop"]  # past the transparent limit: this surface's emission only
+    usable = ~(state["ending"] | stop)[table.row]  # a path that ends here samples neither lights nor lobes
     stage = state["counts"][:, 0]
     first = stage == 0
-    if parts is not None and first.any():
-        _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first)
+    if parts is not None and (first & ~stop).any():
+        _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first & ~stop)
     # Emission (camera and BSDF rays), then the lights by class of lobe
     nee = direct_light(scene, options, rng, P, (T, B, N), Ng, wi, table, usable, strategy)
     # Clamped as Cycles' film does: emission at the bounce of the vertex the ray left, light sampling at this one's
@@ -617,7 +621,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     # The next direction: straight through a Transparent closure, or from a lobe
     wo, weight, pdf, lobe = sampling.sample(table, wi, usable, rng.random((len(P), 4)))
     share = np.bincount(table.row, sampling.selection(table) * usable, len(P))
-    passes = transparent.mean(axis=1) * (state["transparent"] < TRANSPARENT_BOUNCES)
+    passes = transparent.mean(axis=1) * ~stop
     p_through = np.where(passes > 0, passes / np.maximum(passes + share, 1e-300), 0.0)
     through = rng.random(len(P)) < p_through
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -644,6 +648,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     np.add.at(state["counts"], (rows, column[rows]), 1)
     state["ending"] = np.where(counted, _ending(state["counts"], column, bounces), state["ending"])
     state["transparent"] += through
+    state["stop"] = through & (state["transparent"] >= getattr(scene.world, "transparent_bounces", TRANSPARENT_BOUNCES))
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)
     q = continuation_probability(throughput, state["counts"][:, 0], state["transparent"], through)

@@ -83,7 +83,10 @@ class World:
     ``scene.cycles.sample_clamp_*``: each path contribution's channel sum at most three times
     the setting, :func:`rtcore.path.clamp_factor`; 0 off) and ``pixel_filter``, ``filter_width``
     (Film > Pixel Filter, ``scene.cycles.pixel_filter_type``/``filter_width``: where path mode's
-    camera samples fall, :mod:`rtcore.pixel_filter`; default a box one pixel wide)."""
+    camera samples fall, :mod:`rtcore.pixel_filter`; default a box one pixel wide) and
+    ``transparent_bounces`` (Light Paths > Max Bounces > Transparent,
+    ``scene.cycles.transparent_max_bounces``: how many transparent surfaces a ray passes straight
+    through, :func:`rtcore.see_through.surfaces`; default Cycles' 8)."""
 
     color: tuple = (0.05, 0.05, 0.05)
     strength: float = 1.0
@@ -95,10 +98,16 @@ class World:
     clamp_indirect: float = 0.0
     pixel_filter: str = "BOX"
     filter_width: float = 1.0
+    transparent_bounces: int = 8
     texture: object = None
 
     def __post_init__(self):
         pixel_filter.check(self.pixel_filter, self.filter_width)
+        bounces = self.transparent_bounces
+        if isinstance(bounces, bool) or not isinstance(bounces, (int, float, np.integer)) or bounces != int(bounces) \
+                or bounces < 0:
+            raise ValueError(f"world transparent_bounces {bounces!r}: expected a non-negative integer")
+        self.transparent_bounces = int(bounces)
 
 
 @dataclass

@@ -2,8 +2,8 @@
 
 A camera ray that meets a surface with a Transparent closure goes on straight
 through it (Cycles' transparent bounce: the same ray, its ``tmin`` moved past the
-hit, ``integrate_surface_bsdf_bssrdf_bounce``), up to :data:`TRANSPARENT_BOUNCES`
-times (``path_state_next``: the surface reached after the last one is not shaded).
+hit, ``integrate_surface_bsdf_bssrdf_bounce``), up to the file's Transparent bounces
+(:func:`surfaces`; ``path_state_next``: the surface reached after the last one is not shaded).
 Two kinds of pass are written along that path (``film/data_passes.h``):
 
 - the colour passes (DiffCol, GlossCol, TransCol) at every surface on it, each
@@ -45,6 +45,15 @@ def beyond(rays: Rays, t: NDArray) -> Rays:
     return Rays(rays.origins, rays.directions, tmin, rays.tmax, rays.ids)
 
 
+def surfaces(world) -> int:
+    """How many surfaces along a camera ray Cycles shades (its passes written) at most: the
+    world's ``transparent_bounces`` (the file's Transparent bounces, default
+    :data:`TRANSPARENT_BOUNCES`), at least one. A ray that passes through the last of them is
+    ended at the next surface (``PATH_RAY_TERMINATE_ON_NEXT_SURFACE``); with a limit of 0 the
+    first pass already sets that (Cycles compares the count after the pass), as with 1."""
+    return max(int(getattr(world, "transparent_bounces", TRANSPARENT_BOUNCES)), 1)
+
+
 # -- the data passes ---------------------------------------------------------------------
 
 
@@ -63,11 +72,13 @@ def unseen(scene: Scene, rays: Rays, hits: Hits) -> NDArray:
 
 
 def data_hits(scene: Scene, rays: Rays, hits: Hits, options: TraceOptions,
-              bounces: int = TRANSPARENT_BOUNCES) -> Hits:
+              bounces: int | None = None) -> Hits:
     """The hits the data passes see: ``hits`` (the nearest, of ``rays``) where it is on faces they
     see, else the next hit along the ray past the faces they see through (of the first ``bounces``
     surfaces; the last of them when all are such faces, as Cycles writes the last surface it
-    shades). Only the rays that met such faces are traced again; ``hits`` itself when none did."""
+    shades; ``bounces`` default :func:`surfaces`). Only the rays that met such faces are traced
+    again; ``hits`` itself when none did."""
+    bounces = surfaces(scene.world) if bounces is None else bounces
     rows = np.flatnonzero(unseen(scene, rays, hits)) if hides_any(scene) else np.zeros(0, np.int64)
     if not len(rows):
         return hits
@@ -87,8 +98,9 @@ def data_intersect(scene: Scene, rays: Rays, options: TraceOptions) -> Hits:
     return data_hits(scene, rays, scene.intersect(rays, options), options)
 
 
-def data_hits_per_ray(scene: Scene, rays: Rays, options: TraceOptions, bounces: int = TRANSPARENT_BOUNCES) -> Hits:
+def data_hits_per_ray(scene: Scene, rays: Rays, options: TraceOptions, bounces: int | None = None) -> Hits:
     """The slow twin of :func:`data_hits`: one ray at a time, surface after surface."""
+    bounces = surfaces(scene.world) if bounces is None else bounces
     out = Hits.miss(len(rays))
     for i in range(len(rays)):  # the obvious loop, for tests over a few rays
         ray = rays.subset(np.array([i]))
@@ -105,13 +117,15 @@ def data_hits_per_ray(scene: Scene, rays: Rays, options: TraceOptions, bounces: 
 
 
 def colour_passes(scene: Scene, rays: Rays, hits: Hits, options: TraceOptions,
-                  bounces: int = TRANSPARENT_BOUNCES) -> dict[str, NDArray]:
+                  bounces: int | None = None) -> dict[str, NDArray]:
     """The colour passes of camera ``rays`` (N) whose nearest hits are ``hits``: each of
     :data:`COLOURS` (N, 3), summed over the surfaces of the straight path through transparent
     closures (:func:`rtcore.shade.closure_colors` at each, times the transparency of those before
-    it), at most ``bounces`` surfaces. Only the rays some transparency lets on are traced on."""
+    it), at most ``bounces`` surfaces (default :func:`surfaces`). Only the rays some transparency
+    lets on are traced on."""
     from .shade import closure_colors
 
+    bounces = surfaces(scene.world) if bounces is None else bounces
     n = len(rays)
     out = {name: np.zeros((n, 3)) for name in COLOURS}
     rows, throughput = np.arange(n), np.ones((n, 3))
@@ -134,10 +148,11 @@ def colour_passes(scene: Scene, rays: Rays, hits: Hits, options: TraceOptions,
 
 
 def colour_passes_per_ray(scene: Scene, rays: Rays, options: TraceOptions,
-                          bounces: int = TRANSPARENT_BOUNCES) -> dict[str, NDArray]:
+                          bounces: int | None = None) -> dict[str, NDArray]:
     """The slow twin of :func:`colour_passes`: one ray at a time, surface after surface."""
     from .shade import closure_colors
 
+    bounces = surfaces(scene.world) if bounces is None else bounces
     out = {name: np.zeros((len(rays), 3)) for name in COLOURS}
     for i in range(len(rays)):  # the obvious loop, for tests over a few rays
         ray, throughput = rays.subset(np.array([i])), np.ones(3)

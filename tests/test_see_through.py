@@ -111,6 +111,71 @@ def test_colour_passes_stop_at_the_transparent_bounce_limit():
     assert np.allclose(fast["diffuse"], expected) and np.allclose(slow["diffuse"], expected)
 
 
+def _sheets(count: int, limit: int, sheet) -> Scene:
+    """``count`` sheets of material ``sheet`` 0.1 apart over a glowing backdrop (Emission 1), the world
+    black, its Transparent bounces ``limit``."""
+    from rtcore import World
+
+    scene = Scene()
+    scene.world = World(color=(0.0, 0.0, 0.0), transparent_bounces=limit)
+    for k in range(count):
+        scene.add(Rectangle((-1, -1, -k * 0.1), (2, 0, 0), (0, 2, 0)), material="sheet")
+    scene.add(Rectangle((-3, -3, -2), (6, 0, 0), (0, 6, 0)), material="glow")
+    scene.materials["sheet"] = sheet
+    scene.materials["glow"] = m.Emission(m.Constant((1.0, 1.0, 1.0)), m.Constant(1.0))
+    return scene
+
+
+@pytest.mark.parametrize("limit", [0, 1, 3, 8])
+def test_the_colour_passes_read_the_worlds_transparent_bounces(limit):
+    from rtcore.rays import Rays
+
+    scene = _sheets(12, limit, m.Mix(m.Constant(0.1), m.Transparent(), m.Diffuse(m.Constant(RED))))
+    rays = Rays(np.array([[0.0, 0.0, 4.0], [0.5, -0.3, 4.0]]), np.array([[0.0, 0.0, -1.0]] * 2))
+    fast = see_through.colour_passes(scene, rays, scene.intersect(rays, DEFAULT_OPTIONS), DEFAULT_OPTIONS)
+    slow = see_through.colour_passes_per_ray(scene, rays, DEFAULT_OPTIONS)
+    shaded = max(limit, 1)  # Cycles ends the ray at the surface after its last pass; a limit of 0 acts as 1
+    expected = sum(0.1 * 0.9 ** k for k in range(shaded)) * np.array(RED)
+    assert see_through.surfaces(scene.world) == shaded
+    assert np.allclose(fast["diffuse"], expected) and np.allclose(slow["diffuse"], expected)
+
+
+@pytest.mark.parametrize("limit", [1, 3])
+def test_path_mode_ends_a_ray_at_the_surface_after_its_last_transparent_pass(limit):
+    """Clear sheets over a glowing backdrop: Cycles passes ``limit`` of them and ends the path at the
+    next surface, adding only its emission: the backdrop glows through ``limit`` sheets, not through
+    one more (the next sheet, emitting nothing, ends the path)."""
+    camera = Camera.look_at(eye=(0, 0, 5), target=(0, 0, 0), up=(0, 1, 0), width=4, height=4, fov_deg=10)
+    for count, glow in ((limit, 1.0), (limit + 1, 0.0)):
+        out = render(_sheets(count, limit, m.Transparent()), camera, ("combined",), mode="path", samples=2)
+        assert np.allclose(out["combined"][..., :3], glow), (count, limit)
+
+
+def test_path_mode_does_not_light_the_surface_after_the_last_pass():
+    """Half-transparent diffuse sheets with a point light between the first and the second: only the
+    second's top is lit. With a limit of 1 the path ends at the second sheet without light sampling
+    (Cycles' TERMINATE_ON_NEXT_SURFACE): black; with 2 the second sheet is lit."""
+    camera = Camera.look_at(eye=(0, 0, 5), target=(0, 0, 0), up=(0, 1, 0), width=4, height=4, fov_deg=10)
+    sheet = m.Mix(m.Constant(0.5), m.Transparent(), m.Diffuse(m.Constant((0.8, 0.8, 0.8))))
+    lamp = np.eye(4)
+    lamp[:3, 3] = (0.0, 0.0, -0.05)
+    means = {}
+    for limit in (1, 2):
+        scene = _sheets(3, limit, sheet)
+        scene.materials["glow"] = m.Diffuse(m.Constant((0.0, 0.0, 0.0)))
+        scene.lights.append(Light("point", energy=20.0, matrix=lamp))
+        means[limit] = render(scene, camera, ("combined",), mode="path", samples=8, seed=1)["combined"][..., :3].mean()
+    assert means[1] == 0.0 and means[2] > 0.01
+
+
+def test_a_bad_transparent_bounce_limit_is_a_clear_error():
+    from rtcore import World
+
+    for bad in (-1, 2.5, "8", True):
+        with pytest.raises(ValueError, match="transparent_bounces"):
+            World(transparent_bounces=bad)
+
+
 def test_data_hits_equal_their_twin_ray_for_ray():
     scene = half_card(0.3, hidden=True)
     scene.add(Rectangle((-0.5, -0.5, 0.5), (1, 0, 0), (0, 1, 0)), name="veil", index=4, material="card",

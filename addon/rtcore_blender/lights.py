@@ -7,6 +7,7 @@ Background node are read by :mod:`.material`.
 
 from __future__ import annotations
 
+from .camera import blender_version
 from .core import rtcore
 from .light_units import light_exposure, light_notes, light_shape_extras, light_tint, unnormalized_factor
 from .material import export_world, light_emission
@@ -51,7 +52,7 @@ def world_light(world, report, scene=None):
     """The scene's ``world`` as an :class:`rtcore.World` that lights the surfaces, as Cycles'
     background light does (black without a world); ``report`` receives what was approximated.
     ``scene`` gives Film > Transparent, Filter Glossy (path mode's blur of glossy lobes after bounces),
-    Clamp Direct / Indirect and Film > Pixel Filter."""
+    Clamp Direct / Indirect, Film > Pixel Filter and the Transparent bounces."""
     if world is None:
         out = rtcore.World(color=(0.0, 0.0, 0.0), strength=1.0)
     else:
@@ -64,7 +65,25 @@ def world_light(world, report, scene=None):
     for kind in ("direct", "indirect"):  # Clamp Direct / Indirect (path mode's per-contribution clamp)
         setattr(out, f"clamp_{kind}", max(float(getattr(getattr(scene, "cycles", None), f"sample_clamp_{kind}", 0.0)), 0.0))
     out.pixel_filter, out.filter_width = pixel_filter(scene)
+    out.transparent_bounces = transparent_bounces(scene, out.transparent_bounces)
     return out
+
+
+#: The first Blender whose Cycles ends a camera ray at the surface after its Transparent bounces'
+#: last pass (``scene/integrator.cpp``, "Inconsistency in transparent bounces", Feb 2026); before it the
+#: kernel's limit was the setting plus one (one more surface shaded), measured on bpy 4.5 and 5.3
+TRANSPARENT_BOUNCES_AS_SET_FROM = (5, 1, 0)
+
+
+def transparent_bounces(scene, default: int) -> int:
+    """rtcore.World's ``transparent_bounces`` (the kernel's limit, :func:`rtcore.see_through.surfaces`)
+    of the file's Light Paths > Max Bounces > Transparent (``scene.cycles.transparent_max_bounces``):
+    the setting, plus one before Blender :data:`TRANSPARENT_BOUNCES_AS_SET_FROM`."""
+    cycles = getattr(scene, "cycles", None)
+    if cycles is None or not hasattr(cycles, "transparent_max_bounces"):
+        return default
+    setting = max(int(cycles.transparent_max_bounces), 0)
+    return setting if blender_version() >= TRANSPARENT_BOUNCES_AS_SET_FROM else setting + 1
 
 
 def pixel_filter(scene) -> tuple[str, float]:

@@ -301,3 +301,56 @@ def test_the_gltf_group_single_sided_against_cycles(fresh_scene, addon, facing):
         assert card_cy.sum() > 200 and (card_rt & card_cy).sum() / (card_rt | card_cy).sum() >= 0.98
     else:
         assert not card_cy.any() and not card_rt.any()
+
+
+#: Four cards stacked one behind another (opacity 0.6 each: the front one is in the data passes)
+STACK = ((0.8, 0.15, 0.1), (0.1, 0.8, 0.2), (0.9, 0.9, 0.1), (0.6, 0.1, 0.8))
+
+
+def stacked_scene(scene, emission, limit):
+    """:func:`card_scene`'s backdrop and camera, :data:`STACK`'s cards at z = 0, −0.2, −0.4, −0.6 (index 1
+    the front one), the file's Transparent bounces ``limit``."""
+    camera = card_scene(scene, [], emission)
+    for k, color in enumerate(STACK):
+        card = add_primitive("primitive_plane_add", f"Card{k}", k + 1, (0, 0, -0.2 * k), size=1.8)
+        card.data.materials.append(surface(f"Card{k}Mat", color, 0.6, emission=emission))
+    scene.cycles.transparent_max_bounces = limit
+    return camera
+
+
+def test_the_colour_passes_stop_at_the_files_transparent_bounces(fresh_scene, addon):
+    """Cycles shades the first cards and ends the ray at the next (the file's Transparent bounces 2:
+    three cards on Blender 4.x, whose kernel adds one, two from 5.1): DiffCol and GlossCol are those
+    cards' and nothing behind them, as rtcore's."""
+    camera = stacked_scene(fresh_scene, False, 2)
+    first = importlib.import_module(addon.__name__ + ".headless.cycles").render_cycles(camera).index
+    cy = cycles_passes(addon, camera, SAMPLES)
+    rt, report, rt_scene = rtcore_passes(addon)
+    assert rt_scene.world.transparent_bounces == (2 if bpy.app.version >= (5, 1, 0) else 3)
+    where = inner(first == 1, 3)
+    assert where.sum() > 150
+    for name in ("diffcol", "glosscol"):
+        agree(rt[name], cy[name], where, name)
+    # What the cards behind would add (the same export at Cycles' default of 8): beyond agree's tolerance
+    rtcore = addon.core.rtcore
+    scene8, camera8, _, _ = importlib.import_module(addon.__name__ + ".headless.bridge").export_rtcore(camera)
+    scene8.world.transparent_bounces = 8
+    camera8.sample_offset = tuple(float(s) for s in rtcore.CYCLES_SAMPLE_OFFSET)
+    deeper = rtcore.render(scene8, camera8, passes=("diffcol",))["diffcol"][..., :3]
+    gap = np.abs(deeper[where] - cy["diffcol"][where]).max(axis=-1).mean()
+    print(f"DiffCol at 8 transparent bounces: {gap:.3f} from Cycles' at 2")
+    assert gap > 0.02
+
+
+def test_path_mode_ends_the_ray_at_the_files_transparent_bounces(fresh_scene, addon, tmp_path):
+    """Emitting cards: Cycles adds the emission of the cards it passes through and of the one that ends
+    the path (its emission still written), not what is behind (the file's Transparent bounces 2: all four
+    cards but not the backdrop on Blender 4.x, three from 5.1); rtcore's path mode the same."""
+    combined_render = importlib.import_module(addon.__name__ + ".headless.combined_render")
+    stacked_scene(fresh_scene, True, 2)
+    path = tmp_path / "stack.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    verdict = combined_render.compare_combined(path, samples=64, cycles_samples=256)
+    for line in verdict.lines():
+        print(line)
+    assert verdict.passed, verdict.lines()
