@@ -292,6 +292,24 @@ def varies(shader) -> bool:
     return False
 
 
+def may_be_transparent(shader) -> bool:
+    """Whether a graph may let light straight through (a Transparent BSDF, or a Principled BSDF
+    whose Alpha is not a constant 1): Cycles' ``SD_HAS_TRANSPARENT_SHADOW``, its shadow rays then
+    pass the surface, dimmed by its transparency (:func:`rtcore.see_through.shadow_transmission`)."""
+    stack = [shader]
+    while stack:
+        node = stack.pop()
+        if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
+            continue
+        if isinstance(node, Transparent):
+            return True
+        if isinstance(node, Principled) and not (isinstance(node.alpha, Constant) and node.alpha.value == 1.0):
+            return True
+        stack.extend(getattr(node, f.name) for f in fields(node)
+                     if f.name not in material_nodes.SETTINGS + procedural.SETTINGS)
+    return False
+
+
 # -- evaluation ---------------------------------------------------------------------------
 
 #: Surface fields that are closure weights: a Mix scales them, an Add sums them.

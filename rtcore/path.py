@@ -214,11 +214,36 @@ def _visible(scene, options, P, Ng, L, distance, cast_shadow=True) -> NDArray:
     return ~scene.occluded(_shadow_rays(options, P, Ng, L, distance), options)
 
 
+def shadow_light_path(n: int) -> dict:
+    """The Light Path node's outputs (name -> (n,)) on a shadow ray, as Cycles evaluates a surface a
+    shadow ray meets (``PATH_RAY_VISIBILITY_SHADOW`` alone): Is Shadow Ray 1, the rest 0 (the depths
+    too: rtcore's shadow rays do not carry their path's counts)."""
+    out = {name: np.zeros(n) for name in list(RAY_FLAGS) + list(RAY_DEPTHS)}
+    out["Is Shadow Ray"] = np.ones(n)
+    return out
+
+
+def shadow_transmission(scene, options, shadow: Rays) -> NDArray:
+    """(m, 3) what of the light reaches the origins of ``shadow`` rays (m): 0 or 1 where no material
+    of the scene lets light through (one any-hit query), else Cycles' transparent shadows
+    (:func:`rtcore.see_through.shadow_transmission`: each surface's Transparent closures seen by a
+    shadow ray, at most the world's ``transparent_bounces`` of them; the count a path has already
+    spent is not taken off)."""
+    if not see_through.shadow_casters(scene).any():
+        return (~scene.occluded(shadow, options)).astype(np.float64)[:, None] * np.ones(3)
+
+    def transparency(hits, D):
+        return hit_closures(scene, hits, D, shadow_light_path(len(hits.t)))[2]
+
+    limit = getattr(scene.world, "transparent_bounces", TRANSPARENT_BOUNCES)
+    return see_through.shadow_transmission(scene, shadow, options, transparency, limit)
+
+
 class ShadowBatch:
     """A bounce's shadow rays, gathered from every light, the emitting meshes and the world
-    and traced in one :meth:`Scene.occluded` call (:data:`BATCH_SHADOW_RAYS`; each ray's verdict
-    does not depend on the rays traced with it, so the picture is the same either way): each
-    light's light (m, 3 classes, 3) is added to ``out`` at its rows where its ray is unblocked."""
+    and traced in one query (:data:`BATCH_SHADOW_RAYS`; each ray's verdict does not depend on the
+    rays traced with it, so the picture is the same either way): each light's light (m, 3 classes,
+    3) is added to ``out`` at its rows times what of it its ray lets through (:func:`shadow_transmission`)."""
 
     def __init__(self, scene, options, out: NDArray):
         self.scene, self.options, self.out, self.jobs = scene, options, out, []
@@ -232,8 +257,7 @@ class ShadowBatch:
             return
         shadow = _shadow_rays(self.options, P, Ng, L, distance)
         if not BATCH_SHADOW_RAYS:  # the obvious twin: one call per light
-            seen = ~self.scene.occluded(shadow, self.options)
-            self.out[rows[seen]] += light[seen]
+            self.out[rows] += light * shadow_transmission(self.scene, self.options, shadow)[:, None, :]
             return
         self.jobs.append((rows, shadow, light))
 
@@ -243,9 +267,9 @@ class ShadowBatch:
             rays = [shadow for _, shadow, _ in self.jobs]
             batch = Rays(np.concatenate([r.origins for r in rays]), np.concatenate([r.directions for r in rays]),
                          np.concatenate([r.tmin for r in rays]), np.concatenate([r.tmax for r in rays]))
-            seen = ~self.scene.occluded(batch, self.options)
+            seen = shadow_transmission(self.scene, self.options, batch)
             for (rows, _, light), part in zip(self.jobs, np.split(seen, np.cumsum([len(r) for r in rays])[:-1])):
-                self.out[rows[part]] += light[part]
+                self.out[rows] += light * part[:, None, :]
             self.jobs = []
         return self.out
 

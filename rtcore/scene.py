@@ -317,12 +317,14 @@ class Scene:
             hits.obj = np.full(len(ids), k, dtype=np.int64)
             best.assign(ids[closer], hits.subset(closer))
 
-    def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False) -> NDArray:
+    def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS, *, per_object: bool = False,
+                 skip: NDArray | None = None) -> NDArray:
         """(N,) bool: whether any object lies on each ray within ``(tmin, tmax)``
         (groups of instances traced at once unless ``per_object``, as :meth:`intersect`);
-        the objects the data passes see through cast no shadow."""
+        the objects the data passes see through cast no shadow, or those ``skip`` (K,) bool marks
+        when given."""
         blocked = np.zeros(len(rays), dtype=bool)
-        shadowless = self.data_hidden()
+        shadowless = self.data_hidden() if skip is None else np.asarray(skip, bool)
         for k, ids, group in self._parts(rays, options, per_object, shadowless if shadowless.any() else None):
             if group is None:
                 self._occluded_object(k, rays, ids, blocked, options)

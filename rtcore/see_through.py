@@ -168,3 +168,66 @@ def colour_passes_per_ray(scene: Scene, rays: Rays, options: TraceOptions,
                 break
             ray = beyond(ray, hit.t)
     return out
+
+
+# -- shadows -----------------------------------------------------------------------------
+
+
+def shadow_casters(scene: Scene) -> NDArray:
+    """(K,) bool: the objects whose material may let a shadow ray through
+    (:func:`rtcore.materials.may_be_transparent`, Cycles' ``SD_HAS_TRANSPARENT_SHADOW``)."""
+    from .materials import may_be_transparent
+
+    graphs = scene.materials
+    return np.array([o.material in graphs and may_be_transparent(graphs[o.material]) for o in scene.objects],
+                    dtype=bool)
+
+
+def shadow_transmission(scene: Scene, rays: Rays, options: TraceOptions, transparency, limit: int) -> NDArray:
+    """(N, 3) what of a light's light reaches the origins of shadow ``rays`` (N), as Cycles' transparent
+    shadows (``integrate_transparent_shadow``): 0 where an object whose material lets nothing through
+    is on the ray, else the product of the transparencies of the surfaces on it (``transparency(hits,
+    directions) -> (m, 3)``: the Transparent closures' weight there, seen by a shadow ray), 0 past
+    ``limit`` of them (Cycles' ``integrate_shadow_max_transparent_hits``). The opaque objects are one
+    any-hit query; only the rays they leave open meet the others, nearest first."""
+    see = shadow_casters(scene)
+    out = np.ones((len(rays), 3))
+    blocked = scene.occluded(rays, options, skip=see)
+    out[blocked] = 0.0
+    rows = np.flatnonzero(~blocked) if see.any() else np.zeros(0, np.int64)
+    sub = rays.subset(rows)
+    for passed in range(limit + 1):  # a loop over the surfaces along the rays
+        hits = scene.intersect(sub, options, skip=~see)
+        hit = np.flatnonzero(hits.hit)
+        rows, sub, hits = rows[hit], sub.subset(hit), hits.subset(hit)
+        if not len(rows):
+            break
+        if passed == limit:  # more transparent surfaces than Cycles passes: the shadow is whole
+            out[rows] = 0.0
+            break
+        out[rows] *= transparency(hits, sub.directions)
+        on = np.flatnonzero(out[rows].max(axis=1) > 0)
+        rows, sub = rows[on], beyond(sub.subset(on), hits.t[on])
+    return out
+
+
+def shadow_transmission_per_ray(scene: Scene, rays: Rays, options: TraceOptions, transparency,
+                                limit: int) -> NDArray:
+    """The slow twin of :func:`shadow_transmission`: one ray at a time, every surface along it nearest
+    first, each object's material deciding (opaque: the shadow is whole)."""
+    see = shadow_casters(scene)
+    out = np.ones((len(rays), 3))
+    for i in range(len(rays)):  # the obvious loop, for tests over a few rays
+        ray = rays.subset(np.array([i]))
+        for passed in range(limit + 1):
+            hit = scene.intersect(ray, options)
+            if not hit.hit[0]:
+                break
+            if not see[hit.obj[0]] or passed == limit:
+                out[i] = 0.0
+                break
+            out[i] *= transparency(hit, ray.directions)[0]
+            if out[i].max() <= 0:
+                break
+            ray = beyond(ray, hit.t)
+    return out

@@ -223,3 +223,77 @@ def test_the_item_buffer_gives_way_to_the_data_passes_past_hidden_objects(worker
     camera = Camera.look_at(eye=(0, 0, 5), target=(0, 0, 0), up=(0, 1, 0), width=64, height=64)
     out = render(scene, camera, passes=("index", "depth"), workers=workers, camera_rays="item-buffer")
     assert not (out["index"] == 1).any() and (out["index"] == 2).sum() > 1000
+
+
+def _shadow_scene(textured: bool = True) -> Scene:
+    """:func:`half_card`'s card (its opacity 0.4, or varying across it) and half-transparent ball over
+    the backdrop, and an opaque slab over part of it."""
+    scene = half_card(0.4, textured=textured)
+    scene.add(Rectangle((-2.5, 1.0, 0.5), (1.5, 0, 0), (0, 1.5, 0)), name="slab", index=5, material="back")
+    return scene
+
+
+def _transparency(scene):
+    from rtcore.path import hit_closures, shadow_light_path
+
+    return lambda hits, D: hit_closures(scene, hits, D, shadow_light_path(len(hits.t)))[2]
+
+
+@pytest.mark.parametrize("textured", [False, True], ids=["constant", "vertex alpha"])
+@pytest.mark.parametrize("limit", [1, 8])
+def test_shadow_transmission_equals_its_twin_ray_for_ray(textured, limit):
+    from rtcore.rays import Rays
+
+    scene = _shadow_scene(textured)
+    rng = np.random.default_rng(11)
+    origins = np.column_stack([rng.uniform(-2.5, 2.5, (300, 2)), np.full(300, -0.99)])  # on the backdrop
+    directions = normalize_rows(np.column_stack([rng.uniform(-0.4, 0.4, (300, 2)), np.ones(300)]))
+    rays = Rays(origins, directions, np.full(300, 1e-6), np.full(300, 20.0))
+    fast = see_through.shadow_transmission(scene, rays, DEFAULT_OPTIONS, _transparency(scene), limit)
+    slow = see_through.shadow_transmission_per_ray(scene, rays, DEFAULT_OPTIONS, _transparency(scene), limit)
+    assert np.allclose(fast, slow, atol=1e-12)
+    # Some rays open, some whole shadows (the slab), some dimmed by the card (and the ball)
+    assert (fast.max(axis=1) == 1).any() and (fast.max(axis=1) == 0).any()
+    assert ((fast.max(axis=1) > 0) & (fast.max(axis=1) < 1)).any()
+    if not textured:
+        through_card = (fast > 0).all(axis=1) & (fast < 1).all(axis=1)
+        assert np.isclose(fast[through_card], 0.6).all(axis=1).any()  # the card alone: 1 − 0.4
+
+
+def normalize_rows(v):
+    return v / np.linalg.norm(v, axis=1)[:, None]
+
+
+def test_a_shadow_ray_meeting_more_transparent_surfaces_than_the_limit_is_blocked():
+    from rtcore.rays import Rays
+
+    scene = _sheets(4, 8, m.Mix(m.Constant(0.5), m.Transparent(), m.Diffuse(m.Constant(RED))))
+    up = Rays(np.array([[0.0, 0.0, -1.5]]), np.array([[0.0, 0.0, 1.0]]), np.array([1e-6]), np.array([10.0]))
+    for limit, expected in ((4, 0.5 ** 4), (3, 0.0), (8, 0.5 ** 4)):
+        found = see_through.shadow_transmission(scene, up, DEFAULT_OPTIONS, _transparency(scene), limit)
+        assert np.allclose(found, expected), limit
+
+
+def test_path_mode_shadows_through_a_half_transparent_card_as_cycles_transparent_shadows():
+    """A sun over a white floor and a card (a Mix of a black Diffuse and a Transparent BSDF by 0.4) over
+    part of it: the floor in the card's shadow gets 0.4 of the sun (Cycles' transparent shadows), not
+    none, and the camera sees it through the card dimmed by 0.4 again; a card whose material is fully
+    Transparent on shadow rays (a Mix by Is Shadow Ray) lets all of the sun through."""
+    from rtcore import World
+
+    camera = Camera.look_at(eye=(0, 0, 8), target=(0, 0, 0), up=(0, 1, 0), width=32, height=32, fov_deg=40)
+    card = m.Mix(m.Constant(0.4), m.Diffuse(m.Constant((0.0, 0.0, 0.0))), m.Transparent())
+    for material, lit in ((card, 0.4), (m.Mix(m.LightPath("Is Shadow Ray"), card, m.Transparent()), 1.0)):
+        scene = Scene()
+        scene.world = World(color=(0.0, 0.0, 0.0))
+        scene.add(Rectangle((-5, -5, 0), (10, 0, 0), (0, 10, 0)), name="floor", index=1, material="floor")
+        scene.add(Rectangle((-5, -5, 1), (5, 0, 0), (0, 10, 0)), name="card", index=2, material="card",
+                  data_faces="none")
+        scene.materials["floor"] = m.Diffuse(m.Constant((0.8, 0.8, 0.8)))
+        scene.materials["card"] = material
+        scene.lights.append(Light("sun", energy=2.0))
+        out = render(scene, camera, ("combined",), mode="path", samples=4, bounces=(0, 0, 0, 0))["combined"]
+        # Left half under the card, right half in the open
+        left, right = out[8:24, 2:12, :3].mean(), out[8:24, 20:30, :3].mean()
+        assert right > 0.1
+        assert left == pytest.approx(right * 0.4 * lit, rel=1e-6), (left, right)

@@ -354,3 +354,20 @@ def test_path_mode_ends_the_ray_at_the_files_transparent_bounces(fresh_scene, ad
     for line in verdict.lines():
         print(line)
     assert verdict.passed, verdict.lines()
+
+
+def test_path_mode_casts_transparent_shadows_as_cycles(fresh_scene, addon, tmp_path):
+    """A sun at 35° over a half-transparent card (opacity 0.6) and a backdrop: Cycles' shadow of the card
+    lets 0.4 of the sun through (its transparent shadows), and so does rtcore's path mode."""
+    combined_render = importlib.import_module(addon.__name__ + ".headless.combined_render")
+    card_scene(fresh_scene, [("Card", 1, -0.6, 0.6, False, True)], emission=False)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy, sun.data.angle = 3.0, 0.0
+    sun.rotation_euler = (0.0, np.radians(35.0), 0.0)
+    fresh_scene.collection.objects.link(sun)
+    path = tmp_path / "shadow.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    verdict = combined_render.compare_combined(path, samples=64, cycles_samples=256)
+    for line in verdict.lines():
+        print(line)
+    assert verdict.passed, verdict.lines()
