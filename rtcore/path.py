@@ -207,11 +207,11 @@ def _shadow_rays(options, P, Ng, L, distance) -> Rays:
     return shadow
 
 
-def _visible(scene, options, P, Ng, L, distance, cast_shadow=True) -> NDArray:
-    """(n,) bool: shadow rays from ``P`` along ``L`` reach ``distance`` unblocked."""
-    if not cast_shadow or not len(P):
-        return np.ones(len(P), bool)
-    return ~scene.occluded(_shadow_rays(options, P, Ng, L, distance), options)
+def _visible(scene, options, P, Ng, L, distance) -> NDArray:
+    """(n, 3) what shadow rays from ``P`` along ``L`` to ``distance`` let through (:func:`shadow_transmission`)."""
+    if not len(P):
+        return np.ones((0, 3))
+    return shadow_transmission(scene, options, _shadow_rays(options, P, Ng, L, distance))
 
 
 def shadow_light_path(n: int) -> dict:
@@ -716,8 +716,9 @@ def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:
 
 def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``, ``transcol``
-    (times what of the ray reached them) and ``ao`` (an unoccluded cosine-weighted ray within
-    the world's AO distance) of the passes."""
+    (times what of the ray reached them) and ``ao`` (a cosine-weighted ray within the world's AO
+    distance: what of it gets through, transparent surfaces dimming it as Cycles' AO shadow rays,
+    times the surface's alpha, ``1 −`` its transparency: ``surface_shader_alpha``) of the passes."""
     from .shade import closure_colors
 
     rows = np.flatnonzero(first)
@@ -729,6 +730,7 @@ def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     L = lights.cosine_hemisphere(N[rows], parts.rng.random((len(rows), 2)))
     up = dot(Ng[rows], L) > 0
     distance = float(getattr(scene.world, "ao_distance", 10.0))
-    open_ = np.zeros(len(rows), bool)
+    open_ = np.zeros((len(rows), 3))
     open_[up] = _visible(scene, options, P[rows][up], Ng[rows][up], L[up], np.full(up.sum(), distance))
-    np.add.at(parts.ao, pixel[open_], throughput[open_])
+    alpha = np.clip(1.0 - colors["transparent"], 0.0, 1.0)
+    np.add.at(parts.ao, pixel, throughput * alpha * open_)

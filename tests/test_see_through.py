@@ -297,3 +297,29 @@ def test_path_mode_shadows_through_a_half_transparent_card_as_cycles_transparent
         left, right = out[8:24, 2:12, :3].mean(), out[8:24, 20:30, :3].mean()
         assert right > 0.1
         assert left == pytest.approx(right * 0.4 * lit, rel=1e-6), (left, right)
+
+
+def test_the_ao_pass_sees_through_transparent_surfaces():
+    """Cycles' AO rays are shadow rays, and each surface along the camera ray adds its AO times its alpha
+    (``surface_shader_alpha``): under a card that lets 0.4 through, the card's 0.6 (its sky open) plus the
+    floor's 0.4 (the card before it) x 0.4 (the card over its sky). Cycles 4.5 at 256 samples: 0.76, and
+    0.84 for a card letting 0.8 through (0.2 + 0.8 x 0.8)."""
+    from rtcore import World
+
+    camera = Camera.look_at(eye=(0, 0, 8), target=(0, 0, 0), up=(0, 1, 0), width=16, height=16, fov_deg=20)
+    images = {}
+    cards = {f"card {t}": m.Mix(m.Constant(t), m.Diffuse(m.Constant((0.0,) * 3)), m.Transparent()) for t in (0.4, 0.8)}
+    for name, material in [("open", None)] + list(cards.items()):
+        scene = Scene()
+        scene.world = World(color=(0.0, 0.0, 0.0), ao_distance=100.0)
+        scene.add(Rectangle((-5, -5, 0), (10, 0, 0), (0, 10, 0)), name="floor", index=1, material="floor")
+        scene.materials["floor"] = m.Diffuse(m.Constant((0.8, 0.8, 0.8)))
+        if material is not None:
+            scene.add(Rectangle((-100, -100, 0.5), (200, 0, 0), (0, 200, 0)), name="card", index=2, material="card",
+                      data_faces="none")
+            scene.materials["card"] = material
+        images[name] = render(scene, camera, ("ao", "index"), mode="path", samples=16, seed=2)
+    assert (images["card 0.4"]["index"] == 1).all()
+    assert np.allclose(images["open"]["ao"][..., :3], 1.0)
+    assert np.allclose(images["card 0.4"]["ao"][..., :3], 0.76)
+    assert np.allclose(images["card 0.8"]["ao"][..., :3], 0.84)
