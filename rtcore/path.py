@@ -49,7 +49,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import lights, materials, mesh_lights, pixel_filter
+from . import lights, materials, mesh_lights, pixel_filter, sampling_pattern
 from . import world as world_module
 from .bsdf import graph, sampling
 from .passes import PASSES
@@ -82,6 +82,12 @@ TRANSPARENT_ROULETTE_AFTER = 1
 BLUR_GLOSSY = 1.0
 #: How the world's and the lights' light is estimated
 STRATEGIES = ("mis", "nee", "bsdf")
+#: Where a render's random numbers come from (:func:`render_samples`): ``"sobol_burley"``, Cycles'
+#: pattern (:mod:`rtcore.sampling_pattern`: each pixel's samples stratified in every draw);
+#: ``"random"``, independent numbers after a jittered grid of pixel offsets (the plain Monte Carlo
+#: of the lecture, the twin the tests compare it with)
+SAMPLING_PATTERNS = ("sobol_burley", "random")
+SAMPLING_PATTERN = "sobol_burley"
 #: The ray types of :data:`rtcore.lights.RAY_TYPES` by number: what the path's last scattering was
 CAMERA, DIFFUSE, GLOSSY, TRANSMISSION = range(4)
 #: The class (diffuse, glossy, transmission) of the light each lobe kind scatters, for the passes
@@ -480,22 +486,34 @@ def render_samples(scene: Scene, camera, options: TraceOptions, first: tuple, sa
 
     ``first``: ``(xs, ys, rays, hits)`` the pixels (N,) and their rays and hits at the camera's
     ``sample_offset`` (a single sample's); more samples are spread over each pixel by its filter
-    (:func:`_jittered`). ``stream``: the seed of the random numbers (a
-    tuple of ints: a tile's corner, its samples and the render's seed), so that an image does
-    not depend on how tiles are shared out. ``parts``: a :class:`Parts` of ``N`` rows
+    (:func:`_jittered`). ``stream``: a tile's corner, its samples and the render's seed (a
+    tuple of ints, the seed last if not 0). The numbers come from :data:`SAMPLING_PATTERN`:
+    Cycles' Sobol-Burley pattern seeded by each pixel and the render's seed (the image depends
+    on neither tiles nor wavefronts), or ``"random"``, numbers seeded by ``stream`` (the image
+    does not depend on how tiles are shared out). ``parts``: a :class:`Parts` of ``N`` rows
     receiving the light passes summed over the samples."""
+    if SAMPLING_PATTERN not in SAMPLING_PATTERNS:
+        raise ValueError(f"SAMPLING_PATTERN {SAMPLING_PATTERN!r}: expected one of {', '.join(SAMPLING_PATTERNS)}")
     xs, ys, rays, hits = first
     n = len(xs)
     chunk = max(1, min(samples, WAVEFRONT_PATHS // max(n, 1)))
     rgb, transparency = np.zeros((n, 3)), np.zeros(n)
+    pattern = (sampling_pattern.Pattern(samples, stream[3] if len(stream) > 3 else 0)
+               if SAMPLING_PATTERN == "sobol_burley" else None)
+    seeds = pattern.pixel_seeds(xs, ys) if pattern is not None else np.zeros(n, np.uint32)
     for s0 in range(0, samples, chunk):  # a loop over wavefronts of samples
         count = min(chunk, samples - s0)
-        chunk_rays, chunk_hits = _jittered(scene, camera, options, first, samples, range(s0, s0 + count),
-                                           np.random.default_rng(stream + (s0, 4)))
-        rng = np.random.default_rng(stream + (s0, 2))
+        which = range(s0, s0 + count)
+        ids = (np.tile(seeds, count), np.repeat(np.arange(s0, s0 + count), n))
+        if pattern is None:
+            u = stratified_offsets(samples, which, n, np.random.default_rng(stream + (s0, 4)))
+            rng = np.random.default_rng(stream + (s0, 2))
+        else:
+            u, rng = pattern.filter(*ids), pattern
+        chunk_rays, chunk_hits = _jittered(scene, camera, options, first, samples, which, u)
         pixel = np.tile(np.arange(n), count)
         light, seen = _trace(scene, chunk_rays, options, chunk_hits, rng, (bounces, blur_glossy), strategy, parts,
-                             pixel, n)
+                             pixel, n, ids)
         rgb += light
         transparency += seen
     film_transparent = bool(getattr(scene.world, "film_transparent", False))
@@ -503,39 +521,47 @@ def render_samples(scene: Scene, camera, options: TraceOptions, first: tuple, sa
     return np.concatenate((rgb / samples, alpha[:, None]), axis=1)
 
 
-def _jittered(scene, camera, options, first, samples, which, rng) -> tuple[Rays, object]:
-    """The camera rays (and their hits) of samples ``which`` (a range) of the pixels of ``first``,
-    sample after sample: one sample, ``first``'s own (at the camera's ``sample_offset``); more, the
-    first ``side²`` (``side = floor(√samples)``) jittered one in each cell of a ``side × side`` grid
-    over the unit square, the others uniform over it, and those numbers drawn through the world's
-    pixel filter as Cycles does (:func:`rtcore.pixel_filter.pixel_offsets`: the box one pixel wide keeps
-    them, uniform over the pixel); traced in one call."""
-    xs, ys, rays, hits = first
-    if samples == 1:
-        return rays, hits
-    n, side = len(xs), int(np.sqrt(samples))
-    count = len(which)
-    # Each sample's cell of the grid (or the whole pixel), plus a uniform offset within it
+def stratified_offsets(samples: int, which, n: int, rng: np.random.Generator) -> NDArray:
+    """(n · len(which), 2) uniform numbers in the unit square for samples ``which`` (a range) of
+    ``n`` pixels, sample after sample (the ``"random"`` pattern's): the first ``side²``
+    (``side = floor(√samples)``) jittered one in each cell of a ``side × side`` grid, the
+    others uniform over it."""
+    side, count = int(np.sqrt(samples)), len(which)
     s = np.asarray(which)
     strata = s < side * side
     cells = np.stack([s % side, s // side], axis=1).astype(np.float64)
     scale = np.where(strata, 1.0 / side, 1.0)[:, None]
-    offset = (np.repeat(np.where(strata[:, None], cells, 0.0), n, axis=0) + rng.random((n * count, 2))) \
+    return (np.repeat(np.where(strata[:, None], cells, 0.0), n, axis=0) + rng.random((n * count, 2))) \
         * np.repeat(scale, n, axis=0)
+
+
+def _jittered(scene, camera, options, first, samples, which, u) -> tuple[Rays, object]:
+    """The camera rays (and their hits) of samples ``which`` (a range) of the pixels of ``first``,
+    sample after sample: one sample, ``first``'s own (at the camera's ``sample_offset``); more,
+    at the numbers ``u`` (n · len(which), 2) in the unit square (:func:`stratified_offsets`
+    or :meth:`rtcore.sampling_pattern.Pattern.filter`) drawn through the world's pixel filter
+    as Cycles does (:func:`rtcore.pixel_filter.pixel_offsets`: the box one pixel wide keeps
+    them, uniform over the pixel); traced in one call."""
+    xs, ys, rays, hits = first
+    if samples == 1:
+        return rays, hits
+    count = len(which)
     # Those uniform numbers through the film's pixel filter (Cycles' inverted-CDF table)
     film = getattr(scene, "world", None)
     kind, width = getattr(film, "pixel_filter", "BOX"), getattr(film, "filter_width", 1.0)
-    offset = pixel_filter.pixel_offsets(kind, width, offset)
+    offset = pixel_filter.pixel_offsets(kind, width, u)
     X = np.tile(xs, count) + offset[:, 0] - camera.sample_offset[0]
     Y = np.tile(ys, count) + offset[:, 1] - camera.sample_offset[1]
     jittered = camera.rays(X, Y)
     return jittered, scene.intersect(jittered, options)
 
 
-def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -> tuple[NDArray, NDArray]:
+def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m, ids=None) -> tuple[NDArray, NDArray]:
     """The paths of ``rays`` (n) for the pixels ``pixel`` (n,) of ``m``: ``(rgb (m, 3), transparency
     (m,))`` summed over each pixel's paths (transparency: the world the camera saw, as a share).
-    ``limits``: the bounce limits and Filter Glossy."""
+    ``limits``: the bounce limits and Filter Glossy. ``rng``: a ``numpy.random.Generator`` or a
+    :class:`rtcore.sampling_pattern.Pattern`, whose numbers at each bounce are those of the
+    paths' pixel seeds and sample indices ``ids`` (two (n,) arrays)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     rng = rng if rng is not None else np.random.default_rng(0)
@@ -549,6 +575,8 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
              "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
              "min_pdf": np.full(n, np.inf), "ending": np.zeros(n, bool),
              "flags": np.full(n, RAY_FLAGS["Is Camera Ray"], np.int64)}
+    if isinstance(rng, sampling_pattern.Pattern):
+        state["seed"], state["sample"] = ids
     for depth in range(sum(bounces) + TRANSPARENT_BOUNCES + 1):
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
@@ -564,7 +592,8 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
         rays, hits = rays.subset(~miss), hits.subset(~miss)
         if not len(rays):
             break
-        state, rays, hits = _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts)
+        draws = rng.bounce(state["seed"], state["sample"], depth) if "seed" in state else rng
+        state, rays, hits = _bounce(scene, options, draws, limits, strategy, state, rays, hits, rgb, parts)
         if not len(rays):
             break
     return rgb, transparency
@@ -615,7 +644,8 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
         parts.add_light(state["pixel"], stage + 1, np.where(first[:, None, None], by_lobe, state["share"]),
                         total * state["throughput"])
     # The next direction: straight through a Transparent closure, or from a lobe
-    wo, weight, pdf, lobe = sampling.sample(table, wi, usable, rng.random((len(P), 4)))
+    # (the lobe by the third number, its direction by the first two: the best stratified pair)
+    wo, weight, pdf, lobe = sampling.sample(table, wi, usable, rng.random((len(P), 4))[:, [2, 0, 1, 3]])
     share = np.bincount(table.row, sampling.selection(table) * usable, len(P))
     passes = transparent.mean(axis=1) * (state["transparent"] < TRANSPARENT_BOUNCES)
     p_through = np.where(passes > 0, passes / np.maximum(passes + share, 1e-300), 0.0)

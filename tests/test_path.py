@@ -18,6 +18,7 @@ import pytest
 
 from rtcore import Camera, Light, Plane, Scene, Sphere, World, materials, render
 from rtcore import path as path_mode
+from rtcore import sampling_pattern
 from rtcore.rays import Rays, TraceOptions
 
 WHITE = materials.Constant((1.0, 1.0, 1.0))
@@ -77,14 +78,33 @@ def _glossy_errors(samples_list):
     return errors, means
 
 
-def test_glossy_white_furnace_and_convergence():
+#: How fast the glossy furnace's error falls when samples go x4, by pattern: independent numbers
+#: halve it (1/sqrt(samples), a generous band); the Sobol-Burley pattern's stratified samples at
+#: least halve it, and (this integrand being smooth and of few dimensions) nearly quarter it (1/samples)
+CONVERGENCE = {"random": (1.5, 2.7), "sobol_burley": (2.5, 5.0)}
+
+
+@pytest.mark.parametrize("pattern", path_mode.SAMPLING_PATTERNS)
+def test_glossy_white_furnace_and_convergence(pattern, monkeypatch):
+    monkeypatch.setattr(path_mode, "SAMPLING_PATTERN", pattern)
     errors, means = _glossy_errors((4, 16, 64))
     # The furnace: the mean is 1 within noise (and within 2%)
     mean, stderr = means[-1]
     assert abs(mean - 1.0) < max(4 * stderr, 0.005) and abs(mean - 1.0) < 0.02, means
-    # 1/sqrt(samples): the error halves when samples go x4 (a generous band)
+    # The error falls by the pattern's rate when samples go x4
+    low, high = CONVERGENCE[pattern]
     ratios = [a / b for a, b in zip(errors, errors[1:])]
-    assert all(1.5 < r < 2.7 for r in ratios), (errors, ratios)
+    assert all(low < r < high for r in ratios), (errors, ratios)
+
+
+def test_the_sobol_burley_pattern_is_less_noisy_than_independent_numbers(monkeypatch):
+    """At 64 samples the stratified pattern's error in the glossy furnace is at most half the
+    independent numbers' (measured: about a third)."""
+    found = {}
+    for pattern in path_mode.SAMPLING_PATTERNS:
+        monkeypatch.setattr(path_mode, "SAMPLING_PATTERN", pattern)
+        found[pattern] = _glossy_errors((64,))[0][0]
+    assert found["sobol_burley"] < 0.5 * found["random"], found
 
 
 def _paths(scene, camera, strategy, samples, seed=0):
@@ -137,6 +157,22 @@ def test_the_same_seed_gives_the_same_image():
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(c, d)  # workers do not change it
     assert not np.array_equal(a, render(scene, camera, ("combined",), mode="path", samples=2)["combined"])
+
+
+def test_the_image_depends_on_neither_tiles_nor_wavefronts(monkeypatch):
+    """Sobol-Burley numbers are seeded by each pixel and sample: other tiles or wavefronts trace
+    the same paths (the sums' rounding aside); the random pattern's, seeded by tiles, differ."""
+    scene, camera = ball_on_floor(world=0.5, size=16)
+    whole = render(scene, camera, ("combined",), mode="path", samples=4, tile_size=16)["combined"]
+    tiles = render(scene, camera, ("combined",), mode="path", samples=4, tile_size=5)["combined"]
+    monkeypatch.setattr(path_mode, "WAVEFRONT_PATHS", 300)  # one sample of a tile a wavefront
+    waves = render(scene, camera, ("combined",), mode="path", samples=4, tile_size=16)["combined"]
+    np.testing.assert_allclose(tiles, whole, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(waves, whole, rtol=1e-12, atol=1e-12)
+    monkeypatch.setattr(path_mode, "SAMPLING_PATTERN", "random")
+    random = [render(scene, camera, ("combined",), mode="path", samples=4, tile_size=size)["combined"]
+              for size in (16, 5)]
+    assert np.abs(random[0] - random[1]).max() > 1e-3
 
 
 def test_glass_and_transparent_pass_light_in_a_furnace():
@@ -202,10 +238,12 @@ def test_bounce_limits_end_the_path_as_cycles_counts_them():
         assert abs(values.mean() - expected) < 4 * error + 1e-3, (diffuse, values.mean(), expected, error)
 
 
+@pytest.mark.parametrize("pattern", path_mode.SAMPLING_PATTERNS)
 @pytest.mark.parametrize("samples", [2, 5, 8, 9, 16])
-def test_a_pixels_samples_cover_it_uniformly(samples):
+def test_a_pixels_samples_cover_it_uniformly(samples, pattern):
     """A one-pixel box filter, as Cycles': every sample count spreads a pixel's samples uniformly
-    (the first floor(√samples)² one in each cell of a grid, the rest anywhere), whatever the wavefronts."""
+    (the random pattern: the first floor(√samples)² one in each cell of a grid, the rest anywhere;
+    Sobol-Burley: a net), whatever the wavefronts."""
     class Recorder:
         sample_offset = (0.5, 0.5)
 
@@ -218,13 +256,17 @@ def test_a_pixels_samples_cover_it_uniformly(samples):
             return None
 
     n = 20000
-    xs, ys = np.zeros(n), np.zeros(n)
+    xs, ys = np.arange(n) % 200, np.arange(n) // 200
+    sobol = sampling_pattern.Pattern(samples, seed=3)
     offsets = []
     for which in (range(0, samples // 2), range(samples // 2, samples)):  # two wavefronts
         camera = Recorder()
-        path_mode._jittered(NoScene(), camera, None, (xs, ys, None, None), samples, which,
-                            np.random.default_rng(which.start))
-        offsets.append(np.stack([camera.X, camera.Y], axis=1) + 0.5)
+        if pattern == "random":
+            u = path_mode.stratified_offsets(samples, which, n, np.random.default_rng(which.start))
+        else:
+            u = sobol.filter(np.tile(sobol.pixel_seeds(xs, ys), len(which)), np.repeat(np.arange(which.start, which.stop), n))
+        path_mode._jittered(NoScene(), camera, None, (xs, ys, None, None), samples, which, u)
+        offsets.append(np.stack([camera.X - np.tile(xs, len(which)), camera.Y - np.tile(ys, len(which))], axis=1) + 0.5)
     u = np.concatenate(offsets)
     assert u.shape == (n * samples, 2) and np.all((u >= 0) & (u < 1))
     for threshold in (0.25, 0.5, 0.8):  # the share left of (and above) any line is its position
@@ -329,7 +371,7 @@ def test_rough_glass_is_lit_by_light_sampling_as_by_its_own_rays():
     floor under a sun and the world reads the same by light sampling alone, by BSDF sampling
     alone and by MIS, and a white rough glass ball in a white furnace (Filter Glossy off) reads
     nearly 1 (Multiscatter GGX Glass keeps its energy by the glass tables' energy scale; Cycles
-    4.5 reads 0.987 there, rtcore 0.991; counting a sample that leaves on the wrong side as the
+    4.5 reads 0.987 there, rtcore 0.983-0.991 at four seeds; counting a sample that leaves on the wrong side as the
     other kind gave 1.036)."""
     from rtcore.bsdf import sampling
 
@@ -347,7 +389,8 @@ def test_rough_glass_is_lit_by_light_sampling_as_by_its_own_rays():
     assert not table.singular().any()
     scene, camera = furnace(glass, size=16)
     scene.world.blur_glossy = 0.0
-    out = render(scene, camera, ("combined", "index"), mode="path", samples=32, bounces=(64, 64, 64, 64))
+    # (64 samples: at 32 the ball's mean moves by about 1% from one seed to the next, 0.975-0.992)
+    out = render(scene, camera, ("combined", "index"), mode="path", samples=64, bounces=(64, 64, 64, 64))
     ball = out["combined"][out["index"] == 1][:, :3]
     assert 0.975 < ball.mean() < 1.0, ball.mean()
 
