@@ -16,6 +16,12 @@ the samples and Blender's version; not committed). Writes the JSON
 (``bench/results/path_goals.json``) and the table between the ``path-goals`` markers of
 ``--md``. ``measure(log, quick)`` is ``bench/run.py``'s extra case ``path_goals``
 (quick: the Cornell box at 32 px, 64 against 256 samples).
+
+``--noise N`` measures instead where the noise is: each renderer's per-pixel variance at ``N``
+samples from ``--renders`` renders at different seeds (rtcore's path mode with each of
+:data:`rtcore.path.SAMPLING_PATTERNS`, and Cycles), by quarter of the pixels' brightness in the
+cached Cycles reference; the standard deviations' ratios go to ``bench/results/path_noise.json``
+and between the ``path-noise`` markers of ``--md``. In this process (bpy imported), one core.
 """
 
 from __future__ import annotations
@@ -34,6 +40,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENES = ["goal_cornell", "goal_spheres", "goal_glass", "goal_interior"]
 CACHE = ROOT / "bench" / "results" / "cache"
 BEGIN, END = "<!-- path-goals: begin (bench/path_goals.py) -->", "<!-- path-goals: end -->"
+NOISE_BEGIN, NOISE_END = "<!-- path-noise: begin (bench/path_goals.py --noise) -->", "<!-- path-noise: end -->"
+QUARTERS = ("darkest", "second", "third", "brightest")
 
 
 def measure_scene(name: str, samples: int, cycles_samples: int, scale: int, log) -> dict:
@@ -69,6 +77,90 @@ def measure_file(path: Path, samples: int, cycles_samples: int, log, picture: Pa
     log(f"  rtcore {times['rtcore_s']:.1f} s, Cycles at {samples} samples {times.get('cycles_at_s', 0):.1f} s "
         f"(x{row['speed_ratio']:.1f}), load {os.getloadavg()[0]:.1f}")
     return row
+
+
+def _cycles_renders(camera_obj, layer, samples: int, seeds) -> list:
+    """Cycles' Combined (H, W, 3) at ``samples`` for each of ``seeds``, one thread."""
+    import tempfile
+
+    import bpy
+    import numpy as np
+    from rtcore_blender.headless.blendfile import quiet_stdout
+    from rtcore_blender.headless.combined_render import configure
+
+    from rtcore.io.images import read_exr
+
+    c = configure(camera_obj, samples, 1, layer)
+    out = []
+    with tempfile.TemporaryDirectory(prefix="rtcore-noise-") as tmp:
+        for seed in seeds:
+            c.seed, path = seed, Path(tmp) / f"cycles{seed}.exr"
+            with quiet_stdout():
+                bpy.ops.render.render(write_still=False)
+            bpy.data.images["Render Result"].save_render(filepath=str(path), scene=bpy.context.scene)
+            out.append(np.asarray(read_exr(path, layer=layer.name)["combined"], np.float64)[..., :3])
+    return out
+
+
+def measure_noise(name: str, samples: int, renders: int, cycles_samples: int, scale: int, log) -> dict:
+    """Per-pixel noise of rtcore (each sampling pattern) and Cycles on goal scene ``name`` at ``samples``:
+    the ratio of their standard deviations (from ``renders`` seeds each) by quarter of brightness."""
+    import bpy
+    import numpy as np
+    from rtcore_blender.headless.combined_render import cached, cycles_halves
+    from rtcore_blender.headless.compare import open_and_export
+    from rtcore_blender.settings import cycles_bounces
+
+    from rtcore import path as path_mode
+    from rtcore.render import render
+
+    before, camera_obj, layer, _, exported = open_and_export(ROOT / "blend" / f"{name}.blend", None, None, None, None,
+                                                             scale, lambda key, text: None)
+    scene, camera = exported[:2]
+    scene.world.clamp_direct = scene.world.clamp_indirect = 0.0  # as compare --combined renders
+    scene.world.pixel_filter, scene.world.filter_width = "BOX", 1.0
+    bounces = cycles_bounces(bpy.context.scene)
+    key = f"{before[:16]}-{camera.width}x{camera.height}-{cycles_samples}-{bpy.app.version_string}".replace(" ", "")
+    reference = cached(CACHE, key, lambda: cycles_halves(camera_obj, cycles_samples, 1, layer))[0]
+    seeds = range(10, 10 + renders)
+    pictures = {"cycles": _cycles_renders(camera_obj, layer, samples, seeds)}
+    kept = path_mode.SAMPLING_PATTERN
+    try:
+        for pattern in path_mode.SAMPLING_PATTERNS:
+            path_mode.SAMPLING_PATTERN = pattern
+            pictures[pattern] = [np.asarray(render(scene, camera, ("combined",), mode="path", samples=samples,
+                                                   bounces=bounces, seed=seed, workers=1)["combined"])[..., :3]
+                                 for seed in seeds]
+            log(f"  {name}: rtcore {pattern} {renders} renders done")
+    finally:
+        path_mode.SAMPLING_PATTERN = kept
+    # Each pixel's variance over the seeds (grey level), pooled by quarter of the reference's brightness
+    brightness = ((reference[0] + reference[1]) / 2).mean(axis=-1).ravel()
+    variance = {k: np.stack(v).mean(axis=-1).reshape(renders, -1).var(axis=0, ddof=1) for k, v in pictures.items()}
+    quarters = np.array_split(np.argsort(brightness), 4)
+    row = {"scene": name, "samples": samples, "renders": renders, "resolution": [camera.width, camera.height],
+           "quarters": {}}
+    for label, rows in zip(QUARTERS + ("all",), quarters + [np.arange(len(brightness))]):
+        cycles = variance["cycles"][rows].mean()
+        row["quarters"][label] = {"brightness": float(brightness[rows].mean()),
+                                  **{p: float(np.sqrt(variance[p][rows].mean() / cycles))
+                                     for p in path_mode.SAMPLING_PATTERNS}}
+        log(f"  {label}: " + ", ".join(f"{p} {row['quarters'][label][p]:.2f}x Cycles' noise"
+                                        for p in path_mode.SAMPLING_PATTERNS))
+    return row
+
+
+def noise_markdown(report: dict) -> str:
+    """The noise table docs/benchmarks.md shows: rtcore's standard deviation over Cycles' by quarter."""
+    out = [f"Per-pixel noise at equal samples, rtcore's path mode over Cycles' (ratio of standard deviations, each "
+           f"from {report['rows'][0]['renders']} renders at different seeds, pooled over a quarter of the pixels "
+           f"ranked by the Cycles reference's brightness), {report['date']}, load average {report['load']:.1f}.", "",
+           "| scene | samples | pattern | " + " | ".join(QUARTERS) + " | all |", "|---|---:|---|" + "---:|" * 5]
+    for row in report["rows"]:
+        for pattern in ("random", "sobol_burley"):
+            out.append(f"| {row['scene']} | {row['samples']} | {pattern} | "
+                       + " | ".join(f"{row['quarters'][q][pattern]:.2f}×" for q in QUARTERS + ("all",)) + " |")
+    return "\n".join(out) + "\n"
 
 
 def measure(log, quick: bool = False) -> list[dict]:
@@ -145,10 +237,21 @@ def main(argv=None) -> int:
     parser.add_argument("--scenes", nargs="*", default=SCENES, choices=SCENES)
     parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "path_goals.json")
     parser.add_argument("--md", type=Path, default=ROOT / "docs" / "benchmarks.md")
+    parser.add_argument("--noise", type=int, metavar="N", help="measure the per-pixel noise at N samples instead")
+    parser.add_argument("--renders", type=int, default=4, help="--noise: renders (seeds) per renderer")
     args = parser.parse_args(argv)
 
     def log(message):
         print(message, flush=True)
+
+    if args.noise:
+        rows = [measure_noise(name, args.noise, args.renders, args.cycles_samples, args.scale, log)
+                for name in args.scenes]
+        report = {"rows": rows, "date": time.strftime("%d %b %Y", time.gmtime()), "load": os.getloadavg()[0]}
+        target = args.json.with_name("path_noise.json")
+        target.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+        write_between(args.md, NOISE_BEGIN, NOISE_END, noise_markdown(report), "Path mode's noise against Cycles'")
+        return 0
 
     settings = (args.samples, args.cycles_samples, args.scale)
     for name in args.scenes:  # each scene's row written as soon as it is measured (runs can be stopped)

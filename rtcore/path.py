@@ -41,6 +41,11 @@ contribution down as Cycles' film does (:func:`clamp_factor`); Blender's default
 light at 10 (``rtcore compare --combined`` turns both off, as it does for Cycles).
 Material graphs see the ray that hits as Cycles' Light Path node does (:func:`light_path_values`:
 its last scattering's kind and the path's bounce counts), not a camera ray's first hit.
+The random numbers are Cycles' Sobol-Burley pattern (:mod:`rtcore.sampling_pattern`,
+:data:`SAMPLING_PATTERN`): every draw of a bounce (a pixel offset, each light's point, the
+world's direction, a lobe and its direction, Russian roulette) is its own 4D set, stratified over
+the pixel's samples, so a dark corner lit through a bounce off a small sunlit patch gets its
+samples spread over that patch instead of clumped by chance.
 Vectorised over rays: the only loops are over bounces, lights and objects.
 """
 
