@@ -26,13 +26,15 @@ How it works (Burley's construction, as Cycles'):
   (:func:`pixel_seed`, Cycles' ``path_rng_pixel_init``), so the numbers depend only on
   (pixel, sample, dimension set, seed): not on tiles, wavefronts or workers.
 
-:func:`sobol_burley` is the fast, vectorised form (arrays of ``uint32``; a loop over
-index bits only); :func:`sobol_burley_slow` its slow and obvious twin (one sample in
+:func:`sobol_burley` is the fast, vectorised form (arrays of ``uint32``; the Sobol points of
+a sample count tabulated once, :func:`sobol_points`); :func:`sobol_burley_slow` its slow and obvious twin (one sample in
 Python integers, the direction numbers from their primitive polynomials), compared per sample
 in ``tests/test_sampling_pattern.py``.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 from numpy.typing import NDArray
@@ -128,6 +130,20 @@ def index_mask(samples: int) -> int:
     return int(reverse_bits(np.uint32((1 << index_bits(samples)) - 1))[0])
 
 
+@functools.lru_cache(maxsize=8)
+def sobol_points(bits: int) -> NDArray:
+    """(4, 2^bits) ``uint32``: the first ``2^bits`` points of the four Sobol dimensions, bit-reversed
+    (as Owen scrambling takes them), at column ``r`` the point of index ``reverse(r)`` (``r``: the
+    index as :func:`sobol_burley` keeps it, bit-reversed, shifted down to ``bits`` bits)."""
+    r = np.arange(1 << bits, dtype=U32)
+    index = reverse_bits(r << U32(32 - bits)) if bits else r
+    points = np.zeros((DIMENSIONS, len(r)), U32)
+    for d in range(DIMENSIONS):  # a loop over dimensions and index bits, once per sample count
+        for b in range(bits):
+            points[d] ^= np.where((index >> U32(b)) & U32(1), SOBOL_DIRECTIONS[d, b], U32(0))
+    return points
+
+
 def sobol_burley(sample: NDArray, dimension_set: int, seed: NDArray, samples: int,
                  dims: int = DIMENSIONS) -> NDArray:
     """(n, dims) numbers in [0, 1): samples ``sample`` (n,) of the pixels of pattern seeds ``seed``
@@ -136,18 +152,16 @@ def sobol_burley(sample: NDArray, dimension_set: int, seed: NDArray, samples: in
     first ``dims`` (at most 4) coordinates."""
     if not 1 <= dims <= DIMENSIONS:
         raise ValueError(f"dims={dims}: a dimension set has 1 to {DIMENSIONS} dimensions")
+    bits = index_bits(samples)
     seed = np.asarray(seed, dtype=U32) ^ hash_hp(np.uint32(int(dimension_set) & 0xffffffff))
     # The sample index shuffled (an Owen scramble, kept bit-reversed) and limited to the render's samples
     shuffled = reversed_bit_owen(reverse_bits(np.asarray(sample, dtype=U32)), seed ^ U32(SHUFFLE_SEED))
-    index = reverse_bits(shuffled & U32(index_mask(samples)))
-    out = np.empty((len(index), dims))
+    column = (shuffled >> U32(32 - bits)).astype(np.intp) if bits else np.zeros(len(shuffled), np.intp)
+    points = sobol_points(bits)
+    out = np.empty((len(column), dims))
     for d in range(dims):  # a loop over the set's dimensions
-        # The Sobol point (bit-reversed): the XOR of the direction numbers of the index's bits
-        point = index.copy() if d == 0 else np.zeros(len(index), U32)
-        for b in range(index_bits(samples) if d else 0):  # a loop over index bits
-            point ^= np.where((index >> U32(b)) & U32(1), SOBOL_DIRECTIONS[d, b], U32(0))
-        # Owen scrambled, reversed back to a binary fraction
-        scrambled = reverse_bits(reversed_bit_owen(point, seed ^ U32(SCRAMBLE_SEEDS[d])))
+        # The Sobol point, Owen scrambled, reversed back to a binary fraction
+        scrambled = reverse_bits(reversed_bit_owen(points[d, column], seed ^ U32(SCRAMBLE_SEEDS[d])))
         out[:, d] = scrambled * 2.0 ** -32
     return out
 
