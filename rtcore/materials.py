@@ -526,7 +526,8 @@ def texture_coordinate(node, ctx: HitContext) -> NDArray:
     M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
     if node.output == "Generated":
         return ctx.generated if ctx.generated is not None else zeros
-    world = local @ M[:3, :3].T + M[:3, 3]
+    # (M: one matrix, or one per hit: an instance array's rows')
+    world = local @ M[:3, :3].T + M[:3, 3] if M.ndim == 2 else np.einsum("nij,nj->ni", M[:, :3, :3], local) + M[:, :3, 3]
     if node.output == "Position":
         return world
     if node.output == "Object":
@@ -535,25 +536,27 @@ def texture_coordinate(node, ctx: HitContext) -> NDArray:
         T = np.asarray(node.object_from_world, dtype=np.float64)
         return world @ T[:3, :3].T + T[:3, 3]
     if node.output == "Normal":
-        N = ctx.geometry("Normal") @ M[:3, :3]
+        N = ctx.geometry("Normal") @ M[:3, :3] if M.ndim == 2 else np.einsum("nj,nji->ni", ctx.geometry("Normal"),
+                                                                              M[:, :3, :3])
         return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
     raise ValueError(f"Texture Coordinate: output {node.output!r} is not computed (expected one of "
                      f"{', '.join(procedural.COORDINATES)})")
 
 
 def object_info(output: str, ctx: HitContext) -> NDArray:
-    """(N, 3) or (N, 1) an Object Info output at the hits (:class:`rtcore.procedural.ObjectInfo`)."""
+    """(N, 3) or (N, 1) an Object Info output at the hits (:class:`rtcore.procedural.ObjectInfo`); the
+    values (and ``ctx.world_from_object``) one for all hits or one per hit (an instance array's rows)."""
     info = ctx.object_info or {}
     if output == "Location":
         M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
-        return np.tile(M[:3, 3], (ctx.n, 1))
-    color = tuple(info.get("color", (1.0, 1.0, 1.0, 1.0)))
-    found = {"Color": color[:3], "Alpha": (color[3],), "Object Index": (float(info.get("index", 0)),),
-             "Random": (float(info.get("random", 0.0)),)}
+        return np.broadcast_to(M[..., :3, 3], (ctx.n, 3)).astype(np.float64)
+    color = np.broadcast_to(np.asarray(info.get("color", (1.0, 1.0, 1.0, 1.0)), dtype=np.float64), (ctx.n, 4))
+    found = {"Color": color[:, :3], "Alpha": color[:, 3:], "Object Index": np.full((ctx.n, 1), float(info.get("index", 0))),
+             "Random": np.broadcast_to(np.asarray(info.get("random", 0.0), dtype=np.float64), (ctx.n,))[:, None]}
     if output not in found:
         raise ValueError(f"Object Info: output {output!r} is not computed (expected one of "
                          f"{', '.join(procedural.OBJECT_INFO)})")
-    return np.tile(np.asarray(found[output], dtype=np.float64), (ctx.n, 1))
+    return np.array(found[output], dtype=np.float64)
 
 
 def _width(v: NDArray, width: int) -> NDArray:

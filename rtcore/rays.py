@@ -205,6 +205,10 @@ class Hits:
         Interpolated normal (smooth meshes), else equal to ``normal``.
     obj : (N,) int64
         Scene object index, ``-1`` for a miss (set by the scene).
+    instance : (N,) int64
+        The row of the :class:`~rtcore.shapes.instances.InstanceArray` hit (which of its
+        instances: per-instance matrices and Object Info values are read by it), ``-1`` for a
+        miss and for a hit on anything else.
     """
 
     t: NDArray
@@ -213,12 +217,15 @@ class Hits:
     normal: NDArray
     shading_normal: NDArray = None
     obj: NDArray = None
+    instance: NDArray = None
 
     def __post_init__(self):
         if self.shading_normal is None:
             self.shading_normal = self.normal
         if self.obj is None:
             self.obj = np.where(np.isfinite(self.t), 0, -1).astype(np.int64)
+        if self.instance is None:
+            self.instance = np.full(len(self.t), -1, dtype=np.int64)
 
     @classmethod
     def miss(cls, n: int) -> "Hits":
@@ -229,6 +236,7 @@ class Hits:
             uv=np.zeros((n, 2)),
             normal=np.zeros((n, 3)),
             obj=np.full(n, -1, dtype=np.int64),
+            instance=np.full(n, -1, dtype=np.int64),
         )
 
     def __len__(self) -> int:
@@ -248,7 +256,7 @@ class Hits:
         if self.shading_normal is self.normal:
             self.shading_normal = self.normal.copy()
         compact = len(other) != len(self)
-        for name in ("t", "prim", "uv", "normal", "shading_normal", "obj"):
+        for name in ("t", "prim", "uv", "normal", "shading_normal", "obj", "instance"):
             target = getattr(self, name)
             source = getattr(other, name)
             target[mask] = source if compact else source[mask]
@@ -262,6 +270,7 @@ class Hits:
             self.normal[index],
             self.shading_normal[index],
             self.obj[index],
+            self.instance[index],
         )
 
 

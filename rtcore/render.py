@@ -452,7 +452,7 @@ def frame_images(scene: Scene, camera: Camera, options: TraceOptions, frame: ite
     """
     x0, y0, x1, y1 = frame.region
     ys, xs = np.divmod(frame.rows, x1 - x0)
-    fields = ("t", "obj", "prim") + (("normal", "shading_normal", "uv") if "normal" in passes else ())
+    fields = ("t", "obj", "prim", "instance") + (("normal", "shading_normal", "uv") if "normal" in passes else ())
     hits = _gathered(frame, fields)
     tile = pass_values.Tile(scene, camera, options, frame.region, frame.rays, hits, xs + x0, ys + y0)
     images = {}
@@ -471,13 +471,13 @@ def _gathered(frame, fields) -> Hits:
     if not len(frame.hits):
         return Hits.miss(n)
     at, miss = np.maximum(record, 0), record < 0
-    blank = {"t": np.inf, "obj": -1, "prim": -1, "uv": 0.0, "normal": 0.0, "shading_normal": 0.0}
+    blank = {"t": np.inf, "obj": -1, "prim": -1, "instance": -1, "uv": 0.0, "normal": 0.0, "shading_normal": 0.0}
     values = {}
     for name in fields:
         values[name] = np.take(getattr(frame.hits, name), at, axis=0)
         values[name][miss] = blank[name]
     return Hits(values["t"], values["prim"], values.get("uv"), values.get("normal"), values.get("shading_normal"),
-                values["obj"])
+                values["obj"], values.get("instance"))
 
 
 def _tile_workers(primary, passes, mode, samples, workers: int) -> int:

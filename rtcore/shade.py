@@ -159,15 +159,21 @@ def material_normals(scene: Scene, hits, directions: NDArray, valid: bool = Fals
 
 def _hit_context(shape, hits, obj=None) -> materials.HitContext:
     """Texture coordinates, corner colours, tangent frames and a Bump's neighbouring points at ``hits``
-    of an object's one mesh (none otherwise), and the scene object ``obj``'s Object Info values."""
+    of an object's one mesh (none otherwise), the object's matrices at each hit (an instance array's
+    row's, :func:`rtcore.shapes.instances.placement`) and the scene object ``obj``'s Object Info values
+    (an instance array's rows' own where it has them)."""
     from .scene import walk
     from .shapes.instance import normals_to_world
+    from .shapes.instances import placement
     from .shapes.mesh_surface import interpolate_corners
 
+    placed = placement(shape, hits.instance)
+    info = None if obj is None else {
+        "color": obj.color if placed.colors is None else placed.colors,
+        "random": obj.random if placed.random is None else placed.random, "index": obj.index}
     meshes = [s for s in walk(shape) if s.kind == "mesh"]
-    info = None if obj is None else {"color": obj.color, "random": obj.random, "index": obj.index}
     if len(meshes) != 1:
-        return materials.HitContext(len(hits.t), object_info=info, world_from_object=_world_from_object(shape))
+        return materials.HitContext(len(hits.t), object_info=info, world_from_object=placed.world_from_object)
     mesh = meshes[0]
 
     def attribute(name):
@@ -177,7 +183,7 @@ def _hit_context(shape, hits, obj=None) -> materials.HitContext:
     def uv_map(name):  # a map the exporter did not name is its default (render) one
         return mesh.interpolate_uv(hits.prim, hits.uv, name if name in mesh.uv_layers else "")
 
-    inverse = _object_from_world(shape)
+    inverse = placed.object_from_world
 
     def to_world(n):  # object-space normals to world space
         return normals_to_world(inverse, n)
@@ -190,28 +196,25 @@ def _hit_context(shape, hits, obj=None) -> materials.HitContext:
         shifted = hits.subset(np.arange(len(hits.t)))
         shifted.uv = hits.uv + (du, dv)
         along_u, along_v = mesh.edges(hits.prim)
-        return _hit_context(shape, shifted, obj), (along_u * du + along_v * dv) @ np.linalg.inv(inverse[:3, :3]).T
+        return _hit_context(shape, shifted, obj), _vectors_to_world(inverse, along_u * du + along_v * dv)
 
     ctx = materials.HitContext(len(hits.t), mesh.interpolate_uv(hits.prim, hits.uv), attribute, uv_map,
                                object_info=info, tangent_frame=tangent_frame, to_world=to_world, moved=moved)
-    return _with_coordinates(ctx, shape, mesh, hits)
+    return _with_coordinates(ctx, mesh, hits, placed.world_from_object)
 
 
-def _world_from_object(shape):
-    """(4, 4) the product of a shape's instance chain (the identity for a bare shape), or None for an
-    instance array (the hit does not name its row)."""
-    from .shapes.instance import Instance
-
-    M, node = np.eye(4), shape
-    while isinstance(node, Instance):
-        M, node = M @ node.world_from_object, node.shape
-    return None if node.kind == "instances" else M
+def _vectors_to_world(inverse: NDArray, v: NDArray) -> NDArray:
+    """(N, 3) object-space offsets ``v`` to the world: through the inverse of ``object_from_world``'s
+    linear part, (3, 3) of (4, 4) ``inverse`` for all, or per hit of (N, 4, 4)."""
+    if inverse.ndim == 2:
+        return v @ np.linalg.inv(inverse[:3, :3]).T
+    return np.einsum("nij,nj->ni", np.linalg.inv(inverse[:, :3, :3]), v)
 
 
-def _with_coordinates(ctx: materials.HitContext, shape, mesh, hits) -> materials.HitContext:
+def _with_coordinates(ctx: materials.HitContext, mesh, hits, world_from_object: NDArray) -> materials.HitContext:
     """``ctx`` with the hits' object-space positions (the mesh's corners interpolated), their Generated
-    coordinates (the mesh's texture space) and the object's ``world_from_object`` (the product of its
-    instance chain; None for an instance array, whose row the hit does not name)."""
+    coordinates (the mesh's texture space) and the object's ``world_from_object`` ((4, 4), or (N, 4, 4):
+    an instance array's rows')."""
     from .procedural import auto_texspace, generated
 
     # The hit's triangle corners, blended by its barycentrics (w, u, v)
@@ -222,18 +225,7 @@ def _with_coordinates(ctx: materials.HitContext, shape, mesh, hits) -> materials
     undeformed = local if mesh.orco is None else blend(mesh.orco)  # Generated follows the undeformed mesh
     texspace = mesh.texspace if mesh.texspace is not None else auto_texspace(mesh.vertices)
     return dataclasses.replace(ctx, object_position=local, generated=generated(undeformed, texspace),
-                               world_from_object=_world_from_object(shape))
-
-
-def _object_from_world(shape) -> NDArray:
-    """(4, 4) an object's mesh space from world space, through the instances above it."""
-    from .scene import walk
-
-    inverse = np.eye(4)
-    for s in walk(shape):
-        if s.kind == "instance":
-            inverse = s.object_from_world @ inverse  # (outermost first: the innermost's inverse applies first)
-    return inverse
+                               world_from_object=world_from_object)
 
 
 def _seen_along(ctx: materials.HitContext, hits, D: NDArray) -> materials.HitContext:

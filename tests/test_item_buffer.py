@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "addon"))
 
 from rtcore_blender.alpha_clip import clip_triangles  # noqa: E402
 
-FIELDS = ("t", "prim", "uv", "normal", "shading_normal", "obj")
+FIELDS = ("t", "prim", "uv", "normal", "shading_normal", "obj", "instance")
 TESTS = ("lecture", "watertight")
 
 

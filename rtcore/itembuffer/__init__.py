@@ -139,7 +139,7 @@ def needs_structures(passes, mode: str, samples: int) -> bool:
 def frame_hits(scene, camera, options: TraceOptions, region=None, check=None, lean: bool = False) -> Frame:
     """The nearest hits of the camera rays of ``region`` (default: the whole image);
     ``check()`` (Esc: it raises to stop) is called between chunks of the work. ``lean``: the
-    records hold ``t``, ``prim`` and ``obj`` only (``uv`` and the normals None, not computed),
+    records hold ``t``, ``prim``, ``obj`` and ``instance`` only (``uv`` and the normals None, not computed),
     for passes that read nothing else (depth, index...: :func:`rtcore.render.frame_images`);
     :meth:`Frame.at` needs full records.
 

@@ -23,7 +23,7 @@ from ..rays import Hits, Rays, TraceOptions
 from .items import MeshBatch
 
 #: The fields of a hit record, in :class:`~rtcore.rays.Hits`' order.
-FIELDS = ("t", "prim", "uv", "normal", "shading_normal", "obj")
+FIELDS = ("t", "prim", "uv", "normal", "shading_normal", "obj", "instance")
 
 
 def _local_rays(batch: MeshBatch, rays: Rays, rows, slot: NDArray):
@@ -225,7 +225,7 @@ def _records(batch, rays, rows, slot, face, t, u, v, scales=None, lean: bool = F
         rows, t, face, slot = (np.take(a, found, axis=0) for a in (rows, t, face, slot))
         if not lean:
             uv, normal, shading = (np.take(a, found, axis=0) for a in (uv, normal, shading))
-    return rows, Hits(t, face, uv, normal, shading, batch.objects[slot]), slot
+    return rows, Hits(t, face, uv, normal, shading, batch.objects[slot], batch.rows[slot]), slot
 
 
 def subset(hits: Hits, index: NDArray) -> Hits:
@@ -240,7 +240,7 @@ def object_nearest(scene, k: int, rays: Rays, rows: NDArray, options: TraceOptio
     hits = scene.objects[k].shape.intersect(rays.subset(rows), options)
     hits.obj = np.full(len(rows), k, dtype=np.int64)
     if lean:
-        hits = Hits(hits.t, hits.prim, None, None, None, hits.obj)
+        hits = Hits(hits.t, hits.prim, None, None, None, hits.obj, hits.instance)
     found = np.flatnonzero(np.isfinite(hits.t))
     return rows[found], hits, found
 

@@ -37,6 +37,9 @@ class MeshBatch:
     condition : (G,) float64
         Condition number of each member's linear part (1 for a plain mesh): scales the
         rounding bounds of the triangles it places.
+    rows : (G,) int64
+        Each member's row in its object's instance array (what its hits name,
+        :attr:`rtcore.rays.Hits.instance`), ``-1`` for a member that is no array's row.
     """
 
     mesh: Mesh
@@ -44,6 +47,7 @@ class MeshBatch:
     object_from_world: NDArray
     world_from_object: NDArray
     condition: NDArray
+    rows: NDArray
 
     @property
     def radius(self) -> float:
@@ -94,13 +98,14 @@ def gather(objects) -> tuple[list[MeshBatch], list[ObjectItem]]:
 
 
 def _placements(k: int, shape):
-    """``(mesh, (objects (G,), object_from_world (D, G, 3, 4), world_from_object (G, 4, 4)))`` of
-    object ``k`` whose shape places a mesh (``part`` None: nothing of it can be hit), or None for
-    any other object. An instance array's rows are level 0 of its members' chains."""
+    """``(mesh, (objects (G,), object_from_world (D, G, 3, 4), world_from_object (G, 4, 4), rows (G,)))``
+    of object ``k`` whose shape places a mesh (``part`` None: nothing of it can be hit), or None for
+    any other object. An instance array's rows are level 0 of its members' chains (``rows`` their
+    numbers in the array, else ``-1``)."""
     rows = None
     if isinstance(shape, instances.InstanceArray):
         live = np.flatnonzero(~shape.singular)
-        rows = (shape.object_from_world[live, :3], shape.world_from_object[live])
+        rows = (shape.object_from_world[live, :3], shape.world_from_object[live], live)
         shape = shape.shape
     leaf, chain = instances.chain(shape)
     if not isinstance(leaf, Mesh):
@@ -113,10 +118,11 @@ def _placements(k: int, shape):
     for inst in chain:
         world = world @ inst.world_from_object
     if rows is None:
-        return leaf, (np.array([k]), np.array(levels).reshape(len(chain), 1, 3, 4), world[None])
+        return leaf, (np.array([k]), np.array(levels).reshape(len(chain), 1, 3, 4), world[None], np.array([-1]))
     g = len(rows[0])
     chains = [np.broadcast_to(level, (g, 3, 4)) for level in levels]
-    return leaf, (np.full(g, k), np.array([rows[0], *chains]).reshape(len(chain) + 1, g, 3, 4), rows[1] @ world)
+    return leaf, (np.full(g, k), np.array([rows[0], *chains]).reshape(len(chain) + 1, g, 3, 4), rows[1] @ world,
+                  rows[2])
 
 
 def _batch(mesh: Mesh, parts: list) -> MeshBatch:
@@ -124,8 +130,10 @@ def _batch(mesh: Mesh, parts: list) -> MeshBatch:
     objects = np.concatenate([p[0] for p in parts]).astype(np.int64)
     object_from_world = np.concatenate([p[1] for p in parts], axis=1)
     world = np.concatenate([p[2] for p in parts])
+    rows = np.concatenate([p[3] for p in parts]).astype(np.int64)
     if not len(object_from_world):  # a plain mesh: the identity
-        return MeshBatch(mesh, objects, object_from_world, np.ascontiguousarray(world[:, :3]), np.ones(len(objects)))
+        return MeshBatch(mesh, objects, object_from_world, np.ascontiguousarray(world[:, :3]), np.ones(len(objects)),
+                         rows)
     condition = affine_inverse(world)[1]  # (an upper bound of the 2-norm condition number)
     return MeshBatch(mesh, objects, np.ascontiguousarray(object_from_world), np.ascontiguousarray(world[:, :3]),
-                     np.where(np.isfinite(condition), condition, np.inf))
+                     np.where(np.isfinite(condition), condition, np.inf), rows)

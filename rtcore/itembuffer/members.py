@@ -58,7 +58,7 @@ class Wave:
 def subset(batch: MeshBatch, members: NDArray) -> MeshBatch:
     """The batch of only ``members`` (K,) (positions in ``batch``), the mesh shared."""
     sub = MeshBatch(batch.mesh, batch.objects[members], batch.object_from_world[:, members],
-                    batch.world_from_object[members], batch.condition[members])
+                    batch.world_from_object[members], batch.condition[members], batch.rows[members])
     if hasattr(batch, "_radius"):
         sub._radius = batch._radius
     return sub

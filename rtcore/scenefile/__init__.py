@@ -59,10 +59,12 @@ VERSION_WORLD_GRAPH = 4
 #: The version that added procedural textures and texture coordinates in materials, and a mesh's
 #: texture space (``texspace``)
 VERSION_PROCEDURAL = 5
+#: The version that added an instance array's per-row Object Info values (``random``, ``colors``)
+VERSION_INSTANCE_VALUES = 6
 
 #: Versions this rtcore reads (version 1: plain materials only, no colour attributes; version 2:
 #: no instance arrays).
-READS = (1, 2, 3, 4, 5)
+READS = (1, 2, 3, 4, 5, 6)
 
 TOP_REQUIRED = ("format", "version", "objects", "shapes")
 TOP_OPTIONAL = ("arrays", "camera", "materials", "images", "lights", "world", "render")
@@ -536,6 +538,8 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
     if (material_file.uses_procedural(scene.materials) or texture_space
             or any("color" in entry or "random" in entry for entry in objects)):
         data["version"] = max(data["version"], VERSION_PROCEDURAL)
+    if any(s.kind == "instances" and s.has_values() for s in table):
+        data["version"] = max(data["version"], VERSION_INSTANCE_VALUES)
     data["camera"] = None if camera is None else _camera_entry(camera)
     data["shapes"] = shapes
     data["objects"] = objects

@@ -266,7 +266,7 @@ def _trace_nearest(group: Group, rays: Rays, ray: NDArray, slot: NDArray, best: 
     found = np.isfinite(t)
     rows = rows[found]
     folded = Hits(t[found], hits.prim[rows], hits.uv[rows], normal[found], shading[found],
-                  group.objects[slot[rows]])
+                  group.objects[slot[rows]], hits.instance[rows])
     fold_nearest(best, ray[rows], folded)
 
 
@@ -298,6 +298,11 @@ class InstanceArray(Shape):
         The shared shape (a mesh, usually; any shape), never copied.
     matrices : (G, 4, 4) or (G, 3, 4) array_like
         ``world_from_object`` of each instance; a 4x4's last row must be ``(0, 0, 0, 1)``.
+    random : (G,) array_like, optional
+        Each instance's Object Info Random, in [0, 1] (Blender: its depsgraph ``random_id``,
+        :func:`rtcore.procedural.object_random`); None: the scene object's for every row.
+    colors : (G, 4) array_like, optional
+        Each instance's Object Info Color and Alpha (RGBA); None: the scene object's.
 
     Attributes
     ----------
@@ -306,14 +311,20 @@ class InstanceArray(Shape):
         :class:`~rtcore.shapes.instance.Instance` of that matrix holds.
     singular : (G,) bool
         Rows whose matrix flattens space (never hit, as a singular Instance).
+    random : (G,) float64 or None
+    colors : (G, 4) float64 or None
+
+    A hit on the array names its row (:attr:`rtcore.rays.Hits.instance`): shading reads the
+    row's matrix and values there (:func:`placement`).
     """
 
     kind = "instances"
-    FIELDS = (("shape", "matrices"), ())
+    FIELDS = (("shape", "matrices"), ("random", "colors"))
+    FIELDS_SINCE = {"random": 6, "colors": 6}  # rtcore.scenefile.VERSION_INSTANCE_VALUES
     SINCE = 3  # rtcore.scenefile.VERSION_INSTANCES
     PLURAL = "instance arrays"
 
-    def __init__(self, shape: Shape, matrices):
+    def __init__(self, shape: Shape, matrices, random=None, colors=None):
         if not isinstance(shape, Shape):
             raise TypeError(f"instance array shape: expected a Shape, got {type(shape).__name__}")
         M = _matrices(matrices)
@@ -323,7 +334,19 @@ class InstanceArray(Shape):
         self.singular = ~(condition < SINGULAR_CONDITION)
         inverse[self.singular] = 0.0
         self.object_from_world = inverse
+        self.random = None if random is None else _per_row(random, len(M), (), "random", (0.0, 1.0))
+        self.colors = None if colors is None else _per_row(colors, len(M), (4,), "colors")
         self._top: dict = {}
+
+    def has_values(self) -> bool:
+        """Whether the rows carry Object Info values of their own (a scene file of version 6 holds them)."""
+        return self.random is not None or self.colors is not None
+
+    def rows(self, rows: NDArray) -> "InstanceArray":
+        """The array of only ``rows`` (K,) (their matrices and values), the shape shared."""
+        return InstanceArray(self.shape, self.world_from_object[rows],
+                             None if self.random is None else self.random[rows],
+                             None if self.colors is None else self.colors[rows])
 
     def __len__(self) -> int:
         return len(self.world_from_object)
@@ -332,18 +355,29 @@ class InstanceArray(Shape):
         return (self.shape,)
 
     def to_entry(self, out) -> dict:
-        """The shared shape's index and the rows' top three matrix rows, (G, 3, 4), in the ``.npz``."""
+        """The shared shape's index and the rows' top three matrix rows, (G, 3, 4), in the ``.npz``;
+        the rows' Object Info values (G,) and (G, 4) when they have their own."""
         matrices = np.ascontiguousarray(self.world_from_object[:, :3], dtype=np.float64)
-        return {"shape": out.ref(self.shape), "matrices": out.array("matrices", matrices)}
+        entry = {"shape": out.ref(self.shape), "matrices": out.array("matrices", matrices)}
+        for name in ("random", "colors"):
+            if getattr(self, name) is not None:
+                entry[name] = out.array(name, np.ascontiguousarray(getattr(self, name), dtype=np.float64))
+        return entry
 
     @classmethod
     def from_entry(cls, f: dict, read) -> "InstanceArray":
         shape = read.shape(f["shape"])
         matrices = read.array(f["matrices"], "float", ((None, 3, 4), (None, 4, 4)))
+        values = {name: read.array(f[name], "float", (shapes,)) for name, shapes in
+                  (("random", (None,)), ("colors", (None, 4))) if name in f}
         try:
-            return cls(shape, matrices)
+            M = _matrices(matrices)
         except (ValueError, TypeError) as exc:  # a row's matrix: the field's error
             f["matrices"].fail(str(exc))
+        try:
+            return cls(shape, M, **values)
+        except (ValueError, TypeError) as exc:  # the rows' values: the field's error
+            f[next(name for name in ("random", "colors") if name in str(exc))].fail(str(exc))
 
     def instances(self) -> list[Instance]:
         """The slow twin: one :class:`~rtcore.shapes.instance.Instance` per row (for tests and explain)."""
@@ -447,12 +481,13 @@ class InstanceArray(Shape):
     # -- queries ---------------------------------------------------------------------------
 
     def intersect(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> Hits:
-        """Nearest hit over the rows; equal ``t`` goes to the lower row. ``Hits.obj`` holds
-        the row until the scene sets its object id."""
+        """Nearest hit over the rows; equal ``t`` goes to the lower row. ``Hits.instance`` names
+        the row (and ``Hits.obj`` holds it too until the scene sets its object id)."""
         best = Hits.miss(len(rays))
         ray_ids, rows, tnear = self.pairs(rays, options, entry=True)
         if len(ray_ids):
             nearest(self.group(), rays, ray_ids, rows, best, options, tnear)
+        best.instance = best.obj.copy()
         return best
 
     def occluded(self, rays: Rays, options: TraceOptions = DEFAULT_OPTIONS) -> NDArray:
@@ -467,6 +502,51 @@ class InstanceArray(Shape):
 
     def contains(self, points: NDArray) -> NDArray:
         raise TypeError("an instance array cannot be an operand of CSG (place the CSG node's instances one by one)")
+
+
+@dataclass
+class Placed:
+    """Where hits on a scene object are placed: the matrices of its chain of instances and
+    instance arrays (:func:`placement`), and the Object Info values of the rows hit.
+
+    Attributes
+    ----------
+    world_from_object, object_from_world : (4, 4) or (N, 4, 4) float64
+        The chain's product and its inverse (the product of the inverses): one for all hits,
+        or one per hit under an :class:`InstanceArray` (its row's).
+    random : (N,) float64 or None
+        The rows' Object Info Random (None: the scene object's).
+    colors : (N, 4) float64 or None
+        The rows' Object Info Color and Alpha (None: the scene object's).
+    """
+
+    world_from_object: NDArray
+    object_from_world: NDArray
+    random: NDArray | None = None
+    colors: NDArray | None = None
+
+
+def placement(shape: Shape, rows: NDArray) -> Placed:
+    """The matrices of hits on a scene object of ``shape`` (the one place shading reads them):
+    its chain of :class:`~rtcore.shapes.instance.Instance` and :class:`InstanceArray` down to the
+    shape placed, an array's row per hit by ``rows`` (N,) (:attr:`rtcore.rays.Hits.instance`); a
+    bare shape's, the identity.
+
+    Each level multiplies in as the traversal applies it, outermost first:
+    ``world_from_object = M0 · M1 · ...``, ``object_from_world = ... · M1⁻¹ · M0⁻¹`` (the inverses
+    the instances hold, the very bits each level moved the rays with)."""
+    M, inverse, node = np.eye(4), np.eye(4), shape
+    random = colors = None
+    while isinstance(node, (Instance, InstanceArray)):  # (a loop over chain levels)
+        if isinstance(node, Instance):
+            W, O = node.world_from_object, node.object_from_world
+        else:
+            at = np.maximum(np.asarray(rows, dtype=np.int64), 0)  # (-1: no row; never for a hit on the array)
+            W, O = node.world_from_object[at], node.object_from_world[at]
+            random = random if node.random is None else node.random[at]
+            colors = colors if node.colors is None else node.colors[at]
+        M, inverse, node = M @ W, O @ inverse, node.shape
+    return Placed(M, inverse, random, colors)
 
 
 def eye_frame(rays: Rays, valid: NDArray):
@@ -552,6 +632,23 @@ def eye_pairs(group: Group, rays: Rays, valid: NDArray, eye: NDArray, frame: NDA
     if entry:
         return pair_ray[met], pair_box[met], tnear[met]
     return pair_ray[met], pair_box[met]
+
+
+def _per_row(values, g: int, shape: tuple, name: str, within: tuple | None = None) -> NDArray:
+    """``values`` as a finite float64 array of ``(g, *shape)`` (within ``within``, closed), else a ValueError naming ``name``."""
+    try:
+        v = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"instance array {name}: expected numbers") from None
+    if v.shape != (g, *shape):
+        raise ValueError(f"instance array {name}: expected shape {(g, *shape)} (one per matrix), got {v.shape}")
+    bad = ~np.isfinite(v).reshape(g, -1).all(axis=1)
+    if within is not None:
+        bad |= ((v < within[0]) | (v > within[1])).reshape(g, -1).any(axis=1)
+    if bad.any():
+        span = "" if within is None else f" or outside [{within[0]:g}, {within[1]:g}]"
+        raise ValueError(f"instance array {name}: row {int(np.flatnonzero(bad)[0])} holds NaN or infinite values{span}")
+    return v
 
 
 def _matrices(matrices) -> NDArray:
