@@ -96,7 +96,7 @@ class Exporter:
 
     def run(self):
         self.seen.instance_parents = self.seen.find_instance_parents()
-        skip = read_separately(self.depsgraph, add_geometry_instances(self), CONVERTIBLE)
+        skip = read_separately(self.depsgraph, add_geometry_instances(self), CONVERTIBLE, self.placement.random_ids)
         for inst in self.depsgraph.object_instances:
             if inst.is_instance and (skip(inst) or inst.parent is not None and self.placement.gathered(inst, self.instanced_by)):
                 continue  # read as arrays, or one more of a kind gathered as rows (only its matrix is read)

@@ -84,23 +84,51 @@ class ShapeCache:
 
 class Rows:
     """Instances of one (instancer, object, mesh) as arrays: what the first placed
-    (``name``, ``placed`` ``[(shape, material, index), ...]``, the shapes' ``users_key``) and the
-    world matrices of all, the first's included (rows of 12 numbers: the top three rows)."""
+    (``name``, ``placed`` ``[(shape, material, index), ...]``, the shapes' ``users_key``, its Object
+    Info ``info``) and the world matrices of all, the first's included (rows of 12 numbers: the top
+    three rows), with each one's depsgraph ``random_id`` (Object Info Random, as Cycles reads it)."""
 
     def __init__(self, name, placed, users_key, matrix, info=None):
         self.name, self.placed, self.users_key, self.info = name, placed, users_key, info
         self.rows = [tuple(np.asarray(matrix, dtype=np.float64)[:3].ravel())]
+        self.random_ids = []  # the iterator's instances after the first: their random_id
         self.arrays = []  # (G, 4, 4) blocks read at once (a geometry set's instances)
+        #: ``(instancer name, positions (G,), its instances)`` of the geometry set's instances these rows
+        #: are, in order (the first's included): their random ids are the iterator's at those positions
+        self.picks = []
 
-    def add(self, matrix) -> None:
-        """One more instance's ``matrix`` (a ``mathutils.Matrix``: its rows read, no NumPy call)."""
+    def add(self, matrix, random_id=None) -> None:
+        """One more instance's ``matrix`` (a ``mathutils.Matrix``: its rows read, no NumPy call) and ``random_id``."""
         self.rows.append(matrix[0][:] + matrix[1][:] + matrix[2][:])
+        self.random_ids.append(random_id)
 
     def matrices(self) -> np.ndarray:
         """(G, 4, 4) float64: every instance's world matrix."""
         top = np.array(self.rows, dtype=np.float64).reshape(-1, 3, 4)
         last = np.broadcast_to(np.array([0.0, 0.0, 0.0, 1.0]), (len(top), 1, 4))
         return np.concatenate([np.concatenate((top, last), axis=1), *self.arrays])
+
+    def random(self, random_ids: dict) -> np.ndarray | None:
+        """(G,) every instance's Object Info Random (:func:`instance_random`), the geometry set's from
+        ``random_ids`` (instancer name -> the iterator's random ids of its instances, in order); None
+        when they are not known (the instancer's count differs: then the first's value for all)."""
+        if self.picks:
+            ids = []
+            for parent, positions, total in self.picks:
+                found = random_ids.get(parent, ())
+                if len(found) != total:  # (the iterator did not yield each of the geometry's instances once)
+                    return None
+                ids.append(np.asarray(found, dtype=np.int64)[positions])
+            return instance_random(np.concatenate(ids))
+        if any(r is None for r in self.random_ids) or self.info is None:
+            return None
+        return np.concatenate(([self.info[1]], instance_random(np.array(self.random_ids, dtype=np.int64))))
+
+
+def instance_random(random_ids: np.ndarray) -> np.ndarray:
+    """(G,) float64 Cycles' Object Info Random of depsgraph ``random_id`` values (G,) int (signed or
+    not): :func:`rtcore.procedural.object_random` of each, at once."""
+    return rtcore.procedural.uint_to_float((np.asarray(random_ids, dtype=np.int64) & 0xFFFFFFFF).astype(np.uint32))
 
 
 class Placement:
@@ -121,6 +149,9 @@ class Placement:
         self.faceless: dict[str, str] = {}  # scene object name -> why it has nothing to trace
         #: ``(color, random)`` of the instance being placed, for Object Info nodes (None: the defaults)
         self.info = None
+        #: Instancer name -> the depsgraph ``random_id`` of each of its instances read as arrays, in
+        #: the iterator's order (filled while the iterator skips them: :func:`read_separately`)
+        self.random_ids: dict[str, list] = {}
 
     def rows_key(self, inst):
         """What instances gathered as arrays share (:class:`Rows`): instancer, object and mesh;
@@ -137,7 +168,7 @@ class Placement:
         instanced_by.add(inst.parent.name)
         key = self.rows_key(inst)
         if key in self.rows:
-            self.rows[key].add(inst.matrix_world)
+            self.rows[key].add(inst.matrix_world, inst.random_id)
             return True
         self.collecting = key
         return False
@@ -191,20 +222,25 @@ class Placement:
         show through ``camera`` place its mesh instead, row by row as for one instance."""
         for group in self.rows.values():
             M = group.matrices()
+            random = group.random(self.random_ids)
             self.users[group.users_key] += len(M) - 1
             if len(M) == 1:
-                self.collecting, self.info = None, group.info
+                info = group.info if random is None or group.info is None else (group.info[0], float(random[0]))
+                self.collecting, self.info = None, info
                 self.place(group.name, M[0], group.users_key, group.placed, None, lambda: None)
                 self.users[group.users_key] -= 1
                 continue
             self.report.count("instances placed as arrays", len(M))
+            if random is None:
+                self.report.add(group.name, "approximated", "Object Info Random of its instances: the first "
+                                "instance's for all (the depsgraph's instances of it were not all read)")
             # A zero scale (a singular row) hides an instance of a mesh several objects use, as in Cycles
             singular = 0
             for shape, material, index in group.placed:
                 for part, rows in self.sphere_rows(shape, M, camera):
-                    array = rtcore.InstanceArray(part, M[rows])
+                    array = rtcore.InstanceArray(part, M[rows], None if random is None else random[rows])
                     singular += int(array.singular.sum())
-                    if not array.singular.all():  # (Object Info: the first instance's values for all)
+                    if not array.singular.all():
                         self.add(array, group.name, index, material, group.info)
             if singular:
                 self.report.add(group.name, "skipped", f"a zero scale flattens {singular} of its instances, and its "
@@ -258,7 +294,7 @@ class Placement:
 
 
 def geometry_instances(depsgraph) -> dict[str, tuple]:
-    """Instancer name -> ``(instancer, [(object, (G, 4, 4) world matrices), ...])`` for every evaluated object
+    """Instancer name -> ``(instancer, [(object, (G, 4, 4) world matrices, (G,) positions), ...])`` for every evaluated object
     whose geometry-nodes instances can all be read as arrays: each instance one of a mesh object
     (Object references only, none with instances of its own). Their matrices come from the
     instances' ``instance_transform`` attribute in one ``foreach_get``, times the instancer's world
@@ -285,7 +321,8 @@ def add_geometry_instances(exporter) -> set[str]:
     rows = exporter.placement.rows
     for parent_name, (parent, parts) in found.items():
         exporter.instanced_by.add(parent_name)
-        for k, (obj, matrices) in enumerate(parts):
+        total = sum(len(part[2]) for part in parts)
+        for k, (obj, matrices, positions) in enumerate(parts):
             first = SimpleNamespace(object=obj, parent=parent, is_instance=True, show_self=True,
                                     show_particles=False, matrix_world=matrices[0], persistent_id=(k,) * 8)
             key = exporter.placement.rows_key(first)
@@ -295,27 +332,45 @@ def add_geometry_instances(exporter) -> set[str]:
             exporter.placement.collecting = None
             if key in rows:
                 rows[key].arrays.append(matrices[1:])
+                rows[key].picks.append((parent_name, positions, total))
     return set(found)
 
 
-def read_separately(depsgraph, read: set[str], convertible):
+def read_separately(depsgraph, read: set[str], convertible, random_ids: dict | None = None):
     """``skip(inst)``: whether a depsgraph instance (one with a parent) was read as arrays
     (its instancer in ``read``); every such one when no other object may have instances in the
     iterator (an instancer, a particle system, geometry nodes, a ``convertible`` type presented as
-    a mesh), so that the iterator then costs no attribute read per instance."""
+    a mesh), so that the iterator then costs one attribute read per instance (one instancer; its
+    name too for several): each skipped one's ``random_id`` goes into ``random_ids`` (instancer
+    name -> list, in the iterator's order: the instances' order in the instancer's geometry)."""
     if not read:
         return lambda inst: False
+    random_ids = random_ids if random_ids is not None else {}
     # (an instance without a parent is never skipped)
     others = any(obj.name not in read and (obj.is_instancer or len(obj.particle_systems) or obj.type in convertible
                                             or any(m.type == "NODES" for m in obj.modifiers))
                  for obj in depsgraph.objects)
-    if others:
-        return lambda inst: inst.parent is not None and inst.parent.name in read
-    return lambda inst: inst.parent is not None
+    if others or len(read) > 1:
+        def skip(inst):
+            parent = inst.parent
+            if parent is None or parent.name not in read:
+                return False
+            random_ids.setdefault(parent.name, []).append(inst.random_id)
+            return True
+        return skip
+    found = random_ids.setdefault(next(iter(read)), [])
+
+    def skip_one(inst):  # (every instance with a parent is the one instancer's)
+        if inst.parent is None:
+            return False
+        found.append(inst.random_id)
+        return True
+    return skip_one
 
 
 def _instance_arrays(obj, depsgraph):
-    """``[(object, matrices), ...]`` of ``obj``'s instances (see :func:`geometry_instances`), or None."""
+    """``[(object, matrices, positions), ...]`` of ``obj``'s instances (see :func:`geometry_instances`;
+    ``positions`` (G,) each one's in the geometry's instances), or None."""
     geometry = obj.evaluated_geometry()
     points = geometry.instances_pointcloud()
     if points is None:
@@ -339,7 +394,7 @@ def _instance_arrays(obj, depsgraph):
     # The attribute holds each matrix column by column; the instancer's world matrix first
     local = transforms.reshape(n, 4, 4).transpose(0, 2, 1)
     world = float32_product(np.array(obj.matrix_world, dtype=np.float32), local).astype(np.float64)
-    return [(r, world[which == k]) for k, r in enumerate(objects) if (which == k).any()]
+    return [(r, world[which == k], np.flatnonzero(which == k)) for k, r in enumerate(objects) if (which == k).any()]
 
 
 def float32_product(A: np.ndarray, B: np.ndarray) -> np.ndarray:
