@@ -356,8 +356,6 @@ def _in_strips(scene, camera, passes, mode, samples, camera_rays, region, tile_l
     fork (spawned ones take about a second to start: the frame stays in this process)."""
     if not STRIP_FRAMES or workers <= 1 or itembuffer.needs_structures(passes, mode, samples):
         return False
-    if see_through.hides_any(scene):  # the item buffer's hits are the nearest on any object
-        return False
     if len({tile[0] for tile in tile_list}) < 2 or process_pool.start_method(start_method) != "fork":
         return False
     pixels = sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in tile_list)
@@ -404,7 +402,7 @@ def _cast_strip(scene, camera, options, passes, group, settings) -> list[tuple[t
     tiles' passes from it (a worker's item of :func:`strip_tiles`)."""
     region = (min(t[0] for t in group), min(t[1] for t in group), max(t[2] for t in group),
               max(t[3] for t in group))
-    frame = itembuffer.frame_hits(scene, camera, options, region, lean=lean_records(passes))
+    frame = itembuffer.frame_hits(scene, camera, options, region, lean=lean_records(passes, scene))
     return frame_tiles(scene, camera, options, passes, group, frame, settings)
 
 
@@ -419,11 +417,13 @@ FRAME_IMAGES = True
 LEAN_RECORDS = True
 
 
-def lean_records(passes) -> bool:
-    """Whether an item-buffer frame for ``passes`` may keep lean records (``t``, ``prim``, ``obj``:
-    :func:`rtcore.itembuffer.frame_hits`): :func:`frame_images` makes every pass, and none reads
-    the normals."""
-    return FRAME_IMAGES and LEAN_RECORDS and set(passes) <= pass_values.PER_RAY and "normal" not in passes
+def lean_records(passes, scene: Scene | None = None) -> bool:
+    """Whether an item-buffer frame for ``passes`` may keep lean records (``t``, ``prim``, ``obj``,
+    ``instance``: :func:`rtcore.itembuffer.frame_hits`): :func:`frame_images` makes every pass, and
+    none reads the normals, nor does ``scene``'s data passes' look past faces they see through
+    (:func:`rtcore.see_through.data_hits` reads which side each hit is)."""
+    return (FRAME_IMAGES and LEAN_RECORDS and set(passes) <= pass_values.PER_RAY and "normal" not in passes
+            and not (scene is not None and see_through.hides_any(scene)))
 
 
 def frame_tiles(scene, camera, options, passes, tile_list, frame, settings) -> list[tuple[tuple, dict]]:
@@ -452,8 +452,12 @@ def frame_images(scene: Scene, camera: Camera, options: TraceOptions, frame: ite
     """
     x0, y0, x1, y1 = frame.region
     ys, xs = np.divmod(frame.rows, x1 - x0)
-    fields = ("t", "obj", "prim", "instance") + (("normal", "shading_normal", "uv") if "normal" in passes else ())
+    hides = see_through.hides_any(scene)
+    full = "normal" in passes or hides
+    fields = ("t", "obj", "prim", "instance") + (("normal", "shading_normal", "uv") if full else ())
     hits = _gathered(frame, fields)
+    if hides:  # what the data passes see: past the faces they see through, those rays traced on
+        hits = see_through.data_hits(scene, frame.rays, hits, options)
     tile = pass_values.Tile(scene, camera, options, frame.region, frame.rays, hits, xs + x0, ys + y0)
     images = {}
     for name in passes:
@@ -493,14 +497,12 @@ def _camera_hits(scene, camera, options, passes, mode, samples, camera_rays, reg
     building the structures the frame's other rays need (all of them if it traverses); on
     ``workers`` processes in vertical strips (:mod:`rtcore.itembuffer.strips`)."""
     chosen = itembuffer.choose(scene, camera, passes, camera_rays, region)
-    if chosen == "item-buffer" and see_through.hides_any(scene):  # its hits are the nearest on any object
-        chosen = "traverse"
     if chosen == "traverse" or itembuffer.needs_structures(passes, mode, samples):
         scene.prepare(options)
     if chosen != "item-buffer":
         return None
     # Lean records only for a frame whose passes frame_images makes (its tiles then trace nothing)
-    lean = lean_records(passes) and not itembuffer.needs_structures(passes, mode, samples)
+    lean = lean_records(passes, scene) and not itembuffer.needs_structures(passes, mode, samples)
     return strips.frame_hits_on(scene, camera, options, region, check, workers, start_method, lean)
 
 
