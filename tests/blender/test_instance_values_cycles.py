@@ -45,13 +45,31 @@ def per_instance_material():
     return mat
 
 
+def object_normal_material():
+    """A Principled whose Base Color is the Texture Coordinate Normal (object space: the instance's
+    own turn) times 0.5 plus 0.5."""
+    mat = bpy.data.materials.new("ObjectNormal")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    t = mat.node_tree
+    principled = next(n for n in t.nodes if n.type == "BSDF_PRINCIPLED")
+    coordinates = node(t, "ShaderNodeTexCoord")
+    scaled = node(t, "ShaderNodeVectorMath", operation="MULTIPLY_ADD")
+    scaled.inputs[1].default_value, scaled.inputs[2].default_value = (0.5,) * 3, (0.5,) * 3
+    t.links.new(coordinates.outputs["Normal"], scaled.inputs[0])
+    t.links.new(scaled.outputs[0], principled.inputs["Base Color"])
+    principled.inputs["Specular IOR Level"].default_value = 0.0
+    return mat
+
+
 def per_instance_scatter(scene, count=400):
-    """:func:`scatter`'s three meshes, each with the per-instance material, seen from above."""
+    """:func:`scatter`'s three meshes seen from above: the cube and the sphere with the per-instance
+    material, the cone with the object-space normal."""
     ground = scatter(scene, count)
-    mat = per_instance_material()
+    mat, normal = per_instance_material(), object_normal_material()
     for obj in bpy.data.collections["Parts"].objects:
         obj.data.materials.clear()
-        obj.data.materials.append(mat)
+        obj.data.materials.append(normal if obj.name.startswith("Cone") else mat)
     scene.camera.location, scene.camera.rotation_euler = (0.3, -5.5, 6.5), (0.7, 0.0, 0.0)
     scene.render.resolution_x, scene.render.resolution_y = 96, 72
     return ground
@@ -77,8 +95,8 @@ def test_rows_hold_each_instances_random_number(fresh_scene, addon, monkeypatch,
 
 
 def test_per_instance_values_match_cycles(fresh_scene, addon):
-    """DiffCol of the scatter whose material reads Object Info Random and Location and the world
-    Position: rtcore's rows against Cycles' instances, pixel by pixel."""
+    """DiffCol of the scatter whose materials read Object Info Random and Location, the world
+    Position and the object-space Normal: rtcore's rows against Cycles' instances, pixel by pixel."""
     per_instance_scatter(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp))
@@ -89,4 +107,7 @@ def test_per_instance_values_match_cycles(fresh_scene, addon):
     print(f"per-instance DiffCol: {close[same].mean():.4f} of {same.sum()} instance pixels within 0.01 "
           f"(worst {np.abs(rt - cy)[same].max():.4f}); {len(np.unique(np.round(cy[same], 2), axis=0))} colours")
     assert close[same].mean() >= 0.99
-    assert len(np.unique(np.round(rt[same][:, 0], 2))) > 20  # Random: many values, not one
+    cones = same & (cy_index == 4)
+    print(f"object-space normals: {close[cones].mean():.4f} of {cones.sum()} cone pixels within 0.01")
+    assert cones.sum() > 200 and close[cones].mean() >= 0.99
+    assert len(np.unique(np.round(rt[same & (cy_index < 4)][:, 0], 2))) > 20  # Random: many values, not one
