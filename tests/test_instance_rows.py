@@ -69,6 +69,22 @@ def test_the_item_buffer_names_the_rows():
     np.testing.assert_array_equal(lean.hits.instance, itembuffer.frame_hits(arrays, camera, TraceOptions()).hits.instance)
 
 
+def test_strips_of_the_item_buffer_name_the_rows(monkeypatch):
+    """The frame in vertical strips on two forked workers, joined: every pixel's row the one
+    process's."""
+    from rtcore import tolerances
+    from rtcore.itembuffer import strips
+
+    monkeypatch.setattr(tolerances, "ITEM_BUFFER_STRIPS_MIN_TRIANGLES", 0)
+    arrays, _, _, _ = row_twins(66, 40)
+    camera = Camera.look_at((0, -9, 6), (0, 0, 0), width=64, height=48)
+    one = itembuffer.frame_hits(arrays, camera, TraceOptions())
+    joined = strips.frame_hits_on(arrays, camera, TraceOptions(), workers=2)
+    ys, xs = (a.ravel() for a in np.mgrid[0:48, 0:64])
+    np.testing.assert_array_equal(joined.at(xs, ys).instance, one.at(xs, ys).instance)
+    assert len(np.unique(one.at(xs, ys).instance)) > 20
+
+
 def valued_twins(seed: int, per_leaf: int = 40):
     """:func:`row_twins` whose arrays carry a random number and a colour per row, the twin's objects
     each their row's, every object under one material ``m`` (set by the caller)."""

@@ -90,7 +90,7 @@ def test_the_frame_in_strips_on_workers_is_one_process_frame(monkeypatch, start_
     """The item buffer on 2 workers, the region in 6 vertical strips joined, gives every pixel
     the record one process gives it (rtcore.itembuffer.strips), and the same images."""
     from rtcore import itembuffer, tolerances
-    from rtcore.itembuffer import strips
+    from rtcore.itembuffer import exact, strips
     from rtcore.rays import TraceOptions
 
     monkeypatch.setattr(tolerances, "ITEM_BUFFER_STRIPS_PER_WORKER", 3)
@@ -103,7 +103,7 @@ def test_the_frame_in_strips_on_workers_is_one_process_frame(monkeypatch, start_
     np.testing.assert_array_equal(joined.pairs, one.pairs)
     ys, xs = np.mgrid[region[1]:region[3], region[0]:region[2]]
     a, b = one.at(xs.ravel(), ys.ravel()), joined.at(xs.ravel(), ys.ravel())
-    for name in ("t", "prim", "uv", "normal", "shading_normal", "obj"):
+    for name in exact.FIELDS:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     assert a.hit.any() and (~a.hit).any()
     fast = render(scene, camera, DATA[:4], camera_rays="item-buffer", workers=2, start_method=start_method)
