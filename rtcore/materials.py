@@ -519,8 +519,10 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
 def texture_coordinate(node, ctx: HitContext) -> NDArray:
     """(N, 3) a :class:`rtcore.procedural.TextureCoordinate` output at the hits, as Cycles'
     ``svm_node_tex_coord``: Object is the object-space hit (through the node's object: the world
-    hit in that object's space), Normal the shading normal (on the viewer's side) by the transpose
-    of ``world_from_object``, normalised, Position the world hit. Unknown parts read 0."""
+    hit in that object's space), Camera the world hit in the camera's space, Window its projection
+    (:func:`rtcore.procedural.window`), Reflection the incoming direction mirrored about the
+    shading normal, Normal the shading normal (on the viewer's side) by the transpose of
+    ``world_from_object``, normalised, Position the world hit. Unknown parts read 0."""
     zeros = np.zeros((ctx.n, 3))
     local = ctx.object_position if ctx.object_position is not None else zeros
     M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
@@ -529,11 +531,15 @@ def texture_coordinate(node, ctx: HitContext) -> NDArray:
     world = local @ M[:3, :3].T + M[:3, 3]
     if node.output == "Position":
         return world
-    if node.output == "Object":
+    if node.output in ("Object", "Camera", "Window"):
         if node.object_from_world is None:
-            return local
+            return local if node.output == "Object" else zeros
         T = np.asarray(node.object_from_world, dtype=np.float64)
-        return world @ T[:3, :3].T + T[:3, 3]
+        found = world @ T[:3, :3].T + T[:3, 3]
+        return procedural.window(found, node.window) if node.output == "Window" else found
+    if node.output == "Reflection":  # −reflect(I, N) = 2 (N·I) N − I, I towards the viewer
+        N, I = ctx.geometry("Normal"), ctx.geometry("Incoming")
+        return 2.0 * np.einsum("ij,ij->i", N, I)[:, None] * N - I
     if node.output == "Normal":
         N = ctx.geometry("Normal") @ M[:3, :3]
         return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)

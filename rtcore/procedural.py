@@ -654,18 +654,54 @@ def generated(local: NDArray, texspace) -> NDArray:
 # -- the nodes ------------------------------------------------------------------------------
 
 #: Texture Coordinate outputs rtcore reads (:class:`TextureCoordinate`), and the Geometry node's Position
-COORDINATES = ("Generated", "Object", "Normal", "Position")
+COORDINATES = ("Generated", "Object", "Normal", "Position", "Camera", "Window", "Reflection")
 
 
 @dataclass(frozen=True)
 class TextureCoordinate:
     """A Texture Coordinate node's ``Generated`` (the mesh's texture space, [0, 1] over its box),
     ``Object`` (the hit in object space, or in the space of the node's ``object``:
-    ``object_from_world`` its 4×4 inverse matrix as nested tuples) or ``Normal`` (the shading normal in
-    object space) output; and the Geometry node's ``Position`` (the hit in world space)."""
+    ``object_from_world`` its 4×4 inverse matrix as nested tuples), ``Normal`` (the shading normal in
+    object space), ``Camera`` (the hit in the render camera's space: ``object_from_world`` Cycles'
+    ``worldtocamera``, x right, y up, z forward), ``Window`` (where the hit projects on the camera's
+    frame, [0, 1] from its bottom-left corner, z 0: ``object_from_world`` as for Camera and
+    ``window`` ``(orthographic, Wp, Hp, shift_x, shift_y)`` the camera's plane at distance 1,
+    :func:`window`) or ``Reflection`` (the view direction mirrored about the shading normal, world
+    space) output; and the Geometry node's ``Position`` (the hit in world space)."""
 
     output: str = "Generated"
     object_from_world: tuple | None = None
+    window: tuple | None = None
+
+
+def camera_view(camera) -> tuple | None:
+    """``(camera_from_world, window)`` of a :class:`rtcore.camera.Camera` for :class:`TextureCoordinate`'s
+    Camera and Window: Cycles' ``worldtocamera`` (rows Right, Up, Dir and the translation; 4×4 nested
+    tuples) and ``(orthographic, Wp, Hp, shift_x, shift_y)``; None for no camera or a panoramic one."""
+    if camera is None or getattr(camera, "panoramic", True):
+        return None
+    frame = np.array([camera.Right, camera.Up, camera.Dir], dtype=np.float64)
+    matrix = np.eye(4)
+    matrix[:3, :3], matrix[:3, 3] = frame, -frame @ np.asarray(camera.Loc, dtype=np.float64)
+    unit = 1.0 if camera.orthographic else float(camera.ProjDist)  # (a pinhole's plane at distance 1)
+    view = (float(camera.orthographic), camera.Wp / unit, camera.Hp / unit, *(s / unit for s in camera.shift))
+    return tuple(tuple(float(x) for x in row) for row in matrix), view
+
+
+def window(camera_space: NDArray, view: tuple) -> NDArray:
+    """(N, 3) Cycles' Window coordinates (``camera_world_to_ndc``, z 0) of points ``camera_space``
+    (N, 3) in the camera's space (x right, y up, z forward), for a camera ``view`` = ``(orthographic,
+    Wp, Hp, shift_x, shift_y)``: its plane's size and shift at distance 1 (orthographic: its frame's
+    size). A pinhole divides by the depth (0 where the depth is 0, as ``transform_perspective``)."""
+    orthographic, Wp, Hp, shift_x, shift_y = (float(v) for v in view)
+    x, y, z = camera_space[:, 0], camera_space[:, 1], camera_space[:, 2]
+    if not orthographic:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x, y = np.where(z != 0.0, x / z, 0.0), np.where(z != 0.0, y / z, 0.0)
+    inside = z != 0.0 if not orthographic else np.ones(len(z), bool)
+    u = np.where(inside, (x - shift_x) / Wp + 0.5, 0.0)
+    v = np.where(inside, (y - shift_y) / Hp + 0.5, 0.0)
+    return np.stack((u, v, np.zeros_like(u)), axis=1)
 
 
 #: The Object Info node's outputs rtcore reads (:class:`ObjectInfo`)
@@ -819,7 +855,7 @@ NODE_TYPES = (NoiseTexture, VoronoiTexture, GradientTexture, WhiteNoiseTexture, 
 
 #: Their fields that are settings, not inputs (and the leaves' that read the hit)
 SETTINGS = ("dimensions", "noise_type", "normalize", "output", "feature", "metric", "cell_hash", "gradient_type",
-            "object_from_world", "depth", "scale_first", "wave_type", "direction", "profile", "row_offset",
+            "object_from_world", "window", "depth", "scale_first", "wave_type", "direction", "profile", "row_offset",
             "row_squash")
 
 

@@ -335,3 +335,48 @@ def test_object_random_of_a_name():
             i = (i * 37 + (byte - 256 if byte >= 128 else byte)) & M32
         assert procedural.object_random(name=name) == f32(float(f32(float(hash_uint(i, 0)))) * 2.0 ** -32)
     assert procedural.object_random(2**32 - 1) < 1.0 + 1e-9
+
+
+def test_scene_file_keeps_the_camera_coordinates(tmp_path):
+    from rtcore import Camera
+
+    matrix, view = procedural.camera_view(Camera.look_at((1.0, -8.0, 2.0), (0.0, 0.0, 0.0), width=30, height=20))
+    scene = Scene()
+    scene.add(Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]), "tri", material="m")
+    scene.materials["m"] = materials.Mix(materials.Constant(0.5),
+                                         materials.Diffuse(procedural.TextureCoordinate("Window", matrix, view)),
+                                         materials.Diffuse(procedural.TextureCoordinate("Reflection")))
+    save(scene, tmp_path / "scene.json")
+    assert load(tmp_path / "scene.json")[0].materials["m"] == scene.materials["m"]
+
+
+def test_camera_and_window_coordinates_are_where_the_camera_sees_a_point():
+    """Camera (the point in the camera's frame: Right, Up, Dir) and Window (its place on the frame, [0, 1]
+    from the bottom-left) against the camera's own projection of the point (:meth:`Camera.raster`), for
+    a shifted pinhole camera and an orthographic one; Reflection mirrors the incoming direction."""
+    from rtcore import Camera
+
+    rng = np.random.default_rng(7)
+    points = rng.uniform(-3.0, 3.0, (50, 3))
+    for camera in (Camera.blender(np.array([[1, 0, 0, 0.5], [0, 0, -1, -9.0], [0, 1, 0, 1.0], [0, 0, 0, 1]]),
+                                  res_x=64, res_y=48, lens=35.0, shift_x=0.1, shift_y=-0.2),
+                   Camera.blender(np.array([[0, 0, 1, 9.0], [1, 0, 0, 0.2], [0, 1, 0, 0.0], [0, 0, 0, 1]]),
+                                  res_x=40, res_y=60, type="ORTHO", ortho_scale=7.0, shift_x=-0.3),
+                   Camera.look_at((1.0, -8.0, 2.0), (0.0, 0.0, 0.0), fov_deg=50.0, width=30, height=20, near=0.3)):
+        matrix, view = procedural.camera_view(camera)
+        T = np.asarray(matrix)
+        ctx = materials.HitContext(len(points), object_position=points, world_from_object=np.eye(4))
+        camera_space = materials.value(procedural.TextureCoordinate("Camera", matrix), ctx, 3)
+        X = points - camera.Loc
+        np.testing.assert_allclose(camera_space, np.stack([X @ camera.Right, X @ camera.Up, X @ camera.Dir], 1),
+                                   atol=1e-12)
+        found = materials.value(procedural.TextureCoordinate("Window", matrix, view), ctx, 3)
+        raster = camera.raster(points)
+        expected = np.stack([raster[:, 0] / camera.width, 1.0 - raster[:, 1] / camera.height], axis=1)
+        ahead = np.isfinite(expected).all(axis=1)
+        np.testing.assert_allclose(found[ahead, :2], expected[ahead], atol=1e-9)
+        assert (found[:, 2] == 0).all() and np.allclose(T[3], [0, 0, 0, 1])
+    assert procedural.camera_view(None) is None
+    N, incoming = np.array([[0.0, 0.0, 1.0]]), np.array([[0.6, 0.0, 0.8]])
+    ctx = materials.HitContext(1).seen(N, N, incoming, np.array([False]))
+    np.testing.assert_allclose(materials.value(procedural.TextureCoordinate("Reflection"), ctx, 3), [[-0.6, 0.0, 0.8]])

@@ -374,7 +374,7 @@ def export_scene(depsgraph, camera_object=None, *, visibility=None, cache=None, 
     else:  # first: Auto's spheres depend on it (recognize.facets_visible)
         camera = export_camera(camera_object.evaluated_get(depsgraph), scene_eval.render, resolution,
                                exporter.report)
-    exporter.camera = camera
+    exporter.camera = exporter.materials.camera = camera  # (a Texture Coordinate's Camera and Window read it)
     exporter.placement.gather = engine is None  # (each instance alone when its motion is read)
     culling = Culling(scene_eval, camera)
     if culling.used_by(depsgraph.objects):  # each instance tested alone (Cycles culls instance by instance)

@@ -168,10 +168,11 @@ def _value(node: Node, images: list, positive: bool = False):
     if "object_info" in v:
         return procedural.ObjectInfo(node.fields(("object_info",), ())["object_info"].string(procedural.OBJECT_INFO))
     if "texture_coordinate" in v:
-        f = node.fields(("texture_coordinate",), ("object_from_world",))
+        f = node.fields(("texture_coordinate",), ("object_from_world", "window"))
         matrix = (tuple(tuple(row) for row in f["object_from_world"].vector(16).reshape(4, 4).tolist())
                   if "object_from_world" in f else None)
-        return procedural.TextureCoordinate(f["texture_coordinate"].string(procedural.COORDINATES), matrix)
+        view = tuple(f["window"].vector(5).tolist()) if "window" in f else None
+        return procedural.TextureCoordinate(f["texture_coordinate"].string(procedural.COORDINATES), matrix, view)
     if "light_path" in v:
         outputs = tuple(graphs.LIGHT_PATH_CAMERA) + ("Ray Length",)
         return graphs.LightPath(node.fields(("light_path",), ())["light_path"].string(outputs))
@@ -267,6 +268,8 @@ def _value_entry(node, images: list, index: dict, arrays: dict):
         entry = {"texture_coordinate": node.output}
         if node.object_from_world is not None:
             entry["object_from_world"] = np.asarray(node.object_from_world, dtype=np.float64).ravel().tolist()
+        if node.window is not None:
+            entry["window"] = [float(v) for v in node.window]
         return entry
     if type(node) in VALUE_NODE_NAMES:
         entry = {"value_node": VALUE_NODE_NAMES[type(node)]}

@@ -5,7 +5,7 @@ value): the Noise Texture (fBm 3D of the unlinked Vector, i.e. Generated; its Co
 distortion and a fractional detail of Object coordinates; 4D ridged, 2D hetero terrain and 1D
 multifractal), Voronoi (F1 Color, F2 Distance normalised in Manhattan, Smooth F1 Position in
 Chebychev, 2D Minkowski with a fractal detail), Gradient (linear, spherical, radial), White
-Noise of whole cells, the Texture Coordinate's Normal and Object (of another object), the
+Noise of whole cells, the Texture Coordinate's Normal, Camera, Window, Reflection and Object (of another object), the
 Geometry's Position, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves, and
 Object Info (the object's colour, alpha, random number, location, pass index, the material's
 pass index; a noise of the random number; two collection instances' own random numbers). Before rtcore.procedural every one kept its
@@ -175,6 +175,9 @@ CASES = {
     "gradient_radial": lambda t: gradient(t, coordinates(t, "Object"), "RADIAL"),
     "white_noise_cells": white_noise_of_cells,
     "normal_coordinates": lambda t: scaled(t, coordinates(t, "Normal")),
+    "camera_coordinates": lambda t: scaled(t, coordinates(t, "Camera"), 0.02, 0.3),
+    "window_coordinates": lambda t: coordinates(t, "Window"),
+    "reflection_coordinates": lambda t: scaled(t, coordinates(t, "Reflection")),
     "object_of_target": object_of_target,
     "position": lambda t: scaled(t, node(t, "ShaderNodeNewGeometry").outputs["Position"], 0.1, 0.5),
     "checker_unlinked": checker_unlinked,

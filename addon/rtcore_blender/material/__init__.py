@@ -37,12 +37,14 @@ class Materials:
         self.reads: dict = {}  # material datablock -> MaterialRead
         self.names: set[str] = set()
         self.images: dict = {}
+        #: the render's rtcore camera (a Texture Coordinate's Camera and Window outputs read it), or None
+        self.camera = None
 
     def read(self, material) -> MaterialRead:
         """The :class:`MaterialRead` of ``material`` (read the first time)."""
         if material not in self.reads:
             name = self.unique_name(material)
-            found = read_material(material, float(self.threshold()), name, self.images)
+            found = read_material(material, float(self.threshold()), name, self.images, self.camera)
             for note in found.notes:
                 self.report.add(f"material {name}", "approximated", note)
             self.reads[material] = found

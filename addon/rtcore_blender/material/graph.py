@@ -60,8 +60,10 @@ class GraphNodes:
     """One material's shader nodes as graph nodes, noting what is approximated (the reader,
     :mod:`.reader`, walks the tree and gives each node its shaders' graphs)."""
 
-    def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8)):
+    def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8), camera=None):
         self.notes, self.images, self.viewport_color = notes, images, viewport_color
+        #: the render's rtcore camera (a Texture Coordinate's Camera and Window outputs), or None
+        self.camera = camera
         #: the group nodes the reader is inside (innermost last): their inputs feed Group Input sockets
         self.groups: list = []
         #: how many node outputs were not evaluated so far (an image's Vector with one is the UV map)
@@ -217,7 +219,7 @@ class GraphNodes:
             return m.Geometry(output.name)
         if kind == "LIGHT_PATH" and (output.name in m.LIGHT_PATH_CAMERA or output.name == "Ray Length"):
             return m.LightPath(output.name)
-        coordinate = coordinate_node(source, output, self.notes) if kind in ("TEX_COORD", "NEW_GEOMETRY",
+        coordinate = coordinate_node(source, output, self.notes, self.camera) if kind in ("TEX_COORD", "NEW_GEOMETRY",
                                                                                      "OBJECT_INFO") else None
         if coordinate is not None:
             return coordinate

@@ -97,8 +97,9 @@ def texture_node(node, output, read):
     return None
 
 
-def coordinate_node(node, output, notes: list[str]):
-    """A Texture Coordinate node's Generated, Object (of the node's object, if it names one) or Normal,
+def coordinate_node(node, output, notes: list[str], camera=None):
+    """A Texture Coordinate node's Generated, Object (of the node's object, if it names one), Normal,
+    Reflection, Camera or Window (of the render's ``camera``, an rtcore camera: :func:`rtcore.procedural.camera_view`),
     or the Geometry node's Position, as a :class:`rtcore.procedural.TextureCoordinate`; an Object Info
     output (:func:`object_info_node`); None otherwise."""
     p = rtcore.procedural
@@ -106,8 +107,16 @@ def coordinate_node(node, output, notes: list[str]):
         return object_info_node(node, output, notes)
     if node.type == "NEW_GEOMETRY":
         return p.TextureCoordinate("Position") if output.name == "Position" else None
-    if node.type != "TEX_COORD" or output.name not in ("Generated", "Object", "Normal"):
+    if node.type != "TEX_COORD" or output.name not in ("Generated", "Object", "Normal", "Reflection", "Camera",
+                                                       "Window"):
         return None
+    if output.name in ("Camera", "Window"):
+        view = p.camera_view(camera)
+        if view is None:
+            notes.append(f"{node.name}: its {output.name} output is not evaluated without a pinhole or "
+                         "orthographic render camera (0 used)")
+            return rtcore.materials.Constant((0.0, 0.0, 0.0))
+        return p.TextureCoordinate(output.name, view[0], view[1] if output.name == "Window" else None)
     if output.name == "Object" and getattr(node, "object", None) is not None:
         import bpy
 

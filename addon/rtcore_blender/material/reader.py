@@ -64,8 +64,8 @@ class Closure:
 class Reader:
     """One walk over a material's shader nodes (see :class:`Closure`); notes go to ``notes``."""
 
-    def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8)):
-        self.graphs = GraphNodes(notes, images, viewport_color)
+    def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8), camera=None):
+        self.graphs = GraphNodes(notes, images, viewport_color, camera)
 
     def shader(self, node, depth: int = 0, output=None) -> Closure:
         """The :class:`Closure` of shader node ``node`` (its output socket ``output``) at ``depth``
@@ -129,14 +129,16 @@ class Reader:
         return self.shader(link.from_node, depth + 1, link.from_socket)
 
 
-def read_material(material, threshold: float, name: str | None = None, images: dict | None = None) -> MaterialRead:
+def read_material(material, threshold: float, name: str | None = None, images: dict | None = None,
+                  camera=None) -> MaterialRead:
     """Read ``material`` (a ``bpy.types.Material``) at the view layer's alpha ``threshold``, in one
     walk of its node tree.
 
     As Cycles: a material without a node tree is a Diffuse BSDF of its viewport colour; a
     Surface socket with nothing Cycles evaluates in it (unlinked, a volume node, a node only
     EEVEE evaluates) is no closure, black and opaque. ``images`` caches the textures read
-    (keyed by image datablock, interpolation and extension) across materials.
+    (keyed by image datablock, interpolation and extension) across materials; ``camera`` is the
+    render's rtcore camera, which a Texture Coordinate's Camera and Window outputs read.
     """
     name = name if name is not None else material.name
     images = images if images is not None else {}
@@ -157,7 +159,7 @@ def read_material(material, threshold: float, name: str | None = None, images: d
         mask, _ = alpha_mask(name, output, None, Transparency(), threshold)
         return MaterialRead(name, None, mask, 0.0, notes)
     before = len(notes)
-    found = Reader(notes, images, viewport).shader(link.from_node, 0, link.from_socket)
+    found = Reader(notes, images, viewport, camera).shader(link.from_node, 0, link.from_socket)
     if not found.surface:
         notes.insert(before, f"its Surface is only volume nodes ({link.from_node.name}): Cycles makes no surface "
                              "closure of them (a black, opaque surface)")
