@@ -148,6 +148,9 @@ class Principled:
     sheen_weight: object = _c(0.0)
     sheen_roughness: object = _c(0.5)
     sheen_tint: object = _c((1.0, 1.0, 1.0))
+    #: its Subsurface Weight: that share of the diffuse is Cycles' BSSRDF of the base colour clamped to
+    #: 1, in DiffCol as the diffuse (shaded as a diffuse: the light under the surface is not traced)
+    subsurface_weight: object = _c(0.0)
     #: the node's microfacet distribution, Blender's names: ``MULTI_GGX`` preserves energy, ``GGX`` not
     distribution: str = "MULTI_GGX"
     #: its Normal input (a value graph, e.g. a :class:`~rtcore.normal_map.NormalMap`), None: the shading normal
@@ -263,7 +266,7 @@ class Rows:
 PRINCIPLED_WIDTHS = {"base_color": 3, "metallic": 1, "roughness": 1, "transmission": 1, "ior": 1, "emission": 3,
                      "emission_strength": 1, "alpha": 1, "specular_ior_level": 1, "specular_tint": 3,
                      "coat_weight": 1, "coat_roughness": 1, "coat_ior": 1, "coat_tint": 3, "sheen_weight": 1,
-                     "sheen_roughness": 1, "sheen_tint": 3}
+                     "sheen_roughness": 1, "sheen_tint": 3, "subsurface_weight": 1}
 
 
 #: Every shader node type (what a graph's root, and a Mix's or an Add's inputs, may be).

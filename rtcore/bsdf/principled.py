@@ -44,7 +44,7 @@ COAT_LAYERING_UNDARKENED = (5, 0)
 
 
 #: Inputs of the node that the graph's Principled does not carry yet (numbers, with Blender's defaults).
-UNGRAPHED = {"subsurface_weight": 0.0, "anisotropic": 0.0}
+UNGRAPHED = {"anisotropic": 0.0}
 
 #: The graph's Principled of default inputs: the one owner of the node's defaults (Blender's).
 _DEFAULTS = materials.Principled()
@@ -62,7 +62,7 @@ class PrincipledInputs:
     roughness: NDArray = None
     ior: NDArray = None
     alpha: NDArray = None
-    subsurface_weight: NDArray = UNGRAPHED["subsurface_weight"]
+    subsurface_weight: NDArray = None
     specular_ior_level: NDArray = None
     specular_tint: NDArray = None
     anisotropic: NDArray = UNGRAPHED["anisotropic"]

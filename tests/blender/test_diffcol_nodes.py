@@ -19,7 +19,9 @@ One sphere per cause, each failing before its fix:
 - a UDIM image (gltf_33_udim: every tile was read as the first);
 - a Checker Texture of the UV coordinates (its own colour was used);
 - the Translucent BSDF and the Sheen BSDF (both distributions: gltf_19_sheen, 9% of pixels), which
-  were the material's viewport colour.
+  were the material's viewport colour;
+- the Subsurface Scattering node (arm_material_sss: the viewport colour) and a Principled's Subsurface
+  Weight (its BSSRDF's colour clamped to 1: it was not read).
 Cycles' exact recipe (1 sample); where both see the same object, 99% of the pixels within 0.01
 (GlossCol 98.5%: the plain Principled's own rim, see the test).
 """
@@ -296,9 +298,31 @@ def sheen_mat(distribution):
     return make
 
 
+def subsurface_mat():
+    """A Mix Shader (0.35) of a Subsurface Scattering node and a Diffuse BSDF (arm_material_sss: the
+    node was the material's viewport colour; Cycles' BSSRDF goes to DiffCol with its Color)."""
+    mat, t, out = bare("Subsurface")
+    factor = node(t, "ShaderNodeValue")
+    factor.outputs[0].default_value = 0.35
+    mix_of(t, out, factor.outputs[0], bsdf(t, "ShaderNodeSubsurfaceScattering", (0.9, 0.4, 0.2)),
+           bsdf(t, "ShaderNodeBsdfDiffuse", (0.2, 0.5, 0.8)))
+    return mat
+
+
+def principled_subsurface_mat():
+    """A Principled of Subsurface Weight 0.6 and a Base Color above 1 in red: Cycles' BSSRDF takes the
+    colour clamped to 1, the diffuse under it the colour itself (Subsurface Weight was not read)."""
+    mat, t, out = bare("PrincipledSubsurface")
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    principled.inputs["Base Color"].default_value = (1.6, 0.5, 0.2, 1.0)
+    principled.inputs["Subsurface Weight"].default_value = 0.6
+    t.links.new(principled.outputs[0], out.inputs["Surface"])
+    return mat
+
+
 MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat,
           translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat, uv_mapping_mat,
-          by_hand_mat, udim_mat, checker_mat)
+          by_hand_mat, udim_mat, checker_mat, subsurface_mat, principled_subsurface_mat)
 
 #: Below 99% within 0.01, and why (the criterion these meet: 95%, the means within 2%)
 KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffCol of the Sheen BSDF node is up to "
@@ -325,7 +349,7 @@ def nodes_scene(scene):
 @pytest.mark.parametrize("name", ["diffcol", "glosscol"])
 def test_colours_of_inputs_driven_by_how_the_hit_is_seen_match_cycles(fresh_scene, addon, name, tmp_path):
     udim_mat.directory = tmp_path
-    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 440, 120
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 440, 180
     nodes_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp), name)

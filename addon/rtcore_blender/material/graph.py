@@ -2,7 +2,8 @@
 
 :class:`GraphNodes` makes the graph of the surface Cycles renders, node by node
 as the reader (:mod:`.reader`) walks the tree: Principled, Diffuse,
-Glossy/Metallic, Glass, Transparent, Translucent, Sheen, Emission, Holdout (black), Mix Shader and
+Glossy/Metallic, Glass, Transparent, Translucent, Sheen, Emission, Subsurface Scattering (a
+Diffuse of its Color, noted), Holdout (black), Mix Shader and
 Add Shader, whose inputs are constants, Image Texture nodes (through the mesh's
 UV map) or Color Attribute nodes. As Cycles: a material without a node tree is a
 Diffuse BSDF of its viewport colour; a surface socket with nothing Cycles
@@ -30,7 +31,8 @@ SHADED_FIELDS = ("base_color", "metallic", "transmission", "ior", "emission", "e
 #: Graph node of each shader node type rtcore reads.
 GRAPH_NODES = {"BSDF_PRINCIPLED": "Principled", "BSDF_DIFFUSE": "Diffuse", "BSDF_GLOSSY": "Glossy",
                "BSDF_METALLIC": "Glossy", "BSDF_GLASS": "Glass", "BSDF_TRANSPARENT": "Transparent",
-               "BSDF_TRANSLUCENT": "Translucent", "BSDF_SHEEN": "Sheen", "EMISSION": "Emission"}
+               "BSDF_TRANSLUCENT": "Translucent", "BSDF_SHEEN": "Sheen", "EMISSION": "Emission",
+               "SUBSURFACE_SCATTERING": "Diffuse"}
 
 
 def note_untraced(material, output, notes: list[str]) -> None:
@@ -81,6 +83,10 @@ class GraphNodes:
             normal = self.normal(node)
             if normal is not None:
                 inputs["normal"] = normal
+            if kind == "SUBSURFACE_SCATTERING":  # Cycles' BSSRDF of weight Color: DiffCol is its Color
+                self.notes.append(f"{node.name} (Subsurface Scattering): shaded as a Diffuse BSDF of its Color "
+                                  "(the light under the surface is not traced; DiffCol as Cycles writes it)")
+                inputs.pop("distribution", None)  # (its falloff: RANDOM_WALK, BURLEY, ...)
             return getattr(m, GRAPH_NODES[kind])(**inputs)
         if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)
             return None
