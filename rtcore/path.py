@@ -159,7 +159,8 @@ def hit_closures(scene: Scene, hits, D: NDArray, light_path: dict | None = None)
     -------
     table : :class:`~rtcore.bsdf.sampling.LobeTable`
     emission, transparent : (n, 3)
-    N, Ng : (n, 3) shading and geometric normals on the incoming ray's side
+    N, Ng, Ns : (n, 3) shading (the material's), geometric and smoothed (before the material's
+        Normal inputs) normals on the incoming ray's side
     """
     from .shade import _hit_context, constant_surfaces, material_normals
 
@@ -185,7 +186,7 @@ def hit_closures(scene: Scene, hits, D: NDArray, light_path: dict | None = None)
         found = graph.closures(surface, ctx, mu[rows], back[rows])
         emission[rows], transparent[rows] = found.emission, found.transparent
         parts.append((rows, found))
-    return sampling.LobeTable.of(n, parts), emission, transparent, N, Ng
+    return sampling.LobeTable.of(n, parts), emission, transparent, N, Ng, Ns
 
 
 def _local(v: NDArray, T: NDArray, B: NDArray, N: NDArray) -> NDArray:
@@ -591,11 +592,12 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     bounces, blur_glossy = limits
     D = rays.directions
     P = rays.point(hits.t)
-    table, emission, transparent, N, Ng = hit_closures(scene, hits, D, light_path_values(state))
+    table, emission, transparent, N, Ng, Ns = hit_closures(scene, hits, D, light_path_values(state))
     emission = emission * _emission_weight(scene, state, rays, hits, strategy)[:, None]
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
+    table.smooth = _local(Ns, T, B, N)  # (Cycles' bump shadowing: sampling.bump_shadowing)
     stop = state["stop"]  # past the transparent limit: this surface's emission only
     usable = ~(state["ending"] | stop)[table.row]  # a path that ends here samples neither lights nor lobes
     stage = state["counts"][:, 0]

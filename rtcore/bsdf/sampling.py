@@ -19,7 +19,8 @@ viewer's side), pointing away from the surface; values include the cosine of ``w
   Cycles' ``bsdf_ashikhmin_velvet_eval`` (``D G / (4 cos_i)``), sampled uniformly over the
   hemisphere (pdf ``1 / 2π``); a glossy closure for the passes, a diffuse bounce for the counters.
 
-Approximated: the ``sheen`` lobe is a Lambert lobe of its weight (its albedo is Cycles'; the
+Where a Normal Map or Bump tilts the normal, every value is times Cycles' bump shadowing
+(:func:`bump_shadowing`). Approximated: the ``sheen`` lobe is a Lambert lobe of its weight (its albedo is Cycles'; the
 shape of Cycles' LTC lobe, whose fitted transform rtcore has not, is not). Not handled:
 anisotropy's tangent (the frame is arbitrary about the normal), refraction through rough glass
 with light sampling.
@@ -69,6 +70,9 @@ class LobeTable:
     f90: NDArray
     scale: NDArray
     pick: NDArray | None = None  # (L,) Cycles' sample weights (:func:`selection`)
+    #: (n, 3) each hit's smoothed normal (Cycles' ``sd->N``, before a Normal Map or Bump) in its local
+    #: frame, for Cycles' bump shadowing (:func:`bump_shadowing`); None: the hits' normals themselves
+    smooth: NDArray | None = None
 
     @classmethod
     def of(cls, n: int, parts: list) -> "LobeTable":
@@ -189,7 +193,34 @@ def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray) -> tuple[NDArray, NDArra
     rows = np.flatnonzero((t.kind == KINDS.index("glass")) & ~t.singular())
     if len(rows):
         v[rows], p[rows] = _glass_values(t, rows, a[rows], b[rows])
-    return v, p
+    return v * bump_shadowing(t, b)[:, None], p
+
+
+#: The lobe kinds Cycles counts as diffuse closures (``CLOSURE_IS_BSDF_DIFFUSE``: the sheen is a diffuse here)
+DIFFUSE_KINDS = (KINDS.index("diffuse"), KINDS.index("translucent"))
+
+
+def bump_shadowing(t: LobeTable, wo: NDArray) -> NDArray:
+    """(L,) Cycles' ``bump_shadowing_term`` of each lobe at its direction ``wo`` (L, 3) (local), where
+    the hit's normal is not its smoothed one ``t.smooth`` (a Normal Map, a Bump): 0 where ``wo`` and
+    the normal lie on different sides of the smoothed surface than each other (light leaking through
+    it), and for diffuse lobes the GGX shadowing ``G1(α², |Ns·wo|)`` of ``α² = min(tan²(Ns, N) / 8, 1)``
+    (Conty Estevez et al. 2019: Bump Map Correction, on by default). As ``bsdf_eval`` applies it: on
+    light sampling, and here on the sampled direction too (Cycles spares a drawn glossy lobe the
+    first test). 1 everywhere without ``t.smooth``."""
+    if t.smooth is None or not len(t.row):
+        return np.ones(len(t.row))
+    Ns = t.smooth[t.row]
+    cos_nsi, cos_nsn, cos_ni = np.sum(Ns * wo, axis=1), Ns[:, 2], wo[:, 2]
+    same = cos_nsn >= 1.0 - 1e-12  # (the normal is the smoothed one: Cycles' isequal)
+    leaks = cos_nsi * cos_nsn * cos_ni < 0.0
+    cos_i, cos_d = np.abs(cos_nsi), np.minimum(np.abs(cos_nsn), 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        alpha2 = np.clip(0.125 * (1.0 / (cos_d * cos_d) - 1.0), 0.0, 1.0)
+        lam = 0.5 * (np.sqrt(1.0 + alpha2 * np.maximum(1.0 / (cos_i * cos_i) - 1.0, 0.0)) - 1.0)
+        soft = np.where(cos_i >= 1.0, 1.0, np.where(cos_i < 1e-6, 0.0, 1.0 / (1.0 + lam)))
+    soft = np.where(np.isin(t.kind, DIFFUSE_KINDS), soft, 1.0)
+    return np.where(same, 1.0, np.where(leaks, 0.0, soft))
 
 
 def velvet(sigma: NDArray, wi: NDArray, wo: NDArray) -> NDArray:
@@ -263,7 +294,7 @@ def mixture_pdf(t: LobeTable, p: NDArray, usable: NDArray) -> NDArray:
 def _subset(t: LobeTable, rows: NDArray) -> LobeTable:
     return LobeTable(t.n, *(getattr(t, f)[rows] for f in ("row", "kind", "model", "weight", "f0", "b", "tint_r",
                                                           "tint_t", "alpha", "ior", "f90", "scale")),
-                     pick=None if t.pick is None else t.pick[rows])
+                     pick=None if t.pick is None else t.pick[rows], smooth=t.smooth)
 
 
 def selection(t: LobeTable) -> NDArray:

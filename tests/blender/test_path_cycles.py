@@ -284,3 +284,42 @@ def test_velvet_sheen_furnace_matches_cycles(fresh_scene, addon, sigma):
     print(f"velvet sigma {sigma}: rtcore {a.mean():.4f} cycles {b.mean():.4f} (noise {noise:.4f})")
     assert inside.sum() > 200
     assert abs(a.mean() - b.mean()) <= 0.02 * b.mean() + 4 * noise
+
+
+@pytest.mark.parametrize("strength", [2.0])
+def test_normal_mapped_ball_under_a_sun_matches_cycles(fresh_scene, addon, strength):
+    """A diffuse ball whose Normal input is a tangent-space Normal Map (Strength 2) of a Noise Texture's
+    colour, under a sun from the side and a dim world: Cycles' bump shadowing (``bump_shadowing_term``:
+    no light from behind the smoothed surface, and the Bump Map Correction's GGX softening of diffuse
+    closures, :func:`rtcore.bsdf.sampling.bump_shadowing`) keeps the mean within 2% plus four standard
+    errors. Without it rtcore's ball was brighter (gltf_08_clearcoat's cube 1.35x Cycles' in Combined)."""
+    from .test_diffcol_nodes import bare
+
+    mat, tree, output = bare("NormalMapped")
+    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    noise = tree.nodes.new("ShaderNodeTexNoise")
+    noise.inputs["Scale"].default_value = 4.0
+    normal_map = tree.nodes.new("ShaderNodeNormalMap")
+    normal_map.inputs["Strength"].default_value = strength
+    tree.links.new(noise.outputs["Color"], normal_map.inputs["Color"])
+    tree.links.new(normal_map.outputs[0], diffuse.inputs["Normal"])
+    tree.links.new(diffuse.outputs[0], output.inputs["Surface"])
+    _ball_in_a_white_world(fresh_scene, mat)
+    next(n for n in fresh_scene.world.node_tree.nodes if n.type == "BACKGROUND").inputs["Strength"].default_value = 0.1
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy, sun.rotation_euler = 3.0, (0.0, math.radians(75), 0.0)
+    fresh_scene.collection.objects.link(sun)
+    fresh_scene.cycles.sample_clamp_direct, fresh_scene.cycles.sample_clamp_indirect = 0.0, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), 256)
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    out = addon.core.rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=32,
+                                   bounces=addon.settings.cycles_bounces(fresh_scene))
+    inside = (out["index"] == 1) & (cy_index == 1)
+    a, b = out["combined"][..., :3][inside].mean(axis=1), cy[inside].mean(axis=1)
+    noise_level = np.hypot(a.std(), b.std()) / np.sqrt(inside.sum())
+    print(f"normal map strength {strength}: rtcore {a.mean():.4f} cycles {b.mean():.4f} ({a.mean() / b.mean() - 1:+.2%}, "
+          f"noise {noise_level:.4f})")
+    assert inside.sum() > 200
+    assert abs(a.mean() - b.mean()) <= 0.02 * b.mean() + 4 * noise_level
