@@ -155,6 +155,8 @@ class Principled:
     distribution: str = "MULTI_GGX"
     #: its Normal input (a value graph, e.g. a :class:`~rtcore.normal_map.NormalMap`), None: the shading normal
     normal: object = None
+    #: its Coat Normal input (a value graph), None: the Normal input's normal (Cycles' default for it)
+    coat_normal: object = None
 
 
 def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=DEFAULT_IOR,

@@ -597,7 +597,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
-    table.smooth = _local(Ns, T, B, N)  # (Cycles' bump shadowing: sampling.bump_shadowing)
+    table = table.in_frame(T, B, N, Ns, Ng)  # (the lobes' own normals; Cycles' bump shadowing)
     stop = state["stop"]  # past the transparent limit: this surface's emission only
     usable = ~(state["ending"] | stop)[table.row]  # a path that ends here samples neither lights nor lobes
     stage = state["counts"][:, 0]

@@ -28,6 +28,47 @@ def _input(node, name, ctx, width, default=None):
     return v[:, 0] if width == 1 else v
 
 
+#: The lobes that shade with their BSDF's normal itself (Cycles' diffuse closures and the Velvet); the
+#: others, reflection and glass lobes, with its valid reflection normal
+OWN_NORMAL_LOBES = ("diffuse", "translucent", "sheen", "velvet")
+
+
+def _lobe_normals(found: c.Closures, shader, ctx) -> None:
+    """Give each lobe of a BSDF node's ``found`` closures its normal (``params["normal"]``, (N, 3) world,
+    the viewer's side), as Cycles sets ``sc->N``: the node's Normal input (the shading normal without
+    one) for :data:`OWN_NORMAL_LOBES`, its valid reflection normal for the specular lobes, and for a
+    Principled's coat the valid reflection normal of its Coat Normal (unlinked: the Normal's) and for
+    its sheen ``normalize(mix(N, coat normal, coat weight))``."""
+    if ctx.normal is None or ctx.incoming is None:
+        return
+    Ns, Ng, I = ctx.geometry("Normal"), ctx.geometry("True Normal"), ctx.incoming
+    N = normal_map.bsdf_normal(None if shader.normal is None else materials.value(shader.normal, ctx, 3), Ns)
+    coat_source = getattr(shader, "coat_normal", None)
+    coat = N if coat_source is None else normal_map.bsdf_normal(materials.value(coat_source, ctx, 3), Ns)
+    valid, coat_valid = normal_map.valid_reflection(Ng, I, N), normal_map.valid_reflection(Ng, I, coat)
+    sheen = N
+    if coat_source is not None:
+        w = np.clip(_input(shader, "coat_weight", ctx, 1), 0.0, 1.0)[:, None]
+        sheen = normal_map.bsdf_normal(N + (coat - N) * w, Ns)
+    for lobe in found.lobes:
+        if lobe.params.get("layer") == "coat":
+            lobe.params["normal"] = coat_valid
+        elif lobe.kind in OWN_NORMAL_LOBES:
+            lobe.params["normal"] = sheen if lobe.kind == "sheen" and isinstance(shader, materials.Principled) else N
+        else:
+            lobe.params["normal"] = valid
+
+
+def _coat_view_cosine(shader, ctx, mu: NDArray) -> NDArray:
+    """(N,) the view cosine a Principled's coat is set up at: that of its Coat Normal's valid reflection
+    normal where it has one, else ``mu``."""
+    if getattr(shader, "coat_normal", None) is None or ctx.incoming is None:
+        return mu
+    coat = normal_map.bsdf_normal(materials.value(shader.coat_normal, ctx, 3), ctx.geometry("Normal"))
+    valid = normal_map.valid_reflection(ctx.geometry("True Normal"), ctx.incoming, coat)
+    return np.clip(np.einsum("ij,ij->i", valid, ctx.incoming), 1e-6, 1.0)
+
+
 def _own_view_cosine(shader, ctx, mu: NDArray) -> NDArray:
     """(N,) the view cosine a BSDF's lobes are set up at: ``mu`` (the shading normal's), or where the
     node has a Normal input (:mod:`rtcore.normal_map`) that of its valid reflection normal, as Cycles."""
@@ -49,13 +90,22 @@ def closures(shader, ctx, mu: NDArray, backfacing: NDArray | None = None) -> c.C
         return c.mix(f, closures(shader.a, ctx, mu, backfacing), closures(shader.b, ctx, mu, backfacing))
     if isinstance(shader, materials.Add):
         return c.add(closures(shader.a, ctx, mu, backfacing), closures(shader.b, ctx, mu, backfacing))
+    found = _leaf(shader, ctx, mu, backfacing)
+    if isinstance(shader, materials.NORMAL_SHADERS):
+        _lobe_normals(found, shader, ctx)
+    return found
+
+
+def _leaf(shader, ctx, mu: NDArray, backfacing: NDArray) -> c.Closures:
+    """The closures of one BSDF (or Emission, Transparent) node (:func:`closures`)."""
+    n = ctx.n
     distribution = getattr(shader, "distribution", None)
     mu = _own_view_cosine(shader, ctx, mu)
     if isinstance(shader, materials.Principled):
         values = {k: v for k, w in _PRINCIPLED.items() if (v := _input(shader, k, ctx, w)) is not None}
         emission = _input(shader, "emission", ctx, 3) * _input(shader, "emission_strength", ctx, 1)[:, None]
         p = PrincipledInputs(n, emission=emission, distribution=distribution or "MULTI_GGX", **values)
-        return principled(p, mu, backfacing)
+        return principled(p, mu, backfacing, _coat_view_cosine(shader, ctx, mu))
     if isinstance(shader, materials.Diffuse):
         return c.diffuse(_input(shader, "color", ctx, 3))
     if isinstance(shader, materials.Glossy):

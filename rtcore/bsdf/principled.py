@@ -97,7 +97,8 @@ def _default(name: str):
     return getattr(_DEFAULTS, name).value
 
 
-def principled(p: PrincipledInputs, mu: NDArray, backfacing: NDArray | None = None) -> Closures:
+def principled(p: PrincipledInputs, mu: NDArray, backfacing: NDArray | None = None,
+               coat_mu: NDArray | None = None) -> Closures:
     """The closures of a Principled BSDF at N hits.
 
     Parameters
@@ -105,6 +106,7 @@ def principled(p: PrincipledInputs, mu: NDArray, backfacing: NDArray | None = No
     p : the inputs at the hits
     mu : (N,) cosine between the shading normal and the direction to the viewer
     backfacing : (N,) bool, hits on the back of the surface (the transmission's IOR inverts)
+    coat_mu : (N,) the same cosine for the coat's normal (its Coat Normal; None: ``mu``)
     """
     n = p.n
     mu = np.clip(mu, 1e-6, 1.0)
@@ -125,7 +127,7 @@ def principled(p: PrincipledInputs, mu: NDArray, backfacing: NDArray | None = No
     # 2. Sheen
     weight = _sheen(p, mu, weight, out)
     # 3. Coat
-    weight = _coat(p, mu, weight, out)
+    weight = _coat(p, mu if coat_mu is None else np.clip(coat_mu, 1e-6, 1.0), weight, out)
     # 4. Emission, under sheen and coat
     out.emission = p.emission * weight
     # 5. Metallic: an F82-Tint conductor
@@ -199,7 +201,7 @@ def _coat(p: PrincipledInputs, mu, weight, out: Closures) -> NDArray:
     alpha = rough ** 2
     _add_glossy(out, Lobe("reflection", coat * weight * dark,
                           {"alpha_x": alpha, "alpha_y": alpha, "ior": ior, "fresnel": "dielectric",
-                           "energy_scale": energy.energy_scale(rough, mu)},
+                           "energy_scale": energy.energy_scale(rough, mu), "layer": "coat"},
                           energy.sample_weight(coat * weight, albedo, dark)), albedo)
     layered = albedo if tuple(p.version) >= COAT_LAYERING_UNDARKENED else dark * albedo
     weight = energy.layering_weight(coat * layered, weight)

@@ -73,12 +73,34 @@ class LobeTable:
     #: (n, 3) each hit's smoothed normal (Cycles' ``sd->N``, before a Normal Map or Bump) in its local
     #: frame, for Cycles' bump shadowing (:func:`bump_shadowing`); None: the hits' normals themselves
     smooth: NDArray | None = None
+    #: (L, 3) each lobe's own normal (Cycles' ``sc->N``: a BSDF's Normal input, a specular lobe's valid
+    #: reflection normal, the coat's Coat Normal), world space as made, in the hit's local frame after
+    #: :meth:`in_frame`; a zero row, or None, is the hit's normal
+    normal: NDArray | None = None
+    #: (n, 3) each hit's geometric normal (viewer's side) in its local frame: a sample that reflects
+    #: below it or refracts above it is dropped, as Cycles' samplers drop it; None: not checked
+    geometric: NDArray | None = None
+
+    def in_frame(self, T: NDArray, B: NDArray, N: NDArray, Ns: NDArray, Ng: NDArray | None = None) -> "LobeTable":
+        """The table with its lobes' normals, the hits' smoothed normals ``Ns`` and geometric normals
+        ``Ng`` (n, 3) put in the hits' local frames ``(T, B, N)`` (n, 3 each), in place."""
+        def local(v, rows):
+            return np.stack([np.sum(v * T[rows], axis=1), np.sum(v * B[rows], axis=1), np.sum(v * N[rows], axis=1)], 1)
+
+        self.smooth = local(Ns, slice(None))
+        self.geometric = None if Ng is None else local(Ng, slice(None))
+        if self.normal is not None:
+            found = local(self.normal, self.row)
+            length = np.linalg.norm(found, axis=1, keepdims=True)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                self.normal = np.where(length > 0, found / length, [0.0, 0.0, 1.0])
+        return self
 
     @classmethod
     def of(cls, n: int, parts: list) -> "LobeTable":
         """The table of ``parts``: ``(rows, closures)`` pairs, the hits (k,) and their closures."""
         columns = {name: [] for name in ("row", "kind", "model", "weight", "f0", "b", "tint_r", "tint_t",
-                                         "alpha", "ior", "f90", "scale", "pick")}
+                                         "alpha", "ior", "f90", "scale", "pick", "normal")}
         for rows, found in parts:
             k = len(rows)
             for lobe in found.lobes:
@@ -105,7 +127,7 @@ class LobeTable:
                                     ("tint_r", get("reflection_tint", 1.0, 3)),
                                     ("tint_t", get("transmission_tint", 1.0, 3)), ("alpha", alpha),
                                     ("ior", get("ior", 1.5)), ("f90", get("f90", 1.0)),
-                                    ("scale", get("energy_scale", 1.0))):
+                                    ("scale", get("energy_scale", 1.0)), ("normal", get("normal", 0.0, 3))):
                     columns[name].append(value)
         empty = {"row": (0,), "kind": (0,), "model": (0,), "alpha": (0,), "ior": (0,), "f90": (0,), "scale": (0,), "pick": (0,)}
         arrays = {name: (np.concatenate(v) if v else np.zeros(empty.get(name, (0, 3))))
@@ -162,7 +184,8 @@ def evaluate(t: LobeTable, wi: NDArray, wo: NDArray, usable: NDArray | None = No
 def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray) -> tuple[NDArray, NDArray]:
     """Each lobe's value (L, 3) (the BSDF times ``cos(wo)``) and own sampling density (L,) at its
     hit's directions ``wi``, ``wo`` (n, 3); singular lobes' are not meaningful (:func:`evaluate`)."""
-    a, b = wi[t.row], wo[t.row]
+    hit_wo = wo[t.row]
+    a, b = to_lobe(wi[t.row], t.normal), to_lobe(hit_wo, t.normal)  # (each lobe in its own normal's frame)
     v, p = np.zeros((len(t.row), 3)), np.zeros(len(t.row))
     # Lambert on the viewer's side (diffuse) or the far side (translucent)
     for kind, sign in (("diffuse", 1.0), ("translucent", -1.0)):
@@ -193,7 +216,7 @@ def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray) -> tuple[NDArray, NDArra
     rows = np.flatnonzero((t.kind == KINDS.index("glass")) & ~t.singular())
     if len(rows):
         v[rows], p[rows] = _glass_values(t, rows, a[rows], b[rows])
-    return v * bump_shadowing(t, b)[:, None], p
+    return v * bump_shadowing(t, hit_wo)[:, None], p
 
 
 #: The lobe kinds Cycles counts as diffuse closures (``CLOSURE_IS_BSDF_DIFFUSE``: the sheen is a diffuse here)
@@ -203,7 +226,7 @@ DIFFUSE_KINDS = (KINDS.index("diffuse"), KINDS.index("translucent"))
 def bump_shadowing(t: LobeTable, wo: NDArray) -> NDArray:
     """(L,) Cycles' ``bump_shadowing_term`` of each lobe at its direction ``wo`` (L, 3) (local), where
     the hit's normal is not its smoothed one ``t.smooth`` (a Normal Map, a Bump): 0 where ``wo`` and
-    the normal lie on different sides of the smoothed surface than each other (light leaking through
+    the lobe's normal lie on different sides of the smoothed surface (light leaking through
     it), and for diffuse lobes the GGX shadowing ``G1(α², |Ns·wo|)`` of ``α² = min(tan²(Ns, N) / 8, 1)``
     (Conty Estevez et al. 2019: Bump Map Correction, on by default). As ``bsdf_eval`` applies it: on
     light sampling, and here on the sampled direction too (Cycles spares a drawn glossy lobe the
@@ -211,8 +234,9 @@ def bump_shadowing(t: LobeTable, wo: NDArray) -> NDArray:
     if t.smooth is None or not len(t.row):
         return np.ones(len(t.row))
     Ns = t.smooth[t.row]
-    cos_nsi, cos_nsn, cos_ni = np.sum(Ns * wo, axis=1), Ns[:, 2], wo[:, 2]
-    same = cos_nsn >= 1.0 - 1e-12  # (the normal is the smoothed one: Cycles' isequal)
+    n = np.tile([0.0, 0.0, 1.0], (len(t.row), 1)) if t.normal is None else t.normal
+    cos_nsi, cos_nsn, cos_ni = np.sum(Ns * wo, axis=1), np.sum(Ns * n, axis=1), np.sum(n * wo, axis=1)
+    same = cos_nsn >= 1.0 - 1e-12  # (the lobe's normal is the smoothed one: Cycles' isequal)
     leaks = cos_nsi * cos_nsn * cos_ni < 0.0
     cos_i, cos_d = np.abs(cos_nsi), np.minimum(np.abs(cos_nsn), 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -294,7 +318,35 @@ def mixture_pdf(t: LobeTable, p: NDArray, usable: NDArray) -> NDArray:
 def _subset(t: LobeTable, rows: NDArray) -> LobeTable:
     return LobeTable(t.n, *(getattr(t, f)[rows] for f in ("row", "kind", "model", "weight", "f0", "b", "tint_r",
                                                           "tint_t", "alpha", "ior", "f90", "scale")),
-                     pick=None if t.pick is None else t.pick[rows], smooth=t.smooth)
+                     pick=None if t.pick is None else t.pick[rows], smooth=t.smooth,
+                     normal=None if t.normal is None else t.normal[rows], geometric=t.geometric)
+
+
+def lobe_basis(n: NDArray) -> tuple[NDArray, NDArray]:
+    """(k, 3) twice: two unit tangents completing the unit normals ``n`` (k, 3) to right-handed frames
+    (Duff et al. 2017); ``(1, 0, 0), (0, 1, 0)`` for ``(0, 0, 1)``."""
+    sign = np.where(n[:, 2] >= 0.0, 1.0, -1.0)
+    a = -1.0 / (sign + n[:, 2])
+    b = n[:, 0] * n[:, 1] * a
+    t1 = np.stack([1.0 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
+    t2 = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
+    return t1, t2
+
+
+def to_lobe(v: NDArray, n: NDArray | None) -> NDArray:
+    """(k, 3) local directions ``v`` in the frames of the lobe normals ``n`` (k, 3) (None: as they are)."""
+    if n is None:
+        return v
+    t1, t2 = lobe_basis(n)
+    return np.stack([np.sum(v * t1, axis=1), np.sum(v * t2, axis=1), np.sum(v * n, axis=1)], axis=1)
+
+
+def from_lobe(v: NDArray, n: NDArray | None) -> NDArray:
+    """The inverse of :func:`to_lobe`."""
+    if n is None:
+        return v
+    t1, t2 = lobe_basis(n)
+    return t1 * v[:, :1] + t2 * v[:, 1:2] + n * v[:, 2:]
 
 
 def selection(t: LobeTable) -> NDArray:
@@ -341,6 +393,8 @@ def sample(t: LobeTable, wi: NDArray, usable: NDArray, u: NDArray):
     drawn = lobe >= 0
     L = np.maximum(lobe, 0)
     kind = np.where(drawn, t.kind[L] if len(t.kind) else -1, -1)
+    own = None if t.normal is None or not len(t.kind) else t.normal[L]  # (the drawn lobe's frame)
+    wi_hit, wi = wi, to_lobe(wi, own)
     wo = np.zeros((n, 3))
     wo[:, 2] = 1.0
     # Cosine-weighted about the normal, or about its opposite (translucent)
@@ -359,6 +413,7 @@ def sample(t: LobeTable, wi: NDArray, usable: NDArray, u: NDArray):
     # A drawn lobe's sample that leaves on the wrong side is dropped whole, as Cycles drops it
     # (LABEL_NONE: a reflection below the surface, a refraction above), not evaluated as the other kind
     kept = np.ones(n, bool)
+    transmits = kind == KINDS.index("translucent")
     if micro.any():
         rows = np.flatnonzero(micro)
         al = np.maximum(t.alpha[L[rows]], 1e-4)
@@ -377,13 +432,18 @@ def sample(t: LobeTable, wi: NDArray, usable: NDArray, u: NDArray):
             with np.errstate(divide="ignore", invalid="ignore"):
                 share = np.nan_to_num(Rf.mean(axis=1) / (Rf + Tf).mean(axis=1), nan=1.0)
             refracts = u[g, 3] >= share
+            transmits[g] = refracts
             wo[g] = np.where(refracts[:, None], ggx.refract(wi[g], Hg, cos_t, t.ior[lg]), R[glass])
             ok = np.where(refracts, wo[g, 2] < 0, wo[g, 2] > 0)
             kept[g] = ok
             with np.errstate(divide="ignore", invalid="ignore"):
                 chosen = np.where(refracts[:, None], Tf / (1.0 - share)[:, None], Rf / share[:, None])
             glass_w[g] = t.weight[lg] * np.nan_to_num(chosen) * (ok * t.scale[lg])[:, None]
-    value, pdf = evaluate(t, wi, wo, usable, only_usable=True)
+    wo = from_lobe(wo, own)
+    if t.geometric is not None:  # (Cycles' samplers: a reflection below Ng, a refraction above it, is none)
+        side = np.sum(wo * t.geometric, axis=1)
+        kept &= np.where(transmits, side < 0.0, side > 0.0)
+    value, pdf = evaluate(t, wi_hit, wo, usable, only_usable=True)
     singular = (kind == 3) & (t.singular()[L] if len(t.kind) else False)
     with np.errstate(divide="ignore", invalid="ignore"):
         weight = np.where(singular[:, None], glass_w / np.maximum(p_lobe, 1e-300)[:, None],

@@ -241,7 +241,7 @@ def _shader_entry(shader, images: list, index: dict, arrays: dict):
     entry = {"node": NODE_NAMES[type(shader)]}
     for fd in dataclasses.fields(shader):
         value = getattr(shader, fd.name)
-        if fd.name == "normal" and value is None:  # (no Normal input: the shading normal)
+        if fd.name in ("normal", "coat_normal") and value is None:  # (no Normal input: the shading normal)
             continue
         if fd.name in STRING_FIELDS:
             entry[fd.name] = str(value)

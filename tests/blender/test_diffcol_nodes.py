@@ -320,15 +320,36 @@ def principled_subsurface_mat():
     return mat
 
 
+def coat_normal_mat():
+    """A Principled of Coat Weight 1 whose Coat Normal alone is a Normal Map (Strength 2) of a Noise
+    Texture's colour: the coat's albedo, which darkens the layers under it, is at its own normal's
+    view cosine (it was at the shading normal's)."""
+    mat, t, out = bare("CoatNormal")
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    principled.inputs["Base Color"].default_value = (0.2, 0.3, 0.8, 1.0)
+    principled.inputs["Coat Weight"].default_value = 1.0
+    principled.inputs["Coat Roughness"].default_value = 0.15
+    noise = node(t, "ShaderNodeTexNoise")
+    noise.inputs["Scale"].default_value = 4.0
+    normal_map = node(t, "ShaderNodeNormalMap")
+    normal_map.inputs["Strength"].default_value = 2.0
+    t.links.new(noise.outputs["Color"], normal_map.inputs["Color"])
+    t.links.new(normal_map.outputs[0], principled.inputs["Coat Normal"])
+    t.links.new(principled.outputs[0], out.inputs["Surface"])
+    return mat
+
+
 MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat,
           translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat, uv_mapping_mat,
-          by_hand_mat, udim_mat, checker_mat, subsurface_mat, principled_subsurface_mat)
+          by_hand_mat, udim_mat, checker_mat, subsurface_mat, principled_subsurface_mat, coat_normal_mat)
 
 #: Below 99% within 0.01, and why (the criterion these meet: 95%, the means within 2%)
 KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffCol of the Sheen BSDF node is up to "
                                  "8% above rtcore's (the Principled's sheen, same table, matches there): 4% of pixels",
          "occlusion_mat": "rtcore takes AO as 1 (unoccluded); at the rim of a smooth sphere Cycles' AO rays "
-                          "see the sphere's own facets: 1-2% of pixels"}
+                          "see the sphere's own facets: 1-2% of pixels",
+         "coat_normal_mat": "DiffCol: about 1.3% of pixels off by up to 0.04 (cause not found; with the coat at the "
+                            "shading normal's view cosine 31% were within 0.01, GlossCol 25%)"}
 
 
 def nodes_scene(scene):
@@ -349,7 +370,7 @@ def nodes_scene(scene):
 @pytest.mark.parametrize("name", ["diffcol", "glosscol"])
 def test_colours_of_inputs_driven_by_how_the_hit_is_seen_match_cycles(fresh_scene, addon, name, tmp_path):
     udim_mat.directory = tmp_path
-    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 440, 180
+    fresh_scene.render.resolution_x, fresh_scene.render.resolution_y = 440, 220
     nodes_scene(fresh_scene)
     with tempfile.TemporaryDirectory() as tmp:
         cy, cy_index = cycles_diffcol(addon, fresh_scene, Path(tmp), name)

@@ -286,40 +286,70 @@ def test_velvet_sheen_furnace_matches_cycles(fresh_scene, addon, sigma):
     assert abs(a.mean() - b.mean()) <= 0.02 * b.mean() + 4 * noise
 
 
+def _noise_normal_map(tree, strength, scale=4.0):
+    """A tangent-space Normal Map of a Noise Texture's colour (its output socket)."""
+    noise = tree.nodes.new("ShaderNodeTexNoise")
+    noise.inputs["Scale"].default_value = scale
+    normal_map = tree.nodes.new("ShaderNodeNormalMap")
+    normal_map.inputs["Strength"].default_value = strength
+    tree.links.new(noise.outputs["Color"], normal_map.inputs["Color"])
+    return normal_map.outputs[0]
+
+
+def _sunlit_ball_against_cycles(scene, addon, mat):
+    """The mean Combined of a ball of ``mat`` under a sun from the side and a dim world: ``(rtcore's,
+    Cycles', noise)`` (each pixel's mean over channels; noise: the two means' standard error)."""
+    _ball_in_a_white_world(scene, mat)
+    next(n for n in scene.world.node_tree.nodes if n.type == "BACKGROUND").inputs["Strength"].default_value = 0.1
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy, sun.rotation_euler = 3.0, (0.0, math.radians(75), 0.0)
+    scene.collection.objects.link(sun)
+    scene.cycles.sample_clamp_direct, scene.cycles.sample_clamp_indirect = 0.0, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cy, cy_index = cycles_combined(scene, Path(tmp), 256)
+    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
+    out = addon.core.rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=32,
+                                   bounces=addon.settings.cycles_bounces(scene))
+    inside = (out["index"] == 1) & (cy_index == 1)
+    assert inside.sum() > 200
+    a, b = out["combined"][..., :3][inside].mean(axis=1), cy[inside].mean(axis=1)
+    return a.mean(), b.mean(), np.hypot(a.std(), b.std()) / np.sqrt(inside.sum())
+
+
+def test_coat_normal_shades_the_coat_as_cycles(fresh_scene, addon):
+    """A Principled ball (dark blue base, Coat Weight 1, Roughness 0.15) whose Coat Normal alone is a
+    Normal Map (Strength 2): each lobe shades with its own normal (Cycles' ``sc->N``: the coat its Coat
+    Normal's valid reflection normal, the diffuse the smooth one), the mean within 2% plus four standard
+    errors of Cycles'. gltf_08_clearcoat (a Normal Map on Normal and Coat Normal): its cube's highlights
+    0.61x Cycles' before, 0.99x with the lobes' own normals."""
+    from .test_diffcol_nodes import bare
+
+    mat, tree, output = bare("CoatNormal")
+    principled = tree.nodes.new("ShaderNodeBsdfPrincipled")
+    principled.inputs["Base Color"].default_value = (0.02, 0.03, 0.4, 1.0)
+    principled.inputs["Coat Weight"].default_value = 1.0
+    principled.inputs["Coat Roughness"].default_value = 0.15
+    tree.links.new(_noise_normal_map(tree, 2.0), principled.inputs["Coat Normal"])
+    tree.links.new(principled.outputs[0], output.inputs["Surface"])
+    a, b, noise = _sunlit_ball_against_cycles(fresh_scene, addon, mat)
+    print(f"coat normal: rtcore {a:.4f} cycles {b:.4f} ({a / b - 1:+.2%}, noise {noise:.4f})")
+    assert abs(a - b) <= 0.02 * b + 4 * noise
+
+
 @pytest.mark.parametrize("strength", [2.0])
 def test_normal_mapped_ball_under_a_sun_matches_cycles(fresh_scene, addon, strength):
     """A diffuse ball whose Normal input is a tangent-space Normal Map (Strength 2) of a Noise Texture's
     colour, under a sun from the side and a dim world: Cycles' bump shadowing (``bump_shadowing_term``:
     no light from behind the smoothed surface, and the Bump Map Correction's GGX softening of diffuse
     closures, :func:`rtcore.bsdf.sampling.bump_shadowing`) keeps the mean within 2% plus four standard
-    errors. Without it rtcore's ball was brighter (gltf_08_clearcoat's cube 1.35x Cycles' in Combined)."""
+    errors. Without it rtcore's ball was 93% brighter than Cycles'."""
     from .test_diffcol_nodes import bare
 
     mat, tree, output = bare("NormalMapped")
     diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
     diffuse.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
-    noise = tree.nodes.new("ShaderNodeTexNoise")
-    noise.inputs["Scale"].default_value = 4.0
-    normal_map = tree.nodes.new("ShaderNodeNormalMap")
-    normal_map.inputs["Strength"].default_value = strength
-    tree.links.new(noise.outputs["Color"], normal_map.inputs["Color"])
-    tree.links.new(normal_map.outputs[0], diffuse.inputs["Normal"])
+    tree.links.new(_noise_normal_map(tree, strength), diffuse.inputs["Normal"])
     tree.links.new(diffuse.outputs[0], output.inputs["Surface"])
-    _ball_in_a_white_world(fresh_scene, mat)
-    next(n for n in fresh_scene.world.node_tree.nodes if n.type == "BACKGROUND").inputs["Strength"].default_value = 0.1
-    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
-    sun.data.energy, sun.rotation_euler = 3.0, (0.0, math.radians(75), 0.0)
-    fresh_scene.collection.objects.link(sun)
-    fresh_scene.cycles.sample_clamp_direct, fresh_scene.cycles.sample_clamp_indirect = 0.0, 0.0
-    with tempfile.TemporaryDirectory() as tmp:
-        cy, cy_index = cycles_combined(fresh_scene, Path(tmp), 256)
-    rt_scene, camera, _ = addon.exporter.export_scene(bpy.context.evaluated_depsgraph_get(), visibility="RENDER")
-    out = addon.core.rtcore.render(rt_scene, camera, passes=("combined", "index"), mode="path", samples=32,
-                                   bounces=addon.settings.cycles_bounces(fresh_scene))
-    inside = (out["index"] == 1) & (cy_index == 1)
-    a, b = out["combined"][..., :3][inside].mean(axis=1), cy[inside].mean(axis=1)
-    noise_level = np.hypot(a.std(), b.std()) / np.sqrt(inside.sum())
-    print(f"normal map strength {strength}: rtcore {a.mean():.4f} cycles {b.mean():.4f} ({a.mean() / b.mean() - 1:+.2%}, "
-          f"noise {noise_level:.4f})")
-    assert inside.sum() > 200
-    assert abs(a.mean() - b.mean()) <= 0.02 * b.mean() + 4 * noise_level
+    a, b, noise = _sunlit_ball_against_cycles(fresh_scene, addon, mat)
+    print(f"normal map strength {strength}: rtcore {a:.4f} cycles {b:.4f} ({a / b - 1:+.2%}, noise {noise:.4f})")
+    assert abs(a - b) <= 0.02 * b + 4 * noise

@@ -83,6 +83,9 @@ class GraphNodes:
             normal = self.normal(node)
             if normal is not None:
                 inputs["normal"] = normal
+            coat_normal = self.normal(node, "Coat Normal") if kind == "BSDF_PRINCIPLED" else None
+            if coat_normal is not None:
+                inputs["coat_normal"] = coat_normal
             if kind == "SUBSURFACE_SCATTERING":  # Cycles' BSSRDF of weight Color: DiffCol is its Color
                 self.notes.append(f"{node.name} (Subsurface Scattering): shaded as a Diffuse BSDF of its Color "
                                   "(the light under the surface is not traced; DiffCol as Cycles writes it)")
@@ -103,11 +106,12 @@ class GraphNodes:
         self.notes.append(f"shader node {node.name} ({kind}) is not supported: the material's viewport colour used")
         return m.Diffuse(m.Constant(self.viewport_color))
 
-    def normal(self, node):
-        """The value graph of a BSDF's linked Normal input (a Normal Map, ...), or None: unlinked (Cycles
-        shades with the smooth normal), or fed by a node rtcore does not evaluate (noted: a Bump)."""
-        socket = node.inputs.get("Normal")
-        if socket is None or input_link(node, "Normal") is None or GRAPH_NODES.get(node.type) == "Emission":
+    def normal(self, node, name: str = "Normal"):
+        """The value graph of a BSDF's linked Normal input (or its ``name``: a Principled's Coat Normal; a
+        Normal Map, ...), or None: unlinked (Cycles shades with the smooth normal; a Coat Normal with the
+        Normal's), or fed by a node rtcore does not evaluate (noted)."""
+        socket = node.inputs.get(name)
+        if socket is None or input_link(node, name) is None or GRAPH_NODES.get(node.type) == "Emission":
             return None
         return self.source(node, list(node.inputs).index(socket), tuple(self.groups), "normal")
 
