@@ -208,18 +208,43 @@ def _shadow_rays(options, P, Ng, L, distance) -> Rays:
     return shadow
 
 
-def _visible(scene, options, P, Ng, L, distance, cast_shadow=True) -> NDArray:
-    """(n,) bool: shadow rays from ``P`` along ``L`` reach ``distance`` unblocked."""
-    if not cast_shadow or not len(P):
-        return np.ones(len(P), bool)
-    return ~scene.occluded(_shadow_rays(options, P, Ng, L, distance), options)
+def _visible(scene, options, P, Ng, L, distance) -> NDArray:
+    """(n, 3) what shadow rays from ``P`` along ``L`` to ``distance`` let through (:func:`shadow_transmission`)."""
+    if not len(P):
+        return np.ones((0, 3))
+    return shadow_transmission(scene, options, _shadow_rays(options, P, Ng, L, distance))
+
+
+def shadow_light_path(n: int) -> dict:
+    """The Light Path node's outputs (name -> (n,)) on a shadow ray, as Cycles evaluates a surface a
+    shadow ray meets (``PATH_RAY_VISIBILITY_SHADOW`` alone): Is Shadow Ray 1, the rest 0 (the depths
+    too: rtcore's shadow rays do not carry their path's counts)."""
+    out = {name: np.zeros(n) for name in list(RAY_FLAGS) + list(RAY_DEPTHS)}
+    out["Is Shadow Ray"] = np.ones(n)
+    return out
+
+
+def shadow_transmission(scene, options, shadow: Rays) -> NDArray:
+    """(m, 3) what of the light reaches the origins of ``shadow`` rays (m): 0 or 1 where no material
+    of the scene lets light through (one any-hit query), else Cycles' transparent shadows
+    (:func:`rtcore.see_through.shadow_transmission`: each surface's Transparent closures seen by a
+    shadow ray, at most the world's ``transparent_bounces`` of them; the count a path has already
+    spent is not taken off)."""
+    if not see_through.shadow_casters(scene).any():
+        return (~scene.occluded(shadow, options)).astype(np.float64)[:, None] * np.ones(3)
+
+    def transparency(hits, D):
+        return hit_closures(scene, hits, D, shadow_light_path(len(hits.t)))[2]
+
+    limit = getattr(scene.world, "transparent_bounces", TRANSPARENT_BOUNCES)
+    return see_through.shadow_transmission(scene, shadow, options, transparency, limit)
 
 
 class ShadowBatch:
     """A bounce's shadow rays, gathered from every light, the emitting meshes and the world
-    and traced in one :meth:`Scene.occluded` call (:data:`BATCH_SHADOW_RAYS`; each ray's verdict
-    does not depend on the rays traced with it, so the picture is the same either way): each
-    light's light (m, 3 classes, 3) is added to ``out`` at its rows where its ray is unblocked."""
+    and traced in one query (:data:`BATCH_SHADOW_RAYS`; each ray's verdict does not depend on the
+    rays traced with it, so the picture is the same either way): each light's light (m, 3 classes,
+    3) is added to ``out`` at its rows times what of it its ray lets through (:func:`shadow_transmission`)."""
 
     def __init__(self, scene, options, out: NDArray):
         self.scene, self.options, self.out, self.jobs = scene, options, out, []
@@ -233,8 +258,7 @@ class ShadowBatch:
             return
         shadow = _shadow_rays(self.options, P, Ng, L, distance)
         if not BATCH_SHADOW_RAYS:  # the obvious twin: one call per light
-            seen = ~self.scene.occluded(shadow, self.options)
-            self.out[rows[seen]] += light[seen]
+            self.out[rows] += light * shadow_transmission(self.scene, self.options, shadow)[:, None, :]
             return
         self.jobs.append((rows, shadow, light))
 
@@ -244,9 +268,9 @@ class ShadowBatch:
             rays = [shadow for _, shadow, _ in self.jobs]
             batch = Rays(np.concatenate([r.origins for r in rays]), np.concatenate([r.directions for r in rays]),
                          np.concatenate([r.tmin for r in rays]), np.concatenate([r.tmax for r in rays]))
-            seen = ~self.scene.occluded(batch, self.options)
+            seen = shadow_transmission(self.scene, self.options, batch)
             for (rows, _, light), part in zip(self.jobs, np.split(seen, np.cumsum([len(r) for r in rays])[:-1])):
-                self.out[rows[part]] += light[part]
+                self.out[rows] += light * part[:, None, :]
             self.jobs = []
         return self.out
 
@@ -694,8 +718,9 @@ def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:
 
 def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``, ``transcol``
-    (times what of the ray reached them) and ``ao`` (an unoccluded cosine-weighted ray within
-    the world's AO distance) of the passes."""
+    (times what of the ray reached them) and ``ao`` (a cosine-weighted ray within the world's AO
+    distance: what of it gets through, transparent surfaces dimming it as Cycles' AO shadow rays,
+    times the surface's alpha, ``1 −`` its transparency: ``surface_shader_alpha``) of the passes."""
     from .shade import closure_colors
 
     rows = np.flatnonzero(first)
@@ -707,6 +732,7 @@ def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     L = lights.cosine_hemisphere(N[rows], parts.rng.random((len(rows), 2)))
     up = dot(Ng[rows], L) > 0
     distance = float(getattr(scene.world, "ao_distance", 10.0))
-    open_ = np.zeros(len(rows), bool)
+    open_ = np.zeros((len(rows), 3))
     open_[up] = _visible(scene, options, P[rows][up], Ng[rows][up], L[up], np.full(up.sum(), distance))
-    np.add.at(parts.ao, pixel[open_], throughput[open_])
+    alpha = np.clip(1.0 - colors["transparent"], 0.0, 1.0)
+    np.add.at(parts.ao, pixel, throughput * alpha * open_)
