@@ -2,7 +2,8 @@
 
 :class:`GraphNodes` makes the graph of the surface Cycles renders, node by node
 as the reader (:mod:`.reader`) walks the tree: Principled, Diffuse,
-Glossy/Metallic, Glass, Transparent, Translucent, Sheen, Emission, Holdout (black), Mix Shader and
+Glossy/Metallic, Glass, Transparent, Translucent, Sheen, Emission, Subsurface Scattering (a
+Diffuse of its Color, noted), Holdout (black), Mix Shader and
 Add Shader, whose inputs are constants, Image Texture nodes (through the mesh's
 UV map) or Color Attribute nodes. As Cycles: a material without a node tree is a
 Diffuse BSDF of its viewport colour; a surface socket with nothing Cycles
@@ -30,7 +31,8 @@ SHADED_FIELDS = ("base_color", "metallic", "transmission", "ior", "emission", "e
 #: Graph node of each shader node type rtcore reads.
 GRAPH_NODES = {"BSDF_PRINCIPLED": "Principled", "BSDF_DIFFUSE": "Diffuse", "BSDF_GLOSSY": "Glossy",
                "BSDF_METALLIC": "Glossy", "BSDF_GLASS": "Glass", "BSDF_TRANSPARENT": "Transparent",
-               "BSDF_TRANSLUCENT": "Translucent", "BSDF_SHEEN": "Sheen", "EMISSION": "Emission"}
+               "BSDF_TRANSLUCENT": "Translucent", "BSDF_SHEEN": "Sheen", "EMISSION": "Emission",
+               "SUBSURFACE_SCATTERING": "Diffuse"}
 
 
 def note_untraced(material, output, notes: list[str]) -> None:
@@ -60,8 +62,10 @@ class GraphNodes:
     """One material's shader nodes as graph nodes, noting what is approximated (the reader,
     :mod:`.reader`, walks the tree and gives each node its shaders' graphs)."""
 
-    def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8)):
+    def __init__(self, notes: list[str], images: dict, viewport_color=(0.8, 0.8, 0.8), camera=None):
         self.notes, self.images, self.viewport_color = notes, images, viewport_color
+        #: the render's rtcore camera (a Texture Coordinate's Camera and Window outputs), or None
+        self.camera = camera
         #: the group nodes the reader is inside (innermost last): their inputs feed Group Input sockets
         self.groups: list = []
         #: how many node outputs were not evaluated so far (an image's Vector with one is the UV map)
@@ -79,6 +83,13 @@ class GraphNodes:
             normal = self.normal(node)
             if normal is not None:
                 inputs["normal"] = normal
+            coat_normal = self.normal(node, "Coat Normal") if kind == "BSDF_PRINCIPLED" else None
+            if coat_normal is not None:
+                inputs["coat_normal"] = coat_normal
+            if kind == "SUBSURFACE_SCATTERING":  # Cycles' BSSRDF of weight Color: DiffCol is its Color
+                self.notes.append(f"{node.name} (Subsurface Scattering): shaded as a Diffuse BSDF of its Color "
+                                  "(the light under the surface is not traced; DiffCol as Cycles writes it)")
+                inputs.pop("distribution", None)  # (its falloff: RANDOM_WALK, BURLEY, ...)
             return getattr(m, GRAPH_NODES[kind])(**inputs)
         if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)
             return None
@@ -95,11 +106,12 @@ class GraphNodes:
         self.notes.append(f"shader node {node.name} ({kind}) is not supported: the material's viewport colour used")
         return m.Diffuse(m.Constant(self.viewport_color))
 
-    def normal(self, node):
-        """The value graph of a BSDF's linked Normal input (a Normal Map, ...), or None: unlinked (Cycles
-        shades with the smooth normal), or fed by a node rtcore does not evaluate (noted: a Bump)."""
-        socket = node.inputs.get("Normal")
-        if socket is None or input_link(node, "Normal") is None or GRAPH_NODES.get(node.type) == "Emission":
+    def normal(self, node, name: str = "Normal"):
+        """The value graph of a BSDF's linked Normal input (or its ``name``: a Principled's Coat Normal; a
+        Normal Map, ...), or None: unlinked (Cycles shades with the smooth normal; a Coat Normal with the
+        Normal's), or fed by a node rtcore does not evaluate (noted)."""
+        socket = node.inputs.get(name)
+        if socket is None or input_link(node, name) is None or GRAPH_NODES.get(node.type) == "Emission":
             return None
         return self.source(node, list(node.inputs).index(socket), tuple(self.groups), "normal")
 
@@ -217,7 +229,7 @@ class GraphNodes:
             return m.Geometry(output.name)
         if kind == "LIGHT_PATH" and (output.name in m.LIGHT_PATH_CAMERA or output.name == "Ray Length"):
             return m.LightPath(output.name)
-        coordinate = coordinate_node(source, output, self.notes) if kind in ("TEX_COORD", "NEW_GEOMETRY",
+        coordinate = coordinate_node(source, output, self.notes, self.camera) if kind in ("TEX_COORD", "NEW_GEOMETRY",
                                                                                      "OBJECT_INFO") else None
         if coordinate is not None:
             return coordinate
