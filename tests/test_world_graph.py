@@ -178,7 +178,7 @@ def test_preetham_sky_at_the_zenith_is_its_zenith_colour():
     """Looking straight up, Perez's distribution equals its zenith normalisation: the view shows
     Preetham's zenith xyY (luminance ×0.06, Cycles' scale), whatever the turbidity."""
     from rtcore.world import PreethamSky
-    from rtcore.world import sky as model
+    from rtcore.world import sky_analytic as model
 
     for turbidity, sun in ((2.2, (0.3, 0.5, 0.4)), (6.0, (0.0, -1.0, 0.2))):
         node = PreethamSky(sun, turbidity)

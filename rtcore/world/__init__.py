@@ -7,9 +7,10 @@ A :class:`rtcore.scene.World` is a colour times a strength, or a node graph in i
 - a world shader (:class:`nodes.Background`, :class:`nodes.AddShader`, :class:`nodes.MixShader`)
   is the whole background, its strengths its own.
 
-Modules: :mod:`.environment` (the Environment Texture's projections), :mod:`.sky` (the Sky
-Texture), :mod:`.nodes` (the other nodes and the graph's evaluation), :mod:`.sampling` (importance
-sampling of the world's light).
+Modules: :mod:`.environment` (the Environment Texture's projections), :mod:`.sky`,
+:mod:`.sky_multiple`, :mod:`.sky_analytic` (the Sky Texture's models; :mod:`.hosek_dataset` its
+Hosek–Wilkie coefficients), :mod:`.nodes` (the other nodes and the graph's evaluation),
+:mod:`.sampling` (importance sampling of the world's light).
 """
 
 from __future__ import annotations
@@ -21,10 +22,11 @@ from . import nodes
 from .environment import PROJECTIONS, EnvironmentTexture, equirectangular_uv, mirror_ball_uv
 from .nodes import WorldRays, as_shader
 from .sampling import TextureSampler, sampler
-from .sky import PreethamSky, SkyTexture
+from .sky import SkyTexture
+from .sky_analytic import HosekWilkieSky, PreethamSky
 
-__all__ = ["PROJECTIONS", "EnvironmentTexture", "PreethamSky", "SkyTexture", "TextureSampler", "WorldRays", "as_shader",
-           "equirectangular_uv", "is_uniform", "mirror_ball_uv", "nodes", "radiance", "sampler"]
+__all__ = ["PROJECTIONS", "EnvironmentTexture", "HosekWilkieSky", "PreethamSky", "SkyTexture", "TextureSampler",
+           "WorldRays", "as_shader", "equirectangular_uv", "is_uniform", "mirror_ball_uv", "nodes", "radiance", "sampler"]
 
 
 def radiance(world, D: NDArray, camera=False) -> NDArray:

@@ -1,9 +1,11 @@
-"""The Sky Texture node's Nishita model (Blender 4.x ``NISHITA``, Blender 5's ``SINGLE_SCATTERING``
-is the same atmosphere) and Preetham model (:class:`PreethamSky`), as Cycles computes them.
+"""The Sky Texture's table models as Cycles computes them: Nishita, Single and Multiple Scattering.
 
-Blender precomputes the sky into a :data:`TEXTURE_SIZE` table of CIE XYZ (``intern/sky``,
-``SKY_nishita_skymodel_precompute_texture``): for each row a latitude ``(π/2 + π/(4H))·(y/H)²``
-(more rows toward the horizon) and for each column a longitude ``2π·x/W − π`` about the sun,
+Blender 4.x's ``NISHITA``, Blender 5's ``SINGLE_SCATTERING`` (the same atmosphere) and
+``MULTIPLE_SCATTERING`` (:mod:`rtcore.world.sky_multiple`); the analytic Preetham and Hosek–Wilkie models are in
+:mod:`rtcore.world.sky_analytic`.
+
+Blender precomputes the sky into a table of CIE XYZ (``third_party/sky``): for each column a
+longitude ``2π·x/W − π`` about the sun, for each row a latitude, more rows toward the horizon;
 single scattering of sunlight by air (Rayleigh), dust (Mie, g = 0.76) and ozone (absorption) along
 the view ray from a camera ``altitude`` metres above an Earth of radius 6360 km under an
 atmosphere 60 km deep: 32 midpoint steps along the view ray, the optical depth towards the sun by
@@ -12,16 +14,25 @@ colour-matching functions. :func:`precompute_texture` is that computation in Num
 constants are the published ones the model uses (the solar irradiance, the Rayleigh and ozone
 cross-sections per wavelength, the CIE tables at 20 nm).
 
-Cycles then looks the table up bilinearly (``kernel/svm/sky.h``, ``sky_radiance_nishita``): above
-the horizon at ``x = fract((−φ − π/2 + rotation)/2π)``, ``y = √(elevation / (π/2))``; below it the
-horizon's row faded by ``(1 + 2.5 z)³`` to black at ``z = −0.4``; inside the sun's disc (when
-``sun_disc``) the sun's own XYZ between its bottom and top edge times ``sun_intensity`` and
-Cycles' limb darkening ``1 − 0.6·(1 − √(1 − (angle/half)²))``. XYZ becomes Rec.709 linear by
-:data:`XYZ_TO_REC709`, negative components clamped to 0.
+Cycles then looks the table up bilinearly (``kernel/svm/sky.h``, ``sky_radiance_nishita``) at
+``x = fract((−φ − π/2 + rotation)/2π)``:
+
+- Blender 4 (512 × 128, row 0 the horizon, latitude ``(π/2 + π/4H)(y/H)²``): above the horizon
+  at ``y = √(elevation / (π/2))``; below it the horizon's row faded by ``(1 + 2.5 z)³`` to black at
+  ``z = −0.4``; inside the sun's disc (when ``sun_disc``) the sun's own XYZ between its bottom and
+  top edge times ``sun_intensity`` and the limb darkening ``1 − 0.6·(1 − √(1 − (angle/half)²))``
+  in place of the sky.
+- Blender 5 (512 × 256, both scatterings): the table holds the ground too (single scattering:
+  the horizon's row faded in the table; multiple: the air between the camera and the ground),
+  read at ``y = ½ + ½·sign(e)·√(|e|/(π/2))``; the disc is added to the sky wherever it is above
+  the Earth's edge (``SKY_earth_intersection_angle``).
+
+XYZ becomes Rec.709 linear by :data:`XYZ_TO_REC709`, negative components clamped to 0.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -162,13 +173,18 @@ def precompute_texture(sun_elevation: float, altitude: float, density: tuple,
     """(H, W, 3) the sky's XYZ table (the sun at column W/2), as Blender fills it (each half
     mirrors the other): Blender 4's ``SKY_nishita_skymodel_precompute_texture`` (row 0 the
     horizon, latitude ``(π/2 + π/4H)(y/H)²``) or Blender 5's
-    ``SKY_single_scattering_precompute_texture`` (rows above the middle at ``π/2 (y/(H/2) − 1)²``,
-    the others black)."""
+    ``SKY_single_scattering_precompute_texture`` (rows from the middle up at ``π/2 (y/(H/2) − 1)²``;
+    below them the middle row, the horizon's, times ``(1 − 2.5 sin φ)³`` of the row's own
+    latitude ``φ``, 0 from ``sin φ = 0.4``: Blender 5.0's fix #146630, the ground's fade in the table)."""
     W, H = size
     if layout == "BLENDER5":
-        rows = np.arange(H // 2 + 1, H)
+        half = H // 2
+        latitude = np.pi / 2 * (np.arange(H) / half - 1.0) ** 2
         table = np.zeros((H, W, 3))
-        table[rows] = _rows(np.pi / 2 * (rows / (H // 2) - 1.0) ** 2, W, sun_elevation, altitude, density)
+        table[half:] = _rows(latitude[half:], W, sun_elevation, altitude, density)
+        z = np.sin(latitude[:half])
+        fade = np.where(z < 0.4, (1.0 - 2.5 * z) ** 3, 0.0)
+        table[:half] = table[half] * fade[:, None, None]
         return table
     return _rows((np.pi / 2 + np.pi / (4 * H)) * (np.arange(H) / H) ** 2, W, sun_elevation, altitude, density)
 
@@ -203,27 +219,54 @@ def xyz_to_rgb(xyz: NDArray) -> NDArray:
     return np.maximum(xyz @ XYZ_TO_REC709.T, 0.0)
 
 
+def simplified_sun(elevation: float, rotation: float) -> tuple[float, float]:
+    """``(elevation in [−π/2, π/2], the kernel's rotation in [0, 2π))`` of a node's sun as Cycles
+    patches it so that a daylight cycle can be animated (``SkyTextureNode::simplify_settings``):
+    an elevation past the zenith or the nadir is folded back and the sun turned by π; the
+    kernel turns the table by ``2π − rotation``."""
+    e = math.fmod(float(elevation), 2.0 * math.pi)
+    r = float(rotation)
+    if abs(e) >= math.pi:
+        e -= math.copysign(2.0, e) * math.pi
+    if e >= math.pi / 2 or e <= -math.pi / 2:
+        e, r = math.copysign(math.pi, e) - e, r + math.pi
+    r = math.fmod(r, 2.0 * math.pi)
+    return e, 2.0 * math.pi - (r + 2.0 * math.pi if r < 0.0 else r)
+
+
+#: The scattering Blender 5 offers on its table (Blender 4's Nishita is single scattering)
+SCATTERINGS = ("SINGLE", "MULTIPLE")
+#: The smallest sun Cycles draws (``SkyTextureNode::get_sun_size``, radians)
+MIN_SUN_SIZE = 0.0005
+
+
 @dataclass
 class SkyTexture:
-    """Cycles' Sky Texture node, Nishita (single scattering) model.
+    """Cycles' Sky Texture node on a precomputed table: Blender 4's Nishita, Blender 5's Single
+    Scattering (the same atmosphere) and Multiple Scattering (:mod:`rtcore.world.sky_multiple`).
 
     Attributes
     ----------
     sun_elevation, sun_rotation, sun_size : float
-        Radians.
+        Radians (the elevation and rotation folded as Cycles does, :func:`simplified_sun`; the
+        size at least :data:`MIN_SUN_SIZE`).
     sun_intensity : float
         The sun disc's multiplier.
     sun_disc : bool
         Whether the sun's disc is drawn.
     altitude : float
-        Metres (clamped to [1, 59999], as Cycles).
+        Metres (clamped to [1, 59999] for single scattering, [1, 99999] for multiple, as Cycles).
     air_density, dust_density, ozone_density : float
+        Blender 5's Aerosol is Blender 4's Dust.
     vector : :class:`rtcore.world.nodes.Socket`, optional
         Another node's vector in place of the direction.
     layout : str
-        :data:`LAYOUTS`: Blender 4's Nishita (the sun's disc replaces the sky) or Blender 5's
-        Single Scattering (a 512 × 256 table read at ``½ + ½√(elevation/(π/2))``, the ground faded
-        from the row at 0.508, the disc added to the sky).
+        :data:`LAYOUTS`: Blender 4's Nishita (a 512 × 128 table of the sky above the horizon
+        read at ``√(elevation/(π/2))``, the ground the horizon faded by ``(1 + 2.5 z)³``, the
+        sun's disc replacing the sky) or Blender 5's (a 512 × 256 table of sky and ground read
+        at ``½ + ½·sign(e)·√(|e|/(π/2))``, the disc added to the sky down to the Earth's edge).
+    scattering : str
+        :data:`SCATTERINGS`: MULTIPLE (Blender 5 only) is Blender 5's Multiple Scattering sky.
     """
 
     sun_elevation: float = np.radians(15.0)
@@ -237,45 +280,70 @@ class SkyTexture:
     ozone_density: float = 1.0
     vector: object = None
     layout: str = "BLENDER4"
+    scattering: str = "SINGLE"
     OUTPUT_KINDS = {"Color": "color"}
 
     def __post_init__(self):
         if self.layout not in LAYOUTS:
             raise ValueError(f"sky texture: layout {self.layout!r}: expected one of {', '.join(LAYOUTS)}")
+        if self.scattering not in SCATTERINGS:
+            raise ValueError(f"sky texture: scattering {self.scattering!r}: expected one of {', '.join(SCATTERINGS)}")
+        if self.scattering == "MULTIPLE" and self.layout != "BLENDER5":
+            raise ValueError("sky texture: multiple scattering is Blender 5's: expected layout BLENDER5")
         for name in ("sun_size", "sun_intensity", "altitude", "air_density", "dust_density", "ozone_density"):
             value = float(getattr(self, name))
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"sky texture: {name} {value!r}: expected a non-negative number")
+        for name in ("sun_elevation", "sun_rotation"):
+            if not np.isfinite(float(getattr(self, name))):
+                raise ValueError(f"sky texture: {name} {getattr(self, name)!r}: expected a number")
         self._table = None
 
     @property
     def density(self) -> tuple:
         return (float(self.air_density), float(self.dust_density), float(self.ozone_density))
 
-    def table(self) -> ImageTexture:
-        """The precomputed XYZ table as a bilinear, edge-extended texture (computed once)."""
-        if self._table is None:
-            altitude = float(np.clip(self.altitude, 1.0, 59999.0))
-            size = TEXTURE_SIZE_5 if self.layout == "BLENDER5" else TEXTURE_SIZE
-            xyz = precompute_texture(float(self.sun_elevation), altitude, self.density, size, self.layout)
-            pixels = np.concatenate((xyz, np.ones(xyz.shape[:2] + (1,))), axis=2).astype(np.float32)
-            self._table = ImageTexture(pixels, "Linear", "EXTEND", "Linear", "nishita sky")
-            self._sun = precompute_sun(float(self.sun_elevation), float(self.sun_size), altitude, self.density)
-        return self._table
+    @property
+    def size(self) -> float:
+        """The sun's angular diameter Cycles uses (at least :data:`MIN_SUN_SIZE`)."""
+        return max(float(self.sun_size), MIN_SUN_SIZE)
+
+    @property
+    def elevation(self) -> float:
+        """The sun's elevation Cycles computes with (:func:`simplified_sun`)."""
+        return simplified_sun(self.sun_elevation, self.sun_rotation)[0]
 
     @property
     def kernel_rotation(self) -> float:
-        """The rotation Cycles' kernel turns the table by: ``2π − sun_rotation`` (wrapped to [0, 2π))."""
-        return 2.0 * np.pi - float(np.mod(self.sun_rotation, 2.0 * np.pi))
+        """The rotation Cycles' kernel turns the table by: ``2π − sun_rotation`` (:func:`simplified_sun`)."""
+        return simplified_sun(self.sun_elevation, self.sun_rotation)[1]
+
+    def table(self) -> ImageTexture:
+        """The precomputed XYZ table as a bilinear, edge-extended texture (computed once)."""
+        if self._table is None:
+            e, size = self.elevation, self.size
+            if self.scattering == "MULTIPLE":
+                from . import sky_multiple
+
+                xyz = sky_multiple.precompute_texture(e, float(self.altitude), self.density, TEXTURE_SIZE_5)
+                self._sun = sky_multiple.precompute_sun(e, size, float(self.altitude), self.density)
+            else:
+                altitude = float(np.clip(self.altitude, 1.0, 59999.0))
+                shape = TEXTURE_SIZE_5 if self.layout == "BLENDER5" else TEXTURE_SIZE
+                xyz = precompute_texture(e, altitude, self.density, shape, self.layout)
+                self._sun = precompute_sun(e, size, altitude, self.density)
+            pixels = np.concatenate((xyz, np.ones(xyz.shape[:2] + (1,))), axis=2).astype(np.float32)
+            self._table = ImageTexture(pixels, "Linear", "EXTEND", "Linear", "nishita sky")
+        return self._table
 
     def sun_direction(self) -> NDArray:
         """(3,) the unit direction towards the sun's centre."""
-        e, r = float(self.sun_elevation), self.kernel_rotation
+        e, r = simplified_sun(self.sun_elevation, self.sun_rotation)
         return np.array([-np.cos(e) * np.sin(r), np.cos(e) * np.cos(r), np.sin(e)])
 
     def peaks(self) -> NDArray:
         """(K, 3) the directions of the node's small bright spots: its sun when it shows one."""
-        return self.sun_direction()[None, :] if self.sun_disc and self.sun_size > 0 else np.zeros((0, 3))
+        return self.sun_direction()[None, :] if self.sun_disc else np.zeros((0, 3))
 
     def evaluate(self, rays, output: str = "Color") -> NDArray:
         """(N, 3) Rec.709 linear radiance along the node's vector (the rays' directions)."""
@@ -284,107 +352,51 @@ class SkyTexture:
         D = vector(self.vector, rays)
         D = D / np.maximum(np.linalg.norm(D, axis=1, keepdims=True), 1e-300)
         table = self.table()
-        theta = np.arccos(np.clip(D[:, 2], -1.0, 1.0))
-        phi = np.arctan2(D[:, 1], D[:, 0])
-        elevation = np.pi / 2 - theta
-        x = np.mod((-phi - np.pi / 2 + self.kernel_rotation) / (2 * np.pi), 1.0)
+        elevation = np.pi / 2 - np.arccos(np.clip(D[:, 2], -1.0, 1.0))
+        x = np.mod((-np.arctan2(D[:, 1], D[:, 0]) - np.pi / 2 + self.kernel_rotation) / (2 * np.pi), 1.0)
+        if self.layout == "BLENDER5":
+            # Blender 5: sky and ground from the table, the sun's disc added down to the Earth's edge
+            y = 0.5 + 0.5 * np.copysign(np.sqrt(np.abs(elevation) / (np.pi / 2)), elevation)
+            xyz = table.sample(np.stack((x, y), axis=1))[:, :3].astype(np.float64)
+            if self.sun_disc:
+                from .sky_multiple import earth_intersection_angle
+
+                visible = elevation > -earth_intersection_angle(float(self.altitude))
+                xyz = xyz + self._sun_disc(D, elevation, visible, across=True)
+            return xyz_to_rgb(xyz)
+        # Blender 4: the sky above the horizon by the table's rows, below it the horizon faded to
+        # black at z = −0.4; the sun's disc in place of the sky
         above = D[:, 2] >= 0.0
-        # The sky: above the horizon by the table's rows, below it the horizon faded to black at z = −0.4
-        root = np.sqrt(np.maximum(elevation, 0.0) / (np.pi / 2))
-        y = np.where(above, root, -0.5) if self.layout == "BLENDER4" else np.where(above, 0.5 + 0.5 * root, 0.508)
+        y = np.where(above, np.sqrt(np.maximum(elevation, 0.0) / (np.pi / 2)), -0.5)
         xyz = table.sample(np.stack((x, y), axis=1))[:, :3].astype(np.float64)
         fade = np.where(above, 1.0, np.where(D[:, 2] < -0.4, 0.0, (1.0 + 2.5 * D[:, 2]) ** 3))
         xyz = xyz * fade[:, None]
-        # The sun's disc with its limb darkening
-        if not self.sun_disc:
-            return xyz_to_rgb(xyz)
-        if self.layout == "BLENDER4":
-            return xyz_to_rgb(self._with_sun(xyz, D, elevation, above))
-        return xyz_to_rgb(xyz) + xyz_to_rgb(self._with_sun(np.zeros_like(xyz), D, elevation, above))
+        if self.sun_disc:
+            disc = self._sun_disc(D, elevation, above, across=self.elevation - 0.5 * self.size > 0.0)
+            xyz = np.where(self._inside(D, above)[:, None], disc, xyz)
+        return xyz_to_rgb(xyz)
 
-    def _with_sun(self, xyz, D, elevation, above):
-        half = 0.5 * float(self.sun_size)
-        e = float(self.sun_elevation)
-        angle = _precise_angle(D, self.sun_direction())
-        inside = above & (angle < half)
-        if not inside.any() or e + half <= 0.0:
-            return np.where(inside[:, None], 0.0, xyz)
-        across = e - half > 0.0 or self.layout == "BLENDER5"  # Blender 4: a sun the horizon cuts spans its top
-        y = ((elevation - e) / float(self.sun_size) + 0.5) if across else elevation / (e + half)
-        y = np.broadcast_to(y, elevation.shape)[inside][:, None]
-        sun = ((1.0 - y) * self._sun[0] + y * self._sun[1]) * float(self.sun_intensity)
-        limb = 1.0 - 0.6 * (1.0 - np.sqrt(np.maximum(1.0 - (angle[inside] / half) ** 2, 0.0)))
-        out = xyz.copy()
-        out[inside] = sun * limb[:, None]
+    def _inside(self, D: NDArray, visible: NDArray) -> NDArray:
+        """(N,) the directions within the sun's disc where it can be seen."""
+        return visible & (_precise_angle(D, self.sun_direction()) < 0.5 * self.size)
+
+    def _sun_disc(self, D: NDArray, elevation: NDArray, visible: NDArray, across: bool) -> NDArray:
+        """(N, 3) XYZ of the sun's disc (0 outside it): its bottom's and top's XYZ interpolated
+        across the disc (``across``; else, Blender 4's sun the horizon cuts, from the horizon to its
+        top), times ``sun_intensity`` and the limb darkening ``1 − 0.6 (1 − √(1 − (angle/half)²))``."""
+        half, e = 0.5 * self.size, self.elevation
+        inside = self._inside(D, visible)
+        out = np.zeros((len(D), 3))
+        if not inside.any() or (self.layout == "BLENDER4" and e + half <= 0.0):
+            return out
+        y = (elevation - e) / self.size + 0.5 if across else elevation / (e + half)
+        y = y[inside][:, None]
+        angle = _precise_angle(D[inside], self.sun_direction())
+        limb = 1.0 - 0.6 * (1.0 - np.sqrt(np.maximum(1.0 - (angle / half) ** 2, 0.0)))
+        out[inside] = ((1.0 - y) * self._sun[0] + y * self._sun[1]) * float(self.sun_intensity) * limb[:, None]
         return out
 
 
 def _precise_angle(a: NDArray, b: NDArray) -> NDArray:
     """(N,) the angle between unit vectors ``a`` (N, 3) and ``b`` (3,), exact near 0 (``2·atan2(|a−b|, |a+b|)``)."""
     return 2.0 * np.arctan2(np.linalg.norm(a - b, axis=1), np.linalg.norm(a + b, axis=1))
-
-
-# -- Preetham ---------------------------------------------------------------------------------
-
-
-def perez(lam: NDArray, theta: NDArray, gamma: NDArray) -> NDArray:
-    """Perez et al.'s sky luminance distribution ``(1 + A e^(B/cos θ))(1 + C e^(D γ) + E cos² γ)``
-    of a view's zenith angle ``theta`` and angle ``gamma`` to the sun; ``lam`` the five (A..E)."""
-    A, B, C, D, E = lam
-    return (1.0 + A * np.exp(B / np.cos(theta))) * (1.0 + C * np.exp(D * gamma) + E * np.cos(gamma) ** 2)
-
-
-def preetham_coefficients(theta_sun: float, turbidity: float) -> tuple[NDArray, NDArray]:
-    """``(zenith (3,) of Y, x, y; perez (3, 5) of Y, x, y)``: Preetham, Shirley and Smits' "A
-    Practical Analytic Model for Daylight" (1999) zenith values and distribution coefficients
-    for a sun ``theta_sun`` from the zenith and a ``turbidity``, with Cycles' 0.06 scale of the
-    luminance and each normalised by its distribution at the zenith (``sky_texture_precompute_preetham``)."""
-    T, t = float(turbidity), float(theta_sun)
-    chi = (4.0 / 9.0 - T / 120.0) * (np.pi - 2.0 * t)
-    Y = ((4.0453 * T - 4.9710) * np.tan(chi) - 0.2155 * T + 2.4192) * 0.06
-    powers = np.array([t**3, t**2, t, 1.0])
-    x = powers @ (np.array([0.00166, -0.00375, 0.00209, 0.0]) * T * T
-                  + np.array([-0.02903, 0.06377, -0.03202, 0.00394]) * T + np.array([0.11693, -0.21196, 0.06052, 0.25886]))
-    y = powers @ (np.array([0.00275, -0.00610, 0.00317, 0.0]) * T * T
-                  + np.array([-0.04214, 0.08970, -0.04153, 0.00516]) * T + np.array([0.15346, -0.26756, 0.06670, 0.26688]))
-    lam = np.array([[0.1787, -1.4630, -0.3554, 0.4275, -0.0227, 5.3251, 0.1206, -2.5771, -0.0670, 0.3703],
-                    [-0.0193, -0.2592, -0.0665, 0.0008, -0.0004, 0.2125, -0.0641, -0.8989, -0.0033, 0.0452],
-                    [-0.0167, -0.2608, -0.0950, 0.0092, -0.0079, 0.2102, -0.0441, -1.6537, -0.0109, 0.0529]])
-    lam = lam[:, 0::2] * T + lam[:, 1::2]
-    zenith = np.array([Y, x, y]) / np.array([perez(row, 0.0, t) for row in lam])
-    return zenith, lam
-
-
-@dataclass
-class PreethamSky:
-    """Cycles' Sky Texture node, Preetham model: the sky of a sun along ``sun_direction`` through
-    air of ``turbidity``, per view direction the xyY of :func:`perez` times the zenith values (the
-    view clamped to 0.001 rad above the horizon), to Rec.709 linear (``sky_radiance_preetham``)."""
-
-    sun_direction: object = (0.0, 0.0, 1.0)
-    turbidity: float = 2.2
-    vector: object = None
-    OUTPUT_KINDS = {"Color": "color"}
-
-    def __post_init__(self):
-        d = np.asarray(self.sun_direction, dtype=np.float64).reshape(3)
-        if not np.all(np.isfinite(d)) or not np.linalg.norm(d) > 0:
-            raise ValueError(f"preetham sky: sun direction {tuple(d)}: expected a non-zero vector")
-        if not np.isfinite(float(self.turbidity)):
-            raise ValueError(f"preetham sky: turbidity {self.turbidity!r}: expected a number")
-        self.sun_direction = tuple(d.tolist())
-
-    def evaluate(self, rays, output: str = "Color") -> NDArray:
-        from .nodes import vector
-
-        D = vector(self.vector, rays)
-        D = D / np.maximum(np.linalg.norm(D, axis=1, keepdims=True), 1e-300)
-        sun = np.asarray(self.sun_direction) / np.linalg.norm(self.sun_direction)
-        zenith, lam = preetham_coefficients(np.arccos(np.clip(sun[2], -1, 1)), self.turbidity)
-        gamma = np.arccos(np.clip(D @ sun, -1.0, 1.0))
-        theta = np.minimum(np.arccos(np.clip(D[:, 2], -1.0, 1.0)), np.pi / 2 - 0.001)
-        Y, x, y = (zenith[k] * perez(lam[k], theta, gamma) for k in range(3))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scale = np.where(y != 0, Y / np.where(y != 0, y, 1.0), 0.0)
-        xyz = np.stack((x * scale, Y, (1.0 - x - y) * scale), axis=1)
-        return xyz_to_rgb(xyz)

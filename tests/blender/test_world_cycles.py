@@ -215,3 +215,91 @@ def test_add_shader_emission_mix_node_and_reroute_as_cycles(fresh_scene, addon):
     print(f"add/emission/mix world: {inside.sum()} smooth pixels, worst {error.max():.4f}, mean {error.mean():.5f} "
           f"(values {b[inside].mean():.3f}); all pixels mean {a.mean():.4f} vs {b.mean():.4f}")
     assert inside.sum() > 100 and error.max() < 0.02 and abs(a.mean() / b.mean() - 1) < 0.01
+
+
+def sky_of_type(scene, sky_type, **settings):
+    """A world of one Sky Texture of ``sky_type`` (Blender 4's Dust is Blender 5's Aerosol)."""
+    tree, background, _ = node_world(scene)
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    sky.sky_type = sky_type
+    for key, value in settings.items():
+        setattr(sky, key if hasattr(sky, key) else "aerosol_density", value)
+    tree.links.new(sky.outputs["Color"], background.inputs["Color"])
+    return sky
+
+
+def sky_pictures(addon, scene, cycles_samples=64, samples=16):
+    """(rtcore's, Cycles') pictures (H, W, 3) of ``scene``."""
+    cy = cycles_passes(scene, samples=cycles_samples)
+    rt = rtcore_passes(addon, scene, samples=samples)
+    return rt["combined"][..., :3].astype(np.float64), cy["combined"][..., :3].astype(np.float64)
+
+
+def sky_errors(rt, cy, label, mask=None):
+    """Every pixel's (of ``mask``) relative error of rtcore's picture against Cycles'."""
+    mask = np.ones(cy.shape[:2], bool) if mask is None else mask
+    error = relative_error(rt, cy, mask)
+    print(f"{label}: {mask.sum()} pixels, mean {cy[mask].mean():.4f} (rtcore {rt[mask].mean():.4f}), relative "
+          f"error median {np.median(error):.4f}, 99th percentile {np.percentile(error, 99):.4f}, worst {error.max():.4f}")
+    return error
+
+
+@pytest.mark.parametrize("sun, turbidity, albedo", [
+    ((0.4, 0.6, 0.35), 2.2, 0.3),     # Blender's defaults, a sun 25° up
+    ((-0.7, 0.2, 0.08), 6.5, 0.0),    # a low sun in hazy air over black ground
+    ((0.1, -0.3, 0.95), 9.6, 1.0),    # a high sun, the haziest air, white ground
+    ((0.5, 0.5, -0.2), 1.0, 0.6),     # a sun below the horizon (Cycles puts it on the horizon)
+])
+def test_hosek_wilkie_sky_seen_directly_as_cycles(fresh_scene, addon, sun, turbidity, albedo):
+    """The Hosek / Wilkie model (black before session 10): a wide view over the horizon towards
+    the sun's side, every pixel against Cycles'."""
+    sky_of_type(fresh_scene, "HOSEK_WILKIE", sun_direction=sun, turbidity=turbidity, ground_albedo=albedo)
+    heading = math.atan2(-sun[0], sun[1])  # the camera turned towards the sun's azimuth, 30° off it
+    add_camera(fresh_scene, location=(0, 0, 1), rotation=(math.radians(80), 0, heading + math.radians(30)), lens=12)
+    error = sky_errors(*sky_pictures(addon, fresh_scene), f"hosek-wilkie sky {sun} T={turbidity} albedo={albedo}")
+    assert np.median(error) < 0.005 and np.percentile(error, 99) < 0.01
+
+
+@pytest.mark.skipif(bpy.app.version < (5, 0, 0), reason="Multiple Scattering is Blender 5's")
+@pytest.mark.parametrize("settings", [
+    dict(sun_elevation=math.radians(15), altitude=100.0),                            # a new node's defaults
+    dict(sun_elevation=math.radians(3), sun_rotation=math.radians(200), altitude=2000.0, air_density=1.5,
+         aerosol_density=4.0, ozone_density=0.5),                                   # a low sun in haze
+    dict(sun_elevation=math.radians(55), sun_rotation=math.radians(-40), altitude=30000.0, air_density=0.6,
+         aerosol_density=0.2, ozone_density=2.0),                                   # high up, thin air
+    dict(sun_elevation=math.radians(-4), altitude=100.0),                           # after sunset
+])
+def test_multiple_scattering_sky_seen_directly_as_cycles(fresh_scene, addon, settings):
+    """Blender 5's Multiple Scattering (a new Sky Texture's model; approximated by single
+    scattering before session 10): sky and ground over the horizon, the sun off the view, every
+    pixel against Cycles' but those within 2° of the Earth's edge (below the horizon by the
+    altitude's dip; the step from sky to ground there is sampled differently by the two
+    renderers' pixel samples), whose mean is compared."""
+    from rtcore.world.sky_multiple import earth_intersection_angle
+
+    sky_of_type(fresh_scene, "MULTIPLE_SCATTERING", sun_disc=False, **settings)
+    heading = -settings.get("sun_rotation", 0.0) + math.radians(50)
+    add_camera(fresh_scene, location=(0, 0, 1), rotation=(math.radians(85), 0, heading), lens=12)
+    elevation = np.degrees(np.arcsin(pixel_directions(addon, fresh_scene)[..., 2]))
+    horizon = np.abs(elevation + np.degrees(earth_intersection_angle(settings["altitude"]))) < 2.0
+    rt, cy = sky_pictures(addon, fresh_scene, cycles_samples=256, samples=64)
+    error = sky_errors(rt, cy, f"multiple scattering sky {settings}", ~horizon)
+    band = rt[horizon].mean(axis=0) / cy[horizon].mean(axis=0) - 1
+    print(f"  the Earth's edge's {horizon.sum()} pixels: mean {np.round(band, 4)}")
+    assert np.median(error) < 0.005 and np.percentile(error, 99) < 0.01 and np.abs(band).max() < 0.01
+
+
+@pytest.mark.skipif(bpy.app.version < (5, 0, 0), reason="Multiple Scattering is Blender 5's")
+def test_multiple_scattering_sun_disc_as_cycles(fresh_scene, addon):
+    """A narrow view at the Multiple Scattering sky's sun: its disc where Cycles draws it, its light within 2%."""
+    elevation, rotation = math.radians(8), math.radians(120)
+    sky_of_type(fresh_scene, "MULTIPLE_SCATTERING", sun_elevation=elevation, sun_rotation=rotation, sun_intensity=0.3)
+    add_camera(fresh_scene, location=(0, 0, 0), rotation=(math.pi / 2 + elevation, 0, -rotation), lens=400)
+    cy = cycles_passes(fresh_scene, samples=64)
+    rt = rtcore_passes(addon, fresh_scene, samples=16)
+    a, b = rt["combined"][..., 1].astype(np.float64), cy["combined"][..., 1].astype(np.float64)
+    disc_cy, disc_rt = b > 10 * np.median(b), a > 10 * np.median(a)
+    print(f"multiple scattering sun disc: {disc_cy.sum()} pixels in Cycles, {disc_rt.sum()} in rtcore, "
+          f"{(disc_cy & disc_rt).sum()} shared; total light {a.sum():.1f} vs {b.sum():.1f} ({a.sum() / b.sum() - 1:+.2%})")
+    assert disc_cy.sum() > 20 and (disc_cy & disc_rt).sum() >= 0.9 * disc_cy.sum()
+    assert abs(a.sum() / b.sum() - 1) < 0.02

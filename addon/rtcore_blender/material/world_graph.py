@@ -2,7 +2,7 @@
 
 Read: Background, Add Shader, Mix Shader, RGB, Value, Texture Coordinate (Generated, Object,
 Normal, Reflection), Light Path (Is Camera Ray), Mapping, Environment Texture, Sky Texture
-(Nishita / Blender 5's Single Scattering, Preetham), Gradient Texture, Color Ramp, Mix (colour, float,
+(every model: Nishita, Blender 5's Single and Multiple Scattering, Preetham, Hosek / Wilkie), Gradient Texture, Color Ramp, Mix (colour, float,
 vector) and the older MixRGB; reroutes and muted nodes pass their input on. Anything else gets
 one line in the export report naming the world and the node, and its socket's own value is used.
 """
@@ -22,8 +22,8 @@ READ = ("BACKGROUND", "EMISSION", "ADD_SHADER", "MIX_SHADER", "RGB", "VALUE", "T
 #: The world shaders (an Emission is a Background to Cycles' background)
 SHADERS = ("BACKGROUND", "EMISSION", "ADD_SHADER", "MIX_SHADER")
 
-#: The Sky Texture's models rtcore computes (Blender 4.x name, Blender 5.x name)
-SKY_MODELS = ("NISHITA", "SINGLE_SCATTERING", "MULTIPLE_SCATTERING", "PREETHAM")
+#: The Sky Texture's models rtcore computes (Blender 4.x's, Blender 5.x's, both's)
+SKY_MODELS = ("NISHITA", "SINGLE_SCATTERING", "MULTIPLE_SCATTERING", "PREETHAM", "HOSEK_WILKIE")
 
 
 class WorldGraphReader:
@@ -116,13 +116,16 @@ class WorldGraphReader:
         return texture
 
     def _tex_sky(self, node):
+        """The Sky Texture of the file's Blender: 4.x offers Preetham, Hosek / Wilkie and Nishita;
+        5.x Single and Multiple Scattering (a 4.x file's Nishita opens as Single Scattering, its
+        Dust as Aerosol), Preetham and Hosek / Wilkie."""
         vector = self.value(node, "Vector") if _linked(self, node, "Vector") else None
         if node.sky_type == "PREETHAM":
             return rtcore.world.PreethamSky(tuple(node.sun_direction), float(node.turbidity), vector)
-        if node.sky_type == "MULTIPLE_SCATTERING":
-            self.note(node, "Blender 5's Multiple Scattering sky is approximated by single scattering (Nishita): "
-                            "darker, most near the horizon and at a low sun")
-        elif node.sky_type not in SKY_MODELS:
+        if node.sky_type == "HOSEK_WILKIE":
+            return rtcore.world.HosekWilkieSky(tuple(node.sun_direction), float(node.turbidity),
+                                               float(node.ground_albedo), vector)
+        if node.sky_type not in SKY_MODELS:
             self.note(node, f"sky type {node.sky_type} is not computed by rtcore: black used")
             return rtcore.world.nodes.MixColor("MIX", 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         dust = getattr(node, "dust_density", None)
@@ -132,7 +135,8 @@ class WorldGraphReader:
             sun_size=float(node.sun_size), sun_intensity=float(node.sun_intensity), sun_disc=bool(node.sun_disc),
             altitude=float(node.altitude), air_density=float(node.air_density), dust_density=float(dust),
             ozone_density=float(node.ozone_density), vector=vector,
-            layout="BLENDER4" if node.sky_type == "NISHITA" else "BLENDER5")
+            layout="BLENDER4" if node.sky_type == "NISHITA" else "BLENDER5",
+            scattering="MULTIPLE" if node.sky_type == "MULTIPLE_SCATTERING" else "SINGLE")
 
     def _tex_gradient(self, node):
         return rtcore.world.nodes.GradientTexture(
