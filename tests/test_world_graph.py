@@ -216,3 +216,303 @@ def test_blender5_single_scattering_reads_the_same_atmosphere():
     assert np.allclose(added, four.evaluate(WorldRays(sun)), rtol=1e-3)
     with pytest.raises(ValueError, match="sky texture: layout 'BLENDER6'"):
         SkyTexture(layout="BLENDER6")
+
+
+# -- Hosek / Wilkie: the vectorised model against a line-by-line transcription of Cycles' C -----
+
+
+def _hosek_twin_config(dataset, turbidity, albedo, elevation):
+    """ArHosekSkyModel_CookConfiguration and _CookRadianceConfiguration, one channel at a time,
+    the Bézier spelt out term by term as the C does (flat arrays indexed as its pointers)."""
+    import math
+
+    t = int(turbidity)
+    rem = turbidity - t
+    s = math.pow(elevation / (math.pi / 2.0), 1.0 / 3.0)
+    configs, radiances = [], []
+    for channel in range(3):
+        flat = dataset["config"][channel].ravel()
+        rad = dataset["radiance"][channel].ravel()
+
+        def bez(m, i, step):
+            return (math.pow(1 - s, 5) * m[i] + 5 * math.pow(1 - s, 4) * s * m[i + step]
+                    + 10 * math.pow(1 - s, 3) * s * s * m[i + 2 * step] + 10 * math.pow(1 - s, 2) * s**3 * m[i + 3 * step]
+                    + 5 * (1 - s) * s**4 * m[i + 4 * step] + s**5 * m[i + 5 * step])
+
+        config = []
+        for i in range(9):
+            v = (1 - albedo) * (1 - rem) * bez(flat[9 * 6 * (t - 1):], i, 9)
+            v += albedo * (1 - rem) * bez(flat[9 * 6 * 10 + 9 * 6 * (t - 1):], i, 9)
+            if t != 10:
+                v += (1 - albedo) * rem * bez(flat[9 * 6 * t:], i, 9)
+                v += albedo * rem * bez(flat[9 * 6 * 10 + 9 * 6 * t:], i, 9)
+            config.append(v)
+        r = (1 - albedo) * (1 - rem) * bez(rad[6 * (t - 1):], 0, 1) + albedo * (1 - rem) * bez(rad[60 + 6 * (t - 1):], 0, 1)
+        if t != 10:
+            r += (1 - albedo) * rem * bez(rad[6 * t:], 0, 1) + albedo * rem * bez(rad[60 + 6 * t:], 0, 1)
+        configs.append(config)
+        radiances.append(r)
+    return configs, radiances
+
+
+def _hosek_twin(sun, turbidity, albedo, direction):
+    """sky_texture_precompute_hosek + sky_radiance_hosek for one direction, in scalar math."""
+    import math
+
+    from rtcore.world.sky_analytic import hosek_dataset
+    from rtcore.world.sky import XYZ_TO_REC709
+
+    n = math.sqrt(sum(c * c for c in sun))
+    sx, sy, sz = (c / n for c in sun)
+    sun_theta, sun_phi = min(max(math.acos(sz), 0.0), math.pi / 2), math.atan2(sx, sy)
+    configs, radiances = _hosek_twin_config(hosek_dataset(), min(max(turbidity, 0.0), 10.0), albedo,
+                                            math.pi / 2 - sun_theta)
+    x, y, z = direction
+    theta, phi = math.acos(z), -math.atan2(y, x) + math.pi / 2
+    cospsi = math.sin(theta) * math.sin(sun_theta) * math.cos(sun_phi - phi) + math.cos(theta) * math.cos(sun_theta)
+    gamma = math.acos(max(-1.0, min(1.0, cospsi)))
+    theta = min(theta, math.pi / 2 - 0.001)
+    xyz = []
+    for c in range(3):
+        A, B, C, D, E, F, G, H, I = configs[c]
+        mie = (1 + math.cos(gamma) ** 2) / math.pow(1 + I * I - 2 * I * math.cos(gamma), 1.5)
+        f = (1 + A * math.exp(B / (math.cos(theta) + 0.01))) * (C + D * math.exp(E * gamma) + F * math.cos(gamma) ** 2
+                                                                 + G * mie + H * math.sqrt(math.cos(theta)))
+        xyz.append(f * radiances[c])
+    rgb = [max(sum(XYZ_TO_REC709[r][k] * xyz[k] for k in range(3)), 0.0) for r in range(3)]
+    return [v * 2 * math.pi / 683 for v in rgb]
+
+
+@pytest.mark.parametrize("sun, turbidity, albedo", [((0.4, 0.6, 0.35), 2.2, 0.3), ((-0.7, 0.2, 0.05), 6.5, 0.0),
+                                                    ((0.1, -0.3, 0.95), 10.0, 1.0), ((0.5, 0.5, -0.2), 1.0, 0.6),
+                                                    ((0.0, 0.0, 1.0), 3.7, 0.45)])
+def test_hosek_wilkie_sky_is_cycles_model_term_by_term(sun, turbidity, albedo):
+    from rtcore.world import HosekWilkieSky
+
+    D = directions(60)
+    out = HosekWilkieSky(sun, turbidity, albedo).evaluate(WorldRays(D))
+    twin = np.array([_hosek_twin(sun, turbidity, albedo, d) for d in D])
+    assert np.allclose(out, twin, rtol=1e-9, atol=1e-12)
+    assert np.all(out >= 0) and out.max() > 0
+
+
+def test_hosek_wilkie_sky_is_brightest_towards_its_sun_and_checks_its_inputs():
+    from rtcore.world import HosekWilkieSky
+
+    sky = HosekWilkieSky((0.3, -0.5, 0.4), 3.0, 0.2)
+    sun = np.array([0.3, -0.5, 0.4]) / np.linalg.norm([0.3, -0.5, 0.4])
+    # along the sun's almucantar the sky darkens away from the sun
+    azimuth = np.arctan2(sun[1], sun[0]) + np.radians([0, 5, 20, 45, 90])
+    ring = np.stack([np.cos(azimuth) * np.hypot(*sun[:2]), np.sin(azimuth) * np.hypot(*sun[:2]),
+                     np.full(5, sun[2])], axis=1)
+    lum = sky.evaluate(WorldRays(ring)) @ [0.2126, 0.7152, 0.0722]
+    assert np.all(np.diff(lum) < 0)
+    # brighter ground, brighter sky
+    D = directions(2000)
+    D[:, 2] = np.abs(D[:, 2])
+    dark = sky.evaluate(WorldRays(D)) @ [0.2126, 0.7152, 0.0722]
+    bright = HosekWilkieSky((0.3, -0.5, 0.4), 3.0, 0.9).evaluate(WorldRays(D)) @ [0.2126, 0.7152, 0.0722]
+    assert np.all(bright > dark)
+    with pytest.raises(ValueError, match="hosek-wilkie sky: sun direction"):
+        HosekWilkieSky((0, 0, 0))
+    with pytest.raises(ValueError, match="hosek-wilkie sky: turbidity"):
+        HosekWilkieSky((0, 0, 1), float("nan"))
+
+
+CYCLES_MIRROR = "/work/.mirror/blender+cycles/repo"
+HOSEK_HEADER_COMMIT = "97dbe6f57cdf4ede2d2b75ebdda507c8712edb7a"
+
+
+def test_the_hosek_dataset_is_the_header_cycles_compiles():
+    """The .npz kept in the repository is the parse of Cycles' sky_hosek_data.h at the commit its
+    module names (skipped where that repository is not mirrored)."""
+    import subprocess
+    from pathlib import Path
+
+    from rtcore.world import hosek_dataset
+
+    if not Path(CYCLES_MIRROR).is_dir():
+        pytest.skip("the Cycles repository is not mirrored here")
+    text = subprocess.run(["git", "--git-dir", CYCLES_MIRROR, "show",
+                           f"{HOSEK_HEADER_COMMIT}:third_party/sky/source/sky_hosek_data.h"],
+                          capture_output=True, text=True, check=True).stdout
+    parsed, kept = hosek_dataset.parse_header(text), hosek_dataset.load()
+    assert HOSEK_HEADER_COMMIT in hosek_dataset.__doc__
+    for name in ("config", "radiance"):
+        assert np.array_equal(parsed[name], kept[name]), name
+    assert kept["config"][0, 0, 0, 0, 0] == -1.117001  # datasetXYZ1's first number
+    with pytest.raises(ValueError, match="hosek dataset"):
+        hosek_dataset.parse_header("static const double datasetXYZ1[] = {1.0, 2.0};")
+
+
+# -- Blender 5's skies: the tables as Cycles fills them ----------------------------------------
+
+
+def test_blender5_single_scattering_ground_is_the_horizon_row_faded_in_the_table():
+    from rtcore.world import sky as model
+
+    table = model.precompute_texture(0.2, 100.0, (1.0, 1.0, 1.0), (16, 32), "BLENDER5")
+    half = 16
+    latitude = np.pi / 2 * (np.arange(half) / half - 1) ** 2
+    for y in range(half):
+        z = np.sin(latitude[y])
+        fade = (1 - 2.5 * z) ** 3 if z < 0.4 else 0.0
+        assert np.allclose(table[y], table[half] * fade)
+    assert table[half].min() > 0 and np.all(table[:4] == 0)  # 0.4 and steeper: black
+
+
+def test_sun_position_is_folded_as_cycles_simplify_settings():
+    from rtcore.world.sky import simplified_sun
+
+    for e, r in ((0.3, 1.0), (2.0, 0.5), (-2.5, -1.0), (7.0, 13.0), (-0.2, -7.0)):
+        E, R = simplified_sun(e, r)
+        assert -np.pi / 2 <= E <= np.pi / 2 and 0 <= R <= 2 * np.pi
+        # the same direction: the sun of (e, r) turned as Blender's UI (r clockwise from above)
+        want = np.array([np.cos(e) * np.sin(-r + 2 * np.pi) * -1, np.cos(e) * np.cos(-r), np.sin(e)])
+        got = SkyTexture(sun_elevation=e, sun_rotation=r).sun_direction()
+        assert np.allclose(got, want, atol=1e-12), (e, r)
+
+
+def _ms_coefficients(h, density):
+    """get_atmosphere_collision_coefficients at ``h`` km, in scalar math: (extinction, molecular
+    scattering, aerosol scattering), each a list of 4."""
+    import math
+
+    from rtcore.world import sky_multiple as ms
+
+    air, aerosol, ozone = density
+    aer = ms.AEROSOL_BASE_DENSITY * (math.exp(-h / 0.73) + ms.AEROSOL_BACKGROUND_DENSITY / ms.AEROSOL_BASE_DENSITY) * aerosol
+    log_h = math.log(max(h, 1e-4))
+    o3 = 3.78547397e20 * math.exp(-((log_h - 3.22261) ** 2) * 5.55555555 - log_h)
+    mol_abs = [c * 334.5 * o3 * ozone for c in ms.OZONE_ABSORPTION_CROSS_SECTION]
+    mol_sca = [c * math.exp(-0.07771971 * h**1.16364243) * air for c in ms.MOLECULAR_SCATTERING_COEFFICIENT_BASE]
+    aer_sca = [c * aer for c in ms.AEROSOL_SCATTERING_CROSS_SECTION]
+    ext = [a * aer + s + m + r for a, s, m, r in zip(ms.AEROSOL_ABSORPTION_CROSS_SECTION, aer_sca, mol_abs, mol_sca)]
+    return ext, mol_sca, aer_sca
+
+
+def _ms_sphere(pos, d, radius):
+    b = sum(p * q for p, q in zip(pos, d))
+    c = sum(p * p for p in pos) - radius * radius
+    if c > 0 and b > 0:
+        return -1.0
+    disc = b * b - c
+    if disc < 0:
+        return -1.0
+    return -b + disc**0.5 if disc >= b * b else -b - disc**0.5
+
+
+def _ms_transmittance(cos_theta, normalized_altitude, density):
+    """SkyMultipleScattering::get_transmittance, one ray, in scalar math."""
+    import math
+
+    from rtcore.world import sky_multiple as ms
+
+    d = (-math.sqrt(max(1 - cos_theta * cos_theta, 0.0)), 0.0, cos_theta)
+    o = (0.0, 0.0, ms.EARTH_RADIUS + normalized_altitude * 100.0)
+    step = _ms_sphere(o, d, ms.ATMOSPHERE_RADIUS) / 64
+    depth = [0.0] * 4
+    for i in range(64):
+        x = [p + q * (i + 0.5) * step for p, q in zip(o, d)]
+        ext, _, _ = _ms_coefficients(max(math.sqrt(sum(v * v for v in x)) - ms.EARTH_RADIUS, 0.0), density)
+        depth = [a + e * step for a, e in zip(depth, ext)]
+    return [math.exp(-a) for a in depth]
+
+
+def _ms_lookup(lut, cos_theta, h):
+    x = 255 * min(max(cos_theta * 0.5 + 0.5, 0.0), 1.0)
+    y = 63 * min(max(h, 0.0), 1.0)
+    x1, y1 = int(x), int(y)
+    x2, y2 = min(x1 + 1, 255), min(y1 + 1, 63)
+    fx, fy = x - x1, y - y1
+    bottom = [a + fx * (b - a) for a, b in zip(lut[y1][x1], lut[y1][x2])]
+    top = [a + fx * (b - a) for a, b in zip(lut[y2][x1], lut[y2][x2])]
+    return [a + fy * (b - a) for a, b in zip(bottom, top)]
+
+
+def _ms_inscattering(lut, sun, origin, d, t_d, density):
+    """SkyMultipleScattering::get_inscattering and lookup_multiscattering, one ray, in scalar math."""
+    import math
+
+    from rtcore.world import sky_multiple as ms
+
+    cos_theta = -sum(a * b for a, b in zip(d, sun))
+    mol_phase = 3 / (16 * math.pi) * (1 + cos_theta**2)
+    den = 1 + 0.64 + 1.6 * cos_theta
+    aer_phase = (1 - 0.64) / (4 * math.pi * den * math.sqrt(den))
+    dt = t_d / 64
+    L, T = [0.0] * 4, [1.0] * 4
+    for i in range(64):
+        x = [p + q * (i + 0.5) * dt for p, q in zip(origin, d)]
+        r = math.sqrt(sum(v * v for v in x))
+        alt = max(r - ms.EARTH_RADIUS, 0.0)
+        h = alt / 100.0
+        cs = sum(a * b for a, b in zip(x, sun)) / r
+        ext, mol, aer = _ms_coefficients(alt, density)
+        to_sun = _ms_lookup(lut, cs, h)
+        omega = 2 * math.pi * (1 - math.sqrt(max(1 - (ms.EARTH_RADIUS / r) ** 2, 0.0)))
+        ground = _ms_lookup(lut, cs, 0.0)
+        g0, gh = _ms_lookup(lut, 1.0, 0.0), _ms_lookup(lut, 1.0, h)
+        fit = 1 / (1 + 5 * math.exp(-17.92 * cs))
+        ms_term = [0.02 * tint * fit + omega / (4 * math.pi) * (0.3 / math.pi) * g * a / b * cs
+                   for tint, g, a, b in zip((0.217, 0.347, 0.594, 1.0), ground, g0, gh)]
+        for k in range(4):
+            S = ms.SUN_SPECTRAL_IRRADIANCE[k] * (mol[k] * (mol_phase * to_sun[k] + ms_term[k])
+                                                  + aer[k] * (aer_phase * to_sun[k] + ms_term[k]))
+            step = math.exp(-dt * ext[k])
+            L[k] += T[k] * (S - S * step) / max(ext[k], 1e-7)
+            T[k] *= step
+    return L
+
+
+def test_multiple_scattering_transmittance_table_is_the_march_per_entry():
+    from rtcore.world import sky_multiple as ms
+
+    density = (1.3, 2.0, 0.7)
+    lut = ms.transmittance_lut(density)
+    assert lut.shape == (64, 256, 4)
+    for y, x in ((0, 0), (0, 255), (63, 128), (17, 140), (40, 90), (5, 200)):
+        assert np.allclose(lut[y, x], _ms_transmittance(x / 255 * 2 - 1, y / 63, density), rtol=1e-12)
+    assert np.all(np.diff(lut[0, 128:, 3]) > 0)  # a higher sun sees less air
+
+
+def test_multiple_scattering_table_is_cycles_precompute_per_texel():
+    """A 16 × 8 table (the sky and the ground, the sun at its middle column) against the scalar
+    transcription of SKY_multiple_scattering_precompute_texture, texel by texel."""
+    import math
+
+    from rtcore.world import sky_multiple as ms
+
+    density, elevation, altitude = (1.0, 1.5, 1.2), 0.25, 500.0
+    table = ms.precompute_texture(elevation, altitude, density, (16, 8))
+    lut = ms.transmittance_lut(density)
+    sun = (-math.cos(elevation), 0.0, math.sin(elevation))
+    origin = (0.0, 0.0, ms.EARTH_RADIUS + altitude / 1000)
+    for y in range(8):
+        for x in range(8):
+            u, v = (x + 0.5) / 16, (y + 0.5) / 8
+            l = v * 2 - 1
+            e = math.copysign(l * l, l) * math.pi / 2
+            d = (math.cos(e) * math.cos(2 * math.pi * u), math.cos(e) * math.sin(2 * math.pi * u), math.sin(e))
+            ground = _ms_sphere(origin, d, ms.EARTH_RADIUS)
+            t_d = _ms_sphere(origin, d, ms.ATMOSPHERE_RADIUS) if ground < 0 else ground
+            xyz = np.array(_ms_inscattering(lut, sun, origin, d, t_d, density)) @ ms.SPECTRAL_XYZ
+            assert np.allclose(table[y, x], xyz, rtol=1e-10), (y, x)
+            assert np.allclose(table[y, 15 - x], xyz, rtol=1e-10)  # the right half mirrors the left
+    assert table[4:].min() > 0 and np.all(table[4:, 7, 1] > table[4:, 0, 1])  # brighter on the sun's side
+    assert np.all(ms.precompute_texture(elevation, altitude, (0.0, 0.0, 0.0), (8, 4)) == 0)  # no air: black
+
+
+def test_multiple_scattering_sun_is_the_transmitted_irradiance_over_its_disc():
+    import math
+
+    from rtcore.world import sky_multiple as ms
+
+    density, e, size = (1.0, 1.0, 1.0), 0.3, 0.0095
+    sun = ms.precompute_sun(e, size, 100.0, density)
+    solid_angle = 2 * math.pi * (1 - math.cos(size / 2))
+    for row, elevation in ((0, e - size / 2), (1, e + size / 2)):
+        T = _ms_transmittance(math.cos(math.pi / 2 - elevation), 0.1 / 100, density)
+        assert np.allclose(sun[row], (ms.SUN_SPECTRAL_IRRADIANCE * T / solid_angle) @ ms.SPECTRAL_XYZ, rtol=1e-12)
+    assert sun[1, 1] > sun[0, 1]  # the disc's top sees less air than its bottom
+    assert math.isclose(ms.earth_intersection_angle(100.0), math.pi / 2 - math.asin(6371 / 6371.1))
