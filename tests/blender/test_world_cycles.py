@@ -55,12 +55,10 @@ def test_nishita_sky_seen_directly_as_cycles(fresh_scene, addon):
     add_camera(fresh_scene, location=(0, 0, 1), rotation=(math.radians(80), 0, math.radians(-30)), lens=14)
     cy = cycles_passes(fresh_scene, samples=128)
     rt = rtcore_passes(addon, fresh_scene, samples=64)
+    # Blender 5's Single Scattering fades the ground in its table, row by row (its fix #146630):
+    # rtcore +2% at z = -0.02 to +30% at z = -0.35 when it faded the horizon per direction, as
+    # Blender 4 does; every pixel is compared on both
     sky = np.ones(cy["index"].shape, bool)
-    if bpy.app.version >= (5, 0, 0):
-        # Blender 5's Single Scattering ground (below the horizon) is darker than its kernel's
-        # (1 + 2.5 z)³ fade of the horizon's row makes it here: rtcore +2% at z = -0.02 to +30% at
-        # z = -0.35 (not understood): the sky above the horizon is compared
-        sky = pixel_directions(addon, fresh_scene)[..., 2] > 0.03
     error = relative_error(rt["combined"][..., :3], cy["combined"][..., :3], sky)
     print(f"nishita sky: {sky.sum()} pixels, mean {cy['combined'][..., :3].mean():.4f}, relative error "
           f"median {np.median(error):.4f}, 99th percentile {np.percentile(error, 99):.4f}, worst {error.max():.4f}")
