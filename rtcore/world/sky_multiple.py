@@ -123,34 +123,36 @@ def _lerp(a, b, f):
     return a + f[..., None] * (b - a)
 
 
-def lookup_transmittance(lut: NDArray, cos_theta: NDArray, normalized_altitude: NDArray) -> NDArray:
-    """(..., 4) the table bilinearly at a zenith cosine and a normalised altitude (both clamped)."""
-    X, Y = TRANSMITTANCE_RES
-    x = (X - 1) * np.clip(cos_theta * 0.5 + 0.5, 0.0, 1.0)
-    y = (Y - 1) * np.clip(normalized_altitude, 0.0, 1.0)
-    x1, y1 = x.astype(np.int64), y.astype(np.int64)
-    x2, y2 = np.minimum(x1 + 1, X - 1), np.minimum(y1 + 1, Y - 1)
-    fx, fy = x - x1, y - y1
-    return _lerp(_lerp(lut[y1, x1], lut[y1, x2], fx), _lerp(lut[y2, x1], lut[y2, x2], fx), fy)
-
-
-def _lookup_to_zenith(lut: NDArray, normalized_altitude) -> NDArray:
-    """(..., 4) the table's last column (the sun at the zenith) at a normalised altitude."""
+def lut_rows(lut: NDArray, normalized_altitude: NDArray) -> NDArray:
+    """(..., 256, 4) the table's rows interpolated at normalised altitudes (...,) (clamped)."""
     Y = TRANSMITTANCE_RES[1]
-    y = (Y - 1) * np.clip(np.asarray(normalized_altitude, float), 0.0, 1.0)
+    y = (Y - 1) * np.clip(np.asarray(normalized_altitude, dtype=np.float64), 0.0, 1.0)
     y1 = y.astype(np.int64)
-    return _lerp(lut[y1, -1], lut[np.minimum(y1 + 1, Y - 1), -1], y - y1)
+    return _lerp(lut[y1], lut[np.minimum(y1 + 1, Y - 1)], (y - y1)[..., None])
 
 
-def multiscattering(lut: NDArray, cos_theta: NDArray, normalized_altitude: NDArray, distance: NDArray) -> NDArray:
-    """(..., 4) the multiple-scattering radiance at a point ``distance`` km from the Earth's
-    centre under a sun at zenith cosine ``cos_theta``: the fit ``L_ms`` plus the ground's second
-    order (the ground's solid angle × its albedo/π × the transmittances × ``cos_theta``)."""
+def lookup_columns(rows: NDArray, cos_theta: NDArray) -> NDArray:
+    """(H, W, C) rows of the table (H, 256, C) (:func:`lut_rows`, channels stacked) interpolated
+    at zenith cosines ``cos_theta`` (H, W) (clamped): with the rows, Cycles' bilinear
+    ``lookup_transmittance``."""
+    H, X, C = rows.shape
+    x = (X - 1) * np.clip(cos_theta * 0.5 + 0.5, 0.0, 1.0)
+    x1 = x.astype(np.int64)
+    flat, first = rows.reshape(-1, C), x1 + (np.arange(H) * X)[:, None]
+    return _lerp(flat[first], flat[first + (x1 < X - 1)], x - x1)
+
+
+def multiscattering(lut: NDArray, cos_theta: NDArray, to_ground: NDArray, normalized_altitude: NDArray,
+                    distance: NDArray) -> NDArray:
+    """(H, W, 4) the multiple-scattering radiance at points ``distance`` (H,) km from the Earth's
+    centre at normalised altitudes (H,) under a sun at zenith cosines ``cos_theta`` (H, W), the
+    table's transmittance from the ground at them ``to_ground`` (H, W, 4) (``lookup_multiscattering``):
+    the fit ``L_ms`` plus the ground's second order (the ground's solid angle × its albedo/π ×
+    the transmittances sun–ground–point × ``cos_theta``)."""
     omega = 2.0 * np.pi * (1.0 - np.sqrt(np.maximum(1.0 - (EARTH_RADIUS / distance) ** 2, 0.0)))
-    to_ground = lookup_transmittance(lut, cos_theta, np.zeros_like(cos_theta))
-    ground_to_sample = _lookup_to_zenith(lut, 0.0) / _lookup_to_zenith(lut, normalized_altitude)
-    L_ground = (1.0 / (4.0 * np.pi)) * omega[..., None] * (GROUND_ALBEDO / np.pi) * to_ground * ground_to_sample \
-        * cos_theta[..., None]
+    ground_to_sample = lut[0, -1] / lut_rows(lut, normalized_altitude)[:, -1]          # (H, 4)
+    L_ground = (omega[:, None] / (4.0 * np.pi) * (GROUND_ALBEDO / np.pi) * ground_to_sample)[:, None, :] \
+        * to_ground * cos_theta[..., None]
     L_ms = MULTISCATTERING_TINT * (1.0 / (1.0 + 5.0 * np.exp(-17.92 * cos_theta)))[..., None]
     return L_ms + L_ground
 
@@ -162,28 +164,37 @@ def phases(cos_theta: NDArray) -> tuple[NDArray, NDArray]:
     return 3.0 / (16.0 * np.pi) * (1.0 + cos_theta**2), (1.0 - G * G) / (4.0 * np.pi * den * np.sqrt(den))
 
 
-def inscattering(lut: NDArray, sun: NDArray, origin: NDArray, D: NDArray, t_d: NDArray, density: tuple) -> NDArray:
-    """(N, 4) the radiance scattered towards ``origin`` (3,) along unit view rays ``D`` (N, 3)
-    over their first ``t_d`` (N,) km from a sun along ``sun`` (3,)."""
-    molecular_phase, aerosol_phase = phases(-D @ sun)
+def inscattering(lut: NDArray, sun: NDArray, r0: float, elevation: NDArray, azimuth: NDArray, t_d: NDArray,
+                 density: tuple) -> NDArray:
+    """(H, W, 4) the radiance scattered towards a camera ``r0`` km above the Earth's centre along
+    the view rays of elevations (H,) and azimuths (W,), each row's over its first ``t_d`` (H,) km,
+    from a sun along ``sun`` (3,) (``get_inscattering``). The camera on the vertical axis, a
+    step's height (its density, extinction and transmittance) depends on the row alone."""
+    ce, se = np.cos(elevation)[:, None], np.sin(elevation)[:, None]
+    D = np.stack(np.broadcast_arrays(ce * np.cos(azimuth), ce * np.sin(azimuth), se), axis=-1)   # (H, W, 3)
+    molecular_phase, aerosol_phase = (p[..., None] for p in phases(-D @ sun))
     dt = t_d / IN_SCATTERING_STEPS
-    L = np.zeros((len(D), 4))
-    T = np.ones((len(D), 4))
+    L = np.zeros(D.shape[:2] + (4,))
+    T = np.ones((len(elevation), 1, 4))
     for i in range(IN_SCATTERING_STEPS):
-        x = origin + D * ((i + 0.5) * dt)[:, None]
-        distance = np.linalg.norm(x, axis=1)
+        t = (i + 0.5) * dt                                                        # (H,)
+        horizontal, vertical = t * ce[:, 0], r0 + t * se[:, 0]
+        distance = np.sqrt(horizontal**2 + vertical**2)
         altitude = np.maximum(distance - EARTH_RADIUS, 0.0)
         h = altitude / ATMOSPHERE_THICKNESS
-        cos_sun = (x @ sun) / distance
-        extinction, (molecular, aerosol) = collision_coefficients(altitude, density)
-        to_sun = lookup_transmittance(lut, cos_sun, h)
-        ms = multiscattering(lut, cos_sun, h, distance)
-        S = SUN_SPECTRAL_IRRADIANCE * (molecular * (molecular_phase[:, None] * to_sun + ms)
-                                       + aerosol * (aerosol_phase[:, None] * to_sun + ms))
+        cos_sun = ((D[..., :2] @ sun[:2]) * t[:, None] + (vertical * sun[2])[:, None]) / distance[:, None]
+        extinction, (molecular, aerosol) = collision_coefficients(altitude, density)      # (H, 4)
+        # The transmittance towards the sun from the step's height and from the ground, one lookup
+        rows = np.concatenate((lut_rows(lut, h), np.broadcast_to(lut[0], (len(h),) + lut.shape[1:])), axis=-1)
+        both = lookup_columns(rows, cos_sun)
+        to_sun = both[..., :4]
+        ms = multiscattering(lut, cos_sun, both[..., 4:], h, distance)
+        S = SUN_SPECTRAL_IRRADIANCE * (molecular[:, None] * (molecular_phase * to_sun + ms)
+                                       + aerosol[:, None] * (aerosol_phase * to_sun + ms))
         # One step integrated analytically (Hillaire's energy-conserving form)
-        step = np.exp(-dt[:, None] * extinction)
-        L += T * (S - S * step) / np.maximum(extinction, 1e-7)
-        T *= step
+        step = np.exp(-dt[:, None] * extinction)[:, None, :]
+        L += T * (S - S * step) / np.maximum(extinction, 1e-7)[:, None, :]
+        T = T * step
     return L
 
 
@@ -193,16 +204,17 @@ def precompute_texture(sun_elevation: float, altitude: float, density: tuple, si
     W, H = size
     lut = transmittance_lut(density)
     sun = sun_direction(np.cos(np.pi / 2 - sun_elevation))
-    origin = np.array([0.0, 0.0, EARTH_RADIUS + clamped_altitude_km(altitude)])
+    r0 = EARTH_RADIUS + clamped_altitude_km(altitude)
     # The left half's texel centres: azimuth 2π(x + ½)/W, elevation sign(l)·l²·π/2
-    v, u = np.meshgrid((np.arange(H) + 0.5) / H, (np.arange(W // 2) + 0.5) / W, indexing="ij")
-    azimuth, l = 2.0 * np.pi * u.ravel(), v.ravel() * 2.0 - 1.0
+    l = (np.arange(H) + 0.5) / H * 2.0 - 1.0
     elevation = np.copysign(l * l, l) * (np.pi / 2)
-    D = np.stack((np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)), axis=1)
-    atmosphere = ray_sphere_intersection(origin, D, ATMOSPHERE_RADIUS)
+    azimuth = 2.0 * np.pi * (np.arange(W // 2) + 0.5) / W
+    # Each row's ray to the atmosphere's top, or to the ground where it meets the Earth
+    origin = np.array([0.0, 0.0, r0])
+    D = np.stack((np.cos(elevation), np.zeros(H), np.sin(elevation)), axis=1)
     ground = ray_sphere_intersection(origin, D, EARTH_RADIUS)
-    t_d = np.where(ground < 0.0, atmosphere, ground)
-    xyz = (inscattering(lut, sun, origin, D, t_d, density) @ SPECTRAL_XYZ).reshape(H, W // 2, 3)
+    t_d = np.where(ground < 0.0, ray_sphere_intersection(origin, D, ATMOSPHERE_RADIUS), ground)
+    xyz = inscattering(lut, sun, r0, elevation, azimuth, t_d, density) @ SPECTRAL_XYZ
     return np.concatenate((xyz, xyz[:, ::-1]), axis=1)
 
 
