@@ -27,11 +27,13 @@ Film transparency (``scene.world.film_transparent``): the world seen by camera r
 what of it the camera saw; otherwise alpha is 1 everywhere, as Cycles.
 
 Bounces follow Cycles' limits (:data:`DEFAULT_BOUNCES`: max, diffuse, glossy,
-transmission; transparent :data:`TRANSPARENT_BOUNCES`) as Cycles counts them
+transmission; transparent: the world's ``transparent_bounces``, the file's) as Cycles counts them
 (``kernel/integrator/path_state.h``, ``path_state_next``): a bounce that brings its kind's
 counter, or the total, past its setting ends the path at the next surface, which adds only its
 emission (no light sampling, no further bounce; Transparent closures are still passed
-through). Russian roulette as Cycles' ``path_state_continuation_probability``: after
+through); a pass through a Transparent closure that brings the transparent count to its
+setting ends the path at the next surface too, without passing through it
+(``PATH_RAY_TERMINATE_ON_NEXT_SURFACE``: its emission only, no passes written). Russian roulette as Cycles' ``path_state_continuation_probability``: after
 :data:`ROULETTE_AFTER` bounces (:data:`TRANSPARENT_ROULETTE_AFTER` transparent ones) a path
 goes on with probability ``min(sqrt(max |throughput|), 1)`` (:func:`continuation_probability`).
 Glossy lobes met after a diffuse (wide) bounce are blurred as Cycles' Filter Glossy does
@@ -41,6 +43,11 @@ contribution down as Cycles' film does (:func:`clamp_factor`); Blender's default
 light at 10 (``rtcore compare --combined`` turns both off, as it does for Cycles).
 Material graphs see the ray that hits as Cycles' Light Path node does (:func:`light_path_values`:
 its last scattering's kind and the path's bounce counts), not a camera ray's first hit.
+The random numbers are Cycles' Sobol-Burley pattern (:mod:`rtcore.sampling_pattern`,
+:data:`SAMPLING_PATTERN`): every draw of a bounce (a pixel offset, each light's point, the
+world's direction, a lobe and its direction, Russian roulette) is its own 4D set, stratified over
+the pixel's samples, so a dark corner lit through a bounce off a small sunlit patch gets its
+samples spread over that patch instead of clumped by chance.
 Vectorised over rays: the only loops are over bounces, lights and objects.
 """
 
@@ -49,7 +56,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import lights, materials, mesh_lights, pixel_filter
+from . import lights, materials, mesh_lights, pixel_filter, sampling_pattern, see_through
 from . import world as world_module
 from .bsdf import graph, sampling
 from .passes import PASSES
@@ -69,8 +76,8 @@ COUNTER_COLUMN = np.array([COUNTERS.index(sampling.COUNTER[k]) for k in sampling
 #: A bounce's shadow rays of every light, the emitting meshes and the world in one occlusion
 #: call (:class:`ShadowBatch`); False: one call per light (the twin the tests compare it with)
 BATCH_SHADOW_RAYS = True
-#: Cycles' default transparent bounces
-TRANSPARENT_BOUNCES = 8
+#: Cycles' default transparent bounces (a scene's own: ``World.transparent_bounces``)
+TRANSPARENT_BOUNCES = see_through.TRANSPARENT_BOUNCES
 #: Bounces (and transparent bounces) a path makes before Russian roulette may end it: Cycles'
 #: kernel ``min_bounce`` and ``transparent_min_bounce``, Min Light Bounces and Min Transparent
 #: Bounces (default 0) plus one (``scene/integrator.cpp``)
@@ -82,6 +89,12 @@ TRANSPARENT_ROULETTE_AFTER = 1
 BLUR_GLOSSY = 1.0
 #: How the world's and the lights' light is estimated
 STRATEGIES = ("mis", "nee", "bsdf")
+#: Where a render's random numbers come from (:func:`render_samples`): ``"sobol_burley"``, Cycles'
+#: pattern (:mod:`rtcore.sampling_pattern`: each pixel's samples stratified in every draw);
+#: ``"random"``, independent numbers after a jittered grid of pixel offsets (the plain Monte Carlo
+#: of the lecture, the twin the tests compare it with)
+SAMPLING_PATTERNS = ("sobol_burley", "random")
+SAMPLING_PATTERN = "sobol_burley"
 #: The ray types of :data:`rtcore.lights.RAY_TYPES` by number: what the path's last scattering was
 CAMERA, DIFFUSE, GLOSSY, TRANSMISSION = range(4)
 #: The class (diffuse, glossy, transmission) of the light each lobe kind scatters, for the passes
@@ -157,7 +170,8 @@ def hit_closures(scene: Scene, hits, D: NDArray, light_path: dict | None = None)
     -------
     table : :class:`~rtcore.bsdf.sampling.LobeTable`
     emission, transparent : (n, 3)
-    N, Ng : (n, 3) shading and geometric normals on the incoming ray's side
+    N, Ng, Ns : (n, 3) shading (the material's), geometric and smoothed (before the material's
+        Normal inputs) normals on the incoming ray's side
     """
     from .shade import _hit_context, constant_surfaces, material_normals
 
@@ -183,7 +197,7 @@ def hit_closures(scene: Scene, hits, D: NDArray, light_path: dict | None = None)
         found = graph.closures(surface, ctx, mu[rows], back[rows])
         emission[rows], transparent[rows] = found.emission, found.transparent
         parts.append((rows, found))
-    return sampling.LobeTable.of(n, parts), emission, transparent, N, Ng
+    return sampling.LobeTable.of(n, parts), emission, transparent, N, Ng, Ns
 
 
 def _local(v: NDArray, T: NDArray, B: NDArray, N: NDArray) -> NDArray:
@@ -205,18 +219,43 @@ def _shadow_rays(options, P, Ng, L, distance) -> Rays:
     return shadow
 
 
-def _visible(scene, options, P, Ng, L, distance, cast_shadow=True) -> NDArray:
-    """(n,) bool: shadow rays from ``P`` along ``L`` reach ``distance`` unblocked."""
-    if not cast_shadow or not len(P):
-        return np.ones(len(P), bool)
-    return ~scene.occluded(_shadow_rays(options, P, Ng, L, distance), options)
+def _visible(scene, options, P, Ng, L, distance) -> NDArray:
+    """(n, 3) what shadow rays from ``P`` along ``L`` to ``distance`` let through (:func:`shadow_transmission`)."""
+    if not len(P):
+        return np.ones((0, 3))
+    return shadow_transmission(scene, options, _shadow_rays(options, P, Ng, L, distance))
+
+
+def shadow_light_path(n: int) -> dict:
+    """The Light Path node's outputs (name -> (n,)) on a shadow ray, as Cycles evaluates a surface a
+    shadow ray meets (``PATH_RAY_VISIBILITY_SHADOW`` alone): Is Shadow Ray 1, the rest 0 (the depths
+    too: rtcore's shadow rays do not carry their path's counts)."""
+    out = {name: np.zeros(n) for name in list(RAY_FLAGS) + list(RAY_DEPTHS)}
+    out["Is Shadow Ray"] = np.ones(n)
+    return out
+
+
+def shadow_transmission(scene, options, shadow: Rays) -> NDArray:
+    """(m, 3) what of the light reaches the origins of ``shadow`` rays (m): 0 or 1 where no material
+    of the scene lets light through (one any-hit query), else Cycles' transparent shadows
+    (:func:`rtcore.see_through.shadow_transmission`: each surface's Transparent closures seen by a
+    shadow ray, at most the world's ``transparent_bounces`` of them; the count a path has already
+    spent is not taken off)."""
+    if not see_through.shadow_casters(scene).any():
+        return (~scene.occluded(shadow, options)).astype(np.float64)[:, None] * np.ones(3)
+
+    def transparency(hits, D):
+        return hit_closures(scene, hits, D, shadow_light_path(len(hits.t)))[2]
+
+    limit = getattr(scene.world, "transparent_bounces", TRANSPARENT_BOUNCES)
+    return see_through.shadow_transmission(scene, shadow, options, transparency, limit)
 
 
 class ShadowBatch:
     """A bounce's shadow rays, gathered from every light, the emitting meshes and the world
-    and traced in one :meth:`Scene.occluded` call (:data:`BATCH_SHADOW_RAYS`; each ray's verdict
-    does not depend on the rays traced with it, so the picture is the same either way): each
-    light's light (m, 3 classes, 3) is added to ``out`` at its rows where its ray is unblocked."""
+    and traced in one query (:data:`BATCH_SHADOW_RAYS`; each ray's verdict does not depend on the
+    rays traced with it, so the picture is the same either way): each light's light (m, 3 classes,
+    3) is added to ``out`` at its rows times what of it its ray lets through (:func:`shadow_transmission`)."""
 
     def __init__(self, scene, options, out: NDArray):
         self.scene, self.options, self.out, self.jobs = scene, options, out, []
@@ -230,8 +269,7 @@ class ShadowBatch:
             return
         shadow = _shadow_rays(self.options, P, Ng, L, distance)
         if not BATCH_SHADOW_RAYS:  # the obvious twin: one call per light
-            seen = ~self.scene.occluded(shadow, self.options)
-            self.out[rows[seen]] += light[seen]
+            self.out[rows] += light * shadow_transmission(self.scene, self.options, shadow)[:, None, :]
             return
         self.jobs.append((rows, shadow, light))
 
@@ -241,9 +279,9 @@ class ShadowBatch:
             rays = [shadow for _, shadow, _ in self.jobs]
             batch = Rays(np.concatenate([r.origins for r in rays]), np.concatenate([r.directions for r in rays]),
                          np.concatenate([r.tmin for r in rays]), np.concatenate([r.tmax for r in rays]))
-            seen = ~self.scene.occluded(batch, self.options)
+            seen = shadow_transmission(self.scene, self.options, batch)
             for (rows, _, light), part in zip(self.jobs, np.split(seen, np.cumsum([len(r) for r in rays])[:-1])):
-                self.out[rows[part]] += light[part]
+                self.out[rows] += light * part[:, None, :]
             self.jobs = []
         return self.out
 
@@ -480,22 +518,34 @@ def render_samples(scene: Scene, camera, options: TraceOptions, first: tuple, sa
 
     ``first``: ``(xs, ys, rays, hits)`` the pixels (N,) and their rays and hits at the camera's
     ``sample_offset`` (a single sample's); more samples are spread over each pixel by its filter
-    (:func:`_jittered`). ``stream``: the seed of the random numbers (a
-    tuple of ints: a tile's corner, its samples and the render's seed), so that an image does
-    not depend on how tiles are shared out. ``parts``: a :class:`Parts` of ``N`` rows
+    (:func:`_jittered`). ``stream``: a tile's corner, its samples and the render's seed (a
+    tuple of ints, the seed last if not 0). The numbers come from :data:`SAMPLING_PATTERN`:
+    Cycles' Sobol-Burley pattern seeded by each pixel and the render's seed (the image depends
+    on neither tiles nor wavefronts), or ``"random"``, numbers seeded by ``stream`` (the image
+    does not depend on how tiles are shared out). ``parts``: a :class:`Parts` of ``N`` rows
     receiving the light passes summed over the samples."""
+    if SAMPLING_PATTERN not in SAMPLING_PATTERNS:
+        raise ValueError(f"SAMPLING_PATTERN {SAMPLING_PATTERN!r}: expected one of {', '.join(SAMPLING_PATTERNS)}")
     xs, ys, rays, hits = first
     n = len(xs)
     chunk = max(1, min(samples, WAVEFRONT_PATHS // max(n, 1)))
     rgb, transparency = np.zeros((n, 3)), np.zeros(n)
+    pattern = (sampling_pattern.Pattern(samples, stream[3] if len(stream) > 3 else 0)
+               if SAMPLING_PATTERN == "sobol_burley" else None)
+    seeds = pattern.pixel_seeds(xs, ys) if pattern is not None else np.zeros(n, np.uint32)
     for s0 in range(0, samples, chunk):  # a loop over wavefronts of samples
         count = min(chunk, samples - s0)
-        chunk_rays, chunk_hits = _jittered(scene, camera, options, first, samples, range(s0, s0 + count),
-                                           np.random.default_rng(stream + (s0, 4)))
-        rng = np.random.default_rng(stream + (s0, 2))
+        which = range(s0, s0 + count)
+        ids = (np.tile(seeds, count), np.repeat(np.arange(s0, s0 + count), n))
+        if pattern is None:
+            u = stratified_offsets(samples, which, n, np.random.default_rng(stream + (s0, 4)))
+            rng = np.random.default_rng(stream + (s0, 2))
+        else:
+            u, rng = pattern.filter(*ids), pattern
+        chunk_rays, chunk_hits = _jittered(scene, camera, options, first, samples, which, u)
         pixel = np.tile(np.arange(n), count)
         light, seen = _trace(scene, chunk_rays, options, chunk_hits, rng, (bounces, blur_glossy), strategy, parts,
-                             pixel, n)
+                             pixel, n, ids)
         rgb += light
         transparency += seen
     film_transparent = bool(getattr(scene.world, "film_transparent", False))
@@ -503,39 +553,47 @@ def render_samples(scene: Scene, camera, options: TraceOptions, first: tuple, sa
     return np.concatenate((rgb / samples, alpha[:, None]), axis=1)
 
 
-def _jittered(scene, camera, options, first, samples, which, rng) -> tuple[Rays, object]:
-    """The camera rays (and their hits) of samples ``which`` (a range) of the pixels of ``first``,
-    sample after sample: one sample, ``first``'s own (at the camera's ``sample_offset``); more, the
-    first ``side²`` (``side = floor(√samples)``) jittered one in each cell of a ``side × side`` grid
-    over the unit square, the others uniform over it, and those numbers drawn through the world's
-    pixel filter as Cycles does (:func:`rtcore.pixel_filter.pixel_offsets`: the box one pixel wide keeps
-    them, uniform over the pixel); traced in one call."""
-    xs, ys, rays, hits = first
-    if samples == 1:
-        return rays, hits
-    n, side = len(xs), int(np.sqrt(samples))
-    count = len(which)
-    # Each sample's cell of the grid (or the whole pixel), plus a uniform offset within it
+def stratified_offsets(samples: int, which, n: int, rng: np.random.Generator) -> NDArray:
+    """(n · len(which), 2) uniform numbers in the unit square for samples ``which`` (a range) of
+    ``n`` pixels, sample after sample (the ``"random"`` pattern's): the first ``side²``
+    (``side = floor(√samples)``) jittered one in each cell of a ``side × side`` grid, the
+    others uniform over it."""
+    side, count = int(np.sqrt(samples)), len(which)
     s = np.asarray(which)
     strata = s < side * side
     cells = np.stack([s % side, s // side], axis=1).astype(np.float64)
     scale = np.where(strata, 1.0 / side, 1.0)[:, None]
-    offset = (np.repeat(np.where(strata[:, None], cells, 0.0), n, axis=0) + rng.random((n * count, 2))) \
+    return (np.repeat(np.where(strata[:, None], cells, 0.0), n, axis=0) + rng.random((n * count, 2))) \
         * np.repeat(scale, n, axis=0)
+
+
+def _jittered(scene, camera, options, first, samples, which, u) -> tuple[Rays, object]:
+    """The camera rays (and their hits) of samples ``which`` (a range) of the pixels of ``first``,
+    sample after sample: one sample, ``first``'s own (at the camera's ``sample_offset``); more,
+    at the numbers ``u`` (n · len(which), 2) in the unit square (:func:`stratified_offsets`
+    or :meth:`rtcore.sampling_pattern.Pattern.filter`) drawn through the world's pixel filter
+    as Cycles does (:func:`rtcore.pixel_filter.pixel_offsets`: the box one pixel wide keeps
+    them, uniform over the pixel); traced in one call."""
+    xs, ys, rays, hits = first
+    if samples == 1:
+        return rays, hits
+    count = len(which)
     # Those uniform numbers through the film's pixel filter (Cycles' inverted-CDF table)
     film = getattr(scene, "world", None)
     kind, width = getattr(film, "pixel_filter", "BOX"), getattr(film, "filter_width", 1.0)
-    offset = pixel_filter.pixel_offsets(kind, width, offset)
+    offset = pixel_filter.pixel_offsets(kind, width, u)
     X = np.tile(xs, count) + offset[:, 0] - camera.sample_offset[0]
     Y = np.tile(ys, count) + offset[:, 1] - camera.sample_offset[1]
     jittered = camera.rays(X, Y)
     return jittered, scene.intersect(jittered, options)
 
 
-def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -> tuple[NDArray, NDArray]:
+def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m, ids=None) -> tuple[NDArray, NDArray]:
     """The paths of ``rays`` (n) for the pixels ``pixel`` (n,) of ``m``: ``(rgb (m, 3), transparency
     (m,))`` summed over each pixel's paths (transparency: the world the camera saw, as a share).
-    ``limits``: the bounce limits and Filter Glossy."""
+    ``limits``: the bounce limits and Filter Glossy. ``rng``: a ``numpy.random.Generator`` or a
+    :class:`rtcore.sampling_pattern.Pattern`, whose numbers at each bounce are those of the
+    paths' pixel seeds and sample indices ``ids`` (two (n,) arrays)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     rng = rng if rng is not None else np.random.default_rng(0)
@@ -547,9 +605,12 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
     state = {"pixel": np.asarray(pixel, np.int64), "throughput": np.ones((n, 3)), "pdf": np.full(n, np.inf),
              "N": np.zeros((n, 3)), "D": rays.directions, "counts": np.zeros((n, 4), np.int64),
              "transparent": np.zeros(n, np.int64), "ray": np.zeros(n, np.int64), "share": np.zeros((n, 3, 3)),
-             "min_pdf": np.full(n, np.inf), "ending": np.zeros(n, bool),
+             "min_pdf": np.full(n, np.inf), "ending": np.zeros(n, bool), "stop": np.zeros(n, bool),
              "flags": np.full(n, RAY_FLAGS["Is Camera Ray"], np.int64)}
-    for depth in range(sum(bounces) + TRANSPARENT_BOUNCES + 1):
+    if isinstance(rng, sampling_pattern.Pattern):
+        state["seed"], state["sample"] = ids
+    # Each surface is a bounce or a transparent pass; past the transparent limit a bounce allows one more pass
+    for depth in range(2 * sum(bounces) + see_through.surfaces(scene.world) + 2):
         miss = ~hits.hit
         seen = _lights_passed(scene, state, rays, hits, strategy)
         escaped = _escaped(scene, state, miss, strategy)
@@ -564,7 +625,8 @@ def _trace(scene, rays, options, hits, rng, limits, strategy, parts, pixel, m) -
         rays, hits = rays.subset(~miss), hits.subset(~miss)
         if not len(rays):
             break
-        state, rays, hits = _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts)
+        draws = rng.bounce(state["seed"], state["sample"], depth) if "seed" in state else rng
+        state, rays, hits = _bounce(scene, options, draws, limits, strategy, state, rays, hits, rgb, parts)
         if not len(rays):
             break
     return rgb, transparency
@@ -588,16 +650,18 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     bounces, blur_glossy = limits
     D = rays.directions
     P = rays.point(hits.t)
-    table, emission, transparent, N, Ng = hit_closures(scene, hits, D, light_path_values(state))
+    table, emission, transparent, N, Ng, Ns = hit_closures(scene, hits, D, light_path_values(state))
     emission = emission * _emission_weight(scene, state, rays, hits, strategy)[:, None]
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
-    usable = ~state["ending"][table.row]  # a path that ends here samples neither lights nor lobes
+    table = table.in_frame(T, B, N, Ns, Ng)  # (the lobes' own normals; Cycles' bump shadowing)
+    stop = state["stop"]  # past the transparent limit: this surface's emission only
+    usable = ~(state["ending"] | stop)[table.row]  # a path that ends here samples neither lights nor lobes
     stage = state["counts"][:, 0]
     first = stage == 0
-    if parts is not None and first.any():
-        _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first)
+    if parts is not None and (first & ~stop).any():
+        _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first & ~stop)
     # Emission (camera and BSDF rays), then the lights by class of lobe
     nee = direct_light(scene, options, rng, P, (T, B, N), Ng, wi, table, usable, strategy)
     # Clamped as Cycles' film does: emission at the bounce of the vertex the ray left, light sampling at this one's
@@ -615,9 +679,10 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
         parts.add_light(state["pixel"], stage + 1, np.where(first[:, None, None], by_lobe, state["share"]),
                         total * state["throughput"])
     # The next direction: straight through a Transparent closure, or from a lobe
-    wo, weight, pdf, lobe = sampling.sample(table, wi, usable, rng.random((len(P), 4)))
+    # (the lobe by the third number, its direction by the first two: the best stratified pair)
+    wo, weight, pdf, lobe = sampling.sample(table, wi, usable, rng.random((len(P), 4))[:, [2, 0, 1, 3]])
     share = np.bincount(table.row, sampling.selection(table) * usable, len(P))
-    passes = transparent.mean(axis=1) * (state["transparent"] < TRANSPARENT_BOUNCES)
+    passes = transparent.mean(axis=1) * ~stop
     p_through = np.where(passes > 0, passes / np.maximum(passes + share, 1e-300), 0.0)
     through = rng.random(len(P)) < p_through
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -644,6 +709,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     np.add.at(state["counts"], (rows, column[rows]), 1)
     state["ending"] = np.where(counted, _ending(state["counts"], column, bounces), state["ending"])
     state["transparent"] += through
+    state["stop"] = through & (state["transparent"] >= getattr(scene.world, "transparent_bounces", TRANSPARENT_BOUNCES))
     state["min_pdf"] = np.where(counted, np.minimum(pdf, state["min_pdf"]), state["min_pdf"])
     throughput = state["throughput"] * np.nan_to_num(weight, nan=0.0, posinf=0.0)
     q = continuation_probability(throughput, state["counts"][:, 0], state["transparent"], through)
@@ -687,8 +753,9 @@ def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:
 
 def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``, ``transcol``
-    (times what of the ray reached them) and ``ao`` (an unoccluded cosine-weighted ray within
-    the world's AO distance) of the passes."""
+    (times what of the ray reached them) and ``ao`` (a cosine-weighted ray within the world's AO
+    distance: what of it gets through, transparent surfaces dimming it as Cycles' AO shadow rays,
+    times the surface's alpha, ``1 −`` its transparency: ``surface_shader_alpha``) of the passes."""
     from .shade import closure_colors
 
     rows = np.flatnonzero(first)
@@ -700,6 +767,7 @@ def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     L = lights.cosine_hemisphere(N[rows], parts.rng.random((len(rows), 2)))
     up = dot(Ng[rows], L) > 0
     distance = float(getattr(scene.world, "ao_distance", 10.0))
-    open_ = np.zeros(len(rows), bool)
+    open_ = np.zeros((len(rows), 3))
     open_[up] = _visible(scene, options, P[rows][up], Ng[rows][up], L[up], np.full(up.sum(), distance))
-    np.add.at(parts.ao, pixel[open_], throughput[open_])
+    alpha = np.clip(1.0 - colors["transparent"], 0.0, 1.0)
+    np.add.at(parts.ao, pixel, throughput * alpha * open_)
