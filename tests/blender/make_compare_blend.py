@@ -20,6 +20,8 @@ at a floor plane (pass index 1) with a cube (2) and a UV sphere (3) on it, 96x72
                 a ``Rock`` (7) of Alpha 0.49 in a collection in no view layer, instanced by
                 the empty ``Pile``.
 ``noindex``     the floor, and five cubes whose pass index is 0 (the background's).
+``untitled``    plain, saved with its Render Result image renamed "Untitled" (rendered once by
+                Workbench at 4x3 px; Stunt Rally's bmw_m3_gt3.blend, saved by 2.70).
 """
 
 import math
@@ -102,6 +104,18 @@ def colliders() -> None:
     bpy.context.scene.collection.objects.link(pile)
 
 
+def rename_render_result(scene) -> None:
+    """Render once (Workbench, 4x3 px) and rename the Render Result image "Untitled"."""
+    import bpy
+
+    r = scene.render
+    size, engine = (r.resolution_x, r.resolution_y), r.engine
+    r.engine, r.resolution_x, r.resolution_y = "BLENDER_WORKBENCH", 4, 3
+    bpy.ops.render.render()
+    bpy.data.images["Render Result"].name = "Untitled"
+    r.engine, (r.resolution_x, r.resolution_y) = engine, size
+
+
 def two_layers(scene) -> None:
     """Cubes (active) and Spheres view layers, each excluding the other's collection."""
     import bpy
@@ -158,6 +172,8 @@ def build(kind: str, out: str) -> None:
             add("primitive_cube_add", f"Block{k}", 0, size=0.5, location=(-2.0 + k, -1.5, 0.25))
     if kind == "compositor":
         compositor(scene)
+    if kind == "untitled":
+        rename_render_result(scene)
     if kind == "decal":
         decal = add("primitive_plane_add", "Decal", 4, size=1.0, location=(0, -1.0, 1e-4))
         decal.scale = (4.0, 3.0, 1.0)

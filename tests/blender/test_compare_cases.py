@@ -22,7 +22,7 @@ pytestmark = pytest.mark.blender
 ROOT = Path(__file__).resolve().parents[2]
 HOOK = "RTCORE_TEST_COMPARE_WRONG"
 #: make_compare_blend.py's scenes the tests use
-COMPARE_KINDS = ("plain", "layers", "compositor", "decal", "noindex", "collider")
+COMPARE_KINDS = ("plain", "layers", "compositor", "decal", "noindex", "collider", "untitled")
 
 
 @pytest.fixture(scope="module")
@@ -106,6 +106,14 @@ def test_a_cutout_plane_traced_opaque_fails_by_name(scene):
     decal = wrong["objects"]["4"]
     assert decal["coplanar"] > 500 and decal["coplanar"] > 10 * decal["ties"], decal
     assert "Decal (index 4)" in done.stderr.strip().splitlines()[-1]
+
+
+def test_a_file_whose_render_result_is_named_otherwise_compares(scene):
+    """Stunt Rally's bmw_m3_gt3.blend (2.70) names its Render Result image "Untitled": a render
+    writes into that image, and compare read bpy.data.images["Render Result"] (KeyError)."""
+    done, result = compare(scene("untitled"))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert result["verdict"]["passed"] and {"Floor", "Cube", "Sphere"} <= names_seen(result)
 
 
 def test_a_box_in_a_faint_collider_of_its_shape_and_two_cards_in_one_plane_pass(scene):

@@ -39,7 +39,7 @@ def configure(camera_obj, samples: int, threads: int, view_layer):
     (rtcore does not clamp); returns ``scene.cycles``."""
     import bpy
 
-    from .cycles import configure_cycles
+    from .cycles import configure_cycles, render_result
 
     scene = bpy.context.scene
     configure_cycles(scene, camera_obj, threads, view_layer)
@@ -69,7 +69,7 @@ def cycles_halves(camera_obj, samples: int, threads: int, view_layer) -> tuple[l
             with quiet_stdout():
                 bpy.ops.render.render(write_still=False)
             seconds += time.perf_counter() - start
-            bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+            render_result().save_render(filepath=str(path), scene=scene)
             passes = read_exr(path, layer=view_layer.name)
             pictures.append(np.asarray(passes["combined"], np.float64)[..., :3])
             index = np.rint(passes["index"]).astype(np.int64).reshape(pictures[-1].shape[:2])

@@ -82,6 +82,15 @@ def configure_cycles(scene, camera_obj, threads: int = 1, view_layer=None) -> No
     im.exr_codec = "ZIP"
 
 
+def render_result():
+    """The image the last render wrote: Blender's Render Result, whatever the file named it (Stunt
+    Rally's bmw_m3_gt3.blend, saved by 2.70, calls its own "Untitled"; a render reuses it)."""
+    import bpy
+
+    return next((image for image in bpy.data.images if image.type == "RENDER_RESULT"), None) \
+        or bpy.data.images["Render Result"]
+
+
 def render_cycles(camera_obj, threads: int = 1, workdir=None, view_layer=None) -> Rendered:
     """Render the current scene's data passes of ``view_layer`` (default
     :func:`render_view_layer`) with Cycles and read them back by the layer's
@@ -100,7 +109,7 @@ def render_cycles(camera_obj, threads: int = 1, workdir=None, view_layer=None) -
         with quiet_stdout():
             bpy.ops.render.render(write_still=False)
             rendered = time.perf_counter()
-            bpy.data.images["Render Result"].save_render(filepath=str(path), scene=scene)
+            render_result().save_render(filepath=str(path), scene=scene)
         seconds = time.perf_counter() - start
         passes = read_exr(path, layer=view_layer.name)
     missing = [p for p in DATA_PASSES if p not in passes]
