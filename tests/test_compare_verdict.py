@@ -685,3 +685,44 @@ def test_two_cards_in_one_plane_are_coincident_and_a_lifted_decal_is_not():
     box = {"boxes": [[[-1, -1, -1], [1, 1, 1]]]}
     assert not coincident_cards(collider, beside) and not coincident_cards(collider, upright)
     assert not coincident_cards(box, box)
+
+
+def test_see_through_ties_are_found_where_a_see_through_face_meets_the_nearer_hit_either_way():
+    """:func:`see_through_ties` on a traced scene: a pillar box, its see-through collider of the same
+    box (data_faces "none") and a wall behind. Cycles past both (it shows the wall) or rtcore past
+    both (rtcore shows the wall, Cycles the pillar): ties on the pillar either way; a collider moved
+    off the pillar's faces makes none."""
+    from rtcore import Box, Camera, Scene, see_through
+    from rtcore.rays import TraceOptions
+
+    from rtcore_blender.headless.see_through_ties import see_through_ties
+
+    camera = Camera.look_at((0, -10, 0), (0, 0, 0), fov_deg=30, width=W, height=H)
+    options = TraceOptions()
+
+    def traced(scene):
+        ys, xs = np.mgrid[0:H, 0:W]
+        rays = camera.rays(xs.ravel(), ys.ravel())
+        hits = see_through.data_intersect(scene, rays, options)
+        index = np.where(hits.hit, scene.pass_index(hits.obj), 0).reshape(H, W)
+        depth = np.where(hits.hit, camera.planar_depth(rays, np.where(hits.hit, hits.t, 0.0)), np.inf)
+        return passes(index, depth.reshape(H, W))
+
+    def scene_of(collider_box, pillar=True):
+        scene = Scene()
+        scene.add(Box((-4, 3, -4), (4, 4, 4)), name="Wall", index=FLOOR)
+        if pillar:
+            scene.add(Box((-1, -1, -1), (1, 1, 1)), name="Pillar", index=BOX)
+        scene.add(Box(*collider_box), name="Collider", index=DECAL, data_faces="none")
+        return scene
+
+    same = ((-1, -1, -1), (1, 1, 1))
+    scene, wall_only = scene_of(same), traced(scene_of(same, pillar=False))
+    with_pillar = traced(scene)
+    pillar = with_pillar.index == BOX
+    for rt, cy in ((with_pillar, wall_only), (wall_only, with_pillar)):
+        ties, partners = see_through_ties(scene, camera, rt, cy, options)
+        assert (ties == pillar).all() and partners == {BOX: ["Collider"]}
+    moved = scene_of(((-1.2, -1.2, -1.2), (1.2, 1.2, 1.2)))
+    ties, partners = see_through_ties(moved, camera, traced(moved), wall_only, options)
+    assert not ties.any() and partners == {}

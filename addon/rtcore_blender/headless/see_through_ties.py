@@ -20,6 +20,8 @@ from .metrics import TIE_RELATIVE_DEPTH, normal_outliers
 
 #: Relative distance within which the see-through face meets the ray at rtcore's hit (the same point).
 SAME_POINT = 1e-6
+#: The same, at Cycles' hit (read from its float32 Depth pass).
+CYCLES_POINT = 1e-5
 #: Pixels looked at at most (more: none is).
 MAX_CHECKS = 8192
 #: See-through objects whose footprints :func:`see_through_footprints` traces at most (more: none).
@@ -32,13 +34,16 @@ def see_through_ties(scene, camera, rt, cy, options) -> tuple[np.ndarray, dict[i
     of the front one, :func:`.metrics.normal_outliers`) and a face the data passes see through (an object's
     :attr:`~rtcore.scene.SceneObject.data_faces`) meets the ray at rtcore's hit; and those where
     Cycles shows such an object itself at rtcore's depth (where its one sample stopped on the
-    see-through face: its stipple over the coincident surface).
+    see-through face: its stipple over the coincident surface). And the other way round: where
+    rtcore sees farther and a see-through face meets the ray at Cycles' surface (rtcore's
+    tie-break met the collider first, as Cycles' does on the Bevy workflow's pillar instances).
 
     Returns
     -------
     ties : (H, W) bool
     partners : dict
-        rtcore's pass index there -> the names of the see-through objects it coincides with.
+        The pass index of the nearer surface there -> the names of the see-through objects it
+        coincides with.
     """
     from rtcore import see_through
 
@@ -46,7 +51,9 @@ def see_through_ties(scene, camera, rt, cy, options) -> tuple[np.ndarray, dict[i
     hidden = [k for k, o in enumerate(scene.objects) if o.data_faces != "both"]
     with np.errstate(invalid="ignore"):
         farther = (rt.index > 0) & ((cy.depth > rt.depth * (1.0 + TIE_RELATIVE_DEPTH)) | normal_outliers(rt, cy))
-    ys, xs = np.nonzero(farther)
+        # The other way round: rtcore went past both, Cycles stopped on the surface
+        nearer = ~farther & (cy.index > 0) & (rt.depth > cy.depth * (1.0 + TIE_RELATIVE_DEPTH))
+    ys, xs = np.nonzero(farther | nearer)
     if not hidden or len(ys) > MAX_CHECKS:
         return out, {}
     partners: dict[int, set[str]] = {}
@@ -62,17 +69,24 @@ def see_through_ties(scene, camera, rt, cy, options) -> tuple[np.ndarray, dict[i
         return out, {k: sorted(v) for k, v in partners.items()}
     rays = camera.rays(xs, ys)
     hits = see_through.data_intersect(scene, rays, options)  # as the data passes see
+    mine = farther[ys, xs]
+    # The nearer surface's distance: rtcore's hit, or Cycles' (planar depth is linear in t)
+    at0, at1 = camera.planar_depth(rays, np.zeros(len(ys))), camera.planar_depth(rays, np.ones(len(ys)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(mine, np.where(hits.hit, hits.t, np.nan), (cy.depth[ys, xs] - at0) / (at1 - at0))
+    near = np.where(mine, SAME_POINT, CYCLES_POINT)
+    seen = np.where(mine, rt.index[ys, xs], cy.index[ys, xs])
     found = np.zeros(len(ys), dtype=bool)
     window = rays.subset(np.arange(len(ys)))
-    window.tmin = np.where(hits.hit, hits.t * (1.0 - SAME_POINT), np.inf)
-    window.tmax = np.where(hits.hit, hits.t * (1.0 + SAME_POINT), -np.inf)
-    # Each see-through object alone, around rtcore's hit (the scene's own tie-break reports rtcore's)
+    window.tmin = np.where(np.isfinite(t), t * (1.0 - near), np.inf)
+    window.tmax = np.where(np.isfinite(t), t * (1.0 + near), -np.inf)
+    # Each see-through object alone, around the nearer hit (the scene's own tie-break reports rtcore's)
     for k in hidden:  # a loop over objects
         met = scene.objects[k].shape.intersect(window, options)
         met.obj = np.full(len(met.t), k)
         on = see_through.unseen(scene, window, met) & (hits.obj != k)
         found |= on
-        for index in np.unique(rt.index[ys[on], xs[on]]).tolist():
+        for index in np.unique(seen[on]).tolist():
             partners.setdefault(int(index), set()).add(scene.objects[k].name)
     out[ys[found], xs[found]] = True
     return out, {k: sorted(v) for k, v in partners.items()}
