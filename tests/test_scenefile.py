@@ -333,7 +333,7 @@ def _delete(*keys):
 # Shape table of the base scene: 0 sphere, 1 mesh, 2 instance
 BAD_FILES = {
     "wrong format": (_set("format", value="blender-scene"), "scene.json: format: expected 'rtcore-scene'"),
-    "wrong version": (_set("version", value=6), "scene.json: version: version 6 is not supported"),
+    "wrong version": (_set("version", value=99), "scene.json: version: version 99 is not supported"),
     "version as string": (_set("version", value="1"), "scene.json: version: expected an integer"),
     "missing objects": (_delete("objects"), "scene.json: objects: missing required field"),
     "missing radius": (_delete("shapes", 0, "radius"), "scene.json: shapes[0].radius: missing required field"),
