@@ -85,10 +85,11 @@ def test_forked_strips_equal_the_traversal_with_one_sided_objects(faces):
     """In strips on two forked workers (each its strip's frame and data hits) as in one process."""
     scene = sided_scene(faces)
     camera = Camera.look_at((0.5, -9, 5), (0, 0, 0), width=160, height=120)
-    got = render(scene, camera, PASSES_PER_RAY, workers=2, camera_rays="item-buffer", tile_size=32)
-    want = render(scene, camera, PASSES_PER_RAY, workers=1, camera_rays="traverse")
-    for name in PASSES_PER_RAY:
-        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+    for passes in (PASSES_PER_RAY, ("index", "diffcol")):  # (the frame's images; tiles cast from the frame)
+        got = render(scene, camera, passes, workers=2, camera_rays="item-buffer", tile_size=32)
+        want = render(scene, camera, passes, workers=1, camera_rays="traverse")
+        for name in passes:
+            np.testing.assert_array_equal(got[name], want[name], err_msg=name)
 
 
 def test_lean_records_wait_for_the_sides():
