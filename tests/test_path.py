@@ -107,6 +107,24 @@ def test_the_sobol_burley_pattern_is_less_noisy_than_independent_numbers(monkeyp
     assert found["sobol_burley"] < 0.5 * found["random"], found
 
 
+def test_indirect_light_is_less_noisy_with_the_sobol_burley_pattern(monkeypatch):
+    """The ball's shadow under a sun and a black world is lit only by light bounced off the ball
+    and the floor (a path of two bounces and more: the goal interior's dark corners): there the
+    pattern's per-pixel variance over 8 seeds at 16 samples is under 0.75x the independent
+    numbers' (measured 0.41x and 0.50x at two seed ranges)."""
+    scene, camera = ball_on_floor(world=0.0, size=32)
+    direct = render(scene, camera, ("combined",), mode="trace", max_depth=0)["combined"]
+    shadow = (direct[..., :3].sum(axis=-1) == 0) & (direct[..., 3] == 1)
+    assert shadow.sum() > 30
+    variance = {}
+    for pattern in path_mode.SAMPLING_PATTERNS:
+        monkeypatch.setattr(path_mode, "SAMPLING_PATTERN", pattern)
+        images = [render(scene, camera, ("combined",), mode="path", samples=16, seed=seed)["combined"][..., :3]
+                  for seed in range(1, 9)]
+        variance[pattern] = np.var(np.mean(images, axis=-1), axis=0, ddof=1)[shadow].mean()
+    assert variance["sobol_burley"] < 0.75 * variance["random"], variance
+
+
 def _paths(scene, camera, strategy, samples, seed=0):
     """(H·W, 3) path-mode radiance per pixel, ``samples`` paths each, by ``strategy``."""
     H, W = camera.shape
