@@ -170,7 +170,8 @@ def hit_closures(scene: Scene, hits, D: NDArray, light_path: dict | None = None)
     -------
     table : :class:`~rtcore.bsdf.sampling.LobeTable`
     emission, transparent : (n, 3)
-    N, Ng : (n, 3) shading and geometric normals on the incoming ray's side
+    N, Ng, Ns : (n, 3) shading (the material's), geometric and smoothed (before the material's
+        Normal inputs) normals on the incoming ray's side
     """
     from .shade import _hit_context, constant_surfaces, material_normals
 
@@ -196,7 +197,7 @@ def hit_closures(scene: Scene, hits, D: NDArray, light_path: dict | None = None)
         found = graph.closures(surface, ctx, mu[rows], back[rows])
         emission[rows], transparent[rows] = found.emission, found.transparent
         parts.append((rows, found))
-    return sampling.LobeTable.of(n, parts), emission, transparent, N, Ng
+    return sampling.LobeTable.of(n, parts), emission, transparent, N, Ng, Ns
 
 
 def _local(v: NDArray, T: NDArray, B: NDArray, N: NDArray) -> NDArray:
@@ -218,11 +219,11 @@ def _shadow_rays(options, P, Ng, L, distance) -> Rays:
     return shadow
 
 
-def _visible(scene, options, P, Ng, L, distance, cast_shadow=True) -> NDArray:
-    """(n,) bool: shadow rays from ``P`` along ``L`` reach ``distance`` unblocked."""
-    if not cast_shadow or not len(P):
-        return np.ones(len(P), bool)
-    return ~scene.occluded(_shadow_rays(options, P, Ng, L, distance), options)
+def _visible(scene, options, P, Ng, L, distance) -> NDArray:
+    """(n, 3) what shadow rays from ``P`` along ``L`` to ``distance`` let through (:func:`shadow_transmission`)."""
+    if not len(P):
+        return np.ones((0, 3))
+    return shadow_transmission(scene, options, _shadow_rays(options, P, Ng, L, distance))
 
 
 def shadow_light_path(n: int) -> dict:
@@ -649,11 +650,12 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     bounces, blur_glossy = limits
     D = rays.directions
     P = rays.point(hits.t)
-    table, emission, transparent, N, Ng = hit_closures(scene, hits, D, light_path_values(state))
+    table, emission, transparent, N, Ng, Ns = hit_closures(scene, hits, D, light_path_values(state))
     emission = emission * _emission_weight(scene, state, rays, hits, strategy)[:, None]
     table = sampling.blurred(table, state["min_pdf"], blur_glossy)
     T, B = lights.frame(N)
     wi = _local(-D, T, B, N)
+    table = table.in_frame(T, B, N, Ns, Ng)  # (the lobes' own normals; Cycles' bump shadowing)
     stop = state["stop"]  # past the transparent limit: this surface's emission only
     usable = ~(state["ending"] | stop)[table.row]  # a path that ends here samples neither lights nor lobes
     stage = state["counts"][:, 0]
@@ -751,8 +753,9 @@ def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:
 
 def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``, ``transcol``
-    (times what of the ray reached them) and ``ao`` (an unoccluded cosine-weighted ray within
-    the world's AO distance) of the passes."""
+    (times what of the ray reached them) and ``ao`` (a cosine-weighted ray within the world's AO
+    distance: what of it gets through, transparent surfaces dimming it as Cycles' AO shadow rays,
+    times the surface's alpha, ``1 −`` its transparency: ``surface_shader_alpha``) of the passes."""
     from .shade import closure_colors
 
     rows = np.flatnonzero(first)
@@ -764,6 +767,7 @@ def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     L = lights.cosine_hemisphere(N[rows], parts.rng.random((len(rows), 2)))
     up = dot(Ng[rows], L) > 0
     distance = float(getattr(scene.world, "ao_distance", 10.0))
-    open_ = np.zeros(len(rows), bool)
+    open_ = np.zeros((len(rows), 3))
     open_[up] = _visible(scene, options, P[rows][up], Ng[rows][up], L[up], np.full(up.sum(), distance))
-    np.add.at(parts.ao, pixel[open_], throughput[open_])
+    alpha = np.clip(1.0 - colors["transparent"], 0.0, 1.0)
+    np.add.at(parts.ao, pixel, throughput * alpha * open_)
