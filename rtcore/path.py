@@ -661,7 +661,7 @@ def _bounce(scene, options, rng, limits, strategy, state, rays, hits, rgb, parts
     stage = state["counts"][:, 0]
     first = stage == 0
     if parts is not None and (first & ~stop).any():
-        _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first & ~stop)
+        _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first & ~stop, rng)
     # Emission (camera and BSDF rays), then the lights by class of lobe
     nee = direct_light(scene, options, rng, P, (T, B, N), Ng, wi, table, usable, strategy)
     # Clamped as Cycles' film does: emission at the bounce of the vertex the ray left, light sampling at this one's
@@ -751,11 +751,13 @@ def _first_share(share, table, wi, wo, rows, ray_class) -> NDArray:
     return np.where(rows[:, None, None], fraction, share)
 
 
-def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
+def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first, rng=None):
     """At the first scattering hits ``first`` (n bool): the colours ``diffcol``, ``glosscol``, ``transcol``
     (times what of the ray reached them) and ``ao`` (a cosine-weighted ray within the world's AO
     distance: what of it gets through, transparent surfaces dimming it as Cycles' AO shadow rays,
-    times the surface's alpha, ``1 −`` its transparency: ``surface_shader_alpha``) of the passes."""
+    times the surface's alpha, ``1 −`` its transparency: ``surface_shader_alpha``) of the passes.
+    ``rng``: the bounce's :class:`~rtcore.sampling_pattern.Draws` (the AO rays take the pattern's own
+    set), or a generator or None (the AO rays take ``parts.rng``'s numbers)."""
     from .shade import closure_colors
 
     rows = np.flatnonzero(first)
@@ -764,7 +766,10 @@ def _first_hit_passes(scene, options, parts, state, hits, D, P, N, Ng, first):
     np.add.at(parts.diffcol, pixel, colors["diffuse"] * throughput)
     np.add.at(parts.glosscol, pixel, colors["glossy"] * throughput)
     np.add.at(parts.transcol, pixel, colors["transmission"] * throughput)
-    L = lights.cosine_hemisphere(N[rows], parts.rng.random((len(rows), 2)))
+    # The AO rays' numbers: the pattern's own set (the paths' draws are the same with or without passes)
+    u = (rng.pattern.ao(state["seed"][rows], state["sample"][rows]) if isinstance(rng, sampling_pattern.Draws)
+         else parts.rng.random((len(rows), 2)))
+    L = lights.cosine_hemisphere(N[rows], u)
     up = dot(Ng[rows], L) > 0
     distance = float(getattr(scene.world, "ao_distance", 10.0))
     open_ = np.zeros((len(rows), 3))

@@ -231,6 +231,8 @@ def sobol_burley_slow(sample: int, dimension_set: int, seed: int, samples: int) 
 
 #: The dimension set of the pixel filter's offsets (Cycles' ``PRNG_FILTER``, the best stratified)
 FILTER_SET = 0
+#: The dimension set of the AO pass's rays at the first hit (Cycles' ``PRNG_SURFACE_AO``)
+AO_SET = 1
 #: A bounce's sets: its ``c``-th draw is set ``(depth + 1) << BOUNCE_SHIFT | c`` (one set per draw,
 #: however many lights a scene has: no two draws of a path share a set)
 BOUNCE_SHIFT = 16
@@ -238,8 +240,8 @@ BOUNCE_SHIFT = 16
 
 class Pattern:
     """The Sobol-Burley numbers of a render of ``samples`` a pixel and ``seed``: per pixel
-    (:meth:`pixel_seeds`), the filter's offsets (:meth:`filter`) and each bounce's draws
-    (:meth:`bounce`)."""
+    (:meth:`pixel_seeds`), the filter's offsets (:meth:`filter`), the AO pass's rays (:meth:`ao`)
+    and each bounce's draws (:meth:`bounce`)."""
 
     def __init__(self, samples: int, seed: int = 0):
         self.samples, self.seed = int(samples), int(seed)
@@ -252,6 +254,10 @@ class Pattern:
     def filter(self, seeds: NDArray, sample: NDArray) -> NDArray:
         """(n, 2) the offsets in the unit square of samples ``sample`` (n,) of the pixels ``seeds`` (n,)."""
         return sobol_burley(sample, FILTER_SET, seeds, self.samples, dims=2)
+
+    def ao(self, seeds: NDArray, sample: NDArray) -> NDArray:
+        """(n, 2) the numbers of the AO pass's rays of samples ``sample`` (n,) of the pixels ``seeds`` (n,)."""
+        return sobol_burley(sample, AO_SET, seeds, self.samples, dims=2)
 
     def bounce(self, seeds: NDArray, sample: NDArray, depth: int) -> "Draws":
         """The draws at bounce ``depth`` of the paths of samples ``sample`` (n,) of pixels ``seeds`` (n,)."""

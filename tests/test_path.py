@@ -179,18 +179,21 @@ def test_the_same_seed_gives_the_same_image():
 
 def test_the_image_depends_on_neither_tiles_nor_wavefronts(monkeypatch):
     """Sobol-Burley numbers are seeded by each pixel and sample: other tiles or wavefronts trace
-    the same paths (the sums' rounding aside); the random pattern's, seeded by tiles, differ."""
+    the same paths (the sums' rounding aside), and the AO pass's rays too; the random pattern's,
+    seeded by tiles, differ."""
     scene, camera = ball_on_floor(world=0.5, size=16)
-    whole = render(scene, camera, ("combined",), mode="path", samples=4, tile_size=16)["combined"]
-    tiles = render(scene, camera, ("combined",), mode="path", samples=4, tile_size=5)["combined"]
+    names = ("combined", "ao")
+    whole = render(scene, camera, names, mode="path", samples=4, tile_size=16)
+    tiles = render(scene, camera, names, mode="path", samples=4, tile_size=5)
     monkeypatch.setattr(path_mode, "WAVEFRONT_PATHS", 300)  # one sample of a tile a wavefront
-    waves = render(scene, camera, ("combined",), mode="path", samples=4, tile_size=16)["combined"]
-    np.testing.assert_allclose(tiles, whole, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(waves, whole, rtol=1e-12, atol=1e-12)
+    waves = render(scene, camera, names, mode="path", samples=4, tile_size=16)
+    for name in names:
+        np.testing.assert_allclose(tiles[name], whole[name], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(waves[name], whole[name], rtol=1e-12, atol=1e-12)
     monkeypatch.setattr(path_mode, "SAMPLING_PATTERN", "random")
-    random = [render(scene, camera, ("combined",), mode="path", samples=4, tile_size=size)["combined"]
-              for size in (16, 5)]
-    assert np.abs(random[0] - random[1]).max() > 1e-3
+    random = [render(scene, camera, names, mode="path", samples=4, tile_size=size) for size in (16, 5)]
+    assert np.abs(random[0]["combined"] - random[1]["combined"]).max() > 1e-3
+    assert np.abs(random[0]["ao"] - random[1]["ao"]).max() > 1e-3
 
 
 def test_glass_and_transparent_pass_light_in_a_furnace():
