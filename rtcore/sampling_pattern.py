@@ -5,10 +5,10 @@ of one pixel may send their first bounce the same way while a bright patch of th
 unsampled. Cycles draws its numbers from a *shuffled, Owen-scrambled Sobol sequence*
 (Brent Burley, "Practical Hash-based Owen Scrambling", JCGT 2020; Cycles'
 ``kernel/sample/sobol_burley.h``, its Sobol-Burley pattern and the basis of its blue-noise
-ones): the ``2^k`` samples of a pixel, in any 4 consecutive dimensions, are spread as evenly as
-a ``(t, 4)``-net (dimensions 0 and 1 form a ``(0, 2)``-net: every box of area ``2^-k`` of
-the unit square holds exactly one sample), and still each number is uniform and every
-pixel's pattern independent of the others.
+ones): the ``2^k`` samples of a pixel are, in a dimension set's 4 dimensions, a ``(3, k, 4)``-net
+(every box of volume ``2^(3-k)`` holds exactly 8), and in its first two a ``(0, k, 2)``-net
+(every box of area ``2^-k`` of the unit square exactly one sample), and still each number is
+uniform and every pixel's pattern independent of the others.
 
 How it works (Burley's construction, as Cycles'):
 
@@ -27,9 +27,10 @@ How it works (Burley's construction, as Cycles'):
   (pixel, sample, dimension set, seed): not on tiles, wavefronts or workers.
 
 :func:`sobol_burley` is the fast, vectorised form (arrays of ``uint32``; the Sobol points of
-a sample count tabulated once, :func:`sobol_points`); :func:`sobol_burley_slow` its slow and obvious twin (one sample in
-Python integers, the direction numbers from their primitive polynomials), compared per sample
-in ``tests/test_sampling_pattern.py``.
+a sample count tabulated once, :func:`sobol_points`); :func:`sobol_burley_slow` its slow and
+obvious twin (one sample in Python integers, the direction numbers from their primitive
+polynomials), compared per sample in ``tests/test_sampling_pattern.py``. :class:`Pattern` and
+:class:`Draws` hand the numbers to path mode (:mod:`rtcore.path`).
 """
 
 from __future__ import annotations
