@@ -97,8 +97,8 @@ class _Film:
 def _path_offsets(world, samples=16, n=20000):
     camera = _Recorder()
     xs = np.zeros(n)
-    path_mode._jittered(_Film(world), camera, None, (xs, xs, None, None), samples, range(samples),
-                        np.random.default_rng(11))
+    u = path_mode.stratified_offsets(samples, range(samples), n, np.random.default_rng(11))
+    path_mode._jittered(_Film(world), camera, None, (xs, xs, None, None), samples, range(samples), u)
     return np.stack([camera.X, camera.Y], axis=1) + 0.5
 
 
