@@ -70,9 +70,10 @@ def world_light(world, report, scene=None):
 
 
 #: The first Blender whose Cycles ends a camera ray at the surface after its Transparent bounces'
-#: last pass (``scene/integrator.cpp``, "Inconsistency in transparent bounces", Feb 2026); before it the
-#: kernel's limit was the setting plus one (one more surface shaded), measured on bpy 4.5 and 5.3
-TRANSPARENT_BOUNCES_AS_SET_FROM = (5, 1, 0)
+#: last pass (``scene/integrator.cpp``, "Inconsistency in transparent bounces"); before it the kernel's
+#: limit was the setting plus one (one more surface shaded): measured on bpy 4.5.18 (plus one) and
+#: 5.0.1, 5.1.2, 5.3.1 (the setting)
+TRANSPARENT_BOUNCES_AS_SET_FROM = (5, 0, 0)
 
 
 def transparent_bounces(scene, default: int) -> int:

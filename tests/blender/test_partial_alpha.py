@@ -320,13 +320,13 @@ def stacked_scene(scene, emission, limit):
 
 def test_the_colour_passes_stop_at_the_files_transparent_bounces(fresh_scene, addon):
     """Cycles shades the first cards and ends the ray at the next (the file's Transparent bounces 2:
-    three cards on Blender 4.x, whose kernel adds one, two from 5.1): DiffCol and GlossCol are those
+    three cards on Blender 4.x, whose kernel adds one, two from 5.0): DiffCol and GlossCol are those
     cards' and nothing behind them, as rtcore's."""
     camera = stacked_scene(fresh_scene, False, 2)
     first = importlib.import_module(addon.__name__ + ".headless.cycles").render_cycles(camera).index
     cy = cycles_passes(addon, camera, SAMPLES)
     rt, report, rt_scene = rtcore_passes(addon)
-    assert rt_scene.world.transparent_bounces == (2 if bpy.app.version >= (5, 1, 0) else 3)
+    assert rt_scene.world.transparent_bounces == (2 if bpy.app.version >= (5, 0, 0) else 3)
     where = inner(first == 1, 3)
     assert where.sum() > 150
     for name in ("diffcol", "glosscol"):
@@ -345,7 +345,7 @@ def test_the_colour_passes_stop_at_the_files_transparent_bounces(fresh_scene, ad
 def test_path_mode_ends_the_ray_at_the_files_transparent_bounces(fresh_scene, addon, tmp_path):
     """Emitting cards: Cycles adds the emission of the cards it passes through and of the one that ends
     the path (its emission still written), not what is behind (the file's Transparent bounces 2: all four
-    cards but not the backdrop on Blender 4.x, three from 5.1); rtcore's path mode the same."""
+    cards but not the backdrop on Blender 4.x, three from 5.0); rtcore's path mode the same."""
     combined_render = importlib.import_module(addon.__name__ + ".headless.combined_render")
     stacked_scene(fresh_scene, True, 2)
     path = tmp_path / "stack.blend"
