@@ -301,3 +301,30 @@ def test_multiple_scattering_sun_disc_as_cycles(fresh_scene, addon):
           f"{(disc_cy & disc_rt).sum()} shared; total light {a.sum():.1f} vs {b.sum():.1f} ({a.sum() / b.sum() - 1:+.2%})")
     assert disc_cy.sum() > 20 and (disc_cy & disc_rt).sum() >= 0.9 * disc_cy.sum()
     assert abs(a.sum() / b.sum() - 1) < 0.02
+
+
+@pytest.mark.parametrize("sky_type", ["HOSEK_WILKIE", "MULTIPLE_SCATTERING"])
+def test_a_sky_lights_a_ball_and_floor_as_cycles(fresh_scene, addon, sky_type):
+    """The sky as the only light (importance sampled from its bake, the Multiple Scattering sun's
+    disc included) on a diffuse ball over a floor: each object's mean against Cycles'."""
+    if sky_type not in [i.identifier for i in bpy.types.ShaderNodeTexSky.bl_rna.properties["sky_type"].enum_items]:
+        pytest.skip(f"{sky_type} is not a sky type of Blender {bpy.app.version_string}")
+    if sky_type == "HOSEK_WILKIE":
+        sky_of_type(fresh_scene, sky_type, sun_direction=(0.5, -0.4, 0.6), turbidity=3.0, ground_albedo=0.4)
+    else:
+        sky_of_type(fresh_scene, sky_type, sun_elevation=math.radians(35), sun_rotation=math.radians(30),
+                    sun_intensity=0.2)
+    add_camera(fresh_scene, location=(0.0, -9.0, 3.0), rotation=(math.radians(72), 0.0, 0.0))
+    ball = add_primitive("primitive_uv_sphere_add", "Ball", 1, (0.0, 0.0, 1.0), radius=1.0, segments=48,
+                         ring_count=24)
+    bpy.ops.object.shade_smooth()
+    floor = add_primitive("primitive_plane_add", "Floor", 2, (0.0, 0.0, 0.0), size=8.0)
+    for obj, color in ((ball, (0.8, 0.4, 0.3)), (floor, (0.5, 0.5, 0.5))):
+        obj.data.materials.append(principled(obj.name + "Mat", color, **{"Specular IOR Level": 0.0}))
+    cy = cycles_passes(fresh_scene, samples=256)
+    rt = rtcore_passes(addon, fresh_scene, samples=64)
+    for index, name in ((1, "ball"), (2, "floor")):
+        inside = interior(cy["index"]) & (cy["index"] == index) & (rt["index"] == index)
+        for channel in range(3):
+            compare_means(rt["combined"][..., channel], cy["combined"][..., channel], inside,
+                          f"{sky_type} {name} channel {channel}")
