@@ -160,18 +160,66 @@ def test_sky_single_scattering_of_a_thin_atmosphere_is_rayleigh_optically_thin()
 
 
 def test_baked_graph_sampler_density_integrates_to_one_and_finds_the_sun():
+    """A sky with a sun: the bake's density (without the disc) integrates to one over the sphere,
+    the cone's by construction; most draws are the sun's (its share of the light, at most 95%)."""
+    from rtcore.world.sampling import SUN_WEIGHT_RANGE, SunSampler
+
     sky = SkyTexture(sun_elevation=np.radians(20), sun_rotation=np.radians(-70))
     world = World(texture=wn.Background(wn.Socket(sky, "Color"), 1.0))
     found = sampler(world)
+    assert isinstance(found, SunSampler) and 0.5 < found.weight <= SUN_WEIGHT_RANGE[1]
     H, W = 256, 512
     D = texel_directions(H, W)
     theta = np.pi * (1 - (np.arange(H) + 0.5) / H)
     dOmega = (2 * np.pi / W) * (np.pi / H) * np.repeat(np.sin(theta), W)
-    assert abs(np.sum(found.pdf(D) * dOmega) - 1.0) < 0.01
+    assert abs(np.sum(found.texture.pdf(D) * dOmega) - 1.0) < 0.01
     L, pdf = found.sample(RNG.random((20000, 4)))
     assert np.allclose(pdf, found.pdf(L), rtol=1e-9)
     near_sun = np.degrees(np.arccos(np.clip(L @ sky.sun_direction(), -1, 1))) < 2
     assert near_sun.mean() > 0.3   # most of the light is the sun's
+
+
+def test_a_sun_cone_sampler_estimates_the_sky_and_sun_light_with_less_noise():
+    """Irradiance of a plane facing the sun under a Multiple Scattering sky with its sun: the
+    estimate of ``L cos / pdf`` of the sun-cone sampler agrees with the bake-only sampler's
+    (the sky by a fine grid, the disc by a fine polar grid inside it as the reference), with a
+    standard error several times smaller."""
+    from rtcore.world.sampling import SunSampler, TextureSampler, bake
+
+    sky = SkyTexture(sun_elevation=0.5, sun_rotation=1.2, sun_intensity=0.3, altitude=100.0, layout="BLENDER5",
+                     scattering="MULTIPLE")
+    graph = wn.Background(wn.Socket(sky, "Color"), 1.0)
+    n = sky.sun_direction()
+    # The reference: the sky off the disc on a 1024 × 2048 grid, the disc on a polar grid
+    H, W = 1024, 2048
+    D = texel_directions(H, W)
+    theta = np.pi * (1 - (np.arange(H) + 0.5) / H)
+    dOmega = (2 * np.pi / W) * (np.pi / H) * np.repeat(np.sin(theta), W)
+    off = np.degrees(np.arccos(np.clip(D @ n, -1, 1))) > 1.0
+    lum = lambda X: graph.evaluate(WorldRays(X)) @ [0.2126, 0.7152, 0.0722]  # noqa: E731
+    reference = np.sum((lum(D) * np.maximum(D @ n, 0) * dOmega)[off])
+    half, T, B = 0.5 * sky.size, *_frame_of(n)
+    r, a = np.meshgrid((np.arange(400) + 0.5) / 400 * np.radians(1.0), (np.arange(64) + 0.5) / 64 * 2 * np.pi)
+    disc = (np.sin(r) * np.cos(a))[..., None] * T + (np.sin(r) * np.sin(a))[..., None] * B + np.cos(r)[..., None] * n
+    reference += np.sum(lum(disc.reshape(-1, 3)) * (np.cos(r) * np.sin(r)).ravel()) * (np.radians(1.0) / 400) * (2 * np.pi / 64)
+    estimates = {}
+    for name, chosen in (("cone", sampler(World(texture=graph))),
+                         ("bake", TextureSampler(bake(graph)))):
+        rand = np.random.default_rng(8).random((40000, 4))
+        L, pdf = chosen.sample(rand)
+        f = lum(L) * np.maximum(L @ n, 0) / pdf
+        estimates[name] = (f.mean(), f.std() / np.sqrt(len(f)))
+    assert isinstance(sampler(World(texture=graph)), SunSampler)
+    print(f"irradiance {reference:.4f}: " + ", ".join(f"{k} {m:.4f} ± {e:.4f}" for k, (m, e) in estimates.items()))
+    for name, (mean, error) in estimates.items():
+        assert abs(mean - reference) < 4 * error + 2e-3 * reference, (name, mean, error, reference)
+    assert estimates["cone"][1] < estimates["bake"][1] / 3
+
+
+def _frame_of(n):
+    T = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    T /= np.linalg.norm(T)
+    return T, np.cross(n, T)
 
 
 def test_preetham_sky_at_the_zenith_is_its_zenith_colour():

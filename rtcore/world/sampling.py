@@ -81,15 +81,17 @@ def texel_directions(H: int, W: int) -> NDArray:
     return np.stack((np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)), axis=1)
 
 
-def bake(graph, size: tuple[int, int] = BAKE_SIZE) -> NDArray:
+def bake(graph, size: tuple[int, int] = BAKE_SIZE, skip=None) -> NDArray:
     """(H, W, 3) the radiance lighting rays see of a world ``graph`` at an equirectangular map's
     texel centres; a texel a small bright spot of the graph falls in (a sky's sun disc: a node's
-    ``peaks()``, unit directions (K, 3)) holds at least the radiance at the spot's centre."""
+    ``peaks()``, unit directions (K, 3)) holds at least the radiance at the spot's centre, but
+    the spots of node ``skip`` (a sun sampled by its own cone, :class:`SunSampler`)."""
     from .nodes import WorldRays, walk
 
     H, W = size
     pixels = graph.evaluate(WorldRays(texel_directions(H, W))).reshape(H, W, 3)
-    peaks = [np.asarray(node.peaks(), dtype=np.float64).reshape(-1, 3) for node in walk(graph) if hasattr(node, "peaks")]
+    peaks = [np.asarray(node.peaks(), dtype=np.float64).reshape(-1, 3) for node in walk(graph)
+             if hasattr(node, "peaks") and node is not skip]
     if peaks:
         D = np.concatenate(peaks)
         uv = equirectangular_uv(D)
@@ -107,7 +109,7 @@ def sampler(world) -> TextureSampler | None:
         return None
     cached = getattr(texture, "_sampler", None)
     if cached is None:
-        cached = TextureSampler(*_map_of(texture, world))
+        cached = SunSampler.of(world) or TextureSampler(*_map_of(texture, world))
         texture._sampler = cached
     return cached
 
@@ -125,3 +127,82 @@ def _map_of(texture, world) -> tuple[NDArray, NDArray]:
     from .nodes import as_shader
 
     return bake(as_shader(world)), np.eye(3)
+
+
+#: The share of light samples a sun's cone gets at least and at most (the rest: the sky's map)
+SUN_WEIGHT_RANGE = (0.05, 0.95)
+
+
+class SunSampler:
+    """A world with a sky's sun disc (Cycles' sun guiding, ``background_sun_sample``): with
+    probability ``weight`` a direction uniform in the disc's cone, else one of ``texture`` (the
+    bake of the graph without the disc); the density of either draw is the mixture's.
+
+    Parameters
+    ----------
+    texture : :class:`TextureSampler`
+    direction : (3,) float
+        The sun's unit direction.
+    half_angle : float
+        The disc's angular radius (radians).
+    weight : float
+        The share of samples drawn in the cone.
+    """
+
+    def __init__(self, texture: TextureSampler, direction: NDArray, half_angle: float, weight: float):
+        self.texture, self.weight = texture, float(weight)
+        self.direction = np.asarray(direction, dtype=np.float64) / np.linalg.norm(direction)
+        self.one_minus_cos = 2.0 * np.sin(0.5 * float(half_angle)) ** 2    # 1 − cos α, exact for small α
+        self.cos_half = 1.0 - self.one_minus_cos
+
+    @classmethod
+    def of(cls, world) -> "SunSampler | None":
+        """The sampler of ``world``'s graph when one of its nodes shows a sun (``sun_cone()``), the
+        brightest; its weight the sun's share of the light (its centre's radiance over its cone
+        against the baked sky's), within :data:`SUN_WEIGHT_RANGE`."""
+        from .nodes import WorldRays, as_shader, walk
+
+        graph = as_shader(world)
+        cones = [(node, node.sun_cone()) for node in walk(graph) if hasattr(node, "sun_cone")]
+        cones = [(node, cone) for node, cone in cones if cone is not None]
+        if not cones:
+            return None
+        radiance = [float(graph.evaluate(WorldRays(cone[0][None])).mean()) for _, cone in cones]
+        node, (direction, half) = cones[int(np.argmax(radiance))]
+        pixels = bake(graph, skip=node)
+        H, W = pixels.shape[:2]
+        sin_theta = np.sin(np.pi * (1.0 - (np.arange(H) + 0.5) / H))
+        sky = float((np.maximum(pixels, 0).mean(axis=2) * sin_theta[:, None]).sum()) * (2 * np.pi / W) * (np.pi / H)
+        sun = max(radiance) * 2.0 * np.pi * 2.0 * np.sin(0.5 * half) ** 2
+        weight = np.clip(sun / max(sun + sky, 1e-300), *SUN_WEIGHT_RANGE)
+        return cls(TextureSampler(pixels), direction, half, weight)
+
+    def sample(self, rand: NDArray) -> tuple[NDArray, NDArray]:
+        """``(D (N, 3) unit world directions, pdf (N,) per unit solid angle)`` from uniform ``rand`` (N, 4)."""
+        in_cone = rand[:, 0] < self.weight
+        # The choice's own number, rescaled, drives the draw it chose
+        u = np.where(in_cone, rand[:, 0] / self.weight, (rand[:, 0] - self.weight) / (1.0 - self.weight))
+        D = self.texture.sample(np.column_stack((np.minimum(u, np.nextafter(1.0, 0.0)), rand[:, 1:])))[0]
+        # A direction uniform in the cone about the sun: cos θ = 1 − u (1 − cos α), φ = 2π v
+        one_minus = u * self.one_minus_cos
+        sin_theta = np.sqrt(np.maximum(one_minus * (2.0 - one_minus), 0.0))
+        phi = 2.0 * np.pi * rand[:, 1]
+        T, B = _frame(self.direction)
+        cone = (np.cos(phi) * sin_theta)[:, None] * T + (np.sin(phi) * sin_theta)[:, None] * B \
+            + (1.0 - one_minus)[:, None] * self.direction
+        D = np.where(in_cone[:, None], cone, D)
+        return D, self.pdf(D)
+
+    def pdf(self, D: NDArray) -> NDArray:
+        """(N,) the density :meth:`sample` draws unit world directions ``D`` (N, 3) with."""
+        inside = D @ self.direction >= self.cos_half
+        cone = np.where(inside, 1.0 / (2.0 * np.pi * self.one_minus_cos), 0.0)
+        return self.weight * cone + (1.0 - self.weight) * self.texture.pdf(D)
+
+
+def _frame(n: NDArray) -> tuple[NDArray, NDArray]:
+    """Two unit vectors (3,) completing unit ``n`` (3,) to an orthonormal frame."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    T = np.cross(n, helper)
+    T /= np.linalg.norm(T)
+    return T, np.cross(n, T)

@@ -345,6 +345,14 @@ class SkyTexture:
         """(K, 3) the directions of the node's small bright spots: its sun when it shows one."""
         return self.sun_direction()[None, :] if self.sun_disc else np.zeros((0, 3))
 
+    def sun_cone(self):
+        """``(direction (3,), angular radius)`` of the sun's disc lighting rays see along the
+        direction (the node's vector not linked), else None: what the world's sampler draws
+        as Cycles' sun guiding does (:class:`rtcore.world.sampling.SunSampler`)."""
+        if not self.sun_disc or self.vector is not None:
+            return None
+        return self.sun_direction(), 0.5 * self.size
+
     def evaluate(self, rays, output: str = "Color") -> NDArray:
         """(N, 3) Rec.709 linear radiance along the node's vector (the rays' directions)."""
         from .nodes import vector
