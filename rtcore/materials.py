@@ -148,10 +148,15 @@ class Principled:
     sheen_weight: object = _c(0.0)
     sheen_roughness: object = _c(0.5)
     sheen_tint: object = _c((1.0, 1.0, 1.0))
+    #: its Subsurface Weight: that share of the diffuse is Cycles' BSSRDF of the base colour clamped to
+    #: 1, in DiffCol as the diffuse (shaded as a diffuse: the light under the surface is not traced)
+    subsurface_weight: object = _c(0.0)
     #: the node's microfacet distribution, Blender's names: ``MULTI_GGX`` preserves energy, ``GGX`` not
     distribution: str = "MULTI_GGX"
     #: its Normal input (a value graph, e.g. a :class:`~rtcore.normal_map.NormalMap`), None: the shading normal
     normal: object = None
+    #: its Coat Normal input (a value graph), None: the Normal input's normal (Cycles' default for it)
+    coat_normal: object = None
 
 
 def Material(base_color=(0.8, 0.8, 0.8), metallic=0.0, roughness=0.5, transmission=0.0, ior=DEFAULT_IOR,
@@ -263,7 +268,7 @@ class Rows:
 PRINCIPLED_WIDTHS = {"base_color": 3, "metallic": 1, "roughness": 1, "transmission": 1, "ior": 1, "emission": 3,
                      "emission_strength": 1, "alpha": 1, "specular_ior_level": 1, "specular_tint": 3,
                      "coat_weight": 1, "coat_roughness": 1, "coat_ior": 1, "coat_tint": 3, "sheen_weight": 1,
-                     "sheen_roughness": 1, "sheen_tint": 3}
+                     "sheen_roughness": 1, "sheen_tint": 3, "subsurface_weight": 1}
 
 
 #: Every shader node type (what a graph's root, and a Mix's or an Add's inputs, may be).
@@ -286,6 +291,24 @@ def varies(shader) -> bool:
             continue
         if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
                              procedural.ObjectInfo, NormalMap, Bump)):
+            return True
+        stack.extend(getattr(node, f.name) for f in fields(node)
+                     if f.name not in material_nodes.SETTINGS + procedural.SETTINGS)
+    return False
+
+
+def may_be_transparent(shader) -> bool:
+    """Whether a graph may let light straight through (a Transparent BSDF, or a Principled BSDF
+    whose Alpha is not a constant 1): Cycles' ``SD_HAS_TRANSPARENT_SHADOW``, its shadow rays then
+    pass the surface, dimmed by its transparency (:func:`rtcore.see_through.shadow_transmission`)."""
+    stack = [shader]
+    while stack:
+        node = stack.pop()
+        if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
+            continue
+        if isinstance(node, Transparent):
+            return True
+        if isinstance(node, Principled) and not (isinstance(node.alpha, Constant) and node.alpha.value == 1.0):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node)
                      if f.name not in material_nodes.SETTINGS + procedural.SETTINGS)
@@ -519,41 +542,50 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
 def texture_coordinate(node, ctx: HitContext) -> NDArray:
     """(N, 3) a :class:`rtcore.procedural.TextureCoordinate` output at the hits, as Cycles'
     ``svm_node_tex_coord``: Object is the object-space hit (through the node's object: the world
-    hit in that object's space), Normal the shading normal (on the viewer's side) by the transpose
-    of ``world_from_object``, normalised, Position the world hit. Unknown parts read 0."""
+    hit in that object's space), Camera the world hit in the camera's space, Window its projection
+    (:func:`rtcore.procedural.window`), Reflection the incoming direction mirrored about the
+    shading normal, Normal the shading normal (on the viewer's side) by the transpose of
+    ``world_from_object``, normalised, Position the world hit. Unknown parts read 0."""
     zeros = np.zeros((ctx.n, 3))
     local = ctx.object_position if ctx.object_position is not None else zeros
     M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
     if node.output == "Generated":
         return ctx.generated if ctx.generated is not None else zeros
-    world = local @ M[:3, :3].T + M[:3, 3]
+    # (M: one matrix, or one per hit: an instance array's rows')
+    world = local @ M[:3, :3].T + M[:3, 3] if M.ndim == 2 else np.einsum("nij,nj->ni", M[:, :3, :3], local) + M[:, :3, 3]
     if node.output == "Position":
         return world
-    if node.output == "Object":
+    if node.output in ("Object", "Camera", "Window"):
         if node.object_from_world is None:
-            return local
+            return local if node.output == "Object" else zeros
         T = np.asarray(node.object_from_world, dtype=np.float64)
-        return world @ T[:3, :3].T + T[:3, 3]
+        found = world @ T[:3, :3].T + T[:3, 3]
+        return procedural.window(found, node.window) if node.output == "Window" else found
+    if node.output == "Reflection":  # −reflect(I, N) = 2 (N·I) N − I, I towards the viewer
+        N, I = ctx.geometry("Normal"), ctx.geometry("Incoming")
+        return 2.0 * np.einsum("ij,ij->i", N, I)[:, None] * N - I
     if node.output == "Normal":
-        N = ctx.geometry("Normal") @ M[:3, :3]
+        N = ctx.geometry("Normal") @ M[:3, :3] if M.ndim == 2 else np.einsum("nj,nji->ni", ctx.geometry("Normal"),
+                                                                              M[:, :3, :3])
         return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
     raise ValueError(f"Texture Coordinate: output {node.output!r} is not computed (expected one of "
                      f"{', '.join(procedural.COORDINATES)})")
 
 
 def object_info(output: str, ctx: HitContext) -> NDArray:
-    """(N, 3) or (N, 1) an Object Info output at the hits (:class:`rtcore.procedural.ObjectInfo`)."""
+    """(N, 3) or (N, 1) an Object Info output at the hits (:class:`rtcore.procedural.ObjectInfo`); the
+    values (and ``ctx.world_from_object``) one for all hits or one per hit (an instance array's rows)."""
     info = ctx.object_info or {}
     if output == "Location":
         M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
-        return np.tile(M[:3, 3], (ctx.n, 1))
-    color = tuple(info.get("color", (1.0, 1.0, 1.0, 1.0)))
-    found = {"Color": color[:3], "Alpha": (color[3],), "Object Index": (float(info.get("index", 0)),),
-             "Random": (float(info.get("random", 0.0)),)}
+        return np.broadcast_to(M[..., :3, 3], (ctx.n, 3)).astype(np.float64)
+    color = np.broadcast_to(np.asarray(info.get("color", (1.0, 1.0, 1.0, 1.0)), dtype=np.float64), (ctx.n, 4))
+    found = {"Color": color[:, :3], "Alpha": color[:, 3:], "Object Index": np.full((ctx.n, 1), float(info.get("index", 0))),
+             "Random": np.broadcast_to(np.asarray(info.get("random", 0.0), dtype=np.float64), (ctx.n,))[:, None]}
     if output not in found:
         raise ValueError(f"Object Info: output {output!r} is not computed (expected one of "
                          f"{', '.join(procedural.OBJECT_INFO)})")
-    return np.tile(np.asarray(found[output], dtype=np.float64), (ctx.n, 1))
+    return np.array(found[output], dtype=np.float64)
 
 
 def _width(v: NDArray, width: int) -> NDArray:
