@@ -564,3 +564,11 @@ def test_multiple_scattering_sun_is_the_transmitted_irradiance_over_its_disc():
         assert np.allclose(sun[row], (ms.SUN_SPECTRAL_IRRADIANCE * T / solid_angle) @ ms.SPECTRAL_XYZ, rtol=1e-12)
     assert sun[1, 1] > sun[0, 1]  # the disc's top sees less air than its bottom
     assert math.isclose(ms.earth_intersection_angle(100.0), math.pi / 2 - math.asin(6371 / 6371.1))
+
+
+def test_a_sky_table_is_computed_once_for_the_same_settings():
+    """A rendered viewport exports the world on every update: a new node of the same settings
+    reuses the table (as Cycles keeps its sky image), another elevation computes its own."""
+    a, b = SkyTexture(sun_elevation=0.4, altitude=50.0), SkyTexture(sun_elevation=0.4, altitude=50.0, sun_size=0.02)
+    assert a.table().pixels is b.table().pixels and not a.table().pixels.flags.writeable
+    assert SkyTexture(sun_elevation=0.41, altitude=50.0).table().pixels is not a.table().pixels

@@ -32,6 +32,7 @@ XYZ becomes Rec.709 linear by :data:`XYZ_TO_REC709`, negative components clamped
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -234,6 +235,23 @@ def simplified_sun(elevation: float, rotation: float) -> tuple[float, float]:
     return e, 2.0 * math.pi - (r + 2.0 * math.pi if r < 0.0 else r)
 
 
+@functools.lru_cache(maxsize=8)
+def precomputed_pixels(layout: str, scattering: str, sun_elevation: float, altitude: float, density: tuple) -> NDArray:
+    """(H, W, 4) float32 RGBA texels (XYZ and 1) of a sky's table, read-only, kept for the last
+    few settings as Cycles keeps its sky image while they are unchanged (``SkyLoader::equals``):
+    a rendered viewport exports the world again on every update."""
+    if scattering == "MULTIPLE":
+        from . import sky_multiple
+
+        xyz = sky_multiple.precompute_texture(sun_elevation, altitude, density, TEXTURE_SIZE_5)
+    else:
+        size = TEXTURE_SIZE_5 if layout == "BLENDER5" else TEXTURE_SIZE
+        xyz = precompute_texture(sun_elevation, float(np.clip(altitude, 1.0, 59999.0)), density, size, layout)
+    pixels = np.concatenate((xyz, np.ones(xyz.shape[:2] + (1,))), axis=2).astype(np.float32)
+    pixels.flags.writeable = False
+    return pixels
+
+
 #: The scattering Blender 5 offers on its table (Blender 4's Nishita is single scattering)
 SCATTERINGS = ("SINGLE", "MULTIPLE")
 #: The smallest sun Cycles draws (``SkyTextureNode::get_sun_size``, radians)
@@ -319,20 +337,17 @@ class SkyTexture:
         return simplified_sun(self.sun_elevation, self.sun_rotation)[1]
 
     def table(self) -> ImageTexture:
-        """The precomputed XYZ table as a bilinear, edge-extended texture (computed once)."""
+        """The precomputed XYZ table as a bilinear, edge-extended texture (computed once for
+        the node's settings: :func:`precomputed_pixels`)."""
         if self._table is None:
             e, size = self.elevation, self.size
+            pixels = precomputed_pixels(self.layout, self.scattering, e, float(self.altitude), self.density)
             if self.scattering == "MULTIPLE":
                 from . import sky_multiple
 
-                xyz = sky_multiple.precompute_texture(e, float(self.altitude), self.density, TEXTURE_SIZE_5)
                 self._sun = sky_multiple.precompute_sun(e, size, float(self.altitude), self.density)
             else:
-                altitude = float(np.clip(self.altitude, 1.0, 59999.0))
-                shape = TEXTURE_SIZE_5 if self.layout == "BLENDER5" else TEXTURE_SIZE
-                xyz = precompute_texture(e, altitude, self.density, shape, self.layout)
-                self._sun = precompute_sun(e, size, altitude, self.density)
-            pixels = np.concatenate((xyz, np.ones(xyz.shape[:2] + (1,))), axis=2).astype(np.float32)
+                self._sun = precompute_sun(e, size, float(np.clip(self.altitude, 1.0, 59999.0)), self.density)
             self._table = ImageTexture(pixels, "Linear", "EXTEND", "Linear", "nishita sky")
         return self._table
 
