@@ -137,3 +137,22 @@ def test_a_preetham_sky_round_trips(tmp_path):
     loaded, _, _ = scenefile.load(scenefile.save(scene, tmp_path / "s.json"))
     D = np.array([[0, 0, 1.0], [0.6, 0.8, 0.0], [0.0, 0.6, -0.8]])
     assert np.allclose(radiance(loaded.world, D), radiance(scene.world, D))
+
+
+def test_hosek_wilkie_and_multiple_scattering_skies_round_trip(tmp_path):
+    from rtcore.world import HosekWilkieSky
+
+    D = np.array([[0, 0, 1.0], [0.6, 0.8, 0.0], [0.0, 0.6, -0.8]])
+    for texture in (HosekWilkieSky((0.2, -0.4, 0.5), 4.5, 0.7),
+                    SkyTexture(sun_elevation=0.2, sun_disc=False, altitude=100.0, layout="BLENDER5", scattering="MULTIPLE")):
+        scene = Scene()
+        scene.add(Sphere(center=(0, 0, 0), radius=1), name="ball")
+        scene.world = World(texture=texture, strength=0.5)
+        path = scenefile.save(scene, tmp_path / "s.json")
+        loaded, _, _ = scenefile.load(path)
+        assert np.allclose(radiance(loaded.world, D), radiance(scene.world, D))
+    data = json.loads(path.read_text())
+    data["world"]["graph"]["color"]["layout"] = "BLENDER4"
+    path.write_text(json.dumps(data))
+    with pytest.raises(scenefile.SceneFileError, match="world.graph.color.*multiple scattering is Blender 5's"):
+        scenefile.load(path)
