@@ -107,6 +107,24 @@ def test_the_sobol_burley_pattern_is_less_noisy_than_independent_numbers(monkeyp
     assert found["sobol_burley"] < 0.5 * found["random"], found
 
 
+def test_indirect_light_is_less_noisy_with_the_sobol_burley_pattern(monkeypatch):
+    """The ball's shadow under a sun and a black world is lit only by light bounced off the ball
+    and the floor (a path of two bounces and more: the goal interior's dark corners): there the
+    pattern's per-pixel variance over 8 seeds at 16 samples is under 0.75x the independent
+    numbers' (measured 0.41x and 0.50x at two seed ranges)."""
+    scene, camera = ball_on_floor(world=0.0, size=32)
+    direct = render(scene, camera, ("combined",), mode="trace", max_depth=0)["combined"]
+    shadow = (direct[..., :3].sum(axis=-1) == 0) & (direct[..., 3] == 1)
+    assert shadow.sum() > 30
+    variance = {}
+    for pattern in path_mode.SAMPLING_PATTERNS:
+        monkeypatch.setattr(path_mode, "SAMPLING_PATTERN", pattern)
+        images = [render(scene, camera, ("combined",), mode="path", samples=16, seed=seed)["combined"][..., :3]
+                  for seed in range(1, 9)]
+        variance[pattern] = np.var(np.mean(images, axis=-1), axis=0, ddof=1)[shadow].mean()
+    assert variance["sobol_burley"] < 0.75 * variance["random"], variance
+
+
 def _paths(scene, camera, strategy, samples, seed=0):
     """(H·W, 3) path-mode radiance per pixel, ``samples`` paths each, by ``strategy``."""
     H, W = camera.shape
@@ -161,18 +179,21 @@ def test_the_same_seed_gives_the_same_image():
 
 def test_the_image_depends_on_neither_tiles_nor_wavefronts(monkeypatch):
     """Sobol-Burley numbers are seeded by each pixel and sample: other tiles or wavefronts trace
-    the same paths (the sums' rounding aside); the random pattern's, seeded by tiles, differ."""
+    the same paths (the sums' rounding aside), and the AO pass's rays too; the random pattern's,
+    seeded by tiles, differ."""
     scene, camera = ball_on_floor(world=0.5, size=16)
-    whole = render(scene, camera, ("combined",), mode="path", samples=4, tile_size=16)["combined"]
-    tiles = render(scene, camera, ("combined",), mode="path", samples=4, tile_size=5)["combined"]
+    names = ("combined", "ao")
+    whole = render(scene, camera, names, mode="path", samples=4, tile_size=16)
+    tiles = render(scene, camera, names, mode="path", samples=4, tile_size=5)
     monkeypatch.setattr(path_mode, "WAVEFRONT_PATHS", 300)  # one sample of a tile a wavefront
-    waves = render(scene, camera, ("combined",), mode="path", samples=4, tile_size=16)["combined"]
-    np.testing.assert_allclose(tiles, whole, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(waves, whole, rtol=1e-12, atol=1e-12)
+    waves = render(scene, camera, names, mode="path", samples=4, tile_size=16)
+    for name in names:
+        np.testing.assert_allclose(tiles[name], whole[name], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(waves[name], whole[name], rtol=1e-12, atol=1e-12)
     monkeypatch.setattr(path_mode, "SAMPLING_PATTERN", "random")
-    random = [render(scene, camera, ("combined",), mode="path", samples=4, tile_size=size)["combined"]
-              for size in (16, 5)]
-    assert np.abs(random[0] - random[1]).max() > 1e-3
+    random = [render(scene, camera, names, mode="path", samples=4, tile_size=size) for size in (16, 5)]
+    assert np.abs(random[0]["combined"] - random[1]["combined"]).max() > 1e-3
+    assert np.abs(random[0]["ao"] - random[1]["ao"]).max() > 1e-3
 
 
 def test_glass_and_transparent_pass_light_in_a_furnace():
