@@ -10,13 +10,14 @@ import numpy as np
 from rtcore.bsdf import sampling
 
 
-def term_twin(Ns, wo, diffuse):
-    """One lobe's term: the normal is the frame's z, ``Ns`` the smoothed normal, ``wo`` the direction."""
+def term_twin(Ns, wo, diffuse, is_eval=True):
+    """One lobe's term: the normal is the frame's z, ``Ns`` the smoothed normal, ``wo`` the direction;
+    ``is_eval``: evaluated (light sampling), else the sampled lobe's own."""
     if Ns == (0.0, 0.0, 1.0):
         return 1.0
     cos_nsi = sum(a * b for a, b in zip(Ns, wo))
     cos_nsn, cos_ni = Ns[2], wo[2]
-    if cos_nsi * cos_nsn * cos_ni < 0.0:
+    if cos_nsi * cos_nsn * cos_ni < 0.0 and (is_eval or diffuse):
         return 0.0
     if not diffuse:
         return 1.0
@@ -82,3 +83,7 @@ def test_bump_shadowing_matches_its_twin():
     np.testing.assert_allclose(found, slow, atol=1e-12)
     assert (found == 0).any() and ((found > 0) & (found < 1)).any()
     assert (sampling.bump_shadowing(table(kinds, None), wo) == 1).all()
+    drawn = sampling.bump_shadowing(table(kinds, Ns), wo, np.ones(L, bool))
+    slow = [term_twin(tuple(n), tuple(w), k in sampling.DIFFUSE_KINDS, False) for n, w, k in zip(Ns, wo, kinds)]
+    np.testing.assert_allclose(drawn, slow, atol=1e-12)
+    assert (drawn > found).any()

@@ -163,7 +163,7 @@ def fresnel_of(t: LobeTable, cos_h: NDArray) -> NDArray:
 
 
 def evaluate(t: LobeTable, wi: NDArray, wo: NDArray, usable: NDArray | None = None,
-             only_usable: bool = False) -> tuple[NDArray, NDArray]:
+             only_usable: bool = False, drawn: NDArray | None = None) -> tuple[NDArray, NDArray]:
     """Every hit's non-singular lobes at directions ``wi``, ``wo`` (n, 3) (local frames).
 
     Returns
@@ -173,7 +173,7 @@ def evaluate(t: LobeTable, wi: NDArray, wo: NDArray, usable: NDArray | None = No
         (L,) bool (default all), per unit solid angle
     """
     usable = np.ones(len(t.row), bool) if usable is None else usable
-    v, p = lobe_values(t, wi, wo)
+    v, p = lobe_values(t, wi, wo, drawn)
     value = np.zeros((t.n, 3))
     keep = ~t.singular()
     counted = keep & usable if only_usable else keep
@@ -181,7 +181,7 @@ def evaluate(t: LobeTable, wi: NDArray, wo: NDArray, usable: NDArray | None = No
     return value, mixture_pdf(t, p, usable)
 
 
-def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray) -> tuple[NDArray, NDArray]:
+def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray, drawn: NDArray | None = None) -> tuple[NDArray, NDArray]:
     """Each lobe's value (L, 3) (the BSDF times ``cos(wo)``) and own sampling density (L,) at its
     hit's directions ``wi``, ``wo`` (n, 3); singular lobes' are not meaningful (:func:`evaluate`)."""
     hit_wo = wo[t.row]
@@ -216,34 +216,35 @@ def lobe_values(t: LobeTable, wi: NDArray, wo: NDArray) -> tuple[NDArray, NDArra
     rows = np.flatnonzero((t.kind == KINDS.index("glass")) & ~t.singular())
     if len(rows):
         v[rows], p[rows] = _glass_values(t, rows, a[rows], b[rows])
-    return v * bump_shadowing(t, hit_wo)[:, None], p
+    return v * bump_shadowing(t, hit_wo, drawn)[:, None], p
 
 
 #: The lobe kinds Cycles counts as diffuse closures (``CLOSURE_IS_BSDF_DIFFUSE``: the sheen is a diffuse here)
 DIFFUSE_KINDS = (KINDS.index("diffuse"), KINDS.index("translucent"))
 
 
-def bump_shadowing(t: LobeTable, wo: NDArray) -> NDArray:
+def bump_shadowing(t: LobeTable, wo: NDArray, drawn: NDArray | None = None) -> NDArray:
     """(L,) Cycles' ``bump_shadowing_term`` of each lobe at its direction ``wo`` (L, 3) (local), where
     the hit's normal is not its smoothed one ``t.smooth`` (a Normal Map, a Bump): 0 where ``wo`` and
     the lobe's normal lie on different sides of the smoothed surface (light leaking through
     it), and for diffuse lobes the GGX shadowing ``G1(α², |Ns·wo|)`` of ``α² = min(tan²(Ns, N) / 8, 1)``
-    (Conty Estevez et al. 2019: Bump Map Correction, on by default). As ``bsdf_eval`` applies it: on
-    light sampling, and here on the sampled direction too (Cycles spares a drawn glossy lobe the
-    first test). 1 everywhere without ``t.smooth``."""
+    (Conty Estevez et al. 2019: Bump Map Correction, on by default), as ``bsdf_eval`` applies it; the
+    lobes ``drawn`` (L,) bool, each hit's sampled one, as ``bsdf_sample`` does: a glossy one spared the
+    first test. 1 everywhere without ``t.smooth``."""
     if t.smooth is None or not len(t.row):
         return np.ones(len(t.row))
     Ns = t.smooth[t.row]
     n = np.tile([0.0, 0.0, 1.0], (len(t.row), 1)) if t.normal is None else t.normal
     cos_nsi, cos_nsn, cos_ni = np.sum(Ns * wo, axis=1), np.sum(Ns * n, axis=1), np.sum(n * wo, axis=1)
     same = cos_nsn >= 1.0 - 1e-12  # (the lobe's normal is the smoothed one: Cycles' isequal)
-    leaks = cos_nsi * cos_nsn * cos_ni < 0.0
+    diffuse = np.isin(t.kind, DIFFUSE_KINDS)
+    leaks = (cos_nsi * cos_nsn * cos_ni < 0.0) & (diffuse | (True if drawn is None else ~drawn))
     cos_i, cos_d = np.abs(cos_nsi), np.minimum(np.abs(cos_nsn), 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         alpha2 = np.clip(0.125 * (1.0 / (cos_d * cos_d) - 1.0), 0.0, 1.0)
         lam = 0.5 * (np.sqrt(1.0 + alpha2 * np.maximum(1.0 / (cos_i * cos_i) - 1.0, 0.0)) - 1.0)
         soft = np.where(cos_i >= 1.0, 1.0, np.where(cos_i < 1e-6, 0.0, 1.0 / (1.0 + lam)))
-    soft = np.where(np.isin(t.kind, DIFFUSE_KINDS), soft, 1.0)
+    soft = np.where(diffuse, soft, 1.0)
     return np.where(same, 1.0, np.where(leaks, 0.0, soft))
 
 
@@ -443,7 +444,9 @@ def sample(t: LobeTable, wi: NDArray, usable: NDArray, u: NDArray):
     if t.geometric is not None:  # (Cycles' samplers: a reflection below Ng, a refraction above it, is none)
         side = np.sum(wo * t.geometric, axis=1)
         kept &= np.where(transmits, side < 0.0, side > 0.0)
-    value, pdf = evaluate(t, wi_hit, wo, usable, only_usable=True)
+    chosen = np.zeros(len(t.row), bool)
+    chosen[L[drawn]] = True
+    value, pdf = evaluate(t, wi_hit, wo, usable, only_usable=True, drawn=chosen)
     singular = (kind == 3) & (t.singular()[L] if len(t.kind) else False)
     with np.errstate(divide="ignore", invalid="ignore"):
         weight = np.where(singular[:, None], glass_w / np.maximum(p_lobe, 1e-300)[:, None],
