@@ -214,11 +214,15 @@ MAPPINGS = ("POINT", "TEXTURE", "VECTOR", "NORMAL")
 @dataclass(frozen=True)
 class Mapping:
     """Mapping node of the vector ``vector``: ``kind`` one of :data:`MAPPINGS`, ``placement`` its
-    constant ``(location, rotation, scale)`` (:func:`map_points`)."""
+    constant ``(location, rotation, scale)`` (:func:`map_points`); ``location``, ``rotation``,
+    ``scale``, where given, value graphs read per hit instead (linked inputs)."""
 
     kind: str
     vector: object
     placement: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    location: object = None
+    rotation: object = None
+    scale: object = None
 
 
 def mapped(mapping: tuple, uv: NDArray) -> NDArray:
@@ -230,23 +234,27 @@ def mapped(mapping: tuple, uv: NDArray) -> NDArray:
 
 def map_points(kind: str, location, rotation, scale, point: NDArray) -> NDArray:
     """(N, 3) vectors ``point`` (N, 3) through a Mapping node: Cycles' ``svm_mapping``
-    (``kernel/svm/mapping_util.h``; the rotation ``euler_to_transform``, Rz · Ry · Rx)."""
-    x, y, z = rotation
+    (``kernel/svm/mapping_util.h``; the rotation ``euler_to_transform``, Rz · Ry · Rx). ``location``,
+    ``rotation`` and ``scale`` are (3,) or, per point, (N, 3)."""
+    x, y, z = np.asarray(rotation, dtype=np.float64).T
     cx, cy, cz, sx, sy, sz = np.cos(x), np.cos(y), np.cos(z), np.sin(x), np.sin(y), np.sin(z)
     R = np.array([[cy * cz, sy * sx * cz - cx * sz, sy * cx * cz + sx * sz],
                   [cy * sz, sy * sx * sz + cx * cz, sy * cx * sz - sx * cz],
                   [-sy, cy * sx, cy * cx]])
+    R = np.broadcast_to(np.moveaxis(R, (0, 1), (-2, -1)), (len(point), 3, 3))  # (N, 3, 3), a row's matrix each
+    turn = lambda v: np.einsum("nij,nj->ni", R, v)  # noqa: E731 (R v)
+    back = lambda v: np.einsum("nji,nj->ni", R, v)  # noqa: E731 (Rᵀ v)
     scale, location = np.asarray(scale, dtype=np.float64), np.asarray(location, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         safe = lambda a, b: np.where(b != 0, a / np.where(b != 0, b, 1.0), 0.0)  # noqa: E731 (safe_divide)
         if kind == "POINT":
-            out = (point * scale) @ R.T + location
+            out = turn(point * scale) + location
         elif kind == "TEXTURE":
-            out = safe((point - location) @ R, scale)
+            out = safe(back(point - location), scale)
         elif kind == "VECTOR":
-            out = (point * scale) @ R.T
+            out = turn(point * scale)
         else:
-            out = safe(point, scale) @ R.T
+            out = turn(safe(point, scale))
             out = out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
     return out
 
@@ -339,7 +347,9 @@ def evaluate(node, read) -> NDArray:
         f = checker(read(node.vector, 3) * read(node.scale, 1))
         return f if node.output == "Fac" else np.where(f == 1.0, read(node.color1, 3), read(node.color2, 3))
     if isinstance(node, Mapping):
-        return map_points(node.kind, *node.placement, read(node.vector, 3))
+        placement = [p if graph is None else read(graph, 3)
+                     for p, graph in zip(node.placement, (node.location, node.rotation, node.scale))]
+        return map_points(node.kind, *placement, read(node.vector, 3))
     if isinstance(node, HueSaturation):
         return hue_saturation(read(node.color, 3), read(node.hue, 1), read(node.saturation, 1), read(node.value, 1),
                               read(node.factor, 1))

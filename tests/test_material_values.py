@@ -143,6 +143,21 @@ def test_a_mapping_node_moves_the_uv_coordinates_as_cycles_svm_mapping():
     np.testing.assert_allclose(tilted, np.stack((uv[:, 0], uv[:, 1] * np.cos(0.4)), axis=1))
 
 
+@pytest.mark.parametrize("kind", n.MAPPINGS)
+def test_a_mapping_node_of_linked_inputs_maps_each_point_by_its_own(kind):
+    """Location, Rotation and Scale linked (per hit) against the constant mapping of each point alone,
+    and through the graph (VRM's MToon materials link them: they were not evaluated)."""
+    points, location, rotation = RNG.normal(size=(12, 3)), RNG.normal(size=(12, 3)), RNG.normal(size=(12, 3))
+    scale = RNG.uniform(0.3, 2.0, (12, 3))
+    scale[0] = (0.0, 1.0, 2.0)  # (a zero scale: Cycles' safe divide)
+    slow = np.array([n.map_points(kind, location[k], rotation[k], scale[k], points[k:k + 1])[0] for k in range(12)])
+    np.testing.assert_allclose(n.map_points(kind, location, rotation, scale, points), slow, atol=1e-12)
+    node = n.Mapping(kind, m.Rows(points), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)),
+                     m.Rows(location), None, m.Rows(scale))
+    slow = np.array([n.map_points(kind, location[k], (0.0, 0.0, 0.0), scale[k], points[k:k + 1])[0] for k in range(12)])
+    np.testing.assert_allclose(m.value(node, m.HitContext(12), 3), slow, atol=1e-12)
+
+
 def test_fresnel_and_layer_weight_follow_cycles_formulas():
     """Fresnel: F0 at normal incidence, the real Fresnel curve at an angle, 1/IOR on a back face;
     Layer Weight's Facing ``1 − |cos|^(2 blend)`` below blend 0.5."""

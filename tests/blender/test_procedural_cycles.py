@@ -142,6 +142,20 @@ def texture(kind, output, vector=True, **settings):
     return make
 
 
+def mapping_linked(vector_type):
+    """A Mapping node whose Location is a Noise Texture's colour and Rotation the Normal coordinates
+    (VRM's MToon link them; the node was not evaluated, its input vector used), of the Object
+    coordinates, its Scale its own."""
+    def make(t):
+        mapping = node(t, "ShaderNodeMapping", vector_type=vector_type)
+        mapping.inputs["Scale"].default_value = (1.3, 0.7, 1.0)
+        t.links.new(coordinates(t, "Object"), mapping.inputs["Vector"])
+        t.links.new(noise(t, None, "Color"), mapping.inputs["Location"])
+        t.links.new(coordinates(t, "Normal"), mapping.inputs["Rotation"])
+        return scaled(t, mapping.outputs[0], 0.3, 0.5)
+    return make
+
+
 def checker_unlinked(t):
     n = node(t, "ShaderNodeTexChecker")
     n.inputs["Scale"].default_value = 3.0
@@ -181,6 +195,8 @@ CASES = {
     "object_of_target": object_of_target,
     "position": lambda t: scaled(t, node(t, "ShaderNodeNewGeometry").outputs["Position"], 0.1, 0.5),
     "checker_unlinked": checker_unlinked,
+    "mapping_linked_point": mapping_linked("POINT"),
+    "mapping_linked_texture": mapping_linked("TEXTURE"),
     "hue_saturation": hue_saturation,
     "rgb_curves": rgb_curves,
     "object_info_color": object_info("Color"),

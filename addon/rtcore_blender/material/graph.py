@@ -261,14 +261,13 @@ class GraphNodes:
         return found
 
     def mapping_node(self, node, read):
-        """A Mapping node of constant Location, Rotation and Scale (None, noted, when they are linked)."""
-        if any(input_link(node, k) is not None for k in range(1, len(node.inputs))):
-            self.notes.append(f"{node.name}: a Mapping node with linked Location, Rotation or Scale is not "
-                              "evaluated (its input vector used)")
-            return None
+        """A Mapping node: its constant Location, Rotation and Scale, and those linked as value graphs."""
         get = {s.identifier: tuple(s.default_value) for s in node.inputs if s.identifier != "Vector"}
+        linked = {name.lower(): read(name) for name in ("Location", "Rotation", "Scale")
+                  if name in node.inputs and input_link(node, name) is not None}
         return rtcore.material_nodes.Mapping(node.vector_type, read(0), (get.get("Location", (0.0,) * 3),
-                                             get.get("Rotation", (0.0,) * 3), get.get("Scale", (1.0,) * 3)))
+                                             get.get("Rotation", (0.0,) * 3), get.get("Scale", (1.0,) * 3)),
+                                             **linked)
 
     def uv_map(self, name: str):
         """A UV Map node's map, by name (the exporter writes every map a node names; a mesh without
