@@ -232,16 +232,21 @@ def mapped(mapping: tuple, uv: NDArray) -> NDArray:
     return map_points(*mapping, point)[:, :2]
 
 
-def map_points(kind: str, location, rotation, scale, point: NDArray) -> NDArray:
-    """(N, 3) vectors ``point`` (N, 3) through a Mapping node: Cycles' ``svm_mapping``
-    (``kernel/svm/mapping_util.h``; the rotation ``euler_to_transform``, Rz · Ry · Rx). ``location``,
-    ``rotation`` and ``scale`` are (3,) or, per point, (N, 3)."""
+def euler_matrices(rotation, n: int) -> NDArray:
+    """(n, 3, 3) Cycles' ``euler_to_transform`` (Rz · Ry · Rx) of Euler angles ``rotation`` (3,) or (n, 3)."""
     x, y, z = np.asarray(rotation, dtype=np.float64).T
     cx, cy, cz, sx, sy, sz = np.cos(x), np.cos(y), np.cos(z), np.sin(x), np.sin(y), np.sin(z)
     R = np.array([[cy * cz, sy * sx * cz - cx * sz, sy * cx * cz + sx * sz],
                   [cy * sz, sy * sx * sz + cx * cz, sy * cx * sz - sx * cz],
                   [-sy, cy * sx, cy * cx]])
-    R = np.broadcast_to(np.moveaxis(R, (0, 1), (-2, -1)), (len(point), 3, 3))  # (N, 3, 3), a row's matrix each
+    return np.broadcast_to(np.moveaxis(R, (0, 1), (-2, -1)), (n, 3, 3))  # (a row's matrix each)
+
+
+def map_points(kind: str, location, rotation, scale, point: NDArray) -> NDArray:
+    """(N, 3) vectors ``point`` (N, 3) through a Mapping node: Cycles' ``svm_mapping``
+    (``kernel/svm/mapping_util.h``; the rotation :func:`euler_matrices`). ``location``, ``rotation``
+    and ``scale`` are (3,) or, per point, (N, 3)."""
+    R = euler_matrices(rotation, len(point))
     turn = lambda v: np.einsum("nij,nj->ni", R, v)  # noqa: E731 (R v)
     back = lambda v: np.einsum("nji,nj->ni", R, v)  # noqa: E731 (Rᵀ v)
     scale, location = np.asarray(scale, dtype=np.float64), np.asarray(location, dtype=np.float64)
@@ -257,6 +262,44 @@ def map_points(kind: str, location, rotation, scale, point: NDArray) -> NDArray:
             out = turn(safe(point, scale))
             out = out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
     return out
+
+
+#: The Vector Rotate node's types (Blender's ``rotation_type``)
+VECTOR_ROTATIONS = ("AXIS_ANGLE", "X_AXIS", "Y_AXIS", "Z_AXIS", "EULER_XYZ")
+
+
+@dataclass(frozen=True)
+class VectorRotate:
+    """Vector Rotate node: ``vector`` turned about ``center``, ``kind`` one of :data:`VECTOR_ROTATIONS`
+    (by ``angle`` about ``axis`` or a fixed axis, or by the Euler ``rotation``), the other way round
+    if ``invert`` (:func:`vector_rotate`)."""
+
+    kind: str
+    vector: object
+    center: object
+    axis: object
+    angle: object
+    rotation: object
+    invert: bool = False
+
+
+def vector_rotate(kind: str, invert: bool, vector: NDArray, center: NDArray, axis: NDArray, angle: NDArray,
+                  rotation: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``svm_node_vector_rotate`` of vectors (N, 3): Rodrigues' rotation about a unit
+    axis (an axis of length 0 leaves the vector as it is), or the Euler matrix (its transpose if
+    ``invert``); ``angle`` (N,)."""
+    p = vector - center
+    if kind == "EULER_XYZ":
+        R = euler_matrices(rotation, len(p))
+        return np.einsum("nji,nj->ni" if invert else "nij,nj->ni", R, p) + center
+    fixed = {"X_AXIS": (1.0, 0.0, 0.0), "Y_AXIS": (0.0, 1.0, 0.0), "Z_AXIS": (0.0, 0.0, 1.0)}
+    axis = np.broadcast_to(np.asarray(fixed.get(kind, axis), dtype=np.float64), p.shape)
+    length = np.linalg.norm(axis, axis=1, keepdims=True)
+    k = axis / np.where(length != 0.0, length, 1.0)
+    theta = (-angle if invert else angle)[:, None]
+    cos, sin = np.cos(theta), np.sin(theta)
+    turned = p * cos + np.cross(k, p) * sin + k * np.sum(k * p, axis=1, keepdims=True) * (1.0 - cos)
+    return np.where(length != 0.0, turned + center, vector)
 
 
 @dataclass(frozen=True)
@@ -287,7 +330,7 @@ class RGBCurves:
 
 #: Every value node type of this module.
 NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Separate, Combine, Clamp, MapRange,
-              ColorRamp, VectorMath, Average, Facing, Mapping, Checker, HueSaturation, RGBCurves)
+              ColorRamp, VectorMath, Average, Facing, Mapping, Checker, HueSaturation, RGBCurves, VectorRotate)
 
 #: Their fields that are settings, not inputs.
 SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
@@ -350,6 +393,9 @@ def evaluate(node, read) -> NDArray:
         placement = [p if graph is None else read(graph, 3)
                      for p, graph in zip(node.placement, (node.location, node.rotation, node.scale))]
         return map_points(node.kind, *placement, read(node.vector, 3))
+    if isinstance(node, VectorRotate):
+        return vector_rotate(node.kind, node.invert, read(node.vector, 3), read(node.center, 3), read(node.axis, 3),
+                             read(node.angle, 1)[:, 0], read(node.rotation, 3))
     if isinstance(node, HueSaturation):
         return hue_saturation(read(node.color, 3), read(node.hue, 1), read(node.saturation, 1), read(node.value, 1),
                               read(node.factor, 1))

@@ -158,6 +158,42 @@ def test_a_mapping_node_of_linked_inputs_maps_each_point_by_its_own(kind):
     np.testing.assert_allclose(m.value(node, m.HitContext(12), 3), slow, atol=1e-12)
 
 
+def rotate_around_axis(p, axis, angle):
+    """Cycles' ``rotate_around_axis`` (util/math_float3.h), written out."""
+    c, s_ = np.cos(angle), np.sin(angle)
+    x, y, z = axis
+    return np.array([(c + (1 - c) * x * x) * p[0] + ((1 - c) * x * y - z * s_) * p[1] + ((1 - c) * x * z + y * s_) * p[2],
+                     ((1 - c) * x * y + z * s_) * p[0] + (c + (1 - c) * y * y) * p[1] + ((1 - c) * y * z - x * s_) * p[2],
+                     ((1 - c) * x * z - y * s_) * p[0] + ((1 - c) * y * z + x * s_) * p[1] + (c + (1 - c) * z * z) * p[2]])
+
+
+@pytest.mark.parametrize("invert", [False, True])
+@pytest.mark.parametrize("kind", n.VECTOR_ROTATIONS)
+def test_vector_rotate_is_cycles_svm_node_vector_rotate(kind, invert, tmp_path):
+    vector, center, axis = RNG.normal(size=(16, 3)), RNG.normal(size=(16, 3)), RNG.normal(size=(16, 3))
+    axis[0] = 0.0  # (an axis of length 0: the vector as it is)
+    angle, rotation = RNG.normal(size=16), RNG.normal(size=(16, 3))
+    found = n.vector_rotate(kind, invert, vector, center, axis, angle, rotation)
+    for k in range(16):
+        if kind == "EULER_XYZ":
+            R = n.euler_matrices(rotation[k], 1)[0]
+            expected = (R.T if invert else R) @ (vector[k] - center[k]) + center[k]
+        else:
+            a = {"X_AXIS": (1, 0, 0), "Y_AXIS": (0, 1, 0), "Z_AXIS": (0, 0, 1)}.get(kind, axis[k])
+            length = np.linalg.norm(a)
+            expected = (vector[k] if length == 0 else
+                        rotate_around_axis(vector[k] - center[k], np.asarray(a) / length, -angle[k] if invert else angle[k])
+                        + center[k])
+        np.testing.assert_allclose(found[k], expected, atol=1e-12)
+    node = n.VectorRotate(kind, m.Constant((0.3, -0.5, 2.0)), m.Constant((0.1, 0.0, 0.0)), m.Constant((1.0, 2.0, 0.5)),
+                          m.Constant(0.7), m.Constant((0.2, 0.4, -0.3)), invert)
+    scene = Scene()
+    scene.add(Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]), "tri", material="m")
+    scene.materials["m"] = m.Diffuse(node)
+    scenefile.save(scene, tmp_path / "s.json")
+    assert scenefile.load(tmp_path / "s.json")[0].materials["m"] == scene.materials["m"]
+
+
 def test_fresnel_and_layer_weight_follow_cycles_formulas():
     """Fresnel: F0 at normal incidence, the real Fresnel curve at an angle, 1/IOR on a back face;
     Layer Weight's Facing ``1 − |cos|^(2 blend)`` below blend 0.5."""

@@ -67,7 +67,8 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "white_noise_texture": procedural.WhiteNoiseTexture,
                "magic_texture": procedural.MagicTexture, "wave_texture": procedural.WaveTexture,
                "brick_texture": procedural.BrickTexture, "hue_saturation": nodes.HueSaturation,
-               "rgb_curves": nodes.RGBCurves, "normal_map": NormalMap, "bump": Bump}
+               "rgb_curves": nodes.RGBCurves, "normal_map": NormalMap, "bump": Bump,
+               "vector_rotate": nodes.VectorRotate}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 

@@ -156,6 +156,23 @@ def mapping_linked(vector_type):
     return make
 
 
+def vector_rotate(rotation_type, invert=False):
+    """A Vector Rotate of the Object coordinates about a centre, by a Noise Texture's Fac (angle) or
+    the Normal coordinates (Euler) (VRM's MToon UV transforms: it was not evaluated)."""
+    def make(t):
+        rotate = node(t, "ShaderNodeVectorRotate", rotation_type=rotation_type, invert=invert)
+        rotate.inputs["Center"].default_value = (0.2, -0.1, 0.3)
+        t.links.new(coordinates(t, "Object"), rotate.inputs["Vector"])
+        if rotation_type == "EULER_XYZ":  # (the sockets a type does not use are unavailable)
+            t.links.new(coordinates(t, "Normal"), rotate.inputs["Rotation"])
+        else:
+            if rotation_type == "AXIS_ANGLE":
+                rotate.inputs["Axis"].default_value = (0.3, 1.0, 0.6)
+            t.links.new(scaled(t, noise(t), 6.0, 0.0), rotate.inputs["Angle"])
+        return scaled(t, rotate.outputs[0], 0.3, 0.5)
+    return make
+
+
 def checker_unlinked(t):
     n = node(t, "ShaderNodeTexChecker")
     n.inputs["Scale"].default_value = 3.0
@@ -197,6 +214,9 @@ CASES = {
     "checker_unlinked": checker_unlinked,
     "mapping_linked_point": mapping_linked("POINT"),
     "mapping_linked_texture": mapping_linked("TEXTURE"),
+    "vector_rotate_axis": vector_rotate("AXIS_ANGLE"),
+    "vector_rotate_euler_inverted": vector_rotate("EULER_XYZ", True),
+    "vector_rotate_z": vector_rotate("Z_AXIS"),
     "hue_saturation": hue_saturation,
     "rgb_curves": rgb_curves,
     "object_info_color": object_info("Color"),

@@ -81,6 +81,9 @@ def value_node(node, output, read):
             return None
         return n.VectorMath(node.operation, read(0), read(1), read(2), read("Scale"),
                             "Value" if output.name == "Value" else "Vector")
+    if kind == "VECTOR_ROTATE" and node.rotation_type in n.VECTOR_ROTATIONS:
+        return n.VectorRotate(node.rotation_type, read("Vector"), read("Center"), read("Axis"), read("Angle"),
+                              read("Rotation"), bool(node.invert))
     if kind in ("FRESNEL", "LAYER_WEIGHT"):
         return _facing(node, output, read)
     if kind in TEXTURE_TYPES:
