@@ -21,7 +21,9 @@ One sphere per cause, each failing before its fix:
 - the Translucent BSDF and the Sheen BSDF (both distributions: gltf_19_sheen, 9% of pixels), which
   were the material's viewport colour;
 - the Subsurface Scattering node (arm_material_sss: the viewport colour) and a Principled's Subsurface
-  Weight (its BSSRDF's colour clamped to 1: it was not read).
+  Weight (its BSSRDF's colour clamped to 1: it was not read);
+- a Principled's Coat Normal (the coat's albedo at its own normal's view cosine), and a muted
+  Material Output (no closure in Cycles: the VRM files' GlossCol was 0% within 0.01).
 Cycles' exact recipe (1 sample); where both see the same object, 99% of the pixels within 0.01
 (GlossCol 98.5%: the plain Principled's own rim, see the test).
 """
@@ -339,9 +341,21 @@ def coat_normal_mat():
     return mat
 
 
+def muted_output_mat():
+    """A Principled into a muted Material Output (VRM's MToon materials: Cycles makes no closure of
+    them, black DiffCol and GlossCol; the Principled was read)."""
+    mat, t, out = bare("MutedOutput")
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    principled.inputs["Base Color"].default_value = (0.7, 0.4, 0.2, 1.0)
+    t.links.new(principled.outputs[0], out.inputs["Surface"])
+    out.mute = True
+    return mat
+
+
 MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat,
           translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat, uv_mapping_mat,
-          by_hand_mat, udim_mat, checker_mat, subsurface_mat, principled_subsurface_mat, coat_normal_mat)
+          by_hand_mat, udim_mat, checker_mat, subsurface_mat, principled_subsurface_mat, coat_normal_mat,
+          muted_output_mat)
 
 #: Below 99% within 0.01, and why (the criterion these meet: 95%, the means within 2%)
 KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffCol of the Sheen BSDF node is up to "

@@ -136,7 +136,7 @@ def read_material(material, threshold: float, name: str | None = None, images: d
 
     As Cycles: a material without a node tree is a Diffuse BSDF of its viewport colour; a
     Surface socket with nothing Cycles evaluates in it (unlinked, a volume node, a node only
-    EEVEE evaluates) is no closure, black and opaque. ``images`` caches the textures read
+    EEVEE evaluates), or a muted Material Output, is no closure, black and opaque. ``images`` caches the textures read
     (keyed by image datablock, interpolation and extension) across materials; ``camera`` is the
     render's rtcore camera, which a Texture Coordinate's Camera and Window outputs read.
     """
@@ -149,6 +149,10 @@ def read_material(material, threshold: float, name: str | None = None, images: d
         m = rtcore.materials
         return MaterialRead(name, m.Diffuse(m.Constant(viewport)), None, 0.0, notes)
     output = active_output(tree, "OUTPUT_MATERIAL")
+    if output is not None and getattr(output, "mute", False):  # (Cycles' sync: a muted node passes only its
+        notes.append(f"its output {output.name} is muted: Cycles makes no closure (a black, opaque "  # internal links)
+                     "surface), and so does rtcore")
+        return MaterialRead(name, None, alpha_mask(name, output, None, Transparency(), threshold)[0], 0.0, notes)
     note_untraced(material, output, notes)
     link = input_link(output, "Surface")
     if link is None:
