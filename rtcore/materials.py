@@ -560,6 +560,9 @@ def texture_coordinate(node, ctx: HitContext) -> NDArray:
         T = np.asarray(node.object_from_world, dtype=np.float64)
         found = world @ T[:3, :3].T + T[:3, 3]
         return procedural.window(found, node.window) if node.output == "Window" else found
+    if node.output == "Tangent":
+        return procedural.radial_tangent(ctx.generated if ctx.generated is not None else zeros,
+                                         ctx.geometry("Normal"), M)
     if node.output == "Reflection":  # −reflect(I, N) = 2 (N·I) N − I, I towards the viewer
         N, I = ctx.geometry("Normal"), ctx.geometry("Incoming")
         return 2.0 * np.einsum("ij,ij->i", N, I)[:, None] * N - I

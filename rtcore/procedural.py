@@ -654,7 +654,7 @@ def generated(local: NDArray, texspace) -> NDArray:
 # -- the nodes ------------------------------------------------------------------------------
 
 #: Texture Coordinate outputs rtcore reads (:class:`TextureCoordinate`), and the Geometry node's Position
-COORDINATES = ("Generated", "Object", "Normal", "Position", "Camera", "Window", "Reflection")
+COORDINATES = ("Generated", "Object", "Normal", "Position", "Camera", "Window", "Reflection", "Tangent")
 
 
 @dataclass(frozen=True)
@@ -667,11 +667,24 @@ class TextureCoordinate:
     frame, [0, 1] from its bottom-left corner, z 0: ``object_from_world`` as for Camera and
     ``window`` ``(orthographic, Wp, Hp, shift_x, shift_y)`` the camera's plane at distance 1,
     :func:`window`) or ``Reflection`` (the view direction mirrored about the shading normal, world
-    space) output; and the Geometry node's ``Position`` (the hit in world space)."""
+    space) output; and the Geometry node's ``Position`` (the hit in world space) and ``Tangent`` (Cycles'
+    ``primitive_tangent``: about the object's z axis, from the Generated coordinates, :func:`radial_tangent`)."""
 
     output: str = "Generated"
     object_from_world: tuple | None = None
     window: tuple | None = None
+
+
+def radial_tangent(generated: NDArray, normal: NDArray, world_from_object: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``primitive_tangent`` of a mesh hit: ``(−(y − ½), x − ½, 0)`` of its Generated
+    coordinates (N, 3) turned to world space as a normal (``object_normal_transform``), then made
+    perpendicular to the shading ``normal`` (N, 3): ``N × normalize(t × N)``."""
+    t = np.stack((-(generated[:, 1] - 0.5), generated[:, 0] - 0.5, np.zeros(len(generated))), axis=1)
+    t = t @ np.linalg.inv(world_from_object[:3, :3])  # (the inverse transposed, applied to rows)
+    t = t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
+    side = np.cross(t, normal)
+    side = side / np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-300)
+    return np.cross(normal, side)
 
 
 def camera_view(camera) -> tuple | None:

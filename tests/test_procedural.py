@@ -380,3 +380,19 @@ def test_camera_and_window_coordinates_are_where_the_camera_sees_a_point():
     N, incoming = np.array([[0.0, 0.0, 1.0]]), np.array([[0.6, 0.0, 0.8]])
     ctx = materials.HitContext(1).seen(N, N, incoming, np.array([False]))
     np.testing.assert_allclose(materials.value(procedural.TextureCoordinate("Reflection"), ctx, 3), [[-0.6, 0.0, 0.8]])
+
+
+def test_the_geometry_tangent_is_cycles_primitive_tangent():
+    """Cycles' ``primitive_tangent`` point by point: ``(−(y − ½), x − ½, 0)`` of Generated, by the object's
+    normal matrix, then ``N × normalize(t × N)``."""
+    rng = np.random.default_rng(5)
+    generated, normal = rng.random((20, 3)), rng.normal(size=(20, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    M = np.eye(4)
+    M[:3, :3] = rng.normal(size=(3, 3))
+    found = procedural.radial_tangent(generated, normal, M)
+    for g, n, f in zip(generated, normal, found):
+        t = np.linalg.inv(M[:3, :3]).T @ np.array([-(g[1] - 0.5), g[0] - 0.5, 0.0])
+        t /= np.linalg.norm(t)
+        side = np.cross(t, n)
+        np.testing.assert_allclose(f, np.cross(n, side / np.linalg.norm(side)), atol=1e-12)

@@ -6,7 +6,7 @@ distortion and a fractional detail of Object coordinates; 4D ridged, 2D hetero t
 multifractal), Voronoi (F1 Color, F2 Distance normalised in Manhattan, Smooth F1 Position in
 Chebychev, 2D Minkowski with a fractal detail), Gradient (linear, spherical, radial), White
 Noise of whole cells, the Texture Coordinate's Normal, Camera, Window, Reflection and Object (of another object), the
-Geometry's Position, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves, and
+Geometry's Position and Tangent, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves, and
 Object Info (the object's colour, alpha, random number, location, pass index, the material's
 pass index; a noise of the random number; two collection instances' own random numbers). Before rtcore.procedural every one kept its
 socket's own colour. Cycles' exact recipe, 1 sample; where both see the same object at least 99%
@@ -211,6 +211,7 @@ CASES = {
     "reflection_coordinates": lambda t: scaled(t, coordinates(t, "Reflection")),
     "object_of_target": object_of_target,
     "position": lambda t: scaled(t, node(t, "ShaderNodeNewGeometry").outputs["Position"], 0.1, 0.5),
+    "geometry_tangent": lambda t: scaled(t, node(t, "ShaderNodeNewGeometry").outputs["Tangent"]),
     "checker_unlinked": checker_unlinked,
     "mapping_linked_point": mapping_linked("POINT"),
     "mapping_linked_texture": mapping_linked("TEXTURE"),

@@ -87,8 +87,8 @@ class GraphNodes:
             if coat_normal is not None:
                 inputs["coat_normal"] = coat_normal
             if kind == "SUBSURFACE_SCATTERING":  # Cycles' BSSRDF of weight Color: DiffCol is its Color
-                self.notes.append(f"{node.name} (Subsurface Scattering): shaded as a Diffuse BSDF of its Color "
-                                  "(the light under the surface is not traced; DiffCol as Cycles writes it)")
+                self.notes.append(f"{node.name}: shaded as a Diffuse BSDF of its Color (a Subsurface Scattering node: "
+                                  "the light under the surface is not traced; DiffCol as Cycles writes it)")
                 inputs.pop("distribution", None)  # (its falloff: RANDOM_WALK, BURLEY, ...)
             return getattr(m, GRAPH_NODES[kind])(**inputs)
         if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)

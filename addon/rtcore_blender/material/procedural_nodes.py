@@ -100,13 +100,13 @@ def texture_node(node, output, read):
 def coordinate_node(node, output, notes: list[str], camera=None):
     """A Texture Coordinate node's Generated, Object (of the node's object, if it names one), Normal,
     Reflection, Camera or Window (of the render's ``camera``, an rtcore camera: :func:`rtcore.procedural.camera_view`),
-    or the Geometry node's Position, as a :class:`rtcore.procedural.TextureCoordinate`; an Object Info
+    or the Geometry node's Position and Tangent, as a :class:`rtcore.procedural.TextureCoordinate`; an Object Info
     output (:func:`object_info_node`); None otherwise."""
     p = rtcore.procedural
     if node.type == "OBJECT_INFO":
         return object_info_node(node, output, notes)
     if node.type == "NEW_GEOMETRY":
-        return p.TextureCoordinate("Position") if output.name == "Position" else None
+        return p.TextureCoordinate(output.name) if output.name in ("Position", "Tangent") else None
     if node.type != "TEX_COORD" or output.name not in ("Generated", "Object", "Normal", "Reflection", "Camera",
                                                        "Window"):
         return None
