@@ -677,10 +677,12 @@ class TextureCoordinate:
 
 def radial_tangent(generated: NDArray, normal: NDArray, world_from_object: NDArray) -> NDArray:
     """(N, 3) Cycles' ``primitive_tangent`` of a mesh hit: ``(−(y − ½), x − ½, 0)`` of its Generated
-    coordinates (N, 3) turned to world space as a normal (``object_normal_transform``), then made
-    perpendicular to the shading ``normal`` (N, 3): ``N × normalize(t × N)``."""
+    coordinates (N, 3) turned to world space as a normal (``object_normal_transform`` of
+    ``world_from_object``, (4, 4) or per hit (N, 4, 4)), then made perpendicular to the shading
+    ``normal`` (N, 3): ``N × normalize(t × N)``."""
     t = np.stack((-(generated[:, 1] - 0.5), generated[:, 0] - 0.5, np.zeros(len(generated))), axis=1)
-    t = t @ np.linalg.inv(world_from_object[:3, :3])  # (the inverse transposed, applied to rows)
+    inverse = np.linalg.inv(np.asarray(world_from_object, dtype=np.float64)[..., :3, :3])  # (4, 4) or per hit (N, 4, 4)
+    t = t @ inverse if inverse.ndim == 2 else np.einsum("ni,nij->nj", t, inverse)  # (the inverse transposed, on rows)
     t = t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
     side = np.cross(t, normal)
     side = side / np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-300)

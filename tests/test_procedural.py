@@ -396,3 +396,5 @@ def test_the_geometry_tangent_is_cycles_primitive_tangent():
         t /= np.linalg.norm(t)
         side = np.cross(t, n)
         np.testing.assert_allclose(f, np.cross(n, side / np.linalg.norm(side)), atol=1e-12)
+    np.testing.assert_allclose(procedural.radial_tangent(generated, normal, np.broadcast_to(M, (20, 4, 4))), found,
+                               atol=1e-12)

@@ -137,3 +137,21 @@ def test_a_preetham_sky_round_trips(tmp_path):
     loaded, _, _ = scenefile.load(scenefile.save(scene, tmp_path / "s.json"))
     D = np.array([[0, 0, 1.0], [0.6, 0.8, 0.0], [0.0, 0.6, -0.8]])
     assert np.allclose(radiance(loaded.world, D), radiance(scene.world, D))
+
+
+def test_a_checker_world_round_trips(tmp_path):
+    """A Checker Texture of the direction (Cycles' svm_checker, the surfaces' own) into the Background."""
+    scene = Scene()
+    scene.add(Sphere(center=(0, 0, 0), radius=1), name="ball", index=1)
+    checker = wn.CheckerTexture(None, (0.9, 0.6, 0.3), (0.1, 0.2, 0.4), 3.0)
+    scene.world = World(texture=wn.Background(wn.Socket(checker, "Color"), 1.0), strength=1.0)
+    loaded, _, _ = scenefile.load(scenefile.save(scene, tmp_path / "s.json"))
+    D = np.random.default_rng(6).normal(size=(300, 3))
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    seen = radiance(scene.world, D)
+    np.testing.assert_allclose(radiance(loaded.world, D), seen)
+    parity = np.abs(np.floor((D * 3.0 + 1e-6) * 0.999999)).astype(int) % 2
+    first = (parity[:, 0] == parity[:, 1]) == parity[:, 2]
+    np.testing.assert_allclose(seen[first], np.tile((0.9, 0.6, 0.3), (first.sum(), 1)))
+    np.testing.assert_allclose(seen[~first], np.tile((0.1, 0.2, 0.4), ((~first).sum(), 1)))
+    assert first.any() and (~first).any()

@@ -40,6 +40,8 @@ NODES = {
     "preetham": (world_graphs.PreethamSky, {"sun_direction": "vector", "turbidity": "number", "vector": "input"},
                  ("Color",)),
     "gradient": (wn.GradientTexture, {"gradient_type": "name", "vector": "input"}, ("Fac", "Color")),
+    "checker": (wn.CheckerTexture, {"vector": "input", "color1": "input", "color2": "input", "scale": "input"},
+                ("Color", "Fac", "Factor")),
     "color_ramp": (wn.ColorRamp, {"positions": "positions", "colors": "colors", "interpolation": "name",
                                   "fac": "input"}, ("Color", "Alpha")),
     "mix": (wn.MixColor, {"blend_type": "name", "fac": "input", "a": "input", "b": "input", "clamp_factor": "flag",

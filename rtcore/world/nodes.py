@@ -220,6 +220,24 @@ class GradientTexture:
         return f if output == "Fac" else np.repeat(f[:, None], 3, axis=1)
 
 
+@dataclass
+class CheckerTexture:
+    """Cycles' Checker Texture of a vector (None: the direction, the world's Generated) times ``scale``:
+    ``color1`` on the even cells, ``color2`` on the odd (``Fac`` 1 and 0; the surfaces' own
+    :func:`rtcore.material_nodes.checker`)."""
+
+    vector: object = None
+    color1: object = (0.8, 0.8, 0.8)
+    color2: object = (0.2, 0.2, 0.2)
+    scale: object = 5.0
+    OUTPUT_KINDS = {"Color": "color", "Fac": "number", "Factor": "number"}  # (5.x names Fac "Factor")
+
+    def evaluate(self, rays: WorldRays, output: str = "Color") -> NDArray:
+        f = material_nodes.checker(vector(self.vector, rays) * number(self.scale, rays)[:, None])
+        f = f.reshape(-1)
+        return f if output in ("Fac", "Factor") else np.where((f == 1.0)[:, None], color(self.color1, rays), color(self.color2, rays))
+
+
 #: The colour ramp's interpolations read exactly (B-spline and Cardinal are not)
 RAMP_INTERPOLATIONS = ("LINEAR", "EASE", "CONSTANT")
 

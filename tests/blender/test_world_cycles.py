@@ -215,3 +215,35 @@ def test_add_shader_emission_mix_node_and_reroute_as_cycles(fresh_scene, addon):
     print(f"add/emission/mix world: {inside.sum()} smooth pixels, worst {error.max():.4f}, mean {error.mean():.5f} "
           f"(values {b[inside].mean():.3f}); all pixels mean {a.mean():.4f} vs {b.mean():.4f}")
     assert inside.sum() > 100 and error.max() < 0.02 and abs(a.mean() / b.mean() - 1) < 0.01
+
+
+def test_checker_world_seen_and_lighting_a_ball_as_cycles(fresh_scene, addon):
+    """A Checker Texture (scale 3, its Vector unlinked: the direction) into the Background: seen
+    directly, pixel by pixel, and lighting a ball (arm_light_probes' world: the node was not read,
+    the Background's own colour used; Combined -17% on its cube)."""
+    tree, background, _ = node_world(fresh_scene)
+    checker = tree.nodes.new("ShaderNodeTexChecker")
+    checker.inputs["Scale"].default_value = 3.0
+    checker.inputs["Color1"].default_value = (0.9, 0.6, 0.3, 1.0)
+    checker.inputs["Color2"].default_value = (0.1, 0.2, 0.4, 1.0)
+    tree.links.new(checker.outputs["Color"], background.inputs["Color"])
+    add_camera(fresh_scene, location=(0.0, -9.0, 1.0), rotation=(math.radians(80), 0.0, 0.0))
+    ball = add_primitive("primitive_uv_sphere_add", "Ball", 1, (0.0, 0.0, 1.0), radius=1.5, segments=48,
+                         ring_count=24)
+    bpy.ops.object.shade_smooth()
+    ball.data.materials.append(principled("BallMat", (0.8, 0.8, 0.8), **{"Specular IOR Level": 0.0}))
+    cy = cycles_passes(fresh_scene, samples=128)
+    rt = rtcore_passes(addon, fresh_scene, samples=32)
+    # The world's pixels inside a cell (a cell edge's pixel is a noisy mix of two colours in either)
+    seen = cy["combined"][..., :3].astype(np.float64)
+    H, W = seen.shape[:2]
+    padded = np.pad(seen, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    around = np.stack([padded[i:i + H, j:j + W] for i in range(3) for j in range(3)])
+    inside_cell = (around.max(axis=0) - around.min(axis=0)).max(axis=-1) < 0.01
+    sky = interior(cy["index"]) & (cy["index"] == 0) & (rt["index"] == 0) & inside_cell
+    error = np.abs(rt["combined"][..., :3].astype(np.float64) - seen).max(axis=-1)[sky]
+    print(f"checker world seen: {sky.sum()} pixels, {(error <= 0.01).mean():.4f} within 0.01, worst {error.max():.4f}")
+    assert sky.sum() > 300 and (error <= 0.01).mean() >= 0.99
+    inside = interior(cy["index"]) & (cy["index"] == 1) & (rt["index"] == 1)
+    for channel in range(3):
+        compare_means(rt["combined"][..., channel], cy["combined"][..., channel], inside, f"ball channel {channel}")

@@ -17,7 +17,7 @@ from .nodes import input_link, linked_node
 
 #: Node types (``node.type``) the reader turns into world graph nodes
 READ = ("BACKGROUND", "EMISSION", "ADD_SHADER", "MIX_SHADER", "RGB", "VALUE", "TEX_COORD", "LIGHT_PATH", "MAPPING",
-        "TEX_ENVIRONMENT", "TEX_SKY", "TEX_GRADIENT", "VALTORGB", "MIX", "MIX_RGB")
+        "TEX_ENVIRONMENT", "TEX_SKY", "TEX_GRADIENT", "TEX_CHECKER", "VALTORGB", "MIX", "MIX_RGB")
 
 #: The world shaders (an Emission is a Background to Cycles' background)
 SHADERS = ("BACKGROUND", "EMISSION", "ADD_SHADER", "MIX_SHADER")
@@ -137,6 +137,11 @@ class WorldGraphReader:
     def _tex_gradient(self, node):
         return rtcore.world.nodes.GradientTexture(
             node.gradient_type, self.value(node, "Vector") if _linked(self, node, "Vector") else None)
+
+    def _tex_checker(self, node):
+        return rtcore.world.nodes.CheckerTexture(self.value(node, "Vector") if _linked(self, node, "Vector") else None,
+                                                 self.value(node, "Color1"), self.value(node, "Color2"),
+                                                 self.value(node, "Scale"))
 
     def _valtorgb(self, node):
         ramp = node.color_ramp
