@@ -545,7 +545,8 @@ def texture_coordinate(node, ctx: HitContext) -> NDArray:
     hit in that object's space), Camera the world hit in the camera's space, Window its projection
     (:func:`rtcore.procedural.window`), Reflection the incoming direction mirrored about the
     shading normal, Normal the shading normal (on the viewer's side) by the transpose of
-    ``world_from_object``, normalised, Position the world hit. Unknown parts read 0."""
+    ``world_from_object``, normalised, Position the world hit, Tangent the Geometry node's
+    (:func:`rtcore.procedural.radial_tangent`). Unknown parts read 0."""
     zeros = np.zeros((ctx.n, 3))
     local = ctx.object_position if ctx.object_position is not None else zeros
     M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
