@@ -277,7 +277,7 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
 VALUE_TYPES = ((Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
-                procedural.ObjectInfo, NormalMap, Bump)
+                procedural.ObjectInfo, procedural.VectorTransform, NormalMap, Bump)
                + material_nodes.NODE_TYPES + procedural.NODE_TYPES)
 
 
@@ -290,7 +290,7 @@ def varies(shader) -> bool:
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
         if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
-                             procedural.ObjectInfo, NormalMap, Bump)):
+                             procedural.ObjectInfo, procedural.VectorTransform, NormalMap, Bump)):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node)
                      if f.name not in material_nodes.SETTINGS + procedural.SETTINGS)
@@ -497,6 +497,9 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         return _width(texture_coordinate(node, ctx), width)
     if isinstance(node, procedural.ObjectInfo):
         return _width(object_info(node.output, ctx), width)
+    if isinstance(node, procedural.VectorTransform):
+        M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
+        return _width(procedural.vector_transform(node, value(node.vector, ctx, 3), M), width)
     if isinstance(node, NormalMap):
         return _width(normal_map.evaluate(node, ctx, lambda source, w: value(source, ctx, w)), width)
     if isinstance(node, Bump):

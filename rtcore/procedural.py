@@ -689,6 +689,75 @@ def radial_tangent(generated: NDArray, normal: NDArray, world_from_object: NDArr
     return np.cross(normal, side)
 
 
+#: The Vector Transform node's types and spaces (Blender's ``vector_type``, ``convert_from``/``convert_to``)
+TRANSFORM_TYPES = ("POINT", "VECTOR", "NORMAL")
+TRANSFORM_SPACES = ("WORLD", "OBJECT", "CAMERA")
+
+
+@dataclass(frozen=True)
+class VectorTransform:
+    """Vector Transform node: ``vector`` as a ``kind`` of :data:`TRANSFORM_TYPES` from space
+    ``convert_from`` to ``convert_to`` (:data:`TRANSFORM_SPACES`), the hit object's matrix and the
+    render camera's ``camera_from_world`` (:func:`camera_view`'s; None: no camera, the camera space is
+    the world's) (:func:`vector_transform`)."""
+
+    vector: object
+    kind: str = "VECTOR"
+    convert_from: str = "WORLD"
+    convert_to: str = "OBJECT"
+    camera_from_world: tuple | None = None
+
+
+def _apply(A: NDArray, v: NDArray) -> NDArray:
+    """(N, 3) the 3×3 matrix ``A`` (or one per row, (N, 3, 3)) times the rows of ``v``."""
+    return v @ A.T if A.ndim == 2 else np.einsum("nij,nj->ni", A, v)
+
+
+def _unit(v: NDArray) -> NDArray:
+    length = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.where(length > 0, v / np.where(length > 0, length, 1.0), 0.0)
+
+
+def vector_transform(node: VectorTransform, v: NDArray, world_from_object: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``svm_node_vector_transform`` of vectors ``v`` (N, 3) at hits of an object of
+    ``world_from_object`` (4, 4) or (N, 4, 4): points with the translation, vectors without,
+    normals by the inverse transpose and normalised (a normal into or out of camera space too)."""
+    M = np.asarray(world_from_object, dtype=np.float64)
+    M3, t = M[..., :3, :3], M[..., :3, 3]
+    T = np.eye(4) if node.camera_from_world is None else np.asarray(node.camera_from_world, dtype=np.float64)
+    C3, c = T[:3, :3], T[:3, 3]
+    kind, frm, to = node.kind, node.convert_from, node.convert_to
+
+    def to_object(x):  # object_inverse_{position,dir,normal}_transform
+        if kind == "NORMAL":
+            return _unit(_apply(np.swapaxes(M3, -1, -2), x))
+        inverse = np.linalg.inv(M3)
+        return _apply(inverse, x - t if kind == "POINT" else x)
+
+    def from_object(x):  # object_{position,dir,normal}_transform
+        if kind == "NORMAL":
+            return _unit(_apply(np.swapaxes(np.linalg.inv(M3), -1, -2), x))
+        return _apply(M3, x) + (t if kind == "POINT" else 0.0)
+
+    def to_camera(x):  # worldtocamera (a normal: by cameratoworld's transpose, normalised)
+        y = x @ C3.T + (c if kind == "POINT" else 0.0)
+        return _unit(y) if kind == "NORMAL" else y
+
+    def from_camera(x):
+        y = (x - (c if kind == "POINT" else 0.0)) @ C3
+        return _unit(y) if kind == "NORMAL" else y
+
+    if frm == to:
+        return v
+    if frm == "WORLD":
+        return to_camera(v) if to == "CAMERA" else to_object(v)
+    if frm == "CAMERA":
+        world = from_camera(v)
+        return world if to == "WORLD" else to_object(world)
+    world = from_object(v)
+    return world if to == "WORLD" else to_camera(world)
+
+
 def camera_view(camera) -> tuple | None:
     """``(camera_from_world, window)`` of a :class:`rtcore.camera.Camera` for :class:`TextureCoordinate`'s
     Camera and Window: Cycles' ``worldtocamera`` (rows Right, Up, Dir and the translation; 4×4 nested
@@ -870,7 +939,7 @@ NODE_TYPES = (NoiseTexture, VoronoiTexture, GradientTexture, WhiteNoiseTexture, 
 
 #: Their fields that are settings, not inputs (and the leaves' that read the hit)
 SETTINGS = ("dimensions", "noise_type", "normalize", "output", "feature", "metric", "cell_hash", "gradient_type",
-            "object_from_world", "window", "depth", "scale_first", "wave_type", "direction", "profile", "row_offset",
+            "object_from_world", "window", "convert_from", "convert_to", "camera_from_world", "depth", "scale_first", "wave_type", "direction", "profile", "row_offset",
             "row_squash")
 
 

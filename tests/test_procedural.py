@@ -398,3 +398,33 @@ def test_the_geometry_tangent_is_cycles_primitive_tangent():
         np.testing.assert_allclose(f, np.cross(n, side / np.linalg.norm(side)), atol=1e-12)
     np.testing.assert_allclose(procedural.radial_tangent(generated, normal, np.broadcast_to(M, (20, 4, 4))), found,
                                atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", procedural.TRANSFORM_TYPES)
+def test_vector_transform_is_cycles_svm_node_vector_transform(kind):
+    """Every pair of spaces against Cycles' branches written out with the matrices (a scaled, sheared
+    object; a turned camera)."""
+    rng = np.random.default_rng(9)
+    v = rng.normal(size=(10, 3))
+    M = np.eye(4)
+    M[:3, :3], M[:3, 3] = rng.normal(size=(3, 3)), rng.normal(size=3)
+    C = np.eye(4)
+    C[:3, :3] = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    C[:3, 3] = rng.normal(size=3)
+    camera = tuple(tuple(float(x) for x in row) for row in C)
+    unit = lambda x: x / np.linalg.norm(x)  # noqa: E731
+    for frm in procedural.TRANSFORM_SPACES:
+        for to in procedural.TRANSFORM_SPACES:
+            found = procedural.vector_transform(procedural.VectorTransform(None, kind, frm, to, camera), v, M)
+            for x, f in zip(v, found):
+                w = x
+                if frm != to:
+                    if frm == "CAMERA":  # camera -> world
+                        w = unit(C[:3, :3].T @ x) if kind == "NORMAL" else C[:3, :3].T @ (x - (C[:3, 3] if kind == "POINT" else 0))
+                    if frm == "OBJECT":  # object -> world
+                        w = unit(np.linalg.inv(M[:3, :3]).T @ x) if kind == "NORMAL" else M[:3, :3] @ x + (M[:3, 3] if kind == "POINT" else 0)
+                    if to == "OBJECT":  # world -> object
+                        w = unit(M[:3, :3].T @ w) if kind == "NORMAL" else np.linalg.inv(M[:3, :3]) @ (w - (M[:3, 3] if kind == "POINT" else 0))
+                    if to == "CAMERA":  # world -> camera
+                        w = unit(C[:3, :3] @ w) if kind == "NORMAL" else C[:3, :3] @ w + (C[:3, 3] if kind == "POINT" else 0)
+                np.testing.assert_allclose(f, w, atol=1e-9)

@@ -68,7 +68,7 @@ VALUE_NODES = {"mix_color": nodes.MixColor, "mix_float": nodes.MixFloat, "math":
                "magic_texture": procedural.MagicTexture, "wave_texture": procedural.WaveTexture,
                "brick_texture": procedural.BrickTexture, "hue_saturation": nodes.HueSaturation,
                "rgb_curves": nodes.RGBCurves, "normal_map": NormalMap, "bump": Bump,
-               "vector_rotate": nodes.VectorRotate}
+               "vector_rotate": nodes.VectorRotate, "vector_transform": procedural.VectorTransform}
 VALUE_NODE_NAMES = {cls: name for name, cls in VALUE_NODES.items()}
 
 
@@ -206,6 +206,8 @@ def _value_node(node: Node, images: list):
             args[name] = tuple(tuple(x.vector(4).tolist()) for x in value.list())
         elif name == "placement":
             args[name] = tuple(tuple(x.vector(3).tolist()) for x in value.list(3))
+        elif name == "camera_from_world":  # (a Vector Transform's camera: 4 rows of 4)
+            args[name] = tuple(tuple(x.vector(4).tolist()) for x in value.list(4))
         elif name == "table":
             args[name] = tuple(tuple(x.vector(3).tolist()) for x in value.list())
         elif name in ("min_x", "max_x"):

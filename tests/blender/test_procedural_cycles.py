@@ -173,6 +173,16 @@ def vector_rotate(rotation_type, invert=False):
     return make
 
 
+def vector_transform(vector_type, convert_from, convert_to, source):
+    """A Vector Transform (a matcap's World-to-Camera normal, ...) of a Geometry output."""
+    def make(t):
+        transform = node(t, "ShaderNodeVectorTransform", vector_type=vector_type, convert_from=convert_from,
+                         convert_to=convert_to)
+        t.links.new(node(t, "ShaderNodeNewGeometry").outputs[source], transform.inputs["Vector"])
+        return scaled(t, transform.outputs[0], 0.05 if vector_type == "POINT" else 0.5, 0.5)
+    return make
+
+
 def checker_unlinked(t):
     n = node(t, "ShaderNodeTexChecker")
     n.inputs["Scale"].default_value = 3.0
@@ -218,6 +228,10 @@ CASES = {
     "vector_rotate_axis": vector_rotate("AXIS_ANGLE"),
     "vector_rotate_euler_inverted": vector_rotate("EULER_XYZ", True),
     "vector_rotate_z": vector_rotate("Z_AXIS"),
+    "transform_normal_world_camera": vector_transform("NORMAL", "WORLD", "CAMERA", "Normal"),
+    "transform_point_world_object": vector_transform("POINT", "WORLD", "OBJECT", "Position"),
+    "transform_vector_camera_object": vector_transform("VECTOR", "CAMERA", "OBJECT", "Incoming"),
+    "transform_normal_object_camera": vector_transform("NORMAL", "OBJECT", "CAMERA", "True Normal"),
     "hue_saturation": hue_saturation,
     "rgb_curves": rgb_curves,
     "object_info_color": object_info("Color"),

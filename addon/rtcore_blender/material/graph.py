@@ -242,7 +242,7 @@ class GraphNodes:
         if kind == "BUMP":
             return self.bump(source, groups, depth)
         read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731
-        found = self.mapping_node(source, read) if kind == "MAPPING" else value_node(source, output, read)
+        found = self.mapping_node(source, read) if kind == "MAPPING" else value_node(source, output, read, self.camera)
         self.unread += found is None
         if found is None and field in SHADED_FIELDS + ("vector", "normal"):
             self.notes.append(f"input driven by {source.name} ({source.bl_idname}): not evaluated, its own value used")

@@ -399,8 +399,8 @@ def folded(graph) -> float | None:
 #: Value nodes that read the hit itself (its texture coordinates, attributes, object, normal): a graph
 #: holding one varies per hit whatever side is seen
 PER_HIT = (rtcore.materials.Image, rtcore.materials.ColorAttribute, rtcore.materials.UVMap,
-           rtcore.procedural.TextureCoordinate, rtcore.procedural.ObjectInfo, rtcore.materials.NormalMap,
-           rtcore.materials.Bump)
+           rtcore.procedural.TextureCoordinate, rtcore.procedural.ObjectInfo, rtcore.procedural.VectorTransform,
+           rtcore.materials.NormalMap, rtcore.materials.Bump)
 
 
 def reads_only_side(graph) -> bool:

@@ -38,8 +38,9 @@ def own_value(socket):
     return tuple(own[:3]) if hasattr(own, "__len__") else float(own)
 
 
-def value_node(node, output, read):
-    """The :mod:`rtcore.material_nodes` node of ``node``'s ``output``, or None."""
+def value_node(node, output, read, camera=None):
+    """The :mod:`rtcore.material_nodes` node of ``node``'s ``output``, or None (``camera``: the render's
+    rtcore camera, which a Vector Transform of camera space reads)."""
     n = rtcore.material_nodes
     kind = node.type
     if kind == "MIX":
@@ -81,6 +82,8 @@ def value_node(node, output, read):
             return None
         return n.VectorMath(node.operation, read(0), read(1), read(2), read("Scale"),
                             "Value" if output.name == "Value" else "Vector")
+    if kind == "VECT_TRANSFORM":
+        return _vector_transform(node, read, camera)
     if kind == "VECTOR_ROTATE" and node.rotation_type in n.VECTOR_ROTATIONS:
         return n.VectorRotate(node.rotation_type, read("Vector"), read("Center"), read("Axis"), read("Angle"),
                               read("Rotation"), bool(node.invert))
@@ -96,6 +99,17 @@ def value_node(node, output, read):
     if kind == "AMBIENT_OCCLUSION" and output.name == "Color":
         return read("Color")  # unoccluded (AO 1): the caller notes it
     return None
+
+
+def _vector_transform(node, read, camera):
+    """A Vector Transform node (:class:`rtcore.procedural.VectorTransform`), of the render's ``camera``
+    (an rtcore camera, or None: no camera space; a panoramic one's is not evaluated: None)."""
+    p = rtcore.procedural
+    spaces = (node.convert_from, node.convert_to)
+    view = p.camera_view(camera)
+    if "CAMERA" in spaces and view is None:
+        return None
+    return p.VectorTransform(read("Vector"), node.vector_type, *spaces, None if view is None else view[0])
 
 
 def _facing(node, output, read):
