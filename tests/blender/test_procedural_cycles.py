@@ -8,7 +8,9 @@ Chebychev, 2D Minkowski with a fractal detail), Gradient (linear, spherical, rad
 Noise of whole cells, the Texture Coordinate's Normal, Camera, Window, Reflection and Object (of another object), the
 Geometry's Position and Tangent, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves, and
 Object Info (the object's colour, alpha, random number, location, pass index, the material's
-pass index; a noise of the random number; two collection instances' own random numbers). Before rtcore.procedural every one kept its
+pass index; a noise of the random number; two collection instances' own random numbers), a Mapping
+of linked Location and Rotation, Vector Rotate (axis, Z, Euler inverted) and Vector Transform
+(world, object, camera). Before rtcore.procedural (and session 10 for the last ones) every one kept its
 socket's own colour. Cycles' exact recipe, 1 sample; where both see the same object at least 99%
 of pixels within 0.01 (measured: see the report printed).
 """
