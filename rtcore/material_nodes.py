@@ -120,7 +120,8 @@ class Clamp:
 
 @dataclass(frozen=True)
 class MapRange:
-    """Map Range (float, linear): ``value`` from [from_lo, from_hi] to [to_lo, to_hi]."""
+    """Map Range (float): ``value`` from [from_lo, from_hi] to [to_lo, to_hi], ``interpolation`` one of
+    :data:`MAP_RANGE_TYPES` (``steps`` the Stepped one's input; None: 4, Blender's default)."""
 
     value: object
     from_lo: object
@@ -128,6 +129,12 @@ class MapRange:
     to_lo: object
     to_hi: object
     clamp: bool = True
+    interpolation: str = "LINEAR"
+    steps: object = None
+
+
+#: The Map Range node's interpolations (Blender's ``interpolation_type``)
+MAP_RANGE_TYPES = ("LINEAR", "STEPPED", "SMOOTHSTEP", "SMOOTHERSTEP")
 
 
 @dataclass(frozen=True)
@@ -638,13 +645,33 @@ def _safe_power(a, b):
     return np.where((a < 0) & ~integral, 0.0, out)
 
 
-def _map_range(node: MapRange, read) -> NDArray:
-    """Map Range, linear: Cycles' ``svm_node_map_range`` (0 where the source range is empty)."""
-    lo, hi = read(node.from_lo, 1), read(node.from_hi, 1)
+def _smooth(lo: NDArray, hi: NDArray, x: NDArray, smoother: bool) -> NDArray:
+    """Cycles' ``smoothstep`` (0 below ``lo``, 1 from ``hi``) or ``smootherstep`` (of the clamped
+    safe-divided ratio) of ``x`` between ``lo`` < ``hi``."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        f = np.where(hi != lo, (read(node.value, 1) - lo) / np.where(hi != lo, hi - lo, 1.0), 0.0)
+        t = np.where(hi != lo, (x - lo) / np.where(hi != lo, hi - lo, 1.0), 0.0)
+    if smoother:
+        t = np.clip(t, 0.0, 1.0)
+        return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+    return np.where(x < lo, 0.0, np.where(x >= hi, 1.0, (3.0 - 2.0 * t) * t * t))
+
+
+def _map_range(node: MapRange, read) -> NDArray:
+    """Map Range: Cycles' ``svm_node_map_range`` (0 where the source range is empty), then its clamp
+    to the target range (``MapRangeNode::expand``'s Clamp node)."""
+    lo, hi, x = read(node.from_lo, 1), read(node.from_hi, 1), read(node.value, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = (x - lo) / np.where(hi != lo, hi - lo, 1.0)
+    kind = node.interpolation
+    if kind == "STEPPED":
+        steps = read(node.steps, 1) if node.steps is not None else np.full_like(f, 4.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = np.where(steps > 0.0, np.floor(f * (steps + 1.0)) / np.where(steps > 0.0, steps, 1.0), 0.0)
+    elif kind in ("SMOOTHSTEP", "SMOOTHERSTEP"):
+        smoother = kind == "SMOOTHERSTEP"
+        f = np.where(lo > hi, 1.0 - _smooth(hi, lo, x, smoother), _smooth(lo, hi, x, smoother))
     to_lo, to_hi = read(node.to_lo, 1), read(node.to_hi, 1)
-    out = to_lo + f * (to_hi - to_lo)
+    out = np.where(hi != lo, to_lo + f * (to_hi - to_lo), 0.0)
     if node.clamp:
         out = np.clip(out, np.minimum(to_lo, to_hi), np.maximum(to_lo, to_hi))
     return out

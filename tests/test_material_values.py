@@ -158,6 +158,43 @@ def test_a_mapping_node_of_linked_inputs_maps_each_point_by_its_own(kind):
     np.testing.assert_allclose(m.value(node, m.HitContext(12), 3), slow, atol=1e-12)
 
 
+def map_range_twin(kind, x, lo, hi, to_lo, to_hi, steps, clamp):
+    """Cycles' ``svm_node_map_range`` and the Clamp ``MapRangeNode::expand`` adds, one value."""
+    def smoothstep(e0, e1, v):
+        return 0.0 if v < e0 else 1.0 if v >= e1 else (3 - 2 * ((v - e0) / (e1 - e0))) * ((v - e0) / (e1 - e0)) ** 2
+
+    def smootherstep(e0, e1, v):
+        t = min(max((v - e0) / (e1 - e0) if e1 != e0 else 0.0, 0.0), 1.0)
+        return t * t * t * (t * (t * 6 - 15) + 10)
+
+    if hi == lo:
+        result = 0.0
+    else:
+        f = (x - lo) / (hi - lo)
+        if kind == "STEPPED":
+            f = np.floor(f * (steps + 1)) / steps if steps > 0 else 0.0
+        elif kind == "SMOOTHSTEP":
+            f = 1 - smoothstep(hi, lo, x) if lo > hi else smoothstep(lo, hi, x)
+        elif kind == "SMOOTHERSTEP":
+            f = 1 - smootherstep(hi, lo, x) if lo > hi else smootherstep(lo, hi, x)
+        result = to_lo + f * (to_hi - to_lo)
+    return min(max(result, min(to_lo, to_hi)), max(to_lo, to_hi)) if clamp else result
+
+
+@pytest.mark.parametrize("clamp", [True, False])
+@pytest.mark.parametrize("kind", n.MAP_RANGE_TYPES)
+def test_map_range_is_cycles_svm_node_map_range(kind, clamp):
+    k = 40
+    x, lo, hi = RNG.uniform(-1, 2, k), RNG.uniform(-1, 1, k), RNG.uniform(-1, 1, k)
+    hi[0] = lo[0]  # (an empty source range: 0)
+    to_lo, to_hi, steps = RNG.uniform(-2, 2, k), RNG.uniform(-2, 2, k), RNG.integers(-1, 6, k).astype(float)
+    rows = lambda a: m.Rows(a[:, None])  # noqa: E731
+    node = n.MapRange(rows(x), rows(lo), rows(hi), rows(to_lo), rows(to_hi), clamp, kind, rows(steps))
+    found = m.value(node, m.HitContext(k), 1)[:, 0]
+    slow = [map_range_twin(kind, *v, c) for v, c in zip(zip(x, lo, hi, to_lo, to_hi, steps), [clamp] * k)]
+    np.testing.assert_allclose(found, slow, atol=1e-12)
+
+
 def rotate_around_axis(p, axis, angle):
     """Cycles' ``rotate_around_axis`` (util/math_float3.h), written out."""
     c, s_ = np.cos(angle), np.sin(angle)

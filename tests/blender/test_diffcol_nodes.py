@@ -352,10 +352,31 @@ def muted_output_mat():
     return mat
 
 
+def map_range_mat(interpolation):
+    """A Diffuse whose Color is a Map Range (``interpolation``; from 0.7 down to 0.3, to 0.1-0.9) of a
+    Noise Texture's Fac (the non-linear types were not evaluated: the socket's own colour)."""
+    def make():
+        mat, t, out = bare("MapRange" + interpolation)
+        noise = node(t, "ShaderNodeTexNoise")
+        noise.inputs["Scale"].default_value = 3.0
+        remap = node(t, "ShaderNodeMapRange", interpolation_type=interpolation)
+        for name, value in (("From Min", 0.7), ("From Max", 0.3), ("To Min", 0.1), ("To Max", 0.9), ("Steps", 3.0)):
+            if name in remap.inputs:  # (Steps only where Stepped: the other types' is unavailable)
+                remap.inputs[name].default_value = value
+        t.links.new(noise.outputs["Fac"], remap.inputs["Value"])
+        diffuse = bsdf(t, "ShaderNodeBsdfDiffuse", (0.5, 0.5, 0.5))
+        t.links.new(remap.outputs["Result"], diffuse.inputs["Color"])
+        t.links.new(diffuse.outputs[0], out.inputs["Surface"])
+        return mat
+
+    make.__name__ = f"map_range_{interpolation.lower()}_mat"
+    return make
+
+
 MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat,
           translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat, uv_mapping_mat,
           by_hand_mat, udim_mat, checker_mat, subsurface_mat, principled_subsurface_mat, coat_normal_mat,
-          muted_output_mat)
+          muted_output_mat, map_range_mat("STEPPED"), map_range_mat("SMOOTHSTEP"), map_range_mat("SMOOTHERSTEP"))
 
 #: Below 99% within 0.01, and why (the criterion these meet: 95%, the means within 2%)
 KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffCol of the Sheen BSDF node is up to "

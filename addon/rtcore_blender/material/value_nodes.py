@@ -72,9 +72,11 @@ def value_node(node, output, read, camera=None):
     if kind == "CLAMP":
         return n.Clamp(read(0), read(1), read(2), getattr(node, "clamp_type", "MINMAX"))
     if kind == "MAP_RANGE":
-        if getattr(node, "data_type", "FLOAT") != "FLOAT" or node.interpolation_type != "LINEAR":
+        if getattr(node, "data_type", "FLOAT") != "FLOAT" or node.interpolation_type not in n.MAP_RANGE_TYPES:
             return None
-        return n.MapRange(read(0), read(1), read(2), read(3), read(4), bool(node.clamp))
+        steps = read("Steps") if node.interpolation_type == "STEPPED" else None
+        return n.MapRange(read(0), read(1), read(2), read(3), read(4), bool(node.clamp), node.interpolation_type,
+                          steps)
     if kind == "VALTORGB":
         return _ramp(node, output, read)
     if kind == "VECT_MATH":
