@@ -120,7 +120,8 @@ class Clamp:
 
 @dataclass(frozen=True)
 class MapRange:
-    """Map Range (float, linear): ``value`` from [from_lo, from_hi] to [to_lo, to_hi]."""
+    """Map Range (float): ``value`` from [from_lo, from_hi] to [to_lo, to_hi], ``interpolation`` one of
+    :data:`MAP_RANGE_TYPES` (``steps`` the Stepped one's input; None: 4, Blender's default)."""
 
     value: object
     from_lo: object
@@ -128,6 +129,12 @@ class MapRange:
     to_lo: object
     to_hi: object
     clamp: bool = True
+    interpolation: str = "LINEAR"
+    steps: object = None
+
+
+#: The Map Range node's interpolations (Blender's ``interpolation_type``)
+MAP_RANGE_TYPES = ("LINEAR", "STEPPED", "SMOOTHSTEP", "SMOOTHERSTEP")
 
 
 @dataclass(frozen=True)
@@ -214,11 +221,15 @@ MAPPINGS = ("POINT", "TEXTURE", "VECTOR", "NORMAL")
 @dataclass(frozen=True)
 class Mapping:
     """Mapping node of the vector ``vector``: ``kind`` one of :data:`MAPPINGS`, ``placement`` its
-    constant ``(location, rotation, scale)`` (:func:`map_points`)."""
+    constant ``(location, rotation, scale)`` (:func:`map_points`); ``location``, ``rotation``,
+    ``scale``, where given, value graphs read per hit instead (linked inputs)."""
 
     kind: str
     vector: object
     placement: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    location: object = None
+    rotation: object = None
+    scale: object = None
 
 
 def mapped(mapping: tuple, uv: NDArray) -> NDArray:
@@ -228,27 +239,74 @@ def mapped(mapping: tuple, uv: NDArray) -> NDArray:
     return map_points(*mapping, point)[:, :2]
 
 
-def map_points(kind: str, location, rotation, scale, point: NDArray) -> NDArray:
-    """(N, 3) vectors ``point`` (N, 3) through a Mapping node: Cycles' ``svm_mapping``
-    (``kernel/svm/mapping_util.h``; the rotation ``euler_to_transform``, Rz · Ry · Rx)."""
-    x, y, z = rotation
+def euler_matrices(rotation, n: int) -> NDArray:
+    """(n, 3, 3) Cycles' ``euler_to_transform`` (Rz · Ry · Rx) of Euler angles ``rotation`` (3,) or (n, 3)."""
+    x, y, z = np.asarray(rotation, dtype=np.float64).T
     cx, cy, cz, sx, sy, sz = np.cos(x), np.cos(y), np.cos(z), np.sin(x), np.sin(y), np.sin(z)
     R = np.array([[cy * cz, sy * sx * cz - cx * sz, sy * cx * cz + sx * sz],
                   [cy * sz, sy * sx * sz + cx * cz, sy * cx * sz - sx * cz],
                   [-sy, cy * sx, cy * cx]])
+    return np.broadcast_to(np.moveaxis(R, (0, 1), (-2, -1)), (n, 3, 3))  # (a row's matrix each)
+
+
+def map_points(kind: str, location, rotation, scale, point: NDArray) -> NDArray:
+    """(N, 3) vectors ``point`` (N, 3) through a Mapping node: Cycles' ``svm_mapping``
+    (``kernel/svm/mapping_util.h``; the rotation :func:`euler_matrices`). ``location``, ``rotation``
+    and ``scale`` are (3,) or, per point, (N, 3)."""
+    R = euler_matrices(rotation, len(point))
+    turn = lambda v: np.einsum("nij,nj->ni", R, v)  # noqa: E731 (R v)
+    back = lambda v: np.einsum("nji,nj->ni", R, v)  # noqa: E731 (Rᵀ v)
     scale, location = np.asarray(scale, dtype=np.float64), np.asarray(location, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         safe = lambda a, b: np.where(b != 0, a / np.where(b != 0, b, 1.0), 0.0)  # noqa: E731 (safe_divide)
         if kind == "POINT":
-            out = (point * scale) @ R.T + location
+            out = turn(point * scale) + location
         elif kind == "TEXTURE":
-            out = safe((point - location) @ R, scale)
+            out = safe(back(point - location), scale)
         elif kind == "VECTOR":
-            out = (point * scale) @ R.T
+            out = turn(point * scale)
         else:
-            out = safe(point, scale) @ R.T
+            out = turn(safe(point, scale))
             out = out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
     return out
+
+
+#: The Vector Rotate node's types (Blender's ``rotation_type``)
+VECTOR_ROTATIONS = ("AXIS_ANGLE", "X_AXIS", "Y_AXIS", "Z_AXIS", "EULER_XYZ")
+
+
+@dataclass(frozen=True)
+class VectorRotate:
+    """Vector Rotate node: ``vector`` turned about ``center``, ``kind`` one of :data:`VECTOR_ROTATIONS`
+    (by ``angle`` about ``axis`` or a fixed axis, or by the Euler ``rotation``), the other way round
+    if ``invert`` (:func:`vector_rotate`)."""
+
+    kind: str
+    vector: object
+    center: object
+    axis: object
+    angle: object
+    rotation: object
+    invert: bool = False
+
+
+def vector_rotate(kind: str, invert: bool, vector: NDArray, center: NDArray, axis: NDArray, angle: NDArray,
+                  rotation: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``svm_node_vector_rotate`` of vectors (N, 3): Rodrigues' rotation about a unit
+    axis (an axis of length 0 leaves the vector as it is), or the Euler matrix (its transpose if
+    ``invert``); ``angle`` (N,)."""
+    p = vector - center
+    if kind == "EULER_XYZ":
+        R = euler_matrices(rotation, len(p))
+        return np.einsum("nji,nj->ni" if invert else "nij,nj->ni", R, p) + center
+    fixed = {"X_AXIS": (1.0, 0.0, 0.0), "Y_AXIS": (0.0, 1.0, 0.0), "Z_AXIS": (0.0, 0.0, 1.0)}
+    axis = np.broadcast_to(np.asarray(fixed.get(kind, axis), dtype=np.float64), p.shape)
+    length = np.linalg.norm(axis, axis=1, keepdims=True)
+    k = axis / np.where(length != 0.0, length, 1.0)
+    theta = (-angle if invert else angle)[:, None]
+    cos, sin = np.cos(theta), np.sin(theta)
+    turned = p * cos + np.cross(k, p) * sin + k * np.sum(k * p, axis=1, keepdims=True) * (1.0 - cos)
+    return np.where(length != 0.0, turned + center, vector)
 
 
 @dataclass(frozen=True)
@@ -279,7 +337,7 @@ class RGBCurves:
 
 #: Every value node type of this module.
 NODE_TYPES = (MixColor, MixFloat, Math, Invert, Gamma, BrightContrast, ToBW, Separate, Combine, Clamp, MapRange,
-              ColorRamp, VectorMath, Average, Facing, Mapping, Checker, HueSaturation, RGBCurves)
+              ColorRamp, VectorMath, Average, Facing, Mapping, Checker, HueSaturation, RGBCurves, VectorRotate)
 
 #: Their fields that are settings, not inputs.
 SETTINGS = ("blend", "clamp_factor", "clamp_result", "width", "operation", "clamp", "channel", "kind",
@@ -339,7 +397,12 @@ def evaluate(node, read) -> NDArray:
         f = checker(read(node.vector, 3) * read(node.scale, 1))
         return f if node.output == "Fac" else np.where(f == 1.0, read(node.color1, 3), read(node.color2, 3))
     if isinstance(node, Mapping):
-        return map_points(node.kind, *node.placement, read(node.vector, 3))
+        placement = [p if graph is None else read(graph, 3)
+                     for p, graph in zip(node.placement, (node.location, node.rotation, node.scale))]
+        return map_points(node.kind, *placement, read(node.vector, 3))
+    if isinstance(node, VectorRotate):
+        return vector_rotate(node.kind, node.invert, read(node.vector, 3), read(node.center, 3), read(node.axis, 3),
+                             read(node.angle, 1)[:, 0], read(node.rotation, 3))
     if isinstance(node, HueSaturation):
         return hue_saturation(read(node.color, 3), read(node.hue, 1), read(node.saturation, 1), read(node.value, 1),
                               read(node.factor, 1))
@@ -582,13 +645,33 @@ def _safe_power(a, b):
     return np.where((a < 0) & ~integral, 0.0, out)
 
 
-def _map_range(node: MapRange, read) -> NDArray:
-    """Map Range, linear: Cycles' ``svm_node_map_range`` (0 where the source range is empty)."""
-    lo, hi = read(node.from_lo, 1), read(node.from_hi, 1)
+def _smooth(lo: NDArray, hi: NDArray, x: NDArray, smoother: bool) -> NDArray:
+    """Cycles' ``smoothstep`` (0 below ``lo``, 1 from ``hi``) or ``smootherstep`` (of the clamped
+    safe-divided ratio) of ``x`` between ``lo`` < ``hi``."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        f = np.where(hi != lo, (read(node.value, 1) - lo) / np.where(hi != lo, hi - lo, 1.0), 0.0)
+        t = np.where(hi != lo, (x - lo) / np.where(hi != lo, hi - lo, 1.0), 0.0)
+    if smoother:
+        t = np.clip(t, 0.0, 1.0)
+        return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+    return np.where(x < lo, 0.0, np.where(x >= hi, 1.0, (3.0 - 2.0 * t) * t * t))
+
+
+def _map_range(node: MapRange, read) -> NDArray:
+    """Map Range: Cycles' ``svm_node_map_range`` (0 where the source range is empty), then its clamp
+    to the target range (``MapRangeNode::expand``'s Clamp node)."""
+    lo, hi, x = read(node.from_lo, 1), read(node.from_hi, 1), read(node.value, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = (x - lo) / np.where(hi != lo, hi - lo, 1.0)
+    kind = node.interpolation
+    if kind == "STEPPED":
+        steps = read(node.steps, 1) if node.steps is not None else np.full_like(f, 4.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = np.where(steps > 0.0, np.floor(f * (steps + 1.0)) / np.where(steps > 0.0, steps, 1.0), 0.0)
+    elif kind in ("SMOOTHSTEP", "SMOOTHERSTEP"):
+        smoother = kind == "SMOOTHERSTEP"
+        f = np.where(lo > hi, 1.0 - _smooth(hi, lo, x, smoother), _smooth(lo, hi, x, smoother))
     to_lo, to_hi = read(node.to_lo, 1), read(node.to_hi, 1)
-    out = to_lo + f * (to_hi - to_lo)
+    out = np.where(hi != lo, to_lo + f * (to_hi - to_lo), 0.0)
     if node.clamp:
         out = np.clip(out, np.minimum(to_lo, to_hi), np.maximum(to_lo, to_hi))
     return out

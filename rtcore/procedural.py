@@ -654,7 +654,7 @@ def generated(local: NDArray, texspace) -> NDArray:
 # -- the nodes ------------------------------------------------------------------------------
 
 #: Texture Coordinate outputs rtcore reads (:class:`TextureCoordinate`), and the Geometry node's Position
-COORDINATES = ("Generated", "Object", "Normal", "Position", "Camera", "Window", "Reflection")
+COORDINATES = ("Generated", "Object", "Normal", "Position", "Camera", "Window", "Reflection", "Tangent")
 
 
 @dataclass(frozen=True)
@@ -667,11 +667,95 @@ class TextureCoordinate:
     frame, [0, 1] from its bottom-left corner, z 0: ``object_from_world`` as for Camera and
     ``window`` ``(orthographic, Wp, Hp, shift_x, shift_y)`` the camera's plane at distance 1,
     :func:`window`) or ``Reflection`` (the view direction mirrored about the shading normal, world
-    space) output; and the Geometry node's ``Position`` (the hit in world space)."""
+    space) output; and the Geometry node's ``Position`` (the hit in world space) and ``Tangent`` (Cycles'
+    ``primitive_tangent``: about the object's z axis, from the Generated coordinates, :func:`radial_tangent`)."""
 
     output: str = "Generated"
     object_from_world: tuple | None = None
     window: tuple | None = None
+
+
+def radial_tangent(generated: NDArray, normal: NDArray, world_from_object: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``primitive_tangent`` of a mesh hit: ``(−(y − ½), x − ½, 0)`` of its Generated
+    coordinates (N, 3) turned to world space as a normal (``object_normal_transform`` of
+    ``world_from_object``, (4, 4) or per hit (N, 4, 4)), then made perpendicular to the shading
+    ``normal`` (N, 3): ``N × normalize(t × N)``."""
+    t = np.stack((-(generated[:, 1] - 0.5), generated[:, 0] - 0.5, np.zeros(len(generated))), axis=1)
+    inverse = np.linalg.inv(np.asarray(world_from_object, dtype=np.float64)[..., :3, :3])  # (4, 4) or per hit (N, 4, 4)
+    t = t @ inverse if inverse.ndim == 2 else np.einsum("ni,nij->nj", t, inverse)  # (the inverse transposed, on rows)
+    t = t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
+    side = np.cross(t, normal)
+    side = side / np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-300)
+    return np.cross(normal, side)
+
+
+#: The Vector Transform node's types and spaces (Blender's ``vector_type``, ``convert_from``/``convert_to``)
+TRANSFORM_TYPES = ("POINT", "VECTOR", "NORMAL")
+TRANSFORM_SPACES = ("WORLD", "OBJECT", "CAMERA")
+
+
+@dataclass(frozen=True)
+class VectorTransform:
+    """Vector Transform node: ``vector`` as a ``kind`` of :data:`TRANSFORM_TYPES` from space
+    ``convert_from`` to ``convert_to`` (:data:`TRANSFORM_SPACES`), the hit object's matrix and the
+    render camera's ``camera_from_world`` (:func:`camera_view`'s; None: no camera, the camera space is
+    the world's) (:func:`vector_transform`)."""
+
+    vector: object
+    kind: str = "VECTOR"
+    convert_from: str = "WORLD"
+    convert_to: str = "OBJECT"
+    camera_from_world: tuple | None = None
+
+
+def _apply(A: NDArray, v: NDArray) -> NDArray:
+    """(N, 3) the 3×3 matrix ``A`` (or one per row, (N, 3, 3)) times the rows of ``v``."""
+    return v @ A.T if A.ndim == 2 else np.einsum("nij,nj->ni", A, v)
+
+
+def _unit(v: NDArray) -> NDArray:
+    length = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.where(length > 0, v / np.where(length > 0, length, 1.0), 0.0)
+
+
+def vector_transform(node: VectorTransform, v: NDArray, world_from_object: NDArray) -> NDArray:
+    """(N, 3) Cycles' ``svm_node_vector_transform`` of vectors ``v`` (N, 3) at hits of an object of
+    ``world_from_object`` (4, 4) or (N, 4, 4): points with the translation, vectors without,
+    normals by the inverse transpose and normalised (a normal into or out of camera space too)."""
+    M = np.asarray(world_from_object, dtype=np.float64)
+    M3, t = M[..., :3, :3], M[..., :3, 3]
+    T = np.eye(4) if node.camera_from_world is None else np.asarray(node.camera_from_world, dtype=np.float64)
+    C3, c = T[:3, :3], T[:3, 3]
+    kind, frm, to = node.kind, node.convert_from, node.convert_to
+
+    def to_object(x):  # object_inverse_{position,dir,normal}_transform
+        if kind == "NORMAL":
+            return _unit(_apply(np.swapaxes(M3, -1, -2), x))
+        inverse = np.linalg.inv(M3)
+        return _apply(inverse, x - t if kind == "POINT" else x)
+
+    def from_object(x):  # object_{position,dir,normal}_transform
+        if kind == "NORMAL":
+            return _unit(_apply(np.swapaxes(np.linalg.inv(M3), -1, -2), x))
+        return _apply(M3, x) + (t if kind == "POINT" else 0.0)
+
+    def to_camera(x):  # worldtocamera (a normal: by cameratoworld's transpose, normalised)
+        y = x @ C3.T + (c if kind == "POINT" else 0.0)
+        return _unit(y) if kind == "NORMAL" else y
+
+    def from_camera(x):
+        y = (x - (c if kind == "POINT" else 0.0)) @ C3
+        return _unit(y) if kind == "NORMAL" else y
+
+    if frm == to:
+        return v
+    if frm == "WORLD":
+        return to_camera(v) if to == "CAMERA" else to_object(v)
+    if frm == "CAMERA":
+        world = from_camera(v)
+        return world if to == "WORLD" else to_object(world)
+    world = from_object(v)
+    return world if to == "WORLD" else to_camera(world)
 
 
 def camera_view(camera) -> tuple | None:
@@ -855,7 +939,7 @@ NODE_TYPES = (NoiseTexture, VoronoiTexture, GradientTexture, WhiteNoiseTexture, 
 
 #: Their fields that are settings, not inputs (and the leaves' that read the hit)
 SETTINGS = ("dimensions", "noise_type", "normalize", "output", "feature", "metric", "cell_hash", "gradient_type",
-            "object_from_world", "window", "depth", "scale_first", "wave_type", "direction", "profile", "row_offset",
+            "object_from_world", "window", "convert_from", "convert_to", "camera_from_world", "depth", "scale_first", "wave_type", "direction", "profile", "row_offset",
             "row_squash")
 
 
