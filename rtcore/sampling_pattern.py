@@ -5,10 +5,10 @@ of one pixel may send their first bounce the same way while a bright patch of th
 unsampled. Cycles draws its numbers from a *shuffled, Owen-scrambled Sobol sequence*
 (Brent Burley, "Practical Hash-based Owen Scrambling", JCGT 2020; Cycles'
 ``kernel/sample/sobol_burley.h``, its Sobol-Burley pattern and the basis of its blue-noise
-ones): the ``2^k`` samples of a pixel, in any 4 consecutive dimensions, are spread as evenly as
-a ``(t, 4)``-net (dimensions 0 and 1 form a ``(0, 2)``-net: every box of area ``2^-k`` of
-the unit square holds exactly one sample), and still each number is uniform and every
-pixel's pattern independent of the others.
+ones): the ``2^k`` samples of a pixel are, in a dimension set's 4 dimensions, a ``(3, k, 4)``-net
+(every box of volume ``2^(3-k)`` holds exactly 8), and in its first two a ``(0, k, 2)``-net
+(every box of area ``2^-k`` of the unit square exactly one sample), and still each number is
+uniform and every pixel's pattern independent of the others.
 
 How it works (Burley's construction, as Cycles'):
 
@@ -27,9 +27,10 @@ How it works (Burley's construction, as Cycles'):
   (pixel, sample, dimension set, seed): not on tiles, wavefronts or workers.
 
 :func:`sobol_burley` is the fast, vectorised form (arrays of ``uint32``; the Sobol points of
-a sample count tabulated once, :func:`sobol_points`); :func:`sobol_burley_slow` its slow and obvious twin (one sample in
-Python integers, the direction numbers from their primitive polynomials), compared per sample
-in ``tests/test_sampling_pattern.py``.
+a sample count tabulated once, :func:`sobol_points`); :func:`sobol_burley_slow` its slow and
+obvious twin (one sample in Python integers, the direction numbers from their primitive
+polynomials), compared per sample in ``tests/test_sampling_pattern.py``. :class:`Pattern` and
+:class:`Draws` hand the numbers to path mode (:mod:`rtcore.path`).
 """
 
 from __future__ import annotations
@@ -231,6 +232,8 @@ def sobol_burley_slow(sample: int, dimension_set: int, seed: int, samples: int) 
 
 #: The dimension set of the pixel filter's offsets (Cycles' ``PRNG_FILTER``, the best stratified)
 FILTER_SET = 0
+#: The dimension set of the AO pass's rays at the first hit (Cycles' ``PRNG_SURFACE_AO``)
+AO_SET = 1
 #: A bounce's sets: its ``c``-th draw is set ``(depth + 1) << BOUNCE_SHIFT | c`` (one set per draw,
 #: however many lights a scene has: no two draws of a path share a set)
 BOUNCE_SHIFT = 16
@@ -238,8 +241,8 @@ BOUNCE_SHIFT = 16
 
 class Pattern:
     """The Sobol-Burley numbers of a render of ``samples`` a pixel and ``seed``: per pixel
-    (:meth:`pixel_seeds`), the filter's offsets (:meth:`filter`) and each bounce's draws
-    (:meth:`bounce`)."""
+    (:meth:`pixel_seeds`), the filter's offsets (:meth:`filter`), the AO pass's rays (:meth:`ao`)
+    and each bounce's draws (:meth:`bounce`)."""
 
     def __init__(self, samples: int, seed: int = 0):
         self.samples, self.seed = int(samples), int(seed)
@@ -252,6 +255,10 @@ class Pattern:
     def filter(self, seeds: NDArray, sample: NDArray) -> NDArray:
         """(n, 2) the offsets in the unit square of samples ``sample`` (n,) of the pixels ``seeds`` (n,)."""
         return sobol_burley(sample, FILTER_SET, seeds, self.samples, dims=2)
+
+    def ao(self, seeds: NDArray, sample: NDArray) -> NDArray:
+        """(n, 2) the numbers of the AO pass's rays of samples ``sample`` (n,) of the pixels ``seeds`` (n,)."""
+        return sobol_burley(sample, AO_SET, seeds, self.samples, dims=2)
 
     def bounce(self, seeds: NDArray, sample: NDArray, depth: int) -> "Draws":
         """The draws at bounce ``depth`` of the paths of samples ``sample`` (n,) of pixels ``seeds`` (n,)."""

@@ -143,6 +143,94 @@ def test_a_mapping_node_moves_the_uv_coordinates_as_cycles_svm_mapping():
     np.testing.assert_allclose(tilted, np.stack((uv[:, 0], uv[:, 1] * np.cos(0.4)), axis=1))
 
 
+@pytest.mark.parametrize("kind", n.MAPPINGS)
+def test_a_mapping_node_of_linked_inputs_maps_each_point_by_its_own(kind):
+    """Location, Rotation and Scale linked (per hit) against the constant mapping of each point alone,
+    and through the graph (VRM's MToon materials link them: they were not evaluated)."""
+    points, location, rotation = RNG.normal(size=(12, 3)), RNG.normal(size=(12, 3)), RNG.normal(size=(12, 3))
+    scale = RNG.uniform(0.3, 2.0, (12, 3))
+    scale[0] = (0.0, 1.0, 2.0)  # (a zero scale: Cycles' safe divide)
+    slow = np.array([n.map_points(kind, location[k], rotation[k], scale[k], points[k:k + 1])[0] for k in range(12)])
+    np.testing.assert_allclose(n.map_points(kind, location, rotation, scale, points), slow, atol=1e-12)
+    node = n.Mapping(kind, m.Rows(points), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)),
+                     m.Rows(location), None, m.Rows(scale))
+    slow = np.array([n.map_points(kind, location[k], (0.0, 0.0, 0.0), scale[k], points[k:k + 1])[0] for k in range(12)])
+    np.testing.assert_allclose(m.value(node, m.HitContext(12), 3), slow, atol=1e-12)
+
+
+def map_range_twin(kind, x, lo, hi, to_lo, to_hi, steps, clamp):
+    """Cycles' ``svm_node_map_range`` and the Clamp ``MapRangeNode::expand`` adds, one value."""
+    def smoothstep(e0, e1, v):
+        return 0.0 if v < e0 else 1.0 if v >= e1 else (3 - 2 * ((v - e0) / (e1 - e0))) * ((v - e0) / (e1 - e0)) ** 2
+
+    def smootherstep(e0, e1, v):
+        t = min(max((v - e0) / (e1 - e0) if e1 != e0 else 0.0, 0.0), 1.0)
+        return t * t * t * (t * (t * 6 - 15) + 10)
+
+    if hi == lo:
+        result = 0.0
+    else:
+        f = (x - lo) / (hi - lo)
+        if kind == "STEPPED":
+            f = np.floor(f * (steps + 1)) / steps if steps > 0 else 0.0
+        elif kind == "SMOOTHSTEP":
+            f = 1 - smoothstep(hi, lo, x) if lo > hi else smoothstep(lo, hi, x)
+        elif kind == "SMOOTHERSTEP":
+            f = 1 - smootherstep(hi, lo, x) if lo > hi else smootherstep(lo, hi, x)
+        result = to_lo + f * (to_hi - to_lo)
+    return min(max(result, min(to_lo, to_hi)), max(to_lo, to_hi)) if clamp else result
+
+
+@pytest.mark.parametrize("clamp", [True, False])
+@pytest.mark.parametrize("kind", n.MAP_RANGE_TYPES)
+def test_map_range_is_cycles_svm_node_map_range(kind, clamp):
+    k = 40
+    x, lo, hi = RNG.uniform(-1, 2, k), RNG.uniform(-1, 1, k), RNG.uniform(-1, 1, k)
+    hi[0] = lo[0]  # (an empty source range: 0)
+    to_lo, to_hi, steps = RNG.uniform(-2, 2, k), RNG.uniform(-2, 2, k), RNG.integers(-1, 6, k).astype(float)
+    rows = lambda a: m.Rows(a[:, None])  # noqa: E731
+    node = n.MapRange(rows(x), rows(lo), rows(hi), rows(to_lo), rows(to_hi), clamp, kind, rows(steps))
+    found = m.value(node, m.HitContext(k), 1)[:, 0]
+    slow = [map_range_twin(kind, *v, c) for v, c in zip(zip(x, lo, hi, to_lo, to_hi, steps), [clamp] * k)]
+    np.testing.assert_allclose(found, slow, atol=1e-12)
+
+
+def rotate_around_axis(p, axis, angle):
+    """Cycles' ``rotate_around_axis`` (util/math_float3.h), written out."""
+    c, s_ = np.cos(angle), np.sin(angle)
+    x, y, z = axis
+    return np.array([(c + (1 - c) * x * x) * p[0] + ((1 - c) * x * y - z * s_) * p[1] + ((1 - c) * x * z + y * s_) * p[2],
+                     ((1 - c) * x * y + z * s_) * p[0] + (c + (1 - c) * y * y) * p[1] + ((1 - c) * y * z - x * s_) * p[2],
+                     ((1 - c) * x * z - y * s_) * p[0] + ((1 - c) * y * z + x * s_) * p[1] + (c + (1 - c) * z * z) * p[2]])
+
+
+@pytest.mark.parametrize("invert", [False, True])
+@pytest.mark.parametrize("kind", n.VECTOR_ROTATIONS)
+def test_vector_rotate_is_cycles_svm_node_vector_rotate(kind, invert, tmp_path):
+    vector, center, axis = RNG.normal(size=(16, 3)), RNG.normal(size=(16, 3)), RNG.normal(size=(16, 3))
+    axis[0] = 0.0  # (an axis of length 0: the vector as it is)
+    angle, rotation = RNG.normal(size=16), RNG.normal(size=(16, 3))
+    found = n.vector_rotate(kind, invert, vector, center, axis, angle, rotation)
+    for k in range(16):
+        if kind == "EULER_XYZ":
+            R = n.euler_matrices(rotation[k], 1)[0]
+            expected = (R.T if invert else R) @ (vector[k] - center[k]) + center[k]
+        else:
+            a = {"X_AXIS": (1, 0, 0), "Y_AXIS": (0, 1, 0), "Z_AXIS": (0, 0, 1)}.get(kind, axis[k])
+            length = np.linalg.norm(a)
+            expected = (vector[k] if length == 0 else
+                        rotate_around_axis(vector[k] - center[k], np.asarray(a) / length, -angle[k] if invert else angle[k])
+                        + center[k])
+        np.testing.assert_allclose(found[k], expected, atol=1e-12)
+    node = n.VectorRotate(kind, m.Constant((0.3, -0.5, 2.0)), m.Constant((0.1, 0.0, 0.0)), m.Constant((1.0, 2.0, 0.5)),
+                          m.Constant(0.7), m.Constant((0.2, 0.4, -0.3)), invert)
+    scene = Scene()
+    scene.add(Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]), "tri", material="m")
+    scene.materials["m"] = m.Diffuse(node)
+    scenefile.save(scene, tmp_path / "s.json")
+    assert scenefile.load(tmp_path / "s.json")[0].materials["m"] == scene.materials["m"]
+
+
 def test_fresnel_and_layer_weight_follow_cycles_formulas():
     """Fresnel: F0 at normal incidence, the real Fresnel curve at an angle, 1/IOR on a back face;
     Layer Weight's Facing ``1 − |cos|^(2 blend)`` below blend 0.5."""
