@@ -111,12 +111,15 @@ def hash_hp(i: NDArray) -> NDArray:
 
 def pixel_seed(x: NDArray, y: NDArray, seed: int = 0) -> NDArray:
     """(n,) ``uint32``: the pattern's seed of pixels ``(x, y)`` (n,) (integers) in the render of
-    ``seed``: Cycles' ``hash_iqnt2d(x, y) ^ seed`` (``path_rng_pixel_init``), the seed hashed."""
+    ``seed``: Cycles' ``hash_iqnt2d(x, y) ^ seed`` (``path_rng_pixel_init``), mixed once more by
+    :func:`hash_hp`, since Owen scrambling needs "well randomized" seeds (``sobol_burley.h``):
+    without it neighbouring pixels' errors correlate (up to -0.08 between rows,
+    ``tests/test_sampling_pattern.py``), which a blurred comparison reads as extra noise."""
     x = (np.asarray(x, dtype=np.int64) & 0xffffffff).astype(U32)
     y = (np.asarray(y, dtype=np.int64) & 0xffffffff).astype(U32)
     qx = U32(1103515245) * ((x >> U32(1)) ^ y)
     qy = U32(1103515245) * ((y >> U32(1)) ^ x)
-    return (U32(1103515245) * (qx ^ (qy >> U32(3)))) ^ hash_hp(np.uint32(int(seed) & 0xffffffff))
+    return hash_hp((U32(1103515245) * (qx ^ (qy >> U32(3)))) ^ hash_hp(np.uint32(int(seed) & 0xffffffff)))
 
 
 def index_bits(samples: int) -> int:

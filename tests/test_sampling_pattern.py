@@ -117,3 +117,18 @@ def test_draws_hand_out_sets_in_order_and_check_their_size():
     np.testing.assert_array_equal(wide[:, 4:], sp.sobol_burley(sample, start + 3, seeds, 8, dims=2))
     with pytest.raises(ValueError, match="3 numbers asked of a bounce of 4 paths"):
         draws.random((3, 2))
+
+
+def test_neighbouring_pixels_errors_are_uncorrelated():
+    """Each pixel's error integrating a disc over 16 samples is independent of its neighbours'
+    (a 5x5 blur of the picture assumes it): correlation within 0.035 (4 standard errors over
+    16,384 pixels) to the next pixel along x and y and the one after. Seeding the scramble by
+    the pixel hash alone gave -0.077 between rows."""
+    pattern = sp.Pattern(16, seed=1)
+    x, y = np.meshgrid(np.arange(128), np.arange(128))
+    seeds = pattern.pixel_seeds(x.ravel(), y.ravel())
+    for dimension_set in (sp.FILTER_SET, 1 << sp.BOUNCE_SHIFT, (2 << sp.BOUNCE_SHIFT) | 1):
+        u = np.stack([sp.sobol_burley(np.full(len(seeds), s), dimension_set, seeds, 16) for s in range(16)])
+        error = (((u[..., 0] - 0.5) ** 2 + (u[..., 1] - 0.5) ** 2 < 0.16).mean(axis=0) - np.pi * 0.16).reshape(128, 128)
+        for a, b in ((error[:, :-1], error[:, 1:]), (error[:-1], error[1:]), (error[:, :-2], error[:, 2:])):
+            assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 0.035, dimension_set
