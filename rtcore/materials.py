@@ -277,7 +277,7 @@ SHADER_TYPES = (Principled, Diffuse, Glossy, Glass, Transparent, Translucent, Sh
 #: Every value node type (what a shader's inputs may be; the colour and number nodes between:
 #: :mod:`rtcore.material_nodes`).
 VALUE_TYPES = ((Constant, Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
-                procedural.ObjectInfo, NormalMap, Bump)
+                procedural.ObjectInfo, procedural.VectorTransform, NormalMap, Bump)
                + material_nodes.NODE_TYPES + procedural.NODE_TYPES)
 
 
@@ -290,7 +290,7 @@ def varies(shader) -> bool:
         if node is None or isinstance(node, Constant) or not dataclasses.is_dataclass(node):
             continue
         if isinstance(node, (Image, ColorAttribute, Geometry, LightPath, UVMap, procedural.TextureCoordinate,
-                             procedural.ObjectInfo, NormalMap, Bump)):
+                             procedural.ObjectInfo, procedural.VectorTransform, NormalMap, Bump)):
             return True
         stack.extend(getattr(node, f.name) for f in fields(node)
                      if f.name not in material_nodes.SETTINGS + procedural.SETTINGS)
@@ -497,6 +497,9 @@ def value(node, ctx: HitContext, width: int) -> NDArray:
         return _width(texture_coordinate(node, ctx), width)
     if isinstance(node, procedural.ObjectInfo):
         return _width(object_info(node.output, ctx), width)
+    if isinstance(node, procedural.VectorTransform):
+        M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
+        return _width(procedural.vector_transform(node, value(node.vector, ctx, 3), M), width)
     if isinstance(node, NormalMap):
         return _width(normal_map.evaluate(node, ctx, lambda source, w: value(source, ctx, w)), width)
     if isinstance(node, Bump):
@@ -545,7 +548,8 @@ def texture_coordinate(node, ctx: HitContext) -> NDArray:
     hit in that object's space), Camera the world hit in the camera's space, Window its projection
     (:func:`rtcore.procedural.window`), Reflection the incoming direction mirrored about the
     shading normal, Normal the shading normal (on the viewer's side) by the transpose of
-    ``world_from_object``, normalised, Position the world hit. Unknown parts read 0."""
+    ``world_from_object``, normalised, Position the world hit, Tangent the Geometry node's
+    (:func:`rtcore.procedural.radial_tangent`). Unknown parts read 0."""
     zeros = np.zeros((ctx.n, 3))
     local = ctx.object_position if ctx.object_position is not None else zeros
     M = ctx.world_from_object if ctx.world_from_object is not None else np.eye(4)
@@ -561,6 +565,9 @@ def texture_coordinate(node, ctx: HitContext) -> NDArray:
         T = np.asarray(node.object_from_world, dtype=np.float64)
         found = world @ T[:3, :3].T + T[:3, 3]
         return procedural.window(found, node.window) if node.output == "Window" else found
+    if node.output == "Tangent":
+        return procedural.radial_tangent(ctx.generated if ctx.generated is not None else zeros,
+                                         ctx.geometry("Normal"), M)
     if node.output == "Reflection":  # −reflect(I, N) = 2 (N·I) N − I, I towards the viewer
         N, I = ctx.geometry("Normal"), ctx.geometry("Incoming")
         return 2.0 * np.einsum("ij,ij->i", N, I)[:, None] * N - I

@@ -42,6 +42,8 @@ NODES = {
     "hosek_wilkie": (world_graphs.HosekWilkieSky, {"sun_direction": "vector", "turbidity": "number",
                                                    "ground_albedo": "number", "vector": "input"}, ("Color",)),
     "gradient": (wn.GradientTexture, {"gradient_type": "name", "vector": "input"}, ("Fac", "Color")),
+    "checker": (wn.CheckerTexture, {"vector": "input", "color1": "input", "color2": "input", "scale": "input"},
+                ("Color", "Fac", "Factor")),
     "color_ramp": (wn.ColorRamp, {"positions": "positions", "colors": "colors", "interpolation": "name",
                                   "fac": "input"}, ("Color", "Alpha")),
     "mix": (wn.MixColor, {"blend_type": "name", "fac": "input", "a": "input", "b": "input", "clamp_factor": "flag",

@@ -21,7 +21,9 @@ One sphere per cause, each failing before its fix:
 - the Translucent BSDF and the Sheen BSDF (both distributions: gltf_19_sheen, 9% of pixels), which
   were the material's viewport colour;
 - the Subsurface Scattering node (arm_material_sss: the viewport colour) and a Principled's Subsurface
-  Weight (its BSSRDF's colour clamped to 1: it was not read).
+  Weight (its BSSRDF's colour clamped to 1: it was not read);
+- a Principled's Coat Normal (the coat's albedo at its own normal's view cosine), and a muted
+  Material Output (no closure in Cycles: the VRM files' GlossCol was 0% within 0.01).
 Cycles' exact recipe (1 sample); where both see the same object, 99% of the pixels within 0.01
 (GlossCol 98.5%: the plain Principled's own rim, see the test).
 """
@@ -339,9 +341,42 @@ def coat_normal_mat():
     return mat
 
 
+def muted_output_mat():
+    """A Principled into a muted Material Output (VRM's MToon materials: Cycles makes no closure of
+    them, black DiffCol and GlossCol; the Principled was read)."""
+    mat, t, out = bare("MutedOutput")
+    principled = node(t, "ShaderNodeBsdfPrincipled")
+    principled.inputs["Base Color"].default_value = (0.7, 0.4, 0.2, 1.0)
+    t.links.new(principled.outputs[0], out.inputs["Surface"])
+    out.mute = True
+    return mat
+
+
+def map_range_mat(interpolation):
+    """A Diffuse whose Color is a Map Range (``interpolation``; from 0.7 down to 0.3, to 0.1-0.9) of a
+    Noise Texture's Fac (the non-linear types were not evaluated: the socket's own colour)."""
+    def make():
+        mat, t, out = bare("MapRange" + interpolation)
+        noise = node(t, "ShaderNodeTexNoise")
+        noise.inputs["Scale"].default_value = 3.0
+        remap = node(t, "ShaderNodeMapRange", interpolation_type=interpolation)
+        for name, value in (("From Min", 0.7), ("From Max", 0.3), ("To Min", 0.1), ("To Max", 0.9), ("Steps", 3.0)):
+            if name in remap.inputs:  # (Steps only where Stepped: the other types' is unavailable)
+                remap.inputs[name].default_value = value
+        t.links.new(noise.outputs["Fac"], remap.inputs["Value"])
+        diffuse = bsdf(t, "ShaderNodeBsdfDiffuse", (0.5, 0.5, 0.5))
+        t.links.new(remap.outputs["Result"], diffuse.inputs["Color"])
+        t.links.new(diffuse.outputs[0], out.inputs["Surface"])
+        return mat
+
+    make.__name__ = f"map_range_{interpolation.lower()}_mat"
+    return make
+
+
 MAKERS = (fresnel_mat, layer_weight_mat, gltf_group_mat, vector_number_mat, empty_attribute_mat, occlusion_mat,
           translucent_mat, sheen_mat("MICROFIBER"), sheen_mat("ASHIKHMIN"), light_path_mat, uv_mapping_mat,
-          by_hand_mat, udim_mat, checker_mat, subsurface_mat, principled_subsurface_mat, coat_normal_mat)
+          by_hand_mat, udim_mat, checker_mat, subsurface_mat, principled_subsurface_mat, coat_normal_mat,
+          muted_output_mat, map_range_mat("STEPPED"), map_range_mat("SMOOTHSTEP"), map_range_mat("SMOOTHERSTEP"))
 
 #: Below 99% within 0.01, and why (the criterion these meet: 95%, the means within 2%)
 KNOWN = {"sheen_microfiber_mat": "at the rim (view cosines near 0) Cycles' DiffCol of the Sheen BSDF node is up to "

@@ -6,9 +6,11 @@ distortion and a fractional detail of Object coordinates; 4D ridged, 2D hetero t
 multifractal), Voronoi (F1 Color, F2 Distance normalised in Manhattan, Smooth F1 Position in
 Chebychev, 2D Minkowski with a fractal detail), Gradient (linear, spherical, radial), White
 Noise of whole cells, the Texture Coordinate's Normal, Camera, Window, Reflection and Object (of another object), the
-Geometry's Position, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves, and
+Geometry's Position and Tangent, an unlinked Checker Texture, Hue/Saturation/Value and RGB Curves, and
 Object Info (the object's colour, alpha, random number, location, pass index, the material's
-pass index; a noise of the random number; two collection instances' own random numbers). Before rtcore.procedural every one kept its
+pass index; a noise of the random number; two collection instances' own random numbers), a Mapping
+of linked Location and Rotation, Vector Rotate (axis, Z, Euler inverted) and Vector Transform
+(world, object, camera). Before rtcore.procedural (and session 10 for the last ones) every one kept its
 socket's own colour. Cycles' exact recipe, 1 sample; where both see the same object at least 99%
 of pixels within 0.01 (measured: see the report printed).
 """
@@ -142,6 +144,47 @@ def texture(kind, output, vector=True, **settings):
     return make
 
 
+def mapping_linked(vector_type):
+    """A Mapping node whose Location is a Noise Texture's colour and Rotation the Normal coordinates
+    (VRM's MToon link them; the node was not evaluated, its input vector used), of the Object
+    coordinates, its Scale its own."""
+    def make(t):
+        mapping = node(t, "ShaderNodeMapping", vector_type=vector_type)
+        mapping.inputs["Scale"].default_value = (1.3, 0.7, 1.0)
+        t.links.new(coordinates(t, "Object"), mapping.inputs["Vector"])
+        t.links.new(noise(t, None, "Color"), mapping.inputs["Location"])
+        t.links.new(coordinates(t, "Normal"), mapping.inputs["Rotation"])
+        return scaled(t, mapping.outputs[0], 0.3, 0.5)
+    return make
+
+
+def vector_rotate(rotation_type, invert=False):
+    """A Vector Rotate of the Object coordinates about a centre, by a Noise Texture's Fac (angle) or
+    the Normal coordinates (Euler) (VRM's MToon UV transforms: it was not evaluated)."""
+    def make(t):
+        rotate = node(t, "ShaderNodeVectorRotate", rotation_type=rotation_type, invert=invert)
+        rotate.inputs["Center"].default_value = (0.2, -0.1, 0.3)
+        t.links.new(coordinates(t, "Object"), rotate.inputs["Vector"])
+        if rotation_type == "EULER_XYZ":  # (the sockets a type does not use are unavailable)
+            t.links.new(coordinates(t, "Normal"), rotate.inputs["Rotation"])
+        else:
+            if rotation_type == "AXIS_ANGLE":
+                rotate.inputs["Axis"].default_value = (0.3, 1.0, 0.6)
+            t.links.new(scaled(t, noise(t), 6.0, 0.0), rotate.inputs["Angle"])
+        return scaled(t, rotate.outputs[0], 0.3, 0.5)
+    return make
+
+
+def vector_transform(vector_type, convert_from, convert_to, source):
+    """A Vector Transform (a matcap's World-to-Camera normal, ...) of a Geometry output."""
+    def make(t):
+        transform = node(t, "ShaderNodeVectorTransform", vector_type=vector_type, convert_from=convert_from,
+                         convert_to=convert_to)
+        t.links.new(node(t, "ShaderNodeNewGeometry").outputs[source], transform.inputs["Vector"])
+        return scaled(t, transform.outputs[0], 0.05 if vector_type == "POINT" else 0.5, 0.5)
+    return make
+
+
 def checker_unlinked(t):
     n = node(t, "ShaderNodeTexChecker")
     n.inputs["Scale"].default_value = 3.0
@@ -180,7 +223,17 @@ CASES = {
     "reflection_coordinates": lambda t: scaled(t, coordinates(t, "Reflection")),
     "object_of_target": object_of_target,
     "position": lambda t: scaled(t, node(t, "ShaderNodeNewGeometry").outputs["Position"], 0.1, 0.5),
+    "geometry_tangent": lambda t: scaled(t, node(t, "ShaderNodeNewGeometry").outputs["Tangent"]),
     "checker_unlinked": checker_unlinked,
+    "mapping_linked_point": mapping_linked("POINT"),
+    "mapping_linked_texture": mapping_linked("TEXTURE"),
+    "vector_rotate_axis": vector_rotate("AXIS_ANGLE"),
+    "vector_rotate_euler_inverted": vector_rotate("EULER_XYZ", True),
+    "vector_rotate_z": vector_rotate("Z_AXIS"),
+    "transform_normal_world_camera": vector_transform("NORMAL", "WORLD", "CAMERA", "Normal"),
+    "transform_point_world_object": vector_transform("POINT", "WORLD", "OBJECT", "Position"),
+    "transform_vector_camera_object": vector_transform("VECTOR", "CAMERA", "OBJECT", "Incoming"),
+    "transform_normal_object_camera": vector_transform("NORMAL", "OBJECT", "CAMERA", "True Normal"),
     "hue_saturation": hue_saturation,
     "rgb_curves": rgb_curves,
     "object_info_color": object_info("Color"),

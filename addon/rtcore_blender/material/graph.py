@@ -87,8 +87,8 @@ class GraphNodes:
             if coat_normal is not None:
                 inputs["coat_normal"] = coat_normal
             if kind == "SUBSURFACE_SCATTERING":  # Cycles' BSSRDF of weight Color: DiffCol is its Color
-                self.notes.append(f"{node.name} (Subsurface Scattering): shaded as a Diffuse BSDF of its Color "
-                                  "(the light under the surface is not traced; DiffCol as Cycles writes it)")
+                self.notes.append(f"{node.name}: shaded as a Diffuse BSDF of its Color (a Subsurface Scattering node: "
+                                  "the light under the surface is not traced; DiffCol as Cycles writes it)")
                 inputs.pop("distribution", None)  # (its falloff: RANDOM_WALK, BURLEY, ...)
             return getattr(m, GRAPH_NODES[kind])(**inputs)
         if kind in VOLUME_NODES:  # no surface closure (black, adds nothing)
@@ -242,7 +242,7 @@ class GraphNodes:
         if kind == "BUMP":
             return self.bump(source, groups, depth)
         read = lambda at: self.input(source, at, groups, field, depth)  # noqa: E731
-        found = self.mapping_node(source, read) if kind == "MAPPING" else value_node(source, output, read)
+        found = self.mapping_node(source, read) if kind == "MAPPING" else value_node(source, output, read, self.camera)
         self.unread += found is None
         if found is None and field in SHADED_FIELDS + ("vector", "normal"):
             self.notes.append(f"input driven by {source.name} ({source.bl_idname}): not evaluated, its own value used")
@@ -261,14 +261,13 @@ class GraphNodes:
         return found
 
     def mapping_node(self, node, read):
-        """A Mapping node of constant Location, Rotation and Scale (None, noted, when they are linked)."""
-        if any(input_link(node, k) is not None for k in range(1, len(node.inputs))):
-            self.notes.append(f"{node.name}: a Mapping node with linked Location, Rotation or Scale is not "
-                              "evaluated (its input vector used)")
-            return None
+        """A Mapping node: its constant Location, Rotation and Scale, and those linked as value graphs."""
         get = {s.identifier: tuple(s.default_value) for s in node.inputs if s.identifier != "Vector"}
+        linked = {name.lower(): read(name) for name in ("Location", "Rotation", "Scale")
+                  if name in node.inputs and input_link(node, name) is not None}
         return rtcore.material_nodes.Mapping(node.vector_type, read(0), (get.get("Location", (0.0,) * 3),
-                                             get.get("Rotation", (0.0,) * 3), get.get("Scale", (1.0,) * 3)))
+                                             get.get("Rotation", (0.0,) * 3), get.get("Scale", (1.0,) * 3)),
+                                             **linked)
 
     def uv_map(self, name: str):
         """A UV Map node's map, by name (the exporter writes every map a node names; a mesh without
