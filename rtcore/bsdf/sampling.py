@@ -234,7 +234,7 @@ def bump_shadowing(t: LobeTable, wo: NDArray, drawn: NDArray | None = None) -> N
     if t.smooth is None or not len(t.row):
         return np.ones(len(t.row))
     Ns = t.smooth[t.row]
-    n = np.tile([0.0, 0.0, 1.0], (len(t.row), 1)) if t.normal is None else t.normal
+    n = np.tile([0.0, 0.0, 1.0], (len(t.row), 1)) if t.normal is None else _lobe_normals(t.normal)
     cos_nsi, cos_nsn, cos_ni = np.sum(Ns * wo, axis=1), np.sum(Ns * n, axis=1), np.sum(n * wo, axis=1)
     same = cos_nsn >= 1.0 - 1e-12  # (the lobe's normal is the smoothed one: Cycles' isequal)
     diffuse = np.isin(t.kind, DIFFUSE_KINDS)
@@ -334,10 +334,17 @@ def lobe_basis(n: NDArray) -> tuple[NDArray, NDArray]:
     return t1, t2
 
 
+def _lobe_normals(n: NDArray) -> NDArray:
+    """``n`` (k, 3) with its zero rows (a lobe on the hit's own normal, before :meth:`LobeTable.in_frame`
+    puts them in the local frame) as ``(0, 0, 1)``."""
+    return np.where((np.abs(n).max(axis=1) > 0)[:, None], n, [0.0, 0.0, 1.0])
+
+
 def to_lobe(v: NDArray, n: NDArray | None) -> NDArray:
     """(k, 3) local directions ``v`` in the frames of the lobe normals ``n`` (k, 3) (None: as they are)."""
     if n is None:
         return v
+    n = _lobe_normals(n)
     t1, t2 = lobe_basis(n)
     return np.stack([np.sum(v * t1, axis=1), np.sum(v * t2, axis=1), np.sum(v * n, axis=1)], axis=1)
 
@@ -346,6 +353,7 @@ def from_lobe(v: NDArray, n: NDArray | None) -> NDArray:
     """The inverse of :func:`to_lobe`."""
     if n is None:
         return v
+    n = _lobe_normals(n)
     t1, t2 = lobe_basis(n)
     return t1 * v[:, :1] + t2 * v[:, 1:2] + n * v[:, 2:]
 

@@ -538,7 +538,7 @@ def to_json(scene: Scene, camera: Camera | None = None, options: dict | None = N
     if (material_file.uses_procedural(scene.materials) or texture_space
             or any("color" in entry or "random" in entry for entry in objects)):
         data["version"] = max(data["version"], VERSION_PROCEDURAL)
-    if any(s.kind == "instances" and s.has_values() for s in table):
+    if any(getattr(s, "has_values", lambda: False)() for s in table):  # an instance array's row values
         data["version"] = max(data["version"], VERSION_INSTANCE_VALUES)
     data["camera"] = None if camera is None else _camera_entry(camera)
     data["shapes"] = shapes

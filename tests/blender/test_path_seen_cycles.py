@@ -236,11 +236,17 @@ def test_film_transparency_as_cycles(fresh_scene, addon):
     a_rt, a_cy = rt["combined"][..., 3], cy["combined"][..., 3]
     print(f"alpha: rtcore mean {a_rt.mean():.4f}, cycles {a_cy.mean():.4f}, "
           f"pixels differing by > 0.5: {(np.abs(a_rt - a_cy) > 0.5).sum()}")
-    clear = interior(cy["index"]) & (cy["index"] == 0)
+    # Clear: no object in the 3 x 3 pixels around (Blender's default pixel filter, Blackman-Harris 1.5 px,
+    # reaches 0.75 px into the neighbours, the diagonal ones too)
+    index = cy["index"]
+    clear = (index == 0)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            clear &= np.roll(index, (dy, dx), (0, 1)) == 0
     assert clear.sum() > 500 and a_cy[clear].max() == 0.0 and a_rt[clear].max() == 0.0
     assert np.abs(a_rt.mean() - a_cy.mean()) < 0.01
     assert (np.abs(a_rt - a_cy) > 0.5).sum() <= 0.01 * a_cy.size
-    background = (cy["index"] == 0) & (rt["index"] == 0) & interior(cy["index"])
+    background = clear & (rt["index"] == 0)
     assert np.all(rt["combined"][background] == 0.0)  # premultiplied: nothing where the world shows
     compare_means(rt["combined"][..., :3].astype(np.float64), cy["combined"][..., :3].astype(np.float64),
                   interior(cy["index"]) & (cy["index"] == 1) & (rt["index"] == 1), "ball")

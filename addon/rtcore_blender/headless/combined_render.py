@@ -39,7 +39,7 @@ def configure(camera_obj, samples: int, threads: int, view_layer):
     (rtcore does not clamp); returns ``scene.cycles``."""
     import bpy
 
-    from .cycles import configure_cycles, render_result
+    from .cycles import configure_cycles
 
     scene = bpy.context.scene
     configure_cycles(scene, camera_obj, threads, view_layer)
@@ -57,6 +57,7 @@ def cycles_halves(camera_obj, samples: int, threads: int, view_layer) -> tuple[l
     from rtcore.io.images import read_exr
 
     from .blendfile import quiet_stdout
+    from .cycles import render_result
 
     scene = bpy.context.scene
     c = configure(camera_obj, _halves(samples, "cycles-samples"), threads, view_layer)
