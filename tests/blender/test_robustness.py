@@ -87,7 +87,10 @@ def test_a_colour_attributes_colour_as_alpha_is_cut_and_judged_by_its_band(scene
         result["report"]
     card = result["objects"]["2"]
     assert card["cutout_band"] and card["pixels_rtcore"] > 1000
-    assert 0 < card["blamed_in_band"] == card["blamed"], card  # every blamed pixel in the band, some
+    # Cycles' stops on the band differ, and each is named: blamed in the band, or (since compare's
+    # see-through ties) a tie with the card's own see-through part; none blamed outside the band
+    assert card["differing"] > 100 and card["blamed_in_band"] == card["blamed"], card
+    assert card["blamed_in_band"] + card["ties"] >= card["differing"], card
     assert result["verdict"]["passed"]
 
 
