@@ -200,6 +200,18 @@ def card_pixels(cy):
     return inner(np.abs(cy["combined"] - np.array(BACK)).max(axis=-1) > 0.02, 3)
 
 
+def path_verdict(addon, path):
+    """The current scene saved (a copy) to ``path`` and ``compare --combined``'s verdict of it (rtcore path
+    64 samples against Cycles 256), printed and asserted passed."""
+    combined_render = importlib.import_module(addon.__name__ + ".headless.combined_render")
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    verdict = combined_render.compare_combined(path, samples=64, cycles_samples=256)
+    for line in verdict.lines():
+        print(line)
+    assert verdict.passed, verdict.lines()
+    return verdict
+
+
 def test_a_half_transparent_card_over_a_backdrop_matches_cycles(fresh_scene, addon):
     cy, rt, rt_scene = rendered(addon, [("Card", 1, 0.0, banded_image, False, True)])
     # The masks: the bands below the threshold are the backdrop's, exactly as Cycles' first sample
@@ -219,14 +231,8 @@ def test_a_half_transparent_card_over_a_backdrop_matches_cycles(fresh_scene, add
 
 
 def test_path_mode_draws_the_half_transparent_card_as_cycles(fresh_scene, addon, tmp_path):
-    combined_render = importlib.import_module(addon.__name__ + ".headless.combined_render")
     card_scene(fresh_scene, [("Card", 1, -1.1, banded_image, False, True), ("Faint", 2, 1.1, 0.2, False, True)])
-    path = tmp_path / "cards.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    verdict = combined_render.compare_combined(path, samples=64, cycles_samples=256)
-    for line in verdict.lines():
-        print(line)
-    assert verdict.passed, verdict.lines()
+    verdict = path_verdict(addon, tmp_path / "cards.blend")
     assert "Back" in {o.name for o in verdict.objects}
 
 
@@ -346,28 +352,16 @@ def test_path_mode_ends_the_ray_at_the_files_transparent_bounces(fresh_scene, ad
     """Emitting cards: Cycles adds the emission of the cards it passes through and of the one that ends
     the path (its emission still written), not what is behind (the file's Transparent bounces 2: all four
     cards but not the backdrop on Blender 4.x, three from 5.0); rtcore's path mode the same."""
-    combined_render = importlib.import_module(addon.__name__ + ".headless.combined_render")
     stacked_scene(fresh_scene, True, 2)
-    path = tmp_path / "stack.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    verdict = combined_render.compare_combined(path, samples=64, cycles_samples=256)
-    for line in verdict.lines():
-        print(line)
-    assert verdict.passed, verdict.lines()
+    path_verdict(addon, tmp_path / "stack.blend")
 
 
 def test_path_mode_casts_transparent_shadows_as_cycles(fresh_scene, addon, tmp_path):
     """A sun at 35° over a half-transparent card (opacity 0.6) and a backdrop: Cycles' shadow of the card
     lets 0.4 of the sun through (its transparent shadows), and so does rtcore's path mode."""
-    combined_render = importlib.import_module(addon.__name__ + ".headless.combined_render")
     card_scene(fresh_scene, [("Card", 1, -0.6, 0.6, False, True)], emission=False)
     sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
     sun.data.energy, sun.data.angle = 3.0, 0.0
     sun.rotation_euler = (0.0, np.radians(35.0), 0.0)
     fresh_scene.collection.objects.link(sun)
-    path = tmp_path / "shadow.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    verdict = combined_render.compare_combined(path, samples=64, cycles_samples=256)
-    for line in verdict.lines():
-        print(line)
-    assert verdict.passed, verdict.lines()
+    path_verdict(addon, tmp_path / "shadow.blend")
