@@ -241,14 +241,15 @@ def shadow_transmission(scene, options, shadow: Rays) -> NDArray:
     (:func:`rtcore.see_through.shadow_transmission`: each surface's Transparent closures seen by a
     shadow ray, at most the world's ``transparent_bounces`` of them; the count a path has already
     spent is not taken off)."""
-    if not see_through.shadow_casters(scene).any():
+    casters = see_through.shadow_casters(scene)
+    if not casters.any():
         return (~scene.occluded(shadow, options)).astype(np.float64)[:, None] * np.ones(3)
 
     def transparency(hits, D):
         return hit_closures(scene, hits, D, shadow_light_path(len(hits.t)))[2]
 
     limit = getattr(scene.world, "transparent_bounces", TRANSPARENT_BOUNCES)
-    return see_through.shadow_transmission(scene, shadow, options, transparency, limit)
+    return see_through.shadow_transmission(scene, shadow, options, transparency, limit, casters)
 
 
 class ShadowBatch:

@@ -183,14 +183,16 @@ def shadow_casters(scene: Scene) -> NDArray:
                     dtype=bool)
 
 
-def shadow_transmission(scene: Scene, rays: Rays, options: TraceOptions, transparency, limit: int) -> NDArray:
+def shadow_transmission(scene: Scene, rays: Rays, options: TraceOptions, transparency, limit: int,
+                        casters: NDArray | None = None) -> NDArray:
     """(N, 3) what of a light's light reaches the origins of shadow ``rays`` (N), as Cycles' transparent
     shadows (``integrate_transparent_shadow``): 0 where an object whose material lets nothing through
     is on the ray, else the product of the transparencies of the surfaces on it (``transparency(hits,
     directions) -> (m, 3)``: the Transparent closures' weight there, seen by a shadow ray), 0 past
     ``limit`` of them (Cycles' ``integrate_shadow_max_transparent_hits``). The opaque objects are one
-    any-hit query; only the rays they leave open meet the others, nearest first."""
-    see = shadow_casters(scene)
+    any-hit query; only the rays they leave open meet the others, nearest first (``casters``:
+    :func:`shadow_casters` if already known)."""
+    see = shadow_casters(scene) if casters is None else casters
     out = np.ones((len(rays), 3))
     blocked = scene.occluded(rays, options, skip=see)
     out[blocked] = 0.0
